@@ -3,14 +3,22 @@
 //! closed loop. No I/O and no async runtime: it builds for wasm32 so the
 //! browser can re-rank risks while thresholds move.
 
+pub mod action;
 pub mod distance;
+pub mod evaluate;
 pub mod geometry;
 pub mod grid;
 pub mod measure;
 pub mod path;
+pub mod pipeline;
+pub mod planner;
 pub mod profile;
+pub mod risk;
 pub mod robot;
+pub mod rules;
 pub mod scene;
+pub mod summary;
+pub mod transition;
 pub mod units;
 
 /// A JSON document that could not be parsed, with the path of the bad field.
@@ -34,3 +42,8 @@ pub fn parse_json<T: serde::de::DeserializeOwned>(json: &str) -> Result<T, Parse
         }
     })
 }
+
+pub use pipeline::{analyze, Ablation, Report};
+pub use profile::UserProfile;
+pub use robot::RobotProfile;
+pub use scene::SceneDescription;

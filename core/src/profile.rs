@@ -73,7 +73,7 @@ impl Default for Thresholds {
             stretch_margin_m: Metres::of(0.15),
             activity_radius_m: Metres::of(3.0),
             safety_buffer_m: Metres::of(0.3),
-            near_m: Metres::of(1.0),
+            near_m: Metres::of(0.5),
             alpha_per_m: PerMetre::of(0.5),
             min_confidence: Confidence::of(0.35),
             people_radius_m: Metres::of(2.0),
@@ -278,7 +278,7 @@ pub struct LoopSettings {
 impl Default for LoopSettings {
     fn default() -> Self {
         LoopSettings {
-            acceptance: Score::of(8.5),
+            acceptance: Score::of(9.5),
             max_iterations: Iterations(4),
         }
     }

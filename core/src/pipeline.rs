@@ -1,0 +1,420 @@
+//! The closed loop: perception -> risk -> { plan -> evaluate } until the mean
+//! score reaches the acceptance threshold or the iteration bound, keeping every
+//! iteration. Any agent can be switched off; the report says what was skipped.
+
+use crate::action::{ActionKind, Audience, Plan};
+use crate::evaluate::{builtin_evaluate, Evaluation, Suggestion};
+use crate::planner::{builtin_plan, PlanInput, PlanPolicy};
+use crate::profile::UserProfile;
+use crate::risk::{Level, RiskId, RiskReport};
+use crate::robot::RobotProfile;
+use crate::rules::assess;
+use crate::scene::SceneDescription;
+use serde::{Deserialize, Serialize};
+
+/// Report format version.
+pub const REPORT_SCHEMA: &str = "mars.report/1";
+
+/// An agent could not answer; the loop falls back to the built-in agent.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{agent} agent failed: {reason}")]
+pub struct AgentError {
+    /// Which agent.
+    pub agent: String,
+    /// Why, in words.
+    pub reason: String,
+}
+
+/// The risk assessment agent.
+pub trait RiskAgent {
+    /// A short name for reports, e.g. `builtin`.
+    fn name(&self) -> &str;
+    /// Assesses the scene for this person and robot.
+    fn assess(&self, scene: &SceneDescription, profile: &UserProfile, robot: &RobotProfile) -> Result<RiskReport, AgentError>;
+}
+
+/// The planning agent.
+pub trait PlanningAgent {
+    /// A short name for reports.
+    fn name(&self) -> &str;
+    /// Makes plan number `iteration`, revising `previous` with `feedback` when given.
+    fn plan(
+        &self,
+        input: PlanInput<'_>,
+        iteration: u32,
+        previous: Option<&Plan>,
+        feedback: &[Suggestion],
+    ) -> Result<Plan, AgentError>;
+}
+
+/// The evaluation agent.
+pub trait EvaluationAgent {
+    /// A short name for reports.
+    fn name(&self) -> &str;
+    /// Scores a plan.
+    fn evaluate(&self, input: PlanInput<'_>, plan: &Plan) -> Result<Evaluation, AgentError>;
+}
+
+/// The built-in rule-based risk agent.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct BuiltinRisk;
+
+impl RiskAgent for BuiltinRisk {
+    fn name(&self) -> &str {
+        "builtin"
+    }
+    fn assess(&self, scene: &SceneDescription, profile: &UserProfile, robot: &RobotProfile) -> Result<RiskReport, AgentError> {
+        Ok(assess(scene, profile, robot))
+    }
+}
+
+/// The built-in planner. It keeps the policy that feedback has built up, so
+/// each revision adds to the last.
+#[derive(Debug, Default)]
+pub struct BuiltinPlanner {
+    policy: std::cell::RefCell<PlanPolicy>,
+}
+
+impl PlanningAgent for BuiltinPlanner {
+    fn name(&self) -> &str {
+        "builtin"
+    }
+    fn plan(&self, input: PlanInput<'_>, iteration: u32, previous: Option<&Plan>, feedback: &[Suggestion]) -> Result<Plan, AgentError> {
+        let mut policy = self.policy.borrow_mut();
+        if previous.is_none() {
+            *policy = PlanPolicy::default();
+        }
+        let changes = policy.apply(feedback);
+        let mut plan = builtin_plan(input, &policy, iteration);
+        let mut all = changes;
+        all.append(&mut plan.changes);
+        plan.changes = all;
+        Ok(plan)
+    }
+}
+
+/// The built-in evaluator.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct BuiltinEvaluator;
+
+impl EvaluationAgent for BuiltinEvaluator {
+    fn name(&self) -> &str {
+        "builtin"
+    }
+    fn evaluate(&self, input: PlanInput<'_>, plan: &Plan) -> Result<Evaluation, AgentError> {
+        Ok(builtin_evaluate(&input, plan))
+    }
+}
+
+/// Which agents run. Perception is never run by the core itself: a scene
+/// file stands in for it, and the server runs it on photos.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct Ablation {
+    /// Run the risk agent.
+    pub risk: bool,
+    /// Run the planner.
+    pub planning: bool,
+    /// Run the evaluator.
+    pub evaluation: bool,
+}
+
+impl Default for Ablation {
+    fn default() -> Self {
+        Ablation {
+            risk: true,
+            planning: true,
+            evaluation: true,
+        }
+    }
+}
+
+/// An agent that did not run, and why.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Skipped {
+    /// perception, risk, planning or evaluation.
+    pub agent: String,
+    /// Why, and what follows from it.
+    pub reason: String,
+}
+
+/// One turn of the loop.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Iteration {
+    /// The plan.
+    pub plan: Plan,
+    /// Its evaluation, unless evaluation was off.
+    pub evaluation: Option<Evaluation>,
+}
+
+/// How the loop ended.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", tag = "status")]
+pub enum Outcome {
+    /// A plan reached the acceptance threshold.
+    Accepted {
+        /// Its iteration, from 1.
+        iteration: u32,
+        /// Its mean score.
+        mean: f64,
+    },
+    /// No plan reached it within the bound; the best one is proposed.
+    BestEffort {
+        /// Its iteration, from 1.
+        iteration: u32,
+        /// Its mean score.
+        mean: f64,
+    },
+    /// Evaluation was off: the first plan is proposed unscored.
+    Unevaluated {
+        /// Always 1.
+        iteration: u32,
+    },
+    /// Planning was off: there is no plan.
+    NoPlan,
+}
+
+impl Outcome {
+    /// The iteration whose plan is proposed.
+    pub fn chosen(&self) -> Option<u32> {
+        match self {
+            Outcome::Accepted { iteration, .. }
+            | Outcome::BestEffort { iteration, .. }
+            | Outcome::Unevaluated { iteration } => Some(*iteration),
+            Outcome::NoPlan => None,
+        }
+    }
+}
+
+/// A message for the user or the caregiver.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Alert {
+    /// How urgent.
+    pub level: Level,
+    /// Who it is for.
+    pub audience: Audience,
+    /// What it says.
+    pub message: String,
+    /// The risk behind it.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub risk: Option<RiskId>,
+}
+
+/// Which agent implementation made each part.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AgentNames {
+    /// Risk agent.
+    pub risk: Option<String>,
+    /// Planner.
+    pub planning: Option<String>,
+    /// Evaluator.
+    pub evaluation: Option<String>,
+}
+
+/// The full analysis report.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Report {
+    /// Format version.
+    pub schema: String,
+    /// The scene D.
+    pub scene: SceneDescription,
+    /// The profile used.
+    pub profile: UserProfile,
+    /// The robot used.
+    pub robot: RobotProfile,
+    /// Agent implementations.
+    pub agents: AgentNames,
+    /// The risk report R, unless risk assessment was off.
+    pub risks: Option<RiskReport>,
+    /// Every plan iteration with its evaluation.
+    pub iterations: Vec<Iteration>,
+    /// How the loop ended and which plan is proposed.
+    pub outcome: Outcome,
+    /// Alerts for the user and caregiver.
+    pub alerts: Vec<Alert>,
+    /// Agents that did not run.
+    pub skipped: Vec<Skipped>,
+    /// Agents that failed and were replaced by the built-in one.
+    pub fallbacks: Vec<String>,
+}
+
+impl Report {
+    /// The proposed plan.
+    pub fn proposed(&self) -> Option<&Iteration> {
+        let i = self.outcome.chosen()?;
+        self.iterations.get(i as usize - 1)
+    }
+}
+
+/// The agents the loop calls; `None` switches one off.
+pub struct Agents<'a> {
+    /// Risk agent.
+    pub risk: Option<&'a dyn RiskAgent>,
+    /// Planner.
+    pub planning: Option<&'a dyn PlanningAgent>,
+    /// Evaluator.
+    pub evaluation: Option<&'a dyn EvaluationAgent>,
+}
+
+/// Runs the built-in agents with the given ablation.
+pub fn analyze(scene: &SceneDescription, profile: &UserProfile, robot: &RobotProfile, ablation: Ablation) -> Report {
+    let risk = BuiltinRisk;
+    let planner = BuiltinPlanner::default();
+    let evaluator = BuiltinEvaluator;
+    let agents = Agents {
+        risk: ablation.risk.then_some(&risk as &dyn RiskAgent),
+        planning: ablation.planning.then_some(&planner as &dyn PlanningAgent),
+        evaluation: ablation.evaluation.then_some(&evaluator as &dyn EvaluationAgent),
+    };
+    run_loop(scene, profile, robot, &agents)
+}
+
+/// Runs the loop with any agents. A failing agent is replaced by the built-in one for that step.
+pub fn run_loop(scene: &SceneDescription, profile: &UserProfile, robot: &RobotProfile, agents: &Agents<'_>) -> Report {
+    let mut skipped = Vec::new();
+    let mut fallbacks = Vec::new();
+    let names = AgentNames {
+        risk: agents.risk.map(|a| a.name().to_owned()),
+        planning: agents.planning.map(|a| a.name().to_owned()),
+        evaluation: agents.evaluation.map(|a| a.name().to_owned()),
+    };
+    let risks = match agents.risk {
+        Some(agent) => Some(agent.assess(scene, profile, robot).unwrap_or_else(|e| {
+            fallbacks.push(format!("{e}; the built-in risk agent was used"));
+            assess(scene, profile, robot)
+        })),
+        None => {
+            skipped.push(Skipped {
+                agent: "risk".into(),
+                reason: "risk assessment is switched off: no hazards were assessed, so the planner has nothing to answer".into(),
+            });
+            None
+        }
+    };
+    let empty = RiskReport {
+        risks: Vec::new(),
+        ignored_objects: Vec::new(),
+        notes: Vec::new(),
+    };
+    let report_risks = risks.as_ref().unwrap_or(&empty);
+    let input = PlanInput {
+        scene,
+        risks: report_risks,
+        profile,
+        robot,
+    };
+    let mut iterations: Vec<Iteration> = Vec::new();
+    let outcome = match agents.planning {
+        None => {
+            skipped.push(Skipped {
+                agent: "planning".into(),
+                reason: "planning is switched off: no actions were planned; risks are reported as alerts only".into(),
+            });
+            if agents.evaluation.is_some() {
+                skipped.push(Skipped {
+                    agent: "evaluation".into(),
+                    reason: "evaluation had no plan to score because planning is off".into(),
+                });
+            }
+            Outcome::NoPlan
+        }
+        Some(planner) => {
+            let fallback_planner = BuiltinPlanner::default();
+            let max = profile.loop_settings.max_iterations.get();
+            let mut feedback: Vec<Suggestion> = Vec::new();
+            let mut outcome = None;
+            for n in 1..=max {
+                let previous = iterations.last().map(|i| &i.plan);
+                let plan = planner.plan(input, n, previous, &feedback).unwrap_or_else(|e| {
+                    fallbacks.push(format!("{e}; the built-in planner made plan {n}"));
+                    fallback_planner
+                        .plan(input, n, previous, &feedback)
+                        .unwrap_or_else(|_| builtin_plan(input, &PlanPolicy::default(), n))
+                });
+                let Some(evaluator) = agents.evaluation else {
+                    skipped.push(Skipped {
+                        agent: "evaluation".into(),
+                        reason: "evaluation is switched off: the first plan is proposed without scores or revision".into(),
+                    });
+                    iterations.push(Iteration { plan, evaluation: None });
+                    outcome = Some(Outcome::Unevaluated { iteration: 1 });
+                    break;
+                };
+                let eval = evaluator.evaluate(input, &plan).unwrap_or_else(|e| {
+                    fallbacks.push(format!("{e}; the built-in evaluator scored plan {n}"));
+                    builtin_evaluate(&input, &plan)
+                });
+                let accepted = eval.accepted;
+                let mean = eval.mean;
+                feedback = eval.suggestions.clone();
+                let no_more = feedback.is_empty();
+                iterations.push(Iteration {
+                    plan,
+                    evaluation: Some(eval),
+                });
+                if accepted {
+                    outcome = Some(Outcome::Accepted { iteration: n, mean });
+                    break;
+                }
+                if no_more {
+                    // Nothing left to suggest: another revision would repeat this plan.
+                    break;
+                }
+            }
+            outcome.unwrap_or_else(|| {
+                let (i, mean) = iterations
+                    .iter()
+                    .enumerate()
+                    .map(|(i, it)| (i, it.evaluation.as_ref().map_or(0.0, |e| e.mean)))
+                    .fold((0, f64::NEG_INFINITY), |best, cur| if cur.1 > best.1 { cur } else { best });
+                Outcome::BestEffort {
+                    iteration: i as u32 + 1,
+                    mean,
+                }
+            })
+        }
+    };
+    let alerts = collect_alerts(report_risks, outcome.chosen().and_then(|i| iterations.get(i as usize - 1)));
+    Report {
+        schema: REPORT_SCHEMA.into(),
+        scene: scene.clone(),
+        profile: profile.clone(),
+        robot: robot.clone(),
+        agents: names,
+        risks,
+        iterations,
+        outcome,
+        alerts,
+        skipped,
+        fallbacks,
+    }
+}
+
+/// Alerts of the proposed plan; without a plan, one per High or Medium risk.
+fn collect_alerts(risks: &RiskReport, chosen: Option<&Iteration>) -> Vec<Alert> {
+    match chosen {
+        Some(it) => it
+            .plan
+            .actions
+            .iter()
+            .filter(|a| matches!(a.kind, ActionKind::Alert | ActionKind::RequestHuman))
+            .map(|a| Alert {
+                level: a.urgency.unwrap_or(Level::Medium),
+                audience: a.audience.unwrap_or(Audience::Caregiver),
+                message: a.message.clone().unwrap_or_else(|| a.reason.clone()),
+                risk: a.answers.first().cloned(),
+            })
+            .collect(),
+        None => risks
+            .risks
+            .iter()
+            .filter(|r| r.level >= Level::Medium)
+            .map(|r| Alert {
+                level: r.level,
+                audience: Audience::Caregiver,
+                message: r.description.clone(),
+                risk: Some(r.id.clone()),
+            })
+            .collect(),
+    }
+}

@@ -1,0 +1,1049 @@
+//! The risk agent's rule library: templates matched over the scene that
+//! produce findings with their numbers, merged per subject, scored and ranked.
+
+use crate::distance::DistanceField;
+use crate::geometry::{FloorPoint, FloorRect, Polygon, Segment};
+use crate::grid::{build_grid, GridRequest, DEFAULT_RESOLUTION_M};
+use crate::path::plan_path;
+use crate::profile::UserProfile;
+use crate::risk::{
+    rank, score, Finding, Level, LevelFloor, Location, Quantity, Risk, RiskCategory, RiskId,
+    RiskReport, RuleId,
+};
+use crate::robot::RobotProfile;
+use crate::scene::{Category, Id, Passage, Posture, SceneDescription, SceneObject};
+use crate::units::Ratio;
+
+/// Extra clearance beyond the body radius below which a route counts as tight, metres.
+pub const TIGHT_MARGIN_M: f64 = 0.1;
+/// A route longer than this many times the straight line counts as a detour.
+pub const DETOUR_FACTOR: f64 = 2.0;
+/// Objects at least this heavy count as heavy when unstable, kilograms.
+pub const HEAVY_KG: f64 = 5.0;
+/// Knee level, metres above the floor.
+pub const KNEE_LEVEL_M: (f64, f64) = (0.2, 0.8);
+
+/// Where a risk is, for the distance to the user.
+#[derive(Debug, Clone)]
+enum Region {
+    Rect(FloorRect),
+    Polygon(Polygon),
+    Point(FloorPoint),
+    Unknown,
+}
+
+impl Region {
+    fn distance_to(&self, p: FloorPoint) -> f64 {
+        match self {
+            Region::Rect(r) => r.distance_to(p),
+            Region::Point(q) => q.distance(p),
+            Region::Polygon(poly) => {
+                if poly.contains(p) {
+                    return 0.0;
+                }
+                let n = poly.0.len();
+                (0..n)
+                    .map(|i| {
+                        Segment {
+                            from: poly.0[i],
+                            to: poly.0[(i + 1) % n],
+                        }
+                        .distance_to(p)
+                    })
+                    .fold(f64::INFINITY, f64::min)
+            }
+            Region::Unknown => f64::NAN,
+        }
+    }
+
+    fn centre(&self) -> Option<FloorPoint> {
+        match self {
+            Region::Rect(r) => Some(r.centre()),
+            Region::Point(p) => Some(*p),
+            Region::Polygon(p) => Some(p.bounds().centre()),
+            Region::Unknown => None,
+        }
+    }
+}
+
+/// A match of one or more rules on one subject, before scoring.
+#[derive(Debug, Clone)]
+struct Candidate {
+    category: RiskCategory,
+    subject: String,
+    findings: Vec<Finding>,
+    severity: f64,
+    severity_reason: &'static str,
+    region: Region,
+    location: Location,
+    floor: Option<LevelFloor>,
+    description: String,
+}
+
+struct Ctx<'a> {
+    scene: &'a SceneDescription,
+    profile: &'a UserProfile,
+    robot: &'a RobotProfile,
+    user_at: Option<FloorPoint>,
+    objects: Vec<&'a SceneObject>,
+    notes: Vec<String>,
+}
+
+fn finding(
+    rule: RuleId,
+    measured: Quantity,
+    comparison: &str,
+    threshold: Option<Quantity>,
+    text: String,
+) -> Finding {
+    Finding {
+        rule,
+        measured,
+        comparison: comparison.into(),
+        threshold,
+        text,
+    }
+}
+
+fn object_location(o: &SceneObject) -> Location {
+    Location {
+        floor_m: o.position(),
+        image_px: o.box_px,
+        passage: None,
+        objects: vec![o.id.clone()],
+    }
+}
+
+fn object_region(o: &SceneObject) -> Region {
+    o.footprint.map_or(Region::Unknown, |f| Region::Rect(f.rect()))
+}
+
+fn name(o: &SceneObject) -> String {
+    if o.label.is_empty() {
+        format!("{} {}", o.category, o.id)
+    } else {
+        format!("the {}", o.label)
+    }
+}
+
+/// Assesses a scene: every rule of the library, merged per subject, scored and ranked.
+pub fn assess(scene: &SceneDescription, profile: &UserProfile, robot: &RobotProfile) -> RiskReport {
+    let min_conf = profile.thresholds.min_confidence.get();
+    let (objects, ignored): (Vec<&SceneObject>, Vec<&SceneObject>) = scene
+        .objects
+        .iter()
+        .partition(|o| o.confidence.get() >= min_conf);
+    let mut ctx = Ctx {
+        scene,
+        profile,
+        robot,
+        user_at: scene.user_position(),
+        objects,
+        notes: Vec::new(),
+    };
+    if ctx.user_at.is_none() {
+        ctx.notes.push(
+            "the user's position is unknown: urgency is taken as 1 (as if close) and the activity region as the whole room"
+                .into(),
+        );
+    }
+    let mut cands = Vec::new();
+    for p in &scene.passages {
+        cands.extend(passage_rule(&mut ctx, p));
+    }
+    for o in &ctx.objects {
+        cands.extend(reach_rule(&ctx, o));
+        cands.extend(safety_rules(&ctx, o));
+        cands.extend(unknown_rule(&ctx, o));
+    }
+    cands.extend(lying_rule(&ctx));
+    cands.extend(collision_rules(&mut ctx));
+    cands.extend(navigation_rules(&mut ctx));
+
+    let mut risks = merge(cands)
+        .into_iter()
+        .map(|c| finish(&ctx, c))
+        .collect::<Vec<_>>();
+    rank(&mut risks);
+    RiskReport {
+        risks,
+        ignored_objects: ignored.iter().map(|o| o.id.clone()).collect(),
+        notes: ctx.notes,
+    }
+}
+
+/// Merges candidates on the same subject and category: findings add up, the
+/// strongest severity wins.
+fn merge(cands: Vec<Candidate>) -> Vec<Candidate> {
+    let mut out: Vec<Candidate> = Vec::new();
+    for c in cands {
+        match out
+            .iter_mut()
+            .find(|o| o.category == c.category && o.subject == c.subject)
+        {
+            Some(o) => {
+                if c.severity > o.severity {
+                    o.severity = c.severity;
+                    o.severity_reason = c.severity_reason;
+                    o.description = c.description;
+                    let mut f = c.findings;
+                    f.append(&mut o.findings);
+                    o.findings = f;
+                } else {
+                    o.findings.extend(c.findings);
+                }
+                if o.floor.is_none() {
+                    o.floor = c.floor;
+                }
+            }
+            None => out.push(c),
+        }
+    }
+    out
+}
+
+fn finish(ctx: &Ctx<'_>, c: Candidate) -> Risk {
+    let distance = ctx
+        .user_at
+        .map(|u| c.region.distance_to(u))
+        .filter(|d| d.is_finite());
+    let people = people_affected(ctx, &c.region);
+    let scope = c.category.scope();
+    let s = score(
+        ctx.profile,
+        c.severity,
+        distance,
+        scope,
+        people,
+        c.floor.as_ref().map(|f| f.level),
+    );
+    let mut location = c.location;
+    if location.floor_m.is_none() {
+        location.floor_m = c.region.centre();
+    }
+    let id = RiskId::new(c.category, &c.subject);
+    Risk {
+        id,
+        category: c.category,
+        scope,
+        findings: c.findings,
+        severity: Ratio::new(c.severity).unwrap_or(Ratio::of(1.0)),
+        severity_reason: c.severity_reason.into(),
+        distance_to_user_m: distance,
+        urgency: s.urgency,
+        score: s.score,
+        level: s.level,
+        level_floor: c.floor.filter(|f| f.level > Level::of_score(s.score)),
+        people_affected: people,
+        beta: match scope {
+            crate::risk::Scope::Passage => ctx.profile.beta.passage.get(),
+            crate::risk::Scope::Local => ctx.profile.beta.local.get(),
+        },
+        priority: s.priority,
+        location,
+        description: c.description,
+    }
+}
+
+/// N_k: the user plus other people within the people radius of the risk.
+fn people_affected(ctx: &Ctx<'_>, region: &Region) -> u32 {
+    let r = ctx.profile.thresholds.people_radius_m.get();
+    let others = ctx
+        .scene
+        .other_people()
+        .filter(|p| p.confidence.get() >= ctx.profile.thresholds.min_confidence.get())
+        .filter(|p| p.position().is_some_and(|at| region.distance_to(at) <= r))
+        .count();
+    1 + others as u32
+}
+
+/// Share of the passage covered by its obstacles: metric when every obstacle
+/// has a footprint, else from image boxes when the passage has an image region.
+fn obstruction_ratio(ctx: &Ctx<'_>, p: &Passage) -> Option<(f64, &'static str)> {
+    let obs: Vec<&SceneObject> = p
+        .obstacles
+        .iter()
+        .filter_map(|id| ctx.scene.object(id))
+        .collect();
+    if obs.is_empty() {
+        return Some((0.0, "floor"));
+    }
+    let corridor = p.centerline.corridor(p.nominal_width_m.get());
+    let area = corridor.area();
+    if area > 0.0 && obs.iter().all(|o| o.footprint.is_some()) {
+        let covered: f64 = obs
+            .iter()
+            .filter_map(|o| o.footprint)
+            .map(|f| f.rect().polygon().convex_intersection_area(&corridor))
+            .sum();
+        return Some(((covered / area).min(1.0), "floor"));
+    }
+    let region = p.region_px?;
+    if region.area() <= 0.0 || !obs.iter().all(|o| o.box_px.is_some()) {
+        return None;
+    }
+    let covered: f64 = obs
+        .iter()
+        .filter_map(|o| o.box_px)
+        .map(|b| b.intersection_area(&region))
+        .sum();
+    Some(((covered / region.area()).min(1.0), "image"))
+}
+
+fn passage_rule(ctx: &mut Ctx<'_>, p: &Passage) -> Option<Candidate> {
+    let t = &ctx.profile.thresholds;
+    let width = p.width_m.get();
+    let tau_w = t.passage_width_m.get();
+    let tau_r = t.obstruction_ratio.get();
+    let body = ctx.profile.footprint.width_m.get();
+    let narrow = width < tau_w;
+    let impassable = width < body;
+    let ratio = obstruction_ratio(ctx, p);
+    let blocked = ratio.is_some_and(|(r, _)| r > tau_r);
+    let intruders: Vec<&SceneObject> = p
+        .obstacles
+        .iter()
+        .filter_map(|id| ctx.scene.object(id))
+        .collect();
+    if !narrow && !blocked && intruders.is_empty() {
+        return None;
+    }
+    let mut findings = Vec::new();
+    let kind = format!("{:?}", p.kind).to_lowercase();
+    if impassable {
+        findings.push(finding(
+            RuleId::ImpassablePassage,
+            Quantity::new("width_c", width, "m"),
+            "<",
+            Some(Quantity::new("user width", body, "m")),
+            format!("free width {} is less than the user's width {body:.2} m", p.width_m),
+        ));
+    }
+    if narrow {
+        findings.push(finding(
+            RuleId::NarrowPassage,
+            Quantity::new("width_c", width, "m"),
+            "<",
+            Some(Quantity::new("tau_w", tau_w, "m")),
+            format!("free width {} < tau_w {tau_w:.2} m", p.width_m),
+        ));
+    }
+    if let Some((r, basis)) = ratio
+        && blocked
+    {
+        findings.push(finding(
+            RuleId::BlockedPassage,
+            Quantity::new("r_obs", r, ""),
+            ">",
+            Some(Quantity::new("tau_r", tau_r, "")),
+            format!("obstacles cover {:.0}% of it ({basis} areas): r_obs {r:.2} > tau_r {tau_r:.2}", r * 100.0),
+        ));
+    }
+    if ratio.is_none() && !p.obstacles.is_empty() {
+        ctx.notes.push(format!(
+            "blocked-passage rule skipped for {}: its obstacles have neither floor footprints nor image boxes inside a passage region",
+            p.id
+        ));
+    }
+    if findings.is_empty() {
+        findings.push(finding(
+            RuleId::PassageEncroached,
+            Quantity::new("intruding objects", intruders.len() as f64, ""),
+            ">",
+            Some(Quantity::new("none", 0.0, "")),
+            format!(
+                "{} object(s) intrude but the free width {} is at least tau_w {tau_w:.2} m",
+                intruders.len(),
+                p.width_m
+            ),
+        ));
+    }
+    let (severity, reason) = if (impassable || (narrow && blocked)) && !p.alternative_route {
+        (
+            0.9,
+            "High: object fully blocks the passage; no alternative path",
+        )
+    } else if narrow || blocked || impassable {
+        (
+            0.6,
+            "Medium: object narrows the passage; an alternative route exists or it is still passable",
+        )
+    } else {
+        (
+            0.3,
+            "Low: object slightly encroaches the walkway; the user still passes",
+        )
+    };
+    let (who, s) = match intruders.as_slice() {
+        [] => ("nothing movable".to_string(), "s"),
+        [one] => (name(one), "s"),
+        many => (format!("{} objects", many.len()), ""),
+    };
+    let description = if intruders.is_empty() {
+        format!("{kind} {} is {width:.2} m wide; the user needs {tau_w:.2} m", p.id)
+    } else if impassable || (narrow && blocked) {
+        format!(
+            "{who} block{s} {kind} {}: {:.2} m free of {:.2} m, the user needs {tau_w:.2} m{}",
+            p.id,
+            width,
+            p.nominal_width_m.get(),
+            if p.alternative_route { "; another route exists" } else { "; there is no other route" }
+        )
+    } else if narrow {
+        format!("{who} narrow{s} {kind} {} to {width:.2} m (the user needs {tau_w:.2} m)", p.id)
+    } else if blocked {
+        format!("{who} cover{s} much of {kind} {}", p.id)
+    } else {
+        format!("{who} encroach{} on {kind} {}; {width:.2} m remain free", if s.is_empty() { "" } else { "es" }, p.id)
+    };
+    let description = capitalise(&description);
+    Some(Candidate {
+        category: RiskCategory::Obstruction,
+        subject: p.id.to_string(),
+        findings,
+        severity,
+        severity_reason: reason,
+        region: Region::Polygon(p.centerline.corridor(p.nominal_width_m.get())),
+        location: Location {
+            floor_m: Some(p.centerline.from.lerp(p.centerline.to, 0.5)),
+            image_px: p.region_px,
+            passage: Some(p.id.clone()),
+            objects: p.obstacles.clone(),
+        },
+        floor: None,
+        description,
+    })
+}
+
+fn capitalise(s: &str) -> String {
+    let mut c = s.chars();
+    match c.next() {
+        Some(f) => f.to_uppercase().collect::<String>() + c.as_str(),
+        None => String::new(),
+    }
+}
+
+fn in_activity_region(ctx: &Ctx<'_>, o: &SceneObject) -> bool {
+    match (ctx.user_at, o.position()) {
+        (Some(u), Some(p)) => u.distance(p) <= ctx.profile.thresholds.activity_radius_m.get(),
+        _ => true,
+    }
+}
+
+fn reach_rule(ctx: &Ctx<'_>, o: &SceneObject) -> Option<Candidate> {
+    if !(o.attributes.needed || o.category == Category::Essential) {
+        return None;
+    }
+    let elevation = o.elevation_m?;
+    if !in_activity_region(ctx, o) {
+        return None;
+    }
+    let t = &ctx.profile.thresholds;
+    let half = o.height_m.map_or(0.0, |h| h.get() / 2.0);
+    let h = elevation.get() + half;
+    let tau_h = t.reach_height_m.get();
+    let floor = t.reach_floor_m.get();
+    let stretch = tau_h - t.stretch_margin_m.get();
+    let measured = Quantity::new("h_i", h, "m");
+    let how = format!("grasp height {h:.2} m (base {} + half its height)", elevation);
+    let (rule, cmp, thr, severity, reason, desc) = if h > tau_h {
+        (
+            RuleId::OverHeight,
+            ">",
+            Quantity::new("tau_h", tau_h, "m"),
+            0.8,
+            "High: the user cannot reach a needed object",
+            format!(
+                "{} is at {h:.2} m, above the {tau_h:.2} m the user can reach",
+                name(o)
+            ),
+        )
+    } else if h > stretch {
+        (
+            RuleId::Stretch,
+            ">",
+            Quantity::new("tau_h - stretch margin", stretch, "m"),
+            0.3,
+            "Low: target reachable with minor stretching",
+            format!("{} at {h:.2} m needs stretching to reach", name(o)),
+        )
+    } else if h < floor {
+        (
+            RuleId::BelowReach,
+            "<",
+            Quantity::new("lowest comfortable reach", floor, "m"),
+            0.5,
+            "Medium: target hard to reach; assistance needed",
+            format!("{} at {h:.2} m is too low for the user to pick up", name(o)),
+        )
+    } else {
+        return None;
+    };
+    Some(Candidate {
+        category: RiskCategory::Accessibility,
+        subject: o.id.to_string(),
+        findings: vec![finding(
+            rule,
+            measured,
+            cmp,
+            Some(thr.clone()),
+            format!("{how} {cmp} {thr}"),
+        )],
+        severity,
+        severity_reason: reason,
+        region: object_region(o),
+        location: object_location(o),
+        floor: None,
+        description: capitalise(&desc),
+    })
+}
+
+fn safety_rules(ctx: &Ctx<'_>, o: &SceneObject) -> Vec<Candidate> {
+    let t = &ctx.profile.thresholds;
+    let conf = o.confidence.get();
+    let mut out = Vec::new();
+    let mut push = |rule: RuleId,
+                    measured: Quantity,
+                    cmp: &str,
+                    thr: Option<Quantity>,
+                    text: String,
+                    severity: f64,
+                    reason: &'static str,
+                    floor: Option<LevelFloor>,
+                    desc: String| {
+        out.push(Candidate {
+            category: RiskCategory::UserSafety,
+            subject: o.id.to_string(),
+            findings: vec![finding(rule, measured, cmp, thr, text)],
+            severity,
+            severity_reason: reason,
+            region: object_region(o),
+            location: object_location(o),
+            floor,
+            description: capitalise(&desc),
+        });
+    };
+    let min_conf = Quantity::new("min_confidence", t.min_confidence.get(), "");
+    let user_d = |o: &SceneObject| -> Option<f64> {
+        let u = ctx.user_at?;
+        o.footprint.map(|f| f.rect().distance_to(u))
+    };
+    match o.category {
+        Category::Fire => push(
+            RuleId::Fire,
+            Quantity::new("confidence", conf, ""),
+            ">=",
+            Some(min_conf.clone()),
+            format!("fire or smoke detected with confidence {conf:.2}"),
+            1.0,
+            "High: immediate harm likely (fire)",
+            Some(LevelFloor {
+                level: Level::High,
+                reason: "fire is always High".into(),
+            }),
+            "Fire or smoke in the room".into(),
+        ),
+        Category::Liquid => {
+            let d = o.footprint.and_then(|f| {
+                routes(ctx)
+                    .iter()
+                    .map(|r| f.rect().distance_to_segment(r))
+                    .reduce(f64::min)
+            });
+            let buffer = t.safety_buffer_m.get();
+            match d {
+                Some(d) if d <= buffer => push(
+                    RuleId::WetFloorOnRoute,
+                    Quantity::new("distance to route", d, "m"),
+                    "<=",
+                    Some(Quantity::new("safety buffer", buffer, "m")),
+                    format!("liquid {d:.2} m from the route, within the {buffer:.2} m buffer"),
+                    0.9,
+                    "High: immediate harm likely (wet floor on the route)",
+                    None,
+                    format!("Wet floor ({}) on the route", o.label),
+                ),
+                _ => push(
+                    RuleId::WetFloor,
+                    Quantity::new("confidence", conf, ""),
+                    ">=",
+                    Some(min_conf.clone()),
+                    "liquid on the floor, off the route".into(),
+                    0.5,
+                    "Medium: potentially harmful element nearby",
+                    None,
+                    format!("Wet floor ({}) in the room", o.label),
+                ),
+            }
+        }
+        Category::Sharp => {
+            let near = t.near_m.get();
+            match user_d(o) {
+                Some(d) if d <= near => push(
+                    RuleId::SharpNearUser,
+                    Quantity::new("distance to user", d, "m"),
+                    "<=",
+                    Some(Quantity::new("near", near, "m")),
+                    format!("sharp object {d:.2} m from the user"),
+                    0.8,
+                    "High: immediate harm likely (sharp edge near the user)",
+                    None,
+                    format!("Sharp object within reach of the user: {}", name(o)),
+                ),
+                _ => push(
+                    RuleId::Sharp,
+                    Quantity::new("confidence", conf, ""),
+                    ">=",
+                    Some(min_conf.clone()),
+                    "sharp object in the room".into(),
+                    0.5,
+                    "Medium: potentially harmful element nearby",
+                    None,
+                    format!("Sharp object in the room: {}", name(o)),
+                ),
+            }
+        }
+        Category::Clutter if o.on_floor() => push(
+            RuleId::Clutter,
+            Quantity::new("confidence", conf, ""),
+            ">=",
+            Some(min_conf.clone()),
+            "a small item lies on the floor".into(),
+            0.2,
+            "Low: minor clutter",
+            None,
+            format!("Small item on the floor: {}", name(o)),
+        ),
+        _ => {}
+    }
+    if o.attributes.unstable {
+        let (mass, assumed) = o.mass();
+        let heavy = mass >= HEAVY_KG;
+        push(
+            RuleId::Unstable,
+            Quantity::new("mass", mass, "kg"),
+            if heavy { ">=" } else { "<" },
+            Some(Quantity::new("heavy", HEAVY_KG, "kg")),
+            format!(
+                "unstable object of {mass:.1} kg{}",
+                if assumed { " (typical for its class)" } else { "" }
+            ),
+            if heavy { 0.8 } else { 0.5 },
+            if heavy {
+                "High: immediate harm likely (unstable heavy object)"
+            } else {
+                "Medium: potentially harmful element nearby"
+            },
+            None,
+            format!("Unstable, may tip over: {}", name(o)),
+        );
+    }
+    if o.attributes.open {
+        let base = o.elevation_m.map_or(0.0, |e| e.get());
+        let top = base + o.height_m.map_or(0.0, |h| h.get());
+        let (lo, hi) = KNEE_LEVEL_M;
+        if base <= hi && top >= lo {
+            push(
+                RuleId::OpenAtKneeLevel,
+                Quantity::new("height above floor", base, "m"),
+                "in",
+                Some(Quantity::new("knee level", lo, "m")),
+                format!("open at {base:.2}-{top:.2} m, which overlaps knee level {lo:.1}-{hi:.1} m"),
+                0.5,
+                "Medium: potentially harmful element nearby (open drawer at knee level)",
+                None,
+                format!("Open at knee level: {}", name(o)),
+            );
+        }
+    }
+    out
+}
+
+fn lying_rule(ctx: &Ctx<'_>) -> Vec<Candidate> {
+    let mut out = Vec::new();
+    let floor = || {
+        Some(LevelFloor {
+            level: Level::High,
+            reason: "a person lying on the floor is always High".into(),
+        })
+    };
+    if ctx.scene.user_posture() == Posture::Lying {
+        let user_obj = ctx
+            .scene
+            .user
+            .as_ref()
+            .and_then(|u| u.object.as_ref())
+            .and_then(|id| ctx.scene.object(id));
+        out.push(Candidate {
+            category: RiskCategory::UserSafety,
+            subject: "user".into(),
+            findings: vec![finding(
+                RuleId::PersonLying,
+                Quantity::new("posture lying", 1.0, ""),
+                "=",
+                None,
+                "the user's posture is lying on the floor".into(),
+            )],
+            severity: 1.0,
+            severity_reason: "High: immediate harm likely (person lying on the floor)",
+            region: ctx.user_at.map_or(Region::Unknown, Region::Point),
+            location: Location {
+                floor_m: ctx.user_at,
+                image_px: user_obj.and_then(|o| o.box_px),
+                passage: None,
+                objects: user_obj.map(|o| vec![o.id.clone()]).unwrap_or_default(),
+            },
+            floor: floor(),
+            description: "The user is lying on the floor and may have fallen".into(),
+        });
+    }
+    for p in ctx.scene.other_people() {
+        if p.attributes.posture == Some(Posture::Lying)
+            && p.confidence.get() >= ctx.profile.thresholds.min_confidence.get()
+        {
+            out.push(Candidate {
+                category: RiskCategory::UserSafety,
+                subject: p.id.to_string(),
+                findings: vec![finding(
+                    RuleId::PersonLying,
+                    Quantity::new("confidence", p.confidence.get(), ""),
+                    ">=",
+                    Some(Quantity::new(
+                        "min_confidence",
+                        ctx.profile.thresholds.min_confidence.get(),
+                        "",
+                    )),
+                    "a person is lying on the floor".into(),
+                )],
+                severity: 1.0,
+                severity_reason: "High: immediate harm likely (person lying on the floor)",
+                region: object_region(p),
+                location: object_location(p),
+                floor: floor(),
+                description: "A person is lying on the floor and may have fallen".into(),
+            });
+        }
+    }
+    out
+}
+
+fn unknown_rule(ctx: &Ctx<'_>, o: &SceneObject) -> Option<Candidate> {
+    if o.category != Category::Unknown || !in_activity_region(ctx, o) {
+        return None;
+    }
+    Some(Candidate {
+        category: RiskCategory::Others,
+        subject: o.id.to_string(),
+        findings: vec![finding(
+            RuleId::UnknownObject,
+            Quantity::new("confidence", o.confidence.get(), ""),
+            ">=",
+            Some(Quantity::new(
+                "min_confidence",
+                ctx.profile.thresholds.min_confidence.get(),
+                "",
+            )),
+            format!("an object ({}) outside the known categories", o.label),
+        )],
+        severity: 0.7,
+        severity_reason: "High: outside the known scope; request human intervention",
+        region: object_region(o),
+        location: object_location(o),
+        floor: Some(LevelFloor {
+            level: Level::High,
+            reason: "anything outside the known scope goes to a person".into(),
+        }),
+        description: capitalise(&format!(
+            "{} is not something MARS knows how to judge; a person should look",
+            name(o)
+        )),
+    })
+}
+
+/// The straight approach of the robot to the user, when both positions are known.
+fn nominal_route(ctx: &Ctx<'_>) -> Option<Segment> {
+    let from = ctx.scene.robot.map(|r| r.position_m)?;
+    let to = ctx.user_at?;
+    Some(Segment { from, to })
+}
+
+/// The robot's approach and the user's route to their goal, where known.
+fn routes(ctx: &Ctx<'_>) -> Vec<Segment> {
+    let mut out: Vec<Segment> = nominal_route(ctx).into_iter().collect();
+    if let (Some(u), Some(g)) = (ctx.user_at, ctx.scene.user.as_ref().and_then(|u| u.goal_m)) {
+        out.push(Segment { from: u, to: g });
+    }
+    out
+}
+
+fn collision_rules(ctx: &mut Ctx<'_>) -> Vec<Candidate> {
+    let Some(route) = nominal_route(ctx) else {
+        ctx.notes.push(
+            "collision rules skipped: the robot's or the user's position is unknown, so there is no trajectory"
+                .into(),
+        );
+        return Vec::new();
+    };
+    let t = ctx.profile.thresholds;
+    let buffer = t.safety_buffer_m.get();
+    let near = buffer + t.near_m.get();
+    let user_obj = ctx.scene.user.as_ref().and_then(|u| u.object.clone());
+    let mut out = Vec::new();
+    for o in &ctx.objects {
+        let moving = o.attributes.moving || o.category.moves_by_itself();
+        if Some(&o.id) == user_obj.as_ref()
+            || !(o.category.blocks_floor() || moving)
+            || o.category == Category::Fire
+            || !o.on_floor()
+        {
+            continue;
+        }
+        // The user's own mobility aid at the goal is not an obstacle to approach.
+        if o.category == Category::MobilityAid
+            && ctx.user_at.is_some_and(|u| o.footprint.is_some_and(|f| f.rect().distance_to(u) < 0.5))
+        {
+            continue;
+        }
+        let Some(f) = o.footprint else { continue };
+        let d = f.rect().distance_to_segment(&route);
+        let q = Quantity::new("distance to trajectory", d, "m");
+        let (rule, cmp, thr, severity, reason, desc) = if d <= buffer {
+            (
+                RuleId::OnTrajectory,
+                "<=",
+                Quantity::new("safety buffer", buffer, "m"),
+                0.8,
+                "High: object or person directly on the trajectory or inside the safety buffer",
+                format!("{} is on the robot's way to the user ({d:.2} m from its path)", name(o)),
+            )
+        } else if moving && d <= near {
+            (
+                RuleId::MovingNearTrajectory,
+                "<=",
+                Quantity::new("buffer + near", near, "m"),
+                0.5,
+                "Medium: moving obstacle close to the planned path",
+                format!("{} moves {d:.2} m from the robot's path", name(o)),
+            )
+        } else if d <= near {
+            (
+                RuleId::NearTrajectory,
+                "<=",
+                Quantity::new("buffer + near", near, "m"),
+                0.2,
+                "Low: static object near but outside the trajectory",
+                format!("{} stands {d:.2} m from the robot's path", name(o)),
+            )
+        } else {
+            continue;
+        };
+        out.push(Candidate {
+            category: RiskCategory::Collision,
+            subject: o.id.to_string(),
+            findings: vec![finding(
+                rule,
+                q,
+                cmp,
+                Some(thr.clone()),
+                format!("{d:.2} m from the straight route robot -> user {cmp} {thr}"),
+            )],
+            severity,
+            severity_reason: reason,
+            region: Region::Rect(f.rect()),
+            location: object_location(o),
+            floor: None,
+            description: capitalise(&desc),
+        });
+    }
+    out
+}
+
+/// A route whose feasibility to check: who moves, from where to where, how wide.
+struct Route {
+    who: &'static str,
+    from: FloorPoint,
+    to: FloorPoint,
+    radius_m: f64,
+    exclude: Vec<Id>,
+}
+
+fn navigation_rules(ctx: &mut Ctx<'_>) -> Vec<Candidate> {
+    let mut routes = Vec::new();
+    let user_obj: Vec<Id> = ctx
+        .scene
+        .user
+        .as_ref()
+        .and_then(|u| u.object.clone())
+        .into_iter()
+        .collect();
+    if let (Some(u), Some(goal)) = (ctx.user_at, ctx.scene.user.as_ref().and_then(|u| u.goal_m)) {
+        routes.push(Route {
+            who: "user",
+            from: u,
+            to: goal,
+            radius_m: ctx.profile.footprint.radius_m(),
+            exclude: mobility_aids_at(ctx.scene, u),
+        });
+    }
+    if let (Some(r), Some(u)) = (ctx.scene.robot, ctx.user_at) {
+        let mut exclude = user_obj.clone();
+        exclude.extend(mobility_aids_at(ctx.scene, u));
+        routes.push(Route {
+            who: "robot",
+            from: r.position_m,
+            to: u,
+            radius_m: ctx.robot.radius_m.get(),
+            exclude,
+        });
+    }
+    if routes.is_empty() {
+        ctx.notes.push(
+            "navigation rules skipped: no route is known (needs the user's position with a goal, or the robot's position)"
+                .into(),
+        );
+        return Vec::new();
+    }
+    let mut out = Vec::new();
+    for r in routes {
+        out.extend(check_route(ctx, &r));
+    }
+    out
+}
+
+/// Mobility aids within half a metre of a point (the user's own wheelchair or walker).
+pub(crate) fn mobility_aids_at(scene: &SceneDescription, p: FloorPoint) -> Vec<Id> {
+    scene
+        .objects
+        .iter()
+        .filter(|o| o.category == Category::MobilityAid)
+        .filter(|o| o.footprint.is_some_and(|f| f.rect().distance_to(p) < 0.5))
+        .map(|o| o.id.clone())
+        .collect()
+}
+
+fn check_route(ctx: &Ctx<'_>, r: &Route) -> Option<Candidate> {
+    let cover = [r.from, r.to];
+    let grid = build_grid(
+        ctx.scene,
+        &GridRequest {
+            exclude: &r.exclude,
+            cover: &cover,
+            ..GridRequest::default()
+        },
+        DEFAULT_RESOLUTION_M,
+    );
+    let field = DistanceField::of(&grid);
+    let straight = r.from.distance(r.to);
+    let seg = Segment {
+        from: r.from,
+        to: r.to,
+    };
+    let subject = format!("route-{}", r.who);
+    let location = Location {
+        floor_m: Some(r.from.lerp(r.to, 0.5)),
+        ..Location::default()
+    };
+    let region = Region::Polygon(seg.corridor(2.0 * r.radius_m));
+    let radius_q = Quantity::new("body radius", r.radius_m, "m");
+    match plan_path(&field, r.from, r.to, r.radius_m) {
+        Ok(p) => {
+            let tight = r.radius_m + TIGHT_MARGIN_M;
+            let detour = straight > 0.0 && p.length_m > DETOUR_FACTOR * straight;
+            if p.min_clearance_m >= tight && !detour {
+                return None;
+            }
+            let f = if detour {
+                finding(
+                    RuleId::ComplexRoute,
+                    Quantity::new("route length", p.length_m, "m"),
+                    ">",
+                    Some(Quantity::new("2 x straight line", DETOUR_FACTOR * straight, "m")),
+                    format!(
+                        "the {}'s route is {:.1} m against {:.1} m in a straight line",
+                        r.who, p.length_m, straight
+                    ),
+                )
+            } else {
+                finding(
+                    RuleId::ComplexRoute,
+                    Quantity::new("min clearance", p.min_clearance_m, "m"),
+                    "<",
+                    Some(Quantity::new("body radius + margin", tight, "m")),
+                    format!(
+                        "the {}'s route leaves {:.2} m to the nearest obstacle at ({:.1}, {:.1}) m",
+                        r.who, p.min_clearance_m, p.narrowest_at.x_m, p.narrowest_at.y_m
+                    ),
+                )
+            };
+            Some(Candidate {
+                category: RiskCategory::NavigationFeasibility,
+                subject,
+                findings: vec![f],
+                severity: 0.5,
+                severity_reason: "Medium: complex but feasible manoeuvres",
+                region,
+                location,
+                floor: None,
+                description: format!("The {}'s route is tight or long but feasible", r.who),
+            })
+        }
+        Err(e) => {
+            // Would it be feasible once movable objects are out of the way?
+            let movable: Vec<Id> = ctx
+                .scene
+                .objects
+                .iter()
+                .filter(|o| {
+                    matches!(
+                        o.category,
+                        Category::Furniture | Category::Obstacle | Category::Clutter
+                    )
+                })
+                .map(|o| o.id.clone())
+                .chain(r.exclude.iter().cloned())
+                .collect();
+            let cleared = build_grid(
+                ctx.scene,
+                &GridRequest {
+                    exclude: &movable,
+                    cover: &cover,
+                    ..GridRequest::default()
+                },
+                DEFAULT_RESOLUTION_M,
+            );
+            let feasible_after = plan_path(&DistanceField::of(&cleared), r.from, r.to, r.radius_m).is_ok();
+            let (rule, severity, reason, desc) = if feasible_after {
+                (
+                    RuleId::RouteNeedsClearing,
+                    0.5,
+                    "Medium: complex but feasible manoeuvres (the route must be cleared first)",
+                    format!("The {}'s route is blocked by movable objects", r.who),
+                )
+            } else {
+                (
+                    RuleId::NoRoute,
+                    0.9,
+                    "High: no feasible route without intervention",
+                    format!("There is no route for the {} without a person's help", r.who),
+                )
+            };
+            Some(Candidate {
+                category: RiskCategory::NavigationFeasibility,
+                subject,
+                findings: vec![finding(
+                    rule,
+                    radius_q,
+                    "does not fit",
+                    None,
+                    format!("{e}{}", if feasible_after { "; it would once movable objects are cleared" } else { "" }),
+                )],
+                severity,
+                severity_reason: reason,
+                region,
+                location,
+                floor: None,
+                description: desc,
+            })
+        }
+    }
+}
