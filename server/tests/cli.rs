@@ -1,0 +1,135 @@
+//! `mars analyze` as a user runs it: real binary, real files, exit codes and
+//! messages that say what is wrong and where.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn mars(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_mars"))
+        .args(args)
+        .output()
+        .expect("run mars")
+}
+
+fn fixture(name: &str) -> String {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../tests/fixtures")
+        .join(name)
+        .to_string_lossy()
+        .into_owned()
+}
+
+fn temp_file(name: &str, content: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("mars-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let p = dir.join(name);
+    std::fs::write(&p, content).expect("write temp file");
+    p
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn analyze_prints_the_full_report_as_json() {
+    let o = mars(&["analyze", &fixture("doorway-blocked-by-chair.json"), "--profile", "wheelchair"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON on stdout");
+    assert_eq!(v["schema"], "mars.report/1");
+    assert_eq!(v["risks"]["risks"][0]["id"], "obstruction:door-1");
+    assert_eq!(v["risks"]["risks"][0]["level"], "high");
+    assert!(v["iterations"].as_array().is_some_and(|a| !a.is_empty()));
+    assert_eq!(v["outcome"]["status"], "accepted");
+    assert!(v["alerts"].as_array().is_some_and(|a| !a.is_empty()));
+}
+
+#[test]
+fn summary_is_short_and_human() {
+    let o = mars(&["analyze", &fixture("person-lying-on-floor.json"), "--summary"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("[High"), "{text}");
+    assert!(text.contains("lying on the floor"), "{text}");
+    assert!(text.contains("awaiting caregiver approval"), "{text}");
+    assert!(text.lines().count() < 40);
+}
+
+#[test]
+fn ablation_flags_say_what_was_skipped() {
+    let o = mars(&["analyze", &fixture("clear-room.json"), "--no-evaluation", "--summary"]);
+    assert!(o.status.success());
+    assert!(String::from_utf8_lossy(&o.stdout).contains("skipped evaluation"));
+}
+
+#[test]
+fn profile_and_robot_files_are_read() {
+    let profile = temp_file(
+        "tight.json",
+        r#"{"name": "tight", "thresholds": {"passage_width_m": 1.5}}"#,
+    );
+    let o = mars(&["analyze", &fixture("clear-room.json"), "--profile", profile.to_str().expect("path")]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    assert_eq!(v["profile"]["name"], "tight");
+    // The 1.2 m walkway is now narrower than tau_w 1.5 m.
+    assert_eq!(v["risks"]["risks"][0]["id"], "obstruction:walkway-1");
+}
+
+#[test]
+fn malformed_json_names_line_and_column() {
+    let p = temp_file("broken.json", "{\"objects\": [\n  {\"id\": \"a\",,}\n]}");
+    let o = mars(&["analyze", p.to_str().expect("path")]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = stderr(&o);
+    assert!(e.contains("line 2"), "{e}");
+    assert!(e.contains("broken.json"), "{e}");
+}
+
+#[test]
+fn negative_width_names_the_field() {
+    let text = std::fs::read_to_string(fixture("doorway-blocked-by-chair.json"))
+        .expect("fixture")
+        .replace("\"width_m\": 0.3,", "\"width_m\": -0.3,");
+    let p = temp_file("negative.json", &text);
+    let o = mars(&["analyze", p.to_str().expect("path")]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = stderr(&o);
+    assert!(e.contains("passages[0].width_m"), "{e}");
+    assert!(e.contains("-0.3"), "{e}");
+}
+
+#[test]
+fn unknown_profile_lists_the_presets() {
+    let o = mars(&["analyze", &fixture("clear-room.json"), "--profile", "astronaut"]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = stderr(&o);
+    assert!(e.contains("astronaut") && e.contains("wheelchair"), "{e}");
+}
+
+#[test]
+fn bad_weights_in_a_profile_file_are_refused() {
+    let p = temp_file("weights.json", r#"{"risk_weights": {"severity": 0.5, "urgency": 0.4}}"#);
+    let o = mars(&["analyze", &fixture("clear-room.json"), "--profile", p.to_str().expect("path")]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = stderr(&o);
+    assert!(e.contains("risk_weights") && e.contains("sum to 1"), "{e}");
+}
+
+#[test]
+fn missing_scene_file_is_a_clear_error() {
+    let o = mars(&["analyze", "/nonexistent/scene.json"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("/nonexistent/scene.json"));
+}
+
+#[test]
+fn dangling_reference_is_refused() {
+    let text = std::fs::read_to_string(fixture("doorway-blocked-by-chair.json"))
+        .expect("fixture")
+        .replace("\"obstacles\": [\"chair-1\"]", "\"obstacles\": [\"sofa-9\"]");
+    let p = temp_file("dangling.json", &text);
+    let o = mars(&["analyze", p.to_str().expect("path")]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("sofa-9"), "{}", stderr(&o));
+}
