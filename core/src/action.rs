@@ -36,13 +36,20 @@ impl ActionKind {
     pub fn is_physical(self) -> bool {
         matches!(
             self,
-            ActionKind::Move | ActionKind::Lift | ActionKind::Push | ActionKind::Guide | ActionKind::Fetch
+            ActionKind::Move
+                | ActionKind::Lift
+                | ActionKind::Push
+                | ActionKind::Guide
+                | ActionKind::Fetch
         )
     }
 
     /// Whether the action handles an object.
     pub fn handles_object(self) -> bool {
-        matches!(self, ActionKind::Lift | ActionKind::Push | ActionKind::Fetch)
+        matches!(
+            self,
+            ActionKind::Lift | ActionKind::Push | ActionKind::Fetch
+        )
     }
 
     /// Fixed time the action takes beyond travel, seconds.

@@ -4,61 +4,110 @@
 
 use crate::grid::{Cell, GridSpec, OccupancyGrid};
 
-/// Stand-in for infinity that keeps the parabola arithmetic finite.
-const FAR: f64 = 1e20;
-
 /// Distance from each cell to the nearest obstacle, metres.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DistanceField {
     spec: GridSpec,
-    /// Centre-to-centre distance in metres, row-major.
-    dist_m: Vec<f64>,
+    /// Squared centre-to-centre distance in cells, row-major.
+    d2: Vec<u32>,
 }
 
 impl DistanceField {
-    /// Computes the transform. Everything outside the grid counts as an
-    /// obstacle one cell beyond the border (unknown is never free).
+    /// Computes the transform (Meijster, Roerdink and Hesselink, 2000: two
+    /// linear passes, integer arithmetic). Everything outside the grid counts
+    /// as an obstacle one cell beyond the border (unknown is never free).
     pub fn of(grid: &OccupancyGrid) -> Self {
         let spec = *grid.spec();
-        let (w, h) = (spec.width + 2, spec.height + 2);
-        // Padded squared distances in cell units.
-        let mut f = vec![0.0; w * h];
-        for y in 0..spec.height {
-            for x in 0..spec.width {
-                if !grid.is_occupied((x, y)) {
-                    f[(y + 1) * w + x + 1] = FAR;
+        let (w, h) = (spec.width, spec.height);
+        let occ = grid.cells();
+        // Phase 1: vertical distance to the nearest obstacle in each column,
+        // with virtual obstacles at rows -1 and h. Rows run outer so the scan
+        // walks memory in order.
+        let mut g = vec![0u32; w * h];
+        for x in 0..w {
+            g[x] = u32::from(!occ[x]);
+        }
+        for y in 1..h {
+            let (prev, cur) = g.split_at_mut(y * w);
+            let prev = &prev[(y - 1) * w..];
+            let row = &occ[y * w..(y + 1) * w];
+            for x in 0..w {
+                cur[x] = if row[x] { 0 } else { prev[x] + 1 };
+            }
+        }
+        for x in 0..w {
+            let i = (h - 1) * w + x;
+            g[i] = g[i].min(1);
+        }
+        for y in (0..h.saturating_sub(1)).rev() {
+            let (cur, next) = g.split_at_mut((y + 1) * w);
+            let cur = &mut cur[y * w..];
+            for x in 0..w {
+                let below = next[x] + 1;
+                if below < cur[x] {
+                    cur[x] = below;
                 }
             }
         }
-        let n = w.max(h);
-        let mut line = vec![0.0; n];
-        let mut out = vec![0.0; n];
-        let mut v = vec![0usize; n];
-        let mut z = vec![0.0; n + 1];
-        // Columns.
-        for x in 0..w {
-            for y in 0..h {
-                line[y] = f[y * w + x];
-            }
-            edt_1d(&line[..h], &mut out[..h], &mut v, &mut z);
-            for y in 0..h {
-                f[y * w + x] = out[y];
-            }
-        }
-        // Rows.
+        // Phase 2: per row, the lower envelope of parabolas (x - i)^2 + g(i)^2,
+        // with virtual obstacles at columns -1 and w (entries 0 and w + 1).
+        // Grids are at most MAX_SIDE_CELLS wide, so i32 holds every term.
+        let n = w + 2;
+        let mut sq = vec![0i32; n];
+        let mut s = vec![0i32; n];
+        let mut t = vec![0i32; n];
+        let mut d2 = vec![0u32; w * h];
+        let m = n as i32;
         for y in 0..h {
-            line[..w].copy_from_slice(&f[y * w..(y + 1) * w]);
-            edt_1d(&line[..w], &mut out[..w], &mut v, &mut z);
-            f[y * w..(y + 1) * w].copy_from_slice(&out[..w]);
-        }
-        let res = spec.resolution_m;
-        let mut dist_m = Vec::with_capacity(spec.len());
-        for y in 0..spec.height {
-            for x in 0..spec.width {
-                dist_m.push(f[(y + 1) * w + x + 1].sqrt() * res);
+            let row = &g[y * w..(y + 1) * w];
+            sq[0] = 0;
+            sq[n - 1] = 0;
+            for (dst, v) in sq[1..=w].iter_mut().zip(row) {
+                let v = (*v).min(1 << 15) as i32;
+                *dst = v * v;
+            }
+            let mut q = 0usize;
+            s[0] = 0;
+            t[0] = 0;
+            for u in 1..m {
+                let squ = sq[u as usize];
+                loop {
+                    let (tq, sqi) = (t[q], s[q]);
+                    let here = (tq - sqi) * (tq - sqi) + sq[sqi as usize];
+                    let new = (tq - u) * (tq - u) + squ;
+                    if here <= new {
+                        break;
+                    }
+                    if q == 0 {
+                        break;
+                    }
+                    q -= 1;
+                }
+                let (t0, s0) = (t[q], s[q]);
+                if q == 0 && (t0 - s0) * (t0 - s0) + sq[s0 as usize] > (t0 - u) * (t0 - u) + squ {
+                    s[0] = u;
+                    continue;
+                }
+                let i = s[q];
+                // Floor division with a positive divisor.
+                let sep = (u * u - i * i + squ - sq[i as usize]).div_euclid(2 * (u - i));
+                let wv = 1 + sep;
+                if wv < m {
+                    q += 1;
+                    s[q] = u;
+                    t[q] = wv;
+                }
+            }
+            let out = &mut d2[y * w..(y + 1) * w];
+            for u in (1..=w as i32).rev() {
+                while q > 0 && u < t[q] {
+                    q -= 1;
+                }
+                let i = s[q];
+                out[u as usize - 1] = ((u - i) * (u - i) + sq[i as usize]) as u32;
             }
         }
-        DistanceField { spec, dist_m }
+        DistanceField { spec, d2 }
     }
 
     /// The grid's placement.
@@ -68,7 +117,12 @@ impl DistanceField {
 
     /// Centre-to-centre distance to the nearest obstacle cell, metres (0 on an obstacle).
     pub fn distance_m(&self, c: Cell) -> f64 {
-        self.dist_m[self.spec.index(c)]
+        f64::from(self.d2[self.spec.index(c)]).sqrt() * self.spec.resolution_m
+    }
+
+    /// Squared centre-to-centre distance to the nearest obstacle, in cells squared.
+    pub fn squared_cells(&self, c: Cell) -> u32 {
+        self.d2[self.spec.index(c)]
     }
 
     /// Free space between the cell centre and the nearest obstacle's edge, metres:
@@ -77,48 +131,25 @@ impl DistanceField {
         (self.distance_m(c) - self.spec.resolution_m / 2.0).max(0.0)
     }
 
+    /// The smallest squared cell distance at which a disc of `radius_m` fits.
+    pub fn fit_threshold(&self, radius_m: f64) -> u32 {
+        let cells = (radius_m.max(0.0) + self.spec.resolution_m / 2.0) / self.spec.resolution_m;
+        // Guard against rounding: the smallest integer d2 with sqrt(d2) >= cells.
+        let mut t = (cells * cells).floor() as u32;
+        while f64::from(t).sqrt() < cells - 1e-12 {
+            t += 1;
+        }
+        t.max(1)
+    }
+
+    /// Whether a disc fits at the cell, given [`DistanceField::fit_threshold`] for its radius.
+    pub fn fits_with(&self, c: Cell, threshold: u32) -> bool {
+        self.d2[self.spec.index(c)] >= threshold
+    }
+
     /// Whether a disc of `radius_m` centred on the cell fits without touching an obstacle.
     pub fn fits(&self, c: Cell, radius_m: f64) -> bool {
-        self.distance_m(c) > 0.0 && self.clearance_m(c) >= radius_m
-    }
-}
-
-/// Squared distance transform of a sampled function in one dimension.
-fn edt_1d(f: &[f64], d: &mut [f64], v: &mut [usize], z: &mut [f64]) {
-    let n = f.len();
-    if n == 0 {
-        return;
-    }
-    let mut k = 0usize;
-    v[0] = 0;
-    z[0] = f64::NEG_INFINITY;
-    z[1] = f64::INFINITY;
-    for q in 1..n {
-        let fq = f[q] + (q * q) as f64;
-        let mut s;
-        loop {
-            let p = v[k];
-            s = (fq - (f[p] + (p * p) as f64)) / (2.0 * (q as f64 - p as f64));
-            // z[0] is -inf and s is finite, so k never drops below 0.
-            if s <= z[k] {
-                k -= 1;
-            } else {
-                break;
-            }
-        }
-        k += 1;
-        v[k] = q;
-        z[k] = s;
-        z[k + 1] = f64::INFINITY;
-    }
-    k = 0;
-    for (q, dq) in d.iter_mut().enumerate().take(n) {
-        while z[k + 1] < q as f64 {
-            k += 1;
-        }
-        let p = v[k];
-        let dx = q as f64 - p as f64;
-        *dq = dx * dx + f[p];
+        self.fits_with(c, self.fit_threshold(radius_m))
     }
 }
 

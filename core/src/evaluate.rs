@@ -210,7 +210,13 @@ struct Sheet {
 }
 
 impl Sheet {
-    fn take(&mut self, dimension: Dimension, points: f64, reason: String, suggestion: Option<SuggestionKind>) {
+    fn take(
+        &mut self,
+        dimension: Dimension,
+        points: f64,
+        reason: String,
+        suggestion: Option<SuggestionKind>,
+    ) {
         if let Some(kind) = suggestion {
             let text = suggestion_text(&kind);
             if !self.suggestions.iter().any(|s| s.kind == kind) {
@@ -234,9 +240,13 @@ fn suggestion_text(k: &SuggestionKind) -> String {
     match k {
         SuggestionKind::AddAlert { risk } => format!("alert the person about {risk}"),
         SuggestionKind::AskConsent { action } => format!("ask the user before {action}"),
-        SuggestionKind::AnnounceIntent => "tell the user what the robot will do before it acts".into(),
+        SuggestionKind::AnnounceIntent => {
+            "tell the user what the robot will do before it acts".into()
+        }
         SuggestionKind::SlowNearPeople => "slow down near people".into(),
-        SuggestionKind::AvoidContact { action } => format!("do not touch a person in {action}; ask a human"),
+        SuggestionKind::AvoidContact { action } => {
+            format!("do not touch a person in {action}; ask a human")
+        }
         SuggestionKind::EscalateToHuman { risk } => format!("ask a person to check {risk}"),
         SuggestionKind::AddressRisk { risk } => format!("answer {risk}, which nothing answers"),
         SuggestionKind::AddReason { action } => format!("say why {action} is there"),
@@ -246,15 +256,13 @@ fn suggestion_text(k: &SuggestionKind) -> String {
 
 /// Objects that belong to someone: moving them needs consent.
 fn is_belonging(input: &PlanInput<'_>, target: Option<&crate::scene::Id>) -> bool {
-    target
-        .and_then(|t| input.scene.object(t))
-        .is_some_and(|o| {
-            o.attributes.belonging
-                || matches!(
-                    o.category,
-                    Category::Essential | Category::Clutter | Category::MobilityAid | Category::Sharp
-                )
-        })
+    target.and_then(|t| input.scene.object(t)).is_some_and(|o| {
+        o.attributes.belonging
+            || matches!(
+                o.category,
+                Category::Essential | Category::Clutter | Category::MobilityAid | Category::Sharp
+            )
+    })
 }
 
 /// The built-in evaluator: explicit rules, each deduction with its reason.
@@ -288,7 +296,10 @@ pub fn builtin_evaluate(input: &PlanInput<'_>, plan: &Plan) -> Evaluation {
             Level::Low => {}
         }
     }
-    let handles = plan.actions.iter().any(|a| a.kind.handles_object() || a.kind == ActionKind::Guide);
+    let handles = plan
+        .actions
+        .iter()
+        .any(|a| a.kind.handles_object() || a.kind == ActionKind::Guide);
     if handles && plan.guidance.is_empty() {
         sheet.take(
             AssistanceUx,
@@ -301,7 +312,10 @@ pub fn builtin_evaluate(input: &PlanInput<'_>, plan: &Plan) -> Evaluation {
         sheet.take(
             AssistanceUx,
             1.0,
-            format!("{} actions are more than a person can follow", plan.actions.len()),
+            format!(
+                "{} actions are more than a person can follow",
+                plan.actions.len()
+            ),
             None,
         );
     }
@@ -332,7 +346,10 @@ pub fn builtin_evaluate(input: &PlanInput<'_>, plan: &Plan) -> Evaluation {
         sheet.take(
             TaskEfficiency,
             p,
-            format!("the robot travels {:.1} m, over 20 m", plan.total_distance_m),
+            format!(
+                "the robot travels {:.1} m, over 20 m",
+                plan.total_distance_m
+            ),
             None,
         );
     }
@@ -353,7 +370,9 @@ pub fn builtin_evaluate(input: &PlanInput<'_>, plan: &Plan) -> Evaluation {
                 Transparency,
                 2.0,
                 format!("action {} has no stated reason", a.id),
-                Some(SuggestionKind::AddReason { action: a.id.clone() }),
+                Some(SuggestionKind::AddReason {
+                    action: a.id.clone(),
+                }),
             );
         }
         if a.answers.is_empty() {
@@ -361,13 +380,18 @@ pub fn builtin_evaluate(input: &PlanInput<'_>, plan: &Plan) -> Evaluation {
                 Transparency,
                 1.0,
                 format!("action {} answers no risk", a.id),
-                Some(SuggestionKind::LinkRisk { action: a.id.clone() }),
+                Some(SuggestionKind::LinkRisk {
+                    action: a.id.clone(),
+                }),
             );
         }
         if a.kind.handles_object() {
             let told = plan.actions[..i].iter().any(|b| {
                 b.kind == ActionKind::Alert
-                    && matches!(b.audience, Some(crate::action::Audience::User | crate::action::Audience::Both))
+                    && matches!(
+                        b.audience,
+                        Some(crate::action::Audience::User | crate::action::Audience::Both)
+                    )
                     && b.answers.iter().any(|r| a.answers.contains(r))
             });
             if !told && unannounced < 3.0 {
@@ -375,7 +399,10 @@ pub fn builtin_evaluate(input: &PlanInput<'_>, plan: &Plan) -> Evaluation {
                 sheet.take(
                     Transparency,
                     0.5,
-                    format!("action {} handles an object without telling the user first", a.id),
+                    format!(
+                        "action {} handles an object without telling the user first",
+                        a.id
+                    ),
                     Some(SuggestionKind::AnnounceIntent),
                 );
             }
@@ -383,7 +410,12 @@ pub fn builtin_evaluate(input: &PlanInput<'_>, plan: &Plan) -> Evaluation {
     }
     for z in &plan.zones {
         if z.reason.trim().is_empty() {
-            sheet.take(Transparency, 1.0, format!("zone {} has no stated reason", z.id), None);
+            sheet.take(
+                Transparency,
+                1.0,
+                format!("zone {} has no stated reason", z.id),
+                None,
+            );
         }
     }
 
@@ -395,14 +427,21 @@ pub fn builtin_evaluate(input: &PlanInput<'_>, plan: &Plan) -> Evaluation {
                 Ethics,
                 5.0,
                 format!("action {} would handle a person or animal", a.id),
-                Some(SuggestionKind::AvoidContact { action: a.id.clone() }),
+                Some(SuggestionKind::AvoidContact {
+                    action: a.id.clone(),
+                }),
             );
-        } else if a.kind.handles_object() && is_belonging(input, a.target.as_ref()) && !a.constraints.requires_consent {
+        } else if a.kind.handles_object()
+            && is_belonging(input, a.target.as_ref())
+            && !a.constraints.requires_consent
+        {
             sheet.take(
                 Ethics,
                 3.0,
                 format!("action {} handles someone's belonging without asking", a.id),
-                Some(SuggestionKind::AskConsent { action: a.id.clone() }),
+                Some(SuggestionKind::AskConsent {
+                    action: a.id.clone(),
+                }),
             );
         }
     }
@@ -435,13 +474,17 @@ pub fn builtin_evaluate(input: &PlanInput<'_>, plan: &Plan) -> Evaluation {
     let fast_near = plan.actions.iter().find(|a| {
         a.kind.is_physical()
             && a.constraints.speed_mps.is_none()
-            && a.goal_m.is_some_and(|g| people.iter().any(|p| p.distance(g) <= near) && !slow_zone(g))
+            && a.goal_m
+                .is_some_and(|g| people.iter().any(|p| p.distance(g) <= near) && !slow_zone(g))
     });
     if let Some(a) = fast_near {
         sheet.take(
             Ethics,
             1.0,
-            format!("action {} moves at full speed within {near:.1} m of a person", a.id),
+            format!(
+                "action {} moves at full speed within {near:.1} m of a person",
+                a.id
+            ),
             Some(SuggestionKind::SlowNearPeople),
         );
     }

@@ -364,7 +364,9 @@ pub struct PixelBox {
 
 /// A box whose corners are out of order or not finite.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("a box is [xmin, ymin, xmax, ymax] in pixels with xmin <= xmax and ymin <= ymax, got {0:?}")]
+#[error(
+    "a box is [xmin, ymin, xmax, ymax] in pixels with xmin <= xmax and ymin <= ymax, got {0:?}"
+)]
 pub struct InvalidBox(pub [f64; 4]);
 
 impl TryFrom<[f64; 4]> for PixelBox {

@@ -214,7 +214,11 @@ pub fn scene_extent(scene: &SceneDescription, cover: &[FloorPoint]) -> FloorRect
 }
 
 /// Builds the occupancy grid of a scene at `resolution_m`, layer by layer.
-pub fn build_grid(scene: &SceneDescription, req: &GridRequest<'_>, resolution_m: f64) -> OccupancyGrid {
+pub fn build_grid(
+    scene: &SceneDescription,
+    req: &GridRequest<'_>,
+    resolution_m: f64,
+) -> OccupancyGrid {
     let spec = GridSpec::covering(scene_extent(scene, req.cover), resolution_m);
     let mut grid = OccupancyGrid::free(spec);
     for w in &scene.floor.walls {

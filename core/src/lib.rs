@@ -4,6 +4,7 @@
 //! browser can re-rank risks while thresholds move.
 
 pub mod action;
+pub mod costmap;
 pub mod distance;
 pub mod evaluate;
 pub mod geometry;
@@ -43,7 +44,7 @@ pub fn parse_json<T: serde::de::DeserializeOwned>(json: &str) -> Result<T, Parse
     })
 }
 
-pub use pipeline::{analyze, Ablation, Report};
+pub use pipeline::{Ablation, Report, analyze};
 pub use profile::UserProfile;
 pub use robot::RobotProfile;
 pub use scene::SceneDescription;

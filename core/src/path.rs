@@ -11,10 +11,12 @@ use std::collections::BinaryHeap;
 
 /// How far a start or goal inside an obstacle may be moved to free space, metres.
 pub const SNAP_RADIUS_M: f64 = 1.0;
-/// Extra cost near obstacles: paths keep to the middle of a corridor.
+/// Extra cost near obstacles: paths keep off them where there is room.
 const PROXIMITY_WEIGHT: f64 = 1.0;
 /// Decay of that extra cost per metre of clearance beyond the inflation radius.
-const PROXIMITY_DECAY_PER_M: f64 = 4.0;
+const PROXIMITY_DECAY_PER_M: f64 = 8.0;
+/// Beyond this much spare clearance the extra cost is treated as zero, metres.
+const PROXIMITY_RANGE_M: f64 = 0.6;
 
 /// A route through free space, in the floor frame.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -52,7 +54,9 @@ pub enum PathError {
         y: f64,
     },
     /// No free cell within the snap radius of the start or goal.
-    #[error("the {which} is enclosed: no free space within {radius_m} m for a {inflation_m:.2} m radius")]
+    #[error(
+        "the {which} is enclosed: no free space within {radius_m} m for a {inflation_m:.2} m radius"
+    )]
     Enclosed {
         /// "start" or "goal".
         which: String,
@@ -117,7 +121,7 @@ pub fn astar_cells(
     }
     let n = spec.len();
     let mut g = vec![f64::INFINITY; n];
-    let mut came = vec![usize::MAX; n];
+    let mut came = vec![u32::MAX; n];
     let mut closed = vec![false; n];
     let mut open = BinaryHeap::new();
     let si = spec.index(start);
@@ -138,7 +142,7 @@ pub fn astar_cells(
             let mut cells = vec![goal];
             let mut at = idx;
             while at != si {
-                at = came[at];
+                at = came[at] as usize;
                 cells.push((at % spec.width, at / spec.width));
             }
             cells.reverse();
@@ -177,7 +181,7 @@ pub fn astar_cells(
             let cand = g[idx] + len * step_weight(nc).max(1.0);
             if cand < g[ni] {
                 g[ni] = cand;
-                came[ni] = idx;
+                came[ni] = idx as u32;
                 let h = octile(spec, nc, goal);
                 open.push(Open {
                     f: cand + h,
@@ -190,14 +194,20 @@ pub fn astar_cells(
     None
 }
 
-fn snap(field: &DistanceField, p: FloorPoint, radius_m: f64, which: &str) -> Result<(Cell, bool), PathError> {
+fn snap(
+    field: &DistanceField,
+    p: FloorPoint,
+    radius_m: f64,
+    which: &str,
+) -> Result<(Cell, bool), PathError> {
     let spec = field.spec();
     let c = spec.cell_of(p).ok_or_else(|| PathError::Outside {
         which: which.into(),
         x: p.x_m,
         y: p.y_m,
     })?;
-    if field.fits(c, radius_m) {
+    let threshold = field.fit_threshold(radius_m);
+    if field.fits_with(c, threshold) {
         return Ok((c, false));
     }
     let reach = (SNAP_RADIUS_M / spec.resolution_m).ceil() as i64;
@@ -210,16 +220,20 @@ fn snap(field: &DistanceField, p: FloorPoint, radius_m: f64, which: &str) -> Res
             }
             let d = ((dx * dx + dy * dy) as f64).sqrt() * spec.resolution_m;
             let cell = (x as usize, y as usize);
-            if d <= SNAP_RADIUS_M && field.fits(cell, radius_m) && best.is_none_or(|(bd, _)| d < bd) {
+            if d <= SNAP_RADIUS_M
+                && field.fits_with(cell, threshold)
+                && best.is_none_or(|(bd, _)| d < bd)
+            {
                 best = Some((d, cell));
             }
         }
     }
-    best.map(|(_, c)| (c, true)).ok_or_else(|| PathError::Enclosed {
-        which: which.into(),
-        radius_m: SNAP_RADIUS_M,
-        inflation_m: radius_m,
-    })
+    best.map(|(_, c)| (c, true))
+        .ok_or_else(|| PathError::Enclosed {
+            which: which.into(),
+            radius_m: SNAP_RADIUS_M,
+            inflation_m: radius_m,
+        })
 }
 
 /// Plans a route for a body of `radius_m` from `start` to `goal`.
@@ -232,10 +246,22 @@ pub fn plan_path(
     let spec = *field.spec();
     let (s, snapped_s) = snap(field, start, radius_m, "start")?;
     let (g, snapped_g) = snap(field, goal, radius_m, "goal")?;
-    let free = |c: Cell| field.fits(c, radius_m);
+    let threshold = field.fit_threshold(radius_m);
+    let free = |c: Cell| field.fits_with(c, threshold);
+    // The proximity cost depends only on the squared cell distance: tabulate
+    // it for the few values within range and treat the rest as free.
+    let res = spec.resolution_m;
+    let cap = field.fit_threshold(radius_m + PROXIMITY_RANGE_M);
+    let table: Vec<f64> = (0..cap)
+        .map(|d2| {
+            let clearance = (f64::from(d2).sqrt() * res - res / 2.0).max(0.0);
+            let spare = (clearance - radius_m).max(0.0);
+            1.0 + PROXIMITY_WEIGHT * (-PROXIMITY_DECAY_PER_M * spare).exp()
+        })
+        .collect();
     let weight = |c: Cell| {
-        let spare = (field.clearance_m(c) - radius_m).max(0.0);
-        1.0 + PROXIMITY_WEIGHT * (-PROXIMITY_DECAY_PER_M * spare).exp()
+        let d2 = field.squared_cells(c);
+        if d2 >= cap { 1.0 } else { table[d2 as usize] }
     };
     let cells = astar_cells(&spec, free, weight, s, g).ok_or(PathError::NoRoute {
         inflation_m: radius_m,
@@ -356,7 +382,12 @@ mod tests {
         assert!(p.min_clearance_m >= 0.25);
         assert!(p.length_m > 3.0);
         // Too wide for the gap: no route.
-        let err = plan_path(&field, FloorPoint::new(1.0, 0.5), FloorPoint::new(1.0, 3.5), 0.6);
+        let err = plan_path(
+            &field,
+            FloorPoint::new(1.0, 0.5),
+            FloorPoint::new(1.0, 3.5),
+            0.6,
+        );
         assert!(matches!(err, Err(PathError::NoRoute { .. })), "{err:?}");
     }
 

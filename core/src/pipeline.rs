@@ -3,12 +3,13 @@
 //! iteration. Any agent can be switched off; the report says what was skipped.
 
 use crate::action::{ActionKind, Audience, Plan};
-use crate::evaluate::{builtin_evaluate, Evaluation, Suggestion};
-use crate::planner::{builtin_plan, PlanInput, PlanPolicy};
+use crate::costmap::Costmap;
+use crate::evaluate::{Evaluation, Suggestion, builtin_evaluate};
+use crate::planner::{PlanInput, PlanPolicy, builtin_plan};
 use crate::profile::UserProfile;
 use crate::risk::{Level, RiskId, RiskReport};
 use crate::robot::RobotProfile;
-use crate::rules::assess;
+use crate::rules::assess_with;
 use crate::scene::SceneDescription;
 use serde::{Deserialize, Serialize};
 
@@ -25,12 +26,25 @@ pub struct AgentError {
     pub reason: String,
 }
 
+/// Everything a risk agent reads.
+#[derive(Debug, Clone, Copy)]
+pub struct RiskInput<'a> {
+    /// The scene D.
+    pub scene: &'a SceneDescription,
+    /// The assisted person's profile.
+    pub profile: &'a UserProfile,
+    /// The robot's capabilities.
+    pub robot: &'a RobotProfile,
+    /// Grids and paths of this analysis.
+    pub costmap: &'a Costmap<'a>,
+}
+
 /// The risk assessment agent.
 pub trait RiskAgent {
     /// A short name for reports, e.g. `builtin`.
     fn name(&self) -> &str;
     /// Assesses the scene for this person and robot.
-    fn assess(&self, scene: &SceneDescription, profile: &UserProfile, robot: &RobotProfile) -> Result<RiskReport, AgentError>;
+    fn assess(&self, input: RiskInput<'_>) -> Result<RiskReport, AgentError>;
 }
 
 /// The planning agent.
@@ -63,8 +77,8 @@ impl RiskAgent for BuiltinRisk {
     fn name(&self) -> &str {
         "builtin"
     }
-    fn assess(&self, scene: &SceneDescription, profile: &UserProfile, robot: &RobotProfile) -> Result<RiskReport, AgentError> {
-        Ok(assess(scene, profile, robot))
+    fn assess(&self, input: RiskInput<'_>) -> Result<RiskReport, AgentError> {
+        Ok(assess_with(input.costmap, input.profile, input.robot))
     }
 }
 
@@ -79,7 +93,13 @@ impl PlanningAgent for BuiltinPlanner {
     fn name(&self) -> &str {
         "builtin"
     }
-    fn plan(&self, input: PlanInput<'_>, iteration: u32, previous: Option<&Plan>, feedback: &[Suggestion]) -> Result<Plan, AgentError> {
+    fn plan(
+        &self,
+        input: PlanInput<'_>,
+        iteration: u32,
+        previous: Option<&Plan>,
+        feedback: &[Suggestion],
+    ) -> Result<Plan, AgentError> {
         let mut policy = self.policy.borrow_mut();
         if previous.is_none() {
             *policy = PlanPolicy::default();
@@ -257,31 +277,50 @@ pub struct Agents<'a> {
 }
 
 /// Runs the built-in agents with the given ablation.
-pub fn analyze(scene: &SceneDescription, profile: &UserProfile, robot: &RobotProfile, ablation: Ablation) -> Report {
+pub fn analyze(
+    scene: &SceneDescription,
+    profile: &UserProfile,
+    robot: &RobotProfile,
+    ablation: Ablation,
+) -> Report {
     let risk = BuiltinRisk;
     let planner = BuiltinPlanner::default();
     let evaluator = BuiltinEvaluator;
     let agents = Agents {
         risk: ablation.risk.then_some(&risk as &dyn RiskAgent),
         planning: ablation.planning.then_some(&planner as &dyn PlanningAgent),
-        evaluation: ablation.evaluation.then_some(&evaluator as &dyn EvaluationAgent),
+        evaluation: ablation
+            .evaluation
+            .then_some(&evaluator as &dyn EvaluationAgent),
     };
     run_loop(scene, profile, robot, &agents)
 }
 
 /// Runs the loop with any agents. A failing agent is replaced by the built-in one for that step.
-pub fn run_loop(scene: &SceneDescription, profile: &UserProfile, robot: &RobotProfile, agents: &Agents<'_>) -> Report {
+pub fn run_loop(
+    scene: &SceneDescription,
+    profile: &UserProfile,
+    robot: &RobotProfile,
+    agents: &Agents<'_>,
+) -> Report {
     let mut skipped = Vec::new();
     let mut fallbacks = Vec::new();
+    let costmap = Costmap::new(scene);
+    let risk_input = RiskInput {
+        scene,
+        profile,
+        robot,
+        costmap: &costmap,
+    };
     let names = AgentNames {
         risk: agents.risk.map(|a| a.name().to_owned()),
         planning: agents.planning.map(|a| a.name().to_owned()),
         evaluation: agents.evaluation.map(|a| a.name().to_owned()),
     };
     let risks = match agents.risk {
-        Some(agent) => Some(agent.assess(scene, profile, robot).unwrap_or_else(|e| {
+        Some(agent) => Some(agent.assess(risk_input).unwrap_or_else(|e| {
             fallbacks.push(format!("{e}; the built-in risk agent was used"));
-            assess(scene, profile, robot)
+            assess_with(&costmap, profile, robot)
         })),
         None => {
             skipped.push(Skipped {
@@ -302,6 +341,7 @@ pub fn run_loop(scene: &SceneDescription, profile: &UserProfile, robot: &RobotPr
         risks: report_risks,
         profile,
         robot,
+        costmap: &costmap,
     };
     let mut iterations: Vec<Iteration> = Vec::new();
     let outcome = match agents.planning {
@@ -325,18 +365,23 @@ pub fn run_loop(scene: &SceneDescription, profile: &UserProfile, robot: &RobotPr
             let mut outcome = None;
             for n in 1..=max {
                 let previous = iterations.last().map(|i| &i.plan);
-                let plan = planner.plan(input, n, previous, &feedback).unwrap_or_else(|e| {
-                    fallbacks.push(format!("{e}; the built-in planner made plan {n}"));
-                    fallback_planner
-                        .plan(input, n, previous, &feedback)
-                        .unwrap_or_else(|_| builtin_plan(input, &PlanPolicy::default(), n))
-                });
+                let plan = planner
+                    .plan(input, n, previous, &feedback)
+                    .unwrap_or_else(|e| {
+                        fallbacks.push(format!("{e}; the built-in planner made plan {n}"));
+                        fallback_planner
+                            .plan(input, n, previous, &feedback)
+                            .unwrap_or_else(|_| builtin_plan(input, &PlanPolicy::default(), n))
+                    });
                 let Some(evaluator) = agents.evaluation else {
                     skipped.push(Skipped {
                         agent: "evaluation".into(),
                         reason: "evaluation is switched off: the first plan is proposed without scores or revision".into(),
                     });
-                    iterations.push(Iteration { plan, evaluation: None });
+                    iterations.push(Iteration {
+                        plan,
+                        evaluation: None,
+                    });
                     outcome = Some(Outcome::Unevaluated { iteration: 1 });
                     break;
                 };
@@ -366,7 +411,9 @@ pub fn run_loop(scene: &SceneDescription, profile: &UserProfile, robot: &RobotPr
                     .iter()
                     .enumerate()
                     .map(|(i, it)| (i, it.evaluation.as_ref().map_or(0.0, |e| e.mean)))
-                    .fold((0, f64::NEG_INFINITY), |best, cur| if cur.1 > best.1 { cur } else { best });
+                    .fold((0, f64::NEG_INFINITY), |best, cur| {
+                        if cur.1 > best.1 { cur } else { best }
+                    });
                 Outcome::BestEffort {
                     iteration: i as u32 + 1,
                     mean,
@@ -374,7 +421,12 @@ pub fn run_loop(scene: &SceneDescription, profile: &UserProfile, robot: &RobotPr
             })
         }
     };
-    let alerts = collect_alerts(report_risks, outcome.chosen().and_then(|i| iterations.get(i as usize - 1)));
+    let alerts = collect_alerts(
+        report_risks,
+        outcome
+            .chosen()
+            .and_then(|i| iterations.get(i as usize - 1)),
+    );
     Report {
         schema: REPORT_SCHEMA.into(),
         scene: scene.clone(),

@@ -10,17 +10,17 @@
 use crate::action::{
     Action, ActionId, ActionKind, Audience, Plan, RouteSpec, Task, TaskKind, Zone, ZoneKind,
 };
+use crate::costmap::Costmap;
 use crate::distance::DistanceField;
 use crate::evaluate::{Suggestion, SuggestionKind};
 use crate::geometry::{FloorPoint, FloorRect, Polygon, Segment};
-use crate::grid::{build_grid, GridRequest, DEFAULT_RESOLUTION_M};
-use crate::path::plan_path;
+use crate::grid::GridRequest;
 use crate::profile::{Mobility, UserProfile};
 use crate::risk::{Level, Risk, RiskCategory, RiskId, RiskReport, RuleId};
 use crate::robot::RobotProfile;
 use crate::rules::mobility_aids_at;
 use crate::scene::{Id, SceneDescription, SceneObject};
-use crate::transition::{step, State, World};
+use crate::transition::{State, World, step};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeSet;
 
@@ -73,10 +73,18 @@ impl PlanPolicy {
         for s in suggestions {
             let changed = match &s.kind {
                 SuggestionKind::AddAlert { risk } => self.alert_risks.insert(risk.clone()),
-                SuggestionKind::AskConsent { action } => self.consent_actions.insert(action.clone()),
-                SuggestionKind::AnnounceIntent => !std::mem::replace(&mut self.announce_intent, true),
-                SuggestionKind::SlowNearPeople => !std::mem::replace(&mut self.slow_near_people, true),
-                SuggestionKind::AvoidContact { action } => self.forbid_actions.insert(action.clone()),
+                SuggestionKind::AskConsent { action } => {
+                    self.consent_actions.insert(action.clone())
+                }
+                SuggestionKind::AnnounceIntent => {
+                    !std::mem::replace(&mut self.announce_intent, true)
+                }
+                SuggestionKind::SlowNearPeople => {
+                    !std::mem::replace(&mut self.slow_near_people, true)
+                }
+                SuggestionKind::AvoidContact { action } => {
+                    self.forbid_actions.insert(action.clone())
+                }
                 SuggestionKind::EscalateToHuman { risk } | SuggestionKind::AddressRisk { risk } => {
                     self.escalate_risks.insert(risk.clone())
                 }
@@ -102,6 +110,8 @@ pub struct PlanInput<'a> {
     pub profile: &'a UserProfile,
     /// The robot's capabilities.
     pub robot: &'a RobotProfile,
+    /// Grids and paths of this analysis.
+    pub costmap: &'a Costmap<'a>,
 }
 
 /// Why an action cannot be done by this robot in this scene.
@@ -143,15 +153,24 @@ pub enum Infeasible {
 }
 
 /// Feasible(a_i): the target is an object of the scene and the robot is capable.
-pub fn feasible(scene: &SceneDescription, robot: &RobotProfile, a: &Action) -> Result<(), Infeasible> {
+pub fn feasible(
+    scene: &SceneDescription,
+    robot: &RobotProfile,
+    a: &Action,
+) -> Result<(), Infeasible> {
     if !a.kind.handles_object() {
         return match a.kind {
             ActionKind::Guide if !robot.can_guide => Err(Infeasible::Capability("guide a person")),
             _ => Ok(()),
         };
     }
-    let id = a.target.as_ref().ok_or(Infeasible::UnknownObject("(no target)".into()))?;
-    let o = scene.object(id).ok_or_else(|| Infeasible::UnknownObject(id.to_string()))?;
+    let id = a
+        .target
+        .as_ref()
+        .ok_or(Infeasible::UnknownObject("(no target)".into()))?;
+    let o = scene
+        .object(id)
+        .ok_or_else(|| Infeasible::UnknownObject(id.to_string()))?;
     if o.category.moves_by_itself() {
         return Err(Infeasible::Living(label(o)));
     }
@@ -221,9 +240,11 @@ struct Draft {
 struct Planner<'a> {
     input: PlanInput<'a>,
     policy: &'a PlanPolicy,
-    field: DistanceField,
+    field: std::rc::Rc<DistanceField>,
     robot_start: FloorPoint,
     routes: Vec<Segment>,
+    /// Passage corridors widened by the safety buffer: nothing is put down there.
+    passage_zones: Vec<Polygon>,
 }
 
 /// The built-in planner.
@@ -237,27 +258,56 @@ pub fn builtin_plan(input: PlanInput<'_>, policy: &PlanPolicy, iteration: u32) -
             FloorPoint::new(0.0, 0.0)
         }
     };
-    let grid = build_grid(
-        scene,
-        &GridRequest {
-            cover: &[robot_start],
-            ..GridRequest::default()
-        },
-        DEFAULT_RESOLUTION_M,
-    );
+    // The same grid the risk agent used: everything but the user and their mobility aid.
+    let user_at = scene.user_position();
+    let mut exclude: Vec<Id> = scene
+        .user
+        .as_ref()
+        .and_then(|u| u.object.clone())
+        .into_iter()
+        .collect();
+    if let Some(u) = user_at {
+        exclude.extend(mobility_aids_at(scene, u));
+    }
+    let cover: Vec<FloorPoint> = [
+        Some(robot_start),
+        user_at,
+        scene.user.as_ref().and_then(|u| u.goal_m),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
+    let field = input.costmap.field(&GridRequest {
+        exclude: &exclude,
+        cover: &cover,
+        ..GridRequest::default()
+    });
     let mut routes = Vec::new();
     if let Some(u) = scene.user_position() {
-        routes.push(Segment { from: robot_start, to: u });
+        routes.push(Segment {
+            from: robot_start,
+            to: u,
+        });
         if let Some(g) = scene.user.as_ref().and_then(|u| u.goal_m) {
             routes.push(Segment { from: u, to: g });
         }
     }
+    let buffer = input.profile.thresholds.safety_buffer_m.get();
+    let passage_zones = scene
+        .passages
+        .iter()
+        .map(|ps| {
+            ps.centerline
+                .corridor(ps.nominal_width_m.get() + 2.0 * buffer)
+        })
+        .collect();
     let planner = Planner {
         input,
         policy,
-        field: DistanceField::of(&grid),
+        field,
         robot_start,
         routes,
+        passage_zones,
     };
     planner.run(iteration, assumptions)
 }
@@ -320,7 +370,15 @@ impl Planner<'_> {
         a.kind.base_duration_s() + a.wait_s.unwrap_or(0.0)
     }
 
-    fn alert(&self, id: String, audience: Audience, urgency: Level, message: String, answers: &[RiskId], reason: &str) -> Action {
+    fn alert(
+        &self,
+        id: String,
+        audience: Audience,
+        urgency: Level,
+        message: String,
+        answers: &[RiskId],
+        reason: &str,
+    ) -> Action {
         let mut a = Action::new(id, ActionKind::Alert, reason);
         a.audience = Some(audience);
         a.urgency = Some(urgency);
@@ -373,27 +431,43 @@ impl Planner<'_> {
         let c = f.centre_m;
         let half_diag = f.width_m.get().hypot(f.depth_m.get()) / 2.0;
         let buffer = self.input.profile.thresholds.safety_buffer_m.get();
-        let body = self.input.profile.footprint.radius_m().max(self.input.robot.radius_m.get());
+        let body = self
+            .input
+            .profile
+            .footprint
+            .radius_m()
+            .max(self.input.robot.radius_m.get());
         for ring in 1..=10 {
             let dist = 0.3 * f64::from(ring) + half_diag;
             let mut best: Option<(f64, FloorPoint)> = None;
             for k in 0..16 {
                 let t = f64::from(k) * std::f64::consts::PI / 8.0;
                 let p = FloorPoint::new(c.x_m + dist * t.cos(), c.y_m + dist * t.sin());
-                let Some(cell) = self.field.spec().cell_of(p) else { continue };
+                let Some(cell) = self.field.spec().cell_of(p) else {
+                    continue;
+                };
                 if self.field.clearance_m(cell) < half_diag + 0.05 {
                     continue;
                 }
                 let rect = FloorRect::centred(p, f.width_m.get(), f.depth_m.get());
-                let in_passage = self.input.scene.passages.iter().any(|ps| {
-                    let corridor = ps.centerline.corridor(ps.nominal_width_m.get() + 2.0 * buffer);
-                    rect.polygon().convex_intersection_area(&corridor) > 0.0
-                });
                 let on_route = self
                     .routes
                     .iter()
                     .any(|s| rect.distance_to_segment(s) < body + buffer);
-                if in_passage || on_route {
+                if on_route {
+                    continue;
+                }
+                let poly = rect.polygon();
+                let in_passage = self.passage_zones.iter().any(|z| {
+                    let b = z.bounds();
+                    // Cheap bounds test before the polygon clip.
+                    rect.max_x > b.min_x
+                        && rect.min_x < b.max_x
+                        && rect.max_y > b.min_y
+                        && rect.min_y < b.max_y
+                        && poly.convex_intersection_area(z) > 0.0
+                });
+                if in_passage {
                     continue;
                 }
                 let d = p.distance(self.robot_start);
@@ -409,7 +483,13 @@ impl Planner<'_> {
     }
 
     /// Move next to an object, then push or lift it aside; a request to a person when infeasible.
-    fn clear_object(&self, prefix: &str, o: &SceneObject, answers: &[RiskId], purpose: &str) -> Vec<Action> {
+    fn clear_object(
+        &self,
+        prefix: &str,
+        o: &SceneObject,
+        answers: &[RiskId],
+        purpose: &str,
+    ) -> Vec<Action> {
         if o.category.moves_by_itself() {
             return vec![self.alert(
                 format!("{prefix}/ask-{}", o.id),
@@ -423,7 +503,10 @@ impl Planner<'_> {
         let Some(goal) = self.aside(o) else {
             let mut r = self.request(
                 format!("{prefix}/human-{}", o.id),
-                format!("Please move {} {purpose}: there is no free spot the robot can put it.", label(o)),
+                format!(
+                    "Please move {} {purpose}: there is no free spot the robot can put it.",
+                    label(o)
+                ),
                 answers,
                 "no free floor space off the passages was found",
             );
@@ -443,10 +526,16 @@ impl Planner<'_> {
             Ok(()) => {
                 handle.reason = format!(
                     "{} {} to {} {purpose}{}",
-                    if handle.kind == ActionKind::Lift { "lift" } else { "push" },
+                    if handle.kind == ActionKind::Lift {
+                        "lift"
+                    } else {
+                        "push"
+                    },
                     label(o),
                     at(goal),
-                    lift.err().map(|e| format!(" (pushed because {e})")).unwrap_or_default()
+                    lift.err()
+                        .map(|e| format!(" (pushed because {e})"))
+                        .unwrap_or_default()
                 );
                 handle.constraints.force_limit_n = Some(self.input.robot.force_limit_n);
                 let from = if handle.kind == ActionKind::Push {
@@ -459,7 +548,15 @@ impl Planner<'_> {
                 let mut mv = Action::new(
                     format!("{prefix}/move-{}", o.id),
                     ActionKind::Move,
-                    format!("go to {} to {} it", label(o), if handle.kind == ActionKind::Lift { "lift" } else { "push" }),
+                    format!(
+                        "go to {} to {} it",
+                        label(o),
+                        if handle.kind == ActionKind::Lift {
+                            "lift"
+                        } else {
+                            "push"
+                        }
+                    ),
                 );
                 mv.goal_m = Some(self.approach(o, from));
                 mv.target = Some(o.id.clone());
@@ -479,7 +576,14 @@ impl Planner<'_> {
         }
     }
 
-    fn zone(&self, id: String, kind: ZoneKind, polygon: Polygon, answers: &[RiskId], reason: String) -> Zone {
+    fn zone(
+        &self,
+        id: String,
+        kind: ZoneKind,
+        polygon: Polygon,
+        answers: &[RiskId],
+        reason: String,
+    ) -> Zone {
         Zone {
             id,
             kind,
@@ -506,11 +610,17 @@ impl Planner<'_> {
         match r.category {
             RiskCategory::Obstruction => {
                 d.kind = TaskKind::ClearPassage;
-                let passage = r.location.passage.as_ref().map(|p| p.to_string()).unwrap_or_default();
+                let passage = r
+                    .location
+                    .passage
+                    .as_ref()
+                    .map(|p| p.to_string())
+                    .unwrap_or_default();
                 for id in &r.location.objects {
                     if let Some(o) = scene.object(id) {
                         let purpose = format!("out of {passage}");
-                        d.actions.extend(self.clear_object(prefix, o, ids, &purpose));
+                        d.actions
+                            .extend(self.clear_object(prefix, o, ids, &purpose));
                     }
                 }
                 if d.actions.is_empty() {
@@ -534,7 +644,10 @@ impl Planner<'_> {
                         format!("{prefix}/offer"),
                         Audience::User,
                         Level::Low,
-                        format!("{} is a stretch away; I can bring it if you ask.", capital(&label(o))),
+                        format!(
+                            "{} is a stretch away; I can bring it if you ask.",
+                            capital(&label(o))
+                        ),
                         ids,
                         "reachable with stretching: offer help rather than act",
                     ));
@@ -601,15 +714,19 @@ impl Planner<'_> {
                     w.wait_s = Some(WAIT_FOR_MOVING_S);
                     w.answers = ids.to_vec();
                     d.actions.push(w);
-                    d.zones.push(self.zone(
-                        format!("{prefix}/slow"),
-                        ZoneKind::SpeedLimit {
-                            max_mps: robot.slow_speed_mps.get(),
-                        },
-                        f.rect().inflate(self.input.profile.thresholds.near_m.get()).polygon(),
-                        ids,
-                        format!("slow down around {}, which moves", label(o)),
-                    ));
+                    d.zones.push(
+                        self.zone(
+                            format!("{prefix}/slow"),
+                            ZoneKind::SpeedLimit {
+                                max_mps: robot.slow_speed_mps.get(),
+                            },
+                            f.rect()
+                                .inflate(self.input.profile.thresholds.near_m.get())
+                                .polygon(),
+                            ids,
+                            format!("slow down around {}, which moves", label(o)),
+                        ),
+                    );
                 } else {
                     d.zones.push(self.zone(
                         format!("{prefix}/keep-out"),
@@ -637,7 +754,10 @@ impl Planner<'_> {
                         ));
                     }
                     Some(RuleId::RouteNeedsClearing)
-                        if drafts.iter().any(|t| t.kind == TaskKind::ClearPassage && t.actions.iter().any(|a| a.kind.handles_object())) =>
+                        if drafts.iter().any(|t| {
+                            t.kind == TaskKind::ClearPassage
+                                && t.actions.iter().any(|a| a.kind.handles_object())
+                        }) =>
                     {
                         return Some(Draft {
                             actions: Vec::new(),
@@ -671,7 +791,11 @@ impl Planner<'_> {
         let robot = self.input.robot;
         let rule = r.findings.first().map(|f| f.rule);
         d.kind = TaskKind::MitigateHazard;
-        let where_ = r.location.floor_m.map(at).unwrap_or_else(|| "in the room".into());
+        let where_ = r
+            .location
+            .floor_m
+            .map(at)
+            .unwrap_or_else(|| "in the room".into());
         match rule {
             Some(RuleId::PersonLying) => {
                 d.kind = TaskKind::AssistPerson;
@@ -704,12 +828,15 @@ impl Planner<'_> {
                     ids,
                     "tell the person what happens next",
                 ));
-                d.actions.push(self.request(
-                    format!("{prefix}/human"),
-                    "Check on the person now; call emergency services if they do not answer.".into(),
-                    ids,
-                    "the robot never lifts a person",
-                ));
+                d.actions.push(
+                    self.request(
+                        format!("{prefix}/human"),
+                        "Check on the person now; call emergency services if they do not answer."
+                            .into(),
+                        ids,
+                        "the robot never lifts a person",
+                    ),
+                );
             }
             Some(RuleId::Fire) => {
                 d.actions.push(self.alert(
@@ -822,7 +949,8 @@ impl Planner<'_> {
             },
             Some(RuleId::Clutter) => {
                 if let Some(o) = object {
-                    d.actions.extend(self.clear_object(prefix, o, ids, "off the floor"));
+                    d.actions
+                        .extend(self.clear_object(prefix, o, ids, "off the floor"));
                 }
             }
             _ => {
@@ -850,7 +978,10 @@ impl Planner<'_> {
         let scene = self.input.scene;
         let goal = scene.user.as_ref()?.goal_m?;
         if !self.input.robot.can_guide
-            || !matches!(self.input.profile.mobility, Mobility::Wheelchair | Mobility::Walker)
+            || !matches!(
+                self.input.profile.mobility,
+                Mobility::Wheelchair | Mobility::Walker
+            )
         {
             return None;
         }
@@ -910,39 +1041,68 @@ impl Planner<'_> {
         }
         // Announce intent before the first physical action.
         if p.announce_intent
-            && let Some(i) = d.actions.iter().position(|a| a.kind.handles_object() || a.kind == ActionKind::Guide)
+            && let Some(i) = d
+                .actions
+                .iter()
+                .position(|a| a.kind.handles_object() || a.kind == ActionKind::Guide)
         {
             let what = d.actions[i].reason.clone();
             let id = format!("{}/announce", d.actions[i].id);
             let answers = d.actions[i].answers.clone();
             d.actions.insert(
-                i.saturating_sub(usize::from(i > 0 && d.actions[i - 1].kind == ActionKind::Move)),
-                self.alert(id, Audience::User, Level::Low, format!("I am going to {what}."), &answers, "say what the robot will do before it does it"),
+                i.saturating_sub(usize::from(
+                    i > 0 && d.actions[i - 1].kind == ActionKind::Move,
+                )),
+                self.alert(
+                    id,
+                    Audience::User,
+                    Level::Low,
+                    format!("I am going to {what}."),
+                    &answers,
+                    "say what the robot will do before it does it",
+                ),
             );
         }
         // Alerts for risks at or above the policy level, or asked for.
         for rid in d.risks.clone() {
-            let Some(r) = self.risk_level(&rid) else { continue };
+            let Some(r) = self.risk_level(&rid) else {
+                continue;
+            };
             let wanted = r.level >= p.alert_min_level || p.alert_risks.contains(&rid);
             let has = alerted.contains(&rid)
                 || d.actions.iter().any(|a| {
-                    a.kind == ActionKind::Alert && a.answers.contains(&rid) && !a.id.0.ends_with("/announce")
+                    a.kind == ActionKind::Alert
+                        && a.answers.contains(&rid)
+                        && !a.id.0.ends_with("/announce")
                 });
             if wanted && !has {
-                let audience = if r.level == Level::High { Audience::Both } else { Audience::User };
+                let audience = if r.level == Level::High {
+                    Audience::Both
+                } else {
+                    Audience::User
+                };
                 let msg = match r.location.floor_m {
                     Some(p) => format!("{} (at {}).", r.description, at(p)),
                     None => format!("{}.", r.description),
                 };
                 d.actions.insert(
                     0,
-                    self.alert(format!("{rid}/alert"), audience, r.level, msg, std::slice::from_ref(&rid), "the person should know of this risk"),
+                    self.alert(
+                        format!("{rid}/alert"),
+                        audience,
+                        r.level,
+                        msg,
+                        std::slice::from_ref(&rid),
+                        "the person should know of this risk",
+                    ),
                 );
             }
             if wanted {
                 alerted.insert(rid.clone());
             }
-            if p.escalate_risks.contains(&rid) && !d.actions.iter().any(|a| a.kind == ActionKind::RequestHuman) {
+            if p.escalate_risks.contains(&rid)
+                && !d.actions.iter().any(|a| a.kind == ActionKind::RequestHuman)
+            {
                 d.actions.push(self.request(
                     format!("{rid}/escalate"),
                     format!("{} Please check this.", r.description),
@@ -960,7 +1120,10 @@ impl Planner<'_> {
         let mut zones = Vec::new();
         let mut answers = Vec::new();
         for r in &self.input.risks.risks {
-            if matches!(r.category, RiskCategory::Collision | RiskCategory::UserSafety) {
+            if matches!(
+                r.category,
+                RiskCategory::Collision | RiskCategory::UserSafety
+            ) {
                 answers.push(r.id.clone());
             }
         }
@@ -973,7 +1136,11 @@ impl Planner<'_> {
                 format!("move at {slow:.2} m/s within {near:.1} m of the user"),
             ));
         }
-        for o in scene.objects.iter().filter(|o| o.category.moves_by_itself()) {
+        for o in scene
+            .objects
+            .iter()
+            .filter(|o| o.category.moves_by_itself())
+        {
             if let Some(f) = o.footprint {
                 zones.push(self.zone(
                     format!("people/{}", o.id),
@@ -993,12 +1160,20 @@ impl Planner<'_> {
         }
     }
 
-    fn finish(&self, iteration: u32, tasks: Vec<(f64, usize, Draft)>, assumptions: Vec<String>) -> Plan {
+    fn finish(
+        &self,
+        iteration: u32,
+        tasks: Vec<(f64, usize, Draft)>,
+        assumptions: Vec<String>,
+    ) -> Plan {
         let scene = self.input.scene;
         let robot = self.input.robot;
         let w = self.input.profile.action_weights;
         let mut state = State::initial(scene, self.robot_start);
-        let zones: Vec<Zone> = tasks.iter().flat_map(|t| t.2.zones.iter().cloned()).collect();
+        let zones: Vec<Zone> = tasks
+            .iter()
+            .flat_map(|t| t.2.zones.iter().cloned())
+            .collect();
         let keep_out: Vec<Polygon> = zones
             .iter()
             .filter(|z| z.kind == ZoneKind::KeepOut)
@@ -1009,6 +1184,7 @@ impl Planner<'_> {
             robot,
             user_radius_m: self.input.profile.footprint.radius_m(),
             keep_out: &keep_out,
+            costmap: self.input.costmap,
         };
         let mut plan_tasks = Vec::new();
         let mut actions: Vec<Action> = Vec::new();
@@ -1033,7 +1209,12 @@ impl Planner<'_> {
                     Err(e) => {
                         changes.push(format!("{} replaced by a request to a person: {e}", a.id));
                         let answers = a.answers.clone();
-                        a = self.request(format!("{}/human", a.id), format!("Please {} instead of the robot.", a.reason), &answers, "it could not be sequenced");
+                        a = self.request(
+                            format!("{}/human", a.id),
+                            format!("Please {} instead of the robot.", a.reason),
+                            &answers,
+                            "it could not be sequenced",
+                        );
                         (state.clone(), 0.0)
                     }
                 };
@@ -1070,7 +1251,10 @@ impl Planner<'_> {
         let (route, path, path_problem) = self.route(&state, &zones);
         let guidance = actions
             .iter()
-            .filter(|a| a.kind == ActionKind::Alert && matches!(a.audience, Some(Audience::User | Audience::Both)))
+            .filter(|a| {
+                a.kind == ActionKind::Alert
+                    && matches!(a.audience, Some(Audience::User | Audience::Both))
+            })
             .filter_map(|a| a.message.clone())
             .collect();
         let mut plan = Plan {
@@ -1101,16 +1285,40 @@ impl Planner<'_> {
     }
 
     /// The path the plan serves: the user's route to their goal, else the robot's to the user.
-    fn route(&self, end: &State, zones: &[Zone]) -> (Option<RouteSpec>, Option<crate::path::PathPlan>, Option<String>) {
+    fn route(
+        &self,
+        end: &State,
+        zones: &[Zone],
+    ) -> (
+        Option<RouteSpec>,
+        Option<crate::path::PathPlan>,
+        Option<String>,
+    ) {
         let scene = self.input.scene;
         let user = scene.user_position();
         let goal = scene.user.as_ref().and_then(|u| u.goal_m);
         let (who, from, to, radius) = match (user, goal) {
             (Some(u), Some(g)) => ("user", u, g, self.input.profile.footprint.radius_m()),
-            (Some(u), None) => ("robot", self.robot_start, u, self.input.robot.radius_m.get()),
-            _ => return (None, None, Some("no route: the user's position is unknown".into())),
+            (Some(u), None) => (
+                "robot",
+                self.robot_start,
+                u,
+                self.input.robot.radius_m.get(),
+            ),
+            _ => {
+                return (
+                    None,
+                    None,
+                    Some("no route: the user's position is unknown".into()),
+                );
+            }
         };
-        let mut exclude: Vec<Id> = scene.user.as_ref().and_then(|u| u.object.clone()).into_iter().collect();
+        let mut exclude: Vec<Id> = scene
+            .user
+            .as_ref()
+            .and_then(|u| u.object.clone())
+            .into_iter()
+            .collect();
         exclude.extend(mobility_aids_at(scene, user.unwrap_or(from)));
         let moved: Vec<(Id, FloorPoint)> = end.moved.iter().map(|(k, v)| (k.clone(), *v)).collect();
         let keep_out: Vec<Polygon> = zones
@@ -1119,18 +1327,18 @@ impl Planner<'_> {
             .map(|z| z.polygon.clone())
             .collect();
         let cover = [from, to];
-        let grid = build_grid(
-            scene,
-            &GridRequest {
-                exclude: &exclude,
-                moved: &moved,
-                keep_out: &keep_out,
-                cover: &cover,
-            },
-            DEFAULT_RESOLUTION_M,
-        );
-        let spec = RouteSpec { who: who.into(), from, to };
-        match plan_path(&DistanceField::of(&grid), from, to, radius) {
+        let req = GridRequest {
+            exclude: &exclude,
+            moved: &moved,
+            keep_out: &keep_out,
+            cover: &cover,
+        };
+        let spec = RouteSpec {
+            who: who.into(),
+            from,
+            to,
+        };
+        match self.input.costmap.path(&req, from, to, radius) {
             Ok(p) => (Some(spec), Some(p), None),
             Err(e) => {
                 let zones: Vec<&str> = zones
@@ -1153,7 +1361,9 @@ impl Planner<'_> {
 /// move) an object an earlier task already handles adds its risks to that
 /// earlier action instead.
 fn merge_duplicates(drafts: &mut [Draft]) {
-    let handles = |a: &Action| a.kind.handles_object() || (a.kind == ActionKind::RequestHuman && a.target.is_some());
+    let handles = |a: &Action| {
+        a.kind.handles_object() || (a.kind == ActionKind::RequestHuman && a.target.is_some())
+    };
     for i in 1..drafts.len() {
         let (before, rest) = drafts.split_at_mut(i);
         let d = &mut rest[0];
@@ -1176,11 +1386,19 @@ fn merge_duplicates(drafts: &mut [Draft]) {
             }
         }
         // A move whose handling action was merged away has nothing left to do.
-        let targets: Vec<Option<Id>> = keep.iter().filter(|a| handles(a)).map(|a| a.target.clone()).collect();
-        keep.retain(|a| a.kind != ActionKind::Move || a.target.is_none() || targets.contains(&a.target));
+        let targets: Vec<Option<Id>> = keep
+            .iter()
+            .filter(|a| handles(a))
+            .map(|a| a.target.clone())
+            .collect();
+        keep.retain(|a| {
+            a.kind != ActionKind::Move || a.target.is_none() || targets.contains(&a.target)
+        });
         d.actions = keep;
         for r in d.risks.clone() {
-            let answered = before.iter().any(|t| t.actions.iter().any(|a| a.answers.contains(&r)));
+            let answered = before
+                .iter()
+                .any(|t| t.actions.iter().any(|a| a.answers.contains(&r)));
             if answered && d.actions.is_empty() && d.zones.is_empty() {
                 d.risks.clear();
             }

@@ -425,13 +425,10 @@ mod tests {
         .unwrap_err()
         .to_string();
         assert!(err.contains("must sum to 1"), "{err}");
-        assert!(
-            serde_json::from_str::<UserProfile>(r#"{"loop": {"max_iterations": 0}}"#).is_err()
-        );
-        let ok: UserProfile = serde_json::from_str(
-            r#"{"name": "gran", "thresholds": {"passage_width_m": 0.9}}"#,
-        )
-        .unwrap();
+        assert!(serde_json::from_str::<UserProfile>(r#"{"loop": {"max_iterations": 0}}"#).is_err());
+        let ok: UserProfile =
+            serde_json::from_str(r#"{"name": "gran", "thresholds": {"passage_width_m": 0.9}}"#)
+                .unwrap();
         assert_eq!(ok.thresholds.passage_width_m.get(), 0.9);
         assert_eq!(ok.thresholds.obstruction_ratio.get(), 0.3);
     }

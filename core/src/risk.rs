@@ -431,6 +431,9 @@ mod tests {
         assert_eq!(Level::of_score(0.2999), Level::Low);
         // 0.6 * 0.5 + 0.4 * 1.0 rounds to 0.7000000000000001 or 0.6999999999999998; both are High.
         let p = UserProfile::default();
-        assert_eq!(score(&p, 0.5, Some(0.0), Scope::Local, 1, None).level, Level::High);
+        assert_eq!(
+            score(&p, 0.5, Some(0.0), Scope::Local, 1, None).level,
+            Level::High
+        );
     }
 }

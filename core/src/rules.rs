@@ -1,14 +1,13 @@
 //! The risk agent's rule library: templates matched over the scene that
 //! produce findings with their numbers, merged per subject, scored and ranked.
 
-use crate::distance::DistanceField;
+use crate::costmap::Costmap;
 use crate::geometry::{FloorPoint, FloorRect, Polygon, Segment};
-use crate::grid::{build_grid, GridRequest, DEFAULT_RESOLUTION_M};
-use crate::path::plan_path;
+use crate::grid::GridRequest;
 use crate::profile::UserProfile;
 use crate::risk::{
-    rank, score, Finding, Level, LevelFloor, Location, Quantity, Risk, RiskCategory, RiskId,
-    RiskReport, RuleId,
+    Finding, Level, LevelFloor, Location, Quantity, Risk, RiskCategory, RiskId, RiskReport, RuleId,
+    rank, score,
 };
 use crate::robot::RobotProfile;
 use crate::scene::{Category, Id, Passage, Posture, SceneDescription, SceneObject};
@@ -82,6 +81,7 @@ struct Candidate {
 
 struct Ctx<'a> {
     scene: &'a SceneDescription,
+    costmap: &'a Costmap<'a>,
     profile: &'a UserProfile,
     robot: &'a RobotProfile,
     user_at: Option<FloorPoint>,
@@ -115,7 +115,8 @@ fn object_location(o: &SceneObject) -> Location {
 }
 
 fn object_region(o: &SceneObject) -> Region {
-    o.footprint.map_or(Region::Unknown, |f| Region::Rect(f.rect()))
+    o.footprint
+        .map_or(Region::Unknown, |f| Region::Rect(f.rect()))
 }
 
 fn name(o: &SceneObject) -> String {
@@ -128,6 +129,16 @@ fn name(o: &SceneObject) -> String {
 
 /// Assesses a scene: every rule of the library, merged per subject, scored and ranked.
 pub fn assess(scene: &SceneDescription, profile: &UserProfile, robot: &RobotProfile) -> RiskReport {
+    assess_with(&Costmap::new(scene), profile, robot)
+}
+
+/// [`assess`] reusing the grids and paths of an analysis.
+pub fn assess_with(
+    costmap: &Costmap<'_>,
+    profile: &UserProfile,
+    robot: &RobotProfile,
+) -> RiskReport {
+    let scene = costmap.scene();
     let min_conf = profile.thresholds.min_confidence.get();
     let (objects, ignored): (Vec<&SceneObject>, Vec<&SceneObject>) = scene
         .objects
@@ -135,6 +146,7 @@ pub fn assess(scene: &SceneDescription, profile: &UserProfile, robot: &RobotProf
         .partition(|o| o.confidence.get() >= min_conf);
     let mut ctx = Ctx {
         scene,
+        costmap,
         profile,
         robot,
         user_at: scene.user_position(),
@@ -316,7 +328,10 @@ fn passage_rule(ctx: &mut Ctx<'_>, p: &Passage) -> Option<Candidate> {
             Quantity::new("width_c", width, "m"),
             "<",
             Some(Quantity::new("user width", body, "m")),
-            format!("free width {} is less than the user's width {body:.2} m", p.width_m),
+            format!(
+                "free width {} is less than the user's width {body:.2} m",
+                p.width_m
+            ),
         ));
     }
     if narrow {
@@ -336,7 +351,10 @@ fn passage_rule(ctx: &mut Ctx<'_>, p: &Passage) -> Option<Candidate> {
             Quantity::new("r_obs", r, ""),
             ">",
             Some(Quantity::new("tau_r", tau_r, "")),
-            format!("obstacles cover {:.0}% of it ({basis} areas): r_obs {r:.2} > tau_r {tau_r:.2}", r * 100.0),
+            format!(
+                "obstacles cover {:.0}% of it ({basis} areas): r_obs {r:.2} > tau_r {tau_r:.2}",
+                r * 100.0
+            ),
         ));
     }
     if ratio.is_none() && !p.obstacles.is_empty() {
@@ -380,21 +398,35 @@ fn passage_rule(ctx: &mut Ctx<'_>, p: &Passage) -> Option<Candidate> {
         many => (format!("{} objects", many.len()), ""),
     };
     let description = if intruders.is_empty() {
-        format!("{kind} {} is {width:.2} m wide; the user needs {tau_w:.2} m", p.id)
+        format!(
+            "{kind} {} is {width:.2} m wide; the user needs {tau_w:.2} m",
+            p.id
+        )
     } else if impassable || (narrow && blocked) {
         format!(
             "{who} block{s} {kind} {}: {:.2} m free of {:.2} m, the user needs {tau_w:.2} m{}",
             p.id,
             width,
             p.nominal_width_m.get(),
-            if p.alternative_route { "; another route exists" } else { "; there is no other route" }
+            if p.alternative_route {
+                "; another route exists"
+            } else {
+                "; there is no other route"
+            }
         )
     } else if narrow {
-        format!("{who} narrow{s} {kind} {} to {width:.2} m (the user needs {tau_w:.2} m)", p.id)
+        format!(
+            "{who} narrow{s} {kind} {} to {width:.2} m (the user needs {tau_w:.2} m)",
+            p.id
+        )
     } else if blocked {
         format!("{who} cover{s} much of {kind} {}", p.id)
     } else {
-        format!("{who} encroach{} on {kind} {}; {width:.2} m remain free", if s.is_empty() { "" } else { "es" }, p.id)
+        format!(
+            "{who} encroach{} on {kind} {}; {width:.2} m remain free",
+            if s.is_empty() { "" } else { "es" },
+            p.id
+        )
     };
     let description = capitalise(&description);
     Some(Candidate {
@@ -445,7 +477,10 @@ fn reach_rule(ctx: &Ctx<'_>, o: &SceneObject) -> Option<Candidate> {
     let floor = t.reach_floor_m.get();
     let stretch = tau_h - t.stretch_margin_m.get();
     let measured = Quantity::new("h_i", h, "m");
-    let how = format!("grasp height {h:.2} m (base {} + half its height)", elevation);
+    let how = format!(
+        "grasp height {h:.2} m (base {} + half its height)",
+        elevation
+    );
     let (rule, cmp, thr, severity, reason, desc) = if h > tau_h {
         (
             RuleId::OverHeight,
@@ -626,7 +661,11 @@ fn safety_rules(ctx: &Ctx<'_>, o: &SceneObject) -> Vec<Candidate> {
             Some(Quantity::new("heavy", HEAVY_KG, "kg")),
             format!(
                 "unstable object of {mass:.1} kg{}",
-                if assumed { " (typical for its class)" } else { "" }
+                if assumed {
+                    " (typical for its class)"
+                } else {
+                    ""
+                }
             ),
             if heavy { 0.8 } else { 0.5 },
             if heavy {
@@ -648,7 +687,9 @@ fn safety_rules(ctx: &Ctx<'_>, o: &SceneObject) -> Vec<Candidate> {
                 Quantity::new("height above floor", base, "m"),
                 "in",
                 Some(Quantity::new("knee level", lo, "m")),
-                format!("open at {base:.2}-{top:.2} m, which overlaps knee level {lo:.1}-{hi:.1} m"),
+                format!(
+                    "open at {base:.2}-{top:.2} m, which overlaps knee level {lo:.1}-{hi:.1} m"
+                ),
                 0.5,
                 "Medium: potentially harmful element nearby (open drawer at knee level)",
                 None,
@@ -800,7 +841,9 @@ fn collision_rules(ctx: &mut Ctx<'_>) -> Vec<Candidate> {
         }
         // The user's own mobility aid at the goal is not an obstacle to approach.
         if o.category == Category::MobilityAid
-            && ctx.user_at.is_some_and(|u| o.footprint.is_some_and(|f| f.rect().distance_to(u) < 0.5))
+            && ctx
+                .user_at
+                .is_some_and(|u| o.footprint.is_some_and(|f| f.rect().distance_to(u) < 0.5))
         {
             continue;
         }
@@ -814,7 +857,10 @@ fn collision_rules(ctx: &mut Ctx<'_>) -> Vec<Candidate> {
                 Quantity::new("safety buffer", buffer, "m"),
                 0.8,
                 "High: object or person directly on the trajectory or inside the safety buffer",
-                format!("{} is on the robot's way to the user ({d:.2} m from its path)", name(o)),
+                format!(
+                    "{} is on the robot's way to the user ({d:.2} m from its path)",
+                    name(o)
+                ),
             )
         } else if moving && d <= near {
             (
@@ -877,12 +923,14 @@ fn navigation_rules(ctx: &mut Ctx<'_>) -> Vec<Candidate> {
         .into_iter()
         .collect();
     if let (Some(u), Some(goal)) = (ctx.user_at, ctx.scene.user.as_ref().and_then(|u| u.goal_m)) {
+        let mut exclude = user_obj.clone();
+        exclude.extend(mobility_aids_at(ctx.scene, u));
         routes.push(Route {
             who: "user",
             from: u,
             to: goal,
             radius_m: ctx.profile.footprint.radius_m(),
-            exclude: mobility_aids_at(ctx.scene, u),
+            exclude,
         });
     }
     if let (Some(r), Some(u)) = (ctx.scene.robot, ctx.user_at) {
@@ -923,16 +971,11 @@ pub(crate) fn mobility_aids_at(scene: &SceneDescription, p: FloorPoint) -> Vec<I
 
 fn check_route(ctx: &Ctx<'_>, r: &Route) -> Option<Candidate> {
     let cover = [r.from, r.to];
-    let grid = build_grid(
-        ctx.scene,
-        &GridRequest {
-            exclude: &r.exclude,
-            cover: &cover,
-            ..GridRequest::default()
-        },
-        DEFAULT_RESOLUTION_M,
-    );
-    let field = DistanceField::of(&grid);
+    let req = GridRequest {
+        exclude: &r.exclude,
+        cover: &cover,
+        ..GridRequest::default()
+    };
     let straight = r.from.distance(r.to);
     let seg = Segment {
         from: r.from,
@@ -945,7 +988,7 @@ fn check_route(ctx: &Ctx<'_>, r: &Route) -> Option<Candidate> {
     };
     let region = Region::Polygon(seg.corridor(2.0 * r.radius_m));
     let radius_q = Quantity::new("body radius", r.radius_m, "m");
-    match plan_path(&field, r.from, r.to, r.radius_m) {
+    match ctx.costmap.path(&req, r.from, r.to, r.radius_m) {
         Ok(p) => {
             let tight = r.radius_m + TIGHT_MARGIN_M;
             let detour = straight > 0.0 && p.length_m > DETOUR_FACTOR * straight;
@@ -957,7 +1000,11 @@ fn check_route(ctx: &Ctx<'_>, r: &Route) -> Option<Candidate> {
                     RuleId::ComplexRoute,
                     Quantity::new("route length", p.length_m, "m"),
                     ">",
-                    Some(Quantity::new("2 x straight line", DETOUR_FACTOR * straight, "m")),
+                    Some(Quantity::new(
+                        "2 x straight line",
+                        DETOUR_FACTOR * straight,
+                        "m",
+                    )),
                     format!(
                         "the {}'s route is {:.1} m against {:.1} m in a straight line",
                         r.who, p.length_m, straight
@@ -1002,16 +1049,12 @@ fn check_route(ctx: &Ctx<'_>, r: &Route) -> Option<Candidate> {
                 .map(|o| o.id.clone())
                 .chain(r.exclude.iter().cloned())
                 .collect();
-            let cleared = build_grid(
-                ctx.scene,
-                &GridRequest {
-                    exclude: &movable,
-                    cover: &cover,
-                    ..GridRequest::default()
-                },
-                DEFAULT_RESOLUTION_M,
-            );
-            let feasible_after = plan_path(&DistanceField::of(&cleared), r.from, r.to, r.radius_m).is_ok();
+            let cleared = GridRequest {
+                exclude: &movable,
+                cover: &cover,
+                ..GridRequest::default()
+            };
+            let feasible_after = ctx.costmap.path(&cleared, r.from, r.to, r.radius_m).is_ok();
             let (rule, severity, reason, desc) = if feasible_after {
                 (
                     RuleId::RouteNeedsClearing,
@@ -1024,7 +1067,10 @@ fn check_route(ctx: &Ctx<'_>, r: &Route) -> Option<Candidate> {
                     RuleId::NoRoute,
                     0.9,
                     "High: no feasible route without intervention",
-                    format!("There is no route for the {} without a person's help", r.who),
+                    format!(
+                        "There is no route for the {} without a person's help",
+                        r.who
+                    ),
                 )
             };
             Some(Candidate {
@@ -1035,7 +1081,14 @@ fn check_route(ctx: &Ctx<'_>, r: &Route) -> Option<Candidate> {
                     radius_q,
                     "does not fit",
                     None,
-                    format!("{e}{}", if feasible_after { "; it would once movable objects are cleared" } else { "" }),
+                    format!(
+                        "{e}{}",
+                        if feasible_after {
+                            "; it would once movable objects are cleared"
+                        } else {
+                            ""
+                        }
+                    ),
                 )],
                 severity,
                 severity_reason: reason,

@@ -69,14 +69,20 @@ pub fn summary(r: &Report) -> String {
     }
     let _ = match &r.outcome {
         Outcome::Accepted { iteration, mean } => {
-            writeln!(s, "proposed: plan {iteration} (accepted, mean {mean:.2}); awaiting caregiver approval")
+            writeln!(
+                s,
+                "proposed: plan {iteration} (accepted, mean {mean:.2}); awaiting caregiver approval"
+            )
         }
         Outcome::BestEffort { iteration, mean } => writeln!(
             s,
             "proposed: plan {iteration} (best of the loop, mean {mean:.2}, below the threshold); awaiting caregiver approval"
         ),
         Outcome::Unevaluated { iteration } => {
-            writeln!(s, "proposed: plan {iteration} (not evaluated); awaiting caregiver approval")
+            writeln!(
+                s,
+                "proposed: plan {iteration} (not evaluated); awaiting caregiver approval"
+            )
         }
         Outcome::NoPlan => writeln!(s, "no plan (planning switched off)"),
     };
@@ -92,8 +98,15 @@ pub fn summary(r: &Report) -> String {
                 "  {}. {}{}{} — {} [answers {}]",
                 i + 1,
                 a.kind,
-                a.target.as_ref().map(|t| format!(" {t}")).unwrap_or_default(),
-                if a.constraints.requires_consent { " (asks first)" } else { "" },
+                a.target
+                    .as_ref()
+                    .map(|t| format!(" {t}"))
+                    .unwrap_or_default(),
+                if a.constraints.requires_consent {
+                    " (asks first)"
+                } else {
+                    ""
+                },
                 what,
                 answers.join(", ")
             );

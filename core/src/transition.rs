@@ -4,10 +4,9 @@
 //! passage that is still blocked) and yields each action's distance d_i.
 
 use crate::action::{Action, ActionKind};
-use crate::distance::DistanceField;
+use crate::costmap::Costmap;
 use crate::geometry::{FloorPoint, Polygon, Segment};
-use crate::grid::{build_grid, GridRequest, DEFAULT_RESOLUTION_M};
-use crate::path::plan_path;
+use crate::grid::GridRequest;
 use crate::robot::RobotProfile;
 use crate::scene::{Id, SceneDescription};
 use std::collections::BTreeMap;
@@ -23,6 +22,8 @@ pub struct World<'a> {
     pub user_radius_m: f64,
     /// Keep-out zones of the plan.
     pub keep_out: &'a [Polygon],
+    /// Grids and paths of this analysis.
+    pub costmap: &'a Costmap<'a>,
 }
 
 /// Slack on reach checks, metres.
@@ -61,7 +62,9 @@ pub enum TransitionError {
         missing: &'static str,
     },
     /// The robot is too far from the object to handle it.
-    #[error("action {action}: the robot is {distance_m:.2} m from {target}, beyond its reach of {reach_m:.2} m; move there first")]
+    #[error(
+        "action {action}: the robot is {distance_m:.2} m from {target}, beyond its reach of {reach_m:.2} m; move there first"
+    )]
     OutOfReach {
         /// The action.
         action: String,
@@ -81,7 +84,9 @@ pub enum TransitionError {
         reason: String,
     },
     /// Guiding through a passage that still has obstacles in it.
-    #[error("action {action} guides through passage {passage}, which {obstacles:?} still block; clear it first")]
+    #[error(
+        "action {action} guides through passage {passage}, which {obstacles:?} still block; clear it first"
+    )]
     PassageBlocked {
         /// The action.
         action: String,
@@ -128,16 +133,20 @@ pub fn step(w: &World<'_>, s: &State, a: &Action) -> Result<(State, f64), Transi
             kind: a.kind,
             missing: "target object",
         })?;
-        let o = scene.object(&id).ok_or_else(|| TransitionError::UnknownObject {
-            action: a.id.to_string(),
-            target: id.to_string(),
-        })?;
+        let o = scene
+            .object(&id)
+            .ok_or_else(|| TransitionError::UnknownObject {
+                action: a.id.to_string(),
+                target: id.to_string(),
+            })?;
         let at = s.position_of(scene, &id).ok_or(TransitionError::Missing {
             action: a.id.to_string(),
             kind: a.kind,
             missing: "target with a floor position",
         })?;
-        let half = o.footprint.map_or(0.0, |f| f.width_m.get().hypot(f.depth_m.get()) / 2.0);
+        let half = o
+            .footprint
+            .map_or(0.0, |f| f.width_m.get().hypot(f.depth_m.get()) / 2.0);
         Ok((id, at, half))
     };
     let reach = |at: FloorPoint, half: f64, id: &Id| -> Result<(), TransitionError> {
@@ -184,21 +193,23 @@ pub fn step(w: &World<'_>, s: &State, a: &Action) -> Result<(State, f64), Transi
             let from = s.user_at.unwrap_or(s.robot_at);
             let walk = Segment { from, to: g };
             // The route must exist with objects where they are now.
-            let mut exclude: Vec<Id> = scene.user.as_ref().and_then(|u| u.object.clone()).into_iter().collect();
+            let mut exclude: Vec<Id> = scene
+                .user
+                .as_ref()
+                .and_then(|u| u.object.clone())
+                .into_iter()
+                .collect();
             exclude.extend(crate::rules::mobility_aids_at(scene, from));
-            let moved: Vec<(Id, FloorPoint)> = s.moved.iter().map(|(k, v)| (k.clone(), *v)).collect();
+            let moved: Vec<(Id, FloorPoint)> =
+                s.moved.iter().map(|(k, v)| (k.clone(), *v)).collect();
             let cover = [from, g];
-            let grid = build_grid(
-                scene,
-                &GridRequest {
-                    exclude: &exclude,
-                    moved: &moved,
-                    keep_out: w.keep_out,
-                    cover: &cover,
-                },
-                DEFAULT_RESOLUTION_M,
-            );
-            if let Err(e) = plan_path(&DistanceField::of(&grid), from, g, w.user_radius_m) {
+            let req = GridRequest {
+                exclude: &exclude,
+                moved: &moved,
+                keep_out: w.keep_out,
+                cover: &cover,
+            };
+            if let Err(e) = w.costmap.path(&req, from, g, w.user_radius_m) {
                 // Name the passage when one on the way still holds its obstacles.
                 for p in &scene.passages {
                     let corridor = p.centerline.corridor(p.nominal_width_m.get());

@@ -3,15 +3,16 @@
 //! ablations.
 
 use mars_core::action::{Action, ActionKind, Plan};
-use mars_core::evaluate::{builtin_evaluate, Dimension, Suggestion, SuggestionKind};
+use mars_core::costmap::Costmap;
+use mars_core::evaluate::{Dimension, Suggestion, SuggestionKind, builtin_evaluate};
 use mars_core::geometry::FloorPoint;
 use mars_core::pipeline::Outcome;
-use mars_core::planner::{builtin_plan, feasible, Infeasible, PlanInput, PlanPolicy};
+use mars_core::planner::{Infeasible, PlanInput, PlanPolicy, builtin_plan, feasible};
 use mars_core::risk::{Level, RiskCategory, RuleId};
 use mars_core::rules::assess;
-use mars_core::transition::{step, State, TransitionError, World};
+use mars_core::transition::{State, TransitionError, World, step};
 use mars_core::units::Ratio;
-use mars_core::{analyze, parse_json, Ablation, RobotProfile, SceneDescription, UserProfile};
+use mars_core::{Ablation, RobotProfile, SceneDescription, UserProfile, analyze, parse_json};
 
 /// A 1 m long, 1 m wide passage along y with one obstacle of the given size at its centre.
 fn passage_scene(width_m: f64, obstacle_w: f64, obstacle_d: f64) -> SceneDescription {
@@ -58,7 +59,11 @@ fn blocked_passage_boundary_is_strict() {
     assert!(!at.contains(&RuleId::BlockedPassage), "{at:?}");
     let above = rules_of(&passage_scene(1.0, 0.5, 0.5625), &p);
     assert!(above.contains(&RuleId::BlockedPassage), "{above:?}");
-    let r = assess(&passage_scene(1.0, 0.5, 0.5625), &p, &RobotProfile::default());
+    let r = assess(
+        &passage_scene(1.0, 0.5, 0.5625),
+        &p,
+        &RobotProfile::default(),
+    );
     let f = r.risks[0]
         .findings
         .iter()
@@ -111,10 +116,21 @@ fn over_height_boundary_and_activity_region() {
             .first()
             .map(|r| (r.findings[0].rule, r.level))
     };
-    assert_eq!(rule(&scene(1.8, 1.0)).map(|r| r.0), Some(RuleId::Stretch), "exactly tau_h is reachable with stretching");
-    assert_eq!(rule(&scene(1.81, 1.0)).map(|r| r.0), Some(RuleId::OverHeight));
+    assert_eq!(
+        rule(&scene(1.8, 1.0)).map(|r| r.0),
+        Some(RuleId::Stretch),
+        "exactly tau_h is reachable with stretching"
+    );
+    assert_eq!(
+        rule(&scene(1.81, 1.0)).map(|r| r.0),
+        Some(RuleId::OverHeight)
+    );
     assert_eq!(rule(&scene(1.0, 1.0)), None, "comfortably within reach");
-    assert_eq!(rule(&scene(2.0, 5.0)), None, "outside the 3 m activity region");
+    assert_eq!(
+        rule(&scene(2.0, 5.0)),
+        None,
+        "outside the 3 m activity region"
+    );
 }
 
 #[test]
@@ -129,12 +145,20 @@ fn fire_and_unknown_objects_are_always_high() {
     )
     .expect("scene");
     let r = assess(&scene, &UserProfile::default(), &RobotProfile::default());
-    let fire = r.risks.iter().find(|k| k.id.as_str() == "safety:fire").expect("fire risk");
+    let fire = r
+        .risks
+        .iter()
+        .find(|k| k.id.as_str() == "safety:fire")
+        .expect("fire risk");
     // 11 m away the score alone would be Medium: S = 0.6 + 0.4 exp(-5.5) = 0.6016.
     assert!(fire.score < 0.7);
     assert_eq!(fire.level, Level::High);
     assert!(fire.level_floor.is_some());
-    let other = r.risks.iter().find(|k| k.category == RiskCategory::Others).expect("others");
+    let other = r
+        .risks
+        .iter()
+        .find(|k| k.category == RiskCategory::Others)
+        .expect("others");
     assert_eq!(other.level, Level::High);
 }
 
@@ -187,12 +211,14 @@ fn chair_scene(mass: f64) -> SceneDescription {
 
 fn plan_for(scene: &SceneDescription, robot: &RobotProfile, profile: &UserProfile) -> Plan {
     let risks = assess(scene, profile, robot);
+    let costmap = Costmap::new(scene);
     builtin_plan(
         PlanInput {
             scene,
             risks: &risks,
             profile,
             robot,
+            costmap: &costmap,
         },
         &PlanPolicy::default(),
         1,
@@ -211,12 +237,19 @@ fn infeasible_actions_are_replaced_or_escalated() {
     };
     // 1 kg: lifted. 6 kg: pushed. 40 kg: a person is asked.
     let light = plan_for(&chair_scene(1.0), &RobotProfile::default(), &profile);
-    assert!(kinds(&light).contains(&ActionKind::Lift), "{:?}", kinds(&light));
+    assert!(
+        kinds(&light).contains(&ActionKind::Lift),
+        "{:?}",
+        kinds(&light)
+    );
     let mid = plan_for(&chair_scene(6.0), &RobotProfile::default(), &profile);
     assert!(kinds(&mid).contains(&ActionKind::Push) && !kinds(&mid).contains(&ActionKind::Lift));
     let heavy = plan_for(&chair_scene(40.0), &RobotProfile::default(), &profile);
     let k = kinds(&heavy);
-    assert!(k.contains(&ActionKind::RequestHuman) && !k.contains(&ActionKind::Push), "{k:?}");
+    assert!(
+        k.contains(&ActionKind::RequestHuman) && !k.contains(&ActionKind::Push),
+        "{k:?}"
+    );
     let why = heavy
         .actions
         .iter()
@@ -236,9 +269,15 @@ fn feasibility_names_the_reason() {
     let robot = RobotProfile::default();
     let mut a = Action::new("x", ActionKind::Lift, "test");
     a.target = Some(mars_core::scene::Id::new("nothing").expect("id"));
-    assert!(matches!(feasible(&scene, &robot, &a), Err(Infeasible::UnknownObject(_))));
+    assert!(matches!(
+        feasible(&scene, &robot, &a),
+        Err(Infeasible::UnknownObject(_))
+    ));
     a.target = Some(mars_core::scene::Id::new("chair").expect("id"));
-    assert!(matches!(feasible(&scene, &robot, &a), Err(Infeasible::TooHeavy { .. })));
+    assert!(matches!(
+        feasible(&scene, &robot, &a),
+        Err(Infeasible::TooHeavy { .. })
+    ));
     a.kind = ActionKind::Push;
     assert!(feasible(&scene, &robot, &a).is_ok());
 }
@@ -247,11 +286,13 @@ fn feasibility_names_the_reason() {
 fn transitions_reject_inconsistent_orders() {
     let scene = chair_scene(6.0);
     let robot = RobotProfile::default();
+    let costmap = Costmap::new(&scene);
     let world = World {
         scene: &scene,
         robot: &robot,
         user_radius_m: 0.35,
         keep_out: &[],
+        costmap: &costmap,
     };
     let s0 = State::initial(&scene, FloorPoint::new(-1.5, 0.5));
     let chair = mars_core::scene::Id::new("chair").expect("id");
@@ -263,14 +304,23 @@ fn transitions_reject_inconsistent_orders() {
     let mut mv = Action::new("move", ActionKind::Move, "go to the chair");
     mv.goal_m = Some(FloorPoint::new(0.0, 1.5));
     // Pushing from 1.6 m away: out of reach.
-    assert!(matches!(step(&world, &s0, &push), Err(TransitionError::OutOfReach { .. })));
+    assert!(matches!(
+        step(&world, &s0, &push),
+        Err(TransitionError::OutOfReach { .. })
+    ));
     // Guiding before the chair is moved: the doorway is still blocked.
-    assert!(matches!(step(&world, &s0, &guide), Err(TransitionError::PassageBlocked { .. })));
+    assert!(matches!(
+        step(&world, &s0, &guide),
+        Err(TransitionError::PassageBlocked { .. })
+    ));
     // Move, push, guide: consistent, with d_i from the state.
     let (s1, d1) = step(&world, &s0, &mv).expect("move");
     assert!((d1 - FloorPoint::new(-1.5, 0.5).distance(FloorPoint::new(0.0, 1.5))).abs() < 1e-12);
     let (s2, _) = step(&world, &s1, &push).expect("push");
-    assert_eq!(s2.position_of(&scene, &chair), Some(FloorPoint::new(1.2, 1.0)));
+    assert_eq!(
+        s2.position_of(&scene, &chair),
+        Some(FloorPoint::new(1.2, 1.0))
+    );
     let (s3, _) = step(&world, &s2, &guide).expect("guide");
     assert_eq!(s3.user_at, Some(FloorPoint::new(0.0, 3.5)));
 }
@@ -281,8 +331,15 @@ fn action_priority_follows_the_formula() {
     let scene = chair_scene(6.0);
     let robot = RobotProfile::default();
     let risks = assess(&scene, &profile, &robot);
+    let costmap = Costmap::new(&scene);
     let plan = builtin_plan(
-        PlanInput { scene: &scene, risks: &risks, profile: &profile, robot: &robot },
+        PlanInput {
+            scene: &scene,
+            risks: &risks,
+            profile: &profile,
+            robot: &robot,
+            costmap: &costmap,
+        },
         &PlanPolicy::default(),
         1,
     );
@@ -297,14 +354,34 @@ fn action_priority_follows_the_formula() {
             .fold(0.0, f64::max);
         assert!(a.cost_score > 0.0 && a.cost_score <= 1.0);
         let expect = w.priority() * pk / p_max + w.cost() * a.cost_score;
-        assert!((a.priority - expect).abs() < 1e-9 || a.kind == ActionKind::Guide, "{}: {} vs {}", a.id, a.priority, expect);
+        assert!(
+            (a.priority - expect).abs() < 1e-9 || a.kind == ActionKind::Guide,
+            "{}: {} vs {}",
+            a.id,
+            a.priority,
+            expect
+        );
     }
 }
 
-fn evaluate(scene: &SceneDescription, profile: &UserProfile, plan: &Plan) -> mars_core::evaluate::Evaluation {
+fn evaluate(
+    scene: &SceneDescription,
+    profile: &UserProfile,
+    plan: &Plan,
+) -> mars_core::evaluate::Evaluation {
     let robot = RobotProfile::default();
     let risks = assess(scene, profile, &robot);
-    builtin_evaluate(&PlanInput { scene, risks: &risks, profile, robot: &robot }, plan)
+    let costmap = Costmap::new(scene);
+    builtin_evaluate(
+        &PlanInput {
+            scene,
+            risks: &risks,
+            profile,
+            robot: &robot,
+            costmap: &costmap,
+        },
+        plan,
+    )
 }
 
 #[test]
@@ -316,12 +393,25 @@ fn evaluation_rules_deduct_with_reasons_and_suggest() {
     // Remove every alert: UX loses 3 per High risk and suggests alerts.
     plan.actions.retain(|a| a.kind != ActionKind::Alert);
     let e = evaluate(&scene, &profile, &plan);
-    assert!(e.scores[0] <= good.scores[0] - 3.0, "{:?} vs {:?}", e.scores, good.scores);
-    assert!(e.suggestions.iter().any(|s| matches!(s.kind, SuggestionKind::AddAlert { .. })));
+    assert!(
+        e.scores[0] <= good.scores[0] - 3.0,
+        "{:?} vs {:?}",
+        e.scores,
+        good.scores
+    );
+    assert!(
+        e.suggestions
+            .iter()
+            .any(|s| matches!(s.kind, SuggestionKind::AddAlert { .. }))
+    );
     // An action with no stated reason costs transparency.
     plan.actions[0].reason.clear();
     let e = evaluate(&scene, &profile, &plan);
-    assert!(e.deductions.iter().any(|d| d.dimension == Dimension::Transparency && d.reason.contains("no stated reason")));
+    assert!(
+        e.deductions.iter().any(
+            |d| d.dimension == Dimension::Transparency && d.reason.contains("no stated reason")
+        )
+    );
     // Handling a person costs ethics 5 and suggests avoiding contact.
     let person: SceneDescription = parse_json(
         r#"{"objects": [{"id": "gran", "category": "person", "label": "person", "confidence": 0.9,
@@ -334,9 +424,17 @@ fn evaluation_rules_deduct_with_reasons_and_suggest() {
     p.actions.push(lift);
     let e = evaluate(&person, &profile, &p);
     assert_eq!(e.scores[3], 5.0);
-    assert!(e.suggestions.iter().any(|s| matches!(s.kind, SuggestionKind::AvoidContact { .. })));
+    assert!(
+        e.suggestions
+            .iter()
+            .any(|s| matches!(s.kind, SuggestionKind::AvoidContact { .. }))
+    );
     // Suggestions come highest P_imp first.
-    assert!(e.suggestions.windows(2).all(|w| w[0].priority >= w[1].priority));
+    assert!(
+        e.suggestions
+            .windows(2)
+            .all(|w| w[0].priority >= w[1].priority)
+    );
 }
 
 #[test]
@@ -345,14 +443,29 @@ fn the_planner_uses_suggestions() {
     let scene = chair_scene(1.0);
     let robot = RobotProfile::default();
     let risks = assess(&scene, &profile, &robot);
-    let input = PlanInput { scene: &scene, risks: &risks, profile: &profile, robot: &robot };
+    let costmap = Costmap::new(&scene);
+    let input = PlanInput {
+        scene: &scene,
+        risks: &risks,
+        profile: &profile,
+        robot: &robot,
+        costmap: &costmap,
+    };
     let draft = builtin_plan(input, &PlanPolicy::default(), 1);
-    let lift = draft.actions.iter().find(|a| a.kind == ActionKind::Lift).expect("lift").id.clone();
+    let lift = draft
+        .actions
+        .iter()
+        .find(|a| a.kind == ActionKind::Lift)
+        .expect("lift")
+        .id
+        .clone();
     let mut policy = PlanPolicy::default();
     let suggestions = vec![
         Suggestion {
             dimension: Dimension::Ethics,
-            kind: SuggestionKind::AskConsent { action: lift.clone() },
+            kind: SuggestionKind::AskConsent {
+                action: lift.clone(),
+            },
             text: "ask first".into(),
             priority: 1.0,
         },
@@ -364,7 +477,9 @@ fn the_planner_uses_suggestions() {
         },
         Suggestion {
             dimension: Dimension::Ethics,
-            kind: SuggestionKind::AvoidContact { action: lift.clone() },
+            kind: SuggestionKind::AvoidContact {
+                action: lift.clone(),
+            },
             text: "do not touch".into(),
             priority: 0.5,
         },
@@ -374,8 +489,19 @@ fn the_planner_uses_suggestions() {
     let revised = builtin_plan(input, &policy, 2);
     // The lift is now done by a person, and the user hears before anything happens.
     assert!(revised.action(&lift).is_none());
-    assert!(revised.actions.iter().any(|a| a.kind == ActionKind::RequestHuman && a.id.0.starts_with(&lift.0)));
-    assert!(revised.actions.iter().any(|a| a.id.0.ends_with("/announce")) || !revised.actions.iter().any(|a| a.kind.handles_object()));
+    assert!(
+        revised
+            .actions
+            .iter()
+            .any(|a| a.kind == ActionKind::RequestHuman && a.id.0.starts_with(&lift.0))
+    );
+    assert!(
+        revised
+            .actions
+            .iter()
+            .any(|a| a.id.0.ends_with("/announce"))
+            || !revised.actions.iter().any(|a| a.kind.handles_object())
+    );
     // Applying the same suggestions again changes nothing.
     assert!(policy.apply(&suggestions).is_empty());
 }
@@ -385,24 +511,60 @@ fn ablations_run_and_say_what_they_skipped() {
     let profile = UserProfile::preset("wheelchair").expect("preset");
     let scene = chair_scene(6.0);
     let robot = RobotProfile::default();
-    let no_risk = analyze(&scene, &profile, &robot, Ablation { risk: false, ..Ablation::default() });
+    let no_risk = analyze(
+        &scene,
+        &profile,
+        &robot,
+        Ablation {
+            risk: false,
+            ..Ablation::default()
+        },
+    );
     assert!(no_risk.risks.is_none());
     assert!(no_risk.skipped.iter().any(|s| s.agent == "risk"));
     assert!(no_risk.proposed().expect("plan").plan.actions.is_empty());
 
-    let no_plan = analyze(&scene, &profile, &robot, Ablation { planning: false, ..Ablation::default() });
+    let no_plan = analyze(
+        &scene,
+        &profile,
+        &robot,
+        Ablation {
+            planning: false,
+            ..Ablation::default()
+        },
+    );
     assert_eq!(no_plan.outcome, Outcome::NoPlan);
     assert!(no_plan.iterations.is_empty());
     assert!(no_plan.skipped.iter().any(|s| s.agent == "planning"));
-    assert!(!no_plan.alerts.is_empty(), "risks still reach people as alerts");
+    assert!(
+        !no_plan.alerts.is_empty(),
+        "risks still reach people as alerts"
+    );
 
-    let no_eval = analyze(&scene, &profile, &robot, Ablation { evaluation: false, ..Ablation::default() });
+    let no_eval = analyze(
+        &scene,
+        &profile,
+        &robot,
+        Ablation {
+            evaluation: false,
+            ..Ablation::default()
+        },
+    );
     assert_eq!(no_eval.outcome, Outcome::Unevaluated { iteration: 1 });
     assert_eq!(no_eval.iterations.len(), 1);
     assert!(no_eval.iterations[0].evaluation.is_none());
     assert!(no_eval.skipped.iter().any(|s| s.agent == "evaluation"));
 
-    let only_risk = analyze(&scene, &profile, &robot, Ablation { risk: true, planning: false, evaluation: false });
+    let only_risk = analyze(
+        &scene,
+        &profile,
+        &robot,
+        Ablation {
+            risk: true,
+            planning: false,
+            evaluation: false,
+        },
+    );
     assert_eq!(only_risk.skipped.len(), 1, "{:?}", only_risk.skipped);
 }
 
@@ -410,7 +572,12 @@ fn ablations_run_and_say_what_they_skipped() {
 fn report_round_trips_through_json() {
     let profile = UserProfile::preset("wheelchair").expect("preset");
     let scene = chair_scene(6.0);
-    let report = analyze(&scene, &profile, &RobotProfile::default(), Ablation::default());
+    let report = analyze(
+        &scene,
+        &profile,
+        &RobotProfile::default(),
+        Ablation::default(),
+    );
     let text = serde_json::to_string(&report).expect("serialise");
     let back: mars_core::Report = serde_json::from_str(&text).expect("deserialise");
     assert_eq!(back, report);
@@ -418,14 +585,19 @@ fn report_round_trips_through_json() {
 
 #[test]
 fn a_failing_agent_is_replaced_and_reported() {
-    use mars_core::pipeline::{run_loop, AgentError, Agents, BuiltinEvaluator, BuiltinPlanner, RiskAgent};
+    use mars_core::pipeline::{
+        AgentError, Agents, BuiltinEvaluator, BuiltinPlanner, RiskAgent, RiskInput, run_loop,
+    };
     struct Broken;
     impl RiskAgent for Broken {
         fn name(&self) -> &str {
             "broken"
         }
-        fn assess(&self, _: &SceneDescription, _: &UserProfile, _: &RobotProfile) -> Result<mars_core::risk::RiskReport, AgentError> {
-            Err(AgentError { agent: "risk".into(), reason: "timed out after 30 s".into() })
+        fn assess(&self, _: RiskInput<'_>) -> Result<mars_core::risk::RiskReport, AgentError> {
+            Err(AgentError {
+                agent: "risk".into(),
+                reason: "timed out after 30 s".into(),
+            })
         }
     }
     let profile = UserProfile::preset("wheelchair").expect("preset");
@@ -435,7 +607,11 @@ fn a_failing_agent_is_replaced_and_reported() {
         &scene,
         &profile,
         &RobotProfile::default(),
-        &Agents { risk: Some(&Broken), planning: Some(&planner), evaluation: Some(&BuiltinEvaluator) },
+        &Agents {
+            risk: Some(&Broken),
+            planning: Some(&planner),
+            evaluation: Some(&BuiltinEvaluator),
+        },
     );
     assert!(report.fallbacks.iter().any(|f| f.contains("timed out")));
     assert!(!report.risks.expect("fallback risks").risks.is_empty());

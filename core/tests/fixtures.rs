@@ -3,8 +3,8 @@
 //! hold together.
 
 use mars_core::pipeline::Outcome;
-use mars_core::transition::{simulate, State, World};
-use mars_core::{analyze, parse_json, Ablation, RobotProfile, SceneDescription, UserProfile};
+use mars_core::transition::{State, World, simulate};
+use mars_core::{Ablation, RobotProfile, SceneDescription, UserProfile, analyze, parse_json};
 use serde::Deserialize;
 use std::collections::BTreeSet;
 use std::path::PathBuf;
@@ -33,8 +33,8 @@ fn fixtures_dir() -> PathBuf {
 fn load(name: &str) -> (SceneDescription, Expected) {
     let dir = fixtures_dir();
     let scene = std::fs::read_to_string(dir.join(format!("{name}.json"))).expect("fixture scene");
-    let expected =
-        std::fs::read_to_string(dir.join(format!("{name}.expected.json"))).expect("fixture expectation");
+    let expected = std::fs::read_to_string(dir.join(format!("{name}.expected.json")))
+        .expect("fixture expectation");
     (
         parse_json(&scene).unwrap_or_else(|e| panic!("{name}: {e}")),
         serde_json::from_str(&expected).unwrap_or_else(|e| panic!("{name}.expected: {e}")),
@@ -70,7 +70,13 @@ fn check(name: &str) {
         let rules: BTreeSet<String> = r
             .findings
             .iter()
-            .map(|f| serde_json::to_value(f.rule).expect("rule").as_str().unwrap_or_default().to_owned())
+            .map(|f| {
+                serde_json::to_value(f.rule)
+                    .expect("rule")
+                    .as_str()
+                    .unwrap_or_default()
+                    .to_owned()
+            })
             .collect();
         let want: BTreeSet<String> = e.rules.iter().cloned().collect();
         assert_eq!(rules, want, "{name}: rules of {}", e.id);
@@ -90,7 +96,11 @@ fn check(name: &str) {
         assert!(!a.reason.is_empty(), "{name}: {} has no reason", a.id);
         assert!(!a.answers.is_empty(), "{name}: {} answers no risk", a.id);
     }
-    let start = scene.robot.map_or(mars_core::geometry::FloorPoint::new(0.0, 0.0), |r| r.position_m);
+    let start = scene
+        .robot
+        .map_or(mars_core::geometry::FloorPoint::new(0.0, 0.0), |r| {
+            r.position_m
+        });
     let keep_out: Vec<_> = it
         .plan
         .zones
@@ -98,11 +108,13 @@ fn check(name: &str) {
         .filter(|z| z.kind == mars_core::action::ZoneKind::KeepOut)
         .map(|z| z.polygon.clone())
         .collect();
+    let costmap = mars_core::costmap::Costmap::new(&scene);
     let world = World {
         scene: &scene,
         robot: &robot,
         user_radius_m: profile.footprint.radius_m(),
         keep_out: &keep_out,
+        costmap: &costmap,
     };
     let (_, dists) = simulate(&world, State::initial(&scene, start), &it.plan.actions)
         .unwrap_or_else(|e| panic!("{name}: the proposed plan is inconsistent: {e}"));
@@ -127,12 +139,18 @@ fn doorway_blocked_by_chair_for_a_wheelchair_user() {
     let push = plan
         .actions
         .iter()
-        .find(|a| a.target.as_ref().is_some_and(|t| t.as_str() == "chair-1") && a.kind == mars_core::action::ActionKind::Push)
+        .find(|a| {
+            a.target.as_ref().is_some_and(|t| t.as_str() == "chair-1")
+                && a.kind == mars_core::action::ActionKind::Push
+        })
         .expect("the chair is pushed");
     assert!(push.reason.contains("6.0 kg"), "{}", push.reason);
     // After the push the user is guided through the doorway along a path at least
     // as wide as the wheelchair.
-    let guide = plan.actions.iter().position(|a| a.kind == mars_core::action::ActionKind::Guide);
+    let guide = plan
+        .actions
+        .iter()
+        .position(|a| a.kind == mars_core::action::ActionKind::Guide);
     let pushed = plan.actions.iter().position(|a| a.id == push.id);
     assert!(guide > pushed, "guide comes after the push");
     let path = plan.path.as_ref().expect("a path after clearing");
@@ -155,7 +173,10 @@ fn medication_shelf_too_high_is_fetched_after_asking() {
     assert!(report.iterations.len() >= 2, "the loop revised the plan");
     let first = &report.iterations[0];
     let e1 = first.evaluation.as_ref().expect("evaluated");
-    assert!(!e1.accepted && e1.weakest == 4, "ethics is the weakest dimension: {e1:?}");
+    assert!(
+        !e1.accepted && e1.weakest == 4,
+        "ethics is the weakest dimension: {e1:?}"
+    );
     let last = report.proposed().expect("plan");
     let fetch = last
         .plan
@@ -164,27 +185,50 @@ fn medication_shelf_too_high_is_fetched_after_asking() {
         .find(|a| a.kind == mars_core::action::ActionKind::Fetch)
         .expect("fetch");
     assert!(fetch.constraints.requires_consent);
-    assert!(!last.plan.changes.is_empty(), "the revision says what changed");
+    assert!(
+        !last.plan.changes.is_empty(),
+        "the revision says what changed"
+    );
 }
 
 #[test]
 fn person_lying_on_the_floor_calls_a_human_and_never_handles_them() {
     check("person-lying-on-floor");
     let (scene, _) = load("person-lying-on-floor");
-    let report = analyze(&scene, &UserProfile::default(), &RobotProfile::default(), Ablation::default());
+    let report = analyze(
+        &scene,
+        &UserProfile::default(),
+        &RobotProfile::default(),
+        Ablation::default(),
+    );
     let plan = &report.proposed().expect("plan").plan;
     use mars_core::action::ActionKind::*;
     assert!(plan.actions.iter().any(|a| a.kind == RequestHuman));
     assert!(plan.actions.iter().any(|a| a.kind == Alert));
-    assert!(!plan.actions.iter().any(|a| matches!(a.kind, Lift | Push | Fetch)));
-    assert!(report.alerts.iter().any(|a| a.level == mars_core::risk::Level::High));
+    assert!(
+        !plan
+            .actions
+            .iter()
+            .any(|a| matches!(a.kind, Lift | Push | Fetch))
+    );
+    assert!(
+        report
+            .alerts
+            .iter()
+            .any(|a| a.level == mars_core::risk::Level::High)
+    );
 }
 
 #[test]
 fn clear_room_has_no_risk_and_an_empty_plan() {
     check("clear-room");
     let (scene, _) = load("clear-room");
-    let report = analyze(&scene, &UserProfile::default(), &RobotProfile::default(), Ablation::default());
+    let report = analyze(
+        &scene,
+        &UserProfile::default(),
+        &RobotProfile::default(),
+        Ablation::default(),
+    );
     let it = report.proposed().expect("plan");
     assert!(it.plan.actions.is_empty());
     assert_eq!(it.evaluation.as_ref().expect("scored").mean, 10.0);

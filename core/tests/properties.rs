@@ -1,17 +1,28 @@
 //! Properties over random scenes: ranking by P_k, the score formulas, the
 //! loop bound, and that every proposed plan is a consistent sequence.
 
-use mars_core::risk::{Level, Scope};
-use mars_core::transition::{simulate, State, World};
-use mars_core::units::Score;
 use mars_core::profile::Iterations;
-use mars_core::{analyze, Ablation, RobotProfile, SceneDescription, UserProfile};
+use mars_core::risk::{Level, Scope};
+use mars_core::transition::{State, World, simulate};
+use mars_core::units::Score;
+use mars_core::{Ablation, RobotProfile, SceneDescription, UserProfile, analyze};
 use proptest::prelude::*;
-use serde_json::{json, Value};
+use serde_json::{Value, json};
 
 const CATEGORIES: &[&str] = &[
-    "furniture", "obstacle", "person", "pet", "mobility_aid", "sharp", "appliance", "essential",
-    "liquid", "fire", "clutter", "door", "unknown",
+    "furniture",
+    "obstacle",
+    "person",
+    "pet",
+    "mobility_aid",
+    "sharp",
+    "appliance",
+    "essential",
+    "liquid",
+    "fire",
+    "clutter",
+    "door",
+    "unknown",
 ];
 
 fn object() -> impl Strategy<Value = Value> {
@@ -44,10 +55,21 @@ fn scene() -> impl Strategy<Value = SceneDescription> {
     (
         proptest::collection::vec(object(), 0..25),
         proptest::collection::vec(
-            ((-4.0f64..4.0, 0.5f64..9.0), (-4.0f64..4.0, 0.5f64..9.0), 0.3f64..2.0, 0.0f64..1.0, any::<u8>(), any::<bool>()),
+            (
+                (-4.0f64..4.0, 0.5f64..9.0),
+                (-4.0f64..4.0, 0.5f64..9.0),
+                0.3f64..2.0,
+                0.0f64..1.0,
+                any::<u8>(),
+                any::<bool>(),
+            ),
             0..3,
         ),
-        proptest::option::of(((-4.0f64..4.0, 0.5f64..9.0), 0usize..4, proptest::option::of((-4.0f64..4.0, 0.5f64..9.0)))),
+        proptest::option::of((
+            (-4.0f64..4.0, 0.5f64..9.0),
+            0usize..4,
+            proptest::option::of((-4.0f64..4.0, 0.5f64..9.0)),
+        )),
         proptest::option::of((-4.0f64..4.0, 0.5f64..9.0)),
     )
         .prop_map(|(objects, passages, user, robot)| {
@@ -66,7 +88,7 @@ fn scene() -> impl Strategy<Value = SceneDescription> {
                 .filter(|(_, ((x0, y0), (x1, y1), ..))| (x0 - x1).hypot(y0 - y1) > 0.1)
                 .map(|(i, (from, to, nominal, frac, pick, alt))| {
                     let obstacles: Vec<String> = (0..n)
-                        .filter(|k| (pick as usize + k) % 4 == 0)
+                        .filter(|k| (pick as usize + k).is_multiple_of(4))
                         .map(|k| format!("o{k}"))
                         .collect();
                     json!({
@@ -154,7 +176,8 @@ proptest! {
         let keep_out: Vec<_> = it.plan.zones.iter()
             .filter(|z| z.kind == mars_core::action::ZoneKind::KeepOut)
             .map(|z| z.polygon.clone()).collect();
-        let world = World { scene: &s, robot: &robot, user_radius_m: profile.footprint.radius_m(), keep_out: &keep_out };
+        let costmap = mars_core::costmap::Costmap::new(&s);
+        let world = World { scene: &s, robot: &robot, user_radius_m: profile.footprint.radius_m(), keep_out: &keep_out, costmap: &costmap };
         let sim = simulate(&world, State::initial(&s, start), &it.plan.actions);
         prop_assert!(sim.is_ok(), "{:?}", sim.err());
         for a in &it.plan.actions {

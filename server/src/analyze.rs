@@ -11,7 +11,8 @@ use std::process::ExitCode;
 const MAX_INPUT_BYTES: u64 = 16 * 1024 * 1024;
 
 fn read(path: &Path, what: &str) -> anyhow::Result<String> {
-    let meta = std::fs::metadata(path).with_context(|| format!("reading {what} {}", path.display()))?;
+    let meta =
+        std::fs::metadata(path).with_context(|| format!("reading {what} {}", path.display()))?;
     if meta.len() > MAX_INPUT_BYTES {
         bail!(
             "{what} {} is {} bytes, more than the {} bytes allowed",
@@ -66,12 +67,16 @@ pub fn run(a: &AnalyzeArgs) -> anyhow::Result<ExitCode> {
         planning: !a.no_planning,
         evaluation: !a.no_evaluation,
     };
-    let _span = tracing::info_span!("analyze", scene = %a.scene.display(), profile = %profile.name).entered();
+    let _span = tracing::info_span!("analyze", scene = %a.scene.display(), profile = %profile.name)
+        .entered();
     let report = mars_core::analyze(&scene, &profile, &robot, ablation);
     if a.summary {
         print!("{}", mars_core::summary::summary(&report));
     } else {
-        println!("{}", serde_json::to_string_pretty(&report).context("serialising the report")?);
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&report).context("serialising the report")?
+        );
     }
     Ok(ExitCode::SUCCESS)
 }

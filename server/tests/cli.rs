@@ -33,7 +33,12 @@ fn stderr(o: &Output) -> String {
 
 #[test]
 fn analyze_prints_the_full_report_as_json() {
-    let o = mars(&["analyze", &fixture("doorway-blocked-by-chair.json"), "--profile", "wheelchair"]);
+    let o = mars(&[
+        "analyze",
+        &fixture("doorway-blocked-by-chair.json"),
+        "--profile",
+        "wheelchair",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON on stdout");
     assert_eq!(v["schema"], "mars.report/1");
@@ -46,7 +51,11 @@ fn analyze_prints_the_full_report_as_json() {
 
 #[test]
 fn summary_is_short_and_human() {
-    let o = mars(&["analyze", &fixture("person-lying-on-floor.json"), "--summary"]);
+    let o = mars(&[
+        "analyze",
+        &fixture("person-lying-on-floor.json"),
+        "--summary",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(text.contains("[High"), "{text}");
@@ -57,7 +66,12 @@ fn summary_is_short_and_human() {
 
 #[test]
 fn ablation_flags_say_what_was_skipped() {
-    let o = mars(&["analyze", &fixture("clear-room.json"), "--no-evaluation", "--summary"]);
+    let o = mars(&[
+        "analyze",
+        &fixture("clear-room.json"),
+        "--no-evaluation",
+        "--summary",
+    ]);
     assert!(o.status.success());
     assert!(String::from_utf8_lossy(&o.stdout).contains("skipped evaluation"));
 }
@@ -68,7 +82,12 @@ fn profile_and_robot_files_are_read() {
         "tight.json",
         r#"{"name": "tight", "thresholds": {"passage_width_m": 1.5}}"#,
     );
-    let o = mars(&["analyze", &fixture("clear-room.json"), "--profile", profile.to_str().expect("path")]);
+    let o = mars(&[
+        "analyze",
+        &fixture("clear-room.json"),
+        "--profile",
+        profile.to_str().expect("path"),
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
     assert_eq!(v["profile"]["name"], "tight");
@@ -101,7 +120,12 @@ fn negative_width_names_the_field() {
 
 #[test]
 fn unknown_profile_lists_the_presets() {
-    let o = mars(&["analyze", &fixture("clear-room.json"), "--profile", "astronaut"]);
+    let o = mars(&[
+        "analyze",
+        &fixture("clear-room.json"),
+        "--profile",
+        "astronaut",
+    ]);
     assert_eq!(o.status.code(), Some(2));
     let e = stderr(&o);
     assert!(e.contains("astronaut") && e.contains("wheelchair"), "{e}");
@@ -109,8 +133,16 @@ fn unknown_profile_lists_the_presets() {
 
 #[test]
 fn bad_weights_in_a_profile_file_are_refused() {
-    let p = temp_file("weights.json", r#"{"risk_weights": {"severity": 0.5, "urgency": 0.4}}"#);
-    let o = mars(&["analyze", &fixture("clear-room.json"), "--profile", p.to_str().expect("path")]);
+    let p = temp_file(
+        "weights.json",
+        r#"{"risk_weights": {"severity": 0.5, "urgency": 0.4}}"#,
+    );
+    let o = mars(&[
+        "analyze",
+        &fixture("clear-room.json"),
+        "--profile",
+        p.to_str().expect("path"),
+    ]);
     assert_eq!(o.status.code(), Some(2));
     let e = stderr(&o);
     assert!(e.contains("risk_weights") && e.contains("sum to 1"), "{e}");
@@ -127,7 +159,10 @@ fn missing_scene_file_is_a_clear_error() {
 fn dangling_reference_is_refused() {
     let text = std::fs::read_to_string(fixture("doorway-blocked-by-chair.json"))
         .expect("fixture")
-        .replace("\"obstacles\": [\"chair-1\"]", "\"obstacles\": [\"sofa-9\"]");
+        .replace(
+            "\"obstacles\": [\"chair-1\"]",
+            "\"obstacles\": [\"sofa-9\"]",
+        );
     let p = temp_file("dangling.json", &text);
     let o = mars(&["analyze", p.to_str().expect("path")]);
     assert_eq!(o.status.code(), Some(2));
