@@ -24,45 +24,34 @@ impl DistanceField {
         // with virtual obstacles at rows -1 and h. Rows run outer so the scan
         // walks memory in order.
         let mut g = vec![0u32; w * h];
-        for x in 0..w {
-            g[x] = u32::from(!occ[x]);
-        }
-        for y in 1..h {
-            let (prev, cur) = g.split_at_mut(y * w);
-            let prev = &prev[(y - 1) * w..];
-            let row = &occ[y * w..(y + 1) * w];
-            for x in 0..w {
-                cur[x] = if row[x] { 0 } else { prev[x] + 1 };
+        let mut prev = vec![0u32; w];
+        for (grow, orow) in g.chunks_exact_mut(w).zip(occ.chunks_exact(w)) {
+            for ((d, o), p) in grow.iter_mut().zip(orow).zip(prev.iter_mut()) {
+                *d = if *o { 0 } else { *p + 1 };
+                *p = *d;
             }
         }
-        for x in 0..w {
-            let i = (h - 1) * w + x;
-            g[i] = g[i].min(1);
-        }
-        for y in (0..h.saturating_sub(1)).rev() {
-            let (cur, next) = g.split_at_mut((y + 1) * w);
-            let cur = &mut cur[y * w..];
-            for x in 0..w {
-                let below = next[x] + 1;
-                if below < cur[x] {
-                    cur[x] = below;
+        prev.fill(0);
+        for grow in g.chunks_exact_mut(w).rev() {
+            for (d, p) in grow.iter_mut().zip(prev.iter_mut()) {
+                let below = *p + 1;
+                if below < *d {
+                    *d = below;
                 }
+                *p = *d;
             }
         }
         // Phase 2: per row, the lower envelope of parabolas (x - i)^2 + g(i)^2,
-        // with virtual obstacles at columns -1 and w (entries 0 and w + 1).
-        // Grids are at most MAX_SIDE_CELLS wide, so i32 holds every term.
+        // with virtual obstacles at columns -1 and w (entries 0 and w + 1),
+        // written back in place as squared distances. Grids are at most
+        // MAX_SIDE_CELLS wide, so i32 holds every term.
         let n = w + 2;
         let mut sq = vec![0i32; n];
         let mut s = vec![0i32; n];
         let mut t = vec![0i32; n];
-        let mut d2 = vec![0u32; w * h];
         let m = n as i32;
-        for y in 0..h {
-            let row = &g[y * w..(y + 1) * w];
-            sq[0] = 0;
-            sq[n - 1] = 0;
-            for (dst, v) in sq[1..=w].iter_mut().zip(row) {
+        for row in g.chunks_exact_mut(w) {
+            for (dst, v) in sq[1..=w].iter_mut().zip(row.iter()) {
                 let v = (*v).min(1 << 15) as i32;
                 *dst = v * v;
             }
@@ -72,20 +61,20 @@ impl DistanceField {
             for u in 1..m {
                 let squ = sq[u as usize];
                 loop {
-                    let (tq, sqi) = (t[q], s[q]);
-                    let here = (tq - sqi) * (tq - sqi) + sq[sqi as usize];
+                    let (tq, si) = (t[q], s[q]);
+                    let here = (tq - si) * (tq - si) + sq[si as usize];
                     let new = (tq - u) * (tq - u) + squ;
                     if here <= new {
                         break;
                     }
                     if q == 0 {
+                        // The new parabola is lowest from the start.
+                        s[0] = u;
                         break;
                     }
                     q -= 1;
                 }
-                let (t0, s0) = (t[q], s[q]);
-                if q == 0 && (t0 - s0) * (t0 - s0) + sq[s0 as usize] > (t0 - u) * (t0 - u) + squ {
-                    s[0] = u;
+                if s[q] == u {
                     continue;
                 }
                 let i = s[q];
@@ -98,16 +87,15 @@ impl DistanceField {
                     t[q] = wv;
                 }
             }
-            let out = &mut d2[y * w..(y + 1) * w];
-            for u in (1..=w as i32).rev() {
+            for (u, out) in (1..w as i32 + 1).zip(row.iter_mut()).rev() {
                 while q > 0 && u < t[q] {
                     q -= 1;
                 }
                 let i = s[q];
-                out[u as usize - 1] = ((u - i) * (u - i) + sq[i as usize]) as u32;
+                *out = ((u - i) * (u - i) + sq[i as usize]) as u32;
             }
         }
-        DistanceField { spec, d2 }
+        DistanceField { spec, d2: g }
     }
 
     /// The grid's placement.
