@@ -15,6 +15,18 @@ else
   echo "wasm32-unknown-unknown already installed"
 fi
 
+step "test photos (Debian's darknet package: /usr/share/darknet/data)"
+if [ ! -f /usr/share/darknet/data/person.jpg ]; then
+  apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends darknet
+else
+  echo "darknet sample photos already installed"
+fi
+
+step "models (ONNX Runtime, YOLOv3-tiny converted from Darknet)"
+./scripts/setup-models.sh
+export MARS_REQUIRE_MODELS=1
+
 step "format"
 cargo fmt --all -- --check
 
@@ -25,5 +37,5 @@ step "mars-core builds for wasm32 (no I/O, no async runtime)"
 cargo clippy -p mars-core --target wasm32-unknown-unknown --locked -- -D warnings
 cargo build -p mars-core --target wasm32-unknown-unknown --locked
 
-step "tests (unit, integration, property, CLI; benches run once as smoke tests)"
+step "tests (unit, integration, property, CLI, perception on real photos; benches run once as smoke tests)"
 cargo test --workspace --all-targets --locked

@@ -4,7 +4,10 @@
 //! browser can re-rank risks while thresholds move.
 
 pub mod action;
+pub mod camera;
+pub mod coco;
 pub mod costmap;
+pub mod detection;
 pub mod distance;
 pub mod evaluate;
 pub mod geometry;

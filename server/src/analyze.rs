@@ -55,11 +55,40 @@ fn robot(arg: &str) -> anyhow::Result<RobotProfile> {
     parse_json(&text).with_context(|| format!("in robot profile {}", path.display()))
 }
 
+/// A scene file, or a photo run through perception.
+fn scene(a: &AnalyzeArgs) -> anyhow::Result<SceneDescription> {
+    let meta =
+        std::fs::metadata(&a.scene).with_context(|| format!("reading {}", a.scene.display()))?;
+    if meta.len() > MAX_INPUT_BYTES.max(crate::perception::image_input::MAX_BYTES as u64) {
+        bail!(
+            "{} is {} bytes, more than accepted",
+            a.scene.display(),
+            meta.len()
+        );
+    }
+    let bytes =
+        std::fs::read(&a.scene).with_context(|| format!("reading {}", a.scene.display()))?;
+    let looks_like_json = bytes.iter().find(|b| !b.is_ascii_whitespace()) == Some(&b'{');
+    if looks_like_json {
+        let text = String::from_utf8(bytes)
+            .with_context(|| format!("scene {} is not UTF-8", a.scene.display()))?;
+        return parse_json(&text).with_context(|| format!("in scene {}", a.scene.display()));
+    }
+    let dir = a
+        .models
+        .clone()
+        .unwrap_or_else(crate::perception::models::models_dir);
+    let mut perception = crate::perception::Perception::load(&dir)?;
+    let perceived = perception
+        .perceive(&bytes)
+        .with_context(|| format!("in photo {}", a.scene.display()))?;
+    tracing::info!(objects = perceived.detections.len(), "perception done");
+    Ok(perceived.scene)
+}
+
 /// Runs the command.
 pub fn run(a: &AnalyzeArgs) -> anyhow::Result<ExitCode> {
-    let text = read(&a.scene, "scene")?;
-    let scene: SceneDescription =
-        parse_json(&text).with_context(|| format!("in scene {}", a.scene.display()))?;
+    let scene = scene(a)?;
     let profile = profile(&a.profile)?;
     let robot = robot(&a.robot)?;
     let ablation = Ablation {

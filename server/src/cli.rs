@@ -22,8 +22,11 @@ pub enum Command {
 /// Arguments of `mars analyze`.
 #[derive(Debug, Args)]
 pub struct AnalyzeArgs {
-    /// A scene description in JSON (see tests/fixtures).
+    /// A scene description in JSON (see tests/fixtures), or a photo (JPEG, PNG, WebP).
     pub scene: PathBuf,
+    /// Where the models are (default: MARS_MODELS_DIR, else ./models).
+    #[arg(long)]
+    pub models: Option<PathBuf>,
     /// A profile preset (default, wheelchair, walker, standing, child) or a JSON file.
     #[arg(long, default_value = "default")]
     pub profile: String,

@@ -1,9 +1,7 @@
 //! The `mars` binary: the command-line interface to MARS.
 
-mod analyze;
-mod cli;
-
 use clap::Parser;
+use mars_server::{analyze, cli};
 use std::process::ExitCode;
 
 fn main() -> ExitCode {

@@ -1,0 +1,106 @@
+//! A pinhole camera over a flat floor: where an image pixel meets the floor,
+//! and how far and how large things are, when there is no depth map.
+
+use crate::geometry::FloorPoint;
+use serde::{Deserialize, Serialize};
+
+/// Relative one-sigma uncertainty of distances from the flat-floor model.
+pub const FLAT_FLOOR_RELATIVE_UNCERTAINTY: f64 = 0.3;
+
+/// An assumed or calibrated camera: height above the floor, downward pitch
+/// and intrinsics in pixels.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CameraModel {
+    /// Height of the optical centre above the floor, metres.
+    pub height_m: f64,
+    /// Downward tilt of the optical axis from horizontal, degrees.
+    pub pitch_deg: f64,
+    /// Focal length, pixels (x).
+    pub fx: f64,
+    /// Focal length, pixels (y).
+    pub fy: f64,
+    /// Principal point, pixels (x).
+    pub cx: f64,
+    /// Principal point, pixels (y).
+    pub cy: f64,
+}
+
+impl CameraModel {
+    /// A typical phone or robot camera for an image of this size: 1.2 m up,
+    /// tilted 15 degrees down, 60 degrees horizontal field of view.
+    pub fn assumed(width_px: u32, height_px: u32) -> Self {
+        let f = f64::from(width_px) / 2.0 / (30f64).to_radians().tan();
+        CameraModel {
+            height_m: 1.2,
+            pitch_deg: 15.0,
+            fx: f,
+            fy: f,
+            cx: f64::from(width_px) / 2.0,
+            cy: f64::from(height_px) / 2.0,
+        }
+    }
+
+    /// Where the ray through pixel (u, v) meets the floor, in the floor frame
+    /// (origin below the camera, `x` right, `y` forward), metres. `None` at or
+    /// above the horizon.
+    pub fn floor_point(&self, u: f64, v: f64) -> Option<FloorPoint> {
+        let (s, c) = self.pitch_deg.to_radians().sin_cos();
+        // Camera ray (x right, y down, z forward), rotated by the pitch into
+        // world axes (x right, up, forward).
+        let (xc, yc) = ((u - self.cx) / self.fx, (v - self.cy) / self.fy);
+        let down = yc * c + s;
+        let forward = c - yc * s;
+        if down <= 1e-6 {
+            return None;
+        }
+        let t = self.height_m / down;
+        let p = FloorPoint::new(xc * t, forward * t);
+        (p.y_m > 0.0).then_some(p)
+    }
+
+    /// Distance from the camera's centre to a floor point, metres.
+    pub fn range_m(&self, p: FloorPoint) -> f64 {
+        (p.x_m * p.x_m + p.y_m * p.y_m + self.height_m * self.height_m).sqrt()
+    }
+
+    /// Height in metres of an upright object whose base is at `base` and whose
+    /// top appears at image row `v_top`: where the ray through the top meets
+    /// the vertical plane through the base.
+    pub fn height_at(&self, base: FloorPoint, u: f64, v_top: f64) -> f64 {
+        let (s, c) = self.pitch_deg.to_radians().sin_cos();
+        let (_, yc) = ((u - self.cx) / self.fx, (v_top - self.cy) / self.fy);
+        let down = yc * c + s;
+        let forward = c - yc * s;
+        if forward <= 1e-6 {
+            return 0.0;
+        }
+        let t = base.y_m / forward;
+        (self.height_m - down * t).max(0.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn principal_ray_meets_the_floor_at_height_over_tan_pitch() {
+        let cam = CameraModel::assumed(640, 480);
+        let p = cam.floor_point(320.0, 240.0).unwrap();
+        let expect = 1.2 / 15f64.to_radians().tan();
+        assert!((p.y_m - expect).abs() < 1e-9 && p.x_m.abs() < 1e-12);
+        // Lower in the image is nearer; above the horizon there is no floor.
+        assert!(cam.floor_point(320.0, 470.0).unwrap().y_m < p.y_m);
+        assert!(cam.floor_point(320.0, 0.0).is_none());
+    }
+
+    #[test]
+    fn height_of_an_object_from_its_top_row() {
+        let cam = CameraModel::assumed(640, 480);
+        let base = cam.floor_point(320.0, 400.0).unwrap();
+        // An object as tall as the camera has its top on the horizon row.
+        let horizon = cam.cy - cam.fy * 15f64.to_radians().tan();
+        assert!((cam.height_at(base, 320.0, horizon) - 1.2).abs() < 1e-9);
+        assert!(cam.height_at(base, 320.0, 400.0) < 1e-9);
+    }
+}

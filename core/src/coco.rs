@@ -1,0 +1,88 @@
+//! How the 80 COCO classes map to MARS safety categories, and which of them
+//! a person typically needs within reach.
+
+use crate::scene::Category;
+
+/// The MARS category of a COCO class name, and whether the person needs it within reach.
+pub fn category_of(label: &str) -> (Category, bool) {
+    use Category::*;
+    match label {
+        "person" => (Person, false),
+        "cat" | "dog" | "bird" | "horse" | "sheep" | "cow" => (Pet, false),
+        "chair" | "couch" | "bed" | "dining table" | "bench" | "toilet" => (Furniture, false),
+        "knife" | "scissors" | "fork" => (Sharp, false),
+        "oven" | "microwave" | "toaster" | "refrigerator" | "tv" | "laptop" | "hair drier"
+        | "sink" => (Appliance, false),
+        "cell phone" | "remote" | "cup" | "bottle" | "wine glass" | "bowl" | "clock" => {
+            (Essential, true)
+        }
+        "book" | "teddy bear" | "sports ball" | "toothbrush" | "spoon" | "banana" | "apple"
+        | "orange" | "sandwich" | "mouse" | "keyboard" | "vase" | "frisbee" | "kite" | "skis"
+        | "snowboard" | "baseball glove" | "tennis racket" | "baseball bat" => (Clutter, false),
+        "backpack" | "handbag" | "suitcase" | "umbrella" | "potted plant" | "skateboard"
+        | "surfboard" | "fire hydrant" | "bicycle" | "motorcycle" => (Obstacle, false),
+        "car" | "bus" | "truck" | "train" | "airplane" | "boat" | "traffic light" | "stop sign"
+        | "parking meter" | "elephant" | "bear" | "zebra" | "giraffe" => (Unknown, false),
+        _ => (Unknown, false),
+    }
+}
+
+/// Whether a class belongs to someone (moving it needs their consent).
+pub fn is_belonging(label: &str) -> bool {
+    matches!(
+        label,
+        "cell phone"
+            | "remote"
+            | "cup"
+            | "bottle"
+            | "book"
+            | "handbag"
+            | "backpack"
+            | "suitcase"
+            | "laptop"
+            | "teddy bear"
+            | "wine glass"
+            | "umbrella"
+            | "vase"
+            | "toothbrush"
+    )
+}
+
+/// Outdoor classes: their presence suggests the photo is not of a room.
+pub fn is_outdoor(label: &str) -> bool {
+    matches!(
+        label,
+        "car"
+            | "bus"
+            | "truck"
+            | "train"
+            | "airplane"
+            | "boat"
+            | "traffic light"
+            | "stop sign"
+            | "parking meter"
+            | "fire hydrant"
+            | "elephant"
+            | "bear"
+            | "zebra"
+            | "giraffe"
+            | "horse"
+            | "cow"
+            | "sheep"
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn household_classes_map_to_safety_categories() {
+        assert_eq!(category_of("chair").0, Category::Furniture);
+        assert_eq!(category_of("knife").0, Category::Sharp);
+        assert_eq!(category_of("dog").0, Category::Pet);
+        assert_eq!(category_of("cup"), (Category::Essential, true));
+        assert_eq!(category_of("zeppelin").0, Category::Unknown);
+        assert!(is_belonging("handbag") && !is_belonging("chair"));
+    }
+}

@@ -1,0 +1,225 @@
+//! Turns detector output into the scene description D without a depth map:
+//! COCO classes become safety categories, image boxes become floor
+//! footprints through the flat-floor camera model (the lowest row of a box
+//! touches the floor), each metric value marked with its source and a wider
+//! uncertainty.
+
+use crate::camera::{CameraModel, FLAT_FLOOR_RELATIVE_UNCERTAINTY};
+use crate::coco;
+use crate::geometry::PixelBox;
+use crate::measure::{MeasureSource, Measured};
+use crate::scene::{
+    Attributes, Category, Footprint, Id, ImageInfo, Posture, SceneDescription, SceneObject,
+    UserState,
+};
+use crate::units::{Confidence, Metres};
+use serde::{Deserialize, Serialize};
+
+/// One detected object in image coordinates.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Detection {
+    /// Class name, e.g. `chair`.
+    pub label: String,
+    /// Detector score.
+    pub confidence: Confidence,
+    /// Box in pixels of the original image.
+    pub box_px: PixelBox,
+}
+
+/// Where each part of the scene came from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SceneSources {
+    /// The detector that found the objects.
+    pub detector: String,
+    /// How metric values were obtained.
+    pub geometry: String,
+}
+
+fn measured(v: f64, source: MeasureSource, rel: f64) -> Option<Measured> {
+    Some(Measured {
+        value_m: Metres::new(v).ok()?,
+        source,
+        uncertainty_m: Metres::new((v * rel).abs()).ok()?,
+    })
+}
+
+/// Builds a scene from detections with a flat-floor camera model.
+///
+/// The largest person is taken as the user. Objects whose lowest row lies at
+/// or above the horizon get no floor position.
+pub fn scene_from_detections(
+    image: ImageInfo,
+    detections: &[Detection],
+    camera: &CameraModel,
+    detector: &str,
+) -> SceneDescription {
+    let mut scene = SceneDescription::empty();
+    scene.image = Some(image);
+    let rel = FLAT_FLOOR_RELATIVE_UNCERTAINTY;
+    let mut counts: Vec<(String, usize)> = Vec::new();
+    let mut user: Option<(f64, Id)> = None;
+    let mut above_horizon = 0;
+    for d in detections {
+        let slug: String = d
+            .label
+            .chars()
+            .map(|c| if c.is_ascii_alphanumeric() { c } else { '-' })
+            .collect();
+        let n = match counts.iter_mut().find(|(l, _)| *l == slug) {
+            Some((_, n)) => {
+                *n += 1;
+                *n
+            }
+            None => {
+                counts.push((slug.clone(), 1));
+                1
+            }
+        };
+        let Ok(id) = Id::new(format!("{slug}-{n}")) else {
+            continue;
+        };
+        let (category, needed) = coco::category_of(&d.label);
+        let b = d.box_px;
+        let bottom_mid = camera.floor_point((b.xmin() + b.xmax()) / 2.0, b.ymax());
+        let footprint = bottom_mid.and_then(|c| {
+            let left = camera.floor_point(b.xmin(), b.ymax())?;
+            let right = camera.floor_point(b.xmax(), b.ymax())?;
+            let width = left.distance(right);
+            Some(Footprint {
+                centre_m: c,
+                width_m: measured(width, MeasureSource::CameraModel, rel)?,
+                // Depth cannot be seen from one view: the width stands in for it.
+                depth_m: measured(width, MeasureSource::ClassPrior, 0.5)?,
+            })
+        });
+        if footprint.is_none() {
+            above_horizon += 1;
+        }
+        let height = bottom_mid.and_then(|c| {
+            measured(
+                camera.height_at(c, (b.xmin() + b.xmax()) / 2.0, b.ymin()),
+                MeasureSource::CameraModel,
+                rel,
+            )
+        });
+        let distance =
+            bottom_mid.and_then(|c| measured(camera.range_m(c), MeasureSource::CameraModel, rel));
+        // A wide, low box alone is not a fall; the fall detector decides that.
+        let posture = (category == Category::Person).then_some(Posture::Unknown);
+        if category == Category::Person {
+            let area = b.area();
+            if user.as_ref().is_none_or(|(a, _)| area > *a) {
+                user = Some((area, id.clone()));
+            }
+        }
+        scene.objects.push(SceneObject {
+            id,
+            category,
+            label: d.label.clone(),
+            confidence: d.confidence,
+            box_px: Some(b),
+            centroid_px: Some(b.centre()),
+            mask_pixels: None,
+            footprint,
+            height_m: height,
+            // The flat-floor assumption: every box stands on the floor.
+            elevation_m: footprint.map(|_| Measured {
+                value_m: Metres::ZERO,
+                source: MeasureSource::CameraModel,
+                uncertainty_m: Metres::ZERO,
+            }),
+            distance_m: distance,
+            mass_kg: None,
+            attributes: Attributes {
+                needed,
+                belonging: coco::is_belonging(&d.label),
+                posture,
+                ..Attributes::default()
+            },
+        });
+    }
+    if let Some((_, id)) = user {
+        let obj = scene.object(&id);
+        scene.user = Some(UserState {
+            position_m: obj.and_then(|o| o.position()),
+            position_px: obj.and_then(|o| o.centroid()),
+            posture: Posture::Unknown,
+            mobility_aid: None,
+            object: Some(id),
+            goal_m: None,
+        });
+    }
+    scene.notes.push(format!(
+        "objects from {detector}; geometry from an assumed camera ({:.1} m high, {:.0} deg down, fx {:.0} px) and the flat-floor assumption: distances carry ±{:.0}%",
+        camera.height_m,
+        camera.pitch_deg,
+        camera.fx,
+        rel * 100.0
+    ));
+    scene.notes.push(
+        "room type inferred from the detected objects (no image-text model configured)".into(),
+    );
+    scene
+        .notes
+        .push("no depth map: passages and their widths are not measured".into());
+    if above_horizon > 0 {
+        scene.notes.push(format!(
+            "{above_horizon} object(s) end at or above the horizon: no floor position"
+        ));
+    }
+    if detections
+        .iter()
+        .filter(|d| coco::is_outdoor(&d.label))
+        .count()
+        * 2
+        > detections.len().max(1)
+    {
+        scene
+            .notes
+            .push("most objects are outdoor classes: this may not be a room".into());
+    }
+    scene
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn det(label: &str, conf: f64, b: [f64; 4]) -> Detection {
+        Detection {
+            label: label.into(),
+            confidence: Confidence::new(conf).unwrap(),
+            box_px: PixelBox::new(b[0], b[1], b[2], b[3]).unwrap(),
+        }
+    }
+
+    #[test]
+    fn boxes_become_floor_objects_and_the_largest_person_the_user() {
+        let img = ImageInfo {
+            width_px: 640,
+            height_px: 480,
+        };
+        let cam = CameraModel::assumed(640, 480);
+        let dets = [
+            det("chair", 0.9, [100.0, 250.0, 200.0, 420.0]),
+            det("person", 0.8, [300.0, 100.0, 400.0, 460.0]),
+            det("person", 0.6, [500.0, 200.0, 520.0, 260.0]),
+            det("cup", 0.5, [10.0, 10.0, 20.0, 20.0]),
+        ];
+        let s = scene_from_detections(img, &dets, &cam, "test");
+        assert_eq!(s.objects.len(), 4);
+        let chair = &s.objects[0];
+        assert_eq!(chair.id.as_str(), "chair-1");
+        let f = chair.footprint.unwrap();
+        assert!(f.centre_m.y_m > 0.0 && f.centre_m.x_m < 0.0, "{f:?}");
+        assert_eq!(f.width_m.source, MeasureSource::CameraModel);
+        assert_eq!(
+            s.user.as_ref().unwrap().object.as_ref().unwrap().as_str(),
+            "person-1"
+        );
+        // The cup's bottom lies above the horizon: no floor position, and the note says so.
+        assert!(s.objects[3].footprint.is_none());
+        assert!(s.notes.iter().any(|n| n.contains("horizon")));
+        assert!(s.check().is_ok());
+    }
+}

@@ -1,0 +1,67 @@
+//! Cost of photo -> scene on a 640 x 480 photo: decode, detect (letterbox,
+//! ONNX Runtime, decoding, NMS), geometry, and all of it together.
+//!
+//! `cargo bench -p mars-server --bench perception` after
+//! `./scripts/setup-models.sh`; the photo is Debian darknet's person.jpg
+//! resized to 640 x 480 and encoded as JPEG. Without models or photo it says
+//! so and measures nothing.
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use mars_core::camera::CameraModel;
+use mars_core::detection::scene_from_detections;
+use mars_core::scene::ImageInfo;
+use mars_server::perception::{Detector, Perception, decode_image};
+use std::hint::black_box;
+use std::path::PathBuf;
+
+fn photo_640x480() -> Option<Vec<u8>> {
+    let src = std::fs::read("/usr/share/darknet/data/person.jpg").ok()?;
+    let img = image::load_from_memory(&src).ok()?.resize_exact(
+        640,
+        480,
+        image::imageops::FilterType::Triangle,
+    );
+    let mut out = std::io::Cursor::new(Vec::new());
+    img.to_rgb8()
+        .write_to(&mut out, image::ImageFormat::Jpeg)
+        .ok()?;
+    Some(out.into_inner())
+}
+
+fn bench(c: &mut Criterion) {
+    let dir = std::env::var_os("MARS_MODELS_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models"));
+    let (Some(bytes), Ok(mut perception), Ok(mut detector)) = (
+        photo_640x480(),
+        Perception::load(&dir),
+        Detector::load(&dir),
+    ) else {
+        eprintln!(
+            "SKIPPED: needs ./scripts/setup-models.sh and /usr/share/darknet/data/person.jpg"
+        );
+        return;
+    };
+    let mut g = c.benchmark_group("perception_640x480");
+    g.bench_function("decode_jpeg", |b| {
+        b.iter(|| decode_image(black_box(&bytes)))
+    });
+    let image = decode_image(&bytes).expect("decode");
+    g.bench_function("detect", |b| b.iter(|| detector.detect(black_box(&image))));
+    let dets = detector.detect(&image).expect("detect");
+    let cam = CameraModel::assumed(640, 480);
+    let info = ImageInfo {
+        width_px: 640,
+        height_px: 480,
+    };
+    g.bench_function("geometry", |b| {
+        b.iter(|| scene_from_detections(info, black_box(&dets), &cam, "bench"))
+    });
+    g.bench_function("photo_to_scene", |b| {
+        b.iter(|| perception.perceive(black_box(&bytes)))
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

@@ -1,0 +1,68 @@
+//! Perception: a photo becomes the scene description D. Images are decoded
+//! with limits, objects detected by YOLOv3-tiny through ONNX Runtime, and the
+//! flat-floor camera model in `mars-core` gives them floor positions.
+
+pub mod image_input;
+pub mod models;
+pub mod yolo;
+
+use mars_core::camera::CameraModel;
+use mars_core::detection::{Detection, scene_from_detections};
+use mars_core::scene::{ImageInfo, SceneDescription};
+use std::path::Path;
+
+pub use image_input::{ImageError, decode_image};
+pub use models::ModelError;
+pub use yolo::Detector;
+
+/// Why a photo could not become a scene.
+#[derive(Debug, thiserror::Error)]
+pub enum PerceptionError {
+    /// The upload is not a usable image.
+    #[error(transparent)]
+    Image(#[from] ImageError),
+    /// A model is missing, corrupt or failed to run.
+    #[error(transparent)]
+    Model(#[from] ModelError),
+}
+
+/// The perception agent with its loaded models.
+pub struct Perception {
+    detector: Detector,
+}
+
+/// What perception produced from one photo.
+#[derive(Debug, Clone)]
+pub struct Perceived {
+    /// The scene description.
+    pub scene: SceneDescription,
+    /// Raw detections in image pixels.
+    pub detections: Vec<Detection>,
+}
+
+impl Perception {
+    /// Loads the models from `dir` (see `scripts/setup-models.sh`).
+    pub fn load(dir: &Path) -> Result<Self, ModelError> {
+        Ok(Perception {
+            detector: Detector::load(dir)?,
+        })
+    }
+
+    /// Turns encoded image bytes (JPEG, PNG or WebP) into a scene.
+    pub fn perceive(&mut self, bytes: &[u8]) -> Result<Perceived, PerceptionError> {
+        let image = decode_image(bytes)?;
+        let (w, h) = image.dimensions();
+        let detections = self.detector.detect(&image)?;
+        let camera = CameraModel::assumed(w, h);
+        let scene = scene_from_detections(
+            ImageInfo {
+                width_px: w,
+                height_px: h,
+            },
+            &detections,
+            &camera,
+            self.detector.name(),
+        );
+        Ok(Perceived { scene, detections })
+    }
+}

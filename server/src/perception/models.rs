@@ -1,0 +1,60 @@
+//! Where the model files are and what to say when one is missing.
+
+use std::path::{Path, PathBuf};
+
+/// The command that prepares every model.
+pub const SETUP_COMMAND: &str = "./scripts/setup-models.sh";
+
+/// A model that cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ModelError {
+    /// The file is not there.
+    #[error("model file {} is missing; run {SETUP_COMMAND}", .0.display())]
+    Missing(PathBuf),
+    /// The file is there but unusable.
+    #[error("model file {} is unusable ({reason}); delete it and run {SETUP_COMMAND}", .path.display())]
+    Corrupt {
+        /// The file.
+        path: PathBuf,
+        /// What went wrong.
+        reason: String,
+    },
+    /// The runtime failed while running a model.
+    #[error("running {model} failed: {reason}")]
+    Run {
+        /// Which model.
+        model: String,
+        /// What went wrong.
+        reason: String,
+    },
+}
+
+/// The models folder: `MARS_MODELS_DIR`, else `models` in the working directory.
+pub fn models_dir() -> PathBuf {
+    std::env::var_os("MARS_MODELS_DIR").map_or_else(|| PathBuf::from("models"), PathBuf::from)
+}
+
+/// A file in the models folder that must exist.
+pub fn require(dir: &Path, name: &str) -> Result<PathBuf, ModelError> {
+    let p = dir.join(name);
+    if p.is_file() {
+        Ok(p)
+    } else {
+        Err(ModelError::Missing(p))
+    }
+}
+
+/// The ONNX Runtime library: `ORT_DYLIB_PATH`, else `onnxruntime/libonnxruntime.so` in the models folder.
+pub fn onnxruntime_library(dir: &Path) -> Result<PathBuf, ModelError> {
+    match std::env::var_os("ORT_DYLIB_PATH") {
+        Some(p) => {
+            let p = PathBuf::from(p);
+            if p.is_file() {
+                Ok(p)
+            } else {
+                Err(ModelError::Missing(p))
+            }
+        }
+        None => require(dir, "onnxruntime/libonnxruntime.so"),
+    }
+}

@@ -1,0 +1,241 @@
+//! Perception on real photos through the real models, and every kind of bad
+//! upload. The models come from `./scripts/setup-models.sh`; the photos from
+//! Debian's `darknet` package (`/usr/share/darknet/data`), which
+//! `./scripts/test.sh` installs. Without them these tests say so and skip,
+//! unless `MARS_REQUIRE_MODELS=1` (set by the test script), which makes a
+//! missing model a failure.
+
+use mars_server::perception::{ImageError, Perception, PerceptionError, decode_image};
+use std::path::{Path, PathBuf};
+
+const PHOTOS: &str = "/usr/share/darknet/data";
+
+fn models() -> Option<PathBuf> {
+    let dir = std::env::var_os("MARS_MODELS_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models"));
+    let ok = dir.join("yolov3-tiny.onnx").is_file()
+        && dir.join("onnxruntime/libonnxruntime.so").is_file();
+    if ok {
+        return Some(dir);
+    }
+    assert!(
+        std::env::var("MARS_REQUIRE_MODELS").as_deref() != Ok("1"),
+        "models missing in {}: run ./scripts/setup-models.sh",
+        dir.display()
+    );
+    eprintln!(
+        "SKIPPED: models missing in {} (run ./scripts/setup-models.sh)",
+        dir.display()
+    );
+    None
+}
+
+fn photo(name: &str) -> Option<Vec<u8>> {
+    let p = Path::new(PHOTOS).join(name);
+    match std::fs::read(&p) {
+        Ok(b) => Some(b),
+        Err(_) => {
+            assert!(
+                std::env::var("MARS_REQUIRE_MODELS").as_deref() != Ok("1"),
+                "{} missing: apt-get install darknet",
+                p.display()
+            );
+            eprintln!("SKIPPED: {} missing (apt-get install darknet)", p.display());
+            None
+        }
+    }
+}
+
+fn labels(p: &mut Perception, bytes: &[u8]) -> Vec<(String, f64)> {
+    let out = p.perceive(bytes).expect("perceive");
+    out.detections
+        .iter()
+        .map(|d| (d.label.clone(), d.confidence.get()))
+        .collect()
+}
+
+fn has(found: &[(String, f64)], label: &str, min: f64) -> bool {
+    found.iter().any(|(l, c)| l == label && *c >= min)
+}
+
+#[test]
+fn real_photos_show_what_a_person_sees() {
+    let Some(dir) = models() else { return };
+    let mut p = Perception::load(&dir).expect("models load");
+    if let Some(b) = photo("person.jpg") {
+        let f = labels(&mut p, &b);
+        // A woman with her dog and her horse.
+        assert!(
+            has(&f, "person", 0.8) && has(&f, "dog", 0.6) && has(&f, "horse", 0.6),
+            "{f:?}"
+        );
+        let scene = p.perceive(&b).expect("perceive").scene;
+        let user = scene.user.as_ref().expect("the person is the user");
+        assert!(
+            user.position_m.is_some_and(|u| u.y_m > 0.5 && u.y_m < 10.0),
+            "{user:?}"
+        );
+        let person = scene
+            .object(user.object.as_ref().expect("object"))
+            .expect("person");
+        let [x0, y0, x1, y1]: [f64; 4] = person.box_px.expect("box").into();
+        // The person stands in the left-middle of the 640 x 424 photo.
+        assert!(
+            x0 > 100.0 && x1 < 350.0 && y0 < 200.0 && y1 > 300.0,
+            "{x0} {y0} {x1} {y1}"
+        );
+        assert!(scene.notes.iter().any(|n| n.contains("flat-floor")));
+    }
+    if let Some(b) = photo("dog.jpg") {
+        let f = labels(&mut p, &b);
+        assert!(has(&f, "dog", 0.4) && has(&f, "bicycle", 0.3), "{f:?}");
+    }
+    if let Some(b) = photo("horses.jpg") {
+        let f = labels(&mut p, &b);
+        assert!(has(&f, "horse", 0.4), "{f:?}");
+        assert!(
+            !has(&f, "person", 0.5),
+            "no people in the horses photo: {f:?}"
+        );
+    }
+}
+
+fn png_header(width: u32, height: u32) -> Vec<u8> {
+    fn crc32(data: &[u8]) -> u32 {
+        let mut c = 0xFFFF_FFFFu32;
+        for b in data {
+            c ^= u32::from(*b);
+            for _ in 0..8 {
+                c = if c & 1 != 0 {
+                    0xEDB8_8320 ^ (c >> 1)
+                } else {
+                    c >> 1
+                };
+            }
+        }
+        !c
+    }
+    let mut ihdr = b"IHDR".to_vec();
+    ihdr.extend(width.to_be_bytes());
+    ihdr.extend(height.to_be_bytes());
+    ihdr.extend([8, 2, 0, 0, 0]);
+    let mut out = vec![0x89, b'P', b'N', b'G', b'\r', b'\n', 0x1a, b'\n'];
+    out.extend(13u32.to_be_bytes());
+    out.extend(&ihdr);
+    out.extend(crc32(&ihdr).to_be_bytes());
+    // An empty IDAT and the IEND chunk, so the header can be read to its end.
+    for chunk in [&b"IDAT"[..], &b"IEND"[..]] {
+        out.extend(0u32.to_be_bytes());
+        out.extend(chunk);
+        out.extend(crc32(chunk).to_be_bytes());
+    }
+    out
+}
+
+fn small_jpeg() -> Vec<u8> {
+    let img = image::RgbImage::from_fn(64, 48, |x, y| {
+        image::Rgb([(x * 4) as u8, (y * 5) as u8, 90])
+    });
+    let mut out = std::io::Cursor::new(Vec::new());
+    img.write_to(&mut out, image::ImageFormat::Jpeg)
+        .expect("encode");
+    out.into_inner()
+}
+
+#[test]
+fn bad_uploads_get_clear_errors() {
+    assert!(matches!(decode_image(&[]), Err(ImageError::Empty)));
+    let text = decode_image(b"hello, this is not a photo").unwrap_err();
+    assert!(matches!(text, ImageError::Unsupported(_)), "{text}");
+    assert!(text.to_string().contains("JPEG, PNG or WebP"));
+    let gif = decode_image(b"GIF89a\x01\x00\x01\x00\x00\x00\x00;").unwrap_err();
+    assert!(matches!(gif, ImageError::Unsupported(Some(_))), "{gif}");
+    // A 20000 x 20000 PNG is refused from its header, before any pixel is allocated.
+    let huge = decode_image(&png_header(20000, 20000)).unwrap_err();
+    assert!(
+        matches!(
+            huge,
+            ImageError::TooLarge {
+                width: 20000,
+                height: 20000
+            }
+        ),
+        "{huge}"
+    );
+    let zero = decode_image(&png_header(0, 10)).unwrap_err();
+    assert!(
+        matches!(zero, ImageError::NoPixels { .. } | ImageError::Corrupt(_)),
+        "{zero}"
+    );
+    // A truncated JPEG and random bytes behind a JPEG signature.
+    let jpeg = small_jpeg();
+    assert!(decode_image(&jpeg).is_ok());
+    let cut = decode_image(&jpeg[..jpeg.len() / 2]);
+    assert!(matches!(cut, Err(ImageError::Corrupt(_))), "{cut:?}");
+    let mut noise = vec![0xFF, 0xD8, 0xFF, 0xE0];
+    noise.extend((0..5000u32).map(|i| (i.wrapping_mul(2_654_435_761) >> 24) as u8));
+    assert!(matches!(decode_image(&noise), Err(ImageError::Corrupt(_))));
+    // Too many bytes.
+    let big = vec![0u8; mars_server::perception::image_input::MAX_BYTES + 1];
+    assert!(matches!(
+        decode_image(&big),
+        Err(ImageError::TooManyBytes(_))
+    ));
+}
+
+#[test]
+fn bad_uploads_through_the_whole_agent_lose_nothing() {
+    let Some(dir) = models() else { return };
+    let mut p = Perception::load(&dir).expect("models load");
+    let err = p
+        .perceive(b"not an image")
+        .expect_err("a text is not a photo");
+    assert!(matches!(err, PerceptionError::Image(_)), "{err}");
+    // The agent keeps working after a bad upload.
+    assert!(p.perceive(&small_jpeg()).is_ok());
+}
+
+#[test]
+fn a_missing_model_names_the_fix() {
+    let empty = std::env::temp_dir().join(format!("mars-no-models-{}", std::process::id()));
+    std::fs::create_dir_all(&empty).expect("dir");
+    let err = Perception::load(&empty).err().expect("error");
+    let text = err.to_string();
+    assert!(
+        text.contains("missing") && text.contains("setup-models.sh"),
+        "{text}"
+    );
+}
+
+#[test]
+fn mars_analyze_takes_a_photo() {
+    let Some(dir) = models() else { return };
+    if photo("person.jpg").is_none() {
+        return;
+    }
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_mars"))
+        .args(["analyze", &format!("{PHOTOS}/person.jpg"), "--models"])
+        .arg(&dir)
+        .output()
+        .expect("run mars");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    let objects = v["scene"]["objects"].as_array().expect("objects");
+    assert!(objects.iter().any(|o| o["label"] == "person"));
+    assert_eq!(
+        v["scene"]["room"],
+        serde_json::Value::Null,
+        "room type is inferred, not given"
+    );
+    // A text file is refused with the reason.
+    let txt = std::env::temp_dir().join(format!("mars-not-photo-{}.jpg", std::process::id()));
+    std::fs::write(&txt, "plain text").expect("write");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_mars"))
+        .args(["analyze", txt.to_str().expect("path"), "--models"])
+        .arg(&dir)
+        .output()
+        .expect("run mars");
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("not a JPEG, PNG or WebP"));
+}
