@@ -8,8 +8,11 @@ pub fn category_of(label: &str) -> (Category, bool) {
     use Category::*;
     match label {
         "person" => (Person, false),
+        // MARS's own fire-colour detector.
+        "fire" => (Fire, false),
         "cat" | "dog" | "bird" | "horse" | "sheep" | "cow" => (Pet, false),
-        "chair" | "couch" | "bed" | "dining table" | "bench" | "toilet" => (Furniture, false),
+        "chair" | "couch" | "sofa" | "bed" | "dining table" | "diningtable" | "bench"
+        | "toilet" => (Furniture, false),
         "knife" | "scissors" | "fork" => (Sharp, false),
         "oven" | "microwave" | "toaster" | "refrigerator" | "tv" | "laptop" | "hair drier"
         | "sink" => (Appliance, false),
@@ -19,12 +22,31 @@ pub fn category_of(label: &str) -> (Category, bool) {
         "book" | "teddy bear" | "sports ball" | "toothbrush" | "spoon" | "banana" | "apple"
         | "orange" | "sandwich" | "mouse" | "keyboard" | "vase" | "frisbee" | "kite" | "skis"
         | "snowboard" | "baseball glove" | "tennis racket" | "baseball bat" => (Clutter, false),
-        "backpack" | "handbag" | "suitcase" | "umbrella" | "potted plant" | "skateboard"
-        | "surfboard" | "fire hydrant" | "bicycle" | "motorcycle" => (Obstacle, false),
-        "car" | "bus" | "truck" | "train" | "airplane" | "boat" | "traffic light" | "stop sign"
-        | "parking meter" | "elephant" | "bear" | "zebra" | "giraffe" => (Unknown, false),
+        "backpack" | "handbag" | "suitcase" | "umbrella" | "potted plant" | "pottedplant"
+        | "skateboard" | "surfboard" | "fire hydrant" | "bicycle" | "motorcycle" | "motorbike" => {
+            (Obstacle, false)
+        }
+        "broccoli" | "carrot" | "hot dog" | "pizza" | "donut" | "cake" | "tie" => (Item, false),
+        "car" | "bus" | "truck" | "train" | "airplane" | "aeroplane" | "boat" | "traffic light"
+        | "stop sign" | "parking meter" | "elephant" | "bear" | "zebra" | "giraffe" => {
+            (Unknown, false)
+        }
         _ => (Unknown, false),
     }
+}
+
+/// Whether objects of this class stand on the floor, so that the lowest row
+/// of their box touches it (the flat-floor assumption holds). Small things
+/// usually stand on tables and shelves: without depth their height is unknown.
+pub fn stands_on_floor(label: &str) -> bool {
+    matches!(
+        category_of(label).0,
+        Category::Person
+            | Category::Pet
+            | Category::Furniture
+            | Category::Obstacle
+            | Category::MobilityAid
+    ) || matches!(label, "refrigerator" | "oven")
 }
 
 /// Whether a class belongs to someone (moving it needs their consent).
@@ -83,6 +105,11 @@ mod tests {
         assert_eq!(category_of("dog").0, Category::Pet);
         assert_eq!(category_of("cup"), (Category::Essential, true));
         assert_eq!(category_of("zeppelin").0, Category::Unknown);
+        assert_eq!(category_of("sofa").0, Category::Furniture);
+        assert_eq!(category_of("diningtable").0, Category::Furniture);
+        assert_eq!(category_of("pottedplant").0, Category::Obstacle);
+        assert_eq!(category_of("cake").0, Category::Item);
+        assert!(stands_on_floor("chair") && !stands_on_floor("cup"));
         assert!(is_belonging("handbag") && !is_belonging("chair"));
     }
 }

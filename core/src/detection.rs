@@ -80,7 +80,12 @@ pub fn scene_from_detections(
         };
         let (category, needed) = coco::category_of(&d.label);
         let b = d.box_px;
-        let bottom_mid = camera.floor_point((b.xmin() + b.xmax()) / 2.0, b.ymax());
+        // Only things that stand on the floor get a floor position from the flat-floor model.
+        let bottom_mid = if coco::stands_on_floor(&d.label) {
+            camera.floor_point((b.xmin() + b.xmax()) / 2.0, b.ymax())
+        } else {
+            None
+        };
         let footprint = bottom_mid.and_then(|c| {
             let left = camera.floor_point(b.xmin(), b.ymax())?;
             let right = camera.floor_point(b.xmax(), b.ymax())?;
@@ -92,7 +97,7 @@ pub fn scene_from_detections(
                 depth_m: measured(width, MeasureSource::ClassPrior, 0.5)?,
             })
         });
-        if footprint.is_none() {
+        if footprint.is_none() && coco::stands_on_floor(&d.label) {
             above_horizon += 1;
         }
         let height = bottom_mid.and_then(|c| {
@@ -203,7 +208,7 @@ mod tests {
         let dets = [
             det("chair", 0.9, [100.0, 250.0, 200.0, 420.0]),
             det("person", 0.8, [300.0, 100.0, 400.0, 460.0]),
-            det("person", 0.6, [500.0, 200.0, 520.0, 260.0]),
+            det("person", 0.6, [500.0, 20.0, 520.0, 80.0]),
             det("cup", 0.5, [10.0, 10.0, 20.0, 20.0]),
         ];
         let s = scene_from_detections(img, &dets, &cam, "test");
@@ -217,8 +222,10 @@ mod tests {
             s.user.as_ref().unwrap().object.as_ref().unwrap().as_str(),
             "person-1"
         );
-        // The cup's bottom lies above the horizon: no floor position, and the note says so.
-        assert!(s.objects[3].footprint.is_none());
+        // A cup may stand on a table: no floor position without depth.
+        assert!(s.objects[3].footprint.is_none() && s.objects[3].elevation_m.is_none());
+        // The second person's feet are above the horizon: no floor position, and a note.
+        assert!(s.objects[2].footprint.is_none());
         assert!(s.notes.iter().any(|n| n.contains("horizon")));
         assert!(s.check().is_ok());
     }

@@ -10,6 +10,7 @@ pub mod costmap;
 pub mod detection;
 pub mod distance;
 pub mod evaluate;
+pub mod fire;
 pub mod geometry;
 pub mod grid;
 pub mod measure;

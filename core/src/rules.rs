@@ -638,7 +638,8 @@ fn safety_rules(ctx: &Ctx<'_>, o: &SceneObject) -> Vec<Candidate> {
                 ),
             }
         }
-        Category::Clutter if o.on_floor() => push(
+        // Clutter only where it is known to lie on the floor.
+        Category::Clutter if o.elevation_m.is_some_and(|e| e.get() < 0.05) => push(
             RuleId::Clutter,
             Quantity::new("confidence", conf, ""),
             ">=",

@@ -82,6 +82,8 @@ pub enum Category {
     Clutter,
     /// A door.
     Door,
+    /// A known object of no safety concern (food on a plate, a tie).
+    Item,
     /// Recognised as present but not as anything known.
     Unknown,
 }
@@ -91,7 +93,11 @@ impl Category {
     pub fn blocks_floor(self) -> bool {
         !matches!(
             self,
-            Category::Person | Category::Pet | Category::Liquid | Category::Essential
+            Category::Person
+                | Category::Pet
+                | Category::Liquid
+                | Category::Essential
+                | Category::Item
         )
     }
 
@@ -108,7 +114,7 @@ impl Category {
             Category::Appliance => 6.0,
             Category::MobilityAid => 10.0,
             Category::Door => 25.0,
-            Category::Clutter | Category::Sharp | Category::Essential => 0.3,
+            Category::Clutter | Category::Sharp | Category::Essential | Category::Item => 0.3,
             Category::Person => 70.0,
             Category::Pet => 10.0,
             Category::Liquid | Category::Fire | Category::Unknown => 0.0,

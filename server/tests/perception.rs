@@ -239,3 +239,36 @@ fn mars_analyze_takes_a_photo() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("not a JPEG, PNG or WebP"));
 }
+
+/// Optional: the fire rule on the development photos in ../shared/data (not on a
+/// user's machine; skipped with a message when absent).
+#[test]
+fn fire_rule_on_the_development_photos() {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/household");
+    if !dir.is_dir() {
+        eprintln!(
+            "SKIPPED: {} not present (development data only)",
+            dir.display()
+        );
+        return;
+    }
+    let fires = ["10.jpg", "217.jpg", "307.jpg", "334.jpg"];
+    let mut flagged = Vec::new();
+    for entry in std::fs::read_dir(&dir).expect("read dir") {
+        let path = entry.expect("entry").path();
+        let image = decode_image(&std::fs::read(&path).expect("read")).expect("decode");
+        let (w, h) = image.dimensions();
+        if !mars_core::fire::detect_fire(image.as_raw(), w, h).is_empty() {
+            flagged.push(
+                path.file_name()
+                    .expect("name")
+                    .to_string_lossy()
+                    .into_owned(),
+            );
+        }
+    }
+    flagged.sort();
+    let mut want: Vec<String> = fires.iter().map(|s| s.to_string()).collect();
+    want.sort();
+    assert_eq!(flagged, want);
+}

@@ -52,7 +52,16 @@ impl Perception {
     pub fn perceive(&mut self, bytes: &[u8]) -> Result<Perceived, PerceptionError> {
         let image = decode_image(bytes)?;
         let (w, h) = image.dimensions();
-        let detections = self.detector.detect(&image)?;
+        let mut detections = self.detector.detect(&image)?;
+        for f in mars_core::fire::detect_fire(image.as_raw(), w, h) {
+            if let Ok(confidence) = mars_core::units::Confidence::new(f.confidence) {
+                detections.push(Detection {
+                    label: "fire".into(),
+                    confidence,
+                    box_px: f.box_px,
+                });
+            }
+        }
         let camera = CameraModel::assumed(w, h);
         let scene = scene_from_detections(
             ImageInfo {
@@ -61,7 +70,7 @@ impl Perception {
             },
             &detections,
             &camera,
-            self.detector.name(),
+            &format!("{} and the YCbCr fire-colour rule", self.detector.name()),
         );
         Ok(Perceived { scene, detections })
     }
