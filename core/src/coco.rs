@@ -14,8 +14,8 @@ pub fn category_of(label: &str) -> (Category, bool) {
         "chair" | "couch" | "sofa" | "bed" | "dining table" | "diningtable" | "bench"
         | "toilet" => (Furniture, false),
         "knife" | "scissors" | "fork" => (Sharp, false),
-        "oven" | "microwave" | "toaster" | "refrigerator" | "tv" | "laptop" | "hair drier"
-        | "sink" => (Appliance, false),
+        "oven" | "microwave" | "toaster" | "refrigerator" | "tv" | "tvmonitor" | "laptop"
+        | "hair drier" | "sink" => (Appliance, false),
         "cell phone" | "remote" | "cup" | "bottle" | "wine glass" | "bowl" | "clock" => {
             (Essential, true)
         }

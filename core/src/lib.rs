@@ -7,6 +7,7 @@ pub mod action;
 pub mod camera;
 pub mod coco;
 pub mod costmap;
+pub mod depth;
 pub mod detection;
 pub mod distance;
 pub mod evaluate;

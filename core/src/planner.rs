@@ -776,7 +776,7 @@ impl Planner<'_> {
                 d.kind = TaskKind::Escalate;
                 d.actions.push(self.request(
                     format!("{prefix}/human"),
-                    format!("{} Please take a look.", r.description),
+                    format!("{}. Please take a look.", r.description),
                     ids,
                     "outside what MARS knows how to judge",
                 ));
@@ -902,7 +902,7 @@ impl Planner<'_> {
                 }
                 d.actions.push(self.request(
                     format!("{prefix}/human"),
-                    format!("{} Please secure it.", r.description),
+                    format!("{}. Please secure it.", r.description),
                     ids,
                     "an unstable object needs hands, not a robot",
                 ));
@@ -965,7 +965,7 @@ impl Planner<'_> {
                 ));
                 d.actions.push(self.request(
                     format!("{prefix}/human"),
-                    format!("{} Please put it away safely.", r.description),
+                    format!("{}. Please put it away safely.", r.description),
                     ids,
                     "the robot does not handle sharp objects near people",
                 ));
@@ -1105,7 +1105,7 @@ impl Planner<'_> {
             {
                 d.actions.push(self.request(
                     format!("{rid}/escalate"),
-                    format!("{} Please check this.", r.description),
+                    format!("{}. Please check this.", r.description),
                     std::slice::from_ref(&rid),
                     "evaluation asked for a person to check this",
                 ));

@@ -78,10 +78,36 @@ fn scene(a: &AnalyzeArgs) -> anyhow::Result<SceneDescription> {
         .models
         .clone()
         .unwrap_or_else(crate::perception::models::models_dir);
-    let mut perception = crate::perception::Perception::load(&dir)?;
-    let perceived = perception
-        .perceive(&bytes)
-        .with_context(|| format!("in photo {}", a.scene.display()))?;
+    let depth = match (&a.depth, &a.intrinsics) {
+        (Some(d), Some(k)) => {
+            let size = crate::perception::decode_image(&bytes)
+                .with_context(|| format!("in photo {}", a.scene.display()))?
+                .dimensions();
+            Some(crate::perception::DepthInput {
+                map: crate::perception::depth_input::read_depth(d, a.depth_encoding, size)?,
+                intrinsics: crate::perception::depth_input::read_intrinsics(k)?,
+                scale: a.depth_scale,
+            })
+        }
+        _ => None,
+    };
+    let perceived = match &a.detections {
+        Some(path) => {
+            let text = read(path, "detections")?;
+            let detections: Vec<mars_core::detection::Detection> =
+                parse_json(&text).with_context(|| format!("in detections {}", path.display()))?;
+            let image = crate::perception::decode_image(&bytes)
+                .with_context(|| format!("in photo {}", a.scene.display()))?;
+            crate::perception::scene_for(
+                &image,
+                detections,
+                depth.as_ref(),
+                "precomputed detections",
+            )
+        }
+        None => crate::perception::Perception::load(&dir)?.perceive_with(&bytes, depth.as_ref()),
+    }
+    .with_context(|| format!("in photo {}", a.scene.display()))?;
     tracing::info!(objects = perceived.detections.len(), "perception done");
     Ok(perceived.scene)
 }

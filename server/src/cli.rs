@@ -24,6 +24,21 @@ pub enum Command {
 pub struct AnalyzeArgs {
     /// A scene description in JSON (see tests/fixtures), or a photo (JPEG, PNG, WebP).
     pub scene: PathBuf,
+    /// A depth map for a photo: 16-bit PNG in millimetres (see --depth-encoding).
+    #[arg(long, requires = "intrinsics")]
+    pub depth: Option<PathBuf>,
+    /// The depth camera's 3x3 matrix as text (fx 0 cx / 0 fy cy / 0 0 1).
+    #[arg(long, requires = "depth")]
+    pub intrinsics: Option<PathBuf>,
+    /// How the depth file stores values.
+    #[arg(long, value_enum, default_value = "mm")]
+    pub depth_encoding: crate::perception::depth_input::DepthEncoding,
+    /// Depth pixels per image pixel when the depth map and photo differ in size.
+    #[arg(long)]
+    pub depth_scale: Option<f64>,
+    /// Precomputed detections for a photo (JSON list of {label, confidence, box_px}) instead of the detector.
+    #[arg(long)]
+    pub detections: Option<PathBuf>,
     /// Where the models are (default: MARS_MODELS_DIR, else ./models).
     #[arg(long)]
     pub models: Option<PathBuf>,

@@ -2,6 +2,7 @@
 //! with limits, objects detected by YOLOv3-tiny through ONNX Runtime, and the
 //! flat-floor camera model in `mars-core` gives them floor positions.
 
+pub mod depth_input;
 pub mod image_input;
 pub mod models;
 pub mod yolo;
@@ -24,6 +25,19 @@ pub enum PerceptionError {
     /// A model is missing, corrupt or failed to run.
     #[error(transparent)]
     Model(#[from] ModelError),
+    /// The depth map does not fit the photo or shows no floor.
+    #[error("depth: {0}")]
+    Depth(#[from] mars_core::depth::DepthError),
+}
+
+/// A depth map with the intrinsics of its pixels.
+pub struct DepthInput {
+    /// Depth along the optical axis.
+    pub map: mars_core::depth::DepthMap,
+    /// Camera matrix of the depth pixels.
+    pub intrinsics: mars_core::depth::Intrinsics,
+    /// Depth pixels per image pixel, when the sizes differ.
+    pub scale: Option<f64>,
 }
 
 /// The perception agent with its loaded models.
@@ -50,9 +64,31 @@ impl Perception {
 
     /// Turns encoded image bytes (JPEG, PNG or WebP) into a scene.
     pub fn perceive(&mut self, bytes: &[u8]) -> Result<Perceived, PerceptionError> {
+        self.perceive_with(bytes, None)
+    }
+
+    /// Like [`Perception::perceive`], with geometry from a depth map when given.
+    pub fn perceive_with(
+        &mut self,
+        bytes: &[u8],
+        depth: Option<&DepthInput>,
+    ) -> Result<Perceived, PerceptionError> {
         let image = decode_image(bytes)?;
+        let detections = self.detector.detect(&image)?;
+        scene_for(&image, detections, depth, self.detector.name())
+    }
+}
+
+/// The scene of a decoded photo from its detections (the detector's or precomputed),
+/// adding fire-coloured regions and, when given, depth geometry.
+pub fn scene_for(
+    image: &image::RgbImage,
+    mut detections: Vec<Detection>,
+    depth: Option<&DepthInput>,
+    detector: &str,
+) -> Result<Perceived, PerceptionError> {
+    {
         let (w, h) = image.dimensions();
-        let mut detections = self.detector.detect(&image)?;
         for f in mars_core::fire::detect_fire(image.as_raw(), w, h) {
             if let Ok(confidence) = mars_core::units::Confidence::new(f.confidence) {
                 detections.push(Detection {
@@ -70,8 +106,12 @@ impl Perception {
             },
             &detections,
             &camera,
-            &format!("{} and the YCbCr fire-colour rule", self.detector.name()),
+            &format!("{detector} and the YCbCr fire-colour rule"),
         );
+        let mut scene = scene;
+        if let Some(d) = depth {
+            mars_core::depth::apply_depth(&mut scene, &detections, &d.map, &d.intrinsics, d.scale)?;
+        }
         Ok(Perceived { scene, detections })
     }
 }

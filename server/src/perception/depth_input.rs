@@ -1,0 +1,102 @@
+//! Reading depth maps and camera intrinsics from files: 16-bit PNG in
+//! millimetres (or SUN RGB-D's bit-rotated millimetres), or raw little-endian
+//! float32 metres with the image's size.
+
+use mars_core::depth::{DepthError, DepthMap, Intrinsics};
+use std::path::Path;
+
+/// How a depth file stores its values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum DepthEncoding {
+    /// 16-bit PNG, millimetres, 0 unknown.
+    #[default]
+    Mm,
+    /// 16-bit PNG as SUN RGB-D stores it: millimetres rotated right by 3 bits.
+    Sunrgbd,
+    /// Raw little-endian float32 metres, row by row, at the image's size.
+    F32,
+}
+
+/// Why a depth file could not be read.
+#[derive(Debug, thiserror::Error)]
+pub enum DepthFileError {
+    /// The file could not be read.
+    #[error("reading {path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// The PNG is not 16-bit greyscale.
+    #[error("depth {0} must be a 16-bit greyscale PNG")]
+    NotDepth(String),
+    /// The PNG could not be decoded.
+    #[error("depth {path} is damaged: {reason}")]
+    Corrupt {
+        /// The file.
+        path: String,
+        /// What went wrong.
+        reason: String,
+    },
+    /// The values do not make a map.
+    #[error(transparent)]
+    Depth(#[from] DepthError),
+}
+
+/// Reads a depth map. `size` is the image's size, used for raw float32.
+pub fn read_depth(
+    path: &Path,
+    encoding: DepthEncoding,
+    size: (u32, u32),
+) -> Result<DepthMap, DepthFileError> {
+    let name = path.display().to_string();
+    let bytes = std::fs::read(path).map_err(|source| DepthFileError::Io {
+        path: name.clone(),
+        source,
+    })?;
+    if encoding == DepthEncoding::F32 {
+        let expect = size.0 as usize * size.1 as usize * 4;
+        if bytes.len() != expect {
+            return Err(DepthFileError::Depth(DepthError::Buffer {
+                got: bytes.len() / 4,
+                width: size.0,
+                height: size.1,
+            }));
+        }
+        let v = bytes
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect();
+        return Ok(DepthMap::from_metres(size.0, size.1, v)?);
+    }
+    let img =
+        image::load_from_memory_with_format(&bytes, image::ImageFormat::Png).map_err(|e| {
+            DepthFileError::Corrupt {
+                path: name.clone(),
+                reason: e.to_string(),
+            }
+        })?;
+    let image::DynamicImage::ImageLuma16(g) = img else {
+        return Err(DepthFileError::NotDepth(name));
+    };
+    let (w, h) = g.dimensions();
+    let mm: Vec<u16> = match encoding {
+        DepthEncoding::Sunrgbd => g
+            .into_raw()
+            .into_iter()
+            .map(|v| v.rotate_right(3))
+            .collect(),
+        _ => g.into_raw(),
+    };
+    Ok(DepthMap::from_millimetres(w, h, &mm)?)
+}
+
+/// Reads a 3x3 camera matrix from a text file.
+pub fn read_intrinsics(path: &Path) -> Result<Intrinsics, DepthFileError> {
+    let text = std::fs::read_to_string(path).map_err(|source| DepthFileError::Io {
+        path: path.display().to_string(),
+        source,
+    })?;
+    Ok(Intrinsics::parse(&text)?)
+}
