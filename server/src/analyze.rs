@@ -105,7 +105,17 @@ fn scene(a: &AnalyzeArgs) -> anyhow::Result<SceneDescription> {
                 "precomputed detections",
             )
         }
-        None => crate::perception::Perception::load(&dir)?.perceive_with(&bytes, depth.as_ref()),
+        None => {
+            let mut p = crate::perception::Perception::load(&dir)?;
+            if a.fall_detector {
+                eprintln!(
+                    "mars: fall detector enabled: {}",
+                    crate::perception::fall::LICENCE
+                );
+                p = p.with_fall_detector(&dir)?;
+            }
+            p.perceive_with(&bytes, depth.as_ref())
+        }
     }
     .with_context(|| format!("in photo {}", a.scene.display()))?;
     tracing::info!(objects = perceived.detections.len(), "perception done");

@@ -272,3 +272,49 @@ fn fire_rule_on_the_development_photos() {
     want.sort();
     assert_eq!(flagged, want);
 }
+
+#[test]
+fn the_fall_detector_marks_a_person_on_the_floor_as_lying() {
+    let Some(dir) = models() else { return };
+    if !dir.join(mars_server::perception::fall::MODEL).is_file() {
+        assert!(
+            std::env::var("MARS_REQUIRE_MODELS").as_deref() != Ok("1"),
+            "fall model missing: ./scripts/setup-models.sh --fall"
+        );
+        eprintln!("SKIPPED: fall model missing (./scripts/setup-models.sh --fall)");
+        return;
+    }
+    let Some(bytes) = photo("person.jpg") else {
+        return;
+    };
+    let mut p = Perception::load(&dir)
+        .expect("models")
+        .with_fall_detector(&dir)
+        .expect("fall model");
+    // Standing: nobody lies.
+    let upright = p.perceive(&bytes).expect("perceive").scene;
+    assert_ne!(upright.user_posture(), mars_core::scene::Posture::Lying);
+    // The same woman turned on her side: lying, and the risk agent ranks it High.
+    let img = image::load_from_memory(&bytes).expect("decode").rotate90();
+    let mut rotated = std::io::Cursor::new(Vec::new());
+    img.write_to(&mut rotated, image::ImageFormat::Jpeg)
+        .expect("encode");
+    let scene = p.perceive(rotated.get_ref()).expect("perceive").scene;
+    assert_eq!(
+        scene.user_posture(),
+        mars_core::scene::Posture::Lying,
+        "{:?}",
+        scene.objects
+    );
+    assert!(scene.notes.iter().any(|n| n.contains("AGPL-3.0")));
+    let report = mars_core::rules::assess(
+        &scene,
+        &mars_core::UserProfile::default(),
+        &mars_core::RobotProfile::default(),
+    );
+    assert_eq!(report.risks[0].level, mars_core::risk::Level::High);
+    assert_eq!(
+        report.risks[0].findings[0].rule,
+        mars_core::risk::RuleId::PersonLying
+    );
+}

@@ -3,6 +3,7 @@
 //! flat-floor camera model in `mars-core` gives them floor positions.
 
 pub mod depth_input;
+pub mod fall;
 pub mod image_input;
 pub mod models;
 pub mod yolo;
@@ -43,6 +44,7 @@ pub struct DepthInput {
 /// The perception agent with its loaded models.
 pub struct Perception {
     detector: Detector,
+    fall: Option<fall::FallDetector>,
 }
 
 /// What perception produced from one photo.
@@ -59,7 +61,14 @@ impl Perception {
     pub fn load(dir: &Path) -> Result<Self, ModelError> {
         Ok(Perception {
             detector: Detector::load(dir)?,
+            fall: None,
         })
+    }
+
+    /// Also runs the optional fall detector (AGPL-3.0; see [`fall::LICENCE`]).
+    pub fn with_fall_detector(mut self, dir: &Path) -> Result<Self, ModelError> {
+        self.fall = Some(fall::FallDetector::load(dir)?);
+        Ok(self)
     }
 
     /// Turns encoded image bytes (JPEG, PNG or WebP) into a scene.
@@ -75,7 +84,12 @@ impl Perception {
     ) -> Result<Perceived, PerceptionError> {
         let image = decode_image(bytes)?;
         let detections = self.detector.detect(&image)?;
-        scene_for(&image, detections, depth, self.detector.name())
+        let mut out = scene_for(&image, detections, depth, self.detector.name())?;
+        if let Some(f) = self.fall.as_mut() {
+            let falls = f.detect(&image)?;
+            fall::apply_falls(&mut out.scene, &falls);
+        }
+        Ok(out)
     }
 }
 

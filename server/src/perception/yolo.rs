@@ -35,7 +35,9 @@ const CLASSES: usize = 80;
 
 static ENVIRONMENT: OnceLock<Result<ort::environment::Environment, String>> = OnceLock::new();
 
-fn environment(lib: &Path) -> Result<&'static ort::environment::Environment, ModelError> {
+pub(crate) fn environment(
+    lib: &Path,
+) -> Result<&'static ort::environment::Environment, ModelError> {
     ENVIRONMENT
         .get_or_init(|| {
             ort::init_from(lib)
