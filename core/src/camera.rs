@@ -58,6 +58,17 @@ impl CameraModel {
         (p.y_m > 0.0).then_some(p)
     }
 
+    /// The pixel where a floor point appears, if in front of the camera.
+    pub fn project(&self, p: FloorPoint) -> Option<(f64, f64)> {
+        let (s, c) = self.pitch_deg.to_radians().sin_cos();
+        let z = p.y_m * c + self.height_m * s;
+        if z <= 1e-6 {
+            return None;
+        }
+        let y = self.height_m * c - p.y_m * s;
+        Some((self.cx + self.fx * p.x_m / z, self.cy + self.fy * y / z))
+    }
+
     /// Distance from the camera's centre to a floor point, metres.
     pub fn range_m(&self, p: FloorPoint) -> f64 {
         (p.x_m * p.x_m + p.y_m * p.y_m + self.height_m * self.height_m).sqrt()
@@ -92,6 +103,19 @@ mod tests {
         // Lower in the image is nearer; above the horizon there is no floor.
         assert!(cam.floor_point(320.0, 470.0).unwrap().y_m < p.y_m);
         assert!(cam.floor_point(320.0, 0.0).is_none());
+    }
+
+    #[test]
+    fn projection_inverts_floor_point() {
+        let cam = CameraModel::assumed(640, 480);
+        for (u, v) in [(100.0, 300.0), (320.0, 240.0), (600.0, 470.0)] {
+            let p = cam.floor_point(u, v).unwrap();
+            let (u2, v2) = cam.project(p).unwrap();
+            assert!(
+                (u - u2).abs() < 1e-6 && (v - v2).abs() < 1e-6,
+                "{u},{v} -> {u2},{v2}"
+            );
+        }
     }
 
     #[test]

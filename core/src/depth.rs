@@ -112,6 +112,16 @@ impl Intrinsics {
         Ok(k)
     }
 
+    /// The pixel of a camera-frame point, if in front of the camera.
+    pub fn project(&self, p: [f64; 3]) -> Option<(f64, f64)> {
+        (p[2] > 1e-6).then(|| {
+            (
+                self.cx + self.fx * p[0] / p[2],
+                self.cy + self.fy * p[1] / p[2],
+            )
+        })
+    }
+
     /// The camera-frame point (x right, y down, z forward), metres, of pixel (u, v) at depth z.
     pub fn back_project(&self, u: f64, v: f64, z: f64) -> [f64; 3] {
         [(u - self.cx) * z / self.fx, (v - self.cy) * z / self.fy, z]
@@ -303,6 +313,15 @@ impl FloorFrame {
             forward: f,
             up: n,
         }
+    }
+
+    /// The camera-frame point of a floor point at a height above the floor, metres.
+    pub fn to_camera(&self, p: FloorPoint, height_m: f64) -> [f64; 3] {
+        let mut out = self.origin;
+        for (i, o) in out.iter_mut().enumerate() {
+            *o += self.right[i] * p.x_m + self.forward[i] * p.y_m + self.up[i] * height_m;
+        }
+        out
     }
 
     /// A camera-frame point on the floor plane and its height above it, metres.
@@ -659,6 +678,15 @@ mod tests {
             }
         }
         DepthMap::from_metres(W, H, m).unwrap()
+    }
+
+    #[test]
+    fn floor_frame_round_trips() {
+        let plane = fit_floor(&synthetic(), &k()).unwrap();
+        let f = FloorFrame::of(&plane);
+        let p = f.to_camera(FloorPoint::new(0.4, 2.0), 0.5);
+        let (q, h) = f.to_floor(p);
+        assert!((q.x_m - 0.4).abs() < 1e-9 && (q.y_m - 2.0).abs() < 1e-9 && (h - 0.5).abs() < 1e-9);
     }
 
     #[test]

@@ -55,8 +55,11 @@ fn robot(arg: &str) -> anyhow::Result<RobotProfile> {
     parse_json(&text).with_context(|| format!("in robot profile {}", path.display()))
 }
 
+/// The photo and its projection, kept for the overlay.
+type Photo = Option<(image::RgbImage, crate::perception::overlay::Projection)>;
+
 /// A scene file, or a photo run through perception.
-fn scene(a: &AnalyzeArgs) -> anyhow::Result<SceneDescription> {
+fn scene(a: &AnalyzeArgs) -> anyhow::Result<(SceneDescription, Photo)> {
     let meta =
         std::fs::metadata(&a.scene).with_context(|| format!("reading {}", a.scene.display()))?;
     if meta.len() > MAX_INPUT_BYTES.max(crate::perception::image_input::MAX_BYTES as u64) {
@@ -72,7 +75,8 @@ fn scene(a: &AnalyzeArgs) -> anyhow::Result<SceneDescription> {
     if looks_like_json {
         let text = String::from_utf8(bytes)
             .with_context(|| format!("scene {} is not UTF-8", a.scene.display()))?;
-        return parse_json(&text).with_context(|| format!("in scene {}", a.scene.display()));
+        let scene = parse_json(&text).with_context(|| format!("in scene {}", a.scene.display()))?;
+        return Ok((scene, None));
     }
     let dir = a
         .models
@@ -119,12 +123,18 @@ fn scene(a: &AnalyzeArgs) -> anyhow::Result<SceneDescription> {
     }
     .with_context(|| format!("in photo {}", a.scene.display()))?;
     tracing::info!(objects = perceived.detections.len(), "perception done");
-    Ok(perceived.scene)
+    Ok((
+        perceived.scene,
+        Some((perceived.image, perceived.projection)),
+    ))
 }
 
 /// Runs the command.
 pub fn run(a: &AnalyzeArgs) -> anyhow::Result<ExitCode> {
-    let scene = scene(a)?;
+    let (scene, photo) = scene(a)?;
+    if a.save_overlay.is_some() && photo.is_none() {
+        bail!("--save-overlay needs a photo, not a scene file");
+    }
     let profile = profile(&a.profile)?;
     let robot = robot(&a.robot)?;
     let ablation = Ablation {
@@ -135,6 +145,11 @@ pub fn run(a: &AnalyzeArgs) -> anyhow::Result<ExitCode> {
     let _span = tracing::info_span!("analyze", scene = %a.scene.display(), profile = %profile.name)
         .entered();
     let report = mars_core::analyze(&scene, &profile, &robot, ablation);
+    if let (Some(out), Some((image, projection))) = (&a.save_overlay, &photo) {
+        crate::perception::overlay::draw(image, &report, projection)
+            .save(out)
+            .with_context(|| format!("writing overlay {}", out.display()))?;
+    }
     if a.summary {
         print!("{}", mars_core::summary::summary(&report));
     } else {

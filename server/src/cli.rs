@@ -39,6 +39,9 @@ pub struct AnalyzeArgs {
     /// Precomputed detections for a photo (JSON list of {label, confidence, box_px}) instead of the detector.
     #[arg(long)]
     pub detections: Option<PathBuf>,
+    /// Draw boxes, risks, passages with widths and the path on the photo, saved as PNG.
+    #[arg(long)]
+    pub save_overlay: Option<PathBuf>,
     /// Run the optional fall detector (AGPL-3.0 model; prepare with ./scripts/setup-models.sh --fall).
     #[arg(long)]
     pub fall_detector: bool,

@@ -117,3 +117,25 @@ fn a_colour_png_is_not_a_depth_map() {
     let o = mars(&d, &[]);
     assert!(String::from_utf8_lossy(&o.stderr).contains("nine numbers"));
 }
+
+#[test]
+fn the_overlay_is_saved_at_the_photo_size() {
+    let d = dir().join("overlay");
+    std::fs::create_dir_all(&d).expect("dir");
+    write_inputs(&d, W, H);
+    let out = d.join("overlay.png");
+    let o = mars(&d, &["--save-overlay", out.to_str().expect("path")]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let img = image::open(&out).expect("overlay is an image");
+    assert_eq!((img.width(), img.height()), (W, H));
+    // A scene file has no photo to draw on.
+    let scene = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../tests/fixtures/clear-room.json");
+    let o = Command::new(env!("CARGO_BIN_EXE_mars"))
+        .arg("analyze")
+        .arg(scene)
+        .args(["--save-overlay", out.to_str().expect("path")])
+        .output()
+        .expect("run");
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("needs a photo"));
+}

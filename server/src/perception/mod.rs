@@ -6,6 +6,7 @@ pub mod depth_input;
 pub mod fall;
 pub mod image_input;
 pub mod models;
+pub mod overlay;
 pub mod yolo;
 
 use mars_core::camera::CameraModel;
@@ -54,6 +55,10 @@ pub struct Perceived {
     pub scene: SceneDescription,
     /// Raw detections in image pixels.
     pub detections: Vec<Detection>,
+    /// How floor points map to this photo's pixels (for the overlay).
+    pub projection: overlay::Projection,
+    /// The decoded photo.
+    pub image: image::RgbImage,
 }
 
 impl Perception {
@@ -123,9 +128,26 @@ pub fn scene_for(
             &format!("{detector} and the YCbCr fire-colour rule"),
         );
         let mut scene = scene;
+        let mut projection = overlay::Projection::Flat(camera);
         if let Some(d) = depth {
-            mars_core::depth::apply_depth(&mut scene, &detections, &d.map, &d.intrinsics, d.scale)?;
+            let plane = mars_core::depth::apply_depth(
+                &mut scene,
+                &detections,
+                &d.map,
+                &d.intrinsics,
+                d.scale,
+            )?;
+            projection = overlay::Projection::Depth {
+                frame: mars_core::depth::FloorFrame::of(&plane),
+                intrinsics: d.intrinsics,
+                scale: d.scale.unwrap_or(1.0),
+            };
         }
-        Ok(Perceived { scene, detections })
+        Ok(Perceived {
+            scene,
+            detections,
+            projection,
+            image: image.clone(),
+        })
     }
 }
