@@ -382,13 +382,29 @@ pub fn apply_depth(
     let frame = FloorFrame::of(&plane);
     for (o, d) in scene.objects.iter_mut().zip(detections) {
         let b = d.box_px;
-        // The inner half of the box, in depth pixels.
+        // With a mask, its pixels; else the inner half of the box, in depth pixels.
+        let masked: Vec<(f64, f64, f64)> = d
+            .mask
+            .as_ref()
+            .map(|m| {
+                let pixels: Vec<(u32, u32)> = m.pixels(image.0).collect();
+                let stride = (pixels.len() / 600).max(1);
+                pixels
+                    .iter()
+                    .step_by(stride)
+                    .filter_map(|(x, y)| {
+                        let (u, v) = (f64::from(*x) * s, f64::from(*y) * s);
+                        depth.at(u as u32, v as u32).map(|z| (u, v, z))
+                    })
+                    .collect()
+            })
+            .unwrap_or_default();
         let (bw, bh) = (b.xmax() - b.xmin(), b.ymax() - b.ymin());
         let (u0, u1) = ((b.xmin() + bw * 0.25) * s, (b.xmax() - bw * 0.25) * s);
         let (v0, v1) = ((b.ymin() + bh * 0.25) * s, (b.ymax() - bh * 0.25) * s);
         let step = (((u1 - u0).max(v1 - v0)) / 24.0).max(1.0);
-        let mut zs = Vec::new();
-        let mut v = v0;
+        let mut zs = masked;
+        let mut v = if zs.is_empty() { v0 } else { f64::INFINITY };
         while v <= v1 {
             let mut u = u0;
             while u <= u1 {
@@ -733,6 +749,7 @@ mod tests {
             confidence: Confidence::new(0.9).unwrap(),
             box_px: PixelBox::new(f64::from(u0), f64::from(v0), f64::from(u1), f64::from(v1))
                 .unwrap(),
+            mask: None,
         };
         let mut scene = scene_from_detections(
             ImageInfo {
@@ -743,7 +760,7 @@ mod tests {
             &CameraModel::assumed(W, H),
             "test",
         );
-        apply_depth(&mut scene, &[det], &depth, &k(), None).unwrap();
+        apply_depth(&mut scene, std::slice::from_ref(&det), &depth, &k(), None).unwrap();
         let o = &scene.objects[0];
         let d = o.distance_m.unwrap();
         assert_eq!(d.source, MeasureSource::Depth);
@@ -758,6 +775,31 @@ mod tests {
             "{f:?}"
         );
         assert!(scene.notes.iter().any(|n| n.contains("RANSAC")));
+        // The same object given as a mask of its box pixels: distance from the mask's pixels.
+        let mut counts = Vec::new();
+        let mut last = 0u32;
+        for v in v0..=v1 {
+            counts.push(v * W + u0 - last);
+            counts.push(u1 - u0 + 1);
+            last = v * W + u1 + 1;
+        }
+        let masked = Detection {
+            mask: Some(crate::detection::Mask { counts }),
+            ..det.clone()
+        };
+        let mut scene2 = scene_from_detections(
+            ImageInfo {
+                width_px: W,
+                height_px: H,
+            },
+            std::slice::from_ref(&masked),
+            &CameraModel::assumed(W, H),
+            "test",
+        );
+        apply_depth(&mut scene2, &[masked], &depth, &k(), None).unwrap();
+        let d2 = scene2.objects[0].distance_m.unwrap().get();
+        assert!((d2 - d.get()).abs() < 0.1, "{d2} vs {}", d.get());
+        assert!(scene2.objects[0].mask_pixels.is_some());
         // The walkway runs beside the box, which stands within 0.3 m of it.
         let walk = scene.passages.first().expect("a walkway");
         assert!(

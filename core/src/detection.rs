@@ -6,7 +6,7 @@
 
 use crate::camera::{CameraModel, FLAT_FLOOR_RELATIVE_UNCERTAINTY};
 use crate::coco;
-use crate::geometry::PixelBox;
+use crate::geometry::{PixelBox, PixelPoint};
 use crate::measure::{MeasureSource, Measured};
 use crate::scene::{
     Attributes, Category, Footprint, Id, ImageInfo, Posture, SceneDescription, SceneObject,
@@ -24,6 +24,43 @@ pub struct Detection {
     pub confidence: Confidence,
     /// Box in pixels of the original image.
     pub box_px: PixelBox,
+    /// The pixel set S_i, when a mask source exists (user-supplied or a segmentation model).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mask: Option<Mask>,
+}
+
+/// A binary mask as row-major run lengths over the whole image, starting
+/// with a run of background (which may be 0).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Mask {
+    /// Alternating runs of background and object pixels.
+    pub counts: Vec<u32>,
+}
+
+impl Mask {
+    /// The object pixels (x, y) in row-major order, for an image `width` pixels wide.
+    pub fn pixels(&self, width: u32) -> impl Iterator<Item = (u32, u32)> + '_ {
+        let w = u64::from(width.max(1));
+        let mut at = 0u64;
+        self.counts.iter().enumerate().flat_map(move |(i, &run)| {
+            let start = at;
+            at += u64::from(run);
+            let on = i % 2 == 1;
+            (start..if on { at } else { start }).map(move |p| ((p % w) as u32, (p / w) as u32))
+        })
+    }
+
+    /// Number of object pixels |S_i| and their centroid (x_i, y_i), pixels.
+    pub fn stats(&self, width: u32) -> Option<(u64, PixelPoint)> {
+        let (mut n, mut sx, mut sy) = (0u64, 0f64, 0f64);
+        for (x, y) in self.pixels(width) {
+            n += 1;
+            sx += f64::from(x) + 0.5;
+            sy += f64::from(y) + 0.5;
+        }
+        let c = PixelPoint::try_from([sx / n as f64, sy / n as f64]).ok()?;
+        (n > 0).then_some((n, c))
+    }
 }
 
 /// Where each part of the scene came from.
@@ -117,14 +154,16 @@ pub fn scene_from_detections(
                 user = Some((area, id.clone()));
             }
         }
+        // The centroid is the mean of the pixel set when there is a mask, else the box centre.
+        let mask = d.mask.as_ref().and_then(|m| m.stats(image.width_px));
         scene.objects.push(SceneObject {
             id,
             category,
             label: d.label.clone(),
             confidence: d.confidence,
             box_px: Some(b),
-            centroid_px: Some(b.centre()),
-            mask_pixels: None,
+            centroid_px: Some(mask.map_or(b.centre(), |(_, c)| c)),
+            mask_pixels: mask.map(|(n, _)| n),
             footprint,
             height_m: height,
             // The flat-floor assumption: every box stands on the floor.
@@ -195,7 +234,22 @@ mod tests {
             label: label.into(),
             confidence: Confidence::new(conf).unwrap(),
             box_px: PixelBox::new(b[0], b[1], b[2], b[3]).unwrap(),
+            mask: None,
         }
+    }
+
+    #[test]
+    fn a_mask_gives_the_pixel_count_and_centroid() {
+        // A 10-wide image: pixels 12..=14 and 22..=24 form a 3 x 2 block at x 2..4, y 1..2.
+        let m = Mask {
+            counts: vec![12, 3, 7, 3, 75],
+        };
+        let px: Vec<(u32, u32)> = m.pixels(10).collect();
+        assert_eq!(px, vec![(2, 1), (3, 1), (4, 1), (2, 2), (3, 2), (4, 2)]);
+        let (n, c) = m.stats(10).unwrap();
+        assert_eq!(n, 6);
+        assert!((c.x_px - 3.5).abs() < 1e-12 && (c.y_px - 2.0).abs() < 1e-12);
+        assert!(Mask { counts: vec![100] }.stats(10).is_none());
     }
 
     #[test]

@@ -114,6 +114,7 @@ pub fn scene_for(
                     label: "fire".into(),
                     confidence,
                     box_px: f.box_px,
+                    mask: None,
                 });
             }
         }

@@ -147,6 +147,7 @@ impl Detector {
                     label: self.names.get(r.class)?.clone(),
                     confidence: Confidence::new(f64::from(r.score)).ok()?,
                     box_px: b,
+                    mask: None,
                 })
             })
             .collect())
