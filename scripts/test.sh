@@ -24,7 +24,7 @@ else
 fi
 
 step "models (ONNX Runtime, YOLOv3-tiny converted from Darknet)"
-./scripts/setup-models.sh --fall
+./scripts/setup-models.sh --fall --test-encoder
 export MARS_REQUIRE_MODELS=1
 
 step "format"

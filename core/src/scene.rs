@@ -453,6 +453,9 @@ pub struct SceneDescription {
     /// What perception wants a reader to know (skipped steps, assumptions).
     #[serde(default)]
     pub notes: Vec<String>,
+    /// F_global: the image embedding, unit length, when an image encoder is configured.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub global_embedding: Option<Vec<f32>>,
 }
 
 #[derive(Deserialize)]
@@ -474,6 +477,8 @@ struct UncheckedScene {
     robot: Option<RobotState>,
     #[serde(default)]
     notes: Vec<String>,
+    #[serde(default)]
+    global_embedding: Option<Vec<f32>>,
 }
 
 /// A scene whose parts contradict each other.
@@ -522,6 +527,7 @@ impl TryFrom<UncheckedScene> for SceneDescription {
             user: s.user,
             robot: s.robot,
             notes: s.notes,
+            global_embedding: s.global_embedding,
         };
         scene.check()?;
         Ok(scene)
@@ -540,6 +546,7 @@ impl SceneDescription {
             user: None,
             robot: None,
             notes: Vec::new(),
+            global_embedding: None,
         }
     }
 

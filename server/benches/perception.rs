@@ -30,6 +30,7 @@ fn photo_640x480() -> Option<Vec<u8>> {
 
 fn bench(c: &mut Criterion) {
     let dir = std::env::var_os("MARS_MODELS_DIR")
+        .filter(|v| !v.is_empty())
         .map(PathBuf::from)
         .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models"));
     let (Some(bytes), Ok(mut perception), Ok(mut detector)) = (

@@ -111,6 +111,9 @@ fn scene(a: &AnalyzeArgs) -> anyhow::Result<(SceneDescription, Photo)> {
         }
         None => {
             let mut p = crate::perception::Perception::load(&dir)?;
+            if let Some((model, prototypes)) = crate::perception::encoder::configured() {
+                p = p.with_image_encoder(&dir, &model, &prototypes)?;
+            }
             if a.fall_detector {
                 eprintln!(
                     "mars: fall detector enabled: {}",

@@ -12,6 +12,7 @@ const PHOTOS: &str = "/usr/share/darknet/data";
 
 fn models() -> Option<PathBuf> {
     let dir = std::env::var_os("MARS_MODELS_DIR")
+        .filter(|v| !v.is_empty())
         .map(PathBuf::from)
         .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models"));
     let ok = dir.join("yolov3-tiny.onnx").is_file()
@@ -317,4 +318,101 @@ fn the_fall_detector_marks_a_person_on_the_floor_as_lying() {
         report.risks[0].findings[0].rule,
         mars_core::risk::RuleId::PersonLying
     );
+}
+
+/// Living-room photos from the development set in ../shared/data (present
+/// beside the checkout on the project's machines and in CI, not on a user's;
+/// skipped with a message when absent).
+#[test]
+fn living_room_photos_show_chairs_a_couch_and_people() {
+    let Some(models) = models() else { return };
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/household");
+    if !dir.is_dir() {
+        eprintln!(
+            "SKIPPED: {} not present (development data only)",
+            dir.display()
+        );
+        return;
+    }
+    let mut p = Perception::load(&models).expect("models");
+    let f = labels(
+        &mut p,
+        &std::fs::read(dir.join("388.jpg")).expect("388.jpg"),
+    );
+    assert!(
+        has(&f, "chair", 0.6) && has(&f, "person", 0.5),
+        "388: {f:?}"
+    );
+    let f = labels(
+        &mut p,
+        &std::fs::read(dir.join("370.jpg")).expect("370.jpg"),
+    );
+    assert!(has(&f, "sofa", 0.8), "370: {f:?}");
+    let scene = p
+        .perceive(&std::fs::read(dir.join("370.jpg")).expect("370.jpg"))
+        .expect("scene")
+        .scene;
+    let room = scene.room();
+    assert_eq!(
+        room.room_type,
+        mars_core::scene::RoomType::LivingRoom,
+        "{room:?}"
+    );
+    assert_eq!(room.source, mars_core::scene::RoomSource::DetectedObjects);
+}
+
+/// The image-encoder slot, with the tiny test encoder from
+/// `./scripts/setup-models.sh --test-encoder` (no CLIP can be had offline).
+#[test]
+fn an_image_encoder_sets_the_room_type_and_f_global() {
+    let Some(dir) = models() else { return };
+    let model = dir.join("test/tiny-encoder.onnx");
+    if !model.is_file() {
+        assert!(
+            std::env::var("MARS_REQUIRE_MODELS").as_deref() != Ok("1"),
+            "test encoder missing: ./scripts/setup-models.sh --test-encoder"
+        );
+        eprintln!("SKIPPED: test encoder missing (./scripts/setup-models.sh --test-encoder)");
+        return;
+    }
+    let protos = std::env::temp_dir().join(format!("mars-protos-{}.json", std::process::id()));
+    std::fs::write(
+        &protos,
+        r#"{"kitchen": [1, 0, 0, 0, 0, 0, 0, 0], "bathroom": [0, 0, 1, 0, 0, 0, 0, 0]}"#,
+    )
+    .expect("write");
+    let mut p = Perception::load(&dir)
+        .expect("models")
+        .with_image_encoder(&dir, &model, &protos)
+        .expect("encoder");
+    let encode = |c: [u8; 3]| {
+        let img = image::RgbImage::from_pixel(320, 240, image::Rgb(c));
+        let mut out = std::io::Cursor::new(Vec::new());
+        img.write_to(&mut out, image::ImageFormat::Png)
+            .expect("encode");
+        out.into_inner()
+    };
+    let red = p.perceive(&encode([255, 0, 0])).expect("perceive").scene;
+    let room = red.room.expect("room set");
+    assert_eq!(room.room_type, mars_core::scene::RoomType::Kitchen);
+    assert_eq!(room.source, mars_core::scene::RoomSource::ImageModel);
+    let e = red.global_embedding.as_ref().expect("F_global");
+    assert_eq!(e.len(), 8);
+    assert!((e.iter().map(|x| x * x).sum::<f32>() - 1.0).abs() < 1e-4);
+    let blue = p.perceive(&encode([0, 0, 255])).expect("perceive").scene;
+    assert_eq!(
+        blue.room.expect("room").room_type,
+        mars_core::scene::RoomType::Bathroom
+    );
+    assert!(blue.notes.iter().any(|n| n.contains("image encoder")));
+    // Prototypes of another length than the embedding are refused with the reason.
+    std::fs::write(&protos, r#"{"kitchen": [1, 0, 0]}"#).expect("write");
+    let mut bad = Perception::load(&dir)
+        .expect("models")
+        .with_image_encoder(&dir, &model, &protos)
+        .expect("loads; the length is checked on use");
+    let err = bad
+        .perceive(&encode([1, 2, 3]))
+        .expect_err("dimension mismatch");
+    assert!(err.to_string().contains("embedding has 8 values"), "{err}");
 }

@@ -3,6 +3,7 @@
 //! flat-floor camera model in `mars-core` gives them floor positions.
 
 pub mod depth_input;
+pub mod encoder;
 pub mod fall;
 pub mod image_input;
 pub mod models;
@@ -46,6 +47,7 @@ pub struct DepthInput {
 pub struct Perception {
     detector: Detector,
     fall: Option<fall::FallDetector>,
+    encoder: Option<encoder::ImageEncoder>,
 }
 
 /// What perception produced from one photo.
@@ -67,7 +69,19 @@ impl Perception {
         Ok(Perception {
             detector: Detector::load(dir)?,
             fall: None,
+            encoder: None,
         })
+    }
+
+    /// Also runs a CLIP-style image encoder for F_global and the room type.
+    pub fn with_image_encoder(
+        mut self,
+        dir: &Path,
+        model: &Path,
+        prototypes: &Path,
+    ) -> Result<Self, ModelError> {
+        self.encoder = Some(encoder::ImageEncoder::load(dir, model, prototypes)?);
+        Ok(self)
     }
 
     /// Also runs the optional fall detector (AGPL-3.0; see [`fall::LICENCE`]).
@@ -93,6 +107,9 @@ impl Perception {
         if let Some(f) = self.fall.as_mut() {
             let falls = f.detect(&image)?;
             fall::apply_falls(&mut out.scene, &falls);
+        }
+        if let Some(e) = self.encoder.as_mut() {
+            e.apply(&mut out.scene, &image)?;
         }
         Ok(out)
     }

@@ -31,7 +31,9 @@ pub enum ModelError {
 
 /// The models folder: `MARS_MODELS_DIR`, else `models` in the working directory.
 pub fn models_dir() -> PathBuf {
-    std::env::var_os("MARS_MODELS_DIR").map_or_else(|| PathBuf::from("models"), PathBuf::from)
+    std::env::var_os("MARS_MODELS_DIR")
+        .filter(|v| !v.is_empty())
+        .map_or_else(|| PathBuf::from("models"), PathBuf::from)
 }
 
 /// A file in the models folder that must exist.
@@ -46,7 +48,7 @@ pub fn require(dir: &Path, name: &str) -> Result<PathBuf, ModelError> {
 
 /// The ONNX Runtime library: `ORT_DYLIB_PATH`, else `onnxruntime/libonnxruntime.so` in the models folder.
 pub fn onnxruntime_library(dir: &Path) -> Result<PathBuf, ModelError> {
-    match std::env::var_os("ORT_DYLIB_PATH") {
+    match std::env::var_os("ORT_DYLIB_PATH").filter(|v| !v.is_empty()) {
         Some(p) => {
             let p = PathBuf::from(p);
             if p.is_file() {
