@@ -18,7 +18,7 @@ pub const INPUT_PX: u32 = 224;
 /// CLIP's per-channel mean and standard deviation (RGB in [0, 1]).
 pub const MEAN: [f32; 3] = [0.481_454_66, 0.457_827_5, 0.408_210_73];
 /// See [`MEAN`].
-pub const STD: [f32; 3] = [0.268_629_54, 0.261_302_58, 0.275_777_11];
+pub const STD: [f32; 3] = [0.268_629_54, 0.261_302_6, 0.275_777_1];
 
 /// A loaded encoder with its room prototypes.
 pub struct ImageEncoder {
