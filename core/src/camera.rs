@@ -29,15 +29,32 @@ impl CameraModel {
     /// A typical phone or robot camera for an image of this size: 1.2 m up,
     /// tilted 15 degrees down, 60 degrees horizontal field of view.
     pub fn assumed(width_px: u32, height_px: u32) -> Self {
-        let f = f64::from(width_px) / 2.0 / (30f64).to_radians().tan();
+        Self::with_fov(width_px, height_px, 1.2, 15.0, 60.0)
+    }
+
+    /// A camera `height_m` above the floor, tilted `pitch_deg` down, with a
+    /// horizontal field of view of `hfov_deg`, square pixels, centred.
+    pub fn with_fov(
+        width_px: u32,
+        height_px: u32,
+        height_m: f64,
+        pitch_deg: f64,
+        hfov_deg: f64,
+    ) -> Self {
+        let f = f64::from(width_px) / 2.0 / (hfov_deg.clamp(1.0, 179.0) / 2.0).to_radians().tan();
         CameraModel {
-            height_m: 1.2,
-            pitch_deg: 15.0,
+            height_m,
+            pitch_deg,
             fx: f,
             fy: f,
             cx: f64::from(width_px) / 2.0,
             cy: f64::from(height_px) / 2.0,
         }
+    }
+
+    /// Horizontal field of view of a lens with this 35 mm-equivalent focal length, degrees.
+    pub fn hfov_from_35mm(focal_35mm: f64) -> f64 {
+        2.0 * (36.0 / (2.0 * focal_35mm)).atan().to_degrees()
     }
 
     /// Where the ray through pixel (u, v) meets the floor, in the floor frame
@@ -103,6 +120,15 @@ mod tests {
         // Lower in the image is nearer; above the horizon there is no floor.
         assert!(cam.floor_point(320.0, 470.0).unwrap().y_m < p.y_m);
         assert!(cam.floor_point(320.0, 0.0).is_none());
+    }
+
+    #[test]
+    fn field_of_view_from_a_35mm_focal_length() {
+        // A 36 mm wide frame behind an 18 mm lens sees 90 degrees.
+        assert!((CameraModel::hfov_from_35mm(18.0) - 90.0).abs() < 1e-9);
+        assert!((CameraModel::hfov_from_35mm(75.0) - 27.0).abs() < 0.1);
+        let c = CameraModel::with_fov(640, 480, 1.0, 10.0, 90.0);
+        assert!((c.fx - 320.0).abs() < 1e-9);
     }
 
     #[test]

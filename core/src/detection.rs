@@ -194,7 +194,7 @@ pub fn scene_from_detections(
         });
     }
     scene.notes.push(format!(
-        "objects from {detector}; geometry from an assumed camera ({:.1} m high, {:.0} deg down, fx {:.0} px) and the flat-floor assumption: distances carry ±{:.0}%",
+        "objects from {detector}; geometry from a camera model ({:.1} m high, {:.0} deg down, fx {:.0} px) and the flat-floor assumption: distances carry ±{:.0}%",
         camera.height_m,
         camera.pitch_deg,
         camera.fx,

@@ -102,15 +102,19 @@ fn scene(a: &AnalyzeArgs) -> anyhow::Result<(SceneDescription, Photo)> {
                 parse_json(&text).with_context(|| format!("in detections {}", path.display()))?;
             let image = crate::perception::decode_image(&bytes)
                 .with_context(|| format!("in photo {}", a.scene.display()))?;
+            let (w, h) = image.dimensions();
+            let camera =
+                crate::perception::camera_input::camera_for(&bytes, w, h, &camera_options(a));
             crate::perception::scene_for(
                 &image,
                 detections,
                 depth.as_ref(),
                 "precomputed detections",
+                Some(camera),
             )
         }
         None => {
-            let mut p = crate::perception::Perception::load(&dir)?;
+            let mut p = crate::perception::Perception::load(&dir)?.with_camera(camera_options(a));
             if let Some((model, prototypes)) = crate::perception::encoder::configured() {
                 p = p.with_image_encoder(&dir, &model, &prototypes)?;
             }
@@ -130,6 +134,15 @@ fn scene(a: &AnalyzeArgs) -> anyhow::Result<(SceneDescription, Photo)> {
         perceived.scene,
         Some((perceived.image, perceived.projection)),
     ))
+}
+
+fn camera_options(a: &AnalyzeArgs) -> crate::perception::camera_input::CameraOptions {
+    let d = crate::perception::camera_input::CameraOptions::default();
+    crate::perception::camera_input::CameraOptions {
+        height_m: a.camera_height.unwrap_or(d.height_m),
+        pitch_deg: a.camera_pitch.unwrap_or(d.pitch_deg),
+        hfov_deg: a.camera_hfov,
+    }
 }
 
 /// Runs the command.

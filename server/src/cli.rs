@@ -39,6 +39,15 @@ pub struct AnalyzeArgs {
     /// Precomputed detections for a photo (JSON list of {label, confidence, box_px}) instead of the detector.
     #[arg(long)]
     pub detections: Option<PathBuf>,
+    /// Camera height above the floor for a photo without depth, metres (default 1.2).
+    #[arg(long)]
+    pub camera_height: Option<f64>,
+    /// Camera tilt below horizontal for a photo without depth, degrees (default 15).
+    #[arg(long)]
+    pub camera_pitch: Option<f64>,
+    /// Horizontal field of view, degrees (default: from EXIF, else 60).
+    #[arg(long)]
+    pub camera_hfov: Option<f64>,
     /// Draw boxes, risks, passages with widths and the path on the photo, saved as PNG.
     #[arg(long)]
     pub save_overlay: Option<PathBuf>,

@@ -87,6 +87,15 @@ fn real_photos_show_what_a_person_sees() {
             "{x0} {y0} {x1} {y1}"
         );
         assert!(scene.notes.iter().any(|n| n.contains("flat-floor")));
+        // The photo's EXIF says 75 mm (35 mm equivalent): a 27 degree view, not the assumed 60.
+        assert!(
+            scene
+                .notes
+                .iter()
+                .any(|n| n.contains("EXIF focal length 75 mm")),
+            "{:?}",
+            scene.notes
+        );
     }
     if let Some(b) = photo("dog.jpg") {
         let f = labels(&mut p, &b);

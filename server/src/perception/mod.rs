@@ -2,6 +2,7 @@
 //! with limits, objects detected by YOLOv3-tiny through ONNX Runtime, and the
 //! flat-floor camera model in `mars-core` gives them floor positions.
 
+pub mod camera_input;
 pub mod depth_input;
 pub mod encoder;
 pub mod fall;
@@ -48,6 +49,7 @@ pub struct Perception {
     detector: Detector,
     fall: Option<fall::FallDetector>,
     encoder: Option<encoder::ImageEncoder>,
+    camera: camera_input::CameraOptions,
 }
 
 /// What perception produced from one photo.
@@ -70,7 +72,14 @@ impl Perception {
             detector: Detector::load(dir)?,
             fall: None,
             encoder: None,
+            camera: camera_input::CameraOptions::default(),
         })
+    }
+
+    /// Sets what is known of the camera for photos without depth.
+    pub fn with_camera(mut self, camera: camera_input::CameraOptions) -> Self {
+        self.camera = camera;
+        self
     }
 
     /// Also runs a CLIP-style image encoder for F_global and the room type.
@@ -103,7 +112,15 @@ impl Perception {
     ) -> Result<Perceived, PerceptionError> {
         let image = decode_image(bytes)?;
         let detections = self.detector.detect(&image)?;
-        let mut out = scene_for(&image, detections, depth, self.detector.name())?;
+        let (w, h) = image.dimensions();
+        let camera = camera_input::camera_for(bytes, w, h, &self.camera);
+        let mut out = scene_for(
+            &image,
+            detections,
+            depth,
+            self.detector.name(),
+            Some(camera),
+        )?;
         if let Some(f) = self.fall.as_mut() {
             let falls = f.detect(&image)?;
             fall::apply_falls(&mut out.scene, &falls);
@@ -122,6 +139,7 @@ pub fn scene_for(
     mut detections: Vec<Detection>,
     depth: Option<&DepthInput>,
     detector: &str,
+    camera: Option<(CameraModel, String)>,
 ) -> Result<Perceived, PerceptionError> {
     {
         let (w, h) = image.dimensions();
@@ -135,7 +153,12 @@ pub fn scene_for(
                 });
             }
         }
-        let camera = CameraModel::assumed(w, h);
+        let (camera, camera_note) = camera.unwrap_or_else(|| {
+            (
+                CameraModel::assumed(w, h),
+                "field of view 60 deg (assumed)".into(),
+            )
+        });
         let scene = scene_from_detections(
             ImageInfo {
                 width_px: w,
@@ -146,6 +169,9 @@ pub fn scene_for(
             &format!("{detector} and the YCbCr fire-colour rule"),
         );
         let mut scene = scene;
+        if depth.is_none() {
+            scene.notes.push(format!("camera: {camera_note}"));
+        }
         let mut projection = overlay::Projection::Flat(camera);
         if let Some(d) = depth {
             let plane = mars_core::depth::apply_depth(
