@@ -80,7 +80,11 @@ def main():
                  "--depth", str(t / "depth.f32"), "--depth-encoding", "f32", "--intrinsics", str(t / "K.txt")],
                 capture_output=True, text=True, check=True,
             )
-        objs = json.loads(out.stdout)["scene"]["objects"]
+        scene = json.loads(out.stdout)["scene"]
+        objs = scene["objects"]
+        floor_z = float(np.percentile(pts[:, 2], 1))
+        fitted = [n for n in scene["notes"] if "RANSAC" in n]
+        print(f"| {n} | (floor) | camera {-floor_z:.2f} m above the point cloud's 1st-percentile height | {fitted[0] if fitted else 'no floor fitted'} | |")
         for (name, _, centre), o in zip(labels, objs):
             truth = float(np.linalg.norm(centre))
             got = o.get("distance_m", {}).get("value_m")
