@@ -513,7 +513,24 @@ pub enum SceneError {
     /// A floor extent with its corners swapped.
     #[error("floor.extent_m must have min below max")]
     BadExtent,
+    /// More parts than a room holds; refused so one upload cannot stall the agents.
+    #[error("{what}: {count} given, at most {max} are accepted")]
+    TooMany {
+        /// objects, passages or walls.
+        what: &'static str,
+        /// How many were given.
+        count: usize,
+        /// The limit.
+        max: usize,
+    },
 }
+
+/// Most objects a scene may hold.
+pub const MAX_OBJECTS: usize = 1000;
+/// Most passages a scene may hold.
+pub const MAX_PASSAGES: usize = 100;
+/// Most walls a scene may hold.
+pub const MAX_WALLS: usize = 500;
 
 impl TryFrom<UncheckedScene> for SceneDescription {
     type Error = SceneError;
@@ -552,6 +569,15 @@ impl SceneDescription {
 
     /// Checks cross-references: unique ids, known obstacles, boxes inside the image.
     pub fn check(&self) -> Result<(), SceneError> {
+        for (what, count, max) in [
+            ("objects", self.objects.len(), MAX_OBJECTS),
+            ("passages", self.passages.len(), MAX_PASSAGES),
+            ("floor.walls", self.floor.walls.len(), MAX_WALLS),
+        ] {
+            if count > max {
+                return Err(SceneError::TooMany { what, count, max });
+            }
+        }
         let mut seen = HashSet::new();
         for o in &self.objects {
             if !seen.insert(o.id.as_str()) {
@@ -718,6 +744,19 @@ mod tests {
         let bad = DOOR.replace("\"width_m\": 0.35", "\"width_m\": -0.35");
         let err = parse_scene(&bad).unwrap_err().to_string();
         assert!(err.contains("passages[0].width_m"), "{err}");
+    }
+
+    #[test]
+    fn too_many_objects_are_refused() {
+        let objects: Vec<String> = (0..=MAX_OBJECTS)
+            .map(|i| {
+                format!(
+                    r#"{{"id": "o{i}", "category": "clutter", "label": "x", "confidence": 0.5}}"#
+                )
+            })
+            .collect();
+        let err = parse_scene(&format!(r#"{{"objects": [{}]}}"#, objects.join(","))).unwrap_err();
+        assert!(err.to_string().contains("at most 1000"), "{err}");
     }
 
     #[test]

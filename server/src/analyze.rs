@@ -166,13 +166,17 @@ pub fn run(a: &AnalyzeArgs) -> anyhow::Result<ExitCode> {
             .save(out)
             .with_context(|| format!("writing overlay {}", out.display()))?;
     }
-    if a.summary {
-        print!("{}", mars_core::summary::summary(&report));
+    let text = if a.summary {
+        mars_core::summary::summary(&report)
     } else {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&report).context("serialising the report")?
-        );
+        serde_json::to_string_pretty(&report).context("serialising the report")? + "\n"
+    };
+    use std::io::Write;
+    match std::io::stdout().lock().write_all(text.as_bytes()) {
+        // A reader that stops early (`| head`) is not an error.
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(ExitCode::SUCCESS),
+        other => other
+            .context("writing the report")
+            .map(|()| ExitCode::SUCCESS),
     }
-    Ok(ExitCode::SUCCESS)
 }

@@ -168,3 +168,47 @@ fn dangling_reference_is_refused() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("sofa-9"), "{}", stderr(&o));
 }
+
+#[test]
+fn a_reader_that_stops_early_is_not_an_error() {
+    use std::io::Read;
+    // A report far larger than a pipe's buffer, so the writer meets the closed pipe.
+    let objects: Vec<String> = (0..300)
+        .map(|i| {
+            format!(
+                r#"{{"id": "o{i}", "category": "clutter", "label": "sock", "confidence": 0.9, "elevation_m": 0,
+                     "footprint": {{"centre_m": [{}, {}], "width_m": 0.1, "depth_m": 0.1}}}}"#,
+                (i % 20) as f64 * 0.4 - 4.0,
+                (i / 20) as f64 * 0.5 + 0.5
+            )
+        })
+        .collect();
+    let scene = temp_file(
+        "big.json",
+        &format!(
+            r#"{{"objects": [{}], "user": {{"position_m": [0, 0.2]}}}}"#,
+            objects.join(",")
+        ),
+    );
+    let mut child = Command::new(env!("CARGO_BIN_EXE_mars"))
+        .args(["analyze", scene.to_str().expect("path")])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("spawn");
+    let mut first = [0u8; 16];
+    child
+        .stdout
+        .take()
+        .expect("stdout")
+        .read_exact(&mut first)
+        .expect("read");
+    // The pipe is closed here, with most of the report unread.
+    let out = child.wait_with_output().expect("wait");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(!String::from_utf8_lossy(&out.stderr).contains("panicked"));
+}
