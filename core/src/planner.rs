@@ -18,7 +18,6 @@ use crate::grid::GridRequest;
 use crate::profile::{Mobility, UserProfile};
 use crate::risk::{Level, Risk, RiskCategory, RiskId, RiskReport, RuleId};
 use crate::robot::RobotProfile;
-use crate::rules::mobility_aids_at;
 use crate::scene::{Id, SceneDescription, SceneObject};
 use crate::transition::{State, World, step};
 use serde::{Deserialize, Serialize};
@@ -260,15 +259,7 @@ pub fn builtin_plan(input: PlanInput<'_>, policy: &PlanPolicy, iteration: u32) -
     };
     // The same grid the risk agent used: everything but the user and their mobility aid.
     let user_at = scene.user_position();
-    let mut exclude: Vec<Id> = scene
-        .user
-        .as_ref()
-        .and_then(|u| u.object.clone())
-        .into_iter()
-        .collect();
-    if let Some(u) = user_at {
-        exclude.extend(mobility_aids_at(scene, u));
-    }
+    let exclude = scene.user_and_aids();
     let cover: Vec<FloorPoint> = [
         Some(robot_start),
         user_at,
@@ -1313,13 +1304,7 @@ impl Planner<'_> {
                 );
             }
         };
-        let mut exclude: Vec<Id> = scene
-            .user
-            .as_ref()
-            .and_then(|u| u.object.clone())
-            .into_iter()
-            .collect();
-        exclude.extend(mobility_aids_at(scene, user.unwrap_or(from)));
+        let exclude = scene.user_and_aids();
         let moved: Vec<(Id, FloorPoint)> = end.moved.iter().map(|(k, v)| (k.clone(), *v)).collect();
         let keep_out: Vec<Polygon> = zones
             .iter()

@@ -916,27 +916,17 @@ struct Route {
 
 fn navigation_rules(ctx: &mut Ctx<'_>) -> Vec<Candidate> {
     let mut routes = Vec::new();
-    let user_obj: Vec<Id> = ctx
-        .scene
-        .user
-        .as_ref()
-        .and_then(|u| u.object.clone())
-        .into_iter()
-        .collect();
+    let exclude = ctx.scene.user_and_aids();
     if let (Some(u), Some(goal)) = (ctx.user_at, ctx.scene.user.as_ref().and_then(|u| u.goal_m)) {
-        let mut exclude = user_obj.clone();
-        exclude.extend(mobility_aids_at(ctx.scene, u));
         routes.push(Route {
             who: "user",
             from: u,
             to: goal,
             radius_m: ctx.profile.footprint.radius_m(),
-            exclude,
+            exclude: exclude.clone(),
         });
     }
     if let (Some(r), Some(u)) = (ctx.scene.robot, ctx.user_at) {
-        let mut exclude = user_obj.clone();
-        exclude.extend(mobility_aids_at(ctx.scene, u));
         routes.push(Route {
             who: "robot",
             from: r.position_m,
@@ -957,17 +947,6 @@ fn navigation_rules(ctx: &mut Ctx<'_>) -> Vec<Candidate> {
         out.extend(check_route(ctx, &r));
     }
     out
-}
-
-/// Mobility aids within half a metre of a point (the user's own wheelchair or walker).
-pub(crate) fn mobility_aids_at(scene: &SceneDescription, p: FloorPoint) -> Vec<Id> {
-    scene
-        .objects
-        .iter()
-        .filter(|o| o.category == Category::MobilityAid)
-        .filter(|o| o.footprint.is_some_and(|f| f.rect().distance_to(p) < 0.5))
-        .map(|o| o.id.clone())
-        .collect()
 }
 
 fn check_route(ctx: &Ctx<'_>, r: &Route) -> Option<Candidate> {

@@ -653,6 +653,27 @@ impl SceneDescription {
             .unwrap_or(Posture::Unknown)
     }
 
+    /// The user's own object and the mobility aids within half a metre of
+    /// them: what a route for or to the user does not treat as obstacles.
+    pub fn user_and_aids(&self) -> Vec<Id> {
+        let mut ids: Vec<Id> = self
+            .user
+            .as_ref()
+            .and_then(|u| u.object.clone())
+            .into_iter()
+            .collect();
+        if let Some(at) = self.user_position() {
+            ids.extend(
+                self.objects
+                    .iter()
+                    .filter(|o| o.category == Category::MobilityAid)
+                    .filter(|o| o.footprint.is_some_and(|f| f.rect().distance_to(at) < 0.5))
+                    .map(|o| o.id.clone()),
+            );
+        }
+        ids
+    }
+
     /// People in the scene other than the user.
     pub fn other_people(&self) -> impl Iterator<Item = &SceneObject> {
         let me = self.user.as_ref().and_then(|u| u.object.clone());

@@ -193,13 +193,7 @@ pub fn step(w: &World<'_>, s: &State, a: &Action) -> Result<(State, f64), Transi
             let from = s.user_at.unwrap_or(s.robot_at);
             let walk = Segment { from, to: g };
             // The route must exist with objects where they are now.
-            let mut exclude: Vec<Id> = scene
-                .user
-                .as_ref()
-                .and_then(|u| u.object.clone())
-                .into_iter()
-                .collect();
-            exclude.extend(crate::rules::mobility_aids_at(scene, from));
+            let exclude = scene.user_and_aids();
             let moved: Vec<(Id, FloorPoint)> =
                 s.moved.iter().map(|(k, v)| (k.clone(), *v)).collect();
             let cover = [from, g];

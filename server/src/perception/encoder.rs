@@ -5,7 +5,7 @@
 //! nearest prototype by cosine similarity; without them, from the detected
 //! objects. No such model ships here: none can be had offline.
 
-use super::models::{ModelError, onnxruntime_library};
+use super::models::ModelError;
 use image::{RgbImage, imageops};
 use mars_core::scene::{Room, RoomSource, RoomType, SceneDescription};
 use ndarray::Array4;
@@ -36,7 +36,6 @@ impl ImageEncoder {
     /// Loads `model` (ONNX, input 1x3x224x224) and `prototypes` (JSON object
     /// from room type, e.g. `"kitchen"`, to an embedding).
     pub fn load(models_dir: &Path, model: &Path, prototypes: &Path) -> Result<Self, ModelError> {
-        let lib = onnxruntime_library(models_dir)?;
         if !model.is_file() {
             return Err(ModelError::Missing(model.to_path_buf()));
         }
@@ -61,11 +60,7 @@ impl ImageEncoder {
                 "prototypes must be non-empty and of one length".into(),
             ));
         }
-        let env = super::yolo::environment(&lib)?;
-        let session = Session::builder(env)
-            .map_err(|e| corrupt(model, e.to_string()))?
-            .commit_from_file(model)
-            .map_err(|e| corrupt(model, e.to_string()))?;
+        let session = super::models::session(models_dir, model)?;
         Ok(ImageEncoder {
             session,
             name: model.file_name().map_or_else(

@@ -3,7 +3,7 @@
 //! metadata). Off unless enabled; when on, a person box that the model calls
 //! Fall makes that person "lying", which the risk agent always ranks High.
 
-use super::models::{ModelError, onnxruntime_library, require};
+use super::models::{ModelError, require};
 use image::{RgbImage, imageops};
 use mars_core::geometry::PixelBox;
 use mars_core::scene::{
@@ -44,20 +44,10 @@ pub struct FallDetector {
 impl FallDetector {
     /// Loads the model (prepared by `./scripts/setup-models.sh --fall`).
     pub fn load(dir: &Path) -> Result<Self, ModelError> {
-        let lib = onnxruntime_library(dir)?;
         let model = require(dir, MODEL)?;
-        let env = super::yolo::environment(&lib)?;
-        let corrupt = |e: ort::Error| ModelError::Corrupt {
-            path: model.clone(),
-            reason: e.to_string(),
-        };
-        let session = Session::builder(env)
-            .map_err(corrupt)?
-            .with_intra_threads(2)
-            .map_err(|e| corrupt(e.into()))?
-            .commit_from_file(&model)
-            .map_err(corrupt)?;
-        Ok(FallDetector { session })
+        Ok(FallDetector {
+            session: super::models::session(dir, &model)?,
+        })
     }
 
     /// Boxes the model calls Fall, after per-class suppression.

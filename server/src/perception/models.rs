@@ -60,3 +60,19 @@ pub fn onnxruntime_library(dir: &Path) -> Result<PathBuf, ModelError> {
         None => require(dir, "onnxruntime/libonnxruntime.so"),
     }
 }
+
+/// An ONNX Runtime session for `model` (two intra-op threads), loading the runtime from `dir` once.
+pub fn session(dir: &Path, model: &Path) -> Result<ort::session::Session, ModelError> {
+    let lib = onnxruntime_library(dir)?;
+    let env = super::yolo::environment(&lib)?;
+    let corrupt = |e: ort::Error| ModelError::Corrupt {
+        path: model.to_path_buf(),
+        reason: e.to_string(),
+    };
+    ort::session::Session::builder(env)
+        .map_err(corrupt)?
+        .with_intra_threads(2)
+        .map_err(|e| corrupt(e.into()))?
+        .commit_from_file(model)
+        .map_err(corrupt)
+}

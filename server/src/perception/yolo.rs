@@ -2,7 +2,7 @@
 //! decode both heads (sigmoid, anchors), class-aware non-maximum suppression,
 //! and boxes back in the original image's pixels.
 
-use super::models::{ModelError, onnxruntime_library, require};
+use super::models::{ModelError, require};
 use image::{Rgb, RgbImage, imageops};
 use mars_core::detection::Detection;
 use mars_core::geometry::PixelBox;
@@ -62,7 +62,6 @@ pub struct Detector {
 impl Detector {
     /// Loads `yolov3-tiny.onnx`, `coco.names` and ONNX Runtime from the models folder.
     pub fn load(dir: &Path) -> Result<Self, ModelError> {
-        let lib = onnxruntime_library(dir)?;
         let model = require(dir, "yolov3-tiny.onnx")?;
         let names_path = require(dir, "coco.names")?;
         let names: Vec<String> = std::fs::read_to_string(&names_path)
@@ -80,17 +79,7 @@ impl Detector {
                 reason: format!("{} class names, expected {CLASSES}", names.len()),
             });
         }
-        let env = environment(&lib)?;
-        let corrupt = |e: ort::Error| ModelError::Corrupt {
-            path: model.clone(),
-            reason: e.to_string(),
-        };
-        let session = Session::builder(env)
-            .map_err(corrupt)?
-            .with_intra_threads(2)
-            .map_err(|e| corrupt(e.into()))?
-            .commit_from_file(&model)
-            .map_err(corrupt)?;
+        let session = super::models::session(dir, &model)?;
         let outputs: Vec<&str> = session.outputs().iter().map(|o| o.name()).collect();
         for (name, ..) in HEADS {
             if !outputs.contains(&name) {
