@@ -6,6 +6,7 @@
 pub mod action;
 pub mod camera;
 pub mod coco;
+pub mod command;
 pub mod costmap;
 pub mod depth;
 pub mod detection;
