@@ -168,6 +168,24 @@ pub fn run(a: &AnalyzeArgs) -> anyhow::Result<ExitCode> {
     }
     let text = if a.summary {
         mars_core::summary::summary(&report)
+    } else if a.commands {
+        let start = scene
+            .robot
+            .map_or(mars_core::geometry::FloorPoint::new(0.0, 0.0), |r| {
+                r.position_m
+            });
+        let commands = report.proposed().map_or_else(Vec::new, |it| {
+            let stamp = std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0.0, |d| d.as_secs_f64());
+            mars_core::command::commands_from_plan(&it.plan, &report.scene, start, stamp)
+        });
+        serde_json::to_string_pretty(&serde_json::json!({
+            "preview": "not sent: commands reach a robot only after a caregiver approves the plan",
+            "commands": commands,
+        }))
+        .context("serialising the commands")?
+            + "\n"
     } else {
         serde_json::to_string_pretty(&report).context("serialising the report")? + "\n"
     };

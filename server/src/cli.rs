@@ -63,6 +63,10 @@ pub struct AnalyzeArgs {
     /// A robot preset (assistant, base) or a JSON file.
     #[arg(long, default_value = "assistant")]
     pub robot: String,
+    /// Print the robot commands the proposed plan would become once approved
+    /// (a preview: nothing is sent) instead of the JSON report.
+    #[arg(long, conflicts_with = "summary")]
+    pub commands: bool,
     /// Print a short human summary instead of the JSON report.
     #[arg(long)]
     pub summary: bool,

@@ -212,3 +212,32 @@ fn a_reader_that_stops_early_is_not_an_error() {
     );
     assert!(!String::from_utf8_lossy(&out.stderr).contains("panicked"));
 }
+
+#[test]
+fn commands_preview_lists_the_plan_in_order_and_says_nothing_was_sent() {
+    let o = mars(&[
+        "analyze",
+        &fixture("doorway-blocked-by-chair.json"),
+        "--profile",
+        "wheelchair",
+        "--commands",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    assert!(
+        v["preview"]
+            .as_str()
+            .is_some_and(|p| p.contains("not sent"))
+    );
+    let cmds = v["commands"].as_array().expect("commands");
+    assert!(!cmds.is_empty());
+    for (i, c) in cmds.iter().enumerate() {
+        assert_eq!(c["seq"], i as u64);
+        assert_eq!(c["protocol"], 1);
+    }
+    assert!(
+        cmds.iter()
+            .any(|c| c["kind"]["type"] == "manipulate" && c["kind"]["action"] == "push")
+    );
+    assert!(cmds.iter().any(|c| c["kind"]["type"] == "guide"));
+}
