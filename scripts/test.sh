@@ -23,6 +23,37 @@ else
   echo "darknet sample photos already installed"
 fi
 
+step "PostgreSQL (Debian's postgresql, a cluster on localhost, role and database mars_test)"
+if ! command -v pg_ctlcluster >/dev/null || ! ls /usr/lib/postgresql/*/bin/postgres >/dev/null 2>&1; then
+  apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends postgresql
+else
+  echo "postgresql already installed"
+fi
+PG_VERSION="$(ls /usr/lib/postgresql | sort -n | tail -1)"
+if ! pg_lsclusters -h | grep -q "^$PG_VERSION main"; then
+  pg_createcluster "$PG_VERSION" main
+fi
+if ! pg_lsclusters -h | grep "^$PG_VERSION main" | grep -q online; then
+  pg_ctlcluster "$PG_VERSION" main start
+fi
+su postgres -c "psql -q -v ON_ERROR_STOP=1" <<'SQL'
+DO $$ BEGIN
+  IF NOT EXISTS (SELECT FROM pg_roles WHERE rolname = 'mars') THEN
+    CREATE ROLE mars LOGIN PASSWORD 'mars' CREATEDB;
+  END IF;
+END $$;
+SQL
+if ! su postgres -c "psql -tAc \"SELECT 1 FROM pg_database WHERE datname = 'mars_test'\"" | grep -q 1; then
+  su postgres -c "createdb -O mars mars_test"
+fi
+# The queue tests make one database each; drop those of earlier runs.
+for db in $(su postgres -c "psql -tAc \"SELECT datname FROM pg_database WHERE datname LIKE 'mars_t_%'\""); do
+  su postgres -c "dropdb --if-exists '$db'"
+done
+export MARS_TEST_POSTGRES="postgres://mars:mars@localhost/mars_test"
+export MARS_REQUIRE_POSTGRES=1
+
 step "models (ONNX Runtime, YOLOv3-tiny converted from Darknet)"
 ./scripts/setup-models.sh --fall --test-encoder
 export MARS_REQUIRE_MODELS=1
@@ -37,5 +68,5 @@ step "mars-core builds for wasm32 (no I/O, no async runtime)"
 cargo clippy -p mars-core --target wasm32-unknown-unknown --locked -- -D warnings
 cargo build -p mars-core --target wasm32-unknown-unknown --locked
 
-step "tests (unit, integration, property, CLI, perception on real photos; benches run once as smoke tests)"
+step "tests (unit, integration, property, CLI, perception on real photos, queue on SQLite and PostgreSQL; benches run once as smoke tests)"
 cargo test --workspace --all-targets --locked

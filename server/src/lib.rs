@@ -1,6 +1,8 @@
 //! The MARS server crate: the command line, and perception through ONNX
-//! Runtime. The HTTP server, storage and robot queue land here next.
+//! Runtime, and storage with the durable robot command queue. The HTTP
+//! server lands here next.
 
 pub mod analyze;
 pub mod cli;
 pub mod perception;
+pub mod storage;

@@ -1,0 +1,372 @@
+//! The durable command queue. An approved plan's commands are queued for
+//! one robot; the robot leases them one at a time in plan order, extends the
+//! lease with heartbeats and acks each with success or failure. An expired
+//! lease is redelivered with its attempt count; after the last attempt the
+//! command fails, the rest of its plan is cancelled and the caregiver gets an
+//! alert. Acks are idempotent; a robot never sees another robot's commands.
+
+use super::robots::RobotId;
+use super::{Store, StoreError, audit, now_ms, sql};
+use mars_core::command::Command;
+use rand::RngCore;
+
+/// A command handed to a robot.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Leased {
+    /// Queue id.
+    pub id: i64,
+    /// The plan it belongs to.
+    pub plan_id: String,
+    /// Position in the plan.
+    pub seq: u32,
+    /// What to do.
+    pub command: Command,
+    /// Which delivery this is, from 1.
+    pub attempt: u32,
+    /// Proof of this lease, required for heartbeats and acks.
+    pub lease_token: String,
+    /// When the lease ends, ms since the epoch.
+    pub lease_until_ms: i64,
+}
+
+/// How a robot reports a command.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Outcome {
+    /// Done.
+    Succeeded,
+    /// Could not be done, and why.
+    Failed(String),
+}
+
+/// What an ack did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Acked {
+    /// Recorded now.
+    Recorded,
+    /// The same ack was recorded before; nothing changed.
+    AlreadyRecorded,
+}
+
+/// A queue request that cannot be honoured.
+#[derive(Debug, thiserror::Error)]
+pub enum QueueError {
+    /// No such command for this robot (another robot's commands are not found either).
+    #[error("command {0} not found")]
+    NotFound(i64),
+    /// The lease token is not the command's current lease (expired and redelivered, or never held).
+    #[error("command {0} is not leased to this caller (stale or unknown lease)")]
+    StaleLease(i64),
+    /// An ack that contradicts the one already recorded.
+    #[error("command {id} was already acked as {recorded}")]
+    Conflict {
+        /// The command.
+        id: i64,
+        /// What was recorded.
+        recorded: String,
+    },
+    /// The plan is queued already.
+    #[error("plan {0} is already queued")]
+    AlreadyQueued(String),
+    /// Storage failed.
+    #[error(transparent)]
+    Store(#[from] StoreError),
+}
+
+impl From<sqlx::Error> for QueueError {
+    fn from(e: sqlx::Error) -> Self {
+        QueueError::Store(StoreError::Db(e))
+    }
+}
+
+fn token() -> String {
+    let mut b = [0u8; 16];
+    rand::rng().fill_bytes(&mut b);
+    hex::encode(b)
+}
+
+impl Store {
+    /// Queues a plan's commands for a robot, in order. A plan is queued once.
+    pub async fn enqueue(
+        &self,
+        plan_id: &str,
+        robot: RobotId,
+        commands: &[Command],
+        max_attempts: u32,
+        actor: &str,
+    ) -> Result<(), QueueError> {
+        // Every transaction here writes first, so SQLite takes its write lock
+        // (waiting out other writers) before reading: a read-then-write
+        // transaction could not upgrade under contention. A plan queued twice
+        // hits the unique (plan_id, seq) key.
+        let mut tx = self.pool().begin().await?;
+        let now = now_ms();
+        for c in commands {
+            let payload = serde_json::to_string(c).map_err(|e| StoreError::Corrupt {
+                what: "command",
+                reason: e.to_string(),
+            })?;
+            let inserted = sqlx::query(
+                "INSERT INTO commands (plan_id, robot_id, seq, payload, status, attempts, max_attempts, updated_ms)
+                 VALUES ($1, $2, $3, $4, 'queued', 0, $5, $6)",
+            )
+            .bind(plan_id)
+            .bind(robot.0)
+            .bind(i64::from(c.seq))
+            .bind(payload)
+            .bind(i64::from(max_attempts.max(1)))
+            .bind(now)
+            .execute(&mut *tx)
+            .await;
+            if let Err(sqlx::Error::Database(d)) = &inserted
+                && d.is_unique_violation()
+            {
+                return Err(QueueError::AlreadyQueued(plan_id.into()));
+            }
+            inserted?;
+        }
+        audit(
+            &mut *tx,
+            actor,
+            "enqueue",
+            &format!("plan:{plan_id}"),
+            &format!("{} commands for robot:{}", commands.len(), robot.0),
+        )
+        .await?;
+        tx.commit().await?;
+        tracing::info!(
+            plan = plan_id,
+            robot = robot.0,
+            commands = commands.len(),
+            "plan queued"
+        );
+        Ok(())
+    }
+
+    /// Leases the robot's next command for `lease_ms`, if one is deliverable.
+    pub async fn lease(&self, robot: RobotId, lease_ms: i64) -> Result<Option<Leased>, QueueError> {
+        let now = now_ms();
+        let mut tx = self.pool().begin().await?;
+        // PostgreSQL: serialise this robot's leases across instances. SQLite:
+        // the dead-letter update below is the first statement, a write.
+        if let Some(lock) = sql::lock_robot(self.backend()) {
+            sqlx::query(lock).bind(robot.0).execute(&mut *tx).await?;
+        }
+        // Dead-letter what has used up its attempts.
+        let dead: Vec<(i64, String, i64)> = sqlx::query_as(
+            "UPDATE commands SET status = 'failed', result = 'lease expired on the last attempt', updated_ms = $2
+             WHERE robot_id = $1 AND status = 'leased' AND lease_until_ms < $2 AND attempts >= max_attempts
+             RETURNING id, plan_id, attempts",
+        )
+        .bind(robot.0)
+        .bind(now)
+        .fetch_all(&mut *tx)
+        .await?;
+        for (id, plan, attempts) in &dead {
+            fail_rest(&mut tx, plan, now).await?;
+            alert(&mut tx, &format!("command {id} of plan {plan} failed: robot {} did not finish it in {attempts} attempts", robot.0)).await?;
+            audit(
+                &mut *tx,
+                &format!("robot:{}", robot.0),
+                "dead_letter",
+                &format!("command:{id}"),
+                &format!("{attempts} attempts"),
+            )
+            .await?;
+        }
+        let lease_token = token();
+        let until = now + lease_ms;
+        let row: Option<(i64, String, i64, String, i64)> =
+            sqlx::query_as(sql::lease(self.backend()))
+                .bind(robot.0)
+                .bind(now)
+                .bind(&lease_token)
+                .bind(until)
+                .fetch_optional(&mut *tx)
+                .await?;
+        let Some((id, plan_id, seq, payload, attempts)) = row else {
+            tx.commit().await?;
+            return Ok(None);
+        };
+        audit(
+            &mut *tx,
+            &format!("robot:{}", robot.0),
+            "lease",
+            &format!("command:{id}"),
+            &format!("attempt {attempts}"),
+        )
+        .await?;
+        tx.commit().await?;
+        let command: Command = serde_json::from_str(&payload).map_err(|e| StoreError::Corrupt {
+            what: "command",
+            reason: e.to_string(),
+        })?;
+        tracing::info!(robot = robot.0, command = id, attempt = attempts, "leased");
+        Ok(Some(Leased {
+            id,
+            plan_id,
+            seq: seq as u32,
+            command,
+            attempt: attempts as u32,
+            lease_token,
+            lease_until_ms: until,
+        }))
+    }
+
+    /// Extends a live lease by `lease_ms` from now.
+    pub async fn heartbeat(
+        &self,
+        robot: RobotId,
+        id: i64,
+        lease_token: &str,
+        lease_ms: i64,
+    ) -> Result<i64, QueueError> {
+        let now = now_ms();
+        let until = now + lease_ms;
+        let done = sqlx::query(
+            "UPDATE commands SET lease_until_ms = $1, updated_ms = $2
+             WHERE id = $3 AND robot_id = $4 AND lease_token = $5 AND status = 'leased' AND lease_until_ms >= $2",
+        )
+        .bind(until)
+        .bind(now)
+        .bind(id)
+        .bind(robot.0)
+        .bind(lease_token)
+        .execute(self.pool())
+        .await?;
+        if done.rows_affected() == 1 {
+            return Ok(until);
+        }
+        self.explain(robot, id).await?;
+        Err(QueueError::StaleLease(id))
+    }
+
+    /// Records the outcome of a leased command. Repeating the same ack changes nothing.
+    pub async fn ack(
+        &self,
+        robot: RobotId,
+        id: i64,
+        lease_token: &str,
+        outcome: &Outcome,
+    ) -> Result<Acked, QueueError> {
+        let now = now_ms();
+        let (status, result) = match outcome {
+            Outcome::Succeeded => ("done", String::new()),
+            Outcome::Failed(why) => ("failed", why.clone()),
+        };
+        let mut tx = self.pool().begin().await?;
+        // Write first: takes SQLite's write lock, and PostgreSQL's row lock.
+        sqlx::query("UPDATE commands SET updated_ms = updated_ms WHERE id = $1 AND robot_id = $2")
+            .bind(id)
+            .bind(robot.0)
+            .execute(&mut *tx)
+            .await?;
+        let row: Option<(String, Option<String>, Option<String>, String)> = sqlx::query_as(
+            "SELECT status, lease_token, result, plan_id FROM commands WHERE id = $1 AND robot_id = $2",
+        )
+        .bind(id)
+        .bind(robot.0)
+        .fetch_optional(&mut *tx)
+        .await?;
+        let Some((current, held, recorded, plan)) = row else {
+            return Err(QueueError::NotFound(id));
+        };
+        if held.as_deref() != Some(lease_token) {
+            return Err(QueueError::StaleLease(id));
+        }
+        if current == "done" || current == "failed" || current == "cancelled" {
+            return if current == status && recorded.unwrap_or_default() == result {
+                Ok(Acked::AlreadyRecorded)
+            } else {
+                Err(QueueError::Conflict {
+                    id,
+                    recorded: current,
+                })
+            };
+        }
+        sqlx::query("UPDATE commands SET status = $1, result = $2, updated_ms = $3 WHERE id = $4 AND lease_token = $5")
+            .bind(status)
+            .bind(&result)
+            .bind(now)
+            .bind(id)
+            .bind(lease_token)
+            .execute(&mut *tx)
+            .await?;
+        if status == "failed" {
+            fail_rest(&mut tx, &plan, now).await?;
+            alert(
+                &mut tx,
+                &format!("command {id} of plan {plan} failed: {result}"),
+            )
+            .await?;
+        }
+        audit(
+            &mut *tx,
+            &format!("robot:{}", robot.0),
+            "ack",
+            &format!("command:{id}"),
+            status,
+        )
+        .await?;
+        tx.commit().await?;
+        tracing::info!(robot = robot.0, command = id, status, "acked");
+        Ok(Acked::Recorded)
+    }
+
+    /// Per-status counts of a plan's commands.
+    pub async fn plan_status(&self, plan_id: &str) -> Result<Vec<(u32, String, u32)>, QueueError> {
+        let rows: Vec<(i64, String, i64)> = sqlx::query_as(
+            "SELECT seq, status, attempts FROM commands WHERE plan_id = $1 ORDER BY seq",
+        )
+        .bind(plan_id)
+        .fetch_all(self.pool())
+        .await?;
+        Ok(rows
+            .into_iter()
+            .map(|(s, st, a)| (s as u32, st, a as u32))
+            .collect())
+    }
+
+    /// Unread alerts, oldest first.
+    pub async fn alerts(&self) -> Result<Vec<String>, QueueError> {
+        let rows: Vec<(String,)> =
+            sqlx::query_as("SELECT message FROM alerts WHERE read = 0 ORDER BY id")
+                .fetch_all(self.pool())
+                .await?;
+        Ok(rows.into_iter().map(|(m,)| m).collect())
+    }
+
+    async fn explain(&self, robot: RobotId, id: i64) -> Result<(), QueueError> {
+        let row: Option<(i64,)> =
+            sqlx::query_as("SELECT id FROM commands WHERE id = $1 AND robot_id = $2")
+                .bind(id)
+                .bind(robot.0)
+                .fetch_optional(self.pool())
+                .await?;
+        match row {
+            None => Err(QueueError::NotFound(id)),
+            Some(_) => Ok(()),
+        }
+    }
+}
+
+async fn fail_rest(
+    tx: &mut sqlx::Transaction<'_, sqlx::Any>,
+    plan: &str,
+    now: i64,
+) -> Result<(), QueueError> {
+    sqlx::query("UPDATE commands SET status = 'cancelled', result = 'an earlier command failed', updated_ms = $2 WHERE plan_id = $1 AND status = 'queued'")
+        .bind(plan)
+        .bind(now)
+        .execute(&mut **tx)
+        .await?;
+    Ok(())
+}
+
+async fn alert(tx: &mut sqlx::Transaction<'_, sqlx::Any>, message: &str) -> Result<(), QueueError> {
+    sqlx::query("INSERT INTO alerts (at_ms, level, message, read) VALUES ($1, 'high', $2, 0)")
+        .bind(now_ms())
+        .bind(message)
+        .execute(&mut **tx)
+        .await?;
+    Ok(())
+}

@@ -1,0 +1,410 @@
+//! The command queue against SQLite always and PostgreSQL when it is
+//! reachable (`MARS_TEST_POSTGRES`, default postgres://mars:mars@localhost/mars_test;
+//! `./scripts/test.sh` starts it and sets `MARS_REQUIRE_POSTGRES=1`, which
+//! turns "unreachable" into a failure). Each test gets a fresh database.
+
+use mars_core::command::{Command, CommandKind, PROTOCOL_VERSION};
+use mars_server::storage::Store;
+use mars_server::storage::queue::{Acked, Outcome, QueueError};
+use mars_server::storage::robots::Token;
+use std::collections::HashSet;
+use std::time::Duration;
+
+fn commands(n: u32) -> Vec<Command> {
+    (0..n)
+        .map(|seq| Command {
+            protocol: PROTOCOL_VERSION,
+            seq,
+            action_id: format!("a{seq}"),
+            kind: CommandKind::Wait { seconds: 1.0 },
+            zones: Vec::new(),
+            max_speed_mps: None,
+            force_limit_n: None,
+            requires_consent: false,
+            reason: "test".into(),
+            answers: vec!["safety:x".into()],
+        })
+        .collect()
+}
+
+/// Fresh stores: a SQLite file, and a new PostgreSQL database when reachable.
+async fn stores() -> Vec<(String, Store)> {
+    stores_with_urls()
+        .await
+        .into_iter()
+        .map(|(n, _, s)| (n, s))
+        .collect()
+}
+
+/// Like [`stores`], with each store's URL so a second instance can connect.
+async fn stores_with_urls() -> Vec<(String, String, Store)> {
+    let n = rand_suffix();
+    let file = std::env::temp_dir().join(format!("mars-queue-{n}.db"));
+    let sqlite = format!("sqlite://{}", file.display());
+    let mut out = vec![(
+        "sqlite".to_string(),
+        sqlite.clone(),
+        Store::connect(&sqlite).await.expect("sqlite"),
+    )];
+    let admin = std::env::var("MARS_TEST_POSTGRES")
+        .unwrap_or_else(|_| "postgres://mars:mars@localhost/mars_test".into());
+    match Store::connect(&admin).await {
+        Ok(a) => {
+            let db = format!("mars_t_{n}");
+            sqlx::query(&format!("CREATE DATABASE {db}"))
+                .execute(a.pool())
+                .await
+                .expect("create test database");
+            let url = match admin.rfind('/') {
+                Some(i) => format!("{}/{db}", &admin[..i]),
+                None => panic!("bad postgres url"),
+            };
+            out.push((
+                "postgres".to_string(),
+                url.clone(),
+                Store::connect(&url).await.expect("postgres"),
+            ));
+        }
+        Err(e) => {
+            assert!(
+                std::env::var("MARS_REQUIRE_POSTGRES").as_deref() != Ok("1"),
+                "PostgreSQL unreachable at {admin}: {e}"
+            );
+            eprintln!("SKIPPED PostgreSQL: unreachable at {admin} ({e})");
+        }
+    }
+    out
+}
+
+fn rand_suffix() -> String {
+    use std::sync::atomic::{AtomicU32, Ordering};
+    static N: AtomicU32 = AtomicU32::new(0);
+    format!(
+        "{}_{}_{}",
+        std::process::id(),
+        N.fetch_add(1, Ordering::SeqCst),
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.subsec_nanos())
+    )
+}
+
+#[tokio::test]
+async fn commands_of_a_plan_are_delivered_in_order_one_at_a_time() {
+    for (name, s) in stores().await {
+        let (robot, _) = s.register_robot("r1").await.expect("robot");
+        s.enqueue("plan-1", robot, &commands(3), 3, "caregiver:1")
+            .await
+            .expect("enqueue");
+        for seq in 0..3 {
+            let l = s
+                .lease(robot, 30_000)
+                .await
+                .expect("lease")
+                .expect("a command");
+            assert_eq!((l.seq, l.attempt), (seq, 1), "{name}");
+            // While this lease lives, nothing else is handed out.
+            assert!(
+                s.lease(robot, 30_000).await.expect("lease").is_none(),
+                "{name}"
+            );
+            assert_eq!(
+                s.ack(robot, l.id, &l.lease_token, &Outcome::Succeeded)
+                    .await
+                    .expect("ack"),
+                Acked::Recorded
+            );
+        }
+        assert!(
+            s.lease(robot, 30_000).await.expect("lease").is_none(),
+            "{name}: all done"
+        );
+        let st = s.plan_status("plan-1").await.expect("status");
+        assert!(
+            st.iter().all(|(_, status, _)| status == "done"),
+            "{name}: {st:?}"
+        );
+        let log = s.audit_log().await.expect("audit");
+        assert_eq!(log.iter().filter(|r| r.2 == "lease").count(), 3, "{name}");
+        assert_eq!(log.iter().filter(|r| r.2 == "ack").count(), 3, "{name}");
+        // A plan is queued once; the second time changes nothing.
+        let again = s
+            .enqueue("plan-1", robot, &commands(3), 3, "caregiver:1")
+            .await;
+        assert!(
+            matches!(again, Err(QueueError::AlreadyQueued(_))),
+            "{name}: {again:?}"
+        );
+        assert_eq!(s.plan_status("plan-1").await.expect("status").len(), 3);
+    }
+}
+
+#[tokio::test]
+async fn an_expired_lease_is_redelivered_and_a_stale_ack_changes_nothing() {
+    for (name, s) in stores().await {
+        let (robot, _) = s.register_robot("r1").await.expect("robot");
+        s.enqueue("p", robot, &commands(2), 3, "caregiver:1")
+            .await
+            .expect("enqueue");
+        let first = s.lease(robot, 1).await.expect("lease").expect("cmd");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+        // The robot vanished: its heartbeat comes too late, and the command comes back.
+        assert!(
+            matches!(
+                s.heartbeat(robot, first.id, &first.lease_token, 30_000)
+                    .await,
+                Err(QueueError::StaleLease(_))
+            ),
+            "{name}"
+        );
+        let second = s
+            .lease(robot, 30_000)
+            .await
+            .expect("lease")
+            .expect("redelivered");
+        assert_eq!((second.id, second.attempt), (first.id, 2), "{name}");
+        assert_ne!(second.lease_token, first.lease_token);
+        let stale = s
+            .ack(robot, first.id, &first.lease_token, &Outcome::Succeeded)
+            .await;
+        assert!(
+            matches!(stale, Err(QueueError::StaleLease(_))),
+            "{name}: {stale:?}"
+        );
+        assert_eq!(s.plan_status("p").await.expect("st")[0].1, "leased");
+        // Heartbeats keep a live lease alive.
+        let until = s
+            .heartbeat(robot, second.id, &second.lease_token, 60_000)
+            .await
+            .expect("heartbeat");
+        assert!(until > second.lease_until_ms);
+        s.ack(robot, second.id, &second.lease_token, &Outcome::Succeeded)
+            .await
+            .expect("ack");
+        // The same ack again: nothing changes; a contradicting one is refused.
+        assert_eq!(
+            s.ack(robot, second.id, &second.lease_token, &Outcome::Succeeded)
+                .await
+                .expect("repeat"),
+            Acked::AlreadyRecorded
+        );
+        let contra = s
+            .ack(
+                robot,
+                second.id,
+                &second.lease_token,
+                &Outcome::Failed("x".into()),
+            )
+            .await;
+        assert!(
+            matches!(contra, Err(QueueError::Conflict { .. })),
+            "{name}: {contra:?}"
+        );
+        assert_eq!(s.plan_status("p").await.expect("st")[0].1, "done");
+    }
+}
+
+#[tokio::test]
+async fn after_the_last_attempt_the_command_fails_the_plan_stops_and_an_alert_is_raised() {
+    for (name, s) in stores().await {
+        let (robot, _) = s.register_robot("r1").await.expect("robot");
+        s.enqueue("p", robot, &commands(3), 2, "caregiver:1")
+            .await
+            .expect("enqueue");
+        for attempt in 1..=2 {
+            let l = s.lease(robot, 1).await.expect("lease").expect("cmd");
+            assert_eq!(l.attempt, attempt, "{name}");
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+        assert!(
+            s.lease(robot, 30_000).await.expect("lease").is_none(),
+            "{name}"
+        );
+        let st: Vec<String> = s
+            .plan_status("p")
+            .await
+            .expect("st")
+            .into_iter()
+            .map(|r| r.1)
+            .collect();
+        assert_eq!(st, ["failed", "cancelled", "cancelled"], "{name}");
+        let alerts = s.alerts().await.expect("alerts");
+        assert!(
+            alerts.iter().any(|a| a.contains("2 attempts")),
+            "{name}: {alerts:?}"
+        );
+        // A robot reporting failure stops its plan too.
+        s.enqueue("q", robot, &commands(2), 3, "caregiver:1")
+            .await
+            .expect("enqueue");
+        let l = s.lease(robot, 30_000).await.expect("lease").expect("cmd");
+        s.ack(
+            robot,
+            l.id,
+            &l.lease_token,
+            &Outcome::Failed("door locked".into()),
+        )
+        .await
+        .expect("ack");
+        let st: Vec<String> = s
+            .plan_status("q")
+            .await
+            .expect("st")
+            .into_iter()
+            .map(|r| r.1)
+            .collect();
+        assert_eq!(st, ["failed", "cancelled"], "{name}");
+        assert!(
+            s.alerts()
+                .await
+                .expect("alerts")
+                .iter()
+                .any(|a| a.contains("door locked"))
+        );
+    }
+}
+
+#[tokio::test]
+async fn a_robot_never_sees_another_robots_commands_and_tokens_are_stored_hashed() {
+    for (name, s) in stores().await {
+        let (a, token_a) = s.register_robot("a").await.expect("robot");
+        let (b, _) = s.register_robot("b").await.expect("robot");
+        s.enqueue("p", a, &commands(1), 3, "caregiver:1")
+            .await
+            .expect("enqueue");
+        assert!(s.lease(b, 30_000).await.expect("lease").is_none(), "{name}");
+        let l = s.lease(a, 30_000).await.expect("lease").expect("cmd");
+        assert!(
+            matches!(
+                s.ack(b, l.id, &l.lease_token, &Outcome::Succeeded).await,
+                Err(QueueError::NotFound(_))
+            ),
+            "{name}"
+        );
+        assert!(
+            matches!(
+                s.heartbeat(b, l.id, &l.lease_token, 1000).await,
+                Err(QueueError::NotFound(_))
+            ),
+            "{name}"
+        );
+        assert_eq!(s.authenticate_robot(&token_a).await.expect("auth"), Some(a));
+        assert_eq!(
+            s.authenticate_robot(&Token::from_presented("mars_wrong"))
+                .await
+                .expect("auth"),
+            None
+        );
+        let stored: Vec<(String,)> = sqlx::query_as("SELECT token_hash FROM robots")
+            .fetch_all(s.pool())
+            .await
+            .expect("rows");
+        assert!(
+            stored
+                .iter()
+                .all(|(h,)| h.len() == 64 && !h.contains(token_a.expose())),
+            "{name}"
+        );
+        assert_eq!(format!("{token_a:?}"), "Token(<redacted>)");
+    }
+}
+
+/// Robots and two server instances (two pools on one database) lease and ack
+/// concurrently: no command is ever leased twice in one attempt, every
+/// command ends done exactly once.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn concurrent_robots_and_instances_never_lease_the_same_command_twice() {
+    for (name, url, s) in stores_with_urls().await {
+        // A second server instance: its own pool on the same database.
+        let url_pool2 = Store::connect(&url).await.expect("second instance");
+        let mut robots = Vec::new();
+        for i in 0..4 {
+            let (r, _) = s.register_robot(&format!("r{i}")).await.expect("robot");
+            for p in 0..3 {
+                s.enqueue(&format!("plan-{i}-{p}"), r, &commands(4), 5, "caregiver:1")
+                    .await
+                    .expect("enqueue");
+            }
+            robots.push(r);
+        }
+        let seen = std::sync::Arc::new(tokio::sync::Mutex::new(HashSet::new()));
+        let mut tasks = Vec::new();
+        for (k, r) in robots.iter().copied().enumerate() {
+            for instance in 0..2 {
+                let store = if instance == 0 {
+                    s.clone()
+                } else {
+                    url_pool2.clone()
+                };
+                let seen = seen.clone();
+                let name = name.clone();
+                tasks.push(tokio::spawn(async move {
+                    let mut idle = 0;
+                    while idle < 50 {
+                        match store.lease(r, 30_000).await.expect("lease") {
+                            Some(l) => {
+                                idle = 0;
+                                assert!(
+                                    seen.lock().await.insert((l.id, l.attempt)),
+                                    "{name}: command {} leased twice",
+                                    l.id
+                                );
+                                store
+                                    .ack(r, l.id, &l.lease_token, &Outcome::Succeeded)
+                                    .await
+                                    .expect("ack");
+                            }
+                            None => {
+                                idle += 1;
+                                tokio::time::sleep(Duration::from_millis(2 + k as u64)).await;
+                            }
+                        }
+                    }
+                }));
+            }
+        }
+        for t in tasks {
+            t.await.expect("task");
+        }
+        assert_eq!(
+            seen.lock().await.len(),
+            4 * 3 * 4,
+            "{name}: every command once"
+        );
+        for i in 0..4 {
+            for p in 0..3 {
+                let st = s.plan_status(&format!("plan-{i}-{p}")).await.expect("st");
+                assert!(
+                    st.iter()
+                        .all(|(_, status, attempts)| status == "done" && *attempts == 1),
+                    "{name}: {st:?}"
+                );
+            }
+        }
+    }
+}
+
+/// A server that stops while a command is leased loses nothing: a new
+/// instance on the same database redelivers it once the lease expires.
+#[tokio::test]
+async fn a_lease_outlives_the_server_that_granted_it() {
+    let file = std::env::temp_dir().join(format!("mars-restart-{}.db", rand_suffix()));
+    let url = format!("sqlite://{}", file.display());
+    let first = Store::connect(&url).await.expect("store");
+    let (robot, _) = first.register_robot("r").await.expect("robot");
+    first
+        .enqueue("p", robot, &commands(1), 3, "caregiver:1")
+        .await
+        .expect("enqueue");
+    let l = first.lease(robot, 1).await.expect("lease").expect("cmd");
+    first.pool().close().await;
+    drop(first);
+    tokio::time::sleep(Duration::from_millis(20)).await;
+    let second = Store::connect(&url).await.expect("reopen");
+    let again = second
+        .lease(robot, 30_000)
+        .await
+        .expect("lease")
+        .expect("redelivered");
+    assert_eq!((again.id, again.attempt), (l.id, 2));
+}
