@@ -44,13 +44,13 @@ DO $$ BEGIN
   END IF;
 END $$;
 SQL
+# The queue tests make one database each (named marsq...); drop those of earlier runs.
+for db in $(su postgres -c "psql -tAc \"SELECT datname FROM pg_database WHERE starts_with(datname, 'marsq')\""); do
+  su postgres -c "dropdb --if-exists '$db'"
+done
 if ! su postgres -c "psql -tAc \"SELECT 1 FROM pg_database WHERE datname = 'mars_test'\"" | grep -q 1; then
   su postgres -c "createdb -O mars mars_test"
 fi
-# The queue tests make one database each; drop those of earlier runs.
-for db in $(su postgres -c "psql -tAc \"SELECT datname FROM pg_database WHERE datname LIKE 'mars_t_%'\""); do
-  su postgres -c "dropdb --if-exists '$db'"
-done
 export MARS_TEST_POSTGRES="postgres://mars:mars@localhost/mars_test"
 export MARS_REQUIRE_POSTGRES=1
 

@@ -50,7 +50,7 @@ async fn stores_with_urls() -> Vec<(String, String, Store)> {
         .unwrap_or_else(|_| "postgres://mars:mars@localhost/mars_test".into());
     match Store::connect(&admin).await {
         Ok(a) => {
-            let db = format!("mars_t_{n}");
+            let db = format!("marsq{n}");
             sqlx::query(&format!("CREATE DATABASE {db}"))
                 .execute(a.pool())
                 .await
