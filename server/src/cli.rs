@@ -16,7 +16,43 @@ pub struct Cli {
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Analyse a scene: ranked risks, plan iterations with evaluations, alerts.
-    Analyze(AnalyzeArgs),
+    Analyze(Box<AnalyzeArgs>),
+    /// Serve the robot API (the dashboard comes with its issue).
+    Serve(ServeArgs),
+    /// Register a robot; prints its token once.
+    AddRobot(AddRobotArgs),
+}
+
+/// Where the data lives: `--database`, else `DATABASE_URL`, else `sqlite://data/mars.db`.
+#[derive(Debug, Args)]
+pub struct DatabaseArgs {
+    /// sqlite://FILE or postgres://USER:PASS@HOST/DB.
+    #[arg(long, env = "DATABASE_URL", default_value = "sqlite://data/mars.db")]
+    pub database: String,
+}
+
+/// Arguments of `mars serve`.
+#[derive(Debug, Args)]
+pub struct ServeArgs {
+    /// Database.
+    #[command(flatten)]
+    pub db: DatabaseArgs,
+    /// Address to listen on.
+    #[arg(long, default_value = "127.0.0.1:8080")]
+    pub listen: String,
+    /// Lease length, seconds: an unacked command is redelivered after it.
+    #[arg(long, default_value_t = 30)]
+    pub lease_s: u64,
+}
+
+/// Arguments of `mars add-robot`.
+#[derive(Debug, Args)]
+pub struct AddRobotArgs {
+    /// Database.
+    #[command(flatten)]
+    pub db: DatabaseArgs,
+    /// The robot's name.
+    pub name: String,
 }
 
 /// Arguments of `mars analyze`.

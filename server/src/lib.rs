@@ -4,5 +4,7 @@
 
 pub mod analyze;
 pub mod cli;
+pub mod http;
 pub mod perception;
+pub mod serve;
 pub mod storage;

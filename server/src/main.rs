@@ -1,7 +1,7 @@
 //! The `mars` binary: the command-line interface to MARS.
 
 use clap::Parser;
-use mars_server::{analyze, cli};
+use mars_server::{analyze, cli, serve};
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
@@ -25,5 +25,7 @@ fn main() -> ExitCode {
 fn run(args: cli::Cli) -> anyhow::Result<ExitCode> {
     match args.command {
         cli::Command::Analyze(a) => analyze::run(&a),
+        cli::Command::Serve(a) => serve::serve(&a),
+        cli::Command::AddRobot(a) => serve::add_robot(&a),
     }
 }

@@ -1,0 +1,250 @@
+//! The robot HTTP API through the real router (no socket): authentication,
+//! the lease/heartbeat/ack cycle, and every kind of bad request getting a
+//! clear 4xx with the database unchanged.
+
+use axum::body::Body;
+use axum::http::{Request, StatusCode, header};
+use http_body_util::BodyExt;
+use mars_core::command::{Command, CommandKind, PROTOCOL_VERSION};
+use mars_server::http::{AppState, router};
+use mars_server::storage::Store;
+use tower::ServiceExt;
+
+async fn setup() -> (axum::Router, Store, String, String) {
+    let file = std::env::temp_dir().join(format!(
+        "mars-api-{}-{}.db",
+        std::process::id(),
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos())
+    ));
+    let store = Store::connect(&format!("sqlite://{}", file.display()))
+        .await
+        .expect("store");
+    let (a, token_a) = store.register_robot("a").await.expect("robot");
+    let (_, token_b) = store.register_robot("b").await.expect("robot");
+    let cmds: Vec<Command> = (0..2)
+        .map(|seq| Command {
+            protocol: PROTOCOL_VERSION,
+            seq,
+            action_id: format!("a{seq}"),
+            kind: CommandKind::Speak {
+                audience: mars_core::action::Audience::User,
+                text: "hello".into(),
+            },
+            zones: Vec::new(),
+            max_speed_mps: None,
+            force_limit_n: None,
+            requires_consent: false,
+            reason: "test".into(),
+            answers: vec!["safety:x".into()],
+        })
+        .collect();
+    store
+        .enqueue("plan-1", a, &cmds, 3, "caregiver:1")
+        .await
+        .expect("enqueue");
+    let app = router(AppState {
+        store: store.clone(),
+        lease_ms: 30_000,
+    });
+    (
+        app,
+        store,
+        token_a.expose().to_owned(),
+        token_b.expose().to_owned(),
+    )
+}
+
+async fn call(
+    app: &axum::Router,
+    method: &str,
+    uri: &str,
+    token: Option<&str>,
+    body: Option<&str>,
+) -> (StatusCode, serde_json::Value) {
+    let mut req = Request::builder().method(method).uri(uri);
+    if let Some(t) = token {
+        req = req.header(header::AUTHORIZATION, format!("Bearer {t}"));
+    }
+    if body.is_some() {
+        req = req.header(header::CONTENT_TYPE, "application/json");
+    }
+    let req = req
+        .body(Body::from(body.unwrap_or("").to_owned()))
+        .expect("request");
+    let res = app.clone().oneshot(req).await.expect("response");
+    let status = res.status();
+    let bytes = res.into_body().collect().await.expect("body").to_bytes();
+    let json = serde_json::from_slice(&bytes).unwrap_or(serde_json::Value::Null);
+    (status, json)
+}
+
+#[tokio::test]
+async fn a_robot_leases_heartbeats_and_acks_its_commands_in_order() {
+    let (app, store, a, _) = setup().await;
+    let (s, l) = call(&app, "POST", "/api/v1/robot/lease", Some(&a), None).await;
+    assert_eq!(s, StatusCode::OK, "{l}");
+    assert_eq!(l["command"]["seq"], 0);
+    assert_eq!(l["attempt"], 1);
+    let id = l["id"].as_i64().expect("id");
+    let token = l["lease_token"].as_str().expect("token").to_owned();
+    // Nothing more while this lease lives.
+    let (s, _) = call(&app, "POST", "/api/v1/robot/lease", Some(&a), None).await;
+    assert_eq!(s, StatusCode::NO_CONTENT);
+    let hb = format!(r#"{{"lease_token": "{token}"}}"#);
+    let (s, h) = call(
+        &app,
+        "POST",
+        &format!("/api/v1/robot/commands/{id}/heartbeat"),
+        Some(&a),
+        Some(&hb),
+    )
+    .await;
+    assert_eq!(s, StatusCode::OK, "{h}");
+    let ack = format!(r#"{{"lease_token": "{token}", "outcome": "succeeded"}}"#);
+    let (s, r) = call(
+        &app,
+        "POST",
+        &format!("/api/v1/robot/commands/{id}/ack"),
+        Some(&a),
+        Some(&ack),
+    )
+    .await;
+    assert_eq!((s, r["recorded"].as_str()), (StatusCode::OK, Some("now")));
+    // Repeated ack: idempotent.
+    let (s, r) = call(
+        &app,
+        "POST",
+        &format!("/api/v1/robot/commands/{id}/ack"),
+        Some(&a),
+        Some(&ack),
+    )
+    .await;
+    assert_eq!(
+        (s, r["recorded"].as_str()),
+        (StatusCode::OK, Some("before"))
+    );
+    let (s, l) = call(&app, "POST", "/api/v1/robot/lease", Some(&a), None).await;
+    assert_eq!((s, l["command"]["seq"].as_i64()), (StatusCode::OK, Some(1)));
+    let st = store.plan_status("plan-1").await.expect("status");
+    assert_eq!(st[0].1, "done");
+}
+
+#[tokio::test]
+async fn wrong_or_missing_tokens_get_401_and_another_robots_command_404() {
+    let (app, store, a, b) = setup().await;
+    assert_eq!(
+        call(&app, "POST", "/api/v1/robot/lease", None, None)
+            .await
+            .0,
+        StatusCode::UNAUTHORIZED
+    );
+    assert_eq!(
+        call(&app, "POST", "/api/v1/robot/lease", Some("mars_nope"), None)
+            .await
+            .0,
+        StatusCode::UNAUTHORIZED
+    );
+    let (_, l) = call(&app, "POST", "/api/v1/robot/lease", Some(&a), None).await;
+    let id = l["id"].as_i64().expect("id");
+    let token = l["lease_token"].as_str().expect("token");
+    // Robot b has no commands, and cannot touch a's.
+    assert_eq!(
+        call(&app, "POST", "/api/v1/robot/lease", Some(&b), None)
+            .await
+            .0,
+        StatusCode::NO_CONTENT
+    );
+    let ack = format!(r#"{{"lease_token": "{token}", "outcome": "succeeded"}}"#);
+    let (s, e) = call(
+        &app,
+        "POST",
+        &format!("/api/v1/robot/commands/{id}/ack"),
+        Some(&b),
+        Some(&ack),
+    )
+    .await;
+    assert_eq!(s, StatusCode::NOT_FOUND, "{e}");
+    assert_eq!(
+        store.plan_status("plan-1").await.expect("st")[0].1,
+        "leased",
+        "unchanged"
+    );
+}
+
+#[tokio::test]
+async fn bad_requests_get_clear_4xx_and_change_nothing() {
+    let (app, store, a, _) = setup().await;
+    let (_, l) = call(&app, "POST", "/api/v1/robot/lease", Some(&a), None).await;
+    let id = l["id"].as_i64().expect("id");
+    let token = l["lease_token"].as_str().expect("token").to_owned();
+    let url = format!("/api/v1/robot/commands/{id}/ack");
+    // Malformed JSON, unknown fields, a failure without a reason, a stale token, an unknown id.
+    let (s, _) = call(&app, "POST", &url, Some(&a), Some("{not json")).await;
+    assert_eq!(s, StatusCode::BAD_REQUEST);
+    let (s, _) = call(
+        &app,
+        "POST",
+        &url,
+        Some(&a),
+        Some(r#"{"lease_token": "x", "outcome": "done", "extra": 1}"#),
+    )
+    .await;
+    assert_eq!(s, StatusCode::UNPROCESSABLE_ENTITY);
+    let (s, e) = call(
+        &app,
+        "POST",
+        &url,
+        Some(&a),
+        Some(&format!(
+            r#"{{"lease_token": "{token}", "outcome": "failed"}}"#
+        )),
+    )
+    .await;
+    assert_eq!(s, StatusCode::BAD_REQUEST, "{e}");
+    assert!(e["error"].as_str().is_some_and(|m| m.contains("reason")));
+    let (s, _) = call(
+        &app,
+        "POST",
+        &url,
+        Some(&a),
+        Some(r#"{"lease_token": "stale", "outcome": "succeeded"}"#),
+    )
+    .await;
+    assert_eq!(s, StatusCode::CONFLICT);
+    let (s, _) = call(
+        &app,
+        "POST",
+        "/api/v1/robot/commands/999999/ack",
+        Some(&a),
+        Some(r#"{"lease_token": "x", "outcome": "succeeded"}"#),
+    )
+    .await;
+    assert_eq!(s, StatusCode::NOT_FOUND);
+    // Wrong content type and an oversized body.
+    let req = Request::builder()
+        .method("POST")
+        .uri(&url)
+        .header(header::AUTHORIZATION, format!("Bearer {a}"))
+        .header(header::CONTENT_TYPE, "text/plain")
+        .body(Body::from(format!(
+            r#"{{"lease_token": "{token}", "outcome": "succeeded"}}"#
+        )))
+        .expect("req");
+    assert_eq!(
+        app.clone().oneshot(req).await.expect("res").status(),
+        StatusCode::UNSUPPORTED_MEDIA_TYPE
+    );
+    let huge = format!(
+        r#"{{"lease_token": "{}", "outcome": "succeeded"}}"#,
+        "x".repeat(100_000)
+    );
+    let (s, _) = call(&app, "POST", &url, Some(&a), Some(&huge)).await;
+    assert_eq!(s, StatusCode::PAYLOAD_TOO_LARGE);
+    assert_eq!(
+        store.plan_status("plan-1").await.expect("st")[0].1,
+        "leased",
+        "unchanged"
+    );
+}
