@@ -21,6 +21,8 @@ pub enum Command {
     Serve(ServeArgs),
     /// Register a robot; prints its token once.
     AddRobot(AddRobotArgs),
+    /// A simulated robot that pulls, executes and acks commands.
+    Robot(crate::robot_sim::RobotArgs),
 }
 
 /// Where the data lives: `--database`, else `DATABASE_URL`, else `sqlite://data/mars.db`.

@@ -6,5 +6,6 @@ pub mod analyze;
 pub mod cli;
 pub mod http;
 pub mod perception;
+pub mod robot_sim;
 pub mod serve;
 pub mod storage;

@@ -147,3 +147,106 @@ fn a_leased_command_survives_a_killed_server() {
     let code = server.wait().expect("wait");
     assert!(code.success(), "{code:?}");
 }
+
+/// `mars robot` carries out a real plan end to end; a robot that vanishes
+/// mid-command has it redelivered to the next one.
+#[test]
+fn the_simulated_robot_runs_a_real_plan_and_a_vanished_robot_loses_nothing() {
+    let dir = std::env::temp_dir().join(format!("mars-sim-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let db = format!("sqlite://{}", dir.join("mars.db").display());
+    let out = mars()
+        .args(["add-robot", "r1", "--database", &db])
+        .output()
+        .expect("add-robot");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let token = stdout
+        .split("token: ")
+        .nth(1)
+        .expect("token")
+        .trim()
+        .to_owned();
+    // The doorway fixture's accepted plan, as commands.
+    let fixture = std::fs::read_to_string(
+        std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("../tests/fixtures/doorway-blocked-by-chair.json"),
+    )
+    .expect("fixture");
+    let scene: mars_core::SceneDescription = mars_core::parse_json(&fixture).expect("scene");
+    let report = mars_core::analyze(
+        &scene,
+        &mars_core::UserProfile::preset("wheelchair").expect("profile"),
+        &mars_core::RobotProfile::default(),
+        mars_core::Ablation::default(),
+    );
+    let plan = &report.proposed().expect("plan").plan;
+    let robot_at = scene.robot.expect("robot").position_m;
+    let cmds = mars_core::command::commands_from_plan(plan, &scene, robot_at, 0.0);
+    let n = cmds.len();
+    let rt = tokio::runtime::Runtime::new().expect("runtime");
+    let store = rt.block_on(async {
+        let store = Store::connect(&db).await.expect("store");
+        let robot = store
+            .authenticate_robot(&mars_server::storage::robots::Token::from_presented(&token))
+            .await
+            .expect("auth")
+            .expect("robot");
+        store
+            .enqueue("doorway", robot, &cmds, 3, "caregiver:1")
+            .await
+            .expect("enqueue");
+        store
+    });
+    let (mut server, addr) = start(&db);
+    let url = format!("http://{addr}");
+    // The first robot vanishes with the first command.
+    let out = mars()
+        .args([
+            "robot",
+            "--server",
+            &url,
+            "--token",
+            &token,
+            "--vanish-after",
+            "1",
+            "--wait-s",
+            "1",
+        ])
+        .output()
+        .expect("robot");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).contains("vanishing"));
+    std::thread::sleep(Duration::from_millis(1300));
+    // The next one gets it back (attempt 2) and finishes the plan.
+    let out = mars()
+        .args([
+            "robot",
+            "--server",
+            &url,
+            "--token",
+            &token,
+            "--idle-polls",
+            "2",
+            "--wait-s",
+            "1",
+        ])
+        .output()
+        .expect("robot");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let log = String::from_utf8_lossy(&out.stdout);
+    assert!(log.contains("seq 0 of doorway attempt 2"), "{log}");
+    assert_eq!(log.matches("-> ack 200").count(), n, "{log}");
+    assert!(log.contains("push chair-1"), "{log}");
+    let status = rt.block_on(store.plan_status("doorway")).expect("status");
+    assert!(status.iter().all(|(_, s, _)| s == "done"), "{status:?}");
+    server.kill().expect("kill");
+    let _ = server.wait();
+}

@@ -1,0 +1,158 @@
+//! `mars robot`: a simulated robot for demos and end-to-end tests. It
+//! long-polls the robot API, "executes" each command in a simulated world
+//! (its own pose and the objects it moved), heartbeats while busy and acks.
+//! `--vanish-after N` makes it disappear after leasing N commands, without
+//! acking, as a robot that dies mid-command would.
+
+use crate::http::robot_api::LeaseResponse;
+use anyhow::{Context, bail};
+use mars_core::command::{CommandKind, Pose2D};
+use std::collections::BTreeMap;
+use std::process::ExitCode;
+use std::time::Duration;
+
+/// Arguments of `mars robot`.
+#[derive(Debug, clap::Args)]
+pub struct RobotArgs {
+    /// The server, e.g. http://127.0.0.1:8080.
+    #[arg(long)]
+    pub server: String,
+    /// This robot's token (from `mars add-robot`).
+    #[arg(long, env = "MARS_ROBOT_TOKEN")]
+    pub token: String,
+    /// Stop after this many empty long polls (0: never).
+    #[arg(long, default_value_t = 0)]
+    pub idle_polls: u32,
+    /// Seconds each long poll waits.
+    #[arg(long, default_value_t = 5)]
+    pub wait_s: u64,
+    /// Simulated seconds per real second (a 10 s wait takes 0.1 s at 100).
+    #[arg(long, default_value_t = 100.0)]
+    pub speed: f64,
+    /// Exit without acking after leasing this many commands.
+    #[arg(long)]
+    pub vanish_after: Option<u32>,
+}
+
+/// The robot's simulated world.
+#[derive(Debug, Default)]
+struct World {
+    pose: Option<Pose2D>,
+    moved: BTreeMap<String, Pose2D>,
+}
+
+impl World {
+    /// Carries out a command; returns what happened, in words, and its simulated duration.
+    fn execute(&mut self, kind: &CommandKind) -> (String, f64) {
+        match kind {
+            CommandKind::Navigate { path } | CommandKind::Guide { path } => {
+                let len: f64 = path
+                    .poses
+                    .windows(2)
+                    .map(|w| (w[1].x_m - w[0].x_m).hypot(w[1].y_m - w[0].y_m))
+                    .sum();
+                self.pose = path.poses.last().copied().or(self.pose);
+                let verb = if matches!(kind, CommandKind::Guide { .. }) {
+                    "guided"
+                } else {
+                    "drove"
+                };
+                (
+                    format!("{verb} {len:.2} m along {} poses", path.poses.len()),
+                    len / 0.5,
+                )
+            }
+            CommandKind::Manipulate {
+                action,
+                target,
+                goal,
+            } => {
+                if let Some(g) = goal {
+                    self.moved.insert(target.id.clone(), *g);
+                    self.pose = Some(*g);
+                }
+                (
+                    format!("{action} {} ({})", target.id, target.class_id),
+                    15.0,
+                )
+            }
+            CommandKind::Speak { text, .. } => (format!("said: {text}"), 3.0),
+            CommandKind::Wait { seconds } => (format!("waited {seconds:.0} s"), *seconds),
+            CommandKind::RequestHuman { text } => (format!("asked a person: {text}"), 1.0),
+            _ => ("ignored an unknown command kind".into(), 0.0),
+        }
+    }
+}
+
+/// Runs the simulated robot.
+pub fn run(a: &RobotArgs) -> anyhow::Result<ExitCode> {
+    let client = reqwest::blocking::Client::builder()
+        .timeout(Duration::from_secs(a.wait_s + 10))
+        .build()
+        .context("building the HTTP client")?;
+    let base = a.server.trim_end_matches('/');
+    let mut world = World::default();
+    let (mut idle, mut leased) = (0u32, 0u32);
+    loop {
+        let res = client
+            .post(format!("{base}/api/v1/robot/lease?wait_s={}", a.wait_s))
+            .bearer_auth(&a.token)
+            .send()
+            .with_context(|| format!("polling {base}"))?;
+        match res.status().as_u16() {
+            204 => {
+                idle += 1;
+                if a.idle_polls > 0 && idle >= a.idle_polls {
+                    println!("robot: idle, stopping");
+                    return Ok(ExitCode::SUCCESS);
+                }
+                continue;
+            }
+            200 => idle = 0,
+            401 => bail!("the server refused this robot's token"),
+            s => bail!(
+                "unexpected answer {s} from {base}: {}",
+                res.text().unwrap_or_default()
+            ),
+        }
+        let l: LeaseResponse = res.json().context("reading the leased command")?;
+        leased += 1;
+        if a.vanish_after.is_some_and(|n| leased >= n) {
+            println!(
+                "robot: vanishing with command {} (attempt {}) unacked",
+                l.id, l.attempt
+            );
+            return Ok(ExitCode::SUCCESS);
+        }
+        let (what, sim_s) = world.execute(&l.command.kind);
+        // Simulated time, heartbeating every second of real time.
+        let mut left = Duration::from_secs_f64((sim_s / a.speed.max(1.0)).min(30.0));
+        while !left.is_zero() {
+            let step = left.min(Duration::from_secs(1));
+            std::thread::sleep(step);
+            left -= step;
+            if !left.is_zero() {
+                client
+                    .post(format!("{base}/api/v1/robot/commands/{}/heartbeat", l.id))
+                    .bearer_auth(&a.token)
+                    .json(&serde_json::json!({ "lease_token": l.lease_token }))
+                    .send()
+                    .context("heartbeat")?;
+            }
+        }
+        let ack = client
+            .post(format!("{base}/api/v1/robot/commands/{}/ack", l.id))
+            .bearer_auth(&a.token)
+            .json(&serde_json::json!({ "lease_token": l.lease_token, "outcome": "succeeded" }))
+            .send()
+            .context("ack")?;
+        println!(
+            "robot: command {} seq {} of {} attempt {}: {what} -> ack {}",
+            l.id,
+            l.command.seq,
+            l.plan_id,
+            l.attempt,
+            ack.status().as_u16()
+        );
+    }
+}
