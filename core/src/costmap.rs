@@ -138,9 +138,4 @@ impl<'a> Costmap<'a> {
         self.paths.borrow_mut().push((key, p.clone()));
         p
     }
-
-    /// How many distance fields were computed (for tests and benchmarks).
-    pub fn fields_computed(&self) -> usize {
-        self.fields.borrow().len()
-    }
 }

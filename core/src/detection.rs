@@ -63,15 +63,6 @@ impl Mask {
     }
 }
 
-/// Where each part of the scene came from.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct SceneSources {
-    /// The detector that found the objects.
-    pub detector: String,
-    /// How metric values were obtained.
-    pub geometry: String,
-}
-
 fn measured(v: f64, source: MeasureSource, rel: f64) -> Option<Measured> {
     Some(Measured {
         value_m: Metres::new(v).ok()?,

@@ -95,18 +95,6 @@ impl GridSpec {
     }
 }
 
-/// Which layer made a cell occupied.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Layer {
-    /// Walls of the floor plan.
-    Walls,
-    /// Objects standing on the floor.
-    Objects,
-    /// Keep-out zones a plan adds.
-    KeepOut,
-}
-
 /// The occupancy grid: `true` is occupied.
 #[derive(Debug, Clone, PartialEq)]
 pub struct OccupancyGrid {

@@ -132,10 +132,6 @@ bounded!(
     /// A non-negative speed in metres per second.
     MetresPerSecond, "a speed in metres per second", 0.0, f64::MAX, " m/s"
 );
-bounded!(
-    /// A non-negative duration in seconds.
-    Seconds, "a duration in seconds", 0.0, f64::MAX, " s"
-);
 
 bounded!(
     /// A non-negative rate per metre (the urgency decay alpha).

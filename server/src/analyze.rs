@@ -82,17 +82,19 @@ fn scene(a: &AnalyzeArgs) -> anyhow::Result<(SceneDescription, Photo)> {
         .models
         .clone()
         .unwrap_or_else(crate::perception::models::models_dir);
+    // Decoded once: for the depth map's size, the agents and the overlay.
+    let image = crate::perception::decode_image(&bytes)
+        .with_context(|| format!("in photo {}", a.scene.display()))?;
     let depth = match (&a.depth, &a.intrinsics) {
-        (Some(d), Some(k)) => {
-            let size = crate::perception::decode_image(&bytes)
-                .with_context(|| format!("in photo {}", a.scene.display()))?
-                .dimensions();
-            Some(crate::perception::DepthInput {
-                map: crate::perception::depth_input::read_depth(d, a.depth_encoding, size)?,
-                intrinsics: crate::perception::depth_input::read_intrinsics(k)?,
-                scale: a.depth_scale,
-            })
-        }
+        (Some(d), Some(k)) => Some(crate::perception::DepthInput {
+            map: crate::perception::depth_input::read_depth(
+                d,
+                a.depth_encoding,
+                image.dimensions(),
+            )?,
+            intrinsics: crate::perception::depth_input::read_intrinsics(k)?,
+            scale: a.depth_scale,
+        }),
         _ => None,
     };
     let perceived = match &a.detections {
@@ -100,8 +102,6 @@ fn scene(a: &AnalyzeArgs) -> anyhow::Result<(SceneDescription, Photo)> {
             let text = read(path, "detections")?;
             let detections: Vec<mars_core::detection::Detection> =
                 parse_json(&text).with_context(|| format!("in detections {}", path.display()))?;
-            let image = crate::perception::decode_image(&bytes)
-                .with_context(|| format!("in photo {}", a.scene.display()))?;
             let (w, h) = image.dimensions();
             let camera =
                 crate::perception::camera_input::camera_for(&bytes, w, h, &camera_options(a));
@@ -110,7 +110,7 @@ fn scene(a: &AnalyzeArgs) -> anyhow::Result<(SceneDescription, Photo)> {
                 detections,
                 depth.as_ref(),
                 "precomputed detections",
-                Some(camera),
+                camera,
             )
         }
         None => {
@@ -125,15 +125,12 @@ fn scene(a: &AnalyzeArgs) -> anyhow::Result<(SceneDescription, Photo)> {
                 );
                 p = p.with_fall_detector(&dir)?;
             }
-            p.perceive_with(&bytes, depth.as_ref())
+            p.perceive_image(&image, &bytes, depth.as_ref())
         }
     }
     .with_context(|| format!("in photo {}", a.scene.display()))?;
     tracing::info!(objects = perceived.detections.len(), "perception done");
-    Ok((
-        perceived.scene,
-        Some((perceived.image, perceived.projection)),
-    ))
+    Ok((perceived.scene, Some((image, perceived.projection))))
 }
 
 fn camera_options(a: &AnalyzeArgs) -> crate::perception::camera_input::CameraOptions {

@@ -8,7 +8,6 @@
 use super::models::ModelError;
 use image::{RgbImage, imageops};
 use mars_core::scene::{Room, RoomSource, RoomType, SceneDescription};
-use ndarray::Array4;
 use ort::session::Session;
 use ort::value::TensorRef;
 use std::path::{Path, PathBuf};
@@ -89,14 +88,7 @@ impl ImageEncoder {
             INPUT_PX,
         )
         .to_image();
-        let side = INPUT_PX as usize;
-        let mut input = Array4::<f32>::zeros((1, 3, side, side));
-        for (x, y, p) in crop.enumerate_pixels() {
-            for c in 0..3 {
-                input[[0, c, y as usize, x as usize]] =
-                    (f32::from(p.0[c]) / 255.0 - MEAN[c]) / STD[c];
-            }
-        }
+        let input = super::models::nchw(&crop, MEAN, STD);
         let run_err = |e: ort::Error| ModelError::Run {
             model: self.name.clone(),
             reason: e.to_string(),

@@ -3,14 +3,13 @@
 //! metadata). Off unless enabled; when on, a person box that the model calls
 //! Fall makes that person "lying", which the risk agent always ranks High.
 
-use super::models::{ModelError, require};
+use super::models::{ModelError, UNIT, require};
 use image::{RgbImage, imageops};
 use mars_core::geometry::PixelBox;
 use mars_core::scene::{
     Attributes, Category, Id, Posture, SceneDescription, SceneObject, UserState,
 };
 use mars_core::units::Confidence;
-use ndarray::Array4;
 use ort::session::Session;
 use ort::value::TensorRef;
 use std::path::Path;
@@ -55,13 +54,7 @@ impl FallDetector {
         let (w, h) = image.dimensions();
         // The model was trained on plain resizes (no letterbox).
         let resized = imageops::resize(image, INPUT_PX, INPUT_PX, imageops::FilterType::Triangle);
-        let side = INPUT_PX as usize;
-        let mut input = Array4::<f32>::zeros((1, 3, side, side));
-        for (x, y, p) in resized.enumerate_pixels() {
-            for c in 0..3 {
-                input[[0, c, y as usize, x as usize]] = f32::from(p.0[c]) / 255.0;
-            }
-        }
+        let input = super::models::nchw(&resized, UNIT.0, UNIT.1);
         let run_err = |e: ort::Error| ModelError::Run {
             model: "fall detector".into(),
             reason: e.to_string(),
@@ -93,7 +86,7 @@ impl FallDetector {
         falls.sort_by(|a, b| b.0.total_cmp(&a.0));
         let mut kept: Vec<(f32, [f32; 4])> = Vec::new();
         for f in falls {
-            if !kept.iter().any(|k| iou(&k.1, &f.1) > 0.45) {
+            if !kept.iter().any(|k| super::yolo::iou_xyxy(k.1, f.1) > 0.45) {
                 kept.push(f);
             }
         }
@@ -114,14 +107,6 @@ impl FallDetector {
             })
             .collect())
     }
-}
-
-fn iou(a: &[f32; 4], b: &[f32; 4]) -> f32 {
-    let iw = (a[2].min(b[2]) - a[0].max(b[0])).max(0.0);
-    let ih = (a[3].min(b[3]) - a[1].max(b[1])).max(0.0);
-    let inter = iw * ih;
-    let union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter;
-    if union <= 0.0 { 0.0 } else { inter / union }
 }
 
 fn box_iou(a: &PixelBox, b: &PixelBox) -> f64 {

@@ -61,8 +61,6 @@ pub struct Perceived {
     pub detections: Vec<Detection>,
     /// How floor points map to this photo's pixels (for the overlay).
     pub projection: overlay::Projection,
-    /// The decoded photo.
-    pub image: image::RgbImage,
 }
 
 impl Perception {
@@ -111,22 +109,27 @@ impl Perception {
         depth: Option<&DepthInput>,
     ) -> Result<Perceived, PerceptionError> {
         let image = decode_image(bytes)?;
-        let detections = self.detector.detect(&image)?;
+        self.perceive_image(&image, bytes, depth)
+    }
+
+    /// Like [`Perception::perceive_with`] for a photo already decoded from `bytes`
+    /// (the bytes are read for EXIF).
+    pub fn perceive_image(
+        &mut self,
+        image: &image::RgbImage,
+        bytes: &[u8],
+        depth: Option<&DepthInput>,
+    ) -> Result<Perceived, PerceptionError> {
+        let detections = self.detector.detect(image)?;
         let (w, h) = image.dimensions();
         let camera = camera_input::camera_for(bytes, w, h, &self.camera);
-        let mut out = scene_for(
-            &image,
-            detections,
-            depth,
-            self.detector.name(),
-            Some(camera),
-        )?;
+        let mut out = scene_for(image, detections, depth, self.detector.name(), camera)?;
         if let Some(f) = self.fall.as_mut() {
-            let falls = f.detect(&image)?;
+            let falls = f.detect(image)?;
             fall::apply_falls(&mut out.scene, &falls);
         }
         if let Some(e) = self.encoder.as_mut() {
-            e.apply(&mut out.scene, &image)?;
+            e.apply(&mut out.scene, image)?;
         }
         Ok(out)
     }
@@ -139,41 +142,34 @@ pub fn scene_for(
     mut detections: Vec<Detection>,
     depth: Option<&DepthInput>,
     detector: &str,
-    camera: Option<(CameraModel, String)>,
+    (camera, camera_note): (CameraModel, String),
 ) -> Result<Perceived, PerceptionError> {
-    {
-        let (w, h) = image.dimensions();
-        for f in mars_core::fire::detect_fire(image.as_raw(), w, h) {
-            if let Ok(confidence) = mars_core::units::Confidence::new(f.confidence) {
-                detections.push(Detection {
-                    label: "fire".into(),
-                    confidence,
-                    box_px: f.box_px,
-                    mask: None,
-                });
-            }
+    let (w, h) = image.dimensions();
+    for f in mars_core::fire::detect_fire(image.as_raw(), w, h) {
+        if let Ok(confidence) = mars_core::units::Confidence::new(f.confidence) {
+            detections.push(Detection {
+                label: "fire".into(),
+                confidence,
+                box_px: f.box_px,
+                mask: None,
+            });
         }
-        let (camera, camera_note) = camera.unwrap_or_else(|| {
-            (
-                CameraModel::assumed(w, h),
-                "field of view 60 deg (assumed)".into(),
-            )
-        });
-        let scene = scene_from_detections(
-            ImageInfo {
-                width_px: w,
-                height_px: h,
-            },
-            &detections,
-            &camera,
-            &format!("{detector} and the YCbCr fire-colour rule"),
-        );
-        let mut scene = scene;
-        if depth.is_none() {
+    }
+    let mut scene = scene_from_detections(
+        ImageInfo {
+            width_px: w,
+            height_px: h,
+        },
+        &detections,
+        &camera,
+        &format!("{detector} and the YCbCr fire-colour rule"),
+    );
+    let projection = match depth {
+        None => {
             scene.notes.push(format!("camera: {camera_note}"));
+            overlay::Projection::Flat(camera)
         }
-        let mut projection = overlay::Projection::Flat(camera);
-        if let Some(d) = depth {
+        Some(d) => {
             let plane = mars_core::depth::apply_depth(
                 &mut scene,
                 &detections,
@@ -181,17 +177,16 @@ pub fn scene_for(
                 &d.intrinsics,
                 d.scale,
             )?;
-            projection = overlay::Projection::Depth {
+            overlay::Projection::Depth {
                 frame: mars_core::depth::FloorFrame::of(&plane),
                 intrinsics: d.intrinsics,
                 scale: d.scale.unwrap_or(1.0),
-            };
+            }
         }
-        Ok(Perceived {
-            scene,
-            detections,
-            projection,
-            image: image.clone(),
-        })
-    }
+    };
+    Ok(Perceived {
+        scene,
+        detections,
+        projection,
+    })
 }

@@ -76,3 +76,18 @@ pub fn session(dir: &Path, model: &Path) -> Result<ort::session::Session, ModelE
         .commit_from_file(model)
         .map_err(corrupt)
 }
+
+/// An RGB image as a 1x3xHxW tensor: each channel in [0, 1], then `(v - mean) / std`.
+pub fn nchw(image: &image::RgbImage, mean: [f32; 3], std: [f32; 3]) -> ndarray::Array4<f32> {
+    let (w, h) = image.dimensions();
+    let mut input = ndarray::Array4::<f32>::zeros((1, 3, h as usize, w as usize));
+    for (x, y, p) in image.enumerate_pixels() {
+        for c in 0..3 {
+            input[[0, c, y as usize, x as usize]] = (f32::from(p.0[c]) / 255.0 - mean[c]) / std[c];
+        }
+    }
+    input
+}
+
+/// Mean and standard deviation that leave [0, 1] as it is.
+pub const UNIT: ([f32; 3], [f32; 3]) = ([0.0; 3], [1.0; 3]);

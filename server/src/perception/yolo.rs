@@ -2,7 +2,7 @@
 //! decode both heads (sigmoid, anchors), class-aware non-maximum suppression,
 //! and boxes back in the original image's pixels.
 
-use super::models::{ModelError, require};
+use super::models::{ModelError, UNIT, require};
 use image::{Rgb, RgbImage, imageops};
 use mars_core::detection::Detection;
 use mars_core::geometry::PixelBox;
@@ -161,15 +161,8 @@ fn letterbox(image: &RgbImage) -> (Array4<f32>, Letterbox) {
     let mut canvas = RgbImage::from_pixel(INPUT_PX, INPUT_PX, Rgb([127, 127, 127]));
     let (ox, oy) = ((INPUT_PX - nw) / 2, (INPUT_PX - nh) / 2);
     imageops::overlay(&mut canvas, &resized, i64::from(ox), i64::from(oy));
-    let side = INPUT_PX as usize;
-    let mut input = Array4::<f32>::zeros((1, 3, side, side));
-    for (x, y, p) in canvas.enumerate_pixels() {
-        for c in 0..3 {
-            input[[0, c, y as usize, x as usize]] = f32::from(p.0[c]) / 255.0;
-        }
-    }
     (
-        input,
+        super::models::nchw(&canvas, UNIT.0, UNIT.1),
         Letterbox {
             scale,
             pad_x: ox as f32,
@@ -228,12 +221,17 @@ fn decode_head(data: &[f32], grid: usize, mask: [usize; 3], out: &mut Vec<Raw>) 
     }
 }
 
-fn iou(a: &Raw, b: &Raw) -> f32 {
-    let iw = (a.x1.min(b.x1) - a.x0.max(b.x0)).max(0.0);
-    let ih = (a.y1.min(b.y1) - a.y0.max(b.y0)).max(0.0);
+/// Intersection over union of two `[x0, y0, x1, y1]` boxes.
+pub(crate) fn iou_xyxy(a: [f32; 4], b: [f32; 4]) -> f32 {
+    let iw = (a[2].min(b[2]) - a[0].max(b[0])).max(0.0);
+    let ih = (a[3].min(b[3]) - a[1].max(b[1])).max(0.0);
     let inter = iw * ih;
-    let union = (a.x1 - a.x0) * (a.y1 - a.y0) + (b.x1 - b.x0) * (b.y1 - b.y0) - inter;
+    let union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter;
     if union <= 0.0 { 0.0 } else { inter / union }
+}
+
+fn iou(a: &Raw, b: &Raw) -> f32 {
+    iou_xyxy([a.x0, a.y0, a.x1, a.y1], [b.x0, b.y0, b.x1, b.y1])
 }
 
 /// Class-aware non-maximum suppression, highest score first.
