@@ -17,8 +17,10 @@ pub struct Cli {
 pub enum Command {
     /// Analyse a scene: ranked risks, plan iterations with evaluations, alerts.
     Analyze(Box<AnalyzeArgs>),
-    /// Serve the robot API (the dashboard comes with its issue).
+    /// Serve the caregiver and robot APIs.
     Serve(ServeArgs),
+    /// First run: create the administrator account (password from MARS_ADMIN_PASSWORD or one line of standard input).
+    CreateAdmin(CreateAdminArgs),
     /// Register a robot; prints its token once.
     AddRobot(AddRobotArgs),
     /// A simulated robot that pulls, executes and acks commands.
@@ -33,18 +35,43 @@ pub struct DatabaseArgs {
     pub database: String,
 }
 
-/// Arguments of `mars serve`.
+/// Arguments of `mars serve`: each overrides the config file, which overrides the defaults.
 #[derive(Debug, Args)]
 pub struct ServeArgs {
+    /// A TOML file with any of: database, listen, lease_s, max_attempts, secure_cookies, models.
+    #[arg(long, env = "MARS_CONFIG")]
+    pub config: Option<PathBuf>,
+    /// sqlite://FILE or postgres://USER:PASS@HOST/DB (default sqlite://data/mars.db).
+    #[arg(long, env = "DATABASE_URL")]
+    pub database: Option<String>,
+    /// Address to listen on (default 127.0.0.1:8080).
+    #[arg(long, env = "MARS_LISTEN")]
+    pub listen: Option<String>,
+    /// Lease length, seconds: an unacked command is redelivered after it (default 30).
+    #[arg(long, env = "MARS_LEASE_S")]
+    pub lease_s: Option<u64>,
+    /// Deliveries of a command before it fails and the caregiver is alerted (default 3).
+    #[arg(long, env = "MARS_MAX_ATTEMPTS")]
+    pub max_attempts: Option<u32>,
+    /// Session cookies without the Secure flag, for plain HTTP beyond localhost (development only).
+    #[arg(long)]
+    pub insecure_cookies: bool,
+    /// Where the perception models are (default: MARS_MODELS_DIR, else ./models).
+    #[arg(long)]
+    pub models: Option<PathBuf>,
+}
+
+/// Arguments of `mars create-admin`.
+#[derive(Debug, Args)]
+pub struct CreateAdminArgs {
     /// Database.
     #[command(flatten)]
     pub db: DatabaseArgs,
-    /// Address to listen on.
-    #[arg(long, default_value = "127.0.0.1:8080")]
-    pub listen: String,
-    /// Lease length, seconds: an unacked command is redelivered after it.
-    #[arg(long, default_value_t = 30)]
-    pub lease_s: u64,
+    /// The administrator's user name.
+    pub username: String,
+    /// Only the admin role (accounts and robots), not caregiver (analyses and approvals).
+    #[arg(long)]
+    pub admin_only: bool,
 }
 
 /// Arguments of `mars add-robot`.

@@ -1,9 +1,10 @@
-//! The MARS server crate: the command line, and perception through ONNX
-//! Runtime, and storage with the durable robot command queue. The HTTP
-//! server lands here next.
+//! The MARS server crate: the command line, perception through ONNX
+//! Runtime, storage through sqlx with the durable robot command queue, and
+//! the HTTP server (caregiver and robot APIs).
 
 pub mod analyze;
 pub mod cli;
+pub mod config;
 pub mod http;
 pub mod perception;
 pub mod robot_sim;

@@ -27,6 +27,7 @@ fn run(args: cli::Cli) -> anyhow::Result<ExitCode> {
         cli::Command::Analyze(a) => analyze::run(&a),
         cli::Command::Serve(a) => serve::serve(&a),
         cli::Command::AddRobot(a) => serve::add_robot(&a),
+        cli::Command::CreateAdmin(a) => serve::create_admin(&a),
         cli::Command::Robot(a) => mars_server::robot_sim::run(&a),
     }
 }

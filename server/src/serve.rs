@@ -2,8 +2,10 @@
 //! commands. The pool is built once and shared; shutdown is graceful on
 //! Ctrl+C and SIGTERM.
 
-use crate::cli::{AddRobotArgs, ServeArgs};
-use crate::http::{AppState, router};
+use crate::cli::{AddRobotArgs, CreateAdminArgs, ServeArgs};
+use crate::config::{FileConfig, ServeConfig};
+use crate::http::{AppState, Settings, SharedPerception, router};
+use crate::storage::users::Role;
 use crate::storage::Store;
 use anyhow::Context;
 use std::process::ExitCode;
@@ -26,26 +28,104 @@ fn prepare(url: &str) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The settings from flags, environment and the config file.
+pub fn config(a: &ServeArgs) -> anyhow::Result<ServeConfig> {
+    let file = match &a.config {
+        Some(p) => crate::config::read_file(p)?,
+        None => FileConfig::default(),
+    };
+    let cli = FileConfig {
+        database: a.database.clone(),
+        listen: a.listen.clone(),
+        lease_s: a.lease_s,
+        max_attempts: a.max_attempts,
+        secure_cookies: a.insecure_cookies.then_some(false),
+        models: a.models.clone(),
+    };
+    Ok(crate::config::resolve(&cli, &file))
+}
+
+/// Loads perception if its models are there; photo analyses are refused (503) if not.
+fn perception(dir: &std::path::Path) -> (Option<SharedPerception>, String) {
+    match crate::perception::Perception::load(dir) {
+        Ok(p) => (
+            Some(SharedPerception(std::sync::Arc::new(std::sync::Mutex::new(p)))),
+            format!("models from {}", dir.display()),
+        ),
+        Err(e) => {
+            eprintln!("mars: perception is off: {e}");
+            (None, e.to_string())
+        }
+    }
+}
+
 /// Runs the server until Ctrl+C or SIGTERM.
 pub fn serve(a: &ServeArgs) -> anyhow::Result<ExitCode> {
-    prepare(&a.db.database)?;
+    let c = config(a)?;
+    prepare(&c.database)?;
     runtime()?.block_on(async {
-        let store = Store::connect(&a.db.database)
+        let store = Store::connect(&c.database)
             .await
-            .with_context(|| format!("opening {}", redact(&a.db.database)))?;
-        let app = router(AppState {
+            .with_context(|| format!("opening {}", redact(&c.database)))?;
+        if store.user_count().await? == 0 {
+            eprintln!(
+                "mars: no accounts yet: create the administrator with `mars create-admin NAME`"
+            );
+        }
+        let (perception, models_note) = perception(&c.models);
+        let mut state = AppState::new(
             store,
-            lease_ms: (a.lease_s.max(1) * 1000) as i64,
-        });
-        let listener = tokio::net::TcpListener::bind(&a.listen)
+            Settings {
+                lease_ms: (c.lease_s * 1000) as i64,
+                max_attempts: c.max_attempts,
+                secure_cookies: c.secure_cookies,
+                models_note,
+            },
+        );
+        state.perception = perception;
+        let app = router(state);
+        let listener = tokio::net::TcpListener::bind(&c.listen)
             .await
-            .with_context(|| format!("listening on {}", a.listen))?;
+            .with_context(|| format!("listening on {}", c.listen))?;
         let addr = listener.local_addr().context("local address")?;
+        eprintln!("mars: data in {}", redact(&c.database));
         eprintln!("mars: listening on http://{addr}");
         axum::serve(listener, app)
             .with_graceful_shutdown(shutdown())
             .await
             .context("serving")?;
+        Ok(ExitCode::SUCCESS)
+    })
+}
+
+/// Creates the administrator on first run.
+pub fn create_admin(a: &CreateAdminArgs) -> anyhow::Result<ExitCode> {
+    let password = match std::env::var("MARS_ADMIN_PASSWORD") {
+        Ok(p) => p,
+        Err(_) => {
+            eprintln!("mars: password for {} (one line, at least 10 characters):", a.username);
+            let mut line = String::new();
+            std::io::stdin()
+                .read_line(&mut line)
+                .context("reading the password from standard input")?;
+            line.trim_end_matches(['\r', '\n']).to_owned()
+        }
+    };
+    prepare(&a.db.database)?;
+    runtime()?.block_on(async {
+        let store = Store::connect(&a.db.database)
+            .await
+            .with_context(|| format!("opening {}", redact(&a.db.database)))?;
+        let roles: &[Role] = if a.admin_only {
+            &[Role::Admin]
+        } else {
+            &[Role::Admin, Role::Caregiver]
+        };
+        let user = store
+            .create_user(&a.username, &password, roles, "system")
+            .await
+            .context("creating the administrator")?;
+        println!("created {} with roles {:?}", user.username, user.roles);
         Ok(ExitCode::SUCCESS)
     })
 }

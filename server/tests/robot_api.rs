@@ -6,7 +6,7 @@ use axum::body::Body;
 use axum::http::{Request, StatusCode, header};
 use http_body_util::BodyExt;
 use mars_core::command::{Command, CommandKind, PROTOCOL_VERSION};
-use mars_server::http::{AppState, router};
+use mars_server::http::{AppState, Settings, router};
 use mars_server::storage::Store;
 use tower::ServiceExt;
 
@@ -44,10 +44,7 @@ async fn setup() -> (axum::Router, Store, String, String) {
         .enqueue("plan-1", a, &cmds, 3, "caregiver:1")
         .await
         .expect("enqueue");
-    let app = router(AppState {
-        store: store.clone(),
-        lease_ms: 30_000,
-    });
+    let app = router(AppState::new(store.clone(), Settings::default()));
     (
         app,
         store,

@@ -1,28 +1,57 @@
-//! One error type for every handler: 4xx say what is wrong, 5xx say little
-//! and the cause is logged.
+//! One error type for every handler: 4xx say what is wrong in a JSON body
+//! `{"error": "..."}`, 5xx say little and the cause is logged.
 
 use crate::storage::StoreError;
+use crate::storage::plans::PlanError;
+use crate::storage::profiles::ProfileError;
 use crate::storage::queue::QueueError;
+use crate::storage::users::AccountError;
 use axum::Json;
-use axum::http::StatusCode;
+use axum::http::{HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 
 /// A request that could not be served.
 #[derive(Debug, thiserror::Error)]
 pub enum AppError {
-    /// No or wrong credentials.
-    #[error("missing or invalid robot token")]
-    Unauthorized,
-    /// Not there, or not yours.
+    /// No or wrong credentials (401).
+    #[error("{0}")]
+    Unauthorized(String),
+    /// Signed in, but not allowed: a missing role or CSRF token (403).
+    #[error("{0}")]
+    Forbidden(String),
+    /// Not there, or not yours (404).
     #[error("{0}")]
     NotFound(String),
-    /// Conflicts with the current state (a stale lease, a contradicting ack).
+    /// Conflicts with the current state: a stale lease, a second approval (409).
     #[error("{0}")]
     Conflict(String),
-    /// The request itself is wrong.
+    /// The robot is under an emergency stop (423).
+    #[error("{0}")]
+    Locked(String),
+    /// The request itself is wrong (400).
     #[error("{0}")]
     BadRequest(String),
-    /// Something broke on our side.
+    /// Well-formed JSON with unacceptable content (422).
+    #[error("{0}")]
+    Unprocessable(String),
+    /// The body is larger than this endpoint accepts (413).
+    #[error("{0}")]
+    TooLarge(String),
+    /// The body's type is not one this endpoint accepts (415).
+    #[error("{0}")]
+    UnsupportedType(String),
+    /// Too many attempts; try again after the given seconds (429).
+    #[error("{message}")]
+    TooManyRequests {
+        /// What to tell the caller.
+        message: String,
+        /// Seconds until a retry is accepted.
+        retry_after_s: i64,
+    },
+    /// A part this server lacks, such as the perception models (503).
+    #[error("{0}")]
+    Unavailable(String),
+    /// Something broke on our side (500).
     #[error("internal error")]
     Internal(String),
 }
@@ -33,7 +62,9 @@ impl From<QueueError> for AppError {
             QueueError::NotFound(_) => AppError::NotFound(e.to_string()),
             QueueError::StaleLease(_)
             | QueueError::Conflict { .. }
+            | QueueError::Cancelled { .. }
             | QueueError::AlreadyQueued(_) => AppError::Conflict(e.to_string()),
+            QueueError::Stopped { .. } => AppError::Locked(e.to_string()),
             QueueError::Store(s) => s.into(),
         }
     }
@@ -45,22 +76,82 @@ impl From<StoreError> for AppError {
     }
 }
 
-impl IntoResponse for AppError {
-    fn into_response(self) -> Response {
-        let status = match &self {
-            AppError::Unauthorized => StatusCode::UNAUTHORIZED,
+impl From<AccountError> for AppError {
+    fn from(e: AccountError) -> Self {
+        match e {
+            AccountError::BadCredentials => AppError::Unauthorized(e.to_string()),
+            AccountError::Throttled { retry_after_s } => AppError::TooManyRequests {
+                message: e.to_string(),
+                retry_after_s,
+            },
+            AccountError::Exists(_) => AppError::Conflict(e.to_string()),
+            AccountError::Invalid(_) => AppError::Unprocessable(e.to_string()),
+            AccountError::Store(s) => s.into(),
+        }
+    }
+}
+
+impl From<ProfileError> for AppError {
+    fn from(e: ProfileError) -> Self {
+        match e {
+            ProfileError::NotFound(_) => AppError::NotFound(e.to_string()),
+            ProfileError::Exists { .. } => AppError::Conflict(e.to_string()),
+            ProfileError::Invalid(_) => AppError::Unprocessable(e.to_string()),
+            ProfileError::Store(s) => s.into(),
+        }
+    }
+}
+
+impl From<PlanError> for AppError {
+    fn from(e: PlanError) -> Self {
+        match e {
+            PlanError::NotFound(_) => AppError::NotFound(e.to_string()),
+            PlanError::NotDraft { .. } | PlanError::NotRunning { .. } | PlanError::Robot(_) => {
+                AppError::Conflict(e.to_string())
+            }
+            PlanError::Invalid(_) => AppError::Unprocessable(e.to_string()),
+            PlanError::Queue(q) => q.into(),
+            PlanError::Store(s) => s.into(),
+        }
+    }
+}
+
+impl AppError {
+    /// The HTTP status.
+    pub fn status(&self) -> StatusCode {
+        match self {
+            AppError::Unauthorized(_) => StatusCode::UNAUTHORIZED,
+            AppError::Forbidden(_) => StatusCode::FORBIDDEN,
             AppError::NotFound(_) => StatusCode::NOT_FOUND,
             AppError::Conflict(_) => StatusCode::CONFLICT,
+            AppError::Locked(_) => StatusCode::LOCKED,
             AppError::BadRequest(_) => StatusCode::BAD_REQUEST,
-            AppError::Internal(cause) => {
-                tracing::error!(%cause, "internal error");
-                StatusCode::INTERNAL_SERVER_ERROR
-            }
-        };
-        (
+            AppError::Unprocessable(_) => StatusCode::UNPROCESSABLE_ENTITY,
+            AppError::TooLarge(_) => StatusCode::PAYLOAD_TOO_LARGE,
+            AppError::UnsupportedType(_) => StatusCode::UNSUPPORTED_MEDIA_TYPE,
+            AppError::TooManyRequests { .. } => StatusCode::TOO_MANY_REQUESTS,
+            AppError::Unavailable(_) => StatusCode::SERVICE_UNAVAILABLE,
+            AppError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
+        }
+    }
+}
+
+impl IntoResponse for AppError {
+    fn into_response(self) -> Response {
+        let status = self.status();
+        if let AppError::Internal(cause) = &self {
+            tracing::error!(%cause, "internal error");
+        }
+        let mut res = (
             status,
             Json(serde_json::json!({ "error": self.to_string() })),
         )
-            .into_response()
+            .into_response();
+        if let AppError::TooManyRequests { retry_after_s, .. } = &self
+            && let Ok(v) = HeaderValue::from_str(&retry_after_s.to_string())
+        {
+            res.headers_mut().insert(header::RETRY_AFTER, v);
+        }
+        res
     }
 }

@@ -1,34 +1,121 @@
 //! The HTTP side: one router over shared state, so tests drive it without a
-//! socket. Today it serves the robot API; the dashboard's routes come next.
+//! socket. `/api/v1/robot/*` is the robot API (bearer tokens); the rest of
+//! `/api/v1` is the caregiver API (session cookie + CSRF header), described
+//! by the OpenAPI document at `/api/v1/openapi.json`.
 
+pub mod accounts;
+pub mod analyses;
+pub mod auth;
 pub mod error;
+pub mod fleet;
+pub mod json;
+pub mod openapi;
+pub mod plans;
+pub mod profiles;
+pub mod records;
 pub mod robot_api;
 
+use crate::perception::Perception;
 use crate::storage::Store;
 use axum::Router;
+use axum::extract::DefaultBodyLimit;
+use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-/// Largest request body, bytes.
-pub const MAX_BODY_BYTES: usize = 16 * 1024;
+/// Largest JSON request body, bytes (a scene of 1000 objects fits).
+pub const MAX_BODY_BYTES: usize = 4 * 1024 * 1024;
+/// Largest robot API body, bytes.
+pub const MAX_ROBOT_BODY_BYTES: usize = 16 * 1024;
 /// Longest request, long polls included.
 pub const REQUEST_TIMEOUT: Duration = Duration::from_secs(40);
+
+/// Settings the handlers read.
+#[derive(Debug, Clone)]
+pub struct Settings {
+    /// How long a lease lasts before the command is redelivered, milliseconds.
+    pub lease_ms: i64,
+    /// Deliveries of a command before it fails.
+    pub max_attempts: u32,
+    /// Mark the session cookie `Secure` (off only for plain-HTTP development).
+    pub secure_cookies: bool,
+    /// Why perception is unavailable, when it is.
+    pub models_note: String,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            lease_ms: 30_000,
+            max_attempts: 3,
+            secure_cookies: true,
+            models_note: "no models loaded".into(),
+        }
+    }
+}
+
+/// The perception agent, shared; one photo at a time runs through it.
+#[derive(Clone)]
+pub struct SharedPerception(pub Arc<Mutex<Perception>>);
+
+impl std::fmt::Debug for SharedPerception {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("SharedPerception")
+    }
+}
 
 /// What every handler shares.
 #[derive(Debug, Clone)]
 pub struct AppState {
     /// Storage and the queue.
     pub store: Store,
-    /// How long a lease lasts before the command is redelivered, milliseconds.
-    pub lease_ms: i64,
+    /// Settings.
+    pub settings: Arc<Settings>,
+    /// Perception, when its models loaded.
+    pub perception: Option<SharedPerception>,
+}
+
+impl AppState {
+    /// State with the given settings and no perception (scene analyses and robots only).
+    pub fn new(store: Store, settings: Settings) -> Self {
+        AppState {
+            store,
+            settings: Arc::new(settings),
+            perception: None,
+        }
+    }
+}
+
+fn limit(bytes: usize) -> tower_http::limit::RequestBodyLimitLayer {
+    tower_http::limit::RequestBodyLimitLayer::new(bytes)
 }
 
 /// The application's router.
 pub fn router(state: AppState) -> Router {
+    let caregiver = Router::new()
+        .nest("/auth", auth::routes())
+        .nest("/users", accounts::routes())
+        .nest("/plans", plans::routes())
+        .nest("/robots", fleet::routes())
+        .merge(profiles::routes())
+        .merge(analyses::routes())
+        .merge(records::routes())
+        .route("/openapi.json", axum::routing::get(openapi::document))
+        .layer(DefaultBodyLimit::disable())
+        .layer(limit(MAX_BODY_BYTES));
+    let photos = analyses::photo_routes()
+        .layer(DefaultBodyLimit::disable())
+        .layer(limit(crate::perception::image_input::MAX_BYTES + 1024));
+    let robot = robot_api::routes()
+        .layer(DefaultBodyLimit::disable())
+        .layer(limit(MAX_ROBOT_BODY_BYTES));
     Router::new()
-        .nest("/api/v1/robot", robot_api::routes())
-        .layer(tower_http::limit::RequestBodyLimitLayer::new(
-            MAX_BODY_BYTES,
-        ))
+        .nest(
+            "/api/v1",
+            caregiver.merge(photos).nest("/robot", robot),
+        )
+        .fallback(|| async {
+            error::AppError::NotFound("no such endpoint: see /api/v1/openapi.json".into())
+        })
         .layer(tower_http::timeout::TimeoutLayer::with_status_code(
             axum::http::StatusCode::REQUEST_TIMEOUT,
             REQUEST_TIMEOUT,

@@ -6,7 +6,8 @@ use super::AppState;
 use super::error::AppError;
 use crate::storage::queue::{Acked, Outcome};
 use crate::storage::robots::{RobotId, Token};
-use axum::extract::{FromRequestParts, Path, Query, State};
+use super::json::{ApiJson, ApiPath};
+use axum::extract::{FromRequestParts, Query, State};
 use axum::http::StatusCode;
 use axum::http::request::Parts;
 use axum::response::{IntoResponse, Response};
@@ -41,12 +42,12 @@ impl FromRequestParts<AppState> for AuthRobot {
             .get(axum::http::header::AUTHORIZATION)
             .and_then(|v| v.to_str().ok())
             .and_then(|v| v.strip_prefix("Bearer "))
-            .ok_or(AppError::Unauthorized)?;
+            .ok_or_else(|| AppError::Unauthorized("missing or invalid robot token".into()))?;
         let robot = state
             .store
             .authenticate_robot(&Token::from_presented(token.trim()))
             .await?
-            .ok_or(AppError::Unauthorized)?;
+            .ok_or_else(|| AppError::Unauthorized("missing or invalid robot token".into()))?;
         Ok(AuthRobot(robot))
     }
 }
@@ -79,11 +80,12 @@ pub struct LeaseResponse {
 async fn lease(
     State(state): State<AppState>,
     AuthRobot(robot): AuthRobot,
-    Query(q): Query<LeaseQuery>,
+    q: Result<Query<LeaseQuery>, axum::extract::rejection::QueryRejection>,
 ) -> Result<Response, AppError> {
+    let Query(q) = q.map_err(|e| AppError::BadRequest(e.body_text()))?;
     let deadline = tokio::time::Instant::now() + Duration::from_secs(q.wait_s.min(MAX_WAIT_S));
     loop {
-        if let Some(l) = state.store.lease(robot, state.lease_ms).await? {
+        if let Some(l) = state.store.lease(robot, state.settings.lease_ms).await? {
             return Ok(Json(LeaseResponse {
                 id: l.id,
                 plan_id: l.plan_id,
@@ -112,12 +114,12 @@ pub struct HeartbeatRequest {
 async fn heartbeat(
     State(state): State<AppState>,
     AuthRobot(robot): AuthRobot,
-    Path(id): Path<i64>,
-    Json(body): Json<HeartbeatRequest>,
+    ApiPath(id): ApiPath<i64>,
+    ApiJson(body): ApiJson<HeartbeatRequest>,
 ) -> Result<Json<serde_json::Value>, AppError> {
     let until = state
         .store
-        .heartbeat(robot, id, &body.lease_token, state.lease_ms)
+        .heartbeat(robot, id, &body.lease_token, state.settings.lease_ms)
         .await?;
     Ok(Json(serde_json::json!({ "lease_until_ms": until })))
 }
@@ -148,8 +150,8 @@ pub struct AckRequest {
 async fn ack(
     State(state): State<AppState>,
     AuthRobot(robot): AuthRobot,
-    Path(id): Path<i64>,
-    Json(body): Json<AckRequest>,
+    ApiPath(id): ApiPath<i64>,
+    ApiJson(body): ApiJson<AckRequest>,
 ) -> Result<Json<serde_json::Value>, AppError> {
     let outcome = match (body.outcome, body.reason) {
         (AckOutcome::Succeeded, _) => Outcome::Succeeded,

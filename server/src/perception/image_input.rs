@@ -80,3 +80,15 @@ pub fn decode_image(bytes: &[u8]) -> Result<RgbImage, ImageError> {
     let img = r.decode().map_err(|e| ImageError::Corrupt(e.to_string()))?;
     Ok(img.to_rgb8())
 }
+
+/// Checks an upload by decoding it whole (a truncated or damaged file fails
+/// here, not later); returns its MIME type and size in pixels.
+pub fn probe(bytes: &[u8]) -> Result<(&'static str, u32, u32), ImageError> {
+    let image = decode_image(bytes)?;
+    let mime = match reader(bytes)?.format() {
+        Some(ImageFormat::Png) => "image/png",
+        Some(ImageFormat::WebP) => "image/webp",
+        _ => "image/jpeg",
+    };
+    Ok((mime, image.width(), image.height()))
+}

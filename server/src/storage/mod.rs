@@ -2,9 +2,14 @@
 //! `DATABASE_URL` says so, with the same code. The SQL that differs per
 //! backend lives in `sql.rs`; the schema is applied at connect.
 
+pub mod alerts;
+pub mod photos;
+pub mod plans;
+pub mod profiles;
 pub mod queue;
 pub mod robots;
 mod sql;
+pub mod users;
 
 use sqlx::any::{AnyPoolOptions, install_default_drivers};
 use sqlx::{AnyPool, Executor};
@@ -36,6 +41,23 @@ pub enum StoreError {
         /// Why.
         reason: String,
     },
+}
+
+/// One line of the audit log.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+pub struct AuditEntry {
+    /// Id, increasing.
+    pub id: i64,
+    /// When, ms since the epoch.
+    pub at_ms: i64,
+    /// `user:NAME`, `robot:ID` or `system`.
+    pub actor: String,
+    /// login, login_failed, approve, reject, lease, ack, emergency_stop, ...
+    pub action: String,
+    /// What it was done to: `plan:plan-3`, `command:7`.
+    pub subject: String,
+    /// Details.
+    pub detail: String,
 }
 
 /// The store: a connection pool and its backend.
@@ -97,11 +119,34 @@ impl Store {
         &self.pool
     }
 
+    /// Applies the migrations not yet applied, in one transaction, so several
+    /// instances starting at once apply each exactly once.
     async fn migrate(&self) -> Result<(), StoreError> {
         let mut tx = self.pool.begin().await?;
-        for stmt in sql::schema(self.backend) {
-            tx.execute(*stmt).await?;
+        if let Some(lock) = sql::migration_lock(self.backend) {
+            tx.execute(lock).await?;
         }
+        tx.execute("CREATE TABLE IF NOT EXISTS mars_migrations (version INTEGER PRIMARY KEY, applied_ms BIGINT NOT NULL)")
+            .await?;
+        let done: Vec<(i64,)> = sqlx::query_as("SELECT version FROM mars_migrations")
+            .fetch_all(&mut *tx)
+            .await?;
+        for (i, statements) in sql::migrations(self.backend).iter().enumerate() {
+            let version = i as i64 + 1;
+            if done.iter().any(|(v,)| *v == version) {
+                continue;
+            }
+            for stmt in statements {
+                tx.execute(stmt.as_str()).await?;
+            }
+            sqlx::query("INSERT INTO mars_migrations (version, applied_ms) VALUES ($1, $2)")
+                .bind(version)
+                .bind(now_ms())
+                .execute(&mut *tx)
+                .await?;
+            tracing::info!(version, "migration applied");
+        }
+        profiles::seed(&mut tx).await?;
         tx.commit().await?;
         Ok(())
     }
@@ -126,6 +171,47 @@ impl Store {
                 .fetch_all(&self.pool)
                 .await?,
         )
+    }
+
+    /// A page of the audit log, newest first, entries with id below `before` (all when `None`).
+    pub async fn audit_page(
+        &self,
+        before: Option<i64>,
+        limit: i64,
+    ) -> Result<Vec<AuditEntry>, StoreError> {
+        let rows: Vec<(i64, i64, String, String, String, String)> = sqlx::query_as(
+            "SELECT id, at_ms, actor, action, subject, detail FROM audit WHERE id < $1 ORDER BY id DESC LIMIT $2",
+        )
+        .bind(before.unwrap_or(i64::MAX))
+        .bind(limit)
+        .fetch_all(&self.pool)
+        .await?;
+        Ok(rows
+            .into_iter()
+            .map(|(id, at_ms, actor, action, subject, detail)| AuditEntry {
+                id,
+                at_ms,
+                actor,
+                action,
+                subject,
+                detail,
+            })
+            .collect())
+    }
+
+    /// Rows per table, to show in tests and tools that a refused request changed nothing.
+    pub async fn row_counts(&self) -> Result<Vec<(&'static str, i64)>, StoreError> {
+        let mut out = Vec::new();
+        for t in [
+            "users", "sessions", "login_failures", "profiles", "profile_versions", "photos",
+            "analyses", "plans", "robots", "commands", "alerts", "audit",
+        ] {
+            let (n,): (i64,) = sqlx::query_as(&format!("SELECT COUNT(*) FROM {t}"))
+                .fetch_one(&self.pool)
+                .await?;
+            out.push((t, n));
+        }
+        Ok(out)
     }
 }
 

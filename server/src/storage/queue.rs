@@ -6,7 +6,7 @@
 //! alert. Acks are idempotent; a robot never sees another robot's commands.
 
 use super::robots::RobotId;
-use super::{Store, StoreError, audit, now_ms, sql};
+use super::{Store, StoreError, alerts, audit, now_ms, sql};
 use mars_core::command::Command;
 use rand::RngCore;
 
@@ -64,6 +64,22 @@ pub enum QueueError {
         /// What was recorded.
         recorded: String,
     },
+    /// The command was cancelled (by a caregiver or an emergency stop): stop doing it.
+    #[error("command {id} was cancelled: {reason}")]
+    Cancelled {
+        /// The command.
+        id: i64,
+        /// Who cancelled it and why.
+        reason: String,
+    },
+    /// The robot is under an emergency stop: it gets no commands until resumed.
+    #[error("robot {robot} is under an emergency stop since {at_ms} ms: hold still until a caregiver resumes it")]
+    Stopped {
+        /// The robot.
+        robot: i64,
+        /// When it was stopped, ms since the epoch.
+        at_ms: i64,
+    },
     /// The plan is queued already.
     #[error("plan {0} is already queued")]
     AlreadyQueued(String),
@@ -84,8 +100,55 @@ fn token() -> String {
     hex::encode(b)
 }
 
+/// Inserts a plan's commands, queued, inside the caller's transaction.
+pub(crate) async fn enqueue_in(
+    tx: &mut sqlx::Transaction<'_, sqlx::Any>,
+    plan_id: &str,
+    robot: RobotId,
+    commands: &[Command],
+    max_attempts: u32,
+) -> Result<(), QueueError> {
+    // Every transaction here writes first, so SQLite takes its write lock
+    // (waiting out other writers) before reading: a read-then-write
+    // transaction could not upgrade under contention. A plan queued twice
+    // hits the unique (plan_id, seq) key.
+    let now = now_ms();
+    for c in commands {
+        let payload = serde_json::to_string(c).map_err(|e| StoreError::Corrupt {
+            what: "command",
+            reason: e.to_string(),
+        })?;
+        let inserted = sqlx::query(
+            "INSERT INTO commands (plan_id, robot_id, seq, payload, status, attempts, max_attempts, updated_ms)
+             VALUES ($1, $2, $3, $4, 'queued', 0, $5, $6)",
+        )
+        .bind(plan_id)
+        .bind(robot.0)
+        .bind(i64::from(c.seq))
+        .bind(payload)
+        .bind(i64::from(max_attempts.max(1)))
+        .bind(now)
+        .execute(&mut **tx)
+        .await;
+        if let Err(sqlx::Error::Database(d)) = &inserted
+            && d.is_unique_violation()
+        {
+            return Err(QueueError::AlreadyQueued(plan_id.into()));
+        }
+        inserted?;
+    }
+    tracing::info!(
+        plan = plan_id,
+        robot = robot.0,
+        commands = commands.len(),
+        "plan queued"
+    );
+    Ok(())
+}
+
 impl Store {
     /// Queues a plan's commands for a robot, in order. A plan is queued once.
+    /// (Approved plans are queued by [`Store::approve`]; this is for tools and tests.)
     pub async fn enqueue(
         &self,
         plan_id: &str,
@@ -94,36 +157,8 @@ impl Store {
         max_attempts: u32,
         actor: &str,
     ) -> Result<(), QueueError> {
-        // Every transaction here writes first, so SQLite takes its write lock
-        // (waiting out other writers) before reading: a read-then-write
-        // transaction could not upgrade under contention. A plan queued twice
-        // hits the unique (plan_id, seq) key.
         let mut tx = self.pool().begin().await?;
-        let now = now_ms();
-        for c in commands {
-            let payload = serde_json::to_string(c).map_err(|e| StoreError::Corrupt {
-                what: "command",
-                reason: e.to_string(),
-            })?;
-            let inserted = sqlx::query(
-                "INSERT INTO commands (plan_id, robot_id, seq, payload, status, attempts, max_attempts, updated_ms)
-                 VALUES ($1, $2, $3, $4, 'queued', 0, $5, $6)",
-            )
-            .bind(plan_id)
-            .bind(robot.0)
-            .bind(i64::from(c.seq))
-            .bind(payload)
-            .bind(i64::from(max_attempts.max(1)))
-            .bind(now)
-            .execute(&mut *tx)
-            .await;
-            if let Err(sqlx::Error::Database(d)) = &inserted
-                && d.is_unique_violation()
-            {
-                return Err(QueueError::AlreadyQueued(plan_id.into()));
-            }
-            inserted?;
-        }
+        enqueue_in(&mut tx, plan_id, robot, commands, max_attempts).await?;
         audit(
             &mut *tx,
             actor,
@@ -133,12 +168,6 @@ impl Store {
         )
         .await?;
         tx.commit().await?;
-        tracing::info!(
-            plan = plan_id,
-            robot = robot.0,
-            commands = commands.len(),
-            "plan queued"
-        );
         Ok(())
     }
 
@@ -163,7 +192,14 @@ impl Store {
         .await?;
         for (id, plan, attempts) in &dead {
             fail_rest(&mut tx, plan, now).await?;
-            alert(&mut tx, &format!("command {id} of plan {plan} failed: robot {} did not finish it in {attempts} attempts", robot.0)).await?;
+            set_plan(&mut tx, plan, "failed", now).await?;
+            alerts::insert(
+                &mut tx,
+                "high",
+                &format!("command:{id}"),
+                &format!("command {id} of plan {plan} failed: robot {} did not finish it in {attempts} attempts", robot.0),
+            )
+            .await?;
             audit(
                 &mut *tx,
                 &format!("robot:{}", robot.0),
@@ -172,6 +208,15 @@ impl Store {
                 &format!("{attempts} attempts"),
             )
             .await?;
+        }
+        let stopped: Option<(Option<i64>,)> =
+            sqlx::query_as("SELECT stopped_ms FROM robots WHERE id = $1")
+                .bind(robot.0)
+                .fetch_optional(&mut *tx)
+                .await?;
+        if let Some((Some(at),)) = stopped {
+            tx.commit().await?;
+            return Err(QueueError::Stopped { robot: robot.0, at_ms: at });
         }
         let lease_token = token();
         let until = now + lease_ms;
@@ -187,6 +232,15 @@ impl Store {
             tx.commit().await?;
             return Ok(None);
         };
+        if attempts == 1 {
+            sqlx::query(
+                "UPDATE plans SET status = 'in_progress', updated_ms = $1 WHERE id = $2 AND status = 'queued'",
+            )
+            .bind(now)
+            .bind(&plan_id)
+            .execute(&mut *tx)
+            .await?;
+        }
         audit(
             &mut *tx,
             &format!("robot:{}", robot.0),
@@ -273,7 +327,13 @@ impl Store {
         if held.as_deref() != Some(lease_token) {
             return Err(QueueError::StaleLease(id));
         }
-        if current == "done" || current == "failed" || current == "cancelled" {
+        if current == "cancelled" {
+            return Err(QueueError::Cancelled {
+                id,
+                reason: recorded.unwrap_or_default(),
+            });
+        }
+        if current == "done" || current == "failed" {
             return if current == status && recorded.unwrap_or_default() == result {
                 Ok(Acked::AlreadyRecorded)
             } else {
@@ -293,11 +353,24 @@ impl Store {
             .await?;
         if status == "failed" {
             fail_rest(&mut tx, &plan, now).await?;
-            alert(
+            set_plan(&mut tx, &plan, "failed", now).await?;
+            alerts::insert(
                 &mut tx,
+                "high",
+                &format!("command:{id}"),
                 &format!("command {id} of plan {plan} failed: {result}"),
             )
             .await?;
+        } else {
+            let (left,): (i64,) = sqlx::query_as(
+                "SELECT COUNT(*) FROM commands WHERE plan_id = $1 AND status <> 'done'",
+            )
+            .bind(&plan)
+            .fetch_one(&mut *tx)
+            .await?;
+            if left == 0 {
+                set_plan(&mut tx, &plan, "done", now).await?;
+            }
         }
         audit(
             &mut *tx,
@@ -336,14 +409,18 @@ impl Store {
     }
 
     async fn explain(&self, robot: RobotId, id: i64) -> Result<(), QueueError> {
-        let row: Option<(i64,)> =
-            sqlx::query_as("SELECT id FROM commands WHERE id = $1 AND robot_id = $2")
+        let row: Option<(String, Option<String>)> =
+            sqlx::query_as("SELECT status, result FROM commands WHERE id = $1 AND robot_id = $2")
                 .bind(id)
                 .bind(robot.0)
                 .fetch_optional(self.pool())
                 .await?;
         match row {
             None => Err(QueueError::NotFound(id)),
+            Some((status, reason)) if status == "cancelled" => Err(QueueError::Cancelled {
+                id,
+                reason: reason.unwrap_or_default(),
+            }),
             Some(_) => Ok(()),
         }
     }
@@ -362,11 +439,21 @@ async fn fail_rest(
     Ok(())
 }
 
-async fn alert(tx: &mut sqlx::Transaction<'_, sqlx::Any>, message: &str) -> Result<(), QueueError> {
-    sqlx::query("INSERT INTO alerts (at_ms, level, message, read) VALUES ($1, 'high', $2, 0)")
-        .bind(now_ms())
-        .bind(message)
-        .execute(&mut **tx)
-        .await?;
+/// Moves the plan row (when there is one: tools may queue bare commands)
+/// along its lifecycle; a finished or cancelled plan stays as it is.
+async fn set_plan(
+    tx: &mut sqlx::Transaction<'_, sqlx::Any>,
+    plan: &str,
+    status: &str,
+    now: i64,
+) -> Result<(), QueueError> {
+    sqlx::query(
+        "UPDATE plans SET status = $1, updated_ms = $2 WHERE id = $3 AND status IN ('queued', 'in_progress')",
+    )
+    .bind(status)
+    .bind(now)
+    .bind(plan)
+    .execute(&mut **tx)
+    .await?;
     Ok(())
 }

@@ -2,7 +2,8 @@
 //! its SHA-256 is stored (tokens are 256 random bits, so a fast hash is
 //! enough; caregiver passwords will use argon2).
 
-use super::{Store, StoreError, now_ms};
+use super::{Store, StoreError, alerts, audit, now_ms};
+use serde::Serialize;
 use rand::RngCore;
 use sha2::{Digest, Sha256};
 use std::fmt;
@@ -10,6 +11,27 @@ use std::fmt;
 /// A robot's id.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct RobotId(pub i64);
+
+/// A robot and the state of its queue.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct RobotInfo {
+    /// Id.
+    pub id: i64,
+    /// Name.
+    pub name: String,
+    /// Its robot profile (capabilities), if assigned.
+    pub profile_id: Option<i64>,
+    /// When an emergency stop began, ms since the epoch; none when running.
+    pub stopped_ms: Option<i64>,
+    /// Commands waiting.
+    pub queued: i64,
+    /// Commands leased now.
+    pub leased: i64,
+    /// Commands done.
+    pub done: i64,
+    /// Commands failed.
+    pub failed: i64,
+}
 
 /// A secret that never prints.
 #[derive(Clone, PartialEq, Eq)]
@@ -39,20 +61,135 @@ fn hash(t: &Token) -> String {
 impl Store {
     /// Registers a robot; returns its id and its token (shown once, stored hashed).
     pub async fn register_robot(&self, name: &str) -> Result<(RobotId, Token), StoreError> {
+        self.register_robot_with(name, None, "admin").await
+    }
+
+    /// Registers a robot with a robot profile (its capabilities) on behalf of `actor`.
+    pub async fn register_robot_with(
+        &self,
+        name: &str,
+        profile_id: Option<i64>,
+        actor: &str,
+    ) -> Result<(RobotId, Token), StoreError> {
         let mut bytes = [0u8; 32];
         rand::rng().fill_bytes(&mut bytes);
         let token = Token(format!("mars_{}", hex::encode(bytes)));
+        let mut tx = self.pool().begin().await?;
         let (id,): (i64,) = sqlx::query_as(
-            "INSERT INTO robots (name, token_hash, created_ms) VALUES ($1, $2, $3) RETURNING id",
+            "INSERT INTO robots (name, token_hash, created_ms, profile_id) VALUES ($1, $2, $3, $4) RETURNING id",
         )
         .bind(name)
         .bind(hash(&token))
         .bind(now_ms())
-        .fetch_one(self.pool())
+        .bind(profile_id)
+        .fetch_one(&mut *tx)
         .await?;
-        self.audit("admin", "register_robot", &format!("robot:{id}"), name)
-            .await?;
+        audit(&mut *tx, actor, "register_robot", &format!("robot:{id}"), name).await?;
+        tx.commit().await?;
         Ok((RobotId(id), token))
+    }
+
+    /// Every robot with its queue, by id.
+    pub async fn robots(&self) -> Result<Vec<RobotInfo>, StoreError> {
+        type Row = (i64, String, Option<i64>, Option<i64>, i64, i64, i64, i64);
+        let rows: Vec<Row> = sqlx::query_as(
+            "SELECT r.id, r.name, r.profile_id, r.stopped_ms,
+                    COALESCE(SUM(CASE WHEN c.status = 'queued' THEN 1 ELSE 0 END), 0),
+                    COALESCE(SUM(CASE WHEN c.status = 'leased' THEN 1 ELSE 0 END), 0),
+                    COALESCE(SUM(CASE WHEN c.status = 'done' THEN 1 ELSE 0 END), 0),
+                    COALESCE(SUM(CASE WHEN c.status = 'failed' THEN 1 ELSE 0 END), 0)
+             FROM robots r LEFT JOIN commands c ON c.robot_id = r.id
+             GROUP BY r.id, r.name, r.profile_id, r.stopped_ms ORDER BY r.id",
+        )
+        .fetch_all(self.pool())
+        .await?;
+        Ok(rows
+            .into_iter()
+            .map(|r| RobotInfo {
+                id: r.0,
+                name: r.1,
+                profile_id: r.2,
+                stopped_ms: r.3,
+                queued: r.4,
+                leased: r.5,
+                done: r.6,
+                failed: r.7,
+            })
+            .collect())
+    }
+
+    /// Emergency stop: the robot gets no command until resumed; its waiting
+    /// and leased commands are cancelled (a heartbeat or ack of the leased
+    /// one is refused with the reason), their plans are cancelled, and the
+    /// caregiver gets an alert. False when there is no such robot.
+    pub async fn emergency_stop(&self, robot: RobotId, actor: &str) -> Result<bool, StoreError> {
+        let now = now_ms();
+        let mut tx = self.pool().begin().await?;
+        let stopped = sqlx::query(
+            "UPDATE robots SET stopped_ms = COALESCE(stopped_ms, $1) WHERE id = $2",
+        )
+        .bind(now)
+        .bind(robot.0)
+        .execute(&mut *tx)
+        .await?;
+        if stopped.rows_affected() == 0 {
+            return Ok(false);
+        }
+        let reason = format!("emergency stop by {actor}");
+        sqlx::query(
+            "UPDATE plans SET status = 'cancelled', updated_ms = $1
+             WHERE status IN ('queued', 'in_progress') AND id IN
+               (SELECT plan_id FROM commands WHERE robot_id = $2 AND status IN ('queued', 'leased'))",
+        )
+        .bind(now)
+        .bind(robot.0)
+        .execute(&mut *tx)
+        .await?;
+        let cancelled = sqlx::query(
+            "UPDATE commands SET status = 'cancelled', result = $1, updated_ms = $2 WHERE robot_id = $3 AND status IN ('queued', 'leased')",
+        )
+        .bind(&reason)
+        .bind(now)
+        .bind(robot.0)
+        .execute(&mut *tx)
+        .await?;
+        alerts::insert(
+            &mut tx,
+            "high",
+            &format!("robot:{}", robot.0),
+            &format!(
+                "robot {} stopped: {reason}; {} commands cancelled",
+                robot.0,
+                cancelled.rows_affected()
+            ),
+        )
+        .await?;
+        audit(
+            &mut *tx,
+            actor,
+            "emergency_stop",
+            &format!("robot:{}", robot.0),
+            &format!("{} commands cancelled", cancelled.rows_affected()),
+        )
+        .await?;
+        tx.commit().await?;
+        tracing::warn!(robot = robot.0, by = actor, "emergency stop");
+        Ok(true)
+    }
+
+    /// Lifts an emergency stop. False when there is no such robot.
+    pub async fn resume_robot(&self, robot: RobotId, actor: &str) -> Result<bool, StoreError> {
+        let mut tx = self.pool().begin().await?;
+        let done = sqlx::query("UPDATE robots SET stopped_ms = NULL WHERE id = $1")
+            .bind(robot.0)
+            .execute(&mut *tx)
+            .await?;
+        if done.rows_affected() == 0 {
+            return Ok(false);
+        }
+        audit(&mut *tx, actor, "resume", &format!("robot:{}", robot.0), "").await?;
+        tx.commit().await?;
+        Ok(true)
     }
 
     /// The robot a token belongs to, if any.

@@ -1,0 +1,134 @@
+//! `mars serve` settings: flags, then environment, then a TOML file
+//! (`--config` or `MARS_CONFIG`), then the embedded defaults. An unknown key
+//! in the file is an error, so a typo cannot silently fall back to a default.
+
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+/// The config file's keys; all optional.
+#[derive(Debug, Default, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FileConfig {
+    /// sqlite://FILE or postgres://USER:PASS@HOST/DB.
+    pub database: Option<String>,
+    /// Address to listen on.
+    pub listen: Option<String>,
+    /// Lease length, seconds.
+    pub lease_s: Option<u64>,
+    /// Deliveries of a command before it fails.
+    pub max_attempts: Option<u32>,
+    /// Mark the session cookie Secure (default true).
+    pub secure_cookies: Option<bool>,
+    /// Where the perception models are.
+    pub models: Option<PathBuf>,
+}
+
+/// Settings after every source was read.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ServeConfig {
+    /// Database URL.
+    pub database: String,
+    /// Listen address.
+    pub listen: String,
+    /// Lease length, seconds (at least 1).
+    pub lease_s: u64,
+    /// Deliveries before a command fails (at least 1).
+    pub max_attempts: u32,
+    /// Secure cookie flag.
+    pub secure_cookies: bool,
+    /// Models folder.
+    pub models: PathBuf,
+}
+
+/// The embedded default database: a SQLite file in the local data folder.
+pub const DEFAULT_DATABASE: &str = "sqlite://data/mars.db";
+/// The default listen address: this machine only.
+pub const DEFAULT_LISTEN: &str = "127.0.0.1:8080";
+
+/// Why the configuration is unusable.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("reading config {path}: {source}")]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// The file is not valid TOML or has unknown keys.
+    #[error("in config {path}: {message}")]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong and where.
+        message: String,
+    },
+}
+
+/// Reads a config file.
+pub fn read_file(path: &Path) -> Result<FileConfig, ConfigError> {
+    let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+        path: path.into(),
+        source,
+    })?;
+    toml::from_str(&text).map_err(|e| ConfigError::Parse {
+        path: path.into(),
+        message: e.to_string(),
+    })
+}
+
+/// Merges the sources: `cli` holds flags and environment (clap reads both), `file` the file.
+pub fn resolve(cli: &FileConfig, file: &FileConfig) -> ServeConfig {
+    ServeConfig {
+        database: cli
+            .database
+            .clone()
+            .or_else(|| file.database.clone())
+            .unwrap_or_else(|| DEFAULT_DATABASE.into()),
+        listen: cli
+            .listen
+            .clone()
+            .or_else(|| file.listen.clone())
+            .unwrap_or_else(|| DEFAULT_LISTEN.into()),
+        lease_s: cli.lease_s.or(file.lease_s).unwrap_or(30).max(1),
+        max_attempts: cli.max_attempts.or(file.max_attempts).unwrap_or(3).max(1),
+        secure_cookies: cli
+            .secure_cookies
+            .or(file.secure_cookies)
+            .unwrap_or(true),
+        models: cli
+            .models
+            .clone()
+            .or_else(|| file.models.clone())
+            .unwrap_or_else(crate::perception::models::models_dir),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn flags_beat_the_file_which_beats_defaults() {
+        let file: FileConfig =
+            toml::from_str("database = \"sqlite://x.db\"\nlease_s = 9\nsecure_cookies = false\n")
+                .expect("valid");
+        let cli = FileConfig {
+            lease_s: Some(5),
+            ..FileConfig::default()
+        };
+        let c = resolve(&cli, &file);
+        assert_eq!(c.database, "sqlite://x.db");
+        assert_eq!(c.lease_s, 5);
+        assert!(!c.secure_cookies);
+        assert_eq!(c.listen, DEFAULT_LISTEN);
+        assert_eq!(c.max_attempts, 3);
+    }
+
+    #[test]
+    fn an_unknown_key_is_an_error_naming_it() {
+        let e = toml::from_str::<FileConfig>("lease_seconds = 3\n").expect_err("unknown key");
+        assert!(e.to_string().contains("lease_seconds"), "{e}");
+    }
+}

@@ -1,0 +1,301 @@
+//! Photos and analyses: `POST /api/v1/photos` (the raw image as the body,
+//! stored by content hash), `GET /api/v1/photos/{hash}`, and
+//! `POST /api/v1/analyses` (perception, risk, the plan/evaluate loop; stored
+//! with every iteration), `GET /api/v1/analyses[/{id}]`,
+//! `POST /api/v1/analyses/{id}/rerun` (same photo or scene, other profile
+//! versions; the old analysis stays, its draft plan is superseded).
+
+use super::AppState;
+use super::auth::SignedIn;
+use super::error::AppError;
+use super::json::{ApiJson, ApiPath, body_bytes};
+use crate::perception::image_input::{self, ImageError};
+use crate::storage::photos::PhotoInfo;
+use crate::storage::plans::{AnalysisRecord, AnalysisSummary, NewAnalysis};
+use crate::storage::profiles::{ProfileBody, ProfileKind, ProfileVersion};
+use crate::storage::users::Role;
+use axum::extract::{Request, State};
+use axum::http::{StatusCode, header};
+use axum::response::{IntoResponse, Response};
+use axum::routing::{get, post};
+use axum::{Json, Router};
+use mars_core::{Ablation, SceneDescription};
+use serde::Deserialize;
+
+/// The photo routes: their body limit is the image limit, not the JSON one.
+pub fn photo_routes() -> Router<AppState> {
+    Router::new()
+        .route("/photos", post(upload))
+        .route("/photos/{hash}", get(photo))
+}
+
+/// The analysis routes.
+pub fn routes() -> Router<AppState> {
+    Router::new()
+        .route("/analyses", get(list).post(create))
+        .route("/analyses/{id}", get(one))
+        .route("/analyses/{id}/rerun", post(rerun))
+}
+
+fn image_error(e: ImageError) -> AppError {
+    match e {
+        ImageError::TooManyBytes(_) => AppError::TooLarge(e.to_string()),
+        ImageError::Unsupported(_) => AppError::UnsupportedType(e.to_string()),
+        _ => AppError::Unprocessable(e.to_string()),
+    }
+}
+
+async fn upload(
+    State(state): State<AppState>,
+    who: SignedIn,
+    req: Request,
+) -> Result<(StatusCode, Json<PhotoInfo>), AppError> {
+    who.require(Role::Caregiver, "uploading a photo")?;
+    let declared = req
+        .headers()
+        .get(header::CONTENT_TYPE)
+        .and_then(|v| v.to_str().ok())
+        .map(|v| v.split(';').next().unwrap_or("").trim().to_ascii_lowercase())
+        .unwrap_or_default();
+    if !matches!(declared.as_str(), "image/jpeg" | "image/png" | "image/webp") {
+        return Err(AppError::UnsupportedType(format!(
+            "a photo is sent as image/jpeg, image/png or image/webp, not {:?}",
+            declared
+        )));
+    }
+    let bytes = body_bytes(req, &state).await?;
+    let checked = bytes.clone();
+    let (mime, w, h) = tokio::task::spawn_blocking(move || image_input::probe(&checked))
+        .await
+        .map_err(|e| AppError::Internal(e.to_string()))?
+        .map_err(image_error)?;
+    if mime != declared {
+        return Err(AppError::UnsupportedType(format!(
+            "the body is {mime}, but Content-Type says {declared}"
+        )));
+    }
+    let info = state.store.put_photo(&bytes, mime, w, h).await?;
+    Ok((StatusCode::CREATED, Json(info)))
+}
+
+async fn photo(
+    State(state): State<AppState>,
+    _who: SignedIn,
+    ApiPath(hash): ApiPath<String>,
+) -> Result<Response, AppError> {
+    let (mime, bytes) = state
+        .store
+        .photo_bytes(&hash)
+        .await?
+        .ok_or_else(|| AppError::NotFound(format!("photo {hash} not found")))?;
+    Ok((
+        [
+            (header::CONTENT_TYPE, mime),
+            (header::CACHE_CONTROL, "private, max-age=31536000, immutable".into()),
+        ],
+        bytes,
+    )
+        .into_response())
+}
+
+/// A new analysis: a stored photo or a scene description, and the profiles.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NewAnalysisRequest {
+    /// The hash of a photo uploaded to `/api/v1/photos`.
+    #[serde(default)]
+    pub photo: Option<String>,
+    /// A scene description instead of a photo (see tests/fixtures).
+    #[serde(default)]
+    pub scene: Option<serde_json::Value>,
+    /// The person profile (latest version); default: the `default` preset.
+    #[serde(default)]
+    pub profile_id: Option<i64>,
+    /// The robot profile (latest version); default: the `assistant` preset.
+    #[serde(default)]
+    pub robot_profile_id: Option<i64>,
+}
+
+/// A re-run with other profiles.
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RerunRequest {
+    /// The person profile (latest version); default: the one used before, at its latest version.
+    #[serde(default)]
+    pub profile_id: Option<i64>,
+    /// The robot profile; default: the one used before, at its latest version.
+    #[serde(default)]
+    pub robot_profile_id: Option<i64>,
+}
+
+async fn profile_of(
+    state: &AppState,
+    id: Option<i64>,
+    kind: ProfileKind,
+    preset: &str,
+) -> Result<ProfileVersion, AppError> {
+    let id = match id {
+        Some(id) => id,
+        None => state.store.profile_by_name(kind, preset).await?,
+    };
+    let v = state.store.latest_profile(id).await?;
+    if v.kind != kind {
+        return Err(AppError::Unprocessable(format!(
+            "profile {id} is a {:?} profile, not a {kind:?} profile",
+            v.kind
+        )));
+    }
+    Ok(v)
+}
+
+/// Perception (when a photo) and the closed loop, off the async threads.
+async fn run(
+    state: &AppState,
+    photo: Option<&str>,
+    scene: Option<SceneDescription>,
+    person: &ProfileVersion,
+    robot: &ProfileVersion,
+) -> Result<mars_core::Report, AppError> {
+    let scene = match (photo, scene) {
+        (_, Some(s)) => s,
+        (Some(hash), None) => {
+            let Some(perception) = state.perception.clone() else {
+                return Err(AppError::Unavailable(format!(
+                    "photo analysis needs the perception models, which this server could not load ({}): run ./scripts/setup-models.sh",
+                    state.settings.models_note
+                )));
+            };
+            let (_, bytes) = state
+                .store
+                .photo_bytes(hash)
+                .await?
+                .ok_or_else(|| AppError::NotFound(format!("photo {hash} not found")))?;
+            tokio::task::spawn_blocking(move || {
+                let mut p = perception
+                    .0
+                    .lock()
+                    .map_err(|_| AppError::Internal("perception lock poisoned".into()))?;
+                p.perceive(&bytes)
+                    .map(|out| out.scene)
+                    .map_err(|e| AppError::Unprocessable(format!("perception: {e}")))
+            })
+            .await
+            .map_err(|e| AppError::Internal(e.to_string()))??
+        }
+        (None, None) => {
+            return Err(AppError::Unprocessable(
+                "an analysis needs a photo (hash from /api/v1/photos) or a scene".into(),
+            ));
+        }
+    };
+    let (ProfileBody::Person(person), ProfileBody::Robot(robot)) =
+        (person.body.clone(), robot.body.clone())
+    else {
+        return Err(AppError::Unprocessable(
+            "profile_id must name a person profile and robot_profile_id a robot profile".into(),
+        ));
+    };
+    tokio::task::spawn_blocking(move || {
+        mars_core::analyze(&scene, &person, &robot, Ablation::default())
+    })
+    .await
+    .map_err(|e| AppError::Internal(e.to_string()))
+}
+
+async fn create(
+    State(state): State<AppState>,
+    who: SignedIn,
+    ApiJson(req): ApiJson<NewAnalysisRequest>,
+) -> Result<(StatusCode, Json<AnalysisRecord>), AppError> {
+    let user = who.require(Role::Caregiver, "running an analysis")?;
+    if req.photo.is_some() == req.scene.is_some() {
+        return Err(AppError::Unprocessable(
+            "give exactly one of photo and scene".into(),
+        ));
+    }
+    let scene: Option<SceneDescription> = match &req.scene {
+        Some(v) => Some(
+            mars_core::parse_json(&v.to_string())
+                .map_err(|e| AppError::Unprocessable(format!("invalid scene: {e}")))?,
+        ),
+        None => None,
+    };
+    if let Some(hash) = &req.photo
+        && state.store.photo_info(hash).await?.is_none()
+    {
+        return Err(AppError::NotFound(format!(
+            "photo {hash} not found: upload it to /api/v1/photos first"
+        )));
+    }
+    let person = profile_of(&state, req.profile_id, ProfileKind::Person, "default").await?;
+    let robot = profile_of(&state, req.robot_profile_id, ProfileKind::Robot, "assistant").await?;
+    let report = run(&state, req.photo.as_deref(), scene, &person, &robot).await?;
+    let record = state
+        .store
+        .create_analysis(&NewAnalysis {
+            created_by: &user.actor(),
+            parent_id: None,
+            photo_hash: req.photo.as_deref(),
+            profile_version_id: person.version_id,
+            robot_version_id: robot.version_id,
+            report: &report,
+        })
+        .await?;
+    Ok((StatusCode::CREATED, Json(record)))
+}
+
+async fn rerun(
+    State(state): State<AppState>,
+    who: SignedIn,
+    ApiPath(id): ApiPath<i64>,
+    ApiJson(req): ApiJson<RerunRequest>,
+) -> Result<(StatusCode, Json<AnalysisRecord>), AppError> {
+    let user = who.require(Role::Caregiver, "re-running an analysis")?;
+    let old = state.store.analysis(id).await?;
+    let old_person = state.store.profile_version(old.profile_version_id).await?;
+    let old_robot = state.store.profile_version(old.robot_version_id).await?;
+    let person = profile_of(
+        &state,
+        Some(req.profile_id.unwrap_or(old_person.profile_id)),
+        ProfileKind::Person,
+        "default",
+    )
+    .await?;
+    let robot = profile_of(
+        &state,
+        Some(req.robot_profile_id.unwrap_or(old_robot.profile_id)),
+        ProfileKind::Robot,
+        "assistant",
+    )
+    .await?;
+    // The scene perceived before is reused: the same photo gives the same
+    // scene, and a re-run only changes what is judged, not what was seen.
+    let report = run(&state, None, Some(old.report.scene.clone()), &person, &robot).await?;
+    let record = state
+        .store
+        .create_analysis(&NewAnalysis {
+            created_by: &user.actor(),
+            parent_id: Some(id),
+            photo_hash: old.photo_hash.as_deref(),
+            profile_version_id: person.version_id,
+            robot_version_id: robot.version_id,
+            report: &report,
+        })
+        .await?;
+    Ok((StatusCode::CREATED, Json(record)))
+}
+
+async fn list(
+    State(state): State<AppState>,
+    _who: SignedIn,
+) -> Result<Json<Vec<AnalysisSummary>>, AppError> {
+    Ok(Json(state.store.analyses(100).await?))
+}
+
+async fn one(
+    State(state): State<AppState>,
+    _who: SignedIn,
+    ApiPath(id): ApiPath<i64>,
+) -> Result<Json<AnalysisRecord>, AppError> {
+    Ok(Json(state.store.analysis(id).await?))
+}

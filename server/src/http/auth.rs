@@ -1,0 +1,177 @@
+//! Caregiver sign-in: a session cookie (`HttpOnly`, `SameSite=Strict`,
+//! `Secure` unless configured off for plain-HTTP development) and a
+//! per-session CSRF token that every state-changing request must echo in
+//! the `X-CSRF-Token` header. A cross-site page can neither read the token
+//! nor, with `SameSite=Strict`, send the cookie; login itself takes only
+//! `application/json`, which a cross-site form cannot send.
+
+use super::AppState;
+use super::error::AppError;
+use super::json::ApiJson;
+use crate::storage::users::{Role, SESSION_MS, User};
+use axum::extract::{FromRequestParts, State};
+use axum::http::request::Parts;
+use axum::http::{HeaderMap, HeaderValue, Method, header};
+use axum::response::{IntoResponse, Response};
+use axum::routing::{get, post};
+use axum::{Json, Router};
+use serde::{Deserialize, Serialize};
+
+/// The session cookie's name.
+pub const COOKIE: &str = "mars_session";
+/// The header carrying the CSRF token.
+pub const CSRF_HEADER: &str = "x-csrf-token";
+
+/// The routes under `/api/v1/auth`.
+pub fn routes() -> Router<AppState> {
+    Router::new()
+        .route("/login", post(login))
+        .route("/logout", post(logout))
+        .route("/me", get(me))
+}
+
+/// The session token in the request's cookies.
+fn session_token(headers: &HeaderMap) -> Option<&str> {
+    headers
+        .get_all(header::COOKIE)
+        .iter()
+        .filter_map(|v| v.to_str().ok())
+        .flat_map(|v| v.split(';'))
+        .filter_map(|kv| kv.trim().split_once('='))
+        .find(|(k, _)| *k == COOKIE)
+        .map(|(_, v)| v)
+}
+
+/// Compares without stopping at the first difference.
+fn same(a: &str, b: &str) -> bool {
+    a.len() == b.len()
+        && a.bytes()
+            .zip(b.bytes())
+            .fold(0u8, |acc, (x, y)| acc | (x ^ y))
+            == 0
+}
+
+/// A signed-in user. On POST, PUT, PATCH and DELETE the CSRF header must
+/// match the session's token, or the request is refused with 403.
+pub struct SignedIn {
+    /// Who.
+    pub user: User,
+    /// The session's CSRF token.
+    pub csrf: String,
+    token: String,
+}
+
+impl SignedIn {
+    /// Refuses unless the user holds `role`.
+    pub fn require(&self, role: Role, to: &str) -> Result<&User, AppError> {
+        if self.user.has(role) {
+            Ok(&self.user)
+        } else {
+            Err(AppError::Forbidden(format!(
+                "{to} needs the {} role, which {} does not have",
+                match role {
+                    Role::Caregiver => "caregiver",
+                    Role::Admin => "admin",
+                },
+                self.user.username
+            )))
+        }
+    }
+}
+
+impl FromRequestParts<AppState> for SignedIn {
+    type Rejection = AppError;
+
+    async fn from_request_parts(parts: &mut Parts, state: &AppState) -> Result<Self, AppError> {
+        let token = session_token(&parts.headers)
+            .ok_or_else(|| AppError::Unauthorized("sign in first".into()))?
+            .to_owned();
+        let (user, csrf) = state
+            .store
+            .session(&token)
+            .await?
+            .ok_or_else(|| AppError::Unauthorized("the session has ended: sign in again".into()))?;
+        let changes_state = !matches!(parts.method, Method::GET | Method::HEAD | Method::OPTIONS);
+        if changes_state {
+            let sent = parts
+                .headers
+                .get(CSRF_HEADER)
+                .and_then(|v| v.to_str().ok())
+                .unwrap_or("");
+            if !same(sent, &csrf) {
+                return Err(AppError::Forbidden(
+                    "missing or wrong CSRF token: send the session's csrf_token in X-CSRF-Token"
+                        .into(),
+                ));
+            }
+        }
+        Ok(SignedIn { user, csrf, token })
+    }
+}
+
+/// A login.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LoginRequest {
+    /// User name.
+    pub username: String,
+    /// Password.
+    pub password: String,
+}
+
+/// Who is signed in, and the token to echo on changes.
+#[derive(Debug, Serialize, Deserialize)]
+pub struct SessionInfo {
+    /// The user.
+    pub username: String,
+    /// Their roles.
+    pub roles: Vec<Role>,
+    /// Send in `X-CSRF-Token` on every POST, PUT and DELETE.
+    pub csrf_token: String,
+}
+
+fn cookie(state: &AppState, value: &str, max_age_s: i64) -> Result<HeaderValue, AppError> {
+    let secure = if state.settings.secure_cookies {
+        "; Secure"
+    } else {
+        ""
+    };
+    HeaderValue::from_str(&format!(
+        "{COOKIE}={value}; HttpOnly; SameSite=Strict; Path=/; Max-Age={max_age_s}{secure}"
+    ))
+    .map_err(|e| AppError::Internal(e.to_string()))
+}
+
+async fn login(
+    State(state): State<AppState>,
+    ApiJson(body): ApiJson<LoginRequest>,
+) -> Result<Response, AppError> {
+    let (user, session) = state.store.login(&body.username, &body.password).await?;
+    let mut res = Json(SessionInfo {
+        username: user.username,
+        roles: user.roles,
+        csrf_token: session.csrf,
+    })
+    .into_response();
+    res.headers_mut().insert(
+        header::SET_COOKIE,
+        cookie(&state, &session.token, SESSION_MS / 1000)?,
+    );
+    Ok(res)
+}
+
+async fn logout(State(state): State<AppState>, who: SignedIn) -> Result<Response, AppError> {
+    state.store.logout(&who.token, &who.user).await?;
+    let mut res = Json(serde_json::json!({ "signed_out": true })).into_response();
+    res.headers_mut()
+        .insert(header::SET_COOKIE, cookie(&state, "", 0)?);
+    Ok(res)
+}
+
+async fn me(who: SignedIn) -> Json<SessionInfo> {
+    Json(SessionInfo {
+        username: who.user.username,
+        roles: who.user.roles,
+        csrf_token: who.csrf,
+    })
+}

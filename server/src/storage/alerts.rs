@@ -1,0 +1,76 @@
+//! Alerts for the caregiver: every High risk, every failed or dead-lettered
+//! command and every emergency stop. Stored, listed, marked read.
+
+use super::{Store, StoreError, audit, now_ms};
+use serde::Serialize;
+
+/// One alert.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct AlertRecord {
+    /// Id.
+    pub id: i64,
+    /// When, ms since the epoch.
+    pub at_ms: i64,
+    /// high, or info.
+    pub level: String,
+    /// What it concerns: `analysis:3`, `command:7`, `robot:2`.
+    pub subject: String,
+    /// What happened, in words.
+    pub message: String,
+    /// Whether a caregiver marked it read.
+    pub read: bool,
+}
+
+pub(crate) async fn insert(
+    tx: &mut sqlx::Transaction<'_, sqlx::Any>,
+    level: &str,
+    subject: &str,
+    message: &str,
+) -> Result<(), StoreError> {
+    sqlx::query("INSERT INTO alerts (at_ms, level, subject, message, read) VALUES ($1, $2, $3, $4, 0)")
+        .bind(now_ms())
+        .bind(level)
+        .bind(subject)
+        .bind(message)
+        .execute(&mut **tx)
+        .await?;
+    Ok(())
+}
+
+impl Store {
+    /// Alerts, newest first; only unread ones when `unread_only`.
+    pub async fn alert_list(&self, unread_only: bool) -> Result<Vec<AlertRecord>, StoreError> {
+        let rows: Vec<(i64, i64, String, String, String, i64)> = sqlx::query_as(&format!(
+            "SELECT id, at_ms, level, subject, message, read FROM alerts {} ORDER BY id DESC LIMIT 500",
+            if unread_only { "WHERE read = 0" } else { "" }
+        ))
+        .fetch_all(self.pool())
+        .await?;
+        Ok(rows
+            .into_iter()
+            .map(|(id, at_ms, level, subject, message, read)| AlertRecord {
+                id,
+                at_ms,
+                level,
+                subject,
+                message,
+                read: read != 0,
+            })
+            .collect())
+    }
+
+    /// Marks an alert read; false when there is no such alert.
+    pub async fn mark_alert_read(&self, id: i64, actor: &str) -> Result<bool, StoreError> {
+        let mut tx = self.pool().begin().await?;
+        let done = sqlx::query("UPDATE alerts SET read = 1 WHERE id = $1")
+            .bind(id)
+            .execute(&mut *tx)
+            .await?;
+        if done.rows_affected() == 0 {
+            return Ok(false);
+        }
+        audit(&mut *tx, actor, "read_alert", &format!("alert:{id}"), "").await?;
+        tx.commit().await?;
+        Ok(true)
+    }
+}

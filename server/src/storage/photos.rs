@@ -1,0 +1,88 @@
+//! Photos stored by content hash (SHA-256 of the bytes) in the database, so
+//! every server instance sharing it sees them. The same photo uploaded
+//! twice is stored once. Only whole, decodable JPEG, PNG and WebP files
+//! within the limits of `perception::image_input` get here.
+
+use super::{Store, StoreError, now_ms};
+use serde::Serialize;
+use sha2::{Digest, Sha256};
+
+/// What is known of a stored photo.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct PhotoInfo {
+    /// SHA-256 of the bytes, hex.
+    pub hash: String,
+    /// image/jpeg, image/png or image/webp.
+    pub content_type: String,
+    /// Width, pixels.
+    pub width_px: u32,
+    /// Height, pixels.
+    pub height_px: u32,
+    /// Size, bytes.
+    pub size_bytes: u64,
+}
+
+/// The content hash of some bytes.
+pub fn content_hash(bytes: &[u8]) -> String {
+    hex::encode(Sha256::digest(bytes))
+}
+
+impl Store {
+    /// Stores a checked photo; returns its info (the existing one when the same bytes were stored before).
+    pub async fn put_photo(
+        &self,
+        bytes: &[u8],
+        content_type: &str,
+        width_px: u32,
+        height_px: u32,
+    ) -> Result<PhotoInfo, StoreError> {
+        let hash = content_hash(bytes);
+        sqlx::query(
+            "INSERT INTO photos (hash, content_type, width_px, height_px, size_bytes, bytes, created_ms)
+             VALUES ($1, $2, $3, $4, $5, $6, $7) ON CONFLICT (hash) DO NOTHING",
+        )
+        .bind(&hash)
+        .bind(content_type)
+        .bind(i64::from(width_px))
+        .bind(i64::from(height_px))
+        .bind(bytes.len() as i64)
+        .bind(bytes.to_vec())
+        .bind(now_ms())
+        .execute(self.pool())
+        .await?;
+        Ok(PhotoInfo {
+            hash,
+            content_type: content_type.into(),
+            width_px,
+            height_px,
+            size_bytes: bytes.len() as u64,
+        })
+    }
+
+    /// A stored photo's info, if the hash is known.
+    pub async fn photo_info(&self, hash: &str) -> Result<Option<PhotoInfo>, StoreError> {
+        let row: Option<(String, i64, i64, i64)> = sqlx::query_as(
+            "SELECT content_type, width_px, height_px, size_bytes FROM photos WHERE hash = $1",
+        )
+        .bind(hash)
+        .fetch_optional(self.pool())
+        .await?;
+        Ok(row.map(|(content_type, w, h, n)| PhotoInfo {
+            hash: hash.into(),
+            content_type,
+            width_px: w as u32,
+            height_px: h as u32,
+            size_bytes: n as u64,
+        }))
+    }
+
+    /// A stored photo's bytes and type.
+    pub async fn photo_bytes(&self, hash: &str) -> Result<Option<(String, Vec<u8>)>, StoreError> {
+        Ok(
+            sqlx::query_as("SELECT content_type, bytes FROM photos WHERE hash = $1")
+                .bind(hash)
+                .fetch_optional(self.pool())
+                .await?,
+        )
+    }
+}

@@ -1,0 +1,589 @@
+//! Analyses and the lifecycle of their plans.
+//!
+//! An analysis stores the scene, the exact profile versions and the whole
+//! report (every loop iteration). Its proposed plan starts as a draft:
+//!
+//! ```text
+//! draft -> approved -> queued -> in_progress -> done | failed
+//!       -> rejected            \-> cancelled (cancel, emergency stop)
+//!       -> superseded (a re-run of the same photo or scene made a newer plan)
+//! ```
+//!
+//! Approval and queueing are one transaction whose first statement moves the
+//! plan out of `draft`, so a second approval, an approval of a superseded or
+//! rejected plan, or two caregivers approving at once find nothing to move
+//! and are refused with the plan's actual state.
+
+use super::queue::{QueueError, enqueue_in};
+use super::robots::RobotId;
+use super::{Store, StoreError, alerts, audit, now_ms};
+use mars_core::Report;
+use mars_core::command::Command;
+use mars_core::risk::Level;
+use serde::{Deserialize, Serialize};
+
+/// Where a plan is in its life.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PlanStatus {
+    /// Waiting for a caregiver.
+    Draft,
+    /// A caregiver said no.
+    Rejected,
+    /// A newer plan for the same photo or scene replaced it.
+    Superseded,
+    /// Approved; its commands wait for the robot.
+    Queued,
+    /// The robot has leased a command.
+    InProgress,
+    /// Every command succeeded.
+    Done,
+    /// A command failed or ran out of attempts.
+    Failed,
+    /// Cancelled by a caregiver or an emergency stop.
+    Cancelled,
+}
+
+impl PlanStatus {
+    /// The stored name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            PlanStatus::Draft => "draft",
+            PlanStatus::Rejected => "rejected",
+            PlanStatus::Superseded => "superseded",
+            PlanStatus::Queued => "queued",
+            PlanStatus::InProgress => "in_progress",
+            PlanStatus::Done => "done",
+            PlanStatus::Failed => "failed",
+            PlanStatus::Cancelled => "cancelled",
+        }
+    }
+    fn parse(s: &str) -> Result<Self, StoreError> {
+        Ok(match s {
+            "draft" => PlanStatus::Draft,
+            "rejected" => PlanStatus::Rejected,
+            "superseded" => PlanStatus::Superseded,
+            "queued" | "approved" => PlanStatus::Queued,
+            "in_progress" => PlanStatus::InProgress,
+            "done" => PlanStatus::Done,
+            "failed" => PlanStatus::Failed,
+            "cancelled" => PlanStatus::Cancelled,
+            other => {
+                return Err(StoreError::Corrupt {
+                    what: "plan status",
+                    reason: other.into(),
+                });
+            }
+        })
+    }
+}
+
+/// A plan as stored, with its decision.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PlanRecord {
+    /// `plan-<analysis id>`.
+    pub id: String,
+    /// The analysis that proposed it.
+    pub analysis_id: i64,
+    /// Where it is in its life.
+    pub status: PlanStatus,
+    /// The robot it was approved for.
+    pub robot_id: Option<i64>,
+    /// Who approved, rejected or cancelled it.
+    pub decided_by: Option<String>,
+    /// When, ms since the epoch.
+    pub decided_ms: Option<i64>,
+    /// The caregiver's comment.
+    pub comment: Option<String>,
+    /// The plan that replaced it.
+    pub superseded_by: Option<String>,
+    /// Plain-language guidance for the assisted person.
+    pub guidance: Vec<String>,
+    /// The plan itself (actions with the risks they answer, zones, path).
+    pub plan: mars_core::action::Plan,
+}
+
+/// A stored analysis.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AnalysisRecord {
+    /// Id.
+    pub id: i64,
+    /// When, ms since the epoch.
+    pub created_ms: i64,
+    /// Who ran it.
+    pub created_by: String,
+    /// The analysis this re-runs.
+    pub parent_id: Option<i64>,
+    /// The first analysis of this photo or scene.
+    pub root_id: i64,
+    /// The photo, when it came from one.
+    pub photo_hash: Option<String>,
+    /// The person profile version used.
+    pub profile_version_id: i64,
+    /// The robot profile version used.
+    pub robot_version_id: i64,
+    /// Scene, risks, every iteration, outcome.
+    pub report: Report,
+    /// Its proposed plan, if the loop made one.
+    pub plan: Option<PlanRecord>,
+}
+
+/// A line of the analyses list.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AnalysisSummary {
+    /// Id.
+    pub id: i64,
+    /// When, ms since the epoch.
+    pub created_ms: i64,
+    /// The photo, when it came from one.
+    pub photo_hash: Option<String>,
+    /// Its plan's id and status.
+    pub plan: Option<(String, PlanStatus)>,
+}
+
+/// What to store for a new analysis.
+#[derive(Debug)]
+pub struct NewAnalysis<'a> {
+    /// Who ran it (audit actor).
+    pub created_by: &'a str,
+    /// The analysis it re-runs.
+    pub parent_id: Option<i64>,
+    /// The photo.
+    pub photo_hash: Option<&'a str>,
+    /// Person profile version.
+    pub profile_version_id: i64,
+    /// Robot profile version.
+    pub robot_version_id: i64,
+    /// The loop's report.
+    pub report: &'a Report,
+}
+
+/// A plan decision that cannot be made.
+#[derive(Debug, thiserror::Error)]
+pub enum PlanError {
+    /// No such plan or analysis.
+    #[error("{0} not found")]
+    NotFound(String),
+    /// The plan is not a draft any more.
+    #[error("plan {id} is {status}{}, so it cannot be {verb}", by.as_ref().map(|b| format!(" (by {b})")).unwrap_or_default())]
+    NotDraft {
+        /// The plan.
+        id: String,
+        /// Its state.
+        status: &'static str,
+        /// Who decided, or which plan superseded it.
+        by: Option<String>,
+        /// approved or rejected.
+        verb: &'static str,
+    },
+    /// Not queued or running, so nothing to cancel.
+    #[error("plan {id} is {status}: only a queued or running plan can be cancelled")]
+    NotRunning {
+        /// The plan.
+        id: String,
+        /// Its state.
+        status: &'static str,
+    },
+    /// The robot cannot take it.
+    #[error("{0}")]
+    Robot(String),
+    /// The request is incomplete.
+    #[error("{0}")]
+    Invalid(String),
+    /// The queue refused.
+    #[error(transparent)]
+    Queue(#[from] QueueError),
+    /// Storage failed.
+    #[error(transparent)]
+    Store(#[from] StoreError),
+}
+
+impl From<sqlx::Error> for PlanError {
+    fn from(e: sqlx::Error) -> Self {
+        PlanError::Store(StoreError::Db(e))
+    }
+}
+
+fn corrupt(what: &'static str) -> impl Fn(serde_json::Error) -> StoreError {
+    move |e| StoreError::Corrupt {
+        what,
+        reason: e.to_string(),
+    }
+}
+
+type PlanRow = (
+    String,
+    i64,
+    String,
+    String,
+    String,
+    Option<i64>,
+    Option<String>,
+    Option<i64>,
+    Option<String>,
+    Option<String>,
+);
+
+const PLAN_SELECT: &str = "SELECT id, analysis_id, status, body, guidance, robot_id, decided_by, decided_ms, comment, superseded_by FROM plans";
+
+fn plan_from_row(r: PlanRow) -> Result<PlanRecord, StoreError> {
+    Ok(PlanRecord {
+        id: r.0,
+        analysis_id: r.1,
+        status: PlanStatus::parse(&r.2)?,
+        plan: serde_json::from_str(&r.3).map_err(corrupt("plan"))?,
+        guidance: serde_json::from_str(&r.4).map_err(corrupt("guidance"))?,
+        robot_id: r.5,
+        decided_by: r.6,
+        decided_ms: r.7,
+        comment: r.8,
+        superseded_by: r.9,
+    })
+}
+
+/// The id of an analysis's plan.
+pub fn plan_id(analysis_id: i64) -> String {
+    format!("plan-{analysis_id}")
+}
+
+impl Store {
+    /// Stores an analysis with its draft plan; a High risk raises an alert;
+    /// drafts of earlier analyses of the same photo or scene become superseded.
+    pub async fn create_analysis(&self, a: &NewAnalysis<'_>) -> Result<AnalysisRecord, PlanError> {
+        let now = now_ms();
+        let scene = serde_json::to_string(&a.report.scene).map_err(corrupt("scene"))?;
+        let report = serde_json::to_string(a.report).map_err(corrupt("report"))?;
+        let mut tx = self.pool().begin().await?;
+        let (id,): (i64,) = sqlx::query_as(
+            "INSERT INTO analyses (created_ms, created_by, parent_id, photo_hash, profile_version_id, robot_version_id, scene, report)
+             VALUES ($1, $2, $3, $4, $5, $6, $7, $8) RETURNING id",
+        )
+        .bind(now)
+        .bind(a.created_by)
+        .bind(a.parent_id)
+        .bind(a.photo_hash)
+        .bind(a.profile_version_id)
+        .bind(a.robot_version_id)
+        .bind(scene)
+        .bind(report)
+        .fetch_one(&mut *tx)
+        .await?;
+        let root = match a.parent_id {
+            Some(p) => {
+                let row: Option<(Option<i64>,)> =
+                    sqlx::query_as("SELECT root_id FROM analyses WHERE id = $1")
+                        .bind(p)
+                        .fetch_optional(&mut *tx)
+                        .await?;
+                row.ok_or_else(|| PlanError::NotFound(format!("analysis {p}")))?
+                    .0
+                    .unwrap_or(p)
+            }
+            None => id,
+        };
+        sqlx::query("UPDATE analyses SET root_id = $1 WHERE id = $2")
+            .bind(root)
+            .bind(id)
+            .execute(&mut *tx)
+            .await?;
+        let pid = plan_id(id);
+        if let Some(it) = a.report.proposed() {
+            sqlx::query(
+                "UPDATE plans SET status = 'superseded', superseded_by = $1, updated_ms = $2
+                 WHERE status = 'draft' AND analysis_id IN (SELECT id FROM analyses WHERE root_id = $3 AND id <> $4)",
+            )
+            .bind(&pid)
+            .bind(now)
+            .bind(root)
+            .bind(id)
+            .execute(&mut *tx)
+            .await?;
+            sqlx::query(
+                "INSERT INTO plans (id, analysis_id, status, body, guidance, updated_ms) VALUES ($1, $2, 'draft', $3, $4, $5)",
+            )
+            .bind(&pid)
+            .bind(id)
+            .bind(serde_json::to_string(&it.plan).map_err(corrupt("plan"))?)
+            .bind(serde_json::to_string(&it.plan.guidance).map_err(corrupt("guidance"))?)
+            .bind(now)
+            .execute(&mut *tx)
+            .await?;
+        }
+        for r in a.report.risks.iter().flat_map(|r| &r.risks) {
+            if r.level == Level::High {
+                alerts::insert(
+                    &mut tx,
+                    "high",
+                    &format!("analysis:{id}"),
+                    &format!("High risk {}: {}", r.id, r.description),
+                )
+                .await?;
+            }
+        }
+        audit(
+            &mut *tx,
+            a.created_by,
+            "analyze",
+            &format!("analysis:{id}"),
+            &format!(
+                "profile_version {} robot_version {}",
+                a.profile_version_id, a.robot_version_id
+            ),
+        )
+        .await?;
+        tx.commit().await?;
+        self.analysis(id).await
+    }
+
+    /// One analysis with its plan.
+    pub async fn analysis(&self, id: i64) -> Result<AnalysisRecord, PlanError> {
+        type Row = (i64, String, Option<i64>, Option<i64>, Option<String>, i64, i64, String);
+        let row: Option<Row> = sqlx::query_as(
+            "SELECT created_ms, created_by, parent_id, root_id, photo_hash, profile_version_id, robot_version_id, report
+             FROM analyses WHERE id = $1",
+        )
+        .bind(id)
+        .fetch_optional(self.pool())
+        .await?;
+        let r = row.ok_or_else(|| PlanError::NotFound(format!("analysis {id}")))?;
+        let report: Report = serde_json::from_str(&r.7).map_err(corrupt("report"))?;
+        let plan = self.plan_opt(&plan_id(id)).await?;
+        Ok(AnalysisRecord {
+            id,
+            created_ms: r.0,
+            created_by: r.1,
+            parent_id: r.2,
+            root_id: r.3.unwrap_or(id),
+            photo_hash: r.4,
+            profile_version_id: r.5,
+            robot_version_id: r.6,
+            report,
+            plan,
+        })
+    }
+
+    /// The newest analyses first.
+    pub async fn analyses(&self, limit: i64) -> Result<Vec<AnalysisSummary>, PlanError> {
+        let rows: Vec<(i64, i64, Option<String>, Option<String>, Option<String>)> = sqlx::query_as(
+            "SELECT a.id, a.created_ms, a.photo_hash, p.id, p.status FROM analyses a
+             LEFT JOIN plans p ON p.analysis_id = a.id ORDER BY a.id DESC LIMIT $1",
+        )
+        .bind(limit)
+        .fetch_all(self.pool())
+        .await?;
+        rows.into_iter()
+            .map(|(id, created_ms, photo_hash, pid, st)| {
+                let plan = match (pid, st) {
+                    (Some(p), Some(s)) => Some((p, PlanStatus::parse(&s)?)),
+                    _ => None,
+                };
+                Ok(AnalysisSummary {
+                    id,
+                    created_ms,
+                    photo_hash,
+                    plan,
+                })
+            })
+            .collect()
+    }
+
+    async fn plan_opt(&self, id: &str) -> Result<Option<PlanRecord>, PlanError> {
+        let row: Option<PlanRow> = sqlx::query_as(&format!("{PLAN_SELECT} WHERE id = $1"))
+            .bind(id)
+            .fetch_optional(self.pool())
+            .await?;
+        Ok(row.map(plan_from_row).transpose()?)
+    }
+
+    /// One plan.
+    pub async fn plan(&self, id: &str) -> Result<PlanRecord, PlanError> {
+        self.plan_opt(id)
+            .await?
+            .ok_or_else(|| PlanError::NotFound(format!("plan {id}")))
+    }
+
+    /// Why a plan could not leave `draft`, read inside the deciding transaction.
+    async fn not_draft(
+        tx: &mut sqlx::Transaction<'_, sqlx::Any>,
+        id: &str,
+        verb: &'static str,
+    ) -> PlanError {
+        let row: Result<Option<(String, Option<String>, Option<String>)>, _> =
+            sqlx::query_as("SELECT status, decided_by, superseded_by FROM plans WHERE id = $1")
+                .bind(id)
+                .fetch_optional(&mut **tx)
+                .await;
+        match row {
+            Err(e) => e.into(),
+            Ok(None) => PlanError::NotFound(format!("plan {id}")),
+            Ok(Some((status, decided_by, superseded_by))) => match PlanStatus::parse(&status) {
+                Err(e) => e.into(),
+                Ok(s) => PlanError::NotDraft {
+                    id: id.into(),
+                    status: match s {
+                        PlanStatus::Queued | PlanStatus::InProgress | PlanStatus::Done => {
+                            "already approved"
+                        }
+                        other => other.as_str(),
+                    },
+                    by: superseded_by.or(decided_by),
+                    verb,
+                },
+            },
+        }
+    }
+
+    /// Approves a draft plan for a robot and queues its commands, in one transaction.
+    pub async fn approve(
+        &self,
+        id: &str,
+        robot: RobotId,
+        comment: Option<&str>,
+        actor: &str,
+        max_attempts: u32,
+    ) -> Result<PlanRecord, PlanError> {
+        let record = self.plan(id).await?;
+        let analysis = self.analysis(record.analysis_id).await?;
+        let start = analysis
+            .report
+            .scene
+            .robot
+            .map_or(mars_core::geometry::FloorPoint::new(0.0, 0.0), |r| r.position_m);
+        let stamp_s = now_ms() as f64 / 1000.0;
+        let commands: Vec<Command> = mars_core::command::commands_from_plan(
+            &record.plan,
+            &analysis.report.scene,
+            start,
+            stamp_s,
+        );
+        let robot_profile_of_plan: Option<(i64,)> =
+            sqlx::query_as("SELECT profile_id FROM profile_versions WHERE id = $1")
+                .bind(analysis.robot_version_id)
+                .fetch_optional(self.pool())
+                .await?;
+        let now = now_ms();
+        let mut tx = self.pool().begin().await?;
+        let moved = sqlx::query(
+            "UPDATE plans SET status = 'queued', robot_id = $1, decided_by = $2, decided_ms = $3, comment = $4, updated_ms = $3
+             WHERE id = $5 AND status = 'draft'",
+        )
+        .bind(robot.0)
+        .bind(actor)
+        .bind(now)
+        .bind(comment)
+        .bind(id)
+        .execute(&mut *tx)
+        .await?;
+        if moved.rows_affected() == 0 {
+            return Err(Self::not_draft(&mut tx, id, "approved").await);
+        }
+        let robot_row: Option<(String, Option<i64>, Option<i64>)> =
+            sqlx::query_as("SELECT name, profile_id, stopped_ms FROM robots WHERE id = $1")
+                .bind(robot.0)
+                .fetch_optional(&mut *tx)
+                .await?;
+        let Some((name, profile, stopped)) = robot_row else {
+            return Err(PlanError::NotFound(format!("robot {}", robot.0)));
+        };
+        if stopped.is_some() {
+            return Err(PlanError::Robot(format!(
+                "robot {} ({name}) is under an emergency stop: resume it first",
+                robot.0
+            )));
+        }
+        if let (Some(want), Some((made_for,))) = (profile, robot_profile_of_plan)
+            && want != made_for
+        {
+            return Err(PlanError::Robot(format!(
+                "plan {id} was made for robot profile {made_for}, but robot {} ({name}) has profile {want}: re-run the analysis with its profile",
+                robot.0
+            )));
+        }
+        enqueue_in(&mut tx, id, robot, &commands, max_attempts).await?;
+        if commands.is_empty() {
+            sqlx::query("UPDATE plans SET status = 'done' WHERE id = $1")
+                .bind(id)
+                .execute(&mut *tx)
+                .await?;
+        }
+        audit(
+            &mut *tx,
+            actor,
+            "approve",
+            &format!("plan:{id}"),
+            &format!(
+                "robot:{}; {} commands; comment: {}",
+                robot.0,
+                commands.len(),
+                comment.unwrap_or("")
+            ),
+        )
+        .await?;
+        tx.commit().await?;
+        tracing::info!(plan = id, robot = robot.0, by = actor, "plan approved");
+        self.plan(id).await
+    }
+
+    /// Rejects a draft plan; nothing reaches a robot.
+    pub async fn reject(&self, id: &str, comment: &str, actor: &str) -> Result<PlanRecord, PlanError> {
+        if comment.trim().is_empty() {
+            return Err(PlanError::Invalid("a rejection needs a comment saying why".into()));
+        }
+        let now = now_ms();
+        let mut tx = self.pool().begin().await?;
+        let moved = sqlx::query(
+            "UPDATE plans SET status = 'rejected', decided_by = $1, decided_ms = $2, comment = $3, updated_ms = $2
+             WHERE id = $4 AND status = 'draft'",
+        )
+        .bind(actor)
+        .bind(now)
+        .bind(comment)
+        .bind(id)
+        .execute(&mut *tx)
+        .await?;
+        if moved.rows_affected() == 0 {
+            return Err(Self::not_draft(&mut tx, id, "rejected").await);
+        }
+        audit(&mut *tx, actor, "reject", &format!("plan:{id}"), comment).await?;
+        tx.commit().await?;
+        self.plan(id).await
+    }
+
+    /// Cancels a queued or running plan: its waiting and leased commands are
+    /// cancelled (the robot's next heartbeat or ack is refused and says so).
+    pub async fn cancel_plan(&self, id: &str, actor: &str) -> Result<PlanRecord, PlanError> {
+        let now = now_ms();
+        let mut tx = self.pool().begin().await?;
+        let moved = sqlx::query(
+            "UPDATE plans SET status = 'cancelled', updated_ms = $1 WHERE id = $2 AND status IN ('queued', 'in_progress')",
+        )
+        .bind(now)
+        .bind(id)
+        .execute(&mut *tx)
+        .await?;
+        if moved.rows_affected() == 0 {
+            let row: Option<(String,)> = sqlx::query_as("SELECT status FROM plans WHERE id = $1")
+                .bind(id)
+                .fetch_optional(&mut *tx)
+                .await?;
+            return Err(match row {
+                None => PlanError::NotFound(format!("plan {id}")),
+                Some((s,)) => PlanError::NotRunning {
+                    id: id.into(),
+                    status: PlanStatus::parse(&s)?.as_str(),
+                },
+            });
+        }
+        sqlx::query(
+            "UPDATE commands SET status = 'cancelled', result = $1, updated_ms = $2 WHERE plan_id = $3 AND status IN ('queued', 'leased')",
+        )
+        .bind(format!("cancelled by {actor}"))
+        .bind(now)
+        .bind(id)
+        .execute(&mut *tx)
+        .await?;
+        audit(&mut *tx, actor, "cancel", &format!("plan:{id}"), "").await?;
+        tx.commit().await?;
+        self.plan(id).await
+    }
+}

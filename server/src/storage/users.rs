@@ -1,0 +1,345 @@
+//! Caregiver accounts and their sessions. Passwords are stored as argon2id
+//! hashes (PHC strings with their salt); session tokens are 256 random bits
+//! stored as SHA-256, each with its own CSRF token. Failed logins are
+//! counted per user name in the database, so throttling holds across
+//! server instances.
+
+use super::{Store, StoreError, audit, now_ms};
+use argon2::password_hash::{PasswordHash, PasswordHasher, PasswordVerifier, SaltString};
+use argon2::Argon2;
+use rand::RngCore;
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+use std::fmt;
+
+/// What a user may do.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Role {
+    /// Runs analyses, approves or rejects plans, tunes profiles, stops robots.
+    Caregiver,
+    /// Manages accounts and robots.
+    Admin,
+}
+
+impl Role {
+    fn as_str(self) -> &'static str {
+        match self {
+            Role::Caregiver => "caregiver",
+            Role::Admin => "admin",
+        }
+    }
+    fn parse(s: &str) -> Option<Role> {
+        match s {
+            "caregiver" => Some(Role::Caregiver),
+            "admin" => Some(Role::Admin),
+            _ => None,
+        }
+    }
+}
+
+/// A signed-in user.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+pub struct User {
+    /// Account id.
+    pub id: i64,
+    /// Login name.
+    pub username: String,
+    /// Roles held.
+    pub roles: Vec<Role>,
+}
+
+impl User {
+    /// Whether the user holds `role`.
+    pub fn has(&self, role: Role) -> bool {
+        self.roles.contains(&role)
+    }
+    /// The actor name written to the audit log.
+    pub fn actor(&self) -> String {
+        format!("user:{}", self.username)
+    }
+}
+
+/// A new session: the cookie value (shown once) and its CSRF token.
+pub struct NewSession {
+    /// The secret for the session cookie.
+    pub token: String,
+    /// Sent back in `X-CSRF-Token` on every state-changing request.
+    pub csrf: String,
+    /// When it ends, ms since the epoch.
+    pub expires_ms: i64,
+}
+
+impl fmt::Debug for NewSession {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("NewSession(<redacted>)")
+    }
+}
+
+/// Why a login or account change was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum AccountError {
+    /// Wrong user name or password (which of the two is not said).
+    #[error("wrong user name or password")]
+    BadCredentials,
+    /// Too many failures lately.
+    #[error("too many failed logins for this user; try again in {retry_after_s} s")]
+    Throttled {
+        /// Seconds until the next try is accepted.
+        retry_after_s: i64,
+    },
+    /// The name is taken.
+    #[error("user {0:?} exists already")]
+    Exists(String),
+    /// The request is unacceptable.
+    #[error("{0}")]
+    Invalid(String),
+    /// Storage failed.
+    #[error(transparent)]
+    Store(#[from] StoreError),
+}
+
+impl From<sqlx::Error> for AccountError {
+    fn from(e: sqlx::Error) -> Self {
+        AccountError::Store(StoreError::Db(e))
+    }
+}
+
+/// Failed logins of one user within [`THROTTLE_WINDOW_MS`] before refusing.
+pub const MAX_FAILURES: i64 = 5;
+/// The window failed logins are counted in, milliseconds (15 minutes).
+pub const THROTTLE_WINDOW_MS: i64 = 15 * 60 * 1000;
+/// How long a session lasts, milliseconds (12 hours).
+pub const SESSION_MS: i64 = 12 * 60 * 60 * 1000;
+/// Shortest password accepted, characters.
+pub const MIN_PASSWORD_CHARS: usize = 10;
+
+fn random_hex(n: usize) -> String {
+    let mut b = vec![0u8; n];
+    rand::rng().fill_bytes(&mut b);
+    hex::encode(b)
+}
+
+fn sha256(s: &str) -> String {
+    hex::encode(Sha256::digest(s.as_bytes()))
+}
+
+/// The argon2id hash (PHC string) of a password.
+pub fn hash_password(password: &str) -> Result<String, AccountError> {
+    let mut salt = [0u8; 16];
+    rand::rng().fill_bytes(&mut salt);
+    let salt = SaltString::encode_b64(&salt).map_err(|e| AccountError::Invalid(e.to_string()))?;
+    Argon2::default()
+        .hash_password(password.as_bytes(), &salt)
+        .map(|h| h.to_string())
+        .map_err(|e| AccountError::Invalid(e.to_string()))
+}
+
+fn verify(password: &str, phc: &str) -> bool {
+    PasswordHash::new(phc)
+        .is_ok_and(|h| Argon2::default().verify_password(password.as_bytes(), &h).is_ok())
+}
+
+/// A hash of a password nobody has, verified when the user does not exist so
+/// that a wrong name costs as much time as a wrong password.
+fn decoy() -> &'static str {
+    static DECOY: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    DECOY.get_or_init(|| hash_password(&random_hex(16)).unwrap_or_default())
+}
+
+fn check_new(username: &str, password: &str) -> Result<(), AccountError> {
+    let ok_name = !username.is_empty()
+        && username.len() <= 64
+        && username
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || "._-@".contains(c));
+    if !ok_name {
+        return Err(AccountError::Invalid(
+            "a user name is 1-64 letters, digits or . _ - @".into(),
+        ));
+    }
+    if password.chars().count() < MIN_PASSWORD_CHARS {
+        return Err(AccountError::Invalid(format!(
+            "a password needs at least {MIN_PASSWORD_CHARS} characters"
+        )));
+    }
+    Ok(())
+}
+
+fn roles_text(roles: &[Role]) -> String {
+    roles.iter().map(|r| r.as_str()).collect::<Vec<_>>().join(",")
+}
+
+fn parse_roles(s: &str) -> Vec<Role> {
+    s.split(',').filter_map(Role::parse).collect()
+}
+
+impl Store {
+    /// Creates an account. `actor` is who did it, for the audit log.
+    pub async fn create_user(
+        &self,
+        username: &str,
+        password: &str,
+        roles: &[Role],
+        actor: &str,
+    ) -> Result<User, AccountError> {
+        check_new(username, password)?;
+        if roles.is_empty() {
+            return Err(AccountError::Invalid("a user needs at least one role".into()));
+        }
+        let phc = hash_password(password)?;
+        let mut tx = self.pool().begin().await?;
+        let inserted: Result<(i64,), sqlx::Error> = sqlx::query_as(
+            "INSERT INTO users (username, password_hash, roles, created_ms) VALUES ($1, $2, $3, $4) RETURNING id",
+        )
+        .bind(username)
+        .bind(&phc)
+        .bind(roles_text(roles))
+        .bind(now_ms())
+        .fetch_one(&mut *tx)
+        .await;
+        let (id,) = match inserted {
+            Err(sqlx::Error::Database(d)) if d.is_unique_violation() => {
+                return Err(AccountError::Exists(username.into()));
+            }
+            other => other?,
+        };
+        audit(
+            &mut *tx,
+            actor,
+            "create_user",
+            &format!("user:{username}"),
+            &roles_text(roles),
+        )
+        .await?;
+        tx.commit().await?;
+        Ok(User {
+            id,
+            username: username.into(),
+            roles: roles.to_vec(),
+        })
+    }
+
+    /// How many accounts exist.
+    pub async fn user_count(&self) -> Result<i64, StoreError> {
+        let (n,): (i64,) = sqlx::query_as("SELECT COUNT(*) FROM users")
+            .fetch_one(self.pool())
+            .await?;
+        Ok(n)
+    }
+
+    /// Checks a password and opens a session. Refuses while the user has
+    /// [`MAX_FAILURES`] failures within [`THROTTLE_WINDOW_MS`], without
+    /// checking the password (so guessing gains nothing). Every outcome is audited.
+    pub async fn login(
+        &self,
+        username: &str,
+        password: &str,
+    ) -> Result<(User, NewSession), AccountError> {
+        let now = now_ms();
+        let since = now - THROTTLE_WINDOW_MS;
+        let failures: Vec<(i64,)> = sqlx::query_as(
+            "SELECT at_ms FROM login_failures WHERE username = $1 AND at_ms > $2 ORDER BY at_ms",
+        )
+        .bind(username)
+        .bind(since)
+        .fetch_all(self.pool())
+        .await?;
+        if failures.len() as i64 >= MAX_FAILURES {
+            let oldest = failures.first().map_or(now, |(t,)| *t);
+            let retry_after_s = ((oldest + THROTTLE_WINDOW_MS - now) / 1000).max(1);
+            self.audit(&format!("user:{username}"), "login_throttled", "session", "")
+                .await?;
+            return Err(AccountError::Throttled { retry_after_s });
+        }
+        let row: Option<(i64, String, String)> =
+            sqlx::query_as("SELECT id, password_hash, roles FROM users WHERE username = $1")
+                .bind(username)
+                .fetch_optional(self.pool())
+                .await?;
+        let pass = password.to_owned();
+        let phc = row.as_ref().map_or_else(|| decoy().to_owned(), |r| r.1.clone());
+        // argon2 takes tens of milliseconds of CPU: off the async threads.
+        let ok = tokio::task::spawn_blocking(move || verify(&pass, &phc))
+            .await
+            .unwrap_or(false);
+        let Some((id, _, roles)) = row.filter(|_| ok) else {
+            let mut tx = self.pool().begin().await?;
+            sqlx::query("INSERT INTO login_failures (username, at_ms) VALUES ($1, $2)")
+                .bind(username)
+                .bind(now)
+                .execute(&mut *tx)
+                .await?;
+            audit(&mut *tx, &format!("user:{username}"), "login_failed", "session", "").await?;
+            tx.commit().await?;
+            return Err(AccountError::BadCredentials);
+        };
+        let session = NewSession {
+            token: random_hex(32),
+            csrf: random_hex(32),
+            expires_ms: now + SESSION_MS,
+        };
+        let mut tx = self.pool().begin().await?;
+        sqlx::query("DELETE FROM login_failures WHERE username = $1")
+            .bind(username)
+            .execute(&mut *tx)
+            .await?;
+        sqlx::query("DELETE FROM sessions WHERE expires_ms < $1")
+            .bind(now)
+            .execute(&mut *tx)
+            .await?;
+        sqlx::query(
+            "INSERT INTO sessions (token_hash, user_id, csrf, expires_ms) VALUES ($1, $2, $3, $4)",
+        )
+        .bind(sha256(&session.token))
+        .bind(id)
+        .bind(&session.csrf)
+        .bind(session.expires_ms)
+        .execute(&mut *tx)
+        .await?;
+        audit(&mut *tx, &format!("user:{username}"), "login", "session", "").await?;
+        tx.commit().await?;
+        Ok((
+            User {
+                id,
+                username: username.into(),
+                roles: parse_roles(&roles),
+            },
+            session,
+        ))
+    }
+
+    /// The user and CSRF token of a live session.
+    pub async fn session(&self, token: &str) -> Result<Option<(User, String)>, StoreError> {
+        let row: Option<(i64, String, String, String)> = sqlx::query_as(
+            "SELECT u.id, u.username, u.roles, s.csrf FROM sessions s JOIN users u ON u.id = s.user_id
+             WHERE s.token_hash = $1 AND s.expires_ms > $2",
+        )
+        .bind(sha256(token))
+        .bind(now_ms())
+        .fetch_optional(self.pool())
+        .await?;
+        Ok(row.map(|(id, username, roles, csrf)| {
+            (
+                User {
+                    id,
+                    username,
+                    roles: parse_roles(&roles),
+                },
+                csrf,
+            )
+        }))
+    }
+
+    /// Ends a session.
+    pub async fn logout(&self, token: &str, user: &User) -> Result<(), StoreError> {
+        let mut tx = self.pool().begin().await?;
+        sqlx::query("DELETE FROM sessions WHERE token_hash = $1")
+            .bind(sha256(token))
+            .execute(&mut *tx)
+            .await?;
+        audit(&mut *tx, &user.actor(), "logout", "session", "").await?;
+        tx.commit().await?;
+        Ok(())
+    }
+}
