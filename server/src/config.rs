@@ -93,10 +93,7 @@ pub fn resolve(cli: &FileConfig, file: &FileConfig) -> ServeConfig {
             .unwrap_or_else(|| DEFAULT_LISTEN.into()),
         lease_s: cli.lease_s.or(file.lease_s).unwrap_or(30).max(1),
         max_attempts: cli.max_attempts.or(file.max_attempts).unwrap_or(3).max(1),
-        secure_cookies: cli
-            .secure_cookies
-            .or(file.secure_cookies)
-            .unwrap_or(true),
+        secure_cookies: cli.secure_cookies.or(file.secure_cookies).unwrap_or(true),
         models: cli
             .models
             .clone()

@@ -5,8 +5,8 @@
 use crate::cli::{AddRobotArgs, CreateAdminArgs, ServeArgs};
 use crate::config::{FileConfig, ServeConfig};
 use crate::http::{AppState, Settings, SharedPerception, router};
-use crate::storage::users::Role;
 use crate::storage::Store;
+use crate::storage::users::Role;
 use anyhow::Context;
 use std::process::ExitCode;
 
@@ -49,7 +49,9 @@ pub fn config(a: &ServeArgs) -> anyhow::Result<ServeConfig> {
 fn perception(dir: &std::path::Path) -> (Option<SharedPerception>, String) {
     match crate::perception::Perception::load(dir) {
         Ok(p) => (
-            Some(SharedPerception(std::sync::Arc::new(std::sync::Mutex::new(p)))),
+            Some(SharedPerception(std::sync::Arc::new(
+                std::sync::Mutex::new(p),
+            ))),
             format!("models from {}", dir.display()),
         ),
         Err(e) => {
@@ -103,7 +105,10 @@ pub fn create_admin(a: &CreateAdminArgs) -> anyhow::Result<ExitCode> {
     let password = match std::env::var("MARS_ADMIN_PASSWORD") {
         Ok(p) => p,
         Err(_) => {
-            eprintln!("mars: password for {} (one line, at least 10 characters):", a.username);
+            eprintln!(
+                "mars: password for {} (one line, at least 10 characters):",
+                a.username
+            );
             let mut line = String::new();
             std::io::stdin()
                 .read_line(&mut line)

@@ -10,6 +10,9 @@ use mars_server::storage::robots::Token;
 use std::collections::HashSet;
 use std::time::Duration;
 
+mod common;
+use common::{rand_suffix, stores, stores_with_urls};
+
 fn commands(n: u32) -> Vec<Command> {
     (0..n)
         .map(|seq| Command {
@@ -25,68 +28,6 @@ fn commands(n: u32) -> Vec<Command> {
             answers: vec!["safety:x".into()],
         })
         .collect()
-}
-
-/// Fresh stores: a SQLite file, and a new PostgreSQL database when reachable.
-async fn stores() -> Vec<(String, Store)> {
-    stores_with_urls()
-        .await
-        .into_iter()
-        .map(|(n, _, s)| (n, s))
-        .collect()
-}
-
-/// Like [`stores`], with each store's URL so a second instance can connect.
-async fn stores_with_urls() -> Vec<(String, String, Store)> {
-    let n = rand_suffix();
-    let file = std::env::temp_dir().join(format!("mars-queue-{n}.db"));
-    let sqlite = format!("sqlite://{}", file.display());
-    let mut out = vec![(
-        "sqlite".to_string(),
-        sqlite.clone(),
-        Store::connect(&sqlite).await.expect("sqlite"),
-    )];
-    let admin = std::env::var("MARS_TEST_POSTGRES")
-        .unwrap_or_else(|_| "postgres://mars:mars@localhost/mars_test".into());
-    match Store::connect(&admin).await {
-        Ok(a) => {
-            let db = format!("marsq{n}");
-            sqlx::query(&format!("CREATE DATABASE {db}"))
-                .execute(a.pool())
-                .await
-                .expect("create test database");
-            let url = match admin.rfind('/') {
-                Some(i) => format!("{}/{db}", &admin[..i]),
-                None => panic!("bad postgres url"),
-            };
-            out.push((
-                "postgres".to_string(),
-                url.clone(),
-                Store::connect(&url).await.expect("postgres"),
-            ));
-        }
-        Err(e) => {
-            assert!(
-                std::env::var("MARS_REQUIRE_POSTGRES").as_deref() != Ok("1"),
-                "PostgreSQL unreachable at {admin}: {e}"
-            );
-            eprintln!("SKIPPED PostgreSQL: unreachable at {admin} ({e})");
-        }
-    }
-    out
-}
-
-fn rand_suffix() -> String {
-    use std::sync::atomic::{AtomicU32, Ordering};
-    static N: AtomicU32 = AtomicU32::new(0);
-    format!(
-        "{}_{}_{}",
-        std::process::id(),
-        N.fetch_add(1, Ordering::SeqCst),
-        std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0, |d| d.subsec_nanos())
-    )
 }
 
 #[tokio::test]

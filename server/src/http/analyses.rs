@@ -55,7 +55,13 @@ async fn upload(
         .headers()
         .get(header::CONTENT_TYPE)
         .and_then(|v| v.to_str().ok())
-        .map(|v| v.split(';').next().unwrap_or("").trim().to_ascii_lowercase())
+        .map(|v| {
+            v.split(';')
+                .next()
+                .unwrap_or("")
+                .trim()
+                .to_ascii_lowercase()
+        })
         .unwrap_or_default();
     if !matches!(declared.as_str(), "image/jpeg" | "image/png" | "image/webp") {
         return Err(AppError::UnsupportedType(format!(
@@ -91,7 +97,10 @@ async fn photo(
     Ok((
         [
             (header::CONTENT_TYPE, mime),
-            (header::CACHE_CONTROL, "private, max-age=31536000, immutable".into()),
+            (
+                header::CACHE_CONTROL,
+                "private, max-age=31536000, immutable".into(),
+            ),
         ],
         bytes,
     )
@@ -228,7 +237,13 @@ async fn create(
         )));
     }
     let person = profile_of(&state, req.profile_id, ProfileKind::Person, "default").await?;
-    let robot = profile_of(&state, req.robot_profile_id, ProfileKind::Robot, "assistant").await?;
+    let robot = profile_of(
+        &state,
+        req.robot_profile_id,
+        ProfileKind::Robot,
+        "assistant",
+    )
+    .await?;
     let report = run(&state, req.photo.as_deref(), scene, &person, &robot).await?;
     let record = state
         .store
@@ -270,7 +285,14 @@ async fn rerun(
     .await?;
     // The scene perceived before is reused: the same photo gives the same
     // scene, and a re-run only changes what is judged, not what was seen.
-    let report = run(&state, None, Some(old.report.scene.clone()), &person, &robot).await?;
+    let report = run(
+        &state,
+        None,
+        Some(old.report.scene.clone()),
+        &person,
+        &robot,
+    )
+    .await?;
     let record = state
         .store
         .create_analysis(&NewAnalysis {

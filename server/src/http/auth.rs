@@ -86,11 +86,10 @@ impl FromRequestParts<AppState> for SignedIn {
         let token = session_token(&parts.headers)
             .ok_or_else(|| AppError::Unauthorized("sign in first".into()))?
             .to_owned();
-        let (user, csrf) = state
-            .store
-            .session(&token)
-            .await?
-            .ok_or_else(|| AppError::Unauthorized("the session has ended: sign in again".into()))?;
+        let (user, csrf) =
+            state.store.session(&token).await?.ok_or_else(|| {
+                AppError::Unauthorized("the session has ended: sign in again".into())
+            })?;
         let changes_state = !matches!(parts.method, Method::GET | Method::HEAD | Method::OPTIONS);
         if changes_state {
             let sent = parts

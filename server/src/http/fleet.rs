@@ -61,7 +61,9 @@ async fn register(
     let admin = who.require(Role::Admin, "registering a robot")?;
     let name = req.name.trim();
     if name.is_empty() || name.len() > 100 {
-        return Err(AppError::Unprocessable("a robot name is 1-100 characters".into()));
+        return Err(AppError::Unprocessable(
+            "a robot name is 1-100 characters".into(),
+        ));
     }
     if let Some(p) = req.profile_id
         && state.store.latest_profile(p).await?.kind != ProfileKind::Robot
@@ -71,7 +73,9 @@ async fn register(
         )));
     }
     if state.store.robots().await?.iter().any(|r| r.name == name) {
-        return Err(AppError::Conflict(format!("a robot named {name:?} exists already")));
+        return Err(AppError::Conflict(format!(
+            "a robot named {name:?} exists already"
+        )));
     }
     let (id, token) = state
         .store
@@ -92,7 +96,11 @@ async fn stop(
     who: SignedIn,
     ApiPath(id): ApiPath<i64>,
 ) -> Result<Json<serde_json::Value>, AppError> {
-    if !state.store.emergency_stop(RobotId(id), &who.user.actor()).await? {
+    if !state
+        .store
+        .emergency_stop(RobotId(id), &who.user.actor())
+        .await?
+    {
         return Err(AppError::NotFound(format!("robot {id} not found")));
     }
     Ok(Json(serde_json::json!({ "stopped": id })))

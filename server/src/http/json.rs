@@ -58,7 +58,9 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for ApiJson<T> {
                     format!(" at {path}")
                 };
                 if inner.is_data() {
-                    Err(AppError::Unprocessable(format!("invalid request{at}: {inner}")))
+                    Err(AppError::Unprocessable(format!(
+                        "invalid request{at}: {inner}"
+                    )))
                 } else {
                     Err(AppError::BadRequest(format!("malformed JSON: {inner}")))
                 }

@@ -109,10 +109,7 @@ pub fn router(state: AppState) -> Router {
         .layer(DefaultBodyLimit::disable())
         .layer(limit(MAX_ROBOT_BODY_BYTES));
     Router::new()
-        .nest(
-            "/api/v1",
-            caregiver.merge(photos).nest("/robot", robot),
-        )
+        .nest("/api/v1", caregiver.merge(photos).nest("/robot", robot))
         .fallback(|| async {
             error::AppError::NotFound("no such endpoint: see /api/v1/openapi.json".into())
         })

@@ -6,9 +6,9 @@ use super::AppState;
 use super::auth::SignedIn;
 use super::error::AppError;
 use super::json::ApiJson;
+use super::json::ApiPath;
 use crate::storage::profiles::{ProfileBody, ProfileKind, ProfileVersion};
 use crate::storage::users::Role;
-use super::json::ApiPath;
 use axum::extract::State;
 use axum::http::StatusCode;
 use axum::routing::get;
@@ -59,7 +59,10 @@ async fn create(
     let user = who.require(Role::Caregiver, "creating a profile")?;
     let body = ProfileBody::parse(p.kind, &p.body)
         .map_err(|e| AppError::Unprocessable(format!("invalid profile body: {e}")))?;
-    let v = state.store.create_profile(&p.name, &body, &user.actor()).await?;
+    let v = state
+        .store
+        .create_profile(&p.name, &body, &user.actor())
+        .await?;
     Ok((StatusCode::CREATED, Json(v)))
 }
 
@@ -81,7 +84,9 @@ async fn update(
     let kind = state.store.latest_profile(id).await?.kind;
     let body = ProfileBody::parse(kind, &p.body)
         .map_err(|e| AppError::Unprocessable(format!("invalid profile body: {e}")))?;
-    Ok(Json(state.store.update_profile(id, &body, &user.actor()).await?))
+    Ok(Json(
+        state.store.update_profile(id, &body, &user.actor()).await?,
+    ))
 }
 
 async fn version(

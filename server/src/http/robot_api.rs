@@ -4,9 +4,9 @@
 
 use super::AppState;
 use super::error::AppError;
+use super::json::{ApiJson, ApiPath};
 use crate::storage::queue::{Acked, Outcome};
 use crate::storage::robots::{RobotId, Token};
-use super::json::{ApiJson, ApiPath};
 use axum::extract::{FromRequestParts, Query, State};
 use axum::http::StatusCode;
 use axum::http::request::Parts;

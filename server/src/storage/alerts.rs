@@ -27,13 +27,15 @@ pub(crate) async fn insert(
     subject: &str,
     message: &str,
 ) -> Result<(), StoreError> {
-    sqlx::query("INSERT INTO alerts (at_ms, level, subject, message, read) VALUES ($1, $2, $3, $4, 0)")
-        .bind(now_ms())
-        .bind(level)
-        .bind(subject)
-        .bind(message)
-        .execute(&mut **tx)
-        .await?;
+    sqlx::query(
+        "INSERT INTO alerts (at_ms, level, subject, message, read) VALUES ($1, $2, $3, $4, 0)",
+    )
+    .bind(now_ms())
+    .bind(level)
+    .bind(subject)
+    .bind(message)
+    .execute(&mut **tx)
+    .await?;
     Ok(())
 }
 

@@ -203,8 +203,18 @@ impl Store {
     pub async fn row_counts(&self) -> Result<Vec<(&'static str, i64)>, StoreError> {
         let mut out = Vec::new();
         for t in [
-            "users", "sessions", "login_failures", "profiles", "profile_versions", "photos",
-            "analyses", "plans", "robots", "commands", "alerts", "audit",
+            "users",
+            "sessions",
+            "login_failures",
+            "profiles",
+            "profile_versions",
+            "photos",
+            "analyses",
+            "plans",
+            "robots",
+            "commands",
+            "alerts",
+            "audit",
         ] {
             let (n,): (i64,) = sqlx::query_as(&format!("SELECT COUNT(*) FROM {t}"))
                 .fetch_one(&self.pool)

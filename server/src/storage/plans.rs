@@ -337,7 +337,16 @@ impl Store {
 
     /// One analysis with its plan.
     pub async fn analysis(&self, id: i64) -> Result<AnalysisRecord, PlanError> {
-        type Row = (i64, String, Option<i64>, Option<i64>, Option<String>, i64, i64, String);
+        type Row = (
+            i64,
+            String,
+            Option<i64>,
+            Option<i64>,
+            Option<String>,
+            i64,
+            i64,
+            String,
+        );
         let row: Option<Row> = sqlx::query_as(
             "SELECT created_ms, created_by, parent_id, root_id, photo_hash, profile_version_id, robot_version_id, report
              FROM analyses WHERE id = $1",
@@ -364,7 +373,8 @@ impl Store {
 
     /// The newest analyses first.
     pub async fn analyses(&self, limit: i64) -> Result<Vec<AnalysisSummary>, PlanError> {
-        let rows: Vec<(i64, i64, Option<String>, Option<String>, Option<String>)> = sqlx::query_as(
+        type Row = (i64, i64, Option<String>, Option<String>, Option<String>);
+        let rows: Vec<Row> = sqlx::query_as(
             "SELECT a.id, a.created_ms, a.photo_hash, p.id, p.status FROM analyses a
              LEFT JOIN plans p ON p.analysis_id = a.id ORDER BY a.id DESC LIMIT $1",
         )
@@ -408,7 +418,8 @@ impl Store {
         id: &str,
         verb: &'static str,
     ) -> PlanError {
-        let row: Result<Option<(String, Option<String>, Option<String>)>, _> =
+        type Row = (String, Option<String>, Option<String>);
+        let row: Result<Option<Row>, _> =
             sqlx::query_as("SELECT status, decided_by, superseded_by FROM plans WHERE id = $1")
                 .bind(id)
                 .fetch_optional(&mut **tx)
@@ -448,7 +459,9 @@ impl Store {
             .report
             .scene
             .robot
-            .map_or(mars_core::geometry::FloorPoint::new(0.0, 0.0), |r| r.position_m);
+            .map_or(mars_core::geometry::FloorPoint::new(0.0, 0.0), |r| {
+                r.position_m
+            });
         let stamp_s = now_ms() as f64 / 1000.0;
         let commands: Vec<Command> = mars_core::command::commands_from_plan(
             &record.plan,
@@ -464,10 +477,9 @@ impl Store {
         let now = now_ms();
         let mut tx = self.pool().begin().await?;
         let moved = sqlx::query(
-            "UPDATE plans SET status = 'queued', robot_id = $1, decided_by = $2, decided_ms = $3, comment = $4, updated_ms = $3
-             WHERE id = $5 AND status = 'draft'",
+            "UPDATE plans SET status = 'queued', decided_by = $1, decided_ms = $2, comment = $3, updated_ms = $2
+             WHERE id = $4 AND status = 'draft'",
         )
-        .bind(robot.0)
         .bind(actor)
         .bind(now)
         .bind(comment)
@@ -499,6 +511,11 @@ impl Store {
                 robot.0
             )));
         }
+        sqlx::query("UPDATE plans SET robot_id = $1 WHERE id = $2")
+            .bind(robot.0)
+            .bind(id)
+            .execute(&mut *tx)
+            .await?;
         enqueue_in(&mut tx, id, robot, &commands, max_attempts).await?;
         if commands.is_empty() {
             sqlx::query("UPDATE plans SET status = 'done' WHERE id = $1")
@@ -525,9 +542,16 @@ impl Store {
     }
 
     /// Rejects a draft plan; nothing reaches a robot.
-    pub async fn reject(&self, id: &str, comment: &str, actor: &str) -> Result<PlanRecord, PlanError> {
+    pub async fn reject(
+        &self,
+        id: &str,
+        comment: &str,
+        actor: &str,
+    ) -> Result<PlanRecord, PlanError> {
         if comment.trim().is_empty() {
-            return Err(PlanError::Invalid("a rejection needs a comment saying why".into()));
+            return Err(PlanError::Invalid(
+                "a rejection needs a comment saying why".into(),
+            ));
         }
         let now = now_ms();
         let mut tx = self.pool().begin().await?;

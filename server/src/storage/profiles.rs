@@ -52,7 +52,9 @@ impl ProfileBody {
         match kind {
             ProfileKind::Person => mars_core::parse_json::<UserProfile>(&text)
                 .map(|p| ProfileBody::Person(Box::new(p))),
-            ProfileKind::Robot => mars_core::parse_json::<RobotProfile>(&text).map(ProfileBody::Robot),
+            ProfileKind::Robot => {
+                mars_core::parse_json::<RobotProfile>(&text).map(ProfileBody::Robot)
+            }
         }
         .map_err(|e| e.to_string())
     }
@@ -115,16 +117,16 @@ impl From<sqlx::Error> for ProfileError {
 
 type Row = (i64, i64, String, String, i64, String, i64, String);
 
-const SELECT: &str = "SELECT v.id, p.id, p.name, p.kind, v.version, v.created_by, v.created_ms, v.body
+const SELECT: &str =
+    "SELECT v.id, p.id, p.name, p.kind, v.version, v.created_by, v.created_ms, v.body
      FROM profile_versions v JOIN profiles p ON p.id = v.profile_id";
 
 fn from_row(r: Row) -> Result<ProfileVersion, StoreError> {
     let kind = ProfileKind::parse(&r.3)?;
-    let value: serde_json::Value =
-        serde_json::from_str(&r.7).map_err(|e| StoreError::Corrupt {
-            what: "profile",
-            reason: e.to_string(),
-        })?;
+    let value: serde_json::Value = serde_json::from_str(&r.7).map_err(|e| StoreError::Corrupt {
+        what: "profile",
+        reason: e.to_string(),
+    })?;
     let body = ProfileBody::parse(kind, &value).map_err(|reason| StoreError::Corrupt {
         what: "profile",
         reason,
@@ -209,7 +211,9 @@ impl Store {
         actor: &str,
     ) -> Result<ProfileVersion, ProfileError> {
         if name.trim().is_empty() || name.len() > 100 {
-            return Err(ProfileError::Invalid("a profile name is 1-100 characters".into()));
+            return Err(ProfileError::Invalid(
+                "a profile name is 1-100 characters".into(),
+            ));
         }
         let mut tx = self.pool().begin().await?;
         let vid = match insert(&mut tx, name, body, actor).await {
@@ -221,7 +225,14 @@ impl Store {
             }
             other => other?,
         };
-        audit(&mut *tx, actor, "create_profile", &format!("profile_version:{vid}"), name).await?;
+        audit(
+            &mut *tx,
+            actor,
+            "create_profile",
+            &format!("profile_version:{vid}"),
+            name,
+        )
+        .await?;
         tx.commit().await?;
         self.profile_version(vid).await
     }
@@ -282,7 +293,8 @@ impl Store {
             .bind(version_id)
             .fetch_optional(self.pool())
             .await?;
-        let row = row.ok_or_else(|| ProfileError::NotFound(format!("profile version {version_id}")))?;
+        let row =
+            row.ok_or_else(|| ProfileError::NotFound(format!("profile version {version_id}")))?;
         Ok(from_row(row)?)
     }
 
@@ -299,11 +311,15 @@ impl Store {
     }
 
     /// Every version of a profile, oldest first.
-    pub async fn profile_history(&self, profile_id: i64) -> Result<Vec<ProfileVersion>, ProfileError> {
-        let rows: Vec<Row> = sqlx::query_as(&format!("{SELECT} WHERE p.id = $1 ORDER BY v.version"))
-            .bind(profile_id)
-            .fetch_all(self.pool())
-            .await?;
+    pub async fn profile_history(
+        &self,
+        profile_id: i64,
+    ) -> Result<Vec<ProfileVersion>, ProfileError> {
+        let rows: Vec<Row> =
+            sqlx::query_as(&format!("{SELECT} WHERE p.id = $1 ORDER BY v.version"))
+                .bind(profile_id)
+                .fetch_all(self.pool())
+                .await?;
         if rows.is_empty() {
             return Err(ProfileError::NotFound(format!("profile {profile_id}")));
         }
@@ -322,12 +338,17 @@ impl Store {
     }
 
     /// A profile's id by kind and name.
-    pub async fn profile_by_name(&self, kind: ProfileKind, name: &str) -> Result<i64, ProfileError> {
-        let row: Option<(i64,)> = sqlx::query_as("SELECT id FROM profiles WHERE kind = $1 AND name = $2")
-            .bind(kind.as_str())
-            .bind(name)
-            .fetch_optional(self.pool())
-            .await?;
+    pub async fn profile_by_name(
+        &self,
+        kind: ProfileKind,
+        name: &str,
+    ) -> Result<i64, ProfileError> {
+        let row: Option<(i64,)> =
+            sqlx::query_as("SELECT id FROM profiles WHERE kind = $1 AND name = $2")
+                .bind(kind.as_str())
+                .bind(name)
+                .fetch_optional(self.pool())
+                .await?;
         row.map(|(id,)| id)
             .ok_or_else(|| ProfileError::NotFound(format!("{} profile {name:?}", kind.as_str())))
     }

@@ -73,7 +73,9 @@ pub enum QueueError {
         reason: String,
     },
     /// The robot is under an emergency stop: it gets no commands until resumed.
-    #[error("robot {robot} is under an emergency stop since {at_ms} ms: hold still until a caregiver resumes it")]
+    #[error(
+        "robot {robot} is under an emergency stop since {at_ms} ms: hold still until a caregiver resumes it"
+    )]
     Stopped {
         /// The robot.
         robot: i64,
@@ -216,7 +218,10 @@ impl Store {
                 .await?;
         if let Some((Some(at),)) = stopped {
             tx.commit().await?;
-            return Err(QueueError::Stopped { robot: robot.0, at_ms: at });
+            return Err(QueueError::Stopped {
+                robot: robot.0,
+                at_ms: at,
+            });
         }
         let lease_token = token();
         let until = now + lease_ms;

@@ -3,8 +3,8 @@
 //! enough; caregiver passwords will use argon2).
 
 use super::{Store, StoreError, alerts, audit, now_ms};
-use serde::Serialize;
 use rand::RngCore;
+use serde::Serialize;
 use sha2::{Digest, Sha256};
 use std::fmt;
 
@@ -84,7 +84,14 @@ impl Store {
         .bind(profile_id)
         .fetch_one(&mut *tx)
         .await?;
-        audit(&mut *tx, actor, "register_robot", &format!("robot:{id}"), name).await?;
+        audit(
+            &mut *tx,
+            actor,
+            "register_robot",
+            &format!("robot:{id}"),
+            name,
+        )
+        .await?;
         tx.commit().await?;
         Ok((RobotId(id), token))
     }
@@ -125,13 +132,12 @@ impl Store {
     pub async fn emergency_stop(&self, robot: RobotId, actor: &str) -> Result<bool, StoreError> {
         let now = now_ms();
         let mut tx = self.pool().begin().await?;
-        let stopped = sqlx::query(
-            "UPDATE robots SET stopped_ms = COALESCE(stopped_ms, $1) WHERE id = $2",
-        )
-        .bind(now)
-        .bind(robot.0)
-        .execute(&mut *tx)
-        .await?;
+        let stopped =
+            sqlx::query("UPDATE robots SET stopped_ms = COALESCE(stopped_ms, $1) WHERE id = $2")
+                .bind(now)
+                .bind(robot.0)
+                .execute(&mut *tx)
+                .await?;
         if stopped.rows_affected() == 0 {
             return Ok(false);
         }

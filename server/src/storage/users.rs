@@ -5,8 +5,8 @@
 //! server instances.
 
 use super::{Store, StoreError, audit, now_ms};
-use argon2::password_hash::{PasswordHash, PasswordHasher, PasswordVerifier, SaltString};
 use argon2::Argon2;
+use argon2::password_hash::{PasswordHash, PasswordHasher, PasswordVerifier, SaltString};
 use rand::RngCore;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
@@ -136,8 +136,11 @@ pub fn hash_password(password: &str) -> Result<String, AccountError> {
 }
 
 fn verify(password: &str, phc: &str) -> bool {
-    PasswordHash::new(phc)
-        .is_ok_and(|h| Argon2::default().verify_password(password.as_bytes(), &h).is_ok())
+    PasswordHash::new(phc).is_ok_and(|h| {
+        Argon2::default()
+            .verify_password(password.as_bytes(), &h)
+            .is_ok()
+    })
 }
 
 /// A hash of a password nobody has, verified when the user does not exist so
@@ -167,7 +170,11 @@ fn check_new(username: &str, password: &str) -> Result<(), AccountError> {
 }
 
 fn roles_text(roles: &[Role]) -> String {
-    roles.iter().map(|r| r.as_str()).collect::<Vec<_>>().join(",")
+    roles
+        .iter()
+        .map(|r| r.as_str())
+        .collect::<Vec<_>>()
+        .join(",")
 }
 
 fn parse_roles(s: &str) -> Vec<Role> {
@@ -185,7 +192,9 @@ impl Store {
     ) -> Result<User, AccountError> {
         check_new(username, password)?;
         if roles.is_empty() {
-            return Err(AccountError::Invalid("a user needs at least one role".into()));
+            return Err(AccountError::Invalid(
+                "a user needs at least one role".into(),
+            ));
         }
         let phc = hash_password(password)?;
         let mut tx = self.pool().begin().await?;
@@ -248,8 +257,13 @@ impl Store {
         if failures.len() as i64 >= MAX_FAILURES {
             let oldest = failures.first().map_or(now, |(t,)| *t);
             let retry_after_s = ((oldest + THROTTLE_WINDOW_MS - now) / 1000).max(1);
-            self.audit(&format!("user:{username}"), "login_throttled", "session", "")
-                .await?;
+            self.audit(
+                &format!("user:{username}"),
+                "login_throttled",
+                "session",
+                "",
+            )
+            .await?;
             return Err(AccountError::Throttled { retry_after_s });
         }
         let row: Option<(i64, String, String)> =
@@ -258,7 +272,9 @@ impl Store {
                 .fetch_optional(self.pool())
                 .await?;
         let pass = password.to_owned();
-        let phc = row.as_ref().map_or_else(|| decoy().to_owned(), |r| r.1.clone());
+        let phc = row
+            .as_ref()
+            .map_or_else(|| decoy().to_owned(), |r| r.1.clone());
         // argon2 takes tens of milliseconds of CPU: off the async threads.
         let ok = tokio::task::spawn_blocking(move || verify(&pass, &phc))
             .await
@@ -270,7 +286,14 @@ impl Store {
                 .bind(now)
                 .execute(&mut *tx)
                 .await?;
-            audit(&mut *tx, &format!("user:{username}"), "login_failed", "session", "").await?;
+            audit(
+                &mut *tx,
+                &format!("user:{username}"),
+                "login_failed",
+                "session",
+                "",
+            )
+            .await?;
             tx.commit().await?;
             return Err(AccountError::BadCredentials);
         };
@@ -297,7 +320,14 @@ impl Store {
         .bind(session.expires_ms)
         .execute(&mut *tx)
         .await?;
-        audit(&mut *tx, &format!("user:{username}"), "login", "session", "").await?;
+        audit(
+            &mut *tx,
+            &format!("user:{username}"),
+            "login",
+            "session",
+            "",
+        )
+        .await?;
         tx.commit().await?;
         Ok((
             User {

@@ -1,0 +1,1247 @@
+//! The caregiver API through the real router, on SQLite and PostgreSQL:
+//! sign-in, CSRF, throttling and roles; profiles and their versions;
+//! analyses and the plan lifecycle up to a robot running the commands;
+//! emergency stop, alerts and the audit log; and every kind of bad request
+//! getting a clear 4xx with the database unchanged.
+
+use axum::body::Body;
+use axum::http::{HeaderMap, Request, StatusCode, header};
+use http_body_util::BodyExt;
+use mars_server::http::{AppState, Settings, router};
+use mars_server::storage::Store;
+use mars_server::storage::users::Role;
+use serde_json::{Value, json};
+use tower::ServiceExt;
+
+mod common;
+
+const PASSWORD: &str = "correct horse battery";
+
+fn fixture(name: &str) -> Value {
+    let path = format!(
+        "{}/../tests/fixtures/{name}.json",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    serde_json::from_str(&std::fs::read_to_string(&path).expect("fixture")).expect("json")
+}
+
+/// A browser-like client: keeps the session cookie and sends the CSRF token.
+#[derive(Clone)]
+struct Client {
+    app: axum::Router,
+    cookie: Option<String>,
+    csrf: Option<String>,
+}
+
+struct Reply {
+    status: StatusCode,
+    headers: HeaderMap,
+    json: Value,
+}
+
+impl Client {
+    fn anonymous(app: &axum::Router) -> Self {
+        Client {
+            app: app.clone(),
+            cookie: None,
+            csrf: None,
+        }
+    }
+
+    async fn raw(
+        &self,
+        method: &str,
+        uri: &str,
+        content_type: Option<&str>,
+        body: Vec<u8>,
+        csrf: bool,
+    ) -> Reply {
+        let mut req = Request::builder().method(method).uri(uri);
+        if let Some(c) = &self.cookie {
+            req = req.header(header::COOKIE, c);
+        }
+        if let (true, Some(t)) = (csrf, &self.csrf) {
+            req = req.header("x-csrf-token", t);
+        }
+        if let Some(ct) = content_type {
+            req = req.header(header::CONTENT_TYPE, ct);
+        }
+        let res = self
+            .app
+            .clone()
+            .oneshot(req.body(Body::from(body)).expect("request"))
+            .await
+            .expect("response");
+        let status = res.status();
+        let headers = res.headers().clone();
+        let bytes = res.into_body().collect().await.expect("body").to_bytes();
+        Reply {
+            status,
+            headers,
+            json: serde_json::from_slice(&bytes).unwrap_or(Value::Null),
+        }
+    }
+
+    async fn post(&self, uri: &str, body: Value) -> Reply {
+        self.raw(
+            "POST",
+            uri,
+            Some("application/json"),
+            body.to_string().into_bytes(),
+            true,
+        )
+        .await
+    }
+
+    async fn put(&self, uri: &str, body: Value) -> Reply {
+        self.raw(
+            "PUT",
+            uri,
+            Some("application/json"),
+            body.to_string().into_bytes(),
+            true,
+        )
+        .await
+    }
+
+    async fn get(&self, uri: &str) -> Reply {
+        self.raw("GET", uri, None, Vec::new(), false).await
+    }
+
+    async fn login(app: &axum::Router, user: &str, password: &str) -> Self {
+        let anon = Client::anonymous(app);
+        let r = anon
+            .post(
+                "/api/v1/auth/login",
+                json!({ "username": user, "password": password }),
+            )
+            .await;
+        assert_eq!(r.status, StatusCode::OK, "login {user}: {}", r.json);
+        let set = r
+            .headers
+            .get(header::SET_COOKIE)
+            .and_then(|v| v.to_str().ok())
+            .expect("cookie")
+            .to_owned();
+        Client {
+            app: app.clone(),
+            cookie: Some(set.split(';').next().expect("pair").to_owned()),
+            csrf: r.json["csrf_token"].as_str().map(str::to_owned),
+        }
+    }
+}
+
+struct World {
+    name: String,
+    store: Store,
+    app: axum::Router,
+}
+
+/// Per backend: accounts admin (admin + caregiver), carol (caregiver),
+/// ivan (admin only).
+async fn worlds() -> Vec<World> {
+    let mut out = Vec::new();
+    for (name, store) in common::stores().await {
+        store
+            .create_user("admin", PASSWORD, &[Role::Admin, Role::Caregiver], "test")
+            .await
+            .expect("admin");
+        store
+            .create_user("carol", PASSWORD, &[Role::Caregiver], "test")
+            .await
+            .expect("carol");
+        store
+            .create_user("ivan", PASSWORD, &[Role::Admin], "test")
+            .await
+            .expect("ivan");
+        let app = router(AppState::new(store.clone(), Settings::default()));
+        out.push(World { name, store, app });
+    }
+    out
+}
+
+async fn register_robot(admin: &Client, name: &str) -> (i64, String) {
+    let r = admin.post("/api/v1/robots", json!({ "name": name })).await;
+    assert_eq!(r.status, StatusCode::CREATED, "{}", r.json);
+    (
+        r.json["id"].as_i64().expect("id"),
+        r.json["token"].as_str().expect("token").to_owned(),
+    )
+}
+
+async fn analyse(c: &Client, scene: &str) -> Value {
+    let r = c
+        .post("/api/v1/analyses", json!({ "scene": fixture(scene) }))
+        .await;
+    assert_eq!(r.status, StatusCode::CREATED, "{}", r.json);
+    r.json
+}
+
+async fn robot_call(app: &axum::Router, token: &str, uri: &str, body: Option<Value>) -> Reply {
+    let mut req = Request::builder()
+        .method("POST")
+        .uri(uri)
+        .header(header::AUTHORIZATION, format!("Bearer {token}"));
+    if body.is_some() {
+        req = req.header(header::CONTENT_TYPE, "application/json");
+    }
+    let body = body.map_or_else(Vec::new, |b| b.to_string().into_bytes());
+    let res = app
+        .clone()
+        .oneshot(req.body(Body::from(body)).expect("request"))
+        .await
+        .expect("response");
+    let status = res.status();
+    let headers = res.headers().clone();
+    let bytes = res.into_body().collect().await.expect("body").to_bytes();
+    Reply {
+        status,
+        headers,
+        json: serde_json::from_slice(&bytes).unwrap_or(Value::Null),
+    }
+}
+
+fn actions(store_audit: &[(i64, String, String, String, String)]) -> Vec<String> {
+    store_audit.iter().map(|a| a.2.clone()).collect()
+}
+
+#[tokio::test]
+async fn sign_in_sets_a_secure_cookie_and_changes_need_the_csrf_token() {
+    for w in worlds().await {
+        let anon = Client::anonymous(&w.app);
+        let r = anon.get("/api/v1/analyses").await;
+        assert_eq!(r.status, StatusCode::UNAUTHORIZED, "{}", w.name);
+        assert_eq!(r.json["error"], "sign in first");
+
+        let raw = anon
+            .post(
+                "/api/v1/auth/login",
+                json!({ "username": "carol", "password": PASSWORD }),
+            )
+            .await;
+        let cookie = raw.headers[header::SET_COOKIE].to_str().expect("ascii");
+        for attr in ["HttpOnly", "SameSite=Strict", "Secure", "Path=/"] {
+            assert!(cookie.contains(attr), "{cookie} lacks {attr}");
+        }
+
+        let carol = Client::login(&w.app, "carol", PASSWORD).await;
+        assert_eq!(carol.get("/api/v1/auth/me").await.json["username"], "carol");
+        let before = w.store.row_counts().await.expect("counts");
+        // No CSRF header: 403, nothing stored.
+        let scene = json!({ "scene": fixture("doorway-blocked-by-chair") });
+        let r = carol
+            .raw(
+                "POST",
+                "/api/v1/analyses",
+                Some("application/json"),
+                scene.to_string().into_bytes(),
+                false,
+            )
+            .await;
+        assert_eq!(r.status, StatusCode::FORBIDDEN, "{}", r.json);
+        assert!(r.json["error"].as_str().expect("text").contains("CSRF"));
+        // A wrong CSRF token: 403 too.
+        let forged = Client {
+            csrf: Some("0".repeat(64)),
+            ..carol.clone()
+        };
+        let r = forged.post("/api/v1/analyses", scene.clone()).await;
+        assert_eq!(r.status, StatusCode::FORBIDDEN);
+        assert_eq!(w.store.row_counts().await.expect("counts"), before);
+        // With it: created.
+        assert_eq!(
+            carol.post("/api/v1/analyses", scene).await.status,
+            StatusCode::CREATED
+        );
+        // Logged out: the old cookie is dead.
+        assert_eq!(
+            carol.post("/api/v1/auth/logout", json!({})).await.status,
+            StatusCode::OK
+        );
+        assert_eq!(
+            carol.get("/api/v1/analyses").await.status,
+            StatusCode::UNAUTHORIZED
+        );
+    }
+}
+
+#[tokio::test]
+async fn wrong_passwords_are_throttled_and_audited() {
+    for w in worlds().await {
+        let anon = Client::anonymous(&w.app);
+        let wrong = json!({ "username": "carol", "password": "not the password" });
+        for _ in 0..mars_server::storage::users::MAX_FAILURES {
+            let r = anon.post("/api/v1/auth/login", wrong.clone()).await;
+            assert_eq!(r.status, StatusCode::UNAUTHORIZED, "{}", w.name);
+            assert_eq!(r.json["error"], "wrong user name or password");
+        }
+        // Now even the right password is refused until the window passes.
+        let r = anon
+            .post(
+                "/api/v1/auth/login",
+                json!({ "username": "carol", "password": PASSWORD }),
+            )
+            .await;
+        assert_eq!(r.status, StatusCode::TOO_MANY_REQUESTS, "{}", r.json);
+        let retry: i64 = r.headers[header::RETRY_AFTER]
+            .to_str()
+            .expect("ascii")
+            .parse()
+            .expect("seconds");
+        assert!(retry > 0 && retry <= 15 * 60, "{retry}");
+        // Another user is not locked out by carol's failures.
+        Client::login(&w.app, "admin", PASSWORD).await;
+        // An unknown user gets the same answer as a wrong password.
+        let r = anon
+            .post(
+                "/api/v1/auth/login",
+                json!({ "username": "nobody", "password": PASSWORD }),
+            )
+            .await;
+        assert_eq!(r.json["error"], "wrong user name or password");
+        let log = actions(&w.store.audit_log().await.expect("audit"));
+        assert!(log.iter().filter(|a| *a == "login_failed").count() >= 5);
+        assert!(log.contains(&"login_throttled".to_string()));
+        assert!(log.contains(&"login".to_string()));
+    }
+}
+
+#[tokio::test]
+async fn secrets_are_hashed_at_rest() {
+    for w in worlds().await {
+        let admin = Client::login(&w.app, "admin", PASSWORD).await;
+        let (_, token) = register_robot(&admin, "r1").await;
+        let hashes: Vec<(String,)> = sqlx::query_as("SELECT password_hash FROM users")
+            .fetch_all(w.store.pool())
+            .await
+            .expect("users");
+        for (h,) in &hashes {
+            assert!(h.starts_with("$argon2id$"), "{} {h}", w.name);
+            assert!(!h.contains(PASSWORD));
+        }
+        let (robot_hash,): (String,) = sqlx::query_as("SELECT token_hash FROM robots")
+            .fetch_one(w.store.pool())
+            .await
+            .expect("robot");
+        assert_ne!(robot_hash, token);
+        assert!(!robot_hash.contains(&token[5..]));
+        let session = admin.cookie.as_deref().expect("cookie");
+        let session = session.split_once('=').expect("pair").1;
+        let stored: Vec<(String,)> = sqlx::query_as("SELECT token_hash FROM sessions")
+            .fetch_all(w.store.pool())
+            .await
+            .expect("sessions");
+        assert!(stored.iter().all(|(h,)| h != session));
+        // The token works, so the hash is of the right thing.
+        let r = robot_call(&w.app, &token, "/api/v1/robot/lease", None).await;
+        assert_eq!(r.status, StatusCode::NO_CONTENT);
+        let r = robot_call(&w.app, &robot_hash, "/api/v1/robot/lease", None).await;
+        assert_eq!(
+            r.status,
+            StatusCode::UNAUTHORIZED,
+            "the hash is not a token"
+        );
+    }
+}
+
+#[tokio::test]
+async fn an_approved_plan_reaches_its_robot_in_order_and_finishes() {
+    for w in worlds().await {
+        let admin = Client::login(&w.app, "admin", PASSWORD).await;
+        let carol = Client::login(&w.app, "carol", PASSWORD).await;
+        let (robot, token) = register_robot(&admin, "r1").await;
+        let a = analyse(&carol, "doorway-blocked-by-chair").await;
+        let plan = a["plan"]["id"].as_str().expect("plan").to_owned();
+        assert_eq!(a["plan"]["status"], "draft");
+        assert!(
+            !a["plan"]["guidance"]
+                .as_array()
+                .expect("guidance")
+                .is_empty()
+        );
+        assert!(
+            !a["report"]["iterations"]
+                .as_array()
+                .expect("its")
+                .is_empty()
+        );
+        // Nothing reaches the robot before approval.
+        let r = robot_call(&w.app, &token, "/api/v1/robot/lease", None).await;
+        assert_eq!(r.status, StatusCode::NO_CONTENT, "{}", w.name);
+
+        let r = carol
+            .post(
+                &format!("/api/v1/plans/{plan}/approve"),
+                json!({ "robot_id": robot, "comment": "go ahead" }),
+            )
+            .await;
+        assert_eq!(r.status, StatusCode::OK, "{}", r.json);
+        assert_eq!(r.json["status"], "queued");
+        assert_eq!(r.json["decided_by"], "user:carol");
+        assert_eq!(r.json["comment"], "go ahead");
+        let n = r.json["commands"].as_array().expect("commands").len();
+        assert!(n >= 2, "{}", r.json);
+
+        // A second approval is refused and says why; nothing is queued twice.
+        let again = admin
+            .post(
+                &format!("/api/v1/plans/{plan}/approve"),
+                json!({ "robot_id": robot }),
+            )
+            .await;
+        assert_eq!(again.status, StatusCode::CONFLICT);
+        let msg = again.json["error"].as_str().expect("text");
+        assert!(
+            msg.contains("already approved") && msg.contains("user:carol"),
+            "{msg}"
+        );
+        assert_eq!(w.store.plan_status(&plan).await.expect("status").len(), n);
+
+        for seq in 0..n {
+            let l = robot_call(&w.app, &token, "/api/v1/robot/lease", None).await;
+            assert_eq!(l.status, StatusCode::OK);
+            assert_eq!(l.json["command"]["seq"], seq as u64);
+            assert_eq!(l.json["plan_id"], plan.as_str());
+            let status = carol.get(&format!("/api/v1/plans/{plan}")).await.json;
+            assert_eq!(status["status"], "in_progress");
+            assert_eq!(status["commands"][seq]["status"], "leased");
+            let id = l.json["id"].as_i64().expect("id");
+            let ack = robot_call(
+                &w.app,
+                &token,
+                &format!("/api/v1/robot/commands/{id}/ack"),
+                Some(json!({ "lease_token": l.json["lease_token"], "outcome": "succeeded" })),
+            )
+            .await;
+            assert_eq!(ack.status, StatusCode::OK);
+        }
+        let done = carol.get(&format!("/api/v1/plans/{plan}")).await.json;
+        assert_eq!(done["status"], "done", "{done}");
+        let log = actions(&w.store.audit_log().await.expect("audit"));
+        for a in ["login", "analyze", "approve", "lease", "ack"] {
+            assert!(log.contains(&a.to_string()), "{a} missing from {log:?}");
+        }
+        // The audit endpoint shows the same, newest first.
+        let page = carol.get("/api/v1/audit?limit=3").await.json;
+        assert_eq!(page.as_array().expect("page").len(), 3);
+        assert_eq!(page[0]["action"], "ack");
+    }
+}
+
+#[tokio::test]
+async fn roles_decide_who_may_approve_and_register() {
+    for w in worlds().await {
+        let admin = Client::login(&w.app, "admin", PASSWORD).await;
+        let ivan = Client::login(&w.app, "ivan", PASSWORD).await;
+        let carol = Client::login(&w.app, "carol", PASSWORD).await;
+        let (robot, _) = register_robot(&admin, "r1").await;
+        let a = analyse(&carol, "doorway-blocked-by-chair").await;
+        let plan = a["plan"]["id"].as_str().expect("plan").to_owned();
+        let before = w.store.row_counts().await.expect("counts");
+        let r = ivan
+            .post(
+                &format!("/api/v1/plans/{plan}/approve"),
+                json!({ "robot_id": robot }),
+            )
+            .await;
+        assert_eq!(r.status, StatusCode::FORBIDDEN, "{}", w.name);
+        assert_eq!(
+            r.json["error"],
+            "approving a plan needs the caregiver role, which ivan does not have"
+        );
+        let r = carol.post("/api/v1/robots", json!({ "name": "r2" })).await;
+        assert_eq!(r.status, StatusCode::FORBIDDEN);
+        let r = carol
+            .post(
+                "/api/v1/users",
+                json!({ "username": "eve", "password": PASSWORD, "roles": ["admin"] }),
+            )
+            .await;
+        assert_eq!(r.status, StatusCode::FORBIDDEN);
+        assert_eq!(w.store.row_counts().await.expect("counts"), before);
+        assert_eq!(
+            carol.get(&format!("/api/v1/plans/{plan}")).await.json["status"],
+            "draft"
+        );
+        // An admin creates a caregiver, who can sign in.
+        let r = ivan
+            .post(
+                "/api/v1/users",
+                json!({ "username": "dana", "password": PASSWORD, "roles": ["caregiver"] }),
+            )
+            .await;
+        assert_eq!(r.status, StatusCode::CREATED, "{}", r.json);
+        Client::login(&w.app, "dana", PASSWORD).await;
+        // Any signed-in user may stop a robot, even without the caregiver role.
+        let r = ivan
+            .post(&format!("/api/v1/robots/{robot}/stop"), json!({}))
+            .await;
+        assert_eq!(r.status, StatusCode::OK);
+    }
+}
+
+#[tokio::test]
+async fn a_rejected_plan_never_reaches_the_robot() {
+    for w in worlds().await {
+        let admin = Client::login(&w.app, "admin", PASSWORD).await;
+        let (robot, token) = register_robot(&admin, "r1").await;
+        let a = analyse(&admin, "doorway-blocked-by-chair").await;
+        let plan = a["plan"]["id"].as_str().expect("plan").to_owned();
+        let r = admin
+            .post(
+                &format!("/api/v1/plans/{plan}/reject"),
+                json!({ "comment": "  " }),
+            )
+            .await;
+        assert_eq!(
+            r.status,
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "a reason is required"
+        );
+        let r = admin
+            .post(
+                &format!("/api/v1/plans/{plan}/reject"),
+                json!({ "comment": "that chair stays" }),
+            )
+            .await;
+        assert_eq!(r.status, StatusCode::OK, "{}", r.json);
+        assert_eq!(r.json["status"], "rejected");
+        let r = admin
+            .post(
+                &format!("/api/v1/plans/{plan}/approve"),
+                json!({ "robot_id": robot }),
+            )
+            .await;
+        assert_eq!(r.status, StatusCode::CONFLICT, "{}", w.name);
+        assert!(r.json["error"].as_str().expect("text").contains("rejected"));
+        let r = robot_call(&w.app, &token, "/api/v1/robot/lease", None).await;
+        assert_eq!(r.status, StatusCode::NO_CONTENT);
+        assert!(w.store.plan_status(&plan).await.expect("status").is_empty());
+        assert!(actions(&w.store.audit_log().await.expect("audit")).contains(&"reject".into()));
+    }
+}
+
+#[tokio::test]
+async fn a_rerun_with_a_new_profile_version_keeps_the_old_result() {
+    for w in worlds().await {
+        let carol = Client::login(&w.app, "carol", PASSWORD).await;
+        let admin = Client::login(&w.app, "admin", PASSWORD).await;
+        let (robot, _) = register_robot(&admin, "r1").await;
+        let profiles = carol.get("/api/v1/profiles").await.json;
+        let default = profiles
+            .as_array()
+            .expect("list")
+            .iter()
+            .find(|p| p["kind"] == "person" && p["name"] == "default")
+            .expect("default preset seeded")
+            .clone();
+        assert_eq!(default["version"], 1);
+        let first = analyse(&carol, "doorway-blocked-by-chair").await;
+        assert_eq!(first["profile_version_id"], default["version_id"]);
+
+        let mut body = default["body"].clone();
+        body["thresholds"]["passage_width_m"] = json!(1.2);
+        let pid = default["profile_id"].as_i64().expect("id");
+        let v2 = carol
+            .put(&format!("/api/v1/profiles/{pid}"), json!({ "body": body }))
+            .await;
+        assert_eq!(v2.status, StatusCode::OK, "{}", v2.json);
+        assert_eq!(v2.json["version"], 2);
+        // An invalid body is refused with the field named, and no version is made.
+        let mut bad = default["body"].clone();
+        bad["thresholds"]["passage_width_m"] = json!(-1.0);
+        let r = carol
+            .put(&format!("/api/v1/profiles/{pid}"), json!({ "body": bad }))
+            .await;
+        assert_eq!(r.status, StatusCode::UNPROCESSABLE_ENTITY);
+        assert!(
+            r.json["error"]
+                .as_str()
+                .expect("text")
+                .contains("passage_width_m"),
+            "{}",
+            r.json
+        );
+
+        let id = first["id"].as_i64().expect("id");
+        let second = carol
+            .post(&format!("/api/v1/analyses/{id}/rerun"), json!({}))
+            .await;
+        assert_eq!(
+            second.status,
+            StatusCode::CREATED,
+            "{} {}",
+            w.name,
+            second.json
+        );
+        let second = second.json;
+        assert_eq!(second["parent_id"], id);
+        assert_eq!(second["profile_version_id"], v2.json["version_id"]);
+        assert_eq!(
+            second["report"]["profile"]["thresholds"]["passage_width_m"],
+            1.2
+        );
+        // The old analysis is unchanged, with its own profile version and result.
+        let old = carol.get(&format!("/api/v1/analyses/{id}")).await.json;
+        assert_eq!(old["profile_version_id"], default["version_id"]);
+        assert_eq!(old["report"], first["report"]);
+        assert_eq!(old["plan"]["status"], "superseded");
+        assert_eq!(old["plan"]["superseded_by"], second["plan"]["id"]);
+        let old_plan = old["plan"]["id"].as_str().expect("id");
+        let r = carol
+            .post(
+                &format!("/api/v1/plans/{old_plan}/approve"),
+                json!({ "robot_id": robot }),
+            )
+            .await;
+        assert_eq!(r.status, StatusCode::CONFLICT);
+        let msg = r.json["error"].as_str().expect("text");
+        assert!(msg.contains("superseded"), "{msg}");
+        // Version 1 is still there as it was.
+        let v1 = carol
+            .get(&format!(
+                "/api/v1/profile-versions/{}",
+                default["version_id"]
+            ))
+            .await
+            .json;
+        assert_eq!(v1["body"], default["body"]);
+        let history = carol.get(&format!("/api/v1/profiles/{pid}")).await.json;
+        assert_eq!(history.as_array().expect("versions").len(), 2);
+    }
+}
+
+#[tokio::test]
+async fn a_plan_for_another_robot_profile_is_refused() {
+    for w in worlds().await {
+        let admin = Client::login(&w.app, "admin", PASSWORD).await;
+        let profiles = admin.get("/api/v1/profiles").await.json;
+        let base = profiles
+            .as_array()
+            .expect("list")
+            .iter()
+            .find(|p| p["kind"] == "robot" && p["name"] == "base")
+            .expect("base preset")["profile_id"]
+            .clone();
+        let r = admin
+            .post(
+                "/api/v1/robots",
+                json!({ "name": "armless", "profile_id": base }),
+            )
+            .await;
+        assert_eq!(r.status, StatusCode::CREATED);
+        let robot = r.json["id"].clone();
+        // Planned for the default "assistant" robot, which can lift.
+        let a = analyse(&admin, "doorway-blocked-by-chair").await;
+        let plan = a["plan"]["id"].as_str().expect("plan").to_owned();
+        let r = admin
+            .post(
+                &format!("/api/v1/plans/{plan}/approve"),
+                json!({ "robot_id": robot }),
+            )
+            .await;
+        assert_eq!(r.status, StatusCode::CONFLICT, "{}", w.name);
+        assert!(
+            r.json["error"]
+                .as_str()
+                .expect("text")
+                .contains("robot profile")
+        );
+        assert_eq!(
+            admin.get(&format!("/api/v1/plans/{plan}")).await.json["status"],
+            "draft",
+            "a refused approval leaves the plan a draft"
+        );
+    }
+}
+
+#[tokio::test]
+async fn emergency_stop_cancels_the_running_command_and_alerts() {
+    for w in worlds().await {
+        let admin = Client::login(&w.app, "admin", PASSWORD).await;
+        let (robot, token) = register_robot(&admin, "r1").await;
+        let a = analyse(&admin, "doorway-blocked-by-chair").await;
+        let plan = a["plan"]["id"].as_str().expect("plan").to_owned();
+        admin
+            .post(
+                &format!("/api/v1/plans/{plan}/approve"),
+                json!({ "robot_id": robot }),
+            )
+            .await;
+        let l = robot_call(&w.app, &token, "/api/v1/robot/lease", None).await;
+        assert_eq!(l.status, StatusCode::OK);
+        let id = l.json["id"].as_i64().expect("id");
+
+        let r = admin
+            .post(&format!("/api/v1/robots/{robot}/stop"), json!({}))
+            .await;
+        assert_eq!(r.status, StatusCode::OK, "{}", w.name);
+        // The robot's next heartbeat tells it to stop, and why.
+        let hb = robot_call(
+            &w.app,
+            &token,
+            &format!("/api/v1/robot/commands/{id}/heartbeat"),
+            Some(json!({ "lease_token": l.json["lease_token"] })),
+        )
+        .await;
+        assert_eq!(hb.status, StatusCode::CONFLICT);
+        let msg = hb.json["error"].as_str().expect("text");
+        assert!(
+            msg.contains("cancelled") && msg.contains("emergency stop by user:admin"),
+            "{msg}"
+        );
+        // No lease while stopped.
+        let r = robot_call(&w.app, &token, "/api/v1/robot/lease", None).await;
+        assert_eq!(r.status, StatusCode::LOCKED, "{}", r.json);
+        let robots = admin.get("/api/v1/robots").await.json;
+        assert!(robots[0]["stopped_ms"].is_i64());
+        assert_eq!(
+            admin.get(&format!("/api/v1/plans/{plan}")).await.json["status"],
+            "cancelled"
+        );
+        let alerts = admin.get("/api/v1/alerts?unread=true").await.json;
+        assert!(
+            alerts
+                .as_array()
+                .expect("alerts")
+                .iter()
+                .any(|a| a["subject"] == format!("robot:{robot}")),
+            "{alerts}"
+        );
+        // Resumed: leases answer again, and nothing cancelled comes back.
+        let r = admin
+            .post(&format!("/api/v1/robots/{robot}/resume"), json!({}))
+            .await;
+        assert_eq!(r.status, StatusCode::OK);
+        let r = robot_call(&w.app, &token, "/api/v1/robot/lease", None).await;
+        assert_eq!(r.status, StatusCode::NO_CONTENT);
+        let log = actions(&w.store.audit_log().await.expect("audit"));
+        assert!(log.contains(&"emergency_stop".into()) && log.contains(&"resume".into()));
+    }
+}
+
+#[tokio::test]
+async fn cancel_stops_a_queued_plan() {
+    for w in worlds().await {
+        let admin = Client::login(&w.app, "admin", PASSWORD).await;
+        let (robot, token) = register_robot(&admin, "r1").await;
+        let a = analyse(&admin, "doorway-blocked-by-chair").await;
+        let plan = a["plan"]["id"].as_str().expect("plan").to_owned();
+        let r = admin
+            .post(&format!("/api/v1/plans/{plan}/cancel"), json!({}))
+            .await;
+        assert_eq!(
+            r.status,
+            StatusCode::CONFLICT,
+            "a draft is rejected, not cancelled"
+        );
+        admin
+            .post(
+                &format!("/api/v1/plans/{plan}/approve"),
+                json!({ "robot_id": robot }),
+            )
+            .await;
+        let r = admin
+            .post(&format!("/api/v1/plans/{plan}/cancel"), json!({}))
+            .await;
+        assert_eq!(r.status, StatusCode::OK, "{}", w.name);
+        assert!(
+            r.json["commands"]
+                .as_array()
+                .expect("commands")
+                .iter()
+                .all(|c| c["status"] == "cancelled")
+        );
+        let r = robot_call(&w.app, &token, "/api/v1/robot/lease", None).await;
+        assert_eq!(r.status, StatusCode::NO_CONTENT);
+    }
+}
+
+#[tokio::test]
+async fn high_risks_raise_alerts_that_can_be_marked_read() {
+    for w in worlds().await {
+        let carol = Client::login(&w.app, "carol", PASSWORD).await;
+        let a = analyse(&carol, "person-lying-on-floor").await;
+        let high: Vec<&Value> = a["report"]["risks"]["risks"]
+            .as_array()
+            .expect("risks")
+            .iter()
+            .filter(|r| r["level"] == "high")
+            .collect();
+        assert!(!high.is_empty(), "{}", w.name);
+        let alerts = carol.get("/api/v1/alerts?unread=true").await.json;
+        let alerts = alerts.as_array().expect("alerts").clone();
+        assert_eq!(alerts.len(), high.len());
+        for r in &high {
+            let id = r["id"].as_str().expect("id");
+            assert!(
+                alerts
+                    .iter()
+                    .any(|a| a["message"].as_str().expect("text").contains(id)),
+                "no alert for {id}"
+            );
+        }
+        let first = alerts[0]["id"].as_i64().expect("id");
+        let r = carol
+            .post(&format!("/api/v1/alerts/{first}/read"), json!({}))
+            .await;
+        assert_eq!(r.status, StatusCode::OK);
+        let unread = carol.get("/api/v1/alerts?unread=true").await.json;
+        assert_eq!(unread.as_array().expect("alerts").len(), high.len() - 1);
+        let all = carol.get("/api/v1/alerts").await.json;
+        assert_eq!(all.as_array().expect("alerts").len(), high.len());
+        let r = carol.post("/api/v1/alerts/999999/read", json!({})).await;
+        assert_eq!(r.status, StatusCode::NOT_FOUND);
+    }
+}
+
+/// Every endpoint that takes a body, for the bad-input table.
+const BODY_ENDPOINTS: &[(&str, &str)] = &[
+    ("POST", "/api/v1/auth/login"),
+    ("POST", "/api/v1/users"),
+    ("POST", "/api/v1/profiles"),
+    ("PUT", "/api/v1/profiles/1"),
+    ("POST", "/api/v1/analyses"),
+    ("POST", "/api/v1/analyses/1/rerun"),
+    ("POST", "/api/v1/plans/plan-1/approve"),
+    ("POST", "/api/v1/plans/plan-1/reject"),
+    ("POST", "/api/v1/robots"),
+];
+
+#[tokio::test]
+async fn bad_input_gets_a_clear_4xx_and_changes_nothing() {
+    for w in worlds().await {
+        let admin = Client::login(&w.app, "admin", PASSWORD).await;
+        let (_, token) = register_robot(&admin, "r1").await;
+        analyse(&admin, "doorway-blocked-by-chair").await;
+        let before = w.store.row_counts().await.expect("counts");
+        let huge = vec![b' '; mars_server::http::MAX_BODY_BYTES + 1];
+        for (method, uri) in BODY_ENDPOINTS {
+            let cases: [(&str, Option<&str>, Vec<u8>, StatusCode); 4] = [
+                (
+                    "wrong type",
+                    Some("text/plain"),
+                    b"{}".to_vec(),
+                    StatusCode::UNSUPPORTED_MEDIA_TYPE,
+                ),
+                (
+                    "no type",
+                    None,
+                    b"{}".to_vec(),
+                    StatusCode::UNSUPPORTED_MEDIA_TYPE,
+                ),
+                (
+                    "malformed",
+                    Some("application/json"),
+                    b"{,}".to_vec(),
+                    StatusCode::BAD_REQUEST,
+                ),
+                (
+                    "oversized",
+                    Some("application/json"),
+                    huge.clone(),
+                    StatusCode::PAYLOAD_TOO_LARGE,
+                ),
+            ];
+            for (what, ct, body, want) in cases {
+                let r = admin.raw(method, uri, ct, body, true).await;
+                assert_eq!(
+                    r.status, want,
+                    "{} {method} {uri} {what}: {}",
+                    w.name, r.json
+                );
+                assert!(
+                    r.json["error"].as_str().is_some_and(|e| !e.is_empty()),
+                    "{method} {uri} {what}: no error message"
+                );
+            }
+            // Well-formed JSON of the wrong shape: 422 naming the problem.
+            let r = admin
+                .raw(
+                    method,
+                    uri,
+                    Some("application/json"),
+                    b"{\"bogus\": 1}".to_vec(),
+                    true,
+                )
+                .await;
+            assert_eq!(
+                r.status,
+                StatusCode::UNPROCESSABLE_ENTITY,
+                "{method} {uri}: {}",
+                r.json
+            );
+            assert!(
+                r.json["error"].as_str().expect("text").contains("bogus"),
+                "{}",
+                r.json
+            );
+        }
+        // Unknown ids: 404; ids that are not numbers: 400.
+        for (method, uri, body) in [
+            ("GET", "/api/v1/analyses/999999", None),
+            ("GET", "/api/v1/plans/plan-999999", None),
+            ("GET", "/api/v1/profiles/999999", None),
+            ("GET", "/api/v1/profile-versions/999999", None),
+            ("GET", "/api/v1/photos/0000", None),
+            (
+                "PUT",
+                "/api/v1/profiles/999999",
+                Some(json!({ "body": {} })),
+            ),
+            ("POST", "/api/v1/analyses/999999/rerun", Some(json!({}))),
+            (
+                "POST",
+                "/api/v1/plans/plan-999999/approve",
+                Some(json!({ "robot_id": 1 })),
+            ),
+            (
+                "POST",
+                "/api/v1/plans/plan-999999/reject",
+                Some(json!({ "comment": "no" })),
+            ),
+            ("POST", "/api/v1/plans/plan-999999/cancel", None),
+            ("POST", "/api/v1/robots/999999/stop", None),
+            ("POST", "/api/v1/robots/999999/resume", None),
+            ("POST", "/api/v1/alerts/999999/read", None),
+            (
+                "POST",
+                "/api/v1/plans/plan-1/approve",
+                Some(json!({ "robot_id": 999999 })),
+            ),
+            ("POST", "/api/v1/analyses", Some(json!({ "photo": "ab12" }))),
+            (
+                "POST",
+                "/api/v1/analyses",
+                Some(json!({ "scene": fixture("clear-room"), "profile_id": 999999 })),
+            ),
+            ("GET", "/api/v1/no-such-thing", None),
+        ] {
+            let body = body.unwrap_or(json!({}));
+            let r = admin
+                .raw(
+                    method,
+                    uri,
+                    Some("application/json"),
+                    body.to_string().into_bytes(),
+                    true,
+                )
+                .await;
+            assert_eq!(
+                r.status,
+                StatusCode::NOT_FOUND,
+                "{} {method} {uri}: {}",
+                w.name,
+                r.json
+            );
+            assert!(r.json["error"].is_string());
+        }
+        for uri in [
+            "/api/v1/analyses/abc",
+            "/api/v1/profiles/1.5",
+            "/api/v1/alerts?unread=maybe",
+        ] {
+            let r = admin.get(uri).await;
+            assert_eq!(r.status, StatusCode::BAD_REQUEST, "{uri}: {}", r.json);
+            assert!(r.json["error"].is_string());
+        }
+        // Content that parses but is wrong: 422 with the reason.
+        for body in [
+            json!({}),
+            json!({ "photo": "x", "scene": fixture("clear-room") }),
+            json!({ "scene": { "objects": "many" } }),
+            json!({ "scene": fixture("clear-room"), "profile_id": 6 }),
+        ] {
+            let r = admin.post("/api/v1/analyses", body.clone()).await;
+            assert_eq!(
+                r.status,
+                StatusCode::UNPROCESSABLE_ENTITY,
+                "{body}: {}",
+                r.json
+            );
+        }
+        let r = admin
+            .post(
+                "/api/v1/users",
+                json!({ "username": "x", "password": "short", "roles": ["caregiver"] }),
+            )
+            .await;
+        assert_eq!(r.status, StatusCode::UNPROCESSABLE_ENTITY);
+        assert!(
+            r.json["error"]
+                .as_str()
+                .expect("text")
+                .contains("10 characters")
+        );
+        // The robot API too.
+        let r = robot_call(&w.app, &token, "/api/v1/robot/lease?wait_s=soon", None).await;
+        assert_eq!(r.status, StatusCode::BAD_REQUEST);
+        let r = robot_call(
+            &w.app,
+            &token,
+            "/api/v1/robot/commands/999999/ack",
+            Some(json!({ "lease_token": "x", "outcome": "succeeded" })),
+        )
+        .await;
+        assert_eq!(r.status, StatusCode::NOT_FOUND);
+        assert_eq!(
+            w.store.row_counts().await.expect("counts"),
+            before,
+            "{}: a refused request changed the database",
+            w.name
+        );
+    }
+}
+
+fn png(w: u32, h: u32) -> Vec<u8> {
+    let img = image::RgbImage::from_fn(w, h, |x, y| {
+        image::Rgb([(x % 256) as u8, (y % 256) as u8, 90])
+    });
+    let mut out = std::io::Cursor::new(Vec::new());
+    img.write_to(&mut out, image::ImageFormat::Png)
+        .expect("png");
+    out.into_inner()
+}
+
+#[tokio::test]
+async fn photos_are_stored_once_by_content_hash_and_bad_images_are_refused() {
+    for w in worlds().await {
+        let carol = Client::login(&w.app, "carol", PASSWORD).await;
+        let bytes = png(64, 48);
+        let up = carol
+            .raw(
+                "POST",
+                "/api/v1/photos",
+                Some("image/png"),
+                bytes.clone(),
+                true,
+            )
+            .await;
+        assert_eq!(up.status, StatusCode::CREATED, "{} {}", w.name, up.json);
+        assert_eq!(up.json["width_px"], 64);
+        let hash = up.json["hash"].as_str().expect("hash").to_owned();
+        assert_eq!(hash, mars_server::storage::photos::content_hash(&bytes));
+        let again = carol
+            .raw(
+                "POST",
+                "/api/v1/photos",
+                Some("image/png"),
+                bytes.clone(),
+                true,
+            )
+            .await;
+        assert_eq!(again.json["hash"], hash.as_str());
+        let (n,): (i64,) = sqlx::query_as("SELECT COUNT(*) FROM photos")
+            .fetch_one(w.store.pool())
+            .await
+            .expect("count");
+        assert_eq!(n, 1, "the same photo is stored once");
+        let got = carol
+            .raw(
+                "GET",
+                &format!("/api/v1/photos/{hash}"),
+                None,
+                Vec::new(),
+                false,
+            )
+            .await;
+        assert_eq!(got.status, StatusCode::OK);
+        assert_eq!(got.headers[header::CONTENT_TYPE], "image/png");
+
+        let before = w.store.row_counts().await.expect("counts");
+        let mut truncated = png(64, 48);
+        truncated.truncate(truncated.len() / 2);
+        let gif = b"GIF89a\x01\x00\x01\x00\x00\x00\x00;".to_vec();
+        let huge = vec![0u8; mars_server::perception::image_input::MAX_BYTES + 2048];
+        let cases: Vec<(&str, &str, Vec<u8>, StatusCode)> = vec![
+            (
+                "empty",
+                "image/png",
+                Vec::new(),
+                StatusCode::UNPROCESSABLE_ENTITY,
+            ),
+            (
+                "truncated",
+                "image/png",
+                truncated,
+                StatusCode::UNPROCESSABLE_ENTITY,
+            ),
+            (
+                "gif",
+                "image/png",
+                gif.clone(),
+                StatusCode::UNSUPPORTED_MEDIA_TYPE,
+            ),
+            (
+                "gif declared",
+                "image/gif",
+                gif,
+                StatusCode::UNSUPPORTED_MEDIA_TYPE,
+            ),
+            (
+                "text",
+                "text/plain",
+                b"hello".to_vec(),
+                StatusCode::UNSUPPORTED_MEDIA_TYPE,
+            ),
+            (
+                "png declared jpeg",
+                "image/jpeg",
+                png(8, 8),
+                StatusCode::UNSUPPORTED_MEDIA_TYPE,
+            ),
+            (
+                "over 32 MiB",
+                "image/png",
+                huge,
+                StatusCode::PAYLOAD_TOO_LARGE,
+            ),
+        ];
+        for (what, ct, body, want) in cases {
+            let r = carol
+                .raw("POST", "/api/v1/photos", Some(ct), body, true)
+                .await;
+            assert_eq!(r.status, want, "{what}: {}", r.json);
+            assert!(r.json["error"].is_string(), "{what}");
+        }
+        assert_eq!(w.store.row_counts().await.expect("counts"), before);
+    }
+}
+
+#[tokio::test]
+async fn a_photo_runs_through_perception_into_a_stored_analysis() {
+    let dir = std::env::var_os("MARS_MODELS_DIR")
+        .filter(|v| !v.is_empty())
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models"));
+    let photo = std::path::Path::new("/usr/share/darknet/data/person.jpg");
+    let perception = match mars_server::perception::Perception::load(&dir) {
+        Ok(p) if photo.exists() => p,
+        other => {
+            assert!(
+                std::env::var("MARS_REQUIRE_MODELS").as_deref() != Ok("1"),
+                "models or photo missing: {:?}",
+                other.err()
+            );
+            eprintln!(
+                "SKIPPED: no models in {} or no {}",
+                dir.display(),
+                photo.display()
+            );
+            return;
+        }
+    };
+    let shared =
+        mars_server::http::SharedPerception(std::sync::Arc::new(std::sync::Mutex::new(perception)));
+    for (name, store) in common::stores().await {
+        store
+            .create_user("carol", PASSWORD, &[Role::Caregiver], "test")
+            .await
+            .expect("carol");
+        let mut state = AppState::new(store.clone(), Settings::default());
+        state.perception = Some(shared.clone());
+        let app = router(state);
+        let carol = Client::login(&app, "carol", PASSWORD).await;
+        let bytes = std::fs::read(photo).expect("photo");
+        let up = carol
+            .raw("POST", "/api/v1/photos", Some("image/jpeg"), bytes, true)
+            .await;
+        assert_eq!(up.status, StatusCode::CREATED);
+        let a = carol
+            .post("/api/v1/analyses", json!({ "photo": up.json["hash"] }))
+            .await;
+        assert_eq!(a.status, StatusCode::CREATED, "{name}: {}", a.json);
+        let labels: Vec<&str> = a.json["report"]["scene"]["objects"]
+            .as_array()
+            .expect("objects")
+            .iter()
+            .filter_map(|o| o["label"].as_str())
+            .collect();
+        assert!(labels.contains(&"person"), "{labels:?}");
+        assert_eq!(a.json["photo_hash"], up.json["hash"]);
+        let listed = carol.get("/api/v1/analyses").await.json;
+        assert_eq!(listed[0]["photo_hash"], up.json["hash"]);
+    }
+}
+
+#[tokio::test]
+async fn without_models_a_photo_analysis_says_what_to_run() {
+    for w in worlds().await {
+        let carol = Client::login(&w.app, "carol", PASSWORD).await;
+        let up = carol
+            .raw(
+                "POST",
+                "/api/v1/photos",
+                Some("image/png"),
+                png(32, 32),
+                true,
+            )
+            .await;
+        let before = w.store.row_counts().await.expect("counts");
+        let r = carol
+            .post("/api/v1/analyses", json!({ "photo": up.json["hash"] }))
+            .await;
+        assert_eq!(r.status, StatusCode::SERVICE_UNAVAILABLE, "{}", w.name);
+        assert!(
+            r.json["error"]
+                .as_str()
+                .expect("text")
+                .contains("setup-models")
+        );
+        assert_eq!(w.store.row_counts().await.expect("counts"), before);
+    }
+}
+
+#[tokio::test]
+async fn the_openapi_document_covers_every_route_with_real_examples() {
+    let worlds = worlds().await;
+    let w = &worlds[0];
+    let anon = Client::anonymous(&w.app);
+    let doc = anon.get("/api/v1/openapi.json").await;
+    assert_eq!(doc.status, StatusCode::OK);
+    let paths = doc.json["paths"].as_object().expect("paths");
+    assert!(paths.len() >= 20, "{}", paths.len());
+    for (path, ops) in paths {
+        let uri = path.replace("{id}", "1").replace("{hash}", "00");
+        for (method, op) in ops.as_object().expect("ops") {
+            assert!(op["summary"].is_string(), "{method} {path}");
+            // Routed: an unauthenticated call is refused for auth or input,
+            // never "no such endpoint" (404 from the fallback) or 405.
+            let r = anon
+                .raw(
+                    &method.to_uppercase(),
+                    &uri,
+                    Some("application/json"),
+                    b"{}".to_vec(),
+                    false,
+                )
+                .await;
+            assert_ne!(r.status, StatusCode::METHOD_NOT_ALLOWED, "{method} {path}");
+            let fallback = r.json["error"]
+                .as_str()
+                .is_some_and(|e| e.starts_with("no such endpoint"));
+            assert!(!fallback, "{method} {path} is documented but not routed");
+        }
+    }
+    let examples = doc.json["components"]["schemas"]["Command"]["examples"]
+        .as_array()
+        .expect("examples");
+    assert!(examples.len() >= 3);
+    let kinds: Vec<&str> = examples
+        .iter()
+        .map(|e| {
+            let c: mars_core::command::Command =
+                serde_json::from_value(e.clone()).expect("an example is a real command");
+            assert_eq!(c.protocol, mars_core::command::PROTOCOL_VERSION);
+            e["kind"]["type"].as_str().expect("type")
+        })
+        .collect();
+    for k in ["navigate", "manipulate", "speak"] {
+        assert!(kinds.contains(&k), "{kinds:?}");
+    }
+    let nav = examples
+        .iter()
+        .find(|e| e["kind"]["type"] == "navigate")
+        .expect("navigate");
+    assert_eq!(nav["kind"]["path"]["header"]["frame_id"], "mars_floor");
+}

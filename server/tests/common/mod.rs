@@ -1,0 +1,71 @@
+//! Test helpers shared by the storage and HTTP suites: one fresh store per
+//! backend, SQLite always and PostgreSQL when reachable (`MARS_TEST_POSTGRES`,
+//! default postgres://mars:mars@localhost/mars_test; `./scripts/test.sh`
+//! starts it and sets `MARS_REQUIRE_POSTGRES=1`, which turns "unreachable"
+//! into a failure).
+
+#![allow(dead_code)]
+
+use mars_server::storage::Store;
+
+/// Fresh stores: a SQLite file, and a new PostgreSQL database when reachable.
+pub async fn stores() -> Vec<(String, Store)> {
+    stores_with_urls()
+        .await
+        .into_iter()
+        .map(|(n, _, s)| (n, s))
+        .collect()
+}
+
+/// Like [`stores`], with each store's URL so a second instance can connect.
+pub async fn stores_with_urls() -> Vec<(String, String, Store)> {
+    let n = rand_suffix();
+    let file = std::env::temp_dir().join(format!("mars-queue-{n}.db"));
+    let sqlite = format!("sqlite://{}", file.display());
+    let mut out = vec![(
+        "sqlite".to_string(),
+        sqlite.clone(),
+        Store::connect(&sqlite).await.expect("sqlite"),
+    )];
+    let admin = std::env::var("MARS_TEST_POSTGRES")
+        .unwrap_or_else(|_| "postgres://mars:mars@localhost/mars_test".into());
+    match Store::connect(&admin).await {
+        Ok(a) => {
+            let db = format!("marsq{n}");
+            sqlx::query(&format!("CREATE DATABASE {db}"))
+                .execute(a.pool())
+                .await
+                .expect("create test database");
+            let url = match admin.rfind('/') {
+                Some(i) => format!("{}/{db}", &admin[..i]),
+                None => panic!("bad postgres url"),
+            };
+            out.push((
+                "postgres".to_string(),
+                url.clone(),
+                Store::connect(&url).await.expect("postgres"),
+            ));
+        }
+        Err(e) => {
+            assert!(
+                std::env::var("MARS_REQUIRE_POSTGRES").as_deref() != Ok("1"),
+                "PostgreSQL unreachable at {admin}: {e}"
+            );
+            eprintln!("SKIPPED PostgreSQL: unreachable at {admin} ({e})");
+        }
+    }
+    out
+}
+
+pub fn rand_suffix() -> String {
+    use std::sync::atomic::{AtomicU32, Ordering};
+    static N: AtomicU32 = AtomicU32::new(0);
+    format!(
+        "{}_{}_{}",
+        std::process::id(),
+        N.fetch_add(1, Ordering::SeqCst),
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.subsec_nanos())
+    )
+}
