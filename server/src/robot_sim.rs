@@ -110,6 +110,12 @@ pub fn run(a: &RobotArgs) -> anyhow::Result<ExitCode> {
             }
             200 => idle = 0,
             401 => bail!("the server refused this robot's token"),
+            423 => {
+                // Emergency stop: hold still and ask again later.
+                println!("robot: emergency stop: holding still");
+                std::thread::sleep(Duration::from_secs(1));
+                continue;
+            }
             s => bail!(
                 "unexpected answer {s} from {base}: {}",
                 res.text().unwrap_or_default()
@@ -127,18 +133,28 @@ pub fn run(a: &RobotArgs) -> anyhow::Result<ExitCode> {
         let (what, sim_s) = world.execute(&l.command.kind);
         // Simulated time, heartbeating every second of real time.
         let mut left = Duration::from_secs_f64((sim_s / a.speed.max(1.0)).min(30.0));
+        let mut stopped = None;
         while !left.is_zero() {
             let step = left.min(Duration::from_secs(1));
             std::thread::sleep(step);
             left -= step;
             if !left.is_zero() {
-                client
+                let hb = client
                     .post(format!("{base}/api/v1/robot/commands/{}/heartbeat", l.id))
                     .bearer_auth(&a.token)
                     .json(&serde_json::json!({ "lease_token": l.lease_token }))
                     .send()
                     .context("heartbeat")?;
+                if hb.status().as_u16() == 409 {
+                    // Cancelled or emergency-stopped: stop now, do not ack.
+                    stopped = Some(hb.text().unwrap_or_default());
+                    break;
+                }
             }
+        }
+        if let Some(why) = stopped {
+            println!("robot: command {} stopped: {why}", l.id);
+            continue;
         }
         let ack = client
             .post(format!("{base}/api/v1/robot/commands/{}/ack", l.id))

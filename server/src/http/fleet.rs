@@ -115,5 +115,6 @@ async fn resume(
     if !state.store.resume_robot(RobotId(id), &user.actor()).await? {
         return Err(AppError::NotFound(format!("robot {id} not found")));
     }
+    state.wakers.wake(id);
     Ok(Json(serde_json::json!({ "resumed": id })))
 }

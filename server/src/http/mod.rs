@@ -63,6 +63,24 @@ impl std::fmt::Debug for SharedPerception {
     }
 }
 
+/// Wakes a robot's waiting long poll in this process when its plan is
+/// approved, so delivery does not wait for the next re-check. Other server
+/// instances find the command at their next re-check.
+#[derive(Debug, Clone, Default)]
+pub struct Wakers(Arc<Mutex<std::collections::HashMap<i64, Arc<tokio::sync::Notify>>>>);
+
+impl Wakers {
+    /// The robot's waker.
+    pub fn of(&self, robot: i64) -> Arc<tokio::sync::Notify> {
+        let mut map = self.0.lock().unwrap_or_else(|p| p.into_inner());
+        map.entry(robot).or_default().clone()
+    }
+    /// Wakes the robot's waiting long poll, if any.
+    pub fn wake(&self, robot: i64) {
+        self.of(robot).notify_waiters();
+    }
+}
+
 /// What every handler shares.
 #[derive(Debug, Clone)]
 pub struct AppState {
@@ -72,6 +90,8 @@ pub struct AppState {
     pub settings: Arc<Settings>,
     /// Perception, when its models loaded.
     pub perception: Option<SharedPerception>,
+    /// Long polls waiting in this process.
+    pub wakers: Wakers,
 }
 
 impl AppState {
@@ -81,6 +101,7 @@ impl AppState {
             store,
             settings: Arc::new(settings),
             perception: None,
+            wakers: Wakers::default(),
         }
     }
 }

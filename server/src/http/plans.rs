@@ -104,6 +104,7 @@ async fn approve(
             state.settings.max_attempts,
         )
         .await?;
+    state.wakers.wake(req.robot_id);
     Ok(Json(view(&state, &id).await?))
 }
 

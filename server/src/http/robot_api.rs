@@ -19,7 +19,8 @@ use std::time::Duration;
 
 /// Longest long poll, seconds.
 pub const MAX_WAIT_S: u64 = 30;
-/// How often a long poll looks again.
+/// How often a long poll looks again when nothing in this process woke it
+/// (commands approved on another instance, expired leases).
 const POLL_EVERY: Duration = Duration::from_millis(200);
 
 /// The routes under `/api/v1/robot`.
@@ -84,7 +85,11 @@ async fn lease(
 ) -> Result<Response, AppError> {
     let Query(q) = q.map_err(|e| AppError::BadRequest(e.body_text()))?;
     let deadline = tokio::time::Instant::now() + Duration::from_secs(q.wait_s.min(MAX_WAIT_S));
+    let waker = state.wakers.of(robot.0);
     loop {
+        // Listening before looking, so an approval between the look and the
+        // wait still wakes this poll.
+        let woken = waker.notified();
         if let Some(l) = state.store.lease(robot, state.settings.lease_ms).await? {
             return Ok(Json(LeaseResponse {
                 id: l.id,
@@ -99,7 +104,10 @@ async fn lease(
         if tokio::time::Instant::now() >= deadline {
             return Ok(StatusCode::NO_CONTENT.into_response());
         }
-        tokio::time::sleep(POLL_EVERY).await;
+        tokio::select! {
+            () = tokio::time::sleep(POLL_EVERY) => {}
+            () = woken => {}
+        }
     }
 }
 

@@ -1,0 +1,295 @@
+//! Load benchmark of the robot queue through the real HTTP server:
+//! `cargo bench -p mars-server --bench queue_load`.
+//!
+//! For each backend (SQLite; PostgreSQL at `MARS_TEST_POSTGRES`, default
+//! postgres://mars:mars@localhost/mars_test, when reachable) and each N in
+//! `MARS_BENCH_ROBOTS` (default 10,200): a server on a local socket, N
+//! robots long-polling over reqwest and acking at once, and a caregiver
+//! approving draft plans (the doorway fixture's plan) over the
+//! caregiver API as fast as it can. Prints leases+acks per second and the
+//! median and p99 latency of leasing a ready command, of acks, of approvals,
+//! and of delivery (approval sent to the robot holding the plan's first
+//! command; with many plans per robot this includes waiting behind the
+//! robot's earlier plans). Under `cargo test` it runs one small round as a smoke test.
+
+use mars_server::http::{AppState, Settings, router};
+use mars_server::storage::Store;
+use mars_server::storage::users::Role;
+use serde_json::{Value, json};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+use tokio::sync::Mutex;
+
+const PASSWORD: &str = "correct horse battery";
+const DOORWAY: &str = include_str!("../../tests/fixtures/doorway-blocked-by-chair.json");
+
+fn percentile(v: &mut [f64], p: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    let i = ((v.len() as f64 - 1.0) * p).round() as usize;
+    v[i]
+}
+
+async fn fresh(backend: &str, tag: &str) -> Option<Store> {
+    match backend {
+        "sqlite" => {
+            let file =
+                std::env::temp_dir().join(format!("mars-bench-{tag}-{}.db", std::process::id()));
+            let _ = std::fs::remove_file(&file);
+            Store::connect(&format!("sqlite://{}", file.display()))
+                .await
+                .ok()
+        }
+        _ => {
+            let admin = std::env::var("MARS_TEST_POSTGRES")
+                .unwrap_or_else(|_| "postgres://mars:mars@localhost/mars_test".into());
+            let a = Store::connect(&admin).await.ok()?;
+            let db = format!("marsq_bench_{tag}_{}", std::process::id());
+            sqlx::query(&format!("DROP DATABASE IF EXISTS {db}"))
+                .execute(a.pool())
+                .await
+                .ok()?;
+            sqlx::query(&format!("CREATE DATABASE {db}"))
+                .execute(a.pool())
+                .await
+                .ok()?;
+            let url = format!("{}/{db}", &admin[..admin.rfind('/')?]);
+            Store::connect(&url).await.ok()
+        }
+    }
+}
+
+struct Figures {
+    ops_per_s: f64,
+    lease_p50: f64,
+    lease_p99: f64,
+    ack_p50: f64,
+    ack_p99: f64,
+    approve_p50: f64,
+    approve_p99: f64,
+    delivery_p50: f64,
+    delivery_p99: f64,
+    commands: u64,
+    seconds: f64,
+}
+
+async fn round(store: Store, robots: usize, plans_per_robot: usize) -> anyhow::Result<Figures> {
+    store
+        .create_user("bench", PASSWORD, &[Role::Admin, Role::Caregiver], "bench")
+        .await?;
+    let mut tokens = Vec::new();
+    let mut ids = Vec::new();
+    for i in 0..robots {
+        let (id, t) = store.register_robot(&format!("r{i}")).await?;
+        ids.push(id.0);
+        tokens.push(t.expose().to_owned());
+    }
+    let app = router(AppState::new(store.clone(), Settings::default()));
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await?;
+    let base = format!("http://{}", listener.local_addr()?);
+    let server = tokio::spawn(async move { axum::serve(listener, app).await });
+    let http = reqwest::Client::builder()
+        .pool_max_idle_per_host(robots + 8)
+        .timeout(Duration::from_secs(60))
+        .build()?;
+
+    // Sign in and prepare the drafts before the clock starts.
+    let login = http
+        .post(format!("{base}/api/v1/auth/login"))
+        .json(&json!({ "username": "bench", "password": PASSWORD }))
+        .send()
+        .await?;
+    let cookie = login
+        .headers()
+        .get("set-cookie")
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.split(';').next())
+        .unwrap_or_default()
+        .to_owned();
+    let csrf = login.json::<Value>().await?["csrf_token"]
+        .as_str()
+        .unwrap_or_default()
+        .to_owned();
+    let scene: Value = serde_json::from_str(DOORWAY)?;
+    let mut plans = Vec::new();
+    for _ in 0..robots * plans_per_robot {
+        let a: Value = http
+            .post(format!("{base}/api/v1/analyses"))
+            .header("cookie", &cookie)
+            .header("x-csrf-token", &csrf)
+            .json(&json!({ "scene": scene }))
+            .send()
+            .await?
+            .json()
+            .await?;
+        plans.push(a["plan"]["id"].as_str().unwrap_or_default().to_owned());
+    }
+    let mut total = 0u64;
+
+    let done = Arc::new(AtomicU64::new(0));
+    let stop = Arc::new(AtomicBool::new(false));
+    let lease_lat = Arc::new(Mutex::new(Vec::new()));
+    let first_leased = Arc::new(Mutex::new(
+        std::collections::HashMap::<String, Instant>::new(),
+    ));
+    let ack_lat = Arc::new(Mutex::new(Vec::new()));
+    let start = Instant::now();
+    let mut tasks = Vec::new();
+    for token in tokens {
+        let (http, base, done, stop) = (http.clone(), base.clone(), done.clone(), stop.clone());
+        let (lease_lat, ack_lat, first_leased) =
+            (lease_lat.clone(), ack_lat.clone(), first_leased.clone());
+        tasks.push(tokio::spawn(async move {
+            while !stop.load(Ordering::Relaxed) {
+                let t = Instant::now();
+                let Ok(res) = http
+                    .post(format!("{base}/api/v1/robot/lease?wait_s=2"))
+                    .bearer_auth(&token)
+                    .send()
+                    .await
+                else {
+                    continue;
+                };
+                if res.status().as_u16() != 200 {
+                    continue;
+                }
+                let l: Value = match res.json().await {
+                    Ok(v) => v,
+                    Err(_) => continue,
+                };
+                if l["command"]["seq"] == 0 {
+                    // Delivery of a new plan: measured from its approval below.
+                    let plan = l["plan_id"].as_str().unwrap_or_default().to_owned();
+                    first_leased.lock().await.insert(plan, Instant::now());
+                } else {
+                    // The next command of a running plan: ready when asked for.
+                    lease_lat.lock().await.push(t.elapsed().as_secs_f64() * 1e3);
+                }
+                let t = Instant::now();
+                let ack = http
+                    .post(format!("{base}/api/v1/robot/commands/{}/ack", l["id"]))
+                    .bearer_auth(&token)
+                    .json(&json!({ "lease_token": l["lease_token"], "outcome": "succeeded" }))
+                    .send()
+                    .await;
+                if ack.is_ok_and(|r| r.status().is_success()) {
+                    ack_lat.lock().await.push(t.elapsed().as_secs_f64() * 1e3);
+                    done.fetch_add(1, Ordering::Relaxed);
+                }
+            }
+        }));
+    }
+    let mut approve_lat = Vec::new();
+    let mut approved_at = std::collections::HashMap::new();
+    for (i, plan) in plans.iter().enumerate() {
+        let t = Instant::now();
+        let r = http
+            .post(format!("{base}/api/v1/plans/{plan}/approve"))
+            .header("cookie", &cookie)
+            .header("x-csrf-token", &csrf)
+            .json(&json!({ "robot_id": ids[i % ids.len()] }))
+            .send()
+            .await?;
+        anyhow::ensure!(r.status().is_success(), "approve: {}", r.text().await?);
+        approve_lat.push(t.elapsed().as_secs_f64() * 1e3);
+        approved_at.insert(plan.clone(), t);
+        let view: Value = r.json().await?;
+        total += view["commands"].as_array().map_or(0, |c| c.len() as u64);
+    }
+    while done.load(Ordering::Relaxed) < total {
+        anyhow::ensure!(
+            start.elapsed() < Duration::from_secs(600),
+            "stalled at {} of {total}",
+            done.load(Ordering::Relaxed)
+        );
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    let seconds = start.elapsed().as_secs_f64();
+    stop.store(true, Ordering::Relaxed);
+    for t in tasks {
+        let _ = t.await;
+    }
+    server.abort();
+    let mut lease = lease_lat.lock().await.clone();
+    let mut ack = ack_lat.lock().await.clone();
+    let mut delivery: Vec<f64> = first_leased
+        .lock()
+        .await
+        .iter()
+        .filter_map(|(p, at)| {
+            approved_at
+                .get(p)
+                .map(|t0| at.saturating_duration_since(*t0).as_secs_f64() * 1e3)
+        })
+        .collect();
+    Ok(Figures {
+        ops_per_s: (2 * total) as f64 / seconds,
+        lease_p50: percentile(&mut lease, 0.5),
+        lease_p99: percentile(&mut lease, 0.99),
+        ack_p50: percentile(&mut ack, 0.5),
+        ack_p99: percentile(&mut ack, 0.99),
+        approve_p50: percentile(&mut approve_lat, 0.5),
+        approve_p99: percentile(&mut approve_lat, 0.99),
+        delivery_p50: percentile(&mut delivery, 0.5),
+        delivery_p99: percentile(&mut delivery, 0.99),
+        commands: total,
+        seconds,
+    })
+}
+
+fn main() -> anyhow::Result<()> {
+    let bench = std::env::args().any(|a| a == "--bench");
+    let sizes: Vec<usize> = if bench {
+        std::env::var("MARS_BENCH_ROBOTS")
+            .unwrap_or_else(|_| "10,200".into())
+            .split(',')
+            .filter_map(|s| s.trim().parse().ok())
+            .collect()
+    } else {
+        vec![2]
+    };
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()?;
+    println!(
+        "all latencies in ms as p50 / p99; delivery = approval request sent -> first command leased;"
+    );
+    println!("lease = a running plan's next command, ready when asked for");
+    println!(
+        "backend   robots  commands  seconds  leases+acks/s  lease           ack             approve         delivery"
+    );
+    for backend in ["sqlite", "postgres"] {
+        for &n in &sizes {
+            let plans_per_robot = if !bench {
+                1
+            } else if n >= 100 {
+                2
+            } else {
+                20
+            };
+            let Some(store) = rt.block_on(fresh(backend, &format!("{n}"))) else {
+                println!("{backend:<9} skipped: not reachable");
+                break;
+            };
+            let f = rt.block_on(round(store, n, plans_per_robot))?;
+            println!(
+                "{backend:<9} {n:>6}  {:>8}  {:>7.1}  {:>13.0}  {:>5.1} / {:<7.1} {:>5.1} / {:<7.1} {:>5.1} / {:<7.1} {:>5.1} / {:<7.1}",
+                f.commands,
+                f.seconds,
+                f.ops_per_s,
+                f.lease_p50,
+                f.lease_p99,
+                f.ack_p50,
+                f.ack_p99,
+                f.approve_p50,
+                f.approve_p99,
+                f.delivery_p50,
+                f.delivery_p99
+            );
+        }
+    }
+    Ok(())
+}
