@@ -1,11 +1,20 @@
 #!/usr/bin/env bash
 # Sets up MARS with the embedded defaults and starts it: prepares the models,
-# builds `mars`, shows the analysis of the doorway fixture, then serves the
-# robot API on 127.0.0.1:8080 with its data in data/mars.db (SQLite).
-# The caregiver dashboard arrives with issue 5. Stop with Ctrl+C.
+# builds `mars`, on the first run asks for the administrator's name and
+# password (when run from a terminal), shows the analysis of the doorway
+# fixture, then serves the caregiver and robot APIs on 127.0.0.1:8080 with
+# the data in data/mars.db (SQLite). The dashboard arrives with issue 5.
+# Stop with Ctrl+C.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ./scripts/setup-models.sh
 cargo build --release --locked -p mars-server
+if [ ! -f data/mars.db ] && [ -t 0 ]; then
+  until
+    read -r -p "Administrator user name: " admin
+    read -r -s -p "Password (at least 10 characters): " pass; echo
+    MARS_ADMIN_PASSWORD="$pass" ./target/release/mars create-admin --database sqlite://data/mars.db "$admin"
+  do :; done
+fi
 ./target/release/mars analyze tests/fixtures/doorway-blocked-by-chair.json --profile wheelchair --summary
 exec ./target/release/mars serve --database sqlite://data/mars.db --listen 127.0.0.1:8080 "$@"

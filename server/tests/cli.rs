@@ -241,3 +241,57 @@ fn commands_preview_lists_the_plan_in_order_and_says_nothing_was_sent() {
     );
     assert!(cmds.iter().any(|c| c["kind"]["type"] == "guide"));
 }
+
+#[test]
+fn create_admin_makes_an_argon2_account_and_refuses_a_short_password() {
+    let db = std::env::temp_dir().join(format!("mars-cli-admin-{}.db", std::process::id()));
+    let _ = std::fs::remove_file(&db);
+    let url = format!("sqlite://{}", db.display());
+    let run = |name: &str, password: &str| {
+        Command::new(env!("CARGO_BIN_EXE_mars"))
+            .args(["create-admin", "--database", &url, name])
+            .env("MARS_ADMIN_PASSWORD", password)
+            .output()
+            .expect("run mars")
+    };
+    let short = run("ana", "short");
+    assert_eq!(short.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&short.stderr).contains("at least 10 characters"));
+    let ok = run("ana", "correct horse battery");
+    assert!(
+        ok.status.success(),
+        "{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+    assert!(String::from_utf8_lossy(&ok.stdout).contains("Admin"));
+    let again = run("ana", "correct horse battery");
+    assert_eq!(again.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&again.stderr).contains("exists already"));
+    let rt = tokio::runtime::Runtime::new().expect("runtime");
+    let hash: (String, String) = rt.block_on(async {
+        let s = mars_server::storage::Store::connect(&url)
+            .await
+            .expect("store");
+        sqlx::query_as("SELECT password_hash, roles FROM users WHERE username = 'ana'")
+            .fetch_one(s.pool())
+            .await
+            .expect("row")
+    });
+    assert!(hash.0.starts_with("$argon2id$"), "{}", hash.0);
+    assert_eq!(hash.1, "admin,caregiver");
+}
+
+#[test]
+fn serve_refuses_a_config_file_with_an_unknown_key() {
+    let cfg = temp_file(
+        "mars.toml",
+        "database = \"sqlite://x.db\"\nlease_seconds = 5\n",
+    );
+    let out = mars(&["serve", "--config", &cfg.to_string_lossy()]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("lease_seconds") && err.contains("mars.toml"),
+        "{err}"
+    );
+}
