@@ -349,3 +349,71 @@ async fn a_lease_outlives_the_server_that_granted_it() {
         .expect("redelivered");
     assert_eq!((again.id, again.attempt), (l.id, 2));
 }
+
+#[tokio::test]
+async fn two_instances_approving_one_plan_at_once_queue_it_once() {
+    let scene: mars_core::SceneDescription = mars_core::parse_json(
+        &std::fs::read_to_string(format!(
+            "{}/../tests/fixtures/doorway-blocked-by-chair.json",
+            env!("CARGO_MANIFEST_DIR")
+        ))
+        .expect("fixture"),
+    )
+    .expect("scene");
+    let report = mars_core::analyze(
+        &scene,
+        &mars_core::UserProfile::default(),
+        &mars_core::RobotProfile::default(),
+        mars_core::Ablation::default(),
+    );
+    for (name, url, s) in stores_with_urls().await {
+        let other = Store::connect(&url).await.expect("second instance");
+        let (robot, _) = s.register_robot("r1").await.expect("robot");
+        let person = s
+            .profile_by_name(
+                mars_server::storage::profiles::ProfileKind::Person,
+                "default",
+            )
+            .await
+            .expect("preset");
+        let bot = s
+            .profile_by_name(
+                mars_server::storage::profiles::ProfileKind::Robot,
+                "assistant",
+            )
+            .await
+            .expect("preset");
+        let pv = s.latest_profile(person).await.expect("v").version_id;
+        let rv = s.latest_profile(bot).await.expect("v").version_id;
+        for round in 0..5 {
+            let a = s
+                .create_analysis(&mars_server::storage::plans::NewAnalysis {
+                    created_by: "user:test",
+                    parent_id: None,
+                    photo_hash: None,
+                    profile_version_id: pv,
+                    robot_version_id: rv,
+                    report: &report,
+                })
+                .await
+                .expect("analysis");
+            let plan = a.plan.expect("plan").id;
+            let (x, y) = tokio::join!(
+                s.approve(&plan, robot, None, "user:a", 3),
+                other.approve(&plan, robot, None, "user:b", 3)
+            );
+            let wins = [x.is_ok(), y.is_ok()].iter().filter(|w| **w).count();
+            assert_eq!(wins, 1, "{name} round {round}: {x:?} {y:?}");
+            let loser = if x.is_ok() { y } else { x };
+            assert!(
+                loser.is_err_and(|e| e.to_string().contains("already approved")),
+                "{name}: the loser is told why"
+            );
+            let queued = s.plan_status(&plan).await.expect("status");
+            let n = queued.len();
+            assert!(n >= 2);
+            let seqs: HashSet<u32> = queued.iter().map(|(seq, _, _)| *seq).collect();
+            assert_eq!(seqs.len(), n, "{name}: each command queued once");
+        }
+    }
+}
