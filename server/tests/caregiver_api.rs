@@ -66,20 +66,7 @@ impl Client {
         if let Some(ct) = content_type {
             req = req.header(header::CONTENT_TYPE, ct);
         }
-        let res = self
-            .app
-            .clone()
-            .oneshot(req.body(Body::from(body)).expect("request"))
-            .await
-            .expect("response");
-        let status = res.status();
-        let headers = res.headers().clone();
-        let bytes = res.into_body().collect().await.expect("body").to_bytes();
-        Reply {
-            status,
-            headers,
-            json: serde_json::from_slice(&bytes).unwrap_or(Value::Null),
-        }
+        send(&self.app, req.body(Body::from(body)).expect("request")).await
     }
 
     async fn post(&self, uri: &str, body: Value) -> Reply {
@@ -186,11 +173,12 @@ async fn robot_call(app: &axum::Router, token: &str, uri: &str, body: Option<Val
         req = req.header(header::CONTENT_TYPE, "application/json");
     }
     let body = body.map_or_else(Vec::new, |b| b.to_string().into_bytes());
-    let res = app
-        .clone()
-        .oneshot(req.body(Body::from(body)).expect("request"))
-        .await
-        .expect("response");
+    send(app, req.body(Body::from(body)).expect("request")).await
+}
+
+/// Sends a request through the router; the reply with its JSON body (null when not JSON).
+async fn send(app: &axum::Router, req: Request<Body>) -> Reply {
+    let res = app.clone().oneshot(req).await.expect("response");
     let status = res.status();
     let headers = res.headers().clone();
     let bytes = res.into_body().collect().await.expect("body").to_bytes();

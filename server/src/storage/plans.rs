@@ -241,6 +241,70 @@ fn plan_from_row(r: PlanRow) -> Result<PlanRecord, StoreError> {
     })
 }
 
+/// Why a plan could not leave `draft`, read inside the deciding transaction.
+async fn not_draft(
+    tx: &mut sqlx::Transaction<'_, sqlx::Any>,
+    id: &str,
+    verb: &'static str,
+) -> PlanError {
+    type Row = (String, Option<String>, Option<String>);
+    let row: Result<Option<Row>, _> =
+        sqlx::query_as("SELECT status, decided_by, superseded_by FROM plans WHERE id = $1")
+            .bind(id)
+            .fetch_optional(&mut **tx)
+            .await;
+    match row {
+        Err(e) => e.into(),
+        Ok(None) => PlanError::NotFound(format!("plan {id}")),
+        Ok(Some((status, decided_by, superseded_by))) => match PlanStatus::parse(&status) {
+            Err(e) => e.into(),
+            Ok(s) => PlanError::NotDraft {
+                id: id.into(),
+                status: match s {
+                    PlanStatus::Queued | PlanStatus::InProgress | PlanStatus::Done => {
+                        "already approved"
+                    }
+                    other => other.as_str(),
+                },
+                by: superseded_by.or(decided_by),
+                verb,
+            },
+        },
+    }
+}
+
+/// Moves a draft plan to `to` as the first write of the deciding
+/// transaction; a plan that is no longer a draft is refused with its state.
+async fn decide(
+    tx: &mut sqlx::Transaction<'_, sqlx::Any>,
+    id: &str,
+    to: PlanStatus,
+    actor: &str,
+    comment: Option<&str>,
+) -> Result<(), PlanError> {
+    let now = now_ms();
+    let moved = sqlx::query(
+        "UPDATE plans SET status = $1, decided_by = $2, decided_ms = $3, comment = $4, updated_ms = $3
+         WHERE id = $5 AND status = 'draft'",
+    )
+    .bind(to.as_str())
+    .bind(actor)
+    .bind(now)
+    .bind(comment)
+    .bind(id)
+    .execute(&mut **tx)
+    .await?;
+    if moved.rows_affected() == 0 {
+        let verb = if to == PlanStatus::Rejected {
+            "rejected"
+        } else {
+            "approved"
+        };
+        return Err(not_draft(tx, id, verb).await);
+    }
+    Ok(())
+}
+
 /// The id of an analysis's plan.
 pub fn plan_id(analysis_id: i64) -> String {
     format!("plan-{analysis_id}")
@@ -412,38 +476,6 @@ impl Store {
             .ok_or_else(|| PlanError::NotFound(format!("plan {id}")))
     }
 
-    /// Why a plan could not leave `draft`, read inside the deciding transaction.
-    async fn not_draft(
-        tx: &mut sqlx::Transaction<'_, sqlx::Any>,
-        id: &str,
-        verb: &'static str,
-    ) -> PlanError {
-        type Row = (String, Option<String>, Option<String>);
-        let row: Result<Option<Row>, _> =
-            sqlx::query_as("SELECT status, decided_by, superseded_by FROM plans WHERE id = $1")
-                .bind(id)
-                .fetch_optional(&mut **tx)
-                .await;
-        match row {
-            Err(e) => e.into(),
-            Ok(None) => PlanError::NotFound(format!("plan {id}")),
-            Ok(Some((status, decided_by, superseded_by))) => match PlanStatus::parse(&status) {
-                Err(e) => e.into(),
-                Ok(s) => PlanError::NotDraft {
-                    id: id.into(),
-                    status: match s {
-                        PlanStatus::Queued | PlanStatus::InProgress | PlanStatus::Done => {
-                            "already approved"
-                        }
-                        other => other.as_str(),
-                    },
-                    by: superseded_by.or(decided_by),
-                    verb,
-                },
-            },
-        }
-    }
-
     /// Approves a draft plan for a robot and queues its commands, in one transaction.
     pub async fn approve(
         &self,
@@ -474,21 +506,8 @@ impl Store {
                 .bind(analysis.robot_version_id)
                 .fetch_optional(self.pool())
                 .await?;
-        let now = now_ms();
         let mut tx = self.pool().begin().await?;
-        let moved = sqlx::query(
-            "UPDATE plans SET status = 'queued', decided_by = $1, decided_ms = $2, comment = $3, updated_ms = $2
-             WHERE id = $4 AND status = 'draft'",
-        )
-        .bind(actor)
-        .bind(now)
-        .bind(comment)
-        .bind(id)
-        .execute(&mut *tx)
-        .await?;
-        if moved.rows_affected() == 0 {
-            return Err(Self::not_draft(&mut tx, id, "approved").await);
-        }
+        decide(&mut tx, id, PlanStatus::Queued, actor, comment).await?;
         let robot_row: Option<(String, Option<i64>, Option<i64>)> =
             sqlx::query_as("SELECT name, profile_id, stopped_ms FROM robots WHERE id = $1")
                 .bind(robot.0)
@@ -553,21 +572,8 @@ impl Store {
                 "a rejection needs a comment saying why".into(),
             ));
         }
-        let now = now_ms();
         let mut tx = self.pool().begin().await?;
-        let moved = sqlx::query(
-            "UPDATE plans SET status = 'rejected', decided_by = $1, decided_ms = $2, comment = $3, updated_ms = $2
-             WHERE id = $4 AND status = 'draft'",
-        )
-        .bind(actor)
-        .bind(now)
-        .bind(comment)
-        .bind(id)
-        .execute(&mut *tx)
-        .await?;
-        if moved.rows_affected() == 0 {
-            return Err(Self::not_draft(&mut tx, id, "rejected").await);
-        }
+        decide(&mut tx, id, PlanStatus::Rejected, actor, Some(comment)).await?;
         audit(&mut *tx, actor, "reject", &format!("plan:{id}"), comment).await?;
         tx.commit().await?;
         self.plan(id).await
