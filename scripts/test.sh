@@ -70,3 +70,6 @@ cargo build -p mars-core --target wasm32-unknown-unknown --locked
 
 step "tests (unit, integration, property, CLI, perception on real photos, queue on SQLite and PostgreSQL; benches run once as smoke tests)"
 cargo test --workspace --all-targets --locked
+
+step "doc tests"
+cargo test --workspace --doc --locked
