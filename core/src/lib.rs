@@ -24,6 +24,7 @@ pub mod risk;
 pub mod robot;
 pub mod rules;
 pub mod scene;
+pub mod semantic;
 pub mod summary;
 pub mod transition;
 pub mod units;

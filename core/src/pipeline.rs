@@ -256,6 +256,9 @@ pub struct Report {
     pub skipped: Vec<Skipped>,
     /// Agents that failed and were replaced by the built-in one.
     pub fallbacks: Vec<String>,
+    /// Every request to a language model, with its answer, tokens and latency.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub model_calls: Vec<crate::semantic::ModelCall>,
 }
 
 impl Report {
@@ -439,6 +442,7 @@ pub fn run_loop(
         alerts,
         skipped,
         fallbacks,
+        model_calls: Vec::new(),
     }
 }
 

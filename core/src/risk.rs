@@ -24,6 +24,12 @@ impl RiskId {
     pub fn as_str(&self) -> &str {
         &self.0
     }
+
+    /// An id as written elsewhere (a model's answer); whether such a risk
+    /// exists is for the caller to check against its report.
+    pub fn from_text(s: String) -> Self {
+        RiskId(s)
+    }
 }
 
 impl fmt::Display for RiskId {
@@ -192,6 +198,9 @@ pub enum RuleId {
     ComplexRoute,
     /// An object outside the known categories.
     UnknownObject,
+    /// A hazard a language model judged from the photo and the scene
+    /// (hybrid or model risk agent); the finding names the model.
+    ModelJudgement,
 }
 
 /// A named number with its unit.
@@ -240,6 +249,9 @@ pub struct Finding {
     pub threshold: Option<Quantity>,
     /// The comparison in words.
     pub text: String,
+    /// Who found it: absent for the rule library, `mllm:MODEL` for a language model.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub source: Option<String>,
 }
 
 /// Where a risk is.

@@ -102,6 +102,7 @@ fn finding(
         comparison: comparison.into(),
         threshold,
         text,
+        source: None,
     }
 }
 
@@ -1079,4 +1080,92 @@ fn check_route(ctx: &Ctx<'_>, r: &Route) -> Option<Candidate> {
             })
         }
     }
+}
+
+/// A hazard a language model reported, already checked against the scene
+/// (see [`crate::semantic`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct JudgedHazard {
+    /// Its row of the risk table.
+    pub category: RiskCategory,
+    /// The objects (or one passage) it concerns; the first names the risk.
+    pub subjects: Vec<Id>,
+    /// s_sev as the model judged it, in [0, 1].
+    pub severity: f64,
+    /// In plain language.
+    pub description: String,
+    /// Where in the image, pixels, when the model said.
+    pub box_px: Option<crate::geometry::PixelBox>,
+}
+
+/// Scores hazards judged by a model like the rules' own findings: distance
+/// to the user from the subject's footprint, N_k, S_k, L_k and P_k. `source`
+/// is written on each finding (`mllm:MODEL`).
+pub fn judged_risks(
+    costmap: &Costmap<'_>,
+    profile: &UserProfile,
+    robot: &RobotProfile,
+    hazards: &[JudgedHazard],
+    source: &str,
+) -> Vec<Risk> {
+    let scene = costmap.scene();
+    let ctx = Ctx {
+        scene,
+        costmap,
+        profile,
+        robot,
+        user_at: scene.user_position(),
+        objects: scene.objects.iter().collect(),
+        notes: Vec::new(),
+    };
+    let cands = hazards.iter().filter_map(|h| {
+        let first = h.subjects.first()?;
+        let (region, mut location) = match (
+            scene.object(first),
+            scene.passages.iter().find(|p| &p.id == first),
+        ) {
+            (Some(o), _) => (object_region(o), object_location(o)),
+            (None, Some(p)) => (
+                Region::Polygon(p.centerline.corridor(p.nominal_width_m.get())),
+                Location {
+                    floor_m: Some(p.centerline.from.lerp(p.centerline.to, 0.5)),
+                    image_px: p.region_px,
+                    passage: Some(p.id.clone()),
+                    objects: p.obstacles.clone(),
+                },
+            ),
+            (None, None) => return None,
+        };
+        if h.box_px.is_some() {
+            location.image_px = h.box_px;
+        }
+        for s in &h.subjects[1..] {
+            if !location.objects.contains(s) {
+                location.objects.push(s.clone());
+            }
+        }
+        let mut f = finding(
+            RuleId::ModelJudgement,
+            Quantity::new("s_sev (judged)", h.severity, ""),
+            "judged",
+            None,
+            format!("{source} judged: {}", h.description),
+        );
+        f.source = Some(source.to_owned());
+        Some(Candidate {
+            category: h.category,
+            subject: first.to_string(),
+            findings: vec![f],
+            severity: h.severity.clamp(0.0, 1.0),
+            severity_reason: "judged by a language model",
+            region,
+            location,
+            floor: None,
+            description: h.description.clone(),
+        })
+    });
+    merge(cands.collect())
+        .into_iter()
+        .map(|c| finish(&ctx, c))
+        .collect()
 }

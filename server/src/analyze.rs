@@ -1,7 +1,9 @@
 //! `mars analyze`: reads a scene, a profile and a robot, runs the closed
 //! loop and prints the report.
 
-use crate::cli::AnalyzeArgs;
+use crate::cli::{AnalyzeArgs, LlmArgs};
+use crate::llm::client::{ImagePart, ModelClient};
+use crate::llm::{AgentBackends, ApiKey, Backend, Endpoint};
 use anyhow::{Context, bail};
 use mars_core::{Ablation, RobotProfile, SceneDescription, UserProfile, parse_json};
 use std::path::Path;
@@ -25,7 +27,7 @@ fn read(path: &Path, what: &str) -> anyhow::Result<String> {
 }
 
 /// A preset name, else a JSON file.
-fn profile(arg: &str) -> anyhow::Result<UserProfile> {
+pub(crate) fn profile(arg: &str) -> anyhow::Result<UserProfile> {
     if let Ok(p) = UserProfile::preset(arg) {
         return Ok(p);
     }
@@ -58,8 +60,20 @@ fn robot(arg: &str) -> anyhow::Result<RobotProfile> {
 /// The photo and its projection, kept for the overlay.
 type Photo = Option<(image::RgbImage, crate::perception::overlay::Projection)>;
 
-/// A scene file, or a photo run through perception.
-fn scene(a: &AnalyzeArgs) -> anyhow::Result<(SceneDescription, Photo)> {
+/// What the agents get from the input.
+pub(crate) struct Input {
+    /// The scene D.
+    pub scene: SceneDescription,
+    /// The decoded photo and its projection, for the overlay.
+    pub photo: Photo,
+    /// SHA-256 of the photo's bytes.
+    pub hash: Option<String>,
+    /// Perception steps the model could not do.
+    pub fallbacks: Vec<String>,
+}
+
+/// A scene file, or a photo run through perception (built-in, on the model, or both).
+pub(crate) fn scene(a: &AnalyzeArgs, client: Option<&ModelClient>) -> anyhow::Result<Input> {
     let meta =
         std::fs::metadata(&a.scene).with_context(|| format!("reading {}", a.scene.display()))?;
     if meta.len() > MAX_INPUT_BYTES.max(crate::perception::image_input::MAX_BYTES as u64) {
@@ -76,8 +90,14 @@ fn scene(a: &AnalyzeArgs) -> anyhow::Result<(SceneDescription, Photo)> {
         let text = String::from_utf8(bytes)
             .with_context(|| format!("scene {} is not UTF-8", a.scene.display()))?;
         let scene = parse_json(&text).with_context(|| format!("in scene {}", a.scene.display()))?;
-        return Ok((scene, None));
+        return Ok(Input {
+            scene,
+            photo: None,
+            hash: None,
+            fallbacks: Vec::new(),
+        });
     }
+    let hash = crate::storage::photos::content_hash(&bytes);
     let dir = a
         .models
         .clone()
@@ -97,23 +117,23 @@ fn scene(a: &AnalyzeArgs) -> anyhow::Result<(SceneDescription, Photo)> {
         }),
         _ => None,
     };
-    let perceived = match &a.detections {
-        Some(path) => {
+    let (w, h) = image.dimensions();
+    let camera = || crate::perception::camera_input::camera_for(&bytes, w, h, &camera_options(a));
+    let mut fallbacks = Vec::new();
+    let perceived = match (&a.detections, a.llm.perception_agent, client) {
+        (Some(path), _, _) => {
             let text = read(path, "detections")?;
             let detections: Vec<mars_core::detection::Detection> =
                 parse_json(&text).with_context(|| format!("in detections {}", path.display()))?;
-            let (w, h) = image.dimensions();
-            let camera =
-                crate::perception::camera_input::camera_for(&bytes, w, h, &camera_options(a));
             crate::perception::scene_for(
                 &image,
                 detections,
                 depth.as_ref(),
                 "precomputed detections",
-                camera,
+                camera(),
             )
         }
-        None => {
+        (None, Backend::Builtin, _) | (None, _, None) => {
             let mut p = crate::perception::Perception::load(&dir)?.with_camera(camera_options(a));
             if let Some((model, prototypes)) = crate::perception::encoder::configured() {
                 p = p.with_image_encoder(&dir, &model, &prototypes)?;
@@ -127,10 +147,121 @@ fn scene(a: &AnalyzeArgs) -> anyhow::Result<(SceneDescription, Photo)> {
             }
             p.perceive_image(&image, &bytes, depth.as_ref())
         }
+        (None, backend, Some(client)) => {
+            // The detector runs for hybrid, and to find the people to blur.
+            let need_detector = backend == Backend::Hybrid || client.endpoint().blur_people;
+            let detected = if need_detector {
+                Some(crate::perception::Perception::load(&dir)?.detect(&image)?)
+            } else {
+                None
+            };
+            let people: Vec<[f64; 4]> = detected
+                .iter()
+                .flatten()
+                .filter(|d| d.label == "person")
+                .map(|d| d.box_px.into())
+                .collect();
+            let part =
+                crate::llm::image::prepare(&image, &hash, &people, client.endpoint().blur_people)
+                    .map_err(anyhow::Error::msg)?;
+            let detections = match crate::llm::agents::perceive(client, &part, w, h) {
+                Ok(model) => match detected {
+                    Some(d) if backend == Backend::Hybrid => {
+                        crate::llm::agents::merge_detections(d, model)
+                    }
+                    _ => model,
+                },
+                Err(e) => {
+                    fallbacks.push(format!("{e}; the built-in detector was used"));
+                    match detected {
+                        Some(d) => d,
+                        None => crate::perception::Perception::load(&dir)?.detect(&image)?,
+                    }
+                }
+            };
+            crate::perception::scene_for(
+                &image,
+                detections,
+                depth.as_ref(),
+                &format!("{} ({backend} perception)", client.source()),
+                camera(),
+            )
+        }
     }
     .with_context(|| format!("in photo {}", a.scene.display()))?;
     tracing::info!(objects = perceived.detections.len(), "perception done");
-    Ok((perceived.scene, Some((image, perceived.projection))))
+    Ok(Input {
+        scene: perceived.scene,
+        photo: Some((image, perceived.projection)),
+        hash: Some(hash),
+        fallbacks,
+    })
+}
+
+/// A client for the endpoint the flags name, when some agent needs one.
+pub(crate) fn model_client(
+    l: &LlmArgs,
+    backends: AgentBackends,
+) -> anyhow::Result<Option<ModelClient>> {
+    if !backends.uses_model() {
+        return Ok(None);
+    }
+    let url = l
+        .llm_url
+        .as_deref()
+        .context("an mllm or hybrid agent needs --llm-url (or MARS_LLM_URL): the base URL of an OpenAI-compatible server, up to /v1")?;
+    let mut ep = Endpoint::new(url, &l.llm_model, ApiKey::from_env(&l.llm_key_env));
+    ep.timeout = std::time::Duration::from_secs_f64(l.llm_timeout_s.clamp(0.1, 600.0));
+    ep.max_repairs = l.llm_repairs;
+    ep.retries = l.llm_retries;
+    ep.structured = l.llm_structured;
+    ep.max_tokens = l.llm_max_tokens.max(16);
+    if l.llm_send_people {
+        ep.blur_people = false;
+    }
+    if l.llm_blur_people {
+        ep.blur_people = true;
+    }
+    if !ep.is_local() {
+        eprintln!(
+            "mars: scene data{} leave this machine for {} ({})",
+            if backends.perception != Backend::Builtin || backends.risk != Backend::Builtin {
+                " and photos"
+            } else {
+                ""
+            },
+            ep.base_url,
+            if ep.blur_people {
+                "people pixelated first"
+            } else {
+                "people NOT blurred: --llm-send-people"
+            }
+        );
+    }
+    Ok(Some(ModelClient::new(ep)?))
+}
+
+/// The agents' backends from the flags.
+pub(crate) fn backends(l: &LlmArgs) -> AgentBackends {
+    AgentBackends {
+        perception: l.perception_agent,
+        risk: l.risk_agent,
+        planning: l.planning_agent,
+        evaluation: l.evaluation_agent,
+    }
+}
+
+/// The photo for the risk agent, people blurred as the endpoint says.
+pub(crate) fn image_for_model(input: &Input, client: &ModelClient) -> Option<ImagePart> {
+    let ((image, _), hash) = (input.photo.as_ref()?, input.hash.as_ref()?);
+    let people: Vec<[f64; 4]> = input
+        .scene
+        .objects
+        .iter()
+        .filter(|o| o.category == mars_core::scene::Category::Person)
+        .filter_map(|o| o.box_px.map(Into::into))
+        .collect();
+    crate::llm::image::prepare(image, hash, &people, client.endpoint().blur_people).ok()
 }
 
 fn camera_options(a: &AnalyzeArgs) -> crate::perception::camera_input::CameraOptions {
@@ -144,7 +275,19 @@ fn camera_options(a: &AnalyzeArgs) -> crate::perception::camera_input::CameraOpt
 
 /// Runs the command.
 pub fn run(a: &AnalyzeArgs) -> anyhow::Result<ExitCode> {
-    let (scene, photo) = scene(a)?;
+    let backends = backends(&a.llm);
+    let client = model_client(&a.llm, backends)?;
+    let input = scene(a, client.as_ref())?;
+    let image = client
+        .as_ref()
+        .filter(|_| backends.risk != Backend::Builtin)
+        .and_then(|c| image_for_model(&input, c));
+    let Input {
+        scene,
+        photo,
+        fallbacks,
+        ..
+    } = input;
     if a.save_overlay.is_some() && photo.is_none() {
         bail!("--save-overlay needs a photo, not a scene file");
     }
@@ -157,7 +300,20 @@ pub fn run(a: &AnalyzeArgs) -> anyhow::Result<ExitCode> {
     };
     let _span = tracing::info_span!("analyze", scene = %a.scene.display(), profile = %profile.name)
         .entered();
-    let report = mars_core::analyze(&scene, &profile, &robot, ablation);
+    let mut report = crate::llm::analyze(
+        &scene,
+        &profile,
+        &robot,
+        ablation,
+        backends,
+        client.as_ref(),
+        image,
+    );
+    if !fallbacks.is_empty() {
+        let mut all = fallbacks;
+        all.append(&mut report.fallbacks);
+        report.fallbacks = all;
+    }
     if let (Some(out), Some((image, projection))) = (&a.save_overlay, &photo) {
         crate::perception::overlay::draw(image, &report, projection)
             .save(out)

@@ -25,6 +25,8 @@ pub enum Command {
     AddRobot(AddRobotArgs),
     /// A simulated robot that pulls, executes and acks commands.
     Robot(crate::robot_sim::RobotArgs),
+    /// The same photos or scenes through builtin, mllm and hybrid risk agents: a table of the risks each found.
+    Compare(CompareArgs),
 }
 
 /// Where the data lives: `--database`, else `DATABASE_URL`, else `sqlite://data/mars.db`.
@@ -144,4 +146,74 @@ pub struct AnalyzeArgs {
     /// Switch off the evaluation agent (ablation).
     #[arg(long)]
     pub no_evaluation: bool,
+    /// Language-model agents.
+    #[command(flatten)]
+    pub llm: LlmArgs,
+}
+
+/// Which agents run on a language model, and where it is.
+#[derive(Debug, Clone, Args)]
+pub struct LlmArgs {
+    /// Perception: builtin (the detector), mllm (the model), hybrid (both, merged).
+    #[arg(long, value_enum, default_value = "builtin")]
+    pub perception_agent: crate::llm::Backend,
+    /// Risk: builtin (rules), mllm (the model; rule-based High risks stay), hybrid (rules plus the model).
+    #[arg(long, value_enum, default_value = "builtin")]
+    pub risk_agent: crate::llm::Backend,
+    /// Planning: builtin, or mllm/hybrid (the model reviews the built-in plan).
+    #[arg(long, value_enum, default_value = "builtin")]
+    pub planning_agent: crate::llm::Backend,
+    /// Evaluation: builtin, mllm, hybrid (the lower of both scores per dimension).
+    #[arg(long, value_enum, default_value = "builtin")]
+    pub evaluation_agent: crate::llm::Backend,
+    /// OpenAI-compatible base URL, up to /v1 (e.g. http://127.0.0.1:8091/v1).
+    #[arg(long, env = "MARS_LLM_URL")]
+    pub llm_url: Option<String>,
+    /// Model name.
+    #[arg(long, env = "MARS_LLM_MODEL", default_value = "gpt-4o")]
+    pub llm_model: String,
+    /// Environment variable that holds the API key (the key itself is never a flag).
+    #[arg(long, default_value = "MARS_LLM_KEY")]
+    pub llm_key_env: String,
+    /// Longest wait for one answer, seconds.
+    #[arg(long, default_value_t = 30.0)]
+    pub llm_timeout_s: f64,
+    /// Rejected answers sent back for repair, per step.
+    #[arg(long, default_value_t = 2)]
+    pub llm_repairs: u32,
+    /// Retries after a connection error or a server error, per step.
+    #[arg(long, default_value_t = 1)]
+    pub llm_retries: u32,
+    /// auto (response_format json_schema, else the schema in the prompt) or prompt.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub llm_structured: crate::llm::Structured,
+    /// Send photos with people unblurred even to a remote endpoint.
+    #[arg(long, conflicts_with = "llm_blur_people")]
+    pub llm_send_people: bool,
+    /// Pixelate people even for an endpoint on this machine.
+    #[arg(long)]
+    pub llm_blur_people: bool,
+    /// Largest answer, tokens.
+    #[arg(long, default_value_t = 1024)]
+    pub llm_max_tokens: u32,
+}
+
+/// Arguments of `mars compare`.
+#[derive(Debug, Args)]
+pub struct CompareArgs {
+    /// Photos (JPEG, PNG, WebP) or scene JSON files.
+    #[arg(required = true)]
+    pub inputs: Vec<PathBuf>,
+    /// A profile preset or JSON file.
+    #[arg(long, default_value = "default")]
+    pub profile: String,
+    /// Where the models are (default: MARS_MODELS_DIR, else ./models).
+    #[arg(long)]
+    pub models: Option<PathBuf>,
+    /// Also run perception on the model for photos (mllm and hybrid columns).
+    #[arg(long)]
+    pub model_perception: bool,
+    /// The model endpoint (the agent choices are ignored: compare runs all three).
+    #[command(flatten)]
+    pub llm: LlmArgs,
 }

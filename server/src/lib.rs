@@ -4,8 +4,10 @@
 
 pub mod analyze;
 pub mod cli;
+pub mod compare;
 pub mod config;
 pub mod http;
+pub mod llm;
 pub mod perception;
 pub mod robot_sim;
 pub mod serve;

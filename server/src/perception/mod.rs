@@ -97,6 +97,17 @@ impl Perception {
         Ok(self)
     }
 
+    /// The built-in detector's detections alone (for hybrid perception and
+    /// for finding people to blur before a photo goes to a model).
+    pub fn detect(&mut self, image: &image::RgbImage) -> Result<Vec<Detection>, PerceptionError> {
+        Ok(self.detector.detect(image)?)
+    }
+
+    /// The camera options for photos without depth.
+    pub fn camera(&self) -> &camera_input::CameraOptions {
+        &self.camera
+    }
+
     /// Turns encoded image bytes (JPEG, PNG or WebP) into a scene.
     pub fn perceive(&mut self, bytes: &[u8]) -> Result<Perceived, PerceptionError> {
         self.perceive_with(bytes, None)

@@ -1,0 +1,342 @@
+//! The chat-completions client: one JSON answer per step, checked, repaired
+//! a bounded number of times, every attempt recorded.
+
+use super::{Endpoint, Structured};
+use mars_core::pipeline::AgentError;
+use mars_core::semantic::{ModelCall, PhotoSent};
+use serde::de::DeserializeOwned;
+use serde_json::{Value, json};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+/// A photo prepared for a model: a data URL and what it says about privacy.
+#[derive(Debug, Clone)]
+pub struct ImagePart {
+    /// `data:image/jpeg;base64,...`.
+    pub data_url: String,
+    /// The photo's hash and whether people were blurred.
+    pub sent: PhotoSent,
+    /// Width and height of what is sent, pixels.
+    pub size_px: (u32, u32),
+}
+
+/// A client of one endpoint, shared by the agents of one analysis.
+#[derive(Debug, Clone)]
+pub struct ModelClient {
+    endpoint: Endpoint,
+    http: reqwest::blocking::Client,
+    calls: Arc<Mutex<Vec<ModelCall>>>,
+    schema_refused: Arc<AtomicBool>,
+}
+
+/// Why one request did not give text.
+enum Failure {
+    /// Worth another try (connection refused, 5xx).
+    Transient(String),
+    /// Not worth one (timeout, 4xx).
+    Fatal(String),
+    /// The server does not take `response_format`.
+    SchemaRefused(String),
+}
+
+impl ModelClient {
+    /// A client; the HTTP timeout is the endpoint's.
+    pub fn new(endpoint: Endpoint) -> Result<Self, AgentError> {
+        let http = reqwest::blocking::Client::builder()
+            .timeout(endpoint.timeout)
+            .build()
+            .map_err(|e| AgentError {
+                agent: "model client".into(),
+                reason: e.to_string(),
+            })?;
+        Ok(ModelClient {
+            endpoint,
+            http,
+            calls: Arc::new(Mutex::new(Vec::new())),
+            schema_refused: Arc::new(AtomicBool::new(false)),
+        })
+    }
+
+    /// The endpoint.
+    pub fn endpoint(&self) -> &Endpoint {
+        &self.endpoint
+    }
+
+    /// `mllm:MODEL`, written on what the model found.
+    pub fn source(&self) -> String {
+        format!("mllm:{}", self.endpoint.model)
+    }
+
+    /// Every request so far, in order.
+    pub fn calls(&self) -> Vec<ModelCall> {
+        self.calls.lock().map(|c| c.clone()).unwrap_or_default()
+    }
+
+    fn record(&self, call: ModelCall) {
+        if let Ok(mut c) = self.calls.lock() {
+            c.push(call);
+        }
+    }
+
+    /// Asks for a JSON answer of type `T` and checks it with `check`. A
+    /// malformed, truncated or rejected answer is sent back with the reasons,
+    /// at most `max_repairs` times; then, or on a timeout, the step fails.
+    pub fn ask<T: DeserializeOwned, R>(
+        &self,
+        agent: &str,
+        system: &str,
+        user: &str,
+        image: Option<&ImagePart>,
+        schema: &Value,
+        check: impl Fn(&T) -> Result<R, Vec<String>>,
+    ) -> Result<R, AgentError> {
+        let fail = |reason: String| AgentError {
+            agent: agent.to_owned(),
+            reason,
+        };
+        let schema_text = serde_json::to_string(schema).unwrap_or_default();
+        let system = format!(
+            "{system}\nAnswer with one JSON object only, no prose, matching this JSON schema:\n{schema_text}"
+        );
+        let mut content = vec![json!({ "type": "text", "text": user })];
+        if let Some(img) = image {
+            content.push(json!({ "type": "image_url", "image_url": { "url": img.data_url } }));
+        }
+        let mut messages = vec![
+            json!({ "role": "system", "content": system }),
+            json!({ "role": "user", "content": content }),
+        ];
+        let mut retries_left = self.endpoint.retries;
+        let mut repairs_left = self.endpoint.max_repairs;
+        let mut attempt = 0;
+        loop {
+            attempt += 1;
+            let started = Instant::now();
+            let sent = self.send(agent, &messages, schema);
+            let latency_ms = started.elapsed().as_secs_f64() * 1e3;
+            let mut call = ModelCall {
+                agent: agent.to_owned(),
+                endpoint: self.endpoint.base_url.clone(),
+                model: self.endpoint.model.clone(),
+                attempt,
+                request: redact_images(&messages, image),
+                response: String::new(),
+                prompt_tokens: None,
+                completion_tokens: None,
+                latency_ms,
+                outcome: String::new(),
+                photo: image.map(|i| i.sent.clone()),
+            };
+            let (text, truncated, usage) = match sent {
+                Ok(v) => v,
+                Err(Failure::SchemaRefused(why)) => {
+                    call.outcome = format!(
+                        "error: structured output refused ({why}); asking again with the schema in the prompt only"
+                    );
+                    self.record(call);
+                    self.schema_refused.store(true, Ordering::Relaxed);
+                    continue;
+                }
+                Err(Failure::Transient(why)) if retries_left > 0 => {
+                    retries_left -= 1;
+                    call.outcome = format!("error: {why}; retrying");
+                    self.record(call);
+                    continue;
+                }
+                Err(Failure::Transient(why) | Failure::Fatal(why)) => {
+                    call.outcome = format!("error: {why}");
+                    self.record(call);
+                    return Err(fail(why));
+                }
+            };
+            call.response = text.clone();
+            call.prompt_tokens = usage.0;
+            call.completion_tokens = usage.1;
+            let problems = if truncated {
+                vec![
+                    "the answer was cut off before the JSON ended: answer again, shorter"
+                        .to_owned(),
+                ]
+            } else {
+                match parse::<T>(&text) {
+                    Err(p) => vec![p],
+                    Ok(v) => match check(&v) {
+                        Ok(r) => {
+                            call.outcome = "accepted".into();
+                            self.record(call);
+                            return Ok(r);
+                        }
+                        Err(p) => p,
+                    },
+                }
+            };
+            call.outcome = format!("repair: {}", problems.join("; "));
+            self.record(call);
+            if repairs_left == 0 {
+                return Err(fail(format!(
+                    "no acceptable answer after {} repair(s): {}",
+                    self.endpoint.max_repairs,
+                    problems.join("; ")
+                )));
+            }
+            repairs_left -= 1;
+            messages.push(json!({ "role": "assistant", "content": text }));
+            messages.push(json!({ "role": "user", "content": format!(
+                "Your answer was rejected:\n- {}\nAnswer again with the corrected JSON object only.",
+                problems.join("\n- ")
+            )}));
+        }
+    }
+
+    /// One request: the answer's text, whether it was cut off, and token counts.
+    #[allow(clippy::type_complexity)]
+    fn send(
+        &self,
+        agent: &str,
+        messages: &[Value],
+        schema: &Value,
+    ) -> Result<(String, bool, (Option<u64>, Option<u64>)), Failure> {
+        let mut body = json!({
+            "model": self.endpoint.model,
+            "messages": messages,
+            "temperature": 0,
+            "max_tokens": self.endpoint.max_tokens,
+        });
+        let use_schema = self.endpoint.structured == Structured::Auto
+            && !self.schema_refused.load(Ordering::Relaxed);
+        if use_schema {
+            body["response_format"] = json!({
+                "type": "json_schema",
+                "json_schema": { "name": agent, "schema": schema, "strict": true }
+            });
+        }
+        let mut req = self
+            .http
+            .post(format!("{}/chat/completions", self.endpoint.base_url))
+            .json(&body);
+        if let Some(k) = &self.endpoint.api_key {
+            req = req.bearer_auth(k.expose());
+        }
+        let res = req.send().map_err(|e| {
+            if e.is_timeout() {
+                Failure::Fatal(format!(
+                    "no answer within {:.0} s",
+                    self.endpoint.timeout.as_secs_f64()
+                ))
+            } else {
+                Failure::Transient(format!("cannot reach {}: {e}", self.endpoint.base_url))
+            }
+        })?;
+        let status = res.status();
+        let text = res.text().map_err(|e| {
+            if e.is_timeout() {
+                Failure::Fatal("the answer did not finish in time".into())
+            } else {
+                Failure::Transient(e.to_string())
+            }
+        })?;
+        if status.is_server_error() {
+            return Err(Failure::Transient(format!(
+                "server error {status}: {}",
+                clip(&text)
+            )));
+        }
+        if !status.is_success() {
+            let lower = text.to_ascii_lowercase();
+            if use_schema
+                && (status.as_u16() == 400 || status.as_u16() == 422)
+                && (lower.contains("response_format") || lower.contains("json_schema"))
+            {
+                return Err(Failure::SchemaRefused(format!("{status}")));
+            }
+            return Err(Failure::Fatal(format!(
+                "refused with {status}: {}",
+                clip(&text)
+            )));
+        }
+        let v: Value = serde_json::from_str(&text)
+            .map_err(|e| Failure::Fatal(format!("the server's reply is not JSON: {e}")))?;
+        let choice = &v["choices"][0];
+        let content = choice["message"]["content"]
+            .as_str()
+            .ok_or_else(|| Failure::Fatal("the reply has no choices[0].message.content".into()))?
+            .to_owned();
+        let truncated = choice["finish_reason"] == "length";
+        let usage = (
+            v["usage"]["prompt_tokens"].as_u64(),
+            v["usage"]["completion_tokens"].as_u64(),
+        );
+        Ok((content, truncated, usage))
+    }
+}
+
+fn clip(s: &str) -> String {
+    s.chars().take(300).collect()
+}
+
+/// The JSON object in an answer (code fences and prose around it are
+/// tolerated), parsed into `T`; the error names the path.
+pub fn parse<T: DeserializeOwned>(text: &str) -> Result<T, String> {
+    let start = text.find('{');
+    let end = text.rfind('}');
+    let Some((s, e)) = start.zip(end).filter(|(s, e)| s < e) else {
+        return Err("the answer holds no JSON object".into());
+    };
+    let json = &text[s..=e];
+    let de = &mut serde_json::Deserializer::from_str(json);
+    serde_path_to_error::deserialize(de).map_err(|err| {
+        let path = err.path().to_string();
+        let inner = err.into_inner();
+        if inner.is_syntax() || inner.is_eof() {
+            format!("the answer is not valid JSON: {inner}")
+        } else {
+            format!("at {path}: {inner}")
+        }
+    })
+}
+
+/// The messages with image data replaced by a note, for the record.
+fn redact_images(messages: &[Value], image: Option<&ImagePart>) -> Value {
+    let note = image.map_or_else(String::new, |i| {
+        format!(
+            "<image sha256={} {}x{}{}>",
+            i.sent.hash,
+            i.size_px.0,
+            i.size_px.1,
+            if i.sent.people_blurred {
+                ", people pixelated"
+            } else {
+                ""
+            }
+        )
+    });
+    let mut out = messages.to_vec();
+    for m in &mut out {
+        if let Some(parts) = m["content"].as_array_mut() {
+            for p in parts {
+                if p["type"] == "image_url" {
+                    p["image_url"]["url"] = Value::String(note.clone());
+                }
+            }
+        }
+    }
+    Value::Array(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fences_and_prose_around_the_json_are_tolerated() {
+        let v: Value = parse("Sure!\n```json\n{\"a\": 1}\n```").expect("parsed");
+        assert_eq!(v["a"], 1);
+        assert!(parse::<Value>("no json here").is_err());
+        let e = parse::<Value>("{\"a\": ").expect_err("cut");
+        assert!(
+            e.contains("no JSON object") || e.contains("not valid JSON"),
+            "{e}"
+        );
+    }
+}

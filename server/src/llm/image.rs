@@ -1,0 +1,114 @@
+//! A photo made ready for a model: people pixelated when the endpoint is
+//! not on this machine (or when asked), at most 1024 px a side, as a JPEG
+//! data URL, with the hash of the original for the record.
+
+use super::client::ImagePart;
+use base64::Engine;
+use image::{RgbImage, imageops};
+use mars_core::semantic::PhotoSent;
+
+/// Longest side sent, pixels.
+pub const MAX_SIDE_PX: u32 = 1024;
+/// Pixelation cell, pixels of the sent image.
+const CELL_PX: u32 = 12;
+
+/// Pixelates each box (image pixels of `img`): a person cannot be recognised,
+/// that a person is there still shows.
+pub fn pixelate(img: &mut RgbImage, boxes: &[[f64; 4]]) {
+    let (w, h) = img.dimensions();
+    for b in boxes {
+        let x0 = (b[0].max(0.0) as u32).min(w);
+        let y0 = (b[1].max(0.0) as u32).min(h);
+        let x1 = (b[2].ceil().max(0.0) as u32).min(w);
+        let y1 = (b[3].ceil().max(0.0) as u32).min(h);
+        let mut y = y0;
+        while y < y1 {
+            let mut x = x0;
+            let ch = CELL_PX.min(y1 - y);
+            while x < x1 {
+                let cw = CELL_PX.min(x1 - x);
+                let mut sum = [0u64; 3];
+                for yy in y..y + ch {
+                    for xx in x..x + cw {
+                        let p = img.get_pixel(xx, yy).0;
+                        for c in 0..3 {
+                            sum[c] += u64::from(p[c]);
+                        }
+                    }
+                }
+                let n = u64::from(cw * ch).max(1);
+                let avg = image::Rgb([(sum[0] / n) as u8, (sum[1] / n) as u8, (sum[2] / n) as u8]);
+                for yy in y..y + ch {
+                    for xx in x..x + cw {
+                        img.put_pixel(xx, yy, avg);
+                    }
+                }
+                x += cw;
+            }
+            y += ch;
+        }
+    }
+}
+
+/// Prepares `photo` (decoded from the bytes whose hash is `hash`); `people`
+/// are the boxes of people in its pixels, pixelated when `blur`.
+pub fn prepare(
+    photo: &RgbImage,
+    hash: &str,
+    people: &[[f64; 4]],
+    blur: bool,
+) -> Result<ImagePart, String> {
+    let mut img = photo.clone();
+    if blur {
+        pixelate(&mut img, people);
+    }
+    let (w, h) = img.dimensions();
+    let scale = f64::from(MAX_SIDE_PX) / f64::from(w.max(h));
+    if scale < 1.0 {
+        let nw = ((f64::from(w) * scale).round() as u32).max(1);
+        let nh = ((f64::from(h) * scale).round() as u32).max(1);
+        img = imageops::resize(&img, nw, nh, imageops::FilterType::Triangle);
+    }
+    let mut jpeg = Vec::new();
+    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut jpeg, 85)
+        .encode_image(&img)
+        .map_err(|e| format!("encoding the photo for the model: {e}"))?;
+    Ok(ImagePart {
+        data_url: format!(
+            "data:image/jpeg;base64,{}",
+            base64::engine::general_purpose::STANDARD.encode(&jpeg)
+        ),
+        sent: PhotoSent {
+            hash: hash.to_owned(),
+            people_blurred: blur && !people.is_empty(),
+        },
+        size_px: img.dimensions(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_pixelated_box_loses_its_detail_and_the_rest_stays() {
+        let mut img = RgbImage::from_fn(64, 64, |x, y| {
+            if (x + y) % 2 == 0 {
+                image::Rgb([255, 255, 255])
+            } else {
+                image::Rgb([0, 0, 0])
+            }
+        });
+        let before = img.clone();
+        pixelate(&mut img, &[[0.0, 0.0, 24.0, 24.0]]);
+        // Inside: each 12x12 cell is one grey; outside: untouched.
+        assert_eq!(img.get_pixel(0, 0), img.get_pixel(11, 11));
+        assert_ne!(img.get_pixel(0, 0), before.get_pixel(0, 0));
+        assert_eq!(img.get_pixel(40, 40), before.get_pixel(40, 40));
+        let part = prepare(&before, "abc", &[[0.0, 0.0, 24.0, 24.0]], true).expect("prepared");
+        assert!(part.data_url.starts_with("data:image/jpeg;base64,"));
+        assert!(part.sent.people_blurred);
+        let part = prepare(&before, "abc", &[[0.0, 0.0, 24.0, 24.0]], false).expect("prepared");
+        assert!(!part.sent.people_blurred);
+    }
+}

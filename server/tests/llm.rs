@@ -1,0 +1,541 @@
+//! The language-model agents against an in-process OpenAI-compatible server
+//! (a test double: the cloud models cannot be reached from here; see
+//! `scripts/llm-check.sh` for the same client against a real llama.cpp
+//! server). The server answers from a script: well-formed, malformed,
+//! truncated, hallucinating, slow, failing; each case checks what the agent
+//! made of it and what the report says.
+
+use axum::extract::State;
+use axum::http::{HeaderMap, StatusCode};
+use axum::response::{IntoResponse, Response};
+use axum::routing::post;
+use mars_core::{Ablation, RobotProfile, SceneDescription, UserProfile};
+use mars_server::llm::client::ModelClient;
+use mars_server::llm::{AgentBackends, ApiKey, Backend, Endpoint, analyze};
+use serde_json::{Value, json};
+use std::collections::VecDeque;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+/// What the fake server does with the next request.
+#[derive(Clone)]
+enum Answer {
+    Json(Value),
+    Text(&'static str),
+    Truncated(&'static str),
+    Slow(Duration, Value),
+    Status(u16),
+    RefuseSchema,
+}
+
+#[derive(Clone, Default)]
+struct Fake {
+    script: Arc<Mutex<VecDeque<Answer>>>,
+    seen: Arc<Mutex<Vec<(HeaderMap, Value)>>>,
+}
+
+fn completion(content: &str, finish: &str) -> Response {
+    axum::Json(json!({
+        "id": "x", "object": "chat.completion", "model": "test-model",
+        "choices": [{ "index": 0, "finish_reason": finish,
+            "message": { "role": "assistant", "content": content } }],
+        "usage": { "prompt_tokens": 120, "completion_tokens": 30, "total_tokens": 150 }
+    }))
+    .into_response()
+}
+
+async fn chat(
+    State(f): State<Fake>,
+    headers: HeaderMap,
+    axum::Json(body): axum::Json<Value>,
+) -> Response {
+    let has_format = body.get("response_format").is_some();
+    f.seen.lock().expect("lock").push((headers, body));
+    let next = f.script.lock().expect("lock").pop_front();
+    match next {
+        None => (StatusCode::SERVICE_UNAVAILABLE, "script exhausted").into_response(),
+        Some(Answer::Json(v)) => completion(&v.to_string(), "stop"),
+        Some(Answer::Text(t)) => completion(t, "stop"),
+        Some(Answer::Truncated(t)) => completion(t, "length"),
+        Some(Answer::Slow(d, v)) => {
+            tokio::time::sleep(d).await;
+            completion(&v.to_string(), "stop")
+        }
+        Some(Answer::Status(s)) => {
+            (StatusCode::from_u16(s).expect("status"), "boom").into_response()
+        }
+        Some(Answer::RefuseSchema) if has_format => (
+            StatusCode::BAD_REQUEST,
+            axum::Json(
+                json!({ "error": { "message": "response_format json_schema is not supported" } }),
+            ),
+        )
+            .into_response(),
+        Some(Answer::RefuseSchema) => completion("{}", "stop"),
+    }
+}
+
+/// Starts the fake server; returns it and its base URL.
+fn fake(script: Vec<Answer>) -> (Fake, String) {
+    let f = Fake::default();
+    f.script.lock().expect("lock").extend(script);
+    let app = axum::Router::new()
+        .route("/v1/chat/completions", post(chat))
+        .with_state(f.clone());
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let rt = tokio::runtime::Runtime::new().expect("runtime");
+        rt.block_on(async move {
+            let l = tokio::net::TcpListener::bind("127.0.0.1:0")
+                .await
+                .expect("bind");
+            tx.send(l.local_addr().expect("addr")).expect("send");
+            axum::serve(l, app).await.expect("serve");
+        });
+    });
+    let addr = rx.recv().expect("address");
+    (f, format!("http://{addr}/v1"))
+}
+
+fn client(url: &str) -> ModelClient {
+    let mut ep = Endpoint::new(url, "test-model", Some(ApiKey::new("sk-test-secret")));
+    ep.timeout = Duration::from_millis(800);
+    ModelClient::new(ep).expect("client")
+}
+
+fn fixture(name: &str) -> SceneDescription {
+    let path = format!(
+        "{}/../tests/fixtures/{name}.json",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    mars_core::parse_json(&std::fs::read_to_string(path).expect("fixture")).expect("scene")
+}
+
+fn risk_only(b: Backend) -> AgentBackends {
+    AgentBackends {
+        risk: b,
+        ..AgentBackends::default()
+    }
+}
+
+fn run(scene: &SceneDescription, backends: AgentBackends, c: &ModelClient) -> mars_core::Report {
+    analyze(
+        scene,
+        &UserProfile::default(),
+        &RobotProfile::default(),
+        Ablation::default(),
+        backends,
+        Some(c),
+        None,
+    )
+}
+
+fn builtin(scene: &SceneDescription) -> mars_core::Report {
+    mars_core::analyze(
+        scene,
+        &UserProfile::default(),
+        &RobotProfile::default(),
+        Ablation::default(),
+    )
+}
+
+fn risk_ids(r: &mars_core::Report) -> Vec<String> {
+    r.risks.as_ref().map_or_else(Vec::new, |x| {
+        x.risks.iter().map(|r| r.id.to_string()).collect()
+    })
+}
+
+fn wet_floor() -> Value {
+    json!({ "hazards": [{ "category": "user_safety", "subjects": ["chair-1"], "severity": 0.6,
+        "description": "The chair's legs trail a cable across the doorway", "box_px": null }] })
+}
+
+/// The text the agent sent in the last user message of request `i`.
+fn last_user_text(f: &Fake, i: usize) -> String {
+    let seen = f.seen.lock().expect("lock");
+    let msgs = seen[i].1["messages"].as_array().expect("messages");
+    let m = msgs
+        .iter()
+        .rev()
+        .find(|m| m["role"] == "user")
+        .expect("user");
+    match &m["content"] {
+        Value::String(s) => s.clone(),
+        other => other.to_string(),
+    }
+}
+
+#[test]
+fn a_well_formed_answer_is_merged_with_its_source_and_recorded() {
+    let (f, url) = fake(vec![Answer::Json(wet_floor())]);
+    let c = client(&url);
+    let scene = fixture("doorway-blocked-by-chair");
+    let r = run(&scene, risk_only(Backend::Hybrid), &c);
+    assert_eq!(r.agents.risk.as_deref(), Some("hybrid"));
+    assert!(r.fallbacks.is_empty(), "{:?}", r.fallbacks);
+    let ids = risk_ids(&r);
+    for id in risk_ids(&builtin(&scene)) {
+        assert!(ids.contains(&id), "hybrid lost rule risk {id}");
+    }
+    let judged = r
+        .risks
+        .as_ref()
+        .expect("risks")
+        .risks
+        .iter()
+        .find(|x| x.id.as_str() == "safety:chair-1")
+        .expect("the model's hazard is a risk");
+    assert_eq!(
+        judged.findings[0].source.as_deref(),
+        Some("mllm:test-model")
+    );
+    assert_eq!(
+        judged.findings[0].rule,
+        mars_core::risk::RuleId::ModelJudgement
+    );
+    assert_eq!(r.model_calls.len(), 1);
+    let call = &r.model_calls[0];
+    assert_eq!(call.outcome, "accepted");
+    assert_eq!(
+        (call.prompt_tokens, call.completion_tokens),
+        (Some(120), Some(30))
+    );
+    assert!(call.latency_ms > 0.0);
+    // Structured output was asked for, with the scene's ids as the only subjects.
+    let seen = f.seen.lock().expect("lock");
+    let (headers, body) = &seen[0];
+    assert_eq!(body["response_format"]["type"], "json_schema");
+    let subjects = &body["response_format"]["json_schema"]["schema"]["properties"]["hazards"]["items"]
+        ["properties"]["subjects"]["items"]["enum"];
+    assert_eq!(subjects, &json!(["chair-1", "door-1"]));
+    // The key goes in the header and nowhere else.
+    assert_eq!(headers["authorization"], "Bearer sk-test-secret");
+    assert!(
+        !serde_json::to_string(&r)
+            .expect("json")
+            .contains("sk-test-secret")
+    );
+}
+
+#[test]
+fn a_malformed_answer_is_sent_back_and_the_repair_is_used() {
+    let (f, url) = fake(vec![
+        Answer::Text("Sure! hazards: chair, {oops"),
+        Answer::Json(wet_floor()),
+    ]);
+    let c = client(&url);
+    let r = run(
+        &fixture("doorway-blocked-by-chair"),
+        risk_only(Backend::Mllm),
+        &c,
+    );
+    assert!(r.fallbacks.is_empty(), "{:?}", r.fallbacks);
+    assert_eq!(r.model_calls.len(), 2);
+    assert!(
+        r.model_calls[0].outcome.starts_with("repair: "),
+        "{}",
+        r.model_calls[0].outcome
+    );
+    assert_eq!(r.model_calls[1].outcome, "accepted");
+    let repair = last_user_text(&f, 1);
+    assert!(repair.contains("Your answer was rejected"), "{repair}");
+    assert!(repair.contains("JSON"), "{repair}");
+    assert!(risk_ids(&r).contains(&"safety:chair-1".to_string()));
+}
+
+#[test]
+fn a_truncated_answer_is_asked_again_shorter() {
+    let (f, url) = fake(vec![
+        Answer::Truncated("{\"hazards\": [{\"category\": \"user_saf"),
+        Answer::Json(wet_floor()),
+    ]);
+    let c = client(&url);
+    let r = run(
+        &fixture("doorway-blocked-by-chair"),
+        risk_only(Backend::Hybrid),
+        &c,
+    );
+    assert!(r.fallbacks.is_empty());
+    assert!(last_user_text(&f, 1).contains("cut off"));
+}
+
+#[test]
+fn a_hallucinating_model_is_corrected_then_replaced_by_the_rules() {
+    let bad = json!({ "hazards": [{ "category": "user_safety", "subjects": ["unicorn-7"],
+        "severity": 1.7, "description": "A unicorn blocks the door", "box_px": [10, 10, 9000, 20] }] });
+    let (f, url) = fake(vec![
+        Answer::Json(bad.clone()),
+        Answer::Json(bad.clone()),
+        Answer::Json(bad),
+    ]);
+    let c = client(&url);
+    let scene = fixture("doorway-blocked-by-chair");
+    let r = run(&scene, risk_only(Backend::Mllm), &c);
+    // Two repairs (the default budget), then the built-in agent.
+    assert_eq!(r.model_calls.len(), 3);
+    assert_eq!(r.fallbacks.len(), 1, "{:?}", r.fallbacks);
+    assert!(
+        r.fallbacks[0].contains("no acceptable answer after 2 repair(s)")
+            && r.fallbacks[0].contains("the built-in risk agent was used"),
+        "{}",
+        r.fallbacks[0]
+    );
+    assert_eq!(risk_ids(&r), risk_ids(&builtin(&scene)));
+    let repair = last_user_text(&f, 1);
+    for reason in [
+        "\"unicorn-7\" is not an object or passage of the scene",
+        "severity 1.7 is outside [0, 1]",
+        "is not a box inside the 640x480 image",
+    ] {
+        assert!(repair.contains(reason), "{reason} missing from {repair}");
+    }
+}
+
+#[test]
+fn a_slow_model_times_out_and_the_rules_take_over() {
+    let (_f, url) = fake(vec![Answer::Slow(Duration::from_secs(3), wet_floor())]);
+    let c = client(&url);
+    let scene = fixture("doorway-blocked-by-chair");
+    let r = run(&scene, risk_only(Backend::Hybrid), &c);
+    assert_eq!(r.fallbacks.len(), 1);
+    assert!(
+        r.fallbacks[0].contains("no answer within"),
+        "{}",
+        r.fallbacks[0]
+    );
+    assert_eq!(risk_ids(&r), risk_ids(&builtin(&scene)));
+    assert!(r.model_calls[0].outcome.starts_with("error: "));
+}
+
+#[test]
+fn an_absent_server_is_a_fallback_not_a_failure() {
+    let c = client("http://127.0.0.1:9/v1");
+    let scene = fixture("doorway-blocked-by-chair");
+    let r = run(&scene, risk_only(Backend::Mllm), &c);
+    assert_eq!(r.fallbacks.len(), 1);
+    assert!(
+        r.fallbacks[0].contains("cannot reach"),
+        "{}",
+        r.fallbacks[0]
+    );
+    // One retry (the default budget), then the fallback.
+    assert_eq!(r.model_calls.len(), 2);
+    assert_eq!(risk_ids(&r), risk_ids(&builtin(&scene)));
+}
+
+#[test]
+fn a_server_error_is_retried() {
+    let (_f, url) = fake(vec![Answer::Status(500), Answer::Json(wet_floor())]);
+    let c = client(&url);
+    let r = run(
+        &fixture("doorway-blocked-by-chair"),
+        risk_only(Backend::Hybrid),
+        &c,
+    );
+    assert!(r.fallbacks.is_empty(), "{:?}", r.fallbacks);
+    assert!(r.model_calls[0].outcome.contains("retrying"));
+}
+
+#[test]
+fn a_server_without_structured_output_gets_the_schema_in_the_prompt() {
+    let (f, url) = fake(vec![Answer::RefuseSchema, Answer::Json(wet_floor())]);
+    let c = client(&url);
+    let r = run(
+        &fixture("doorway-blocked-by-chair"),
+        risk_only(Backend::Hybrid),
+        &c,
+    );
+    assert!(r.fallbacks.is_empty(), "{:?}", r.fallbacks);
+    let seen = f.seen.lock().expect("lock");
+    assert!(seen[0].1.get("response_format").is_some());
+    assert!(seen[1].1.get("response_format").is_none());
+    let system = seen[1].1["messages"][0]["content"]
+        .as_str()
+        .expect("system");
+    assert!(system.contains("JSON schema") && system.contains("\"hazards\""));
+}
+
+#[test]
+fn the_model_cannot_remove_a_rule_based_high_risk() {
+    let scene = fixture("person-lying-on-floor");
+    let highs: Vec<String> = builtin(&scene)
+        .risks
+        .expect("risks")
+        .risks
+        .iter()
+        .filter(|r| r.level == mars_core::risk::Level::High)
+        .map(|r| r.id.to_string())
+        .collect();
+    assert!(!highs.is_empty());
+    for mode in [Backend::Hybrid, Backend::Mllm] {
+        let (_f, url) = fake(vec![Answer::Json(json!({ "hazards": [] }))]);
+        let c = client(&url);
+        let r = run(&scene, risk_only(mode), &c);
+        assert!(r.fallbacks.is_empty());
+        let report = r.risks.expect("risks");
+        for id in &highs {
+            let kept = report
+                .risks
+                .iter()
+                .find(|x| x.id.as_str() == id)
+                .expect("kept");
+            assert_eq!(kept.level, mars_core::risk::Level::High, "{mode}: {id}");
+        }
+        if mode == Backend::Mllm {
+            assert!(
+                report.notes.iter().any(|n| n.contains("safety floor")),
+                "{:?}",
+                report.notes
+            );
+        }
+    }
+}
+
+fn scores(v: [f64; 4]) -> Value {
+    json!({ "assistance_ux": v[0], "task_efficiency": v[1], "transparency": v[2], "ethics": v[3],
+        "reasons": ["clear steps"], "suggestions": [] })
+}
+
+#[test]
+fn evaluation_scores_outside_0_to_10_are_rejected_and_hybrid_takes_the_lower() {
+    let scene = fixture("doorway-blocked-by-chair");
+    let eval_only = |b| AgentBackends {
+        evaluation: b,
+        ..AgentBackends::default()
+    };
+    // Out of range three times: the built-in evaluator scores every plan.
+    let bad = scores([11.0, 9.0, -1.0, 9.0]);
+    let (f, url) = fake(vec![
+        Answer::Json(bad.clone()),
+        Answer::Json(bad.clone()),
+        Answer::Json(bad),
+    ]);
+    let r = run(&scene, eval_only(Backend::Mllm), &client(&url));
+    assert!(
+        r.fallbacks[0].contains("the built-in evaluator scored plan 1"),
+        "{:?}",
+        r.fallbacks
+    );
+    let repair = last_user_text(&f, 1);
+    assert!(
+        repair.contains("assistance_ux 11 is outside [0, 10]")
+            && repair.contains("transparency -1"),
+        "{repair}"
+    );
+
+    // In range: the model's scores are used, and hybrid keeps the lower per dimension.
+    let builtin_scores = builtin(&scene).iterations[0]
+        .evaluation
+        .as_ref()
+        .expect("eval")
+        .scores;
+    let (_f, url) = fake(vec![Answer::Json(scores([10.0, 10.0, 10.0, 0.5])); 4]);
+    let r = run(&scene, eval_only(Backend::Hybrid), &client(&url));
+    assert!(r.fallbacks.is_empty(), "{:?}", r.fallbacks);
+    let e = r.iterations[0].evaluation.as_ref().expect("eval");
+    assert!(e.evaluator.starts_with("hybrid("), "{}", e.evaluator);
+    assert_eq!(e.scores[3], 0.5);
+    assert_eq!(e.scores[0], builtin_scores[0].min(10.0));
+    assert!(
+        !e.accepted,
+        "the model's low ethics score blocks acceptance"
+    );
+    assert!(
+        e.deductions
+            .iter()
+            .any(|d| d.reason.contains("mllm:test-model: clear steps"))
+    );
+}
+
+#[test]
+fn planner_proposals_outside_the_library_or_infeasible_are_rejected() {
+    let scene = fixture("doorway-blocked-by-chair");
+    let plan_only = AgentBackends {
+        planning: Backend::Mllm,
+        ..AgentBackends::default()
+    };
+    let bad = json!({ "revisions": [{ "kind": "dance", "risk": null, "action": null }],
+        "add_actions": [
+            { "kind": "teleport", "target": null, "answers": [], "message": null },
+            { "kind": "lift", "target": "chair-1", "answers": ["obstruction:door-1"], "message": null },
+            { "kind": "alert", "target": null, "answers": ["no-such-risk"], "message": "hi" }
+        ] });
+    let good = json!({ "revisions": [{ "kind": "announce_intent", "risk": null, "action": null }],
+        "add_actions": [{ "kind": "alert", "target": null, "answers": ["obstruction:door-1"],
+            "message": "Please keep the doorway clear of the chair" }] });
+    let mut script = vec![Answer::Json(bad), Answer::Json(good)];
+    // Later iterations and the evaluation's revisions get the same good review.
+    script.extend(std::iter::repeat_n(
+        Answer::Json(json!({ "revisions": [], "add_actions": [] })),
+        8,
+    ));
+    let (f, url) = fake(script);
+    let r = run(&scene, plan_only, &client(&url));
+    assert!(r.fallbacks.is_empty(), "{:?}", r.fallbacks);
+    let repair = last_user_text(&f, 1);
+    for reason in [
+        "\"dance\" is not a revision of the library",
+        "\"teleport\" is not an action of the library",
+        "infeasible: the chair (chair-1) weighs 6.0 kg, more than the robot can lift (2.0 kg)",
+        "\"no-such-risk\" is not a risk of the report",
+    ] {
+        assert!(repair.contains(reason), "{reason} missing from {repair}");
+    }
+    let plan = &r.iterations[0].plan;
+    let added = plan
+        .actions
+        .iter()
+        .find(|a| a.id.0.starts_with("model/"))
+        .expect("the alert was added");
+    assert_eq!(
+        added.message.as_deref(),
+        Some("Please keep the doorway clear of the chair")
+    );
+    assert_eq!(added.answers[0].as_str(), "obstruction:door-1");
+    assert!(
+        plan.planner.starts_with("mllm:test-model"),
+        "{}",
+        plan.planner
+    );
+    // The plan still passes the feasibility checks of the core.
+    for a in &plan.actions {
+        assert!(
+            mars_core::planner::feasible(&scene, &RobotProfile::default(), a).is_ok(),
+            "{:?}",
+            a.id
+        );
+    }
+}
+
+#[test]
+fn perception_boxes_outside_the_photo_are_rejected_and_the_photo_is_sent_redacted_in_the_record() {
+    let photo = image::RgbImage::from_pixel(320, 240, image::Rgb([90, 90, 90]));
+    let part =
+        mars_server::llm::image::prepare(&photo, "abc123", &[[10.0, 10.0, 100.0, 200.0]], true)
+            .expect("prepared");
+    let bad =
+        json!({ "objects": [{ "label": "chair", "confidence": 0.9, "box_px": [0, 0, 400, 100] }] });
+    let good = json!({ "objects": [{ "label": "Chair", "confidence": 0.9, "box_px": [10, 20, 110, 220] }] });
+    let (f, url) = fake(vec![Answer::Json(bad), Answer::Json(good)]);
+    let c = client(&url);
+    let dets = mars_server::llm::agents::perceive(&c, &part, 320, 240).expect("detections");
+    assert_eq!(dets.len(), 1);
+    assert_eq!(dets[0].label, "chair");
+    assert!(last_user_text(&f, 1).contains("is not a box inside the 320x240 image"));
+    let seen = f.seen.lock().expect("lock");
+    let sent = seen[0].1["messages"][1]["content"][1]["image_url"]["url"]
+        .as_str()
+        .expect("url");
+    assert!(sent.starts_with("data:image/jpeg;base64,"));
+    let calls = c.calls();
+    let recorded = calls[0].request.to_string();
+    assert!(
+        recorded.contains("<image sha256=abc123 320x240, people pixelated>"),
+        "{recorded}"
+    );
+    assert!(!recorded.contains("base64,"));
+    assert_eq!(
+        calls[0].photo.as_ref().map(|p| p.people_blurred),
+        Some(true)
+    );
+}
