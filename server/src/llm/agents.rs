@@ -20,8 +20,10 @@ use std::cell::RefCell;
 
 const ROLE: &str = "You are the safety assistant of MARS, which keeps elderly and disabled people safe at home with assistive robots. Be concrete and conservative.";
 
-fn nullable(t: &str) -> Value {
-    json!({ "type": [t, "null"] })
+/// `schema` or null (as `anyOf`, which both OpenAI's strict mode and
+/// llama.cpp's grammars read; a list of types loses `enum` and `items` in llama.cpp).
+fn or_null(schema: Value) -> Value {
+    json!({ "anyOf": [schema, { "type": "null" }] })
 }
 
 fn strings(ids: &[String]) -> Value {
@@ -102,10 +104,10 @@ impl ModelRisk {
     pub fn schema(scene: &SceneDescription) -> Value {
         let hazard = object(json!({
             "category": { "type": "string", "enum": CATEGORIES },
-            "subjects": { "type": "array", "items": strings(&subject_ids(scene)) },
+            "subjects": { "type": "array", "items": strings(&subject_ids(scene)), "x-mars-min": 1 },
             "severity": { "type": "number" },
             "description": { "type": "string" },
-            "box_px": { "type": ["array", "null"], "items": { "type": "number" } },
+            "box_px": or_null(json!({ "type": "array", "items": { "type": "number" }, "x-mars-len": 4 })),
         }));
         object(json!({ "hazards": { "type": "array", "items": hazard } }))
     }
@@ -166,20 +168,10 @@ fn plan_brief(plan: &Plan, risks: &RiskReport) -> Value {
 fn revision_schema(plan: &Plan, risks: &RiskReport) -> Value {
     let risk_ids: Vec<String> = risks.risks.iter().map(|r| r.id.to_string()).collect();
     let action_ids: Vec<String> = plan.actions.iter().map(|a| a.id.0.clone()).collect();
-    let mut risk = strings(&risk_ids);
-    risk["type"] = json!(["string", "null"]);
-    let mut action = strings(&action_ids);
-    action["type"] = json!(["string", "null"]);
-    if let Some(e) = risk.get_mut("enum").and_then(Value::as_array_mut) {
-        e.push(Value::Null);
-    }
-    if let Some(e) = action.get_mut("enum").and_then(Value::as_array_mut) {
-        e.push(Value::Null);
-    }
     object(json!({
         "kind": { "type": "string", "enum": REVISIONS },
-        "risk": risk,
-        "action": action,
+        "risk": or_null(strings(&risk_ids)),
+        "action": or_null(strings(&action_ids)),
     }))
 }
 
@@ -259,17 +251,13 @@ impl ModelPlanner {
     /// The schema of its answer.
     pub fn schema(scene: &SceneDescription, plan: &Plan, risks: &RiskReport) -> Value {
         let objects: Vec<String> = scene.objects.iter().map(|o| o.id.to_string()).collect();
-        let mut target = strings(&objects);
-        target["type"] = json!(["string", "null"]);
-        if let Some(e) = target.get_mut("enum").and_then(Value::as_array_mut) {
-            e.push(Value::Null);
-        }
+        let target = or_null(strings(&objects));
         let risk_ids: Vec<String> = risks.risks.iter().map(|r| r.id.to_string()).collect();
         let add = object(json!({
             "kind": { "type": "string", "enum": ["move", "lift", "push", "guide", "alert", "fetch", "wait", "request_human"] },
             "target": target,
             "answers": { "type": "array", "items": strings(&risk_ids) },
-            "message": nullable("string"),
+            "message": or_null(json!({ "type": "string" })),
         }));
         object(json!({
             "revisions": { "type": "array", "items": revision_schema(plan, risks) },
@@ -408,7 +396,7 @@ pub fn perceive(
         "objects": { "type": "array", "items": object(json!({
             "label": { "type": "string" },
             "confidence": { "type": "number" },
-            "box_px": { "type": "array", "items": { "type": "number" } },
+            "box_px": { "type": "array", "items": { "type": "number" }, "x-mars-len": 4 },
         })) }
     }));
     let user = format!(

@@ -6,7 +6,7 @@ use mars_core::pipeline::AgentError;
 use mars_core::semantic::{ModelCall, PhotoSent};
 use serde::de::DeserializeOwned;
 use serde_json::{Value, json};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicU8, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
@@ -27,7 +27,10 @@ pub struct ModelClient {
     endpoint: Endpoint,
     http: reqwest::blocking::Client,
     calls: Arc<Mutex<Vec<ModelCall>>>,
-    schema_refused: Arc<AtomicBool>,
+    /// How structured output is asked for: 0 `json_schema` (OpenAI), 1
+    /// `json_object` with a `schema` (llama.cpp's servers), 2 the schema in
+    /// the prompt only. A server that refuses one is asked the next way.
+    format: Arc<AtomicU8>,
 }
 
 /// Why one request did not give text.
@@ -43,6 +46,10 @@ enum Failure {
 impl ModelClient {
     /// A client; the HTTP timeout is the endpoint's.
     pub fn new(endpoint: Endpoint) -> Result<Self, AgentError> {
+        let format = match endpoint.structured {
+            Structured::Auto => 0,
+            Structured::Prompt => 2,
+        };
         let http = reqwest::blocking::Client::builder()
             .timeout(endpoint.timeout)
             .build()
@@ -54,7 +61,7 @@ impl ModelClient {
             endpoint,
             http,
             calls: Arc::new(Mutex::new(Vec::new())),
-            schema_refused: Arc::new(AtomicBool::new(false)),
+            format: Arc::new(AtomicU8::new(format)),
         })
     }
 
@@ -99,10 +106,14 @@ impl ModelClient {
         let system = format!(
             "{system}\nAnswer with one JSON object only, no prose, matching this JSON schema:\n{schema_text}"
         );
-        let mut content = vec![json!({ "type": "text", "text": user })];
-        if let Some(img) = image {
-            content.push(json!({ "type": "image_url", "image_url": { "url": img.data_url } }));
-        }
+        // Text alone goes as a plain string: text-only chat templates (llama.cpp's) take no parts.
+        let content = match image {
+            None => Value::String(user.to_owned()),
+            Some(img) => json!([
+                { "type": "text", "text": user },
+                { "type": "image_url", "image_url": { "url": img.data_url } },
+            ]),
+        };
         let mut messages = vec![
             json!({ "role": "system", "content": system }),
             json!({ "role": "user", "content": content }),
@@ -131,11 +142,16 @@ impl ModelClient {
             let (text, truncated, usage) = match sent {
                 Ok(v) => v,
                 Err(Failure::SchemaRefused(why)) => {
+                    let next = self.format.fetch_add(1, Ordering::Relaxed) + 1;
                     call.outcome = format!(
-                        "error: structured output refused ({why}); asking again with the schema in the prompt only"
+                        "error: structured output refused ({why}); asking again {}",
+                        if next == 1 {
+                            "with json_object and a schema"
+                        } else {
+                            "with the schema in the prompt only"
+                        }
                     );
                     self.record(call);
-                    self.schema_refused.store(true, Ordering::Relaxed);
                     continue;
                 }
                 Err(Failure::Transient(why)) if retries_left > 0 => {
@@ -203,13 +219,16 @@ impl ModelClient {
             "temperature": 0,
             "max_tokens": self.endpoint.max_tokens,
         });
-        let use_schema = self.endpoint.structured == Structured::Auto
-            && !self.schema_refused.load(Ordering::Relaxed);
-        if use_schema {
+        let format = self.format.load(Ordering::Relaxed);
+        let use_schema = format < 2;
+        if format == 0 {
             body["response_format"] = json!({
                 "type": "json_schema",
-                "json_schema": { "name": agent, "schema": schema, "strict": true }
+                "json_schema": { "name": agent, "schema": shape(schema, false), "strict": true }
             });
+        } else if format == 1 {
+            body["response_format"] =
+                json!({ "type": "json_object", "schema": shape(schema, true) });
         }
         let mut req = self
             .http
@@ -236,19 +255,18 @@ impl ModelClient {
                 Failure::Transient(e.to_string())
             }
         })?;
-        if status.is_server_error() {
-            return Err(Failure::Transient(format!(
-                "server error {status}: {}",
-                clip(&text)
-            )));
-        }
         if !status.is_success() {
+            // Servers refuse an unknown response_format with 400, 422 or
+            // (llama-cpp-python) 500 naming the field.
             let lower = text.to_ascii_lowercase();
-            if use_schema
-                && (status.as_u16() == 400 || status.as_u16() == 422)
-                && (lower.contains("response_format") || lower.contains("json_schema"))
-            {
+            if use_schema && (lower.contains("response_format") || lower.contains("json_schema")) {
                 return Err(Failure::SchemaRefused(format!("{status}")));
+            }
+            if status.is_server_error() {
+                return Err(Failure::Transient(format!(
+                    "server error {status}: {}",
+                    clip(&text)
+                )));
             }
             return Err(Failure::Fatal(format!(
                 "refused with {status}: {}",
@@ -268,6 +286,54 @@ impl ModelClient {
             v["usage"]["completion_tokens"].as_u64(),
         );
         Ok((content, truncated, usage))
+    }
+}
+
+/// Longest list a grammar lets a model write, items.
+const GRAMMAR_MAX_ITEMS: u64 = 4;
+/// Longest free text a grammar lets a model write, characters.
+const GRAMMAR_MAX_CHARS: u64 = 200;
+
+/// The schema as a server takes it. OpenAI's strict mode (`bounded` false)
+/// knows no length limits, so `x-mars-len` (exact length) and `x-mars-min`
+/// (fewest items) are dropped; for llama.cpp's
+/// grammars (`bounded` true) it becomes minItems/maxItems, and every other
+/// list and free text gets a bound, so a small model cannot ramble past
+/// the token limit.
+pub fn shape(schema: &Value, bounded: bool) -> Value {
+    match schema {
+        Value::Object(m) => {
+            let mut out = serde_json::Map::new();
+            for (k, v) in m {
+                if k == "x-mars-len" {
+                    if bounded {
+                        out.insert("minItems".into(), v.clone());
+                        out.insert("maxItems".into(), v.clone());
+                    }
+                } else if k == "x-mars-min" {
+                    if bounded {
+                        out.insert("minItems".into(), v.clone());
+                    }
+                } else {
+                    out.insert(k.clone(), shape(v, bounded));
+                }
+            }
+            if bounded {
+                let ty = out.get("type").and_then(Value::as_str).map(str::to_owned);
+                if ty.as_deref() == Some("array") && !out.contains_key("maxItems") {
+                    out.insert("maxItems".into(), json!(GRAMMAR_MAX_ITEMS));
+                }
+                if ty.as_deref() == Some("string")
+                    && !out.contains_key("enum")
+                    && !out.contains_key("maxLength")
+                {
+                    out.insert("maxLength".into(), json!(GRAMMAR_MAX_CHARS));
+                }
+            }
+            Value::Object(out)
+        }
+        Value::Array(a) => Value::Array(a.iter().map(|v| shape(v, bounded)).collect()),
+        other => other.clone(),
     }
 }
 
@@ -327,6 +393,22 @@ fn redact_images(messages: &[Value], image: Option<&ImagePart>) -> Value {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn grammars_get_bounds_and_strict_mode_gets_none() {
+        let s = json!({ "type": "object", "properties": {
+            "xs": { "type": "array", "items": { "type": "string" } },
+            "b": { "type": "array", "items": { "type": "number" }, "x-mars-len": 4 },
+            "k": { "type": "string", "enum": ["a"] } } });
+        let g = shape(&s, true);
+        assert_eq!(g["properties"]["xs"]["maxItems"], 4);
+        assert_eq!(g["properties"]["xs"]["items"]["maxLength"], 200);
+        assert_eq!(g["properties"]["b"]["minItems"], 4);
+        assert!(g["properties"]["k"].get("maxLength").is_none());
+        let o = shape(&s, false);
+        assert!(o["properties"]["b"].get("x-mars-len").is_none());
+        assert!(o["properties"]["xs"].get("maxItems").is_none());
+    }
 
     #[test]
     fn fences_and_prose_around_the_json_are_tolerated() {
