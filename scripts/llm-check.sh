@@ -6,10 +6,11 @@
 # prints what each call returned (accepted, repaired, fallen back) with
 # tokens and latency, runs the opt-in live test, then `mars compare`.
 #
-#   scripts/llm-check.sh [PORT]     (default 8091)
+#   scripts/llm-check.sh [PORT [PHOTOS...]]   (port default 8091; photos are added to the comparison)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PORT="${1:-8091}"
+shift || true
 URL="http://127.0.0.1:$PORT/v1"
 OUT="${MARS_LLM_CHECK_OUT:-target/llm-check}"
 mkdir -p "$OUT"
@@ -29,7 +30,11 @@ if ! curl -sf "$URL/models" >/dev/null 2>&1; then
 fi
 curl -sf "$URL/models" >/dev/null || { echo "llm-check: the server did not start" >&2; exit 1; }
 
-for f in tests/fixtures/*[a-z].json; do
+FIXTURES=()
+for f in tests/fixtures/*.json; do
+  case "$f" in *.expected.json) ;; *) FIXTURES+=("$f") ;; esac
+done
+for f in "${FIXTURES[@]}"; do
   name=$(basename "$f" .json)
   ./target/release/mars analyze "$f" --risk-agent hybrid --evaluation-agent hybrid \
     --llm-url "$URL" --llm-model smollm2-135m --llm-timeout-s 120 >"$OUT/$name.report.json"
@@ -69,4 +74,4 @@ for agent in ("risk", "evaluation"):
           f"latency per answer median {statistics.median(l)/1000:.1f} s, max {max(l)/1000:.1f} s" if l else f"{agent}: no answers")
 PY
 MARS_LLM_LIVE_URL="$URL" cargo test --release --locked -p mars-server --test llm_live
-./target/release/mars compare tests/fixtures/*[a-z].json --llm-url "$URL" --llm-model smollm2-135m --llm-timeout-s 120
+./target/release/mars compare "${FIXTURES[@]}" "$@" --llm-url "$URL" --llm-model smollm2-135m --llm-timeout-s 120

@@ -21,6 +21,61 @@ pub struct FileConfig {
     pub secure_cookies: Option<bool>,
     /// Where the perception models are.
     pub models: Option<PathBuf>,
+    /// A language-model endpoint for the agents (`[llm]` table).
+    pub llm: Option<LlmConfig>,
+}
+
+/// The `[llm]` table: where the model is and which agents use it.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LlmConfig {
+    /// OpenAI-compatible base URL up to /v1.
+    pub url: String,
+    /// Model name.
+    pub model: String,
+    /// Environment variable holding the key (default MARS_LLM_KEY); the key is never in the file.
+    #[serde(default)]
+    pub key_env: Option<String>,
+    /// Longest wait for one answer, seconds (default 30).
+    #[serde(default)]
+    pub timeout_s: Option<f64>,
+    /// Repairs per step (default 2).
+    #[serde(default)]
+    pub repairs: Option<u32>,
+    /// Retries per step (default 1).
+    #[serde(default)]
+    pub retries: Option<u32>,
+    /// Pixelate people before a photo is sent (default: true unless the endpoint is this machine).
+    #[serde(default)]
+    pub blur_people: Option<bool>,
+    /// Backend per agent (default builtin for each).
+    #[serde(default)]
+    pub agents: crate::llm::AgentBackends,
+}
+
+impl LlmConfig {
+    /// The endpoint, with the key read from the environment.
+    pub fn endpoint(&self) -> crate::llm::Endpoint {
+        let key_env = self.key_env.as_deref().unwrap_or("MARS_LLM_KEY");
+        let mut ep = crate::llm::Endpoint::new(
+            &self.url,
+            &self.model,
+            crate::llm::ApiKey::from_env(key_env),
+        );
+        if let Some(t) = self.timeout_s {
+            ep.timeout = std::time::Duration::from_secs_f64(t.clamp(0.1, 600.0));
+        }
+        if let Some(r) = self.repairs {
+            ep.max_repairs = r;
+        }
+        if let Some(r) = self.retries {
+            ep.retries = r;
+        }
+        if let Some(b) = self.blur_people {
+            ep.blur_people = b;
+        }
+        ep
+    }
 }
 
 /// Settings after every source was read.
@@ -38,6 +93,8 @@ pub struct ServeConfig {
     pub secure_cookies: bool,
     /// Models folder.
     pub models: PathBuf,
+    /// The language-model endpoint, if configured.
+    pub llm: Option<LlmConfig>,
 }
 
 /// The embedded default database: a SQLite file in the local data folder.
@@ -99,6 +156,7 @@ pub fn resolve(cli: &FileConfig, file: &FileConfig) -> ServeConfig {
             .clone()
             .or_else(|| file.models.clone())
             .unwrap_or_else(crate::perception::models::models_dir),
+        llm: cli.llm.clone().or_else(|| file.llm.clone()),
     }
 }
 
@@ -121,6 +179,22 @@ mod tests {
         assert!(!c.secure_cookies);
         assert_eq!(c.listen, DEFAULT_LISTEN);
         assert_eq!(c.max_attempts, 3);
+    }
+
+    #[test]
+    fn the_llm_table_names_the_endpoint_and_the_agents() {
+        let file: FileConfig = toml::from_str(
+            "[llm]\nurl = \"https://api.openai.com/v1\"\nmodel = \"gpt-4o\"\n[llm.agents]\nrisk = \"hybrid\"\n",
+        )
+        .expect("valid");
+        let c = resolve(&FileConfig::default(), &file);
+        let llm = c.llm.expect("llm");
+        assert_eq!(llm.agents.risk, crate::llm::Backend::Hybrid);
+        assert_eq!(llm.agents.evaluation, crate::llm::Backend::Builtin);
+        assert!(
+            llm.endpoint().blur_people,
+            "remote endpoints blur by default"
+        );
     }
 
     #[test]

@@ -41,6 +41,7 @@ pub fn config(a: &ServeArgs) -> anyhow::Result<ServeConfig> {
         max_attempts: a.max_attempts,
         secure_cookies: a.insecure_cookies.then_some(false),
         models: a.models.clone(),
+        llm: None,
     };
     Ok(crate::config::resolve(&cli, &file))
 }
@@ -82,9 +83,33 @@ pub fn serve(a: &ServeArgs) -> anyhow::Result<ExitCode> {
                 max_attempts: c.max_attempts,
                 secure_cookies: c.secure_cookies,
                 models_note,
+                llm: c.llm.as_ref().map(|l| crate::http::LlmSettings {
+                    endpoint: l.endpoint(),
+                    backends: l.agents,
+                }),
             },
         );
         state.perception = perception;
+        if let Some(l) = &state.settings.llm {
+            eprintln!(
+                "mars: language model {} at {} for {:?}{}",
+                l.endpoint.model,
+                l.endpoint.base_url,
+                l.backends,
+                if l.endpoint.is_local() {
+                    String::new()
+                } else {
+                    format!(
+                        "; NOT this machine: scene data and photos leave it ({})",
+                        if l.endpoint.blur_people {
+                            "people pixelated"
+                        } else {
+                            "people not blurred"
+                        }
+                    )
+                }
+            );
+        }
         let app = router(state);
         let listener = tokio::net::TcpListener::bind(&c.listen)
             .await

@@ -338,7 +338,13 @@ fn a_server_error_is_retried() {
 
 #[test]
 fn a_server_without_structured_output_gets_the_schema_in_the_prompt() {
-    let (f, url) = fake(vec![Answer::RefuseSchema, Answer::Json(wet_floor())]);
+    // First json_schema (OpenAI), then json_object with a schema (llama.cpp),
+    // then only the schema in the prompt.
+    let (f, url) = fake(vec![
+        Answer::RefuseSchema,
+        Answer::RefuseSchema,
+        Answer::Json(wet_floor()),
+    ]);
     let c = client(&url);
     let r = run(
         &fixture("doorway-blocked-by-chair"),
@@ -347,12 +353,19 @@ fn a_server_without_structured_output_gets_the_schema_in_the_prompt() {
     );
     assert!(r.fallbacks.is_empty(), "{:?}", r.fallbacks);
     let seen = f.seen.lock().expect("lock");
-    assert!(seen[0].1.get("response_format").is_some());
-    assert!(seen[1].1.get("response_format").is_none());
-    let system = seen[1].1["messages"][0]["content"]
+    assert_eq!(seen[0].1["response_format"]["type"], "json_schema");
+    assert_eq!(seen[1].1["response_format"]["type"], "json_object");
+    // The grammar form carries bounds so a small model cannot ramble.
+    assert_eq!(
+        seen[1].1["response_format"]["schema"]["properties"]["hazards"]["maxItems"],
+        4
+    );
+    assert!(seen[2].1.get("response_format").is_none());
+    let system = seen[2].1["messages"][0]["content"]
         .as_str()
         .expect("system");
     assert!(system.contains("JSON schema") && system.contains("\"hazards\""));
+    assert_eq!(r.model_calls.len(), 3);
 }
 
 #[test]
@@ -537,5 +550,119 @@ fn perception_boxes_outside_the_photo_are_rejected_and_the_photo_is_sent_redacte
     assert_eq!(
         calls[0].photo.as_ref().map(|p| p.people_blurred),
         Some(true)
+    );
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn the_server_keeps_every_model_call_with_the_analysis_and_says_where_data_goes() {
+    use axum::body::Body;
+    use http_body_util::BodyExt;
+    use mars_server::http::{AppState, LlmSettings, Settings, router};
+    use tower::ServiceExt;
+    let (_f, url) = fake(vec![Answer::Json(wet_floor())]);
+    let file = std::env::temp_dir().join(format!("mars-llm-{}.db", std::process::id()));
+    let _ = std::fs::remove_file(&file);
+    let store = mars_server::storage::Store::connect(&format!("sqlite://{}", file.display()))
+        .await
+        .expect("store");
+    store
+        .create_user(
+            "carol",
+            "correct horse battery",
+            &[mars_server::storage::users::Role::Caregiver],
+            "t",
+        )
+        .await
+        .expect("user");
+    let settings = |url: &str| Settings {
+        llm: Some(LlmSettings {
+            endpoint: Endpoint::new(url, "test-model", None),
+            backends: risk_only(Backend::Hybrid),
+        }),
+        ..Settings::default()
+    };
+    let app = router(AppState::new(store.clone(), settings(&url)));
+    let call = |req: axum::http::Request<Body>| {
+        let app = app.clone();
+        async move {
+            let res = app.oneshot(req).await.expect("response");
+            let headers = res.headers().clone();
+            let bytes = res.into_body().collect().await.expect("body").to_bytes();
+            (
+                headers,
+                serde_json::from_slice::<Value>(&bytes).unwrap_or(Value::Null),
+            )
+        }
+    };
+    let (h, me) = call(
+        axum::http::Request::post("/api/v1/auth/login")
+            .header("content-type", "application/json")
+            .body(Body::from(
+                json!({ "username": "carol", "password": "correct horse battery" }).to_string(),
+            ))
+            .expect("req"),
+    )
+    .await;
+    let cookie = h["set-cookie"]
+        .to_str()
+        .expect("cookie")
+        .split(';')
+        .next()
+        .expect("pair")
+        .to_owned();
+    let scene: Value = serde_json::from_str(
+        &std::fs::read_to_string(format!(
+            "{}/../tests/fixtures/doorway-blocked-by-chair.json",
+            env!("CARGO_MANIFEST_DIR")
+        ))
+        .expect("fixture"),
+    )
+    .expect("json");
+    let (_, a) = call(
+        axum::http::Request::post("/api/v1/analyses")
+            .header("content-type", "application/json")
+            .header("cookie", &cookie)
+            .header("x-csrf-token", me["csrf_token"].as_str().expect("csrf"))
+            .body(Body::from(json!({ "scene": scene }).to_string()))
+            .expect("req"),
+    )
+    .await;
+    let calls = a["report"]["model_calls"]
+        .as_array()
+        .expect("calls stored with the analysis");
+    assert_eq!(calls.len(), 1, "{a}");
+    assert_eq!(calls[0]["endpoint"], url.as_str());
+    assert_eq!(calls[0]["outcome"], "accepted");
+    let stored = store
+        .analysis(a["id"].as_i64().expect("id"))
+        .await
+        .expect("stored");
+    assert_eq!(stored.report.model_calls.len(), 1);
+    let (_, status) = call(
+        axum::http::Request::get("/api/v1/status")
+            .body(Body::empty())
+            .expect("req"),
+    )
+    .await;
+    assert_eq!(status["privacy"], "nothing leaves this machine");
+    assert_eq!(status["llm"]["local"], true);
+    // A remote endpoint is named, with what happens to people in photos.
+    let remote = router(AppState::new(
+        store,
+        settings("https://models.example.org/v1"),
+    ));
+    let res = remote
+        .oneshot(
+            axum::http::Request::get("/api/v1/status")
+                .body(Body::empty())
+                .expect("req"),
+        )
+        .await
+        .expect("response");
+    let bytes = res.into_body().collect().await.expect("body").to_bytes();
+    let status: Value = serde_json::from_slice(&bytes).expect("json");
+    assert_eq!(
+        status["privacy"],
+        "scene data and photos are sent to https://models.example.org/v1 (people pixelated first)"
     );
 }

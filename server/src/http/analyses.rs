@@ -157,7 +157,8 @@ async fn profile_of(
     Ok(v)
 }
 
-/// Perception (when a photo) and the closed loop, off the async threads.
+/// Perception (when a photo) and the closed loop, off the async threads;
+/// the agents configured for a language model use it, every call kept in the report.
 async fn run(
     state: &AppState,
     photo: Option<&str>,
@@ -165,20 +166,27 @@ async fn run(
     person: &ProfileVersion,
     robot: &ProfileVersion,
 ) -> Result<mars_core::Report, AppError> {
-    let scene = match (photo, scene) {
-        (_, Some(s)) => s,
-        (Some(hash), None) => {
+    let photo_bytes = match photo {
+        Some(hash) => Some(
+            state
+                .store
+                .photo_bytes(hash)
+                .await?
+                .ok_or_else(|| AppError::NotFound(format!("photo {hash} not found")))?
+                .1,
+        ),
+        None => None,
+    };
+    let scene = match (scene, &photo_bytes) {
+        (Some(s), _) => s,
+        (None, Some(bytes)) => {
             let Some(perception) = state.perception.clone() else {
                 return Err(AppError::Unavailable(format!(
                     "photo analysis needs the perception models, which this server could not load ({}): run ./scripts/setup-models.sh",
                     state.settings.models_note
                 )));
             };
-            let (_, bytes) = state
-                .store
-                .photo_bytes(hash)
-                .await?
-                .ok_or_else(|| AppError::NotFound(format!("photo {hash} not found")))?;
+            let bytes = bytes.clone();
             tokio::task::spawn_blocking(move || {
                 let mut p = perception
                     .0
@@ -204,11 +212,58 @@ async fn run(
             "profile_id must name a person profile and robot_profile_id a robot profile".into(),
         ));
     };
+    let llm = state
+        .settings
+        .llm
+        .clone()
+        .filter(|l| l.backends.uses_model());
+    let hash = photo.map(str::to_owned);
     tokio::task::spawn_blocking(move || {
-        mars_core::analyze(&scene, &person, &robot, Ablation::default())
+        let Some(llm) = llm else {
+            return Ok(mars_core::analyze(
+                &scene,
+                &person,
+                &robot,
+                Ablation::default(),
+            ));
+        };
+        let client = crate::llm::client::ModelClient::new(llm.endpoint)
+            .map_err(|e| AppError::Internal(e.to_string()))?;
+        // The risk agent sees the photo, people pixelated as configured.
+        let image = match (photo_bytes, hash) {
+            (Some(bytes), Some(hash)) if llm.backends.risk != crate::llm::Backend::Builtin => {
+                let people: Vec<[f64; 4]> = scene
+                    .objects
+                    .iter()
+                    .filter(|o| o.category == mars_core::scene::Category::Person)
+                    .filter_map(|o| o.box_px.map(Into::into))
+                    .collect();
+                crate::perception::decode_image(&bytes)
+                    .ok()
+                    .and_then(|img| {
+                        crate::llm::image::prepare(
+                            &img,
+                            &hash,
+                            &people,
+                            client.endpoint().blur_people,
+                        )
+                        .ok()
+                    })
+            }
+            _ => None,
+        };
+        Ok(crate::llm::analyze(
+            &scene,
+            &person,
+            &robot,
+            Ablation::default(),
+            llm.backends,
+            Some(&client),
+            image,
+        ))
     })
     .await
-    .map_err(|e| AppError::Internal(e.to_string()))
+    .map_err(|e| AppError::Internal(e.to_string()))?
 }
 
 async fn create(

@@ -40,6 +40,17 @@ pub struct Settings {
     pub secure_cookies: bool,
     /// Why perception is unavailable, when it is.
     pub models_note: String,
+    /// The language-model endpoint and which agents use it.
+    pub llm: Option<LlmSettings>,
+}
+
+/// A configured language model.
+#[derive(Debug, Clone)]
+pub struct LlmSettings {
+    /// Where it is.
+    pub endpoint: crate::llm::Endpoint,
+    /// Which agents use it.
+    pub backends: crate::llm::AgentBackends,
 }
 
 impl Default for Settings {
@@ -49,6 +60,7 @@ impl Default for Settings {
             max_attempts: 3,
             secure_cookies: true,
             models_note: "no models loaded".into(),
+            llm: None,
         }
     }
 }
@@ -121,6 +133,7 @@ pub fn router(state: AppState) -> Router {
         .merge(analyses::routes())
         .merge(records::routes())
         .route("/openapi.json", axum::routing::get(openapi::document))
+        .route("/status", axum::routing::get(status))
         .layer(DefaultBodyLimit::disable())
         .layer(limit(MAX_BODY_BYTES));
     let photos = analyses::photo_routes()
@@ -140,4 +153,37 @@ pub fn router(state: AppState) -> Router {
         ))
         .layer(tower_http::trace::TraceLayer::new_for_http())
         .with_state(state)
+}
+
+/// `GET /api/v1/status`: what this server can do, and where data goes.
+async fn status(
+    axum::extract::State(state): axum::extract::State<AppState>,
+) -> axum::Json<serde_json::Value> {
+    let llm = state.settings.llm.as_ref().map(|l| {
+        serde_json::json!({
+            "endpoint": l.endpoint.base_url,
+            "model": l.endpoint.model,
+            "local": l.endpoint.is_local(),
+            "people_blurred": l.endpoint.blur_people,
+            "agents": l.backends,
+        })
+    });
+    let privacy = match &state.settings.llm {
+        Some(l) if l.backends.uses_model() && !l.endpoint.is_local() => format!(
+            "scene data and photos are sent to {} ({})",
+            l.endpoint.base_url,
+            if l.endpoint.blur_people {
+                "people pixelated first"
+            } else {
+                "people not blurred"
+            }
+        ),
+        _ => "nothing leaves this machine".into(),
+    };
+    axum::Json(serde_json::json!({
+        "perception": state.perception.is_some(),
+        "models": state.settings.models_note,
+        "llm": llm,
+        "privacy": privacy,
+    }))
 }

@@ -41,6 +41,7 @@ impl fmt::Display for Backend {
 
 /// The backend of each agent.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct AgentBackends {
     /// Perception: objects from the photo.
     pub perception: Backend,
