@@ -148,44 +148,12 @@ pub(crate) fn scene(a: &AnalyzeArgs, client: Option<&ModelClient>) -> anyhow::Re
             p.perceive_image(&image, &bytes, depth.as_ref())
         }
         (None, backend, Some(client)) => {
-            // The detector runs for hybrid, and to find the people to blur.
-            let need_detector = backend == Backend::Hybrid || client.endpoint().blur_people;
-            let detected = if need_detector {
-                Some(crate::perception::Perception::load(&dir)?.detect(&image)?)
-            } else {
-                None
-            };
-            let people: Vec<[f64; 4]> = detected
-                .iter()
-                .flatten()
-                .filter(|d| d.label == "person")
-                .map(|d| d.box_px.into())
-                .collect();
-            let part =
-                crate::llm::image::prepare(&image, &hash, &people, client.endpoint().blur_people)
-                    .map_err(anyhow::Error::msg)?;
-            let detections = match crate::llm::agents::perceive(client, &part, w, h) {
-                Ok(model) => match detected {
-                    Some(d) if backend == Backend::Hybrid => {
-                        crate::llm::agents::merge_detections(d, model)
-                    }
-                    _ => model,
-                },
-                Err(e) => {
-                    fallbacks.push(format!("{e}; the built-in detector was used"));
-                    match detected {
-                        Some(d) => d,
-                        None => crate::perception::Perception::load(&dir)?.detect(&image)?,
-                    }
-                }
-            };
-            crate::perception::scene_for(
-                &image,
-                detections,
-                depth.as_ref(),
-                &format!("{} ({backend} perception)", client.source()),
-                camera(),
-            )
+            let mut p = crate::perception::Perception::load(&dir)?.with_camera(camera_options(a));
+            crate::llm::vision::perceive(&mut p, client, backend, &image, &bytes, depth.as_ref())
+                .map(|(perceived, fallback)| {
+                    fallbacks.extend(fallback);
+                    perceived
+                })
         }
     }
     .with_context(|| format!("in photo {}", a.scene.display()))?;

@@ -177,6 +177,19 @@ async fn run(
         ),
         None => None,
     };
+    let llm = state
+        .settings
+        .llm
+        .clone()
+        .filter(|l| l.backends.uses_model());
+    let client = match &llm {
+        Some(l) => Some(
+            crate::llm::client::ModelClient::new(l.endpoint.clone())
+                .map_err(|e| AppError::Internal(e.to_string()))?,
+        ),
+        None => None,
+    };
+    let mut perception_fallback = None;
     let scene = match (scene, &photo_bytes) {
         (Some(s), _) => s,
         (None, Some(bytes)) => {
@@ -187,17 +200,34 @@ async fn run(
                 )));
             };
             let bytes = bytes.clone();
-            tokio::task::spawn_blocking(move || {
+            let on_model = llm
+                .as_ref()
+                .map(|l| l.backends.perception)
+                .filter(|b| *b != crate::llm::Backend::Builtin)
+                .zip(client.clone());
+            let (scene, fallback) = tokio::task::spawn_blocking(move || {
                 let mut p = perception
                     .0
                     .lock()
                     .map_err(|_| AppError::Internal("perception lock poisoned".into()))?;
-                p.perceive(&bytes)
-                    .map(|out| out.scene)
-                    .map_err(|e| AppError::Unprocessable(format!("perception: {e}")))
+                let bad = |e: crate::perception::PerceptionError| {
+                    AppError::Unprocessable(format!("perception: {e}"))
+                };
+                match on_model {
+                    None => p.perceive(&bytes).map(|out| (out.scene, None)).map_err(bad),
+                    Some((backend, client)) => {
+                        let image =
+                            crate::perception::decode_image(&bytes).map_err(|e| bad(e.into()))?;
+                        crate::llm::vision::perceive(&mut p, &client, backend, &image, &bytes, None)
+                            .map(|(out, fb)| (out.scene, fb))
+                            .map_err(bad)
+                    }
+                }
             })
             .await
-            .map_err(|e| AppError::Internal(e.to_string()))??
+            .map_err(|e| AppError::Internal(e.to_string()))??;
+            perception_fallback = fallback;
+            scene
         }
         (None, None) => {
             return Err(AppError::Unprocessable(
@@ -252,7 +282,7 @@ async fn run(
             }
             _ => None,
         };
-        Ok(crate::llm::analyze(
+        let mut report = crate::llm::analyze(
             &scene,
             &person,
             &robot,
@@ -260,7 +290,11 @@ async fn run(
             llm.backends,
             Some(&client),
             image,
-        ))
+        );
+        if let Some(f) = perception_fallback {
+            report.fallbacks.insert(0, f);
+        }
+        Ok(report)
     })
     .await
     .map_err(|e| AppError::Internal(e.to_string()))?

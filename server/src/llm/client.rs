@@ -25,7 +25,6 @@ pub struct ImagePart {
 #[derive(Debug, Clone)]
 pub struct ModelClient {
     endpoint: Endpoint,
-    http: reqwest::blocking::Client,
     calls: Arc<Mutex<Vec<ModelCall>>>,
     /// How structured output is asked for: 0 `json_schema` (OpenAI), 1
     /// `json_object` with a `schema` (llama.cpp's servers), 2 the schema in
@@ -44,22 +43,14 @@ enum Failure {
 }
 
 impl ModelClient {
-    /// A client; the HTTP timeout is the endpoint's.
+    /// A client; each request times out after the endpoint's timeout.
     pub fn new(endpoint: Endpoint) -> Result<Self, AgentError> {
         let format = match endpoint.structured {
             Structured::Auto => 0,
             Structured::Prompt => 2,
         };
-        let http = reqwest::blocking::Client::builder()
-            .timeout(endpoint.timeout)
-            .build()
-            .map_err(|e| AgentError {
-                agent: "model client".into(),
-                reason: e.to_string(),
-            })?;
         Ok(ModelClient {
             endpoint,
-            http,
             calls: Arc::new(Mutex::new(Vec::new())),
             format: Arc::new(AtomicU8::new(format)),
         })
@@ -230,8 +221,14 @@ impl ModelClient {
             body["response_format"] =
                 json!({ "type": "json_object", "schema": shape(schema, true) });
         }
-        let mut req = self
-            .http
+        // A blocking client per request: it lives and dies on the calling
+        // (blocking) thread, so dropping it never lands on an async runtime;
+        // its cost is nothing beside a model's answer.
+        let http = reqwest::blocking::Client::builder()
+            .timeout(self.endpoint.timeout)
+            .build()
+            .map_err(|e| Failure::Fatal(format!("building the HTTP client: {e}")))?;
+        let mut req = http
             .post(format!("{}/chat/completions", self.endpoint.base_url))
             .json(&body);
         if let Some(k) = &self.endpoint.api_key {

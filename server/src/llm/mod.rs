@@ -11,6 +11,7 @@
 pub mod agents;
 pub mod client;
 pub mod image;
+pub mod vision;
 
 use serde::{Deserialize, Serialize};
 use std::fmt;

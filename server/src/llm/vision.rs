@@ -1,0 +1,62 @@
+//! Perception on a model: the model's objects alone (mllm) or merged with
+//! the built-in detector's (hybrid). The detector also runs to find the
+//! people to pixelate before a photo leaves the machine. A model that fails
+//! hands the step to the detector, and the caller reports it.
+
+use super::Backend;
+use super::client::ModelClient;
+use crate::perception::{DepthInput, Perceived, Perception, PerceptionError};
+use image::RgbImage;
+
+/// Perceives a decoded photo with the model as `backend` says; returns what
+/// was perceived and, when the model failed, why the detector was used.
+pub fn perceive(
+    perception: &mut Perception,
+    client: &ModelClient,
+    backend: Backend,
+    image: &RgbImage,
+    bytes: &[u8],
+    depth: Option<&DepthInput>,
+) -> Result<(Perceived, Option<String>), PerceptionError> {
+    let hash = crate::storage::photos::content_hash(bytes);
+    let (w, h) = image.dimensions();
+    let need_detector = backend == Backend::Hybrid || client.endpoint().blur_people;
+    let detected = if need_detector {
+        Some(perception.detect(image)?)
+    } else {
+        None
+    };
+    let people: Vec<[f64; 4]> = detected
+        .iter()
+        .flatten()
+        .filter(|d| d.label == "person")
+        .map(|d| d.box_px.into())
+        .collect();
+    let mut fallback = None;
+    let model = crate::llm::image::prepare(image, &hash, &people, client.endpoint().blur_people)
+        .map_err(|e| mars_core::pipeline::AgentError {
+            agent: "perception".into(),
+            reason: e,
+        })
+        .and_then(|part| super::agents::perceive(client, &part, w, h));
+    let detections = match (model, detected) {
+        (Ok(m), Some(d)) if backend == Backend::Hybrid => super::agents::merge_detections(d, m),
+        (Ok(m), _) => m,
+        (Err(e), d) => {
+            fallback = Some(format!("{e}; the built-in detector was used"));
+            match d {
+                Some(d) => d,
+                None => perception.detect(image)?,
+            }
+        }
+    };
+    let camera = crate::perception::camera_input::camera_for(bytes, w, h, perception.camera());
+    let perceived = crate::perception::scene_for(
+        image,
+        detections,
+        depth,
+        &format!("{} ({backend} perception)", client.source()),
+        camera,
+    )?;
+    Ok((perceived, fallback))
+}
