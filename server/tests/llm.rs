@@ -26,6 +26,8 @@ enum Answer {
     Slow(Duration, Value),
     Status(u16),
     RefuseSchema,
+    /// A text-only server: 500 on image parts (as llama.cpp's chat templates), else this answer.
+    RefuseImages(Value),
 }
 
 #[derive(Clone, Default)]
@@ -50,6 +52,9 @@ async fn chat(
     axum::Json(body): axum::Json<Value>,
 ) -> Response {
     let has_format = body.get("response_format").is_some();
+    let has_parts = body["messages"]
+        .as_array()
+        .is_some_and(|m| m.iter().any(|m| m["content"].is_array()));
     f.seen.lock().expect("lock").push((headers, body));
     let next = f.script.lock().expect("lock").pop_front();
     match next {
@@ -72,6 +77,18 @@ async fn chat(
         )
             .into_response(),
         Some(Answer::RefuseSchema) => completion("{}", "stop"),
+        Some(Answer::RefuseImages(v)) if has_parts => {
+            f.script
+                .lock()
+                .expect("lock")
+                .push_front(Answer::RefuseImages(v));
+            (
+                StatusCode::INTERNAL_SERVER_ERROR,
+                "can only concatenate str (not \"list\") to str",
+            )
+                .into_response()
+        }
+        Some(Answer::RefuseImages(v)) => completion(&v.to_string(), "stop"),
     }
 }
 
@@ -732,4 +749,35 @@ fn mars_analyze_merges_the_models_objects_with_the_detectors_and_blurs_people_wh
     assert_eq!(seen[0].0["authorization"], "Bearer sk-from-env");
     assert!(!String::from_utf8_lossy(&out.stdout).contains("sk-from-env"));
     assert!(!String::from_utf8_lossy(&out.stderr).contains("sk-from-env"));
+}
+
+#[test]
+fn a_text_only_server_is_asked_again_without_the_photo() {
+    let (f, url) = fake(vec![Answer::RefuseImages(wet_floor())]);
+    let c = client(&url);
+    let photo = image::RgbImage::from_pixel(640, 480, image::Rgb([90, 90, 90]));
+    let part = mars_server::llm::image::prepare(&photo, "h", &[], false).expect("prepared");
+    let r = analyze(
+        &fixture("doorway-blocked-by-chair"),
+        &UserProfile::default(),
+        &RobotProfile::default(),
+        Ablation::default(),
+        risk_only(Backend::Hybrid),
+        Some(&c),
+        Some(part),
+    );
+    assert!(r.fallbacks.is_empty(), "{:?}", r.fallbacks);
+    assert_eq!(r.model_calls.len(), 2);
+    assert!(
+        r.model_calls[0]
+            .outcome
+            .contains("asking again without the photo")
+    );
+    assert!(r.model_calls[0].photo.is_some());
+    assert!(
+        r.model_calls[1].photo.is_none(),
+        "the record says the model never saw the photo"
+    );
+    assert_eq!(r.model_calls[1].outcome, "accepted");
+    assert!(f.seen.lock().expect("lock")[1].1["messages"][1]["content"].is_string());
 }

@@ -40,6 +40,13 @@ enum Failure {
     Fatal(String),
     /// The server does not take `response_format`.
     SchemaRefused(String),
+    /// The server answered with an error status.
+    Status {
+        /// 5xx.
+        transient: bool,
+        /// What it said.
+        why: String,
+    },
 }
 
 impl ModelClient {
@@ -112,6 +119,7 @@ impl ModelClient {
         let mut retries_left = self.endpoint.retries;
         let mut repairs_left = self.endpoint.max_repairs;
         let mut attempt = 0;
+        let mut image = image;
         loop {
             attempt += 1;
             let started = Instant::now();
@@ -144,6 +152,29 @@ impl ModelClient {
                     );
                     self.record(call);
                     continue;
+                }
+                Err(Failure::Status { why, .. }) if image.is_some() && agent != "perception" => {
+                    // A text-only model (its chat template takes no image
+                    // parts): the scene description is enough for this step.
+                    call.outcome = format!("error: {why}; asking again without the photo");
+                    self.record(call);
+                    image = None;
+                    messages[1]["content"] = Value::String(user.to_owned());
+                    continue;
+                }
+                Err(Failure::Status {
+                    transient: true,
+                    why,
+                }) if retries_left > 0 => {
+                    retries_left -= 1;
+                    call.outcome = format!("error: {why}; retrying");
+                    self.record(call);
+                    continue;
+                }
+                Err(Failure::Status { why, .. }) => {
+                    call.outcome = format!("error: {why}");
+                    self.record(call);
+                    return Err(fail(why));
                 }
                 Err(Failure::Transient(why)) if retries_left > 0 => {
                     retries_left -= 1;
@@ -259,16 +290,14 @@ impl ModelClient {
             if use_schema && (lower.contains("response_format") || lower.contains("json_schema")) {
                 return Err(Failure::SchemaRefused(format!("{status}")));
             }
-            if status.is_server_error() {
-                return Err(Failure::Transient(format!(
-                    "server error {status}: {}",
-                    clip(&text)
-                )));
-            }
-            return Err(Failure::Fatal(format!(
-                "refused with {status}: {}",
-                clip(&text)
-            )));
+            return Err(Failure::Status {
+                transient: status.is_server_error(),
+                why: if status.is_server_error() {
+                    format!("server error {status}: {}", clip(&text))
+                } else {
+                    format!("refused with {status}: {}", clip(&text))
+                },
+            });
         }
         let v: Value = serde_json::from_str(&text)
             .map_err(|e| Failure::Fatal(format!("the server's reply is not JSON: {e}")))?;
