@@ -94,10 +94,7 @@ fn row(c: &CompareArgs, input: &std::path::Path, agent: Backend) -> anyhow::Resu
             .filter(|m| m.outcome.starts_with("repair"))
             .count(),
         fallbacks: report.fallbacks.len() + inp.fallbacks.len(),
-        latency_ms: report
-            .model_calls
-            .iter()
-            .fold(0.0, |t, m| t + m.latency_ms),
+        latency_ms: report.model_calls.iter().fold(0.0, |t, m| t + m.latency_ms),
     })
 }
 
