@@ -1233,3 +1233,133 @@ async fn the_openapi_document_covers_every_route_with_real_examples() {
         .expect("navigate");
     assert_eq!(nav["kind"]["path"]["header"]["frame_id"], "mars_floor");
 }
+
+/// A 16-bit depth PNG of a flat floor seen by a camera 1.0 m up, pitched 30
+/// degrees down, f = 150 px per 160 px of width; and its camera matrix.
+fn floor_depth(w: u32, h: u32) -> (Vec<u8>, [f64; 9]) {
+    let (s, c) = 30f64.to_radians().sin_cos();
+    let (fx, cx, cy) = (
+        150.0 * f64::from(w) / 160.0,
+        f64::from(w) / 2.0,
+        f64::from(h) / 2.0,
+    );
+    let depth = image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_fn(w, h, |_u, v| {
+        let down = (f64::from(v) - cy) / fx * c + s;
+        let mm = if down > 1e-3 {
+            (1000.0 / down).min(10_000.0)
+        } else {
+            0.0
+        };
+        image::Luma([mm as u16])
+    });
+    let mut out = std::io::Cursor::new(Vec::new());
+    depth
+        .write_to(&mut out, image::ImageFormat::Png)
+        .expect("png");
+    (out.into_inner(), [fx, 0.0, cx, 0.0, fx, cy, 0.0, 0.0, 1.0])
+}
+
+#[tokio::test]
+async fn a_photo_with_a_depth_map_is_measured_and_a_mismatched_one_refused() {
+    let dir = std::env::var_os("MARS_MODELS_DIR")
+        .filter(|v| !v.is_empty())
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models"));
+    let Ok(perception) = mars_server::perception::Perception::load(&dir) else {
+        assert!(
+            std::env::var("MARS_REQUIRE_MODELS").as_deref() != Ok("1"),
+            "models missing"
+        );
+        eprintln!("SKIPPED: no models in {}", dir.display());
+        return;
+    };
+    let shared =
+        mars_server::http::SharedPerception(std::sync::Arc::new(std::sync::Mutex::new(perception)));
+    for (name, store) in common::stores().await {
+        store
+            .create_user("carol", PASSWORD, &[Role::Caregiver], "test")
+            .await
+            .expect("carol");
+        let mut state = AppState::new(store.clone(), Settings::default());
+        state.perception = Some(shared.clone());
+        let app = router(state);
+        let carol = Client::login(&app, "carol", PASSWORD).await;
+        let photo = carol
+            .raw(
+                "POST",
+                "/api/v1/photos",
+                Some("image/png"),
+                png(160, 120),
+                true,
+            )
+            .await;
+        let (depth, k) = floor_depth(160, 120);
+        let d = carol
+            .raw("POST", "/api/v1/photos", Some("image/png"), depth, true)
+            .await;
+        assert_eq!(d.status, StatusCode::CREATED, "{}", d.json);
+        let a = carol
+            .post(
+                "/api/v1/analyses",
+                json!({ "photo": photo.json["hash"], "depth": { "photo": d.json["hash"], "intrinsics": k } }),
+            )
+            .await;
+        assert_eq!(a.status, StatusCode::CREATED, "{name}: {}", a.json);
+        assert_eq!(a.json["depth_hash"], d.json["hash"]);
+        let floor = &a.json["report"]["scene"]["floor"];
+        assert!(
+            !floor.is_null(),
+            "depth gives the floor: {}",
+            a.json["report"]["scene"]
+        );
+
+        let before = store.row_counts().await.expect("counts");
+        // A depth map of another size, without a scale: refused, nothing stored.
+        let (small, k2) = floor_depth(80, 60);
+        let s = carol
+            .raw("POST", "/api/v1/photos", Some("image/png"), small, true)
+            .await;
+        let before_mismatch = store.row_counts().await.expect("counts");
+        let r = carol
+            .post(
+                "/api/v1/analyses",
+                json!({ "photo": photo.json["hash"], "depth": { "photo": s.json["hash"], "intrinsics": k2 } }),
+            )
+            .await;
+        assert_eq!(r.status, StatusCode::UNPROCESSABLE_ENTITY, "{}", r.json);
+        assert!(
+            r.json["error"].as_str().expect("text").contains("(80, 60)"),
+            "{}",
+            r.json
+        );
+        // A colour PNG as depth: refused.
+        let r = carol
+            .post(
+                "/api/v1/analyses",
+                json!({ "photo": photo.json["hash"], "depth": { "photo": photo.json["hash"], "intrinsics": k } }),
+            )
+            .await;
+        assert_eq!(r.status, StatusCode::UNPROCESSABLE_ENTITY);
+        assert!(
+            r.json["error"]
+                .as_str()
+                .expect("text")
+                .contains("16-bit greyscale"),
+            "{}",
+            r.json
+        );
+        // A camera matrix with a zero focal length: refused.
+        let r = carol
+            .post(
+                "/api/v1/analyses",
+                json!({ "photo": photo.json["hash"], "depth": { "photo": d.json["hash"], "intrinsics": [0, 0, 80, 0, 0, 60, 0, 0, 1] } }),
+            )
+            .await;
+        assert_eq!(r.status, StatusCode::UNPROCESSABLE_ENTITY, "{}", r.json);
+        assert_ne!(
+            before, before_mismatch,
+            "the small depth upload is a photo row"
+        );
+        assert_eq!(store.row_counts().await.expect("counts"), before_mismatch);
+    }
+}

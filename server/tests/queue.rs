@@ -391,6 +391,7 @@ async fn two_instances_approving_one_plan_at_once_queue_it_once() {
                     created_by: "user:test",
                     parent_id: None,
                     photo_hash: None,
+                    depth_hash: None,
                     profile_version_id: pv,
                     robot_version_id: rv,
                     report: &report,

@@ -117,12 +117,31 @@ pub struct NewAnalysisRequest {
     /// A scene description instead of a photo (see tests/fixtures).
     #[serde(default)]
     pub scene: Option<serde_json::Value>,
+    /// A depth map for the photo, uploaded to `/api/v1/photos` as a 16-bit PNG.
+    #[serde(default)]
+    pub depth: Option<DepthRequest>,
     /// The person profile (latest version); default: the `default` preset.
     #[serde(default)]
     pub profile_id: Option<i64>,
     /// The robot profile (latest version); default: the `assistant` preset.
     #[serde(default)]
     pub robot_profile_id: Option<i64>,
+}
+
+/// A depth map and the camera matrix of its pixels.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DepthRequest {
+    /// Hash of the 16-bit greyscale PNG uploaded to `/api/v1/photos`.
+    pub photo: String,
+    /// The 3x3 camera matrix, row by row: fx 0 cx 0 fy cy 0 0 1 (pixels).
+    pub intrinsics: [f64; 9],
+    /// mm (default) or sunrgbd (millimetres rotated right by 3 bits).
+    #[serde(default)]
+    pub encoding: crate::perception::depth_input::DepthEncoding,
+    /// Depth pixels per photo pixel, when the sizes differ.
+    #[serde(default)]
+    pub scale: Option<f64>,
 }
 
 /// A re-run with other profiles.
@@ -162,6 +181,7 @@ async fn profile_of(
 async fn run(
     state: &AppState,
     photo: Option<&str>,
+    depth: Option<&DepthRequest>,
     scene: Option<SceneDescription>,
     person: &ProfileVersion,
     robot: &ProfileVersion,
@@ -190,6 +210,23 @@ async fn run(
         None => None,
     };
     let mut perception_fallback = None;
+    let depth_bytes = match depth {
+        Some(d) => Some((
+            d.clone(),
+            state
+                .store
+                .photo_bytes(&d.photo)
+                .await?
+                .ok_or_else(|| {
+                    AppError::NotFound(format!(
+                        "depth map {} not found: upload it to /api/v1/photos first",
+                        d.photo
+                    ))
+                })?
+                .1,
+        )),
+        None => None,
+    };
     let scene = match (scene, &photo_bytes) {
         (Some(s), _) => s,
         (None, Some(bytes)) => {
@@ -213,15 +250,26 @@ async fn run(
                 let bad = |e: crate::perception::PerceptionError| {
                     AppError::Unprocessable(format!("perception: {e}"))
                 };
+                let image = crate::perception::decode_image(&bytes).map_err(|e| bad(e.into()))?;
+                let depth = match depth_bytes {
+                    None => None,
+                    Some((d, raw)) => Some(depth_input(&d, &raw, image.dimensions())?),
+                };
                 match on_model {
-                    None => p.perceive(&bytes).map(|out| (out.scene, None)).map_err(bad),
-                    Some((backend, client)) => {
-                        let image =
-                            crate::perception::decode_image(&bytes).map_err(|e| bad(e.into()))?;
-                        crate::llm::vision::perceive(&mut p, &client, backend, &image, &bytes, None)
-                            .map(|(out, fb)| (out.scene, fb))
-                            .map_err(bad)
-                    }
+                    None => p
+                        .perceive_image(&image, &bytes, depth.as_ref())
+                        .map(|out| (out.scene, None))
+                        .map_err(bad),
+                    Some((backend, client)) => crate::llm::vision::perceive(
+                        &mut p,
+                        &client,
+                        backend,
+                        &image,
+                        &bytes,
+                        depth.as_ref(),
+                    )
+                    .map(|(out, fb)| (out.scene, fb))
+                    .map_err(bad),
                 }
             })
             .await
@@ -300,6 +348,30 @@ async fn run(
     .map_err(|e| AppError::Internal(e.to_string()))?
 }
 
+/// The depth map of a request, checked: a 16-bit PNG and a valid camera matrix.
+fn depth_input(
+    d: &DepthRequest,
+    raw: &[u8],
+    size: (u32, u32),
+) -> Result<crate::perception::DepthInput, AppError> {
+    use crate::perception::depth_input::{DepthEncoding, depth_from_bytes};
+    if d.encoding == DepthEncoding::F32 {
+        return Err(AppError::Unprocessable(
+            "a depth map sent to the server is a 16-bit PNG (encoding mm or sunrgbd)".into(),
+        ));
+    }
+    let map = depth_from_bytes(raw, &format!("depth {}", d.photo), d.encoding, size)
+        .map_err(|e| AppError::Unprocessable(e.to_string()))?;
+    let text = d.intrinsics.map(|v| v.to_string()).join(" ");
+    let intrinsics = mars_core::depth::Intrinsics::parse(&text)
+        .map_err(|e| AppError::Unprocessable(format!("depth intrinsics: {e}")))?;
+    Ok(crate::perception::DepthInput {
+        map,
+        intrinsics,
+        scale: d.scale,
+    })
+}
+
 async fn create(
     State(state): State<AppState>,
     who: SignedIn,
@@ -333,13 +405,27 @@ async fn create(
         "assistant",
     )
     .await?;
-    let report = run(&state, req.photo.as_deref(), scene, &person, &robot).await?;
+    if req.depth.is_some() && req.photo.is_none() {
+        return Err(AppError::Unprocessable(
+            "a depth map goes with a photo, not with a scene".into(),
+        ));
+    }
+    let report = run(
+        &state,
+        req.photo.as_deref(),
+        req.depth.as_ref(),
+        scene,
+        &person,
+        &robot,
+    )
+    .await?;
     let record = state
         .store
         .create_analysis(&NewAnalysis {
             created_by: &user.actor(),
             parent_id: None,
             photo_hash: req.photo.as_deref(),
+            depth_hash: req.depth.as_ref().map(|d| d.photo.as_str()),
             profile_version_id: person.version_id,
             robot_version_id: robot.version_id,
             report: &report,
@@ -377,6 +463,7 @@ async fn rerun(
     let report = run(
         &state,
         None,
+        None,
         Some(old.report.scene.clone()),
         &person,
         &robot,
@@ -388,6 +475,7 @@ async fn rerun(
             created_by: &user.actor(),
             parent_id: Some(id),
             photo_hash: old.photo_hash.as_deref(),
+            depth_hash: old.depth_hash.as_deref(),
             profile_version_id: person.version_id,
             robot_version_id: robot.version_id,
             report: &report,

@@ -6,7 +6,18 @@ use mars_core::depth::{DepthError, DepthMap, Intrinsics};
 use std::path::Path;
 
 /// How a depth file stores its values.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Default,
+    clap::ValueEnum,
+    serde::Deserialize,
+    serde::Serialize,
+)]
+#[serde(rename_all = "snake_case")]
 pub enum DepthEncoding {
     /// 16-bit PNG, millimetres, 0 unknown.
     #[default]
@@ -55,6 +66,17 @@ pub fn read_depth(
         path: name.clone(),
         source,
     })?;
+    depth_from_bytes(&bytes, &name, encoding, size)
+}
+
+/// Decodes a depth map from its bytes; `name` is for messages.
+pub fn depth_from_bytes(
+    bytes: &[u8],
+    name: &str,
+    encoding: DepthEncoding,
+    size: (u32, u32),
+) -> Result<DepthMap, DepthFileError> {
+    let name = name.to_owned();
     if encoding == DepthEncoding::F32 {
         let expect = size.0 as usize * size.1 as usize * 4;
         if bytes.len() != expect {
@@ -70,13 +92,12 @@ pub fn read_depth(
             .collect();
         return Ok(DepthMap::from_metres(size.0, size.1, v)?);
     }
-    let img =
-        image::load_from_memory_with_format(&bytes, image::ImageFormat::Png).map_err(|e| {
-            DepthFileError::Corrupt {
-                path: name.clone(),
-                reason: e.to_string(),
-            }
-        })?;
+    let img = image::load_from_memory_with_format(bytes, image::ImageFormat::Png).map_err(|e| {
+        DepthFileError::Corrupt {
+            path: name.clone(),
+            reason: e.to_string(),
+        }
+    })?;
     let image::DynamicImage::ImageLuma16(g) = img else {
         return Err(DepthFileError::NotDepth(name));
     };

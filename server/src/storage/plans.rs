@@ -118,6 +118,8 @@ pub struct AnalysisRecord {
     pub root_id: i64,
     /// The photo, when it came from one.
     pub photo_hash: Option<String>,
+    /// The depth map that came with the photo.
+    pub depth_hash: Option<String>,
     /// The person profile version used.
     pub profile_version_id: i64,
     /// The robot profile version used.
@@ -150,6 +152,8 @@ pub struct NewAnalysis<'a> {
     pub parent_id: Option<i64>,
     /// The photo.
     pub photo_hash: Option<&'a str>,
+    /// Its depth map.
+    pub depth_hash: Option<&'a str>,
     /// Person profile version.
     pub profile_version_id: i64,
     /// Robot profile version.
@@ -319,13 +323,14 @@ impl Store {
         let report = serde_json::to_string(a.report).map_err(corrupt("report"))?;
         let mut tx = self.pool().begin().await?;
         let (id,): (i64,) = sqlx::query_as(
-            "INSERT INTO analyses (created_ms, created_by, parent_id, photo_hash, profile_version_id, robot_version_id, scene, report)
-             VALUES ($1, $2, $3, $4, $5, $6, $7, $8) RETURNING id",
+            "INSERT INTO analyses (created_ms, created_by, parent_id, photo_hash, depth_hash, profile_version_id, robot_version_id, scene, report)
+             VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9) RETURNING id",
         )
         .bind(now)
         .bind(a.created_by)
         .bind(a.parent_id)
         .bind(a.photo_hash)
+        .bind(a.depth_hash)
         .bind(a.profile_version_id)
         .bind(a.robot_version_id)
         .bind(scene)
@@ -410,9 +415,10 @@ impl Store {
             i64,
             i64,
             String,
+            Option<String>,
         );
         let row: Option<Row> = sqlx::query_as(
-            "SELECT created_ms, created_by, parent_id, root_id, photo_hash, profile_version_id, robot_version_id, report
+            "SELECT created_ms, created_by, parent_id, root_id, photo_hash, profile_version_id, robot_version_id, report, depth_hash
              FROM analyses WHERE id = $1",
         )
         .bind(id)
@@ -428,6 +434,7 @@ impl Store {
             parent_id: r.2,
             root_id: r.3.unwrap_or(id),
             photo_hash: r.4,
+            depth_hash: r.8,
             profile_version_id: r.5,
             robot_version_id: r.6,
             report,

@@ -123,6 +123,7 @@ const V2: &[&str] = &[
         parent_id BIGINT REFERENCES analyses(id),
         root_id BIGINT,
         photo_hash TEXT REFERENCES photos(hash),
+        depth_hash TEXT REFERENCES photos(hash),
         profile_version_id BIGINT NOT NULL REFERENCES profile_versions(id),
         robot_version_id BIGINT NOT NULL REFERENCES profile_versions(id),
         scene TEXT NOT NULL,
