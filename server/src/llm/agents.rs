@@ -105,7 +105,8 @@ impl ModelRisk {
         let hazard = object(json!({
             "category": { "type": "string", "enum": CATEGORIES },
             "subjects": { "type": "array", "items": strings(&subject_ids(scene)), "x-mars-min": 1 },
-            "severity": { "type": "number" },
+            // Steps of 0.1: a grammar cannot bound a number, an enum it can.
+            "severity": { "type": "number", "enum": (0..=10).map(|i| f64::from(i) / 10.0).collect::<Vec<_>>() },
             "description": { "type": "string" },
             "box_px": or_null(json!({ "type": "array", "items": { "type": "number" }, "x-mars-len": 4 })),
         }));
@@ -187,11 +188,13 @@ pub struct ModelEvaluator {
 impl ModelEvaluator {
     /// The schema of its answer.
     pub fn schema(plan: &Plan, risks: &RiskReport) -> Value {
+        // Whole points 0..10: a grammar cannot bound a number, an enum it can.
+        let score = json!({ "type": "integer", "enum": (0..=10).collect::<Vec<u32>>() });
         object(json!({
-            "assistance_ux": { "type": "number" },
-            "task_efficiency": { "type": "number" },
-            "transparency": { "type": "number" },
-            "ethics": { "type": "number" },
+            "assistance_ux": score,
+            "task_efficiency": score,
+            "transparency": score,
+            "ethics": score,
             "reasons": { "type": "array", "items": { "type": "string" } },
             "suggestions": { "type": "array", "items": revision_schema(plan, risks) },
         }))
