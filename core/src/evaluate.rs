@@ -147,6 +147,11 @@ pub struct Evaluation {
     pub accepted: bool,
 }
 
+/// Whether a mean score reaches the acceptance threshold (rounding tolerated).
+pub fn accepts(mean: f64, threshold: f64) -> bool {
+    mean >= threshold - 1e-9
+}
+
 /// Mean, 1-based d_min and P_imp of four scores.
 ///
 /// P_imp(d) = (10 - S_d) / sum(10 - S_d); when every score is 10 the shares are equal.
@@ -200,7 +205,7 @@ pub fn evaluation_from(
         deductions,
         suggestions,
         threshold,
-        accepted: mean >= threshold - 1e-9,
+        accepted: accepts(mean, threshold),
     }
 }
 

@@ -9,7 +9,9 @@
 
 use crate::action::{Action, ActionKind, Audience, Plan};
 use crate::costmap::Costmap;
-use crate::evaluate::{Deduction, Dimension, Evaluation, Suggestion, SuggestionKind, summarize};
+use crate::evaluate::{
+    Deduction, Dimension, Evaluation, Suggestion, SuggestionKind, accepts, summarize,
+};
 use crate::geometry::PixelBox;
 use crate::planner::feasible;
 use crate::profile::UserProfile;
@@ -432,7 +434,7 @@ pub fn model_evaluation(
             .collect(),
         suggestions,
         threshold,
-        accepted: mean >= threshold,
+        accepted: accepts(mean, threshold),
     }
 }
 
@@ -463,7 +465,7 @@ pub fn hybrid_evaluation(builtin: Evaluation, model: Evaluation) -> Evaluation {
         deductions,
         suggestions,
         threshold: builtin.threshold,
-        accepted: mean >= builtin.threshold,
+        accepted: accepts(mean, builtin.threshold),
     }
 }
 

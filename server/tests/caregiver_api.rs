@@ -1096,31 +1096,33 @@ async fn photos_are_stored_once_by_content_hash_and_bad_images_are_refused() {
     }
 }
 
-#[tokio::test]
-async fn a_photo_runs_through_perception_into_a_stored_analysis() {
+/// The shared perception agent when the models are there; `None` (with the
+/// reason printed) when not, which `MARS_REQUIRE_MODELS=1` makes a failure.
+fn shared_perception() -> Option<mars_server::http::SharedPerception> {
     let dir = std::env::var_os("MARS_MODELS_DIR")
         .filter(|v| !v.is_empty())
         .map(std::path::PathBuf::from)
         .unwrap_or_else(|| std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models"));
-    let photo = std::path::Path::new("/usr/share/darknet/data/person.jpg");
-    let perception = match mars_server::perception::Perception::load(&dir) {
-        Ok(p) if photo.exists() => p,
-        other => {
+    match mars_server::perception::Perception::load(&dir) {
+        Ok(p) => Some(mars_server::http::SharedPerception(std::sync::Arc::new(
+            std::sync::Mutex::new(p),
+        ))),
+        Err(e) => {
             assert!(
                 std::env::var("MARS_REQUIRE_MODELS").as_deref() != Ok("1"),
-                "models or photo missing: {:?}",
-                other.err()
+                "models missing: {e}"
             );
-            eprintln!(
-                "SKIPPED: no models in {} or no {}",
-                dir.display(),
-                photo.display()
-            );
-            return;
+            eprintln!("SKIPPED: no models in {} ({e})", dir.display());
+            None
         }
-    };
-    let shared =
-        mars_server::http::SharedPerception(std::sync::Arc::new(std::sync::Mutex::new(perception)));
+    }
+}
+
+/// Per backend, a router with perception and a signed-in caregiver.
+async fn perception_worlds(
+    shared: &mars_server::http::SharedPerception,
+) -> Vec<(String, Store, Client)> {
+    let mut out = Vec::new();
     for (name, store) in common::stores().await {
         store
             .create_user("carol", PASSWORD, &[Role::Caregiver], "test")
@@ -1130,6 +1132,27 @@ async fn a_photo_runs_through_perception_into_a_stored_analysis() {
         state.perception = Some(shared.clone());
         let app = router(state);
         let carol = Client::login(&app, "carol", PASSWORD).await;
+        out.push((name, store, carol));
+    }
+    out
+}
+
+#[tokio::test]
+async fn a_photo_runs_through_perception_into_a_stored_analysis() {
+    let photo = std::path::Path::new("/usr/share/darknet/data/person.jpg");
+    let Some(shared) = shared_perception() else {
+        return;
+    };
+    if !photo.exists() {
+        assert!(
+            std::env::var("MARS_REQUIRE_MODELS").as_deref() != Ok("1"),
+            "{} missing",
+            photo.display()
+        );
+        eprintln!("SKIPPED: no {}", photo.display());
+        return;
+    }
+    for (name, _store, carol) in perception_worlds(&shared).await {
         let bytes = std::fs::read(photo).expect("photo");
         let up = carol
             .raw("POST", "/api/v1/photos", Some("image/jpeg"), bytes, true)
@@ -1261,29 +1284,10 @@ fn floor_depth(w: u32, h: u32) -> (Vec<u8>, [f64; 9]) {
 
 #[tokio::test]
 async fn a_photo_with_a_depth_map_is_measured_and_a_mismatched_one_refused() {
-    let dir = std::env::var_os("MARS_MODELS_DIR")
-        .filter(|v| !v.is_empty())
-        .map(std::path::PathBuf::from)
-        .unwrap_or_else(|| std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models"));
-    let Ok(perception) = mars_server::perception::Perception::load(&dir) else {
-        assert!(
-            std::env::var("MARS_REQUIRE_MODELS").as_deref() != Ok("1"),
-            "models missing"
-        );
-        eprintln!("SKIPPED: no models in {}", dir.display());
+    let Some(shared) = shared_perception() else {
         return;
     };
-    let shared =
-        mars_server::http::SharedPerception(std::sync::Arc::new(std::sync::Mutex::new(perception)));
-    for (name, store) in common::stores().await {
-        store
-            .create_user("carol", PASSWORD, &[Role::Caregiver], "test")
-            .await
-            .expect("carol");
-        let mut state = AppState::new(store.clone(), Settings::default());
-        state.perception = Some(shared.clone());
-        let app = router(state);
-        let carol = Client::login(&app, "carol", PASSWORD).await;
+    for (name, store, carol) in perception_worlds(&shared).await {
         let photo = carol
             .raw(
                 "POST",
