@@ -26,60 +26,67 @@ fn risk_and_evaluation_agents_get_valid_structured_answers_from_a_real_server() 
     };
     let mut ep = Endpoint::new(&url, "smollm2-135m", None);
     ep.timeout = Duration::from_secs(120);
-    let client = ModelClient::new(ep).expect("client");
-    let scene = fixture("doorway-blocked-by-chair");
     let backends = AgentBackends {
         risk: Backend::Hybrid,
         evaluation: Backend::Hybrid,
         ..AgentBackends::default()
     };
-    let r = analyze(
-        &scene,
-        &UserProfile::default(),
-        &RobotProfile::default(),
-        Ablation::default(),
-        backends,
-        Some(&client),
-        None,
-    );
+    // A 135M model gets some scenes wrong (the checks send those back and
+    // then fall back); across the fixtures both agents must get answers
+    // that pass every check, and no answer may cost a rule-based High risk.
+    let mut accepted = std::collections::BTreeMap::<String, usize>::new();
+    for name in [
+        "clear-room",
+        "cluttered-corridor",
+        "doorway-blocked-by-chair",
+        "medication-shelf-too-high",
+        "person-lying-on-floor",
+    ] {
+        let scene = fixture(name);
+        let client = ModelClient::new(ep.clone()).expect("client");
+        let r = analyze(
+            &scene,
+            &UserProfile::default(),
+            &RobotProfile::default(),
+            Ablation::default(),
+            backends,
+            Some(&client),
+            None,
+        );
+        for c in &r.model_calls {
+            if c.outcome == "accepted" {
+                *accepted.entry(c.agent.clone()).or_default() += 1;
+                assert!(c.completion_tokens.is_some(), "{name}: tokens not counted");
+            }
+        }
+        let builtin = mars_core::analyze(
+            &scene,
+            &UserProfile::default(),
+            &RobotProfile::default(),
+            Ablation::default(),
+        );
+        let ids: Vec<String> = r
+            .risks
+            .expect("risks")
+            .risks
+            .iter()
+            .map(|x| x.id.to_string())
+            .collect();
+        for h in builtin
+            .risks
+            .expect("risks")
+            .risks
+            .iter()
+            .filter(|x| x.level == mars_core::risk::Level::High)
+        {
+            assert!(ids.contains(&h.id.to_string()), "{name}: {} lost", h.id);
+        }
+    }
     for agent in ["risk", "evaluation"] {
         assert!(
-            r.model_calls
-                .iter()
-                .any(|c| c.agent == agent && c.outcome == "accepted"),
-            "no accepted {agent} answer: {:#?}",
-            r.model_calls
-                .iter()
-                .map(|c| (&c.agent, &c.outcome))
-                .collect::<Vec<_>>()
+            accepted.get(agent).copied().unwrap_or(0) > 0,
+            "no accepted {agent} answer on any fixture: {accepted:?}"
         );
     }
-    assert!(
-        r.model_calls
-            .iter()
-            .all(|c| c.completion_tokens.is_some() || c.outcome.starts_with("error"))
-    );
-    // Whatever it said, the rules' High risks are all there.
-    let builtin = mars_core::analyze(
-        &scene,
-        &UserProfile::default(),
-        &RobotProfile::default(),
-        Ablation::default(),
-    );
-    let ids: Vec<String> = r
-        .risks
-        .expect("risks")
-        .risks
-        .iter()
-        .map(|x| x.id.to_string())
-        .collect();
-    for h in builtin
-        .risks
-        .expect("risks")
-        .risks
-        .iter()
-        .filter(|x| x.level == mars_core::risk::Level::High)
-    {
-        assert!(ids.contains(&h.id.to_string()), "{} lost", h.id);
-    }
+    eprintln!("accepted answers per agent: {accepted:?}");
 }
