@@ -110,6 +110,13 @@ pub fn serve(a: &ServeArgs) -> anyhow::Result<ExitCode> {
                 }
             );
         }
+        let wakers = state.wakers.clone();
+        let listener_task = Store::listen_robots(&c.database, move |robot| wakers.wake(robot))
+            .await
+            .context("listening for robot wake-ups on PostgreSQL")?;
+        if listener_task.is_some() {
+            tracing::info!("robot long polls wake on approvals from every instance");
+        }
         let app = router(state);
         let listener = tokio::net::TcpListener::bind(&c.listen)
             .await

@@ -418,3 +418,70 @@ async fn two_instances_approving_one_plan_at_once_queue_it_once() {
         }
     }
 }
+
+#[tokio::test]
+async fn an_approval_on_one_instance_wakes_the_robots_poll_on_another() {
+    let scene: mars_core::SceneDescription = mars_core::parse_json(
+        &std::fs::read_to_string(format!(
+            "{}/../tests/fixtures/doorway-blocked-by-chair.json",
+            env!("CARGO_MANIFEST_DIR")
+        ))
+        .expect("fixture"),
+    )
+    .expect("scene");
+    let report = mars_core::analyze(
+        &scene,
+        &mars_core::UserProfile::default(),
+        &mars_core::RobotProfile::default(),
+        mars_core::Ablation::default(),
+    );
+    for (name, url, s) in stores_with_urls().await {
+        let (tx, mut rx) = tokio::sync::mpsc::unbounded_channel();
+        let listening = Store::listen_robots(&url, move |robot| {
+            let _ = tx.send(robot);
+        })
+        .await
+        .expect("listen");
+        if name == "sqlite" {
+            assert!(listening.is_none(), "one SQLite instance needs no wake-ups");
+            continue;
+        }
+        let other = Store::connect(&url).await.expect("second instance");
+        let (robot, _) = s.register_robot("r1").await.expect("robot");
+        let kind = mars_server::storage::profiles::ProfileKind::Person;
+        let pv = s
+            .latest_profile(s.profile_by_name(kind, "default").await.expect("preset"))
+            .await
+            .expect("v")
+            .version_id;
+        let kind = mars_server::storage::profiles::ProfileKind::Robot;
+        let rv = s
+            .latest_profile(s.profile_by_name(kind, "assistant").await.expect("preset"))
+            .await
+            .expect("v")
+            .version_id;
+        let a = other
+            .create_analysis(&mars_server::storage::plans::NewAnalysis {
+                created_by: "user:test",
+                parent_id: None,
+                photo_hash: None,
+                depth_hash: None,
+                profile_version_id: pv,
+                robot_version_id: rv,
+                report: &report,
+            })
+            .await
+            .expect("analysis");
+        other
+            .approve(&a.plan.expect("plan").id, robot, None, "user:a", 3)
+            .await
+            .expect("approve");
+        let woken = tokio::time::timeout(Duration::from_secs(10), rx.recv())
+            .await
+            .expect("a wake-up arrives");
+        assert_eq!(woken, Some(robot.0), "{name}");
+        if let Some(h) = listening {
+            h.abort();
+        }
+    }
+}

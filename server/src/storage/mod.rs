@@ -225,6 +225,55 @@ impl Store {
     }
 }
 
+/// Where the robots' wake-ups arrive from other instances.
+pub const ROBOT_CHANNEL: &str = "mars_robot";
+
+impl Store {
+    /// Asks every instance to wake the robot's long poll, at commit.
+    pub(crate) async fn notify_robot_in(
+        &self,
+        tx: &mut sqlx::Transaction<'_, sqlx::Any>,
+        robot: i64,
+    ) -> Result<(), StoreError> {
+        if let Some(q) = sql::notify_robot(self.backend) {
+            sqlx::query(q)
+                .bind(robot.to_string())
+                .execute(&mut **tx)
+                .await?;
+        }
+        Ok(())
+    }
+
+    /// On PostgreSQL, calls `wake(robot)` for every robot another instance
+    /// (or this one) queued work for, until the process ends; reconnects
+    /// after a lost connection. Nothing to do on SQLite.
+    pub async fn listen_robots(
+        url: &str,
+        wake: impl Fn(i64) + Send + 'static,
+    ) -> Result<Option<tokio::task::JoinHandle<()>>, StoreError> {
+        if !(url.starts_with("postgres:") || url.starts_with("postgresql:")) {
+            return Ok(None);
+        }
+        let mut listener = sqlx::postgres::PgListener::connect(url).await?;
+        listener.listen(ROBOT_CHANNEL).await?;
+        Ok(Some(tokio::spawn(async move {
+            loop {
+                match listener.recv().await {
+                    Ok(n) => {
+                        if let Ok(id) = n.payload().parse::<i64>() {
+                            wake(id);
+                        }
+                    }
+                    Err(e) => {
+                        tracing::warn!(error = %e, "robot wake-up listener: retrying");
+                        tokio::time::sleep(std::time::Duration::from_secs(1)).await;
+                    }
+                }
+            }
+        })))
+    }
+}
+
 pub(crate) async fn audit<'e, E: sqlx::Executor<'e, Database = sqlx::Any>>(
     e: E,
     actor: &str,

@@ -543,6 +543,7 @@ impl Store {
             .execute(&mut *tx)
             .await?;
         enqueue_in(&mut tx, id, robot, &commands, max_attempts).await?;
+        self.notify_robot_in(&mut tx, robot.0).await?;
         if commands.is_empty() {
             sqlx::query("UPDATE plans SET status = 'done' WHERE id = $1")
                 .bind(id)

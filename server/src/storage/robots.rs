@@ -194,6 +194,7 @@ impl Store {
             return Ok(false);
         }
         audit(&mut *tx, actor, "resume", &format!("robot:{}", robot.0), "").await?;
+        self.notify_robot_in(&mut tx, robot.0).await?;
         tx.commit().await?;
         Ok(true)
     }

@@ -217,3 +217,12 @@ pub fn lock_robot(b: Backend) -> Option<&'static str> {
         Backend::Postgres => Some("SELECT id FROM robots WHERE id = $1 FOR UPDATE"),
     }
 }
+
+/// Wakes the long polls of a robot on every instance once the transaction
+/// commits (PostgreSQL only; SQLite has one instance). Binds: $1 robot id as text.
+pub fn notify_robot(b: Backend) -> Option<&'static str> {
+    match b {
+        Backend::Sqlite => None,
+        Backend::Postgres => Some("SELECT pg_notify('mars_robot', $1)"),
+    }
+}
