@@ -222,14 +222,7 @@ pub(crate) fn backends(l: &LlmArgs) -> AgentBackends {
 /// The photo for the risk agent, people blurred as the endpoint says.
 pub(crate) fn image_for_model(input: &Input, client: &ModelClient) -> Option<ImagePart> {
     let ((image, _), hash) = (input.photo.as_ref()?, input.hash.as_ref()?);
-    let people: Vec<[f64; 4]> = input
-        .scene
-        .objects
-        .iter()
-        .filter(|o| o.category == mars_core::scene::Category::Person)
-        .filter_map(|o| o.box_px.map(Into::into))
-        .collect();
-    crate::llm::image::prepare(image, hash, &people, client.endpoint().blur_people).ok()
+    crate::llm::image::for_scene(&input.scene, image, hash, client.endpoint().blur_people)
 }
 
 fn camera_options(a: &AnalyzeArgs) -> crate::perception::camera_input::CameraOptions {

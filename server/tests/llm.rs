@@ -781,3 +781,126 @@ fn a_text_only_server_is_asked_again_without_the_photo() {
     assert_eq!(r.model_calls[1].outcome, "accepted");
     assert!(f.seen.lock().expect("lock")[1].1["messages"][1]["content"].is_string());
 }
+
+#[tokio::test(flavor = "multi_thread")]
+async fn the_server_records_the_perception_calls_with_the_analysis_too() {
+    use axum::body::Body;
+    use http_body_util::BodyExt;
+    use mars_server::http::{AppState, LlmSettings, Settings, SharedPerception, router};
+    use tower::ServiceExt;
+    let models = std::env::var_os("MARS_MODELS_DIR")
+        .filter(|v| !v.is_empty())
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models"));
+    let photo = std::path::Path::new("/usr/share/darknet/data/person.jpg");
+    let perception = match mars_server::perception::Perception::load(&models) {
+        Ok(p) if photo.is_file() => p,
+        _ => {
+            assert!(
+                std::env::var("MARS_REQUIRE_MODELS").as_deref() != Ok("1"),
+                "models or photo missing"
+            );
+            eprintln!(
+                "SKIPPED: no models in {} or no {}",
+                models.display(),
+                photo.display()
+            );
+            return;
+        }
+    };
+    let cat =
+        json!({ "objects": [{ "label": "cat", "confidence": 0.9, "box_px": [5, 5, 60, 60] }] });
+    let dog = json!({ "hazards": [{ "category": "user_safety", "subjects": ["dog-1"], "severity": 0.4,
+        "description": "A dog at the person's feet can trip them", "box_px": null }] });
+    let (_f, url) = fake(vec![Answer::Json(cat), Answer::Json(dog)]);
+    let file = std::env::temp_dir().join(format!("mars-llm-p-{}.db", std::process::id()));
+    let _ = std::fs::remove_file(&file);
+    let store = mars_server::storage::Store::connect(&format!("sqlite://{}", file.display()))
+        .await
+        .expect("store");
+    store
+        .create_user(
+            "carol",
+            "correct horse battery",
+            &[mars_server::storage::users::Role::Caregiver],
+            "t",
+        )
+        .await
+        .expect("user");
+    let mut state = AppState::new(
+        store,
+        Settings {
+            llm: Some(LlmSettings {
+                endpoint: Endpoint::new(&url, "test-model", None),
+                backends: AgentBackends {
+                    perception: Backend::Hybrid,
+                    risk: Backend::Hybrid,
+                    ..AgentBackends::default()
+                },
+            }),
+            ..Settings::default()
+        },
+    );
+    state.perception = Some(SharedPerception(std::sync::Arc::new(
+        std::sync::Mutex::new(perception),
+    )));
+    let app = router(state);
+    let send = |req: axum::http::Request<Body>| {
+        let app = app.clone();
+        async move {
+            let res = app.oneshot(req).await.expect("response");
+            let headers = res.headers().clone();
+            let bytes = res.into_body().collect().await.expect("body").to_bytes();
+            (
+                headers,
+                serde_json::from_slice::<Value>(&bytes).unwrap_or(Value::Null),
+            )
+        }
+    };
+    let (h, me) = send(
+        axum::http::Request::post("/api/v1/auth/login")
+            .header("content-type", "application/json")
+            .body(Body::from(
+                json!({ "username": "carol", "password": "correct horse battery" }).to_string(),
+            ))
+            .expect("req"),
+    )
+    .await;
+    let cookie = h["set-cookie"]
+        .to_str()
+        .expect("cookie")
+        .split(';')
+        .next()
+        .expect("pair")
+        .to_owned();
+    let csrf = me["csrf_token"].as_str().expect("csrf").to_owned();
+    let (_, up) = send(
+        axum::http::Request::post("/api/v1/photos")
+            .header("content-type", "image/jpeg")
+            .header("cookie", &cookie)
+            .header("x-csrf-token", &csrf)
+            .body(Body::from(std::fs::read(photo).expect("photo")))
+            .expect("req"),
+    )
+    .await;
+    let (_, a) = send(
+        axum::http::Request::post("/api/v1/analyses")
+            .header("content-type", "application/json")
+            .header("cookie", &cookie)
+            .header("x-csrf-token", &csrf)
+            .body(Body::from(json!({ "photo": up["hash"] }).to_string()))
+            .expect("req"),
+    )
+    .await;
+    let agents: Vec<&str> = a["report"]["model_calls"]
+        .as_array()
+        .expect("calls")
+        .iter()
+        .filter_map(|c| c["agent"].as_str())
+        .collect();
+    assert_eq!(agents, ["perception", "risk"], "{a}");
+    assert!(
+        a["report"]["model_calls"][1]["photo"]["hash"] == up["hash"],
+        "the risk agent saw the photo"
+    );
+}

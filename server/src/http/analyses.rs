@@ -227,8 +227,9 @@ async fn run(
         )),
         None => None,
     };
-    let scene = match (scene, &photo_bytes) {
-        (Some(s), _) => s,
+    // The photo is decoded once: for perception and for the risk agent's image.
+    let (scene, decoded) = match (scene, photo_bytes) {
+        (Some(s), _) => (s, None),
         (None, Some(bytes)) => {
             let Some(perception) = state.perception.clone() else {
                 return Err(AppError::Unavailable(format!(
@@ -236,13 +237,12 @@ async fn run(
                     state.settings.models_note
                 )));
             };
-            let bytes = bytes.clone();
             let on_model = llm
                 .as_ref()
                 .map(|l| l.backends.perception)
                 .filter(|b| *b != crate::llm::Backend::Builtin)
                 .zip(client.clone());
-            let (scene, fallback) = tokio::task::spawn_blocking(move || {
+            let (scene, fallback, image) = tokio::task::spawn_blocking(move || {
                 let mut p = perception
                     .0
                     .lock()
@@ -255,11 +255,11 @@ async fn run(
                     None => None,
                     Some((d, raw)) => Some(depth_input(&d, &raw, image.dimensions())?),
                 };
-                match on_model {
+                let (scene, fallback) = match on_model {
                     None => p
                         .perceive_image(&image, &bytes, depth.as_ref())
                         .map(|out| (out.scene, None))
-                        .map_err(bad),
+                        .map_err(bad)?,
                     Some((backend, client)) => crate::llm::vision::perceive(
                         &mut p,
                         &client,
@@ -269,13 +269,14 @@ async fn run(
                         depth.as_ref(),
                     )
                     .map(|(out, fb)| (out.scene, fb))
-                    .map_err(bad),
-                }
+                    .map_err(bad)?,
+                };
+                Ok::<_, AppError>((scene, fallback, image))
             })
             .await
             .map_err(|e| AppError::Internal(e.to_string()))??;
             perception_fallback = fallback;
-            scene
+            (scene, Some(image))
         }
         (None, None) => {
             return Err(AppError::Unprocessable(
@@ -290,14 +291,10 @@ async fn run(
             "profile_id must name a person profile and robot_profile_id a robot profile".into(),
         ));
     };
-    let llm = state
-        .settings
-        .llm
-        .clone()
-        .filter(|l| l.backends.uses_model());
     let hash = photo.map(str::to_owned);
     tokio::task::spawn_blocking(move || {
-        let Some(llm) = llm else {
+        // One client for the whole analysis, so its record holds perception's calls too.
+        let (Some(llm), Some(client)) = (llm, client) else {
             return Ok(mars_core::analyze(
                 &scene,
                 &person,
@@ -305,28 +302,10 @@ async fn run(
                 Ablation::default(),
             ));
         };
-        let client = crate::llm::client::ModelClient::new(llm.endpoint)
-            .map_err(|e| AppError::Internal(e.to_string()))?;
         // The risk agent sees the photo, people pixelated as configured.
-        let image = match (photo_bytes, hash) {
-            (Some(bytes), Some(hash)) if llm.backends.risk != crate::llm::Backend::Builtin => {
-                let people: Vec<[f64; 4]> = scene
-                    .objects
-                    .iter()
-                    .filter(|o| o.category == mars_core::scene::Category::Person)
-                    .filter_map(|o| o.box_px.map(Into::into))
-                    .collect();
-                crate::perception::decode_image(&bytes)
-                    .ok()
-                    .and_then(|img| {
-                        crate::llm::image::prepare(
-                            &img,
-                            &hash,
-                            &people,
-                            client.endpoint().blur_people,
-                        )
-                        .ok()
-                    })
+        let image = match (decoded, hash) {
+            (Some(img), Some(hash)) if llm.backends.risk != crate::llm::Backend::Builtin => {
+                crate::llm::image::for_scene(&scene, &img, &hash, client.endpoint().blur_people)
             }
             _ => None,
         };

@@ -86,6 +86,23 @@ pub fn prepare(
     })
 }
 
+/// The photo of a perceived scene for the risk agent: the scene's people
+/// pixelated when `blur`; `None` when it cannot be encoded.
+pub fn for_scene(
+    scene: &mars_core::SceneDescription,
+    photo: &RgbImage,
+    hash: &str,
+    blur: bool,
+) -> Option<ImagePart> {
+    let people: Vec<[f64; 4]> = scene
+        .objects
+        .iter()
+        .filter(|o| o.category == mars_core::scene::Category::Person)
+        .filter_map(|o| o.box_px.map(Into::into))
+        .collect();
+    prepare(photo, hash, &people, blur).ok()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
