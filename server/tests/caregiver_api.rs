@@ -865,6 +865,15 @@ async fn bad_input_gets_a_clear_4xx_and_changes_nothing() {
                 r.json
             );
         }
+        // A robot name that is taken: 409.
+        let r = admin.post("/api/v1/robots", json!({ "name": "r1" })).await;
+        assert_eq!(r.status, StatusCode::CONFLICT, "{}", r.json);
+        assert!(
+            r.json["error"]
+                .as_str()
+                .expect("text")
+                .contains("exists already")
+        );
         // Unknown ids: 404; ids that are not numbers: 400.
         for (method, uri, body) in [
             ("GET", "/api/v1/analyses/999999", None),

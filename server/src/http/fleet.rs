@@ -72,15 +72,21 @@ async fn register(
             "profile {p} is not a robot profile"
         )));
     }
-    if state.store.robots().await?.iter().any(|r| r.name == name) {
-        return Err(AppError::Conflict(format!(
-            "a robot named {name:?} exists already"
-        )));
-    }
-    let (id, token) = state
+    // Names are unique in the table; a taken one is a conflict, not a failure.
+    let (id, token) = match state
         .store
         .register_robot_with(name, req.profile_id, &admin.actor())
-        .await?;
+        .await
+    {
+        Err(crate::storage::StoreError::Db(sqlx::Error::Database(d)))
+            if d.is_unique_violation() =>
+        {
+            return Err(AppError::Conflict(format!(
+                "a robot named {name:?} exists already"
+            )));
+        }
+        other => other?,
+    };
     Ok((
         StatusCode::CREATED,
         Json(Registered {

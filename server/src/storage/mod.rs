@@ -24,6 +24,19 @@ pub enum Backend {
     Postgres,
 }
 
+impl Backend {
+    /// The backend a database URL names, if it names one.
+    pub fn of_url(url: &str) -> Option<Self> {
+        if url.starts_with("sqlite:") {
+            Some(Backend::Sqlite)
+        } else if url.starts_with("postgres:") || url.starts_with("postgresql:") {
+            Some(Backend::Postgres)
+        } else {
+            None
+        }
+    }
+}
+
 /// A storage failure.
 #[derive(Debug, thiserror::Error)]
 pub enum StoreError {
@@ -78,13 +91,7 @@ impl Store {
     /// Connects and applies the schema. `sqlite://path` creates the file.
     pub async fn connect(url: &str) -> Result<Self, StoreError> {
         install_default_drivers();
-        let backend = if url.starts_with("sqlite:") {
-            Backend::Sqlite
-        } else if url.starts_with("postgres:") || url.starts_with("postgresql:") {
-            Backend::Postgres
-        } else {
-            return Err(StoreError::Url(url.into()));
-        };
+        let backend = Backend::of_url(url).ok_or_else(|| StoreError::Url(url.into()))?;
         let url = match backend {
             Backend::Sqlite if !url.contains("mode=") && !url.contains(":memory:") => {
                 format!("{url}{}mode=rwc", if url.contains('?') { "&" } else { "?" })
@@ -251,7 +258,7 @@ impl Store {
         url: &str,
         wake: impl Fn(i64) + Send + 'static,
     ) -> Result<Option<tokio::task::JoinHandle<()>>, StoreError> {
-        if !(url.starts_with("postgres:") || url.starts_with("postgresql:")) {
+        if Backend::of_url(url) != Some(Backend::Postgres) {
             return Ok(None);
         }
         let mut listener = sqlx::postgres::PgListener::connect(url).await?;

@@ -492,27 +492,29 @@ impl Store {
         actor: &str,
         max_attempts: u32,
     ) -> Result<PlanRecord, PlanError> {
-        let record = self.plan(id).await?;
-        let analysis = self.analysis(record.analysis_id).await?;
-        let start = analysis
-            .report
-            .scene
+        // The plan, its scene and the robot profile it was made for, in one read.
+        let row: Option<(String, String, i64)> = sqlx::query_as(
+            "SELECT p.body, a.scene, v.profile_id FROM plans p
+             JOIN analyses a ON a.id = p.analysis_id
+             JOIN profile_versions v ON v.id = a.robot_version_id
+             WHERE p.id = $1",
+        )
+        .bind(id)
+        .fetch_optional(self.pool())
+        .await?;
+        let (body, scene, plan_profile) =
+            row.ok_or_else(|| PlanError::NotFound(format!("plan {id}")))?;
+        let plan: mars_core::action::Plan = serde_json::from_str(&body).map_err(corrupt("plan"))?;
+        let scene: mars_core::SceneDescription =
+            serde_json::from_str(&scene).map_err(corrupt("scene"))?;
+        let start = scene
             .robot
             .map_or(mars_core::geometry::FloorPoint::new(0.0, 0.0), |r| {
                 r.position_m
             });
         let stamp_s = now_ms() as f64 / 1000.0;
-        let commands: Vec<Command> = mars_core::command::commands_from_plan(
-            &record.plan,
-            &analysis.report.scene,
-            start,
-            stamp_s,
-        );
-        let robot_profile_of_plan: Option<(i64,)> =
-            sqlx::query_as("SELECT profile_id FROM profile_versions WHERE id = $1")
-                .bind(analysis.robot_version_id)
-                .fetch_optional(self.pool())
-                .await?;
+        let commands: Vec<Command> =
+            mars_core::command::commands_from_plan(&plan, &scene, start, stamp_s);
         let mut tx = self.pool().begin().await?;
         decide(&mut tx, id, PlanStatus::Queued, actor, comment).await?;
         let robot_row: Option<(String, Option<i64>, Option<i64>)> =
@@ -529,11 +531,11 @@ impl Store {
                 robot.0
             )));
         }
-        if let (Some(want), Some((made_for,))) = (profile, robot_profile_of_plan)
-            && want != made_for
+        if let Some(want) = profile
+            && want != plan_profile
         {
             return Err(PlanError::Robot(format!(
-                "plan {id} was made for robot profile {made_for}, but robot {} ({name}) has profile {want}: re-run the analysis with its profile",
+                "plan {id} was made for robot profile {plan_profile}, but robot {} ({name}) has profile {want}: re-run the analysis with its profile",
                 robot.0
             )));
         }
