@@ -169,7 +169,13 @@ async fn after_the_last_attempt_the_command_fails_the_plan_stops_and_an_alert_is
             .map(|r| r.1)
             .collect();
         assert_eq!(st, ["failed", "cancelled", "cancelled"], "{name}");
-        let alerts = s.alerts().await.expect("alerts");
+        let alerts: Vec<String> = s
+            .alert_list(true)
+            .await
+            .expect("alerts")
+            .into_iter()
+            .map(|a| a.message)
+            .collect();
         assert!(
             alerts.iter().any(|a| a.contains("2 attempts")),
             "{name}: {alerts:?}"
@@ -196,11 +202,11 @@ async fn after_the_last_attempt_the_command_fails_the_plan_stops_and_an_alert_is
             .collect();
         assert_eq!(st, ["failed", "cancelled"], "{name}");
         assert!(
-            s.alerts()
+            s.alert_list(true)
                 .await
                 .expect("alerts")
                 .iter()
-                .any(|a| a.contains("door locked"))
+                .any(|a| a.message.contains("door locked"))
         );
     }
 }

@@ -402,23 +402,19 @@ pub fn perceive(
             "box_px": { "type": "array", "items": { "type": "number" }, "x-mars-len": 4 },
         })) }
     }));
+    // The model sees the photo as sent; its boxes are scaled back to `width` x `height`.
+    let (w, h) = image.size_px;
     let user = format!(
-        "List the objects and people in this {width}x{height} photo of a room that matter for safety \
+        "List the objects and people in this {w}x{h} photo of a room that matter for safety \
          (furniture, obstacles on the floor, people, pets, hazards such as fire, liquids, sharp or hot things). \
          Boxes are [xmin, ymin, xmax, ymax] in pixels of the photo as given; label with COCO names where one fits."
     );
-    let (w, h) = image.size_px;
     let sx = f64::from(width) / f64::from(w.max(1));
     let sy = f64::from(height) / f64::from(h.max(1));
     client
-        .ask::<ModelObjects, _>(
-            "perception",
-            ROLE,
-            &user.replace(&format!("{width}x{height}"), &format!("{w}x{h}")),
-            Some(image),
-            &schema,
-            |a| check_objects(a, w, h),
-        )
+        .ask::<ModelObjects, _>("perception", ROLE, &user, Some(image), &schema, |a| {
+            check_objects(a, w, h)
+        })
         .map(|dets| {
             dets.into_iter()
                 .filter_map(|mut d| {

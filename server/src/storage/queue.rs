@@ -404,15 +404,6 @@ impl Store {
             .collect())
     }
 
-    /// Unread alerts, oldest first.
-    pub async fn alerts(&self) -> Result<Vec<String>, QueueError> {
-        let rows: Vec<(String,)> =
-            sqlx::query_as("SELECT message FROM alerts WHERE read = 0 ORDER BY id")
-                .fetch_all(self.pool())
-                .await?;
-        Ok(rows.into_iter().map(|(m,)| m).collect())
-    }
-
     async fn explain(&self, robot: RobotId, id: i64) -> Result<(), QueueError> {
         let row: Option<(String, Option<String>)> =
             sqlx::query_as("SELECT status, result FROM commands WHERE id = $1 AND robot_id = $2")
