@@ -1108,10 +1108,7 @@ async fn photos_are_stored_once_by_content_hash_and_bad_images_are_refused() {
 /// The shared perception agent when the models are there; `None` (with the
 /// reason printed) when not, which `MARS_REQUIRE_MODELS=1` makes a failure.
 fn shared_perception() -> Option<mars_server::http::SharedPerception> {
-    let dir = std::env::var_os("MARS_MODELS_DIR")
-        .filter(|v| !v.is_empty())
-        .map(std::path::PathBuf::from)
-        .unwrap_or_else(|| std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models"));
+    let dir = common::models_dir();
     match mars_server::perception::Perception::load(&dir) {
         Ok(p) => Some(mars_server::http::SharedPerception(std::sync::Arc::new(
             std::sync::Mutex::new(p),

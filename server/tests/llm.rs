@@ -17,6 +17,8 @@ use std::collections::VecDeque;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
+mod common;
+
 /// What the fake server does with the next request.
 #[derive(Clone)]
 enum Answer {
@@ -686,10 +688,7 @@ async fn the_server_keeps_every_model_call_with_the_analysis_and_says_where_data
 
 #[test]
 fn mars_analyze_merges_the_models_objects_with_the_detectors_and_blurs_people_when_asked() {
-    let models = std::env::var_os("MARS_MODELS_DIR")
-        .filter(|v| !v.is_empty())
-        .map(std::path::PathBuf::from)
-        .unwrap_or_else(|| std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models"));
+    let models = common::models_dir();
     let photo = std::path::Path::new("/usr/share/darknet/data/person.jpg");
     if !models.join("yolov3-tiny.onnx").is_file() || !photo.is_file() {
         assert!(
@@ -788,10 +787,7 @@ async fn the_server_records_the_perception_calls_with_the_analysis_too() {
     use http_body_util::BodyExt;
     use mars_server::http::{AppState, LlmSettings, Settings, SharedPerception, router};
     use tower::ServiceExt;
-    let models = std::env::var_os("MARS_MODELS_DIR")
-        .filter(|v| !v.is_empty())
-        .map(std::path::PathBuf::from)
-        .unwrap_or_else(|| std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models"));
+    let models = common::models_dir();
     let photo = std::path::Path::new("/usr/share/darknet/data/person.jpg");
     let perception = match mars_server::perception::Perception::load(&models) {
         Ok(p) if photo.is_file() => p,

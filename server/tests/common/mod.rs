@@ -69,3 +69,11 @@ pub fn rand_suffix() -> String {
             .map_or(0, |d| d.subsec_nanos())
     )
 }
+
+/// The models folder: `MARS_MODELS_DIR`, else the workspace's `models/`.
+pub fn models_dir() -> std::path::PathBuf {
+    std::env::var_os("MARS_MODELS_DIR")
+        .filter(|v| !v.is_empty())
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models"))
+}
