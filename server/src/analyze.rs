@@ -206,7 +206,7 @@ pub(crate) fn model_client(
             }
         );
     }
-    Ok(Some(ModelClient::new(ep)?))
+    Ok(Some(ModelClient::new(ep)))
 }
 
 /// The agents' backends from the flags.

@@ -119,7 +119,7 @@ fn fake(script: Vec<Answer>) -> (Fake, String) {
 fn client(url: &str) -> ModelClient {
     let mut ep = Endpoint::new(url, "test-model", Some(ApiKey::new("sk-test-secret")));
     ep.timeout = Duration::from_millis(800);
-    ModelClient::new(ep).expect("client")
+    ModelClient::new(ep)
 }
 
 fn fixture(name: &str) -> SceneDescription {

@@ -43,7 +43,7 @@ fn risk_and_evaluation_agents_get_valid_structured_answers_from_a_real_server() 
         "person-lying-on-floor",
     ] {
         let scene = fixture(name);
-        let client = ModelClient::new(ep.clone()).expect("client");
+        let client = ModelClient::new(ep.clone());
         let r = analyze(
             &scene,
             &UserProfile::default(),

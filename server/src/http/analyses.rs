@@ -202,13 +202,9 @@ async fn run(
         .llm
         .clone()
         .filter(|l| l.backends.uses_model());
-    let client = match &llm {
-        Some(l) => Some(
-            crate::llm::client::ModelClient::new(l.endpoint.clone())
-                .map_err(|e| AppError::Internal(e.to_string()))?,
-        ),
-        None => None,
-    };
+    let client = llm
+        .as_ref()
+        .map(|l| crate::llm::client::ModelClient::new(l.endpoint.clone()));
     let mut perception_fallback = None;
     let depth_bytes = match depth {
         Some(d) => Some((

@@ -51,16 +51,16 @@ enum Failure {
 
 impl ModelClient {
     /// A client; each request times out after the endpoint's timeout.
-    pub fn new(endpoint: Endpoint) -> Result<Self, AgentError> {
+    pub fn new(endpoint: Endpoint) -> Self {
         let format = match endpoint.structured {
             Structured::Auto => 0,
             Structured::Prompt => 2,
         };
-        Ok(ModelClient {
+        ModelClient {
             endpoint,
             calls: Arc::new(Mutex::new(Vec::new())),
             format: Arc::new(AtomicU8::new(format)),
-        })
+        }
     }
 
     /// The endpoint.
