@@ -58,6 +58,22 @@ step "models (ONNX Runtime, YOLOv3-tiny converted from Darknet)"
 ./scripts/setup-models.sh --fall --test-encoder
 export MARS_REQUIRE_MODELS=1
 
+step "dashboard build tools (cargo-leptos, wasm-bindgen CLI)"
+./scripts/setup-dashboard.sh
+
+step "browser tests' parts (Debian's Chromium, Node.js; playwright-core and axe-core from npm)"
+if ! command -v chromium >/dev/null || ! command -v npm >/dev/null; then
+  apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends chromium nodejs npm fonts-dejavu-core
+else
+  echo "chromium and npm already installed"
+fi
+if ! cmp -s end2end/package-lock.json end2end/node_modules/.mars-installed-lock 2>/dev/null; then
+  (cd end2end && npm ci --no-audit --no-fund && cp package-lock.json node_modules/.mars-installed-lock)
+else
+  echo "end2end/node_modules up to date"
+fi
+
 step "format"
 cargo fmt --all -- --check
 
@@ -67,9 +83,17 @@ cargo clippy --workspace --all-targets --locked -- -D warnings
 step "mars-core builds for wasm32 (no I/O, no async runtime)"
 cargo clippy -p mars-core --target wasm32-unknown-unknown --locked -- -D warnings
 cargo build -p mars-core --target wasm32-unknown-unknown --locked
+cargo clippy -p mars-app --features hydrate --target wasm32-unknown-unknown --locked -- -D warnings
 
 step "tests (unit, integration, property, CLI, perception on real photos, queue on SQLite and PostgreSQL; benches run once as smoke tests)"
 cargo test --workspace --all-targets --locked
 
 step "doc tests"
 cargo test --workspace --doc --locked
+
+step "dashboard build (cargo leptos: the server with its pages, mars-app as wasm, the CSS)"
+cargo leptos build
+
+step "browser tests (end2end/: Playwright on headless Chromium against a real mars serve)"
+(cd end2end && MARS_BIN=../target/debug/mars MARS_SITE=../target/site npm test)
+echo "screenshots in end2end/artifacts/"

@@ -1,94 +1,76 @@
-//! The caregiver dashboard's view logic, independent of any UI framework:
-//! what each ranked risk row shows, in words and not by colour alone. The
-//! leptos pages (dashboard issue) render these rows; in the browser the
-//! same code re-ranks live through `mars-core` compiled to wasm.
+//! The caregiver dashboard: leptos pages rendered on the server (every page
+//! reads and approves without JavaScript, through plain forms) and hydrated
+//! in the browser by this crate compiled to wasm, where `mars-core` re-ranks
+//! risks live while a threshold moves.
 
-use mars_core::risk::{Level, Risk, RiskReport};
+pub mod api;
+pub mod components;
+pub mod live;
+pub mod model;
+pub mod overlay;
+pub mod pages;
+pub mod rows;
 
-/// One row of the ranked risk list.
-#[derive(Debug, Clone, PartialEq)]
-pub struct RiskRow {
-    /// 1 for the most urgent.
-    pub rank: usize,
-    /// The risk's id.
-    pub id: String,
-    /// "High", "Medium" or "Low": always shown as text.
-    pub level: &'static str,
-    /// A shape that differs by level, for readers who cannot tell the colours apart.
-    pub marker: &'static str,
-    /// CSS class for the level colour.
-    pub class: &'static str,
-    /// Category name.
-    pub category: String,
-    /// Plain-language description.
-    pub description: String,
-    /// Why: each rule that fired with its numbers, joined.
-    pub why: String,
-    /// P_k, two decimals.
-    pub priority: String,
-}
+use leptos::prelude::*;
+use leptos_meta::{MetaTags, Stylesheet, Title, provide_meta_context};
+use leptos_router::components::{Route, Router, Routes};
+use leptos_router::{SsrMode, path};
 
-/// Text, marker and CSS class of a level.
-pub fn level_style(level: Level) -> (&'static str, &'static str, &'static str) {
-    match level {
-        Level::High => ("High", "▲", "risk-high"),
-        Level::Medium => ("Medium", "◆", "risk-medium"),
-        Level::Low => ("Low", "●", "risk-low"),
+pub use rows::{RiskRow, level_style, risk_rows};
+
+/// The HTML document around the app (server side).
+pub fn shell(options: LeptosOptions) -> impl IntoView {
+    view! {
+        <!DOCTYPE html>
+        <html lang="en">
+            <head>
+                <meta charset="utf-8"/>
+                <meta name="viewport" content="width=device-width, initial-scale=1"/>
+                <meta name="color-scheme" content="light"/>
+                <AutoReload options=options.clone()/>
+                <HydrationScripts options/>
+                <MetaTags/>
+            </head>
+            <body>
+                <App/>
+            </body>
+        </html>
     }
 }
 
-fn row(rank: usize, r: &Risk) -> RiskRow {
-    let (level, marker, class) = level_style(r.level);
-    let mut why: Vec<String> = r.findings.iter().map(|f| f.text.clone()).collect();
-    if let Some(f) = &r.level_floor {
-        why.push(format!("level raised: {}", f.reason));
-    }
-    RiskRow {
-        rank,
-        id: r.id.to_string(),
-        level,
-        marker,
-        class,
-        category: r.category.to_string(),
-        description: r.description.clone(),
-        why: why.join("; "),
-        priority: format!("{:.2}", r.priority),
+/// The dashboard: navigation and the pages.
+#[component]
+pub fn App() -> impl IntoView {
+    provide_meta_context();
+    let session = components::provide_session();
+    view! {
+        <Stylesheet id="mars-css" href="/pkg/mars.css"/>
+        <Title formatter=|page: String| format!("{page} · MARS")/>
+        <Router>
+            <a class="skip" href="#main">"Skip to content"</a>
+            <components::Header session/>
+            <main id="main" tabindex="-1">
+                <components::Banner/>
+                <Routes fallback=|| view! { <pages::NotFound/> }>
+                    <Route path=path!("") view=pages::home::Home ssr=SsrMode::Async/>
+                    <Route path=path!("/sign-in") view=pages::SignInPage ssr=SsrMode::Async/>
+                    <Route path=path!("/upload") view=pages::upload::Upload ssr=SsrMode::Async/>
+                    <Route path=path!("/analyses/:id") view=pages::analysis::AnalysisPage ssr=SsrMode::Async/>
+                    <Route path=path!("/profiles") view=pages::profiles::Profiles ssr=SsrMode::Async/>
+                    <Route path=path!("/approvals") view=pages::approvals::Approvals ssr=SsrMode::Async/>
+                    <Route path=path!("/robots") view=pages::robots::Robots ssr=SsrMode::Async/>
+                    <Route path=path!("/audit") view=pages::audit::Audit ssr=SsrMode::Async/>
+                </Routes>
+            </main>
+        </Router>
     }
 }
 
-/// The rows of a risk report, in rank order.
-pub fn risk_rows(report: &RiskReport) -> Vec<RiskRow> {
-    report
-        .risks
-        .iter()
-        .enumerate()
-        .map(|(i, r)| row(i + 1, r))
-        .collect()
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use mars_core::{RobotProfile, UserProfile, parse_json, rules::assess};
-
-    #[test]
-    fn rows_carry_level_as_text_and_shape_and_say_why() {
-        let scene = parse_json(
-            r#"{"objects": [{"id": "fire", "category": "fire", "label": "flames", "confidence": 0.8,
-                 "footprint": {"centre_m": [1, 1], "width_m": 0.5, "depth_m": 0.5}}],
-                 "user": {"position_m": [0, 0]}}"#,
-        )
-        .unwrap();
-        let report = assess(&scene, &UserProfile::default(), &RobotProfile::default());
-        let rows = risk_rows(&report);
-        assert_eq!(rows.len(), 1);
-        assert_eq!(rows[0].rank, 1);
-        assert_eq!((rows[0].level, rows[0].marker), ("High", "▲"));
-        assert!(rows[0].why.contains("confidence 0.80"), "{}", rows[0].why);
-        let markers: std::collections::HashSet<_> = [Level::High, Level::Medium, Level::Low]
-            .into_iter()
-            .map(|l| level_style(l).1)
-            .collect();
-        assert_eq!(markers.len(), 3, "each level has its own shape");
-    }
+/// The browser's entry point: hydrates the server-rendered page.
+#[cfg(feature = "hydrate")]
+#[allow(unsafe_code)] // wasm-bindgen's generated glue
+#[wasm_bindgen::prelude::wasm_bindgen]
+pub fn hydrate() {
+    console_error_panic_hook::set_once();
+    leptos::mount::hydrate_body(App);
 }

@@ -395,6 +395,21 @@ pub enum RoomType {
     Unknown,
 }
 
+impl fmt::Display for RoomType {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            RoomType::LivingRoom => "living room",
+            RoomType::Bedroom => "bedroom",
+            RoomType::Kitchen => "kitchen",
+            RoomType::Bathroom => "bathroom",
+            RoomType::Hallway => "hallway",
+            RoomType::DiningRoom => "dining room",
+            RoomType::Outdoor => "outdoors",
+            RoomType::Unknown => "room not known",
+        })
+    }
+}
+
 /// Where the room type came from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]

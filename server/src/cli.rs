@@ -61,6 +61,9 @@ pub struct ServeArgs {
     /// Where the perception models are (default: MARS_MODELS_DIR, else ./models).
     #[arg(long)]
     pub models: Option<PathBuf>,
+    /// The dashboard's built browser files (`cargo leptos build` writes target/site).
+    #[arg(long, env = "LEPTOS_SITE_ROOT", default_value = "target/site")]
+    pub site: PathBuf,
 }
 
 /// Arguments of `mars create-admin`.

@@ -4,7 +4,7 @@
 
 use crate::cli::{AddRobotArgs, CreateAdminArgs, ServeArgs};
 use crate::config::{FileConfig, ServeConfig};
-use crate::http::{AppState, Settings, SharedPerception, router};
+use crate::http::{AppState, Settings, SharedPerception};
 use crate::storage::Store;
 use crate::storage::users::Role;
 use anyhow::Context;
@@ -117,7 +117,13 @@ pub fn serve(a: &ServeArgs) -> anyhow::Result<ExitCode> {
         if listener_task.is_some() {
             tracing::info!("robot long polls wake on approvals from every instance");
         }
-        let app = router(state);
+        if !crate::http::site::has_browser_code(&a.site) {
+            eprintln!(
+                "mars: the dashboard's browser code is not in {} (build it with `cargo leptos build`); pages render and forms work without it",
+                a.site.display()
+            );
+        }
+        let app = crate::http::site::site(state, &a.site);
         let listener = tokio::net::TcpListener::bind(&c.listen)
             .await
             .with_context(|| format!("listening on {}", c.listen))?;

@@ -8,12 +8,14 @@ pub mod analyses;
 pub mod auth;
 pub mod error;
 pub mod fleet;
+pub mod forms;
 pub mod json;
 pub mod openapi;
 pub mod plans;
 pub mod profiles;
 pub mod records;
 pub mod robot_api;
+pub mod site;
 
 use crate::perception::Perception;
 use crate::storage::Store;
@@ -122,8 +124,8 @@ fn limit(bytes: usize) -> tower_http::limit::RequestBodyLimitLayer {
     tower_http::limit::RequestBodyLimitLayer::new(bytes)
 }
 
-/// The application's router.
-pub fn router(state: AppState) -> Router {
+/// The API's routes under `/api/v1`, without a fallback or outer layers.
+fn api(state: AppState) -> Router {
     let caregiver = Router::new()
         .nest("/auth", auth::routes())
         .nest("/users", accounts::routes())
@@ -144,15 +146,26 @@ pub fn router(state: AppState) -> Router {
         .layer(limit(MAX_ROBOT_BODY_BYTES));
     Router::new()
         .nest("/api/v1", caregiver.merge(photos).nest("/robot", robot))
-        .fallback(|| async {
-            error::AppError::NotFound("no such endpoint: see /api/v1/openapi.json".into())
-        })
-        .layer(tower_http::timeout::TimeoutLayer::with_status_code(
-            axum::http::StatusCode::REQUEST_TIMEOUT,
-            REQUEST_TIMEOUT,
-        ))
-        .layer(tower_http::trace::TraceLayer::new_for_http())
         .with_state(state)
+}
+
+async fn no_endpoint() -> error::AppError {
+    error::AppError::NotFound("no such endpoint: see /api/v1/openapi.json".into())
+}
+
+/// The timeout and request tracing around everything served.
+fn outer(r: Router) -> Router {
+    r.layer(tower_http::timeout::TimeoutLayer::with_status_code(
+        axum::http::StatusCode::REQUEST_TIMEOUT,
+        REQUEST_TIMEOUT,
+    ))
+    .layer(tower_http::trace::TraceLayer::new_for_http())
+}
+
+/// The API alone (every unknown path is a JSON 404): what robots and API
+/// clients need, and what the API tests drive.
+pub fn router(state: AppState) -> Router {
+    outer(api(state).fallback(no_endpoint))
 }
 
 /// `GET /api/v1/status`: what this server can do, and where data goes.

@@ -141,6 +141,8 @@ pub struct AnalysisSummary {
     pub photo_hash: Option<String>,
     /// Its plan's id and status.
     pub plan: Option<(String, PlanStatus)>,
+    /// The room type of its scene (given, or inferred from the objects).
+    pub room: String,
 }
 
 /// What to store for a new analysis.
@@ -444,25 +446,35 @@ impl Store {
 
     /// The newest analyses first.
     pub async fn analyses(&self, limit: i64) -> Result<Vec<AnalysisSummary>, PlanError> {
-        type Row = (i64, i64, Option<String>, Option<String>, Option<String>);
+        type Row = (
+            i64,
+            i64,
+            Option<String>,
+            Option<String>,
+            Option<String>,
+            String,
+        );
         let rows: Vec<Row> = sqlx::query_as(
-            "SELECT a.id, a.created_ms, a.photo_hash, p.id, p.status FROM analyses a
+            "SELECT a.id, a.created_ms, a.photo_hash, p.id, p.status, a.scene FROM analyses a
              LEFT JOIN plans p ON p.analysis_id = a.id ORDER BY a.id DESC LIMIT $1",
         )
         .bind(limit)
         .fetch_all(self.pool())
         .await?;
         rows.into_iter()
-            .map(|(id, created_ms, photo_hash, pid, st)| {
+            .map(|(id, created_ms, photo_hash, pid, st, scene)| {
                 let plan = match (pid, st) {
                     (Some(p), Some(s)) => Some((p, PlanStatus::parse(&s)?)),
                     _ => None,
                 };
+                let scene: mars_core::scene::SceneDescription =
+                    serde_json::from_str(&scene).map_err(corrupt("scene"))?;
                 Ok(AnalysisSummary {
                     id,
                     created_ms,
                     photo_hash,
                     plan,
+                    room: scene.room().room_type.to_string(),
                 })
             })
             .collect()

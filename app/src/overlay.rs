@@ -1,0 +1,151 @@
+//! What the analysis page draws over the photo, in the photo's pixels:
+//! object boxes, passages with their widths, risks by level (shape and rank
+//! as well as colour) and the planned path. Floor points are projected with
+//! the flat-floor camera perception assumes for a photo of this size.
+
+use crate::rows::level_style;
+use mars_core::camera::CameraModel;
+use mars_core::geometry::{FloorPoint, PixelBox};
+use mars_core::pipeline::Report;
+
+/// A labelled box, pixels.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Labelled {
+    /// `[xmin, ymin, xmax, ymax]`, pixels.
+    pub rect: [f64; 4],
+    /// What it is, in words.
+    pub label: String,
+}
+
+/// A passage: its region or its projected walking line, and its width.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PassageShape {
+    /// Region, pixels, when perception gave one.
+    pub rect: Option<[f64; 4]>,
+    /// The centre line as an SVG `points` list, pixels.
+    pub line: Option<String>,
+    /// Where the label goes, pixels.
+    pub anchor: (f64, f64),
+    /// "doorway 0.72 m".
+    pub label: String,
+}
+
+/// A risk's mark.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RiskMark {
+    /// 1 for the most urgent.
+    pub rank: usize,
+    /// Box in pixels, when the risk has one.
+    pub rect: Option<[f64; 4]>,
+    /// The mark's centre, pixels.
+    pub at: (f64, f64),
+    /// CSS class of the level.
+    pub class: &'static str,
+    /// "▲ 1 High: trip hazard".
+    pub label: String,
+}
+
+/// Everything drawn over one photo.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Overlay {
+    /// Photo width, pixels.
+    pub width: u32,
+    /// Photo height, pixels.
+    pub height: u32,
+    /// Detected objects.
+    pub objects: Vec<Labelled>,
+    /// Passages.
+    pub passages: Vec<PassageShape>,
+    /// Risks, in rank order.
+    pub risks: Vec<RiskMark>,
+    /// The proposed plan's path as an SVG `points` list, pixels.
+    pub path: Option<String>,
+}
+
+fn corners(b: PixelBox) -> [f64; 4] {
+    b.into()
+}
+
+fn points(camera: &CameraModel, pts: &[FloorPoint], w: f64, h: f64) -> Option<String> {
+    let px: Vec<String> = pts
+        .iter()
+        .filter_map(|p| camera.project(*p))
+        .filter(|(u, v)| (-w..2.0 * w).contains(u) && (-h..2.0 * h).contains(v))
+        .map(|(u, v)| format!("{u:.1},{v:.1}"))
+        .collect();
+    (px.len() >= 2).then(|| px.join(" "))
+}
+
+/// The overlay of a report whose scene came from a photo; `None` for scenes without one.
+pub fn overlay(report: &Report) -> Option<Overlay> {
+    let image = report.scene.image?;
+    let (w, h) = (f64::from(image.width_px), f64::from(image.height_px));
+    let camera = CameraModel::assumed(image.width_px, image.height_px);
+    let objects = report
+        .scene
+        .objects
+        .iter()
+        .filter_map(|o| {
+            Some(Labelled {
+                rect: corners(o.box_px?),
+                label: format!("{} {:.0}%", o.label, o.confidence.get() * 100.0),
+            })
+        })
+        .collect();
+    let passages = report
+        .scene
+        .passages
+        .iter()
+        .filter_map(|p| {
+            let rect = p.region_px.map(corners);
+            let line = points(&camera, &[p.centerline.from, p.centerline.to], w, h);
+            let anchor = match (
+                rect,
+                camera.project(p.centerline.from.lerp(p.centerline.to, 0.5)),
+            ) {
+                (Some(r), _) => (r[0], r[1]),
+                (None, Some(a)) => a,
+                (None, None) => return None,
+            };
+            (rect.is_some() || line.is_some()).then(|| PassageShape {
+                rect,
+                line,
+                anchor,
+                label: format!("{:?} {:.2} m", p.kind, p.width_m.get()).to_lowercase(),
+            })
+        })
+        .collect();
+    let risks = report
+        .risks
+        .iter()
+        .flat_map(|r| r.risks.iter())
+        .enumerate()
+        .filter_map(|(i, r)| {
+            let (level, marker, class) = level_style(r.level);
+            let rect = r.location.image_px.map(corners);
+            let at = match rect {
+                Some(b) => ((b[0] + b[2]) / 2.0, (b[1] + b[3]) / 2.0),
+                None => camera.project(r.location.floor_m?)?,
+            };
+            Some(RiskMark {
+                rank: i + 1,
+                rect,
+                at: (at.0.clamp(0.0, w), at.1.clamp(0.0, h)),
+                class,
+                label: format!("{marker} {} {level}: {}", i + 1, r.category),
+            })
+        })
+        .collect();
+    let path = report
+        .proposed()
+        .and_then(|it| it.plan.path.as_ref())
+        .and_then(|p| points(&camera, &p.waypoints, w, h));
+    Some(Overlay {
+        width: image.width_px,
+        height: image.height_px,
+        objects,
+        passages,
+        risks,
+        path,
+    })
+}

@@ -1,0 +1,345 @@
+//! `/analyses/{id}`: the photo with its overlay, the ranked risks with the
+//! rule and numbers behind each, the plan's actions with the risk each
+//! answers, the evaluation scores, the loop's iterations, and the decision.
+
+use crate::api::{self, ApiResult};
+use crate::components::{Back, Csrf, signed_in};
+use crate::model::{Analysis, Me, PlanRecord, Robot, utc};
+use crate::overlay::{Overlay, overlay};
+use crate::pages::home::plan_status_text;
+use crate::rows::risk_rows;
+use leptos::prelude::*;
+use leptos_meta::Title;
+use leptos_router::hooks::use_params_map;
+use mars_core::evaluate::Dimension;
+use mars_core::pipeline::Report;
+
+type Data = (Analysis, Vec<Robot>);
+
+/// The analysis page.
+#[component]
+pub fn AnalysisPage() -> impl IntoView {
+    let params = use_params_map();
+    let id = move || params.with(|p| p.get("id").unwrap_or_default());
+    let data = Resource::new(id, |id| {
+        let a = api::get::<Analysis>(format!("/api/v1/analyses/{id}"));
+        let r = api::get::<Vec<Robot>>("/api/v1/robots".into());
+        async move { Ok::<Data, _>((a.await?, r.await?)) as ApiResult<Data> }
+    });
+    view! {
+        <Title text="Analysis"/>
+        {signed_in(data, |me, (a, robots)| view! { <AnalysisView me a robots/> })}
+    }
+}
+
+#[component]
+fn AnalysisView(me: Me, a: Analysis, robots: Vec<Robot>) -> impl IntoView {
+    let report = a.report.clone();
+    let rows = report.risks.as_ref().map(risk_rows).unwrap_or_default();
+    let ov = overlay(&report);
+    view! {
+        <h1>{format!("Analysis {}", a.id)}</h1>
+        <p class="meta">
+            {utc(a.created_ms)} " UTC by " {a.created_by.clone()} " · person profile version "
+            {a.profile_version_id} " · " {report.scene.room().room_type.to_string()}
+            {a.depth_hash.as_ref().map(|_| " · measured with a depth map")}
+        </p>
+        <div class="analysis">
+            {match (a.photo_hash.clone(), ov) {
+                (Some(hash), Some(ov)) => view! { <Photo hash ov/> }.into_any(),
+                _ => view! { <p>"This analysis came from a scene description, not a photo."</p> }.into_any(),
+            }}
+            <section class="card" aria-labelledby="risks-title">
+                <h2 id="risks-title">"Ranked risks (" {rows.len()} ")"</h2>
+                <RiskList rows/>
+            </section>
+        </div>
+        <Decision me plan=a.plan.clone() robots/>
+        <PlanSection report=report.clone()/>
+        <Scores report/>
+    }
+}
+
+/// The ranked list: rank, level in words and shape, what, and why.
+#[component]
+pub fn RiskList(
+    /// In rank order.
+    rows: Vec<crate::rows::RiskRow>,
+) -> impl IntoView {
+    if rows.is_empty() {
+        return view! { <p>"No risks found."</p> }.into_any();
+    }
+    view! {
+        <ol class="risks">
+            {rows.into_iter().map(|r| view! {
+                <li class=format!("risk {}", r.class) id=format!("risk-{}", r.id)>
+                    <span class="level"><span aria-hidden="true">{r.marker.clone()}</span>" "{r.level.clone()}</span>
+                    " " <strong>{r.category.clone()}</strong>
+                    " " <span class="priority">"priority " {r.priority.clone()}</span>
+                    <p>{r.description.clone()}</p>
+                    <p class="why"><span class="rule">{r.rules.join(", ")}</span>": " {r.why.clone()}</p>
+                </li>
+            }).collect_view()}
+        </ol>
+    }
+    .into_any()
+}
+
+#[component]
+fn Photo(hash: String, ov: Overlay) -> impl IntoView {
+    let vb = format!("0 0 {} {}", ov.width, ov.height);
+    let sw = (f64::from(ov.width.max(ov.height)) / 320.0).max(1.5);
+    let font = format!("{:.0}", sw * 7.0);
+    view! {
+        <section class="card photo" aria-labelledby="photo-title">
+            <h2 id="photo-title">"Photo and hazards"</h2>
+            <fieldset class="layers">
+                <legend>"Show on the photo"</legend>
+                <label><input type="checkbox" id="show-objects" checked/>" Objects (" {ov.objects.len()} ")"</label>
+                <label><input type="checkbox" id="show-passages" checked/>" Passages (" {ov.passages.len()} ")"</label>
+                <label><input type="checkbox" id="show-risks" checked/>" Risks (" {ov.risks.len()} ")"</label>
+                <label><input type="checkbox" id="show-path" checked/>" Planned path" {if ov.path.is_some() { "" } else { " (none)" }}</label>
+            </fieldset>
+            <figure class="overlay">
+                <div class="frame">
+                <img src=format!("/api/v1/photos/{hash}") alt="The uploaded photo of the room" width=ov.width height=ov.height/>
+                <svg viewBox=vb role="img" aria-labelledby="overlay-desc" preserveAspectRatio="none" style=format!("--sw: {sw:.1}px; font-size: {font}px")>
+                    <desc id="overlay-desc">{format!(
+                        "{} objects, {} passages, {} risks{} drawn over the photo",
+                        ov.objects.len(), ov.passages.len(), ov.risks.len(),
+                        if ov.path.is_some() { " and the planned path" } else { "" }
+                    )}</desc>
+                    <g class="ov-objects">
+                        {ov.objects.into_iter().map(|o| view! {
+                            <g>
+                                <rect x=o.rect[0] y=o.rect[1] width=o.rect[2] - o.rect[0] height=o.rect[3] - o.rect[1]/>
+                                <text x=o.rect[0] + 3.0 y=o.rect[1] - 4.0>{o.label}</text>
+                            </g>
+                        }).collect_view()}
+                    </g>
+                    <g class="ov-passages">
+                        {ov.passages.into_iter().map(|p| view! {
+                            <g>
+                                {p.rect.map(|r| view! { <rect x=r[0] y=r[1] width=r[2] - r[0] height=r[3] - r[1]/> })}
+                                {p.line.map(|l| view! { <polyline points=l/> })}
+                                <text x=p.anchor.0 + 3.0 y=p.anchor.1 + 14.0>{p.label}</text>
+                            </g>
+                        }).collect_view()}
+                    </g>
+                    <g class="ov-risks">
+                        {ov.risks.into_iter().map(|r| view! {
+                            <g class=r.class>
+                                {r.rect.map(|b| view! { <rect x=b[0] y=b[1] width=b[2] - b[0] height=b[3] - b[1]/> })}
+                                <circle cx=r.at.0 cy=r.at.1 r=sw * 6.0/>
+                                <text x=r.at.0 y=r.at.1 text-anchor="middle" dominant-baseline="central" class="rank">{r.rank}</text>
+                                <title>{r.label}</title>
+                            </g>
+                        }).collect_view()}
+                    </g>
+                    {ov.path.map(|p| view! { <g class="ov-path"><polyline points=p/></g> })}
+                </svg>
+                </div>
+                <figcaption>
+                    "Boxes: detected objects (solid) and passages (dashed, with their free width). "
+                    "Numbered circles: risks by rank; the list says each one's level in words. "
+                    "Line of dots: the robot's planned path, drawn with the camera perception assumed."
+                </figcaption>
+            </figure>
+        </section>
+    }
+}
+
+fn dimension_name(d: Dimension) -> String {
+    d.to_string()
+}
+
+#[component]
+fn PlanSection(report: Report) -> impl IntoView {
+    let Some(it) = report.proposed().cloned() else {
+        return view! { <section class="card"><h2>"Plan"</h2><p>"No plan was made."</p></section> }
+            .into_any();
+    };
+    let plan = it.plan;
+    view! {
+        <section class="card" aria-labelledby="plan-title">
+            <h2 id="plan-title">"Plan: " {plan.actions.len()} " actions (iteration " {plan.iteration} ", " {plan.planner.clone()} ")"</h2>
+            <ol class="actions">
+                {plan.actions.iter().map(|act| {
+                    let answers = act.answers.clone();
+                    view! {
+                        <li>
+                            <strong>{act.kind.to_string()}</strong>
+                            {act.target.as_ref().map(|t| format!(" {t}"))}
+                            {act.message.as_ref().map(|m| format!(": “{m}”"))}
+                            <p class="why">{act.reason.clone()}</p>
+                            <p class="answers">
+                                {if answers.is_empty() {
+                                    view! { "Answers no single risk" }.into_any()
+                                } else {
+                                    view! {
+                                        "Answers: "
+                                        {answers.into_iter().map(|r| view! { <a href=format!("#risk-{r}")>{r.to_string()}</a> " " }).collect_view()}
+                                    }.into_any()
+                                }}
+                            </p>
+                        </li>
+                    }
+                }).collect_view()}
+            </ol>
+            {(!plan.unaddressed.is_empty()).then(|| view! {
+                <p class="banner error">"Not answered by any action: " {plan.unaddressed.iter().map(|r| r.to_string()).collect::<Vec<_>>().join(", ")}</p>
+            })}
+            {plan.path.as_ref().map(|p| view! {
+                <p>{format!("Path: {:.1} m, narrowest clearance {:.2} m.", p.length_m, p.min_clearance_m)}</p>
+            })}
+            {plan.path_problem.clone().map(|p| view! { <p>"No path: " {p}</p> })}
+            {(!plan.guidance.is_empty()).then(|| view! {
+                <h3>"Guidance for the person"</h3>
+                <ul>{plan.guidance.iter().map(|g| view! { <li>{g.clone()}</li> }).collect_view()}</ul>
+            })}
+        </section>
+    }
+    .into_any()
+}
+
+#[component]
+fn Scores(report: Report) -> impl IntoView {
+    let chosen = report.outcome.chosen();
+    let proposed = report.proposed().and_then(|i| i.evaluation.clone());
+    view! {
+        <section class="card" aria-labelledby="scores-title">
+            <h2 id="scores-title">"Evaluation"</h2>
+            {match proposed {
+                None => view! { <p>"The plan was not evaluated."</p> }.into_any(),
+                Some(ev) => view! {
+                    <p>{format!("Mean {:.2} against the acceptance threshold {:.2}: {}.", ev.mean, ev.threshold,
+                        if ev.accepted { "accepted" } else { "best effort, not accepted" })}</p>
+                    <ul class="bars" aria-label="Scores of the proposed plan, 0 to 10">
+                        {Dimension::ALL.iter().zip(ev.scores).map(|(d, v)| view! {
+                            <li>
+                                <span class="name">{dimension_name(*d)}</span>
+                                <span class="bar" style=format!("--v: {:.0}%", v.clamp(0.0, 10.0) * 10.0)>
+                                    <span class="threshold" style=format!("--t: {:.0}%", ev.threshold.clamp(0.0, 10.0) * 10.0)></span>
+                                </span>
+                                <span class="value">{format!("{v:.2}")}</span>
+                            </li>
+                        }).collect_view()}
+                    </ul>
+                }.into_any(),
+            }}
+            <h3>"Iterations of the loop"</h3>
+            <div class="table-wrap">
+                <table>
+                    <thead><tr>
+                        <th scope="col">"Iteration"</th>
+                        {Dimension::ALL.iter().map(|d| view! { <th scope="col">{dimension_name(*d)}</th> }).collect_view()}
+                        <th scope="col">"Mean"</th><th scope="col">"What changed"</th>
+                    </tr></thead>
+                    <tbody>
+                        {report.iterations.iter().map(|it| {
+                            let n = it.plan.iteration;
+                            let ev = it.evaluation.clone();
+                            view! {
+                                <tr class:chosen=chosen == Some(n)>
+                                    <th scope="row">{n}{(chosen == Some(n)).then_some(" (proposed)")}</th>
+                                    {(0..4).map(|k| view! { <td>{ev.as_ref().map(|e| format!("{:.2}", e.scores[k])).unwrap_or_else(|| "–".into())}</td> }).collect_view()}
+                                    <td>{ev.as_ref().map(|e| format!("{:.2}", e.mean)).unwrap_or_else(|| "–".into())}</td>
+                                    <td>{if it.plan.changes.is_empty() { "first plan".to_owned() } else { it.plan.changes.join("; ") }}</td>
+                                </tr>
+                            }
+                        }).collect_view()}
+                    </tbody>
+                </table>
+            </div>
+        </section>
+    }
+}
+
+/// The plan's state and, for a draft, the approve and reject forms (plain
+/// POSTs). With JavaScript the queue's progress updates every second.
+#[component]
+pub fn Decision(
+    /// The signed-in user.
+    me: Me,
+    /// The plan, if the analysis made one.
+    plan: Option<PlanRecord>,
+    /// Robots to offer.
+    robots: Vec<Robot>,
+) -> impl IntoView {
+    let Some(plan) = plan else {
+        return ().into_any();
+    };
+    let id = plan.id.clone();
+    let live = RwSignal::new(plan.clone());
+    #[cfg(feature = "hydrate")]
+    {
+        let id = id.clone();
+        Effect::new(move |_| {
+            let id = id.clone();
+            let tick = move || {
+                let status = live.with_untracked(|p| p.status.clone());
+                if matches!(status.as_str(), "queued" | "in_progress") {
+                    let call = api::get::<PlanRecord>(format!("/api/v1/plans/{id}"));
+                    leptos::task::spawn_local(async move {
+                        if let Ok(p) = call.await {
+                            live.set(p);
+                        }
+                    });
+                }
+            };
+            tick();
+            let _ = set_interval_with_handle(tick, std::time::Duration::from_secs(1));
+        });
+    }
+    let can_decide = me.has("caregiver");
+    view! {
+        <section class="card decision" aria-labelledby="decision-title">
+            <h2 id="decision-title">"Decision"</h2>
+            <p aria-live="polite">
+                {format!("Plan {id}: ")}
+                <strong class="plan-status" data-status=move || live.with(|p| p.status.clone())>
+                    {move || live.with(|p| plan_status_text(&p.status))}
+                </strong>
+                {move || live.with(|p| p.decided_by.clone().map(|d| format!(" (by {d}{})", p.comment.as_ref().map(|c| format!(": {c}")).unwrap_or_default())))}
+            </p>
+            {move || {
+                let cmds = live.with(|p| p.commands.clone());
+                (!cmds.is_empty()).then(|| view! {
+                    <ol class="commands" start="0" aria-label="Commands in the robot's queue">
+                        {cmds.into_iter().map(|c| view! {
+                            <li data-status=c.status.clone()>{format!("Command {}: {} (deliveries: {})", c.seq, c.status, c.attempts)}</li>
+                        }).collect_view()}
+                    </ol>
+                })
+            }}
+            {(plan.status == "draft" && can_decide).then(|| {
+                let robots = robots.clone();
+                view! {
+                    <div class="forms">
+                        <form method="post" action=format!("/ui/plans/{id}/approve") class="approve">
+                            <Csrf me=me.clone()/>
+                            <Back/>
+                            <label for="approve-robot">"Robot to carry it out"</label>
+                            <select id="approve-robot" name="robot_id" required>
+                                {robots.into_iter().map(|r| view! {
+                                    <option value=r.id.to_string()>{format!("{} (robot {}){}", r.name, r.id, if r.stopped_ms.is_some() { ", stopped" } else { "" })}</option>
+                                }).collect_view()}
+                            </select>
+                            <label for="approve-comment">"Comment (optional)"</label>
+                            <input id="approve-comment" name="comment"/>
+                            <button type="submit" class="primary">"Approve and send to the robot"</button>
+                        </form>
+                        <form method="post" action=format!("/ui/plans/{id}/reject") class="reject">
+                            <Csrf me=me.clone()/>
+                            <Back/>
+                            <label for="reject-comment">"Why reject (required)"</label>
+                            <input id="reject-comment" name="comment" required/>
+                            <button type="submit">"Reject"</button>
+                        </form>
+                    </div>
+                }
+            })}
+        </section>
+    }
+    .into_any()
+}

@@ -1,0 +1,154 @@
+//! `/`: rooms seen lately, recent analyses, alerts waiting, robots at a glance.
+
+use crate::api::{self, ApiResult};
+use crate::components::{Back, Csrf, signed_in};
+use crate::model::{AlertRecord, AnalysisSummary, Robot, utc};
+use leptos::prelude::*;
+use leptos_meta::Title;
+
+type HomeData = (Vec<AnalysisSummary>, Vec<AlertRecord>, Vec<Robot>);
+
+/// The home page.
+#[component]
+pub fn Home() -> impl IntoView {
+    let data = Resource::new(
+        || (),
+        |_| {
+            let a = api::get::<Vec<AnalysisSummary>>("/api/v1/analyses".into());
+            let b = api::get::<Vec<AlertRecord>>("/api/v1/alerts?unread=true".into());
+            let c = api::get::<Vec<Robot>>("/api/v1/robots".into());
+            async move { Ok::<HomeData, _>((a.await?, b.await?, c.await?)) as ApiResult<HomeData> }
+        },
+    );
+    view! {
+        <Title text="Home"/>
+        <h1>"Home"</h1>
+        {signed_in(data, |me, (analyses, alerts, robots)| {
+            let mut rooms: Vec<(String, i64, usize)> = Vec::new();
+            for a in &analyses {
+                match rooms.iter_mut().find(|r| r.0 == a.room) {
+                    Some(r) => r.2 += 1,
+                    None => rooms.push((a.room.clone(), a.id, 1)),
+                }
+            }
+            let stopped = robots.iter().filter(|r| r.stopped_ms.is_some()).count();
+            view! {
+                <div class="grid">
+                    <section class="card" aria-labelledby="alerts-title">
+                        <h2 id="alerts-title">"Alerts waiting (" {alerts.len()} ")"</h2>
+                        {if alerts.is_empty() {
+                            view! { <p>"No unread alerts."</p> }.into_any()
+                        } else {
+                            view! {
+                                <ul class="alerts">
+                                    {alerts.into_iter().map(|a| {
+                                        let high = a.level == "high";
+                                        view! {
+                                            <li class:high=high>
+                                                <span class="tag">{if high { "▲ High" } else { "● Info" }}</span>
+                                                " " {a.message} " "
+                                                <small>{utc(a.at_ms)} " · " {subject_link(&a.subject)}</small>
+                                                <form method="post" action=format!("/ui/alerts/{}/read", a.id) class="inline">
+                                                    <Csrf me=me.clone()/>
+                                                    <Back/>
+                                                    <button type="submit">"Mark read"</button>
+                                                </form>
+                                            </li>
+                                        }
+                                    }).collect_view()}
+                                </ul>
+                            }.into_any()
+                        }}
+                    </section>
+                    <section class="card" aria-labelledby="rooms-title">
+                        <h2 id="rooms-title">"Rooms"</h2>
+                        {if rooms.is_empty() {
+                            view! { <p>"No rooms analysed yet. " <a href="/upload">"Upload a photo"</a> "."</p> }.into_any()
+                        } else {
+                            view! {
+                                <ul>
+                                    {rooms.into_iter().map(|(room, latest, n)| view! {
+                                        <li>
+                                            <a href=format!("/analyses/{latest}")>{room}</a>
+                                            " — " {n} {if n == 1 { " analysis" } else { " analyses" }}
+                                        </li>
+                                    }).collect_view()}
+                                </ul>
+                            }.into_any()
+                        }}
+                    </section>
+                    <section class="card" aria-labelledby="robots-title">
+                        <h2 id="robots-title">"Robots"</h2>
+                        <p>
+                            {robots.len()} " registered, " {stopped} " under emergency stop. "
+                            <a href="/robots">"Robots and their queues"</a>
+                        </p>
+                    </section>
+                </div>
+                <section aria-labelledby="recent-title">
+                    <h2 id="recent-title">"Recent analyses"</h2>
+                    <AnalysisTable analyses/>
+                </section>
+            }
+        })}
+    }
+}
+
+/// A subject such as `analysis:3` as a link where there is a page for it.
+pub fn subject_link(subject: &str) -> AnyView {
+    match subject.split_once(':') {
+        Some(("analysis", id)) => {
+            view! { <a href=format!("/analyses/{id}")>{format!("analysis {id}")}</a> }.into_any()
+        }
+        Some(("plan", id)) => match id.strip_prefix("plan-") {
+            Some(a) => view! { <a href=format!("/analyses/{a}")>{id.to_owned()}</a> }.into_any(),
+            None => subject.to_owned().into_any(),
+        },
+        Some(("robot", _)) => view! { <a href="/robots">{subject.to_owned()}</a> }.into_any(),
+        _ => subject.to_owned().into_any(),
+    }
+}
+
+/// Status words for a plan status.
+pub fn plan_status_text(s: &str) -> &'static str {
+    match s {
+        "draft" => "waiting for approval",
+        "rejected" => "rejected",
+        "superseded" => "superseded",
+        "queued" => "approved, queued",
+        "in_progress" => "in progress",
+        "done" => "done",
+        "failed" => "failed",
+        "cancelled" => "cancelled",
+        _ => "unknown",
+    }
+}
+
+/// Analyses as a table.
+#[component]
+pub fn AnalysisTable(
+    /// Newest first.
+    analyses: Vec<AnalysisSummary>,
+) -> impl IntoView {
+    if analyses.is_empty() {
+        return view! { <p>"None yet. " <a href="/upload">"Upload a photo"</a> "."</p> }.into_any();
+    }
+    view! {
+        <div class="table-wrap">
+            <table>
+                <thead><tr><th scope="col">"Analysis"</th><th scope="col">"When (UTC)"</th><th scope="col">"Room"</th><th scope="col">"Plan"</th></tr></thead>
+                <tbody>
+                    {analyses.into_iter().map(|a| view! {
+                        <tr>
+                            <td><a href=format!("/analyses/{}", a.id)>{format!("Analysis {}", a.id)}</a></td>
+                            <td>{utc(a.created_ms)}</td>
+                            <td>{a.room}</td>
+                            <td>{a.plan.map(|(id, s)| format!("{id}: {}", plan_status_text(&s))).unwrap_or_else(|| "no plan".into())}</td>
+                        </tr>
+                    }).collect_view()}
+                </tbody>
+            </table>
+        </div>
+    }
+    .into_any()
+}

@@ -1,0 +1,149 @@
+//! `/robots`: each robot with its capabilities and queue, emergency stop and
+//! resume (plain POSTs: stopping must never depend on JavaScript), and
+//! registration, whose token is shown once.
+
+use crate::api::{self, ApiResult};
+use crate::components::{Back, Csrf, signed_in};
+use crate::model::{Me, ProfileVersion, Registered, Robot, utc};
+use leptos::prelude::*;
+use leptos_meta::Title;
+
+type Data = (Vec<Robot>, Vec<ProfileVersion>);
+
+/// The robots page.
+#[component]
+pub fn Robots() -> impl IntoView {
+    let data = Resource::new(
+        || (),
+        |_| {
+            let r = api::get::<Vec<Robot>>("/api/v1/robots".into());
+            let p = api::get::<Vec<ProfileVersion>>("/api/v1/profiles".into());
+            async move { Ok::<Data, _>((r.await?, p.await?)) as ApiResult<Data> }
+        },
+    );
+    view! {
+        <Title text="Robots"/>
+        <h1>"Robots"</h1>
+        {signed_in(data, |me, (robots, profiles)| {
+            let robot_profiles: Vec<ProfileVersion> = profiles.into_iter().filter(|p| p.kind == "robot").collect();
+            view! {
+                {if robots.is_empty() {
+                    view! { <p>"No robots registered yet."</p> }.into_any()
+                } else {
+                    view! {
+                        <div class="robots">
+                            {robots.into_iter().map(|r| {
+                                let profile = r.profile_id.and_then(|id| robot_profiles.iter().find(|p| p.profile_id == id).cloned());
+                                view! { <RobotCard me=me.clone() robot=r profile/> }
+                            }).collect_view()}
+                        </div>
+                    }.into_any()
+                }}
+                {me.has("admin").then(|| view! { <Register me=me.clone() profiles=robot_profiles.clone()/> })}
+            }
+        })}
+    }
+}
+
+fn capabilities(body: &serde_json::Value) -> Vec<(String, String)> {
+    body.as_object()
+        .map(|o| {
+            o.iter()
+                .filter(|(_, v)| v.is_number() || v.is_boolean() || v.is_string())
+                .map(|(k, v)| {
+                    (
+                        k.replace('_', " "),
+                        v.to_string().trim_matches('"').to_owned(),
+                    )
+                })
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+#[component]
+fn RobotCard(me: Me, robot: Robot, profile: Option<ProfileVersion>) -> impl IntoView {
+    let stopped = robot.stopped_ms;
+    view! {
+        <article class="card robot" class:stopped=stopped.is_some() aria-labelledby=format!("robot-{}", robot.id)>
+            <h2 id=format!("robot-{}", robot.id)>{format!("{} (robot {})", robot.name, robot.id)}</h2>
+            <p class="state">{match stopped {
+                Some(t) => format!("■ Emergency stop since {} UTC", utc(t)),
+                None => "● Running".to_owned(),
+            }}</p>
+            <dl class="queue">
+                <dt>"Queued"</dt><dd>{robot.queued}</dd>
+                <dt>"Leased now"</dt><dd>{robot.leased}</dd>
+                <dt>"Done"</dt><dd>{robot.done}</dd>
+                <dt>"Failed"</dt><dd>{robot.failed}</dd>
+            </dl>
+            {match profile {
+                Some(p) => view! {
+                    <details>
+                        <summary>{format!("Capabilities: {} (version {})", p.name, p.version)}</summary>
+                        <dl class="caps">{capabilities(&p.body).into_iter().map(|(k, v)| view! { <dt>{k}</dt><dd>{v}</dd> }).collect_view()}</dl>
+                    </details>
+                }.into_any(),
+                None => view! { <p>"No robot profile assigned: plans for any robot profile are accepted."</p> }.into_any(),
+            }}
+            {match stopped {
+                None => view! {
+                    <form method="post" action=format!("/ui/robots/{}/stop", robot.id)>
+                        <Csrf me=me.clone()/>
+                        <Back/>
+                        <button type="submit" class="stop">{format!("Emergency stop {}", robot.name)}</button>
+                    </form>
+                }.into_any(),
+                Some(_) => view! {
+                    <form method="post" action=format!("/ui/robots/{}/resume", robot.id)>
+                        <Csrf me=me.clone()/>
+                        <Back/>
+                        <button type="submit">{format!("Resume {}", robot.name)}</button>
+                    </form>
+                }.into_any(),
+            }}
+        </article>
+    }
+}
+
+#[component]
+fn Register(me: Me, profiles: Vec<ProfileVersion>) -> impl IntoView {
+    let name = RwSignal::new(String::new());
+    let profile = RwSignal::new(profiles.first().map(|p| p.profile_id));
+    let outcome = RwSignal::new(None::<Result<Registered, String>>);
+    let csrf = me.csrf_token.clone();
+    let submit = move |ev: leptos::ev::SubmitEvent| {
+        ev.prevent_default();
+        let body = serde_json::json!({ "name": name.get_untracked(), "profile_id": profile.get_untracked() });
+        let call =
+            api::send_json::<Registered, _>("POST", "/api/v1/robots".into(), &body, csrf.clone());
+        leptos::task::spawn_local(async move {
+            outcome.set(Some(call.await.map_err(|e| e.message)));
+        });
+    };
+    view! {
+        <form class="card register" on:submit=submit aria-labelledby="register-title">
+            <h2 id="register-title">"Register a robot"</h2>
+            <label for="robot-name">"Name"</label>
+            <input id="robot-name" required maxlength="100" prop:value=move || name.get() on:input=move |ev| name.set(event_target_value(&ev))/>
+            <label for="robot-profile">"Robot profile (its capabilities)"</label>
+            <select id="robot-profile" on:change=move |ev| profile.set(event_target_value(&ev).parse().ok())>
+                {profiles.into_iter().map(|p| view! { <option value=p.profile_id.to_string()>{p.name}</option> }).collect_view()}
+            </select>
+            <button type="submit" class="primary">"Register"</button>
+            <noscript><p>"Registering needs JavaScript, so the token is never put in a web address."</p></noscript>
+            <div aria-live="polite">
+                {move || outcome.get().map(|o| match o {
+                    Ok(r) => view! {
+                        <div class="banner notice" role="status">
+                            <p>{format!("Registered {} as robot {}. Its token, shown only this once:", r.name, r.id)}</p>
+                            <p><code class="token">{r.token}</code></p>
+                            <p>"Give it to the robot (MARS_ROBOT_TOKEN); only its hash is stored."</p>
+                        </div>
+                    }.into_any(),
+                    Err(e) => view! { <p class="banner error" role="alert">{e}</p> }.into_any(),
+                })}
+            </div>
+        </form>
+    }
+}

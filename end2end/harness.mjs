@@ -1,0 +1,84 @@
+// Starts a real `mars serve` on a fresh SQLite database with an admin and
+// a robot, and a headless Debian Chromium driven by playwright-core.
+import { spawn, execFileSync } from 'node:child_process';
+import { mkdtempSync, mkdirSync, existsSync } from 'node:fs';
+import { tmpdir } from 'node:os';
+import { join, resolve, dirname } from 'node:path';
+import { fileURLToPath } from 'node:url';
+import { chromium } from 'playwright-core';
+
+const here = dirname(fileURLToPath(import.meta.url));
+export const root = resolve(here, '..');
+export const bin = process.env.MARS_BIN ?? join(root, 'target/debug/mars');
+export const site = process.env.MARS_SITE ?? join(root, 'target/site');
+export const models = process.env.MARS_MODELS_DIR ?? join(root, 'models');
+export const artifacts = join(here, 'artifacts');
+export const photos = '/usr/share/darknet/data';
+export const admin = { name: 'carol', password: 'correct horse battery' };
+
+export async function startServer() {
+  for (const [what, path] of [['mars binary', bin], ['site', join(site, 'pkg')], ['models', models]]) {
+    if (!existsSync(path)) throw new Error(`${what} missing at ${path}: run ./scripts/test.sh`);
+  }
+  mkdirSync(artifacts, { recursive: true });
+  const dir = mkdtempSync(join(tmpdir(), 'mars-e2e-'));
+  const db = `sqlite://${dir}/mars.db`;
+  const env = { ...process.env, MARS_ADMIN_PASSWORD: admin.password, RUST_LOG: 'warn' };
+  execFileSync(bin, ['create-admin', '--database', db, admin.name], { env });
+  const out = execFileSync(bin, ['add-robot', '--database', db, 'robo-1'], { env }).toString();
+  const token = out.match(/token: (\S+)/)?.[1];
+  if (!token) throw new Error(`no token in: ${out}`);
+  const port = 18000 + Math.floor(Math.random() * 2000);
+  const url = `http://127.0.0.1:${port}`;
+  const proc = spawn(bin, ['serve', '--database', db, '--listen', `127.0.0.1:${port}`,
+    '--site', site, '--models', models, '--lease-s', '10'], { env, stdio: ['ignore', 'inherit', 'inherit'] });
+  for (let i = 0; i < 300; i++) {
+    try {
+      const r = await fetch(`${url}/api/v1/status`);
+      if (r.ok) return { url, db, token, proc, dir };
+    } catch { /* not up yet */ }
+    await new Promise((r) => setTimeout(r, 100));
+  }
+  proc.kill();
+  throw new Error('mars serve did not start');
+}
+
+export async function startBrowser() {
+  return chromium.launch({
+    executablePath: process.env.CHROMIUM ?? '/usr/bin/chromium',
+    args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
+      '--disable-background-networking', '--disable-component-update', '--disable-sync'],
+  });
+}
+
+export async function signIn(page, url) {
+  await page.goto(`${url}/sign-in`);
+  await page.getByLabel('User name').fill(admin.name);
+  await page.getByLabel('Password').fill(admin.password);
+  await page.getByRole('button', { name: 'Sign in' }).click();
+  await page.waitForURL(`${url}/?notice=*`);
+}
+
+/** Runs axe-core on the page; returns the serious and critical violations. */
+export async function axe(page) {
+  await page.addScriptTag({ path: join(here, 'node_modules/axe-core/axe.min.js') });
+  const result = await page.evaluate(async () => await window.axe.run(document, {
+    runOnly: { type: 'tag', values: ['wcag2a', 'wcag2aa', 'wcag21a', 'wcag21aa', 'best-practice'] },
+  }));
+  return result.violations
+    .filter((v) => v.impact === 'serious' || v.impact === 'critical')
+    .map((v) => `${v.id} (${v.impact}): ${v.help} — ${v.nodes.map((n) => n.target.join(' ')).slice(0, 3).join(', ')}`);
+}
+
+/** Runs `mars robot` until its queue stays empty; resolves with its output. */
+export function runRobot(url, token) {
+  return new Promise((resolveRun, reject) => {
+    const p = spawn(bin, ['robot', '--server', url, '--token', token, '--idle-polls', '2', '--wait-s', '1'],
+      { env: { ...process.env, RUST_LOG: 'info' } });
+    let out = '';
+    p.stdout.on('data', (d) => { out += d; });
+    p.stderr.on('data', (d) => { out += d; });
+    p.on('error', reject);
+    p.on('exit', (code) => (code === 0 ? resolveRun(out) : reject(new Error(`mars robot exited ${code}: ${out}`))));
+  });
+}

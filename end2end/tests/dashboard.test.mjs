@@ -1,0 +1,198 @@
+// The caregiver's day in a real browser against a real server: sign in,
+// upload a real photo, see hazards drawn and risks ranked, move a threshold
+// and watch the ranking change before saving, approve, and watch a
+// simulated robot lease and ack the commands. Also: a rejected plan never
+// reaches a robot (without JavaScript), a non-image upload shows an error
+// and keeps the page usable, and every page passes axe-core.
+import { test, before, after } from 'node:test';
+import assert from 'node:assert/strict';
+import { join } from 'node:path';
+import { writeFileSync } from 'node:fs';
+import { startServer, startBrowser, signIn, axe, runRobot, artifacts, photos } from '../harness.mjs';
+
+let server;
+let browser;
+const pagesChecked = new Map();
+
+before(async () => {
+  server = await startServer();
+  browser = await startBrowser();
+});
+
+after(async () => {
+  await browser?.close();
+  server?.proc.kill('SIGTERM');
+});
+
+async function shot(page, name) {
+  await page.screenshot({ path: join(artifacts, `${name}.png`), fullPage: true });
+}
+
+async function accessible(page, name) {
+  const violations = await axe(page);
+  pagesChecked.set(name, violations.length);
+  assert.deepEqual(violations, [], `${name}: serious or critical accessibility violations`);
+}
+
+async function uploadPhoto(page, url, file) {
+  await page.goto(`${url}/upload`);
+  await page.locator('#photos').setInputFiles(file);
+  await page.getByRole('button', { name: 'Upload and analyse' }).click();
+  await page.waitForURL(/\/analyses\/\d+/, { timeout: 60_000 });
+  return Number(page.url().match(/analyses\/(\d+)/)[1]);
+}
+
+test('upload, hazards, live re-ranking, approval, and a robot carrying it out', async () => {
+  const page = await browser.newPage({ viewport: { width: 1280, height: 900 } });
+  const errors = [];
+  page.on('pageerror', (e) => errors.push(e.message));
+  await signIn(page, server.url);
+  await page.waitForFunction(() => document.querySelector('header nav a') !== null);
+  await shot(page, 'home');
+  await accessible(page, 'home');
+
+  // Upload a real photo (768x576, cars, a dog, a bicycle, a truck).
+  await page.goto(`${server.url}/upload`);
+  await shot(page, 'upload');
+  await accessible(page, 'upload');
+  const id = await uploadPhoto(page, server.url, join(photos, 'dog.jpg'));
+
+  // Hazards drawn over the photo and risks ranked, each saying why.
+  const risks = page.locator('section[aria-labelledby="risks-title"] ol.risks > li');
+  await risks.first().waitFor();
+  assert.equal(await risks.count(), 3, 'three unknown objects are ranked');
+  assert.equal(await page.locator('.ov-risks circle').count(), 3);
+  assert.ok(await page.locator('.ov-objects rect').count() >= 4, 'object boxes drawn');
+  assert.match(await risks.first().innerText(), /High/);
+  assert.match(await risks.first().locator('.why').innerText(), /unknown_object|outside the known categories/);
+  // The overlay toggles hide a layer.
+  await page.getByLabel(/^ ?Objects/).uncheck();
+  assert.equal(await page.locator('.ov-objects').isVisible(), false);
+  await page.getByLabel(/^ ?Objects/).check();
+  await shot(page, 'analysis');
+  await accessible(page, 'analysis');
+
+  // Profiles: raise min_confidence; the ranking changes in the browser before saving.
+  const saves = [];
+  page.on('request', (r) => { if (r.method() === 'PUT') saves.push(r.url()); });
+  await page.goto(`${server.url}/profiles?analysis=${id}`);
+  const live = page.locator('.live ol.risks > li');
+  await live.first().waitFor();
+  assert.equal(await live.count(), 3);
+  const before = await live.allInnerTexts();
+  await page.locator('#t-min_confidence').fill('0.65');
+  await page.waitForFunction(() => document.querySelectorAll('.live ol.risks > li').length === 1);
+  const afterTexts = await live.allInnerTexts();
+  assert.notDeepEqual(afterTexts, before);
+  assert.match(afterTexts[0], /car/);
+  assert.match(await page.locator('.live .hint').innerText(), /unsaved thresholds; 3 before/);
+  assert.deepEqual(saves, [], 'nothing saved while the slider moves');
+  await shot(page, 'profiles');
+  await accessible(page, 'profiles');
+  // Saving makes a new version.
+  await page.getByRole('button', { name: 'Save as a new version' }).click();
+  await page.getByText(/Saved as version 2/).waitFor();
+  assert.equal(saves.length, 1);
+  // And back to the default, so later uploads are judged as before.
+  await page.locator('#t-min_confidence').fill('0.35');
+  await page.waitForFunction(() => document.querySelectorAll('.live ol.risks > li').length === 3);
+  await page.getByRole('button', { name: 'Save as a new version' }).click();
+  await page.getByText(/Saved as version 3/).waitFor();
+
+  // Approve the plan for robo-1.
+  await page.goto(`${server.url}/analyses/${id}`);
+  await page.getByLabel('Robot to carry it out').selectOption({ label: 'robo-1 (robot 1)' });
+  await page.getByRole('button', { name: 'Approve and send to the robot' }).click();
+  await page.getByText('Plan approved: its commands are queued for the robot.').waitFor();
+  const status = page.locator('.plan-status');
+  assert.equal(await status.getAttribute('data-status'), 'queued');
+  const commands = page.locator('ol.commands > li');
+  const n = await commands.count();
+  assert.ok(n >= 1, 'the commands are listed');
+  assert.equal(await commands.first().getAttribute('data-status'), 'queued');
+
+  // The simulated robot leases and acks; the page follows without a reload.
+  const robot = runRobot(server.url, server.token);
+  await page.waitForFunction(() => document.querySelector('ol.commands > li')?.dataset.status === 'done', null, { timeout: 30_000 });
+  await page.waitForFunction(() => document.querySelector('.plan-status')?.dataset.status === 'done', null, { timeout: 30_000 });
+  assert.match(await commands.first().innerText(), /Command 0: done \(deliveries: 1\)/);
+  const out = await robot;
+  assert.match(out, /lease|command/i);
+  await shot(page, 'analysis-done');
+
+  for (const [name, path] of [['approvals', '/approvals'], ['robots', '/robots'], ['audit', '/audit']]) {
+    await page.goto(`${server.url}${path}`);
+    await shot(page, name);
+    await accessible(page, name);
+  }
+  const audit = await page.locator('table.audit').innerText();
+  for (const action of ['approve', 'lease', 'ack', 'login']) assert.match(audit, new RegExp(action));
+  assert.deepEqual(errors, [], 'no script errors');
+  await page.close();
+});
+
+test('without JavaScript: read, reject, and the rejected plan never reaches a robot', async () => {
+  const ctx = await browser.newContext({ javaScriptEnabled: false });
+  const page = await ctx.newPage();
+  await signIn(page, server.url);
+  // Upload works as a plain multipart form too.
+  const id = await uploadPhoto(page, server.url, join(photos, 'giraffe.jpg'));
+  assert.equal(await page.locator('ol.risks > li').count(), 2);
+  assert.ok(await page.locator('.ov-risks circle').count() === 2, 'overlay is server-rendered');
+  await page.getByLabel('Why reject (required)').fill('the giraffe is a toy');
+  await page.getByRole('button', { name: 'Reject' }).click();
+  await page.getByText('Plan rejected: nothing was sent to a robot.').waitFor();
+  assert.equal(await page.locator('.plan-status').getAttribute('data-status'), 'rejected');
+  // A second decision on the same plan is refused with the reason.
+  const again = await page.request.post(`${server.url}/ui/plans/plan-${id}/approve`, {
+    form: { csrf: await page.locator('input[name=csrf]').first().inputValue(), back: `/analyses/${id}`, robot_id: '1' },
+    maxRedirects: 0,
+  });
+  assert.equal(again.status(), 303);
+  assert.match(new URL(again.headers().location, server.url).searchParams.get('error'),
+    /plan plan-\d+ is rejected \(by user:carol\), so it cannot be approved/);
+  // The robot's queue has nothing of it.
+  const lease = await fetch(`${server.url}/api/v1/robot/lease?wait_s=0`, {
+    method: 'POST', headers: { authorization: `Bearer ${server.token}` },
+  });
+  assert.equal(lease.status, 204, 'nothing to lease');
+  await ctx.close();
+});
+
+test('a non-image upload shows an error and keeps the page usable', async () => {
+  const page = await browser.newPage();
+  await page.goto(`${server.url}/sign-in`);
+  await shot(page, 'sign-in');
+  await accessible(page, 'sign-in');
+  await signIn(page, server.url);
+  await page.goto(`${server.url}/upload`);
+  const notes = join(artifacts, 'notes.txt');
+  writeFileSync(notes, 'this is not a photo of a room');
+  await page.locator('#photos').setInputFiles(notes);
+  await page.getByRole('button', { name: 'Upload and analyse' }).click();
+  const alert = page.getByRole('alert');
+  await alert.waitFor();
+  assert.match(await alert.innerText(), /notes\.txt: /);
+  assert.match(page.url(), /\/upload/);
+  await shot(page, 'upload-error');
+  // Still usable: a real photo goes through from the same page.
+  await page.locator('#photos').setInputFiles(join(photos, 'person.jpg'));
+  await page.getByRole('button', { name: 'Upload and analyse' }).click();
+  await page.waitForURL(/\/analyses\/\d+/, { timeout: 60_000 });
+  await page.close();
+});
+
+test('phone width: the analysis page reflows to one column', async () => {
+  const page = await browser.newPage({ viewport: { width: 390, height: 844 } });
+  await signIn(page, server.url);
+  await page.goto(`${server.url}/analyses/1`);
+  await page.locator('ol.risks > li').first().waitFor();
+  const wide = await page.evaluate(() => [...document.querySelectorAll('body *')]
+    .filter((e) => e.getBoundingClientRect().width > 400).slice(0, 8)
+    .map((e) => `${e.tagName}.${e.className} ${Math.round(e.getBoundingClientRect().width)}`));
+  const width = await page.evaluate(() => document.documentElement.scrollWidth);
+  await shot(page, 'analysis-phone');
+  assert.ok(width <= 390, `no horizontal scrolling at phone width (page is ${width}px wide: ${wide.join(', ')})`);
+  await shot(page, 'analysis-phone');
+  await page.close();
+});

@@ -1,0 +1,23 @@
+#!/usr/bin/env bash
+# Installs the tools that build the dashboard, each skipped when the right
+# version is already there: the wasm32 target, cargo-leptos 0.3.8 (newer
+# ones need a newer rustc; built with no_downloads, so it fetches nothing
+# at build time) and the wasm-bindgen CLI of exactly the version in
+# Cargo.lock. A cold machine spends about 20 minutes here, once.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+if ! rustup target list --installed | grep -qx wasm32-unknown-unknown; then
+  rustup target add wasm32-unknown-unknown
+fi
+if [ "$(cargo leptos --version 2>/dev/null)" != "cargo-leptos 0.3.8" ]; then
+  cargo install cargo-leptos --version 0.3.8 --locked --features no_downloads
+else
+  echo "cargo-leptos 0.3.8 already installed"
+fi
+WB="$(awk '/^name = "wasm-bindgen"$/ { getline; gsub(/version = |"/, ""); print; exit }' Cargo.lock)"
+if [ "$(wasm-bindgen --version 2>/dev/null)" != "wasm-bindgen $WB" ]; then
+  # With --locked this version's lock file names a yanked dependency.
+  cargo install wasm-bindgen-cli --version "$WB"
+else
+  echo "wasm-bindgen $WB already installed"
+fi
