@@ -47,7 +47,7 @@ pub fn App() -> impl IntoView {
         <Stylesheet id="mars-css" href="/pkg/mars.css"/>
         <Title formatter=|page: String| format!("{page} · MARS")/>
         <Router>
-            <a class="skip" href="#main">"Skip to content"</a>
+            <a class="skip" href="#main" rel="external">"Skip to content"</a>
             <components::Header session/>
             <main id="main" tabindex="-1">
                 <components::Banner/>

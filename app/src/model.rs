@@ -193,6 +193,18 @@ pub struct ProfileVersion {
     pub body: serde_json::Value,
 }
 
+/// The person profiles of a list, the preset named `default` first (what
+/// an upload uses unless the caregiver picks another).
+pub fn person_profiles(list: &[ProfileVersion]) -> Vec<ProfileVersion> {
+    let mut persons: Vec<ProfileVersion> = list
+        .iter()
+        .filter(|p| p.kind == "person")
+        .cloned()
+        .collect();
+    persons.sort_by_key(|p| p.name != "default");
+    persons
+}
+
 /// A time in ms since the epoch as `YYYY-MM-DD HH:MM:SS` UTC.
 pub fn utc(ms: i64) -> String {
     let s = ms.div_euclid(1000);

@@ -107,8 +107,8 @@ test('upload, hazards, live re-ranking, approval, and a robot carrying it out', 
   const status = page.locator('.plan-status');
   assert.equal(await status.getAttribute('data-status'), 'queued');
   const commands = page.locator('ol.commands > li');
-  const n = await commands.count();
-  assert.ok(n >= 1, 'the commands are listed');
+  await commands.first().waitFor();
+  assert.ok(await commands.count() >= 1, 'the commands are listed');
   assert.equal(await commands.first().getAttribute('data-status'), 'queued');
 
   // The simulated robot leases and acks; the page follows without a reload.
@@ -155,7 +155,7 @@ test('without JavaScript: read, reject, and the rejected plan never reaches a ro
   const lease = await fetch(`${server.url}/api/v1/robot/lease?wait_s=0`, {
     method: 'POST', headers: { authorization: `Bearer ${server.token}` },
   });
-  assert.equal(lease.status, 204, 'nothing to lease');
+  assert.equal(lease.status, 204, `nothing to lease, got ${await lease.text()}`);
   await ctx.close();
 });
 
@@ -195,4 +195,64 @@ test('phone width: the analysis page reflows to one column', async () => {
   assert.ok(width <= 390, `no horizontal scrolling at phone width (page is ${width}px wide: ${wide.join(', ')})`);
   await shot(page, 'analysis-phone');
   await page.close();
+});
+
+test('robots: a token is shown once; emergency stop and resume from the page', async () => {
+  const page = await browser.newPage();
+  await signIn(page, server.url);
+  await page.goto(`${server.url}/robots`);
+  await page.getByLabel('Name').fill('robo-2');
+  await page.getByRole('button', { name: 'Register' }).click();
+  const token = (await page.locator('code.token').innerText()).trim();
+  assert.match(token, /^mars_[0-9a-f]{64}$/);
+  const lease = (t) => fetch(`${server.url}/api/v1/robot/lease?wait_s=0`, {
+    method: 'POST', headers: { authorization: `Bearer ${t}` },
+  });
+  assert.equal((await lease(token)).status, 204, 'the new token works and its queue is empty');
+  await page.reload();
+  assert.equal(await page.locator('code.token').count(), 0, 'the token is not shown again');
+  assert.doesNotMatch(await page.content(), new RegExp(token));
+  await page.getByRole('button', { name: 'Emergency stop robo-2' }).click();
+  await page.getByText(/Emergency stop: the robot's commands are cancelled/).waitFor();
+  assert.match(await page.locator('article.robot.stopped').innerText(), /robo-2[\s\S]*Emergency stop since/);
+  assert.equal((await lease(token)).status, 423, 'a stopped robot gets nothing');
+  await page.getByRole('button', { name: 'Resume robo-2' }).click();
+  await page.getByText('Robot resumed.').waitFor();
+  assert.equal((await lease(token)).status, 204);
+  await page.close();
+});
+
+test('keyboard only: skip link, sign in, and the approval form in focus order', async () => {
+  const ctx = await browser.newContext();
+  const page = await ctx.newPage();
+  await page.goto(`${server.url}/sign-in`);
+  await page.keyboard.press('Tab');
+  assert.equal(await page.evaluate(() => document.activeElement.textContent), 'Skip to content');
+  await page.keyboard.press('Enter');
+  assert.equal(await page.evaluate(() => document.activeElement.id), 'main');
+  await page.keyboard.press('Tab');
+  assert.equal(await page.evaluate(() => document.activeElement.id), 'username');
+  await page.keyboard.type('carol');
+  await page.keyboard.press('Tab');
+  assert.equal(await page.evaluate(() => document.activeElement.id), 'password');
+  await page.keyboard.type('correct horse battery');
+  await page.keyboard.press('Enter');
+  await page.waitForURL(`${server.url}/?notice=*`);
+  // Every control of the analysis page is reachable, in reading order.
+  await page.goto(`${server.url}/analyses/1`);
+  await page.locator('ol.risks > li').first().waitFor();
+  const seen = [];
+  for (let i = 0; i < 60; i++) {
+    await page.keyboard.press('Tab');
+    seen.push(await page.evaluate(() => {
+      const e = document.activeElement;
+      const s = getComputedStyle(e);
+      return { tag: e.tagName, id: e.id || e.textContent.trim().slice(0, 30), outline: s.outlineStyle !== 'none' };
+    }));
+  }
+  const ids = seen.map((s) => s.id);
+  assert.ok(ids.indexOf('show-objects') >= 0 && ids.indexOf('show-objects') < ids.indexOf('show-path'));
+  const unseen = seen.filter((s) => s.tag !== 'BODY' && !s.outline);
+  assert.deepEqual(unseen, [], 'focus is always visible');
+  await ctx.close();
 });

@@ -22,9 +22,16 @@ pub fn AnalysisPage() -> impl IntoView {
     let params = use_params_map();
     let id = move || params.with(|p| p.get("id").unwrap_or_default());
     let data = Resource::new(id, |id| {
-        let a = api::get::<Analysis>(format!("/api/v1/analyses/{id}"));
-        let r = api::get::<Vec<Robot>>("/api/v1/robots".into());
-        async move { Ok::<Data, _>((a.await?, r.await?)) as ApiResult<Data> }
+        let c = api::client();
+        async move {
+            let mut a: Analysis = c.get(format!("/api/v1/analyses/{id}")).await?;
+            // The plan with its commands' states in the queue.
+            if let Some(p) = &a.plan {
+                a.plan = Some(c.get(format!("/api/v1/plans/{}", p.id)).await?);
+            }
+            let robots: Vec<Robot> = c.get("/api/v1/robots".into()).await?;
+            Ok::<Data, _>((a, robots)) as ApiResult<Data>
+        }
     });
     view! {
         <Title text="Analysis"/>

@@ -5,7 +5,7 @@
 use crate::api::{self, ApiResult};
 use crate::components::signed_in;
 use crate::live::{THRESHOLDS, rerank, threshold, with_threshold};
-use crate::model::{Analysis, AnalysisSummary, Me, ProfileVersion};
+use crate::model::{Analysis, AnalysisSummary, Me, ProfileVersion, person_profiles};
 use crate::pages::analysis::RiskList;
 use leptos::prelude::*;
 use leptos_meta::Title;
@@ -36,7 +36,7 @@ pub fn Profiles() -> impl IntoView {
         <Title text="Profiles"/>
         <h1>"Profiles and thresholds"</h1>
         {signed_in(data, move |me, (profiles, analyses, analysis)| {
-            let persons: Vec<ProfileVersion> = profiles.iter().filter(|p| p.kind == "person").cloned().collect();
+            let persons = person_profiles(&profiles);
             let robots: Vec<ProfileVersion> = profiles.into_iter().filter(|p| p.kind == "robot").collect();
             let pick = profile().and_then(|id| persons.iter().find(|p| p.profile_id == id).cloned())
                 .or_else(|| persons.first().cloned());
@@ -131,7 +131,7 @@ fn Editor(me: Me, profile: ProfileVersion, analysis: Option<Analysis>) -> impl I
                     };
                     view! {
                         <div class="slider">
-                            <label for=id.clone()>{s.label} <code>{key}</code></label>
+                            <label for=id.clone()>{s.label} " " <code>{key}</code></label>
                             <input type="range" id=id.clone() name=key min=s.min max=s.max step=s.step
                                 prop:value=move || value().to_string() on:input=set/>
                             <input type="number" aria-label=format!("{} ({})", s.label, if s.unit.is_empty() { "ratio" } else { s.unit })

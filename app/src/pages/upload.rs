@@ -4,7 +4,7 @@
 
 use crate::api;
 use crate::components::{Back, Csrf, signed_in};
-use crate::model::{Me, ProfileVersion};
+use crate::model::{Me, ProfileVersion, person_profiles};
 use leptos::html;
 use leptos::prelude::*;
 use leptos_meta::Title;
