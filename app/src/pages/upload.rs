@@ -29,10 +29,7 @@ fn UploadForm(me: Me, profiles: Vec<ProfileVersion>) -> impl IntoView {
     let error = RwSignal::new(None::<String>);
     let chosen = RwSignal::new(Vec::<String>::new());
     let input = NodeRef::<html::Input>::new();
-    let persons: Vec<_> = profiles
-        .into_iter()
-        .filter(|p| p.kind == "person")
-        .collect();
+    let persons = person_profiles(&profiles);
     #[cfg(feature = "hydrate")]
     let navigate = leptos_router::hooks::use_navigate();
     let names = move || {

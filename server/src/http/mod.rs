@@ -17,6 +17,8 @@ pub mod records;
 pub mod robot_api;
 pub mod site;
 
+pub use site::site;
+
 use crate::perception::Perception;
 use crate::storage::Store;
 use axum::Router;
