@@ -1,14 +1,15 @@
 #!/usr/bin/env bash
 # Sets up MARS with the embedded defaults and starts it: prepares the models,
-# builds `mars`, on the first run asks for the administrator's name and
-# password (when run from a terminal), shows the analysis of the doorway
-# fixture, then serves the caregiver and robot APIs on 127.0.0.1:8080 with
-# the data in data/mars.db (SQLite). The dashboard arrives with issue 5.
-# Stop with Ctrl+C.
+# builds `mars` and the dashboard (cargo leptos), on the first run asks for
+# the administrator's name and password (when run from a terminal), shows
+# the analysis of the doorway fixture, then serves the dashboard and the
+# caregiver and robot APIs on http://127.0.0.1:8080 with the data in
+# data/mars.db (SQLite). Stop with Ctrl+C.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 ./scripts/setup-models.sh
-cargo build --release --locked -p mars-server
+./scripts/setup-dashboard.sh
+cargo leptos build --release
 if [ ! -f data/mars.db ] && [ -t 0 ]; then
   until
     read -r -p "Administrator user name: " admin
@@ -17,4 +18,5 @@ if [ ! -f data/mars.db ] && [ -t 0 ]; then
   do :; done
 fi
 ./target/release/mars analyze tests/fixtures/doorway-blocked-by-chair.json --profile wheelchair --summary
-exec ./target/release/mars serve --database sqlite://data/mars.db --listen 127.0.0.1:8080 "$@"
+echo "mars: the dashboard is at http://127.0.0.1:8080/"
+exec ./target/release/mars serve --database sqlite://data/mars.db --listen 127.0.0.1:8080 --site target/site "$@"

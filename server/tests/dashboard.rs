@@ -1,0 +1,368 @@
+//! The dashboard's server side through the whole site router, on SQLite and
+//! PostgreSQL: pages render whole on the server from the API (so they read
+//! without JavaScript), and the `/ui` forms sign in, approve and reject
+//! through the same checks as the API, with the outcome in the redirect.
+//! The browser half is tested in `end2end/`.
+
+use axum::body::Body;
+use axum::http::{Request, StatusCode, header};
+use http_body_util::BodyExt;
+use mars_server::http::{AppState, Settings, site};
+use mars_server::storage::Store;
+use mars_server::storage::users::Role;
+use serde_json::{Value, json};
+use tower::ServiceExt;
+
+mod common;
+
+const PASSWORD: &str = "correct horse battery";
+
+struct Reply {
+    status: StatusCode,
+    location: String,
+    cookie: Option<String>,
+    body: String,
+}
+
+async fn send(app: &axum::Router, req: Request<Body>) -> Reply {
+    let resp = app.clone().oneshot(req).await.expect("infallible");
+    let status = resp.status();
+    let location = resp
+        .headers()
+        .get(header::LOCATION)
+        .and_then(|v| v.to_str().ok())
+        .unwrap_or("")
+        .to_owned();
+    let cookie = resp
+        .headers()
+        .get(header::SET_COOKIE)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.split(';').next())
+        .map(str::to_owned);
+    let body = resp.into_body().collect().await.expect("body").to_bytes();
+    Reply {
+        status,
+        location,
+        cookie,
+        body: String::from_utf8_lossy(&body).into_owned(),
+    }
+}
+
+fn form(uri: &str, cookie: Option<&str>, fields: &[(&str, &str)]) -> Request<Body> {
+    let mut r =
+        Request::post(uri).header(header::CONTENT_TYPE, "application/x-www-form-urlencoded");
+    if let Some(c) = cookie {
+        r = r.header(header::COOKIE, c);
+    }
+    r.body(Body::from(
+        serde_urlencoded::to_string(fields).expect("form"),
+    ))
+    .expect("request")
+}
+
+fn get(uri: &str, cookie: Option<&str>) -> Request<Body> {
+    let mut r = Request::get(uri).header(header::ACCEPT, "text/html");
+    if let Some(c) = cookie {
+        r = r.header(header::COOKIE, c);
+    }
+    r.body(Body::empty()).expect("request")
+}
+
+/// The query parameter `key` of a redirect, decoded.
+fn param(location: &str, key: &str) -> Option<String> {
+    let q = location.split_once('?')?.1;
+    serde_urlencoded::from_str::<Vec<(String, String)>>(q)
+        .ok()?
+        .into_iter()
+        .find(|(k, _)| k == key)
+        .map(|(_, v)| v)
+}
+
+async fn app_with_user(store: &Store) -> axum::Router {
+    store
+        .create_user("carol", PASSWORD, &[Role::Caregiver, Role::Admin], "test")
+        .await
+        .expect("user");
+    let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target/site");
+    site(AppState::new(store.clone(), Settings::default()), &root)
+}
+
+async fn sign_in(app: &axum::Router) -> (String, String) {
+    let r = send(
+        app,
+        form(
+            "/ui/auth/login",
+            None,
+            &[
+                ("username", "carol"),
+                ("password", PASSWORD),
+                ("back", "/sign-in"),
+            ],
+        ),
+    )
+    .await;
+    assert_eq!(r.status, StatusCode::SEE_OTHER);
+    assert_eq!(param(&r.location, "notice").as_deref(), Some("Signed in."));
+    assert!(r.location.starts_with("/?"), "{}", r.location);
+    let cookie = r.cookie.expect("session cookie");
+    let me = send(app, get("/api/v1/auth/me", Some(&cookie))).await;
+    let csrf = serde_json::from_str::<Value>(&me.body).expect("json")["csrf_token"]
+        .as_str()
+        .expect("csrf")
+        .to_owned();
+    (cookie, csrf)
+}
+
+#[tokio::test]
+async fn pages_render_whole_on_the_server_and_ask_for_sign_in_without_a_session() {
+    for (name, store) in common::stores().await {
+        let app = app_with_user(&store).await;
+        let home = send(&app, get("/", None)).await;
+        assert_eq!(home.status, StatusCode::OK, "{name}");
+        assert!(
+            home.body.contains(r#"action="/ui/auth/login""#),
+            "{name}: sign-in form"
+        );
+        let missing = send(&app, get("/no/such/page", None)).await;
+        assert_eq!(missing.status, StatusCode::NOT_FOUND, "{name}");
+        assert!(missing.body.contains("Not found"), "{name}");
+        let api = send(&app, get("/api/v1/no-such-endpoint", None)).await;
+        assert_eq!(api.status, StatusCode::NOT_FOUND, "{name}");
+        assert!(
+            api.body.contains(r#""error""#),
+            "{name}: the API's 404 stays JSON"
+        );
+
+        let (cookie, csrf) = sign_in(&app).await;
+        // An analysis of the doorway fixture, through the API.
+        let scene: Value = serde_json::from_str(include_str!(
+            "../../tests/fixtures/doorway-blocked-by-chair.json"
+        ))
+        .expect("fixture");
+        let created = send(
+            &app,
+            Request::post("/api/v1/analyses")
+                .header(header::COOKIE, &cookie)
+                .header("x-csrf-token", &csrf)
+                .header(header::CONTENT_TYPE, "application/json")
+                .body(Body::from(json!({ "scene": scene }).to_string()))
+                .expect("request"),
+        )
+        .await;
+        assert_eq!(
+            created.status,
+            StatusCode::CREATED,
+            "{name}: {}",
+            created.body
+        );
+        let id = serde_json::from_str::<Value>(&created.body).expect("json")["id"]
+            .as_i64()
+            .expect("id");
+        let page = send(&app, get(&format!("/analyses/{id}"), Some(&cookie))).await;
+        assert_eq!(page.status, StatusCode::OK, "{name}");
+        for needle in [
+            "Ranked risks",
+            "narrow_passage",
+            "Answers: ",
+            "Approve and send to the robot",
+            "waiting for approval",
+            "Iterations of the loop",
+        ] {
+            assert!(
+                page.body.contains(needle),
+                "{name}: the page lacks {needle:?}"
+            );
+        }
+        for path in [
+            "/",
+            "/upload",
+            "/profiles",
+            "/approvals",
+            "/robots",
+            "/audit",
+        ] {
+            let p = send(&app, get(path, Some(&cookie))).await;
+            assert_eq!(p.status, StatusCode::OK, "{name} {path}");
+            assert!(
+                !p.body.contains(r#"role="alert""#),
+                "{name} {path}: {}",
+                p.body
+            );
+        }
+    }
+}
+
+#[tokio::test]
+async fn forms_go_through_the_api_checks_and_say_the_outcome_in_the_redirect() {
+    for (name, store) in common::stores().await {
+        let app = app_with_user(&store).await;
+        // A wrong password comes back to the form with the API's reason.
+        let wrong = send(
+            &app,
+            form(
+                "/ui/auth/login",
+                None,
+                &[
+                    ("username", "carol"),
+                    ("password", "wrong password!"),
+                    ("back", "/sign-in"),
+                ],
+            ),
+        )
+        .await;
+        assert_eq!(wrong.status, StatusCode::SEE_OTHER, "{name}");
+        assert!(
+            wrong.location.starts_with("/sign-in?"),
+            "{name}: {}",
+            wrong.location
+        );
+        assert!(
+            param(&wrong.location, "error").is_some_and(|e| !e.is_empty()),
+            "{name}"
+        );
+        assert!(wrong.cookie.is_none(), "{name}");
+
+        let (cookie, csrf) = sign_in(&app).await;
+        let (robot, _) = store.register_robot("robo").await.expect("robot");
+        let scene: Value = serde_json::from_str(include_str!(
+            "../../tests/fixtures/doorway-blocked-by-chair.json"
+        ))
+        .expect("fixture");
+        let created = send(
+            &app,
+            Request::post("/api/v1/analyses")
+                .header(header::COOKIE, &cookie)
+                .header("x-csrf-token", &csrf)
+                .header(header::CONTENT_TYPE, "application/json")
+                .body(Body::from(json!({ "scene": scene }).to_string()))
+                .expect("request"),
+        )
+        .await;
+        let a: Value = serde_json::from_str(&created.body).expect("json");
+        let plan = a["plan"]["id"].as_str().expect("plan").to_owned();
+        let back = format!("/analyses/{}", a["id"]);
+        let rid = robot.0.to_string();
+        let counts = store.row_counts().await.expect("counts");
+
+        // Without the session's CSRF token: refused, nothing changes.
+        let forged = send(
+            &app,
+            form(
+                &format!("/ui/plans/{plan}/approve"),
+                Some(&cookie),
+                &[("csrf", "forged"), ("back", &back), ("robot_id", &rid)],
+            ),
+        )
+        .await;
+        assert_eq!(forged.status, StatusCode::SEE_OTHER, "{name}");
+        assert!(
+            param(&forged.location, "error").is_some_and(|e| e.contains("CSRF")),
+            "{name}: {}",
+            forged.location
+        );
+        assert_eq!(store.row_counts().await.expect("counts"), counts, "{name}");
+        // Not a way into the robot API, and `back` never leaves the site.
+        let sneaky = send(
+            &app,
+            form(
+                "/ui/robot/lease",
+                Some(&cookie),
+                &[("csrf", &csrf), ("back", "//evil.example/")],
+            ),
+        )
+        .await;
+        assert_eq!(sneaky.location, "/?error=no+such+form", "{name}");
+
+        // Approve: queued, once; a second approval is refused with who decided.
+        let ok = send(
+            &app,
+            form(
+                &format!("/ui/plans/{plan}/approve"),
+                Some(&cookie),
+                &[
+                    ("csrf", &csrf),
+                    ("back", &back),
+                    ("robot_id", &rid),
+                    ("comment", ""),
+                ],
+            ),
+        )
+        .await;
+        assert_eq!(ok.location.split('?').next(), Some(back.as_str()), "{name}");
+        assert_eq!(
+            param(&ok.location, "notice").as_deref(),
+            Some("Plan approved: its commands are queued for the robot."),
+            "{name}: {}",
+            ok.location
+        );
+        let again = send(
+            &app,
+            form(
+                &format!("/ui/plans/{plan}/approve"),
+                Some(&cookie),
+                &[("csrf", &csrf), ("back", &back), ("robot_id", &rid)],
+            ),
+        )
+        .await;
+        let e = param(&again.location, "error").unwrap_or_default();
+        assert!(
+            e.contains("already approved (by user:carol)"),
+            "{name}: {e}"
+        );
+        let status = store.plan(&plan).await.expect("plan").status;
+        assert_eq!(format!("{status:?}"), "Queued", "{name}");
+        // The page shows it, with the commands, without JavaScript.
+        let page = send(&app, get(&back, Some(&cookie))).await;
+        assert!(page.body.contains(r#"data-status="queued""#), "{name}");
+        assert!(
+            page.body.contains("Command 0: queued (deliveries: 0)"),
+            "{name}"
+        );
+    }
+}
+
+#[tokio::test]
+async fn a_non_image_upload_is_refused_with_the_reason_and_nothing_stored() {
+    for (name, store) in common::stores().await {
+        let app = app_with_user(&store).await;
+        let (cookie, csrf) = sign_in(&app).await;
+        let counts = store.row_counts().await.expect("counts");
+        let boundary = "XMARSBOUNDARY";
+        let body = format!(
+            "--{boundary}\r\nContent-Disposition: form-data; name=\"csrf\"\r\n\r\n{csrf}\r\n\
+             --{boundary}\r\nContent-Disposition: form-data; name=\"photo\"; filename=\"notes.txt\"\r\n\
+             Content-Type: text/plain\r\n\r\nnot a photo\r\n--{boundary}--\r\n"
+        );
+        let req = |accept: &str| {
+            Request::post("/ui/upload")
+                .header(header::COOKIE, &cookie)
+                .header(header::ACCEPT, accept)
+                .header(
+                    header::CONTENT_TYPE,
+                    format!("multipart/form-data; boundary={boundary}"),
+                )
+                .body(Body::from(body.clone()))
+                .expect("request")
+        };
+        let js = send(&app, req("application/json")).await;
+        assert_eq!(
+            js.status,
+            StatusCode::UNSUPPORTED_MEDIA_TYPE,
+            "{name}: {}",
+            js.body
+        );
+        let e = serde_json::from_str::<Value>(&js.body).expect("json")["error"]
+            .as_str()
+            .unwrap_or_default()
+            .to_owned();
+        assert!(e.starts_with("notes.txt: "), "{name}: {e}");
+        let plain = send(&app, req("text/html")).await;
+        assert_eq!(plain.status, StatusCode::SEE_OTHER, "{name}");
+        assert!(
+            plain.location.starts_with("/upload?error=notes.txt"),
+            "{name}: {}",
+            plain.location
+        );
+        assert_eq!(store.row_counts().await.expect("counts"), counts, "{name}");
+    }
+}
