@@ -9,7 +9,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 ./scripts/setup-models.sh
 ./scripts/setup-dashboard.sh
-cargo leptos build --release
+PATH="$HOME/.cache/mars/binaryen/node_modules/.bin:$PATH" cargo leptos build --release
 if [ ! -f data/mars.db ] && [ -t 0 ]; then
   until
     read -r -p "Administrator user name: " admin

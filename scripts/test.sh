@@ -91,9 +91,12 @@ cargo test --workspace --all-targets --locked
 step "doc tests"
 cargo test --workspace --doc --locked
 
-step "dashboard build (cargo leptos: the server with its pages, mars-app as wasm, the CSS)"
-cargo leptos build
+step "dashboard build, as ./scripts/start.sh makes it (cargo leptos --release: the server with its pages, mars-app as optimised wasm, the CSS)"
+PATH="$HOME/.cache/mars/binaryen/node_modules/.bin:$PATH" cargo leptos build --release
+for f in target/site/pkg/mars.wasm target/site/pkg/mars.js target/site/pkg/mars.css; do
+  echo "$f: $(stat -c %s "$f") bytes, $(gzip -9 -c "$f" | wc -c) gzipped"
+done
 
 step "browser tests (end2end/: Playwright on headless Chromium against a real mars serve)"
-(cd end2end && MARS_BIN=../target/debug/mars MARS_SITE=../target/site npm test)
+(cd end2end && MARS_BIN=../target/release/mars MARS_SITE=../target/site npm test)
 echo "screenshots in end2end/artifacts/"

@@ -72,7 +72,9 @@ pub fn site(state: AppState, site_root: &Path) -> Router {
             context,
             mars_app::shell,
         ))
-        .with_state(options);
+        .with_state(options)
+        // The wasm is 1.7 MB, 0.65 MB gzipped.
+        .layer(tower_http::compression::CompressionLayer::new());
     outer(
         api_routes
             .clone()
