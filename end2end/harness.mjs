@@ -82,3 +82,8 @@ export function runRobot(url, token) {
     p.on('exit', (code) => (code === 0 ? resolveRun(out) : reject(new Error(`mars robot exited ${code}: ${out}`))));
   });
 }
+
+/** Waits until the page is hydrated (the wasm answers to input). */
+export async function hydrated(page) {
+  await page.locator('body[data-hydrated="true"]').waitFor({ timeout: 60_000 });
+}

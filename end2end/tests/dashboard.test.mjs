@@ -7,8 +7,8 @@
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import { join } from 'node:path';
-import { writeFileSync } from 'node:fs';
-import { startServer, startBrowser, signIn, axe, runRobot, artifacts, photos } from '../harness.mjs';
+import { readFileSync, writeFileSync } from 'node:fs';
+import { startServer, startBrowser, signIn, axe, runRobot, hydrated, artifacts, photos } from '../harness.mjs';
 
 let server;
 let browser;
@@ -77,7 +77,7 @@ test('upload, hazards, live re-ranking, approval, and a robot carrying it out', 
   page.on('request', (r) => { if (r.method() === 'PUT') saves.push(r.url()); });
   await page.goto(`${server.url}/profiles?analysis=${id}`);
   const live = page.locator('.live ol.risks > li');
-  await live.first().waitFor();
+  await hydrated(page);
   assert.equal(await live.count(), 3);
   const before = await live.allInnerTexts();
   await page.locator('#t-min_confidence').fill('0.65');
@@ -104,6 +104,7 @@ test('upload, hazards, live re-ranking, approval, and a robot carrying it out', 
   await page.getByLabel('Robot to carry it out').selectOption({ label: 'robo-1 (robot 1)' });
   await page.getByRole('button', { name: 'Approve and send to the robot' }).click();
   await page.getByText('Plan approved: its commands are queued for the robot.').waitFor();
+  await hydrated(page);
   const status = page.locator('.plan-status');
   assert.equal(await status.getAttribute('data-status'), 'queued');
   const commands = page.locator('ol.commands > li');
@@ -166,6 +167,7 @@ test('a non-image upload shows an error and keeps the page usable', async () => 
   await accessible(page, 'sign-in');
   await signIn(page, server.url);
   await page.goto(`${server.url}/upload`);
+  await hydrated(page);
   const notes = join(artifacts, 'notes.txt');
   writeFileSync(notes, 'this is not a photo of a room');
   await page.locator('#photos').setInputFiles(notes);
@@ -175,25 +177,33 @@ test('a non-image upload shows an error and keeps the page usable', async () => 
   assert.match(await alert.innerText(), /notes\.txt: /);
   assert.match(page.url(), /\/upload/);
   await shot(page, 'upload-error');
-  // Still usable: a real photo goes through from the same page.
-  await page.locator('#photos').setInputFiles(join(photos, 'person.jpg'));
+  // Still usable: a real photo, dropped on the drop zone, goes through from the same page.
+  const bytes = [...readFileSync(join(photos, 'person.jpg'))];
+  await page.evaluate((b) => {
+    const dt = new DataTransfer();
+    dt.items.add(new File([new Uint8Array(b)], 'person.jpg', { type: 'image/jpeg' }));
+    document.querySelector('label.drop').dispatchEvent(new DragEvent('drop', { dataTransfer: dt, bubbles: true, cancelable: true }));
+  }, bytes);
+  await page.locator('ul.chosen li', { hasText: 'person.jpg' }).waitFor();
   await page.getByRole('button', { name: 'Upload and analyse' }).click();
   await page.waitForURL(/\/analyses\/\d+/, { timeout: 60_000 });
   await page.close();
 });
 
-test('phone width: the analysis page reflows to one column', async () => {
+test('phone width: every page reflows to one column', async () => {
   const page = await browser.newPage({ viewport: { width: 390, height: 844 } });
   await signIn(page, server.url);
-  await page.goto(`${server.url}/analyses/1`);
-  await page.locator('ol.risks > li').first().waitFor();
-  const wide = await page.evaluate(() => [...document.querySelectorAll('body *')]
-    .filter((e) => e.getBoundingClientRect().width > 400).slice(0, 8)
-    .map((e) => `${e.tagName}.${e.className} ${Math.round(e.getBoundingClientRect().width)}`));
-  const width = await page.evaluate(() => document.documentElement.scrollWidth);
-  await shot(page, 'analysis-phone');
-  assert.ok(width <= 390, `no horizontal scrolling at phone width (page is ${width}px wide: ${wide.join(', ')})`);
-  await shot(page, 'analysis-phone');
+  for (const path of ['/', '/upload', '/analyses/1', '/profiles', '/approvals', '/robots', '/audit']) {
+    await page.goto(`${server.url}${path}`);
+    await page.locator('main h1').first().waitFor();
+    await page.waitForLoadState('networkidle');
+    const wide = await page.evaluate(() => [...document.querySelectorAll('body *')]
+      .filter((e) => e.getBoundingClientRect().right > 400 && !e.closest('.table-wrap'))
+      .slice(0, 5).map((e) => `${e.tagName}.${e.className}`));
+    const width = await page.evaluate(() => document.documentElement.scrollWidth);
+    assert.ok(width <= 390, `${path}: no horizontal scrolling at phone width (page is ${width}px wide: ${wide.join(', ')})`);
+    await shot(page, path === '/' ? 'phone-home' : `phone${path.replaceAll('/', '-')}`);
+  }
   await page.close();
 });
 
@@ -201,6 +211,7 @@ test('robots: a token is shown once; emergency stop and resume from the page', a
   const page = await browser.newPage();
   await signIn(page, server.url);
   await page.goto(`${server.url}/robots`);
+  await hydrated(page);
   await page.getByLabel('Name').fill('robo-2');
   await page.getByRole('button', { name: 'Register' }).click();
   const token = (await page.locator('code.token').innerText()).trim();

@@ -295,7 +295,10 @@ pub fn Decision(
                 }
             };
             tick();
-            let _ = set_interval_with_handle(tick, std::time::Duration::from_secs(1));
+            // Stopped when the page goes (client-side navigation included).
+            if let Ok(handle) = set_interval_with_handle(tick, std::time::Duration::from_secs(1)) {
+                on_cleanup(move || handle.clear());
+            }
         });
     }
     let can_decide = me.has("caregiver");
