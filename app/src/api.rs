@@ -182,38 +182,33 @@ mod browser {
             .unwrap_or_else(|| "network error".into())
     }
 
+    /// A form's fields and files as `multipart/form-data`.
     pub async fn post_form(
         path: &str,
         form: &web_sys::HtmlFormElement,
     ) -> Result<(u16, String), String> {
-        let window = web_sys::window().ok_or("no window")?;
         let data = web_sys::FormData::new_with_form(form).map_err(text)?;
-        let init = web_sys::RequestInit::new();
-        init.set_method("POST");
-        init.set_credentials(web_sys::RequestCredentials::SameOrigin);
-        let headers = web_sys::Headers::new().map_err(text)?;
-        headers.set("Accept", "application/json").map_err(text)?;
-        init.set_headers(&headers);
-        init.set_body(&data);
-        let req = web_sys::Request::new_with_str_and_init(path, &init).map_err(text)?;
-        let resp: web_sys::Response = JsFuture::from(window.fetch_with_request(&req))
-            .await
-            .map_err(text)?
-            .dyn_into()
-            .map_err(text)?;
-        let body = JsFuture::from(resp.text().map_err(text)?)
-            .await
-            .map_err(text)?
-            .as_string()
-            .unwrap_or_default();
-        Ok((resp.status(), body))
+        request("POST", path, None, Some(data.into()), None).await
     }
 
+    /// A JSON body (or none), with the CSRF header when given.
     pub async fn fetch(
         method: &str,
         path: &str,
         body: Option<String>,
         csrf: Option<String>,
+    ) -> Result<(u16, String), String> {
+        let json = body.map(|b| JsValue::from_str(&b));
+        let ct = json.as_ref().map(|_| "application/json");
+        request(method, path, ct, json, csrf.as_deref()).await
+    }
+
+    async fn request(
+        method: &str,
+        path: &str,
+        content_type: Option<&str>,
+        body: Option<JsValue>,
+        csrf: Option<&str>,
     ) -> Result<(u16, String), String> {
         let window = web_sys::window().ok_or("no window")?;
         let init = web_sys::RequestInit::new();
@@ -221,14 +216,14 @@ mod browser {
         init.set_credentials(web_sys::RequestCredentials::SameOrigin);
         let headers = web_sys::Headers::new().map_err(text)?;
         headers.set("Accept", "application/json").map_err(text)?;
-        if let Some(c) = &csrf {
+        if let Some(c) = csrf {
             headers.set("X-CSRF-Token", c).map_err(text)?;
         }
+        if let Some(ct) = content_type {
+            headers.set("Content-Type", ct).map_err(text)?;
+        }
         if let Some(b) = &body {
-            headers
-                .set("Content-Type", "application/json")
-                .map_err(text)?;
-            init.set_body(&JsValue::from_str(b));
+            init.set_body(b);
         }
         init.set_headers(&headers);
         let req = web_sys::Request::new_with_str_and_init(path, &init).map_err(text)?;
