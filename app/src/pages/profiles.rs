@@ -85,6 +85,11 @@ fn Editor(me: Me, profile: ProfileVersion, analysis: Option<Analysis>) -> impl I
     let scene = analysis
         .as_ref()
         .map(|a| (a.id, a.report.scene.clone(), a.report.robot.clone()));
+    // The browser re-ranks with the rules; say so when the analysis was judged otherwise.
+    let judged_by = analysis
+        .as_ref()
+        .and_then(|a| a.report.agents.risk.clone())
+        .filter(|r| r != "builtin");
     let before = scene
         .as_ref()
         .and_then(|(_, s, r)| rerank(s, &saved, r).ok())
@@ -158,6 +163,9 @@ fn Editor(me: Me, profile: ProfileVersion, analysis: Option<Analysis>) -> impl I
                         } else {
                             "With the saved thresholds.".to_owned()
                         }}</p>
+                        {judged_by.clone().map(|r| view! {
+                            <p class="hint">{format!("The analysis was judged by {r}; this list is the built-in rules' judgement of the same scene.")}</p>
+                        })}
                         <div class="ranked" aria-live="polite">
                             {move || match ranked.get() {
                                 Some(Ok(rows)) => view! { <RiskList rows/> }.into_any(),
