@@ -113,6 +113,26 @@ async fn sign_in(app: &axum::Router) -> (String, String) {
     (cookie, csrf)
 }
 
+/// An analysis of the doorway fixture through the API: the stored record.
+async fn analyse_doorway(app: &axum::Router, cookie: &str, csrf: &str) -> Value {
+    let scene: Value = serde_json::from_str(include_str!(
+        "../../tests/fixtures/doorway-blocked-by-chair.json"
+    ))
+    .expect("fixture");
+    let created = send(
+        app,
+        Request::post("/api/v1/analyses")
+            .header(header::COOKIE, cookie)
+            .header("x-csrf-token", csrf)
+            .header(header::CONTENT_TYPE, "application/json")
+            .body(Body::from(json!({ "scene": scene }).to_string()))
+            .expect("request"),
+    )
+    .await;
+    assert_eq!(created.status, StatusCode::CREATED, "{}", created.body);
+    serde_json::from_str(&created.body).expect("json")
+}
+
 #[tokio::test]
 async fn pages_render_whole_on_the_server_and_ask_for_sign_in_without_a_session() {
     for (name, store) in common::stores().await {
@@ -134,28 +154,7 @@ async fn pages_render_whole_on_the_server_and_ask_for_sign_in_without_a_session(
         );
 
         let (cookie, csrf) = sign_in(&app).await;
-        // An analysis of the doorway fixture, through the API.
-        let scene: Value = serde_json::from_str(include_str!(
-            "../../tests/fixtures/doorway-blocked-by-chair.json"
-        ))
-        .expect("fixture");
-        let created = send(
-            &app,
-            Request::post("/api/v1/analyses")
-                .header(header::COOKIE, &cookie)
-                .header("x-csrf-token", &csrf)
-                .header(header::CONTENT_TYPE, "application/json")
-                .body(Body::from(json!({ "scene": scene }).to_string()))
-                .expect("request"),
-        )
-        .await;
-        assert_eq!(
-            created.status,
-            StatusCode::CREATED,
-            "{name}: {}",
-            created.body
-        );
-        let id = serde_json::from_str::<Value>(&created.body).expect("json")["id"]
+        let id = analyse_doorway(&app, &cookie, &csrf).await["id"]
             .as_i64()
             .expect("id");
         let page = send(&app, get(&format!("/analyses/{id}"), Some(&cookie))).await;
@@ -224,21 +223,7 @@ async fn forms_go_through_the_api_checks_and_say_the_outcome_in_the_redirect() {
 
         let (cookie, csrf) = sign_in(&app).await;
         let (robot, _) = store.register_robot("robo").await.expect("robot");
-        let scene: Value = serde_json::from_str(include_str!(
-            "../../tests/fixtures/doorway-blocked-by-chair.json"
-        ))
-        .expect("fixture");
-        let created = send(
-            &app,
-            Request::post("/api/v1/analyses")
-                .header(header::COOKIE, &cookie)
-                .header("x-csrf-token", &csrf)
-                .header(header::CONTENT_TYPE, "application/json")
-                .body(Body::from(json!({ "scene": scene }).to_string()))
-                .expect("request"),
-        )
-        .await;
-        let a: Value = serde_json::from_str(&created.body).expect("json");
+        let a = analyse_doorway(&app, &cookie, &csrf).await;
         let plan = a["plan"]["id"].as_str().expect("plan").to_owned();
         let back = format!("/analyses/{}", a["id"]);
         let rid = robot.0.to_string();

@@ -156,10 +156,6 @@ fn Photo(hash: String, ov: Overlay) -> impl IntoView {
     }
 }
 
-fn dimension_name(d: Dimension) -> String {
-    d.to_string()
-}
-
 #[component]
 fn PlanSection(report: Report) -> impl IntoView {
     let Some(it) = report.proposed().cloned() else {
@@ -224,7 +220,7 @@ fn Scores(report: Report) -> impl IntoView {
                     <ul class="bars" aria-label="Scores of the proposed plan, 0 to 10">
                         {Dimension::ALL.iter().zip(ev.scores).map(|(d, v)| view! {
                             <li>
-                                <span class="name">{dimension_name(*d)}</span>
+                                <span class="name">{d.to_string()}</span>
                                 <span class="bar" style=format!("--v: {:.0}%", v.clamp(0.0, 10.0) * 10.0)>
                                     <span class="threshold" style=format!("--t: {:.0}%", ev.threshold.clamp(0.0, 10.0) * 10.0)></span>
                                 </span>
@@ -239,7 +235,7 @@ fn Scores(report: Report) -> impl IntoView {
                 <table>
                     <thead><tr>
                         <th scope="col">"Iteration"</th>
-                        {Dimension::ALL.iter().map(|d| view! { <th scope="col">{dimension_name(*d)}</th> }).collect_view()}
+                        {Dimension::ALL.iter().map(|d| view! { <th scope="col">{d.to_string()}</th> }).collect_view()}
                         <th scope="col">"Mean"</th><th scope="col">"What changed"</th>
                     </tr></thead>
                     <tbody>
@@ -294,8 +290,8 @@ pub fn Decision(
                     });
                 }
             };
-            tick();
-            // Stopped when the page goes (client-side navigation included).
+            // The page arrived with the current state; poll from a second on,
+            // stopped when the page goes (client-side navigation included).
             if let Ok(handle) = set_interval_with_handle(tick, std::time::Duration::from_secs(1)) {
                 on_cleanup(move || handle.clear());
             }

@@ -20,7 +20,6 @@ use axum::http::{HeaderMap, HeaderValue, Request, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use axum::routing::post;
 use serde_json::{Map, Value, json};
-use tower::ServiceExt;
 
 /// The largest form, bytes (photos go through `/ui/upload`).
 const MAX_FORM_BYTES: usize = 64 * 1024;
@@ -130,23 +129,18 @@ async fn call(
             };
         }
     };
-    let resp = match api.clone().oneshot(req).await {
-        Ok(r) => r,
-        Err(never) => match never {},
-    };
-    let status = resp.status();
-    let cookies = resp
-        .headers()
+    let (head, bytes) = super::call_in_process(api, req).await;
+    let cookies = head
+        .headers
         .get_all(header::SET_COOKIE)
         .iter()
         .cloned()
         .collect();
-    let bytes = axum::body::to_bytes(resp.into_body(), super::MAX_BODY_BYTES)
-        .await
-        .unwrap_or_default();
     Answer {
-        status,
-        body: serde_json::from_slice(&bytes).unwrap_or(Value::Null),
+        status: head.status,
+        body: bytes
+            .and_then(|b| serde_json::from_slice(&b).ok())
+            .unwrap_or(Value::Null),
         cookies,
     }
 }

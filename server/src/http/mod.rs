@@ -151,6 +151,22 @@ fn api(state: AppState) -> Router {
         .with_state(state)
 }
 
+/// One request through the API router in-process (no socket): the answer's
+/// head, and its body unless it could not be read whole (over
+/// [`MAX_BODY_BYTES`]). Used by server-side rendering and the form adapters.
+pub(crate) async fn call_in_process(
+    api: &Router,
+    req: axum::http::Request<axum::body::Body>,
+) -> (axum::http::response::Parts, Option<axum::body::Bytes>) {
+    use tower::ServiceExt;
+    let resp = match api.clone().oneshot(req).await {
+        Ok(r) => r,
+        Err(never) => match never {},
+    };
+    let (head, body) = resp.into_parts();
+    (head, axum::body::to_bytes(body, MAX_BODY_BYTES).await.ok())
+}
+
 async fn no_endpoint() -> error::AppError {
     error::AppError::NotFound("no such endpoint: see /api/v1/openapi.json".into())
 }

@@ -2,7 +2,7 @@
 //! (server-rendered by `mars-app`, hydrated by its wasm from the site
 //! folder), the form adapters under `/ui`, and the static files.
 
-use super::{AppState, api, forms, no_endpoint, outer};
+use super::{AppState, api, call_in_process, forms, no_endpoint, outer};
 use axum::Router;
 use axum::body::Body;
 use axum::routing::any;
@@ -11,7 +11,6 @@ use leptos_axum::{LeptosRoutes, file_and_error_handler_with_context, generate_ro
 use mars_app::api::{Api, ApiFuture};
 use std::path::Path;
 use std::sync::Arc;
-use tower::ServiceExt;
 
 /// The caregiver API as a function for server-side rendering: a request
 /// through the router in-process, no socket.
@@ -19,16 +18,15 @@ fn in_process(api: Router) -> Api {
     Api(Arc::new(move |req: http::Request<String>| -> ApiFuture {
         let api = api.clone();
         Box::pin(async move {
-            let resp = match api.oneshot(req.map(Body::from)).await {
-                Ok(r) => r,
-                Err(never) => match never {},
-            };
-            let status = resp.status().as_u16();
-            match axum::body::to_bytes(resp.into_body(), super::MAX_BODY_BYTES).await {
-                Ok(b) => (status, String::from_utf8_lossy(&b).into_owned()),
-                Err(e) => (
+            let (head, body) = call_in_process(&api, req.map(Body::from)).await;
+            match body {
+                Some(b) => (
+                    head.status.as_u16(),
+                    String::from_utf8_lossy(&b).into_owned(),
+                ),
+                None => (
                     500,
-                    serde_json::json!({ "error": format!("reading the answer: {e}") }).to_string(),
+                    serde_json::json!({ "error": "the answer could not be read" }).to_string(),
                 ),
             }
         })
@@ -48,7 +46,6 @@ pub fn options(site_root: &Path) -> LeptosOptions {
 /// without it pages still render and forms still work, without live updates.
 pub fn has_browser_code(site_root: &Path) -> bool {
     site_root.join("pkg").join("mars.wasm").is_file()
-        || site_root.join("pkg").join("mars_bg.wasm").is_file()
 }
 
 /// The whole site.
