@@ -27,9 +27,14 @@ else
 fi
 BINARYEN="$HOME/.cache/mars/binaryen"
 if [ "$("$BINARYEN/node_modules/.bin/wasm-opt" --version 2>/dev/null)" != "wasm-opt version 132 (version_132)" ]; then
-  if ! command -v npm >/dev/null; then
+  # Only what is missing: Debian's npm conflicts with a Node.js that the
+  # machine image brings from another package source.
+  missing=()
+  command -v node >/dev/null || missing+=(nodejs)
+  command -v npm >/dev/null || missing+=(npm)
+  if [ "${#missing[@]}" -gt 0 ]; then
     apt-get update -qq
-    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends nodejs npm
+    DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "${missing[@]}"
   fi
   mkdir -p "$BINARYEN"
   (cd "$BINARYEN" && npm install --no-audit --no-fund --no-save binaryen@132.0.0)

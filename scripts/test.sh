@@ -61,13 +61,24 @@ export MARS_REQUIRE_MODELS=1
 step "dashboard build tools (cargo-leptos, wasm-bindgen CLI)"
 ./scripts/setup-dashboard.sh
 
-step "browser tests' parts (Debian's Chromium, Node.js; playwright-core and axe-core from npm)"
-if ! command -v chromium >/dev/null || ! command -v npm >/dev/null; then
+step "browser tests' parts (Debian's Chromium and a font; Node.js and npm as the machine has them; playwright-core and axe-core from npm)"
+# Each part on its own check, and only what is missing: a machine image may
+# ship Node.js with npm from another package source, with which Debian's npm
+# conflicts ("held broken packages"), so Chromium never pulls Node.js along.
+apt_missing=()
+command -v chromium >/dev/null || apt_missing+=(chromium)
+[ -f /usr/share/fonts/truetype/dejavu/DejaVuSans.ttf ] || apt_missing+=(fonts-dejavu-core)
+command -v node >/dev/null || apt_missing+=(nodejs)
+command -v npm >/dev/null || apt_missing+=(npm)
+if [ "${#apt_missing[@]}" -gt 0 ]; then
+  echo "installing from Debian: ${apt_missing[*]}"
   apt-get update -qq
-  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends chromium nodejs npm fonts-dejavu-core
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "${apt_missing[@]}"
 else
-  echo "chromium and npm already installed"
+  echo "chromium, its font, node and npm already installed"
 fi
+chromium --version
+echo "node $(node --version), npm $(npm --version)"
 if ! cmp -s end2end/package-lock.json end2end/node_modules/.mars-installed-lock 2>/dev/null; then
   (cd end2end && npm ci --no-audit --no-fund && cp package-lock.json node_modules/.mars-installed-lock)
 else
