@@ -1,12 +1,13 @@
 //! What the analysis page draws over the photo, in the photo's pixels:
 //! object boxes, passages with their widths, risks by level (shape and rank
 //! as well as colour) and the planned path. Floor points are projected with
-//! the flat-floor camera perception assumes for a photo of this size.
+//! the camera perception recorded with the scene (the assumed flat-floor
+//! camera only for analyses stored before cameras were recorded).
 
 use crate::rows::level_style;
-use mars_core::camera::CameraModel;
 use mars_core::geometry::{FloorPoint, PixelBox};
 use mars_core::pipeline::Report;
+use mars_core::projection::PhotoCamera;
 
 /// A labelled box, pixels.
 #[derive(Debug, Clone, PartialEq)]
@@ -66,10 +67,10 @@ fn corners(b: PixelBox) -> [f64; 4] {
     b.into()
 }
 
-fn points(camera: &CameraModel, pts: &[FloorPoint], w: f64, h: f64) -> Option<String> {
+fn points(camera: &PhotoCamera, pts: &[FloorPoint], w: f64, h: f64) -> Option<String> {
     let px: Vec<String> = pts
         .iter()
-        .filter_map(|p| camera.project(*p))
+        .filter_map(|p| camera.pixel(*p))
         .filter(|(u, v)| (-w..2.0 * w).contains(u) && (-h..2.0 * h).contains(v))
         .map(|(u, v)| format!("{u:.1},{v:.1}"))
         .collect();
@@ -80,7 +81,7 @@ fn points(camera: &CameraModel, pts: &[FloorPoint], w: f64, h: f64) -> Option<St
 pub fn overlay(report: &Report) -> Option<Overlay> {
     let image = report.scene.image?;
     let (w, h) = (f64::from(image.width_px), f64::from(image.height_px));
-    let camera = CameraModel::assumed(image.width_px, image.height_px);
+    let camera = PhotoCamera::of_scene(&report.scene)?;
     let objects = report
         .scene
         .objects
@@ -101,7 +102,7 @@ pub fn overlay(report: &Report) -> Option<Overlay> {
             let line = points(&camera, &[p.centerline.from, p.centerline.to], w, h);
             let anchor = match (
                 rect,
-                camera.project(p.centerline.from.lerp(p.centerline.to, 0.5)),
+                camera.pixel(p.centerline.from.lerp(p.centerline.to, 0.5)),
             ) {
                 (Some(r), _) => (r[0], r[1]),
                 (None, Some(a)) => a,
@@ -125,7 +126,7 @@ pub fn overlay(report: &Report) -> Option<Overlay> {
             let rect = r.location.image_px.map(corners);
             let at = match rect {
                 Some(b) => ((b[0] + b[2]) / 2.0, (b[1] + b[3]) / 2.0),
-                None => camera.project(r.location.floor_m?)?,
+                None => camera.pixel(r.location.floor_m?)?,
             };
             Some(RiskMark {
                 rank: i + 1,
@@ -148,4 +149,92 @@ pub fn overlay(report: &Report) -> Option<Overlay> {
         risks,
         path,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mars_core::camera::CameraModel;
+    use mars_core::projection::{CameraSource, FlatFloorCamera};
+    use mars_core::{Ablation, RobotProfile, UserProfile, analyze, parse_json};
+
+    /// A photo taken low and steep (0.6 m, 35 degrees down, 80 degree lens):
+    /// nothing like the assumed 1.2 m, 15 degrees, 60 degrees.
+    fn low_camera() -> PhotoCamera {
+        PhotoCamera::FlatFloor(FlatFloorCamera {
+            camera: CameraModel::with_fov(640, 480, 0.6, 35.0, 80.0),
+            hfov_deg: 80.0,
+            height_from: CameraSource::Given,
+            pitch_from: CameraSource::Given,
+            hfov_from: CameraSource::Given,
+        })
+    }
+
+    fn report(camera: Option<PhotoCamera>) -> Report {
+        let mut scene: mars_core::SceneDescription = parse_json(
+            r#"{"image": {"width_px": 640, "height_px": 480},
+                "passages": [{"id": "hall-1", "kind": "corridor",
+                  "centerline": {"from": [0.0, 1.0], "to": [0.0, 2.5]},
+                  "nominal_width_m": 1.0, "width_m": 0.6}],
+                "user": {"position_m": [0.3, 1.0], "posture": "standing", "goal_m": [0.0, 2.5]},
+                "robot": {"position_m": [-0.3, 1.2]}}"#,
+        )
+        .unwrap();
+        scene.camera = camera;
+        analyze(
+            &scene,
+            &UserProfile::default(),
+            &RobotProfile::default(),
+            Ablation::default(),
+        )
+    }
+
+    fn first_point(points: &str) -> (f64, f64) {
+        let (u, v) = points
+            .split(' ')
+            .next()
+            .and_then(|p| p.split_once(','))
+            .unwrap();
+        (u.parse().unwrap(), v.parse().unwrap())
+    }
+
+    #[test]
+    fn passages_are_drawn_with_the_camera_perception_recorded() {
+        let camera = low_camera();
+        let o = overlay(&report(Some(camera))).expect("a photo");
+        let line = o.passages[0].line.as_deref().expect("a projected line");
+        let (u, v) = first_point(line);
+        let want = camera.pixel(FloorPoint::new(0.0, 1.0)).unwrap();
+        assert!(
+            (u - want.0).abs() < 0.06 && (v - want.1).abs() < 0.06,
+            "{line}"
+        );
+        let assumed = PhotoCamera::assumed(640, 480)
+            .pixel(FloorPoint::new(0.0, 1.0))
+            .unwrap();
+        assert!(
+            (v - assumed.1).abs() > 20.0,
+            "the line must not be where the default camera puts it: {line} vs {assumed:?}"
+        );
+        // An analysis stored before cameras were recorded is drawn as before.
+        let old = overlay(&report(None)).expect("a photo");
+        let (_, v_old) = first_point(old.passages[0].line.as_deref().expect("line"));
+        assert!((v_old - assumed.1).abs() < 0.06);
+    }
+
+    #[test]
+    fn the_path_follows_the_recorded_camera() {
+        let r = report(Some(low_camera()));
+        let Some(path) = r.proposed().and_then(|it| it.plan.path.as_ref()) else {
+            panic!("a path from the robot's position: {:?}", r.proposed());
+        };
+        let o = overlay(&r).expect("a photo");
+        let drawn = o.path.expect("the path is drawn");
+        let want = low_camera().pixel(path.waypoints[0]).unwrap();
+        let (u, v) = first_point(&drawn);
+        assert!(
+            (u - want.0).abs() < 0.06 && (v - want.1).abs() < 0.06,
+            "{drawn}"
+        );
+    }
 }

@@ -20,6 +20,7 @@ pub mod path;
 pub mod pipeline;
 pub mod planner;
 pub mod profile;
+pub mod projection;
 pub mod risk;
 pub mod robot;
 pub mod rules;

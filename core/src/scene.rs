@@ -471,6 +471,9 @@ pub struct SceneDescription {
     /// F_global: the image embedding, unit length, when an image encoder is configured.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub global_embedding: Option<Vec<f32>>,
+    /// The camera perception measured the photo with, when there was a photo.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub camera: Option<crate::projection::PhotoCamera>,
 }
 
 #[derive(Deserialize)]
@@ -494,6 +497,8 @@ struct UncheckedScene {
     notes: Vec<String>,
     #[serde(default)]
     global_embedding: Option<Vec<f32>>,
+    #[serde(default)]
+    camera: Option<crate::projection::PhotoCamera>,
 }
 
 /// A scene whose parts contradict each other.
@@ -560,6 +565,7 @@ impl TryFrom<UncheckedScene> for SceneDescription {
             robot: s.robot,
             notes: s.notes,
             global_embedding: s.global_embedding,
+            camera: s.camera,
         };
         scene.check()?;
         Ok(scene)
@@ -579,6 +585,7 @@ impl SceneDescription {
             robot: None,
             notes: Vec::new(),
             global_embedding: None,
+            camera: None,
         }
     }
 

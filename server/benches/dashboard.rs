@@ -12,13 +12,14 @@
 use axum::Router;
 use axum::body::Body;
 use criterion::{Criterion, criterion_group, criterion_main};
-use mars_server::http::{AppState, Settings, SharedPerception, site};
+use mars_server::analyzer::{Analyzer, PerceptionSettings};
+use mars_server::http::{AppState, Settings, site};
 use mars_server::perception::Perception;
 use mars_server::storage::Store;
 use mars_server::storage::users::Role;
 use serde_json::{Value, json};
 use std::path::PathBuf;
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 use tower::ServiceExt;
 
 const PASSWORD: &str = "correct horse battery";
@@ -99,8 +100,8 @@ async fn session(perception: Perception) -> Session {
         .create_user("bench", PASSWORD, &[Role::Caregiver, Role::Admin], "bench")
         .await
         .expect("user");
-    let mut state = AppState::new(store, Settings::default());
-    state.perception = Some(SharedPerception(Arc::new(Mutex::new(perception))));
+    let analyzer = Analyzer::with_perception(PerceptionSettings::default(), perception, None);
+    let state = AppState::with_analyzer(store, Settings::default(), Arc::new(analyzer));
     let site_root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target/site");
     let app = site(state, &site_root);
     let login = http::Request::post("/api/v1/auth/login")

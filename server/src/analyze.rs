@@ -1,11 +1,13 @@
-//! `mars analyze`: reads a scene, a profile and a robot, runs the closed
-//! loop and prints the report.
+//! `mars analyze`: reads a scene or a photo, a profile and a robot from
+//! files, runs them through the analysis service and prints the report.
 
-use crate::cli::{AnalyzeArgs, LlmArgs};
-use crate::llm::client::{ImagePart, ModelClient};
-use crate::llm::{AgentBackends, ApiKey, Backend, Endpoint};
+use crate::analyzer::{
+    Analysis, AnalysisInput, Analyzer, DepthSource, PerceptionSettings, PhotoInput, Subject,
+};
+use crate::cli::{AnalyzeArgs, LlmArgs, PerceptionArgs};
+use crate::llm::{AgentBackends, ApiKey, Backend, Endpoint, LlmSettings};
 use anyhow::{Context, bail};
-use mars_core::{Ablation, RobotProfile, SceneDescription, UserProfile, parse_json};
+use mars_core::{Ablation, RobotProfile, UserProfile, parse_json};
 use std::path::Path;
 use std::process::ExitCode;
 
@@ -57,120 +59,76 @@ fn robot(arg: &str) -> anyhow::Result<RobotProfile> {
     parse_json(&text).with_context(|| format!("in robot profile {}", path.display()))
 }
 
-/// The photo and its projection, kept for the overlay.
-type Photo = Option<(image::RgbImage, crate::perception::overlay::Projection)>;
-
-/// What the agents get from the input.
-pub(crate) struct Input {
-    /// The scene D.
-    pub scene: SceneDescription,
-    /// The decoded photo and its projection, for the overlay.
-    pub photo: Photo,
-    /// SHA-256 of the photo's bytes.
-    pub hash: Option<String>,
-    /// Perception steps the model could not do.
-    pub fallbacks: Vec<String>,
-}
-
-/// A scene file, or a photo run through perception (built-in, on the model, or both).
-pub(crate) fn scene(a: &AnalyzeArgs, client: Option<&ModelClient>) -> anyhow::Result<Input> {
-    let meta =
-        std::fs::metadata(&a.scene).with_context(|| format!("reading {}", a.scene.display()))?;
+/// A scene file, or a photo (without depth or detections), read with limits.
+pub(crate) fn subject_of(path: &Path) -> anyhow::Result<Subject> {
+    let meta = std::fs::metadata(path).with_context(|| format!("reading {}", path.display()))?;
     if meta.len() > MAX_INPUT_BYTES.max(crate::perception::image_input::MAX_BYTES as u64) {
         bail!(
             "{} is {} bytes, more than accepted",
-            a.scene.display(),
+            path.display(),
             meta.len()
         );
     }
-    let bytes =
-        std::fs::read(&a.scene).with_context(|| format!("reading {}", a.scene.display()))?;
+    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
     let looks_like_json = bytes.iter().find(|b| !b.is_ascii_whitespace()) == Some(&b'{');
     if looks_like_json {
         let text = String::from_utf8(bytes)
-            .with_context(|| format!("scene {} is not UTF-8", a.scene.display()))?;
-        let scene = parse_json(&text).with_context(|| format!("in scene {}", a.scene.display()))?;
-        return Ok(Input {
-            scene,
-            photo: None,
-            hash: None,
-            fallbacks: Vec::new(),
-        });
+            .with_context(|| format!("scene {} is not UTF-8", path.display()))?;
+        let scene = parse_json(&text).with_context(|| format!("in scene {}", path.display()))?;
+        return Ok(Subject::Scene(Box::new(scene)));
     }
-    let hash = crate::storage::photos::content_hash(&bytes);
-    let dir = a
-        .models
-        .clone()
-        .unwrap_or_else(crate::perception::models::models_dir);
-    // Decoded once: for the depth map's size, the agents and the overlay.
-    let image = crate::perception::decode_image(&bytes)
-        .with_context(|| format!("in photo {}", a.scene.display()))?;
-    let depth = match (&a.depth, &a.intrinsics) {
-        (Some(d), Some(k)) => Some(crate::perception::DepthInput {
-            map: crate::perception::depth_input::read_depth(
-                d,
-                a.depth_encoding,
-                image.dimensions(),
-            )?,
-            intrinsics: crate::perception::depth_input::read_intrinsics(k)?,
-            scale: a.depth_scale,
-        }),
-        _ => None,
-    };
-    let (w, h) = image.dimensions();
-    let camera = || crate::perception::camera_input::camera_for(&bytes, w, h, &camera_options(a));
-    let mut fallbacks = Vec::new();
-    let perceived = match (&a.detections, a.llm.perception_agent, client) {
-        (Some(path), _, _) => {
-            let text = read(path, "detections")?;
-            let detections: Vec<mars_core::detection::Detection> =
-                parse_json(&text).with_context(|| format!("in detections {}", path.display()))?;
-            crate::perception::scene_for(
-                &image,
-                detections,
-                depth.as_ref(),
-                "precomputed detections",
-                camera(),
-            )
-        }
-        (None, Backend::Builtin, _) | (None, _, None) => {
-            let mut p = crate::perception::Perception::load(&dir)?.with_camera(camera_options(a));
-            if let Some((model, prototypes)) = crate::perception::encoder::configured() {
-                p = p.with_image_encoder(&dir, &model, &prototypes)?;
-            }
-            if a.fall_detector {
-                eprintln!(
-                    "mars: fall detector enabled: {}",
-                    crate::perception::fall::LICENCE
-                );
-                p = p.with_fall_detector(&dir)?;
-            }
-            p.perceive_image(&image, &bytes, depth.as_ref())
-        }
-        (None, backend, Some(client)) => {
-            let mut p = crate::perception::Perception::load(&dir)?.with_camera(camera_options(a));
-            crate::llm::vision::perceive(&mut p, client, backend, &image, &bytes, depth.as_ref())
-                .map(|(perceived, fallback)| {
-                    fallbacks.extend(fallback);
-                    perceived
-                })
-        }
-    }
-    .with_context(|| format!("in photo {}", a.scene.display()))?;
-    tracing::info!(objects = perceived.detections.len(), "perception done");
-    Ok(Input {
-        scene: perceived.scene,
-        photo: Some((image, perceived.projection)),
-        hash: Some(hash),
-        fallbacks,
-    })
+    Ok(Subject::Photo(PhotoInput {
+        bytes,
+        depth: None,
+        detections: None,
+    }))
 }
 
-/// A client for the endpoint the flags name, when some agent needs one.
-pub(crate) fn model_client(
-    l: &LlmArgs,
-    backends: AgentBackends,
-) -> anyhow::Result<Option<ModelClient>> {
+/// What the flags name: a scene file, or a photo with its depth map and
+/// precomputed detections.
+fn subject(a: &AnalyzeArgs) -> anyhow::Result<Subject> {
+    let mut photo = match subject_of(&a.scene)? {
+        Subject::Photo(p) => p,
+        scene => return Ok(scene),
+    };
+    if let (Some(d), Some(k)) = (&a.depth, &a.intrinsics) {
+        photo.depth = Some(DepthSource {
+            bytes: std::fs::read(d).with_context(|| format!("reading {}", d.display()))?,
+            name: d.display().to_string(),
+            encoding: a.depth_encoding,
+            intrinsics: crate::perception::depth_input::read_intrinsics(k)?,
+            scale: a.depth_scale,
+        });
+    }
+    if let Some(path) = &a.detections {
+        let text = read(path, "detections")?;
+        photo.detections =
+            Some(parse_json(&text).with_context(|| format!("in detections {}", path.display()))?);
+    }
+    Ok(Subject::Photo(photo))
+}
+
+/// The analysis service for these flags: perception as they say, the
+/// language model they name.
+pub(crate) fn analyzer(p: &PerceptionArgs, l: &LlmArgs) -> anyhow::Result<Analyzer> {
+    let settings = p.over(PerceptionSettings::default());
+    if settings.fall_detector {
+        eprintln!(
+            "mars: fall detector enabled: {}",
+            crate::perception::fall::LICENCE
+        );
+    }
+    Ok(Analyzer::new(settings, llm_settings(l)?))
+}
+
+/// The endpoint the flags name and the agents that use it, when some agent needs one.
+pub(crate) fn llm_settings(l: &LlmArgs) -> anyhow::Result<Option<LlmSettings>> {
+    let backends = AgentBackends {
+        perception: l.perception_agent,
+        risk: l.risk_agent,
+        planning: l.planning_agent,
+        evaluation: l.evaluation_agent,
+    };
     if !backends.uses_model() {
         return Ok(None);
     }
@@ -206,80 +164,40 @@ pub(crate) fn model_client(
             }
         );
     }
-    Ok(Some(ModelClient::new(ep)))
-}
-
-/// The agents' backends from the flags.
-pub(crate) fn backends(l: &LlmArgs) -> AgentBackends {
-    AgentBackends {
-        perception: l.perception_agent,
-        risk: l.risk_agent,
-        planning: l.planning_agent,
-        evaluation: l.evaluation_agent,
-    }
-}
-
-/// The photo for the risk agent, people blurred as the endpoint says.
-pub(crate) fn image_for_model(input: &Input, client: &ModelClient) -> Option<ImagePart> {
-    let ((image, _), hash) = (input.photo.as_ref()?, input.hash.as_ref()?);
-    crate::llm::image::for_scene(&input.scene, image, hash, client.endpoint().blur_people)
-}
-
-fn camera_options(a: &AnalyzeArgs) -> crate::perception::camera_input::CameraOptions {
-    let d = crate::perception::camera_input::CameraOptions::default();
-    crate::perception::camera_input::CameraOptions {
-        height_m: a.camera_height.unwrap_or(d.height_m),
-        pitch_deg: a.camera_pitch.unwrap_or(d.pitch_deg),
-        hfov_deg: a.camera_hfov,
-    }
+    Ok(Some(LlmSettings {
+        endpoint: ep,
+        backends,
+    }))
 }
 
 /// Runs the command.
 pub fn run(a: &AnalyzeArgs) -> anyhow::Result<ExitCode> {
-    let backends = backends(&a.llm);
-    let client = model_client(&a.llm, backends)?;
-    let input = scene(a, client.as_ref())?;
-    let image = client
-        .as_ref()
-        .filter(|_| backends.risk != Backend::Builtin)
-        .and_then(|c| image_for_model(&input, c));
-    let Input {
-        scene,
-        photo,
-        fallbacks,
-        ..
-    } = input;
-    if a.save_overlay.is_some() && photo.is_none() {
+    let subject = subject(a)?;
+    if a.save_overlay.is_some() && matches!(subject, Subject::Scene(_)) {
         bail!("--save-overlay needs a photo, not a scene file");
     }
-    let profile = profile(&a.profile)?;
-    let robot = robot(&a.robot)?;
-    let ablation = Ablation {
-        risk: !a.no_risk,
-        planning: !a.no_planning,
-        evaluation: !a.no_evaluation,
+    let input = AnalysisInput {
+        subject,
+        profile: profile(&a.profile)?,
+        robot: robot(&a.robot)?,
+        ablation: Ablation {
+            risk: !a.no_risk,
+            planning: !a.no_planning,
+            evaluation: !a.no_evaluation,
+        },
     };
-    let _span = tracing::info_span!("analyze", scene = %a.scene.display(), profile = %profile.name)
-        .entered();
-    let mut report = crate::llm::analyze(
-        &scene,
-        &profile,
-        &robot,
-        ablation,
-        backends,
-        client.as_ref(),
-        image,
-    );
-    if !fallbacks.is_empty() {
-        let mut all = fallbacks;
-        all.append(&mut report.fallbacks);
-        report.fallbacks = all;
-    }
-    if let (Some(out), Some((image, projection))) = (&a.save_overlay, &photo) {
-        crate::perception::overlay::draw(image, &report, projection)
+    let _span =
+        tracing::info_span!("analyze", scene = %a.scene.display(), profile = %input.profile.name)
+            .entered();
+    let Analysis { report, photo } = analyzer(&a.perception, &a.llm)?
+        .analyze(input)
+        .with_context(|| format!("in photo {}", a.scene.display()))?;
+    if let (Some(out), Some(image)) = (&a.save_overlay, &photo) {
+        crate::perception::overlay::draw(image, &report)
             .save(out)
             .with_context(|| format!("writing overlay {}", out.display()))?;
     }
+    let scene = &report.scene;
     let text = if a.summary {
         mars_core::summary::summary(&report)
     } else if a.commands {

@@ -40,7 +40,7 @@ pub struct DatabaseArgs {
 /// Arguments of `mars serve`: each overrides the config file, which overrides the defaults.
 #[derive(Debug, Args)]
 pub struct ServeArgs {
-    /// A TOML file with any of: database, listen, lease_s, max_attempts, secure_cookies, models.
+    /// A TOML file with any of: database, listen, lease_s, max_attempts, secure_cookies, models, a [perception] table, an [llm] table.
     #[arg(long, env = "MARS_CONFIG")]
     pub config: Option<PathBuf>,
     /// sqlite://FILE or postgres://USER:PASS@HOST/DB (default sqlite://data/mars.db).
@@ -58,9 +58,9 @@ pub struct ServeArgs {
     /// Session cookies without the Secure flag, for plain HTTP beyond localhost (development only).
     #[arg(long)]
     pub insecure_cookies: bool,
-    /// Where the perception models are (default: MARS_MODELS_DIR, else ./models).
-    #[arg(long)]
-    pub models: Option<PathBuf>,
+    /// Perception's models and camera (each also a key of the config file).
+    #[command(flatten)]
+    pub perception: PerceptionArgs,
     /// The dashboard's built browser files (`cargo leptos build` writes target/site).
     #[arg(long, env = "LEPTOS_SITE_ROOT", default_value = "target/site")]
     pub site: PathBuf,
@@ -109,24 +109,12 @@ pub struct AnalyzeArgs {
     /// Precomputed detections for a photo (JSON list of {label, confidence, box_px}) instead of the detector.
     #[arg(long)]
     pub detections: Option<PathBuf>,
-    /// Camera height above the floor for a photo without depth, metres (default 1.2).
-    #[arg(long)]
-    pub camera_height: Option<f64>,
-    /// Camera tilt below horizontal for a photo without depth, degrees (default 15).
-    #[arg(long)]
-    pub camera_pitch: Option<f64>,
-    /// Horizontal field of view, degrees (default: from EXIF, else 60).
-    #[arg(long)]
-    pub camera_hfov: Option<f64>,
     /// Draw boxes, risks, passages with widths and the path on the photo, saved as PNG.
     #[arg(long)]
     pub save_overlay: Option<PathBuf>,
-    /// Run the optional fall detector (AGPL-3.0 model; prepare with ./scripts/setup-models.sh --fall).
-    #[arg(long)]
-    pub fall_detector: bool,
-    /// Where the models are (default: MARS_MODELS_DIR, else ./models).
-    #[arg(long)]
-    pub models: Option<PathBuf>,
+    /// Perception's models and camera.
+    #[command(flatten)]
+    pub perception: PerceptionArgs,
     /// A profile preset (default, wheelchair, walker, standing, child) or a JSON file.
     #[arg(long, default_value = "default")]
     pub profile: String,
@@ -210,13 +198,54 @@ pub struct CompareArgs {
     /// A profile preset or JSON file.
     #[arg(long, default_value = "default")]
     pub profile: String,
-    /// Where the models are (default: MARS_MODELS_DIR, else ./models).
-    #[arg(long)]
-    pub models: Option<PathBuf>,
+    /// Perception's models and camera.
+    #[command(flatten)]
+    pub perception: PerceptionArgs,
     /// Also run perception on the model for photos (mllm and hybrid columns).
     #[arg(long)]
     pub model_perception: bool,
     /// The model endpoint (the agent choices are ignored: compare runs all three).
     #[command(flatten)]
     pub llm: LlmArgs,
+}
+
+/// How perception is set up, the same flags for `mars analyze`, `mars
+/// compare` and `mars serve` (the same defaults too).
+#[derive(Debug, Clone, Default, Args)]
+pub struct PerceptionArgs {
+    /// Where the models are (default: MARS_MODELS_DIR, else ./models).
+    #[arg(long)]
+    pub models: Option<PathBuf>,
+    /// Run the optional fall detector (AGPL-3.0 model; prepare with ./scripts/setup-models.sh --fall).
+    #[arg(long)]
+    pub fall_detector: bool,
+    /// Camera height above the floor for a photo without depth, metres (default 1.2).
+    #[arg(long)]
+    pub camera_height: Option<f64>,
+    /// Camera tilt below horizontal for a photo without depth, degrees (default 15).
+    #[arg(long)]
+    pub camera_pitch: Option<f64>,
+    /// Horizontal field of view, degrees (default: from EXIF, else 60).
+    #[arg(long)]
+    pub camera_hfov: Option<f64>,
+}
+
+impl PerceptionArgs {
+    /// The settings these flags give over `base` (the config file's, or the defaults).
+    pub fn over(
+        &self,
+        base: crate::analyzer::PerceptionSettings,
+    ) -> crate::analyzer::PerceptionSettings {
+        let c = base.camera;
+        crate::analyzer::PerceptionSettings {
+            models: self.models.clone().unwrap_or(base.models),
+            camera: crate::perception::camera_input::CameraOptions {
+                height_m: self.camera_height.or(c.height_m),
+                pitch_deg: self.camera_pitch.or(c.pitch_deg),
+                hfov_deg: self.camera_hfov.or(c.hfov_deg),
+            },
+            fall_detector: self.fall_detector || base.fall_detector,
+            encoder: base.encoder,
+        }
+    }
 }

@@ -3,20 +3,14 @@
 //! agent differs), printed as a table of the risks each found, with the
 //! model's calls, repairs and fallbacks.
 
-use crate::analyze::{Input, backends, image_for_model, model_client, profile, scene};
-use crate::cli::{AnalyzeArgs, CompareArgs};
+use crate::analyze::{analyzer, profile, subject_of};
+use crate::analyzer::{AnalysisInput, Analyzer, Subject};
+use crate::cli::CompareArgs;
 use crate::llm::Backend;
 use anyhow::Context;
-use clap::Parser;
 use mars_core::risk::Level;
 use std::collections::BTreeSet;
 use std::process::ExitCode;
-
-#[derive(Parser)]
-struct Wrap {
-    #[command(flatten)]
-    a: AnalyzeArgs,
-}
 
 /// One row of the table.
 struct Row {
@@ -29,47 +23,35 @@ struct Row {
     latency_ms: f64,
 }
 
-fn args_for(
-    c: &CompareArgs,
-    input: &std::path::Path,
-    agent: Backend,
-) -> anyhow::Result<AnalyzeArgs> {
-    let mut a = Wrap::try_parse_from([
-        "mars".as_ref(),
-        input.as_os_str(),
-        "--profile".as_ref(),
-        c.profile.as_ref(),
-    ])
-    .context("building the analysis arguments")?
-    .a;
-    a.models = c.models.clone();
-    a.llm = c.llm.clone();
-    a.llm.risk_agent = agent;
-    a.llm.planning_agent = Backend::Builtin;
-    a.llm.evaluation_agent = Backend::Builtin;
-    a.llm.perception_agent = if c.model_perception {
+/// The analysis service for one column: only the risk agent (and, with
+/// `--model-perception`, perception) differs.
+fn analyzer_for(c: &CompareArgs, agent: Backend) -> anyhow::Result<Analyzer> {
+    let mut l = c.llm.clone();
+    l.risk_agent = agent;
+    l.planning_agent = Backend::Builtin;
+    l.evaluation_agent = Backend::Builtin;
+    l.perception_agent = if c.model_perception {
         agent
     } else {
         Backend::Builtin
     };
-    Ok(a)
+    analyzer(&c.perception, &l)
 }
 
-fn row(c: &CompareArgs, input: &std::path::Path, agent: Backend) -> anyhow::Result<Row> {
-    let a = args_for(c, input, agent)?;
-    let b = backends(&a.llm);
-    let client = model_client(&a.llm, b)?;
-    let inp: Input = scene(&a, client.as_ref())?;
-    let image = client.as_ref().and_then(|cl| image_for_model(&inp, cl));
-    let report = crate::llm::analyze(
-        &inp.scene,
-        &profile(&c.profile)?,
-        &mars_core::RobotProfile::default(),
-        mars_core::Ablation::default(),
-        b,
-        client.as_ref(),
-        image,
-    );
+fn row(
+    analyzer: &Analyzer,
+    agent: Backend,
+    subject: Subject,
+    profile: &mars_core::UserProfile,
+) -> anyhow::Result<Row> {
+    let report = analyzer
+        .analyze(AnalysisInput {
+            subject,
+            profile: profile.clone(),
+            robot: mars_core::RobotProfile::default(),
+            ablation: mars_core::Ablation::default(),
+        })?
+        .report;
     let risks = report
         .risks
         .as_ref()
@@ -93,7 +75,7 @@ fn row(c: &CompareArgs, input: &std::path::Path, agent: Backend) -> anyhow::Resu
             .iter()
             .filter(|m| m.outcome.starts_with("repair"))
             .count(),
-        fallbacks: report.fallbacks.len() + inp.fallbacks.len(),
+        fallbacks: report.fallbacks.len(),
         latency_ms: report.model_calls.iter().fold(0.0, |t, m| t + m.latency_ms),
     })
 }
@@ -104,10 +86,16 @@ pub fn run(c: &CompareArgs) -> anyhow::Result<ExitCode> {
         "| input | risk agent | risks (High/Medium/Low) | only this agent found | model calls | repairs | fallbacks | model time (s) |"
     );
     println!("|---|---|---|---|---|---|---|---|");
+    let profile = profile(&c.profile)?;
+    let columns = [Backend::Builtin, Backend::Mllm, Backend::Hybrid]
+        .into_iter()
+        .map(|agent| Ok((agent, analyzer_for(c, agent)?)))
+        .collect::<anyhow::Result<Vec<_>>>()?;
     for input in &c.inputs {
-        let rows: Vec<Row> = [Backend::Builtin, Backend::Mllm, Backend::Hybrid]
-            .into_iter()
-            .map(|agent| row(c, input, agent))
+        let subject = subject_of(input)?;
+        let rows: Vec<Row> = columns
+            .iter()
+            .map(|(agent, a)| row(a, *agent, subject.clone(), &profile))
             .collect::<anyhow::Result<_>>()
             .with_context(|| format!("comparing on {}", input.display()))?;
         for r in &rows {

@@ -21,8 +21,25 @@ pub struct FileConfig {
     pub secure_cookies: Option<bool>,
     /// Where the perception models are.
     pub models: Option<PathBuf>,
+    /// How perception runs (`[perception]` table).
+    pub perception: Option<PerceptionConfig>,
     /// A language-model endpoint for the agents (`[llm]` table).
     pub llm: Option<LlmConfig>,
+}
+
+/// The `[perception]` table: the same settings as `mars analyze`'s flags.
+#[derive(Debug, Default, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PerceptionConfig {
+    /// Run the optional fall detector (AGPL-3.0), like `--fall-detector`.
+    #[serde(default)]
+    pub fall_detector: bool,
+    /// Camera height above the floor for photos without depth, metres (default 1.2).
+    pub camera_height_m: Option<f64>,
+    /// Camera tilt below horizontal, degrees (default 15).
+    pub camera_pitch_deg: Option<f64>,
+    /// Horizontal field of view, degrees (default: from EXIF, else 60).
+    pub camera_hfov_deg: Option<f64>,
 }
 
 /// The `[llm]` table: where the model is and which agents use it.
@@ -91,8 +108,8 @@ pub struct ServeConfig {
     pub max_attempts: u32,
     /// Secure cookie flag.
     pub secure_cookies: bool,
-    /// Models folder.
-    pub models: PathBuf,
+    /// Perception's models and camera.
+    pub perception: crate::analyzer::PerceptionSettings,
     /// The language-model endpoint, if configured.
     pub llm: Option<LlmConfig>,
 }
@@ -151,12 +168,33 @@ pub fn resolve(cli: &FileConfig, file: &FileConfig) -> ServeConfig {
         lease_s: cli.lease_s.or(file.lease_s).unwrap_or(30).max(1),
         max_attempts: cli.max_attempts.or(file.max_attempts).unwrap_or(3).max(1),
         secure_cookies: cli.secure_cookies.or(file.secure_cookies).unwrap_or(true),
+        perception: perception(cli, file),
+        llm: cli.llm.clone().or_else(|| file.llm.clone()),
+    }
+}
+
+/// Perception from the file's keys over the defaults (the flags go on top,
+/// see [`crate::cli::PerceptionArgs::over`]).
+fn perception(cli: &FileConfig, file: &FileConfig) -> crate::analyzer::PerceptionSettings {
+    let d = crate::analyzer::PerceptionSettings::default();
+    let table = cli
+        .perception
+        .clone()
+        .or_else(|| file.perception.clone())
+        .unwrap_or_default();
+    crate::analyzer::PerceptionSettings {
         models: cli
             .models
             .clone()
             .or_else(|| file.models.clone())
-            .unwrap_or_else(crate::perception::models::models_dir),
-        llm: cli.llm.clone().or_else(|| file.llm.clone()),
+            .unwrap_or(d.models),
+        camera: crate::perception::camera_input::CameraOptions {
+            height_m: table.camera_height_m,
+            pitch_deg: table.camera_pitch_deg,
+            hfov_deg: table.camera_hfov_deg,
+        },
+        fall_detector: table.fall_detector,
+        encoder: d.encoder,
     }
 }
 
@@ -195,6 +233,22 @@ mod tests {
             llm.endpoint().blur_people,
             "remote endpoints blur by default"
         );
+    }
+
+    #[test]
+    fn the_perception_table_sets_what_the_analyze_flags_set() {
+        let file: FileConfig = toml::from_str(
+            "models = \"/m\"\n[perception]\nfall_detector = true\ncamera_height_m = 0.9\ncamera_hfov_deg = 75.0\n",
+        )
+        .expect("valid");
+        let p = resolve(&FileConfig::default(), &file).perception;
+        assert_eq!(p.models, PathBuf::from("/m"));
+        assert!(p.fall_detector);
+        assert_eq!(p.camera.height_m, Some(0.9));
+        assert_eq!(p.camera.pitch_deg, None, "not given: assumed at analysis");
+        assert_eq!(p.camera.hfov_deg, Some(75.0));
+        let e = toml::from_str::<FileConfig>("[perception]\nfall = true\n").expect_err("unknown");
+        assert!(e.to_string().contains("fall"), "{e}");
     }
 
     #[test]

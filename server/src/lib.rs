@@ -3,6 +3,7 @@
 //! the HTTP server (caregiver and robot APIs).
 
 pub mod analyze;
+pub mod analyzer;
 pub mod cli;
 pub mod compare;
 pub mod config;

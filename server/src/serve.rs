@@ -2,9 +2,11 @@
 //! commands. The pool is built once and shared; shutdown is graceful on
 //! Ctrl+C and SIGTERM.
 
+use crate::analyzer::Analyzer;
 use crate::cli::{AddRobotArgs, CreateAdminArgs, ServeArgs};
 use crate::config::{FileConfig, ServeConfig};
-use crate::http::{AppState, Settings, SharedPerception};
+use crate::http::{AppState, Settings};
+use crate::llm::LlmSettings;
 use crate::storage::Store;
 use crate::storage::users::Role;
 use anyhow::Context;
@@ -40,32 +42,61 @@ pub fn config(a: &ServeArgs) -> anyhow::Result<ServeConfig> {
         lease_s: a.lease_s,
         max_attempts: a.max_attempts,
         secure_cookies: a.insecure_cookies.then_some(false),
-        models: a.models.clone(),
+        models: a.perception.models.clone(),
+        perception: None,
         llm: None,
     };
-    Ok(crate::config::resolve(&cli, &file))
+    let mut c = crate::config::resolve(&cli, &file);
+    c.perception = a.perception.over(c.perception);
+    Ok(c)
 }
 
-/// Loads perception if its models are there; photo analyses are refused (503) if not.
-fn perception(dir: &std::path::Path) -> (Option<SharedPerception>, String) {
-    match crate::perception::Perception::load(dir) {
-        Ok(p) => (
-            Some(SharedPerception(std::sync::Arc::new(
-                std::sync::Mutex::new(p),
-            ))),
-            format!("models from {}", dir.display()),
-        ),
-        Err(e) => {
-            eprintln!("mars: perception is off: {e}");
-            (None, e.to_string())
-        }
+/// The analysis service with the configured perception and model agents;
+/// its models load now, and photo analyses are refused (503) if they cannot.
+fn analyzer(c: &ServeConfig) -> Analyzer {
+    let llm = c.llm.as_ref().map(|l| LlmSettings {
+        endpoint: l.endpoint(),
+        backends: l.agents,
+    });
+    if c.perception.fall_detector {
+        eprintln!(
+            "mars: fall detector enabled: {}",
+            crate::perception::fall::LICENCE
+        );
     }
+    let analyzer = Analyzer::new(c.perception.clone(), llm);
+    match analyzer.load() {
+        Ok(()) => eprintln!("mars: perception: {}", analyzer.perception_note()),
+        Err(e) => eprintln!("mars: perception is off: {e}"),
+    }
+    if let Some(l) = analyzer.llm() {
+        eprintln!(
+            "mars: language model {} at {} for {:?}{}",
+            l.endpoint.model,
+            l.endpoint.base_url,
+            l.backends,
+            if l.endpoint.is_local() {
+                String::new()
+            } else {
+                format!(
+                    "; NOT this machine: scene data and photos leave it ({})",
+                    if l.endpoint.blur_people {
+                        "people pixelated"
+                    } else {
+                        "people not blurred"
+                    }
+                )
+            }
+        );
+    }
+    analyzer
 }
 
 /// Runs the server until Ctrl+C or SIGTERM.
 pub fn serve(a: &ServeArgs) -> anyhow::Result<ExitCode> {
     let c = config(a)?;
     prepare(&c.database)?;
+    let analyzer = std::sync::Arc::new(analyzer(&c));
     runtime()?.block_on(async {
         let store = Store::connect(&c.database)
             .await
@@ -75,41 +106,15 @@ pub fn serve(a: &ServeArgs) -> anyhow::Result<ExitCode> {
                 "mars: no accounts yet: create the administrator with `mars create-admin NAME`"
             );
         }
-        let (perception, models_note) = perception(&c.models);
-        let mut state = AppState::new(
+        let state = AppState::with_analyzer(
             store,
             Settings {
                 lease_ms: (c.lease_s * 1000) as i64,
                 max_attempts: c.max_attempts,
                 secure_cookies: c.secure_cookies,
-                models_note,
-                llm: c.llm.as_ref().map(|l| crate::http::LlmSettings {
-                    endpoint: l.endpoint(),
-                    backends: l.agents,
-                }),
             },
+            analyzer,
         );
-        state.perception = perception;
-        if let Some(l) = &state.settings.llm {
-            eprintln!(
-                "mars: language model {} at {} for {:?}{}",
-                l.endpoint.model,
-                l.endpoint.base_url,
-                l.backends,
-                if l.endpoint.is_local() {
-                    String::new()
-                } else {
-                    format!(
-                        "; NOT this machine: scene data and photos leave it ({})",
-                        if l.endpoint.blur_people {
-                            "people pixelated"
-                        } else {
-                            "people not blurred"
-                        }
-                    )
-                }
-            );
-        }
         let wakers = state.wakers.clone();
         let listener_task = Store::listen_robots(&c.database, move |robot| wakers.wake(robot))
             .await

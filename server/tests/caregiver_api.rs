@@ -1105,14 +1105,22 @@ async fn photos_are_stored_once_by_content_hash_and_bad_images_are_refused() {
     }
 }
 
-/// The shared perception agent when the models are there; `None` (with the
-/// reason printed) when not, which `MARS_REQUIRE_MODELS=1` makes a failure.
-fn shared_perception() -> Option<mars_server::http::SharedPerception> {
+/// The analysis service with the models loaded, when they are there;
+/// `None` (with the reason printed) when not, which `MARS_REQUIRE_MODELS=1`
+/// makes a failure.
+fn shared_perception() -> Option<std::sync::Arc<mars_server::analyzer::Analyzer>> {
     let dir = common::models_dir();
     match mars_server::perception::Perception::load(&dir) {
-        Ok(p) => Some(mars_server::http::SharedPerception(std::sync::Arc::new(
-            std::sync::Mutex::new(p),
-        ))),
+        Ok(p) => Some(std::sync::Arc::new(
+            mars_server::analyzer::Analyzer::with_perception(
+                mars_server::analyzer::PerceptionSettings {
+                    models: dir,
+                    ..Default::default()
+                },
+                p,
+                None,
+            ),
+        )),
         Err(e) => {
             assert!(
                 std::env::var("MARS_REQUIRE_MODELS").as_deref() != Ok("1"),
@@ -1126,7 +1134,7 @@ fn shared_perception() -> Option<mars_server::http::SharedPerception> {
 
 /// Per backend, a router with perception and a signed-in caregiver.
 async fn perception_worlds(
-    shared: &mars_server::http::SharedPerception,
+    shared: &std::sync::Arc<mars_server::analyzer::Analyzer>,
 ) -> Vec<(String, Store, Client)> {
     let mut out = Vec::new();
     for (name, store) in common::stores().await {
@@ -1134,8 +1142,7 @@ async fn perception_worlds(
             .create_user("carol", PASSWORD, &[Role::Caregiver], "test")
             .await
             .expect("carol");
-        let mut state = AppState::new(store.clone(), Settings::default());
-        state.perception = Some(shared.clone());
+        let state = AppState::with_analyzer(store.clone(), Settings::default(), shared.clone());
         let app = router(state);
         let carol = Client::login(&app, "carol", PASSWORD).await;
         out.push((name, store, carol));

@@ -576,7 +576,9 @@ fn perception_boxes_outside_the_photo_are_rejected_and_the_photo_is_sent_redacte
 async fn the_server_keeps_every_model_call_with_the_analysis_and_says_where_data_goes() {
     use axum::body::Body;
     use http_body_util::BodyExt;
-    use mars_server::http::{AppState, LlmSettings, Settings, router};
+    use mars_server::analyzer::Analyzer;
+    use mars_server::http::{AppState, Settings, router};
+    use mars_server::llm::LlmSettings;
     use tower::ServiceExt;
     let (_f, url) = fake(vec![Answer::Json(wet_floor())]);
     let file = std::env::temp_dir().join(format!("mars-llm-{}.db", std::process::id()));
@@ -593,14 +595,18 @@ async fn the_server_keeps_every_model_call_with_the_analysis_and_says_where_data
         )
         .await
         .expect("user");
-    let settings = |url: &str| Settings {
-        llm: Some(LlmSettings {
+    let state = |store, url: &str| {
+        let llm = LlmSettings {
             endpoint: Endpoint::new(url, "test-model", None),
             backends: risk_only(Backend::Hybrid),
-        }),
-        ..Settings::default()
+        };
+        AppState::with_analyzer(
+            store,
+            Settings::default(),
+            std::sync::Arc::new(Analyzer::without_models(Some(llm))),
+        )
     };
-    let app = router(AppState::new(store.clone(), settings(&url)));
+    let app = router(state(store.clone(), &url));
     let call = |req: axum::http::Request<Body>| {
         let app = app.clone();
         async move {
@@ -666,10 +672,7 @@ async fn the_server_keeps_every_model_call_with_the_analysis_and_says_where_data
     assert_eq!(status["privacy"], "nothing leaves this machine");
     assert_eq!(status["llm"]["local"], true);
     // A remote endpoint is named, with what happens to people in photos.
-    let remote = router(AppState::new(
-        store,
-        settings("https://models.example.org/v1"),
-    ));
+    let remote = router(state(store, "https://models.example.org/v1"));
     let res = remote
         .oneshot(
             axum::http::Request::get("/api/v1/status")
@@ -785,7 +788,9 @@ fn a_text_only_server_is_asked_again_without_the_photo() {
 async fn the_server_records_the_perception_calls_with_the_analysis_too() {
     use axum::body::Body;
     use http_body_util::BodyExt;
-    use mars_server::http::{AppState, LlmSettings, Settings, SharedPerception, router};
+    use mars_server::analyzer::{Analyzer, PerceptionSettings};
+    use mars_server::http::{AppState, Settings, router};
+    use mars_server::llm::LlmSettings;
     use tower::ServiceExt;
     let models = common::models_dir();
     let photo = std::path::Path::new("/usr/share/darknet/data/person.jpg");
@@ -823,24 +828,27 @@ async fn the_server_records_the_perception_calls_with_the_analysis_too() {
         )
         .await
         .expect("user");
-    let mut state = AppState::new(
-        store,
-        Settings {
-            llm: Some(LlmSettings {
-                endpoint: Endpoint::new(&url, "test-model", None),
-                backends: AgentBackends {
-                    perception: Backend::Hybrid,
-                    risk: Backend::Hybrid,
-                    ..AgentBackends::default()
-                },
-            }),
-            ..Settings::default()
+    let llm = LlmSettings {
+        endpoint: Endpoint::new(&url, "test-model", None),
+        backends: AgentBackends {
+            perception: Backend::Hybrid,
+            risk: Backend::Hybrid,
+            ..AgentBackends::default()
         },
+    };
+    let analyzer = Analyzer::with_perception(
+        PerceptionSettings {
+            models,
+            ..PerceptionSettings::default()
+        },
+        perception,
+        Some(llm),
     );
-    state.perception = Some(SharedPerception(std::sync::Arc::new(
-        std::sync::Mutex::new(perception),
-    )));
-    let app = router(state);
+    let app = router(AppState::with_analyzer(
+        store,
+        Settings::default(),
+        std::sync::Arc::new(analyzer),
+    ));
     let send = |req: axum::http::Request<Body>| {
         let app = app.clone();
         async move {

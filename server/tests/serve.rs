@@ -1,7 +1,9 @@
 //! `mars serve` as a real process on a real socket: a robot registered with
 //! `mars add-robot` leases over HTTP; a server killed with SIGKILL while a
 //! command is leased loses nothing (the next server redelivers it once the
-//! lease expires); SIGTERM shuts down cleanly.
+//! lease expires); SIGTERM shuts down cleanly; the same photo gives the
+//! same scene, risks and plan through `mars analyze` and through the API of
+//! a `mars serve` started with the same perception flags.
 
 use mars_core::command::{Command, CommandKind, PROTOCOL_VERSION};
 use mars_server::storage::Store;
@@ -16,6 +18,11 @@ fn mars() -> Process {
 
 /// Starts `mars serve` on a free port; returns the child and its address.
 fn start(db: &str) -> (Child, String) {
+    start_with(db, &[])
+}
+
+/// Like [`start`], with more flags for `mars serve`.
+fn start_with(db: &str, extra: &[&str]) -> (Child, String) {
     let mut child = mars()
         .args([
             "serve",
@@ -26,6 +33,7 @@ fn start(db: &str) -> (Child, String) {
             "--lease-s",
             "1",
         ])
+        .args(extra)
         .stderr(Stdio::piped())
         .stdout(Stdio::null())
         .spawn()
@@ -249,4 +257,212 @@ fn the_simulated_robot_runs_a_real_plan_and_a_vanished_robot_loses_nothing() {
     assert!(status.iter().all(|(_, s, _)| s == "done"), "{status:?}");
     server.kill().expect("kill");
     let _ = server.wait();
+}
+
+/// The models folder, or `None` (said on stderr) when this machine lacks
+/// them or the photo; `MARS_REQUIRE_MODELS=1` makes that a failure.
+fn models_and(photo: &std::path::Path, fall: bool) -> Option<std::path::PathBuf> {
+    let models = std::env::var_os("MARS_MODELS_DIR")
+        .filter(|v| !v.is_empty())
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models"));
+    let mut needed = vec![models.join("yolov3-tiny.onnx"), photo.to_path_buf()];
+    if fall {
+        needed.push(models.join(mars_server::perception::fall::MODEL));
+    }
+    match needed.iter().find(|p| !p.is_file()) {
+        None => Some(models),
+        Some(missing) => {
+            assert!(
+                std::env::var("MARS_REQUIRE_MODELS").as_deref() != Ok("1"),
+                "{} missing",
+                missing.display()
+            );
+            eprintln!("SKIPPED: {} missing", missing.display());
+            None
+        }
+    }
+}
+
+/// A flat floor seen from 1.0 m, pitched 30 degrees down, as a 16-bit PNG in
+/// millimetres at the photo's size, and its camera matrix row by row.
+fn flat_floor_depth(w: u32, h: u32) -> (Vec<u8>, [f64; 9]) {
+    let (s, c) = 30f64.to_radians().sin_cos();
+    let (f, cx, cy) = (f64::from(w) * 0.9, f64::from(w) / 2.0, f64::from(h) / 2.0);
+    let depth = image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_fn(w, h, |_u, v| {
+        let down = (f64::from(v) - cy) / f * c + s;
+        let mm = if down > 1e-3 {
+            (1000.0 / down).min(10_000.0)
+        } else {
+            0.0
+        };
+        image::Luma([mm as u16])
+    });
+    let mut png = Vec::new();
+    depth
+        .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+        .expect("png");
+    (png, [f, 0.0, cx, 0.0, f, cy, 0.0, 0.0, 1.0])
+}
+
+/// A caregiver signed in to a running server over real HTTP.
+struct Caregiver {
+    http: reqwest::blocking::Client,
+    base: String,
+    cookie: String,
+    csrf: String,
+}
+
+impl Caregiver {
+    fn login(addr: &str, db: &str) -> Self {
+        let out = mars()
+            .args(["create-admin", "--database", db, "carol"])
+            .env("MARS_ADMIN_PASSWORD", "correct horse battery")
+            .output()
+            .expect("create-admin");
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let http = reqwest::blocking::Client::builder()
+            .timeout(Duration::from_secs(60))
+            .build()
+            .expect("client");
+        let base = format!("http://{addr}/api/v1");
+        let r = http
+            .post(format!("{base}/auth/login"))
+            .json(&serde_json::json!({"username": "carol", "password": "correct horse battery"}))
+            .send()
+            .expect("login");
+        assert_eq!(r.status(), 200);
+        let cookie = r
+            .headers()
+            .get("set-cookie")
+            .and_then(|v| v.to_str().ok())
+            .and_then(|v| v.split(';').next())
+            .expect("cookie")
+            .to_owned();
+        let csrf = r.json::<serde_json::Value>().expect("json")["csrf_token"]
+            .as_str()
+            .expect("csrf")
+            .to_owned();
+        Caregiver {
+            http,
+            base,
+            cookie,
+            csrf,
+        }
+    }
+
+    fn post(&self, path: &str, body: reqwest::blocking::Body, kind: &str) -> serde_json::Value {
+        let r = self
+            .http
+            .post(format!("{}{path}", self.base))
+            .header("cookie", &self.cookie)
+            .header("x-csrf-token", &self.csrf)
+            .header("content-type", kind)
+            .body(body)
+            .send()
+            .expect("request");
+        let status = r.status();
+        let json: serde_json::Value = r.json().expect("json");
+        assert!(status.is_success(), "{path}: {status} {json}");
+        json
+    }
+
+    /// Uploads the photo (and depth map) and returns the stored analysis's report.
+    fn analyse(&self, photo: &[u8], depth: Option<&(Vec<u8>, [f64; 9])>) -> serde_json::Value {
+        let hash = self.post("/photos", photo.to_vec().into(), "image/jpeg")["hash"].clone();
+        let mut req = serde_json::json!({ "photo": hash });
+        if let Some((png, k)) = depth {
+            let d = self.post("/photos", png.clone().into(), "image/png")["hash"].clone();
+            req["depth"] = serde_json::json!({ "photo": d, "intrinsics": k });
+        }
+        self.post("/analyses", req.to_string().into(), "application/json")["report"].clone()
+    }
+}
+
+#[test]
+fn a_photo_gives_the_same_analysis_through_mars_analyze_and_through_the_api() {
+    let photo = std::path::Path::new("/usr/share/darknet/data/person.jpg");
+    let Some(models) = models_and(photo, true) else {
+        return;
+    };
+    let bytes = std::fs::read(photo).expect("photo");
+    let (w, h) = image::image_dimensions(photo).expect("size");
+    let depth = flat_floor_depth(w, h);
+    let dir = std::env::temp_dir().join(format!("mars-same-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    std::fs::write(dir.join("depth.png"), &depth.0).expect("depth");
+    let k = depth.1;
+    std::fs::write(
+        dir.join("K.txt"),
+        format!("{} 0 {}\n0 {} {}\n0 0 1\n", k[0], k[2], k[4], k[5]),
+    )
+    .expect("K");
+    let models = models.display().to_string();
+    // A camera unlike the assumed one, so a default slipping in shows.
+    let camera = ["--camera-height", "0.9", "--camera-pitch", "25"];
+    for fall in [false, true] {
+        let mut flags: Vec<&str> = vec!["--models", &models];
+        flags.extend(camera);
+        if fall {
+            flags.push("--fall-detector");
+        }
+        let db = format!("sqlite://{}", dir.join(format!("fall-{fall}.db")).display());
+        let (mut server, addr) = start_with(&db, &flags);
+        let carol = Caregiver::login(&addr, &db);
+        for with_depth in [false, true] {
+            let case = format!("fall detector {fall}, depth {with_depth}");
+            let mut cli = mars();
+            cli.arg("analyze").arg(photo).args(&flags);
+            if with_depth {
+                cli.arg("--depth")
+                    .arg(dir.join("depth.png"))
+                    .arg("--intrinsics")
+                    .arg(dir.join("K.txt"));
+            }
+            let out = cli.output().expect("mars analyze");
+            assert!(
+                out.status.success(),
+                "{case}: {}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+            let local: serde_json::Value = serde_json::from_slice(&out.stdout).expect("report");
+            let served = carol.analyse(&bytes, with_depth.then_some(&depth));
+            for part in ["scene", "risks", "iterations", "outcome", "alerts"] {
+                assert_eq!(local[part], served[part], "{case}: {part} differs");
+            }
+            let labels: Vec<&str> = local["scene"]["objects"]
+                .as_array()
+                .expect("objects")
+                .iter()
+                .filter_map(|o| o["label"].as_str())
+                .collect();
+            assert!(labels.contains(&"person"), "{case}: {labels:?}");
+            let notes = local["scene"]["notes"].to_string();
+            assert_eq!(notes.contains("fall detector on"), fall, "{case}: {notes}");
+            let used = &local["scene"]["camera"];
+            if with_depth {
+                assert_eq!(used["model"], "depth", "{case}: {used}");
+                let d = used["floor"]["d"].as_f64().expect("height");
+                assert!(
+                    (d - 1.0).abs() < 0.05,
+                    "{case}: the floor 1.0 m below: {used}"
+                );
+            } else {
+                assert_eq!(used["model"], "flat_floor", "{case}: {used}");
+                assert_eq!(used["camera"]["height_m"], 0.9, "{case}: {used}");
+                assert_eq!(used["height_from"], "given", "{case}: {used}");
+                // darknet's person.jpg says 75 mm (35 mm equivalent) in its EXIF.
+                assert_eq!(
+                    used["hfov_from"]["exif"]["focal_35mm"], 75.0,
+                    "{case}: {used}"
+                );
+            }
+        }
+        server.kill().expect("kill");
+        let _ = server.wait();
+    }
 }

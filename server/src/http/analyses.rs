@@ -9,6 +9,7 @@ use super::AppState;
 use super::auth::SignedIn;
 use super::error::AppError;
 use super::json::{ApiJson, ApiPath, body_bytes};
+use crate::analyzer::{AnalysisError, AnalysisInput, DepthSource, PhotoInput, Subject};
 use crate::perception::image_input::{self, ImageError};
 use crate::storage::photos::PhotoInfo;
 use crate::storage::plans::{AnalysisRecord, AnalysisSummary, NewAnalysis};
@@ -176,8 +177,8 @@ async fn profile_of(
     Ok(v)
 }
 
-/// Perception (when a photo) and the closed loop, off the async threads;
-/// the agents configured for a language model use it, every call kept in the report.
+/// An analysis through the service, off the async threads: the stored
+/// photo (with its depth map) or a scene, and the two profiles.
 async fn run(
     state: &AppState,
     photo: Option<&str>,
@@ -186,162 +187,82 @@ async fn run(
     person: &ProfileVersion,
     robot: &ProfileVersion,
 ) -> Result<mars_core::Report, AppError> {
-    let photo_bytes = match photo {
-        Some(hash) => Some(
-            state
-                .store
-                .photo_bytes(hash)
-                .await?
-                .ok_or_else(|| AppError::NotFound(format!("photo {hash} not found")))?
-                .1,
-        ),
-        None => None,
-    };
-    let llm = state
-        .settings
-        .llm
-        .clone()
-        .filter(|l| l.backends.uses_model());
-    let client = llm
-        .as_ref()
-        .map(|l| crate::llm::client::ModelClient::new(l.endpoint.clone()));
-    let mut perception_fallback = None;
-    let depth_bytes = match depth {
-        Some(d) => Some((
-            d.clone(),
-            state
-                .store
-                .photo_bytes(&d.photo)
-                .await?
-                .ok_or_else(|| {
-                    AppError::NotFound(format!(
-                        "depth map {} not found: upload it to /api/v1/photos first",
-                        d.photo
-                    ))
-                })?
-                .1,
-        )),
-        None => None,
-    };
-    // The photo is decoded once: for perception and for the risk agent's image.
-    let (scene, decoded) = match (scene, photo_bytes) {
-        (Some(s), _) => (s, None),
-        (None, Some(bytes)) => {
-            let Some(perception) = state.perception.clone() else {
-                return Err(AppError::Unavailable(format!(
-                    "photo analysis needs the perception models, which this server could not load ({}): run ./scripts/setup-models.sh",
-                    state.settings.models_note
-                )));
-            };
-            let on_model = llm
-                .as_ref()
-                .map(|l| l.backends.perception)
-                .filter(|b| *b != crate::llm::Backend::Builtin)
-                .zip(client.clone());
-            let (scene, fallback, image) = tokio::task::spawn_blocking(move || {
-                let mut p = perception
-                    .0
-                    .lock()
-                    .map_err(|_| AppError::Internal("perception lock poisoned".into()))?;
-                let bad = |e: crate::perception::PerceptionError| {
-                    AppError::Unprocessable(format!("perception: {e}"))
-                };
-                let image = crate::perception::decode_image(&bytes).map_err(|e| bad(e.into()))?;
-                let depth = match depth_bytes {
-                    None => None,
-                    Some((d, raw)) => Some(depth_input(&d, &raw, image.dimensions())?),
-                };
-                let (scene, fallback) = match on_model {
-                    None => p
-                        .perceive_image(&image, &bytes, depth.as_ref())
-                        .map(|out| (out.scene, None))
-                        .map_err(bad)?,
-                    Some((backend, client)) => crate::llm::vision::perceive(
-                        &mut p,
-                        &client,
-                        backend,
-                        &image,
-                        &bytes,
-                        depth.as_ref(),
-                    )
-                    .map(|(out, fb)| (out.scene, fb))
-                    .map_err(bad)?,
-                };
-                Ok::<_, AppError>((scene, fallback, image))
-            })
-            .await
-            .map_err(|e| AppError::Internal(e.to_string()))??;
-            perception_fallback = fallback;
-            (scene, Some(image))
-        }
-        (None, None) => {
-            return Err(AppError::Unprocessable(
-                "an analysis needs a photo (hash from /api/v1/photos) or a scene".into(),
-            ));
-        }
-    };
-    let (ProfileBody::Person(person), ProfileBody::Robot(robot)) =
+    let (ProfileBody::Person(profile), ProfileBody::Robot(robot)) =
         (person.body.clone(), robot.body.clone())
     else {
         return Err(AppError::Unprocessable(
             "profile_id must name a person profile and robot_profile_id a robot profile".into(),
         ));
     };
-    let hash = photo.map(str::to_owned);
-    tokio::task::spawn_blocking(move || {
-        // One client for the whole analysis, so its record holds perception's calls too.
-        let (Some(llm), Some(client)) = (llm, client) else {
-            return Ok(mars_core::analyze(
-                &scene,
-                &person,
-                &robot,
-                Ablation::default(),
+    let subject = match (scene, photo) {
+        (Some(s), _) => Subject::Scene(Box::new(s)),
+        (None, Some(hash)) => Subject::Photo(PhotoInput {
+            bytes: stored(state, hash, "photo").await?,
+            depth: match depth {
+                Some(d) => Some(depth_source(
+                    d,
+                    stored(state, &d.photo, "depth map").await?,
+                )?),
+                None => None,
+            },
+            detections: None,
+        }),
+        (None, None) => {
+            return Err(AppError::Unprocessable(
+                "an analysis needs a photo (hash from /api/v1/photos) or a scene".into(),
             ));
-        };
-        // The risk agent sees the photo, people pixelated as configured.
-        let image = match (decoded, hash) {
-            (Some(img), Some(hash)) if llm.backends.risk != crate::llm::Backend::Builtin => {
-                crate::llm::image::for_scene(&scene, &img, &hash, client.endpoint().blur_people)
-            }
-            _ => None,
-        };
-        let mut report = crate::llm::analyze(
-            &scene,
-            &person,
-            &robot,
-            Ablation::default(),
-            llm.backends,
-            Some(&client),
-            image,
-        );
-        if let Some(f) = perception_fallback {
-            report.fallbacks.insert(0, f);
         }
-        Ok(report)
-    })
-    .await
-    .map_err(|e| AppError::Internal(e.to_string()))?
+    };
+    let input = AnalysisInput {
+        subject,
+        profile: *profile,
+        robot,
+        ablation: Ablation::default(),
+    };
+    let analyzer = state.analyzer.clone();
+    let analysis = tokio::task::spawn_blocking(move || analyzer.analyze(input))
+        .await
+        .map_err(|e| AppError::Internal(e.to_string()))?
+        .map_err(analysis_error)?;
+    Ok(analysis.report)
+}
+
+/// The bytes of an uploaded photo or depth map.
+async fn stored(state: &AppState, hash: &str, what: &str) -> Result<Vec<u8>, AppError> {
+    Ok(state
+        .store
+        .photo_bytes(hash)
+        .await?
+        .ok_or_else(|| {
+            AppError::NotFound(format!(
+                "{what} {hash} not found: upload it to /api/v1/photos first"
+            ))
+        })?
+        .1)
+}
+
+fn analysis_error(e: AnalysisError) -> AppError {
+    match e {
+        AnalysisError::NoPerception(_) => AppError::Unavailable(e.to_string()),
+        _ => AppError::Unprocessable(e.to_string()),
+    }
 }
 
 /// The depth map of a request, checked: a 16-bit PNG and a valid camera matrix.
-fn depth_input(
-    d: &DepthRequest,
-    raw: &[u8],
-    size: (u32, u32),
-) -> Result<crate::perception::DepthInput, AppError> {
-    use crate::perception::depth_input::{DepthEncoding, depth_from_bytes};
+fn depth_source(d: &DepthRequest, bytes: Vec<u8>) -> Result<DepthSource, AppError> {
+    use crate::perception::depth_input::DepthEncoding;
     if d.encoding == DepthEncoding::F32 {
         return Err(AppError::Unprocessable(
             "a depth map sent to the server is a 16-bit PNG (encoding mm or sunrgbd)".into(),
         ));
     }
-    let map = depth_from_bytes(raw, &format!("depth {}", d.photo), d.encoding, size)
-        .map_err(|e| AppError::Unprocessable(e.to_string()))?;
     let text = d.intrinsics.map(|v| v.to_string()).join(" ");
     let intrinsics = mars_core::depth::Intrinsics::parse(&text)
         .map_err(|e| AppError::Unprocessable(format!("depth intrinsics: {e}")))?;
-    Ok(crate::perception::DepthInput {
-        map,
+    Ok(DepthSource {
+        bytes,
+        name: format!("depth {}", d.photo),
+        encoding: d.encoding,
         intrinsics,
         scale: d.scale,
     })

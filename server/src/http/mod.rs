@@ -19,7 +19,7 @@ pub mod site;
 
 pub use site::site;
 
-use crate::perception::Perception;
+use crate::analyzer::Analyzer;
 use crate::storage::Store;
 use axum::Router;
 use axum::extract::DefaultBodyLimit;
@@ -42,19 +42,6 @@ pub struct Settings {
     pub max_attempts: u32,
     /// Mark the session cookie `Secure` (off only for plain-HTTP development).
     pub secure_cookies: bool,
-    /// Why perception is unavailable, when it is.
-    pub models_note: String,
-    /// The language-model endpoint and which agents use it.
-    pub llm: Option<LlmSettings>,
-}
-
-/// A configured language model.
-#[derive(Debug, Clone)]
-pub struct LlmSettings {
-    /// Where it is.
-    pub endpoint: crate::llm::Endpoint,
-    /// Which agents use it.
-    pub backends: crate::llm::AgentBackends,
 }
 
 impl Default for Settings {
@@ -63,19 +50,7 @@ impl Default for Settings {
             lease_ms: 30_000,
             max_attempts: 3,
             secure_cookies: true,
-            models_note: "no models loaded".into(),
-            llm: None,
         }
-    }
-}
-
-/// The perception agent, shared; one photo at a time runs through it.
-#[derive(Clone)]
-pub struct SharedPerception(pub Arc<Mutex<Perception>>);
-
-impl std::fmt::Debug for SharedPerception {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str("SharedPerception")
     }
 }
 
@@ -104,19 +79,25 @@ pub struct AppState {
     pub store: Store,
     /// Settings.
     pub settings: Arc<Settings>,
-    /// Perception, when its models loaded.
-    pub perception: Option<SharedPerception>,
+    /// The analysis service: perception and the agents.
+    pub analyzer: Arc<Analyzer>,
     /// Long polls waiting in this process.
     pub wakers: Wakers,
 }
 
 impl AppState {
-    /// State with the given settings and no perception (scene analyses and robots only).
+    /// State with the given settings and no perception models (scene
+    /// analyses and robots only).
     pub fn new(store: Store, settings: Settings) -> Self {
+        Self::with_analyzer(store, settings, Arc::new(Analyzer::without_models(None)))
+    }
+
+    /// State whose analyses run through `analyzer`.
+    pub fn with_analyzer(store: Store, settings: Settings, analyzer: Arc<Analyzer>) -> Self {
         AppState {
             store,
             settings: Arc::new(settings),
-            perception: None,
+            analyzer,
             wakers: Wakers::default(),
         }
     }
@@ -190,7 +171,7 @@ pub fn router(state: AppState) -> Router {
 async fn status(
     axum::extract::State(state): axum::extract::State<AppState>,
 ) -> axum::Json<serde_json::Value> {
-    let llm = state.settings.llm.as_ref().map(|l| {
+    let llm = state.analyzer.llm().map(|l| {
         serde_json::json!({
             "endpoint": l.endpoint.base_url,
             "model": l.endpoint.model,
@@ -199,8 +180,8 @@ async fn status(
             "agents": l.backends,
         })
     });
-    let privacy = match &state.settings.llm {
-        Some(l) if l.backends.uses_model() && !l.endpoint.is_local() => format!(
+    let privacy = match state.analyzer.llm() {
+        Some(l) if l.sends_away() => format!(
             "scene data and photos are sent to {} ({})",
             l.endpoint.base_url,
             if l.endpoint.blur_people {
@@ -212,8 +193,8 @@ async fn status(
         _ => "nothing leaves this machine".into(),
     };
     axum::Json(serde_json::json!({
-        "perception": state.perception.is_some(),
-        "models": state.settings.models_note,
+        "perception": state.analyzer.has_perception(),
+        "models": state.analyzer.perception_note(),
         "llm": llm,
         "privacy": privacy,
     }))

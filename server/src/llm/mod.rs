@@ -63,6 +63,22 @@ impl AgentBackends {
     }
 }
 
+/// A configured language model and the agents that use it.
+#[derive(Debug, Clone)]
+pub struct LlmSettings {
+    /// Where it is.
+    pub endpoint: Endpoint,
+    /// Which agents use it.
+    pub backends: AgentBackends,
+}
+
+impl LlmSettings {
+    /// Whether scene data (and photos, for perception and risk) leave this machine.
+    pub fn sends_away(&self) -> bool {
+        self.backends.uses_model() && !self.endpoint.is_local()
+    }
+}
+
 /// A secret that never prints.
 #[derive(Clone, PartialEq, Eq)]
 pub struct ApiKey(String);

@@ -3,27 +3,26 @@
 //! 35 mm-equivalent focal length when it has one.
 
 use mars_core::camera::CameraModel;
+use mars_core::projection::{CameraSource, FlatFloorCamera};
 
-/// What the user says about the camera.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// What the user says about the camera; `None` is "not given".
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields)]
 pub struct CameraOptions {
-    /// Height above the floor, metres.
-    pub height_m: f64,
-    /// Downward tilt, degrees.
-    pub pitch_deg: f64,
-    /// Horizontal field of view, degrees; from EXIF, else 60, when not given.
+    /// Height above the floor, metres; [`ASSUMED_HEIGHT_M`] when not given.
+    pub height_m: Option<f64>,
+    /// Downward tilt, degrees; [`ASSUMED_PITCH_DEG`] when not given.
+    pub pitch_deg: Option<f64>,
+    /// Horizontal field of view, degrees; from EXIF, else [`ASSUMED_HFOV_DEG`], when not given.
     pub hfov_deg: Option<f64>,
 }
 
-impl Default for CameraOptions {
-    fn default() -> Self {
-        CameraOptions {
-            height_m: 1.2,
-            pitch_deg: 15.0,
-            hfov_deg: None,
-        }
-    }
-}
+/// A typical phone or robot camera's height, metres.
+pub const ASSUMED_HEIGHT_M: f64 = 1.2;
+/// A typical downward tilt, degrees.
+pub const ASSUMED_PITCH_DEG: f64 = 15.0;
+/// A typical horizontal field of view, degrees.
+pub const ASSUMED_HFOV_DEG: f64 = 60.0;
 
 /// The 35 mm-equivalent focal length in the photo's EXIF, millimetres.
 pub fn exif_focal_35mm(bytes: &[u8]) -> Option<f64> {
@@ -35,23 +34,28 @@ pub fn exif_focal_35mm(bytes: &[u8]) -> Option<f64> {
     (mm > 0).then_some(f64::from(mm))
 }
 
-/// The camera model and a note on where its numbers came from.
-pub fn camera_for(
-    bytes: &[u8],
-    width: u32,
-    height: u32,
-    o: &CameraOptions,
-) -> (CameraModel, String) {
-    let (hfov, source) = match (o.hfov_deg, exif_focal_35mm(bytes)) {
-        (Some(h), _) => (h, "given".to_string()),
+/// The flat-floor camera for a photo of `width` x `height` pixels (its
+/// encoded `bytes` are read for EXIF), each number with where it came from.
+pub fn camera_for(bytes: &[u8], width: u32, height: u32, o: &CameraOptions) -> FlatFloorCamera {
+    let given = |v: Option<f64>, assumed: f64| match v {
+        Some(v) => (v, CameraSource::Given),
+        None => (assumed, CameraSource::Assumed),
+    };
+    let (height_m, height_from) = given(o.height_m, ASSUMED_HEIGHT_M);
+    let (pitch_deg, pitch_from) = given(o.pitch_deg, ASSUMED_PITCH_DEG);
+    let (hfov_deg, hfov_from) = match (o.hfov_deg, exif_focal_35mm(bytes)) {
+        (Some(h), _) => (h, CameraSource::Given),
         (None, Some(f)) => (
             CameraModel::hfov_from_35mm(f),
-            format!("EXIF focal length {f:.0} mm (35 mm equivalent)"),
+            CameraSource::Exif { focal_35mm: f },
         ),
-        (None, None) => (60.0, "assumed".to_string()),
+        (None, None) => (ASSUMED_HFOV_DEG, CameraSource::Assumed),
     };
-    (
-        CameraModel::with_fov(width, height, o.height_m, o.pitch_deg, hfov),
-        format!("field of view {hfov:.0} deg ({source})"),
-    )
+    FlatFloorCamera {
+        camera: CameraModel::with_fov(width, height, height_m, pitch_deg, hfov_deg),
+        hfov_deg,
+        height_from,
+        pitch_from,
+        hfov_from,
+    }
 }

@@ -11,8 +11,8 @@ pub mod models;
 pub mod overlay;
 pub mod yolo;
 
-use mars_core::camera::CameraModel;
 use mars_core::detection::{Detection, scene_from_detections};
+use mars_core::projection::{FlatFloorCamera, PhotoCamera};
 use mars_core::scene::{ImageInfo, SceneDescription};
 use std::path::Path;
 
@@ -59,8 +59,8 @@ pub struct Perceived {
     pub scene: SceneDescription,
     /// Raw detections in image pixels.
     pub detections: Vec<Detection>,
-    /// How floor points map to this photo's pixels (for the overlay).
-    pub projection: overlay::Projection,
+    /// The camera the scene was measured with (also in `scene.camera`).
+    pub camera: PhotoCamera,
 }
 
 impl Perception {
@@ -153,7 +153,7 @@ pub fn scene_for(
     mut detections: Vec<Detection>,
     depth: Option<&DepthInput>,
     detector: &str,
-    (camera, camera_note): (CameraModel, String),
+    flat: FlatFloorCamera,
 ) -> Result<Perceived, PerceptionError> {
     let (w, h) = image.dimensions();
     for f in mars_core::fire::detect_fire(image.as_raw(), w, h) {
@@ -172,32 +172,31 @@ pub fn scene_for(
             height_px: h,
         },
         &detections,
-        &camera,
+        &flat.camera,
         &format!("{detector} and the YCbCr fire-colour rule"),
     );
-    let projection = match depth {
-        None => {
-            scene.notes.push(format!("camera: {camera_note}"));
-            overlay::Projection::Flat(camera)
-        }
+    let camera = match depth {
+        None => PhotoCamera::FlatFloor(flat),
         Some(d) => {
-            let plane = mars_core::depth::apply_depth(
+            let floor = mars_core::depth::apply_depth(
                 &mut scene,
                 &detections,
                 &d.map,
                 &d.intrinsics,
                 d.scale,
             )?;
-            overlay::Projection::Depth {
-                frame: mars_core::depth::FloorFrame::of(&plane),
+            PhotoCamera::Depth {
+                floor,
                 intrinsics: d.intrinsics,
                 scale: d.scale.unwrap_or(1.0),
             }
         }
     };
+    scene.notes.push(format!("camera: {}", camera.describe()));
+    scene.camera = Some(camera);
     Ok(Perceived {
         scene,
         detections,
-        projection,
+        camera,
     })
 }

@@ -4,42 +4,8 @@
 
 use image::{Rgb, RgbImage};
 use mars_core::Report;
-use mars_core::camera::CameraModel;
-use mars_core::depth::{FloorFrame, Intrinsics};
-use mars_core::geometry::FloorPoint;
+use mars_core::projection::PhotoCamera;
 use mars_core::risk::Level;
-
-/// How floor points map to image pixels for this photo.
-#[derive(Debug, Clone, Copy)]
-pub enum Projection {
-    /// The assumed flat-floor camera.
-    Flat(CameraModel),
-    /// The floor fitted in the depth map, with the depth camera's intrinsics.
-    Depth {
-        /// Floor frame.
-        frame: FloorFrame,
-        /// Depth camera matrix.
-        intrinsics: Intrinsics,
-        /// Depth pixels per image pixel.
-        scale: f64,
-    },
-}
-
-impl Projection {
-    /// The image pixel of a floor point (on the floor), if in view.
-    pub fn pixel(&self, p: FloorPoint) -> Option<(f64, f64)> {
-        match self {
-            Projection::Flat(c) => c.project(p),
-            Projection::Depth {
-                frame,
-                intrinsics,
-                scale,
-            } => intrinsics
-                .project(frame.to_camera(p, 0.0))
-                .map(|(u, v)| (u / scale, v / scale)),
-        }
-    }
-}
 
 const OBJECT: Rgb<u8> = Rgb([200, 200, 200]);
 const PASSAGE: Rgb<u8> = Rgb([0, 200, 220]);
@@ -150,10 +116,14 @@ fn text(img: &mut RgbImage, x: i64, y: i64, s: &str, c: Rgb<u8>) {
     }
 }
 
-/// Draws the report over the photo.
-pub fn draw(photo: &RgbImage, report: &Report, projection: &Projection) -> RgbImage {
+/// Draws the report over the photo, floor points projected with the camera
+/// perception recorded in the scene.
+pub fn draw(photo: &RgbImage, report: &Report) -> RgbImage {
     let mut img = photo.clone();
     let scene = &report.scene;
+    let (w, h) = photo.dimensions();
+    let camera = PhotoCamera::of_scene(scene).unwrap_or(PhotoCamera::assumed(w, h));
+    let projection = &camera;
     for o in &scene.objects {
         if let Some(b) = o.box_px {
             rect(&mut img, b.into(), OBJECT, 1);
@@ -243,11 +213,7 @@ mod tests {
             Ablation::default(),
         );
         let photo = RgbImage::from_pixel(200, 150, Rgb([255, 255, 255]));
-        let out = draw(
-            &photo,
-            &report,
-            &Projection::Flat(CameraModel::assumed(200, 150)),
-        );
+        let out = draw(&photo, &report);
         // The box edge in High red, and the triangle marker inside its corner.
         assert_eq!(*out.get_pixel(50, 20), level_colour(Level::High));
         assert_eq!(*out.get_pixel(29, 25), level_colour(Level::High));

@@ -1,0 +1,346 @@
+//! The analysis service: the one path from an analysis input (a photo with
+//! an optional depth map, or a scene description) and the profiles to a
+//! report. It owns how perception is set up (detector, fall detector, image
+//! encoder, camera assumptions) and which agents run on a language model,
+//! so `mars analyze`, `mars compare`, the HTTP API and the dashboard's
+//! forms (which go through the API) see the same scene for the same photo.
+
+use crate::llm::client::ModelClient;
+use crate::llm::{Backend, LlmSettings};
+use crate::perception::camera_input::CameraOptions;
+use crate::perception::depth_input::{DepthEncoding, DepthFileError, depth_from_bytes};
+use crate::perception::{
+    DepthInput, ImageError, ModelError, Perceived, Perception, PerceptionError, decode_image,
+};
+use mars_core::depth::Intrinsics;
+use mars_core::detection::Detection;
+use mars_core::{Ablation, Report, RobotProfile, SceneDescription, UserProfile};
+use std::path::PathBuf;
+use std::sync::{Mutex, OnceLock};
+
+/// How perception is set up. The same settings, and the same defaults, for
+/// `mars analyze`, `mars compare` and `mars serve`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PerceptionSettings {
+    /// The models folder (see `scripts/setup-models.sh`).
+    pub models: PathBuf,
+    /// What is known of the camera for photos without depth.
+    pub camera: CameraOptions,
+    /// Run the optional fall detector (AGPL-3.0, see [`crate::perception::fall::LICENCE`]).
+    pub fall_detector: bool,
+    /// A CLIP-style image encoder and its room prototypes, when configured.
+    pub encoder: Option<(PathBuf, PathBuf)>,
+}
+
+impl Default for PerceptionSettings {
+    /// `MARS_MODELS_DIR` (else `./models`), the assumed camera, no fall
+    /// detector, the image encoder that `MARS_IMAGE_ENCODER` and
+    /// `MARS_ROOM_PROTOTYPES` name.
+    fn default() -> Self {
+        PerceptionSettings {
+            models: crate::perception::models::models_dir(),
+            camera: CameraOptions::default(),
+            fall_detector: false,
+            encoder: crate::perception::encoder::configured(),
+        }
+    }
+}
+
+impl PerceptionSettings {
+    /// Loads every model these settings name.
+    pub fn load(&self) -> Result<Perception, ModelError> {
+        let mut p = Perception::load(&self.models)?.with_camera(self.camera);
+        if let Some((model, prototypes)) = &self.encoder {
+            p = p.with_image_encoder(&self.models, model, prototypes)?;
+        }
+        if self.fall_detector {
+            p = p.with_fall_detector(&self.models)?;
+        }
+        Ok(p)
+    }
+
+    /// The models in use, in words (for the status endpoint and logs).
+    pub fn describe(&self) -> String {
+        let mut parts = vec![format!("models from {}", self.models.display())];
+        if self.fall_detector {
+            parts.push(format!(
+                "fall detector on ({})",
+                crate::perception::fall::LICENCE
+            ));
+        }
+        if self.encoder.is_some() {
+            parts.push("image encoder on".into());
+        }
+        parts.join(", ")
+    }
+}
+
+/// A depth map sent with a photo, not yet decoded.
+#[derive(Debug, Clone)]
+pub struct DepthSource {
+    /// The encoded depth file.
+    pub bytes: Vec<u8>,
+    /// Its name, for messages (a path or a photo hash).
+    pub name: String,
+    /// How it stores depth.
+    pub encoding: DepthEncoding,
+    /// The depth camera's matrix, depth pixels.
+    pub intrinsics: Intrinsics,
+    /// Depth pixels per photo pixel, when the sizes differ.
+    pub scale: Option<f64>,
+}
+
+/// A photo to analyse.
+#[derive(Debug, Clone)]
+pub struct PhotoInput {
+    /// The encoded photo (JPEG, PNG or WebP).
+    pub bytes: Vec<u8>,
+    /// A depth map for it.
+    pub depth: Option<DepthSource>,
+    /// Detections made elsewhere, used instead of the detector.
+    pub detections: Option<Vec<Detection>>,
+}
+
+/// What an analysis looks at.
+#[derive(Debug, Clone)]
+pub enum Subject {
+    /// A scene description (a file, a request body, or a stored analysis's scene).
+    Scene(Box<SceneDescription>),
+    /// A photo, run through perception.
+    Photo(PhotoInput),
+}
+
+/// One analysis to run.
+#[derive(Debug, Clone)]
+pub struct AnalysisInput {
+    /// What is analysed.
+    pub subject: Subject,
+    /// The assisted person's profile.
+    pub profile: UserProfile,
+    /// The robot's profile.
+    pub robot: RobotProfile,
+    /// Agents switched off.
+    pub ablation: Ablation,
+}
+
+/// An analysis's result.
+#[derive(Debug, Clone)]
+pub struct Analysis {
+    /// The report, with the camera perception used in `report.scene.camera`.
+    pub report: Report,
+    /// The decoded photo, when the subject was one (for an overlay).
+    pub photo: Option<image::RgbImage>,
+}
+
+/// Why an analysis could not run. Nothing is stored when it fails.
+#[derive(Debug, thiserror::Error)]
+pub enum AnalysisError {
+    /// The perception models are not there or do not load.
+    #[error(
+        "photo analysis needs the perception models, which could not be loaded ({0}): run ./scripts/setup-models.sh"
+    )]
+    NoPerception(String),
+    /// The photo is not a usable image.
+    #[error("photo: {0}")]
+    Image(#[from] ImageError),
+    /// The depth map is unusable or does not fit the photo.
+    #[error(transparent)]
+    DepthFile(#[from] DepthFileError),
+    /// Perception failed on a usable photo (a model failed, the depth map shows no floor).
+    #[error("perception: {0}")]
+    Perception(#[from] PerceptionError),
+}
+
+/// The analysis service. Perception's models load once, on first use (or
+/// at [`Analyzer::load`]), and one photo at a time runs through them.
+pub struct Analyzer {
+    settings: PerceptionSettings,
+    perception: OnceLock<Result<Mutex<Perception>, String>>,
+    llm: Option<LlmSettings>,
+}
+
+impl std::fmt::Debug for Analyzer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Analyzer")
+            .field("settings", &self.settings)
+            .field("llm", &self.llm)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Analyzer {
+    /// A service with these perception settings and language-model agents.
+    pub fn new(settings: PerceptionSettings, llm: Option<LlmSettings>) -> Self {
+        Analyzer {
+            settings,
+            perception: OnceLock::new(),
+            llm,
+        }
+    }
+
+    /// A service that analyses scenes (and photos with precomputed
+    /// detections) but has no models for photos.
+    pub fn without_models(llm: Option<LlmSettings>) -> Self {
+        let a = Analyzer::new(PerceptionSettings::default(), llm);
+        let _ = a.perception.set(Err("no models loaded".into()));
+        a
+    }
+
+    /// A service around perception that is already loaded (tests and
+    /// benchmarks share one across many servers).
+    pub fn with_perception(
+        settings: PerceptionSettings,
+        perception: Perception,
+        llm: Option<LlmSettings>,
+    ) -> Self {
+        let a = Analyzer::new(settings, llm);
+        let _ = a.perception.set(Ok(Mutex::new(perception)));
+        a
+    }
+
+    /// Loads the models now, if not yet; says why photos cannot be analysed when they cannot.
+    pub fn load(&self) -> Result<(), String> {
+        match self.perception() {
+            Ok(_) => Ok(()),
+            Err(e) => Err(e.to_owned()),
+        }
+    }
+
+    /// Whether photos can be analysed (loads the models if not yet tried).
+    pub fn has_perception(&self) -> bool {
+        self.perception().is_ok()
+    }
+
+    /// The perception settings.
+    pub fn settings(&self) -> &PerceptionSettings {
+        &self.settings
+    }
+
+    /// The language model and the agents that use it, when configured.
+    pub fn llm(&self) -> Option<&LlmSettings> {
+        self.llm.as_ref()
+    }
+
+    /// What perception runs, or why it cannot.
+    pub fn perception_note(&self) -> String {
+        match self.perception() {
+            Ok(_) => self.settings.describe(),
+            Err(e) => e.to_owned(),
+        }
+    }
+
+    fn perception(&self) -> Result<&Mutex<Perception>, &str> {
+        self.perception
+            .get_or_init(|| {
+                self.settings.load().map(Mutex::new).map_err(|e| {
+                    tracing::warn!(error = %e, "perception models did not load");
+                    e.to_string()
+                })
+            })
+            .as_ref()
+            .map_err(String::as_str)
+    }
+
+    /// Runs perception (for a photo) and the closed loop. Blocking: call it
+    /// off the async threads. The agents configured for a language model use
+    /// one client for the whole analysis, so every call is in the report.
+    pub fn analyze(&self, input: AnalysisInput) -> Result<Analysis, AnalysisError> {
+        let llm = self.llm.as_ref().filter(|l| l.backends.uses_model());
+        let client = llm.map(|l| ModelClient::new(l.endpoint.clone()));
+        let backends = llm.map(|l| l.backends).unwrap_or_default();
+        let (scene, photo, fallback) = match input.subject {
+            Subject::Scene(scene) => (*scene, None, None),
+            Subject::Photo(photo) => {
+                let (perceived, image, fallback) =
+                    self.perceive(&photo, backends.perception, client.as_ref())?;
+                tracing::info!(objects = perceived.detections.len(), "perception done");
+                let hash = crate::storage::photos::content_hash(&photo.bytes);
+                (perceived.scene, Some((image, hash)), fallback)
+            }
+        };
+        // The risk agent sees the photo, people pixelated as configured.
+        let image = match (&client, &photo) {
+            (Some(c), Some((img, hash))) if backends.risk != Backend::Builtin => {
+                crate::llm::image::for_scene(&scene, img, hash, c.endpoint().blur_people)
+            }
+            _ => None,
+        };
+        let mut report = crate::llm::analyze(
+            &scene,
+            &input.profile,
+            &input.robot,
+            input.ablation,
+            backends,
+            client.as_ref(),
+            image,
+        );
+        if let Some(f) = fallback {
+            report.fallbacks.insert(0, f);
+        }
+        Ok(Analysis {
+            report,
+            photo: photo.map(|(img, _)| img),
+        })
+    }
+
+    /// Perception of one photo: precomputed detections, the built-in
+    /// models, or a language model (alone or merged with the detector).
+    fn perceive(
+        &self,
+        photo: &PhotoInput,
+        backend: Backend,
+        client: Option<&ModelClient>,
+    ) -> Result<(Perceived, image::RgbImage, Option<String>), AnalysisError> {
+        // Decoded once: for the depth map's size, the agents and the overlay.
+        let image = decode_image(&photo.bytes)?;
+        let depth = photo
+            .depth
+            .as_ref()
+            .map(|d| {
+                Ok::<_, DepthFileError>(DepthInput {
+                    map: depth_from_bytes(&d.bytes, &d.name, d.encoding, image.dimensions())?,
+                    intrinsics: d.intrinsics,
+                    scale: d.scale,
+                })
+            })
+            .transpose()?;
+        let (w, h) = image.dimensions();
+        if let Some(detections) = &photo.detections {
+            let camera = crate::perception::camera_input::camera_for(
+                &photo.bytes,
+                w,
+                h,
+                &self.settings.camera,
+            );
+            let perceived = crate::perception::scene_for(
+                &image,
+                detections.clone(),
+                depth.as_ref(),
+                "precomputed detections",
+                camera,
+            )?;
+            return Ok((perceived, image, None));
+        }
+        let perception = self
+            .perception()
+            .map_err(|e| AnalysisError::NoPerception(e.to_owned()))?;
+        // A poisoned lock only means an earlier photo panicked mid-way; the
+        // models themselves hold no state between photos.
+        let mut p = perception.lock().unwrap_or_else(|e| e.into_inner());
+        let (perceived, fallback) = match client {
+            Some(client) if backend != Backend::Builtin => crate::llm::vision::perceive(
+                &mut p,
+                client,
+                backend,
+                &image,
+                &photo.bytes,
+                depth.as_ref(),
+            )?,
+            _ => (
+                p.perceive_image(&image, &photo.bytes, depth.as_ref())?,
+                None,
+            ),
+        };
+        Ok((perceived, image, fallback))
+    }
+}
