@@ -4,9 +4,10 @@
 //! the first render. Same code, same numbers.
 
 use crate::rows::{RiskRow, risk_rows};
+use mars_core::risk::rules;
 use mars_core::robot::RobotProfile;
 use mars_core::scene::SceneDescription;
-use mars_core::{UserProfile, parse_json, rules};
+use mars_core::{UserProfile, parse_json};
 use serde_json::Value;
 
 /// One threshold's slider.

@@ -1,8 +1,8 @@
 //! The caregiver API's answers as the dashboard reads them. Fields the
 //! dashboard does not show are ignored, so the API may grow.
 
-use mars_core::action::Plan;
 use mars_core::pipeline::Report;
+use mars_core::planning::action::Plan;
 use serde::{Deserialize, Serialize};
 
 /// `GET /api/v1/auth/me`: who is signed in.

@@ -6,8 +6,8 @@
 
 use crate::rows::level_style;
 use mars_core::geometry::{FloorPoint, PixelBox};
+use mars_core::perception::projection::PhotoCamera;
 use mars_core::pipeline::Report;
-use mars_core::projection::PhotoCamera;
 
 /// A labelled box, pixels.
 #[derive(Debug, Clone, PartialEq)]
@@ -154,8 +154,8 @@ pub fn overlay(report: &Report) -> Option<Overlay> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use mars_core::camera::CameraModel;
-    use mars_core::projection::{CameraSource, FlatFloorCamera};
+    use mars_core::perception::camera::CameraModel;
+    use mars_core::perception::projection::{CameraSource, FlatFloorCamera};
     use mars_core::{Ablation, RobotProfile, UserProfile, analyze, parse_json};
 
     /// A photo taken low and steep (0.6 m, 35 degrees down, 80 degree lens):

@@ -79,7 +79,8 @@ pub fn risk_rows(report: &RiskReport) -> Vec<RiskRow> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use mars_core::{RobotProfile, UserProfile, parse_json, rules::assess};
+    use mars_core::risk::rules::assess;
+    use mars_core::{RobotProfile, UserProfile, parse_json};
 
     #[test]
     fn rows_carry_level_as_text_and_shape_and_say_why() {

@@ -9,7 +9,7 @@ use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use mars_core::distance::DistanceField;
 use mars_core::geometry::FloorPoint;
 use mars_core::grid::{DEFAULT_RESOLUTION_M, GridRequest, build_grid};
-use mars_core::path::plan_path;
+use mars_core::planning::path::plan_path;
 use mars_core::{Ablation, RobotProfile, SceneDescription, UserProfile, analyze, parse_json};
 use serde_json::json;
 use std::hint::black_box;
@@ -77,7 +77,7 @@ fn bench(c: &mut Criterion) {
             b.iter(|| analyze(black_box(s), &profile, &robot, Ablation::default()))
         });
         g.bench_with_input(BenchmarkId::new("risk_only", n), &scene, |b, s| {
-            b.iter(|| mars_core::rules::assess(black_box(s), &profile, &robot))
+            b.iter(|| mars_core::risk::rules::assess(black_box(s), &profile, &robot))
         });
     }
     g.finish();

@@ -5,8 +5,8 @@
 //! class, score and box (vision_msgs/Detection2D). Enums are
 //! `#[non_exhaustive]`: robot clients ignore kinds they do not know.
 
-use crate::action::{Action, ActionKind, Audience, Plan, ZoneKind};
 use crate::geometry::FloorPoint;
+use crate::planning::action::{Action, ActionKind, Audience, Plan, ZoneKind};
 use crate::scene::SceneDescription;
 use serde::{Deserialize, Serialize};
 

@@ -1,34 +1,30 @@
 //! MARS core: the scene description, user and robot profiles, and the four
-//! built-in agents (perception interface, risk, planning, evaluation) in a
-//! closed loop. No I/O and no async runtime: it builds for wasm32 so the
+//! agents' stages (`perception`, `risk`, `planning`, `evaluation`, each with
+//! its agent trait and built-in implementation) in a closed loop
+//! (`pipeline`). No I/O and no async runtime: it builds for wasm32 so the
 //! browser can re-rank risks while thresholds move.
 
-pub mod action;
-pub mod camera;
-pub mod coco;
-pub mod command;
-pub mod costmap;
-pub mod depth;
-pub mod detection;
+// The four agents' stages, in the order data flows through them.
+pub mod evaluation;
+pub mod perception;
+pub mod pipeline;
+pub mod planning;
+pub mod risk;
+
+// The shared model the stages read and write.
 pub mod distance;
-pub mod evaluate;
-pub mod fire;
 pub mod geometry;
 pub mod grid;
 pub mod measure;
-pub mod path;
-pub mod pipeline;
-pub mod planner;
 pub mod profile;
-pub mod projection;
-pub mod risk;
 pub mod robot;
-pub mod rules;
 pub mod scene;
+pub mod units;
+
+// What leaves the loop: language-model answers checked, robot commands, summaries.
+pub mod command;
 pub mod semantic;
 pub mod summary;
-pub mod transition;
-pub mod units;
 
 /// A JSON document that could not be parsed, with the path of the bad field.
 #[derive(Debug, thiserror::Error)]

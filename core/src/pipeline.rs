@@ -2,14 +2,14 @@
 //! score reaches the acceptance threshold or the iteration bound, keeping every
 //! iteration. Any agent can be switched off; the report says what was skipped.
 
-use crate::action::{ActionKind, Audience, Plan};
-use crate::costmap::Costmap;
-use crate::evaluate::{Evaluation, Suggestion, builtin_evaluate};
-use crate::planner::{PlanInput, PlanPolicy, builtin_plan};
+use crate::evaluation::{Evaluation, Suggestion, builtin_evaluate};
+use crate::planning::action::{ActionKind, Audience, Plan};
+use crate::planning::costmap::Costmap;
+use crate::planning::planner::{PlanInput, PlanPolicy, builtin_plan};
 use crate::profile::UserProfile;
+use crate::risk::rules::assess_with;
 use crate::risk::{Level, RiskId, RiskReport};
 use crate::robot::RobotProfile;
-use crate::rules::assess_with;
 use crate::scene::SceneDescription;
 use serde::{Deserialize, Serialize};
 

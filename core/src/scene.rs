@@ -473,7 +473,7 @@ pub struct SceneDescription {
     pub global_embedding: Option<Vec<f32>>,
     /// The camera perception measured the photo with, when there was a photo.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub camera: Option<crate::projection::PhotoCamera>,
+    pub camera: Option<crate::perception::projection::PhotoCamera>,
 }
 
 #[derive(Deserialize)]
@@ -498,7 +498,7 @@ struct UncheckedScene {
     #[serde(default)]
     global_embedding: Option<Vec<f32>>,
     #[serde(default)]
-    camera: Option<crate::projection::PhotoCamera>,
+    camera: Option<crate::perception::projection::PhotoCamera>,
 }
 
 /// A scene whose parts contradict each other.

@@ -7,17 +7,17 @@
 //! Safety floor: whatever the model says, a High risk found by the rules is
 //! never removed or lowered (in hybrid and in model-only risk assessment).
 
-use crate::action::{Action, ActionKind, Audience, Plan};
-use crate::costmap::Costmap;
-use crate::evaluate::{
+use crate::evaluation::{
     Deduction, Dimension, Evaluation, Suggestion, SuggestionKind, accepts, summarize,
 };
 use crate::geometry::PixelBox;
-use crate::planner::feasible;
+use crate::planning::action::{Action, ActionKind, Audience, Plan};
+use crate::planning::costmap::Costmap;
+use crate::planning::planner::feasible;
 use crate::profile::UserProfile;
+use crate::risk::rules::{JudgedHazard, judged_risks};
 use crate::risk::{Level, Risk, RiskCategory, RiskReport, rank};
 use crate::robot::RobotProfile;
-use crate::rules::{JudgedHazard, judged_risks};
 use crate::scene::{Id, SceneDescription};
 use serde::{Deserialize, Serialize};
 
@@ -264,7 +264,7 @@ pub const REVISIONS: &[&str] = &[
 impl ModelRevision {
     /// The typed revision, or what is wrong with it.
     pub fn to_kind(&self) -> Result<SuggestionKind, String> {
-        use crate::action::ActionId;
+        use crate::planning::action::ActionId;
         use crate::risk::RiskId;
         let risk = || {
             self.risk
@@ -331,7 +331,7 @@ fn check_revision(
     problems: &mut Vec<String>,
 ) {
     let risk_ok = |r: &crate::risk::RiskId| risks.risks.iter().any(|x| &x.id == r);
-    let action_ok = |a: &crate::action::ActionId| plan.actions.iter().any(|x| &x.id == a);
+    let action_ok = |a: &crate::planning::action::ActionId| plan.actions.iter().any(|x| &x.id == a);
     match k {
         SuggestionKind::AddAlert { risk }
         | SuggestionKind::EscalateToHuman { risk }
@@ -604,7 +604,7 @@ pub fn check_review(
 /// Appends checked model actions to a plan, with new ids, after its last action.
 pub fn append_actions(plan: &mut Plan, actions: Vec<Action>, source: &str) {
     for (n, mut a) in actions.into_iter().enumerate() {
-        a.id = crate::action::ActionId(format!("model/{}-{n}", plan.iteration));
+        a.id = crate::planning::action::ActionId(format!("model/{}-{n}", plan.iteration));
         plan.total_duration_s += a.duration_s;
         plan.changes.push(format!(
             "{source} added {} {}",

@@ -2,15 +2,15 @@
 //! state transitions, evaluation rules, the planner's use of feedback and
 //! ablations.
 
-use mars_core::action::{Action, ActionKind, Plan};
-use mars_core::costmap::Costmap;
-use mars_core::evaluate::{Dimension, Suggestion, SuggestionKind, builtin_evaluate};
+use mars_core::evaluation::{Dimension, Suggestion, SuggestionKind, builtin_evaluate};
 use mars_core::geometry::FloorPoint;
 use mars_core::pipeline::Outcome;
-use mars_core::planner::{Infeasible, PlanInput, PlanPolicy, builtin_plan, feasible};
+use mars_core::planning::action::{Action, ActionKind, Plan};
+use mars_core::planning::costmap::Costmap;
+use mars_core::planning::planner::{Infeasible, PlanInput, PlanPolicy, builtin_plan, feasible};
+use mars_core::planning::transition::{State, TransitionError, World, step};
+use mars_core::risk::rules::assess;
 use mars_core::risk::{Level, RiskCategory, RuleId};
-use mars_core::rules::assess;
-use mars_core::transition::{State, TransitionError, World, step};
 use mars_core::units::Ratio;
 use mars_core::{Ablation, RobotProfile, SceneDescription, UserProfile, analyze, parse_json};
 
@@ -368,7 +368,7 @@ fn evaluate(
     scene: &SceneDescription,
     profile: &UserProfile,
     plan: &Plan,
-) -> mars_core::evaluate::Evaluation {
+) -> mars_core::evaluation::Evaluation {
     let robot = RobotProfile::default();
     let risks = assess(scene, profile, &robot);
     let costmap = Costmap::new(scene);

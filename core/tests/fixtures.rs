@@ -3,7 +3,7 @@
 //! hold together.
 
 use mars_core::pipeline::Outcome;
-use mars_core::transition::{State, World, simulate};
+use mars_core::planning::transition::{State, World, simulate};
 use mars_core::{Ablation, RobotProfile, SceneDescription, UserProfile, analyze, parse_json};
 use serde::Deserialize;
 use std::collections::BTreeSet;
@@ -105,10 +105,10 @@ fn check(name: &str) {
         .plan
         .zones
         .iter()
-        .filter(|z| z.kind == mars_core::action::ZoneKind::KeepOut)
+        .filter(|z| z.kind == mars_core::planning::action::ZoneKind::KeepOut)
         .map(|z| z.polygon.clone())
         .collect();
-    let costmap = mars_core::costmap::Costmap::new(&scene);
+    let costmap = mars_core::planning::costmap::Costmap::new(&scene);
     let world = World {
         scene: &scene,
         robot: &robot,
@@ -141,7 +141,7 @@ fn doorway_blocked_by_chair_for_a_wheelchair_user() {
         .iter()
         .find(|a| {
             a.target.as_ref().is_some_and(|t| t.as_str() == "chair-1")
-                && a.kind == mars_core::action::ActionKind::Push
+                && a.kind == mars_core::planning::action::ActionKind::Push
         })
         .expect("the chair is pushed");
     assert!(push.reason.contains("6.0 kg"), "{}", push.reason);
@@ -150,7 +150,7 @@ fn doorway_blocked_by_chair_for_a_wheelchair_user() {
     let guide = plan
         .actions
         .iter()
-        .position(|a| a.kind == mars_core::action::ActionKind::Guide);
+        .position(|a| a.kind == mars_core::planning::action::ActionKind::Guide);
     let pushed = plan.actions.iter().position(|a| a.id == push.id);
     assert!(guide > pushed, "guide comes after the push");
     let path = plan.path.as_ref().expect("a path after clearing");
@@ -182,7 +182,7 @@ fn medication_shelf_too_high_is_fetched_after_asking() {
         .plan
         .actions
         .iter()
-        .find(|a| a.kind == mars_core::action::ActionKind::Fetch)
+        .find(|a| a.kind == mars_core::planning::action::ActionKind::Fetch)
         .expect("fetch");
     assert!(fetch.constraints.requires_consent);
     assert!(
@@ -202,7 +202,7 @@ fn person_lying_on_the_floor_calls_a_human_and_never_handles_them() {
         Ablation::default(),
     );
     let plan = &report.proposed().expect("plan").plan;
-    use mars_core::action::ActionKind::*;
+    use mars_core::planning::action::ActionKind::*;
     assert!(plan.actions.iter().any(|a| a.kind == RequestHuman));
     assert!(plan.actions.iter().any(|a| a.kind == Alert));
     assert!(

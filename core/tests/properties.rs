@@ -1,9 +1,9 @@
 //! Properties over random scenes: ranking by P_k, the score formulas, the
 //! loop bound, and that every proposed plan is a consistent sequence.
 
+use mars_core::planning::transition::{State, World, simulate};
 use mars_core::profile::Iterations;
 use mars_core::risk::{Level, Scope};
-use mars_core::transition::{State, World, simulate};
 use mars_core::units::Score;
 use mars_core::{Ablation, RobotProfile, SceneDescription, UserProfile, analyze};
 use proptest::prelude::*;
@@ -124,7 +124,7 @@ proptest! {
     #[test]
     fn risks_are_ranked_by_priority_and_scored_by_the_formulas(s in scene(), preset in 0usize..5) {
         let profile = UserProfile::preset(mars_core::profile::PRESETS[preset]).expect("preset");
-        let r = mars_core::rules::assess(&s, &profile, &RobotProfile::default());
+        let r = mars_core::risk::rules::assess(&s, &profile, &RobotProfile::default());
         for w in r.risks.windows(2) {
             prop_assert!(w[0].priority >= w[1].priority);
             if w[0].priority == w[1].priority {
@@ -174,15 +174,15 @@ proptest! {
         let it = report.proposed().expect("proposed");
         let start = s.robot.map_or(mars_core::geometry::FloorPoint::new(0.0, 0.0), |r| r.position_m);
         let keep_out: Vec<_> = it.plan.zones.iter()
-            .filter(|z| z.kind == mars_core::action::ZoneKind::KeepOut)
+            .filter(|z| z.kind == mars_core::planning::action::ZoneKind::KeepOut)
             .map(|z| z.polygon.clone()).collect();
-        let costmap = mars_core::costmap::Costmap::new(&s);
+        let costmap = mars_core::planning::costmap::Costmap::new(&s);
         let world = World { scene: &s, robot: &robot, user_radius_m: profile.footprint.radius_m(), keep_out: &keep_out, costmap: &costmap };
         let sim = simulate(&world, State::initial(&s, start), &it.plan.actions);
         prop_assert!(sim.is_ok(), "{:?}", sim.err());
         for a in &it.plan.actions {
             prop_assert!(!a.answers.is_empty(), "{} answers nothing", a.id);
-            prop_assert!(mars_core::planner::feasible(&s, &robot, a).is_ok(), "{} infeasible", a.id);
+            prop_assert!(mars_core::planning::planner::feasible(&s, &robot, a).is_ok(), "{} infeasible", a.id);
         }
         let risks = report.risks.as_ref().expect("risks");
         for r in &risks.risks {

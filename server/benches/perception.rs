@@ -7,8 +7,8 @@
 //! so and measures nothing.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use mars_core::camera::CameraModel;
-use mars_core::detection::scene_from_detections;
+use mars_core::perception::camera::CameraModel;
+use mars_core::perception::detection::scene_from_detections;
 use mars_core::scene::ImageInfo;
 use mars_server::perception::{Detector, Perception, decode_image};
 use std::hint::black_box;

@@ -10,10 +10,11 @@ use crate::llm::{Backend, LlmSettings};
 use crate::perception::camera_input::CameraOptions;
 use crate::perception::depth_input::{DepthEncoding, DepthFileError, depth_from_bytes};
 use crate::perception::{
-    DepthInput, ImageError, ModelError, Perceived, Perception, PerceptionError, decode_image,
+    DepthInput, ImageError, ModelError, Perception, PerceptionError, decode_image,
 };
-use mars_core::depth::Intrinsics;
-use mars_core::detection::Detection;
+use mars_core::perception::depth::Intrinsics;
+use mars_core::perception::detection::Detection;
+use mars_core::perception::{PerceptionAgent, PerceptionInput};
 use mars_core::{Ablation, Report, RobotProfile, SceneDescription, UserProfile};
 use std::path::PathBuf;
 use std::sync::{Mutex, OnceLock};
@@ -149,6 +150,9 @@ pub enum AnalysisError {
     /// Perception failed on a usable photo (a model failed, the depth map shows no floor).
     #[error("perception: {0}")]
     Perception(#[from] PerceptionError),
+    /// The perception agent failed (a model failed, the depth map shows no floor).
+    #[error(transparent)]
+    Agent(#[from] mars_core::pipeline::AgentError),
 }
 
 /// The analysis service. Perception's models load once, on first use (or
@@ -251,11 +255,11 @@ impl Analyzer {
         let (scene, photo, fallback) = match input.subject {
             Subject::Scene(scene) => (*scene, None, None),
             Subject::Photo(photo) => {
-                let (perceived, image, fallback) =
+                let (scene, image, fallback) =
                     self.perceive(&photo, backends.perception, client.as_ref())?;
-                tracing::info!(objects = perceived.detections.len(), "perception done");
+                tracing::info!(objects = scene.objects.len(), "perception done");
                 let hash = crate::storage::photos::content_hash(&photo.bytes);
-                (perceived.scene, Some((image, hash)), fallback)
+                (scene, Some((image, hash)), fallback)
             }
         };
         // The risk agent sees the photo, people pixelated as configured.
@@ -290,7 +294,7 @@ impl Analyzer {
         photo: &PhotoInput,
         backend: Backend,
         client: Option<&ModelClient>,
-    ) -> Result<(Perceived, image::RgbImage, Option<String>), AnalysisError> {
+    ) -> Result<(SceneDescription, image::RgbImage, Option<String>), AnalysisError> {
         // Decoded once: for the depth map's size, the agents and the overlay.
         let image = decode_image(&photo.bytes)?;
         let depth = photo
@@ -319,7 +323,7 @@ impl Analyzer {
                 "precomputed detections",
                 camera,
             )?;
-            return Ok((perceived, image, None));
+            return Ok((perceived.scene, image, None));
         }
         let perception = self
             .perception()
@@ -327,20 +331,29 @@ impl Analyzer {
         // A poisoned lock only means an earlier photo panicked mid-way; the
         // models themselves hold no state between photos.
         let mut p = perception.lock().unwrap_or_else(|e| e.into_inner());
-        let (perceived, fallback) = match client {
-            Some(client) if backend != Backend::Builtin => crate::llm::vision::perceive(
-                &mut p,
-                client,
-                backend,
-                &image,
-                &photo.bytes,
-                depth.as_ref(),
-            )?,
-            _ => (
-                p.perceive_image(&image, &photo.bytes, depth.as_ref())?,
-                None,
-            ),
+        let (scene, fallback) = match client {
+            Some(client) if backend != Backend::Builtin => {
+                let (perceived, fallback) = crate::llm::vision::perceive(
+                    &mut p,
+                    client,
+                    backend,
+                    &image,
+                    &photo.bytes,
+                    depth.as_ref(),
+                )?;
+                (perceived.scene, fallback)
+            }
+            _ => {
+                let input = PerceptionInput {
+                    rgb: image.as_raw(),
+                    width_px: w,
+                    height_px: h,
+                    encoded: Some(&photo.bytes),
+                    depth: depth.as_ref().map(|d| (&d.map, &d.intrinsics, d.scale)),
+                };
+                (PerceptionAgent::perceive(&mut *p, input)?, None)
+            }
         };
-        Ok((perceived, image, fallback))
+        Ok((scene, image, fallback))
     }
 }

@@ -332,6 +332,21 @@ async fn secrets_are_hashed_at_rest() {
     }
 }
 
+/// Every header stamp (`stamp_s`) anywhere in a command, seconds.
+fn stamps(v: &Value) -> Vec<f64> {
+    match v {
+        Value::Object(m) => m
+            .iter()
+            .flat_map(|(k, v)| match (k.as_str(), v.as_f64()) {
+                ("stamp_s", Some(s)) => vec![s],
+                _ => stamps(v),
+            })
+            .collect(),
+        Value::Array(a) => a.iter().flat_map(stamps).collect(),
+        _ => Vec::new(),
+    }
+}
+
 #[tokio::test]
 async fn an_approved_plan_reaches_its_robot_in_order_and_finishes() {
     for w in worlds().await {
@@ -356,6 +371,9 @@ async fn an_approved_plan_reaches_its_robot_in_order_and_finishes() {
         // Nothing reaches the robot before approval.
         let r = robot_call(&w.app, &token, "/api/v1/robot/lease", None).await;
         assert_eq!(r.status, StatusCode::NO_CONTENT, "{}", w.name);
+        // Approved later than assessed: the commands carry the assessment's time.
+        tokio::time::sleep(std::time::Duration::from_millis(30)).await;
+        let assessed_s = a["created_ms"].as_f64().expect("created_ms") / 1000.0;
 
         let r = carol
             .post(
@@ -385,10 +403,15 @@ async fn an_approved_plan_reaches_its_robot_in_order_and_finishes() {
         );
         assert_eq!(w.store.plan_status(&plan).await.expect("status").len(), n);
 
+        let mut stamped = 0;
         for seq in 0..n {
             let l = robot_call(&w.app, &token, "/api/v1/robot/lease", None).await;
             assert_eq!(l.status, StatusCode::OK);
             assert_eq!(l.json["command"]["seq"], seq as u64);
+            for stamp in stamps(&l.json["command"]) {
+                assert_eq!(stamp, assessed_s, "{}", l.json);
+                stamped += 1;
+            }
             assert_eq!(l.json["plan_id"], plan.as_str());
             let status = carol.get(&format!("/api/v1/plans/{plan}")).await.json;
             assert_eq!(status["status"], "in_progress");
@@ -403,6 +426,7 @@ async fn an_approved_plan_reaches_its_robot_in_order_and_finishes() {
             .await;
             assert_eq!(ack.status, StatusCode::OK);
         }
+        assert!(stamped > 0, "the plan's paths and zones carry headers");
         let done = carol.get(&format!("/api/v1/plans/{plan}")).await.json;
         assert_eq!(done["status"], "done", "{done}");
         let log = actions(&w.store.audit_log().await.expect("audit"));

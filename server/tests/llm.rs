@@ -532,7 +532,7 @@ fn planner_proposals_outside_the_library_or_infeasible_are_rejected() {
     // The plan still passes the feasibility checks of the core.
     for a in &plan.actions {
         assert!(
-            mars_core::planner::feasible(&scene, &RobotProfile::default(), a).is_ok(),
+            mars_core::planning::planner::feasible(&scene, &RobotProfile::default(), a).is_ok(),
             "{:?}",
             a.id
         );

@@ -268,7 +268,7 @@ fn fire_rule_on_the_development_photos() {
         let path = entry.expect("entry").path();
         let image = decode_image(&std::fs::read(&path).expect("read")).expect("decode");
         let (w, h) = image.dimensions();
-        if !mars_core::fire::detect_fire(image.as_raw(), w, h).is_empty() {
+        if !mars_core::perception::fire::detect_fire(image.as_raw(), w, h).is_empty() {
             flagged.push(
                 path.file_name()
                     .expect("name")
@@ -317,7 +317,7 @@ fn the_fall_detector_marks_a_person_on_the_floor_as_lying() {
         scene.objects
     );
     assert!(scene.notes.iter().any(|n| n.contains("AGPL-3.0")));
-    let report = mars_core::rules::assess(
+    let report = mars_core::risk::rules::assess(
         &scene,
         &mars_core::UserProfile::default(),
         &mars_core::RobotProfile::default(),

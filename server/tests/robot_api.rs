@@ -29,7 +29,7 @@ async fn setup() -> (axum::Router, Store, String, String) {
             seq,
             action_id: format!("a{seq}"),
             kind: CommandKind::Speak {
-                audience: mars_core::action::Audience::User,
+                audience: mars_core::planning::action::Audience::User,
                 text: "hello".into(),
             },
             zones: Vec::new(),

@@ -11,7 +11,7 @@ use crate::rows::risk_rows;
 use leptos::prelude::*;
 use leptos_meta::Title;
 use leptos_router::hooks::use_params_map;
-use mars_core::evaluate::Dimension;
+use mars_core::evaluation::Dimension;
 use mars_core::pipeline::Report;
 
 type Data = (Analysis, Vec<Robot>);

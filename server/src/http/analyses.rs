@@ -257,7 +257,7 @@ fn depth_source(d: &DepthRequest, bytes: Vec<u8>) -> Result<DepthSource, AppErro
         ));
     }
     let text = d.intrinsics.map(|v| v.to_string()).join(" ");
-    let intrinsics = mars_core::depth::Intrinsics::parse(&text)
+    let intrinsics = mars_core::perception::depth::Intrinsics::parse(&text)
         .map_err(|e| AppError::Unprocessable(format!("depth intrinsics: {e}")))?;
     Ok(DepthSource {
         bytes,

@@ -3,13 +3,13 @@
 //! `mars_core::semantic` for checking before anything is used.
 
 use super::client::{ImagePart, ModelClient};
-use mars_core::action::Plan;
-use mars_core::detection::Detection;
-use mars_core::evaluate::{Evaluation, Suggestion, builtin_evaluate};
+use mars_core::evaluation::{Evaluation, Suggestion, builtin_evaluate};
+use mars_core::perception::detection::Detection;
 use mars_core::pipeline::{AgentError, EvaluationAgent, PlanningAgent, RiskAgent, RiskInput};
-use mars_core::planner::{PlanInput, PlanPolicy, builtin_plan};
+use mars_core::planning::action::Plan;
+use mars_core::planning::planner::{PlanInput, PlanPolicy, builtin_plan};
 use mars_core::risk::RiskReport;
-use mars_core::rules::assess_with;
+use mars_core::risk::rules::assess_with;
 use mars_core::scene::SceneDescription;
 use mars_core::semantic::{
     self, CATEGORIES, ModelPlanReview, ModelRiskAnswer, ModelScores, REVISIONS, RiskMode,

@@ -2,8 +2,8 @@
 //! user (or the defaults), the field of view from the photo's EXIF
 //! 35 mm-equivalent focal length when it has one.
 
-use mars_core::camera::CameraModel;
-use mars_core::projection::{CameraSource, FlatFloorCamera};
+use mars_core::perception::camera::CameraModel;
+use mars_core::perception::projection::{CameraSource, FlatFloorCamera};
 
 /// What the user says about the camera; `None` is "not given".
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Deserialize, serde::Serialize)]

@@ -2,7 +2,7 @@
 //! millimetres (or SUN RGB-D's bit-rotated millimetres), or raw little-endian
 //! float32 metres with the image's size.
 
-use mars_core::depth::{DepthError, DepthMap, Intrinsics};
+use mars_core::perception::depth::{DepthError, DepthMap, Intrinsics};
 use std::path::Path;
 
 /// How a depth file stores its values.

@@ -11,8 +11,8 @@ pub mod models;
 pub mod overlay;
 pub mod yolo;
 
-use mars_core::detection::{Detection, scene_from_detections};
-use mars_core::projection::{FlatFloorCamera, PhotoCamera};
+use mars_core::perception::detection::{Detection, scene_from_detections};
+use mars_core::perception::projection::{FlatFloorCamera, PhotoCamera};
 use mars_core::scene::{ImageInfo, SceneDescription};
 use std::path::Path;
 
@@ -31,15 +31,15 @@ pub enum PerceptionError {
     Model(#[from] ModelError),
     /// The depth map does not fit the photo or shows no floor.
     #[error("depth: {0}")]
-    Depth(#[from] mars_core::depth::DepthError),
+    Depth(#[from] mars_core::perception::depth::DepthError),
 }
 
 /// A depth map with the intrinsics of its pixels.
 pub struct DepthInput {
     /// Depth along the optical axis.
-    pub map: mars_core::depth::DepthMap,
+    pub map: mars_core::perception::depth::DepthMap,
     /// Camera matrix of the depth pixels.
-    pub intrinsics: mars_core::depth::Intrinsics,
+    pub intrinsics: mars_core::perception::depth::Intrinsics,
     /// Depth pixels per image pixel, when the sizes differ.
     pub scale: Option<f64>,
 }
@@ -146,6 +146,39 @@ impl Perception {
     }
 }
 
+impl mars_core::perception::PerceptionAgent for Perception {
+    fn name(&self) -> &str {
+        self.detector.name()
+    }
+
+    fn perceive(
+        &mut self,
+        input: mars_core::perception::PerceptionInput<'_>,
+    ) -> Result<SceneDescription, mars_core::pipeline::AgentError> {
+        let fail = |reason: String| mars_core::pipeline::AgentError {
+            agent: "perception".into(),
+            reason,
+        };
+        let image = image::RgbImage::from_raw(input.width_px, input.height_px, input.rgb.to_vec())
+            .ok_or_else(|| {
+                fail(format!(
+                    "{} RGB bytes do not make a {}x{} image",
+                    input.rgb.len(),
+                    input.width_px,
+                    input.height_px
+                ))
+            })?;
+        let depth = input.depth.map(|(map, intrinsics, scale)| DepthInput {
+            map: map.clone(),
+            intrinsics: *intrinsics,
+            scale,
+        });
+        self.perceive_image(&image, input.encoded.unwrap_or_default(), depth.as_ref())
+            .map(|p| p.scene)
+            .map_err(|e| fail(e.to_string()))
+    }
+}
+
 /// The scene of a decoded photo from its detections (the detector's or precomputed),
 /// adding fire-coloured regions and, when given, depth geometry.
 pub fn scene_for(
@@ -156,7 +189,7 @@ pub fn scene_for(
     flat: FlatFloorCamera,
 ) -> Result<Perceived, PerceptionError> {
     let (w, h) = image.dimensions();
-    for f in mars_core::fire::detect_fire(image.as_raw(), w, h) {
+    for f in mars_core::perception::fire::detect_fire(image.as_raw(), w, h) {
         if let Ok(confidence) = mars_core::units::Confidence::new(f.confidence) {
             detections.push(Detection {
                 label: "fire".into(),
@@ -178,7 +211,7 @@ pub fn scene_for(
     let camera = match depth {
         None => PhotoCamera::FlatFloor(flat),
         Some(d) => {
-            let floor = mars_core::depth::apply_depth(
+            let floor = mars_core::perception::depth::apply_depth(
                 &mut scene,
                 &detections,
                 &d.map,

@@ -4,8 +4,8 @@
 
 use super::models::{ModelError, UNIT, require};
 use image::{Rgb, RgbImage, imageops};
-use mars_core::detection::Detection;
 use mars_core::geometry::PixelBox;
+use mars_core::perception::detection::Detection;
 use mars_core::units::Confidence;
 use ndarray::Array4;
 use ort::session::Session;

@@ -100,7 +100,7 @@ pub struct PlanRecord {
     /// Plain-language guidance for the assisted person.
     pub guidance: Vec<String>,
     /// The plan itself (actions with the risks they answer, zones, path).
-    pub plan: mars_core::action::Plan,
+    pub plan: mars_core::planning::action::Plan,
 }
 
 /// A stored analysis.
@@ -505,8 +505,8 @@ impl Store {
         max_attempts: u32,
     ) -> Result<PlanRecord, PlanError> {
         // The plan, its scene and the robot profile it was made for, in one read.
-        let row: Option<(String, String, i64)> = sqlx::query_as(
-            "SELECT p.body, a.scene, v.profile_id FROM plans p
+        let row: Option<(String, String, i64, i64)> = sqlx::query_as(
+            "SELECT p.body, a.scene, v.profile_id, a.created_ms FROM plans p
              JOIN analyses a ON a.id = p.analysis_id
              JOIN profile_versions v ON v.id = a.robot_version_id
              WHERE p.id = $1",
@@ -514,9 +514,10 @@ impl Store {
         .bind(id)
         .fetch_optional(self.pool())
         .await?;
-        let (body, scene, plan_profile) =
+        let (body, scene, plan_profile, assessed_ms) =
             row.ok_or_else(|| PlanError::NotFound(format!("plan {id}")))?;
-        let plan: mars_core::action::Plan = serde_json::from_str(&body).map_err(corrupt("plan"))?;
+        let plan: mars_core::planning::action::Plan =
+            serde_json::from_str(&body).map_err(corrupt("plan"))?;
         let scene: mars_core::SceneDescription =
             serde_json::from_str(&scene).map_err(corrupt("scene"))?;
         let start = scene
@@ -524,7 +525,9 @@ impl Store {
             .map_or(mars_core::geometry::FloorPoint::new(0.0, 0.0), |r| {
                 r.position_m
             });
-        let stamp_s = now_ms() as f64 / 1000.0;
+        // Stamped with when the assessment was made, as the protocol says,
+        // so a robot can tell how old the view of the room behind it is.
+        let stamp_s = assessed_ms as f64 / 1000.0;
         let commands: Vec<Command> =
             mars_core::command::commands_from_plan(&plan, &scene, start, stamp_s);
         let mut tx = self.pool().begin().await?;

@@ -1,9 +1,9 @@
 //! The risk agent's rule library: templates matched over the scene that
 //! produce findings with their numbers, merged per subject, scored and ranked.
 
-use crate::costmap::Costmap;
 use crate::geometry::{FloorPoint, FloorRect, Polygon, Segment};
 use crate::grid::GridRequest;
+use crate::planning::costmap::Costmap;
 use crate::profile::UserProfile;
 use crate::risk::{
     Finding, Level, LevelFloor, Location, Quantity, Risk, RiskCategory, RiskId, RiskReport, RuleId,

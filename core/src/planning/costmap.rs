@@ -5,7 +5,7 @@
 use crate::distance::DistanceField;
 use crate::geometry::FloorPoint;
 use crate::grid::{DEFAULT_RESOLUTION_M, GridRequest, build_grid};
-use crate::path::{PathError, PathPlan, plan_path};
+use crate::planning::path::{PathError, PathPlan, plan_path};
 use crate::scene::{Id, SceneDescription};
 use std::cell::RefCell;
 use std::rc::Rc;

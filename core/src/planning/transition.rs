@@ -3,10 +3,10 @@
 //! cannot happen (pushing what the robot cannot reach, guiding through a
 //! passage that is still blocked) and yields each action's distance d_i.
 
-use crate::action::{Action, ActionKind};
-use crate::costmap::Costmap;
 use crate::geometry::{FloorPoint, Polygon, Segment};
 use crate::grid::GridRequest;
+use crate::planning::action::{Action, ActionKind};
+use crate::planning::costmap::Costmap;
 use crate::robot::RobotProfile;
 use crate::scene::{Id, SceneDescription};
 use std::collections::BTreeMap;

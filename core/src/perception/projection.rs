@@ -3,9 +3,9 @@
 //! scene, so the overlay draws passages and paths with the camera the
 //! distances were measured with, not a re-derived default.
 
-use crate::camera::CameraModel;
-use crate::depth::{FloorFrame, FloorPlane, Intrinsics};
 use crate::geometry::FloorPoint;
+use crate::perception::camera::CameraModel;
+use crate::perception::depth::{FloorFrame, FloorPlane, Intrinsics};
 use serde::{Deserialize, Serialize};
 
 /// Where one number of the camera came from.

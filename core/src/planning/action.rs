@@ -3,7 +3,7 @@
 //! and the reason it exists.
 
 use crate::geometry::{FloorPoint, Polygon};
-use crate::path::PathPlan;
+use crate::planning::path::PathPlan;
 use crate::risk::{Level, RiskId};
 use crate::scene::Id;
 use serde::{Deserialize, Serialize};

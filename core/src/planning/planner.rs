@@ -7,19 +7,19 @@
 //! more alerts, consent before handling belongings, announcing intent,
 //! slowing near people, escalating to a person.
 
-use crate::action::{
-    Action, ActionId, ActionKind, Audience, Plan, RouteSpec, Task, TaskKind, Zone, ZoneKind,
-};
-use crate::costmap::Costmap;
 use crate::distance::DistanceField;
-use crate::evaluate::{Suggestion, SuggestionKind};
+use crate::evaluation::{Suggestion, SuggestionKind};
 use crate::geometry::{FloorPoint, FloorRect, Polygon, Segment};
 use crate::grid::GridRequest;
+use crate::planning::action::{
+    Action, ActionId, ActionKind, Audience, Plan, RouteSpec, Task, TaskKind, Zone, ZoneKind,
+};
+use crate::planning::costmap::Costmap;
+use crate::planning::transition::{State, World, step};
 use crate::profile::{Mobility, UserProfile};
 use crate::risk::{Level, Risk, RiskCategory, RiskId, RiskReport, RuleId};
 use crate::robot::RobotProfile;
 use crate::scene::{Id, SceneDescription, SceneObject};
-use crate::transition::{State, World, step};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeSet;
 
@@ -1282,7 +1282,7 @@ impl Planner<'_> {
         zones: &[Zone],
     ) -> (
         Option<RouteSpec>,
-        Option<crate::path::PathPlan>,
+        Option<crate::planning::path::PathPlan>,
         Option<String>,
     ) {
         let scene = self.input.scene;

@@ -2,12 +2,12 @@
 //! RANSAC fit of the floor plane, the floor frame, metric object sizes,
 //! heights and distances, and the walkway passage seen in the view.
 
-use crate::detection::Detection;
 use crate::distance::DistanceField;
 use crate::geometry::{FloorPoint, FloorRect, Segment};
 use crate::grid::{GridSpec, OccupancyGrid};
 use crate::measure::{MeasureSource, Measured};
-use crate::path::astar_cells;
+use crate::perception::detection::Detection;
+use crate::planning::path::astar_cells;
 use crate::scene::{Footprint, Id, Passage, PassageKind, SceneDescription};
 use crate::units::Metres;
 use serde::{Deserialize, Serialize};
@@ -650,9 +650,9 @@ fn walkway(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::camera::CameraModel;
-    use crate::detection::scene_from_detections;
     use crate::geometry::PixelBox;
+    use crate::perception::camera::CameraModel;
+    use crate::perception::detection::scene_from_detections;
     use crate::scene::ImageInfo;
     use crate::units::Confidence;
 
@@ -784,7 +784,7 @@ mod tests {
             last = v * W + u1 + 1;
         }
         let masked = Detection {
-            mask: Some(crate::detection::Mask { counts }),
+            mask: Some(crate::perception::detection::Mask { counts }),
             ..det.clone()
         };
         let mut scene2 = scene_from_detections(

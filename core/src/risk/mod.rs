@@ -1,5 +1,9 @@
-//! The risk report R: risk categories, levels, the score S_k, the priority
-//! P_k and the ranking. The rules that find risks live in `rules`.
+//! Stage 2, risk assessment: the risk report R (categories, levels, the
+//! score S_k, the priority P_k and the ranking); the rules that find risks
+//! live in [`rules`], the agent trait beside the others in
+//! [`crate::pipeline::RiskAgent`].
+
+pub mod rules;
 
 use crate::geometry::{FloorPoint, PixelBox};
 use crate::profile::UserProfile;

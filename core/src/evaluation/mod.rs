@@ -1,9 +1,9 @@
-//! The built-in evaluation agent: four scores in [0, 10] from explicit,
+//! Stage 4, evaluation. The built-in evaluation agent: four scores in [0, 10] from explicit,
 //! readable deductions, the mean, the weakest dimension, the improvement
 //! priorities and typed suggestions addressed to the planner.
 
-use crate::action::{ActionId, ActionKind, Plan, ZoneKind};
-use crate::planner::PlanInput;
+use crate::planning::action::{ActionId, ActionKind, Plan, ZoneKind};
+use crate::planning::planner::PlanInput;
 use crate::risk::{Level, RiskId, RuleId};
 use crate::scene::Category;
 use serde::{Deserialize, Serialize};
@@ -395,7 +395,10 @@ pub fn builtin_evaluate(input: &PlanInput<'_>, plan: &Plan) -> Evaluation {
                 b.kind == ActionKind::Alert
                     && matches!(
                         b.audience,
-                        Some(crate::action::Audience::User | crate::action::Audience::Both)
+                        Some(
+                            crate::planning::action::Audience::User
+                                | crate::planning::action::Audience::Both
+                        )
                     )
                     && b.answers.iter().any(|r| a.answers.contains(r))
             });
