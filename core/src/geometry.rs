@@ -428,6 +428,13 @@ impl PixelBox {
         }
     }
 
+    /// Intersection over union with another box, in [0, 1].
+    pub fn iou(&self, o: &PixelBox) -> f64 {
+        let inter = self.intersection_area(o);
+        let union = self.area() + o.area() - inter;
+        if union <= 0.0 { 0.0 } else { inter / union }
+    }
+
     /// Area in square pixels shared with another box.
     pub fn intersection_area(&self, o: &PixelBox) -> f64 {
         let w = (self.xmax.min(o.xmax) - self.xmin.max(o.xmin)).max(0.0);

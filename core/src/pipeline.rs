@@ -47,17 +47,22 @@ pub trait RiskAgent {
     fn assess(&self, input: RiskInput<'_>) -> Result<RiskReport, AgentError>;
 }
 
-/// The planning agent.
+/// The planning agent. It holds no state between iterations: the loop owns
+/// the [`PlanPolicy`] that evaluation feedback builds up, so a fallback to
+/// the built-in planner keeps what earlier iterations learned.
 pub trait PlanningAgent {
     /// A short name for reports.
     fn name(&self) -> &str;
-    /// Makes plan number `iteration`, revising `previous` with `feedback` when given.
+    /// Makes plan number `iteration` under `policy` (evaluation feedback is
+    /// already applied to it); `previous` is the last plan, if any. An agent
+    /// may tighten the policy further (a model's revisions); the loop keeps
+    /// that for the next iteration.
     fn plan(
         &self,
         input: PlanInput<'_>,
         iteration: u32,
+        policy: &mut PlanPolicy,
         previous: Option<&Plan>,
-        feedback: &[Suggestion],
     ) -> Result<Plan, AgentError>;
 }
 
@@ -82,12 +87,9 @@ impl RiskAgent for BuiltinRisk {
     }
 }
 
-/// The built-in planner. It keeps the policy that feedback has built up, so
-/// each revision adds to the last.
-#[derive(Debug, Default)]
-pub struct BuiltinPlanner {
-    policy: std::cell::RefCell<PlanPolicy>,
-}
+/// The built-in planner: the plan the policy asks for.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct BuiltinPlanner;
 
 impl PlanningAgent for BuiltinPlanner {
     fn name(&self) -> &str {
@@ -97,19 +99,10 @@ impl PlanningAgent for BuiltinPlanner {
         &self,
         input: PlanInput<'_>,
         iteration: u32,
-        previous: Option<&Plan>,
-        feedback: &[Suggestion],
+        policy: &mut PlanPolicy,
+        _previous: Option<&Plan>,
     ) -> Result<Plan, AgentError> {
-        let mut policy = self.policy.borrow_mut();
-        if previous.is_none() {
-            *policy = PlanPolicy::default();
-        }
-        let changes = policy.apply(feedback);
-        let mut plan = builtin_plan(input, &policy, iteration);
-        let mut all = changes;
-        all.append(&mut plan.changes);
-        plan.changes = all;
-        Ok(plan)
+        Ok(builtin_plan(input, policy, iteration))
     }
 }
 
@@ -287,7 +280,7 @@ pub fn analyze(
     ablation: Ablation,
 ) -> Report {
     let risk = BuiltinRisk;
-    let planner = BuiltinPlanner::default();
+    let planner = BuiltinPlanner;
     let evaluator = BuiltinEvaluator;
     let agents = Agents {
         risk: ablation.risk.then_some(&risk as &dyn RiskAgent),
@@ -362,20 +355,28 @@ pub fn run_loop(
             Outcome::NoPlan
         }
         Some(planner) => {
-            let fallback_planner = BuiltinPlanner::default();
             let max = profile.loop_settings.max_iterations.get();
             let mut feedback: Vec<Suggestion> = Vec::new();
+            let mut policy = PlanPolicy::default();
             let mut outcome = None;
             for n in 1..=max {
                 let previous = iterations.last().map(|i| &i.plan);
-                let plan = planner
-                    .plan(input, n, previous, &feedback)
-                    .unwrap_or_else(|e| {
+                // What this iteration changes, in words, ahead of the planner's own notes.
+                let mut changes = policy.apply(&feedback);
+                let mut tried = policy.clone();
+                let mut plan = match planner.plan(input, n, &mut tried, previous) {
+                    Ok(plan) => {
+                        policy = tried;
+                        plan
+                    }
+                    Err(e) => {
+                        // The built-in planner under the same policy: earlier feedback stays.
                         fallbacks.push(format!("{e}; the built-in planner made plan {n}"));
-                        fallback_planner
-                            .plan(input, n, previous, &feedback)
-                            .unwrap_or_else(|_| builtin_plan(input, &PlanPolicy::default(), n))
-                    });
+                        builtin_plan(input, &policy, n)
+                    }
+                };
+                changes.append(&mut plan.changes);
+                plan.changes = changes;
                 let Some(evaluator) = agents.evaluation else {
                     skipped.push(Skipped {
                         agent: "evaluation".into(),

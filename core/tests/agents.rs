@@ -602,7 +602,7 @@ fn a_failing_agent_is_replaced_and_reported() {
     }
     let profile = UserProfile::preset("wheelchair").expect("preset");
     let scene = chair_scene(6.0);
-    let planner = BuiltinPlanner::default();
+    let planner = BuiltinPlanner;
     let report = run_loop(
         &scene,
         &profile,
@@ -615,4 +615,98 @@ fn a_failing_agent_is_replaced_and_reported() {
     );
     assert!(report.fallbacks.iter().any(|f| f.contains("timed out")));
     assert!(!report.risks.expect("fallback risks").risks.is_empty());
+}
+
+/// The loop owns the plan policy: when the planner fails at iteration 3,
+/// the built-in planner that stands in plans under the feedback of
+/// iterations 1 and 2, exactly as the built-in planner would have.
+#[test]
+fn a_fallback_planner_keeps_the_feedback_of_earlier_iterations() {
+    use mars_core::evaluation::{Dimension, Evaluation, Suggestion, SuggestionKind};
+    use mars_core::pipeline::{
+        AgentError, Agents, BuiltinPlanner, EvaluationAgent, PlanningAgent, run_loop,
+    };
+    use mars_core::planning::action::Plan;
+    use mars_core::planning::planner::{PlanInput, PlanPolicy};
+    /// Never satisfied; a different suggestion after each iteration.
+    struct Picky;
+    impl EvaluationAgent for Picky {
+        fn name(&self) -> &str {
+            "picky"
+        }
+        fn evaluate(&self, _: PlanInput<'_>, plan: &Plan) -> Result<Evaluation, AgentError> {
+            let kind = if plan.iteration == 1 {
+                SuggestionKind::AnnounceIntent
+            } else {
+                SuggestionKind::SlowNearPeople
+            };
+            Ok(Evaluation {
+                evaluator: "picky".into(),
+                scores: [5.0; 4],
+                mean: 5.0,
+                weakest: 1,
+                improvement_priority: [0.25; 4],
+                deductions: Vec::new(),
+                suggestions: vec![Suggestion {
+                    dimension: Dimension::Transparency,
+                    kind,
+                    text: format!("suggestion after plan {}", plan.iteration),
+                    priority: 0.25,
+                }],
+                threshold: 9.5,
+                accepted: false,
+            })
+        }
+    }
+    /// The built-in planner until iteration 3, then a timeout.
+    struct FailsAtThree;
+    impl PlanningAgent for FailsAtThree {
+        fn name(&self) -> &str {
+            "fails-at-three"
+        }
+        fn plan(
+            &self,
+            input: PlanInput<'_>,
+            iteration: u32,
+            policy: &mut PlanPolicy,
+            previous: Option<&Plan>,
+        ) -> Result<Plan, AgentError> {
+            if iteration >= 3 {
+                return Err(AgentError {
+                    agent: "planning".into(),
+                    reason: "timed out".into(),
+                });
+            }
+            BuiltinPlanner.plan(input, iteration, policy, previous)
+        }
+    }
+    let mut profile = UserProfile::preset("wheelchair").expect("preset");
+    profile.loop_settings.max_iterations = serde_json::from_value(serde_json::json!(3)).expect("3");
+    let scene = chair_scene(6.0);
+    let run = |planner: &dyn PlanningAgent| {
+        run_loop(
+            &scene,
+            &profile,
+            &RobotProfile::default(),
+            &Agents {
+                risk: Some(&mars_core::pipeline::BuiltinRisk),
+                planning: Some(planner),
+                evaluation: Some(&Picky),
+            },
+        )
+    };
+    let builtin = run(&BuiltinPlanner);
+    let failing = run(&FailsAtThree);
+    assert_eq!(failing.iterations.len(), 3);
+    assert!(
+        failing
+            .fallbacks
+            .iter()
+            .any(|f| f.contains("built-in planner made plan 3")),
+        "{:?}",
+        failing.fallbacks
+    );
+    assert_eq!(failing.iterations[2].plan, builtin.iterations[2].plan);
+    // Both suggestions shaped plan 3: the announcement from after plan 1 too.
+    assert_ne!(builtin.iterations[2].plan, builtin.iterations[1].plan);
 }

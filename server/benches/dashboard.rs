@@ -12,11 +12,11 @@
 use axum::Router;
 use axum::body::Body;
 use criterion::{Criterion, criterion_group, criterion_main};
+use mars_perception::Perception;
 use mars_server::analyzer::{Analyzer, PerceptionSettings};
 use mars_server::http::{AppState, Settings, site};
-use mars_server::perception::Perception;
-use mars_server::storage::Store;
-use mars_server::storage::users::Role;
+use mars_storage::Store;
+use mars_storage::users::Role;
 use serde_json::{Value, json};
 use std::path::PathBuf;
 use std::sync::Arc;

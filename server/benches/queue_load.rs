@@ -13,8 +13,8 @@
 //! robot's earlier plans). Under `cargo test` it runs one small round as a smoke test.
 
 use mars_server::http::{AppState, Settings, router};
-use mars_server::storage::Store;
-use mars_server::storage::users::Role;
+use mars_storage::Store;
+use mars_storage::users::Role;
 use serde_json::{Value, json};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};

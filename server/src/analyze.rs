@@ -5,9 +5,9 @@ use crate::analyzer::{
     Analysis, AnalysisInput, Analyzer, DepthSource, PerceptionSettings, PhotoInput, Subject,
 };
 use crate::cli::{AnalyzeArgs, LlmArgs, PerceptionArgs};
-use crate::llm::{AgentBackends, ApiKey, Backend, Endpoint, LlmSettings};
 use anyhow::{Context, bail};
 use mars_core::{Ablation, RobotProfile, UserProfile, parse_json};
+use mars_llm::{AgentBackends, ApiKey, Backend, Endpoint, LlmSettings};
 use std::path::Path;
 use std::process::ExitCode;
 
@@ -62,7 +62,7 @@ fn robot(arg: &str) -> anyhow::Result<RobotProfile> {
 /// A scene file, or a photo (without depth or detections), read with limits.
 pub(crate) fn subject_of(path: &Path) -> anyhow::Result<Subject> {
     let meta = std::fs::metadata(path).with_context(|| format!("reading {}", path.display()))?;
-    if meta.len() > MAX_INPUT_BYTES.max(crate::perception::image_input::MAX_BYTES as u64) {
+    if meta.len() > MAX_INPUT_BYTES.max(mars_perception::image_input::MAX_BYTES as u64) {
         bail!(
             "{} is {} bytes, more than accepted",
             path.display(),
@@ -96,7 +96,7 @@ fn subject(a: &AnalyzeArgs) -> anyhow::Result<Subject> {
             bytes: std::fs::read(d).with_context(|| format!("reading {}", d.display()))?,
             name: d.display().to_string(),
             encoding: a.depth_encoding,
-            intrinsics: crate::perception::depth_input::read_intrinsics(k)?,
+            intrinsics: mars_perception::depth_input::read_intrinsics(k)?,
             scale: a.depth_scale,
         });
     }
@@ -115,7 +115,7 @@ pub(crate) fn analyzer(p: &PerceptionArgs, l: &LlmArgs) -> anyhow::Result<Analyz
     if settings.fall_detector {
         eprintln!(
             "mars: fall detector enabled: {}",
-            crate::perception::fall::LICENCE
+            mars_perception::fall::LICENCE
         );
     }
     Ok(Analyzer::new(settings, llm_settings(l)?))
@@ -193,7 +193,7 @@ pub fn run(a: &AnalyzeArgs) -> anyhow::Result<ExitCode> {
         .analyze(input)
         .with_context(|| format!("in photo {}", a.scene.display()))?;
     if let (Some(out), Some(image)) = (&a.save_overlay, &photo) {
-        crate::perception::overlay::draw(image, &report)
+        mars_perception::overlay::draw(image, &report)
             .save(out)
             .with_context(|| format!("writing overlay {}", out.display()))?;
     }

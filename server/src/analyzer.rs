@@ -5,17 +5,17 @@
 //! so `mars analyze`, `mars compare`, the HTTP API and the dashboard's
 //! forms (which go through the API) see the same scene for the same photo.
 
-use crate::llm::client::ModelClient;
-use crate::llm::{Backend, LlmSettings};
-use crate::perception::camera_input::CameraOptions;
-use crate::perception::depth_input::{DepthEncoding, DepthFileError, depth_from_bytes};
-use crate::perception::{
-    DepthInput, ImageError, ModelError, Perception, PerceptionError, decode_image,
-};
 use mars_core::perception::depth::Intrinsics;
 use mars_core::perception::detection::Detection;
 use mars_core::perception::{PerceptionAgent, PerceptionInput};
 use mars_core::{Ablation, Report, RobotProfile, SceneDescription, UserProfile};
+use mars_llm::client::ModelClient;
+use mars_llm::{Backend, LlmSettings};
+use mars_perception::camera_input::CameraOptions;
+use mars_perception::depth_input::{DepthEncoding, DepthFileError, depth_from_bytes};
+use mars_perception::{
+    DepthInput, ImageError, ModelError, Perception, PerceptionError, decode_image,
+};
 use std::path::PathBuf;
 use std::sync::{Mutex, OnceLock};
 
@@ -27,7 +27,7 @@ pub struct PerceptionSettings {
     pub models: PathBuf,
     /// What is known of the camera for photos without depth.
     pub camera: CameraOptions,
-    /// Run the optional fall detector (AGPL-3.0, see [`crate::perception::fall::LICENCE`]).
+    /// Run the optional fall detector (AGPL-3.0, see [`mars_perception::fall::LICENCE`]).
     pub fall_detector: bool,
     /// A CLIP-style image encoder and its room prototypes, when configured.
     pub encoder: Option<(PathBuf, PathBuf)>,
@@ -39,10 +39,10 @@ impl Default for PerceptionSettings {
     /// `MARS_ROOM_PROTOTYPES` name.
     fn default() -> Self {
         PerceptionSettings {
-            models: crate::perception::models::models_dir(),
+            models: mars_perception::models::models_dir(),
             camera: CameraOptions::default(),
             fall_detector: false,
-            encoder: crate::perception::encoder::configured(),
+            encoder: mars_perception::encoder::configured(),
         }
     }
 }
@@ -66,7 +66,7 @@ impl PerceptionSettings {
         if self.fall_detector {
             parts.push(format!(
                 "fall detector on ({})",
-                crate::perception::fall::LICENCE
+                mars_perception::fall::LICENCE
             ));
         }
         if self.encoder.is_some() {
@@ -258,18 +258,18 @@ impl Analyzer {
                 let (scene, image, fallback) =
                     self.perceive(&photo, backends.perception, client.as_ref())?;
                 tracing::info!(objects = scene.objects.len(), "perception done");
-                let hash = crate::storage::photos::content_hash(&photo.bytes);
+                let hash = mars_storage::photos::content_hash(&photo.bytes);
                 (scene, Some((image, hash)), fallback)
             }
         };
         // The risk agent sees the photo, people pixelated as configured.
         let image = match (&client, &photo) {
             (Some(c), Some((img, hash))) if backends.risk != Backend::Builtin => {
-                crate::llm::image::for_scene(&scene, img, hash, c.endpoint().blur_people)
+                mars_llm::image::for_scene(&scene, img, hash, c.endpoint().blur_people)
             }
             _ => None,
         };
-        let mut report = crate::llm::analyze(
+        let mut report = mars_llm::analyze(
             &scene,
             &input.profile,
             &input.robot,
@@ -310,13 +310,13 @@ impl Analyzer {
             .transpose()?;
         let (w, h) = image.dimensions();
         if let Some(detections) = &photo.detections {
-            let camera = crate::perception::camera_input::camera_for(
+            let camera = mars_perception::camera_input::camera_for(
                 &photo.bytes,
                 w,
                 h,
                 &self.settings.camera,
             );
-            let perceived = crate::perception::scene_for(
+            let perceived = mars_perception::scene_for(
                 &image,
                 detections.clone(),
                 depth.as_ref(),
@@ -333,7 +333,7 @@ impl Analyzer {
         let mut p = perception.lock().unwrap_or_else(|e| e.into_inner());
         let (scene, fallback) = match client {
             Some(client) if backend != Backend::Builtin => {
-                let (perceived, fallback) = crate::llm::vision::perceive(
+                let (perceived, fallback) = crate::vision::perceive(
                     &mut p,
                     client,
                     backend,

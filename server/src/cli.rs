@@ -102,7 +102,7 @@ pub struct AnalyzeArgs {
     pub intrinsics: Option<PathBuf>,
     /// How the depth file stores values.
     #[arg(long, value_enum, default_value = "mm")]
-    pub depth_encoding: crate::perception::depth_input::DepthEncoding,
+    pub depth_encoding: mars_perception::depth_input::DepthEncoding,
     /// Depth pixels per image pixel when the depth map and photo differ in size.
     #[arg(long)]
     pub depth_scale: Option<f64>,
@@ -147,16 +147,16 @@ pub struct AnalyzeArgs {
 pub struct LlmArgs {
     /// Perception: builtin (the detector), mllm (the model), hybrid (both, merged).
     #[arg(long, value_enum, default_value = "builtin")]
-    pub perception_agent: crate::llm::Backend,
+    pub perception_agent: mars_llm::Backend,
     /// Risk: builtin (rules), mllm (the model; rule-based High risks stay), hybrid (rules plus the model).
     #[arg(long, value_enum, default_value = "builtin")]
-    pub risk_agent: crate::llm::Backend,
+    pub risk_agent: mars_llm::Backend,
     /// Planning: builtin, or mllm/hybrid (the model reviews the built-in plan).
     #[arg(long, value_enum, default_value = "builtin")]
-    pub planning_agent: crate::llm::Backend,
+    pub planning_agent: mars_llm::Backend,
     /// Evaluation: builtin, mllm, hybrid (the lower of both scores per dimension).
     #[arg(long, value_enum, default_value = "builtin")]
-    pub evaluation_agent: crate::llm::Backend,
+    pub evaluation_agent: mars_llm::Backend,
     /// OpenAI-compatible base URL, up to /v1 (e.g. http://127.0.0.1:8091/v1).
     #[arg(long, env = "MARS_LLM_URL")]
     pub llm_url: Option<String>,
@@ -177,7 +177,7 @@ pub struct LlmArgs {
     pub llm_retries: u32,
     /// auto (response_format json_schema, else the schema in the prompt) or prompt.
     #[arg(long, value_enum, default_value = "auto")]
-    pub llm_structured: crate::llm::Structured,
+    pub llm_structured: mars_llm::Structured,
     /// Send photos with people unblurred even to a remote endpoint.
     #[arg(long, conflicts_with = "llm_blur_people")]
     pub llm_send_people: bool,
@@ -239,7 +239,7 @@ impl PerceptionArgs {
         let c = base.camera;
         crate::analyzer::PerceptionSettings {
             models: self.models.clone().unwrap_or(base.models),
-            camera: crate::perception::camera_input::CameraOptions {
+            camera: mars_perception::camera_input::CameraOptions {
                 height_m: self.camera_height.or(c.height_m),
                 pitch_deg: self.camera_pitch.or(c.pitch_deg),
                 hfov_deg: self.camera_hfov.or(c.hfov_deg),

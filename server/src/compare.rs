@@ -6,9 +6,9 @@
 use crate::analyze::{analyzer, profile, subject_of};
 use crate::analyzer::{AnalysisInput, Analyzer, Subject};
 use crate::cli::CompareArgs;
-use crate::llm::Backend;
 use anyhow::Context;
 use mars_core::risk::Level;
+use mars_llm::Backend;
 use std::collections::BTreeSet;
 use std::process::ExitCode;
 

@@ -67,18 +67,15 @@ pub struct LlmConfig {
     pub blur_people: Option<bool>,
     /// Backend per agent (default builtin for each).
     #[serde(default)]
-    pub agents: crate::llm::AgentBackends,
+    pub agents: mars_llm::AgentBackends,
 }
 
 impl LlmConfig {
     /// The endpoint, with the key read from the environment.
-    pub fn endpoint(&self) -> crate::llm::Endpoint {
+    pub fn endpoint(&self) -> mars_llm::Endpoint {
         let key_env = self.key_env.as_deref().unwrap_or("MARS_LLM_KEY");
-        let mut ep = crate::llm::Endpoint::new(
-            &self.url,
-            &self.model,
-            crate::llm::ApiKey::from_env(key_env),
-        );
+        let mut ep =
+            mars_llm::Endpoint::new(&self.url, &self.model, mars_llm::ApiKey::from_env(key_env));
         if let Some(t) = self.timeout_s {
             ep.timeout = std::time::Duration::from_secs_f64(t.clamp(0.1, 600.0));
         }
@@ -188,7 +185,7 @@ fn perception(cli: &FileConfig, file: &FileConfig) -> crate::analyzer::Perceptio
             .clone()
             .or_else(|| file.models.clone())
             .unwrap_or(d.models),
-        camera: crate::perception::camera_input::CameraOptions {
+        camera: mars_perception::camera_input::CameraOptions {
             height_m: table.camera_height_m,
             pitch_deg: table.camera_pitch_deg,
             hfov_deg: table.camera_hfov_deg,
@@ -227,8 +224,8 @@ mod tests {
         .expect("valid");
         let c = resolve(&FileConfig::default(), &file);
         let llm = c.llm.expect("llm");
-        assert_eq!(llm.agents.risk, crate::llm::Backend::Hybrid);
-        assert_eq!(llm.agents.evaluation, crate::llm::Backend::Builtin);
+        assert_eq!(llm.agents.risk, mars_llm::Backend::Hybrid);
+        assert_eq!(llm.agents.evaluation, mars_llm::Backend::Builtin);
         assert!(
             llm.endpoint().blur_people,
             "remote endpoints blur by default"

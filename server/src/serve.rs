@@ -6,10 +6,10 @@ use crate::analyzer::Analyzer;
 use crate::cli::{AddRobotArgs, CreateAdminArgs, ServeArgs};
 use crate::config::{FileConfig, ServeConfig};
 use crate::http::{AppState, Settings};
-use crate::llm::LlmSettings;
-use crate::storage::Store;
-use crate::storage::users::Role;
 use anyhow::Context;
+use mars_llm::LlmSettings;
+use mars_storage::Store;
+use mars_storage::users::Role;
 use std::process::ExitCode;
 
 fn runtime() -> anyhow::Result<tokio::runtime::Runtime> {
@@ -61,7 +61,7 @@ fn analyzer(c: &ServeConfig) -> Analyzer {
     if c.perception.fall_detector {
         eprintln!(
             "mars: fall detector enabled: {}",
-            crate::perception::fall::LICENCE
+            mars_perception::fall::LICENCE
         );
     }
     let analyzer = Analyzer::new(c.perception.clone(), llm);

@@ -4,11 +4,11 @@ use super::AppState;
 use super::auth::SignedIn;
 use super::error::AppError;
 use super::json::ApiJson;
-use crate::storage::users::{Role, User};
 use axum::extract::State;
 use axum::http::StatusCode;
 use axum::routing::post;
 use axum::{Json, Router};
+use mars_storage::users::{Role, User};
 use serde::Deserialize;
 
 /// The routes under `/api/v1/users`.

@@ -10,17 +10,17 @@ use super::auth::SignedIn;
 use super::error::AppError;
 use super::json::{ApiJson, ApiPath, body_bytes};
 use crate::analyzer::{AnalysisError, AnalysisInput, DepthSource, PhotoInput, Subject};
-use crate::perception::image_input::{self, ImageError};
-use crate::storage::photos::PhotoInfo;
-use crate::storage::plans::{AnalysisRecord, AnalysisSummary, NewAnalysis};
-use crate::storage::profiles::{ProfileBody, ProfileKind, ProfileVersion};
-use crate::storage::users::Role;
 use axum::extract::{Request, State};
 use axum::http::{StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
 use axum::{Json, Router};
 use mars_core::{Ablation, SceneDescription};
+use mars_perception::image_input::{self, ImageError};
+use mars_storage::photos::PhotoInfo;
+use mars_storage::plans::{AnalysisRecord, AnalysisSummary, NewAnalysis};
+use mars_storage::profiles::{ProfileBody, ProfileKind, ProfileVersion};
+use mars_storage::users::Role;
 use serde::Deserialize;
 
 /// The photo routes: their body limit is the image limit, not the JSON one.
@@ -139,7 +139,7 @@ pub struct DepthRequest {
     pub intrinsics: [f64; 9],
     /// mm (default) or sunrgbd (millimetres rotated right by 3 bits).
     #[serde(default)]
-    pub encoding: crate::perception::depth_input::DepthEncoding,
+    pub encoding: mars_perception::depth_input::DepthEncoding,
     /// Depth pixels per photo pixel, when the sizes differ.
     #[serde(default)]
     pub scale: Option<f64>,
@@ -250,7 +250,7 @@ fn analysis_error(e: AnalysisError) -> AppError {
 
 /// The depth map of a request, checked: a 16-bit PNG and a valid camera matrix.
 fn depth_source(d: &DepthRequest, bytes: Vec<u8>) -> Result<DepthSource, AppError> {
-    use crate::perception::depth_input::DepthEncoding;
+    use mars_perception::depth_input::DepthEncoding;
     if d.encoding == DepthEncoding::F32 {
         return Err(AppError::Unprocessable(
             "a depth map sent to the server is a 16-bit PNG (encoding mm or sunrgbd)".into(),

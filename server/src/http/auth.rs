@@ -8,13 +8,13 @@
 use super::AppState;
 use super::error::AppError;
 use super::json::ApiJson;
-use crate::storage::users::{Role, SESSION_MS, User};
 use axum::extract::{FromRequestParts, State};
 use axum::http::request::Parts;
 use axum::http::{HeaderMap, HeaderValue, Method, header};
 use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
 use axum::{Json, Router};
+use mars_storage::users::{Role, SESSION_MS, User};
 use serde::{Deserialize, Serialize};
 
 /// The session cookie's name.

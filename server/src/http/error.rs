@@ -1,14 +1,14 @@
 //! One error type for every handler: 4xx say what is wrong in a JSON body
 //! `{"error": "..."}`, 5xx say little and the cause is logged.
 
-use crate::storage::StoreError;
-use crate::storage::plans::PlanError;
-use crate::storage::profiles::ProfileError;
-use crate::storage::queue::QueueError;
-use crate::storage::users::AccountError;
 use axum::Json;
 use axum::http::{HeaderValue, StatusCode, header};
 use axum::response::{IntoResponse, Response};
+use mars_storage::StoreError;
+use mars_storage::plans::PlanError;
+use mars_storage::profiles::ProfileError;
+use mars_storage::queue::QueueError;
+use mars_storage::users::AccountError;
 
 /// A request that could not be served.
 #[derive(Debug, thiserror::Error)]

@@ -7,13 +7,13 @@ use super::AppState;
 use super::auth::SignedIn;
 use super::error::AppError;
 use super::json::{ApiJson, ApiPath};
-use crate::storage::profiles::ProfileKind;
-use crate::storage::robots::{RobotId, RobotInfo};
-use crate::storage::users::Role;
 use axum::extract::State;
 use axum::http::StatusCode;
 use axum::routing::{get, post};
 use axum::{Json, Router};
+use mars_storage::profiles::ProfileKind;
+use mars_storage::robots::{RobotId, RobotInfo};
+use mars_storage::users::Role;
 use serde::{Deserialize, Serialize};
 
 /// The routes under `/api/v1/robots`.
@@ -78,9 +78,7 @@ async fn register(
         .register_robot_with(name, req.profile_id, &admin.actor())
         .await
     {
-        Err(crate::storage::StoreError::Db(sqlx::Error::Database(d)))
-            if d.is_unique_violation() =>
-        {
+        Err(mars_storage::StoreError::Db(sqlx::Error::Database(d))) if d.is_unique_violation() => {
             return Err(AppError::Conflict(format!(
                 "a robot named {name:?} exists already"
             )));

@@ -28,7 +28,7 @@ const MAX_PHOTOS: usize = 20;
 
 /// The routes under `/ui`; `api` is the API router they call in-process.
 pub fn routes(api: Router) -> Router {
-    let upload_limit = MAX_PHOTOS * crate::perception::image_input::MAX_BYTES + 1024 * 1024;
+    let upload_limit = MAX_PHOTOS * mars_perception::image_input::MAX_BYTES + 1024 * 1024;
     let photos = Router::new()
         .route("/ui/upload", post(upload))
         .layer(DefaultBodyLimit::disable())

@@ -20,9 +20,9 @@ pub mod site;
 pub use site::site;
 
 use crate::analyzer::Analyzer;
-use crate::storage::Store;
 use axum::Router;
 use axum::extract::DefaultBodyLimit;
+use mars_storage::Store;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
@@ -123,7 +123,7 @@ fn api(state: AppState) -> Router {
         .layer(limit(MAX_BODY_BYTES));
     let photos = analyses::photo_routes()
         .layer(DefaultBodyLimit::disable())
-        .layer(limit(crate::perception::image_input::MAX_BYTES + 1024));
+        .layer(limit(mars_perception::image_input::MAX_BYTES + 1024));
     let robot = robot_api::routes()
         .layer(DefaultBodyLimit::disable())
         .layer(limit(MAX_ROBOT_BODY_BYTES));

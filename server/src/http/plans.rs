@@ -6,12 +6,12 @@ use super::AppState;
 use super::auth::SignedIn;
 use super::error::AppError;
 use super::json::{ApiJson, ApiPath};
-use crate::storage::plans::PlanRecord;
-use crate::storage::robots::RobotId;
-use crate::storage::users::Role;
 use axum::extract::State;
 use axum::routing::{get, post};
 use axum::{Json, Router};
+use mars_storage::plans::PlanRecord;
+use mars_storage::robots::RobotId;
+use mars_storage::users::Role;
 use serde::{Deserialize, Serialize};
 
 /// The routes under `/api/v1/plans`.

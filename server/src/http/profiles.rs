@@ -7,12 +7,12 @@ use super::auth::SignedIn;
 use super::error::AppError;
 use super::json::ApiJson;
 use super::json::ApiPath;
-use crate::storage::profiles::{ProfileBody, ProfileKind, ProfileVersion};
-use crate::storage::users::Role;
 use axum::extract::State;
 use axum::http::StatusCode;
 use axum::routing::get;
 use axum::{Json, Router};
+use mars_storage::profiles::{ProfileBody, ProfileKind, ProfileVersion};
+use mars_storage::users::Role;
 use serde::Deserialize;
 
 /// The routes under `/api/v1`.

@@ -5,11 +5,11 @@ use super::AppState;
 use super::auth::SignedIn;
 use super::error::AppError;
 use super::json::ApiPath;
-use crate::storage::AuditEntry;
-use crate::storage::alerts::AlertRecord;
 use axum::extract::{Query, State};
 use axum::routing::{get, post};
 use axum::{Json, Router};
+use mars_storage::AuditEntry;
+use mars_storage::alerts::AlertRecord;
 use serde::Deserialize;
 
 /// The routes under `/api/v1`.

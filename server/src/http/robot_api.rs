@@ -5,8 +5,6 @@
 use super::AppState;
 use super::error::AppError;
 use super::json::{ApiJson, ApiPath};
-use crate::storage::queue::{Acked, Outcome};
-use crate::storage::robots::{RobotId, Token};
 use axum::extract::{FromRequestParts, Query, State};
 use axum::http::StatusCode;
 use axum::http::request::Parts;
@@ -14,6 +12,8 @@ use axum::response::{IntoResponse, Response};
 use axum::routing::post;
 use axum::{Json, Router};
 use mars_core::command::Command;
+use mars_storage::queue::{Acked, Outcome};
+use mars_storage::robots::{RobotId, Token};
 use serde::{Deserialize, Serialize};
 use std::time::Duration;
 

@@ -5,7 +5,7 @@
 //! unless `MARS_REQUIRE_MODELS=1` (set by the test script), which makes a
 //! missing model a failure.
 
-use mars_server::perception::{ImageError, Perception, PerceptionError, decode_image};
+use mars_perception::{ImageError, Perception, PerceptionError, decode_image};
 use std::path::{Path, PathBuf};
 
 const PHOTOS: &str = "/usr/share/darknet/data";
@@ -187,7 +187,7 @@ fn bad_uploads_get_clear_errors() {
     noise.extend((0..5000u32).map(|i| (i.wrapping_mul(2_654_435_761) >> 24) as u8));
     assert!(matches!(decode_image(&noise), Err(ImageError::Corrupt(_))));
     // Too many bytes.
-    let big = vec![0u8; mars_server::perception::image_input::MAX_BYTES + 1];
+    let big = vec![0u8; mars_perception::image_input::MAX_BYTES + 1];
     assert!(matches!(
         decode_image(&big),
         Err(ImageError::TooManyBytes(_))
@@ -216,38 +216,6 @@ fn a_missing_model_names_the_fix() {
         text.contains("missing") && text.contains("setup-models.sh"),
         "{text}"
     );
-}
-
-#[test]
-fn mars_analyze_takes_a_photo() {
-    let Some(dir) = models() else { return };
-    if photo("person.jpg").is_none() {
-        return;
-    }
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_mars"))
-        .args(["analyze", &format!("{PHOTOS}/person.jpg"), "--models"])
-        .arg(&dir)
-        .output()
-        .expect("run mars");
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
-    let objects = v["scene"]["objects"].as_array().expect("objects");
-    assert!(objects.iter().any(|o| o["label"] == "person"));
-    assert_eq!(
-        v["scene"]["room"],
-        serde_json::Value::Null,
-        "room type is inferred, not given"
-    );
-    // A text file is refused with the reason.
-    let txt = std::env::temp_dir().join(format!("mars-not-photo-{}.jpg", std::process::id()));
-    std::fs::write(&txt, "plain text").expect("write");
-    let o = std::process::Command::new(env!("CARGO_BIN_EXE_mars"))
-        .args(["analyze", txt.to_str().expect("path"), "--models"])
-        .arg(&dir)
-        .output()
-        .expect("run mars");
-    assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("not a JPEG, PNG or WebP"));
 }
 
 /// Optional: the fire rule on the development photos in ../shared/data (not on a
@@ -286,7 +254,7 @@ fn fire_rule_on_the_development_photos() {
 #[test]
 fn the_fall_detector_marks_a_person_on_the_floor_as_lying() {
     let Some(dir) = models() else { return };
-    if !dir.join(mars_server::perception::fall::MODEL).is_file() {
+    if !dir.join(mars_perception::fall::MODEL).is_file() {
         assert!(
             std::env::var("MARS_REQUIRE_MODELS").as_deref() != Ok("1"),
             "fall model missing: ./scripts/setup-models.sh --fall"

@@ -4,14 +4,13 @@
 //! turns "unreachable" into a failure). Each test gets a fresh database.
 
 use mars_core::command::{Command, CommandKind, PROTOCOL_VERSION};
-use mars_server::storage::Store;
-use mars_server::storage::queue::{Acked, Outcome, QueueError};
-use mars_server::storage::robots::Token;
+use mars_storage::Store;
+use mars_storage::queue::{Acked, Outcome, QueueError};
+use mars_storage::robots::Token;
 use std::collections::HashSet;
 use std::time::Duration;
 
-mod common;
-use common::{rand_suffix, stores, stores_with_urls};
+use mars_storage::testing::{rand_suffix, stores, stores_with_urls};
 
 fn commands(n: u32) -> Vec<Command> {
     (0..n)
@@ -376,24 +375,18 @@ async fn two_instances_approving_one_plan_at_once_queue_it_once() {
         let other = Store::connect(&url).await.expect("second instance");
         let (robot, _) = s.register_robot("r1").await.expect("robot");
         let person = s
-            .profile_by_name(
-                mars_server::storage::profiles::ProfileKind::Person,
-                "default",
-            )
+            .profile_by_name(mars_storage::profiles::ProfileKind::Person, "default")
             .await
             .expect("preset");
         let bot = s
-            .profile_by_name(
-                mars_server::storage::profiles::ProfileKind::Robot,
-                "assistant",
-            )
+            .profile_by_name(mars_storage::profiles::ProfileKind::Robot, "assistant")
             .await
             .expect("preset");
         let pv = s.latest_profile(person).await.expect("v").version_id;
         let rv = s.latest_profile(bot).await.expect("v").version_id;
         for round in 0..5 {
             let a = s
-                .create_analysis(&mars_server::storage::plans::NewAnalysis {
+                .create_analysis(&mars_storage::plans::NewAnalysis {
                     created_by: "user:test",
                     parent_id: None,
                     photo_hash: None,
@@ -454,20 +447,20 @@ async fn an_approval_on_one_instance_wakes_the_robots_poll_on_another() {
         }
         let other = Store::connect(&url).await.expect("second instance");
         let (robot, _) = s.register_robot("r1").await.expect("robot");
-        let kind = mars_server::storage::profiles::ProfileKind::Person;
+        let kind = mars_storage::profiles::ProfileKind::Person;
         let pv = s
             .latest_profile(s.profile_by_name(kind, "default").await.expect("preset"))
             .await
             .expect("v")
             .version_id;
-        let kind = mars_server::storage::profiles::ProfileKind::Robot;
+        let kind = mars_storage::profiles::ProfileKind::Robot;
         let rv = s
             .latest_profile(s.profile_by_name(kind, "assistant").await.expect("preset"))
             .await
             .expect("v")
             .version_id;
         let a = other
-            .create_analysis(&mars_server::storage::plans::NewAnalysis {
+            .create_analysis(&mars_storage::plans::NewAnalysis {
                 created_by: "user:test",
                 parent_id: None,
                 photo_hash: None,

@@ -8,12 +8,12 @@ use axum::body::Body;
 use axum::http::{Request, StatusCode, header};
 use http_body_util::BodyExt;
 use mars_server::http::{AppState, Settings, site};
-use mars_server::storage::Store;
-use mars_server::storage::users::Role;
+use mars_storage::Store;
+use mars_storage::users::Role;
 use serde_json::{Value, json};
 use tower::ServiceExt;
 
-mod common;
+use crate::common;
 
 const PASSWORD: &str = "correct horse battery";
 
@@ -116,7 +116,7 @@ async fn sign_in(app: &axum::Router) -> (String, String) {
 /// An analysis of the doorway fixture through the API: the stored record.
 async fn analyse_doorway(app: &axum::Router, cookie: &str, csrf: &str) -> Value {
     let scene: Value = serde_json::from_str(include_str!(
-        "../../tests/fixtures/doorway-blocked-by-chair.json"
+        "../../../tests/fixtures/doorway-blocked-by-chair.json"
     ))
     .expect("fixture");
     let created = send(

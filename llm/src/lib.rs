@@ -11,7 +11,6 @@
 pub mod agents;
 pub mod client;
 pub mod image;
-pub mod vision;
 
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -198,7 +197,7 @@ pub fn analyze(
     };
     use mars_core::semantic::RiskMode;
     let (builtin_risk, builtin_planner, builtin_eval) =
-        (BuiltinRisk, BuiltinPlanner::default(), BuiltinEvaluator);
+        (BuiltinRisk, BuiltinPlanner, BuiltinEvaluator);
     let model_risk = client
         .filter(|_| backends.risk != Backend::Builtin)
         .map(|c| agents::ModelRisk {

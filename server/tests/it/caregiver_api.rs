@@ -8,12 +8,12 @@ use axum::body::Body;
 use axum::http::{HeaderMap, Request, StatusCode, header};
 use http_body_util::BodyExt;
 use mars_server::http::{AppState, Settings, router};
-use mars_server::storage::Store;
-use mars_server::storage::users::Role;
+use mars_storage::Store;
+use mars_storage::users::Role;
 use serde_json::{Value, json};
 use tower::ServiceExt;
 
-mod common;
+use crate::common;
 
 const PASSWORD: &str = "correct horse battery";
 
@@ -258,7 +258,7 @@ async fn wrong_passwords_are_throttled_and_audited() {
     for w in worlds().await {
         let anon = Client::anonymous(&w.app);
         let wrong = json!({ "username": "carol", "password": "not the password" });
-        for _ in 0..mars_server::storage::users::MAX_FAILURES {
+        for _ in 0..mars_storage::users::MAX_FAILURES {
             let r = anon.post("/api/v1/auth/login", wrong.clone()).await;
             assert_eq!(r.status, StatusCode::UNAUTHORIZED, "{}", w.name);
             assert_eq!(r.json["error"], "wrong user name or password");
@@ -1041,7 +1041,7 @@ async fn photos_are_stored_once_by_content_hash_and_bad_images_are_refused() {
         assert_eq!(up.status, StatusCode::CREATED, "{} {}", w.name, up.json);
         assert_eq!(up.json["width_px"], 64);
         let hash = up.json["hash"].as_str().expect("hash").to_owned();
-        assert_eq!(hash, mars_server::storage::photos::content_hash(&bytes));
+        assert_eq!(hash, mars_storage::photos::content_hash(&bytes));
         let again = carol
             .raw(
                 "POST",
@@ -1073,7 +1073,7 @@ async fn photos_are_stored_once_by_content_hash_and_bad_images_are_refused() {
         let mut truncated = png(64, 48);
         truncated.truncate(truncated.len() / 2);
         let gif = b"GIF89a\x01\x00\x01\x00\x00\x00\x00;".to_vec();
-        let huge = vec![0u8; mars_server::perception::image_input::MAX_BYTES + 2048];
+        let huge = vec![0u8; mars_perception::image_input::MAX_BYTES + 2048];
         let cases: Vec<(&str, &str, Vec<u8>, StatusCode)> = vec![
             (
                 "empty",
@@ -1134,7 +1134,7 @@ async fn photos_are_stored_once_by_content_hash_and_bad_images_are_refused() {
 /// makes a failure.
 fn shared_perception() -> Option<std::sync::Arc<mars_server::analyzer::Analyzer>> {
     let dir = common::models_dir();
-    match mars_server::perception::Perception::load(&dir) {
+    match mars_perception::Perception::load(&dir) {
         Ok(p) => Some(std::sync::Arc::new(
             mars_server::analyzer::Analyzer::with_perception(
                 mars_server::analyzer::PerceptionSettings {

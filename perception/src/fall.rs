@@ -109,12 +109,6 @@ impl FallDetector {
     }
 }
 
-fn box_iou(a: &PixelBox, b: &PixelBox) -> f64 {
-    let inter = a.intersection_area(b);
-    let union = a.area() + b.area() - inter;
-    if union <= 0.0 { 0.0 } else { inter / union }
-}
-
 /// Marks fallen people as lying: the best-matching person object, or a new
 /// person object when no person box matches. A fallen person with no user
 /// in the scene becomes the user.
@@ -124,7 +118,7 @@ pub fn apply_falls(scene: &mut SceneDescription, falls: &[Fall]) {
             .objects
             .iter_mut()
             .filter(|o| o.category == Category::Person)
-            .filter_map(|o| o.box_px.map(|b| (box_iou(&b, &f.box_px), o)))
+            .filter_map(|o| o.box_px.map(|b| (b.iou(&f.box_px), o)))
             .filter(|(iou, _)| *iou >= MATCH_IOU)
             .max_by(|a, b| a.0.total_cmp(&b.0));
         let id = match best {

@@ -9,6 +9,8 @@ pub mod profiles;
 pub mod queue;
 pub mod robots;
 mod sql;
+#[cfg(feature = "testing")]
+pub mod testing;
 pub mod users;
 
 use sqlx::any::{AnyPoolOptions, install_default_drivers};

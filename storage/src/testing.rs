@@ -1,12 +1,13 @@
-//! Test helpers shared by the storage and HTTP suites: one fresh store per
-//! backend, SQLite always and PostgreSQL when reachable (`MARS_TEST_POSTGRES`,
-//! default postgres://mars:mars@localhost/mars_test; `./scripts/test.sh`
-//! starts it and sets `MARS_REQUIRE_POSTGRES=1`, which turns "unreachable"
-//! into a failure).
+//! Fresh databases for tests of this crate and of the crates above it
+//! (feature `testing`): a SQLite file always, and a new PostgreSQL database
+//! when one is reachable (`MARS_TEST_POSTGRES`, default
+//! postgres://mars:mars@localhost/mars_test; `./scripts/test.sh` starts it
+//! and sets `MARS_REQUIRE_POSTGRES=1`, which turns "unreachable" into a
+//! failure, so CI cannot skip PostgreSQL silently).
 
-#![allow(dead_code)]
+#![allow(clippy::expect_used, clippy::panic)]
 
-use mars_server::storage::Store;
+use crate::Store;
 
 /// Fresh stores: a SQLite file, and a new PostgreSQL database when reachable.
 pub async fn stores() -> Vec<(String, Store)> {
@@ -57,6 +58,7 @@ pub async fn stores_with_urls() -> Vec<(String, String, Store)> {
     out
 }
 
+/// A suffix no other test of this run uses: process, counter and clock.
 pub fn rand_suffix() -> String {
     use std::sync::atomic::{AtomicU32, Ordering};
     static N: AtomicU32 = AtomicU32::new(0);
@@ -68,12 +70,4 @@ pub fn rand_suffix() -> String {
             .duration_since(std::time::UNIX_EPOCH)
             .map_or(0, |d| d.subsec_nanos())
     )
-}
-
-/// The models folder: `MARS_MODELS_DIR`, else the workspace's `models/`.
-pub fn models_dir() -> std::path::PathBuf {
-    std::env::var_os("MARS_MODELS_DIR")
-        .filter(|v| !v.is_empty())
-        .map(std::path::PathBuf::from)
-        .unwrap_or_else(|| std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models"))
 }

@@ -7,7 +7,7 @@ use axum::http::{Request, StatusCode, header};
 use http_body_util::BodyExt;
 use mars_core::command::{Command, CommandKind, PROTOCOL_VERSION};
 use mars_server::http::{AppState, Settings, router};
-use mars_server::storage::Store;
+use mars_storage::Store;
 use tower::ServiceExt;
 
 async fn setup() -> (axum::Router, Store, String, String) {

@@ -3,10 +3,10 @@
 //! people to pixelate before a photo leaves the machine. A model that fails
 //! hands the step to the detector, and the caller reports it.
 
-use super::Backend;
-use super::client::ModelClient;
-use crate::perception::{DepthInput, Perceived, Perception, PerceptionError};
 use image::RgbImage;
+use mars_llm::Backend;
+use mars_llm::client::ModelClient;
+use mars_perception::{DepthInput, Perceived, Perception, PerceptionError};
 
 /// Perceives a decoded photo with the model as `backend` says; returns what
 /// was perceived and, when the model failed, why the detector was used.
@@ -18,7 +18,7 @@ pub fn perceive(
     bytes: &[u8],
     depth: Option<&DepthInput>,
 ) -> Result<(Perceived, Option<String>), PerceptionError> {
-    let hash = crate::storage::photos::content_hash(bytes);
+    let hash = mars_storage::photos::content_hash(bytes);
     let (w, h) = image.dimensions();
     let need_detector = backend == Backend::Hybrid || client.endpoint().blur_people;
     let detected = if need_detector {
@@ -33,14 +33,14 @@ pub fn perceive(
         .map(|d| d.box_px.into())
         .collect();
     let mut fallback = None;
-    let model = crate::llm::image::prepare(image, &hash, &people, client.endpoint().blur_people)
+    let model = mars_llm::image::prepare(image, &hash, &people, client.endpoint().blur_people)
         .map_err(|e| mars_core::pipeline::AgentError {
             agent: "perception".into(),
             reason: e,
         })
-        .and_then(|part| super::agents::perceive(client, &part, w, h));
+        .and_then(|part| mars_llm::agents::perceive(client, &part, w, h));
     let detections = match (model, detected) {
-        (Ok(m), Some(d)) if backend == Backend::Hybrid => super::agents::merge_detections(d, m),
+        (Ok(m), Some(d)) if backend == Backend::Hybrid => mars_llm::agents::merge_detections(d, m),
         (Ok(m), _) => m,
         (Err(e), d) => {
             fallback = Some(format!("{e}; the built-in detector was used"));
@@ -50,8 +50,8 @@ pub fn perceive(
             }
         }
     };
-    let camera = crate::perception::camera_input::camera_for(bytes, w, h, perception.camera());
-    let perceived = crate::perception::scene_for(
+    let camera = mars_perception::camera_input::camera_for(bytes, w, h, perception.camera());
+    let perceived = mars_perception::scene_for(
         image,
         detections,
         depth,

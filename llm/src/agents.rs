@@ -3,7 +3,7 @@
 //! `mars_core::semantic` for checking before anything is used.
 
 use super::client::{ImagePart, ModelClient};
-use mars_core::evaluation::{Evaluation, Suggestion, builtin_evaluate};
+use mars_core::evaluation::{Evaluation, builtin_evaluate};
 use mars_core::perception::detection::Detection;
 use mars_core::pipeline::{AgentError, EvaluationAgent, PlanningAgent, RiskAgent, RiskInput};
 use mars_core::planning::action::Plan;
@@ -16,7 +16,6 @@ use mars_core::semantic::{
 };
 use serde::Deserialize;
 use serde_json::{Value, json};
-use std::cell::RefCell;
 
 const ROLE: &str = "You are the safety assistant of MARS, which keeps elderly and disabled people safe at home with assistive robots. Be concrete and conservative.";
 
@@ -239,16 +238,12 @@ impl EvaluationAgent for ModelEvaluator {
 pub struct ModelPlanner {
     /// The client.
     pub client: ModelClient,
-    policy: RefCell<PlanPolicy>,
 }
 
 impl ModelPlanner {
     /// A planner on `client`.
     pub fn new(client: ModelClient) -> Self {
-        ModelPlanner {
-            client,
-            policy: RefCell::new(PlanPolicy::default()),
-        }
+        ModelPlanner { client }
     }
 
     /// The schema of its answer.
@@ -278,15 +273,11 @@ impl PlanningAgent for ModelPlanner {
         &self,
         input: PlanInput<'_>,
         iteration: u32,
-        previous: Option<&Plan>,
-        feedback: &[Suggestion],
+        policy: &mut PlanPolicy,
+        _previous: Option<&Plan>,
     ) -> Result<Plan, AgentError> {
-        let mut policy = self.policy.borrow_mut();
-        if previous.is_none() {
-            *policy = PlanPolicy::default();
-        }
-        let mut changes = policy.apply(feedback);
-        let draft = builtin_plan(input, &policy, iteration);
+        let mut changes = Vec::new();
+        let draft = builtin_plan(input, policy, iteration);
         let user = format!(
             "Review this robot plan for the risks listed. Ask for revisions from the library where the plan \
              misses something, and add alerts, requests to a person or waits only where they are needed. \
@@ -308,7 +299,7 @@ impl PlanningAgent for ModelPlanner {
             draft
         } else {
             changes.extend(policy.apply(&revisions));
-            builtin_plan(input, &policy, iteration)
+            builtin_plan(input, policy, iteration)
         };
         semantic::append_actions(&mut revised, review.actions, &source);
         revised.planner = format!("{source} reviewing builtin");
@@ -438,18 +429,10 @@ pub fn merge_detections(mut builtin: Vec<Detection>, model: Vec<Detection>) -> V
     for m in model {
         let same = builtin
             .iter()
-            .any(|b| b.label == m.label && iou(&b.box_px, &m.box_px) > 0.5);
+            .any(|b| b.label == m.label && b.box_px.iou(&m.box_px) > 0.5);
         if !same {
             builtin.push(m);
         }
     }
     builtin
-}
-
-fn iou(a: &mars_core::geometry::PixelBox, b: &mars_core::geometry::PixelBox) -> f32 {
-    let f = |p: &mars_core::geometry::PixelBox| {
-        let v: [f64; 4] = (*p).into();
-        v.map(|x| x as f32)
-    };
-    crate::perception::yolo::iou_xyxy(f(a), f(b))
 }

@@ -269,9 +269,7 @@ fn create_admin_makes_an_argon2_account_and_refuses_a_short_password() {
     assert!(String::from_utf8_lossy(&again.stderr).contains("exists already"));
     let rt = tokio::runtime::Runtime::new().expect("runtime");
     let hash: (String, String) = rt.block_on(async {
-        let s = mars_server::storage::Store::connect(&url)
-            .await
-            .expect("store");
+        let s = mars_storage::Store::connect(&url).await.expect("store");
         sqlx::query_as("SELECT password_hash, roles FROM users WHERE username = 'ana'")
             .fetch_one(s.pool())
             .await
@@ -294,4 +292,43 @@ fn serve_refuses_a_config_file_with_an_unknown_key() {
         err.contains("lease_seconds") && err.contains("mars.toml"),
         "{err}"
     );
+}
+
+#[test]
+fn mars_analyze_takes_a_photo() {
+    let dir = crate::common::models_dir();
+    let person = "/usr/share/darknet/data/person.jpg";
+    if !dir.join("yolov3-tiny.onnx").is_file() || !std::path::Path::new(person).is_file() {
+        assert!(
+            std::env::var("MARS_REQUIRE_MODELS").as_deref() != Ok("1"),
+            "models in {} or {person} missing",
+            dir.display()
+        );
+        eprintln!("SKIPPED: models in {} or {person} missing", dir.display());
+        return;
+    }
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_mars"))
+        .args(["analyze", person, "--models"])
+        .arg(&dir)
+        .output()
+        .expect("run mars");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("json");
+    let objects = v["scene"]["objects"].as_array().expect("objects");
+    assert!(objects.iter().any(|o| o["label"] == "person"));
+    assert_eq!(
+        v["scene"]["room"],
+        serde_json::Value::Null,
+        "room type is inferred, not given"
+    );
+    // A text file is refused with the reason.
+    let txt = std::env::temp_dir().join(format!("mars-not-photo-{}.jpg", std::process::id()));
+    std::fs::write(&txt, "plain text").expect("write");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_mars"))
+        .args(["analyze", txt.to_str().expect("path"), "--models"])
+        .arg(&dir)
+        .output()
+        .expect("run mars");
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("not a JPEG, PNG or WebP"));
 }

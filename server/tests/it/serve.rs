@@ -6,7 +6,7 @@
 //! a `mars serve` started with the same perception flags.
 
 use mars_core::command::{Command, CommandKind, PROTOCOL_VERSION};
-use mars_server::storage::Store;
+use mars_storage::Store;
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::TcpStream;
 use std::process::{Child, Command as Process, Stdio};
@@ -113,7 +113,7 @@ fn a_leased_command_survives_a_killed_server() {
     rt.block_on(async {
         let store = Store::connect(&db).await.expect("store");
         let robot = store
-            .authenticate_robot(&mars_server::storage::robots::Token::from_presented(&token))
+            .authenticate_robot(&mars_storage::robots::Token::from_presented(&token))
             .await
             .expect("auth")
             .expect("the printed token works");
@@ -195,7 +195,7 @@ fn the_simulated_robot_runs_a_real_plan_and_a_vanished_robot_loses_nothing() {
     let store = rt.block_on(async {
         let store = Store::connect(&db).await.expect("store");
         let robot = store
-            .authenticate_robot(&mars_server::storage::robots::Token::from_presented(&token))
+            .authenticate_robot(&mars_storage::robots::Token::from_presented(&token))
             .await
             .expect("auth")
             .expect("robot");
@@ -268,7 +268,7 @@ fn models_and(photo: &std::path::Path, fall: bool) -> Option<std::path::PathBuf>
         .unwrap_or_else(|| std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models"));
     let mut needed = vec![models.join("yolov3-tiny.onnx"), photo.to_path_buf()];
     if fall {
-        needed.push(models.join(mars_server::perception::fall::MODEL));
+        needed.push(models.join(mars_perception::fall::MODEL));
     }
     match needed.iter().find(|p| !p.is_file()) {
         None => Some(models),

@@ -10,14 +10,14 @@ use axum::http::{HeaderMap, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::routing::post;
 use mars_core::{Ablation, RobotProfile, SceneDescription, UserProfile};
-use mars_server::llm::client::ModelClient;
-use mars_server::llm::{AgentBackends, ApiKey, Backend, Endpoint, analyze};
+use mars_llm::client::ModelClient;
+use mars_llm::{AgentBackends, ApiKey, Backend, Endpoint, analyze};
 use serde_json::{Value, json};
 use std::collections::VecDeque;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-mod common;
+use crate::common;
 
 /// What the fake server does with the next request.
 #[derive(Clone)]
@@ -542,15 +542,14 @@ fn planner_proposals_outside_the_library_or_infeasible_are_rejected() {
 #[test]
 fn perception_boxes_outside_the_photo_are_rejected_and_the_photo_is_sent_redacted_in_the_record() {
     let photo = image::RgbImage::from_pixel(320, 240, image::Rgb([90, 90, 90]));
-    let part =
-        mars_server::llm::image::prepare(&photo, "abc123", &[[10.0, 10.0, 100.0, 200.0]], true)
-            .expect("prepared");
+    let part = mars_llm::image::prepare(&photo, "abc123", &[[10.0, 10.0, 100.0, 200.0]], true)
+        .expect("prepared");
     let bad =
         json!({ "objects": [{ "label": "chair", "confidence": 0.9, "box_px": [0, 0, 400, 100] }] });
     let good = json!({ "objects": [{ "label": "Chair", "confidence": 0.9, "box_px": [10, 20, 110, 220] }] });
     let (f, url) = fake(vec![Answer::Json(bad), Answer::Json(good)]);
     let c = client(&url);
-    let dets = mars_server::llm::agents::perceive(&c, &part, 320, 240).expect("detections");
+    let dets = mars_llm::agents::perceive(&c, &part, 320, 240).expect("detections");
     assert_eq!(dets.len(), 1);
     assert_eq!(dets[0].label, "chair");
     assert!(last_user_text(&f, 1).contains("is not a box inside the 320x240 image"));
@@ -576,21 +575,21 @@ fn perception_boxes_outside_the_photo_are_rejected_and_the_photo_is_sent_redacte
 async fn the_server_keeps_every_model_call_with_the_analysis_and_says_where_data_goes() {
     use axum::body::Body;
     use http_body_util::BodyExt;
+    use mars_llm::LlmSettings;
     use mars_server::analyzer::Analyzer;
     use mars_server::http::{AppState, Settings, router};
-    use mars_server::llm::LlmSettings;
     use tower::ServiceExt;
     let (_f, url) = fake(vec![Answer::Json(wet_floor())]);
     let file = std::env::temp_dir().join(format!("mars-llm-{}.db", std::process::id()));
     let _ = std::fs::remove_file(&file);
-    let store = mars_server::storage::Store::connect(&format!("sqlite://{}", file.display()))
+    let store = mars_storage::Store::connect(&format!("sqlite://{}", file.display()))
         .await
         .expect("store");
     store
         .create_user(
             "carol",
             "correct horse battery",
-            &[mars_server::storage::users::Role::Caregiver],
+            &[mars_storage::users::Role::Caregiver],
             "t",
         )
         .await
@@ -758,7 +757,7 @@ fn a_text_only_server_is_asked_again_without_the_photo() {
     let (f, url) = fake(vec![Answer::RefuseImages(wet_floor())]);
     let c = client(&url);
     let photo = image::RgbImage::from_pixel(640, 480, image::Rgb([90, 90, 90]));
-    let part = mars_server::llm::image::prepare(&photo, "h", &[], false).expect("prepared");
+    let part = mars_llm::image::prepare(&photo, "h", &[], false).expect("prepared");
     let r = analyze(
         &fixture("doorway-blocked-by-chair"),
         &UserProfile::default(),
@@ -788,13 +787,13 @@ fn a_text_only_server_is_asked_again_without_the_photo() {
 async fn the_server_records_the_perception_calls_with_the_analysis_too() {
     use axum::body::Body;
     use http_body_util::BodyExt;
+    use mars_llm::LlmSettings;
     use mars_server::analyzer::{Analyzer, PerceptionSettings};
     use mars_server::http::{AppState, Settings, router};
-    use mars_server::llm::LlmSettings;
     use tower::ServiceExt;
     let models = common::models_dir();
     let photo = std::path::Path::new("/usr/share/darknet/data/person.jpg");
-    let perception = match mars_server::perception::Perception::load(&models) {
+    let perception = match mars_perception::Perception::load(&models) {
         Ok(p) if photo.is_file() => p,
         _ => {
             assert!(
@@ -816,14 +815,14 @@ async fn the_server_records_the_perception_calls_with_the_analysis_too() {
     let (_f, url) = fake(vec![Answer::Json(cat), Answer::Json(dog)]);
     let file = std::env::temp_dir().join(format!("mars-llm-p-{}.db", std::process::id()));
     let _ = std::fs::remove_file(&file);
-    let store = mars_server::storage::Store::connect(&format!("sqlite://{}", file.display()))
+    let store = mars_storage::Store::connect(&format!("sqlite://{}", file.display()))
         .await
         .expect("store");
     store
         .create_user(
             "carol",
             "correct horse battery",
-            &[mars_server::storage::users::Role::Caregiver],
+            &[mars_storage::users::Role::Caregiver],
             "t",
         )
         .await

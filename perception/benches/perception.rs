@@ -1,7 +1,7 @@
 //! Cost of photo -> scene on a 640 x 480 photo: decode, detect (letterbox,
 //! ONNX Runtime, decoding, NMS), geometry, and all of it together.
 //!
-//! `cargo bench -p mars-server --bench perception` after
+//! `cargo bench -p mars-perception --bench perception` after
 //! `./scripts/setup-models.sh`; the photo is Debian darknet's person.jpg
 //! resized to 640 x 480 and encoded as JPEG. Without models or photo it says
 //! so and measures nothing.
@@ -10,7 +10,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use mars_core::perception::camera::CameraModel;
 use mars_core::perception::detection::scene_from_detections;
 use mars_core::scene::ImageInfo;
-use mars_server::perception::{Detector, Perception, decode_image};
+use mars_perception::{Detector, Perception, decode_image};
 use std::hint::black_box;
 use std::path::PathBuf;
 

@@ -4,8 +4,8 @@
 //! skipped (the server takes ten minutes to build, too long for every run).
 
 use mars_core::{Ablation, RobotProfile, SceneDescription, UserProfile};
-use mars_server::llm::client::ModelClient;
-use mars_server::llm::{AgentBackends, Backend, Endpoint, analyze};
+use mars_llm::client::ModelClient;
+use mars_llm::{AgentBackends, Backend, Endpoint, analyze};
 use std::time::Duration;
 
 fn fixture(name: &str) -> SceneDescription {

@@ -1,0 +1,16 @@
+//! The server's integration tests in one binary (each binary links the whole
+//! stack, leptos included, so one link instead of eight): the caregiver and
+//! robot APIs in-process on SQLite and PostgreSQL, the dashboard's pages and
+//! forms, the `mars` command line, depth files, the language-model agents
+//! against an in-process OpenAI-compatible server (and, opt-in, a live one),
+//! and `mars serve` as a real process.
+
+mod caregiver_api;
+mod cli;
+mod common;
+mod dashboard;
+mod depth;
+mod llm;
+mod llm_live;
+mod robot_api;
+mod serve;
