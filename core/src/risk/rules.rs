@@ -534,172 +534,250 @@ fn reach_rule(ctx: &Ctx<'_>, o: &SceneObject) -> Option<Candidate> {
     })
 }
 
-fn safety_rules(ctx: &Ctx<'_>, o: &SceneObject) -> Vec<Candidate> {
-    let t = &ctx.profile.thresholds;
-    let conf = o.confidence.get();
-    let mut out = Vec::new();
-    let mut push = |rule: RuleId,
-                    measured: Quantity,
-                    cmp: &str,
-                    thr: Option<Quantity>,
-                    text: String,
-                    severity: f64,
-                    reason: &'static str,
-                    floor: Option<LevelFloor>,
-                    desc: String| {
-        out.push(Candidate {
+/// A user-safety finding on one object, before it becomes a candidate risk.
+struct Hazard {
+    rule: RuleId,
+    measured: Quantity,
+    cmp: &'static str,
+    threshold: Option<Quantity>,
+    text: String,
+    severity: f64,
+    reason: &'static str,
+    floor: Option<LevelFloor>,
+    description: String,
+}
+
+impl Hazard {
+    fn candidate(self, o: &SceneObject) -> Candidate {
+        Candidate {
             category: RiskCategory::UserSafety,
             subject: o.id.to_string(),
-            findings: vec![finding(rule, measured, cmp, thr, text)],
-            severity,
-            severity_reason: reason,
+            findings: vec![finding(
+                self.rule,
+                self.measured,
+                self.cmp,
+                self.threshold,
+                self.text,
+            )],
+            severity: self.severity,
+            severity_reason: self.reason,
             region: object_region(o),
             location: object_location(o),
-            floor,
-            description: capitalise(&desc),
-        });
-    };
-    let min_conf = Quantity::new("min_confidence", t.min_confidence.get(), "");
-    let user_d = |o: &SceneObject| -> Option<f64> {
-        let u = ctx.user_at?;
-        o.footprint.map(|f| f.rect().distance_to(u))
-    };
-    match o.category {
-        Category::Fire => push(
-            RuleId::Fire,
-            Quantity::new("confidence", conf, ""),
-            ">=",
-            Some(min_conf.clone()),
-            format!("fire or smoke detected with confidence {conf:.2}"),
-            1.0,
-            "High: immediate harm likely (fire)",
-            Some(LevelFloor {
-                level: Level::High,
-                reason: "fire is always High".into(),
-            }),
-            "Fire or smoke in the room".into(),
-        ),
-        Category::Liquid => {
-            let d = o.footprint.and_then(|f| {
-                routes(ctx)
-                    .iter()
-                    .map(|r| f.rect().distance_to_segment(r))
-                    .reduce(f64::min)
-            });
-            let buffer = t.safety_buffer_m.get();
-            match d {
-                Some(d) if d <= buffer => push(
-                    RuleId::WetFloorOnRoute,
-                    Quantity::new("distance to route", d, "m"),
-                    "<=",
-                    Some(Quantity::new("safety buffer", buffer, "m")),
-                    format!("liquid {d:.2} m from the route, within the {buffer:.2} m buffer"),
-                    0.9,
-                    "High: immediate harm likely (wet floor on the route)",
-                    None,
-                    format!("Wet floor ({}) on the route", o.label),
-                ),
-                _ => push(
-                    RuleId::WetFloor,
-                    Quantity::new("confidence", conf, ""),
-                    ">=",
-                    Some(min_conf.clone()),
-                    "liquid on the floor, off the route".into(),
-                    0.5,
-                    "Medium: potentially harmful element nearby",
-                    None,
-                    format!("Wet floor ({}) in the room", o.label),
-                ),
-            }
+            floor: self.floor,
+            description: capitalise(&self.description),
         }
-        Category::Sharp => {
-            let near = t.near_m.get();
-            match user_d(o) {
-                Some(d) if d <= near => push(
-                    RuleId::SharpNearUser,
-                    Quantity::new("distance to user", d, "m"),
-                    "<=",
-                    Some(Quantity::new("near", near, "m")),
-                    format!("sharp object {d:.2} m from the user"),
-                    0.8,
-                    "High: immediate harm likely (sharp edge near the user)",
-                    None,
-                    format!("Sharp object within reach of the user: {}", name(o)),
-                ),
-                _ => push(
-                    RuleId::Sharp,
-                    Quantity::new("confidence", conf, ""),
-                    ">=",
-                    Some(min_conf.clone()),
-                    "sharp object in the room".into(),
-                    0.5,
-                    "Medium: potentially harmful element nearby",
-                    None,
-                    format!("Sharp object in the room: {}", name(o)),
-                ),
-            }
-        }
-        // Clutter only where it is known to lie on the floor.
-        Category::Clutter if o.elevation_m.is_some_and(|e| e.get() < 0.05) => push(
-            RuleId::Clutter,
-            Quantity::new("confidence", conf, ""),
-            ">=",
-            Some(min_conf.clone()),
-            "a small item lies on the floor".into(),
-            0.2,
-            "Low: minor clutter",
-            None,
-            format!("Small item on the floor: {}", name(o)),
-        ),
-        _ => {}
     }
-    if o.attributes.unstable {
-        let (mass, assumed) = o.mass();
-        let heavy = mass >= HEAVY_KG;
-        push(
-            RuleId::Unstable,
-            Quantity::new("mass", mass, "kg"),
-            if heavy { ">=" } else { "<" },
-            Some(Quantity::new("heavy", HEAVY_KG, "kg")),
-            format!(
-                "unstable object of {mass:.1} kg{}",
-                if assumed {
-                    " (typical for its class)"
-                } else {
-                    ""
-                }
-            ),
-            if heavy { 0.8 } else { 0.5 },
-            if heavy {
-                "High: immediate harm likely (unstable heavy object)"
+}
+
+/// The user-safety rules of one object, one function per hazard family, in
+/// a fixed order: what the object is (fire, liquid, sharp, clutter), then
+/// how it stands (unstable, open at knee level).
+fn safety_rules(ctx: &Ctx<'_>, o: &SceneObject) -> Vec<Candidate> {
+    [
+        fire_rule(ctx, o),
+        wet_floor_rule(ctx, o),
+        sharp_rule(ctx, o),
+        clutter_rule(ctx, o),
+        unstable_rule(o),
+        open_at_knee_level_rule(o),
+    ]
+    .into_iter()
+    .flatten()
+    .map(|h| h.candidate(o))
+    .collect()
+}
+
+/// The threshold a detection's confidence was held against.
+fn min_confidence(ctx: &Ctx<'_>) -> Quantity {
+    Quantity::new(
+        "min_confidence",
+        ctx.profile.thresholds.min_confidence.get(),
+        "",
+    )
+}
+
+/// A detection that counts because it is sure enough.
+fn confident(ctx: &Ctx<'_>, o: &SceneObject) -> (Quantity, &'static str, Option<Quantity>) {
+    (
+        Quantity::new("confidence", o.confidence.get(), ""),
+        ">=",
+        Some(min_confidence(ctx)),
+    )
+}
+
+/// Fire or smoke: always High.
+fn fire_rule(ctx: &Ctx<'_>, o: &SceneObject) -> Option<Hazard> {
+    if o.category != Category::Fire {
+        return None;
+    }
+    let (measured, cmp, threshold) = confident(ctx, o);
+    Some(Hazard {
+        rule: RuleId::Fire,
+        measured,
+        cmp,
+        threshold,
+        text: format!(
+            "fire or smoke detected with confidence {:.2}",
+            o.confidence.get()
+        ),
+        severity: 1.0,
+        reason: "High: immediate harm likely (fire)",
+        floor: Some(LevelFloor {
+            level: Level::High,
+            reason: "fire is always High".into(),
+        }),
+        description: "Fire or smoke in the room".into(),
+    })
+}
+
+/// Liquid on the floor: High within the safety buffer of a route, else Medium.
+fn wet_floor_rule(ctx: &Ctx<'_>, o: &SceneObject) -> Option<Hazard> {
+    if o.category != Category::Liquid {
+        return None;
+    }
+    let d = o.footprint.and_then(|f| {
+        routes(ctx)
+            .iter()
+            .map(|r| f.rect().distance_to_segment(r))
+            .reduce(f64::min)
+    });
+    let buffer = ctx.profile.thresholds.safety_buffer_m.get();
+    Some(match d {
+        Some(d) if d <= buffer => Hazard {
+            rule: RuleId::WetFloorOnRoute,
+            measured: Quantity::new("distance to route", d, "m"),
+            cmp: "<=",
+            threshold: Some(Quantity::new("safety buffer", buffer, "m")),
+            text: format!("liquid {d:.2} m from the route, within the {buffer:.2} m buffer"),
+            severity: 0.9,
+            reason: "High: immediate harm likely (wet floor on the route)",
+            floor: None,
+            description: format!("Wet floor ({}) on the route", o.label),
+        },
+        _ => {
+            let (measured, cmp, threshold) = confident(ctx, o);
+            Hazard {
+                rule: RuleId::WetFloor,
+                measured,
+                cmp,
+                threshold,
+                text: "liquid on the floor, off the route".into(),
+                severity: 0.5,
+                reason: "Medium: potentially harmful element nearby",
+                floor: None,
+                description: format!("Wet floor ({}) in the room", o.label),
+            }
+        }
+    })
+}
+
+/// A sharp object: High within `near_m` of the user, else Medium.
+fn sharp_rule(ctx: &Ctx<'_>, o: &SceneObject) -> Option<Hazard> {
+    if o.category != Category::Sharp {
+        return None;
+    }
+    let near = ctx.profile.thresholds.near_m.get();
+    let to_user = ctx
+        .user_at
+        .and_then(|u| o.footprint.map(|f| f.rect().distance_to(u)));
+    Some(match to_user {
+        Some(d) if d <= near => Hazard {
+            rule: RuleId::SharpNearUser,
+            measured: Quantity::new("distance to user", d, "m"),
+            cmp: "<=",
+            threshold: Some(Quantity::new("near", near, "m")),
+            text: format!("sharp object {d:.2} m from the user"),
+            severity: 0.8,
+            reason: "High: immediate harm likely (sharp edge near the user)",
+            floor: None,
+            description: format!("Sharp object within reach of the user: {}", name(o)),
+        },
+        _ => {
+            let (measured, cmp, threshold) = confident(ctx, o);
+            Hazard {
+                rule: RuleId::Sharp,
+                measured,
+                cmp,
+                threshold,
+                text: "sharp object in the room".into(),
+                severity: 0.5,
+                reason: "Medium: potentially harmful element nearby",
+                floor: None,
+                description: format!("Sharp object in the room: {}", name(o)),
+            }
+        }
+    })
+}
+
+/// Clutter, only where it is known to lie on the floor: Low.
+fn clutter_rule(ctx: &Ctx<'_>, o: &SceneObject) -> Option<Hazard> {
+    if o.category != Category::Clutter || !o.elevation_m.is_some_and(|e| e.get() < 0.05) {
+        return None;
+    }
+    let (measured, cmp, threshold) = confident(ctx, o);
+    Some(Hazard {
+        rule: RuleId::Clutter,
+        measured,
+        cmp,
+        threshold,
+        text: "a small item lies on the floor".into(),
+        severity: 0.2,
+        reason: "Low: minor clutter",
+        floor: None,
+        description: format!("Small item on the floor: {}", name(o)),
+    })
+}
+
+/// An unstable object: High when heavy, else Medium.
+fn unstable_rule(o: &SceneObject) -> Option<Hazard> {
+    if !o.attributes.unstable {
+        return None;
+    }
+    let (mass, assumed) = o.mass();
+    let heavy = mass >= HEAVY_KG;
+    Some(Hazard {
+        rule: RuleId::Unstable,
+        measured: Quantity::new("mass", mass, "kg"),
+        cmp: if heavy { ">=" } else { "<" },
+        threshold: Some(Quantity::new("heavy", HEAVY_KG, "kg")),
+        text: format!(
+            "unstable object of {mass:.1} kg{}",
+            if assumed {
+                " (typical for its class)"
             } else {
-                "Medium: potentially harmful element nearby"
-            },
-            None,
-            format!("Unstable, may tip over: {}", name(o)),
-        );
+                ""
+            }
+        ),
+        severity: if heavy { 0.8 } else { 0.5 },
+        reason: if heavy {
+            "High: immediate harm likely (unstable heavy object)"
+        } else {
+            "Medium: potentially harmful element nearby"
+        },
+        floor: None,
+        description: format!("Unstable, may tip over: {}", name(o)),
+    })
+}
+
+/// Something open (a drawer, a door) whose height overlaps knee level: Medium.
+fn open_at_knee_level_rule(o: &SceneObject) -> Option<Hazard> {
+    if !o.attributes.open {
+        return None;
     }
-    if o.attributes.open {
-        let base = o.elevation_m.map_or(0.0, |e| e.get());
-        let top = base + o.height_m.map_or(0.0, |h| h.get());
-        let (lo, hi) = KNEE_LEVEL_M;
-        if base <= hi && top >= lo {
-            push(
-                RuleId::OpenAtKneeLevel,
-                Quantity::new("height above floor", base, "m"),
-                "in",
-                Some(Quantity::new("knee level", lo, "m")),
-                format!(
-                    "open at {base:.2}-{top:.2} m, which overlaps knee level {lo:.1}-{hi:.1} m"
-                ),
-                0.5,
-                "Medium: potentially harmful element nearby (open drawer at knee level)",
-                None,
-                format!("Open at knee level: {}", name(o)),
-            );
-        }
-    }
-    out
+    let base = o.elevation_m.map_or(0.0, |e| e.get());
+    let top = base + o.height_m.map_or(0.0, |h| h.get());
+    let (lo, hi) = KNEE_LEVEL_M;
+    (base <= hi && top >= lo).then(|| Hazard {
+        rule: RuleId::OpenAtKneeLevel,
+        measured: Quantity::new("height above floor", base, "m"),
+        cmp: "in",
+        threshold: Some(Quantity::new("knee level", lo, "m")),
+        text: format!("open at {base:.2}-{top:.2} m, which overlaps knee level {lo:.1}-{hi:.1} m"),
+        severity: 0.5,
+        reason: "Medium: potentially harmful element nearby (open drawer at knee level)",
+        floor: None,
+        description: format!("Open at knee level: {}", name(o)),
+    })
 }
 
 fn lying_rule(ctx: &Ctx<'_>) -> Vec<Candidate> {
