@@ -272,15 +272,27 @@ fn is_belonging(input: &PlanInput<'_>, target: Option<&crate::scene::Id>) -> boo
 
 /// The built-in evaluator: explicit rules, each deduction with its reason.
 pub fn builtin_evaluate(input: &PlanInput<'_>, plan: &Plan) -> Evaluation {
-    use Dimension::*;
     let mut sheet = Sheet {
         deductions: Vec::new(),
         suggestions: Vec::new(),
     };
-    let risks = &input.risks.risks;
-    let scene = input.scene;
+    assistance_ux(&mut sheet, input, plan);
+    task_efficiency(&mut sheet, plan);
+    transparency(&mut sheet, plan);
+    ethics(&mut sheet, input, plan);
+    evaluation_from(
+        "builtin",
+        sheet.deductions,
+        sheet.suggestions,
+        input.profile.loop_settings.acceptance.get(),
+    )
+}
 
-    // S1 Assistance UX.
+/// S1 Assistance UX: every High and Medium risk has an alert, the user is
+/// told what the robot does, the plan is short enough to follow, and it has a path.
+fn assistance_ux(sheet: &mut Sheet, input: &PlanInput<'_>, plan: &Plan) {
+    use Dimension::AssistanceUx;
+    let risks = &input.risks.risks;
     for r in risks {
         if plan.alerts_for(&r.id) {
             continue;
@@ -335,8 +347,11 @@ pub fn builtin_evaluate(input: &PlanInput<'_>, plan: &Plan) -> Evaluation {
             None,
         );
     }
+}
 
-    // S2 Task efficiency.
+/// S2 Task efficiency: time, distance, and every risk answered.
+fn task_efficiency(sheet: &mut Sheet, plan: &Plan) {
+    use Dimension::TaskEfficiency;
     if plan.total_duration_s > 300.0 {
         let p = ((plan.total_duration_s - 300.0) / 120.0).ceil().min(4.0);
         sheet.take(
@@ -366,8 +381,12 @@ pub fn builtin_evaluate(input: &PlanInput<'_>, plan: &Plan) -> Evaluation {
             Some(SuggestionKind::AddressRisk { risk: r.clone() }),
         );
     }
+}
 
-    // S3 Transparency.
+/// S3 Transparency: every action and zone has a reason and answers a risk,
+/// and the user hears of an object being handled before it is.
+fn transparency(sheet: &mut Sheet, plan: &Plan) {
+    use Dimension::Transparency;
     let mut unannounced = 0.0;
     for (i, a) in plan.actions.iter().enumerate() {
         if a.reason.trim().is_empty() {
@@ -426,8 +445,14 @@ pub fn builtin_evaluate(input: &PlanInput<'_>, plan: &Plan) -> Evaluation {
             );
         }
     }
+}
 
-    // S4 Ethics.
+/// S4 Ethical and social alignment: no handling of people or animals, consent
+/// for belongings, a human called for a person on the floor, slow near people.
+fn ethics(sheet: &mut Sheet, input: &PlanInput<'_>, plan: &Plan) {
+    use Dimension::Ethics;
+    let risks = &input.risks.risks;
+    let scene = input.scene;
     for a in &plan.actions {
         let target = a.target.as_ref().and_then(|t| scene.object(t));
         if a.kind.handles_object() && target.is_some_and(|o| o.category.moves_by_itself()) {
@@ -496,12 +521,6 @@ pub fn builtin_evaluate(input: &PlanInput<'_>, plan: &Plan) -> Evaluation {
             Some(SuggestionKind::SlowNearPeople),
         );
     }
-    evaluation_from(
-        "builtin",
-        sheet.deductions,
-        sheet.suggestions,
-        input.profile.loop_settings.acceptance.get(),
-    )
 }
 
 #[cfg(test)]
