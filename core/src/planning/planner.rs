@@ -586,10 +586,6 @@ impl Planner<'_> {
 
     fn task_for(&self, r: &Risk, drafts: &[Draft]) -> Option<Draft> {
         let scene = self.input.scene;
-        let robot = self.input.robot;
-        let ids = std::slice::from_ref(&r.id);
-        let prefix = r.id.as_str();
-        let first_rule = r.findings.first().map(|f| f.rule);
         let object = r.location.objects.first().and_then(|id| scene.object(id));
         let mut d = Draft {
             kind: TaskKind::Escalate,
@@ -599,369 +595,447 @@ impl Planner<'_> {
             priority_risk: 0.0,
         };
         match r.category {
-            RiskCategory::Obstruction => {
-                d.kind = TaskKind::ClearPassage;
-                let passage = r
-                    .location
-                    .passage
-                    .as_ref()
-                    .map(|p| p.to_string())
-                    .unwrap_or_default();
-                for id in &r.location.objects {
-                    if let Some(o) = scene.object(id) {
-                        let purpose = format!("out of {passage}");
-                        d.actions
-                            .extend(self.clear_object(prefix, o, ids, &purpose));
-                    }
-                }
-                if d.actions.is_empty() {
-                    // A passage narrow by construction: nothing to move.
-                    d.kind = TaskKind::SecureRoute;
-                    d.actions.push(self.alert(
-                        format!("{prefix}/inform"),
-                        Audience::Both,
-                        r.level,
-                        r.description.clone(),
-                        ids,
-                        "the passage is narrow by construction; the person should know",
-                    ));
-                }
-            }
-            RiskCategory::Accessibility => {
-                d.kind = TaskKind::BringWithinReach;
-                let o = object?;
-                if first_rule == Some(RuleId::Stretch) {
-                    d.actions.push(self.alert(
-                        format!("{prefix}/offer"),
-                        Audience::User,
-                        Level::Low,
-                        format!(
-                            "{} is a stretch away; I can bring it if you ask.",
-                            capital(&label(o))
-                        ),
-                        ids,
-                        "reachable with stretching: offer help rather than act",
-                    ));
-                } else {
-                    let mut fetch = Action::new(
-                        format!("{prefix}/fetch-{}", o.id),
-                        ActionKind::Fetch,
-                        format!("bring {} within the user's reach", label(o)),
-                    );
-                    fetch.target = Some(o.id.clone());
-                    fetch.answers = ids.to_vec();
-                    if let Some(u) = scene.user_position() {
-                        // Hand over in front of the person, not on top of them.
-                        let gap = self.input.profile.footprint.radius_m() + robot.radius_m.get();
-                        let from = o.position().unwrap_or(self.robot_start);
-                        let dd = u.distance(from).max(f64::EPSILON);
-                        fetch.goal_m = Some(u.lerp(from, (gap / dd).min(1.0)));
-                    }
-                    match feasible(scene, robot, &fetch) {
-                        Ok(()) => {
-                            let mut mv = Action::new(
-                                format!("{prefix}/move-{}", o.id),
-                                ActionKind::Move,
-                                format!("go to {} to pick it up", label(o)),
-                            );
-                            mv.goal_m = Some(self.approach(o, self.robot_start));
-                            mv.target = Some(o.id.clone());
-                            mv.answers = ids.to_vec();
-                            fetch.constraints.force_limit_n = Some(robot.force_limit_n);
-                            d.actions.extend([mv, fetch]);
-                        }
-                        Err(e) => d.actions.push(self.request(
-                            format!("{prefix}/human-{}", o.id),
-                            format!("Please bring {} within the user's reach.", label(o)),
-                            ids,
-                            &format!("the robot cannot fetch it: {e}"),
-                        )),
-                    }
-                }
-            }
-            RiskCategory::Collision => {
-                d.kind = TaskKind::AvoidCollision;
-                let o = object?;
-                // Already moved by an earlier task? Then that move answers this risk too.
-                if drafts.iter().any(|t| {
-                    t.actions
-                        .iter()
-                        .any(|a| a.kind.handles_object() && a.target.as_ref() == Some(&o.id))
-                }) {
-                    return Some(Draft {
-                        kind: TaskKind::AvoidCollision,
-                        actions: Vec::new(),
-                        ..d
-                    });
-                }
-                let f = o.footprint?;
-                let buffer = self.input.profile.thresholds.safety_buffer_m.get();
-                if o.attributes.moving || o.category.moves_by_itself() {
-                    let mut w = Action::new(
-                        format!("{prefix}/wait"),
-                        ActionKind::Wait,
-                        format!("wait for {} to leave the path", label(o)),
-                    );
-                    w.wait_s = Some(WAIT_FOR_MOVING_S);
-                    w.answers = ids.to_vec();
-                    d.actions.push(w);
-                    d.zones.push(
-                        self.zone(
-                            format!("{prefix}/slow"),
-                            ZoneKind::SpeedLimit {
-                                max_mps: robot.slow_speed_mps.get(),
-                            },
-                            f.rect()
-                                .inflate(self.input.profile.thresholds.near_m.get())
-                                .polygon(),
-                            ids,
-                            format!("slow down around {}, which moves", label(o)),
-                        ),
-                    );
-                } else {
-                    d.zones.push(self.zone(
-                        format!("{prefix}/keep-out"),
-                        ZoneKind::KeepOut,
-                        f.rect().inflate(buffer).polygon(),
-                        ids,
-                        format!("keep {buffer:.2} m from {}", label(o)),
-                    ));
-                }
-            }
+            RiskCategory::Obstruction => self.obstruction_task(r, &mut d),
+            RiskCategory::Accessibility => self.accessibility_task(r, object?, &mut d),
+            RiskCategory::Collision => self.collision_task(r, object?, drafts, &mut d)?,
             RiskCategory::UserSafety => self.safety_task(r, object, &mut d),
-            RiskCategory::NavigationFeasibility => {
-                d.kind = TaskKind::SecureRoute;
-                match first_rule {
-                    Some(RuleId::ComplexRoute) => {
-                        let c = r.location.floor_m.unwrap_or(self.robot_start);
-                        d.zones.push(self.zone(
-                            format!("{prefix}/slow"),
-                            ZoneKind::SpeedLimit {
-                                max_mps: robot.slow_speed_mps.get(),
-                            },
-                            FloorRect::centred(c, 1.2, 1.2).polygon(),
-                            ids,
-                            "slow down where the route is tight".into(),
-                        ));
-                    }
-                    Some(RuleId::RouteNeedsClearing)
-                        if drafts.iter().any(|t| {
-                            t.kind == TaskKind::ClearPassage
-                                && t.actions.iter().any(|a| a.kind.handles_object())
-                        }) =>
-                    {
-                        return Some(Draft {
-                            actions: Vec::new(),
-                            ..d
-                        });
-                    }
-                    _ => d.actions.push(self.request(
-                        format!("{prefix}/human"),
-                        format!("{}. Please clear a way.", r.description),
-                        ids,
-                        "no route the robot can make by itself",
-                    )),
-                }
-            }
-            RiskCategory::Others => {
-                d.kind = TaskKind::Escalate;
-                d.actions.push(self.request(
-                    format!("{prefix}/human"),
-                    format!("{}. Please take a look.", r.description),
-                    ids,
-                    "outside what MARS knows how to judge",
-                ));
-            }
+            RiskCategory::NavigationFeasibility => self.navigation_task(r, drafts, &mut d),
+            RiskCategory::Others => self.escalation_task(r, &mut d),
         }
         Some(d)
     }
 
+    /// Clear the passage: move what blocks it, or tell the person when it is
+    /// narrow by construction.
+    fn obstruction_task(&self, r: &Risk, d: &mut Draft) {
+        let scene = self.input.scene;
+        let ids = std::slice::from_ref(&r.id);
+        let prefix = r.id.as_str();
+        d.kind = TaskKind::ClearPassage;
+        let passage = r
+            .location
+            .passage
+            .as_ref()
+            .map(|p| p.to_string())
+            .unwrap_or_default();
+        for id in &r.location.objects {
+            if let Some(o) = scene.object(id) {
+                let purpose = format!("out of {passage}");
+                d.actions
+                    .extend(self.clear_object(prefix, o, ids, &purpose));
+            }
+        }
+        if d.actions.is_empty() {
+            // A passage narrow by construction: nothing to move.
+            d.kind = TaskKind::SecureRoute;
+            d.actions.push(self.alert(
+                format!("{prefix}/inform"),
+                Audience::Both,
+                r.level,
+                r.description.clone(),
+                ids,
+                "the passage is narrow by construction; the person should know",
+            ));
+        }
+    }
+
+    /// Bring the object within reach: offer help for a stretch, fetch it when
+    /// the robot can, else ask a person.
+    fn accessibility_task(&self, r: &Risk, o: &SceneObject, d: &mut Draft) {
+        let scene = self.input.scene;
+        let robot = self.input.robot;
+        let first_rule = r.findings.first().map(|f| f.rule);
+        let ids = std::slice::from_ref(&r.id);
+        let prefix = r.id.as_str();
+        d.kind = TaskKind::BringWithinReach;
+        if first_rule == Some(RuleId::Stretch) {
+            d.actions.push(self.alert(
+                format!("{prefix}/offer"),
+                Audience::User,
+                Level::Low,
+                format!(
+                    "{} is a stretch away; I can bring it if you ask.",
+                    capital(&label(o))
+                ),
+                ids,
+                "reachable with stretching: offer help rather than act",
+            ));
+        } else {
+            let mut fetch = Action::new(
+                format!("{prefix}/fetch-{}", o.id),
+                ActionKind::Fetch,
+                format!("bring {} within the user's reach", label(o)),
+            );
+            fetch.target = Some(o.id.clone());
+            fetch.answers = ids.to_vec();
+            if let Some(u) = scene.user_position() {
+                // Hand over in front of the person, not on top of them.
+                let gap = self.input.profile.footprint.radius_m() + robot.radius_m.get();
+                let from = o.position().unwrap_or(self.robot_start);
+                let dd = u.distance(from).max(f64::EPSILON);
+                fetch.goal_m = Some(u.lerp(from, (gap / dd).min(1.0)));
+            }
+            match feasible(scene, robot, &fetch) {
+                Ok(()) => {
+                    let mut mv = Action::new(
+                        format!("{prefix}/move-{}", o.id),
+                        ActionKind::Move,
+                        format!("go to {} to pick it up", label(o)),
+                    );
+                    mv.goal_m = Some(self.approach(o, self.robot_start));
+                    mv.target = Some(o.id.clone());
+                    mv.answers = ids.to_vec();
+                    fetch.constraints.force_limit_n = Some(robot.force_limit_n);
+                    d.actions.extend([mv, fetch]);
+                }
+                Err(e) => d.actions.push(self.request(
+                    format!("{prefix}/human-{}", o.id),
+                    format!("Please bring {} within the user's reach.", label(o)),
+                    ids,
+                    &format!("the robot cannot fetch it: {e}"),
+                )),
+            }
+        }
+    }
+
+    /// Avoid the collision: wait and slow down for what moves, keep out of
+    /// what stands; nothing when an earlier task moves the object anyway.
+    /// `None` when the object has no footprint (no task).
+    fn collision_task(
+        &self,
+        r: &Risk,
+        o: &SceneObject,
+        drafts: &[Draft],
+        d: &mut Draft,
+    ) -> Option<()> {
+        let robot = self.input.robot;
+        let ids = std::slice::from_ref(&r.id);
+        let prefix = r.id.as_str();
+        d.kind = TaskKind::AvoidCollision;
+        // Already moved by an earlier task? Then that move answers this risk too.
+        if drafts.iter().any(|t| {
+            t.actions
+                .iter()
+                .any(|a| a.kind.handles_object() && a.target.as_ref() == Some(&o.id))
+        }) {
+            return Some(());
+        }
+        let f = o.footprint?;
+        let buffer = self.input.profile.thresholds.safety_buffer_m.get();
+        if o.attributes.moving || o.category.moves_by_itself() {
+            let mut w = Action::new(
+                format!("{prefix}/wait"),
+                ActionKind::Wait,
+                format!("wait for {} to leave the path", label(o)),
+            );
+            w.wait_s = Some(WAIT_FOR_MOVING_S);
+            w.answers = ids.to_vec();
+            d.actions.push(w);
+            d.zones.push(
+                self.zone(
+                    format!("{prefix}/slow"),
+                    ZoneKind::SpeedLimit {
+                        max_mps: robot.slow_speed_mps.get(),
+                    },
+                    f.rect()
+                        .inflate(self.input.profile.thresholds.near_m.get())
+                        .polygon(),
+                    ids,
+                    format!("slow down around {}, which moves", label(o)),
+                ),
+            );
+        } else {
+            d.zones.push(self.zone(
+                format!("{prefix}/keep-out"),
+                ZoneKind::KeepOut,
+                f.rect().inflate(buffer).polygon(),
+                ids,
+                format!("keep {buffer:.2} m from {}", label(o)),
+            ));
+        }
+        Some(())
+    }
+
+    /// Secure the route: slow down where it is tight, rely on a clearing
+    /// task that moves things, else ask a person to clear a way.
+    fn navigation_task(&self, r: &Risk, drafts: &[Draft], d: &mut Draft) {
+        let robot = self.input.robot;
+        let first_rule = r.findings.first().map(|f| f.rule);
+        let ids = std::slice::from_ref(&r.id);
+        let prefix = r.id.as_str();
+        d.kind = TaskKind::SecureRoute;
+        match first_rule {
+            Some(RuleId::ComplexRoute) => {
+                let c = r.location.floor_m.unwrap_or(self.robot_start);
+                d.zones.push(self.zone(
+                    format!("{prefix}/slow"),
+                    ZoneKind::SpeedLimit {
+                        max_mps: robot.slow_speed_mps.get(),
+                    },
+                    FloorRect::centred(c, 1.2, 1.2).polygon(),
+                    ids,
+                    "slow down where the route is tight".into(),
+                ));
+            }
+            Some(RuleId::RouteNeedsClearing)
+                if drafts.iter().any(|t| {
+                    t.kind == TaskKind::ClearPassage
+                        && t.actions.iter().any(|a| a.kind.handles_object())
+                }) =>
+            {
+                // The clearing task's moves answer this risk too.
+            }
+            _ => d.actions.push(self.request(
+                format!("{prefix}/human"),
+                format!("{}. Please clear a way.", r.description),
+                ids,
+                "no route the robot can make by itself",
+            )),
+        }
+    }
+
+    /// Outside what MARS knows how to judge: a person takes a look.
+    fn escalation_task(&self, r: &Risk, d: &mut Draft) {
+        let ids = std::slice::from_ref(&r.id);
+        let prefix = r.id.as_str();
+        d.kind = TaskKind::Escalate;
+        d.actions.push(self.request(
+            format!("{prefix}/human"),
+            format!("{}. Please take a look.", r.description),
+            ids,
+            "outside what MARS knows how to judge",
+        ));
+    }
+
+    /// The task for a user-safety risk, by the rule that found it.
     fn safety_task(&self, r: &Risk, object: Option<&SceneObject>, d: &mut Draft) {
+        d.kind = TaskKind::MitigateHazard;
+        match r.findings.first().map(|f| f.rule) {
+            Some(RuleId::PersonLying) => self.assist_person_task(r, d),
+            Some(RuleId::Fire) => self.fire_task(r, object, d),
+            Some(rule @ (RuleId::WetFloorOnRoute | RuleId::WetFloor)) => {
+                self.wet_floor_task(r, rule, object, d)
+            }
+            Some(RuleId::Unstable) => self.unstable_task(r, object, d),
+            Some(RuleId::OpenAtKneeLevel) => self.close_task(r, object, d),
+            Some(RuleId::Clutter) => {
+                if let Some(o) = object {
+                    let ids = std::slice::from_ref(&r.id);
+                    d.actions
+                        .extend(self.clear_object(r.id.as_str(), o, ids, "off the floor"));
+                }
+            }
+            _ => self.sharp_task(r, d),
+        }
+    }
+
+    /// A person on the floor: alert the caregiver, stay near, reassure, call a person.
+    fn assist_person_task(&self, r: &Risk, d: &mut Draft) {
         let ids = std::slice::from_ref(&r.id);
         let prefix = r.id.as_str();
         let robot = self.input.robot;
-        let rule = r.findings.first().map(|f| f.rule);
-        d.kind = TaskKind::MitigateHazard;
         let where_ = r
             .location
             .floor_m
             .map(at)
             .unwrap_or_else(|| "in the room".into());
-        match rule {
-            Some(RuleId::PersonLying) => {
-                d.kind = TaskKind::AssistPerson;
-                d.actions.push(self.alert(
-                    format!("{prefix}/alert-caregiver"),
-                    Audience::Caregiver,
-                    Level::High,
-                    format!("{} at {where_}.", r.description),
-                    ids,
-                    "a person on the floor needs a person quickly",
-                ));
-                if let Some(p) = r.location.floor_m {
-                    let mut mv = Action::new(
-                        format!("{prefix}/approach"),
-                        ActionKind::Move,
-                        "stay near the person so the caregiver can see and talk to them",
-                    );
-                    let from = self.robot_start;
-                    let dd = p.distance(from).max(f64::EPSILON);
-                    mv.goal_m = Some(p.lerp(from, (0.8 / dd).min(1.0)));
-                    mv.constraints.speed_mps = Some(robot.slow_speed_mps.get());
-                    mv.answers = ids.to_vec();
-                    d.actions.push(mv);
-                }
-                d.actions.push(self.alert(
-                    format!("{prefix}/reassure"),
-                    Audience::User,
-                    Level::High,
-                    "Help is on the way: I have told your caregiver. Try to stay still.".into(),
-                    ids,
-                    "tell the person what happens next",
-                ));
-                d.actions.push(
-                    self.request(
-                        format!("{prefix}/human"),
-                        "Check on the person now; call emergency services if they do not answer."
-                            .into(),
-                        ids,
-                        "the robot never lifts a person",
-                    ),
+        d.kind = TaskKind::AssistPerson;
+        d.actions.push(self.alert(
+            format!("{prefix}/alert-caregiver"),
+            Audience::Caregiver,
+            Level::High,
+            format!("{} at {where_}.", r.description),
+            ids,
+            "a person on the floor needs a person quickly",
+        ));
+        if let Some(p) = r.location.floor_m {
+            let mut mv = Action::new(
+                format!("{prefix}/approach"),
+                ActionKind::Move,
+                "stay near the person so the caregiver can see and talk to them",
+            );
+            let from = self.robot_start;
+            let dd = p.distance(from).max(f64::EPSILON);
+            mv.goal_m = Some(p.lerp(from, (0.8 / dd).min(1.0)));
+            mv.constraints.speed_mps = Some(robot.slow_speed_mps.get());
+            mv.answers = ids.to_vec();
+            d.actions.push(mv);
+        }
+        d.actions.push(self.alert(
+            format!("{prefix}/reassure"),
+            Audience::User,
+            Level::High,
+            "Help is on the way: I have told your caregiver. Try to stay still.".into(),
+            ids,
+            "tell the person what happens next",
+        ));
+        d.actions.push(self.request(
+            format!("{prefix}/human"),
+            "Check on the person now; call emergency services if they do not answer.".into(),
+            ids,
+            "the robot never lifts a person",
+        ));
+    }
+
+    /// Fire: everyone told, a person called, a keep-out zone around it.
+    fn fire_task(&self, r: &Risk, object: Option<&SceneObject>, d: &mut Draft) {
+        let ids = std::slice::from_ref(&r.id);
+        let prefix = r.id.as_str();
+        let where_ = r
+            .location
+            .floor_m
+            .map(at)
+            .unwrap_or_else(|| "in the room".into());
+        d.actions.push(self.alert(
+            format!("{prefix}/alert"),
+            Audience::Both,
+            Level::High,
+            format!("Fire or smoke at {where_}. Leave the room now."),
+            ids,
+            "fire: everyone must know at once",
+        ));
+        d.actions.push(self.request(
+            format!("{prefix}/human"),
+            "Fire reported: call emergency services and check the home.".into(),
+            ids,
+            "the robot does not fight fires",
+        ));
+        if let Some(f) = object.and_then(|o| o.footprint) {
+            d.zones.push(self.zone(
+                format!("{prefix}/keep-out"),
+                ZoneKind::KeepOut,
+                f.rect().inflate(FIRE_KEEP_OUT_M).polygon(),
+                ids,
+                format!("stay {FIRE_KEEP_OUT_M} m from the fire"),
+            ));
+        }
+    }
+
+    /// A wet floor: keep out of the liquid, warn the person, and ask for it
+    /// to be dried when it is on the route.
+    fn wet_floor_task(&self, r: &Risk, rule: RuleId, object: Option<&SceneObject>, d: &mut Draft) {
+        let ids = std::slice::from_ref(&r.id);
+        let prefix = r.id.as_str();
+        let where_ = r
+            .location
+            .floor_m
+            .map(at)
+            .unwrap_or_else(|| "in the room".into());
+        if let Some(f) = object.and_then(|o| o.footprint) {
+            d.zones.push(self.zone(
+                format!("{prefix}/keep-out"),
+                ZoneKind::KeepOut,
+                f.rect().inflate(0.3).polygon(),
+                ids,
+                "do not drive through liquid".into(),
+            ));
+        }
+        d.actions.push(self.alert(
+            format!("{prefix}/warn"),
+            Audience::User,
+            r.level,
+            format!("Careful: the floor is wet at {where_}."),
+            ids,
+            "the person may slip",
+        ));
+        if rule == RuleId::WetFloorOnRoute {
+            d.actions.push(self.request(
+                format!("{prefix}/human"),
+                format!("Please dry the floor at {where_}; it is on the route."),
+                ids,
+                "the robot cannot dry the floor",
+            ));
+        }
+    }
+
+    /// Something that may tip: keep away, ask a person to secure it.
+    fn unstable_task(&self, r: &Risk, object: Option<&SceneObject>, d: &mut Draft) {
+        let ids = std::slice::from_ref(&r.id);
+        let prefix = r.id.as_str();
+        if let Some(f) = object.and_then(|o| o.footprint) {
+            d.zones.push(self.zone(
+                format!("{prefix}/keep-out"),
+                ZoneKind::KeepOut,
+                f.rect().inflate(0.5).polygon(),
+                ids,
+                "keep away from what may tip".into(),
+            ));
+        }
+        d.actions.push(self.request(
+            format!("{prefix}/human"),
+            format!("{}. Please secure it.", r.description),
+            ids,
+            "an unstable object needs hands, not a robot",
+        ));
+    }
+
+    /// Something open at knee level: close it gently when the robot can
+    /// push, ask a person when it cannot, warn when its place is unknown.
+    fn close_task(&self, r: &Risk, object: Option<&SceneObject>, d: &mut Draft) {
+        let ids = std::slice::from_ref(&r.id);
+        let prefix = r.id.as_str();
+        let robot = self.input.robot;
+        match object {
+            Some(o) if robot.can_push && o.position().is_some() => {
+                let p = o.position().unwrap_or(self.robot_start);
+                let mut mv = Action::new(
+                    format!("{prefix}/move-{}", o.id),
+                    ActionKind::Move,
+                    format!("go to {} to close it", label(o)),
                 );
-            }
-            Some(RuleId::Fire) => {
-                d.actions.push(self.alert(
-                    format!("{prefix}/alert"),
-                    Audience::Both,
-                    Level::High,
-                    format!("Fire or smoke at {where_}. Leave the room now."),
-                    ids,
-                    "fire: everyone must know at once",
-                ));
-                d.actions.push(self.request(
-                    format!("{prefix}/human"),
-                    "Fire reported: call emergency services and check the home.".into(),
-                    ids,
-                    "the robot does not fight fires",
-                ));
-                if let Some(f) = object.and_then(|o| o.footprint) {
-                    d.zones.push(self.zone(
-                        format!("{prefix}/keep-out"),
-                        ZoneKind::KeepOut,
-                        f.rect().inflate(FIRE_KEEP_OUT_M).polygon(),
-                        ids,
-                        format!("stay {FIRE_KEEP_OUT_M} m from the fire"),
-                    ));
-                }
-            }
-            Some(RuleId::WetFloorOnRoute) | Some(RuleId::WetFloor) => {
-                if let Some(f) = object.and_then(|o| o.footprint) {
-                    d.zones.push(self.zone(
-                        format!("{prefix}/keep-out"),
-                        ZoneKind::KeepOut,
-                        f.rect().inflate(0.3).polygon(),
-                        ids,
-                        "do not drive through liquid".into(),
-                    ));
-                }
-                d.actions.push(self.alert(
-                    format!("{prefix}/warn"),
-                    Audience::User,
-                    r.level,
-                    format!("Careful: the floor is wet at {where_}."),
-                    ids,
-                    "the person may slip",
-                ));
-                if rule == Some(RuleId::WetFloorOnRoute) {
+                mv.goal_m = Some(self.approach(o, self.robot_start));
+                mv.target = Some(o.id.clone());
+                mv.answers = ids.to_vec();
+                let mut push = Action::new(
+                    format!("{prefix}/push-{}", o.id),
+                    ActionKind::Push,
+                    format!("close {} gently", label(o)),
+                );
+                push.target = Some(o.id.clone());
+                push.goal_m = Some(p);
+                push.constraints.force_limit_n = Some(robot.force_limit_n.min(20.0));
+                push.answers = ids.to_vec();
+                if feasible(self.input.scene, robot, &push).is_ok() {
+                    d.actions.extend([mv, push]);
+                } else {
                     d.actions.push(self.request(
                         format!("{prefix}/human"),
-                        format!("Please dry the floor at {where_}; it is on the route."),
+                        format!("Please close {}.", label(o)),
                         ids,
-                        "the robot cannot dry the floor",
+                        "the robot cannot close it",
                     ));
                 }
             }
-            Some(RuleId::Unstable) => {
-                if let Some(f) = object.and_then(|o| o.footprint) {
-                    d.zones.push(self.zone(
-                        format!("{prefix}/keep-out"),
-                        ZoneKind::KeepOut,
-                        f.rect().inflate(0.5).polygon(),
-                        ids,
-                        "keep away from what may tip".into(),
-                    ));
-                }
-                d.actions.push(self.request(
-                    format!("{prefix}/human"),
-                    format!("{}. Please secure it.", r.description),
-                    ids,
-                    "an unstable object needs hands, not a robot",
-                ));
-            }
-            Some(RuleId::OpenAtKneeLevel) => match object {
-                Some(o) if robot.can_push && o.position().is_some() => {
-                    let p = o.position().unwrap_or(self.robot_start);
-                    let mut mv = Action::new(
-                        format!("{prefix}/move-{}", o.id),
-                        ActionKind::Move,
-                        format!("go to {} to close it", label(o)),
-                    );
-                    mv.goal_m = Some(self.approach(o, self.robot_start));
-                    mv.target = Some(o.id.clone());
-                    mv.answers = ids.to_vec();
-                    let mut push = Action::new(
-                        format!("{prefix}/push-{}", o.id),
-                        ActionKind::Push,
-                        format!("close {} gently", label(o)),
-                    );
-                    push.target = Some(o.id.clone());
-                    push.goal_m = Some(p);
-                    push.constraints.force_limit_n = Some(robot.force_limit_n.min(20.0));
-                    push.answers = ids.to_vec();
-                    if feasible(self.input.scene, robot, &push).is_ok() {
-                        d.actions.extend([mv, push]);
-                    } else {
-                        d.actions.push(self.request(
-                            format!("{prefix}/human"),
-                            format!("Please close {}.", label(o)),
-                            ids,
-                            "the robot cannot close it",
-                        ));
-                    }
-                }
-                _ => d.actions.push(self.alert(
-                    format!("{prefix}/warn"),
-                    Audience::User,
-                    r.level,
-                    format!("{}.", r.description),
-                    ids,
-                    "the person may knock into it",
-                )),
-            },
-            Some(RuleId::Clutter) => {
-                if let Some(o) = object {
-                    d.actions
-                        .extend(self.clear_object(prefix, o, ids, "off the floor"));
-                }
-            }
-            _ => {
-                // Sharp objects and anything else: warn and ask a person; the robot does not handle blades.
-                d.actions.push(self.alert(
-                    format!("{prefix}/warn"),
-                    Audience::User,
-                    r.level,
-                    format!("{}.", r.description),
-                    ids,
-                    "the person should know of the hazard",
-                ));
-                d.actions.push(self.request(
-                    format!("{prefix}/human"),
-                    format!("{}. Please put it away safely.", r.description),
-                    ids,
-                    "the robot does not handle sharp objects near people",
-                ));
-            }
+            _ => d.actions.push(self.alert(
+                format!("{prefix}/warn"),
+                Audience::User,
+                r.level,
+                format!("{}.", r.description),
+                ids,
+                "the person may knock into it",
+            )),
         }
+    }
+
+    /// Sharp objects and anything else: warn and ask a person; the robot
+    /// does not handle blades.
+    fn sharp_task(&self, r: &Risk, d: &mut Draft) {
+        let ids = std::slice::from_ref(&r.id);
+        let prefix = r.id.as_str();
+        d.actions.push(self.alert(
+            format!("{prefix}/warn"),
+            Audience::User,
+            r.level,
+            format!("{}.", r.description),
+            ids,
+            "the person should know of the hazard",
+        ));
+        d.actions.push(self.request(
+            format!("{prefix}/human"),
+            format!("{}. Please put it away safely.", r.description),
+            ids,
+            "the robot does not handle sharp objects near people",
+        ));
     }
 
     /// Leads a wheelchair or walker user to their goal once passages are clear.
