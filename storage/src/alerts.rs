@@ -41,6 +41,7 @@ pub(crate) async fn insert(
 
 impl Store {
     /// Alerts, newest first; only unread ones when `unread_only`.
+    #[tracing::instrument(name = "storage.alert_list", level = "debug", skip_all)]
     pub async fn alert_list(&self, unread_only: bool) -> Result<Vec<AlertRecord>, StoreError> {
         let rows: Vec<(i64, i64, String, String, String, i64)> = sqlx::query_as(&format!(
             "SELECT id, at_ms, level, subject, message, read FROM alerts {} ORDER BY id DESC LIMIT 500",
@@ -62,6 +63,7 @@ impl Store {
     }
 
     /// Marks an alert read; false when there is no such alert.
+    #[tracing::instrument(name = "storage.mark_alert_read", level = "debug", skip_all, fields(id = %id, actor))]
     pub async fn mark_alert_read(&self, id: i64, actor: &str) -> Result<bool, StoreError> {
         let mut tx = self.pool().begin().await?;
         let done = sqlx::query("UPDATE alerts SET read = 1 WHERE id = $1")

@@ -59,7 +59,7 @@ pub enum StoreError {
 }
 
 /// One line of the audit log.
-#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, sqlx::FromRow)]
 pub struct AuditEntry {
     /// Id, increasing.
     pub id: i64,
@@ -91,6 +91,7 @@ pub fn now_ms() -> i64 {
 
 impl Store {
     /// Connects and applies the schema. `sqlite://path` creates the file.
+    #[tracing::instrument(name = "storage.connect", level = "debug", skip_all)]
     pub async fn connect(url: &str) -> Result<Self, StoreError> {
         install_default_drivers();
         let backend = Backend::of_url(url).ok_or_else(|| StoreError::Url(url.into()))?;
@@ -161,6 +162,7 @@ impl Store {
     }
 
     /// Appends to the audit log.
+    #[tracing::instrument(name = "storage.audit", level = "debug", skip_all, fields(actor))]
     pub async fn audit(
         &self,
         actor: &str,
@@ -171,44 +173,34 @@ impl Store {
         audit(&self.pool, actor, action, subject, detail).await
     }
 
-    /// The audit log, newest last: (time ms, actor, action, subject, detail).
-    pub async fn audit_log(
-        &self,
-    ) -> Result<Vec<(i64, String, String, String, String)>, StoreError> {
-        Ok(
-            sqlx::query_as("SELECT at_ms, actor, action, subject, detail FROM audit ORDER BY id")
-                .fetch_all(&self.pool)
-                .await?,
+    /// The whole audit log, oldest first.
+    #[tracing::instrument(name = "storage.audit_log", level = "debug", skip_all)]
+    pub async fn audit_log(&self) -> Result<Vec<AuditEntry>, StoreError> {
+        Ok(sqlx::query_as(
+            "SELECT id, at_ms, actor, action, subject, detail FROM audit ORDER BY id",
         )
+        .fetch_all(&self.pool)
+        .await?)
     }
 
     /// A page of the audit log, newest first, entries with id below `before` (all when `None`).
+    #[tracing::instrument(name = "storage.audit_page", level = "debug", skip_all)]
     pub async fn audit_page(
         &self,
         before: Option<i64>,
         limit: i64,
     ) -> Result<Vec<AuditEntry>, StoreError> {
-        let rows: Vec<(i64, i64, String, String, String, String)> = sqlx::query_as(
+        Ok(sqlx::query_as(
             "SELECT id, at_ms, actor, action, subject, detail FROM audit WHERE id < $1 ORDER BY id DESC LIMIT $2",
         )
         .bind(before.unwrap_or(i64::MAX))
         .bind(limit)
         .fetch_all(&self.pool)
-        .await?;
-        Ok(rows
-            .into_iter()
-            .map(|(id, at_ms, actor, action, subject, detail)| AuditEntry {
-                id,
-                at_ms,
-                actor,
-                action,
-                subject,
-                detail,
-            })
-            .collect())
+        .await?)
     }
 
     /// Rows per table, to show in tests and tools that a refused request changed nothing.
+    #[tracing::instrument(name = "storage.row_counts", level = "debug", skip_all)]
     pub async fn row_counts(&self) -> Result<Vec<(&'static str, i64)>, StoreError> {
         let mut out = Vec::new();
         for t in [
@@ -256,6 +248,7 @@ impl Store {
     /// On PostgreSQL, calls `wake(robot)` for every robot another instance
     /// (or this one) queued work for, until the process ends; reconnects
     /// after a lost connection. Nothing to do on SQLite.
+    #[tracing::instrument(name = "storage.listen_robots", level = "debug", skip_all)]
     pub async fn listen_robots(
         url: &str,
         wake: impl Fn(i64) + Send + 'static,

@@ -29,6 +29,7 @@ pub fn content_hash(bytes: &[u8]) -> String {
 
 impl Store {
     /// Stores a checked photo; returns its info (the existing one when the same bytes were stored before).
+    #[tracing::instrument(name = "storage.put_photo", level = "debug", skip_all)]
     pub async fn put_photo(
         &self,
         bytes: &[u8],
@@ -60,6 +61,7 @@ impl Store {
     }
 
     /// A stored photo's info, if the hash is known.
+    #[tracing::instrument(name = "storage.photo_info", level = "debug", skip_all, fields(photo = hash))]
     pub async fn photo_info(&self, hash: &str) -> Result<Option<PhotoInfo>, StoreError> {
         let row: Option<(String, i64, i64, i64)> = sqlx::query_as(
             "SELECT content_type, width_px, height_px, size_bytes FROM photos WHERE hash = $1",
@@ -77,6 +79,7 @@ impl Store {
     }
 
     /// A stored photo's bytes and type.
+    #[tracing::instrument(name = "storage.photo_bytes", level = "debug", skip_all, fields(photo = hash))]
     pub async fn photo_bytes(&self, hash: &str) -> Result<Option<(String, Vec<u8>)>, StoreError> {
         Ok(
             sqlx::query_as("SELECT content_type, bytes FROM photos WHERE hash = $1")

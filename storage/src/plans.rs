@@ -319,6 +319,7 @@ pub fn plan_id(analysis_id: i64) -> String {
 impl Store {
     /// Stores an analysis with its draft plan; a High risk raises an alert;
     /// drafts of earlier analyses of the same photo or scene become superseded.
+    #[tracing::instrument(name = "storage.create_analysis", level = "debug", skip_all)]
     pub async fn create_analysis(&self, a: &NewAnalysis<'_>) -> Result<AnalysisRecord, PlanError> {
         let now = now_ms();
         let scene = serde_json::to_string(&a.report.scene).map_err(corrupt("scene"))?;
@@ -407,6 +408,7 @@ impl Store {
     }
 
     /// One analysis with its plan.
+    #[tracing::instrument(name = "storage.analysis", level = "debug", skip_all, fields(id = %id))]
     pub async fn analysis(&self, id: i64) -> Result<AnalysisRecord, PlanError> {
         type Row = (
             i64,
@@ -445,6 +447,7 @@ impl Store {
     }
 
     /// The newest analyses first.
+    #[tracing::instrument(name = "storage.analyses", level = "debug", skip_all)]
     pub async fn analyses(&self, limit: i64) -> Result<Vec<AnalysisSummary>, PlanError> {
         type Row = (
             i64,
@@ -489,6 +492,7 @@ impl Store {
     }
 
     /// One plan.
+    #[tracing::instrument(name = "storage.plan", level = "debug", skip_all, fields(id = %id))]
     pub async fn plan(&self, id: &str) -> Result<PlanRecord, PlanError> {
         self.plan_opt(id)
             .await?
@@ -496,6 +500,7 @@ impl Store {
     }
 
     /// Approves a draft plan for a robot and queues its commands, in one transaction.
+    #[tracing::instrument(name = "storage.approve", level = "debug", skip_all, fields(id = %id, robot = robot.0, actor))]
     pub async fn approve(
         &self,
         id: &str,
@@ -586,6 +591,7 @@ impl Store {
     }
 
     /// Rejects a draft plan; nothing reaches a robot.
+    #[tracing::instrument(name = "storage.reject", level = "debug", skip_all, fields(id = %id, actor))]
     pub async fn reject(
         &self,
         id: &str,
@@ -606,6 +612,7 @@ impl Store {
 
     /// Cancels a queued or running plan: its waiting and leased commands are
     /// cancelled (the robot's next heartbeat or ack is refused and says so).
+    #[tracing::instrument(name = "storage.cancel_plan", level = "debug", skip_all, fields(id = %id, actor))]
     pub async fn cancel_plan(&self, id: &str, actor: &str) -> Result<PlanRecord, PlanError> {
         let now = now_ms();
         let mut tx = self.pool().begin().await?;

@@ -204,6 +204,12 @@ async fn insert(
 
 impl Store {
     /// Creates a profile as version 1.
+    #[tracing::instrument(
+        name = "storage.create_profile",
+        level = "debug",
+        skip_all,
+        fields(name, actor)
+    )]
     pub async fn create_profile(
         &self,
         name: &str,
@@ -238,6 +244,12 @@ impl Store {
     }
 
     /// Saves a new version of a profile; the old versions stay.
+    #[tracing::instrument(
+        name = "storage.update_profile",
+        level = "debug",
+        skip_all,
+        fields(profile_id, actor)
+    )]
     pub async fn update_profile(
         &self,
         profile_id: i64,
@@ -288,6 +300,12 @@ impl Store {
     }
 
     /// One version by its id.
+    #[tracing::instrument(
+        name = "storage.profile_version",
+        level = "debug",
+        skip_all,
+        fields(version_id)
+    )]
     pub async fn profile_version(&self, version_id: i64) -> Result<ProfileVersion, ProfileError> {
         let row: Option<Row> = sqlx::query_as(&format!("{SELECT} WHERE v.id = $1"))
             .bind(version_id)
@@ -299,6 +317,12 @@ impl Store {
     }
 
     /// The latest version of a profile.
+    #[tracing::instrument(
+        name = "storage.latest_profile",
+        level = "debug",
+        skip_all,
+        fields(profile_id)
+    )]
     pub async fn latest_profile(&self, profile_id: i64) -> Result<ProfileVersion, ProfileError> {
         let row: Option<Row> = sqlx::query_as(&format!(
             "{SELECT} WHERE p.id = $1 ORDER BY v.version DESC LIMIT 1"
@@ -311,6 +335,12 @@ impl Store {
     }
 
     /// Every version of a profile, oldest first.
+    #[tracing::instrument(
+        name = "storage.profile_history",
+        level = "debug",
+        skip_all,
+        fields(profile_id)
+    )]
     pub async fn profile_history(
         &self,
         profile_id: i64,
@@ -327,6 +357,7 @@ impl Store {
     }
 
     /// The latest version of every profile, by kind then name.
+    #[tracing::instrument(name = "storage.profiles", level = "debug", skip_all)]
     pub async fn profiles(&self) -> Result<Vec<ProfileVersion>, ProfileError> {
         let rows: Vec<Row> = sqlx::query_as(&format!(
             "{SELECT} WHERE v.version = (SELECT MAX(w.version) FROM profile_versions w WHERE w.profile_id = p.id)
@@ -338,6 +369,12 @@ impl Store {
     }
 
     /// A profile's id by kind and name.
+    #[tracing::instrument(
+        name = "storage.profile_by_name",
+        level = "debug",
+        skip_all,
+        fields(name)
+    )]
     pub async fn profile_by_name(
         &self,
         kind: ProfileKind,

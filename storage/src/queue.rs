@@ -151,6 +151,7 @@ pub(crate) async fn enqueue_in(
 impl Store {
     /// Queues a plan's commands for a robot, in order. A plan is queued once.
     /// (Approved plans are queued by [`Store::approve`]; this is for tools and tests.)
+    #[tracing::instrument(name = "storage.enqueue", level = "debug", skip_all, fields(plan = plan_id, robot = robot.0, actor))]
     pub async fn enqueue(
         &self,
         plan_id: &str,
@@ -174,6 +175,7 @@ impl Store {
     }
 
     /// Leases the robot's next command for `lease_ms`, if one is deliverable.
+    #[tracing::instrument(name = "storage.lease", level = "debug", skip_all, fields(robot = robot.0))]
     pub async fn lease(&self, robot: RobotId, lease_ms: i64) -> Result<Option<Leased>, QueueError> {
         let now = now_ms();
         let mut tx = self.pool().begin().await?;
@@ -272,6 +274,7 @@ impl Store {
     }
 
     /// Extends a live lease by `lease_ms` from now.
+    #[tracing::instrument(name = "storage.heartbeat", level = "debug", skip_all, fields(robot = robot.0, id = %id))]
     pub async fn heartbeat(
         &self,
         robot: RobotId,
@@ -300,6 +303,7 @@ impl Store {
     }
 
     /// Records the outcome of a leased command. Repeating the same ack changes nothing.
+    #[tracing::instrument(name = "storage.ack", level = "debug", skip_all, fields(robot = robot.0, id = %id))]
     pub async fn ack(
         &self,
         robot: RobotId,
@@ -391,6 +395,7 @@ impl Store {
     }
 
     /// Per-status counts of a plan's commands.
+    #[tracing::instrument(name = "storage.plan_status", level = "debug", skip_all, fields(plan = plan_id))]
     pub async fn plan_status(&self, plan_id: &str) -> Result<Vec<(u32, String, u32)>, QueueError> {
         let rows: Vec<(i64, String, i64)> = sqlx::query_as(
             "SELECT seq, status, attempts FROM commands WHERE plan_id = $1 ORDER BY seq",

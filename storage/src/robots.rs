@@ -60,11 +60,23 @@ fn hash(t: &Token) -> String {
 
 impl Store {
     /// Registers a robot; returns its id and its token (shown once, stored hashed).
+    #[tracing::instrument(
+        name = "storage.register_robot",
+        level = "debug",
+        skip_all,
+        fields(name)
+    )]
     pub async fn register_robot(&self, name: &str) -> Result<(RobotId, Token), StoreError> {
         self.register_robot_with(name, None, "admin").await
     }
 
     /// Registers a robot with a robot profile (its capabilities) on behalf of `actor`.
+    #[tracing::instrument(
+        name = "storage.register_robot_with",
+        level = "debug",
+        skip_all,
+        fields(name, profile_id, actor)
+    )]
     pub async fn register_robot_with(
         &self,
         name: &str,
@@ -97,6 +109,7 @@ impl Store {
     }
 
     /// Every robot with its queue, by id.
+    #[tracing::instrument(name = "storage.robots", level = "debug", skip_all)]
     pub async fn robots(&self) -> Result<Vec<RobotInfo>, StoreError> {
         type Row = (i64, String, Option<i64>, Option<i64>, i64, i64, i64, i64);
         let rows: Vec<Row> = sqlx::query_as(
@@ -129,6 +142,7 @@ impl Store {
     /// and leased commands are cancelled (a heartbeat or ack of the leased
     /// one is refused with the reason), their plans are cancelled, and the
     /// caregiver gets an alert. False when there is no such robot.
+    #[tracing::instrument(name = "storage.emergency_stop", level = "debug", skip_all, fields(robot = robot.0, actor))]
     pub async fn emergency_stop(&self, robot: RobotId, actor: &str) -> Result<bool, StoreError> {
         let now = now_ms();
         let mut tx = self.pool().begin().await?;
@@ -184,6 +198,7 @@ impl Store {
     }
 
     /// Lifts an emergency stop. False when there is no such robot.
+    #[tracing::instrument(name = "storage.resume_robot", level = "debug", skip_all, fields(robot = robot.0, actor))]
     pub async fn resume_robot(&self, robot: RobotId, actor: &str) -> Result<bool, StoreError> {
         let mut tx = self.pool().begin().await?;
         let done = sqlx::query("UPDATE robots SET stopped_ms = NULL WHERE id = $1")
@@ -200,6 +215,7 @@ impl Store {
     }
 
     /// The robot a token belongs to, if any.
+    #[tracing::instrument(name = "storage.authenticate_robot", level = "debug", skip_all)]
     pub async fn authenticate_robot(&self, token: &Token) -> Result<Option<RobotId>, StoreError> {
         let row: Option<(i64,)> = sqlx::query_as("SELECT id FROM robots WHERE token_hash = $1")
             .bind(hash(token))

@@ -183,6 +183,7 @@ fn parse_roles(s: &str) -> Vec<Role> {
 
 impl Store {
     /// Creates an account. `actor` is who did it, for the audit log.
+    #[tracing::instrument(name = "storage.create_user", level = "debug", skip_all, fields(actor))]
     pub async fn create_user(
         &self,
         username: &str,
@@ -230,6 +231,7 @@ impl Store {
     }
 
     /// How many accounts exist.
+    #[tracing::instrument(name = "storage.user_count", level = "debug", skip_all)]
     pub async fn user_count(&self) -> Result<i64, StoreError> {
         let (n,): (i64,) = sqlx::query_as("SELECT COUNT(*) FROM users")
             .fetch_one(self.pool())
@@ -240,6 +242,7 @@ impl Store {
     /// Checks a password and opens a session. Refuses while the user has
     /// [`MAX_FAILURES`] failures within [`THROTTLE_WINDOW_MS`], without
     /// checking the password (so guessing gains nothing). Every outcome is audited.
+    #[tracing::instrument(name = "storage.login", level = "debug", skip_all)]
     pub async fn login(
         &self,
         username: &str,
@@ -340,6 +343,7 @@ impl Store {
     }
 
     /// The user and CSRF token of a live session.
+    #[tracing::instrument(name = "storage.session", level = "debug", skip_all)]
     pub async fn session(&self, token: &str) -> Result<Option<(User, String)>, StoreError> {
         let row: Option<(i64, String, String, String)> = sqlx::query_as(
             "SELECT u.id, u.username, u.roles, s.csrf FROM sessions s JOIN users u ON u.id = s.user_id
@@ -362,6 +366,7 @@ impl Store {
     }
 
     /// Ends a session.
+    #[tracing::instrument(name = "storage.logout", level = "debug", skip_all)]
     pub async fn logout(&self, token: &str, user: &User) -> Result<(), StoreError> {
         let mut tx = self.pool().begin().await?;
         sqlx::query("DELETE FROM sessions WHERE token_hash = $1")

@@ -65,8 +65,16 @@ async fn commands_of_a_plan_are_delivered_in_order_one_at_a_time() {
             "{name}: {st:?}"
         );
         let log = s.audit_log().await.expect("audit");
-        assert_eq!(log.iter().filter(|r| r.2 == "lease").count(), 3, "{name}");
-        assert_eq!(log.iter().filter(|r| r.2 == "ack").count(), 3, "{name}");
+        assert_eq!(
+            log.iter().filter(|r| r.action == "lease").count(),
+            3,
+            "{name}"
+        );
+        assert_eq!(
+            log.iter().filter(|r| r.action == "ack").count(),
+            3,
+            "{name}"
+        );
         // A plan is queued once; the second time changes nothing.
         let again = s
             .enqueue("plan-1", robot, &commands(3), 3, "caregiver:1")

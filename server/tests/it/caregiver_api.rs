@@ -189,8 +189,8 @@ async fn send(app: &axum::Router, req: Request<Body>) -> Reply {
     }
 }
 
-fn actions(store_audit: &[(i64, String, String, String, String)]) -> Vec<String> {
-    store_audit.iter().map(|a| a.2.clone()).collect()
+fn actions(store_audit: &[mars_storage::AuditEntry]) -> Vec<String> {
+    store_audit.iter().map(|a| a.action.clone()).collect()
 }
 
 #[tokio::test]
