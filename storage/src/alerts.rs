@@ -4,6 +4,37 @@
 use super::{Store, StoreError, audit, now_ms};
 use serde::Serialize;
 
+/// How urgent an alert is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AlertLevel {
+    /// Someone should act now: a High risk, a failed command, an emergency stop.
+    High,
+    /// For the record.
+    Info,
+}
+
+impl AlertLevel {
+    /// The stored name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            AlertLevel::High => "high",
+            AlertLevel::Info => "info",
+        }
+    }
+
+    fn parse(s: &str) -> Result<Self, StoreError> {
+        match s {
+            "high" => Ok(AlertLevel::High),
+            "info" => Ok(AlertLevel::Info),
+            other => Err(StoreError::Corrupt {
+                what: "alert level",
+                reason: other.into(),
+            }),
+        }
+    }
+}
+
 /// One alert.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
 pub struct AlertRecord {
@@ -11,8 +42,8 @@ pub struct AlertRecord {
     pub id: i64,
     /// When, ms since the epoch.
     pub at_ms: i64,
-    /// high, or info.
-    pub level: String,
+    /// How urgent.
+    pub level: AlertLevel,
     /// What it concerns: `analysis:3`, `command:7`, `robot:2`.
     pub subject: String,
     /// What happened, in words.
@@ -23,7 +54,7 @@ pub struct AlertRecord {
 
 pub(crate) async fn insert(
     tx: &mut sqlx::Transaction<'_, sqlx::Any>,
-    level: &str,
+    level: AlertLevel,
     subject: &str,
     message: &str,
 ) -> Result<(), StoreError> {
@@ -31,7 +62,7 @@ pub(crate) async fn insert(
         "INSERT INTO alerts (at_ms, level, subject, message, read) VALUES ($1, $2, $3, $4, 0)",
     )
     .bind(now_ms())
-    .bind(level)
+    .bind(level.as_str())
     .bind(subject)
     .bind(message)
     .execute(&mut **tx)
@@ -49,17 +80,18 @@ impl Store {
         ))
         .fetch_all(self.pool())
         .await?;
-        Ok(rows
-            .into_iter()
-            .map(|(id, at_ms, level, subject, message, read)| AlertRecord {
-                id,
-                at_ms,
-                level,
-                subject,
-                message,
-                read: read != 0,
+        rows.into_iter()
+            .map(|(id, at_ms, level, subject, message, read)| {
+                Ok(AlertRecord {
+                    id,
+                    at_ms,
+                    level: AlertLevel::parse(&level)?,
+                    subject,
+                    message,
+                    read: read != 0,
+                })
             })
-            .collect())
+            .collect()
     }
 
     /// Marks an alert read; false when there is no such alert.

@@ -14,7 +14,7 @@
 //! rejected plan, or two caregivers approving at once find nothing to move
 //! and are refused with the plan's actual state.
 
-use super::queue::{QueueError, enqueue_in};
+use super::queue::{CommandStatus, QueueError, enqueue_in};
 use super::robots::RobotId;
 use super::{Store, StoreError, alerts, audit, now_ms};
 use mars_core::Report;
@@ -291,13 +291,14 @@ async fn decide(
     let now = now_ms();
     let moved = sqlx::query(
         "UPDATE plans SET status = $1, decided_by = $2, decided_ms = $3, comment = $4, updated_ms = $3
-         WHERE id = $5 AND status = 'draft'",
+         WHERE id = $5 AND status = $6",
     )
     .bind(to.as_str())
     .bind(actor)
     .bind(now)
     .bind(comment)
     .bind(id)
+    .bind(PlanStatus::Draft.as_str())
     .execute(&mut **tx)
     .await?;
     if moved.rows_affected() == 0 {
@@ -361,23 +362,26 @@ impl Store {
         let pid = plan_id(id);
         if let Some(it) = a.report.proposed() {
             sqlx::query(
-                "UPDATE plans SET status = 'superseded', superseded_by = $1, updated_ms = $2
-                 WHERE status = 'draft' AND analysis_id IN (SELECT id FROM analyses WHERE root_id = $3 AND id <> $4)",
+                "UPDATE plans SET status = $5, superseded_by = $1, updated_ms = $2
+                 WHERE status = $6 AND analysis_id IN (SELECT id FROM analyses WHERE root_id = $3 AND id <> $4)",
             )
             .bind(&pid)
             .bind(now)
             .bind(root)
             .bind(id)
+            .bind(PlanStatus::Superseded.as_str())
+            .bind(PlanStatus::Draft.as_str())
             .execute(&mut *tx)
             .await?;
             sqlx::query(
-                "INSERT INTO plans (id, analysis_id, status, body, guidance, updated_ms) VALUES ($1, $2, 'draft', $3, $4, $5)",
+                "INSERT INTO plans (id, analysis_id, status, body, guidance, updated_ms) VALUES ($1, $2, $6, $3, $4, $5)",
             )
             .bind(&pid)
             .bind(id)
             .bind(serde_json::to_string(&it.plan).map_err(corrupt("plan"))?)
             .bind(serde_json::to_string(&it.plan.guidance).map_err(corrupt("guidance"))?)
             .bind(now)
+            .bind(PlanStatus::Draft.as_str())
             .execute(&mut *tx)
             .await?;
         }
@@ -385,7 +389,7 @@ impl Store {
             if r.level == Level::High {
                 alerts::insert(
                     &mut tx,
-                    "high",
+                    alerts::AlertLevel::High,
                     &format!("analysis:{id}"),
                     &format!("High risk {}: {}", r.id, r.description),
                 )
@@ -567,8 +571,9 @@ impl Store {
         enqueue_in(&mut tx, id, robot, &commands, max_attempts).await?;
         self.notify_robot_in(&mut tx, robot.0).await?;
         if commands.is_empty() {
-            sqlx::query("UPDATE plans SET status = 'done' WHERE id = $1")
+            sqlx::query("UPDATE plans SET status = $2 WHERE id = $1")
                 .bind(id)
+                .bind(PlanStatus::Done.as_str())
                 .execute(&mut *tx)
                 .await?;
         }
@@ -617,10 +622,13 @@ impl Store {
         let now = now_ms();
         let mut tx = self.pool().begin().await?;
         let moved = sqlx::query(
-            "UPDATE plans SET status = 'cancelled', updated_ms = $1 WHERE id = $2 AND status IN ('queued', 'in_progress')",
+            "UPDATE plans SET status = $3, updated_ms = $1 WHERE id = $2 AND status IN ($4, $5)",
         )
         .bind(now)
         .bind(id)
+        .bind(PlanStatus::Cancelled.as_str())
+        .bind(PlanStatus::Queued.as_str())
+        .bind(PlanStatus::InProgress.as_str())
         .execute(&mut *tx)
         .await?;
         if moved.rows_affected() == 0 {
@@ -637,11 +645,14 @@ impl Store {
             });
         }
         sqlx::query(
-            "UPDATE commands SET status = 'cancelled', result = $1, updated_ms = $2 WHERE plan_id = $3 AND status IN ('queued', 'leased')",
+            "UPDATE commands SET status = $4, result = $1, updated_ms = $2 WHERE plan_id = $3 AND status IN ($5, $6)",
         )
         .bind(format!("cancelled by {actor}"))
         .bind(now)
         .bind(id)
+        .bind(CommandStatus::Cancelled.as_str())
+        .bind(CommandStatus::Queued.as_str())
+        .bind(CommandStatus::Leased.as_str())
         .execute(&mut *tx)
         .await?;
         audit(&mut *tx, actor, "cancel", &format!("plan:{id}"), "").await?;

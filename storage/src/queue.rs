@@ -5,10 +5,64 @@
 //! command fails, the rest of its plan is cancelled and the caregiver gets an
 //! alert. Acks are idempotent; a robot never sees another robot's commands.
 
+use super::plans::PlanStatus;
 use super::robots::RobotId;
 use super::{Store, StoreError, alerts, audit, now_ms, sql};
 use mars_core::command::Command;
 use rand::RngCore;
+
+/// Where a queued command is. Stored as its name; queries bind it, so no
+/// status is spelled out in SQL.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CommandStatus {
+    /// Waiting for its robot (and for the commands before it).
+    Queued,
+    /// Handed to the robot; its lease runs.
+    Leased,
+    /// The robot reported success.
+    Done,
+    /// The robot reported failure, or it ran out of attempts.
+    Failed,
+    /// Cancelled: an earlier command failed, a caregiver cancelled, or an emergency stop.
+    Cancelled,
+}
+
+impl CommandStatus {
+    /// The stored name.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            CommandStatus::Queued => "queued",
+            CommandStatus::Leased => "leased",
+            CommandStatus::Done => "done",
+            CommandStatus::Failed => "failed",
+            CommandStatus::Cancelled => "cancelled",
+        }
+    }
+
+    /// The status of a stored name.
+    pub fn parse(s: &str) -> Result<Self, StoreError> {
+        Ok(match s {
+            "queued" => CommandStatus::Queued,
+            "leased" => CommandStatus::Leased,
+            "done" => CommandStatus::Done,
+            "failed" => CommandStatus::Failed,
+            "cancelled" => CommandStatus::Cancelled,
+            other => {
+                return Err(StoreError::Corrupt {
+                    what: "command status",
+                    reason: other.into(),
+                });
+            }
+        })
+    }
+}
+
+impl std::fmt::Display for CommandStatus {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
 
 /// A command handed to a robot.
 #[derive(Debug, Clone, PartialEq)]
@@ -122,7 +176,7 @@ pub(crate) async fn enqueue_in(
         })?;
         let inserted = sqlx::query(
             "INSERT INTO commands (plan_id, robot_id, seq, payload, status, attempts, max_attempts, updated_ms)
-             VALUES ($1, $2, $3, $4, 'queued', 0, $5, $6)",
+             VALUES ($1, $2, $3, $4, $7, 0, $5, $6)",
         )
         .bind(plan_id)
         .bind(robot.0)
@@ -130,6 +184,7 @@ pub(crate) async fn enqueue_in(
         .bind(payload)
         .bind(i64::from(max_attempts.max(1)))
         .bind(now)
+        .bind(CommandStatus::Queued.as_str())
         .execute(&mut **tx)
         .await;
         if let Err(sqlx::Error::Database(d)) = &inserted
@@ -186,20 +241,22 @@ impl Store {
         }
         // Dead-letter what has used up its attempts.
         let dead: Vec<(i64, String, i64)> = sqlx::query_as(
-            "UPDATE commands SET status = 'failed', result = 'lease expired on the last attempt', updated_ms = $2
-             WHERE robot_id = $1 AND status = 'leased' AND lease_until_ms < $2 AND attempts >= max_attempts
+            "UPDATE commands SET status = $3, result = 'lease expired on the last attempt', updated_ms = $2
+             WHERE robot_id = $1 AND status = $4 AND lease_until_ms < $2 AND attempts >= max_attempts
              RETURNING id, plan_id, attempts",
         )
         .bind(robot.0)
         .bind(now)
+        .bind(CommandStatus::Failed.as_str())
+        .bind(CommandStatus::Leased.as_str())
         .fetch_all(&mut *tx)
         .await?;
         for (id, plan, attempts) in &dead {
             fail_rest(&mut tx, plan, now).await?;
-            set_plan(&mut tx, plan, "failed", now).await?;
+            set_plan(&mut tx, plan, PlanStatus::Failed, now).await?;
             alerts::insert(
                 &mut tx,
-                "high",
+                alerts::AlertLevel::High,
                 &format!("command:{id}"),
                 &format!("command {id} of plan {plan} failed: robot {} did not finish it in {attempts} attempts", robot.0),
             )
@@ -227,12 +284,16 @@ impl Store {
         }
         let lease_token = token();
         let until = now + lease_ms;
+        let [leased, queued, done] = sql::lease_statuses().map(CommandStatus::as_str);
         let row: Option<(i64, String, i64, String, i64)> =
             sqlx::query_as(sql::lease(self.backend()))
                 .bind(robot.0)
                 .bind(now)
                 .bind(&lease_token)
                 .bind(until)
+                .bind(leased)
+                .bind(queued)
+                .bind(done)
                 .fetch_optional(&mut *tx)
                 .await?;
         let Some((id, plan_id, seq, payload, attempts)) = row else {
@@ -241,10 +302,12 @@ impl Store {
         };
         if attempts == 1 {
             sqlx::query(
-                "UPDATE plans SET status = 'in_progress', updated_ms = $1 WHERE id = $2 AND status = 'queued'",
+                "UPDATE plans SET status = $3, updated_ms = $1 WHERE id = $2 AND status = $4",
             )
             .bind(now)
             .bind(&plan_id)
+            .bind(PlanStatus::InProgress.as_str())
+            .bind(PlanStatus::Queued.as_str())
             .execute(&mut *tx)
             .await?;
         }
@@ -286,13 +349,14 @@ impl Store {
         let until = now + lease_ms;
         let done = sqlx::query(
             "UPDATE commands SET lease_until_ms = $1, updated_ms = $2
-             WHERE id = $3 AND robot_id = $4 AND lease_token = $5 AND status = 'leased' AND lease_until_ms >= $2",
+             WHERE id = $3 AND robot_id = $4 AND lease_token = $5 AND status = $6 AND lease_until_ms >= $2",
         )
         .bind(until)
         .bind(now)
         .bind(id)
         .bind(robot.0)
         .bind(lease_token)
+        .bind(CommandStatus::Leased.as_str())
         .execute(self.pool())
         .await?;
         if done.rows_affected() == 1 {
@@ -313,8 +377,8 @@ impl Store {
     ) -> Result<Acked, QueueError> {
         let now = now_ms();
         let (status, result) = match outcome {
-            Outcome::Succeeded => ("done", String::new()),
-            Outcome::Failed(why) => ("failed", why.clone()),
+            Outcome::Succeeded => (CommandStatus::Done, String::new()),
+            Outcome::Failed(why) => (CommandStatus::Failed, why.clone()),
         };
         let mut tx = self.pool().begin().await?;
         // Write first: takes SQLite's write lock, and PostgreSQL's row lock.
@@ -333,52 +397,53 @@ impl Store {
         let Some((current, held, recorded, plan)) = row else {
             return Err(QueueError::NotFound(id));
         };
+        let current = CommandStatus::parse(&current)?;
         if held.as_deref() != Some(lease_token) {
             return Err(QueueError::StaleLease(id));
         }
-        if current == "cancelled" {
+        if current == CommandStatus::Cancelled {
             return Err(QueueError::Cancelled {
                 id,
                 reason: recorded.unwrap_or_default(),
             });
         }
-        if current == "done" || current == "failed" {
+        if matches!(current, CommandStatus::Done | CommandStatus::Failed) {
             return if current == status && recorded.unwrap_or_default() == result {
                 Ok(Acked::AlreadyRecorded)
             } else {
                 Err(QueueError::Conflict {
                     id,
-                    recorded: current,
+                    recorded: current.as_str().to_owned(),
                 })
             };
         }
         sqlx::query("UPDATE commands SET status = $1, result = $2, updated_ms = $3 WHERE id = $4 AND lease_token = $5")
-            .bind(status)
+            .bind(status.as_str())
             .bind(&result)
             .bind(now)
             .bind(id)
             .bind(lease_token)
             .execute(&mut *tx)
             .await?;
-        if status == "failed" {
+        if status == CommandStatus::Failed {
             fail_rest(&mut tx, &plan, now).await?;
-            set_plan(&mut tx, &plan, "failed", now).await?;
+            set_plan(&mut tx, &plan, PlanStatus::Failed, now).await?;
             alerts::insert(
                 &mut tx,
-                "high",
+                alerts::AlertLevel::High,
                 &format!("command:{id}"),
                 &format!("command {id} of plan {plan} failed: {result}"),
             )
             .await?;
         } else {
-            let (left,): (i64,) = sqlx::query_as(
-                "SELECT COUNT(*) FROM commands WHERE plan_id = $1 AND status <> 'done'",
-            )
-            .bind(&plan)
-            .fetch_one(&mut *tx)
-            .await?;
+            let (left,): (i64,) =
+                sqlx::query_as("SELECT COUNT(*) FROM commands WHERE plan_id = $1 AND status <> $2")
+                    .bind(&plan)
+                    .bind(CommandStatus::Done.as_str())
+                    .fetch_one(&mut *tx)
+                    .await?;
             if left == 0 {
-                set_plan(&mut tx, &plan, "done", now).await?;
+                set_plan(&mut tx, &plan, PlanStatus::Done, now).await?;
             }
         }
         audit(
@@ -386,11 +451,11 @@ impl Store {
             &format!("robot:{}", robot.0),
             "ack",
             &format!("command:{id}"),
-            status,
+            status.as_str(),
         )
         .await?;
         tx.commit().await?;
-        tracing::info!(robot = robot.0, command = id, status, "acked");
+        tracing::info!(robot = robot.0, command = id, %status, "acked");
         Ok(Acked::Recorded)
     }
 
@@ -418,10 +483,12 @@ impl Store {
                 .await?;
         match row {
             None => Err(QueueError::NotFound(id)),
-            Some((status, reason)) if status == "cancelled" => Err(QueueError::Cancelled {
-                id,
-                reason: reason.unwrap_or_default(),
-            }),
+            Some((status, reason)) if status == CommandStatus::Cancelled.as_str() => {
+                Err(QueueError::Cancelled {
+                    id,
+                    reason: reason.unwrap_or_default(),
+                })
+            }
             Some(_) => Ok(()),
         }
     }
@@ -432,9 +499,11 @@ async fn fail_rest(
     plan: &str,
     now: i64,
 ) -> Result<(), QueueError> {
-    sqlx::query("UPDATE commands SET status = 'cancelled', result = 'an earlier command failed', updated_ms = $2 WHERE plan_id = $1 AND status = 'queued'")
+    sqlx::query("UPDATE commands SET status = $3, result = 'an earlier command failed', updated_ms = $2 WHERE plan_id = $1 AND status = $4")
         .bind(plan)
         .bind(now)
+        .bind(CommandStatus::Cancelled.as_str())
+        .bind(CommandStatus::Queued.as_str())
         .execute(&mut **tx)
         .await?;
     Ok(())
@@ -445,15 +514,17 @@ async fn fail_rest(
 async fn set_plan(
     tx: &mut sqlx::Transaction<'_, sqlx::Any>,
     plan: &str,
-    status: &str,
+    status: PlanStatus,
     now: i64,
 ) -> Result<(), QueueError> {
     sqlx::query(
-        "UPDATE plans SET status = $1, updated_ms = $2 WHERE id = $3 AND status IN ('queued', 'in_progress')",
+        "UPDATE plans SET status = $1, updated_ms = $2 WHERE id = $3 AND status IN ($4, $5)",
     )
-    .bind(status)
+    .bind(status.as_str())
     .bind(now)
     .bind(plan)
+    .bind(PlanStatus::Queued.as_str())
+    .bind(PlanStatus::InProgress.as_str())
     .execute(&mut **tx)
     .await?;
     Ok(())

@@ -2,6 +2,8 @@
 //! its SHA-256 is stored (tokens are 256 random bits, so a fast hash is
 //! enough; caregiver passwords will use argon2).
 
+use super::plans::PlanStatus;
+use super::queue::CommandStatus;
 use super::{Store, StoreError, alerts, audit, now_ms};
 use rand::RngCore;
 use serde::Serialize;
@@ -114,13 +116,17 @@ impl Store {
         type Row = (i64, String, Option<i64>, Option<i64>, i64, i64, i64, i64);
         let rows: Vec<Row> = sqlx::query_as(
             "SELECT r.id, r.name, r.profile_id, r.stopped_ms,
-                    COALESCE(SUM(CASE WHEN c.status = 'queued' THEN 1 ELSE 0 END), 0),
-                    COALESCE(SUM(CASE WHEN c.status = 'leased' THEN 1 ELSE 0 END), 0),
-                    COALESCE(SUM(CASE WHEN c.status = 'done' THEN 1 ELSE 0 END), 0),
-                    COALESCE(SUM(CASE WHEN c.status = 'failed' THEN 1 ELSE 0 END), 0)
+                    COALESCE(SUM(CASE WHEN c.status = $1 THEN 1 ELSE 0 END), 0),
+                    COALESCE(SUM(CASE WHEN c.status = $2 THEN 1 ELSE 0 END), 0),
+                    COALESCE(SUM(CASE WHEN c.status = $3 THEN 1 ELSE 0 END), 0),
+                    COALESCE(SUM(CASE WHEN c.status = $4 THEN 1 ELSE 0 END), 0)
              FROM robots r LEFT JOIN commands c ON c.robot_id = r.id
              GROUP BY r.id, r.name, r.profile_id, r.stopped_ms ORDER BY r.id",
         )
+        .bind(CommandStatus::Queued.as_str())
+        .bind(CommandStatus::Leased.as_str())
+        .bind(CommandStatus::Done.as_str())
+        .bind(CommandStatus::Failed.as_str())
         .fetch_all(self.pool())
         .await?;
         Ok(rows
@@ -157,25 +163,33 @@ impl Store {
         }
         let reason = format!("emergency stop by {actor}");
         sqlx::query(
-            "UPDATE plans SET status = 'cancelled', updated_ms = $1
-             WHERE status IN ('queued', 'in_progress') AND id IN
-               (SELECT plan_id FROM commands WHERE robot_id = $2 AND status IN ('queued', 'leased'))",
+            "UPDATE plans SET status = $3, updated_ms = $1
+             WHERE status IN ($4, $5) AND id IN
+               (SELECT plan_id FROM commands WHERE robot_id = $2 AND status IN ($6, $7))",
         )
         .bind(now)
         .bind(robot.0)
+        .bind(PlanStatus::Cancelled.as_str())
+        .bind(PlanStatus::Queued.as_str())
+        .bind(PlanStatus::InProgress.as_str())
+        .bind(CommandStatus::Queued.as_str())
+        .bind(CommandStatus::Leased.as_str())
         .execute(&mut *tx)
         .await?;
         let cancelled = sqlx::query(
-            "UPDATE commands SET status = 'cancelled', result = $1, updated_ms = $2 WHERE robot_id = $3 AND status IN ('queued', 'leased')",
+            "UPDATE commands SET status = $4, result = $1, updated_ms = $2 WHERE robot_id = $3 AND status IN ($5, $6)",
         )
         .bind(&reason)
         .bind(now)
         .bind(robot.0)
+        .bind(CommandStatus::Cancelled.as_str())
+        .bind(CommandStatus::Queued.as_str())
+        .bind(CommandStatus::Leased.as_str())
         .execute(&mut *tx)
         .await?;
         alerts::insert(
             &mut tx,
-            "high",
+            alerts::AlertLevel::High,
             &format!("robot:{}", robot.0),
             &format!(
                 "robot {} stopped: {reason}; {} commands cancelled",
