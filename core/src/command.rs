@@ -116,6 +116,10 @@ pub enum CommandKind {
         /// What to do.
         text: String,
     },
+    /// A kind this build does not know (a newer server's): a robot reads
+    /// the rest of the command and skips this one, as the protocol promises.
+    #[serde(other)]
+    Unknown,
 }
 
 /// One command of an approved plan.
@@ -351,6 +355,17 @@ mod tests {
         let back: Vec<Command> = serde_json::from_str(&text).unwrap();
         assert_eq!(back, cmds);
         assert!(text.contains(r#""type":"navigate""#));
+    }
+
+    #[test]
+    fn a_robot_reads_a_command_of_a_kind_it_does_not_know() {
+        let wire = r#"{"protocol": 1, "seq": 4, "action_id": "a4",
+            "kind": {"type": "open_window", "window": "w-1", "angle_deg": 30},
+            "zones": [], "requires_consent": false, "reason": "air the room", "answers": []}"#;
+        let c: Command = serde_json::from_str(wire).expect("an unknown kind still parses");
+        assert_eq!(c.kind, CommandKind::Unknown);
+        assert_eq!(c.seq, 4);
+        assert_eq!(c.reason, "air the room");
     }
 
     #[test]

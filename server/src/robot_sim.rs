@@ -79,7 +79,11 @@ impl World {
             CommandKind::Speak { text, .. } => (format!("said: {text}"), 3.0),
             CommandKind::Wait { seconds } => (format!("waited {seconds:.0} s"), *seconds),
             CommandKind::RequestHuman { text } => (format!("asked a person: {text}"), 1.0),
-            _ => ("ignored an unknown command kind".into(), 0.0),
+            // A newer server's kind (`Unknown`), or one this build has no arm for.
+            _ => (
+                "skipped a command kind this robot does not know".into(),
+                0.0,
+            ),
         }
     }
 }
