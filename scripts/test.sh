@@ -91,9 +91,9 @@ cargo fmt --all -- --check
 step "lint (host, all targets)"
 cargo clippy --workspace --all-targets --locked -- -D warnings
 
-step "mars-core builds for wasm32 (no I/O, no async runtime)"
-cargo clippy -p mars-core --target wasm32-unknown-unknown --locked -- -D warnings
-cargo build -p mars-core --target wasm32-unknown-unknown --locked
+step "mars-core and mars-wire build for wasm32 (no I/O, no async runtime)"
+cargo clippy -p mars-core -p mars-wire --target wasm32-unknown-unknown --locked -- -D warnings
+cargo build -p mars-core -p mars-wire --target wasm32-unknown-unknown --locked
 cargo clippy -p mars-app --features hydrate --target wasm32-unknown-unknown --locked -- -D warnings
 
 step "tests (unit, integration, property, CLI, perception on real photos, queue on SQLite and PostgreSQL; benches run once as smoke tests)"

@@ -3,6 +3,7 @@
 
 use mars_core::pipeline::Report;
 use mars_core::planning::action::Plan;
+pub use mars_wire::{AlertLevel, CommandStatus, PlanStatus, ProfileKind, Role};
 use serde::{Deserialize, Serialize};
 
 /// `GET /api/v1/auth/me`: who is signed in.
@@ -10,16 +11,16 @@ use serde::{Deserialize, Serialize};
 pub struct Me {
     /// User name.
     pub username: String,
-    /// `caregiver`, `admin`.
-    pub roles: Vec<String>,
+    /// What they may do.
+    pub roles: Vec<Role>,
     /// Echoed in `X-CSRF-Token` (and the forms' `csrf` field) on every change.
     pub csrf_token: String,
 }
 
 impl Me {
     /// Whether the user holds `role`.
-    pub fn has(&self, role: &str) -> bool {
-        self.roles.iter().any(|r| r == role)
+    pub fn has(&self, role: Role) -> bool {
+        self.roles.contains(&role)
     }
 }
 
@@ -51,7 +52,7 @@ pub struct AnalysisSummary {
     /// The photo's hash, when it came from one.
     pub photo_hash: Option<String>,
     /// Its plan's id and status.
-    pub plan: Option<(String, String)>,
+    pub plan: Option<(String, PlanStatus)>,
     /// The room type of its scene.
     pub room: String,
 }
@@ -61,8 +62,8 @@ pub struct AnalysisSummary {
 pub struct CommandState {
     /// Position in the plan, from 0.
     pub seq: u32,
-    /// queued, leased, done, failed or cancelled.
-    pub status: String,
+    /// Where it is in the queue.
+    pub status: CommandStatus,
     /// Deliveries so far.
     pub attempts: u32,
 }
@@ -74,8 +75,8 @@ pub struct PlanRecord {
     pub id: String,
     /// The analysis that proposed it.
     pub analysis_id: i64,
-    /// draft, rejected, superseded, queued, in_progress, done, failed, cancelled.
-    pub status: String,
+    /// Where it is in its life.
+    pub status: PlanStatus,
     /// The robot it was approved for.
     pub robot_id: Option<i64>,
     /// Who decided.
@@ -149,8 +150,8 @@ pub struct AlertRecord {
     pub id: i64,
     /// When, ms since the epoch.
     pub at_ms: i64,
-    /// high or info.
-    pub level: String,
+    /// How urgent.
+    pub level: AlertLevel,
     /// `analysis:3`, `command:7`, `robot:2`.
     pub subject: String,
     /// What happened.
@@ -185,8 +186,8 @@ pub struct ProfileVersion {
     pub profile_id: i64,
     /// Its name.
     pub name: String,
-    /// person or robot.
-    pub kind: String,
+    /// Person or robot.
+    pub kind: ProfileKind,
     /// 1, 2, ...
     pub version: i64,
     /// The thresholds or capabilities, as JSON.
@@ -198,7 +199,7 @@ pub struct ProfileVersion {
 pub fn person_profiles(list: &[ProfileVersion]) -> Vec<ProfileVersion> {
     let mut persons: Vec<ProfileVersion> = list
         .iter()
-        .filter(|p| p.kind == "person")
+        .filter(|p| p.kind == ProfileKind::Person)
         .cloned()
         .collect();
     persons.sort_by_key(|p| p.name != "default");

@@ -4,36 +4,7 @@
 use super::{Store, StoreError, audit, now_ms};
 use serde::Serialize;
 
-/// How urgent an alert is.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum AlertLevel {
-    /// Someone should act now: a High risk, a failed command, an emergency stop.
-    High,
-    /// For the record.
-    Info,
-}
-
-impl AlertLevel {
-    /// The stored name.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            AlertLevel::High => "high",
-            AlertLevel::Info => "info",
-        }
-    }
-
-    fn parse(s: &str) -> Result<Self, StoreError> {
-        match s {
-            "high" => Ok(AlertLevel::High),
-            "info" => Ok(AlertLevel::Info),
-            other => Err(StoreError::Corrupt {
-                what: "alert level",
-                reason: other.into(),
-            }),
-        }
-    }
-}
+pub use mars_wire::AlertLevel;
 
 /// One alert.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
@@ -85,7 +56,7 @@ impl Store {
                 Ok(AlertRecord {
                     id,
                     at_ms,
-                    level: AlertLevel::parse(&level)?,
+                    level: super::stored("alert level", &level, AlertLevel::from_name)?,
                     subject,
                     message,
                     read: read != 0,

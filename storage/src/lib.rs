@@ -58,6 +58,19 @@ pub enum StoreError {
     },
 }
 
+/// The value of a stored name of a wire enum; a corrupt-row error naming
+/// `what` when the database holds another word.
+pub(crate) fn stored<T>(
+    what: &'static str,
+    name: &str,
+    parse: fn(&str) -> Option<T>,
+) -> Result<T, StoreError> {
+    parse(name).ok_or_else(|| StoreError::Corrupt {
+        what,
+        reason: name.into(),
+    })
+}
+
 /// One line of the audit log.
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, sqlx::FromRow)]
 pub struct AuditEntry {

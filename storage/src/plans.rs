@@ -20,61 +20,15 @@ use super::{Store, StoreError, alerts, audit, now_ms};
 use mars_core::Report;
 use mars_core::command::Command;
 use mars_core::risk::Level;
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 
-/// Where a plan is in its life.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum PlanStatus {
-    /// Waiting for a caregiver.
-    Draft,
-    /// A caregiver said no.
-    Rejected,
-    /// A newer plan for the same photo or scene replaced it.
-    Superseded,
-    /// Approved; its commands wait for the robot.
-    Queued,
-    /// The robot has leased a command.
-    InProgress,
-    /// Every command succeeded.
-    Done,
-    /// A command failed or ran out of attempts.
-    Failed,
-    /// Cancelled by a caregiver or an emergency stop.
-    Cancelled,
-}
+pub use mars_wire::PlanStatus;
 
-impl PlanStatus {
-    /// The stored name.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            PlanStatus::Draft => "draft",
-            PlanStatus::Rejected => "rejected",
-            PlanStatus::Superseded => "superseded",
-            PlanStatus::Queued => "queued",
-            PlanStatus::InProgress => "in_progress",
-            PlanStatus::Done => "done",
-            PlanStatus::Failed => "failed",
-            PlanStatus::Cancelled => "cancelled",
-        }
-    }
-    fn parse(s: &str) -> Result<Self, StoreError> {
-        Ok(match s {
-            "draft" => PlanStatus::Draft,
-            "rejected" => PlanStatus::Rejected,
-            "superseded" => PlanStatus::Superseded,
-            "queued" | "approved" => PlanStatus::Queued,
-            "in_progress" => PlanStatus::InProgress,
-            "done" => PlanStatus::Done,
-            "failed" => PlanStatus::Failed,
-            "cancelled" => PlanStatus::Cancelled,
-            other => {
-                return Err(StoreError::Corrupt {
-                    what: "plan status",
-                    reason: other.into(),
-                });
-            }
-        })
+/// A stored plan status; plans approved before `queued` existed say `approved`.
+fn parse_status(s: &str) -> Result<PlanStatus, StoreError> {
+    match s {
+        "approved" => Ok(PlanStatus::Queued),
+        other => super::stored("plan status", other, PlanStatus::from_name),
     }
 }
 
@@ -236,7 +190,7 @@ fn plan_from_row(r: PlanRow) -> Result<PlanRecord, StoreError> {
     Ok(PlanRecord {
         id: r.0,
         analysis_id: r.1,
-        status: PlanStatus::parse(&r.2)?,
+        status: parse_status(&r.2)?,
         plan: serde_json::from_str(&r.3).map_err(corrupt("plan"))?,
         guidance: serde_json::from_str(&r.4).map_err(corrupt("guidance"))?,
         robot_id: r.5,
@@ -262,7 +216,7 @@ async fn not_draft(
     match row {
         Err(e) => e.into(),
         Ok(None) => PlanError::NotFound(format!("plan {id}")),
-        Ok(Some((status, decided_by, superseded_by))) => match PlanStatus::parse(&status) {
+        Ok(Some((status, decided_by, superseded_by))) => match parse_status(&status) {
             Err(e) => e.into(),
             Ok(s) => PlanError::NotDraft {
                 id: id.into(),
@@ -471,7 +425,7 @@ impl Store {
         rows.into_iter()
             .map(|(id, created_ms, photo_hash, pid, st, scene)| {
                 let plan = match (pid, st) {
-                    (Some(p), Some(s)) => Some((p, PlanStatus::parse(&s)?)),
+                    (Some(p), Some(s)) => Some((p, parse_status(&s)?)),
                     _ => None,
                 };
                 let scene: mars_core::scene::SceneDescription =
@@ -640,7 +594,7 @@ impl Store {
                 None => PlanError::NotFound(format!("plan {id}")),
                 Some((s,)) => PlanError::NotRunning {
                     id: id.into(),
-                    status: PlanStatus::parse(&s)?.as_str(),
+                    status: parse_status(&s)?.as_str(),
                 },
             });
         }

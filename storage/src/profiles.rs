@@ -6,34 +6,7 @@ use super::{Store, StoreError, audit, now_ms};
 use mars_core::{RobotProfile, UserProfile};
 use serde::{Deserialize, Serialize};
 
-/// Which kind of profile.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ProfileKind {
-    /// The assisted person's thresholds and weights (a [`UserProfile`]).
-    Person,
-    /// A robot's capabilities (a [`RobotProfile`]).
-    Robot,
-}
-
-impl ProfileKind {
-    fn as_str(self) -> &'static str {
-        match self {
-            ProfileKind::Person => "person",
-            ProfileKind::Robot => "robot",
-        }
-    }
-    fn parse(s: &str) -> Result<Self, StoreError> {
-        match s {
-            "person" => Ok(ProfileKind::Person),
-            "robot" => Ok(ProfileKind::Robot),
-            other => Err(StoreError::Corrupt {
-                what: "profile kind",
-                reason: other.into(),
-            }),
-        }
-    }
-}
+pub use mars_wire::ProfileKind;
 
 /// A profile body, parsed.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -122,7 +95,7 @@ const SELECT: &str =
      FROM profile_versions v JOIN profiles p ON p.id = v.profile_id";
 
 fn from_row(r: Row) -> Result<ProfileVersion, StoreError> {
-    let kind = ProfileKind::parse(&r.3)?;
+    let kind = super::stored("profile kind", &r.3, ProfileKind::from_name)?;
     let value: serde_json::Value = serde_json::from_str(&r.7).map_err(|e| StoreError::Corrupt {
         what: "profile",
         reason: e.to_string(),
@@ -272,7 +245,7 @@ impl Store {
         .bind(profile_id)
         .fetch_one(&mut *tx)
         .await?;
-        if ProfileKind::parse(&kind)? != body.kind() {
+        if super::stored("profile kind", &kind, ProfileKind::from_name)? != body.kind() {
             return Err(ProfileError::Invalid(format!(
                 "profile {profile_id} is a {kind} profile"
             )));

@@ -11,58 +11,7 @@ use super::{Store, StoreError, alerts, audit, now_ms, sql};
 use mars_core::command::Command;
 use rand::RngCore;
 
-/// Where a queued command is. Stored as its name; queries bind it, so no
-/// status is spelled out in SQL.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum CommandStatus {
-    /// Waiting for its robot (and for the commands before it).
-    Queued,
-    /// Handed to the robot; its lease runs.
-    Leased,
-    /// The robot reported success.
-    Done,
-    /// The robot reported failure, or it ran out of attempts.
-    Failed,
-    /// Cancelled: an earlier command failed, a caregiver cancelled, or an emergency stop.
-    Cancelled,
-}
-
-impl CommandStatus {
-    /// The stored name.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            CommandStatus::Queued => "queued",
-            CommandStatus::Leased => "leased",
-            CommandStatus::Done => "done",
-            CommandStatus::Failed => "failed",
-            CommandStatus::Cancelled => "cancelled",
-        }
-    }
-
-    /// The status of a stored name.
-    pub fn parse(s: &str) -> Result<Self, StoreError> {
-        Ok(match s {
-            "queued" => CommandStatus::Queued,
-            "leased" => CommandStatus::Leased,
-            "done" => CommandStatus::Done,
-            "failed" => CommandStatus::Failed,
-            "cancelled" => CommandStatus::Cancelled,
-            other => {
-                return Err(StoreError::Corrupt {
-                    what: "command status",
-                    reason: other.into(),
-                });
-            }
-        })
-    }
-}
-
-impl std::fmt::Display for CommandStatus {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.as_str())
-    }
-}
+pub use mars_wire::CommandStatus;
 
 /// A command handed to a robot.
 #[derive(Debug, Clone, PartialEq)]
@@ -397,7 +346,7 @@ impl Store {
         let Some((current, held, recorded, plan)) = row else {
             return Err(QueueError::NotFound(id));
         };
-        let current = CommandStatus::parse(&current)?;
+        let current = super::stored("command status", &current, CommandStatus::from_name)?;
         if held.as_deref() != Some(lease_token) {
             return Err(QueueError::StaleLease(id));
         }
@@ -461,17 +410,22 @@ impl Store {
 
     /// Per-status counts of a plan's commands.
     #[tracing::instrument(name = "storage.plan_status", level = "debug", skip_all, fields(plan = plan_id))]
-    pub async fn plan_status(&self, plan_id: &str) -> Result<Vec<(u32, String, u32)>, QueueError> {
+    pub async fn plan_status(
+        &self,
+        plan_id: &str,
+    ) -> Result<Vec<(u32, CommandStatus, u32)>, QueueError> {
         let rows: Vec<(i64, String, i64)> = sqlx::query_as(
             "SELECT seq, status, attempts FROM commands WHERE plan_id = $1 ORDER BY seq",
         )
         .bind(plan_id)
         .fetch_all(self.pool())
         .await?;
-        Ok(rows
-            .into_iter()
-            .map(|(s, st, a)| (s as u32, st, a as u32))
-            .collect())
+        rows.into_iter()
+            .map(|(s, st, a)| {
+                let st = super::stored("command status", &st, CommandStatus::from_name)?;
+                Ok((s as u32, st, a as u32))
+            })
+            .collect()
     }
 
     async fn explain(&self, robot: RobotId, id: i64) -> Result<(), QueueError> {

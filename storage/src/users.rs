@@ -8,35 +8,11 @@ use super::{Store, StoreError, audit, now_ms};
 use argon2::Argon2;
 use argon2::password_hash::{PasswordHash, PasswordHasher, PasswordVerifier, SaltString};
 use rand::RngCore;
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 use sha2::{Digest, Sha256};
 use std::fmt;
 
-/// What a user may do.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Role {
-    /// Runs analyses, approves or rejects plans, tunes profiles, stops robots.
-    Caregiver,
-    /// Manages accounts and robots.
-    Admin,
-}
-
-impl Role {
-    fn as_str(self) -> &'static str {
-        match self {
-            Role::Caregiver => "caregiver",
-            Role::Admin => "admin",
-        }
-    }
-    fn parse(s: &str) -> Option<Role> {
-        match s {
-            "caregiver" => Some(Role::Caregiver),
-            "admin" => Some(Role::Admin),
-            _ => None,
-        }
-    }
-}
+pub use mars_wire::Role;
 
 /// A signed-in user.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
@@ -178,7 +154,7 @@ fn roles_text(roles: &[Role]) -> String {
 }
 
 fn parse_roles(s: &str) -> Vec<Role> {
-    s.split(',').filter_map(Role::parse).collect()
+    s.split(',').filter_map(Role::from_name).collect()
 }
 
 impl Store {

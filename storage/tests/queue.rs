@@ -5,7 +5,7 @@
 
 use mars_core::command::{Command, CommandKind, PROTOCOL_VERSION};
 use mars_storage::Store;
-use mars_storage::queue::{Acked, Outcome, QueueError};
+use mars_storage::queue::{Acked, CommandStatus, Outcome, QueueError};
 use mars_storage::robots::Token;
 use std::collections::HashSet;
 use std::time::Duration;
@@ -61,7 +61,8 @@ async fn commands_of_a_plan_are_delivered_in_order_one_at_a_time() {
         );
         let st = s.plan_status("plan-1").await.expect("status");
         assert!(
-            st.iter().all(|(_, status, _)| status == "done"),
+            st.iter()
+                .all(|(_, status, _)| *status == CommandStatus::Done),
             "{name}: {st:?}"
         );
         let log = s.audit_log().await.expect("audit");
@@ -119,7 +120,10 @@ async fn an_expired_lease_is_redelivered_and_a_stale_ack_changes_nothing() {
             matches!(stale, Err(QueueError::StaleLease(_))),
             "{name}: {stale:?}"
         );
-        assert_eq!(s.plan_status("p").await.expect("st")[0].1, "leased");
+        assert_eq!(
+            s.plan_status("p").await.expect("st")[0].1,
+            CommandStatus::Leased
+        );
         // Heartbeats keep a live lease alive.
         let until = s
             .heartbeat(robot, second.id, &second.lease_token, 60_000)
@@ -148,7 +152,10 @@ async fn an_expired_lease_is_redelivered_and_a_stale_ack_changes_nothing() {
             matches!(contra, Err(QueueError::Conflict { .. })),
             "{name}: {contra:?}"
         );
-        assert_eq!(s.plan_status("p").await.expect("st")[0].1, "done");
+        assert_eq!(
+            s.plan_status("p").await.expect("st")[0].1,
+            CommandStatus::Done
+        );
     }
 }
 
@@ -168,12 +175,12 @@ async fn after_the_last_attempt_the_command_fails_the_plan_stops_and_an_alert_is
             s.lease(robot, 30_000).await.expect("lease").is_none(),
             "{name}"
         );
-        let st: Vec<String> = s
+        let st: Vec<&str> = s
             .plan_status("p")
             .await
             .expect("st")
             .into_iter()
-            .map(|r| r.1)
+            .map(|r| r.1.as_str())
             .collect();
         assert_eq!(st, ["failed", "cancelled", "cancelled"], "{name}");
         let alerts: Vec<String> = s
@@ -200,12 +207,12 @@ async fn after_the_last_attempt_the_command_fails_the_plan_stops_and_an_alert_is
         )
         .await
         .expect("ack");
-        let st: Vec<String> = s
+        let st: Vec<&str> = s
             .plan_status("q")
             .await
             .expect("st")
             .into_iter()
-            .map(|r| r.1)
+            .map(|r| r.1.as_str())
             .collect();
         assert_eq!(st, ["failed", "cancelled"], "{name}");
         assert!(
@@ -330,7 +337,8 @@ async fn concurrent_robots_and_instances_never_lease_the_same_command_twice() {
                 let st = s.plan_status(&format!("plan-{i}-{p}")).await.expect("st");
                 assert!(
                     st.iter()
-                        .all(|(_, status, attempts)| status == "done" && *attempts == 1),
+                        .all(|(_, status, attempts)| *status == CommandStatus::Done
+                            && *attempts == 1),
                     "{name}: {st:?}"
                 );
             }

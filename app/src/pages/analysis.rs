@@ -4,7 +4,7 @@
 
 use crate::api::{self, ApiResult};
 use crate::components::{Back, Csrf, signed_in};
-use crate::model::{Analysis, Me, PlanRecord, Robot, utc};
+use crate::model::{Analysis, Me, PlanRecord, PlanStatus, Robot, Role, utc};
 use crate::overlay::{Overlay, overlay};
 use crate::pages::home::plan_status_text;
 use crate::rows::risk_rows;
@@ -280,8 +280,7 @@ pub fn Decision(
         Effect::new(move |_| {
             let id = id.clone();
             let tick = move || {
-                let status = live.with_untracked(|p| p.status.clone());
-                if matches!(status.as_str(), "queued" | "in_progress") {
+                if live.with_untracked(|p| p.status.is_running()) {
                     let call = api::get::<PlanRecord>(format!("/api/v1/plans/{id}"));
                     leptos::task::spawn_local(async move {
                         if let Ok(p) = call.await {
@@ -297,14 +296,14 @@ pub fn Decision(
             }
         });
     }
-    let can_decide = me.has("caregiver");
+    let can_decide = me.has(Role::Caregiver);
     view! {
         <section class="card decision" aria-labelledby="decision-title">
             <h2 id="decision-title">"Decision"</h2>
             <p aria-live="polite">
                 {format!("Plan {id}: ")}
-                <strong class="plan-status" data-status=move || live.with(|p| p.status.clone())>
-                    {move || live.with(|p| plan_status_text(&p.status))}
+                <strong class="plan-status" data-status=move || live.with(|p| p.status.as_str())>
+                    {move || live.with(|p| plan_status_text(p.status))}
                 </strong>
                 {move || live.with(|p| p.decided_by.clone().map(|d| format!(" (by {d}{})", p.comment.as_ref().map(|c| format!(": {c}")).unwrap_or_default())))}
             </p>
@@ -313,12 +312,12 @@ pub fn Decision(
                 (!cmds.is_empty()).then(|| view! {
                     <ol class="commands" start="0" aria-label="Commands in the robot's queue">
                         {cmds.into_iter().map(|c| view! {
-                            <li data-status=c.status.clone()>{format!("Command {}: {} (deliveries: {})", c.seq, c.status, c.attempts)}</li>
+                            <li data-status=c.status.as_str()>{format!("Command {}: {} (deliveries: {})", c.seq, c.status, c.attempts)}</li>
                         }).collect_view()}
                     </ol>
                 })
             }}
-            {(plan.status == "draft" && can_decide).then(|| {
+            {(plan.status == PlanStatus::Draft && can_decide).then(|| {
                 let robots = robots.clone();
                 view! {
                     <div class="forms">

@@ -3,7 +3,7 @@
 
 use crate::api::{self, ApiResult};
 use crate::components::signed_in;
-use crate::model::{Analysis, AnalysisSummary, Robot};
+use crate::model::{Analysis, AnalysisSummary, PlanStatus, Robot};
 use crate::pages::analysis::Decision;
 use leptos::prelude::*;
 use leptos_meta::Title;
@@ -20,10 +20,11 @@ pub fn Approvals() -> impl IntoView {
             async move {
                 let list: Vec<AnalysisSummary> = c.get("/api/v1/analyses".into()).await?;
                 let mut drafts = Vec::new();
-                for a in list
-                    .iter()
-                    .filter(|a| a.plan.as_ref().is_some_and(|(_, s)| s == "draft"))
-                {
+                for a in list.iter().filter(|a| {
+                    a.plan
+                        .as_ref()
+                        .is_some_and(|(_, s)| *s == PlanStatus::Draft)
+                }) {
                     drafts.push(
                         c.get::<Analysis>(format!("/api/v1/analyses/{}", a.id))
                             .await?,

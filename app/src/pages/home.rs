@@ -2,7 +2,7 @@
 
 use crate::api::{self, ApiResult};
 use crate::components::{Back, Csrf, signed_in};
-use crate::model::{AlertRecord, AnalysisSummary, Robot, utc};
+use crate::model::{AlertLevel, AlertRecord, AnalysisSummary, PlanStatus, Robot, utc};
 use leptos::prelude::*;
 use leptos_meta::Title;
 
@@ -42,7 +42,7 @@ pub fn Home() -> impl IntoView {
                             view! {
                                 <ul class="alerts">
                                     {alerts.into_iter().map(|a| {
-                                        let high = a.level == "high";
+                                        let high = a.level == AlertLevel::High;
                                         view! {
                                             <li class:high=high>
                                                 <span class="tag">{if high { "▲ High" } else { "● Info" }}</span>
@@ -110,17 +110,16 @@ pub fn subject_link(subject: &str) -> AnyView {
 }
 
 /// Status words for a plan status.
-pub fn plan_status_text(s: &str) -> &'static str {
+pub fn plan_status_text(s: PlanStatus) -> &'static str {
     match s {
-        "draft" => "waiting for approval",
-        "rejected" => "rejected",
-        "superseded" => "superseded",
-        "queued" => "approved, queued",
-        "in_progress" => "in progress",
-        "done" => "done",
-        "failed" => "failed",
-        "cancelled" => "cancelled",
-        _ => "unknown",
+        PlanStatus::Draft => "waiting for approval",
+        PlanStatus::Rejected => "rejected",
+        PlanStatus::Superseded => "superseded",
+        PlanStatus::Queued => "approved, queued",
+        PlanStatus::InProgress => "in progress",
+        PlanStatus::Done => "done",
+        PlanStatus::Failed => "failed",
+        PlanStatus::Cancelled => "cancelled",
     }
 }
 
@@ -143,7 +142,7 @@ pub fn AnalysisTable(
                             <td><a href=format!("/analyses/{}", a.id)>{format!("Analysis {}", a.id)}</a></td>
                             <td>{utc(a.created_ms)}</td>
                             <td>{a.room}</td>
-                            <td>{a.plan.map(|(id, s)| format!("{id}: {}", plan_status_text(&s))).unwrap_or_else(|| "no plan".into())}</td>
+                            <td>{a.plan.map(|(id, s)| format!("{id}: {}", plan_status_text(s))).unwrap_or_else(|| "no plan".into())}</td>
                         </tr>
                     }).collect_view()}
                 </tbody>

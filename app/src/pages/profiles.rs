@@ -5,7 +5,7 @@
 use crate::api::{self, ApiResult};
 use crate::components::signed_in;
 use crate::live::{THRESHOLDS, rerank, threshold, with_threshold};
-use crate::model::{Analysis, AnalysisSummary, Me, ProfileVersion, person_profiles};
+use crate::model::{Analysis, AnalysisSummary, Me, ProfileKind, ProfileVersion, person_profiles};
 use crate::pages::analysis::RiskList;
 use leptos::prelude::*;
 use leptos_meta::Title;
@@ -37,7 +37,7 @@ pub fn Profiles() -> impl IntoView {
         <h1>"Profiles and thresholds"</h1>
         {signed_in(data, move |me, (profiles, analyses, analysis)| {
             let persons = person_profiles(&profiles);
-            let robots: Vec<ProfileVersion> = profiles.into_iter().filter(|p| p.kind == "robot").collect();
+            let robots: Vec<ProfileVersion> = profiles.into_iter().filter(|p| p.kind == ProfileKind::Robot).collect();
             let pick = profile().and_then(|id| persons.iter().find(|p| p.profile_id == id).cloned())
                 .or_else(|| persons.first().cloned());
             view! {

@@ -4,7 +4,7 @@
 
 use crate::api::{self, ApiResult};
 use crate::components::{Back, Csrf, signed_in};
-use crate::model::{Me, ProfileVersion, Registered, Robot, utc};
+use crate::model::{Me, ProfileKind, ProfileVersion, Registered, Robot, Role, utc};
 use leptos::prelude::*;
 use leptos_meta::Title;
 
@@ -25,7 +25,7 @@ pub fn Robots() -> impl IntoView {
         <Title text="Robots"/>
         <h1>"Robots"</h1>
         {signed_in(data, |me, (robots, profiles)| {
-            let robot_profiles: Vec<ProfileVersion> = profiles.into_iter().filter(|p| p.kind == "robot").collect();
+            let robot_profiles: Vec<ProfileVersion> = profiles.into_iter().filter(|p| p.kind == ProfileKind::Robot).collect();
             view! {
                 {if robots.is_empty() {
                     view! { <p>"No robots registered yet."</p> }.into_any()
@@ -39,7 +39,7 @@ pub fn Robots() -> impl IntoView {
                         </div>
                     }.into_any()
                 }}
-                {me.has("admin").then(|| view! { <Register me=me.clone() profiles=robot_profiles.clone()/> })}
+                {me.has(Role::Admin).then(|| view! { <Register me=me.clone() profiles=robot_profiles.clone()/> })}
             }
         })}
     }

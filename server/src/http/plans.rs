@@ -28,8 +28,8 @@ pub fn routes() -> Router<AppState> {
 pub struct CommandState {
     /// Position in the plan.
     pub seq: u32,
-    /// queued, leased, done, failed or cancelled.
-    pub status: String,
+    /// Where it is in the queue.
+    pub status: mars_storage::queue::CommandStatus,
     /// Deliveries so far.
     pub attempts: u32,
 }

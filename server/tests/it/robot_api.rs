@@ -8,6 +8,7 @@ use http_body_util::BodyExt;
 use mars_core::command::{Command, CommandKind, PROTOCOL_VERSION};
 use mars_server::http::{AppState, Settings, router};
 use mars_storage::Store;
+use mars_storage::queue::CommandStatus;
 use tower::ServiceExt;
 
 async fn setup() -> (axum::Router, Store, String, String) {
@@ -125,7 +126,7 @@ async fn a_robot_leases_heartbeats_and_acks_its_commands_in_order() {
     let (s, l) = call(&app, "POST", "/api/v1/robot/lease", Some(&a), None).await;
     assert_eq!((s, l["command"]["seq"].as_i64()), (StatusCode::OK, Some(1)));
     let st = store.plan_status("plan-1").await.expect("status");
-    assert_eq!(st[0].1, "done");
+    assert_eq!(st[0].1, CommandStatus::Done);
 }
 
 #[tokio::test]
@@ -165,7 +166,7 @@ async fn wrong_or_missing_tokens_get_401_and_another_robots_command_404() {
     assert_eq!(s, StatusCode::NOT_FOUND, "{e}");
     assert_eq!(
         store.plan_status("plan-1").await.expect("st")[0].1,
-        "leased",
+        CommandStatus::Leased,
         "unchanged"
     );
 }
@@ -241,7 +242,7 @@ async fn bad_requests_get_clear_4xx_and_change_nothing() {
     assert_eq!(s, StatusCode::PAYLOAD_TOO_LARGE);
     assert_eq!(
         store.plan_status("plan-1").await.expect("st")[0].1,
-        "leased",
+        CommandStatus::Leased,
         "unchanged"
     );
 }

@@ -7,6 +7,7 @@
 
 use mars_core::command::{Command, CommandKind, PROTOCOL_VERSION};
 use mars_storage::Store;
+use mars_storage::queue::CommandStatus;
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::TcpStream;
 use std::process::{Child, Command as Process, Stdio};
@@ -254,7 +255,10 @@ fn the_simulated_robot_runs_a_real_plan_and_a_vanished_robot_loses_nothing() {
     assert_eq!(log.matches("-> ack 200").count(), n, "{log}");
     assert!(log.contains("push chair-1"), "{log}");
     let status = rt.block_on(store.plan_status("doorway")).expect("status");
-    assert!(status.iter().all(|(_, s, _)| s == "done"), "{status:?}");
+    assert!(
+        status.iter().all(|(_, s, _)| *s == CommandStatus::Done),
+        "{status:?}"
+    );
     server.kill().expect("kill");
     let _ = server.wait();
 }
