@@ -255,10 +255,10 @@ impl Analyzer {
         let (scene, photo, fallback) = match input.subject {
             Subject::Scene(scene) => (*scene, None, None),
             Subject::Photo(photo) => {
-                let (scene, image, fallback) =
-                    self.perceive(&photo, backends.perception, client.as_ref())?;
-                tracing::info!(objects = scene.objects.len(), "perception done");
                 let hash = mars_storage::photos::content_hash(&photo.bytes);
+                let (scene, image, fallback) =
+                    self.perceive(&photo, &hash, backends.perception, client.as_ref())?;
+                tracing::info!(objects = scene.objects.len(), "perception done");
                 (scene, Some((image, hash)), fallback)
             }
         };
@@ -292,6 +292,7 @@ impl Analyzer {
     fn perceive(
         &self,
         photo: &PhotoInput,
+        hash: &str,
         backend: Backend,
         client: Option<&ModelClient>,
     ) -> Result<(SceneDescription, image::RgbImage, Option<String>), AnalysisError> {
@@ -339,6 +340,7 @@ impl Analyzer {
                     backend,
                     &image,
                     &photo.bytes,
+                    hash,
                     depth.as_ref(),
                 )?;
                 (perceived.scene, fallback)

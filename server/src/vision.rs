@@ -16,9 +16,9 @@ pub fn perceive(
     backend: Backend,
     image: &RgbImage,
     bytes: &[u8],
+    hash: &str,
     depth: Option<&DepthInput>,
 ) -> Result<(Perceived, Option<String>), PerceptionError> {
-    let hash = mars_storage::photos::content_hash(bytes);
     let (w, h) = image.dimensions();
     let need_detector = backend == Backend::Hybrid || client.endpoint().blur_people;
     let detected = if need_detector {
@@ -33,7 +33,7 @@ pub fn perceive(
         .map(|d| d.box_px.into())
         .collect();
     let mut fallback = None;
-    let model = mars_llm::image::prepare(image, &hash, &people, client.endpoint().blur_people)
+    let model = mars_llm::image::prepare(image, hash, &people, client.endpoint().blur_people)
         .map_err(|e| mars_core::pipeline::AgentError {
             agent: "perception".into(),
             reason: e,
