@@ -39,6 +39,38 @@ pub struct RiskInput<'a> {
     pub costmap: &'a Costmap<'a>,
 }
 
+/// One photo as a perception agent reads it.
+#[derive(Debug, Clone, Copy)]
+pub struct PerceptionInput<'a> {
+    /// RGB pixels, 8 bits a channel, row by row: `width_px * height_px * 3` bytes.
+    pub rgb: &'a [u8],
+    /// Width, pixels.
+    pub width_px: u32,
+    /// Height, pixels.
+    pub height_px: u32,
+    /// The encoded file the pixels came from (for EXIF), when there is one.
+    pub encoded: Option<&'a [u8]>,
+    /// A depth map of the same view with its camera matrix and the depth
+    /// pixels per photo pixel.
+    pub depth: Option<(
+        &'a crate::perception::depth::DepthMap,
+        &'a crate::perception::depth::Intrinsics,
+        Option<f64>,
+    )>,
+}
+
+/// The perception agent: a photo becomes the scene D. The loop itself
+/// starts from a scene (perception runs before it, in the server), but the
+/// agent is swappable like the other three; `&mut self` because models
+/// keep run-time buffers between photos.
+pub trait PerceptionAgent {
+    /// A short name for reports, e.g. `yolov3-tiny`.
+    fn name(&self) -> &str;
+    /// Perceives one photo. The scene records the camera it was measured
+    /// with in `scene.camera`.
+    fn perceive(&mut self, input: PerceptionInput<'_>) -> Result<SceneDescription, AgentError>;
+}
+
 /// The risk assessment agent.
 pub trait RiskAgent {
     /// A short name for reports, e.g. `builtin`.

@@ -146,14 +146,14 @@ impl Perception {
     }
 }
 
-impl mars_core::perception::PerceptionAgent for Perception {
+impl mars_core::pipeline::PerceptionAgent for Perception {
     fn name(&self) -> &str {
         self.detector.name()
     }
 
     fn perceive(
         &mut self,
-        input: mars_core::perception::PerceptionInput<'_>,
+        input: mars_core::pipeline::PerceptionInput<'_>,
     ) -> Result<SceneDescription, mars_core::pipeline::AgentError> {
         let fail = |reason: String| mars_core::pipeline::AgentError {
             agent: "perception".into(),

@@ -7,7 +7,7 @@
 
 use mars_core::perception::depth::Intrinsics;
 use mars_core::perception::detection::Detection;
-use mars_core::perception::{PerceptionAgent, PerceptionInput};
+use mars_core::pipeline::{PerceptionAgent, PerceptionInput};
 use mars_core::{Ablation, Report, RobotProfile, SceneDescription, UserProfile};
 use mars_llm::client::ModelClient;
 use mars_llm::{Backend, LlmSettings};
