@@ -907,3 +907,45 @@ async fn the_server_records_the_perception_calls_with_the_analysis_too() {
         "the risk agent saw the photo"
     );
 }
+
+/// `mars compare` runs each column through the analysis service: the
+/// built-in risk agent asks nothing, the mllm and hybrid columns one
+/// question each, and the model's extra hazard shows in their counts.
+#[test]
+fn mars_compare_puts_the_three_risk_agents_side_by_side() {
+    let (f, url) = fake(vec![Answer::Json(wet_floor()), Answer::Json(wet_floor())]);
+    let fixture = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../tests/fixtures/doorway-blocked-by-chair.json");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_mars"))
+        .arg("compare")
+        .arg(&fixture)
+        .args(["--llm-url", &url, "--llm-model", "test-model"])
+        .output()
+        .expect("run mars compare");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // | input | agent | risks (H/M/L) | only this agent | calls | repairs | fallbacks | time |
+    let rows: Vec<Vec<String>> = text
+        .lines()
+        .filter(|l| l.starts_with("| doorway"))
+        .map(|l| l.split('|').map(|c| c.trim().to_owned()).collect())
+        .collect();
+    let agents: Vec<&str> = rows.iter().map(|r| r[2].as_str()).collect();
+    assert_eq!(agents, ["builtin", "mllm", "hybrid"], "{text}");
+    let calls: Vec<&str> = rows.iter().map(|r| r[5].as_str()).collect();
+    assert_eq!(calls, ["0", "1", "1"], "{text}");
+    let fallbacks: Vec<&str> = rows.iter().map(|r| r[7].as_str()).collect();
+    assert_eq!(fallbacks, ["0", "0", "0"], "{text}");
+    let count = |r: &Vec<String>| -> usize {
+        r[3].split_whitespace()
+            .next()
+            .and_then(|n| n.parse().ok())
+            .expect("risk count")
+    };
+    assert!(count(&rows[2]) > count(&rows[0]), "{text}");
+    assert_eq!(f.seen.lock().expect("lock").len(), 2);
+}
