@@ -1,6 +1,7 @@
-//! The MARS server crate: the command line, perception through ONNX
-//! Runtime, storage through sqlx with the durable robot command queue, and
-//! the HTTP server (caregiver and robot APIs).
+//! The MARS server crate: the command line, the analysis service that ties
+//! perception (`mars-perception`), the agents (`mars-core`, `mars-llm`) and
+//! storage (`mars-storage`) together, and the HTTP server (caregiver and
+//! robot APIs, the dashboard's server side).
 
 pub mod analyze;
 pub mod analyzer;
