@@ -61,6 +61,8 @@ pub struct Overlay {
     pub risks: Vec<RiskMark>,
     /// The proposed plan's path as an SVG `points` list, pixels.
     pub path: Option<String>,
+    /// The camera floor points were projected with, in words.
+    pub camera: String,
 }
 
 fn corners(b: PixelBox) -> [f64; 4] {
@@ -148,6 +150,7 @@ pub fn overlay(report: &Report) -> Option<Overlay> {
         passages,
         risks,
         path,
+        camera: camera.describe(),
     })
 }
 
@@ -202,6 +205,7 @@ mod tests {
     fn passages_are_drawn_with_the_camera_perception_recorded() {
         let camera = low_camera();
         let o = overlay(&report(Some(camera))).expect("a photo");
+        assert!(o.camera.contains("height 0.60 m (given)"), "{}", o.camera);
         let line = o.passages[0].line.as_deref().expect("a projected line");
         let (u, v) = first_point(line);
         let want = camera.pixel(FloorPoint::new(0.0, 1.0)).unwrap();

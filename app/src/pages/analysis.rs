@@ -149,7 +149,8 @@ fn Photo(hash: String, ov: Overlay) -> impl IntoView {
                 <figcaption>
                     "Boxes: detected objects (solid) and passages (dashed, with their free width). "
                     "Numbered circles: risks by rank; the list says each one's level in words. "
-                    "Line of dots: the robot's planned path, drawn with the camera perception assumed."
+                    "Line of dots: the robot's planned path. Passages and the path are drawn with the camera perception measured with: "
+                    {ov.camera.clone()} "."
                 </figcaption>
             </figure>
         </section>
