@@ -16,23 +16,12 @@ fn dir() -> PathBuf {
 
 /// A camera 1.0 m above a flat floor, pitched 30 degrees down, f = 150 px.
 fn write_inputs(d: &Path, depth_w: u32, depth_h: u32) {
-    let (s, c) = 30f64.to_radians().sin_cos();
     let (fx, cx, cy) = (
         150.0 * f64::from(depth_w) / f64::from(W),
         f64::from(depth_w) / 2.0,
         f64::from(depth_h) / 2.0,
     );
-    let depth =
-        image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_fn(depth_w, depth_h, |_u, v| {
-            let yc = (f64::from(v) - cy) / fx;
-            let down = yc * c + s;
-            let mm = if down > 1e-3 {
-                (1000.0 / down).min(10_000.0)
-            } else {
-                0.0
-            };
-            image::Luma([mm as u16])
-        });
+    let depth = crate::common::flat_floor_depth(depth_w, depth_h, fx);
     depth.save(d.join("depth.png")).expect("save depth");
     std::fs::write(
         d.join("K.txt"),

@@ -266,10 +266,7 @@ fn the_simulated_robot_runs_a_real_plan_and_a_vanished_robot_loses_nothing() {
 /// The models folder, or `None` (said on stderr) when this machine lacks
 /// them or the photo; `MARS_REQUIRE_MODELS=1` makes that a failure.
 fn models_and(photo: &std::path::Path, fall: bool) -> Option<std::path::PathBuf> {
-    let models = std::env::var_os("MARS_MODELS_DIR")
-        .filter(|v| !v.is_empty())
-        .map(std::path::PathBuf::from)
-        .unwrap_or_else(|| std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models"));
+    let models = crate::common::models_dir();
     let mut needed = vec![models.join("yolov3-tiny.onnx"), photo.to_path_buf()];
     if fall {
         needed.push(models.join(mars_perception::fall::MODEL));
@@ -291,19 +288,9 @@ fn models_and(photo: &std::path::Path, fall: bool) -> Option<std::path::PathBuf>
 /// A flat floor seen from 1.0 m, pitched 30 degrees down, as a 16-bit PNG in
 /// millimetres at the photo's size, and its camera matrix row by row.
 fn flat_floor_depth(w: u32, h: u32) -> (Vec<u8>, [f64; 9]) {
-    let (s, c) = 30f64.to_radians().sin_cos();
     let (f, cx, cy) = (f64::from(w) * 0.9, f64::from(w) / 2.0, f64::from(h) / 2.0);
-    let depth = image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_fn(w, h, |_u, v| {
-        let down = (f64::from(v) - cy) / f * c + s;
-        let mm = if down > 1e-3 {
-            (1000.0 / down).min(10_000.0)
-        } else {
-            0.0
-        };
-        image::Luma([mm as u16])
-    });
     let mut png = Vec::new();
-    depth
+    crate::common::flat_floor_depth(w, h, f)
         .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
         .expect("png");
     (png, [f, 0.0, cx, 0.0, f, cy, 0.0, 0.0, 1.0])
