@@ -17,12 +17,7 @@ pub struct CameraOptions {
     pub hfov_deg: Option<f64>,
 }
 
-/// A typical phone or robot camera's height, metres.
-pub const ASSUMED_HEIGHT_M: f64 = 1.2;
-/// A typical downward tilt, degrees.
-pub const ASSUMED_PITCH_DEG: f64 = 15.0;
-/// A typical horizontal field of view, degrees.
-pub const ASSUMED_HFOV_DEG: f64 = 60.0;
+use mars_core::perception::camera::{ASSUMED_HEIGHT_M, ASSUMED_HFOV_DEG, ASSUMED_PITCH_DEG};
 
 /// The 35 mm-equivalent focal length in the photo's EXIF, millimetres.
 pub fn exif_focal_35mm(bytes: &[u8]) -> Option<f64> {

@@ -7,6 +7,13 @@ use serde::{Deserialize, Serialize};
 /// Relative one-sigma uncertainty of distances from the flat-floor model.
 pub const FLAT_FLOOR_RELATIVE_UNCERTAINTY: f64 = 0.3;
 
+/// A typical phone or robot camera's height above the floor, metres.
+pub const ASSUMED_HEIGHT_M: f64 = 1.2;
+/// A typical downward tilt, degrees.
+pub const ASSUMED_PITCH_DEG: f64 = 15.0;
+/// A typical horizontal field of view, degrees.
+pub const ASSUMED_HFOV_DEG: f64 = 60.0;
+
 /// An assumed or calibrated camera: height above the floor, downward pitch
 /// and intrinsics in pixels.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -29,7 +36,13 @@ impl CameraModel {
     /// A typical phone or robot camera for an image of this size: 1.2 m up,
     /// tilted 15 degrees down, 60 degrees horizontal field of view.
     pub fn assumed(width_px: u32, height_px: u32) -> Self {
-        Self::with_fov(width_px, height_px, 1.2, 15.0, 60.0)
+        Self::with_fov(
+            width_px,
+            height_px,
+            ASSUMED_HEIGHT_M,
+            ASSUMED_PITCH_DEG,
+            ASSUMED_HFOV_DEG,
+        )
     }
 
     /// A camera `height_m` above the floor, tilted `pitch_deg` down, with a

@@ -82,7 +82,7 @@ impl PhotoCamera {
     pub fn assumed(width_px: u32, height_px: u32) -> PhotoCamera {
         PhotoCamera::FlatFloor(FlatFloorCamera {
             camera: CameraModel::assumed(width_px, height_px),
-            hfov_deg: 60.0,
+            hfov_deg: crate::perception::camera::ASSUMED_HFOV_DEG,
             height_from: CameraSource::Assumed,
             pitch_from: CameraSource::Assumed,
             hfov_from: CameraSource::Assumed,
