@@ -2,7 +2,7 @@
 //! notice banner, the sign-in form and the loading/error frame.
 
 use crate::api::{self, ApiResult};
-use crate::model::{Me, Status};
+use crate::model::{SessionInfo, Status};
 use leptos::prelude::*;
 use leptos_router::components::A;
 use leptos_router::hooks::{use_location, use_query_map};
@@ -13,7 +13,7 @@ use serde::de::DeserializeOwned;
 #[derive(Clone, Copy)]
 pub struct Session {
     /// `GET /api/v1/auth/me`.
-    pub me: Resource<ApiResult<Me>>,
+    pub me: Resource<ApiResult<SessionInfo>>,
     /// `GET /api/v1/status`.
     pub status: Resource<ApiResult<Status>>,
 }
@@ -21,7 +21,7 @@ pub struct Session {
 /// Loads the session and provides it to every page.
 pub fn provide_session() -> Session {
     let s = Session {
-        me: Resource::new(|| (), |_| api::get::<Me>("/api/v1/auth/me".into())),
+        me: Resource::new(|| (), |_| api::get::<SessionInfo>("/api/v1/auth/me".into())),
         status: Resource::new(|| (), |_| api::get::<Status>("/api/v1/status".into())),
     };
     provide_context(s);
@@ -32,7 +32,7 @@ pub fn provide_session() -> Session {
 #[component]
 pub fn Csrf(
     /// The signed-in user.
-    me: Me,
+    me: SessionInfo,
 ) -> impl IntoView {
     view! { <input type="hidden" name="csrf" value=me.csrf_token/> }
 }
@@ -145,7 +145,7 @@ pub fn SignInForm() -> impl IntoView {
 pub fn signed_in<T, V, F>(data: Resource<ApiResult<T>>, body: F) -> impl IntoView
 where
     T: Clone + Send + Sync + Serialize + DeserializeOwned + 'static,
-    F: Fn(Me, T) -> V + Clone + Send + Sync + 'static,
+    F: Fn(SessionInfo, T) -> V + Clone + Send + Sync + 'static,
     V: IntoView + 'static,
 {
     let session = expect_context::<Session>().me;

@@ -16,51 +16,7 @@ use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::time::Duration;
 
-/// How one agent runs.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "snake_case")]
-pub enum Backend {
-    /// The deterministic built-in agent (the default).
-    #[default]
-    Builtin,
-    /// The language model (with the safety floor: rule-based High risks stay).
-    Mllm,
-    /// Rules plus the model's semantic reasoning, merged.
-    Hybrid,
-}
-
-impl fmt::Display for Backend {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(match self {
-            Backend::Builtin => "builtin",
-            Backend::Mllm => "mllm",
-            Backend::Hybrid => "hybrid",
-        })
-    }
-}
-
-/// The backend of each agent.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct AgentBackends {
-    /// Perception: objects from the photo.
-    pub perception: Backend,
-    /// Risk assessment.
-    pub risk: Backend,
-    /// Planning (the model reviews the built-in plan).
-    pub planning: Backend,
-    /// Evaluation.
-    pub evaluation: Backend,
-}
-
-impl AgentBackends {
-    /// Whether any agent needs the model.
-    pub fn uses_model(&self) -> bool {
-        [self.perception, self.risk, self.planning, self.evaluation]
-            .iter()
-            .any(|b| *b != Backend::Builtin)
-    }
-}
+pub use mars_wire::{AgentBackends, Backend};
 
 /// A configured language model and the agents that use it.
 #[derive(Debug, Clone)]

@@ -5,28 +5,7 @@
 use mars_core::perception::depth::{DepthError, DepthMap, Intrinsics};
 use std::path::Path;
 
-/// How a depth file stores its values.
-#[derive(
-    Debug,
-    Clone,
-    Copy,
-    PartialEq,
-    Eq,
-    Default,
-    clap::ValueEnum,
-    serde::Deserialize,
-    serde::Serialize,
-)]
-#[serde(rename_all = "snake_case")]
-pub enum DepthEncoding {
-    /// 16-bit PNG, millimetres, 0 unknown.
-    #[default]
-    Mm,
-    /// 16-bit PNG as SUN RGB-D stores it: millimetres rotated right by 3 bits.
-    Sunrgbd,
-    /// Raw little-endian float32 metres, row by row, at the image's size.
-    F32,
-}
+pub use mars_wire::DepthEncoding;
 
 /// Why a depth file could not be read.
 #[derive(Debug, thiserror::Error)]

@@ -101,7 +101,7 @@ pub struct AnalyzeArgs {
     #[arg(long, requires = "depth")]
     pub intrinsics: Option<PathBuf>,
     /// How the depth file stores values.
-    #[arg(long, value_enum, default_value = "mm")]
+    #[arg(long, value_parser = choice::<mars_wire::DepthEncoding>(), default_value = "mm")]
     pub depth_encoding: mars_perception::depth_input::DepthEncoding,
     /// Depth pixels per image pixel when the depth map and photo differ in size.
     #[arg(long)]
@@ -146,16 +146,16 @@ pub struct AnalyzeArgs {
 #[derive(Debug, Clone, Args)]
 pub struct LlmArgs {
     /// Perception: builtin (the detector), mllm (the model), hybrid (both, merged).
-    #[arg(long, value_enum, default_value = "builtin")]
+    #[arg(long, value_parser = choice::<mars_llm::Backend>(), default_value = "builtin")]
     pub perception_agent: mars_llm::Backend,
     /// Risk: builtin (rules), mllm (the model; rule-based High risks stay), hybrid (rules plus the model).
-    #[arg(long, value_enum, default_value = "builtin")]
+    #[arg(long, value_parser = choice::<mars_llm::Backend>(), default_value = "builtin")]
     pub risk_agent: mars_llm::Backend,
     /// Planning: builtin, or mllm/hybrid (the model reviews the built-in plan).
-    #[arg(long, value_enum, default_value = "builtin")]
+    #[arg(long, value_parser = choice::<mars_llm::Backend>(), default_value = "builtin")]
     pub planning_agent: mars_llm::Backend,
     /// Evaluation: builtin, mllm, hybrid (the lower of both scores per dimension).
-    #[arg(long, value_enum, default_value = "builtin")]
+    #[arg(long, value_parser = choice::<mars_llm::Backend>(), default_value = "builtin")]
     pub evaluation_agent: mars_llm::Backend,
     /// OpenAI-compatible base URL, up to /v1 (e.g. http://127.0.0.1:8091/v1).
     #[arg(long, env = "MARS_LLM_URL")]
@@ -248,4 +248,13 @@ impl PerceptionArgs {
             encoder: base.encoder,
         }
     }
+}
+
+/// A command-line choice among the names of a wire enum (the names the API
+/// and the configuration file use too).
+fn choice<T: mars_wire::Named + Clone + Send + Sync>()
+-> impl clap::builder::TypedValueParser<Value = T> {
+    use clap::builder::TypedValueParser;
+    clap::builder::PossibleValuesParser::new(mars_wire::names::<T>())
+        .map(|s: String| T::from_name(&s).expect("clap passes only the listed names"))
 }

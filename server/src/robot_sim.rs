@@ -4,9 +4,9 @@
 //! `--vanish-after N` makes it disappear after leasing N commands, without
 //! acking, as a robot that dies mid-command would.
 
-use crate::http::robot_api::LeaseResponse;
 use anyhow::{Context, bail};
 use mars_core::command::{CommandKind, Pose2D};
+use mars_wire::Lease;
 use std::collections::BTreeMap;
 use std::process::ExitCode;
 use std::time::Duration;
@@ -125,7 +125,7 @@ pub fn run(a: &RobotArgs) -> anyhow::Result<ExitCode> {
                 res.text().unwrap_or_default()
             ),
         }
-        let l: LeaseResponse = res.json().context("reading the leased command")?;
+        let l: Lease = res.json().context("reading the leased command")?;
         leased += 1;
         if a.vanish_after.is_some_and(|n| leased >= n) {
             println!(

@@ -2,26 +2,8 @@
 //! command and every emergency stop. Stored, listed, marked read.
 
 use super::{Store, StoreError, audit, now_ms};
-use serde::Serialize;
 
-pub use mars_wire::AlertLevel;
-
-/// One alert.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
-pub struct AlertRecord {
-    /// Id.
-    pub id: i64,
-    /// When, ms since the epoch.
-    pub at_ms: i64,
-    /// How urgent.
-    pub level: AlertLevel,
-    /// What it concerns: `analysis:3`, `command:7`, `robot:2`.
-    pub subject: String,
-    /// What happened, in words.
-    pub message: String,
-    /// Whether a caregiver marked it read.
-    pub read: bool,
-}
+pub use mars_wire::{AlertLevel, AlertRecord};
 
 pub(crate) async fn insert(
     tx: &mut sqlx::Transaction<'_, sqlx::Any>,

@@ -71,21 +71,30 @@ pub(crate) fn stored<T>(
     })
 }
 
-/// One line of the audit log.
-#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, sqlx::FromRow)]
-pub struct AuditEntry {
-    /// Id, increasing.
-    pub id: i64,
-    /// When, ms since the epoch.
-    pub at_ms: i64,
-    /// `user:NAME`, `robot:ID` or `system`.
-    pub actor: String,
-    /// login, login_failed, approve, reject, lease, ack, emergency_stop, ...
-    pub action: String,
-    /// What it was done to: `plan:plan-3`, `command:7`.
-    pub subject: String,
-    /// Details.
-    pub detail: String,
+pub use mars_wire::AuditEntry;
+
+/// An audit row as SQL returns it (the wire type is not sqlx's to derive).
+#[derive(sqlx::FromRow)]
+struct AuditRow {
+    id: i64,
+    at_ms: i64,
+    actor: String,
+    action: String,
+    subject: String,
+    detail: String,
+}
+
+impl From<AuditRow> for AuditEntry {
+    fn from(r: AuditRow) -> Self {
+        AuditEntry {
+            id: r.id,
+            at_ms: r.at_ms,
+            actor: r.actor,
+            action: r.action,
+            subject: r.subject,
+            detail: r.detail,
+        }
+    }
 }
 
 /// The store: a connection pool and its backend.
@@ -189,11 +198,12 @@ impl Store {
     /// The whole audit log, oldest first.
     #[tracing::instrument(name = "storage.audit_log", level = "debug", skip_all)]
     pub async fn audit_log(&self) -> Result<Vec<AuditEntry>, StoreError> {
-        Ok(sqlx::query_as(
+        let rows: Vec<AuditRow> = sqlx::query_as(
             "SELECT id, at_ms, actor, action, subject, detail FROM audit ORDER BY id",
         )
         .fetch_all(&self.pool)
-        .await?)
+        .await?;
+        Ok(rows.into_iter().map(AuditEntry::from).collect())
     }
 
     /// A page of the audit log, newest first, entries with id below `before` (all when `None`).
@@ -203,13 +213,14 @@ impl Store {
         before: Option<i64>,
         limit: i64,
     ) -> Result<Vec<AuditEntry>, StoreError> {
-        Ok(sqlx::query_as(
+        let rows: Vec<AuditRow> = sqlx::query_as(
             "SELECT id, at_ms, actor, action, subject, detail FROM audit WHERE id < $1 ORDER BY id DESC LIMIT $2",
         )
         .bind(before.unwrap_or(i64::MAX))
         .bind(limit)
         .fetch_all(&self.pool)
-        .await?)
+        .await?;
+        Ok(rows.into_iter().map(AuditEntry::from).collect())
     }
 
     /// Rows per table, to show in tests and tools that a refused request changed nothing.

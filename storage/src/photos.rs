@@ -4,23 +4,9 @@
 //! within the limits of `perception::image_input` get here.
 
 use super::{Store, StoreError, now_ms};
-use serde::Serialize;
 use sha2::{Digest, Sha256};
 
-/// What is known of a stored photo.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
-pub struct PhotoInfo {
-    /// SHA-256 of the bytes, hex.
-    pub hash: String,
-    /// image/jpeg, image/png or image/webp.
-    pub content_type: String,
-    /// Width, pixels.
-    pub width_px: u32,
-    /// Height, pixels.
-    pub height_px: u32,
-    /// Size, bytes.
-    pub size_bytes: u64,
-}
+pub use mars_wire::PhotoInfo;
 
 /// The content hash of some bytes.
 pub fn content_hash(bytes: &[u8]) -> String {

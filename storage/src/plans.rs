@@ -20,9 +20,8 @@ use super::{Store, StoreError, alerts, audit, now_ms};
 use mars_core::Report;
 use mars_core::command::Command;
 use mars_core::risk::Level;
-use serde::Serialize;
 
-pub use mars_wire::PlanStatus;
+pub use mars_wire::{AnalysisRecord, AnalysisSummary, PlanRecord, PlanStatus};
 
 /// A stored plan status; plans approved before `queued` existed say `approved`.
 fn parse_status(s: &str) -> Result<PlanStatus, StoreError> {
@@ -30,73 +29,6 @@ fn parse_status(s: &str) -> Result<PlanStatus, StoreError> {
         "approved" => Ok(PlanStatus::Queued),
         other => super::stored("plan status", other, PlanStatus::from_name),
     }
-}
-
-/// A plan as stored, with its decision.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct PlanRecord {
-    /// `plan-<analysis id>`.
-    pub id: String,
-    /// The analysis that proposed it.
-    pub analysis_id: i64,
-    /// Where it is in its life.
-    pub status: PlanStatus,
-    /// The robot it was approved for.
-    pub robot_id: Option<i64>,
-    /// Who approved, rejected or cancelled it.
-    pub decided_by: Option<String>,
-    /// When, ms since the epoch.
-    pub decided_ms: Option<i64>,
-    /// The caregiver's comment.
-    pub comment: Option<String>,
-    /// The plan that replaced it.
-    pub superseded_by: Option<String>,
-    /// Plain-language guidance for the assisted person.
-    pub guidance: Vec<String>,
-    /// The plan itself (actions with the risks they answer, zones, path).
-    pub plan: mars_core::planning::action::Plan,
-}
-
-/// A stored analysis.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct AnalysisRecord {
-    /// Id.
-    pub id: i64,
-    /// When, ms since the epoch.
-    pub created_ms: i64,
-    /// Who ran it.
-    pub created_by: String,
-    /// The analysis this re-runs.
-    pub parent_id: Option<i64>,
-    /// The first analysis of this photo or scene.
-    pub root_id: i64,
-    /// The photo, when it came from one.
-    pub photo_hash: Option<String>,
-    /// The depth map that came with the photo.
-    pub depth_hash: Option<String>,
-    /// The person profile version used.
-    pub profile_version_id: i64,
-    /// The robot profile version used.
-    pub robot_version_id: i64,
-    /// Scene, risks, every iteration, outcome.
-    pub report: Report,
-    /// Its proposed plan, if the loop made one.
-    pub plan: Option<PlanRecord>,
-}
-
-/// A line of the analyses list.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct AnalysisSummary {
-    /// Id.
-    pub id: i64,
-    /// When, ms since the epoch.
-    pub created_ms: i64,
-    /// The photo, when it came from one.
-    pub photo_hash: Option<String>,
-    /// Its plan's id and status.
-    pub plan: Option<(String, PlanStatus)>,
-    /// The room type of its scene (given, or inferred from the objects).
-    pub room: String,
 }
 
 /// What to store for a new analysis.

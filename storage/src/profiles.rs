@@ -4,61 +4,8 @@
 
 use super::{Store, StoreError, audit, now_ms};
 use mars_core::{RobotProfile, UserProfile};
-use serde::{Deserialize, Serialize};
 
-pub use mars_wire::ProfileKind;
-
-/// A profile body, parsed.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(untagged)]
-pub enum ProfileBody {
-    /// An assisted person.
-    Person(Box<UserProfile>),
-    /// A robot.
-    Robot(RobotProfile),
-}
-
-impl ProfileBody {
-    /// Parses `body` as a profile of `kind`; the error names the field.
-    pub fn parse(kind: ProfileKind, body: &serde_json::Value) -> Result<Self, String> {
-        let text = body.to_string();
-        match kind {
-            ProfileKind::Person => mars_core::parse_json::<UserProfile>(&text)
-                .map(|p| ProfileBody::Person(Box::new(p))),
-            ProfileKind::Robot => {
-                mars_core::parse_json::<RobotProfile>(&text).map(ProfileBody::Robot)
-            }
-        }
-        .map_err(|e| e.to_string())
-    }
-    fn kind(&self) -> ProfileKind {
-        match self {
-            ProfileBody::Person(_) => ProfileKind::Person,
-            ProfileBody::Robot(_) => ProfileKind::Robot,
-        }
-    }
-}
-
-/// One stored version of a profile.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct ProfileVersion {
-    /// Id of this version (what an analysis records).
-    pub version_id: i64,
-    /// The profile it belongs to.
-    pub profile_id: i64,
-    /// The profile's name.
-    pub name: String,
-    /// person or robot.
-    pub kind: ProfileKind,
-    /// 1, 2, ... per profile.
-    pub version: i64,
-    /// Who made it.
-    pub created_by: String,
-    /// When, ms since the epoch.
-    pub created_ms: i64,
-    /// The thresholds or capabilities.
-    pub body: ProfileBody,
-}
+pub use mars_wire::{ProfileBody, ProfileKind, ProfileVersion};
 
 /// A profile request that cannot be honoured.
 #[derive(Debug, thiserror::Error)]

@@ -6,34 +6,14 @@ use super::plans::PlanStatus;
 use super::queue::CommandStatus;
 use super::{Store, StoreError, alerts, audit, now_ms};
 use rand::RngCore;
-use serde::Serialize;
 use sha2::{Digest, Sha256};
 use std::fmt;
+
+pub use mars_wire::RobotInfo;
 
 /// A robot's id.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub struct RobotId(pub i64);
-
-/// A robot and the state of its queue.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
-pub struct RobotInfo {
-    /// Id.
-    pub id: i64,
-    /// Name.
-    pub name: String,
-    /// Its robot profile (capabilities), if assigned.
-    pub profile_id: Option<i64>,
-    /// When an emergency stop began, ms since the epoch; none when running.
-    pub stopped_ms: Option<i64>,
-    /// Commands waiting.
-    pub queued: i64,
-    /// Commands leased now.
-    pub leased: i64,
-    /// Commands done.
-    pub done: i64,
-    /// Commands failed.
-    pub failed: i64,
-}
 
 /// A secret that never prints.
 #[derive(Clone, PartialEq, Eq)]

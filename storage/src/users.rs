@@ -8,33 +8,10 @@ use super::{Store, StoreError, audit, now_ms};
 use argon2::Argon2;
 use argon2::password_hash::{PasswordHash, PasswordHasher, PasswordVerifier, SaltString};
 use rand::RngCore;
-use serde::Serialize;
 use sha2::{Digest, Sha256};
 use std::fmt;
 
-pub use mars_wire::Role;
-
-/// A signed-in user.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
-pub struct User {
-    /// Account id.
-    pub id: i64,
-    /// Login name.
-    pub username: String,
-    /// Roles held.
-    pub roles: Vec<Role>,
-}
-
-impl User {
-    /// Whether the user holds `role`.
-    pub fn has(&self, role: Role) -> bool {
-        self.roles.contains(&role)
-    }
-    /// The actor name written to the audit log.
-    pub fn actor(&self) -> String {
-        format!("user:{}", self.username)
-    }
-}
+pub use mars_wire::{Role, User};
 
 /// A new session: the cookie value (shown once) and its CSRF token.
 pub struct NewSession {

@@ -1,152 +1,45 @@
-//! The words both ends of the caregiver and robot APIs share: where a plan
-//! and a command are in their lives, how urgent an alert is, what a user
-//! may do, which kind a profile is. Each is an enum with its wire name
-//! (`snake_case`), the name storage keeps, and a parser of that name, so
-//! no page or query compares strings. Serde only: it builds for wasm32.
+//! The types that cross the wire, in one place: the caregiver API's and the
+//! robot API's bodies and the words they share (where a plan and a command
+//! are in their lives, how urgent an alert is, what a user may do). Each
+//! status, level, role and kind is an enum with its wire name
+//! (`snake_case`), the name storage keeps, and a parser of that name, so no
+//! page or query compares strings. The server serves these, storage reads
+//! its rows into them, the dashboard and the simulated robot read them.
+//!
+//! Serde only, so it builds for wasm32. With the `openapi` feature (the
+//! server's) every body also derives its OpenAPI schema, so the document
+//! at `/api/v1/openapi.json` is generated from these very types.
+
+pub mod caregiver;
+mod names;
+pub mod robot;
+
+pub use caregiver::*;
+pub use names::*;
+pub use robot::*;
 
 use serde::{Deserialize, Serialize};
-use std::fmt;
 
-/// An enum whose values travel and are stored as fixed names.
-macro_rules! named {
-    ($(#[$m:meta])* pub enum $t:ident { $($(#[$vm:meta])* $v:ident => $n:literal,)+ }) => {
-        $(#[$m])*
-        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-        #[serde(rename_all = "snake_case")]
-        pub enum $t { $($(#[$vm])* $v,)+ }
-
-        impl $t {
-            /// Every value, in declaration order.
-            pub const ALL: &'static [$t] = &[$($t::$v,)+];
-
-            /// The wire and storage name.
-            pub fn as_str(self) -> &'static str {
-                match self { $($t::$v => $n,)+ }
-            }
-
-            /// The value of a wire or storage name; `None` for any other text.
-            pub fn from_name(name: &str) -> Option<Self> {
-                match name { $($n => Some($t::$v),)+ _ => None }
-            }
-        }
-
-        impl fmt::Display for $t {
-            fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-                f.write_str(self.as_str())
-            }
-        }
-    };
+/// The backend of each agent.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(default, deny_unknown_fields)]
+pub struct AgentBackends {
+    /// Perception: objects from the photo.
+    pub perception: Backend,
+    /// Risk assessment.
+    pub risk: Backend,
+    /// Planning (the model reviews the built-in plan).
+    pub planning: Backend,
+    /// Evaluation.
+    pub evaluation: Backend,
 }
 
-named! {
-    /// Where a plan is in its life.
-    pub enum PlanStatus {
-        /// Waiting for a caregiver.
-        Draft => "draft",
-        /// A caregiver said no.
-        Rejected => "rejected",
-        /// A newer plan for the same photo or scene replaced it.
-        Superseded => "superseded",
-        /// Approved; its commands wait for the robot.
-        Queued => "queued",
-        /// The robot has leased a command.
-        InProgress => "in_progress",
-        /// Every command succeeded.
-        Done => "done",
-        /// A command failed or ran out of attempts.
-        Failed => "failed",
-        /// Cancelled by a caregiver or an emergency stop.
-        Cancelled => "cancelled",
-    }
-}
-
-impl PlanStatus {
-    /// Approved and not finished: its robot is working on it or will.
-    pub fn is_running(self) -> bool {
-        matches!(self, PlanStatus::Queued | PlanStatus::InProgress)
-    }
-}
-
-named! {
-    /// Where a queued command is.
-    pub enum CommandStatus {
-        /// Waiting for its robot (and for the commands before it).
-        Queued => "queued",
-        /// Handed to the robot; its lease runs.
-        Leased => "leased",
-        /// The robot reported success.
-        Done => "done",
-        /// The robot reported failure, or it ran out of attempts.
-        Failed => "failed",
-        /// Cancelled: an earlier command failed, a caregiver cancelled, or an emergency stop.
-        Cancelled => "cancelled",
-    }
-}
-
-named! {
-    /// How urgent an alert is.
-    pub enum AlertLevel {
-        /// Someone should act now: a High risk, a failed command, an emergency stop.
-        High => "high",
-        /// For the record.
-        Info => "info",
-    }
-}
-
-named! {
-    /// What a user may do.
-    pub enum Role {
-        /// Runs analyses, approves or rejects plans, tunes profiles, stops robots.
-        Caregiver => "caregiver",
-        /// Manages accounts and robots.
-        Admin => "admin",
-    }
-}
-
-named! {
-    /// Which kind of profile.
-    pub enum ProfileKind {
-        /// The assisted person's thresholds and weights.
-        Person => "person",
-        /// A robot's capabilities.
-        Robot => "robot",
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn wire_names_are_the_serde_names_and_parse_back() {
-        fn check<T: Serialize + for<'de> Deserialize<'de> + PartialEq + fmt::Debug + Copy>(
-            all: &[T],
-            name: fn(T) -> &'static str,
-            parse: fn(&str) -> Option<T>,
-        ) {
-            for v in all {
-                let json = serde_json::to_string(v).expect("json");
-                assert_eq!(json, format!("\"{}\"", name(*v)));
-                assert_eq!(parse(name(*v)), Some(*v));
-                let back: T = serde_json::from_str(&json).expect("back");
-                assert_eq!(back, *v);
-            }
-            assert_eq!(parse("nonsense"), None);
-        }
-        check(PlanStatus::ALL, PlanStatus::as_str, PlanStatus::from_name);
-        check(
-            CommandStatus::ALL,
-            CommandStatus::as_str,
-            CommandStatus::from_name,
-        );
-        check(AlertLevel::ALL, AlertLevel::as_str, AlertLevel::from_name);
-        check(Role::ALL, Role::as_str, Role::from_name);
-        check(
-            ProfileKind::ALL,
-            ProfileKind::as_str,
-            ProfileKind::from_name,
-        );
-        assert_eq!(PlanStatus::InProgress.to_string(), "in_progress");
-        assert!(PlanStatus::InProgress.is_running() && !PlanStatus::Draft.is_running());
+impl AgentBackends {
+    /// Whether any agent needs the model.
+    pub fn uses_model(&self) -> bool {
+        [self.perception, self.risk, self.planning, self.evaluation]
+            .iter()
+            .any(|b| *b != Backend::Builtin)
     }
 }

@@ -4,7 +4,7 @@
 
 use crate::api::{self, ApiResult};
 use crate::components::{Back, Csrf, signed_in};
-use crate::model::{Analysis, Me, PlanRecord, PlanStatus, Robot, Role, utc};
+use crate::model::{AnalysisRecord, PlanStatus, PlanView, RobotInfo, Role, SessionInfo, utc};
 use crate::overlay::{Overlay, overlay};
 use crate::pages::home::plan_status_text;
 use crate::rows::risk_rows;
@@ -14,7 +14,7 @@ use leptos_router::hooks::use_params_map;
 use mars_core::evaluation::Dimension;
 use mars_core::pipeline::Report;
 
-type Data = (Analysis, Vec<Robot>);
+type Data = (AnalysisRecord, Option<PlanView>, Vec<RobotInfo>);
 
 /// The analysis page.
 #[component]
@@ -24,23 +24,29 @@ pub fn AnalysisPage() -> impl IntoView {
     let data = Resource::new(id, |id| {
         let c = api::client();
         async move {
-            let mut a: Analysis = c.get(format!("/api/v1/analyses/{id}")).await?;
+            let a: AnalysisRecord = c.get(format!("/api/v1/analyses/{id}")).await?;
             // The plan with its commands' states in the queue.
-            if let Some(p) = &a.plan {
-                a.plan = Some(c.get(format!("/api/v1/plans/{}", p.id)).await?);
-            }
-            let robots: Vec<Robot> = c.get("/api/v1/robots".into()).await?;
-            Ok::<Data, _>((a, robots)) as ApiResult<Data>
+            let plan = match &a.plan {
+                Some(p) => Some(c.get(format!("/api/v1/plans/{}", p.id)).await?),
+                None => None,
+            };
+            let robots: Vec<RobotInfo> = c.get("/api/v1/robots".into()).await?;
+            Ok::<Data, _>((a, plan, robots)) as ApiResult<Data>
         }
     });
     view! {
         <Title text="Analysis"/>
-        {signed_in(data, |me, (a, robots)| view! { <AnalysisView me a robots/> })}
+        {signed_in(data, |me, (a, plan, robots)| view! { <AnalysisView me a plan robots/> })}
     }
 }
 
 #[component]
-fn AnalysisView(me: Me, a: Analysis, robots: Vec<Robot>) -> impl IntoView {
+fn AnalysisView(
+    me: SessionInfo,
+    a: AnalysisRecord,
+    plan: Option<PlanView>,
+    robots: Vec<RobotInfo>,
+) -> impl IntoView {
     let report = a.report.clone();
     let rows = report.risks.as_ref().map(risk_rows).unwrap_or_default();
     let ov = overlay(&report);
@@ -61,7 +67,7 @@ fn AnalysisView(me: Me, a: Analysis, robots: Vec<Robot>) -> impl IntoView {
                 <RiskList rows/>
             </section>
         </div>
-        <Decision me plan=a.plan.clone() robots/>
+        <Decision me plan robots/>
         <PlanSection report=report.clone()/>
         <Scores report/>
     }
@@ -264,16 +270,16 @@ fn Scores(report: Report) -> impl IntoView {
 #[component]
 pub fn Decision(
     /// The signed-in user.
-    me: Me,
-    /// The plan, if the analysis made one.
-    plan: Option<PlanRecord>,
+    me: SessionInfo,
+    /// The plan with its queue, if the analysis made one.
+    plan: Option<PlanView>,
     /// Robots to offer.
-    robots: Vec<Robot>,
+    robots: Vec<RobotInfo>,
 ) -> impl IntoView {
     let Some(plan) = plan else {
         return ().into_any();
     };
-    let id = plan.id.clone();
+    let id = plan.record.id.clone();
     let live = RwSignal::new(plan.clone());
     #[cfg(feature = "hydrate")]
     {
@@ -281,8 +287,8 @@ pub fn Decision(
         Effect::new(move |_| {
             let id = id.clone();
             let tick = move || {
-                if live.with_untracked(|p| p.status.is_running()) {
-                    let call = api::get::<PlanRecord>(format!("/api/v1/plans/{id}"));
+                if live.with_untracked(|p| p.record.status.is_running()) {
+                    let call = api::get::<PlanView>(format!("/api/v1/plans/{id}"));
                     leptos::task::spawn_local(async move {
                         if let Ok(p) = call.await {
                             live.set(p);
@@ -303,10 +309,10 @@ pub fn Decision(
             <h2 id="decision-title">"Decision"</h2>
             <p aria-live="polite">
                 {format!("Plan {id}: ")}
-                <strong class="plan-status" data-status=move || live.with(|p| p.status.as_str())>
-                    {move || live.with(|p| plan_status_text(p.status))}
+                <strong class="plan-status" data-status=move || live.with(|p| p.record.status.as_str())>
+                    {move || live.with(|p| plan_status_text(p.record.status))}
                 </strong>
-                {move || live.with(|p| p.decided_by.clone().map(|d| format!(" (by {d}{})", p.comment.as_ref().map(|c| format!(": {c}")).unwrap_or_default())))}
+                {move || live.with(|p| p.record.decided_by.clone().map(|d| format!(" (by {d}{})", p.record.comment.as_ref().map(|c| format!(": {c}")).unwrap_or_default())))}
             </p>
             {move || {
                 let cmds = live.with(|p| p.commands.clone());
@@ -318,7 +324,7 @@ pub fn Decision(
                     </ol>
                 })
             }}
-            {(plan.status == PlanStatus::Draft && can_decide).then(|| {
+            {(plan.record.status == PlanStatus::Draft && can_decide).then(|| {
                 let robots = robots.clone();
                 view! {
                     <div class="forms">

@@ -3,12 +3,12 @@
 
 use crate::api::{self, ApiResult};
 use crate::components::signed_in;
-use crate::model::{Analysis, AnalysisSummary, PlanStatus, Robot};
+use crate::model::{AnalysisRecord, AnalysisSummary, PlanStatus, PlanView, RobotInfo};
 use crate::pages::analysis::Decision;
 use leptos::prelude::*;
 use leptos_meta::Title;
 
-type Data = (Vec<Analysis>, Vec<Robot>);
+type Data = (Vec<AnalysisRecord>, Vec<RobotInfo>);
 
 /// The approvals page.
 #[component]
@@ -26,11 +26,11 @@ pub fn Approvals() -> impl IntoView {
                         .is_some_and(|(_, s)| *s == PlanStatus::Draft)
                 }) {
                     drafts.push(
-                        c.get::<Analysis>(format!("/api/v1/analyses/{}", a.id))
+                        c.get::<AnalysisRecord>(format!("/api/v1/analyses/{}", a.id))
                             .await?,
                     );
                 }
-                let robots: Vec<Robot> = c.get("/api/v1/robots".into()).await?;
+                let robots: Vec<RobotInfo> = c.get("/api/v1/robots".into()).await?;
                 Ok::<Data, _>((drafts, robots)) as ApiResult<Data>
             }
         },
@@ -51,7 +51,7 @@ pub fn Approvals() -> impl IntoView {
                         <h2><a href=format!("/analyses/{}", a.id)>{format!("Analysis {}", a.id)}</a></h2>
                         <p>{format!("{risks} risks ({high} high), {actions} actions proposed. ")}
                            <a href=format!("/analyses/{}", a.id)>"See the photo, the risks and the plan"</a></p>
-                        <Decision me=me.clone() plan=a.plan robots=robots.clone()/>
+                        <Decision me=me.clone() plan=a.plan.map(PlanView::from) robots=robots.clone()/>
                     </article>
                 }
             }).collect_view().into_any()

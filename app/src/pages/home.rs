@@ -2,11 +2,11 @@
 
 use crate::api::{self, ApiResult};
 use crate::components::{Back, Csrf, signed_in};
-use crate::model::{AlertLevel, AlertRecord, AnalysisSummary, PlanStatus, Robot, utc};
+use crate::model::{AlertLevel, AlertRecord, AnalysisSummary, PlanStatus, RobotInfo, utc};
 use leptos::prelude::*;
 use leptos_meta::Title;
 
-type HomeData = (Vec<AnalysisSummary>, Vec<AlertRecord>, Vec<Robot>);
+type HomeData = (Vec<AnalysisSummary>, Vec<AlertRecord>, Vec<RobotInfo>);
 
 /// The home page.
 #[component]
@@ -16,7 +16,7 @@ pub fn Home() -> impl IntoView {
         |_| {
             let a = api::get::<Vec<AnalysisSummary>>("/api/v1/analyses".into());
             let b = api::get::<Vec<AlertRecord>>("/api/v1/alerts?unread=true".into());
-            let c = api::get::<Vec<Robot>>("/api/v1/robots".into());
+            let c = api::get::<Vec<RobotInfo>>("/api/v1/robots".into());
             async move { Ok::<HomeData, _>((a.await?, b.await?, c.await?)) as ApiResult<HomeData> }
         },
     );

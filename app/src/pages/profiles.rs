@@ -5,13 +5,19 @@
 use crate::api::{self, ApiResult};
 use crate::components::signed_in;
 use crate::live::{THRESHOLDS, rerank, threshold, with_threshold};
-use crate::model::{Analysis, AnalysisSummary, Me, ProfileKind, ProfileVersion, person_profiles};
+use crate::model::{
+    AnalysisRecord, AnalysisSummary, ProfileKind, ProfileVersion, SessionInfo, person_profiles,
+};
 use crate::pages::analysis::RiskList;
 use leptos::prelude::*;
 use leptos_meta::Title;
 use leptos_router::hooks::use_query_map;
 
-type Data = (Vec<ProfileVersion>, Vec<AnalysisSummary>, Option<Analysis>);
+type Data = (
+    Vec<ProfileVersion>,
+    Vec<AnalysisSummary>,
+    Option<AnalysisRecord>,
+);
 
 /// The profiles page; `?profile=ID&analysis=ID` choose what is shown.
 #[component]
@@ -25,7 +31,10 @@ pub fn Profiles() -> impl IntoView {
             let analyses: Vec<AnalysisSummary> = c.get("/api/v1/analyses".into()).await?;
             let pick = chosen.or_else(|| analyses.first().map(|a| a.id));
             let analysis = match pick {
-                Some(id) => Some(c.get::<Analysis>(format!("/api/v1/analyses/{id}")).await?),
+                Some(id) => Some(
+                    c.get::<AnalysisRecord>(format!("/api/v1/analyses/{id}"))
+                        .await?,
+                ),
                 None => None,
             };
             Ok::<Data, _>((profiles, analyses, analysis)) as ApiResult<Data>
@@ -76,9 +85,13 @@ pub fn Profiles() -> impl IntoView {
 }
 
 #[component]
-fn Editor(me: Me, profile: ProfileVersion, analysis: Option<Analysis>) -> impl IntoView {
-    let saved = profile.body.clone();
-    let body = RwSignal::new(profile.body.clone());
+fn Editor(
+    me: SessionInfo,
+    profile: ProfileVersion,
+    analysis: Option<AnalysisRecord>,
+) -> impl IntoView {
+    let saved = profile.body.to_json();
+    let body = RwSignal::new(profile.body.to_json());
     let message = RwSignal::new(None::<Result<String, String>>);
     let pid = profile.profile_id;
     let csrf = me.csrf_token.clone();

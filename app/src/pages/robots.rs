@@ -4,11 +4,11 @@
 
 use crate::api::{self, ApiResult};
 use crate::components::{Back, Csrf, signed_in};
-use crate::model::{Me, ProfileKind, ProfileVersion, Registered, Robot, Role, utc};
+use crate::model::{ProfileKind, ProfileVersion, Registered, RobotInfo, Role, SessionInfo, utc};
 use leptos::prelude::*;
 use leptos_meta::Title;
 
-type Data = (Vec<Robot>, Vec<ProfileVersion>);
+type Data = (Vec<RobotInfo>, Vec<ProfileVersion>);
 
 /// The robots page.
 #[component]
@@ -16,7 +16,7 @@ pub fn Robots() -> impl IntoView {
     let data = Resource::new(
         || (),
         |_| {
-            let r = api::get::<Vec<Robot>>("/api/v1/robots".into());
+            let r = api::get::<Vec<RobotInfo>>("/api/v1/robots".into());
             let p = api::get::<Vec<ProfileVersion>>("/api/v1/profiles".into());
             async move { Ok::<Data, _>((r.await?, p.await?)) as ApiResult<Data> }
         },
@@ -62,7 +62,7 @@ fn capabilities(body: &serde_json::Value) -> Vec<(String, String)> {
 }
 
 #[component]
-fn RobotCard(me: Me, robot: Robot, profile: Option<ProfileVersion>) -> impl IntoView {
+fn RobotCard(me: SessionInfo, robot: RobotInfo, profile: Option<ProfileVersion>) -> impl IntoView {
     let stopped = robot.stopped_ms;
     view! {
         <article class="card robot" class:stopped=stopped.is_some() aria-labelledby=format!("robot-{}", robot.id)>
@@ -81,7 +81,7 @@ fn RobotCard(me: Me, robot: Robot, profile: Option<ProfileVersion>) -> impl Into
                 Some(p) => view! {
                     <details>
                         <summary>{format!("Capabilities: {} (version {})", p.name, p.version)}</summary>
-                        <dl class="caps">{capabilities(&p.body).into_iter().map(|(k, v)| view! { <dt>{k}</dt><dd>{v}</dd> }).collect_view()}</dl>
+                        <dl class="caps">{capabilities(&p.body.to_json()).into_iter().map(|(k, v)| view! { <dt>{k}</dt><dd>{v}</dd> }).collect_view()}</dl>
                     </details>
                 }.into_any(),
                 None => view! { <p>"No robot profile assigned: plans for any robot profile are accepted."</p> }.into_any(),
@@ -107,7 +107,7 @@ fn RobotCard(me: Me, robot: Robot, profile: Option<ProfileVersion>) -> impl Into
 }
 
 #[component]
-fn Register(me: Me, profiles: Vec<ProfileVersion>) -> impl IntoView {
+fn Register(me: SessionInfo, profiles: Vec<ProfileVersion>) -> impl IntoView {
     let name = RwSignal::new(String::new());
     let profile = RwSignal::new(profiles.first().map(|p| p.profile_id));
     let outcome = RwSignal::new(None::<Result<Registered, String>>);

@@ -4,7 +4,7 @@
 
 use crate::api;
 use crate::components::{Back, Csrf, signed_in};
-use crate::model::{Me, ProfileVersion, person_profiles};
+use crate::model::{ProfileVersion, SessionInfo, person_profiles};
 use leptos::html;
 use leptos::prelude::*;
 use leptos_meta::Title;
@@ -24,7 +24,7 @@ pub fn Upload() -> impl IntoView {
 }
 
 #[component]
-fn UploadForm(me: Me, profiles: Vec<ProfileVersion>) -> impl IntoView {
+fn UploadForm(me: SessionInfo, profiles: Vec<ProfileVersion>) -> impl IntoView {
     let busy = RwSignal::new(None::<String>);
     let error = RwSignal::new(None::<String>);
     let chosen = RwSignal::new(Vec::<String>::new());

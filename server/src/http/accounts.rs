@@ -4,30 +4,26 @@ use super::AppState;
 use super::auth::SignedIn;
 use super::error::AppError;
 use super::json::ApiJson;
+use super::openapi::{BadRequest, Conflict, Forbidden, Invalid, Unauthorized, WrongType};
+use axum::Json;
 use axum::extract::State;
 use axum::http::StatusCode;
-use axum::routing::post;
-use axum::{Json, Router};
-use mars_storage::users::{Role, User};
-use serde::Deserialize;
+use mars_wire::{NewUser, Role, User};
+use utoipa_axum::router::OpenApiRouter;
+use utoipa_axum::routes;
 
 /// The routes under `/api/v1/users`.
-pub fn routes() -> Router<AppState> {
-    Router::new().route("/", post(create))
+pub fn routes() -> OpenApiRouter<AppState> {
+    OpenApiRouter::new().routes(routes!(create))
 }
 
-/// A new account.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct NewUser {
-    /// 1-64 letters, digits or . _ - @.
-    pub username: String,
-    /// At least 10 characters; stored as an argon2id hash.
-    pub password: String,
-    /// caregiver and/or admin.
-    pub roles: Vec<Role>,
-}
-
+/// Create an account (admin).
+#[utoipa::path(post, path = "", tag = "caregiver", security(("session" = [], "csrf" = [])),
+    request_body = NewUser,
+    responses((status = 201, description = "created", body = User),
+        (status = 400, response = BadRequest), (status = 401, response = Unauthorized),
+        (status = 403, response = Forbidden), (status = 409, response = Conflict),
+        (status = 415, response = WrongType), (status = 422, response = Invalid)))]
 async fn create(
     State(state): State<AppState>,
     who: SignedIn,

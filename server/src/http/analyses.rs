@@ -9,33 +9,37 @@ use super::AppState;
 use super::auth::SignedIn;
 use super::error::AppError;
 use super::json::{ApiJson, ApiPath, body_bytes};
+use super::openapi::{
+    BadRequest, Forbidden, Invalid, NotFound, TooLarge, Unauthorized, Unavailable, WrongType,
+};
 use crate::analyzer::{AnalysisError, AnalysisInput, DepthSource, PhotoInput, Subject};
+use axum::Json;
 use axum::extract::{Request, State};
 use axum::http::{StatusCode, header};
 use axum::response::{IntoResponse, Response};
-use axum::routing::{get, post};
-use axum::{Json, Router};
 use mars_core::{Ablation, SceneDescription};
 use mars_perception::image_input::{self, ImageError};
-use mars_storage::photos::PhotoInfo;
-use mars_storage::plans::{AnalysisRecord, AnalysisSummary, NewAnalysis};
-use mars_storage::profiles::{ProfileBody, ProfileKind, ProfileVersion};
-use mars_storage::users::Role;
-use serde::Deserialize;
+use mars_storage::plans::NewAnalysis;
+use mars_wire::{
+    AnalysisRecord, AnalysisSummary, DepthEncoding, DepthRequest, NewAnalysisRequest, PhotoInfo,
+    ProfileBody, ProfileKind, ProfileVersion, RerunRequest, Role,
+};
+use utoipa_axum::router::OpenApiRouter;
+use utoipa_axum::routes;
 
 /// The photo routes: their body limit is the image limit, not the JSON one.
-pub fn photo_routes() -> Router<AppState> {
-    Router::new()
-        .route("/photos", post(upload))
-        .route("/photos/{hash}", get(photo))
+pub fn photo_routes() -> OpenApiRouter<AppState> {
+    OpenApiRouter::new()
+        .routes(routes!(upload))
+        .routes(routes!(photo))
 }
 
 /// The analysis routes.
-pub fn routes() -> Router<AppState> {
-    Router::new()
-        .route("/analyses", get(list).post(create))
-        .route("/analyses/{id}", get(one))
-        .route("/analyses/{id}/rerun", post(rerun))
+pub fn routes() -> OpenApiRouter<AppState> {
+    OpenApiRouter::new()
+        .routes(routes!(list, create))
+        .routes(routes!(one))
+        .routes(routes!(rerun))
 }
 
 fn image_error(e: ImageError) -> AppError {
@@ -46,6 +50,14 @@ fn image_error(e: ImageError) -> AppError {
     }
 }
 
+/// Upload a photo (JPEG, PNG or WebP, at most 32 MiB and 8192 px a side); stored once by SHA-256.
+#[utoipa::path(post, path = "/photos", tag = "caregiver", security(("session" = [], "csrf" = [])),
+    request_body(description = "the image's bytes", content(
+        (Vec<u8> = "image/jpeg"), (Vec<u8> = "image/png"), (Vec<u8> = "image/webp"))),
+    responses((status = 201, description = "stored", body = PhotoInfo),
+        (status = 401, response = Unauthorized), (status = 403, response = Forbidden),
+        (status = 413, response = TooLarge), (status = 415, response = WrongType),
+        (status = 422, response = Invalid)))]
 async fn upload(
     State(state): State<AppState>,
     who: SignedIn,
@@ -85,6 +97,12 @@ async fn upload(
     Ok((StatusCode::CREATED, Json(info)))
 }
 
+/// A stored photo's bytes.
+#[utoipa::path(get, path = "/photos/{hash}", tag = "caregiver", security(("session" = [])),
+    params(("hash" = String, Path, description = "SHA-256 of the bytes, hex")),
+    responses((status = 200, description = "the image", content(
+            (Vec<u8> = "image/jpeg"), (Vec<u8> = "image/png"), (Vec<u8> = "image/webp"))),
+        (status = 401, response = Unauthorized), (status = 404, response = NotFound)))]
 async fn photo(
     State(state): State<AppState>,
     _who: SignedIn,
@@ -106,55 +124,6 @@ async fn photo(
         bytes,
     )
         .into_response())
-}
-
-/// A new analysis: a stored photo or a scene description, and the profiles.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct NewAnalysisRequest {
-    /// The hash of a photo uploaded to `/api/v1/photos`.
-    #[serde(default)]
-    pub photo: Option<String>,
-    /// A scene description instead of a photo (see tests/fixtures).
-    #[serde(default)]
-    pub scene: Option<serde_json::Value>,
-    /// A depth map for the photo, uploaded to `/api/v1/photos` as a 16-bit PNG.
-    #[serde(default)]
-    pub depth: Option<DepthRequest>,
-    /// The person profile (latest version); default: the `default` preset.
-    #[serde(default)]
-    pub profile_id: Option<i64>,
-    /// The robot profile (latest version); default: the `assistant` preset.
-    #[serde(default)]
-    pub robot_profile_id: Option<i64>,
-}
-
-/// A depth map and the camera matrix of its pixels.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct DepthRequest {
-    /// Hash of the 16-bit greyscale PNG uploaded to `/api/v1/photos`.
-    pub photo: String,
-    /// The 3x3 camera matrix, row by row: fx 0 cx 0 fy cy 0 0 1 (pixels).
-    pub intrinsics: [f64; 9],
-    /// mm (default) or sunrgbd (millimetres rotated right by 3 bits).
-    #[serde(default)]
-    pub encoding: mars_perception::depth_input::DepthEncoding,
-    /// Depth pixels per photo pixel, when the sizes differ.
-    #[serde(default)]
-    pub scale: Option<f64>,
-}
-
-/// A re-run with other profiles.
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RerunRequest {
-    /// The person profile (latest version); default: the one used before, at its latest version.
-    #[serde(default)]
-    pub profile_id: Option<i64>,
-    /// The robot profile; default: the one used before, at its latest version.
-    #[serde(default)]
-    pub robot_profile_id: Option<i64>,
 }
 
 async fn profile_of(
@@ -250,7 +219,6 @@ fn analysis_error(e: AnalysisError) -> AppError {
 
 /// The depth map of a request, checked: a 16-bit PNG and a valid camera matrix.
 fn depth_source(d: &DepthRequest, bytes: Vec<u8>) -> Result<DepthSource, AppError> {
-    use mars_perception::depth_input::DepthEncoding;
     if d.encoding == DepthEncoding::F32 {
         return Err(AppError::Unprocessable(
             "a depth map sent to the server is a 16-bit PNG (encoding mm or sunrgbd)".into(),
@@ -268,6 +236,14 @@ fn depth_source(d: &DepthRequest, bytes: Vec<u8>) -> Result<DepthSource, AppErro
     })
 }
 
+/// Analyse a stored photo or a scene: perception, risks, the plan/evaluate loop; stored with every iteration; High risks raise alerts.
+#[utoipa::path(post, path = "/analyses", tag = "caregiver", security(("session" = [], "csrf" = [])),
+    request_body = NewAnalysisRequest,
+    responses((status = 201, description = "analysed and stored", body = AnalysisRecord),
+        (status = 400, response = BadRequest), (status = 401, response = Unauthorized),
+        (status = 403, response = Forbidden), (status = 404, response = NotFound),
+        (status = 415, response = WrongType), (status = 422, response = Invalid),
+        (status = 503, response = Unavailable)))]
 async fn create(
     State(state): State<AppState>,
     who: SignedIn,
@@ -330,6 +306,13 @@ async fn create(
     Ok((StatusCode::CREATED, Json(record)))
 }
 
+/// Re-run with other profiles; the old analysis stays and its draft plan becomes superseded.
+#[utoipa::path(post, path = "/analyses/{id}/rerun", tag = "caregiver", security(("session" = [], "csrf" = [])),
+    params(("id" = i64, Path, description = "the analysis")), request_body = RerunRequest,
+    responses((status = 201, description = "the new analysis", body = AnalysisRecord),
+        (status = 400, response = BadRequest), (status = 401, response = Unauthorized),
+        (status = 403, response = Forbidden), (status = 404, response = NotFound),
+        (status = 415, response = WrongType), (status = 422, response = Invalid)))]
 async fn rerun(
     State(state): State<AppState>,
     who: SignedIn,
@@ -380,6 +363,10 @@ async fn rerun(
     Ok((StatusCode::CREATED, Json(record)))
 }
 
+/// The newest analyses with their plan's state.
+#[utoipa::path(get, path = "/analyses", tag = "caregiver", security(("session" = [])),
+    responses((status = 200, description = "newest first, at most 100", body = Vec<AnalysisSummary>),
+        (status = 401, response = Unauthorized)))]
 async fn list(
     State(state): State<AppState>,
     _who: SignedIn,
@@ -387,6 +374,12 @@ async fn list(
     Ok(Json(state.store.analyses(100).await?))
 }
 
+/// One analysis: scene, ranked risks with the rule and numbers that fired, every iteration, the plan.
+#[utoipa::path(get, path = "/analyses/{id}", tag = "caregiver", security(("session" = [])),
+    params(("id" = i64, Path, description = "the analysis")),
+    responses((status = 200, description = "the analysis", body = AnalysisRecord),
+        (status = 400, response = BadRequest), (status = 401, response = Unauthorized),
+        (status = 404, response = NotFound)))]
 async fn one(
     State(state): State<AppState>,
     _who: SignedIn,

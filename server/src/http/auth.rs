@@ -8,14 +8,16 @@
 use super::AppState;
 use super::error::AppError;
 use super::json::ApiJson;
+use super::openapi::{BadRequest, Forbidden, Invalid, TooMany, Unauthorized, WrongType};
+use axum::Json;
 use axum::extract::{FromRequestParts, State};
 use axum::http::request::Parts;
 use axum::http::{HeaderMap, HeaderValue, Method, header};
 use axum::response::{IntoResponse, Response};
-use axum::routing::{get, post};
-use axum::{Json, Router};
 use mars_storage::users::{Role, SESSION_MS, User};
-use serde::{Deserialize, Serialize};
+use mars_wire::{LoginRequest, SessionInfo, SignedOut};
+use utoipa_axum::router::OpenApiRouter;
+use utoipa_axum::routes;
 
 /// The session cookie's name.
 pub const COOKIE: &str = "mars_session";
@@ -23,11 +25,11 @@ pub const COOKIE: &str = "mars_session";
 pub const CSRF_HEADER: &str = "x-csrf-token";
 
 /// The routes under `/api/v1/auth`.
-pub fn routes() -> Router<AppState> {
-    Router::new()
-        .route("/login", post(login))
-        .route("/logout", post(logout))
-        .route("/me", get(me))
+pub fn routes() -> OpenApiRouter<AppState> {
+    OpenApiRouter::new()
+        .routes(routes!(login))
+        .routes(routes!(logout))
+        .routes(routes!(me))
 }
 
 /// The session token in the request's cookies.
@@ -68,11 +70,7 @@ impl SignedIn {
             Ok(&self.user)
         } else {
             Err(AppError::Forbidden(format!(
-                "{to} needs the {} role, which {} does not have",
-                match role {
-                    Role::Caregiver => "caregiver",
-                    Role::Admin => "admin",
-                },
+                "{to} needs the {role} role, which {} does not have",
                 self.user.username
             )))
         }
@@ -108,27 +106,6 @@ impl FromRequestParts<AppState> for SignedIn {
     }
 }
 
-/// A login.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct LoginRequest {
-    /// User name.
-    pub username: String,
-    /// Password.
-    pub password: String,
-}
-
-/// Who is signed in, and the token to echo on changes.
-#[derive(Debug, Serialize, Deserialize)]
-pub struct SessionInfo {
-    /// The user.
-    pub username: String,
-    /// Their roles.
-    pub roles: Vec<Role>,
-    /// Send in `X-CSRF-Token` on every POST, PUT and DELETE.
-    pub csrf_token: String,
-}
-
 fn cookie(state: &AppState, value: &str, max_age_s: i64) -> Result<HeaderValue, AppError> {
     let secure = if state.settings.secure_cookies {
         "; Secure"
@@ -141,6 +118,12 @@ fn cookie(state: &AppState, value: &str, max_age_s: i64) -> Result<HeaderValue, 
     .map_err(|e| AppError::Internal(e.to_string()))
 }
 
+/// Sign in; sets the HttpOnly session cookie and returns the CSRF token.
+#[utoipa::path(post, path = "/login", tag = "caregiver", security(()), request_body = LoginRequest,
+    responses((status = 200, description = "signed in", body = SessionInfo),
+        (status = 400, response = BadRequest), (status = 401, response = Unauthorized),
+        (status = 415, response = WrongType), (status = 422, response = Invalid),
+        (status = 429, response = TooMany)))]
 async fn login(
     State(state): State<AppState>,
     ApiJson(body): ApiJson<LoginRequest>,
@@ -159,14 +142,22 @@ async fn login(
     Ok(res)
 }
 
+/// Sign out.
+#[utoipa::path(post, path = "/logout", tag = "caregiver", security(("session" = [], "csrf" = [])),
+    responses((status = 200, description = "signed out", body = SignedOut),
+        (status = 401, response = Unauthorized), (status = 403, response = Forbidden)))]
 async fn logout(State(state): State<AppState>, who: SignedIn) -> Result<Response, AppError> {
     state.store.logout(&who.token, &who.user).await?;
-    let mut res = Json(serde_json::json!({ "signed_out": true })).into_response();
+    let mut res = Json(SignedOut { signed_out: true }).into_response();
     res.headers_mut()
         .insert(header::SET_COOKIE, cookie(&state, "", 0)?);
     Ok(res)
 }
 
+/// Who is signed in, and the CSRF token.
+#[utoipa::path(get, path = "/me", tag = "caregiver", security(("session" = [])),
+    responses((status = 200, description = "the session", body = SessionInfo),
+        (status = 401, response = Unauthorized)))]
 async fn me(who: SignedIn) -> Json<SessionInfo> {
     Json(SessionInfo {
         username: who.user.username,

@@ -7,45 +7,27 @@ use super::AppState;
 use super::auth::SignedIn;
 use super::error::AppError;
 use super::json::{ApiJson, ApiPath};
+use super::openapi::{BadRequest, Conflict, Forbidden, Invalid, NotFound, Unauthorized, WrongType};
+use axum::Json;
 use axum::extract::State;
 use axum::http::StatusCode;
-use axum::routing::{get, post};
-use axum::{Json, Router};
-use mars_storage::profiles::ProfileKind;
-use mars_storage::robots::{RobotId, RobotInfo};
-use mars_storage::users::Role;
-use serde::{Deserialize, Serialize};
+use mars_storage::robots::RobotId;
+use mars_wire::{NewRobot, ProfileKind, Registered, Resumed, RobotInfo, Role, Stopped};
+use utoipa_axum::router::OpenApiRouter;
+use utoipa_axum::routes;
 
 /// The routes under `/api/v1/robots`.
-pub fn routes() -> Router<AppState> {
-    Router::new()
-        .route("/", get(list).post(register))
-        .route("/{id}/stop", post(stop))
-        .route("/{id}/resume", post(resume))
+pub fn routes() -> OpenApiRouter<AppState> {
+    OpenApiRouter::new()
+        .routes(routes!(list, register))
+        .routes(routes!(stop))
+        .routes(routes!(resume))
 }
 
-/// A robot to register.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct NewRobot {
-    /// Unique name.
-    pub name: String,
-    /// Its robot profile (capabilities); plans made for another are refused.
-    #[serde(default)]
-    pub profile_id: Option<i64>,
-}
-
-/// A registered robot and its token, shown this once.
-#[derive(Debug, Serialize, Deserialize)]
-pub struct Registered {
-    /// Id.
-    pub id: i64,
-    /// Name.
-    pub name: String,
-    /// The bearer token for the robot API; only its hash is stored.
-    pub token: String,
-}
-
+/// Robots and their queues.
+#[utoipa::path(get, path = "", tag = "caregiver", security(("session" = [])),
+    responses((status = 200, description = "every robot", body = Vec<RobotInfo>),
+        (status = 401, response = Unauthorized)))]
 async fn list(
     State(state): State<AppState>,
     _who: SignedIn,
@@ -53,6 +35,13 @@ async fn list(
     Ok(Json(state.store.robots().await?))
 }
 
+/// Register a robot (admin); the token is in this answer only and stored hashed.
+#[utoipa::path(post, path = "", tag = "caregiver", security(("session" = [], "csrf" = [])),
+    request_body = NewRobot,
+    responses((status = 201, description = "registered", body = Registered),
+        (status = 400, response = BadRequest), (status = 401, response = Unauthorized),
+        (status = 403, response = Forbidden), (status = 409, response = Conflict),
+        (status = 415, response = WrongType), (status = 422, response = Invalid)))]
 async fn register(
     State(state): State<AppState>,
     who: SignedIn,
@@ -95,11 +84,17 @@ async fn register(
     ))
 }
 
+/// Emergency stop (any signed-in user): cancels its commands, alerts, refuses leases until resumed.
+#[utoipa::path(post, path = "/{id}/stop", tag = "caregiver", security(("session" = [], "csrf" = [])),
+    params(("id" = i64, Path, description = "the robot")),
+    responses((status = 200, description = "stopped", body = Stopped),
+        (status = 400, response = BadRequest), (status = 401, response = Unauthorized),
+        (status = 403, response = Forbidden), (status = 404, response = NotFound)))]
 async fn stop(
     State(state): State<AppState>,
     who: SignedIn,
     ApiPath(id): ApiPath<i64>,
-) -> Result<Json<serde_json::Value>, AppError> {
+) -> Result<Json<Stopped>, AppError> {
     if !state
         .store
         .emergency_stop(RobotId(id), &who.user.actor())
@@ -107,18 +102,24 @@ async fn stop(
     {
         return Err(AppError::NotFound(format!("robot {id} not found")));
     }
-    Ok(Json(serde_json::json!({ "stopped": id })))
+    Ok(Json(Stopped { stopped: id }))
 }
 
+/// Lift an emergency stop (caregiver).
+#[utoipa::path(post, path = "/{id}/resume", tag = "caregiver", security(("session" = [], "csrf" = [])),
+    params(("id" = i64, Path, description = "the robot")),
+    responses((status = 200, description = "resumed", body = Resumed),
+        (status = 400, response = BadRequest), (status = 401, response = Unauthorized),
+        (status = 403, response = Forbidden), (status = 404, response = NotFound)))]
 async fn resume(
     State(state): State<AppState>,
     who: SignedIn,
     ApiPath(id): ApiPath<i64>,
-) -> Result<Json<serde_json::Value>, AppError> {
+) -> Result<Json<Resumed>, AppError> {
     let user = who.require(Role::Caregiver, "resuming a robot")?;
     if !state.store.resume_robot(RobotId(id), &user.actor()).await? {
         return Err(AppError::NotFound(format!("robot {id} not found")));
     }
     state.wakers.wake(id);
-    Ok(Json(serde_json::json!({ "resumed": id })))
+    Ok(Json(Resumed { resumed: id }))
 }

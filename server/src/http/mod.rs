@@ -23,8 +23,11 @@ use crate::analyzer::Analyzer;
 use axum::Router;
 use axum::extract::DefaultBodyLimit;
 use mars_storage::Store;
+use mars_wire::{LlmStatus, Status};
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
+use utoipa_axum::router::OpenApiRouter;
+use utoipa_axum::routes;
 
 /// Largest JSON request body, bytes (a scene of 1000 objects fits).
 pub const MAX_BODY_BYTES: usize = 4 * 1024 * 1024;
@@ -107,9 +110,10 @@ fn limit(bytes: usize) -> tower_http::limit::RequestBodyLimitLayer {
     tower_http::limit::RequestBodyLimitLayer::new(bytes)
 }
 
-/// The API's routes under `/api/v1`, without a fallback or outer layers.
-fn api(state: AppState) -> Router {
-    let caregiver = Router::new()
+/// The API's routes under `/api/v1`, documented as they are routed: what
+/// [`openapi::spec`] is generated from, and (with state) what is served.
+pub(crate) fn api_routes() -> OpenApiRouter<AppState> {
+    let caregiver = OpenApiRouter::new()
         .nest("/auth", auth::routes())
         .nest("/users", accounts::routes())
         .nest("/plans", plans::routes())
@@ -117,8 +121,8 @@ fn api(state: AppState) -> Router {
         .merge(profiles::routes())
         .merge(analyses::routes())
         .merge(records::routes())
-        .route("/openapi.json", axum::routing::get(openapi::document))
-        .route("/status", axum::routing::get(status))
+        .routes(routes!(openapi::document))
+        .routes(routes!(status))
         .layer(DefaultBodyLimit::disable())
         .layer(limit(MAX_BODY_BYTES));
     let photos = analyses::photo_routes()
@@ -127,9 +131,13 @@ fn api(state: AppState) -> Router {
     let robot = robot_api::routes()
         .layer(DefaultBodyLimit::disable())
         .layer(limit(MAX_ROBOT_BODY_BYTES));
-    Router::new()
-        .nest("/api/v1", caregiver.merge(photos).nest("/robot", robot))
-        .with_state(state)
+    OpenApiRouter::new().nest("/api/v1", caregiver.merge(photos).nest("/robot", robot))
+}
+
+/// The API's routes, without a fallback or outer layers.
+fn api(state: AppState) -> Router {
+    let (routes, _doc) = api_routes().split_for_parts();
+    routes.with_state(state)
 }
 
 /// One request through the API router in-process (no socket): the answer's
@@ -167,18 +175,16 @@ pub fn router(state: AppState) -> Router {
     outer(api(state).fallback(no_endpoint))
 }
 
-/// `GET /api/v1/status`: what this server can do, and where data goes.
-async fn status(
-    axum::extract::State(state): axum::extract::State<AppState>,
-) -> axum::Json<serde_json::Value> {
-    let llm = state.analyzer.llm().map(|l| {
-        serde_json::json!({
-            "endpoint": l.endpoint.base_url,
-            "model": l.endpoint.model,
-            "local": l.endpoint.is_local(),
-            "people_blurred": l.endpoint.blur_people,
-            "agents": l.backends,
-        })
+/// What this server can do, and where data goes.
+#[utoipa::path(get, path = "/status", tag = "meta", security(()),
+    responses((status = 200, description = "perception, the language model, the privacy line", body = Status)))]
+async fn status(axum::extract::State(state): axum::extract::State<AppState>) -> axum::Json<Status> {
+    let llm = state.analyzer.llm().map(|l| LlmStatus {
+        endpoint: l.endpoint.base_url.clone(),
+        model: l.endpoint.model.clone(),
+        local: l.endpoint.is_local(),
+        people_blurred: l.endpoint.blur_people,
+        agents: l.backends,
     });
     let privacy = match state.analyzer.llm() {
         Some(l) if l.sends_away() => format!(
@@ -190,12 +196,12 @@ async fn status(
                 "people not blurred"
             }
         ),
-        _ => "nothing leaves this machine".into(),
+        _ => Status::LOCAL.into(),
     };
-    axum::Json(serde_json::json!({
-        "perception": state.analyzer.has_perception(),
-        "models": state.analyzer.perception_note(),
-        "llm": llm,
-        "privacy": privacy,
-    }))
+    axum::Json(Status {
+        perception: state.analyzer.has_perception(),
+        models: state.analyzer.perception_note(),
+        llm,
+        privacy,
+    })
 }

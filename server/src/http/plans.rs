@@ -6,42 +6,21 @@ use super::AppState;
 use super::auth::SignedIn;
 use super::error::AppError;
 use super::json::{ApiJson, ApiPath};
+use super::openapi::{BadRequest, Conflict, Forbidden, Invalid, NotFound, Unauthorized, WrongType};
+use axum::Json;
 use axum::extract::State;
-use axum::routing::{get, post};
-use axum::{Json, Router};
-use mars_storage::plans::PlanRecord;
 use mars_storage::robots::RobotId;
-use mars_storage::users::Role;
-use serde::{Deserialize, Serialize};
+use mars_wire::{ApproveRequest, CommandState, PlanView, RejectRequest, Role};
+use utoipa_axum::router::OpenApiRouter;
+use utoipa_axum::routes;
 
 /// The routes under `/api/v1/plans`.
-pub fn routes() -> Router<AppState> {
-    Router::new()
-        .route("/{id}", get(one))
-        .route("/{id}/approve", post(approve))
-        .route("/{id}/reject", post(reject))
-        .route("/{id}/cancel", post(cancel))
-}
-
-/// A command's state in the queue.
-#[derive(Debug, Serialize, Deserialize)]
-pub struct CommandState {
-    /// Position in the plan.
-    pub seq: u32,
-    /// Where it is in the queue.
-    pub status: mars_storage::queue::CommandStatus,
-    /// Deliveries so far.
-    pub attempts: u32,
-}
-
-/// A plan with its queue.
-#[derive(Debug, Serialize)]
-pub struct PlanView {
-    /// The plan and its decision.
-    #[serde(flatten)]
-    pub record: PlanRecord,
-    /// Its commands, once approved.
-    pub commands: Vec<CommandState>,
+pub fn routes() -> OpenApiRouter<AppState> {
+    OpenApiRouter::new()
+        .routes(routes!(one))
+        .routes(routes!(approve))
+        .routes(routes!(reject))
+        .routes(routes!(cancel))
 }
 
 async fn view(state: &AppState, id: &str) -> Result<PlanView, AppError> {
@@ -60,6 +39,11 @@ async fn view(state: &AppState, id: &str) -> Result<PlanView, AppError> {
     Ok(PlanView { record, commands })
 }
 
+/// A plan, its decision and its commands' states.
+#[utoipa::path(get, path = "/{id}", tag = "caregiver", security(("session" = [])),
+    params(("id" = String, Path, description = "plan-<analysis id>")),
+    responses((status = 200, description = "the plan", body = PlanView),
+        (status = 401, response = Unauthorized), (status = 404, response = NotFound)))]
 async fn one(
     State(state): State<AppState>,
     _who: SignedIn,
@@ -68,25 +52,14 @@ async fn one(
     Ok(Json(view(&state, &id).await?))
 }
 
-/// An approval.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ApproveRequest {
-    /// The robot that will carry it out.
-    pub robot_id: i64,
-    /// Optional words for the record.
-    #[serde(default)]
-    pub comment: Option<String>,
-}
-
-/// A rejection.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RejectRequest {
-    /// Why (required).
-    pub comment: String,
-}
-
+/// Approve a draft plan for a robot (caregiver); queues its commands in the same transaction.
+#[utoipa::path(post, path = "/{id}/approve", tag = "caregiver", security(("session" = [], "csrf" = [])),
+    params(("id" = String, Path, description = "plan-<analysis id>")), request_body = ApproveRequest,
+    responses((status = 200, description = "approved and queued", body = PlanView),
+        (status = 400, response = BadRequest), (status = 401, response = Unauthorized),
+        (status = 403, response = Forbidden), (status = 404, response = NotFound),
+        (status = 409, response = Conflict), (status = 415, response = WrongType),
+        (status = 422, response = Invalid)))]
 async fn approve(
     State(state): State<AppState>,
     who: SignedIn,
@@ -108,6 +81,14 @@ async fn approve(
     Ok(Json(view(&state, &id).await?))
 }
 
+/// Reject a draft plan with a comment (caregiver); nothing reaches a robot.
+#[utoipa::path(post, path = "/{id}/reject", tag = "caregiver", security(("session" = [], "csrf" = [])),
+    params(("id" = String, Path, description = "plan-<analysis id>")), request_body = RejectRequest,
+    responses((status = 200, description = "rejected", body = PlanView),
+        (status = 400, response = BadRequest), (status = 401, response = Unauthorized),
+        (status = 403, response = Forbidden), (status = 404, response = NotFound),
+        (status = 409, response = Conflict), (status = 415, response = WrongType),
+        (status = 422, response = Invalid)))]
 async fn reject(
     State(state): State<AppState>,
     who: SignedIn,
@@ -119,6 +100,12 @@ async fn reject(
     Ok(Json(view(&state, &id).await?))
 }
 
+/// Cancel a queued or running plan (caregiver).
+#[utoipa::path(post, path = "/{id}/cancel", tag = "caregiver", security(("session" = [], "csrf" = [])),
+    params(("id" = String, Path, description = "plan-<analysis id>")),
+    responses((status = 200, description = "cancelled", body = PlanView),
+        (status = 401, response = Unauthorized), (status = 403, response = Forbidden),
+        (status = 404, response = NotFound), (status = 409, response = Conflict)))]
 async fn cancel(
     State(state): State<AppState>,
     who: SignedIn,

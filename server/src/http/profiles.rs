@@ -7,43 +7,26 @@ use super::auth::SignedIn;
 use super::error::AppError;
 use super::json::ApiJson;
 use super::json::ApiPath;
+use super::openapi::{BadRequest, Conflict, Forbidden, Invalid, NotFound, Unauthorized, WrongType};
+use axum::Json;
 use axum::extract::State;
 use axum::http::StatusCode;
-use axum::routing::get;
-use axum::{Json, Router};
-use mars_storage::profiles::{ProfileBody, ProfileKind, ProfileVersion};
-use mars_storage::users::Role;
-use serde::Deserialize;
+use mars_wire::{NewProfile, ProfileBody, ProfileUpdate, ProfileVersion, Role};
+use utoipa_axum::router::OpenApiRouter;
+use utoipa_axum::routes;
 
 /// The routes under `/api/v1`.
-pub fn routes() -> Router<AppState> {
-    Router::new()
-        .route("/profiles", get(list).post(create))
-        .route("/profiles/{id}", get(history).put(update))
-        .route("/profile-versions/{id}", get(version))
+pub fn routes() -> OpenApiRouter<AppState> {
+    OpenApiRouter::new()
+        .routes(routes!(list, create))
+        .routes(routes!(history, update))
+        .routes(routes!(version))
 }
 
-/// A new profile.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct NewProfile {
-    /// Unique per kind.
-    pub name: String,
-    /// person or robot.
-    pub kind: ProfileKind,
-    /// A person profile (thresholds of SPEC) or robot capabilities; missing
-    /// person fields take SPEC defaults.
-    pub body: serde_json::Value,
-}
-
-/// A new version of a profile.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ProfileUpdate {
-    /// The whole new body.
-    pub body: serde_json::Value,
-}
-
+/// The latest version of every person and robot profile.
+#[utoipa::path(get, path = "/profiles", tag = "caregiver", security(("session" = [])),
+    responses((status = 200, description = "one line a profile", body = Vec<ProfileVersion>),
+        (status = 401, response = Unauthorized)))]
 async fn list(
     State(state): State<AppState>,
     _who: SignedIn,
@@ -51,6 +34,13 @@ async fn list(
     Ok(Json(state.store.profiles().await?))
 }
 
+/// Create a profile (version 1); person bodies take SPEC defaults for missing fields.
+#[utoipa::path(post, path = "/profiles", tag = "caregiver", security(("session" = [], "csrf" = [])),
+    request_body = NewProfile,
+    responses((status = 201, description = "created", body = ProfileVersion),
+        (status = 400, response = BadRequest), (status = 401, response = Unauthorized),
+        (status = 403, response = Forbidden), (status = 409, response = Conflict),
+        (status = 415, response = WrongType), (status = 422, response = Invalid)))]
 async fn create(
     State(state): State<AppState>,
     who: SignedIn,
@@ -66,6 +56,12 @@ async fn create(
     Ok((StatusCode::CREATED, Json(v)))
 }
 
+/// Every version of a profile.
+#[utoipa::path(get, path = "/profiles/{id}", tag = "caregiver", security(("session" = [])),
+    params(("id" = i64, Path, description = "the profile")),
+    responses((status = 200, description = "oldest first", body = Vec<ProfileVersion>),
+        (status = 400, response = BadRequest), (status = 401, response = Unauthorized),
+        (status = 404, response = NotFound)))]
 async fn history(
     State(state): State<AppState>,
     _who: SignedIn,
@@ -74,6 +70,13 @@ async fn history(
     Ok(Json(state.store.profile_history(id).await?))
 }
 
+/// Save a new version; old versions and the analyses that used them stay.
+#[utoipa::path(put, path = "/profiles/{id}", tag = "caregiver", security(("session" = [], "csrf" = [])),
+    params(("id" = i64, Path, description = "the profile")), request_body = ProfileUpdate,
+    responses((status = 200, description = "the new version", body = ProfileVersion),
+        (status = 400, response = BadRequest), (status = 401, response = Unauthorized),
+        (status = 403, response = Forbidden), (status = 404, response = NotFound),
+        (status = 415, response = WrongType), (status = 422, response = Invalid)))]
 async fn update(
     State(state): State<AppState>,
     who: SignedIn,
@@ -89,6 +92,12 @@ async fn update(
     ))
 }
 
+/// One exact profile version.
+#[utoipa::path(get, path = "/profile-versions/{id}", tag = "caregiver", security(("session" = [])),
+    params(("id" = i64, Path, description = "the version")),
+    responses((status = 200, description = "the version", body = ProfileVersion),
+        (status = 400, response = BadRequest), (status = 401, response = Unauthorized),
+        (status = 404, response = NotFound)))]
 async fn version(
     State(state): State<AppState>,
     _who: SignedIn,

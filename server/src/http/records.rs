@@ -5,29 +5,25 @@ use super::AppState;
 use super::auth::SignedIn;
 use super::error::AppError;
 use super::json::ApiPath;
+use super::openapi::{BadRequest, Forbidden, NotFound, Unauthorized};
+use axum::Json;
 use axum::extract::{Query, State};
-use axum::routing::{get, post};
-use axum::{Json, Router};
-use mars_storage::AuditEntry;
-use mars_storage::alerts::AlertRecord;
-use serde::Deserialize;
+use mars_wire::{AlertQuery, AlertRecord, AuditEntry, AuditQuery, MarkedRead};
+use utoipa_axum::router::OpenApiRouter;
+use utoipa_axum::routes;
 
 /// The routes under `/api/v1`.
-pub fn routes() -> Router<AppState> {
-    Router::new()
-        .route("/alerts", get(alerts))
-        .route("/alerts/{id}/read", post(read))
-        .route("/audit", get(audit))
+pub fn routes() -> OpenApiRouter<AppState> {
+    OpenApiRouter::new()
+        .routes(routes!(alerts))
+        .routes(routes!(read))
+        .routes(routes!(audit))
 }
 
-/// `?unread=true` lists only unread alerts.
-#[derive(Debug, Deserialize)]
-pub struct AlertQuery {
-    /// Only unread ones.
-    #[serde(default)]
-    pub unread: bool,
-}
-
+/// Alerts, newest first.
+#[utoipa::path(get, path = "/alerts", tag = "caregiver", security(("session" = [])), params(AlertQuery),
+    responses((status = 200, description = "newest first", body = Vec<AlertRecord>),
+        (status = 400, response = BadRequest), (status = 401, response = Unauthorized)))]
 async fn alerts(
     State(state): State<AppState>,
     _who: SignedIn,
@@ -37,28 +33,27 @@ async fn alerts(
     Ok(Json(state.store.alert_list(q.unread).await?))
 }
 
+/// Mark an alert read.
+#[utoipa::path(post, path = "/alerts/{id}/read", tag = "caregiver", security(("session" = [], "csrf" = [])),
+    params(("id" = i64, Path, description = "the alert")),
+    responses((status = 200, description = "marked", body = MarkedRead),
+        (status = 400, response = BadRequest), (status = 401, response = Unauthorized),
+        (status = 403, response = Forbidden), (status = 404, response = NotFound)))]
 async fn read(
     State(state): State<AppState>,
     who: SignedIn,
     ApiPath(id): ApiPath<i64>,
-) -> Result<Json<serde_json::Value>, AppError> {
+) -> Result<Json<MarkedRead>, AppError> {
     if !state.store.mark_alert_read(id, &who.user.actor()).await? {
         return Err(AppError::NotFound(format!("alert {id} not found")));
     }
-    Ok(Json(serde_json::json!({ "read": id })))
+    Ok(Json(MarkedRead { read: id }))
 }
 
-/// A page of the audit log.
-#[derive(Debug, Deserialize)]
-pub struct AuditQuery {
-    /// Entries older than this id.
-    #[serde(default)]
-    pub before: Option<i64>,
-    /// At most this many, up to 1000 (default 200).
-    #[serde(default)]
-    pub limit: Option<i64>,
-}
-
+/// The audit log, newest first: logins, approvals, rejections, leases, acks, stops.
+#[utoipa::path(get, path = "/audit", tag = "caregiver", security(("session" = [])), params(AuditQuery),
+    responses((status = 200, description = "newest first", body = Vec<AuditEntry>),
+        (status = 400, response = BadRequest), (status = 401, response = Unauthorized)))]
 async fn audit(
     State(state): State<AppState>,
     _who: SignedIn,

@@ -5,17 +5,22 @@
 use super::AppState;
 use super::error::AppError;
 use super::json::{ApiJson, ApiPath};
+use super::openapi::{
+    BadRequest, Conflict, Invalid, Locked, NotFound, TooLarge, Unauthorized, WrongType,
+};
+use axum::Json;
 use axum::extract::{FromRequestParts, Query, State};
 use axum::http::StatusCode;
 use axum::http::request::Parts;
 use axum::response::{IntoResponse, Response};
-use axum::routing::post;
-use axum::{Json, Router};
-use mars_core::command::Command;
 use mars_storage::queue::{Acked, Outcome};
 use mars_storage::robots::{RobotId, Token};
-use serde::{Deserialize, Serialize};
+use mars_wire::{
+    AckAnswer, AckOutcome, AckRequest, HeartbeatRequest, Lease, LeaseExtended, LeaseQuery, Recorded,
+};
 use std::time::Duration;
+use utoipa_axum::router::OpenApiRouter;
+use utoipa_axum::routes;
 
 /// Longest long poll, seconds.
 pub const MAX_WAIT_S: u64 = 30;
@@ -24,11 +29,11 @@ pub const MAX_WAIT_S: u64 = 30;
 const POLL_EVERY: Duration = Duration::from_millis(200);
 
 /// The routes under `/api/v1/robot`.
-pub fn routes() -> Router<AppState> {
-    Router::new()
-        .route("/lease", post(lease))
-        .route("/commands/{id}/heartbeat", post(heartbeat))
-        .route("/commands/{id}/ack", post(ack))
+pub fn routes() -> OpenApiRouter<AppState> {
+    OpenApiRouter::new()
+        .routes(routes!(lease))
+        .routes(routes!(heartbeat))
+        .routes(routes!(ack))
 }
 
 /// The robot behind the request's bearer token.
@@ -53,31 +58,12 @@ impl FromRequestParts<AppState> for AuthRobot {
     }
 }
 
-/// `?wait_s=N`: how long to wait for a command.
-#[derive(Debug, Deserialize)]
-pub struct LeaseQuery {
-    /// Seconds, at most [`MAX_WAIT_S`]; 0 answers at once.
-    #[serde(default)]
-    pub wait_s: u64,
-}
-
-/// A leased command as the robot receives it.
-#[derive(Debug, Serialize, Deserialize)]
-pub struct LeaseResponse {
-    /// Queue id, for heartbeat and ack.
-    pub id: i64,
-    /// The plan it belongs to.
-    pub plan_id: String,
-    /// Which delivery this is, from 1.
-    pub attempt: u32,
-    /// Proof of the lease.
-    pub lease_token: String,
-    /// When the lease ends unless extended, ms since the epoch.
-    pub lease_until_ms: i64,
-    /// What to do.
-    pub command: Command,
-}
-
+/// Long-poll (?wait_s=0..30) for this robot's next command; 204 when none came in time.
+#[utoipa::path(post, path = "/lease", tag = "robot", security(("robotToken" = [])), params(LeaseQuery),
+    responses((status = 200, description = "the next command, leased", body = Lease),
+        (status = 204, description = "no command came in time"),
+        (status = 400, response = BadRequest), (status = 401, response = Unauthorized),
+        (status = 423, response = Locked)))]
 async fn lease(
     State(state): State<AppState>,
     AuthRobot(robot): AuthRobot,
@@ -91,7 +77,7 @@ async fn lease(
         // wait still wakes this poll.
         let woken = waker.notified();
         if let Some(l) = state.store.lease(robot, state.settings.lease_ms).await? {
-            return Ok(Json(LeaseResponse {
+            return Ok(Json(Lease {
                 id: l.id,
                 plan_id: l.plan_id,
                 attempt: l.attempt,
@@ -111,56 +97,43 @@ async fn lease(
     }
 }
 
-/// A heartbeat or ack names the lease it holds.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct HeartbeatRequest {
-    /// From the lease.
-    pub lease_token: String,
-}
-
+/// Extend a live lease.
+#[utoipa::path(post, path = "/commands/{id}/heartbeat", tag = "robot", security(("robotToken" = [])),
+    params(("id" = i64, Path, description = "the command's queue id")), request_body = HeartbeatRequest,
+    responses((status = 200, description = "extended", body = LeaseExtended),
+        (status = 400, response = BadRequest), (status = 401, response = Unauthorized),
+        (status = 404, response = NotFound), (status = 409, response = Conflict),
+        (status = 413, response = TooLarge), (status = 415, response = WrongType),
+        (status = 422, response = Invalid)))]
 async fn heartbeat(
     State(state): State<AppState>,
     AuthRobot(robot): AuthRobot,
     ApiPath(id): ApiPath<i64>,
     ApiJson(body): ApiJson<HeartbeatRequest>,
-) -> Result<Json<serde_json::Value>, AppError> {
+) -> Result<Json<LeaseExtended>, AppError> {
     let until = state
         .store
         .heartbeat(robot, id, &body.lease_token, state.settings.lease_ms)
         .await?;
-    Ok(Json(serde_json::json!({ "lease_until_ms": until })))
+    Ok(Json(LeaseExtended {
+        lease_until_ms: until,
+    }))
 }
 
-/// How a command went.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum AckOutcome {
-    /// Done.
-    Succeeded,
-    /// Not done; say why in `reason`.
-    Failed,
-}
-
-/// An ack.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct AckRequest {
-    /// From the lease.
-    pub lease_token: String,
-    /// Succeeded or failed.
-    pub outcome: AckOutcome,
-    /// Why it failed.
-    #[serde(default)]
-    pub reason: Option<String>,
-}
-
+/// Report success or failure (with a reason); repeating the same ack changes nothing.
+#[utoipa::path(post, path = "/commands/{id}/ack", tag = "robot", security(("robotToken" = [])),
+    params(("id" = i64, Path, description = "the command's queue id")), request_body = AckRequest,
+    responses((status = 200, description = "recorded now or before", body = AckAnswer),
+        (status = 400, response = BadRequest), (status = 401, response = Unauthorized),
+        (status = 404, response = NotFound), (status = 409, response = Conflict),
+        (status = 413, response = TooLarge), (status = 415, response = WrongType),
+        (status = 422, response = Invalid)))]
 async fn ack(
     State(state): State<AppState>,
     AuthRobot(robot): AuthRobot,
     ApiPath(id): ApiPath<i64>,
     ApiJson(body): ApiJson<AckRequest>,
-) -> Result<Json<serde_json::Value>, AppError> {
+) -> Result<Json<AckAnswer>, AppError> {
     let outcome = match (body.outcome, body.reason) {
         (AckOutcome::Succeeded, _) => Outcome::Succeeded,
         (AckOutcome::Failed, Some(r)) if !r.trim().is_empty() => Outcome::Failed(r),
@@ -172,7 +145,10 @@ async fn ack(
         .store
         .ack(robot, id, &body.lease_token, &outcome)
         .await?;
-    Ok(Json(serde_json::json!({
-        "recorded": match recorded { Acked::Recorded => "now", Acked::AlreadyRecorded => "before" }
-    })))
+    Ok(Json(AckAnswer {
+        recorded: match recorded {
+            Acked::Recorded => Recorded::Now,
+            Acked::AlreadyRecorded => Recorded::Before,
+        },
+    }))
 }

@@ -1292,6 +1292,48 @@ async fn the_openapi_document_covers_every_route_with_real_examples() {
         .find(|e| e["kind"]["type"] == "navigate")
         .expect("navigate");
     assert_eq!(nav["kind"]["path"]["header"]["frame_id"], "mars_floor");
+    // The lease a robot receives: its example is a real lease.
+    let lease = &doc.json["components"]["schemas"]["Lease"];
+    let example: mars_wire::Lease =
+        serde_json::from_value(lease["examples"][0].clone()).expect("a real lease");
+    assert_eq!(example.command.protocol, mars_core::command::PROTOCOL_VERSION);
+    // Generated from the wire types: bodies and answers name their schema,
+    // and every reference resolves.
+    let login = &paths["/api/v1/auth/login"]["post"];
+    assert_eq!(
+        login["requestBody"]["content"]["application/json"]["schema"]["$ref"],
+        "#/components/schemas/LoginRequest"
+    );
+    assert_eq!(
+        login["responses"]["200"]["content"]["application/json"]["schema"]["$ref"],
+        "#/components/schemas/SessionInfo"
+    );
+    let lease_props = lease["properties"].as_object().expect("lease properties");
+    for field in ["id", "plan_id", "attempt", "lease_token", "lease_until_ms", "command"] {
+        assert!(lease_props.contains_key(field), "Lease lacks {field}");
+    }
+    let status = &doc.json["components"]["schemas"]["PlanStatus"]["enum"];
+    let names: Vec<&str> = mars_wire::PlanStatus::ALL.iter().map(|s| s.as_str()).collect();
+    assert_eq!(status, &serde_json::json!(names));
+    fn refs<'a>(v: &'a serde_json::Value, out: &mut Vec<&'a str>) {
+        match v {
+            serde_json::Value::Object(m) => {
+                if let Some(r) = m.get("$ref").and_then(|r| r.as_str()) {
+                    out.push(r);
+                }
+                m.values().for_each(|v| refs(v, out));
+            }
+            serde_json::Value::Array(a) => a.iter().for_each(|v| refs(v, out)),
+            _ => {}
+        }
+    }
+    let mut found = Vec::new();
+    refs(&doc.json, &mut found);
+    assert!(found.len() > 50, "{}", found.len());
+    for r in found {
+        let pointer = r.strip_prefix('#').expect("a local reference");
+        assert!(doc.json.pointer(pointer).is_some(), "{r} does not resolve");
+    }
 }
 
 /// A 16-bit depth PNG of a flat floor seen by a camera 1.0 m up, pitched 30

@@ -1,0 +1,680 @@
+//! The caregiver API's bodies: what `/api/v1` answers and what it takes.
+//! Times are ms since the epoch; ids are the database's.
+
+use crate::{AgentBackends, Named};
+use crate::{AlertLevel, CommandStatus, DepthEncoding, PlanStatus, ProfileKind, Role};
+use mars_core::planning::action::Plan;
+use mars_core::{Report, RobotProfile, UserProfile};
+use serde::{Deserialize, Serialize};
+
+/// Every error answer: `{"error": "..."}`, in words a caregiver can act on.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct ErrorBody {
+    /// What went wrong and what to do.
+    pub error: String,
+}
+
+/// `POST /auth/login`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct LoginRequest {
+    /// User name.
+    pub username: String,
+    /// Password.
+    pub password: String,
+}
+
+/// Who is signed in, and the token to echo on changes (`/auth/login`, `/auth/me`).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct SessionInfo {
+    /// The user.
+    pub username: String,
+    /// Their roles.
+    pub roles: Vec<Role>,
+    /// Send in `X-CSRF-Token` on every POST, PUT and DELETE.
+    pub csrf_token: String,
+}
+
+impl SessionInfo {
+    /// Whether the user holds `role`.
+    pub fn has(&self, role: Role) -> bool {
+        self.roles.contains(&role)
+    }
+}
+
+/// `POST /auth/logout`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct SignedOut {
+    /// Always true.
+    pub signed_out: bool,
+}
+
+/// An account.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct User {
+    /// Account id.
+    pub id: i64,
+    /// Login name.
+    pub username: String,
+    /// Roles held.
+    pub roles: Vec<Role>,
+}
+
+impl User {
+    /// Whether the user holds `role`.
+    pub fn has(&self, role: Role) -> bool {
+        self.roles.contains(&role)
+    }
+    /// The actor name written to the audit log.
+    pub fn actor(&self) -> String {
+        format!("user:{}", self.username)
+    }
+}
+
+/// `POST /users` (admin).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct NewUser {
+    /// 1-64 letters, digits or . _ - @.
+    pub username: String,
+    /// At least 10 characters; stored as an argon2id hash.
+    pub password: String,
+    /// caregiver and/or admin.
+    pub roles: Vec<Role>,
+}
+
+/// The language model the agents use, when one is configured.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct LlmStatus {
+    /// Its base URL.
+    pub endpoint: String,
+    /// The model's name.
+    pub model: String,
+    /// Whether the endpoint is on this machine.
+    pub local: bool,
+    /// Whether people are pixelated before a photo is sent.
+    pub people_blurred: bool,
+    /// Which agents use it.
+    pub agents: AgentBackends,
+}
+
+/// `GET /status`: what the server can do and where data goes.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct Status {
+    /// Whether perception's models are loaded.
+    pub perception: bool,
+    /// Where they came from, or why they are missing.
+    pub models: String,
+    /// The language model, if any.
+    #[serde(default)]
+    pub llm: Option<LlmStatus>,
+    /// [`Status::LOCAL`], or where photos are sent.
+    pub privacy: String,
+}
+
+impl Status {
+    /// The privacy line when nothing leaves the machine.
+    pub const LOCAL: &'static str = "nothing leaves this machine";
+
+    /// Whether photos or scene data leave this machine.
+    pub fn leaves_machine(&self) -> bool {
+        self.privacy != Self::LOCAL
+    }
+}
+
+/// `POST /photos`: what is known of a stored photo.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct PhotoInfo {
+    /// SHA-256 of the bytes, hex.
+    pub hash: String,
+    /// image/jpeg, image/png or image/webp.
+    pub content_type: String,
+    /// Width, pixels.
+    pub width_px: u32,
+    /// Height, pixels.
+    pub height_px: u32,
+    /// Size, bytes.
+    pub size_bytes: u64,
+}
+
+/// A plan and its decision.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct PlanRecord {
+    /// `plan-<analysis id>`.
+    pub id: String,
+    /// The analysis that proposed it.
+    pub analysis_id: i64,
+    /// Where it is in its life.
+    pub status: PlanStatus,
+    /// The robot it was approved for.
+    pub robot_id: Option<i64>,
+    /// Who approved, rejected or cancelled it.
+    pub decided_by: Option<String>,
+    /// When.
+    pub decided_ms: Option<i64>,
+    /// The caregiver's comment.
+    pub comment: Option<String>,
+    /// The plan that replaced it.
+    pub superseded_by: Option<String>,
+    /// Plain-language guidance for the assisted person.
+    pub guidance: Vec<String>,
+    /// The plan itself (actions with the risks they answer, zones, path).
+    #[cfg_attr(feature = "openapi", schema(value_type = Object))]
+    pub plan: Plan,
+}
+
+/// A command of an approved plan, as the queue holds it.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct CommandState {
+    /// Position in the plan, from 0.
+    pub seq: u32,
+    /// Where it is in the queue.
+    pub status: CommandStatus,
+    /// Deliveries so far.
+    pub attempts: u32,
+}
+
+/// `GET /plans/{id}` and the decisions' answers: a plan with its queue.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct PlanView {
+    /// The plan and its decision.
+    #[serde(flatten)]
+    pub record: PlanRecord,
+    /// Its commands, once approved.
+    #[serde(default)]
+    pub commands: Vec<CommandState>,
+}
+
+impl From<PlanRecord> for PlanView {
+    /// A plan whose commands are not known (or not queued).
+    fn from(record: PlanRecord) -> Self {
+        PlanView {
+            record,
+            commands: Vec::new(),
+        }
+    }
+}
+
+/// `GET /analyses/{id}`: a stored analysis.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct AnalysisRecord {
+    /// Id.
+    pub id: i64,
+    /// When.
+    pub created_ms: i64,
+    /// Who ran it.
+    pub created_by: String,
+    /// The analysis this re-runs.
+    pub parent_id: Option<i64>,
+    /// The first analysis of this photo or scene.
+    pub root_id: i64,
+    /// The photo, when it came from one.
+    pub photo_hash: Option<String>,
+    /// The depth map that came with the photo.
+    pub depth_hash: Option<String>,
+    /// The person profile version used.
+    pub profile_version_id: i64,
+    /// The robot profile version used.
+    pub robot_version_id: i64,
+    /// Scene, ranked risks with the rule and numbers that fired, every iteration, outcome.
+    #[cfg_attr(feature = "openapi", schema(value_type = Object))]
+    pub report: Report,
+    /// Its proposed plan, if the loop made one.
+    pub plan: Option<PlanRecord>,
+}
+
+/// A line of `GET /analyses`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct AnalysisSummary {
+    /// Id.
+    pub id: i64,
+    /// When.
+    pub created_ms: i64,
+    /// The photo, when it came from one.
+    pub photo_hash: Option<String>,
+    /// Its plan's id and status.
+    #[cfg_attr(feature = "openapi", schema(value_type = Option<Vec<String>>))]
+    pub plan: Option<(String, PlanStatus)>,
+    /// The room type of its scene (given, or inferred from the objects).
+    pub room: String,
+}
+
+/// `POST /analyses`: a stored photo or a scene description, and the profiles.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct NewAnalysisRequest {
+    /// The hash of a photo uploaded to `/api/v1/photos`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub photo: Option<String>,
+    /// A scene description instead of a photo (see tests/fixtures); parsed
+    /// by the server so the error names the field.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[cfg_attr(feature = "openapi", schema(value_type = Option<Object>))]
+    pub scene: Option<serde_json::Value>,
+    /// A depth map for the photo, uploaded to `/api/v1/photos` as a 16-bit PNG.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub depth: Option<DepthRequest>,
+    /// The person profile (latest version); default: the `default` preset.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub profile_id: Option<i64>,
+    /// The robot profile (latest version); default: the `assistant` preset.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub robot_profile_id: Option<i64>,
+}
+
+/// A depth map and the camera matrix of its pixels.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct DepthRequest {
+    /// Hash of the 16-bit greyscale PNG uploaded to `/api/v1/photos`.
+    pub photo: String,
+    /// The 3x3 camera matrix, row by row: fx 0 cx 0 fy cy 0 0 1 (pixels).
+    pub intrinsics: [f64; 9],
+    /// mm (default) or sunrgbd (millimetres rotated right by 3 bits).
+    #[serde(default)]
+    pub encoding: DepthEncoding,
+    /// Depth pixels per photo pixel, when the sizes differ.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scale: Option<f64>,
+}
+
+/// `POST /analyses/{id}/rerun`: a re-run with other profiles.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct RerunRequest {
+    /// The person profile (latest version); default: the one used before, at its latest version.
+    #[serde(default)]
+    pub profile_id: Option<i64>,
+    /// The robot profile; default: the one used before, at its latest version.
+    #[serde(default)]
+    pub robot_profile_id: Option<i64>,
+}
+
+/// `POST /plans/{id}/approve`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct ApproveRequest {
+    /// The robot that will carry it out.
+    pub robot_id: i64,
+    /// Optional words for the record.
+    #[serde(default)]
+    pub comment: Option<String>,
+}
+
+/// `POST /plans/{id}/reject`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct RejectRequest {
+    /// Why (required).
+    pub comment: String,
+}
+
+/// `GET /robots`: a robot and the state of its queue.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct RobotInfo {
+    /// Id.
+    pub id: i64,
+    /// Name.
+    pub name: String,
+    /// Its robot profile (capabilities), if assigned.
+    pub profile_id: Option<i64>,
+    /// When an emergency stop began; none when running.
+    pub stopped_ms: Option<i64>,
+    /// Commands waiting.
+    pub queued: i64,
+    /// Commands leased now.
+    pub leased: i64,
+    /// Commands done.
+    pub done: i64,
+    /// Commands failed.
+    pub failed: i64,
+}
+
+/// `POST /robots` (admin).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct NewRobot {
+    /// Unique name.
+    pub name: String,
+    /// Its robot profile (capabilities); plans made for another are refused.
+    #[serde(default)]
+    pub profile_id: Option<i64>,
+}
+
+/// A registered robot and its token, shown this once.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct Registered {
+    /// Id.
+    pub id: i64,
+    /// Name.
+    pub name: String,
+    /// The bearer token for the robot API; only its hash is stored.
+    pub token: String,
+}
+
+/// `POST /robots/{id}/stop`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct Stopped {
+    /// The robot stopped.
+    pub stopped: i64,
+}
+
+/// `POST /robots/{id}/resume`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct Resumed {
+    /// The robot resumed.
+    pub resumed: i64,
+}
+
+/// `GET /alerts`: one alert.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct AlertRecord {
+    /// Id.
+    pub id: i64,
+    /// When.
+    pub at_ms: i64,
+    /// How urgent.
+    pub level: AlertLevel,
+    /// What it concerns: `analysis:3`, `command:7`, `robot:2`.
+    pub subject: String,
+    /// What happened, in words.
+    pub message: String,
+    /// Whether a caregiver marked it read.
+    pub read: bool,
+}
+
+/// `GET /alerts?unread=true` lists only unread alerts.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::IntoParams))]
+#[cfg_attr(feature = "openapi", into_params(parameter_in = Query))]
+pub struct AlertQuery {
+    /// Only unread ones.
+    #[serde(default)]
+    pub unread: bool,
+}
+
+/// `POST /alerts/{id}/read`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct MarkedRead {
+    /// The alert marked read.
+    pub read: i64,
+}
+
+/// `GET /audit`: one line of the audit log.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct AuditEntry {
+    /// Id, increasing.
+    pub id: i64,
+    /// When.
+    pub at_ms: i64,
+    /// `user:NAME`, `robot:ID` or `system`.
+    pub actor: String,
+    /// login, login_failed, approve, reject, lease, ack, emergency_stop, ...
+    pub action: String,
+    /// What it was done to: `plan:plan-3`, `command:7`.
+    pub subject: String,
+    /// Details.
+    pub detail: String,
+}
+
+/// `GET /audit?before=ID&limit=N`: a page of the audit log.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::IntoParams))]
+#[cfg_attr(feature = "openapi", into_params(parameter_in = Query))]
+pub struct AuditQuery {
+    /// Entries older than this id.
+    #[serde(default)]
+    pub before: Option<i64>,
+    /// At most this many, up to 1000 (default 200).
+    #[serde(default)]
+    pub limit: Option<i64>,
+}
+
+/// A profile body, parsed by its kind.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum ProfileBody {
+    /// An assisted person's thresholds and weights (SPEC section 2).
+    Person(Box<UserProfile>),
+    /// A robot's capabilities.
+    Robot(RobotProfile),
+}
+
+impl ProfileBody {
+    /// Parses `body` as a profile of `kind`; the error names the field.
+    pub fn parse(kind: ProfileKind, body: &serde_json::Value) -> Result<Self, String> {
+        let text = body.to_string();
+        match kind {
+            ProfileKind::Person => mars_core::parse_json::<UserProfile>(&text)
+                .map(|p| ProfileBody::Person(Box::new(p))),
+            ProfileKind::Robot => {
+                mars_core::parse_json::<RobotProfile>(&text).map(ProfileBody::Robot)
+            }
+        }
+        .map_err(|e| e.to_string())
+    }
+
+    /// Person or robot.
+    pub fn kind(&self) -> ProfileKind {
+        match self {
+            ProfileBody::Person(_) => ProfileKind::Person,
+            ProfileBody::Robot(_) => ProfileKind::Robot,
+        }
+    }
+
+    /// The body as JSON (what the profile editor changes field by field).
+    pub fn to_json(&self) -> serde_json::Value {
+        serde_json::to_value(self).unwrap_or(serde_json::Value::Null)
+    }
+}
+
+/// One stored version of a profile.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(try_from = "RawProfileVersion")]
+pub struct ProfileVersion {
+    /// Id of this version (what an analysis records).
+    pub version_id: i64,
+    /// The profile it belongs to.
+    pub profile_id: i64,
+    /// The profile's name.
+    pub name: String,
+    /// person or robot.
+    pub kind: ProfileKind,
+    /// 1, 2, ... per profile.
+    pub version: i64,
+    /// Who made it.
+    pub created_by: String,
+    /// When.
+    pub created_ms: i64,
+    /// The thresholds (person) or capabilities (robot).
+    #[cfg_attr(feature = "openapi", schema(value_type = Object))]
+    pub body: ProfileBody,
+}
+
+/// A profile version as it travels, before its body is parsed by its kind
+/// (an untagged body would read a robot's capabilities as a person with
+/// every threshold defaulted).
+#[derive(Deserialize)]
+struct RawProfileVersion {
+    version_id: i64,
+    profile_id: i64,
+    name: String,
+    kind: ProfileKind,
+    version: i64,
+    created_by: String,
+    created_ms: i64,
+    body: serde_json::Value,
+}
+
+impl TryFrom<RawProfileVersion> for ProfileVersion {
+    type Error = String;
+    fn try_from(r: RawProfileVersion) -> Result<Self, String> {
+        Ok(ProfileVersion {
+            body: ProfileBody::parse(r.kind, &r.body)
+                .map_err(|e| format!("profile version {}: {e}", r.version_id))?,
+            version_id: r.version_id,
+            profile_id: r.profile_id,
+            name: r.name,
+            kind: r.kind,
+            version: r.version,
+            created_by: r.created_by,
+            created_ms: r.created_ms,
+        })
+    }
+}
+
+/// `POST /profiles`: a new profile (version 1).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct NewProfile {
+    /// Unique per kind.
+    pub name: String,
+    /// person or robot.
+    pub kind: ProfileKind,
+    /// A person profile (thresholds of SPEC) or robot capabilities; missing
+    /// person fields take SPEC defaults.
+    #[cfg_attr(feature = "openapi", schema(value_type = Object))]
+    pub body: serde_json::Value,
+}
+
+/// `PUT /profiles/{id}`: a new version of a profile.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct ProfileUpdate {
+    /// The whole new body.
+    #[cfg_attr(feature = "openapi", schema(value_type = Object))]
+    pub body: serde_json::Value,
+}
+
+/// The person profiles of a list, the preset named `default` first (what
+/// an upload uses unless the caregiver picks another).
+pub fn person_profiles(list: &[ProfileVersion]) -> Vec<ProfileVersion> {
+    let mut persons: Vec<ProfileVersion> = list
+        .iter()
+        .filter(|p| p.kind == ProfileKind::Person)
+        .cloned()
+        .collect();
+    persons.sort_by_key(|p| p.name != "default");
+    persons
+}
+
+/// Every name of a [`Named`] type, for a form's choices.
+pub fn names<T: Named>() -> impl Iterator<Item = &'static str> {
+    T::ALL.iter().map(|v| v.as_str())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn version(kind: ProfileKind, body: serde_json::Value) -> serde_json::Value {
+        serde_json::json!({ "version_id": 7, "profile_id": 3, "name": "p", "kind": kind,
+            "version": 1, "created_by": "user:ana", "created_ms": 0, "body": body })
+    }
+
+    #[test]
+    fn a_profile_body_is_read_by_its_kind() {
+        let robot = RobotProfile::default();
+        let v: ProfileVersion = serde_json::from_value(version(
+            ProfileKind::Robot,
+            serde_json::to_value(&robot).expect("json"),
+        ))
+        .expect("robot");
+        assert_eq!(v.body, ProfileBody::Robot(robot));
+        let p: ProfileVersion = serde_json::from_value(version(
+            ProfileKind::Person,
+            serde_json::json!({ "name": "gran", "thresholds": { "passage_width_m": 0.8 } }),
+        ))
+        .expect("person");
+        let ProfileBody::Person(gran) = &p.body else {
+            panic!("{:?}", p.body)
+        };
+        assert_eq!(gran.name, "gran");
+        // Round trip through the wire.
+        let back: ProfileVersion =
+            serde_json::from_value(serde_json::to_value(&p).expect("json")).expect("back");
+        assert_eq!(back, p);
+        // A body that is not of its kind is refused, naming the version.
+        let e = serde_json::from_value::<ProfileVersion>(version(
+            ProfileKind::Person,
+            serde_json::json!({ "thresholds": { "passage_width_m": "wide" } }),
+        ))
+        .expect_err("bad body");
+        assert!(e.to_string().contains("profile version 7"), "{e}");
+    }
+
+    /// The plan the built-in agents make for the doorway fixture.
+    fn doorway_plan() -> Plan {
+        let scene: mars_core::SceneDescription = mars_core::parse_json(include_str!(
+            "../../tests/fixtures/doorway-blocked-by-chair.json"
+        ))
+        .expect("fixture");
+        let report = mars_core::analyze(
+            &scene,
+            &UserProfile::default(),
+            &RobotProfile::default(),
+            mars_core::Ablation::default(),
+        );
+        report.proposed().expect("a plan").plan.clone()
+    }
+
+    #[test]
+    fn a_plan_view_is_the_record_with_its_commands_beside() {
+        let json = serde_json::json!({ "id": "plan-3", "analysis_id": 3, "status": "queued",
+            "robot_id": 1, "decided_by": "user:ana", "decided_ms": 5, "comment": null,
+            "superseded_by": null, "guidance": [], "plan": serde_json::to_value(doorway_plan()).expect("plan"),
+            "commands": [{ "seq": 0, "status": "leased", "attempts": 1 }] });
+        let v: PlanView = serde_json::from_value(json.clone()).expect("view");
+        assert_eq!(v.record.status, PlanStatus::Queued);
+        assert_eq!(v.commands[0].status, CommandStatus::Leased);
+        assert_eq!(serde_json::to_value(&v).expect("json"), json);
+        // An analysis's plan has no commands: it reads as a view with none.
+        let mut bare = json;
+        bare.as_object_mut().expect("object").remove("commands");
+        let v: PlanView = serde_json::from_value(bare).expect("bare");
+        assert!(v.commands.is_empty());
+    }
+
+    #[test]
+    fn the_privacy_line_says_whether_photos_leave() {
+        let mut s = Status {
+            perception: true,
+            models: "models/".into(),
+            llm: None,
+            privacy: Status::LOCAL.into(),
+        };
+        assert!(!s.leaves_machine());
+        s.privacy = "scene data and photos are sent to https://api.example".into();
+        assert!(s.leaves_machine());
+    }
+}
