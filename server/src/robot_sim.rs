@@ -6,7 +6,7 @@
 
 use anyhow::{Context, bail};
 use mars_core::command::{CommandKind, Pose2D};
-use mars_wire::Lease;
+use mars_wire::{AckOutcome, AckRequest, HeartbeatRequest, Lease};
 use std::collections::BTreeMap;
 use std::process::ExitCode;
 use std::time::Duration;
@@ -146,7 +146,9 @@ pub fn run(a: &RobotArgs) -> anyhow::Result<ExitCode> {
                 let hb = client
                     .post(format!("{base}/api/v1/robot/commands/{}/heartbeat", l.id))
                     .bearer_auth(&a.token)
-                    .json(&serde_json::json!({ "lease_token": l.lease_token }))
+                    .json(&HeartbeatRequest {
+                        lease_token: l.lease_token.clone(),
+                    })
                     .send()
                     .context("heartbeat")?;
                 if hb.status().as_u16() == 409 {
@@ -163,7 +165,11 @@ pub fn run(a: &RobotArgs) -> anyhow::Result<ExitCode> {
         let ack = client
             .post(format!("{base}/api/v1/robot/commands/{}/ack", l.id))
             .bearer_auth(&a.token)
-            .json(&serde_json::json!({ "lease_token": l.lease_token, "outcome": "succeeded" }))
+            .json(&AckRequest {
+                lease_token: l.lease_token.clone(),
+                outcome: AckOutcome::Succeeded,
+                reason: None,
+            })
             .send()
             .context("ack")?;
         println!(

@@ -1296,7 +1296,10 @@ async fn the_openapi_document_covers_every_route_with_real_examples() {
     let lease = &doc.json["components"]["schemas"]["Lease"];
     let example: mars_wire::Lease =
         serde_json::from_value(lease["examples"][0].clone()).expect("a real lease");
-    assert_eq!(example.command.protocol, mars_core::command::PROTOCOL_VERSION);
+    assert_eq!(
+        example.command.protocol,
+        mars_core::command::PROTOCOL_VERSION
+    );
     // Generated from the wire types: bodies and answers name their schema,
     // and every reference resolves.
     let login = &paths["/api/v1/auth/login"]["post"];
@@ -1309,11 +1312,21 @@ async fn the_openapi_document_covers_every_route_with_real_examples() {
         "#/components/schemas/SessionInfo"
     );
     let lease_props = lease["properties"].as_object().expect("lease properties");
-    for field in ["id", "plan_id", "attempt", "lease_token", "lease_until_ms", "command"] {
+    for field in [
+        "id",
+        "plan_id",
+        "attempt",
+        "lease_token",
+        "lease_until_ms",
+        "command",
+    ] {
         assert!(lease_props.contains_key(field), "Lease lacks {field}");
     }
     let status = &doc.json["components"]["schemas"]["PlanStatus"]["enum"];
-    let names: Vec<&str> = mars_wire::PlanStatus::ALL.iter().map(|s| s.as_str()).collect();
+    let names: Vec<&str> = mars_wire::PlanStatus::ALL
+        .iter()
+        .map(|s| s.as_str())
+        .collect();
     assert_eq!(status, &serde_json::json!(names));
     fn refs<'a>(v: &'a serde_json::Value, out: &mut Vec<&'a str>) {
         match v {
