@@ -19,6 +19,45 @@ pub struct CameraOptions {
 
 use mars_core::perception::camera::{ASSUMED_HEIGHT_M, ASSUMED_HFOV_DEG, ASSUMED_PITCH_DEG};
 
+/// The camera heights a caregiver may give, metres.
+pub const HEIGHT_RANGE_M: (f64, f64) = (0.05, 5.0);
+/// The downward tilts, degrees (the flat-floor model needs the floor in view).
+pub const PITCH_RANGE_DEG: (f64, f64) = (0.0, 89.0);
+/// The horizontal fields of view, degrees.
+pub const HFOV_RANGE_DEG: (f64, f64) = (10.0, 170.0);
+
+/// `v` if it is a finite number within `range`, else why not, naming `what`.
+pub fn within(what: &str, v: f64, range: (f64, f64)) -> Result<f64, String> {
+    if v.is_finite() && (range.0..=range.1).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!(
+            "{what} must be a number from {} to {}; got {v:?}",
+            range.0, range.1
+        ))
+    }
+}
+
+impl CameraOptions {
+    /// Checks every given number against its range; the error names the field.
+    pub fn check(&self) -> Result<(), String> {
+        for (what, v, range) in [
+            ("camera height (metres)", self.height_m, HEIGHT_RANGE_M),
+            ("camera pitch (degrees)", self.pitch_deg, PITCH_RANGE_DEG),
+            (
+                "camera field of view (degrees)",
+                self.hfov_deg,
+                HFOV_RANGE_DEG,
+            ),
+        ] {
+            if let Some(v) = v {
+                within(what, v, range)?;
+            }
+        }
+        Ok(())
+    }
+}
+
 /// The 35 mm-equivalent focal length in the photo's EXIF, millimetres.
 pub fn exif_focal_35mm(bytes: &[u8]) -> Option<f64> {
     let exif = exif::Reader::new()
@@ -52,5 +91,61 @@ pub fn camera_for(bytes: &[u8], width: u32, height: u32, o: &CameraOptions) -> F
         height_from,
         pitch_from,
         hfov_from,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn camera_numbers_out_of_range_are_refused_by_name() {
+        assert!(CameraOptions::default().check().is_ok());
+        let ok = CameraOptions {
+            height_m: Some(0.9),
+            pitch_deg: Some(30.0),
+            hfov_deg: Some(75.0),
+        };
+        assert!(ok.check().is_ok());
+        for (o, field) in [
+            (
+                CameraOptions {
+                    height_m: Some(-1.0),
+                    ..ok
+                },
+                "height",
+            ),
+            (
+                CameraOptions {
+                    height_m: Some(f64::NAN),
+                    ..ok
+                },
+                "height",
+            ),
+            (
+                CameraOptions {
+                    pitch_deg: Some(90.0),
+                    ..ok
+                },
+                "pitch",
+            ),
+            (
+                CameraOptions {
+                    hfov_deg: Some(1e308),
+                    ..ok
+                },
+                "field of view",
+            ),
+            (
+                CameraOptions {
+                    hfov_deg: Some(0.0),
+                    ..ok
+                },
+                "field of view",
+            ),
+        ] {
+            let e = o.check().expect_err("refused");
+            assert!(e.contains(field), "{e}");
+        }
     }
 }

@@ -104,7 +104,7 @@ pub struct AnalyzeArgs {
     #[arg(long, value_parser = choice::<mars_wire::DepthEncoding>(), default_value = "mm")]
     pub depth_encoding: mars_perception::depth_input::DepthEncoding,
     /// Depth pixels per image pixel when the depth map and photo differ in size.
-    #[arg(long)]
+    #[arg(long, value_parser = depth_scale)]
     pub depth_scale: Option<f64>,
     /// Precomputed detections for a photo (JSON list of {label, confidence, box_px}) instead of the detector.
     #[arg(long)]
@@ -220,13 +220,13 @@ pub struct PerceptionArgs {
     #[arg(long)]
     pub fall_detector: bool,
     /// Camera height above the floor for a photo without depth, metres (default 1.2).
-    #[arg(long)]
+    #[arg(long, value_parser = camera_height)]
     pub camera_height: Option<f64>,
     /// Camera tilt below horizontal for a photo without depth, degrees (default 15).
-    #[arg(long)]
+    #[arg(long, value_parser = camera_pitch)]
     pub camera_pitch: Option<f64>,
     /// Horizontal field of view, degrees (default: from EXIF, else 60).
-    #[arg(long)]
+    #[arg(long, value_parser = camera_hfov)]
     pub camera_hfov: Option<f64>,
 }
 
@@ -257,4 +257,37 @@ fn choice<T: mars_wire::Named + Clone + Send + Sync>()
     use clap::builder::TypedValueParser;
     clap::builder::PossibleValuesParser::new(mars_wire::names::<T>())
         .map(|s: String| T::from_name(&s).expect("clap passes only the listed names"))
+}
+
+/// A number on the command line, finite and within `range`.
+fn number_within(text: &str, what: &str, range: (f64, f64)) -> Result<f64, String> {
+    let v: f64 = text
+        .trim()
+        .parse()
+        .map_err(|e| format!("{what}: {text:?} is not a number ({e})"))?;
+    mars_perception::camera_input::within(what, v, range)
+}
+
+fn camera_height(text: &str) -> Result<f64, String> {
+    use mars_perception::camera_input::HEIGHT_RANGE_M;
+    number_within(text, "camera height (metres)", HEIGHT_RANGE_M)
+}
+
+fn camera_pitch(text: &str) -> Result<f64, String> {
+    use mars_perception::camera_input::PITCH_RANGE_DEG;
+    number_within(text, "camera pitch (degrees)", PITCH_RANGE_DEG)
+}
+
+fn camera_hfov(text: &str) -> Result<f64, String> {
+    use mars_perception::camera_input::HFOV_RANGE_DEG;
+    number_within(text, "camera field of view (degrees)", HFOV_RANGE_DEG)
+}
+
+fn depth_scale(text: &str) -> Result<f64, String> {
+    use mars_core::perception::depth::SCALE_RANGE;
+    number_within(
+        text,
+        "depth scale (depth pixels per photo pixel)",
+        SCALE_RANGE,
+    )
 }

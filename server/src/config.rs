@@ -143,10 +143,23 @@ pub fn read_file(path: &Path) -> Result<FileConfig, ConfigError> {
         path: path.into(),
         source,
     })?;
-    toml::from_str(&text).map_err(|e| ConfigError::Parse {
+    let config: FileConfig = toml::from_str(&text).map_err(|e| ConfigError::Parse {
         path: path.into(),
         message: e.to_string(),
-    })
+    })?;
+    if let Some(p) = &config.perception {
+        mars_perception::camera_input::CameraOptions {
+            height_m: p.camera_height_m,
+            pitch_deg: p.camera_pitch_deg,
+            hfov_deg: p.camera_hfov_deg,
+        }
+        .check()
+        .map_err(|message| ConfigError::Parse {
+            path: path.into(),
+            message: format!("[perception]: {message}"),
+        })?;
+    }
+    Ok(config)
 }
 
 /// Merges the sources: `cli` holds flags and environment (clap reads both), `file` the file.

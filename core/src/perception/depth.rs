@@ -38,6 +38,27 @@ pub struct Intrinsics {
     pub cy: f64,
 }
 
+/// The depth pixels per photo pixel a scale may give: from a depth map 64
+/// times smaller than the photo to one 64 times larger.
+pub const SCALE_RANGE: (f64, f64) = (1.0 / 64.0, 64.0);
+
+/// Most samples taken along each side of an object's box (the inner half),
+/// whatever its size or the scale: what bounds the work per object.
+const SAMPLES_PER_SIDE: usize = 25;
+
+/// The largest focal length or principal point an intrinsics matrix may
+/// give, pixels (a telephoto lens on a 8192 px sensor is about 50 000).
+pub const MAX_FOCAL_PX: f64 = 1.0e6;
+
+/// Checks a scale: finite and within [`SCALE_RANGE`].
+pub fn check_scale(s: f64) -> Result<f64, DepthError> {
+    if s.is_finite() && (SCALE_RANGE.0..=SCALE_RANGE.1).contains(&s) {
+        Ok(s)
+    } else {
+        Err(DepthError::Scale(s))
+    }
+}
+
 /// Why depth geometry could not be computed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum DepthError {
@@ -54,6 +75,14 @@ pub enum DepthError {
         /// Image size.
         image: (u32, u32),
     },
+    /// The scale between photo and depth pixels is not a finite number in
+    /// [`SCALE_RANGE`].
+    #[error(
+        "scale must be depth pixels per photo pixel, a number from {lo} to {hi}; got {0:?}",
+        lo = SCALE_RANGE.0,
+        hi = SCALE_RANGE.1
+    )]
+    Scale(f64),
     /// The buffer does not match the size.
     #[error("depth buffer has {got} values for {width}x{height}")]
     Buffer {
@@ -104,10 +133,17 @@ impl Intrinsics {
             cx: v[2],
             cy: v[5],
         };
-        if !(k.fx > 0.0 && k.fy > 0.0 && [k.cx, k.cy].iter().all(|x| x.is_finite())) {
-            return Err(DepthError::Intrinsics(
-                "focal lengths must be positive".into(),
-            ));
+        let focal = |f: f64| f.is_finite() && f > 0.0 && f <= MAX_FOCAL_PX;
+        let centre = |c: f64| c.is_finite() && c.abs() <= MAX_FOCAL_PX;
+        if !(focal(k.fx) && focal(k.fy)) {
+            return Err(DepthError::Intrinsics(format!(
+                "focal lengths fx and fy must be positive and at most {MAX_FOCAL_PX} pixels"
+            )));
+        }
+        if !(centre(k.cx) && centre(k.cy)) {
+            return Err(DepthError::Intrinsics(format!(
+                "the principal point cx, cy must be finite and within {MAX_FOCAL_PX} pixels"
+            )));
         }
         Ok(k)
     }
@@ -369,7 +405,7 @@ pub fn apply_depth(
         .image
         .map_or(depth.size(), |i| (i.width_px, i.height_px));
     let s = match scale_px {
-        Some(s) => s,
+        Some(s) => check_scale(s)?,
         None if image == depth.size() => 1.0,
         None => {
             return Err(DepthError::SizeMismatch {
@@ -387,13 +423,12 @@ pub fn apply_depth(
             .mask
             .as_ref()
             .map(|m| {
-                let pixels: Vec<(u32, u32)> = m.pixels(image.0).collect();
-                let stride = (pixels.len() / 600).max(1);
-                pixels
-                    .iter()
+                // Counted, not collected: a mask may cover a whole photo.
+                let stride = (m.pixels(image.0).count() / 600).max(1);
+                m.pixels(image.0)
                     .step_by(stride)
                     .filter_map(|(x, y)| {
-                        let (u, v) = (f64::from(*x) * s, f64::from(*y) * s);
+                        let (u, v) = (f64::from(x) * s, f64::from(y) * s);
                         depth.at(u as u32, v as u32).map(|z| (u, v, z))
                     })
                     .collect()
@@ -402,18 +437,27 @@ pub fn apply_depth(
         let (bw, bh) = (b.xmax() - b.xmin(), b.ymax() - b.ymin());
         let (u0, u1) = ((b.xmin() + bw * 0.25) * s, (b.xmax() - bw * 0.25) * s);
         let (v0, v1) = ((b.ymin() + bh * 0.25) * s, (b.ymax() - bh * 0.25) * s);
-        let step = (((u1 - u0).max(v1 - v0)) / 24.0).max(1.0);
-        let mut zs = masked;
-        let mut v = if zs.is_empty() { v0 } else { f64::INFINITY };
-        while v <= v1 {
-            let mut u = u0;
-            while u <= u1 {
-                if let Some(z) = depth.at(u as u32, v as u32) {
-                    zs.push((u, v, z));
-                }
-                u += step;
+        let step = (((u1 - u0).max(v1 - v0)) / (SAMPLES_PER_SIDE - 1) as f64).max(1.0);
+        // Samples along a side: at most SAMPLES_PER_SIDE by construction,
+        // none for an empty (or not finite) side.
+        let count = |lo: f64, hi: f64| {
+            if hi >= lo && step.is_finite() {
+                (((hi - lo) / step).floor() as usize + 1).min(SAMPLES_PER_SIDE)
+            } else {
+                0
             }
-            v += step;
+        };
+        let mut zs = masked;
+        if zs.is_empty() {
+            for j in 0..count(v0, v1) {
+                let v = v0 + j as f64 * step;
+                for i in 0..count(u0, u1) {
+                    let u = u0 + i as f64 * step;
+                    if let Some(z) = depth.at(u as u32, v as u32) {
+                        zs.push((u, v, z));
+                    }
+                }
+            }
         }
         if zs.len() < 4 {
             continue;
@@ -819,6 +863,21 @@ mod tests {
         let err = apply_depth(&mut scene, &[], &depth, &k(), None).unwrap_err();
         assert!(matches!(err, DepthError::SizeMismatch { .. }), "{err}");
         assert!(apply_depth(&mut scene, &[], &depth, &k(), Some(0.5)).is_ok());
+        // A scale that is not a sane ratio is refused before any sampling
+        // (1e308 once sampled forever, -1e308 until memory ran out).
+        for bad in [
+            1e308,
+            -1e308,
+            0.0,
+            -1.0,
+            f64::NAN,
+            f64::INFINITY,
+            65.0,
+            1e-3,
+        ] {
+            let err = apply_depth(&mut scene, &[], &depth, &k(), Some(bad)).unwrap_err();
+            assert!(matches!(err, DepthError::Scale(_)), "{bad}: {err}");
+        }
     }
 
     #[test]

@@ -224,6 +224,10 @@ fn depth_source(d: &DepthRequest, bytes: Vec<u8>) -> Result<DepthSource, AppErro
             "a depth map sent to the server is a 16-bit PNG (encoding mm or sunrgbd)".into(),
         ));
     }
+    if let Some(s) = d.scale {
+        mars_core::perception::depth::check_scale(s)
+            .map_err(|e| AppError::Unprocessable(format!("depth scale: {e}")))?;
+    }
     let text = d.intrinsics.map(|v| v.to_string()).join(" ");
     let intrinsics = mars_core::perception::depth::Intrinsics::parse(&text)
         .map_err(|e| AppError::Unprocessable(format!("depth intrinsics: {e}")))?;

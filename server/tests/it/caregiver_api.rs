@@ -1452,6 +1452,38 @@ async fn a_photo_with_a_depth_map_is_measured_and_a_mismatched_one_refused() {
             )
             .await;
         assert_eq!(r.status, StatusCode::UNPROCESSABLE_ENTITY, "{}", r.json);
+        // Scales that once sampled forever (1e308) or until memory ran out
+        // (-1e308) while holding perception: refused by name, at once.
+        for scale in [1e308, -1e308, 0.0, 1000.0] {
+            let r = carol
+                .post(
+                    "/api/v1/analyses",
+                    json!({ "photo": photo.json["hash"], "depth": { "photo": s.json["hash"], "intrinsics": k2, "scale": scale } }),
+                )
+                .await;
+            assert_eq!(
+                r.status,
+                StatusCode::UNPROCESSABLE_ENTITY,
+                "{scale}: {}",
+                r.json
+            );
+            assert!(
+                r.json["error"]
+                    .as_str()
+                    .expect("text")
+                    .contains("depth scale"),
+                "{}",
+                r.json
+            );
+        }
+        // A matrix with an infinite focal length (JSON cannot say inf; 1e308 is as bad).
+        let r = carol
+            .post(
+                "/api/v1/analyses",
+                json!({ "photo": photo.json["hash"], "depth": { "photo": d.json["hash"], "intrinsics": [1e308, 0, 80, 0, 1e308, 60, 0, 0, 1] } }),
+            )
+            .await;
+        assert_eq!(r.status, StatusCode::UNPROCESSABLE_ENTITY, "{}", r.json);
         assert_ne!(
             before, before_mismatch,
             "the small depth upload is a photo row"

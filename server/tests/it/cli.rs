@@ -332,3 +332,35 @@ fn mars_analyze_takes_a_photo() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("not a JPEG, PNG or WebP"));
 }
+
+#[test]
+fn camera_and_depth_numbers_out_of_range_are_refused_by_name() {
+    // 1e308 as a depth scale once made perception sample forever.
+    for (flag, value, field) in [
+        ("--depth-scale", "1e308", "depth scale"),
+        ("--depth-scale", "-1e308", "depth scale"),
+        ("--depth-scale", "nan", "depth scale"),
+        ("--camera-height", "-2", "camera height"),
+        ("--camera-pitch", "95", "camera pitch"),
+        ("--camera-hfov", "inf", "field of view"),
+        ("--camera-hfov", "wide", "field of view"),
+    ] {
+        let arg = format!("{flag}={value}");
+        let o = mars(&["analyze", &fixture("clear-room.json"), &arg]);
+        assert_eq!(o.status.code(), Some(2), "{flag} {value}");
+        let e = stderr(&o);
+        assert!(e.contains(field), "{flag} {value}: {e}");
+    }
+    // The same numbers in a config file are refused when it is read.
+    let p = temp_file("camera.toml", "[perception]\ncamera_pitch_deg = 400.0\n");
+    let o = mars(&[
+        "serve",
+        "--config",
+        p.to_str().expect("path"),
+        "--listen",
+        "127.0.0.1:1",
+    ]);
+    assert!(!o.status.success());
+    let e = stderr(&o);
+    assert!(e.contains("camera pitch") && e.contains("400"), "{e}");
+}
