@@ -6,6 +6,7 @@ use crate::model::{SessionInfo, Status};
 use leptos::prelude::*;
 use leptos_router::components::A;
 use leptos_router::hooks::{use_location, use_query_map};
+use mars_wire::{Notice, Refusal};
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
@@ -106,18 +107,26 @@ pub fn Header(
     }
 }
 
-/// The outcome of the last form, from the `notice` or `error` query parameter.
+/// The outcome of the last form, from the `notice` or `error` query
+/// parameter: a code with fixed words, so a link cannot put its own text in
+/// the banner. An unknown code shows nothing.
 #[component]
 pub fn Banner() -> impl IntoView {
     let q = use_query_map();
     move || {
         let q = q.get();
-        if let Some(e) = q.get("error") {
-            view! { <p class="banner error" role="alert">{e}</p> }.into_any()
-        } else if let Some(n) = q.get("notice") {
-            view! { <p class="banner notice" role="status">{n}</p> }.into_any()
-        } else {
-            ().into_any()
+        let refusal = q.get("error").and_then(|e| Refusal::from_name(&e));
+        let notice = q.get("notice").and_then(|n| Notice::from_name(&n));
+        match (refusal, notice) {
+            (Some(r), _) => {
+                view! { <p class="banner error" role="alert" data-code=r.as_str()>{r.text()}</p> }
+                    .into_any()
+            }
+            (None, Some(n)) => {
+                view! { <p class="banner notice" role="status" data-code=n.as_str()>{n.text()}</p> }
+                    .into_any()
+            }
+            (None, None) => ().into_any(),
         }
     }
 }

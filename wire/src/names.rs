@@ -167,6 +167,156 @@ named! {
     }
 }
 
+named! {
+    /// What a dashboard form did, carried back as a code in `?notice=` (a
+    /// fixed set, so no one can put words of their own in the banner).
+    pub enum Notice {
+        /// Signed in.
+        SignedIn => "signed_in",
+        /// Signed out.
+        SignedOut => "signed_out",
+        /// A plan was approved.
+        Approved => "approved",
+        /// A plan was rejected.
+        Rejected => "rejected",
+        /// A plan was cancelled.
+        Cancelled => "cancelled",
+        /// A robot was emergency-stopped.
+        Stopped => "stopped",
+        /// A robot was resumed.
+        Resumed => "resumed",
+        /// An alert was marked read.
+        AlertRead => "alert_read",
+        /// One analysis is ready.
+        AnalysisReady => "analysis_ready",
+        /// Several analyses are ready.
+        AnalysesReady => "analyses_ready",
+        /// Anything else that succeeded.
+        Done => "done",
+    }
+}
+
+impl Notice {
+    /// The banner's words.
+    pub fn text(self) -> &'static str {
+        match self {
+            Notice::SignedIn => "Signed in.",
+            Notice::SignedOut => "Signed out.",
+            Notice::Approved => "Plan approved: its commands are queued for the robot.",
+            Notice::Rejected => "Plan rejected: nothing was sent to a robot.",
+            Notice::Cancelled => "Plan cancelled.",
+            Notice::Stopped => {
+                "Emergency stop: the robot's commands are cancelled until it is resumed."
+            }
+            Notice::Resumed => "Robot resumed.",
+            Notice::AlertRead => "Alert marked read.",
+            Notice::AnalysisReady => "Analysis ready.",
+            Notice::AnalysesReady => "Analyses ready.",
+            Notice::Done => "Done.",
+        }
+    }
+}
+
+named! {
+    /// Why a dashboard form was refused, carried back as a code in `?error=`
+    /// (the API's own words stay in the API's answer and the server's log).
+    pub enum Refusal {
+        /// Wrong user name or password.
+        WrongPassword => "wrong_password",
+        /// The session has ended.
+        SignInFirst => "sign_in_first",
+        /// The account lacks the role.
+        NotAllowed => "not_allowed",
+        /// The form's CSRF token is not the session's (an old page, or a forgery).
+        StalePage => "stale_page",
+        /// It is not there (any more).
+        NotFound => "not_found",
+        /// The plan was decided or changed already.
+        AlreadyDecided => "already_decided",
+        /// The name is taken.
+        NameTaken => "name_taken",
+        /// A field is missing or invalid.
+        Invalid => "invalid",
+        /// A rejection needs a reason.
+        ReasonNeeded => "reason_needed",
+        /// The robot is under an emergency stop.
+        RobotStopped => "robot_stopped",
+        /// Too many failed sign-ins.
+        TooManyTries => "too_many_tries",
+        /// The upload is too large.
+        TooLarge => "too_large",
+        /// A file is not a JPEG, PNG or WebP photo.
+        NotAPhoto => "not_a_photo",
+        /// No photo was chosen.
+        NoPhoto => "no_photo",
+        /// The perception models are not installed.
+        NoModels => "no_models",
+        /// No such form.
+        NoSuchForm => "no_such_form",
+        /// The request came from another site.
+        CrossSite => "cross_site",
+        /// Anything else.
+        Failed => "failed",
+    }
+}
+
+impl Refusal {
+    /// The refusal of an API answer with `status` (an HTTP status code) to
+    /// the form at `path` (under `/api/v1/`); `error` is the API's words.
+    pub fn of(path: &str, status: u16, error: &str) -> Self {
+        let last = path.rsplit('/').next().unwrap_or("");
+        match status {
+            401 if path == "auth/login" => Refusal::WrongPassword,
+            401 => Refusal::SignInFirst,
+            403 if error.contains("CSRF") => Refusal::StalePage,
+            403 => Refusal::NotAllowed,
+            404 => Refusal::NotFound,
+            409 if path == "robots" || path == "users" || path == "profiles" => Refusal::NameTaken,
+            409 => Refusal::AlreadyDecided,
+            413 => Refusal::TooLarge,
+            415 => Refusal::NotAPhoto,
+            422 if last == "reject" => Refusal::ReasonNeeded,
+            400 | 422 => Refusal::Invalid,
+            423 => Refusal::RobotStopped,
+            429 => Refusal::TooManyTries,
+            503 => Refusal::NoModels,
+            _ => Refusal::Failed,
+        }
+    }
+
+    /// The banner's words.
+    pub fn text(self) -> &'static str {
+        match self {
+            Refusal::WrongPassword => "Wrong user name or password.",
+            Refusal::SignInFirst => "Your session has ended: sign in again.",
+            Refusal::NotAllowed => "Your account may not do this: ask an administrator.",
+            Refusal::StalePage => "This page was out of date, so nothing was done: try again.",
+            Refusal::NotFound => "It is not there any more: reload the page.",
+            Refusal::AlreadyDecided => {
+                "This plan was decided or changed already: the page shows its state now."
+            }
+            Refusal::NameTaken => "That name is taken: choose another.",
+            Refusal::Invalid => "Something in the form is missing or not valid: check the fields.",
+            Refusal::ReasonNeeded => "Rejecting a plan needs a reason.",
+            Refusal::RobotStopped => "The robot is under an emergency stop: resume it first.",
+            Refusal::TooManyTries => "Too many failed sign-ins: wait a few minutes and try again.",
+            Refusal::TooLarge => {
+                "The upload is too large (at most 32 MiB and 8192 pixels a side a photo)."
+            }
+            Refusal::NotAPhoto => {
+                "Photos must be JPEG, PNG or WebP files, and depth maps 16-bit PNG."
+            }
+            Refusal::NoPhoto => "Choose at least one photo.",
+            Refusal::NoModels => {
+                "Perception is not installed on this server: run ./scripts/setup-models.sh."
+            }
+            Refusal::NoSuchForm => "There is no such form.",
+            Refusal::CrossSite => "The form came from another site, so nothing was done.",
+            Refusal::Failed => "The server could not do this: see its log.",
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -209,6 +359,17 @@ mod tests {
         );
         check(Backend::ALL, Backend::as_str, Backend::from_name);
         check(AckOutcome::ALL, AckOutcome::as_str, AckOutcome::from_name);
+        check(Notice::ALL, Notice::as_str, Notice::from_name);
+        check(Refusal::ALL, Refusal::as_str, Refusal::from_name);
+        assert_eq!(Refusal::of("auth/login", 401, ""), Refusal::WrongPassword);
+        assert_eq!(
+            Refusal::of("plans/plan-3/approve", 409, "plan-3 is queued"),
+            Refusal::AlreadyDecided
+        );
+        assert_eq!(
+            Refusal::of("plans/plan-3/approve", 403, "missing or wrong CSRF token"),
+            Refusal::StalePage
+        );
         assert_eq!(PlanStatus::InProgress.to_string(), "in_progress");
         assert!(PlanStatus::InProgress.is_running() && !PlanStatus::Draft.is_running());
     }

@@ -82,7 +82,7 @@ fn UploadForm(me: SessionInfo, profiles: Vec<ProfileVersion>) -> impl IntoView {
                         busy.set(None);
                         match a.analyses.as_slice() {
                             [one] => navigate(&format!("/analyses/{one}"), Default::default()),
-                            _ => navigate("/?notice=Analyses+ready", Default::default()),
+                            _ => navigate("/?notice=analyses_ready", Default::default()),
                         }
                     }
                     Err(e) => {

@@ -19,6 +19,7 @@ use axum::extract::{DefaultBodyLimit, Multipart, Path, State};
 use axum::http::{HeaderMap, HeaderValue, Request, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use axum::routing::post;
+use mars_wire::{Notice, Refusal};
 use serde_json::{Map, Value, json};
 
 /// The largest form, bytes (photos go through `/ui/upload`).
@@ -39,31 +40,30 @@ pub fn routes(api: Router) -> Router {
     photos.merge(forms).with_state(api)
 }
 
-/// Percent-encodes a query value.
-fn encode(s: &str) -> String {
-    s.bytes()
-        .map(|b| match b {
-            b'A'..=b'Z' | b'a'..=b'z' | b'0'..=b'9' | b'-' | b'_' | b'.' | b'~' => {
-                (b as char).to_string()
-            }
-            b' ' => "+".into(),
-            _ => format!("%{b:02X}"),
-        })
-        .collect()
-}
-
-/// A local path to return to: `/...` but not `//host`, else `/`.
+/// A path on this site to return to, else `/`: it starts with one `/`, and
+/// every byte is a printable ASCII character other than `\\` (browsers drop
+/// tabs and newlines, so `/<TAB>/evil.example` would become `//evil.example`).
+/// Its query and fragment are dropped.
 fn local(back: Option<&str>) -> String {
-    match back {
-        Some(b) if b.starts_with('/') && !b.starts_with("//") && !b.contains('\\') => {
-            b.split(['?', '#']).next().unwrap_or("/").to_owned()
+    let path = back.map(|b| b.split(['?', '#']).next().unwrap_or(""));
+    match path {
+        Some(p)
+            if p.starts_with('/')
+                && !p.starts_with("//")
+                && p.bytes().all(|c| c.is_ascii_graphic() && c != b'\\') =>
+        {
+            p.to_owned()
         }
         _ => "/".into(),
     }
 }
 
-fn see_other(to: &str, key: &str, message: &str, cookies: Vec<HeaderValue>) -> Response {
-    let location = format!("{to}?{key}={}", encode(message));
+/// A redirect to `to` with the outcome as a code (`?notice=…` or `?error=…`).
+fn see_other(to: &str, outcome: Outcome, cookies: Vec<HeaderValue>) -> Response {
+    let location = match outcome {
+        Outcome::Notice(n) => format!("{to}?notice={n}"),
+        Outcome::Refusal(r) => format!("{to}?error={r}"),
+    };
     let mut r = (StatusCode::SEE_OTHER, [(header::LOCATION, location)]).into_response();
     for c in cookies {
         r.headers_mut().append(header::SET_COOKIE, c);
@@ -71,19 +71,26 @@ fn see_other(to: &str, key: &str, message: &str, cookies: Vec<HeaderValue>) -> R
     r
 }
 
-/// What a successful form did, in words.
-fn notice(path: &str) -> &'static str {
+/// How a form went.
+#[derive(Debug, Clone, Copy)]
+enum Outcome {
+    Notice(Notice),
+    Refusal(Refusal),
+}
+
+/// What a successful form did.
+fn notice(path: &str) -> Notice {
     let last = path.rsplit('/').next().unwrap_or("");
     match last {
-        "login" => "Signed in.",
-        "logout" => "Signed out.",
-        "approve" => "Plan approved: its commands are queued for the robot.",
-        "reject" => "Plan rejected: nothing was sent to a robot.",
-        "cancel" => "Plan cancelled.",
-        "stop" => "Emergency stop: the robot's commands are cancelled until it is resumed.",
-        "resume" => "Robot resumed.",
-        "read" => "Alert marked read.",
-        _ => "Done.",
+        "login" => Notice::SignedIn,
+        "logout" => Notice::SignedOut,
+        "approve" => Notice::Approved,
+        "reject" => Notice::Rejected,
+        "cancel" => Notice::Cancelled,
+        "stop" => Notice::Stopped,
+        "resume" => Notice::Resumed,
+        "read" => Notice::AlertRead,
+        _ => Notice::Done,
     }
 }
 
@@ -181,7 +188,7 @@ async fn forward(
     };
     let back = local(field("back"));
     if path.starts_with("robot/") || path.split('/').any(|s| s == ".." || s.is_empty()) {
-        return see_other(&back, "error", "no such form", vec![]);
+        return see_other(&back, Outcome::Refusal(Refusal::NoSuchForm), vec![]);
     }
     let json = fields_json(&fields);
     let answer = call(
@@ -199,10 +206,12 @@ async fn forward(
         } else {
             back
         };
-        see_other(&to, "notice", notice(&path), answer.cookies)
+        see_other(&to, Outcome::Notice(notice(&path)), answer.cookies)
     } else {
-        tracing::info!(path, status = %answer.status, "form refused");
-        see_other(&back, "error", &answer.error(), answer.cookies)
+        let error = answer.error();
+        tracing::info!(path, status = %answer.status, error, "form refused");
+        let refusal = Refusal::of(&path, answer.status.as_u16(), &error);
+        see_other(&back, Outcome::Refusal(refusal), answer.cookies)
     }
 }
 
@@ -269,27 +278,28 @@ async fn upload(State(api): State<Router>, headers: HeaderMap, m: Multipart) -> 
     match result {
         Ok(ids) if ids.len() == 1 => see_other(
             &format!("/analyses/{}", ids[0]),
-            "notice",
-            "Analysis ready.",
+            Outcome::Notice(Notice::AnalysisReady),
             vec![],
         ),
-        Ok(ids) => see_other(
-            "/",
-            "notice",
-            &format!("{} analyses ready.", ids.len()),
-            vec![],
-        ),
-        Err(m) => see_other("/upload", "error", &m, vec![]),
+        Ok(_) => see_other("/", Outcome::Notice(Notice::AnalysesReady), vec![]),
+        Err(m) => {
+            tracing::info!(status = %status, error = m, "upload refused");
+            let refusal = match status.as_u16() {
+                422 if m.starts_with("choose at least one photo") => Refusal::NoPhoto,
+                code => Refusal::of("photos", code, &m),
+            };
+            see_other("/upload", Outcome::Refusal(refusal), vec![])
+        }
     }
 }
 
-type Refusal = (StatusCode, String);
+type Refused = (StatusCode, String);
 
 async fn analyse_upload(
     api: &Router,
     headers: &HeaderMap,
     m: Multipart,
-) -> Result<Vec<i64>, Refusal> {
+) -> Result<Vec<i64>, Refused> {
     let (fields, files) = parts(m).await.map_err(|e| (StatusCode::BAD_REQUEST, e))?;
     let field = |name: &str| {
         fields
@@ -426,6 +436,12 @@ mod tests {
         assert_eq!(local(Some("//evil.example/")), "/");
         assert_eq!(local(Some("https://evil.example/")), "/");
         assert_eq!(local(Some("/\\evil")), "/");
+        // Browsers drop tabs and newlines: these would become //evil.example.
+        assert_eq!(local(Some("/\t/evil.example")), "/");
+        assert_eq!(local(Some("/\n/evil.example")), "/");
+        assert_eq!(local(Some("/\r/evil.example")), "/");
+        assert_eq!(local(Some("/ /evil.example")), "/");
+        assert_eq!(local(Some("/caf\u{e9}")), "/");
         assert_eq!(local(None), "/");
     }
 
@@ -440,6 +456,5 @@ mod tests {
             f("name", "12"),
         ]);
         assert_eq!(j, json!({ "robot_id": 7, "name": "12" }));
-        assert_eq!(encode("a b&c/é"), "a+b%26c%2F%C3%A9");
     }
 }

@@ -102,7 +102,7 @@ async fn sign_in(app: &axum::Router) -> (String, String) {
     )
     .await;
     assert_eq!(r.status, StatusCode::SEE_OTHER);
-    assert_eq!(param(&r.location, "notice").as_deref(), Some("Signed in."));
+    assert_eq!(param(&r.location, "notice").as_deref(), Some("signed_in"));
     assert!(r.location.starts_with("/?"), "{}", r.location);
     let cookie = r.cookie.expect("session cookie");
     let me = send(app, get("/api/v1/auth/me", Some(&cookie))).await;
@@ -215,8 +215,9 @@ async fn forms_go_through_the_api_checks_and_say_the_outcome_in_the_redirect() {
             "{name}: {}",
             wrong.location
         );
-        assert!(
-            param(&wrong.location, "error").is_some_and(|e| !e.is_empty()),
+        assert_eq!(
+            param(&wrong.location, "error").as_deref(),
+            Some("wrong_password"),
             "{name}"
         );
         assert!(wrong.cookie.is_none(), "{name}");
@@ -241,7 +242,7 @@ async fn forms_go_through_the_api_checks_and_say_the_outcome_in_the_redirect() {
         .await;
         assert_eq!(forged.status, StatusCode::SEE_OTHER, "{name}");
         assert!(
-            param(&forged.location, "error").is_some_and(|e| e.contains("CSRF")),
+            param(&forged.location, "error").as_deref() == Some("stale_page"),
             "{name}: {}",
             forged.location
         );
@@ -256,7 +257,7 @@ async fn forms_go_through_the_api_checks_and_say_the_outcome_in_the_redirect() {
             ),
         )
         .await;
-        assert_eq!(sneaky.location, "/?error=no+such+form", "{name}");
+        assert_eq!(sneaky.location, "/?error=no_such_form", "{name}");
 
         // Approve: queued, once; a second approval is refused with who decided.
         let ok = send(
@@ -276,7 +277,7 @@ async fn forms_go_through_the_api_checks_and_say_the_outcome_in_the_redirect() {
         assert_eq!(ok.location.split('?').next(), Some(back.as_str()), "{name}");
         assert_eq!(
             param(&ok.location, "notice").as_deref(),
-            Some("Plan approved: its commands are queued for the robot."),
+            Some("approved"),
             "{name}: {}",
             ok.location
         );
@@ -290,19 +291,44 @@ async fn forms_go_through_the_api_checks_and_say_the_outcome_in_the_redirect() {
         )
         .await;
         let e = param(&again.location, "error").unwrap_or_default();
-        assert!(
-            e.contains("already approved (by user:carol)"),
-            "{name}: {e}"
-        );
+        assert_eq!(e, "already_decided", "{name}");
         let status = store.plan(&plan).await.expect("plan").status;
         assert_eq!(format!("{status:?}"), "Queued", "{name}");
         // The page shows it, with the commands, without JavaScript.
         let page = send(&app, get(&back, Some(&cookie))).await;
-        assert!(page.body.contains(r#"data-status="queued""#), "{name}");
+        assert!(page.body.contains(r#"data-status="queued""#), "{name}: {}", page.body);
         assert!(
             page.body.contains("Command 0: queued (deliveries: 0)"),
             "{name}"
         );
+        // Who decided is on the page, not in the address.
+        assert!(page.body.contains("(by user:carol"), "{name}");
+        // The banner shows fixed words for a code, never words from a link.
+        let coded = send(
+            &app,
+            get(&format!("{back}?error=already_decided"), Some(&cookie)),
+        )
+        .await;
+        assert!(
+            coded
+                .body
+                .contains(mars_wire::Refusal::AlreadyDecided.text()),
+            "{name}"
+        );
+        let phishing = "Your password expired. Re-enter it at http://evil.example";
+        let forged = send(
+            &app,
+            get(
+                &format!(
+                    "{back}?error=Your+password+expired.+Re-enter+it+at+http%3A%2F%2Fevil.example"
+                ),
+                Some(&cookie),
+            ),
+        )
+        .await;
+        assert_eq!(forged.status, StatusCode::OK, "{name}");
+        assert!(!forged.body.contains(phishing), "{name}");
+        assert!(!forged.body.contains("evil.example"), "{name}");
     }
 }
 
@@ -344,7 +370,7 @@ async fn a_non_image_upload_is_refused_with_the_reason_and_nothing_stored() {
         let plain = send(&app, req("text/html")).await;
         assert_eq!(plain.status, StatusCode::SEE_OTHER, "{name}");
         assert!(
-            plain.location.starts_with("/upload?error=notes.txt"),
+            plain.location == "/upload?error=not_a_photo",
             "{name}: {}",
             plain.location
         );
