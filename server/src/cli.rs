@@ -40,7 +40,7 @@ pub struct DatabaseArgs {
 /// Arguments of `mars serve`: each overrides the config file, which overrides the defaults.
 #[derive(Debug, Args)]
 pub struct ServeArgs {
-    /// A TOML file with any of: database, listen, lease_s, max_attempts, secure_cookies, models, a [perception] table, an [llm] table.
+    /// A TOML file with any of: database, listen, lease_s, max_attempts, secure_cookies, allowed_hosts, models, a [perception] table, an [llm] table.
     #[arg(long, env = "MARS_CONFIG")]
     pub config: Option<PathBuf>,
     /// sqlite://FILE or postgres://USER:PASS@HOST/DB (default sqlite://data/mars.db).
@@ -58,6 +58,13 @@ pub struct ServeArgs {
     /// Session cookies without the Secure flag, for plain HTTP beyond localhost (development only).
     #[arg(long)]
     pub insecure_cookies: bool,
+    /// Host names the server answers to, comma-separated (default: localhost, 127.0.0.1 and ::1 when listening on loopback, else any).
+    #[arg(
+        long = "allowed-hosts",
+        env = "MARS_ALLOWED_HOSTS",
+        value_delimiter = ','
+    )]
+    pub allowed_hosts: Vec<String>,
     /// Perception's models and camera (each also a key of the config file).
     #[command(flatten)]
     pub perception: PerceptionArgs,

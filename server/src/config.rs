@@ -19,6 +19,8 @@ pub struct FileConfig {
     pub max_attempts: Option<u32>,
     /// Mark the session cookie Secure (default true).
     pub secure_cookies: Option<bool>,
+    /// Host names the server answers to.
+    pub allowed_hosts: Option<Vec<String>>,
     /// Where the perception models are.
     pub models: Option<PathBuf>,
     /// How perception runs (`[perception]` table).
@@ -105,6 +107,8 @@ pub struct ServeConfig {
     pub max_attempts: u32,
     /// Secure cookie flag.
     pub secure_cookies: bool,
+    /// Host names answered to; empty: any.
+    pub allowed_hosts: Vec<String>,
     /// Perception's models and camera.
     pub perception: crate::analyzer::PerceptionSettings,
     /// The language-model endpoint, if configured.
@@ -178,8 +182,29 @@ pub fn resolve(cli: &FileConfig, file: &FileConfig) -> ServeConfig {
         lease_s: cli.lease_s.or(file.lease_s).unwrap_or(30).max(1),
         max_attempts: cli.max_attempts.or(file.max_attempts).unwrap_or(3).max(1),
         secure_cookies: cli.secure_cookies.or(file.secure_cookies).unwrap_or(true),
+        allowed_hosts: cli
+            .allowed_hosts
+            .clone()
+            .or_else(|| file.allowed_hosts.clone())
+            .unwrap_or_else(|| default_hosts(cli.listen.as_deref().or(file.listen.as_deref()))),
         perception: perception(cli, file),
         llm: cli.llm.clone().or_else(|| file.llm.clone()),
+    }
+}
+
+/// The names a server listening on `listen` answers to by default: the
+/// loopback names when it listens on loopback (so DNS rebinding reaches
+/// nothing), else any (name them with `allowed_hosts` behind a proxy).
+fn default_hosts(listen: Option<&str>) -> Vec<String> {
+    let addr = listen.unwrap_or(DEFAULT_LISTEN);
+    let loopback = addr
+        .parse::<std::net::SocketAddr>()
+        .map(|a| a.ip().is_loopback())
+        .unwrap_or_else(|_| addr.starts_with("localhost:"));
+    if loopback {
+        ["localhost", "127.0.0.1", "::1"].map(String::from).to_vec()
+    } else {
+        Vec::new()
     }
 }
 

@@ -42,6 +42,7 @@ pub fn config(a: &ServeArgs) -> anyhow::Result<ServeConfig> {
         lease_s: a.lease_s,
         max_attempts: a.max_attempts,
         secure_cookies: a.insecure_cookies.then_some(false),
+        allowed_hosts: (!a.allowed_hosts.is_empty()).then(|| a.allowed_hosts.clone()),
         models: a.perception.models.clone(),
         perception: None,
         llm: None,
@@ -112,6 +113,7 @@ pub fn serve(a: &ServeArgs) -> anyhow::Result<ExitCode> {
                 lease_ms: (c.lease_s * 1000) as i64,
                 max_attempts: c.max_attempts,
                 secure_cookies: c.secure_cookies,
+                allowed_hosts: c.allowed_hosts.clone(),
             },
             analyzer,
         );

@@ -116,10 +116,7 @@ async fn photo(
     Ok((
         [
             (header::CONTENT_TYPE, mime),
-            (
-                header::CACHE_CONTROL,
-                "private, max-age=31536000, immutable".into(),
-            ),
+            (header::CACHE_CONTROL, "private, max-age=600".into()),
         ],
         bytes,
     )

@@ -44,6 +44,15 @@ fn session_token(headers: &HeaderMap) -> Option<&str> {
         .map(|(_, v)| v)
 }
 
+/// Whether the request carries a live session (for answers that say more
+/// to a signed-in user).
+pub async fn has_session(state: &AppState, headers: &HeaderMap) -> bool {
+    match session_token(headers) {
+        Some(t) => matches!(state.store.session(t).await, Ok(Some(_))),
+        None => false,
+    }
+}
+
 /// Compares without stopping at the first difference.
 fn same(a: &str, b: &str) -> bool {
     a.len() == b.len()

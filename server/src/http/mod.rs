@@ -9,6 +9,7 @@ pub mod auth;
 pub mod error;
 pub mod fleet;
 pub mod forms;
+pub mod guard;
 pub mod json;
 pub mod openapi;
 pub mod plans;
@@ -45,6 +46,9 @@ pub struct Settings {
     pub max_attempts: u32,
     /// Mark the session cookie `Secure` (off only for plain-HTTP development).
     pub secure_cookies: bool,
+    /// The host names this server answers to (any when empty): a request
+    /// for another name is refused, against DNS rebinding.
+    pub allowed_hosts: Vec<String>,
 }
 
 impl Default for Settings {
@@ -53,6 +57,7 @@ impl Default for Settings {
             lease_ms: 30_000,
             max_attempts: 3,
             secure_cookies: true,
+            allowed_hosts: Vec::new(),
         }
     }
 }
@@ -160,47 +165,69 @@ async fn no_endpoint() -> error::AppError {
     error::AppError::NotFound("no such endpoint: see /api/v1/openapi.json".into())
 }
 
-/// The timeout and request tracing around everything served.
-fn outer(r: Router) -> Router {
-    r.layer(tower_http::timeout::TimeoutLayer::with_status_code(
-        axum::http::StatusCode::REQUEST_TIMEOUT,
-        REQUEST_TIMEOUT,
-    ))
-    .layer(tower_http::trace::TraceLayer::new_for_http())
+/// The guard (host, origin, security headers), the timeout and request
+/// tracing around everything served.
+fn outer(r: Router, settings: Arc<Settings>) -> Router {
+    r.layer(axum::middleware::from_fn_with_state(settings, guard::guard))
+        .layer(tower_http::timeout::TimeoutLayer::with_status_code(
+            axum::http::StatusCode::REQUEST_TIMEOUT,
+            REQUEST_TIMEOUT,
+        ))
+        .layer(tower_http::trace::TraceLayer::new_for_http())
 }
 
 /// The API alone (every unknown path is a JSON 404): what robots and API
 /// clients need, and what the API tests drive.
 pub fn router(state: AppState) -> Router {
-    outer(api(state).fallback(no_endpoint))
+    let settings = state.settings.clone();
+    outer(api(state).fallback(no_endpoint), settings)
 }
 
-/// What this server can do, and where data goes.
+/// What this server can do, and where data goes. Without a session it
+/// says whether perception runs and whether photos leave the machine, but
+/// no paths, model names or endpoints.
 #[utoipa::path(get, path = "/status", tag = "meta", security(()),
     responses((status = 200, description = "perception, the language model, the privacy line", body = Status)))]
-async fn status(axum::extract::State(state): axum::extract::State<AppState>) -> axum::Json<Status> {
-    let llm = state.analyzer.llm().map(|l| LlmStatus {
+async fn status(
+    axum::extract::State(state): axum::extract::State<AppState>,
+    headers: axum::http::HeaderMap,
+) -> axum::Json<Status> {
+    let signed_in = auth::has_session(&state, &headers).await;
+    let llm = state.analyzer.llm();
+    let privacy = match llm {
+        Some(l) if l.sends_away() => {
+            let how = if l.endpoint.blur_people {
+                "people pixelated first"
+            } else {
+                "people not blurred"
+            };
+            if signed_in {
+                format!(
+                    "scene data and photos are sent to {} ({how})",
+                    l.endpoint.base_url
+                )
+            } else {
+                format!(
+                    "scene data and photos are sent to a model service outside this machine ({how})"
+                )
+            }
+        }
+        _ => Status::LOCAL.into(),
+    };
+    let llm = llm.filter(|_| signed_in).map(|l| LlmStatus {
         endpoint: l.endpoint.base_url.clone(),
         model: l.endpoint.model.clone(),
         local: l.endpoint.is_local(),
         people_blurred: l.endpoint.blur_people,
         agents: l.backends,
     });
-    let privacy = match state.analyzer.llm() {
-        Some(l) if l.sends_away() => format!(
-            "scene data and photos are sent to {} ({})",
-            l.endpoint.base_url,
-            if l.endpoint.blur_people {
-                "people pixelated first"
-            } else {
-                "people not blurred"
-            }
-        ),
-        _ => Status::LOCAL.into(),
-    };
     axum::Json(Status {
         perception: state.analyzer.has_perception(),
-        models: state.analyzer.perception_note(),
+        models: if signed_in {
+            state.analyzer.perception_note()
+        } else {
+            String::new()
+        },
         llm,
         privacy,
     })

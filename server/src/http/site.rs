@@ -50,6 +50,7 @@ pub fn has_browser_code(site_root: &Path) -> bool {
 
 /// The whole site.
 pub fn site(state: AppState, site_root: &Path) -> Router {
+    let settings = state.settings.clone();
     let api_routes = api(state);
     let api_fn = in_process(api_routes.clone());
     let options = options(site_root);
@@ -78,5 +79,6 @@ pub fn site(state: AppState, site_root: &Path) -> Router {
             .route("/api/{*rest}", any(no_endpoint))
             .merge(forms::routes(api_routes))
             .merge(pages),
+        settings,
     )
 }

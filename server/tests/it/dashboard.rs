@@ -296,7 +296,11 @@ async fn forms_go_through_the_api_checks_and_say_the_outcome_in_the_redirect() {
         assert_eq!(format!("{status:?}"), "Queued", "{name}");
         // The page shows it, with the commands, without JavaScript.
         let page = send(&app, get(&back, Some(&cookie))).await;
-        assert!(page.body.contains(r#"data-status="queued""#), "{name}: {}", page.body);
+        assert!(
+            page.body.contains(r#"data-status="queued""#),
+            "{name}: {}",
+            page.body
+        );
         assert!(
             page.body.contains("Command 0: queued (deliveries: 0)"),
             "{name}"
@@ -375,5 +379,120 @@ async fn a_non_image_upload_is_refused_with_the_reason_and_nothing_stored() {
             plain.location
         );
         assert_eq!(store.row_counts().await.expect("counts"), counts, "{name}");
+    }
+}
+
+#[tokio::test]
+async fn cross_site_requests_and_foreign_hosts_are_refused_and_answers_carry_security_headers() {
+    for (name, store) in common::stores().await {
+        store
+            .create_user("carol", PASSWORD, &[Role::Caregiver], "test")
+            .await
+            .expect("user");
+        let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target/site");
+        let settings = Settings {
+            allowed_hosts: vec!["localhost".into(), "127.0.0.1".into()],
+            ..Settings::default()
+        };
+        let app = site(AppState::new(store.clone(), settings), &root);
+        let login = |origin: Option<&str>, fetch_site: Option<&str>| {
+            let mut r = form(
+                "/ui/auth/login",
+                None,
+                &[
+                    ("username", "carol"),
+                    ("password", PASSWORD),
+                    ("back", "/sign-in"),
+                ],
+            );
+            r.headers_mut()
+                .insert(header::HOST, "127.0.0.1:8080".parse().expect("host"));
+            if let Some(o) = origin {
+                r.headers_mut()
+                    .insert(header::ORIGIN, o.parse().expect("origin"));
+            }
+            if let Some(s) = fetch_site {
+                r.headers_mut()
+                    .insert("sec-fetch-site", s.parse().expect("fetch site"));
+            }
+            r
+        };
+        let counts = store.row_counts().await.expect("counts");
+        // Login CSRF: a form on another site signing the browser in.
+        let forged = send(&app, login(Some("http://evil.example"), None)).await;
+        assert_eq!(forged.status, StatusCode::FORBIDDEN, "{name}");
+        assert!(forged.cookie.is_none(), "{name}");
+        let forged = send(&app, login(None, Some("cross-site"))).await;
+        assert_eq!(forged.status, StatusCode::FORBIDDEN, "{name}");
+        assert!(forged.cookie.is_none(), "{name}");
+        assert_eq!(store.row_counts().await.expect("counts"), counts, "{name}");
+        // The same form from this origin signs in.
+        let ok = send(
+            &app,
+            login(Some("http://127.0.0.1:8080"), Some("same-origin")),
+        )
+        .await;
+        assert_eq!(ok.status, StatusCode::SEE_OTHER, "{name}");
+        assert!(ok.cookie.is_some(), "{name}");
+        // DNS rebinding: this address under another name answers nothing.
+        let mut rebound = get("/", None);
+        rebound
+            .headers_mut()
+            .insert(header::HOST, "evil.example:8080".parse().expect("host"));
+        let r = app.clone().oneshot(rebound).await.expect("infallible");
+        assert_eq!(r.status(), StatusCode::MISDIRECTED_REQUEST, "{name}");
+        // Pages and API answers: not framed, not sniffed, not cached, no referrer.
+        for uri in ["/sign-in", "/api/v1/status"] {
+            let r = app
+                .clone()
+                .oneshot(get(uri, None))
+                .await
+                .expect("infallible");
+            let h = r.headers();
+            let csp = h[header::CONTENT_SECURITY_POLICY].to_str().expect("csp");
+            assert!(
+                csp.contains("frame-ancestors 'none'"),
+                "{name} {uri}: {csp}"
+            );
+            assert!(csp.contains("default-src 'self'"), "{name} {uri}: {csp}");
+            assert_eq!(h[header::X_CONTENT_TYPE_OPTIONS], "nosniff", "{name} {uri}");
+            assert_eq!(h[header::X_FRAME_OPTIONS], "DENY", "{name} {uri}");
+            assert_eq!(h[header::REFERRER_POLICY], "no-referrer", "{name} {uri}");
+            assert_eq!(h[header::CACHE_CONTROL], "no-store", "{name} {uri}");
+        }
+        // A photo of a home: private and short-lived in the browser's cache.
+        let cookie = ok.cookie.expect("cookie");
+        let me = send(&app, get("/api/v1/auth/me", Some(&cookie))).await;
+        let csrf = serde_json::from_str::<Value>(&me.body).expect("me")["csrf_token"]
+            .as_str()
+            .expect("csrf")
+            .to_owned();
+        let mut png = std::io::Cursor::new(Vec::new());
+        image::RgbImage::new(8, 8)
+            .write_to(&mut png, image::ImageFormat::Png)
+            .expect("png");
+        let up = Request::post("/api/v1/photos")
+            .header(header::CONTENT_TYPE, "image/png")
+            .header(header::COOKIE, &cookie)
+            .header("x-csrf-token", &csrf)
+            .body(Body::from(png.into_inner()))
+            .expect("request");
+        let up = send(&app, up).await;
+        assert_eq!(up.status, StatusCode::CREATED, "{name}: {}", up.body);
+        let hash = serde_json::from_str::<Value>(&up.body).expect("photo")["hash"]
+            .as_str()
+            .expect("hash")
+            .to_owned();
+        let r = app
+            .clone()
+            .oneshot(get(&format!("/api/v1/photos/{hash}"), Some(&cookie)))
+            .await
+            .expect("infallible");
+        assert_eq!(r.status(), StatusCode::OK, "{name}");
+        let cache = r.headers()[header::CACHE_CONTROL].to_str().expect("cache");
+        assert!(
+            cache.starts_with("private") && !cache.contains("immutable"),
+            "{name}: {cache}"
+        );
     }
 }

@@ -664,27 +664,55 @@ async fn the_server_keeps_every_model_call_with_the_analysis_and_says_where_data
     assert_eq!(stored.report.model_calls.len(), 1);
     let (_, status) = call(
         axum::http::Request::get("/api/v1/status")
+            .header("cookie", &cookie)
             .body(Body::empty())
             .expect("req"),
     )
     .await;
     assert_eq!(status["privacy"], "nothing leaves this machine");
     assert_eq!(status["llm"]["local"], true);
-    // A remote endpoint is named, with what happens to people in photos.
+    assert_eq!(status["llm"]["endpoint"], url.as_str());
+    // Without a session: whether data leaves, but no endpoint or paths.
+    let (_, anonymous) = call(
+        axum::http::Request::get("/api/v1/status")
+            .body(Body::empty())
+            .expect("req"),
+    )
+    .await;
+    assert_eq!(anonymous["privacy"], "nothing leaves this machine");
+    assert!(anonymous["llm"].is_null(), "{anonymous}");
+    assert_eq!(anonymous["models"], "", "{anonymous}");
+    // A remote endpoint is named to a signed-in user, with what happens to
+    // people in photos; to anyone else only that photos leave.
     let remote = router(state(store, "https://models.example.org/v1"));
-    let res = remote
-        .oneshot(
-            axum::http::Request::get("/api/v1/status")
-                .body(Body::empty())
-                .expect("req"),
-        )
-        .await
-        .expect("response");
-    let bytes = res.into_body().collect().await.expect("body").to_bytes();
-    let status: Value = serde_json::from_slice(&bytes).expect("json");
+    let status_of = |cookie: Option<String>| {
+        let remote = remote.clone();
+        async move {
+            let mut req = axum::http::Request::get("/api/v1/status");
+            if let Some(c) = cookie {
+                req = req.header("cookie", c);
+            }
+            let res = remote
+                .oneshot(req.body(Body::empty()).expect("req"))
+                .await
+                .expect("response");
+            let bytes = res.into_body().collect().await.expect("body").to_bytes();
+            serde_json::from_slice::<Value>(&bytes).expect("json")
+        }
+    };
+    let status = status_of(Some(cookie.clone())).await;
     assert_eq!(
         status["privacy"],
         "scene data and photos are sent to https://models.example.org/v1 (people pixelated first)"
+    );
+    let anonymous = status_of(None).await;
+    assert_eq!(
+        anonymous["privacy"],
+        "scene data and photos are sent to a model service outside this machine (people pixelated first)"
+    );
+    assert!(
+        !anonymous.to_string().contains("models.example.org"),
+        "{anonymous}"
     );
 }
 
