@@ -137,7 +137,10 @@ pub fn serve(a: &ServeArgs) -> anyhow::Result<ExitCode> {
         let addr = listener.local_addr().context("local address")?;
         eprintln!("mars: data in {}", redact(&c.database));
         eprintln!("mars: listening on http://{addr}");
-        axum::serve(listener, app)
+        axum::serve(
+            listener,
+            app.into_make_service_with_connect_info::<std::net::SocketAddr>(),
+        )
             .with_graceful_shutdown(shutdown())
             .await
             .context("serving")?;

@@ -36,7 +36,7 @@ pub enum AccountError {
     #[error("wrong user name or password")]
     BadCredentials,
     /// Too many failures lately.
-    #[error("too many failed logins for this user; try again in {retry_after_s} s")]
+    #[error("too many failed logins; try again in {retry_after_s} s")]
     Throttled {
         /// Seconds until the next try is accepted.
         retry_after_s: i64,
@@ -58,8 +58,32 @@ impl From<sqlx::Error> for AccountError {
     }
 }
 
-/// Failed logins of one user within [`THROTTLE_WINDOW_MS`] before refusing.
+/// Failed logins of one account within [`THROTTLE_WINDOW_MS`] before each
+/// further try waits (1 s, then 2, 4, ... up to [`MAX_USER_DELAY_S`]).
 pub const MAX_FAILURES: i64 = 5;
+/// The longest wait between tries of one account, seconds.
+pub const MAX_USER_DELAY_S: i64 = 60;
+/// Failed logins from one address within the window before its tries wait
+/// (doubling up to the whole window).
+pub const MAX_SOURCE_FAILURES: i64 = 10;
+/// Longest password checked, bytes (longer ones are wrong without hashing).
+pub const MAX_PASSWORD_BYTES: usize = 1024;
+/// Passwords hashed at once, at most (argon2id uses about 19 MiB each).
+pub const MAX_PARALLEL_HASHES: usize = 4;
+
+/// The wait after `over` failures past the free ones: 1 s, doubling, at
+/// most `cap_s`.
+fn backoff_s(over: i64, cap_s: i64) -> i64 {
+    1i64.checked_shl(over.clamp(0, 30) as u32)
+        .unwrap_or(i64::MAX)
+        .min(cap_s)
+}
+
+/// The permits for password hashing.
+fn hashing() -> &'static tokio::sync::Semaphore {
+    static PERMITS: tokio::sync::Semaphore = tokio::sync::Semaphore::const_new(MAX_PARALLEL_HASHES);
+    &PERMITS
+}
 /// The window failed logins are counted in, milliseconds (15 minutes).
 pub const THROTTLE_WINDOW_MS: i64 = 15 * 60 * 1000;
 /// How long a session lasts, milliseconds (12 hours).
@@ -103,16 +127,28 @@ fn decoy() -> &'static str {
     DECOY.get_or_init(|| hash_password(&random_hex(16)).unwrap_or_default())
 }
 
-fn check_new(username: &str, password: &str) -> Result<(), AccountError> {
+/// Checks a user name: 1-64 letters, digits or . _ - @.
+fn check_name(username: &str) -> Result<(), AccountError> {
     let ok_name = !username.is_empty()
         && username.len() <= 64
         && username
             .chars()
             .all(|c| c.is_ascii_alphanumeric() || "._-@".contains(c));
-    if !ok_name {
-        return Err(AccountError::Invalid(
+    if ok_name {
+        Ok(())
+    } else {
+        Err(AccountError::Invalid(
             "a user name is 1-64 letters, digits or . _ - @".into(),
-        ));
+        ))
+    }
+}
+
+fn check_new(username: &str, password: &str) -> Result<(), AccountError> {
+    check_name(username)?;
+    if password.len() > MAX_PASSWORD_BYTES {
+        return Err(AccountError::Invalid(format!(
+            "a password has at most {MAX_PASSWORD_BYTES} bytes"
+        )));
     }
     if password.chars().count() < MIN_PASSWORD_CHARS {
         return Err(AccountError::Invalid(format!(
@@ -192,65 +228,109 @@ impl Store {
         Ok(n)
     }
 
-    /// Checks a password and opens a session. Refuses while the user has
-    /// [`MAX_FAILURES`] failures within [`THROTTLE_WINDOW_MS`], without
-    /// checking the password (so guessing gains nothing). Every outcome is audited.
+    /// Checks a password and opens a session; every outcome is audited.
+    ///
+    /// Failures are counted per account (unknown names are not stored) and
+    /// per source address (`source`, when known) within
+    /// [`THROTTLE_WINDOW_MS`]. Past [`MAX_FAILURES`] of an account, each
+    /// further try waits a delay that doubles with every failure up to
+    /// [`MAX_USER_DELAY_S`], so guessing is slow but the owner is never
+    /// locked out for long; past [`MAX_SOURCE_FAILURES`] from one address
+    /// the delay grows up to the whole window. A try is counted before its
+    /// password is checked (a row is written first), so parallel guesses
+    /// cannot all slip under the limit; a throttled try is not checked and
+    /// not counted. At most [`MAX_PARALLEL_HASHES`] passwords are hashed at
+    /// once (argon2id takes about 19 MiB each). Names longer than 64 bytes or
+    /// with other characters than an account may have, and passwords over
+    /// [`MAX_PASSWORD_BYTES`], are refused without being stored.
     #[tracing::instrument(name = "storage.login", level = "debug", skip_all)]
     pub async fn login(
         &self,
         username: &str,
         password: &str,
+        source: Option<std::net::IpAddr>,
     ) -> Result<(User, NewSession), AccountError> {
         let now = now_ms();
-        let since = now - THROTTLE_WINDOW_MS;
-        let failures: Vec<(i64,)> = sqlx::query_as(
-            "SELECT at_ms FROM login_failures WHERE username = $1 AND at_ms > $2 ORDER BY at_ms",
-        )
-        .bind(username)
-        .bind(since)
-        .fetch_all(self.pool())
-        .await?;
-        if failures.len() as i64 >= MAX_FAILURES {
-            let oldest = failures.first().map_or(now, |(t,)| *t);
-            let retry_after_s = ((oldest + THROTTLE_WINDOW_MS - now) / 1000).max(1);
-            self.audit(
-                &format!("user:{username}"),
-                "login_throttled",
-                "session",
-                "",
-            )
-            .await?;
-            return Err(AccountError::Throttled { retry_after_s });
-        }
-        let row: Option<(i64, String, String)> =
+        let valid_name = check_name(username).is_ok();
+        let actor = if valid_name {
+            format!("user:{username}")
+        } else {
+            "user:(not a valid name)".to_owned()
+        };
+        let row: Option<(i64, String, String)> = if valid_name {
             sqlx::query_as("SELECT id, password_hash, roles FROM users WHERE username = $1")
                 .bind(username)
                 .fetch_optional(self.pool())
-                .await?;
-        let pass = password.to_owned();
-        let phc = row
-            .as_ref()
-            .map_or_else(|| decoy().to_owned(), |r| r.1.clone());
-        // argon2 takes tens of milliseconds of CPU: off the async threads.
-        let ok = tokio::task::spawn_blocking(move || verify(&pass, &phc))
-            .await
-            .unwrap_or(false);
-        let Some((id, _, roles)) = row.filter(|_| ok) else {
-            let mut tx = self.pool().begin().await?;
-            sqlx::query("INSERT INTO login_failures (username, at_ms) VALUES ($1, $2)")
-                .bind(username)
-                .bind(now)
-                .execute(&mut *tx)
-                .await?;
-            audit(
-                &mut *tx,
-                &format!("user:{username}"),
-                "login_failed",
-                "session",
-                "",
+                .await?
+        } else {
+            None
+        };
+        // The counters this try counts against, each with its policy.
+        let mut keys: Vec<(String, i64, i64)> = Vec::new();
+        if let Some(ip) = source {
+            keys.push((
+                format!("addr:{ip}"),
+                MAX_SOURCE_FAILURES,
+                THROTTLE_WINDOW_MS / 1000,
+            ));
+        }
+        if row.is_some() {
+            keys.push((format!("user:{username}"), MAX_FAILURES, MAX_USER_DELAY_S));
+        }
+        let mut reserved = Vec::new();
+        let mut wait_s = 0i64;
+        for (key, free, cap_s) in &keys {
+            let (id,): (i64,) = sqlx::query_as(
+                "INSERT INTO login_failures (username, at_ms) VALUES ($1, $2) RETURNING id",
             )
+            .bind(key)
+            .bind(now)
+            .fetch_one(self.pool())
             .await?;
-            tx.commit().await?;
+            reserved.push(id);
+            let (before, latest): (i64, Option<i64>) = sqlx::query_as(
+                "SELECT COUNT(*), MAX(at_ms) FROM login_failures WHERE username = $1 AND at_ms > $2 AND id <> $3",
+            )
+            .bind(key)
+            .bind(now - THROTTLE_WINDOW_MS)
+            .bind(id)
+            .fetch_one(self.pool())
+            .await?;
+            if before >= *free {
+                let delay_ms = 1000 * backoff_s(before - free, *cap_s);
+                let elapsed = (now - latest.unwrap_or(now)).max(0);
+                if elapsed < delay_ms {
+                    wait_s = wait_s.max((delay_ms - elapsed + 999) / 1000);
+                }
+            }
+        }
+        if wait_s > 0 {
+            for id in &reserved {
+                sqlx::query("DELETE FROM login_failures WHERE id = $1")
+                    .bind(id)
+                    .execute(self.pool())
+                    .await?;
+            }
+            self.audit(&actor, "login_throttled", "session", "").await?;
+            return Err(AccountError::Throttled {
+                retry_after_s: wait_s,
+            });
+        }
+        let ok = if password.len() > MAX_PASSWORD_BYTES {
+            false
+        } else {
+            let pass = password.to_owned();
+            let phc = row
+                .as_ref()
+                .map_or_else(|| decoy().to_owned(), |r| r.1.clone());
+            let _permit = hashing().acquire().await.ok();
+            // argon2 takes tens of milliseconds of CPU: off the async threads.
+            tokio::task::spawn_blocking(move || verify(&pass, &phc))
+                .await
+                .unwrap_or(false)
+        };
+        let Some((id, _, roles)) = row.filter(|_| ok) else {
+            audit(self.pool(), &actor, "login_failed", "session", "").await?;
             return Err(AccountError::BadCredentials);
         };
         let session = NewSession {
@@ -259,8 +339,14 @@ impl Store {
             expires_ms: now + SESSION_MS,
         };
         let mut tx = self.pool().begin().await?;
-        sqlx::query("DELETE FROM login_failures WHERE username = $1")
-            .bind(username)
+        for (key, _, _) in &keys {
+            sqlx::query("DELETE FROM login_failures WHERE username = $1")
+                .bind(key)
+                .execute(&mut *tx)
+                .await?;
+        }
+        sqlx::query("DELETE FROM login_failures WHERE at_ms < $1")
+            .bind(now - THROTTLE_WINDOW_MS)
             .execute(&mut *tx)
             .await?;
         sqlx::query("DELETE FROM sessions WHERE expires_ms < $1")
@@ -276,14 +362,7 @@ impl Store {
         .bind(session.expires_ms)
         .execute(&mut *tx)
         .await?;
-        audit(
-            &mut *tx,
-            &format!("user:{username}"),
-            "login",
-            "session",
-            "",
-        )
-        .await?;
+        audit(&mut *tx, &actor, "login", "session", "").await?;
         tx.commit().await?;
         Ok((
             User {

@@ -44,6 +44,24 @@ fn session_token(headers: &HeaderMap) -> Option<&str> {
         .map(|(_, v)| v)
 }
 
+/// The address the request came from, when the server knows it (a socket
+/// peer; the form adapters pass theirs on). Behind a reverse proxy this is
+/// the proxy's.
+pub struct ClientAddr(pub Option<std::net::IpAddr>);
+
+impl<S: Send + Sync> FromRequestParts<S> for ClientAddr {
+    type Rejection = std::convert::Infallible;
+
+    async fn from_request_parts(parts: &mut Parts, _: &S) -> Result<Self, Self::Rejection> {
+        Ok(ClientAddr(
+            parts
+                .extensions
+                .get::<axum::extract::ConnectInfo<std::net::SocketAddr>>()
+                .map(|c| c.0.ip()),
+        ))
+    }
+}
+
 /// Whether the request carries a live session (for answers that say more
 /// to a signed-in user).
 pub async fn has_session(state: &AppState, headers: &HeaderMap) -> bool {
@@ -135,9 +153,13 @@ fn cookie(state: &AppState, value: &str, max_age_s: i64) -> Result<HeaderValue, 
         (status = 429, response = TooMany)))]
 async fn login(
     State(state): State<AppState>,
+    ClientAddr(source): ClientAddr,
     ApiJson(body): ApiJson<LoginRequest>,
 ) -> Result<Response, AppError> {
-    let (user, session) = state.store.login(&body.username, &body.password).await?;
+    let (user, session) = state
+        .store
+        .login(&body.username, &body.password, source)
+        .await?;
     let mut res = Json(SessionInfo {
         username: user.username,
         roles: user.roles,

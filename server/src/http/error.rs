@@ -155,3 +155,20 @@ impl IntoResponse for AppError {
         res
     }
 }
+
+/// Refuses a text field longer than `max_chars` characters (422, naming
+/// the field): every string that is stored is bounded where it comes in.
+pub fn bounded(field: &str, text: &str, max_chars: usize) -> Result<(), AppError> {
+    if text.chars().count() > max_chars {
+        Err(AppError::Unprocessable(format!(
+            "{field} has at most {max_chars} characters"
+        )))
+    } else {
+        Ok(())
+    }
+}
+
+/// Longest comment or reason, characters.
+pub const MAX_COMMENT_CHARS: usize = 2000;
+/// Longest name of a profile or robot, characters.
+pub const MAX_NAME_CHARS: usize = 100;

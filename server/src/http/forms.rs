@@ -13,14 +13,16 @@
 //! `Accept: application/json` it answers `{"analyses": [ids]}` or the API's
 //! error instead of redirecting.
 
+use axum::Extension;
 use axum::Router;
 use axum::body::Body;
-use axum::extract::{DefaultBodyLimit, Multipart, Path, State};
+use axum::extract::{ConnectInfo, DefaultBodyLimit, Multipart, Path, State};
 use axum::http::{HeaderMap, HeaderValue, Request, StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use axum::routing::post;
 use mars_wire::{Notice, Refusal};
 use serde_json::{Map, Value, json};
+use std::net::SocketAddr;
 
 /// The largest form, bytes (photos go through `/ui/upload`).
 const MAX_FORM_BYTES: usize = 64 * 1024;
@@ -113,6 +115,7 @@ impl Answer {
 
 async fn call(
     api: &Router,
+    peer: Option<ConnectInfo<SocketAddr>>,
     path: &str,
     headers: &HeaderMap,
     csrf: Option<&str>,
@@ -125,6 +128,9 @@ async fn call(
     }
     if let Some(c) = csrf.and_then(|c| HeaderValue::from_str(c).ok()) {
         req = req.header(super::auth::CSRF_HEADER, c);
+    }
+    if let Some(p) = peer {
+        req = req.extension(p);
     }
     let req = match req.body(body) {
         Ok(r) => r,
@@ -171,6 +177,7 @@ fn fields_json(fields: &[(String, String)]) -> Value {
 async fn forward(
     State(api): State<Router>,
     Path(path): Path<String>,
+    peer: Option<Extension<ConnectInfo<SocketAddr>>>,
     headers: HeaderMap,
     body: axum::body::Bytes,
 ) -> Response {
@@ -193,6 +200,7 @@ async fn forward(
     let json = fields_json(&fields);
     let answer = call(
         &api,
+        peer.map(|p| p.0),
         &format!("/api/v1/{path}"),
         &headers,
         field("csrf"),
@@ -338,7 +346,16 @@ async fn analyse_upload(
     let store = |p: &Part| {
         let (name, ct, bytes) = (p.name.clone(), p.content_type.clone(), p.bytes.clone());
         async move {
-            let a = call(api, "/api/v1/photos", headers, csrf, &ct, Body::from(bytes)).await;
+            let a = call(
+                api,
+                None,
+                "/api/v1/photos",
+                headers,
+                csrf,
+                &ct,
+                Body::from(bytes),
+            )
+            .await;
             let file = name
                 .split_once(':')
                 .map(|(_, f)| f)
@@ -402,6 +419,7 @@ async fn analyse_upload(
         }
         let a = call(
             api,
+            None,
             "/api/v1/analyses",
             headers,
             csrf,

@@ -4,7 +4,7 @@
 
 use super::AppState;
 use super::auth::SignedIn;
-use super::error::AppError;
+use super::error::{AppError, MAX_COMMENT_CHARS, bounded};
 use super::json::{ApiJson, ApiPath};
 use super::openapi::{BadRequest, Conflict, Forbidden, Invalid, NotFound, Unauthorized, WrongType};
 use axum::Json;
@@ -67,6 +67,11 @@ async fn approve(
     ApiJson(req): ApiJson<ApproveRequest>,
 ) -> Result<Json<PlanView>, AppError> {
     let user = who.require(Role::Caregiver, "approving a plan")?;
+    bounded(
+        "comment",
+        req.comment.as_deref().unwrap_or(""),
+        MAX_COMMENT_CHARS,
+    )?;
     state
         .store
         .approve(
@@ -96,6 +101,7 @@ async fn reject(
     ApiJson(req): ApiJson<RejectRequest>,
 ) -> Result<Json<PlanView>, AppError> {
     let user = who.require(Role::Caregiver, "rejecting a plan")?;
+    bounded("comment", &req.comment, MAX_COMMENT_CHARS)?;
     state.store.reject(&id, &req.comment, &user.actor()).await?;
     Ok(Json(view(&state, &id).await?))
 }

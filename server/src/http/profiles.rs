@@ -4,7 +4,7 @@
 
 use super::AppState;
 use super::auth::SignedIn;
-use super::error::AppError;
+use super::error::{AppError, MAX_NAME_CHARS, bounded};
 use super::json::ApiJson;
 use super::json::ApiPath;
 use super::openapi::{BadRequest, Conflict, Forbidden, Invalid, NotFound, Unauthorized, WrongType};
@@ -47,6 +47,7 @@ async fn create(
     ApiJson(p): ApiJson<NewProfile>,
 ) -> Result<(StatusCode, Json<ProfileVersion>), AppError> {
     let user = who.require(Role::Caregiver, "creating a profile")?;
+    bounded("name", &p.name, MAX_NAME_CHARS)?;
     let body = ProfileBody::parse(p.kind, &p.body)
         .map_err(|e| AppError::Unprocessable(format!("invalid profile body: {e}")))?;
     let v = state

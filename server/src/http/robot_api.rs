@@ -3,7 +3,7 @@
 //! acks the outcome. A robot only ever sees its own commands.
 
 use super::AppState;
-use super::error::AppError;
+use super::error::{AppError, MAX_COMMENT_CHARS, bounded};
 use super::json::{ApiJson, ApiPath};
 use super::openapi::{
     BadRequest, Conflict, Invalid, Locked, NotFound, TooLarge, Unauthorized, WrongType,
@@ -134,6 +134,11 @@ async fn ack(
     ApiPath(id): ApiPath<i64>,
     ApiJson(body): ApiJson<AckRequest>,
 ) -> Result<Json<AckAnswer>, AppError> {
+    bounded(
+        "reason",
+        body.reason.as_deref().unwrap_or(""),
+        MAX_COMMENT_CHARS,
+    )?;
     let outcome = match (body.outcome, body.reason) {
         (AckOutcome::Succeeded, _) => Outcome::Succeeded,
         (AckOutcome::Failed, Some(r)) if !r.trim().is_empty() => Outcome::Failed(r),

@@ -263,7 +263,8 @@ async fn wrong_passwords_are_throttled_and_audited() {
             assert_eq!(r.status, StatusCode::UNAUTHORIZED, "{}", w.name);
             assert_eq!(r.json["error"], "wrong user name or password");
         }
-        // Now even the right password is refused until the window passes.
+        // Now the next try waits a second (the delay doubles with each
+        // further failure, up to a minute): even the right password.
         let r = anon
             .post(
                 "/api/v1/auth/login",
@@ -276,7 +277,7 @@ async fn wrong_passwords_are_throttled_and_audited() {
             .expect("ascii")
             .parse()
             .expect("seconds");
-        assert!(retry > 0 && retry <= 15 * 60, "{retry}");
+        assert!(retry > 0 && retry <= 2, "{retry}");
         // Another user is not locked out by carol's failures.
         Client::login(&w.app, "admin", PASSWORD).await;
         // An unknown user gets the same answer as a wrong password.
@@ -292,6 +293,185 @@ async fn wrong_passwords_are_throttled_and_audited() {
         assert!(log.contains(&"login_throttled".to_string()));
         assert!(log.contains(&"login".to_string()));
     }
+}
+
+/// A login request from `ip` (as the socket layer records it).
+fn login_from(ip: [u8; 4], user: &str, password: &str) -> Request<Body> {
+    Request::post("/api/v1/auth/login")
+        .header(header::CONTENT_TYPE, "application/json")
+        .extension(axum::extract::ConnectInfo(std::net::SocketAddr::from((
+            ip, 40_000,
+        ))))
+        .body(Body::from(
+            json!({ "username": user, "password": password }).to_string(),
+        ))
+        .expect("request")
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn parallel_guesses_are_counted_and_the_owner_still_gets_in() {
+    for w in worlds().await {
+        // 30 wrong guesses at once: each is counted before its check, so
+        // only the first few are checked at all; the rest wait.
+        let guesses = (0..30).map(|i| {
+            let app = w.app.clone();
+            async move {
+                send(
+                    &app,
+                    login_from([10, 0, 0, 1 + i], "admin", "a wrong guess"),
+                )
+                .await
+            }
+        });
+        let replies = join_all(guesses).await;
+        let checked = replies
+            .iter()
+            .filter(|r| r.status == StatusCode::UNAUTHORIZED)
+            .count();
+        let waited = replies
+            .iter()
+            .filter(|r| r.status == StatusCode::TOO_MANY_REQUESTS)
+            .count();
+        assert_eq!(checked + waited, 30, "{}", w.name);
+        assert!(
+            checked as i64 <= mars_storage::users::MAX_FAILURES,
+            "{}: {checked} guesses were checked",
+            w.name
+        );
+        // The owner is not locked out for 15 minutes: after the short wait
+        // the answer asks for, the right password works.
+        let mut waited_s = 0;
+        let ok = loop {
+            let r = send(&w.app, login_from([192, 168, 1, 5], "admin", PASSWORD)).await;
+            if r.status != StatusCode::TOO_MANY_REQUESTS || waited_s > 4 {
+                break r;
+            }
+            let s: u64 = r.headers[header::RETRY_AFTER]
+                .to_str()
+                .expect("ascii")
+                .parse()
+                .expect("seconds");
+            waited_s += s;
+            tokio::time::sleep(std::time::Duration::from_millis(s * 1000 + 50)).await;
+        };
+        assert_eq!(ok.status, StatusCode::OK, "{}: {}", w.name, ok.json);
+        assert!(waited_s <= 2, "{}: waited {waited_s} s", w.name);
+    }
+}
+
+#[tokio::test]
+async fn one_address_guessing_many_names_is_slowed_and_others_are_not() {
+    for w in worlds().await {
+        let before = w.store.row_counts().await.expect("counts");
+        for i in 0..mars_storage::users::MAX_SOURCE_FAILURES {
+            let r = send(
+                &w.app,
+                login_from([10, 9, 9, 9], &format!("nobody{i}"), "guess"),
+            )
+            .await;
+            assert_eq!(r.status, StatusCode::UNAUTHORIZED, "{}", w.name);
+        }
+        let r = send(&w.app, login_from([10, 9, 9, 9], "carol", PASSWORD)).await;
+        assert_eq!(r.status, StatusCode::TOO_MANY_REQUESTS, "{}", w.name);
+        let r = send(&w.app, login_from([10, 1, 1, 1], "carol", PASSWORD)).await;
+        assert_eq!(r.status, StatusCode::OK, "{}: {}", w.name, r.json);
+        // Unknown names are not stored as failures of their own: only the
+        // address's count grew (and carol's sign-in cleared nothing of it).
+        let rows = |c: &[(&str, i64)]| c.iter().find(|(t, _)| *t == "login_failures").map(|t| t.1);
+        let after = w.store.row_counts().await.expect("counts");
+        assert_eq!(
+            rows(&after).zip(rows(&before)).map(|(a, b)| a - b),
+            Some(mars_storage::users::MAX_SOURCE_FAILURES),
+            "{}",
+            w.name
+        );
+    }
+}
+
+#[tokio::test]
+async fn a_huge_user_name_is_refused_without_being_stored() {
+    for w in worlds().await {
+        let anon = Client::anonymous(&w.app);
+        let before = w.store.row_counts().await.expect("counts");
+        let huge = "a".repeat(3 * 1024 * 1024);
+        for _ in 0..6 {
+            let r = anon
+                .post(
+                    "/api/v1/auth/login",
+                    json!({ "username": huge, "password": "x" }),
+                )
+                .await;
+            assert_eq!(r.status, StatusCode::UNAUTHORIZED, "{}", w.name);
+        }
+        let after = w.store.row_counts().await.expect("counts");
+        let rows = |c: &[(&str, i64)], t: &str| c.iter().find(|(n, _)| *n == t).map(|n| n.1);
+        assert_eq!(
+            rows(&after, "login_failures"),
+            rows(&before, "login_failures"),
+            "{}",
+            w.name
+        );
+        // The audit log records the tries, not the name.
+        let log = w.store.audit_log().await.expect("audit");
+        assert!(log.iter().all(|e| e.actor.len() < 100), "{}", w.name);
+        let admin = Client::login(&w.app, "admin", PASSWORD).await;
+        let page = admin.get("/api/v1/audit").await;
+        assert_eq!(page.status, StatusCode::OK, "{}", w.name);
+        assert!(page.json.to_string().len() < 64 * 1024, "{}", w.name);
+        // A password longer than any account may have is wrong, not hashed.
+        let r = anon
+            .post(
+                "/api/v1/auth/login",
+                json!({ "username": "carol", "password": "p".repeat(100_000) }),
+            )
+            .await;
+        assert_eq!(r.status, StatusCode::UNAUTHORIZED, "{}", w.name);
+    }
+}
+
+#[tokio::test]
+async fn stored_texts_are_bounded_where_they_come_in() {
+    for w in worlds().await {
+        let carol = Client::login(&w.app, "carol", PASSWORD).await;
+        let a = analyse(&carol, "doorway-blocked-by-chair").await;
+        let plan = a["plan"]["id"].as_str().expect("plan").to_owned();
+        let long = "x".repeat(2001);
+        let r = carol
+            .post(
+                &format!("/api/v1/plans/{plan}/reject"),
+                json!({ "comment": long }),
+            )
+            .await;
+        assert_eq!(r.status, StatusCode::UNPROCESSABLE_ENTITY, "{}", w.name);
+        assert!(
+            r.json["error"].as_str().expect("text").contains("comment"),
+            "{}",
+            w.name
+        );
+        let r = carol
+            .post(
+                "/api/v1/profiles",
+                json!({ "name": "n".repeat(101), "kind": "person", "body": {} }),
+            )
+            .await;
+        assert_eq!(r.status, StatusCode::UNPROCESSABLE_ENTITY, "{}", w.name);
+        let status = w.store.plan(&plan).await.expect("plan").status;
+        assert_eq!(status, mars_wire::PlanStatus::Draft, "{}", w.name);
+    }
+}
+
+/// Runs the futures at once on the runtime's threads; their outputs in order.
+async fn join_all<F>(fs: impl Iterator<Item = F>) -> Vec<F::Output>
+where
+    F: std::future::Future + Send + 'static,
+    F::Output: Send + 'static,
+{
+    let handles: Vec<_> = fs.map(tokio::spawn).collect();
+    let mut out = Vec::new();
+    for h in handles {
+        out.push(h.await.expect("task"));
+    }
+    out
 }
 
 #[tokio::test]
