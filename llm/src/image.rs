@@ -50,6 +50,33 @@ pub fn pixelate(img: &mut RgbImage, boxes: &[[f64; 4]]) {
     }
 }
 
+/// The image as sent: shrunk to at most [`MAX_SIDE_PX`] a side, then the
+/// people's boxes pixelated in its pixels, so each cell is [`CELL_PX`] wide
+/// in what the model sees (pixelating first and shrinking after left cells
+/// of a few pixels, and faces recognisable).
+fn sent_image(photo: &RgbImage, people: &[[f64; 4]], blur: bool) -> RgbImage {
+    let (w, h) = photo.dimensions();
+    let scale = f64::from(MAX_SIDE_PX) / f64::from(w.max(h).max(1));
+    let (mut img, scale) = if scale < 1.0 {
+        let nw = ((f64::from(w) * scale).round() as u32).max(1);
+        let nh = ((f64::from(h) * scale).round() as u32).max(1);
+        (
+            imageops::resize(photo, nw, nh, imageops::FilterType::Triangle),
+            scale,
+        )
+    } else {
+        (photo.clone(), 1.0)
+    };
+    if blur {
+        let scaled: Vec<[f64; 4]> = people
+            .iter()
+            .map(|b| [b[0] * scale, b[1] * scale, b[2] * scale, b[3] * scale])
+            .collect();
+        pixelate(&mut img, &scaled);
+    }
+    img
+}
+
 /// Prepares `photo` (decoded from the bytes whose hash is `hash`); `people`
 /// are the boxes of people in its pixels, pixelated when `blur`.
 pub fn prepare(
@@ -58,17 +85,7 @@ pub fn prepare(
     people: &[[f64; 4]],
     blur: bool,
 ) -> Result<ImagePart, String> {
-    let mut img = photo.clone();
-    if blur {
-        pixelate(&mut img, people);
-    }
-    let (w, h) = img.dimensions();
-    let scale = f64::from(MAX_SIDE_PX) / f64::from(w.max(h));
-    if scale < 1.0 {
-        let nw = ((f64::from(w) * scale).round() as u32).max(1);
-        let nh = ((f64::from(h) * scale).round() as u32).max(1);
-        img = imageops::resize(&img, nw, nh, imageops::FilterType::Triangle);
-    }
+    let img = sent_image(photo, people, blur);
     let mut jpeg = Vec::new();
     image::codecs::jpeg::JpegEncoder::new_with_quality(&mut jpeg, 85)
         .encode_image(&img)
@@ -106,6 +123,31 @@ pub fn for_scene(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn people_are_pixelated_in_the_pixels_that_are_sent() {
+        // A large photo of fine noise, shrunk 4 times on the way out.
+        let mut seed = 7u32;
+        let photo = RgbImage::from_fn(4096, 4096, |_, _| {
+            seed = seed.wrapping_mul(1_103_515_245).wrapping_add(12_345);
+            let v = (seed >> 16) as u8;
+            image::Rgb([v, v.wrapping_mul(3), v.wrapping_mul(7)])
+        });
+        let sent = sent_image(&photo, &[[1024.0, 1024.0, 2048.0, 2048.0]], true);
+        assert_eq!(sent.dimensions(), (MAX_SIDE_PX, MAX_SIDE_PX));
+        // The box is (256, 256)-(512, 512) there: whole cells of CELL_PX.
+        let (x, y) = (256 + CELL_PX, 256 + CELL_PX);
+        let cell = sent.get_pixel(x, y);
+        for d in 1..CELL_PX {
+            assert_eq!(
+                sent.get_pixel(x + d, y + d),
+                cell,
+                "a cell is {CELL_PX} px sent"
+            );
+        }
+        // Outside the box the detail stays.
+        assert_ne!(sent.get_pixel(100, 100), sent.get_pixel(101, 101));
+    }
 
     #[test]
     fn a_pixelated_box_loses_its_detail_and_the_rest_stays() {

@@ -121,15 +121,15 @@ impl Endpoint {
     }
 }
 
-/// Whether a URL's host is this machine.
+/// Whether a URL's host is this machine: parsed as a URL, so
+/// `http://127.0.0.1:80@evil.example/` (user info before the host) is
+/// evil.example, not this machine. Anything that does not parse is remote.
 pub fn is_local(url: &str) -> bool {
-    let rest = url.split("://").nth(1).unwrap_or(url);
-    let host_port = rest.split('/').next().unwrap_or("");
-    let host = if let Some(h) = host_port.strip_prefix('[') {
-        h.split(']').next().unwrap_or("")
-    } else {
-        host_port.split(':').next().unwrap_or("")
+    let Some(parsed) = reqwest::Url::parse(url).ok() else {
+        return false;
     };
+    let host = parsed.host_str().unwrap_or("");
+    let host = host.trim_start_matches('[').trim_end_matches(']');
     host.eq_ignore_ascii_case("localhost")
         || host
             .parse::<std::net::IpAddr>()
@@ -219,6 +219,10 @@ mod tests {
             "https://api.openai.com/v1",
             "http://192.168.1.20:8000/v1",
             "http://127.0.0.1.example.com/v1",
+            // User info before the host: the host is evil.example.
+            "http://127.0.0.1:80@evil.example/v1",
+            "http://localhost@evil.example/v1",
+            "not a url",
         ] {
             assert!(!is_local(u), "{u}");
         }

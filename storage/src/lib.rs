@@ -48,6 +48,9 @@ pub enum StoreError {
     /// The database refused or failed.
     #[error("database: {0}")]
     Db(#[from] sqlx::Error),
+    /// The database file or its folder could not be made.
+    #[error("database file {0}")]
+    Io(String),
     /// A stored value could not be read back.
     #[error("stored {what} is unreadable: {reason}")]
     Corrupt {
@@ -111,12 +114,60 @@ pub fn now_ms() -> i64 {
         .map_or(0, |d| d.as_millis() as i64)
 }
 
+/// The file of a `sqlite://` URL, if it names one (not `:memory:`).
+fn sqlite_path(url: &str) -> Option<&std::path::Path> {
+    let rest = url
+        .strip_prefix("sqlite://")
+        .or_else(|| url.strip_prefix("sqlite:"))?;
+    let path = rest.split('?').next().unwrap_or(rest);
+    (!path.is_empty() && !path.contains(":memory:")).then(|| std::path::Path::new(path))
+}
+
+/// Makes the database file readable by its owner only (0600), and the
+/// folder it creates for it 0700: it holds photos of homes, password
+/// hashes and session secrets. A folder that exists is left as it is.
+fn private_file(url: &str) -> Result<(), StoreError> {
+    let Some(path) = sqlite_path(url) else {
+        return Ok(());
+    };
+    let io = |e: std::io::Error| StoreError::Io(format!("{}: {e}", path.display()));
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::{DirBuilderExt, OpenOptionsExt, PermissionsExt};
+        if let Some(dir) = path
+            .parent()
+            .filter(|d| !d.as_os_str().is_empty() && !d.exists())
+        {
+            std::fs::DirBuilder::new()
+                .recursive(true)
+                .mode(0o700)
+                .create(dir)
+                .map_err(io)?;
+        }
+        std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .mode(0o600)
+            .open(path)
+            .map_err(io)?;
+        std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o600)).map_err(io)?;
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = io;
+    }
+    Ok(())
+}
+
 impl Store {
     /// Connects and applies the schema. `sqlite://path` creates the file.
     #[tracing::instrument(name = "storage.connect", level = "debug", skip_all)]
     pub async fn connect(url: &str) -> Result<Self, StoreError> {
         install_default_drivers();
         let backend = Backend::of_url(url).ok_or_else(|| StoreError::Url(url.into()))?;
+        if backend == Backend::Sqlite {
+            private_file(url)?;
+        }
         let url = match backend {
             Backend::Sqlite if !url.contains("mode=") && !url.contains(":memory:") => {
                 format!("{url}{}mode=rwc", if url.contains('?') { "&" } else { "?" })

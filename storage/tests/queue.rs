@@ -500,3 +500,31 @@ async fn an_approval_on_one_instance_wakes_the_robots_poll_on_another() {
         }
     }
 }
+
+#[cfg(unix)]
+#[tokio::test]
+async fn the_sqlite_file_and_its_new_folder_are_private_to_their_owner() {
+    use std::os::unix::fs::PermissionsExt;
+    let root = std::env::temp_dir().join(format!(
+        "mars-private-{}",
+        mars_storage::testing::rand_suffix()
+    ));
+    let dir = root.join("data");
+    let db = dir.join("mars.db");
+    let store = mars_storage::Store::connect(&format!("sqlite://{}", db.display()))
+        .await
+        .expect("connect");
+    store.user_count().await.expect("usable");
+    let mode =
+        |p: &std::path::Path| std::fs::metadata(p).expect("metadata").permissions().mode() & 0o777;
+    assert_eq!(mode(&db), 0o600, "database file");
+    assert_eq!(mode(&dir), 0o700, "database folder");
+    for side in ["mars.db-wal", "mars.db-shm"] {
+        let p = dir.join(side);
+        if p.exists() {
+            assert_eq!(mode(&p) & 0o077, 0, "{side} is readable by others");
+        }
+    }
+    drop(store);
+    let _ = std::fs::remove_dir_all(&root);
+}
