@@ -71,12 +71,23 @@ pub fn depth_from_bytes(
             .collect();
         return Ok(DepthMap::from_metres(size.0, size.1, v)?);
     }
-    let img = image::load_from_memory_with_format(bytes, image::ImageFormat::Png).map_err(|e| {
-        DepthFileError::Corrupt {
-            path: name.clone(),
-            reason: e.to_string(),
-        }
-    })?;
+    let corrupt = |e: &dyn std::fmt::Display| DepthFileError::Corrupt {
+        path: name.clone(),
+        reason: e.to_string(),
+    };
+    // The same header check and limits as photos: a small PNG can claim gigabytes.
+    let reader = || {
+        let mut r =
+            image::ImageReader::with_format(std::io::Cursor::new(bytes), image::ImageFormat::Png);
+        r.limits(crate::image_input::limits());
+        r
+    };
+    let (w, h) = reader().into_dimensions().map_err(|e| corrupt(&e))?;
+    crate::image_input::check_size(w, h).map_err(|e| corrupt(&e))?;
+    let img = {
+        let _turn = crate::image_input::DecodeTurn::take();
+        reader().decode().map_err(|e| corrupt(&e))?
+    };
     let image::DynamicImage::ImageLuma16(g) = img else {
         return Err(DepthFileError::NotDepth(name));
     };

@@ -223,50 +223,6 @@ async fn forward(
     }
 }
 
-/// A file part of the upload.
-struct Part {
-    name: String,
-    content_type: String,
-    bytes: axum::body::Bytes,
-}
-
-/// Reads the multipart body: its text fields and its files.
-async fn parts(mut m: Multipart) -> Result<(Vec<(String, String)>, Vec<Part>), String> {
-    let (mut fields, mut files) = (Vec::new(), Vec::new());
-    while let Some(f) = m
-        .next_field()
-        .await
-        .map_err(|e| format!("the upload broke off: {e}"))?
-    {
-        let name = f.name().unwrap_or("").to_owned();
-        if f.file_name().is_some() {
-            let file = f.file_name().unwrap_or("").to_owned();
-            let content_type = f
-                .content_type()
-                .unwrap_or("application/octet-stream")
-                .to_owned();
-            let bytes = f
-                .bytes()
-                .await
-                .map_err(|e| format!("reading {file}: {e}"))?;
-            if !bytes.is_empty() {
-                files.push(Part {
-                    name: format!("{name}:{file}"),
-                    content_type,
-                    bytes,
-                });
-            }
-        } else {
-            let text = f
-                .text()
-                .await
-                .map_err(|e| format!("reading field {name}: {e}"))?;
-            fields.push((name, text));
-        }
-    }
-    Ok((fields, files))
-}
-
 async fn upload(State(api): State<Router>, headers: HeaderMap, m: Multipart) -> Response {
     let wants_json = headers
         .get(header::ACCEPT)
@@ -303,35 +259,171 @@ async fn upload(State(api): State<Router>, headers: HeaderMap, m: Multipart) -> 
 
 type Refused = (StatusCode, String);
 
+/// Uploads read at once; more wait their turn. With one file held at a
+/// time, the form adapter holds at most this many photos in memory.
+const MAX_PARALLEL_UPLOADS: usize = 4;
+/// Longest text field of the upload form, bytes.
+const MAX_TEXT_FIELD_BYTES: usize = 4096;
+/// Most text fields in one upload.
+const MAX_TEXT_FIELDS: usize = 32;
+
+fn uploads() -> &'static tokio::sync::Semaphore {
+    static TURNS: tokio::sync::Semaphore = tokio::sync::Semaphore::const_new(MAX_PARALLEL_UPLOADS);
+    &TURNS
+}
+
+/// The session's CSRF token, asked of the API with the visitor's cookie.
+async fn session_csrf(api: &Router, headers: &HeaderMap) -> Option<String> {
+    let mut req = Request::get("/api/v1/auth/me");
+    for c in headers.get_all(header::COOKIE) {
+        req = req.header(header::COOKIE, c);
+    }
+    let (head, body) = super::call_in_process(api, req.body(Body::empty()).ok()?).await;
+    if !head.status.is_success() {
+        return None;
+    }
+    let me: mars_wire::SessionInfo = serde_json::from_slice(&body?).ok()?;
+    Some(me.csrf_token)
+}
+
+/// A part's bytes, read chunk by chunk and refused past `max` bytes.
+async fn bounded_bytes(
+    f: &mut axum::extract::multipart::Field<'_>,
+    max: usize,
+    what: &str,
+) -> Result<Vec<u8>, Refused> {
+    let mut out = Vec::new();
+    while let Some(chunk) = f.chunk().await.map_err(|e| {
+        (
+            StatusCode::BAD_REQUEST,
+            format!("the upload broke off: {e}"),
+        )
+    })? {
+        if out.len() + chunk.len() > max {
+            return Err((
+                StatusCode::PAYLOAD_TOO_LARGE,
+                format!("{what}: larger than {max} bytes"),
+            ));
+        }
+        out.extend_from_slice(&chunk);
+    }
+    Ok(out)
+}
+
+/// Stores one file through the API; its hash.
+async fn store_file(
+    api: &Router,
+    headers: &HeaderMap,
+    csrf: &str,
+    file: &str,
+    content_type: &str,
+    bytes: Vec<u8>,
+) -> Result<String, Refused> {
+    let a = call(
+        api,
+        None,
+        "/api/v1/photos",
+        headers,
+        Some(csrf),
+        content_type,
+        Body::from(bytes),
+    )
+    .await;
+    if a.status.is_success() {
+        a.body
+            .get("hash")
+            .and_then(Value::as_str)
+            .map(str::to_owned)
+            .ok_or((
+                StatusCode::INTERNAL_SERVER_ERROR,
+                format!("{file}: no hash in the answer"),
+            ))
+    } else {
+        Err((a.status, format!("{file}: {}", a.error())))
+    }
+}
+
+/// Reads the upload as it arrives. The session and the CSRF token (the
+/// form's first field) are checked before any file is read; each file is
+/// stored as soon as it is whole, so one file at a time is in memory.
 async fn analyse_upload(
     api: &Router,
     headers: &HeaderMap,
-    m: Multipart,
+    mut m: Multipart,
 ) -> Result<Vec<i64>, Refused> {
-    let (fields, files) = parts(m).await.map_err(|e| (StatusCode::BAD_REQUEST, e))?;
+    let Some(csrf) = session_csrf(api, headers).await else {
+        return Err((StatusCode::UNAUTHORIZED, "sign in first".into()));
+    };
+    let broke = |e: axum::extract::multipart::MultipartError| {
+        (
+            StatusCode::BAD_REQUEST,
+            format!("the upload broke off: {e}"),
+        )
+    };
+    let first = m.next_field().await.map_err(broke)?;
+    let sent = match first {
+        Some(mut f) if f.name() == Some("csrf") && f.file_name().is_none() => {
+            bounded_bytes(&mut f, MAX_TEXT_FIELD_BYTES, "csrf").await?
+        }
+        _ => Vec::new(),
+    };
+    if sent != csrf.as_bytes() {
+        return Err((
+            StatusCode::FORBIDDEN,
+            "missing or wrong CSRF token: the form's first field is the session's csrf token"
+                .into(),
+        ));
+    }
+    let _turn = uploads().acquire().await.ok();
+    let (mut fields, mut photos, mut depth) = (Vec::new(), Vec::new(), None);
+    while let Some(mut f) = m.next_field().await.map_err(broke)? {
+        let name = f.name().unwrap_or("").to_owned();
+        match f.file_name().map(str::to_owned) {
+            Some(file) => {
+                let ct = f
+                    .content_type()
+                    .unwrap_or("application/octet-stream")
+                    .to_owned();
+                let bytes =
+                    bounded_bytes(&mut f, mars_perception::image_input::MAX_BYTES, &file).await?;
+                if bytes.is_empty() {
+                    continue;
+                }
+                match name.as_str() {
+                    "photo" if photos.len() >= MAX_PHOTOS => {
+                        return Err((
+                            StatusCode::PAYLOAD_TOO_LARGE,
+                            format!("at most {MAX_PHOTOS} photos at once"),
+                        ));
+                    }
+                    "photo" => {
+                        photos.push(store_file(api, headers, &csrf, &file, &ct, bytes).await?)
+                    }
+                    "depth" if depth.is_none() => {
+                        depth = Some(store_file(api, headers, &csrf, &file, &ct, bytes).await?);
+                    }
+                    _ => {}
+                }
+            }
+            None => {
+                if fields.len() >= MAX_TEXT_FIELDS {
+                    return Err((StatusCode::PAYLOAD_TOO_LARGE, "too many form fields".into()));
+                }
+                let text = bounded_bytes(&mut f, MAX_TEXT_FIELD_BYTES, &name).await?;
+                fields.push((name, String::from_utf8_lossy(&text).into_owned()));
+            }
+        }
+    }
     let field = |name: &str| {
         fields
             .iter()
             .find(|(k, v)| k == name && !v.trim().is_empty())
             .map(|(_, v)| v.trim().to_owned())
     };
-    let csrf = field("csrf");
-    let csrf = csrf.as_deref();
-    let photos: Vec<&Part> = files
-        .iter()
-        .filter(|p| p.name.starts_with("photo:"))
-        .collect();
-    let depth = files.iter().find(|p| p.name.starts_with("depth:"));
     if photos.is_empty() {
         return Err((
             StatusCode::UNPROCESSABLE_ENTITY,
             "choose at least one photo".into(),
-        ));
-    }
-    if photos.len() > MAX_PHOTOS {
-        return Err((
-            StatusCode::PAYLOAD_TOO_LARGE,
-            format!("at most {MAX_PHOTOS} photos at once"),
         ));
     }
     let profile_id = match field("profile_id") {
@@ -343,42 +435,9 @@ async fn analyse_upload(
         })?),
         None => None,
     };
-    let store = |p: &Part| {
-        let (name, ct, bytes) = (p.name.clone(), p.content_type.clone(), p.bytes.clone());
-        async move {
-            let a = call(
-                api,
-                None,
-                "/api/v1/photos",
-                headers,
-                csrf,
-                &ct,
-                Body::from(bytes),
-            )
-            .await;
-            let file = name
-                .split_once(':')
-                .map(|(_, f)| f)
-                .unwrap_or(&name)
-                .to_owned();
-            if a.status.is_success() {
-                a.body
-                    .get("hash")
-                    .and_then(Value::as_str)
-                    .map(str::to_owned)
-                    .ok_or((
-                        StatusCode::INTERNAL_SERVER_ERROR,
-                        format!("{file}: no hash in the answer"),
-                    ))
-            } else {
-                Err((a.status, format!("{file}: {}", a.error())))
-            }
-        }
-    };
     let depth = match depth {
         None => None,
-        Some(d) => {
-            let hash = store(d).await?;
+        Some(hash) => {
             let intrinsics: Vec<f64> = field("intrinsics")
                 .unwrap_or_default()
                 .split(|c: char| c.is_whitespace() || c == ',' || c == '/')
@@ -409,8 +468,7 @@ async fn analyse_upload(
         }
     };
     let mut ids = Vec::new();
-    for (k, p) in photos.into_iter().enumerate() {
-        let hash = store(p).await.map_err(|(s, e)| (s, done_so_far(&ids, e)))?;
+    for (k, hash) in photos.into_iter().enumerate() {
         let mut req = json!({ "photo": hash, "profile_id": profile_id });
         if k == 0
             && let Some(d) = &depth
@@ -422,7 +480,7 @@ async fn analyse_upload(
             None,
             "/api/v1/analyses",
             headers,
-            csrf,
+            Some(&csrf),
             "application/json",
             Body::from(req.to_string()),
         )

@@ -496,3 +496,56 @@ async fn cross_site_requests_and_foreign_hosts_are_refused_and_answers_carry_sec
         );
     }
 }
+
+#[tokio::test]
+async fn an_upload_is_refused_before_its_files_are_read_without_a_session_or_token() {
+    use futures_util::StreamExt;
+    for (name, store) in common::stores().await {
+        let app = app_with_user(&store).await;
+        let (cookie, _csrf) = sign_in(&app).await;
+        let boundary = "XMARSBOUNDARY";
+        // The form's first part, then a photo that never ends: the server
+        // must answer from the first part alone (before, it read the whole
+        // body, up to 640 MiB, before looking at the session).
+        let upload = |cookie: Option<&str>, token: &str| {
+            let head = format!(
+                "--{boundary}\r\nContent-Disposition: form-data; name=\"csrf\"\r\n\r\n{token}\r\n\
+                 --{boundary}\r\nContent-Disposition: form-data; name=\"photo\"; filename=\"big.jpg\"\r\n\
+                 Content-Type: image/jpeg\r\n\r\n"
+            );
+            let endless = futures_util::stream::iter([Ok::<_, std::io::Error>(
+                axum::body::Bytes::from(head),
+            )])
+            .chain(futures_util::stream::pending());
+            let mut r = Request::post("/ui/upload")
+                .header(
+                    header::CONTENT_TYPE,
+                    format!("multipart/form-data; boundary={boundary}"),
+                )
+                .header(header::ACCEPT, "application/json");
+            if let Some(c) = cookie {
+                r = r.header(header::COOKIE, c);
+            }
+            r.body(Body::from_stream(endless)).expect("request")
+        };
+        let counts = store.row_counts().await.expect("counts");
+        for (who, req, status) in [
+            (
+                "no session",
+                upload(None, "anything"),
+                StatusCode::UNAUTHORIZED,
+            ),
+            (
+                "forged token",
+                upload(Some(&cookie), "forged"),
+                StatusCode::FORBIDDEN,
+            ),
+        ] {
+            let r = tokio::time::timeout(std::time::Duration::from_secs(10), send(&app, req))
+                .await
+                .unwrap_or_else(|_| panic!("{name}, {who}: the server waited for the whole body"));
+            assert_eq!(r.status, status, "{name}, {who}: {}", r.body);
+        }
+        assert_eq!(store.row_counts().await.expect("counts"), counts, "{name}");
+    }
+}
