@@ -426,6 +426,12 @@ impl Store {
         let commands: Vec<Command> =
             mars_core::command::commands_from_plan(&plan, &scene, start, stamp_s);
         let mut tx = self.pool().begin().await?;
+        // The robot's row first: an emergency stop holds it while it cancels,
+        // so an approval either sees the stop (and is refused) or is done
+        // before the stop looks for commands to cancel, never in between.
+        if let Some(lock) = super::sql::lock_robot(self.backend()) {
+            sqlx::query(lock).bind(robot.0).execute(&mut *tx).await?;
+        }
         decide(&mut tx, id, PlanStatus::Queued, actor, comment).await?;
         let robot_row: Option<(String, Option<i64>, Option<i64>)> =
             sqlx::query_as("SELECT name, profile_id, stopped_ms FROM robots WHERE id = $1")

@@ -434,6 +434,67 @@ async fn two_instances_approving_one_plan_at_once_queue_it_once() {
     }
 }
 
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn nothing_approved_before_or_during_an_emergency_stop_runs_after_resume() {
+    let scene: mars_core::SceneDescription = mars_core::parse_json(
+        &std::fs::read_to_string(format!(
+            "{}/../tests/fixtures/doorway-blocked-by-chair.json",
+            env!("CARGO_MANIFEST_DIR")
+        ))
+        .expect("fixture"),
+    )
+    .expect("scene");
+    let report = mars_core::analyze(
+        &scene,
+        &mars_core::UserProfile::default(),
+        &mars_core::RobotProfile::default(),
+        mars_core::Ablation::default(),
+    );
+    for (name, url, s) in stores_with_urls().await {
+        // The stop comes through another instance, as with two servers.
+        let other = Store::connect(&url).await.expect("second instance");
+        let (robot, _) = s.register_robot("r1").await.expect("robot");
+        let person = s
+            .profile_by_name(mars_storage::profiles::ProfileKind::Person, "default")
+            .await
+            .expect("preset");
+        let bot = s
+            .profile_by_name(mars_storage::profiles::ProfileKind::Robot, "assistant")
+            .await
+            .expect("preset");
+        let pv = s.latest_profile(person).await.expect("v").version_id;
+        let rv = s.latest_profile(bot).await.expect("v").version_id;
+        for round in 0..20 {
+            let a = s
+                .create_analysis(&mars_storage::plans::NewAnalysis {
+                    created_by: "user:test",
+                    parent_id: None,
+                    photo_hash: None,
+                    depth_hash: None,
+                    profile_version_id: pv,
+                    robot_version_id: rv,
+                    report: &report,
+                })
+                .await
+                .expect("analysis");
+            let plan = a.plan.expect("plan").id;
+            let (s2, o2, p2) = (s.clone(), other.clone(), plan.clone());
+            let approve =
+                tokio::spawn(async move { s2.approve(&p2, robot, None, "user:a", 3).await });
+            let stop = tokio::spawn(async move { o2.emergency_stop(robot, "user:b").await });
+            let (approved, stopped) = (approve.await.expect("task"), stop.await.expect("task"));
+            assert!(stopped.expect("stop"), "{name} round {round}");
+            s.resume_robot(robot, "user:b").await.expect("resume");
+            let leased = s.lease(robot, 30_000).await.expect("lease");
+            assert!(
+                leased.is_none(),
+                "{name} round {round}: a command approved ({}) around a stop ran after resume",
+                approved.is_ok()
+            );
+        }
+    }
+}
+
 #[tokio::test]
 async fn an_approval_on_one_instance_wakes_the_robots_poll_on_another() {
     let scene: mars_core::SceneDescription = mars_core::parse_json(
