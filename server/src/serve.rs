@@ -11,6 +11,7 @@ use mars_llm::LlmSettings;
 use mars_storage::Store;
 use mars_storage::users::Role;
 use std::process::ExitCode;
+use std::time::Duration;
 
 fn runtime() -> anyhow::Result<tokio::runtime::Runtime> {
     tokio::runtime::Builder::new_multi_thread()
@@ -93,6 +94,18 @@ fn analyzer(c: &ServeConfig) -> Analyzer {
     analyzer
 }
 
+/// Fails expired last-attempt leases every `every`, on every instance.
+async fn sweep_forever(store: Store, every: Duration) {
+    let mut tick = tokio::time::interval(every);
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    loop {
+        tick.tick().await;
+        if let Err(e) = store.sweep_expired().await {
+            tracing::warn!(error = %e, "sweeping expired leases failed; trying again");
+        }
+    }
+}
+
 /// Runs the server until Ctrl+C or SIGTERM.
 pub fn serve(a: &ServeArgs) -> anyhow::Result<ExitCode> {
     let c = config(a)?;
@@ -117,6 +130,10 @@ pub fn serve(a: &ServeArgs) -> anyhow::Result<ExitCode> {
             },
             analyzer,
         );
+        // Commands whose robot never came back fail on time, alerting the
+        // caregiver, not when (if ever) the robot polls again.
+        let every = Duration::from_millis((c.lease_s * 500).clamp(1_000, 10_000));
+        let sweeper = tokio::spawn(sweep_forever(state.store.clone(), every));
         let wakers = state.wakers.clone();
         let listener_task = Store::listen_robots(&c.database, move |robot| wakers.wake(robot))
             .await
@@ -144,6 +161,7 @@ pub fn serve(a: &ServeArgs) -> anyhow::Result<ExitCode> {
             .with_graceful_shutdown(shutdown())
             .await
             .context("serving")?;
+        sweeper.abort();
         Ok(ExitCode::SUCCESS)
     })
 }

@@ -50,6 +50,49 @@ pub enum Acked {
     AlreadyRecorded,
 }
 
+/// Fails the robot's commands whose lease expired on the last attempt,
+/// with the rest of their plans, an alert and an audit line each; how many.
+async fn dead_letter(
+    tx: &mut sqlx::Transaction<'_, sqlx::Any>,
+    robot: RobotId,
+    now: i64,
+) -> Result<usize, QueueError> {
+    let dead: Vec<(i64, String, i64)> = sqlx::query_as(
+        "UPDATE commands SET status = $3, result = 'lease expired on the last attempt', updated_ms = $2
+         WHERE robot_id = $1 AND status = $4 AND lease_until_ms < $2 AND attempts >= max_attempts
+         RETURNING id, plan_id, attempts",
+    )
+    .bind(robot.0)
+    .bind(now)
+    .bind(CommandStatus::Failed.as_str())
+    .bind(CommandStatus::Leased.as_str())
+    .fetch_all(&mut **tx)
+    .await?;
+    for (id, plan, attempts) in &dead {
+        fail_rest(tx, plan, now).await?;
+        set_plan(tx, plan, PlanStatus::Failed, now).await?;
+        alerts::insert(
+            tx,
+            alerts::AlertLevel::High,
+            &format!("command:{id}"),
+            &format!(
+                "command {id} of plan {plan} failed: robot {} did not finish it in {attempts} attempts",
+                robot.0
+            ),
+        )
+        .await?;
+        audit(
+            &mut **tx,
+            &format!("robot:{}", robot.0),
+            "dead_letter",
+            &format!("command:{id}"),
+            &format!("{attempts} attempts"),
+        )
+        .await?;
+    }
+    Ok(dead.len())
+}
+
 /// A queue request that cannot be honoured.
 #[derive(Debug, thiserror::Error)]
 pub enum QueueError {
@@ -178,6 +221,37 @@ impl Store {
         Ok(())
     }
 
+    /// Fails every command whose lease expired on its last attempt, on any
+    /// robot: the rest of its plan is cancelled, the plan fails and the
+    /// caregiver gets an alert, whether or not the robot ever polls again.
+    /// Safe to run on several instances at once (each command is failed
+    /// once, under its robot's lock, as a lease would). How many it failed.
+    #[tracing::instrument(name = "storage.sweep_expired", level = "debug", skip_all)]
+    pub async fn sweep_expired(&self) -> Result<usize, QueueError> {
+        let now = now_ms();
+        let robots: Vec<(i64,)> = sqlx::query_as(
+            "SELECT DISTINCT robot_id FROM commands
+             WHERE status = $1 AND lease_until_ms < $2 AND attempts >= max_attempts",
+        )
+        .bind(CommandStatus::Leased.as_str())
+        .bind(now)
+        .fetch_all(self.pool())
+        .await?;
+        let mut failed = 0;
+        for (robot,) in robots {
+            let mut tx = self.pool().begin().await?;
+            if let Some(lock) = sql::lock_robot(self.backend()) {
+                sqlx::query(lock).bind(robot).execute(&mut *tx).await?;
+            }
+            failed += dead_letter(&mut tx, RobotId(robot), now).await?;
+            tx.commit().await?;
+        }
+        if failed > 0 {
+            tracing::warn!(failed, "commands failed after their last lease expired");
+        }
+        Ok(failed)
+    }
+
     /// Leases the robot's next command for `lease_ms`, if one is deliverable.
     #[tracing::instrument(name = "storage.lease", level = "debug", skip_all, fields(robot = robot.0))]
     pub async fn lease(&self, robot: RobotId, lease_ms: i64) -> Result<Option<Leased>, QueueError> {
@@ -188,37 +262,7 @@ impl Store {
         if let Some(lock) = sql::lock_robot(self.backend()) {
             sqlx::query(lock).bind(robot.0).execute(&mut *tx).await?;
         }
-        // Dead-letter what has used up its attempts.
-        let dead: Vec<(i64, String, i64)> = sqlx::query_as(
-            "UPDATE commands SET status = $3, result = 'lease expired on the last attempt', updated_ms = $2
-             WHERE robot_id = $1 AND status = $4 AND lease_until_ms < $2 AND attempts >= max_attempts
-             RETURNING id, plan_id, attempts",
-        )
-        .bind(robot.0)
-        .bind(now)
-        .bind(CommandStatus::Failed.as_str())
-        .bind(CommandStatus::Leased.as_str())
-        .fetch_all(&mut *tx)
-        .await?;
-        for (id, plan, attempts) in &dead {
-            fail_rest(&mut tx, plan, now).await?;
-            set_plan(&mut tx, plan, PlanStatus::Failed, now).await?;
-            alerts::insert(
-                &mut tx,
-                alerts::AlertLevel::High,
-                &format!("command:{id}"),
-                &format!("command {id} of plan {plan} failed: robot {} did not finish it in {attempts} attempts", robot.0),
-            )
-            .await?;
-            audit(
-                &mut *tx,
-                &format!("robot:{}", robot.0),
-                "dead_letter",
-                &format!("command:{id}"),
-                &format!("{attempts} attempts"),
-            )
-            .await?;
-        }
+        dead_letter(&mut tx, robot, now).await?;
         let stopped: Option<(Option<i64>,)> =
             sqlx::query_as("SELECT stopped_ms FROM robots WHERE id = $1")
                 .bind(robot.0)

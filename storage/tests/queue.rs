@@ -226,6 +226,51 @@ async fn after_the_last_attempt_the_command_fails_the_plan_stops_and_an_alert_is
 }
 
 #[tokio::test]
+async fn a_robot_that_never_comes_back_has_its_command_failed_by_the_sweeper() {
+    for (name, url, s) in stores_with_urls().await {
+        let other = Store::connect(&url).await.expect("second instance");
+        let (robot, _) = s.register_robot("r1").await.expect("robot");
+        s.enqueue("plan-1", robot, &commands(3), 1, "caregiver:1")
+            .await
+            .expect("enqueue");
+        // The robot takes its last attempt and vanishes.
+        let l = s.lease(robot, 1).await.expect("lease").expect("a command");
+        assert_eq!(l.attempt, 1);
+        tokio::time::sleep(Duration::from_millis(20)).await;
+        // Two instances sweep at once; the robot never polls again.
+        let (a, b) = tokio::join!(s.sweep_expired(), other.sweep_expired());
+        assert_eq!(
+            a.expect("sweep") + b.expect("sweep"),
+            1,
+            "{name}: failed once"
+        );
+        let states: Vec<CommandStatus> = s
+            .plan_status("plan-1")
+            .await
+            .expect("status")
+            .into_iter()
+            .map(|(_, st, _)| st)
+            .collect();
+        assert_eq!(states[0], CommandStatus::Failed, "{name}");
+        assert!(
+            states[1..].iter().all(|st| *st == CommandStatus::Cancelled),
+            "{name}: {states:?}"
+        );
+        let alerts = s.alert_list(false).await.expect("alerts");
+        let about: Vec<_> = alerts
+            .iter()
+            .filter(|a| a.subject == format!("command:{}", l.id))
+            .collect();
+        assert_eq!(about.len(), 1, "{name}: one alert");
+        assert_eq!(
+            s.sweep_expired().await.expect("sweep"),
+            0,
+            "{name}: nothing left"
+        );
+    }
+}
+
+#[tokio::test]
 async fn a_robot_never_sees_another_robots_commands_and_tokens_are_stored_hashed() {
     for (name, s) in stores().await {
         let (a, token_a) = s.register_robot("a").await.expect("robot");

@@ -157,6 +157,46 @@ fn a_leased_command_survives_a_killed_server() {
     assert!(code.success(), "{code:?}");
 }
 
+#[test]
+fn mars_serve_fails_the_command_of_a_robot_that_never_comes_back() {
+    let dir = std::env::temp_dir().join(format!("mars-sweep-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let db = format!("sqlite://{}", dir.join("mars.db").display());
+    let rt = tokio::runtime::Runtime::new().expect("runtime");
+    let store = rt.block_on(Store::connect(&db)).expect("store");
+    let (robot, token) = rt.block_on(store.register_robot("gone")).expect("robot");
+    rt.block_on(store.enqueue("plan-1", robot, &commands(), 1, "caregiver:1"))
+        .expect("enqueue");
+    let (mut server, addr) = start(&db);
+    let (status, body) = post(&addr, "/api/v1/robot/lease", token.expose());
+    assert_eq!(status, 200, "{body}");
+    let leased: serde_json::Value = serde_json::from_str(&body).expect("json");
+    // The robot never polls again; within a few lease lengths the server
+    // fails the command, cancels the rest and alerts the caregiver itself.
+    let subject = format!("command:{}", leased["id"]);
+    let mut alerted = false;
+    for _ in 0..50 {
+        std::thread::sleep(Duration::from_millis(100));
+        let alerts = rt.block_on(store.alert_list(false)).expect("alerts");
+        if alerts.iter().any(|a| a.subject == subject) {
+            alerted = true;
+            break;
+        }
+    }
+    server.kill().expect("kill");
+    server.wait().expect("reap");
+    assert!(alerted, "no alert for {subject} within 5 s");
+    let states = rt.block_on(store.plan_status("plan-1")).expect("status");
+    assert_eq!(
+        states.iter().map(|s| s.1).collect::<Vec<_>>(),
+        vec![
+            mars_storage::queue::CommandStatus::Failed,
+            mars_storage::queue::CommandStatus::Cancelled
+        ]
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// `mars robot` carries out a real plan end to end; a robot that vanishes
 /// mid-command has it redelivered to the next one.
 #[test]
