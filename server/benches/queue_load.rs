@@ -240,6 +240,82 @@ async fn round(store: Store, robots: usize, plans_per_robot: usize) -> anyhow::R
     })
 }
 
+/// Emergency-stop latency while `polls` robots hold long polls: `stops`
+/// stop-and-resume cycles of one robot over HTTP; (p50, p99) in ms.
+async fn stop_round(store: Store, polls: usize, stops: usize) -> anyhow::Result<(f64, f64)> {
+    store
+        .create_user("bench", PASSWORD, &[Role::Admin, Role::Caregiver], "bench")
+        .await?;
+    let mut tokens = Vec::new();
+    for i in 0..polls {
+        let (_, t) = store.register_robot(&format!("p{i}")).await?;
+        tokens.push(t.expose().to_owned());
+    }
+    let (target, _) = store.register_robot("target").await?;
+    let app = router(AppState::new(store.clone(), Settings::default()));
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await?;
+    let base = format!("http://{}", listener.local_addr()?);
+    let server = tokio::spawn(async move { axum::serve(listener, app).await });
+    let http = reqwest::Client::builder()
+        .pool_max_idle_per_host(polls + 8)
+        .timeout(Duration::from_secs(60))
+        .build()?;
+    let stop = Arc::new(AtomicBool::new(false));
+    let mut pollers = Vec::new();
+    for t in tokens {
+        let (http, base, stop) = (http.clone(), base.clone(), stop.clone());
+        pollers.push(tokio::spawn(async move {
+            while !stop.load(Ordering::Relaxed) {
+                let _ = http
+                    .post(format!("{base}/api/v1/robot/lease?wait_s=30"))
+                    .bearer_auth(&t)
+                    .send()
+                    .await;
+            }
+        }));
+    }
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    let login = http
+        .post(format!("{base}/api/v1/auth/login"))
+        .json(&json!({ "username": "bench", "password": PASSWORD }))
+        .send()
+        .await?;
+    let cookie = login
+        .headers()
+        .get("set-cookie")
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.split(';').next())
+        .unwrap_or_default()
+        .to_owned();
+    let csrf = login.json::<Value>().await?["csrf_token"]
+        .as_str()
+        .unwrap_or_default()
+        .to_owned();
+    let mut lat = Vec::new();
+    for _ in 0..stops {
+        let t = Instant::now();
+        let r = http
+            .post(format!("{base}/api/v1/robots/{}/stop", target.0))
+            .header("cookie", &cookie)
+            .header("x-csrf-token", &csrf)
+            .send()
+            .await?;
+        anyhow::ensure!(r.status().is_success(), "stop answered {}", r.status());
+        lat.push(t.elapsed().as_secs_f64() * 1000.0);
+        http.post(format!("{base}/api/v1/robots/{}/resume", target.0))
+            .header("cookie", &cookie)
+            .header("x-csrf-token", &csrf)
+            .send()
+            .await?;
+    }
+    stop.store(true, Ordering::Relaxed);
+    for p in pollers {
+        p.abort();
+    }
+    server.abort();
+    Ok((percentile(&mut lat, 0.5), percentile(&mut lat, 0.99)))
+}
+
 fn main() -> anyhow::Result<()> {
     let bench = std::env::args().any(|a| a == "--bench");
     let sizes: Vec<usize> = if bench {
@@ -290,6 +366,16 @@ fn main() -> anyhow::Result<()> {
                 f.delivery_p99
             );
         }
+    }
+    let (polls, stops) = if bench { (200, 100) } else { (5, 3) };
+    println!("emergency stop (ms, p50 / p99) while {polls} robots hold long polls:");
+    for backend in ["sqlite", "postgres"] {
+        let Some(store) = rt.block_on(fresh(backend, "stop")) else {
+            println!("{backend:<9} skipped: not reachable");
+            continue;
+        };
+        let (p50, p99) = rt.block_on(stop_round(store, polls, stops))?;
+        println!("{backend:<9} {p50:>5.1} / {p99:.1}");
     }
     Ok(())
 }

@@ -104,6 +104,8 @@ impl From<AuditRow> for AuditEntry {
 #[derive(Debug, Clone)]
 pub struct Store {
     pool: AnyPool,
+    /// One connection kept for emergency stops.
+    urgent: AnyPool,
     backend: Backend,
 }
 
@@ -187,7 +189,28 @@ impl Store {
             })
             .connect(&url)
             .await?;
-        let store = Store { pool, backend };
+        // (An in-memory database exists once, in its own pool.)
+        let urgent = if url.contains(":memory:") {
+            pool.clone()
+        } else {
+            AnyPoolOptions::new()
+                .max_connections(1)
+                .after_connect(move |conn, _| {
+                    Box::pin(async move {
+                        if backend == Backend::Sqlite {
+                            conn.execute("PRAGMA busy_timeout = 10000; PRAGMA foreign_keys = ON;")
+                                .await?;
+                        }
+                        Ok(())
+                    })
+                })
+                .connect_lazy(&url)?
+        };
+        let store = Store {
+            pool,
+            urgent,
+            backend,
+        };
         store.migrate().await?;
         Ok(store)
     }
@@ -200,6 +223,11 @@ impl Store {
     /// The pool, for tests and tools.
     pub fn pool(&self) -> &AnyPool {
         &self.pool
+    }
+
+    /// The connection kept for emergency stops (opened at the first).
+    pub(crate) fn urgent_pool(&self) -> &AnyPool {
+        &self.urgent
     }
 
     /// Applies the migrations not yet applied, in one transaction, so several

@@ -131,7 +131,8 @@ impl Store {
     #[tracing::instrument(name = "storage.emergency_stop", level = "debug", skip_all, fields(robot = robot.0, actor))]
     pub async fn emergency_stop(&self, robot: RobotId, actor: &str) -> Result<bool, StoreError> {
         let now = now_ms();
-        let mut tx = self.pool().begin().await?;
+        // Its own connection: a stop never queues behind other requests for one.
+        let mut tx = self.urgent_pool().begin().await?;
         let stopped =
             sqlx::query("UPDATE robots SET stopped_ms = COALESCE(stopped_ms, $1) WHERE id = $2")
                 .bind(now)
@@ -186,6 +187,7 @@ impl Store {
             &format!("{} commands cancelled", cancelled.rows_affected()),
         )
         .await?;
+        self.notify_robot_in(&mut tx, robot.0).await?;
         tx.commit().await?;
         tracing::warn!(robot = robot.0, by = actor, "emergency stop");
         Ok(true)

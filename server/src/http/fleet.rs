@@ -102,6 +102,8 @@ async fn stop(
     {
         return Err(AppError::NotFound(format!("robot {id} not found")));
     }
+    // Its waiting poll answers 423 now.
+    state.wakers.wake(id);
     Ok(Json(Stopped { stopped: id }))
 }
 

@@ -62,21 +62,87 @@ impl Default for Settings {
     }
 }
 
-/// Wakes a robot's waiting long poll in this process when its plan is
-/// approved, so delivery does not wait for the next re-check. Other server
-/// instances find the command at their next re-check.
+/// The long polls waiting in this process, and how to wake them.
+///
+/// An approval wakes its robot's poll at once (PostgreSQL's NOTIFY carries
+/// the wake-up to the other instances), so a waiting poll does not ask the
+/// database over and over. A robot has at most one waiting poll (a new one
+/// ends the one before), and at most [`MAX_WAITING_POLLS`] wait in all;
+/// beyond that a poll is answered at once. So polls cannot crowd out an
+/// emergency stop.
 #[derive(Debug, Clone, Default)]
-pub struct Wakers(Arc<Mutex<std::collections::HashMap<i64, Arc<tokio::sync::Notify>>>>);
+pub struct Wakers(Arc<WakersInner>);
+
+#[derive(Debug, Default)]
+struct WakersInner {
+    robots: Mutex<std::collections::HashMap<i64, Arc<RobotWaker>>>,
+    waiting: std::sync::atomic::AtomicUsize,
+}
+
+/// One robot's wake-up and the generation of its newest poll.
+#[derive(Debug, Default)]
+pub struct RobotWaker {
+    /// Woken on approvals, stops, resumes and newer polls.
+    pub notify: tokio::sync::Notify,
+    generation: std::sync::atomic::AtomicU64,
+}
+
+impl RobotWaker {
+    /// The newest poll's generation.
+    pub fn generation(&self) -> u64 {
+        self.generation.load(std::sync::atomic::Ordering::SeqCst)
+    }
+}
+
+/// Polls waiting at once in one process, at most.
+pub const MAX_WAITING_POLLS: usize = 256;
+
+/// A waiting poll's place; given back when dropped.
+#[derive(Debug)]
+pub struct PollSlot {
+    wakers: Wakers,
+    /// This poll's generation: when the robot's differs, a newer poll came.
+    pub generation: u64,
+}
+
+impl Drop for PollSlot {
+    fn drop(&mut self) {
+        self.wakers
+            .0
+            .waiting
+            .fetch_sub(1, std::sync::atomic::Ordering::SeqCst);
+    }
+}
 
 impl Wakers {
     /// The robot's waker.
-    pub fn of(&self, robot: i64) -> Arc<tokio::sync::Notify> {
-        let mut map = self.0.lock().unwrap_or_else(|p| p.into_inner());
+    pub fn of(&self, robot: i64) -> Arc<RobotWaker> {
+        let mut map = self.0.robots.lock().unwrap_or_else(|p| p.into_inner());
         map.entry(robot).or_default().clone()
     }
     /// Wakes the robot's waiting long poll, if any.
     pub fn wake(&self, robot: i64) {
-        self.of(robot).notify_waiters();
+        self.of(robot).notify.notify_waiters();
+    }
+    /// A place to wait for the robot's next command, ending its older poll;
+    /// `None` when [`MAX_WAITING_POLLS`] already wait.
+    pub fn wait_slot(&self, robot: i64) -> Option<PollSlot> {
+        use std::sync::atomic::Ordering;
+        if self.0.waiting.fetch_add(1, Ordering::SeqCst) >= MAX_WAITING_POLLS {
+            self.0.waiting.fetch_sub(1, Ordering::SeqCst);
+            return None;
+        }
+        let w = self.of(robot);
+        let generation = w.generation.fetch_add(1, Ordering::SeqCst) + 1;
+        w.notify.notify_waiters();
+        Some(PollSlot {
+            wakers: self.clone(),
+            generation,
+        })
+    }
+    /// Polls waiting now.
+    pub fn waiting(&self) -> usize {
+        self.0.waiting.load(std::sync::atomic::Ordering::SeqCst)
     }
 }
 
@@ -231,4 +297,27 @@ async fn status(
         llm,
         privacy,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn waiting_polls_are_capped_and_given_back() {
+        let w = Wakers::default();
+        let slots: Vec<PollSlot> = (0..MAX_WAITING_POLLS as i64)
+            .filter_map(|r| w.wait_slot(r))
+            .collect();
+        assert_eq!(slots.len(), MAX_WAITING_POLLS);
+        assert!(w.wait_slot(9999).is_none(), "one over the cap");
+        assert_eq!(w.waiting(), MAX_WAITING_POLLS);
+        drop(slots);
+        assert_eq!(w.waiting(), 0);
+        // A newer poll of a robot gets a newer generation.
+        let a = w.wait_slot(1).expect("slot");
+        let b = w.wait_slot(1).expect("slot");
+        assert!(b.generation > a.generation);
+        assert_eq!(w.of(1).generation(), b.generation);
+    }
 }

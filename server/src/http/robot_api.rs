@@ -24,9 +24,10 @@ use utoipa_axum::routes;
 
 /// Longest long poll, seconds.
 pub const MAX_WAIT_S: u64 = 30;
-/// How often a long poll looks again when nothing in this process woke it
-/// (commands approved on another instance, expired leases).
-const POLL_EVERY: Duration = Duration::from_millis(200);
+/// How often a waiting long poll looks again when nothing woke it: for an
+/// expired lease of this robot's that is due again (approvals, stops and
+/// resumes wake it at once, on every instance).
+const POLL_EVERY: Duration = Duration::from_secs(2);
 
 /// The routes under `/api/v1/robot`.
 pub fn routes() -> OpenApiRouter<AppState> {
@@ -70,12 +71,21 @@ async fn lease(
     q: Result<Query<LeaseQuery>, axum::extract::rejection::QueryRejection>,
 ) -> Result<Response, AppError> {
     let Query(q) = q.map_err(|e| AppError::BadRequest(e.body_text()))?;
-    let deadline = tokio::time::Instant::now() + Duration::from_secs(q.wait_s.min(MAX_WAIT_S));
     let waker = state.wakers.of(robot.0);
+    // A place among the waiting polls (ending this robot's older poll); when
+    // all are taken, this poll looks once and answers.
+    let slot = (q.wait_s > 0)
+        .then(|| state.wakers.wait_slot(robot.0))
+        .flatten();
+    let wait = match &slot {
+        Some(_) => Duration::from_secs(q.wait_s.min(MAX_WAIT_S)),
+        None => Duration::ZERO,
+    };
+    let deadline = tokio::time::Instant::now() + wait;
     loop {
         // Listening before looking, so an approval between the look and the
         // wait still wakes this poll.
-        let woken = waker.notified();
+        let woken = waker.notify.notified();
         if let Some(l) = state.store.lease(robot, state.settings.lease_ms).await? {
             return Ok(Json(Lease {
                 id: l.id,
@@ -91,8 +101,15 @@ async fn lease(
             return Ok(StatusCode::NO_CONTENT.into_response());
         }
         tokio::select! {
-            () = tokio::time::sleep(POLL_EVERY) => {}
+            () = tokio::time::sleep(POLL_EVERY.min(deadline - tokio::time::Instant::now())) => {}
             () = woken => {}
+        }
+        if slot
+            .as_ref()
+            .is_some_and(|s| s.generation != waker.generation())
+        {
+            // A newer poll of this robot took over.
+            return Ok(StatusCode::NO_CONTENT.into_response());
         }
     }
 }

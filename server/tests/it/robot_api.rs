@@ -246,3 +246,117 @@ async fn bad_requests_get_clear_4xx_and_change_nothing() {
         "unchanged"
     );
 }
+
+/// 200 robots long-polling at once (the SQLite pool has 4 connections):
+/// an emergency stop still answers at once and the stopped robot's poll
+/// answers 423 straight away; a second poll of one robot ends its first.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn an_emergency_stop_is_not_starved_by_200_long_polls() {
+    let (_, store, _, _) = setup().await;
+    store
+        .create_user(
+            "carol",
+            "correct horse battery",
+            &[mars_storage::users::Role::Caregiver],
+            "t",
+        )
+        .await
+        .expect("user");
+    let state = AppState::new(store.clone(), Settings::default());
+    let wakers = state.wakers.clone();
+    let app = router(state);
+    let mut tokens = Vec::new();
+    for i in 0..200 {
+        let (id, t) = store
+            .register_robot(&format!("poller-{i}"))
+            .await
+            .expect("robot");
+        tokens.push((id.0, t.expose().to_owned()));
+    }
+    let polls: Vec<_> = tokens
+        .iter()
+        .map(|(_, t)| {
+            let (app, t) = (app.clone(), t.clone());
+            tokio::spawn(async move {
+                call(
+                    &app,
+                    "POST",
+                    "/api/v1/robot/lease?wait_s=30",
+                    Some(&t),
+                    None,
+                )
+                .await
+                .0
+            })
+        })
+        .collect();
+    for _ in 0..200 {
+        if wakers.waiting() >= 200 {
+            break;
+        }
+        tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+    }
+    assert_eq!(wakers.waiting(), 200, "every poll is waiting");
+    // A caregiver signs in and stops the first poller.
+    let login = Request::post("/api/v1/auth/login")
+        .header(header::CONTENT_TYPE, "application/json")
+        .body(Body::from(
+            r#"{"username":"carol","password":"correct horse battery"}"#,
+        ))
+        .expect("request");
+    let res = app.clone().oneshot(login).await.expect("response");
+    assert_eq!(res.status(), StatusCode::OK);
+    let cookie = res.headers()[header::SET_COOKIE]
+        .to_str()
+        .expect("cookie")
+        .split(';')
+        .next()
+        .expect("pair")
+        .to_owned();
+    let body = res.into_body().collect().await.expect("body").to_bytes();
+    let me: serde_json::Value = serde_json::from_slice(&body).expect("json");
+    let (stopped, _) = &tokens[0];
+    let stop = Request::post(format!("/api/v1/robots/{stopped}/stop"))
+        .header(header::COOKIE, &cookie)
+        .header("x-csrf-token", me["csrf_token"].as_str().expect("csrf"))
+        .body(Body::empty())
+        .expect("request");
+    let res = tokio::time::timeout(std::time::Duration::from_secs(5), app.clone().oneshot(stop))
+        .await
+        .expect("the stop answered within 5 s")
+        .expect("response");
+    assert_eq!(res.status(), StatusCode::OK);
+    let mut polls = polls.into_iter();
+    let first = polls.next().expect("first poll");
+    let status = tokio::time::timeout(std::time::Duration::from_secs(5), first)
+        .await
+        .expect("the stopped robot's poll answered at once")
+        .expect("task");
+    assert_eq!(status, StatusCode::LOCKED);
+    // A second poll of one robot ends the robot's first (204), not both waiting.
+    let (_, t) = &tokens[1];
+    let again = tokio::spawn({
+        let (app, t) = (app.clone(), t.clone());
+        async move {
+            call(
+                &app,
+                "POST",
+                "/api/v1/robot/lease?wait_s=30",
+                Some(&t),
+                None,
+            )
+            .await
+            .0
+        }
+    });
+    let second = polls.next().expect("second poll");
+    let status = tokio::time::timeout(std::time::Duration::from_secs(5), second)
+        .await
+        .expect("the older poll ended")
+        .expect("task");
+    assert_eq!(status, StatusCode::NO_CONTENT);
+    again.abort();
+    for p in polls {
+        p.abort();
+    }
+}
