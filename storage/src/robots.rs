@@ -20,6 +20,12 @@ pub struct RobotId(pub i64);
 pub struct Token(String);
 
 impl Token {
+    /// A new random token: 256 bits.
+    fn new() -> Self {
+        let mut bytes = [0u8; 32];
+        rand::rng().fill_bytes(&mut bytes);
+        Token(format!("mars_{}", hex::encode(bytes)))
+    }
     /// The secret itself, to hand to the robot once.
     pub fn expose(&self) -> &str {
         &self.0
@@ -65,9 +71,7 @@ impl Store {
         profile_id: Option<i64>,
         actor: &str,
     ) -> Result<(RobotId, Token), StoreError> {
-        let mut bytes = [0u8; 32];
-        rand::rng().fill_bytes(&mut bytes);
-        let token = Token(format!("mars_{}", hex::encode(bytes)));
+        let token = Token::new();
         let mut tx = self.pool().begin().await?;
         let (id,): (i64,) = sqlx::query_as(
             "INSERT INTO robots (name, token_hash, created_ms, profile_id) VALUES ($1, $2, $3, $4) RETURNING id",
@@ -218,5 +222,66 @@ impl Store {
             .fetch_optional(self.pool())
             .await?;
         Ok(row.map(|(id,)| RobotId(id)))
+    }
+
+    /// Gives the robot a new token; the old one stops working at once. The
+    /// new token, or `None` when there is no such robot.
+    #[tracing::instrument(name = "storage.rotate_robot_token", level = "debug", skip_all, fields(robot = robot.0))]
+    pub async fn rotate_robot_token(
+        &self,
+        robot: RobotId,
+        actor: &str,
+    ) -> Result<Option<Token>, StoreError> {
+        let token = Token::new();
+        let mut tx = self.pool().begin().await?;
+        let done = sqlx::query("UPDATE robots SET token_hash = $1 WHERE id = $2")
+            .bind(hash(&token))
+            .bind(robot.0)
+            .execute(&mut *tx)
+            .await?;
+        if done.rows_affected() == 0 {
+            return Ok(None);
+        }
+        audit(
+            &mut *tx,
+            actor,
+            "rotate_robot_token",
+            &format!("robot:{}", robot.0),
+            "",
+        )
+        .await?;
+        tx.commit().await?;
+        Ok(Some(token))
+    }
+
+    /// Revokes the robot's token: no token works for it until rotated.
+    /// False when there is no such robot.
+    #[tracing::instrument(name = "storage.revoke_robot_token", level = "debug", skip_all, fields(robot = robot.0))]
+    pub async fn revoke_robot_token(
+        &self,
+        robot: RobotId,
+        actor: &str,
+    ) -> Result<bool, StoreError> {
+        // The hash of a token nobody holds (never shown).
+        let nobody = hash(&Token::new());
+        let mut tx = self.pool().begin().await?;
+        let done = sqlx::query("UPDATE robots SET token_hash = $1 WHERE id = $2")
+            .bind(format!("revoked:{nobody}"))
+            .bind(robot.0)
+            .execute(&mut *tx)
+            .await?;
+        if done.rows_affected() == 0 {
+            return Ok(false);
+        }
+        audit(
+            &mut *tx,
+            actor,
+            "revoke_robot_token",
+            &format!("robot:{}", robot.0),
+            "",
+        )
+        .await?;
+        tx.commit().await?;
+        Ok(true)
     }
 }

@@ -113,6 +113,13 @@ const V2: &[&str] = &[
     "ALTER TABLE alerts ADD COLUMN subject TEXT NOT NULL DEFAULT ''",
 ];
 
+/// The third migration: disabled accounts, and when a session was last used
+/// (sessions of earlier versions count as idle and end).
+const V3: &[&str] = &[
+    "ALTER TABLE users ADD COLUMN disabled_ms BIGINT",
+    "ALTER TABLE sessions ADD COLUMN seen_ms BIGINT NOT NULL DEFAULT 0",
+];
+
 /// The migrations in order, each applied once (recorded in `mars_migrations`).
 pub fn migrations(b: Backend) -> Vec<Vec<String>> {
     let (id, blob) = match b {
@@ -122,7 +129,7 @@ pub fn migrations(b: Backend) -> Vec<Vec<String>> {
             "BYTEA",
         ),
     };
-    [V1, V2]
+    [V1, V2, V3]
         .iter()
         .map(|m| {
             m.iter()

@@ -88,6 +88,11 @@ fn hashing() -> &'static tokio::sync::Semaphore {
 pub const THROTTLE_WINDOW_MS: i64 = 15 * 60 * 1000;
 /// How long a session lasts, milliseconds (12 hours).
 pub const SESSION_MS: i64 = 12 * 60 * 60 * 1000;
+/// How long a session may go unused before it ends, milliseconds (30 minutes).
+pub const IDLE_MS: i64 = 30 * 60 * 1000;
+/// How stale a session's last-use time may get before a request renews it,
+/// milliseconds (so not every request writes).
+const SEEN_EVERY_MS: i64 = 60 * 1000;
 /// Shortest password accepted, characters.
 pub const MIN_PASSWORD_CHARS: usize = 10;
 
@@ -258,7 +263,9 @@ impl Store {
             "user:(not a valid name)".to_owned()
         };
         let row: Option<(i64, String, String)> = if valid_name {
-            sqlx::query_as("SELECT id, password_hash, roles FROM users WHERE username = $1")
+            sqlx::query_as(
+                "SELECT id, password_hash, roles FROM users WHERE username = $1 AND disabled_ms IS NULL",
+            )
                 .bind(username)
                 .fetch_optional(self.pool())
                 .await?
@@ -354,12 +361,13 @@ impl Store {
             .execute(&mut *tx)
             .await?;
         sqlx::query(
-            "INSERT INTO sessions (token_hash, user_id, csrf, expires_ms) VALUES ($1, $2, $3, $4)",
+            "INSERT INTO sessions (token_hash, user_id, csrf, expires_ms, seen_ms) VALUES ($1, $2, $3, $4, $5)",
         )
         .bind(sha256(&session.token))
         .bind(id)
         .bind(&session.csrf)
         .bind(session.expires_ms)
+        .bind(now)
         .execute(&mut *tx)
         .await?;
         audit(&mut *tx, &actor, "login", "session", "").await?;
@@ -377,24 +385,140 @@ impl Store {
     /// The user and CSRF token of a live session.
     #[tracing::instrument(name = "storage.session", level = "debug", skip_all)]
     pub async fn session(&self, token: &str) -> Result<Option<(User, String)>, StoreError> {
-        let row: Option<(i64, String, String, String)> = sqlx::query_as(
-            "SELECT u.id, u.username, u.roles, s.csrf FROM sessions s JOIN users u ON u.id = s.user_id
-             WHERE s.token_hash = $1 AND s.expires_ms > $2",
+        let now = now_ms();
+        let token_hash = sha256(token);
+        let row: Option<(i64, String, String, String, i64)> = sqlx::query_as(
+            "SELECT u.id, u.username, u.roles, s.csrf, s.seen_ms FROM sessions s JOIN users u ON u.id = s.user_id
+             WHERE s.token_hash = $1 AND s.expires_ms > $2 AND s.seen_ms > $3 AND u.disabled_ms IS NULL",
         )
-        .bind(sha256(token))
-        .bind(now_ms())
+        .bind(&token_hash)
+        .bind(now)
+        .bind(now - IDLE_MS)
         .fetch_optional(self.pool())
         .await?;
-        Ok(row.map(|(id, username, roles, csrf)| {
-            (
-                User {
-                    id,
-                    username,
-                    roles: parse_roles(&roles),
-                },
-                csrf,
-            )
-        }))
+        let Some((id, username, roles, csrf, seen)) = row else {
+            return Ok(None);
+        };
+        if now - seen > SEEN_EVERY_MS {
+            sqlx::query("UPDATE sessions SET seen_ms = $1 WHERE token_hash = $2")
+                .bind(now)
+                .bind(&token_hash)
+                .execute(self.pool())
+                .await?;
+        }
+        Ok(Some((
+            User {
+                id,
+                username,
+                roles: parse_roles(&roles),
+            },
+            csrf,
+        )))
+    }
+
+    /// Ends every session of `user` but the one whose token is `keep`; how many.
+    #[tracing::instrument(name = "storage.end_sessions", level = "debug", skip_all)]
+    pub async fn end_sessions(&self, user: &User, keep: Option<&str>) -> Result<u64, StoreError> {
+        let mut tx = self.pool().begin().await?;
+        let done = sqlx::query("DELETE FROM sessions WHERE user_id = $1 AND token_hash <> $2")
+            .bind(user.id)
+            .bind(keep.map(sha256).unwrap_or_default())
+            .execute(&mut *tx)
+            .await?;
+        audit(
+            &mut *tx,
+            &user.actor(),
+            "end_sessions",
+            "session",
+            &format!("{} sessions", done.rows_affected()),
+        )
+        .await?;
+        tx.commit().await?;
+        Ok(done.rows_affected())
+    }
+
+    /// Changes `user`'s password after checking the current one; every other
+    /// session of theirs ends. How many ended.
+    #[tracing::instrument(name = "storage.change_password", level = "debug", skip_all)]
+    pub async fn change_password(
+        &self,
+        user: &User,
+        current: &str,
+        new: &str,
+        keep: &str,
+    ) -> Result<u64, AccountError> {
+        check_new(&user.username, new)?;
+        let (phc,): (String,) = sqlx::query_as("SELECT password_hash FROM users WHERE id = $1")
+            .bind(user.id)
+            .fetch_one(self.pool())
+            .await?;
+        let ok = current.len() <= MAX_PASSWORD_BYTES && {
+            let current = current.to_owned();
+            let _permit = hashing().acquire().await.ok();
+            tokio::task::spawn_blocking(move || verify(&current, &phc))
+                .await
+                .unwrap_or(false)
+        };
+        if !ok {
+            self.audit(&user.actor(), "change_password_failed", "session", "")
+                .await?;
+            return Err(AccountError::BadCredentials);
+        }
+        let new = new.to_owned();
+        let hashed = {
+            let _permit = hashing().acquire().await.ok();
+            tokio::task::spawn_blocking(move || hash_password(&new))
+                .await
+                .map_err(|e| AccountError::Invalid(e.to_string()))?
+        }?;
+        sqlx::query("UPDATE users SET password_hash = $1 WHERE id = $2")
+            .bind(hashed)
+            .bind(user.id)
+            .execute(self.pool())
+            .await?;
+        self.audit(&user.actor(), "change_password", "session", "")
+            .await?;
+        Ok(self.end_sessions(user, Some(keep)).await?)
+    }
+
+    /// Disables (or enables again) an account: a disabled one cannot sign
+    /// in and its sessions end. False when there is no such account.
+    #[tracing::instrument(name = "storage.set_disabled", level = "debug", skip_all)]
+    pub async fn set_disabled(
+        &self,
+        id: i64,
+        disabled: bool,
+        actor: &str,
+    ) -> Result<bool, StoreError> {
+        let mut tx = self.pool().begin().await?;
+        let done = sqlx::query("UPDATE users SET disabled_ms = $1 WHERE id = $2")
+            .bind(disabled.then(now_ms))
+            .bind(id)
+            .execute(&mut *tx)
+            .await?;
+        if done.rows_affected() == 0 {
+            return Ok(false);
+        }
+        if disabled {
+            sqlx::query("DELETE FROM sessions WHERE user_id = $1")
+                .bind(id)
+                .execute(&mut *tx)
+                .await?;
+        }
+        audit(
+            &mut *tx,
+            actor,
+            if disabled {
+                "disable_user"
+            } else {
+                "enable_user"
+            },
+            &format!("user:{id}"),
+            "",
+        )
+        .await?;
+        tx.commit().await?;
+        Ok(true)
     }
 
     /// Ends a session.

@@ -53,6 +53,43 @@ pub struct SignedOut {
     pub signed_out: bool,
 }
 
+/// `POST /auth/password`: a new password, with the current one.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct PasswordChange {
+    /// The password now.
+    pub current_password: String,
+    /// The new one: at least 10 characters.
+    pub new_password: String,
+}
+
+/// How many other sessions a password change or "sign out everywhere" ended.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct SessionsEnded {
+    /// Sessions ended.
+    pub ended: u64,
+}
+
+/// `POST /users/{id}/disable` and `/enable` (admin).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct AccountState {
+    /// The account.
+    pub id: i64,
+    /// Whether it is disabled now.
+    pub disabled: bool,
+}
+
+/// `POST /robots/{id}/revoke` (admin).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct Revoked {
+    /// The robot whose token no longer works.
+    pub revoked: i64,
+}
+
 /// An account.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]

@@ -15,7 +15,7 @@ use axum::http::request::Parts;
 use axum::http::{HeaderMap, HeaderValue, Method, header};
 use axum::response::{IntoResponse, Response};
 use mars_storage::users::{Role, SESSION_MS, User};
-use mars_wire::{LoginRequest, SessionInfo, SignedOut};
+use mars_wire::{LoginRequest, PasswordChange, SessionInfo, SessionsEnded, SignedOut};
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
@@ -30,6 +30,8 @@ pub fn routes() -> OpenApiRouter<AppState> {
         .routes(routes!(login))
         .routes(routes!(logout))
         .routes(routes!(me))
+        .routes(routes!(password))
+        .routes(routes!(logout_everywhere))
 }
 
 /// The session token in the request's cookies.
@@ -195,4 +197,49 @@ async fn me(who: SignedIn) -> Json<SessionInfo> {
         roles: who.user.roles,
         csrf_token: who.csrf,
     })
+}
+
+/// Change the password (the current one is checked); every other session ends.
+#[utoipa::path(post, path = "/password", tag = "caregiver", security(("session" = [], "csrf" = [])),
+    request_body = PasswordChange,
+    responses((status = 200, description = "changed; other sessions ended", body = SessionsEnded),
+        (status = 400, response = BadRequest), (status = 401, response = Unauthorized),
+        (status = 403, response = Forbidden), (status = 415, response = WrongType),
+        (status = 422, response = Invalid)))]
+async fn password(
+    State(state): State<AppState>,
+    who: SignedIn,
+    ApiJson(body): ApiJson<PasswordChange>,
+) -> Result<Json<SessionsEnded>, AppError> {
+    let ended = state
+        .store
+        .change_password(
+            &who.user,
+            &body.current_password,
+            &body.new_password,
+            &who.token,
+        )
+        .await
+        .map_err(|e| match e {
+            mars_storage::users::AccountError::BadCredentials => {
+                AppError::Unauthorized("the current password is wrong".into())
+            }
+            other => other.into(),
+        })?;
+    Ok(Json(SessionsEnded { ended }))
+}
+
+/// Sign out everywhere: every session of this account ends, this one too.
+#[utoipa::path(post, path = "/logout-everywhere", tag = "caregiver", security(("session" = [], "csrf" = [])),
+    responses((status = 200, description = "every session ended", body = SessionsEnded),
+        (status = 401, response = Unauthorized), (status = 403, response = Forbidden)))]
+async fn logout_everywhere(
+    State(state): State<AppState>,
+    who: SignedIn,
+) -> Result<Response, AppError> {
+    let ended = state.store.end_sessions(&who.user, None).await?;
+    let mut res = Json(SessionsEnded { ended }).into_response();
+    res.headers_mut()
+        .insert(header::SET_COOKIE, cookie(&state, "", 0)?);
+    Ok(res)
 }

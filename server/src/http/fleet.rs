@@ -12,7 +12,7 @@ use axum::Json;
 use axum::extract::State;
 use axum::http::StatusCode;
 use mars_storage::robots::RobotId;
-use mars_wire::{NewRobot, ProfileKind, Registered, Resumed, RobotInfo, Role, Stopped};
+use mars_wire::{NewRobot, ProfileKind, Registered, Resumed, Revoked, RobotInfo, Role, Stopped};
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
@@ -22,6 +22,8 @@ pub fn routes() -> OpenApiRouter<AppState> {
         .routes(routes!(list, register))
         .routes(routes!(stop))
         .routes(routes!(resume))
+        .routes(routes!(rotate))
+        .routes(routes!(revoke))
 }
 
 /// Robots and their queues.
@@ -124,4 +126,58 @@ async fn resume(
     }
     state.wakers.wake(id);
     Ok(Json(Resumed { resumed: id }))
+}
+
+/// Give a robot a new token (admin); the old one stops working at once.
+#[utoipa::path(post, path = "/{id}/token", tag = "caregiver", security(("session" = [], "csrf" = [])),
+    params(("id" = i64, Path, description = "the robot")),
+    responses((status = 200, description = "the new token, shown this once", body = Registered),
+        (status = 400, response = BadRequest), (status = 401, response = Unauthorized),
+        (status = 403, response = Forbidden), (status = 404, response = NotFound)))]
+async fn rotate(
+    State(state): State<AppState>,
+    who: SignedIn,
+    ApiPath(id): ApiPath<i64>,
+) -> Result<Json<Registered>, AppError> {
+    let admin = who.require(Role::Admin, "rotating a robot's token")?;
+    let token = state
+        .store
+        .rotate_robot_token(RobotId(id), &admin.actor())
+        .await?
+        .ok_or_else(|| AppError::NotFound(format!("robot {id} not found")))?;
+    let name = state
+        .store
+        .robots()
+        .await?
+        .into_iter()
+        .find(|r| r.id == id)
+        .map(|r| r.name)
+        .unwrap_or_default();
+    Ok(Json(Registered {
+        id,
+        name,
+        token: token.expose().into(),
+    }))
+}
+
+/// Revoke a robot's token (admin): it cannot reach the robot API until given a new one.
+#[utoipa::path(post, path = "/{id}/revoke", tag = "caregiver", security(("session" = [], "csrf" = [])),
+    params(("id" = i64, Path, description = "the robot")),
+    responses((status = 200, description = "revoked", body = Revoked),
+        (status = 400, response = BadRequest), (status = 401, response = Unauthorized),
+        (status = 403, response = Forbidden), (status = 404, response = NotFound)))]
+async fn revoke(
+    State(state): State<AppState>,
+    who: SignedIn,
+    ApiPath(id): ApiPath<i64>,
+) -> Result<Json<Revoked>, AppError> {
+    let admin = who.require(Role::Admin, "revoking a robot's token")?;
+    if !state
+        .store
+        .revoke_robot_token(RobotId(id), &admin.actor())
+        .await?
+    {
+        return Err(AppError::NotFound(format!("robot {id} not found")));
+    }
+    Ok(Json(Revoked { revoked: id }))
 }

@@ -460,6 +460,161 @@ async fn stored_texts_are_bounded_where_they_come_in() {
     }
 }
 
+#[tokio::test]
+async fn passwords_change_accounts_disable_sessions_end_and_robot_tokens_rotate() {
+    for w in worlds().await {
+        let name = &w.name;
+        // Change password: the current one is checked, other sessions end.
+        let carol = Client::login(&w.app, "carol", PASSWORD).await;
+        let elsewhere = Client::login(&w.app, "carol", PASSWORD).await;
+        let r = carol
+            .post(
+                "/api/v1/auth/password",
+                json!({ "current_password": "not it at all", "new_password": "a new long password" }),
+            )
+            .await;
+        assert_eq!(r.status, StatusCode::UNAUTHORIZED, "{name}");
+        let r = carol
+            .post(
+                "/api/v1/auth/password",
+                json!({ "current_password": PASSWORD, "new_password": "a new long password" }),
+            )
+            .await;
+        assert_eq!(r.status, StatusCode::OK, "{name}: {}", r.json);
+        assert_eq!(r.json["ended"], 1, "{name}");
+        assert_eq!(
+            carol.get("/api/v1/auth/me").await.status,
+            StatusCode::OK,
+            "{name}"
+        );
+        assert_eq!(
+            elsewhere.get("/api/v1/auth/me").await.status,
+            StatusCode::UNAUTHORIZED,
+            "{name}"
+        );
+        let anon = Client::anonymous(&w.app);
+        let old = anon
+            .post(
+                "/api/v1/auth/login",
+                json!({ "username": "carol", "password": PASSWORD }),
+            )
+            .await;
+        assert_eq!(old.status, StatusCode::UNAUTHORIZED, "{name}");
+        let carol = Client::login(&w.app, "carol", "a new long password").await;
+        // Sign out everywhere.
+        let other = Client::login(&w.app, "carol", "a new long password").await;
+        let r = carol
+            .post("/api/v1/auth/logout-everywhere", json!({}))
+            .await;
+        assert_eq!(r.status, StatusCode::OK, "{name}");
+        // This one, the other, and the one the password change kept.
+        assert_eq!(r.json["ended"], 3, "{name}");
+        for c in [&carol, &other] {
+            assert_eq!(
+                c.get("/api/v1/auth/me").await.status,
+                StatusCode::UNAUTHORIZED,
+                "{name}"
+            );
+        }
+        // Disable an account: its sessions end and it cannot sign in.
+        let admin = Client::login(&w.app, "admin", PASSWORD).await;
+        let carol = Client::login(&w.app, "carol", "a new long password").await;
+        let carol_id = w
+            .store
+            .session(
+                carol
+                    .cookie
+                    .as_deref()
+                    .expect("cookie")
+                    .trim_start_matches("mars_session="),
+            )
+            .await
+            .expect("session")
+            .expect("live")
+            .0
+            .id;
+        let r = carol
+            .post(&format!("/api/v1/users/{carol_id}/disable"), json!({}))
+            .await;
+        assert_eq!(r.status, StatusCode::FORBIDDEN, "{name}: only an admin");
+        let r = admin
+            .post(&format!("/api/v1/users/{carol_id}/disable"), json!({}))
+            .await;
+        assert_eq!(r.status, StatusCode::OK, "{name}: {}", r.json);
+        assert_eq!(
+            carol.get("/api/v1/auth/me").await.status,
+            StatusCode::UNAUTHORIZED,
+            "{name}"
+        );
+        let r = anon
+            .post(
+                "/api/v1/auth/login",
+                json!({ "username": "carol", "password": "a new long password" }),
+            )
+            .await;
+        assert_eq!(r.status, StatusCode::UNAUTHORIZED, "{name}");
+        let r = admin
+            .post(&format!("/api/v1/users/{carol_id}/enable"), json!({}))
+            .await;
+        assert_eq!(r.status, StatusCode::OK, "{name}");
+        Client::login(&w.app, "carol", "a new long password").await;
+        // An idle session ends (its last use 31 minutes ago).
+        let idle = Client::login(&w.app, "carol", "a new long password").await;
+        sqlx::query("UPDATE sessions SET seen_ms = $1")
+            .bind(mars_storage::now_ms() - mars_storage::users::IDLE_MS - 60_000)
+            .execute(w.store.pool())
+            .await
+            .expect("age the sessions");
+        assert_eq!(
+            idle.get("/api/v1/auth/me").await.status,
+            StatusCode::UNAUTHORIZED,
+            "{name}"
+        );
+        // Robot tokens: rotated (the old one stops at once), then revoked.
+        let admin = Client::login(&w.app, "admin", PASSWORD).await;
+        let (robot, old_token) = register_robot(&admin, "rotating").await;
+        let lease = |t: String| {
+            let app = w.app.clone();
+            async move {
+                robot_call(&app, &t, "/api/v1/robot/lease", None)
+                    .await
+                    .status
+            }
+        };
+        assert_eq!(
+            lease(old_token.clone()).await,
+            StatusCode::NO_CONTENT,
+            "{name}"
+        );
+        let r = admin
+            .post(&format!("/api/v1/robots/{robot}/token"), json!({}))
+            .await;
+        assert_eq!(r.status, StatusCode::OK, "{name}: {}", r.json);
+        let new_token = r.json["token"].as_str().expect("token").to_owned();
+        assert_eq!(lease(old_token).await, StatusCode::UNAUTHORIZED, "{name}");
+        assert_eq!(
+            lease(new_token.clone()).await,
+            StatusCode::NO_CONTENT,
+            "{name}"
+        );
+        let r = admin
+            .post(&format!("/api/v1/robots/{robot}/revoke"), json!({}))
+            .await;
+        assert_eq!(r.status, StatusCode::OK, "{name}");
+        assert_eq!(lease(new_token).await, StatusCode::UNAUTHORIZED, "{name}");
+        let log = actions(&w.store.audit_log().await.expect("audit"));
+        for a in [
+            "change_password",
+            "end_sessions",
+            "disable_user",
+            "rotate_robot_token",
+            "revoke_robot_token",
+        ] {
+            assert!(log.iter().any(|l| l == a), "{name}: {a} not audited");
+        }
+    }
+}
+
 /// Runs the futures at once on the runtime's threads; their outputs in order.
 async fn join_all<F>(fs: impl Iterator<Item = F>) -> Vec<F::Output>
 where
