@@ -222,3 +222,51 @@ mod tests {
         waiting.join().expect("thread");
     }
 }
+
+#[cfg(test)]
+mod fuzz {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// A small valid image of a format and size, encoded.
+    fn encoded(w: u32, h: u32, format: ImageFormat, seed: u8) -> Vec<u8> {
+        let img = RgbImage::from_fn(w, h, |x, y| {
+            image::Rgb([seed ^ x as u8, seed.wrapping_add(y as u8), (x * y) as u8])
+        });
+        let mut out = Cursor::new(Vec::new());
+        image::DynamicImage::ImageRgb8(img)
+            .write_to(&mut out, format)
+            .expect("encode");
+        out.into_inner()
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 200, ..ProptestConfig::default() })]
+
+        #[test]
+        fn random_and_damaged_images_are_refused_or_decoded_never_a_panic(
+            w in 1u32..64, h in 1u32..64, seed in any::<u8>(),
+            format in prop_oneof![Just(ImageFormat::Png), Just(ImageFormat::Jpeg), Just(ImageFormat::WebP)],
+            flips in prop::collection::vec((any::<prop::sample::Index>(), any::<u8>()), 0..8),
+            cut in any::<prop::sample::Index>(),
+            truncate in any::<bool>(),
+            noise in prop::collection::vec(any::<u8>(), 0..256),
+        ) {
+            let mut bytes = encoded(w, h, format, seed);
+            for (at, v) in &flips {
+                let i = at.index(bytes.len());
+                bytes[i] ^= v;
+            }
+            if truncate {
+                bytes.truncate(cut.index(bytes.len()));
+            }
+            // Either a whole image of at most the limits, or a reason.
+            match decode_image(&bytes) {
+                Ok(img) => prop_assert!(img.width() <= MAX_SIDE_PX && img.height() <= MAX_SIDE_PX),
+                Err(e) => prop_assert!(!e.to_string().is_empty()),
+            }
+            let _ = decode_image(&noise);
+            let _ = probe(&noise);
+        }
+    }
+}

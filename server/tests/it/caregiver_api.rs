@@ -615,6 +615,135 @@ async fn passwords_change_accounts_disable_sessions_end_and_robot_tokens_rotate(
     }
 }
 
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn parallel_logins_approvals_and_stops_count_once_and_nothing_runs_after_a_stop() {
+    for w in worlds().await {
+        let name = w.name.clone();
+        let carol = Client::login(&w.app, "carol", PASSWORD).await;
+        let admin = Client::login(&w.app, "admin", PASSWORD).await;
+        let (robot, token) = register_robot(&admin, "busy").await;
+        let mut plans = Vec::new();
+        for _ in 0..8 {
+            let a = analyse(&carol, "doorway-blocked-by-chair").await;
+            plans.push(a["plan"]["id"].as_str().expect("plan").to_owned());
+        }
+        let before = actions(&w.store.audit_log().await.expect("audit"));
+        // Each plan approved twice at once, two stops, and logins, all together.
+        enum Outcome {
+            Approve(String, StatusCode),
+            Stop(StatusCode),
+            Login(bool, StatusCode),
+        }
+        let mut jobs: Vec<std::pin::Pin<Box<dyn std::future::Future<Output = Outcome> + Send>>> =
+            Vec::new();
+        for p in plans.iter().chain(plans.iter()) {
+            let (c, p) = (carol.clone(), p.clone());
+            jobs.push(Box::pin(async move {
+                let r = c
+                    .post(
+                        &format!("/api/v1/plans/{p}/approve"),
+                        json!({ "robot_id": robot }),
+                    )
+                    .await;
+                Outcome::Approve(p, r.status)
+            }));
+        }
+        for _ in 0..2 {
+            let c = carol.clone();
+            jobs.push(Box::pin(async move {
+                Outcome::Stop(
+                    c.post(&format!("/api/v1/robots/{robot}/stop"), json!({}))
+                        .await
+                        .status,
+                )
+            }));
+        }
+        for k in 0..8 {
+            let app = w.app.clone();
+            jobs.push(Box::pin(async move {
+                let right = k % 2 == 0;
+                let password = if right { PASSWORD } else { "not the password" };
+                let r = Client::anonymous(&app)
+                    .post(
+                        "/api/v1/auth/login",
+                        json!({ "username": "admin", "password": password }),
+                    )
+                    .await;
+                Outcome::Login(right, r.status)
+            }));
+        }
+        let outcomes = join_all(jobs.into_iter()).await;
+        let mut approved = std::collections::HashMap::<String, usize>::new();
+        let mut logins = 0;
+        for o in &outcomes {
+            match o {
+                Outcome::Approve(p, s) => {
+                    assert!(!s.is_server_error(), "{name}: approve {p}: {s}");
+                    if *s == StatusCode::OK {
+                        *approved.entry(p.clone()).or_default() += 1;
+                    }
+                }
+                Outcome::Stop(s) => assert_eq!(*s, StatusCode::OK, "{name}"),
+                Outcome::Login(right, s) => {
+                    assert!(!s.is_server_error(), "{name}: login {s}");
+                    if *right && *s == StatusCode::OK {
+                        logins += 1;
+                    }
+                    if !*right {
+                        assert_ne!(*s, StatusCode::OK, "{name}");
+                    }
+                }
+            }
+        }
+        // Nothing double-counted: a plan approved at most once, one audit
+        // line per approval and per successful login.
+        assert!(approved.values().all(|n| *n == 1), "{name}: {approved:?}");
+        let after = actions(&w.store.audit_log().await.expect("audit"));
+        let count = |log: &[String], a: &str| log.iter().filter(|l| *l == a).count();
+        assert_eq!(
+            count(&after, "approve") - count(&before, "approve"),
+            approved.len(),
+            "{name}"
+        );
+        assert_eq!(
+            count(&after, "login") - count(&before, "login"),
+            logins,
+            "{name}"
+        );
+        // Nothing approved before or during the stops runs after resume:
+        // what the robot gets was approved after the last stop (audit order).
+        let log = w.store.audit_log().await.expect("audit");
+        let last_stop = log
+            .iter()
+            .rposition(|e| e.action == "emergency_stop")
+            .expect("a stop");
+        let after_stop: std::collections::HashSet<String> = log[last_stop..]
+            .iter()
+            .filter(|e| e.action == "approve")
+            .filter_map(|e| e.subject.strip_prefix("plan:").map(str::to_owned))
+            .collect();
+        let r = carol
+            .post(&format!("/api/v1/robots/{robot}/resume"), json!({}))
+            .await;
+        assert_eq!(r.status, StatusCode::OK, "{name}");
+        let lease = robot_call(&w.app, &token, "/api/v1/robot/lease", None).await;
+        if lease.status == StatusCode::OK {
+            let plan = lease.json["plan_id"].as_str().expect("plan");
+            assert!(
+                after_stop.contains(plan),
+                "{name}: {plan} was approved before or during a stop and still ran"
+            );
+        } else {
+            assert_eq!(
+                lease.status,
+                StatusCode::NO_CONTENT,
+                "{name}: {}",
+                lease.json
+            );
+        }
+    }
+}
+
 /// Runs the futures at once on the runtime's threads; their outputs in order.
 async fn join_all<F>(fs: impl Iterator<Item = F>) -> Vec<F::Output>
 where

@@ -10,6 +10,7 @@ mod cli;
 mod common;
 mod dashboard;
 mod depth;
+mod fuzz;
 mod llm;
 mod llm_live;
 mod robot_api;
