@@ -12,7 +12,7 @@
 //!   still need their token or session and CSRF header. The robot API is
 //!   bearer-token only and is not checked for an origin.
 //! - Headers: a Content-Security-Policy that allows only this origin (and
-//!   no framing), `nosniff`, no referrer, and `Cache-Control: no-store` on
+//!   no framing), `nosniff`, no referrer to other sites, and `Cache-Control: no-store` on
 //!   everything that does not say otherwise (pages, API answers); the
 //!   dashboard's own code and style under `/pkg` stay cacheable.
 
@@ -75,9 +75,12 @@ fn refusal(
         return None;
     }
     let text = |name: &str| headers.get(name).and_then(|v| v.to_str().ok());
-    if let Some(site) = text("sec-fetch-site")
-        && !matches!(site, "same-origin" | "none")
-    {
+    // Browsers that send Sec-Fetch-Site say it plainly; trust it first
+    // (an Origin of `null` comes with some same-origin form posts).
+    if let Some(site) = text("sec-fetch-site") {
+        if matches!(site, "same-origin" | "none") {
+            return None;
+        }
         return Some((
             StatusCode::FORBIDDEN,
             "refused: the request came from another site",
@@ -124,7 +127,7 @@ pub async fn guard(State(settings): State<Arc<Settings>>, req: Request, next: Ne
     h.insert(header::X_FRAME_OPTIONS, HeaderValue::from_static("DENY"));
     h.insert(
         header::REFERRER_POLICY,
-        HeaderValue::from_static("no-referrer"),
+        HeaderValue::from_static("same-origin"),
     );
     if !h.contains_key(header::CACHE_CONTROL) && !path.starts_with("/pkg/") {
         h.insert(header::CACHE_CONTROL, HeaderValue::from_static("no-store"));
@@ -173,6 +176,13 @@ mod tests {
             refusal(&s, &post, "/ui/auth/login", &headers(&evil)).map(|r| r.0),
             Some(StatusCode::FORBIDDEN)
         );
+        // Chromium posts some same-origin forms with `Origin: null`.
+        let null = [
+            ("host", "127.0.0.1:8080"),
+            ("origin", "null"),
+            ("sec-fetch-site", "same-origin"),
+        ];
+        assert!(refusal(&s, &post, "/ui/auth/login", &headers(&null)).is_none());
         let fetch = [("host", "127.0.0.1:8080"), ("sec-fetch-site", "cross-site")];
         assert!(refusal(&s, &post, "/api/v1/plans/plan-1/approve", &headers(&fetch)).is_some());
         // Reading is not refused for its origin; robots carry no origin check.

@@ -457,7 +457,7 @@ async fn cross_site_requests_and_foreign_hosts_are_refused_and_answers_carry_sec
             assert!(csp.contains("default-src 'self'"), "{name} {uri}: {csp}");
             assert_eq!(h[header::X_CONTENT_TYPE_OPTIONS], "nosniff", "{name} {uri}");
             assert_eq!(h[header::X_FRAME_OPTIONS], "DENY", "{name} {uri}");
-            assert_eq!(h[header::REFERRER_POLICY], "no-referrer", "{name} {uri}");
+            assert_eq!(h[header::REFERRER_POLICY], "same-origin", "{name} {uri}");
             assert_eq!(h[header::CACHE_CONTROL], "no-store", "{name} {uri}");
         }
         // A photo of a home: private and short-lived in the browser's cache.
