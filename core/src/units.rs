@@ -8,7 +8,7 @@ use std::fmt;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum UnitError {
     /// NaN or infinite.
-    #[error("{what} must be a finite number, got {value}")]
+    #[error("{what} must be a finite number, got {value:?}")]
     NotFinite {
         /// What the number was meant to be.
         what: &'static str,
@@ -16,7 +16,7 @@ pub enum UnitError {
         value: f64,
     },
     /// Below the smallest value allowed (for unbounded quantities).
-    #[error("{what} must be at least {min}, got {value}")]
+    #[error("{what} must be at least {min}, got {value:?}")]
     Below {
         /// What the number was meant to be.
         what: &'static str,
@@ -26,7 +26,7 @@ pub enum UnitError {
         min: f64,
     },
     /// Outside the closed range `[min, max]`.
-    #[error("{what} must be between {min} and {max}, got {value}")]
+    #[error("{what} must be between {min} and {max}, got {value:?}")]
     OutOfRange {
         /// What the number was meant to be.
         what: &'static str,
@@ -109,12 +109,13 @@ macro_rules! bounded {
 }
 
 bounded!(
-    /// A non-negative length in metres.
-    Metres, "a distance in metres", 0.0, f64::MAX, " m"
+    /// A non-negative length in metres, at most 1 km (a home, not a map:
+    /// larger numbers are typing errors or attacks on the grid's size).
+    Metres, "a distance in metres", 0.0, 1000.0, " m"
 );
 bounded!(
-    /// A non-negative mass in kilograms.
-    Kilograms, "a mass in kilograms", 0.0, f64::MAX, " kg"
+    /// A non-negative mass in kilograms, at most 10 t.
+    Kilograms, "a mass in kilograms", 0.0, 10_000.0, " kg"
 );
 bounded!(
     /// A detector confidence in `[0, 1]`.
@@ -129,13 +130,13 @@ bounded!(
     Score, "a score", 0.0, 10.0, "/10"
 );
 bounded!(
-    /// A non-negative speed in metres per second.
-    MetresPerSecond, "a speed in metres per second", 0.0, f64::MAX, " m/s"
+    /// A non-negative speed in metres per second, at most 100.
+    MetresPerSecond, "a speed in metres per second", 0.0, 100.0, " m/s"
 );
 
 bounded!(
-    /// A non-negative rate per metre (the urgency decay alpha).
-    PerMetre, "a rate per metre", 0.0, f64::MAX, " /m"
+    /// A non-negative rate per metre (the urgency decay alpha), at most 100.
+    PerMetre, "a rate per metre", 0.0, 100.0, " /m"
 );
 bounded!(
     /// A positive multiplier such as beta, at most 10.
@@ -180,7 +181,13 @@ mod tests {
     #[test]
     fn metres_deserialise_through_validation() {
         let err = serde_json::from_str::<Metres>("-1").unwrap_err();
-        assert!(err.to_string().contains("must be at least 0"), "{err}");
+        assert!(
+            err.to_string().contains("must be between 0 and 1000"),
+            "{err}"
+        );
+        // Not a home: 1e308 m once sized grids and loops.
+        assert!(serde_json::from_str::<Metres>("1e308").is_err());
+        assert!(serde_json::from_str::<Kilograms>("1e308").is_err());
         let ok: Metres = serde_json::from_str("0.8").unwrap();
         assert_eq!(ok.get(), 0.8);
     }

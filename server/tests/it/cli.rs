@@ -364,3 +364,20 @@ fn camera_and_depth_numbers_out_of_range_are_refused_by_name() {
     let e = stderr(&o);
     assert!(e.contains("camera pitch") && e.contains("400"), "{e}");
 }
+
+#[test]
+fn a_threshold_beyond_a_home_is_refused_by_name() {
+    let p = temp_file("huge.json", r#"{"thresholds": {"passage_width_m": 1e308}}"#);
+    let o = mars(&[
+        "analyze",
+        &fixture("clear-room.json"),
+        "--profile",
+        p.to_str().expect("path"),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    let e = stderr(&o);
+    assert!(
+        e.contains("thresholds.passage_width_m") && e.contains("1e308"),
+        "{e}"
+    );
+}
