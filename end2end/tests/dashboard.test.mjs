@@ -150,8 +150,13 @@ test('without JavaScript: read, reject, and the rejected plan never reaches a ro
     maxRedirects: 0,
   });
   assert.equal(again.status(), 303);
-  assert.match(new URL(again.headers().location, server.url).searchParams.get('error'),
-    /plan plan-\d+ is rejected \(by user:carol\), so it cannot be approved/);
+  // The redirect carries a code; the page says it in fixed words and shows
+  // who decided what, never text from the address.
+  const back = new URL(again.headers().location, server.url);
+  assert.equal(back.searchParams.get('error'), 'already_decided');
+  await page.goto(back.href);
+  await page.getByText('This plan was decided or changed already').waitFor();
+  assert.match(await page.locator('.decision').innerText(), /rejected \(by user:carol: the giraffe is a toy\)/);
   // The robot's queue has nothing of it.
   const lease = await fetch(`${server.url}/api/v1/robot/lease?wait_s=0`, {
     method: 'POST', headers: { authorization: `Bearer ${server.token}` },
