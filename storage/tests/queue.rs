@@ -29,6 +29,50 @@ fn commands(n: u32) -> Vec<Command> {
         .collect()
 }
 
+/// The built-in agents' report on the doorway fixture: a plan of several commands.
+fn doorway_report() -> mars_core::Report {
+    let scene: mars_core::SceneDescription = mars_core::parse_json(
+        &std::fs::read_to_string(format!(
+            "{}/../tests/fixtures/doorway-blocked-by-chair.json",
+            env!("CARGO_MANIFEST_DIR")
+        ))
+        .expect("fixture"),
+    )
+    .expect("scene");
+    mars_core::analyze(
+        &scene,
+        &mars_core::UserProfile::default(),
+        &mars_core::RobotProfile::default(),
+        mars_core::Ablation::default(),
+    )
+}
+
+/// Stores `report` as an analysis with the preset profiles; its draft plan's id.
+async fn draft_plan(s: &Store, report: &mars_core::Report) -> String {
+    use mars_storage::profiles::ProfileKind;
+    let mut versions = Vec::new();
+    for (kind, preset) in [
+        (ProfileKind::Person, "default"),
+        (ProfileKind::Robot, "assistant"),
+    ] {
+        let id = s.profile_by_name(kind, preset).await.expect("preset");
+        versions.push(s.latest_profile(id).await.expect("version").version_id);
+    }
+    let a = s
+        .create_analysis(&mars_storage::plans::NewAnalysis {
+            created_by: "user:test",
+            parent_id: None,
+            photo_hash: None,
+            depth_hash: None,
+            profile_version_id: versions[0],
+            robot_version_id: versions[1],
+            report,
+        })
+        .await
+        .expect("analysis");
+    a.plan.expect("plan").id
+}
+
 #[tokio::test]
 async fn commands_of_a_plan_are_delivered_in_order_one_at_a_time() {
     for (name, s) in stores().await {
@@ -418,47 +462,12 @@ async fn a_lease_outlives_the_server_that_granted_it() {
 
 #[tokio::test]
 async fn two_instances_approving_one_plan_at_once_queue_it_once() {
-    let scene: mars_core::SceneDescription = mars_core::parse_json(
-        &std::fs::read_to_string(format!(
-            "{}/../tests/fixtures/doorway-blocked-by-chair.json",
-            env!("CARGO_MANIFEST_DIR")
-        ))
-        .expect("fixture"),
-    )
-    .expect("scene");
-    let report = mars_core::analyze(
-        &scene,
-        &mars_core::UserProfile::default(),
-        &mars_core::RobotProfile::default(),
-        mars_core::Ablation::default(),
-    );
+    let report = doorway_report();
     for (name, url, s) in stores_with_urls().await {
         let other = Store::connect(&url).await.expect("second instance");
         let (robot, _) = s.register_robot("r1").await.expect("robot");
-        let person = s
-            .profile_by_name(mars_storage::profiles::ProfileKind::Person, "default")
-            .await
-            .expect("preset");
-        let bot = s
-            .profile_by_name(mars_storage::profiles::ProfileKind::Robot, "assistant")
-            .await
-            .expect("preset");
-        let pv = s.latest_profile(person).await.expect("v").version_id;
-        let rv = s.latest_profile(bot).await.expect("v").version_id;
         for round in 0..5 {
-            let a = s
-                .create_analysis(&mars_storage::plans::NewAnalysis {
-                    created_by: "user:test",
-                    parent_id: None,
-                    photo_hash: None,
-                    depth_hash: None,
-                    profile_version_id: pv,
-                    robot_version_id: rv,
-                    report: &report,
-                })
-                .await
-                .expect("analysis");
-            let plan = a.plan.expect("plan").id;
+            let plan = draft_plan(&s, &report).await;
             let (x, y) = tokio::join!(
                 s.approve(&plan, robot, None, "user:a", 3),
                 other.approve(&plan, robot, None, "user:b", 3)
@@ -481,48 +490,13 @@ async fn two_instances_approving_one_plan_at_once_queue_it_once() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn nothing_approved_before_or_during_an_emergency_stop_runs_after_resume() {
-    let scene: mars_core::SceneDescription = mars_core::parse_json(
-        &std::fs::read_to_string(format!(
-            "{}/../tests/fixtures/doorway-blocked-by-chair.json",
-            env!("CARGO_MANIFEST_DIR")
-        ))
-        .expect("fixture"),
-    )
-    .expect("scene");
-    let report = mars_core::analyze(
-        &scene,
-        &mars_core::UserProfile::default(),
-        &mars_core::RobotProfile::default(),
-        mars_core::Ablation::default(),
-    );
+    let report = doorway_report();
     for (name, url, s) in stores_with_urls().await {
         // The stop comes through another instance, as with two servers.
         let other = Store::connect(&url).await.expect("second instance");
         let (robot, _) = s.register_robot("r1").await.expect("robot");
-        let person = s
-            .profile_by_name(mars_storage::profiles::ProfileKind::Person, "default")
-            .await
-            .expect("preset");
-        let bot = s
-            .profile_by_name(mars_storage::profiles::ProfileKind::Robot, "assistant")
-            .await
-            .expect("preset");
-        let pv = s.latest_profile(person).await.expect("v").version_id;
-        let rv = s.latest_profile(bot).await.expect("v").version_id;
         for round in 0..20 {
-            let a = s
-                .create_analysis(&mars_storage::plans::NewAnalysis {
-                    created_by: "user:test",
-                    parent_id: None,
-                    photo_hash: None,
-                    depth_hash: None,
-                    profile_version_id: pv,
-                    robot_version_id: rv,
-                    report: &report,
-                })
-                .await
-                .expect("analysis");
-            let plan = a.plan.expect("plan").id;
+            let plan = draft_plan(&s, &report).await;
             let (s2, o2, p2) = (s.clone(), other.clone(), plan.clone());
             let approve =
                 tokio::spawn(async move { s2.approve(&p2, robot, None, "user:a", 3).await });
@@ -542,20 +516,7 @@ async fn nothing_approved_before_or_during_an_emergency_stop_runs_after_resume()
 
 #[tokio::test]
 async fn an_approval_on_one_instance_wakes_the_robots_poll_on_another() {
-    let scene: mars_core::SceneDescription = mars_core::parse_json(
-        &std::fs::read_to_string(format!(
-            "{}/../tests/fixtures/doorway-blocked-by-chair.json",
-            env!("CARGO_MANIFEST_DIR")
-        ))
-        .expect("fixture"),
-    )
-    .expect("scene");
-    let report = mars_core::analyze(
-        &scene,
-        &mars_core::UserProfile::default(),
-        &mars_core::RobotProfile::default(),
-        mars_core::Ablation::default(),
-    );
+    let report = doorway_report();
     for (name, url, s) in stores_with_urls().await {
         let (tx, mut rx) = tokio::sync::mpsc::unbounded_channel();
         let listening = Store::listen_robots(&url, move |robot| {
@@ -569,32 +530,9 @@ async fn an_approval_on_one_instance_wakes_the_robots_poll_on_another() {
         }
         let other = Store::connect(&url).await.expect("second instance");
         let (robot, _) = s.register_robot("r1").await.expect("robot");
-        let kind = mars_storage::profiles::ProfileKind::Person;
-        let pv = s
-            .latest_profile(s.profile_by_name(kind, "default").await.expect("preset"))
-            .await
-            .expect("v")
-            .version_id;
-        let kind = mars_storage::profiles::ProfileKind::Robot;
-        let rv = s
-            .latest_profile(s.profile_by_name(kind, "assistant").await.expect("preset"))
-            .await
-            .expect("v")
-            .version_id;
-        let a = other
-            .create_analysis(&mars_storage::plans::NewAnalysis {
-                created_by: "user:test",
-                parent_id: None,
-                photo_hash: None,
-                depth_hash: None,
-                profile_version_id: pv,
-                robot_version_id: rv,
-                report: &report,
-            })
-            .await
-            .expect("analysis");
+        let plan = draft_plan(&other, &report).await;
         other
-            .approve(&a.plan.expect("plan").id, robot, None, "user:a", 3)
+            .approve(&plan, robot, None, "user:a", 3)
             .await
             .expect("approve");
         let woken = tokio::time::timeout(Duration::from_secs(10), rx.recv())
