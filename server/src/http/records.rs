@@ -12,6 +12,9 @@ use mars_wire::{AlertQuery, AlertRecord, AuditEntry, AuditQuery, MarkedRead};
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
+/// Largest audit page, bytes of text (about).
+pub const MAX_AUDIT_PAGE_BYTES: usize = 256 * 1024;
+
 /// The routes under `/api/v1`.
 pub fn routes() -> OpenApiRouter<AppState> {
     OpenApiRouter::new()
@@ -50,7 +53,7 @@ async fn read(
     Ok(Json(MarkedRead { read: id }))
 }
 
-/// The audit log, newest first: logins, approvals, rejections, leases, acks, stops.
+/// The audit log, newest first (?before=ID&limit=N, at most about 256 KiB a page): logins, approvals, rejections, leases, acks, stops.
 #[utoipa::path(get, path = "/audit", tag = "caregiver", security(("session" = [])), params(AuditQuery),
     responses((status = 200, description = "newest first", body = Vec<AuditEntry>),
         (status = 400, response = BadRequest), (status = 401, response = Unauthorized)))]
@@ -61,5 +64,18 @@ async fn audit(
 ) -> Result<Json<Vec<AuditEntry>>, AppError> {
     let Query(q) = q.map_err(|e| AppError::BadRequest(e.body_text()))?;
     let limit = q.limit.unwrap_or(200).clamp(1, 1000);
-    Ok(Json(state.store.audit_page(q.before, limit).await?))
+    let mut page = state.store.audit_page(q.before, limit).await?;
+    // Paged by size too: the entries that fit in MAX_AUDIT_PAGE_BYTES (at
+    // least one); the next page starts before the last id given.
+    let mut bytes = 0;
+    let fit = page
+        .iter()
+        .take_while(|e| {
+            bytes += e.actor.len() + e.action.len() + e.subject.len() + e.detail.len() + 64;
+            bytes <= MAX_AUDIT_PAGE_BYTES
+        })
+        .count()
+        .max(1);
+    page.truncate(fit);
+    Ok(Json(page))
 }

@@ -744,6 +744,42 @@ async fn parallel_logins_approvals_and_stops_count_once_and_nothing_runs_after_a
     }
 }
 
+#[tokio::test]
+async fn the_audit_api_pages_by_size() {
+    for w in worlds().await {
+        let detail = "d".repeat(2000);
+        for k in 0..300 {
+            w.store
+                .audit("user:test", "note", &format!("thing:{k}"), &detail)
+                .await
+                .expect("audit");
+        }
+        let admin = Client::login(&w.app, "admin", PASSWORD).await;
+        let page = admin.get("/api/v1/audit?limit=1000").await;
+        assert_eq!(page.status, StatusCode::OK, "{}", w.name);
+        let first = page.json.as_array().expect("entries");
+        assert!(first.len() < 300, "{}: {} entries", w.name, first.len());
+        assert!(page.json.to_string().len() <= 300 * 1024, "{}", w.name);
+        // The next page starts before the last id given; together they hold all.
+        let last = first.last().expect("one")["id"].as_i64().expect("id");
+        let mut seen = first.len();
+        let mut before = last;
+        loop {
+            let next = admin
+                .get(&format!("/api/v1/audit?limit=1000&before={before}"))
+                .await;
+            let entries = next.json.as_array().expect("entries");
+            if entries.is_empty() {
+                break;
+            }
+            seen += entries.len();
+            before = entries.last().expect("one")["id"].as_i64().expect("id");
+        }
+        let all = w.store.audit_log().await.expect("audit").len();
+        assert_eq!(seen, all, "{}", w.name);
+    }
+}
+
 /// Runs the futures at once on the runtime's threads; their outputs in order.
 async fn join_all<F>(fs: impl Iterator<Item = F>) -> Vec<F::Output>
 where

@@ -732,52 +732,56 @@ fn mars_analyze_merges_the_models_objects_with_the_detectors_and_blurs_people_wh
         );
         return;
     }
-    let cat =
-        json!({ "objects": [{ "label": "Cat", "confidence": 0.9, "box_px": [5, 5, 60, 60] }] });
-    let (f, url) = fake(vec![Answer::Json(cat)]);
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_mars"))
-        .args([
-            "analyze",
-            &photo.to_string_lossy(),
-            "--models",
-            &models.to_string_lossy(),
-        ])
-        .args([
-            "--perception-agent",
-            "hybrid",
-            "--llm-url",
-            &url,
-            "--llm-model",
-            "test-model",
-            "--llm-blur-people",
-        ])
-        .env("MARS_LLM_KEY", "sk-from-env")
-        .output()
-        .expect("run mars");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let r: Value = serde_json::from_slice(&out.stdout).expect("report");
-    let labels: Vec<&str> = r["scene"]["objects"]
-        .as_array()
-        .expect("objects")
-        .iter()
-        .filter_map(|o| o["label"].as_str())
-        .collect();
-    assert!(
-        labels.contains(&"person") && labels.contains(&"cat"),
-        "{labels:?}"
-    );
-    let call = &r["model_calls"][0];
-    assert_eq!(call["agent"], "perception");
-    assert_eq!(call["photo"]["people_blurred"], true);
-    assert!(call["request"].to_string().contains("people pixelated"));
-    let seen = f.seen.lock().expect("lock");
-    assert_eq!(seen[0].0["authorization"], "Bearer sk-from-env");
-    assert!(!String::from_utf8_lossy(&out.stdout).contains("sk-from-env"));
-    assert!(!String::from_utf8_lossy(&out.stderr).contains("sk-from-env"));
+    // Hybrid merges the detector's objects with the model's; model-only
+    // perception still runs the detector to find the people to pixelate.
+    for agent in ["hybrid", "mllm"] {
+        let cat =
+            json!({ "objects": [{ "label": "Cat", "confidence": 0.9, "box_px": [5, 5, 60, 60] }] });
+        let (f, url) = fake(vec![Answer::Json(cat)]);
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_mars"))
+            .args([
+                "analyze",
+                &photo.to_string_lossy(),
+                "--models",
+                &models.to_string_lossy(),
+            ])
+            .args([
+                "--perception-agent",
+                agent,
+                "--llm-url",
+                &url,
+                "--llm-model",
+                "test-model",
+                "--llm-blur-people",
+            ])
+            .env("MARS_LLM_KEY", "sk-from-env")
+            .output()
+            .expect("run mars");
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let r: Value = serde_json::from_slice(&out.stdout).expect("report");
+        let labels: Vec<&str> = r["scene"]["objects"]
+            .as_array()
+            .expect("objects")
+            .iter()
+            .filter_map(|o| o["label"].as_str())
+            .collect();
+        assert!(labels.contains(&"cat"), "{agent}: {labels:?}");
+        if agent == "hybrid" {
+            assert!(labels.contains(&"person"), "{labels:?}");
+        }
+        let call = &r["model_calls"][0];
+        assert_eq!(call["agent"], "perception");
+        assert_eq!(call["photo"]["people_blurred"], true, "{agent}");
+        assert!(call["request"].to_string().contains("people pixelated"));
+        let seen = f.seen.lock().expect("lock");
+        assert_eq!(seen[0].0["authorization"], "Bearer sk-from-env");
+        assert!(!String::from_utf8_lossy(&out.stdout).contains("sk-from-env"));
+        assert!(!String::from_utf8_lossy(&out.stderr).contains("sk-from-env"));
+    }
 }
 
 #[test]
