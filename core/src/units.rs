@@ -15,16 +15,6 @@ pub enum UnitError {
         /// The value given.
         value: f64,
     },
-    /// Below the smallest value allowed (for unbounded quantities).
-    #[error("{what} must be at least {min}, got {value:?}")]
-    Below {
-        /// What the number was meant to be.
-        what: &'static str,
-        /// The value given.
-        value: f64,
-        /// Lowest value allowed.
-        min: f64,
-    },
     /// Outside the closed range `[min, max]`.
     #[error("{what} must be between {min} and {max}, got {value:?}")]
     OutOfRange {
@@ -42,9 +32,6 @@ pub enum UnitError {
 fn check(what: &'static str, value: f64, min: f64, max: f64) -> Result<f64, UnitError> {
     if !value.is_finite() {
         return Err(UnitError::NotFinite { what, value });
-    }
-    if max == f64::MAX && value < min {
-        return Err(UnitError::Below { what, value, min });
     }
     if value < min || value > max {
         return Err(UnitError::OutOfRange {

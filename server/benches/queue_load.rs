@@ -33,6 +33,27 @@ fn percentile(v: &mut [f64], p: f64) -> f64 {
     v[i]
 }
 
+/// Signs the bench user in over HTTP: the session cookie and the CSRF token.
+async fn sign_in(http: &reqwest::Client, base: &str) -> anyhow::Result<(String, String)> {
+    let login = http
+        .post(format!("{base}/api/v1/auth/login"))
+        .json(&json!({ "username": "bench", "password": PASSWORD }))
+        .send()
+        .await?;
+    let cookie = login
+        .headers()
+        .get("set-cookie")
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.split(';').next())
+        .unwrap_or_default()
+        .to_owned();
+    let csrf = login.json::<Value>().await?["csrf_token"]
+        .as_str()
+        .unwrap_or_default()
+        .to_owned();
+    Ok((cookie, csrf))
+}
+
 async fn fresh(backend: &str, tag: &str) -> Option<Store> {
     match backend {
         "sqlite" => {
@@ -97,22 +118,7 @@ async fn round(store: Store, robots: usize, plans_per_robot: usize) -> anyhow::R
         .build()?;
 
     // Sign in and prepare the drafts before the clock starts.
-    let login = http
-        .post(format!("{base}/api/v1/auth/login"))
-        .json(&json!({ "username": "bench", "password": PASSWORD }))
-        .send()
-        .await?;
-    let cookie = login
-        .headers()
-        .get("set-cookie")
-        .and_then(|v| v.to_str().ok())
-        .and_then(|v| v.split(';').next())
-        .unwrap_or_default()
-        .to_owned();
-    let csrf = login.json::<Value>().await?["csrf_token"]
-        .as_str()
-        .unwrap_or_default()
-        .to_owned();
+    let (cookie, csrf) = sign_in(&http, &base).await?;
     let scene: Value = serde_json::from_str(DOORWAY)?;
     let mut plans = Vec::new();
     for _ in 0..robots * plans_per_robot {
@@ -275,22 +281,7 @@ async fn stop_round(store: Store, polls: usize, stops: usize) -> anyhow::Result<
         }));
     }
     tokio::time::sleep(Duration::from_millis(500)).await;
-    let login = http
-        .post(format!("{base}/api/v1/auth/login"))
-        .json(&json!({ "username": "bench", "password": PASSWORD }))
-        .send()
-        .await?;
-    let cookie = login
-        .headers()
-        .get("set-cookie")
-        .and_then(|v| v.to_str().ok())
-        .and_then(|v| v.split(';').next())
-        .unwrap_or_default()
-        .to_owned();
-    let csrf = login.json::<Value>().await?["csrf_token"]
-        .as_str()
-        .unwrap_or_default()
-        .to_owned();
+    let (cookie, csrf) = sign_in(&http, &base).await?;
     let mut lat = Vec::new();
     for _ in 0..stops {
         let t = Instant::now();

@@ -225,23 +225,24 @@ impl Store {
     }
 
     /// Gives the robot a new token; the old one stops working at once. The
-    /// new token, or `None` when there is no such robot.
+    /// robot's name and its new token, or `None` when there is no such robot.
     #[tracing::instrument(name = "storage.rotate_robot_token", level = "debug", skip_all, fields(robot = robot.0))]
     pub async fn rotate_robot_token(
         &self,
         robot: RobotId,
         actor: &str,
-    ) -> Result<Option<Token>, StoreError> {
+    ) -> Result<Option<(String, Token)>, StoreError> {
         let token = Token::new();
         let mut tx = self.pool().begin().await?;
-        let done = sqlx::query("UPDATE robots SET token_hash = $1 WHERE id = $2")
-            .bind(hash(&token))
-            .bind(robot.0)
-            .execute(&mut *tx)
-            .await?;
-        if done.rows_affected() == 0 {
+        let name: Option<(String,)> =
+            sqlx::query_as("UPDATE robots SET token_hash = $1 WHERE id = $2 RETURNING name")
+                .bind(hash(&token))
+                .bind(robot.0)
+                .fetch_optional(&mut *tx)
+                .await?;
+        let Some((name,)) = name else {
             return Ok(None);
-        }
+        };
         audit(
             &mut *tx,
             actor,
@@ -251,7 +252,7 @@ impl Store {
         )
         .await?;
         tx.commit().await?;
-        Ok(Some(token))
+        Ok(Some((name, token)))
     }
 
     /// Revokes the robot's token: no token works for it until rotated.

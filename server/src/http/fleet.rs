@@ -140,19 +140,11 @@ async fn rotate(
     ApiPath(id): ApiPath<i64>,
 ) -> Result<Json<Registered>, AppError> {
     let admin = who.require(Role::Admin, "rotating a robot's token")?;
-    let token = state
+    let (name, token) = state
         .store
         .rotate_robot_token(RobotId(id), &admin.actor())
         .await?
         .ok_or_else(|| AppError::NotFound(format!("robot {id} not found")))?;
-    let name = state
-        .store
-        .robots()
-        .await?
-        .into_iter()
-        .find(|r| r.id == id)
-        .map(|r| r.name)
-        .unwrap_or_default();
     Ok(Json(Registered {
         id,
         name,

@@ -33,3 +33,28 @@ pub fn flat_floor_depth(
         image::Luma([mm as u16])
     })
 }
+
+/// Signs `user` in through `app`'s API: the session cookie (`name=value`)
+/// and the CSRF token.
+pub async fn sign_in(app: &axum::Router, user: &str, password: &str) -> (String, String) {
+    use http_body_util::BodyExt;
+    use tower::ServiceExt;
+    let login = axum::http::Request::post("/api/v1/auth/login")
+        .header(axum::http::header::CONTENT_TYPE, "application/json")
+        .body(axum::body::Body::from(
+            serde_json::json!({ "username": user, "password": password }).to_string(),
+        ))
+        .expect("request");
+    let res = app.clone().oneshot(login).await.expect("response");
+    assert_eq!(res.status(), axum::http::StatusCode::OK, "sign in {user}");
+    let cookie = res.headers()[axum::http::header::SET_COOKIE]
+        .to_str()
+        .expect("cookie")
+        .split(';')
+        .next()
+        .expect("pair")
+        .to_owned();
+    let bytes = res.into_body().collect().await.expect("body").to_bytes();
+    let me: serde_json::Value = serde_json::from_slice(&bytes).expect("session");
+    (cookie, me["csrf_token"].as_str().expect("csrf").to_owned())
+}

@@ -89,28 +89,8 @@ fn world() -> World {
             .expect("user");
         let (_, token) = store.register_robot("fuzzbot").await.expect("robot");
         let app = router(AppState::new(store, Settings::default()));
-        let login = Request::post("/api/v1/auth/login")
-            .header(header::CONTENT_TYPE, "application/json")
-            .body(Body::from(
-                r#"{"username":"fuzz","password":"correct horse battery"}"#,
-            ))
-            .expect("request");
-        let res = app.clone().oneshot(login).await.expect("response");
-        let cookie = res.headers()[header::SET_COOKIE]
-            .to_str()
-            .expect("cookie")
-            .split(';')
-            .next()
-            .expect("pair")
-            .to_owned();
-        let bytes = res.into_body().collect().await.expect("body").to_bytes();
-        let me: Value = serde_json::from_slice(&bytes).expect("me");
-        (
-            app,
-            cookie,
-            me["csrf_token"].as_str().expect("csrf").to_owned(),
-            token.expose().to_owned(),
-        )
+        let (cookie, csrf) = crate::common::sign_in(&app, "fuzz", "correct horse battery").await;
+        (app, cookie, csrf, token.expose().to_owned())
     });
     let doc = mars_server::http::openapi::spec();
     let mut routes = Vec::new();

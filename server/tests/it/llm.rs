@@ -618,22 +618,7 @@ async fn the_server_keeps_every_model_call_with_the_analysis_and_says_where_data
             )
         }
     };
-    let (h, me) = call(
-        axum::http::Request::post("/api/v1/auth/login")
-            .header("content-type", "application/json")
-            .body(Body::from(
-                json!({ "username": "carol", "password": "correct horse battery" }).to_string(),
-            ))
-            .expect("req"),
-    )
-    .await;
-    let cookie = h["set-cookie"]
-        .to_str()
-        .expect("cookie")
-        .split(';')
-        .next()
-        .expect("pair")
-        .to_owned();
+    let (cookie, csrf) = crate::common::sign_in(&app, "carol", "correct horse battery").await;
     let scene: Value = serde_json::from_str(
         &std::fs::read_to_string(format!(
             "{}/../tests/fixtures/doorway-blocked-by-chair.json",
@@ -646,7 +631,7 @@ async fn the_server_keeps_every_model_call_with_the_analysis_and_says_where_data
         axum::http::Request::post("/api/v1/analyses")
             .header("content-type", "application/json")
             .header("cookie", &cookie)
-            .header("x-csrf-token", me["csrf_token"].as_str().expect("csrf"))
+            .header("x-csrf-token", &csrf)
             .body(Body::from(json!({ "scene": scene }).to_string()))
             .expect("req"),
     )

@@ -298,27 +298,11 @@ async fn an_emergency_stop_is_not_starved_by_200_long_polls() {
     }
     assert_eq!(wakers.waiting(), 200, "every poll is waiting");
     // A caregiver signs in and stops the first poller.
-    let login = Request::post("/api/v1/auth/login")
-        .header(header::CONTENT_TYPE, "application/json")
-        .body(Body::from(
-            r#"{"username":"carol","password":"correct horse battery"}"#,
-        ))
-        .expect("request");
-    let res = app.clone().oneshot(login).await.expect("response");
-    assert_eq!(res.status(), StatusCode::OK);
-    let cookie = res.headers()[header::SET_COOKIE]
-        .to_str()
-        .expect("cookie")
-        .split(';')
-        .next()
-        .expect("pair")
-        .to_owned();
-    let body = res.into_body().collect().await.expect("body").to_bytes();
-    let me: serde_json::Value = serde_json::from_slice(&body).expect("json");
+    let (cookie, csrf) = crate::common::sign_in(&app, "carol", "correct horse battery").await;
     let (stopped, _) = &tokens[0];
     let stop = Request::post(format!("/api/v1/robots/{stopped}/stop"))
         .header(header::COOKIE, &cookie)
-        .header("x-csrf-token", me["csrf_token"].as_str().expect("csrf"))
+        .header("x-csrf-token", &csrf)
         .body(Body::empty())
         .expect("request");
     let res = tokio::time::timeout(std::time::Duration::from_secs(5), app.clone().oneshot(stop))
