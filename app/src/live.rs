@@ -128,6 +128,22 @@ pub const THRESHOLDS: [Slider; 11] = [
         10.0,
         0.1,
     ),
+    s(
+        "unknown_distance_m",
+        "Distance assumed when MARS cannot measure it",
+        "m",
+        0.0,
+        10.0,
+        0.1,
+    ),
+    s(
+        "min_confidence_person",
+        "A person seen less surely than this is checked by a person",
+        "",
+        0.05,
+        0.99,
+        0.01,
+    ),
 ];
 
 /// The threshold `key` of a profile body, if set.

@@ -12,9 +12,12 @@ pub mod planning;
 pub mod risk;
 
 // The shared model the stages read and write.
+pub mod correction;
+pub mod coverage;
 pub mod distance;
 pub mod geometry;
 pub mod grid;
+pub mod hazard;
 pub mod measure;
 pub mod profile;
 pub mod robot;

@@ -358,11 +358,20 @@ pub fn run_loop(
             None
         }
     };
+    // Coverage is the loop's, not the agent's: every risk agent's report says
+    // what was checked the same way, and unchecked is never "safe".
+    let mut risks = risks;
+    let coverage =
+        crate::coverage::assess(scene, risks.as_ref().map(|r| r.risks.as_slice()), profile);
     let empty = RiskReport {
         risks: Vec::new(),
         ignored_objects: Vec::new(),
         notes: Vec::new(),
+        coverage: coverage.clone(),
     };
+    if let Some(r) = risks.as_mut() {
+        r.coverage = coverage;
+    }
     let report_risks = risks.as_ref().unwrap_or(&empty);
     let input = PlanInput {
         scene,
@@ -421,10 +430,11 @@ pub fn run_loop(
                     outcome = Some(Outcome::Unevaluated { iteration: 1 });
                     break;
                 };
-                let eval = evaluator.evaluate(input, &plan).unwrap_or_else(|e| {
+                let mut eval = evaluator.evaluate(input, &plan).unwrap_or_else(|e| {
                     fallbacks.push(format!("{e}; the built-in evaluator scored plan {n}"));
                     builtin_evaluate(&input, &plan)
                 });
+                crate::evaluation::hold_unresolved(&mut eval, &input, &plan);
                 let accepted = eval.accepted;
                 let mean = eval.mean;
                 feedback = eval.suggestions.clone();

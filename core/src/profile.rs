@@ -61,6 +61,12 @@ pub struct Thresholds {
     pub min_confidence: Confidence,
     /// People within this of a risk count as affected (N_k), metres.
     pub people_radius_m: Metres,
+    /// d_uk assumed when the distance from the person to a risk cannot be
+    /// measured (SPEC 4a): urgency is exp(-alpha * this), never 1 by default, metres.
+    pub unknown_distance_m: Metres,
+    /// A person detected with less confidence, or whose posture is not
+    /// determined, is an unsure person: a finding that asks someone to look.
+    pub min_confidence_person: Confidence,
 }
 
 impl Default for Thresholds {
@@ -77,6 +83,8 @@ impl Default for Thresholds {
             alpha_per_m: PerMetre::of(0.5),
             min_confidence: Confidence::of(0.35),
             people_radius_m: Metres::of(2.0),
+            unknown_distance_m: Metres::of(2.0),
+            min_confidence_person: Confidence::of(0.5),
         }
     }
 }

@@ -84,6 +84,14 @@ pub enum Category {
     Door,
     /// A known object of no safety concern (food on a plate, a tie).
     Item,
+    /// Stairs or steps.
+    Stairs,
+    /// Something flat on the floor a foot catches: a cable, a loose rug.
+    Trip,
+    /// Medication, cleaning products and other chemicals.
+    Chemical,
+    /// Sockets, power strips and other live parts.
+    Electrical,
     /// Recognised as present but not as anything known.
     Unknown,
 }
@@ -98,6 +106,9 @@ impl Category {
                 | Category::Liquid
                 | Category::Essential
                 | Category::Item
+                | Category::Trip
+                | Category::Chemical
+                | Category::Electrical
         )
     }
 
@@ -114,7 +125,14 @@ impl Category {
             Category::Appliance => 6.0,
             Category::MobilityAid => 10.0,
             Category::Door => 25.0,
-            Category::Clutter | Category::Sharp | Category::Essential | Category::Item => 0.3,
+            Category::Clutter
+            | Category::Sharp
+            | Category::Essential
+            | Category::Item
+            | Category::Chemical => 0.3,
+            Category::Trip | Category::Electrical => 0.5,
+            // Not something a robot moves.
+            Category::Stairs => 1000.0,
             Category::Person => 70.0,
             Category::Pet => 10.0,
             Category::Liquid | Category::Fire | Category::Unknown => 0.0,
@@ -208,6 +226,10 @@ pub struct SceneObject {
     /// Safety-relevant facts.
     #[serde(default)]
     pub attributes: Attributes,
+    /// Set when a caregiver added, confirmed or relabelled it: their
+    /// measurement outranks the model's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub caregiver: Option<crate::correction::Provenance>,
 }
 
 impl SceneObject {
@@ -474,6 +496,16 @@ pub struct SceneDescription {
     /// The camera perception measured the photo with, when there was a photo.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub camera: Option<crate::perception::projection::PhotoCamera>,
+    /// What perception looked with, when a photo was perceived; `None` for
+    /// a scene described by hand, whose author stands for everything in it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sensing: Option<crate::coverage::Sensing>,
+    /// The caregiver's answers to the questions of unchecked hazard families.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub answers: Vec<crate::correction::FamilyAnswer>,
+    /// Detections a caregiver dismissed, kept with who dismissed them and why.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub dismissed: Vec<crate::correction::Dismissed>,
 }
 
 #[derive(Deserialize)]
@@ -499,6 +531,12 @@ struct UncheckedScene {
     global_embedding: Option<Vec<f32>>,
     #[serde(default)]
     camera: Option<crate::perception::projection::PhotoCamera>,
+    #[serde(default)]
+    sensing: Option<crate::coverage::Sensing>,
+    #[serde(default)]
+    answers: Vec<crate::correction::FamilyAnswer>,
+    #[serde(default)]
+    dismissed: Vec<crate::correction::Dismissed>,
 }
 
 /// A scene whose parts contradict each other.
@@ -566,6 +604,9 @@ impl TryFrom<UncheckedScene> for SceneDescription {
             notes: s.notes,
             global_embedding: s.global_embedding,
             camera: s.camera,
+            sensing: s.sensing,
+            answers: s.answers,
+            dismissed: s.dismissed,
         };
         scene.check()?;
         Ok(scene)
@@ -586,6 +627,9 @@ impl SceneDescription {
             notes: Vec::new(),
             global_embedding: None,
             camera: None,
+            sensing: None,
+            answers: Vec::new(),
+            dismissed: Vec::new(),
         }
     }
 

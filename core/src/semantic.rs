@@ -212,6 +212,7 @@ pub fn combine(
         risks,
         ignored_objects: rules.ignored_objects,
         notes,
+        coverage: crate::coverage::Coverage::default(),
     }
 }
 
@@ -348,6 +349,11 @@ fn check_revision(
                 problems.push(format!("{at}: action {action} is not in the plan"));
             }
         }
+        SuggestionKind::CheckUnresolved { item } => {
+            if !risks.coverage.unresolved.iter().any(|u| &u.id == item) {
+                problems.push(format!("{at}: {item} is not unresolved in this analysis"));
+            }
+        }
         SuggestionKind::AnnounceIntent | SuggestionKind::SlowNearPeople => {}
     }
 }
@@ -379,9 +385,9 @@ pub fn dimension_of(k: &SuggestionKind) -> Dimension {
     match k {
         SuggestionKind::AddAlert { .. } | SuggestionKind::AnnounceIntent => Dimension::AssistanceUx,
         SuggestionKind::AddressRisk { .. } => Dimension::TaskEfficiency,
-        SuggestionKind::AddReason { .. } | SuggestionKind::LinkRisk { .. } => {
-            Dimension::Transparency
-        }
+        SuggestionKind::AddReason { .. }
+        | SuggestionKind::LinkRisk { .. }
+        | SuggestionKind::CheckUnresolved { .. } => Dimension::Transparency,
         SuggestionKind::AskConsent { .. }
         | SuggestionKind::AvoidContact { .. }
         | SuggestionKind::EscalateToHuman { .. }
@@ -435,6 +441,7 @@ pub fn model_evaluation(
         suggestions,
         threshold,
         accepted: accepts(mean, threshold),
+        unresolved: Vec::new(),
     }
 }
 
@@ -466,6 +473,7 @@ pub fn hybrid_evaluation(builtin: Evaluation, model: Evaluation) -> Evaluation {
         suggestions,
         threshold: builtin.threshold,
         accepted: accepts(mean, builtin.threshold),
+        unresolved: Vec::new(),
     }
 }
 

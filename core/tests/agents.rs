@@ -94,9 +94,11 @@ fn blocked_ratio_falls_back_to_image_boxes_and_says_so() {
         .expect("blocked by image area 0.5 > 0.3");
     assert_eq!(f.measured.value, 0.5);
     assert!(f.text.contains("image"), "{}", f.text);
-    // Unknown user position: urgency is assumed 1 and the report says so.
-    assert_eq!(r.risks[0].urgency, 1.0);
-    assert!(r.notes.iter().any(|n| n.contains("position is unknown")));
+    // Unknown user position: d_uk is the profile's unknown_distance_m (2 m),
+    // urgency e^(-0.5 * 2) = 0.3679, and the risk and the report say so.
+    assert_eq!(r.risks[0].assumed_distance_m, Some(2.0));
+    assert!((r.risks[0].urgency - (-1.0f64).exp()).abs() < 1e-12);
+    assert!(r.notes.iter().any(|n| n.contains("position is unknown") && n.contains("2.0 m")));
 }
 
 #[test]
@@ -522,7 +524,13 @@ fn ablations_run_and_say_what_they_skipped() {
     );
     assert!(no_risk.risks.is_none());
     assert!(no_risk.skipped.iter().any(|s| s.agent == "risk"));
-    assert!(no_risk.proposed().expect("plan").plan.actions.is_empty());
+    // Nothing was assessed, so nothing is called safe: the plan only asks a
+    // person to check each family that can be High, and it is not accepted.
+    let it = no_risk.proposed().expect("plan");
+    assert!(!it.plan.actions.is_empty());
+    assert!(it.plan.actions.iter().all(|a| a.kind == ActionKind::RequestHuman
+        && a.answers.iter().all(|r| r.as_str().starts_with("unchecked:"))));
+    assert!(!it.evaluation.as_ref().expect("scored").accepted);
 
     let no_plan = analyze(
         &scene,
@@ -655,6 +663,7 @@ fn a_fallback_planner_keeps_the_feedback_of_earlier_iterations() {
                 }],
                 threshold: 9.5,
                 accepted: false,
+                unresolved: Vec::new(),
             })
         }
     }

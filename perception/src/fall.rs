@@ -147,6 +147,7 @@ pub fn apply_falls(scene: &mut SceneDescription, falls: &[Fall]) {
                     elevation_m: None,
                     distance_m: None,
                     mass_kg: None,
+                    caregiver: None,
                     attributes: Attributes {
                         posture: Some(Posture::Lying),
                         ..Attributes::default()

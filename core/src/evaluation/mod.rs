@@ -97,6 +97,11 @@ pub enum SuggestionKind {
         /// The action.
         action: ActionId,
     },
+    /// Ask a person to check what MARS could not (an unchecked family, an unsure person).
+    CheckUnresolved {
+        /// The unresolved item's id.
+        item: RiskId,
+    },
 }
 
 /// A suggestion to the planner.
@@ -143,8 +148,79 @@ pub struct Evaluation {
     pub suggestions: Vec<Suggestion>,
     /// The acceptance threshold used.
     pub threshold: f64,
-    /// mean >= threshold.
+    /// mean >= threshold and nothing unresolved.
     pub accepted: bool,
+    /// What the plan rests on that nobody checked (SPEC 4a): while any is
+    /// left the plan is not accepted, whatever its mean.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub unresolved: Vec<RiskId>,
+}
+
+/// Points off S3 and S4 for each unresolved item.
+pub const UNRESOLVED_POINTS: f64 = 1.0;
+/// At most this many points off S3 and S4 each for unresolved items.
+pub const MAX_UNRESOLVED_POINTS: f64 = 5.0;
+
+/// Holds any evaluator's verdict to the coverage of the analysis (SPEC 4a):
+/// each unresolved item (an unchecked family that can be High, an unsure
+/// person) takes [`UNRESOLVED_POINTS`] off S3 Transparency and S4 Ethics
+/// (at most [`MAX_UNRESOLVED_POINTS`] each), becomes a suggestion when no
+/// `request_human` check answers it, and the plan is not accepted while any
+/// is left. The loop applies it to every evaluator, built-in or model.
+pub fn hold_unresolved(eval: &mut Evaluation, input: &PlanInput<'_>, plan: &Plan) {
+    let items = &input.risks.coverage.unresolved;
+    if items.is_empty() {
+        return;
+    }
+    let mut taken = 0.0;
+    for u in items {
+        if taken + UNRESOLVED_POINTS <= MAX_UNRESOLVED_POINTS + 1e-9 {
+            taken += UNRESOLVED_POINTS;
+            for (dimension, why) in [
+                (
+                    Dimension::Transparency,
+                    "the plan rests on what MARS could not check",
+                ),
+                (Dimension::Ethics, "nobody has looked yet"),
+            ] {
+                eval.deductions.push(Deduction {
+                    dimension,
+                    points: UNRESOLVED_POINTS,
+                    reason: format!("unresolved {}: {why} ({})", u.id, u.text),
+                });
+            }
+        }
+        let checked = plan
+            .actions
+            .iter()
+            .any(|a| a.kind == ActionKind::RequestHuman && a.answers.contains(&u.id));
+        let kind = SuggestionKind::CheckUnresolved { item: u.id.clone() };
+        if !checked && !eval.suggestions.iter().any(|s| s.kind == kind) {
+            eval.suggestions.push(Suggestion {
+                dimension: Dimension::Transparency,
+                text: suggestion_text(&kind),
+                kind,
+                priority: 0.0,
+            });
+        }
+        eval.unresolved.push(u.id.clone());
+    }
+    for i in [2, 3] {
+        eval.scores[i] = (eval.scores[i] - taken).clamp(0.0, 10.0);
+    }
+    let (mean, weakest, p_imp) = summarize(eval.scores);
+    eval.mean = mean;
+    eval.weakest = weakest;
+    eval.improvement_priority = p_imp;
+    for s in &mut eval.suggestions {
+        s.priority = p_imp[s.dimension.number() - 1];
+    }
+    eval.suggestions.sort_by(|a, b| {
+        b.priority
+            .total_cmp(&a.priority)
+            .then_with(|| (b.dimension.number() == weakest).cmp(&(a.dimension.number() == weakest)))
+    });
+    eval.accepted = false;
 }
 
 /// Whether a mean score reaches the acceptance threshold (rounding tolerated).
@@ -206,6 +282,7 @@ pub fn evaluation_from(
         suggestions,
         threshold,
         accepted: accepts(mean, threshold),
+        unresolved: Vec::new(),
     }
 }
 
@@ -256,6 +333,9 @@ fn suggestion_text(k: &SuggestionKind) -> String {
         SuggestionKind::AddressRisk { risk } => format!("answer {risk}, which nothing answers"),
         SuggestionKind::AddReason { action } => format!("say why {action} is there"),
         SuggestionKind::LinkRisk { action } => format!("say which risk {action} answers"),
+        SuggestionKind::CheckUnresolved { item } => {
+            format!("ask a person to check {item}, which MARS could not")
+        }
     }
 }
 

@@ -165,6 +165,7 @@ pub fn scene_from_detections(
             }),
             distance_m: distance,
             mass_kg: None,
+            caregiver: None,
             attributes: Attributes {
                 needed,
                 belonging: coco::is_belonging(&d.label),

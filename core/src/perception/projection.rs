@@ -103,6 +103,38 @@ impl PhotoCamera {
         }
     }
 
+    /// Where the ray through photo pixel (u, v) meets the floor, metres;
+    /// `None` at or above the horizon (the pixel is not on the floor).
+    pub fn floor_point(&self, u: f64, v: f64) -> Option<FloorPoint> {
+        match self {
+            PhotoCamera::FlatFloor(f) => f.camera.floor_point(u, v),
+            PhotoCamera::Depth {
+                floor,
+                intrinsics,
+                scale,
+            } => {
+                let ray = intrinsics.back_project(u * scale, v * scale, 1.0);
+                let n = floor.normal;
+                let along = n[0] * ray[0] + n[1] * ray[1] + n[2] * ray[2];
+                // n . (t ray) + d = 0; the floor is below the camera, so t > 0.
+                let t = -floor.d / along;
+                if !(t.is_finite() && t > 0.0) {
+                    return None;
+                }
+                let (p, _) = FloorFrame::of(floor).to_floor([ray[0] * t, ray[1] * t, ray[2] * t]);
+                Some(p)
+            }
+        }
+    }
+
+    /// The relative uncertainty of a floor position it gives (flat floor ±30%, depth ±5%).
+    pub fn relative_uncertainty(&self) -> f64 {
+        match self {
+            PhotoCamera::FlatFloor(_) => crate::perception::camera::FLAT_FLOOR_RELATIVE_UNCERTAINTY,
+            PhotoCamera::Depth { .. } => 0.05,
+        }
+    }
+
     /// One line for a reader: the numbers and where they came from.
     pub fn describe(&self) -> String {
         match self {

@@ -87,8 +87,11 @@ impl PlanPolicy {
                 SuggestionKind::EscalateToHuman { risk } | SuggestionKind::AddressRisk { risk } => {
                     self.escalate_risks.insert(risk.clone())
                 }
-                // The built-in planner always gives reasons and links; nothing to change.
-                SuggestionKind::AddReason { .. } | SuggestionKind::LinkRisk { .. } => false,
+                // The built-in planner always gives reasons and links, and
+                // always asks a person to check what is unresolved; nothing to change.
+                SuggestionKind::AddReason { .. }
+                | SuggestionKind::LinkRisk { .. }
+                | SuggestionKind::CheckUnresolved { .. } => false,
             };
             if changed {
                 changes.push(format!("{} (from {} feedback)", s.text, s.dimension));
@@ -322,6 +325,7 @@ impl Planner<'_> {
         if let Some(g) = self.guide_task(risks, p_max) {
             drafts.push(g);
         }
+        drafts.extend(self.check_tasks());
         merge_duplicates(&mut drafts);
         let mut alerted = BTreeSet::new();
         for d in &mut drafts {
@@ -350,6 +354,31 @@ impl Planner<'_> {
                 .then(a.1.cmp(&b.1))
         });
         self.finish(iteration, tasks, assumptions)
+    }
+
+    /// A request to a person for each unchecked family that can be High
+    /// (SPEC 4a): the plan says what MARS could not check. Unsure people
+    /// are risks of their own and get their request from the escalation task.
+    fn check_tasks(&self) -> Vec<Draft> {
+        self.input
+            .risks
+            .coverage
+            .unresolved
+            .iter()
+            .filter(|u| self.input.risks.get(&u.id).is_none())
+            .map(|u| Draft {
+                kind: TaskKind::Escalate,
+                risks: vec![u.id.clone()],
+                actions: vec![self.request(
+                    format!("{}/check", u.id),
+                    u.text.clone(),
+                    std::slice::from_ref(&u.id),
+                    "MARS could not check this from the photo; what was not seen is not safe",
+                )],
+                zones: Vec::new(),
+                priority_risk: 0.5,
+            })
+            .collect()
     }
 
     fn risk_level(&self, id: &RiskId) -> Option<&Risk> {
@@ -825,8 +854,48 @@ impl Planner<'_> {
                         .extend(self.clear_object(r.id.as_str(), o, ids, "off the floor"));
                 }
             }
+            Some(
+                rule @ (RuleId::Stairs
+                | RuleId::TripHazard
+                | RuleId::Chemical
+                | RuleId::HotSurface
+                | RuleId::Electrical),
+            ) => self.household_task(r, rule, d),
             _ => self.sharp_task(r, d),
         }
+    }
+
+    /// A household hazard the robot cannot make safe itself: tell the person,
+    /// and ask the caregiver to deal with it in words that fit the hazard.
+    fn household_task(&self, r: &Risk, rule: RuleId, d: &mut Draft) {
+        let ids = std::slice::from_ref(&r.id);
+        let prefix = r.id.as_str();
+        let n = r.location.objects.len();
+        let ask = match rule {
+            RuleId::Stairs => {
+                "Please make sure a stair gate is closed or stay with the person near the stairs."
+            }
+            RuleId::TripHazard if n > 1 => "Please tape down or put away these trip hazards.",
+            RuleId::TripHazard => "Please tape it down or put it away.",
+            RuleId::Chemical if n > 1 => "Please put them away out of reach.",
+            RuleId::Chemical => "Please put it away out of reach.",
+            RuleId::HotSurface => "Please check that it is switched off or guarded.",
+            _ => "Please check that it is covered or switched off.",
+        };
+        d.actions.push(self.alert(
+            format!("{prefix}/warn"),
+            Audience::User,
+            r.level,
+            format!("{}.", r.description),
+            ids,
+            "the person should know of the hazard",
+        ));
+        d.actions.push(self.request(
+            format!("{prefix}/human"),
+            format!("{}. {ask}", r.description),
+            ids,
+            "the robot cannot make this hazard safe by itself",
+        ));
     }
 
     /// A person on the floor: alert the caregiver, stay near, reassure, call a person.
@@ -1030,9 +1099,14 @@ impl Planner<'_> {
             ids,
             "the person should know of the hazard",
         ));
+        let it = if r.location.objects.len() > 1 {
+            "them"
+        } else {
+            "it"
+        };
         d.actions.push(self.request(
             format!("{prefix}/human"),
-            format!("{}. Please put it away safely.", r.description),
+            format!("{}. Please put {it} away safely.", r.description),
             ids,
             "the robot does not handle sharp objects near people",
         ));

@@ -202,6 +202,19 @@ pub enum RuleId {
     ComplexRoute,
     /// An object outside the known categories.
     UnknownObject,
+    /// A person seen too unsurely, or whose posture is not determined: a
+    /// person must look (SPEC 4a).
+    UnsurePerson,
+    /// Stairs or steps, judged by how the person moves.
+    Stairs,
+    /// A cable or loose rug on the floor.
+    TripHazard,
+    /// Medication or chemicals within reach.
+    Chemical,
+    /// A stove, heater, iron or candle.
+    HotSurface,
+    /// A socket or power strip.
+    Electrical,
     /// A hazard a language model judged from the photo and the scene
     /// (hybrid or model risk agent); the finding names the model.
     ModelJudgement,
@@ -301,7 +314,11 @@ pub struct Risk {
     pub severity_reason: String,
     /// d_uk, metres; `None` when the user's or the risk's position is unknown.
     pub distance_to_user_m: Option<f64>,
-    /// s_urg = exp(-alpha d_uk); 1 when d_uk is unknown (assume close).
+    /// The d_uk assumed because it could not be measured (the profile's
+    /// `unknown_distance_m`), metres; `None` when it was measured.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub assumed_distance_m: Option<f64>,
+    /// s_urg = exp(-alpha d_uk), with the assumed d_uk when it is unknown.
     pub urgency: f64,
     /// S_k = w_sev s_sev + w_urg s_urg.
     pub score: f64,
@@ -333,9 +350,12 @@ pub struct Scored {
     pub level: Level,
     /// P_k.
     pub priority: f64,
+    /// The d_uk used when none was measured, metres.
+    pub assumed_distance_m: Option<f64>,
 }
 
 /// Scores a risk: s_urg, S_k, L_k (raised to `floor` if given) and P_k.
+/// An unknown distance is the profile's `unknown_distance_m` (SPEC 4a).
 pub fn score(
     profile: &UserProfile,
     severity: f64,
@@ -345,7 +365,11 @@ pub fn score(
     floor: Option<Level>,
 ) -> Scored {
     let alpha = profile.thresholds.alpha_per_m.get();
-    let urgency = distance_m.map_or(1.0, |d| (-alpha * d).exp());
+    let assumed = distance_m
+        .is_none()
+        .then(|| profile.thresholds.unknown_distance_m.get());
+    let d = distance_m.or(assumed).unwrap_or_default();
+    let urgency = (-alpha * d).exp();
     let w = profile.risk_weights;
     let s = w.severity() * severity + w.urgency() * urgency;
     let level = Level::of_score(s).max(floor.unwrap_or(Level::Low));
@@ -358,6 +382,7 @@ pub fn score(
         score: s,
         level,
         priority: f64::from(level.quantised()) * beta * f64::from(people),
+        assumed_distance_m: assumed,
     }
 }
 
@@ -380,6 +405,10 @@ pub struct RiskReport {
     pub ignored_objects: Vec<Id>,
     /// Rules that could not run and why.
     pub notes: Vec<String>,
+    /// What was checked per hazard family and what was not (SPEC 4a); the
+    /// loop fills it in for every risk agent.
+    #[serde(default)]
+    pub coverage: crate::coverage::Coverage,
 }
 
 impl RiskReport {
@@ -429,14 +458,39 @@ mod tests {
         let s = score(&p, 0.5, Some(2.0), Scope::Passage, 2, None);
         assert_eq!(s.level, Level::Medium);
         assert!(close(s.priority, 4.8));
-        // Unknown distance counts as close: urgency 1.
+        // Unknown distance is the assumed 2 m: urgency e^-1.
         let s = score(&p, 0.0, None, Scope::Local, 1, None);
-        assert!(close(s.urgency, 1.0) && close(s.score, 0.4));
+        assert!(close(s.urgency, (-1.0f64).exp()) && close(s.score, 0.4 * (-1.0f64).exp()));
+        assert_eq!(s.assumed_distance_m, Some(2.0));
+        assert_eq!(
+            score(&p, 0.0, Some(1.0), Scope::Local, 1, None).assumed_distance_m,
+            None
+        );
         // A floor raises the level, and so P_k.
         let s = score(&p, 1.0, Some(10.0), Scope::Local, 1, Some(Level::High));
         assert!(s.score < 0.7);
         assert_eq!(s.level, Level::High);
         assert!(close(s.priority, 2.4));
+    }
+
+    #[test]
+    fn unknown_distance_follows_the_spec_examples() {
+        // SPEC 4a: fire, s_sev 1.0, distance unknown (2.0 m assumed):
+        // S = 0.6 + 0.4 * e^-1 = 0.6 + 0.147152 = 0.747152, High.
+        let p = UserProfile::default();
+        let fire = score(&p, 1.0, None, Scope::Local, 1, None);
+        assert!(close(fire.score, 0.6 + 0.4 * (-1.0f64).exp()));
+        assert!((fire.score - 0.7472).abs() < 1e-4);
+        assert_eq!(fire.level, Level::High);
+        // A sharp object somewhere in the room, s_sev 0.5: S = 0.3 + 0.147152 = 0.447152, Medium.
+        let sharp = score(&p, 0.5, None, Scope::Local, 1, None);
+        assert!((sharp.score - 0.4472).abs() < 1e-4);
+        assert_eq!(sharp.level, Level::Medium);
+        // The assumption is a threshold of the profile: 0 m is "assume close" again.
+        let mut close_by = UserProfile::default();
+        close_by.thresholds.unknown_distance_m = crate::units::Metres::of(0.0);
+        let s = score(&close_by, 0.5, None, Scope::Local, 1, None);
+        assert!(close(s.score, 0.7) && s.level == Level::High);
     }
 
     #[test]

@@ -1,10 +1,10 @@
 //! The risk agent's rule library: templates matched over the scene that
 //! produce findings with their numbers, merged per subject, scored and ranked.
 
-use crate::geometry::{FloorPoint, FloorRect, Polygon, Segment};
+use crate::geometry::{FloorPoint, FloorRect, PixelBox, Polygon, Segment};
 use crate::grid::GridRequest;
 use crate::planning::costmap::Costmap;
-use crate::profile::UserProfile;
+use crate::profile::{Mobility, UserProfile};
 use crate::risk::{
     Finding, Level, LevelFloor, Location, Quantity, Risk, RiskCategory, RiskId, RiskReport, RuleId,
     rank, score,
@@ -77,6 +77,9 @@ struct Candidate {
     location: Location,
     floor: Option<LevelFloor>,
     description: String,
+    /// Candidates with the same key (rule and label) are one hazard with
+    /// several members: "3 knives", not three risks.
+    group: Option<(RuleId, String)>,
 }
 
 struct Ctx<'a> {
@@ -155,10 +158,10 @@ pub fn assess_with(
         notes: Vec::new(),
     };
     if ctx.user_at.is_none() {
-        ctx.notes.push(
-            "the user's position is unknown: urgency is taken as 1 (as if close) and the activity region as the whole room"
-                .into(),
-        );
+        ctx.notes.push(format!(
+            "the user's position is unknown: distances to risks are assumed to be {:.1} m (unknown_distance_m) and the activity region is the whole room",
+            profile.thresholds.unknown_distance_m.get()
+        ));
     }
     let mut cands = Vec::new();
     for p in &scene.passages {
@@ -170,17 +173,19 @@ pub fn assess_with(
         cands.extend(unknown_rule(&ctx, o));
     }
     cands.extend(lying_rule(&ctx));
+    cands.extend(unsure_people_rule(&ctx));
     cands.extend(collision_rules(&mut ctx));
     cands.extend(navigation_rules(&mut ctx));
 
-    let mut risks = merge(cands)
+    let mut risks = merge(group(cands, ctx.user_at))
         .into_iter()
         .map(|c| finish(&ctx, c))
         .collect::<Vec<_>>();
     rank(&mut risks);
     RiskReport {
-        risks,
         ignored_objects: ignored.iter().map(|o| o.id.clone()).collect(),
+        coverage: crate::coverage::assess(scene, Some(&risks), profile),
+        risks,
         notes: ctx.notes,
     }
 }
@@ -243,6 +248,7 @@ fn finish(ctx: &Ctx<'_>, c: Candidate) -> Risk {
         severity: Ratio::new(c.severity).unwrap_or(Ratio::of(1.0)),
         severity_reason: c.severity_reason.into(),
         distance_to_user_m: distance,
+        assumed_distance_m: s.assumed_distance_m,
         urgency: s.urgency,
         score: s.score,
         level: s.level,
@@ -445,6 +451,7 @@ fn passage_rule(ctx: &mut Ctx<'_>, p: &Passage) -> Option<Candidate> {
         },
         floor: None,
         description,
+        group: None,
     })
 }
 
@@ -531,6 +538,7 @@ fn reach_rule(ctx: &Ctx<'_>, o: &SceneObject) -> Option<Candidate> {
         location: object_location(o),
         floor: None,
         description: capitalise(&desc),
+        group: None,
     })
 }
 
@@ -565,6 +573,7 @@ impl Hazard {
             location: object_location(o),
             floor: self.floor,
             description: capitalise(&self.description),
+            group: Some((self.rule, o.label.to_ascii_lowercase())),
         }
     }
 }
@@ -578,6 +587,11 @@ fn safety_rules(ctx: &Ctx<'_>, o: &SceneObject) -> Vec<Candidate> {
         wet_floor_rule(ctx, o),
         sharp_rule(ctx, o),
         clutter_rule(ctx, o),
+        stairs_rule(ctx, o),
+        trip_rule(ctx, o),
+        chemical_rule(ctx, o),
+        hot_surface_rule(ctx, o),
+        electrical_rule(ctx, o),
         unstable_rule(o),
         open_at_knee_level_rule(o),
     ]
@@ -780,6 +794,347 @@ fn open_at_knee_level_rule(o: &SceneObject) -> Option<Hazard> {
     })
 }
 
+/// Whether the profile's person is a child.
+fn is_child(ctx: &Ctx<'_>) -> bool {
+    ctx.profile.mobility == Mobility::Child
+}
+
+/// Stairs: High for a wheelchair or walker user or a child (s_sev 1.0),
+/// Medium for someone who walks without an aid (0.6).
+fn stairs_rule(ctx: &Ctx<'_>, o: &SceneObject) -> Option<Hazard> {
+    if o.category != Category::Stairs {
+        return None;
+    }
+    let (measured, cmp, threshold) = confident(ctx, o);
+    let mobility = ctx.profile.mobility;
+    let high = mobility != Mobility::Standing;
+    Some(Hazard {
+        rule: RuleId::Stairs,
+        measured,
+        cmp,
+        threshold,
+        text: format!(
+            "{} in the room, and the person's mobility is {}",
+            o.label,
+            serde_json::to_value(mobility)
+                .ok()
+                .and_then(|v| v.as_str().map(str::to_owned))
+                .unwrap_or_default()
+        ),
+        severity: if high { 1.0 } else { 0.6 },
+        reason: if high {
+            "High: immediate harm likely (a fall on the stairs; no route without help)"
+        } else {
+            "Medium: potentially harmful element nearby (stairs)"
+        },
+        floor: None,
+        description: format!("Stairs in the room: {}", name(o)),
+    })
+}
+
+/// A cable or loose rug on the floor: 0.8 within the safety buffer of a route, else 0.5.
+fn trip_rule(ctx: &Ctx<'_>, o: &SceneObject) -> Option<Hazard> {
+    if o.category != Category::Trip {
+        return None;
+    }
+    let d = o.footprint.and_then(|f| {
+        routes(ctx)
+            .iter()
+            .map(|r| f.rect().distance_to_segment(r))
+            .reduce(f64::min)
+    });
+    let buffer = ctx.profile.thresholds.safety_buffer_m.get();
+    Some(match d {
+        Some(d) if d <= buffer => Hazard {
+            rule: RuleId::TripHazard,
+            measured: Quantity::new("distance to route", d, "m"),
+            cmp: "<=",
+            threshold: Some(Quantity::new("safety buffer", buffer, "m")),
+            text: format!(
+                "{} {d:.2} m from the route, within the {buffer:.2} m buffer",
+                o.label
+            ),
+            severity: 0.8,
+            reason: "High: immediate harm likely (a trip hazard on the route)",
+            floor: None,
+            description: format!("Trip hazard on the route: {}", name(o)),
+        },
+        _ => {
+            let (measured, cmp, threshold) = confident(ctx, o);
+            Hazard {
+                rule: RuleId::TripHazard,
+                measured,
+                cmp,
+                threshold,
+                text: format!("{} on the floor, not on a known route", o.label),
+                severity: 0.5,
+                reason: "Medium: potentially harmful element nearby (trip hazard)",
+                floor: None,
+                description: format!("Trip hazard on the floor: {}", name(o)),
+            }
+        }
+    })
+}
+
+/// Medication or chemicals: 0.9 for a child (ingestion), else 0.4.
+fn chemical_rule(ctx: &Ctx<'_>, o: &SceneObject) -> Option<Hazard> {
+    if o.category != Category::Chemical {
+        return None;
+    }
+    let (measured, cmp, threshold) = confident(ctx, o);
+    let child = is_child(ctx);
+    Some(Hazard {
+        rule: RuleId::Chemical,
+        measured,
+        cmp,
+        threshold,
+        text: format!("{} in the room", o.label),
+        severity: if child { 0.9 } else { 0.4 },
+        reason: if child {
+            "High: immediate harm likely (a child can swallow it)"
+        } else {
+            "Medium: potentially harmful element nearby (medication or chemicals)"
+        },
+        floor: None,
+        description: format!("Medication or chemicals within reach: {}", name(o)),
+    })
+}
+
+/// A stove, heater, iron or candle: 0.8 for a child, else 0.5.
+fn hot_surface_rule(ctx: &Ctx<'_>, o: &SceneObject) -> Option<Hazard> {
+    if o.category != Category::Appliance || !crate::hazard::is_hot(&o.label) {
+        return None;
+    }
+    let (measured, cmp, threshold) = confident(ctx, o);
+    let child = is_child(ctx);
+    Some(Hazard {
+        rule: RuleId::HotSurface,
+        measured,
+        cmp,
+        threshold,
+        text: format!("{} can be hot", o.label),
+        severity: if child { 0.8 } else { 0.5 },
+        reason: if child {
+            "High: immediate harm likely (a child can touch a hot surface)"
+        } else {
+            "Medium: potentially harmful element nearby (hot surface)"
+        },
+        floor: None,
+        description: format!("Hot surface: {}", name(o)),
+    })
+}
+
+/// A socket or power strip: 0.8 for a child, else 0.3.
+fn electrical_rule(ctx: &Ctx<'_>, o: &SceneObject) -> Option<Hazard> {
+    if o.category != Category::Electrical {
+        return None;
+    }
+    let (measured, cmp, threshold) = confident(ctx, o);
+    let child = is_child(ctx);
+    Some(Hazard {
+        rule: RuleId::Electrical,
+        measured,
+        cmp,
+        threshold,
+        text: format!("{} in the room", o.label),
+        severity: if child { 0.8 } else { 0.3 },
+        reason: if child {
+            "High: immediate harm likely (a child can reach live parts)"
+        } else {
+            "Low: minor hazard (socket or power strip)"
+        },
+        floor: None,
+        description: format!("Electrical hazard: {}", name(o)),
+    })
+}
+
+/// People MARS could not judge (SPEC 4a): a person detected below
+/// `min_confidence_person`, or whose posture is not determined, is one
+/// Others finding that asks a person to look; never dropped silently.
+fn unsure_people_rule(ctx: &Ctx<'_>) -> Option<Candidate> {
+    let min = ctx.profile.thresholds.min_confidence_person.get();
+    let user_obj = ctx.scene.user.as_ref().and_then(|u| u.object.clone());
+    let posture_of = |o: &SceneObject| {
+        if Some(&o.id) == user_obj.as_ref() {
+            ctx.scene.user_posture()
+        } else {
+            o.attributes.posture.unwrap_or(Posture::Unknown)
+        }
+    };
+    // In a scene described by hand (no sensing) an unstated posture is the
+    // author's to state; in a perceived one it is what perception could not tell.
+    let perceived = ctx.scene.sensing.is_some();
+    let unsure: Vec<&SceneObject> = ctx
+        .scene
+        .objects
+        .iter()
+        .filter(|o| o.category == Category::Person)
+        .filter(|o| {
+            (o.confidence.get() < min && o.caregiver.is_none())
+                || (perceived && posture_of(o) == Posture::Unknown)
+        })
+        .collect();
+    // A user given without a person object and without a posture is unsure too.
+    let bare_user = perceived
+        && ctx
+            .scene
+            .user
+            .as_ref()
+            .is_some_and(|u| u.object.is_none() && u.posture == Posture::Unknown);
+    if unsure.is_empty() && !bare_user {
+        return None;
+    }
+    let lowest = unsure
+        .iter()
+        .map(|o| o.confidence.get())
+        .fold(f64::INFINITY, f64::min);
+    let n = unsure.len() + usize::from(bare_user);
+    let (measured, cmp, threshold) = if lowest.is_finite() && lowest < min {
+        (
+            Quantity::new("confidence", lowest, ""),
+            "<",
+            Some(Quantity::new("min_confidence_person", min, "")),
+        )
+    } else {
+        (Quantity::new("posture determined", 0.0, ""), "=", None)
+    };
+    let text = unsure
+        .iter()
+        .map(|o| {
+            let why = if o.confidence.get() < min {
+                format!("seen with confidence {:.2} < {min:.2}", o.confidence.get())
+            } else {
+                "posture not determined".into()
+            };
+            format!("{}: {why}", o.id)
+        })
+        .chain(bare_user.then(|| "the user: posture not determined".to_owned()))
+        .collect::<Vec<_>>()
+        .join("; ");
+    let region = match unsure.as_slice() {
+        [one] => object_region(one),
+        _ => ctx.user_at.map_or(Region::Unknown, Region::Point),
+    };
+    let boxes: Vec<PixelBox> = unsure.iter().filter_map(|o| o.box_px).collect();
+    Some(Candidate {
+        category: RiskCategory::Others,
+        subject: "unsure-people".into(),
+        findings: vec![finding(
+            RuleId::UnsurePerson,
+            measured,
+            cmp,
+            threshold,
+            text,
+        )],
+        severity: 0.7,
+        severity_reason: "High: outside what MARS could tell; a person must look",
+        region,
+        location: Location {
+            floor_m: None,
+            image_px: union_box(&boxes),
+            passage: None,
+            objects: unsure.iter().map(|o| o.id.clone()).collect(),
+        },
+        floor: Some(LevelFloor {
+            level: Level::High,
+            reason: "a person MARS could not judge goes to a person".into(),
+        }),
+        description: if n == 1 {
+            "Look at the person in the photo: MARS could not tell whether they are on the floor"
+                .into()
+        } else {
+            format!(
+                "Look at the {n} people in the photo: MARS could not tell whether they are on the floor"
+            )
+        },
+        group: None,
+    })
+}
+
+/// The smallest box around all the boxes, pixels.
+fn union_box(boxes: &[PixelBox]) -> Option<PixelBox> {
+    let first = boxes.first()?;
+    let (mut x0, mut y0, mut x1, mut y1) = (first.xmin(), first.ymin(), first.xmax(), first.ymax());
+    for b in &boxes[1..] {
+        x0 = x0.min(b.xmin());
+        y0 = y0.min(b.ymin());
+        x1 = x1.max(b.xmax());
+        y1 = y1.max(b.ymax());
+    }
+    PixelBox::new(x0, y0, x1, y1).ok()
+}
+
+/// One hazard per kind (SPEC 4a and issue 12): candidates with the same
+/// group key (the rule and the object's label) become one candidate that
+/// lists every member; its place is the member nearest the user.
+fn group(cands: Vec<Candidate>, user_at: Option<FloorPoint>) -> Vec<Candidate> {
+    let mut out: Vec<Candidate> = Vec::new();
+    let mut groups: Vec<(usize, Vec<Candidate>)> = Vec::new();
+    for c in cands {
+        match c.group.as_ref().and_then(|k| {
+            groups
+                .iter()
+                .position(|(i, _)| out[*i].group.as_ref() == Some(k))
+        }) {
+            Some(g) => groups[g].1.push(c),
+            None => {
+                if c.group.is_some() {
+                    groups.push((out.len(), Vec::new()));
+                }
+                out.push(c);
+            }
+        }
+    }
+    for (i, rest) in groups {
+        if rest.is_empty() {
+            continue;
+        }
+        let first = &mut out[i];
+        let label = first
+            .group
+            .as_ref()
+            .map(|(_, l)| l.clone())
+            .unwrap_or_default();
+        let n = rest.len() + 1;
+        let mut boxes: Vec<PixelBox> = first.location.image_px.into_iter().collect();
+        for c in rest {
+            boxes.extend(c.location.image_px);
+            first.location.objects.extend(c.location.objects);
+            if c.severity > first.severity {
+                first.severity = c.severity;
+                first.severity_reason = c.severity_reason;
+                first.findings = c.findings;
+            }
+            let nearer =
+                user_at.is_some_and(|u| c.region.distance_to(u) < first.region.distance_to(u));
+            if nearer || matches!(first.region, Region::Unknown) {
+                first.region = c.region;
+            }
+        }
+        first.subject = label
+            .chars()
+            .map(|c| if c.is_ascii_alphanumeric() { c } else { '-' })
+            .collect();
+        first.location.image_px = union_box(&boxes);
+        first.location.floor_m = None;
+        if let Some(f) = first.findings.first_mut() {
+            f.text = format!(
+                "{} ({n} detections of {label}: {})",
+                f.text,
+                first
+                    .location
+                    .objects
+                    .iter()
+                    .map(Id::as_str)
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            );
+        }
+        first.description = format!("{} ({n} of them)", first.description);
+    }
+    out
+}
+
 fn lying_rule(ctx: &Ctx<'_>) -> Vec<Candidate> {
     let mut out = Vec::new();
     let floor = || {
@@ -816,6 +1171,7 @@ fn lying_rule(ctx: &Ctx<'_>) -> Vec<Candidate> {
             },
             floor: floor(),
             description: "The user is lying on the floor and may have fallen".into(),
+            group: None,
         });
     }
     for p in ctx.scene.other_people() {
@@ -842,6 +1198,7 @@ fn lying_rule(ctx: &Ctx<'_>) -> Vec<Candidate> {
                 location: object_location(p),
                 floor: floor(),
                 description: "A person is lying on the floor and may have fallen".into(),
+                group: None,
             });
         }
     }
@@ -878,6 +1235,7 @@ fn unknown_rule(ctx: &Ctx<'_>, o: &SceneObject) -> Option<Candidate> {
             "{} is not something MARS knows how to judge; a person should look",
             name(o)
         )),
+        group: None,
     })
 }
 
@@ -979,6 +1337,7 @@ fn collision_rules(ctx: &mut Ctx<'_>) -> Vec<Candidate> {
             location: object_location(o),
             floor: None,
             description: capitalise(&desc),
+            group: None,
         });
     }
     out
@@ -1091,6 +1450,7 @@ fn check_route(ctx: &Ctx<'_>, r: &Route) -> Option<Candidate> {
                 location,
                 floor: None,
                 description: format!("The {}'s route is tight or long but feasible", r.who),
+                group: None,
             })
         }
         Err(e) => {
@@ -1155,6 +1515,7 @@ fn check_route(ctx: &Ctx<'_>, r: &Route) -> Option<Candidate> {
                 location,
                 floor: None,
                 description: desc,
+                group: None,
             })
         }
     }
@@ -1240,6 +1601,7 @@ pub fn judged_risks(
             location,
             floor: None,
             description: h.description.clone(),
+            group: None,
         })
     });
     merge(cands.collect())

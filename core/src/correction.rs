@@ -1,0 +1,638 @@
+//! The caregiver's corrections of a perceived scene (SPEC 4a): confirm,
+//! dismiss or relabel a detection, add a hazard MARS missed, set a person's
+//! posture, place the person, their goal or the robot on the floor, and
+//! answer the questions of unchecked hazard families. Each is a measurement
+//! with source `caregiver`, who and when; it outranks the model's. Applying
+//! a batch either succeeds as a whole or changes nothing.
+
+use crate::geometry::{FloorPoint, PixelBox, PixelPoint};
+use crate::hazard::{self, HazardFamily};
+use crate::measure::{MeasureSource, Measured};
+use crate::perception::coco;
+use crate::perception::projection::PhotoCamera;
+use crate::scene::{
+    Attributes, Category, Footprint, Id, Posture, RobotState, SceneDescription, SceneError,
+    SceneObject, UserState,
+};
+use crate::units::{Confidence, Metres};
+use serde::{Deserialize, Serialize};
+
+/// Who stands for a measurement.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Source {
+    /// A caregiver, on the dashboard or through the API.
+    Caregiver,
+}
+
+impl std::fmt::Display for Source {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("caregiver")
+    }
+}
+
+/// Who made a correction, when, and why.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Provenance {
+    /// Always `caregiver` for now.
+    pub source: Source,
+    /// The caregiver's user name.
+    pub by: String,
+    /// When, milliseconds since the Unix epoch.
+    pub at_ms: i64,
+    /// The reason they gave, if any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
+}
+
+/// A caregiver's answer to an unchecked family's question.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FamilyAnswer {
+    /// The family.
+    pub family: HazardFamily,
+    /// Whether the hazard is there.
+    pub present: bool,
+    /// Who answered, when.
+    pub by: Provenance,
+}
+
+/// A detection the caregiver dismissed, kept for the record.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Dismissed {
+    /// The object as it was perceived.
+    pub object: SceneObject,
+    /// Who dismissed it, when, why.
+    pub by: Provenance,
+}
+
+/// What a placement puts on the floor.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Placed {
+    /// The assisted person.
+    Person,
+    /// Where the assisted person wants to go.
+    Goal,
+    /// The robot.
+    Robot,
+}
+
+/// One correction.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", tag = "kind", deny_unknown_fields)]
+pub enum Correction {
+    /// The detection is right.
+    Confirm {
+        /// The object.
+        object: Id,
+    },
+    /// The detection is wrong ("stair spindles, not knives").
+    Dismiss {
+        /// The object.
+        object: Id,
+        /// Why, in the caregiver's words.
+        reason: String,
+    },
+    /// The detection is something else.
+    Relabel {
+        /// The object.
+        object: Id,
+        /// A label of the hazard vocabulary or the detector's classes.
+        label: String,
+    },
+    /// A hazard MARS missed, drawn on the photo.
+    Add {
+        /// A label of the hazard vocabulary or the detector's classes.
+        label: String,
+        /// `[xmin, ymin, xmax, ymax]`, photo pixels.
+        box_px: [f64; 4],
+    },
+    /// A person's posture.
+    Posture {
+        /// The person object; the assisted person when absent.
+        #[serde(default)]
+        object: Option<Id>,
+        /// Standing, sitting or lying.
+        posture: Posture,
+    },
+    /// The person, their goal or the robot, clicked on the floor in the photo.
+    Place {
+        /// What is placed.
+        what: Placed,
+        /// `[x, y]`, photo pixels.
+        at_px: [f64; 2],
+    },
+    /// The answer to a family's question.
+    Answer {
+        /// The family.
+        family: HazardFamily,
+        /// Whether the hazard is there.
+        present: bool,
+    },
+}
+
+/// Most corrections one batch may hold.
+pub const MAX_CORRECTIONS: usize = 100;
+/// Longest reason, characters.
+pub const MAX_REASON_CHARS: usize = 500;
+
+/// A correction that cannot be applied; the scene is left as it was.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CorrectionError {
+    /// No object has this id.
+    #[error("correction {index}: there is no object {id:?} in this analysis")]
+    UnknownObject {
+        /// Which correction, from 0.
+        index: usize,
+        /// The id.
+        id: String,
+    },
+    /// A label outside the vocabulary and the detector's classes.
+    #[error(
+        "correction {index}: {label:?} is not a known label; use one of the hazard vocabulary ({known})",
+        known = hazard::VOCABULARY.iter().map(|t| t.label).collect::<Vec<_>>().join(", ")
+    )]
+    UnknownLabel {
+        /// Which correction.
+        index: usize,
+        /// The label.
+        label: String,
+    },
+    /// A box or point outside the photo.
+    #[error("correction {index}: {what} {value:?} lies outside the {width}x{height} photo")]
+    OutsidePhoto {
+        /// Which correction.
+        index: usize,
+        /// `box_px` or `at_px`.
+        what: &'static str,
+        /// The numbers given.
+        value: Vec<f64>,
+        /// Photo width, pixels.
+        width: u32,
+        /// Photo height, pixels.
+        height: u32,
+    },
+    /// A point at or above the horizon: not on the floor.
+    #[error(
+        "correction {index}: pixel ({x:.0}, {y:.0}) is not on the floor as the photo's camera sees it (at or above the horizon); click where the floor is"
+    )]
+    OffTheFloor {
+        /// Which correction.
+        index: usize,
+        /// Pixel x.
+        x: f64,
+        /// Pixel y.
+        y: f64,
+    },
+    /// The analysis has no photo to draw or click on.
+    #[error(
+        "correction {index}: this analysis has no photo, so nothing can be drawn or placed on it"
+    )]
+    NoPhoto {
+        /// Which correction.
+        index: usize,
+    },
+    /// A posture for something that is not a person, or no person at all.
+    #[error("correction {index}: {what}")]
+    NotAPerson {
+        /// Which correction.
+        index: usize,
+        /// What is wrong.
+        what: String,
+    },
+    /// A posture of `unknown`: nothing to set.
+    #[error("correction {index}: a posture must be standing, sitting or lying")]
+    UnknownPosture {
+        /// Which correction.
+        index: usize,
+    },
+    /// A goal before the person.
+    #[error("correction {index}: place the person before their goal")]
+    GoalWithoutPerson {
+        /// Which correction.
+        index: usize,
+    },
+    /// "Yes" for a family that needs a place or a measurement.
+    #[error("correction {index}: \"yes\" for {family} needs more than a yes: {how}")]
+    NeedsMore {
+        /// Which correction.
+        index: usize,
+        /// The family.
+        family: HazardFamily,
+        /// What to do instead.
+        how: &'static str,
+    },
+    /// A dismissal without a reason, or a reason too long.
+    #[error("correction {index}: a dismissal needs a reason of 1 to {MAX_REASON_CHARS} characters")]
+    Reason {
+        /// Which correction.
+        index: usize,
+    },
+    /// Nothing to apply, or too much.
+    #[error("between 1 and {MAX_CORRECTIONS} corrections are accepted, got {0}")]
+    Count(usize),
+    /// The corrected scene contradicts itself.
+    #[error("the corrected scene is not valid: {0}")]
+    Scene(#[from] SceneError),
+}
+
+/// A corrected scene and what changed, in words.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Applied {
+    /// The new scene.
+    pub scene: SceneDescription,
+    /// One line per correction.
+    pub changes: Vec<String>,
+}
+
+/// The category, needed flag and floor standing of a label, if known.
+fn known_label(label: &str) -> Option<(String, Category, bool, bool)> {
+    let l = label.trim().to_ascii_lowercase();
+    if let Some(t) = hazard::term_of(&l) {
+        return Some((t.label.to_owned(), t.category, t.needed, t.on_floor));
+    }
+    let (category, needed) = coco::category_of(&l);
+    (category != Category::Unknown)
+        .then(|| (l.clone(), category, needed, coco::stands_on_floor(&l)))
+}
+
+fn new_id(scene: &SceneDescription, label: &str) -> Option<Id> {
+    let slug: String = label
+        .chars()
+        .map(|c| if c.is_ascii_alphanumeric() { c } else { '-' })
+        .collect();
+    (1..=crate::scene::MAX_OBJECTS + 1)
+        .map(|n| format!("{slug}-c{n}"))
+        .find(|id| !scene.objects.iter().any(|o| o.id.as_str() == id))
+        .and_then(|id| Id::new(id).ok())
+}
+
+fn inside(
+    scene: &SceneDescription,
+    index: usize,
+    what: &'static str,
+    v: &[f64],
+) -> Result<(), CorrectionError> {
+    let image = scene.image.ok_or(CorrectionError::NoPhoto { index })?;
+    let (w, h) = (f64::from(image.width_px), f64::from(image.height_px));
+    let ok = v.iter().all(|x| x.is_finite())
+        && v.chunks(2)
+            .all(|p| p[0] >= 0.0 && p[0] <= w && p.get(1).is_none_or(|y| *y >= 0.0 && *y <= h));
+    let ordered = v.len() != 4 || (v[0] < v[2] && v[1] < v[3]);
+    if ok && ordered {
+        Ok(())
+    } else {
+        Err(CorrectionError::OutsidePhoto {
+            index,
+            what,
+            value: v.to_vec(),
+            width: image.width_px,
+            height: image.height_px,
+        })
+    }
+}
+
+fn measured(v: f64, rel: f64) -> Option<Measured> {
+    Some(Measured {
+        value_m: Metres::new(v.abs()).ok()?,
+        source: MeasureSource::CameraModel,
+        uncertainty_m: Metres::new((v * rel).abs()).ok()?,
+    })
+}
+
+/// The floor footprint of a box standing on the floor, through the photo's camera.
+fn footprint(camera: &PhotoCamera, b: PixelBox) -> Option<Footprint> {
+    let rel = camera.relative_uncertainty();
+    let c = camera.floor_point((b.xmin() + b.xmax()) / 2.0, b.ymax())?;
+    let l = camera.floor_point(b.xmin(), b.ymax())?;
+    let r = camera.floor_point(b.xmax(), b.ymax())?;
+    let width = l.distance(r).max(0.05);
+    Some(Footprint {
+        centre_m: c,
+        width_m: measured(width, rel)?,
+        depth_m: Measured {
+            source: MeasureSource::ClassPrior,
+            ..measured(width, 0.5)?
+        },
+    })
+}
+
+fn caregiver_object(
+    id: Id,
+    label: String,
+    category: Category,
+    needed: bool,
+    box_px: Option<PixelBox>,
+    footprint: Option<Footprint>,
+    by: Provenance,
+) -> SceneObject {
+    SceneObject {
+        id,
+        category,
+        label,
+        confidence: Confidence::of(1.0),
+        box_px,
+        centroid_px: box_px.map(|b| b.centre()),
+        mask_pixels: None,
+        footprint,
+        height_m: None,
+        elevation_m: footprint.map(|_| Measured {
+            value_m: Metres::ZERO,
+            source: MeasureSource::CameraModel,
+            uncertainty_m: Metres::ZERO,
+        }),
+        distance_m: None,
+        mass_kg: None,
+        attributes: Attributes {
+            needed,
+            posture: (category == Category::Person).then_some(Posture::Unknown),
+            ..Attributes::default()
+        },
+        caregiver: Some(by),
+    }
+}
+
+/// Applies a batch of corrections by `by` at `at_ms` (milliseconds since the
+/// epoch) to a scene. All or nothing: the first bad correction is the error.
+pub fn apply(
+    scene: &SceneDescription,
+    corrections: &[Correction],
+    by: &str,
+    at_ms: i64,
+) -> Result<Applied, CorrectionError> {
+    if corrections.is_empty() || corrections.len() > MAX_CORRECTIONS {
+        return Err(CorrectionError::Count(corrections.len()));
+    }
+    let mut s = scene.clone();
+    let mut changes = Vec::new();
+    let prov = |reason: Option<String>| Provenance {
+        source: Source::Caregiver,
+        by: by.to_owned(),
+        at_ms,
+        reason,
+    };
+    for (index, c) in corrections.iter().enumerate() {
+        let find = |s: &SceneDescription, id: &Id| {
+            s.objects.iter().position(|o| &o.id == id).ok_or_else(|| {
+                CorrectionError::UnknownObject {
+                    index,
+                    id: id.to_string(),
+                }
+            })
+        };
+        match c {
+            Correction::Confirm { object } => {
+                let i = find(&s, object)?;
+                let o = &mut s.objects[i];
+                changes.push(format!(
+                    "{} ({}) confirmed; its confidence {:.2} is now 1.00",
+                    o.id,
+                    o.label,
+                    o.confidence.get()
+                ));
+                o.confidence = Confidence::of(1.0);
+                o.caregiver = Some(prov(None));
+            }
+            Correction::Dismiss { object, reason } => {
+                let reason = reason.trim();
+                if reason.is_empty() || reason.chars().count() > MAX_REASON_CHARS {
+                    return Err(CorrectionError::Reason { index });
+                }
+                let i = find(&s, object)?;
+                let o = s.objects.remove(i);
+                for p in &mut s.passages {
+                    p.obstacles.retain(|x| x != &o.id);
+                }
+                if let Some(u) = s.user.as_mut()
+                    && u.object.as_ref() == Some(&o.id)
+                {
+                    u.object = None;
+                    if u.position_m.is_none() {
+                        u.position_px = None;
+                    }
+                }
+                changes.push(format!("{} ({}) dismissed: {reason}", o.id, o.label));
+                s.dismissed.push(Dismissed {
+                    object: o,
+                    by: prov(Some(reason.to_owned())),
+                });
+            }
+            Correction::Relabel { object, label } => {
+                let (label, category, needed, _) =
+                    known_label(label).ok_or_else(|| CorrectionError::UnknownLabel {
+                        index,
+                        label: label.clone(),
+                    })?;
+                let i = find(&s, object)?;
+                let o = &mut s.objects[i];
+                changes.push(format!("{} relabelled from {} to {label}", o.id, o.label));
+                o.label = label;
+                o.category = category;
+                o.attributes.needed = needed;
+                o.confidence = Confidence::of(1.0);
+                o.caregiver = Some(prov(None));
+            }
+            Correction::Add { label, box_px } => {
+                let (label, category, needed, on_floor) =
+                    known_label(label).ok_or_else(|| CorrectionError::UnknownLabel {
+                        index,
+                        label: label.clone(),
+                    })?;
+                inside(&s, index, "box_px", box_px)?;
+                let b =
+                    PixelBox::new(box_px[0], box_px[1], box_px[2], box_px[3]).map_err(|_| {
+                        CorrectionError::OutsidePhoto {
+                            index,
+                            what: "box_px",
+                            value: box_px.to_vec(),
+                            width: s.image.map_or(0, |i| i.width_px),
+                            height: s.image.map_or(0, |i| i.height_px),
+                        }
+                    })?;
+                let camera = PhotoCamera::of_scene(&s).ok_or(CorrectionError::NoPhoto { index })?;
+                let fp = if on_floor {
+                    footprint(&camera, b)
+                } else {
+                    None
+                };
+                let id = new_id(&s, &label).ok_or(CorrectionError::Scene(SceneError::TooMany {
+                    what: "objects",
+                    count: s.objects.len() + 1,
+                    max: crate::scene::MAX_OBJECTS,
+                }))?;
+                changes.push(match fp {
+                    Some(f) => format!(
+                        "{id} ({label}) added at ({:.2}, {:.2}) m on the floor, ±{:.0}%",
+                        f.centre_m.x_m,
+                        f.centre_m.y_m,
+                        camera.relative_uncertainty() * 100.0
+                    ),
+                    None => format!("{id} ({label}) added; its floor position is not known"),
+                });
+                s.objects.push(caregiver_object(
+                    id,
+                    label,
+                    category,
+                    needed,
+                    Some(b),
+                    fp,
+                    prov(None),
+                ));
+            }
+            Correction::Posture { object, posture } => {
+                if *posture == Posture::Unknown {
+                    return Err(CorrectionError::UnknownPosture { index });
+                }
+                let target = match object {
+                    Some(id) => Some(find(&s, id)?),
+                    None => s
+                        .user
+                        .as_ref()
+                        .and_then(|u| u.object.as_ref())
+                        .and_then(|id| s.objects.iter().position(|o| &o.id == id)),
+                };
+                let user_obj = s.user.as_ref().and_then(|u| u.object.clone());
+                match target {
+                    Some(i) => {
+                        let o = &mut s.objects[i];
+                        if o.category != Category::Person {
+                            return Err(CorrectionError::NotAPerson {
+                                index,
+                                what: format!("{} is a {}, not a person", o.id, o.label),
+                            });
+                        }
+                        o.attributes.posture = Some(*posture);
+                        o.caregiver = Some(prov(None));
+                        changes.push(format!("{} is {}", o.id, posture_word(*posture)));
+                        if Some(&o.id) == user_obj.as_ref()
+                            && let Some(u) = s.user.as_mut()
+                        {
+                            u.posture = *posture;
+                        }
+                    }
+                    None => match s.user.as_mut() {
+                        Some(u) => {
+                            u.posture = *posture;
+                            changes.push(format!("the person is {}", posture_word(*posture)));
+                        }
+                        None => {
+                            return Err(CorrectionError::NotAPerson {
+                                index,
+                                what: "there is no person in this analysis: place them first"
+                                    .into(),
+                            });
+                        }
+                    },
+                }
+            }
+            Correction::Place { what, at_px } => {
+                inside(&s, index, "at_px", at_px)?;
+                let camera = PhotoCamera::of_scene(&s).ok_or(CorrectionError::NoPhoto { index })?;
+                let p =
+                    camera
+                        .floor_point(at_px[0], at_px[1])
+                        .ok_or(CorrectionError::OffTheFloor {
+                            index,
+                            x: at_px[0],
+                            y: at_px[1],
+                        })?;
+                let px = PixelPoint::try_from(*at_px).ok();
+                let rel = camera.relative_uncertainty() * 100.0;
+                match what {
+                    Placed::Person => {
+                        let u = s.user.get_or_insert(UserState {
+                            position_m: None,
+                            position_px: None,
+                            posture: Posture::Unknown,
+                            mobility_aid: None,
+                            object: None,
+                            goal_m: None,
+                        });
+                        u.position_m = Some(p);
+                        u.position_px = px;
+                        changes.push(format!("the person placed at {} ±{rel:.0}%", at(p)));
+                    }
+                    Placed::Goal => {
+                        let u = s
+                            .user
+                            .as_mut()
+                            .ok_or(CorrectionError::GoalWithoutPerson { index })?;
+                        u.goal_m = Some(p);
+                        changes.push(format!("the person's goal placed at {} ±{rel:.0}%", at(p)));
+                    }
+                    Placed::Robot => {
+                        s.robot = Some(RobotState { position_m: p });
+                        changes.push(format!("the robot placed at {} ±{rel:.0}%", at(p)));
+                    }
+                }
+            }
+            Correction::Answer { family, present } => {
+                if *present {
+                    let label = family.canonical_label().ok_or(CorrectionError::NeedsMore {
+                        index,
+                        family: *family,
+                        how: match family {
+                            HazardFamily::People => "set the person's posture",
+                            HazardFamily::Passages => "draw what blocks the passage",
+                            _ => "draw the object that is out of reach",
+                        },
+                    })?;
+                    let already = s
+                        .objects
+                        .iter()
+                        .any(|o| hazard::family_of_label(&o.label) == Some(*family));
+                    if !already {
+                        let (label, category, needed, _) =
+                            known_label(label).ok_or(CorrectionError::UnknownLabel {
+                                index,
+                                label: label.into(),
+                            })?;
+                        let id =
+                            new_id(&s, &label).ok_or(CorrectionError::Count(corrections.len()))?;
+                        changes.push(format!(
+                            "{id} ({label}) reported in the room; where is not known"
+                        ));
+                        s.objects.push(caregiver_object(
+                            id,
+                            label,
+                            category,
+                            needed,
+                            None,
+                            None,
+                            prov(None),
+                        ));
+                    }
+                }
+                changes.push(format!(
+                    "{family}: {}",
+                    if *present {
+                        "yes, present"
+                    } else {
+                        "no, not here"
+                    }
+                ));
+                s.answers.retain(|a| a.family != *family);
+                s.answers.push(FamilyAnswer {
+                    family: *family,
+                    present: *present,
+                    by: prov(None),
+                });
+            }
+        }
+    }
+    s.check()?;
+    Ok(Applied { scene: s, changes })
+}
+
+fn posture_word(p: Posture) -> &'static str {
+    match p {
+        Posture::Standing => "standing",
+        Posture::Sitting => "sitting",
+        Posture::Lying => "lying on the floor",
+        Posture::Unknown => "of unknown posture",
+    }
+}
+
+fn at(p: FloorPoint) -> String {
+    format!("({:.2}, {:.2}) m", p.x_m, p.y_m)
+}
