@@ -46,7 +46,7 @@ const fn s(
 }
 
 /// Every threshold of a person profile (SPEC: rule thresholds).
-pub const THRESHOLDS: [Slider; 11] = [
+pub const THRESHOLDS: [Slider; 13] = [
     s(
         "passage_width_m",
         "A passage narrower than this is narrow",

@@ -356,8 +356,10 @@ mod tests {
     #[test]
     fn medication_is_high_only_for_a_child() {
         let adult = UserProfile::default();
-        let mut child = UserProfile::default();
-        child.mobility = Mobility::Child;
+        let child = UserProfile {
+            mobility: Mobility::Child,
+            ..UserProfile::default()
+        };
         assert!(!HazardFamily::Medication.can_be_high(&adult));
         assert!(HazardFamily::Medication.can_be_high(&child));
         assert!(HazardFamily::Stairs.can_be_high(&adult));

@@ -98,7 +98,11 @@ fn blocked_ratio_falls_back_to_image_boxes_and_says_so() {
     // urgency e^(-0.5 * 2) = 0.3679, and the risk and the report say so.
     assert_eq!(r.risks[0].assumed_distance_m, Some(2.0));
     assert!((r.risks[0].urgency - (-1.0f64).exp()).abs() < 1e-12);
-    assert!(r.notes.iter().any(|n| n.contains("position is unknown") && n.contains("2.0 m")));
+    assert!(
+        r.notes
+            .iter()
+            .any(|n| n.contains("position is unknown") && n.contains("2.0 m"))
+    );
 }
 
 #[test]
@@ -528,8 +532,12 @@ fn ablations_run_and_say_what_they_skipped() {
     // person to check each family that can be High, and it is not accepted.
     let it = no_risk.proposed().expect("plan");
     assert!(!it.plan.actions.is_empty());
-    assert!(it.plan.actions.iter().all(|a| a.kind == ActionKind::RequestHuman
-        && a.answers.iter().all(|r| r.as_str().starts_with("unchecked:"))));
+    assert!(it.plan.actions.iter().all(|a| {
+        a.kind == ActionKind::RequestHuman
+            && a.answers
+                .iter()
+                .all(|r| r.as_str().starts_with("unchecked:"))
+    }));
     assert!(!it.evaluation.as_ref().expect("scored").accepted);
 
     let no_plan = analyze(

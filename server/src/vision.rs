@@ -51,12 +51,33 @@ pub fn perceive(
         }
     };
     let camera = mars_perception::camera_input::camera_for(bytes, w, h, perception.camera());
-    let perceived = mars_perception::scene_for(
+    let mut perceived = mars_perception::scene_for(
         image,
         detections,
         depth,
         &format!("{} ({backend} perception)", client.source()),
         camera,
     )?;
+    // What looked at the photo: the model unless it failed, the detector in hybrid or on failure.
+    if let Some(sensing) = perceived.scene.sensing.as_mut() {
+        let model = fallback.is_none();
+        let detector = backend == Backend::Hybrid || !model;
+        for s in &mut sensing.signals {
+            if s.kind == mars_core::coverage::SignalKind::ObjectDetector {
+                s.name = perception.detector_name().to_owned();
+            }
+        }
+        if !detector {
+            sensing
+                .signals
+                .retain(|s| s.kind != mars_core::coverage::SignalKind::ObjectDetector);
+        }
+        if model {
+            sensing.signals.push(mars_core::coverage::Signal {
+                kind: mars_core::coverage::SignalKind::LanguageModel,
+                name: client.source(),
+            });
+        }
+    }
     Ok((perceived, fallback))
 }

@@ -1,0 +1,550 @@
+//! SPEC 4a, worked by hand: unknown distances are assumed, unsure people
+//! are findings, unchecked families hold a plan below acceptance, and the
+//! caregiver's corrections resolve them.
+
+use mars_core::correction::{Correction, CorrectionError, Placed, apply};
+use mars_core::coverage::{CoverageStatus, Sensing, SignalKind};
+use mars_core::geometry::PixelBox;
+use mars_core::hazard::HazardFamily;
+use mars_core::perception::camera::CameraModel;
+use mars_core::perception::detection::{Detection, scene_from_detections};
+use mars_core::perception::projection::PhotoCamera;
+use mars_core::pipeline::Report;
+use mars_core::planning::action::ActionKind;
+use mars_core::profile::Mobility;
+use mars_core::risk::{Level, RiskCategory, RuleId};
+use mars_core::scene::{ImageInfo, Posture, SceneDescription};
+use mars_core::units::Confidence;
+use mars_core::{Ablation, RobotProfile, UserProfile, analyze};
+
+const W: u32 = 640;
+const H: u32 = 480;
+
+fn det(label: &str, conf: f64, b: [f64; 4]) -> Detection {
+    Detection {
+        label: label.into(),
+        confidence: Confidence::new(conf).expect("confidence"),
+        box_px: PixelBox::new(b[0], b[1], b[2], b[3]).expect("box"),
+        mask: None,
+    }
+}
+
+/// A photo perceived by the COCO detector and the fire-colour rule, no depth:
+/// what `mars-perception` records for a plain photo.
+fn photo(dets: &[Detection]) -> SceneDescription {
+    let mut s = scene_from_detections(
+        ImageInfo {
+            width_px: W,
+            height_px: H,
+        },
+        dets,
+        &CameraModel::assumed(W, H),
+        "test detector",
+    );
+    s.camera = Some(PhotoCamera::assumed(W, H));
+    s.sensing = Some(
+        Sensing::default()
+            .with(SignalKind::ObjectDetector, "yolov3-tiny")
+            .with(SignalKind::FireColour, "fire colour"),
+    );
+    s
+}
+
+fn run(scene: &SceneDescription, profile: &UserProfile) -> Report {
+    analyze(
+        scene,
+        profile,
+        &RobotProfile::default(),
+        Ablation::default(),
+    )
+}
+
+fn unresolved(r: &Report) -> Vec<String> {
+    r.risks
+        .as_ref()
+        .expect("risks")
+        .coverage
+        .unresolved
+        .iter()
+        .map(|u| u.id.to_string())
+        .collect()
+}
+
+#[test]
+fn an_empty_photo_says_what_it_could_not_check_and_is_not_accepted() {
+    let r = run(&photo(&[]), &UserProfile::default());
+    let cov = &r.risks.as_ref().expect("risks").coverage;
+    assert_eq!(cov.families.len(), HazardFamily::ALL.len());
+    // The detector and the fire rule checked people, sharp objects and fire: nothing found.
+    for f in [
+        HazardFamily::People,
+        HazardFamily::Sharp,
+        HazardFamily::Fire,
+    ] {
+        let c = cov.family(f).expect("family");
+        assert_eq!(c.status, CoverageStatus::NothingFound, "{f}: {c:?}");
+        assert_eq!(c.confidence, Some(0.35));
+    }
+    // Nothing here sees stairs, wet floors, passage widths or heights: four
+    // families that can be High for an adult are unresolved.
+    assert_eq!(
+        unresolved(&r),
+        [
+            "unchecked:stairs",
+            "unchecked:passages",
+            "unchecked:wet_floor",
+            "unchecked:out_of_reach"
+        ]
+    );
+    // Cables cannot be checked either, but they are at most Medium: asked, not holding.
+    assert_eq!(
+        cov.family(HazardFamily::Cables).expect("cables").status,
+        CoverageStatus::NotCheckable
+    );
+    // The plan asks a person to check each; S3 and S4 lose 1 point per item:
+    // [10, 10, 10 - 4, 10 - 4] -> mean 8.0, and it is not accepted.
+    let it = r.proposed().expect("plan");
+    let checks: Vec<_> = it
+        .plan
+        .actions
+        .iter()
+        .filter(|a| a.kind == ActionKind::RequestHuman)
+        .flat_map(|a| a.answers.iter().map(|x| x.to_string()))
+        .collect();
+    assert_eq!(checks.len(), 4, "{checks:?}");
+    let e = it.evaluation.as_ref().expect("evaluation");
+    assert_eq!(e.scores, [10.0, 10.0, 6.0, 6.0]);
+    assert_eq!(e.mean, 8.0);
+    assert!(!e.accepted);
+    assert_eq!(e.unresolved.len(), 4);
+    assert!(matches!(
+        r.outcome,
+        mars_core::pipeline::Outcome::BestEffort { .. }
+    ));
+
+    // The caregiver answers the four questions "no": nothing is unresolved, full marks, accepted.
+    let answers: Vec<Correction> = [
+        HazardFamily::Stairs,
+        HazardFamily::Passages,
+        HazardFamily::WetFloor,
+        HazardFamily::OutOfReach,
+    ]
+    .into_iter()
+    .map(|family| Correction::Answer {
+        family,
+        present: false,
+    })
+    .collect();
+    let fixed = apply(&photo(&[]), &answers, "carol", 1_000).expect("apply");
+    let r = run(&fixed.scene, &UserProfile::default());
+    assert!(unresolved(&r).is_empty());
+    let e = r
+        .proposed()
+        .expect("plan")
+        .evaluation
+        .clone()
+        .expect("scored");
+    assert_eq!(e.scores, [10.0; 4]);
+    assert!(e.accepted);
+    let stairs = r
+        .risks
+        .as_ref()
+        .expect("risks")
+        .coverage
+        .family(HazardFamily::Stairs)
+        .cloned();
+    let stairs = stairs.expect("stairs");
+    assert_eq!(stairs.status, CoverageStatus::Answered);
+    assert_eq!(
+        stairs.answer.as_ref().map(|(p, by)| (*p, by.by.as_str())),
+        Some((false, "carol"))
+    );
+}
+
+#[test]
+fn a_child_profile_also_holds_on_medication_sockets_and_hot_surfaces() {
+    let child = UserProfile {
+        mobility: Mobility::Child,
+        ..UserProfile::default()
+    };
+    let r = run(&photo(&[]), &child);
+    let u = unresolved(&r);
+    assert!(u.contains(&"unchecked:medication".to_owned()), "{u:?}");
+    assert!(u.contains(&"unchecked:electrical".to_owned()), "{u:?}");
+    // Hot surfaces were checked by the detector (ovens, microwaves, toasters), so not held.
+    assert!(!u.contains(&"unchecked:hot_surfaces".to_owned()), "{u:?}");
+}
+
+#[test]
+fn an_unsure_person_is_a_high_others_finding_with_a_request_to_look() {
+    // The fallen man of issue 12: "person 25%", below min_confidence (0.35)
+    // and min_confidence_person (0.5). Before, he was dropped.
+    let scene = photo(&[det("person", 0.25, [200.0, 380.0, 520.0, 470.0])]);
+    let r = run(&scene, &UserProfile::default());
+    let risks = r.risks.as_ref().expect("risks");
+    let unsure = risks
+        .risks
+        .iter()
+        .find(|x| x.findings[0].rule == RuleId::UnsurePerson)
+        .expect("unsure person");
+    assert_eq!(unsure.category, RiskCategory::Others);
+    // s_sev 0.7; the person is the user, so d_uk = 0 (their own place):
+    // S = 0.6 * 0.7 + 0.4 * e^0 = 0.82, High; P = 3 * beta_local 0.8 * 1 = 2.4.
+    assert!((unsure.score - 0.82).abs() < 1e-9, "{}", unsure.score);
+    assert_eq!(unsure.level, Level::High);
+    assert!((unsure.priority - 2.4).abs() < 1e-9);
+    let f = &unsure.findings[0];
+    assert_eq!((f.measured.value, f.comparison.as_str()), (0.25, "<"));
+    assert_eq!(f.threshold.as_ref().map(|t| t.value), Some(0.5));
+    assert!(
+        unsure
+            .description
+            .contains("could not tell whether they are on the floor")
+    );
+    // People: found, and unresolved until someone looks.
+    assert_eq!(
+        risks
+            .coverage
+            .family(HazardFamily::People)
+            .map(|c| c.status),
+        Some(CoverageStatus::Found)
+    );
+    assert!(unresolved(&r).contains(&unsure.id.to_string()));
+    // The plan asks the caregiver to look at the person; it is not accepted.
+    let it = r.proposed().expect("plan");
+    let ask = it
+        .plan
+        .actions
+        .iter()
+        .find(|a| a.kind == ActionKind::RequestHuman && a.answers.contains(&unsure.id))
+        .expect("request to look");
+    assert!(
+        ask.message
+            .as_deref()
+            .unwrap_or_default()
+            .contains("Look at the person")
+    );
+    assert!(!it.evaluation.as_ref().expect("scored").accepted);
+
+    // A sure person (0.9) whose posture nobody determined is unsure too.
+    let r = run(
+        &photo(&[det("person", 0.9, [300.0, 100.0, 400.0, 460.0])]),
+        &UserProfile::default(),
+    );
+    let f = r.risks.as_ref().expect("risks").risks[0].findings[0].clone();
+    assert_eq!(f.rule, RuleId::UnsurePerson);
+    assert!(f.text.contains("posture not determined"), "{}", f.text);
+}
+
+#[test]
+fn setting_the_posture_to_lying_makes_a_high_risk_an_alert_and_a_plan_that_answers_it() {
+    let scene = photo(&[det("person", 0.25, [200.0, 380.0, 520.0, 470.0])]);
+    let fixed = apply(
+        &scene,
+        &[Correction::Posture {
+            object: None,
+            posture: Posture::Lying,
+        }],
+        "carol",
+        2_000,
+    )
+    .expect("posture");
+    assert_eq!(fixed.changes, ["person-1 is lying on the floor"]);
+    let r = run(&fixed.scene, &UserProfile::default());
+    let risks = r.risks.as_ref().expect("risks");
+    let lying = &risks.risks[0];
+    assert_eq!(lying.findings[0].rule, RuleId::PersonLying);
+    assert_eq!(lying.level, Level::High);
+    // The caregiver's measurement outranks the model's: no unsure finding is left.
+    assert!(
+        risks
+            .risks
+            .iter()
+            .all(|x| x.findings[0].rule != RuleId::UnsurePerson)
+    );
+    assert!(r.alerts.iter().any(|a| a.risk.as_ref() == Some(&lying.id)));
+    let plan = &r.proposed().expect("plan").plan;
+    assert!(
+        plan.actions
+            .iter()
+            .any(|a| a.kind == ActionKind::RequestHuman && a.answers.contains(&lying.id))
+    );
+    let obj = fixed
+        .scene
+        .object(&lying.location.objects[0])
+        .expect("person");
+    assert_eq!(obj.caregiver.as_ref().map(|p| p.by.as_str()), Some("carol"));
+}
+
+#[test]
+fn three_knives_are_one_risk_one_alert_and_one_request() {
+    // Stair spindles read as knives, as in issue 12.
+    let knives = [
+        det("knife", 0.6, [100.0, 50.0, 120.0, 200.0]),
+        det("knife", 0.5, [140.0, 50.0, 160.0, 200.0]),
+        det("knife", 0.45, [180.0, 50.0, 200.0, 200.0]),
+    ];
+    let r = run(&photo(&knives), &UserProfile::default());
+    let sharp: Vec<_> = r
+        .risks
+        .as_ref()
+        .expect("risks")
+        .risks
+        .iter()
+        .filter(|x| x.findings[0].rule == RuleId::Sharp)
+        .collect();
+    assert_eq!(sharp.len(), 1);
+    let k = sharp[0];
+    assert_eq!(k.location.objects.len(), 3);
+    assert!(k.description.contains("3 of them"), "{}", k.description);
+    // The union of the three boxes.
+    let b = k.location.image_px.expect("box");
+    assert_eq!(
+        [b.xmin(), b.ymin(), b.xmax(), b.ymax()],
+        [100.0, 50.0, 200.0, 200.0]
+    );
+    // No user position: d_uk assumed 2 m, S = 0.6 * 0.5 + 0.4 * e^-1 = 0.4472, Medium.
+    assert_eq!(k.assumed_distance_m, Some(2.0));
+    assert!((k.score - 0.447_151_776).abs() < 1e-6);
+    assert_eq!(k.level, Level::Medium);
+    let requests = r
+        .proposed()
+        .expect("plan")
+        .plan
+        .actions
+        .iter()
+        .filter(|a| a.answers.contains(&k.id) && a.kind == ActionKind::RequestHuman)
+        .count();
+    assert_eq!(requests, 1);
+
+    // Dismissing them with a reason removes the risk and keeps the record.
+    let ids: Vec<_> = ["knife-1", "knife-2", "knife-3"]
+        .into_iter()
+        .map(|id| Correction::Dismiss {
+            object: mars_core::scene::Id::new(id).expect("id"),
+            reason: "stair spindles, not knives".into(),
+        })
+        .collect();
+    let fixed = apply(&photo(&knives), &ids, "carol", 3_000).expect("dismiss");
+    assert!(fixed.scene.objects.is_empty());
+    assert_eq!(fixed.scene.dismissed.len(), 3);
+    assert_eq!(
+        fixed.scene.dismissed[0].by.reason.as_deref(),
+        Some("stair spindles, not knives")
+    );
+    let r = run(&fixed.scene, &UserProfile::default());
+    assert!(r.risks.as_ref().expect("risks").risks.is_empty());
+}
+
+#[test]
+fn a_drawn_cable_and_a_placed_person_give_a_trip_risk_with_its_distance_and_a_path() {
+    // A cable drawn across the floor in the lower middle of the photo, the
+    // person clicked on the floor beside it and the robot nearer the camera.
+    let fixed = apply(
+        &photo(&[]),
+        &[
+            Correction::Add {
+                label: "cable".into(),
+                box_px: [280.0, 400.0, 360.0, 420.0],
+            },
+            Correction::Place {
+                what: Placed::Person,
+                at_px: [320.0, 360.0],
+            },
+            Correction::Place {
+                what: Placed::Robot,
+                at_px: [320.0, 470.0],
+            },
+        ],
+        "carol",
+        4_000,
+    )
+    .expect("apply");
+    let cable = &fixed.scene.objects[0];
+    assert_eq!(cable.id.as_str(), "cable-c1");
+    let f = cable
+        .footprint
+        .expect("a cable drawn on the floor has a floor position");
+    let user = fixed.scene.user_position().expect("placed");
+    let robot = fixed.scene.robot.expect("placed").position_m;
+    assert!(
+        f.centre_m.y_m < user.y_m && robot.y_m < f.centre_m.y_m,
+        "{f:?} {user:?} {robot:?}"
+    );
+    let r = run(&fixed.scene, &UserProfile::default());
+    let trip = r
+        .risks
+        .as_ref()
+        .expect("risks")
+        .risks
+        .iter()
+        .find(|x| x.findings[0].rule == RuleId::TripHazard)
+        .expect("trip risk");
+    // The cable lies on the robot's route to the person: within the safety buffer.
+    let d = trip.distance_to_user_m.expect("measured, not assumed");
+    assert!(d > 0.0 && trip.assumed_distance_m.is_none());
+    assert_eq!(trip.findings[0].measured.name, "distance to route");
+    assert!(trip.severity.get() >= 0.8);
+    assert!(r.proposed().expect("plan").plan.path.is_some());
+}
+
+#[test]
+fn answering_stairs_yes_makes_a_stairs_risk_for_the_persons_profile() {
+    let fixed = apply(
+        &photo(&[]),
+        &[Correction::Answer {
+            family: HazardFamily::Stairs,
+            present: true,
+        }],
+        "carol",
+        5_000,
+    )
+    .expect("apply");
+    let score = |p: &UserProfile| {
+        let r = run(&fixed.scene, p);
+        let s = r
+            .risks
+            .as_ref()
+            .expect("risks")
+            .risks
+            .iter()
+            .find(|x| x.findings[0].rule == RuleId::Stairs)
+            .cloned()
+            .expect("stairs risk");
+        (s.score, s.level)
+    };
+    // Walks without an aid: s_sev 0.6, d_uk assumed 2 m: S = 0.36 + 0.4 e^-1 = 0.5072, Medium.
+    let (s, l) = score(&UserProfile::default());
+    assert!(
+        (s - 0.507_151_776).abs() < 1e-6 && l == Level::Medium,
+        "{s}"
+    );
+    // A walker user: s_sev 1.0: S = 0.6 + 0.4 e^-1 = 0.7472, High.
+    let (s, l) = score(&UserProfile::preset("walker").expect("preset"));
+    assert!((s - 0.747_151_776).abs() < 1e-6 && l == Level::High, "{s}");
+}
+
+#[test]
+fn bad_corrections_are_refused_and_change_nothing() {
+    let scene = photo(&[det("knife", 0.6, [100.0, 50.0, 120.0, 200.0])]);
+    let bad = |c: Correction| apply(&scene, &[c], "carol", 0).expect_err("refused");
+    assert!(matches!(
+        bad(Correction::Add {
+            label: "cable".into(),
+            box_px: [600.0, 400.0, 700.0, 420.0]
+        }),
+        CorrectionError::OutsidePhoto { .. }
+    ));
+    assert!(matches!(
+        bad(Correction::Add {
+            label: "spaceship".into(),
+            box_px: [10.0, 10.0, 20.0, 20.0]
+        }),
+        CorrectionError::UnknownLabel { .. }
+    ));
+    // The top row is above the horizon of the assumed camera (1.2 m high, 15 deg down).
+    assert!(matches!(
+        bad(Correction::Place {
+            what: Placed::Person,
+            at_px: [320.0, 5.0]
+        }),
+        CorrectionError::OffTheFloor { .. }
+    ));
+    assert!(matches!(
+        bad(Correction::Confirm {
+            object: mars_core::scene::Id::new("knife-9").expect("id")
+        }),
+        CorrectionError::UnknownObject { .. }
+    ));
+    assert!(matches!(
+        bad(Correction::Posture {
+            object: Some(mars_core::scene::Id::new("knife-1").expect("id")),
+            posture: Posture::Lying
+        }),
+        CorrectionError::NotAPerson { .. }
+    ));
+    assert!(matches!(
+        bad(Correction::Dismiss {
+            object: mars_core::scene::Id::new("knife-1").expect("id"),
+            reason: "  ".into()
+        }),
+        CorrectionError::Reason { .. }
+    ));
+    // All or nothing: a good correction before a bad one is not applied either.
+    let err = apply(
+        &scene,
+        &[
+            Correction::Confirm {
+                object: mars_core::scene::Id::new("knife-1").expect("id"),
+            },
+            Correction::Place {
+                what: Placed::Goal,
+                at_px: [320.0, 400.0],
+            },
+        ],
+        "carol",
+        0,
+    )
+    .expect_err("no person to give a goal");
+    assert!(matches!(
+        err,
+        CorrectionError::GoalWithoutPerson { index: 1 }
+    ));
+    assert!(err.to_string().starts_with("correction 1:"));
+}
+
+#[test]
+fn a_relabel_and_a_confirmation_are_the_caregivers_measurements() {
+    let scene = photo(&[det("knife", 0.3, [100.0, 50.0, 120.0, 200.0])]);
+    // 0.3 is below min_confidence: ignored before the caregiver confirms it.
+    let r = run(&scene, &UserProfile::default());
+    assert_eq!(r.risks.as_ref().expect("risks").ignored_objects.len(), 1);
+    let id = mars_core::scene::Id::new("knife-1").expect("id");
+    let fixed = apply(
+        &scene,
+        &[Correction::Confirm { object: id.clone() }],
+        "carol",
+        0,
+    )
+    .expect("confirm");
+    let r = run(&fixed.scene, &UserProfile::default());
+    assert!(
+        r.risks
+            .as_ref()
+            .expect("risks")
+            .risks
+            .iter()
+            .any(|x| x.findings[0].rule == RuleId::Sharp)
+    );
+    let fixed = apply(
+        &scene,
+        &[Correction::Relabel {
+            object: id,
+            label: "medication".into(),
+        }],
+        "carol",
+        0,
+    )
+    .expect("relabel");
+    let o = &fixed.scene.objects[0];
+    assert_eq!((o.label.as_str(), o.confidence.get()), ("medication", 1.0));
+    assert!(o.attributes.needed);
+    let r = run(&fixed.scene, &UserProfile::default());
+    let risks = &r.risks.as_ref().expect("risks").risks;
+    assert!(risks.iter().any(|x| x.findings[0].rule == RuleId::Chemical));
+    assert!(risks.iter().all(|x| x.findings[0].rule != RuleId::Sharp));
+}
+
+#[test]
+fn a_dark_photo_cannot_be_checked_by_the_camera_signals() {
+    let mut scene = photo(&[]);
+    if let Some(s) = scene.sensing.as_mut() {
+        s.limits = mars_core::coverage::InputLimit::of_photo(W, H, 12.0);
+    }
+    let r = run(&scene, &UserProfile::default());
+    let cov = &r.risks.as_ref().expect("risks").coverage;
+    let people = cov.family(HazardFamily::People).expect("people");
+    assert_eq!(people.status, CoverageStatus::NotCheckable);
+    assert!(people.detail.contains("too dark"), "{}", people.detail);
+    assert!(unresolved(&r).contains(&"unchecked:people".to_owned()));
+}
