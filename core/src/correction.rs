@@ -5,14 +5,14 @@
 //! with source `caregiver`, who and when; it outranks the model's. Applying
 //! a batch either succeeds as a whole or changes nothing.
 
-use crate::geometry::{FloorPoint, PixelBox, PixelPoint};
+use crate::geometry::{FloorPoint, PixelBox, PixelPoint, Segment};
 use crate::hazard::{self, HazardFamily};
 use crate::measure::{MeasureSource, Measured};
 use crate::perception::coco;
 use crate::perception::projection::PhotoCamera;
 use crate::scene::{
-    Attributes, Category, Footprint, Id, Posture, RobotState, SceneDescription, SceneError,
-    SceneObject, UserState,
+    Attributes, Category, Footprint, Id, Passage, PassageKind, Posture, RobotState,
+    SceneDescription, SceneError, SceneObject, UserState,
 };
 use crate::units::{Confidence, Metres};
 use serde::{Deserialize, Serialize};
@@ -43,6 +43,10 @@ pub struct Provenance {
     /// The reason they gave, if any.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reason: Option<String>,
+    /// Set when it came from a standing fact of the photo's room, not from
+    /// this photo: the fact's id.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub room_fact: Option<i64>,
 }
 
 /// A caregiver's answer to an unchecked family's question.
@@ -121,6 +125,13 @@ pub enum Correction {
         what: Placed,
         /// `[x, y]`, photo pixels.
         at_px: [f64; 2],
+    },
+    /// A doorway drawn on the photo with the width the caregiver measured.
+    Doorway {
+        /// The door opening, `[xmin, ymin, xmax, ymax]`, photo pixels; its bottom edge is on the floor.
+        box_px: [f64; 4],
+        /// The measured clear width, metres.
+        width_m: f64,
     },
     /// The answer to a family's question.
     Answer {
@@ -227,6 +238,14 @@ pub enum CorrectionError {
     Reason {
         /// Which correction.
         index: usize,
+    },
+    /// A doorway width that is not a width.
+    #[error("correction {index}: a doorway width must be between 0.2 and 5 m, got {width_m}")]
+    Width {
+        /// Which correction.
+        index: usize,
+        /// The width given, metres.
+        width_m: f64,
     },
     /// Nothing to apply, or too much.
     #[error("between 1 and {MAX_CORRECTIONS} corrections are accepted, got {0}")]
@@ -360,16 +379,31 @@ pub fn apply(
     by: &str,
     at_ms: i64,
 ) -> Result<Applied, CorrectionError> {
+    let base = Provenance {
+        source: Source::Caregiver,
+        by: by.to_owned(),
+        at_ms,
+        reason: None,
+        room_fact: None,
+    };
+    apply_as(scene, corrections, &base)
+}
+
+/// [`apply`] with every measurement attributed to `base` (a room's standing
+/// fact names itself there); a dismissal's reason replaces `base.reason`.
+pub fn apply_as(
+    scene: &SceneDescription,
+    corrections: &[Correction],
+    base: &Provenance,
+) -> Result<Applied, CorrectionError> {
     if corrections.is_empty() || corrections.len() > MAX_CORRECTIONS {
         return Err(CorrectionError::Count(corrections.len()));
     }
     let mut s = scene.clone();
     let mut changes = Vec::new();
     let prov = |reason: Option<String>| Provenance {
-        source: Source::Caregiver,
-        by: by.to_owned(),
-        at_ms,
-        reason,
+        reason: reason.or_else(|| base.reason.clone()),
+        ..base.clone()
     };
     for (index, c) in corrections.iter().enumerate() {
         let find = |s: &SceneDescription, id: &Id| {
@@ -565,6 +599,65 @@ pub fn apply(
                         changes.push(format!("the robot placed at {} ±{rel:.0}%", at(p)));
                     }
                 }
+            }
+            Correction::Doorway { box_px, width_m } => {
+                if !(0.2..=5.0).contains(width_m) {
+                    return Err(CorrectionError::Width {
+                        index,
+                        width_m: *width_m,
+                    });
+                }
+                inside(&s, index, "box_px", box_px)?;
+                let camera = PhotoCamera::of_scene(&s).ok_or(CorrectionError::NoPhoto { index })?;
+                let mid = (box_px[0] + box_px[2]) / 2.0;
+                let at =
+                    camera
+                        .floor_point(mid, box_px[3])
+                        .ok_or(CorrectionError::OffTheFloor {
+                            index,
+                            x: mid,
+                            y: box_px[3],
+                        })?;
+                // Through the opening, away from the camera: half a metre each side.
+                let dir = {
+                    let n = (at.x_m * at.x_m + at.y_m * at.y_m).sqrt().max(1e-9);
+                    (at.x_m / n, at.y_m / n)
+                };
+                let end = |k: f64| FloorPoint::new(at.x_m + k * dir.0, at.y_m + k * dir.1);
+                let n = (1..)
+                    .find(|n| {
+                        !s.passages
+                            .iter()
+                            .any(|p| p.id.as_str() == format!("doorway-c{n}"))
+                    })
+                    .unwrap_or(1);
+                let id = Id::new(format!("doorway-c{n}")).map_err(|_| CorrectionError::Count(0))?;
+                let width = Metres::new(*width_m).map_err(|_| CorrectionError::Width {
+                    index,
+                    width_m: *width_m,
+                })?;
+                changes.push(format!(
+                    "{id}: a doorway {width_m:.2} m wide (measured by the caregiver) at {}",
+                    self::at(at)
+                ));
+                s.passages.push(Passage {
+                    id,
+                    kind: PassageKind::Doorway,
+                    centerline: Segment {
+                        from: end(-0.5),
+                        to: end(0.5),
+                    },
+                    nominal_width_m: width,
+                    width_m: Measured {
+                        value_m: width,
+                        source: MeasureSource::Given,
+                        uncertainty_m: Metres::ZERO,
+                    },
+                    obstacles: Vec::new(),
+                    main: true,
+                    alternative_route: false,
+                    region_px: PixelBox::new(box_px[0], box_px[1], box_px[2], box_px[3]).ok(),
+                });
             }
             Correction::Answer { family, present } => {
                 if *present {

@@ -6,6 +6,7 @@
 
 use crate::correction::Provenance;
 use crate::hazard::HazardFamily;
+use crate::measure::MeasureSource;
 use crate::profile::UserProfile;
 use crate::risk::{Risk, RiskId, RuleId};
 use crate::scene::{SceneDescription, SceneObject};
@@ -302,6 +303,24 @@ pub fn assess(scene: &SceneDescription, risks: Option<&[Risk]>, profile: &UserPr
             (
                 CoverageStatus::NotCheckable,
                 "risk assessment was switched off".into(),
+                None,
+            )
+        } else if f == HazardFamily::Passages
+            && scene
+                .passages
+                .iter()
+                .any(|p| p.width_m.source == MeasureSource::Given)
+        {
+            (
+                CoverageStatus::NothingFound,
+                format!(
+                    "{} passage width(s) given or measured by a person: none narrow or blocked",
+                    scene
+                        .passages
+                        .iter()
+                        .filter(|p| p.width_m.source == MeasureSource::Given)
+                        .count()
+                ),
                 None,
             )
         } else {

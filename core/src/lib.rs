@@ -21,6 +21,7 @@ pub mod hazard;
 pub mod measure;
 pub mod profile;
 pub mod robot;
+pub mod room;
 pub mod scene;
 pub mod units;
 

@@ -284,6 +284,45 @@ pub struct Report {
     /// Every request to a language model, with its answer, tokens and latency.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub model_calls: Vec<crate::semantic::ModelCall>,
+    /// What changed from the version this one corrects: the caregiver's
+    /// corrections and facts applied, and the risks that came and went.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub changes: Vec<String>,
+}
+
+impl Report {
+    /// The differences in risks from an earlier report, in words.
+    pub fn risk_changes(&self, before: &Report) -> Vec<String> {
+        let ids = |r: &Report| -> Vec<(crate::risk::RiskId, Level, String)> {
+            r.risks
+                .iter()
+                .flat_map(|x| &x.risks)
+                .map(|x| (x.id.clone(), x.level, x.description.clone()))
+                .collect()
+        };
+        let (old, new) = (ids(before), ids(self));
+        let mut out = Vec::new();
+        for (id, level, d) in &new {
+            match old.iter().find(|o| &o.0 == id) {
+                None => out.push(format!("new {level} risk {id}: {d}")),
+                Some((_, was, _)) if was != level => {
+                    out.push(format!("{id} is now {level} (was {was})"))
+                }
+                Some(_) => {}
+            }
+        }
+        for (id, level, d) in &old {
+            if !new.iter().any(|n| &n.0 == id) {
+                out.push(format!("gone: {level} risk {id}: {d}"));
+            }
+        }
+        let unresolved = |r: &Report| r.risks.as_ref().map_or(0, |x| x.coverage.unresolved.len());
+        let (a, b) = (unresolved(before), unresolved(self));
+        if a != b {
+            out.push(format!("unresolved items: {a} -> {b}"));
+        }
+        out
+    }
 }
 
 impl Report {
@@ -486,6 +525,7 @@ pub fn run_loop(
         skipped,
         fallbacks,
         model_calls: Vec::new(),
+        changes: Vec::new(),
     }
 }
 

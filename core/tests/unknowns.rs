@@ -548,3 +548,89 @@ fn a_dark_photo_cannot_be_checked_by_the_camera_signals() {
     assert!(people.detail.contains("too dark"), "{}", people.detail);
     assert!(unresolved(&r).contains(&"unchecked:people".to_owned()));
 }
+
+#[test]
+fn a_room_remembers_dismissals_hazards_and_answers_for_its_next_photo() {
+    use mars_core::room::{Fact, RoomFact, apply_facts, facts_of};
+    let first = photo(&[
+        det("knife", 0.6, [100.0, 50.0, 120.0, 200.0]),
+        det("knife", 0.5, [140.0, 50.0, 160.0, 200.0]),
+    ]);
+    let corrections = vec![
+        Correction::Dismiss {
+            object: mars_core::scene::Id::new("knife-1").expect("id"),
+            reason: "stair rails".into(),
+        },
+        Correction::Add {
+            label: "stairs".into(),
+            box_px: [90.0, 40.0, 220.0, 300.0],
+        },
+        Correction::Answer {
+            family: HazardFamily::WetFloor,
+            present: false,
+        },
+        Correction::Posture {
+            object: None,
+            posture: Posture::Sitting,
+        },
+    ];
+    let facts = facts_of(&first, &corrections);
+    // The posture is of the moment: three standing facts.
+    assert_eq!(
+        facts,
+        [
+            Fact::DismissedRegion {
+                label: "knife".into(),
+                box_px: [100.0, 50.0, 120.0, 200.0],
+                reason: "stair rails".into()
+            },
+            Fact::Hazard {
+                label: "stairs".into(),
+                box_px: [90.0, 40.0, 220.0, 300.0]
+            },
+            Fact::Answer {
+                family: HazardFamily::WetFloor,
+                present: false
+            },
+        ]
+    );
+    let stored: Vec<RoomFact> = facts
+        .into_iter()
+        .enumerate()
+        .map(|(i, fact)| RoomFact {
+            id: i as i64 + 1,
+            fact,
+            by: "carol".into(),
+            at_ms: 10,
+        })
+        .collect();
+    // A second photo from the same place: the detector reads the rail as a knife again, a little shifted.
+    let second = photo(&[det("knife", 0.7, [102.0, 55.0, 121.0, 205.0])]);
+    let w = apply_facts(&second, "hall", &stored);
+    assert!(w.skipped.is_empty(), "{:?}", w.skipped);
+    assert!(w.scene.objects.iter().all(|o| o.label != "knife"));
+    assert_eq!(w.scene.dismissed.len(), 1);
+    assert_eq!(w.scene.dismissed[0].by.room_fact, Some(1));
+    let stairs = w.scene.objects.iter().find(|o| o.label == "stairs").expect("stairs");
+    assert_eq!(stairs.caregiver.as_ref().and_then(|p| p.room_fact), Some(2));
+    assert!(w.changes.iter().all(|c| c.starts_with("from room \"hall\"")), "{:?}", w.changes);
+    let r = run(&w.scene, &UserProfile::default());
+    let risks = &r.risks.as_ref().expect("risks");
+    assert!(risks.risks.iter().any(|x| x.findings[0].rule == RuleId::Stairs));
+    assert_eq!(
+        risks.coverage.family(HazardFamily::WetFloor).map(|c| c.status),
+        Some(CoverageStatus::Answered)
+    );
+    // Applying the facts again changes nothing more.
+    let again = apply_facts(&w.scene, "hall", &stored);
+    assert!(again.changes.is_empty() && again.scene == w.scene);
+    // A fact that does not fit a smaller photo is skipped and said.
+    let mut small = photo(&[]);
+    small.image = Some(ImageInfo {
+        width_px: 200,
+        height_px: 150,
+    });
+    let w = apply_facts(&small, "hall", &stored);
+    assert_eq!(w.skipped.len(), 1, "{:?}", w.skipped);
+    assert!(w.skipped[0].contains("fact 2") && w.skipped[0].contains("outside"));
+}

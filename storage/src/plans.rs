@@ -198,6 +198,9 @@ async fn decide(
     Ok(())
 }
 
+/// The audit row of a correction keeps at most this many characters of its changes.
+pub const MAX_CHANGES_CHARS: usize = 4000;
+
 /// The id of an analysis's plan.
 pub fn plan_id(analysis_id: i64) -> String {
     format!("plan-{analysis_id}")
@@ -282,6 +285,21 @@ impl Store {
                 .await?;
             }
         }
+        if !a.report.changes.is_empty() {
+            // Every correction is the caregiver's measurement: who, when (the row's time), what.
+            let mut detail = a.report.changes.join("; ");
+            if detail.chars().count() > MAX_CHANGES_CHARS {
+                detail = detail.chars().take(MAX_CHANGES_CHARS).collect::<String>() + "…";
+            }
+            audit(
+                &mut *tx,
+                a.created_by,
+                "correct",
+                &format!("analysis:{id}"),
+                &format!("corrects analysis {}: {detail}", a.parent_id.unwrap_or(id)),
+            )
+            .await?;
+        }
         audit(
             &mut *tx,
             a.created_by,
@@ -295,6 +313,17 @@ impl Store {
         .await?;
         tx.commit().await?;
         self.analysis(id).await
+    }
+
+    /// The newest version (highest id) of the analyses sharing `root_id`.
+    #[tracing::instrument(name = "storage.newest_version", level = "debug", skip_all)]
+    pub async fn newest_version(&self, root_id: i64) -> Result<i64, PlanError> {
+        let (id,): (Option<i64>,) =
+            sqlx::query_as("SELECT MAX(id) FROM analyses WHERE root_id = $1 OR id = $1")
+                .bind(root_id)
+                .fetch_one(self.pool())
+                .await?;
+        id.ok_or_else(|| PlanError::NotFound(format!("analysis {root_id}")))
     }
 
     /// One analysis with its plan.

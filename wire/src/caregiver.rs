@@ -344,6 +344,59 @@ pub struct RerunRequest {
     pub robot_profile_id: Option<i64>,
 }
 
+/// `POST /analyses/{id}/corrections`: the caregiver's corrections of the
+/// scene, applied all or none; the analysis is re-run as a new version.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+#[cfg_attr(feature = "openapi", schema(example = json!({"corrections": [
+    {"kind": "dismiss", "object": "knife-1", "reason": "stair spindles, not knives"},
+    {"kind": "relabel", "object": "knife-2", "label": "stairs"},
+    {"kind": "add", "label": "cable", "box_px": [280, 400, 360, 420]},
+    {"kind": "posture", "posture": "lying"},
+    {"kind": "place", "what": "person", "at_px": [320, 360]},
+    {"kind": "doorway", "box_px": [100, 80, 220, 400], "width_m": 0.74},
+    {"kind": "answer", "family": "stairs", "present": true}
+], "remember": true})))]
+pub struct CorrectionsRequest {
+    /// One to 100 corrections, each tagged by `kind`: `confirm` {object},
+    /// `dismiss` {object, reason}, `relabel` {object, label}, `add` {label,
+    /// box_px}, `posture` {object?, posture: standing | sitting | lying},
+    /// `place` {what: person | goal | robot, at_px}, `doorway` {box_px,
+    /// width_m}, `answer` {family, present}. Labels come from
+    /// `GET /vocabulary`; boxes and points are photo pixels.
+    #[cfg_attr(feature = "openapi", schema(value_type = Vec<Object>))]
+    pub corrections: Vec<mars_core::correction::Correction>,
+    /// Also keep them as standing facts of the analysis's room, applied to
+    /// its later photos (dismissals become dismissed regions).
+    #[serde(default)]
+    pub remember: bool,
+}
+
+/// The answer to `POST /analyses/{id}/corrections`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct Corrected {
+    /// The new version of the analysis; the old one is kept and its draft plan superseded.
+    pub analysis: AnalysisRecord,
+    /// What changed, in words: each correction, and the risks that came and went.
+    pub changes: Vec<String>,
+}
+
+/// One label of the hazard vocabulary (`GET /vocabulary`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct VocabularyTerm {
+    /// The label to draw or relabel with.
+    pub label: String,
+    /// The risk table's category it maps to, e.g. `trip`.
+    pub category: String,
+    /// Its hazard family, e.g. `cables`.
+    pub family: Option<String>,
+    /// Whether it lies on the floor (its box's bottom gives its floor position).
+    pub on_floor: bool,
+}
+
 /// `POST /plans/{id}/approve`.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]

@@ -21,8 +21,9 @@ use mars_core::{Ablation, SceneDescription};
 use mars_perception::image_input::{self, ImageError};
 use mars_storage::plans::NewAnalysis;
 use mars_wire::{
-    AnalysisRecord, AnalysisSummary, DepthEncoding, DepthRequest, NewAnalysisRequest, PhotoInfo,
-    ProfileBody, ProfileKind, ProfileVersion, RerunRequest, Role,
+    AnalysisRecord, AnalysisSummary, Corrected, CorrectionsRequest, DepthEncoding, DepthRequest,
+    NewAnalysisRequest, PhotoInfo, ProfileBody, ProfileKind, ProfileVersion, RerunRequest, Role,
+    VocabularyTerm,
 };
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
@@ -40,6 +41,8 @@ pub fn routes() -> OpenApiRouter<AppState> {
         .routes(routes!(list, create))
         .routes(routes!(one))
         .routes(routes!(rerun))
+        .routes(routes!(correct))
+        .routes(routes!(vocabulary))
 }
 
 fn image_error(e: ImageError) -> AppError {
@@ -362,6 +365,109 @@ async fn rerun(
         })
         .await?;
     Ok((StatusCode::CREATED, Json(record)))
+}
+
+/// Correct and complete the scene: confirm, dismiss or relabel detections,
+/// add missed hazards, set a posture, place the person, their goal or the
+/// robot, give a doorway's width, answer unchecked families. All or none;
+/// the analysis is re-run as a new version (the old one stays, its draft
+/// plan superseded) and every correction is audited with who and when.
+#[utoipa::path(post, path = "/analyses/{id}/corrections", tag = "caregiver", security(("session" = [], "csrf" = [])),
+    params(("id" = i64, Path, description = "the analysis: its newest version")), request_body = CorrectionsRequest,
+    responses((status = 201, description = "the new version and what changed", body = Corrected),
+        (status = 400, response = BadRequest), (status = 401, response = Unauthorized),
+        (status = 403, response = Forbidden), (status = 404, response = NotFound),
+        (status = 409, description = "a newer version of this analysis exists: correct that one", body = mars_wire::ErrorBody),
+        (status = 415, response = WrongType), (status = 422, response = Invalid)))]
+async fn correct(
+    State(state): State<AppState>,
+    who: SignedIn,
+    ApiPath(id): ApiPath<i64>,
+    ApiJson(req): ApiJson<CorrectionsRequest>,
+) -> Result<(StatusCode, Json<Corrected>), AppError> {
+    let user = who.require(Role::Caregiver, "correcting an analysis")?;
+    let (record, changes) = apply_corrections(&state, &user.actor(), id, &req).await?;
+    Ok((
+        StatusCode::CREATED,
+        Json(Corrected {
+            analysis: record,
+            changes,
+        }),
+    ))
+}
+
+/// Applies corrections to analysis `id` as `actor`: the new version and what changed.
+pub(super) async fn apply_corrections(
+    state: &AppState,
+    actor: &str,
+    id: i64,
+    req: &CorrectionsRequest,
+) -> Result<(AnalysisRecord, Vec<String>), AppError> {
+    let old = state.store.analysis(id).await?;
+    let newest = state.store.newest_version(old.root_id).await?;
+    if newest != id {
+        return Err(AppError::Conflict(format!(
+            "analysis {id} has a newer version, {newest}: correct that one"
+        )));
+    }
+    let now = mars_storage::now_ms();
+    let applied = mars_core::correction::apply(&old.report.scene, &req.corrections, actor, now)
+        .map_err(|e| AppError::Unprocessable(e.to_string()))?;
+    let person = state.store.profile_version(old.profile_version_id).await?;
+    let robot = state.store.profile_version(old.robot_version_id).await?;
+    let person = profile_of(
+        state,
+        Some(person.profile_id),
+        ProfileKind::Person,
+        "default",
+    )
+    .await?;
+    let robot = profile_of(
+        state,
+        Some(robot.profile_id),
+        ProfileKind::Robot,
+        "assistant",
+    )
+    .await?;
+    let mut report = run(state, None, None, Some(applied.scene), &person, &robot).await?;
+    let mut changes = applied.changes;
+    changes.extend(report.risk_changes(&old.report));
+    report.changes = changes.clone();
+    let record = state
+        .store
+        .create_analysis(&NewAnalysis {
+            created_by: actor,
+            parent_id: Some(id),
+            photo_hash: old.photo_hash.as_deref(),
+            depth_hash: old.depth_hash.as_deref(),
+            profile_version_id: person.version_id,
+            robot_version_id: robot.version_id,
+            report: &report,
+        })
+        .await?;
+    Ok((record, changes))
+}
+
+/// The hazard vocabulary: the labels a caregiver can draw a missed hazard
+/// with or relabel a detection to, each with its category and family.
+#[utoipa::path(get, path = "/vocabulary", tag = "caregiver", security(("session" = [])),
+    responses((status = 200, description = "every label", body = Vec<VocabularyTerm>),
+        (status = 401, response = Unauthorized)))]
+async fn vocabulary(_who: SignedIn) -> Json<Vec<VocabularyTerm>> {
+    Json(
+        mars_core::hazard::VOCABULARY
+            .iter()
+            .map(|t| VocabularyTerm {
+                label: t.label.into(),
+                category: serde_json::to_value(t.category)
+                    .ok()
+                    .and_then(|v| v.as_str().map(str::to_owned))
+                    .unwrap_or_default(),
+                family: t.family.map(|f| f.slug().to_owned()),
+                on_floor: t.on_floor,
+            })
+            .collect(),
+    )
 }
 
 /// The newest analyses with their plan's state.
