@@ -611,14 +611,33 @@ fn a_room_remembers_dismissals_hazards_and_answers_for_its_next_photo() {
     assert!(w.scene.objects.iter().all(|o| o.label != "knife"));
     assert_eq!(w.scene.dismissed.len(), 1);
     assert_eq!(w.scene.dismissed[0].by.room_fact, Some(1));
-    let stairs = w.scene.objects.iter().find(|o| o.label == "stairs").expect("stairs");
+    let stairs = w
+        .scene
+        .objects
+        .iter()
+        .find(|o| o.label == "stairs")
+        .expect("stairs");
     assert_eq!(stairs.caregiver.as_ref().and_then(|p| p.room_fact), Some(2));
-    assert!(w.changes.iter().all(|c| c.starts_with("from room \"hall\"")), "{:?}", w.changes);
+    assert!(
+        w.changes
+            .iter()
+            .all(|c| c.starts_with("from room \"hall\"")),
+        "{:?}",
+        w.changes
+    );
     let r = run(&w.scene, &UserProfile::default());
     let risks = &r.risks.as_ref().expect("risks");
-    assert!(risks.risks.iter().any(|x| x.findings[0].rule == RuleId::Stairs));
+    assert!(
+        risks
+            .risks
+            .iter()
+            .any(|x| x.findings[0].rule == RuleId::Stairs)
+    );
     assert_eq!(
-        risks.coverage.family(HazardFamily::WetFloor).map(|c| c.status),
+        risks
+            .coverage
+            .family(HazardFamily::WetFloor)
+            .map(|c| c.status),
         Some(CoverageStatus::Answered)
     );
     // Applying the facts again changes nothing more.

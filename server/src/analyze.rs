@@ -185,6 +185,7 @@ pub fn run(a: &AnalyzeArgs) -> anyhow::Result<ExitCode> {
             planning: !a.no_planning,
             evaluation: !a.no_evaluation,
         },
+        room: None,
     };
     let _span =
         tracing::info_span!("analyze", scene = %a.scene.display(), profile = %input.profile.name)

@@ -122,6 +122,17 @@ pub struct AnalysisInput {
     pub robot: RobotProfile,
     /// Agents switched off.
     pub ablation: Ablation,
+    /// The photo's room and its standing facts, applied after perception.
+    pub room: Option<RoomContext>,
+}
+
+/// A room's name and the facts in force there.
+#[derive(Debug, Clone)]
+pub struct RoomContext {
+    /// The room's name, as reports quote it.
+    pub name: String,
+    /// Its standing facts.
+    pub facts: Vec<mars_core::room::RoomFact>,
 }
 
 /// An analysis's result.
@@ -252,7 +263,7 @@ impl Analyzer {
         let llm = self.llm.as_ref().filter(|l| l.backends.uses_model());
         let client = llm.map(|l| ModelClient::new(l.endpoint.clone()));
         let backends = llm.map(|l| l.backends).unwrap_or_default();
-        let (scene, photo, fallback) = match input.subject {
+        let (mut scene, photo, fallback) = match input.subject {
             Subject::Scene(scene) => (*scene, None, None),
             Subject::Photo(photo) => {
                 let hash = mars_storage::photos::content_hash(&photo.bytes);
@@ -262,6 +273,14 @@ impl Analyzer {
                 (scene, Some((image, hash)), fallback)
             }
         };
+        // The room's standing facts, between perception and the agents.
+        let mut from_room = Vec::new();
+        if let Some(room) = &input.room {
+            let w = mars_core::room::apply_facts(&scene, &room.name, &room.facts);
+            scene = w.scene;
+            scene.notes.extend(w.skipped);
+            from_room = w.changes;
+        }
         // The risk agent sees the photo, people pixelated as configured.
         let image = match (&client, &photo) {
             (Some(c), Some((img, hash))) if backends.risk != Backend::Builtin => {
@@ -281,6 +300,7 @@ impl Analyzer {
         if let Some(f) = fallback {
             report.fallbacks.insert(0, f);
         }
+        report.changes = from_room;
         Ok(Analysis {
             report,
             photo: photo.map(|(img, _)| img),

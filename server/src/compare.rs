@@ -50,6 +50,7 @@ fn row(
             profile: profile.clone(),
             robot: mars_core::RobotProfile::default(),
             ablation: mars_core::Ablation::default(),
+            room: None,
         })?
         .report;
     let risks = report

@@ -8,6 +8,7 @@ pub mod plans;
 pub mod profiles;
 pub mod queue;
 pub mod robots;
+pub mod rooms;
 mod sql;
 #[cfg(feature = "testing")]
 pub mod testing;
@@ -319,6 +320,8 @@ impl Store {
             "commands",
             "alerts",
             "audit",
+            "rooms",
+            "room_facts",
         ] {
             let (n,): (i64,) = sqlx::query_as(&format!("SELECT COUNT(*) FROM {t}"))
                 .fetch_one(&self.pool)

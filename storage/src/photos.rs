@@ -43,6 +43,7 @@ impl Store {
             width_px,
             height_px,
             size_bytes: bytes.len() as u64,
+            note: None,
         })
     }
 
@@ -61,6 +62,7 @@ impl Store {
             width_px: w as u32,
             height_px: h as u32,
             size_bytes: n as u64,
+            note: None,
         }))
     }
 

@@ -48,6 +48,8 @@ pub struct NewAnalysis<'a> {
     pub robot_version_id: i64,
     /// The loop's report.
     pub report: &'a Report,
+    /// The room the photo belongs to.
+    pub room_id: Option<i64>,
 }
 
 /// A plan decision that cannot be made.
@@ -216,8 +218,8 @@ impl Store {
         let report = serde_json::to_string(a.report).map_err(corrupt("report"))?;
         let mut tx = self.pool().begin().await?;
         let (id,): (i64,) = sqlx::query_as(
-            "INSERT INTO analyses (created_ms, created_by, parent_id, photo_hash, depth_hash, profile_version_id, robot_version_id, scene, report)
-             VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9) RETURNING id",
+            "INSERT INTO analyses (created_ms, created_by, parent_id, photo_hash, depth_hash, profile_version_id, robot_version_id, scene, report, room_id)
+             VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10) RETURNING id",
         )
         .bind(now)
         .bind(a.created_by)
@@ -228,6 +230,7 @@ impl Store {
         .bind(a.robot_version_id)
         .bind(scene)
         .bind(report)
+        .bind(a.room_id)
         .fetch_one(&mut *tx)
         .await?;
         let root = match a.parent_id {
@@ -339,9 +342,10 @@ impl Store {
             i64,
             String,
             Option<String>,
+            Option<i64>,
         );
         let row: Option<Row> = sqlx::query_as(
-            "SELECT created_ms, created_by, parent_id, root_id, photo_hash, profile_version_id, robot_version_id, report, depth_hash
+            "SELECT created_ms, created_by, parent_id, root_id, photo_hash, profile_version_id, robot_version_id, report, depth_hash, room_id
              FROM analyses WHERE id = $1",
         )
         .bind(id)
@@ -360,6 +364,7 @@ impl Store {
             depth_hash: r.8,
             profile_version_id: r.5,
             robot_version_id: r.6,
+            room_id: r.9,
             report,
             plan,
         })
@@ -375,16 +380,17 @@ impl Store {
             Option<String>,
             Option<String>,
             String,
+            Option<i64>,
         );
         let rows: Vec<Row> = sqlx::query_as(
-            "SELECT a.id, a.created_ms, a.photo_hash, p.id, p.status, a.scene FROM analyses a
+            "SELECT a.id, a.created_ms, a.photo_hash, p.id, p.status, a.scene, a.room_id FROM analyses a
              LEFT JOIN plans p ON p.analysis_id = a.id ORDER BY a.id DESC LIMIT $1",
         )
         .bind(limit)
         .fetch_all(self.pool())
         .await?;
         rows.into_iter()
-            .map(|(id, created_ms, photo_hash, pid, st, scene)| {
+            .map(|(id, created_ms, photo_hash, pid, st, scene, room_id)| {
                 let plan = match (pid, st) {
                     (Some(p), Some(s)) => Some((p, parse_status(&s)?)),
                     _ => None,
@@ -397,6 +403,7 @@ impl Store {
                     photo_hash,
                     plan,
                     room: scene.room().room_type.to_string(),
+                    room_id,
                 })
             })
             .collect()

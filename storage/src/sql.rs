@@ -120,6 +120,26 @@ const V3: &[&str] = &[
     "ALTER TABLE sessions ADD COLUMN seen_ms BIGINT NOT NULL DEFAULT 0",
 ];
 
+/// The fourth migration: named rooms with the caregiver's standing facts,
+/// and the room each analysis belongs to.
+const V4: &[&str] = &[
+    "CREATE TABLE rooms (
+        id {ID},
+        name TEXT NOT NULL UNIQUE,
+        created_ms BIGINT NOT NULL,
+        created_by TEXT NOT NULL)",
+    "CREATE TABLE room_facts (
+        id {ID},
+        room_id BIGINT NOT NULL REFERENCES rooms(id),
+        fact TEXT NOT NULL,
+        created_ms BIGINT NOT NULL,
+        created_by TEXT NOT NULL,
+        removed_ms BIGINT,
+        removed_by TEXT)",
+    "CREATE INDEX room_facts_room ON room_facts (room_id)",
+    "ALTER TABLE analyses ADD COLUMN room_id BIGINT REFERENCES rooms(id)",
+];
+
 /// The migrations in order, each applied once (recorded in `mars_migrations`).
 pub fn migrations(b: Backend) -> Vec<Vec<String>> {
     let (id, blob) = match b {
@@ -129,7 +149,7 @@ pub fn migrations(b: Backend) -> Vec<Vec<String>> {
             "BYTEA",
         ),
     };
-    [V1, V2, V3]
+    [V1, V2, V3, V4]
         .iter()
         .map(|m| {
             m.iter()

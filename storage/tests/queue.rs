@@ -67,6 +67,7 @@ async fn draft_plan(s: &Store, report: &mars_core::Report) -> String {
             profile_version_id: versions[0],
             robot_version_id: versions[1],
             report,
+            room_id: None,
         })
         .await
         .expect("analysis");

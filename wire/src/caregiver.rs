@@ -181,6 +181,9 @@ pub struct PhotoInfo {
     pub height_px: u32,
     /// Size, bytes.
     pub size_bytes: u64,
+    /// Set when the upload's declared type differed from its content.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub note: Option<String>,
 }
 
 /// A plan and its decision.
@@ -266,6 +269,9 @@ pub struct AnalysisRecord {
     pub profile_version_id: i64,
     /// The robot profile version used.
     pub robot_version_id: i64,
+    /// The room it belongs to.
+    #[serde(default)]
+    pub room_id: Option<i64>,
     /// Scene, ranked risks with the rule and numbers that fired, every iteration, outcome.
     #[cfg_attr(feature = "openapi", schema(value_type = Object))]
     pub report: Report,
@@ -288,6 +294,9 @@ pub struct AnalysisSummary {
     pub plan: Option<(String, PlanStatus)>,
     /// The room type of its scene (given, or inferred from the objects).
     pub room: String,
+    /// The named room it belongs to.
+    #[serde(default)]
+    pub room_id: Option<i64>,
 }
 
 /// `POST /analyses`: a stored photo or a scene description, and the profiles.
@@ -312,6 +321,95 @@ pub struct NewAnalysisRequest {
     /// The robot profile (latest version); default: the `assistant` preset.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub robot_profile_id: Option<i64>,
+    /// The room the photo belongs to: its standing facts are applied.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub room_id: Option<i64>,
+}
+
+/// `POST /rooms`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct NewRoomRequest {
+    /// 1 to 100 characters, unique: "kitchen", "Mum's bedroom".
+    pub name: String,
+}
+
+/// A named room of the home.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct RoomInfo {
+    /// Id.
+    pub id: i64,
+    /// Name.
+    pub name: String,
+    /// When it was made.
+    pub created_ms: i64,
+    /// Who made it.
+    pub created_by: String,
+}
+
+/// A line of `GET /rooms`: the room, its latest analysis and what is still unchecked there.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct RoomSummary {
+    /// The room.
+    #[serde(flatten)]
+    pub room: RoomInfo,
+    /// Its standing facts in force.
+    pub facts: usize,
+    /// Its newest analysis.
+    pub latest_analysis: Option<i64>,
+    /// When that was made.
+    pub latest_ms: Option<i64>,
+    /// Families that analysis could not check (wire names, e.g. `stairs`).
+    pub unchecked: Vec<String>,
+    /// Items that keep its plan from being accepted.
+    pub unresolved: usize,
+}
+
+/// One standing fact with who made it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct RoomFactRecord {
+    /// Id.
+    pub id: i64,
+    /// The fact, tagged by `kind`: `hazard` {label, box_px}, `doorway`
+    /// {box_px, width_m}, `dismissed_region` {label, box_px, reason},
+    /// `person_place` {at_px}, `answer` {family, present}.
+    #[cfg_attr(feature = "openapi", schema(value_type = Object))]
+    pub fact: mars_core::room::Fact,
+    /// Who made it.
+    pub created_by: String,
+    /// When.
+    pub created_ms: i64,
+}
+
+/// `GET /rooms/{id}`: the room and its facts in force.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct RoomDetail {
+    /// The room.
+    #[serde(flatten)]
+    pub room: RoomInfo,
+    /// Facts in force, oldest first.
+    pub facts: Vec<RoomFactRecord>,
+}
+
+/// `POST /rooms/{id}/facts`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+#[cfg_attr(feature = "openapi", schema(example = json!({"facts": [
+    {"kind": "hazard", "label": "stairs", "box_px": [90, 40, 220, 300]},
+    {"kind": "dismissed_region", "label": "knife", "box_px": [100, 50, 200, 200], "reason": "stair rails"},
+    {"kind": "doorway", "box_px": [300, 60, 420, 400], "width_m": 0.74},
+    {"kind": "answer", "family": "wet_floor", "present": false}
+]})))]
+pub struct NewFactsRequest {
+    /// One to 100 facts.
+    #[cfg_attr(feature = "openapi", schema(value_type = Vec<Object>))]
+    pub facts: Vec<mars_core::room::Fact>,
 }
 
 /// A depth map and the camera matrix of its pixels.

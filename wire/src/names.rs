@@ -191,6 +191,12 @@ named! {
         AnalysisReady => "analysis_ready",
         /// Several analyses are ready.
         AnalysesReady => "analyses_ready",
+        /// A correction made a new version of an analysis.
+        Corrected => "corrected",
+        /// A room was made.
+        RoomMade => "room_made",
+        /// A room's fact was removed.
+        FactRemoved => "fact_removed",
         /// Anything else that succeeded.
         Done => "done",
     }
@@ -212,6 +218,13 @@ impl Notice {
             Notice::AlertRead => "Alert marked read.",
             Notice::AnalysisReady => "Analysis ready.",
             Notice::AnalysesReady => "Analyses ready.",
+            Notice::Corrected => {
+                "Correction applied: this is the new version of the analysis, and what changed is listed below."
+            }
+            Notice::RoomMade => "Room made.",
+            Notice::FactRemoved => {
+                "The room's fact was removed: it no longer applies to new photos."
+            }
             Notice::Done => "Done.",
         }
     }
@@ -255,6 +268,16 @@ named! {
         NoSuchForm => "no_such_form",
         /// The request came from another site.
         CrossSite => "cross_site",
+        /// A drawn box or clicked point lies outside the photo.
+        OutsidePhoto => "outside_photo",
+        /// A label outside the vocabulary.
+        UnknownLabel => "unknown_label",
+        /// A clicked point is not on the floor.
+        OffTheFloor => "off_the_floor",
+        /// A correction of an analysis that has a newer version.
+        NewerVersion => "newer_version",
+        /// A correction that cannot be applied.
+        BadCorrection => "bad_correction",
         /// Anything else.
         Failed => "failed",
     }
@@ -265,13 +288,25 @@ impl Refusal {
     /// the form at `path` (under `/api/v1/`); `error` is the API's words.
     pub fn of(path: &str, status: u16, error: &str) -> Self {
         let last = path.rsplit('/').next().unwrap_or("");
+        if last == "corrections" {
+            match status {
+                409 => return Refusal::NewerVersion,
+                422 if error.contains("outside the") => return Refusal::OutsidePhoto,
+                422 if error.contains("not a known label") => return Refusal::UnknownLabel,
+                422 if error.contains("not on the floor") => return Refusal::OffTheFloor,
+                400 | 422 => return Refusal::BadCorrection,
+                _ => {}
+            }
+        }
         match status {
             401 if path == "auth/login" => Refusal::WrongPassword,
             401 => Refusal::SignInFirst,
             403 if error.contains("CSRF") => Refusal::StalePage,
             403 => Refusal::NotAllowed,
             404 => Refusal::NotFound,
-            409 if path == "robots" || path == "users" || path == "profiles" => Refusal::NameTaken,
+            409 if path == "robots" || path == "users" || path == "profiles" || path == "rooms" => {
+                Refusal::NameTaken
+            }
             409 => Refusal::AlreadyDecided,
             413 => Refusal::TooLarge,
             415 => Refusal::NotAPhoto,
@@ -312,6 +347,19 @@ impl Refusal {
             }
             Refusal::NoSuchForm => "There is no such form.",
             Refusal::CrossSite => "The form came from another site, so nothing was done.",
+            Refusal::OutsidePhoto => {
+                "The box or point lies outside the photo: draw or click inside it."
+            }
+            Refusal::UnknownLabel => "Pick a label from the list.",
+            Refusal::OffTheFloor => {
+                "That point is not on the floor as the camera sees it: click lower, where the floor is."
+            }
+            Refusal::NewerVersion => {
+                "This is not the newest version of the analysis: open the newest one and correct that."
+            }
+            Refusal::BadCorrection => {
+                "The correction could not be applied: check its fields (a dismissal needs a reason, a posture must be standing, sitting or lying)."
+            }
             Refusal::Failed => "The server could not do this: see its log.",
         }
     }

@@ -12,7 +12,9 @@ use super::json::{ApiJson, ApiPath, body_bytes};
 use super::openapi::{
     BadRequest, Forbidden, Invalid, NotFound, TooLarge, Unauthorized, Unavailable, WrongType,
 };
-use crate::analyzer::{AnalysisError, AnalysisInput, DepthSource, PhotoInput, Subject};
+use crate::analyzer::{
+    AnalysisError, AnalysisInput, DepthSource, PhotoInput, RoomContext, Subject,
+};
 use axum::Json;
 use axum::extract::{Request, State};
 use axum::http::{StatusCode, header};
@@ -54,6 +56,7 @@ fn image_error(e: ImageError) -> AppError {
 }
 
 /// Upload a photo (JPEG, PNG or WebP, at most 32 MiB and 8192 px a side); stored once by SHA-256.
+/// The format is read from the bytes whatever Content-Type says; `note` says when they differ.
 #[utoipa::path(post, path = "/photos", tag = "caregiver", security(("session" = [], "csrf" = [])),
     request_body(description = "the image's bytes", content(
         (Vec<u8> = "image/jpeg"), (Vec<u8> = "image/png"), (Vec<u8> = "image/webp"))),
@@ -79,24 +82,21 @@ async fn upload(
                 .to_ascii_lowercase()
         })
         .unwrap_or_default();
-    if !matches!(declared.as_str(), "image/jpeg" | "image/png" | "image/webp") {
-        return Err(AppError::UnsupportedType(format!(
-            "a photo is sent as image/jpeg, image/png or image/webp, not {:?}",
-            declared
-        )));
-    }
+    // A photo is what its bytes are: a WebP saved as .png is still a photo.
+    // Only what is not an image (or over the limits) is refused.
     let bytes = body_bytes(req, &state).await?;
     let checked = bytes.clone();
     let (mime, w, h) = tokio::task::spawn_blocking(move || image_input::probe(&checked))
         .await
         .map_err(|e| AppError::Internal(e.to_string()))?
         .map_err(image_error)?;
-    if mime != declared {
-        return Err(AppError::UnsupportedType(format!(
-            "the body is {mime}, but Content-Type says {declared}"
-        )));
+    let mut info = state.store.put_photo(&bytes, mime, w, h).await?;
+    let generic = matches!(declared.as_str(), "" | "application/octet-stream");
+    if !generic && declared != mime {
+        info.note = Some(format!(
+            "sent as {declared}, but the file is {mime}: MARS read it by its content"
+        ));
     }
-    let info = state.store.put_photo(&bytes, mime, w, h).await?;
     Ok((StatusCode::CREATED, Json(info)))
 }
 
@@ -155,6 +155,7 @@ async fn run(
     scene: Option<SceneDescription>,
     person: &ProfileVersion,
     robot: &ProfileVersion,
+    room: Option<RoomContext>,
 ) -> Result<mars_core::Report, AppError> {
     let (ProfileBody::Person(profile), ProfileBody::Robot(robot)) =
         (person.body.clone(), robot.body.clone())
@@ -187,6 +188,7 @@ async fn run(
         profile: *profile,
         robot,
         ablation: Ablation::default(),
+        room,
     };
     let analyzer = state.analyzer.clone();
     let analysis = tokio::task::spawn_blocking(move || analyzer.analyze(input))
@@ -286,6 +288,16 @@ async fn create(
             "a depth map goes with a photo, not with a scene".into(),
         ));
     }
+    let room = match req.room_id {
+        Some(id) => {
+            let info = state.store.room_info(id).await?;
+            Some(RoomContext {
+                name: info.name,
+                facts: state.store.room_facts(id).await?,
+            })
+        }
+        None => None,
+    };
     let report = run(
         &state,
         req.photo.as_deref(),
@@ -293,6 +305,7 @@ async fn create(
         scene,
         &person,
         &robot,
+        room,
     )
     .await?;
     let record = state
@@ -305,6 +318,7 @@ async fn create(
             profile_version_id: person.version_id,
             robot_version_id: robot.version_id,
             report: &report,
+            room_id: req.room_id,
         })
         .await?;
     Ok((StatusCode::CREATED, Json(record)))
@@ -350,6 +364,7 @@ async fn rerun(
         Some(old.report.scene.clone()),
         &person,
         &robot,
+        None,
     )
     .await?;
     let record = state
@@ -362,6 +377,7 @@ async fn rerun(
             profile_version_id: person.version_id,
             robot_version_id: robot.version_id,
             report: &report,
+            room_id: old.room_id,
         })
         .await?;
     Ok((StatusCode::CREATED, Json(record)))
@@ -429,7 +445,30 @@ pub(super) async fn apply_corrections(
         "assistant",
     )
     .await?;
-    let mut report = run(state, None, None, Some(applied.scene), &person, &robot).await?;
+    if req.remember && old.room_id.is_none() {
+        return Err(AppError::Unprocessable(
+            "this analysis belongs to no room, so nothing can be remembered: upload the photo into a room".into(),
+        ));
+    }
+    let mut report = run(
+        state,
+        None,
+        None,
+        Some(applied.scene),
+        &person,
+        &robot,
+        None,
+    )
+    .await?;
+    // Facts first: a room that cannot take them refuses the whole request.
+    if req.remember
+        && let Some(room) = old.room_id
+    {
+        let facts = mars_core::room::facts_of(&old.report.scene, &req.corrections);
+        if !facts.is_empty() {
+            state.store.add_facts(room, &facts, actor).await?;
+        }
+    }
     let mut changes = applied.changes;
     changes.extend(report.risk_changes(&old.report));
     report.changes = changes.clone();
@@ -443,6 +482,7 @@ pub(super) async fn apply_corrections(
             profile_version_id: person.version_id,
             robot_version_id: robot.version_id,
             report: &report,
+            room_id: old.room_id,
         })
         .await?;
     Ok((record, changes))

@@ -116,6 +116,20 @@ impl From<PlanError> for AppError {
     }
 }
 
+impl From<mars_storage::rooms::RoomError> for AppError {
+    fn from(e: mars_storage::rooms::RoomError) -> Self {
+        use mars_storage::rooms::RoomError;
+        match e {
+            RoomError::NotFound(_) => AppError::NotFound(e.to_string()),
+            RoomError::Exists(_) => AppError::Conflict(e.to_string()),
+            RoomError::BadName | RoomError::TooManyFacts { .. } => {
+                AppError::Unprocessable(e.to_string())
+            }
+            RoomError::Store(s) => s.into(),
+        }
+    }
+}
+
 impl AppError {
     /// The HTTP status.
     pub fn status(&self) -> StatusCode {

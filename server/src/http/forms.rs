@@ -92,6 +92,7 @@ fn notice(path: &str) -> Notice {
         "stop" => Notice::Stopped,
         "resume" => Notice::Resumed,
         "read" => Notice::AlertRead,
+        "remove" => Notice::FactRemoved,
         _ => Notice::Done,
     }
 }
@@ -197,6 +198,15 @@ async fn forward(
     if path.starts_with("robot/") || path.split('/').any(|s| s == ".." || s.is_empty()) {
         return see_other(&back, Outcome::Refusal(Refusal::NoSuchForm), vec![]);
     }
+    if let Some(id) = path
+        .strip_prefix("analyses/")
+        .and_then(|p| p.strip_suffix("/correct"))
+    {
+        return correct(&api, peer.map(|p| p.0), &headers, id, &fields, &back).await;
+    }
+    if path == "rooms" {
+        return make_room(&api, peer.map(|p| p.0), &headers, &fields, &back).await;
+    }
     let json = fields_json(&fields);
     let answer = call(
         &api,
@@ -220,6 +230,123 @@ async fn forward(
         tracing::info!(path, status = %answer.status, error, "form refused");
         let refusal = Refusal::of(&path, answer.status.as_u16(), &error);
         see_other(&back, Outcome::Refusal(refusal), answer.cookies)
+    }
+}
+
+/// The correction one form describes, as the API's JSON: `kind` and its
+/// fields (`x0 y0 x1 y1` a box, `x y` a point, `present` yes or no).
+fn correction_json(fields: &[(String, String)]) -> Result<Value, String> {
+    let field = |name: &str| {
+        fields
+            .iter()
+            .find(|(k, v)| k == name && !v.trim().is_empty())
+            .map(|(_, v)| v.trim().to_owned())
+    };
+    let number = |name: &str| -> Result<f64, String> {
+        field(name)
+            .ok_or_else(|| format!("{name} is missing"))?
+            .parse::<f64>()
+            .map_err(|_| format!("{name} is not a number"))
+    };
+    let kind = field("kind").ok_or("kind is missing")?;
+    let mut c = json!({ "kind": kind });
+    for k in ["object", "reason", "label", "posture", "what", "family"] {
+        if let Some(v) = field(k) {
+            c[k] = json!(v);
+        }
+    }
+    if fields.iter().any(|(k, _)| k == "x0") {
+        c["box_px"] = json!([number("x0")?, number("y0")?, number("x1")?, number("y1")?]);
+    }
+    if fields.iter().any(|(k, _)| k == "x") {
+        c["at_px"] = json!([number("x")?, number("y")?]);
+    }
+    if let Some(p) = field("present") {
+        c["present"] = json!(p == "yes");
+    }
+    if fields.iter().any(|(k, _)| k == "width_m") {
+        c["width_m"] = json!(number("width_m")?);
+    }
+    Ok(json!({
+        "corrections": [c],
+        "remember": field("remember").is_some(),
+    }))
+}
+
+/// `POST /ui/analyses/{id}/correct`: one correction from a form; on success
+/// the browser goes to the new version.
+async fn correct(
+    api: &Router,
+    peer: Option<ConnectInfo<SocketAddr>>,
+    headers: &HeaderMap,
+    id: &str,
+    fields: &[(String, String)],
+    back: &str,
+) -> Response {
+    let csrf = fields
+        .iter()
+        .find(|(k, _)| k == "csrf")
+        .map(|(_, v)| v.as_str());
+    let path = format!("analyses/{id}/corrections");
+    let body = match correction_json(fields) {
+        Ok(b) => b,
+        Err(e) => {
+            tracing::info!(path, error = e, "correction form refused");
+            return see_other(back, Outcome::Refusal(Refusal::BadCorrection), vec![]);
+        }
+    };
+    let answer = call(
+        api,
+        peer,
+        &format!("/api/v1/{path}"),
+        headers,
+        csrf,
+        "application/json",
+        Body::from(body.to_string()),
+    )
+    .await;
+    match answer.body["analysis"]["id"].as_i64() {
+        Some(new) if answer.status.is_success() => see_other(
+            &format!("/analyses/{new}"),
+            Outcome::Notice(Notice::Corrected),
+            answer.cookies,
+        ),
+        _ => {
+            let error = answer.error();
+            tracing::info!(path, status = %answer.status, error, "correction refused");
+            let refusal = Refusal::of(&path, answer.status.as_u16(), &error);
+            see_other(back, Outcome::Refusal(refusal), answer.cookies)
+        }
+    }
+}
+
+/// `POST /ui/rooms`: makes a room and goes back.
+async fn make_room(
+    api: &Router,
+    peer: Option<ConnectInfo<SocketAddr>>,
+    headers: &HeaderMap,
+    fields: &[(String, String)],
+    back: &str,
+) -> Response {
+    let csrf = fields
+        .iter()
+        .find(|(k, _)| k == "csrf")
+        .map(|(_, v)| v.as_str());
+    let answer = call(
+        api,
+        peer,
+        "/api/v1/rooms",
+        headers,
+        csrf,
+        "application/json",
+        Body::from(fields_json(fields).to_string()),
+    )
+    .await;
+    if answer.status.is_success() {
+        see_other(back, Outcome::Notice(Notice::RoomMade), answer.cookies)
+    } else {
+        let refusal = Refusal::of("rooms", answer.status.as_u16(), &answer.error());
+        see_other(back, Outcome::Refusal(refusal), answer.cookies)
     }
 }
 
@@ -467,9 +594,18 @@ async fn analyse_upload(
             }))
         }
     };
+    let room_id = match field("room_id") {
+        Some(p) => Some(p.parse::<i64>().map_err(|_| {
+            (
+                StatusCode::UNPROCESSABLE_ENTITY,
+                format!("room_id {p:?} is not a number"),
+            )
+        })?),
+        None => None,
+    };
     let mut ids = Vec::new();
     for (k, hash) in photos.into_iter().enumerate() {
-        let mut req = json!({ "photo": hash, "profile_id": profile_id });
+        let mut req = json!({ "photo": hash, "profile_id": profile_id, "room_id": room_id });
         if k == 0
             && let Some(d) = &depth
         {

@@ -16,6 +16,7 @@ pub mod plans;
 pub mod profiles;
 pub mod records;
 pub mod robot_api;
+pub mod rooms;
 pub mod site;
 
 pub use site::site;
@@ -191,6 +192,7 @@ pub(crate) fn api_routes() -> OpenApiRouter<AppState> {
         .nest("/robots", fleet::routes())
         .merge(profiles::routes())
         .merge(analyses::routes())
+        .merge(rooms::routes())
         .merge(records::routes())
         .routes(routes!(openapi::document))
         .routes(routes!(status))

@@ -1606,12 +1606,6 @@ async fn photos_are_stored_once_by_content_hash_and_bad_images_are_refused() {
                 StatusCode::UNSUPPORTED_MEDIA_TYPE,
             ),
             (
-                "png declared jpeg",
-                "image/jpeg",
-                png(8, 8),
-                StatusCode::UNSUPPORTED_MEDIA_TYPE,
-            ),
-            (
                 "over 32 MiB",
                 "image/png",
                 huge,
@@ -1626,6 +1620,28 @@ async fn photos_are_stored_once_by_content_hash_and_bad_images_are_refused() {
             assert!(r.json["error"].is_string(), "{what}");
         }
         assert_eq!(w.store.row_counts().await.expect("counts"), before);
+
+        // A photo is what its bytes are: a PNG sent as image/jpeg (a WebP
+        // saved as .png, a phone's wrong type) is stored as a PNG, and the
+        // answer says that the declared type was wrong.
+        let odd = png(10, 6);
+        for declared in ["image/jpeg", "image/webp", "application/octet-stream"] {
+            let r = carol
+                .raw("POST", "/api/v1/photos", Some(declared), odd.clone(), true)
+                .await;
+            assert_eq!(r.status, StatusCode::CREATED, "{declared}: {}", r.json);
+            assert_eq!(r.json["content_type"], "image/png");
+            assert_eq!(r.json["width_px"], 10);
+            match declared {
+                "application/octet-stream" => assert!(r.json.get("note").is_none()),
+                _ => assert_eq!(
+                    r.json["note"],
+                    format!(
+                        "sent as {declared}, but the file is image/png: MARS read it by its content"
+                    )
+                ),
+            }
+        }
     }
 }
 
@@ -1750,7 +1766,10 @@ async fn the_openapi_document_covers_every_route_with_real_examples() {
     let paths = doc.json["paths"].as_object().expect("paths");
     assert!(paths.len() >= 20, "{}", paths.len());
     for (path, ops) in paths {
-        let uri = path.replace("{id}", "1").replace("{hash}", "00");
+        let uri = path
+            .replace("{id}", "1")
+            .replace("{hash}", "00")
+            .replace("{fact}", "1");
         for (method, op) in ops.as_object().expect("ops") {
             assert!(op["summary"].is_string(), "{method} {path}");
             // Routed: an unauthenticated call is refused for auth or input,
@@ -1792,6 +1811,29 @@ async fn the_openapi_document_covers_every_route_with_real_examples() {
         .find(|e| e["kind"]["type"] == "navigate")
         .expect("navigate");
     assert_eq!(nav["kind"]["path"]["header"]["frame_id"], "mars_floor");
+    // The corrections and room facts documented are real ones.
+    let example = |name: &str| {
+        let s = &doc.json["components"]["schemas"][name];
+        if s["examples"].is_array() {
+            s["examples"][0].clone()
+        } else {
+            s["example"].clone()
+        }
+    };
+    let ex = &example("CorrectionsRequest");
+    let req: mars_wire::CorrectionsRequest =
+        serde_json::from_value(ex.clone()).expect("a real corrections request");
+    assert!(req.corrections.len() >= 7, "{ex}");
+    let ex = &example("NewFactsRequest");
+    let _: mars_wire::NewFactsRequest = serde_json::from_value(ex.clone()).expect("real facts");
+    for p in [
+        "/api/v1/analyses/{id}/corrections",
+        "/api/v1/rooms",
+        "/api/v1/rooms/{id}/facts",
+        "/api/v1/vocabulary",
+    ] {
+        assert!(paths.contains_key(p), "{p} is not documented");
+    }
     // The lease a robot receives: its example is a real lease.
     let lease = &doc.json["components"]["schemas"]["Lease"];
     let example: mars_wire::Lease =
@@ -1989,5 +2031,382 @@ async fn a_photo_with_a_depth_map_is_measured_and_a_mismatched_one_refused() {
             "the small depth upload is a photo row"
         );
         assert_eq!(store.row_counts().await.expect("counts"), before_mismatch);
+    }
+}
+
+/// A photo's scene as perception leaves it: two "knives" (stair spindles),
+/// a person seen at 25% and nothing else, by the detector and the fire rule.
+fn spindles_scene() -> Value {
+    json!({
+        "image": {"width_px": 640, "height_px": 480},
+        "objects": [
+            {"id": "knife-1", "category": "sharp", "label": "knife", "confidence": 0.6, "box_px": [100, 50, 120, 200]},
+            {"id": "knife-2", "category": "sharp", "label": "knife", "confidence": 0.5, "box_px": [140, 50, 160, 200]},
+            {"id": "person-1", "category": "person", "label": "person", "confidence": 0.25, "box_px": [200, 380, 520, 470]}
+        ],
+        "user": {"object": "person-1"},
+        "sensing": {"signals": [
+            {"kind": "object_detector", "name": "yolov3-tiny (COCO-80)"},
+            {"kind": "fire_colour", "name": "YCbCr fire-colour rule"}
+        ]}
+    })
+}
+
+fn rules(a: &Value) -> Vec<String> {
+    a["report"]["risks"]["risks"]
+        .as_array()
+        .expect("risks")
+        .iter()
+        .map(|r| r["findings"][0]["rule"].as_str().unwrap_or("").to_owned())
+        .collect()
+}
+
+#[tokio::test]
+async fn corrections_make_a_new_version_that_is_audited_and_bad_ones_change_nothing() {
+    for w in worlds().await {
+        let carol = Client::login(&w.app, "carol", PASSWORD).await;
+        let first = carol
+            .post("/api/v1/analyses", json!({ "scene": spindles_scene() }))
+            .await;
+        assert_eq!(first.status, StatusCode::CREATED, "{}", first.json);
+        let id = first.json["id"].as_i64().expect("id");
+        // Honest before any correction: the spindles are one Sharp risk of
+        // two members, the person is unsure, four families are unresolved,
+        // and the plan is not accepted.
+        let r = rules(&first.json);
+        assert!(r.contains(&"unsure_person".to_owned()), "{r:?}");
+        assert_eq!(r.iter().filter(|x| *x == "sharp").count(), 1, "{r:?}");
+        let cov = &first.json["report"]["risks"]["coverage"];
+        assert_eq!(cov["families"].as_array().expect("families").len(), 13);
+        assert_eq!(cov["unresolved"].as_array().expect("unresolved").len(), 5);
+        assert_eq!(first.json["report"]["outcome"]["status"], "best_effort");
+
+        let ivan = Client::login(&w.app, "ivan", PASSWORD).await;
+        let before = w.store.row_counts().await.expect("counts");
+        let uri = format!("/api/v1/analyses/{id}/corrections");
+        let bad: [(&str, Value, StatusCode, &str); 8] = [
+            (
+                "box outside the photo",
+                json!({"corrections": [{"kind": "add", "label": "cable", "box_px": [600, 400, 700, 420]}]}),
+                StatusCode::UNPROCESSABLE_ENTITY,
+                "outside the 640x480 photo",
+            ),
+            (
+                "unknown label",
+                json!({"corrections": [{"kind": "add", "label": "spaceship", "box_px": [10, 10, 20, 20]}]}),
+                StatusCode::UNPROCESSABLE_ENTITY,
+                "not a known label",
+            ),
+            (
+                "off the floor",
+                json!({"corrections": [{"kind": "place", "what": "person", "at_px": [320, 5]}]}),
+                StatusCode::UNPROCESSABLE_ENTITY,
+                "not on the floor",
+            ),
+            (
+                "no such object",
+                json!({"corrections": [{"kind": "confirm", "object": "knife-9"}]}),
+                StatusCode::UNPROCESSABLE_ENTITY,
+                "no object \"knife-9\"",
+            ),
+            (
+                "dismissal without a reason",
+                json!({"corrections": [{"kind": "dismiss", "object": "knife-1", "reason": " "}]}),
+                StatusCode::UNPROCESSABLE_ENTITY,
+                "needs a reason",
+            ),
+            (
+                "unknown kind",
+                json!({"corrections": [{"kind": "teleport"}]}),
+                StatusCode::UNPROCESSABLE_ENTITY,
+                "corrections[0]",
+            ),
+            (
+                "nothing to apply",
+                json!({"corrections": []}),
+                StatusCode::UNPROCESSABLE_ENTITY,
+                "between 1 and 100",
+            ),
+            (
+                "remember without a room",
+                json!({"corrections": [{"kind": "confirm", "object": "knife-1"}], "remember": true}),
+                StatusCode::UNPROCESSABLE_ENTITY,
+                "belongs to no room",
+            ),
+        ];
+        for (what, body, status, says) in bad {
+            let r = carol.post(&uri, body).await;
+            assert_eq!(r.status, status, "{}: {what}: {}", w.name, r.json);
+            let e = r.json["error"].as_str().unwrap_or_default();
+            assert!(e.contains(says), "{what}: {e}");
+        }
+        let r = ivan
+            .post(
+                &uri,
+                json!({"corrections": [{"kind": "confirm", "object": "knife-1"}]}),
+            )
+            .await;
+        assert_eq!(
+            r.status,
+            StatusCode::FORBIDDEN,
+            "an admin without the caregiver role"
+        );
+        let r = carol
+            .post(
+                "/api/v1/analyses/99999/corrections",
+                json!({"corrections": [{"kind": "confirm", "object": "knife-1"}]}),
+            )
+            .await;
+        assert_eq!(r.status, StatusCode::NOT_FOUND);
+        assert_eq!(
+            w.store.row_counts().await.expect("counts"),
+            before,
+            "{}",
+            w.name
+        );
+
+        // Dismiss the spindles with a reason and set the person's posture:
+        // a new version; the old one stays with its draft superseded.
+        let fixed = carol
+            .post(
+                &uri,
+                json!({"corrections": [
+                    {"kind": "dismiss", "object": "knife-1", "reason": "stair spindles, not knives"},
+                    {"kind": "dismiss", "object": "knife-2", "reason": "stair spindles, not knives"},
+                    {"kind": "posture", "posture": "lying"}
+                ]}),
+            )
+            .await;
+        assert_eq!(fixed.status, StatusCode::CREATED, "{}", fixed.json);
+        let new = &fixed.json["analysis"];
+        assert_eq!(new["parent_id"], id);
+        assert_eq!(new["root_id"], id);
+        let r = rules(new);
+        assert!(
+            !r.contains(&"sharp".to_owned()) && !r.contains(&"unsure_person".to_owned()),
+            "{r:?}"
+        );
+        assert_eq!(r[0], "person_lying");
+        let changes: Vec<&str> = fixed.json["changes"]
+            .as_array()
+            .expect("changes")
+            .iter()
+            .filter_map(Value::as_str)
+            .collect();
+        assert!(
+            changes.contains(&"knife-1 (knife) dismissed: stair spindles, not knives"),
+            "{changes:?}"
+        );
+        assert!(
+            changes.contains(&"person-1 is lying on the floor"),
+            "{changes:?}"
+        );
+        assert!(
+            changes
+                .iter()
+                .any(|c| c.starts_with("new High risk safety:user")),
+            "{changes:?}"
+        );
+        assert!(
+            changes
+                .iter()
+                .any(|c| c.starts_with("gone: Medium risk safety:knife")),
+            "{changes:?}"
+        );
+        assert_eq!(
+            new["report"]["changes"].as_array().map(Vec::len),
+            Some(changes.len())
+        );
+        let dismissed = &new["report"]["scene"]["dismissed"][0];
+        assert_eq!(dismissed["by"]["by"], "user:carol");
+        assert_eq!(dismissed["by"]["source"], "caregiver");
+        let old = carol.get(&format!("/api/v1/analyses/{id}")).await.json;
+        assert_eq!(old["plan"]["status"], "superseded");
+        assert_eq!(new["plan"]["status"], "draft");
+        // The old version cannot be corrected any more: its newer one can.
+        let again = carol
+            .post(
+                &uri,
+                json!({"corrections": [{"kind": "answer", "family": "stairs", "present": true}]}),
+            )
+            .await;
+        assert_eq!(again.status, StatusCode::CONFLICT, "{}", again.json);
+        assert!(
+            again.json["error"]
+                .as_str()
+                .unwrap_or("")
+                .contains("newer version")
+        );
+        // Every correction is in the audit log with who made it.
+        let log = w.store.audit_log().await.expect("audit");
+        let corrected: Vec<_> = log.iter().filter(|a| a.action == "correct").collect();
+        assert_eq!(corrected.len(), 1);
+        assert_eq!(corrected[0].actor, "user:carol");
+        assert!(
+            corrected[0].detail.contains("stair spindles"),
+            "{}",
+            corrected[0].detail
+        );
+        // The vocabulary lists the labels to draw with.
+        let v = carol.get("/api/v1/vocabulary").await;
+        assert_eq!(v.status, StatusCode::OK);
+        assert!(
+            v.json
+                .as_array()
+                .expect("terms")
+                .iter()
+                .any(|t| t["label"] == "cable" && t["family"] == "cables")
+        );
+    }
+}
+
+#[tokio::test]
+async fn rooms_remember_what_the_caregiver_said_for_the_next_photo() {
+    for w in worlds().await {
+        let carol = Client::login(&w.app, "carol", PASSWORD).await;
+        let room = carol.post("/api/v1/rooms", json!({"name": "hall"})).await;
+        assert_eq!(room.status, StatusCode::CREATED, "{}", room.json);
+        let room_id = room.json["id"].as_i64().expect("id");
+        let taken = carol.post("/api/v1/rooms", json!({"name": "hall"})).await;
+        assert_eq!(taken.status, StatusCode::CONFLICT);
+        let blank = carol.post("/api/v1/rooms", json!({"name": "  "})).await;
+        assert_eq!(blank.status, StatusCode::UNPROCESSABLE_ENTITY);
+
+        let first = carol
+            .post(
+                "/api/v1/analyses",
+                json!({"scene": spindles_scene(), "room_id": room_id}),
+            )
+            .await;
+        assert_eq!(first.status, StatusCode::CREATED, "{}", first.json);
+        assert_eq!(first.json["room_id"], room_id);
+        let id = first.json["id"].as_i64().expect("id");
+        let fixed = carol
+            .post(
+                &format!("/api/v1/analyses/{id}/corrections"),
+                json!({"corrections": [
+                    {"kind": "dismiss", "object": "knife-1", "reason": "stair spindles"},
+                    {"kind": "dismiss", "object": "knife-2", "reason": "stair spindles"},
+                    {"kind": "add", "label": "stairs", "box_px": [90, 40, 220, 300]},
+                    {"kind": "answer", "family": "wet_floor", "present": false}
+                ], "remember": true}),
+            )
+            .await;
+        assert_eq!(fixed.status, StatusCode::CREATED, "{}", fixed.json);
+        assert_eq!(fixed.json["analysis"]["room_id"], room_id);
+        let detail = carol.get(&format!("/api/v1/rooms/{room_id}")).await.json;
+        let kinds: Vec<&str> = detail["facts"]
+            .as_array()
+            .expect("facts")
+            .iter()
+            .filter_map(|f| f["fact"]["kind"].as_str())
+            .collect();
+        assert_eq!(
+            kinds,
+            ["dismissed_region", "dismissed_region", "hazard", "answer"]
+        );
+
+        // The next photo of the hall: the spindles are dismissed by the room,
+        // the stairs are there, the wet floor is answered; the page can say which came from the room.
+        let second = carol
+            .post(
+                "/api/v1/analyses",
+                json!({"scene": spindles_scene(), "room_id": room_id}),
+            )
+            .await;
+        assert_eq!(second.status, StatusCode::CREATED, "{}", second.json);
+        let r = rules(&second.json);
+        assert!(!r.contains(&"sharp".to_owned()), "{r:?}");
+        assert!(r.contains(&"stairs".to_owned()), "{r:?}");
+        let changes = second.json["report"]["changes"]
+            .as_array()
+            .expect("changes");
+        assert!(
+            changes
+                .iter()
+                .all(|c| c.as_str().unwrap_or("").starts_with("from room \"hall\""))
+        );
+        assert_eq!(changes.len(), 4, "{changes:?}");
+        let list = carol.get("/api/v1/rooms").await.json;
+        assert_eq!(list[0]["latest_analysis"], second.json["id"]);
+        assert_eq!(list[0]["facts"], 4);
+        let unchecked: Vec<&str> = list[0]["unchecked"]
+            .as_array()
+            .expect("unchecked")
+            .iter()
+            .filter_map(Value::as_str)
+            .collect();
+        assert!(
+            unchecked.contains(&"passages") && !unchecked.contains(&"wet_floor"),
+            "{unchecked:?}"
+        );
+
+        // Removing the stairs fact: the next photo has no stairs from the room.
+        let stairs = detail["facts"][2]["id"].as_i64().expect("fact id");
+        let removed = carol
+            .post(
+                &format!("/api/v1/rooms/{room_id}/facts/{stairs}/remove"),
+                json!({}),
+            )
+            .await;
+        assert_eq!(removed.status, StatusCode::OK, "{}", removed.json);
+        assert_eq!(removed.json["facts"].as_array().map(Vec::len), Some(3));
+        let again = carol
+            .post(
+                &format!("/api/v1/rooms/{room_id}/facts/{stairs}/remove"),
+                json!({}),
+            )
+            .await;
+        assert_eq!(again.status, StatusCode::NOT_FOUND);
+        let third = carol
+            .post(
+                "/api/v1/analyses",
+                json!({"scene": spindles_scene(), "room_id": room_id}),
+            )
+            .await;
+        assert!(!rules(&third.json).contains(&"stairs".to_owned()));
+
+        // Facts can be given directly; bad ones are refused whole.
+        let before = w.store.row_counts().await.expect("counts");
+        let bad = carol
+            .post(
+                &format!("/api/v1/rooms/{room_id}/facts"),
+                json!({"facts": [
+                    {"kind": "doorway", "box_px": [300, 60, 420, 400], "width_m": 0.74},
+                    {"kind": "hazard", "label": "spaceship", "box_px": [1, 1, 2, 2]}
+                ]}),
+            )
+            .await;
+        assert_eq!(bad.status, StatusCode::UNPROCESSABLE_ENTITY);
+        assert!(
+            bad.json["error"]
+                .as_str()
+                .unwrap_or("")
+                .starts_with("facts[1]")
+        );
+        assert_eq!(w.store.row_counts().await.expect("counts"), before);
+        let good = carol
+            .post(
+                &format!("/api/v1/rooms/{room_id}/facts"),
+                json!({"facts": [{"kind": "doorway", "box_px": [300, 300, 420, 400], "width_m": 0.74}]}),
+            )
+            .await;
+        assert_eq!(good.status, StatusCode::CREATED, "{}", good.json);
+        let missing = carol
+            .post(
+                "/api/v1/analyses",
+                json!({"scene": spindles_scene(), "room_id": 999}),
+            )
+            .await;
+        assert_eq!(missing.status, StatusCode::NOT_FOUND);
+        let log = actions(&w.store.audit_log().await.expect("audit"));
+        for a in [
+            "room.create",
+            "room.fact.add",
+            "room.fact.remove",
+            "correct",
+        ] {
+            assert!(log.iter().any(|x| x == a), "{a} not audited: {log:?}");
+        }
     }
 }
