@@ -49,6 +49,13 @@ pub fn rule_name(rule: mars_core::risk::RuleId) -> String {
 fn row(rank: usize, r: &Risk) -> RiskRow {
     let (level, marker, class) = level_style(r.level);
     let mut why: Vec<String> = r.findings.iter().map(|f| f.text.clone()).collect();
+    match (r.distance_to_user_m, r.assumed_distance_m) {
+        (Some(d), _) => why.push(format!("{d:.1} m from the person")),
+        (None, Some(d)) => why.push(format!(
+            "distance to the person not measured: {d:.1} m assumed (unknown_distance_m)"
+        )),
+        (None, None) => {}
+    }
     if let Some(f) = &r.level_floor {
         why.push(format!("level raised: {}", f.reason));
     }

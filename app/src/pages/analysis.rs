@@ -6,6 +6,7 @@ use crate::api::{self, ApiResult};
 use crate::components::{Back, Csrf, signed_in};
 use crate::model::{AnalysisRecord, PlanStatus, PlanView, RobotInfo, Role, SessionInfo, utc};
 use crate::overlay::{Overlay, overlay};
+use crate::pages::correct::{CorrectCard, CoverageCard, Marks, px};
 use crate::pages::home::plan_status_text;
 use crate::rows::risk_rows;
 use leptos::prelude::*;
@@ -50,16 +51,32 @@ fn AnalysisView(
     let report = a.report.clone();
     let rows = report.risks.as_ref().map(risk_rows).unwrap_or_default();
     let ov = overlay(&report);
+    let coverage = report
+        .risks
+        .as_ref()
+        .map(|r| r.coverage.clone())
+        .unwrap_or_default();
+    let unresolved = coverage.unresolved.clone();
+    let can_correct = me.has(Role::Caregiver);
+    let room = a.room_id.is_some();
+    let marks = Marks::new();
     view! {
         <h1>{format!("Analysis {}", a.id)}</h1>
         <p class="meta">
             {utc(a.created_ms)} " UTC by " {a.created_by.clone()} " · person profile version "
             {a.profile_version_id} " · " {report.scene.room().room_type.to_string()}
             {a.depth_hash.as_ref().map(|_| " · measured with a depth map")}
+            {a.parent_id.map(|p| view! { " · corrects " <a href=format!("/analyses/{p}")>{format!("analysis {p}")}</a> })}
         </p>
+        {(!report.changes.is_empty()).then(|| view! {
+            <section class="card changes" aria-labelledby="changes-title">
+                <h2 id="changes-title">"What changed (" {report.changes.len()} ")"</h2>
+                <ul>{report.changes.iter().map(|c| view! { <li>{c.clone()}</li> }).collect_view()}</ul>
+            </section>
+        })}
         <div class="analysis">
             {match (a.photo_hash.clone(), ov) {
-                (Some(hash), Some(ov)) => view! { <Photo hash ov/> }.into_any(),
+                (Some(hash), Some(ov)) => view! { <Photo hash ov marks draw=can_correct/> }.into_any(),
                 _ => view! { <p>"This analysis came from a scene description, not a photo."</p> }.into_any(),
             }}
             <section class="card" aria-labelledby="risks-title">
@@ -67,7 +84,9 @@ fn AnalysisView(
                 <RiskList rows/>
             </section>
         </div>
-        <Decision me plan robots/>
+        <CoverageCard me=me.clone() id=a.id room coverage can_correct/>
+        <Decision me=me.clone() plan robots unresolved/>
+        {can_correct.then(|| view! { <CorrectCard me=me.clone() id=a.id room scene=report.scene.clone() marks/> })}
         <PlanSection report=report.clone()/>
         <Scores report/>
     }
@@ -99,8 +118,67 @@ pub fn RiskList(
 }
 
 #[component]
-fn Photo(hash: String, ov: Overlay) -> impl IntoView {
+fn Photo(hash: String, ov: Overlay, marks: Marks, draw: bool) -> impl IntoView {
     let vb = format!("0 0 {} {}", ov.width, ov.height);
+    let (w, h) = (f64::from(ov.width), f64::from(ov.height));
+    // A press, a drag and a release on the photo, in photo pixels.
+    let start = RwSignal::new(None::<(f64, f64)>);
+    let at = move |ev: &leptos::ev::PointerEvent| -> Option<(f64, f64)> {
+        #[cfg(feature = "hydrate")]
+        {
+            use wasm_bindgen::JsCast;
+            let el = ev.current_target()?.dyn_into::<web_sys::Element>().ok()?;
+            let r = el.get_bounding_client_rect();
+            if r.width() <= 0.0 || r.height() <= 0.0 {
+                return None;
+            }
+            let x = (f64::from(ev.client_x()) - r.left()) / r.width() * w;
+            let y = (f64::from(ev.client_y()) - r.top()) / r.height() * h;
+            Some((x.clamp(0.0, w), y.clamp(0.0, h)))
+        }
+        #[cfg(not(feature = "hydrate"))]
+        {
+            let _ = (ev, w, h);
+            None
+        }
+    };
+    let on_down = move |ev: leptos::ev::PointerEvent| {
+        if draw && let Some(p) = at(&ev) {
+            ev.prevent_default();
+            start.set(Some(p));
+            if marks.mode.get_untracked() == "point" {
+                marks.point[0].set(px(p.0));
+                marks.point[1].set(px(p.1));
+            }
+        }
+    };
+    let on_move = move |ev: leptos::ev::PointerEvent| {
+        if let (Some(s), Some(p)) = (start.get_untracked(), at(&ev))
+            && marks.mode.get_untracked() == "box"
+        {
+            let r = [s.0.min(p.0), s.1.min(p.1), s.0.max(p.0), s.1.max(p.1)];
+            for (k, v) in r.into_iter().enumerate() {
+                marks.rect[k].set(px(v));
+            }
+        }
+    };
+    let on_up = move |ev: leptos::ev::PointerEvent| {
+        on_move(ev);
+        start.set(None);
+    };
+    let drawn = move || {
+        let v: Vec<f64> = marks
+            .rect
+            .iter()
+            .filter_map(|s| s.get().parse::<f64>().ok())
+            .collect();
+        (v.len() == 4 && v[0] < v[2] && v[1] < v[3]).then(|| [v[0], v[1], v[2] - v[0], v[3] - v[1]])
+    };
+    let clicked = move || {
+        let x = marks.point[0].get().parse::<f64>().ok()?;
+        let y = marks.point[1].get().parse::<f64>().ok()?;
+        Some((x, y))
+    };
     let sw = (f64::from(ov.width.max(ov.height)) / 320.0).max(1.5);
     let font = format!("{:.0}", sw * 7.0);
     view! {
@@ -113,10 +191,18 @@ fn Photo(hash: String, ov: Overlay) -> impl IntoView {
                 <label><input type="checkbox" id="show-risks" checked/>" Risks (" {ov.risks.len()} ")"</label>
                 <label><input type="checkbox" id="show-path" checked/>" Planned path" {if ov.path.is_some() { "" } else { " (none)" }}</label>
             </fieldset>
+            {draw.then(|| view! {
+                <fieldset class="layers pointer">
+                    <legend>"A press on the photo (mouse or pen)"</legend>
+                    <label><input type="radio" name="photo-mode" value="box" checked on:change=move |_| marks.mode.set("box")/>" draws a hazard's box"</label>
+                    <label><input type="radio" name="photo-mode" value="point" on:change=move |_| marks.mode.set("point")/>" places on the floor"</label>
+                </fieldset>
+            })}
             <figure class="overlay">
                 <div class="frame">
                 <img src=format!("/api/v1/photos/{hash}") alt="The uploaded photo of the room" width=ov.width height=ov.height/>
-                <svg viewBox=vb role="img" aria-labelledby="overlay-desc" preserveAspectRatio="none" style=format!("--sw: {sw:.1}px; font-size: {font}px")>
+                <svg viewBox=vb role="img" aria-labelledby="overlay-desc" preserveAspectRatio="none" style=format!("--sw: {sw:.1}px; font-size: {font}px")
+                    class:drawable=draw on:pointerdown=on_down on:pointermove=on_move on:pointerup=on_up>
                     <desc id="overlay-desc">{format!(
                         "{} objects, {} passages, {} risks{} drawn over the photo",
                         ov.objects.len(), ov.passages.len(), ov.risks.len(),
@@ -150,6 +236,10 @@ fn Photo(hash: String, ov: Overlay) -> impl IntoView {
                         }).collect_view()}
                     </g>
                     {ov.path.map(|p| view! { <g class="ov-path"><polyline points=p/></g> })}
+                    <g class="ov-marks">
+                        {move || drawn().map(|r| view! { <rect class="drawn" x=r[0] y=r[1] width=r[2] height=r[3]/> })}
+                        {move || clicked().map(|(x, y)| view! { <circle class="clicked" cx=x cy=y r=sw * 4.0/> })}
+                    </g>
                 </svg>
                 </div>
                 <figcaption>
@@ -275,6 +365,9 @@ pub fn Decision(
     plan: Option<PlanView>,
     /// Robots to offer.
     robots: Vec<RobotInfo>,
+    /// What the plan rests on that nobody checked.
+    #[prop(optional)]
+    unresolved: Vec<mars_core::coverage::Unresolved>,
 ) -> impl IntoView {
     let Some(plan) = plan else {
         return ().into_any();
@@ -324,6 +417,13 @@ pub fn Decision(
                     </ol>
                 })
             }}
+            {(!unresolved.is_empty()).then(|| view! {
+                <div class="unresolved" role="note" aria-labelledby="unresolved-title">
+                    <h3 id="unresolved-title">{format!("Unresolved ({}): MARS could not check these, so the plan was not accepted", unresolved.len())}</h3>
+                    <ul>{unresolved.iter().map(|u| view! { <li data-item=u.id.to_string()>{u.text.clone()}</li> }).collect_view()}</ul>
+                    <p>"Answer them under “What MARS checked” or correct the scene below; approving now means a person takes these on."</p>
+                </div>
+            })}
             {(plan.record.status == PlanStatus::Draft && can_decide).then(|| {
                 let robots = robots.clone();
                 view! {

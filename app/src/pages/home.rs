@@ -2,11 +2,18 @@
 
 use crate::api::{self, ApiResult};
 use crate::components::{Back, Csrf, signed_in};
-use crate::model::{AlertLevel, AlertRecord, AnalysisSummary, PlanStatus, RobotInfo, utc};
+use crate::model::{
+    AlertLevel, AlertRecord, AnalysisSummary, PlanStatus, RobotInfo, RoomSummary, utc,
+};
 use leptos::prelude::*;
 use leptos_meta::Title;
 
-type HomeData = (Vec<AnalysisSummary>, Vec<AlertRecord>, Vec<RobotInfo>);
+type HomeData = (
+    Vec<AnalysisSummary>,
+    Vec<AlertRecord>,
+    Vec<RobotInfo>,
+    Vec<RoomSummary>,
+);
 
 /// The home page.
 #[component]
@@ -17,20 +24,16 @@ pub fn Home() -> impl IntoView {
             let a = api::get::<Vec<AnalysisSummary>>("/api/v1/analyses".into());
             let b = api::get::<Vec<AlertRecord>>("/api/v1/alerts?unread=true".into());
             let c = api::get::<Vec<RobotInfo>>("/api/v1/robots".into());
-            async move { Ok::<HomeData, _>((a.await?, b.await?, c.await?)) as ApiResult<HomeData> }
+            let d = api::get::<Vec<RoomSummary>>("/api/v1/rooms".into());
+            async move {
+                Ok::<HomeData, _>((a.await?, b.await?, c.await?, d.await?)) as ApiResult<HomeData>
+            }
         },
     );
     view! {
         <Title text="Home"/>
         <h1>"Home"</h1>
-        {signed_in(data, |me, (analyses, alerts, robots)| {
-            let mut rooms: Vec<(String, i64, usize)> = Vec::new();
-            for a in &analyses {
-                match rooms.iter_mut().find(|r| r.0 == a.room) {
-                    Some(r) => r.2 += 1,
-                    None => rooms.push((a.room.clone(), a.id, 1)),
-                }
-            }
+        {signed_in(data, |me, (analyses, alerts, robots, rooms)| {
             let stopped = robots.iter().filter(|r| r.stopped_ms.is_some()).count();
             view! {
                 <div class="grid">
@@ -63,14 +66,29 @@ pub fn Home() -> impl IntoView {
                     <section class="card" aria-labelledby="rooms-title">
                         <h2 id="rooms-title">"Rooms"</h2>
                         {if rooms.is_empty() {
-                            view! { <p>"No rooms analysed yet. " <a href="/upload">"Upload a photo"</a> "."</p> }.into_any()
+                            view! { <p>"No rooms yet. Make one and " <a href="/upload">"upload its photos"</a> "."</p> }.into_any()
                         } else {
                             view! {
-                                <ul>
-                                    {rooms.into_iter().map(|(room, latest, n)| view! {
+                                <ul class="rooms">
+                                    {rooms.into_iter().map(|r| view! {
                                         <li>
-                                            <a href=format!("/analyses/{latest}")>{room}</a>
-                                            " — " {n} {if n == 1 { " analysis" } else { " analyses" }}
+                                            <strong>{r.room.name.clone()}</strong>
+                                            " — " {r.facts} {if r.facts == 1 { " fact kept" } else { " facts kept" }} ". "
+                                            {match r.latest_analysis {
+                                                Some(id) => view! {
+                                                    <a href=format!("/analyses/{id}")>{format!("Latest analysis {id}")}</a>
+                                                    {if r.unresolved > 0 {
+                                                        format!(": {} unresolved", r.unresolved)
+                                                    } else {
+                                                        ": nothing unresolved".to_owned()
+                                                    }}
+                                                    {(!r.unchecked.is_empty()).then(|| format!(
+                                                        "; not checked: {}",
+                                                        r.unchecked.iter().map(|f| family_name(f)).collect::<Vec<_>>().join(", ")
+                                                    ))}
+                                                }.into_any(),
+                                                None => view! { "No photo yet." }.into_any(),
+                                            }}
                                         </li>
                                     }).collect_view()}
                                 </ul>
@@ -92,6 +110,12 @@ pub fn Home() -> impl IntoView {
             }
         })}
     }
+}
+
+/// A hazard family's wire name in words ("wet_floor" -> "wet floors and spills").
+pub fn family_name(slug: &str) -> String {
+    mars_core::hazard::HazardFamily::from_slug(slug)
+        .map_or_else(|| slug.replace('_', " "), |f| f.to_string())
 }
 
 /// A subject such as `analysis:3` as a link where there is a page for it.

@@ -3,6 +3,7 @@
 pub mod analysis;
 pub mod approvals;
 pub mod audit;
+pub mod correct;
 pub mod home;
 pub mod profiles;
 pub mod robots;

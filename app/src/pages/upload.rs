@@ -4,7 +4,7 @@
 
 use crate::api;
 use crate::components::{Back, Csrf, signed_in};
-use crate::model::{ProfileVersion, SessionInfo, person_profiles};
+use crate::model::{ProfileVersion, RoomSummary, SessionInfo, person_profiles};
 use leptos::html;
 use leptos::prelude::*;
 use leptos_meta::Title;
@@ -14,17 +14,48 @@ use leptos_meta::Title;
 pub fn Upload() -> impl IntoView {
     let data = Resource::new(
         || (),
-        |_| api::get::<Vec<ProfileVersion>>("/api/v1/profiles".into()),
+        |_| {
+            let c = api::client();
+            async move {
+                let profiles: Vec<ProfileVersion> = c.get("/api/v1/profiles".into()).await?;
+                let rooms: Vec<RoomSummary> = c.get("/api/v1/rooms".into()).await?;
+                Ok::<_, api::ApiError>((profiles, rooms))
+            }
+        },
     );
     view! {
         <Title text="Upload"/>
         <h1>"Upload photos of a room"</h1>
-        {signed_in(data, |me, profiles| view! { <UploadForm me profiles/> })}
+        {signed_in(data, |me, (profiles, rooms)| view! {
+            <UploadForm me=me.clone() profiles rooms/>
+            <NewRoom me/>
+        })}
+    }
+}
+
+/// A form that makes a named room (a plain POST to `/ui/rooms`, back to this page).
+#[component]
+pub fn NewRoom(
+    /// The signed-in user (for the CSRF token).
+    me: SessionInfo,
+) -> impl IntoView {
+    view! {
+        <form class="card new-room" method="post" action="/ui/rooms">
+            <Csrf me/>
+            <Back/>
+            <label for="room-name">"New room (kitchen, hall, Mum's bedroom…)"</label>
+            <input id="room-name" name="name" required maxlength="100"/>
+            <button type="submit">"Make the room"</button>
+        </form>
     }
 }
 
 #[component]
-fn UploadForm(me: SessionInfo, profiles: Vec<ProfileVersion>) -> impl IntoView {
+fn UploadForm(
+    me: SessionInfo,
+    profiles: Vec<ProfileVersion>,
+    rooms: Vec<RoomSummary>,
+) -> impl IntoView {
     let busy = RwSignal::new(None::<String>);
     let error = RwSignal::new(None::<String>);
     let chosen = RwSignal::new(Vec::<String>::new());
@@ -109,6 +140,13 @@ fn UploadForm(me: SessionInfo, profiles: Vec<ProfileVersion>) -> impl IntoView {
             <select id="profile" name="profile_id">
                 {persons.into_iter().map(|p| view! {
                     <option value=p.profile_id.to_string()>{format!("{} (version {})", p.name, p.version)}</option>
+                }).collect_view()}
+            </select>
+            <label for="room">"Room (what MARS was told about it applies to these photos)"</label>
+            <select id="room" name="room_id">
+                <option value="">"No room"</option>
+                {rooms.into_iter().map(|r| view! {
+                    <option value=r.room.id.to_string()>{format!("{} ({} facts)", r.room.name, r.facts)}</option>
                 }).collect_view()}
             </select>
             <details>
