@@ -3,6 +3,9 @@
 //! in the browser by this crate compiled to wasm, where `mars-core` re-ranks
 //! risks live while a threshold moves.
 
+// The analysis page's view types nest deeply (photo, overlay, corrections).
+#![recursion_limit = "256"]
+
 pub mod api;
 pub mod components;
 pub mod live;
