@@ -549,3 +549,137 @@ async fn an_upload_is_refused_before_its_files_are_read_without_a_session_or_tok
         assert_eq!(store.row_counts().await.expect("counts"), counts, "{name}");
     }
 }
+
+#[tokio::test]
+async fn the_analysis_page_says_what_was_not_checked_and_its_forms_correct_the_scene() {
+    for (name, store) in common::stores().await {
+        let app = app_with_user(&store).await;
+        let (cookie, csrf) = sign_in(&app).await;
+        // A photo's scene: two "knives" that are stair spindles, a person seen at 25%.
+        let scene = json!({
+            "image": {"width_px": 640, "height_px": 480},
+            "objects": [
+                {"id": "knife-1", "category": "sharp", "label": "knife", "confidence": 0.6, "box_px": [100, 50, 120, 200]},
+                {"id": "person-1", "category": "person", "label": "person", "confidence": 0.25, "box_px": [200, 380, 520, 470]}
+            ],
+            "user": {"object": "person-1"},
+            "sensing": {"signals": [{"kind": "object_detector", "name": "yolov3-tiny (COCO-80)"}]}
+        });
+        let created = send(
+            &app,
+            Request::post("/api/v1/analyses")
+                .header(header::COOKIE, &cookie)
+                .header("x-csrf-token", &csrf)
+                .header(header::CONTENT_TYPE, "application/json")
+                .body(Body::from(json!({ "scene": scene }).to_string()))
+                .expect("request"),
+        )
+        .await;
+        assert_eq!(created.status, StatusCode::CREATED, "{}", created.body);
+        let id = serde_json::from_str::<Value>(&created.body).expect("json")["id"]
+            .as_i64()
+            .expect("id");
+        let page = send(&app, get(&format!("/analyses/{id}"), Some(&cookie))).await;
+        assert_eq!(page.status, StatusCode::OK, "{name}");
+        for says in [
+            "What MARS checked",
+            "MARS could not check — please check these",
+            "Are there stairs or steps in this room?",
+            "Look at the person in the photo: MARS could not tell whether they are on the floor",
+            "Unresolved (",
+            "best effort, not accepted",
+            "Correct and complete what MARS saw",
+            "distance to the person not measured: 2.0 m assumed",
+        ] {
+            assert!(
+                page.body.contains(says),
+                "{name}: the page does not say {says:?}"
+            );
+        }
+        // No fire model ran (only the detector): fire can be High, so it is asked.
+        assert!(page.body.contains(r#"data-family="fire""#), "{name}");
+
+        // Answer "stairs: yes" by the form, as a keyboard user would submit it.
+        let back = format!("/analyses/{id}");
+        let r = send(
+            &app,
+            form(
+                &format!("/ui/analyses/{id}/correct"),
+                Some(&cookie),
+                &[
+                    ("csrf", &csrf),
+                    ("back", &back),
+                    ("kind", "answer"),
+                    ("family", "stairs"),
+                    ("present", "yes"),
+                ],
+            ),
+        )
+        .await;
+        assert_eq!(r.status, StatusCode::SEE_OTHER, "{name}");
+        assert_eq!(param(&r.location, "notice").as_deref(), Some("corrected"));
+        let new = r.location.split('?').next().unwrap_or("").to_owned();
+        assert_ne!(new, back, "a new version");
+        let page = send(&app, get(&r.location, Some(&cookie))).await;
+        assert!(page.body.contains("What changed"), "{name}");
+        assert!(
+            page.body.contains("stairs and steps: yes, present"),
+            "{name}"
+        );
+        assert!(page.body.contains("Stairs in the room"), "{name}");
+        assert!(
+            page.body.contains("Correction applied"),
+            "{name}: the notice banner"
+        );
+
+        // A point off the floor is refused with a fixed, clear banner and nothing changes.
+        let before = store.row_counts().await.expect("counts");
+        let new_id = new.trim_start_matches("/analyses/");
+        let r = send(
+            &app,
+            form(
+                &format!("/ui/analyses/{new_id}/correct"),
+                Some(&cookie),
+                &[
+                    ("csrf", &csrf),
+                    ("back", &new),
+                    ("kind", "place"),
+                    ("what", "person"),
+                    ("x", "320"),
+                    ("y", "3"),
+                ],
+            ),
+        )
+        .await;
+        assert_eq!(r.status, StatusCode::SEE_OTHER);
+        assert_eq!(
+            param(&r.location, "error").as_deref(),
+            Some("off_the_floor")
+        );
+        // The old version refuses corrections: the banner says to open the newest.
+        let r = send(
+            &app,
+            form(
+                &format!("/ui/analyses/{id}/correct"),
+                Some(&cookie),
+                &[
+                    ("csrf", &csrf),
+                    ("back", &back),
+                    ("kind", "confirm"),
+                    ("object", "knife-1"),
+                ],
+            ),
+        )
+        .await;
+        assert_eq!(
+            param(&r.location, "error").as_deref(),
+            Some("newer_version")
+        );
+        assert_eq!(store.row_counts().await.expect("counts"), before, "{name}");
+        let page = send(&app, get(&r.location, Some(&cookie))).await;
+        assert!(
+            page.body.contains("This is not the newest version"),
+            "{name}"
+        );
+    }
+}
