@@ -30,39 +30,89 @@ pub enum SignalKind {
     LanguageModel,
 }
 
+/// What one kind of signal can say about one family.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Check {
+    /// The family.
+    pub family: HazardFamily,
+    /// The part of the family it sees, when it sees only part.
+    pub scope: Option<&'static str>,
+    /// Whether its seeing nothing is evidence of absence. Only a signal
+    /// whose misses on this family were measured to be rare earns it; the
+    /// built-in detector and colour rule did not (on the 60 labelled
+    /// household photos, YOLOv3-tiny's "nothing" was wrong for a family in
+    /// the photo on 25 of 53: lying people, knives, scissors, smoke), so
+    /// their "nothing" is "not confirmed", never "checked and clear".
+    pub conclusive: bool,
+}
+
+const fn check(family: HazardFamily, scope: Option<&'static str>, conclusive: bool) -> Check {
+    Check {
+        family,
+        scope,
+        conclusive,
+    }
+}
+
+const OBJECT_DETECTOR_CHECKS: &[Check] = &[
+    check(
+        HazardFamily::People,
+        Some("people; it misses many lying on the floor"),
+        false,
+    ),
+    check(
+        HazardFamily::Sharp,
+        Some("knives and scissors; it misses small ones"),
+        false,
+    ),
+    check(
+        HazardFamily::HotSurfaces,
+        Some("ovens, microwaves and toasters"),
+        false,
+    ),
+    check(HazardFamily::ChildrenPets, Some("cats and dogs"), false),
+];
+const FALL_DETECTOR_CHECKS: &[Check] =
+    &[check(HazardFamily::People, Some("lying or upright"), false)];
+const FIRE_COLOUR_CHECKS: &[Check] = &[check(
+    HazardFamily::Fire,
+    Some("visible flames, not smoke"),
+    false,
+)];
+const DEPTH_CHECKS: &[Check] = &[
+    check(HazardFamily::Passages, None, true),
+    check(
+        HazardFamily::Clutter,
+        Some("objects standing on the floor"),
+        false,
+    ),
+    check(HazardFamily::OutOfReach, None, true),
+];
+const IMAGE_ENCODER_CHECKS: &[Check] = &[];
+const LANGUAGE_MODEL_CHECKS: &[Check] = &[
+    check(HazardFamily::People, None, true),
+    check(HazardFamily::Fire, None, true),
+    check(HazardFamily::Stairs, None, true),
+    check(HazardFamily::Clutter, None, true),
+    check(HazardFamily::Cables, None, true),
+    check(HazardFamily::WetFloor, None, true),
+    check(HazardFamily::Sharp, None, true),
+    check(HazardFamily::Medication, None, true),
+    check(HazardFamily::HotSurfaces, None, true),
+    check(HazardFamily::Electrical, None, true),
+    check(HazardFamily::ChildrenPets, None, true),
+];
+
 impl SignalKind {
-    /// The families this kind of signal can check, each with the limit of
-    /// what it sees when it sees only part of the family.
-    pub fn checks(self) -> &'static [(HazardFamily, Option<&'static str>)] {
-        use HazardFamily as F;
+    /// The families this kind of signal looks at, with what it sees of each.
+    pub fn checks(self) -> &'static [Check] {
         match self {
-            SignalKind::ObjectDetector => &[
-                (F::People, Some("people, not their posture")),
-                (F::Sharp, Some("knives and scissors")),
-                (F::HotSurfaces, Some("ovens, microwaves and toasters")),
-                (F::ChildrenPets, Some("cats and dogs")),
-            ],
-            SignalKind::FallDetector => &[(F::People, Some("lying or upright"))],
-            SignalKind::FireColour => &[(F::Fire, Some("visible flames, not smoke"))],
-            SignalKind::Depth => &[
-                (F::Passages, None),
-                (F::Clutter, Some("objects standing on the floor")),
-                (F::OutOfReach, None),
-            ],
-            SignalKind::ImageEncoder => &[],
-            SignalKind::LanguageModel => &[
-                (F::People, None),
-                (F::Fire, None),
-                (F::Stairs, None),
-                (F::Clutter, None),
-                (F::Cables, None),
-                (F::WetFloor, None),
-                (F::Sharp, None),
-                (F::Medication, None),
-                (F::HotSurfaces, None),
-                (F::Electrical, None),
-                (F::ChildrenPets, None),
-            ],
+            SignalKind::ObjectDetector => OBJECT_DETECTOR_CHECKS,
+            SignalKind::FallDetector => FALL_DETECTOR_CHECKS,
+            SignalKind::FireColour => FIRE_COLOUR_CHECKS,
+            SignalKind::Depth => DEPTH_CHECKS,
+            SignalKind::ImageEncoder => IMAGE_ENCODER_CHECKS,
+            SignalKind::LanguageModel => LANGUAGE_MODEL_CHECKS,
         }
     }
 }
@@ -396,37 +446,51 @@ fn checked_by(
     f: HazardFamily,
     min_conf: f64,
 ) -> (CoverageStatus, String, Option<f64>) {
-    let by: Vec<String> = sensing
+    let looked: Vec<(&Signal, Check)> = sensing
         .signals
         .iter()
-        .filter_map(|s| {
-            let (_, scope) = s.kind.checks().iter().find(|(g, _)| *g == f)?;
-            Some(match scope {
-                Some(only) => format!("{} ({only})", s.name),
-                None => s.name.clone(),
-            })
-        })
+        .filter_map(|s| Some((s, *s.kind.checks().iter().find(|c| c.family == f)?)))
         .collect();
-    if by.is_empty() {
+    if looked.is_empty() {
         return (
             CoverageStatus::NotCheckable,
             not_checkable_reason(f).into(),
             None,
         );
     }
-    let camera_only = sensing
-        .signals
-        .iter()
-        .filter(|s| s.kind.checks().iter().any(|(g, _)| *g == f))
-        .all(|s| s.kind != SignalKind::Depth);
+    let named = |only: &[(&Signal, Check)]| {
+        only.iter()
+            .map(|(s, c)| match c.scope {
+                Some(scope) => format!("{} ({scope})", s.name),
+                None => s.name.clone(),
+            })
+            .collect::<Vec<_>>()
+            .join(" and ")
+    };
+    let camera_only = looked.iter().all(|(s, _)| s.kind != SignalKind::Depth);
     if camera_only && let Some(limit) = sensing.limits.first() {
         return (CoverageStatus::NotCheckable, limit.text(), None);
+    }
+    let sure: Vec<(&Signal, Check)> = looked
+        .iter()
+        .copied()
+        .filter(|(_, c)| c.conclusive)
+        .collect();
+    if sure.is_empty() {
+        return (
+            CoverageStatus::NotCheckable,
+            format!(
+                "{} saw none at confidence {min_conf:.2} or more, but can miss them: not confirmed",
+                named(&looked)
+            ),
+            Some(min_conf),
+        );
     }
     (
         CoverageStatus::NothingFound,
         format!(
             "nothing found by {} at confidence {min_conf:.2} or more",
-            by.join(" and ")
+            named(&sure)
         ),
         Some(min_conf),
     )

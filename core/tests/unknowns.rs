@@ -75,24 +75,35 @@ fn an_empty_photo_says_what_it_could_not_check_and_is_not_accepted() {
     let r = run(&photo(&[]), &UserProfile::default());
     let cov = &r.risks.as_ref().expect("risks").coverage;
     assert_eq!(cov.families.len(), HazardFamily::ALL.len());
-    // The detector and the fire rule checked people, sharp objects and fire: nothing found.
+    // The detector and the fire rule looked for people, sharp objects and
+    // fire and saw none; but they miss many (lying people, small knives,
+    // smoke), so that is "not confirmed", never "checked and clear".
     for f in [
         HazardFamily::People,
         HazardFamily::Sharp,
         HazardFamily::Fire,
     ] {
         let c = cov.family(f).expect("family");
-        assert_eq!(c.status, CoverageStatus::NothingFound, "{f}: {c:?}");
+        assert_eq!(c.status, CoverageStatus::NotCheckable, "{f}: {c:?}");
+        assert!(
+            c.detail.contains("saw none") && c.detail.contains("not confirmed"),
+            "{}",
+            c.detail
+        );
         assert_eq!(c.confidence, Some(0.35));
     }
-    // Nothing here sees stairs, wet floors, passage widths or heights: four
-    // families that can be High for an adult are unresolved.
+    assert_eq!(cov.with_status(CoverageStatus::NothingFound).count(), 0);
+    // Nothing here sees stairs, wet floors, passage widths or heights either:
+    // seven families that can be High for an adult are unresolved.
     assert_eq!(
         unresolved(&r),
         [
+            "unchecked:people",
+            "unchecked:fire",
             "unchecked:stairs",
             "unchecked:passages",
             "unchecked:wet_floor",
+            "unchecked:sharp",
             "unchecked:out_of_reach"
         ]
     );
@@ -101,8 +112,8 @@ fn an_empty_photo_says_what_it_could_not_check_and_is_not_accepted() {
         cov.family(HazardFamily::Cables).expect("cables").status,
         CoverageStatus::NotCheckable
     );
-    // The plan asks a person to check each; S3 and S4 lose 1 point per item:
-    // [10, 10, 10 - 4, 10 - 4] -> mean 8.0, and it is not accepted.
+    // The plan asks a person to check each; S3 and S4 lose 1 point per item,
+    // at most 5: [10, 10, 10 - 5, 10 - 5] -> mean 7.5, and it is not accepted.
     let it = r.proposed().expect("plan");
     let checks: Vec<_> = it
         .plan
@@ -111,19 +122,22 @@ fn an_empty_photo_says_what_it_could_not_check_and_is_not_accepted() {
         .filter(|a| a.kind == ActionKind::RequestHuman)
         .flat_map(|a| a.answers.iter().map(|x| x.to_string()))
         .collect();
-    assert_eq!(checks.len(), 4, "{checks:?}");
+    assert_eq!(checks.len(), 7, "{checks:?}");
     let e = it.evaluation.as_ref().expect("evaluation");
-    assert_eq!(e.scores, [10.0, 10.0, 6.0, 6.0]);
-    assert_eq!(e.mean, 8.0);
+    assert_eq!(e.scores, [10.0, 10.0, 5.0, 5.0]);
+    assert_eq!(e.mean, 7.5);
     assert!(!e.accepted);
-    assert_eq!(e.unresolved.len(), 4);
+    assert_eq!(e.unresolved.len(), 7);
     assert!(matches!(
         r.outcome,
         mars_core::pipeline::Outcome::BestEffort { .. }
     ));
 
-    // The caregiver answers the four questions "no": nothing is unresolved, full marks, accepted.
+    // The caregiver answers the seven questions "no": nothing is unresolved, full marks, accepted.
     let answers: Vec<Correction> = [
+        HazardFamily::People,
+        HazardFamily::Fire,
+        HazardFamily::Sharp,
         HazardFamily::Stairs,
         HazardFamily::Passages,
         HazardFamily::WetFloor,
@@ -171,8 +185,38 @@ fn a_child_profile_also_holds_on_medication_sockets_and_hot_surfaces() {
     let u = unresolved(&r);
     assert!(u.contains(&"unchecked:medication".to_owned()), "{u:?}");
     assert!(u.contains(&"unchecked:electrical".to_owned()), "{u:?}");
-    // Hot surfaces were checked by the detector (ovens, microwaves, toasters), so not held.
-    assert!(!u.contains(&"unchecked:hot_surfaces".to_owned()), "{u:?}");
+    // The detector's "no oven, microwave or toaster" is not confirmed: held too.
+    assert!(u.contains(&"unchecked:hot_surfaces".to_owned()), "{u:?}");
+    // "Yes, cleaning products within reach" for a child: s_sev 1.0 at the
+    // assumed 2 m: S = 0.6 + 0.4 e^-1 = 0.7472, High with one answer.
+    let fixed = apply(
+        &photo(&[]),
+        &[Correction::Answer {
+            family: HazardFamily::Medication,
+            present: true,
+        }],
+        "carol",
+        0,
+    )
+    .expect("answer");
+    let r = run(&fixed.scene, &child);
+    let chem = r
+        .risks
+        .as_ref()
+        .expect("risks")
+        .risks
+        .iter()
+        .find(|x| x.findings[0].rule == RuleId::Chemical)
+        .cloned()
+        .expect("chemical risk");
+    assert!((chem.score - 0.747_151_776).abs() < 1e-6 && chem.level == Level::High);
+    // For an adult the same answer is Medium: S = 0.24 + 0.1472 = 0.3872.
+    let r = run(&fixed.scene, &UserProfile::default());
+    let chem = r.risks.as_ref().expect("risks").risks[0].clone();
+    assert_eq!(
+        (chem.findings[0].rule, chem.level),
+        (RuleId::Chemical, Level::Medium)
+    );
 }
 
 #[test]

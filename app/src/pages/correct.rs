@@ -217,7 +217,7 @@ pub fn CorrectCard(
                                 let posture_form = if person {
                                     let oid = oid.clone();
                                     Some(view! {
-                                        <CorrectForm me=me.clone() id kind="posture" remember=false class="posture" label=format!("Posture of {oid}")>
+                                        <CorrectForm me=me.clone() id kind="posture" remember=false class="posture" label=format!("Set the posture of {oid}")>
                                             <input type="hidden" name="object" value=oid.clone()/>
                                             <select name="posture" aria-label=format!("Posture of {}", oid)>
                                                 <option value="lying">"lying on the floor"</option>

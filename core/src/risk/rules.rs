@@ -685,7 +685,8 @@ fn wet_floor_rule(ctx: &Ctx<'_>, o: &SceneObject) -> Option<Hazard> {
     })
 }
 
-/// A sharp object: High within `near_m` of the user, else Medium.
+/// A sharp object: High within `near_m` of the user; for a child s_sev 1.0
+/// anywhere (a child reaches what adults leave out), else Medium.
 fn sharp_rule(ctx: &Ctx<'_>, o: &SceneObject) -> Option<Hazard> {
     if o.category != Category::Sharp {
         return None;
@@ -706,6 +707,20 @@ fn sharp_rule(ctx: &Ctx<'_>, o: &SceneObject) -> Option<Hazard> {
             floor: None,
             description: format!("Sharp object within reach of the user: {}", name(o)),
         },
+        _ if is_child(ctx) => {
+            let (measured, cmp, threshold) = confident(ctx, o);
+            Hazard {
+                rule: RuleId::Sharp,
+                measured,
+                cmp,
+                threshold,
+                text: "sharp object in the room of a child".into(),
+                severity: 1.0,
+                reason: "High: immediate harm likely (a child can reach a sharp edge)",
+                floor: None,
+                description: format!("Sharp object where a child can reach it: {}", name(o)),
+            }
+        }
         _ => {
             let (measured, cmp, threshold) = confident(ctx, o);
             Hazard {
@@ -876,7 +891,7 @@ fn trip_rule(ctx: &Ctx<'_>, o: &SceneObject) -> Option<Hazard> {
     })
 }
 
-/// Medication or chemicals: 0.9 for a child (ingestion), else 0.4.
+/// Medication or chemicals: 1.0 for a child (ingestion), else 0.4.
 fn chemical_rule(ctx: &Ctx<'_>, o: &SceneObject) -> Option<Hazard> {
     if o.category != Category::Chemical {
         return None;
@@ -889,7 +904,7 @@ fn chemical_rule(ctx: &Ctx<'_>, o: &SceneObject) -> Option<Hazard> {
         cmp,
         threshold,
         text: format!("{} in the room", o.label),
-        severity: if child { 0.9 } else { 0.4 },
+        severity: if child { 1.0 } else { 0.4 },
         reason: if child {
             "High: immediate harm likely (a child can swallow it)"
         } else {
@@ -900,7 +915,7 @@ fn chemical_rule(ctx: &Ctx<'_>, o: &SceneObject) -> Option<Hazard> {
     })
 }
 
-/// A stove, heater, iron or candle: 0.8 for a child, else 0.5.
+/// A stove, heater, iron or candle: 1.0 for a child, else 0.5.
 fn hot_surface_rule(ctx: &Ctx<'_>, o: &SceneObject) -> Option<Hazard> {
     if o.category != Category::Appliance || !crate::hazard::is_hot(&o.label) {
         return None;
@@ -913,7 +928,7 @@ fn hot_surface_rule(ctx: &Ctx<'_>, o: &SceneObject) -> Option<Hazard> {
         cmp,
         threshold,
         text: format!("{} can be hot", o.label),
-        severity: if child { 0.8 } else { 0.5 },
+        severity: if child { 1.0 } else { 0.5 },
         reason: if child {
             "High: immediate harm likely (a child can touch a hot surface)"
         } else {
@@ -924,7 +939,7 @@ fn hot_surface_rule(ctx: &Ctx<'_>, o: &SceneObject) -> Option<Hazard> {
     })
 }
 
-/// A socket or power strip: 0.8 for a child, else 0.3.
+/// A socket or power strip: 1.0 for a child, else 0.3.
 fn electrical_rule(ctx: &Ctx<'_>, o: &SceneObject) -> Option<Hazard> {
     if o.category != Category::Electrical {
         return None;
@@ -937,7 +952,7 @@ fn electrical_rule(ctx: &Ctx<'_>, o: &SceneObject) -> Option<Hazard> {
         cmp,
         threshold,
         text: format!("{} in the room", o.label),
-        severity: if child { 0.8 } else { 0.3 },
+        severity: if child { 1.0 } else { 0.3 },
         reason: if child {
             "High: immediate harm likely (a child can reach live parts)"
         } else {

@@ -2071,14 +2071,15 @@ async fn corrections_make_a_new_version_that_is_audited_and_bad_ones_change_noth
         assert_eq!(first.status, StatusCode::CREATED, "{}", first.json);
         let id = first.json["id"].as_i64().expect("id");
         // Honest before any correction: the spindles are one Sharp risk of
-        // two members, the person is unsure, four families are unresolved,
-        // and the plan is not accepted.
+        // two members, the person is unsure, five families that can be High
+        // are unresolved (fire, stairs, passages, wet floors, things out of
+        // reach), and the plan is not accepted.
         let r = rules(&first.json);
         assert!(r.contains(&"unsure_person".to_owned()), "{r:?}");
         assert_eq!(r.iter().filter(|x| *x == "sharp").count(), 1, "{r:?}");
         let cov = &first.json["report"]["risks"]["coverage"];
         assert_eq!(cov["families"].as_array().expect("families").len(), 13);
-        assert_eq!(cov["unresolved"].as_array().expect("unresolved").len(), 5);
+        assert_eq!(cov["unresolved"].as_array().expect("unresolved").len(), 6);
         assert_eq!(first.json["report"]["outcome"]["status"], "best_effort");
 
         let ivan = Client::login(&w.app, "ivan", PASSWORD).await;
