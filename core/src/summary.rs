@@ -25,7 +25,7 @@ pub fn summary(r: &Report) -> String {
     }
     match &r.risks {
         Some(risks) if risks.risks.is_empty() => {
-            let _ = writeln!(s, "risks: none found");
+            let _ = writeln!(s, "risks: none found in what MARS could check");
         }
         Some(risks) => {
             let _ = writeln!(s, "risks ({}), highest priority first:", risks.risks.len());
@@ -49,6 +49,31 @@ pub fn summary(r: &Report) -> String {
             }
         }
         None => {}
+    }
+    if let Some(risks) = &r.risks {
+        let cov = &risks.coverage;
+        let unchecked: Vec<String> = cov
+            .with_status(crate::coverage::CoverageStatus::NotCheckable)
+            .map(|c| c.family.to_string())
+            .collect();
+        if !unchecked.is_empty() {
+            let _ = writeln!(
+                s,
+                "could not check ({}): {}",
+                unchecked.len(),
+                unchecked.join(", ")
+            );
+        }
+        if !cov.unresolved.is_empty() {
+            let _ = writeln!(
+                s,
+                "unresolved ({}): the plan is not accepted until a person answers:",
+                cov.unresolved.len()
+            );
+            for u in &cov.unresolved {
+                let _ = writeln!(s, "  - {}", u.text);
+            }
+        }
     }
     for it in &r.iterations {
         if let Some(e) = &it.evaluation {

@@ -91,7 +91,7 @@ test('say what was not checked, then correct and complete the scene by keyboard 
 
   // Set the person's posture to lying: a High risk, an alert and a plan that answers it.
   const person = page.locator('tr[data-object="person-1"]');
-  await person.getByLabel('Posture of person-1').selectOption('lying');
+  await person.getByLabel('Posture of person-1', { exact: true }).selectOption('lying');
   await person.getByRole('button', { name: 'Set posture' }).focus();
   await page.keyboard.press('Enter');
   id = await newVersion(page, id);
@@ -104,6 +104,7 @@ test('say what was not checked, then correct and complete the scene by keyboard 
   // Draw a cable with the mouse on the photo, below the person's feet.
   await hydrated(page);
   const svg = page.locator('figure.overlay svg');
+  await svg.scrollIntoViewIfNeeded();
   const bb = await svg.boundingBox();
   const at = (x, y) => [bb.x + (x / 640) * bb.width, bb.y + (y / 424) * bb.height];
   await page.mouse.move(...at(200, 398));

@@ -123,11 +123,13 @@ fn Photo(hash: String, ov: Overlay, marks: Marks, draw: bool) -> impl IntoView {
     let (w, h) = (f64::from(ov.width), f64::from(ov.height));
     // A press, a drag and a release on the photo, in photo pixels.
     let start = RwSignal::new(None::<(f64, f64)>);
+    // Events are delegated to the document, so the element's place comes
+    // from a reference to it, not from the event's current target.
+    let svg_ref = NodeRef::<leptos::svg::Svg>::new();
     let at = move |ev: &leptos::ev::PointerEvent| -> Option<(f64, f64)> {
         #[cfg(feature = "hydrate")]
         {
-            use wasm_bindgen::JsCast;
-            let el = ev.current_target()?.dyn_into::<web_sys::Element>().ok()?;
+            let el = svg_ref.get_untracked()?;
             let r = el.get_bounding_client_rect();
             if r.width() <= 0.0 || r.height() <= 0.0 {
                 return None;
@@ -138,7 +140,7 @@ fn Photo(hash: String, ov: Overlay, marks: Marks, draw: bool) -> impl IntoView {
         }
         #[cfg(not(feature = "hydrate"))]
         {
-            let _ = (ev, w, h);
+            let _ = (ev, w, h, svg_ref);
             None
         }
     };
@@ -202,7 +204,7 @@ fn Photo(hash: String, ov: Overlay, marks: Marks, draw: bool) -> impl IntoView {
                 <div class="frame">
                 <img src=format!("/api/v1/photos/{hash}") alt="The uploaded photo of the room" width=ov.width height=ov.height/>
                 <svg viewBox=vb role="img" aria-labelledby="overlay-desc" preserveAspectRatio="none" style=format!("--sw: {sw:.1}px; font-size: {font}px")
-                    class:drawable=draw on:pointerdown=on_down on:pointermove=on_move on:pointerup=on_up>
+                    class:drawable=draw node_ref=svg_ref on:pointerdown=on_down on:pointermove=on_move on:pointerup=on_up>
                     <desc id="overlay-desc">{format!(
                         "{} objects, {} passages, {} risks{} drawn over the photo",
                         ov.objects.len(), ov.passages.len(), ov.risks.len(),

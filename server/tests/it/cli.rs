@@ -381,3 +381,34 @@ fn a_threshold_beyond_a_home_is_refused_by_name() {
         "{e}"
     );
 }
+
+#[test]
+fn the_summary_of_a_photo_says_what_could_not_be_checked() {
+    // A photo's scene where the detector saw nothing: no risks, and the
+    // summary does not call the room safe.
+    let scene = temp_file(
+        "empty-photo.json",
+        r#"{"image": {"width_px": 640, "height_px": 480},
+            "sensing": {"signals": [{"kind": "object_detector", "name": "yolov3-tiny"}]}}"#,
+    );
+    let o = mars(&["analyze", scene.to_str().expect("path"), "--summary"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("risks: none found in what MARS could check"),
+        "{text}"
+    );
+    assert!(
+        text.contains("could not check (13): people and falls, fire and smoke, stairs and steps"),
+        "{text}"
+    );
+    assert!(
+        text.contains("unresolved (7): the plan is not accepted until a person answers"),
+        "{text}"
+    );
+    assert!(
+        text.contains("MARS could not check stairs and steps"),
+        "{text}"
+    );
+    assert!(!text.contains("(accepted, mean"), "{text}");
+}
