@@ -154,6 +154,13 @@ test('say what was not checked, then correct and complete the scene by keyboard 
   const room = page.locator('ul.rooms li', { hasText: 'hall' });
   assert.match(await room.innerText(), new RegExp(`hall — 4 facts kept\\. Latest analysis ${second}: \\d+ unresolved; not checked: .*passages and doorways`));
   assert.match(await page.locator('ul.alerts').innerText(), /High risk safety:user/);
+  // The room's facts are listed on its analyses, and one can be removed.
+  await page.goto(`${server.url}/analyses/${second}`);
+  const facts = page.locator('section.room ul.facts > li');
+  assert.equal(await facts.count(), 4);
+  await facts.filter({ hasText: 'stairs and steps: yes, present' }).getByRole('button', { name: /Remove/ }).click();
+  await page.getByText("The room's fact was removed").waitFor();
+  assert.equal(await page.locator('section.room ul.facts > li').count(), 3);
   assert.deepEqual(errors, [], 'no script errors');
   await page.close();
 });

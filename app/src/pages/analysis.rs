@@ -4,9 +4,11 @@
 
 use crate::api::{self, ApiResult};
 use crate::components::{Back, Csrf, signed_in};
-use crate::model::{AnalysisRecord, PlanStatus, PlanView, RobotInfo, Role, SessionInfo, utc};
+use crate::model::{
+    AnalysisRecord, PlanStatus, PlanView, RobotInfo, Role, RoomDetail, SessionInfo, utc,
+};
 use crate::overlay::{Overlay, overlay};
-use crate::pages::correct::{CorrectCard, CoverageCard, Marks, px};
+use crate::pages::correct::{CorrectCard, CoverageCard, Marks, RoomCard, px};
 use crate::pages::home::plan_status_text;
 use crate::rows::risk_rows;
 use leptos::prelude::*;
@@ -15,7 +17,12 @@ use leptos_router::hooks::use_params_map;
 use mars_core::evaluation::Dimension;
 use mars_core::pipeline::Report;
 
-type Data = (AnalysisRecord, Option<PlanView>, Vec<RobotInfo>);
+type Data = (
+    AnalysisRecord,
+    Option<PlanView>,
+    Vec<RobotInfo>,
+    Option<RoomDetail>,
+);
 
 /// The analysis page.
 #[component]
@@ -32,12 +39,16 @@ pub fn AnalysisPage() -> impl IntoView {
                 None => None,
             };
             let robots: Vec<RobotInfo> = c.get("/api/v1/robots".into()).await?;
-            Ok::<Data, _>((a, plan, robots)) as ApiResult<Data>
+            let room = match a.room_id {
+                Some(r) => Some(c.get(format!("/api/v1/rooms/{r}")).await?),
+                None => None,
+            };
+            Ok::<Data, _>((a, plan, robots, room)) as ApiResult<Data>
         }
     });
     view! {
         <Title text="Analysis"/>
-        {signed_in(data, |me, (a, plan, robots)| view! { <AnalysisView me a plan robots/> })}
+        {signed_in(data, |me, (a, plan, robots, room)| view! { <AnalysisView me a plan robots room/> })}
     }
 }
 
@@ -47,8 +58,10 @@ fn AnalysisView(
     a: AnalysisRecord,
     plan: Option<PlanView>,
     robots: Vec<RobotInfo>,
+    room: Option<RoomDetail>,
 ) -> impl IntoView {
     let report = a.report.clone();
+    let room_card = room.map(|r| view! { <RoomCard me=me.clone() room=r/> });
     let rows = report.risks.as_ref().map(risk_rows).unwrap_or_default();
     let ov = overlay(&report);
     let coverage = report
@@ -87,6 +100,7 @@ fn AnalysisView(
         <CoverageCard me=me.clone() id=a.id room coverage can_correct/>
         <Decision me=me.clone() plan robots unresolved/>
         {can_correct.then(|| view! { <CorrectCard me=me.clone() id=a.id room scene=report.scene.clone() marks/> })}
+        {room_card}
         <PlanSection report=report.clone()/>
         <Scores report/>
     }

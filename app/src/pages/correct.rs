@@ -327,3 +327,72 @@ pub fn CorrectCard(
         </section>
     }
 }
+
+/// A standing fact in words.
+fn fact_text(f: &mars_core::room::Fact) -> String {
+    use mars_core::room::Fact;
+    let b = |b: &[f64; 4]| format!("({:.0}, {:.0})–({:.0}, {:.0}) px", b[0], b[1], b[2], b[3]);
+    match f {
+        Fact::Hazard { label, box_px } => format!("a {label} at {}", b(box_px)),
+        Fact::Doorway { box_px, width_m } => {
+            format!("a doorway {width_m:.2} m wide at {}", b(box_px))
+        }
+        Fact::DismissedRegion {
+            label,
+            box_px,
+            reason,
+        } => {
+            format!("detections of {label} at {} are wrong: {reason}", b(box_px))
+        }
+        Fact::PersonPlace { at_px } => format!(
+            "the person is usually at ({:.0}, {:.0}) px",
+            at_px[0], at_px[1]
+        ),
+        Fact::Answer { family, present } => format!(
+            "{family}: {}",
+            if *present {
+                "yes, present"
+            } else {
+                "no, not here"
+            }
+        ),
+    }
+}
+
+/// What the analysis's room remembers, each fact removable.
+#[component]
+pub fn RoomCard(
+    /// The signed-in user.
+    me: SessionInfo,
+    /// The room with its facts.
+    room: crate::model::RoomDetail,
+) -> impl IntoView {
+    let id = room.room.id;
+    let can = me.has(crate::model::Role::Caregiver);
+    view! {
+        <section class="card room" aria-labelledby="room-title">
+            <h2 id="room-title">{format!("What the room “{}” remembers ({})", room.room.name, room.facts.len())}</h2>
+            <p class="hint">"These apply to every new photo of the room; what they changed in this analysis is marked “from the room”."</p>
+            {if room.facts.is_empty() {
+                view! { <p>"Nothing yet: tick “remember for this room” on a correction."</p> }.into_any()
+            } else {
+                view! {
+                    <ul class="facts">
+                        {room.facts.into_iter().map(|f| view! {
+                            <li data-fact=f.id.to_string()>
+                                {fact_text(&f.fact)} " — by " {f.created_by.clone()}
+                                {can.then(|| view! {
+                                    <form method="post" action=format!("/ui/rooms/{id}/facts/{}/remove", f.id) class="inline">
+                                        <Csrf me=me.clone()/>
+                                        <Back/>
+                                        <button type="submit" aria-label=format!("Remove fact {}", f.id)>"Remove"</button>
+                                    </form>
+                                })}
+                            </li>
+                        }).collect_view()}
+                    </ul>
+                }.into_any()
+            }}
+        </section>
+    }
+}
