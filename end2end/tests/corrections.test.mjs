@@ -7,6 +7,7 @@
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import { join } from 'node:path';
+import { readFileSync } from 'node:fs';
 import { startServer, startBrowser, signIn, axe, hydrated, artifacts, photos } from '../harness.mjs';
 
 let server;
@@ -170,9 +171,13 @@ test('without JavaScript the questions and corrections are plain forms', async (
   const page = await ctx.newPage();
   await signIn(page, server.url);
   await page.goto(`${server.url}/upload`);
-  await page.locator('#photos').setInputFiles(join(photos, 'dog.jpg'));
+  // A JPEG saved with a .png name and type: read by its content, and the page says so.
+  await page.locator('#photos').setInputFiles({
+    name: 'dog.png', mimeType: 'image/png', buffer: readFileSync(join(photos, 'dog.jpg')),
+  });
   await page.getByRole('button', { name: 'Upload and analyse' }).click();
   await page.waitForURL(/\/analyses\/\d+/, { timeout: 60_000 });
+  await page.getByText("A file's name or type did not match its content").waitFor();
   let id = idOf(page);
   // "No" to wet floors: answered, so no longer asked.
   await page.locator('ul.unchecked li[data-family="wet_floor"]').getByRole('button', { name: 'No, nothing like that' }).click();

@@ -191,6 +191,8 @@ named! {
         AnalysisReady => "analysis_ready",
         /// Several analyses are ready.
         AnalysesReady => "analyses_ready",
+        /// An analysis is ready, and a file's name or type was not what its bytes are.
+        ReadByContent => "read_by_content",
         /// A correction made a new version of an analysis.
         Corrected => "corrected",
         /// A room was made.
@@ -218,6 +220,9 @@ impl Notice {
             Notice::AlertRead => "Alert marked read.",
             Notice::AnalysisReady => "Analysis ready.",
             Notice::AnalysesReady => "Analyses ready.",
+            Notice::ReadByContent => {
+                "Analysis ready. A file's name or type did not match its content: MARS read it as the image it is."
+            }
             Notice::Corrected => {
                 "Correction applied: this is the new version of the analysis, and what changed is listed below."
             }

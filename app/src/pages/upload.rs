@@ -112,6 +112,10 @@ fn UploadForm(
                     Ok(a) => {
                         busy.set(None);
                         match a.analyses.as_slice() {
+                            [one] if !a.notes.is_empty() => navigate(
+                                &format!("/analyses/{one}?notice=read_by_content"),
+                                Default::default(),
+                            ),
                             [one] => navigate(&format!("/analyses/{one}"), Default::default()),
                             _ => navigate("/?notice=analyses_ready", Default::default()),
                         }
@@ -179,4 +183,7 @@ fn UploadForm(
 pub struct UploadAnswer {
     /// The new analyses, one per photo.
     pub analyses: Vec<i64>,
+    /// Files whose declared type was not what their bytes are, and what MARS read them as.
+    #[serde(default)]
+    pub notes: Vec<String>,
 }

@@ -356,20 +356,24 @@ async fn upload(State(api): State<Router>, headers: HeaderMap, m: Multipart) -> 
         .and_then(|v| v.to_str().ok())
         .is_some_and(|a| a.contains("application/json"));
     let (status, result) = match analyse_upload(&api, &headers, m).await {
-        Ok(ids) => (StatusCode::CREATED, Ok(ids)),
+        Ok(done) => (StatusCode::CREATED, Ok(done)),
         Err((status, message)) => (status, Err(message)),
     };
     if wants_json {
         let body = match &result {
-            Ok(ids) => json!({ "analyses": ids }),
+            Ok((ids, notes)) => json!({ "analyses": ids, "notes": notes }),
             Err(m) => json!({ "error": m }),
         };
         return (status, axum::Json(body)).into_response();
     }
     match result {
-        Ok(ids) if ids.len() == 1 => see_other(
+        Ok((ids, notes)) if ids.len() == 1 => see_other(
             &format!("/analyses/{}", ids[0]),
-            Outcome::Notice(Notice::AnalysisReady),
+            Outcome::Notice(if notes.is_empty() {
+                Notice::AnalysisReady
+            } else {
+                Notice::ReadByContent
+            }),
             vec![],
         ),
         Ok(_) => see_other("/", Outcome::Notice(Notice::AnalysesReady), vec![]),
@@ -437,7 +441,8 @@ async fn bounded_bytes(
     Ok(out)
 }
 
-/// Stores one file through the API; its hash.
+/// Stores one file through the API; its hash, and the API's note when the
+/// file's declared type was not what its bytes are.
 async fn store_file(
     api: &Router,
     headers: &HeaderMap,
@@ -445,7 +450,7 @@ async fn store_file(
     file: &str,
     content_type: &str,
     bytes: Vec<u8>,
-) -> Result<String, Refused> {
+) -> Result<(String, Option<String>), Refused> {
     let a = call(
         api,
         None,
@@ -457,10 +462,15 @@ async fn store_file(
     )
     .await;
     if a.status.is_success() {
+        let note = a
+            .body
+            .get("note")
+            .and_then(Value::as_str)
+            .map(|n| format!("{file}: {n}"));
         a.body
             .get("hash")
             .and_then(Value::as_str)
-            .map(str::to_owned)
+            .map(|h| (h.to_owned(), note))
             .ok_or((
                 StatusCode::INTERNAL_SERVER_ERROR,
                 format!("{file}: no hash in the answer"),
@@ -477,7 +487,7 @@ async fn analyse_upload(
     api: &Router,
     headers: &HeaderMap,
     mut m: Multipart,
-) -> Result<Vec<i64>, Refused> {
+) -> Result<(Vec<i64>, Vec<String>), Refused> {
     let Some(csrf) = session_csrf(api, headers).await else {
         return Err((StatusCode::UNAUTHORIZED, "sign in first".into()));
     };
@@ -503,6 +513,7 @@ async fn analyse_upload(
     }
     let _turn = uploads().acquire().await.ok();
     let (mut fields, mut photos, mut depth) = (Vec::new(), Vec::new(), None);
+    let mut notes = Vec::new();
     while let Some(mut f) = m.next_field().await.map_err(broke)? {
         let name = f.name().unwrap_or("").to_owned();
         match f.file_name().map(str::to_owned) {
@@ -524,10 +535,16 @@ async fn analyse_upload(
                         ));
                     }
                     "photo" => {
-                        photos.push(store_file(api, headers, &csrf, &file, &ct, bytes).await?)
+                        let (hash, note) =
+                            store_file(api, headers, &csrf, &file, &ct, bytes).await?;
+                        photos.push(hash);
+                        notes.extend(note);
                     }
                     "depth" if depth.is_none() => {
-                        depth = Some(store_file(api, headers, &csrf, &file, &ct, bytes).await?);
+                        let (hash, note) =
+                            store_file(api, headers, &csrf, &file, &ct, bytes).await?;
+                        depth = Some(hash);
+                        notes.extend(note);
                     }
                     _ => {}
                 }
@@ -626,7 +643,7 @@ async fn analyse_upload(
             _ => return Err((a.status, done_so_far(&ids, a.error()))),
         }
     }
-    Ok(ids)
+    Ok((ids, notes))
 }
 
 fn done_so_far(ids: &[i64], e: String) -> String {
