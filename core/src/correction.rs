@@ -368,6 +368,7 @@ fn caregiver_object(
             ..Attributes::default()
         },
         caregiver: Some(by),
+        evidence: None,
     }
 }
 
@@ -465,6 +466,8 @@ pub fn apply_as(
                 o.attributes.needed = needed;
                 o.confidence = Confidence::of(1.0);
                 o.caregiver = Some(prov(None));
+                // The model's class no longer stands behind the label.
+                o.evidence = None;
             }
             Correction::Add { label, box_px } => {
                 let (label, category, needed, on_floor) =

@@ -28,6 +28,9 @@ pub enum SignalKind {
     ImageEncoder,
     /// A multimodal language model looking at the photo.
     LanguageModel,
+    /// An image classifier run on parts of the photo (ImageNet classes
+    /// mapped to hazard labels).
+    Classifier,
 }
 
 /// What one kind of signal can say about one family.
@@ -89,6 +92,19 @@ const DEPTH_CHECKS: &[Check] = &[
     check(HazardFamily::OutOfReach, None, true),
 ];
 const IMAGE_ENCODER_CHECKS: &[Check] = &[];
+const CLASSIFIER_CHECKS: &[Check] = &[
+    check(
+        HazardFamily::HotSurfaces,
+        Some("stoves, pans, heaters, candles, irons, toasters, matches"),
+        false,
+    ),
+    check(HazardFamily::Stairs, Some("bannisters"), false),
+    check(
+        HazardFamily::Medication,
+        Some("pill bottles, syringes, medicine cabinets"),
+        false,
+    ),
+];
 const LANGUAGE_MODEL_CHECKS: &[Check] = &[
     check(HazardFamily::People, None, true),
     check(HazardFamily::Fire, None, true),
@@ -113,6 +129,7 @@ impl SignalKind {
             SignalKind::Depth => DEPTH_CHECKS,
             SignalKind::ImageEncoder => IMAGE_ENCODER_CHECKS,
             SignalKind::LanguageModel => LANGUAGE_MODEL_CHECKS,
+            SignalKind::Classifier => CLASSIFIER_CHECKS,
         }
     }
 }
@@ -328,62 +345,66 @@ pub fn assess(scene: &SceneDescription, risks: Option<&[Risk]>, profile: &UserPr
             .map(|o| o.confidence.get())
             .reduce(f64::max);
         let answer = scene.answers.iter().rev().find(|a| a.family == f);
-        let (status, detail, confidence) = if let Some(a) = answer {
-            (
-                CoverageStatus::Answered,
-                format!(
-                    "{} by {} ({})",
-                    if a.present {
-                        "reported present"
-                    } else {
-                        "reported absent"
-                    },
-                    a.by.by,
-                    a.by.source
-                ),
-                None,
-            )
-        } else if !found.is_empty() {
-            (
-                CoverageStatus::Found,
-                found_detail(scene, &found),
-                member_conf,
-            )
-        } else if risks.is_none() {
-            (
-                CoverageStatus::NotCheckable,
-                "risk assessment was switched off".into(),
-                None,
-            )
-        } else if f == HazardFamily::Passages
-            && scene
-                .passages
-                .iter()
-                .any(|p| p.width_m.source == MeasureSource::Given)
-        {
-            (
-                CoverageStatus::NothingFound,
-                format!(
-                    "{} passage width(s) given or measured by a person: none narrow or blocked",
-                    scene
-                        .passages
-                        .iter()
-                        .filter(|p| p.width_m.source == MeasureSource::Given)
-                        .count()
-                ),
-                None,
-            )
-        } else {
-            match &scene.sensing {
+        let (status, detail, confidence) =
+            if let Some(a) = answer {
+                (
+                    CoverageStatus::Answered,
+                    format!(
+                        "{} by {} ({})",
+                        if a.present {
+                            "reported present"
+                        } else {
+                            "reported absent"
+                        },
+                        a.by.by,
+                        a.by.source
+                    ),
+                    None,
+                )
+            } else if !found.is_empty() {
+                (
+                    CoverageStatus::Found,
+                    found_detail(scene, &found),
+                    member_conf,
+                )
+            } else if risks.is_none() {
+                (
+                    CoverageStatus::NotCheckable,
+                    "risk assessment was switched off".into(),
+                    None,
+                )
+            } else if f == HazardFamily::Passages
+                && scene
+                    .passages
+                    .iter()
+                    .any(|p| p.width_m.source == MeasureSource::Given)
+            {
+                (
+                    CoverageStatus::NothingFound,
+                    format!(
+                        "{} passage width(s) given or measured by a person: none narrow or blocked",
+                        scene
+                            .passages
+                            .iter()
+                            .filter(|p| p.width_m.source == MeasureSource::Given)
+                            .count()
+                    ),
+                    None,
+                )
+            } else {
+                match &scene.sensing {
                 None => (
                     CoverageStatus::NothingFound,
                     "the scene description (written by a person or a system that stands for it)"
                         .into(),
                     None,
                 ),
-                Some(sensing) => checked_by(sensing, f, min_conf),
+                Some(sensing) => {
+                    let (status, detail, confidence) = checked_by(sensing, f, min_conf);
+                    (status, detail + &unsure_seen(scene, f, min_conf), confidence)
+                }
             }
-        };
+            };
         let can_be_high = f.can_be_high(profile);
         if status == CoverageStatus::NotCheckable && can_be_high {
             unresolved.push(Unresolved {
@@ -419,6 +440,27 @@ pub fn assess(scene: &SceneDescription, risks: Option<&[Risk]>, profile: &UserPr
         families,
         unresolved,
     }
+}
+
+/// The family's objects seen below `min_conf` (the rules leave them out),
+/// in words for the caregiver to confirm or dismiss; empty when none.
+fn unsure_seen(scene: &SceneDescription, f: HazardFamily, min_conf: f64) -> String {
+    let seen: Vec<String> = scene
+        .objects
+        .iter()
+        .filter(|o| {
+            o.confidence.get() < min_conf && crate::hazard::family_of_label(&o.label) == Some(f)
+        })
+        .map(|o| format!("{} at {:.2}", o.id, o.confidence.get()))
+        .collect();
+    if seen.is_empty() {
+        return String::new();
+    }
+    format!(
+        "; below that it saw {}: confirm or dismiss {}",
+        seen.join(", "),
+        if seen.len() == 1 { "it" } else { "them" }
+    )
 }
 
 fn found_detail(scene: &SceneDescription, found: &[&Risk]) -> String {

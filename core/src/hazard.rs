@@ -268,6 +268,7 @@ pub const VOCABULARY: &[Term] = {
         term("iron", C::Appliance, Some(F::HotSurfaces), false, false),
         term("kettle", C::Appliance, Some(F::HotSurfaces), false, false),
         term("candle", C::Appliance, Some(F::HotSurfaces), false, false),
+        term("matches", C::Appliance, Some(F::HotSurfaces), false, false),
         term("toaster", C::Appliance, Some(F::HotSurfaces), false, false),
         term(
             "microwave",

@@ -230,6 +230,38 @@ pub struct SceneObject {
     /// measurement outranks the model's.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub caregiver: Option<crate::correction::Provenance>,
+    /// Which model said so, when the label is not the detector's own class
+    /// (a classifier's class mapped to a hazard label).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub evidence: Option<Evidence>,
+}
+
+/// The model output behind an object that a classifier named: its own
+/// class, its score and where in the photo it looked.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Evidence {
+    /// The model, e.g. `EfficientNet-Lite3 (ImageNet-1k)`.
+    pub model: String,
+    /// The strongest of the model's classes behind the label, e.g. `frying pan`.
+    pub class: String,
+    /// The model's score for the label (the summed probability of its classes), 0..1.
+    pub score: Confidence,
+    /// Where in the photo it looked, e.g. `the upper-left quarter`.
+    pub region: String,
+}
+
+impl Evidence {
+    /// In words: `EfficientNet-Lite3 (ImageNet-1k) scored 0.39 on the whole photo, mostly "frying pan"`.
+    pub fn text(&self) -> String {
+        format!(
+            "{} scored {:.2} on {}, mostly \"{}\"",
+            self.model,
+            self.score.get(),
+            self.region,
+            self.class
+        )
+    }
 }
 
 impl SceneObject {

@@ -697,3 +697,75 @@ fn a_room_remembers_dismissals_hazards_and_answers_for_its_next_photo() {
     assert_eq!(w.skipped.len(), 1, "{:?}", w.skipped);
     assert!(w.skipped[0].contains("fact 2") && w.skipped[0].contains("outside"));
 }
+
+/// A detection below `min_confidence` is left out by the rules but not
+/// hidden: the family's question names it for the caregiver to confirm.
+/// A classifier's object carries its evidence into the risk's finding.
+#[test]
+fn unsure_detections_are_named_in_the_question_and_classifier_evidence_in_the_finding() {
+    let mut s = photo(&[det("knife", 0.27, [100.0, 100.0, 160.0, 130.0])]);
+    let r = run(&s, &UserProfile::default());
+    let sharp = r
+        .risks
+        .as_ref()
+        .expect("risks")
+        .coverage
+        .family(HazardFamily::Sharp)
+        .expect("sharp")
+        .clone();
+    assert_eq!(sharp.status, CoverageStatus::NotCheckable);
+    assert!(
+        sharp
+            .detail
+            .ends_with("; below that it saw knife-1 at 0.27: confirm or dismiss it"),
+        "{}",
+        sharp.detail
+    );
+    // A stove named by a classifier on a quarter of the photo: no floor
+    // position, so the assumed 2.0 m; for a child, severity 1.0:
+    // S = 0.6 * 1.0 + 0.4 * e^(-0.5 * 2.0) = 0.747, High.
+    s.objects.push(mars_core::scene::SceneObject {
+        id: mars_core::scene::Id::new("stove-1").expect("id"),
+        category: mars_core::scene::Category::Appliance,
+        label: "stove".into(),
+        confidence: Confidence::of(0.56),
+        box_px: Some(PixelBox::new(0.0, 0.0, 320.0, 240.0).expect("box")),
+        centroid_px: None,
+        mask_pixels: None,
+        footprint: None,
+        height_m: None,
+        elevation_m: None,
+        distance_m: None,
+        mass_kg: None,
+        attributes: Default::default(),
+        caregiver: None,
+        evidence: Some(mars_core::scene::Evidence {
+            model: "EfficientNet-Lite3 (ImageNet-1k)".into(),
+            class: "frying pan".into(),
+            score: Confidence::of(0.56),
+            region: "the upper-left quarter".into(),
+        }),
+    });
+    let child = UserProfile::preset("child").expect("child");
+    let r = run(&s, &child);
+    let hot = r
+        .risks
+        .as_ref()
+        .expect("risks")
+        .risks
+        .iter()
+        .find(|x| x.findings[0].rule == RuleId::HotSurface)
+        .expect("hot surface")
+        .clone();
+    assert_eq!(hot.level, Level::High);
+    assert_eq!(hot.assumed_distance_m, Some(2.0));
+    assert!(
+        (hot.score - (0.6 + 0.4 * (-1.0f64).exp())).abs() < 1e-3,
+        "{}",
+        hot.score
+    );
+    assert_eq!(
+        hot.findings[0].text,
+        "stove can be hot; EfficientNet-Lite3 (ImageNet-1k) scored 0.56 on the upper-left quarter, mostly \"frying pan\""
+    );
+}

@@ -166,6 +166,7 @@ pub fn scene_from_detections(
             distance_m: distance,
             mass_kg: None,
             caregiver: None,
+            evidence: None,
             attributes: Attributes {
                 needed,
                 belonging: coco::is_belonging(&d.label),

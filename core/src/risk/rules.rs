@@ -565,7 +565,10 @@ impl Hazard {
                 self.measured,
                 self.cmp,
                 self.threshold,
-                self.text,
+                match &o.evidence {
+                    Some(e) => format!("{}; {}", self.text, e.text()),
+                    None => self.text,
+                },
             )],
             severity: self.severity,
             severity_reason: self.reason,
