@@ -1,5 +1,6 @@
 //! Cost of photo -> scene on a 640 x 480 photo: decode, detect (letterbox,
-//! ONNX Runtime, decoding, NMS), geometry, and all of it together.
+//! ONNX Runtime, decoding, NMS), the household-hazard classifier, geometry,
+//! and all of it together, with and without the classifier.
 //!
 //! `cargo bench -p mars-perception --bench perception` after
 //! `./scripts/setup-models.sh`; the photo is Debian darknet's person.jpg
@@ -58,9 +59,22 @@ fn bench(c: &mut Criterion) {
     g.bench_function("geometry", |b| {
         b.iter(|| scene_from_detections(info, black_box(&dets), &cam, "bench"))
     });
+    if let Ok(mut classifier) = mars_perception::classifier::Classifier::load(&dir) {
+        // The household-hazard classifier: the photo and its four quarters.
+        g.bench_function("classify", |b| {
+            b.iter(|| classifier.classify(black_box(&image)))
+        });
+    }
+    // What the dashboard runs: detector, fire rule, classifier, geometry.
     g.bench_function("photo_to_scene", |b| {
         b.iter(|| perception.perceive(black_box(&bytes)))
     });
+    if let Ok(p) = Perception::load(&dir) {
+        let mut detector_only = p.without_classifier();
+        g.bench_function("photo_to_scene_without_classifier", |b| {
+            b.iter(|| detector_only.perceive(black_box(&bytes)))
+        });
+    }
     g.finish();
 }
 

@@ -148,6 +148,7 @@ pub fn apply_falls(scene: &mut SceneDescription, falls: &[Fall]) {
                     distance_m: None,
                     mass_kg: None,
                     caregiver: None,
+                    evidence: None,
                     attributes: Attributes {
                         posture: Some(Posture::Lying),
                         ..Attributes::default()

@@ -3,6 +3,7 @@
 //! flat-floor camera model in `mars-core` gives them floor positions.
 
 pub mod camera_input;
+pub mod classifier;
 pub mod depth_input;
 pub mod encoder;
 pub mod fall;
@@ -48,6 +49,7 @@ pub struct DepthInput {
 /// The perception agent with its loaded models.
 pub struct Perception {
     detector: Detector,
+    classifier: Option<classifier::Classifier>,
     fall: Option<fall::FallDetector>,
     encoder: Option<encoder::ImageEncoder>,
     camera: camera_input::CameraOptions,
@@ -65,10 +67,26 @@ pub struct Perceived {
 }
 
 impl Perception {
-    /// Loads the models from `dir` (see `scripts/setup-models.sh`).
+    /// Loads the models from `dir` (see `scripts/setup-models.sh`): the
+    /// detector, and the household-hazard classifier when it is there (a
+    /// models folder prepared before it existed lacks it; its families are
+    /// then reported as not checked).
     pub fn load(dir: &Path) -> Result<Self, ModelError> {
+        let classifier = match classifier::Classifier::load(dir) {
+            Ok(c) => Some(c),
+            Err(ModelError::Missing(p)) => {
+                tracing::warn!(
+                    "{} is missing: no household-hazard classifier (run {})",
+                    p.display(),
+                    models::SETUP_COMMAND
+                );
+                None
+            }
+            Err(e) => return Err(e),
+        };
         Ok(Perception {
             detector: Detector::load(dir)?,
+            classifier,
             fall: None,
             encoder: None,
             camera: camera_input::CameraOptions::default(),
@@ -102,6 +120,17 @@ impl Perception {
     /// for finding people to blur before a photo goes to a model).
     pub fn detect(&mut self, image: &image::RgbImage) -> Result<Vec<Detection>, PerceptionError> {
         Ok(self.detector.detect(image)?)
+    }
+
+    /// Without the household-hazard classifier (to measure what it adds).
+    pub fn without_classifier(mut self) -> Self {
+        self.classifier = None;
+        self
+    }
+
+    /// Whether the household-hazard classifier is loaded.
+    pub fn has_classifier(&self) -> bool {
+        self.classifier.is_some()
     }
 
     /// The object detector's name.
@@ -141,6 +170,15 @@ impl Perception {
         let (w, h) = image.dimensions();
         let camera = camera_input::camera_for(bytes, w, h, &self.camera);
         let mut out = scene_for(image, detections, depth, self.detector.name(), camera)?;
+        if let Some(c) = self.classifier.as_mut() {
+            let hits = c.classify(image)?;
+            classifier::apply_hits(&mut out.scene, &hits);
+            add_signal(
+                &mut out.scene,
+                SignalKind::Classifier,
+                &format!("{} on the photo and its quarters", classifier::NAME),
+            );
+        }
         if let Some(f) = self.fall.as_mut() {
             let falls = f.detect(image)?;
             fall::apply_falls(&mut out.scene, &falls);

@@ -393,3 +393,106 @@ fn an_image_encoder_sets_the_room_type_and_f_global() {
         .expect_err("dimension mismatch");
     assert!(err.to_string().contains("embedding has 8 values"), "{err}");
 }
+
+/// The household-hazard classifier through the whole of perception: a stove
+/// on a kitchen photo and the bannister of a staircase (the shared household
+/// photos, when present) become hazard objects carrying the class and score
+/// behind them, and a child's analysis ranks the stove High with that
+/// evidence in its finding; Debian's ordinary photos get none of them.
+#[test]
+fn the_classifier_names_a_stove_and_stairs_and_nothing_on_ordinary_photos() {
+    use mars_core::risk::{Level, RuleId};
+    use mars_core::scene::Category;
+    let Some(dir) = models() else { return };
+    let mut p = Perception::load(&dir).expect("models load");
+    if !p.has_classifier() {
+        assert!(
+            std::env::var("MARS_REQUIRE_MODELS").as_deref() != Ok("1"),
+            "classifier missing in {}: run ./scripts/setup-models.sh",
+            dir.display()
+        );
+        eprintln!("SKIPPED: classifier missing (run ./scripts/setup-models.sh)");
+        return;
+    }
+    for name in [
+        "dog.jpg",
+        "person.jpg",
+        "horses.jpg",
+        "eagle.jpg",
+        "giraffe.jpg",
+        "kite.jpg",
+        "scream.jpg",
+    ] {
+        let Some(b) = photo(name) else { return };
+        let scene = p.perceive(&b).expect("perceive").scene;
+        let named: Vec<&str> = scene
+            .objects
+            .iter()
+            .filter(|o| o.evidence.is_some())
+            .map(|o| o.label.as_str())
+            .collect();
+        assert!(named.is_empty(), "{name}: {named:?}");
+        let sensing = scene.sensing.as_ref().expect("sensing");
+        assert!(
+            sensing
+                .signals
+                .iter()
+                .any(|s| s.kind == mars_core::coverage::SignalKind::Classifier),
+            "{sensing:?}"
+        );
+    }
+    let household = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/household");
+    if !household.is_dir() {
+        eprintln!(
+            "SKIPPED (stove and stairs): {} not present (development data only)",
+            household.display()
+        );
+        return;
+    }
+    let read = |f: &str| std::fs::read(household.join(f)).expect("household photo");
+    // A baby reaching for a pan's handle on the hob: the pan says "stove".
+    let scene = p.perceive(&read("226.jpg")).expect("perceive").scene;
+    let stove = scene
+        .objects
+        .iter()
+        .find(|o| o.label == "stove")
+        .expect("a stove");
+    let e = stove.evidence.as_ref().expect("evidence");
+    assert_eq!(stove.category, Category::Appliance);
+    assert!(e.class == "frying pan" && e.score.get() >= 0.35, "{e:?}");
+    assert!(
+        stove.footprint.is_none(),
+        "a class says what, not where: {stove:?}"
+    );
+    let child = mars_core::UserProfile::preset("child").expect("child preset");
+    let report = mars_core::analyze(
+        &scene,
+        &child,
+        &mars_core::RobotProfile::default(),
+        mars_core::Ablation::default(),
+    );
+    let risks = report.risks.expect("risks").risks;
+    let hot = risks
+        .iter()
+        .find(|r| r.findings.iter().any(|f| f.rule == RuleId::HotSurface))
+        .expect("a hot-surface risk");
+    assert_eq!(hot.level, Level::High, "{hot:?}");
+    assert!(hot.assumed_distance_m.is_some(), "{hot:?}");
+    assert!(
+        hot.findings[0].text.contains("EfficientNet-Lite3")
+            && hot.findings[0].text.contains("mostly \"frying pan\""),
+        "{:?}",
+        hot.findings[0].text
+    );
+    // Children sliding down a staircase in a box.
+    let scene = p.perceive(&read("181.jpg")).expect("perceive").scene;
+    let stairs = scene
+        .objects
+        .iter()
+        .find(|o| o.category == Category::Stairs)
+        .expect("stairs");
+    assert_eq!(
+        stairs.evidence.as_ref().expect("evidence").class,
+        "bannister"
+    );
+}
