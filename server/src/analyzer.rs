@@ -239,7 +239,24 @@ impl Analyzer {
     /// What perception runs, or why it cannot.
     pub fn perception_note(&self) -> String {
         match self.perception() {
-            Ok(_) => self.settings.describe(),
+            Ok(p) => {
+                let classifier = p.lock().map(|p| p.has_classifier()).unwrap_or(false);
+                format!(
+                    "{}, {}",
+                    self.settings.describe(),
+                    if classifier {
+                        format!(
+                            "household-hazard classifier on ({})",
+                            mars_perception::classifier::LICENCE
+                        )
+                    } else {
+                        format!(
+                            "no household-hazard classifier ({} is missing: run ./scripts/setup-models.sh)",
+                            mars_perception::classifier::MODEL
+                        )
+                    }
+                )
+            }
             Err(e) => e.to_owned(),
         }
     }

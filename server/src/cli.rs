@@ -27,6 +27,8 @@ pub enum Command {
     Robot(crate::robot_sim::RobotArgs),
     /// The same photos or scenes through builtin, mllm and hybrid risk agents: a table of the risks each found.
     Compare(CompareArgs),
+    /// Per-family recall and precision of photo analyses against hand labels, per set of perception signals.
+    EvalPerception(EvalArgs),
 }
 
 /// Where the data lives: `--database`, else `DATABASE_URL`, else `sqlite://data/mars.db`.
@@ -214,6 +216,20 @@ pub struct CompareArgs {
     /// The model endpoint (the agent choices are ignored: compare runs all three).
     #[command(flatten)]
     pub llm: LlmArgs,
+}
+
+/// Arguments of `mars eval-perception`.
+#[derive(Debug, Args)]
+pub struct EvalArgs {
+    /// The hand labels (JSON: photos with their person and hazards by family).
+    #[arg(long, default_value = "tests/household/labels.json")]
+    pub labels: PathBuf,
+    /// The folder of the labelled photos (not in the repository).
+    #[arg(long, default_value = "../shared/data/household")]
+    pub photos: PathBuf,
+    /// Perception's models and camera (each signal set is run; --fall-detector is ignored).
+    #[command(flatten)]
+    pub perception: PerceptionArgs,
 }
 
 /// How perception is set up, the same flags for `mars analyze`, `mars

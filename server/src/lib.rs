@@ -8,6 +8,7 @@ pub mod analyzer;
 pub mod cli;
 pub mod compare;
 pub mod config;
+pub mod eval;
 pub mod http;
 pub mod robot_sim;
 pub mod serve;

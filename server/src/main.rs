@@ -30,5 +30,6 @@ fn run(args: cli::Cli) -> anyhow::Result<ExitCode> {
         cli::Command::CreateAdmin(a) => serve::create_admin(&a),
         cli::Command::Robot(a) => mars_server::robot_sim::run(&a),
         cli::Command::Compare(a) => mars_server::compare::run(&a),
+        cli::Command::EvalPerception(a) => mars_server::eval::run(&a),
     }
 }

@@ -210,7 +210,10 @@ pub fn CorrectCard(
                                 let source = match &o.caregiver {
                                     Some(p) if p.room_fact.is_some() => format!("from the room, by {}", p.by),
                                     Some(p) => format!("by {}", p.by),
-                                    None => format!("detected, confidence {:.2}", o.confidence.get()),
+                                    None => match &o.evidence {
+                                        Some(e) => format!("named by {}", e.text()),
+                                        None => format!("detected, confidence {:.2}", o.confidence.get()),
+                                    },
                                 };
                                 let posture = if user_obj.as_ref() == Some(&o.id) { scene.user_posture() } else { o.attributes.posture.unwrap_or_default() };
                                 let (c_oid, d_oid, r_oid) = (oid.clone(), oid.clone(), oid.clone());

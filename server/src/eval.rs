@@ -1,0 +1,360 @@
+//! `mars eval-perception`: how well the analyses of labelled real photos
+//! find each hazard family, per set of signals (the detector alone, with the
+//! household-hazard classifier, with the fall detector), through the one
+//! analysis service. The labels are hand labels (`tests/household/labels.json`);
+//! the photos live outside the repository.
+
+use crate::analyzer::{AnalysisInput, Analyzer, PhotoInput, Subject};
+use crate::cli::EvalArgs;
+use anyhow::Context;
+use mars_core::coverage::family_of;
+use mars_core::hazard::HazardFamily;
+use mars_core::risk::{Level, RuleId};
+use mars_core::{Ablation, RobotProfile, UserProfile};
+use serde::Deserialize;
+use std::collections::BTreeSet;
+use std::path::Path;
+use std::process::ExitCode;
+
+/// A file of hand labels.
+#[derive(Debug, Deserialize)]
+pub struct Labels {
+    /// One entry a photo.
+    pub photos: Vec<LabelledPhoto>,
+}
+
+/// One photo's labels.
+#[derive(Debug, Deserialize)]
+pub struct LabelledPhoto {
+    /// The file name inside the photos folder.
+    pub file: String,
+    /// `adult` (the default profile) or `child` (the child preset).
+    pub person: String,
+    /// What it shows, in words.
+    pub what: String,
+    /// Its hazards.
+    pub hazards: Vec<LabelledHazard>,
+}
+
+/// One labelled hazard.
+#[derive(Debug, Deserialize)]
+pub struct LabelledHazard {
+    /// Its family; `None` for a hazard outside MARS's families.
+    pub family: Option<HazardFamily>,
+    /// Whether it is High for the photo's person by the SPEC's risk table.
+    pub high: bool,
+}
+
+impl LabelledPhoto {
+    /// The profile of the photo's person.
+    pub fn profile(&self) -> anyhow::Result<UserProfile> {
+        Ok(match self.person.as_str() {
+            "child" => UserProfile::preset("child")?,
+            _ => UserProfile::default(),
+        })
+    }
+
+    fn families(&self, high_only: bool) -> BTreeSet<HazardFamily> {
+        self.hazards
+            .iter()
+            .filter(|h| h.high || !high_only)
+            .filter_map(|h| h.family)
+            .collect()
+    }
+}
+
+/// What one analysis found: the families of its risks, and of its High risks.
+#[derive(Debug, Default, Clone)]
+pub struct Found {
+    /// Families with a risk at any level.
+    pub any: BTreeSet<HazardFamily>,
+    /// Families with a High risk, other than a request to look at a person
+    /// whose state MARS could not tell.
+    pub high: BTreeSet<HazardFamily>,
+    /// Whether it asks a person to look at someone it could not judge (High).
+    pub asked_to_look: bool,
+}
+
+/// Counts for one family under one set of signals.
+#[derive(Debug, Default, Clone, Copy, PartialEq)]
+pub struct Tally {
+    /// Photos labelled with the family.
+    pub labelled: usize,
+    /// Of those, photos where MARS found a risk of the family.
+    pub hit: usize,
+    /// Photos where MARS found a risk of the family that is not labelled there.
+    pub false_alarm: usize,
+    /// Photos where the family is labelled High.
+    pub labelled_high: usize,
+    /// Of those, photos where MARS has a High risk of the family.
+    pub hit_high: usize,
+    /// Photos with a High risk of the family that is not labelled High there.
+    pub false_high: usize,
+}
+
+impl Tally {
+    /// hit / labelled, when anything is labelled.
+    pub fn recall(&self) -> Option<f64> {
+        (self.labelled > 0).then(|| self.hit as f64 / self.labelled as f64)
+    }
+
+    /// hit / (hit + false alarms), when anything was found.
+    pub fn precision(&self) -> Option<f64> {
+        let found = self.hit + self.false_alarm;
+        (found > 0).then(|| self.hit as f64 / found as f64)
+    }
+}
+
+/// Per-family tallies of found families against labels, photo by photo.
+/// A request to look at a person is not a finding of the family.
+pub fn tally(photos: &[(&LabelledPhoto, Found)]) -> Vec<(HazardFamily, Tally)> {
+    HazardFamily::ALL
+        .into_iter()
+        .map(|f| {
+            let mut t = Tally::default();
+            for (p, found) in photos {
+                let (labelled, high) = (p.families(false), p.families(true));
+                match (labelled.contains(&f), found.any.contains(&f)) {
+                    (true, hit) => {
+                        t.labelled += 1;
+                        t.hit += usize::from(hit);
+                    }
+                    (false, true) => t.false_alarm += 1,
+                    (false, false) => {}
+                }
+                match (high.contains(&f), found.high.contains(&f)) {
+                    (true, hit) => {
+                        t.labelled_high += 1;
+                        t.hit_high += usize::from(hit);
+                    }
+                    (false, true) => t.false_high += 1,
+                    (false, false) => {}
+                }
+            }
+            (f, t)
+        })
+        .collect()
+}
+
+/// The families an analysis's risks belong to.
+pub fn found_in(report: &mars_core::Report) -> Found {
+    let mut out = Found::default();
+    for r in report
+        .risks
+        .as_ref()
+        .map(|r| r.risks.as_slice())
+        .unwrap_or_default()
+    {
+        if r.findings.iter().all(|x| x.rule == RuleId::UnsurePerson) {
+            out.asked_to_look = true;
+            continue;
+        }
+        if let Some(f) = family_of(&report.scene, r) {
+            out.any.insert(f);
+            if r.level == Level::High {
+                out.high.insert(f);
+            }
+        }
+    }
+    out
+}
+
+fn ratio(v: Option<f64>) -> String {
+    v.map_or_else(|| "-".into(), |v| format!("{v:.2}"))
+}
+
+/// The signal sets compared, as (name, classifier, fall detector).
+const SIGNALS: [(&str, bool, bool); 3] = [
+    ("detector", false, false),
+    ("detector + classifier (default)", true, false),
+    ("detector + classifier + fall model", true, true),
+];
+
+/// Runs `mars eval-perception`.
+pub fn run(a: &EvalArgs) -> anyhow::Result<ExitCode> {
+    if !a.photos.is_dir() {
+        println!(
+            "SKIPPED: no photos at {} (the labelled photos are not in the repository)",
+            a.photos.display()
+        );
+        return Ok(ExitCode::SUCCESS);
+    }
+    let labels: Labels = serde_json::from_str(
+        &std::fs::read_to_string(&a.labels)
+            .with_context(|| format!("reading {}", a.labels.display()))?,
+    )
+    .with_context(|| format!("parsing {}", a.labels.display()))?;
+    let settings = a
+        .perception
+        .over(crate::analyzer::PerceptionSettings::default());
+    let mut tables = Vec::new();
+    for (name, classifier, fall) in SIGNALS {
+        let mut s = settings.clone();
+        s.fall_detector = fall;
+        if fall && !s.models.join(mars_perception::fall::MODEL).is_file() {
+            println!(
+                "{name}: skipped, the fall model is not installed (./scripts/setup-models.sh --fall)"
+            );
+            continue;
+        }
+        let mut p = s.load()?;
+        if !classifier {
+            p = p.without_classifier();
+        } else if !p.has_classifier() {
+            println!(
+                "{name}: skipped, the classifier is not installed (./scripts/setup-models.sh)"
+            );
+            continue;
+        }
+        let analyzer = Analyzer::with_perception(s, p, None);
+        let mut rows = Vec::new();
+        for photo in &labels.photos {
+            let found = analyse(&analyzer, &a.photos, photo)?;
+            rows.push((photo, found));
+        }
+        let ordinary_high = rows
+            .iter()
+            .filter(|(p, f)| p.families(true).is_empty() && !f.high.is_empty())
+            .count();
+        let ordinary = rows
+            .iter()
+            .filter(|(p, _)| p.families(true).is_empty())
+            .count();
+        let asked = rows.iter().filter(|(_, f)| f.asked_to_look).count();
+        let asked_fallen = rows
+            .iter()
+            .filter(|(p, f)| f.asked_to_look && p.families(true).contains(&HazardFamily::People))
+            .count();
+        tables.push((
+            name,
+            tally(&rows),
+            ordinary_high,
+            ordinary,
+            (asked, asked_fallen),
+        ));
+    }
+    println!(
+        "{} photos labelled in {}; a family is found when the analysis has a risk of it.",
+        labels.photos.len(),
+        a.labels.display()
+    );
+    for (name, t, ordinary_high, ordinary, (asked, asked_fallen)) in &tables {
+        println!("\n{name}\n");
+        println!(
+            "| family | labelled | found there | found elsewhere | recall | precision | labelled High | found High there | High false alarms |"
+        );
+        println!("|---|---|---|---|---|---|---|---|---|");
+        for (f, t) in t {
+            println!(
+                "| {f} | {} | {} | {} | {} | {} | {} | {} | {} |",
+                t.labelled,
+                t.hit,
+                t.false_alarm,
+                ratio(t.recall()),
+                ratio(t.precision()),
+                t.labelled_high,
+                t.hit_high,
+                t.false_high
+            );
+        }
+        let (high, hit) = t.iter().fold((0, 0), |(h, x), (_, t)| {
+            (h + t.labelled_high, x + t.hit_high)
+        });
+        println!(
+            "\nHigh hazards found High: {hit} of {high}; photos with no High hazard given a High risk: {ordinary_high} of {ordinary}"
+        );
+        println!(
+            "Not counted above: a request to look at a person whose state MARS could not tell (High, to a person) on {asked} photos, {asked_fallen} of them with a person labelled High (fallen)"
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn analyse(analyzer: &Analyzer, dir: &Path, photo: &LabelledPhoto) -> anyhow::Result<Found> {
+    let path = dir.join(&photo.file);
+    let bytes = std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
+    let report = analyzer
+        .analyze(AnalysisInput {
+            subject: Subject::Photo(PhotoInput {
+                bytes,
+                depth: None,
+                detections: None,
+            }),
+            profile: photo.profile()?,
+            robot: RobotProfile::default(),
+            ablation: Ablation::default(),
+            room: None,
+        })
+        .with_context(|| format!("analysing {}", path.display()))?
+        .report;
+    Ok(found_in(&report))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn photo(hazards: &[(HazardFamily, bool)]) -> LabelledPhoto {
+        LabelledPhoto {
+            file: "x.jpg".into(),
+            person: "adult".into(),
+            what: "test".into(),
+            hazards: hazards
+                .iter()
+                .map(|&(f, high)| LabelledHazard {
+                    family: Some(f),
+                    high,
+                })
+                .collect(),
+        }
+    }
+
+    fn found(any: &[HazardFamily], high: &[HazardFamily]) -> Found {
+        Found {
+            any: any.iter().copied().collect(),
+            high: high.iter().copied().collect(),
+            asked_to_look: false,
+        }
+    }
+
+    #[test]
+    fn recall_and_precision_count_photos_by_family() {
+        use HazardFamily::*;
+        let a = photo(&[(Fire, true), (HotSurfaces, false)]);
+        let b = photo(&[(HotSurfaces, true)]);
+        let c = photo(&[]);
+        let rows = vec![
+            // Fire found High; hot surfaces missed.
+            (&a, found(&[Fire], &[Fire])),
+            // Hot surfaces found, but not High.
+            (&b, found(&[HotSurfaces], &[])),
+            // An ordinary photo with a High fire: a false alarm.
+            (&c, found(&[Fire], &[Fire])),
+        ];
+        let t = tally(&rows);
+        let of = |f| t.iter().find(|(g, _)| *g == f).unwrap().1;
+        let fire = of(Fire);
+        assert_eq!(
+            fire,
+            Tally {
+                labelled: 1,
+                hit: 1,
+                false_alarm: 1,
+                labelled_high: 1,
+                hit_high: 1,
+                false_high: 1
+            }
+        );
+        assert_eq!(fire.recall(), Some(1.0));
+        assert_eq!(fire.precision(), Some(0.5));
+        let hot = of(HotSurfaces);
+        assert_eq!(
+            (hot.labelled, hot.hit, hot.labelled_high, hot.hit_high),
+            (2, 1, 1, 0)
+        );
+        assert_eq!(hot.recall(), Some(0.5));
+        assert_eq!(hot.precision(), Some(1.0));
+        assert_eq!(of(Stairs).recall(), None);
+        assert_eq!(of(Stairs).precision(), None);
+    }
+}
