@@ -206,8 +206,11 @@ fn run_err(reason: String) -> ModelError {
     }
 }
 
-/// The whole photo and its four quarters, as (x, y, width, height) pixels.
-fn crops(w: u32, h: u32) -> Vec<(&'static str, (u32, u32, u32, u32))> {
+/// A crop in words and as (x, y, width, height), pixels.
+type Crop = (&'static str, (u32, u32, u32, u32));
+
+/// The whole photo and its four quarters.
+fn crops(w: u32, h: u32) -> Vec<Crop> {
     let (hw, hh) = (w / 2, h / 2);
     let mut out = vec![("the whole photo", (0, 0, w, h))];
     if hw >= 32 && hh >= 32 {

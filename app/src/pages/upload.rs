@@ -23,9 +23,22 @@ pub fn Upload() -> impl IntoView {
             }
         },
     );
+    let status = expect_context::<crate::components::Session>().status;
     view! {
         <Title text="Upload"/>
         <h1>"Upload photos of a room"</h1>
+        // What perception will look with, and the models' licences.
+        <Transition fallback=|| ()>
+            {move || Suspend::new(async move {
+                match status.await {
+                    Ok(s) if !s.models.is_empty() => view! {
+                        <p class="models" role="note">"Perception: " {s.models}</p>
+                    }
+                    .into_any(),
+                    _ => ().into_any(),
+                }
+            })}
+        </Transition>
         {signed_in(data, |me, (profiles, rooms)| view! {
             <UploadForm me=me.clone() profiles rooms/>
             <NewRoom me/>

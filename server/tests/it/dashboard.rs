@@ -182,6 +182,14 @@ async fn pages_render_whole_on_the_server_and_ask_for_sign_in_without_a_session(
         ] {
             let p = send(&app, get(path, Some(&cookie))).await;
             assert_eq!(p.status, StatusCode::OK, "{name} {path}");
+            if path == "/upload" {
+                // What perception looks with (or why it cannot), for the signed-in caregiver.
+                assert!(
+                    p.body.contains(r#"class="models">Perception: "#),
+                    "{name}: {}",
+                    p.body
+                );
+            }
             assert!(
                 !p.body.contains(r#"role="alert""#),
                 "{name} {path}: {}",
