@@ -416,6 +416,7 @@ pub fn apply_depth(
     };
     let plane = fit_floor(depth, k)?;
     let frame = FloorFrame::of(&plane);
+    let mut implausible = Vec::new();
     for (o, d) in scene.objects.iter_mut().zip(detections) {
         let b = d.box_px;
         // With a mask, its pixels; else the inner half of the box, in depth pixels.
@@ -507,7 +508,25 @@ pub fn apply_depth(
         o.elevation_m = measured(elevation, u);
         o.height_m = measured(top - elevation, u);
         o.distance_m = measured(range, u);
+        // The box's longest side in the world, at the object's depth.
+        let extent = (bw * s * median / k.fx).max(bh * s * median / k.fy);
+        if let Some(bad) = crate::perception::plausibility::check(&o.label, extent)
+            && let Ok(c) = crate::units::Confidence::new(o.confidence.get() * bad.factor())
+        {
+            implausible.push(format!(
+                "{}: {:.2} m across at {:.1} m, larger than any {} (at most {:.2} m): confidence {:.2} -> {:.2} (implausible size)",
+                o.id,
+                bad.extent_m,
+                range,
+                o.label,
+                bad.max_m,
+                o.confidence.get(),
+                c.get()
+            ));
+            o.confidence = c;
+        }
     }
+    scene.notes.extend(implausible);
     if let Some(id) = scene.user.as_ref().and_then(|u| u.object.clone()) {
         let at = scene.object(&id).and_then(|o| o.position());
         if let Some(u) = scene.user.as_mut() {
@@ -850,6 +869,74 @@ mod tests {
             walk.width_m.get() > 0.0 && walk.width_m.source == MeasureSource::Depth,
             "{walk:?}"
         );
+    }
+
+    /// The synthetic box (0.6 m wide, 0.8 m tall, 2.5 m ahead) called a
+    /// knife is larger than any knife: its confidence scales by 0.45 m over
+    /// its measured extent, and the note says so; called a suitcase it stands.
+    #[test]
+    fn a_detection_larger_than_its_class_counts_less_with_the_reason() {
+        let depth = synthetic();
+        // The box's pixels, as in the test above: nearer than the floor at 2.5 m forward.
+        let (s, c) = 20f64.to_radians().sin_cos();
+        let (mut u0, mut u1, mut v0, mut v1) = (W, 0, H, 0);
+        for v in 0..H {
+            for u in 0..W {
+                let z = depth.at(u, v).unwrap_or(0.0);
+                let fwd = c - (f64::from(v) - 120.0) / 300.0 * s;
+                if z > 0.0 && (z * fwd - 2.5).abs() < 1e-3 {
+                    (u0, u1, v0, v1) = (u0.min(u), u1.max(u), v0.min(v), v1.max(v));
+                }
+            }
+        }
+        let b = PixelBox::new(f64::from(u0), f64::from(v0), f64::from(u1), f64::from(v1)).unwrap();
+        let run = |label: &str| {
+            let det = Detection {
+                label: label.into(),
+                confidence: Confidence::new(0.9).unwrap(),
+                box_px: b,
+                mask: None,
+            };
+            let mut scene = scene_from_detections(
+                ImageInfo {
+                    width_px: W,
+                    height_px: H,
+                },
+                std::slice::from_ref(&det),
+                &CameraModel::assumed(W, H),
+                "test",
+            );
+            apply_depth(&mut scene, &[det], &depth, &k(), None).unwrap();
+            scene
+        };
+        let knife = run("knife");
+        let note = knife
+            .notes
+            .iter()
+            .find(|n| n.contains("implausible size"))
+            .expect("a note");
+        // The box is about 0.8 m tall at a depth of about 2.6 m along the axis.
+        let extent: f64 = note
+            .split(": ")
+            .nth(1)
+            .and_then(|t| t.split(" m across").next())
+            .and_then(|t| t.parse().ok())
+            .expect("extent in the note");
+        assert!((extent - 0.8).abs() < 0.1, "{note}");
+        let want = 0.9 * 0.45 / extent;
+        assert!(
+            (knife.objects[0].confidence.get() - want).abs() < 0.01,
+            "{} vs {want}: {note}",
+            knife.objects[0].confidence.get()
+        );
+        assert!(
+            note.starts_with("knife-1: ")
+                && note.contains("larger than any knife (at most 0.45 m)"),
+            "{note}"
+        );
+        let suitcase = run("suitcase");
+        assert_eq!(suitcase.objects[0].confidence.get(), 0.9);
+        assert!(!suitcase.notes.iter().any(|n| n.contains("implausible")));
     }
 
     #[test]
