@@ -31,6 +31,8 @@ pub enum SignalKind {
     /// An image classifier run on parts of the photo (ImageNet classes
     /// mapped to hazard labels).
     Classifier,
+    /// A pose model on each person: posture from the joints.
+    Pose,
 }
 
 /// What one kind of signal can say about one family.
@@ -92,6 +94,11 @@ const DEPTH_CHECKS: &[Check] = &[
     check(HazardFamily::OutOfReach, None, true),
 ];
 const IMAGE_ENCODER_CHECKS: &[Check] = &[];
+const POSE_CHECKS: &[Check] = &[check(
+    HazardFamily::People,
+    Some("standing or lying, from the joints of each detected person"),
+    false,
+)];
 const CLASSIFIER_CHECKS: &[Check] = &[
     check(
         HazardFamily::HotSurfaces,
@@ -130,6 +137,7 @@ impl SignalKind {
             SignalKind::ImageEncoder => IMAGE_ENCODER_CHECKS,
             SignalKind::LanguageModel => LANGUAGE_MODEL_CHECKS,
             SignalKind::Classifier => CLASSIFIER_CHECKS,
+            SignalKind::Pose => POSE_CHECKS,
         }
     }
 }
@@ -400,7 +408,8 @@ pub fn assess(scene: &SceneDescription, risks: Option<&[Risk]>, profile: &UserPr
                     None,
                 ),
                 Some(sensing) => {
-                    let (status, detail, confidence) = checked_by(sensing, f, min_conf);
+                    let (status, detail, confidence) =
+                        checked_by(sensing, f, min_conf, &seen_people(scene, f));
                     (status, detail + &unsure_seen(scene, f, min_conf), confidence)
                 }
             }
@@ -483,10 +492,39 @@ fn found_detail(scene: &SceneDescription, found: &[&Risk]) -> String {
     )
 }
 
+/// For people and falls: the people seen in a posture that raises no risk,
+/// e.g. `person-1 standing and no one lying`; `none` otherwise.
+fn seen_people(scene: &SceneDescription, f: HazardFamily) -> String {
+    let user = scene.user.as_ref().and_then(|u| u.object.as_ref());
+    let seen: Vec<String> = scene
+        .objects
+        .iter()
+        .filter(|o| f == HazardFamily::People && o.category == crate::scene::Category::Person)
+        .filter_map(|o| {
+            let posture = if Some(&o.id) == user {
+                scene.user_posture()
+            } else {
+                o.attributes.posture.unwrap_or_default()
+            };
+            match posture {
+                crate::scene::Posture::Standing => Some(format!("{} standing", o.id)),
+                crate::scene::Posture::Sitting => Some(format!("{} sitting", o.id)),
+                _ => None,
+            }
+        })
+        .collect();
+    if seen.is_empty() {
+        "none".into()
+    } else {
+        format!("{} and no one lying", seen.join(", "))
+    }
+}
+
 fn checked_by(
     sensing: &Sensing,
     f: HazardFamily,
     min_conf: f64,
+    seen: &str,
 ) -> (CoverageStatus, String, Option<f64>) {
     let looked: Vec<(&Signal, Check)> = sensing
         .signals
@@ -522,7 +560,7 @@ fn checked_by(
         return (
             CoverageStatus::NotCheckable,
             format!(
-                "{} saw none at confidence {min_conf:.2} or more, but can miss them: not confirmed",
+                "{} saw {seen} at confidence {min_conf:.2} or more, but can miss them: not confirmed",
                 named(&looked)
             ),
             Some(min_conf),

@@ -1,6 +1,7 @@
 // Honest analyses in a real browser against a real server and real photos
-// (issue 12): the page says what MARS could not check and that the person's
-// state is unknown, and the caregiver corrects and completes the scene:
+// (issue 12): the page says what MARS could not check (and that seeing a
+// person standing does not rule out someone on the floor), and the
+// caregiver corrects and completes the scene:
 // dismiss a false detection with a reason (and the room remembers it), set
 // the posture, draw a missed cable with the mouse, place the person by
 // keyboard, answer "stairs: yes". Each correction makes a new version.
@@ -59,15 +60,15 @@ test('say what was not checked, then correct and complete the scene by keyboard 
   await page.getByRole('button', { name: 'Make the room' }).click();
   await page.getByText('Room made.').waitFor();
 
-  // darknet's person.jpg: a person the detector sees (0.94) but whose posture
-  // nothing here can tell, a horse also read as a sheep (0.43), two dogs.
+  // darknet's person.jpg: a person the detector sees (0.94), standing by
+  // her joints, a horse also read as a sheep (0.43), two dogs. Standing is
+  // not "no one has fallen": people lying are often missed, so it is asked.
   let id = await upload(page, join(photos, 'person.jpg'), 'hall (0 facts)');
-  const first = risks(page).first();
-  assert.match(await first.innerText(), /High/);
-  assert.match(await first.innerText(), /Look at the person in the photo: MARS could not tell whether they are on the floor/);
   const coverage = page.locator('section.coverage');
   assert.match(await coverage.innerText(), /MARS could not check — please check these/);
-  for (const family of ['stairs', 'passages', 'wet_floor', 'out_of_reach']) {
+  assert.match(await coverage.locator('ul.unchecked li[data-family="people"]').innerText(), /person-1 standing and no one lying/);
+  assert.equal(await risks(page).filter({ hasText: /Look at the person/ }).count(), 0, 'her posture is known');
+  for (const family of ['people', 'stairs', 'passages', 'wet_floor', 'out_of_reach']) {
     assert.equal(await coverage.locator(`ul.unchecked li[data-family="${family}"]`).count(), 1, family);
   }
   // Not accepted with full marks, and the decision box lists what is unresolved before the approve button.

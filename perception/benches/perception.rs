@@ -1,6 +1,7 @@
 //! Cost of photo -> scene on a 640 x 480 photo: decode, detect (letterbox,
-//! ONNX Runtime, decoding, NMS), the household-hazard classifier, geometry,
-//! and all of it together, with and without the classifier.
+//! ONNX Runtime, decoding, NMS), the household-hazard classifier, the pose
+//! model on one person, geometry, and all of it together, with and without
+//! the classifier and the pose model.
 //!
 //! `cargo bench -p mars-perception --bench perception` after
 //! `./scripts/setup-models.sh`; the photo is Debian darknet's person.jpg
@@ -65,14 +66,23 @@ fn bench(c: &mut Criterion) {
             b.iter(|| classifier.classify(black_box(&image)))
         });
     }
-    // What the dashboard runs: detector, fire rule, classifier, geometry.
+    // What the dashboard runs: detector, fire rule, classifier, pose, geometry.
     g.bench_function("photo_to_scene", |b| {
         b.iter(|| perception.perceive(black_box(&bytes)))
     });
     if let Ok(p) = Perception::load(&dir) {
-        let mut detector_only = p.without_classifier();
-        g.bench_function("photo_to_scene_without_classifier", |b| {
+        let mut detector_only = p.without_classifier().without_pose();
+        g.bench_function("photo_to_scene_detector_only", |b| {
             b.iter(|| detector_only.perceive(black_box(&bytes)))
+        });
+    }
+    if let (Ok(mut pose), Some(person)) = (
+        mars_perception::pose::PoseEstimator::load(&dir),
+        dets.iter().find(|d| d.label == "person"),
+    ) {
+        // One person: three crops (upright and a quarter turn each way).
+        g.bench_function("pose_one_person", |b| {
+            b.iter(|| pose.estimate(black_box(&image), person.box_px))
         });
     }
     g.finish();

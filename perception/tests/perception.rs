@@ -496,3 +496,140 @@ fn the_classifier_names_a_stove_and_stairs_and_nothing_on_ordinary_photos() {
         "bannister"
     );
 }
+
+/// Posture from BlazePose's joints: the woman in Debian's person.jpg stands;
+/// the same photo turned a quarter either way shows her lying, which the
+/// risk agent ranks High. The detector does not find people sideways, so
+/// her box is turned with the photo, as a fall detector or a caregiver's
+/// placement would give it.
+#[test]
+fn an_upright_person_stands_and_the_same_person_turned_sideways_lies() {
+    use mars_core::scene::Posture;
+    use mars_perception::pose::{PoseEstimator, apply_poses};
+    let Some(dir) = models() else { return };
+    let Ok(mut pose) = PoseEstimator::load(&dir) else {
+        assert!(
+            std::env::var("MARS_REQUIRE_MODELS").as_deref() != Ok("1"),
+            "pose model missing in {}: run ./scripts/setup-models.sh",
+            dir.display()
+        );
+        eprintln!("SKIPPED: pose model missing (run ./scripts/setup-models.sh)");
+        return;
+    };
+    let Some(bytes) = photo("person.jpg") else {
+        return;
+    };
+    let mut p = Perception::load(&dir).expect("models load");
+    let perceived = p.perceive(&bytes).expect("perceive");
+    let user = perceived.scene.user.as_ref().expect("user");
+    assert_eq!(
+        user.posture,
+        Posture::Standing,
+        "{:?}",
+        perceived.scene.notes
+    );
+    let person = perceived
+        .scene
+        .object(user.object.as_ref().expect("object"))
+        .expect("person");
+    assert_eq!(person.attributes.posture, Some(Posture::Standing));
+    assert!(
+        perceived
+            .scene
+            .notes
+            .iter()
+            .any(|n| n.starts_with("person-1: standing by BlazePose full") && n.contains("torso")),
+        "{:?}",
+        perceived.scene.notes
+    );
+    // No request to look at her: her posture is known. Yet people lying
+    // on the floor are often missed: the family stays asked, and says whom it saw.
+    let report = mars_core::analyze(
+        &perceived.scene,
+        &mars_core::UserProfile::default(),
+        &mars_core::RobotProfile::default(),
+        mars_core::Ablation::default(),
+    );
+    assert!(
+        !report
+            .risks
+            .as_ref()
+            .expect("risks")
+            .risks
+            .iter()
+            .any(|r| r.id.to_string() == "others:unsure-people"),
+        "{:?}",
+        report.risks
+    );
+    let people = report
+        .risks
+        .as_ref()
+        .expect("risks")
+        .coverage
+        .family(mars_core::hazard::HazardFamily::People)
+        .expect("people")
+        .clone();
+    assert_eq!(
+        people.status,
+        mars_core::coverage::CoverageStatus::NotCheckable
+    );
+    assert!(
+        people
+            .detail
+            .contains("saw person-1 standing and no one lying"),
+        "{}",
+        people.detail
+    );
+    let image = decode_image(&bytes).expect("decode");
+    let (w, h) = image.dimensions();
+    let [x0, y0, x1, y1]: [f64; 4] = person.box_px.expect("box").into();
+    let h_f = f64::from(h);
+    let w_f = f64::from(w);
+    // Turned clockwise, a pixel (x, y) goes to (h - y, x); anticlockwise to (y, w - x).
+    let turned = [
+        (
+            image::imageops::rotate90(&image),
+            [h_f - y1, x0, h_f - y0, x1],
+        ),
+        (
+            image::imageops::rotate270(&image),
+            [y0, w_f - x1, y1, w_f - x0],
+        ),
+    ];
+    for (img, b) in turned {
+        let b = mars_core::geometry::PixelBox::new(b[0], b[1], b[2], b[3]).expect("box");
+        let est = pose.estimate(&img, b).expect("pose").expect("a pose");
+        assert_eq!(
+            est.estimate.posture,
+            Posture::Lying,
+            "{}",
+            est.estimate.reason
+        );
+        let det = mars_core::perception::detection::Detection {
+            label: "person".into(),
+            confidence: mars_core::units::Confidence::new(0.9).expect("confidence"),
+            box_px: b,
+            mask: None,
+        };
+        let (tw, th) = img.dimensions();
+        let camera = mars_perception::camera_input::camera_for(
+            &[],
+            tw,
+            th,
+            &mars_perception::camera_input::CameraOptions::default(),
+        );
+        let mut scene = mars_perception::scene_for(&img, vec![det], None, "test", camera)
+            .expect("scene")
+            .scene;
+        apply_poses(&mut scene, &img, &mut pose).expect("poses");
+        assert_eq!(scene.user.as_ref().expect("user").posture, Posture::Lying);
+        let report = mars_core::analyze(
+            &scene,
+            &mars_core::UserProfile::default(),
+            &mars_core::RobotProfile::default(),
+            mars_core::Ablation::default(),
+        );
+        let top = &report.risks.as_ref().expect("risks").risks[0];
+        assert_eq!(top.level, mars_core::risk::Level::High, "{top:?}");
+    }
+}

@@ -240,9 +240,12 @@ impl Analyzer {
     pub fn perception_note(&self) -> String {
         match self.perception() {
             Ok(p) => {
-                let classifier = p.lock().map(|p| p.has_classifier()).unwrap_or(false);
+                let (classifier, pose) = p
+                    .lock()
+                    .map(|p| (p.has_classifier(), p.has_pose()))
+                    .unwrap_or((false, false));
                 format!(
-                    "{}, {}",
+                    "{}, {}, {}",
                     self.settings.describe(),
                     if classifier {
                         format!(
@@ -253,6 +256,14 @@ impl Analyzer {
                         format!(
                             "no household-hazard classifier ({} is missing: run ./scripts/setup-models.sh)",
                             mars_perception::classifier::MODEL
+                        )
+                    },
+                    if pose {
+                        format!("pose model on ({})", mars_perception::pose::LICENCE)
+                    } else {
+                        format!(
+                            "no pose model ({} is missing: run ./scripts/setup-models.sh)",
+                            mars_perception::pose::MODEL
                         )
                     }
                 )

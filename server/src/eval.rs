@@ -1,7 +1,7 @@
 //! `mars eval-perception`: how well the analyses of labelled real photos
 //! find each hazard family, per set of signals (the detector alone, with the
-//! household-hazard classifier, with the fall detector), through the one
-//! analysis service. The labels are hand labels (`tests/household/labels.json`);
+//! household-hazard classifier, the pose model, the fall detector), through
+//! the one analysis service. The labels are hand labels (`tests/household/labels.json`);
 //! the photos live outside the repository.
 
 use crate::analyzer::{AnalysisInput, Analyzer, PhotoInput, Subject};
@@ -163,11 +163,18 @@ fn ratio(v: Option<f64>) -> String {
     v.map_or_else(|| "-".into(), |v| format!("{v:.2}"))
 }
 
-/// The signal sets compared, as (name, classifier, fall detector).
-const SIGNALS: [(&str, bool, bool); 3] = [
-    ("detector", false, false),
-    ("detector + classifier (default)", true, false),
-    ("detector + classifier + fall model", true, true),
+/// The signal sets compared, as (name, classifier, pose model, fall detector).
+const SIGNALS: [(&str, bool, bool, bool); 5] = [
+    ("detector", false, false, false),
+    ("detector + classifier", true, false, false),
+    ("detector + classifier + pose (default)", true, true, false),
+    ("detector + classifier + fall model", true, false, true),
+    (
+        "detector + classifier + pose + fall model",
+        true,
+        true,
+        true,
+    ),
 ];
 
 /// Runs `mars eval-perception`.
@@ -188,7 +195,7 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<ExitCode> {
         .perception
         .over(crate::analyzer::PerceptionSettings::default());
     let mut tables = Vec::new();
-    for (name, classifier, fall) in SIGNALS {
+    for (name, classifier, pose, fall) in SIGNALS {
         let mut s = settings.clone();
         s.fall_detector = fall;
         if fall && !s.models.join(mars_perception::fall::MODEL).is_file() {
@@ -198,13 +205,15 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<ExitCode> {
             continue;
         }
         let mut p = s.load()?;
+        if (classifier && !p.has_classifier()) || (pose && !p.has_pose()) {
+            println!("{name}: skipped, a model is not installed (./scripts/setup-models.sh)");
+            continue;
+        }
         if !classifier {
             p = p.without_classifier();
-        } else if !p.has_classifier() {
-            println!(
-                "{name}: skipped, the classifier is not installed (./scripts/setup-models.sh)"
-            );
-            continue;
+        }
+        if !pose {
+            p = p.without_pose();
         }
         let analyzer = Analyzer::with_perception(s, p, None);
         let mut rows = Vec::new();

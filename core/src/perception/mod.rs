@@ -12,4 +12,5 @@ pub mod depth;
 pub mod detection;
 pub mod fire;
 pub mod plausibility;
+pub mod posture;
 pub mod projection;

@@ -1,0 +1,289 @@
+//! Posture of each detected person: BlazePose's full landmark model
+//! (Apache-2.0, from the PyPI package `mediapipe` 0.10.21, converted by
+//! `./scripts/setup-models.sh`) on a square crop around the detector's
+//! person box, upright and turned a quarter each way (the model wants an
+//! upright body; a person on the floor lies sideways in the photo), the crop
+//! with the highest pose score kept. Its shoulders, hips, knees and ankles
+//! go to the posture rule in `mars-core` ([`posture_of`]).
+
+use super::models::{ModelError, require};
+use image::{Rgb, RgbImage, imageops};
+use mars_core::geometry::{PixelBox, PixelPoint};
+use mars_core::perception::posture::{Keypoints, PostureEstimate, posture_of};
+use mars_core::scene::{Category, Posture, SceneDescription};
+use ort::session::Session;
+use ort::value::TensorRef;
+use std::path::Path;
+
+/// The model file inside the models folder.
+pub const MODEL: &str = "pose/pose_landmark_full.onnx";
+/// The model's name in notes.
+pub const NAME: &str = "BlazePose full";
+/// Its licence.
+pub const LICENCE: &str = "BlazePose by Google (mediapipe 0.10.21), Apache-2.0";
+/// A crop's pose counts from this score up.
+pub const MIN_POSE_SCORE: f32 = 0.5;
+/// A joint counts when the model gives it at least this likelihood of
+/// being in the crop (its presence).
+pub const MIN_PRESENCE: f64 = 0.5;
+/// People whose posture is estimated, the largest boxes first.
+pub const MAX_PEOPLE: usize = 4;
+const INPUT_PX: u32 = 256;
+/// The crop is this much larger than the person box's longer side.
+const CROP_MARGIN: f64 = 1.25;
+
+/// The pose model.
+pub struct PoseEstimator {
+    session: Session,
+}
+
+/// The quarter turns tried, and how a point in the turned crop maps back.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Turn {
+    Upright,
+    Clockwise,
+    Anticlockwise,
+}
+
+impl Turn {
+    fn apply(self, crop: &RgbImage) -> RgbImage {
+        match self {
+            Turn::Upright => crop.clone(),
+            Turn::Clockwise => imageops::rotate90(crop),
+            Turn::Anticlockwise => imageops::rotate270(crop),
+        }
+    }
+
+    /// A point of the turned crop in the upright crop, both `n` pixels square.
+    fn back(self, x: f64, y: f64, n: f64) -> (f64, f64) {
+        match self {
+            Turn::Upright => (x, y),
+            // rotate90 sends (x, y) to (n - y, x).
+            Turn::Clockwise => (y, n - x),
+            // rotate270 sends (x, y) to (y, n - x).
+            Turn::Anticlockwise => (n - y, x),
+        }
+    }
+}
+
+/// One person's estimate: the posture, the pose score and the reason.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PersonPose {
+    /// The rule's posture and reason.
+    pub estimate: PostureEstimate,
+    /// The model's pose score for the crop used, 0..1.
+    pub score: f64,
+}
+
+fn sigmoid(v: f32) -> f64 {
+    1.0 / (1.0 + (-f64::from(v)).exp())
+}
+
+impl PoseEstimator {
+    /// Loads the model (prepared by `./scripts/setup-models.sh`).
+    pub fn load(dir: &Path) -> Result<Self, ModelError> {
+        let model = require(dir, MODEL)?;
+        Ok(PoseEstimator {
+            session: super::models::session(dir, &model)?,
+        })
+    }
+
+    fn run(&mut self, crop: &RgbImage) -> Result<(f32, Vec<f32>), ModelError> {
+        let err = |reason: String| ModelError::Run {
+            model: NAME.into(),
+            reason,
+        };
+        let data: Vec<f32> = crop
+            .as_raw()
+            .iter()
+            .map(|&v| f32::from(v) / 255.0)
+            .collect();
+        let input =
+            ndarray::Array4::from_shape_vec((1, INPUT_PX as usize, INPUT_PX as usize, 3), data)
+                .map_err(|e| err(e.to_string()))?;
+        let tensor = TensorRef::from_array_view(input.view()).map_err(|e| err(e.to_string()))?;
+        let outputs = self
+            .session
+            .run(ort::inputs!["input_1" => tensor])
+            .map_err(|e| err(e.to_string()))?;
+        let (_, landmarks) = outputs["Identity"]
+            .try_extract_tensor::<f32>()
+            .map_err(|e| err(e.to_string()))?;
+        let (_, score) = outputs["Identity_1"]
+            .try_extract_tensor::<f32>()
+            .map_err(|e| err(e.to_string()))?;
+        if landmarks.len() != 39 * 5 || score.is_empty() {
+            return Err(err(format!(
+                "{} landmark values and {} scores, expected 195 and 1",
+                landmarks.len(),
+                score.len()
+            )));
+        }
+        Ok((score[0], landmarks.to_vec()))
+    }
+
+    /// The posture of the person in `b`, or `None` when no crop shows a pose.
+    pub fn estimate(
+        &mut self,
+        image: &RgbImage,
+        b: PixelBox,
+    ) -> Result<Option<PersonPose>, ModelError> {
+        let side = (b.xmax() - b.xmin()).max(b.ymax() - b.ymin()) * CROP_MARGIN;
+        if !(side.is_finite() && side >= 8.0) {
+            return Ok(None);
+        }
+        let (cx, cy) = ((b.xmin() + b.xmax()) / 2.0, (b.ymin() + b.ymax()) / 2.0);
+        let (x0, y0) = (cx - side / 2.0, cy - side / 2.0);
+        let crop = square_crop(image, x0, y0, side);
+        let mut best: Option<(f32, Turn, Vec<f32>)> = None;
+        for turn in [Turn::Upright, Turn::Clockwise, Turn::Anticlockwise] {
+            let (score, lm) = self.run(&turn.apply(&crop))?;
+            if best.as_ref().is_none_or(|(s, ..)| score > *s) {
+                best = Some((score, turn, lm));
+            }
+        }
+        let Some((score, turn, lm)) = best.filter(|(s, ..)| *s >= MIN_POSE_SCORE) else {
+            return Ok(None);
+        };
+        let n = f64::from(INPUT_PX);
+        let joint = |i: usize| -> Option<PixelPoint> {
+            let v = &lm[i * 5..i * 5 + 5];
+            if sigmoid(v[4]) < MIN_PRESENCE {
+                return None;
+            }
+            let (x, y) = turn.back(f64::from(v[0]), f64::from(v[1]), n);
+            PixelPoint::try_from([x0 + x * side / n, y0 + y * side / n]).ok()
+        };
+        // BlazePose's points: 11/12 shoulders, 23/24 hips, 25/26 knees, 27/28 ankles.
+        let k = Keypoints {
+            shoulders: [joint(11), joint(12)],
+            hips: [joint(23), joint(24)],
+            knees: [joint(25), joint(26)],
+            ankles: [joint(27), joint(28)],
+        };
+        Ok(Some(PersonPose {
+            estimate: posture_of(&k),
+            score: f64::from(score),
+        }))
+    }
+}
+
+/// The square `[x0, x0 + side) x [y0, y0 + side)` of the photo (black
+/// outside it), resized to the model's input.
+fn square_crop(image: &RgbImage, x0: f64, y0: f64, side: f64) -> RgbImage {
+    let (w, h) = (f64::from(image.width()), f64::from(image.height()));
+    let mut out = RgbImage::from_pixel(INPUT_PX, INPUT_PX, Rgb([0, 0, 0]));
+    let (ix0, iy0) = (x0.max(0.0), y0.max(0.0));
+    let (ix1, iy1) = ((x0 + side).min(w), (y0 + side).min(h));
+    if ix1 - ix0 < 1.0 || iy1 - iy0 < 1.0 {
+        return out;
+    }
+    let k = f64::from(INPUT_PX) / side;
+    let part = imageops::crop_imm(
+        image,
+        ix0 as u32,
+        iy0 as u32,
+        (ix1 - ix0) as u32,
+        (iy1 - iy0) as u32,
+    )
+    .to_image();
+    let (pw, ph) = (
+        (((ix1 - ix0) * k).round() as u32).clamp(1, INPUT_PX),
+        (((iy1 - iy0) * k).round() as u32).clamp(1, INPUT_PX),
+    );
+    let part = imageops::resize(&part, pw, ph, imageops::FilterType::Triangle);
+    imageops::overlay(
+        &mut out,
+        &part,
+        ((ix0 - x0) * k).round() as i64,
+        ((iy0 - y0) * k).round() as i64,
+    );
+    out
+}
+
+/// Sets the posture of the scene's people whose posture nothing else
+/// determined (the fall detector's "lying" stands), the largest
+/// [`MAX_PEOPLE`] boxes, and notes each estimate with its reason.
+pub fn apply_poses(
+    scene: &mut SceneDescription,
+    image: &RgbImage,
+    estimator: &mut PoseEstimator,
+) -> Result<(), ModelError> {
+    let mut people: Vec<(f64, usize)> = scene
+        .objects
+        .iter()
+        .enumerate()
+        .filter(|(_, o)| o.category == Category::Person)
+        .filter(|(_, o)| o.attributes.posture.is_none_or(|p| p == Posture::Unknown))
+        .filter_map(|(i, o)| o.box_px.map(|b| (b.area(), i)))
+        .collect();
+    people.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let user = scene.user.as_ref().and_then(|u| u.object.clone());
+    for &(_, i) in people.iter().take(MAX_PEOPLE) {
+        let Some(b) = scene.objects[i].box_px else {
+            continue;
+        };
+        let id = scene.objects[i].id.clone();
+        let note = match estimator.estimate(image, b)? {
+            None => format!("{id}: {NAME} found no pose (posture unknown)"),
+            Some(p) => {
+                let posture = p.estimate.posture;
+                if posture != Posture::Unknown {
+                    scene.objects[i].attributes.posture = Some(posture);
+                    if user.as_ref() == Some(&id)
+                        && let Some(u) = scene.user.as_mut()
+                        && u.posture == Posture::Unknown
+                    {
+                        u.posture = posture;
+                    }
+                }
+                format!(
+                    "{id}: {} by {NAME} (pose score {:.2}): {}",
+                    match posture {
+                        Posture::Standing => "standing",
+                        Posture::Sitting => "sitting",
+                        Posture::Lying => "lying",
+                        Posture::Unknown => "posture unknown",
+                    },
+                    p.score,
+                    p.estimate.reason
+                )
+            }
+        };
+        scene.notes.push(note);
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_point_of_a_turned_crop_maps_back_where_it_was() {
+        // A marked pixel in an 8 x 8 crop, turned each way and found again.
+        let mut crop = RgbImage::new(8, 8);
+        crop.put_pixel(1, 2, Rgb([255, 0, 0]));
+        for turn in [Turn::Upright, Turn::Clockwise, Turn::Anticlockwise] {
+            let t = turn.apply(&crop);
+            let (x, y) = t
+                .enumerate_pixels()
+                .find(|(_, _, p)| p.0[0] == 255)
+                .map(|(x, y, _)| (f64::from(x) + 0.5, f64::from(y) + 0.5))
+                .expect("the marked pixel");
+            let (bx, by) = turn.back(x, y, 8.0);
+            assert!(
+                (bx - 1.5).abs() < 1e-9 && (by - 2.5).abs() < 1e-9,
+                "{turn:?}: {bx},{by}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_crop_past_the_photo_edge_is_black_there() {
+        let image = RgbImage::from_pixel(100, 100, Rgb([200, 200, 200]));
+        let c = square_crop(&image, -100.0, 0.0, 200.0);
+        assert_eq!(c.get_pixel(10, 10).0, [0, 0, 0]);
+        assert_eq!(c.get_pixel(200, 50).0, [200, 200, 200]);
+    }
+}
