@@ -4,7 +4,8 @@
 //! person box, upright and turned a quarter each way (the model wants an
 //! upright body; a person on the floor lies sideways in the photo), the crop
 //! with the highest pose score kept. Its shoulders, hips, knees and ankles
-//! go to the posture rule in `mars-core` ([`posture_of`]).
+//! go to the posture rule in `mars-core` ([`posture_of`]); a standing
+//! person is then known to be standing, and one who looks lying is asked about.
 
 use super::models::{ModelError, require};
 use image::{Rgb, RgbImage, imageops};
@@ -203,7 +204,9 @@ fn square_crop(image: &RgbImage, x0: f64, y0: f64, side: f64) -> RgbImage {
 
 /// Sets the posture of the scene's people whose posture nothing else
 /// determined (the fall detector's "lying" stands), the largest
-/// [`MAX_PEOPLE`] boxes, and notes each estimate with its reason.
+/// [`MAX_PEOPLE`] boxes, and notes each estimate with its reason. Only
+/// "standing" is set from the joints; a person who looks lying stays
+/// unknown (see the note in the body), so the risk agent asks a person.
 pub fn apply_poses(
     scene: &mut SceneDescription,
     image: &RgbImage,
@@ -227,7 +230,16 @@ pub fn apply_poses(
         let note = match estimator.estimate(image, b)? {
             None => format!("{id}: {NAME} found no pose (posture unknown)"),
             Some(p) => {
-                let posture = p.estimate.posture;
+                // "Lying" from the joints alone is not claimed: on the 60
+                // labelled household photos it fired on two babies on the
+                // floor and on none of the seven fallen people. The person
+                // stays unknown, so a person is asked to look (High).
+                let looks_lying = p.estimate.posture == Posture::Lying;
+                let posture = if looks_lying {
+                    Posture::Unknown
+                } else {
+                    p.estimate.posture
+                };
                 if posture != Posture::Unknown {
                     scene.objects[i].attributes.posture = Some(posture);
                     if user.as_ref() == Some(&id)
@@ -243,6 +255,9 @@ pub fn apply_poses(
                         Posture::Standing => "standing",
                         Posture::Sitting => "sitting",
                         Posture::Lying => "lying",
+                        Posture::Unknown if looks_lying => {
+                            "looks lying, not claimed from the joints alone (a person must look)"
+                        }
                         Posture::Unknown => "posture unknown",
                     },
                     p.score,

@@ -497,13 +497,14 @@ fn the_classifier_names_a_stove_and_stairs_and_nothing_on_ordinary_photos() {
     );
 }
 
-/// Posture from BlazePose's joints: the woman in Debian's person.jpg stands;
-/// the same photo turned a quarter either way shows her lying, which the
-/// risk agent ranks High. The detector does not find people sideways, so
-/// her box is turned with the photo, as a fall detector or a caregiver's
-/// placement would give it.
+/// Posture from BlazePose's joints: the woman in Debian's person.jpg stands
+/// (no request to look at her); the same photo turned a quarter either way
+/// shows her lying by the rule, which is not claimed from the joints alone:
+/// the analysis asks a person to look, High. The detector does not find
+/// people sideways, so her box is turned with the photo, as a fall detector
+/// or a caregiver's placement would give it.
 #[test]
-fn an_upright_person_stands_and_the_same_person_turned_sideways_lies() {
+fn an_upright_person_stands_and_one_turned_sideways_is_asked_about() {
     use mars_core::scene::Posture;
     use mars_perception::pose::{PoseEstimator, apply_poses};
     let Some(dir) = models() else { return };
@@ -622,7 +623,18 @@ fn an_upright_person_stands_and_the_same_person_turned_sideways_lies() {
             .expect("scene")
             .scene;
         apply_poses(&mut scene, &img, &mut pose).expect("poses");
-        assert_eq!(scene.user.as_ref().expect("user").posture, Posture::Lying);
+        // "Lying" from the joints alone is not claimed (it fired on babies,
+        // never on a fallen person, in the labelled photos): she stays
+        // unknown, and the analysis asks a person to look, High.
+        assert_eq!(scene.user.as_ref().expect("user").posture, Posture::Unknown);
+        assert!(
+            scene
+                .notes
+                .iter()
+                .any(|n| n.contains("looks lying, not claimed")),
+            "{:?}",
+            scene.notes
+        );
         let report = mars_core::analyze(
             &scene,
             &mars_core::UserProfile::default(),
@@ -631,5 +643,6 @@ fn an_upright_person_stands_and_the_same_person_turned_sideways_lies() {
         );
         let top = &report.risks.as_ref().expect("risks").risks[0];
         assert_eq!(top.level, mars_core::risk::Level::High, "{top:?}");
+        assert_eq!(top.id.to_string(), "others:unsure-people", "{top:?}");
     }
 }
