@@ -265,6 +265,34 @@ impl Evidence {
 }
 
 impl SceneObject {
+    /// An object a model saw at `box_px` in the photo, with nothing measured
+    /// of it (no floor position, size or distance) and default attributes.
+    pub fn in_photo(
+        id: Id,
+        category: Category,
+        label: impl Into<String>,
+        confidence: Confidence,
+        box_px: PixelBox,
+    ) -> Self {
+        SceneObject {
+            id,
+            category,
+            label: label.into(),
+            confidence,
+            box_px: Some(box_px),
+            centroid_px: Some(box_px.centre()),
+            mask_pixels: None,
+            footprint: None,
+            height_m: None,
+            elevation_m: None,
+            distance_m: None,
+            mass_kg: None,
+            attributes: Attributes::default(),
+            caregiver: None,
+            evidence: None,
+        }
+    }
+
     /// Mass in kilograms and whether it was assumed from the category.
     pub fn mass(&self) -> (f64, bool) {
         match self.mass_kg {

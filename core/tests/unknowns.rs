@@ -725,26 +725,19 @@ fn unsure_detections_are_named_in_the_question_and_classifier_evidence_in_the_fi
     // position, so the assumed 2.0 m; for a child, severity 1.0:
     // S = 0.6 * 1.0 + 0.4 * e^(-0.5 * 2.0) = 0.747, High.
     s.objects.push(mars_core::scene::SceneObject {
-        id: mars_core::scene::Id::new("stove-1").expect("id"),
-        category: mars_core::scene::Category::Appliance,
-        label: "stove".into(),
-        confidence: Confidence::of(0.56),
-        box_px: Some(PixelBox::new(0.0, 0.0, 320.0, 240.0).expect("box")),
-        centroid_px: None,
-        mask_pixels: None,
-        footprint: None,
-        height_m: None,
-        elevation_m: None,
-        distance_m: None,
-        mass_kg: None,
-        attributes: Default::default(),
-        caregiver: None,
         evidence: Some(mars_core::scene::Evidence {
             model: "EfficientNet-Lite3 (ImageNet-1k)".into(),
             class: "frying pan".into(),
             score: Confidence::of(0.56),
             region: "the upper-left quarter".into(),
         }),
+        ..mars_core::scene::SceneObject::in_photo(
+            mars_core::scene::Id::new("stove-1").expect("id"),
+            mars_core::scene::Category::Appliance,
+            "stove",
+            Confidence::of(0.56),
+            PixelBox::new(0.0, 0.0, 320.0, 240.0).expect("box"),
+        )
     });
     let child = UserProfile::preset("child").expect("child");
     let r = run(&s, &child);

@@ -254,29 +254,17 @@ pub fn apply_hits(scene: &mut SceneDescription, hits: &[Hit]) -> usize {
             continue;
         };
         scene.objects.push(SceneObject {
-            id,
-            category: term.category,
-            label: hit.label.into(),
-            confidence,
-            box_px: Some(hit.box_px),
-            centroid_px: Some(hit.box_px.centre()),
-            mask_pixels: None,
-            footprint: None,
-            height_m: None,
-            elevation_m: None,
-            distance_m: None,
-            mass_kg: None,
             attributes: Attributes {
                 needed: term.needed,
                 ..Attributes::default()
             },
-            caregiver: None,
             evidence: Some(Evidence {
                 model: NAME.into(),
                 class: hit.class.into(),
                 score: confidence,
                 region: hit.region.into(),
             }),
+            ..SceneObject::in_photo(id, term.category, hit.label, confidence, hit.box_px)
         });
         added += 1;
     }

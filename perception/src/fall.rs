@@ -135,24 +135,17 @@ pub fn apply_falls(scene: &mut SceneDescription, falls: &[Fall]) {
                     continue;
                 };
                 scene.objects.push(SceneObject {
-                    id: id.clone(),
-                    category: Category::Person,
-                    label: "person".into(),
-                    confidence,
-                    box_px: Some(f.box_px),
-                    centroid_px: Some(f.box_px.centre()),
-                    mask_pixels: None,
-                    footprint: None,
-                    height_m: None,
-                    elevation_m: None,
-                    distance_m: None,
-                    mass_kg: None,
-                    caregiver: None,
-                    evidence: None,
                     attributes: Attributes {
                         posture: Some(Posture::Lying),
                         ..Attributes::default()
                     },
+                    ..SceneObject::in_photo(
+                        id.clone(),
+                        Category::Person,
+                        "person",
+                        confidence,
+                        f.box_px,
+                    )
                 });
                 id
             }

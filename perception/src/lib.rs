@@ -154,6 +154,30 @@ impl Perception {
         self.pose.is_some()
     }
 
+    /// The optional default models in use, with their licences, or what to
+    /// run when one is missing.
+    pub fn describe_models(&self) -> String {
+        let classifier = if self.has_classifier() {
+            format!("household-hazard classifier on ({})", classifier::LICENCE)
+        } else {
+            format!(
+                "no household-hazard classifier ({} is missing: run {})",
+                classifier::MODEL,
+                models::SETUP_COMMAND
+            )
+        };
+        let pose = if self.has_pose() {
+            format!("pose model on ({})", pose::LICENCE)
+        } else {
+            format!(
+                "no pose model ({} is missing: run {})",
+                pose::MODEL,
+                models::SETUP_COMMAND
+            )
+        };
+        format!("{classifier}, {pose}")
+    }
+
     /// Whether the household-hazard classifier is loaded.
     pub fn has_classifier(&self) -> bool {
         self.classifier.is_some()

@@ -166,11 +166,27 @@ pub enum AnalysisError {
     Agent(#[from] mars_core::pipeline::AgentError),
 }
 
+/// Loaded perception, and what it runs in words (fixed once loaded, so the
+/// status never waits for the lock an analysis holds).
+struct Loaded {
+    perception: Mutex<Perception>,
+    note: String,
+}
+
+impl Loaded {
+    fn new(settings: &PerceptionSettings, perception: Perception) -> Self {
+        Loaded {
+            note: format!("{}, {}", settings.describe(), perception.describe_models()),
+            perception: Mutex::new(perception),
+        }
+    }
+}
+
 /// The analysis service. Perception's models load once, on first use (or
 /// at [`Analyzer::load`]), and one photo at a time runs through them.
 pub struct Analyzer {
     settings: PerceptionSettings,
-    perception: OnceLock<Result<Mutex<Perception>, String>>,
+    perception: OnceLock<Result<Loaded, String>>,
     llm: Option<LlmSettings>,
 }
 
@@ -209,7 +225,7 @@ impl Analyzer {
         llm: Option<LlmSettings>,
     ) -> Self {
         let a = Analyzer::new(settings, llm);
-        let _ = a.perception.set(Ok(Mutex::new(perception)));
+        let _ = a.perception.set(Ok(Loaded::new(&a.settings, perception)));
         a
     }
 
@@ -238,47 +254,26 @@ impl Analyzer {
 
     /// What perception runs, or why it cannot.
     pub fn perception_note(&self) -> String {
-        match self.perception() {
-            Ok(p) => {
-                let (classifier, pose) = p
-                    .lock()
-                    .map(|p| (p.has_classifier(), p.has_pose()))
-                    .unwrap_or((false, false));
-                format!(
-                    "{}, {}, {}",
-                    self.settings.describe(),
-                    if classifier {
-                        format!(
-                            "household-hazard classifier on ({})",
-                            mars_perception::classifier::LICENCE
-                        )
-                    } else {
-                        format!(
-                            "no household-hazard classifier ({} is missing: run ./scripts/setup-models.sh)",
-                            mars_perception::classifier::MODEL
-                        )
-                    },
-                    if pose {
-                        format!("pose model on ({})", mars_perception::pose::LICENCE)
-                    } else {
-                        format!(
-                            "no pose model ({} is missing: run ./scripts/setup-models.sh)",
-                            mars_perception::pose::MODEL
-                        )
-                    }
-                )
-            }
+        match self.loaded() {
+            Ok(l) => l.note.clone(),
             Err(e) => e.to_owned(),
         }
     }
 
     fn perception(&self) -> Result<&Mutex<Perception>, &str> {
+        self.loaded().map(|l| &l.perception)
+    }
+
+    fn loaded(&self) -> Result<&Loaded, &str> {
         self.perception
             .get_or_init(|| {
-                self.settings.load().map(Mutex::new).map_err(|e| {
-                    tracing::warn!(error = %e, "perception models did not load");
-                    e.to_string()
-                })
+                self.settings
+                    .load()
+                    .map(|p| Loaded::new(&self.settings, p))
+                    .map_err(|e| {
+                        tracing::warn!(error = %e, "perception models did not load");
+                        e.to_string()
+                    })
             })
             .as_ref()
             .map_err(String::as_str)

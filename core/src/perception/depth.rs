@@ -759,6 +759,23 @@ mod tests {
         DepthMap::from_metres(W, H, m).unwrap()
     }
 
+    /// Where the synthetic box appears, (u0, v0, u1, v1) pixels: those
+    /// nearer than the floor behind them, at 2.5 m forward.
+    fn box_pixels(depth: &DepthMap) -> (u32, u32, u32, u32) {
+        let (s, c) = 20f64.to_radians().sin_cos();
+        let (mut u0, mut u1, mut v0, mut v1) = (W, 0, H, 0);
+        for v in 0..H {
+            for u in 0..W {
+                let z = depth.at(u, v).unwrap_or(0.0);
+                let fwd = c - (f64::from(v) - 120.0) / 300.0 * s;
+                if z > 0.0 && (z * fwd - 2.5).abs() < 1e-3 {
+                    (u0, u1, v0, v1) = (u0.min(u), u1.max(u), v0.min(v), v1.max(v));
+                }
+            }
+        }
+        (u0, v0, u1, v1)
+    }
+
     #[test]
     fn floor_frame_round_trips() {
         let plane = fit_floor(&synthetic(), &k()).unwrap();
@@ -787,26 +804,7 @@ mod tests {
     #[test]
     fn objects_get_metric_size_and_distance_from_depth() {
         let depth = synthetic();
-        // Where the box appears: project its corners with the same camera.
-        let mut u0 = W;
-        let mut u1 = 0;
-        let mut v0 = H;
-        let mut v1 = 0;
-        for v in 0..H {
-            for u in 0..W {
-                let z = depth.at(u, v).unwrap_or(0.0);
-                // Box pixels are those nearer than the floor behind them at 2.5 m forward.
-                let (s, c) = 20f64.to_radians().sin_cos();
-                let yc = (f64::from(v) - 120.0) / 300.0;
-                let fwd = c - yc * s;
-                if z > 0.0 && (z * fwd - 2.5).abs() < 1e-3 {
-                    u0 = u0.min(u);
-                    u1 = u1.max(u);
-                    v0 = v0.min(v);
-                    v1 = v1.max(v);
-                }
-            }
-        }
+        let (u0, v0, u1, v1) = box_pixels(&depth);
         let det = Detection {
             label: "suitcase".into(),
             confidence: Confidence::new(0.9).unwrap(),
@@ -877,18 +875,7 @@ mod tests {
     #[test]
     fn a_detection_larger_than_its_class_counts_less_with_the_reason() {
         let depth = synthetic();
-        // The box's pixels, as in the test above: nearer than the floor at 2.5 m forward.
-        let (s, c) = 20f64.to_radians().sin_cos();
-        let (mut u0, mut u1, mut v0, mut v1) = (W, 0, H, 0);
-        for v in 0..H {
-            for u in 0..W {
-                let z = depth.at(u, v).unwrap_or(0.0);
-                let fwd = c - (f64::from(v) - 120.0) / 300.0 * s;
-                if z > 0.0 && (z * fwd - 2.5).abs() < 1e-3 {
-                    (u0, u1, v0, v1) = (u0.min(u), u1.max(u), v0.min(v), v1.max(v));
-                }
-            }
-        }
+        let (u0, v0, u1, v1) = box_pixels(&depth);
         let b = PixelBox::new(f64::from(u0), f64::from(v0), f64::from(u1), f64::from(v1)).unwrap();
         let run = |label: &str| {
             let det = Detection {
