@@ -7,10 +7,12 @@ use axum::Router;
 use axum::body::Body;
 use axum::routing::any;
 use leptos::prelude::{LeptosOptions, provide_context};
-use leptos_axum::{LeptosRoutes, file_and_error_handler_with_context, generate_route_list};
+use leptos_axum::{
+    AxumRouteListing, LeptosRoutes, file_and_error_handler_with_context, generate_route_list,
+};
 use mars_app::api::{Api, ApiFuture};
 use std::path::Path;
-use std::sync::Arc;
+use std::sync::{Arc, OnceLock};
 
 /// The caregiver API as a function for server-side rendering: a request
 /// through the router in-process, no socket.
@@ -48,6 +50,17 @@ pub fn has_browser_code(site_root: &Path) -> bool {
     site_root.join("pkg").join("mars.wasm").is_file()
 }
 
+/// The dashboard's routes, listed once per process. Listing them renders
+/// the app in a mode that stalls a page rendering at the same time on
+/// another thread (now and then, forever), so a second site in the same
+/// process (tests, or one per listener) reuses the first listing.
+fn routes() -> Vec<AxumRouteListing> {
+    static ROUTES: OnceLock<Vec<AxumRouteListing>> = OnceLock::new();
+    ROUTES
+        .get_or_init(|| generate_route_list(mars_app::App))
+        .clone()
+}
+
 /// The whole site.
 pub fn site(state: AppState, site_root: &Path) -> Router {
     let settings = state.settings.clone();
@@ -60,12 +73,7 @@ pub fn site(state: AppState, site_root: &Path) -> Router {
         move || mars_app::shell(o.clone())
     };
     let pages = Router::<LeptosOptions>::new()
-        .leptos_routes_with_context(
-            &options,
-            generate_route_list(mars_app::App),
-            context.clone(),
-            shell,
-        )
+        .leptos_routes_with_context(&options, routes(), context.clone(), shell)
         .fallback(file_and_error_handler_with_context(
             context,
             mars_app::shell,

@@ -691,3 +691,69 @@ async fn the_analysis_page_says_what_was_not_checked_and_its_forms_correct_the_s
         );
     }
 }
+
+/// Pages render whole while other sites are being built and used on other
+/// threads, many at once (tests build one site each; an instance may build
+/// one per listener). Listing the routes of a new site used to stall a
+/// render on another thread now and then, forever: the request timeout
+/// (408) ended it. Each site's pages here are asked for all at once.
+#[test]
+fn pages_render_whole_while_other_sites_are_built_and_used() {
+    let threads: Vec<_> = (0..2)
+        .map(|_| {
+            std::thread::spawn(move || {
+                let rt = tokio::runtime::Builder::new_multi_thread()
+                    .worker_threads(2)
+                    .enable_all()
+                    .build()
+                    .expect("runtime");
+                rt.block_on(async move {
+                    let mut stalled = Vec::new();
+                    for _ in 0..4 {
+                        for (name, store) in common::stores().await {
+                            let app = app_with_user(&store).await;
+                            let (cookie, _) = sign_in(&app).await;
+                            let mut renders = tokio::task::JoinSet::new();
+                            for path in [
+                                "/",
+                                "/upload",
+                                "/profiles",
+                                "/approvals",
+                                "/robots",
+                                "/audit",
+                            ] {
+                                let (app, cookie) = (app.clone(), cookie.clone());
+                                renders.spawn(async move {
+                                    let r = tokio::time::timeout(
+                                        std::time::Duration::from_secs(10),
+                                        send(&app, get(path, Some(&cookie))),
+                                    )
+                                    .await;
+                                    (path, r.map(|r| (r.status, r.body)))
+                                });
+                            }
+                            while let Some(done) = renders.join_next().await {
+                                match done.expect("render task") {
+                                    (path, Ok((status, body))) => {
+                                        assert_eq!(status, StatusCode::OK, "{name} {path}");
+                                        assert!(
+                                            body.contains("</main>"),
+                                            "{name} {path}: not whole"
+                                        );
+                                    }
+                                    (path, Err(_)) => stalled.push(format!("{name} {path}")),
+                                }
+                            }
+                        }
+                    }
+                    stalled
+                })
+            })
+        })
+        .collect();
+    let stalled: Vec<String> = threads
+        .into_iter()
+        .flat_map(|t| t.join().expect("thread"))
+        .collect();
+    assert!(stalled.is_empty(), "pages that never finished: {stalled:?}");
+}
