@@ -35,14 +35,18 @@ pub const MIN_SCORE: f64 = 0.3;
 const INPUT_PX: u32 = 280;
 
 /// ImageNet classes (0-based index, the label file's first name) and the
-/// hazard label each becomes. Radiators are left out: one is in most
-/// rooms and rarely hot enough to harm.
+/// hazard label each becomes: classes that name the hazard itself (a
+/// blade, a flame, a pill bottle), not the rooms they are found in.
+/// Radiators are left out: one is in most rooms and rarely hot enough to
+/// harm. "fire screen" is left out too: it guards a fireplace, burning or not.
 pub const CLASSES: &[(usize, &str, &str)] = &[
     (421, "bannister", "stairs"),
     (470, "candle", "candle"),
+    (499, "cleaver", "knife"),
     (544, "Dutch oven", "stove"),
     (567, "frying pan", "stove"),
     (606, "iron", "iron"),
+    (623, "letter opener", "knife"),
     (626, "lighter", "matches"),
     (644, "matchstick", "matches"),
     (648, "medicine chest", "medication"),
@@ -53,6 +57,7 @@ pub const CLASSES: &[(usize, &str, &str)] = &[
     (827, "stove", "stove"),
     (845, "syringe", "medication"),
     (859, "toaster", "toaster"),
+    (862, "torch", "fire"),
     (909, "wok", "stove"),
 ];
 
@@ -225,8 +230,10 @@ fn crops(w: u32, h: u32) -> Vec<Crop> {
 }
 
 /// Adds the classifier's hits to a scene as objects with their evidence,
-/// except a label of a family the detector already found an object of (its
-/// box is the better one). Returns how many were added.
+/// except a label of a family the detector already found an object of at
+/// least as surely (its box is the better one). A weaker detection (a
+/// knife at 0.27, below what the rules take) does not hide a stronger
+/// class. Returns how many were added.
 pub fn apply_hits(scene: &mut SceneDescription, hits: &[Hit]) -> usize {
     let mut added = 0;
     for hit in hits {
@@ -235,10 +242,10 @@ pub fn apply_hits(scene: &mut SceneDescription, hits: &[Hit]) -> usize {
         };
         let family = term.family;
         if family.is_some()
-            && scene
-                .objects
-                .iter()
-                .any(|o| mars_core::hazard::family_of_label(&o.label) == family)
+            && scene.objects.iter().any(|o| {
+                mars_core::hazard::family_of_label(&o.label) == family
+                    && o.confidence.get() >= hit.score
+            })
         {
             continue;
         }
@@ -310,5 +317,32 @@ mod tests {
             l.iter()
                 .any(|&(l, c, p)| l == "candle" && c == "candle" && p == 0.1)
         );
+    }
+
+    #[test]
+    fn a_weaker_detection_does_not_hide_a_stronger_class() {
+        let frame = PixelBox::new(0.0, 0.0, 640.0, 480.0).unwrap();
+        let knife = |score: f64| Hit {
+            label: "knife",
+            class: "letter opener",
+            score,
+            box_px: frame,
+            region: "the whole photo",
+        };
+        let mut scene = SceneDescription::empty();
+        scene.objects.push(SceneObject::in_photo(
+            Id::new("knife-1").unwrap(),
+            mars_core::scene::Category::Sharp,
+            "knife",
+            Confidence::new(0.27).unwrap(),
+            PixelBox::new(10.0, 10.0, 60.0, 30.0).unwrap(),
+        ));
+        // Weaker than the detection: the detector's box stands alone.
+        assert_eq!(apply_hits(&mut scene, &[knife(0.25)]), 0);
+        // Stronger: the class is added beside it, with its evidence.
+        assert_eq!(apply_hits(&mut scene, &[knife(0.40)]), 1);
+        let added = scene.objects.last().unwrap();
+        assert_eq!(added.id.as_str(), "knife-2");
+        assert_eq!(added.evidence.as_ref().unwrap().class, "letter opener");
     }
 }

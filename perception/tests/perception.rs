@@ -495,6 +495,17 @@ fn the_classifier_names_a_stove_and_stairs_and_nothing_on_ordinary_photos() {
         stairs.evidence.as_ref().expect("evidence").class,
         "bannister"
     );
+    // A kitchen knife on a table's edge by a baby: the detector gives it
+    // 0.27 (below what the rules take); the classifier's blade class is
+    // surer and stands beside it.
+    let scene = p.perceive(&read("271.jpg")).expect("perceive").scene;
+    let knife = scene
+        .objects
+        .iter()
+        .find(|o| o.label == "knife" && o.evidence.is_some())
+        .expect("a knife by the classifier");
+    let e = knife.evidence.as_ref().expect("evidence");
+    assert!(e.class == "letter opener" && e.score.get() >= 0.3, "{e:?}");
 }
 
 /// Posture from BlazePose's joints: the woman in Debian's person.jpg stands
