@@ -76,11 +76,24 @@ fn bench(c: &mut Criterion) {
             b.iter(|| detector_only.perceive(black_box(&bytes)))
         });
     }
+    // Each default model's share of the whole: the pipeline without it.
+    if let Ok(p) = Perception::load(&dir) {
+        let mut no_classifier = p.without_classifier();
+        g.bench_function("photo_to_scene_without_classifier", |b| {
+            b.iter(|| no_classifier.perceive(black_box(&bytes)))
+        });
+    }
+    if let Ok(p) = Perception::load(&dir) {
+        let mut no_pose = p.without_pose();
+        g.bench_function("photo_to_scene_without_pose", |b| {
+            b.iter(|| no_pose.perceive(black_box(&bytes)))
+        });
+    }
     if let (Ok(mut pose), Some(person)) = (
         mars_perception::pose::PoseEstimator::load(&dir),
         dets.iter().find(|d| d.label == "person"),
     ) {
-        // One person: three crops (upright and a quarter turn each way).
+        // One person standing: the upright crop is sure, the turns are skipped.
         g.bench_function("pose_one_person", |b| {
             b.iter(|| pose.estimate(black_box(&image), person.box_px))
         });

@@ -79,6 +79,9 @@ pub struct Hit {
 /// The classifier.
 pub struct Classifier {
     session: Session,
+    /// Whether the model takes several crops in one run (prepared with
+    /// `--batch` by the setup; an older file takes one at a time).
+    batched: bool,
 }
 
 impl Classifier {
@@ -106,19 +109,44 @@ impl Classifier {
                 )));
             }
         }
-        Ok(Classifier {
-            session: super::models::session(dir, &model)?,
-        })
+        let session = super::models::session(dir, &model)?;
+        let batched = session
+            .inputs()
+            .first()
+            .and_then(|i| i.dtype().tensor_shape())
+            .and_then(|s| s.first().copied())
+            .is_some_and(|n| n < 0);
+        Ok(Classifier { session, batched })
     }
 
-    /// The scores of the 1000 classes for one crop, 0..1.
-    fn scores(&mut self, crop: &RgbImage) -> Result<Vec<f64>, ModelError> {
-        let resized = imageops::resize(crop, INPUT_PX, INPUT_PX, imageops::FilterType::Triangle);
-        let input = ndarray::Array4::from_shape_vec(
-            (1, INPUT_PX as usize, INPUT_PX as usize, 3),
-            resized.into_raw(),
-        )
-        .map_err(|e| run_err(e.to_string()))?;
+    /// Whether the model takes all of a photo's crops in one run.
+    pub fn batched(&self) -> bool {
+        self.batched
+    }
+
+    /// The scores of the 1000 classes for each crop, 0..1: one run for all
+    /// of them when the model takes a batch, else one run each.
+    fn scores(&mut self, crops: &[RgbImage]) -> Result<Vec<Vec<f64>>, ModelError> {
+        if self.batched || crops.len() <= 1 {
+            return self.run(crops);
+        }
+        let mut out = Vec::with_capacity(crops.len());
+        for c in crops {
+            out.extend(self.run(std::slice::from_ref(c))?);
+        }
+        Ok(out)
+    }
+
+    fn run(&mut self, crops: &[RgbImage]) -> Result<Vec<Vec<f64>>, ModelError> {
+        let side = INPUT_PX as usize;
+        let mut pixels = Vec::with_capacity(crops.len() * side * side * 3);
+        for crop in crops {
+            let resized =
+                imageops::resize(crop, INPUT_PX, INPUT_PX, imageops::FilterType::Triangle);
+            pixels.extend_from_slice(resized.as_raw());
+        }
+        let input = ndarray::Array4::from_shape_vec((crops.len(), side, side, 3), pixels)
+            .map_err(|e| run_err(e.to_string()))?;
         let tensor =
             TensorRef::from_array_view(input.view()).map_err(|e| run_err(e.to_string()))?;
         let outputs = self
@@ -128,22 +156,30 @@ impl Classifier {
         let (shape, data) = outputs[0]
             .try_extract_tensor::<u8>()
             .map_err(|e| run_err(e.to_string()))?;
-        if data.len() != 1000 {
+        if data.len() != 1000 * crops.len() {
             return Err(run_err(format!(
-                "output shape {shape:?}, expected [1, 1000]"
+                "output shape {shape:?}, expected [{}, 1000]",
+                crops.len()
             )));
         }
         // The quantised softmax: probability = value / 256.
-        Ok(data.iter().map(|&v| f64::from(v) / 256.0).collect())
+        Ok(data
+            .chunks_exact(1000)
+            .map(|c| c.iter().map(|&v| f64::from(v) / 256.0).collect())
+            .collect())
     }
 
     /// The mapped classes seen in the photo and its quarters: for each
     /// hazard label, the crop where it scored highest.
     pub fn classify(&mut self, image: &RgbImage) -> Result<Vec<Hit>, ModelError> {
         let mut hits: Vec<Hit> = Vec::new();
-        for (region, (x, y, w, h)) in crops(image.width(), image.height()) {
-            let crop = imageops::crop_imm(image, x, y, w, h).to_image();
-            let scores = self.scores(&crop)?;
+        let regions = crops(image.width(), image.height());
+        let images: Vec<RgbImage> = regions
+            .iter()
+            .map(|&(_, (x, y, w, h))| imageops::crop_imm(image, x, y, w, h).to_image())
+            .collect();
+        let all = self.scores(&images)?;
+        for ((region, (x, y, w, h)), scores) in regions.into_iter().zip(all) {
             let Ok(box_px) = PixelBox::new(
                 f64::from(x),
                 f64::from(y),

@@ -73,6 +73,10 @@ pub fn session(dir: &Path, model: &Path) -> Result<ort::session::Session, ModelE
         .map_err(corrupt)?
         .with_intra_threads(2)
         .map_err(|e| corrupt(e.into()))?
+        // A photo runs through several models in turn; threads that spin
+        // after their model's run would take the cores from the next one.
+        .with_intra_op_spinning(false)
+        .map_err(|e| corrupt(e.into()))?
         .commit_from_file(model)
         .map_err(corrupt)
 }

@@ -27,6 +27,11 @@ pub const MIN_POSE_SCORE: f32 = 0.5;
 /// A joint counts when the model gives it at least this likelihood of
 /// being in the crop (its presence).
 pub const MIN_PRESENCE: f64 = 0.5;
+/// An upright crop's pose at this score or more, in a box taller than wide,
+/// is kept without trying the quarter turns: they could not beat it by more
+/// than the difference, and a person upright in the photo is read best
+/// upright. (The turns cost two more runs, 2/3 of the pose's time.)
+pub const SURE_POSE_SCORE: f32 = 0.95;
 /// People whose posture is estimated, the largest boxes first.
 pub const MAX_PEOPLE: usize = 4;
 const INPUT_PX: u32 = 256;
@@ -136,11 +141,15 @@ impl PoseEstimator {
         let (cx, cy) = ((b.xmin() + b.xmax()) / 2.0, (b.ymin() + b.ymax()) / 2.0);
         let (x0, y0) = (cx - side / 2.0, cy - side / 2.0);
         let crop = square_crop(image, x0, y0, side);
+        let tall = b.ymax() - b.ymin() >= b.xmax() - b.xmin();
         let mut best: Option<(f32, Turn, Vec<f32>)> = None;
         for turn in [Turn::Upright, Turn::Clockwise, Turn::Anticlockwise] {
             let (score, lm) = self.run(&turn.apply(&crop))?;
             if best.as_ref().is_none_or(|(s, ..)| score > *s) {
                 best = Some((score, turn, lm));
+            }
+            if turn == Turn::Upright && tall && score >= SURE_POSE_SCORE {
+                break;
             }
         }
         let Some((score, turn, lm)) = best.filter(|(s, ..)| *s >= MIN_POSE_SCORE) else {

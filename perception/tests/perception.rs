@@ -414,6 +414,14 @@ fn the_classifier_names_a_stove_and_stairs_and_nothing_on_ordinary_photos() {
         eprintln!("SKIPPED: classifier missing (run ./scripts/setup-models.sh)");
         return;
     }
+    // The setup prepares it to take a photo's five crops in one run.
+    assert!(
+        mars_perception::classifier::Classifier::load(&dir)
+            .expect("classifier")
+            .batched(),
+        "the classifier in {} takes one crop a run: re-run ./scripts/setup-models.sh",
+        dir.display()
+    );
     for name in [
         "dog.jpg",
         "person.jpg",
