@@ -10,7 +10,7 @@
 use super::models::{ModelError, require};
 use image::{Rgb, RgbImage, imageops};
 use mars_core::geometry::{PixelBox, PixelPoint};
-use mars_core::perception::posture::{Keypoints, PostureEstimate, posture_of};
+use mars_core::perception::posture::{Keypoints, PostureEstimate, SEATS, posture_of, sitting_on};
 use mars_core::scene::{Category, Posture, SceneDescription};
 use ort::session::Session;
 use ort::value::TensorRef;
@@ -32,6 +32,9 @@ pub const MIN_PRESENCE: f64 = 0.5;
 /// than the difference, and a person upright in the photo is read best
 /// upright. (The turns cost two more runs, 2/3 of the pose's time.)
 pub const SURE_POSE_SCORE: f32 = 0.95;
+/// A seat counts under a person's hips from this detector confidence up
+/// ("sitting" rules out a fall, so the seat must be surely seen).
+pub const MIN_SEAT_CONFIDENCE: f64 = 0.5;
 /// People whose posture is estimated, the largest boxes first.
 pub const MAX_PEOPLE: usize = 4;
 const INPUT_PX: u32 = 256;
@@ -231,6 +234,14 @@ pub fn apply_poses(
         .collect();
     people.sort_by(|a, b| b.0.total_cmp(&a.0));
     let user = scene.user.as_ref().and_then(|u| u.object.clone());
+    let seat_objects: Vec<(String, PixelBox)> = scene
+        .objects
+        .iter()
+        .filter(|o| SEATS.contains(&o.label.to_ascii_lowercase().as_str()))
+        .filter(|o| o.confidence.get() >= MIN_SEAT_CONFIDENCE)
+        .filter_map(|o| o.box_px.map(|b| (o.id.to_string(), b)))
+        .collect();
+    let seats: Vec<(&str, PixelBox)> = seat_objects.iter().map(|(i, b)| (i.as_str(), *b)).collect();
     for &(_, i) in people.iter().take(MAX_PEOPLE) {
         let Some(b) = scene.objects[i].box_px else {
             continue;
@@ -244,8 +255,13 @@ pub fn apply_poses(
                 // floor and on none of the seven fallen people. The person
                 // stays unknown, so a person is asked to look (High).
                 let looks_lying = p.estimate.posture == Posture::Lying;
+                // Bent legs over a seat the detector surely saw: sitting on it.
+                let seated = sitting_on(&p.estimate, &seats);
+                let reason = seated.as_ref().map_or(&p.estimate.reason, |s| &s.reason);
                 let posture = if looks_lying {
                     Posture::Unknown
+                } else if let Some(s) = &seated {
+                    s.posture
                 } else {
                     p.estimate.posture
                 };
@@ -270,7 +286,7 @@ pub fn apply_poses(
                         Posture::Unknown => "posture unknown",
                     },
                     p.score,
-                    p.estimate.reason
+                    reason
                 )
             }
         };

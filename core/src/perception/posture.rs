@@ -3,10 +3,12 @@
 //! decided it. Conservative where a mistake hides a fall: it says
 //! "standing" only for an upright torso over straight, upright legs, and
 //! "lying" only for a horizontal torso whose legs are not upright below it;
-//! everything else (sitting, kneeling, bent over, too little seen) stays
-//! unknown, so a person is asked to look.
+//! everything else (kneeling, bent over, too little seen) stays unknown,
+//! so a person is asked to look. "Sitting" needs a seat the detector saw
+//! under the hips ([`sitting_on`]): an upright torso over bent legs is as
+//! likely on the floor as on a chair.
 
-use crate::geometry::PixelPoint;
+use crate::geometry::{PixelBox, PixelPoint};
 use crate::scene::Posture;
 
 /// A torso within this angle of the photo's vertical is upright, degrees.
@@ -35,6 +37,12 @@ pub struct Keypoints {
     pub ankles: [Option<PixelPoint>; 2],
 }
 
+/// Labels of the detector's seats: what a person can sit on off the floor.
+pub const SEATS: &[&str] = &["chair", "couch", "sofa", "bed", "bench", "toilet"];
+/// Hips in this lowest share of a seat's box are on the floor in front of
+/// it, not on it (the box reaches the floor; a seat is higher).
+pub const SEAT_FLOOR_SHARE: f64 = 0.25;
+
 /// A posture with the numbers behind it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PostureEstimate {
@@ -42,6 +50,36 @@ pub struct PostureEstimate {
     pub posture: Posture,
     /// In words: which angles and lengths decided it.
     pub reason: String,
+    /// The hips' midpoint, pixels, when an upright torso stands on no
+    /// straight leg (sitting, kneeling or crouching): where a seat would be.
+    pub bent_legs_hips: Option<PixelPoint>,
+}
+
+/// "Sitting" for a person whose upright torso is over bent legs
+/// (`estimate.bent_legs_hips`) with the hips on one of `seats` (id and
+/// box, pixels): inside its box, above its lowest [`SEAT_FLOOR_SHARE`].
+/// `None` otherwise: without a seat under them they may be on the floor.
+pub fn sitting_on(
+    estimate: &PostureEstimate,
+    seats: &[(&str, PixelBox)],
+) -> Option<PostureEstimate> {
+    let hips = estimate.bent_legs_hips?;
+    let (id, _) = seats.iter().find(|(_, b)| {
+        let floor_line = b.ymax() - SEAT_FLOOR_SHARE * (b.ymax() - b.ymin());
+        hips.x_px >= b.xmin()
+            && hips.x_px <= b.xmax()
+            && hips.y_px >= b.ymin()
+            && hips.y_px <= floor_line
+    })?;
+    Some(PostureEstimate {
+        posture: Posture::Sitting,
+        reason: format!(
+            "{}; the hips on {id} (above the lowest {:.0}% of its box)",
+            estimate.reason,
+            SEAT_FLOOR_SHARE * 100.0
+        ),
+        bent_legs_hips: estimate.bent_legs_hips,
+    })
 }
 
 fn mid(a: [Option<PixelPoint>; 2]) -> Option<(f64, f64)> {
@@ -73,6 +111,7 @@ pub fn posture_of(k: &Keypoints) -> PostureEstimate {
     let unknown = |reason: String| PostureEstimate {
         posture: Posture::Unknown,
         reason,
+        bent_legs_hips: None,
     };
     let (Some(s), Some(h)) = (mid(k.shoulders), mid(k.hips)) else {
         return unknown("shoulders or hips not seen".into());
@@ -94,15 +133,19 @@ pub fn posture_of(k: &Keypoints) -> PostureEstimate {
         });
         return match straight {
             Some((thigh, shin, len)) => PostureEstimate {
+                bent_legs_hips: None,
                 posture: Posture::Standing,
                 reason: format!(
                     "torso {torso:.0} deg from vertical (<= {UPRIGHT_DEG:.0}), a leg straight below it (thigh {thigh:.0} deg, shin {shin:.0} deg, {:.1}x the torso)",
                     len / torso_len
                 ),
             },
-            None => unknown(format!(
-                "torso upright ({torso:.0} deg) but no straight leg below it: sitting, kneeling or crouching, on a chair or the floor"
-            )),
+            None => PostureEstimate {
+                bent_legs_hips: PixelPoint::try_from([h.0, h.1]).ok(),
+                ..unknown(format!(
+                    "torso upright ({torso:.0} deg) but no straight leg below it: sitting, kneeling or crouching, on a chair or the floor"
+                ))
+            },
         };
     }
     if torso >= HORIZONTAL_DEG {
@@ -118,6 +161,7 @@ pub fn posture_of(k: &Keypoints) -> PostureEstimate {
         }
         let thighs: Vec<String> = legs.iter().map(|(t, ..)| format!("{t:.0}")).collect();
         return PostureEstimate {
+            bent_legs_hips: None,
             posture: Posture::Lying,
             reason: format!(
                 "torso {torso:.0} deg from vertical (>= {HORIZONTAL_DEG:.0}) and thigh(s) at {} deg, not upright below it",
@@ -186,5 +230,29 @@ mod tests {
         };
         assert_eq!(posture_of(&no_legs).posture, Posture::Unknown);
         assert_eq!(posture_of(&Keypoints::default()).posture, Posture::Unknown);
+    }
+
+    #[test]
+    fn bent_legs_sit_only_on_a_seat_above_its_lowest_quarter() {
+        // Upright torso, thigh forward and shin down: sitting or crouching.
+        let e = posture_of(&figure((160.0, 210.0), (160.0, 300.0)));
+        assert_eq!(e.posture, Posture::Unknown, "{}", e.reason);
+        let hips = e.bent_legs_hips.expect("hips");
+        assert_eq!((hips.x_px, hips.y_px), (100.0, 200.0));
+        let seat = |y0: f64, y1: f64| PixelBox::new(50.0, y0, 250.0, y1).unwrap();
+        // A chair from y 120 to 320: hips at 200 are above 270, on it.
+        let s = sitting_on(&e, &[("chair-1", seat(120.0, 320.0))]).expect("sitting");
+        assert_eq!(s.posture, Posture::Sitting);
+        assert!(s.reason.contains("the hips on chair-1"), "{}", s.reason);
+        // A sofa from 60 to 220: hips at 200 are in its lowest quarter
+        // (below 180): on the floor in front of it, not on it.
+        assert!(sitting_on(&e, &[("sofa-1", seat(60.0, 220.0))]).is_none());
+        // No seat, or one beside the person: unknown stays unknown.
+        assert!(sitting_on(&e, &[]).is_none());
+        let beside = PixelBox::new(300.0, 120.0, 400.0, 320.0).unwrap();
+        assert!(sitting_on(&e, &[("chair-2", beside)]).is_none());
+        // A standing person is not made to sit.
+        let standing = posture_of(&figure((95.0, 300.0), (95.0, 400.0)));
+        assert!(sitting_on(&standing, &[("chair-1", seat(120.0, 320.0))]).is_none());
     }
 }
