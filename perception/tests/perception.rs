@@ -503,6 +503,18 @@ fn the_classifier_names_a_stove_and_stairs_and_nothing_on_ordinary_photos() {
         stairs.evidence.as_ref().expect("evidence").class,
         "bannister"
     );
+    // Stair spindles are not knives, at any confidence: the staircase
+    // above, and a woman fallen at the top of the stairs.
+    for name in ["181.jpg", "298.jpg"] {
+        let scene = p.perceive(&read(name)).expect("perceive").scene;
+        let sharp: Vec<_> = scene
+            .objects
+            .iter()
+            .filter(|o| o.category == Category::Sharp)
+            .map(|o| (o.id.to_string(), o.confidence.get()))
+            .collect();
+        assert!(sharp.is_empty(), "{name}: {sharp:?}");
+    }
     // A kitchen knife on a table's edge by a baby: the detector gives it
     // 0.27 (below what the rules take); the classifier's blade class is
     // surer and stands beside it.
