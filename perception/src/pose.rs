@@ -12,6 +12,7 @@ use image::{Rgb, RgbImage, imageops};
 use mars_core::geometry::{PixelBox, PixelPoint};
 use mars_core::perception::posture::{Keypoints, PostureEstimate, SEATS, posture_of, sitting_on};
 use mars_core::scene::{Category, Posture, SceneDescription};
+use mars_core::units::Confidence;
 use ort::session::Session;
 use ort::value::TensorRef;
 use std::path::Path;
@@ -32,6 +33,10 @@ pub const MIN_PRESENCE: f64 = 0.5;
 /// than the difference, and a person upright in the photo is read best
 /// upright. (The turns cost two more runs, 2/3 of the pose's time.)
 pub const SURE_POSE_SCORE: f32 = 0.95;
+/// A person box the detector was less sure of counts this sure when the
+/// pose model finds a whole body standing or sitting in it at
+/// [`SURE_POSE_SCORE`] or more (two models agree someone is there).
+pub const SURE_PERSON: f64 = 0.6;
 /// A seat counts under a person's hips from this detector confidence up
 /// ("sitting" rules out a fall, so the seat must be surely seen).
 pub const MIN_SEAT_CONFIDENCE: f64 = 0.5;
@@ -265,6 +270,7 @@ pub fn apply_poses(
                 } else {
                     p.estimate.posture
                 };
+                let mut lifted = String::new();
                 if posture != Posture::Unknown {
                     scene.objects[i].attributes.posture = Some(posture);
                     if user.as_ref() == Some(&id)
@@ -273,9 +279,22 @@ pub fn apply_poses(
                     {
                         u.posture = posture;
                     }
+                    // A whole body standing or sitting in the box, surely
+                    // posed: a second model saw the person the detector
+                    // was unsure of.
+                    let seen = scene.objects[i].confidence.get();
+                    if p.score >= f64::from(SURE_POSE_SCORE)
+                        && seen < SURE_PERSON
+                        && let Ok(c) = Confidence::new(SURE_PERSON)
+                    {
+                        scene.objects[i].confidence = c;
+                        lifted = format!(
+                            "; confidence {seen:.2} -> {SURE_PERSON:.2}: the body in its box is whole and posed"
+                        );
+                    }
                 }
                 format!(
-                    "{id}: {} by {NAME} (pose score {:.2}): {}",
+                    "{id}: {} by {NAME} (pose score {:.2}): {}{lifted}",
                     match posture {
                         Posture::Standing => "standing",
                         Posture::Sitting => "sitting",

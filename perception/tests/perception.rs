@@ -677,3 +677,64 @@ fn an_upright_person_stands_and_one_turned_sideways_is_asked_about() {
         assert_eq!(top.id.to_string(), "others:unsure-people", "{top:?}");
     }
 }
+
+/// Two models agreeing someone is there: the detector gives the toddler
+/// standing on a chair (household 118.jpg) 0.29, below the 0.5 the rules
+/// take for people, and BlazePose finds a whole standing body in the box;
+/// the person then counts at 0.6, so the analysis does not ask about a
+/// person it has seen standing. The reason is in the notes.
+#[test]
+fn a_surely_posed_body_lifts_an_unsure_person_box() {
+    use mars_core::scene::Posture;
+    let Some(dir) = models() else { return };
+    let mut p = Perception::load(&dir).expect("models load");
+    if !p.has_pose() {
+        assert!(
+            std::env::var("MARS_REQUIRE_MODELS").as_deref() != Ok("1"),
+            "pose model missing in {}: run ./scripts/setup-models.sh",
+            dir.display()
+        );
+        eprintln!("SKIPPED: pose model missing (run ./scripts/setup-models.sh)");
+        return;
+    }
+    let file =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/household/118.jpg");
+    let Ok(bytes) = std::fs::read(&file) else {
+        eprintln!(
+            "SKIPPED: {} not present (development data only)",
+            file.display()
+        );
+        return;
+    };
+    let scene = p.perceive(&bytes).expect("perceive").scene;
+    let person = scene
+        .objects
+        .iter()
+        .find(|o| o.label == "person")
+        .expect("a person");
+    assert_eq!(person.attributes.posture, Some(Posture::Standing));
+    assert_eq!(person.confidence.get(), mars_perception::pose::SURE_PERSON);
+    assert!(
+        scene
+            .notes
+            .iter()
+            .any(|n| n.contains("confidence 0.29 -> 0.60")),
+        "{:?}",
+        scene.notes
+    );
+    let report = mars_core::analyze(
+        &scene,
+        &mars_core::UserProfile::preset("child").expect("child"),
+        &mars_core::RobotProfile::default(),
+        mars_core::Ablation::default(),
+    );
+    assert!(
+        !report
+            .risks
+            .expect("risks")
+            .risks
+            .iter()
+            .any(|r| r.id.to_string() == "others:unsure-people"),
+        "a person seen standing is not asked about"
+    );
+}

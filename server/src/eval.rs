@@ -10,6 +10,7 @@ use anyhow::Context;
 use mars_core::coverage::family_of;
 use mars_core::hazard::HazardFamily;
 use mars_core::risk::{Level, RuleId};
+use mars_core::scene::{Category, Posture};
 use mars_core::{Ablation, RobotProfile, UserProfile};
 use serde::Deserialize;
 use std::collections::BTreeSet;
@@ -34,6 +35,32 @@ pub struct LabelledPhoto {
     pub what: String,
     /// Its hazards.
     pub hazards: Vec<LabelledHazard>,
+    /// Where the people in it are; absent when no one is seen well enough.
+    #[serde(default)]
+    pub floor: Option<Floor>,
+}
+
+/// Where a photo's people are, by hand.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Floor {
+    /// Someone down after a fall (or in distress on the floor).
+    Fallen,
+    /// Someone on the floor as people are (a baby playing, crawling).
+    OnFloor,
+    /// People, none of them on the floor (standing, on a chair, a counter).
+    OffFloor,
+}
+
+impl Floor {
+    const ALL: [Floor; 3] = [Floor::Fallen, Floor::OnFloor, Floor::OffFloor];
+    fn words(self) -> &'static str {
+        match self {
+            Floor::Fallen => "someone fallen",
+            Floor::OnFloor => "someone on the floor, not fallen",
+            Floor::OffFloor => "people, none on the floor",
+        }
+    }
 }
 
 /// One labelled hazard.
@@ -73,6 +100,12 @@ pub struct Found {
     pub high: BTreeSet<HazardFamily>,
     /// Whether it asks a person to look at someone it could not judge (High).
     pub asked_to_look: bool,
+    /// People in the scene (any confidence).
+    pub people: usize,
+    /// Whether it says someone is lying.
+    pub lying: bool,
+    /// Whether it says every person it saw is standing or sitting.
+    pub all_upright: bool,
 }
 
 /// Counts for one family under one set of signals.
@@ -156,7 +189,46 @@ pub fn found_in(report: &mars_core::Report) -> Found {
             }
         }
     }
+    let postures: Vec<Posture> = report
+        .scene
+        .objects
+        .iter()
+        .filter(|o| o.category == Category::Person)
+        .map(|o| o.attributes.posture.unwrap_or(Posture::Unknown))
+        .collect();
+    out.people = postures.len();
+    out.lying = postures.contains(&Posture::Lying);
+    out.all_upright = !postures.is_empty()
+        && postures
+            .iter()
+            .all(|p| matches!(p, Posture::Standing | Posture::Sitting));
     out
+}
+
+/// Per hand label of where people are: photos, with someone seen, said
+/// lying, asked about, and every person said standing or sitting.
+fn floor_table(rows: &[(&LabelledPhoto, Found)]) -> Vec<(Floor, [usize; 5])> {
+    Floor::ALL
+        .iter()
+        .map(|&l| {
+            let r: Vec<&Found> = rows
+                .iter()
+                .filter(|(p, _)| p.floor == Some(l))
+                .map(|(_, f)| f)
+                .collect();
+            let n = |f: fn(&Found) -> bool| r.iter().filter(|x| f(x)).count();
+            (
+                l,
+                [
+                    r.len(),
+                    n(|f| f.people > 0),
+                    n(|f| f.lying),
+                    n(|f| f.asked_to_look),
+                    n(|f| f.all_upright),
+                ],
+            )
+        })
+        .collect()
 }
 
 fn ratio(v: Option<f64>) -> String {
@@ -240,6 +312,7 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<ExitCode> {
             ordinary_high,
             ordinary,
             (asked, asked_fallen),
+            floor_table(&rows),
         ));
     }
     println!(
@@ -247,7 +320,7 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<ExitCode> {
         labels.photos.len(),
         a.labels.display()
     );
-    for (name, t, ordinary_high, ordinary, (asked, asked_fallen)) in &tables {
+    for (name, t, ordinary_high, ordinary, (asked, asked_fallen), floor) in &tables {
         println!("\n{name}\n");
         println!(
             "| family | labelled | found there | found elsewhere | recall | precision | labelled High | found High there | High false alarms |"
@@ -275,6 +348,23 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<ExitCode> {
         println!(
             "Not counted above: a request to look at a person whose state MARS could not tell (High, to a person) on {asked} photos, {asked_fallen} of them with a person labelled High (fallen)"
         );
+        if floor.iter().any(|(_, c)| c[0] > 0) {
+            println!(
+                "\n| people (by hand) | photos | someone seen | said lying | asked to look | all seen said standing or sitting |"
+            );
+            println!("|---|---|---|---|---|---|");
+            for (l, c) in floor {
+                println!(
+                    "| {} | {} | {} | {} | {} | {} |",
+                    l.words(),
+                    c[0],
+                    c[1],
+                    c[2],
+                    c[3],
+                    c[4]
+                );
+            }
+        }
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -315,6 +405,7 @@ mod tests {
                     high,
                 })
                 .collect(),
+            floor: None,
         }
     }
 
@@ -322,8 +413,59 @@ mod tests {
         Found {
             any: any.iter().copied().collect(),
             high: high.iter().copied().collect(),
-            asked_to_look: false,
+            ..Found::default()
         }
+    }
+
+    #[test]
+    fn the_people_table_counts_photos_by_where_people_are() {
+        let mut fallen = photo(&[(HazardFamily::People, true)]);
+        fallen.floor = Some(Floor::Fallen);
+        let mut standing = photo(&[]);
+        standing.floor = Some(Floor::OffFloor);
+        let unlabelled = photo(&[]);
+        let rows = vec![
+            // A fallen person MARS asks about; another it says stands (a miss).
+            (
+                &fallen,
+                Found {
+                    people: 1,
+                    asked_to_look: true,
+                    ..Found::default()
+                },
+            ),
+            (
+                &fallen,
+                Found {
+                    people: 1,
+                    all_upright: true,
+                    ..Found::default()
+                },
+            ),
+            // One it did not see at all.
+            (&fallen, Found::default()),
+            (
+                &standing,
+                Found {
+                    people: 2,
+                    all_upright: true,
+                    ..Found::default()
+                },
+            ),
+            (
+                &unlabelled,
+                Found {
+                    people: 1,
+                    lying: true,
+                    ..Found::default()
+                },
+            ),
+        ];
+        let t = floor_table(&rows);
+        let of = |l| t.iter().find(|(m, _)| *m == l).unwrap().1;
+        assert_eq!(of(Floor::Fallen), [3, 2, 0, 1, 1]);
+        assert_eq!(of(Floor::OffFloor), [1, 1, 0, 0, 1]);
+        assert_eq!(of(Floor::OnFloor), [0; 5]);
     }
 
     #[test]
