@@ -32,6 +32,16 @@ fn models() -> Option<PathBuf> {
     None
 }
 
+/// A model a test needs is missing: a failure under `MARS_REQUIRE_MODELS=1`,
+/// else the test says it skipped and why.
+fn skip_missing(what: &str, fix: &str) {
+    assert!(
+        std::env::var("MARS_REQUIRE_MODELS").as_deref() != Ok("1"),
+        "{what} missing: {fix}"
+    );
+    eprintln!("SKIPPED: {what} missing ({fix})");
+}
+
 fn photo(name: &str) -> Option<Vec<u8>> {
     let p = Path::new(PHOTOS).join(name);
     match std::fs::read(&p) {
@@ -255,11 +265,7 @@ fn fire_rule_on_the_development_photos() {
 fn the_fall_detector_marks_a_person_on_the_floor_as_lying() {
     let Some(dir) = models() else { return };
     if !dir.join(mars_perception::fall::MODEL).is_file() {
-        assert!(
-            std::env::var("MARS_REQUIRE_MODELS").as_deref() != Ok("1"),
-            "fall model missing: ./scripts/setup-models.sh --fall"
-        );
-        eprintln!("SKIPPED: fall model missing (./scripts/setup-models.sh --fall)");
+        skip_missing("fall model", "./scripts/setup-models.sh --fall");
         return;
     }
     let Some(bytes) = photo("person.jpg") else {
@@ -345,11 +351,7 @@ fn an_image_encoder_sets_the_room_type_and_f_global() {
     let Some(dir) = models() else { return };
     let model = dir.join("test/tiny-encoder.onnx");
     if !model.is_file() {
-        assert!(
-            std::env::var("MARS_REQUIRE_MODELS").as_deref() != Ok("1"),
-            "test encoder missing: ./scripts/setup-models.sh --test-encoder"
-        );
-        eprintln!("SKIPPED: test encoder missing (./scripts/setup-models.sh --test-encoder)");
+        skip_missing("test encoder", "./scripts/setup-models.sh --test-encoder");
         return;
     }
     let protos = std::env::temp_dir().join(format!("mars-protos-{}.json", std::process::id()));
@@ -406,12 +408,10 @@ fn the_classifier_names_a_stove_and_stairs_and_nothing_on_ordinary_photos() {
     let Some(dir) = models() else { return };
     let mut p = Perception::load(&dir).expect("models load");
     if !p.has_classifier() {
-        assert!(
-            std::env::var("MARS_REQUIRE_MODELS").as_deref() != Ok("1"),
-            "classifier missing in {}: run ./scripts/setup-models.sh",
-            dir.display()
+        skip_missing(
+            &format!("classifier in {}", dir.display()),
+            "run ./scripts/setup-models.sh",
         );
-        eprintln!("SKIPPED: classifier missing (run ./scripts/setup-models.sh)");
         return;
     }
     // The setup prepares it to take a photo's five crops in one run.
@@ -540,12 +540,10 @@ fn an_upright_person_stands_and_one_turned_sideways_is_asked_about() {
     use mars_perception::pose::{PoseEstimator, apply_poses};
     let Some(dir) = models() else { return };
     let Ok(mut pose) = PoseEstimator::load(&dir) else {
-        assert!(
-            std::env::var("MARS_REQUIRE_MODELS").as_deref() != Ok("1"),
-            "pose model missing in {}: run ./scripts/setup-models.sh",
-            dir.display()
+        skip_missing(
+            &format!("pose model in {}", dir.display()),
+            "run ./scripts/setup-models.sh",
         );
-        eprintln!("SKIPPED: pose model missing (run ./scripts/setup-models.sh)");
         return;
     };
     let Some(bytes) = photo("person.jpg") else {
@@ -689,12 +687,10 @@ fn a_surely_posed_body_lifts_an_unsure_person_box() {
     let Some(dir) = models() else { return };
     let mut p = Perception::load(&dir).expect("models load");
     if !p.has_pose() {
-        assert!(
-            std::env::var("MARS_REQUIRE_MODELS").as_deref() != Ok("1"),
-            "pose model missing in {}: run ./scripts/setup-models.sh",
-            dir.display()
+        skip_missing(
+            &format!("pose model in {}", dir.display()),
+            "run ./scripts/setup-models.sh",
         );
-        eprintln!("SKIPPED: pose model missing (run ./scripts/setup-models.sh)");
         return;
     }
     let file =

@@ -761,6 +761,21 @@ mod tests {
 
     /// Where the synthetic box appears, (u0, v0, u1, v1) pixels: those
     /// nearer than the floor behind them, at 2.5 m forward.
+    /// The scene of one detection in the synthetic photo, measured by `depth`.
+    fn measured(det: &Detection, depth: &DepthMap) -> SceneDescription {
+        let mut scene = scene_from_detections(
+            ImageInfo {
+                width_px: W,
+                height_px: H,
+            },
+            std::slice::from_ref(det),
+            &CameraModel::assumed(W, H),
+            "test",
+        );
+        apply_depth(&mut scene, std::slice::from_ref(det), depth, &k(), None).unwrap();
+        scene
+    }
+
     fn box_pixels(depth: &DepthMap) -> (u32, u32, u32, u32) {
         let (s, c) = 20f64.to_radians().sin_cos();
         let (mut u0, mut u1, mut v0, mut v1) = (W, 0, H, 0);
@@ -812,16 +827,7 @@ mod tests {
                 .unwrap(),
             mask: None,
         };
-        let mut scene = scene_from_detections(
-            ImageInfo {
-                width_px: W,
-                height_px: H,
-            },
-            std::slice::from_ref(&det),
-            &CameraModel::assumed(W, H),
-            "test",
-        );
-        apply_depth(&mut scene, std::slice::from_ref(&det), &depth, &k(), None).unwrap();
+        let scene = measured(&det, &depth);
         let o = &scene.objects[0];
         let d = o.distance_m.unwrap();
         assert_eq!(d.source, MeasureSource::Depth);
@@ -848,16 +854,7 @@ mod tests {
             mask: Some(crate::perception::detection::Mask { counts }),
             ..det.clone()
         };
-        let mut scene2 = scene_from_detections(
-            ImageInfo {
-                width_px: W,
-                height_px: H,
-            },
-            std::slice::from_ref(&masked),
-            &CameraModel::assumed(W, H),
-            "test",
-        );
-        apply_depth(&mut scene2, &[masked], &depth, &k(), None).unwrap();
+        let scene2 = measured(&masked, &depth);
         let d2 = scene2.objects[0].distance_m.unwrap().get();
         assert!((d2 - d.get()).abs() < 0.1, "{d2} vs {}", d.get());
         assert!(scene2.objects[0].mask_pixels.is_some());
@@ -884,17 +881,7 @@ mod tests {
                 box_px: b,
                 mask: None,
             };
-            let mut scene = scene_from_detections(
-                ImageInfo {
-                    width_px: W,
-                    height_px: H,
-                },
-                std::slice::from_ref(&det),
-                &CameraModel::assumed(W, H),
-                "test",
-            );
-            apply_depth(&mut scene, &[det], &depth, &k(), None).unwrap();
-            scene
+            measured(&det, &depth)
         };
         let knife = run("knife");
         let note = knife

@@ -16,6 +16,15 @@ use tower::ServiceExt;
 use crate::common;
 
 const PASSWORD: &str = "correct horse battery";
+/// The dashboard's pages that need no id.
+const PAGES: [&str; 6] = [
+    "/",
+    "/upload",
+    "/profiles",
+    "/approvals",
+    "/robots",
+    "/audit",
+];
 
 struct Reply {
     status: StatusCode,
@@ -172,14 +181,7 @@ async fn pages_render_whole_on_the_server_and_ask_for_sign_in_without_a_session(
                 "{name}: the page lacks {needle:?}"
             );
         }
-        for path in [
-            "/",
-            "/upload",
-            "/profiles",
-            "/approvals",
-            "/robots",
-            "/audit",
-        ] {
+        for path in PAGES {
             let p = send(&app, get(path, Some(&cookie))).await;
             assert_eq!(p.status, StatusCode::OK, "{name} {path}");
             if path == "/upload" {
@@ -714,14 +716,7 @@ fn pages_render_whole_while_other_sites_are_built_and_used() {
                             let app = app_with_user(&store).await;
                             let (cookie, _) = sign_in(&app).await;
                             let mut renders = tokio::task::JoinSet::new();
-                            for path in [
-                                "/",
-                                "/upload",
-                                "/profiles",
-                                "/approvals",
-                                "/robots",
-                                "/audit",
-                            ] {
+                            for path in PAGES {
                                 let (app, cookie) = (app.clone(), cookie.clone());
                                 renders.spawn(async move {
                                     let r = tokio::time::timeout(
