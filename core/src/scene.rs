@@ -166,6 +166,10 @@ pub struct Attributes {
     pub needed: bool,
     /// Posture of a person object.
     pub posture: Option<Posture>,
+    /// A person object seen as (or said by the caregiver to be) a child:
+    /// the child rules apply to the hazards around them.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub child: bool,
 }
 
 /// The object's place and size on the floor, metres.

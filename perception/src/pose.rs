@@ -10,7 +10,9 @@
 use super::models::{ModelError, require};
 use image::{Rgb, RgbImage, imageops};
 use mars_core::geometry::{PixelBox, PixelPoint};
-use mars_core::perception::posture::{Keypoints, PostureEstimate, SEATS, posture_of, sitting_on};
+use mars_core::perception::posture::{
+    Keypoints, PostureEstimate, SEATS, child_by_proportions, posture_of, sitting_on,
+};
 use mars_core::scene::{Category, Posture, SceneDescription};
 use mars_core::units::Confidence;
 use ort::session::Session;
@@ -87,6 +89,9 @@ pub struct PersonPose {
     pub estimate: PostureEstimate,
     /// The model's pose score for the crop used, 0..1.
     pub score: f64,
+    /// For a standing person: whether they have a small child's
+    /// proportions, and the numbers ([`child_by_proportions`]).
+    pub child: Option<(bool, String)>,
 }
 
 fn sigmoid(v: f32) -> f64 {
@@ -174,13 +179,16 @@ impl PoseEstimator {
         };
         // BlazePose's points: 11/12 shoulders, 23/24 hips, 25/26 knees, 27/28 ankles.
         let k = Keypoints {
+            nose: joint(0),
             shoulders: [joint(11), joint(12)],
             hips: [joint(23), joint(24)],
             knees: [joint(25), joint(26)],
             ankles: [joint(27), joint(28)],
         };
+        let estimate = posture_of(&k);
         Ok(Some(PersonPose {
-            estimate: posture_of(&k),
+            child: child_by_proportions(&k, &estimate),
+            estimate,
             score: f64::from(score),
         }))
     }
@@ -293,8 +301,24 @@ pub fn apply_poses(
                         );
                     }
                 }
+                // A child's proportions, surely posed: the child rules apply.
+                let mut child = String::new();
+                if let Some((is_child, why)) = &p.child {
+                    let sure = p.score >= f64::from(SURE_POSE_SCORE);
+                    if *is_child && sure {
+                        scene.objects[i].attributes.child = true;
+                        child = format!("; a child: {why}");
+                    } else if *is_child {
+                        child = format!(
+                            "; {why}, not claimed at pose score {:.2} (< {SURE_POSE_SCORE:.2})",
+                            p.score
+                        );
+                    } else {
+                        child = format!("; {why}");
+                    }
+                }
                 format!(
-                    "{id}: {} by {NAME} (pose score {:.2}): {}{lifted}",
+                    "{id}: {} by {NAME} (pose score {:.2}): {}{lifted}{child}",
                     match posture {
                         Posture::Standing => "standing",
                         Posture::Sitting => "sitting",

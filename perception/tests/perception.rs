@@ -734,3 +734,88 @@ fn a_surely_posed_body_lifts_an_unsure_person_box() {
         "a person seen standing is not asked about"
     );
 }
+
+/// A child from body proportions (issue 13): the woman standing in Debian's
+/// person.jpg is not a child; the toddler standing on the dishwasher door
+/// in household 199.jpg (development data, when present) is, so with the
+/// default adult profile the oven beside him is High by the child rule, and
+/// the risk says which person made it so.
+#[test]
+fn a_standing_toddler_is_seen_as_a_child_and_a_standing_woman_is_not() {
+    let Some(dir) = models() else { return };
+    let mut p = Perception::load(&dir).expect("models load");
+    if !p.has_pose() {
+        skip_missing(
+            &format!("pose model in {}", dir.display()),
+            "run ./scripts/setup-models.sh",
+        );
+        return;
+    }
+    let Some(bytes) = photo("person.jpg") else {
+        return;
+    };
+    let scene = p.perceive(&bytes).expect("perceive").scene;
+    let woman = scene.object(
+        scene
+            .user
+            .as_ref()
+            .and_then(|u| u.object.as_ref())
+            .expect("user"),
+    );
+    assert!(
+        !woman.expect("person").attributes.child,
+        "{:?}",
+        scene.notes
+    );
+    assert!(
+        scene
+            .notes
+            .iter()
+            .any(|n| n.starts_with("person-1: standing")
+                && n.contains("(< 0.19: not a small child's)")),
+        "{:?}",
+        scene.notes
+    );
+    let file =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/household/199.jpg");
+    let Ok(bytes) = std::fs::read(&file) else {
+        eprintln!(
+            "SKIPPED: {} not present (development data only)",
+            file.display()
+        );
+        return;
+    };
+    let scene = p.perceive(&bytes).expect("perceive").scene;
+    let children: Vec<&str> = scene
+        .objects
+        .iter()
+        .filter(|o| o.attributes.child)
+        .map(|o| o.id.as_str())
+        .collect();
+    assert_eq!(children, ["person-1"], "{:?}", scene.notes);
+    assert!(
+        scene
+            .notes
+            .iter()
+            .any(|n| n.starts_with("person-1: standing")
+                && n.contains("; a child: nose to shoulders")),
+        "{:?}",
+        scene.notes
+    );
+    let report = mars_core::analyze(
+        &scene,
+        &mars_core::UserProfile::default(),
+        &mars_core::RobotProfile::default(),
+        mars_core::Ablation::default(),
+    );
+    let risks = report.risks.expect("risks").risks;
+    let hot = risks
+        .iter()
+        .find(|r| r.findings[0].text.contains("can be hot"))
+        .expect("a hot surface");
+    assert_eq!(hot.level, mars_core::risk::Level::High, "{hot:?}");
+    assert!(
+        hot.findings[0].text.contains("(person-1 is a child)"),
+        "{hot:?}"
+    );
+}

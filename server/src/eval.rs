@@ -106,6 +106,8 @@ pub struct Found {
     pub lying: bool,
     /// Whether it says every person it saw is standing or sitting.
     pub all_upright: bool,
+    /// Whether it sees a child among the people (body proportions).
+    pub child_seen: bool,
 }
 
 /// Counts for one family under one set of signals.
@@ -197,6 +199,11 @@ pub fn found_in(report: &mars_core::Report) -> Found {
         .map(|o| o.attributes.posture.unwrap_or(Posture::Unknown))
         .collect();
     out.people = postures.len();
+    out.child_seen = report
+        .scene
+        .objects
+        .iter()
+        .any(|o| o.category == Category::Person && o.attributes.child);
     out.lying = postures.contains(&Posture::Lying);
     out.all_upright = !postures.is_empty()
         && postures
@@ -229,6 +236,23 @@ fn floor_table(rows: &[(&LabelledPhoto, Found)]) -> Vec<(Floor, [usize; 5])> {
             )
         })
         .collect()
+}
+
+/// On how many photos a child is seen, of those whose assisted person is
+/// a child and of the others where someone is seen.
+fn children_line(rows: &[(&LabelledPhoto, Found)]) -> String {
+    let count = |child: bool| {
+        let r: Vec<&Found> = rows
+            .iter()
+            .filter(|(p, f)| (p.person == "child") == child && f.people > 0)
+            .map(|(_, f)| f)
+            .collect();
+        (r.iter().filter(|f| f.child_seen).count(), r.len())
+    };
+    let ((c, cn), (a, an)) = (count(true), count(false));
+    format!(
+        "A child seen (body proportions of a standing person): on {c} of {cn} photos with people whose assisted person is a child, on {a} of {an} whose assisted person is an adult"
+    )
 }
 
 fn ratio(v: Option<f64>) -> String {
@@ -313,6 +337,7 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<ExitCode> {
             ordinary,
             (asked, asked_fallen),
             floor_table(&rows),
+            children_line(&rows),
         ));
     }
     println!(
@@ -320,7 +345,7 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<ExitCode> {
         labels.photos.len(),
         a.labels.display()
     );
-    for (name, t, ordinary_high, ordinary, (asked, asked_fallen), floor) in &tables {
+    for (name, t, ordinary_high, ordinary, (asked, asked_fallen), floor, children) in &tables {
         println!("\n{name}\n");
         println!(
             "| family | labelled | found there | found elsewhere | recall | precision | labelled High | found High there | High false alarms |"
@@ -348,6 +373,7 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<ExitCode> {
         println!(
             "Not counted above: a request to look at a person whose state MARS could not tell (High, to a person) on {asked} photos, {asked_fallen} of them with a person labelled High (fallen)"
         );
+        println!("{children}");
         if floor.iter().any(|(_, c)| c[0] > 0) {
             println!(
                 "\n| people (by hand) | photos | someone seen | said lying | asked to look | all seen said standing or sitting |"

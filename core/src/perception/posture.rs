@@ -27,6 +27,8 @@ pub const LEG_OVER_TORSO: f64 = 1.2;
 /// pose model did not see the joint.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct Keypoints {
+    /// The nose.
+    pub nose: Option<PixelPoint>,
     /// Left and right shoulder.
     pub shoulders: [Option<PixelPoint>; 2],
     /// Left and right hip.
@@ -35,6 +37,50 @@ pub struct Keypoints {
     pub knees: [Option<PixelPoint>; 2],
     /// Left and right ankle.
     pub ankles: [Option<PixelPoint>; 2],
+}
+
+/// A standing person whose head (nose to the shoulders' midpoint) is at
+/// least this share of the body below it (shoulders to ankles) has a
+/// toddler's proportions. By body proportions the share is about 0.12-0.15
+/// for adults (the nose at 0.91-0.93 of the stature, the shoulders at 0.82,
+/// the ankles at 0.04) and 0.20-0.22 for children of one to three (a head
+/// of a fifth of the stature); 0.19 leaves a margin on the adults' side, as
+/// a child raises the risks of every reachable hazard.
+pub const CHILD_HEAD_SHARE: f64 = 0.19;
+
+/// Whether a standing person (`estimate`, from [`posture_of`] on `k`) has a
+/// small child's proportions, with the numbers; `None` when not standing or
+/// the nose, shoulders or ankles are not seen.
+pub fn child_by_proportions(k: &Keypoints, estimate: &PostureEstimate) -> Option<(bool, String)> {
+    if estimate.posture != Posture::Standing {
+        return None;
+    }
+    let nose = k.nose?;
+    let s = mid(k.shoulders)?;
+    // One ankle seen is enough: the feet are side by side when standing.
+    let a = mid(k.ankles).or_else(|| {
+        let a = k.ankles[0].or(k.ankles[1])?;
+        Some((a.x_px, a.y_px))
+    })?;
+    let head = (nose.x_px - s.0).hypot(nose.y_px - s.1);
+    let body = (a.0 - s.0).hypot(a.1 - s.1);
+    if body < 1.0 {
+        return None;
+    }
+    let share = head / body;
+    let child = share >= CHILD_HEAD_SHARE;
+    Some((
+        child,
+        format!(
+            "nose to shoulders {share:.2} of shoulders to ankles ({} {CHILD_HEAD_SHARE:.2}: {})",
+            if child { ">=" } else { "<" },
+            if child {
+                "a small child's proportions"
+            } else {
+                "not a small child's"
+            }
+        ),
+    ))
 }
 
 /// Labels of the detector's seats: what a person can sit on off the floor.
@@ -183,6 +229,7 @@ mod tests {
     /// A figure: shoulders at y 100, hips at 200; legs given per case.
     fn figure(knee: (f64, f64), ankle: (f64, f64)) -> Keypoints {
         Keypoints {
+            nose: p(100.0, 85.0),
             shoulders: [p(90.0, 100.0), p(110.0, 100.0)],
             hips: [p(95.0, 200.0), p(105.0, 200.0)],
             knees: [p(knee.0, knee.1), None],
@@ -208,6 +255,7 @@ mod tests {
     fn lying_needs_a_horizontal_torso_with_legs_not_upright() {
         // The standing figure turned a quarter: shoulders left of the hips.
         let k = Keypoints {
+            nose: None,
             shoulders: [p(100.0, 90.0), p(100.0, 110.0)],
             hips: [p(200.0, 95.0), p(200.0, 105.0)],
             knees: [p(300.0, 95.0), None],
@@ -254,5 +302,36 @@ mod tests {
         // A standing person is not made to sit.
         let standing = posture_of(&figure((95.0, 300.0), (95.0, 400.0)));
         assert!(sitting_on(&standing, &[("chair-1", seat(120.0, 320.0))]).is_none());
+    }
+
+    #[test]
+    fn a_child_by_the_head_s_share_of_a_standing_body() {
+        // Shoulders at y 100, ankles at 400: 300 px of body below them.
+        let adult = figure((95.0, 300.0), (95.0, 400.0));
+        let standing = posture_of(&adult);
+        assert_eq!(standing.posture, Posture::Standing);
+        // The nose 15 px up: 0.05 of the body (an adult's head is 0.12-0.15).
+        let (child, why) = child_by_proportions(&adult, &standing).expect("measured");
+        assert!(!child, "{why}");
+        assert!(why.contains("0.05 of shoulders to ankles (< 0.19"), "{why}");
+        // The nose 63 px up: 0.21, a toddler's.
+        let toddler = Keypoints {
+            nose: p(100.0, 37.0),
+            ..adult
+        };
+        let (child, why) = child_by_proportions(&toddler, &standing).expect("measured");
+        assert!(child, "{why}");
+        assert!(
+            why.contains("0.21 of shoulders to ankles (>= 0.19"),
+            "{why}"
+        );
+        // Not standing, or no nose: not judged.
+        let sitting = posture_of(&figure((160.0, 210.0), (160.0, 300.0)));
+        assert!(child_by_proportions(&toddler, &sitting).is_none());
+        let no_nose = Keypoints {
+            nose: None,
+            ..adult
+        };
+        assert!(child_by_proportions(&no_nose, &standing).is_none());
     }
 }

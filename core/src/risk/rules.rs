@@ -717,7 +717,10 @@ fn sharp_rule(ctx: &Ctx<'_>, o: &SceneObject) -> Option<Hazard> {
                 measured,
                 cmp,
                 threshold,
-                text: "sharp object in the room of a child".into(),
+                text: format!(
+                    "sharp object in the room of a child{}",
+                    child_seen_note(ctx)
+                ),
                 severity: 1.0,
                 reason: "High: immediate harm likely (a child can reach a sharp edge)",
                 floor: None,
@@ -812,9 +815,29 @@ fn open_at_knee_level_rule(o: &SceneObject) -> Option<Hazard> {
     })
 }
 
-/// Whether the profile's person is a child.
+/// Whether the child rules apply: the profile's person is a child, or a
+/// child is in the photo (a person seen at `min_confidence_person` or more
+/// and seen as, or said to be, a child).
 fn is_child(ctx: &Ctx<'_>) -> bool {
-    ctx.profile.mobility == Mobility::Child
+    ctx.profile.mobility == Mobility::Child || seen_child(ctx).is_some()
+}
+
+/// The child in the photo that makes the child rules apply when the
+/// profile is not a child's: `" (person-2 is a child)"`, else empty.
+fn child_seen_note(ctx: &Ctx<'_>) -> String {
+    match seen_child(ctx) {
+        Some(id) if ctx.profile.mobility != Mobility::Child => format!(" ({id} is a child)"),
+        _ => String::new(),
+    }
+}
+
+fn seen_child<'a>(ctx: &Ctx<'a>) -> Option<&'a Id> {
+    let min = ctx.profile.thresholds.min_confidence_person.get();
+    ctx.scene
+        .objects
+        .iter()
+        .find(|o| o.category == Category::Person && o.attributes.child && o.confidence.get() >= min)
+        .map(|o| &o.id)
 }
 
 /// Stairs: High for a wheelchair or walker user or a child (s_sev 1.0),
@@ -906,7 +929,7 @@ fn chemical_rule(ctx: &Ctx<'_>, o: &SceneObject) -> Option<Hazard> {
         measured,
         cmp,
         threshold,
-        text: format!("{} in the room", o.label),
+        text: format!("{} in the room{}", o.label, child_seen_note(ctx)),
         severity: if child { 1.0 } else { 0.4 },
         reason: if child {
             "High: immediate harm likely (a child can swallow it)"
@@ -930,7 +953,7 @@ fn hot_surface_rule(ctx: &Ctx<'_>, o: &SceneObject) -> Option<Hazard> {
         measured,
         cmp,
         threshold,
-        text: format!("{} can be hot", o.label),
+        text: format!("{} can be hot{}", o.label, child_seen_note(ctx)),
         severity: if child { 1.0 } else { 0.5 },
         reason: if child {
             "High: immediate harm likely (a child can touch a hot surface)"
@@ -954,7 +977,7 @@ fn electrical_rule(ctx: &Ctx<'_>, o: &SceneObject) -> Option<Hazard> {
         measured,
         cmp,
         threshold,
-        text: format!("{} in the room", o.label),
+        text: format!("{} in the room{}", o.label, child_seen_note(ctx)),
         severity: if child { 1.0 } else { 0.3 },
         reason: if child {
             "High: immediate harm likely (a child can reach live parts)"
