@@ -119,6 +119,20 @@ pub enum Correction {
         /// Standing, sitting or lying.
         posture: Posture,
     },
+    /// Whether a person is a child: the child rules apply to the hazards
+    /// around a child whatever the profile.
+    Child {
+        /// The person object.
+        object: Id,
+        /// A child (`true`) or not.
+        child: bool,
+    },
+    /// The person MARS looks after, of the people detected: their floor
+    /// position, posture and distances to hazards are the assisted person's.
+    Assisted {
+        /// The person object.
+        object: Id,
+    },
     /// The person, their goal or the robot, clicked on the floor in the photo.
     Place {
         /// What is placed.
@@ -561,6 +575,61 @@ pub fn apply_as(
                         }
                     },
                 }
+            }
+            Correction::Child { object, child } => {
+                let i = find(&s, object)?;
+                let o = &mut s.objects[i];
+                if o.category != Category::Person {
+                    return Err(CorrectionError::NotAPerson {
+                        index,
+                        what: format!("{} is a {}, not a person", o.id, o.label),
+                    });
+                }
+                o.attributes.child = *child;
+                o.caregiver = Some(prov(None));
+                changes.push(format!(
+                    "{} is {}",
+                    o.id,
+                    if *child { "a child" } else { "not a child" }
+                ));
+            }
+            Correction::Assisted { object } => {
+                let i = find(&s, object)?;
+                let o = &s.objects[i];
+                if o.category != Category::Person {
+                    return Err(CorrectionError::NotAPerson {
+                        index,
+                        what: format!("{} is a {}, not a person", o.id, o.label),
+                    });
+                }
+                let (id, position_m, position_px) = (o.id.clone(), o.position(), o.centroid());
+                let posture = o.attributes.posture.unwrap_or_default();
+                let was = s.user.as_ref().and_then(|u| u.object.clone());
+                let u = s.user.get_or_insert(UserState {
+                    position_m: None,
+                    position_px: None,
+                    posture: Posture::Unknown,
+                    mobility_aid: None,
+                    object: None,
+                    goal_m: None,
+                });
+                // What was known of the other person is not this one's.
+                if was.as_ref() != Some(&id) {
+                    u.mobility_aid = None;
+                }
+                u.object = Some(id.clone());
+                u.position_m = position_m;
+                u.position_px = position_px;
+                u.posture = posture;
+                changes.push(match (was, position_m) {
+                    (Some(w), _) if w == id => format!("{id} stays the assisted person"),
+                    (w, p) => format!(
+                        "{id} is the assisted person{}{}",
+                        w.map(|w| format!(", not {w}")).unwrap_or_default(),
+                        p.map(|p| format!("; at {}", at(p)))
+                            .unwrap_or_else(|| "; where on the floor is not known".into())
+                    ),
+                });
             }
             Correction::Place { what, at_px } => {
                 inside(&s, index, "at_px", at_px)?;

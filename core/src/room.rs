@@ -118,7 +118,11 @@ pub fn facts_of(scene: &SceneDescription, corrections: &[Correction]) -> Vec<Fac
                 family: *family,
                 present: *present,
             }),
-            Correction::Posture { .. } | Correction::Place { .. } => None,
+            // Who is in the photo, and how, is of this photo only.
+            Correction::Posture { .. }
+            | Correction::Place { .. }
+            | Correction::Child { .. }
+            | Correction::Assisted { .. } => None,
         })
         .collect()
 }

@@ -762,3 +762,109 @@ fn unsure_detections_are_named_in_the_question_and_classifier_evidence_in_the_fi
         "stove can be hot; EfficientNet-Lite3 (ImageNet-1k) scored 0.56 on the upper-left quarter, mostly \"frying pan\""
     );
 }
+
+/// The caregiver chooses which of the people is the assisted one, and says
+/// who is a child: the largest person is taken until then (a note says so);
+/// a child in the room makes a hot oven High whatever the profile, and the
+/// risk names the child.
+#[test]
+fn the_caregiver_chooses_the_assisted_person_and_says_who_is_a_child() {
+    let scene = photo(&[
+        det("person", 0.9, [60.0, 120.0, 220.0, 470.0]),
+        det("person", 0.9, [420.0, 300.0, 470.0, 420.0]),
+        det("oven", 0.8, [250.0, 260.0, 400.0, 470.0]),
+    ]);
+    let id = |s: &str| mars_core::scene::Id::new(s).expect("id");
+    assert_eq!(
+        scene.user.as_ref().and_then(|u| u.object.clone()),
+        Some(id("person-1"))
+    );
+    assert!(
+        scene.notes.iter().any(|n| n
+            == "person-1 is taken to be the assisted person, the largest of 2 people in the photo; the caregiver can choose another"),
+        "{:?}",
+        scene.notes
+    );
+    let oven_level = |s: &SceneDescription| {
+        let r = run(s, &UserProfile::default());
+        let risks = r.risks.expect("risks").risks;
+        let hot = risks
+            .iter()
+            .find(|x| x.findings[0].rule == RuleId::HotSurface)
+            .expect("hot surface")
+            .clone();
+        (hot.level, hot.findings[0].text.clone())
+    };
+    assert_eq!(
+        oven_level(&scene),
+        (Level::Medium, "oven can be hot".to_owned())
+    );
+
+    let fixed = apply(
+        &scene,
+        &[
+            Correction::Assisted {
+                object: id("person-2"),
+            },
+            Correction::Child {
+                object: id("person-2"),
+                child: true,
+            },
+        ],
+        "carol",
+        3_000,
+    )
+    .expect("corrections");
+    let u = fixed.scene.user.as_ref().expect("user");
+    let p2 = fixed.scene.object(&id("person-2")).expect("person-2");
+    assert_eq!(u.object, Some(id("person-2")));
+    assert_eq!(u.position_m, p2.position());
+    assert!(u.position_m.is_some());
+    assert_ne!(
+        u.position_m,
+        scene.object(&id("person-1")).expect("person-1").position()
+    );
+    assert!(p2.attributes.child);
+    assert_eq!(p2.caregiver.as_ref().map(|c| c.by.as_str()), Some("carol"));
+    assert!(
+        fixed.changes[0].starts_with("person-2 is the assisted person, not person-1; at ("),
+        "{:?}",
+        fixed.changes
+    );
+    assert_eq!(fixed.changes[1], "person-2 is a child");
+    assert_eq!(
+        oven_level(&fixed.scene),
+        (
+            Level::High,
+            "oven can be hot (person-2 is a child)".to_owned()
+        )
+    );
+    // Said not to be a child after all: the oven is Medium again.
+    let undone = apply(
+        &fixed.scene,
+        &[Correction::Child {
+            object: id("person-2"),
+            child: false,
+        }],
+        "carol",
+        4_000,
+    )
+    .expect("correction");
+    assert_eq!(undone.changes, ["person-2 is not a child"]);
+    assert_eq!(oven_level(&undone.scene).0, Level::Medium);
+    // Only a person can be the assisted one, or a child; nothing changes.
+    for c in [
+        Correction::Assisted {
+            object: id("oven-1"),
+        },
+        Correction::Child {
+            object: id("oven-1"),
+            child: true,
+        },
+    ] {
+        assert!(matches!(
+            apply(&scene, &[c], "carol", 5_000),
+            Err(CorrectionError::NotAPerson { .. })
+        ));
+    }
+}

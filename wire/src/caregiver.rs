@@ -451,6 +451,8 @@ pub struct RerunRequest {
     {"kind": "dismiss", "object": "knife-1", "reason": "stair spindles, not knives"},
     {"kind": "relabel", "object": "knife-2", "label": "stairs"},
     {"kind": "add", "label": "cable", "box_px": [280, 400, 360, 420]},
+    {"kind": "assisted", "object": "person-2"},
+    {"kind": "child", "object": "person-2", "child": true},
     {"kind": "posture", "posture": "lying"},
     {"kind": "place", "what": "person", "at_px": [320, 360]},
     {"kind": "doorway", "box_px": [100, 80, 220, 400], "width_m": 0.74},
@@ -459,7 +461,9 @@ pub struct RerunRequest {
 pub struct CorrectionsRequest {
     /// One to 100 corrections, each tagged by `kind`: `confirm` {object},
     /// `dismiss` {object, reason}, `relabel` {object, label}, `add` {label,
-    /// box_px}, `posture` {object?, posture: standing | sitting | lying},
+    /// box_px}, `assisted` {object} (which person MARS looks after),
+    /// `child` {object, child: true | false}, `posture` {object?, posture:
+    /// standing | sitting | lying},
     /// `place` {what: person | goal | robot, at_px}, `doorway` {box_px,
     /// width_m}, `answer` {family, present}. Labels come from
     /// `GET /vocabulary`; boxes and points are photo pixels.

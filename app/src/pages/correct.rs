@@ -217,9 +217,24 @@ pub fn CorrectCard(
                                 };
                                 let posture = if user_obj.as_ref() == Some(&o.id) { scene.user_posture() } else { o.attributes.posture.unwrap_or_default() };
                                 let (c_oid, d_oid, r_oid) = (oid.clone(), oid.clone(), oid.clone());
-                                let posture_form = if person {
+                                let person_forms = if person {
                                     let oid = oid.clone();
+                                    let assisted = user_obj.as_ref() == Some(&o.id);
+                                    let child = o.attributes.child;
+                                    let (a_oid, ch_oid) = (oid.clone(), oid.clone());
+                                    let assisted_form = (!assisted).then(|| view! {
+                                        <CorrectForm me=me.clone() id kind="assisted" remember=false class="assisted" label=format!("{a_oid} is the assisted person")>
+                                            <input type="hidden" name="object" value=a_oid.clone()/>
+                                            <button type="submit">"This is the assisted person"</button>
+                                        </CorrectForm>
+                                    });
                                     Some(view! {
+                                        {assisted_form}
+                                        <CorrectForm me=me.clone() id kind="child" remember=false class="child" label=format!("Whether {ch_oid} is a child")>
+                                            <input type="hidden" name="object" value=ch_oid.clone()/>
+                                            <input type="hidden" name="child" value=if child { "no" } else { "yes" }/>
+                                            <button type="submit">{if child { "Not a child" } else { "A child" }}</button>
+                                        </CorrectForm>
                                         <CorrectForm me=me.clone() id kind="posture" remember=false class="posture" label=format!("Set the posture of {oid}")>
                                             <input type="hidden" name="object" value=oid.clone()/>
                                             <select name="posture" aria-label=format!("Posture of {}", oid)>
@@ -237,7 +252,9 @@ pub fn CorrectCard(
                                     <tr data-object=oid.clone()>
                                         <th scope="row">{oid.clone()}</th>
                                         <td>{o.label.clone()} " (" {source} ")"
-                                            {person.then(|| format!("; posture {}", serde_json::to_value(posture).ok().and_then(|v| v.as_str().map(str::to_owned)).unwrap_or_default()))}
+                                            {person.then(|| format!("; posture {}{}{}", serde_json::to_value(posture).ok().and_then(|v| v.as_str().map(str::to_owned)).unwrap_or_default(),
+                                                if o.attributes.child { "; a child" } else { "" },
+                                                if user_obj.as_ref() == Some(&o.id) { "; the assisted person" } else { "" }))}
                                         </td>
                                         <td class="forms">
                                             <CorrectForm me=me.clone() id kind="confirm" remember=room class="confirm" label=format!("Confirm {oid}")>
@@ -254,7 +271,7 @@ pub fn CorrectCard(
                                                 <select name="label" aria-label=format!("What {r_oid} really is")>{vocabulary_options(None)}</select>
                                                 <button type="submit">"Relabel"</button>
                                             </CorrectForm>
-                                            {posture_form}
+                                            {person_forms}
                                         </td>
                                     </tr>
                                 }

@@ -176,6 +176,16 @@ pub fn scene_from_detections(
         });
     }
     if let Some((_, id)) = user {
+        let people = scene
+            .objects
+            .iter()
+            .filter(|o| o.category == Category::Person)
+            .count();
+        if people > 1 {
+            scene.notes.push(format!(
+                "{id} is taken to be the assisted person, the largest of {people} people in the photo; the caregiver can choose another"
+            ));
+        }
         let obj = scene.object(&id);
         scene.user = Some(UserState {
             position_m: obj.and_then(|o| o.position()),

@@ -264,6 +264,9 @@ fn correction_json(fields: &[(String, String)]) -> Result<Value, String> {
     if let Some(p) = field("present") {
         c["present"] = json!(p == "yes");
     }
+    if let Some(p) = field("child") {
+        c["child"] = json!(p == "yes");
+    }
     if fields.iter().any(|(k, _)| k == "width_m") {
         c["width_m"] = json!(number("width_m")?);
     }

@@ -1823,7 +1823,17 @@ async fn the_openapi_document_covers_every_route_with_real_examples() {
     let ex = &example("CorrectionsRequest");
     let req: mars_wire::CorrectionsRequest =
         serde_json::from_value(ex.clone()).expect("a real corrections request");
-    assert!(req.corrections.len() >= 7, "{ex}");
+    assert!(req.corrections.len() >= 9, "{ex}");
+    for kind in ["assisted", "child"] {
+        assert!(
+            ex["corrections"]
+                .as_array()
+                .expect("corrections")
+                .iter()
+                .any(|c| c["kind"] == kind),
+            "{kind} is not shown: {ex}"
+        );
+    }
     let ex = &example("NewFactsRequest");
     let _: mars_wire::NewFactsRequest = serde_json::from_value(ex.clone()).expect("real facts");
     for p in [

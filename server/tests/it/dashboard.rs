@@ -694,6 +694,95 @@ async fn the_analysis_page_says_what_was_not_checked_and_its_forms_correct_the_s
     }
 }
 
+/// Two people in the photo: the caregiver says by the page's forms which
+/// one MARS looks after and that she is a child; each is a new version that
+/// says so, and the oven beside her is High by the child rule.
+#[tokio::test]
+async fn the_forms_choose_the_assisted_person_and_say_who_is_a_child() {
+    for (name, store) in common::stores().await {
+        let app = app_with_user(&store).await;
+        let (cookie, csrf) = sign_in(&app).await;
+        let scene = json!({
+            "image": {"width_px": 640, "height_px": 480},
+            "objects": [
+                {"id": "person-1", "category": "person", "label": "person", "confidence": 0.9, "box_px": [60, 120, 220, 470], "attributes": {"posture": "standing"}},
+                {"id": "person-2", "category": "person", "label": "person", "confidence": 0.9, "box_px": [420, 300, 470, 420], "attributes": {"posture": "standing"}},
+                {"id": "oven-1", "category": "appliance", "label": "oven", "confidence": 0.8, "box_px": [250, 260, 400, 470]}
+            ],
+            "user": {"object": "person-1", "posture": "standing"},
+            "sensing": {"signals": [{"kind": "object_detector", "name": "yolov3-tiny (COCO-80)"}]}
+        });
+        let created = send(
+            &app,
+            Request::post("/api/v1/analyses")
+                .header(header::COOKIE, &cookie)
+                .header("x-csrf-token", &csrf)
+                .header(header::CONTENT_TYPE, "application/json")
+                .body(Body::from(json!({ "scene": scene }).to_string()))
+                .expect("request"),
+        )
+        .await;
+        assert_eq!(created.status, StatusCode::CREATED, "{}", created.body);
+        let id = serde_json::from_str::<Value>(&created.body).expect("json")["id"]
+            .as_i64()
+            .expect("id");
+        let page = send(&app, get(&format!("/analyses/{id}"), Some(&cookie))).await;
+        assert!(page.body.contains("; the assisted person"), "{name}");
+        assert!(
+            page.body.contains("person-2 is the assisted person"),
+            "{name}: person-2 has the form to choose her"
+        );
+        assert!(
+            !page.body.contains("person-1 is the assisted person"),
+            "{name}: person-1 is already the assisted one"
+        );
+        let mut at = format!("/analyses/{id}");
+        for (fields, says) in [
+            (
+                [("kind", "assisted"), ("object", "person-2"), ("child", "")],
+                "person-2 is the assisted person, not person-1",
+            ),
+            (
+                [("kind", "child"), ("object", "person-2"), ("child", "yes")],
+                "person-2 is a child",
+            ),
+        ] {
+            let v = at.trim_start_matches("/analyses/").to_owned();
+            let mut f = vec![("csrf", csrf.as_str()), ("back", at.as_str())];
+            f.extend(fields.iter().filter(|(_, v)| !v.is_empty()).copied());
+            let r = send(
+                &app,
+                form(&format!("/ui/analyses/{v}/correct"), Some(&cookie), &f),
+            )
+            .await;
+            assert_eq!(r.status, StatusCode::SEE_OTHER, "{name}");
+            assert_eq!(
+                param(&r.location, "notice").as_deref(),
+                Some("corrected"),
+                "{name}: {}",
+                r.location
+            );
+            at = r.location.split('?').next().unwrap_or("").to_owned();
+            let page = send(&app, get(&at, Some(&cookie))).await;
+            assert!(
+                page.body.contains(says),
+                "{name}: the new version does not say {says:?}"
+            );
+        }
+        let page = send(&app, get(&at, Some(&cookie))).await;
+        for says in [
+            "posture standing; a child; the assisted person",
+            "oven can be hot (person-2 is a child)",
+            "Not a child",
+        ] {
+            assert!(
+                page.body.contains(says),
+                "{name}: the page does not say {says:?}"
+            );
+        }
+    }
+}
+
 /// Pages render whole while other sites are being built and used on other
 /// threads, many at once (tests build one site each; an instance may build
 /// one per listener). Listing the routes of a new site used to stall a
