@@ -3,8 +3,8 @@
 
 pub use mars_wire::{
     AlertLevel, AlertRecord, AnalysisRecord, AnalysisSummary, AuditEntry, CommandStatus,
-    PlanStatus, PlanView, ProfileKind, ProfileVersion, Registered, RobotInfo, Role, RoomDetail,
-    RoomSummary, SessionInfo, Status, person_profiles,
+    Connection, PlanStatus, PlanView, ProfileKind, ProfileVersion, Registered, RobotInfo, Role,
+    RoomDetail, RoomSummary, SessionInfo, Status, person_profiles,
 };
 
 /// A time in ms since the epoch as `YYYY-MM-DD HH:MM:SS` UTC.

@@ -42,7 +42,7 @@ pub struct DatabaseArgs {
 /// Arguments of `mars serve`: each overrides the config file, which overrides the defaults.
 #[derive(Debug, Args)]
 pub struct ServeArgs {
-    /// A TOML file with any of: database, listen, lease_s, max_attempts, secure_cookies, allowed_hosts, models, a [perception] table, an [llm] table.
+    /// A TOML file with any of: database, listen, lease_s, heartbeat_limit_s, max_attempts, secure_cookies, allowed_hosts, models, a [perception] table, an [llm] table.
     #[arg(long, env = "MARS_CONFIG")]
     pub config: Option<PathBuf>,
     /// sqlite://FILE or postgres://USER:PASS@HOST/DB (default sqlite://data/mars.db).
@@ -54,6 +54,9 @@ pub struct ServeArgs {
     /// Lease length, seconds: an unacked command is redelivered after it (default 30).
     #[arg(long, env = "MARS_LEASE_S")]
     pub lease_s: Option<u64>,
+    /// Robots report their state at least this often, seconds; a robot silent longer shows "connection lost" and the caregiver is alerted (default 30).
+    #[arg(long, env = "MARS_HEARTBEAT_LIMIT_S")]
+    pub heartbeat_limit_s: Option<u64>,
     /// Deliveries of a command before it fails and the caregiver is alerted (default 3).
     #[arg(long, env = "MARS_MAX_ATTEMPTS")]
     pub max_attempts: Option<u32>,

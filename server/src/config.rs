@@ -15,6 +15,8 @@ pub struct FileConfig {
     pub listen: Option<String>,
     /// Lease length, seconds.
     pub lease_s: Option<u64>,
+    /// How often robots report their state at the latest, seconds.
+    pub heartbeat_limit_s: Option<u64>,
     /// Deliveries of a command before it fails.
     pub max_attempts: Option<u32>,
     /// Mark the session cookie Secure (default true).
@@ -103,6 +105,9 @@ pub struct ServeConfig {
     pub listen: String,
     /// Lease length, seconds (at least 1).
     pub lease_s: u64,
+    /// A robot whose last state report is older than this has lost its
+    /// connection, seconds (at least 1; default 30, as VDA 5050 asks).
+    pub heartbeat_limit_s: u64,
     /// Deliveries before a command fails (at least 1).
     pub max_attempts: u32,
     /// Secure cookie flag.
@@ -180,6 +185,11 @@ pub fn resolve(cli: &FileConfig, file: &FileConfig) -> ServeConfig {
             .or_else(|| file.listen.clone())
             .unwrap_or_else(|| DEFAULT_LISTEN.into()),
         lease_s: cli.lease_s.or(file.lease_s).unwrap_or(30).max(1),
+        heartbeat_limit_s: cli
+            .heartbeat_limit_s
+            .or(file.heartbeat_limit_s)
+            .unwrap_or(30)
+            .max(1),
         max_attempts: cli.max_attempts.or(file.max_attempts).unwrap_or(3).max(1),
         secure_cookies: cli.secure_cookies.or(file.secure_cookies).unwrap_or(true),
         allowed_hosts: cli

@@ -6,7 +6,7 @@
 
 use anyhow::{Context, bail};
 use mars_core::command::{CommandKind, Pose2D};
-use mars_wire::{AckOutcome, AckRequest, HeartbeatRequest, Lease};
+use mars_wire::{AckOutcome, AckRequest, HeartbeatRequest, Lease, RobotMode, StateReport};
 use std::collections::BTreeMap;
 use std::process::ExitCode;
 use std::time::Duration;
@@ -97,7 +97,29 @@ pub fn run(a: &RobotArgs) -> anyhow::Result<ExitCode> {
     let base = a.server.trim_end_matches('/');
     let mut world = World::default();
     let (mut idle, mut leased) = (0u32, 0u32);
+    // Its state before each poll and each command: the server shows it
+    // online, and "connection lost" once it goes silent.
+    let report = |mode: RobotMode| -> anyhow::Result<()> {
+        let res = client
+            .post(format!("{base}/api/v1/robot/state"))
+            .bearer_auth(&a.token)
+            .json(&StateReport {
+                mode,
+                battery_pct: None,
+            })
+            .send()
+            .context("reporting the robot's state")?;
+        match res.status().as_u16() {
+            200 => Ok(()),
+            401 => bail!("the server refused this robot's token"),
+            s => bail!(
+                "unexpected answer {s} to a state report: {}",
+                res.text().unwrap_or_default()
+            ),
+        }
+    };
     loop {
+        report(RobotMode::Idle)?;
         let res = client
             .post(format!("{base}/api/v1/robot/lease?wait_s={}", a.wait_s))
             .bearer_auth(&a.token)
@@ -107,6 +129,7 @@ pub fn run(a: &RobotArgs) -> anyhow::Result<ExitCode> {
             204 => {
                 idle += 1;
                 if a.idle_polls > 0 && idle >= a.idle_polls {
+                    report(RobotMode::Offline)?;
                     println!("robot: idle, stopping");
                     return Ok(ExitCode::SUCCESS);
                 }
@@ -134,6 +157,7 @@ pub fn run(a: &RobotArgs) -> anyhow::Result<ExitCode> {
             );
             return Ok(ExitCode::SUCCESS);
         }
+        report(RobotMode::Executing)?;
         let (what, sim_s) = world.execute(&l.command.kind);
         // Simulated time, heartbeating every second of real time.
         let mut left = Duration::from_secs_f64((sim_s / a.speed.max(1.0)).min(30.0));

@@ -41,6 +41,7 @@ pub fn config(a: &ServeArgs) -> anyhow::Result<ServeConfig> {
         database: a.database.clone(),
         listen: a.listen.clone(),
         lease_s: a.lease_s,
+        heartbeat_limit_s: a.heartbeat_limit_s,
         max_attempts: a.max_attempts,
         secure_cookies: a.insecure_cookies.then_some(false),
         allowed_hosts: (!a.allowed_hosts.is_empty()).then(|| a.allowed_hosts.clone()),
@@ -94,14 +95,18 @@ fn analyzer(c: &ServeConfig) -> Analyzer {
     analyzer
 }
 
-/// Fails expired last-attempt leases every `every`, on every instance.
-async fn sweep_forever(store: Store, every: Duration) {
+/// Fails expired last-attempt leases and alerts of robots that stopped
+/// reporting (silent for `heartbeat_limit_ms`) every `every`, on every instance.
+async fn sweep_forever(store: Store, every: Duration, heartbeat_limit_ms: i64) {
     let mut tick = tokio::time::interval(every);
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     loop {
         tick.tick().await;
         if let Err(e) = store.sweep_expired().await {
             tracing::warn!(error = %e, "sweeping expired leases failed; trying again");
+        }
+        if let Err(e) = store.sweep_lost_robots(heartbeat_limit_ms).await {
+            tracing::warn!(error = %e, "looking for silent robots failed; trying again");
         }
     }
 }
@@ -124,6 +129,7 @@ pub fn serve(a: &ServeArgs) -> anyhow::Result<ExitCode> {
             store,
             Settings {
                 lease_ms: (c.lease_s * 1000) as i64,
+                heartbeat_limit_ms: (c.heartbeat_limit_s * 1000) as i64,
                 max_attempts: c.max_attempts,
                 secure_cookies: c.secure_cookies,
                 allowed_hosts: c.allowed_hosts.clone(),
@@ -132,8 +138,15 @@ pub fn serve(a: &ServeArgs) -> anyhow::Result<ExitCode> {
         );
         // Commands whose robot never came back fail on time, alerting the
         // caregiver, not when (if ever) the robot polls again.
-        let every = Duration::from_millis((c.lease_s * 500).clamp(1_000, 10_000));
-        let sweeper = tokio::spawn(sweep_forever(state.store.clone(), every));
+        // A silent robot is shown lost within a second or two of the limit.
+        let every = Duration::from_millis(
+            (c.lease_s.min(c.heartbeat_limit_s) * 500).clamp(1_000, 10_000),
+        );
+        let sweeper = tokio::spawn(sweep_forever(
+            state.store.clone(),
+            every,
+            (c.heartbeat_limit_s * 1000) as i64,
+        ));
         let wakers = state.wakers.clone();
         let listener_task = Store::listen_robots(&c.database, move |robot| wakers.wake(robot))
             .await

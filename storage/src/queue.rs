@@ -263,17 +263,22 @@ impl Store {
             sqlx::query(lock).bind(robot.0).execute(&mut *tx).await?;
         }
         dead_letter(&mut tx, robot, now).await?;
-        let stopped: Option<(Option<i64>,)> =
-            sqlx::query_as("SELECT stopped_ms FROM robots WHERE id = $1")
+        let state: Option<(Option<i64>, Option<i64>)> =
+            sqlx::query_as("SELECT stopped_ms, out_of_service_ms FROM robots WHERE id = $1")
                 .bind(robot.0)
                 .fetch_optional(&mut *tx)
                 .await?;
-        if let Some((Some(at),)) = stopped {
+        if let Some((Some(at), _)) = state {
             tx.commit().await?;
             return Err(QueueError::Stopped {
                 robot: robot.0,
                 at_ms: at,
             });
+        }
+        // Out of service: nothing is dispatched; its queue waits.
+        if let Some((None, Some(_))) = state {
+            tx.commit().await?;
+            return Ok(None);
         }
         let lease_token = token();
         let until = now + lease_ms;

@@ -9,7 +9,7 @@ use rand::RngCore;
 use sha2::{Digest, Sha256};
 use std::fmt;
 
-pub use mars_wire::RobotInfo;
+pub use mars_wire::{Connection, RobotInfo, RobotMode};
 
 /// A robot's id.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -94,18 +94,35 @@ impl Store {
         Ok((RobotId(id), token))
     }
 
-    /// Every robot with its queue, by id.
+    /// Every robot with its queue and state, by id; its connection as of
+    /// now, with state reports due every `heartbeat_limit_ms`.
     #[tracing::instrument(name = "storage.robots", level = "debug", skip_all)]
-    pub async fn robots(&self) -> Result<Vec<RobotInfo>, StoreError> {
-        type Row = (i64, String, Option<i64>, Option<i64>, i64, i64, i64, i64);
+    pub async fn robots(&self, heartbeat_limit_ms: i64) -> Result<Vec<RobotInfo>, StoreError> {
+        type Row = (
+            i64,
+            String,
+            Option<i64>,
+            Option<i64>,
+            i64,
+            i64,
+            i64,
+            i64,
+            Option<i64>,
+            Option<String>,
+            Option<i32>,
+            Option<i64>,
+        );
         let rows: Vec<Row> = sqlx::query_as(
             "SELECT r.id, r.name, r.profile_id, r.stopped_ms,
                     COALESCE(SUM(CASE WHEN c.status = $1 THEN 1 ELSE 0 END), 0),
                     COALESCE(SUM(CASE WHEN c.status = $2 THEN 1 ELSE 0 END), 0),
                     COALESCE(SUM(CASE WHEN c.status = $3 THEN 1 ELSE 0 END), 0),
-                    COALESCE(SUM(CASE WHEN c.status = $4 THEN 1 ELSE 0 END), 0)
+                    COALESCE(SUM(CASE WHEN c.status = $4 THEN 1 ELSE 0 END), 0),
+                    r.seen_ms, r.mode, r.battery_pct, r.out_of_service_ms
              FROM robots r LEFT JOIN commands c ON c.robot_id = r.id
-             GROUP BY r.id, r.name, r.profile_id, r.stopped_ms ORDER BY r.id",
+             GROUP BY r.id, r.name, r.profile_id, r.stopped_ms,
+                      r.seen_ms, r.mode, r.battery_pct, r.out_of_service_ms
+             ORDER BY r.id",
         )
         .bind(CommandStatus::Queued.as_str())
         .bind(CommandStatus::Leased.as_str())
@@ -113,19 +130,192 @@ impl Store {
         .bind(CommandStatus::Failed.as_str())
         .fetch_all(self.pool())
         .await?;
-        Ok(rows
-            .into_iter()
-            .map(|r| RobotInfo {
-                id: r.0,
-                name: r.1,
-                profile_id: r.2,
-                stopped_ms: r.3,
-                queued: r.4,
-                leased: r.5,
-                done: r.6,
-                failed: r.7,
-            })
-            .collect())
+        let now = now_ms();
+        rows.into_iter()
+            .map(
+                |(
+                    id,
+                    name,
+                    profile_id,
+                    stopped_ms,
+                    queued,
+                    leased,
+                    done,
+                    failed,
+                    seen_ms,
+                    mode,
+                    battery,
+                    out_of_service_ms,
+                )| {
+                    let mode = mode
+                        .map(|m| super::stored("robot mode", &m, RobotMode::from_name))
+                        .transpose()?;
+                    Ok(RobotInfo {
+                        id,
+                        name,
+                        profile_id,
+                        stopped_ms,
+                        queued,
+                        leased,
+                        done,
+                        failed,
+                        connection: Connection::of(seen_ms, mode, now, heartbeat_limit_ms),
+                        seen_ms,
+                        mode,
+                        battery_pct: battery.and_then(|b| u8::try_from(b).ok()),
+                        out_of_service_ms,
+                    })
+                },
+            )
+            .collect()
+    }
+
+    /// Records a robot's state report now: its mode and battery, and that
+    /// it is in touch (a lost connection it had is over). Whether it is out
+    /// of service and whether it is under an emergency stop; `None` when
+    /// there is no such robot.
+    #[tracing::instrument(name = "storage.report_state", level = "debug", skip_all, fields(robot = robot.0))]
+    pub async fn report_state(
+        &self,
+        robot: RobotId,
+        mode: RobotMode,
+        battery_pct: Option<u8>,
+    ) -> Result<Option<(bool, bool)>, StoreError> {
+        let mut tx = self.pool().begin().await?;
+        // A write first (SQLite then holds the write lock): whether its
+        // connection had been lost.
+        let was_lost =
+            sqlx::query("UPDATE robots SET lost_ms = NULL WHERE id = $1 AND lost_ms IS NOT NULL")
+                .bind(robot.0)
+                .execute(&mut *tx)
+                .await?
+                .rows_affected()
+                > 0;
+        let row: Option<(Option<i64>, Option<i64>)> = sqlx::query_as(
+            "UPDATE robots SET seen_ms = $1, mode = $2, battery_pct = $3
+             WHERE id = $4 RETURNING out_of_service_ms, stopped_ms",
+        )
+        .bind(now_ms())
+        .bind(mode.as_str())
+        .bind(battery_pct.map(i32::from))
+        .bind(robot.0)
+        .fetch_optional(&mut *tx)
+        .await?;
+        let Some((out_of_service, stopped)) = row else {
+            return Ok(None);
+        };
+        if was_lost {
+            alerts::insert(
+                &mut tx,
+                alerts::AlertLevel::Info,
+                &format!("robot:{}", robot.0),
+                &format!("robot {} is in touch again ({mode})", robot.0),
+            )
+            .await?;
+        }
+        tx.commit().await?;
+        Ok(Some((out_of_service.is_some(), stopped.is_some())))
+    }
+
+    /// Takes a robot out of service (no command is dispatched to it; its
+    /// queue waits) or puts it back, on behalf of `actor`. False when there
+    /// is no such robot.
+    #[tracing::instrument(name = "storage.set_in_service", level = "debug", skip_all, fields(robot = robot.0, in_service, actor))]
+    pub async fn set_in_service(
+        &self,
+        robot: RobotId,
+        in_service: bool,
+        actor: &str,
+    ) -> Result<bool, StoreError> {
+        let mut tx = self.pool().begin().await?;
+        let done = if in_service {
+            sqlx::query("UPDATE robots SET out_of_service_ms = NULL WHERE id = $1")
+                .bind(robot.0)
+                .execute(&mut *tx)
+                .await?
+        } else {
+            sqlx::query(
+                "UPDATE robots SET out_of_service_ms = COALESCE(out_of_service_ms, $1) WHERE id = $2",
+            )
+            .bind(now_ms())
+            .bind(robot.0)
+            .execute(&mut *tx)
+            .await?
+        };
+        if done.rows_affected() == 0 {
+            return Ok(false);
+        }
+        audit(
+            &mut *tx,
+            actor,
+            if in_service {
+                "in_service"
+            } else {
+                "out_of_service"
+            },
+            &format!("robot:{}", robot.0),
+            "",
+        )
+        .await?;
+        self.notify_robot_in(&mut tx, robot.0).await?;
+        tx.commit().await?;
+        Ok(true)
+    }
+
+    /// Alerts the caregiver, once each, of the robots whose last state
+    /// report is older than `heartbeat_limit_ms` and that did not sign off
+    /// (High when one holds a lease: a command may be half done). Safe on
+    /// several instances at once. The robots alerted now.
+    #[tracing::instrument(name = "storage.sweep_lost_robots", level = "debug", skip_all)]
+    pub async fn sweep_lost_robots(&self, heartbeat_limit_ms: i64) -> Result<Vec<i64>, StoreError> {
+        let now = now_ms();
+        let mut tx = self.pool().begin().await?;
+        // Claimed in one statement: another instance's sweep finds them taken.
+        let lost: Vec<(i64, String, i64)> = sqlx::query_as(
+            "UPDATE robots SET lost_ms = $1
+             WHERE seen_ms < $2 AND lost_ms IS NULL AND mode <> $3
+             RETURNING id, name, seen_ms",
+        )
+        .bind(now)
+        .bind(now - heartbeat_limit_ms)
+        .bind(RobotMode::Offline.as_str())
+        .fetch_all(&mut *tx)
+        .await?;
+        for (id, name, seen) in &lost {
+            let (leased,): (i64,) =
+                sqlx::query_as("SELECT COUNT(*) FROM commands WHERE robot_id = $1 AND status = $2")
+                    .bind(id)
+                    .bind(CommandStatus::Leased.as_str())
+                    .fetch_one(&mut *tx)
+                    .await?;
+            let leased = &leased;
+            let level = if *leased > 0 {
+                alerts::AlertLevel::High
+            } else {
+                alerts::AlertLevel::Info
+            };
+            alerts::insert(
+                &mut tx,
+                level,
+                &format!("robot:{id}"),
+                &format!(
+                    "robot {id} ({name}): connection lost, no report for {:.0} s (limit {:.0} s){}",
+                    (now - seen) as f64 / 1000.0,
+                    heartbeat_limit_ms as f64 / 1000.0,
+                    if *leased > 0 {
+                        "; it holds a command that may be half done"
+                    } else {
+                        ""
+                    }
+                ),
+            )
+            .await?;
+        }
+        tx.commit().await?;
+        if !lost.is_empty() {
+            tracing::warn!(robots = lost.len(), "robots lost their connection");
+        }
+        Ok(lost.into_iter().map(|r| r.0).collect())
     }
 
     /// Emergency stop: the robot gets no command until resumed; its waiting

@@ -140,6 +140,17 @@ const V4: &[&str] = &[
     "ALTER TABLE analyses ADD COLUMN room_id BIGINT REFERENCES rooms(id)",
 ];
 
+/// The fifth migration: what robots report of themselves (their last
+/// report, mode and battery), when their lost connection was alerted, and
+/// whether a caregiver took them out of service.
+const V5: &[&str] = &[
+    "ALTER TABLE robots ADD COLUMN seen_ms BIGINT",
+    "ALTER TABLE robots ADD COLUMN mode TEXT",
+    "ALTER TABLE robots ADD COLUMN battery_pct INTEGER",
+    "ALTER TABLE robots ADD COLUMN lost_ms BIGINT",
+    "ALTER TABLE robots ADD COLUMN out_of_service_ms BIGINT",
+];
+
 /// The migrations in order, each applied once (recorded in `mars_migrations`).
 pub fn migrations(b: Backend) -> Vec<Vec<String>> {
     let (id, blob) = match b {
@@ -149,7 +160,7 @@ pub fn migrations(b: Backend) -> Vec<Vec<String>> {
             "BYTEA",
         ),
     };
-    [V1, V2, V3, V4]
+    [V1, V2, V3, V4, V5]
         .iter()
         .map(|m| {
             m.iter()

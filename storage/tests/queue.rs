@@ -573,3 +573,141 @@ async fn the_sqlite_file_and_its_new_folder_are_private_to_their_owner() {
     drop(store);
     let _ = std::fs::remove_dir_all(&root);
 }
+
+/// A robot's state reports (issue 15): online while it reports within the
+/// limit, "connection lost" once silent past it, with one alert however
+/// many sweeps (High while it holds a command), in touch again at its next
+/// report; signing off is offline, not lost. Out of service, nothing is
+/// dispatched to it and its queue waits; back in service, it is.
+#[tokio::test]
+async fn robots_report_their_state_lose_their_connection_and_go_out_of_service() {
+    use mars_storage::robots::{Connection, RobotMode};
+    for (name, s) in stores().await {
+        let (robot, _) = s.register_robot("r1").await.expect("robot");
+        let (other, _) = s.register_robot("r2").await.expect("robot");
+        let info = |v: Vec<mars_storage::robots::RobotInfo>, id: i64| {
+            v.into_iter().find(|r| r.id == id).expect("robot")
+        };
+        let r = info(s.robots(30_000).await.expect("robots"), robot.0);
+        assert_eq!(r.connection, Connection::Offline, "{name}: never reported");
+        assert_eq!(
+            s.report_state(robot, RobotMode::Idle, Some(87))
+                .await
+                .expect("report"),
+            Some((false, false))
+        );
+        s.report_state(other, RobotMode::Offline, None)
+            .await
+            .expect("report");
+        let r = info(s.robots(30_000).await.expect("robots"), robot.0);
+        assert_eq!(
+            (r.connection, r.mode, r.battery_pct),
+            (Connection::Online, Some(RobotMode::Idle), Some(87)),
+            "{name}"
+        );
+        // It holds a command and goes silent.
+        s.enqueue("plan-1", robot, &commands(2), 3, "caregiver:1")
+            .await
+            .expect("enqueue");
+        s.lease(robot, 30_000)
+            .await
+            .expect("lease")
+            .expect("a command");
+        tokio::time::sleep(Duration::from_millis(30)).await;
+        let r = info(s.robots(10).await.expect("robots"), robot.0);
+        assert_eq!(r.connection, Connection::ConnectionLost, "{name}");
+        assert_eq!(
+            s.sweep_lost_robots(10).await.expect("sweep"),
+            [robot.0],
+            "{name}: r2 signed off"
+        );
+        assert!(
+            s.sweep_lost_robots(10).await.expect("sweep").is_empty(),
+            "{name}: alerted once"
+        );
+        let alerts = s.alert_list(false).await.expect("alerts");
+        let lost: Vec<_> = alerts
+            .iter()
+            .filter(|a| a.message.contains("connection lost"))
+            .collect();
+        assert_eq!(lost.len(), 1, "{name}: {alerts:?}");
+        assert_eq!(
+            lost[0].level,
+            mars_storage::alerts::AlertLevel::High,
+            "{name}"
+        );
+        assert!(
+            lost[0]
+                .message
+                .contains("holds a command that may be half done"),
+            "{name}"
+        );
+        // Back: in touch again, said so, and a later silence is alerted anew.
+        s.report_state(robot, RobotMode::Executing, Some(80))
+            .await
+            .expect("report");
+        assert!(
+            s.alert_list(false)
+                .await
+                .expect("alerts")
+                .iter()
+                .any(|a| a.message == format!("robot {} is in touch again (executing)", robot.0)),
+            "{name}"
+        );
+        assert_eq!(
+            info(s.robots(30_000).await.expect("robots"), robot.0).connection,
+            Connection::Online
+        );
+
+        // Out of service: its next command waits; the answer to a report says so.
+        let (r3, _) = s.register_robot("r3").await.expect("robot");
+        s.enqueue("plan-3", r3, &commands(1), 3, "caregiver:1")
+            .await
+            .expect("enqueue");
+        assert!(
+            s.set_in_service(r3, false, "caregiver:1")
+                .await
+                .expect("service")
+        );
+        assert!(
+            s.lease(r3, 30_000).await.expect("lease").is_none(),
+            "{name}"
+        );
+        assert_eq!(
+            s.report_state(r3, RobotMode::Idle, None)
+                .await
+                .expect("report"),
+            Some((true, false))
+        );
+        let r = info(s.robots(30_000).await.expect("robots"), r3.0);
+        assert!(
+            r.out_of_service_ms.is_some() && r.queued == 1,
+            "{name}: {r:?}"
+        );
+        assert!(
+            s.set_in_service(r3, true, "caregiver:1")
+                .await
+                .expect("service")
+        );
+        assert!(
+            s.lease(r3, 30_000).await.expect("lease").is_some(),
+            "{name}"
+        );
+        let log = s.audit_log().await.expect("audit");
+        for action in ["out_of_service", "in_service"] {
+            assert!(log.iter().any(|l| l.action == action), "{name}: {action}");
+        }
+        assert!(
+            !s.set_in_service(mars_storage::robots::RobotId(9999), false, "caregiver:1")
+                .await
+                .expect("service"),
+            "{name}: no such robot"
+        );
+        assert_eq!(
+            s.report_state(mars_storage::robots::RobotId(9999), RobotMode::Idle, None)
+                .await
+                .expect("report"),
+            None
+        );
+    }
+}

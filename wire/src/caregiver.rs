@@ -540,6 +540,17 @@ pub struct RobotInfo {
     pub done: i64,
     /// Commands failed.
     pub failed: i64,
+    /// In touch or not, from its state reports and the heartbeat limit.
+    pub connection: crate::Connection,
+    /// Its last state report, ms since the epoch; none before the first.
+    pub seen_ms: Option<i64>,
+    /// What it said it was doing then.
+    pub mode: Option<crate::RobotMode>,
+    /// Its battery then, percent.
+    pub battery_pct: Option<u8>,
+    /// Since when it is out of service (no command is dispatched to it);
+    /// none when in service.
+    pub out_of_service_ms: Option<i64>,
 }
 
 /// `POST /robots` (admin).
@@ -572,6 +583,16 @@ pub struct Registered {
 pub struct Stopped {
     /// The robot stopped.
     pub stopped: i64,
+}
+
+/// `POST /robots/{id}/out-of-service` and `/in-service`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct Service {
+    /// The robot.
+    pub robot: i64,
+    /// Whether commands are dispatched to it now.
+    pub in_service: bool,
 }
 
 /// `POST /robots/{id}/resume`.

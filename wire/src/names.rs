@@ -100,6 +100,49 @@ named! {
 }
 
 named! {
+    /// What a robot says it is doing (as VDA 5050's operating modes and
+    /// states have it, in short).
+    pub enum RobotMode {
+        /// Ready, with nothing to do.
+        Idle => "idle",
+        /// Running a command.
+        Executing => "executing",
+        /// On its charger.
+        Charging => "charging",
+        /// Something is wrong with it; it says what in its logs.
+        Error => "error",
+        /// Someone drives it by hand: MARS must not dispatch to it.
+        Manual => "manual",
+        /// Signing off: it is going offline on purpose (not a lost connection).
+        Offline => "offline",
+    }
+}
+
+named! {
+    /// Whether a robot is in touch, from its state reports.
+    pub enum Connection {
+        /// It reported within the heartbeat limit.
+        Online => "online",
+        /// It never reported, or signed off.
+        Offline => "offline",
+        /// Its last report is older than the heartbeat limit and it did not sign off.
+        ConnectionLost => "connection_lost",
+    }
+}
+
+impl Connection {
+    /// The connection of a robot whose last report was at `seen_ms` in
+    /// `mode`, at `now_ms`, with reports due every `limit_ms` (ms).
+    pub fn of(seen_ms: Option<i64>, mode: Option<RobotMode>, now_ms: i64, limit_ms: i64) -> Self {
+        match (seen_ms, mode) {
+            (None, _) | (_, Some(RobotMode::Offline)) => Connection::Offline,
+            (Some(t), _) if now_ms - t <= limit_ms => Connection::Online,
+            _ => Connection::ConnectionLost,
+        }
+    }
+}
+
+named! {
     /// How urgent an alert is.
     pub enum AlertLevel {
         /// Someone should act now: a High risk, a failed command, an emergency stop.
@@ -373,6 +416,28 @@ impl Refusal {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_robot_is_online_within_the_limit_lost_after_it_and_offline_when_it_signed_off() {
+        let limit = 30_000;
+        assert_eq!(
+            Connection::of(None, None, 100_000, limit),
+            Connection::Offline
+        );
+        let idle = Some(RobotMode::Idle);
+        assert_eq!(
+            Connection::of(Some(70_000), idle, 100_000, limit),
+            Connection::Online
+        );
+        assert_eq!(
+            Connection::of(Some(69_999), idle, 100_000, limit),
+            Connection::ConnectionLost
+        );
+        assert_eq!(
+            Connection::of(Some(10_000), Some(RobotMode::Offline), 100_000, limit),
+            Connection::Offline
+        );
+    }
     use serde::{Deserialize, Serialize};
     use std::fmt;
 

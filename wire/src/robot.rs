@@ -83,3 +83,30 @@ pub struct AckAnswer {
     /// Now, or before.
     pub recorded: Recorded,
 }
+
+/// `POST /robot/state`: what the robot is doing, at least every
+/// `report_within_s` seconds (30 by default, as VDA 5050 asks); a robot
+/// that stops reporting shows "connection lost" and the caregiver is told.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[cfg_attr(feature = "openapi", schema(example = json!({"mode": "idle", "battery_pct": 87})))]
+#[serde(deny_unknown_fields)]
+pub struct StateReport {
+    /// What it is doing; `offline` signs off (no "connection lost" follows).
+    pub mode: crate::RobotMode,
+    /// Battery charge, percent (0-100).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub battery_pct: Option<u8>,
+}
+
+/// The answer to a state report.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct StateAnswer {
+    /// Report again within this many seconds.
+    pub report_within_s: u64,
+    /// Out of service: no command will be dispatched to it.
+    pub out_of_service: bool,
+    /// Under an emergency stop.
+    pub stopped: bool,
+}

@@ -4,7 +4,9 @@
 
 use crate::api::{self, ApiResult};
 use crate::components::{Back, Csrf, signed_in};
-use crate::model::{ProfileKind, ProfileVersion, Registered, RobotInfo, Role, SessionInfo, utc};
+use crate::model::{
+    Connection, ProfileKind, ProfileVersion, Registered, RobotInfo, Role, SessionInfo, utc,
+};
 use leptos::prelude::*;
 use leptos_meta::Title;
 
@@ -61,6 +63,35 @@ fn capabilities(body: &serde_json::Value) -> Vec<(String, String)> {
         .unwrap_or_default()
 }
 
+/// In touch or not, with what it last said: "Online: idle, battery 87%,
+/// last report 12:00:03 UTC".
+fn connection_words(robot: &RobotInfo) -> String {
+    let head = match robot.connection {
+        Connection::Online => "Online",
+        Connection::Offline if robot.seen_ms.is_none() => "Offline: it has never reported",
+        Connection::Offline => "Offline: it signed off",
+        Connection::ConnectionLost => "Connection lost",
+    };
+    let mut parts = Vec::new();
+    if let Some(m) = robot
+        .mode
+        .filter(|_| robot.connection == Connection::Online)
+    {
+        parts.push(m.as_str().to_owned());
+    }
+    if let Some(b) = robot.battery_pct {
+        parts.push(format!("battery {b}%"));
+    }
+    if let Some(t) = robot.seen_ms {
+        parts.push(format!("last report {} UTC", utc(t)));
+    }
+    if parts.is_empty() {
+        head.to_owned()
+    } else {
+        format!("{head}: {}", parts.join(", "))
+    }
+}
+
 #[component]
 fn RobotCard(me: SessionInfo, robot: RobotInfo, profile: Option<ProfileVersion>) -> impl IntoView {
     let stopped = robot.stopped_ms;
@@ -71,6 +102,10 @@ fn RobotCard(me: SessionInfo, robot: RobotInfo, profile: Option<ProfileVersion>)
                 Some(t) => format!("■ Emergency stop since {} UTC", utc(t)),
                 None => "● Running".to_owned(),
             }}</p>
+            <p class="connection" data-connection=robot.connection.as_str()>{connection_words(&robot)}</p>
+            {robot.out_of_service_ms.map(|t| view! {
+                <p class="out-of-service">{format!("Out of service since {} UTC: nothing is dispatched to it; its queue waits.", utc(t))}</p>
+            })}
             <dl class="queue">
                 <dt>"Queued"</dt><dd>{robot.queued}</dd>
                 <dt>"Leased now"</dt><dd>{robot.leased}</dd>
@@ -85,6 +120,22 @@ fn RobotCard(me: SessionInfo, robot: RobotInfo, profile: Option<ProfileVersion>)
                     </details>
                 }.into_any(),
                 None => view! { <p>"No robot profile assigned: plans for any robot profile are accepted."</p> }.into_any(),
+            }}
+            {match robot.out_of_service_ms {
+                None => view! {
+                    <form method="post" action=format!("/ui/robots/{}/out-of-service", robot.id)>
+                        <Csrf me=me.clone()/>
+                        <Back/>
+                        <button type="submit">{format!("Take {} out of service", robot.name)}</button>
+                    </form>
+                }.into_any(),
+                Some(_) => view! {
+                    <form method="post" action=format!("/ui/robots/{}/in-service", robot.id)>
+                        <Csrf me=me.clone()/>
+                        <Back/>
+                        <button type="submit">{format!("Put {} back in service", robot.name)}</button>
+                    </form>
+                }.into_any(),
             }}
             {match stopped {
                 None => view! {

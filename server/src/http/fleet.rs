@@ -12,7 +12,9 @@ use axum::Json;
 use axum::extract::State;
 use axum::http::StatusCode;
 use mars_storage::robots::RobotId;
-use mars_wire::{NewRobot, ProfileKind, Registered, Resumed, Revoked, RobotInfo, Role, Stopped};
+use mars_wire::{
+    NewRobot, ProfileKind, Registered, Resumed, Revoked, RobotInfo, Role, Service, Stopped,
+};
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
@@ -22,6 +24,8 @@ pub fn routes() -> OpenApiRouter<AppState> {
         .routes(routes!(list, register))
         .routes(routes!(stop))
         .routes(routes!(resume))
+        .routes(routes!(out_of_service))
+        .routes(routes!(in_service))
         .routes(routes!(rotate))
         .routes(routes!(revoke))
 }
@@ -34,7 +38,12 @@ async fn list(
     State(state): State<AppState>,
     _who: SignedIn,
 ) -> Result<Json<Vec<RobotInfo>>, AppError> {
-    Ok(Json(state.store.robots().await?))
+    Ok(Json(
+        state
+            .store
+            .robots(state.settings.heartbeat_limit_ms)
+            .await?,
+    ))
 }
 
 /// Register a robot (admin); the token is in this answer only and stored hashed.
@@ -126,6 +135,56 @@ async fn resume(
     }
     state.wakers.wake(id);
     Ok(Json(Resumed { resumed: id }))
+}
+
+/// Take a robot out of service (caregiver): nothing is dispatched to it,
+/// its queue waits, it is not deleted.
+#[utoipa::path(post, path = "/{id}/out-of-service", tag = "caregiver", security(("session" = [], "csrf" = [])),
+    params(("id" = i64, Path, description = "the robot")),
+    responses((status = 200, description = "out of service", body = Service),
+        (status = 400, response = BadRequest), (status = 401, response = Unauthorized),
+        (status = 403, response = Forbidden), (status = 404, response = NotFound)))]
+async fn out_of_service(
+    State(state): State<AppState>,
+    who: SignedIn,
+    ApiPath(id): ApiPath<i64>,
+) -> Result<Json<Service>, AppError> {
+    set_service(&state, &who, id, false).await
+}
+
+/// Put a robot back in service (caregiver): its waiting commands are dispatched again.
+#[utoipa::path(post, path = "/{id}/in-service", tag = "caregiver", security(("session" = [], "csrf" = [])),
+    params(("id" = i64, Path, description = "the robot")),
+    responses((status = 200, description = "in service", body = Service),
+        (status = 400, response = BadRequest), (status = 401, response = Unauthorized),
+        (status = 403, response = Forbidden), (status = 404, response = NotFound)))]
+async fn in_service(
+    State(state): State<AppState>,
+    who: SignedIn,
+    ApiPath(id): ApiPath<i64>,
+) -> Result<Json<Service>, AppError> {
+    set_service(&state, &who, id, true).await
+}
+
+async fn set_service(
+    state: &AppState,
+    who: &SignedIn,
+    id: i64,
+    in_service: bool,
+) -> Result<Json<Service>, AppError> {
+    let user = who.require(Role::Caregiver, "changing a robot's service")?;
+    if !state
+        .store
+        .set_in_service(RobotId(id), in_service, &user.actor())
+        .await?
+    {
+        return Err(AppError::NotFound(format!("robot {id} not found")));
+    }
+    state.wakers.wake(id);
+    Ok(Json(Service {
+        robot: id,
+        in_service,
+    }))
 }
 
 /// Give a robot a new token (admin); the old one stops working at once.

@@ -43,6 +43,8 @@ pub const REQUEST_TIMEOUT: Duration = Duration::from_secs(40);
 pub struct Settings {
     /// How long a lease lasts before the command is redelivered, milliseconds.
     pub lease_ms: i64,
+    /// A robot whose last state report is older has lost its connection, milliseconds.
+    pub heartbeat_limit_ms: i64,
     /// Deliveries of a command before it fails.
     pub max_attempts: u32,
     /// Mark the session cookie `Secure` (off only for plain-HTTP development).
@@ -56,6 +58,7 @@ impl Default for Settings {
     fn default() -> Self {
         Settings {
             lease_ms: 30_000,
+            heartbeat_limit_ms: 30_000,
             max_attempts: 3,
             secure_cookies: true,
             allowed_hosts: Vec::new(),

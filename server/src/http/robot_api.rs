@@ -16,7 +16,8 @@ use axum::response::{IntoResponse, Response};
 use mars_storage::queue::{Acked, Outcome};
 use mars_storage::robots::{RobotId, Token};
 use mars_wire::{
-    AckAnswer, AckOutcome, AckRequest, HeartbeatRequest, Lease, LeaseExtended, LeaseQuery, Recorded,
+    AckAnswer, AckOutcome, AckRequest, HeartbeatRequest, Lease, LeaseExtended, LeaseQuery,
+    Recorded, StateAnswer, StateReport,
 };
 use std::time::Duration;
 use utoipa_axum::router::OpenApiRouter;
@@ -35,6 +36,7 @@ pub fn routes() -> OpenApiRouter<AppState> {
         .routes(routes!(lease))
         .routes(routes!(heartbeat))
         .routes(routes!(ack))
+        .routes(routes!(report_state))
 }
 
 /// The robot behind the request's bearer token.
@@ -57,6 +59,36 @@ impl FromRequestParts<AppState> for AuthRobot {
             .ok_or_else(|| AppError::Unauthorized("missing or invalid robot token".into()))?;
         Ok(AuthRobot(robot))
     }
+}
+
+/// Report this robot's state (mode, battery) at least every
+/// `report_within_s` seconds; silent longer, it shows "connection lost" and
+/// the caregiver is alerted. Mode `offline` signs off.
+#[utoipa::path(post, path = "/state", tag = "robot", security(("robotToken" = [])),
+    request_body = StateReport,
+    responses((status = 200, description = "recorded", body = StateAnswer),
+        (status = 400, response = BadRequest), (status = 401, response = Unauthorized),
+        (status = 415, response = WrongType), (status = 422, response = Invalid)))]
+async fn report_state(
+    State(state): State<AppState>,
+    AuthRobot(robot): AuthRobot,
+    ApiJson(req): ApiJson<StateReport>,
+) -> Result<Json<StateAnswer>, AppError> {
+    if req.battery_pct.is_some_and(|b| b > 100) {
+        return Err(AppError::Unprocessable(
+            "battery_pct is a percentage, 0-100".into(),
+        ));
+    }
+    let (out_of_service, stopped) = state
+        .store
+        .report_state(robot, req.mode, req.battery_pct)
+        .await?
+        .ok_or_else(|| AppError::Unauthorized("missing or invalid robot token".into()))?;
+    Ok(Json(StateAnswer {
+        report_within_s: (state.settings.heartbeat_limit_ms / 1000).max(1) as u64,
+        out_of_service,
+        stopped,
+    }))
 }
 
 /// Long-poll (?wait_s=0..30) for this robot's next command; 204 when none came in time.

@@ -1841,9 +1841,16 @@ async fn the_openapi_document_covers_every_route_with_real_examples() {
         "/api/v1/rooms",
         "/api/v1/rooms/{id}/facts",
         "/api/v1/vocabulary",
+        "/api/v1/robot/state",
+        "/api/v1/robots/{id}/out-of-service",
+        "/api/v1/robots/{id}/in-service",
     ] {
         assert!(paths.contains_key(p), "{p} is not documented");
     }
+    // The state report's example is a real report.
+    let report = &example("StateReport");
+    let _: mars_wire::StateReport =
+        serde_json::from_value(report.clone()).expect("a real state report");
     // The lease a robot receives: its example is a real lease.
     let lease = &doc.json["components"]["schemas"]["Lease"];
     let example: mars_wire::Lease =

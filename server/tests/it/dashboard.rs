@@ -783,6 +783,62 @@ async fn the_forms_choose_the_assisted_person_and_say_who_is_a_child() {
     }
 }
 
+/// The robots page says whether each robot is in touch, what it last
+/// reported, and takes one out of service and back by its forms (issue 15).
+#[tokio::test]
+async fn the_robots_page_shows_each_robots_state_and_its_forms_take_it_out_of_service() {
+    for (name, store) in common::stores().await {
+        let app = app_with_user(&store).await;
+        let (cookie, csrf) = sign_in(&app).await;
+        let (robot, _) = store.register_robot("rosie").await.expect("robot");
+        store.register_robot("idle-one").await.expect("robot");
+        store
+            .report_state(robot, mars_storage::robots::RobotMode::Idle, Some(87))
+            .await
+            .expect("report");
+        let page = send(&app, get("/robots", Some(&cookie))).await;
+        assert_eq!(page.status, StatusCode::OK, "{name}");
+        for says in [
+            "Online: idle, battery 87%, last report ",
+            "Offline: it has never reported",
+            "Take rosie out of service",
+        ] {
+            assert!(
+                page.body.contains(says),
+                "{name}: the page does not say {says:?}"
+            );
+        }
+        let r = send(
+            &app,
+            form(
+                &format!("/ui/robots/{}/out-of-service", robot.0),
+                Some(&cookie),
+                &[("csrf", &csrf), ("back", "/robots")],
+            ),
+        )
+        .await;
+        assert_eq!(r.status, StatusCode::SEE_OTHER, "{name}");
+        assert_eq!(
+            param(&r.location, "notice").as_deref(),
+            Some("done"),
+            "{name}: {}",
+            r.location
+        );
+        let page = send(&app, get("/robots", Some(&cookie))).await;
+        assert!(page.body.contains("Out of service since"), "{name}");
+        assert!(page.body.contains("Put rosie back in service"), "{name}");
+        assert!(
+            store
+                .audit_log()
+                .await
+                .expect("audit")
+                .iter()
+                .any(|l| l.action == "out_of_service" && l.actor.contains("carol")),
+            "{name}"
+        );
+    }
+}
+
 /// Pages render whole while other sites are being built and used on other
 /// threads, many at once (tests build one site each; an instance may build
 /// one per listener). Listing the routes of a new site used to stall a

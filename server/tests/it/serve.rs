@@ -53,12 +53,23 @@ fn start_with(db: &str, extra: &[&str]) -> (Child, String) {
 
 /// A raw HTTP/1.1 POST; returns the status and the body.
 fn post(addr: &str, path: &str, token: &str) -> (u16, String) {
+    post_json(addr, path, token, "")
+}
+
+/// A raw HTTP/1.1 POST of a JSON body (none when empty).
+fn post_json(addr: &str, path: &str, token: &str, body: &str) -> (u16, String) {
     let mut s = TcpStream::connect(addr).expect("connect");
     s.set_read_timeout(Some(Duration::from_secs(10)))
         .expect("timeout");
+    let kind = if body.is_empty() {
+        ""
+    } else {
+        "Content-Type: application/json\r\n"
+    };
     write!(
         s,
-        "POST {path} HTTP/1.1\r\nHost: {addr}\r\nAuthorization: Bearer {token}\r\nContent-Length: 0\r\nConnection: close\r\n\r\n"
+        "POST {path} HTTP/1.1\r\nHost: {addr}\r\nAuthorization: Bearer {token}\r\n{kind}Content-Length: {}\r\nConnection: close\r\n\r\n{body}",
+        body.len()
     )
     .expect("write");
     let mut text = String::new();
@@ -194,6 +205,75 @@ fn mars_serve_fails_the_command_of_a_robot_that_never_comes_back() {
             mars_storage::queue::CommandStatus::Cancelled
         ]
     );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A robot that reports its state and then vanishes shows "connection
+/// lost" within the heartbeat limit (2 s here) and a sweep or two, and the
+/// caregiver is alerted by the server itself (issue 15).
+#[test]
+fn mars_serve_shows_a_robot_that_stops_reporting_as_connection_lost() {
+    use mars_storage::robots::Connection;
+    let dir = std::env::temp_dir().join(format!("mars-lost-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let db = format!("sqlite://{}", dir.join("mars.db").display());
+    let rt = tokio::runtime::Runtime::new().expect("runtime");
+    let store = rt.block_on(Store::connect(&db)).expect("store");
+    let (robot, token) = rt.block_on(store.register_robot("quiet")).expect("robot");
+    let (mut server, addr) = start_with(&db, &["--heartbeat-limit-s", "2"]);
+    let (status, body) = post_json(
+        &addr,
+        "/api/v1/robot/state",
+        token.expose(),
+        r#"{"mode": "idle", "battery_pct": 64}"#,
+    );
+    assert_eq!(status, 200, "{body}");
+    let answer: serde_json::Value = serde_json::from_str(&body).expect("json");
+    assert_eq!(answer["report_within_s"], 2, "{body}");
+    assert_eq!(answer["out_of_service"], false, "{body}");
+    // Bad reports are refused and change nothing.
+    let (status, body) = post_json(
+        &addr,
+        "/api/v1/robot/state",
+        token.expose(),
+        r#"{"mode": "idle", "battery_pct": 140}"#,
+    );
+    assert_eq!(status, 422, "{body}");
+    let (status, _) = post_json(
+        &addr,
+        "/api/v1/robot/state",
+        "mars_wrong",
+        r#"{"mode": "idle"}"#,
+    );
+    assert_eq!(status, 401);
+    let seen = rt.block_on(store.robots(2_000)).expect("robots");
+    assert_eq!(seen[0].connection, Connection::Online);
+    assert_eq!(seen[0].battery_pct, Some(64));
+    // Silent from now: lost after 2 s, alerted by the sweeper (every 1 s).
+    let started = std::time::Instant::now();
+    let subject = format!("robot:{}", robot.0);
+    let mut alerted = None;
+    while started.elapsed() < Duration::from_secs(6) {
+        std::thread::sleep(Duration::from_millis(100));
+        let alerts = rt.block_on(store.alert_list(false)).expect("alerts");
+        if let Some(a) = alerts.iter().find(|a| a.subject == subject) {
+            alerted = Some((started.elapsed(), a.message.clone()));
+            break;
+        }
+    }
+    server.kill().expect("kill");
+    server.wait().expect("reap");
+    let (after, message) = alerted.expect("no connection-lost alert within 6 s");
+    assert!(
+        after >= Duration::from_millis(1_900),
+        "{after:?}: not before the limit"
+    );
+    assert!(
+        message.contains("connection lost, no report for"),
+        "{message}"
+    );
+    let seen = rt.block_on(store.robots(2_000)).expect("robots");
+    assert_eq!(seen[0].connection, Connection::ConnectionLost);
     let _ = std::fs::remove_dir_all(&dir);
 }
 
