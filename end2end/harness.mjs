@@ -70,10 +70,10 @@ export async function axe(page) {
     .map((v) => `${v.id} (${v.impact}): ${v.help} — ${v.nodes.map((n) => n.target.join(' ')).slice(0, 3).join(', ')}`);
 }
 
-/** Runs `mars robot` until its queue stays empty; resolves with its output. */
-export function runRobot(url, token) {
+/** Runs `mars robot` (with `extra` flags) until its queue stays empty; resolves with its output. */
+export function runRobot(url, token, extra = []) {
   return new Promise((resolveRun, reject) => {
-    const p = spawn(bin, ['robot', '--server', url, '--token', token, '--idle-polls', '2', '--wait-s', '1'],
+    const p = spawn(bin, ['robot', '--server', url, '--token', token, '--idle-polls', '2', '--wait-s', '1', ...extra],
       { env: { ...process.env, RUST_LOG: 'info' } });
     let out = '';
     p.stdout.on('data', (d) => { out += d; });

@@ -112,10 +112,15 @@ test('upload, hazards, live re-ranking, approval, and a robot carrying it out', 
   assert.ok(await commands.count() >= 1, 'the commands are listed');
   assert.equal(await commands.first().getAttribute('data-status'), 'queued');
 
-  // The simulated robot leases and acks; the page follows without a reload.
-  const robot = runRobot(server.url, server.token);
-  await page.waitForFunction(() => document.querySelector('ol.commands > li')?.dataset.status === 'done', null, { timeout: 30_000 });
-  await page.waitForFunction(() => document.querySelector('.plan-status')?.dataset.status === 'done', null, { timeout: 30_000 });
+  // The simulated robot leases, reports feedback on each command as it
+  // runs (in real time here: a spoken alert takes 3 s), and acks; the page
+  // follows without a reload.
+  const robot = runRobot(server.url, server.token, ['--speed', '1']);
+  const feedback = page.locator('ol.commands > li[data-status="leased"] .feedback');
+  await feedback.first().waitFor({ timeout: 30_000 });
+  assert.match(await feedback.first().innerText(), /about \d+ s, 0 recoveries \(reported .* UTC\)/);
+  await page.waitForFunction(() => document.querySelector('ol.commands > li')?.dataset.status === 'done', null, { timeout: 60_000 });
+  await page.waitForFunction(() => document.querySelector('.plan-status')?.dataset.status === 'done', null, { timeout: 60_000 });
   assert.match(await commands.first().innerText(), /Command 0: done \(deliveries: 1\)/);
   const out = await robot;
   assert.match(out, /lease|command/i);

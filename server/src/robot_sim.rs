@@ -6,7 +6,9 @@
 
 use anyhow::{Context, bail};
 use mars_core::command::{CommandKind, Pose2D};
-use mars_wire::{AckOutcome, AckRequest, HeartbeatRequest, Lease, RobotMode, StateReport};
+use mars_wire::{
+    AckOutcome, AckRequest, Feedback, HeartbeatRequest, Lease, Pose2, RobotMode, StateReport,
+};
 use std::collections::BTreeMap;
 use std::process::ExitCode;
 use std::time::Duration;
@@ -88,6 +90,48 @@ impl World {
     }
 }
 
+/// Feedback on `kind` with `done` (0..1) of its `sim_s` simulated seconds
+/// behind it: time left, and for a route the distance left and the pose
+/// that far along it.
+fn feedback(kind: &CommandKind, done: f64, sim_s: f64) -> Feedback {
+    let done = done.clamp(0.0, 1.0);
+    let mut f = Feedback {
+        estimated_time_remaining_s: Some(sim_s * (1.0 - done)),
+        ..Feedback::default()
+    };
+    if let CommandKind::Navigate { path } | CommandKind::Guide { path } = kind {
+        let legs: Vec<(Pose2D, Pose2D, f64)> = path
+            .poses
+            .windows(2)
+            .map(|w| (w[0], w[1], (w[1].x_m - w[0].x_m).hypot(w[1].y_m - w[0].y_m)))
+            .collect();
+        let len: f64 = legs.iter().map(|l| l.2).sum();
+        let mut at = len * done;
+        f.distance_remaining_m = Some(len - at);
+        f.current_pose = path.poses.first().map(|p| Pose2 {
+            x_m: p.x_m,
+            y_m: p.y_m,
+            yaw_rad: p.yaw_rad,
+        });
+        for (a, b, d) in legs {
+            if d <= 0.0 {
+                continue;
+            }
+            let k = (at / d).min(1.0);
+            f.current_pose = Some(Pose2 {
+                x_m: a.x_m + k * (b.x_m - a.x_m),
+                y_m: a.y_m + k * (b.y_m - a.y_m),
+                yaw_rad: (b.y_m - a.y_m).atan2(b.x_m - a.x_m),
+            });
+            if at <= d {
+                break;
+            }
+            at -= d;
+        }
+    }
+    f
+}
+
 /// Runs the simulated robot.
 pub fn run(a: &RobotArgs) -> anyhow::Result<ExitCode> {
     let client = reqwest::blocking::Client::builder()
@@ -160,7 +204,8 @@ pub fn run(a: &RobotArgs) -> anyhow::Result<ExitCode> {
         report(RobotMode::Executing)?;
         let (what, sim_s) = world.execute(&l.command.kind);
         // Simulated time, heartbeating every second of real time.
-        let mut left = Duration::from_secs_f64((sim_s / a.speed.max(1.0)).min(30.0));
+        let total = Duration::from_secs_f64((sim_s / a.speed.max(1.0)).min(30.0));
+        let mut left = total;
         let mut stopped = None;
         while !left.is_zero() {
             let step = left.min(Duration::from_secs(1));
@@ -172,6 +217,11 @@ pub fn run(a: &RobotArgs) -> anyhow::Result<ExitCode> {
                     .bearer_auth(&a.token)
                     .json(&HeartbeatRequest {
                         lease_token: l.lease_token.clone(),
+                        feedback: Some(feedback(
+                            &l.command.kind,
+                            1.0 - left.as_secs_f64() / total.as_secs_f64(),
+                            sim_s,
+                        )),
                     })
                     .send()
                     .context("heartbeat")?;

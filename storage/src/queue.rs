@@ -11,7 +11,7 @@ use super::{Store, StoreError, alerts, audit, now_ms, sql};
 use mars_core::command::Command;
 use rand::RngCore;
 
-pub use mars_wire::CommandStatus;
+pub use mars_wire::{CommandState, CommandStatus, Feedback};
 
 /// A command handed to a robot.
 #[derive(Debug, Clone, PartialEq)]
@@ -335,7 +335,6 @@ impl Store {
     }
 
     /// Extends a live lease by `lease_ms` from now.
-    #[tracing::instrument(name = "storage.heartbeat", level = "debug", skip_all, fields(robot = robot.0, id = %id))]
     pub async fn heartbeat(
         &self,
         robot: RobotId,
@@ -343,10 +342,37 @@ impl Store {
         lease_token: &str,
         lease_ms: i64,
     ) -> Result<i64, QueueError> {
+        self.heartbeat_with(robot, id, lease_token, lease_ms, None)
+            .await
+    }
+
+    /// Extends a live lease by `lease_ms` from now and keeps the robot's
+    /// feedback on the command (the latest replaces the one before; none
+    /// keeps it).
+    #[tracing::instrument(name = "storage.heartbeat", level = "debug", skip_all, fields(robot = robot.0, id = %id))]
+    pub async fn heartbeat_with(
+        &self,
+        robot: RobotId,
+        id: i64,
+        lease_token: &str,
+        lease_ms: i64,
+        feedback: Option<&Feedback>,
+    ) -> Result<i64, QueueError> {
         let now = now_ms();
         let until = now + lease_ms;
+        let feedback = feedback
+            .map(serde_json::to_string)
+            .transpose()
+            .map_err(|e| {
+                QueueError::Store(StoreError::Corrupt {
+                    what: "feedback",
+                    reason: e.to_string(),
+                })
+            })?;
         let done = sqlx::query(
-            "UPDATE commands SET lease_until_ms = $1, updated_ms = $2
+            "UPDATE commands SET lease_until_ms = $1, updated_ms = $2,
+                feedback = COALESCE($7, feedback),
+                feedback_ms = CASE WHEN $7 IS NULL THEN feedback_ms ELSE $2 END
              WHERE id = $3 AND robot_id = $4 AND lease_token = $5 AND status = $6 AND lease_until_ms >= $2",
         )
         .bind(until)
@@ -355,6 +381,7 @@ impl Store {
         .bind(robot.0)
         .bind(lease_token)
         .bind(CommandStatus::Leased.as_str())
+        .bind(feedback)
         .execute(self.pool())
         .await?;
         if done.rows_affected() == 1 {
@@ -477,6 +504,29 @@ impl Store {
             .collect()
     }
 
+    /// A plan's commands in order, with the robot's latest feedback on each.
+    #[tracing::instrument(name = "storage.plan_commands", level = "debug", skip_all)]
+    pub async fn plan_commands(&self, plan_id: &str) -> Result<Vec<CommandState>, QueueError> {
+        type Row = (i64, String, i64, Option<String>, Option<i64>);
+        let rows: Vec<Row> = sqlx::query_as(
+            "SELECT seq, status, attempts, feedback, feedback_ms FROM commands WHERE plan_id = $1 ORDER BY seq",
+        )
+        .bind(plan_id)
+        .fetch_all(self.pool())
+        .await?;
+        rows.into_iter()
+            .map(|(seq, status, attempts, feedback, feedback_ms)| {
+                Ok(CommandState {
+                    seq: seq as u32,
+                    status: super::stored("command status", &status, CommandStatus::from_name)?,
+                    attempts: attempts as u32,
+                    feedback: stored_feedback(feedback)?,
+                    feedback_ms,
+                })
+            })
+            .collect()
+    }
+
     async fn explain(&self, robot: RobotId, id: i64) -> Result<(), QueueError> {
         let row: Option<(String, Option<String>)> =
             sqlx::query_as("SELECT status, result FROM commands WHERE id = $1 AND robot_id = $2")
@@ -531,4 +581,15 @@ async fn set_plan(
     .execute(&mut **tx)
     .await?;
     Ok(())
+}
+
+/// A command's stored feedback (JSON), read back.
+pub(crate) fn stored_feedback(json: Option<String>) -> Result<Option<Feedback>, StoreError> {
+    json.map(|f| {
+        serde_json::from_str(&f).map_err(|e| StoreError::Corrupt {
+            what: "command feedback",
+            reason: e.to_string(),
+        })
+    })
+    .transpose()
 }

@@ -9,7 +9,7 @@ use rand::RngCore;
 use sha2::{Digest, Sha256};
 use std::fmt;
 
-pub use mars_wire::{Connection, RobotInfo, RobotMode};
+pub use mars_wire::{Connection, RobotInfo, RobotMode, RunningCommand};
 
 /// A robot's id.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -131,6 +131,29 @@ impl Store {
         .fetch_all(self.pool())
         .await?;
         let now = now_ms();
+        type Running = (i64, i64, String, i64, Option<String>, Option<i64>);
+        let running: Vec<Running> = sqlx::query_as(
+            "SELECT robot_id, id, plan_id, seq, feedback, feedback_ms FROM commands WHERE status = $1",
+        )
+        .bind(CommandStatus::Leased.as_str())
+        .fetch_all(self.pool())
+        .await?;
+        let mut running: std::collections::HashMap<i64, RunningCommand> = running
+            .into_iter()
+            .map(|(robot, id, plan_id, seq, feedback, feedback_ms)| {
+                let feedback = super::queue::stored_feedback(feedback)?;
+                Ok((
+                    robot,
+                    RunningCommand {
+                        id,
+                        plan_id,
+                        seq: seq as u32,
+                        feedback,
+                        feedback_ms,
+                    },
+                ))
+            })
+            .collect::<Result<_, StoreError>>()?;
         rows.into_iter()
             .map(
                 |(
@@ -164,6 +187,7 @@ impl Store {
                         mode,
                         battery_pct: battery.and_then(|b| u8::try_from(b).ok()),
                         out_of_service_ms,
+                        running: running.remove(&id),
                     })
                 },
             )

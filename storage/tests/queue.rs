@@ -711,3 +711,41 @@ async fn robots_report_their_state_lose_their_connection_and_go_out_of_service()
         );
     }
 }
+
+/// Feedback on a running command (issue 15) is kept with it, the latest
+/// replacing the one before; a heartbeat without any keeps the last.
+#[tokio::test]
+async fn feedback_on_a_running_command_is_kept_with_it() {
+    use mars_storage::queue::Feedback;
+    for (name, s) in stores().await {
+        let (robot, _) = s.register_robot("r1").await.expect("robot");
+        s.enqueue("plan-f", robot, &commands(2), 3, "caregiver:1")
+            .await
+            .expect("enqueue");
+        let l = s
+            .lease(robot, 30_000)
+            .await
+            .expect("lease")
+            .expect("a command");
+        for left in [3.0, 1.5] {
+            let f = Feedback {
+                distance_remaining_m: Some(left),
+                ..Feedback::default()
+            };
+            s.heartbeat_with(robot, l.id, &l.lease_token, 30_000, Some(&f))
+                .await
+                .expect("heartbeat");
+        }
+        s.heartbeat(robot, l.id, &l.lease_token, 30_000)
+            .await
+            .expect("heartbeat");
+        let c = s.plan_commands("plan-f").await.expect("commands");
+        assert_eq!(
+            c[0].feedback.and_then(|f| f.distance_remaining_m),
+            Some(1.5),
+            "{name}"
+        );
+        assert!(c[0].feedback_ms.is_some(), "{name}");
+        assert_eq!((c[1].feedback, c[1].feedback_ms), (None, None), "{name}");
+    }
+}

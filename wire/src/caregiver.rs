@@ -214,7 +214,7 @@ pub struct PlanRecord {
 }
 
 /// A command of an approved plan, as the queue holds it.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct CommandState {
     /// Position in the plan, from 0.
@@ -223,6 +223,12 @@ pub struct CommandState {
     pub status: CommandStatus,
     /// Deliveries so far.
     pub attempts: u32,
+    /// The robot's latest feedback on it, if any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub feedback: Option<crate::Feedback>,
+    /// When that feedback came, ms since the epoch.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub feedback_ms: Option<i64>,
 }
 
 /// `GET /plans/{id}` and the decisions' answers: a plan with its queue.
@@ -521,7 +527,7 @@ pub struct RejectRequest {
 }
 
 /// `GET /robots`: a robot and the state of its queue.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 pub struct RobotInfo {
     /// Id.
@@ -551,6 +557,27 @@ pub struct RobotInfo {
     /// Since when it is out of service (no command is dispatched to it);
     /// none when in service.
     pub out_of_service_ms: Option<i64>,
+    /// The command it holds a lease on now, with its latest feedback.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub running: Option<RunningCommand>,
+}
+
+/// The command a robot runs now.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct RunningCommand {
+    /// Queue id.
+    pub id: i64,
+    /// Its plan.
+    pub plan_id: String,
+    /// Position in the plan, from 0.
+    pub seq: u32,
+    /// The robot's latest feedback on it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub feedback: Option<crate::Feedback>,
+    /// When that feedback came, ms since the epoch.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub feedback_ms: Option<i64>,
 }
 
 /// `POST /robots` (admin).

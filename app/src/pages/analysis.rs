@@ -5,7 +5,8 @@
 use crate::api::{self, ApiResult};
 use crate::components::{Back, Csrf, signed_in};
 use crate::model::{
-    AnalysisRecord, PlanStatus, PlanView, RobotInfo, Role, RoomDetail, SessionInfo, utc,
+    AnalysisRecord, CommandStatus, PlanStatus, PlanView, RobotInfo, Role, RoomDetail, SessionInfo,
+    utc,
 };
 use crate::overlay::{Overlay, overlay};
 use crate::pages::correct::{CorrectCard, CoverageCard, Marks, RoomCard, px};
@@ -428,7 +429,11 @@ pub fn Decision(
                 (!cmds.is_empty()).then(|| view! {
                     <ol class="commands" start="0" aria-label="Commands in the robot's queue">
                         {cmds.into_iter().map(|c| view! {
-                            <li data-status=c.status.as_str()>{format!("Command {}: {} (deliveries: {})", c.seq, c.status, c.attempts)}</li>
+                            <li data-status=c.status.as_str()>{format!("Command {}: {} (deliveries: {})", c.seq, c.status, c.attempts)}
+                                {c.feedback.filter(|_| c.status == CommandStatus::Leased).map(|f| view! {
+                                    <span class="feedback">{format!(": {}{}", f.words(), c.feedback_ms.map(|t| format!(" (reported {} UTC)", utc(t))).unwrap_or_default())}</span>
+                                })}
+                            </li>
                         }).collect_view()}
                     </ol>
                 })

@@ -103,6 +103,10 @@ fn RobotCard(me: SessionInfo, robot: RobotInfo, profile: Option<ProfileVersion>)
                 None => "● Running".to_owned(),
             }}</p>
             <p class="connection" data-connection=robot.connection.as_str()>{connection_words(&robot)}</p>
+            {robot.running.clone().map(|r| view! {
+                <p class="running">{format!("Running command {} of {}{}", r.seq, r.plan_id,
+                    r.feedback.map(|f| format!(": {}", f.words())).unwrap_or_default())}</p>
+            })}
             {robot.out_of_service_ms.map(|t| view! {
                 <p class="out-of-service">{format!("Out of service since {} UTC: nothing is dispatched to it; its queue waits.", utc(t))}</p>
             })}

@@ -10,7 +10,7 @@ use super::openapi::{BadRequest, Conflict, Forbidden, Invalid, NotFound, Unautho
 use axum::Json;
 use axum::extract::State;
 use mars_storage::robots::RobotId;
-use mars_wire::{ApproveRequest, CommandState, PlanView, RejectRequest, Role};
+use mars_wire::{ApproveRequest, PlanView, RejectRequest, Role};
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
@@ -25,17 +25,7 @@ pub fn routes() -> OpenApiRouter<AppState> {
 
 async fn view(state: &AppState, id: &str) -> Result<PlanView, AppError> {
     let record = state.store.plan(id).await?;
-    let commands = state
-        .store
-        .plan_status(id)
-        .await?
-        .into_iter()
-        .map(|(seq, status, attempts)| CommandState {
-            seq,
-            status,
-            attempts,
-        })
-        .collect();
+    let commands = state.store.plan_commands(id).await?;
     Ok(PlanView { record, commands })
 }
 

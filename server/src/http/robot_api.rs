@@ -160,9 +160,22 @@ async fn heartbeat(
     ApiPath(id): ApiPath<i64>,
     ApiJson(body): ApiJson<HeartbeatRequest>,
 ) -> Result<Json<LeaseExtended>, AppError> {
+    if let Some(why) = body
+        .feedback
+        .as_ref()
+        .and_then(mars_wire::Feedback::invalid)
+    {
+        return Err(AppError::Unprocessable(format!("feedback: {why}")));
+    }
     let until = state
         .store
-        .heartbeat(robot, id, &body.lease_token, state.settings.lease_ms)
+        .heartbeat_with(
+            robot,
+            id,
+            &body.lease_token,
+            state.settings.lease_ms,
+            body.feedback.as_ref(),
+        )
         .await?;
     Ok(Json(LeaseExtended {
         lease_until_ms: until,

@@ -796,9 +796,33 @@ async fn the_robots_page_shows_each_robots_state_and_its_forms_take_it_out_of_se
             .report_state(robot, mars_storage::robots::RobotMode::Idle, Some(87))
             .await
             .expect("report");
+        // It runs a command and says how it goes.
+        let cmd: mars_core::command::Command = serde_json::from_value(json!({
+            "protocol": mars_core::command::PROTOCOL_VERSION, "seq": 0, "action_id": "a0",
+            "kind": {"type": "wait", "seconds": 5.0}, "zones": [], "requires_consent": false, "reason": "test", "answers": ["safety:x"]
+        }))
+        .expect("command");
+        store
+            .enqueue("plan-r", robot, &[cmd], 3, "caregiver:1")
+            .await
+            .expect("enqueue");
+        let l = store
+            .lease(robot, 30_000)
+            .await
+            .expect("lease")
+            .expect("leased");
+        let feedback = mars_wire::Feedback {
+            estimated_time_remaining_s: Some(4.0),
+            ..mars_wire::Feedback::default()
+        };
+        store
+            .heartbeat_with(robot, l.id, &l.lease_token, 30_000, Some(&feedback))
+            .await
+            .expect("heartbeat");
         let page = send(&app, get("/robots", Some(&cookie))).await;
         assert_eq!(page.status, StatusCode::OK, "{name}");
         for says in [
+            "Running command 0 of plan-r: about 4 s, 0 recoveries",
             "Online: idle, battery 87%, last report ",
             "Offline: it has never reported",
             "Take rosie out of service",

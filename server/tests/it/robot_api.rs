@@ -100,6 +100,53 @@ async fn a_robot_leases_heartbeats_and_acks_its_commands_in_order() {
     )
     .await;
     assert_eq!(s, StatusCode::OK, "{h}");
+    // Feedback rides on heartbeats (as Nav2's NavigateToPose feedback); a
+    // nonsense one is refused and changes nothing, a later plain heartbeat
+    // keeps the last.
+    let hb_with = |f: &str| format!(r#"{{"lease_token": "{token}", "feedback": {f}}}"#);
+    for bad in [
+        r#"{"distance_remaining_m": -1.0}"#,
+        r#"{"current_pose": {"x_m": 1e9, "y_m": 0.0, "yaw_rad": 0.0}}"#,
+        r#"{"number_of_recoveries": 99999}"#,
+        r#"{"distance_remaining_m": 1.0, "speed": 3}"#,
+    ] {
+        let (s, e) = call(
+            &app,
+            "POST",
+            &format!("/api/v1/robot/commands/{id}/heartbeat"),
+            Some(&a),
+            Some(&hb_with(bad)),
+        )
+        .await;
+        assert_eq!(s, StatusCode::UNPROCESSABLE_ENTITY, "{bad}: {e}");
+    }
+    assert_eq!(
+        store.plan_commands("plan-1").await.expect("commands")[0].feedback,
+        None
+    );
+    for body in [
+        hb_with(
+            r#"{"current_pose": {"x_m": 1.2, "y_m": 0.4, "yaw_rad": 1.57}, "distance_remaining_m": 2.3, "estimated_time_remaining_s": 6.5, "number_of_recoveries": 1}"#,
+        ),
+        hb.clone(),
+    ] {
+        let (s, h) = call(
+            &app,
+            "POST",
+            &format!("/api/v1/robot/commands/{id}/heartbeat"),
+            Some(&a),
+            Some(&body),
+        )
+        .await;
+        assert_eq!(s, StatusCode::OK, "{h}");
+    }
+    let c = &store.plan_commands("plan-1").await.expect("commands")[0];
+    let f = c.feedback.expect("feedback kept");
+    assert_eq!(
+        f.words(),
+        "2.30 m to go, about 6 s, 1 recovery, at (1.20, 0.40) m"
+    );
+    assert!(c.feedback_ms.is_some());
     let ack = format!(r#"{{"lease_token": "{token}", "outcome": "succeeded"}}"#);
     let (s, r) = call(
         &app,
