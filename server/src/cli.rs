@@ -42,7 +42,7 @@ pub struct DatabaseArgs {
 /// Arguments of `mars serve`: each overrides the config file, which overrides the defaults.
 #[derive(Debug, Args)]
 pub struct ServeArgs {
-    /// A TOML file with any of: database, listen, lease_s, heartbeat_limit_s, max_attempts, secure_cookies, allowed_hosts, models, a [perception] table, an [llm] table.
+    /// A TOML file with any of: database, listen, lease_s, heartbeat_limit_s, max_plan_age_s, max_attempts, secure_cookies, allowed_hosts, models, a [perception] table, an [llm] table.
     #[arg(long, env = "MARS_CONFIG")]
     pub config: Option<PathBuf>,
     /// sqlite://FILE or postgres://USER:PASS@HOST/DB (default sqlite://data/mars.db).
@@ -57,6 +57,9 @@ pub struct ServeArgs {
     /// Robots report their state at least this often, seconds; a robot silent longer shows "connection lost" and the caregiver is alerted (default 30).
     #[arg(long, env = "MARS_HEARTBEAT_LIMIT_S")]
     pub heartbeat_limit_s: Option<u64>,
+    /// A plan whose photo (or last approval after a hold) is older than this at delivery is held for a new approval, seconds (default 3600); so is one whose room has a newer analysis.
+    #[arg(long, env = "MARS_MAX_PLAN_AGE_S")]
+    pub max_plan_age_s: Option<u64>,
     /// Deliveries of a command before it fails and the caregiver is alerted (default 3).
     #[arg(long, env = "MARS_MAX_ATTEMPTS")]
     pub max_attempts: Option<u32>,

@@ -5,6 +5,9 @@
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
+/// How old a plan's view of the home may be at delivery by default, seconds.
+pub const DEFAULT_MAX_PLAN_AGE_S: u64 = 3600;
+
 /// The config file's keys; all optional.
 #[derive(Debug, Default, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -17,6 +20,8 @@ pub struct FileConfig {
     pub lease_s: Option<u64>,
     /// How often robots report their state at the latest, seconds.
     pub heartbeat_limit_s: Option<u64>,
+    /// A plan whose view of the home is older is held for a new approval, seconds.
+    pub max_plan_age_s: Option<u64>,
     /// Deliveries of a command before it fails.
     pub max_attempts: Option<u32>,
     /// Mark the session cookie Secure (default true).
@@ -108,6 +113,10 @@ pub struct ServeConfig {
     /// A robot whose last state report is older than this has lost its
     /// connection, seconds (at least 1; default 30, as VDA 5050 asks).
     pub heartbeat_limit_s: u64,
+    /// A plan whose view of the home (its photo, or its last approval after
+    /// a hold) is older than this is held before delivery, seconds (at
+    /// least 1; default 3600).
+    pub max_plan_age_s: u64,
     /// Deliveries before a command fails (at least 1).
     pub max_attempts: u32,
     /// Secure cookie flag.
@@ -189,6 +198,11 @@ pub fn resolve(cli: &FileConfig, file: &FileConfig) -> ServeConfig {
             .heartbeat_limit_s
             .or(file.heartbeat_limit_s)
             .unwrap_or(30)
+            .max(1),
+        max_plan_age_s: cli
+            .max_plan_age_s
+            .or(file.max_plan_age_s)
+            .unwrap_or(DEFAULT_MAX_PLAN_AGE_S)
             .max(1),
         max_attempts: cli.max_attempts.or(file.max_attempts).unwrap_or(3).max(1),
         secure_cookies: cli.secure_cookies.or(file.secure_cookies).unwrap_or(true),

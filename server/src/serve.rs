@@ -42,6 +42,7 @@ pub fn config(a: &ServeArgs) -> anyhow::Result<ServeConfig> {
         listen: a.listen.clone(),
         lease_s: a.lease_s,
         heartbeat_limit_s: a.heartbeat_limit_s,
+        max_plan_age_s: a.max_plan_age_s,
         max_attempts: a.max_attempts,
         secure_cookies: a.insecure_cookies.then_some(false),
         allowed_hosts: (!a.allowed_hosts.is_empty()).then(|| a.allowed_hosts.clone()),
@@ -130,6 +131,7 @@ pub fn serve(a: &ServeArgs) -> anyhow::Result<ExitCode> {
             Settings {
                 lease_ms: (c.lease_s * 1000) as i64,
                 heartbeat_limit_ms: (c.heartbeat_limit_s * 1000) as i64,
+                max_plan_age_ms: (c.max_plan_age_s * 1000) as i64,
                 max_attempts: c.max_attempts,
                 secure_cookies: c.secure_cookies,
                 allowed_hosts: c.allowed_hosts.clone(),

@@ -179,7 +179,7 @@ async fn decide(
     let now = now_ms();
     let moved = sqlx::query(
         "UPDATE plans SET status = $1, decided_by = $2, decided_ms = $3, comment = $4, updated_ms = $3
-         WHERE id = $5 AND status = $6",
+         WHERE id = $5 AND status IN ($6, $7)",
     )
     .bind(to.as_str())
     .bind(actor)
@@ -187,6 +187,7 @@ async fn decide(
     .bind(comment)
     .bind(id)
     .bind(PlanStatus::Draft.as_str())
+    .bind(PlanStatus::Held.as_str())
     .execute(&mut **tx)
     .await?;
     if moved.rows_affected() == 0 {
@@ -468,7 +469,29 @@ impl Store {
         if let Some(lock) = super::sql::lock_robot(self.backend()) {
             sqlx::query(lock).bind(robot.0).execute(&mut *tx).await?;
         }
+        // Write first (SQLite's write lock, PostgreSQL's row lock), then read
+        // what the plan was: a draft, or held before delivery.
+        sqlx::query("UPDATE plans SET updated_ms = updated_ms WHERE id = $1")
+            .bind(id)
+            .execute(&mut *tx)
+            .await?;
+        let (was,): (String,) = sqlx::query_as("SELECT status FROM plans WHERE id = $1")
+            .bind(id)
+            .fetch_one(&mut *tx)
+            .await?;
         decide(&mut tx, id, PlanStatus::Queued, actor, comment).await?;
+        // The view of the home the approval rests on: the photo's time; for
+        // a held plan approved again, now (the caregiver says it still fits).
+        let accepted = if parse_status(&was)? == PlanStatus::Held {
+            now_ms()
+        } else {
+            assessed_ms
+        };
+        sqlx::query("UPDATE plans SET accepted_ms = $1 WHERE id = $2")
+            .bind(accepted)
+            .bind(id)
+            .execute(&mut *tx)
+            .await?;
         let robot_row: Option<(String, Option<i64>, Option<i64>)> =
             sqlx::query_as("SELECT name, profile_id, stopped_ms FROM robots WHERE id = $1")
                 .bind(robot.0)

@@ -252,9 +252,41 @@ impl Store {
         Ok(failed)
     }
 
-    /// Leases the robot's next command for `lease_ms`, if one is deliverable.
-    #[tracing::instrument(name = "storage.lease", level = "debug", skip_all, fields(robot = robot.0))]
+    /// Leases the robot's next command for `lease_ms`, if one is deliverable
+    /// (a plan is held when its room has a newer analysis; see [`Store::lease_with`]).
     pub async fn lease(&self, robot: RobotId, lease_ms: i64) -> Result<Option<Leased>, QueueError> {
+        self.lease_with(robot, lease_ms, i64::MAX).await
+    }
+
+    /// Leases the robot's next command for `lease_ms`. Before a plan's first
+    /// delivery it is checked: when its room has an analysis newer than the
+    /// view it was approved on, or that view is older than `max_plan_age_ms`,
+    /// the plan is held for a new approval (its commands leave the queue,
+    /// the caregiver is alerted) and the robot's next plan is tried.
+    pub async fn lease_with(
+        &self,
+        robot: RobotId,
+        lease_ms: i64,
+        max_plan_age_ms: i64,
+    ) -> Result<Option<Leased>, QueueError> {
+        // A robot holds at most a few stale plans; each round holds one.
+        for _ in 0..16 {
+            match self.lease_once(robot, lease_ms, max_plan_age_ms).await? {
+                Claim::Held => continue,
+                Claim::Leased(l) => return Ok(Some(l)),
+                Claim::Nothing => return Ok(None),
+            }
+        }
+        Ok(None)
+    }
+
+    #[tracing::instrument(name = "storage.lease", level = "debug", skip_all, fields(robot = robot.0))]
+    async fn lease_once(
+        &self,
+        robot: RobotId,
+        lease_ms: i64,
+        max_plan_age_ms: i64,
+    ) -> Result<Claim, QueueError> {
         let now = now_ms();
         let mut tx = self.pool().begin().await?;
         // PostgreSQL: serialise this robot's leases across instances. SQLite:
@@ -278,7 +310,7 @@ impl Store {
         // Out of service: nothing is dispatched; its queue waits.
         if let Some((None, Some(_))) = state {
             tx.commit().await?;
-            return Ok(None);
+            return Ok(Claim::Nothing);
         }
         let lease_token = token();
         let until = now + lease_ms;
@@ -296,8 +328,17 @@ impl Store {
                 .await?;
         let Some((id, plan_id, seq, payload, attempts)) = row else {
             tx.commit().await?;
-            return Ok(None);
+            return Ok(Claim::Nothing);
         };
+        if seq == 0
+            && attempts == 1
+            && let Some(why) = stale(&mut tx, &plan_id, now, max_plan_age_ms).await?
+        {
+            hold(&mut tx, &plan_id, &why, now).await?;
+            tx.commit().await?;
+            tracing::warn!(plan = plan_id, why, "plan held before delivery");
+            return Ok(Claim::Held);
+        }
         if attempts == 1 {
             sqlx::query(
                 "UPDATE plans SET status = $3, updated_ms = $1 WHERE id = $2 AND status = $4",
@@ -323,7 +364,7 @@ impl Store {
             reason: e.to_string(),
         })?;
         tracing::info!(robot = robot.0, command = id, attempt = attempts, "leased");
-        Ok(Some(Leased {
+        Ok(Claim::Leased(Leased {
             id,
             plan_id,
             seq: seq as u32,
@@ -592,4 +633,93 @@ pub(crate) fn stored_feedback(json: Option<String>) -> Result<Option<Feedback>, 
         })
     })
     .transpose()
+}
+
+/// What one round of leasing did.
+enum Claim {
+    /// A command, leased.
+    Leased(Leased),
+    /// A stale plan was held; try again.
+    Held,
+    /// Nothing to deliver.
+    Nothing,
+}
+
+/// Why a plan must not be delivered now, if it must not: its room has an
+/// analysis (of another photo) newer than the view of the home it was
+/// approved on, or that view is older than `max_plan_age_ms`. A queue
+/// entry with no plan record (commands queued directly) is never stale.
+async fn stale(
+    tx: &mut sqlx::Transaction<'_, sqlx::Any>,
+    plan_id: &str,
+    now: i64,
+    max_plan_age_ms: i64,
+) -> Result<Option<String>, QueueError> {
+    let row: Option<(i64, i64, Option<i64>)> = sqlx::query_as(
+        "SELECT a.id, COALESCE(p.accepted_ms, a.created_ms), a.room_id
+         FROM plans p JOIN analyses a ON a.id = p.analysis_id WHERE p.id = $1",
+    )
+    .bind(plan_id)
+    .fetch_optional(&mut **tx)
+    .await?;
+    let Some((analysis, accepted, room)) = row else {
+        return Ok(None);
+    };
+    if let Some(room) = room {
+        let newer: Option<(i64, i64)> = sqlx::query_as(
+            "SELECT b.id, b.created_ms FROM analyses b, analyses a
+             WHERE a.id = $1 AND b.room_id = $2 AND b.created_ms > $3
+               AND COALESCE(b.root_id, b.id) <> COALESCE(a.root_id, a.id)
+             ORDER BY b.created_ms DESC LIMIT 1",
+        )
+        .bind(analysis)
+        .bind(room)
+        .bind(accepted)
+        .fetch_optional(&mut **tx)
+        .await?;
+        if let Some((b, _)) = newer {
+            return Ok(Some(format!(
+                "its room has a newer analysis ({b}) than the one it was approved on: the home may have changed"
+            )));
+        }
+    }
+    let age = now.saturating_sub(accepted);
+    if age > max_plan_age_ms {
+        return Ok(Some(format!(
+            "its view of the home is {:.0} min old (max_plan_age {:.0} min): the home may have changed",
+            age as f64 / 60_000.0,
+            max_plan_age_ms as f64 / 60_000.0
+        )));
+    }
+    Ok(None)
+}
+
+/// Holds a plan for a new approval: its commands leave the queue (none was
+/// delivered), the caregiver is alerted and the audit log says why.
+async fn hold(
+    tx: &mut sqlx::Transaction<'_, sqlx::Any>,
+    plan_id: &str,
+    why: &str,
+    now: i64,
+) -> Result<(), QueueError> {
+    sqlx::query("DELETE FROM commands WHERE plan_id = $1")
+        .bind(plan_id)
+        .execute(&mut **tx)
+        .await?;
+    sqlx::query("UPDATE plans SET status = $1, updated_ms = $2, comment = $3 WHERE id = $4")
+        .bind(PlanStatus::Held.as_str())
+        .bind(now)
+        .bind(format!("held before delivery: {why}"))
+        .bind(plan_id)
+        .execute(&mut **tx)
+        .await?;
+    alerts::insert(
+        tx,
+        alerts::AlertLevel::High,
+        &format!("plan:{plan_id}"),
+        &format!("plan {plan_id} held before delivery: {why}; approve it again if it still fits, or reject it"),
+    )
+    .await?;
+    audit(&mut **tx, "mars", "hold", &format!("plan:{plan_id}"), why).await?;
+    Ok(())
 }

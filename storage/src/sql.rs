@@ -143,7 +143,7 @@ const V4: &[&str] = &[
 /// The fifth migration: what robots report of themselves (their last
 /// report, mode and battery; feedback on the command they run), when their
 /// lost connection was alerted, and whether a caregiver took them out of
-/// service.
+/// service; and the time of the view of the home a plan was approved on.
 const V5: &[&str] = &[
     "ALTER TABLE robots ADD COLUMN seen_ms BIGINT",
     "ALTER TABLE robots ADD COLUMN mode TEXT",
@@ -152,6 +152,7 @@ const V5: &[&str] = &[
     "ALTER TABLE robots ADD COLUMN out_of_service_ms BIGINT",
     "ALTER TABLE commands ADD COLUMN feedback TEXT",
     "ALTER TABLE commands ADD COLUMN feedback_ms BIGINT",
+    "ALTER TABLE plans ADD COLUMN accepted_ms BIGINT",
 ];
 
 /// The migrations in order, each applied once (recorded in `mars_migrations`).

@@ -49,6 +49,11 @@ fn doorway_report() -> mars_core::Report {
 
 /// Stores `report` as an analysis with the preset profiles; its draft plan's id.
 async fn draft_plan(s: &Store, report: &mars_core::Report) -> String {
+    draft_plan_in(s, report, None).await
+}
+
+/// [`draft_plan`] for a photo of room `room_id`.
+async fn draft_plan_in(s: &Store, report: &mars_core::Report, room_id: Option<i64>) -> String {
     use mars_storage::profiles::ProfileKind;
     let mut versions = Vec::new();
     for (kind, preset) in [
@@ -67,7 +72,7 @@ async fn draft_plan(s: &Store, report: &mars_core::Report) -> String {
             profile_version_id: versions[0],
             robot_version_id: versions[1],
             report,
-            room_id: None,
+            room_id,
         })
         .await
         .expect("analysis");
@@ -747,5 +752,107 @@ async fn feedback_on_a_running_command_is_kept_with_it() {
         );
         assert!(c[0].feedback_ms.is_some(), "{name}");
         assert_eq!((c[1].feedback, c[1].feedback_ms), (None, None), "{name}");
+    }
+}
+
+/// Stale plans do not run (issue 15): a plan approved for a room that has a
+/// newer analysis, or whose view of the home is older than the limit, is
+/// held before its first delivery, with an alert and an audit line; its
+/// commands leave the queue and the robot gets its next plan. Approved
+/// again, it runs (the caregiver vouched for the home as of now).
+#[tokio::test]
+async fn a_plan_for_a_room_with_a_newer_analysis_or_too_old_is_held_until_approved_again() {
+    use mars_storage::plans::PlanStatus;
+    let report = doorway_report();
+    for (name, s) in stores().await {
+        let (robot, _) = s.register_robot("r1").await.expect("robot");
+        let room = s
+            .create_room("kitchen", "caregiver:1")
+            .await
+            .expect("room")
+            .id;
+        let old = draft_plan_in(&s, &report, Some(room)).await;
+        s.approve(&old, robot, None, "caregiver:1", 3)
+            .await
+            .expect("approve");
+        // A newer photo of the kitchen, after the approval.
+        tokio::time::sleep(Duration::from_millis(5)).await;
+        let _newer = draft_plan_in(&s, &report, Some(room)).await;
+        assert!(
+            s.lease_with(robot, 30_000, i64::MAX)
+                .await
+                .expect("lease")
+                .is_none(),
+            "{name}: nothing else to deliver"
+        );
+        let p = s.plan(&old).await.expect("plan");
+        assert_eq!(p.status, PlanStatus::Held, "{name}");
+        assert!(
+            p.comment
+                .as_deref()
+                .is_some_and(|c| c.contains("its room has a newer analysis")),
+            "{name}: {:?}",
+            p.comment
+        );
+        assert!(
+            s.plan_status(&old).await.expect("status").is_empty(),
+            "{name}"
+        );
+        let alerts = s.alert_list(false).await.expect("alerts");
+        assert!(
+            alerts.iter().any(|a| a.subject == format!("plan:{old}")
+                && a.message.contains("approve it again if it still fits")),
+            "{name}: {alerts:?}"
+        );
+        assert!(
+            s.audit_log()
+                .await
+                .expect("audit")
+                .iter()
+                .any(|l| l.action == "hold"),
+            "{name}"
+        );
+        // Approved again: it runs, though the newer analysis is still there.
+        let again = s
+            .approve(&old, robot, Some("still fits"), "caregiver:1", 3)
+            .await
+            .expect("approve again");
+        assert_eq!(again.status, PlanStatus::Queued, "{name}");
+        let l = s
+            .lease_with(robot, 30_000, i64::MAX)
+            .await
+            .expect("lease")
+            .expect("its first command");
+        assert_eq!((l.plan_id.as_str(), l.seq), (old.as_str(), 0), "{name}");
+
+        // Too old: a plan of another room with a 1 ms age limit is held;
+        // the robot's next plan (no room, within any limit) still comes.
+        let (r2, _) = s.register_robot("r2").await.expect("robot");
+        let aged = draft_plan(&s, &report).await;
+        s.approve(&aged, r2, None, "caregiver:1", 3)
+            .await
+            .expect("approve");
+        tokio::time::sleep(Duration::from_millis(5)).await;
+        assert!(
+            s.lease_with(r2, 30_000, 1).await.expect("lease").is_none(),
+            "{name}"
+        );
+        let p = s.plan(&aged).await.expect("plan");
+        assert_eq!(p.status, PlanStatus::Held, "{name}");
+        assert!(
+            p.comment
+                .as_deref()
+                .is_some_and(|c| c.contains("max_plan_age")),
+            "{name}: {:?}",
+            p.comment
+        );
+        // A held plan can be rejected instead.
+        s.reject(&aged, "the chair moved", "caregiver:1")
+            .await
+            .expect("reject");
+        assert_eq!(
+            s.plan(&aged).await.expect("plan").status,
+            PlanStatus::Rejected
+        );
     }
 }

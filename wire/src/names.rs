@@ -73,10 +73,19 @@ named! {
         Failed => "failed",
         /// Cancelled by a caregiver or an emergency stop.
         Cancelled => "cancelled",
+        /// Approved, then held before delivery: its room has a newer
+        /// analysis, or its view of the room is older than `max_plan_age_s`.
+        /// It waits for a new approval (or a rejection).
+        Held => "held",
     }
 }
 
 impl PlanStatus {
+    /// A caregiver can decide on it now: a draft, or a held plan.
+    pub fn is_open(self) -> bool {
+        matches!(self, PlanStatus::Draft | PlanStatus::Held)
+    }
+
     /// Approved and not finished: its robot is working on it or will.
     pub fn is_running(self) -> bool {
         matches!(self, PlanStatus::Queued | PlanStatus::InProgress)

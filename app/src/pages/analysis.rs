@@ -5,8 +5,7 @@
 use crate::api::{self, ApiResult};
 use crate::components::{Back, Csrf, signed_in};
 use crate::model::{
-    AnalysisRecord, CommandStatus, PlanStatus, PlanView, RobotInfo, Role, RoomDetail, SessionInfo,
-    utc,
+    AnalysisRecord, CommandStatus, PlanView, RobotInfo, Role, RoomDetail, SessionInfo, utc,
 };
 use crate::overlay::{Overlay, overlay};
 use crate::pages::correct::{CorrectCard, CoverageCard, Marks, RoomCard, px};
@@ -445,7 +444,7 @@ pub fn Decision(
                     <p>"Answer them under “What MARS checked” or correct the scene below; approving now means a person takes these on."</p>
                 </div>
             })}
-            {(plan.record.status == PlanStatus::Draft && can_decide).then(|| {
+            {(plan.record.status.is_open() && can_decide).then(|| {
                 let robots = robots.clone();
                 view! {
                     <div class="forms">

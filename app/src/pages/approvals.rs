@@ -3,7 +3,7 @@
 
 use crate::api::{self, ApiResult};
 use crate::components::signed_in;
-use crate::model::{AnalysisRecord, AnalysisSummary, PlanStatus, PlanView, RobotInfo};
+use crate::model::{AnalysisRecord, AnalysisSummary, PlanView, RobotInfo};
 use crate::pages::analysis::Decision;
 use leptos::prelude::*;
 use leptos_meta::Title;
@@ -20,11 +20,10 @@ pub fn Approvals() -> impl IntoView {
             async move {
                 let list: Vec<AnalysisSummary> = c.get("/api/v1/analyses".into()).await?;
                 let mut drafts = Vec::new();
-                for a in list.iter().filter(|a| {
-                    a.plan
-                        .as_ref()
-                        .is_some_and(|(_, s)| *s == PlanStatus::Draft)
-                }) {
+                for a in list
+                    .iter()
+                    .filter(|a| a.plan.as_ref().is_some_and(|(_, s)| s.is_open()))
+                {
                     drafts.push(
                         c.get::<AnalysisRecord>(format!("/api/v1/analyses/{}", a.id))
                             .await?,

@@ -144,6 +144,7 @@ pub fn plan_status_text(s: PlanStatus) -> &'static str {
         PlanStatus::Done => "done",
         PlanStatus::Failed => "failed",
         PlanStatus::Cancelled => "cancelled",
+        PlanStatus::Held => "held before delivery: approve it again",
     }
 }
 

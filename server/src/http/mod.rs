@@ -45,6 +45,8 @@ pub struct Settings {
     pub lease_ms: i64,
     /// A robot whose last state report is older has lost its connection, milliseconds.
     pub heartbeat_limit_ms: i64,
+    /// A plan whose view of the home is older at delivery is held, milliseconds.
+    pub max_plan_age_ms: i64,
     /// Deliveries of a command before it fails.
     pub max_attempts: u32,
     /// Mark the session cookie `Secure` (off only for plain-HTTP development).
@@ -59,6 +61,7 @@ impl Default for Settings {
         Settings {
             lease_ms: 30_000,
             heartbeat_limit_ms: 30_000,
+            max_plan_age_ms: 3_600_000,
             max_attempts: 3,
             secure_cookies: true,
             allowed_hosts: Vec::new(),

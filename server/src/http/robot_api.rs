@@ -118,7 +118,15 @@ async fn lease(
         // Listening before looking, so an approval between the look and the
         // wait still wakes this poll.
         let woken = waker.notify.notified();
-        if let Some(l) = state.store.lease(robot, state.settings.lease_ms).await? {
+        if let Some(l) = state
+            .store
+            .lease_with(
+                robot,
+                state.settings.lease_ms,
+                state.settings.max_plan_age_ms,
+            )
+            .await?
+        {
             return Ok(Json(Lease {
                 id: l.id,
                 plan_id: l.plan_id,

@@ -277,6 +277,77 @@ fn mars_serve_shows_a_robot_that_stops_reporting_as_connection_lost() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// A stale plan does not run (issue 15): `mars serve --max-plan-age-s 1`
+/// holds a plan approved on a view of the home older than a second when a
+/// robot asks for it; the robot gets nothing, the caregiver an alert.
+#[test]
+fn mars_serve_holds_a_plan_too_old_to_deliver() {
+    use mars_storage::profiles::ProfileKind;
+    let dir = std::env::temp_dir().join(format!("mars-stale-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let db = format!("sqlite://{}", dir.join("mars.db").display());
+    let rt = tokio::runtime::Runtime::new().expect("runtime");
+    let store = rt.block_on(Store::connect(&db)).expect("store");
+    let (robot, token) = rt.block_on(store.register_robot("r1")).expect("robot");
+    let fixture = std::fs::read_to_string(
+        std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("../tests/fixtures/doorway-blocked-by-chair.json"),
+    )
+    .expect("fixture");
+    let scene: mars_core::SceneDescription = mars_core::parse_json(&fixture).expect("scene");
+    let report = mars_core::analyze(
+        &scene,
+        &mars_core::UserProfile::default(),
+        &mars_core::RobotProfile::default(),
+        mars_core::Ablation::default(),
+    );
+    let plan = rt.block_on(async {
+        let mut versions = Vec::new();
+        for (kind, preset) in [
+            (ProfileKind::Person, "default"),
+            (ProfileKind::Robot, "assistant"),
+        ] {
+            let id = store.profile_by_name(kind, preset).await.expect("preset");
+            versions.push(store.latest_profile(id).await.expect("version").version_id);
+        }
+        let a = store
+            .create_analysis(&mars_storage::plans::NewAnalysis {
+                created_by: "user:test",
+                parent_id: None,
+                photo_hash: None,
+                depth_hash: None,
+                profile_version_id: versions[0],
+                robot_version_id: versions[1],
+                report: &report,
+                room_id: None,
+            })
+            .await
+            .expect("analysis");
+        let plan = a.plan.expect("plan").id;
+        store
+            .approve(&plan, robot, None, "caregiver:1", 3)
+            .await
+            .expect("approve");
+        plan
+    });
+    let (mut server, addr) = start_with(&db, &["--max-plan-age-s", "1"]);
+    std::thread::sleep(Duration::from_millis(1_100));
+    let (status, body) = post(&addr, "/api/v1/robot/lease", token.expose());
+    server.kill().expect("kill");
+    server.wait().expect("reap");
+    assert_eq!(status, 204, "nothing delivered: {body}");
+    let p = rt.block_on(store.plan(&plan)).expect("plan");
+    assert_eq!(p.status, mars_storage::plans::PlanStatus::Held);
+    let alerts = rt.block_on(store.alert_list(false)).expect("alerts");
+    assert!(
+        alerts
+            .iter()
+            .any(|a| a.subject == format!("plan:{plan}") && a.message.contains("max_plan_age")),
+        "{alerts:?}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// `mars robot` carries out a real plan end to end; a robot that vanishes
 /// mid-command has it redelivered to the next one.
 #[test]
