@@ -273,7 +273,7 @@ impl Store {
         for _ in 0..16 {
             match self.lease_once(robot, lease_ms, max_plan_age_ms).await? {
                 Claim::Held => continue,
-                Claim::Leased(l) => return Ok(Some(l)),
+                Claim::Leased(l) => return Ok(Some(*l)),
                 Claim::Nothing => return Ok(None),
             }
         }
@@ -364,7 +364,7 @@ impl Store {
             reason: e.to_string(),
         })?;
         tracing::info!(robot = robot.0, command = id, attempt = attempts, "leased");
-        Ok(Claim::Leased(Leased {
+        Ok(Claim::Leased(Box::new(Leased {
             id,
             plan_id,
             seq: seq as u32,
@@ -372,7 +372,7 @@ impl Store {
             attempt: attempts as u32,
             lease_token,
             lease_until_ms: until,
-        }))
+        })))
     }
 
     /// Extends a live lease by `lease_ms` from now.
@@ -638,7 +638,7 @@ pub(crate) fn stored_feedback(json: Option<String>) -> Result<Option<Feedback>, 
 /// What one round of leasing did.
 enum Claim {
     /// A command, leased.
-    Leased(Leased),
+    Leased(Box<Leased>),
     /// A stale plan was held; try again.
     Held,
     /// Nothing to deliver.
