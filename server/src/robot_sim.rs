@@ -233,7 +233,22 @@ pub fn run(a: &RobotArgs) -> anyhow::Result<ExitCode> {
             }
         }
         if let Some(why) = stopped {
-            println!("robot: command {} stopped: {why}", l.id);
+            // Confirm it stopped, as a ROS 2 action server confirms a cancel.
+            let confirm = client
+                .post(format!("{base}/api/v1/robot/commands/{}/ack", l.id))
+                .bearer_auth(&a.token)
+                .json(&AckRequest {
+                    lease_token: l.lease_token.clone(),
+                    outcome: AckOutcome::Canceled,
+                    reason: None,
+                })
+                .send()
+                .context("confirming a cancel")?;
+            println!(
+                "robot: command {} stopped: {why} -> confirmed {}",
+                l.id,
+                confirm.status().as_u16()
+            );
             continue;
         }
         let ack = client

@@ -566,20 +566,23 @@ impl Store {
         self.plan(id).await
     }
 
-    /// Cancels a queued or running plan: its waiting and leased commands are
-    /// cancelled (the robot's next heartbeat or ack is refused and says so).
+    /// Cancels a queued or running plan, or the rest of one whose command
+    /// failed: its waiting and leased commands are cancelled (the robot's
+    /// next heartbeat or ack is refused and says so; it may confirm with an
+    /// ack `canceled`).
     #[tracing::instrument(name = "storage.cancel_plan", level = "debug", skip_all, fields(id = %id, actor))]
     pub async fn cancel_plan(&self, id: &str, actor: &str) -> Result<PlanRecord, PlanError> {
         let now = now_ms();
         let mut tx = self.pool().begin().await?;
         let moved = sqlx::query(
-            "UPDATE plans SET status = $3, updated_ms = $1 WHERE id = $2 AND status IN ($4, $5)",
+            "UPDATE plans SET status = $3, updated_ms = $1 WHERE id = $2 AND status IN ($4, $5, $6)",
         )
         .bind(now)
         .bind(id)
         .bind(PlanStatus::Cancelled.as_str())
         .bind(PlanStatus::Queued.as_str())
         .bind(PlanStatus::InProgress.as_str())
+        .bind(PlanStatus::Failed.as_str())
         .execute(&mut *tx)
         .await?;
         if moved.rows_affected() == 0 {
@@ -607,6 +610,86 @@ impl Store {
         .execute(&mut *tx)
         .await?;
         audit(&mut *tx, actor, "cancel", &format!("plan:{id}"), "").await?;
+        tx.commit().await?;
+        self.plan(id).await
+    }
+
+    /// The caregiver's choice for a plan whose command failed: `retry` it
+    /// (delivered again with fresh attempts) or `skip` it (the plan goes on
+    /// with the next command; done when none is left). The command, or an
+    /// error when the plan does not wait on a failed command.
+    #[tracing::instrument(name = "storage.resolve_failed", level = "debug", skip_all, fields(id = %id, retry, actor))]
+    pub async fn resolve_failed(
+        &self,
+        id: &str,
+        retry: bool,
+        actor: &str,
+    ) -> Result<PlanRecord, PlanError> {
+        let now = now_ms();
+        let mut tx = self.pool().begin().await?;
+        // Write first: SQLite's write lock, PostgreSQL's row lock on the plan.
+        let moved = sqlx::query(
+            "UPDATE plans SET status = $1, updated_ms = $2 WHERE id = $3 AND status = $4",
+        )
+        .bind(PlanStatus::InProgress.as_str())
+        .bind(now)
+        .bind(id)
+        .bind(PlanStatus::Failed.as_str())
+        .execute(&mut *tx)
+        .await?;
+        if moved.rows_affected() == 0 {
+            let row: Option<(String,)> = sqlx::query_as("SELECT status FROM plans WHERE id = $1")
+                .bind(id)
+                .fetch_optional(&mut *tx)
+                .await?;
+            return Err(match row {
+                None => PlanError::NotFound(format!("plan {id}")),
+                Some((s,)) => PlanError::NotRunning {
+                    id: id.into(),
+                    status: parse_status(&s)?.as_str(),
+                },
+            });
+        }
+        let failed: Option<(i64, i64, i64)> = sqlx::query_as(
+            "SELECT id, seq, robot_id FROM commands WHERE plan_id = $1 AND status = $2 ORDER BY seq LIMIT 1",
+        )
+        .bind(id)
+        .bind(CommandStatus::Failed.as_str())
+        .fetch_optional(&mut *tx)
+        .await?;
+        let Some((command, seq, robot)) = failed else {
+            return Err(PlanError::NotRunning {
+                id: id.into(),
+                status: "failed without a failed command",
+            });
+        };
+        if retry {
+            sqlx::query(
+                "UPDATE commands SET status = $1, attempts = 0, lease_token = NULL, lease_until_ms = NULL, result = NULL, updated_ms = $2 WHERE id = $3",
+            )
+            .bind(CommandStatus::Queued.as_str())
+            .bind(now)
+            .bind(command)
+            .execute(&mut *tx)
+            .await?;
+        } else {
+            sqlx::query("UPDATE commands SET status = $1, updated_ms = $2 WHERE id = $3")
+                .bind(CommandStatus::Skipped.as_str())
+                .bind(now)
+                .bind(command)
+                .execute(&mut *tx)
+                .await?;
+            super::queue::finish_if_done(&mut tx, id, now).await?;
+        }
+        audit(
+            &mut *tx,
+            actor,
+            if retry { "retry" } else { "skip" },
+            &format!("plan:{id}"),
+            &format!("command:{command} (seq {seq})"),
+        )
+        .await?;
+        self.notify_robot_in(&mut tx, robot).await?;
         tx.commit().await?;
         self.plan(id).await
     }

@@ -37,8 +37,10 @@ pub struct Leased {
 pub enum Outcome {
     /// Done.
     Succeeded,
-    /// Could not be done, and why.
+    /// Could not be done, and why (the robot aborted it).
     Failed(String),
+    /// Stopped because its plan was cancelled: the robot confirms the cancel.
+    Canceled,
 }
 
 /// What an ack did.
@@ -69,14 +71,13 @@ async fn dead_letter(
     .fetch_all(&mut **tx)
     .await?;
     for (id, plan, attempts) in &dead {
-        fail_rest(tx, plan, now).await?;
         set_plan(tx, plan, PlanStatus::Failed, now).await?;
         alerts::insert(
             tx,
             alerts::AlertLevel::High,
             &format!("command:{id}"),
             &format!(
-                "command {id} of plan {plan} failed: robot {} did not finish it in {attempts} attempts",
+                "command {id} of plan {plan} failed: robot {} did not finish it in {attempts} attempts; {WAITS}",
                 robot.0
             ),
         )
@@ -314,7 +315,7 @@ impl Store {
         }
         let lease_token = token();
         let until = now + lease_ms;
-        let [leased, queued, done] = sql::lease_statuses().map(CommandStatus::as_str);
+        let [leased, queued, done, skipped] = sql::lease_statuses().map(CommandStatus::as_str);
         let row: Option<(i64, String, i64, String, i64)> =
             sqlx::query_as(sql::lease(self.backend()))
                 .bind(robot.0)
@@ -324,6 +325,7 @@ impl Store {
                 .bind(leased)
                 .bind(queued)
                 .bind(done)
+                .bind(skipped)
                 .fetch_optional(&mut *tx)
                 .await?;
         let Some((id, plan_id, seq, payload, attempts)) = row else {
@@ -445,6 +447,7 @@ impl Store {
         let (status, result) = match outcome {
             Outcome::Succeeded => (CommandStatus::Done, String::new()),
             Outcome::Failed(why) => (CommandStatus::Failed, why.clone()),
+            Outcome::Canceled => (CommandStatus::Cancelled, String::new()),
         };
         let mut tx = self.pool().begin().await?;
         // Write first: takes SQLite's write lock, and PostgreSQL's row lock.
@@ -468,9 +471,29 @@ impl Store {
             return Err(QueueError::StaleLease(id));
         }
         if current == CommandStatus::Cancelled {
+            if *outcome == Outcome::Canceled {
+                // The robot confirms it stopped: recorded, nothing else changes.
+                audit(
+                    &mut *tx,
+                    &format!("robot:{}", robot.0),
+                    "cancel_confirmed",
+                    &format!("command:{id}"),
+                    recorded.as_deref().unwrap_or(""),
+                )
+                .await?;
+                tx.commit().await?;
+                return Ok(Acked::Recorded);
+            }
             return Err(QueueError::Cancelled {
                 id,
                 reason: recorded.unwrap_or_default(),
+            });
+        }
+        if *outcome == Outcome::Canceled {
+            // Nobody asked: a robot that stops by itself reports a failure.
+            return Err(QueueError::Conflict {
+                id,
+                recorded: format!("{current} (no cancel was asked; ack `failed` with a reason)"),
             });
         }
         if matches!(current, CommandStatus::Done | CommandStatus::Failed) {
@@ -492,25 +515,16 @@ impl Store {
             .execute(&mut *tx)
             .await?;
         if status == CommandStatus::Failed {
-            fail_rest(&mut tx, &plan, now).await?;
             set_plan(&mut tx, &plan, PlanStatus::Failed, now).await?;
             alerts::insert(
                 &mut tx,
                 alerts::AlertLevel::High,
                 &format!("command:{id}"),
-                &format!("command {id} of plan {plan} failed: {result}"),
+                &format!("command {id} of plan {plan} failed: {result}; {WAITS}"),
             )
             .await?;
         } else {
-            let (left,): (i64,) =
-                sqlx::query_as("SELECT COUNT(*) FROM commands WHERE plan_id = $1 AND status <> $2")
-                    .bind(&plan)
-                    .bind(CommandStatus::Done.as_str())
-                    .fetch_one(&mut *tx)
-                    .await?;
-            if left == 0 {
-                set_plan(&mut tx, &plan, PlanStatus::Done, now).await?;
-            }
+            finish_if_done(&mut tx, &plan, now).await?;
         }
         audit(
             &mut *tx,
@@ -588,37 +602,46 @@ impl Store {
     }
 }
 
-async fn fail_rest(
+/// What an alert of a failed command says of the rest of its plan.
+const WAITS: &str = "the rest of the plan waits: retry the command, skip it, or cancel the rest";
+
+/// Marks the plan done when none of its commands is left to run.
+pub(crate) async fn finish_if_done(
     tx: &mut sqlx::Transaction<'_, sqlx::Any>,
     plan: &str,
     now: i64,
 ) -> Result<(), QueueError> {
-    sqlx::query("UPDATE commands SET status = $3, result = 'an earlier command failed', updated_ms = $2 WHERE plan_id = $1 AND status = $4")
-        .bind(plan)
-        .bind(now)
-        .bind(CommandStatus::Cancelled.as_str())
-        .bind(CommandStatus::Queued.as_str())
-        .execute(&mut **tx)
-        .await?;
+    let (left,): (i64,) = sqlx::query_as(
+        "SELECT COUNT(*) FROM commands WHERE plan_id = $1 AND status NOT IN ($2, $3)",
+    )
+    .bind(plan)
+    .bind(CommandStatus::Done.as_str())
+    .bind(CommandStatus::Skipped.as_str())
+    .fetch_one(&mut **tx)
+    .await?;
+    if left == 0 {
+        set_plan(tx, plan, PlanStatus::Done, now).await?;
+    }
     Ok(())
 }
 
 /// Moves the plan row (when there is one: tools may queue bare commands)
 /// along its lifecycle; a finished or cancelled plan stays as it is.
-async fn set_plan(
+pub(crate) async fn set_plan(
     tx: &mut sqlx::Transaction<'_, sqlx::Any>,
     plan: &str,
     status: PlanStatus,
     now: i64,
 ) -> Result<(), QueueError> {
     sqlx::query(
-        "UPDATE plans SET status = $1, updated_ms = $2 WHERE id = $3 AND status IN ($4, $5)",
+        "UPDATE plans SET status = $1, updated_ms = $2 WHERE id = $3 AND status IN ($4, $5, $6)",
     )
     .bind(status.as_str())
     .bind(now)
     .bind(plan)
     .bind(PlanStatus::Queued.as_str())
     .bind(PlanStatus::InProgress.as_str())
+    .bind(PlanStatus::Failed.as_str())
     .execute(&mut **tx)
     .await?;
     Ok(())

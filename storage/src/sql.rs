@@ -183,11 +183,11 @@ pub fn migration_lock(b: Backend) -> Option<&'static str> {
 }
 
 /// Claims the robot's next deliverable command: queued, or leased with an
-/// expired lease and attempts left; the first of its plan not yet done; and
+/// expired lease and attempts left; the first of its plan not yet done (or skipped); and
 /// only while the robot holds no live lease. One statement, so SQLite runs it
 /// atomically; PostgreSQL also skips rows another transaction holds.
 /// Binds: $1 robot, $2 now ms, $3 token, $4 lease until ms, and the
-/// statuses $5 leased, $6 queued, $7 done ([`lease_statuses`]).
+/// statuses $5 leased, $6 queued, $7 done, $8 skipped ([`lease_statuses`]).
 pub fn lease(b: Backend) -> &'static str {
     match b {
         Backend::Sqlite => LEASE_SQLITE,
@@ -201,7 +201,7 @@ const LEASE_SQLITE: &str = "UPDATE commands SET status = $5, attempts = attempts
         SELECT c.id FROM commands c
         WHERE c.robot_id = $1
           AND (c.status = $6 OR (c.status = $5 AND c.lease_until_ms < $2 AND c.attempts < c.max_attempts))
-          AND NOT EXISTS (SELECT 1 FROM commands p WHERE p.plan_id = c.plan_id AND p.seq < c.seq AND p.status <> $7)
+          AND NOT EXISTS (SELECT 1 FROM commands p WHERE p.plan_id = c.plan_id AND p.seq < c.seq AND p.status NOT IN ($7, $8))
           AND NOT EXISTS (SELECT 1 FROM commands l WHERE l.robot_id = $1 AND l.status = $5 AND l.lease_until_ms >= $2)
         ORDER BY c.id LIMIT 1)
     RETURNING id, plan_id, seq, payload, attempts";
@@ -212,18 +212,19 @@ const LEASE_POSTGRES: &str = "UPDATE commands SET status = $5, attempts = attemp
         SELECT c.id FROM commands c
         WHERE c.robot_id = $1
           AND (c.status = $6 OR (c.status = $5 AND c.lease_until_ms < $2 AND c.attempts < c.max_attempts))
-          AND NOT EXISTS (SELECT 1 FROM commands p WHERE p.plan_id = c.plan_id AND p.seq < c.seq AND p.status <> $7)
+          AND NOT EXISTS (SELECT 1 FROM commands p WHERE p.plan_id = c.plan_id AND p.seq < c.seq AND p.status NOT IN ($7, $8))
           AND NOT EXISTS (SELECT 1 FROM commands l WHERE l.robot_id = $1 AND l.status = $5 AND l.lease_until_ms >= $2)
         ORDER BY c.id LIMIT 1
         FOR UPDATE SKIP LOCKED)
     RETURNING id, plan_id, seq, payload, attempts";
 
-/// The statuses [`lease`] binds as $5, $6 and $7.
-pub const fn lease_statuses() -> [CommandStatus; 3] {
+/// The statuses [`lease`] binds as $5 to $8.
+pub const fn lease_statuses() -> [CommandStatus; 4] {
     [
         CommandStatus::Leased,
         CommandStatus::Queued,
         CommandStatus::Done,
+        CommandStatus::Skipped,
     ]
 }
 

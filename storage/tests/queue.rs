@@ -210,7 +210,7 @@ async fn an_expired_lease_is_redelivered_and_a_stale_ack_changes_nothing() {
 }
 
 #[tokio::test]
-async fn after_the_last_attempt_the_command_fails_the_plan_stops_and_an_alert_is_raised() {
+async fn after_the_last_attempt_the_command_fails_the_rest_waits_and_an_alert_is_raised() {
     for (name, s) in stores().await {
         let (robot, _) = s.register_robot("r1").await.expect("robot");
         s.enqueue("p", robot, &commands(3), 2, "caregiver:1")
@@ -232,7 +232,8 @@ async fn after_the_last_attempt_the_command_fails_the_plan_stops_and_an_alert_is
             .into_iter()
             .map(|r| r.1.as_str())
             .collect();
-        assert_eq!(st, ["failed", "cancelled", "cancelled"], "{name}");
+        // The rest waits for the caregiver, undelivered.
+        assert_eq!(st, ["failed", "queued", "queued"], "{name}");
         let alerts: Vec<String> = s
             .alert_list(true)
             .await
@@ -241,10 +242,13 @@ async fn after_the_last_attempt_the_command_fails_the_plan_stops_and_an_alert_is
             .map(|a| a.message)
             .collect();
         assert!(
-            alerts.iter().any(|a| a.contains("2 attempts")),
+            alerts.iter().any(|a| a.contains("2 attempts")
+                && a.contains(
+                    "the rest of the plan waits: retry the command, skip it, or cancel the rest"
+                )),
             "{name}: {alerts:?}"
         );
-        // A robot reporting failure stops its plan too.
+        // A robot reporting failure (it aborted) holds its plan too.
         s.enqueue("q", robot, &commands(2), 3, "caregiver:1")
             .await
             .expect("enqueue");
@@ -264,7 +268,11 @@ async fn after_the_last_attempt_the_command_fails_the_plan_stops_and_an_alert_is
             .into_iter()
             .map(|r| r.1.as_str())
             .collect();
-        assert_eq!(st, ["failed", "cancelled"], "{name}");
+        assert_eq!(st, ["failed", "queued"], "{name}");
+        assert!(
+            s.lease(robot, 30_000).await.expect("lease").is_none(),
+            "{name}"
+        );
         assert!(
             s.alert_list(true)
                 .await
@@ -303,8 +311,8 @@ async fn a_robot_that_never_comes_back_has_its_command_failed_by_the_sweeper() {
             .collect();
         assert_eq!(states[0], CommandStatus::Failed, "{name}");
         assert!(
-            states[1..].iter().all(|st| *st == CommandStatus::Cancelled),
-            "{name}: {states:?}"
+            states[1..].iter().all(|st| *st == CommandStatus::Queued),
+            "{name}: the rest waits for the caregiver: {states:?}"
         );
         let alerts = s.alert_list(false).await.expect("alerts");
         let about: Vec<_> = alerts
@@ -853,6 +861,121 @@ async fn a_plan_for_a_room_with_a_newer_analysis_or_too_old_is_held_until_approv
         assert_eq!(
             s.plan(&aged).await.expect("plan").status,
             PlanStatus::Rejected
+        );
+    }
+}
+
+/// A failed command waits for the caregiver's choice (issue 15): retry it
+/// (delivered again with fresh attempts), skip it (the plan goes on, done
+/// when nothing is left), or cancel the rest; a robot confirms a cancel of
+/// the command it runs with an ack `canceled`, which changes nothing else.
+#[tokio::test]
+async fn a_failed_command_waits_for_retry_skip_or_cancel_and_a_cancel_is_confirmed() {
+    use mars_storage::plans::PlanStatus;
+    let report = doorway_report();
+    for (name, s) in stores().await {
+        let (robot, _) = s.register_robot("r1").await.expect("robot");
+        let plan = draft_plan(&s, &report).await;
+        s.approve(&plan, robot, None, "caregiver:1", 3)
+            .await
+            .expect("approve");
+        let n = s.plan_status(&plan).await.expect("status").len();
+        assert!(n >= 2, "{name}: {n} commands");
+        let fail = |l: mars_storage::queue::Leased| {
+            let s = s.clone();
+            async move {
+                s.ack(
+                    robot,
+                    l.id,
+                    &l.lease_token,
+                    &Outcome::Failed("door locked".into()),
+                )
+                .await
+                .expect("ack")
+            }
+        };
+        let l = s.lease(robot, 30_000).await.expect("lease").expect("first");
+        fail(l).await;
+        assert_eq!(
+            s.plan(&plan).await.expect("plan").status,
+            PlanStatus::Failed
+        );
+        // Retry: the same command again, from its first attempt.
+        s.resolve_failed(&plan, true, "caregiver:1")
+            .await
+            .expect("retry");
+        let l = s.lease(robot, 30_000).await.expect("lease").expect("again");
+        assert_eq!((l.seq, l.attempt), (0, 1), "{name}");
+        fail(l).await;
+        // Skip: the plan goes on with the next command.
+        s.resolve_failed(&plan, false, "caregiver:1")
+            .await
+            .expect("skip");
+        assert_eq!(
+            s.plan(&plan).await.expect("plan").status,
+            PlanStatus::InProgress
+        );
+        let l = s.lease(robot, 30_000).await.expect("lease").expect("next");
+        assert_eq!(l.seq, 1, "{name}");
+        // Not failed now: nothing to retry or skip.
+        assert!(
+            s.resolve_failed(&plan, true, "caregiver:1").await.is_err(),
+            "{name}"
+        );
+        // Cancelled while it runs: the robot's heartbeat says so, its
+        // confirmation is recorded, the rest is cancelled.
+        s.cancel_plan(&plan, "caregiver:1").await.expect("cancel");
+        assert!(matches!(
+            s.heartbeat(robot, l.id, &l.lease_token, 30_000).await,
+            Err(QueueError::Cancelled { .. })
+        ));
+        assert_eq!(
+            s.ack(robot, l.id, &l.lease_token, &Outcome::Canceled)
+                .await
+                .expect("confirm"),
+            Acked::Recorded
+        );
+        let st: Vec<CommandStatus> = s
+            .plan_status(&plan)
+            .await
+            .expect("status")
+            .into_iter()
+            .map(|r| r.1)
+            .collect();
+        assert_eq!(st[0], CommandStatus::Skipped, "{name}");
+        assert!(
+            st[1..].iter().all(|c| *c == CommandStatus::Cancelled),
+            "{name}: {st:?}"
+        );
+        let log = s.audit_log().await.expect("audit");
+        for action in ["retry", "skip", "cancel", "cancel_confirmed"] {
+            assert!(log.iter().any(|l| l.action == action), "{name}: {action}");
+        }
+
+        // The rest of a plan whose command failed can be cancelled; a
+        // robot cannot call a failure a cancel.
+        let (r2, _) = s.register_robot("r2").await.expect("robot");
+        let other = draft_plan(&s, &report).await;
+        s.approve(&other, r2, None, "caregiver:1", 3)
+            .await
+            .expect("approve");
+        let l = s.lease(r2, 30_000).await.expect("lease").expect("first");
+        s.ack(r2, l.id, &l.lease_token, &Outcome::Canceled)
+            .await
+            .expect_err("nobody asked for a cancel");
+        s.ack(r2, l.id, &l.lease_token, &Outcome::Failed("stuck".into()))
+            .await
+            .expect("ack");
+        s.cancel_plan(&other, "caregiver:1")
+            .await
+            .expect("cancel the rest");
+        assert_eq!(
+            s.plan(&other).await.expect("plan").status,
+            PlanStatus::Cancelled
+        );
+        assert!(
+            s.lease(r2, 30_000).await.expect("lease").is_none(),
+            "{name}"
         );
     }
 }

@@ -69,7 +69,8 @@ named! {
         InProgress => "in_progress",
         /// Every command succeeded.
         Done => "done",
-        /// A command failed or ran out of attempts.
+        /// A command failed or ran out of attempts; the rest waits for the
+        /// caregiver: retry it, skip it, or cancel the rest.
         Failed => "failed",
         /// Cancelled by a caregiver or an emergency stop.
         Cancelled => "cancelled",
@@ -101,10 +102,14 @@ named! {
         Leased => "leased",
         /// The robot reported success.
         Done => "done",
-        /// The robot reported failure, or it ran out of attempts.
+        /// The robot gave up on it by itself (ROS 2's ABORTED), or it ran
+        /// out of attempts; the rest of its plan waits for the caregiver.
         Failed => "failed",
-        /// Cancelled: an earlier command failed, a caregiver cancelled, or an emergency stop.
+        /// Cancelled by request: a caregiver cancelled its plan, or an
+        /// emergency stop (ROS 2's CANCELED; the robot may confirm it).
         Cancelled => "cancelled",
+        /// It failed and the caregiver chose to go on without it.
+        Skipped => "skipped",
     }
 }
 
@@ -214,8 +219,12 @@ named! {
     pub enum AckOutcome {
         /// Done.
         Succeeded => "succeeded",
-        /// Not done; the ack says why in `reason`.
+        /// Not done: the robot gave up by itself (aborted); the ack says
+        /// why in `reason`.
         Failed => "failed",
+        /// Stopped because MARS asked (its plan was cancelled): the robot
+        /// confirms the cancel.
+        Canceled => "canceled",
     }
 }
 

@@ -5,7 +5,8 @@
 use crate::api::{self, ApiResult};
 use crate::components::{Back, Csrf, signed_in};
 use crate::model::{
-    AnalysisRecord, CommandStatus, PlanView, RobotInfo, Role, RoomDetail, SessionInfo, utc,
+    AnalysisRecord, CommandStatus, PlanStatus, PlanView, RobotInfo, Role, RoomDetail, SessionInfo,
+    utc,
 };
 use crate::overlay::{Overlay, overlay};
 use crate::pages::correct::{CorrectCard, CoverageCard, Marks, RoomCard, px};
@@ -443,6 +444,33 @@ pub fn Decision(
                     <ul>{unresolved.iter().map(|u| view! { <li data-item=u.id.to_string()>{u.text.clone()}</li> }).collect_view()}</ul>
                     <p>"Answer them under “What MARS checked” or correct the scene below; approving now means a person takes these on."</p>
                 </div>
+            })}
+            {(plan.record.status == PlanStatus::Failed && can_decide).then(|| view! {
+                <div class="forms failed-choice" role="group" aria-label="A command failed: what now">
+                    <p>"A command failed; the rest of the plan waits for you."</p>
+                    <form method="post" action=format!("/ui/plans/{id}/retry")>
+                        <Csrf me=me.clone()/>
+                        <Back/>
+                        <button type="submit" class="primary">"Retry the failed command"</button>
+                    </form>
+                    <form method="post" action=format!("/ui/plans/{id}/skip")>
+                        <Csrf me=me.clone()/>
+                        <Back/>
+                        <button type="submit">"Skip it and go on"</button>
+                    </form>
+                    <form method="post" action=format!("/ui/plans/{id}/cancel")>
+                        <Csrf me=me.clone()/>
+                        <Back/>
+                        <button type="submit">"Cancel the rest"</button>
+                    </form>
+                </div>
+            })}
+            {(plan.record.status.is_running() && can_decide).then(|| view! {
+                <form method="post" action=format!("/ui/plans/{id}/cancel") class="cancel">
+                    <Csrf me=me.clone()/>
+                    <Back/>
+                    <button type="submit">"Cancel the plan"</button>
+                </form>
             })}
             {(plan.record.status.is_open() && can_decide).then(|| {
                 let robots = robots.clone();

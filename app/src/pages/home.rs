@@ -142,7 +142,7 @@ pub fn plan_status_text(s: PlanStatus) -> &'static str {
         PlanStatus::Queued => "approved, queued",
         PlanStatus::InProgress => "in progress",
         PlanStatus::Done => "done",
-        PlanStatus::Failed => "failed",
+        PlanStatus::Failed => "a command failed: retry it, skip it or cancel the rest",
         PlanStatus::Cancelled => "cancelled",
         PlanStatus::Held => "held before delivery: approve it again",
     }

@@ -1,6 +1,7 @@
 //! Plan decisions: `GET /api/v1/plans/{id}` (with its commands' states),
 //! `POST .../approve` (caregiver; queues the commands for a robot),
-//! `POST .../reject` (caregiver, with a comment), `POST .../cancel`.
+//! `POST .../reject` (caregiver, with a comment), `POST .../cancel`, and for
+//! a plan whose command failed `POST .../retry` or `.../skip`.
 
 use super::AppState;
 use super::auth::SignedIn;
@@ -21,6 +22,8 @@ pub fn routes() -> OpenApiRouter<AppState> {
         .routes(routes!(approve))
         .routes(routes!(reject))
         .routes(routes!(cancel))
+        .routes(routes!(retry))
+        .routes(routes!(skip))
 }
 
 async fn view(state: &AppState, id: &str) -> Result<PlanView, AppError> {
@@ -96,7 +99,7 @@ async fn reject(
     Ok(Json(view(&state, &id).await?))
 }
 
-/// Cancel a queued or running plan (caregiver).
+/// Cancel a queued or running plan, or the rest of one whose command failed (caregiver).
 #[utoipa::path(post, path = "/{id}/cancel", tag = "caregiver", security(("session" = [], "csrf" = [])),
     params(("id" = String, Path, description = "plan-<analysis id>")),
     responses((status = 200, description = "cancelled", body = PlanView),
@@ -110,4 +113,55 @@ async fn cancel(
     let user = who.require(Role::Caregiver, "cancelling a plan")?;
     state.store.cancel_plan(&id, &user.actor()).await?;
     Ok(Json(view(&state, &id).await?))
+}
+
+/// Retry the failed command of a plan waiting on it (caregiver): it is
+/// delivered again, with fresh attempts.
+#[utoipa::path(post, path = "/{id}/retry", tag = "caregiver", security(("session" = [], "csrf" = [])),
+    params(("id" = String, Path, description = "plan-<analysis id>")),
+    responses((status = 200, description = "the failed command is queued again", body = PlanView),
+        (status = 401, response = Unauthorized), (status = 403, response = Forbidden),
+        (status = 404, response = NotFound), (status = 409, response = Conflict)))]
+async fn retry(
+    State(state): State<AppState>,
+    who: SignedIn,
+    ApiPath(id): ApiPath<String>,
+) -> Result<Json<PlanView>, AppError> {
+    resolve(&state, &who, &id, true).await
+}
+
+/// Skip the failed command of a plan waiting on it (caregiver): the plan
+/// goes on with its next command.
+#[utoipa::path(post, path = "/{id}/skip", tag = "caregiver", security(("session" = [], "csrf" = [])),
+    params(("id" = String, Path, description = "plan-<analysis id>")),
+    responses((status = 200, description = "skipped; the plan goes on", body = PlanView),
+        (status = 401, response = Unauthorized), (status = 403, response = Forbidden),
+        (status = 404, response = NotFound), (status = 409, response = Conflict)))]
+async fn skip(
+    State(state): State<AppState>,
+    who: SignedIn,
+    ApiPath(id): ApiPath<String>,
+) -> Result<Json<PlanView>, AppError> {
+    resolve(&state, &who, &id, false).await
+}
+
+async fn resolve(
+    state: &AppState,
+    who: &SignedIn,
+    id: &str,
+    retry: bool,
+) -> Result<Json<PlanView>, AppError> {
+    let user = who.require(
+        Role::Caregiver,
+        if retry {
+            "retrying a failed command"
+        } else {
+            "skipping a failed command"
+        },
+    )?;
+    let plan = state.store.resolve_failed(id, retry, &user.actor()).await?;
+    if let Some(robot) = plan.robot_id {
+        state.wakers.wake(robot);
+    }
+    Ok(Json(view(state, id).await?))
 }

@@ -215,6 +215,7 @@ async fn ack(
         (AckOutcome::Failed, _) => {
             return Err(AppError::BadRequest("a failed ack needs a reason".into()));
         }
+        (AckOutcome::Canceled, _) => Outcome::Canceled,
     };
     let recorded = state
         .store

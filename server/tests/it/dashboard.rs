@@ -863,6 +863,92 @@ async fn the_robots_page_shows_each_robots_state_and_its_forms_take_it_out_of_se
     }
 }
 
+/// A command the robot failed waits for the caregiver (issue 15): the
+/// analysis page offers retry, skip and cancel the rest; retrying by the
+/// form delivers it again.
+#[tokio::test]
+async fn a_failed_command_is_retried_from_the_analysis_page() {
+    for (name, store) in common::stores().await {
+        let app = app_with_user(&store).await;
+        let (cookie, csrf) = sign_in(&app).await;
+        let (robot, _) = store.register_robot("rosie").await.expect("robot");
+        let fixture = std::fs::read_to_string(
+            std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+                .join("../tests/fixtures/doorway-blocked-by-chair.json"),
+        )
+        .expect("fixture");
+        let scene: Value = serde_json::from_str(&fixture).expect("scene");
+        let created = send(
+            &app,
+            Request::post("/api/v1/analyses")
+                .header(header::COOKIE, &cookie)
+                .header("x-csrf-token", &csrf)
+                .header(header::CONTENT_TYPE, "application/json")
+                .body(Body::from(json!({ "scene": scene }).to_string()))
+                .expect("request"),
+        )
+        .await;
+        assert_eq!(created.status, StatusCode::CREATED, "{}", created.body);
+        let id = serde_json::from_str::<Value>(&created.body).expect("json")["id"]
+            .as_i64()
+            .expect("id");
+        let plan = format!("plan-{id}");
+        store
+            .approve(&plan, robot, None, "caregiver:1", 3)
+            .await
+            .expect("approve");
+        let l = store
+            .lease(robot, 30_000)
+            .await
+            .expect("lease")
+            .expect("leased");
+        store
+            .ack(
+                robot,
+                l.id,
+                &l.lease_token,
+                &mars_storage::queue::Outcome::Failed("door locked".into()),
+            )
+            .await
+            .expect("ack");
+        let at = format!("/analyses/{id}");
+        let page = send(&app, get(&at, Some(&cookie))).await;
+        for says in [
+            "a command failed: retry it, skip it or cancel the rest",
+            "Retry the failed command",
+            "Skip it and go on",
+            "Cancel the rest",
+        ] {
+            assert!(
+                page.body.contains(says),
+                "{name}: the page does not say {says:?}"
+            );
+        }
+        let r = send(
+            &app,
+            form(
+                &format!("/ui/plans/{plan}/retry"),
+                Some(&cookie),
+                &[("csrf", &csrf), ("back", &at)],
+            ),
+        )
+        .await;
+        assert_eq!(r.status, StatusCode::SEE_OTHER, "{name}");
+        assert_eq!(
+            param(&r.location, "notice").as_deref(),
+            Some("done"),
+            "{name}: {}",
+            r.location
+        );
+        let again = store
+            .lease(robot, 30_000)
+            .await
+            .expect("lease")
+            .expect("again");
+        assert_eq!((again.seq, again.attempt), (0, 1), "{name}");
+    }
+}
+
 /// Pages render whole while other sites are being built and used on other
 /// threads, many at once (tests build one site each; an instance may build
 /// one per listener). Listing the routes of a new site used to stall a

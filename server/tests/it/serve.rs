@@ -183,7 +183,8 @@ fn mars_serve_fails_the_command_of_a_robot_that_never_comes_back() {
     assert_eq!(status, 200, "{body}");
     let leased: serde_json::Value = serde_json::from_str(&body).expect("json");
     // The robot never polls again; within a few lease lengths the server
-    // fails the command, cancels the rest and alerts the caregiver itself.
+    // fails the command and alerts the caregiver itself; the rest waits for
+    // the caregiver's choice (retry, skip or cancel the rest).
     let subject = format!("command:{}", leased["id"]);
     let mut alerted = false;
     for _ in 0..50 {
@@ -202,7 +203,7 @@ fn mars_serve_fails_the_command_of_a_robot_that_never_comes_back() {
         states.iter().map(|s| s.1).collect::<Vec<_>>(),
         vec![
             mars_storage::queue::CommandStatus::Failed,
-            mars_storage::queue::CommandStatus::Cancelled
+            mars_storage::queue::CommandStatus::Queued
         ]
     );
     let _ = std::fs::remove_dir_all(&dir);
