@@ -108,6 +108,10 @@ for f in target/site/pkg/mars.wasm target/site/pkg/mars.js target/site/pkg/mars.
   echo "$f: $(stat -c %s "$f") bytes, $(gzip -9 -c "$f" | wc -c) gzipped"
 done
 
+step "Python robot client (clients/python, the standard library only) against a real mars serve"
+command -v python3 >/dev/null || { apt-get update -qq && apt-get install -y -qq python3; }
+(cd clients/python && MARS_BIN=../../target/release/mars python3 -m unittest -v test_mars_robot)
+
 step "browser tests (end2end/: Playwright on headless Chromium against a real mars serve)"
 (cd end2end && MARS_BIN=../target/release/mars MARS_SITE=../target/site npm test)
 echo "screenshots in end2end/artifacts/"

@@ -1,0 +1,119 @@
+"""A MARS robot client in the Python standard library alone.
+
+A robot holds its own token (from `mars add-robot` or the robots page) and
+talks to the robot API of `mars serve`:
+
+    robot = MarsRobot("http://127.0.0.1:8080", token)
+    robot.report_state("idle", battery_pct=87)      # at least every 30 s
+    lease = robot.lease(wait_s=30)                  # None when nothing came
+    if lease:
+        try:
+            robot.heartbeat(lease, feedback={"distance_remaining_m": 2.3})
+            robot.ack(lease, "succeeded")
+        except Cancelled:
+            robot.confirm_cancel(lease)             # stop, then confirm
+
+Errors are exceptions: `Cancelled` (a caregiver cancelled the plan or an
+emergency stop began: stop now), `Stopped` (under an emergency stop: hold
+still), `MarsError` for the rest (its `status` is the HTTP status).
+"""
+
+from __future__ import annotations
+
+import json
+import urllib.error
+import urllib.request
+from typing import Any, Optional
+
+__all__ = ["MarsRobot", "MarsError", "Cancelled", "Stopped"]
+
+MODES = ("idle", "executing", "charging", "error", "manual", "offline")
+
+
+class MarsError(Exception):
+    """The server refused a request; `status` is the HTTP status (0: no answer)."""
+
+    def __init__(self, status: int, message: str):
+        super().__init__(f"{status}: {message}")
+        self.status = status
+        self.message = message
+
+
+class Cancelled(MarsError):
+    """The command was cancelled (by a caregiver or an emergency stop): stop doing it."""
+
+
+class Stopped(MarsError):
+    """The robot is under an emergency stop: hold still until a caregiver resumes it."""
+
+
+class MarsRobot:
+    """One robot's side of the MARS robot API (`/api/v1/robot`)."""
+
+    def __init__(self, server: str, token: str, timeout_s: float = 45.0):
+        self.base = server.rstrip("/") + "/api/v1/robot"
+        self.token = token
+        self.timeout_s = timeout_s
+
+    def _post(self, path: str, body: Optional[dict] = None, timeout_s: Optional[float] = None):
+        data = None if body is None else json.dumps(body).encode()
+        req = urllib.request.Request(self.base + path, data=data if data is not None else b"", method="POST")
+        req.add_header("Authorization", f"Bearer {self.token}")
+        if data is not None:
+            req.add_header("Content-Type", "application/json")
+        try:
+            with urllib.request.urlopen(req, timeout=timeout_s or self.timeout_s) as res:
+                raw = res.read()
+                return res.status, (json.loads(raw) if raw else None)
+        except urllib.error.HTTPError as e:
+            raw = e.read()
+            try:
+                message = json.loads(raw).get("error", raw.decode(errors="replace"))
+            except (ValueError, AttributeError):
+                message = raw.decode(errors="replace")
+            if e.code == 423:
+                raise Stopped(e.code, message) from None
+            if e.code == 409 and "cancelled" in message:
+                raise Cancelled(e.code, message) from None
+            raise MarsError(e.code, message) from None
+        except (urllib.error.URLError, OSError) as e:
+            raise MarsError(0, f"no answer from {self.base}: {e}") from None
+
+    def report_state(self, mode: str, battery_pct: Optional[int] = None) -> dict:
+        """Reports what the robot is doing (one of `MODES`; `offline` signs off).
+        The answer says within how many seconds to report again
+        (`report_within_s`), and whether it is out of service or stopped."""
+        if mode not in MODES:
+            raise ValueError(f"mode {mode!r} is not one of {MODES}")
+        body: dict[str, Any] = {"mode": mode}
+        if battery_pct is not None:
+            body["battery_pct"] = int(battery_pct)
+        return self._post("/state", body)[1]
+
+    def lease(self, wait_s: int = 0) -> Optional[dict]:
+        """Waits up to `wait_s` (0-30) seconds for this robot's next command;
+        the lease (`id`, `lease_token`, `command`, ...), or None."""
+        status, body = self._post(f"/lease?wait_s={int(wait_s)}", None, timeout_s=wait_s + 15)
+        return body if status == 200 else None
+
+    def heartbeat(self, lease: dict, feedback: Optional[dict] = None) -> dict:
+        """Extends the lease, with feedback shaped like Nav2's NavigateToPose
+        feedback: `current_pose` {x_m, y_m, yaw_rad}, `distance_remaining_m`,
+        `estimated_time_remaining_s`, `number_of_recoveries`. Raises
+        `Cancelled` when the command was cancelled."""
+        body: dict[str, Any] = {"lease_token": lease["lease_token"]}
+        if feedback is not None:
+            body["feedback"] = feedback
+        return self._post(f"/commands/{lease['id']}/heartbeat", body)[1]
+
+    def ack(self, lease: dict, outcome: str, reason: Optional[str] = None) -> dict:
+        """Reports the outcome: `succeeded`, or `failed` with a reason (the
+        robot gave up: the rest of the plan waits for the caregiver)."""
+        body: dict[str, Any] = {"lease_token": lease["lease_token"], "outcome": outcome}
+        if reason is not None:
+            body["reason"] = reason
+        return self._post(f"/commands/{lease['id']}/ack", body)[1]
+
+    def confirm_cancel(self, lease: dict) -> dict:
+        """Confirms the robot stopped a cancelled command (ROS 2's CANCELED)."""
+        return self.ack(lease, "canceled")
