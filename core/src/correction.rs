@@ -546,12 +546,7 @@ pub fn apply_as(
                 match target {
                     Some(i) => {
                         let o = &mut s.objects[i];
-                        if o.category != Category::Person {
-                            return Err(CorrectionError::NotAPerson {
-                                index,
-                                what: format!("{} is a {}, not a person", o.id, o.label),
-                            });
-                        }
+                        person(o, index)?;
                         o.attributes.posture = Some(*posture);
                         o.caregiver = Some(prov(None));
                         changes.push(format!("{} is {}", o.id, posture_word(*posture)));
@@ -579,12 +574,7 @@ pub fn apply_as(
             Correction::Child { object, child } => {
                 let i = find(&s, object)?;
                 let o = &mut s.objects[i];
-                if o.category != Category::Person {
-                    return Err(CorrectionError::NotAPerson {
-                        index,
-                        what: format!("{} is a {}, not a person", o.id, o.label),
-                    });
-                }
+                person(o, index)?;
                 o.attributes.child = *child;
                 o.caregiver = Some(prov(None));
                 changes.push(format!(
@@ -596,23 +586,11 @@ pub fn apply_as(
             Correction::Assisted { object } => {
                 let i = find(&s, object)?;
                 let o = &s.objects[i];
-                if o.category != Category::Person {
-                    return Err(CorrectionError::NotAPerson {
-                        index,
-                        what: format!("{} is a {}, not a person", o.id, o.label),
-                    });
-                }
+                person(o, index)?;
                 let (id, position_m, position_px) = (o.id.clone(), o.position(), o.centroid());
                 let posture = o.attributes.posture.unwrap_or_default();
                 let was = s.user.as_ref().and_then(|u| u.object.clone());
-                let u = s.user.get_or_insert(UserState {
-                    position_m: None,
-                    position_px: None,
-                    posture: Posture::Unknown,
-                    mobility_aid: None,
-                    object: None,
-                    goal_m: None,
-                });
+                let u = s.user.get_or_insert_with(UserState::unknown);
                 // What was known of the other person is not this one's.
                 if was.as_ref() != Some(&id) {
                     u.mobility_aid = None;
@@ -646,14 +624,7 @@ pub fn apply_as(
                 let rel = camera.relative_uncertainty() * 100.0;
                 match what {
                     Placed::Person => {
-                        let u = s.user.get_or_insert(UserState {
-                            position_m: None,
-                            position_px: None,
-                            posture: Posture::Unknown,
-                            mobility_aid: None,
-                            object: None,
-                            goal_m: None,
-                        });
+                        let u = s.user.get_or_insert_with(UserState::unknown);
                         u.position_m = Some(p);
                         u.position_px = px;
                         changes.push(format!("the person placed at {} ±{rel:.0}%", at(p)));
@@ -787,6 +758,17 @@ pub fn apply_as(
     }
     s.check()?;
     Ok(Applied { scene: s, changes })
+}
+
+/// `NotAPerson` unless `o` is a person (correction `index`).
+fn person(o: &SceneObject, index: usize) -> Result<(), CorrectionError> {
+    if o.category == Category::Person {
+        return Ok(());
+    }
+    Err(CorrectionError::NotAPerson {
+        index,
+        what: format!("{} is a {}, not a person", o.id, o.label),
+    })
 }
 
 fn posture_word(p: Posture) -> &'static str {

@@ -424,6 +424,20 @@ pub struct UserState {
     pub goal_m: Option<FloorPoint>,
 }
 
+impl UserState {
+    /// A person known to be there, nothing else known yet.
+    pub fn unknown() -> Self {
+        UserState {
+            position_m: None,
+            position_px: None,
+            posture: Posture::Unknown,
+            mobility_aid: None,
+            object: None,
+            goal_m: None,
+        }
+    }
+}
+
 /// Where the robot is.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -201,6 +201,26 @@ async fn decide(
     Ok(())
 }
 
+/// Why a plan could not be moved: not found, or not in a state that allows it.
+async fn not_running(tx: &mut sqlx::Transaction<'_, sqlx::Any>, id: &str) -> PlanError {
+    let row: Result<Option<(String,)>, _> =
+        sqlx::query_as("SELECT status FROM plans WHERE id = $1")
+            .bind(id)
+            .fetch_optional(&mut **tx)
+            .await;
+    match row {
+        Err(e) => e.into(),
+        Ok(None) => PlanError::NotFound(format!("plan {id}")),
+        Ok(Some((s,))) => match parse_status(&s) {
+            Err(e) => e.into(),
+            Ok(status) => PlanError::NotRunning {
+                id: id.into(),
+                status: status.as_str(),
+            },
+        },
+    }
+}
+
 /// The audit row of a correction keeps at most this many characters of its changes.
 pub const MAX_CHANGES_CHARS: usize = 4000;
 
@@ -586,17 +606,7 @@ impl Store {
         .execute(&mut *tx)
         .await?;
         if moved.rows_affected() == 0 {
-            let row: Option<(String,)> = sqlx::query_as("SELECT status FROM plans WHERE id = $1")
-                .bind(id)
-                .fetch_optional(&mut *tx)
-                .await?;
-            return Err(match row {
-                None => PlanError::NotFound(format!("plan {id}")),
-                Some((s,)) => PlanError::NotRunning {
-                    id: id.into(),
-                    status: parse_status(&s)?.as_str(),
-                },
-            });
+            return Err(not_running(&mut tx, id).await);
         }
         sqlx::query(
             "UPDATE commands SET status = $4, result = $1, updated_ms = $2 WHERE plan_id = $3 AND status IN ($5, $6)",
@@ -638,17 +648,7 @@ impl Store {
         .execute(&mut *tx)
         .await?;
         if moved.rows_affected() == 0 {
-            let row: Option<(String,)> = sqlx::query_as("SELECT status FROM plans WHERE id = $1")
-                .bind(id)
-                .fetch_optional(&mut *tx)
-                .await?;
-            return Err(match row {
-                None => PlanError::NotFound(format!("plan {id}")),
-                Some((s,)) => PlanError::NotRunning {
-                    id: id.into(),
-                    status: parse_status(&s)?.as_str(),
-                },
-            });
+            return Err(not_running(&mut tx, id).await);
         }
         let failed: Option<(i64, i64, i64)> = sqlx::query_as(
             "SELECT id, seq, robot_id FROM commands WHERE plan_id = $1 AND status = $2 ORDER BY seq LIMIT 1",

@@ -96,6 +96,24 @@ async fn app_with_user(store: &Store) -> axum::Router {
     site(AppState::new(store.clone(), Settings::default()), &root)
 }
 
+/// Stores an analysis of `scene` through the API; its id.
+async fn create_analysis(app: &axum::Router, cookie: &str, csrf: &str, scene: &Value) -> i64 {
+    let created = send(
+        app,
+        Request::post("/api/v1/analyses")
+            .header(header::COOKIE, cookie)
+            .header("x-csrf-token", csrf)
+            .header(header::CONTENT_TYPE, "application/json")
+            .body(Body::from(json!({ "scene": scene }).to_string()))
+            .expect("request"),
+    )
+    .await;
+    assert_eq!(created.status, StatusCode::CREATED, "{}", created.body);
+    serde_json::from_str::<Value>(&created.body).expect("json")["id"]
+        .as_i64()
+        .expect("id")
+}
+
 async fn sign_in(app: &axum::Router) -> (String, String) {
     let r = send(
         app,
@@ -575,20 +593,7 @@ async fn the_analysis_page_says_what_was_not_checked_and_its_forms_correct_the_s
             "user": {"object": "person-1"},
             "sensing": {"signals": [{"kind": "object_detector", "name": "yolov3-tiny (COCO-80)"}]}
         });
-        let created = send(
-            &app,
-            Request::post("/api/v1/analyses")
-                .header(header::COOKIE, &cookie)
-                .header("x-csrf-token", &csrf)
-                .header(header::CONTENT_TYPE, "application/json")
-                .body(Body::from(json!({ "scene": scene }).to_string()))
-                .expect("request"),
-        )
-        .await;
-        assert_eq!(created.status, StatusCode::CREATED, "{}", created.body);
-        let id = serde_json::from_str::<Value>(&created.body).expect("json")["id"]
-            .as_i64()
-            .expect("id");
+        let id = create_analysis(&app, &cookie, &csrf, &scene).await;
         let page = send(&app, get(&format!("/analyses/{id}"), Some(&cookie))).await;
         assert_eq!(page.status, StatusCode::OK, "{name}");
         for says in [
@@ -712,20 +717,7 @@ async fn the_forms_choose_the_assisted_person_and_say_who_is_a_child() {
             "user": {"object": "person-1", "posture": "standing"},
             "sensing": {"signals": [{"kind": "object_detector", "name": "yolov3-tiny (COCO-80)"}]}
         });
-        let created = send(
-            &app,
-            Request::post("/api/v1/analyses")
-                .header(header::COOKIE, &cookie)
-                .header("x-csrf-token", &csrf)
-                .header(header::CONTENT_TYPE, "application/json")
-                .body(Body::from(json!({ "scene": scene }).to_string()))
-                .expect("request"),
-        )
-        .await;
-        assert_eq!(created.status, StatusCode::CREATED, "{}", created.body);
-        let id = serde_json::from_str::<Value>(&created.body).expect("json")["id"]
-            .as_i64()
-            .expect("id");
+        let id = create_analysis(&app, &cookie, &csrf, &scene).await;
         let page = send(&app, get(&format!("/analyses/{id}"), Some(&cookie))).await;
         assert!(page.body.contains("; the assisted person"), "{name}");
         assert!(
@@ -878,20 +870,7 @@ async fn a_failed_command_is_retried_from_the_analysis_page() {
         )
         .expect("fixture");
         let scene: Value = serde_json::from_str(&fixture).expect("scene");
-        let created = send(
-            &app,
-            Request::post("/api/v1/analyses")
-                .header(header::COOKIE, &cookie)
-                .header("x-csrf-token", &csrf)
-                .header(header::CONTENT_TYPE, "application/json")
-                .body(Body::from(json!({ "scene": scene }).to_string()))
-                .expect("request"),
-        )
-        .await;
-        assert_eq!(created.status, StatusCode::CREATED, "{}", created.body);
-        let id = serde_json::from_str::<Value>(&created.body).expect("json")["id"]
-            .as_i64()
-            .expect("id");
+        let id = create_analysis(&app, &cookie, &csrf, &scene).await;
         let plan = format!("plan-{id}");
         store
             .approve(&plan, robot, None, "caregiver:1", 3)
