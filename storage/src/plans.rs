@@ -620,6 +620,15 @@ impl Store {
         .execute(&mut *tx)
         .await?;
         audit(&mut *tx, actor, "cancel", &format!("plan:{id}"), "").await?;
+        // Its robot may have others waiting behind the cancelled lease.
+        let robot: Option<(Option<i64>,)> =
+            sqlx::query_as("SELECT robot_id FROM plans WHERE id = $1")
+                .bind(id)
+                .fetch_optional(&mut *tx)
+                .await?;
+        if let Some((Some(r),)) = robot {
+            self.notify_robot_in(&mut tx, r).await?;
+        }
         tx.commit().await?;
         self.plan(id).await
     }

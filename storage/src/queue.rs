@@ -377,6 +377,22 @@ impl Store {
         })))
     }
 
+    /// When the robot's next command becomes deliverable by itself, ms since
+    /// the epoch: the earliest end of a lease of its with attempts left
+    /// (everything else that makes a command deliverable wakes its poll).
+    /// `None` when nothing will.
+    #[tracing::instrument(name = "storage.next_redelivery", level = "debug", skip_all, fields(robot = robot.0))]
+    pub async fn next_redelivery_ms(&self, robot: RobotId) -> Result<Option<i64>, QueueError> {
+        let (at,): (Option<i64>,) = sqlx::query_as(
+            "SELECT MIN(lease_until_ms) FROM commands WHERE robot_id = $1 AND status = $2 AND attempts < max_attempts",
+        )
+        .bind(robot.0)
+        .bind(CommandStatus::Leased.as_str())
+        .fetch_one(self.pool())
+        .await?;
+        Ok(at.map(|t| t + 1))
+    }
+
     /// Extends a live lease by `lease_ms` from now.
     pub async fn heartbeat(
         &self,

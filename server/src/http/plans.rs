@@ -111,7 +111,10 @@ async fn cancel(
     ApiPath(id): ApiPath<String>,
 ) -> Result<Json<PlanView>, AppError> {
     let user = who.require(Role::Caregiver, "cancelling a plan")?;
-    state.store.cancel_plan(&id, &user.actor()).await?;
+    let plan = state.store.cancel_plan(&id, &user.actor()).await?;
+    if let Some(robot) = plan.robot_id {
+        state.wakers.wake(robot);
+    }
     Ok(Json(view(&state, &id).await?))
 }
 

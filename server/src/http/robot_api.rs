@@ -25,10 +25,6 @@ use utoipa_axum::routes;
 
 /// Longest long poll, seconds.
 pub const MAX_WAIT_S: u64 = 30;
-/// How often a waiting long poll looks again when nothing woke it: for an
-/// expired lease of this robot's that is due again (approvals, stops and
-/// resumes wake it at once, on every instance).
-const POLL_EVERY: Duration = Duration::from_secs(2);
 
 /// The routes under `/api/v1/robot`.
 pub fn routes() -> OpenApiRouter<AppState> {
@@ -140,8 +136,18 @@ async fn lease(
         if tokio::time::Instant::now() >= deadline {
             return Ok(StatusCode::NO_CONTENT.into_response());
         }
+        // Asleep until woken (an approval, a resume, a retry, a robot put
+        // back in service: on every instance) or until a lease of this
+        // robot's ends with attempts left, when its command is due again.
+        // An idle robot's poll asks the database nothing more until then.
+        let mut until = deadline;
+        if let Some(due) = state.store.next_redelivery_ms(robot).await? {
+            let now = mars_storage::now_ms();
+            let wait = Duration::from_millis(u64::try_from(due - now).unwrap_or(0));
+            until = until.min(tokio::time::Instant::now() + wait);
+        }
         tokio::select! {
-            () = tokio::time::sleep(POLL_EVERY.min(deadline - tokio::time::Instant::now())) => {}
+            () = tokio::time::sleep_until(until) => {}
             () = woken => {}
         }
         if slot

@@ -391,3 +391,39 @@ async fn an_emergency_stop_is_not_starved_by_200_long_polls() {
         p.abort();
     }
 }
+
+/// A long poll sleeps until woken or until one of its robot's leases ends
+/// (no re-check on a timer): a command whose lease ran out comes again to
+/// the poll that waits for it, as its second delivery.
+#[tokio::test]
+async fn a_waiting_poll_gets_the_command_whose_lease_ran_out() {
+    let (_, store, a, _) = setup().await;
+    let app = router(AppState::new(
+        store.clone(),
+        Settings {
+            lease_ms: 300,
+            ..Settings::default()
+        },
+    ));
+    let (s, first) = call(&app, "POST", "/api/v1/robot/lease", Some(&a), None).await;
+    assert_eq!(s, StatusCode::OK, "{first}");
+    // Never acked: the next poll waits, and is handed it again after 300 ms.
+    let (s, again) = call(
+        &app,
+        "POST",
+        "/api/v1/robot/lease?wait_s=10",
+        Some(&a),
+        None,
+    )
+    .await;
+    assert_eq!(s, StatusCode::OK, "{again}");
+    assert_eq!(again["id"], first["id"]);
+    assert_eq!(again["attempt"], 2);
+    assert_eq!(
+        store
+            .next_redelivery_ms(mars_storage::robots::RobotId(1))
+            .await
+            .expect("due"),
+        again["lease_until_ms"].as_i64().map(|t| t + 1)
+    );
+}
