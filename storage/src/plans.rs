@@ -167,18 +167,23 @@ async fn not_draft(
     }
 }
 
-/// Moves a draft plan to `to` as the first write of the deciding
-/// transaction; a plan that is no longer a draft is refused with its state.
+/// Moves a draft (or held) plan to `to` as the first write of the deciding
+/// transaction; a plan that is no longer open is refused with its state.
+/// The view of the home an approval rests on (`accepted_ms`) is the
+/// photo's time `assessed_ms`, or now for a held plan approved again (the
+/// caregiver says it still fits).
 async fn decide(
     tx: &mut sqlx::Transaction<'_, sqlx::Any>,
     id: &str,
     to: PlanStatus,
     actor: &str,
     comment: Option<&str>,
+    assessed_ms: Option<i64>,
 ) -> Result<(), PlanError> {
     let now = now_ms();
     let moved = sqlx::query(
-        "UPDATE plans SET status = $1, decided_by = $2, decided_ms = $3, comment = $4, updated_ms = $3
+        "UPDATE plans SET status = $1, decided_by = $2, decided_ms = $3, comment = $4, updated_ms = $3,
+             accepted_ms = CASE WHEN status = $7 THEN $3 ELSE $8 END
          WHERE id = $5 AND status IN ($6, $7)",
     )
     .bind(to.as_str())
@@ -188,6 +193,7 @@ async fn decide(
     .bind(id)
     .bind(PlanStatus::Draft.as_str())
     .bind(PlanStatus::Held.as_str())
+    .bind(assessed_ms)
     .execute(&mut **tx)
     .await?;
     if moved.rows_affected() == 0 {
@@ -489,29 +495,15 @@ impl Store {
         if let Some(lock) = super::sql::lock_robot(self.backend()) {
             sqlx::query(lock).bind(robot.0).execute(&mut *tx).await?;
         }
-        // Write first (SQLite's write lock, PostgreSQL's row lock), then read
-        // what the plan was: a draft, or held before delivery.
-        sqlx::query("UPDATE plans SET updated_ms = updated_ms WHERE id = $1")
-            .bind(id)
-            .execute(&mut *tx)
-            .await?;
-        let (was,): (String,) = sqlx::query_as("SELECT status FROM plans WHERE id = $1")
-            .bind(id)
-            .fetch_one(&mut *tx)
-            .await?;
-        decide(&mut tx, id, PlanStatus::Queued, actor, comment).await?;
-        // The view of the home the approval rests on: the photo's time; for
-        // a held plan approved again, now (the caregiver says it still fits).
-        let accepted = if parse_status(&was)? == PlanStatus::Held {
-            now_ms()
-        } else {
-            assessed_ms
-        };
-        sqlx::query("UPDATE plans SET accepted_ms = $1 WHERE id = $2")
-            .bind(accepted)
-            .bind(id)
-            .execute(&mut *tx)
-            .await?;
+        decide(
+            &mut tx,
+            id,
+            PlanStatus::Queued,
+            actor,
+            comment,
+            Some(assessed_ms),
+        )
+        .await?;
         let robot_row: Option<(String, Option<i64>, Option<i64>)> =
             sqlx::query_as("SELECT name, profile_id, stopped_ms FROM robots WHERE id = $1")
                 .bind(robot.0)
@@ -580,7 +572,15 @@ impl Store {
             ));
         }
         let mut tx = self.pool().begin().await?;
-        decide(&mut tx, id, PlanStatus::Rejected, actor, Some(comment)).await?;
+        decide(
+            &mut tx,
+            id,
+            PlanStatus::Rejected,
+            actor,
+            Some(comment),
+            None,
+        )
+        .await?;
         audit(&mut *tx, actor, "reject", &format!("plan:{id}"), comment).await?;
         tx.commit().await?;
         self.plan(id).await

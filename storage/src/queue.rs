@@ -694,33 +694,27 @@ async fn stale(
     now: i64,
     max_plan_age_ms: i64,
 ) -> Result<Option<String>, QueueError> {
-    let row: Option<(i64, i64, Option<i64>)> = sqlx::query_as(
-        "SELECT a.id, COALESCE(p.accepted_ms, a.created_ms), a.room_id
+    // One statement: the view it was approved on, and the newest analysis
+    // of another photo of its room after that view.
+    let row: Option<(i64, Option<i64>)> = sqlx::query_as(
+        "SELECT COALESCE(p.accepted_ms, a.created_ms),
+            (SELECT b.id FROM analyses b
+             WHERE a.room_id IS NOT NULL AND b.room_id = a.room_id
+               AND b.created_ms > COALESCE(p.accepted_ms, a.created_ms)
+               AND COALESCE(b.root_id, b.id) <> COALESCE(a.root_id, a.id)
+             ORDER BY b.created_ms DESC LIMIT 1)
          FROM plans p JOIN analyses a ON a.id = p.analysis_id WHERE p.id = $1",
     )
     .bind(plan_id)
     .fetch_optional(&mut **tx)
     .await?;
-    let Some((analysis, accepted, room)) = row else {
+    let Some((accepted, newer)) = row else {
         return Ok(None);
     };
-    if let Some(room) = room {
-        let newer: Option<(i64, i64)> = sqlx::query_as(
-            "SELECT b.id, b.created_ms FROM analyses b, analyses a
-             WHERE a.id = $1 AND b.room_id = $2 AND b.created_ms > $3
-               AND COALESCE(b.root_id, b.id) <> COALESCE(a.root_id, a.id)
-             ORDER BY b.created_ms DESC LIMIT 1",
-        )
-        .bind(analysis)
-        .bind(room)
-        .bind(accepted)
-        .fetch_optional(&mut **tx)
-        .await?;
-        if let Some((b, _)) = newer {
-            return Ok(Some(format!(
-                "its room has a newer analysis ({b}) than the one it was approved on: the home may have changed"
-            )));
-        }
+    if let Some(b) = newer {
+        return Ok(Some(format!(
+            "its room has a newer analysis ({b}) than the one it was approved on: the home may have changed"
+        )));
     }
     let age = now.saturating_sub(accepted);
     if age > max_plan_age_ms {
