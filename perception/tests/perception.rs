@@ -42,6 +42,37 @@ fn skip_missing(what: &str, fix: &str) {
     eprintln!("SKIPPED: {what} missing ({fix})");
 }
 
+/// The models with the pose model loaded, or `None` (skipped, or a failure
+/// under `MARS_REQUIRE_MODELS=1`) when it is missing.
+fn with_pose() -> Option<Perception> {
+    let dir = models()?;
+    let p = Perception::load(&dir).expect("models load");
+    if !p.has_pose() {
+        skip_missing(
+            &format!("pose model in {}", dir.display()),
+            "run ./scripts/setup-models.sh",
+        );
+        return None;
+    }
+    Some(p)
+}
+
+/// A photo of the shared household set (development data, not in the
+/// repository); `None`, saying it skipped, when it is not present.
+fn household(name: &str) -> Option<Vec<u8>> {
+    let file = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../shared/data/household")
+        .join(name);
+    let bytes = std::fs::read(&file).ok();
+    if bytes.is_none() {
+        eprintln!(
+            "SKIPPED: {} not present (development data only)",
+            file.display()
+        );
+    }
+    bytes
+}
+
 fn photo(name: &str) -> Option<Vec<u8>> {
     let p = Path::new(PHOTOS).join(name);
     match std::fs::read(&p) {
@@ -684,22 +715,8 @@ fn an_upright_person_stands_and_one_turned_sideways_is_asked_about() {
 #[test]
 fn a_surely_posed_body_lifts_an_unsure_person_box() {
     use mars_core::scene::Posture;
-    let Some(dir) = models() else { return };
-    let mut p = Perception::load(&dir).expect("models load");
-    if !p.has_pose() {
-        skip_missing(
-            &format!("pose model in {}", dir.display()),
-            "run ./scripts/setup-models.sh",
-        );
-        return;
-    }
-    let file =
-        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/household/118.jpg");
-    let Ok(bytes) = std::fs::read(&file) else {
-        eprintln!(
-            "SKIPPED: {} not present (development data only)",
-            file.display()
-        );
+    let Some(mut p) = with_pose() else { return };
+    let Some(bytes) = household("118.jpg") else {
         return;
     };
     let scene = p.perceive(&bytes).expect("perceive").scene;
@@ -742,15 +759,7 @@ fn a_surely_posed_body_lifts_an_unsure_person_box() {
 /// the risk says which person made it so.
 #[test]
 fn a_standing_toddler_is_seen_as_a_child_and_a_standing_woman_is_not() {
-    let Some(dir) = models() else { return };
-    let mut p = Perception::load(&dir).expect("models load");
-    if !p.has_pose() {
-        skip_missing(
-            &format!("pose model in {}", dir.display()),
-            "run ./scripts/setup-models.sh",
-        );
-        return;
-    }
+    let Some(mut p) = with_pose() else { return };
     let Some(bytes) = photo("person.jpg") else {
         return;
     };
@@ -776,13 +785,7 @@ fn a_standing_toddler_is_seen_as_a_child_and_a_standing_woman_is_not() {
         "{:?}",
         scene.notes
     );
-    let file =
-        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/household/199.jpg");
-    let Ok(bytes) = std::fs::read(&file) else {
-        eprintln!(
-            "SKIPPED: {} not present (development data only)",
-            file.display()
-        );
+    let Some(bytes) = household("199.jpg") else {
         return;
     };
     let scene = p.perceive(&bytes).expect("perceive").scene;

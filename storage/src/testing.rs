@@ -71,3 +71,31 @@ pub fn rand_suffix() -> String {
             .map_or(0, |d| d.subsec_nanos())
     )
 }
+
+/// Stores `report` as an analysis (of a photo of room `room_id`, if any)
+/// with the preset profiles, "default" and "assistant"; its draft plan's id.
+pub async fn draft_plan(s: &Store, report: &mars_core::Report, room_id: Option<i64>) -> String {
+    use crate::profiles::ProfileKind;
+    let mut versions = Vec::new();
+    for (kind, preset) in [
+        (ProfileKind::Person, "default"),
+        (ProfileKind::Robot, "assistant"),
+    ] {
+        let id = s.profile_by_name(kind, preset).await.expect("preset");
+        versions.push(s.latest_profile(id).await.expect("version").version_id);
+    }
+    let a = s
+        .create_analysis(&crate::plans::NewAnalysis {
+            created_by: "user:test",
+            parent_id: None,
+            photo_hash: None,
+            depth_hash: None,
+            profile_version_id: versions[0],
+            robot_version_id: versions[1],
+            report,
+            room_id,
+        })
+        .await
+        .expect("analysis");
+    a.plan.expect("a plan").id
+}

@@ -49,34 +49,7 @@ fn doorway_report() -> mars_core::Report {
 
 /// Stores `report` as an analysis with the preset profiles; its draft plan's id.
 async fn draft_plan(s: &Store, report: &mars_core::Report) -> String {
-    draft_plan_in(s, report, None).await
-}
-
-/// [`draft_plan`] for a photo of room `room_id`.
-async fn draft_plan_in(s: &Store, report: &mars_core::Report, room_id: Option<i64>) -> String {
-    use mars_storage::profiles::ProfileKind;
-    let mut versions = Vec::new();
-    for (kind, preset) in [
-        (ProfileKind::Person, "default"),
-        (ProfileKind::Robot, "assistant"),
-    ] {
-        let id = s.profile_by_name(kind, preset).await.expect("preset");
-        versions.push(s.latest_profile(id).await.expect("version").version_id);
-    }
-    let a = s
-        .create_analysis(&mars_storage::plans::NewAnalysis {
-            created_by: "user:test",
-            parent_id: None,
-            photo_hash: None,
-            depth_hash: None,
-            profile_version_id: versions[0],
-            robot_version_id: versions[1],
-            report,
-            room_id,
-        })
-        .await
-        .expect("analysis");
-    a.plan.expect("plan").id
+    mars_storage::testing::draft_plan(s, report, None).await
 }
 
 #[tokio::test]
@@ -779,13 +752,13 @@ async fn a_plan_for_a_room_with_a_newer_analysis_or_too_old_is_held_until_approv
             .await
             .expect("room")
             .id;
-        let old = draft_plan_in(&s, &report, Some(room)).await;
+        let old = mars_storage::testing::draft_plan(&s, &report, Some(room)).await;
         s.approve(&old, robot, None, "caregiver:1", 3)
             .await
             .expect("approve");
         // A newer photo of the kitchen, after the approval.
         tokio::time::sleep(Duration::from_millis(5)).await;
-        let _newer = draft_plan_in(&s, &report, Some(room)).await;
+        let _newer = mars_storage::testing::draft_plan(&s, &report, Some(room)).await;
         assert!(
             s.lease_with(robot, 30_000, i64::MAX)
                 .await

@@ -22,6 +22,14 @@ fn start(db: &str) -> (Child, String) {
     start_with(db, &[])
 }
 
+/// A fresh folder for one test and the URL of a SQLite database in it.
+fn temp_db(tag: &str) -> (std::path::PathBuf, String) {
+    let dir = std::env::temp_dir().join(format!("mars-{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let db = format!("sqlite://{}", dir.join("mars.db").display());
+    (dir, db)
+}
+
 /// Like [`start`], with more flags for `mars serve`.
 fn start_with(db: &str, extra: &[&str]) -> (Child, String) {
     let mut child = mars()
@@ -102,9 +110,7 @@ fn commands() -> Vec<Command> {
 
 #[test]
 fn a_leased_command_survives_a_killed_server() {
-    let dir = std::env::temp_dir().join(format!("mars-serve-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("dir");
-    let db = format!("sqlite://{}", dir.join("mars.db").display());
+    let (_, db) = temp_db("serve");
     let out = mars()
         .args(["add-robot", "r1", "--database", &db])
         .output()
@@ -170,9 +176,7 @@ fn a_leased_command_survives_a_killed_server() {
 
 #[test]
 fn mars_serve_fails_the_command_of_a_robot_that_never_comes_back() {
-    let dir = std::env::temp_dir().join(format!("mars-sweep-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("dir");
-    let db = format!("sqlite://{}", dir.join("mars.db").display());
+    let (dir, db) = temp_db("sweep");
     let rt = tokio::runtime::Runtime::new().expect("runtime");
     let store = rt.block_on(Store::connect(&db)).expect("store");
     let (robot, token) = rt.block_on(store.register_robot("gone")).expect("robot");
@@ -215,9 +219,7 @@ fn mars_serve_fails_the_command_of_a_robot_that_never_comes_back() {
 #[test]
 fn mars_serve_shows_a_robot_that_stops_reporting_as_connection_lost() {
     use mars_storage::robots::Connection;
-    let dir = std::env::temp_dir().join(format!("mars-lost-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("dir");
-    let db = format!("sqlite://{}", dir.join("mars.db").display());
+    let (dir, db) = temp_db("lost");
     let rt = tokio::runtime::Runtime::new().expect("runtime");
     let store = rt.block_on(Store::connect(&db)).expect("store");
     let (robot, token) = rt.block_on(store.register_robot("quiet")).expect("robot");
@@ -283,10 +285,7 @@ fn mars_serve_shows_a_robot_that_stops_reporting_as_connection_lost() {
 /// robot asks for it; the robot gets nothing, the caregiver an alert.
 #[test]
 fn mars_serve_holds_a_plan_too_old_to_deliver() {
-    use mars_storage::profiles::ProfileKind;
-    let dir = std::env::temp_dir().join(format!("mars-stale-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("dir");
-    let db = format!("sqlite://{}", dir.join("mars.db").display());
+    let (dir, db) = temp_db("stale");
     let rt = tokio::runtime::Runtime::new().expect("runtime");
     let store = rt.block_on(Store::connect(&db)).expect("store");
     let (robot, token) = rt.block_on(store.register_robot("r1")).expect("robot");
@@ -303,28 +302,7 @@ fn mars_serve_holds_a_plan_too_old_to_deliver() {
         mars_core::Ablation::default(),
     );
     let plan = rt.block_on(async {
-        let mut versions = Vec::new();
-        for (kind, preset) in [
-            (ProfileKind::Person, "default"),
-            (ProfileKind::Robot, "assistant"),
-        ] {
-            let id = store.profile_by_name(kind, preset).await.expect("preset");
-            versions.push(store.latest_profile(id).await.expect("version").version_id);
-        }
-        let a = store
-            .create_analysis(&mars_storage::plans::NewAnalysis {
-                created_by: "user:test",
-                parent_id: None,
-                photo_hash: None,
-                depth_hash: None,
-                profile_version_id: versions[0],
-                robot_version_id: versions[1],
-                report: &report,
-                room_id: None,
-            })
-            .await
-            .expect("analysis");
-        let plan = a.plan.expect("plan").id;
+        let plan = mars_storage::testing::draft_plan(&store, &report, None).await;
         store
             .approve(&plan, robot, None, "caregiver:1", 3)
             .await
@@ -353,9 +331,7 @@ fn mars_serve_holds_a_plan_too_old_to_deliver() {
 /// mid-command has it redelivered to the next one.
 #[test]
 fn the_simulated_robot_runs_a_real_plan_and_a_vanished_robot_loses_nothing() {
-    let dir = std::env::temp_dir().join(format!("mars-sim-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).expect("dir");
-    let db = format!("sqlite://{}", dir.join("mars.db").display());
+    let (_, db) = temp_db("sim");
     let out = mars()
         .args(["add-robot", "r1", "--database", &db])
         .output()
