@@ -8,6 +8,7 @@
 use crate::geometry::FloorPoint;
 use crate::planning::action::{Action, ActionKind, Audience, Plan, ZoneKind};
 use crate::scene::SceneDescription;
+use crate::viewpoint::Viewpoint;
 use serde::{Deserialize, Serialize};
 
 /// Version of the command wire format.
@@ -263,7 +264,7 @@ pub fn commands_from_plan(
                 text: a.message.clone().unwrap_or_else(|| a.reason.clone()),
             },
         };
-        out.push(Command {
+        let mut c = Command {
             protocol: PROTOCOL_VERSION,
             seq: out.len() as u32,
             action_id: a.id.to_string(),
@@ -274,9 +275,44 @@ pub fn commands_from_plan(
             requires_consent: a.constraints.requires_consent,
             reason: a.reason.clone(),
             answers: a.answers.iter().map(|r| r.to_string()).collect(),
-        });
+        };
+        if let Some(v) = &scene.viewpoint {
+            in_map(&mut c, v);
+        }
+        out.push(c);
     }
     out
+}
+
+/// A command's poses and zones moved from the floor frame into the map
+/// frame of the robot that filed the view: what its navigation reads.
+fn in_map(c: &mut Command, v: &Viewpoint) {
+    let pose = |p: &mut Pose2D| {
+        let [x, y] = v.to_map(FloorPoint::new(p.x_m, p.y_m));
+        *p = Pose2D {
+            x_m: x,
+            y_m: y,
+            yaw_rad: v.yaw_to_map(p.yaw_rad),
+        };
+    };
+    let header = |h: &mut Header| h.frame_id.clone_from(&v.frame_id);
+    match &mut c.kind {
+        CommandKind::Navigate { path } | CommandKind::Guide { path } => {
+            header(&mut path.header);
+            path.poses.iter_mut().for_each(pose);
+        }
+        CommandKind::Manipulate { target, goal, .. } => {
+            target.position.as_mut().map(pose);
+            goal.as_mut().map(pose);
+        }
+        _ => {}
+    }
+    for z in &mut c.zones {
+        header(&mut z.header);
+        for p in &mut z.polygon {
+            *p = v.to_map(FloorPoint::new(p[0], p[1]));
+        }
+    }
 }
 
 #[cfg(test)]
@@ -355,6 +391,62 @@ mod tests {
         let back: Vec<Command> = serde_json::from_str(&text).unwrap();
         assert_eq!(back, cmds);
         assert!(text.contains(r#""type":"navigate""#));
+    }
+
+    #[test]
+    fn a_view_a_robot_filed_gives_commands_in_its_map_frame() {
+        let mut scene = doorway();
+        let report = analyze(
+            &scene,
+            &UserProfile::preset("wheelchair").unwrap(),
+            &RobotProfile::default(),
+            Ablation::default(),
+        );
+        let plan = &report.proposed().unwrap().plan;
+        let start = FloorPoint::new(-1.5, 0.5);
+        let floor = commands_from_plan(plan, &scene, start, 0.0);
+        // The camera stood at (10, 20) in the map, facing the map's -x.
+        let v = Viewpoint {
+            frame_id: "map".into(),
+            robot_id: 7,
+            captured_ms: 0,
+            origin_m: [10.0, 20.0],
+            heading_rad: std::f64::consts::PI,
+            camera_height_m: 1.0,
+        };
+        scene.viewpoint = Some(v.clone());
+        let map = commands_from_plan(plan, &scene, start, 0.0);
+        assert_eq!(map.len(), floor.len());
+        let mut poses = 0;
+        for (f, m) in floor.iter().zip(&map) {
+            for (fz, mz) in f.zones.iter().zip(&m.zones) {
+                assert_eq!(mz.header.frame_id, "map");
+                for (fp, mp) in fz.polygon.iter().zip(&mz.polygon) {
+                    // Facing -x: ahead (floor y) is -x, right (floor x) is +y.
+                    assert!((mp[0] - (10.0 - fp[1])).abs() < 1e-9, "{fp:?} -> {mp:?}");
+                    assert!((mp[1] - (20.0 + fp[0])).abs() < 1e-9, "{fp:?} -> {mp:?}");
+                }
+            }
+            if let (
+                CommandKind::Navigate { path: fp } | CommandKind::Guide { path: fp },
+                CommandKind::Navigate { path: mp } | CommandKind::Guide { path: mp },
+            ) = (&f.kind, &m.kind)
+            {
+                assert_eq!(
+                    (fp.header.frame_id.as_str(), mp.header.frame_id.as_str()),
+                    (FLOOR_FRAME, "map")
+                );
+                for (a, b) in fp.poses.iter().zip(&mp.poses) {
+                    let back = v.to_floor([b.x_m, b.y_m]);
+                    assert!(back.distance(FloorPoint::new(a.x_m, a.y_m)) < 1e-9);
+                    // Headings turn with the frame: floor yaw + pi - pi/2.
+                    let turned = crate::viewpoint::wrap(a.yaw_rad + std::f64::consts::FRAC_PI_2);
+                    assert!((crate::viewpoint::wrap(b.yaw_rad - turned)).abs() < 1e-9);
+                    poses += 1;
+                }
+            }
+        }
+        assert!(poses >= 2, "the plan moves the robot");
     }
 
     #[test]

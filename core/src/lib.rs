@@ -24,6 +24,7 @@ pub mod robot;
 pub mod room;
 pub mod scene;
 pub mod units;
+pub mod viewpoint;
 
 // What leaves the loop: language-model answers checked, robot commands, summaries.
 pub mod command;

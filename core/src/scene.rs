@@ -584,6 +584,9 @@ pub struct SceneDescription {
     /// Detections a caregiver dismissed, kept with who dismissed them and why.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub dismissed: Vec<crate::correction::Dismissed>,
+    /// Where the view was taken from in a robot's map, when a robot filed it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub viewpoint: Option<crate::viewpoint::Viewpoint>,
 }
 
 #[derive(Deserialize)]
@@ -615,6 +618,8 @@ struct UncheckedScene {
     answers: Vec<crate::correction::FamilyAnswer>,
     #[serde(default)]
     dismissed: Vec<crate::correction::Dismissed>,
+    #[serde(default)]
+    viewpoint: Option<crate::viewpoint::Viewpoint>,
 }
 
 /// A scene whose parts contradict each other.
@@ -649,6 +654,9 @@ pub enum SceneError {
     /// A floor extent with its corners swapped.
     #[error("floor.extent_m must have min below max")]
     BadExtent,
+    /// A viewpoint with a frame name too long or empty, or a pose not finite or off the map.
+    #[error("viewpoint: {0}")]
+    BadViewpoint(String),
     /// More parts than a room holds; refused so one upload cannot stall the agents.
     #[error("{what}: {count} given, at most {max} are accepted")]
     TooMany {
@@ -685,6 +693,7 @@ impl TryFrom<UncheckedScene> for SceneDescription {
             sensing: s.sensing,
             answers: s.answers,
             dismissed: s.dismissed,
+            viewpoint: s.viewpoint,
         };
         scene.check()?;
         Ok(scene)
@@ -708,11 +717,15 @@ impl SceneDescription {
             sensing: None,
             answers: Vec::new(),
             dismissed: Vec::new(),
+            viewpoint: None,
         }
     }
 
     /// Checks cross-references: unique ids, known obstacles, boxes inside the image.
     pub fn check(&self) -> Result<(), SceneError> {
+        if let Some(v) = &self.viewpoint {
+            v.check().map_err(SceneError::BadViewpoint)?;
+        }
         for (what, count, max) in [
             ("objects", self.objects.len(), MAX_OBJECTS),
             ("passages", self.passages.len(), MAX_PASSAGES),

@@ -188,6 +188,12 @@ impl Perception {
         self.detector.name()
     }
 
+    /// Changes what is known of the camera for the photos that follow
+    /// (a robot's camera, whose height and tilt it reports).
+    pub fn set_camera(&mut self, camera: camera_input::CameraOptions) {
+        self.camera = camera;
+    }
+
     /// The camera options for photos without depth.
     pub fn camera(&self) -> &camera_input::CameraOptions {
         &self.camera

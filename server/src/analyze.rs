@@ -81,6 +81,7 @@ pub(crate) fn subject_of(path: &Path) -> anyhow::Result<Subject> {
         bytes,
         depth: None,
         detections: None,
+        view: None,
     }))
 }
 

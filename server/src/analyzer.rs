@@ -8,6 +8,7 @@
 use mars_core::perception::depth::Intrinsics;
 use mars_core::perception::detection::Detection;
 use mars_core::pipeline::{PerceptionAgent, PerceptionInput};
+use mars_core::viewpoint::Viewpoint;
 use mars_core::{Ablation, Report, RobotProfile, SceneDescription, UserProfile};
 use mars_llm::client::ModelClient;
 use mars_llm::{Backend, LlmSettings};
@@ -100,6 +101,62 @@ pub struct PhotoInput {
     pub depth: Option<DepthSource>,
     /// Detections made elsewhere, used instead of the detector.
     pub detections: Option<Vec<Detection>>,
+    /// Where a robot's camera stood when it took the photo.
+    pub view: Option<Box<RobotView>>,
+}
+
+/// Half the side of the floor a robot stands on, metres: the known floor
+/// is widened to hold it when the robot stands outside the view.
+pub const ROBOT_FOOTPRINT_M: f64 = 0.35;
+
+/// A robot's view: its camera's place in its map, and its own.
+#[derive(Debug, Clone)]
+pub struct RobotView {
+    /// The floor frame's place in the robot's map.
+    pub viewpoint: Viewpoint,
+    /// The camera's downward tilt, degrees (for a photo without depth).
+    pub pitch_deg: f64,
+    /// The photo camera's horizontal field of view, degrees, when its matrix was given.
+    pub hfov_deg: Option<f64>,
+    /// The robot's position in the map, metres.
+    pub robot_m: [f64; 2],
+}
+
+impl RobotView {
+    /// What the view says of the camera for a photo without depth: the
+    /// height and tilt the robot gave, its field of view when known.
+    fn camera(&self) -> CameraOptions {
+        CameraOptions {
+            height_m: Some(self.viewpoint.camera_height_m),
+            pitch_deg: Some(self.pitch_deg),
+            hfov_deg: self.hfov_deg,
+        }
+    }
+
+    /// Puts the view into the scene: its viewpoint, the robot's position
+    /// in the floor frame, and both in words.
+    fn apply(&self, scene: &mut SceneDescription) {
+        let at = self.viewpoint.to_floor(self.robot_m);
+        scene.notes.push(self.viewpoint.describe());
+        scene.notes.push(format!(
+            "the robot is at ({:.2}, {:.2}) m in its map, ({:.2}, {:.2}) m in this view (x right, y ahead of the camera): plans start from there",
+            self.robot_m[0], self.robot_m[1], at.x_m, at.y_m
+        ));
+        scene
+            .notes
+            .retain(|n| !n.contains("the robot's position is unknown"));
+        // Where the robot stands is floor, seen or not (it stands below or
+        // behind its camera, out of view): the known floor reaches it.
+        if let Some(e) = scene.floor.extent_m.as_mut() {
+            let r = ROBOT_FOOTPRINT_M;
+            e.min_x = e.min_x.min(at.x_m - r);
+            e.max_x = e.max_x.max(at.x_m + r);
+            e.min_y = e.min_y.min(at.y_m - r);
+            e.max_y = e.max_y.max(at.y_m + r);
+        }
+        scene.robot = Some(mars_core::scene::RobotState { position_m: at });
+        scene.viewpoint = Some(self.viewpoint.clone());
+    }
 }
 
 /// What an analysis looks at.
@@ -290,8 +347,11 @@ impl Analyzer {
             Subject::Scene(scene) => (*scene, None, None),
             Subject::Photo(photo) => {
                 let hash = mars_storage::photos::content_hash(&photo.bytes);
-                let (scene, image, fallback) =
+                let (mut scene, image, fallback) =
                     self.perceive(&photo, &hash, backends.perception, client.as_ref())?;
+                if let Some(v) = &photo.view {
+                    v.apply(&mut scene);
+                }
                 tracing::info!(objects = scene.objects.len(), "perception done");
                 (scene, Some((image, hash)), fallback)
             }
@@ -354,11 +414,12 @@ impl Analyzer {
             .transpose()?;
         let (w, h) = image.dimensions();
         if let Some(detections) = &photo.detections {
+            let options = photo.view.as_ref().map(|v| v.camera());
             let camera = mars_perception::camera_input::camera_for(
                 &photo.bytes,
                 w,
                 h,
-                &self.settings.camera,
+                options.as_ref().unwrap_or(&self.settings.camera),
             );
             let perceived = mars_perception::scene_for(
                 &image,
@@ -375,17 +436,34 @@ impl Analyzer {
         // A poisoned lock only means an earlier photo panicked mid-way; the
         // models themselves hold no state between photos.
         let mut p = perception.lock().unwrap_or_else(|e| e.into_inner());
+        // A robot's camera is known: its height and tilt for this photo
+        // only, the loaded options back before the lock is given up.
+        let usual = *p.camera();
+        if let Some(v) = &photo.view {
+            p.set_camera(v.camera());
+        }
+        let perceived =
+            Self::perceive_locked(&mut p, photo, &image, hash, backend, client, depth.as_ref());
+        p.set_camera(usual);
+        let (scene, fallback) = perceived?;
+        Ok((scene, image, fallback))
+    }
+
+    /// Perception with the models' lock held.
+    fn perceive_locked(
+        p: &mut Perception,
+        photo: &PhotoInput,
+        image: &image::RgbImage,
+        hash: &str,
+        backend: Backend,
+        client: Option<&ModelClient>,
+        depth: Option<&DepthInput>,
+    ) -> Result<(SceneDescription, Option<String>), AnalysisError> {
+        let (w, h) = image.dimensions();
         let (scene, fallback) = match client {
             Some(client) if backend != Backend::Builtin => {
-                let (perceived, fallback) = crate::vision::perceive(
-                    &mut p,
-                    client,
-                    backend,
-                    &image,
-                    &photo.bytes,
-                    hash,
-                    depth.as_ref(),
-                )?;
+                let (perceived, fallback) =
+                    crate::vision::perceive(p, client, backend, image, &photo.bytes, hash, depth)?;
                 (perceived.scene, fallback)
             }
             _ => {
@@ -394,11 +472,11 @@ impl Analyzer {
                     width_px: w,
                     height_px: h,
                     encoded: Some(&photo.bytes),
-                    depth: depth.as_ref().map(|d| (&d.map, &d.intrinsics, d.scale)),
+                    depth: depth.map(|d| (&d.map, &d.intrinsics, d.scale)),
                 };
-                (PerceptionAgent::perceive(&mut *p, input)?, None)
+                (PerceptionAgent::perceive(p, input)?, None)
             }
         };
-        Ok((scene, image, fallback))
+        Ok((scene, fallback))
     }
 }

@@ -42,7 +42,7 @@ pub struct DatabaseArgs {
 /// Arguments of `mars serve`: each overrides the config file, which overrides the defaults.
 #[derive(Debug, Args)]
 pub struct ServeArgs {
-    /// A TOML file with any of: database, listen, lease_s, heartbeat_limit_s, max_plan_age_s, max_attempts, secure_cookies, allowed_hosts, models, a [perception] table, an [llm] table.
+    /// A TOML file with any of: database, listen, lease_s, heartbeat_limit_s, max_plan_age_s, observations_per_min, max_attempts, secure_cookies, allowed_hosts, models, a [perception] table, an [llm] table.
     #[arg(long, env = "MARS_CONFIG")]
     pub config: Option<PathBuf>,
     /// sqlite://FILE or postgres://USER:PASS@HOST/DB (default sqlite://data/mars.db).
@@ -60,6 +60,9 @@ pub struct ServeArgs {
     /// A plan whose photo (or last approval after a hold) is older than this at delivery is held for a new approval, seconds (default 3600); so is one whose room has a newer analysis.
     #[arg(long, env = "MARS_MAX_PLAN_AGE_S")]
     pub max_plan_age_s: Option<u64>,
+    /// Observations one robot may file a minute; more are refused with 429 (default 12).
+    #[arg(long, env = "MARS_OBSERVATIONS_PER_MIN")]
+    pub observations_per_min: Option<u32>,
     /// Deliveries of a command before it fails and the caregiver is alerted (default 3).
     #[arg(long, env = "MARS_MAX_ATTEMPTS")]
     pub max_attempts: Option<u32>,

@@ -22,6 +22,8 @@ pub struct FileConfig {
     pub heartbeat_limit_s: Option<u64>,
     /// A plan whose view of the home is older is held for a new approval, seconds.
     pub max_plan_age_s: Option<u64>,
+    /// Observations one robot may file a minute.
+    pub observations_per_min: Option<u32>,
     /// Deliveries of a command before it fails.
     pub max_attempts: Option<u32>,
     /// Mark the session cookie Secure (default true).
@@ -117,6 +119,8 @@ pub struct ServeConfig {
     /// a hold) is older than this is held before delivery, seconds (at
     /// least 1; default 3600).
     pub max_plan_age_s: u64,
+    /// Observations one robot may file a minute (at least 1; default 12).
+    pub observations_per_min: u32,
     /// Deliveries before a command fails (at least 1).
     pub max_attempts: u32,
     /// Secure cookie flag.
@@ -203,6 +207,11 @@ pub fn resolve(cli: &FileConfig, file: &FileConfig) -> ServeConfig {
             .max_plan_age_s
             .or(file.max_plan_age_s)
             .unwrap_or(DEFAULT_MAX_PLAN_AGE_S)
+            .max(1),
+        observations_per_min: cli
+            .observations_per_min
+            .or(file.observations_per_min)
+            .unwrap_or(12)
             .max(1),
         max_attempts: cli.max_attempts.or(file.max_attempts).unwrap_or(3).max(1),
         secure_cookies: cli.secure_cookies.or(file.secure_cookies).unwrap_or(true),

@@ -404,6 +404,7 @@ fn analyse(analyzer: &Analyzer, dir: &Path, photo: &LabelledPhoto) -> anyhow::Re
                 bytes,
                 depth: None,
                 detections: None,
+                view: None,
             }),
             profile: photo.profile()?,
             robot: RobotProfile::default(),

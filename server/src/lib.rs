@@ -13,3 +13,4 @@ pub mod http;
 pub mod robot_sim;
 pub mod serve;
 pub mod vision;
+pub mod world;

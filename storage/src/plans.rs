@@ -345,6 +345,24 @@ impl Store {
         self.analysis(id).await
     }
 
+    /// How many analyses `actor` created after `since_ms` (ms since the
+    /// epoch), and when the first of them was: what a robot's observation
+    /// rate is counted by, on every instance alike.
+    #[tracing::instrument(name = "storage.analyses_since", level = "debug", skip_all)]
+    pub async fn analyses_since(
+        &self,
+        actor: &str,
+        since_ms: i64,
+    ) -> Result<(i64, Option<i64>), PlanError> {
+        Ok(sqlx::query_as(
+            "SELECT COUNT(*), MIN(created_ms) FROM analyses WHERE created_by = $1 AND created_ms > $2",
+        )
+        .bind(actor)
+        .bind(since_ms)
+        .fetch_one(self.pool())
+        .await?)
+    }
+
     /// The newest version (highest id) of the analyses sharing `root_id`.
     #[tracing::instrument(name = "storage.newest_version", level = "debug", skip_all)]
     pub async fn newest_version(&self, root_id: i64) -> Result<i64, PlanError> {

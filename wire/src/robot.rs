@@ -51,8 +51,9 @@ pub struct HeartbeatRequest {
     pub feedback: Option<Feedback>,
 }
 
-/// A pose on the floor: metres in the plan's floor frame (`mars_floor`),
-/// heading in radians anticlockwise from its x axis.
+/// A pose on the floor: metres in the frame of the command's path
+/// (`mars_floor`, or the map a robot's observation named), heading in
+/// radians anticlockwise from its x axis.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[serde(deny_unknown_fields)]
@@ -207,4 +208,91 @@ pub struct StateAnswer {
     pub out_of_service: bool,
     /// Under an emergency stop.
     pub stopped: bool,
+}
+
+/// Where the camera stood when it took a photo, in the robot's map (REP
+/// 103: `x` forward, `y` left, `z` up; the floor at `z` = 0).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct CameraPose {
+    /// Metres.
+    pub x_m: f64,
+    /// Metres.
+    pub y_m: f64,
+    /// Height above the floor, metres.
+    pub z_m: f64,
+    /// Heading, radians anticlockwise from the map's `x`.
+    pub yaw_rad: f64,
+    /// Tilt, radians; positive looks down (as REP 103's pitch).
+    pub pitch_rad: f64,
+}
+
+/// The depth part of an observation: how it encodes depth, and its camera.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct ObservationDepth {
+    /// The depth camera's 3x3 matrix, row by row: fx 0 cx 0 fy cy 0 0 1 (depth pixels).
+    pub intrinsics: [f64; 9],
+    /// mm (default) or sunrgbd (millimetres rotated right by 3 bits), in a 16-bit PNG.
+    #[serde(default)]
+    pub encoding: crate::DepthEncoding,
+    /// Depth pixels per photo pixel, when the sizes differ.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scale: Option<f64>,
+}
+
+fn map_frame() -> String {
+    "map".into()
+}
+
+/// `POST /robot/observations`, the `observation` part of the multipart
+/// body: what the `photo` part (and the optional `depth` part) show, and
+/// from where. The robot is the token's; a robot files only as itself.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[cfg_attr(feature = "openapi", schema(example = json!({
+    "room_id": 1, "captured_ms": 1_765_000_000_000_i64, "frame_id": "map",
+    "camera": {"x_m": 2.0, "y_m": 1.0, "z_m": 1.0, "yaw_rad": 0.0, "pitch_rad": 0.44},
+    "robot": {"x_m": 1.8, "y_m": 1.0, "yaw_rad": 0.0},
+    "depth": {"intrinsics": [300, 0, 160, 0, 300, 120, 0, 0, 1], "encoding": "mm"}})))]
+#[serde(deny_unknown_fields)]
+pub struct Observation {
+    /// The room it shows (an id of `/api/v1/rooms`), when the robot knows it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub room_id: Option<i64>,
+    /// When the camera captured it, ms since the epoch: not in the future,
+    /// and not older than the server's plan age limit.
+    pub captured_ms: i64,
+    /// The map frame the poses are in, and the robot's commands will be.
+    #[serde(default = "map_frame")]
+    pub frame_id: String,
+    /// The camera's pose in the map.
+    pub camera: CameraPose,
+    /// The robot's own pose in the map.
+    pub robot: Pose2,
+    /// The photo camera's matrix (pixels), for a photo without depth: its
+    /// field of view.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub intrinsics: Option<[f64; 9]>,
+    /// The `depth` part's encoding and camera; required with a `depth` part.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub depth: Option<ObservationDepth>,
+}
+
+/// What became of an observation: an analysis like an upload's, its draft
+/// plan waiting for a caregiver's approval.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct ObservationAnswer {
+    /// The analysis.
+    pub analysis_id: i64,
+    /// Its draft plan, when the loop proposed one: it waits for approval.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plan_id: Option<String>,
+    /// Risks found.
+    pub risks: u32,
+    /// High risks found (each raised a caregiver alert).
+    pub high_risks: u32,
 }

@@ -673,6 +673,39 @@ fn walkway(
     let mut clear: Vec<f64> = path.iter().map(|c| field.clearance_m(*c)).collect();
     let narrow = clear.iter().copied().fold(f64::INFINITY, f64::min);
     let typical = percentile(&mut clear, 0.5);
+    // The grid errs on the narrow side, by up to a cell each side and half
+    // a cell of the route's offset, and near the route's ends it counts
+    // what lies ahead as well as what lies beside. The width is the free
+    // span across the route, between the obstacle points themselves, at
+    // its tightest point: searched from the tightest grid clearance up,
+    // as a cell's span is never under twice its clearance.
+    let solid: Vec<FloorPoint> = blocked
+        .iter()
+        .copied()
+        .filter(|p| spec.cell_of(*p).is_some_and(|c| hits[spec.index(c)] >= 3))
+        .collect();
+    let mut order: Vec<usize> = (0..path.len()).collect();
+    order.sort_by(|a, b| {
+        field
+            .clearance_m(path[*a])
+            .total_cmp(&field.clearance_m(path[*b]))
+    });
+    let mut tightest = f64::INFINITY;
+    for i in order {
+        let floor = 2.0 * field.clearance_m(path[i]);
+        if floor >= tightest {
+            break;
+        }
+        if let Some(span) = across(&spec, &path, i, &solid) {
+            tightest = tightest.min(span.clamp(floor, floor + 3.0 * TOP_DOWN_RESOLUTION_M));
+        }
+    }
+    let width = if tightest.is_finite() {
+        tightest
+    } else {
+        2.0 * narrow
+    }
+    .min(4.0);
     let (from, to) = (spec.centre_of(near), spec.centre_of(far));
     if from.distance(to) < 0.5 {
         return None;
@@ -688,9 +721,8 @@ fn walkway(
         })
         .map(|o| o.id.clone())
         .collect();
-    let width = (2.0 * narrow).min(4.0);
     scene.notes.push(format!(
-        "walkway-1 is the route from the nearest to the farthest open floor seen; its width is twice the smallest clearance to obstacles seen in depth ({:.2} m)",
+        "walkway-1 is the route from the nearest to the farthest open floor seen; its width is the free span across it at its tightest point, between obstacles seen in depth ({:.2} m)",
         width
     ));
     Some(Passage {
@@ -708,6 +740,44 @@ fn walkway(
         alternative_route: false,
         region_px: None,
     })
+}
+
+/// The free span across the route at its `i`-th cell, metres: from the
+/// nearest obstacle point on its left to the nearest on its right, among
+/// the points within a cell and a half of that cell along the route.
+/// `None` when one side shows no obstacle (the view ends there).
+fn across(
+    spec: &GridSpec,
+    path: &[(usize, usize)],
+    i: usize,
+    obstacles: &[FloorPoint],
+) -> Option<f64> {
+    let at = spec.centre_of(*path.get(i)?);
+    let (a, b) = (
+        spec.centre_of(path[i.saturating_sub(2)]),
+        spec.centre_of(path[(i + 2).min(path.len() - 1)]),
+    );
+    let (dx, dy) = (b.x_m - a.x_m, b.y_m - a.y_m);
+    let len = dx.hypot(dy);
+    if len < 1e-9 {
+        return None;
+    }
+    let (tx, ty) = (dx / len, dy / len);
+    let band = 1.5 * spec.resolution_m;
+    let (mut left, mut right) = (f64::INFINITY, f64::INFINITY);
+    for p in obstacles {
+        let (ox, oy) = (p.x_m - at.x_m, p.y_m - at.y_m);
+        if (ox * tx + oy * ty).abs() > band {
+            continue;
+        }
+        let lateral = ox * -ty + oy * tx;
+        if lateral >= 0.0 {
+            left = left.min(lateral);
+        } else {
+            right = right.min(-lateral);
+        }
+    }
+    (left.is_finite() && right.is_finite()).then_some(left + right)
 }
 
 #[cfg(test)]
@@ -814,6 +884,74 @@ mod tests {
         assert!((plane.d - 1.2).abs() < 0.03, "{plane:?}");
         let tilt = plane.normal[1].abs().acos().to_degrees();
         assert!((tilt - 20.0).abs() < 2.0, "{plane:?}");
+    }
+
+    /// A camera 1.0 m up, 25 degrees down, facing a partition 2.0-2.5 m
+    /// ahead and 1.2 m high with a gap `gap_m` wide centred `offset_m` to
+    /// the right: depth along the optical axis.
+    fn doorway(gap_m: f64, offset_m: f64) -> DepthMap {
+        let k = k();
+        let (s, c) = 25f64.to_radians().sin_cos();
+        let boxes = [
+            ([-4.0, 2.0], [offset_m - gap_m / 2.0, 2.5]),
+            ([offset_m + gap_m / 2.0, 2.0], [4.0, 2.5]),
+        ];
+        let mut m = vec![0f32; (W * H) as usize];
+        for v in 0..H {
+            for u in 0..W {
+                let (xc, yc) = ((f64::from(u) - k.cx) / k.fx, (f64::from(v) - k.cy) / k.fy);
+                // The ray per unit of optical depth: right, ahead, down.
+                let d = [xc, c - yc * s, yc * c + s];
+                let mut t = if d[2] > 1e-6 {
+                    1.0 / d[2]
+                } else {
+                    f64::INFINITY
+                };
+                for (lo, hi) in boxes {
+                    // Slabs in x and y; the top at 1.2 m (0.2 m above the camera).
+                    let mut t0 = 0.0f64;
+                    let mut t1 = f64::INFINITY;
+                    for a in 0..2 {
+                        let (n, f) = ((lo[a]) / d[a], (hi[a]) / d[a]);
+                        t0 = t0.max(n.min(f));
+                        t1 = t1.min(n.max(f));
+                    }
+                    let h = 1.0 - d[2] * t0;
+                    if t0 <= t1 && (0.0..=1.2).contains(&h) && t0 < t {
+                        t = t0;
+                    }
+                }
+                if t < 20.0 {
+                    m[(v * W + u) as usize] = t as f32;
+                }
+            }
+        }
+        DepthMap::from_metres(W, H, m).unwrap()
+    }
+
+    #[test]
+    fn a_doorways_width_is_measured_across_its_tightest_point() {
+        // Widths a wheelchair user meets, the gap off the camera's axis by
+        // different amounts: the grid alone read these up to 15 cm narrow.
+        for gap in [0.7, 0.8, 0.95, 1.2] {
+            for offset in [-0.13, 0.0, 0.21] {
+                let mut scene = SceneDescription::empty();
+                scene.image = Some(ImageInfo {
+                    width_px: W,
+                    height_px: H,
+                });
+                apply_depth(&mut scene, &[], &doorway(gap, offset), &k(), None).unwrap();
+                let walk = scene.passages.first().expect("a walkway");
+                let w = walk.width_m.get();
+                assert!(
+                    (w - gap).abs() <= 0.05,
+                    "gap {gap} m at {offset} m: measured {w:.3} m"
+                );
+                // The route runs through the gap.
+                let seg = walk.centerline;
+                assert!(seg.to.y_m > 2.5, "{seg:?}");
+            }
+        }
     }
 
     #[test]

@@ -47,7 +47,7 @@ pub fn routes() -> OpenApiRouter<AppState> {
         .routes(routes!(vocabulary))
 }
 
-fn image_error(e: ImageError) -> AppError {
+pub(super) fn image_error(e: ImageError) -> AppError {
     match e {
         ImageError::TooManyBytes(_) => AppError::TooLarge(e.to_string()),
         ImageError::Unsupported(_) => AppError::UnsupportedType(e.to_string()),
@@ -126,7 +126,7 @@ async fn photo(
         .into_response())
 }
 
-async fn profile_of(
+pub(super) async fn profile_of(
     state: &AppState,
     id: Option<i64>,
     kind: ProfileKind,
@@ -176,6 +176,7 @@ async fn run(
                 None => None,
             },
             detections: None,
+            view: None,
         }),
         (None, None) => {
             return Err(AppError::Unprocessable(
@@ -183,9 +184,20 @@ async fn run(
             ));
         }
     };
+    analyse(state, subject, *profile, robot, room).await
+}
+
+/// One analysis through the service, off the async threads.
+pub(super) async fn analyse(
+    state: &AppState,
+    subject: Subject,
+    profile: mars_core::UserProfile,
+    robot: mars_core::RobotProfile,
+    room: Option<RoomContext>,
+) -> Result<mars_core::Report, AppError> {
     let input = AnalysisInput {
         subject,
-        profile: *profile,
+        profile,
         robot,
         ablation: Ablation::default(),
         room,
@@ -196,6 +208,15 @@ async fn run(
         .map_err(|e| AppError::Internal(e.to_string()))?
         .map_err(analysis_error)?;
     Ok(analysis.report)
+}
+
+/// A room's name and standing facts, for an analysis of a photo of it.
+pub(super) async fn room_context(state: &AppState, id: i64) -> Result<RoomContext, AppError> {
+    let info = state.store.room_info(id).await?;
+    Ok(RoomContext {
+        name: info.name,
+        facts: state.store.room_facts(id).await?,
+    })
 }
 
 /// The bytes of an uploaded photo or depth map.
@@ -221,24 +242,41 @@ fn analysis_error(e: AnalysisError) -> AppError {
 
 /// The depth map of a request, checked: a 16-bit PNG and a valid camera matrix.
 fn depth_source(d: &DepthRequest, bytes: Vec<u8>) -> Result<DepthSource, AppError> {
-    if d.encoding == DepthEncoding::F32 {
+    depth_of(
+        format!("depth {}", d.photo),
+        &d.intrinsics,
+        d.encoding,
+        d.scale,
+        bytes,
+    )
+}
+
+/// A depth map's bytes with its camera matrix, encoding and scale, checked.
+pub(super) fn depth_of(
+    name: String,
+    intrinsics: &[f64; 9],
+    encoding: DepthEncoding,
+    scale: Option<f64>,
+    bytes: Vec<u8>,
+) -> Result<DepthSource, AppError> {
+    if encoding == DepthEncoding::F32 {
         return Err(AppError::Unprocessable(
             "a depth map sent to the server is a 16-bit PNG (encoding mm or sunrgbd)".into(),
         ));
     }
-    if let Some(s) = d.scale {
+    if let Some(s) = scale {
         mars_core::perception::depth::check_scale(s)
             .map_err(|e| AppError::Unprocessable(format!("depth scale: {e}")))?;
     }
-    let text = d.intrinsics.map(|v| v.to_string()).join(" ");
+    let text = intrinsics.map(|v| v.to_string()).join(" ");
     let intrinsics = mars_core::perception::depth::Intrinsics::parse(&text)
         .map_err(|e| AppError::Unprocessable(format!("depth intrinsics: {e}")))?;
     Ok(DepthSource {
         bytes,
-        name: format!("depth {}", d.photo),
-        encoding: d.encoding,
+        name,
+        encoding,
         intrinsics,
-        scale: d.scale,
+        scale,
     })
 }
 
@@ -289,13 +327,7 @@ async fn create(
         ));
     }
     let room = match req.room_id {
-        Some(id) => {
-            let info = state.store.room_info(id).await?;
-            Some(RoomContext {
-                name: info.name,
-                facts: state.store.room_facts(id).await?,
-            })
-        }
+        Some(id) => Some(room_context(&state, id).await?),
         None => None,
     };
     let report = run(

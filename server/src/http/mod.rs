@@ -11,6 +11,7 @@ pub mod fleet;
 pub mod forms;
 pub mod guard;
 pub mod json;
+pub mod observations;
 pub mod openapi;
 pub mod plans;
 pub mod profiles;
@@ -47,6 +48,8 @@ pub struct Settings {
     pub heartbeat_limit_ms: i64,
     /// A plan whose view of the home is older at delivery is held, milliseconds.
     pub max_plan_age_ms: i64,
+    /// Observations one robot may file a minute.
+    pub observations_per_min: u32,
     /// Deliveries of a command before it fails.
     pub max_attempts: u32,
     /// Mark the session cookie `Secure` (off only for plain-HTTP development).
@@ -62,6 +65,7 @@ impl Default for Settings {
             lease_ms: 30_000,
             heartbeat_limit_ms: 30_000,
             max_plan_age_ms: 3_600_000,
+            observations_per_min: 12,
             max_attempts: 3,
             secure_cookies: true,
             allowed_hosts: Vec::new(),
@@ -209,7 +213,17 @@ pub(crate) fn api_routes() -> OpenApiRouter<AppState> {
         .layer(limit(mars_perception::image_input::MAX_BYTES + 1024));
     let robot = robot_api::routes()
         .layer(DefaultBodyLimit::disable())
-        .layer(limit(MAX_ROBOT_BODY_BYTES));
+        .layer(limit(MAX_ROBOT_BODY_BYTES))
+        .merge(
+            OpenApiRouter::new()
+                .routes(routes!(observations::observe))
+                .layer(DefaultBodyLimit::disable())
+                .layer(limit(
+                    2 * mars_perception::image_input::MAX_BYTES
+                        + observations::MAX_OBSERVATION_BYTES
+                        + 4096,
+                )),
+        );
     OpenApiRouter::new().nest("/api/v1", caregiver.merge(photos).nest("/robot", robot))
 }
 

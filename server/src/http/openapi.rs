@@ -78,6 +78,7 @@ error_responses! {
     Invalid = 422 "well-formed but invalid content; the message names the field",
     Locked = 423 "the robot is under an emergency stop",
     TooMany = 429 "too many failed logins; see Retry-After",
+    TooOften = 429 "past the robot's observations a minute; see Retry-After",
     Unavailable = 503 "the perception models are not installed",
 }
 
@@ -85,7 +86,7 @@ error_responses! {
 /// schemes, the error responses and the command examples.
 fn complete(mut doc: Value) -> Value {
     doc["info"] = json!({ "title": "MARS API", "version": "1",
-        "description": "The caregiver API (session cookie + X-CSRF-Token on every POST/PUT) and the robot API (bearer token). Errors are {\"error\": \"...\"}. Robot commands use frame \"mars_floor\" (metres, x/y on the floor, yaw in radians): paths have the shape of nav_msgs/Path (header.frame_id, header.stamp_s, poses), zones the polygons Nav2's keepout and speed filters take, targets the class/score/box of a vision_msgs detection." });
+        "description": "The caregiver API (session cookie + X-CSRF-Token on every POST/PUT) and the robot API (bearer token). Errors are {\"error\": \"...\"}. Robot commands use frame \"mars_floor\" (metres, x/y on the floor, yaw in radians), or the map frame a robot's observation named when the plan rests on one: paths have the shape of nav_msgs/Path (header.frame_id, header.stamp_s, poses), zones the polygons Nav2's keepout and speed filters take, targets the class/score/box of a vision_msgs detection." });
     let components = &mut doc["components"];
     components["securitySchemes"] = json!({
         "robotToken": { "type": "http", "scheme": "bearer", "description": "the token shown once at registration" },

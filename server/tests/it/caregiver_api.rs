@@ -15,7 +15,7 @@ use tower::ServiceExt;
 
 use crate::common;
 
-const PASSWORD: &str = "correct horse battery";
+pub(crate) const PASSWORD: &str = "correct horse battery";
 
 fn fixture(name: &str) -> Value {
     let path = format!(
@@ -27,16 +27,16 @@ fn fixture(name: &str) -> Value {
 
 /// A browser-like client: keeps the session cookie and sends the CSRF token.
 #[derive(Clone)]
-struct Client {
+pub(crate) struct Client {
     app: axum::Router,
     cookie: Option<String>,
     csrf: Option<String>,
 }
 
-struct Reply {
-    status: StatusCode,
-    headers: HeaderMap,
-    json: Value,
+pub(crate) struct Reply {
+    pub(crate) status: StatusCode,
+    pub(crate) headers: HeaderMap,
+    pub(crate) json: Value,
 }
 
 impl Client {
@@ -48,7 +48,7 @@ impl Client {
         }
     }
 
-    async fn raw(
+    pub(crate) async fn raw(
         &self,
         method: &str,
         uri: &str,
@@ -69,7 +69,7 @@ impl Client {
         send(&self.app, req.body(Body::from(body)).expect("request")).await
     }
 
-    async fn post(&self, uri: &str, body: Value) -> Reply {
+    pub(crate) async fn post(&self, uri: &str, body: Value) -> Reply {
         self.raw(
             "POST",
             uri,
@@ -91,11 +91,11 @@ impl Client {
         .await
     }
 
-    async fn get(&self, uri: &str) -> Reply {
+    pub(crate) async fn get(&self, uri: &str) -> Reply {
         self.raw("GET", uri, None, Vec::new(), false).await
     }
 
-    async fn login(app: &axum::Router, user: &str, password: &str) -> Self {
+    pub(crate) async fn login(app: &axum::Router, user: &str, password: &str) -> Self {
         let anon = Client::anonymous(app);
         let r = anon
             .post(
@@ -177,7 +177,7 @@ async fn robot_call(app: &axum::Router, token: &str, uri: &str, body: Option<Val
 }
 
 /// Sends a request through the router; the reply with its JSON body (null when not JSON).
-async fn send(app: &axum::Router, req: Request<Body>) -> Reply {
+pub(crate) async fn send(app: &axum::Router, req: Request<Body>) -> Reply {
     let res = app.clone().oneshot(req).await.expect("response");
     let status = res.status();
     let headers = res.headers().clone();
@@ -1648,7 +1648,7 @@ async fn photos_are_stored_once_by_content_hash_and_bad_images_are_refused() {
 /// The analysis service with the models loaded, when they are there;
 /// `None` (with the reason printed) when not, which `MARS_REQUIRE_MODELS=1`
 /// makes a failure.
-fn shared_perception() -> Option<std::sync::Arc<mars_server::analyzer::Analyzer>> {
+pub(crate) fn shared_perception() -> Option<std::sync::Arc<mars_server::analyzer::Analyzer>> {
     let dir = common::models_dir();
     match mars_perception::Perception::load(&dir) {
         Ok(p) => Some(std::sync::Arc::new(

@@ -13,5 +13,6 @@ mod depth;
 mod fuzz;
 mod llm;
 mod llm_live;
+mod observations;
 mod robot_api;
 mod serve;

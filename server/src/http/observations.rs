@@ -1,0 +1,313 @@
+//! `POST /api/v1/robot/observations`: a robot files what its camera sees
+//! (a photo, optionally a depth image with its camera matrix, the camera's
+//! and its own pose in its map). It becomes an analysis through the same
+//! service as an upload, with the robot's position known; High risks raise
+//! caregiver alerts and the draft plan waits for approval like any other.
+
+use super::AppState;
+use super::analyses::{analyse, depth_of, image_error, profile_of, room_context};
+use super::error::AppError;
+use super::openapi::{
+    BadRequest, Invalid, NotFound, TooLarge, TooOften, Unauthorized, Unavailable,
+};
+use super::robot_api::AuthRobot;
+use crate::analyzer::{PhotoInput, RobotView, Subject};
+use axum::Json;
+use axum::extract::{Multipart, State};
+use axum::http::StatusCode;
+use mars_core::viewpoint::Viewpoint;
+use mars_perception::camera_input::{PITCH_RANGE_DEG, within};
+use mars_perception::image_input;
+use mars_storage::plans::NewAnalysis;
+use mars_wire::{Observation, ObservationAnswer, ProfileBody, ProfileKind};
+
+/// Longest `observation` part, bytes.
+pub const MAX_OBSERVATION_BYTES: usize = 16 * 1024;
+/// A capture time this far ahead of the server's clock is still accepted
+/// (clocks drift), milliseconds.
+pub const CLOCK_SKEW_MS: i64 = 60_000;
+/// The window the observation rate is counted over, milliseconds.
+const RATE_WINDOW_MS: i64 = 60_000;
+
+/// The parts of an observation, read whole.
+struct Parts {
+    observation: Observation,
+    photo: Vec<u8>,
+    depth: Option<Vec<u8>>,
+}
+
+/// A part's bytes, at most `max`.
+async fn bounded(
+    f: &mut axum::extract::multipart::Field<'_>,
+    max: usize,
+    what: &str,
+) -> Result<Vec<u8>, AppError> {
+    let mut out = Vec::new();
+    while let Some(chunk) = f
+        .chunk()
+        .await
+        .map_err(|e| AppError::BadRequest(format!("the upload broke off: {e}")))?
+    {
+        if out.len() + chunk.len() > max {
+            return Err(AppError::TooLarge(format!(
+                "{what}: larger than {max} bytes"
+            )));
+        }
+        out.extend_from_slice(&chunk);
+    }
+    Ok(out)
+}
+
+/// Reads the multipart body: `observation` (JSON), `photo`, optional `depth`; nothing else.
+async fn read_parts(mut m: Multipart) -> Result<Parts, AppError> {
+    let broke = |e: axum::extract::multipart::MultipartError| {
+        AppError::BadRequest(format!("the upload broke off: {e}"))
+    };
+    let (mut observation, mut photo, mut depth) = (None, None, None);
+    while let Some(mut f) = m.next_field().await.map_err(broke)? {
+        let name = f.name().unwrap_or("").to_owned();
+        let slot = match name.as_str() {
+            "observation" => &mut observation,
+            "photo" => &mut photo,
+            "depth" => &mut depth,
+            other => {
+                return Err(AppError::Unprocessable(format!(
+                    "unknown part {other:?}: an observation has the parts observation (JSON), photo and, optionally, depth"
+                )));
+            }
+        };
+        if slot.is_some() {
+            return Err(AppError::Unprocessable(format!(
+                "the part {name:?} is given twice"
+            )));
+        }
+        let max = if name == "observation" {
+            MAX_OBSERVATION_BYTES
+        } else {
+            image_input::MAX_BYTES
+        };
+        *slot = Some(bounded(&mut f, max, &name).await?);
+    }
+    let observation = observation.ok_or_else(|| {
+        AppError::Unprocessable("the part \"observation\" (JSON) is missing".into())
+    })?;
+    let text = std::str::from_utf8(&observation)
+        .map_err(|_| AppError::Unprocessable("observation: not UTF-8 text".into()))?;
+    let observation: Observation = mars_core::parse_json(text)
+        .map_err(|e| AppError::Unprocessable(format!("observation: {e}")))?;
+    let photo = photo
+        .filter(|p| !p.is_empty())
+        .ok_or_else(|| AppError::Unprocessable("the part \"photo\" is missing or empty".into()))?;
+    Ok(Parts {
+        observation,
+        photo,
+        depth,
+    })
+}
+
+/// The view an observation describes, checked against the clock: its
+/// capture time within the plan age limit, poses on the map, a tilt that
+/// sees the floor when there is no depth to find it.
+fn view_of(
+    robot_id: i64,
+    o: &Observation,
+    now: i64,
+    max_age_ms: i64,
+    photo_px: (u32, u32),
+    has_depth: bool,
+) -> Result<RobotView, AppError> {
+    if o.captured_ms > now + CLOCK_SKEW_MS {
+        return Err(AppError::Unprocessable(format!(
+            "captured_ms {} is {} s ahead of this server's clock",
+            o.captured_ms,
+            (o.captured_ms - now) / 1000
+        )));
+    }
+    if now - o.captured_ms > max_age_ms {
+        return Err(AppError::Unprocessable(format!(
+            "captured_ms {} is {} s old, past the plan age limit of {} s: a plan on it would be held at once",
+            o.captured_ms,
+            (now - o.captured_ms) / 1000,
+            max_age_ms / 1000
+        )));
+    }
+    let c = o.camera;
+    let viewpoint = Viewpoint {
+        frame_id: o.frame_id.clone(),
+        robot_id,
+        captured_ms: o.captured_ms,
+        origin_m: [c.x_m, c.y_m],
+        heading_rad: c.yaw_rad,
+        camera_height_m: c.z_m,
+    };
+    viewpoint
+        .check()
+        .map_err(|e| AppError::Unprocessable(format!("camera: {e}")))?;
+    let r = o.robot;
+    let back = Viewpoint {
+        origin_m: [r.x_m, r.y_m],
+        heading_rad: r.yaw_rad,
+        ..viewpoint.clone()
+    };
+    back.check()
+        .map_err(|e| AppError::Unprocessable(format!("robot: {e}")))?;
+    let pitch_deg = c.pitch_rad.to_degrees();
+    if !pitch_deg.is_finite() {
+        return Err(AppError::Unprocessable(
+            "camera: pitch_rad must be finite".into(),
+        ));
+    }
+    if !has_depth {
+        within(
+            "camera pitch without depth, degrees down",
+            pitch_deg,
+            PITCH_RANGE_DEG,
+        )
+        .map_err(|e| AppError::Unprocessable(format!("camera: {e}: the floor must be in view")))?;
+    }
+    let hfov_deg = match o.intrinsics {
+        Some(k) => {
+            let text = k.map(|v| v.to_string()).join(" ");
+            let k = mars_core::perception::depth::Intrinsics::parse(&text)
+                .map_err(|e| AppError::Unprocessable(format!("intrinsics: {e}")))?;
+            Some((2.0 * (f64::from(photo_px.0) / 2.0 / k.fx).atan()).to_degrees())
+        }
+        None => None,
+    };
+    Ok(RobotView {
+        viewpoint,
+        pitch_deg,
+        hfov_deg,
+        robot_m: [r.x_m, r.y_m],
+    })
+}
+
+/// File an observation: multipart parts `observation` (JSON, below),
+/// `photo` (JPEG, PNG or WebP) and optionally `depth` (a 16-bit PNG, with
+/// `observation.depth` saying its encoding and camera). It is analysed like
+/// an upload, with the robot's position and the map frame known: the draft
+/// plan's commands come in that frame once approved. At most the server's
+/// `observations_per_min` a robot (429 past it).
+#[utoipa::path(post, path = "/observations", tag = "robot", security(("robotToken" = [])),
+    request_body(content = Observation, content_type = "multipart/form-data",
+        description = "parts: observation (this JSON), photo, depth (optional)"),
+    responses((status = 201, description = "analysed and stored; the plan waits for approval", body = ObservationAnswer),
+        (status = 400, response = BadRequest), (status = 401, response = Unauthorized),
+        (status = 404, response = NotFound), (status = 413, response = TooLarge),
+        (status = 422, response = Invalid), (status = 429, response = TooOften),
+        (status = 503, response = Unavailable)))]
+pub(super) async fn observe(
+    State(state): State<AppState>,
+    AuthRobot(robot): AuthRobot,
+    m: Multipart,
+) -> Result<(StatusCode, Json<ObservationAnswer>), AppError> {
+    let actor = format!("robot:{}", robot.0);
+    let now = mars_storage::now_ms();
+    let (recent, first) = state
+        .store
+        .analyses_since(&actor, now - RATE_WINDOW_MS)
+        .await?;
+    if recent >= i64::from(state.settings.observations_per_min) {
+        let wait_ms = first.map_or(RATE_WINDOW_MS, |f| f + RATE_WINDOW_MS - now);
+        return Err(AppError::TooManyRequests {
+            message: format!(
+                "at most {} observations a minute per robot",
+                state.settings.observations_per_min
+            ),
+            retry_after_s: (wait_ms + 999) / 1000,
+        });
+    }
+    let parts = read_parts(m).await?;
+    let o = &parts.observation;
+    if o.depth.is_some() != parts.depth.is_some() {
+        return Err(AppError::Unprocessable(
+            "a depth part and observation.depth go together: give both or neither".into(),
+        ));
+    }
+    let checked = parts.photo.clone();
+    let (mime, w, h) = tokio::task::spawn_blocking(move || image_input::probe(&checked))
+        .await
+        .map_err(|e| AppError::Internal(e.to_string()))?
+        .map_err(image_error)?;
+    let view = view_of(
+        robot.0,
+        o,
+        now,
+        state.settings.max_plan_age_ms,
+        (w, h),
+        parts.depth.is_some(),
+    )?;
+    let room = match o.room_id {
+        Some(id) => Some(room_context(&state, id).await?),
+        None => None,
+    };
+    let person = profile_of(&state, None, ProfileKind::Person, "default").await?;
+    let robot_profile = profile_of(&state, None, ProfileKind::Robot, "assistant").await?;
+    let (ProfileBody::Person(profile), ProfileBody::Robot(robot_body)) =
+        (person.body.clone(), robot_profile.body.clone())
+    else {
+        return Err(AppError::Internal(
+            "the preset profiles are of the wrong kind".into(),
+        ));
+    };
+    // Stored first (by content hash, as uploads are), so the analysis can name them.
+    let photo = state.store.put_photo(&parts.photo, mime, w, h).await?;
+    let depth = match (&parts.depth, &o.depth) {
+        (Some(bytes), Some(d)) => {
+            let checked = bytes.clone();
+            let (dmime, dw, dh) = tokio::task::spawn_blocking(move || image_input::probe(&checked))
+                .await
+                .map_err(|e| AppError::Internal(e.to_string()))?
+                .map_err(|e| AppError::Unprocessable(format!("depth: {e}")))?;
+            let info = state.store.put_photo(bytes, dmime, dw, dh).await?;
+            let source = depth_of(
+                format!("depth {}", info.hash),
+                &d.intrinsics,
+                d.encoding,
+                d.scale,
+                bytes.clone(),
+            )?;
+            Some((info.hash, source))
+        }
+        _ => None,
+    };
+    let subject = Subject::Photo(PhotoInput {
+        bytes: parts.photo,
+        depth: depth.as_ref().map(|(_, s)| s.clone()),
+        detections: None,
+        view: Some(Box::new(view)),
+    });
+    let report = analyse(&state, subject, *profile, robot_body, room).await?;
+    let record = state
+        .store
+        .create_analysis(&NewAnalysis {
+            created_by: &actor,
+            parent_id: None,
+            photo_hash: Some(&photo.hash),
+            depth_hash: depth.as_ref().map(|(h, _)| h.as_str()),
+            profile_version_id: person.version_id,
+            robot_version_id: robot_profile.version_id,
+            report: &report,
+            room_id: o.room_id,
+        })
+        .await?;
+    let risks: Vec<_> = report.risks.iter().flat_map(|r| &r.risks).collect();
+    tracing::info!(
+        robot = robot.0,
+        analysis = record.id,
+        risks = risks.len(),
+        "observation analysed"
+    );
+    Ok((
+        StatusCode::CREATED,
+        Json(ObservationAnswer {
+            analysis_id: record.id,
+            plan_id: record.plan.as_ref().map(|p| p.id.clone()),
+            risks: risks.len() as u32,
+            high_risks: risks
+                .iter()
+                .filter(|r| r.level == mars_core::risk::Level::High)
+                .count() as u32,
+        }),
+    ))
+}
