@@ -12,6 +12,10 @@ talks to the robot API of `mars serve`:
             robot.ack(lease, "succeeded")
         except Cancelled:
             robot.confirm_cancel(lease)             # stop, then confirm
+    robot.observe(jpeg, camera={"x_m": 1, "y_m": 0.3, "z_m": 1, "yaw_rad": 0,
+                                "pitch_rad": 0.44},
+                  robot={"x_m": 0.8, "y_m": 0.3, "yaw_rad": 0},
+                  captured_ms=now_ms, depth=png16, depth_intrinsics=k)
 
 Errors are exceptions: `Cancelled` (a caregiver cancelled the plan or an
 emergency stop began: stop now), `Stopped` (under an emergency stop: hold
@@ -23,6 +27,7 @@ from __future__ import annotations
 import json
 import urllib.error
 import urllib.request
+import uuid
 from typing import Any, Optional
 
 __all__ = ["MarsRobot", "MarsError", "Cancelled", "Stopped"]
@@ -55,11 +60,16 @@ class MarsRobot:
         self.token = token
         self.timeout_s = timeout_s
 
-    def _post(self, path: str, body: Optional[dict] = None, timeout_s: Optional[float] = None):
+    def _post(self, path: str, body: Optional[dict] = None, timeout_s: Optional[float] = None,
+              raw: Optional[tuple[str, bytes]] = None):
         data = None if body is None else json.dumps(body).encode()
+        if raw is not None:
+            data = raw[1]
         req = urllib.request.Request(self.base + path, data=data if data is not None else b"", method="POST")
         req.add_header("Authorization", f"Bearer {self.token}")
-        if data is not None:
+        if raw is not None:
+            req.add_header("Content-Type", raw[0])
+        elif data is not None:
             req.add_header("Content-Type", "application/json")
         try:
             with urllib.request.urlopen(req, timeout=timeout_s or self.timeout_s) as res:
@@ -117,3 +127,41 @@ class MarsRobot:
     def confirm_cancel(self, lease: dict) -> dict:
         """Confirms the robot stopped a cancelled command (ROS 2's CANCELED)."""
         return self.ack(lease, "canceled")
+
+    def observe(self, photo: bytes, camera: dict, robot: dict, captured_ms: int,
+                depth: Optional[bytes] = None, depth_intrinsics: Optional[list] = None,
+                depth_encoding: str = "mm", intrinsics: Optional[list] = None,
+                room_id: Optional[int] = None, frame_id: str = "map",
+                timeout_s: float = 120.0) -> dict:
+        """Files what the camera sees: the photo's bytes (JPEG, PNG, WebP),
+        `camera` {x_m, y_m, z_m, yaw_rad, pitch_rad (positive looks down)}
+        and `robot` {x_m, y_m, yaw_rad} in the map `frame_id`, the capture
+        time (ms since the epoch), optionally a 16-bit PNG depth image with
+        its 3x3 matrix (row by row). It becomes an analysis whose draft plan
+        waits for a caregiver; the answer has `analysis_id`, `plan_id`,
+        `risks` and `high_risks`. Raises `MarsError` 429 when filing faster
+        than the server allows."""
+        observation: dict[str, Any] = {"captured_ms": int(captured_ms), "frame_id": frame_id,
+                                       "camera": camera, "robot": robot}
+        if room_id is not None:
+            observation["room_id"] = room_id
+        if intrinsics is not None:
+            observation["intrinsics"] = list(intrinsics)
+        parts = [("observation", None, "application/json", json.dumps(observation).encode()),
+                 ("photo", "photo", "application/octet-stream", photo)]
+        if depth is not None:
+            if depth_intrinsics is None:
+                raise ValueError("a depth image needs its camera matrix (depth_intrinsics)")
+            observation["depth"] = {"intrinsics": list(depth_intrinsics), "encoding": depth_encoding}
+            parts[0] = ("observation", None, "application/json", json.dumps(observation).encode())
+            parts.append(("depth", "depth.png", "image/png", depth))
+        boundary = f"mars-{uuid.uuid4().hex}"
+        body = bytearray()
+        for name, filename, content_type, data in parts:
+            file = f'; filename="{filename}"' if filename else ""
+            body += (f"--{boundary}\r\nContent-Disposition: form-data; name=\"{name}\"{file}\r\n"
+                     f"Content-Type: {content_type}\r\n\r\n").encode()
+            body += data + b"\r\n"
+        body += f"--{boundary}--\r\n".encode()
+        return self._post("/observations", None, timeout_s=timeout_s,
+                          raw=(f"multipart/form-data; boundary={boundary}", bytes(body)))[1]

@@ -20,6 +20,7 @@ from mars_robot import Cancelled, MarsError, MarsRobot
 ROOT = Path(__file__).resolve().parents[2]
 BIN = os.environ.get("MARS_BIN", str(ROOT / "target/release/mars"))
 PASSWORD = "correct horse battery"
+DARKNET_DOG = "/usr/share/darknet/data/dog.jpg"
 FIXTURE = ROOT / "tests/fixtures/doorway-blocked-by-chair.json"
 
 
@@ -65,6 +66,8 @@ class ClientAgainstMarsServe(unittest.TestCase):
         cls.dir = tempfile.TemporaryDirectory()
         db = f"sqlite://{cls.dir.name}/mars.db"
         env = {**os.environ, "MARS_ADMIN_PASSWORD": PASSWORD, "RUST_LOG": "warn"}
+        # The perception models, for observations: where the setup put them.
+        env.setdefault("MARS_MODELS_DIR", str(ROOT / "models"))
         subprocess.run([BIN, "create-admin", "--database", db, "carol"], env=env, check=True,
                        capture_output=True)
         out = subprocess.run([BIN, "add-robot", "--database", db, "py-1"], env=env, check=True,
@@ -147,6 +150,34 @@ class ClientAgainstMarsServe(unittest.TestCase):
         self.assertEqual(e.exception.status, 401)
         robot.report_state("offline")
         self.assertEqual(self.robot_info()["connection"], "offline")
+
+    def test_an_observation_becomes_an_analysis_with_the_robots_position(self):
+        robot = MarsRobot(self.url, self.token)
+        photo = Path(DARKNET_DOG).read_bytes() if Path(DARKNET_DOG).is_file() else None
+        if photo is None:
+            self.skipTest(f"SKIPPED: no {DARKNET_DOG} (./scripts/test.sh installs darknet's photos)")
+        now = int(time.time() * 1000)
+        camera = {"x_m": 2.0, "y_m": 1.0, "z_m": 1.2, "yaw_rad": 1.5708, "pitch_rad": 0.3}
+        answer = robot.observe(photo, camera=camera, robot={"x_m": 2.0, "y_m": 0.6, "yaw_rad": 1.5708},
+                               captured_ms=now)
+        a = self.caregiver.call("GET", f"/api/v1/analyses/{answer['analysis_id']}")
+        self.assertEqual(a["created_by"], f"robot:{self.robot_id}")
+        scene = a["report"]["scene"]
+        self.assertEqual(scene["viewpoint"]["frame_id"], "map")
+        # Facing the map's y from (2, 1): the robot 0.4 m behind the camera.
+        x, y = scene["robot"]["position_m"]
+        self.assertAlmostEqual(x, 0.0, places=4)
+        self.assertAlmostEqual(y, -0.4, places=4)
+        self.assertEqual(a["plan"]["status"], "draft", "the plan waits for a caregiver")
+        # A depth image needs its camera; one from the future is refused.
+        with self.assertRaises(ValueError):
+            robot.observe(photo, camera=camera, robot={"x_m": 2.0, "y_m": 0.6, "yaw_rad": 0},
+                          captured_ms=now, depth=b"x")
+        with self.assertRaises(MarsError) as e:
+            robot.observe(photo, camera=camera, robot={"x_m": 2.0, "y_m": 0.6, "yaw_rad": 0},
+                          captured_ms=now + 3_600_000)
+        self.assertEqual(e.exception.status, 422)
+        self.assertIn("ahead of this server's clock", e.exception.message)
 
 
 if __name__ == "__main__":

@@ -137,6 +137,37 @@ test('upload, hazards, live re-ranking, approval, and a robot carrying it out', 
   await page.close();
 });
 
+test('a robot files what it sees; the caregiver approves; the robot carries it out', async () => {
+  // The simulated robot files an RGB-D frame of its ray-cast doorway world
+  // (a doorway 0.80 m wide, the robot 0.2 m behind its camera at (1.0, 0.3)).
+  const filed = await runRobot(server.url, server.token, ['--observe-world']);
+  const m = filed.match(/observation of world\.png filed: analysis (\d+), (\d+) risks .* plan (plan-\d+)/);
+  assert.ok(m, `the robot says what became of its observation: ${filed}`);
+  const id = Number(m[1]);
+  const page = await browser.newPage({ viewport: { width: 1280, height: 900 } });
+  await signIn(page, server.url);
+  await page.goto(`${server.url}/analyses/${id}`);
+  // Where it was seen from, the robot's place, the doorway measured in depth.
+  const seen = await page.locator('p.viewpoint').innerText();
+  assert.match(seen, /Seen by robot 1 at .* UTC: its camera at \(1\.00, 0\.30\) m in its map frame, 1\.00 m up; the robot stood at \(0\.80, 0\.30\) m\./);
+  const width = Number(seen.match(/walkway-1 (\d\.\d\d) m wide \(measured in depth\)/)?.[1]);
+  assert.ok(Math.abs(width - 0.8) <= 0.1, `the doorway is 0.80 m; the page says ${seen}`);
+  assert.match(await page.locator('.meta').innerText(), /by robot:1 .* measured with a depth map/);
+  await accessible(page, 'analysis-observed');
+  // Approve it for the robot that filed it; it runs with feedback on the page.
+  await page.getByLabel('Robot to carry it out').selectOption({ label: 'robo-1 (robot 1)' });
+  await page.getByRole('button', { name: 'Approve and send to the robot' }).click();
+  await page.getByText('Plan approved: its commands are queued for the robot.').waitFor();
+  await hydrated(page);
+  const robot = runRobot(server.url, server.token, ['--speed', '1']);
+  const feedback = page.locator('ol.commands > li[data-status="leased"] .feedback');
+  await feedback.first().waitFor({ timeout: 30_000 });
+  await page.waitForFunction(() => document.querySelector('.plan-status')?.dataset.status === 'done', null, { timeout: 90_000 });
+  await robot;
+  await shot(page, 'analysis-observed-done');
+  await page.close();
+});
+
 test('without JavaScript: read, reject, and the rejected plan never reaches a robot', async () => {
   const ctx = await browser.newContext({ javaScriptEnabled: false });
   const page = await ctx.newPage();

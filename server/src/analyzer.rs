@@ -109,6 +109,11 @@ pub struct PhotoInput {
 /// is widened to hold it when the robot stands outside the view.
 pub const ROBOT_FOOTPRINT_M: f64 = 0.35;
 
+/// The camera heights from depth and from the robot's pose may differ by
+/// this much before the analysis says so, metres (a mounting's tolerance
+/// and the floor fit's noise).
+pub const HEIGHT_DISAGREES_M: f64 = 0.15;
+
 /// A robot's view: its camera's place in its map, and its own.
 #[derive(Debug, Clone)]
 pub struct RobotView {
@@ -138,6 +143,19 @@ impl RobotView {
     fn apply(&self, scene: &mut SceneDescription) {
         let at = self.viewpoint.to_floor(self.robot_m);
         scene.notes.push(self.viewpoint.describe());
+        // Depth finds the floor itself: say so when it disagrees with the
+        // height the robot gave (a wrong extrinsic, or not the floor).
+        if let Some(mars_core::perception::projection::PhotoCamera::Depth { floor, .. }) =
+            scene.camera
+        {
+            let given = self.viewpoint.camera_height_m;
+            if (floor.d - given).abs() > HEIGHT_DISAGREES_M {
+                scene.notes.push(format!(
+                    "the depth map puts the camera {:.2} m above the floor, the robot says {given:.2} m: check the camera's mounting or the map's floor",
+                    floor.d
+                ));
+            }
+        }
         scene.notes.push(format!(
             "the robot is at ({:.2}, {:.2}) m in its map, ({:.2}, {:.2}) m in this view (x right, y ahead of the camera): plans start from there",
             self.robot_m[0], self.robot_m[1], at.x_m, at.y_m

@@ -34,6 +34,194 @@ pub struct RobotArgs {
     /// Exit without acking after leasing this many commands.
     #[arg(long)]
     pub vanish_after: Option<u32>,
+    /// Before polling, file what the robot's camera sees in the simulated
+    /// doorway world (`mars_server::world`): an RGB-D frame whose doorway is
+    /// 0.80 m wide.
+    #[arg(long, conflicts_with = "observe")]
+    pub observe_world: bool,
+    /// Before polling, file this observation: a photo, or a SUN RGB-D frame
+    /// folder (image/*.jpg, depth_bfx/ or depth/*.png, intrinsics.txt).
+    #[arg(long)]
+    pub observe: Option<std::path::PathBuf>,
+    /// The camera's pose for --observe, in the robot's map: x,y,z in metres, yaw and downward pitch in degrees.
+    #[arg(long, default_value = "0,0,1.2,0,15", value_parser = camera_pose)]
+    pub camera: mars_wire::CameraPose,
+    /// The room the observation shows (an id from the dashboard's rooms).
+    #[arg(long)]
+    pub room: Option<i64>,
+}
+
+fn camera_pose(text: &str) -> Result<mars_wire::CameraPose, String> {
+    let v: Vec<f64> = text
+        .split(',')
+        .map(|p| p.trim().parse::<f64>().map_err(|e| format!("{p:?}: {e}")))
+        .collect::<Result<_, _>>()?;
+    let [x_m, y_m, z_m, yaw, pitch] = v[..] else {
+        return Err(format!(
+            "five numbers x,y,z,yaw_deg,pitch_deg; got {}",
+            v.len()
+        ));
+    };
+    Ok(mars_wire::CameraPose {
+        x_m,
+        y_m,
+        z_m,
+        yaw_rad: yaw.to_radians(),
+        pitch_rad: pitch.to_radians(),
+    })
+}
+
+/// An observation to file: its JSON and its parts' bytes.
+struct ToFile {
+    observation: mars_wire::Observation,
+    photo: (String, Vec<u8>),
+    depth: Option<Vec<u8>>,
+}
+
+fn now_ms() -> i64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_millis() as i64)
+}
+
+/// The doorway world's frame, as the robot's camera sees it.
+fn world_observation(room: Option<i64>) -> ToFile {
+    use crate::world::BoxWorld;
+    let cam = BoxWorld::doorway_camera();
+    let frame = BoxWorld::doorway().render(&cam);
+    ToFile {
+        observation: mars_wire::Observation {
+            room_id: room,
+            captured_ms: now_ms(),
+            frame_id: "map".into(),
+            camera: cam.pose,
+            robot: BoxWorld::doorway_robot(),
+            intrinsics: Some(cam.matrix()),
+            depth: Some(mars_wire::ObservationDepth {
+                intrinsics: cam.matrix(),
+                encoding: mars_wire::DepthEncoding::Mm,
+                scale: None,
+            }),
+        },
+        photo: ("world.png".into(), frame.rgb_png()),
+        depth: Some(frame.depth_png()),
+    }
+}
+
+/// The only file in `dir` ending in `ext`.
+fn only_file(dir: &std::path::Path, ext: &str) -> anyhow::Result<std::path::PathBuf> {
+    let mut found: Vec<_> = std::fs::read_dir(dir)
+        .with_context(|| format!("reading {}", dir.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|e| e.eq_ignore_ascii_case(ext)))
+        .collect();
+    found.sort();
+    found
+        .into_iter()
+        .next()
+        .with_context(|| format!("no .{ext} file in {}", dir.display()))
+}
+
+/// A photo, or a SUN RGB-D frame folder with its depth and camera matrix.
+fn file_observation(a: &RobotArgs, path: &std::path::Path) -> anyhow::Result<ToFile> {
+    let mut observation = mars_wire::Observation {
+        room_id: a.room,
+        captured_ms: now_ms(),
+        frame_id: "map".into(),
+        camera: a.camera,
+        robot: Pose2 {
+            x_m: a.camera.x_m,
+            y_m: a.camera.y_m,
+            yaw_rad: a.camera.yaw_rad,
+        },
+        intrinsics: None,
+        depth: None,
+    };
+    if !path.is_dir() {
+        let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+        return Ok(ToFile {
+            observation,
+            photo: (path.display().to_string(), bytes),
+            depth: None,
+        });
+    }
+    let photo = only_file(&path.join("image"), "jpg")?;
+    let depth_dir = if path.join("depth_bfx").is_dir() {
+        path.join("depth_bfx")
+    } else {
+        path.join("depth")
+    };
+    let depth = only_file(&depth_dir, "png")?;
+    let k_text = std::fs::read_to_string(path.join("intrinsics.txt"))
+        .with_context(|| format!("reading {}/intrinsics.txt", path.display()))?;
+    let k: Vec<f64> = k_text
+        .split_whitespace()
+        .map(str::parse)
+        .collect::<Result<_, _>>()
+        .context("intrinsics.txt: nine numbers")?;
+    let k: [f64; 9] = k
+        .try_into()
+        .map_err(|v: Vec<f64>| anyhow::anyhow!("intrinsics.txt: nine numbers, not {}", v.len()))?;
+    observation.intrinsics = Some(k);
+    observation.depth = Some(mars_wire::ObservationDepth {
+        intrinsics: k,
+        encoding: mars_wire::DepthEncoding::Sunrgbd,
+        scale: None,
+    });
+    Ok(ToFile {
+        observation,
+        photo: (
+            photo.display().to_string(),
+            std::fs::read(&photo).with_context(|| format!("reading {}", photo.display()))?,
+        ),
+        depth: Some(std::fs::read(&depth).with_context(|| format!("reading {}", depth.display()))?),
+    })
+}
+
+/// Files an observation; prints what became of it.
+fn file(
+    client: &reqwest::blocking::Client,
+    base: &str,
+    token: &str,
+    o: ToFile,
+) -> anyhow::Result<()> {
+    use reqwest::blocking::multipart::{Form, Part};
+    let json = serde_json::to_string(&o.observation).context("the observation's JSON")?;
+    let mut form = Form::new()
+        .part(
+            "observation",
+            Part::text(json).mime_str("application/json")?,
+        )
+        .part("photo", Part::bytes(o.photo.1).file_name(o.photo.0.clone()));
+    if let Some(d) = o.depth {
+        form = form.part("depth", Part::bytes(d).file_name("depth.png"));
+    }
+    let res = client
+        .post(format!("{base}/api/v1/robot/observations"))
+        .bearer_auth(token)
+        .multipart(form)
+        .send()
+        .context("filing the observation")?;
+    match res.status().as_u16() {
+        201 => {
+            let a: mars_wire::ObservationAnswer =
+                res.json().context("reading the observation's answer")?;
+            println!(
+                "robot: observation of {} filed: analysis {}, {} risks ({} High), plan {}",
+                o.photo.0,
+                a.analysis_id,
+                a.risks,
+                a.high_risks,
+                a.plan_id.as_deref().unwrap_or("none")
+            );
+            Ok(())
+        }
+        401 => bail!("the server refused this robot's token"),
+        s => bail!(
+            "the observation was refused ({s}): {}",
+            res.text().unwrap_or_default()
+        ),
+    }
 }
 
 /// The robot's simulated world.
@@ -139,6 +327,19 @@ pub fn run(a: &RobotArgs) -> anyhow::Result<ExitCode> {
         .build()
         .context("building the HTTP client")?;
     let base = a.server.trim_end_matches('/');
+    let observation = match &a.observe {
+        Some(path) => Some(file_observation(a, path)?),
+        None if a.observe_world => Some(world_observation(a.room)),
+        None => None,
+    };
+    if let Some(o) = observation {
+        // An analysis takes a while: longer than a poll's timeout.
+        let slow = reqwest::blocking::Client::builder()
+            .timeout(Duration::from_secs(120))
+            .build()
+            .context("building the HTTP client")?;
+        file(&slow, base, &a.token, o)?;
+    }
     let mut world = World::default();
     let (mut idle, mut leased) = (0u32, 0u32);
     // Its state before each poll and each command: the server shows it

@@ -82,6 +82,30 @@ fn AnalysisView(
             {a.depth_hash.as_ref().map(|_| " · measured with a depth map")}
             {a.parent_id.map(|p| view! { " · corrects " <a href=format!("/analyses/{p}")>{format!("analysis {p}")}</a> })}
         </p>
+        {report.scene.viewpoint.as_ref().map(|v| {
+            let robot = report.scene.robot.map(|r| {
+                let [x, y] = v.to_map(r.position_m);
+                format!("; the robot stood at ({x:.2}, {y:.2}) m")
+            });
+            let widths: Vec<String> = report
+                .scene
+                .passages
+                .iter()
+                .filter(|p| p.width_m.source == mars_core::measure::MeasureSource::Depth)
+                .map(|p| format!("{} {:.2} m wide (measured in depth)", p.id, p.width_m.get()))
+                .collect();
+            view! {
+                <p class="viewpoint">
+                    {format!(
+                        "Seen by robot {} at {} UTC: its camera at ({:.2}, {:.2}) m in its {} frame, {:.2} m up{}.",
+                        v.robot_id, utc(v.captured_ms), v.origin_m[0], v.origin_m[1], v.frame_id,
+                        v.camera_height_m, robot.unwrap_or_default()
+                    )}
+                    {(!widths.is_empty()).then(|| format!(" Passages: {}.", widths.join(", ")))}
+                    " Its commands will be in that frame."
+                </p>
+            }
+        })}
         {(!report.changes.is_empty()).then(|| view! {
             <section class="card changes" aria-labelledby="changes-title">
                 <h2 id="changes-title">"What changed (" {report.changes.len()} ")"</h2>

@@ -1842,11 +1842,22 @@ async fn the_openapi_document_covers_every_route_with_real_examples() {
         "/api/v1/rooms/{id}/facts",
         "/api/v1/vocabulary",
         "/api/v1/robot/state",
+        "/api/v1/robot/observations",
         "/api/v1/robots/{id}/out-of-service",
         "/api/v1/robots/{id}/in-service",
     ] {
         assert!(paths.contains_key(p), "{p} is not documented");
     }
+    // The observation's example is a real one, and the multipart body is documented.
+    let obs = &example("Observation");
+    let _: mars_wire::Observation =
+        serde_json::from_value(obs.clone()).expect("a real observation");
+    let post = &paths["/api/v1/robot/observations"]["post"];
+    assert!(
+        post["requestBody"]["content"]["multipart/form-data"].is_object(),
+        "{post}"
+    );
+    assert!(post["responses"]["429"].is_object(), "{post}");
     // The state report's example is a real report.
     let report = &example("StateReport");
     let _: mars_wire::StateReport =

@@ -189,6 +189,26 @@ async fn a_robots_rgbd_frame_becomes_an_analysis_with_its_position_and_the_measu
             notes.contains(&format!("filed by robot {robot}")),
             "{name}: {notes}"
         );
+        assert!(
+            !notes.contains("the depth map puts the camera"),
+            "{name}: depth and the robot agree on the camera's height: {notes}"
+        );
+        // A robot that puts its camera 0.6 m higher than depth finds it is
+        // told so (filed without a room, so the plan above is not stale).
+        let mut high = doorway_observation(None);
+        high["camera"]["z_m"] = json!(1.6);
+        let (s, other) = file(&app, &token, &parts(&high, &rgb, Some(&depth))).await;
+        assert_eq!(s, StatusCode::CREATED, "{name}: {other}");
+        let b = carol
+            .get(&format!("/api/v1/analyses/{}", other["analysis_id"]))
+            .await;
+        let notes_b = b.json["report"]["scene"]["notes"].to_string();
+        assert!(
+            notes_b.contains(
+                "the depth map puts the camera 1.00 m above the floor, the robot says 1.60 m"
+            ),
+            "{name}: {notes_b}"
+        );
         // The draft plan waits for approval.
         assert!(answer["plan_id"].is_string(), "{name}: no plan in {answer}");
         assert_eq!(a.json["plan"]["status"], "draft");
