@@ -274,3 +274,61 @@ pub async fn post_form<T: DeserializeOwned>(
         .map_err(|e| ApiError::transport(format!("the server could not be reached: {e}")))?;
     decode(status, &body)
 }
+
+/// The live changes (`GET /api/v1/events`, server-sent events), heard
+/// while the returned handle lives: `seen` gets each change, and a
+/// `Resync` when the stream opens again after a break (changes may have
+/// been missed). The browser reconnects by itself; nothing polls.
+#[cfg(all(feature = "hydrate", not(feature = "ssr")))]
+pub fn changes(seen: impl Fn(mars_wire::Change) + 'static) -> Option<Changes> {
+    use wasm_bindgen::JsCast;
+    use wasm_bindgen::closure::Closure;
+    let source = web_sys::EventSource::new("/api/v1/events").ok()?;
+    let seen = std::rc::Rc::new(seen);
+    let on_change = {
+        let seen = seen.clone();
+        Closure::<dyn Fn(web_sys::MessageEvent)>::new(move |e: web_sys::MessageEvent| {
+            let change = e
+                .data()
+                .as_string()
+                .and_then(|d| serde_json::from_str::<mars_wire::Change>(&d).ok())
+                .unwrap_or(mars_wire::Change::Resync);
+            seen(change);
+        })
+    };
+    let opened = std::cell::Cell::new(false);
+    let on_open = Closure::<dyn Fn(web_sys::Event)>::new(move |_| {
+        if opened.replace(true) {
+            seen(mars_wire::Change::Resync);
+        }
+    });
+    source
+        .add_event_listener_with_callback("change", on_change.as_ref().unchecked_ref())
+        .ok()?;
+    source.set_onopen(Some(on_open.as_ref().unchecked_ref()));
+    Some(Changes {
+        source,
+        _callbacks: (on_change, on_open),
+    })
+}
+
+/// The stream's listeners, kept alive with it.
+#[cfg(all(feature = "hydrate", not(feature = "ssr")))]
+type Listeners = (
+    wasm_bindgen::closure::Closure<dyn Fn(web_sys::MessageEvent)>,
+    wasm_bindgen::closure::Closure<dyn Fn(web_sys::Event)>,
+);
+
+/// An open change stream; closed when dropped.
+#[cfg(all(feature = "hydrate", not(feature = "ssr")))]
+pub struct Changes {
+    source: web_sys::EventSource,
+    _callbacks: Listeners,
+}
+
+#[cfg(all(feature = "hydrate", not(feature = "ssr")))]
+impl Drop for Changes {
+    fn drop(&mut self) {
+        self.source.close();
+    }
+}

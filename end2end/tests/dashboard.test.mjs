@@ -100,6 +100,8 @@ test('upload, hazards, live re-ranking, approval, and a robot carrying it out', 
   await page.getByText(/Saved as version 3/).waitFor();
 
   // Approve the plan for robo-1.
+  const apiCalls = [];
+  page.on('request', (r) => { if (r.url().includes('/api/v1/')) apiCalls.push(r.url()); });
   await page.goto(`${server.url}/analyses/${id}`);
   await page.getByLabel('Robot to carry it out').selectOption({ label: 'robo-1 (robot 1)' });
   await page.getByRole('button', { name: 'Approve and send to the robot' }).click();
@@ -123,6 +125,13 @@ test('upload, hazards, live re-ranking, approval, and a robot carrying it out', 
   await page.waitForFunction(() => document.querySelector('.plan-status')?.dataset.status === 'done', null, { timeout: 60_000 });
   assert.match(await commands.first().innerText(), /Command 0: done \(deliveries: 1\)/);
   const out = await robot;
+  // The page followed the server's change events, not a timer: with
+  // nothing happening it asks nothing.
+  assert.ok(apiCalls.some((u) => u.endsWith('/api/v1/events')), 'the page listens to /api/v1/events');
+  await page.waitForTimeout(1000); // the robot's last report (offline) may still be heard
+  const quiet = apiCalls.length;
+  await page.waitForTimeout(3000);
+  assert.deepEqual(apiCalls.slice(quiet), [], 'an idle page does not poll');
   assert.match(out, /lease|command/i);
   await shot(page, 'analysis-done');
 
@@ -159,11 +168,20 @@ test('a robot files what it sees; the caregiver approves; the robot carries it o
   await page.getByRole('button', { name: 'Approve and send to the robot' }).click();
   await page.getByText('Plan approved: its commands are queued for the robot.').waitFor();
   await hydrated(page);
+  // The robots page, open beside it, follows the robot live too.
+  const fleet = await browser.newPage();
+  await signIn(fleet, server.url);
+  await fleet.goto(`${server.url}/robots`);
+  await hydrated(fleet);
   const robot = runRobot(server.url, server.token, ['--speed', '1']);
   const feedback = page.locator('ol.commands > li[data-status="leased"] .feedback');
   await feedback.first().waitFor({ timeout: 30_000 });
+  await fleet.locator('article.robot p.running').first().waitFor({ timeout: 30_000 });
+  assert.match(await fleet.locator('article.robot p.running').first().innerText(), new RegExp(`Running command \\d+ of ${m[3]}`));
   await page.waitForFunction(() => document.querySelector('.plan-status')?.dataset.status === 'done', null, { timeout: 90_000 });
   await robot;
+  await fleet.waitForFunction(() => !document.querySelector('article.robot p.running'), null, { timeout: 30_000 });
+  await fleet.close();
   await shot(page, 'analysis-observed-done');
   await page.close();
 });

@@ -99,16 +99,31 @@ fn analyzer(c: &ServeConfig) -> Analyzer {
 
 /// Fails expired last-attempt leases and alerts of robots that stopped
 /// reporting (silent for `heartbeat_limit_ms`) every `every`, on every instance.
-async fn sweep_forever(store: Store, every: Duration, heartbeat_limit_ms: i64) {
+async fn sweep_forever(
+    store: Store,
+    changes: crate::http::live::Changes,
+    every: Duration,
+    heartbeat_limit_ms: i64,
+) {
     let mut tick = tokio::time::interval(every);
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     loop {
         tick.tick().await;
-        if let Err(e) = store.sweep_expired().await {
-            tracing::warn!(error = %e, "sweeping expired leases failed; trying again");
+        match store.sweep_expired().await {
+            Ok(0) => {}
+            Ok(_) => changes.publish(mars_wire::Change::Alert),
+            Err(e) => tracing::warn!(error = %e, "sweeping expired leases failed; trying again"),
         }
-        if let Err(e) = store.sweep_lost_robots(heartbeat_limit_ms).await {
-            tracing::warn!(error = %e, "looking for silent robots failed; trying again");
+        match store.sweep_lost_robots(heartbeat_limit_ms).await {
+            Ok(lost) => {
+                for id in &lost {
+                    changes.publish(mars_wire::Change::Robot { id: *id });
+                }
+                if !lost.is_empty() {
+                    changes.publish(mars_wire::Change::Alert);
+                }
+            }
+            Err(e) => tracing::warn!(error = %e, "looking for silent robots failed; trying again"),
         }
     }
 }
@@ -148,6 +163,7 @@ pub fn serve(a: &ServeArgs) -> anyhow::Result<ExitCode> {
         );
         let sweeper = tokio::spawn(sweep_forever(
             state.store.clone(),
+            state.changes.clone(),
             every,
             (c.heartbeat_limit_s * 1000) as i64,
         ));
@@ -158,6 +174,10 @@ pub fn serve(a: &ServeArgs) -> anyhow::Result<ExitCode> {
         if listener_task.is_some() {
             tracing::info!("robot long polls wake on approvals from every instance");
         }
+        let changes = state.changes.clone();
+        let changes_task = Store::listen_changes(&c.database, move |n| changes.heard(n))
+            .await
+            .context("listening for changes on PostgreSQL")?;
         if !crate::http::site::has_browser_code(&a.site) {
             eprintln!(
                 "mars: the dashboard's browser code is not in {} (build it with `cargo leptos build`); pages render and forms work without it",
@@ -179,6 +199,9 @@ pub fn serve(a: &ServeArgs) -> anyhow::Result<ExitCode> {
             .await
             .context("serving")?;
         sweeper.abort();
+        if let Some(t) = changes_task {
+            t.abort();
+        }
         Ok(ExitCode::SUCCESS)
     })
 }

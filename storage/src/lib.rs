@@ -382,6 +382,50 @@ impl Store {
     }
 }
 
+/// Where the live pages' change notices travel between instances.
+pub const CHANGES_CHANNEL: &str = "mars_changes";
+
+impl Store {
+    /// Sends `payload` to every instance listening with
+    /// [`Store::listen_changes`] (PostgreSQL's NOTIFY); nothing on SQLite,
+    /// which has one instance.
+    pub async fn notify_changes(&self, payload: &str) -> Result<(), StoreError> {
+        if self.backend == Backend::Postgres {
+            sqlx::query("SELECT pg_notify($1, $2)")
+                .bind(CHANGES_CHANNEL)
+                .bind(payload)
+                .execute(&self.pool)
+                .await?;
+        }
+        Ok(())
+    }
+
+    /// On PostgreSQL, calls `seen(payload)` for every change notice any
+    /// instance sends, until the process ends; reconnects after a lost
+    /// connection. Nothing to do on SQLite.
+    pub async fn listen_changes(
+        url: &str,
+        seen: impl Fn(&str) + Send + 'static,
+    ) -> Result<Option<tokio::task::JoinHandle<()>>, StoreError> {
+        if Backend::of_url(url) != Some(Backend::Postgres) {
+            return Ok(None);
+        }
+        let mut listener = sqlx::postgres::PgListener::connect(url).await?;
+        listener.listen(CHANGES_CHANNEL).await?;
+        Ok(Some(tokio::spawn(async move {
+            loop {
+                match listener.recv().await {
+                    Ok(n) => seen(n.payload()),
+                    Err(e) => {
+                        tracing::warn!(error = %e, "change listener: retrying");
+                        tokio::time::sleep(std::time::Duration::from_secs(1)).await;
+                    }
+                }
+            }
+        })))
+    }
+}
+
 pub(crate) async fn audit<'e, E: sqlx::Executor<'e, Database = sqlx::Any>>(
     e: E,
     actor: &str,

@@ -918,3 +918,32 @@ mod tests {
         assert!(s.leaves_machine());
     }
 }
+
+/// What changed, as the live pages hear it (`GET /api/v1/events`, each a
+/// server-sent event named `change`): they fetch what they show again
+/// when it concerns them.
+#[derive(Debug, Clone, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[cfg_attr(feature = "openapi", schema(example = json!({"kind": "plan", "id": "plan-3"})))]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Change {
+    /// A plan's state or its queue moved (a decision, a lease, feedback, an ack).
+    Plan {
+        /// The plan.
+        id: String,
+    },
+    /// A robot's state, connection or service moved.
+    Robot {
+        /// The robot.
+        id: i64,
+    },
+    /// A new analysis (an upload, a correction, a robot's observation).
+    Analysis {
+        /// The analysis.
+        id: i64,
+    },
+    /// An alert was raised.
+    Alert,
+    /// Changes were missed (a slow reader): fetch everything shown again.
+    Resync,
+}

@@ -397,7 +397,7 @@ fn Scores(report: Report) -> impl IntoView {
 }
 
 /// The plan's state and, for a draft, the approve and reject forms (plain
-/// POSTs). With JavaScript the queue's progress updates every second.
+/// POSTs). With JavaScript the queue's progress follows the server's change events.
 #[component]
 pub fn Decision(
     /// The signed-in user.
@@ -420,8 +420,17 @@ pub fn Decision(
         let id = id.clone();
         Effect::new(move |_| {
             let id = id.clone();
-            let tick = move || {
-                if live.with_untracked(|p| p.record.status.is_running()) {
+            // The page arrived with the current state; the server says when
+            // the plan or its robot moves, and the plan is fetched then.
+            let heard = move |c: mars_wire::Change| {
+                let robot = live.with_untracked(|p| p.record.robot_id);
+                let ours = match &c {
+                    mars_wire::Change::Plan { id: p } => *p == id,
+                    mars_wire::Change::Robot { id: r } => Some(*r) == robot,
+                    mars_wire::Change::Resync => true,
+                    _ => false,
+                };
+                if ours {
                     let call = api::get::<PlanView>(format!("/api/v1/plans/{id}"));
                     leptos::task::spawn_local(async move {
                         if let Ok(p) = call.await {
@@ -430,11 +439,9 @@ pub fn Decision(
                     });
                 }
             };
-            // The page arrived with the current state; poll from a second on,
-            // stopped when the page goes (client-side navigation included).
-            if let Ok(handle) = set_interval_with_handle(tick, std::time::Duration::from_secs(1)) {
-                on_cleanup(move || handle.clear());
-            }
+            // Closed when the page goes (client-side navigation included).
+            let stream = send_wrapper::SendWrapper::new(api::changes(heard));
+            on_cleanup(move || drop(stream));
         });
     }
     let can_decide = me.has(Role::Caregiver);

@@ -28,18 +28,40 @@ pub fn Robots() -> impl IntoView {
         <h1>"Robots"</h1>
         {signed_in(data, |me, (robots, profiles)| {
             let robot_profiles: Vec<ProfileVersion> = profiles.into_iter().filter(|p| p.kind == ProfileKind::Robot).collect();
+            // As rendered, then as the server's change events say.
+            let list = RwSignal::new(robots);
+            #[cfg(feature = "hydrate")]
+            Effect::new(move |_| {
+                let heard = move |c: mars_wire::Change| {
+                    if matches!(c, mars_wire::Change::Robot { .. } | mars_wire::Change::Plan { .. } | mars_wire::Change::Resync) {
+                        let call = api::get::<Vec<RobotInfo>>("/api/v1/robots".into());
+                        leptos::task::spawn_local(async move {
+                            if let Ok(r) = call.await {
+                                list.set(r);
+                            }
+                        });
+                    }
+                };
+                let stream = send_wrapper::SendWrapper::new(api::changes(heard));
+                on_cleanup(move || drop(stream));
+            });
+            let cards_me = me.clone();
+            let cards_profiles = robot_profiles.clone();
             view! {
-                {if robots.is_empty() {
-                    view! { <p>"No robots registered yet."</p> }.into_any()
-                } else {
-                    view! {
-                        <div class="robots">
-                            {robots.into_iter().map(|r| {
-                                let profile = r.profile_id.and_then(|id| robot_profiles.iter().find(|p| p.profile_id == id).cloned());
-                                view! { <RobotCard me=me.clone() robot=r profile/> }
-                            }).collect_view()}
-                        </div>
-                    }.into_any()
+                {move || {
+                    let robots = list.get();
+                    if robots.is_empty() {
+                        view! { <p>"No robots registered yet."</p> }.into_any()
+                    } else {
+                        view! {
+                            <div class="robots">
+                                {robots.into_iter().map(|r| {
+                                    let profile = r.profile_id.and_then(|id| cards_profiles.iter().find(|p| p.profile_id == id).cloned());
+                                    view! { <RobotCard me=cards_me.clone() robot=r profile/> }
+                                }).collect_view()}
+                            </div>
+                        }.into_any()
+                    }
                 }}
                 {me.has(Role::Admin).then(|| view! { <Register me=me.clone() profiles=robot_profiles.clone()/> })}
             }

@@ -210,6 +210,27 @@ pub(super) async fn analyse(
     Ok(analysis.report)
 }
 
+/// Stores an analysis (its High risks raise alerts) and tells the live pages.
+pub(super) async fn store_analysis(
+    state: &AppState,
+    new: &NewAnalysis<'_>,
+) -> Result<mars_wire::AnalysisRecord, AppError> {
+    let record = state.store.create_analysis(new).await?;
+    state
+        .changes
+        .publish(mars_wire::Change::Analysis { id: record.id });
+    let high = new
+        .report
+        .risks
+        .iter()
+        .flat_map(|r| &r.risks)
+        .any(|r| r.level == mars_core::risk::Level::High);
+    if high {
+        state.changes.publish(mars_wire::Change::Alert);
+    }
+    Ok(record)
+}
+
 /// A room's name and standing facts, for an analysis of a photo of it.
 pub(super) async fn room_context(state: &AppState, id: i64) -> Result<RoomContext, AppError> {
     let info = state.store.room_info(id).await?;
@@ -340,9 +361,9 @@ async fn create(
         room,
     )
     .await?;
-    let record = state
-        .store
-        .create_analysis(&NewAnalysis {
+    let record = store_analysis(
+        &state,
+        &NewAnalysis {
             created_by: &user.actor(),
             parent_id: None,
             photo_hash: req.photo.as_deref(),
@@ -351,8 +372,9 @@ async fn create(
             robot_version_id: robot.version_id,
             report: &report,
             room_id: req.room_id,
-        })
-        .await?;
+        },
+    )
+    .await?;
     Ok((StatusCode::CREATED, Json(record)))
 }
 
@@ -399,9 +421,9 @@ async fn rerun(
         None,
     )
     .await?;
-    let record = state
-        .store
-        .create_analysis(&NewAnalysis {
+    let record = store_analysis(
+        &state,
+        &NewAnalysis {
             created_by: &user.actor(),
             parent_id: Some(id),
             photo_hash: old.photo_hash.as_deref(),
@@ -410,8 +432,9 @@ async fn rerun(
             robot_version_id: robot.version_id,
             report: &report,
             room_id: old.room_id,
-        })
-        .await?;
+        },
+    )
+    .await?;
     Ok((StatusCode::CREATED, Json(record)))
 }
 
@@ -504,9 +527,9 @@ pub(super) async fn apply_corrections(
     let mut changes = applied.changes;
     changes.extend(report.risk_changes(&old.report));
     report.changes = changes.clone();
-    let record = state
-        .store
-        .create_analysis(&NewAnalysis {
+    let record = store_analysis(
+        state,
+        &NewAnalysis {
             created_by: actor,
             parent_id: Some(id),
             photo_hash: old.photo_hash.as_deref(),
@@ -515,8 +538,9 @@ pub(super) async fn apply_corrections(
             robot_version_id: robot.version_id,
             report: &report,
             room_id: old.room_id,
-        })
-        .await?;
+        },
+    )
+    .await?;
     Ok((record, changes))
 }
 

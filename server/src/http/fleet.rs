@@ -13,7 +13,7 @@ use axum::extract::State;
 use axum::http::StatusCode;
 use mars_storage::robots::RobotId;
 use mars_wire::{
-    NewRobot, ProfileKind, Registered, Resumed, Revoked, RobotInfo, Role, Service, Stopped,
+    Change, NewRobot, ProfileKind, Registered, Resumed, Revoked, RobotInfo, Role, Service, Stopped,
 };
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
@@ -115,6 +115,8 @@ async fn stop(
     }
     // Its waiting poll answers 423 now.
     state.wakers.wake(id);
+    state.changes.publish(Change::Robot { id });
+    state.changes.publish(Change::Alert);
     Ok(Json(Stopped { stopped: id }))
 }
 
@@ -134,6 +136,7 @@ async fn resume(
         return Err(AppError::NotFound(format!("robot {id} not found")));
     }
     state.wakers.wake(id);
+    state.changes.publish(Change::Robot { id });
     Ok(Json(Resumed { resumed: id }))
 }
 
@@ -181,6 +184,7 @@ async fn set_service(
         return Err(AppError::NotFound(format!("robot {id} not found")));
     }
     state.wakers.wake(id);
+    state.changes.publish(Change::Robot { id });
     Ok(Json(Service {
         robot: id,
         in_service,

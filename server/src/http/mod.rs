@@ -11,6 +11,7 @@ pub mod fleet;
 pub mod forms;
 pub mod guard;
 pub mod json;
+pub mod live;
 pub mod observations;
 pub mod openapi;
 pub mod plans;
@@ -168,6 +169,8 @@ pub struct AppState {
     pub analyzer: Arc<Analyzer>,
     /// Long polls waiting in this process.
     pub wakers: Wakers,
+    /// What the live pages hear of changes.
+    pub changes: live::Changes,
 }
 
 impl AppState {
@@ -180,6 +183,7 @@ impl AppState {
     /// State whose analyses run through `analyzer`.
     pub fn with_analyzer(store: Store, settings: Settings, analyzer: Arc<Analyzer>) -> Self {
         AppState {
+            changes: live::Changes::new(store.clone()),
             store,
             settings: Arc::new(settings),
             analyzer,
@@ -206,6 +210,7 @@ pub(crate) fn api_routes() -> OpenApiRouter<AppState> {
         .merge(records::routes())
         .routes(routes!(openapi::document))
         .routes(routes!(status))
+        .routes(routes!(live::events))
         .layer(DefaultBodyLimit::disable())
         .layer(limit(MAX_BODY_BYTES));
     let photos = analyses::photo_routes()

@@ -5,7 +5,7 @@
 //! caregiver alerts and the draft plan waits for approval like any other.
 
 use super::AppState;
-use super::analyses::{analyse, depth_of, image_error, profile_of, room_context};
+use super::analyses::{analyse, depth_of, image_error, profile_of, room_context, store_analysis};
 use super::error::AppError;
 use super::openapi::{
     BadRequest, Invalid, NotFound, TooLarge, TooOften, Unauthorized, Unavailable,
@@ -278,9 +278,9 @@ pub(super) async fn observe(
         view: Some(Box::new(view)),
     });
     let report = analyse(&state, subject, *profile, robot_body, room).await?;
-    let record = state
-        .store
-        .create_analysis(&NewAnalysis {
+    let record = store_analysis(
+        &state,
+        &NewAnalysis {
             created_by: &actor,
             parent_id: None,
             photo_hash: Some(&photo.hash),
@@ -289,8 +289,9 @@ pub(super) async fn observe(
             robot_version_id: robot_profile.version_id,
             report: &report,
             room_id: o.room_id,
-        })
-        .await?;
+        },
+    )
+    .await?;
     let risks: Vec<_> = report.risks.iter().flat_map(|r| &r.risks).collect();
     tracing::info!(
         robot = robot.0,

@@ -11,7 +11,7 @@ use super::openapi::{BadRequest, Conflict, Forbidden, Invalid, NotFound, Unautho
 use axum::Json;
 use axum::extract::State;
 use mars_storage::robots::RobotId;
-use mars_wire::{ApproveRequest, PlanView, RejectRequest, Role};
+use mars_wire::{ApproveRequest, Change, PlanView, RejectRequest, Role};
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
@@ -76,6 +76,7 @@ async fn approve(
         )
         .await?;
     state.wakers.wake(req.robot_id);
+    state.changes.publish(Change::Plan { id: id.clone() });
     Ok(Json(view(&state, &id).await?))
 }
 
@@ -96,6 +97,7 @@ async fn reject(
     let user = who.require(Role::Caregiver, "rejecting a plan")?;
     bounded("comment", &req.comment, MAX_COMMENT_CHARS)?;
     state.store.reject(&id, &req.comment, &user.actor()).await?;
+    state.changes.publish(Change::Plan { id: id.clone() });
     Ok(Json(view(&state, &id).await?))
 }
 
@@ -115,6 +117,7 @@ async fn cancel(
     if let Some(robot) = plan.robot_id {
         state.wakers.wake(robot);
     }
+    state.changes.publish(Change::Plan { id: id.clone() });
     Ok(Json(view(&state, &id).await?))
 }
 
@@ -166,5 +169,6 @@ async fn resolve(
     if let Some(robot) = plan.robot_id {
         state.wakers.wake(robot);
     }
+    state.changes.publish(Change::Plan { id: id.to_owned() });
     Ok(Json(view(state, id).await?))
 }

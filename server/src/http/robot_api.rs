@@ -16,7 +16,7 @@ use axum::response::{IntoResponse, Response};
 use mars_storage::queue::{Acked, Outcome};
 use mars_storage::robots::{RobotId, Token};
 use mars_wire::{
-    AckAnswer, AckOutcome, AckRequest, HeartbeatRequest, Lease, LeaseExtended, LeaseQuery,
+    AckAnswer, AckOutcome, AckRequest, Change, HeartbeatRequest, Lease, LeaseExtended, LeaseQuery,
     Recorded, StateAnswer, StateReport,
 };
 use std::time::Duration;
@@ -80,6 +80,7 @@ async fn report_state(
         .report_state(robot, req.mode, req.battery_pct)
         .await?
         .ok_or_else(|| AppError::Unauthorized("missing or invalid robot token".into()))?;
+    state.changes.publish(Change::Robot { id: robot.0 });
     Ok(Json(StateAnswer {
         report_within_s: (state.settings.heartbeat_limit_ms / 1000).max(1) as u64,
         out_of_service,
@@ -123,6 +124,10 @@ async fn lease(
             )
             .await?
         {
+            state.changes.publish(Change::Robot { id: robot.0 });
+            state.changes.publish(Change::Plan {
+                id: l.plan_id.clone(),
+            });
             return Ok(Json(Lease {
                 id: l.id,
                 plan_id: l.plan_id,
@@ -191,6 +196,7 @@ async fn heartbeat(
             body.feedback.as_ref(),
         )
         .await?;
+    state.changes.publish(Change::Robot { id: robot.0 });
     Ok(Json(LeaseExtended {
         lease_until_ms: until,
     }))
@@ -227,6 +233,7 @@ async fn ack(
         .store
         .ack(robot, id, &body.lease_token, &outcome)
         .await?;
+    state.changes.publish(Change::Robot { id: robot.0 });
     Ok(Json(AckAnswer {
         recorded: match recorded {
             Acked::Recorded => Recorded::Now,

@@ -29,7 +29,7 @@ fn fixture(name: &str) -> Value {
 #[derive(Clone)]
 pub(crate) struct Client {
     app: axum::Router,
-    cookie: Option<String>,
+    pub(crate) cookie: Option<String>,
     csrf: Option<String>,
 }
 
@@ -1843,6 +1843,7 @@ async fn the_openapi_document_covers_every_route_with_real_examples() {
         "/api/v1/vocabulary",
         "/api/v1/robot/state",
         "/api/v1/robot/observations",
+        "/api/v1/events",
         "/api/v1/robots/{id}/out-of-service",
         "/api/v1/robots/{id}/in-service",
     ] {

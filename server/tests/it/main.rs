@@ -11,6 +11,7 @@ mod common;
 mod dashboard;
 mod depth;
 mod fuzz;
+mod live;
 mod llm;
 mod llm_live;
 mod observations;

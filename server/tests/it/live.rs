@@ -1,0 +1,186 @@
+//! Live pages' events (`GET /api/v1/events`) through the real router, on
+//! SQLite and PostgreSQL: a caregiver's open stream hears a robot's state
+//! report, an approval, a lease and feedback as they happen, without
+//! asking; a visitor who is not signed in gets nothing; on PostgreSQL a
+//! change on one instance reaches a stream served by another.
+
+use crate::caregiver_api::{Client, PASSWORD, send};
+use crate::common;
+use axum::body::Body;
+use axum::http::{Request, StatusCode, header};
+use http_body_util::BodyExt;
+use mars_server::http::{AppState, Settings, router};
+use mars_storage::users::Role;
+use mars_wire::Change;
+use serde_json::json;
+use tower::ServiceExt;
+
+/// An open event stream: its body, read frame by frame.
+struct Stream(Body);
+
+impl Stream {
+    async fn open(app: &axum::Router, cookie: Option<&str>) -> (StatusCode, Self) {
+        let mut req = Request::get("/api/v1/events");
+        if let Some(c) = cookie {
+            req = req.header(header::COOKIE, c);
+        }
+        let res = app
+            .clone()
+            .oneshot(req.body(Body::empty()).expect("request"))
+            .await
+            .expect("response");
+        let status = res.status();
+        if status == StatusCode::OK {
+            assert_eq!(res.headers()[header::CONTENT_TYPE], "text/event-stream");
+        }
+        (status, Stream(res.into_body()))
+    }
+
+    /// The changes that arrive until `want` does (or 10 s pass: a failure).
+    async fn until(&mut self, want: &Change) -> Vec<Change> {
+        let mut seen = Vec::new();
+        let deadline = tokio::time::Instant::now() + std::time::Duration::from_secs(10);
+        loop {
+            let frame = tokio::time::timeout_at(deadline, self.0.frame())
+                .await
+                .unwrap_or_else(|_| panic!("{want:?} did not come; heard {seen:?}"))
+                .expect("a frame")
+                .expect("readable");
+            let Ok(data) = frame.into_data() else {
+                continue;
+            };
+            let text = String::from_utf8_lossy(&data).into_owned();
+            for line in text.lines() {
+                if let Some(json) = line.strip_prefix("data: ") {
+                    let c: Change = serde_json::from_str(json).expect("a change");
+                    let done = &c == want;
+                    seen.push(c);
+                    if done {
+                        return seen;
+                    }
+                }
+            }
+        }
+    }
+}
+
+async fn robot_post(
+    app: &axum::Router,
+    token: &str,
+    uri: &str,
+    body: serde_json::Value,
+) -> StatusCode {
+    let req = Request::post(uri)
+        .header(header::AUTHORIZATION, format!("Bearer {token}"))
+        .header(header::CONTENT_TYPE, "application/json")
+        .body(Body::from(body.to_string()))
+        .expect("request");
+    send(app, req).await.status
+}
+
+#[tokio::test]
+async fn an_open_dashboard_hears_state_approvals_leases_and_feedback_as_they_happen() {
+    for (name, store) in common::stores().await {
+        store
+            .create_user("carol", PASSWORD, &[Role::Caregiver], "test")
+            .await
+            .expect("carol");
+        let (robot, token) = store.register_robot("rover").await.expect("robot");
+        let token = token.expose().to_owned();
+        let app = router(AppState::new(store.clone(), Settings::default()));
+        let carol = Client::login(&app, "carol", PASSWORD).await;
+        let (s, _) = Stream::open(&app, None).await;
+        assert_eq!(
+            s,
+            StatusCode::UNAUTHORIZED,
+            "{name}: not signed in, no events"
+        );
+        let (s, mut events) = Stream::open(&app, carol.cookie.as_deref()).await;
+        assert_eq!(s, StatusCode::OK, "{name}");
+        let robot_changed = Change::Robot { id: robot.0 };
+        // A state report.
+        let s = robot_post(&app, &token, "/api/v1/robot/state", json!({"mode": "idle"})).await;
+        assert_eq!(s, StatusCode::OK);
+        events.until(&robot_changed).await;
+        // An analysis, its approval, the robot's lease and feedback.
+        let a = carol
+            .post(
+                "/api/v1/analyses",
+                json!({ "scene": serde_json::from_str::<serde_json::Value>(
+                    &std::fs::read_to_string(format!("{}/../tests/fixtures/doorway-blocked-by-chair.json", env!("CARGO_MANIFEST_DIR"))).expect("fixture")
+                ).expect("json") }),
+            )
+            .await;
+        assert_eq!(a.status, StatusCode::CREATED, "{name}: {}", a.json);
+        let id = a.json["id"].as_i64().expect("id");
+        events.until(&Change::Analysis { id }).await;
+        let plan = format!("plan-{id}");
+        let ok = carol
+            .post(
+                &format!("/api/v1/plans/{plan}/approve"),
+                json!({ "robot_id": robot.0 }),
+            )
+            .await;
+        assert_eq!(ok.status, StatusCode::OK, "{name}: {}", ok.json);
+        events.until(&Change::Plan { id: plan.clone() }).await;
+        let lease = send(
+            &app,
+            Request::post("/api/v1/robot/lease")
+                .header(header::AUTHORIZATION, format!("Bearer {token}"))
+                .body(Body::empty())
+                .expect("request"),
+        )
+        .await;
+        assert_eq!(lease.status, StatusCode::OK, "{name}");
+        events.until(&Change::Plan { id: plan.clone() }).await;
+        let s = robot_post(
+            &app,
+            &token,
+            &format!("/api/v1/robot/commands/{}/heartbeat", lease.json["id"]),
+            json!({"lease_token": lease.json["lease_token"], "feedback": {"distance_remaining_m": 1.0}}),
+        )
+        .await;
+        assert_eq!(s, StatusCode::OK, "{name}");
+        events.until(&robot_changed).await;
+    }
+}
+
+#[tokio::test]
+async fn a_change_on_one_instance_reaches_a_dashboard_served_by_another() {
+    for (name, url, store) in mars_storage::testing::stores_with_urls().await {
+        if store.backend() != mars_storage::Backend::Postgres {
+            continue;
+        }
+        store
+            .create_user("carol", PASSWORD, &[Role::Caregiver], "test")
+            .await
+            .expect("carol");
+        let (robot, token) = store.register_robot("rover").await.expect("robot");
+        // Two instances over one database; the second listens, as `mars serve` does.
+        let a = router(AppState::new(store.clone(), Settings::default()));
+        let other = mars_storage::Store::connect(&url)
+            .await
+            .expect("second instance");
+        let b_state = AppState::new(other, Settings::default());
+        let changes = b_state.changes.clone();
+        let listening = mars_storage::Store::listen_changes(&url, move |n| changes.heard(n))
+            .await
+            .expect("listen")
+            .expect("a listener on PostgreSQL");
+        let b = router(b_state);
+        let carol = Client::login(&b, "carol", PASSWORD).await;
+        let (s, mut events) = Stream::open(&b, carol.cookie.as_deref()).await;
+        assert_eq!(s, StatusCode::OK, "{name}");
+        // The robot reports to instance a; the page on b hears it.
+        let s = robot_post(
+            &a,
+            token.expose(),
+            "/api/v1/robot/state",
+            json!({"mode": "charging"}),
+        )
+        .await;
+        assert_eq!(s, StatusCode::OK);
+        events.until(&Change::Robot { id: robot.0 }).await;
+        listening.abort();
+    }
+}
