@@ -332,3 +332,28 @@ impl Drop for Changes {
         self.source.close();
     }
 }
+
+/// Fetches at most this often when changes come in bursts (a fleet's
+/// heartbeats), milliseconds: the first change schedules one fetch, the
+/// changes until it runs ride along.
+#[cfg(all(feature = "hydrate", not(feature = "ssr")))]
+pub const REFRESH_MS: u64 = 250;
+
+/// `refresh` run once for a burst of calls: [`REFRESH_MS`] after the first.
+#[cfg(all(feature = "hydrate", not(feature = "ssr")))]
+pub fn coalesced(refresh: impl Fn() + Clone + 'static) -> impl Fn() + Clone + 'static {
+    let due = std::rc::Rc::new(std::cell::Cell::new(false));
+    move || {
+        if due.replace(true) {
+            return;
+        }
+        let (due, refresh) = (due.clone(), refresh.clone());
+        leptos::prelude::set_timeout(
+            move || {
+                due.set(false);
+                refresh();
+            },
+            std::time::Duration::from_millis(REFRESH_MS),
+        );
+    }
+}

@@ -359,26 +359,12 @@ impl Store {
         url: &str,
         wake: impl Fn(i64) + Send + 'static,
     ) -> Result<Option<tokio::task::JoinHandle<()>>, StoreError> {
-        if Backend::of_url(url) != Some(Backend::Postgres) {
-            return Ok(None);
-        }
-        let mut listener = sqlx::postgres::PgListener::connect(url).await?;
-        listener.listen(ROBOT_CHANNEL).await?;
-        Ok(Some(tokio::spawn(async move {
-            loop {
-                match listener.recv().await {
-                    Ok(n) => {
-                        if let Ok(id) = n.payload().parse::<i64>() {
-                            wake(id);
-                        }
-                    }
-                    Err(e) => {
-                        tracing::warn!(error = %e, "robot wake-up listener: retrying");
-                        tokio::time::sleep(std::time::Duration::from_secs(1)).await;
-                    }
-                }
+        listen(url, ROBOT_CHANNEL, move |payload| {
+            if let Ok(id) = payload.parse::<i64>() {
+                wake(id);
             }
-        })))
+        })
+        .await
     }
 }
 
@@ -407,23 +393,34 @@ impl Store {
         url: &str,
         seen: impl Fn(&str) + Send + 'static,
     ) -> Result<Option<tokio::task::JoinHandle<()>>, StoreError> {
-        if Backend::of_url(url) != Some(Backend::Postgres) {
-            return Ok(None);
-        }
-        let mut listener = sqlx::postgres::PgListener::connect(url).await?;
-        listener.listen(CHANGES_CHANNEL).await?;
-        Ok(Some(tokio::spawn(async move {
-            loop {
-                match listener.recv().await {
-                    Ok(n) => seen(n.payload()),
-                    Err(e) => {
-                        tracing::warn!(error = %e, "change listener: retrying");
-                        tokio::time::sleep(std::time::Duration::from_secs(1)).await;
-                    }
+        listen(url, CHANGES_CHANNEL, seen).await
+    }
+}
+
+/// On PostgreSQL, calls `heard(payload)` for every notice on `channel`
+/// until the process ends, reconnecting after a lost connection; `None` on
+/// SQLite, which has one instance.
+async fn listen(
+    url: &str,
+    channel: &'static str,
+    heard: impl Fn(&str) + Send + 'static,
+) -> Result<Option<tokio::task::JoinHandle<()>>, StoreError> {
+    if Backend::of_url(url) != Some(Backend::Postgres) {
+        return Ok(None);
+    }
+    let mut listener = sqlx::postgres::PgListener::connect(url).await?;
+    listener.listen(channel).await?;
+    Ok(Some(tokio::spawn(async move {
+        loop {
+            match listener.recv().await {
+                Ok(n) => heard(n.payload()),
+                Err(e) => {
+                    tracing::warn!(error = %e, channel, "listener: retrying");
+                    tokio::time::sleep(std::time::Duration::from_secs(1)).await;
                 }
             }
-        })))
-    }
+        }
+    })))
 }
 
 pub(crate) async fn audit<'e, E: sqlx::Executor<'e, Database = sqlx::Any>>(

@@ -422,6 +422,17 @@ pub fn Decision(
             let id = id.clone();
             // The page arrived with the current state; the server says when
             // the plan or its robot moves, and the plan is fetched then.
+            let refresh = {
+                let id = id.clone();
+                api::coalesced(move || {
+                    let call = api::get::<PlanView>(format!("/api/v1/plans/{id}"));
+                    leptos::task::spawn_local(async move {
+                        if let Ok(p) = call.await {
+                            live.set(p);
+                        }
+                    });
+                })
+            };
             let heard = move |c: mars_wire::Change| {
                 let robot = live.with_untracked(|p| p.record.robot_id);
                 let ours = match &c {
@@ -431,12 +442,7 @@ pub fn Decision(
                     _ => false,
                 };
                 if ours {
-                    let call = api::get::<PlanView>(format!("/api/v1/plans/{id}"));
-                    leptos::task::spawn_local(async move {
-                        if let Ok(p) = call.await {
-                            live.set(p);
-                        }
-                    });
+                    refresh();
                 }
             };
             // Closed when the page goes (client-side navigation included).

@@ -32,14 +32,17 @@ pub fn Robots() -> impl IntoView {
             let list = RwSignal::new(robots);
             #[cfg(feature = "hydrate")]
             Effect::new(move |_| {
+                let refresh = api::coalesced(move || {
+                    let call = api::get::<Vec<RobotInfo>>("/api/v1/robots".into());
+                    leptos::task::spawn_local(async move {
+                        if let Ok(r) = call.await {
+                            list.set(r);
+                        }
+                    });
+                });
                 let heard = move |c: mars_wire::Change| {
                     if matches!(c, mars_wire::Change::Robot { .. } | mars_wire::Change::Plan { .. } | mars_wire::Change::Resync) {
-                        let call = api::get::<Vec<RobotInfo>>("/api/v1/robots".into());
-                        leptos::task::spawn_local(async move {
-                            if let Ok(r) = call.await {
-                                list.set(r);
-                            }
-                        });
+                        refresh();
                     }
                 };
                 let stream = send_wrapper::SendWrapper::new(api::changes(heard));

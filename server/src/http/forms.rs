@@ -391,7 +391,7 @@ async fn upload(State(api): State<Router>, headers: HeaderMap, m: Multipart) -> 
     }
 }
 
-type Refused = (StatusCode, String);
+pub(super) type Refused = (StatusCode, String);
 
 /// Uploads read at once; more wait their turn. With one file held at a
 /// time, the form adapter holds at most this many photos in memory.
@@ -421,7 +421,7 @@ async fn session_csrf(api: &Router, headers: &HeaderMap) -> Option<String> {
 }
 
 /// A part's bytes, read chunk by chunk and refused past `max` bytes.
-async fn bounded_bytes(
+pub(super) async fn bounded_bytes(
     f: &mut axum::extract::multipart::Field<'_>,
     max: usize,
     what: &str,

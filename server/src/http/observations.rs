@@ -36,26 +36,21 @@ struct Parts {
     depth: Option<Vec<u8>>,
 }
 
-/// A part's bytes, at most `max`.
+/// A part's bytes, at most `max` (the form adapter's reader, its refusals as API errors).
 async fn bounded(
     f: &mut axum::extract::multipart::Field<'_>,
     max: usize,
     what: &str,
 ) -> Result<Vec<u8>, AppError> {
-    let mut out = Vec::new();
-    while let Some(chunk) = f
-        .chunk()
+    super::forms::bounded_bytes(f, max, what)
         .await
-        .map_err(|e| AppError::BadRequest(format!("the upload broke off: {e}")))?
-    {
-        if out.len() + chunk.len() > max {
-            return Err(AppError::TooLarge(format!(
-                "{what}: larger than {max} bytes"
-            )));
-        }
-        out.extend_from_slice(&chunk);
-    }
-    Ok(out)
+        .map_err(|(status, message)| {
+            if status == StatusCode::PAYLOAD_TOO_LARGE {
+                AppError::TooLarge(message)
+            } else {
+                AppError::BadRequest(message)
+            }
+        })
 }
 
 /// Reads the multipart body: `observation` (JSON), `photo`, optional `depth`; nothing else.

@@ -164,7 +164,12 @@ async fn analyse(c: &Client, scene: &str) -> Value {
     r.json
 }
 
-async fn robot_call(app: &axum::Router, token: &str, uri: &str, body: Option<Value>) -> Reply {
+pub(crate) async fn robot_call(
+    app: &axum::Router,
+    token: &str,
+    uri: &str,
+    body: Option<Value>,
+) -> Reply {
     let mut req = Request::builder()
         .method("POST")
         .uri(uri)

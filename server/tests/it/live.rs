@@ -4,7 +4,7 @@
 //! asking; a visitor who is not signed in gets nothing; on PostgreSQL a
 //! change on one instance reaches a stream served by another.
 
-use crate::caregiver_api::{Client, PASSWORD, send};
+use crate::caregiver_api::{Client, PASSWORD, robot_call, send};
 use crate::common;
 use axum::body::Body;
 use axum::http::{Request, StatusCode, header};
@@ -70,12 +70,7 @@ async fn robot_post(
     uri: &str,
     body: serde_json::Value,
 ) -> StatusCode {
-    let req = Request::post(uri)
-        .header(header::AUTHORIZATION, format!("Bearer {token}"))
-        .header(header::CONTENT_TYPE, "application/json")
-        .body(Body::from(body.to_string()))
-        .expect("request");
-    send(app, req).await.status
+    robot_call(app, token, uri, Some(body)).await.status
 }
 
 #[tokio::test]

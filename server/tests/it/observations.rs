@@ -4,7 +4,7 @@
 //! the robot's position and the map frame, its plan's commands come in
 //! that frame; bad observations get a clear 4xx and store nothing.
 
-use crate::caregiver_api::{Client, PASSWORD, send, shared_perception};
+use crate::caregiver_api::{Client, PASSWORD, robot_call, send, shared_perception};
 use crate::common;
 use axum::body::Body;
 use axum::http::{Request, StatusCode, header};
@@ -118,7 +118,7 @@ async fn worlds(
 async fn a_robots_rgbd_frame_becomes_an_analysis_with_its_position_and_the_measured_doorway() {
     let frame = BoxWorld::doorway().render(&BoxWorld::doorway_camera());
     let (rgb, depth) = (frame.rgb_png(), frame.depth_png());
-    for (name, store, app, carol, robot, token) in worlds(Settings::default).await {
+    for (name, _store, app, carol, robot, token) in worlds(Settings::default).await {
         let room = carol.post("/api/v1/rooms", json!({ "name": "hall" })).await;
         assert_eq!(room.status, StatusCode::CREATED, "{name}: {}", room.json);
         let room = room.json["id"].as_i64().expect("room id");
@@ -242,7 +242,8 @@ async fn a_robots_rgbd_frame_becomes_an_analysis_with_its_position_and_the_measu
         // The robot leases its commands one by one, as it would run them.
         let mut frames = Vec::new();
         loop {
-            let l = robot_post(&app, &token, "/api/v1/robot/lease", None).await;
+            let l = robot_call(&app, &token, "/api/v1/robot/lease", None).await;
+            let l = (l.status, l.json);
             if l.0 == StatusCode::NO_CONTENT {
                 break;
             }
@@ -254,36 +255,20 @@ async fn a_robots_rgbd_frame_becomes_an_analysis_with_its_position_and_the_measu
             for z in cmd["zones"].as_array().into_iter().flatten() {
                 frames.push(z["header"]["frame_id"].as_str().unwrap_or("").to_owned());
             }
-            let ack = robot_post(
+            let ack = robot_call(
                 &app,
                 &token,
                 &format!("/api/v1/robot/commands/{}/ack", l.1["id"]),
                 Some(json!({ "lease_token": l.1["lease_token"], "outcome": "succeeded" })),
             )
             .await;
-            assert_eq!(ack.0, StatusCode::OK, "{name}: {}", ack.1);
+            assert_eq!(ack.status, StatusCode::OK, "{name}: {}", ack.json);
         }
         assert!(!frames.is_empty(), "{name}: the plan has paths or zones");
         assert!(frames.iter().all(|f| f == "map"), "{name}: {frames:?}");
         let plan = carol.get(&format!("/api/v1/plans/{plan}")).await;
         assert_eq!(plan.json["status"], "done", "{name}: {}", plan.json);
-        let _ = store;
     }
-}
-
-async fn robot_post(
-    app: &axum::Router,
-    token: &str,
-    uri: &str,
-    body: Option<Value>,
-) -> (StatusCode, Value) {
-    let mut req = Request::post(uri).header(header::AUTHORIZATION, format!("Bearer {token}"));
-    if body.is_some() {
-        req = req.header(header::CONTENT_TYPE, "application/json");
-    }
-    let body = body.map_or_else(Vec::new, |b| b.to_string().into_bytes());
-    let r = send(app, req.body(Body::from(body)).expect("request")).await;
-    (r.status, r.json)
 }
 
 fn distance_to_segment(p: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
