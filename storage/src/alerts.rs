@@ -50,6 +50,7 @@ impl Store {
     /// Marks an alert read; false when there is no such alert.
     #[tracing::instrument(name = "storage.mark_alert_read", level = "debug", skip_all, fields(id = %id, actor))]
     pub async fn mark_alert_read(&self, id: i64, actor: &str) -> Result<bool, StoreError> {
+        let _turn = self.write_turn().await;
         let mut tx = self.pool().begin().await?;
         let done = sqlx::query("UPDATE alerts SET read = 1 WHERE id = $1")
             .bind(id)

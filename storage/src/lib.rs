@@ -108,6 +108,10 @@ pub struct Store {
     /// One connection kept for emergency stops.
     urgent: AnyPool,
     backend: Backend,
+    /// SQLite takes one writer at a time: its writers take turns here,
+    /// first come first served, instead of in SQLite's busy handler, whose
+    /// backoff sleeps (up to 100 ms a try) made the slowest leases slow.
+    writer: Option<std::sync::Arc<tokio::sync::Mutex<()>>>,
 }
 
 /// Milliseconds since the Unix epoch.
@@ -211,9 +215,21 @@ impl Store {
             pool,
             urgent,
             backend,
+            writer: (backend == Backend::Sqlite)
+                .then(|| std::sync::Arc::new(tokio::sync::Mutex::new(()))),
         };
         store.migrate().await?;
         Ok(store)
+    }
+
+    /// This process's turn to write, on SQLite (none needed on PostgreSQL):
+    /// held for the whole write transaction. Emergency stops do not wait
+    /// for it (they have their own connection and SQLite's busy handler).
+    pub(crate) async fn write_turn(&self) -> Option<tokio::sync::OwnedMutexGuard<()>> {
+        match &self.writer {
+            Some(m) => Some(m.clone().lock_owned().await),
+            None => None,
+        }
     }
 
     /// The backend.
@@ -234,6 +250,7 @@ impl Store {
     /// Applies the migrations not yet applied, in one transaction, so several
     /// instances starting at once apply each exactly once.
     async fn migrate(&self) -> Result<(), StoreError> {
+        let _turn = self.write_turn().await;
         let mut tx = self.pool.begin().await?;
         if let Some(lock) = sql::migration_lock(self.backend) {
             tx.execute(lock).await?;

@@ -243,6 +243,7 @@ impl Store {
         let now = now_ms();
         let scene = serde_json::to_string(&a.report.scene).map_err(corrupt("scene"))?;
         let report = serde_json::to_string(a.report).map_err(corrupt("report"))?;
+        let _turn = self.write_turn().await;
         let mut tx = self.pool().begin().await?;
         let (id,): (i64,) = sqlx::query_as(
             "INSERT INTO analyses (created_ms, created_by, parent_id, photo_hash, depth_hash, profile_version_id, robot_version_id, scene, report, room_id)
@@ -506,6 +507,7 @@ impl Store {
         let stamp_s = assessed_ms as f64 / 1000.0;
         let commands: Vec<Command> =
             mars_core::command::commands_from_plan(&plan, &scene, start, stamp_s);
+        let _turn = self.write_turn().await;
         let mut tx = self.pool().begin().await?;
         // The robot's row first: an emergency stop holds it while it cancels,
         // so an approval either sees the stop (and is refused) or is done
@@ -589,6 +591,7 @@ impl Store {
                 "a rejection needs a comment saying why".into(),
             ));
         }
+        let _turn = self.write_turn().await;
         let mut tx = self.pool().begin().await?;
         decide(
             &mut tx,
@@ -611,6 +614,7 @@ impl Store {
     #[tracing::instrument(name = "storage.cancel_plan", level = "debug", skip_all, fields(id = %id, actor))]
     pub async fn cancel_plan(&self, id: &str, actor: &str) -> Result<PlanRecord, PlanError> {
         let now = now_ms();
+        let _turn = self.write_turn().await;
         let mut tx = self.pool().begin().await?;
         let moved = sqlx::query(
             "UPDATE plans SET status = $3, updated_ms = $1 WHERE id = $2 AND status IN ($4, $5, $6)",
@@ -663,6 +667,7 @@ impl Store {
         actor: &str,
     ) -> Result<PlanRecord, PlanError> {
         let now = now_ms();
+        let _turn = self.write_turn().await;
         let mut tx = self.pool().begin().await?;
         // Write first: SQLite's write lock, PostgreSQL's row lock on the plan.
         let moved = sqlx::query(

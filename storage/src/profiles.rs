@@ -141,6 +141,7 @@ impl Store {
                 "a profile name is 1-100 characters".into(),
             ));
         }
+        let _turn = self.write_turn().await;
         let mut tx = self.pool().begin().await?;
         let vid = match insert(&mut tx, name, body, actor).await {
             Err(StoreError::Db(sqlx::Error::Database(d))) if d.is_unique_violation() => {
@@ -176,6 +177,7 @@ impl Store {
         body: &ProfileBody,
         actor: &str,
     ) -> Result<ProfileVersion, ProfileError> {
+        let _turn = self.write_turn().await;
         let mut tx = self.pool().begin().await?;
         // Write first (SQLite's lock), then read the kind and the next number.
         let touched = sqlx::query("UPDATE profiles SET created_ms = created_ms WHERE id = $1")

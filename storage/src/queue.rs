@@ -208,6 +208,7 @@ impl Store {
         max_attempts: u32,
         actor: &str,
     ) -> Result<(), QueueError> {
+        let _turn = self.write_turn().await;
         let mut tx = self.pool().begin().await?;
         enqueue_in(&mut tx, plan_id, robot, commands, max_attempts).await?;
         audit(
@@ -240,6 +241,7 @@ impl Store {
         .await?;
         let mut failed = 0;
         for (robot,) in robots {
+            let _turn = self.write_turn().await;
             let mut tx = self.pool().begin().await?;
             if let Some(lock) = sql::lock_robot(self.backend()) {
                 sqlx::query(lock).bind(robot).execute(&mut *tx).await?;
@@ -289,6 +291,7 @@ impl Store {
         max_plan_age_ms: i64,
     ) -> Result<Claim, QueueError> {
         let now = now_ms();
+        let _turn = self.write_turn().await;
         let mut tx = self.pool().begin().await?;
         // PostgreSQL: serialise this robot's leases across instances. SQLite:
         // the dead-letter update below is the first statement, a write.
@@ -428,6 +431,7 @@ impl Store {
                     reason: e.to_string(),
                 })
             })?;
+        let turn = self.write_turn().await;
         let done = sqlx::query(
             "UPDATE commands SET lease_until_ms = $1, updated_ms = $2,
                 feedback = COALESCE($7, feedback),
@@ -443,6 +447,7 @@ impl Store {
         .bind(feedback)
         .execute(self.pool())
         .await?;
+        drop(turn);
         if done.rows_affected() == 1 {
             return Ok(until);
         }
@@ -465,6 +470,7 @@ impl Store {
             Outcome::Failed(why) => (CommandStatus::Failed, why.clone()),
             Outcome::Canceled => (CommandStatus::Cancelled, String::new()),
         };
+        let _turn = self.write_turn().await;
         let mut tx = self.pool().begin().await?;
         // Write first: takes SQLite's write lock, and PostgreSQL's row lock.
         sqlx::query("UPDATE commands SET updated_ms = updated_ms WHERE id = $1 AND robot_id = $2")

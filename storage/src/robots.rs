@@ -72,6 +72,7 @@ impl Store {
         actor: &str,
     ) -> Result<(RobotId, Token), StoreError> {
         let token = Token::new();
+        let _turn = self.write_turn().await;
         let mut tx = self.pool().begin().await?;
         let (id,): (i64,) = sqlx::query_as(
             "INSERT INTO robots (name, token_hash, created_ms, profile_id) VALUES ($1, $2, $3, $4) RETURNING id",
@@ -205,6 +206,7 @@ impl Store {
         mode: RobotMode,
         battery_pct: Option<u8>,
     ) -> Result<Option<(bool, bool)>, StoreError> {
+        let _turn = self.write_turn().await;
         let mut tx = self.pool().begin().await?;
         // A write first (SQLite then holds the write lock): whether its
         // connection had been lost.
@@ -251,6 +253,7 @@ impl Store {
         in_service: bool,
         actor: &str,
     ) -> Result<bool, StoreError> {
+        let _turn = self.write_turn().await;
         let mut tx = self.pool().begin().await?;
         let done = if in_service {
             sqlx::query("UPDATE robots SET out_of_service_ms = NULL WHERE id = $1")
@@ -293,6 +296,7 @@ impl Store {
     #[tracing::instrument(name = "storage.sweep_lost_robots", level = "debug", skip_all)]
     pub async fn sweep_lost_robots(&self, heartbeat_limit_ms: i64) -> Result<Vec<i64>, StoreError> {
         let now = now_ms();
+        let _turn = self.write_turn().await;
         let mut tx = self.pool().begin().await?;
         // Claimed in one statement: another instance's sweep finds them taken.
         let lost: Vec<(i64, String, i64)> = sqlx::query_as(
@@ -414,6 +418,7 @@ impl Store {
     /// Lifts an emergency stop. False when there is no such robot.
     #[tracing::instrument(name = "storage.resume_robot", level = "debug", skip_all, fields(robot = robot.0, actor))]
     pub async fn resume_robot(&self, robot: RobotId, actor: &str) -> Result<bool, StoreError> {
+        let _turn = self.write_turn().await;
         let mut tx = self.pool().begin().await?;
         let done = sqlx::query("UPDATE robots SET stopped_ms = NULL WHERE id = $1")
             .bind(robot.0)
@@ -447,6 +452,7 @@ impl Store {
         actor: &str,
     ) -> Result<Option<(String, Token)>, StoreError> {
         let token = Token::new();
+        let _turn = self.write_turn().await;
         let mut tx = self.pool().begin().await?;
         let name: Option<(String,)> =
             sqlx::query_as("UPDATE robots SET token_hash = $1 WHERE id = $2 RETURNING name")
@@ -479,6 +485,7 @@ impl Store {
     ) -> Result<bool, StoreError> {
         // The hash of a token nobody holds (never shown).
         let nobody = hash(&Token::new());
+        let _turn = self.write_turn().await;
         let mut tx = self.pool().begin().await?;
         let done = sqlx::query("UPDATE robots SET token_hash = $1 WHERE id = $2")
             .bind(format!("revoked:{nobody}"))

@@ -192,6 +192,7 @@ impl Store {
             ));
         }
         let phc = hash_password(password)?;
+        let _turn = self.write_turn().await;
         let mut tx = self.pool().begin().await?;
         let inserted: Result<(i64,), sqlx::Error> = sqlx::query_as(
             "INSERT INTO users (username, password_hash, roles, created_ms) VALUES ($1, $2, $3, $4) RETURNING id",
@@ -345,6 +346,7 @@ impl Store {
             csrf: random_hex(32),
             expires_ms: now + SESSION_MS,
         };
+        let _turn = self.write_turn().await;
         let mut tx = self.pool().begin().await?;
         for (key, _, _) in &keys {
             sqlx::query("DELETE FROM login_failures WHERE username = $1")
@@ -419,6 +421,7 @@ impl Store {
     /// Ends every session of `user` but the one whose token is `keep`; how many.
     #[tracing::instrument(name = "storage.end_sessions", level = "debug", skip_all)]
     pub async fn end_sessions(&self, user: &User, keep: Option<&str>) -> Result<u64, StoreError> {
+        let _turn = self.write_turn().await;
         let mut tx = self.pool().begin().await?;
         let done = sqlx::query("DELETE FROM sessions WHERE user_id = $1 AND token_hash <> $2")
             .bind(user.id)
@@ -490,6 +493,7 @@ impl Store {
         disabled: bool,
         actor: &str,
     ) -> Result<bool, StoreError> {
+        let _turn = self.write_turn().await;
         let mut tx = self.pool().begin().await?;
         let done = sqlx::query("UPDATE users SET disabled_ms = $1 WHERE id = $2")
             .bind(disabled.then(now_ms))
@@ -524,6 +528,7 @@ impl Store {
     /// Ends a session.
     #[tracing::instrument(name = "storage.logout", level = "debug", skip_all)]
     pub async fn logout(&self, token: &str, user: &User) -> Result<(), StoreError> {
+        let _turn = self.write_turn().await;
         let mut tx = self.pool().begin().await?;
         sqlx::query("DELETE FROM sessions WHERE token_hash = $1")
             .bind(sha256(token))

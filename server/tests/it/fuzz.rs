@@ -155,6 +155,11 @@ proptest! {
         let res = res.map_err(|_| TestCaseError::fail(format!("{method} {uri} hung")))?
             .expect("infallible");
         let status = res.status();
+        // The change stream never ends by design: its head is the answer.
+        if path == "/api/v1/events" {
+            prop_assert!(!status.is_server_error(), "{} {}: {}", method, uri, status);
+            return Ok(());
+        }
         let text = w.rt.block_on(res.into_body().collect()).map(|b| b.to_bytes()).unwrap_or_default();
         prop_assert!(
             !status.is_server_error(),
