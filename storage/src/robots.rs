@@ -58,6 +58,16 @@ impl Store {
         self.register_robot_with(name, None, "admin").await
     }
 
+    /// The robot profile a robot was registered with, if any (`None` for no such robot too).
+    pub async fn robot_profile_id(&self, robot: RobotId) -> Result<Option<i64>, StoreError> {
+        let row: Option<(Option<i64>,)> =
+            sqlx::query_as("SELECT profile_id FROM robots WHERE id = $1")
+                .bind(robot.0)
+                .fetch_optional(self.pool())
+                .await?;
+        Ok(row.and_then(|r| r.0))
+    }
+
     /// Registers a robot with a robot profile (its capabilities) on behalf of `actor`.
     #[tracing::instrument(
         name = "storage.register_robot_with",

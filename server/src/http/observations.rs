@@ -237,7 +237,9 @@ pub(super) async fn observe(
         None => None,
     };
     let person = profile_of(&state, None, ProfileKind::Person, "default").await?;
-    let robot_profile = profile_of(&state, None, ProfileKind::Robot, "assistant").await?;
+    // Judged with the robot's own capabilities, so its plan can be approved for it.
+    let own = state.store.robot_profile_id(robot).await?;
+    let robot_profile = profile_of(&state, own, ProfileKind::Robot, "assistant").await?;
     let (ProfileBody::Person(profile), ProfileBody::Robot(robot_body)) =
         (person.body.clone(), robot_profile.body.clone())
     else {

@@ -451,7 +451,7 @@ async fn a_robot_filing_too_often_is_told_when_to_come_back() {
         observations_per_min: 1,
         ..Settings::default()
     };
-    for (name, store, app, _carol, _robot, token) in worlds(settings).await {
+    for (name, store, app, carol, _robot, token) in worlds(settings).await {
         let (s, e) = file(&app, &token, &parts(&o, &rgb, None)).await;
         assert_eq!(s, StatusCode::CREATED, "{name}: {e}");
         let req = Request::post("/api/v1/robot/observations")
@@ -475,8 +475,17 @@ async fn a_robot_filing_too_often_is_told_when_to_come_back() {
             .parse()
             .expect("seconds");
         assert!((1..=60).contains(&after), "{name}: Retry-After {after}");
-        // Another robot has its own allowance.
-        let (_, other) = store.register_robot("second").await.expect("robot");
+        // Another robot has its own allowance. It has the `base` robot
+        // profile: its observation is judged with it, so its plan can be
+        // approved for it.
+        let base = store
+            .profile_by_name(mars_wire::ProfileKind::Robot, "base")
+            .await
+            .expect("base profile");
+        let (second, other) = store
+            .register_robot_with("second", Some(base), "test")
+            .await
+            .expect("robot");
         let (s, e) = file(&app, other.expose(), &parts(&o, &rgb, None)).await;
         assert_eq!(s, StatusCode::CREATED, "{name}: {e}");
         assert_eq!(
@@ -484,5 +493,20 @@ async fn a_robot_filing_too_often_is_told_when_to_come_back() {
             2,
             "{name}"
         );
+        let a = carol
+            .get(&format!("/api/v1/analyses/{}", e["analysis_id"]))
+            .await;
+        let v = store.latest_profile(base).await.expect("version");
+        assert_eq!(a.json["robot_version_id"], v.version_id, "{name}");
+        let plan = e["plan_id"]
+            .as_str()
+            .unwrap_or_else(|| panic!("{name}: no plan in {e}"));
+        let ok = carol
+            .post(
+                &format!("/api/v1/plans/{plan}/approve"),
+                json!({ "robot_id": second.0 }),
+            )
+            .await;
+        assert_eq!(ok.status, StatusCode::OK, "{name}: {}", ok.json);
     }
 }
