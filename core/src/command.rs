@@ -335,16 +335,24 @@ mod tests {
         .unwrap()
     }
 
-    #[test]
-    fn a_plan_becomes_ordered_commands_with_ros_shaped_payloads() {
-        let scene = doorway();
-        let report = analyze(
-            &scene,
+    /// The plan the loop proposes for a wheelchair user in `scene`.
+    fn wheelchair_plan(scene: &SceneDescription) -> Plan {
+        analyze(
+            scene,
             &UserProfile::preset("wheelchair").unwrap(),
             &RobotProfile::default(),
             Ablation::default(),
-        );
-        let plan = &report.proposed().unwrap().plan;
+        )
+        .proposed()
+        .unwrap()
+        .plan
+        .clone()
+    }
+
+    #[test]
+    fn a_plan_becomes_ordered_commands_with_ros_shaped_payloads() {
+        let scene = doorway();
+        let plan = &wheelchair_plan(&scene);
         let cmds = commands_from_plan(plan, &scene, FloorPoint::new(-1.5, 0.5), 1_700_000_000.0);
         assert_eq!(cmds.len(), plan.actions.len());
         assert!(
@@ -396,13 +404,7 @@ mod tests {
     #[test]
     fn a_view_a_robot_filed_gives_commands_in_its_map_frame() {
         let mut scene = doorway();
-        let report = analyze(
-            &scene,
-            &UserProfile::preset("wheelchair").unwrap(),
-            &RobotProfile::default(),
-            Ablation::default(),
-        );
-        let plan = &report.proposed().unwrap().plan;
+        let plan = &wheelchair_plan(&scene);
         let start = FloorPoint::new(-1.5, 0.5);
         let floor = commands_from_plan(plan, &scene, start, 0.0);
         // The camera stood at (10, 20) in the map, facing the map's -x.

@@ -78,12 +78,6 @@ struct ToFile {
     depth: Option<Vec<u8>>,
 }
 
-fn now_ms() -> i64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.as_millis() as i64)
-}
-
 /// The doorway world's frame, as the robot's camera sees it.
 fn world_observation(room: Option<i64>) -> ToFile {
     use crate::world::BoxWorld;
@@ -92,7 +86,7 @@ fn world_observation(room: Option<i64>) -> ToFile {
     ToFile {
         observation: mars_wire::Observation {
             room_id: room,
-            captured_ms: now_ms(),
+            captured_ms: mars_storage::now_ms(),
             frame_id: "map".into(),
             camera: cam.pose,
             robot: BoxWorld::doorway_robot(),
@@ -126,7 +120,7 @@ fn only_file(dir: &std::path::Path, ext: &str) -> anyhow::Result<std::path::Path
 fn file_observation(a: &RobotArgs, path: &std::path::Path) -> anyhow::Result<ToFile> {
     let mut observation = mars_wire::Observation {
         room_id: a.room,
-        captured_ms: now_ms(),
+        captured_ms: mars_storage::now_ms(),
         frame_id: "map".into(),
         camera: a.camera,
         robot: Pose2 {

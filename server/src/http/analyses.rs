@@ -85,11 +85,7 @@ async fn upload(
     // A photo is what its bytes are: a WebP saved as .png is still a photo.
     // Only what is not an image (or over the limits) is refused.
     let bytes = body_bytes(req, &state).await?;
-    let checked = bytes.clone();
-    let (mime, w, h) = tokio::task::spawn_blocking(move || image_input::probe(&checked))
-        .await
-        .map_err(|e| AppError::Internal(e.to_string()))?
-        .map_err(image_error)?;
+    let (mime, w, h) = probe(&bytes).await?.map_err(image_error)?;
     let mut info = state.store.put_photo(&bytes, mime, w, h).await?;
     let generic = matches!(declared.as_str(), "" | "application/octet-stream");
     if !generic && declared != mime {
@@ -98,6 +94,17 @@ async fn upload(
         ));
     }
     Ok((StatusCode::CREATED, Json(info)))
+}
+
+/// An image's type and size, read (and the image decoded whole, within
+/// the limits) off the async threads.
+pub(super) async fn probe(
+    bytes: &[u8],
+) -> Result<Result<(&'static str, u32, u32), ImageError>, AppError> {
+    let checked = bytes.to_vec();
+    tokio::task::spawn_blocking(move || image_input::probe(&checked))
+        .await
+        .map_err(|e| AppError::Internal(e.to_string()))
 }
 
 /// A stored photo's bytes.

@@ -15,9 +15,10 @@ use mars_wire::Change;
 use std::collections::BTreeSet;
 use std::convert::Infallible;
 use std::sync::Arc;
+use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
-use tokio::sync::{Mutex, broadcast};
+use tokio::sync::broadcast;
 
 /// Changes a slow page may fall behind by before it is told to fetch everything again.
 const BACKLOG: usize = 256;
@@ -68,21 +69,34 @@ impl Changes {
         let Ok(text) = serde_json::to_string(&change) else {
             return;
         };
-        let inner = self.0.clone();
+        // Gathered here; the first change of a batch starts its one flusher.
+        self.0
+            .outbox
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+            .insert(text);
+        if self.0.flushing.swap(true, Ordering::SeqCst) {
+            return;
+        }
         let Ok(rt) = tokio::runtime::Handle::try_current() else {
+            self.0.flushing.store(false, Ordering::SeqCst);
             return;
         };
+        let inner = self.0.clone();
         rt.spawn(async move {
-            inner.outbox.lock().await.insert(text);
-            // One flusher at a time; it takes whatever has gathered.
-            if inner.flushing.swap(true, Ordering::SeqCst) {
+            tokio::time::sleep(Duration::from_millis(BATCH_MS)).await;
+            inner.flushing.store(false, Ordering::SeqCst);
+            let batch: Vec<String> = std::mem::take(
+                &mut *inner
+                    .outbox
+                    .lock()
+                    .unwrap_or_else(std::sync::PoisonError::into_inner),
+            )
+            .into_iter()
+            .collect();
+            if batch.is_empty() {
                 return;
             }
-            tokio::time::sleep(Duration::from_millis(BATCH_MS)).await;
-            let batch: Vec<String> = std::mem::take(&mut *inner.outbox.lock().await)
-                .into_iter()
-                .collect();
-            inner.flushing.store(false, Ordering::SeqCst);
             let payload = format!(
                 "{{\"from\":\"{}\",\"changes\":[{}]}}",
                 inner.instance,

@@ -5,7 +5,9 @@
 //! caregiver alerts and the draft plan waits for approval like any other.
 
 use super::AppState;
-use super::analyses::{analyse, depth_of, image_error, profile_of, room_context, store_analysis};
+use super::analyses::{
+    analyse, depth_of, image_error, probe, profile_of, room_context, store_analysis,
+};
 use super::error::AppError;
 use super::openapi::{
     BadRequest, Invalid, NotFound, TooLarge, TooOften, Unauthorized, Unavailable,
@@ -219,11 +221,7 @@ pub(super) async fn observe(
             "a depth part and observation.depth go together: give both or neither".into(),
         ));
     }
-    let checked = parts.photo.clone();
-    let (mime, w, h) = tokio::task::spawn_blocking(move || image_input::probe(&checked))
-        .await
-        .map_err(|e| AppError::Internal(e.to_string()))?
-        .map_err(image_error)?;
+    let (mime, w, h) = probe(&parts.photo).await?.map_err(image_error)?;
     let view = view_of(
         robot.0,
         o,
@@ -251,10 +249,8 @@ pub(super) async fn observe(
     let photo = state.store.put_photo(&parts.photo, mime, w, h).await?;
     let depth = match (&parts.depth, &o.depth) {
         (Some(bytes), Some(d)) => {
-            let checked = bytes.clone();
-            let (dmime, dw, dh) = tokio::task::spawn_blocking(move || image_input::probe(&checked))
-                .await
-                .map_err(|e| AppError::Internal(e.to_string()))?
+            let (dmime, dw, dh) = probe(bytes)
+                .await?
                 .map_err(|e| AppError::Unprocessable(format!("depth: {e}")))?;
             let info = state.store.put_photo(bytes, dmime, dw, dh).await?;
             let source = depth_of(

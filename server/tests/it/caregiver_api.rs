@@ -17,7 +17,7 @@ use crate::common;
 
 pub(crate) const PASSWORD: &str = "correct horse battery";
 
-fn fixture(name: &str) -> Value {
+pub(crate) fn fixture(name: &str) -> Value {
     let path = format!(
         "{}/../tests/fixtures/{name}.json",
         env!("CARGO_MANIFEST_DIR")
@@ -156,12 +156,21 @@ async fn register_robot(admin: &Client, name: &str) -> (i64, String) {
     )
 }
 
-async fn analyse(c: &Client, scene: &str) -> Value {
+pub(crate) async fn analyse(c: &Client, scene: &str) -> Value {
     let r = c
         .post("/api/v1/analyses", json!({ "scene": fixture(scene) }))
         .await;
     assert_eq!(r.status, StatusCode::CREATED, "{}", r.json);
     r.json
+}
+
+/// The caregiver approves `plan` for `robot`.
+pub(crate) async fn approve(c: &Client, plan: &str, robot: i64) -> Reply {
+    c.post(
+        &format!("/api/v1/plans/{plan}/approve"),
+        json!({ "robot_id": robot }),
+    )
+    .await
 }
 
 pub(crate) async fn robot_call(

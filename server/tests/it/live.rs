@@ -4,7 +4,7 @@
 //! asking; a visitor who is not signed in gets nothing; on PostgreSQL a
 //! change on one instance reaches a stream served by another.
 
-use crate::caregiver_api::{Client, PASSWORD, robot_call, send};
+use crate::caregiver_api::{Client, PASSWORD, analyse, approve, robot_call};
 use crate::common;
 use axum::body::Body;
 use axum::http::{Request, StatusCode, header};
@@ -98,34 +98,14 @@ async fn an_open_dashboard_hears_state_approvals_leases_and_feedback_as_they_hap
         assert_eq!(s, StatusCode::OK);
         events.until(&robot_changed).await;
         // An analysis, its approval, the robot's lease and feedback.
-        let a = carol
-            .post(
-                "/api/v1/analyses",
-                json!({ "scene": serde_json::from_str::<serde_json::Value>(
-                    &std::fs::read_to_string(format!("{}/../tests/fixtures/doorway-blocked-by-chair.json", env!("CARGO_MANIFEST_DIR"))).expect("fixture")
-                ).expect("json") }),
-            )
-            .await;
-        assert_eq!(a.status, StatusCode::CREATED, "{name}: {}", a.json);
-        let id = a.json["id"].as_i64().expect("id");
+        let a = analyse(&carol, "doorway-blocked-by-chair").await;
+        let id = a["id"].as_i64().expect("id");
         events.until(&Change::Analysis { id }).await;
         let plan = format!("plan-{id}");
-        let ok = carol
-            .post(
-                &format!("/api/v1/plans/{plan}/approve"),
-                json!({ "robot_id": robot.0 }),
-            )
-            .await;
+        let ok = approve(&carol, &plan, robot.0).await;
         assert_eq!(ok.status, StatusCode::OK, "{name}: {}", ok.json);
         events.until(&Change::Plan { id: plan.clone() }).await;
-        let lease = send(
-            &app,
-            Request::post("/api/v1/robot/lease")
-                .header(header::AUTHORIZATION, format!("Bearer {token}"))
-                .body(Body::empty())
-                .expect("request"),
-        )
-        .await;
+        let lease = robot_call(&app, &token, "/api/v1/robot/lease", None).await;
         assert_eq!(lease.status, StatusCode::OK, "{name}");
         events.until(&Change::Plan { id: plan.clone() }).await;
         let s = robot_post(

@@ -4,7 +4,7 @@
 //! the robot's position and the map frame, its plan's commands come in
 //! that frame; bad observations get a clear 4xx and store nothing.
 
-use crate::caregiver_api::{Client, PASSWORD, robot_call, send, shared_perception};
+use crate::caregiver_api::{Client, PASSWORD, approve, robot_call, send, shared_perception};
 use crate::common;
 use axum::body::Body;
 use axum::http::{Request, StatusCode, header};
@@ -232,12 +232,7 @@ async fn a_robots_rgbd_frame_becomes_an_analysis_with_its_position_and_the_measu
         let plan = v2["plan"]["id"]
             .as_str()
             .unwrap_or_else(|| panic!("{name}: no plan in {v2}"));
-        let ok = carol
-            .post(
-                &format!("/api/v1/plans/{plan}/approve"),
-                json!({ "robot_id": robot }),
-            )
-            .await;
+        let ok = approve(&carol, plan, robot).await;
         assert_eq!(ok.status, StatusCode::OK, "{name}: {}", ok.json);
         // The robot leases its commands one by one, as it would run them.
         let mut frames = Vec::new();
@@ -501,12 +496,7 @@ async fn a_robot_filing_too_often_is_told_when_to_come_back() {
         let plan = e["plan_id"]
             .as_str()
             .unwrap_or_else(|| panic!("{name}: no plan in {e}"));
-        let ok = carol
-            .post(
-                &format!("/api/v1/plans/{plan}/approve"),
-                json!({ "robot_id": second.0 }),
-            )
-            .await;
+        let ok = approve(&carol, plan, second.0).await;
         assert_eq!(ok.status, StatusCode::OK, "{name}: {}", ok.json);
     }
 }
