@@ -139,7 +139,7 @@ class MarsRobot:
         time (ms since the epoch), optionally a 16-bit PNG depth image with
         its 3x3 matrix (row by row). It becomes an analysis whose draft plan
         waits for a caregiver; the answer has `analysis_id`, `plan_id`,
-        `risks` and `high_risks`. Raises `MarsError` 429 when filing faster
+        `risks`, `high_risks` and `unresolved` (what MARS could not check: not safe). Raises `MarsError` 429 when filing faster
         than the server allows."""
         observation: dict[str, Any] = {"captured_ms": int(captured_ms), "frame_id": frame_id,
                                        "camera": camera, "robot": robot}

@@ -160,6 +160,8 @@ class ClientAgainstMarsServe(unittest.TestCase):
         camera = {"x_m": 2.0, "y_m": 1.0, "z_m": 1.2, "yaw_rad": 1.5708, "pitch_rad": 0.3}
         answer = robot.observe(photo, camera=camera, robot={"x_m": 2.0, "y_m": 0.6, "yaw_rad": 1.5708},
                                captured_ms=now)
+        # What MARS could not check is counted, never left out as if safe.
+        self.assertGreater(answer["unresolved"], 0)
         a = self.caregiver.call("GET", f"/api/v1/analyses/{answer['analysis_id']}")
         self.assertEqual(a["created_by"], f"robot:{self.robot_id}")
         scene = a["report"]["scene"]

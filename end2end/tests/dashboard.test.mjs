@@ -150,9 +150,10 @@ test('a robot files what it sees; the caregiver approves; the robot carries it o
   // The simulated robot files an RGB-D frame of its ray-cast doorway world
   // (a doorway 0.80 m wide, the robot 0.2 m behind its camera at (1.0, 0.3)).
   const filed = await runRobot(server.url, server.token, ['--observe-world']);
-  const m = filed.match(/observation of world\.png filed: analysis (\d+), (\d+) risks .* plan (plan-\d+)/);
+  const m = filed.match(/observation of world\.png filed: analysis (\d+), (\d+) risks \(\d+ High\), (\d+) things not checked, plan (plan-\d+)/);
   assert.ok(m, `the robot says what became of its observation: ${filed}`);
   const id = Number(m[1]);
+  assert.ok(Number(m[3]) > 0, 'the robot hears that some of the view could not be checked');
   const page = await browser.newPage({ viewport: { width: 1280, height: 900 } });
   await signIn(page, server.url);
   await page.goto(`${server.url}/analyses/${id}`);
@@ -177,7 +178,7 @@ test('a robot files what it sees; the caregiver approves; the robot carries it o
   const feedback = page.locator('ol.commands > li[data-status="leased"] .feedback');
   await feedback.first().waitFor({ timeout: 30_000 });
   await fleet.locator('article.robot p.running').first().waitFor({ timeout: 30_000 });
-  assert.match(await fleet.locator('article.robot p.running').first().innerText(), new RegExp(`Running command \\d+ of ${m[3]}`));
+  assert.match(await fleet.locator('article.robot p.running').first().innerText(), new RegExp(`Running command \\d+ of ${m[4]}`));
   await page.waitForFunction(() => document.querySelector('.plan-status')?.dataset.status === 'done', null, { timeout: 90_000 });
   await robot;
   await fleet.waitForFunction(() => !document.querySelector('article.robot p.running'), null, { timeout: 30_000 });

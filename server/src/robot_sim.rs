@@ -201,11 +201,12 @@ fn file(
             let a: mars_wire::ObservationAnswer =
                 res.json().context("reading the observation's answer")?;
             println!(
-                "robot: observation of {} filed: analysis {}, {} risks ({} High), plan {}",
+                "robot: observation of {} filed: analysis {}, {} risks ({} High), {} things not checked, plan {}",
                 o.photo.0,
                 a.analysis_id,
                 a.risks,
                 a.high_risks,
+                a.unresolved,
                 a.plan_id.as_deref().unwrap_or("none")
             );
             Ok(())

@@ -295,4 +295,8 @@ pub struct ObservationAnswer {
     pub risks: u32,
     /// High risks found (each raised a caregiver alert).
     pub high_risks: u32,
+    /// What MARS could not check and the plan rests on (hazard families it
+    /// has no eyes for, a person whose state is unknown): none found is
+    /// not safe; they wait for the caregiver.
+    pub unresolved: u32,
 }

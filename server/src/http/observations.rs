@@ -302,6 +302,10 @@ pub(super) async fn observe(
                 .iter()
                 .filter(|r| r.level == mars_core::risk::Level::High)
                 .count() as u32,
+            unresolved: report
+                .risks
+                .as_ref()
+                .map_or(0, |r| r.coverage.unresolved.len() as u32),
         }),
     ))
 }

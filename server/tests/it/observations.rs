@@ -209,8 +209,19 @@ async fn a_robots_rgbd_frame_becomes_an_analysis_with_its_position_and_the_measu
             ),
             "{name}: {notes_b}"
         );
-        // The draft plan waits for approval.
+        // The draft plan waits for approval. The robot is told what MARS
+        // could not check in this view, as the plan is: no person detector
+        // sees a box world, so the people family stays unresolved.
         assert!(answer["plan_id"].is_string(), "{name}: no plan in {answer}");
+        let unresolved = a.json["report"]["risks"]["coverage"]["unresolved"]
+            .as_array()
+            .map_or(0, Vec::len);
+        assert!(
+            unresolved > 0,
+            "{name}: {}",
+            a.json["report"]["risks"]["coverage"]
+        );
+        assert_eq!(answer["unresolved"], unresolved, "{name}: {answer}");
         assert_eq!(a.json["plan"]["status"], "draft");
         // The caregiver places the person near the camera and their goal
         // beyond the doorway: the new version's plan guides them through
