@@ -3,14 +3,18 @@
 //!
 //! For each backend (SQLite; PostgreSQL at `MARS_TEST_POSTGRES`, default
 //! postgres://mars:mars@localhost/mars_test, when reachable) and each N in
-//! `MARS_BENCH_ROBOTS` (default 10,200): a server on a local socket, N
-//! robots long-polling over reqwest and acking at once, and a caregiver
-//! approving draft plans (the doorway fixture's plan) over the
-//! caregiver API as fast as it can. Prints leases+acks per second and the
-//! median and p99 latency of leasing a ready command, of acks, of approvals,
-//! and of delivery (approval sent to the robot holding the plan's first
-//! command; with many plans per robot this includes waiting behind the
-//! robot's earlier plans). Under `cargo test` it runs one small round as a smoke test.
+//! `MARS_BENCH_ROBOTS` (default 10,200): a server on a local socket and N
+//! robots long-polling over reqwest and acking at once, in two modes.
+//! `drain`: the plans (the doorway fixture's) were approved before the clock
+//! starts, so the queue alone sets the pace: leases+acks per second, and the
+//! median and p99 latency of leasing a ready command and of acks. `live`: a
+//! caregiver approves the drafts over the caregiver API as fast as one
+//! client can while the robots run; the pace is then the approvals', and the
+//! row gives their latency and that of delivery (approval sent to the robot
+//! holding the plan's first command; with many plans per robot this includes
+//! waiting behind the robot's earlier plans). Under `cargo test` it runs one
+//! small round as a smoke test. `MARS_BENCH_BACKENDS` (default
+//! sqlite,postgres) chooses the backends.
 
 use mars_server::http::{AppState, Settings, router};
 use mars_storage::Store;
@@ -97,7 +101,21 @@ struct Figures {
     seconds: f64,
 }
 
-async fn round(store: Store, robots: usize, plans_per_robot: usize) -> anyhow::Result<Figures> {
+/// How a round feeds the queue.
+#[derive(Clone, Copy, PartialEq)]
+enum Mode {
+    /// Every plan approved before the clock starts.
+    Drain,
+    /// Plans approved one after another while the robots run.
+    Live,
+}
+
+async fn round(
+    store: Store,
+    robots: usize,
+    plans_per_robot: usize,
+    mode: Mode,
+) -> anyhow::Result<Figures> {
     store
         .create_user("bench", PASSWORD, &[Role::Admin, Role::Caregiver], "bench")
         .await?;
@@ -134,6 +152,28 @@ async fn round(store: Store, robots: usize, plans_per_robot: usize) -> anyhow::R
         plans.push(a["plan"]["id"].as_str().unwrap_or_default().to_owned());
     }
     let mut total = 0u64;
+    let mut approve_lat = Vec::new();
+    let mut approved_at = std::collections::HashMap::new();
+    let approve = async |plan: &str, robot: i64| -> anyhow::Result<(f64, Instant, u64)> {
+        let t = Instant::now();
+        let r = http
+            .post(format!("{base}/api/v1/plans/{plan}/approve"))
+            .header("cookie", &cookie)
+            .header("x-csrf-token", &csrf)
+            .json(&json!({ "robot_id": robot }))
+            .send()
+            .await?;
+        anyhow::ensure!(r.status().is_success(), "approve: {}", r.text().await?);
+        let lat = t.elapsed().as_secs_f64() * 1e3;
+        let view: Value = r.json().await?;
+        let commands = view["commands"].as_array().map_or(0, |c| c.len() as u64);
+        Ok((lat, t, commands))
+    };
+    if mode == Mode::Drain {
+        for (i, plan) in plans.iter().enumerate() {
+            total += approve(plan, ids[i % ids.len()]).await?.2;
+        }
+    }
 
     let done = Arc::new(AtomicU64::new(0));
     let stop = Arc::new(AtomicBool::new(false));
@@ -188,22 +228,13 @@ async fn round(store: Store, robots: usize, plans_per_robot: usize) -> anyhow::R
             }
         }));
     }
-    let mut approve_lat = Vec::new();
-    let mut approved_at = std::collections::HashMap::new();
-    for (i, plan) in plans.iter().enumerate() {
-        let t = Instant::now();
-        let r = http
-            .post(format!("{base}/api/v1/plans/{plan}/approve"))
-            .header("cookie", &cookie)
-            .header("x-csrf-token", &csrf)
-            .json(&json!({ "robot_id": ids[i % ids.len()] }))
-            .send()
-            .await?;
-        anyhow::ensure!(r.status().is_success(), "approve: {}", r.text().await?);
-        approve_lat.push(t.elapsed().as_secs_f64() * 1e3);
-        approved_at.insert(plan.clone(), t);
-        let view: Value = r.json().await?;
-        total += view["commands"].as_array().map_or(0, |c| c.len() as u64);
+    if mode == Mode::Live {
+        for (i, plan) in plans.iter().enumerate() {
+            let (lat, t, commands) = approve(plan, ids[i % ids.len()]).await?;
+            approve_lat.push(lat);
+            approved_at.insert(plan.clone(), t);
+            total += commands;
+        }
     }
     while done.load(Ordering::Relaxed) < total {
         anyhow::ensure!(
@@ -326,24 +357,33 @@ fn main() -> anyhow::Result<()> {
     );
     println!("lease = a running plan's next command, ready when asked for");
     println!(
-        "backend   robots  commands  seconds  leases+acks/s  lease           ack             approve         delivery"
+        "backend   mode   robots  commands  seconds  leases+acks/s  lease           ack             approve         delivery"
     );
-    for backend in ["sqlite", "postgres"] {
-        for &n in &sizes {
-            let plans_per_robot = if !bench {
-                1
-            } else if n >= 100 {
-                2
-            } else {
-                20
+    let backends =
+        std::env::var("MARS_BENCH_BACKENDS").unwrap_or_else(|_| "sqlite,postgres".into());
+    let backends: Vec<&str> = backends.split(',').map(str::trim).collect();
+    for &backend in &backends {
+        for (&n, mode) in sizes
+            .iter()
+            .flat_map(|n| [(n, Mode::Drain), (n, Mode::Live)])
+        {
+            // Enough work for a few seconds of steady state (live rounds
+            // take as long as their approvals).
+            let plans_per_robot = match (bench, mode) {
+                (false, _) => 1,
+                (true, Mode::Drain) => (2000 / n).max(1),
+                (true, Mode::Live) if n >= 100 => 2,
+                (true, Mode::Live) => 20,
             };
-            let Some(store) = rt.block_on(fresh(backend, &format!("{n}"))) else {
+            let tag = format!("{n}_{}", mode as u8);
+            let Some(store) = rt.block_on(fresh(backend, &tag)) else {
                 println!("{backend:<9} skipped: not reachable");
                 break;
             };
-            let f = rt.block_on(round(store, n, plans_per_robot))?;
+            let f = rt.block_on(round(store, n, plans_per_robot, mode))?;
+            let mode = if mode == Mode::Drain { "drain" } else { "live" };
             println!(
-                "{backend:<9} {n:>6}  {:>8}  {:>7.1}  {:>13.0}  {:>5.1} / {:<7.1} {:>5.1} / {:<7.1} {:>5.1} / {:<7.1} {:>5.1} / {:<7.1}",
+                "{backend:<9} {mode:<5}  {n:>6}  {:>8}  {:>7.1}  {:>13.0}  {:>5.1} / {:<7.1} {:>5.1} / {:<7.1} {:>5.1} / {:<7.1} {:>5.1} / {:<7.1}",
                 f.commands,
                 f.seconds,
                 f.ops_per_s,
@@ -360,7 +400,7 @@ fn main() -> anyhow::Result<()> {
     }
     let (polls, stops) = if bench { (200, 100) } else { (5, 3) };
     println!("emergency stop (ms, p50 / p99) while {polls} robots hold long polls:");
-    for backend in ["sqlite", "postgres"] {
+    for &backend in &backends {
         let Some(store) = rt.block_on(fresh(backend, "stop")) else {
             println!("{backend:<9} skipped: not reachable");
             continue;

@@ -13,6 +13,7 @@ mod sql;
 #[cfg(feature = "testing")]
 pub mod testing;
 pub mod users;
+mod wal;
 
 use sqlx::any::{AnyPoolOptions, install_default_drivers};
 use sqlx::{AnyPool, Executor};
@@ -112,6 +113,12 @@ pub struct Store {
     /// first come first served, instead of in SQLite's busy handler, whose
     /// backoff sleeps (up to 100 ms a try) made the slowest leases slow.
     writer: Option<std::sync::Arc<tokio::sync::Mutex<()>>>,
+    /// The robot queue's leases, successful acks and heartbeats. SQLite:
+    /// one connection of its own that commits without syncing, each commit
+    /// then waiting at `wal` (group commit); PostgreSQL: the pool.
+    queue: AnyPool,
+    /// SQLite's durability barrier for `queue` (none in memory, none on PostgreSQL).
+    wal: Option<std::sync::Arc<wal::WalSync>>,
 }
 
 /// Milliseconds since the Unix epoch.
@@ -181,8 +188,12 @@ impl Store {
             }
             _ => url.to_string(),
         };
+        // A SQLite connection is a file in this process: checking it before
+        // each use (a round trip to its thread) finds nothing.
+        let local = backend == Backend::Sqlite;
         let pool = AnyPoolOptions::new()
             .max_connections(if backend == Backend::Sqlite { 4 } else { 16 })
+            .test_before_acquire(!local)
             .after_connect(move |conn, _| {
                 Box::pin(async move {
                     if backend == Backend::Sqlite {
@@ -200,6 +211,7 @@ impl Store {
         } else {
             AnyPoolOptions::new()
                 .max_connections(1)
+                .test_before_acquire(!local)
                 .after_connect(move |conn, _| {
                     Box::pin(async move {
                         if backend == Backend::Sqlite {
@@ -211,10 +223,30 @@ impl Store {
                 })
                 .connect_lazy(&url)?
         };
+        let file = sqlite_path(&url).map(std::path::Path::to_path_buf);
+        let queue = match &file {
+            Some(_) if backend == Backend::Sqlite => AnyPoolOptions::new()
+                .max_connections(1)
+                .test_before_acquire(false)
+                .after_connect(|conn, _| {
+                    Box::pin(async move {
+                        conn.execute("PRAGMA busy_timeout = 10000; PRAGMA foreign_keys = ON; PRAGMA synchronous = NORMAL;")
+                            .await?;
+                        Ok(())
+                    })
+                })
+                .connect_lazy(&url)?,
+            _ => pool.clone(),
+        };
+        let wal = file
+            .filter(|_| backend == Backend::Sqlite)
+            .map(|f| std::sync::Arc::new(wal::WalSync::new(&f)));
         let store = Store {
             pool,
             urgent,
             backend,
+            queue,
+            wal,
             writer: (backend == Backend::Sqlite)
                 .then(|| std::sync::Arc::new(tokio::sync::Mutex::new(()))),
         };
@@ -240,6 +272,22 @@ impl Store {
     /// The pool, for tests and tools.
     pub fn pool(&self) -> &AnyPool {
         &self.pool
+    }
+
+    /// The robot queue's hot paths write here; each commit is followed by
+    /// [`Store::durable`] before it is answered.
+    pub(crate) fn queue_pool(&self) -> &AnyPool {
+        &self.queue
+    }
+
+    /// Returns once what the caller committed on [`Store::queue_pool`] is
+    /// on disk (SQLite's group commit; at once on PostgreSQL, whose commit
+    /// already waited for its log, and in memory).
+    pub(crate) async fn durable(&self) -> Result<(), StoreError> {
+        match &self.wal {
+            Some(w) => w.wait().await,
+            None => Ok(()),
+        }
     }
 
     /// The connection kept for emergency stops (opened at the first).

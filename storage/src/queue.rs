@@ -70,7 +70,19 @@ async fn dead_letter(
     .bind(CommandStatus::Leased.as_str())
     .fetch_all(&mut **tx)
     .await?;
-    for (id, plan, attempts) in &dead {
+    dead_lettered(tx, robot, now, &dead).await?;
+    Ok(dead.len())
+}
+
+/// What follows commands failing on their last lease: their plans fail, and
+/// each gets an alert and an audit line. `dead` holds id, plan, attempts.
+async fn dead_lettered(
+    tx: &mut sqlx::Transaction<'_, sqlx::Any>,
+    robot: RobotId,
+    now: i64,
+    dead: &[(i64, String, i64)],
+) -> Result<(), QueueError> {
+    for (id, plan, attempts) in dead {
         set_plan(tx, plan, PlanStatus::Failed, now).await?;
         alerts::insert(
             tx,
@@ -91,7 +103,7 @@ async fn dead_letter(
         )
         .await?;
     }
-    Ok(dead.len())
+    Ok(())
 }
 
 /// A queue request that cannot be honoured.
@@ -291,79 +303,85 @@ impl Store {
         max_plan_age_ms: i64,
     ) -> Result<Claim, QueueError> {
         let now = now_ms();
-        let _turn = self.write_turn().await;
-        let mut tx = self.pool().begin().await?;
+        let turn = self.write_turn().await;
+        let mut tx = self.queue_pool().begin().await?;
         // PostgreSQL: serialise this robot's leases across instances. SQLite:
-        // the dead-letter update below is the first statement, a write.
+        // the dead-letter update that opens the lease statement is a write.
         if let Some(lock) = sql::lock_robot(self.backend()) {
             sqlx::query(lock).bind(robot.0).execute(&mut *tx).await?;
         }
-        dead_letter(&mut tx, robot, now).await?;
-        let state: Option<(Option<i64>, Option<i64>)> =
-            sqlx::query_as("SELECT stopped_ms, out_of_service_ms FROM robots WHERE id = $1")
-                .bind(robot.0)
-                .fetch_optional(&mut *tx)
-                .await?;
-        if let Some((Some(at), _)) = state {
-            tx.commit().await?;
-            return Err(QueueError::Stopped {
-                robot: robot.0,
-                at_ms: at,
-            });
-        }
-        // Out of service: nothing is dispatched; its queue waits.
-        if let Some((None, Some(_))) = state {
-            tx.commit().await?;
-            return Ok(Claim::Nothing);
-        }
         let lease_token = token();
         let until = now + lease_ms;
-        let [leased, queued, done, skipped] = sql::lease_statuses().map(CommandStatus::as_str);
-        let row: Option<(i64, String, i64, String, i64)> =
+        let ([leased, queued, done, skipped], [started, waiting]) = sql::lease_statuses();
+        // All statements' rows are read (a multi-statement SQLite query stops
+        // where its reader stops).
+        let rows: Vec<(i64, String, i64, Option<String>, i64)> =
             sqlx::query_as(sql::lease(self.backend()))
                 .bind(robot.0)
                 .bind(now)
                 .bind(&lease_token)
                 .bind(until)
-                .bind(leased)
-                .bind(queued)
-                .bind(done)
-                .bind(skipped)
-                .fetch_optional(&mut *tx)
+                .bind(leased.as_str())
+                .bind(queued.as_str())
+                .bind(done.as_str())
+                .bind(skipped.as_str())
+                .bind(started.as_str())
+                .bind(waiting.as_str())
+                .bind(format!("robot:{}", robot.0))
+                .bind(CommandStatus::Failed.as_str())
+                .fetch_all(&mut *tx)
                 .await?;
-        let Some((id, plan_id, seq, payload, attempts)) = row else {
+        let mut claimed = None;
+        let mut dead = Vec::new();
+        for (id, plan_id, seq, payload, attempts) in rows {
+            match payload {
+                Some(payload) => claimed = Some((id, plan_id, seq, payload, attempts)),
+                None => dead.push((id, plan_id, attempts)),
+            }
+        }
+        dead_lettered(&mut tx, robot, now, &dead).await?;
+        let Some((id, plan_id, seq, payload, attempts)) = claimed else {
+            // Nothing claimed: say why when the robot is stopped.
+            let state: Option<(Option<i64>,)> =
+                sqlx::query_as("SELECT stopped_ms FROM robots WHERE id = $1")
+                    .bind(robot.0)
+                    .fetch_optional(&mut *tx)
+                    .await?;
             tx.commit().await?;
-            return Ok(Claim::Nothing);
+            if !dead.is_empty() {
+                drop(turn);
+                self.durable().await?;
+            }
+            return match state {
+                Some((Some(at),)) => Err(QueueError::Stopped {
+                    robot: robot.0,
+                    at_ms: at,
+                }),
+                // Out of service (its queue waits), or nothing to deliver.
+                _ => Ok(Claim::Nothing),
+            };
         };
         if seq == 0
             && attempts == 1
             && let Some(why) = stale(&mut tx, &plan_id, now, max_plan_age_ms).await?
         {
-            hold(&mut tx, &plan_id, &why, now).await?;
+            // Undo the claim (it never reached the robot), then hold the plan.
+            tx.rollback().await?;
+            let mut tx = self.queue_pool().begin().await?;
+            if let Some(lock) = sql::lock_robot(self.backend()) {
+                sqlx::query(lock).bind(robot.0).execute(&mut *tx).await?;
+            }
+            if hold(&mut tx, &plan_id, &why, now).await? {
+                tracing::warn!(plan = plan_id, why, "plan held before delivery");
+            }
             tx.commit().await?;
-            tracing::warn!(plan = plan_id, why, "plan held before delivery");
+            drop(turn);
+            self.durable().await?;
             return Ok(Claim::Held);
         }
-        if attempts == 1 {
-            sqlx::query(
-                "UPDATE plans SET status = $3, updated_ms = $1 WHERE id = $2 AND status = $4",
-            )
-            .bind(now)
-            .bind(&plan_id)
-            .bind(PlanStatus::InProgress.as_str())
-            .bind(PlanStatus::Queued.as_str())
-            .execute(&mut *tx)
-            .await?;
-        }
-        audit(
-            &mut *tx,
-            &format!("robot:{}", robot.0),
-            "lease",
-            &format!("command:{id}"),
-            &format!("attempt {attempts}"),
-        )
-        .await?;
         tx.commit().await?;
+        drop(turn);
+        self.durable().await?;
         let command: Command = serde_json::from_str(&payload).map_err(|e| StoreError::Corrupt {
             what: "command",
             reason: e.to_string(),
@@ -445,10 +463,11 @@ impl Store {
         .bind(lease_token)
         .bind(CommandStatus::Leased.as_str())
         .bind(feedback)
-        .execute(self.pool())
+        .execute(self.queue_pool())
         .await?;
         drop(turn);
         if done.rows_affected() == 1 {
+            self.durable().await?;
             return Ok(until);
         }
         self.explain(robot, id).await?;
@@ -470,7 +489,37 @@ impl Store {
             Outcome::Failed(why) => (CommandStatus::Failed, why.clone()),
             Outcome::Canceled => (CommandStatus::Cancelled, String::new()),
         };
-        let _turn = self.write_turn().await;
+        let turn = self.write_turn().await;
+        if *outcome == Outcome::Succeeded {
+            // The common case in one round trip: done under the live lease.
+            let ([done, leased, skipped], [plan_done, queued, running, failed]) =
+                sql::ack_statuses();
+            let mut tx = self.queue_pool().begin().await?;
+            let acked: Vec<(String,)> = sqlx::query_as(sql::ack_succeeded(self.backend()))
+                .bind(done.as_str())
+                .bind(now)
+                .bind(id)
+                .bind(robot.0)
+                .bind(lease_token)
+                .bind(leased.as_str())
+                .bind(skipped.as_str())
+                .bind(plan_done.as_str())
+                .bind(queued.as_str())
+                .bind(running.as_str())
+                .bind(failed.as_str())
+                .bind(format!("robot:{}", robot.0))
+                .fetch_all(&mut *tx)
+                .await?;
+            if !acked.is_empty() {
+                tx.commit().await?;
+                drop(turn);
+                self.durable().await?;
+                tracing::info!(robot = robot.0, command = id, status = %done, "acked");
+                return Ok(Acked::Recorded);
+            }
+            // Not leased under this token: undo, and look closer below.
+            tx.rollback().await?;
+        }
         let mut tx = self.pool().begin().await?;
         // Write first: takes SQLite's write lock, and PostgreSQL's row lock.
         sqlx::query("UPDATE commands SET updated_ms = updated_ms WHERE id = $1 AND robot_id = $2")
@@ -733,22 +782,30 @@ async fn stale(
     Ok(None)
 }
 
-/// Holds a plan for a new approval: its commands leave the queue (none was
-/// delivered), the caregiver is alerted and the audit log says why.
+/// Holds a queued plan for a new approval: its commands leave the queue
+/// (none was delivered), the caregiver is alerted and the audit log says
+/// why. False when the plan is no longer queued (another server instance
+/// held it first), and nothing changed.
 async fn hold(
     tx: &mut sqlx::Transaction<'_, sqlx::Any>,
     plan_id: &str,
     why: &str,
     now: i64,
-) -> Result<(), QueueError> {
+) -> Result<bool, QueueError> {
+    let held = sqlx::query(
+        "UPDATE plans SET status = $1, updated_ms = $2, comment = $3 WHERE id = $4 AND status = $5",
+    )
+    .bind(PlanStatus::Held.as_str())
+    .bind(now)
+    .bind(format!("held before delivery: {why}"))
+    .bind(plan_id)
+    .bind(PlanStatus::Queued.as_str())
+    .execute(&mut **tx)
+    .await?;
+    if held.rows_affected() == 0 {
+        return Ok(false);
+    }
     sqlx::query("DELETE FROM commands WHERE plan_id = $1")
-        .bind(plan_id)
-        .execute(&mut **tx)
-        .await?;
-    sqlx::query("UPDATE plans SET status = $1, updated_ms = $2, comment = $3 WHERE id = $4")
-        .bind(PlanStatus::Held.as_str())
-        .bind(now)
-        .bind(format!("held before delivery: {why}"))
         .bind(plan_id)
         .execute(&mut **tx)
         .await?;
@@ -760,5 +817,5 @@ async fn hold(
     )
     .await?;
     audit(&mut **tx, "mars", "hold", &format!("plan:{plan_id}"), why).await?;
-    Ok(())
+    Ok(true)
 }

@@ -2,6 +2,7 @@
 //! between SQLite and PostgreSQL.
 
 use super::Backend;
+use super::plans::PlanStatus;
 use super::queue::CommandStatus;
 
 /// The first migration: robots, the command queue, the audit log, alerts.
@@ -155,6 +156,18 @@ const V5: &[&str] = &[
     "ALTER TABLE plans ADD COLUMN accepted_ms BIGINT",
 ];
 
+/// The sixth migration: indexes for the look-ups that had scanned every
+/// analysis: a plan's first delivery asks for a newer analysis of its room
+/// (this scan took most of the database's time in the queue bench), the
+/// versions of an analysis, a robot's observations of the last minute (its
+/// rate limit), and the plans of an analysis.
+const V6: &[&str] = &[
+    "CREATE INDEX analyses_room_created ON analyses (room_id, created_ms)",
+    "CREATE INDEX analyses_root ON analyses (root_id)",
+    "CREATE INDEX analyses_by_created ON analyses (created_by, created_ms)",
+    "CREATE INDEX plans_analysis ON plans (analysis_id)",
+];
+
 /// The migrations in order, each applied once (recorded in `mars_migrations`).
 pub fn migrations(b: Backend) -> Vec<Vec<String>> {
     let (id, blob) = match b {
@@ -164,7 +177,7 @@ pub fn migrations(b: Backend) -> Vec<Vec<String>> {
             "BYTEA",
         ),
     };
-    [V1, V2, V3, V4, V5]
+    [V1, V2, V3, V4, V5, V6]
         .iter()
         .map(|m| {
             m.iter()
@@ -183,11 +196,22 @@ pub fn migration_lock(b: Backend) -> Option<&'static str> {
 }
 
 /// Claims the robot's next deliverable command: queued, or leased with an
-/// expired lease and attempts left; the first of its plan not yet done (or skipped); and
-/// only while the robot holds no live lease. One statement, so SQLite runs it
-/// atomically; PostgreSQL also skips rows another transaction holds.
-/// Binds: $1 robot, $2 now ms, $3 token, $4 lease until ms, and the
-/// statuses $5 leased, $6 queued, $7 done, $8 skipped ([`lease_statuses`]).
+/// expired lease and attempts left; the first of its plan not yet done (or
+/// skipped); only while the robot holds no live lease, is not stopped and is
+/// in service. In the same round trip the robot's commands whose lease
+/// expired on the last attempt fail (their rows come back with no payload,
+/// for the caller to fail their plans and alert; they never change what is
+/// claimed, as a failed command blocks its plan as its lease did), the plan
+/// starts (on the command's first delivery) and the audit log gets its
+/// `lease` line. SQLite runs the statements one after another in the
+/// caller's transaction (the first a write, which takes the write lock; a
+/// statement after the claim finds the claimed row by its fresh token);
+/// PostgreSQL runs one statement whose parts read the claim's rows, and skips
+/// rows another transaction holds. Returns rows of id, plan, seq, payload
+/// (none for a failed one), attempts. Binds: $1 robot, $2 now ms, $3 token,
+/// $4 lease until ms, the command statuses $5 leased, $6 queued, $7 done,
+/// $8 skipped, the plan statuses $9 in progress and $10 queued
+/// ([`lease_statuses`]), $11 the actor, $12 the status failed.
 pub fn lease(b: Backend) -> &'static str {
     match b {
         Backend::Sqlite => LEASE_SQLITE,
@@ -195,37 +219,136 @@ pub fn lease(b: Backend) -> &'static str {
     }
 }
 
-const LEASE_SQLITE: &str = "UPDATE commands SET status = $5, attempts = attempts + 1,
-        lease_token = $3, lease_until_ms = $4, updated_ms = $2
-    WHERE id = (
-        SELECT c.id FROM commands c
+/// The claim's condition (after `WHERE id = (`); PostgreSQL adds its row lock.
+macro_rules! claim {
+    ($lock:literal) => {
+        concat!(
+            "SELECT c.id FROM commands c
         WHERE c.robot_id = $1
           AND (c.status = $6 OR (c.status = $5 AND c.lease_until_ms < $2 AND c.attempts < c.max_attempts))
           AND NOT EXISTS (SELECT 1 FROM commands p WHERE p.plan_id = c.plan_id AND p.seq < c.seq AND p.status NOT IN ($7, $8))
           AND NOT EXISTS (SELECT 1 FROM commands l WHERE l.robot_id = $1 AND l.status = $5 AND l.lease_until_ms >= $2)
-        ORDER BY c.id LIMIT 1)
-    RETURNING id, plan_id, seq, payload, attempts";
+        ORDER BY c.id LIMIT 1",
+            $lock,
+            ")
+      AND EXISTS (SELECT 1 FROM robots r WHERE r.id = $1 AND r.stopped_ms IS NULL AND r.out_of_service_ms IS NULL)"
+        )
+    };
+}
 
-const LEASE_POSTGRES: &str = "UPDATE commands SET status = $5, attempts = attempts + 1,
+/// Fails the robot's commands whose lease expired on the last attempt.
+macro_rules! dead_letter {
+    () => {
+        "UPDATE commands SET status = $12, result = 'lease expired on the last attempt', updated_ms = $2
+    WHERE robot_id = $1 AND status = $5 AND lease_until_ms < $2 AND attempts >= max_attempts"
+    };
+}
+
+const LEASE_SQLITE: &str = concat!(
+    dead_letter!(),
+    "
+    RETURNING id, plan_id, seq, NULL AS payload, attempts;
+    UPDATE commands SET status = $5, attempts = attempts + 1,
         lease_token = $3, lease_until_ms = $4, updated_ms = $2
-    WHERE id = (
-        SELECT c.id FROM commands c
-        WHERE c.robot_id = $1
-          AND (c.status = $6 OR (c.status = $5 AND c.lease_until_ms < $2 AND c.attempts < c.max_attempts))
-          AND NOT EXISTS (SELECT 1 FROM commands p WHERE p.plan_id = c.plan_id AND p.seq < c.seq AND p.status NOT IN ($7, $8))
-          AND NOT EXISTS (SELECT 1 FROM commands l WHERE l.robot_id = $1 AND l.status = $5 AND l.lease_until_ms >= $2)
-        ORDER BY c.id LIMIT 1
-        FOR UPDATE SKIP LOCKED)
-    RETURNING id, plan_id, seq, payload, attempts";
+    WHERE id = (",
+    claim!(""),
+    "
+    RETURNING id, plan_id, seq, payload, attempts;
+    UPDATE plans SET status = $9, updated_ms = $2
+    WHERE status = $10 AND id = (
+        SELECT plan_id FROM commands WHERE robot_id = $1 AND status = $5 AND lease_token = $3 AND attempts = 1);
+    INSERT INTO audit (at_ms, actor, action, subject, detail)
+    SELECT $2, $11, 'lease', 'command:' || id, 'attempt ' || attempts
+    FROM commands WHERE robot_id = $1 AND status = $5 AND lease_token = $3"
+);
 
-/// The statuses [`lease`] binds as $5 to $8.
-pub const fn lease_statuses() -> [CommandStatus; 4] {
-    [
-        CommandStatus::Leased,
-        CommandStatus::Queued,
-        CommandStatus::Done,
-        CommandStatus::Skipped,
-    ]
+const LEASE_POSTGRES: &str = concat!(
+    "WITH dead AS (",
+    dead_letter!(),
+    "
+    RETURNING id, plan_id, seq, attempts),
+claim AS (
+    UPDATE commands SET status = $5, attempts = attempts + 1,
+        lease_token = $3, lease_until_ms = $4, updated_ms = $2
+    WHERE id = (",
+    claim!(" FOR UPDATE SKIP LOCKED"),
+    "
+    RETURNING id, plan_id, seq, payload, attempts),
+started AS (
+    UPDATE plans SET status = $9, updated_ms = $2
+    WHERE status = $10 AND id IN (SELECT plan_id FROM claim WHERE attempts = 1)),
+logged AS (
+    INSERT INTO audit (at_ms, actor, action, subject, detail)
+    SELECT $2, $11, 'lease', 'command:' || id, 'attempt ' || attempts FROM claim)
+SELECT id, plan_id, seq, payload, attempts FROM claim
+UNION ALL SELECT id, plan_id, seq, NULL, attempts FROM dead"
+);
+
+/// The statuses [`lease`] binds as $5 to $10 (and $12, [`CommandStatus::Failed`]).
+pub const fn lease_statuses() -> ([CommandStatus; 4], [PlanStatus; 2]) {
+    (
+        [
+            CommandStatus::Leased,
+            CommandStatus::Queued,
+            CommandStatus::Done,
+            CommandStatus::Skipped,
+        ],
+        [PlanStatus::InProgress, PlanStatus::Queued],
+    )
+}
+
+/// Records a successful ack of a command the robot holds under this lease
+/// token, in one round trip: the command is done; its plan is done when
+/// none of its other commands is left to run; the audit log gets its `ack`
+/// line. Returns the plan's id when the command was leased under the token,
+/// no row otherwise (then the caller rolls back and looks closer: a
+/// repeated ack, a cancelled command, a stale lease). Binds: $1 done,
+/// $2 now ms, $3 command id, $4 robot, $5 lease token, $6 leased, $7 skipped,
+/// the plan statuses $8 done, $9 queued, $10 in progress, $11 failed
+/// ([`ack_statuses`]), $12 the actor.
+pub fn ack_succeeded(b: Backend) -> &'static str {
+    match b {
+        Backend::Sqlite => ACK_SQLITE,
+        Backend::Postgres => ACK_POSTGRES,
+    }
+}
+
+const ACK_SQLITE: &str = "UPDATE commands SET status = $1, result = '', updated_ms = $2
+    WHERE id = $3 AND robot_id = $4 AND lease_token = $5 AND status = $6
+    RETURNING plan_id;
+    UPDATE plans SET status = $8, updated_ms = $2
+    WHERE status IN ($9, $10, $11) AND id = (SELECT plan_id FROM commands WHERE id = $3)
+      AND NOT EXISTS (SELECT 1 FROM commands c WHERE c.plan_id = plans.id AND c.id <> $3 AND c.status NOT IN ($1, $7));
+    INSERT INTO audit (at_ms, actor, action, subject, detail) VALUES ($2, $12, 'ack', 'command:' || $3, $1)";
+
+const ACK_POSTGRES: &str = "WITH acked AS (
+    UPDATE commands SET status = $1, result = '', updated_ms = $2
+    WHERE id = $3 AND robot_id = $4 AND lease_token = $5 AND status = $6
+    RETURNING plan_id),
+finished AS (
+    UPDATE plans SET status = $8, updated_ms = $2
+    WHERE status IN ($9, $10, $11) AND id IN (SELECT plan_id FROM acked)
+      AND NOT EXISTS (SELECT 1 FROM commands c WHERE c.plan_id = plans.id AND c.id <> $3 AND c.status NOT IN ($1, $7))),
+logged AS (
+    INSERT INTO audit (at_ms, actor, action, subject, detail)
+    SELECT $2, $12, 'ack', 'command:' || $3, $1 FROM acked)
+SELECT plan_id FROM acked";
+
+/// The statuses [`ack_succeeded`] binds as $1, $6, $7 and $8 to $11.
+pub const fn ack_statuses() -> ([CommandStatus; 3], [PlanStatus; 4]) {
+    (
+        [
+            CommandStatus::Done,
+            CommandStatus::Leased,
+            CommandStatus::Skipped,
+        ],
+        [
+            PlanStatus::Done,
+            PlanStatus::Queued,
+            PlanStatus::InProgress,
+            PlanStatus::Failed,
+        ],
+    )
 }
 
 /// Serialises leases of one robot across server instances (PostgreSQL only;

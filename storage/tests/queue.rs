@@ -59,6 +59,7 @@ async fn commands_of_a_plan_are_delivered_in_order_one_at_a_time() {
         s.enqueue("plan-1", robot, &commands(3), 3, "caregiver:1")
             .await
             .expect("enqueue");
+        let mut ids = Vec::new();
         for seq in 0..3 {
             let l = s
                 .lease(robot, 30_000)
@@ -66,6 +67,7 @@ async fn commands_of_a_plan_are_delivered_in_order_one_at_a_time() {
                 .expect("lease")
                 .expect("a command");
             assert_eq!((l.seq, l.attempt), (seq, 1), "{name}");
+            ids.push(l.id);
             // While this lease lives, nothing else is handed out.
             assert!(
                 s.lease(robot, 30_000).await.expect("lease").is_none(),
@@ -88,15 +90,31 @@ async fn commands_of_a_plan_are_delivered_in_order_one_at_a_time() {
                 .all(|(_, status, _)| *status == CommandStatus::Done),
             "{name}: {st:?}"
         );
+        // Each lease and each ack has its line: who, which command, what.
         let log = s.audit_log().await.expect("audit");
+        let lines = |action: &str| -> Vec<(String, String, String)> {
+            log.iter()
+                .filter(|r| r.action == action)
+                .map(|r| (r.actor.clone(), r.subject.clone(), r.detail.clone()))
+                .collect()
+        };
+        let line = |id: &i64, detail: &str| {
+            (
+                format!("robot:{}", robot.0),
+                format!("command:{id}"),
+                detail.to_owned(),
+            )
+        };
         assert_eq!(
-            log.iter().filter(|r| r.action == "lease").count(),
-            3,
+            lines("lease"),
+            ids.iter()
+                .map(|id| line(id, "attempt 1"))
+                .collect::<Vec<_>>(),
             "{name}"
         );
         assert_eq!(
-            log.iter().filter(|r| r.action == "ack").count(),
-            3,
+            lines("ack"),
+            ids.iter().map(|id| line(id, "done")).collect::<Vec<_>>(),
             "{name}"
         );
         // A plan is queued once; the second time changes nothing.
@@ -298,6 +316,59 @@ async fn a_robot_that_never_comes_back_has_its_command_failed_by_the_sweeper() {
             0,
             "{name}: nothing left"
         );
+    }
+}
+
+#[tokio::test]
+async fn a_robot_back_after_its_last_lease_expired_finds_the_command_failed() {
+    for (name, s) in stores().await {
+        let (robot, _) = s.register_robot("r1").await.expect("robot");
+        s.enqueue("plan-1", robot, &commands(2), 1, "caregiver:1")
+            .await
+            .expect("enqueue");
+        let l = s.lease(robot, 1).await.expect("lease").expect("a command");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+        // No sweeper ran: the robot's next lease fails the command itself,
+        // and the rest of the plan waits for the caregiver.
+        assert!(
+            s.lease(robot, 30_000).await.expect("lease").is_none(),
+            "{name}"
+        );
+        let states: Vec<CommandStatus> = s
+            .plan_status("plan-1")
+            .await
+            .expect("status")
+            .into_iter()
+            .map(|(_, st, _)| st)
+            .collect();
+        assert_eq!(
+            states,
+            [CommandStatus::Failed, CommandStatus::Queued],
+            "{name}"
+        );
+        let alerts = s.alert_list(false).await.expect("alerts");
+        assert_eq!(
+            alerts
+                .iter()
+                .filter(|a| a.subject == format!("command:{}", l.id))
+                .count(),
+            1,
+            "{name}: one alert"
+        );
+        let log = s.audit_log().await.expect("audit");
+        assert!(
+            log.iter()
+                .any(|r| r.action == "dead_letter" && r.subject == format!("command:{}", l.id)),
+            "{name}"
+        );
+        // Its ack now comes too late.
+        assert!(
+            s.ack(robot, l.id, &l.lease_token, &Outcome::Succeeded)
+                .await
+                .is_err(),
+            "{name}"
+        );
+        assert_eq!(s.sweep_expired().await.expect("sweep"), 0, "{name}");
     }
 }
 
