@@ -20,6 +20,8 @@ pub(crate) struct WalSync {
     committed: AtomicU64,
     /// The count of commits on disk; held while a sync runs.
     synced: tokio::sync::Mutex<u64>,
+    /// Syncs run so far.
+    syncs: AtomicU64,
 }
 
 impl WalSync {
@@ -31,6 +33,7 @@ impl WalSync {
             wal: PathBuf::from(wal),
             committed: AtomicU64::new(0),
             synced: tokio::sync::Mutex::new(0),
+            syncs: AtomicU64::new(0),
         }
     }
 
@@ -57,7 +60,56 @@ impl WalSync {
         .await
         .map_err(|e| StoreError::Io(format!("syncing {}: {e}", self.wal.display())))?
         .map_err(io)?;
+        self.syncs.fetch_add(1, Ordering::Relaxed);
         *synced = upto;
         Ok(())
+    }
+
+    /// Syncs run so far.
+    #[cfg(test)]
+    fn syncs(&self) -> u64 {
+        self.syncs.load(Ordering::Relaxed)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::Arc;
+
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn commits_waiting_together_share_syncs_and_each_waits_for_one_after_it() {
+        let dir = std::env::temp_dir().join(format!("mars-wal-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("dir");
+        let db = dir.join("q.db");
+        std::fs::write(dir.join("q.db-wal"), b"frames").expect("wal");
+        let w = Arc::new(WalSync::new(&db));
+        // One commit alone: one sync of its own.
+        w.wait().await.expect("sync");
+        assert_eq!(w.syncs(), 1);
+        // A second commit after that sync ended is not covered by it.
+        w.wait().await.expect("sync");
+        assert_eq!(w.syncs(), 2);
+        // 200 commits while a sync runs (the test holds its place): each
+        // returns after a sync that began after it, and they share one.
+        let running = w.synced.lock().await;
+        let all: Vec<_> = (0..200)
+            .map(|_| {
+                let w = w.clone();
+                tokio::spawn(async move { w.wait().await })
+            })
+            .collect();
+        while w.committed.load(Ordering::SeqCst) < 202 {
+            tokio::task::yield_now().await;
+        }
+        drop(running);
+        for t in all {
+            t.await.expect("task").expect("sync");
+        }
+        assert_eq!(w.syncs(), 3, "one sync for the 200");
+        // No log (checkpointed and removed): nothing to sync, no error.
+        std::fs::remove_file(dir.join("q.db-wal")).expect("rm");
+        w.wait().await.expect("no log");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }
