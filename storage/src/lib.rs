@@ -224,13 +224,18 @@ impl Store {
                 .connect_lazy(&url)?
         };
         let file = sqlite_path(&url).map(std::path::Path::to_path_buf);
+        // The queue's commits rewrite the same few pages (its commands, their
+        // plans, the audit log's tail), and a checkpoint copies a page once
+        // however often the log holds it: this connection checkpoints when
+        // the log passes 10,000 pages (about 40 MB) rather than SQLite's
+        // 1,000, so far fewer pages are copied, inside the write turn.
         let queue = match &file {
             Some(_) if backend == Backend::Sqlite => AnyPoolOptions::new()
                 .max_connections(1)
                 .test_before_acquire(false)
                 .after_connect(|conn, _| {
                     Box::pin(async move {
-                        conn.execute("PRAGMA busy_timeout = 10000; PRAGMA foreign_keys = ON; PRAGMA synchronous = NORMAL;")
+                        conn.execute("PRAGMA busy_timeout = 10000; PRAGMA foreign_keys = ON; PRAGMA synchronous = NORMAL; PRAGMA wal_autocheckpoint = 10000;")
                             .await?;
                         Ok(())
                     })
