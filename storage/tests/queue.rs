@@ -47,6 +47,16 @@ fn doorway_report() -> mars_core::Report {
     )
 }
 
+/// The statuses of a plan's commands, in order.
+async fn statuses(s: &Store, plan: &str) -> Vec<CommandStatus> {
+    s.plan_status(plan)
+        .await
+        .expect("status")
+        .into_iter()
+        .map(|(_, status, _)| status)
+        .collect()
+}
+
 /// Stores `report` as an analysis with the preset profiles; its draft plan's id.
 async fn draft_plan(s: &Store, report: &mars_core::Report) -> String {
     mars_storage::testing::draft_plan(s, report, None).await
@@ -293,13 +303,7 @@ async fn a_robot_that_never_comes_back_has_its_command_failed_by_the_sweeper() {
             1,
             "{name}: failed once"
         );
-        let states: Vec<CommandStatus> = s
-            .plan_status("plan-1")
-            .await
-            .expect("status")
-            .into_iter()
-            .map(|(_, st, _)| st)
-            .collect();
+        let states = statuses(&s, "plan-1").await;
         assert_eq!(states[0], CommandStatus::Failed, "{name}");
         assert!(
             states[1..].iter().all(|st| *st == CommandStatus::Queued),
@@ -334,13 +338,7 @@ async fn a_robot_back_after_its_last_lease_expired_finds_the_command_failed() {
             s.lease(robot, 30_000).await.expect("lease").is_none(),
             "{name}"
         );
-        let states: Vec<CommandStatus> = s
-            .plan_status("plan-1")
-            .await
-            .expect("status")
-            .into_iter()
-            .map(|(_, st, _)| st)
-            .collect();
+        let states = statuses(&s, "plan-1").await;
         assert_eq!(
             states,
             [CommandStatus::Failed, CommandStatus::Queued],
@@ -979,13 +977,7 @@ async fn a_failed_command_waits_for_retry_skip_or_cancel_and_a_cancel_is_confirm
                 .expect("confirm"),
             Acked::Recorded
         );
-        let st: Vec<CommandStatus> = s
-            .plan_status(&plan)
-            .await
-            .expect("status")
-            .into_iter()
-            .map(|r| r.1)
-            .collect();
+        let st = statuses(&s, &plan).await;
         assert_eq!(st[0], CommandStatus::Skipped, "{name}");
         assert!(
             st[1..].iter().all(|c| *c == CommandStatus::Cancelled),
