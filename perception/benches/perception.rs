@@ -1,7 +1,8 @@
 //! Cost of photo -> scene on a 640 x 480 photo: decode, detect (letterbox,
 //! ONNX Runtime, decoding, NMS), the household-hazard classifier, the pose
-//! model on one person, geometry, and all of it together, with and without
-//! the classifier and the pose model.
+//! model on one person, BlazePose's person detector, geometry, and all of it
+//! together, with and without the classifier, the person detector and the
+//! pose model.
 //!
 //! `cargo bench -p mars-perception --bench perception` after
 //! `./scripts/setup-models.sh`; the photo is Debian darknet's person.jpg
@@ -87,6 +88,18 @@ fn bench(c: &mut Criterion) {
         let mut no_pose = p.without_pose();
         g.bench_function("photo_to_scene_without_pose", |b| {
             b.iter(|| no_pose.perceive(black_box(&bytes)))
+        });
+    }
+    if let Ok(p) = Perception::load(&dir) {
+        let mut no_finder = p.without_person_detector();
+        g.bench_function("photo_to_scene_without_person_detector", |b| {
+            b.iter(|| no_finder.perceive(black_box(&bytes)))
+        });
+    }
+    if let Ok(mut finder) = mars_perception::person_detector::PersonDetector::load(&dir) {
+        // BlazePose's person detector on the whole photo.
+        g.bench_function("find_people", |b| {
+            b.iter(|| finder.detect(black_box(&image)))
         });
     }
     if let (Ok(mut pose), Some(person)) = (

@@ -10,6 +10,7 @@ pub mod fall;
 pub mod image_input;
 pub mod models;
 pub mod overlay;
+pub mod person_detector;
 pub mod pose;
 pub mod yolo;
 
@@ -52,6 +53,7 @@ pub struct Perception {
     detector: Detector,
     classifier: Option<classifier::Classifier>,
     pose: Option<pose::PoseEstimator>,
+    person_detector: Option<person_detector::PersonDetector>,
     fall: Option<fall::FallDetector>,
     encoder: Option<encoder::ImageEncoder>,
     camera: camera_input::CameraOptions,
@@ -98,10 +100,23 @@ impl Perception {
             }
             Err(e) => return Err(e),
         };
+        let person_detector = match person_detector::PersonDetector::load(dir) {
+            Ok(p) => Some(p),
+            Err(ModelError::Missing(p)) => {
+                tracing::warn!(
+                    "{} is missing: people the object detector misses (lying, upside down) are not looked for (run {})",
+                    p.display(),
+                    models::SETUP_COMMAND
+                );
+                None
+            }
+            Err(e) => return Err(e),
+        };
         Ok(Perception {
             detector: Detector::load(dir)?,
             classifier,
             pose,
+            person_detector,
             fall: None,
             encoder: None,
             camera: camera_input::CameraOptions::default(),
@@ -143,10 +158,22 @@ impl Perception {
         self
     }
 
+    /// Without BlazePose's person detector (to measure what it adds).
+    pub fn without_person_detector(mut self) -> Self {
+        self.person_detector = None;
+        self
+    }
+
     /// Without the pose model (to measure what it adds).
     pub fn without_pose(mut self) -> Self {
         self.pose = None;
         self
+    }
+
+    /// Whether BlazePose's person detector is loaded (it looks for people
+    /// the object detector misses; it needs the pose model too).
+    pub fn has_person_detector(&self) -> bool {
+        self.person_detector.is_some()
     }
 
     /// Whether the pose model is loaded.
@@ -166,8 +193,15 @@ impl Perception {
                 models::SETUP_COMMAND
             )
         };
-        let pose = if self.has_pose() {
-            format!("pose model on ({})", pose::LICENCE)
+        let pose = if self.has_pose() && self.person_detector.is_some() {
+            format!("pose model and person detector on ({})", pose::LICENCE)
+        } else if self.has_pose() {
+            format!(
+                "pose model on ({}), no person detector ({} is missing: run {})",
+                pose::LICENCE,
+                person_detector::MODEL,
+                models::SETUP_COMMAND
+            )
         } else {
             format!(
                 "no pose model ({} is missing: run {})",
@@ -222,10 +256,34 @@ impl Perception {
         bytes: &[u8],
         depth: Option<&DepthInput>,
     ) -> Result<Perceived, PerceptionError> {
-        let detections = self.detector.detect(image)?;
+        let mut detections = self.detector.detect(image)?;
+        // People the detector missed (lying, upside down), confirmed by the pose model.
+        let missed = match (self.person_detector.as_mut(), self.pose.as_mut()) {
+            (Some(finder), Some(p)) => {
+                let found = finder.detect(image)?;
+                let people: Vec<mars_core::geometry::PixelBox> = detections
+                    .iter()
+                    .filter(|d| d.label == "person")
+                    .map(|d| d.box_px)
+                    .collect();
+                pose::missed_people(image, &people, &found, p)?
+            }
+            _ => Vec::new(),
+        };
+        for m in &missed {
+            if let Ok(confidence) = mars_core::units::Confidence::new(f64::from(m.found.score)) {
+                detections.push(Detection {
+                    label: "person".into(),
+                    confidence,
+                    box_px: m.box_px,
+                    mask: None,
+                });
+            }
+        }
         let (w, h) = image.dimensions();
         let camera = camera_input::camera_for(bytes, w, h, &self.camera);
         let mut out = scene_for(image, detections, depth, self.detector.name(), camera)?;
+        pose::note_missed_people(&mut out.scene, &missed, self.detector.name());
         if let Some(c) = self.classifier.as_mut() {
             let hits = c.classify(image)?;
             classifier::apply_hits(&mut out.scene, &hits);
@@ -245,12 +303,17 @@ impl Perception {
             );
         }
         if let Some(p) = self.pose.as_mut() {
-            pose::apply_poses(&mut out.scene, image, p)?;
-            add_signal(
-                &mut out.scene,
-                SignalKind::Pose,
-                &format!("{} on each person box", pose::NAME),
-            );
+            pose::apply_poses(&mut out.scene, image, p, &missed)?;
+            let name = if self.person_detector.is_some() {
+                format!(
+                    "{} and {} on each person",
+                    person_detector::NAME,
+                    pose::NAME
+                )
+            } else {
+                format!("{} on each person box", pose::NAME)
+            };
+            add_signal(&mut out.scene, SignalKind::Pose, &name);
         }
         if let Some(e) = self.encoder.as_mut() {
             e.apply(&mut out.scene, image)?;

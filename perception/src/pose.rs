@@ -8,6 +8,7 @@
 //! person is then known to be standing, and one who looks lying is asked about.
 
 use super::models::{ModelError, require};
+use crate::person_detector::PersonFound;
 use image::{Rgb, RgbImage, imageops};
 use mars_core::geometry::{PixelBox, PixelPoint};
 use mars_core::perception::posture::{
@@ -92,6 +93,9 @@ pub struct PersonPose {
     /// For a standing person: whether they have a small child's
     /// proportions, and the numbers ([`child_by_proportions`]).
     pub child: Option<(bool, String)>,
+    /// The box around the joints the model saw, a tenth of its size wider
+    /// each way, pixels (clipped to the photo).
+    pub extent: Option<PixelBox>,
 }
 
 fn sigmoid(v: f32) -> f64 {
@@ -169,29 +173,233 @@ impl PoseEstimator {
             return Ok(None);
         };
         let n = f64::from(INPUT_PX);
-        let joint = |i: usize| -> Option<PixelPoint> {
-            let v = &lm[i * 5..i * 5 + 5];
-            if sigmoid(v[4]) < MIN_PRESENCE {
-                return None;
-            }
-            let (x, y) = turn.back(f64::from(v[0]), f64::from(v[1]), n);
-            PixelPoint::try_from([x0 + x * side / n, y0 + y * side / n]).ok()
-        };
-        // BlazePose's points: 11/12 shoulders, 23/24 hips, 25/26 knees, 27/28 ankles.
-        let k = Keypoints {
-            nose: joint(0),
-            shoulders: [joint(11), joint(12)],
-            hips: [joint(23), joint(24)],
-            knees: [joint(25), joint(26)],
-            ankles: [joint(27), joint(28)],
-        };
-        let estimate = posture_of(&k);
-        Ok(Some(PersonPose {
-            child: child_by_proportions(&k, &estimate),
-            estimate,
-            score: f64::from(score),
-        }))
+        Ok(Some(pose_of_landmarks(score, &lm, image, |x, y| {
+            let (x, y) = turn.back(x, y, n);
+            (x0 + x * side / n, y0 + y * side / n)
+        })))
     }
+
+    /// The posture of a person whose body is in the square of `side`
+    /// pixels centred on `centre`, turned `up_deg` clockwise from upright
+    /// (the person detector's alignment): the crop is turned upright
+    /// before the model sees it, as MediaPipe does. `None` when the model
+    /// finds no pose there.
+    pub fn estimate_turned(
+        &mut self,
+        image: &RgbImage,
+        centre: PixelPoint,
+        side: f64,
+        up_deg: f64,
+    ) -> Result<Option<PersonPose>, ModelError> {
+        if !(side.is_finite() && side >= 8.0 && up_deg.is_finite()) {
+            return Ok(None);
+        }
+        let (cx, cy) = (centre.x_px, centre.y_px);
+        let n = f64::from(INPUT_PX);
+        let (sin, cos) = up_deg.to_radians().sin_cos();
+        let k = side / n;
+        // A crop pixel's offset from the centre (du, dv), turned: the
+        // crop's right is the body's right (cos, sin), its down the body's
+        // down (-sin, cos).
+        let back = move |u: f64, v: f64| {
+            let (du, dv) = ((u - n / 2.0) * k, (v - n / 2.0) * k);
+            (cx + du * cos - dv * sin, cy + du * sin + dv * cos)
+        };
+        let (score, lm) = self.run(&turned_crop(image, back))?;
+        // One crop, as MediaPipe runs a still photo. More tries (the
+        // region the landmarks give, the other quarter turns) found no
+        // more fallen people in the labelled photos and posed a laundry
+        // basket at 0.97.
+        if score < MIN_POSE_SCORE {
+            return Ok(None);
+        }
+        Ok(Some(pose_of_landmarks(score, &lm, image, back)))
+    }
+}
+
+/// The pose from the landmark model's output for a crop whose points map
+/// to photo pixels by `back`.
+fn pose_of_landmarks(
+    score: f32,
+    lm: &[f32],
+    image: &RgbImage,
+    back: impl Fn(f64, f64) -> (f64, f64),
+) -> PersonPose {
+    let joint = |i: usize| -> Option<PixelPoint> {
+        let v = lm.get(i * 5..i * 5 + 5)?;
+        if sigmoid(v[4]) < MIN_PRESENCE {
+            return None;
+        }
+        let (x, y) = back(f64::from(v[0]), f64::from(v[1]));
+        PixelPoint::try_from([x, y]).ok()
+    };
+    let seen: Vec<PixelPoint> = (0..33).filter_map(joint).collect();
+    let extent = extent_of(&seen, image.width(), image.height());
+    // BlazePose's points: 11/12 shoulders, 23/24 hips, 25/26 knees, 27/28 ankles.
+    let k = Keypoints {
+        nose: joint(0),
+        shoulders: [joint(11), joint(12)],
+        hips: [joint(23), joint(24)],
+        knees: [joint(25), joint(26)],
+        ankles: [joint(27), joint(28)],
+    };
+    let estimate = posture_of(&k);
+    PersonPose {
+        child: child_by_proportions(&k, &estimate),
+        estimate,
+        score: f64::from(score),
+        extent,
+    }
+}
+
+/// The model's input square sampled from the photo through `back` (a crop
+/// pixel's centre to photo pixels), bilinear, black outside the photo.
+fn turned_crop(image: &RgbImage, back: impl Fn(f64, f64) -> (f64, f64)) -> RgbImage {
+    let (w, h) = (image.width() as i64, image.height() as i64);
+    let px = |x: i64, y: i64| -> [f64; 3] {
+        if x < 0 || y < 0 || x >= w || y >= h {
+            return [0.0; 3];
+        }
+        let p = image.get_pixel(x as u32, y as u32).0;
+        [f64::from(p[0]), f64::from(p[1]), f64::from(p[2])]
+    };
+    RgbImage::from_fn(INPUT_PX, INPUT_PX, |u, v| {
+        let (x, y) = back(f64::from(u) + 0.5, f64::from(v) + 0.5);
+        let (x, y) = (x - 0.5, y - 0.5);
+        let (fx, fy) = (x.floor(), y.floor());
+        let (ax, ay) = (x - fx, y - fy);
+        let (ix, iy) = (fx as i64, fy as i64);
+        let (p00, p10, p01, p11) = (
+            px(ix, iy),
+            px(ix + 1, iy),
+            px(ix, iy + 1),
+            px(ix + 1, iy + 1),
+        );
+        let mut out = [0u8; 3];
+        for c in 0..3 {
+            let top = p00[c] * (1.0 - ax) + p10[c] * ax;
+            let bottom = p01[c] * (1.0 - ax) + p11[c] * ax;
+            out[c] = (top * (1.0 - ay) + bottom * ay).round().clamp(0.0, 255.0) as u8;
+        }
+        Rgb(out)
+    })
+}
+
+/// The box around `points`, a tenth of its size wider each way, clipped to
+/// a `w` x `h` photo.
+fn extent_of(points: &[PixelPoint], w: u32, h: u32) -> Option<PixelBox> {
+    let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+    for p in points {
+        x0 = x0.min(p.x_px);
+        y0 = y0.min(p.y_px);
+        x1 = x1.max(p.x_px);
+        y1 = y1.max(p.y_px);
+    }
+    if points.len() < 2 {
+        return None;
+    }
+    let (mx, my) = ((x1 - x0) * 0.1, (y1 - y0) * 0.1);
+    PixelBox::new(
+        (x0 - mx).max(0.0),
+        (y0 - my).max(0.0),
+        (x1 + mx).min(f64::from(w)),
+        (y1 + my).min(f64::from(h)),
+    )
+    .ok()
+    .filter(|b| b.area() >= 64.0)
+}
+
+/// A person the detector missed whom BlazePose's person detector found and
+/// the landmark model confirmed, with the pose already estimated.
+#[derive(Debug, Clone)]
+pub struct MissedPerson {
+    /// The person detector's finding.
+    pub found: PersonFound,
+    /// The pose in the body's square, with its box (`extent`).
+    pub pose: PersonPose,
+    /// The person's box: around the joints seen.
+    pub box_px: PixelBox,
+}
+
+/// A person found by the person detector alone must be posed at least this
+/// surely by the landmark model. The person detector finds faces: on the
+/// household photos without people it also fired at 0.50-0.72 on faces in
+/// pictures, patterns and toys; the landmark model's pose score is its
+/// second opinion, as in MediaPipe's own pipeline.
+pub const CONFIRM_POSE_SCORE: f32 = SURE_POSE_SCORE;
+
+/// People whom `found` (the person detector's) holds and the detector's
+/// person boxes (`people`, pixels) do not: each found person's hips outside
+/// every box, and the joints' box sharing no more than half of a person
+/// box either way. Each is kept only when the landmark model poses the
+/// body at [`CONFIRM_POSE_SCORE`] or more; at most [`MAX_PEOPLE`] are tried.
+pub fn missed_people(
+    image: &RgbImage,
+    people: &[PixelBox],
+    found: &[PersonFound],
+    estimator: &mut PoseEstimator,
+) -> Result<Vec<MissedPerson>, ModelError> {
+    let mut out: Vec<MissedPerson> = Vec::new();
+    for f in found.iter().take(MAX_PEOPLE) {
+        let inside = |b: &PixelBox| {
+            f.hips.x_px >= b.xmin()
+                && f.hips.x_px <= b.xmax()
+                && f.hips.y_px >= b.ymin()
+                && f.hips.y_px <= b.ymax()
+        };
+        if people.iter().any(inside) || out.iter().any(|m| inside(&m.box_px)) {
+            continue;
+        }
+        // MediaPipe's region: the body's circle, a quarter larger.
+        let side = 2.0 * f.radius_px * CROP_MARGIN;
+        let Some(pose) = estimator.estimate_turned(image, f.hips, side, f.up_deg)? else {
+            tracing::debug!(
+                "{}'s person at {:.2} not confirmed: no pose",
+                crate::person_detector::NAME,
+                f.score
+            );
+            continue;
+        };
+        if pose.score < f64::from(CONFIRM_POSE_SCORE) {
+            tracing::debug!(
+                "{}'s person at {:.2} not confirmed: pose score {:.2}",
+                crate::person_detector::NAME,
+                f.score,
+                pose.score
+            );
+            continue;
+        }
+        tracing::debug!(
+            "{}'s person at {:.2} confirmed: pose score {:.2}",
+            crate::person_detector::NAME,
+            f.score,
+            pose.score
+        );
+        let Some(box_px) = pose.extent else {
+            continue;
+        };
+        // The joints may span a person the detector did see (its box
+        // half inside theirs, or theirs half inside its box): that person
+        // is not missed, and two side by side are not one.
+        let shared = |b: &PixelBox| {
+            let i = b.intersection_area(&box_px);
+            i >= 0.5 * b.area() || i >= 0.5 * box_px.area()
+        };
+        if people.iter().any(shared) || out.iter().any(|m| shared(&m.box_px)) {
+            tracing::debug!(
+                "{}'s person at {:.2} is one the detector saw",
+                crate::person_detector::NAME,
+                f.score
+            );
+            continue;
+        }
+        out.push(MissedPerson {
+            found: *f,
+            pose,
+            box_px,
+        });
+    }
+    Ok(out)
 }
 
 /// The square `[x0, x0 + side) x [y0, y0 + side)` of the photo (black
@@ -227,6 +435,41 @@ fn square_crop(image: &RgbImage, x0: f64, y0: f64, side: f64) -> RgbImage {
     out
 }
 
+/// Marks the scene's people that `missed` added: the person detector's
+/// evidence on each, and a note saying that `detector` did not see them.
+pub fn note_missed_people(scene: &mut SceneDescription, missed: &[MissedPerson], detector: &str) {
+    for m in missed {
+        let Some(o) = scene
+            .objects
+            .iter_mut()
+            .find(|o| o.category == Category::Person && o.box_px == Some(m.box_px))
+        else {
+            continue;
+        };
+        let Ok(score) = Confidence::new(f64::from(m.found.score)) else {
+            continue;
+        };
+        let region = format!(
+            "the whole photo, a body {:.0} deg from upright",
+            m.found.up_deg.abs()
+        );
+        o.evidence = Some(mars_core::scene::Evidence {
+            model: crate::person_detector::NAME.into(),
+            class: "person".into(),
+            score,
+            region,
+        });
+        scene.notes.push(format!(
+            "{}: found by {} (score {:.2}, the body {:.0} deg from upright) where {detector} saw no one, confirmed by {NAME} (pose score {:.2})",
+            o.id,
+            crate::person_detector::NAME,
+            m.found.score,
+            m.found.up_deg.abs(),
+            m.pose.score
+        ));
+    }
+}
+
 /// Sets the posture of the scene's people whose posture nothing else
 /// determined (the fall detector's "lying" stands), the largest
 /// [`MAX_PEOPLE`] boxes, and notes each estimate with its reason. Only
@@ -236,6 +479,7 @@ pub fn apply_poses(
     scene: &mut SceneDescription,
     image: &RgbImage,
     estimator: &mut PoseEstimator,
+    known: &[MissedPerson],
 ) -> Result<(), ModelError> {
     let mut people: Vec<(f64, usize)> = scene
         .objects
@@ -260,18 +504,27 @@ pub fn apply_poses(
             continue;
         };
         let id = scene.objects[i].id.clone();
-        let note = match estimator.estimate(image, b)? {
+        let pose = match known.iter().find(|m| m.box_px == b) {
+            Some(m) => Some(m.pose.clone()),
+            None => estimator.estimate(image, b)?,
+        };
+        let note = match pose {
             None => format!("{id}: {NAME} found no pose (posture unknown)"),
             Some(p) => {
-                // "Lying" from the joints alone is not claimed: on the 60
-                // labelled household photos it fired on two babies on the
-                // floor and on none of the seven fallen people. The person
-                // stays unknown, so a person is asked to look (High).
+                // "Lying" from the joints is claimed only when the model
+                // is sure of the pose (a score of SURE_POSE_SCORE or more):
+                // a horizontal torso over legs that do not stand. Session
+                // 8 saw it fire on two babies on the floor from unsure
+                // crops; less sure, the person stays unknown and a person
+                // is asked to look (High).
                 let looks_lying = p.estimate.posture == Posture::Lying;
+                let sure_lying = looks_lying && p.score >= f64::from(SURE_POSE_SCORE);
                 // Bent legs over a seat the detector surely saw: sitting on it.
                 let seated = sitting_on(&p.estimate, &seats);
                 let reason = seated.as_ref().map_or(&p.estimate.reason, |s| &s.reason);
-                let posture = if looks_lying {
+                let posture = if sure_lying {
+                    Posture::Lying
+                } else if looks_lying {
                     Posture::Unknown
                 } else if let Some(s) = &seated {
                     s.posture
@@ -324,7 +577,7 @@ pub fn apply_poses(
                         Posture::Sitting => "sitting",
                         Posture::Lying => "lying",
                         Posture::Unknown if looks_lying => {
-                            "looks lying, not claimed from the joints alone (a person must look)"
+                            "looks lying, not claimed at a pose score under 0.95 (a person must look)"
                         }
                         Posture::Unknown => "posture unknown",
                     },

@@ -467,7 +467,11 @@ fn the_classifier_names_a_stove_and_stairs_and_nothing_on_ordinary_photos() {
         let named: Vec<&str> = scene
             .objects
             .iter()
-            .filter(|o| o.evidence.is_some())
+            .filter(|o| {
+                o.evidence
+                    .as_ref()
+                    .is_some_and(|e| e.model == mars_perception::classifier::NAME)
+            })
             .map(|o| o.label.as_str())
             .collect();
         assert!(named.is_empty(), "{name}: {named:?}");
@@ -561,12 +565,12 @@ fn the_classifier_names_a_stove_and_stairs_and_nothing_on_ordinary_photos() {
 
 /// Posture from BlazePose's joints: the woman in Debian's person.jpg stands
 /// (no request to look at her); the same photo turned a quarter either way
-/// shows her lying by the rule, which is not claimed from the joints alone:
-/// the analysis asks a person to look, High. The detector does not find
-/// people sideways, so her box is turned with the photo, as a fall detector
-/// or a caregiver's placement would give it.
+/// shows her lying by the rule, surely posed, so she is lying and the
+/// analysis says she may have fallen, High. Her box is turned with the
+/// photo, as a fall detector or a caregiver's placement would give it (the
+/// whole path, finding her too, is the next test).
 #[test]
-fn an_upright_person_stands_and_one_turned_sideways_is_asked_about() {
+fn an_upright_person_stands_and_one_turned_sideways_is_lying() {
     use mars_core::scene::Posture;
     use mars_perception::pose::{PoseEstimator, apply_poses};
     let Some(dir) = models() else { return };
@@ -682,16 +686,14 @@ fn an_upright_person_stands_and_one_turned_sideways_is_asked_about() {
         let mut scene = mars_perception::scene_for(&img, vec![det], None, "test", camera)
             .expect("scene")
             .scene;
-        apply_poses(&mut scene, &img, &mut pose).expect("poses");
-        // "Lying" from the joints alone is not claimed (it fired on babies,
-        // never on a fallen person, in the labelled photos): she stays
-        // unknown, and the analysis asks a person to look, High.
-        assert_eq!(scene.user.as_ref().expect("user").posture, Posture::Unknown);
+        apply_poses(&mut scene, &img, &mut pose, &[]).expect("poses");
+        assert!(est.score >= 0.95, "pose score {}", est.score);
+        assert_eq!(scene.user.as_ref().expect("user").posture, Posture::Lying);
         assert!(
             scene
                 .notes
                 .iter()
-                .any(|n| n.contains("looks lying, not claimed")),
+                .any(|n| n.starts_with("person-1: lying by BlazePose full") && n.contains("torso")),
             "{:?}",
             scene.notes
         );
@@ -703,7 +705,97 @@ fn an_upright_person_stands_and_one_turned_sideways_is_asked_about() {
         );
         let top = &report.risks.as_ref().expect("risks").risks[0];
         assert_eq!(top.level, mars_core::risk::Level::High, "{top:?}");
-        assert_eq!(top.id.to_string(), "others:unsure-people", "{top:?}");
+        assert_eq!(top.id.to_string(), "safety:user", "{top:?}");
+    }
+}
+
+/// The whole path for a person the object detector misses: Debian's
+/// person.jpg turned a quarter either way. YOLOv3-tiny finds no one
+/// sideways; BlazePose's person detector finds her, the landmark model
+/// confirms her on a crop turned upright, and she is lying: the analysis
+/// says she may have fallen, High, and names the model that saw her.
+#[test]
+fn a_person_on_her_side_is_found_by_the_person_detector_and_is_lying() {
+    use mars_core::scene::Posture;
+    let Some(mut p) = with_pose() else { return };
+    if !p.has_person_detector() {
+        skip_missing("the person detector", "run ./scripts/setup-models.sh");
+        return;
+    }
+    let Some(bytes) = photo("person.jpg") else {
+        return;
+    };
+    let image = decode_image(&bytes).expect("decode");
+    for img in [
+        image::imageops::rotate90(&image),
+        image::imageops::rotate270(&image),
+    ] {
+        let scene = p.perceive_image(&img, &[], None).expect("perceive").scene;
+        let user = scene.user.as_ref().expect("a person");
+        assert_eq!(user.posture, Posture::Lying, "{:?}", scene.notes);
+        let person = scene
+            .object(user.object.as_ref().expect("object"))
+            .expect("person");
+        let evidence = person.evidence.as_ref().expect("who saw her");
+        assert_eq!(evidence.model, mars_perception::person_detector::NAME);
+        assert!(
+            scene
+                .notes
+                .iter()
+                .any(|n| n.contains("found by BlazePose person detector")
+                    && n.contains("saw no one")),
+            "{:?}",
+            scene.notes
+        );
+        let report = mars_core::analyze(
+            &scene,
+            &mars_core::UserProfile::default(),
+            &mars_core::RobotProfile::default(),
+            mars_core::Ablation::default(),
+        );
+        let top = &report.risks.as_ref().expect("risks").risks[0];
+        assert_eq!(top.id.to_string(), "safety:user", "{top:?}");
+        assert_eq!(top.level, mars_core::risk::Level::High, "{top:?}");
+    }
+    // Photos without people get no one from the person detector.
+    for name in ["dog.jpg", "horses.jpg", "eagle.jpg", "giraffe.jpg"] {
+        let Some(b) = photo(name) else { return };
+        let scene = p.perceive(&b).expect("perceive").scene;
+        let people: Vec<&str> = scene
+            .objects
+            .iter()
+            .filter(|o| o.category == mars_core::scene::Category::Person)
+            .map(|o| o.id.as_str())
+            .collect();
+        assert!(people.is_empty(), "{name}: {people:?} {:?}", scene.notes);
+    }
+}
+
+/// Fallen people YOLOv3-tiny does not see, in the shared household photos
+/// (skipped when they are not present): a woman head down on a staircase
+/// (1.jpg) and one fallen at the top of the stairs (298.jpg) are found by
+/// the person detector and lying.
+#[test]
+fn fallen_women_on_stairs_are_found_and_lying() {
+    use mars_core::scene::Posture;
+    let Some(mut p) = with_pose() else { return };
+    if !p.has_person_detector() {
+        skip_missing("the person detector", "run ./scripts/setup-models.sh");
+        return;
+    }
+    for name in ["1.jpg", "298.jpg"] {
+        let Some(bytes) = household(name) else { return };
+        let scene = p.perceive(&bytes).expect("perceive").scene;
+        let user = scene.user.as_ref().expect("a person");
+        assert_eq!(user.posture, Posture::Lying, "{name}: {:?}", scene.notes);
+        let person = scene
+            .object(user.object.as_ref().expect("object"))
+            .expect("person");
+        assert_eq!(
+            person.evidence.as_ref().map(|e| e.model.as_str()),
+            Some(mars_perception::person_detector::NAME),
+            "{name}"
+        );
     }
 }
 
