@@ -548,6 +548,7 @@ pub fn apply_as(
                         let o = &mut s.objects[i];
                         person(o, index)?;
                         o.attributes.posture = Some(*posture);
+                        o.attributes.posture_basis = Some("the caregiver said so".into());
                         o.caregiver = Some(prov(None));
                         changes.push(format!("{} is {}", o.id, posture_word(*posture)));
                         if Some(&o.id) == user_obj.as_ref()

@@ -166,6 +166,11 @@ pub struct Attributes {
     pub needed: bool,
     /// Posture of a person object.
     pub posture: Option<Posture>,
+    /// What the posture rests on, in words: the model, its score and the
+    /// rule's numbers (e.g. `BlazePose full, pose score 1.00: torso 98 deg
+    /// from vertical (>= 60) ...`), or that the caregiver said so.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub posture_basis: Option<String>,
     /// A person object seen as (or said by the caregiver to be) a child:
     /// the child rules apply to the hazards around them.
     #[serde(skip_serializing_if = "std::ops::Not::not")]

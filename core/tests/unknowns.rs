@@ -299,6 +299,12 @@ fn setting_the_posture_to_lying_makes_a_high_risk_an_alert_and_a_plan_that_answe
     let lying = &risks.risks[0];
     assert_eq!(lying.findings[0].rule, RuleId::PersonLying);
     assert_eq!(lying.level, Level::High);
+    // The finding says whose word the posture rests on.
+    assert!(
+        lying.findings[0].text.ends_with("(the caregiver said so)"),
+        "{}",
+        lying.findings[0].text
+    );
     // The caregiver's measurement outranks the model's: no unsure finding is left.
     assert!(
         risks

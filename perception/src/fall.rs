@@ -109,6 +109,11 @@ impl FallDetector {
     }
 }
 
+/// What a "lying" from the fall model rests on.
+fn basis(f: &Fall) -> String {
+    format!("the fall model saw a fall at {:.2}", f.confidence)
+}
+
 /// Marks fallen people as lying: the best-matching person object, or a new
 /// person object when no person box matches. A fallen person with no user
 /// in the scene becomes the user.
@@ -124,6 +129,7 @@ pub fn apply_falls(scene: &mut SceneDescription, falls: &[Fall]) {
         let id = match best {
             Some((_, o)) => {
                 o.attributes.posture = Some(Posture::Lying);
+                o.attributes.posture_basis = Some(basis(f));
                 o.id.clone()
             }
             None if f.confidence < UNMATCHED_THRESHOLD => continue,
@@ -137,6 +143,7 @@ pub fn apply_falls(scene: &mut SceneDescription, falls: &[Fall]) {
                 scene.objects.push(SceneObject {
                     attributes: Attributes {
                         posture: Some(Posture::Lying),
+                        posture_basis: Some(basis(f)),
                         ..Attributes::default()
                     },
                     ..SceneObject::in_photo(

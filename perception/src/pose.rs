@@ -534,6 +534,16 @@ pub fn apply_poses(
                 let mut lifted = String::new();
                 if posture != Posture::Unknown {
                     scene.objects[i].attributes.posture = Some(posture);
+                    let found = match &scene.objects[i].evidence {
+                        Some(e) if e.model == crate::person_detector::NAME => {
+                            format!("; found by {} at {:.2}", e.model, e.score.get())
+                        }
+                        _ => String::new(),
+                    };
+                    scene.objects[i].attributes.posture_basis = Some(format!(
+                        "{NAME}, pose score {:.2}: {reason}{found}",
+                        p.score
+                    ));
                     if user.as_ref() == Some(&id)
                         && let Some(u) = scene.user.as_mut()
                         && u.posture == Posture::Unknown

@@ -756,6 +756,15 @@ fn a_person_on_her_side_is_found_by_the_person_detector_and_is_lying() {
         let top = &report.risks.as_ref().expect("risks").risks[0];
         assert_eq!(top.id.to_string(), "safety:user", "{top:?}");
         assert_eq!(top.level, mars_core::risk::Level::High, "{top:?}");
+        // The finding gives what the posture rests on: model, score, angles, who found her.
+        let text = &top.findings[0].text;
+        for part in [
+            "BlazePose full, pose score",
+            "deg from vertical",
+            "found by BlazePose person detector at",
+        ] {
+            assert!(text.contains(part), "{part}: {text}");
+        }
     }
     // Photos without people get no one from the person detector.
     for name in ["dog.jpg", "horses.jpg", "eagle.jpg", "giraffe.jpg"] {

@@ -1176,6 +1176,13 @@ fn group(cands: Vec<Candidate>, user_at: Option<FloorPoint>) -> Vec<Candidate> {
     out
 }
 
+/// What a person's posture rests on, for a finding: ` (BlazePose full,
+/// pose score 1.00: torso ...)`, or nothing when the scene does not say.
+fn basis(o: Option<&SceneObject>) -> String {
+    o.and_then(|o| o.attributes.posture_basis.as_deref())
+        .map_or(String::new(), |b| format!(" ({b})"))
+}
+
 fn lying_rule(ctx: &Ctx<'_>) -> Vec<Candidate> {
     let mut out = Vec::new();
     let floor = || {
@@ -1199,7 +1206,10 @@ fn lying_rule(ctx: &Ctx<'_>) -> Vec<Candidate> {
                 Quantity::new("posture lying", 1.0, ""),
                 "=",
                 None,
-                "the user's posture is lying on the floor".into(),
+                format!(
+                    "the user's posture is lying on the floor{}",
+                    basis(user_obj)
+                ),
             )],
             severity: 1.0,
             severity_reason: "High: immediate harm likely (person lying on the floor)",
@@ -1231,7 +1241,7 @@ fn lying_rule(ctx: &Ctx<'_>) -> Vec<Candidate> {
                         ctx.profile.thresholds.min_confidence.get(),
                         "",
                     )),
-                    "a person is lying on the floor".into(),
+                    format!("a person is lying on the floor{}", basis(Some(p))),
                 )],
                 severity: 1.0,
                 severity_reason: "High: immediate harm likely (person lying on the floor)",
