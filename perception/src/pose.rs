@@ -12,7 +12,7 @@ use crate::person_detector::PersonFound;
 use image::{Rgb, RgbImage, imageops};
 use mars_core::geometry::{PixelBox, PixelPoint};
 use mars_core::perception::posture::{
-    Keypoints, PostureEstimate, SEATS, child_by_proportions, posture_of, sitting_on,
+    BEDS, Keypoints, PostureEstimate, SEATS, child_by_proportions, lying_on, posture_of, sitting_on,
 };
 use mars_core::scene::{Category, Posture, SceneDescription};
 use mars_core::units::Confidence;
@@ -491,14 +491,25 @@ pub fn apply_poses(
         .collect();
     people.sort_by(|a, b| b.0.total_cmp(&a.0));
     let user = scene.user.as_ref().and_then(|u| u.object.clone());
-    let seat_objects: Vec<(String, PixelBox)> = scene
+    let seat_objects: Vec<(String, String, PixelBox)> = scene
         .objects
         .iter()
         .filter(|o| SEATS.contains(&o.label.to_ascii_lowercase().as_str()))
         .filter(|o| o.confidence.get() >= MIN_SEAT_CONFIDENCE)
-        .filter_map(|o| o.box_px.map(|b| (o.id.to_string(), b)))
+        .filter_map(|o| {
+            o.box_px
+                .map(|b| (o.id.to_string(), o.label.to_ascii_lowercase(), b))
+        })
         .collect();
-    let seats: Vec<(&str, PixelBox)> = seat_objects.iter().map(|(i, b)| (i.as_str(), *b)).collect();
+    let seats: Vec<(&str, PixelBox)> = seat_objects
+        .iter()
+        .map(|(i, _, b)| (i.as_str(), *b))
+        .collect();
+    let beds: Vec<(&str, PixelBox)> = seat_objects
+        .iter()
+        .filter(|(_, label, _)| BEDS.contains(&label.as_str()))
+        .map(|(i, _, b)| (i.as_str(), *b))
+        .collect();
     for &(_, i) in people.iter().take(MAX_PEOPLE) {
         let Some(b) = scene.objects[i].box_px else {
             continue;
@@ -517,10 +528,13 @@ pub fn apply_poses(
                 // 8 saw it fire on two babies on the floor from unsure
                 // crops; less sure, the person stays unknown and a person
                 // is asked to look (High).
-                let looks_lying = p.estimate.posture == Posture::Lying;
+                // Lying with the torso on a bed or sofa the detector surely
+                // saw is lying on it, not on the floor: unknown, asked.
+                let on_bed = lying_on(&p.estimate, &beds);
+                let looks_lying = p.estimate.posture == Posture::Lying && on_bed.is_none();
                 let sure_lying = looks_lying && p.score >= f64::from(SURE_POSE_SCORE);
                 // Bent legs over a seat the detector surely saw: sitting on it.
-                let seated = sitting_on(&p.estimate, &seats);
+                let seated = sitting_on(&p.estimate, &seats).or(on_bed);
                 let reason = seated.as_ref().map_or(&p.estimate.reason, |s| &s.reason);
                 let posture = if sure_lying {
                     Posture::Lying

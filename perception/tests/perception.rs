@@ -683,7 +683,7 @@ fn an_upright_person_stands_and_one_turned_sideways_is_lying() {
             th,
             &mars_perception::camera_input::CameraOptions::default(),
         );
-        let mut scene = mars_perception::scene_for(&img, vec![det], None, "test", camera)
+        let mut scene = mars_perception::scene_for(&img, vec![det.clone()], None, "test", camera)
             .expect("scene")
             .scene;
         apply_poses(&mut scene, &img, &mut pose, &[]).expect("poses");
@@ -706,6 +706,35 @@ fn an_upright_person_stands_and_one_turned_sideways_is_lying() {
         let top = &report.risks.as_ref().expect("risks").risks[0];
         assert_eq!(top.level, mars_core::risk::Level::High, "{top:?}");
         assert_eq!(top.id.to_string(), "safety:user", "{top:?}");
+        // The same body with a bed under her torso, surely seen: she lies
+        // on the bed, not on the floor, so no fall is claimed (she stays
+        // unknown and is asked about).
+        let bed = mars_core::perception::detection::Detection {
+            label: "bed".into(),
+            confidence: mars_core::units::Confidence::new(0.8).expect("confidence"),
+            box_px: mars_core::geometry::PixelBox::new(
+                0.0,
+                (b.ymin() - 0.5 * (b.ymax() - b.ymin())).max(0.0),
+                f64::from(tw),
+                (b.ymax() + 1.5 * (b.ymax() - b.ymin())).min(f64::from(th)),
+            )
+            .expect("bed box"),
+            mask: None,
+        };
+        let mut scene =
+            mars_perception::scene_for(&img, vec![det.clone(), bed], None, "test", camera)
+                .expect("scene")
+                .scene;
+        apply_poses(&mut scene, &img, &mut pose, &[]).expect("poses");
+        assert_eq!(scene.user.as_ref().expect("user").posture, Posture::Unknown);
+        assert!(
+            scene
+                .notes
+                .iter()
+                .any(|n| n.contains("the torso on bed-1") && n.contains("not on the floor")),
+            "{:?}",
+            scene.notes
+        );
     }
 }
 

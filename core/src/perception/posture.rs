@@ -99,6 +99,9 @@ pub struct PostureEstimate {
     /// The hips' midpoint, pixels, when an upright torso stands on no
     /// straight leg (sitting, kneeling or crouching): where a seat would be.
     pub bent_legs_hips: Option<PixelPoint>,
+    /// The torso's centre, pixels, when lying: where a bed or sofa under
+    /// it would be ([`lying_on`]).
+    pub torso_px: Option<PixelPoint>,
 }
 
 /// "Sitting" for a person whose upright torso is over bent legs
@@ -125,6 +128,36 @@ pub fn sitting_on(
             SEAT_FLOOR_SHARE * 100.0
         ),
         bent_legs_hips: estimate.bent_legs_hips,
+        torso_px: None,
+    })
+}
+
+/// Labels of what a person lies on off the floor.
+pub const BEDS: &[&str] = &["bed", "couch", "sofa", "bench"];
+
+/// A lying person (`estimate.torso_px`) whose torso is on one of `beds`
+/// (id and box, pixels: inside its box, above its lowest
+/// [`SEAT_FLOOR_SHARE`]) lies on it, not on the floor: the posture is
+/// unknown (the rules' "lying" means on the floor), with the reason.
+/// `None` when not lying or on none of them.
+pub fn lying_on(estimate: &PostureEstimate, beds: &[(&str, PixelBox)]) -> Option<PostureEstimate> {
+    if estimate.posture != Posture::Lying {
+        return None;
+    }
+    let t = estimate.torso_px?;
+    let (id, _) = beds.iter().find(|(_, b)| {
+        let floor_line = b.ymax() - SEAT_FLOOR_SHARE * (b.ymax() - b.ymin());
+        t.x_px >= b.xmin() && t.x_px <= b.xmax() && t.y_px >= b.ymin() && t.y_px <= floor_line
+    })?;
+    Some(PostureEstimate {
+        posture: Posture::Unknown,
+        reason: format!(
+            "{}; the torso on {id} (above the lowest {:.0}% of its box): lying on it, not on the floor",
+            estimate.reason,
+            SEAT_FLOOR_SHARE * 100.0
+        ),
+        bent_legs_hips: None,
+        torso_px: estimate.torso_px,
     })
 }
 
@@ -158,6 +191,7 @@ pub fn posture_of(k: &Keypoints) -> PostureEstimate {
         posture: Posture::Unknown,
         reason,
         bent_legs_hips: None,
+        torso_px: None,
     };
     let (Some(s), Some(h)) = (mid(k.shoulders), mid(k.hips)) else {
         return unknown("shoulders or hips not seen".into());
@@ -180,6 +214,7 @@ pub fn posture_of(k: &Keypoints) -> PostureEstimate {
         return match straight {
             Some((thigh, shin, len)) => PostureEstimate {
                 bent_legs_hips: None,
+                torso_px: None,
                 posture: Posture::Standing,
                 reason: format!(
                     "torso {torso:.0} deg from vertical (<= {UPRIGHT_DEG:.0}), a leg straight below it (thigh {thigh:.0} deg, shin {shin:.0} deg, {:.1}x the torso)",
@@ -208,6 +243,7 @@ pub fn posture_of(k: &Keypoints) -> PostureEstimate {
         let thighs: Vec<String> = legs.iter().map(|(t, ..)| format!("{t:.0}")).collect();
         return PostureEstimate {
             bent_legs_hips: None,
+            torso_px: PixelPoint::try_from([(s.0 + h.0) / 2.0, (s.1 + h.1) / 2.0]).ok(),
             posture: Posture::Lying,
             reason: format!(
                 "torso {torso:.0} deg from vertical (>= {HORIZONTAL_DEG:.0}) and thigh(s) at {} deg, not upright below it",
@@ -278,6 +314,35 @@ mod tests {
         };
         assert_eq!(posture_of(&no_legs).posture, Posture::Unknown);
         assert_eq!(posture_of(&Keypoints::default()).posture, Posture::Unknown);
+    }
+
+    #[test]
+    fn a_person_lying_on_a_bed_is_not_lying_on_the_floor() {
+        // The figure lying on its side, torso centred at (150, 100).
+        let k = Keypoints {
+            nose: None,
+            shoulders: [p(100.0, 90.0), p(100.0, 110.0)],
+            hips: [p(200.0, 95.0), p(200.0, 105.0)],
+            knees: [p(300.0, 95.0), None],
+            ankles: [p(400.0, 95.0), None],
+        };
+        let e = posture_of(&k);
+        assert_eq!(e.posture, Posture::Lying, "{}", e.reason);
+        let bed = PixelBox::new(50.0, 60.0, 450.0, 260.0).expect("box");
+        let on = lying_on(&e, &[("bed-1", bed)]).expect("on the bed");
+        assert_eq!(on.posture, Posture::Unknown);
+        assert!(
+            on.reason.ends_with("the torso on bed-1 (above the lowest 25% of its box): lying on it, not on the floor"),
+            "{}",
+            on.reason
+        );
+        // On the floor in front of a sofa: the torso in its lowest quarter.
+        let sofa = PixelBox::new(50.0, -200.0, 450.0, 110.0).expect("box");
+        assert!(lying_on(&e, &[("sofa-1", sofa)]).is_none());
+        // Nowhere near one, or not lying at all.
+        assert!(lying_on(&e, &[]).is_none());
+        let standing = posture_of(&figure((95.0, 300.0), (95.0, 400.0)));
+        assert!(lying_on(&standing, &[("bed-1", bed)]).is_none());
     }
 
     #[test]
