@@ -57,6 +57,20 @@ need() {
   fi
 }
 
+# mediapipe_file PATH: extracts mediapipe/modules/PATH from PyPI's mediapipe
+# 0.10.21 wheel (downloaded once into $WORK) to $WORK/mediapipe/modules/PATH.
+mediapipe_file() {
+  python3 -m pip download --quiet --no-deps --only-binary :all: \
+    --platform manylinux_2_28_x86_64 --python-version 3.11 "mediapipe==0.10.21" -d "$WORK"
+  python3 - "$WORK" "mediapipe/modules/$1" <<'PY'
+import glob, sys, zipfile
+work, member = sys.argv[1:]
+wheel = sorted(glob.glob(f"{work}/mediapipe-0.10.21-*.whl"))[-1]
+with zipfile.ZipFile(wheel) as z:
+    z.extract(member, work)
+PY
+}
+
 # tflite_to_onnx SRC OUT [--batch|--densify]: converts a TFLite file with tf2onnx, which reads
 # TFLite through TensorFlow (a venv of its own: TensorFlow 2.15 wants numpy
 # 1.x), then names the graph's tensors by graph order (tf2onnx numbers them
@@ -142,15 +156,7 @@ if ok "$MODELS/pose/pose_landmark_full.onnx" "$POSE_ONNX_SHA256"; then
   echo "pose (BlazePose full landmarks, Apache-2.0): present"
 else
   echo "pose: fetching BlazePose full landmarks (PyPI mediapipe 0.10.21, Apache-2.0) and converting to ONNX"
-  python3 -m pip download --quiet --no-deps --only-binary :all: \
-    --platform manylinux_2_28_x86_64 --python-version 3.11 "mediapipe==0.10.21" -d "$WORK"
-  python3 - "$WORK" <<'PY'
-import glob, sys, zipfile
-work = sys.argv[1]
-wheel = sorted(glob.glob(f"{work}/mediapipe-0.10.21-*.whl"))[-1]
-with zipfile.ZipFile(wheel) as z:
-    z.extract("mediapipe/modules/pose_landmark/pose_landmark_full.tflite", work)
-PY
+  mediapipe_file pose_landmark/pose_landmark_full.tflite
   SRC="$WORK/mediapipe/modules/pose_landmark/pose_landmark_full.tflite"
   need "$SRC" "$POSE_TFLITE_SHA256"
   tflite_to_onnx "$SRC" "$MODELS/pose/pose_landmark_full.onnx"
@@ -160,15 +166,7 @@ if ok "$MODELS/pose/pose_detection.onnx" "$PERSON_ONNX_SHA256"; then
   echo "person detector (BlazePose detector, Apache-2.0): present"
 else
   echo "person detector: fetching the BlazePose detector (PyPI mediapipe 0.10.21, Apache-2.0), folding its sparse weights and converting to ONNX"
-  python3 -m pip download --quiet --no-deps --only-binary :all: \
-    --platform manylinux_2_28_x86_64 --python-version 3.11 "mediapipe==0.10.21" -d "$WORK"
-  python3 - "$WORK" <<'PY'
-import glob, sys, zipfile
-work = sys.argv[1]
-wheel = sorted(glob.glob(f"{work}/mediapipe-0.10.21-*.whl"))[-1]
-with zipfile.ZipFile(wheel) as z:
-    z.extract("mediapipe/modules/pose_detection/pose_detection.tflite", work)
-PY
+  mediapipe_file pose_detection/pose_detection.tflite
   SRC="$WORK/mediapipe/modules/pose_detection/pose_detection.tflite"
   need "$SRC" "$PERSON_TFLITE_SHA256"
   tflite_to_onnx "$SRC" "$MODELS/pose/pose_detection.onnx" --densify
