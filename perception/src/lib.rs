@@ -76,42 +76,18 @@ impl Perception {
     /// they are there (a models folder prepared before they existed lacks
     /// them; what they would check is then reported as not checked).
     pub fn load(dir: &Path) -> Result<Self, ModelError> {
-        let classifier = match classifier::Classifier::load(dir) {
-            Ok(c) => Some(c),
-            Err(ModelError::Missing(p)) => {
-                tracing::warn!(
-                    "{} is missing: no household-hazard classifier (run {})",
-                    p.display(),
-                    models::SETUP_COMMAND
-                );
-                None
-            }
-            Err(e) => return Err(e),
-        };
-        let pose = match pose::PoseEstimator::load(dir) {
-            Ok(p) => Some(p),
-            Err(ModelError::Missing(p)) => {
-                tracing::warn!(
-                    "{} is missing: no pose model, postures stay unknown (run {})",
-                    p.display(),
-                    models::SETUP_COMMAND
-                );
-                None
-            }
-            Err(e) => return Err(e),
-        };
-        let person_detector = match person_detector::PersonDetector::load(dir) {
-            Ok(p) => Some(p),
-            Err(ModelError::Missing(p)) => {
-                tracing::warn!(
-                    "{} is missing: people the object detector misses (lying, upside down) are not looked for (run {})",
-                    p.display(),
-                    models::SETUP_COMMAND
-                );
-                None
-            }
-            Err(e) => return Err(e),
-        };
+        let classifier = optional(
+            classifier::Classifier::load(dir),
+            "no household-hazard classifier",
+        )?;
+        let pose = optional(
+            pose::PoseEstimator::load(dir),
+            "no pose model, postures stay unknown",
+        )?;
+        let person_detector = optional(
+            person_detector::PersonDetector::load(dir),
+            "people the object detector misses (lying, upside down) are not looked for",
+        )?;
         Ok(Perception {
             detector: Detector::load(dir)?,
             classifier,
@@ -353,6 +329,23 @@ impl mars_core::pipeline::PerceptionAgent for Perception {
         self.perceive_image(&image, input.encoded.unwrap_or_default(), depth.as_ref())
             .map(|p| p.scene)
             .map_err(|e| fail(e.to_string()))
+    }
+}
+
+/// An optional model: `None`, with a warning saying `without` and how to
+/// prepare it, when its file is missing; other errors stay errors.
+fn optional<T>(loaded: Result<T, ModelError>, without: &str) -> Result<Option<T>, ModelError> {
+    match loaded {
+        Ok(m) => Ok(Some(m)),
+        Err(ModelError::Missing(p)) => {
+            tracing::warn!(
+                "{} is missing: {without} (run {})",
+                p.display(),
+                models::SETUP_COMMAND
+            );
+            Ok(None)
+        }
+        Err(e) => Err(e),
     }
 }
 

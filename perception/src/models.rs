@@ -93,5 +93,41 @@ pub fn nchw(image: &image::RgbImage, mean: [f32; 3], std: [f32; 3]) -> ndarray::
     input
 }
 
+/// Runs a model converted from TFLite by the setup (input `input_1`, a
+/// 1 x side x side x 3 RGB image, each byte `v` fed as `v * scale + offset`)
+/// and copies out its two outputs `Identity` and `Identity_1`.
+pub fn run_nhwc(
+    session: &mut ort::session::Session,
+    image: &image::RgbImage,
+    scale: f32,
+    offset: f32,
+    model: &str,
+) -> Result<(Vec<f32>, Vec<f32>), ModelError> {
+    let err = |reason: String| ModelError::Run {
+        model: model.into(),
+        reason,
+    };
+    let (w, h) = image.dimensions();
+    let data: Vec<f32> = image
+        .as_raw()
+        .iter()
+        .map(|&v| f32::from(v) * scale + offset)
+        .collect();
+    let input = ndarray::Array4::from_shape_vec((1, h as usize, w as usize, 3), data)
+        .map_err(|e| err(e.to_string()))?;
+    let tensor =
+        ort::value::TensorRef::from_array_view(input.view()).map_err(|e| err(e.to_string()))?;
+    let outputs = session
+        .run(ort::inputs!["input_1" => tensor])
+        .map_err(|e| err(e.to_string()))?;
+    let get = |name: &str| -> Result<Vec<f32>, ModelError> {
+        let (_, v) = outputs[name]
+            .try_extract_tensor::<f32>()
+            .map_err(|e| err(e.to_string()))?;
+        Ok(v.to_vec())
+    };
+    Ok((get("Identity")?, get("Identity_1")?))
+}
+
 /// Mean and standard deviation that leave [0, 1] as it is.
 pub const UNIT: ([f32; 3], [f32; 3]) = ([0.0; 3], [1.0; 3]);

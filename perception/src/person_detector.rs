@@ -12,7 +12,6 @@ use super::models::{ModelError, require};
 use image::{Rgb, RgbImage, imageops};
 use mars_core::geometry::{PixelBox, PixelPoint};
 use ort::session::Session;
-use ort::value::TensorRef;
 use std::path::Path;
 
 /// The model file inside the models folder.
@@ -41,21 +40,6 @@ pub struct PersonFound {
     /// The body's direction, hips to head, from the photo's upward vertical,
     /// degrees in (-180, 180], positive clockwise (90: head to the right).
     pub up_deg: f64,
-}
-
-impl PersonFound {
-    /// The square around the whole body, clipped to a `w` x `h` photo.
-    pub fn body_box(&self, w: u32, h: u32) -> Option<PixelBox> {
-        let r = self.radius_px;
-        PixelBox::new(
-            (self.hips.x_px - r).max(0.0),
-            (self.hips.y_px - r).max(0.0),
-            (self.hips.x_px + r).min(f64::from(w)),
-            (self.hips.y_px + r).min(f64::from(h)),
-        )
-        .ok()
-        .filter(|b| b.area() >= 64.0)
-    }
 }
 
 /// The detector.
@@ -184,25 +168,8 @@ impl PersonDetector {
         let mut canvas = RgbImage::from_pixel(INPUT_PX, INPUT_PX, Rgb([128, 128, 128]));
         let (ox, oy) = ((INPUT_PX - nw) / 2, (INPUT_PX - nh) / 2);
         imageops::overlay(&mut canvas, &resized, i64::from(ox), i64::from(oy));
-        let data: Vec<f32> = canvas
-            .as_raw()
-            .iter()
-            .map(|&v| f32::from(v) / 127.5 - 1.0)
-            .collect();
-        let input =
-            ndarray::Array4::from_shape_vec((1, INPUT_PX as usize, INPUT_PX as usize, 3), data)
-                .map_err(|e| err(e.to_string()))?;
-        let tensor = TensorRef::from_array_view(input.view()).map_err(|e| err(e.to_string()))?;
-        let outputs = self
-            .session
-            .run(ort::inputs!["input_1" => tensor])
-            .map_err(|e| err(e.to_string()))?;
-        let (_, boxes) = outputs["Identity"]
-            .try_extract_tensor::<f32>()
-            .map_err(|e| err(e.to_string()))?;
-        let (_, scores) = outputs["Identity_1"]
-            .try_extract_tensor::<f32>()
-            .map_err(|e| err(e.to_string()))?;
+        let (boxes, scores) =
+            super::models::run_nhwc(&mut self.session, &canvas, 1.0 / 127.5, -1.0, NAME)?;
         if boxes.len() != ANCHORS * COORDS || scores.len() != ANCHORS {
             return Err(err(format!(
                 "{} box values and {} scores, expected {} and {ANCHORS}",
@@ -218,7 +185,7 @@ impl PersonDetector {
                 (f64::from(y) * n - f64::from(oy)) / scale,
             )
         };
-        Ok(weighted_nms(decode(boxes, scores, &self.anchors))
+        Ok(weighted_nms(decode(&boxes, &scores, &self.anchors))
             .into_iter()
             .filter_map(|r| {
                 let (hx, hy) = to_px(r.hips);

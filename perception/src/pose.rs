@@ -17,7 +17,6 @@ use mars_core::perception::posture::{
 use mars_core::scene::{Category, Posture, SceneDescription};
 use mars_core::units::Confidence;
 use ort::session::Session;
-use ort::value::TensorRef;
 use std::path::Path;
 
 /// The model file inside the models folder.
@@ -116,25 +115,8 @@ impl PoseEstimator {
             model: NAME.into(),
             reason,
         };
-        let data: Vec<f32> = crop
-            .as_raw()
-            .iter()
-            .map(|&v| f32::from(v) / 255.0)
-            .collect();
-        let input =
-            ndarray::Array4::from_shape_vec((1, INPUT_PX as usize, INPUT_PX as usize, 3), data)
-                .map_err(|e| err(e.to_string()))?;
-        let tensor = TensorRef::from_array_view(input.view()).map_err(|e| err(e.to_string()))?;
-        let outputs = self
-            .session
-            .run(ort::inputs!["input_1" => tensor])
-            .map_err(|e| err(e.to_string()))?;
-        let (_, landmarks) = outputs["Identity"]
-            .try_extract_tensor::<f32>()
-            .map_err(|e| err(e.to_string()))?;
-        let (_, score) = outputs["Identity_1"]
-            .try_extract_tensor::<f32>()
-            .map_err(|e| err(e.to_string()))?;
+        let (landmarks, score) =
+            super::models::run_nhwc(&mut self.session, crop, 1.0 / 255.0, 0.0, NAME)?;
         if landmarks.len() != 39 * 5 || score.is_empty() {
             return Err(err(format!(
                 "{} landmark values and {} scores, expected 195 and 1",
@@ -142,7 +124,7 @@ impl PoseEstimator {
                 score.len()
             )));
         }
-        Ok((score[0], landmarks.to_vec()))
+        Ok((score[0], landmarks))
     }
 
     /// The posture of the person in `b`, or `None` when no crop shows a pose.

@@ -273,6 +273,18 @@ mod tests {
         }
     }
 
+    /// The standing figure turned a quarter: shoulders left of the hips,
+    /// the legs straight out to the right (torso centred at 150, 100).
+    fn lying_figure() -> Keypoints {
+        Keypoints {
+            nose: None,
+            shoulders: [p(100.0, 90.0), p(100.0, 110.0)],
+            hips: [p(200.0, 95.0), p(200.0, 105.0)],
+            knees: [p(300.0, 95.0), None],
+            ankles: [p(400.0, 95.0), None],
+        }
+    }
+
     #[test]
     fn standing_needs_an_upright_torso_over_a_straight_leg() {
         // Thigh 95,200 -> 95,300 and shin -> 95,400: 2x the torso.
@@ -290,13 +302,7 @@ mod tests {
     #[test]
     fn lying_needs_a_horizontal_torso_with_legs_not_upright() {
         // The standing figure turned a quarter: shoulders left of the hips.
-        let k = Keypoints {
-            nose: None,
-            shoulders: [p(100.0, 90.0), p(100.0, 110.0)],
-            hips: [p(200.0, 95.0), p(200.0, 105.0)],
-            knees: [p(300.0, 95.0), None],
-            ankles: [p(400.0, 95.0), None],
-        };
+        let k = lying_figure();
         let e = posture_of(&k);
         assert_eq!(e.posture, Posture::Lying, "{}", e.reason);
         // Bent over a table: torso horizontal, but standing on an upright thigh.
@@ -319,13 +325,7 @@ mod tests {
     #[test]
     fn a_person_lying_on_a_bed_is_not_lying_on_the_floor() {
         // The figure lying on its side, torso centred at (150, 100).
-        let k = Keypoints {
-            nose: None,
-            shoulders: [p(100.0, 90.0), p(100.0, 110.0)],
-            hips: [p(200.0, 95.0), p(200.0, 105.0)],
-            knees: [p(300.0, 95.0), None],
-            ankles: [p(400.0, 95.0), None],
-        };
+        let k = lying_figure();
         let e = posture_of(&k);
         assert_eq!(e.posture, Posture::Lying, "{}", e.reason);
         let bed = PixelBox::new(50.0, 60.0, 450.0, 260.0).expect("box");
