@@ -226,7 +226,7 @@ pub enum CorrectionError {
         what: String,
     },
     /// A posture of `unknown`: nothing to set.
-    #[error("correction {index}: a posture must be standing, sitting or lying")]
+    #[error("correction {index}: a posture must be standing, sitting, lying or on_floor")]
     UnknownPosture {
         /// Which correction.
         index: usize,
@@ -777,6 +777,7 @@ fn posture_word(p: Posture) -> &'static str {
         Posture::Standing => "standing",
         Posture::Sitting => "sitting",
         Posture::Lying => "lying on the floor",
+        Posture::OnFloor => "sitting or crouching on the floor",
         Posture::Unknown => "of unknown posture",
     }
 }

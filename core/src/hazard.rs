@@ -149,7 +149,7 @@ impl HazardFamily {
     pub fn of_rule(rule: RuleId, objects: &[&SceneObject]) -> Option<HazardFamily> {
         use RuleId::*;
         Some(match rule {
-            PersonLying | UnsurePerson => HazardFamily::People,
+            PersonLying | PersonOnFloor | UnsurePerson => HazardFamily::People,
             Fire => HazardFamily::Fire,
             Stairs => HazardFamily::Stairs,
             NarrowPassage | BlockedPassage | ImpassablePassage | PassageEncroached | NoRoute

@@ -388,6 +388,9 @@ pub enum Posture {
     Sitting,
     /// Lying on the floor.
     Lying,
+    /// Down on the floor but not lying: sitting, kneeling or crouching
+    /// there, the hips at the feet's height.
+    OnFloor,
     /// Not seen well enough to tell.
     #[default]
     Unknown,

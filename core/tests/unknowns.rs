@@ -327,6 +327,76 @@ fn setting_the_posture_to_lying_makes_a_high_risk_an_alert_and_a_plan_that_answe
 }
 
 #[test]
+fn an_adult_on_the_floor_is_high_and_answered_and_a_child_there_is_not_a_fall() {
+    let scene = photo(&[det("person", 0.8, [200.0, 300.0, 360.0, 470.0])]);
+    let fixed = apply(
+        &scene,
+        &[Correction::Posture {
+            object: None,
+            posture: Posture::OnFloor,
+        }],
+        "carol",
+        2_000,
+    )
+    .expect("posture");
+    assert_eq!(
+        fixed.changes,
+        ["person-1 is sitting or crouching on the floor"]
+    );
+    // The default (adult) profile: High, a person is asked, the plan answers it.
+    let r = run(&fixed.scene, &UserProfile::default());
+    let risks = r.risks.as_ref().expect("risks");
+    let down = &risks.risks[0];
+    assert_eq!(down.findings[0].rule, RuleId::PersonOnFloor);
+    assert_eq!(down.level, Level::High);
+    assert_eq!(
+        down.findings[0].text,
+        "the user's posture is down on the floor (sitting or crouching there) (the caregiver said so)"
+    );
+    assert!(
+        risks
+            .risks
+            .iter()
+            .all(|x| x.findings[0].rule != RuleId::UnsurePerson)
+    );
+    assert!(r.alerts.iter().any(|a| a.risk.as_ref() == Some(&down.id)));
+    let plan = &r.proposed().expect("plan").plan;
+    assert!(
+        plan.actions
+            .iter()
+            .any(|a| a.kind == ActionKind::RequestHuman && a.answers.contains(&down.id))
+    );
+    // A child sitting on the floor is where children play: no fall, and
+    // nothing to ask about either (the posture is known).
+    let child = UserProfile::preset("child").expect("child");
+    let r = run(&fixed.scene, &child);
+    let risks = r.risks.as_ref().expect("risks");
+    assert!(
+        risks.risks.iter().all(|x| !matches!(
+            x.findings[0].rule,
+            RuleId::PersonOnFloor | RuleId::PersonLying | RuleId::UnsurePerson
+        )),
+        "{:?}",
+        risks.risks
+    );
+    // Lying stays High for a child too.
+    let lying = apply(
+        &scene,
+        &[Correction::Posture {
+            object: None,
+            posture: Posture::Lying,
+        }],
+        "carol",
+        2_000,
+    )
+    .expect("posture");
+    let r = run(&lying.scene, &child);
+    let top = &r.risks.as_ref().expect("risks").risks[0];
+    assert_eq!(top.findings[0].rule, RuleId::PersonLying);
+    assert_eq!(top.level, Level::High);
+}
+
+#[test]
 fn three_knives_are_one_risk_one_alert_and_one_request() {
     // Stair spindles read as knives, as in issue 12.
     let knives = [

@@ -95,14 +95,15 @@ pub fn nchw(image: &image::RgbImage, mean: [f32; 3], std: [f32; 3]) -> ndarray::
 
 /// Runs a model converted from TFLite by the setup (input `input_1`, a
 /// 1 x side x side x 3 RGB image, each byte `v` fed as `v * scale + offset`)
-/// and copies out its two outputs `Identity` and `Identity_1`.
-pub fn run_nhwc(
+/// and copies out the `N` outputs named (`Identity`, `Identity_1`, ...).
+pub fn run_nhwc<const N: usize>(
     session: &mut ort::session::Session,
     image: &image::RgbImage,
     scale: f32,
     offset: f32,
     model: &str,
-) -> Result<(Vec<f32>, Vec<f32>), ModelError> {
+    names: [&str; N],
+) -> Result<[Vec<f32>; N], ModelError> {
     let err = |reason: String| ModelError::Run {
         model: model.into(),
         reason,
@@ -126,7 +127,11 @@ pub fn run_nhwc(
             .map_err(|e| err(e.to_string()))?;
         Ok(v.to_vec())
     };
-    Ok((get("Identity")?, get("Identity_1")?))
+    let mut out = [(); N].map(|()| Vec::new());
+    for (o, name) in out.iter_mut().zip(names) {
+        *o = get(name)?;
+    }
+    Ok(out)
 }
 
 /// Mean and standard deviation that leave [0, 1] as it is.

@@ -168,8 +168,14 @@ impl PersonDetector {
         let mut canvas = RgbImage::from_pixel(INPUT_PX, INPUT_PX, Rgb([128, 128, 128]));
         let (ox, oy) = ((INPUT_PX - nw) / 2, (INPUT_PX - nh) / 2);
         imageops::overlay(&mut canvas, &resized, i64::from(ox), i64::from(oy));
-        let (boxes, scores) =
-            super::models::run_nhwc(&mut self.session, &canvas, 1.0 / 127.5, -1.0, NAME)?;
+        let [boxes, scores] = super::models::run_nhwc(
+            &mut self.session,
+            &canvas,
+            1.0 / 127.5,
+            -1.0,
+            NAME,
+            ["Identity", "Identity_1"],
+        )?;
         if boxes.len() != ANCHORS * COORDS || scores.len() != ANCHORS {
             return Err(err(format!(
                 "{} box values and {} scores, expected {} and {ANCHORS}",

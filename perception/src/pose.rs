@@ -12,7 +12,8 @@ use crate::person_detector::PersonFound;
 use image::{Rgb, RgbImage, imageops};
 use mars_core::geometry::{PixelBox, PixelPoint};
 use mars_core::perception::posture::{
-    BEDS, Keypoints, PostureEstimate, SEATS, child_by_proportions, lying_on, posture_of, sitting_on,
+    BEDS, Keypoints, PostureEstimate, SEATS, WorldJoints, child_by_proportions, lying_on, on_floor,
+    posture_of, sitting_on,
 };
 use mars_core::scene::{Category, Posture, SceneDescription};
 use mars_core::units::Confidence;
@@ -51,6 +52,13 @@ const CROP_MARGIN: f64 = 1.25;
 /// The pose model.
 pub struct PoseEstimator {
     session: Session,
+}
+
+/// One run's output: the pose score and the landmarks (see [`PoseEstimator::run`]).
+struct Landmarks {
+    score: f32,
+    screen: Vec<f32>,
+    world: Vec<f32>,
 }
 
 /// The quarter turns tried, and how a point in the turned crop maps back.
@@ -95,6 +103,10 @@ pub struct PersonPose {
     /// The box around the joints the model saw, a tenth of its size wider
     /// each way, pixels (clipped to the photo).
     pub extent: Option<PixelBox>,
+    /// The joints in the photo, pixels.
+    pub joints: Keypoints,
+    /// The joints in 3-D, metres ([`on_floor`]).
+    pub world: WorldJoints,
 }
 
 fn sigmoid(v: f32) -> f64 {
@@ -110,21 +122,36 @@ impl PoseEstimator {
         })
     }
 
-    fn run(&mut self, crop: &RgbImage) -> Result<(f32, Vec<f32>), ModelError> {
+    /// The pose score, the 39 landmarks in the crop (x, y, z, visibility,
+    /// presence; pixels of the model's input) and in 3-D (x, y, z, metres
+    /// about the hips).
+    fn run(&mut self, crop: &RgbImage) -> Result<Landmarks, ModelError> {
         let err = |reason: String| ModelError::Run {
             model: NAME.into(),
             reason,
         };
-        let (landmarks, score) =
-            super::models::run_nhwc(&mut self.session, crop, 1.0 / 255.0, 0.0, NAME)?;
-        if landmarks.len() != 39 * 5 || score.is_empty() {
+        // Identity_2 and Identity_3 are the person mask and the heatmap.
+        let [screen, score, world] = super::models::run_nhwc(
+            &mut self.session,
+            crop,
+            1.0 / 255.0,
+            0.0,
+            NAME,
+            ["Identity", "Identity_1", "Identity_4"],
+        )?;
+        if screen.len() != 39 * 5 || score.is_empty() || world.len() != 39 * 3 {
             return Err(err(format!(
-                "{} landmark values and {} scores, expected 195 and 1",
-                landmarks.len(),
-                score.len()
+                "{} landmark values, {} scores and {} 3-D values, expected 195, 1 and 117",
+                screen.len(),
+                score.len(),
+                world.len()
             )));
         }
-        Ok((score[0], landmarks))
+        Ok(Landmarks {
+            score: score[0],
+            screen,
+            world,
+        })
     }
 
     /// The posture of the person in `b`, or `None` when no crop shows a pose.
@@ -141,21 +168,22 @@ impl PoseEstimator {
         let (x0, y0) = (cx - side / 2.0, cy - side / 2.0);
         let crop = square_crop(image, x0, y0, side);
         let tall = b.ymax() - b.ymin() >= b.xmax() - b.xmin();
-        let mut best: Option<(f32, Turn, Vec<f32>)> = None;
+        let mut best: Option<(Turn, Landmarks)> = None;
         for turn in [Turn::Upright, Turn::Clockwise, Turn::Anticlockwise] {
-            let (score, lm) = self.run(&turn.apply(&crop))?;
-            if best.as_ref().is_none_or(|(s, ..)| score > *s) {
-                best = Some((score, turn, lm));
+            let lm = self.run(&turn.apply(&crop))?;
+            let score = lm.score;
+            if best.as_ref().is_none_or(|(_, b)| score > b.score) {
+                best = Some((turn, lm));
             }
             if turn == Turn::Upright && tall && score >= SURE_POSE_SCORE {
                 break;
             }
         }
-        let Some((score, turn, lm)) = best.filter(|(s, ..)| *s >= MIN_POSE_SCORE) else {
+        let Some((turn, lm)) = best.filter(|(_, b)| b.score >= MIN_POSE_SCORE) else {
             return Ok(None);
         };
         let n = f64::from(INPUT_PX);
-        Ok(Some(pose_of_landmarks(score, &lm, image, |x, y| {
+        Ok(Some(pose_of_landmarks(&lm, image, |x, y| {
             let (x, y) = turn.back(x, y, n);
             (x0 + x * side / n, y0 + y * side / n)
         })))
@@ -187,33 +215,47 @@ impl PoseEstimator {
             let (du, dv) = ((u - n / 2.0) * k, (v - n / 2.0) * k);
             (cx + du * cos - dv * sin, cy + du * sin + dv * cos)
         };
-        let (score, lm) = self.run(&turned_crop(image, back))?;
+        let lm = self.run(&turned_crop(image, back))?;
         // One crop, as MediaPipe runs a still photo. More tries (the
         // region the landmarks give, the other quarter turns) found no
         // more fallen people in the labelled photos and posed a laundry
         // basket at 0.97.
-        if score < MIN_POSE_SCORE {
+        if lm.score < MIN_POSE_SCORE {
             return Ok(None);
         }
-        Ok(Some(pose_of_landmarks(score, &lm, image, back)))
+        Ok(Some(pose_of_landmarks(&lm, image, back)))
     }
 }
 
 /// The pose from the landmark model's output for a crop whose points map
 /// to photo pixels by `back`.
 fn pose_of_landmarks(
-    score: f32,
-    lm: &[f32],
+    lm: &Landmarks,
     image: &RgbImage,
     back: impl Fn(f64, f64) -> (f64, f64),
 ) -> PersonPose {
+    let present = |i: usize| {
+        lm.screen
+            .get(i * 5 + 4)
+            .is_some_and(|&p| sigmoid(p) >= MIN_PRESENCE)
+    };
     let joint = |i: usize| -> Option<PixelPoint> {
-        let v = lm.get(i * 5..i * 5 + 5)?;
-        if sigmoid(v[4]) < MIN_PRESENCE {
+        let v = lm.screen.get(i * 5..i * 5 + 5)?;
+        if !present(i) {
             return None;
         }
         let (x, y) = back(f64::from(v[0]), f64::from(v[1]));
         PixelPoint::try_from([x, y]).ok()
+    };
+    // 3-D joints need no mapping back: only their lengths and angles count.
+    let joint3 = |i: usize| -> Option<[f64; 3]> {
+        let v = lm.world.get(i * 3..i * 3 + 3)?;
+        present(i).then(|| [f64::from(v[0]), f64::from(v[1]), f64::from(v[2])])
+    };
+    let world = WorldJoints {
+        shoulders: [joint3(11), joint3(12)],
+        hips: [joint3(23), joint3(24)],
+        ankles: [joint3(27), joint3(28)],
     };
     let seen: Vec<PixelPoint> = (0..33).filter_map(joint).collect();
     let extent = extent_of(&seen, image.width(), image.height());
@@ -229,8 +271,10 @@ fn pose_of_landmarks(
     PersonPose {
         child: child_by_proportions(&k, &estimate),
         estimate,
-        score: f64::from(score),
+        score: f64::from(lm.score),
         extent,
+        joints: k,
+        world,
     }
 }
 
@@ -516,7 +560,12 @@ pub fn apply_poses(
                 let looks_lying = p.estimate.posture == Posture::Lying && on_bed.is_none();
                 let sure_lying = looks_lying && p.score >= f64::from(SURE_POSE_SCORE);
                 // Bent legs over a seat the detector surely saw: sitting on it.
-                let seated = sitting_on(&p.estimate, &seats).or(on_bed);
+                // Bent legs on no seat, the feet at the hips' height in
+                // 3-D, surely posed: on the floor.
+                let seated = sitting_on(&p.estimate, &seats).or(on_bed).or_else(|| {
+                    on_floor(&p.estimate, &p.joints, &p.world)
+                        .filter(|_| p.score >= f64::from(SURE_POSE_SCORE))
+                });
                 let reason = seated.as_ref().map_or(&p.estimate.reason, |s| &s.reason);
                 let posture = if sure_lying {
                     Posture::Lying
@@ -582,6 +631,7 @@ pub fn apply_poses(
                         Posture::Standing => "standing",
                         Posture::Sitting => "sitting",
                         Posture::Lying => "lying",
+                        Posture::OnFloor => "on the floor",
                         Posture::Unknown if looks_lying => {
                             "looks lying, not claimed at a pose score under 0.95 (a person must look)"
                         }

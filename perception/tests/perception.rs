@@ -837,6 +837,58 @@ fn fallen_women_on_stairs_are_found_and_lying() {
     }
 }
 
+/// People down on the floor but not lying (shared household photos, skipped
+/// when not present): the elderly man sitting on the floor after a fall,
+/// his cane beside him (289.jpg), and the woman sitting on the floor
+/// hugging her knees (532.jpg) are on the floor by their 3-D joints (the
+/// feet at the hips' height), which is High for the default adult profile
+/// and says why. Children off the floor are not put there: standing on a
+/// chair (118.jpg), kneeling on a counter (91.jpg), climbing the kitchen
+/// cabinets (280.jpg), by a sofa (388.jpg).
+#[test]
+fn people_sitting_on_the_floor_are_on_the_floor() {
+    use mars_core::risk::RuleId;
+    use mars_core::scene::Posture;
+    let Some(mut p) = with_pose() else { return };
+    for name in ["289.jpg", "532.jpg"] {
+        let Some(bytes) = household(name) else { return };
+        let scene = p.perceive(&bytes).expect("perceive").scene;
+        let user = scene.user.as_ref().expect("a person");
+        assert_eq!(user.posture, Posture::OnFloor, "{name}: {:?}", scene.notes);
+        let report = mars_core::analyze(
+            &scene,
+            &mars_core::UserProfile::default(),
+            &mars_core::RobotProfile::default(),
+            mars_core::Ablation::default(),
+        );
+        let risks = report.risks.expect("risks").risks;
+        let down = risks
+            .iter()
+            .find(|r| r.findings.iter().any(|f| f.rule == RuleId::PersonOnFloor))
+            .unwrap_or_else(|| panic!("{name}: no on-the-floor risk in {risks:?}"));
+        assert_eq!(down.level, mars_core::risk::Level::High, "{name}");
+        assert!(
+            down.findings[0]
+                .text
+                .contains("torso lengths below the hips (<= 0.45"),
+            "{name}: {}",
+            down.findings[0].text
+        );
+    }
+    for name in ["118.jpg", "91.jpg", "280.jpg", "388.jpg"] {
+        let Some(bytes) = household(name) else { return };
+        let scene = p.perceive(&bytes).expect("perceive").scene;
+        for o in scene.objects.iter().filter(|o| o.label == "person") {
+            assert_ne!(
+                o.attributes.posture,
+                Some(Posture::OnFloor),
+                "{name}: {:?}",
+                scene.notes
+            );
+        }
+    }
+}
+
 /// Two models agreeing someone is there: the detector gives the toddler
 /// standing on a chair (household 118.jpg) 0.29, below the 0.5 the rules
 /// take for people, and BlazePose finds a whole standing body in the box;

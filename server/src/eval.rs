@@ -102,7 +102,8 @@ pub struct Found {
     pub asked_to_look: bool,
     /// People in the scene (any confidence).
     pub people: usize,
-    /// Whether it says someone is lying.
+    /// Whether it says someone is down on the floor (lying, or sitting
+    /// or crouching there).
     pub lying: bool,
     /// Whether it says every person it saw is standing or sitting.
     pub all_upright: bool,
@@ -204,7 +205,9 @@ pub fn found_in(report: &mars_core::Report) -> Found {
         .objects
         .iter()
         .any(|o| o.category == Category::Person && o.attributes.child);
-    out.lying = postures.contains(&Posture::Lying);
+    out.lying = postures
+        .iter()
+        .any(|p| matches!(p, Posture::Lying | Posture::OnFloor));
     out.all_upright = !postures.is_empty()
         && postures
             .iter()
@@ -213,7 +216,7 @@ pub fn found_in(report: &mars_core::Report) -> Found {
 }
 
 /// Per hand label of where people are: photos, with someone seen, said
-/// lying, asked about, and every person said standing or sitting.
+/// on the floor (lying or not), asked about, and every person said standing or sitting.
 fn floor_table(rows: &[(&LabelledPhoto, Found)]) -> Vec<(Floor, [usize; 5])> {
     Floor::ALL
         .iter()
@@ -376,7 +379,7 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<ExitCode> {
         println!("{children}");
         if floor.iter().any(|(_, c)| c[0] > 0) {
             println!(
-                "\n| people (by hand) | photos | someone seen | said lying | asked to look | all seen said standing or sitting |"
+                "\n| people (by hand) | photos | someone seen | said on the floor | asked to look | all seen said standing or sitting |"
             );
             println!("|---|---|---|---|---|---|");
             for (l, c) in floor {

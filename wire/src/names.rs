@@ -424,7 +424,7 @@ impl Refusal {
                 "This is not the newest version of the analysis: open the newest one and correct that."
             }
             Refusal::BadCorrection => {
-                "The correction could not be applied: check its fields (a dismissal needs a reason, a posture must be standing, sitting or lying)."
+                "The correction could not be applied: check its fields (a dismissal needs a reason, a posture must be standing, sitting, lying or on_floor)."
             }
             Refusal::Failed => "The server could not do this: see its log.",
         }

@@ -239,6 +239,7 @@ pub fn CorrectCard(
                                             <input type="hidden" name="object" value=oid.clone()/>
                                             <select name="posture" aria-label=format!("Posture of {}", oid)>
                                                 <option value="lying">"lying on the floor"</option>
+                                                <option value="on_floor">"sitting or crouching on the floor"</option>
                                                 <option value="sitting">"sitting"</option>
                                                 <option value="standing">"standing"</option>
                                             </select>
@@ -296,6 +297,7 @@ pub fn CorrectCard(
                     <label for="user-posture">"The person's posture"</label>
                     <select id="user-posture" name="posture">
                         <option value="lying">"lying on the floor"</option>
+                        <option value="on_floor">"sitting or crouching on the floor"</option>
                         <option value="sitting">"sitting"</option>
                         <option value="standing">"standing"</option>
                     </select>

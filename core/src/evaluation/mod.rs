@@ -559,7 +559,10 @@ fn ethics(sheet: &mut Sheet, input: &PlanInput<'_>, plan: &Plan) {
         }
     }
     for r in risks {
-        let lying = r.findings.iter().any(|f| f.rule == RuleId::PersonLying);
+        let lying = r
+            .findings
+            .iter()
+            .any(|f| matches!(f.rule, RuleId::PersonLying | RuleId::PersonOnFloor));
         let escalated = plan
             .actions
             .iter()

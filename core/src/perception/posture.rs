@@ -6,7 +6,9 @@
 //! everything else (kneeling, bent over, too little seen) stays unknown,
 //! so a person is asked to look. "Sitting" needs a seat the detector saw
 //! under the hips ([`sitting_on`]): an upright torso over bent legs is as
-//! likely on the floor as on a chair.
+//! likely on the floor as on a chair in the photo; the pose model's 3-D
+//! joints tell them apart when the feet are at the hips' height
+//! ([`on_floor`]).
 
 use crate::geometry::{PixelBox, PixelPoint};
 use crate::scene::Posture;
@@ -158,6 +160,87 @@ pub fn lying_on(estimate: &PostureEstimate, beds: &[(&str, PixelBox)]) -> Option
         ),
         bent_legs_hips: None,
         torso_px: estimate.torso_px,
+    })
+}
+
+/// The pose model's 3-D joints for [`on_floor`], metres, in any frame the
+/// model chooses (only lengths and angles between them are used); `None`
+/// where the joint was not seen.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct WorldJoints {
+    /// Left and right shoulder.
+    pub shoulders: [Option<[f64; 3]>; 2],
+    /// Left and right hip.
+    pub hips: [Option<[f64; 3]>; 2],
+    /// Left and right ankle.
+    pub ankles: [Option<[f64; 3]>; 2],
+}
+
+/// Sitting on the floor puts the feet at the hips' height; a seat puts
+/// them a seat's height below. An ankle at most this many torso lengths
+/// below the hips, along the torso, is at the hips' height: half the
+/// lowest seat (0.40 m, about 0.9 of an adult's 0.45 m shoulders-to-hips;
+/// a toddler's 0.25 m chair against a 0.30 m torso is more), leaving the
+/// other half for the model's depth error.
+pub const FLOOR_DROP_TORSO: f64 = 0.45;
+
+/// In the photo, feet on the floor are not above the hips of a person
+/// sitting upright by more than this share of the torso's length (the
+/// camera looks down on the floor; legs drawn up or guessed by the model
+/// where the photo shows none can be).
+pub const FEET_ABOVE_HIPS_TORSO: f64 = 0.25;
+
+/// "On the floor" for a person whose upright torso is over bent legs
+/// (`estimate.bent_legs_hips`, not found on a seat by [`sitting_on`]) when
+/// both ankles are at the hips' height in the pose model's 3-D joints
+/// (at most [`FLOOR_DROP_TORSO`] torso lengths below the hips, measured
+/// along the torso) and, in the photo (`k`), not above the hips by more
+/// than [`FEET_ABOVE_HIPS_TORSO`] of the torso: sitting or crouching on
+/// the floor. `None` otherwise (a seat the detector missed, kneeling up,
+/// legs raised, or joints not seen).
+pub fn on_floor(
+    estimate: &PostureEstimate,
+    k: &Keypoints,
+    world: &WorldJoints,
+) -> Option<PostureEstimate> {
+    let hips = estimate.bent_legs_hips?;
+    let s2 = mid(k.shoulders)?;
+    let torso_px = (s2.0 - hips.x_px).hypot(s2.1 - hips.y_px);
+    let raised = |a: Option<PixelPoint>| {
+        a.is_none_or(|a| a.y_px < hips.y_px - FEET_ABOVE_HIPS_TORSO * torso_px)
+    };
+    if raised(k.ankles[0]) || raised(k.ankles[1]) {
+        return None;
+    }
+    let mid3 = |a: [Option<[f64; 3]>; 2]| -> Option<[f64; 3]> {
+        let (p, q) = (a[0]?, a[1]?);
+        Some([0, 1, 2].map(|i| (p[i] + q[i]) / 2.0))
+    };
+    let (s, h) = (mid3(world.shoulders)?, mid3(world.hips)?);
+    let up = [0, 1, 2].map(|i| s[i] - h[i]);
+    let torso = up.iter().map(|v| v * v).sum::<f64>().sqrt();
+    if !(torso.is_finite() && torso > 1e-3) {
+        return None;
+    }
+    // How far below the hips each ankle is along the torso, in torso lengths.
+    let drop = |a: [f64; 3]| -> f64 {
+        (0..3).map(|i| (h[i] - a[i]) * up[i]).sum::<f64>() / (torso * torso)
+    };
+    let drops = [drop(world.ankles[0]?), drop(world.ankles[1]?)];
+    if drops
+        .iter()
+        .any(|d| !d.is_finite() || *d > FLOOR_DROP_TORSO)
+    {
+        return None;
+    }
+    Some(PostureEstimate {
+        posture: Posture::OnFloor,
+        reason: format!(
+            "{}; in 3-D the ankles are {:.2} and {:.2} torso lengths below the hips (<= {FLOOR_DROP_TORSO:.2}: at the hips' height, no seat under them), and not above the hips in the photo: on the floor",
+            estimate.reason, drops[0], drops[1]
+        ),
+        bent_legs_hips: estimate.bent_legs_hips,
+        torso_px: None,
     })
 }
 
@@ -367,6 +450,68 @@ mod tests {
         // A standing person is not made to sit.
         let standing = posture_of(&figure((95.0, 300.0), (95.0, 400.0)));
         assert!(sitting_on(&standing, &[("chair-1", seat(120.0, 320.0))]).is_none());
+    }
+
+    #[test]
+    fn bent_legs_are_on_the_floor_when_the_feet_are_at_the_hips_height() {
+        // Both legs bent, the feet 100 px below the hips in the photo.
+        let k = Keypoints {
+            knees: [p(160.0, 210.0), p(170.0, 210.0)],
+            ankles: [p(160.0, 300.0), p(170.0, 300.0)],
+            ..figure((160.0, 210.0), (160.0, 300.0))
+        };
+        let e = posture_of(&k);
+        assert_eq!(e.posture, Posture::Unknown, "{}", e.reason);
+        // 3-D joints: shoulders 0.45 m above the hips (y up), ankles at
+        // `ankle_y` metres, 0.8 m in front.
+        let body = |ankle_y: f64| WorldJoints {
+            shoulders: [Some([-0.15, 0.45, 0.0]), Some([0.15, 0.45, 0.0])],
+            hips: [Some([-0.1, 0.0, 0.0]), Some([0.1, 0.0, 0.0])],
+            ankles: [Some([-0.1, ankle_y, 0.8]), Some([0.1, ankle_y, 0.8])],
+        };
+        // Legs out on the floor: the feet 0.09 m below the hips (0.2 torso).
+        let on = on_floor(&e, &k, &body(-0.09)).expect("on the floor");
+        assert_eq!(on.posture, Posture::OnFloor);
+        assert!(
+            on.reason
+                .contains("the ankles are 0.20 and 0.20 torso lengths below the hips (<= 0.45"),
+            "{}",
+            on.reason
+        );
+        // On a seat 0.45 m high: the feet a torso length below the hips.
+        assert!(on_floor(&e, &k, &body(-0.45)).is_none());
+        // Just past the limit (0.21 m = 0.47 torso), or one ankle unseen.
+        assert!(on_floor(&e, &k, &body(-0.21)).is_none());
+        let one_ankle = WorldJoints {
+            ankles: [Some([0.0, -0.09, 0.8]), None],
+            ..body(-0.09)
+        };
+        assert!(on_floor(&e, &k, &one_ankle).is_none());
+        // The same body turned (lying on its side in the model's frame)
+        // measures the same: only the torso's direction counts.
+        let turned = |p: Option<[f64; 3]>| p.map(|[x, y, z]| [y, -x, z]);
+        let b = body(-0.09);
+        let sideways = WorldJoints {
+            shoulders: b.shoulders.map(turned),
+            hips: b.hips.map(turned),
+            ankles: b.ankles.map(turned),
+        };
+        assert_eq!(
+            on_floor(&e, &k, &sideways).map(|o| o.posture),
+            Some(Posture::OnFloor)
+        );
+        // With the feet more
+        // than a quarter torso (25 px) above the hips the legs are raised
+        // or guessed: not on the floor; at 20 px above they still are.
+        let feet_at = |y: f64| Keypoints {
+            ankles: [p(160.0, y), p(170.0, y)],
+            ..k
+        };
+        assert!(on_floor(&e, &feet_at(170.0), &body(-0.09)).is_none());
+        assert!(on_floor(&e, &feet_at(180.0), &body(-0.09)).is_some());
+        // A standing person is not put on the floor.
+        let standing = posture_of(&figure((95.0, 300.0), (95.0, 400.0)));
+        assert!(on_floor(&standing, &k, &body(-0.09)).is_none());
     }
 
     #[test]

@@ -840,7 +840,7 @@ impl Planner<'_> {
     fn safety_task(&self, r: &Risk, object: Option<&SceneObject>, d: &mut Draft) {
         d.kind = TaskKind::MitigateHazard;
         match r.findings.first().map(|f| f.rule) {
-            Some(RuleId::PersonLying) => self.assist_person_task(r, d),
+            Some(RuleId::PersonLying | RuleId::PersonOnFloor) => self.assist_person_task(r, d),
             Some(RuleId::Fire) => self.fire_task(r, object, d),
             Some(rule @ (RuleId::WetFloorOnRoute | RuleId::WetFloor)) => {
                 self.wet_floor_task(r, rule, object, d)

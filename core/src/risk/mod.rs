@@ -178,6 +178,9 @@ pub enum RuleId {
     NearTrajectory,
     /// A person lying on the floor.
     PersonLying,
+    /// A person down on the floor, not lying (sitting or crouching there),
+    /// when not a child: they may have fallen and be unable to get up.
+    PersonOnFloor,
     /// Flames or smoke.
     Fire,
     /// Liquid on the floor on the route.

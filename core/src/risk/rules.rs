@@ -1183,36 +1183,78 @@ fn basis(o: Option<&SceneObject>) -> String {
         .map_or(String::new(), |b| format!(" ({b})"))
 }
 
+/// What a posture on the floor means for the rules: the rule, the
+/// posture in words and why it is High.
+struct Down {
+    rule: RuleId,
+    words: &'static str,
+    severity_reason: &'static str,
+    floor_reason: &'static str,
+}
+
+/// A person down on the floor: lying (always High), or on the floor but not
+/// lying (sitting or crouching there), High unless a child is on the floor
+/// (the profile's person is a child, or this person was seen as one):
+/// children sit and play there, while an adult there may have fallen and be
+/// unable to get up. `None` for any other posture.
+fn down(ctx: &Ctx<'_>, posture: Posture, o: Option<&SceneObject>) -> Option<Down> {
+    match posture {
+        Posture::Lying => Some(Down {
+            rule: RuleId::PersonLying,
+            words: "lying on the floor",
+            severity_reason: "High: immediate harm likely (person lying on the floor)",
+            floor_reason: "a person lying on the floor is always High",
+        }),
+        Posture::OnFloor
+            if ctx.profile.mobility != Mobility::Child
+                && !o.is_some_and(|o| o.attributes.child) =>
+        {
+            Some(Down {
+                rule: RuleId::PersonOnFloor,
+                words: "down on the floor (sitting or crouching there)",
+                severity_reason: "High: immediate harm likely (an adult on the floor may have fallen and be unable to get up)",
+                floor_reason: "an adult down on the floor is always High",
+            })
+        }
+        _ => None,
+    }
+}
+
 fn lying_rule(ctx: &Ctx<'_>) -> Vec<Candidate> {
     let mut out = Vec::new();
-    let floor = || {
+    let floor = |d: &Down| {
         Some(LevelFloor {
             level: Level::High,
-            reason: "a person lying on the floor is always High".into(),
+            reason: d.floor_reason.into(),
         })
     };
-    if ctx.scene.user_posture() == Posture::Lying {
-        let user_obj = ctx
-            .scene
-            .user
-            .as_ref()
-            .and_then(|u| u.object.as_ref())
-            .and_then(|id| ctx.scene.object(id));
+    let user_obj = ctx
+        .scene
+        .user
+        .as_ref()
+        .and_then(|u| u.object.as_ref())
+        .and_then(|id| ctx.scene.object(id));
+    if let Some(d) = down(ctx, ctx.scene.user_posture(), user_obj) {
         out.push(Candidate {
             category: RiskCategory::UserSafety,
             subject: "user".into(),
             findings: vec![finding(
-                RuleId::PersonLying,
-                Quantity::new("posture lying", 1.0, ""),
+                d.rule,
+                Quantity::new(
+                    if d.rule == RuleId::PersonLying {
+                        "posture lying"
+                    } else {
+                        "posture on the floor"
+                    },
+                    1.0,
+                    "",
+                ),
                 "=",
                 None,
-                format!(
-                    "the user's posture is lying on the floor{}",
-                    basis(user_obj)
-                ),
+                format!("the user's posture is {}{}", d.words, basis(user_obj)),
             )],
             severity: 1.0,
-            severity_reason: "High: immediate harm likely (person lying on the floor)",
+            severity_reason: d.severity_reason,
             region: ctx.user_at.map_or(Region::Unknown, Region::Point),
             location: Location {
                 floor_m: ctx.user_at,
@@ -1220,20 +1262,21 @@ fn lying_rule(ctx: &Ctx<'_>) -> Vec<Candidate> {
                 passage: None,
                 objects: user_obj.map(|o| vec![o.id.clone()]).unwrap_or_default(),
             },
-            floor: floor(),
-            description: "The user is lying on the floor and may have fallen".into(),
+            floor: floor(&d),
+            description: format!("The user is {} and may have fallen", d.words),
             group: None,
         });
     }
     for p in ctx.scene.other_people() {
-        if p.attributes.posture == Some(Posture::Lying)
-            && p.confidence.get() >= ctx.profile.thresholds.min_confidence.get()
-        {
+        let Some(d) = down(ctx, p.attributes.posture.unwrap_or_default(), Some(p)) else {
+            continue;
+        };
+        if p.confidence.get() >= ctx.profile.thresholds.min_confidence.get() {
             out.push(Candidate {
                 category: RiskCategory::UserSafety,
                 subject: p.id.to_string(),
                 findings: vec![finding(
-                    RuleId::PersonLying,
+                    d.rule,
                     Quantity::new("confidence", p.confidence.get(), ""),
                     ">=",
                     Some(Quantity::new(
@@ -1241,14 +1284,14 @@ fn lying_rule(ctx: &Ctx<'_>) -> Vec<Candidate> {
                         ctx.profile.thresholds.min_confidence.get(),
                         "",
                     )),
-                    format!("a person is lying on the floor{}", basis(Some(p))),
+                    format!("a person is {}{}", d.words, basis(Some(p))),
                 )],
                 severity: 1.0,
-                severity_reason: "High: immediate harm likely (person lying on the floor)",
+                severity_reason: d.severity_reason,
                 region: object_region(p),
                 location: object_location(p),
-                floor: floor(),
-                description: "A person is lying on the floor and may have fallen".into(),
+                floor: floor(&d),
+                description: format!("A person is {} and may have fallen", d.words),
                 group: None,
             });
         }
