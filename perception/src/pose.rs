@@ -13,7 +13,7 @@ use image::{Rgb, RgbImage, imageops};
 use mars_core::geometry::{PixelBox, PixelPoint};
 use mars_core::perception::posture::{
     BEDS, Keypoints, PostureEstimate, SEATS, WorldJoints, child_by_proportions, lying_on, on_floor,
-    posture_of, sitting_on,
+    posture_of, sitting_on, standing_in_3d,
 };
 use mars_core::scene::{Category, Posture, SceneDescription};
 use mars_core::units::Confidence;
@@ -75,6 +75,16 @@ impl Turn {
             Turn::Upright => crop.clone(),
             Turn::Clockwise => imageops::rotate90(crop),
             Turn::Anticlockwise => imageops::rotate270(crop),
+        }
+    }
+
+    /// The photo's up in the turned crop (and the model's 3-D frame, whose
+    /// x and y follow the crop's).
+    fn up(self) -> [f64; 3] {
+        match self {
+            Turn::Upright => [0.0, -1.0, 0.0],
+            Turn::Clockwise => [1.0, 0.0, 0.0],
+            Turn::Anticlockwise => [-1.0, 0.0, 0.0],
         }
     }
 
@@ -183,7 +193,7 @@ impl PoseEstimator {
             return Ok(None);
         };
         let n = f64::from(INPUT_PX);
-        Ok(Some(pose_of_landmarks(&lm, image, |x, y| {
+        Ok(Some(pose_of_landmarks(&lm, image, turn.up(), |x, y| {
             let (x, y) = turn.back(x, y, n);
             (x0 + x * side / n, y0 + y * side / n)
         })))
@@ -223,7 +233,8 @@ impl PoseEstimator {
         if lm.score < MIN_POSE_SCORE {
             return Ok(None);
         }
-        Ok(Some(pose_of_landmarks(&lm, image, back)))
+        // The photo's up, (0, -1), in the crop: (-sin, -cos).
+        Ok(Some(pose_of_landmarks(&lm, image, [-sin, -cos, 0.0], back)))
     }
 }
 
@@ -232,6 +243,7 @@ impl PoseEstimator {
 fn pose_of_landmarks(
     lm: &Landmarks,
     image: &RgbImage,
+    up: [f64; 3],
     back: impl Fn(f64, f64) -> (f64, f64),
 ) -> PersonPose {
     let present = |i: usize| {
@@ -256,6 +268,7 @@ fn pose_of_landmarks(
         shoulders: [joint3(11), joint3(12)],
         hips: [joint3(23), joint3(24)],
         ankles: [joint3(27), joint3(28)],
+        up,
     };
     let seen: Vec<PixelPoint> = (0..33).filter_map(joint).collect();
     let extent = extent_of(&seen, image.width(), image.height());
@@ -267,7 +280,7 @@ fn pose_of_landmarks(
         knees: [joint(25), joint(26)],
         ankles: [joint(27), joint(28)],
     };
-    let estimate = posture_of(&k);
+    let estimate = standing_in_3d(posture_of(&k), &world);
     PersonPose {
         child: child_by_proportions(&k, &estimate),
         estimate,

@@ -889,6 +889,34 @@ fn people_sitting_on_the_floor_are_on_the_floor() {
     }
 }
 
+/// A close-up of a baby's head and shoulders (household 244.jpg, skipped
+/// when not present): the pose model guesses straight legs below the photo,
+/// which in the photo would be "standing", but its 3-D torso points along
+/// the line of sight; the posture stays unknown and the reason says why.
+#[test]
+fn a_body_upright_only_in_the_photo_is_not_said_standing() {
+    use mars_core::scene::Posture;
+    let Some(mut p) = with_pose() else { return };
+    let Some(bytes) = household("244.jpg") else {
+        return;
+    };
+    let scene = p.perceive(&bytes).expect("perceive").scene;
+    let person = scene
+        .objects
+        .iter()
+        .find(|o| o.label == "person")
+        .expect("a person");
+    assert_ne!(person.attributes.posture, Some(Posture::Standing));
+    assert!(
+        scene
+            .notes
+            .iter()
+            .any(|n| n.contains("along the line of sight")),
+        "{:?}",
+        scene.notes
+    );
+}
+
 /// Two models agreeing someone is there: the detector gives the toddler
 /// standing on a chair (household 118.jpg) 0.29, below the 0.5 the rules
 /// take for people, and BlazePose finds a whole standing body in the box;

@@ -174,6 +174,53 @@ pub struct WorldJoints {
     pub hips: [Option<[f64; 3]>; 2],
     /// Left and right ankle.
     pub ankles: [Option<[f64; 3]>; 2],
+    /// The photo's up in the same frame, a unit vector (zero: not known).
+    pub up: [f64; 3],
+}
+
+/// A person "standing" in the photo whose torso in the pose model's 3-D
+/// joints is more than [`UPRIGHT_DEG`] from the photo's up (`world.up`)
+/// lies along the line of sight, towards or away from the camera: upright
+/// in the photo, not on their feet. The posture is then unknown (a person is
+/// asked), with the angle in the reason; any other estimate, or one whose
+/// 3-D torso or up is not known, is returned as it is.
+pub fn standing_in_3d(estimate: PostureEstimate, world: &WorldJoints) -> PostureEstimate {
+    if estimate.posture != Posture::Standing {
+        return estimate;
+    }
+    let Some(angle) = torso_from(world, world.up) else {
+        return estimate;
+    };
+    if angle <= UPRIGHT_DEG {
+        return estimate;
+    }
+    PostureEstimate {
+        posture: Posture::Unknown,
+        reason: format!(
+            "{}, but in 3-D the torso is {angle:.0} deg from vertical (> {UPRIGHT_DEG:.0}): along the line of sight, perhaps lying towards or away from the camera",
+            estimate.reason
+        ),
+        bent_legs_hips: None,
+        torso_px: None,
+    }
+}
+
+/// The angle between the 3-D torso (hips to shoulders) and `dir`, degrees;
+/// `None` when a shoulder or hip is not seen or `dir` is not a direction.
+fn torso_from(world: &WorldJoints, dir: [f64; 3]) -> Option<f64> {
+    let mid3 = |a: [Option<[f64; 3]>; 2]| -> Option<[f64; 3]> {
+        let (p, q) = (a[0]?, a[1]?);
+        Some([0, 1, 2].map(|i| (p[i] + q[i]) / 2.0))
+    };
+    let (s, h) = (mid3(world.shoulders)?, mid3(world.hips)?);
+    let t = [0, 1, 2].map(|i| s[i] - h[i]);
+    let norm = |v: [f64; 3]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let (nt, nd) = (norm(t), norm(dir));
+    if !(nt > 1e-3 && nd > 0.5) {
+        return None;
+    }
+    let cos = (0..3).map(|i| t[i] * dir[i]).sum::<f64>() / (nt * nd);
+    Some(cos.clamp(-1.0, 1.0).acos().to_degrees())
 }
 
 /// Sitting on the floor puts the feet at the hips' height; a seat puts
@@ -468,6 +515,7 @@ mod tests {
             shoulders: [Some([-0.15, 0.45, 0.0]), Some([0.15, 0.45, 0.0])],
             hips: [Some([-0.1, 0.0, 0.0]), Some([0.1, 0.0, 0.0])],
             ankles: [Some([-0.1, ankle_y, 0.8]), Some([0.1, ankle_y, 0.8])],
+            up: [0.0, 1.0, 0.0],
         };
         // Legs out on the floor: the feet 0.09 m below the hips (0.2 torso).
         let on = on_floor(&e, &k, &body(-0.09)).expect("on the floor");
@@ -495,6 +543,7 @@ mod tests {
             shoulders: b.shoulders.map(turned),
             hips: b.hips.map(turned),
             ankles: b.ankles.map(turned),
+            up: [1.0, 0.0, 0.0],
         };
         assert_eq!(
             on_floor(&e, &k, &sideways).map(|o| o.posture),
@@ -512,6 +561,40 @@ mod tests {
         // A standing person is not put on the floor.
         let standing = posture_of(&figure((95.0, 300.0), (95.0, 400.0)));
         assert!(on_floor(&standing, &k, &body(-0.09)).is_none());
+    }
+
+    #[test]
+    fn standing_in_the_photo_but_along_the_line_of_sight_is_unknown() {
+        let standing = posture_of(&figure((95.0, 300.0), (95.0, 400.0)));
+        assert_eq!(standing.posture, Posture::Standing);
+        // The model's frame: y down, as in the photo; the photo's up is -y.
+        let torso = |dir: [f64; 3]| WorldJoints {
+            shoulders: [Some([-0.15, dir[1], dir[2]]), Some([0.15, dir[1], dir[2]])],
+            hips: [Some([-0.1, 0.0, 0.0]), Some([0.1, 0.0, 0.0])],
+            ankles: [None, None],
+            up: [0.0, -1.0, 0.0],
+        };
+        // Upright, leaning 20 deg towards the camera: still standing.
+        let (s20, c20) = 20f64.to_radians().sin_cos();
+        let e = standing_in_3d(standing.clone(), &torso([0.0, -0.5 * c20, -0.5 * s20]));
+        assert_eq!(e.posture, Posture::Standing, "{}", e.reason);
+        // 70 deg towards the camera: lying along the line of sight.
+        let (s70, c70) = 70f64.to_radians().sin_cos();
+        let e = standing_in_3d(standing.clone(), &torso([0.0, -0.5 * c70, -0.5 * s70]));
+        assert_eq!(e.posture, Posture::Unknown);
+        assert!(
+            e.reason
+                .ends_with("but in 3-D the torso is 70 deg from vertical (> 30): along the line of sight, perhaps lying towards or away from the camera"),
+            "{}",
+            e.reason
+        );
+        // No 3-D joints (or no up): the photo's estimate stands.
+        let e = standing_in_3d(standing.clone(), &WorldJoints::default());
+        assert_eq!(e.posture, Posture::Standing);
+        // Only "standing" is checked.
+        let lying = posture_of(&lying_figure());
+        let e = standing_in_3d(lying, &torso([0.0, -0.5 * c70, -0.5 * s70]));
+        assert_eq!(e.posture, Posture::Lying);
     }
 
     #[test]
