@@ -258,6 +258,23 @@ fn children_line(rows: &[(&LabelledPhoto, Found)]) -> String {
     )
 }
 
+/// The falls figure: of the photos whose person is labelled
+/// fallen, on how many the analysis says someone is on the floor (lying, or
+/// sitting or crouching there: recall), and of all photos where it says so,
+/// how many are those (precision).
+fn falls_line(rows: &[(&LabelledPhoto, Found)]) -> String {
+    let fallen = |p: &LabelledPhoto| p.floor == Some(Floor::Fallen);
+    let labelled = rows.iter().filter(|(p, _)| fallen(p)).count();
+    let said = rows.iter().filter(|(_, f)| f.lying).count();
+    let both = rows.iter().filter(|(p, f)| fallen(p) && f.lying).count();
+    let share = |a: usize, b: usize| ratio((b > 0).then(|| a as f64 / b as f64));
+    format!(
+        "Falls (someone fallen, by hand): said on the floor on {both} of {labelled} (recall {}); {both} of {said} photos said to have someone on the floor are those (precision {})",
+        share(both, labelled),
+        share(both, said)
+    )
+}
+
 fn ratio(v: Option<f64>) -> String {
     v.map_or_else(|| "-".into(), |v| format!("{v:.2}"))
 }
@@ -340,7 +357,7 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<ExitCode> {
             ordinary,
             (asked, asked_fallen),
             floor_table(&rows),
-            children_line(&rows),
+            (children_line(&rows), falls_line(&rows)),
         ));
     }
     println!(
@@ -348,7 +365,9 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<ExitCode> {
         labels.photos.len(),
         a.labels.display()
     );
-    for (name, t, ordinary_high, ordinary, (asked, asked_fallen), floor, children) in &tables {
+    for (name, t, ordinary_high, ordinary, (asked, asked_fallen), floor, (children, falls)) in
+        &tables
+    {
         println!("\n{name}\n");
         println!(
             "| family | labelled | found there | found elsewhere | recall | precision | labelled High | found High there | High false alarms |"
@@ -377,6 +396,7 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<ExitCode> {
             "Not counted above: a request to look at a person whose state MARS could not tell (High, to a person) on {asked} photos, {asked_fallen} of them with a person labelled High (fallen)"
         );
         println!("{children}");
+        println!("{falls}");
         if floor.iter().any(|(_, c)| c[0] > 0) {
             println!(
                 "\n| people (by hand) | photos | someone seen | said on the floor | asked to look | all seen said standing or sitting |"
@@ -496,6 +516,18 @@ mod tests {
         assert_eq!(of(Floor::Fallen), [3, 2, 0, 1, 1]);
         assert_eq!(of(Floor::OffFloor), [1, 1, 0, 0, 1]);
         assert_eq!(of(Floor::OnFloor), [0; 5]);
+        // Three fallen, none said on the floor; one unlabelled photo is.
+        assert_eq!(
+            falls_line(&rows),
+            "Falls (someone fallen, by hand): said on the floor on 0 of 3 (recall 0.00); 0 of 1 photos said to have someone on the floor are those (precision 0.00)"
+        );
+        let mut said = rows.clone();
+        said[0].1.lying = true;
+        assert!(
+            falls_line(&said).contains("on 1 of 3 (recall 0.33); 1 of 2 photos"),
+            "{}",
+            falls_line(&said)
+        );
     }
 
     #[test]
