@@ -492,8 +492,9 @@ fn found_detail(scene: &SceneDescription, found: &[&Risk]) -> String {
     )
 }
 
-/// For people and falls: the people seen in a posture that raises no risk,
-/// e.g. `person-1 standing and no one lying`; `none` otherwise.
+/// For people and falls: the people seen in a posture that may raise no
+/// risk (on the floor raises none for a child), e.g. `person-1 standing and
+/// no one lying`; `none` otherwise.
 fn seen_people(scene: &SceneDescription, f: HazardFamily) -> String {
     let user = scene.user.as_ref().and_then(|u| u.object.as_ref());
     let seen: Vec<String> = scene
@@ -509,6 +510,8 @@ fn seen_people(scene: &SceneDescription, f: HazardFamily) -> String {
             match posture {
                 crate::scene::Posture::Standing => Some(format!("{} standing", o.id)),
                 crate::scene::Posture::Sitting => Some(format!("{} sitting", o.id)),
+                // Raises no risk only for a child (the rules' word).
+                crate::scene::Posture::OnFloor => Some(format!("{} on the floor", o.id)),
                 _ => None,
             }
         })

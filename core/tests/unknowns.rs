@@ -379,6 +379,15 @@ fn an_adult_on_the_floor_is_high_and_answered_and_a_child_there_is_not_a_fall() 
         "{:?}",
         risks.risks
     );
+    // The coverage says whom it saw there, not "none".
+    let people = risks.coverage.family(HazardFamily::People).expect("people");
+    assert!(
+        people
+            .detail
+            .contains("saw person-1 on the floor and no one lying"),
+        "{}",
+        people.detail
+    );
     // Lying stays High for a child too.
     let lying = apply(
         &scene,
