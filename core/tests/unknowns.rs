@@ -280,31 +280,28 @@ fn an_unsure_person_is_a_high_others_finding_with_a_request_to_look() {
     assert!(f.text.contains("posture not determined"), "{}", f.text);
 }
 
-#[test]
-fn setting_the_posture_to_lying_makes_a_high_risk_an_alert_and_a_plan_that_answers_it() {
-    let scene = photo(&[det("person", 0.25, [200.0, 380.0, 520.0, 470.0])]);
-    let fixed = apply(
-        &scene,
+/// The scene with the caregiver (carol) setting the person's posture.
+fn with_posture(scene: &SceneDescription, posture: Posture) -> mars_core::correction::Applied {
+    apply(
+        scene,
         &[Correction::Posture {
             object: None,
-            posture: Posture::Lying,
+            posture,
         }],
         "carol",
         2_000,
     )
-    .expect("posture");
-    assert_eq!(fixed.changes, ["person-1 is lying on the floor"]);
-    let r = run(&fixed.scene, &UserProfile::default());
+    .expect("posture")
+}
+
+/// The top risk of `r`: found by `rule`, High, with nothing left unsure
+/// about the person, an alert, and a request to a person in the plan that
+/// answers it.
+fn high_and_answered(r: &Report, rule: RuleId) -> mars_core::risk::Risk {
     let risks = r.risks.as_ref().expect("risks");
-    let lying = &risks.risks[0];
-    assert_eq!(lying.findings[0].rule, RuleId::PersonLying);
-    assert_eq!(lying.level, Level::High);
-    // The finding says whose word the posture rests on.
-    assert!(
-        lying.findings[0].text.ends_with("(the caregiver said so)"),
-        "{}",
-        lying.findings[0].text
-    );
+    let top = risks.risks[0].clone();
+    assert_eq!(top.findings[0].rule, rule);
+    assert_eq!(top.level, Level::High);
     // The caregiver's measurement outranks the model's: no unsure finding is left.
     assert!(
         risks
@@ -312,12 +309,28 @@ fn setting_the_posture_to_lying_makes_a_high_risk_an_alert_and_a_plan_that_answe
             .iter()
             .all(|x| x.findings[0].rule != RuleId::UnsurePerson)
     );
-    assert!(r.alerts.iter().any(|a| a.risk.as_ref() == Some(&lying.id)));
+    assert!(r.alerts.iter().any(|a| a.risk.as_ref() == Some(&top.id)));
     let plan = &r.proposed().expect("plan").plan;
     assert!(
         plan.actions
             .iter()
-            .any(|a| a.kind == ActionKind::RequestHuman && a.answers.contains(&lying.id))
+            .any(|a| a.kind == ActionKind::RequestHuman && a.answers.contains(&top.id))
+    );
+    top
+}
+
+#[test]
+fn setting_the_posture_to_lying_makes_a_high_risk_an_alert_and_a_plan_that_answers_it() {
+    let scene = photo(&[det("person", 0.25, [200.0, 380.0, 520.0, 470.0])]);
+    let fixed = with_posture(&scene, Posture::Lying);
+    assert_eq!(fixed.changes, ["person-1 is lying on the floor"]);
+    let r = run(&fixed.scene, &UserProfile::default());
+    let lying = high_and_answered(&r, RuleId::PersonLying);
+    // The finding says whose word the posture rests on.
+    assert!(
+        lying.findings[0].text.ends_with("(the caregiver said so)"),
+        "{}",
+        lying.findings[0].text
     );
     let obj = fixed
         .scene
@@ -329,42 +342,17 @@ fn setting_the_posture_to_lying_makes_a_high_risk_an_alert_and_a_plan_that_answe
 #[test]
 fn an_adult_on_the_floor_is_high_and_answered_and_a_child_there_is_not_a_fall() {
     let scene = photo(&[det("person", 0.8, [200.0, 300.0, 360.0, 470.0])]);
-    let fixed = apply(
-        &scene,
-        &[Correction::Posture {
-            object: None,
-            posture: Posture::OnFloor,
-        }],
-        "carol",
-        2_000,
-    )
-    .expect("posture");
+    let fixed = with_posture(&scene, Posture::OnFloor);
     assert_eq!(
         fixed.changes,
         ["person-1 is sitting or crouching on the floor"]
     );
     // The default (adult) profile: High, a person is asked, the plan answers it.
     let r = run(&fixed.scene, &UserProfile::default());
-    let risks = r.risks.as_ref().expect("risks");
-    let down = &risks.risks[0];
-    assert_eq!(down.findings[0].rule, RuleId::PersonOnFloor);
-    assert_eq!(down.level, Level::High);
+    let down = high_and_answered(&r, RuleId::PersonOnFloor);
     assert_eq!(
         down.findings[0].text,
         "the user's posture is down on the floor (sitting or crouching there) (the caregiver said so)"
-    );
-    assert!(
-        risks
-            .risks
-            .iter()
-            .all(|x| x.findings[0].rule != RuleId::UnsurePerson)
-    );
-    assert!(r.alerts.iter().any(|a| a.risk.as_ref() == Some(&down.id)));
-    let plan = &r.proposed().expect("plan").plan;
-    assert!(
-        plan.actions
-            .iter()
-            .any(|a| a.kind == ActionKind::RequestHuman && a.answers.contains(&down.id))
     );
     // A child sitting on the floor is where children play: no fall, and
     // nothing to ask about either (the posture is known).
@@ -389,17 +377,7 @@ fn an_adult_on_the_floor_is_high_and_answered_and_a_child_there_is_not_a_fall() 
         people.detail
     );
     // Lying stays High for a child too.
-    let lying = apply(
-        &scene,
-        &[Correction::Posture {
-            object: None,
-            posture: Posture::Lying,
-        }],
-        "carol",
-        2_000,
-    )
-    .expect("posture");
-    let r = run(&lying.scene, &child);
+    let r = run(&with_posture(&scene, Posture::Lying).scene, &child);
     let top = &r.risks.as_ref().expect("risks").risks[0];
     assert_eq!(top.findings[0].rule, RuleId::PersonLying);
     assert_eq!(top.level, Level::High);

@@ -73,6 +73,23 @@ fn household(name: &str) -> Option<Vec<u8>> {
     bytes
 }
 
+/// The scene of a shared household photo with the pose model on; `None`
+/// (said) when the model or the photo is not there.
+fn posed_household(name: &str) -> Option<mars_core::scene::SceneDescription> {
+    let mut p = with_pose()?;
+    let bytes = household(name)?;
+    Some(p.perceive(&bytes).expect("perceive").scene)
+}
+
+/// The scene's first person object.
+fn first_person(scene: &mars_core::scene::SceneDescription) -> &mars_core::scene::SceneObject {
+    scene
+        .objects
+        .iter()
+        .find(|o| o.label == "person")
+        .expect("a person")
+}
+
 fn photo(name: &str) -> Option<Vec<u8>> {
     let p = Path::new(PHOTOS).join(name);
     match std::fs::read(&p) {
@@ -896,16 +913,10 @@ fn people_sitting_on_the_floor_are_on_the_floor() {
 #[test]
 fn a_body_upright_only_in_the_photo_is_not_said_standing() {
     use mars_core::scene::Posture;
-    let Some(mut p) = with_pose() else { return };
-    let Some(bytes) = household("244.jpg") else {
+    let Some(scene) = posed_household("244.jpg") else {
         return;
     };
-    let scene = p.perceive(&bytes).expect("perceive").scene;
-    let person = scene
-        .objects
-        .iter()
-        .find(|o| o.label == "person")
-        .expect("a person");
+    let person = first_person(&scene);
     assert_ne!(person.attributes.posture, Some(Posture::Standing));
     assert!(
         scene
@@ -925,16 +936,10 @@ fn a_body_upright_only_in_the_photo_is_not_said_standing() {
 #[test]
 fn a_surely_posed_body_lifts_an_unsure_person_box() {
     use mars_core::scene::Posture;
-    let Some(mut p) = with_pose() else { return };
-    let Some(bytes) = household("118.jpg") else {
+    let Some(scene) = posed_household("118.jpg") else {
         return;
     };
-    let scene = p.perceive(&bytes).expect("perceive").scene;
-    let person = scene
-        .objects
-        .iter()
-        .find(|o| o.label == "person")
-        .expect("a person");
+    let person = first_person(&scene);
     assert_eq!(person.attributes.posture, Some(Posture::Standing));
     assert_eq!(person.confidence.get(), mars_perception::pose::SURE_PERSON);
     assert!(

@@ -205,21 +205,31 @@ pub fn standing_in_3d(estimate: PostureEstimate, world: &WorldJoints) -> Posture
     }
 }
 
+impl WorldJoints {
+    /// The hips' midpoint and the torso (hips to shoulders' midpoint) with
+    /// its length, metres; `None` when a shoulder or hip is not seen or the
+    /// torso has no length.
+    fn torso(&self) -> Option<([f64; 3], [f64; 3], f64)> {
+        let mid3 = |a: [Option<[f64; 3]>; 2]| -> Option<[f64; 3]> {
+            let (p, q) = (a[0]?, a[1]?);
+            Some([0, 1, 2].map(|i| (p[i] + q[i]) / 2.0))
+        };
+        let (s, h) = (mid3(self.shoulders)?, mid3(self.hips)?);
+        let t = [0, 1, 2].map(|i| s[i] - h[i]);
+        let len = t.iter().map(|v| v * v).sum::<f64>().sqrt();
+        (len.is_finite() && len > 1e-3).then_some((h, t, len))
+    }
+}
+
 /// The angle between the 3-D torso (hips to shoulders) and `dir`, degrees;
 /// `None` when a shoulder or hip is not seen or `dir` is not a direction.
 fn torso_from(world: &WorldJoints, dir: [f64; 3]) -> Option<f64> {
-    let mid3 = |a: [Option<[f64; 3]>; 2]| -> Option<[f64; 3]> {
-        let (p, q) = (a[0]?, a[1]?);
-        Some([0, 1, 2].map(|i| (p[i] + q[i]) / 2.0))
-    };
-    let (s, h) = (mid3(world.shoulders)?, mid3(world.hips)?);
-    let t = [0, 1, 2].map(|i| s[i] - h[i]);
-    let norm = |v: [f64; 3]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
-    let (nt, nd) = (norm(t), norm(dir));
-    if !(nt > 1e-3 && nd > 0.5) {
+    let (_, t, len) = world.torso()?;
+    let nd = dir.iter().map(|x| x * x).sum::<f64>().sqrt();
+    if nd.is_nan() || nd <= 0.5 {
         return None;
     }
-    let cos = (0..3).map(|i| t[i] * dir[i]).sum::<f64>() / (nt * nd);
+    let cos = (0..3).map(|i| t[i] * dir[i]).sum::<f64>() / (len * nd);
     Some(cos.clamp(-1.0, 1.0).acos().to_degrees())
 }
 
@@ -259,16 +269,7 @@ pub fn on_floor(
     if raised(k.ankles[0]) || raised(k.ankles[1]) {
         return None;
     }
-    let mid3 = |a: [Option<[f64; 3]>; 2]| -> Option<[f64; 3]> {
-        let (p, q) = (a[0]?, a[1]?);
-        Some([0, 1, 2].map(|i| (p[i] + q[i]) / 2.0))
-    };
-    let (s, h) = (mid3(world.shoulders)?, mid3(world.hips)?);
-    let up = [0, 1, 2].map(|i| s[i] - h[i]);
-    let torso = up.iter().map(|v| v * v).sum::<f64>().sqrt();
-    if !(torso.is_finite() && torso > 1e-3) {
-        return None;
-    }
+    let (h, up, torso) = world.torso()?;
     // How far below the hips each ankle is along the torso, in torso lengths.
     let drop = |a: [f64; 3]| -> f64 {
         (0..3).map(|i| (h[i] - a[i]) * up[i]).sum::<f64>() / (torso * torso)
