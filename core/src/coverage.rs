@@ -96,7 +96,7 @@ const DEPTH_CHECKS: &[Check] = &[
 const IMAGE_ENCODER_CHECKS: &[Check] = &[];
 const POSE_CHECKS: &[Check] = &[check(
     HazardFamily::People,
-    Some("standing or lying, from the joints of each detected person"),
+    Some("standing, lying or on the floor, from the joints of each detected person"),
     false,
 )];
 const CLASSIFIER_CHECKS: &[Check] = &[
