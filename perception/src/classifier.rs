@@ -61,6 +61,33 @@ pub const CLASSES: &[(usize, &str, &str)] = &[
     (909, "wok", "stove"),
 ];
 
+/// ImageNet classes of what a person sits or lies on off the floor (index,
+/// the label file's first name). Not hazards: where one scores in the
+/// quarter holding a person's hips, that person may be on it, which the
+/// detector's boxes alone miss (it saw no sofa under a baby sitting on one).
+pub const SEAT_CLASSES: &[(usize, &str)] = &[
+    (431, "bassinet"),
+    (516, "cradle"),
+    (520, "crib"),
+    (564, "four-poster"),
+    (750, "quilt"),
+    (831, "studio couch"),
+];
+
+/// A seat or bed class the classifier gave at [`MIN_SCORE`] or more in one
+/// of the photo's quarters (the strongest of them there).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SeatSeen {
+    /// The ImageNet class, e.g. `studio couch`.
+    pub class: &'static str,
+    /// Its probability, 0..1.
+    pub score: f64,
+    /// The quarter, pixels.
+    pub box_px: PixelBox,
+    /// The quarter in words.
+    pub region: &'static str,
+}
+
 /// One mapped class the classifier gave at [`MIN_SCORE`] or more.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Hit {
@@ -101,7 +128,8 @@ impl Classifier {
                 lines.len()
             )));
         }
-        for &(i, name, _) in CLASSES {
+        let seats = SEAT_CLASSES.iter().map(|&(i, name)| (i, name, ""));
+        for (i, name, _) in CLASSES.iter().copied().chain(seats) {
             if lines[i].split(',').next().map(str::trim) != Some(name) {
                 return Err(corrupt(format!(
                     "class {i} is \"{}\", expected \"{name}\"",
@@ -172,7 +200,17 @@ impl Classifier {
     /// The mapped classes seen in the photo and its quarters: for each
     /// hazard label, the crop where it scored highest.
     pub fn classify(&mut self, image: &RgbImage) -> Result<Vec<Hit>, ModelError> {
+        Ok(self.classify_with_seats(image)?.0)
+    }
+
+    /// [`Classifier::classify`], and the seat or bed classes seen in each
+    /// quarter ([`SEAT_CLASSES`]), from the same runs.
+    pub fn classify_with_seats(
+        &mut self,
+        image: &RgbImage,
+    ) -> Result<(Vec<Hit>, Vec<SeatSeen>), ModelError> {
         let mut hits: Vec<Hit> = Vec::new();
+        let mut seats: Vec<SeatSeen> = Vec::new();
         let regions = crops(image.width(), image.height());
         let images: Vec<RgbImage> = regions
             .iter()
@@ -188,6 +226,21 @@ impl Classifier {
             ) else {
                 continue;
             };
+            let seat = SEAT_CLASSES
+                .iter()
+                .map(|&(i, class)| (class, scores.get(i).copied().unwrap_or(0.0)))
+                .max_by(|a, b| a.1.total_cmp(&b.1));
+            if let Some((class, score)) = seat
+                && score >= MIN_SCORE
+                && region != WHOLE
+            {
+                seats.push(SeatSeen {
+                    class,
+                    score,
+                    box_px,
+                    region,
+                });
+            }
             for (label, class, score) in label_scores(&scores) {
                 if score < MIN_SCORE {
                     continue;
@@ -213,7 +266,7 @@ impl Classifier {
                 }
             }
         }
-        Ok(hits)
+        Ok((hits, seats))
     }
 }
 
@@ -247,13 +300,16 @@ fn run_err(reason: String) -> ModelError {
     }
 }
 
+/// The whole photo's crop in words.
+const WHOLE: &str = "the whole photo";
+
 /// A crop in words and as (x, y, width, height), pixels.
 type Crop = (&'static str, (u32, u32, u32, u32));
 
 /// The whole photo and its four quarters.
 fn crops(w: u32, h: u32) -> Vec<Crop> {
     let (hw, hh) = (w / 2, h / 2);
-    let mut out = vec![("the whole photo", (0, 0, w, h))];
+    let mut out = vec![(WHOLE, (0, 0, w, h))];
     if hw >= 32 && hh >= 32 {
         out.extend([
             ("the upper-left quarter", (0, 0, hw, hh)),

@@ -260,8 +260,10 @@ impl Perception {
         let camera = camera_input::camera_for(bytes, w, h, &self.camera);
         let mut out = scene_for(image, detections, depth, self.detector.name(), camera)?;
         pose::note_missed_people(&mut out.scene, &missed, self.detector.name());
+        let mut seats = Vec::new();
         if let Some(c) = self.classifier.as_mut() {
-            let hits = c.classify(image)?;
+            let (hits, seen) = c.classify_with_seats(image)?;
+            seats = seen;
             classifier::apply_hits(&mut out.scene, &hits);
             add_signal(
                 &mut out.scene,
@@ -279,7 +281,7 @@ impl Perception {
             );
         }
         if let Some(p) = self.pose.as_mut() {
-            pose::apply_poses(&mut out.scene, image, p, &missed)?;
+            pose::apply_poses(&mut out.scene, image, p, &missed, &seats)?;
             let name = if self.person_detector.is_some() {
                 format!(
                     "{} and {} on each person",

@@ -8,6 +8,7 @@
 //! person is then known to be standing, and one who looks lying is asked about.
 
 use super::models::{ModelError, require};
+use crate::classifier::SeatSeen;
 use crate::person_detector::PersonFound;
 use image::{Rgb, RgbImage, imageops};
 use mars_core::geometry::{PixelBox, PixelPoint};
@@ -441,6 +442,38 @@ pub fn missed_people(
     Ok(out)
 }
 
+/// "On the floor" (`e`) unless the classifier saw a sofa or bed (one of
+/// `seats`, [`SEAT_CLASSES`](crate::classifier::SEAT_CLASSES)) in a quarter
+/// holding the hips: then unknown, with the class, its score and the
+/// quarter in the reason.
+fn maybe_on_a_seat(e: PostureEstimate, seats: &[SeatSeen]) -> PostureEstimate {
+    let Some(h) = e.bent_legs_hips else {
+        return e;
+    };
+    let holds = |b: &PixelBox| {
+        h.x_px >= b.xmin() && h.x_px < b.xmax() && h.y_px >= b.ymin() && h.y_px < b.ymax()
+    };
+    let Some(seat) = seats
+        .iter()
+        .filter(|s| holds(&s.box_px))
+        .max_by(|a, b| a.score.total_cmp(&b.score))
+    else {
+        return e;
+    };
+    PostureEstimate {
+        posture: Posture::Unknown,
+        reason: format!(
+            "{}; but {} sees \"{}\" ({:.2}) in {}, which holds the hips: maybe on it, not on the floor",
+            e.reason,
+            crate::classifier::NAME,
+            seat.class,
+            seat.score,
+            seat.region
+        ),
+        ..e
+    }
+}
+
 /// The square `[x0, x0 + side) x [y0, y0 + side)` of the photo (black
 /// outside it), resized to the model's input.
 fn square_crop(image: &RgbImage, x0: f64, y0: f64, side: f64) -> RgbImage {
@@ -519,6 +552,7 @@ pub fn apply_poses(
     image: &RgbImage,
     estimator: &mut PoseEstimator,
     known: &[MissedPerson],
+    soft_seats: &[SeatSeen],
 ) -> Result<(), ModelError> {
     let mut people: Vec<(f64, usize)> = scene
         .objects
@@ -575,9 +609,12 @@ pub fn apply_poses(
                 // Bent legs over a seat the detector surely saw: sitting on it.
                 // Bent legs on no seat, the feet at the hips' height in
                 // 3-D, surely posed: on the floor.
+                // Not where the classifier sees a sofa or bed in the quarter
+                // holding the hips: maybe on it (unknown, asked).
                 let seated = sitting_on(&p.estimate, &seats).or(on_bed).or_else(|| {
                     on_floor(&p.estimate, &p.joints, &p.world)
                         .filter(|_| p.score >= f64::from(SURE_POSE_SCORE))
+                        .map(|e| maybe_on_a_seat(e, soft_seats))
                 });
                 let reason = seated.as_ref().map_or(&p.estimate.reason, |s| &s.reason);
                 let posture = if sure_lying {

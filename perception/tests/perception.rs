@@ -703,7 +703,7 @@ fn an_upright_person_stands_and_one_turned_sideways_is_lying() {
         let mut scene = mars_perception::scene_for(&img, vec![det.clone()], None, "test", camera)
             .expect("scene")
             .scene;
-        apply_poses(&mut scene, &img, &mut pose, &[]).expect("poses");
+        apply_poses(&mut scene, &img, &mut pose, &[], &[]).expect("poses");
         assert!(est.score >= 0.95, "pose score {}", est.score);
         assert_eq!(scene.user.as_ref().expect("user").posture, Posture::Lying);
         assert!(
@@ -742,7 +742,7 @@ fn an_upright_person_stands_and_one_turned_sideways_is_lying() {
             mars_perception::scene_for(&img, vec![det.clone(), bed], None, "test", camera)
                 .expect("scene")
                 .scene;
-        apply_poses(&mut scene, &img, &mut pose, &[]).expect("poses");
+        apply_poses(&mut scene, &img, &mut pose, &[], &[]).expect("poses");
         assert_eq!(scene.user.as_ref().expect("user").posture, Posture::Unknown);
         assert!(
             scene
@@ -861,7 +861,9 @@ fn fallen_women_on_stairs_are_found_and_lying() {
 /// feet at the hips' height), which is High for the default adult profile
 /// and says why. Children off the floor are not put there: standing on a
 /// chair (118.jpg), kneeling on a counter (91.jpg), climbing the kitchen
-/// cabinets (280.jpg), by a sofa (388.jpg).
+/// cabinets (280.jpg), by a sofa (388.jpg), and a baby sitting with her legs
+/// out on a sofa the detector did not see (163.jpg: the classifier sees a
+/// studio couch in the quarter holding her hips, so she is asked about).
 #[test]
 fn people_sitting_on_the_floor_are_on_the_floor() {
     use mars_core::risk::RuleId;
@@ -890,6 +892,21 @@ fn people_sitting_on_the_floor_are_on_the_floor() {
                 .contains("torso lengths below the hips (<= 0.45"),
             "{name}: {}",
             down.findings[0].text
+        );
+    }
+    if let Some(scene) = posed_household("163.jpg") {
+        assert_ne!(
+            first_person(&scene).attributes.posture,
+            Some(Posture::OnFloor)
+        );
+        assert!(
+            scene
+                .notes
+                .iter()
+                .any(|n| n.contains("\"studio couch\"")
+                    && n.contains("maybe on it, not on the floor")),
+            "{:?}",
+            scene.notes
         );
     }
     for name in ["118.jpg", "91.jpg", "280.jpg", "388.jpg"] {
