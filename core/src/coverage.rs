@@ -108,7 +108,7 @@ const CLASSIFIER_CHECKS: &[Check] = &[
     check(HazardFamily::Stairs, Some("bannisters"), false),
     check(
         HazardFamily::Medication,
-        Some("pill bottles, syringes, medicine cabinets"),
+        Some("pill bottles, syringes, medicine cabinets, lotion, soap and spray bottles"),
         false,
     ),
 ];

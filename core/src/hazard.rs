@@ -262,6 +262,7 @@ pub const VOCABULARY: &[Term] = {
             false,
             false,
         ),
+        term("toiletries", C::Chemical, Some(F::Medication), false, false),
         term("stove", C::Appliance, Some(F::HotSurfaces), true, false),
         term("oven", C::Appliance, Some(F::HotSurfaces), true, false),
         term("heater", C::Appliance, Some(F::HotSurfaces), true, false),

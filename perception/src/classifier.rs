@@ -37,6 +37,9 @@ const INPUT_PX: u32 = 280;
 /// ImageNet classes (0-based index, the label file's first name) and the
 /// hazard label each becomes: classes that name the hazard itself (a
 /// blade, a flame, a pill bottle), not the rooms they are found in.
+/// Bottles of lotion, soap, spray or sunscreen become "toiletries": the
+/// classes a cleaning product's bottle scores as too (ImageNet has no
+/// detergent), which a child can swallow.
 /// Radiators are left out: one is in most rooms and rarely hot enough to
 /// harm. "fire screen" is left out too: it guards a fireplace, burning or not.
 pub const CLASSES: &[(usize, &str, &str)] = &[
@@ -53,8 +56,12 @@ pub const CLASSES: &[(usize, &str, &str)] = &[
     (720, "pill bottle", "medication"),
     (741, "prayer rug", "rug"),
     (539, "doormat", "rug"),
+    (585, "hair spray", "toiletries"),
+    (631, "lotion", "toiletries"),
+    (804, "soap dispenser", "toiletries"),
     (811, "space heater", "heater"),
     (827, "stove", "stove"),
+    (838, "sunscreen", "toiletries"),
     (845, "syringe", "medication"),
     (859, "toaster", "toaster"),
     (862, "torch", "fire"),

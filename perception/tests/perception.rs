@@ -448,7 +448,8 @@ fn an_image_encoder_sets_the_room_type_and_f_global() {
 /// on a kitchen photo and the bannister of a staircase (the shared household
 /// photos, when present) become hazard objects carrying the class and score
 /// behind them, and a child's analysis ranks the stove High with that
-/// evidence in its finding; Debian's ordinary photos get none of them.
+/// evidence in its finding, and so cleaning products' bottles (as
+/// toiletries); Debian's ordinary photos get none of them.
 #[test]
 fn the_classifier_names_a_stove_and_stairs_and_nothing_on_ordinary_photos() {
     use mars_core::risk::{Level, RuleId};
@@ -578,6 +579,35 @@ fn the_classifier_names_a_stove_and_stairs_and_nothing_on_ordinary_photos() {
         .expect("a knife by the classifier");
     let e = knife.evidence.as_ref().expect("evidence");
     assert!(e.class == "letter opener" && e.score.get() >= 0.3, "{e:?}");
+    // A baby among cleaning products' bottles: ImageNet has no detergent,
+    // their bottles score as lotion; for a child that is High (swallowed),
+    // with the class in the finding.
+    let scene = p.perceive(&read("154.jpg")).expect("perceive").scene;
+    let bottles = scene
+        .objects
+        .iter()
+        .find(|o| o.label == "toiletries")
+        .expect("toiletries by the classifier");
+    assert_eq!(bottles.category, Category::Chemical);
+    let e = bottles.evidence.as_ref().expect("evidence");
+    assert!(e.class == "lotion" && e.score.get() >= 0.35, "{e:?}");
+    let report = mars_core::analyze(
+        &scene,
+        &child,
+        &mars_core::RobotProfile::default(),
+        mars_core::Ablation::default(),
+    );
+    let risks = report.risks.expect("risks").risks;
+    let chem = risks
+        .iter()
+        .find(|r| r.findings.iter().any(|f| f.rule == RuleId::Chemical))
+        .expect("a chemicals risk");
+    assert_eq!(chem.level, Level::High, "{chem:?}");
+    assert!(
+        chem.findings[0].text.contains("lotion"),
+        "{:?}",
+        chem.findings[0].text
+    );
 }
 
 /// Posture from BlazePose's joints: the woman in Debian's person.jpg stands

@@ -236,6 +236,9 @@ pub struct EvalArgs {
     /// The folder of the labelled photos (not in the repository).
     #[arg(long, default_value = "../shared/data/household")]
     pub photos: PathBuf,
+    /// Also list, per signal set, each photo whose labelled High families were not found High, and each given a High not labelled there.
+    #[arg(long)]
+    pub misses: bool,
     /// Perception's models and camera (each signal set is run; --fall-detector is ignored).
     #[command(flatten)]
     pub perception: PerceptionArgs,

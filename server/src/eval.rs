@@ -350,6 +350,7 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<ExitCode> {
             .iter()
             .filter(|(p, f)| f.asked_to_look && p.families(true).contains(&HazardFamily::People))
             .count();
+        let misses = a.misses.then(|| misses(&rows));
         tables.push((
             name,
             tally(&rows),
@@ -358,6 +359,7 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<ExitCode> {
             (asked, asked_fallen),
             floor_table(&rows),
             (children_line(&rows), falls_line(&rows)),
+            misses,
         ));
     }
     println!(
@@ -365,8 +367,16 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<ExitCode> {
         labels.photos.len(),
         a.labels.display()
     );
-    for (name, t, ordinary_high, ordinary, (asked, asked_fallen), floor, (children, falls)) in
-        &tables
+    for (
+        name,
+        t,
+        ordinary_high,
+        ordinary,
+        (asked, asked_fallen),
+        floor,
+        (children, falls),
+        misses,
+    ) in &tables
     {
         println!("\n{name}\n");
         println!(
@@ -414,8 +424,45 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<ExitCode> {
                 );
             }
         }
+        if let Some(lines) = misses {
+            println!("\nPer photo (labelled High not found High; High not labelled High):\n");
+            for l in lines {
+                println!("- {l}");
+            }
+        }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// One line a photo whose High families differ from its labels': the
+/// families labelled High and not found High ("missed"), and those found
+/// High and not labelled High ("false").
+fn misses(rows: &[(&LabelledPhoto, Found)]) -> Vec<String> {
+    rows.iter()
+        .filter_map(|(p, f)| {
+            let labelled = p.families(true);
+            let missed: Vec<String> = labelled
+                .difference(&f.high)
+                .map(ToString::to_string)
+                .collect();
+            let false_high: Vec<String> = f
+                .high
+                .difference(&labelled)
+                .map(ToString::to_string)
+                .collect();
+            if missed.is_empty() && false_high.is_empty() {
+                return None;
+            }
+            let mut parts = vec![format!("{} ({})", p.file, p.what)];
+            if !missed.is_empty() {
+                parts.push(format!("missed {}", missed.join(", ")));
+            }
+            if !false_high.is_empty() {
+                parts.push(format!("false {}", false_high.join(", ")));
+            }
+            Some(parts.join(": "))
+        })
+        .collect()
 }
 
 fn analyse(analyzer: &Analyzer, dir: &Path, photo: &LabelledPhoto) -> anyhow::Result<Found> {
