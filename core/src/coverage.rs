@@ -33,6 +33,9 @@ pub enum SignalKind {
     Classifier,
     /// A pose model on each person: posture from the joints.
     Pose,
+    /// A detector of household things COCO has no class for (footwear,
+    /// boxes, bottles).
+    HouseholdDetector,
 }
 
 /// What one kind of signal can say about one family.
@@ -94,6 +97,11 @@ const DEPTH_CHECKS: &[Check] = &[
     check(HazardFamily::OutOfReach, None, true),
 ];
 const IMAGE_ENCODER_CHECKS: &[Check] = &[];
+const HOUSEHOLD_DETECTOR_CHECKS: &[Check] = &[check(
+    HazardFamily::Clutter,
+    Some("shoes and boxes on the floor; it misses clothes, toys and small things"),
+    false,
+)];
 const POSE_CHECKS: &[Check] = &[check(
     HazardFamily::People,
     Some("standing, lying or on the floor, from the joints of each detected person"),
@@ -138,6 +146,7 @@ impl SignalKind {
             SignalKind::LanguageModel => LANGUAGE_MODEL_CHECKS,
             SignalKind::Classifier => CLASSIFIER_CHECKS,
             SignalKind::Pose => POSE_CHECKS,
+            SignalKind::HouseholdDetector => HOUSEHOLD_DETECTOR_CHECKS,
         }
     }
 }

@@ -67,12 +67,12 @@ fn bench(c: &mut Criterion) {
             b.iter(|| classifier.classify(black_box(&image)))
         });
     }
-    // What the dashboard runs: detector, fire rule, classifier, pose, geometry.
+    // What the dashboard runs: detector, fire rule, classifier, pose, Open Images detector, geometry.
     g.bench_function("photo_to_scene", |b| {
         b.iter(|| perception.perceive(black_box(&bytes)))
     });
     if let Ok(p) = Perception::load(&dir) {
-        let mut detector_only = p.without_classifier().without_pose();
+        let mut detector_only = p.without_classifier().without_pose().without_open_images();
         g.bench_function("photo_to_scene_detector_only", |b| {
             b.iter(|| detector_only.perceive(black_box(&bytes)))
         });
@@ -95,6 +95,16 @@ fn bench(c: &mut Criterion) {
         g.bench_function("photo_to_scene_without_person_detector", |b| {
             b.iter(|| no_finder.perceive(black_box(&bytes)))
         });
+    }
+    if let Ok(p) = Perception::load(&dir) {
+        let mut no_open_images = p.without_open_images();
+        g.bench_function("photo_to_scene_without_open_images", |b| {
+            b.iter(|| no_open_images.perceive(black_box(&bytes)))
+        });
+    }
+    if let Ok(mut oi) = mars_perception::open_images::OpenImagesDetector::load(&dir) {
+        // The Open Images detector (footwear, boxes, bottles) on the whole photo.
+        g.bench_function("open_images", |b| b.iter(|| oi.detect(black_box(&image))));
     }
     if let Ok(mut finder) = mars_perception::person_detector::PersonDetector::load(&dir) {
         // BlazePose's person detector on the whole photo.

@@ -9,6 +9,7 @@ pub mod encoder;
 pub mod fall;
 pub mod image_input;
 pub mod models;
+pub mod open_images;
 pub mod overlay;
 pub mod person_detector;
 pub mod pose;
@@ -54,6 +55,7 @@ pub struct Perception {
     classifier: Option<classifier::Classifier>,
     pose: Option<pose::PoseEstimator>,
     person_detector: Option<person_detector::PersonDetector>,
+    open_images: Option<open_images::OpenImagesDetector>,
     fall: Option<fall::FallDetector>,
     encoder: Option<encoder::ImageEncoder>,
     camera: camera_input::CameraOptions,
@@ -88,11 +90,16 @@ impl Perception {
             person_detector::PersonDetector::load(dir),
             "people the object detector misses (lying, upside down) are not looked for",
         )?;
+        let open_images = optional(
+            open_images::OpenImagesDetector::load(dir),
+            "no footwear, boxes or bottles beyond the main detector's",
+        )?;
         Ok(Perception {
             detector: Detector::load(dir)?,
             classifier,
             pose,
             person_detector,
+            open_images,
             fall: None,
             encoder: None,
             camera: camera_input::CameraOptions::default(),
@@ -132,6 +139,17 @@ impl Perception {
     pub fn without_classifier(mut self) -> Self {
         self.classifier = None;
         self
+    }
+
+    /// Without the Open Images detector (to measure what it adds).
+    pub fn without_open_images(mut self) -> Self {
+        self.open_images = None;
+        self
+    }
+
+    /// Whether the Open Images detector (footwear, boxes, bottles) is loaded.
+    pub fn has_open_images(&self) -> bool {
+        self.open_images.is_some()
     }
 
     /// Without BlazePose's person detector (to measure what it adds).
@@ -185,7 +203,16 @@ impl Perception {
                 models::SETUP_COMMAND
             )
         };
-        format!("{classifier}, {pose}")
+        let open_images = if self.has_open_images() {
+            format!("Open Images detector on ({})", open_images::LICENCE)
+        } else {
+            format!(
+                "no Open Images detector ({} is missing: run {})",
+                open_images::MODEL,
+                models::SETUP_COMMAND
+            )
+        };
+        format!("{classifier}, {pose}, {open_images}")
     }
 
     /// Whether the household-hazard classifier is loaded.
@@ -256,9 +283,25 @@ impl Perception {
                 });
             }
         }
+        // Footwear, boxes and bottles from the Open Images detector.
+        let mut extra = Vec::new();
+        let mut extra_notes = Vec::new();
+        if let Some(oi) = self.open_images.as_mut() {
+            (extra, extra_notes) = open_images::taken(&oi.detect(image)?, &detections);
+            detections.extend(extra.iter().filter_map(open_images::Found::detection));
+        }
         let (w, h) = image.dimensions();
         let camera = camera_input::camera_for(bytes, w, h, &self.camera);
         let mut out = scene_for(image, detections, depth, self.detector.name(), camera)?;
+        if self.open_images.is_some() {
+            open_images::apply_evidence(&mut out.scene, &extra);
+            out.scene.notes.extend(extra_notes);
+            add_signal(
+                &mut out.scene,
+                SignalKind::HouseholdDetector,
+                open_images::NAME,
+            );
+        }
         pose::note_missed_people(&mut out.scene, &missed, self.detector.name());
         let mut seats = Vec::new();
         if let Some(c) = self.classifier.as_mut() {

@@ -93,7 +93,7 @@ pub fn nchw(image: &image::RgbImage, mean: [f32; 3], std: [f32; 3]) -> ndarray::
     input
 }
 
-/// Runs a model converted from TFLite by the setup (input `input_1`, a
+/// Runs a model converted from TFLite by the setup (its one input a
 /// 1 x side x side x 3 RGB image, each byte `v` fed as `v * scale + offset`)
 /// and copies out the `N` outputs named (`Identity`, `Identity_1`, ...).
 pub fn run_nhwc<const N: usize>(
@@ -119,7 +119,7 @@ pub fn run_nhwc<const N: usize>(
     let tensor =
         ort::value::TensorRef::from_array_view(input.view()).map_err(|e| err(e.to_string()))?;
     let outputs = session
-        .run(ort::inputs!["input_1" => tensor])
+        .run(ort::inputs![tensor])
         .map_err(|e| err(e.to_string()))?;
     let get = |name: &str| -> Result<Vec<f32>, ModelError> {
         let (_, v) = outputs[name]

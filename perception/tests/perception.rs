@@ -610,6 +610,79 @@ fn the_classifier_names_a_stove_and_stairs_and_nothing_on_ordinary_photos() {
     );
 }
 
+/// The Open Images detector: shoes on a messy living room's floor (a
+/// shared household photo, when present) become clutter with the model,
+/// class and score behind them, and a trip-hazard risk quoting them; the
+/// shoes on the feet of the woman in Debian's person.jpg are worn, not
+/// clutter, and said so.
+#[test]
+fn shoes_on_the_floor_are_clutter_and_shoes_on_feet_are_not() {
+    use mars_core::scene::Category;
+    let Some(dir) = models() else { return };
+    let mut p = Perception::load(&dir).expect("models load");
+    if !p.has_open_images() {
+        skip_missing(
+            &format!("Open Images detector in {}", dir.display()),
+            "run ./scripts/setup-models.sh",
+        );
+        return;
+    }
+    let Some(b) = photo("person.jpg") else { return };
+    let scene = p.perceive(&b).expect("perceive").scene;
+    assert!(
+        !scene.objects.iter().any(|o| o.label == "shoes"),
+        "{:?}",
+        scene.objects
+    );
+    assert!(
+        scene
+            .notes
+            .iter()
+            .any(|n| n.contains("Footwear") && n.contains("worn")),
+        "{:?}",
+        scene.notes
+    );
+    let sensing = scene.sensing.as_ref().expect("sensing");
+    assert!(
+        sensing
+            .signals
+            .iter()
+            .any(|s| s.kind == mars_core::coverage::SignalKind::HouseholdDetector),
+        "{sensing:?}"
+    );
+    let Some(b) = household("370.jpg") else {
+        return;
+    };
+    let scene = p.perceive(&b).expect("perceive").scene;
+    let shoes: Vec<_> = scene
+        .objects
+        .iter()
+        .filter(|o| o.label == "shoes")
+        .collect();
+    assert!(!shoes.is_empty(), "{:?}", scene.objects);
+    for s in &shoes {
+        assert_eq!(s.category, Category::Clutter);
+        let e = s.evidence.as_ref().expect("evidence");
+        assert_eq!(e.model, mars_perception::open_images::NAME);
+        assert_eq!(e.class, "Footwear");
+        assert!(s.footprint.is_some(), "on the floor: {s:?}");
+    }
+    let report = mars_core::analyze(
+        &scene,
+        &mars_core::UserProfile::default(),
+        &mars_core::RobotProfile::default(),
+        mars_core::Ablation::default(),
+    );
+    let risks = report.risks.expect("risks").risks;
+    assert!(
+        risks.iter().any(|r| r
+            .findings
+            .iter()
+            .any(|f| f.text.contains("Footwear") && f.text.contains("Open Images"))),
+        "{risks:?}"
+    );
+}
+
 /// Posture from BlazePose's joints: the woman in Debian's person.jpg stands
 /// (no request to look at her); the same photo turned a quarter either way
 /// shows her lying by the rule, surely posed, so she is lying and the

@@ -280,17 +280,51 @@ fn ratio(v: Option<f64>) -> String {
 }
 
 /// The signal sets compared, as (name, classifier, pose model, fall detector).
-const SIGNALS: [(&str, bool, bool, bool); 5] = [
-    ("detector", false, false, false),
-    ("detector + classifier", true, false, false),
-    ("detector + classifier + pose (default)", true, true, false),
-    ("detector + classifier + fall model", true, false, true),
-    (
-        "detector + classifier + pose + fall model",
+/// A set of perception signals the eval runs: the detector always, the
+/// others when set.
+struct Signals {
+    name: &'static str,
+    classifier: bool,
+    pose: bool,
+    open_images: bool,
+    fall: bool,
+}
+
+const fn signals(
+    name: &'static str,
+    classifier: bool,
+    pose: bool,
+    open_images: bool,
+    fall: bool,
+) -> Signals {
+    Signals {
+        name,
+        classifier,
+        pose,
+        open_images,
+        fall,
+    }
+}
+
+const SIGNALS: [Signals; 6] = [
+    signals("detector", false, false, false, false),
+    signals("detector + classifier", true, false, false, false),
+    signals("detector + classifier + pose", true, true, false, false),
+    signals(
+        "detector + classifier + pose + Open Images detector (default)",
         true,
+        true,
+        true,
+        false,
+    ),
+    signals(
+        "detector + classifier + Open Images detector + fall model",
+        true,
+        false,
         true,
         true,
     ),
+    signals("all, with the fall model", true, true, true, true),
 ];
 
 /// Runs `mars eval-perception`.
@@ -311,7 +345,14 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<ExitCode> {
         .perception
         .over(crate::analyzer::PerceptionSettings::default());
     let mut tables = Vec::new();
-    for (name, classifier, pose, fall) in SIGNALS {
+    for Signals {
+        name,
+        classifier,
+        pose,
+        open_images,
+        fall,
+    } in SIGNALS
+    {
         let mut s = settings.clone();
         s.fall_detector = fall;
         if fall && !s.models.join(mars_perception::fall::MODEL).is_file() {
@@ -321,7 +362,10 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<ExitCode> {
             continue;
         }
         let mut p = s.load()?;
-        if (classifier && !p.has_classifier()) || (pose && !p.has_pose()) {
+        if (classifier && !p.has_classifier())
+            || (pose && !p.has_pose())
+            || (open_images && !p.has_open_images())
+        {
             println!("{name}: skipped, a model is not installed (./scripts/setup-models.sh)");
             continue;
         }
@@ -330,6 +374,9 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<ExitCode> {
         }
         if !pose {
             p = p.without_pose();
+        }
+        if !open_images {
+            p = p.without_open_images();
         }
         let analyzer = Analyzer::with_perception(s, p, None);
         let mut rows = Vec::new();

@@ -31,7 +31,8 @@ pub fn category_of(label: &str) -> (Category, bool) {
         | "stop sign" | "parking meter" | "elephant" | "bear" | "zebra" | "giraffe" => {
             (Unknown, false)
         }
-        _ => (Unknown, false),
+        // Not a COCO class: the hazard vocabulary's (shoes, box, stairs, ...).
+        _ => crate::hazard::term_of(label).map_or((Unknown, false), |t| (t.category, t.needed)),
     }
 }
 
@@ -47,6 +48,9 @@ pub fn stands_on_floor(label: &str) -> bool {
             | Category::Obstacle
             | Category::MobilityAid
     ) || matches!(label, "refrigerator" | "oven")
+        // The vocabulary's floor things (shoes, boxes, rugs, stairs): its
+        // COCO classes (person, chair, bed, ...) are already above.
+        || crate::hazard::term_of(label).is_some_and(|t| t.on_floor)
 }
 
 /// Whether a class belongs to someone (moving it needs their consent).

@@ -128,6 +128,27 @@ pub fn scene_from_detections(
         if footprint.is_none() && coco::stands_on_floor(&d.label) {
             above_horizon += 1;
         }
+        // Wider on the floor than any real one: not that class, or not on
+        // the floor (the flat-floor model puts a raised thing farther and
+        // larger than it is). Either way it counts less. Not people: one
+        // sitting or lying far off is measured by the pose, not this.
+        let mut confidence = d.confidence;
+        if category != Category::Person
+            && let Some(fp) = &footprint
+            && let Some(bad) =
+                crate::perception::plausibility::check(&d.label, fp.width_m.value_m.get())
+            && let Ok(c) = Confidence::new(d.confidence.get() * bad.factor())
+        {
+            scene.notes.push(format!(
+                "{id}: {:.2} m wide on the floor by the camera model, wider than any {} (at most {:.2} m): confidence {:.2} -> {:.2} (implausible size, or not on the floor)",
+                bad.extent_m,
+                d.label,
+                bad.max_m,
+                d.confidence.get(),
+                c.get()
+            ));
+            confidence = c;
+        }
         let height = bottom_mid.and_then(|c| {
             measured(
                 camera.height_at(c, (b.xmin() + b.xmax()) / 2.0, b.ymin()),
@@ -151,7 +172,7 @@ pub fn scene_from_detections(
             id,
             category,
             label: d.label.clone(),
-            confidence: d.confidence,
+            confidence,
             box_px: Some(b),
             centroid_px: Some(mask.map_or(b.centre(), |(_, c)| c)),
             mask_pixels: mask.map(|(n, _)| n),
@@ -253,6 +274,44 @@ mod tests {
         assert_eq!(n, 6);
         assert!((c.x_px - 3.5).abs() < 1e-12 && (c.y_px - 2.0).abs() < 1e-12);
         assert!(Mask { counts: vec![100] }.stats(10).is_none());
+    }
+
+    #[test]
+    fn vocabulary_things_stand_on_the_floor_and_an_implausibly_wide_one_counts_less() {
+        let img = ImageInfo {
+            width_px: 640,
+            height_px: 480,
+        };
+        let cam = CameraModel::assumed(640, 480);
+        let dets = [
+            // Shoes near the bottom of the photo: about 0.2 m wide.
+            det("shoes", 0.5, [300.0, 440.0, 340.0, 470.0]),
+            // "Shoes" spanning half the photo near the horizon: metres wide.
+            det("shoes", 0.5, [100.0, 200.0, 420.0, 260.0]),
+            det("box", 0.5, [400.0, 380.0, 500.0, 460.0]),
+        ];
+        let s = scene_from_detections(img, &dets, &cam, "test");
+        let near = &s.objects[0];
+        assert_eq!(near.category, Category::Clutter);
+        let w = near.footprint.expect("on the floor").width_m.value_m.get();
+        assert!(w < 0.6, "{w}");
+        assert_eq!(near.confidence.get(), 0.5);
+        let far = &s.objects[1];
+        let w = far.footprint.expect("on the floor").width_m.value_m.get();
+        assert!(w > 0.6, "{w}");
+        assert!(
+            (far.confidence.get() - 0.5 * 0.6 / w).abs() < 1e-9,
+            "{far:?}"
+        );
+        assert!(
+            s.notes
+                .iter()
+                .any(|n| n.starts_with("shoes-2:") && n.contains("implausible size")),
+            "{:?}",
+            s.notes
+        );
+        assert_eq!(s.objects[2].category, Category::Obstacle);
+        assert!(s.objects[2].footprint.is_some());
     }
 
     #[test]

@@ -11,6 +11,8 @@ pub fn max_extent_m(label: &str) -> Option<f64> {
         "scissors" => 0.35,
         "cell phone" | "remote" | "mouse" | "cup" | "wine glass" => 0.3,
         "bottle" => 0.5,
+        // A pair side by side, or a boot lying down.
+        "shoes" => 0.6,
         "cat" => 1.0,
         "dog" => 1.6,
         "person" => 2.3,
