@@ -38,8 +38,11 @@ const CLASS_COUNT: usize = 24;
 
 /// The classes MARS takes (0-based, background at 0) and the label each
 /// becomes, a label the risk rules and the hazard vocabulary know.
+/// Its people are not added (the main detector's and BlazePose's are
+/// surer); they only tell worn shoes from shoes on the floor.
 pub const CLASSES: &[(usize, &str, &str)] = &[
     (2, "Boot", "shoes"),
+    (4, "Person", "person"),
     (11, "Box", "box"),
     (16, "Bottle", "bottle"),
     (17, "High heels", "shoes"),
@@ -256,19 +259,29 @@ impl Found {
 }
 
 /// What of the detector's finds the scene takes, and a note for each left
-/// out: shoes whose box centre is inside a person's box are worn, not
-/// clutter; a find of a label the main detector already has there
-/// (overlapping by half) is the same thing.
+/// out: shoes whose box centre is inside a person's box (the main
+/// detector's or this one's) are worn, not clutter; a find of a label the
+/// main detector already has there (overlapping by half) is the same
+/// thing; its own people are never taken.
 pub fn taken(found: &[Found], existing: &[Detection]) -> (Vec<Found>, Vec<String>) {
     let mut out = Vec::new();
     let mut notes = Vec::new();
-    for f in found {
+    let people: Vec<PixelBox> = existing
+        .iter()
+        .filter(|d| d.label == "person")
+        .map(|d| d.box_px)
+        .chain(
+            found
+                .iter()
+                .filter(|f| f.label == "person")
+                .map(|f| f.box_px),
+        )
+        .collect();
+    for f in found.iter().filter(|f| f.label != "person") {
         let c = f.box_px.centre();
         let worn = f.label == "shoes"
-            && existing.iter().any(|d| {
-                d.label == "person"
-                    && (d.box_px.xmin()..=d.box_px.xmax()).contains(&c.x_px)
-                    && (d.box_px.ymin()..=d.box_px.ymax()).contains(&c.y_px)
+            && people.iter().any(|p| {
+                (p.xmin()..=p.xmax()).contains(&c.x_px) && (p.ymin()..=p.ymax()).contains(&c.y_px)
             });
         if worn {
             notes.push(format!(
@@ -336,7 +349,7 @@ mod tests {
         let boxes = [0.0, 1.0, 5.0 * 2f32.ln(), 0.0, 0.0, 0.0, 0.0, 0.0];
         let mut logits = [-9.0f32; 2 * CLASS_COUNT];
         logits[19] = 2.0; // Footwear, sigmoid 0.88
-        logits[CLASS_COUNT + 4] = 5.0; // Person: the main detector's
+        logits[CLASS_COUNT + 3] = 5.0; // Laptop: not taken
         let d = decode(&boxes, &logits, &anchors);
         assert_eq!(d.len(), 1);
         let (class, score, b) = d[0];
@@ -349,7 +362,7 @@ mod tests {
     }
 
     #[test]
-    fn worn_shoes_and_the_main_detectors_bottles_are_left_out() {
+    fn worn_shoes_its_own_people_and_the_main_detectors_bottles_are_left_out() {
         let bx = |x0: f64, y0: f64, x1: f64, y1: f64| PixelBox::new(x0, y0, x1, y1).expect("box");
         let person = Detection {
             label: "person".into(),
@@ -375,12 +388,15 @@ mod tests {
                 found("shoes", "Boot", bx(400.0, 380.0, 450.0, 410.0)),
                 found("bottle", "Bottle", bx(302.0, 300.0, 340.0, 382.0)),
                 found("box", "Box", bx(0.0, 300.0, 90.0, 390.0)),
+                // Someone only this detector saw, and the shoes on their feet.
+                found("person", "Person", bx(500.0, 100.0, 600.0, 400.0)),
+                found("shoes", "Footwear", bx(530.0, 380.0, 570.0, 400.0)),
             ],
             &[person, bottle],
         );
         let labels: Vec<(&str, f64)> = kept.iter().map(|d| (d.label, d.box_px.xmin())).collect();
         assert_eq!(labels, vec![("shoes", 400.0), ("box", 0.0)]);
-        assert_eq!(notes.len(), 1);
-        assert!(notes[0].contains("worn"), "{notes:?}");
+        assert_eq!(notes.len(), 2);
+        assert!(notes.iter().all(|n| n.contains("worn")), "{notes:?}");
     }
 }
