@@ -122,28 +122,13 @@ impl Classifier {
     /// Loads the model and checks its label file against [`CLASSES`].
     pub fn load(dir: &Path) -> Result<Self, ModelError> {
         let model = require(dir, MODEL)?;
-        let labels_path = require(dir, LABELS)?;
-        let corrupt = |reason: String| ModelError::Corrupt {
-            path: labels_path.clone(),
-            reason,
-        };
-        let labels = std::fs::read_to_string(&labels_path).map_err(|e| corrupt(e.to_string()))?;
-        let lines: Vec<&str> = labels.lines().collect();
-        if lines.len() != 1000 {
-            return Err(corrupt(format!(
-                "{} class names, expected 1000",
-                lines.len()
-            )));
-        }
-        let seats = SEAT_CLASSES.iter().map(|&(i, name)| (i, name, ""));
-        for (i, name, _) in CLASSES.iter().copied().chain(seats) {
-            if lines[i].split(',').next().map(str::trim) != Some(name) {
-                return Err(corrupt(format!(
-                    "class {i} is \"{}\", expected \"{name}\"",
-                    lines[i]
-                )));
-            }
-        }
+        let seats = SEAT_CLASSES.iter().copied();
+        super::models::check_labels(
+            dir,
+            LABELS,
+            1000,
+            CLASSES.iter().map(|&(i, name, _)| (i, name)).chain(seats),
+        )?;
         let session = super::models::session(dir, &model)?;
         let batched = session
             .inputs()

@@ -93,6 +93,43 @@ pub fn nchw(image: &image::RgbImage, mean: [f32; 3], std: [f32; 3]) -> ndarray::
     input
 }
 
+/// Checks a model's label file (one class a line, in output order): `count`
+/// lines, and each `(index, name)` the first name of its line. A file that
+/// does not fit the model is corrupt, with the line that differs.
+pub fn check_labels<'a>(
+    dir: &Path,
+    labels: &str,
+    count: usize,
+    expected: impl IntoIterator<Item = (usize, &'a str)>,
+) -> Result<(), ModelError> {
+    let path = require(dir, labels)?;
+    let corrupt = |reason: String| ModelError::Corrupt {
+        path: path.clone(),
+        reason,
+    };
+    let text = std::fs::read_to_string(&path).map_err(|e| corrupt(e.to_string()))?;
+    let lines: Vec<&str> = text.lines().collect();
+    if lines.len() != count {
+        return Err(corrupt(format!(
+            "{} class names, expected {count}",
+            lines.len()
+        )));
+    }
+    for (i, name) in expected {
+        let first = lines
+            .get(i)
+            .and_then(|l| l.split(',').next())
+            .map(str::trim);
+        if first != Some(name) {
+            return Err(corrupt(format!(
+                "class {i} is \"{}\", expected \"{name}\"",
+                lines.get(i).unwrap_or(&"")
+            )));
+        }
+    }
+    Ok(())
+}
+
 /// Runs a model converted from TFLite by the setup (its one input a
 /// 1 x side x side x 3 RGB image, each byte `v` fed as `v * scale + offset`)
 /// and copies out the `N` outputs named (`Identity`, `Identity_1`, ...).

@@ -173,27 +173,12 @@ impl OpenImagesDetector {
     /// Loads the model and checks its label file against [`CLASSES`].
     pub fn load(dir: &Path) -> Result<Self, ModelError> {
         let model = require(dir, MODEL)?;
-        let labels_path = require(dir, LABELS)?;
-        let corrupt = |reason: String| ModelError::Corrupt {
-            path: labels_path.clone(),
-            reason,
-        };
-        let labels = std::fs::read_to_string(&labels_path).map_err(|e| corrupt(e.to_string()))?;
-        let lines: Vec<&str> = labels.lines().collect();
-        if lines.len() != CLASS_COUNT {
-            return Err(corrupt(format!(
-                "{} class names, expected {CLASS_COUNT}",
-                lines.len()
-            )));
-        }
-        for &(i, name, _) in CLASSES {
-            if lines[i] != name {
-                return Err(corrupt(format!(
-                    "class {i} is \"{}\", expected \"{name}\"",
-                    lines[i]
-                )));
-            }
-        }
+        super::models::check_labels(
+            dir,
+            LABELS,
+            CLASS_COUNT,
+            CLASSES.iter().map(|&(i, name, _)| (i, name)),
+        )?;
         Ok(OpenImagesDetector {
             session: super::models::session(dir, &model)?,
             anchors: anchors(),

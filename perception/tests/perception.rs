@@ -444,6 +444,25 @@ fn an_image_encoder_sets_the_room_type_and_f_global() {
     assert!(err.to_string().contains("embedding has 8 values"), "{err}");
 }
 
+/// The risk of a scene, analysed for the child preset, with a finding of `rule`.
+fn child_risk(
+    scene: &mars_core::scene::SceneDescription,
+    rule: mars_core::risk::RuleId,
+) -> mars_core::risk::Risk {
+    let child = mars_core::UserProfile::preset("child").expect("child preset");
+    let report = mars_core::analyze(
+        scene,
+        &child,
+        &mars_core::RobotProfile::default(),
+        mars_core::Ablation::default(),
+    );
+    let risks = report.risks.expect("risks").risks;
+    risks
+        .into_iter()
+        .find(|r| r.findings.iter().any(|f| f.rule == rule))
+        .unwrap_or_else(|| panic!("a risk of {rule:?}"))
+}
+
 /// The household-hazard classifier through the whole of perception: a stove
 /// on a kitchen photo and the bannister of a staircase (the shared household
 /// photos, when present) become hazard objects carrying the class and score
@@ -525,18 +544,7 @@ fn the_classifier_names_a_stove_and_stairs_and_nothing_on_ordinary_photos() {
         stove.footprint.is_none(),
         "a class says what, not where: {stove:?}"
     );
-    let child = mars_core::UserProfile::preset("child").expect("child preset");
-    let report = mars_core::analyze(
-        &scene,
-        &child,
-        &mars_core::RobotProfile::default(),
-        mars_core::Ablation::default(),
-    );
-    let risks = report.risks.expect("risks").risks;
-    let hot = risks
-        .iter()
-        .find(|r| r.findings.iter().any(|f| f.rule == RuleId::HotSurface))
-        .expect("a hot-surface risk");
+    let hot = child_risk(&scene, RuleId::HotSurface);
     assert_eq!(hot.level, Level::High, "{hot:?}");
     assert!(hot.assumed_distance_m.is_some(), "{hot:?}");
     assert!(
@@ -591,17 +599,7 @@ fn the_classifier_names_a_stove_and_stairs_and_nothing_on_ordinary_photos() {
     assert_eq!(bottles.category, Category::Chemical);
     let e = bottles.evidence.as_ref().expect("evidence");
     assert!(e.class == "lotion" && e.score.get() >= 0.35, "{e:?}");
-    let report = mars_core::analyze(
-        &scene,
-        &child,
-        &mars_core::RobotProfile::default(),
-        mars_core::Ablation::default(),
-    );
-    let risks = report.risks.expect("risks").risks;
-    let chem = risks
-        .iter()
-        .find(|r| r.findings.iter().any(|f| f.rule == RuleId::Chemical))
-        .expect("a chemicals risk");
+    let chem = child_risk(&scene, RuleId::Chemical);
     assert_eq!(chem.level, Level::High, "{chem:?}");
     assert!(
         chem.findings[0].text.contains("lotion"),
