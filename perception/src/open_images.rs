@@ -137,7 +137,8 @@ fn decode(boxes: &[f32], logits: &[f32], anchors: &[[f32; 4]]) -> Vec<(usize, f3
             continue;
         };
         let score = sigmoid(logit);
-        if score < MIN_SCORE || !CLASSES.iter().any(|&(c, ..)| c == class) {
+        // A NaN from a broken model file is no detection.
+        if score.is_nan() || score < MIN_SCORE || !CLASSES.iter().any(|&(c, ..)| c == class) {
             continue;
         }
         let r = &boxes[i * 4..(i + 1) * 4];
@@ -344,6 +345,9 @@ mod tests {
         for (g, w) in b.iter().zip(want) {
             assert!((g - w).abs() < 1e-5, "{b:?}");
         }
+        // A broken model's NaN is no detection.
+        logits[19] = f32::NAN;
+        assert!(decode(&boxes, &logits, &anchors).is_empty());
     }
 
     #[test]

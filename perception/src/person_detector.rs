@@ -94,7 +94,7 @@ fn decode(boxes: &[f32], scores: &[f32], anchors: &[(f32, f32)]) -> Vec<Raw> {
     let mut out = Vec::new();
     for (i, &(ax, ay)) in anchors.iter().enumerate() {
         let score = sigmoid(scores[i]);
-        if score < MIN_SCORE {
+        if score.is_nan() || score < MIN_SCORE {
             continue;
         }
         let r = &boxes[i * COORDS..(i + 1) * COORDS];
