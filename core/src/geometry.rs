@@ -428,6 +428,11 @@ impl PixelBox {
         }
     }
 
+    /// Whether a point is in the box, its edges included.
+    pub fn contains(&self, p: PixelPoint) -> bool {
+        (self.xmin..=self.xmax).contains(&p.x_px) && (self.ymin..=self.ymax).contains(&p.y_px)
+    }
+
     /// Intersection over union with another box, in [0, 1].
     pub fn iou(&self, o: &PixelBox) -> f64 {
         let inter = self.intersection_area(o);
@@ -496,6 +501,14 @@ mod tests {
         let b = PixelBox::new(0.0, 0.0, 10.0, 10.0).unwrap();
         let c = PixelBox::new(5.0, 5.0, 20.0, 20.0).unwrap();
         assert_eq!(b.intersection_area(&c), 25.0);
+    }
+
+    #[test]
+    fn a_box_contains_the_points_on_its_edges_and_not_beyond() {
+        let b = PixelBox::new(0.0, 0.0, 10.0, 10.0).unwrap();
+        let at = |x_px, y_px| b.contains(PixelPoint { x_px, y_px });
+        assert!(at(5.0, 5.0) && at(0.0, 10.0) && at(10.0, 0.0));
+        assert!(!at(10.5, 5.0) && !at(5.0, -0.1));
     }
 
     #[test]

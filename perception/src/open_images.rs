@@ -264,11 +264,7 @@ pub fn taken(found: &[Found], existing: &[Detection]) -> (Vec<Found>, Vec<String
         )
         .collect();
     for f in found.iter().filter(|f| f.label != "person") {
-        let c = f.box_px.centre();
-        let worn = f.label == "shoes"
-            && people.iter().any(|p| {
-                (p.xmin()..=p.xmax()).contains(&c.x_px) && (p.ymin()..=p.ymax()).contains(&c.y_px)
-            });
+        let worn = f.label == "shoes" && people.iter().any(|p| p.contains(f.box_px.centre()));
         if worn {
             notes.push(format!(
                 "{NAME}: \"{}\" ({:.2}) is on a person, worn: not clutter",

@@ -381,12 +381,7 @@ pub fn missed_people(
 ) -> Result<Vec<MissedPerson>, ModelError> {
     let mut out: Vec<MissedPerson> = Vec::new();
     for f in found.iter().take(MAX_PEOPLE) {
-        let inside = |b: &PixelBox| {
-            f.hips.x_px >= b.xmin()
-                && f.hips.x_px <= b.xmax()
-                && f.hips.y_px >= b.ymin()
-                && f.hips.y_px <= b.ymax()
-        };
+        let inside = |b: &PixelBox| b.contains(f.hips);
         if people.iter().any(inside) || out.iter().any(|m| inside(&m.box_px)) {
             continue;
         }
