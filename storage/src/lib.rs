@@ -119,6 +119,9 @@ pub struct Store {
     queue: AnyPool,
     /// SQLite's durability barrier for `queue` (none in memory, none on PostgreSQL).
     wal: Option<std::sync::Arc<wal::WalSync>>,
+    /// The robot each token hash named when this process last looked it
+    /// up; the queue's statements check the hash again as they run.
+    tokens: robots::TokenCache,
 }
 
 /// Milliseconds since the Unix epoch.
@@ -254,6 +257,7 @@ impl Store {
             wal,
             writer: (backend == Backend::Sqlite)
                 .then(|| std::sync::Arc::new(tokio::sync::Mutex::new(()))),
+            tokens: robots::TokenCache::default(),
         };
         store.migrate().await?;
         Ok(store)

@@ -6,10 +6,11 @@
 //! alert. Acks are idempotent; a robot never sees another robot's commands.
 
 use super::plans::PlanStatus;
-use super::robots::RobotId;
-use super::{Store, StoreError, alerts, audit, now_ms, sql};
+use super::robots::{Presented, RobotId};
+use super::{Backend, Store, StoreError, alerts, audit, now_ms, sql};
 use mars_core::command::Command;
 use rand::RngCore;
+use sqlx::Row;
 
 pub use mars_wire::{CommandState, CommandStatus, Feedback};
 
@@ -144,6 +145,10 @@ pub enum QueueError {
     /// The plan is queued already.
     #[error("plan {0} is already queued")]
     AlreadyQueued(String),
+    /// The presented token is not the robot's (any more): revoked, rotated,
+    /// or its robot removed. Nothing was changed.
+    #[error("the robot token is not valid (revoked or rotated)")]
+    Unauthorized,
     /// Storage failed.
     #[error(transparent)]
     Store(#[from] StoreError),
@@ -153,6 +158,40 @@ impl From<sqlx::Error> for QueueError {
     fn from(e: sqlx::Error) -> Self {
         QueueError::Store(StoreError::Db(e))
     }
+}
+
+/// Who asks the queue: a robot, by the token it presented (checked again by
+/// the statement that does the work), or a caller inside the process
+/// (tools, tests), whom the store trusts.
+#[derive(Debug, Clone, Copy)]
+struct Caller<'a> {
+    robot: RobotId,
+    /// The presented token's hash; none for a caller inside the process.
+    hash: Option<&'a str>,
+}
+
+impl<'a> Caller<'a> {
+    fn trusted(robot: RobotId) -> Self {
+        Caller { robot, hash: None }
+    }
+    fn of(who: &'a Presented) -> Self {
+        Caller {
+            robot: who.robot,
+            hash: Some(who.hash.as_str()),
+        }
+    }
+    fn hash(&self) -> Option<String> {
+        self.hash.map(str::to_owned)
+    }
+}
+
+/// What the fast lease (SQLite) found.
+enum Fast {
+    /// Done: a command leased, or nothing to lease.
+    Done(Claim),
+    /// A stale plan waits to be held, or expired leases to be failed with
+    /// their plans: the full transaction does it.
+    Fallback,
 }
 
 fn token() -> String {
@@ -284,9 +323,39 @@ impl Store {
         lease_ms: i64,
         max_plan_age_ms: i64,
     ) -> Result<Option<Leased>, QueueError> {
+        self.lease_for(Caller::trusted(robot), lease_ms, max_plan_age_ms)
+            .await
+    }
+
+    /// [`Store::lease_with`] for a robot by its presented token, which the
+    /// lease checks again as it claims: [`QueueError::Unauthorized`] when it
+    /// is no longer the robot's.
+    pub async fn lease_as(
+        &self,
+        who: &Presented,
+        lease_ms: i64,
+        max_plan_age_ms: i64,
+    ) -> Result<Option<Leased>, QueueError> {
+        self.lease_for(Caller::of(who), lease_ms, max_plan_age_ms)
+            .await
+    }
+
+    async fn lease_for(
+        &self,
+        caller: Caller<'_>,
+        lease_ms: i64,
+        max_plan_age_ms: i64,
+    ) -> Result<Option<Leased>, QueueError> {
+        if self.backend() == Backend::Sqlite {
+            match self.lease_fast(caller, lease_ms, max_plan_age_ms).await? {
+                Fast::Done(Claim::Leased(l)) => return Ok(Some(*l)),
+                Fast::Done(_) => return Ok(None),
+                Fast::Fallback => {}
+            }
+        }
         // A robot holds at most a few stale plans; each round holds one.
         for _ in 0..16 {
-            match self.lease_once(robot, lease_ms, max_plan_age_ms).await? {
+            match self.lease_once(caller, lease_ms, max_plan_age_ms).await? {
                 Claim::Held => continue,
                 Claim::Leased(l) => return Ok(Some(*l)),
                 Claim::Nothing => return Ok(None),
@@ -295,13 +364,169 @@ impl Store {
         Ok(None)
     }
 
-    #[tracing::instrument(name = "storage.lease", level = "debug", skip_all, fields(robot = robot.0))]
+    /// The common lease on SQLite in one round trip ([`sql::LEASE_SQLITE_FAST`]).
+    #[tracing::instrument(name = "storage.lease_fast", level = "debug", skip_all, fields(robot = caller.robot.0))]
+    async fn lease_fast(
+        &self,
+        caller: Caller<'_>,
+        lease_ms: i64,
+        max_plan_age_ms: i64,
+    ) -> Result<Fast, QueueError> {
+        let robot = caller.robot;
+        let now = now_ms();
+        let lease_token = token();
+        let until = now + lease_ms;
+        let ([leased, queued, done, skipped], [started, waiting]) = sql::lease_statuses();
+        let query = sqlx::query(sql::LEASE_SQLITE_FAST)
+            .bind(robot.0)
+            .bind(now)
+            .bind(lease_token.clone())
+            .bind(until)
+            .bind(leased.as_str())
+            .bind(queued.as_str())
+            .bind(done.as_str())
+            .bind(skipped.as_str())
+            .bind(started.as_str())
+            .bind(waiting.as_str())
+            .bind(format!("robot:{}", robot.0))
+            .bind(CommandStatus::Failed.as_str())
+            .bind(caller.hash())
+            .bind(now.saturating_sub(max_plan_age_ms));
+        let rows = self.fused(query).await?;
+        let mut claimed = None;
+        let mut state = None;
+        for row in rows {
+            let tag: String = row.try_get(0)?;
+            if tag == "claim" {
+                let c: (i64, String, i64, String, i64) = (
+                    row.try_get(1)?,
+                    row.try_get(2)?,
+                    row.try_get(3)?,
+                    row.try_get(4)?,
+                    row.try_get(5)?,
+                );
+                claimed = Some(c);
+            } else {
+                let flag = |i: usize| -> Result<bool, sqlx::Error> {
+                    Ok(row.try_get::<Option<i64>, _>(i)?.is_some_and(|v| v != 0))
+                };
+                let s: (Option<i64>, bool, bool, bool) =
+                    (row.try_get(1)?, flag(2)?, flag(3)?, flag(4)?);
+                state = Some(s);
+            }
+        }
+        let Some((stopped, token_ok, expired, waiting)) = state else {
+            // The robot is gone.
+            return match caller.hash {
+                Some(h) => {
+                    self.tokens.forget(h);
+                    Err(QueueError::Unauthorized)
+                }
+                None => Ok(Fast::Done(Claim::Nothing)),
+            };
+        };
+        if !token_ok {
+            if let Some(h) = caller.hash {
+                self.tokens.forget(h);
+            }
+            return Err(QueueError::Unauthorized);
+        }
+        let Some((id, plan_id, seq, payload, attempts)) = claimed else {
+            if expired || waiting {
+                return Ok(Fast::Fallback);
+            }
+            return match stopped {
+                Some(at) => Err(QueueError::Stopped {
+                    robot: robot.0,
+                    at_ms: at,
+                }),
+                None => Ok(Fast::Done(Claim::Nothing)),
+            };
+        };
+        self.durable().await?;
+        if expired {
+            // Other commands of this robot's ran out of attempts: fail them
+            // (and their plans) now, as a sweep would.
+            self.fail_expired(robot, now).await?;
+        }
+        let command: Command = serde_json::from_str(&payload).map_err(|e| StoreError::Corrupt {
+            what: "command",
+            reason: e.to_string(),
+        })?;
+        tracing::info!(robot = robot.0, command = id, attempt = attempts, "leased");
+        Ok(Fast::Done(Claim::Leased(Box::new(Leased {
+            id,
+            plan_id,
+            seq: seq as u32,
+            command,
+            attempt: attempts as u32,
+            lease_token,
+            lease_until_ms: until,
+        }))))
+    }
+
+    /// Runs a statement list that opens and commits its own transaction
+    /// (`BEGIN IMMEDIATE` .. `COMMIT`, SQLite) on the queue's connection, in
+    /// this process's write turn, as one round trip to the connection's
+    /// thread. It runs to its end in a task of its own, so a request that
+    /// goes away mid-way (a robot hanging up) cannot leave the transaction
+    /// open; on an error it is rolled back (or the connection dropped).
+    async fn fused(
+        &self,
+        query: sqlx::query::Query<'static, sqlx::Any, sqlx::any::AnyArguments<'static>>,
+    ) -> Result<Vec<sqlx::any::AnyRow>, QueueError> {
+        let turn = self.write_turn().await;
+        let pool = self.queue_pool().clone();
+        let run = tokio::spawn(async move {
+            let mut conn = pool.acquire().await?;
+            let out = query.fetch_all(&mut *conn).await;
+            if out.is_err()
+                && let Err(e) = sqlx::query("ROLLBACK").execute(&mut *conn).await
+                && !e.to_string().contains("no transaction is active")
+            {
+                // Not known to be clean: never reused.
+                drop(conn.detach());
+            }
+            drop(turn);
+            out
+        });
+        let out = run
+            .await
+            .map_err(|e| StoreError::Io(format!("the queue's statement task failed: {e}")))?;
+        Ok(out?)
+    }
+
+    /// Fails the robot's commands whose lease expired on the last attempt,
+    /// with their plans (its own transaction, as [`Store::sweep_expired`]).
+    async fn fail_expired(&self, robot: RobotId, now: i64) -> Result<usize, QueueError> {
+        let failed = {
+            let _turn = self.write_turn().await;
+            let mut tx = self.pool().begin().await?;
+            if let Some(lock) = sql::lock_robot(self.backend()) {
+                sqlx::query(lock).bind(robot.0).execute(&mut *tx).await?;
+            }
+            let failed = dead_letter(&mut tx, robot, now).await?;
+            tx.commit().await?;
+            failed
+        };
+        if failed > 0 {
+            tracing::warn!(
+                robot = robot.0,
+                failed,
+                "commands failed after their last lease expired"
+            );
+        }
+        Ok(failed)
+    }
+
+    #[tracing::instrument(name = "storage.lease", level = "debug", skip_all, fields(robot = caller.robot.0))]
     async fn lease_once(
         &self,
-        robot: RobotId,
+        caller: Caller<'_>,
         lease_ms: i64,
         max_plan_age_ms: i64,
     ) -> Result<Claim, QueueError> {
+        let robot = caller.robot;
         let now = now_ms();
         let turn = self.write_turn().await;
         let mut tx = self.queue_pool().begin().await?;
@@ -329,6 +554,7 @@ impl Store {
                 .bind(waiting.as_str())
                 .bind(format!("robot:{}", robot.0))
                 .bind(CommandStatus::Failed.as_str())
+                .bind(caller.hash())
                 .fetch_all(&mut *tx)
                 .await?;
         let mut claimed = None;
@@ -341,19 +567,26 @@ impl Store {
         }
         dead_lettered(&mut tx, robot, now, &dead).await?;
         let Some((id, plan_id, seq, payload, attempts)) = claimed else {
-            // Nothing claimed: say why when the robot is stopped.
-            let state: Option<(Option<i64>,)> =
-                sqlx::query_as("SELECT stopped_ms FROM robots WHERE id = $1")
+            // Nothing claimed: say why when the robot is stopped, or its
+            // token no longer works.
+            let state: Option<(Option<i64>, Option<String>)> =
+                sqlx::query_as("SELECT stopped_ms, token_hash FROM robots WHERE id = $1")
                     .bind(robot.0)
                     .fetch_optional(&mut *tx)
                     .await?;
+            if let Some(h) = caller.hash
+                && state.as_ref().is_none_or(|(_, t)| t.as_deref() != Some(h))
+            {
+                self.tokens.forget(h);
+                return Err(QueueError::Unauthorized);
+            }
             tx.commit().await?;
             if !dead.is_empty() {
                 drop(turn);
                 self.durable().await?;
             }
             return match state {
-                Some((Some(at),)) => Err(QueueError::Stopped {
+                Some((Some(at), _)) => Err(QueueError::Stopped {
                     robot: robot.0,
                     at_ms: at,
                 }),
@@ -429,7 +662,6 @@ impl Store {
     /// Extends a live lease by `lease_ms` from now and keeps the robot's
     /// feedback on the command (the latest replaces the one before; none
     /// keeps it).
-    #[tracing::instrument(name = "storage.heartbeat", level = "debug", skip_all, fields(robot = robot.0, id = %id))]
     pub async fn heartbeat_with(
         &self,
         robot: RobotId,
@@ -438,6 +670,35 @@ impl Store {
         lease_ms: i64,
         feedback: Option<&Feedback>,
     ) -> Result<i64, QueueError> {
+        self.heartbeat_for(Caller::trusted(robot), id, lease_token, lease_ms, feedback)
+            .await
+    }
+
+    /// [`Store::heartbeat_with`] for a robot by its presented token, which
+    /// the update checks again: [`QueueError::Unauthorized`] when it is no
+    /// longer the robot's.
+    pub async fn heartbeat_as(
+        &self,
+        who: &Presented,
+        id: i64,
+        lease_token: &str,
+        lease_ms: i64,
+        feedback: Option<&Feedback>,
+    ) -> Result<i64, QueueError> {
+        self.heartbeat_for(Caller::of(who), id, lease_token, lease_ms, feedback)
+            .await
+    }
+
+    #[tracing::instrument(name = "storage.heartbeat", level = "debug", skip_all, fields(robot = caller.robot.0, id = %id))]
+    async fn heartbeat_for(
+        &self,
+        caller: Caller<'_>,
+        id: i64,
+        lease_token: &str,
+        lease_ms: i64,
+        feedback: Option<&Feedback>,
+    ) -> Result<i64, QueueError> {
+        let robot = caller.robot;
         let now = now_ms();
         let until = now + lease_ms;
         let feedback = feedback
@@ -454,7 +715,8 @@ impl Store {
             "UPDATE commands SET lease_until_ms = $1, updated_ms = $2,
                 feedback = COALESCE($7, feedback),
                 feedback_ms = CASE WHEN $7 IS NULL THEN feedback_ms ELSE $2 END
-             WHERE id = $3 AND robot_id = $4 AND lease_token = $5 AND status = $6 AND lease_until_ms >= $2",
+             WHERE id = $3 AND robot_id = $4 AND lease_token = $5 AND status = $6 AND lease_until_ms >= $2
+               AND EXISTS (SELECT 1 FROM robots r WHERE r.id = $4 AND ($8 IS NULL OR r.token_hash = $8))",
         )
         .bind(until)
         .bind(now)
@@ -463,6 +725,7 @@ impl Store {
         .bind(lease_token)
         .bind(CommandStatus::Leased.as_str())
         .bind(feedback)
+        .bind(caller.hash())
         .execute(self.queue_pool())
         .await?;
         drop(turn);
@@ -470,12 +733,12 @@ impl Store {
             self.durable().await?;
             return Ok(until);
         }
+        self.check(caller).await?;
         self.explain(robot, id).await?;
         Err(QueueError::StaleLease(id))
     }
 
     /// Records the outcome of a leased command. Repeating the same ack changes nothing.
-    #[tracing::instrument(name = "storage.ack", level = "debug", skip_all, fields(robot = robot.0, id = %id))]
     pub async fn ack(
         &self,
         robot: RobotId,
@@ -483,24 +746,65 @@ impl Store {
         lease_token: &str,
         outcome: &Outcome,
     ) -> Result<Acked, QueueError> {
+        self.ack_for(Caller::trusted(robot), id, lease_token, outcome)
+            .await
+    }
+
+    /// [`Store::ack`] for a robot by its presented token, which the ack
+    /// checks again: [`QueueError::Unauthorized`] when it is no longer the
+    /// robot's.
+    pub async fn ack_as(
+        &self,
+        who: &Presented,
+        id: i64,
+        lease_token: &str,
+        outcome: &Outcome,
+    ) -> Result<Acked, QueueError> {
+        self.ack_for(Caller::of(who), id, lease_token, outcome)
+            .await
+    }
+
+    /// An error when the caller's presented token is no longer its robot's.
+    async fn check(&self, caller: Caller<'_>) -> Result<(), QueueError> {
+        let Some(hash) = caller.hash else {
+            return Ok(());
+        };
+        let who = Presented {
+            robot: caller.robot,
+            hash: hash.to_owned(),
+        };
+        if self.still_valid(&who).await? {
+            Ok(())
+        } else {
+            Err(QueueError::Unauthorized)
+        }
+    }
+
+    #[tracing::instrument(name = "storage.ack", level = "debug", skip_all, fields(robot = caller.robot.0, id = %id))]
+    async fn ack_for(
+        &self,
+        caller: Caller<'_>,
+        id: i64,
+        lease_token: &str,
+        outcome: &Outcome,
+    ) -> Result<Acked, QueueError> {
+        let robot = caller.robot;
         let now = now_ms();
         let (status, result) = match outcome {
             Outcome::Succeeded => (CommandStatus::Done, String::new()),
             Outcome::Failed(why) => (CommandStatus::Failed, why.clone()),
             Outcome::Canceled => (CommandStatus::Cancelled, String::new()),
         };
-        let turn = self.write_turn().await;
         if *outcome == Outcome::Succeeded {
             // The common case in one round trip: done under the live lease.
             let ([done, leased, skipped], [plan_done, queued, running, failed]) =
                 sql::ack_statuses();
-            let mut tx = self.queue_pool().begin().await?;
-            let acked: Vec<(String,)> = sqlx::query_as(sql::ack_succeeded(self.backend()))
+            let query = sqlx::query(sql::ack_succeeded(self.backend()))
                 .bind(done.as_str())
                 .bind(now)
                 .bind(id)
                 .bind(robot.0)
-                .bind(lease_token)
+                .bind(lease_token.to_owned())
                 .bind(leased.as_str())
                 .bind(skipped.as_str())
                 .bind(plan_done.as_str())
@@ -508,18 +812,20 @@ impl Store {
                 .bind(running.as_str())
                 .bind(failed.as_str())
                 .bind(format!("robot:{}", robot.0))
-                .fetch_all(&mut *tx)
-                .await?;
+                .bind(caller.hash());
+            let acked = match self.backend() {
+                Backend::Sqlite => self.fused(query).await?,
+                Backend::Postgres => query.fetch_all(self.queue_pool()).await?,
+            };
             if !acked.is_empty() {
-                tx.commit().await?;
-                drop(turn);
                 self.durable().await?;
                 tracing::info!(robot = robot.0, command = id, status = %done, "acked");
                 return Ok(Acked::Recorded);
             }
-            // Not leased under this token: undo, and look closer below.
-            tx.rollback().await?;
+            // Nothing changed: look closer below.
         }
+        self.check(caller).await?;
+        let _turn = self.write_turn().await;
         let mut tx = self.pool().begin().await?;
         // Write first: takes SQLite's write lock, and PostgreSQL's row lock.
         sqlx::query("UPDATE commands SET updated_ms = updated_ms WHERE id = $1 AND robot_id = $2")

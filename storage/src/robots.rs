@@ -46,6 +46,57 @@ fn hash(t: &Token) -> String {
     hex::encode(Sha256::digest(t.0.as_bytes()))
 }
 
+/// A robot's token as presented with a queue request (lease, heartbeat,
+/// ack), and the robot it named when this process last looked it up. The
+/// queue's statements check the token again in the round trip that does
+/// the work, so a token revoked or rotated by any process stops working at
+/// once, and a request answers 401 rather than touching the queue.
+#[derive(Clone, PartialEq, Eq)]
+pub struct Presented {
+    /// The robot the token named.
+    pub robot: RobotId,
+    /// The token's SHA-256, hex, as stored.
+    pub(crate) hash: String,
+}
+
+impl fmt::Debug for Presented {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "Presented(robot {})", self.robot.0)
+    }
+}
+
+/// Token hash -> robot, for tokens this process saw work. Only looked-up
+/// tokens get in (a flood of wrong tokens adds nothing); a hash whose check
+/// fails in a statement leaves; past [`TOKEN_CACHE_MAX`] entries it starts
+/// over.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct TokenCache(
+    std::sync::Arc<std::sync::Mutex<std::collections::HashMap<String, RobotId>>>,
+);
+
+/// Most token hashes kept (a fleet's robots, with room for rotations).
+const TOKEN_CACHE_MAX: usize = 10_000;
+
+impl TokenCache {
+    fn get(&self, hash: &str) -> Option<RobotId> {
+        self.0.lock().ok()?.get(hash).copied()
+    }
+    fn put(&self, hash: String, robot: RobotId) {
+        if let Ok(mut m) = self.0.lock() {
+            if m.len() >= TOKEN_CACHE_MAX {
+                m.clear();
+            }
+            m.insert(hash, robot);
+        }
+    }
+    /// Forgets a hash whose check failed.
+    pub(crate) fn forget(&self, hash: &str) {
+        if let Ok(mut m) = self.0.lock() {
+            m.remove(hash);
+        }
+    }
+}
+
 impl Store {
     /// Registers a robot; returns its id and its token (shown once, stored hashed).
     #[tracing::instrument(
@@ -451,6 +502,45 @@ impl Store {
             .fetch_optional(self.pool())
             .await?;
         Ok(row.map(|(id,)| RobotId(id)))
+    }
+
+    /// The robot a token presented with a queue request names, if any: from
+    /// this process's memory when the token worked here before (the queue's
+    /// statements then check it again as they run), else looked up.
+    pub async fn present_robot_token(
+        &self,
+        token: &Token,
+    ) -> Result<Option<Presented>, StoreError> {
+        let hash = hash(token);
+        if let Some(robot) = self.tokens.get(&hash) {
+            return Ok(Some(Presented { robot, hash }));
+        }
+        let row: Option<(i64,)> = sqlx::query_as("SELECT id FROM robots WHERE token_hash = $1")
+            .bind(&hash)
+            .fetch_optional(self.pool())
+            .await?;
+        Ok(row.map(|(id,)| {
+            self.tokens.put(hash.clone(), RobotId(id));
+            Presented {
+                robot: RobotId(id),
+                hash,
+            }
+        }))
+    }
+
+    /// Whether the presented token is still the robot's (a look-up, for a
+    /// queue statement that changed nothing and must say why).
+    pub(crate) async fn still_valid(&self, who: &Presented) -> Result<bool, StoreError> {
+        let row: Option<(i64,)> =
+            sqlx::query_as("SELECT id FROM robots WHERE id = $1 AND token_hash = $2")
+                .bind(who.robot.0)
+                .bind(&who.hash)
+                .fetch_optional(self.pool())
+                .await?;
+        if row.is_none() {
+            self.tokens.forget(&who.hash);
+        }
+        Ok(row.is_some())
     }
 
     /// Gives the robot a new token; the old one stops working at once. The

@@ -197,21 +197,23 @@ pub fn migration_lock(b: Backend) -> Option<&'static str> {
 
 /// Claims the robot's next deliverable command: queued, or leased with an
 /// expired lease and attempts left; the first of its plan not yet done (or
-/// skipped); only while the robot holds no live lease, is not stopped and is
-/// in service. In the same round trip the robot's commands whose lease
-/// expired on the last attempt fail (their rows come back with no payload,
-/// for the caller to fail their plans and alert; they never change what is
-/// claimed, as a failed command blocks its plan as its lease did), the plan
-/// starts (on the command's first delivery) and the audit log gets its
-/// `lease` line. SQLite runs the statements one after another in the
-/// caller's transaction (the first a write, which takes the write lock; a
-/// statement after the claim finds the claimed row by its fresh token);
-/// PostgreSQL runs one statement whose parts read the claim's rows, and skips
-/// rows another transaction holds. Returns rows of id, plan, seq, payload
-/// (none for a failed one), attempts. Binds: $1 robot, $2 now ms, $3 token,
+/// skipped); only while the robot holds no live lease, is not stopped, is
+/// in service and (when $13 is a token hash) still holds that token. In the
+/// same round trip the robot's commands whose lease expired on the last
+/// attempt fail (their rows come back with no payload, for the caller to
+/// fail their plans and alert; they never change what is claimed, as a
+/// failed command blocks its plan as its lease did), the plan starts (on
+/// the command's first delivery) and the audit log gets its `lease` line.
+/// SQLite runs the statements one after another in the caller's
+/// transaction (the first a write, which takes the write lock; a statement
+/// after the claim finds the claimed row by its fresh token); PostgreSQL
+/// runs one statement whose parts read the claim's rows, and skips rows
+/// another transaction holds. Returns rows of id, plan, seq, payload (none
+/// for a failed one), attempts. Binds: $1 robot, $2 now ms, $3 token,
 /// $4 lease until ms, the command statuses $5 leased, $6 queued, $7 done,
 /// $8 skipped, the plan statuses $9 in progress and $10 queued
-/// ([`lease_statuses`]), $11 the actor, $12 the status failed.
+/// ([`lease_statuses`]), $11 the actor, $12 the status failed, $13 the
+/// presented token's hash (NULL for a caller inside the process).
 pub fn lease(b: Backend) -> &'static str {
     match b {
         Backend::Sqlite => LEASE_SQLITE,
@@ -219,20 +221,29 @@ pub fn lease(b: Backend) -> &'static str {
     }
 }
 
-/// The claim's condition (after `WHERE id = (`); PostgreSQL adds its row lock.
-macro_rules! claim {
+/// The robot's next deliverable command, if any (in parentheses, without
+/// the robot's own conditions); PostgreSQL adds its row lock.
+macro_rules! candidate {
     ($lock:literal) => {
         concat!(
-            "SELECT c.id FROM commands c
+            "(SELECT c.id FROM commands c
         WHERE c.robot_id = $1
           AND (c.status = $6 OR (c.status = $5 AND c.lease_until_ms < $2 AND c.attempts < c.max_attempts))
           AND NOT EXISTS (SELECT 1 FROM commands p WHERE p.plan_id = c.plan_id AND p.seq < c.seq AND p.status NOT IN ($7, $8))
           AND NOT EXISTS (SELECT 1 FROM commands l WHERE l.robot_id = $1 AND l.status = $5 AND l.lease_until_ms >= $2)
         ORDER BY c.id LIMIT 1",
             $lock,
-            ")
-      AND EXISTS (SELECT 1 FROM robots r WHERE r.id = $1 AND r.stopped_ms IS NULL AND r.out_of_service_ms IS NULL)"
+            ")"
         )
+    };
+}
+
+/// The robot takes commands: not stopped, in service, and the presented
+/// token ($13, when not NULL) is still its own.
+macro_rules! ready {
+    () => {
+        "EXISTS (SELECT 1 FROM robots r WHERE r.id = $1 AND r.stopped_ms IS NULL AND r.out_of_service_ms IS NULL
+            AND ($13 IS NULL OR r.token_hash = $13))"
     };
 }
 
@@ -244,22 +255,83 @@ macro_rules! dead_letter {
     };
 }
 
-const LEASE_SQLITE: &str = concat!(
-    dead_letter!(),
-    "
-    RETURNING id, plan_id, seq, NULL AS payload, attempts;
-    UPDATE commands SET status = $5, attempts = attempts + 1,
+/// The claim's update, up to its RETURNING.
+macro_rules! claim {
+    ($lock:literal) => {
+        concat!(
+            "UPDATE commands SET status = $5, attempts = attempts + 1,
         lease_token = $3, lease_until_ms = $4, updated_ms = $2
-    WHERE id = (",
-    claim!(""),
-    "
-    RETURNING id, plan_id, seq, payload, attempts;
-    UPDATE plans SET status = $9, updated_ms = $2
+    WHERE id = ",
+            candidate!($lock),
+            " AND ",
+            ready!()
+        )
+    };
+}
+
+/// The plan starts on its first command's first delivery, and the audit
+/// log gets the lease's line (SQLite: after the claim, which they find by
+/// its fresh token).
+macro_rules! leased_sqlite {
+    () => {
+        "UPDATE plans SET status = $9, updated_ms = $2
     WHERE status = $10 AND id = (
         SELECT plan_id FROM commands WHERE robot_id = $1 AND status = $5 AND lease_token = $3 AND attempts = 1);
     INSERT INTO audit (at_ms, actor, action, subject, detail)
     SELECT $2, $11, 'lease', 'command:' || id, 'attempt ' || attempts
     FROM commands WHERE robot_id = $1 AND status = $5 AND lease_token = $3"
+    };
+}
+
+const LEASE_SQLITE: &str = concat!(
+    dead_letter!(),
+    "
+    RETURNING id, plan_id, seq, NULL AS payload, attempts;
+    ",
+    claim!(""),
+    "
+    RETURNING id, plan_id, seq, payload, attempts;
+    ",
+    leased_sqlite!()
+);
+
+/// The common lease on SQLite as one transaction in one round trip to the
+/// connection's thread (`BEGIN IMMEDIATE` .. `COMMIT`): the claim of
+/// [`lease`], except that a plan's first delivery is claimed only when the
+/// plan is fresh, by the conditions of the staleness check (its view of
+/// the home not older than $14 ms since the epoch, and no newer analysis
+/// of another photo of its room); dead letters are not failed here. Rows:
+/// `claim` with id, plan, seq, payload, attempts when one was claimed; then
+/// one `robot` row (none when the robot is gone) with the robot's stop
+/// time, whether the presented token is still its own, whether any of its
+/// leases expired on the last attempt, and the command it could be given
+/// but was not (a stale plan's first). When that row asks for more, the
+/// caller falls back to the transaction of [`lease`]. Binds as [`lease`]
+/// (no $12), and $14.
+pub const LEASE_SQLITE_FAST: &str = concat!(
+    "BEGIN IMMEDIATE;
+    ",
+    claim!(""),
+    "
+      AND (seq > 0 OR attempts > 0 OR NOT EXISTS (
+        SELECT 1 FROM plans p JOIN analyses a ON a.id = p.analysis_id
+        WHERE p.id = commands.plan_id
+          AND (COALESCE(p.accepted_ms, a.created_ms) < $14 OR EXISTS (
+            SELECT 1 FROM analyses b
+            WHERE a.room_id IS NOT NULL AND b.room_id = a.room_id
+              AND b.created_ms > COALESCE(p.accepted_ms, a.created_ms)
+              AND COALESCE(b.root_id, b.id) <> COALESCE(a.root_id, a.id)))))
+    RETURNING 'claim', id, plan_id, seq, payload, attempts;
+    ",
+    leased_sqlite!(),
+    ";
+    SELECT 'robot', stopped_ms, ($13 IS NULL OR token_hash = $13),
+        EXISTS (SELECT 1 FROM commands WHERE robot_id = $1 AND status = $5 AND lease_until_ms < $2 AND attempts >= max_attempts),
+        out_of_service_ms IS NULL AND ",
+    candidate!(""),
+    " IS NOT NULL
+    FROM robots WHERE id = $1;
+    COMMIT"
 );
 
 const LEASE_POSTGRES: &str = concat!(
@@ -268,9 +340,7 @@ const LEASE_POSTGRES: &str = concat!(
     "
     RETURNING id, plan_id, seq, attempts),
 claim AS (
-    UPDATE commands SET status = $5, attempts = attempts + 1,
-        lease_token = $3, lease_until_ms = $4, updated_ms = $2
-    WHERE id = (",
+    ",
     claim!(" FOR UPDATE SKIP LOCKED"),
     "
     RETURNING id, plan_id, seq, payload, attempts),
@@ -300,12 +370,17 @@ pub const fn lease_statuses() -> ([CommandStatus; 4], [PlanStatus; 2]) {
 /// Records a successful ack of a command the robot holds under this lease
 /// token, in one round trip: the command is done; its plan is done when
 /// none of its other commands is left to run; the audit log gets its `ack`
-/// line. Returns the plan's id when the command was leased under the token,
-/// no row otherwise (then the caller rolls back and looks closer: a
-/// repeated ack, a cancelled command, a stale lease). Binds: $1 done,
-/// $2 now ms, $3 command id, $4 robot, $5 lease token, $6 leased, $7 skipped,
-/// the plan statuses $8 done, $9 queued, $10 in progress, $11 failed
-/// ([`ack_statuses`]), $12 the actor.
+/// line. Returns the plan's id when the command was leased under the token
+/// to a robot still holding the presented token, and no row, having changed
+/// nothing, otherwise (then the caller looks closer: a repeated ack, a
+/// cancelled command, a stale lease, a revoked token). Every part tests the
+/// command's state before the ack, so SQLite runs them in one transaction
+/// in one round trip to the connection's thread (`BEGIN IMMEDIATE` ..
+/// `COMMIT`), and PostgreSQL's one statement needs no transaction around
+/// it. Binds: $1 done, $2 now ms, $3 command id, $4 robot, $5 lease token,
+/// $6 leased, $7 skipped, the plan statuses $8 done, $9 queued, $10 in
+/// progress, $11 failed ([`ack_statuses`]), $12 the actor, $13 the
+/// presented token's hash (NULL for a caller inside the process).
 pub fn ack_succeeded(b: Backend) -> &'static str {
     match b {
         Backend::Sqlite => ACK_SQLITE,
@@ -313,17 +388,39 @@ pub fn ack_succeeded(b: Backend) -> &'static str {
     }
 }
 
-const ACK_SQLITE: &str = "UPDATE commands SET status = $1, result = '', updated_ms = $2
-    WHERE id = $3 AND robot_id = $4 AND lease_token = $5 AND status = $6
-    RETURNING plan_id;
-    UPDATE plans SET status = $8, updated_ms = $2
-    WHERE status IN ($9, $10, $11) AND id = (SELECT plan_id FROM commands WHERE id = $3)
-      AND NOT EXISTS (SELECT 1 FROM commands c WHERE c.plan_id = plans.id AND c.id <> $3 AND c.status NOT IN ($1, $7));
-    INSERT INTO audit (at_ms, actor, action, subject, detail) VALUES ($2, $12, 'ack', 'command:' || $3, $1)";
+/// The command is live under the lease token, for a robot that still holds
+/// the presented token.
+macro_rules! acked_live {
+    () => {
+        "id = $3 AND robot_id = $4 AND lease_token = $5 AND status = $6
+      AND EXISTS (SELECT 1 FROM robots r WHERE r.id = $4 AND ($13 IS NULL OR r.token_hash = $13))"
+    };
+}
 
-const ACK_POSTGRES: &str = "WITH acked AS (
+const ACK_SQLITE: &str = concat!(
+    "BEGIN IMMEDIATE;
+    INSERT INTO audit (at_ms, actor, action, subject, detail)
+    SELECT $2, $12, 'ack', 'command:' || $3, $1 FROM commands WHERE ",
+    acked_live!(),
+    ";
+    UPDATE plans SET status = $8, updated_ms = $2
+    WHERE status IN ($9, $10, $11) AND id = (SELECT plan_id FROM commands WHERE ",
+    acked_live!(),
+    ")
+      AND NOT EXISTS (SELECT 1 FROM commands c WHERE c.plan_id = plans.id AND c.id <> $3 AND c.status NOT IN ($1, $7));
+    UPDATE commands SET status = $1, result = '', updated_ms = $2 WHERE ",
+    acked_live!(),
+    "
+    RETURNING plan_id;
+    COMMIT"
+);
+
+const ACK_POSTGRES: &str = concat!(
+    "WITH acked AS (
     UPDATE commands SET status = $1, result = '', updated_ms = $2
-    WHERE id = $3 AND robot_id = $4 AND lease_token = $5 AND status = $6
+    WHERE ",
+    acked_live!(),
+    "
     RETURNING plan_id),
 finished AS (
     UPDATE plans SET status = $8, updated_ms = $2
@@ -332,7 +429,8 @@ finished AS (
 logged AS (
     INSERT INTO audit (at_ms, actor, action, subject, detail)
     SELECT $2, $12, 'ack', 'command:' || $3, $1 FROM acked)
-SELECT plan_id FROM acked";
+SELECT plan_id FROM acked"
+);
 
 /// The statuses [`ack_succeeded`] binds as $1, $6, $7 and $8 to $11.
 pub const fn ack_statuses() -> ([CommandStatus; 3], [PlanStatus; 4]) {

@@ -1015,3 +1015,152 @@ async fn a_failed_command_waits_for_retry_skip_or_cancel_and_a_cancel_is_confirm
         );
     }
 }
+
+/// A robot's token is remembered by the instance it works on, and checked
+/// again by every lease, heartbeat and ack: rotated or revoked on another
+/// instance (another process: the command line), it stops at once, and
+/// the refused request changes nothing.
+#[tokio::test]
+async fn a_token_rotated_or_revoked_elsewhere_stops_leases_heartbeats_and_acks_at_once() {
+    for (name, url, s) in stores_with_urls().await {
+        let other = Store::connect(&url).await.expect("second instance");
+        let (robot, old) = s.register_robot("r1").await.expect("robot");
+        s.enqueue("p", robot, &commands(2), 3, "caregiver:1")
+            .await
+            .expect("enqueue");
+        let who = s
+            .present_robot_token(&old)
+            .await
+            .expect("present")
+            .expect("known token");
+        assert_eq!(who.robot, robot, "{name}");
+        let l = s
+            .lease_as(&who, 30_000, i64::MAX)
+            .await
+            .expect("lease")
+            .expect("cmd");
+        s.heartbeat_as(&who, l.id, &l.lease_token, 30_000, None)
+            .await
+            .expect("heartbeat");
+        let (_, new) = other
+            .rotate_robot_token(robot, "admin:1")
+            .await
+            .expect("rotate")
+            .expect("robot");
+        // The old token is still remembered here, and refused by each call.
+        assert!(
+            matches!(
+                s.heartbeat_as(&who, l.id, &l.lease_token, 30_000, None)
+                    .await,
+                Err(QueueError::Unauthorized)
+            ),
+            "{name}"
+        );
+        for outcome in [Outcome::Succeeded, Outcome::Failed("stuck".into())] {
+            assert!(
+                matches!(
+                    s.ack_as(&who, l.id, &l.lease_token, &outcome).await,
+                    Err(QueueError::Unauthorized)
+                ),
+                "{name}: {outcome:?}"
+            );
+        }
+        assert!(
+            matches!(
+                s.lease_as(&who, 30_000, i64::MAX).await,
+                Err(QueueError::Unauthorized)
+            ),
+            "{name}"
+        );
+        assert_eq!(
+            statuses(&s, "p").await,
+            [CommandStatus::Leased, CommandStatus::Queued],
+            "{name}: a refused call changes nothing"
+        );
+        assert!(
+            s.present_robot_token(&old)
+                .await
+                .expect("present")
+                .is_none(),
+            "{name}: the old token is forgotten"
+        );
+        // The new token carries on with the lease the robot holds.
+        let who = s
+            .present_robot_token(&new)
+            .await
+            .expect("present")
+            .expect("new token");
+        assert_eq!(
+            s.ack_as(&who, l.id, &l.lease_token, &Outcome::Succeeded)
+                .await
+                .expect("ack"),
+            Acked::Recorded,
+            "{name}"
+        );
+        let l = s
+            .lease_as(&who, 30_000, i64::MAX)
+            .await
+            .expect("lease")
+            .expect("cmd");
+        assert_eq!(l.seq, 1, "{name}");
+        assert!(
+            other
+                .revoke_robot_token(robot, "admin:1")
+                .await
+                .expect("revoke"),
+            "{name}"
+        );
+        assert!(
+            matches!(
+                s.ack_as(&who, l.id, &l.lease_token, &Outcome::Succeeded)
+                    .await,
+                Err(QueueError::Unauthorized)
+            ),
+            "{name}"
+        );
+        assert_eq!(
+            statuses(&s, "p").await,
+            [CommandStatus::Done, CommandStatus::Leased],
+            "{name}"
+        );
+        let log = s.audit_log().await.expect("audit");
+        assert_eq!(
+            log.iter().filter(|l| l.action == "ack").count(),
+            1,
+            "{name}: one ack recorded"
+        );
+    }
+}
+
+/// A lease that finds another plan's command out of attempts fails that
+/// command (its plan, an alert) and still hands out the next plan's.
+#[tokio::test]
+async fn a_lease_fails_an_expired_last_attempt_and_delivers_the_next_plan() {
+    for (name, s) in stores().await {
+        let (robot, _) = s.register_robot("r1").await.expect("robot");
+        s.enqueue("a", robot, &commands(2), 1, "caregiver:1")
+            .await
+            .expect("enqueue");
+        s.enqueue("b", robot, &commands(1), 3, "caregiver:1")
+            .await
+            .expect("enqueue");
+        let l = s.lease(robot, 1).await.expect("lease").expect("cmd");
+        assert_eq!(l.plan_id, "a", "{name}");
+        tokio::time::sleep(Duration::from_millis(20)).await;
+        let l = s.lease(robot, 30_000).await.expect("lease").expect("cmd");
+        assert_eq!((l.plan_id.as_str(), l.seq), ("b", 0), "{name}");
+        assert_eq!(
+            statuses(&s, "a").await,
+            [CommandStatus::Failed, CommandStatus::Queued],
+            "{name}"
+        );
+        assert!(
+            s.alert_list(true)
+                .await
+                .expect("alerts")
+                .iter()
+                .any(|a| a.message.contains("plan a failed") && a.message.contains("1 attempts")),
+            "{name}"
+        );
+    }
+}

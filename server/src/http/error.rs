@@ -65,6 +65,9 @@ impl From<QueueError> for AppError {
             | QueueError::Cancelled { .. }
             | QueueError::AlreadyQueued(_) => AppError::Conflict(e.to_string()),
             QueueError::Stopped { .. } => AppError::Locked(e.to_string()),
+            QueueError::Unauthorized => {
+                AppError::Unauthorized("missing or invalid robot token".into())
+            }
             QueueError::Store(s) => s.into(),
         }
     }

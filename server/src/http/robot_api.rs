@@ -14,7 +14,7 @@ use axum::http::StatusCode;
 use axum::http::request::Parts;
 use axum::response::{IntoResponse, Response};
 use mars_storage::queue::{Acked, Outcome};
-use mars_storage::robots::{RobotId, Token};
+use mars_storage::robots::{Presented, RobotId, Token};
 use mars_wire::{
     AckAnswer, AckOutcome, AckRequest, Change, HeartbeatRequest, Lease, LeaseExtended, LeaseQuery,
     Recorded, StateAnswer, StateReport,
@@ -35,25 +35,48 @@ pub fn routes() -> OpenApiRouter<AppState> {
         .routes(routes!(report_state))
 }
 
-/// The robot behind the request's bearer token.
+/// The robot behind the request's bearer token, looked up.
 pub struct AuthRobot(pub RobotId);
+
+/// The bearer token, or 401.
+fn bearer(parts: &Parts) -> Result<Token, AppError> {
+    parts
+        .headers
+        .get(axum::http::header::AUTHORIZATION)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.strip_prefix("Bearer "))
+        .map(|t| Token::from_presented(t.trim()))
+        .ok_or_else(|| AppError::Unauthorized("missing or invalid robot token".into()))
+}
 
 impl FromRequestParts<AppState> for AuthRobot {
     type Rejection = AppError;
 
     async fn from_request_parts(parts: &mut Parts, state: &AppState) -> Result<Self, AppError> {
-        let token = parts
-            .headers
-            .get(axum::http::header::AUTHORIZATION)
-            .and_then(|v| v.to_str().ok())
-            .and_then(|v| v.strip_prefix("Bearer "))
-            .ok_or_else(|| AppError::Unauthorized("missing or invalid robot token".into()))?;
         let robot = state
             .store
-            .authenticate_robot(&Token::from_presented(token.trim()))
+            .authenticate_robot(&bearer(parts)?)
             .await?
             .ok_or_else(|| AppError::Unauthorized("missing or invalid robot token".into()))?;
         Ok(AuthRobot(robot))
+    }
+}
+
+/// The robot a queue request's bearer token names, for the queue's
+/// statements to check again as they work (lease, heartbeat, ack): a token
+/// seen before costs no look-up of its own.
+pub struct QueueRobot(pub Presented);
+
+impl FromRequestParts<AppState> for QueueRobot {
+    type Rejection = AppError;
+
+    async fn from_request_parts(parts: &mut Parts, state: &AppState) -> Result<Self, AppError> {
+        let who = state
+            .store
+            .present_robot_token(&bearer(parts)?)
+            .await?
+            .ok_or_else(|| AppError::Unauthorized("missing or invalid robot token".into()))?;
+        Ok(QueueRobot(who))
     }
 }
 
@@ -96,10 +119,11 @@ async fn report_state(
         (status = 423, response = Locked)))]
 async fn lease(
     State(state): State<AppState>,
-    AuthRobot(robot): AuthRobot,
+    QueueRobot(who): QueueRobot,
     q: Result<Query<LeaseQuery>, axum::extract::rejection::QueryRejection>,
 ) -> Result<Response, AppError> {
     let Query(q) = q.map_err(|e| AppError::BadRequest(e.body_text()))?;
+    let robot = who.robot;
     let waker = state.wakers.of(robot.0);
     // A place among the waiting polls (ending this robot's older poll); when
     // all are taken, this poll looks once and answers.
@@ -117,8 +141,8 @@ async fn lease(
         let woken = waker.notify.notified();
         if let Some(l) = state
             .store
-            .lease_with(
-                robot,
+            .lease_as(
+                &who,
                 state.settings.lease_ms,
                 state.settings.max_plan_age_ms,
             )
@@ -175,7 +199,7 @@ async fn lease(
         (status = 422, response = Invalid)))]
 async fn heartbeat(
     State(state): State<AppState>,
-    AuthRobot(robot): AuthRobot,
+    QueueRobot(who): QueueRobot,
     ApiPath(id): ApiPath<i64>,
     ApiJson(body): ApiJson<HeartbeatRequest>,
 ) -> Result<Json<LeaseExtended>, AppError> {
@@ -188,15 +212,15 @@ async fn heartbeat(
     }
     let until = state
         .store
-        .heartbeat_with(
-            robot,
+        .heartbeat_as(
+            &who,
             id,
             &body.lease_token,
             state.settings.lease_ms,
             body.feedback.as_ref(),
         )
         .await?;
-    state.changes.publish(Change::Robot { id: robot.0 });
+    state.changes.publish(Change::Robot { id: who.robot.0 });
     Ok(Json(LeaseExtended {
         lease_until_ms: until,
     }))
@@ -212,7 +236,7 @@ async fn heartbeat(
         (status = 422, response = Invalid)))]
 async fn ack(
     State(state): State<AppState>,
-    AuthRobot(robot): AuthRobot,
+    QueueRobot(who): QueueRobot,
     ApiPath(id): ApiPath<i64>,
     ApiJson(body): ApiJson<AckRequest>,
 ) -> Result<Json<AckAnswer>, AppError> {
@@ -231,9 +255,9 @@ async fn ack(
     };
     let recorded = state
         .store
-        .ack(robot, id, &body.lease_token, &outcome)
+        .ack_as(&who, id, &body.lease_token, &outcome)
         .await?;
-    state.changes.publish(Change::Robot { id: robot.0 });
+    state.changes.publish(Change::Robot { id: who.robot.0 });
     Ok(Json(AckAnswer {
         recorded: match recorded {
             Acked::Recorded => Recorded::Now,
