@@ -14,6 +14,7 @@ mod sql;
 pub mod testing;
 pub mod users;
 mod wal;
+mod writer;
 
 use sqlx::any::{AnyPoolOptions, install_default_drivers};
 use sqlx::{AnyPool, Executor};
@@ -119,6 +120,9 @@ pub struct Store {
     queue: AnyPool,
     /// SQLite's durability barrier for `queue` (none in memory, none on PostgreSQL).
     wal: Option<std::sync::Arc<wal::WalSync>>,
+    /// SQLite file: the connection of the queue's one-round-trip
+    /// transactions (in memory, on PostgreSQL: none).
+    fused: Option<std::sync::Arc<writer::Writer>>,
     /// The robot each token hash named when this process last looked it
     /// up; the queue's statements check the hash again as they run.
     tokens: robots::TokenCache,
@@ -246,6 +250,10 @@ impl Store {
                 .connect_lazy(&url)?,
             _ => pool.clone(),
         };
+        let fused = file
+            .as_ref()
+            .filter(|_| backend == Backend::Sqlite)
+            .map(|_| std::sync::Arc::new(writer::Writer::new(&url)));
         let wal = file
             .filter(|_| backend == Backend::Sqlite)
             .map(|f| std::sync::Arc::new(wal::WalSync::new(&f)));
@@ -258,6 +266,7 @@ impl Store {
             writer: (backend == Backend::Sqlite)
                 .then(|| std::sync::Arc::new(tokio::sync::Mutex::new(()))),
             tokens: robots::TokenCache::default(),
+            fused,
         };
         store.migrate().await?;
         Ok(store)
@@ -297,6 +306,41 @@ impl Store {
             Some(w) => w.wait().await,
             None => Ok(()),
         }
+    }
+
+    /// Runs a statement list that opens and commits its own transaction
+    /// (`BEGIN IMMEDIATE` .. `COMMIT`, SQLite) on the queue's connection, in
+    /// this process's write turn, as one round trip to the connection's
+    /// thread. It runs to its end in a task of its own, so a request that
+    /// goes away mid-way (a robot hanging up) cannot leave the transaction
+    /// open; on an error it is rolled back (or the connection dropped).
+    pub(crate) async fn fused(
+        &self,
+        query: writer::Fused,
+    ) -> Result<Vec<sqlx::any::AnyRow>, StoreError> {
+        let turn = self.write_turn().await;
+        let fused = self.fused.clone();
+        let pool = self.queue_pool().clone();
+        let run = tokio::spawn(async move {
+            let out = match fused {
+                Some(w) => w.run(query).await,
+                // In memory: the database's one pool.
+                None => {
+                    let mut conn = pool.acquire().await?;
+                    let out = query.fetch_all(&mut *conn).await;
+                    if out.is_err() {
+                        let _ = conn.execute("ROLLBACK").await;
+                    }
+                    out
+                }
+            };
+            drop(turn);
+            out
+        });
+        let out = run
+            .await
+            .map_err(|e| StoreError::Io(format!("the queue's statement task failed: {e}")))?;
+        Ok(out?)
     }
 
     /// The connection kept for emergency stops (opened at the first).

@@ -465,37 +465,6 @@ impl Store {
         }))))
     }
 
-    /// Runs a statement list that opens and commits its own transaction
-    /// (`BEGIN IMMEDIATE` .. `COMMIT`, SQLite) on the queue's connection, in
-    /// this process's write turn, as one round trip to the connection's
-    /// thread. It runs to its end in a task of its own, so a request that
-    /// goes away mid-way (a robot hanging up) cannot leave the transaction
-    /// open; on an error it is rolled back (or the connection dropped).
-    async fn fused(
-        &self,
-        query: sqlx::query::Query<'static, sqlx::Any, sqlx::any::AnyArguments<'static>>,
-    ) -> Result<Vec<sqlx::any::AnyRow>, QueueError> {
-        let turn = self.write_turn().await;
-        let pool = self.queue_pool().clone();
-        let run = tokio::spawn(async move {
-            let mut conn = pool.acquire().await?;
-            let out = query.fetch_all(&mut *conn).await;
-            if out.is_err()
-                && let Err(e) = sqlx::query("ROLLBACK").execute(&mut *conn).await
-                && !e.to_string().contains("no transaction is active")
-            {
-                // Not known to be clean: never reused.
-                drop(conn.detach());
-            }
-            drop(turn);
-            out
-        });
-        let out = run
-            .await
-            .map_err(|e| StoreError::Io(format!("the queue's statement task failed: {e}")))?;
-        Ok(out?)
-    }
-
     /// Fails the robot's commands whose lease expired on the last attempt,
     /// with their plans (its own transaction, as [`Store::sweep_expired`]).
     async fn fail_expired(&self, robot: RobotId, now: i64) -> Result<usize, QueueError> {

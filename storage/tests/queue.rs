@@ -1164,3 +1164,54 @@ async fn a_lease_fails_an_expired_last_attempt_and_delivers_the_next_plan() {
         );
     }
 }
+
+/// A lease whose transaction fails part-way (here the audit log refuses
+/// its line, as a full disk would) changes nothing, and leaves no
+/// transaction open behind it: the command is still queued, the next
+/// lease gets it, and writes after it are kept.
+#[tokio::test]
+async fn a_lease_that_fails_part_way_changes_nothing_and_the_queue_goes_on() {
+    let file = std::env::temp_dir().join(format!("mars-queue-fail-{}.db", rand_suffix()));
+    let s = Store::connect(&format!("sqlite://{}", file.display()))
+        .await
+        .expect("sqlite");
+    let (robot, _) = s.register_robot("r1").await.expect("robot");
+    s.enqueue("p", robot, &commands(2), 3, "caregiver:1")
+        .await
+        .expect("enqueue");
+    sqlx::query(
+        "CREATE TRIGGER no_audit BEFORE INSERT ON audit WHEN NEW.action = 'lease'
+         BEGIN SELECT RAISE(ABORT, 'disk full'); END",
+    )
+    .execute(s.pool())
+    .await
+    .expect("trigger");
+    let failed = s.lease(robot, 30_000).await;
+    assert!(
+        matches!(&failed, Err(QueueError::Store(e)) if e.to_string().contains("disk full")),
+        "{failed:?}"
+    );
+    assert_eq!(
+        statuses(&s, "p").await,
+        [CommandStatus::Queued, CommandStatus::Queued],
+        "the claim was rolled back"
+    );
+    sqlx::query("DROP TRIGGER no_audit")
+        .execute(s.pool())
+        .await
+        .expect("drop trigger");
+    let l = s.lease(robot, 30_000).await.expect("lease").expect("cmd");
+    assert_eq!((l.seq, l.attempt), (0, 1));
+    s.ack(robot, l.id, &l.lease_token, &Outcome::Succeeded)
+        .await
+        .expect("ack");
+    // Another process sees both: nothing waits in an open transaction.
+    let other = Store::connect(&format!("sqlite://{}", file.display()))
+        .await
+        .expect("second instance");
+    assert_eq!(
+        statuses(&other, "p").await,
+        [CommandStatus::Done, CommandStatus::Queued]
+    );
+    let _ = std::fs::remove_file(&file);
+}
