@@ -346,12 +346,10 @@ impl Store {
         lease_ms: i64,
         max_plan_age_ms: i64,
     ) -> Result<Option<Leased>, QueueError> {
-        if self.backend() == Backend::Sqlite {
-            match self.lease_fast(caller, lease_ms, max_plan_age_ms).await? {
-                Fast::Done(Claim::Leased(l)) => return Ok(Some(*l)),
-                Fast::Done(_) => return Ok(None),
-                Fast::Fallback => {}
-            }
+        match self.lease_fast(caller, lease_ms, max_plan_age_ms).await? {
+            Fast::Done(Claim::Leased(l)) => return Ok(Some(*l)),
+            Fast::Done(_) => return Ok(None),
+            Fast::Fallback => {}
         }
         // A robot holds at most a few stale plans; each round holds one.
         for _ in 0..16 {
@@ -364,7 +362,7 @@ impl Store {
         Ok(None)
     }
 
-    /// The common lease on SQLite in one round trip ([`sql::LEASE_SQLITE_FAST`]).
+    /// The common lease in one round trip ([`sql::lease_fast`]).
     #[tracing::instrument(name = "storage.lease_fast", level = "debug", skip_all, fields(robot = caller.robot.0))]
     async fn lease_fast(
         &self,
@@ -377,7 +375,7 @@ impl Store {
         let lease_token = token();
         let until = now + lease_ms;
         let ([leased, queued, done, skipped], [started, waiting]) = sql::lease_statuses();
-        let query = sqlx::query(sql::LEASE_SQLITE_FAST)
+        let query = sqlx::query(sql::lease_fast(self.backend()))
             .bind(robot.0)
             .bind(now)
             .bind(lease_token.clone())
@@ -392,7 +390,10 @@ impl Store {
             .bind(CommandStatus::Failed.as_str())
             .bind(caller.hash())
             .bind(now.saturating_sub(max_plan_age_ms));
-        let rows = self.fused(query).await?;
+        let rows = match self.backend() {
+            Backend::Sqlite => self.fused(query).await?,
+            Backend::Postgres => query.fetch_all(self.queue_pool()).await?,
+        };
         let mut claimed = None;
         let mut state = None;
         for row in rows {
@@ -411,7 +412,7 @@ impl Store {
                     Ok(row.try_get::<Option<i64>, _>(i)?.is_some_and(|v| v != 0))
                 };
                 let s: (Option<i64>, bool, bool, bool) =
-                    (row.try_get(1)?, flag(2)?, flag(3)?, flag(4)?);
+                    (row.try_get(6)?, flag(7)?, flag(8)?, flag(9)?);
                 state = Some(s);
             }
         }

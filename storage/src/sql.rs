@@ -177,7 +177,11 @@ pub fn migrations(b: Backend) -> Vec<Vec<String>> {
             "BYTEA",
         ),
     };
-    [V1, V2, V3, V4, V5, V6]
+    let v7: &[&str] = match b {
+        Backend::Sqlite => &[],
+        Backend::Postgres => V7_POSTGRES,
+    };
+    [V1, V2, V3, V4, V5, V6, v7]
         .iter()
         .map(|m| {
             m.iter()
@@ -295,24 +299,12 @@ const LEASE_SQLITE: &str = concat!(
     leased_sqlite!()
 );
 
-/// The common lease on SQLite as one transaction in one round trip to the
-/// connection's thread (`BEGIN IMMEDIATE` .. `COMMIT`): the claim of
-/// [`lease`], except that a plan's first delivery is claimed only when the
-/// plan is fresh, by the conditions of the staleness check (its view of
-/// the home not older than $14 ms since the epoch, and no newer analysis
-/// of another photo of its room); dead letters are not failed here. Rows:
-/// `claim` with id, plan, seq, payload, attempts when one was claimed; then
-/// one `robot` row (none when the robot is gone) with the robot's stop
-/// time, whether the presented token is still its own, whether any of its
-/// leases expired on the last attempt, and the command it could be given
-/// but was not (a stale plan's first). When that row asks for more, the
-/// caller falls back to the transaction of [`lease`]. Binds as [`lease`]
-/// (no $12), and $14.
-pub const LEASE_SQLITE_FAST: &str = concat!(
-    "BEGIN IMMEDIATE;
-    ",
-    claim!(""),
-    "
+/// A plan's first delivery is claimed only when the plan is fresh, by the
+/// conditions of the staleness check: its view of the home not older than
+/// $14 ms since the epoch, and no newer analysis of another photo of its room.
+macro_rules! fresh {
+    () => {
+        "
       AND (seq > 0 OR attempts > 0 OR NOT EXISTS (
         SELECT 1 FROM plans p JOIN analyses a ON a.id = p.analysis_id
         WHERE p.id = commands.plan_id
@@ -320,19 +312,100 @@ pub const LEASE_SQLITE_FAST: &str = concat!(
             SELECT 1 FROM analyses b
             WHERE a.room_id IS NOT NULL AND b.room_id = a.room_id
               AND b.created_ms > COALESCE(p.accepted_ms, a.created_ms)
-              AND COALESCE(b.root_id, b.id) <> COALESCE(a.root_id, a.id)))))
-    RETURNING 'claim', id, plan_id, seq, payload, attempts;
+              AND COALESCE(b.root_id, b.id) <> COALESCE(a.root_id, a.id)))))"
+    };
+}
+
+/// The `robot` row of the fast lease, after its claim.
+macro_rules! robot_row {
+    () => {
+        concat!(
+            "SELECT 'robot', NULL, NULL, NULL, NULL, NULL, stopped_ms,
+        CASE WHEN $13 IS NULL OR token_hash = $13 THEN 1 ELSE 0 END,
+        CASE WHEN EXISTS (SELECT 1 FROM commands WHERE robot_id = $1 AND status = $5 AND lease_until_ms < $2 AND attempts >= max_attempts) THEN 1 ELSE 0 END,
+        CASE WHEN out_of_service_ms IS NULL AND ",
+            candidate!(""),
+            " IS NOT NULL THEN 1 ELSE 0 END
+    FROM robots WHERE id = $1"
+        )
+    };
+}
+
+/// The common lease in one round trip: the claim of [`lease`], except
+/// that a plan's first delivery is claimed only when the plan is fresh
+/// (see `fresh!`), and dead letters are not failed here. SQLite: one
+/// transaction (`BEGIN IMMEDIATE` .. `COMMIT`) in one round trip to the
+/// connection's thread; PostgreSQL: the function `mars_lease_v7` (the
+/// seventh migration), which takes the robot's row lock and then claims,
+/// each statement seeing what committed before it. Rows of ten columns:
+/// `claim` with id, plan, seq, payload, attempts when one was claimed;
+/// then one `robot` row (none when the robot is gone) with, in columns 6
+/// to 9, the robot's stop time, whether the presented token is still its
+/// own, whether any of its leases expired on the last attempt, and whether
+/// there is a command it could be given but was not (a stale plan's
+/// first), each 1 or 0. When that row asks for more, the caller falls back
+/// to the transaction of [`lease`]. Binds as [`lease`], and $14.
+pub fn lease_fast(b: Backend) -> &'static str {
+    match b {
+        Backend::Sqlite => LEASE_SQLITE_FAST,
+        Backend::Postgres => {
+            "SELECT * FROM mars_lease_v7($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14)"
+        }
+    }
+}
+
+const LEASE_SQLITE_FAST: &str = concat!(
+    "BEGIN IMMEDIATE;
+    ",
+    claim!(""),
+    fresh!(),
+    "
+    RETURNING 'claim', id, plan_id, seq, payload, attempts, NULL, NULL, NULL, NULL;
     ",
     leased_sqlite!(),
     ";
-    SELECT 'robot', stopped_ms, ($13 IS NULL OR token_hash = $13),
-        EXISTS (SELECT 1 FROM commands WHERE robot_id = $1 AND status = $5 AND lease_until_ms < $2 AND attempts >= max_attempts),
-        out_of_service_ms IS NULL AND ",
-    candidate!(""),
-    " IS NOT NULL
-    FROM robots WHERE id = $1;
+    ",
+    robot_row!(),
+    ";
     COMMIT"
 );
+
+/// The seventh migration (PostgreSQL): the fast lease as a function, one
+/// round trip for the lock and the claim (see [`lease_fast`]).
+const V7_POSTGRES: &[&str] = &[concat!(
+    "CREATE FUNCTION mars_lease_v7(BIGINT, BIGINT, TEXT, BIGINT, TEXT, TEXT, TEXT, TEXT,
+        TEXT, TEXT, TEXT, TEXT, TEXT, BIGINT)
+    RETURNS TABLE (tag TEXT, id BIGINT, plan_id TEXT, seq BIGINT, payload TEXT, attempts BIGINT,
+        stopped_ms BIGINT, token_ok BIGINT, expired BIGINT, waiting BIGINT)
+    LANGUAGE plpgsql AS $lease$
+    #variable_conflict use_column
+    BEGIN
+    PERFORM 1 FROM robots WHERE id = $1 FOR UPDATE;
+    RETURN QUERY WITH claim AS (
+    ",
+    claim!(" FOR UPDATE SKIP LOCKED"),
+    fresh!(),
+    "
+    RETURNING id, plan_id, seq, payload, attempts),
+started AS (
+    UPDATE plans SET status = $9, updated_ms = $2
+    WHERE status = $10 AND id IN (SELECT plan_id FROM claim WHERE attempts = 1)),
+logged AS (
+    INSERT INTO audit (at_ms, actor, action, subject, detail)
+    SELECT $2, $11, 'lease', 'command:' || id, 'attempt ' || attempts FROM claim)
+    SELECT 'claim'::TEXT, id::BIGINT, plan_id::TEXT, seq::BIGINT, payload::TEXT, attempts::BIGINT,
+        NULL::BIGINT, NULL::BIGINT, NULL::BIGINT, NULL::BIGINT FROM claim;
+    RETURN QUERY SELECT 'robot'::TEXT, NULL::BIGINT, NULL::TEXT, NULL::BIGINT, NULL::TEXT, NULL::BIGINT,
+        stopped_ms::BIGINT,
+        CASE WHEN $13 IS NULL OR token_hash = $13 THEN 1::BIGINT ELSE 0::BIGINT END,
+        CASE WHEN EXISTS (SELECT 1 FROM commands WHERE robot_id = $1 AND status = $5 AND lease_until_ms < $2 AND attempts >= max_attempts) THEN 1::BIGINT ELSE 0::BIGINT END,
+        CASE WHEN out_of_service_ms IS NULL AND ",
+    candidate!(""),
+    " IS NOT NULL THEN 1::BIGINT ELSE 0::BIGINT END
+    FROM robots WHERE id = $1;
+    END
+    $lease$"
+)];
 
 const LEASE_POSTGRES: &str = concat!(
     "WITH dead AS (",
