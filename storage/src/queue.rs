@@ -194,6 +194,32 @@ enum Fast {
     Fallback,
 }
 
+/// A lease statement ([`sql::lease`], [`sql::lease_fast`]) with its
+/// binds $1 to $13.
+fn lease_args(
+    statement: &'static str,
+    caller: Caller<'_>,
+    now: i64,
+    lease_token: &str,
+    until: i64,
+) -> super::writer::Fused {
+    let ([leased, queued, done, skipped], [started, waiting]) = sql::lease_statuses();
+    sqlx::query(statement)
+        .bind(caller.robot.0)
+        .bind(now)
+        .bind(lease_token.to_owned())
+        .bind(until)
+        .bind(leased.as_str())
+        .bind(queued.as_str())
+        .bind(done.as_str())
+        .bind(skipped.as_str())
+        .bind(started.as_str())
+        .bind(waiting.as_str())
+        .bind(format!("robot:{}", caller.robot.0))
+        .bind(CommandStatus::Failed.as_str())
+        .bind(caller.hash())
+}
+
 fn token() -> String {
     let mut b = [0u8; 16];
     rand::rng().fill_bytes(&mut b);
@@ -374,22 +400,14 @@ impl Store {
         let now = now_ms();
         let lease_token = token();
         let until = now + lease_ms;
-        let ([leased, queued, done, skipped], [started, waiting]) = sql::lease_statuses();
-        let query = sqlx::query(sql::lease_fast(self.backend()))
-            .bind(robot.0)
-            .bind(now)
-            .bind(lease_token.clone())
-            .bind(until)
-            .bind(leased.as_str())
-            .bind(queued.as_str())
-            .bind(done.as_str())
-            .bind(skipped.as_str())
-            .bind(started.as_str())
-            .bind(waiting.as_str())
-            .bind(format!("robot:{}", robot.0))
-            .bind(CommandStatus::Failed.as_str())
-            .bind(caller.hash())
-            .bind(now.saturating_sub(max_plan_age_ms));
+        let query = lease_args(
+            sql::lease_fast(self.backend()),
+            caller,
+            now,
+            &lease_token,
+            until,
+        )
+        .bind(now.saturating_sub(max_plan_age_ms));
         let rows = match self.backend() {
             Backend::Sqlite => self.fused(query).await?,
             Backend::Postgres => query.fetch_all(self.queue_pool()).await?,
@@ -507,26 +525,14 @@ impl Store {
         }
         let lease_token = token();
         let until = now + lease_ms;
-        let ([leased, queued, done, skipped], [started, waiting]) = sql::lease_statuses();
         // All statements' rows are read (a multi-statement SQLite query stops
         // where its reader stops).
-        let rows: Vec<(i64, String, i64, Option<String>, i64)> =
-            sqlx::query_as(sql::lease(self.backend()))
-                .bind(robot.0)
-                .bind(now)
-                .bind(&lease_token)
-                .bind(until)
-                .bind(leased.as_str())
-                .bind(queued.as_str())
-                .bind(done.as_str())
-                .bind(skipped.as_str())
-                .bind(started.as_str())
-                .bind(waiting.as_str())
-                .bind(format!("robot:{}", robot.0))
-                .bind(CommandStatus::Failed.as_str())
-                .bind(caller.hash())
-                .fetch_all(&mut *tx)
-                .await?;
+        let rows = lease_args(sql::lease(self.backend()), caller, now, &lease_token, until)
+            .fetch_all(&mut *tx)
+            .await?
+            .iter()
+            .map(<(i64, String, i64, Option<String>, i64) as sqlx::FromRow<_>>::from_row)
+            .collect::<Result<Vec<_>, _>>()?;
         let mut claimed = None;
         let mut dead = Vec::new();
         for (id, plan_id, seq, payload, attempts) in rows {
