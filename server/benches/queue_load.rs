@@ -99,6 +99,8 @@ struct Figures {
     delivery_p99: f64,
     commands: u64,
     seconds: f64,
+    /// SQLite: the queue requests per transaction of its writer.
+    per_batch: Option<f64>,
 }
 
 /// How a round feeds the queue.
@@ -182,6 +184,7 @@ async fn round(
         std::collections::HashMap::<String, Instant>::new(),
     ));
     let ack_lat = Arc::new(Mutex::new(Vec::new()));
+    let batching = store.queue_batching();
     let start = Instant::now();
     let mut tasks = Vec::new();
     for token in tokens {
@@ -245,6 +248,9 @@ async fn round(
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
     let seconds = start.elapsed().as_secs_f64();
+    let per_batch = batching
+        .zip(store.queue_batching())
+        .map(|((b0, r0), (b1, r1))| (r1 - r0) as f64 / (b1 - b0).max(1) as f64);
     stop.store(true, Ordering::Relaxed);
     for t in tasks {
         let _ = t.await;
@@ -273,6 +279,7 @@ async fn round(
         delivery_p50: percentile(&mut delivery, 0.5),
         delivery_p99: percentile(&mut delivery, 0.99),
         commands: total,
+        per_batch,
         seconds,
     })
 }
@@ -357,7 +364,7 @@ fn main() -> anyhow::Result<()> {
     );
     println!("lease = a running plan's next command, ready when asked for");
     println!(
-        "backend   mode   robots  commands  seconds  leases+acks/s  lease           ack             approve         delivery"
+        "backend   mode   robots  commands  seconds  leases+acks/s  lease           ack             approve         delivery        per tx"
     );
     let backends =
         std::env::var("MARS_BENCH_BACKENDS").unwrap_or_else(|_| "sqlite,postgres".into());
@@ -383,7 +390,7 @@ fn main() -> anyhow::Result<()> {
             let f = rt.block_on(round(store, n, plans_per_robot, mode))?;
             let mode = if mode == Mode::Drain { "drain" } else { "live" };
             println!(
-                "{backend:<9} {mode:<5}  {n:>6}  {:>8}  {:>7.1}  {:>13.0}  {:>5.1} / {:<7.1} {:>5.1} / {:<7.1} {:>5.1} / {:<7.1} {:>5.1} / {:<7.1}",
+                "{backend:<9} {mode:<5}  {n:>6}  {:>8}  {:>7.1}  {:>13.0}  {:>5.1} / {:<7.1} {:>5.1} / {:<7.1} {:>5.1} / {:<7.1} {:>5.1} / {:<7.1} {}",
                 f.commands,
                 f.seconds,
                 f.ops_per_s,
@@ -394,7 +401,8 @@ fn main() -> anyhow::Result<()> {
                 f.approve_p50,
                 f.approve_p99,
                 f.delivery_p50,
-                f.delivery_p99
+                f.delivery_p99,
+                f.per_batch.map_or("-".to_owned(), |b| format!("{b:.1}"))
             );
         }
     }

@@ -120,8 +120,8 @@ pub struct Store {
     queue: AnyPool,
     /// SQLite's durability barrier for `queue` (none in memory, none on PostgreSQL).
     wal: Option<std::sync::Arc<wal::WalSync>>,
-    /// SQLite file: the connection of the queue's one-round-trip
-    /// transactions (in memory, on PostgreSQL: none).
+    /// SQLite: the writer of the queue's hot requests, which batches
+    /// those that wait together (on PostgreSQL: none).
     fused: Option<std::sync::Arc<writer::Writer>>,
     /// The robot each token hash named when this process last looked it
     /// up; the queue's statements check the hash again as they run.
@@ -180,6 +180,28 @@ fn private_file(url: &str) -> Result<(), StoreError> {
     Ok(())
 }
 
+/// A pooled connection idle for longer than this is checked (a round trip)
+/// before it is used again (seconds).
+const CHECK_AFTER_IDLE_S: u64 = 1;
+
+/// Whether a pooled connection is fit for use: a PostgreSQL connection
+/// that sat idle is pinged first (the server may have restarted or a
+/// proxy dropped it), one in steady use is not, as a round trip per query
+/// cost the queue about as much as the query. A SQLite connection is a
+/// file in this process: there is nothing to check.
+async fn checked(
+    backend: Backend,
+    conn: &mut sqlx::AnyConnection,
+    meta: sqlx::pool::PoolConnectionMetadata,
+) -> Result<bool, sqlx::Error> {
+    if backend == Backend::Postgres
+        && meta.idle_for >= std::time::Duration::from_secs(CHECK_AFTER_IDLE_S)
+    {
+        sqlx::Connection::ping(conn).await?;
+    }
+    Ok(true)
+}
+
 impl Store {
     /// Connects and applies the schema. `sqlite://path` creates the file.
     #[tracing::instrument(name = "storage.connect", level = "debug", skip_all)]
@@ -195,12 +217,10 @@ impl Store {
             }
             _ => url.to_string(),
         };
-        // A SQLite connection is a file in this process: checking it before
-        // each use (a round trip to its thread) finds nothing.
-        let local = backend == Backend::Sqlite;
         let pool = AnyPoolOptions::new()
             .max_connections(if backend == Backend::Sqlite { 4 } else { 16 })
-            .test_before_acquire(!local)
+            .test_before_acquire(false)
+            .before_acquire(move |conn, meta| Box::pin(checked(backend, conn, meta)))
             .after_connect(move |conn, _| {
                 Box::pin(async move {
                     if backend == Backend::Sqlite {
@@ -218,7 +238,8 @@ impl Store {
         } else {
             AnyPoolOptions::new()
                 .max_connections(1)
-                .test_before_acquire(!local)
+                .test_before_acquire(false)
+                .before_acquire(move |conn, meta| Box::pin(checked(backend, conn, meta)))
                 .after_connect(move |conn, _| {
                     Box::pin(async move {
                         if backend == Backend::Sqlite {
@@ -250,10 +271,8 @@ impl Store {
                 .connect_lazy(&url)?,
             _ => pool.clone(),
         };
-        let fused = file
-            .as_ref()
-            .filter(|_| backend == Backend::Sqlite)
-            .map(|_| std::sync::Arc::new(writer::Writer::new(&url)));
+        let fused = (backend == Backend::Sqlite)
+            .then(|| std::sync::Arc::new(writer::Writer::new(file.as_ref().map(|_| url.as_str()))));
         let wal = file
             .filter(|_| backend == Backend::Sqlite)
             .map(|f| std::sync::Arc::new(wal::WalSync::new(&f)));
@@ -308,39 +327,45 @@ impl Store {
         }
     }
 
-    /// Runs a statement list that opens and commits its own transaction
-    /// (`BEGIN IMMEDIATE` .. `COMMIT`, SQLite) on the queue's connection, in
-    /// this process's write turn, as one round trip to the connection's
-    /// thread. It runs to its end in a task of its own, so a request that
-    /// goes away mid-way (a robot hanging up) cannot leave the transaction
-    /// open; on an error it is rolled back (or the connection dropped).
+    /// Runs one request of the robot queue's hot path (SQLite: statements
+    /// that need no rollback of their own, binds `$1` ..) on the queue's
+    /// writer, together with the other requests waiting when this
+    /// process's write turn comes round: one transaction, each request's
+    /// rows its own ([`writer`]). The batch runs to its end in a task of
+    /// its own, so a request that goes away mid-way (a robot hanging up)
+    /// cannot leave a transaction open; a request whose caller went away
+    /// before its batch began is not run.
     pub(crate) async fn fused(
         &self,
-        query: writer::Fused,
+        body: &'static str,
+        args: Vec<writer::Arg>,
     ) -> Result<Vec<sqlx::any::AnyRow>, StoreError> {
-        let turn = self.write_turn().await;
-        let fused = self.fused.clone();
-        let pool = self.queue_pool().clone();
-        let run = tokio::spawn(async move {
-            let out = match fused {
-                Some(w) => w.run(query).await,
-                // In memory: the database's one pool.
-                None => {
-                    let mut conn = pool.acquire().await?;
-                    let out = query.fetch_all(&mut *conn).await;
-                    if out.is_err() {
-                        let _ = conn.execute("ROLLBACK").await;
-                    }
-                    out
-                }
-            };
-            drop(turn);
-            out
-        });
-        let out = run
-            .await
-            .map_err(|e| StoreError::Io(format!("the queue's statement task failed: {e}")))?;
+        let Some(w) = self.fused.clone() else {
+            return Err(StoreError::Io(
+                "the queue's writer serves SQLite only".into(),
+            ));
+        };
+        let Some(turns) = &self.writer else {
+            return Err(StoreError::Io("SQLite takes write turns".into()));
+        };
+        let (reply, rx) = tokio::sync::oneshot::channel();
+        w.submit(
+            writer::Job {
+                request: writer::Request { body, args },
+                reply,
+            },
+            turns,
+            self.queue_pool(),
+        );
+        let out = rx.await;
+        let out = out.map_err(|_| StoreError::Io("the queue's writer task failed".into()))?;
         Ok(out?)
+    }
+
+    /// How SQLite's queue writer batched so far: (transactions, requests
+    /// they held); none on PostgreSQL.
+    pub fn queue_batching(&self) -> Option<(u64, u64)> {
+        self.fused.as_ref().map(|w| w.counts())
     }
 
     /// The connection kept for emergency stops (opened at the first).

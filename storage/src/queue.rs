@@ -7,6 +7,7 @@
 
 use super::plans::PlanStatus;
 use super::robots::{Presented, RobotId};
+use super::writer::{Arg, bind_all};
 use super::{Backend, Store, StoreError, alerts, audit, now_ms, sql};
 use mars_core::command::Command;
 use rand::RngCore;
@@ -194,30 +195,24 @@ enum Fast {
     Fallback,
 }
 
-/// A lease statement ([`sql::lease`], [`sql::lease_fast`]) with its
-/// binds $1 to $13.
-fn lease_args(
-    statement: &'static str,
-    caller: Caller<'_>,
-    now: i64,
-    lease_token: &str,
-    until: i64,
-) -> super::writer::Fused {
+/// The binds $1 to $13 of a lease statement ([`sql::lease`], [`sql::lease_fast`]).
+fn lease_args(caller: Caller<'_>, now: i64, lease_token: &str, until: i64) -> Vec<Arg> {
     let ([leased, queued, done, skipped], [started, waiting]) = sql::lease_statuses();
-    sqlx::query(statement)
-        .bind(caller.robot.0)
-        .bind(now)
-        .bind(lease_token.to_owned())
-        .bind(until)
-        .bind(leased.as_str())
-        .bind(queued.as_str())
-        .bind(done.as_str())
-        .bind(skipped.as_str())
-        .bind(started.as_str())
-        .bind(waiting.as_str())
-        .bind(format!("robot:{}", caller.robot.0))
-        .bind(CommandStatus::Failed.as_str())
-        .bind(caller.hash())
+    vec![
+        caller.robot.0.into(),
+        now.into(),
+        lease_token.into(),
+        until.into(),
+        leased.as_str().into(),
+        queued.as_str().into(),
+        done.as_str().into(),
+        skipped.as_str().into(),
+        started.as_str().into(),
+        waiting.as_str().into(),
+        format!("robot:{}", caller.robot.0).into(),
+        CommandStatus::Failed.as_str().into(),
+        caller.hash().into(),
+    ]
 }
 
 fn token() -> String {
@@ -400,17 +395,16 @@ impl Store {
         let now = now_ms();
         let lease_token = token();
         let until = now + lease_ms;
-        let query = lease_args(
-            sql::lease_fast(self.backend()),
-            caller,
-            now,
-            &lease_token,
-            until,
-        )
-        .bind(now.saturating_sub(max_plan_age_ms));
+        let mut args = lease_args(caller, now, &lease_token, until);
+        args.push(now.saturating_sub(max_plan_age_ms).into());
+        let statement = sql::lease_fast(self.backend());
         let rows = match self.backend() {
-            Backend::Sqlite => self.fused(query).await?,
-            Backend::Postgres => query.fetch_all(self.queue_pool()).await?,
+            Backend::Sqlite => self.fused(statement, args).await?,
+            Backend::Postgres => {
+                bind_all(sqlx::query(statement), &args)
+                    .fetch_all(self.queue_pool())
+                    .await?
+            }
         };
         let mut claimed = None;
         let mut state = None;
@@ -527,7 +521,8 @@ impl Store {
         let until = now + lease_ms;
         // All statements' rows are read (a multi-statement SQLite query stops
         // where its reader stops).
-        let rows = lease_args(sql::lease(self.backend()), caller, now, &lease_token, until)
+        let args = lease_args(caller, now, &lease_token, until);
+        let rows = bind_all(sqlx::query(sql::lease(self.backend())), &args)
             .fetch_all(&mut *tx)
             .await?
             .iter()
@@ -775,23 +770,29 @@ impl Store {
             // The common case in one round trip: done under the live lease.
             let ([done, leased, skipped], [plan_done, queued, running, failed]) =
                 sql::ack_statuses();
-            let query = sqlx::query(sql::ack_succeeded(self.backend()))
-                .bind(done.as_str())
-                .bind(now)
-                .bind(id)
-                .bind(robot.0)
-                .bind(lease_token.to_owned())
-                .bind(leased.as_str())
-                .bind(skipped.as_str())
-                .bind(plan_done.as_str())
-                .bind(queued.as_str())
-                .bind(running.as_str())
-                .bind(failed.as_str())
-                .bind(format!("robot:{}", robot.0))
-                .bind(caller.hash());
+            let args: Vec<Arg> = vec![
+                done.as_str().into(),
+                now.into(),
+                id.into(),
+                robot.0.into(),
+                lease_token.into(),
+                leased.as_str().into(),
+                skipped.as_str().into(),
+                plan_done.as_str().into(),
+                queued.as_str().into(),
+                running.as_str().into(),
+                failed.as_str().into(),
+                format!("robot:{}", robot.0).into(),
+                caller.hash().into(),
+            ];
+            let statement = sql::ack_succeeded(self.backend());
             let acked = match self.backend() {
-                Backend::Sqlite => self.fused(query).await?,
-                Backend::Postgres => query.fetch_all(self.queue_pool()).await?,
+                Backend::Sqlite => self.fused(statement, args).await?,
+                Backend::Postgres => {
+                    bind_all(sqlx::query(statement), &args)
+                        .fetch_all(self.queue_pool())
+                        .await?
+                }
             };
             if !acked.is_empty() {
                 self.durable().await?;

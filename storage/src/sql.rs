@@ -177,11 +177,11 @@ pub fn migrations(b: Backend) -> Vec<Vec<String>> {
             "BYTEA",
         ),
     };
-    let v7: &[&str] = match b {
-        Backend::Sqlite => &[],
-        Backend::Postgres => V7_POSTGRES,
+    let (v7, v8): (&[&str], &[&str]) = match b {
+        Backend::Sqlite => (&[], V8),
+        Backend::Postgres => (V7_POSTGRES, V8_POSTGRES),
     };
-    [V1, V2, V3, V4, V5, V6, v7]
+    [V1, V2, V3, V4, V5, V6, v7, v8]
         .iter()
         .map(|m| {
             m.iter()
@@ -225,13 +225,26 @@ pub fn lease(b: Backend) -> &'static str {
     }
 }
 
+/// The statuses of commands still to run, as the partial index
+/// `commands_active` (migration 8) names them: written out, so a planner
+/// can tell that a query asking for them may use the index.
+macro_rules! active {
+    () => {
+        "'queued', 'leased'"
+    };
+}
+
 /// The robot's next deliverable command, if any (in parentheses, without
-/// the robot's own conditions); PostgreSQL adds its row lock.
+/// the robot's own conditions); PostgreSQL adds its row lock. It walks the
+/// robot's commands still to run in id order (`commands_active`), so its
+/// cost does not grow with the robot's history.
 macro_rules! candidate {
     ($lock:literal) => {
         concat!(
             "(SELECT c.id FROM commands c
-        WHERE c.robot_id = $1
+        WHERE c.robot_id = $1 AND c.status IN (",
+            active!(),
+            ")
           AND (c.status = $6 OR (c.status = $5 AND c.lease_until_ms < $2 AND c.attempts < c.max_attempts))
           AND NOT EXISTS (SELECT 1 FROM commands p WHERE p.plan_id = c.plan_id AND p.seq < c.seq AND p.status NOT IN ($7, $8))
           AND NOT EXISTS (SELECT 1 FROM commands l WHERE l.robot_id = $1 AND l.status = $5 AND l.lease_until_ms >= $2)
@@ -333,9 +346,10 @@ macro_rules! robot_row {
 
 /// The common lease in one round trip: the claim of [`lease`], except
 /// that a plan's first delivery is claimed only when the plan is fresh
-/// (see `fresh!`), and dead letters are not failed here. SQLite: one
-/// transaction (`BEGIN IMMEDIATE` .. `COMMIT`) in one round trip to the
-/// connection's thread; PostgreSQL: the function `mars_lease_v7` (the
+/// (see `fresh!`), and dead letters are not failed here. SQLite: the
+/// statements of one request, which the queue's writer runs in a
+/// transaction shared with the other requests waiting then (`Writer`);
+/// PostgreSQL: the function `mars_lease_v7` (the
 /// seventh migration), which takes the robot's row lock and then claims,
 /// each statement seeing what committed before it. Rows of ten columns:
 /// `claim` with id, plan, seq, payload, attempts when one was claimed;
@@ -355,8 +369,6 @@ pub fn lease_fast(b: Backend) -> &'static str {
 }
 
 const LEASE_SQLITE_FAST: &str = concat!(
-    "BEGIN IMMEDIATE;
-    ",
     claim!(""),
     fresh!(),
     "
@@ -365,15 +377,15 @@ const LEASE_SQLITE_FAST: &str = concat!(
     leased_sqlite!(),
     ";
     ",
-    robot_row!(),
-    ";
-    COMMIT"
+    robot_row!()
 );
 
-/// The seventh migration (PostgreSQL): the fast lease as a function, one
-/// round trip for the lock and the claim (see [`lease_fast`]).
-const V7_POSTGRES: &[&str] = &[concat!(
-    "CREATE FUNCTION mars_lease_v7(BIGINT, BIGINT, TEXT, BIGINT, TEXT, TEXT, TEXT, TEXT,
+/// The fast lease's function on PostgreSQL (`$create`: CREATE, or CREATE
+/// OR REPLACE).
+macro_rules! lease_function {
+    ($create:literal) => {
+        concat!(
+    $create, " FUNCTION mars_lease_v7(BIGINT, BIGINT, TEXT, BIGINT, TEXT, TEXT, TEXT, TEXT,
         TEXT, TEXT, TEXT, TEXT, TEXT, BIGINT)
     RETURNS TABLE (tag TEXT, id BIGINT, plan_id TEXT, seq BIGINT, payload TEXT, attempts BIGINT,
         stopped_ms BIGINT, token_ok BIGINT, expired BIGINT, waiting BIGINT)
@@ -395,6 +407,15 @@ logged AS (
     SELECT $2, $11, 'lease', 'command:' || id, 'attempt ' || attempts FROM claim)
     SELECT 'claim'::TEXT, id::BIGINT, plan_id::TEXT, seq::BIGINT, payload::TEXT, attempts::BIGINT,
         NULL::BIGINT, NULL::BIGINT, NULL::BIGINT, NULL::BIGINT FROM claim;
+    IF FOUND THEN
+    -- Claimed: whether it waits for another command needs no asking.
+    RETURN QUERY SELECT 'robot'::TEXT, NULL::BIGINT, NULL::TEXT, NULL::BIGINT, NULL::TEXT, NULL::BIGINT,
+        stopped_ms::BIGINT,
+        CASE WHEN $13 IS NULL OR token_hash = $13 THEN 1::BIGINT ELSE 0::BIGINT END,
+        CASE WHEN EXISTS (SELECT 1 FROM commands WHERE robot_id = $1 AND status = $5 AND lease_until_ms < $2 AND attempts >= max_attempts) THEN 1::BIGINT ELSE 0::BIGINT END,
+        0::BIGINT
+    FROM robots WHERE id = $1;
+    ELSE
     RETURN QUERY SELECT 'robot'::TEXT, NULL::BIGINT, NULL::TEXT, NULL::BIGINT, NULL::TEXT, NULL::BIGINT,
         stopped_ms::BIGINT,
         CASE WHEN $13 IS NULL OR token_hash = $13 THEN 1::BIGINT ELSE 0::BIGINT END,
@@ -403,9 +424,32 @@ logged AS (
     candidate!(""),
     " IS NOT NULL THEN 1::BIGINT ELSE 0::BIGINT END
     FROM robots WHERE id = $1;
+    END IF;
     END
     $lease$"
-)];
+        )
+    };
+}
+
+/// The seventh migration (PostgreSQL): the fast lease as a function, one
+/// round trip for the lock and the claim (see [`lease_fast`]).
+const V7_POSTGRES: &[&str] = &[lease_function!("CREATE")];
+
+/// The eighth migration: the index of commands still to run, by robot in
+/// id order. A lease looks for the robot's next command there; before, on
+/// PostgreSQL, it walked every command of the database in id order (its
+/// generic plan) and, on SQLite, every command of the robot.
+const V8: &[&str] = &[ACTIVE_INDEX];
+
+/// The eighth migration on PostgreSQL: the index, and the lease function
+/// again, to take it.
+const V8_POSTGRES: &[&str] = &[ACTIVE_INDEX, lease_function!("CREATE OR REPLACE")];
+
+const ACTIVE_INDEX: &str = concat!(
+    "CREATE INDEX commands_active ON commands (robot_id, id) WHERE status IN (",
+    active!(),
+    ")"
+);
 
 const LEASE_POSTGRES: &str = concat!(
     "WITH dead AS (",
@@ -447,10 +491,10 @@ pub const fn lease_statuses() -> ([CommandStatus; 4], [PlanStatus; 2]) {
 /// to a robot still holding the presented token, and no row, having changed
 /// nothing, otherwise (then the caller looks closer: a repeated ack, a
 /// cancelled command, a stale lease, a revoked token). Every part tests the
-/// command's state before the ack, so SQLite runs them in one transaction
-/// in one round trip to the connection's thread (`BEGIN IMMEDIATE` ..
-/// `COMMIT`), and PostgreSQL's one statement needs no transaction around
-/// it. Binds: $1 done, $2 now ms, $3 command id, $4 robot, $5 lease token,
+/// command's state before the ack, so on SQLite they need no rollback of
+/// their own (the queue's writer runs them in a transaction shared with
+/// the other requests waiting then), and PostgreSQL's one statement needs
+/// no transaction around it. Binds: $1 done, $2 now ms, $3 command id, $4 robot, $5 lease token,
 /// $6 leased, $7 skipped, the plan statuses $8 done, $9 queued, $10 in
 /// progress, $11 failed ([`ack_statuses`]), $12 the actor, $13 the
 /// presented token's hash (NULL for a caller inside the process).
@@ -471,8 +515,7 @@ macro_rules! acked_live {
 }
 
 const ACK_SQLITE: &str = concat!(
-    "BEGIN IMMEDIATE;
-    INSERT INTO audit (at_ms, actor, action, subject, detail)
+    "INSERT INTO audit (at_ms, actor, action, subject, detail)
     SELECT $2, $12, 'ack', 'command:' || $3, $1 FROM commands WHERE ",
     acked_live!(),
     ";
@@ -484,8 +527,7 @@ const ACK_SQLITE: &str = concat!(
     UPDATE commands SET status = $1, result = '', updated_ms = $2 WHERE ",
     acked_live!(),
     "
-    RETURNING plan_id;
-    COMMIT"
+    RETURNING plan_id"
 );
 
 const ACK_POSTGRES: &str = concat!(
@@ -537,5 +579,72 @@ pub fn notify_robot(b: Backend) -> Option<&'static str> {
     match b {
         Backend::Sqlite => None,
         Backend::Postgres => Some("SELECT pg_notify('mars_robot', $1)"),
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::expect_used)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_statuses_written_out_are_the_queues_own() {
+        assert_eq!(
+            active!(),
+            format!(
+                "'{}', '{}'",
+                CommandStatus::Queued.as_str(),
+                CommandStatus::Leased.as_str()
+            )
+        );
+    }
+
+    /// The plan of the lease's search for the robot's next command, as the
+    /// database would run it with any values (PostgreSQL: its generic plan).
+    async fn candidate_plan(backend: Backend, store: &crate::Store) -> String {
+        let search = concat!("SELECT ", candidate!(""));
+        let mut conn = store.pool().acquire().await.expect("connection");
+        let rows: Vec<String> = match backend {
+            Backend::Sqlite => {
+                let rows: Vec<(i64, i64, i64, String)> =
+                    sqlx::query_as(&format!("EXPLAIN QUERY PLAN {search}"))
+                        .bind(1_i64)
+                        .bind(1_i64)
+                        .bind("")
+                        .bind(1_i64)
+                        .bind("leased")
+                        .bind("queued")
+                        .bind("done")
+                        .bind("skipped")
+                        .fetch_all(&mut *conn)
+                        .await
+                        .expect("explain");
+                rows.into_iter().map(|r| r.3).collect()
+            }
+            Backend::Postgres => {
+                sqlx::raw_sql(&format!(
+                    "PREPARE cand(BIGINT, BIGINT, TEXT, BIGINT, TEXT, TEXT, TEXT, TEXT) AS {search};
+                     SET plan_cache_mode = force_generic_plan"
+                ))
+                .execute(&mut *conn)
+                .await
+                .expect("prepare");
+                sqlx::query_scalar(
+                    "EXPLAIN EXECUTE cand(1, 1, '', 1, 'leased', 'queued', 'done', 'skipped')",
+                )
+                .fetch_all(&mut *conn)
+                .await
+                .expect("explain")
+            }
+        };
+        rows.join("\n")
+    }
+
+    #[tokio::test]
+    async fn a_lease_looks_only_at_the_robots_commands_still_to_run() {
+        for (name, store) in crate::testing::stores().await {
+            let plan = candidate_plan(store.backend(), &store).await;
+            assert!(plan.contains("commands_active"), "{name}: {plan}");
+        }
     }
 }

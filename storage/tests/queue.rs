@@ -1215,3 +1215,36 @@ async fn a_lease_that_fails_part_way_changes_nothing_and_the_queue_goes_on() {
     );
     let _ = std::fs::remove_file(&file);
 }
+
+#[tokio::test]
+async fn after_postgresql_ends_the_stores_connections_the_queue_goes_on() {
+    for (name, url, s) in stores_with_urls().await {
+        if name != "postgres" {
+            continue;
+        }
+        let (robot, _) = s.register_robot("r1").await.expect("robot");
+        s.enqueue("p", robot, &commands(2), 3, "caregiver:1")
+            .await
+            .expect("enqueue");
+        let l = s.lease(robot, 30_000).await.expect("lease").expect("cmd");
+        // Another session ends every other connection to the database, as
+        // a restart of the server or a proxy's idle timeout would.
+        let other = Store::connect(&url).await.expect("second instance");
+        let ended: i64 = sqlx::query_scalar(
+            "SELECT COUNT(*) FROM (SELECT pg_terminate_backend(pid) FROM pg_stat_activity
+             WHERE datname = current_database() AND pid <> pg_backend_pid()) t",
+        )
+        .fetch_one(other.pool())
+        .await
+        .expect("terminate");
+        assert!(ended >= 1, "the store held connections");
+        // A connection that sat idle is checked before its next use, so the
+        // ended ones are replaced rather than failing the next calls.
+        tokio::time::sleep(Duration::from_millis(1_200)).await;
+        s.ack(robot, l.id, &l.lease_token, &Outcome::Succeeded)
+            .await
+            .expect("ack after the connections ended");
+        let next = s.lease(robot, 30_000).await.expect("lease").expect("cmd");
+        assert_eq!(next.seq, 1);
+    }
+}
