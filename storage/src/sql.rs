@@ -391,8 +391,19 @@ macro_rules! lease_function {
         stopped_ms BIGINT, token_ok BIGINT, expired BIGINT, waiting BIGINT)
     LANGUAGE plpgsql AS $lease$
     #variable_conflict use_column
+    DECLARE
+        r_stopped BIGINT;
+        r_out BIGINT;
+        r_token BOOLEAN;
+        claimed BOOLEAN := FALSE;
     BEGIN
-    PERFORM 1 FROM robots WHERE id = $1 FOR UPDATE;
+    -- The robot's row lock, and what the robot's row says, in one statement.
+    SELECT stopped_ms, out_of_service_ms, ($13 IS NULL OR token_hash = $13)
+        INTO r_stopped, r_out, r_token FROM robots WHERE id = $1 FOR UPDATE;
+    IF NOT FOUND THEN
+        RETURN;
+    END IF;
+    IF r_token AND r_stopped IS NULL AND r_out IS NULL THEN
     RETURN QUERY WITH claim AS (
     ",
     claim!(" FOR UPDATE SKIP LOCKED"),
@@ -407,24 +418,22 @@ logged AS (
     SELECT $2, $11, 'lease', 'command:' || id, 'attempt ' || attempts FROM claim)
     SELECT 'claim'::TEXT, id::BIGINT, plan_id::TEXT, seq::BIGINT, payload::TEXT, attempts::BIGINT,
         NULL::BIGINT, NULL::BIGINT, NULL::BIGINT, NULL::BIGINT FROM claim;
-    IF FOUND THEN
-    -- Claimed: whether it waits for another command needs no asking.
-    RETURN QUERY SELECT 'robot'::TEXT, NULL::BIGINT, NULL::TEXT, NULL::BIGINT, NULL::TEXT, NULL::BIGINT,
-        stopped_ms::BIGINT,
-        CASE WHEN $13 IS NULL OR token_hash = $13 THEN 1::BIGINT ELSE 0::BIGINT END,
-        CASE WHEN EXISTS (SELECT 1 FROM commands WHERE robot_id = $1 AND status = $5 AND lease_until_ms < $2 AND attempts >= max_attempts) THEN 1::BIGINT ELSE 0::BIGINT END,
-        0::BIGINT
-    FROM robots WHERE id = $1;
-    ELSE
-    RETURN QUERY SELECT 'robot'::TEXT, NULL::BIGINT, NULL::TEXT, NULL::BIGINT, NULL::TEXT, NULL::BIGINT,
-        stopped_ms::BIGINT,
-        CASE WHEN $13 IS NULL OR token_hash = $13 THEN 1::BIGINT ELSE 0::BIGINT END,
-        CASE WHEN EXISTS (SELECT 1 FROM commands WHERE robot_id = $1 AND status = $5 AND lease_until_ms < $2 AND attempts >= max_attempts) THEN 1::BIGINT ELSE 0::BIGINT END,
-        CASE WHEN out_of_service_ms IS NULL AND ",
-    candidate!(""),
-    " IS NOT NULL THEN 1::BIGINT ELSE 0::BIGINT END
-    FROM robots WHERE id = $1;
+    claimed := FOUND;
     END IF;
+    tag := 'robot';
+    id := NULL;
+    plan_id := NULL;
+    seq := NULL;
+    payload := NULL;
+    attempts := NULL;
+    stopped_ms := r_stopped;
+    token_ok := CASE WHEN r_token THEN 1 ELSE 0 END;
+    expired := CASE WHEN EXISTS (SELECT 1 FROM commands WHERE robot_id = $1 AND status = $5 AND lease_until_ms < $2 AND attempts >= max_attempts) THEN 1 ELSE 0 END;
+    -- Claimed: whether it waits for another command needs no asking.
+    waiting := CASE WHEN claimed OR r_out IS NOT NULL THEN 0 WHEN ",
+    candidate!(""),
+    " IS NOT NULL THEN 1 ELSE 0 END;
+    RETURN NEXT;
     END
     $lease$"
         )
