@@ -327,38 +327,40 @@ impl Store {
         }
     }
 
-    /// Runs one request of the robot queue's hot path (SQLite: statements
-    /// that need no rollback of their own, binds `$1` ..) on the queue's
-    /// writer, together with the other requests waiting when this
+    /// Runs one request of the robot queue's hot path: statements that need
+    /// no rollback of their own, binds `$1` ... On SQLite it runs on the
+    /// queue's writer, together with the other requests waiting when this
     /// process's write turn comes round: one transaction, each request's
     /// rows its own ([`writer`]). The batch runs to its end in a task of
     /// its own, so a request that goes away mid-way (a robot hanging up)
     /// cannot leave a transaction open; a request whose caller went away
-    /// before its batch began is not run.
-    pub(crate) async fn fused(
+    /// before its batch began is not run. On PostgreSQL it is one
+    /// statement on the queue's pool.
+    pub(crate) async fn hot(
         &self,
-        body: &'static str,
+        statement: &'static str,
         args: Vec<writer::Arg>,
     ) -> Result<Vec<sqlx::any::AnyRow>, StoreError> {
-        let Some(w) = self.fused.clone() else {
-            return Err(StoreError::Io(
-                "the queue's writer serves SQLite only".into(),
-            ));
-        };
-        let Some(turns) = &self.writer else {
-            return Err(StoreError::Io("SQLite takes write turns".into()));
+        let (Some(w), Some(turns)) = (&self.fused, &self.writer) else {
+            return Ok(writer::bind_all(sqlx::query(statement), &args)
+                .fetch_all(self.queue_pool())
+                .await?);
         };
         let (reply, rx) = tokio::sync::oneshot::channel();
         w.submit(
             writer::Job {
-                request: writer::Request { body, args },
+                request: writer::Request {
+                    body: statement,
+                    args,
+                },
                 reply,
             },
             turns,
             self.queue_pool(),
         );
-        let out = rx.await;
-        let out = out.map_err(|_| StoreError::Io("the queue's writer task failed".into()))?;
+        let out = rx
+            .await
+            .map_err(|_| StoreError::Io("the queue's writer task failed".into()))?;
         Ok(out?)
     }
 

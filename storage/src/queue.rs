@@ -8,7 +8,7 @@
 use super::plans::PlanStatus;
 use super::robots::{Presented, RobotId};
 use super::writer::{Arg, bind_all};
-use super::{Backend, Store, StoreError, alerts, audit, now_ms, sql};
+use super::{Store, StoreError, alerts, audit, now_ms, sql};
 use mars_core::command::Command;
 use rand::RngCore;
 use sqlx::Row;
@@ -397,15 +397,7 @@ impl Store {
         let until = now + lease_ms;
         let mut args = lease_args(caller, now, &lease_token, until);
         args.push(now.saturating_sub(max_plan_age_ms).into());
-        let statement = sql::lease_fast(self.backend());
-        let rows = match self.backend() {
-            Backend::Sqlite => self.fused(statement, args).await?,
-            Backend::Postgres => {
-                bind_all(sqlx::query(statement), &args)
-                    .fetch_all(self.queue_pool())
-                    .await?
-            }
-        };
+        let rows = self.hot(sql::lease_fast(self.backend()), args).await?;
         let mut claimed = None;
         let mut state = None;
         for row in rows {
@@ -785,15 +777,7 @@ impl Store {
                 format!("robot:{}", robot.0).into(),
                 caller.hash().into(),
             ];
-            let statement = sql::ack_succeeded(self.backend());
-            let acked = match self.backend() {
-                Backend::Sqlite => self.fused(statement, args).await?,
-                Backend::Postgres => {
-                    bind_all(sqlx::query(statement), &args)
-                        .fetch_all(self.queue_pool())
-                        .await?
-                }
-            };
+            let acked = self.hot(sql::ack_succeeded(self.backend()), args).await?;
             if !acked.is_empty() {
                 self.durable().await?;
                 tracing::info!(robot = robot.0, command = id, status = %done, "acked");

@@ -99,3 +99,22 @@ pub async fn draft_plan(s: &Store, report: &mars_core::Report, room_id: Option<i
         .expect("analysis");
     a.plan.expect("a plan").id
 }
+
+/// `n` one-second waits, in order: a plan's commands for queue tests.
+pub fn commands(n: u32) -> Vec<mars_core::command::Command> {
+    use mars_core::command::{Command, CommandKind, PROTOCOL_VERSION};
+    (0..n)
+        .map(|seq| Command {
+            protocol: PROTOCOL_VERSION,
+            seq,
+            action_id: format!("a{seq}"),
+            kind: CommandKind::Wait { seconds: 1.0 },
+            zones: Vec::new(),
+            max_speed_mps: None,
+            force_limit_n: None,
+            requires_consent: false,
+            reason: "test".into(),
+            answers: vec!["safety:x".into()],
+        })
+        .collect()
+}

@@ -447,22 +447,6 @@ mod tests {
     use crate::Store;
     use crate::queue::{Outcome, QueueError};
     use crate::robots::RobotId;
-    use mars_core::command::{Command, CommandKind, PROTOCOL_VERSION};
-
-    fn wait_command() -> Vec<Command> {
-        vec![Command {
-            protocol: PROTOCOL_VERSION,
-            seq: 0,
-            action_id: "a0".into(),
-            kind: CommandKind::Wait { seconds: 1.0 },
-            zones: Vec::new(),
-            max_speed_mps: None,
-            force_limit_n: None,
-            requires_consent: false,
-            reason: "test".into(),
-            answers: vec!["safety:x".into()],
-        }]
-    }
 
     /// A SQLite file with `n` robots, each with a one-command plan `p<i>`.
     async fn fleet(n: usize) -> (Store, Vec<RobotId>, std::path::PathBuf) {
@@ -479,9 +463,15 @@ mod tests {
         let mut robots = Vec::new();
         for i in 0..n {
             let (r, _) = s.register_robot(&format!("r{i}")).await.expect("robot");
-            s.enqueue(&format!("p{i}"), r, &wait_command(), 3, "caregiver:1")
-                .await
-                .expect("enqueue");
+            s.enqueue(
+                &format!("p{i}"),
+                r,
+                &crate::testing::commands(1),
+                3,
+                "caregiver:1",
+            )
+            .await
+            .expect("enqueue");
             robots.push(r);
         }
         (s, robots, file)

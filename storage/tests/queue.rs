@@ -3,31 +3,13 @@
 //! `./scripts/test.sh` starts it and sets `MARS_REQUIRE_POSTGRES=1`, which
 //! turns "unreachable" into a failure). Each test gets a fresh database.
 
-use mars_core::command::{Command, CommandKind, PROTOCOL_VERSION};
 use mars_storage::Store;
 use mars_storage::queue::{Acked, CommandStatus, Outcome, QueueError};
 use mars_storage::robots::Token;
 use std::collections::HashSet;
 use std::time::Duration;
 
-use mars_storage::testing::{rand_suffix, stores, stores_with_urls};
-
-fn commands(n: u32) -> Vec<Command> {
-    (0..n)
-        .map(|seq| Command {
-            protocol: PROTOCOL_VERSION,
-            seq,
-            action_id: format!("a{seq}"),
-            kind: CommandKind::Wait { seconds: 1.0 },
-            zones: Vec::new(),
-            max_speed_mps: None,
-            force_limit_n: None,
-            requires_consent: false,
-            reason: "test".into(),
-            answers: vec!["safety:x".into()],
-        })
-        .collect()
-}
+use mars_storage::testing::{commands, rand_suffix, stores, stores_with_urls};
 
 /// The built-in agents' report on the doorway fixture: a plan of several commands.
 fn doorway_report() -> mars_core::Report {
