@@ -8,16 +8,52 @@ numbers its names in an order that varies from run to run).
 dimension of its inputs, outputs and shapes becomes "N" and a Reshape to
 [1, ...] becomes [-1, ...] (the classifier runs a photo's five crops at
 once, 1.6 times faster than one by one).
+
+--uint8 writes an int8-quantised graph's zero points and quantised weights
+as uint8 (each value plus 128: the same numbers, so the same model). ONNX
+Runtime then runs every convolution as a uint8 x uint8 QLinearConv. Left
+int8, it runs most of them with uint8 activations and int8 weights, and on
+x86 without VNNI that kernel adds pairs of products in 16 bits, which
+saturate: the classifier's top class on 120 crops of household photos
+differed from TensorFlow Lite's own interpreter on 26 of them (1 with
+--uint8), and its uint8 graph runs in about two thirds of the time.
 """
 import sys
+import numpy as np
 import onnx
 from onnx import numpy_helper
 
 args = [a for a in sys.argv[1:] if not a.startswith("--")]
 batch = "--batch" in sys.argv[1:]
+uint8 = "--uint8" in sys.argv[1:]
 src, out = args
 m = onnx.load(src)
 g = m.graph
+if uint8:
+    by_name = {i.name: i for i in g.initializer}
+    shifted = {}
+
+    def as_uint8(name):
+        if name not in shifted:
+            v = numpy_helper.to_array(by_name[name]).astype(np.int16) + 128
+            shifted[name] = numpy_helper.from_array(v.astype(np.uint8), name + "_u8")
+        return shifted[name].name
+
+    for node in g.node:
+        if node.op_type not in ("QuantizeLinear", "DequantizeLinear") or len(node.input) < 3:
+            continue
+        zero = by_name.get(node.input[2])
+        if zero is None or zero.data_type != onnx.TensorProto.INT8:
+            continue
+        if node.input[0] in by_name:
+            node.input[0] = as_uint8(node.input[0])
+        node.input[2] = as_uint8(node.input[2])
+    used = {t for node in g.node for t in node.input}
+    kept = [i for i in g.initializer if i.name in used] + list(shifted.values())
+    del g.initializer[:]
+    g.initializer.extend(kept)
+    # The int8 tensors' recorded types no longer hold; ONNX Runtime infers them.
+    del g.value_info[:]
 if batch:
     shapes = {n.input[1] for n in g.node if n.op_type == "Reshape"}
     for init in g.initializer:

@@ -144,28 +144,40 @@ impl Classifier {
         self.batched
     }
 
-    /// The scores of the 1000 classes for each crop, 0..1: one run for all
-    /// of them when the model takes a batch, else one run each.
-    fn scores(&mut self, crops: &[RgbImage]) -> Result<Vec<Vec<f64>>, ModelError> {
-        if self.batched || crops.len() <= 1 {
-            return self.run(crops);
+    /// The model's raw output for each of the photo's crops
+    /// ([`model_inputs`]), in their order: 1000 values a crop, each class's
+    /// probability times 256.
+    pub fn raw_scores(&mut self, image: &RgbImage) -> Result<Vec<Vec<u8>>, ModelError> {
+        let inputs: Vec<RgbImage> = model_inputs(image).into_iter().map(|(_, i)| i).collect();
+        self.scores(&inputs)
+    }
+
+    /// The raw output for each model input (`INPUT_PX` square): one run for
+    /// all of them when the model takes a batch, else one run each.
+    fn scores(&mut self, inputs: &[RgbImage]) -> Result<Vec<Vec<u8>>, ModelError> {
+        if self.batched || inputs.len() <= 1 {
+            return self.run(inputs);
         }
-        let mut out = Vec::with_capacity(crops.len());
-        for c in crops {
+        let mut out = Vec::with_capacity(inputs.len());
+        for c in inputs {
             out.extend(self.run(std::slice::from_ref(c))?);
         }
         Ok(out)
     }
 
-    fn run(&mut self, crops: &[RgbImage]) -> Result<Vec<Vec<f64>>, ModelError> {
+    fn run(&mut self, inputs: &[RgbImage]) -> Result<Vec<Vec<u8>>, ModelError> {
         let side = INPUT_PX as usize;
-        let mut pixels = Vec::with_capacity(crops.len() * side * side * 3);
-        for crop in crops {
-            let resized =
-                imageops::resize(crop, INPUT_PX, INPUT_PX, imageops::FilterType::Triangle);
-            pixels.extend_from_slice(resized.as_raw());
+        let mut pixels = Vec::with_capacity(inputs.len() * side * side * 3);
+        for input in inputs {
+            if input.dimensions() != (INPUT_PX, INPUT_PX) {
+                return Err(run_err(format!(
+                    "a crop of {:?} pixels, expected {INPUT_PX} x {INPUT_PX}",
+                    input.dimensions()
+                )));
+            }
+            pixels.extend_from_slice(input.as_raw());
         }
-        let input = ndarray::Array4::from_shape_vec((crops.len(), side, side, 3), pixels)
+        let input = ndarray::Array4::from_shape_vec((inputs.len(), side, side, 3), pixels)
             .map_err(|e| run_err(e.to_string()))?;
         let tensor =
             TensorRef::from_array_view(input.view()).map_err(|e| run_err(e.to_string()))?;
@@ -176,17 +188,13 @@ impl Classifier {
         let (shape, data) = outputs[0]
             .try_extract_tensor::<u8>()
             .map_err(|e| run_err(e.to_string()))?;
-        if data.len() != 1000 * crops.len() {
+        if data.len() != 1000 * inputs.len() {
             return Err(run_err(format!(
                 "output shape {shape:?}, expected [{}, 1000]",
-                crops.len()
+                inputs.len()
             )));
         }
-        // The quantised softmax: probability = value / 256.
-        Ok(data
-            .chunks_exact(1000)
-            .map(|c| c.iter().map(|&v| f64::from(v) / 256.0).collect())
-            .collect())
+        Ok(data.chunks_exact(1000).map(<[u8]>::to_vec).collect())
     }
 
     /// The mapped classes seen in the photo and its quarters: for each
@@ -204,12 +212,11 @@ impl Classifier {
         let mut hits: Vec<Hit> = Vec::new();
         let mut seats: Vec<SeatSeen> = Vec::new();
         let regions = crops(image.width(), image.height());
-        let images: Vec<RgbImage> = regions
-            .iter()
-            .map(|&(_, (x, y, w, h))| imageops::crop_imm(image, x, y, w, h).to_image())
-            .collect();
-        let all = self.scores(&images)?;
-        for ((region, (x, y, w, h)), scores) in regions.into_iter().zip(all) {
+        let inputs: Vec<RgbImage> = model_inputs(image).into_iter().map(|(_, i)| i).collect();
+        let all = self.scores(&inputs)?;
+        for ((region, (x, y, w, h)), raw) in regions.into_iter().zip(all) {
+            // The quantised softmax: probability = value / 256.
+            let scores: Vec<f64> = raw.iter().map(|&v| f64::from(v) / 256.0).collect();
             let Ok(box_px) = PixelBox::new(
                 f64::from(x),
                 f64::from(y),
@@ -297,6 +304,20 @@ const WHOLE: &str = "the whole photo";
 
 /// A crop in words and as (x, y, width, height), pixels.
 type Crop = (&'static str, (u32, u32, u32, u32));
+
+/// What the model is given for a photo: the whole photo and its quarters
+/// ([`crops`]), each resized to `INPUT_PX` (280) pixels square, with the
+/// crop in words.
+pub fn model_inputs(image: &RgbImage) -> Vec<(&'static str, RgbImage)> {
+    crops(image.width(), image.height())
+        .into_iter()
+        .map(|(region, (x, y, w, h))| {
+            let crop = imageops::crop_imm(image, x, y, w, h).to_image();
+            let input = imageops::resize(&crop, INPUT_PX, INPUT_PX, imageops::FilterType::Triangle);
+            (region, input)
+        })
+        .collect()
+}
 
 /// The whole photo and its four quarters.
 fn crops(w: u32, h: u32) -> Vec<Crop> {

@@ -463,6 +463,99 @@ fn child_risk(
         .unwrap_or_else(|| panic!("a risk of {rule:?}"))
 }
 
+/// FNV-1a, 64 bits: names a model input's exact bytes in the reference file.
+fn fnv1a64(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325, |h, &b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3)
+    })
+}
+
+/// The converted classifier computes what the published model computes: on
+/// each of the crops it is given for Debian's photos, its 1000 outputs are
+/// within rounding of TensorFlow Lite's interpreter running the source
+/// TFLite file on the same bytes (`tests/classifier_reference.json`, made by
+/// `scripts/classifier_reference.py`): at most 4/256 apart on any class and
+/// 10/256 over all of them (the uint8 graph: 2 and 4; the int8 one: 31 and 77). ONNX
+/// Runtime's int8 kernels on x86 without VNNI overflow 16-bit sums; the
+/// setup's `--uint8` rewrite avoids them (the int8 graph was up to 32/256
+/// off on household photos and changed the top class of 22% of crops).
+///
+/// `MARS_CLASSIFIER_DUMP=DIR` writes the crops to DIR for the script instead.
+#[test]
+fn the_classifier_gives_what_tensorflow_lite_gives_on_the_same_crops() {
+    let Some(dir) = models() else { return };
+    if !dir.join(mars_perception::classifier::MODEL).is_file() {
+        skip_missing(
+            &format!("classifier in {}", dir.display()),
+            "run ./scripts/setup-models.sh",
+        );
+        return;
+    }
+    let reference: serde_json::Value =
+        serde_json::from_str(include_str!("classifier_reference.json"))
+            .expect("the reference file is JSON");
+    let dump = std::env::var_os("MARS_CLASSIFIER_DUMP").map(PathBuf::from);
+    let mut classifier = mars_perception::classifier::Classifier::load(&dir).expect("classifier");
+    let mut listed = Vec::new();
+    let mut checked = 0;
+    for name in ["dog.jpg", "person.jpg"] {
+        let Some(bytes) = photo(name) else { return };
+        let image = decode_image(&bytes).expect("decode");
+        let inputs = mars_perception::classifier::model_inputs(&image);
+        let outputs = classifier.raw_scores(&image).expect("classify");
+        for (k, ((region, input), output)) in inputs.iter().zip(&outputs).enumerate() {
+            let hash = format!("{:016x}", fnv1a64(input.as_raw()));
+            if let Some(out) = &dump {
+                let file = format!("{name}-{k}.rgb");
+                std::fs::create_dir_all(out).expect("dump folder");
+                std::fs::write(out.join(&file), input.as_raw()).expect("dump");
+                listed.push(serde_json::json!({"photo": name, "region": region, "fnv1a64": hash, "file": file}));
+                continue;
+            }
+            let expected = reference["crops"]
+                .as_array()
+                .expect("crops")
+                .iter()
+                .find(|c| c["photo"] == name && c["region"] == *region)
+                .unwrap_or_else(|| panic!("no reference for {name}, {region}"));
+            assert_eq!(
+                expected["fnv1a64"], hash,
+                "{name}, {region}: the crop's bytes changed (JPEG decoding or resizing): \
+                 re-make tests/classifier_reference.json with scripts/classifier_reference.py"
+            );
+            let mut want = [0u8; 1000];
+            for (class, v) in expected["scores"].as_object().expect("scores") {
+                want[class.parse::<usize>().expect("class")] =
+                    u8::try_from(v.as_u64().expect("u8")).expect("u8");
+            }
+            let diffs: Vec<u32> = want
+                .iter()
+                .zip(output)
+                .map(|(&a, &b)| u32::from(a.abs_diff(b)))
+                .collect();
+            let (max, total) = (
+                diffs.iter().max().copied().unwrap_or(0),
+                diffs.iter().sum::<u32>(),
+            );
+            assert!(
+                max <= 4 && total <= 10,
+                "{name}, {region}: up to {max}/256 from TensorFlow Lite, {total}/256 over all classes"
+            );
+            checked += 1;
+        }
+    }
+    if let Some(out) = &dump {
+        std::fs::write(
+            out.join("crops.json"),
+            serde_json::to_string_pretty(&listed).expect("json"),
+        )
+        .expect("dump");
+        eprintln!("wrote {} crops to {}", listed.len(), out.display());
+        return;
+    }
+    assert_eq!(checked, 10, "two photos, five crops each");
+}
+
 /// The household-hazard classifier through the whole of perception: a stove
 /// on a kitchen photo and the bannister of a staircase (the shared household
 /// photos, when present) become hazard objects carrying the class and score
