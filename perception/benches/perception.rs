@@ -2,7 +2,8 @@
 //! ONNX Runtime, decoding, NMS), the household-hazard classifier, the pose
 //! model on one person, BlazePose's person detector, geometry, and all of it
 //! together, with and without the classifier, the person detector and the
-//! pose model.
+//! pose model; and a phone-sized photo (4032 x 3024) through decode, one
+//! model input's resize and the whole of it.
 //!
 //! `cargo bench -p mars-perception --bench perception` after
 //! `./scripts/setup-models.sh`; the photo is Debian darknet's person.jpg
@@ -18,10 +19,15 @@ use std::hint::black_box;
 use std::path::PathBuf;
 
 fn photo_640x480() -> Option<Vec<u8>> {
+    photo(640, 480)
+}
+
+/// Debian darknet's person.jpg resized to `width` x `height`, as JPEG.
+fn photo(width: u32, height: u32) -> Option<Vec<u8>> {
     let src = std::fs::read("/usr/share/darknet/data/person.jpg").ok()?;
     let img = image::load_from_memory(&src).ok()?.resize_exact(
-        640,
-        480,
+        width,
+        height,
         image::imageops::FilterType::Triangle,
     );
     let mut out = std::io::Cursor::new(Vec::new());
@@ -121,6 +127,34 @@ fn bench(c: &mut Criterion) {
             b.iter(|| pose.estimate(black_box(&image), person.box_px))
         });
     }
+    g.finish();
+    phone_photo(c, &mut perception);
+}
+
+/// A phone's photo (4032 x 3024, the same picture): how cost grows with
+/// the image's size. `resize_*`: one model input (YOLO's 416 x 312) made by
+/// [`mars_perception::resize`] (a block average first) against the image
+/// crate's filter alone.
+fn phone_photo(c: &mut Criterion, perception: &mut Perception) {
+    let Some(bytes) = photo(4032, 3024) else {
+        return;
+    };
+    let image = decode_image(&bytes).expect("decode");
+    let mut g = c.benchmark_group("perception_4032x3024");
+    g.sample_size(10);
+    g.bench_function("decode_jpeg", |b| {
+        b.iter(|| decode_image(black_box(&bytes)))
+    });
+    use mars_perception::resize::{FilterType, resize};
+    g.bench_function("resize_to_416", |b| {
+        b.iter(|| resize(black_box(&image), 416, 312, FilterType::Triangle))
+    });
+    g.bench_function("resize_to_416_filter_only", |b| {
+        b.iter(|| image::imageops::resize(black_box(&image), 416, 312, FilterType::Triangle))
+    });
+    g.bench_function("photo_to_scene", |b| {
+        b.iter(|| perception.perceive(black_box(&bytes)))
+    });
     g.finish();
 }
 

@@ -9,7 +9,8 @@
 //! the assumed distance.
 
 use super::models::{ModelError, require};
-use image::{RgbImage, imageops};
+use super::resize::{FilterType, resize_region};
+use image::RgbImage;
 use mars_core::geometry::PixelBox;
 use mars_core::hazard::term_of;
 use mars_core::scene::{Attributes, Evidence, Id, SceneDescription, SceneObject};
@@ -312,8 +313,13 @@ pub fn model_inputs(image: &RgbImage) -> Vec<(&'static str, RgbImage)> {
     crops(image.width(), image.height())
         .into_iter()
         .map(|(region, (x, y, w, h))| {
-            let crop = imageops::crop_imm(image, x, y, w, h).to_image();
-            let input = imageops::resize(&crop, INPUT_PX, INPUT_PX, imageops::FilterType::Triangle);
+            let input = resize_region(
+                image,
+                (x, y, w, h),
+                INPUT_PX,
+                INPUT_PX,
+                FilterType::Triangle,
+            );
             (region, input)
         })
         .collect()

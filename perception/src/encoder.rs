@@ -79,7 +79,7 @@ impl ImageEncoder {
             ((w as f32 * s).round() as u32).max(INPUT_PX),
             ((h as f32 * s).round() as u32).max(INPUT_PX),
         );
-        let resized = imageops::resize(image, nw, nh, imageops::FilterType::CatmullRom);
+        let resized = crate::resize::resize(image, nw, nh, crate::resize::FilterType::CatmullRom);
         let crop = imageops::crop_imm(
             &resized,
             (nw - INPUT_PX) / 2,

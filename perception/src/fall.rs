@@ -4,7 +4,7 @@
 //! Fall makes that person "lying", which the risk agent always ranks High.
 
 use super::models::{ModelError, UNIT, require};
-use image::{RgbImage, imageops};
+use image::RgbImage;
 use mars_core::geometry::PixelBox;
 use mars_core::scene::{
     Attributes, Category, Id, Posture, SceneDescription, SceneObject, UserState,
@@ -53,7 +53,12 @@ impl FallDetector {
     pub fn detect(&mut self, image: &RgbImage) -> Result<Vec<Fall>, ModelError> {
         let (w, h) = image.dimensions();
         // The model was trained on plain resizes (no letterbox).
-        let resized = imageops::resize(image, INPUT_PX, INPUT_PX, imageops::FilterType::Triangle);
+        let resized = crate::resize::resize(
+            image,
+            INPUT_PX,
+            INPUT_PX,
+            crate::resize::FilterType::Triangle,
+        );
         let input = super::models::nchw(&resized, UNIT.0, UNIT.1);
         let run_err = |e: ort::Error| ModelError::Run {
             model: "fall detector".into(),

@@ -13,6 +13,7 @@ pub mod open_images;
 pub mod overlay;
 pub mod person_detector;
 pub mod pose;
+pub mod resize;
 pub mod yolo;
 
 use mars_core::coverage::{InputLimit, Sensing, SignalKind};

@@ -10,7 +10,7 @@
 //! detections are hints the risk rules hold to the profile's confidence.
 
 use super::models::{ModelError, require};
-use image::{RgbImage, imageops};
+use image::RgbImage;
 use mars_core::geometry::PixelBox;
 use mars_core::perception::detection::Detection;
 use mars_core::scene::{Evidence, SceneDescription};
@@ -192,7 +192,12 @@ impl OpenImagesDetector {
         if w == 0 || h == 0 {
             return Ok(Vec::new());
         }
-        let input = imageops::resize(image, INPUT_PX, INPUT_PX, imageops::FilterType::Triangle);
+        let input = crate::resize::resize(
+            image,
+            INPUT_PX,
+            INPUT_PX,
+            crate::resize::FilterType::Triangle,
+        );
         let [boxes, logits] = super::models::run_nhwc(
             &mut self.session,
             &input,

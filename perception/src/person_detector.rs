@@ -164,7 +164,7 @@ impl PersonDetector {
         let scale = f64::from(INPUT_PX) / f64::from(w.max(h));
         let nw = ((f64::from(w) * scale).round() as u32).clamp(1, INPUT_PX);
         let nh = ((f64::from(h) * scale).round() as u32).clamp(1, INPUT_PX);
-        let resized = imageops::resize(image, nw, nh, imageops::FilterType::Triangle);
+        let resized = crate::resize::resize(image, nw, nh, crate::resize::FilterType::Triangle);
         let mut canvas = RgbImage::from_pixel(INPUT_PX, INPUT_PX, Rgb([128, 128, 128]));
         let (ox, oy) = ((INPUT_PX - nw) / 2, (INPUT_PX - nh) / 2);
         imageops::overlay(&mut canvas, &resized, i64::from(ox), i64::from(oy));

@@ -480,19 +480,22 @@ fn square_crop(image: &RgbImage, x0: f64, y0: f64, side: f64) -> RgbImage {
         return out;
     }
     let k = f64::from(INPUT_PX) / side;
-    let part = imageops::crop_imm(
-        image,
-        ix0 as u32,
-        iy0 as u32,
-        (ix1 - ix0) as u32,
-        (iy1 - iy0) as u32,
-    )
-    .to_image();
     let (pw, ph) = (
         (((ix1 - ix0) * k).round() as u32).clamp(1, INPUT_PX),
         (((iy1 - iy0) * k).round() as u32).clamp(1, INPUT_PX),
     );
-    let part = imageops::resize(&part, pw, ph, imageops::FilterType::Triangle);
+    let part = crate::resize::resize_region(
+        image,
+        (
+            ix0 as u32,
+            iy0 as u32,
+            (ix1 - ix0) as u32,
+            (iy1 - iy0) as u32,
+        ),
+        pw,
+        ph,
+        crate::resize::FilterType::Triangle,
+    );
     imageops::overlay(
         &mut out,
         &part,

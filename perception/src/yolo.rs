@@ -157,7 +157,7 @@ fn letterbox(image: &RgbImage) -> (Array4<f32>, Letterbox) {
     let scale = (INPUT_PX as f32 / w as f32).min(INPUT_PX as f32 / h as f32);
     let nw = ((w as f32 * scale).round() as u32).clamp(1, INPUT_PX);
     let nh = ((h as f32 * scale).round() as u32).clamp(1, INPUT_PX);
-    let resized = imageops::resize(image, nw, nh, imageops::FilterType::Triangle);
+    let resized = crate::resize::resize(image, nw, nh, crate::resize::FilterType::Triangle);
     let mut canvas = RgbImage::from_pixel(INPUT_PX, INPUT_PX, Rgb([127, 127, 127]));
     let (ox, oy) = ((INPUT_PX - nw) / 2, (INPUT_PX - nh) / 2);
     imageops::overlay(&mut canvas, &resized, i64::from(ox), i64::from(oy));

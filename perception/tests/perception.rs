@@ -169,6 +169,68 @@ fn real_photos_show_what_a_person_sees() {
     }
 }
 
+/// A phone-sized photo (the same picture at 2560 x 1696: large enough
+/// that every model's input is first averaged down in blocks,
+/// `mars_perception::resize`) gives what the photo gives: the same sure
+/// objects at nearly the same confidence, where they are in its pixels.
+#[test]
+fn a_phone_sized_photo_gives_what_the_small_one_gives() {
+    let Some(dir) = models() else { return };
+    let Some(bytes) = photo("person.jpg") else {
+        return;
+    };
+    let mut p = Perception::load(&dir).expect("models load");
+    let small = decode_image(&bytes).expect("decode");
+    let (w, h) = small.dimensions();
+    let factor = 4;
+    let large = image::imageops::resize(
+        &small,
+        w * factor,
+        h * factor,
+        image::imageops::FilterType::Triangle,
+    );
+    let mut jpeg = std::io::Cursor::new(Vec::new());
+    large
+        .write_to(&mut jpeg, image::ImageFormat::Jpeg)
+        .expect("encode");
+    let found = |p: &mut Perception, bytes: &[u8]| {
+        let mut v: Vec<(String, f64, [f64; 4])> = p
+            .perceive(bytes)
+            .expect("perceive")
+            .detections
+            .iter()
+            .map(|d| (d.label.clone(), d.confidence.get(), d.box_px.into()))
+            .collect();
+        v.sort_by(|a, b| a.0.cmp(&b.0).then(b.1.total_cmp(&a.1)));
+        v
+    };
+    let (a, b) = (found(&mut p, &bytes), found(&mut p, &jpeg.into_inner()));
+    let f = f64::from(factor);
+    // Each sure find of either photo is in the other (a borderline class,
+    // the horse's "sheep" at 0.43 and 0.55, may fall either side of 0.5).
+    for (from, to, scale) in [(&a, &b, f), (&b, &a, 1.0 / f)] {
+        for (label, conf, bx) in from.iter().filter(|d| d.1 >= 0.6) {
+            let twin = to
+                .iter()
+                .filter(|d| &d.0 == label)
+                .min_by(|x, y| (x.1 - conf).abs().total_cmp(&(y.1 - conf).abs()))
+                .unwrap_or_else(|| panic!("{label} {conf} in one photo only:\n{a:?}\n{b:?}"));
+            assert!(
+                (twin.1 - conf).abs() < 0.1,
+                "{label}: {conf} against {}",
+                twin.1
+            );
+            for k in 0..4 {
+                assert!(
+                    (twin.2[k] - bx[k] * scale).abs() < 8.0 * f.max(scale),
+                    "{label}: {bx:?} x {scale} against {:?}",
+                    twin.2
+                );
+            }
+        }
+    }
+}
+
 fn png_header(width: u32, height: u32) -> Vec<u8> {
     fn crc32(data: &[u8]) -> u32 {
         let mut c = 0xFFFF_FFFFu32;
