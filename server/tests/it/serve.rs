@@ -5,7 +5,6 @@
 //! same scene, risks and plan through `mars analyze` and through the API of
 //! a `mars serve` started with the same perception flags.
 
-use mars_core::command::{Command, CommandKind, PROTOCOL_VERSION};
 use mars_storage::Store;
 use mars_storage::queue::CommandStatus;
 use std::io::{BufRead, BufReader, Read, Write};
@@ -91,23 +90,6 @@ fn post_json(addr: &str, path: &str, token: &str, body: &str) -> (u16, String) {
     (status, body)
 }
 
-fn commands() -> Vec<Command> {
-    (0..2)
-        .map(|seq| Command {
-            protocol: PROTOCOL_VERSION,
-            seq,
-            action_id: format!("a{seq}"),
-            kind: CommandKind::Wait { seconds: 1.0 },
-            zones: Vec::new(),
-            max_speed_mps: None,
-            force_limit_n: None,
-            requires_consent: false,
-            reason: "test".into(),
-            answers: vec!["safety:x".into()],
-        })
-        .collect()
-}
-
 #[test]
 fn a_leased_command_survives_a_killed_server() {
     let (_, db) = temp_db("serve");
@@ -136,7 +118,13 @@ fn a_leased_command_survives_a_killed_server() {
             .expect("auth")
             .expect("the printed token works");
         store
-            .enqueue("plan-1", robot, &commands(), 3, "caregiver:1")
+            .enqueue(
+                "plan-1",
+                robot,
+                &mars_storage::testing::commands(2),
+                3,
+                "caregiver:1",
+            )
             .await
             .expect("enqueue");
     });
@@ -180,8 +168,14 @@ fn mars_serve_fails_the_command_of_a_robot_that_never_comes_back() {
     let rt = tokio::runtime::Runtime::new().expect("runtime");
     let store = rt.block_on(Store::connect(&db)).expect("store");
     let (robot, token) = rt.block_on(store.register_robot("gone")).expect("robot");
-    rt.block_on(store.enqueue("plan-1", robot, &commands(), 1, "caregiver:1"))
-        .expect("enqueue");
+    rt.block_on(store.enqueue(
+        "plan-1",
+        robot,
+        &mars_storage::testing::commands(2),
+        1,
+        "caregiver:1",
+    ))
+    .expect("enqueue");
     let (mut server, addr) = start(&db);
     let (status, body) = post(&addr, "/api/v1/robot/lease", token.expose());
     assert_eq!(status, 200, "{body}");
