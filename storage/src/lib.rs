@@ -3,6 +3,7 @@
 //! backend lives in `sql.rs`; the schema is applied at connect.
 
 pub mod alerts;
+mod batch;
 pub mod photos;
 pub mod plans;
 pub mod profiles;
@@ -123,6 +124,9 @@ pub struct Store {
     /// SQLite: the writer of the queue's hot requests, which batches
     /// those that wait together (on PostgreSQL: none).
     fused: Option<std::sync::Arc<writer::Writer>>,
+    /// PostgreSQL: the batcher of the queue's hot requests, which joins
+    /// those that wait together in one statement (on SQLite: none).
+    batched: Option<std::sync::Arc<batch::Batcher>>,
     /// The robot each token hash named when this process last looked it
     /// up; the queue's statements check the hash again as they run.
     tokens: robots::TokenCache,
@@ -286,6 +290,8 @@ impl Store {
                 .then(|| std::sync::Arc::new(tokio::sync::Mutex::new(()))),
             tokens: robots::TokenCache::default(),
             fused,
+            batched: (backend == Backend::Postgres)
+                .then(|| std::sync::Arc::new(batch::Batcher::new())),
         };
         store.migrate().await?;
         Ok(store)
@@ -334,40 +340,48 @@ impl Store {
     /// rows its own ([`writer`]). The batch runs to its end in a task of
     /// its own, so a request that goes away mid-way (a robot hanging up)
     /// cannot leave a transaction open; a request whose caller went away
-    /// before its batch began is not run. On PostgreSQL it is one
-    /// statement on the queue's pool.
+    /// before its batch began is not run. On PostgreSQL it is a function's
+    /// call, joined in one statement with the calls of its kind waiting
+    /// then ([`batch`]). `robot` orders the requests of a batch.
     pub(crate) async fn hot(
         &self,
         statement: &'static str,
+        robot: robots::RobotId,
         args: Vec<writer::Arg>,
     ) -> Result<Vec<sqlx::any::AnyRow>, StoreError> {
-        let (Some(w), Some(turns)) = (&self.fused, &self.writer) else {
-            return Ok(writer::bind_all(sqlx::query(statement), &args)
-                .fetch_all(self.queue_pool())
-                .await?);
-        };
         let (reply, rx) = tokio::sync::oneshot::channel();
-        w.submit(
-            writer::Job {
-                request: writer::Request {
-                    body: statement,
-                    args,
-                },
-                reply,
+        let job = writer::Job {
+            request: writer::Request {
+                body: statement,
+                args,
+                order: robot.0,
             },
-            turns,
-            self.queue_pool(),
-        );
+            reply,
+        };
+        match (&self.fused, &self.writer, &self.batched) {
+            (Some(w), Some(turns), _) => w.submit(job, turns, self.queue_pool()),
+            (_, _, Some(b)) => b.submit(job, self.queue_pool()),
+            _ => {
+                return Ok(writer::bind_all(sqlx::query(statement), &job.request.args)
+                    .fetch_all(self.queue_pool())
+                    .await?);
+            }
+        }
         let out = rx
             .await
             .map_err(|_| StoreError::Io("the queue's writer task failed".into()))?;
         Ok(out?)
     }
 
-    /// How SQLite's queue writer batched so far: (transactions, requests
-    /// they held); none on PostgreSQL.
+    /// How the queue's hot requests were batched so far: (transactions,
+    /// requests they held). SQLite: the writer's transactions; PostgreSQL:
+    /// the batcher's statements (each its own transaction).
     pub fn queue_batching(&self) -> Option<(u64, u64)> {
-        self.fused.as_ref().map(|w| w.counts())
+        match (&self.fused, &self.batched) {
+            (Some(w), _) => Some(w.counts()),
+            (_, Some(b)) => Some(b.counts()),
+            _ => None,
+        }
     }
 
     /// The connection kept for emergency stops (opened at the first).

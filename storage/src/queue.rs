@@ -397,7 +397,9 @@ impl Store {
         let until = now + lease_ms;
         let mut args = lease_args(caller, now, &lease_token, until);
         args.push(now.saturating_sub(max_plan_age_ms).into());
-        let rows = self.hot(sql::lease_fast(self.backend()), args).await?;
+        let rows = self
+            .hot(sql::lease_fast(self.backend()), robot, args)
+            .await?;
         let mut claimed = None;
         let mut state = None;
         for row in rows {
@@ -777,7 +779,9 @@ impl Store {
                 format!("robot:{}", robot.0).into(),
                 caller.hash().into(),
             ];
-            let acked = self.hot(sql::ack_succeeded(self.backend()), args).await?;
+            let acked = self
+                .hot(sql::ack_succeeded(self.backend()), robot, args)
+                .await?;
             if !acked.is_empty() {
                 self.durable().await?;
                 tracing::info!(robot = robot.0, command = id, status = %done, "acked");

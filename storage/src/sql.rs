@@ -177,11 +177,11 @@ pub fn migrations(b: Backend) -> Vec<Vec<String>> {
             "BYTEA",
         ),
     };
-    let (v7, v8): (&[&str], &[&str]) = match b {
-        Backend::Sqlite => (&[], V8),
-        Backend::Postgres => (V7_POSTGRES, V8_POSTGRES),
+    let (v7, v8, v9): (&[&str], &[&str], &[&str]) = match b {
+        Backend::Sqlite => (&[], V8, &[]),
+        Backend::Postgres => (V7_POSTGRES, V8_POSTGRES, V9_POSTGRES),
     };
-    [V1, V2, V3, V4, V5, V6, v7, v8]
+    [V1, V2, V3, V4, V5, V6, v7, v8, v9]
         .iter()
         .map(|m| {
             m.iter()
@@ -502,15 +502,18 @@ pub const fn lease_statuses() -> ([CommandStatus; 4], [PlanStatus; 2]) {
 /// cancelled command, a stale lease, a revoked token). Every part tests the
 /// command's state before the ack, so on SQLite they need no rollback of
 /// their own (the queue's writer runs them in a transaction shared with
-/// the other requests waiting then), and PostgreSQL's one statement needs
-/// no transaction around it. Binds: $1 done, $2 now ms, $3 command id, $4 robot, $5 lease token,
+/// the other requests waiting then), and on PostgreSQL one call of
+/// `mars_ack_v9` (the ninth migration) needs no transaction around it (the
+/// queue's batcher joins the calls waiting together in one statement). Binds: $1 done, $2 now ms, $3 command id, $4 robot, $5 lease token,
 /// $6 leased, $7 skipped, the plan statuses $8 done, $9 queued, $10 in
 /// progress, $11 failed ([`ack_statuses`]), $12 the actor, $13 the
 /// presented token's hash (NULL for a caller inside the process).
 pub fn ack_succeeded(b: Backend) -> &'static str {
     match b {
         Backend::Sqlite => ACK_SQLITE,
-        Backend::Postgres => ACK_POSTGRES,
+        Backend::Postgres => {
+            "SELECT * FROM mars_ack_v9($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13)"
+        }
     }
 }
 
@@ -539,7 +542,10 @@ const ACK_SQLITE: &str = concat!(
     RETURNING plan_id"
 );
 
-const ACK_POSTGRES: &str = concat!(
+/// The successful ack on PostgreSQL: one statement (the body of `mars_ack_v9`).
+macro_rules! ack_postgres {
+    () => {
+        concat!(
     "WITH acked AS (
     UPDATE commands SET status = $1, result = '', updated_ms = $2
     WHERE ",
@@ -554,7 +560,28 @@ logged AS (
     INSERT INTO audit (at_ms, actor, action, subject, detail)
     SELECT $2, $12, 'ack', 'command:' || $3, $1 FROM acked)
 SELECT plan_id FROM acked"
-);
+        )
+    };
+}
+
+/// The ninth migration (PostgreSQL): the successful ack as a function. A
+/// statement's parts share one snapshot, so two acks joined in one
+/// statement could not see each other's writes; each call of a volatile
+/// function's statement takes its own, so the queue's batcher joins
+/// calls of this (see [`ack_succeeded`]).
+const V9_POSTGRES: &[&str] = &[concat!(
+    "CREATE FUNCTION mars_ack_v9(TEXT, BIGINT, BIGINT, BIGINT, TEXT, TEXT, TEXT, TEXT,
+        TEXT, TEXT, TEXT, TEXT, TEXT)
+    RETURNS TABLE (plan_id TEXT)
+    LANGUAGE plpgsql AS $ack$
+    #variable_conflict use_column
+    BEGIN
+    RETURN QUERY ",
+    ack_postgres!(),
+    ";
+    END
+    $ack$"
+)];
 
 /// The statuses [`ack_succeeded`] binds as $1, $6, $7 and $8 to $11.
 pub const fn ack_statuses() -> ([CommandStatus; 3], [PlanStatus; 4]) {

@@ -68,12 +68,16 @@ pub(crate) fn bind_all<'q>(
     query
 }
 
-/// A request: its statements (SQLite, binds `$1` ..), and their values.
+/// A request: its statements (binds `$1` ..), and their values.
 #[derive(Debug)]
 pub(crate) struct Request {
-    /// The statements, separated by `;`, with no transaction of their own.
+    /// SQLite: the statements, separated by `;`, with no transaction of
+    /// their own; PostgreSQL: one `SELECT` (see [`crate::batch`]).
     pub body: &'static str,
     pub args: Vec<Arg>,
+    /// Where it goes among the requests of its kind in a batch (the
+    /// robot's id: PostgreSQL takes robots' row locks in this order).
+    pub order: i64,
 }
 
 /// A request waiting for its batch, and where its rows go.
@@ -379,13 +383,13 @@ async fn rolled_back(conn: &mut AnyConnection) -> bool {
 }
 
 /// The largest chunk size (a power of two, at most [`CHUNK`]) not above `n`.
-fn chunk(n: usize) -> usize {
+pub(crate) fn chunk(n: usize) -> usize {
     let n = n.clamp(1, CHUNK);
     1 << (usize::BITS - 1 - n.leading_zeros())
 }
 
 /// The highest bind number (`$N`) in `body`.
-fn binds(body: &str) -> usize {
+pub(crate) fn binds(body: &str) -> usize {
     let mut max = 0;
     let b = body.as_bytes();
     let mut i = 0;
@@ -404,7 +408,7 @@ fn binds(body: &str) -> usize {
 }
 
 /// `body` with each bind `$N` made `$(N + by)`.
-fn renumber(body: &str, by: usize) -> String {
+pub(crate) fn renumber(body: &str, by: usize) -> String {
     let mut out = String::with_capacity(body.len() + 16);
     let mut rest = body;
     while let Some(at) = rest.find('$') {
