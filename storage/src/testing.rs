@@ -118,3 +118,67 @@ pub fn commands(n: u32) -> Vec<mars_core::command::Command> {
         })
         .collect()
 }
+
+/// Registers `n` robots `r<i>` on `s`, each with a one-command plan `p<i>`.
+pub async fn fleet_on(s: &Store, n: usize) -> Vec<crate::robots::RobotId> {
+    let mut robots = Vec::new();
+    for i in 0..n {
+        let (r, _) = s.register_robot(&format!("r{i}")).await.expect("robot");
+        s.enqueue(&format!("p{i}"), r, &commands(1), 3, "caregiver:1")
+            .await
+            .expect("enqueue");
+        robots.push(r);
+    }
+    robots
+}
+
+/// Checks the leases of [`fleet_on`]'s robots, taken in one batch in which
+/// the audit line of robot `refused` (an index) failed with "disk full": that
+/// lease alone failed and its claim was rolled back, every other robot got
+/// its own plan's command; then, with `drop_trigger` run, the refused robot
+/// leases its command at its first attempt.
+pub async fn one_refused_in_a_batch(
+    s: &Store,
+    robots: &[crate::robots::RobotId],
+    leased: Vec<Result<Option<crate::queue::Leased>, crate::queue::QueueError>>,
+    refused: usize,
+    drop_trigger: &str,
+) {
+    use crate::queue::{CommandStatus, QueueError};
+    for (i, l) in leased.into_iter().enumerate() {
+        if i == refused {
+            assert!(
+                matches!(&l, Err(QueueError::Store(e)) if e.to_string().contains("disk full")),
+                "{l:?}"
+            );
+        } else {
+            assert_eq!(
+                l.expect("lease").expect("a command").plan_id,
+                format!("p{i}")
+            );
+        }
+    }
+    let status: String = sqlx::query_scalar("SELECT status FROM commands WHERE plan_id = $1")
+        .bind(format!("p{refused}"))
+        .fetch_one(s.pool())
+        .await
+        .expect("status");
+    assert_eq!(
+        status,
+        CommandStatus::Queued.as_str(),
+        "the refused claim was rolled back"
+    );
+    sqlx::raw_sql(drop_trigger)
+        .execute(s.pool())
+        .await
+        .expect("drop trigger");
+    let l = s
+        .lease(robots[refused], 30_000)
+        .await
+        .expect("lease")
+        .expect("a command");
+    assert_eq!(
+        (l.plan_id.as_str(), l.attempt),
+        (format!("p{refused}").as_str(), 1)
+    );
+}

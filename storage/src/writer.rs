@@ -464,20 +464,7 @@ mod tests {
         let s = Store::connect(&format!("sqlite://{}", file.display()))
             .await
             .expect("sqlite");
-        let mut robots = Vec::new();
-        for i in 0..n {
-            let (r, _) = s.register_robot(&format!("r{i}")).await.expect("robot");
-            s.enqueue(
-                &format!("p{i}"),
-                r,
-                &crate::testing::commands(1),
-                3,
-                "caregiver:1",
-            )
-            .await
-            .expect("enqueue");
-            robots.push(r);
-        }
+        let robots = crate::testing::fleet_on(&s, n).await;
         (s, robots, file)
     }
 
@@ -548,38 +535,8 @@ mod tests {
         .await
         .expect("trigger");
         let leased = leases_behind_the_turn(&s, &robots).await;
-        for (i, l) in leased.into_iter().enumerate() {
-            if robots[i] == refused {
-                assert!(
-                    matches!(&l, Err(QueueError::Store(e)) if e.to_string().contains("disk full")),
-                    "{l:?}"
-                );
-            } else {
-                assert_eq!(
-                    l.expect("lease").expect("a command").plan_id,
-                    format!("p{i}")
-                );
-            }
-        }
-        let status: String = sqlx::query_scalar("SELECT status FROM commands WHERE plan_id = 'p3'")
-            .fetch_one(s.pool())
-            .await
-            .expect("status");
-        assert_eq!(
-            status,
-            crate::queue::CommandStatus::Queued.as_str(),
-            "the refused claim was rolled back"
-        );
-        sqlx::query("DROP TRIGGER no_audit")
-            .execute(s.pool())
-            .await
-            .expect("drop trigger");
-        let l = s
-            .lease(refused, 30_000)
-            .await
-            .expect("lease")
-            .expect("a command");
-        assert_eq!((l.plan_id.as_str(), l.attempt), ("p3", 1));
+        crate::testing::one_refused_in_a_batch(&s, &robots, leased, 3, "DROP TRIGGER no_audit")
+            .await;
         let _ = std::fs::remove_file(&file);
     }
 
