@@ -15,11 +15,9 @@
 //! goes at once, and the requests that arrive while the drivers are busy
 //! wait for the next batch (so batches grow with the load, not with a timer).
 
-use crate::writer::{Job, Request, bind_all, binds, chunk, renumber};
+use crate::writer::{Job, Lists, Request, Tally, bind_all, binds, chunk, locked, renumber};
 use sqlx::Row;
 use sqlx::any::AnyRow;
-use std::collections::HashMap;
-use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 
 /// Batches in flight at once (each on a connection of the pool).
@@ -39,11 +37,10 @@ struct Pending {
 /// counts of what it ran.
 pub(crate) struct Batcher {
     pending: Mutex<Pending>,
-    /// (body's address, requests) -> the statement.
-    lists: Mutex<HashMap<(usize, usize), Arc<str>>>,
+    /// The statements built so far.
+    lists: Lists,
     /// Statements run, and the requests taken by a driver.
-    statements: AtomicU64,
-    requests: AtomicU64,
+    tally: Tally,
 }
 
 impl std::fmt::Debug for Batcher {
@@ -58,24 +55,18 @@ impl Batcher {
     pub(crate) fn new() -> Self {
         Batcher {
             pending: Mutex::new(Pending::default()),
-            lists: Mutex::new(HashMap::new()),
-            statements: AtomicU64::new(0),
-            requests: AtomicU64::new(0),
+            lists: Lists::default(),
+            tally: Tally::default(),
         }
     }
 
     /// The statements run so far and the requests they held.
     pub(crate) fn counts(&self) -> (u64, u64) {
-        (
-            self.statements.load(Ordering::Relaxed),
-            self.requests.load(Ordering::Relaxed),
-        )
+        self.tally.counts()
     }
 
     fn pending(&self) -> std::sync::MutexGuard<'_, Pending> {
-        self.pending
-            .lock()
-            .unwrap_or_else(std::sync::PoisonError::into_inner)
+        locked(&self.pending)
     }
 
     /// Adds a request to those waiting, and starts a driver unless
@@ -109,7 +100,7 @@ impl Batcher {
                     return;
                 }
                 let n = p.jobs.len().min(BATCH);
-                self.requests.fetch_add(n as u64, Ordering::Relaxed);
+                self.tally.requests(n);
                 p.jobs.drain(..n).collect::<Vec<_>>()
             };
             self.run(jobs, &pool).await;
@@ -129,7 +120,7 @@ impl Batcher {
                 .count();
             let tail = rest.split_off(chunk(same));
             let group = std::mem::replace(&mut rest, tail);
-            self.statements.fetch_add(1, Ordering::Relaxed);
+            self.tally.batch();
             if group.len() == 1 {
                 let out = alone(&group[0].request, pool).await;
                 reply(group, vec![out]);
@@ -179,15 +170,7 @@ impl Batcher {
 
     /// The statement of `k` requests of `body`, each tagged with its place.
     fn list(&self, body: &'static str, k: usize) -> Arc<str> {
-        let key = (body.as_ptr() as usize, k);
-        let mut lists = self
-            .lists
-            .lock()
-            .unwrap_or_else(std::sync::PoisonError::into_inner);
-        lists
-            .entry(key)
-            .or_insert_with(|| Arc::from(statement(body, k)))
-            .clone()
+        self.lists.get(body, k, false, || statement(body, k))
     }
 }
 

@@ -80,6 +80,57 @@ pub(crate) struct Request {
     pub order: i64,
 }
 
+/// Batches run (SQLite: transactions; PostgreSQL: statements) and the
+/// requests they held.
+#[derive(Debug, Default)]
+pub(crate) struct Tally {
+    batches: AtomicU64,
+    requests: AtomicU64,
+}
+
+impl Tally {
+    pub(crate) fn batch(&self) {
+        self.batches.fetch_add(1, Ordering::Relaxed);
+    }
+
+    pub(crate) fn requests(&self, n: usize) {
+        self.requests.fetch_add(n as u64, Ordering::Relaxed);
+    }
+
+    /// (batches, requests) so far.
+    pub(crate) fn counts(&self) -> (u64, u64) {
+        (
+            self.batches.load(Ordering::Relaxed),
+            self.requests.load(Ordering::Relaxed),
+        )
+    }
+}
+
+/// Statements built once and kept: by a request body's address, the
+/// requests joined, and a variant (SQLite: in a transaction of its own).
+#[derive(Debug, Default)]
+pub(crate) struct Lists(Mutex<HashMap<(usize, usize, bool), Arc<str>>>);
+
+impl Lists {
+    pub(crate) fn get(
+        &self,
+        body: &'static str,
+        k: usize,
+        variant: bool,
+        build: impl FnOnce() -> String,
+    ) -> Arc<str> {
+        locked(&self.0)
+            .entry((body.as_ptr() as usize, k, variant))
+            .or_insert_with(|| Arc::from(build()))
+            .clone()
+    }
+}
+
+/// The guard of `m`, also when a holder panicked (what it guards stays whole).
+pub(crate) fn locked<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
 /// A request waiting for its batch, and where its rows go.
 pub(crate) struct Job {
     pub request: Request,
@@ -127,12 +178,10 @@ pub(crate) struct Writer {
     url: Option<String>,
     conn: tokio::sync::Mutex<Option<Held>>,
     pending: Mutex<Pending>,
-    /// (body's address, chunk size, in a transaction of its own) -> the
-    /// statement list.
-    lists: Mutex<HashMap<(usize, usize, bool), Arc<str>>>,
+    /// The statement lists built so far.
+    lists: Lists,
     /// Batches run, and the requests they held.
-    batches: AtomicU64,
-    requests: AtomicU64,
+    tally: Tally,
 }
 
 impl Writer {
@@ -143,24 +192,18 @@ impl Writer {
             url: url.map(str::to_owned),
             conn: tokio::sync::Mutex::new(None),
             pending: Mutex::new(Pending::default()),
-            lists: Mutex::new(HashMap::new()),
-            batches: AtomicU64::new(0),
-            requests: AtomicU64::new(0),
+            lists: Lists::default(),
+            tally: Tally::default(),
         }
     }
 
     /// The batches run so far and the requests they held.
     pub(crate) fn counts(&self) -> (u64, u64) {
-        (
-            self.batches.load(Ordering::Relaxed),
-            self.requests.load(Ordering::Relaxed),
-        )
+        self.tally.counts()
     }
 
     fn pending(&self) -> std::sync::MutexGuard<'_, Pending> {
-        self.pending
-            .lock()
-            .unwrap_or_else(std::sync::PoisonError::into_inner)
+        locked(&self.pending)
     }
 
     /// Adds a request to those waiting for the next batch, and starts a
@@ -238,9 +281,8 @@ impl Writer {
                 },
             },
         };
-        self.batches.fetch_add(1, Ordering::Relaxed);
-        self.requests
-            .fetch_add(jobs.len() as u64, Ordering::Relaxed);
+        self.tally.batch();
+        self.tally.requests(jobs.len());
         let mut jobs = jobs;
         // Grouped by kind; the sort is stable, so each kind's oldest first.
         jobs.sort_by_key(|j| j.request.body.as_ptr() as usize);
@@ -327,32 +369,24 @@ impl Writer {
     /// The statement list of `k` requests of `body`: each opens with a
     /// boundary row, and its binds follow the previous request's.
     fn list(&self, body: &'static str, k: usize, own_transaction: bool) -> Arc<str> {
-        let key = (body.as_ptr() as usize, k, own_transaction);
-        let mut lists = self
-            .lists
-            .lock()
-            .unwrap_or_else(std::sync::PoisonError::into_inner);
-        lists
-            .entry(key)
-            .or_insert_with(|| {
-                let width = binds(body);
-                let mut s = String::new();
-                if own_transaction {
-                    s.push_str("BEGIN IMMEDIATE;\n");
-                }
-                for i in 0..k {
-                    s.push_str("SELECT NULL AS ");
-                    s.push_str(BOUNDARY);
-                    s.push_str(";\n");
-                    s.push_str(&renumber(body, i * width));
-                    s.push_str(";\n");
-                }
-                if own_transaction {
-                    s.push_str("COMMIT");
-                }
-                Arc::from(s)
-            })
-            .clone()
+        self.lists.get(body, k, own_transaction, || {
+            let width = binds(body);
+            let mut s = String::new();
+            if own_transaction {
+                s.push_str("BEGIN IMMEDIATE;\n");
+            }
+            for i in 0..k {
+                s.push_str("SELECT NULL AS ");
+                s.push_str(BOUNDARY);
+                s.push_str(";\n");
+                s.push_str(&renumber(body, i * width));
+                s.push_str(";\n");
+            }
+            if own_transaction {
+                s.push_str("COMMIT");
+            }
+            s
+        })
     }
 }
 
