@@ -7,7 +7,7 @@
 use crate::analyzer::{AnalysisInput, Analyzer, PhotoInput, Subject};
 use crate::cli::EvalArgs;
 use anyhow::Context;
-use mars_core::coverage::family_of;
+use mars_core::coverage::{CoverageStatus, family_of};
 use mars_core::hazard::HazardFamily;
 use mars_core::risk::{Level, RuleId};
 use mars_core::scene::{Category, Posture};
@@ -109,6 +109,11 @@ pub struct Found {
     pub all_upright: bool,
     /// Whether it sees a child among the people (body proportions).
     pub child_seen: bool,
+    /// Families it hands to a person: unchecked families that can be High
+    /// (a question the plan waits on) and people it could not judge.
+    pub asked: BTreeSet<HazardFamily>,
+    /// Families it reports as checked with nothing found.
+    pub said_clear: BTreeSet<HazardFamily>,
 }
 
 /// Counts for one family under one set of signals.
@@ -126,6 +131,12 @@ pub struct Tally {
     pub hit_high: usize,
     /// Photos with a High risk of the family that is not labelled High there.
     pub false_high: usize,
+    /// Photos where the family is labelled High, not found High, and handed
+    /// to a person (a question the plan waits on, or a request to look).
+    pub high_asked: usize,
+    /// Photos where the family is labelled and the analysis says it was
+    /// checked and nothing was found: a hazard reported as safe.
+    pub said_clear: usize,
 }
 
 impl Tally {
@@ -154,6 +165,7 @@ pub fn tally(photos: &[(&LabelledPhoto, Found)]) -> Vec<(HazardFamily, Tally)> {
                     (true, hit) => {
                         t.labelled += 1;
                         t.hit += usize::from(hit);
+                        t.said_clear += usize::from(found.said_clear.contains(&f));
                     }
                     (false, true) => t.false_alarm += 1,
                     (false, false) => {}
@@ -162,6 +174,7 @@ pub fn tally(photos: &[(&LabelledPhoto, Found)]) -> Vec<(HazardFamily, Tally)> {
                     (true, hit) => {
                         t.labelled_high += 1;
                         t.hit_high += usize::from(hit);
+                        t.high_asked += usize::from(!hit && found.asked.contains(&f));
                     }
                     (false, true) => t.false_high += 1,
                     (false, false) => {}
@@ -191,6 +204,13 @@ pub fn found_in(report: &mars_core::Report) -> Found {
                 out.high.insert(f);
             }
         }
+    }
+    if let Some(coverage) = report.risks.as_ref().map(|r| &r.coverage) {
+        out.asked = coverage.unresolved.iter().map(|u| u.family).collect();
+        out.said_clear = coverage
+            .with_status(CoverageStatus::NothingFound)
+            .map(|c| c.family)
+            .collect();
     }
     let postures: Vec<Posture> = report
         .scene
@@ -427,27 +447,36 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<ExitCode> {
     {
         println!("\n{name}\n");
         println!(
-            "| family | labelled | found there | found elsewhere | recall | precision | labelled High | found High there | High false alarms |"
+            "| family | labelled | found there | found elsewhere | recall | precision | said clear there | labelled High | found High there | High not found, asked | High false alarms |"
         );
-        println!("|---|---|---|---|---|---|---|---|---|");
+        println!("|---|---|---|---|---|---|---|---|---|---|---|");
         for (f, t) in t {
             println!(
-                "| {f} | {} | {} | {} | {} | {} | {} | {} | {} |",
+                "| {f} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
                 t.labelled,
                 t.hit,
                 t.false_alarm,
                 ratio(t.recall()),
                 ratio(t.precision()),
+                t.said_clear,
                 t.labelled_high,
                 t.hit_high,
+                t.high_asked,
                 t.false_high
             );
         }
-        let (high, hit) = t.iter().fold((0, 0), |(h, x), (_, t)| {
-            (h + t.labelled_high, x + t.hit_high)
-        });
+        let sum = |f: fn(&Tally) -> usize| t.iter().map(|(_, t)| f(t)).sum::<usize>();
+        let (high, hit, asked_high) = (
+            sum(|t| t.labelled_high),
+            sum(|t| t.hit_high),
+            sum(|t| t.high_asked),
+        );
         println!(
-            "\nHigh hazards found High: {hit} of {high}; photos with no High hazard given a High risk: {ordinary_high} of {ordinary}"
+            "\nHigh hazards found High: {hit} of {high}, and {asked_high} more handed to a person (a question the plan waits on, or a request to look); photos with no High hazard given a High risk: {ordinary_high} of {ordinary}"
+        );
+        println!(
+            "Labelled hazards the analysis said were checked and not there: {}",
+            sum(|t| t.said_clear)
         );
         println!(
             "Not counted above: a request to look at a person whose state MARS could not tell (High, to a person) on {asked} photos, {asked_fallen} of them with a person labelled High (fallen)"
@@ -649,7 +678,9 @@ mod tests {
                 false_alarm: 1,
                 labelled_high: 1,
                 hit_high: 1,
-                false_high: 1
+                false_high: 1,
+                high_asked: 0,
+                said_clear: 0,
             }
         );
         assert_eq!(fire.recall(), Some(1.0));
@@ -663,5 +694,45 @@ mod tests {
         assert_eq!(hot.precision(), Some(1.0));
         assert_eq!(of(Stairs).recall(), None);
         assert_eq!(of(Stairs).precision(), None);
+    }
+
+    #[test]
+    fn a_high_hazard_not_found_is_either_asked_about_or_said_clear() {
+        use HazardFamily::*;
+        let sockets = photo(&[(Electrical, true)]);
+        let stairs = photo(&[(Stairs, true)]);
+        let fire = photo(&[(Fire, true)]);
+        let asked = |f: HazardFamily| Found {
+            asked: [f].into_iter().collect(),
+            ..Found::default()
+        };
+        let clear = |f: HazardFamily| Found {
+            said_clear: [f].into_iter().collect(),
+            ..Found::default()
+        };
+        let rows = vec![
+            // Sockets cannot be checked: the plan waits on the question.
+            (&sockets, asked(Electrical)),
+            // Stairs checked and said not there: reported as safe.
+            (&stairs, clear(Stairs)),
+            // A fire found High and also asked about counts as found only.
+            (
+                &fire,
+                Found {
+                    asked: [Fire].into_iter().collect(),
+                    ..found(&[Fire], &[Fire])
+                },
+            ),
+            // Asked about where nothing is labelled: not counted.
+            (&stairs, asked(Electrical)),
+        ];
+        let t = tally(&rows);
+        let of = |f| t.iter().find(|(g, _)| *g == f).unwrap().1;
+        assert_eq!(
+            (of(Electrical).high_asked, of(Electrical).said_clear),
+            (1, 0)
+        );
+        assert_eq!((of(Stairs).high_asked, of(Stairs).said_clear), (0, 1));
+        assert_eq!((of(Fire).hit_high, of(Fire).high_asked), (1, 0));
     }
 }
