@@ -2,9 +2,9 @@
 //! `mars-wire` (the very types the server serves), and how times are shown.
 
 pub use mars_wire::{
-    AlertLevel, AlertRecord, AnalysisRecord, AnalysisSummary, AuditEntry, CommandStatus,
-    Connection, PlanStatus, PlanView, ProfileKind, ProfileVersion, Registered, RobotInfo, Role,
-    RoomDetail, RoomSummary, SessionInfo, Status, person_profiles,
+    AlertLevel, AlertRecord, AlertState, AnalysisRecord, AnalysisSummary, AuditEntry,
+    CommandStatus, Connection, PlanStatus, PlanView, ProfileKind, ProfileVersion, Registered,
+    RobotInfo, Role, RoomDetail, RoomSummary, SessionInfo, Status, person_profiles,
 };
 
 /// A time in ms since the epoch as `YYYY-MM-DD HH:MM:SS` UTC.

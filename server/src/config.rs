@@ -36,6 +36,8 @@ pub struct FileConfig {
     pub perception: Option<PerceptionConfig>,
     /// A language-model endpoint for the agents (`[llm]` table).
     pub llm: Option<LlmConfig>,
+    /// Where alerts are sent and whom they reach (`[alerts]` table).
+    pub alerts: Option<crate::alerting::channels::AlertsConfig>,
 }
 
 /// The `[perception]` table: the same settings as `mars analyze`'s flags.
@@ -131,6 +133,8 @@ pub struct ServeConfig {
     pub perception: crate::analyzer::PerceptionSettings,
     /// The language-model endpoint, if configured.
     pub llm: Option<LlmConfig>,
+    /// Alert channels, contacts and the ladder's times (unchecked).
+    pub alerts: crate::alerting::channels::AlertsConfig,
 }
 
 /// The embedded default database: a SQLite file in the local data folder.
@@ -222,6 +226,11 @@ pub fn resolve(cli: &FileConfig, file: &FileConfig) -> ServeConfig {
             .unwrap_or_else(|| default_hosts(cli.listen.as_deref().or(file.listen.as_deref()))),
         perception: perception(cli, file),
         llm: cli.llm.clone().or_else(|| file.llm.clone()),
+        alerts: cli
+            .alerts
+            .clone()
+            .or_else(|| file.alerts.clone())
+            .unwrap_or_default(),
     }
 }
 

@@ -50,6 +50,7 @@ pub fn config(a: &ServeArgs) -> anyhow::Result<ServeConfig> {
         models: a.perception.models.clone(),
         perception: None,
         llm: None,
+        alerts: None,
     };
     let mut c = crate::config::resolve(&cli, &file);
     c.perception = a.perception.over(c.perception);
@@ -167,6 +168,11 @@ pub fn serve(a: &ServeArgs) -> anyhow::Result<ExitCode> {
             every,
             (c.heartbeat_limit_s * 1000) as i64,
         ));
+        let alerting = crate::alerting::channels::check(&c.alerts, |v| std::env::var(v).ok());
+        let dispatcher = tokio::spawn(crate::alerting::run(
+            crate::alerting::Dispatcher::new(state.store.clone(), alerting),
+            state.changes.clone(),
+        ));
         let wakers = state.wakers.clone();
         let listener_task = Store::listen_robots(&c.database, move |robot| wakers.wake(robot))
             .await
@@ -199,6 +205,7 @@ pub fn serve(a: &ServeArgs) -> anyhow::Result<ExitCode> {
             .await
             .context("serving")?;
         sweeper.abort();
+        dispatcher.abort();
         if let Some(t) = changes_task {
             t.abort();
         }

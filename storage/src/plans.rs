@@ -19,7 +19,7 @@ use super::robots::RobotId;
 use super::{Store, StoreError, alerts, audit, now_ms};
 use mars_core::Report;
 use mars_core::command::Command;
-use mars_core::risk::Level;
+use mars_wire::AlertLevel;
 
 pub use mars_wire::{AnalysisRecord, AnalysisSummary, PlanRecord, PlanStatus};
 
@@ -50,6 +50,31 @@ pub struct NewAnalysis<'a> {
     pub report: &'a Report,
     /// The room the photo belongs to.
     pub room_id: Option<i64>,
+}
+
+/// A hazard an analysis saw that alerts someone.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sighting {
+    /// What it is about at its place: a hazard family's name, or a
+    /// family and a person (`people`, `fire`, `sharp`).
+    pub concern: String,
+    /// How urgent.
+    pub level: AlertLevel,
+    /// What was seen, with the rules and numbers.
+    pub message: String,
+    /// The hazard family.
+    pub family: Option<String>,
+}
+
+/// An analysis's alerts: raised or seen again, and resolved by evidence.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct AnalysisAlerts {
+    /// Hazards seen that alert someone.
+    pub seen: Vec<Sighting>,
+    /// Concerns the analysis showed gone, each with the evidence in words
+    /// ("fire checked and nothing found"): their open alerts at the same
+    /// place are resolved, linked to this analysis.
+    pub cleared: Vec<(String, String)>,
 }
 
 /// A plan decision that cannot be made.
@@ -236,10 +261,16 @@ pub fn plan_id(analysis_id: i64) -> String {
 }
 
 impl Store {
-    /// Stores an analysis with its draft plan; a High risk raises an alert;
-    /// drafts of earlier analyses of the same photo or scene become superseded.
+    /// Stores an analysis with its draft plan and its alerts (raised, seen
+    /// again or resolved, as the alerting service decided) in one
+    /// transaction; drafts of earlier analyses of the same photo or scene
+    /// become superseded.
     #[tracing::instrument(name = "storage.create_analysis", level = "debug", skip_all)]
-    pub async fn create_analysis(&self, a: &NewAnalysis<'_>) -> Result<AnalysisRecord, PlanError> {
+    pub async fn create_analysis(
+        &self,
+        a: &NewAnalysis<'_>,
+        alerts: &AnalysisAlerts,
+    ) -> Result<AnalysisRecord, PlanError> {
         let now = now_ms();
         let scene = serde_json::to_string(&a.report.scene).map_err(corrupt("scene"))?;
         let report = serde_json::to_string(a.report).map_err(corrupt("report"))?;
@@ -305,16 +336,39 @@ impl Store {
             .execute(&mut *tx)
             .await?;
         }
-        for r in a.report.risks.iter().flat_map(|r| &r.risks) {
-            if r.level == Level::High {
-                alerts::insert(
-                    &mut tx,
-                    alerts::AlertLevel::High,
-                    &format!("analysis:{id}"),
-                    &format!("High risk {}: {}", r.id, r.description),
-                )
-                .await?;
+        // The place an alert of this analysis is about: its room, else the
+        // photo or scene (the analysis it corrects, if any).
+        let place = match a.room_id {
+            Some(room) => format!("room:{room}"),
+            None => format!("analysis:{root}"),
+        };
+        for s in &alerts.seen {
+            alerts::raise(
+                &mut tx,
+                &alerts::Raise {
+                    key: format!("{place}/{}", s.concern),
+                    level: s.level,
+                    subject: format!("analysis:{id}"),
+                    message: s.message.clone(),
+                    room_id: a.room_id,
+                    family: s.family.clone(),
+                    analysis_id: Some(id),
+                },
+            )
+            .await?;
+        }
+        for (concern, why) in &alerts.cleared {
+            if alerts.seen.iter().any(|s| &s.concern == concern) {
+                continue;
             }
+            alerts::resolve_key(
+                &mut tx,
+                &format!("{place}/{concern}"),
+                "mars",
+                &format!("{why} in analysis {id}"),
+                Some(id),
+            )
+            .await?;
         }
         if !a.report.changes.is_empty() {
             // Every correction is the caregiver's measurement: who, when (the row's time), what.

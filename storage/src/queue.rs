@@ -86,13 +86,16 @@ async fn dead_lettered(
 ) -> Result<(), QueueError> {
     for (id, plan, attempts) in dead {
         set_plan(tx, plan, PlanStatus::Failed, now).await?;
-        alerts::insert(
+        alerts::raise(
             tx,
-            alerts::AlertLevel::High,
-            &format!("command:{id}"),
-            &format!(
-                "command {id} of plan {plan} failed: robot {} did not finish it in {attempts} attempts; {WAITS}",
-                robot.0
+            &alerts::Raise::event(
+                alerts::AlertLevel::Warning,
+                format!("command:{id}"),
+                "failed",
+                format!(
+                    "command {id} of plan {plan} failed: robot {} did not finish it in {attempts} attempts; {WAITS}",
+                    robot.0
+                ),
             ),
         )
         .await?;
@@ -858,11 +861,14 @@ impl Store {
             .await?;
         if status == CommandStatus::Failed {
             set_plan(&mut tx, &plan, PlanStatus::Failed, now).await?;
-            alerts::insert(
+            alerts::raise(
                 &mut tx,
-                alerts::AlertLevel::High,
-                &format!("command:{id}"),
-                &format!("command {id} of plan {plan} failed: {result}; {WAITS}"),
+                &alerts::Raise::event(
+                    alerts::AlertLevel::Warning,
+                    format!("command:{id}"),
+                    "failed",
+                    format!("command {id} of plan {plan} failed: {result}; {WAITS}"),
+                ),
             )
             .await?;
         } else {
@@ -1080,11 +1086,14 @@ async fn hold(
         .bind(plan_id)
         .execute(&mut **tx)
         .await?;
-    alerts::insert(
+    alerts::raise(
         tx,
-        alerts::AlertLevel::High,
-        &format!("plan:{plan_id}"),
-        &format!("plan {plan_id} held before delivery: {why}; approve it again if it still fits, or reject it"),
+        &alerts::Raise::event(
+            alerts::AlertLevel::Warning,
+            format!("plan:{plan_id}"),
+            "held",
+            format!("plan {plan_id} held before delivery: {why}; approve it again if it still fits, or reject it"),
+        ),
     )
     .await?;
     audit(&mut **tx, "mars", "hold", &format!("plan:{plan_id}"), why).await?;

@@ -292,11 +292,12 @@ impl Store {
             return Ok(None);
         };
         if was_lost {
-            alerts::insert(
+            alerts::resolve_key(
                 &mut tx,
-                alerts::AlertLevel::Info,
-                &format!("robot:{}", robot.0),
+                &format!("robot:{}/connection", robot.0),
+                "mars",
                 &format!("robot {} is in touch again ({mode})", robot.0),
+                None,
             )
             .await?;
         }
@@ -378,16 +379,19 @@ impl Store {
                     .fetch_one(&mut *tx)
                     .await?;
             let leased = &leased;
+            // Lost while executing is critical: a command may be half done.
             let level = if *leased > 0 {
-                alerts::AlertLevel::High
+                alerts::AlertLevel::Critical
             } else {
                 alerts::AlertLevel::Info
             };
-            alerts::insert(
+            alerts::raise(
                 &mut tx,
+                &alerts::Raise::event(
                 level,
-                &format!("robot:{id}"),
-                &format!(
+                format!("robot:{id}"),
+                "connection",
+                format!(
                     "robot {id} ({name}): connection lost, no report for {:.0} s (limit {:.0} s){}",
                     (now - seen) as f64 / 1000.0,
                     heartbeat_limit_ms as f64 / 1000.0,
@@ -396,6 +400,7 @@ impl Store {
                     } else {
                         ""
                     }
+                ),
                 ),
             )
             .await?;
@@ -451,14 +456,17 @@ impl Store {
         .bind(CommandStatus::Leased.as_str())
         .execute(&mut *tx)
         .await?;
-        alerts::insert(
+        alerts::raise(
             &mut tx,
-            alerts::AlertLevel::High,
-            &format!("robot:{}", robot.0),
-            &format!(
-                "robot {} stopped: {reason}; {} commands cancelled",
-                robot.0,
-                cancelled.rows_affected()
+            &alerts::Raise::event(
+                alerts::AlertLevel::Critical,
+                format!("robot:{}", robot.0),
+                "stop",
+                format!(
+                    "robot {} stopped: {reason}; {} commands cancelled",
+                    robot.0,
+                    cancelled.rows_affected()
+                ),
             ),
         )
         .await?;
@@ -489,6 +497,14 @@ impl Store {
             return Ok(false);
         }
         audit(&mut *tx, actor, "resume", &format!("robot:{}", robot.0), "").await?;
+        alerts::resolve_key(
+            &mut tx,
+            &format!("robot:{}/stop", robot.0),
+            actor,
+            &format!("robot {} resumed by {actor}", robot.0),
+            None,
+        )
+        .await?;
         self.notify_robot_in(&mut tx, robot.0).await?;
         tx.commit().await?;
         Ok(true)

@@ -168,6 +168,71 @@ const V6: &[&str] = &[
     "CREATE INDEX plans_analysis ON plans (analysis_id)",
 ];
 
+/// The tenth migration: an alert's life (raised, acknowledged, resolved)
+/// with one open alert per dedupe key, its timeline, and the durable
+/// outbox of its notifications. Alerts of earlier versions keep their
+/// text; "high" ones become warnings, read ones acknowledged.
+const V10: &[&str] = &[
+    "ALTER TABLE alerts ADD COLUMN state TEXT NOT NULL DEFAULT 'open'",
+    "ALTER TABLE alerts ADD COLUMN dedupe_key TEXT NOT NULL DEFAULT ''",
+    "ALTER TABLE alerts ADD COLUMN room_id BIGINT",
+    "ALTER TABLE alerts ADD COLUMN family TEXT",
+    "ALTER TABLE alerts ADD COLUMN times_seen BIGINT NOT NULL DEFAULT 1",
+    "ALTER TABLE alerts ADD COLUMN last_seen_ms BIGINT NOT NULL DEFAULT 0",
+    "ALTER TABLE alerts ADD COLUMN first_analysis_id BIGINT",
+    "ALTER TABLE alerts ADD COLUMN last_analysis_id BIGINT",
+    "ALTER TABLE alerts ADD COLUMN acked_by TEXT",
+    "ALTER TABLE alerts ADD COLUMN acked_ms BIGINT",
+    "ALTER TABLE alerts ADD COLUMN ack_note TEXT NOT NULL DEFAULT ''",
+    "ALTER TABLE alerts ADD COLUMN resolved_by TEXT",
+    "ALTER TABLE alerts ADD COLUMN resolved_ms BIGINT",
+    "ALTER TABLE alerts ADD COLUMN resolved_reason TEXT NOT NULL DEFAULT ''",
+    "ALTER TABLE alerts ADD COLUMN resolved_analysis_id BIGINT",
+    "ALTER TABLE alerts ADD COLUMN resend_due_ms BIGINT",
+    "ALTER TABLE alerts ADD COLUMN rounds BIGINT NOT NULL DEFAULT 0",
+    "UPDATE alerts SET level = 'warning' WHERE level = 'high'",
+    "UPDATE alerts SET state = 'acknowledged', acked_by = 'mars', acked_ms = at_ms WHERE read <> 0",
+    "UPDATE alerts SET last_seen_ms = at_ms, dedupe_key = 'alert:' || CAST(id AS TEXT)",
+    "CREATE UNIQUE INDEX alerts_open_key ON alerts (dedupe_key) WHERE state <> 'resolved'",
+    "CREATE INDEX alerts_state ON alerts (state, id)",
+    "CREATE TABLE alert_events (
+        id {ID},
+        alert_id BIGINT NOT NULL REFERENCES alerts(id),
+        at_ms BIGINT NOT NULL,
+        kind TEXT NOT NULL,
+        actor TEXT NOT NULL,
+        detail TEXT NOT NULL,
+        dispatched INTEGER NOT NULL DEFAULT 1)",
+    "CREATE INDEX alert_events_alert ON alert_events (alert_id, id)",
+    "CREATE INDEX alert_events_undispatched ON alert_events (dispatched, id)",
+    "CREATE TABLE notifications (
+        id {ID},
+        alert_id BIGINT NOT NULL REFERENCES alerts(id),
+        dedupe_key TEXT NOT NULL,
+        channel TEXT NOT NULL,
+        kind TEXT NOT NULL,
+        contact TEXT NOT NULL,
+        reason TEXT NOT NULL,
+        idem_key TEXT NOT NULL UNIQUE,
+        status TEXT NOT NULL,
+        created_ms BIGINT NOT NULL,
+        due_ms BIGINT NOT NULL,
+        attempts BIGINT NOT NULL DEFAULT 0,
+        host TEXT NOT NULL DEFAULT '',
+        bytes BIGINT NOT NULL DEFAULT 0,
+        last_result TEXT NOT NULL DEFAULT '',
+        delivered_ms BIGINT)",
+    "CREATE INDEX notifications_due ON notifications (status, due_ms)",
+    "CREATE INDEX notifications_alert ON notifications (alert_id, id)",
+    "CREATE INDEX notifications_key ON notifications (dedupe_key, contact, created_ms)",
+    "CREATE TABLE ack_links (
+        token_hash TEXT PRIMARY KEY,
+        alert_id BIGINT NOT NULL REFERENCES alerts(id),
+        contact TEXT NOT NULL,
+        expires_ms BIGINT NOT NULL,
+        used_ms BIGINT)",
+];
+
 /// The migrations in order, each applied once (recorded in `mars_migrations`).
 pub fn migrations(b: Backend) -> Vec<Vec<String>> {
     let (id, blob) = match b {
@@ -181,7 +246,7 @@ pub fn migrations(b: Backend) -> Vec<Vec<String>> {
         Backend::Sqlite => (&[], V8, &[]),
         Backend::Postgres => (V7_POSTGRES, V8_POSTGRES, V9_POSTGRES),
     };
-    [V1, V2, V3, V4, V5, V6, v7, v8, v9]
+    [V1, V2, V3, V4, V5, V6, v7, v8, v9, V10]
         .iter()
         .map(|m| {
             m.iter()

@@ -85,16 +85,19 @@ pub async fn draft_plan(s: &Store, report: &mars_core::Report, room_id: Option<i
         versions.push(s.latest_profile(id).await.expect("version").version_id);
     }
     let a = s
-        .create_analysis(&crate::plans::NewAnalysis {
-            created_by: "user:test",
-            parent_id: None,
-            photo_hash: None,
-            depth_hash: None,
-            profile_version_id: versions[0],
-            robot_version_id: versions[1],
-            report,
-            room_id,
-        })
+        .create_analysis(
+            &crate::plans::NewAnalysis {
+                created_by: "user:test",
+                parent_id: None,
+                photo_hash: None,
+                depth_hash: None,
+                profile_version_id: versions[0],
+                robot_version_id: versions[1],
+                report,
+                room_id,
+            },
+            &crate::plans::AnalysisAlerts::default(),
+        )
         .await
         .expect("analysis");
     a.plan.expect("a plan").id

@@ -218,7 +218,10 @@ async fn after_the_last_attempt_the_command_fails_the_rest_waits_and_an_alert_is
         // The rest waits for the caregiver, undelivered.
         assert_eq!(st, ["failed", "queued", "queued"], "{name}");
         let alerts: Vec<String> = s
-            .alert_list(true)
+            .alert_list(&mars_storage::alerts::AlertQuery {
+                state: Some(mars_storage::alerts::AlertState::Open),
+                ..Default::default()
+            })
             .await
             .expect("alerts")
             .into_iter()
@@ -257,11 +260,14 @@ async fn after_the_last_attempt_the_command_fails_the_rest_waits_and_an_alert_is
             "{name}"
         );
         assert!(
-            s.alert_list(true)
-                .await
-                .expect("alerts")
-                .iter()
-                .any(|a| a.message.contains("door locked"))
+            s.alert_list(&mars_storage::alerts::AlertQuery {
+                state: Some(mars_storage::alerts::AlertState::Open),
+                ..Default::default()
+            })
+            .await
+            .expect("alerts")
+            .iter()
+            .any(|a| a.message.contains("door locked"))
         );
     }
 }
@@ -291,7 +297,7 @@ async fn a_robot_that_never_comes_back_has_its_command_failed_by_the_sweeper() {
             states[1..].iter().all(|st| *st == CommandStatus::Queued),
             "{name}: the rest waits for the caregiver: {states:?}"
         );
-        let alerts = s.alert_list(false).await.expect("alerts");
+        let alerts = s.alert_list(&Default::default()).await.expect("alerts");
         let about: Vec<_> = alerts
             .iter()
             .filter(|a| a.subject == format!("command:{}", l.id))
@@ -326,7 +332,7 @@ async fn a_robot_back_after_its_last_lease_expired_finds_the_command_failed() {
             [CommandStatus::Failed, CommandStatus::Queued],
             "{name}"
         );
-        let alerts = s.alert_list(false).await.expect("alerts");
+        let alerts = s.alert_list(&Default::default()).await.expect("alerts");
         assert_eq!(
             alerts
                 .iter()
@@ -662,7 +668,7 @@ async fn robots_report_their_state_lose_their_connection_and_go_out_of_service()
             s.sweep_lost_robots(10).await.expect("sweep").is_empty(),
             "{name}: alerted once"
         );
-        let alerts = s.alert_list(false).await.expect("alerts");
+        let alerts = s.alert_list(&Default::default()).await.expect("alerts");
         let lost: Vec<_> = alerts
             .iter()
             .filter(|a| a.message.contains("connection lost"))
@@ -670,8 +676,8 @@ async fn robots_report_their_state_lose_their_connection_and_go_out_of_service()
         assert_eq!(lost.len(), 1, "{name}: {alerts:?}");
         assert_eq!(
             lost[0].level,
-            mars_storage::alerts::AlertLevel::High,
-            "{name}"
+            mars_storage::alerts::AlertLevel::Critical,
+            "{name}: lost while executing"
         );
         assert!(
             lost[0]
@@ -683,13 +689,16 @@ async fn robots_report_their_state_lose_their_connection_and_go_out_of_service()
         s.report_state(robot, RobotMode::Executing, Some(80))
             .await
             .expect("report");
-        assert!(
-            s.alert_list(false)
-                .await
-                .expect("alerts")
-                .iter()
-                .any(|a| a.message == format!("robot {} is in touch again (executing)", robot.0)),
+        let back = s.alert(lost[0].id).await.expect("alert").expect("there");
+        assert_eq!(
+            back.state,
+            mars_storage::alerts::AlertState::Resolved,
             "{name}"
+        );
+        assert_eq!(
+            back.resolved.map(|r| r.reason),
+            Some(format!("robot {} is in touch again (executing)", robot.0)),
+            "{name}: resolved by the robot being back"
         );
         assert_eq!(
             info(s.robots(30_000).await.expect("robots"), robot.0).connection,
@@ -830,7 +839,7 @@ async fn a_plan_for_a_room_with_a_newer_analysis_or_too_old_is_held_until_approv
             s.plan_status(&old).await.expect("status").is_empty(),
             "{name}"
         );
-        let alerts = s.alert_list(false).await.expect("alerts");
+        let alerts = s.alert_list(&Default::default()).await.expect("alerts");
         assert!(
             alerts.iter().any(|a| a.subject == format!("plan:{old}")
                 && a.message.contains("approve it again if it still fits")),
@@ -1137,11 +1146,14 @@ async fn a_lease_fails_an_expired_last_attempt_and_delivers_the_next_plan() {
             "{name}"
         );
         assert!(
-            s.alert_list(true)
-                .await
-                .expect("alerts")
-                .iter()
-                .any(|a| a.message.contains("plan a failed") && a.message.contains("1 attempts")),
+            s.alert_list(&mars_storage::alerts::AlertQuery {
+                state: Some(mars_storage::alerts::AlertState::Open),
+                ..Default::default()
+            })
+            .await
+            .expect("alerts")
+            .iter()
+            .any(|a| a.message.contains("plan a failed") && a.message.contains("1 attempts")),
             "{name}"
         );
     }

@@ -2,7 +2,7 @@
 //! Times are ms since the epoch; ids are the database's.
 
 use crate::{AgentBackends, Named};
-use crate::{AlertLevel, CommandStatus, DepthEncoding, PlanStatus, ProfileKind, Role};
+use crate::{CommandStatus, DepthEncoding, PlanStatus, ProfileKind, Role};
 use mars_core::planning::action::Plan;
 use mars_core::{Report, RobotProfile, UserProfile};
 use serde::{Deserialize, Serialize};
@@ -628,42 +628,6 @@ pub struct Service {
 pub struct Resumed {
     /// The robot resumed.
     pub resumed: i64,
-}
-
-/// `GET /alerts`: one alert.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
-pub struct AlertRecord {
-    /// Id.
-    pub id: i64,
-    /// When.
-    pub at_ms: i64,
-    /// How urgent.
-    pub level: AlertLevel,
-    /// What it concerns: `analysis:3`, `command:7`, `robot:2`.
-    pub subject: String,
-    /// What happened, in words.
-    pub message: String,
-    /// Whether a caregiver marked it read.
-    pub read: bool,
-}
-
-/// `GET /alerts?unread=true` lists only unread alerts.
-#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[cfg_attr(feature = "openapi", derive(utoipa::IntoParams))]
-#[cfg_attr(feature = "openapi", into_params(parameter_in = Query))]
-pub struct AlertQuery {
-    /// Only unread ones.
-    #[serde(default)]
-    pub unread: bool,
-}
-
-/// `POST /alerts/{id}/read`.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
-pub struct MarkedRead {
-    /// The alert marked read.
-    pub read: i64,
 }
 
 /// `GET /audit`: one line of the audit log.

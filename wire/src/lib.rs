@@ -10,10 +10,12 @@
 //! server's) every body also derives its OpenAPI schema, so the document
 //! at `/api/v1/openapi.json` is generated from these very types.
 
+pub mod alert;
 pub mod caregiver;
 mod names;
 pub mod robot;
 
+pub use alert::*;
 pub use caregiver::*;
 pub use names::*;
 pub use robot::*;

@@ -159,10 +159,88 @@ impl Connection {
 named! {
     /// How urgent an alert is.
     pub enum AlertLevel {
-        /// Someone should act now: a High risk, a failed command, an emergency stop.
-        High => "high",
+        /// Someone must act now, day or night: a person on the floor, fire or
+        /// smoke, an emergency stop, a robot lost while executing a command.
+        Critical => "critical",
+        /// Someone should look soon: another High risk, a failed command, a
+        /// plan held before delivery, a notification channel that keeps failing.
+        Warning => "warning",
         /// For the record.
         Info => "info",
+    }
+}
+
+impl AlertLevel {
+    /// 0 for info, 1 for warning, 2 for critical: a higher level outranks a lower one.
+    pub fn rank(self) -> u8 {
+        match self {
+            AlertLevel::Info => 0,
+            AlertLevel::Warning => 1,
+            AlertLevel::Critical => 2,
+        }
+    }
+}
+
+named! {
+    /// Where an alert is in its life: raised, then taken on by someone, then ended.
+    pub enum AlertState {
+        /// Raised and not yet taken on by anyone.
+        Open => "open",
+        /// Someone said they are on it (who and when are kept).
+        Acknowledged => "acknowledged",
+        /// Ended, by a person with a reason or by evidence (a later analysis
+        /// without the hazard, the answering plan done, a robot back online).
+        Resolved => "resolved",
+    }
+}
+
+named! {
+    /// What happened to an alert: one line of its timeline.
+    pub enum AlertEventKind {
+        /// First raised.
+        Raised => "raised",
+        /// Seen again at a higher level (notified again).
+        Rose => "rose",
+        /// Taken on.
+        Acknowledged => "acknowledged",
+        /// Ended.
+        Resolved => "resolved",
+        /// A notification was handed to a channel (its result follows).
+        Notified => "notified",
+        /// A notification was delivered.
+        Delivered => "delivered",
+        /// A delivery try failed (it is tried again later).
+        DeliveryFailed => "delivery_failed",
+        /// A notification was given up on after its last try.
+        GaveUp => "gave_up",
+        /// Sent on to the next contact: nobody acknowledged in time.
+        Escalated => "escalated",
+        /// Held back: quiet hours or the cooldown of its hazard and place.
+        Held => "held",
+    }
+}
+
+named! {
+    /// Where a notification is.
+    pub enum DeliveryStatus {
+        /// Waiting for its next try.
+        Pending => "pending",
+        /// Delivered (the channel answered success).
+        Delivered => "delivered",
+        /// Given up after the last try.
+        Failed => "failed",
+        /// Not sent: no longer needed (the alert ended while it was held back).
+        Dropped => "dropped",
+    }
+}
+
+named! {
+    /// How a notification travels.
+    pub enum ChannelKind {
+        /// An HTTP POST of signed JSON to a URL the administrator gives.
+        Webhook => "webhook",
+        /// A push through an ntfy server (the ntfy phone app).
+        Ntfy => "ntfy",
     }
 }
 
@@ -482,6 +560,22 @@ mod tests {
             CommandStatus::from_name,
         );
         check(AlertLevel::ALL, AlertLevel::as_str, AlertLevel::from_name);
+        check(AlertState::ALL, AlertState::as_str, AlertState::from_name);
+        check(
+            AlertEventKind::ALL,
+            AlertEventKind::as_str,
+            AlertEventKind::from_name,
+        );
+        check(
+            DeliveryStatus::ALL,
+            DeliveryStatus::as_str,
+            DeliveryStatus::from_name,
+        );
+        check(
+            ChannelKind::ALL,
+            ChannelKind::as_str,
+            ChannelKind::from_name,
+        );
         check(Role::ALL, Role::as_str, Role::from_name);
         check(
             ProfileKind::ALL,

@@ -3,7 +3,7 @@
 use crate::api::{self, ApiResult};
 use crate::components::{Back, Csrf, signed_in};
 use crate::model::{
-    AlertLevel, AlertRecord, AnalysisSummary, PlanStatus, RobotInfo, RoomSummary, utc,
+    AlertLevel, AlertRecord, AlertState, AnalysisSummary, PlanStatus, RobotInfo, RoomSummary, utc,
 };
 use leptos::prelude::*;
 use leptos_meta::Title;
@@ -22,7 +22,7 @@ pub fn Home() -> impl IntoView {
         || (),
         |_| {
             let a = api::get::<Vec<AnalysisSummary>>("/api/v1/analyses".into());
-            let b = api::get::<Vec<AlertRecord>>("/api/v1/alerts?unread=true".into());
+            let b = api::get::<Vec<AlertRecord>>("/api/v1/alerts?active=true".into());
             let c = api::get::<Vec<RobotInfo>>("/api/v1/robots".into());
             let d = api::get::<Vec<RoomSummary>>("/api/v1/rooms".into());
             async move {
@@ -38,24 +38,37 @@ pub fn Home() -> impl IntoView {
             view! {
                 <div class="grid">
                     <section class="card" aria-labelledby="alerts-title">
-                        <h2 id="alerts-title">"Alerts waiting (" {alerts.len()} ")"</h2>
+                        <h2 id="alerts-title">"Alerts open (" {alerts.len()} ")"</h2>
                         {if alerts.is_empty() {
-                            view! { <p>"No unread alerts."</p> }.into_any()
+                            view! { <p>"No open alerts."</p> }.into_any()
                         } else {
                             view! {
                                 <ul class="alerts">
                                     {alerts.into_iter().map(|a| {
-                                        let high = a.level == AlertLevel::High;
+                                        let urgent = a.level != AlertLevel::Info;
+                                        let tag = match a.level {
+                                            AlertLevel::Critical => "▲ Critical",
+                                            AlertLevel::Warning => "▲ Warning",
+                                            AlertLevel::Info => "● Info",
+                                        };
+                                        let taken = a.acknowledged.as_ref().map(|k| format!(" · taken on by {}", k.by));
+                                        let open = a.state == AlertState::Open;
                                         view! {
-                                            <li class:high=high>
-                                                <span class="tag">{if high { "▲ High" } else { "● Info" }}</span>
+                                            <li class:high=urgent>
+                                                <span class="tag">{tag}</span>
                                                 " " {a.message} " "
-                                                <small>{utc(a.at_ms)} " · " {subject_link(&a.subject)}</small>
-                                                <form method="post" action=format!("/ui/alerts/{}/read", a.id) class="inline">
-                                                    <Csrf me=me.clone()/>
-                                                    <Back/>
-                                                    <button type="submit">"Mark read"</button>
-                                                </form>
+                                                <small>
+                                                    {utc(a.at_ms)} " · " {subject_link(&a.subject)}
+                                                    {(a.times_seen > 1).then(|| format!(" · seen {} times", a.times_seen))}
+                                                    {taken}
+                                                </small>
+                                                {open.then(|| view! {
+                                                    <form method="post" action=format!("/ui/alerts/{}/acknowledge", a.id) class="inline">
+                                                        <Csrf me=me.clone()/>
+                                                        <Back/>
+                                                        <button type="submit">"Acknowledge"</button>
+                                                    </form>
+                                                })}
                                             </li>
                                         }
                                     }).collect_view()}

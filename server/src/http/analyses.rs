@@ -217,22 +217,18 @@ pub(super) async fn analyse(
     Ok(analysis.report)
 }
 
-/// Stores an analysis (its High risks raise alerts) and tells the live pages.
+/// Stores an analysis with the alerts the alerting service makes of it
+/// (raised, seen again, resolved) and tells the live pages.
 pub(super) async fn store_analysis(
     state: &AppState,
     new: &NewAnalysis<'_>,
 ) -> Result<mars_wire::AnalysisRecord, AppError> {
-    let record = state.store.create_analysis(new).await?;
+    let alerts = crate::alerting::policy::analysis_alerts(new.report);
+    let record = state.store.create_analysis(new, &alerts).await?;
     state
         .changes
         .publish(mars_wire::Change::Analysis { id: record.id });
-    let high = new
-        .report
-        .risks
-        .iter()
-        .flat_map(|r| &r.risks)
-        .any(|r| r.level == mars_core::risk::Level::High);
-    if high {
+    if !alerts.seen.is_empty() || !alerts.cleared.is_empty() {
         state.changes.publish(mars_wire::Change::Alert);
     }
     Ok(record)

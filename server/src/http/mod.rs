@@ -4,6 +4,7 @@
 //! by the OpenAPI document at `/api/v1/openapi.json`.
 
 pub mod accounts;
+pub mod ack;
 pub mod analyses;
 pub mod auth;
 pub mod error;
@@ -235,7 +236,9 @@ pub(crate) fn api_routes() -> OpenApiRouter<AppState> {
 /// The API's routes, without a fallback or outer layers.
 fn api(state: AppState) -> Router {
     let (routes, _doc) = api_routes().split_for_parts();
-    routes.with_state(state)
+    routes
+        .merge(ack::routes().layer(limit(MAX_ROBOT_BODY_BYTES)))
+        .with_state(state)
 }
 
 /// One request through the API router in-process (no socket): the answer's

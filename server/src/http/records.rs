@@ -1,14 +1,20 @@
-//! What happened: `GET /api/v1/alerts[?unread=true]`,
-//! `POST /api/v1/alerts/{id}/read`, `GET /api/v1/audit[?before=ID&limit=N]`.
+//! What happened and who answers it: `GET /api/v1/alerts[?state=&active=&room=]`,
+//! `GET /api/v1/alerts/{id}` (its timeline and notifications),
+//! `POST /api/v1/alerts/{id}/acknowledge`, `POST /api/v1/alerts/{id}/resolve`,
+//! `GET /api/v1/audit[?before=ID&limit=N]`.
 
 use super::AppState;
 use super::auth::SignedIn;
 use super::error::AppError;
-use super::json::ApiPath;
-use super::openapi::{BadRequest, Forbidden, NotFound, Unauthorized};
+use super::json::{ApiJson, ApiPath};
+use super::openapi::{BadRequest, Conflict, Forbidden, Invalid, NotFound, Unauthorized};
 use axum::Json;
 use axum::extract::{Query, State};
-use mars_wire::{AlertQuery, AlertRecord, AuditEntry, AuditQuery, MarkedRead};
+use mars_storage::alerts::AlertError;
+use mars_wire::{
+    AcknowledgeRequest, AlertDetail, AlertQuery, AlertRecord, AuditEntry, AuditQuery,
+    MAX_ALERT_TEXT_CHARS, ResolveRequest,
+};
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
@@ -19,11 +25,24 @@ pub const MAX_AUDIT_PAGE_BYTES: usize = 256 * 1024;
 pub fn routes() -> OpenApiRouter<AppState> {
     OpenApiRouter::new()
         .routes(routes!(alerts))
-        .routes(routes!(read))
+        .routes(routes!(alert))
+        .routes(routes!(acknowledge))
+        .routes(routes!(resolve))
         .routes(routes!(audit))
 }
 
-/// Alerts, newest first.
+impl From<AlertError> for AppError {
+    fn from(e: AlertError) -> Self {
+        match e {
+            AlertError::NotFound(_) => AppError::NotFound(e.to_string()),
+            AlertError::Resolved { .. } => AppError::Conflict(e.to_string()),
+            AlertError::Link(_) => AppError::NotFound(e.to_string()),
+            AlertError::Store(s) => s.into(),
+        }
+    }
+}
+
+/// Alerts, newest first (at most 500).
 #[utoipa::path(get, path = "/alerts", tag = "caregiver", security(("session" = [])), params(AlertQuery),
     responses((status = 200, description = "newest first", body = Vec<AlertRecord>),
         (status = 400, response = BadRequest), (status = 401, response = Unauthorized)))]
@@ -33,24 +52,88 @@ async fn alerts(
     q: Result<Query<AlertQuery>, axum::extract::rejection::QueryRejection>,
 ) -> Result<Json<Vec<AlertRecord>>, AppError> {
     let Query(q) = q.map_err(|e| AppError::BadRequest(e.body_text()))?;
-    Ok(Json(state.store.alert_list(q.unread).await?))
+    Ok(Json(state.store.alert_list(&q).await?))
 }
 
-/// Mark an alert read.
-#[utoipa::path(post, path = "/alerts/{id}/read", tag = "caregiver", security(("session" = [], "csrf" = [])),
+/// One alert with its timeline (raised, seen again, each notification and its result, acknowledged, resolved).
+#[utoipa::path(get, path = "/alerts/{id}", tag = "caregiver", security(("session" = [])),
     params(("id" = i64, Path, description = "the alert")),
-    responses((status = 200, description = "marked", body = MarkedRead),
+    responses((status = 200, description = "the alert, its timeline and its notifications", body = AlertDetail),
+        (status = 400, response = BadRequest), (status = 401, response = Unauthorized), (status = 404, response = NotFound)))]
+async fn alert(
+    State(state): State<AppState>,
+    _who: SignedIn,
+    ApiPath(id): ApiPath<i64>,
+) -> Result<Json<AlertDetail>, AppError> {
+    state
+        .store
+        .alert_detail(id)
+        .await?
+        .map(Json)
+        .ok_or_else(|| AppError::NotFound(format!("alert {id} not found")))
+}
+
+fn text_ok(what: &str, s: &str, required: bool) -> Result<(), AppError> {
+    let n = s.chars().count();
+    if n > MAX_ALERT_TEXT_CHARS || (required && s.trim().is_empty()) {
+        return Err(AppError::Unprocessable(format!(
+            "{what} must be {} to {MAX_ALERT_TEXT_CHARS} characters",
+            u8::from(required)
+        )));
+    }
+    Ok(())
+}
+
+/// Take an alert on: re-sends and escalation stop, and everyone sees who. Acknowledging twice keeps the first.
+#[utoipa::path(post, path = "/alerts/{id}/acknowledge", tag = "caregiver", security(("session" = [], "csrf" = [])),
+    params(("id" = i64, Path, description = "the alert")), request_body = AcknowledgeRequest,
+    responses((status = 200, description = "acknowledged", body = AlertRecord),
         (status = 400, response = BadRequest), (status = 401, response = Unauthorized),
-        (status = 403, response = Forbidden), (status = 404, response = NotFound)))]
-async fn read(
+        (status = 403, response = Forbidden), (status = 404, response = NotFound),
+        (status = 409, response = Conflict), (status = 422, response = Invalid)))]
+async fn acknowledge(
     State(state): State<AppState>,
     who: SignedIn,
     ApiPath(id): ApiPath<i64>,
-) -> Result<Json<MarkedRead>, AppError> {
-    if !state.store.mark_alert_read(id, &who.user.actor()).await? {
-        return Err(AppError::NotFound(format!("alert {id} not found")));
-    }
-    Ok(Json(MarkedRead { read: id }))
+    body: axum::body::Bytes,
+) -> Result<Json<AlertRecord>, AppError> {
+    // The body is optional: an empty one takes the alert on without a note.
+    let note = if body.iter().all(u8::is_ascii_whitespace) {
+        String::new()
+    } else {
+        serde_json::from_slice::<AcknowledgeRequest>(&body)
+            .map_err(|e| AppError::BadRequest(format!("unreadable request body: {e}")))?
+            .note
+    };
+    text_ok("the note", &note, false)?;
+    let a = state
+        .store
+        .acknowledge_alert(id, &who.user.actor(), note.trim())
+        .await?;
+    state.changes.publish(mars_wire::Change::Alert);
+    Ok(Json(a))
+}
+
+/// End an alert by hand, with the reason.
+#[utoipa::path(post, path = "/alerts/{id}/resolve", tag = "caregiver", security(("session" = [], "csrf" = [])),
+    params(("id" = i64, Path, description = "the alert")), request_body = ResolveRequest,
+    responses((status = 200, description = "resolved", body = AlertRecord),
+        (status = 400, response = BadRequest), (status = 401, response = Unauthorized),
+        (status = 403, response = Forbidden), (status = 404, response = NotFound),
+        (status = 409, response = Conflict), (status = 422, response = Invalid)))]
+async fn resolve(
+    State(state): State<AppState>,
+    who: SignedIn,
+    ApiPath(id): ApiPath<i64>,
+    ApiJson(body): ApiJson<ResolveRequest>,
+) -> Result<Json<AlertRecord>, AppError> {
+    text_ok("the reason", &body.reason, true)?;
+    let a = state
+        .store
+        .resolve_alert(id, &who.user.actor(), body.reason.trim())
+        .await?;
+    state.changes.publish(mars_wire::Change::Alert);
+    Ok(Json(a))
 }
 
 /// The audit log, newest first (?before=ID&limit=N, at most about 256 KiB a page): logins, approvals, rejections, leases, acks, stops.

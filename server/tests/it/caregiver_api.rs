@@ -40,7 +40,7 @@ pub(crate) struct Reply {
 }
 
 impl Client {
-    fn anonymous(app: &axum::Router) -> Self {
+    pub(crate) fn anonymous(app: &axum::Router) -> Self {
         Client {
             app: app.clone(),
             cookie: None,
@@ -118,15 +118,15 @@ impl Client {
     }
 }
 
-struct World {
-    name: String,
-    store: Store,
-    app: axum::Router,
+pub(crate) struct World {
+    pub(crate) name: String,
+    pub(crate) store: Store,
+    pub(crate) app: axum::Router,
 }
 
 /// Per backend: accounts admin (admin + caregiver), carol (caregiver),
 /// ivan (admin only).
-async fn worlds() -> Vec<World> {
+pub(crate) async fn worlds() -> Vec<World> {
     let mut out = Vec::new();
     for (name, store) in common::stores().await {
         store
@@ -1225,7 +1225,7 @@ async fn emergency_stop_cancels_the_running_command_and_alerts() {
             admin.get(&format!("/api/v1/plans/{plan}")).await.json["status"],
             "cancelled"
         );
-        let alerts = admin.get("/api/v1/alerts?unread=true").await.json;
+        let alerts = admin.get("/api/v1/alerts?state=open").await.json;
         assert!(
             alerts
                 .as_array()
@@ -1284,7 +1284,7 @@ async fn cancel_stops_a_queued_plan() {
 }
 
 #[tokio::test]
-async fn high_risks_raise_alerts_that_can_be_marked_read() {
+async fn high_risks_raise_one_alert_per_hazard_family_that_can_be_acknowledged() {
     for w in worlds().await {
         let carol = Client::login(&w.app, "carol", PASSWORD).await;
         let a = analyse(&carol, "person-lying-on-floor").await;
@@ -1295,9 +1295,8 @@ async fn high_risks_raise_alerts_that_can_be_marked_read() {
             .filter(|r| r["level"] == "high")
             .collect();
         assert!(!high.is_empty(), "{}", w.name);
-        let alerts = carol.get("/api/v1/alerts?unread=true").await.json;
+        let alerts = carol.get("/api/v1/alerts?state=open").await.json;
         let alerts = alerts.as_array().expect("alerts").clone();
-        assert_eq!(alerts.len(), high.len());
         for r in &high {
             let id = r["id"].as_str().expect("id");
             assert!(
@@ -1307,16 +1306,27 @@ async fn high_risks_raise_alerts_that_can_be_marked_read() {
                 "no alert for {id}"
             );
         }
+        let families: std::collections::BTreeSet<&str> = alerts
+            .iter()
+            .map(|a| a["family"].as_str().expect("family"))
+            .collect();
+        assert_eq!(
+            families.len(),
+            alerts.len(),
+            "one alert per family: {alerts:?}"
+        );
         let first = alerts[0]["id"].as_i64().expect("id");
         let r = carol
-            .post(&format!("/api/v1/alerts/{first}/read"), json!({}))
+            .post(&format!("/api/v1/alerts/{first}/acknowledge"), json!({}))
             .await;
         assert_eq!(r.status, StatusCode::OK);
-        let unread = carol.get("/api/v1/alerts?unread=true").await.json;
-        assert_eq!(unread.as_array().expect("alerts").len(), high.len() - 1);
-        let all = carol.get("/api/v1/alerts").await.json;
-        assert_eq!(all.as_array().expect("alerts").len(), high.len());
-        let r = carol.post("/api/v1/alerts/999999/read", json!({})).await;
+        let open = carol.get("/api/v1/alerts?state=open").await.json;
+        assert_eq!(open.as_array().expect("alerts").len(), alerts.len() - 1);
+        let active = carol.get("/api/v1/alerts?active=true").await.json;
+        assert_eq!(active.as_array().expect("alerts").len(), alerts.len());
+        let r = carol
+            .post("/api/v1/alerts/999999/acknowledge", json!({}))
+            .await;
         assert_eq!(r.status, StatusCode::NOT_FOUND);
     }
 }
@@ -1438,7 +1448,7 @@ async fn bad_input_gets_a_clear_4xx_and_changes_nothing() {
             ("POST", "/api/v1/plans/plan-999999/cancel", None),
             ("POST", "/api/v1/robots/999999/stop", None),
             ("POST", "/api/v1/robots/999999/resume", None),
-            ("POST", "/api/v1/alerts/999999/read", None),
+            ("POST", "/api/v1/alerts/999999/acknowledge", None),
             (
                 "POST",
                 "/api/v1/plans/plan-1/approve",
@@ -1474,7 +1484,7 @@ async fn bad_input_gets_a_clear_4xx_and_changes_nothing() {
         for uri in [
             "/api/v1/analyses/abc",
             "/api/v1/profiles/1.5",
-            "/api/v1/alerts?unread=maybe",
+            "/api/v1/alerts?state=maybe",
         ] {
             let r = admin.get(uri).await;
             assert_eq!(r.status, StatusCode::BAD_REQUEST, "{uri}: {}", r.json);

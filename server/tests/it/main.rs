@@ -5,6 +5,7 @@
 //! against an in-process OpenAI-compatible server (and, opt-in, a live one),
 //! and `mars serve` as a real process.
 
+mod alerts;
 mod caregiver_api;
 mod cli;
 mod common;

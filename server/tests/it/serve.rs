@@ -187,7 +187,9 @@ fn mars_serve_fails_the_command_of_a_robot_that_never_comes_back() {
     let mut alerted = false;
     for _ in 0..50 {
         std::thread::sleep(Duration::from_millis(100));
-        let alerts = rt.block_on(store.alert_list(false)).expect("alerts");
+        let alerts = rt
+            .block_on(store.alert_list(&Default::default()))
+            .expect("alerts");
         if alerts.iter().any(|a| a.subject == subject) {
             alerted = true;
             break;
@@ -252,7 +254,9 @@ fn mars_serve_shows_a_robot_that_stops_reporting_as_connection_lost() {
     let mut alerted = None;
     while started.elapsed() < Duration::from_secs(6) {
         std::thread::sleep(Duration::from_millis(100));
-        let alerts = rt.block_on(store.alert_list(false)).expect("alerts");
+        let alerts = rt
+            .block_on(store.alert_list(&Default::default()))
+            .expect("alerts");
         if let Some(a) = alerts.iter().find(|a| a.subject == subject) {
             alerted = Some((started.elapsed(), a.message.clone()));
             break;
@@ -311,7 +315,9 @@ fn mars_serve_holds_a_plan_too_old_to_deliver() {
     assert_eq!(status, 204, "nothing delivered: {body}");
     let p = rt.block_on(store.plan(&plan)).expect("plan");
     assert_eq!(p.status, mars_storage::plans::PlanStatus::Held);
-    let alerts = rt.block_on(store.alert_list(false)).expect("alerts");
+    let alerts = rt
+        .block_on(store.alert_list(&Default::default()))
+        .expect("alerts");
     assert!(
         alerts
             .iter()

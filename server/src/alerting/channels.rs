@@ -1,0 +1,331 @@
+//! The `[alerts]` settings: the channels notifications travel through,
+//! the contacts in the order they are asked, and the ladder's times. Read
+//! once and checked: a channel that cannot work (a URL that is not http or
+//! https, a secret whose variable is unset, a contact naming no channel) is
+//! reported and left out, and every other channel works as configured.
+
+use super::policy::{Contact, Ladder, QuietHours};
+use mars_wire::{AlertLevel, ChannelKind};
+use serde::Deserialize;
+
+/// The `[alerts]` table of the config file.
+#[derive(Debug, Default, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AlertsConfig {
+    /// The address people open the dashboard at (`https://mars.home:8080`):
+    /// notifications link to it. Without it they carry no links.
+    pub public_url: Option<String>,
+    /// An unacknowledged critical alert is sent again this often, seconds (default 300).
+    pub resend_every_s: Option<u64>,
+    /// Without an acknowledgement for this long the next contact is added, seconds (default 900).
+    pub escalate_after_s: Option<u64>,
+    /// A warning or info of the same place and hazard is not sent to a
+    /// contact again within this time, seconds (default 1800).
+    pub cooldown_s: Option<u64>,
+    /// Local time minus UTC for quiet hours, minutes (default 0).
+    pub utc_offset_min: Option<i32>,
+    /// How long a notification's acknowledge link works, seconds (default 86400).
+    pub link_valid_s: Option<u64>,
+    /// How long a failing notification is tried again, seconds (default 90000, 25 h).
+    pub retry_for_s: Option<u64>,
+    /// The channels (`[[alerts.channels]]`).
+    #[serde(default)]
+    pub channels: Vec<ChannelConfig>,
+    /// The contacts in the order they are asked (`[[alerts.contacts]]`).
+    #[serde(default)]
+    pub contacts: Vec<ContactConfig>,
+}
+
+/// One `[[alerts.channels]]` entry.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ChannelConfig {
+    /// Its name, which contacts refer to.
+    pub name: String,
+    /// `webhook` or `ntfy`.
+    pub kind: ChannelKind,
+    /// Where to: the webhook's URL, or the ntfy topic's URL (`https://ntfy.sh/TOPIC`).
+    pub url: String,
+    /// The environment variable holding the webhook's signing secret
+    /// (required for webhooks; the secret is never in the file).
+    pub secret_env: Option<String>,
+    /// The environment variable holding an ntfy access token, if the topic needs one.
+    pub token_env: Option<String>,
+}
+
+/// One `[[alerts.contacts]]` entry.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContactConfig {
+    /// Their name.
+    pub name: String,
+    /// The channels that reach them.
+    pub channels: Vec<String>,
+    /// The lowest level they are told of (default warning).
+    pub min_level: Option<AlertLevel>,
+    /// When warnings and info wait, local time: `22:00-07:00`.
+    pub quiet_hours: Option<String>,
+}
+
+/// A secret that never prints.
+#[derive(Clone, PartialEq, Eq)]
+pub struct Secret(String);
+
+impl Secret {
+    /// A secret.
+    pub fn new(s: impl Into<String>) -> Secret {
+        Secret(s.into())
+    }
+    /// The secret's bytes, for signing.
+    pub fn expose(&self) -> &str {
+        &self.0
+    }
+}
+
+impl std::fmt::Debug for Secret {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Secret(***)")
+    }
+}
+
+/// A channel that was checked and can be used.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Channel {
+    /// Its name.
+    pub name: String,
+    /// How it travels.
+    pub kind: ChannelKind,
+    /// Where to.
+    pub url: reqwest::Url,
+    /// The webhook's signing secret, or the ntfy token.
+    pub secret: Option<Secret>,
+    /// Whether a contact uses it (else it hears of every alert's changes).
+    pub for_contacts: bool,
+}
+
+impl Channel {
+    /// The host notifications through it go to.
+    pub fn host(&self) -> String {
+        match (self.url.host_str(), self.url.port()) {
+            (Some(h), Some(p)) => format!("{h}:{p}"),
+            (Some(h), None) => h.to_owned(),
+            _ => String::new(),
+        }
+    }
+}
+
+/// The alert settings, checked.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Alerting {
+    /// The dashboard's public address, without a trailing slash.
+    pub public_url: Option<String>,
+    /// The ladder's times.
+    pub ladder: Ladder,
+    /// How long an acknowledge link works, milliseconds.
+    pub link_valid_ms: i64,
+    /// How long a failing notification is tried, milliseconds.
+    pub retry_for_ms: i64,
+    /// The usable channels.
+    pub channels: Vec<Channel>,
+    /// The contacts in order, with only usable channels.
+    pub contacts: Vec<Contact>,
+    /// What could not be used, in words (shown at start and on the API).
+    pub problems: Vec<String>,
+}
+
+impl Alerting {
+    /// The channel of a name.
+    pub fn channel(&self, name: &str) -> Option<&Channel> {
+        self.channels.iter().find(|c| c.name == name)
+    }
+}
+
+/// Checks the settings; `env` reads an environment variable.
+pub fn check(c: &AlertsConfig, env: impl Fn(&str) -> Option<String>) -> Alerting {
+    let mut problems = Vec::new();
+    let used: std::collections::BTreeSet<&str> = c
+        .contacts
+        .iter()
+        .flat_map(|k| k.channels.iter().map(String::as_str))
+        .collect();
+    let mut channels: Vec<Channel> = Vec::new();
+    for ch in &c.channels {
+        match channel(ch, &env) {
+            _ if channels.iter().any(|o| o.name == ch.name) => {
+                problems.push(format!("channel {:?}: the name is used twice", ch.name));
+            }
+            Ok(mut k) => {
+                k.for_contacts = used.contains(ch.name.as_str());
+                channels.push(k);
+            }
+            Err(why) => problems.push(format!("channel {:?}: {why}", ch.name)),
+        }
+    }
+    let mut contacts = Vec::new();
+    for k in &c.contacts {
+        let quiet = match k.quiet_hours.as_deref().map(QuietHours::parse).transpose() {
+            Ok(q) => q,
+            Err(e) => {
+                problems.push(format!("contact {:?}: {e}; told at any hour", k.name));
+                None
+            }
+        };
+        let mut reach = Vec::new();
+        for name in &k.channels {
+            if channels.iter().any(|ch| &ch.name == name) {
+                reach.push(name.clone());
+            } else if !c.channels.iter().any(|ch| &ch.name == name) {
+                problems.push(format!(
+                    "contact {:?}: no channel is named {name:?}",
+                    k.name
+                ));
+            }
+        }
+        if reach.is_empty() {
+            problems.push(format!(
+                "contact {:?}: no usable channel, so they are not told",
+                k.name
+            ));
+            continue;
+        }
+        contacts.push(Contact {
+            name: k.name.clone(),
+            channels: reach,
+            min_level: k.min_level.unwrap_or(AlertLevel::Warning),
+            quiet,
+        });
+    }
+    let public_url = match c.public_url.as_deref().map(reqwest::Url::parse) {
+        None => None,
+        Some(Ok(u)) if matches!(u.scheme(), "http" | "https") => {
+            Some(u.as_str().trim_end_matches('/').to_owned())
+        }
+        Some(_) => {
+            problems
+                .push("public_url is not an http(s) address: notifications carry no links".into());
+            None
+        }
+    };
+    let ms = |s: Option<u64>, default_s: u64| {
+        (s.unwrap_or(default_s).clamp(1, 30 * 86_400) * 1000) as i64
+    };
+    Alerting {
+        public_url,
+        ladder: Ladder {
+            resend_every_ms: ms(c.resend_every_s, 300),
+            escalate_after_ms: ms(c.escalate_after_s, 900),
+            cooldown_ms: ms(c.cooldown_s, 1800),
+            utc_offset_min: c.utc_offset_min.unwrap_or(0).clamp(-14 * 60, 14 * 60),
+        },
+        link_valid_ms: ms(c.link_valid_s, 86_400),
+        retry_for_ms: ms(c.retry_for_s, 90_000),
+        channels,
+        contacts,
+        problems,
+    }
+}
+
+fn channel(ch: &ChannelConfig, env: &impl Fn(&str) -> Option<String>) -> Result<Channel, String> {
+    if ch.name.trim().is_empty() || ch.name.chars().count() > 100 {
+        return Err("a name of 1 to 100 characters is needed".into());
+    }
+    let url = reqwest::Url::parse(&ch.url).map_err(|e| format!("url {:?}: {e}", ch.url))?;
+    if !matches!(url.scheme(), "http" | "https") || url.host_str().is_none() {
+        return Err(format!("url {:?} is not an http(s) address", ch.url));
+    }
+    let read = |var: &Option<String>, what: &str| -> Result<Option<Secret>, String> {
+        match var {
+            None => Ok(None),
+            Some(v) => env(v)
+                .filter(|s| !s.is_empty())
+                .map(|s| Some(Secret(s)))
+                .ok_or_else(|| format!("the {what} variable {v} is not set")),
+        }
+    };
+    let secret = match ch.kind {
+        ChannelKind::Webhook => Some(
+            read(&ch.secret_env, "secret")?
+                .ok_or("a webhook needs secret_env: the variable holding its signing secret")?,
+        ),
+        ChannelKind::Ntfy => read(&ch.token_env, "token")?,
+    };
+    Ok(Channel {
+        name: ch.name.clone(),
+        kind: ch.kind,
+        url,
+        secret,
+        for_contacts: false,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(toml_text: &str) -> AlertsConfig {
+        toml::from_str(toml_text).expect("parses")
+    }
+
+    #[test]
+    fn a_bad_channel_is_reported_and_left_out_and_the_others_work() {
+        let c = parse(
+            r#"
+            public_url = "http://mars.home:8080/"
+            [[channels]]
+            name = "hooks"
+            kind = "webhook"
+            url = "ftp://example.invalid/x"
+            secret_env = "S"
+            [[channels]]
+            name = "nosecret"
+            kind = "webhook"
+            url = "http://127.0.0.1:9/x"
+            secret_env = "UNSET"
+            [[channels]]
+            name = "anna-phone"
+            kind = "ntfy"
+            url = "http://127.0.0.1:9/mars"
+            [[contacts]]
+            name = "anna"
+            channels = ["anna-phone", "hooks"]
+            quiet_hours = "22:00-07:00"
+            [[contacts]]
+            name = "ben"
+            channels = ["gone"]
+            "#,
+        );
+        let a = check(&c, |v| (v == "S").then(|| "s3cret".to_owned()));
+        assert_eq!(a.channels.len(), 1);
+        assert!(a.channels[0].for_contacts);
+        assert_eq!(a.public_url.as_deref(), Some("http://mars.home:8080"));
+        assert_eq!(a.contacts.len(), 1);
+        assert_eq!(a.contacts[0].channels, ["anna-phone"]);
+        let all = a.problems.join("\n");
+        assert!(
+            all.contains(
+                r#"channel "hooks": url "ftp://example.invalid/x" is not an http(s) address"#
+            ),
+            "{all}"
+        );
+        assert!(
+            all.contains(r#"channel "nosecret": the secret variable UNSET is not set"#),
+            "{all}"
+        );
+        assert!(
+            all.contains(r#"contact "ben": no channel is named "gone""#),
+            "{all}"
+        );
+        assert!(!format!("{a:?}").contains("s3cret"), "secrets never print");
+    }
+
+    #[test]
+    fn an_unknown_key_or_kind_is_an_error() {
+        assert!(toml::from_str::<AlertsConfig>("resend_every = 3").is_err());
+        assert!(
+            toml::from_str::<AlertsConfig>(
+                "[[channels]]\nname = \"x\"\nkind = \"pigeon\"\nurl = \"http://a\""
+            )
+            .is_err()
+        );
+    }
+}

@@ -1,0 +1,185 @@
+//! One try of one notification over HTTP: a signed webhook, or an ntfy
+//! push with its title, priority, tags, click link and Acknowledge action.
+//! Every try says where it went and how many bytes left the machine.
+
+use super::channels::{Channel, Secret};
+use hmac::{Hmac, Mac};
+use mars_wire::{AlertLevel, AlertNotification, ChannelKind};
+use sha2::Sha256;
+use std::time::Duration;
+
+/// The longest wait for a receiver's answer.
+pub const TIMEOUT: Duration = Duration::from_secs(10);
+
+/// What one try came to.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Sent {
+    /// Whether the receiver took it (a 2xx answer).
+    pub ok: bool,
+    /// The answer, or why there was none, in words.
+    pub words: String,
+    /// Bytes sent (body and the headers MARS sets).
+    pub bytes: i64,
+}
+
+/// `v1=HEX`: HMAC-SHA256 under `secret` of `TIMESTAMP.BODY`. A receiver
+/// computes the same from the `X-Mars-Timestamp` header and the raw body,
+/// compares in constant time, and refuses timestamps more than five
+/// minutes away from its clock.
+pub fn signature(secret: &Secret, timestamp_s: i64, body: &[u8]) -> String {
+    // HMAC takes a key of any length, so this never refuses; an empty
+    // signature would be refused by every receiver.
+    let Ok(mut mac) = Hmac::<Sha256>::new_from_slice(secret.expose().as_bytes()) else {
+        return String::new();
+    };
+    mac.update(timestamp_s.to_string().as_bytes());
+    mac.update(b".");
+    mac.update(body);
+    format!("v1={}", hex::encode(mac.finalize().into_bytes()))
+}
+
+/// Sends `n` through `ch` at `now_ms`.
+pub async fn send(
+    client: &reqwest::Client,
+    ch: &Channel,
+    n: &AlertNotification,
+    now_ms: i64,
+) -> Sent {
+    let (req, bytes) = match ch.kind {
+        ChannelKind::Webhook => webhook(client, ch, n, now_ms),
+        ChannelKind::Ntfy => ntfy(client, ch, n),
+    };
+    match req.timeout(TIMEOUT).send().await {
+        Ok(r) => {
+            let status = r.status();
+            Sent {
+                ok: status.is_success(),
+                words: format!("HTTP {}", status.as_u16()),
+                bytes,
+            }
+        }
+        Err(e) => Sent {
+            ok: false,
+            words: if e.is_timeout() {
+                format!("no answer within {} s", TIMEOUT.as_secs())
+            } else if e.is_connect() {
+                "could not connect".to_owned()
+            } else {
+                format!("failed: {e}")
+            },
+            bytes,
+        },
+    }
+}
+
+fn webhook(
+    client: &reqwest::Client,
+    ch: &Channel,
+    n: &AlertNotification,
+    now_ms: i64,
+) -> (reqwest::RequestBuilder, i64) {
+    let body = serde_json::to_vec(n).unwrap_or_default();
+    let ts = now_ms.div_euclid(1000);
+    let sig = ch
+        .secret
+        .as_ref()
+        .map(|s| signature(s, ts, &body))
+        .unwrap_or_default();
+    let headers = [
+        ("content-type", "application/json".to_owned()),
+        ("idempotency-key", n.idempotency_key.clone()),
+        ("x-mars-timestamp", ts.to_string()),
+        ("x-mars-signature", sig),
+    ];
+    let bytes = (body.len()
+        + headers
+            .iter()
+            .map(|(k, v)| k.len() + v.len() + 4)
+            .sum::<usize>()) as i64;
+    let mut req = client.post(ch.url.clone()).body(body);
+    for (k, v) in headers {
+        req = req.header(k, v);
+    }
+    (req, bytes)
+}
+
+/// ntfy's priority: 5 (max) for critical, 4 (high) for warning, 3 (default) for info.
+pub fn ntfy_priority(level: AlertLevel) -> &'static str {
+    match level {
+        AlertLevel::Critical => "5",
+        AlertLevel::Warning => "4",
+        AlertLevel::Info => "3",
+    }
+}
+
+fn ntfy(
+    client: &reqwest::Client,
+    ch: &Channel,
+    n: &AlertNotification,
+) -> (reqwest::RequestBuilder, i64) {
+    let a = &n.alert;
+    let title = format!(
+        "MARS {}: {}",
+        a.level,
+        a.family.as_deref().map_or(a.key.as_str(), |f| f)
+    );
+    let body = match n.reason.as_str() {
+        "raised" | "rose" => a.message.clone(),
+        other => format!("{other}: {}", a.message),
+    };
+    let tags = match a.level {
+        AlertLevel::Critical => "rotating_light",
+        AlertLevel::Warning => "warning",
+        AlertLevel::Info => "information_source",
+    };
+    // Header values must be visible ASCII: anything else becomes '?'.
+    let ascii = |s: &str| -> String {
+        s.chars()
+            .map(|c| if (' '..='~').contains(&c) { c } else { '?' })
+            .collect()
+    };
+    let mut headers = vec![
+        ("title", ascii(&title)),
+        ("priority", ntfy_priority(a.level).to_owned()),
+        ("tags", tags.to_owned()),
+    ];
+    if let Some(u) = &n.url {
+        headers.push(("click", u.clone()));
+    }
+    if let Some(u) = &n.acknowledge_url {
+        headers.push((
+            "actions",
+            format!("http, Acknowledge, {u}, method=POST, clear=true"),
+        ));
+    }
+    if let Some(t) = &ch.secret {
+        headers.push(("authorization", format!("Bearer {}", t.expose())));
+    }
+    let bytes = (body.len()
+        + headers
+            .iter()
+            .map(|(k, v)| k.len() + v.len() + 4)
+            .sum::<usize>()) as i64;
+    let mut req = client.post(ch.url.clone()).body(body);
+    for (k, v) in headers {
+        req = req.header(k, v);
+    }
+    (req, bytes)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_signature_is_hmac_sha256_of_timestamp_dot_body() {
+        let s = Secret::new("Jefe");
+        let sig = signature(&s, 0, b"what do ya want for nothing?");
+        // Python: hmac.new(b"Jefe", b"0.what do ya want for nothing?", hashlib.sha256).hexdigest()
+        assert_eq!(
+            sig,
+            "v1=37f471929915ccd2cbbe79feb84ffcff4f2bb25e15fc41c2506687331ae179cc"
+        );
+        assert_ne!(sig, signature(&s, 1, b"what do ya want for nothing?"));
+    }
+}

@@ -1,0 +1,337 @@
+//! The alerting service: what an analysis raises and resolves (`policy`),
+//! the channels and contacts (`channels`), one try of one notification
+//! (`deliver`), and the dispatcher here, which turns alert changes into
+//! notifications in the durable outbox and works the outbox off.
+//!
+//! Every step is a row first: a change to an alert and its timeline event
+//! are one transaction; fanning an event out to its notifications and
+//! marking it heard are one; each try is recorded with its result. So a
+//! crash or restart loses nothing, and a notification is delivered at
+//! least once, the same idempotency key on every try.
+
+pub mod channels;
+pub mod deliver;
+pub mod policy;
+
+use channels::Alerting;
+use mars_storage::Store;
+use mars_storage::alerts::{NewNotification, Outgoing, PendingEvent, Raise, ResendDue, TryResult};
+use mars_wire::{
+    ALERT_NOTIFICATION_SCHEMA, AlertEventKind, AlertLevel, AlertNotification, AlertState,
+};
+use sha2::Digest;
+use std::sync::Arc;
+use std::time::Duration;
+
+/// How often the dispatcher looks for work.
+pub const TICK: Duration = Duration::from_millis(500);
+/// Notifications tried at once, at most.
+const BATCH: i64 = 32;
+/// A claimed notification is not handed to another instance for this long, ms.
+const CLAIM_MS: i64 = 60_000;
+
+/// The dispatcher: the settings, the store and an HTTP client.
+#[derive(Debug, Clone)]
+pub struct Dispatcher {
+    store: Store,
+    cfg: Arc<Alerting>,
+    client: reqwest::Client,
+}
+
+/// What one tick did.
+#[derive(Debug, Default, Clone, Copy, PartialEq, Eq)]
+pub struct Tick {
+    /// Events fanned out.
+    pub events: usize,
+    /// Re-send rounds put in the outbox.
+    pub rounds: usize,
+    /// Tries made.
+    pub tries: usize,
+    /// Of which delivered.
+    pub delivered: usize,
+}
+
+impl Tick {
+    /// Whether anything changed.
+    pub fn any(&self) -> bool {
+        self.events + self.rounds + self.tries > 0
+    }
+}
+
+impl Dispatcher {
+    /// A dispatcher over `store` with checked settings.
+    pub fn new(store: Store, cfg: Alerting) -> Dispatcher {
+        let client = reqwest::Client::builder()
+            .timeout(deliver::TIMEOUT)
+            .redirect(reqwest::redirect::Policy::none())
+            .build()
+            .unwrap_or_default();
+        Dispatcher {
+            store,
+            cfg: Arc::new(cfg),
+            client,
+        }
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &Alerting {
+        &self.cfg
+    }
+
+    /// One round of work at `now` (milliseconds since the epoch): fan out
+    /// new events, put due re-sends in the outbox, try due notifications.
+    pub async fn tick(&self, now: i64) -> Result<Tick, mars_storage::StoreError> {
+        let mut t = Tick::default();
+        if self.cfg.channels.is_empty() {
+            // Nothing to tell: events are marked heard so they do not pile up.
+            for e in self.store.undispatched_events(256).await? {
+                self.store.fan_out(&e, &[], None).await?;
+            }
+            return Ok(t);
+        }
+        for e in self.store.undispatched_events(64).await? {
+            let (notes, resend) = self.fan(&e, now).await?;
+            if self.store.fan_out(&e, &notes, resend).await? {
+                t.events += 1;
+            }
+        }
+        for due in self.store.resends_due(now).await? {
+            let (notes, next, escalated) = self.round(&due, now);
+            if self
+                .store
+                .resend(&due, &notes, Some(next), &escalated)
+                .await?
+            {
+                t.rounds += 1;
+            }
+        }
+        for n in self.store.claim_due(now, BATCH, CLAIM_MS).await? {
+            t.tries += 1;
+            if self.try_one(&n, now).await? {
+                t.delivered += 1;
+            }
+        }
+        Ok(t)
+    }
+
+    /// The notifications of one event: every channel no contact uses hears
+    /// of every change; contacts hear of a raise or a rise by the ladder.
+    async fn fan(
+        &self,
+        e: &PendingEvent,
+        now: i64,
+    ) -> Result<(Vec<NewNotification>, Option<i64>), mars_storage::StoreError> {
+        let reason = policy::reason(e.kind);
+        let mut notes: Vec<NewNotification> = self
+            .cfg
+            .channels
+            .iter()
+            .filter(|c| !c.for_contacts)
+            .map(|c| NewNotification {
+                channel: c.name.clone(),
+                kind: c.kind,
+                contact: String::new(),
+                reason: reason.to_owned(),
+                idempotency_key: format!("mars-alert-{}-event-{}-{}", e.alert.id, e.id, c.name),
+                due_ms: now,
+                held: None,
+            })
+            .collect();
+        let mut resend = None;
+        if matches!(e.kind, AlertEventKind::Raised | AlertEventKind::Rose)
+            && e.alert.state == AlertState::Open
+        {
+            let mut last = std::collections::HashMap::new();
+            for c in &self.cfg.contacts {
+                last.insert(
+                    c.name.clone(),
+                    self.store.last_notified(&e.alert.key, &c.name).await?,
+                );
+            }
+            let planned =
+                policy::first_round(&e.alert, &self.cfg.contacts, &self.cfg.ladder, now, |c| {
+                    last.get(c).copied().flatten()
+                });
+            if e.alert.level == AlertLevel::Critical && !planned.is_empty() {
+                resend = Some(now + self.cfg.ladder.resend_every_ms);
+            }
+            notes.extend(planned.into_iter().filter_map(|p| {
+                let ch = self.cfg.channel(&p.channel)?;
+                Some(NewNotification {
+                    idempotency_key: format!(
+                        "mars-alert-{}-event-{}-{}-{}",
+                        e.alert.id, e.id, p.contact, p.channel
+                    ),
+                    channel: p.channel,
+                    kind: ch.kind,
+                    contact: p.contact,
+                    reason: reason.to_owned(),
+                    due_ms: p.due_ms,
+                    held: p.held,
+                })
+            }));
+        }
+        Ok((notes, resend))
+    }
+
+    fn round(&self, due: &ResendDue, now: i64) -> (Vec<NewNotification>, i64, Vec<String>) {
+        let r = policy::resend_round(&due.alert, &self.cfg.contacts, &self.cfg.ladder, now);
+        let notes = r
+            .planned
+            .into_iter()
+            .filter_map(|p| {
+                let ch = self.cfg.channel(&p.channel)?;
+                let reason = if r.escalated_to.contains(&p.contact) {
+                    "escalated"
+                } else {
+                    "resent"
+                };
+                Some(NewNotification {
+                    idempotency_key: format!(
+                        "mars-alert-{}-round-{}-{}-{}",
+                        due.alert.id,
+                        due.rounds + 1,
+                        p.contact,
+                        p.channel
+                    ),
+                    channel: p.channel,
+                    kind: ch.kind,
+                    contact: p.contact,
+                    reason: reason.to_owned(),
+                    due_ms: p.due_ms,
+                    held: None,
+                })
+            })
+            .collect();
+        (notes, r.next_due_ms, r.escalated_to)
+    }
+
+    /// One try; true when delivered.
+    async fn try_one(&self, n: &Outgoing, now: i64) -> Result<bool, mars_storage::StoreError> {
+        let Some(ch) = self.cfg.channel(&n.channel) else {
+            // A channel taken out of the settings since: nothing can carry it.
+            self.store
+                .record_try(
+                    n,
+                    &TryResult::Failed { retry_ms: None },
+                    "the channel is no longer configured",
+                    "",
+                    0,
+                )
+                .await?;
+            return Ok(false);
+        };
+        let contact_news = !n.contact.is_empty()
+            && matches!(
+                n.reason.as_str(),
+                "raised" | "rose" | "resent" | "escalated"
+            );
+        if contact_news && n.alert.state != AlertState::Open {
+            let words = format!("not sent: the alert was {} meanwhile", n.alert.state);
+            self.store
+                .record_try(n, &TryResult::Dropped, &words, &ch.host(), 0)
+                .await?;
+            return Ok(false);
+        }
+        let acknowledge_url = match (&self.cfg.public_url, contact_news) {
+            (Some(base), true) => Some(self.ack_link(base, n, now).await?),
+            _ => None,
+        };
+        let note = AlertNotification {
+            schema: ALERT_NOTIFICATION_SCHEMA.to_owned(),
+            idempotency_key: n.idempotency_key.clone(),
+            reason: n.reason.clone(),
+            alert: n.alert.clone(),
+            url: self
+                .cfg
+                .public_url
+                .as_ref()
+                .map(|b| format!("{b}/alerts/{}", n.alert.id)),
+            acknowledge_url,
+        };
+        let sent = deliver::send(&self.client, ch, &note, now).await;
+        let result = if sent.ok {
+            TryResult::Delivered
+        } else if now - n.created_ms + policy::backoff_ms(n.attempts) <= self.cfg.retry_for_ms {
+            TryResult::Failed {
+                retry_ms: Some(now + policy::backoff_ms(n.attempts)),
+            }
+        } else {
+            TryResult::Failed { retry_ms: None }
+        };
+        self.store
+            .record_try(n, &result, &sent.words, &ch.host(), sent.bytes)
+            .await?;
+        let failing_key = format!("channel:{}/failing", ch.name);
+        match result {
+            TryResult::Delivered => {
+                self.store
+                    .resolve_alert_key(&failing_key, &format!("{} delivered again", ch.name))
+                    .await?;
+            }
+            TryResult::Failed { retry_ms: None } => {
+                self.store
+                    .raise_alert(&Raise::event(
+                        AlertLevel::Warning,
+                        format!("channel:{}", ch.name),
+                        "failing",
+                        format!(
+                            "notifications through {} ({}) keep failing: gave up on one after {} tries ({}); check the channel's settings",
+                            ch.name,
+                            ch.host(),
+                            n.attempts + 1,
+                            sent.words
+                        ),
+                    ))
+                    .await?;
+            }
+            _ => {}
+        }
+        Ok(sent.ok)
+    }
+
+    /// A single-use link that acknowledges the alert for the contact.
+    async fn ack_link(
+        &self,
+        base: &str,
+        n: &Outgoing,
+        now: i64,
+    ) -> Result<String, mars_storage::StoreError> {
+        let token = hex::encode(rand::random::<[u8; 32]>());
+        self.store
+            .add_ack_link(
+                &token_hash(&token),
+                n.alert.id,
+                &n.contact,
+                now + self.cfg.link_valid_ms,
+            )
+            .await?;
+        Ok(format!("{base}/ack/{token}"))
+    }
+}
+
+/// How an acknowledge link's token is kept: its SHA-256, hex.
+pub fn token_hash(token: &str) -> String {
+    hex::encode(sha2::Sha256::digest(token.as_bytes()))
+}
+
+/// Runs the dispatcher until the process ends, telling the live pages when
+/// something changed.
+pub async fn run(d: Dispatcher, changes: crate::http::live::Changes) {
+    for p in &d.cfg.problems {
+        eprintln!("mars: alerts: {p}");
+    }
+    let mut tick = tokio::time::interval(TICK);
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    loop {
+        tick.tick().await;
+        match d.tick(mars_storage::now_ms()).await {
+            Ok(t) if t.any() => changes.publish(mars_wire::Change::Alert),
+            Ok(_) => {}
+            Err(e) => tracing::warn!(error = %e, "alert dispatch failed; trying again"),
+        }
+        if let Err(e) = d.store.resolve_answered().await {
+            tracing::warn!(error = %e, "resolving alerts of done plans failed; trying again");
+        }
+    }
+}

@@ -1,0 +1,582 @@
+//! Alerts on SQLite and PostgreSQL: one alert per place and hazard that
+//! lives from raised to acknowledged to resolved by a later analysis; the
+//! dispatcher's webhooks (signed, retried, delivered once per idempotency
+//! key, after a restart too) and ntfy pushes (the headers ntfy's
+//! documentation defines), the ladder driven by a clock the test sets
+//! (re-sent, escalated, stopped by an acknowledgement, quiet hours), and
+//! the single-use acknowledge link. Receivers are real HTTP servers on
+//! loopback.
+
+use crate::caregiver_api::{Client, PASSWORD, fixture, worlds};
+use axum::http::StatusCode;
+use mars_server::alerting::Dispatcher;
+use mars_server::alerting::channels::{AlertsConfig, ChannelConfig, ContactConfig, check};
+use mars_storage::alerts::Raise;
+use mars_wire::{AlertLevel, ChannelKind};
+use serde_json::{Value, json};
+use std::sync::{Arc, Mutex};
+
+/// One request a receiver got.
+#[derive(Debug, Clone)]
+struct Got {
+    path: String,
+    headers: axum::http::HeaderMap,
+    body: Vec<u8>,
+}
+
+/// An HTTP receiver on loopback that answers 503 to its first `fail`
+/// requests and 200 after, keeping every request.
+struct Receiver {
+    url: String,
+    got: Arc<Mutex<Vec<Got>>>,
+    task: tokio::task::JoinHandle<()>,
+}
+
+impl Receiver {
+    async fn start(fail: usize) -> Receiver {
+        let got: Arc<Mutex<Vec<Got>>> = Arc::default();
+        let g = got.clone();
+        let app = axum::Router::new().fallback(
+            move |uri: axum::http::Uri, headers: axum::http::HeaderMap, body: axum::body::Bytes| {
+                let g = g.clone();
+                async move {
+                    let mut v = g.lock().expect("lock");
+                    v.push(Got {
+                        path: uri.path().to_owned(),
+                        headers,
+                        body: body.to_vec(),
+                    });
+                    if v.len() <= fail {
+                        StatusCode::SERVICE_UNAVAILABLE
+                    } else {
+                        StatusCode::OK
+                    }
+                }
+            },
+        );
+        let l = tokio::net::TcpListener::bind("127.0.0.1:0")
+            .await
+            .expect("bind");
+        let url = format!("http://{}", l.local_addr().expect("addr"));
+        let task = tokio::spawn(async move {
+            let _ = axum::serve(l, app).await;
+        });
+        Receiver { url, got, task }
+    }
+    fn got(&self) -> Vec<Got> {
+        self.got.lock().expect("lock").clone()
+    }
+}
+
+impl Drop for Receiver {
+    fn drop(&mut self) {
+        self.task.abort();
+    }
+}
+
+const SECRET_VAR: &str = "MARS_TEST_WEBHOOK_SECRET";
+const SECRET: &str = "a webhook secret for tests";
+
+fn env(v: &str) -> Option<String> {
+    (v == SECRET_VAR).then(|| SECRET.to_owned())
+}
+
+fn webhook(url: &str) -> ChannelConfig {
+    ChannelConfig {
+        name: "hooks".into(),
+        kind: ChannelKind::Webhook,
+        url: url.into(),
+        secret_env: Some(SECRET_VAR.into()),
+        token_env: None,
+    }
+}
+
+fn ntfy(name: &str, url: &str) -> ChannelConfig {
+    ChannelConfig {
+        name: name.into(),
+        kind: ChannelKind::Ntfy,
+        url: url.into(),
+        secret_env: None,
+        token_env: None,
+    }
+}
+
+fn contact(name: &str, channel: &str, quiet: Option<String>) -> ContactConfig {
+    ContactConfig {
+        name: name.into(),
+        channels: vec![channel.into()],
+        min_level: None,
+        quiet_hours: quiet,
+    }
+}
+
+async fn make_room(c: &Client, name: &str) -> i64 {
+    let r = c.post("/api/v1/rooms", json!({ "name": name })).await;
+    assert_eq!(r.status, StatusCode::CREATED, "{}", r.json);
+    r.json["id"].as_i64().expect("id")
+}
+
+async fn analyse_in(c: &Client, scene: &str, room: i64) -> i64 {
+    let r = c
+        .post(
+            "/api/v1/analyses",
+            json!({ "scene": fixture(scene), "room_id": room }),
+        )
+        .await;
+    assert_eq!(r.status, StatusCode::CREATED, "{}", r.json);
+    r.json["id"].as_i64().expect("id")
+}
+
+fn people_alerts(list: &Value, room: i64) -> Vec<Value> {
+    list.as_array()
+        .expect("alerts")
+        .iter()
+        .filter(|a| a["key"] == format!("room:{room}/people"))
+        .cloned()
+        .collect()
+}
+
+#[tokio::test]
+async fn a_fall_alert_is_raised_once_taken_on_and_resolved_by_a_later_analysis_without_it() {
+    for w in worlds().await {
+        let carol = Client::login(&w.app, "carol", PASSWORD).await;
+        let hall = make_room(&carol, "hall").await;
+        let first = analyse_in(&carol, "person-lying-on-floor", hall).await;
+        let second = analyse_in(&carol, "person-lying-on-floor", hall).await;
+        let open = people_alerts(&carol.get("/api/v1/alerts?active=true").await.json, hall);
+        assert_eq!(
+            open.len(),
+            1,
+            "{}: one alert for the same fall, {open:?}",
+            w.name
+        );
+        let a = &open[0];
+        assert_eq!(a["level"], "critical", "{}: a person on the floor", w.name);
+        assert_eq!(a["state"], "open");
+        assert_eq!(a["times_seen"], 2);
+        assert_eq!(a["first_analysis_id"], first);
+        assert_eq!(a["last_analysis_id"], second);
+        assert!(
+            a["message"].as_str().expect("text").contains("PersonLying"),
+            "the rule behind it: {a}"
+        );
+        let id = a["id"].as_i64().expect("id");
+        let r = carol
+            .post(
+                &format!("/api/v1/alerts/{id}/acknowledge"),
+                json!({ "note": "on my way" }),
+            )
+            .await;
+        assert_eq!(r.status, StatusCode::OK, "{}", r.json);
+        assert_eq!(r.json["state"], "acknowledged");
+        assert_eq!(r.json["acknowledged"]["by"], "user:carol");
+        assert_eq!(r.json["acknowledged"]["note"], "on my way");
+        // The room again, nobody on the floor: resolved, both analyses linked.
+        let third = analyse_in(&carol, "clear-room", hall).await;
+        let d = carol.get(&format!("/api/v1/alerts/{id}")).await;
+        assert_eq!(d.status, StatusCode::OK);
+        let alert = &d.json["alert"];
+        assert_eq!(alert["state"], "resolved", "{}: {}", w.name, d.json);
+        assert_eq!(alert["resolved"]["by"], "mars");
+        assert_eq!(alert["resolved"]["analysis_id"], third);
+        assert!(
+            alert["resolved"]["reason"]
+                .as_str()
+                .expect("reason")
+                .contains(&format!("in analysis {third}")),
+            "{alert}"
+        );
+        let kinds: Vec<&str> = d.json["events"]
+            .as_array()
+            .expect("events")
+            .iter()
+            .map(|e| e["kind"].as_str().expect("kind"))
+            .collect();
+        assert_eq!(kinds, ["raised", "acknowledged", "resolved"]);
+        // A resolved alert cannot be resolved again; a missing one is 404.
+        let r = carol
+            .post(
+                &format!("/api/v1/alerts/{id}/resolve"),
+                json!({ "reason": "again" }),
+            )
+            .await;
+        assert_eq!(r.status, StatusCode::CONFLICT);
+        let r = carol
+            .post("/api/v1/alerts/999999/acknowledge", json!({}))
+            .await;
+        assert_eq!(r.status, StatusCode::NOT_FOUND);
+        let r = carol
+            .post(
+                &format!("/api/v1/alerts/{id}/resolve"),
+                json!({ "reason": " " }),
+            )
+            .await;
+        assert_eq!(r.status, StatusCode::UNPROCESSABLE_ENTITY);
+        // The same fall again later is a new alert.
+        analyse_in(&carol, "person-lying-on-floor", hall).await;
+        let open = people_alerts(&carol.get("/api/v1/alerts?state=open").await.json, hall);
+        assert_eq!(open.len(), 1);
+        assert_ne!(open[0]["id"], id);
+        let audit = w.store.audit_log().await.expect("audit");
+        for action in ["alert_raised", "alert_acknowledged", "alert_resolved"] {
+            assert!(
+                audit
+                    .iter()
+                    .any(|e| e.action == action && e.subject == format!("alert:{id}")),
+                "{}: {action} audited",
+                w.name
+            );
+        }
+    }
+}
+
+#[tokio::test]
+async fn an_unsure_person_is_a_question_on_the_page_not_an_alert() {
+    for w in worlds().await {
+        let carol = Client::login(&w.app, "carol", PASSWORD).await;
+        let mut scene = fixture("person-lying-on-floor");
+        // The same person too unsurely seen to judge: a question, not evidence.
+        for o in scene["objects"].as_array_mut().expect("objects") {
+            if o["category"] == "person" {
+                o["confidence"] = json!(0.2);
+                o.as_object_mut().expect("object").remove("attributes");
+            }
+        }
+        let r = carol
+            .post("/api/v1/analyses", json!({ "scene": scene }))
+            .await;
+        assert_eq!(r.status, StatusCode::CREATED, "{}", r.json);
+        let list = carol.get("/api/v1/alerts").await.json;
+        assert!(
+            !list
+                .as_array()
+                .expect("alerts")
+                .iter()
+                .any(|a| a["family"] == "people"),
+            "{}: {list}",
+            w.name
+        );
+    }
+}
+
+fn verify(g: &Got) -> Value {
+    let ts = g.headers["x-mars-timestamp"].to_str().expect("ts");
+    let sig = g.headers["x-mars-signature"].to_str().expect("sig");
+    let mut signed = ts.as_bytes().to_vec();
+    signed.push(b'.');
+    signed.extend_from_slice(&g.body);
+    use hmac::Mac;
+    let mut mac = hmac::Hmac::<sha2::Sha256>::new_from_slice(SECRET.as_bytes()).expect("key");
+    mac.update(&signed);
+    let want = format!("v1={}", hex::encode(mac.finalize().into_bytes()));
+    assert_eq!(sig, want, "a valid signature");
+    let body: Value = serde_json::from_slice(&g.body).expect("json");
+    assert_eq!(
+        g.headers["idempotency-key"].to_str().expect("key"),
+        body["idempotency_key"]
+    );
+    body
+}
+
+#[tokio::test]
+async fn webhooks_are_signed_retried_while_the_receiver_is_down_and_delivered_once_after_a_restart()
+{
+    for (name, url, store) in mars_storage::testing::stores_with_urls().await {
+        let hook = Receiver::start(3).await;
+        let cfg = AlertsConfig {
+            channels: vec![webhook(&format!("{}/mars", hook.url))],
+            ..AlertsConfig::default()
+        };
+        let d = Dispatcher::new(store.clone(), check(&cfg, env));
+        assert!(
+            d.settings().problems.is_empty(),
+            "{:?}",
+            d.settings().problems
+        );
+        let raised = store
+            .raise_alert(&Raise::event(
+                AlertLevel::Critical,
+                "robot:1".into(),
+                "stop",
+                "robot 1 stopped".into(),
+            ))
+            .await
+            .expect("raise");
+        let t0 = mars_storage::now_ms();
+        let mut t = t0;
+        // Three tries fail (503), each put back by its backoff.
+        for attempt in 0..3 {
+            let done = d.tick(t).await.expect("tick");
+            assert_eq!(
+                (done.tries, done.delivered),
+                (1, 0),
+                "{name}: try {attempt}"
+            );
+            let again = d.tick(t).await.expect("tick");
+            assert_eq!(again.tries, 0, "{name}: not before its backoff");
+            t += mars_server::alerting::policy::backoff_ms(attempt);
+        }
+        // A restart: a new store and dispatcher over the same database.
+        drop(d);
+        let store2 = mars_storage::Store::connect(&url).await.expect("reconnect");
+        let d2 = Dispatcher::new(store2.clone(), check(&cfg, env));
+        let done = d2.tick(t).await.expect("tick");
+        assert_eq!((done.tries, done.delivered), (1, 1), "{name}");
+        assert_eq!(
+            d2.tick(t + 3_600_000).await.expect("tick").tries,
+            0,
+            "delivered once"
+        );
+        let got = hook.got();
+        assert_eq!(got.len(), 4, "{name}: three failures and one delivery");
+        let keys: std::collections::BTreeSet<String> = got
+            .iter()
+            .map(|g| verify(g)["idempotency_key"].as_str().expect("k").to_owned())
+            .collect();
+        assert_eq!(keys.len(), 1, "one idempotency key for every try");
+        let body = verify(&got[3]);
+        assert_eq!(body["schema"], "mars.alert/1");
+        assert_eq!(body["reason"], "raised");
+        assert_eq!(body["alert"]["id"], raised.id());
+        assert_eq!(body["alert"]["level"], "critical");
+        let detail = store2
+            .alert_detail(raised.id())
+            .await
+            .expect("detail")
+            .expect("alert");
+        let dl = &detail.deliveries[0];
+        assert_eq!(dl.attempts, 4);
+        assert_eq!(dl.status, mars_wire::DeliveryStatus::Delivered);
+        assert_eq!(dl.host, hook.url.trim_start_matches("http://"));
+        assert!(dl.bytes > 0);
+        // A receiver that never answers well is given up on after the retry
+        // time, and administrators get an alert about the channel.
+        let down = Receiver::start(usize::MAX).await;
+        let cfg = AlertsConfig {
+            retry_for_s: Some(60),
+            channels: vec![webhook(&format!("{}/mars", down.url))],
+            ..AlertsConfig::default()
+        };
+        let d3 = Dispatcher::new(store2.clone(), check(&cfg, env));
+        store2
+            .raise_alert(&Raise::event(
+                AlertLevel::Warning,
+                "plan:plan-9".into(),
+                "held",
+                "held".into(),
+            ))
+            .await
+            .expect("raise");
+        let mut t = mars_storage::now_ms();
+        for _ in 0..4 {
+            d3.tick(t).await.expect("tick");
+            t += 120_000;
+        }
+        let failing = store2
+            .active_alerts()
+            .await
+            .expect("alerts")
+            .into_iter()
+            .find(|a| a.key == "channel:hooks/failing");
+        assert!(failing.is_some(), "{name}: the failing channel is an alert");
+    }
+}
+
+fn header(g: &Got, name: &str) -> String {
+    g.headers
+        .get(name)
+        .map(|v| v.to_str().expect("ascii").to_owned())
+        .unwrap_or_default()
+}
+
+#[tokio::test]
+async fn a_critical_alert_is_resent_escalated_and_stopped_by_an_acknowledgement_from_its_link() {
+    for w in worlds().await {
+        let phone = Receiver::start(0).await;
+        let cfg = AlertsConfig {
+            public_url: Some("http://localhost:8080".into()),
+            channels: vec![
+                ntfy("anna-phone", &format!("{}/anna", phone.url)),
+                ntfy("ben-phone", &format!("{}/ben", phone.url)),
+            ],
+            contacts: vec![
+                contact("anna", "anna-phone", None),
+                contact("ben", "ben-phone", None),
+            ],
+            ..AlertsConfig::default()
+        };
+        let d = Dispatcher::new(w.store.clone(), check(&cfg, env));
+        let carol = Client::login(&w.app, "carol", PASSWORD).await;
+        let hall = make_room(&carol, "hall").await;
+        analyse_in(&carol, "person-lying-on-floor", hall).await;
+        let alert = people_alerts(&carol.get("/api/v1/alerts").await.json, hall)[0].clone();
+        let t0 = alert["at_ms"].as_i64().expect("at");
+        let min = 60_000;
+        d.tick(t0).await.expect("tick");
+        let paths = |from: usize| -> Vec<String> {
+            phone.got()[from..].iter().map(|g| g.path.clone()).collect()
+        };
+        assert_eq!(paths(0), ["/anna"], "{}: the first contact at once", w.name);
+        let push = &phone.got()[0];
+        assert_eq!(header(push, "priority"), "5");
+        assert_eq!(header(push, "tags"), "rotating_light");
+        assert!(
+            header(push, "title").starts_with("MARS critical: people"),
+            "{}",
+            header(push, "title")
+        );
+        assert_eq!(
+            header(push, "click"),
+            format!("http://localhost:8080/alerts/{}", alert["id"])
+        );
+        let actions = header(push, "actions");
+        assert!(
+            actions.starts_with("http, Acknowledge, http://localhost:8080/ack/"),
+            "{actions}"
+        );
+        assert!(actions.ends_with(", method=POST, clear=true"), "{actions}");
+        assert!(String::from_utf8_lossy(&push.body).contains("PersonLying"));
+        // Nothing before the re-send time; at 5 min anna again.
+        d.tick(t0 + 4 * min).await.expect("tick");
+        assert_eq!(phone.got().len(), 1);
+        d.tick(t0 + 5 * min).await.expect("tick");
+        assert_eq!(paths(1), ["/anna"], "re-sent");
+        d.tick(t0 + 10 * min).await.expect("tick");
+        assert_eq!(paths(2), ["/anna"]);
+        // 15 min unanswered: ben too.
+        d.tick(t0 + 15 * min).await.expect("tick");
+        let mut p = paths(3);
+        p.sort();
+        assert_eq!(
+            p,
+            ["/anna", "/ben"],
+            "{}: escalated to the second contact",
+            w.name
+        );
+        // Ben acknowledges from his phone's link: single use.
+        let ben = phone
+            .got()
+            .into_iter()
+            .rev()
+            .find(|g| g.path == "/ben")
+            .expect("ben");
+        let link = header(&ben, "actions");
+        let token = link
+            .split(", ")
+            .nth(2)
+            .and_then(|u| u.rsplit('/').next())
+            .expect("token")
+            .to_owned();
+        let anon = Client::anonymous(&w.app);
+        let page = anon.get(&format!("/ack/{token}")).await;
+        assert_eq!(page.status, StatusCode::OK, "the confirm page");
+        let r = anon
+            .raw("POST", &format!("/ack/{token}"), None, Vec::new(), false)
+            .await;
+        assert_eq!(r.status, StatusCode::OK);
+        let a = carol
+            .get(&format!("/api/v1/alerts/{}", alert["id"]))
+            .await
+            .json;
+        assert_eq!(a["alert"]["state"], "acknowledged");
+        assert_eq!(a["alert"]["acknowledged"]["by"], "link:ben");
+        let r = anon
+            .raw("POST", &format!("/ack/{token}"), None, Vec::new(), false)
+            .await;
+        assert_eq!(r.status, StatusCode::NOT_FOUND, "a link works once");
+        // Acknowledged: no more re-sends.
+        let before = phone.got().len();
+        for m in [20, 25, 30, 60] {
+            d.tick(t0 + m * min).await.expect("tick");
+        }
+        assert_eq!(
+            phone.got().len(),
+            before,
+            "{}: stopped by the acknowledgement",
+            w.name
+        );
+        let kinds: Vec<String> = a["events"]
+            .as_array()
+            .expect("events")
+            .iter()
+            .map(|e| e["kind"].as_str().expect("kind").to_owned())
+            .collect();
+        assert!(kinds.contains(&"escalated".to_owned()), "{kinds:?}");
+        assert_eq!(
+            kinds.iter().filter(|k| *k == "delivered").count(),
+            5,
+            "{kinds:?}"
+        );
+    }
+}
+
+#[tokio::test]
+async fn quiet_hours_hold_a_warning_and_not_a_critical_alert() {
+    for w in worlds().await {
+        let phone = Receiver::start(0).await;
+        let now = mars_storage::now_ms();
+        // Quiet from an hour ago to an hour from now, in UTC.
+        let minute = now.div_euclid(60_000).rem_euclid(24 * 60);
+        let at = |m: i64| {
+            let m = m.rem_euclid(24 * 60);
+            format!("{:02}:{:02}", m / 60, m % 60)
+        };
+        let quiet = format!("{}-{}", at(minute - 60), at(minute + 60));
+        let cfg = AlertsConfig {
+            channels: vec![ntfy("anna-phone", &format!("{}/anna", phone.url))],
+            contacts: vec![contact("anna", "anna-phone", Some(quiet))],
+            ..AlertsConfig::default()
+        };
+        let d = Dispatcher::new(w.store.clone(), check(&cfg, env));
+        let warn = w
+            .store
+            .raise_alert(&Raise::event(
+                AlertLevel::Warning,
+                "plan:plan-1".into(),
+                "failed",
+                "a command failed".into(),
+            ))
+            .await
+            .expect("raise");
+        let crit = w
+            .store
+            .raise_alert(&Raise::event(
+                AlertLevel::Critical,
+                "robot:1".into(),
+                "stop",
+                "robot 1 stopped".into(),
+            ))
+            .await
+            .expect("raise");
+        d.tick(now).await.expect("tick");
+        let got = phone.got();
+        assert_eq!(got.len(), 1, "{}: only the critical one now", w.name);
+        assert!(String::from_utf8_lossy(&got[0].body).contains("robot 1 stopped"));
+        let held = w
+            .store
+            .alert_detail(warn.id())
+            .await
+            .expect("d")
+            .expect("alert");
+        assert!(
+            held.events
+                .iter()
+                .any(|e| e.kind == mars_wire::AlertEventKind::Held
+                    && e.detail.contains("quiet hours")),
+            "{:?}",
+            held.events
+        );
+        // At the end of the quiet hours the warning goes.
+        d.tick(now + 61 * 60_000).await.expect("tick");
+        let bodies: Vec<String> = phone
+            .got()
+            .iter()
+            .map(|g| String::from_utf8_lossy(&g.body).into_owned())
+            .collect();
+        assert!(
+            bodies.iter().any(|b| b.contains("a command failed")),
+            "{bodies:?}"
+        );
+        let _ = crit;
+    }
+}

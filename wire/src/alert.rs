@@ -1,0 +1,200 @@
+//! Alerts as they cross the wire: an alert with its life (raised,
+//! acknowledged, resolved), its timeline, its notifications and what
+//! each one sent where, and the requests that move it along.
+
+use crate::{AlertEventKind, AlertLevel, AlertState, ChannelKind, DeliveryStatus};
+use serde::{Deserialize, Serialize};
+
+/// `GET /alerts`: one alert. One alert is open at a time per dedupe key
+/// (place, hazard family, person): analyses that see the same hazard again
+/// update it (times seen, last seen, highest level) instead of adding copies.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct AlertRecord {
+    /// Id.
+    pub id: i64,
+    /// When it was raised, milliseconds since the epoch.
+    pub at_ms: i64,
+    /// How urgent: the highest level it was seen at while open.
+    pub level: AlertLevel,
+    /// Where it is in its life.
+    pub state: AlertState,
+    /// The place, hazard and person it is about:
+    /// `room:3/people`, `analysis:12/fire`, `robot:2/connection`.
+    pub key: String,
+    /// What it concerns: `analysis:3`, `command:7`, `robot:2`, `plan:plan-4`.
+    pub subject: String,
+    /// What happened, in words, with the rule and numbers behind it.
+    pub message: String,
+    /// The room, when it is about one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub room_id: Option<i64>,
+    /// The hazard family (`people`, `fire`, ...), when it is about one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub family: Option<String>,
+    /// How many times it was seen (analyses or events) while open.
+    pub times_seen: i64,
+    /// When it was last seen, milliseconds since the epoch.
+    pub last_seen_ms: i64,
+    /// The analysis that raised it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub first_analysis_id: Option<i64>,
+    /// The latest analysis that saw it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub last_analysis_id: Option<i64>,
+    /// Who took it on, when, and what they said.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub acknowledged: Option<Acknowledged>,
+    /// Who or what ended it, when and why.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub resolved: Option<Resolution>,
+}
+
+/// Who took an alert on.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct Acknowledged {
+    /// Who: `user:anna`, or `link:anna` for a notification's link.
+    pub by: String,
+    /// When, milliseconds since the epoch.
+    pub at_ms: i64,
+    /// What they said.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub note: String,
+}
+
+/// How an alert ended.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct Resolution {
+    /// Who or what: `user:anna`, `mars` for evidence.
+    pub by: String,
+    /// When, milliseconds since the epoch.
+    pub at_ms: i64,
+    /// Why, with the evidence: "fire checked and not seen in analysis 14".
+    pub reason: String,
+    /// The analysis that showed the hazard gone, when one did.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub analysis_id: Option<i64>,
+}
+
+/// One line of an alert's timeline.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct AlertEvent {
+    /// When, milliseconds since the epoch.
+    pub at_ms: i64,
+    /// What happened.
+    pub kind: AlertEventKind,
+    /// Who or what did it.
+    pub actor: String,
+    /// The details, in words.
+    pub detail: String,
+}
+
+/// One notification of an alert: to whom, through what, and what became of it.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct Delivery {
+    /// Id.
+    pub id: i64,
+    /// The channel's name in the configuration.
+    pub channel: String,
+    /// How it travels.
+    pub kind: ChannelKind,
+    /// The contact it is for, empty for a channel that gets every alert.
+    pub contact: String,
+    /// The same for every try of this notification: receivers drop repeats by it.
+    pub idempotency_key: String,
+    /// Where it is.
+    pub status: DeliveryStatus,
+    /// Tries so far.
+    pub attempts: i64,
+    /// The host it goes to (the only place it leaves this machine for).
+    pub host: String,
+    /// Bytes sent on the last try.
+    pub bytes: i64,
+    /// The last try's result, in words.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub last_result: String,
+    /// When it was delivered, milliseconds since the epoch.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub delivered_ms: Option<i64>,
+}
+
+/// `GET /alerts/{id}`: an alert, its timeline and its notifications.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct AlertDetail {
+    /// The alert.
+    pub alert: AlertRecord,
+    /// Its timeline, oldest first.
+    pub events: Vec<AlertEvent>,
+    /// Its notifications, oldest first.
+    pub deliveries: Vec<Delivery>,
+}
+
+/// `GET /alerts?state=open&room=3`.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::IntoParams))]
+#[cfg_attr(feature = "openapi", into_params(parameter_in = Query))]
+pub struct AlertQuery {
+    /// Only alerts in this state.
+    #[serde(default)]
+    pub state: Option<AlertState>,
+    /// Only open and acknowledged alerts (not resolved).
+    #[serde(default)]
+    pub active: bool,
+    /// Only alerts of this room.
+    #[serde(default)]
+    pub room: Option<i64>,
+}
+
+/// `POST /alerts/{id}/acknowledge`.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct AcknowledgeRequest {
+    /// What the person taking it on says (at most 500 characters).
+    #[serde(default)]
+    pub note: String,
+}
+
+/// `POST /alerts/{id}/resolve`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct ResolveRequest {
+    /// Why it is over (1 to 500 characters).
+    pub reason: String,
+}
+
+/// The longest note or reason on an alert, characters.
+pub const MAX_ALERT_TEXT_CHARS: usize = 500;
+
+/// What a webhook receives: the alert as it is now, and why it was sent.
+/// Signed: `X-Mars-Timestamp` (seconds since the epoch) and
+/// `X-Mars-Signature: v1=HEX`, HEX being HMAC-SHA256 under the endpoint's
+/// secret of `TIMESTAMP.BODY`; `Idempotency-Key` repeats `idempotency_key`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct AlertNotification {
+    /// `mars.alert/1`.
+    pub schema: String,
+    /// The same for every try of this notification.
+    pub idempotency_key: String,
+    /// Why it was sent: `raised`, `rose`, `resent`, `escalated`,
+    /// `acknowledged`, `resolved`.
+    pub reason: String,
+    /// The alert.
+    pub alert: AlertRecord,
+    /// The dashboard page of the alert, when the public address is configured.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub url: Option<String>,
+    /// A link that acknowledges it (single use, expiring), for contacts.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub acknowledge_url: Option<String>,
+}
+
+/// The schema name of [`AlertNotification`].
+pub const ALERT_NOTIFICATION_SCHEMA: &str = "mars.alert/1";
