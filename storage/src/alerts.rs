@@ -398,6 +398,19 @@ pub struct ResendDue {
 }
 
 #[derive(sqlx::FromRow)]
+struct DueRow {
+    id: i64,
+    channel: String,
+    contact: String,
+    reason: String,
+    idem_key: String,
+    attempts: i64,
+    created_ms: i64,
+    alert_id: i64,
+    due_ms: i64,
+}
+
+#[derive(sqlx::FromRow)]
 struct DeliveryRow {
     id: i64,
     channel: String,
@@ -763,7 +776,7 @@ impl Store {
         limit: i64,
         claim_ms: i64,
     ) -> Result<Vec<Outgoing>, StoreError> {
-        let rows: Vec<(i64, String, String, String, String, i64, i64, i64, i64)> = sqlx::query_as(
+        let rows: Vec<DueRow> = sqlx::query_as(
             "SELECT id, channel, contact, reason, idem_key, attempts, created_ms, alert_id, due_ms
              FROM notifications WHERE status = 'pending' AND due_ms <= $1 ORDER BY due_ms, id LIMIT $2",
         )
@@ -772,9 +785,18 @@ impl Store {
         .fetch_all(self.pool())
         .await?;
         let mut out = Vec::with_capacity(rows.len());
-        for (id, channel, contact, reason, idempotency_key, attempts, created_ms, alert, due) in
-            rows
-        {
+        for r in rows {
+            let DueRow {
+                id,
+                channel,
+                contact,
+                reason,
+                idem_key: idempotency_key,
+                attempts,
+                created_ms,
+                alert_id: alert,
+                due_ms: due,
+            } = r;
             let took = {
                 let _turn = self.write_turn().await;
                 sqlx::query(
