@@ -57,6 +57,7 @@ pub fn Header(
         ("/approvals", "Approvals"),
         ("/profiles", "Profiles"),
         ("/robots", "Robots"),
+        ("/alerts", "Alerts"),
         ("/audit", "Audit log"),
     ];
     view! {

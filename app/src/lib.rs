@@ -64,6 +64,8 @@ pub fn App() -> impl IntoView {
                     <Route path=path!("/approvals") view=pages::approvals::Approvals ssr=SsrMode::Async/>
                     <Route path=path!("/robots") view=pages::robots::Robots ssr=SsrMode::Async/>
                     <Route path=path!("/audit") view=pages::audit::Audit ssr=SsrMode::Async/>
+                    <Route path=path!("/alerts") view=pages::alerts::Alerts ssr=SsrMode::Async/>
+                    <Route path=path!("/alerts/:id") view=pages::alerts::AlertPage ssr=SsrMode::Async/>
                 </Routes>
             </main>
         </Router>

@@ -2,7 +2,7 @@
 //! `mars-wire` (the very types the server serves), and how times are shown.
 
 pub use mars_wire::{
-    AlertLevel, AlertRecord, AlertState, AnalysisRecord, AnalysisSummary, AuditEntry,
+    AlertDetail, AlertLevel, AlertRecord, AlertState, AnalysisRecord, AnalysisSummary, AuditEntry,
     CommandStatus, Connection, PlanStatus, PlanView, ProfileKind, ProfileVersion, Registered,
     RobotInfo, Role, RoomDetail, RoomSummary, SessionInfo, Status, person_profiles,
 };

@@ -1,5 +1,6 @@
 //! One module per page.
 
+pub mod alerts;
 pub mod analysis;
 pub mod approvals;
 pub mod audit;

@@ -17,12 +17,13 @@ use crate::common;
 
 const PASSWORD: &str = "correct horse battery";
 /// The dashboard's pages that need no id.
-const PAGES: [&str; 6] = [
+const PAGES: [&str; 7] = [
     "/",
     "/upload",
     "/profiles",
     "/approvals",
     "/robots",
+    "/alerts",
     "/audit",
 ];
 
@@ -985,4 +986,71 @@ fn pages_render_whole_while_other_sites_are_built_and_used() {
         .flat_map(|t| t.join().expect("thread"))
         .collect();
     assert!(stalled.is_empty(), "pages that never finished: {stalled:?}");
+}
+
+#[tokio::test]
+async fn an_alert_is_listed_shown_with_its_timeline_and_acknowledged_from_its_page() {
+    for (_, store) in common::stores().await {
+        let app = app_with_user(&store).await;
+        let (cookie, csrf) = sign_in(&app).await;
+        let scene: Value = serde_json::from_str(
+            &std::fs::read_to_string(format!(
+                "{}/../tests/fixtures/person-lying-on-floor.json",
+                env!("CARGO_MANIFEST_DIR")
+            ))
+            .expect("fixture"),
+        )
+        .expect("json");
+        create_analysis(&app, &cookie, &csrf, &scene).await;
+        let id = store
+            .active_alerts()
+            .await
+            .expect("alerts")
+            .into_iter()
+            .find(|a| a.family.as_deref() == Some("people"))
+            .expect("the fall's alert")
+            .id;
+        let list = send(&app, get("/alerts", Some(&cookie))).await;
+        assert_eq!(list.status, StatusCode::OK);
+        assert!(
+            list.body.contains("Open (1)") || list.body.contains("Open ("),
+            "{}",
+            list.body
+        );
+        assert!(list.body.contains(&format!(r#"href="/alerts/{id}""#)));
+        let page = send(&app, get(&format!("/alerts/{id}"), Some(&cookie))).await;
+        assert_eq!(page.status, StatusCode::OK);
+        assert!(page.body.contains("Critical"), "{}", page.body);
+        assert!(page.body.contains("What left this machine"));
+        assert!(
+            page.body
+                .contains("No notification was sent for this alert.")
+        );
+        let form_action = format!("/ui/alerts/{id}/acknowledge");
+        assert!(page.body.contains(&form_action));
+        let r = send(
+            &app,
+            form(
+                &form_action,
+                Some(&cookie),
+                &[
+                    ("csrf", &csrf),
+                    ("back", &format!("/alerts/{id}")),
+                    ("note", "coming"),
+                ],
+            ),
+        )
+        .await;
+        assert_eq!(r.status, StatusCode::SEE_OTHER, "{}", r.body);
+        let a = store.alert(id).await.expect("alert").expect("there");
+        assert_eq!(a.state, mars_storage::alerts::AlertState::Acknowledged);
+        let k = a.acknowledged.expect("who");
+        assert_eq!((k.by.as_str(), k.note.as_str()), ("user:carol", "coming"));
+        let page = send(&app, get(&format!("/alerts/{id}"), Some(&cookie))).await;
+        assert!(page.body.contains("Taken on by"), "{}", page.body);
+        assert!(
+            !page.body.contains(&form_action),
+            "no second acknowledge button"
+        );
+    }
 }
