@@ -54,6 +54,23 @@ fi
 export MARS_TEST_POSTGRES="postgres://mars:mars@localhost/mars_test"
 export MARS_REQUIRE_POSTGRES=1
 
+step "alert sinks (Debian's mosquitto MQTT broker and aiosmtpd mail sink; the tests start their own on loopback)"
+sinks_missing=()
+[ -x /usr/sbin/mosquitto ] && command -v mosquitto_passwd >/dev/null || sinks_missing+=(mosquitto)
+/usr/bin/python3 -c 'import aiosmtpd' 2>/dev/null || sinks_missing+=(python3-aiosmtpd)
+if [ "${#sinks_missing[@]}" -gt 0 ]; then
+  echo "installing from Debian: ${sinks_missing[*]}"
+  apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "${sinks_missing[@]}"
+else
+  echo "mosquitto and aiosmtpd already installed"
+fi
+# Debian starts a system-wide broker on port 1883 on install; the tests need none.
+if command -v systemctl >/dev/null && systemctl is-active --quiet mosquitto 2>/dev/null; then
+  systemctl stop mosquitto || true
+fi
+export MARS_REQUIRE_MQTT=1 MARS_REQUIRE_SMTP=1
+
 step "models (ONNX Runtime, YOLOv3-tiny converted from Darknet)"
 ./scripts/setup-models.sh --fall --test-encoder
 export MARS_REQUIRE_MODELS=1

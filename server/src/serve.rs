@@ -169,8 +169,21 @@ pub fn serve(a: &ServeArgs) -> anyhow::Result<ExitCode> {
             (c.heartbeat_limit_s * 1000) as i64,
         ));
         let alerting = crate::alerting::channels::check(&c.alerts, |v| std::env::var(v).ok());
+        let on_stop: crate::alerting::mqtt::OnStop = {
+            let (wakers, changes) = (state.wakers.clone(), state.changes.clone());
+            std::sync::Arc::new(move |robot| {
+                wakers.wake(robot);
+                changes.publish(mars_wire::Change::Robot { id: robot });
+                changes.publish(mars_wire::Change::Alert);
+            })
+        };
         let dispatcher = tokio::spawn(crate::alerting::run(
-            crate::alerting::Dispatcher::new(state.store.clone(), alerting),
+            crate::alerting::Dispatcher::with(
+                state.store.clone(),
+                alerting,
+                (c.heartbeat_limit_s * 1000) as i64,
+                on_stop,
+            ),
             state.changes.clone(),
         ));
         let wakers = state.wakers.clone();

@@ -241,6 +241,10 @@ named! {
         Webhook => "webhook",
         /// A push through an ntfy server (the ntfy phone app).
         Ntfy => "ntfy",
+        /// Retained state on an MQTT broker, with Home Assistant discovery.
+        Mqtt => "mqtt",
+        /// An e-mail over SMTP.
+        Email => "email",
     }
 }
 

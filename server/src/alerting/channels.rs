@@ -42,15 +42,38 @@ pub struct AlertsConfig {
 pub struct ChannelConfig {
     /// Its name, which contacts refer to.
     pub name: String,
-    /// `webhook` or `ntfy`.
+    /// `webhook`, `ntfy`, `mqtt` or `email`.
     pub kind: ChannelKind,
-    /// Where to: the webhook's URL, or the ntfy topic's URL (`https://ntfy.sh/TOPIC`).
+    /// Where to: the webhook's URL, the ntfy topic's URL
+    /// (`https://ntfy.sh/TOPIC`), the broker (`mqtt://HOST:1883`), or the
+    /// mail server (`smtp://HOST:25` plain, `smtps://HOST:465`,
+    /// `smtp+starttls://HOST:587`).
     pub url: String,
     /// The environment variable holding the webhook's signing secret
     /// (required for webhooks; the secret is never in the file).
+    #[serde(default)]
     pub secret_env: Option<String>,
     /// The environment variable holding an ntfy access token, if the topic needs one.
+    #[serde(default)]
     pub token_env: Option<String>,
+    /// The broker's or mail server's user name.
+    #[serde(default)]
+    pub username: Option<String>,
+    /// The environment variable holding that user's password.
+    #[serde(default)]
+    pub password_env: Option<String>,
+    /// MQTT: the prefix of MARS's topics (default `mars`).
+    #[serde(default)]
+    pub topic_prefix: Option<String>,
+    /// MQTT: Home Assistant's discovery prefix (default `homeassistant`).
+    #[serde(default)]
+    pub discovery_prefix: Option<String>,
+    /// E-mail: the sender's address.
+    #[serde(default)]
+    pub from: Option<String>,
+    /// E-mail: the recipient's address.
+    #[serde(default)]
+    pub to: Option<String>,
 }
 
 /// One `[[alerts.contacts]]` entry.
@@ -97,10 +120,21 @@ pub struct Channel {
     pub kind: ChannelKind,
     /// Where to.
     pub url: reqwest::Url,
-    /// The webhook's signing secret, or the ntfy token.
+    /// The webhook's signing secret, the ntfy token, or the broker's or
+    /// mail server's password.
     pub secret: Option<Secret>,
     /// Whether a contact uses it (else it hears of every alert's changes).
     pub for_contacts: bool,
+    /// The broker's or mail server's user name.
+    pub username: Option<String>,
+    /// MQTT: the prefix of MARS's topics.
+    pub topic_prefix: String,
+    /// MQTT: Home Assistant's discovery prefix.
+    pub discovery_prefix: String,
+    /// E-mail: the sender, checked.
+    pub from: Option<lettre::message::Mailbox>,
+    /// E-mail: the recipient, checked.
+    pub to: Option<lettre::message::Mailbox>,
 }
 
 impl Channel {
@@ -230,9 +264,31 @@ fn channel(ch: &ChannelConfig, env: &impl Fn(&str) -> Option<String>) -> Result<
         return Err("a name of 1 to 100 characters is needed".into());
     }
     let url = reqwest::Url::parse(&ch.url).map_err(|e| format!("url {:?}: {e}", ch.url))?;
-    if !matches!(url.scheme(), "http" | "https") || url.host_str().is_none() {
-        return Err(format!("url {:?} is not an http(s) address", ch.url));
+    let schemes: &[&str] = match ch.kind {
+        ChannelKind::Webhook | ChannelKind::Ntfy => &["http", "https"],
+        ChannelKind::Mqtt => &["mqtt"],
+        ChannelKind::Email => &["smtp", "smtps", "smtp+starttls"],
+    };
+    if !schemes.contains(&url.scheme()) || url.host_str().is_none() {
+        return Err(format!(
+            "url {:?} is not a {} address",
+            ch.url,
+            schemes.join(" or ")
+        ));
     }
+    let mailbox = |v: &Option<String>,
+                   what: &str|
+     -> Result<Option<lettre::message::Mailbox>, String> {
+        match v {
+            None if ch.kind == ChannelKind::Email => Err(format!("an email channel needs {what}")),
+            None => Ok(None),
+            Some(a) => a
+                .parse()
+                .map(Some)
+                .map_err(|e| format!("{what} {a:?} is not an e-mail address: {e}")),
+        }
+    };
+    let (from, to) = (mailbox(&ch.from, "from")?, mailbox(&ch.to, "to")?);
     let read = |var: &Option<String>, what: &str| -> Result<Option<Secret>, String> {
         match var {
             None => Ok(None),
@@ -248,6 +304,16 @@ fn channel(ch: &ChannelConfig, env: &impl Fn(&str) -> Option<String>) -> Result<
                 .ok_or("a webhook needs secret_env: the variable holding its signing secret")?,
         ),
         ChannelKind::Ntfy => read(&ch.token_env, "token")?,
+        ChannelKind::Mqtt | ChannelKind::Email => read(&ch.password_env, "password")?,
+    };
+    let topic = |v: &Option<String>, default: &str| -> Result<String, String> {
+        let t = v.clone().unwrap_or_else(|| default.to_owned());
+        if t.is_empty() || t.contains(['+', '#']) || t.starts_with('/') || t.ends_with('/') {
+            return Err(format!(
+                "topic prefix {t:?} must be a plain topic (no +, # or edge /)"
+            ));
+        }
+        Ok(t)
     };
     Ok(Channel {
         name: ch.name.clone(),
@@ -255,6 +321,11 @@ fn channel(ch: &ChannelConfig, env: &impl Fn(&str) -> Option<String>) -> Result<
         url,
         secret,
         for_contacts: false,
+        username: ch.username.clone(),
+        topic_prefix: topic(&ch.topic_prefix, "mars")?,
+        discovery_prefix: topic(&ch.discovery_prefix, "homeassistant")?,
+        from,
+        to,
     })
 }
 
@@ -285,6 +356,16 @@ mod tests {
             name = "anna-phone"
             kind = "ntfy"
             url = "http://127.0.0.1:9/mars"
+            [[channels]]
+            name = "broker"
+            kind = "mqtt"
+            url = "http://127.0.0.1:1883"
+            [[channels]]
+            name = "mail"
+            kind = "email"
+            url = "smtp://127.0.0.1:25"
+            from = "mars@home"
+            to = "not an address"
             [[contacts]]
             name = "anna"
             channels = ["anna-phone", "hooks"]
@@ -313,6 +394,14 @@ mod tests {
         );
         assert!(
             all.contains(r#"contact "ben": no channel is named "gone""#),
+            "{all}"
+        );
+        assert!(
+            all.contains(r#"channel "broker": url "http://127.0.0.1:1883" is not a mqtt address"#),
+            "{all}"
+        );
+        assert!(
+            all.contains(r#"channel "mail": to "not an address" is not an e-mail address"#),
             "{all}"
         );
         assert!(!format!("{a:?}").contains("s3cret"), "secrets never print");

@@ -38,7 +38,7 @@ pub fn signature(secret: &Secret, timestamp_s: i64, body: &[u8]) -> String {
     format!("v1={}", hex::encode(mac.finalize().into_bytes()))
 }
 
-/// Sends `n` through `ch` at `now_ms`.
+/// Sends `n` through the HTTP channel `ch` (a webhook or ntfy) at `now_ms`.
 pub async fn send(
     client: &reqwest::Client,
     ch: &Channel,
@@ -48,6 +48,13 @@ pub async fn send(
     let (req, bytes) = match ch.kind {
         ChannelKind::Webhook => webhook(client, ch, n, now_ms),
         ChannelKind::Ntfy => ntfy(client, ch, n),
+        ChannelKind::Mqtt | ChannelKind::Email => {
+            return Sent {
+                ok: false,
+                words: format!("{} is not an HTTP channel", ch.kind),
+                bytes: 0,
+            };
+        }
     };
     match req.timeout(TIMEOUT).send().await {
         Ok(r) => {
@@ -118,15 +125,7 @@ fn ntfy(
     n: &AlertNotification,
 ) -> (reqwest::RequestBuilder, i64) {
     let a = &n.alert;
-    let title = format!(
-        "MARS {}: {}",
-        a.level,
-        a.family.as_deref().map_or(a.key.as_str(), |f| f)
-    );
-    let body = match n.reason.as_str() {
-        "raised" | "rose" => a.message.clone(),
-        other => format!("{other}: {}", a.message),
-    };
+    let (title, body) = words(n);
     let tags = match a.level {
         AlertLevel::Critical => "rotating_light",
         AlertLevel::Warning => "warning",
@@ -165,6 +164,89 @@ fn ntfy(
         req = req.header(k, v);
     }
     (req, bytes)
+}
+
+/// The subject and text of a notification in words: what a person reads
+/// first on a phone or in a mailbox.
+pub fn words(n: &AlertNotification) -> (String, String) {
+    let a = &n.alert;
+    let subject = format!(
+        "MARS {}: {}",
+        a.level,
+        a.family.as_deref().map_or(a.key.as_str(), |f| f)
+    );
+    let mut text = match n.reason.as_str() {
+        "raised" | "rose" => a.message.clone(),
+        other => format!("{other}: {}", a.message),
+    };
+    if let Some(k) = &a.acknowledged {
+        text.push_str(&format!("\nTaken on by {}.", k.by));
+    }
+    if let Some(u) = &n.url {
+        text.push_str(&format!("\nSee it: {u}"));
+    }
+    if let Some(u) = &n.acknowledge_url {
+        text.push_str(&format!("\nAcknowledge (once, from this link): {u}"));
+    }
+    (subject, text)
+}
+
+/// Sends `n` as an e-mail through the channel's SMTP server.
+pub async fn email(ch: &Channel, n: &AlertNotification) -> Sent {
+    use lettre::{AsyncSmtpTransport, AsyncTransport, Message, Tokio1Executor};
+    let fail = |words: String| Sent {
+        ok: false,
+        words,
+        bytes: 0,
+    };
+    let (Some(from), Some(to)) = (ch.from.clone(), ch.to.clone()) else {
+        return fail("the channel has no from or to address".into());
+    };
+    let (subject, text) = words(n);
+    let msg = match Message::builder()
+        .from(from)
+        .to(to)
+        .subject(subject)
+        .header(lettre::message::header::ContentType::TEXT_PLAIN)
+        .body(text)
+    {
+        Ok(m) => m,
+        Err(e) => return fail(format!("the message could not be made: {e}")),
+    };
+    let bytes = msg.formatted().len() as i64;
+    let host = ch.url.host_str().unwrap_or("localhost").to_owned();
+    let builder = match ch.url.scheme() {
+        "smtps" => AsyncSmtpTransport::<Tokio1Executor>::relay(&host),
+        "smtp+starttls" => AsyncSmtpTransport::<Tokio1Executor>::starttls_relay(&host),
+        _ => Ok(AsyncSmtpTransport::<Tokio1Executor>::builder_dangerous(
+            &host,
+        )),
+    };
+    let mut builder = match builder {
+        Ok(b) => b.timeout(Some(TIMEOUT)),
+        Err(e) => return fail(format!("the mail server's TLS could not be set up: {e}")),
+    };
+    if let Some(p) = ch.url.port() {
+        builder = builder.port(p);
+    }
+    if let (Some(user), Some(pass)) = (&ch.username, &ch.secret) {
+        builder = builder.credentials(lettre::transport::smtp::authentication::Credentials::new(
+            user.clone(),
+            pass.expose().to_owned(),
+        ));
+    }
+    match builder.build().send(msg).await {
+        Ok(r) => Sent {
+            ok: r.is_positive(),
+            words: format!("SMTP {}", r.code()),
+            bytes,
+        },
+        Err(e) => Sent {
+            ok: false,
+            words: format!("the mail server did not take it: {e}"),
+            bytes,
+        },
+    }
 }
 
 #[cfg(test)]

@@ -11,6 +11,7 @@
 
 pub mod channels;
 pub mod deliver;
+pub mod mqtt;
 pub mod policy;
 
 use channels::Alerting;
@@ -30,12 +31,14 @@ const BATCH: i64 = 32;
 /// A claimed notification is not handed to another instance for this long, ms.
 const CLAIM_MS: i64 = 60_000;
 
-/// The dispatcher: the settings, the store and an HTTP client.
+/// The dispatcher: the settings, the store, an HTTP client and a
+/// connection per MQTT broker.
 #[derive(Debug, Clone)]
 pub struct Dispatcher {
     store: Store,
     cfg: Arc<Alerting>,
     client: reqwest::Client,
+    mqtt: Arc<std::collections::BTreeMap<String, mqtt::MqttLink>>,
 }
 
 /// What one tick did.
@@ -59,8 +62,32 @@ impl Tick {
 }
 
 impl Dispatcher {
-    /// A dispatcher over `store` with checked settings.
+    /// A dispatcher over `store` with checked settings (robots count as
+    /// lost after 30 s silent; a stop over MQTT needs nothing else done).
+    /// Connects to the MQTT brokers, so it needs a tokio runtime.
     pub fn new(store: Store, cfg: Alerting) -> Dispatcher {
+        Dispatcher::with(store, cfg, 30_000, Arc::new(|_| {}))
+    }
+
+    /// A dispatcher whose MQTT links see robots lost after
+    /// `heartbeat_limit_ms` and call `on_stop` after a stop over MQTT.
+    pub fn with(
+        store: Store,
+        cfg: Alerting,
+        heartbeat_limit_ms: i64,
+        on_stop: mqtt::OnStop,
+    ) -> Dispatcher {
+        let mqtt = cfg
+            .channels
+            .iter()
+            .filter(|c| c.kind == mars_wire::ChannelKind::Mqtt)
+            .map(|c| {
+                (
+                    c.name.clone(),
+                    mqtt::MqttLink::start(c, store.clone(), heartbeat_limit_ms, on_stop.clone()),
+                )
+            })
+            .collect();
         let client = reqwest::Client::builder()
             .timeout(deliver::TIMEOUT)
             .redirect(reqwest::redirect::Policy::none())
@@ -70,7 +97,13 @@ impl Dispatcher {
             store,
             cfg: Arc::new(cfg),
             client,
+            mqtt: Arc::new(mqtt),
         }
+    }
+
+    /// The MQTT link of a channel.
+    pub fn mqtt(&self, channel: &str) -> Option<&mqtt::MqttLink> {
+        self.mqtt.get(channel)
     }
 
     /// The settings.
@@ -249,7 +282,31 @@ impl Dispatcher {
                 .map(|b| format!("{b}/alerts/{}", n.alert.id)),
             acknowledge_url,
         };
-        let sent = deliver::send(&self.client, ch, &note, now).await;
+        let sent = match ch.kind {
+            mars_wire::ChannelKind::Webhook | mars_wire::ChannelKind::Ntfy => {
+                deliver::send(&self.client, ch, &note, now).await
+            }
+            mars_wire::ChannelKind::Email => deliver::email(ch, &note).await,
+            mars_wire::ChannelKind::Mqtt => match self.mqtt.get(&ch.name) {
+                None => deliver::Sent {
+                    ok: false,
+                    words: "no connection to the broker was started".into(),
+                    bytes: 0,
+                },
+                Some(link) => match link.publish_alert(&n.alert).await {
+                    Ok(bytes) => deliver::Sent {
+                        ok: true,
+                        words: "published".into(),
+                        bytes: bytes as i64,
+                    },
+                    Err(words) => deliver::Sent {
+                        ok: false,
+                        words,
+                        bytes: 0,
+                    },
+                },
+            },
+        };
         let result = if sent.ok {
             TryResult::Delivered
         } else if now - n.created_ms + policy::backoff_ms(n.attempts) <= self.cfg.retry_for_ms {

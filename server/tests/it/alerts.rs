@@ -81,13 +81,29 @@ fn env(v: &str) -> Option<String> {
     (v == SECRET_VAR).then(|| SECRET.to_owned())
 }
 
+fn channel_base() -> ChannelConfig {
+    ChannelConfig {
+        name: String::new(),
+        kind: ChannelKind::Webhook,
+        url: String::new(),
+        secret_env: None,
+        token_env: None,
+        username: None,
+        password_env: None,
+        topic_prefix: None,
+        discovery_prefix: None,
+        from: None,
+        to: None,
+    }
+}
+
 fn webhook(url: &str) -> ChannelConfig {
     ChannelConfig {
         name: "hooks".into(),
         kind: ChannelKind::Webhook,
         url: url.into(),
         secret_env: Some(SECRET_VAR.into()),
-        token_env: None,
+        ..channel_base()
     }
 }
 
@@ -96,8 +112,7 @@ fn ntfy(name: &str, url: &str) -> ChannelConfig {
         name: name.into(),
         kind: ChannelKind::Ntfy,
         url: url.into(),
-        secret_env: None,
-        token_env: None,
+        ..channel_base()
     }
 }
 
@@ -578,5 +593,564 @@ async fn quiet_hours_hold_a_warning_and_not_a_critical_alert() {
             "{bodies:?}"
         );
         let _ = crit;
+    }
+}
+
+/// A real mosquitto on a free loopback port with a password file and an
+/// ACL: `mars` writes MARS's topics, `ha` (Home Assistant) reads them and
+/// may press stop, `intruder` may only read.
+struct Broker {
+    port: u16,
+    child: std::process::Child,
+    _dir: std::path::PathBuf,
+}
+
+impl Drop for Broker {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn mosquitto() -> Option<std::path::PathBuf> {
+    ["/usr/sbin/mosquitto", "/usr/bin/mosquitto"]
+        .iter()
+        .map(std::path::PathBuf::from)
+        .find(|p| p.exists())
+}
+
+impl Broker {
+    fn start() -> Option<Broker> {
+        let Some(bin) = mosquitto() else {
+            assert!(
+                std::env::var_os("MARS_REQUIRE_MQTT").is_none(),
+                "MARS_REQUIRE_MQTT is set but mosquitto is not installed"
+            );
+            eprintln!("SKIPPED: mosquitto is not installed (apt-get install mosquitto)");
+            return None;
+        };
+        let dir = std::env::temp_dir().join(format!("mars-mqtt-{:08x}", rand::random::<u32>()));
+        std::fs::create_dir_all(&dir).expect("dir");
+        let passwd = dir.join("passwd");
+        for (i, (user, pass)) in [
+            ("mars", "mars-pass"),
+            ("ha", "ha-pass"),
+            ("intruder", "intruder-pass"),
+        ]
+        .iter()
+        .enumerate()
+        {
+            let mut c = std::process::Command::new("mosquitto_passwd");
+            c.arg("-b");
+            if i == 0 {
+                c.arg("-c");
+            }
+            let ok = c
+                .arg(&passwd)
+                .arg(user)
+                .arg(pass)
+                .status()
+                .expect("mosquitto_passwd");
+            assert!(ok.success());
+        }
+        std::fs::write(
+            dir.join("acl"),
+            "user mars\ntopic readwrite mars/#\ntopic readwrite homeassistant/#\n\n\
+             user ha\ntopic read mars/#\ntopic read homeassistant/#\ntopic write mars/robot/+/stop/set\n\n\
+             user intruder\ntopic read mars/#\n",
+        )
+        .expect("acl");
+        let port = std::net::TcpListener::bind("127.0.0.1:0")
+            .and_then(|l| l.local_addr())
+            .expect("port")
+            .port();
+        std::fs::write(
+            dir.join("mosquitto.conf"),
+            format!(
+                "listener {port} 127.0.0.1\nallow_anonymous false\npassword_file {}\nacl_file {}\npersistence false\n",
+                passwd.display(),
+                dir.join("acl").display()
+            ),
+        )
+        .expect("conf");
+        let child = std::process::Command::new(bin)
+            .arg("-c")
+            .arg(dir.join("mosquitto.conf"))
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .expect("mosquitto");
+        // Killed and waited for on drop, also when it does not start.
+        let b = Broker {
+            port,
+            child,
+            _dir: dir,
+        };
+        for _ in 0..100 {
+            if std::net::TcpStream::connect(("127.0.0.1", port)).is_ok() {
+                return Some(b);
+            }
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        }
+        panic!("mosquitto did not start on port {port}");
+    }
+}
+
+/// A broker client as Home Assistant is one: every retained message it sees.
+struct Watcher {
+    client: rumqttc::AsyncClient,
+    seen: Arc<Mutex<std::collections::BTreeMap<String, Vec<u8>>>>,
+    task: tokio::task::JoinHandle<()>,
+}
+
+impl Drop for Watcher {
+    fn drop(&mut self) {
+        self.task.abort();
+    }
+}
+
+impl Watcher {
+    async fn start(port: u16, user: &str, pass: &str) -> Watcher {
+        let mut o = rumqttc::MqttOptions::new(
+            format!("test-{user}-{:x}", rand::random::<u32>()),
+            "127.0.0.1",
+            port,
+        );
+        o.set_credentials(user, pass);
+        let (client, mut events) = rumqttc::AsyncClient::new(o, 64);
+        client
+            .subscribe("mars/#", rumqttc::QoS::AtLeastOnce)
+            .await
+            .expect("sub");
+        client
+            .subscribe("homeassistant/#", rumqttc::QoS::AtLeastOnce)
+            .await
+            .expect("sub");
+        let seen: Arc<Mutex<std::collections::BTreeMap<String, Vec<u8>>>> = Arc::default();
+        let s = seen.clone();
+        let task = tokio::spawn(async move {
+            loop {
+                match events.poll().await {
+                    Ok(rumqttc::Event::Incoming(rumqttc::Packet::Publish(p))) => {
+                        s.lock()
+                            .expect("lock")
+                            .insert(p.topic.clone(), p.payload.to_vec());
+                    }
+                    Ok(_) => {}
+                    Err(_) => tokio::time::sleep(std::time::Duration::from_millis(200)).await,
+                }
+            }
+        });
+        Watcher { client, seen, task }
+    }
+
+    /// Waits (at most 10 s) until `topic` holds what `want` accepts.
+    async fn until(&self, topic: &str, want: impl Fn(&[u8]) -> bool) -> Vec<u8> {
+        for _ in 0..200 {
+            if let Some(v) = self
+                .seen
+                .lock()
+                .expect("lock")
+                .get(topic)
+                .filter(|v| want(v))
+            {
+                return v.clone();
+            }
+            tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+        }
+        panic!(
+            "{topic} never matched; seen: {:?}",
+            self.seen
+                .lock()
+                .expect("lock")
+                .get(topic)
+                .map(|v| String::from_utf8_lossy(v).into_owned())
+        );
+    }
+}
+
+const MQTT_PASS_VAR: &str = "MARS_TEST_MQTT_PASSWORD";
+
+fn mqtt_channel(port: u16) -> ChannelConfig {
+    ChannelConfig {
+        name: "broker".into(),
+        kind: ChannelKind::Mqtt,
+        url: format!("mqtt://127.0.0.1:{port}"),
+        username: Some("mars".into()),
+        password_env: Some(MQTT_PASS_VAR.into()),
+        ..channel_base()
+    }
+}
+
+async fn connected(d: &Dispatcher) -> mars_server::alerting::mqtt::LinkState {
+    let link = d.mqtt("broker").expect("link");
+    for _ in 0..200 {
+        let s = link.state();
+        if s.connected && s.syncs > 0 {
+            return s;
+        }
+        tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+    }
+    panic!("never connected: {:?}", link.state());
+}
+
+#[tokio::test]
+async fn home_assistant_sees_a_fall_on_mqtt_who_took_it_on_and_its_end_and_only_trusted_clients_stop_robots()
+ {
+    let Some(broker) = Broker::start() else {
+        return;
+    };
+    let pass = |v: &str| match v {
+        MQTT_PASS_VAR => Some("mars-pass".to_owned()),
+        _ => None,
+    };
+    for w in worlds().await {
+        let ha = Watcher::start(broker.port, "ha", "ha-pass").await;
+        let cfg = AlertsConfig {
+            channels: vec![mqtt_channel(broker.port)],
+            ..AlertsConfig::default()
+        };
+        let d = Dispatcher::new(w.store.clone(), check(&cfg, pass));
+        connected(&d).await;
+        ha.until("mars/status", |v| v == b"online").await;
+        let carol = Client::login(&w.app, "carol", PASSWORD).await;
+        let hall = make_room(&carol, "hall").await;
+        analyse_in(&carol, "person-lying-on-floor", hall).await;
+        let done = d.tick(mars_storage::now_ms()).await.expect("tick");
+        assert_eq!(done.delivered, done.tries, "{}: {done:?}", w.name);
+        ha.until(&format!("mars/room/{hall}/person_on_floor"), |v| v == b"ON")
+            .await;
+        let config = ha
+            .until(
+                &format!("homeassistant/binary_sensor/mars_room_{hall}/person_on_floor/config"),
+                |_| true,
+            )
+            .await;
+        let config: Value = serde_json::from_slice(&config).expect("json");
+        assert_eq!(
+            config["state_topic"],
+            format!("mars/room/{hall}/person_on_floor")
+        );
+        assert_eq!(config["availability_topic"], "mars/status");
+        assert_eq!(config["device"]["name"], "MARS hall");
+        ha.until(
+            &format!("homeassistant/binary_sensor/mars_room_{hall}/fire/config"),
+            |_| true,
+        )
+        .await;
+        ha.until(
+            &format!("homeassistant/sensor/mars_room_{hall}/unchecked/config"),
+            |_| true,
+        )
+        .await;
+        // The caregiver takes it on: the state says who.
+        let alert = people_alerts(&carol.get("/api/v1/alerts").await.json, hall)[0].clone();
+        let id = alert["id"].as_i64().expect("id");
+        carol
+            .post(&format!("/api/v1/alerts/{id}/acknowledge"), json!({}))
+            .await;
+        d.tick(mars_storage::now_ms()).await.expect("tick");
+        let attrs = ha
+            .until(
+                &format!("mars/room/{hall}/person_on_floor/attributes"),
+                |v| {
+                    serde_json::from_slice::<Value>(v)
+                        .is_ok_and(|j| j["acknowledged_by"] == "user:carol")
+                },
+            )
+            .await;
+        assert_eq!(
+            serde_json::from_slice::<Value>(&attrs).expect("json")["alert"],
+            id
+        );
+        // The hall again without anyone on the floor: off, the alert's topic emptied.
+        analyse_in(&carol, "clear-room", hall).await;
+        d.tick(mars_storage::now_ms()).await.expect("tick");
+        ha.until(&format!("mars/room/{hall}/person_on_floor"), |v| {
+            v == b"OFF"
+        })
+        .await;
+        ha.until(&format!("mars/alert/{id}"), <[u8]>::is_empty)
+            .await;
+        // A robot's stop button: the intruder's press is dropped by the broker, HA's stops it.
+        let (robot, _token) = w.store.register_robot("kitchen-bot").await.expect("robot");
+        d.mqtt("broker")
+            .expect("link")
+            .sync_all()
+            .await
+            .expect("sync");
+        ha.until(
+            &format!("homeassistant/button/mars_robot_{}/stop/config", robot.0),
+            |_| true,
+        )
+        .await;
+        let intruder = Watcher::start(broker.port, "intruder", "intruder-pass").await;
+        tokio::time::sleep(std::time::Duration::from_millis(300)).await;
+        intruder
+            .client
+            .publish(
+                format!("mars/robot/{}/stop/set", robot.0),
+                rumqttc::QoS::AtLeastOnce,
+                false,
+                "STOP",
+            )
+            .await
+            .expect("publish");
+        tokio::time::sleep(std::time::Duration::from_millis(800)).await;
+        let stopped = |store: mars_storage::Store| async move {
+            store
+                .robots(30_000)
+                .await
+                .expect("robots")
+                .iter()
+                .any(|r| r.stopped_ms.is_some())
+        };
+        assert!(
+            !stopped(w.store.clone()).await,
+            "{}: no stop from a client the ACL refuses",
+            w.name
+        );
+        ha.client
+            .publish(
+                format!("mars/robot/{}/stop/set", robot.0),
+                rumqttc::QoS::AtLeastOnce,
+                false,
+                "STOP",
+            )
+            .await
+            .expect("publish");
+        let mut ok = false;
+        for _ in 0..100 {
+            if stopped(w.store.clone()).await {
+                ok = true;
+                break;
+            }
+            tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+        }
+        assert!(
+            ok,
+            "{}: Home Assistant's stop button stops the robot",
+            w.name
+        );
+        assert!(
+            w.store
+                .audit_log()
+                .await
+                .expect("audit")
+                .iter()
+                .any(|e| e.actor == "mqtt" && e.action == "emergency_stop"),
+            "the stop is audited"
+        );
+    }
+}
+
+#[tokio::test]
+async fn a_wrong_broker_password_or_an_unreachable_broker_is_said_and_alerts_are_still_kept() {
+    let Some(broker) = Broker::start() else {
+        return;
+    };
+    for w in worlds().await {
+        let wrong = |v: &str| (v == MQTT_PASS_VAR).then(|| "not the password".to_owned());
+        let closed = std::net::TcpListener::bind("127.0.0.1:0")
+            .expect("port")
+            .local_addr()
+            .expect("a")
+            .port();
+        for (port, words) in [
+            (broker.port, "the broker refused the user name or password"),
+            (closed, "the broker cannot be reached"),
+        ] {
+            let cfg = AlertsConfig {
+                channels: vec![mqtt_channel(port)],
+                ..AlertsConfig::default()
+            };
+            let d = Dispatcher::new(w.store.clone(), check(&cfg, wrong));
+            let link = d.mqtt("broker").expect("link");
+            let mut said = String::new();
+            for _ in 0..100 {
+                said = link.state().last_error;
+                if !said.is_empty() {
+                    break;
+                }
+                tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+            }
+            assert!(said.contains(words), "{}: {said}", w.name);
+            let a = w
+                .store
+                .raise_alert(&Raise::event(
+                    AlertLevel::Critical,
+                    format!("robot:{port}"),
+                    "stop",
+                    "stopped".into(),
+                ))
+                .await
+                .expect("the alert is kept");
+            d.tick(mars_storage::now_ms()).await.expect("tick");
+            let detail = w
+                .store
+                .alert_detail(a.id())
+                .await
+                .expect("d")
+                .expect("alert");
+            let dl = &detail.deliveries[0];
+            assert_eq!(
+                dl.status,
+                mars_wire::DeliveryStatus::Pending,
+                "tried again later"
+            );
+            assert!(dl.last_result.contains(words), "{}", dl.last_result);
+        }
+    }
+}
+
+/// Debian's aiosmtpd as a local mail sink: every message it took, as text.
+struct MailSink {
+    port: u16,
+    child: std::process::Child,
+    out: Arc<Mutex<String>>,
+}
+
+impl Drop for MailSink {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+impl MailSink {
+    fn start() -> Option<MailSink> {
+        let py = std::path::Path::new("/usr/bin/python3");
+        let has = py.exists()
+            && std::process::Command::new(py)
+                .args(["-c", "import aiosmtpd"])
+                .status()
+                .is_ok_and(|s| s.success());
+        if !has {
+            assert!(
+                std::env::var_os("MARS_REQUIRE_SMTP").is_none(),
+                "MARS_REQUIRE_SMTP is set but Debian's python3-aiosmtpd is not installed"
+            );
+            eprintln!("SKIPPED: no SMTP sink (apt-get install python3-aiosmtpd)");
+            return None;
+        }
+        let port = std::net::TcpListener::bind("127.0.0.1:0")
+            .and_then(|l| l.local_addr())
+            .expect("port")
+            .port();
+        let mut child = std::process::Command::new(py)
+            .args([
+                "-u",
+                "-m",
+                "aiosmtpd",
+                "-n",
+                "-l",
+                &format!("127.0.0.1:{port}"),
+            ])
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .expect("aiosmtpd");
+        let out: Arc<Mutex<String>> = Arc::default();
+        let mut stdout = child.stdout.take().expect("stdout");
+        let o = out.clone();
+        std::thread::spawn(move || {
+            use std::io::Read;
+            let mut buf = [0u8; 4096];
+            while let Ok(n) = stdout.read(&mut buf) {
+                if n == 0 {
+                    break;
+                }
+                o.lock()
+                    .expect("lock")
+                    .push_str(&String::from_utf8_lossy(&buf[..n]));
+            }
+        });
+        // Killed and waited for on drop, also when it does not start.
+        let sink = MailSink { port, child, out };
+        for _ in 0..200 {
+            if std::net::TcpStream::connect(("127.0.0.1", port)).is_ok() {
+                return Some(sink);
+            }
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        }
+        panic!("aiosmtpd did not start on port {port}");
+    }
+}
+
+#[tokio::test]
+async fn a_contact_is_mailed_through_a_real_smtp_server_with_the_alert_and_its_links() {
+    let Some(sink) = MailSink::start() else {
+        return;
+    };
+    for w in worlds().await {
+        let cfg = AlertsConfig {
+            public_url: Some("http://localhost:8080".into()),
+            channels: vec![ChannelConfig {
+                name: "anna-mail".into(),
+                kind: ChannelKind::Email,
+                url: format!("smtp://127.0.0.1:{}", sink.port),
+                from: Some("MARS <mars@home.example>".into()),
+                to: Some("Anna <anna@home.example>".into()),
+                ..channel_base()
+            }],
+            contacts: vec![contact("anna", "anna-mail", None)],
+            ..AlertsConfig::default()
+        };
+        let d = Dispatcher::new(w.store.clone(), check(&cfg, env));
+        assert!(
+            d.settings().problems.is_empty(),
+            "{:?}",
+            d.settings().problems
+        );
+        let marker = format!("robot {} stopped", rand::random::<u32>());
+        let a = w
+            .store
+            .raise_alert(&Raise::event(
+                AlertLevel::Critical,
+                "robot:7".into(),
+                "stop",
+                marker.clone(),
+            ))
+            .await
+            .expect("raise");
+        let done = d.tick(mars_storage::now_ms()).await.expect("tick");
+        assert_eq!((done.tries, done.delivered), (1, 1), "{}: {done:?}", w.name);
+        let mut text = String::new();
+        for _ in 0..100 {
+            text = sink.out.lock().expect("lock").clone();
+            if text.contains(&marker) {
+                break;
+            }
+            tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+        }
+        assert!(
+            text.contains(&marker),
+            "{}: the sink got it: {text}",
+            w.name
+        );
+        assert!(
+            text.contains("Subject: MARS critical: robot:7/stop"),
+            "{text}"
+        );
+        assert!(text.contains("anna@home.example"));
+        assert!(
+            text.contains("http://localhost:8080/ack/"),
+            "the acknowledge link: {text}"
+        );
+        let detail = w
+            .store
+            .alert_detail(a.id())
+            .await
+            .expect("d")
+            .expect("alert");
+        assert_eq!(
+            detail.deliveries[0].host,
+            format!("127.0.0.1:{}", sink.port)
+        );
+        assert!(
+            detail.deliveries[0].last_result.starts_with("SMTP 250"),
+            "{:?}",
+            detail.deliveries[0]
+        );
     }
 }
