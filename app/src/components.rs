@@ -81,6 +81,7 @@ pub fn Header(
                                 <input type="hidden" name="back" value="/sign-in"/>
                                 <button type="submit">"Sign out"</button>
                             </form>
+                            <crate::watch::AlertWatch/>
                         }
                         .into_any(),
                         Err(_) => view! { <a class="who" href="/sign-in">"Sign in"</a> }.into_any(),

@@ -13,6 +13,7 @@ pub mod model;
 pub mod overlay;
 pub mod pages;
 pub mod rows;
+pub mod watch;
 
 use leptos::prelude::*;
 use leptos_meta::{MetaTags, Stylesheet, Title, provide_meta_context};
@@ -47,9 +48,11 @@ pub fn shell(options: LeptosOptions) -> impl IntoView {
 pub fn App() -> impl IntoView {
     provide_meta_context();
     let session = components::provide_session();
+    let open = watch::OpenAlerts(RwSignal::new(0));
+    provide_context(open);
     view! {
         <Stylesheet id="mars-css" href="/pkg/mars.css"/>
-        <Title formatter=|page: String| format!("{page} · MARS")/>
+        <Title formatter=move |page: String| watch::titled(&page, open.0.get())/>
         <Router>
             <a class="skip" href="#main" rel="external">"Skip to content"</a>
             <components::Header session/>

@@ -328,8 +328,10 @@ named! {
         Stopped => "stopped",
         /// A robot was resumed.
         Resumed => "resumed",
-        /// An alert was marked read.
-        AlertRead => "alert_read",
+        /// An alert was taken on.
+        AlertAcknowledged => "alert_acknowledged",
+        /// An alert was resolved by hand.
+        AlertResolved => "alert_resolved",
         /// One analysis is ready.
         AnalysisReady => "analysis_ready",
         /// Several analyses are ready.
@@ -360,7 +362,10 @@ impl Notice {
                 "Emergency stop: the robot's commands are cancelled until it is resumed."
             }
             Notice::Resumed => "Robot resumed.",
-            Notice::AlertRead => "Alert marked read.",
+            Notice::AlertAcknowledged => {
+                "Alert acknowledged: everyone sees you took it on, and reminders stop."
+            }
+            Notice::AlertResolved => "Alert resolved.",
             Notice::AnalysisReady => "Analysis ready.",
             Notice::AnalysesReady => "Analyses ready.",
             Notice::ReadByContent => {
@@ -458,7 +463,7 @@ impl Refusal {
             409 => Refusal::AlreadyDecided,
             413 => Refusal::TooLarge,
             415 => Refusal::NotAPhoto,
-            422 if last == "reject" => Refusal::ReasonNeeded,
+            422 if last == "reject" || last == "resolve" => Refusal::ReasonNeeded,
             400 | 422 => Refusal::Invalid,
             423 => Refusal::RobotStopped,
             429 => Refusal::TooManyTries,

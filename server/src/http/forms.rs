@@ -91,7 +91,8 @@ fn notice(path: &str) -> Notice {
         "cancel" => Notice::Cancelled,
         "stop" => Notice::Stopped,
         "resume" => Notice::Resumed,
-        "read" => Notice::AlertRead,
+        "acknowledge" => Notice::AlertAcknowledged,
+        "resolve" => Notice::AlertResolved,
         "remove" => Notice::FactRemoved,
         _ => Notice::Done,
     }
