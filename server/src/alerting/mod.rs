@@ -372,16 +372,26 @@ pub fn token_hash(token: &str) -> String {
     hex::encode(sha2::Sha256::digest(token.as_bytes()))
 }
 
-/// Runs the dispatcher until the process ends, telling the live pages when
-/// something changed.
+/// Runs the dispatcher until the process ends: at once when an alert
+/// changes in this process, and every [`TICK`] for the rest (re-sends,
+/// retries, other instances' alerts); tells the live pages when something
+/// changed.
 pub async fn run(d: Dispatcher, changes: crate::http::live::Changes) {
     for p in &d.cfg.problems {
         eprintln!("mars: alerts: {p}");
     }
+    let mut heard = changes.subscribe();
     let mut tick = tokio::time::interval(TICK);
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     loop {
-        tick.tick().await;
+        tokio::select! {
+            _ = tick.tick() => {}
+            c = heard.recv() => match c {
+                Ok(mars_wire::Change::Alert) | Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => {}
+                Ok(_) => continue,
+                Err(tokio::sync::broadcast::error::RecvError::Closed) => return,
+            },
+        }
         match d.tick(mars_storage::now_ms()).await {
             Ok(t) if t.any() => changes.publish(mars_wire::Change::Alert),
             Ok(_) => {}
