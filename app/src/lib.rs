@@ -69,6 +69,7 @@ pub fn App() -> impl IntoView {
                     <Route path=path!("/audit") view=pages::audit::Audit ssr=SsrMode::Async/>
                     <Route path=path!("/alerts") view=pages::alerts::Alerts ssr=SsrMode::Async/>
                     <Route path=path!("/alerts/:id") view=pages::alerts::AlertPage ssr=SsrMode::Async/>
+                    <Route path=path!("/settings/alerts") view=pages::alerts::AlertSettings ssr=SsrMode::Async/>
                 </Routes>
             </main>
         </Router>

@@ -3,8 +3,8 @@
 
 pub use mars_wire::{
     AlertDetail, AlertLevel, AlertRecord, AlertState, AnalysisRecord, AnalysisSummary, AuditEntry,
-    CommandStatus, Connection, PlanStatus, PlanView, ProfileKind, ProfileVersion, Registered,
-    RobotInfo, Role, RoomDetail, RoomSummary, SessionInfo, Status, person_profiles,
+    ChannelsView, CommandStatus, Connection, PlanStatus, PlanView, ProfileKind, ProfileVersion,
+    Registered, RobotInfo, Role, RoomDetail, RoomSummary, SessionInfo, Status, person_profiles,
 };
 
 /// A time in ms since the epoch as `YYYY-MM-DD HH:MM:SS` UTC.

@@ -177,15 +177,14 @@ pub fn serve(a: &ServeArgs) -> anyhow::Result<ExitCode> {
                 changes.publish(mars_wire::Change::Alert);
             })
         };
-        let dispatcher = tokio::spawn(crate::alerting::run(
-            crate::alerting::Dispatcher::with(
-                state.store.clone(),
-                alerting,
-                (c.heartbeat_limit_s * 1000) as i64,
-                on_stop,
-            ),
-            state.changes.clone(),
-        ));
+        let d = crate::alerting::Dispatcher::with(
+            state.store.clone(),
+            alerting,
+            (c.heartbeat_limit_s * 1000) as i64,
+            on_stop,
+        );
+        let state = state.with_alerting(d.clone());
+        let dispatcher = tokio::spawn(crate::alerting::run(d, state.changes.clone()));
         let wakers = state.wakers.clone();
         let listener_task = Store::listen_robots(&c.database, move |robot| wakers.wake(robot))
             .await

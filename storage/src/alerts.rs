@@ -425,6 +425,22 @@ struct DeliveryRow {
     delivered_ms: Option<i64>,
 }
 
+fn delivery(r: DeliveryRow) -> Result<Delivery, StoreError> {
+    Ok(Delivery {
+        id: r.id,
+        channel: r.channel,
+        kind: stored("channel kind", &r.kind, ChannelKind::from_name)?,
+        contact: r.contact,
+        idempotency_key: r.idem_key,
+        status: stored("delivery status", &r.status, DeliveryStatus::from_name)?,
+        attempts: r.attempts,
+        host: r.host,
+        bytes: r.bytes,
+        last_result: r.last_result,
+        delivered_ms: r.delivered_ms,
+    })
+}
+
 impl Store {
     /// Alerts, newest first (at most 500), filtered by state and room.
     #[tracing::instrument(name = "storage.alert_list", level = "debug", skip_all)]
@@ -496,21 +512,7 @@ impl Store {
         .await?;
         let deliveries = rows
             .into_iter()
-            .map(|r| {
-                Ok(Delivery {
-                    id: r.id,
-                    channel: r.channel,
-                    kind: stored("channel kind", &r.kind, ChannelKind::from_name)?,
-                    contact: r.contact,
-                    idempotency_key: r.idem_key,
-                    status: stored("delivery status", &r.status, DeliveryStatus::from_name)?,
-                    attempts: r.attempts,
-                    host: r.host,
-                    bytes: r.bytes,
-                    last_result: r.last_result,
-                    delivered_ms: r.delivered_ms,
-                })
-            })
+            .map(delivery)
             .collect::<Result<_, StoreError>>()?;
         Ok(Some(AlertDetail {
             alert,
@@ -897,19 +899,27 @@ impl Store {
         Ok(())
     }
 
-    /// Channels whose latest notification was given up on, and when.
-    pub async fn failing_channels(&self) -> Result<Vec<(String, i64, String)>, StoreError> {
-        let rows: Vec<(String, i64, String, String)> = sqlx::query_as(
-            "SELECT n.channel, n.created_ms, n.last_result, n.status FROM notifications n
-             WHERE n.id IN (SELECT MAX(id) FROM notifications WHERE status IN ('delivered', 'failed') GROUP BY channel)",
+    /// Each channel's latest notification that was tried, and whether its
+    /// latest finished one was given up on.
+    pub async fn channel_news(&self) -> Result<Vec<(Delivery, bool)>, StoreError> {
+        let rows: Vec<DeliveryRow> = sqlx::query_as(
+            "SELECT id, channel, kind, contact, idem_key, status, attempts, host, bytes, last_result, delivered_ms
+             FROM notifications WHERE id IN (SELECT MAX(id) FROM notifications WHERE attempts > 0 GROUP BY channel)",
         )
         .fetch_all(self.pool())
         .await?;
-        Ok(rows
-            .into_iter()
-            .filter(|r| r.3 == "failed")
-            .map(|(c, t, w, _)| (c, t, w))
-            .collect())
+        let failed: Vec<(String,)> = sqlx::query_as(
+            "SELECT channel FROM notifications WHERE status = 'failed' AND id IN
+               (SELECT MAX(id) FROM notifications WHERE status IN ('delivered', 'failed') GROUP BY channel)",
+        )
+        .fetch_all(self.pool())
+        .await?;
+        rows.into_iter()
+            .map(|r| {
+                let failing = failed.iter().any(|(c,)| *c == r.channel);
+                Ok((delivery(r)?, failing))
+            })
+            .collect()
     }
 
     /// Keeps a notification link's token hash: it acknowledges `alert` for

@@ -198,3 +198,65 @@ pub struct AlertNotification {
 
 /// The schema name of [`AlertNotification`].
 pub const ALERT_NOTIFICATION_SCHEMA: &str = "mars.alert/1";
+
+/// `GET /alerts/channels`: one channel and how it is doing.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct ChannelStatus {
+    /// Its name in the configuration.
+    pub name: String,
+    /// How it travels.
+    pub kind: ChannelKind,
+    /// The host notifications through it go to.
+    pub host: String,
+    /// The contacts it reaches; empty for a channel that hears of every alert change.
+    pub contacts: Vec<String>,
+    /// MQTT: whether the broker connection is up.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub connected: Option<bool>,
+    /// MQTT: why the connection is down, when it is.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub connection_error: String,
+    /// The latest notification's status and result, if any was sent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub last: Option<Delivery>,
+    /// Whether its latest finished notification was given up on.
+    pub failing: bool,
+    /// The latest test sent from the settings page, if any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub test: Option<ChannelTest>,
+}
+
+/// `GET /alerts/channels`: every channel, the contacts in order, and what
+/// in the configuration could not be used.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct ChannelsView {
+    /// The usable channels.
+    pub channels: Vec<ChannelStatus>,
+    /// The contacts in the order they are asked, with their lowest level
+    /// and quiet hours, in words.
+    pub contacts: Vec<String>,
+    /// What could not be used, in words.
+    pub problems: Vec<String>,
+    /// The ladder: re-send, escalation and cooldown, in words.
+    pub ladder: String,
+}
+
+/// `POST /alerts/channels/{name}/test`: what a test notification came to.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct ChannelTest {
+    /// Whether the channel took it.
+    pub ok: bool,
+    /// The answer, or why there was none, in words.
+    pub result: String,
+    /// Where it went.
+    pub host: String,
+    /// Bytes sent.
+    pub bytes: i64,
+    /// When, milliseconds since the epoch.
+    pub at_ms: i64,
+    /// Who sent it.
+    pub by: String,
+}

@@ -4,7 +4,7 @@
 
 use crate::api;
 use crate::components::{Back, Csrf, signed_in};
-use crate::model::{AlertDetail, AlertLevel, AlertRecord, AlertState, utc};
+use crate::model::{AlertDetail, AlertLevel, AlertRecord, AlertState, ChannelsView, utc};
 use crate::pages::home::subject_link;
 use leptos::prelude::*;
 use leptos_meta::Title;
@@ -66,6 +66,7 @@ pub fn Alerts() -> impl IntoView {
     view! {
         <Title text="Alerts"/>
         <h1>"Alerts"</h1>
+        <p><a href="/settings/alerts">"Where alerts are sent (administrators)"</a></p>
         {signed_in(data, |_, (active, done)| {
             let (open, taken): (Vec<_>, Vec<_>) = active.into_iter().partition(|a| a.state == AlertState::Open);
             view! {
@@ -170,6 +171,87 @@ pub fn AlertPage() -> impl IntoView {
                     }}
                 </section>
                 <p><a href="/alerts">"All alerts"</a></p>
+            }
+        })}
+    }
+}
+
+/// `/settings/alerts` (administrators): each channel with its host, the
+/// contacts it reaches, its latest result and a "send a test" button; the
+/// contacts in order; what in the configuration could not be used.
+#[component]
+pub fn AlertSettings() -> impl IntoView {
+    let data = Resource::new(
+        || (),
+        |_| api::get::<ChannelsView>("/api/v1/alerts/channels".into()),
+    );
+    view! {
+        <Title text="Alert channels"/>
+        <h1>"Alert channels"</h1>
+        <p>"Where alerts are sent, set in the " <code>"[alerts]"</code> " table of the configuration file. Secrets come from environment variables and are never shown."</p>
+        {signed_in(data, |me, v| {
+            view! {
+                {(!v.problems.is_empty()).then(|| view! {
+                    <section class="card problems" aria-labelledby="problems-title">
+                        <h2 id="problems-title">"Not in use"</h2>
+                        <ul>{v.problems.into_iter().map(|p| view! { <li>{p}</li> }).collect_view()}</ul>
+                    </section>
+                })}
+                <section aria-labelledby="channels-title">
+                    <h2 id="channels-title">"Channels"</h2>
+                    {if v.channels.is_empty() {
+                        view! { <p>"No channel is configured: alerts show on this dashboard only."</p> }.into_any()
+                    } else {
+                        view! {
+                            <div class="table-wrap">
+                                <table class="channels">
+                                    <thead><tr>
+                                        <th scope="col">"Channel"</th><th scope="col">"Goes to"</th><th scope="col">"For"</th>
+                                        <th scope="col">"Latest"</th><th scope="col">"Test"</th>
+                                    </tr></thead>
+                                    <tbody>
+                                        {v.channels.into_iter().map(|c| {
+                                            let latest = match (&c.last, c.connected) {
+                                                (_, Some(false)) => format!("not connected: {}", c.connection_error),
+                                                (Some(d), _) => format!("{}{}", d.status.as_str(), if d.last_result.is_empty() { String::new() } else { format!(": {}", d.last_result) }),
+                                                (None, _) => "nothing sent yet".to_owned(),
+                                            };
+                                            let test = c.test.clone().map(|t| format!(
+                                                "{} at {} UTC: {} ({} bytes to {})",
+                                                if t.ok { "worked" } else { "failed" }, utc(t.at_ms), t.result, t.bytes, t.host
+                                            ));
+                                            view! {
+                                                <tr class:high=c.failing>
+                                                    <td>{c.name.clone()} " (" {c.kind.as_str()} ")"</td>
+                                                    <td>{c.host.clone()}</td>
+                                                    <td>{if c.contacts.is_empty() { "every alert change".to_owned() } else { c.contacts.join(", ") }}</td>
+                                                    <td>{if c.failing { format!("failing: {latest}") } else { latest }}</td>
+                                                    <td>
+                                                        <form method="post" action=format!("/ui/alerts/channels/{}/test", c.name) class="inline">
+                                                            <Csrf me=me.clone()/>
+                                                            <Back/>
+                                                            <button type="submit">"Send a test"</button>
+                                                        </form>
+                                                        {test.map(|t| view! { <p class="test-result">{t}</p> })}
+                                                    </td>
+                                                </tr>
+                                            }
+                                        }).collect_view()}
+                                    </tbody>
+                                </table>
+                            </div>
+                        }.into_any()
+                    }}
+                </section>
+                <section aria-labelledby="contacts-title">
+                    <h2 id="contacts-title">"Contacts, in the order they are asked"</h2>
+                    {if v.contacts.is_empty() {
+                        view! { <p>"No contacts: nobody is told outside this dashboard."</p> }.into_any()
+                    } else {
+                        view! { <ol>{v.contacts.into_iter().map(|c| view! { <li>{c}</li> }).collect_view()}</ol> }.into_any()
+                    }}
+                    <p>{v.ladder}</p>
+                </section>
             }
         })}
     }

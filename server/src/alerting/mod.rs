@@ -39,6 +39,8 @@ pub struct Dispatcher {
     cfg: Arc<Alerting>,
     client: reqwest::Client,
     mqtt: Arc<std::collections::BTreeMap<String, mqtt::MqttLink>>,
+    /// The latest test of each channel, from the settings page.
+    tests: Arc<std::sync::Mutex<std::collections::BTreeMap<String, mars_wire::ChannelTest>>>,
 }
 
 /// What one tick did.
@@ -98,7 +100,151 @@ impl Dispatcher {
             cfg: Arc::new(cfg),
             client,
             mqtt: Arc::new(mqtt),
+            tests: Arc::default(),
         }
+    }
+
+    /// Every channel and how it is doing, the contacts in order, and what
+    /// in the settings could not be used.
+    pub async fn status(&self) -> Result<mars_wire::ChannelsView, mars_storage::StoreError> {
+        let news = self.store.channel_news().await?;
+        let tests = self
+            .tests
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+            .clone();
+        let channels = self
+            .cfg
+            .channels
+            .iter()
+            .map(|c| {
+                let link = self.mqtt.get(&c.name).map(mqtt::MqttLink::state);
+                let last = news.iter().find(|(d, _)| d.channel == c.name);
+                mars_wire::ChannelStatus {
+                    name: c.name.clone(),
+                    kind: c.kind,
+                    host: c.host(),
+                    contacts: self
+                        .cfg
+                        .contacts
+                        .iter()
+                        .filter(|k| k.channels.contains(&c.name))
+                        .map(|k| k.name.clone())
+                        .collect(),
+                    connected: link.as_ref().map(|l| l.connected),
+                    connection_error: link.map(|l| l.last_error).unwrap_or_default(),
+                    last: last.map(|(d, _)| d.clone()),
+                    failing: last.is_some_and(|(_, f)| *f),
+                    test: tests.get(&c.name).cloned(),
+                }
+            })
+            .collect();
+        let l = &self.cfg.ladder;
+        Ok(mars_wire::ChannelsView {
+            channels,
+            contacts: self
+                .cfg
+                .contacts
+                .iter()
+                .map(|k| {
+                    format!(
+                        "{}: {} and above through {}{}",
+                        k.name,
+                        k.min_level,
+                        k.channels.join(", "),
+                        k.quiet
+                            .map(|q| format!(
+                                "; quiet {:02}:{:02}-{:02}:{:02}",
+                                q.start_min / 60,
+                                q.start_min % 60,
+                                q.end_min / 60,
+                                q.end_min % 60
+                            ))
+                            .unwrap_or_default()
+                    )
+                })
+                .collect(),
+            problems: self.cfg.problems.clone(),
+            ladder: format!(
+                "critical alerts are sent again every {} min and reach the next contact after each {} min unanswered; a warning of the same place and hazard is not sent to a contact again within {} min",
+                l.resend_every_ms / 60_000,
+                l.escalate_after_ms / 60_000,
+                l.cooldown_ms / 60_000
+            ),
+        })
+    }
+
+    /// Sends a test notification through `channel` now, on behalf of `by`;
+    /// `None` when there is no such channel. Audited.
+    pub async fn send_test(
+        &self,
+        channel: &str,
+        by: &str,
+    ) -> Result<Option<mars_wire::ChannelTest>, mars_storage::StoreError> {
+        let Some(ch) = self.cfg.channel(channel) else {
+            return Ok(None);
+        };
+        let now = mars_storage::now_ms();
+        let alert = mars_wire::AlertRecord {
+            id: 0,
+            at_ms: now,
+            level: AlertLevel::Info,
+            state: AlertState::Open,
+            key: format!("test/{}", ch.name),
+            subject: format!("channel:{}", ch.name),
+            message: format!("A test from MARS, sent by {by}: this channel works."),
+            room_id: None,
+            family: None,
+            times_seen: 1,
+            last_seen_ms: now,
+            first_analysis_id: None,
+            last_analysis_id: None,
+            acknowledged: None,
+            resolved: None,
+        };
+        let note = AlertNotification {
+            schema: ALERT_NOTIFICATION_SCHEMA.to_owned(),
+            idempotency_key: format!("mars-test-{}-{now}", ch.name),
+            reason: "test".into(),
+            alert,
+            url: None,
+            acknowledge_url: None,
+        };
+        let sent = match ch.kind {
+            mars_wire::ChannelKind::Webhook | mars_wire::ChannelKind::Ntfy => {
+                deliver::send(&self.client, ch, &note, now).await
+            }
+            mars_wire::ChannelKind::Email => deliver::email(ch, &note).await,
+            mars_wire::ChannelKind::Mqtt => match self.mqtt.get(&ch.name) {
+                Some(link) => link.publish_test(&note).await,
+                None => deliver::Sent {
+                    ok: false,
+                    words: "no connection to the broker was started".into(),
+                    bytes: 0,
+                },
+            },
+        };
+        let t = mars_wire::ChannelTest {
+            ok: sent.ok,
+            result: sent.words,
+            host: ch.host(),
+            bytes: sent.bytes,
+            at_ms: now,
+            by: by.to_owned(),
+        };
+        self.store
+            .audit(
+                by,
+                "notification_test",
+                &format!("channel:{}", ch.name),
+                &format!("to {} ({} bytes): {}", t.host, t.bytes, t.result),
+            )
+            .await?;
+        self.tests
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+            .insert(ch.name.clone(), t.clone());
+        Ok(Some(t))
     }
 
     /// The MQTT link of a channel.

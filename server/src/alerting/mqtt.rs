@@ -425,6 +425,44 @@ impl MqttLink {
     }
 }
 
+impl MqttLink {
+    /// Publishes a test to `P/test` (not retained): one try of the settings
+    /// page's "send a test".
+    pub async fn publish_test(&self, n: &mars_wire::AlertNotification) -> super::deliver::Sent {
+        let s = self.state();
+        if !s.connected {
+            return super::deliver::Sent {
+                ok: false,
+                words: if s.last_error.is_empty() {
+                    "not connected to the broker yet".to_owned()
+                } else {
+                    format!("not connected to the broker: {}", s.last_error)
+                },
+                bytes: 0,
+            };
+        }
+        let body = serde_json::to_vec(n).unwrap_or_default();
+        let topic = format!("{}/test", self.prefix);
+        let bytes = (topic.len() + body.len()) as i64;
+        match self
+            .client
+            .publish(topic, QoS::AtLeastOnce, false, body)
+            .await
+        {
+            Ok(()) => super::deliver::Sent {
+                ok: true,
+                words: "published".into(),
+                bytes,
+            },
+            Err(e) => super::deliver::Sent {
+                ok: false,
+                words: format!("not published: {e}"),
+                bytes: 0,
+            },
+        }
+    }
+}
+
 /// A connection error in words a person can act on.
 fn describe(e: &rumqttc::ConnectionError) -> String {
     use rumqttc::{ConnectReturnCode, ConnectionError};

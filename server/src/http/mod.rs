@@ -172,6 +172,8 @@ pub struct AppState {
     pub wakers: Wakers,
     /// What the live pages hear of changes.
     pub changes: live::Changes,
+    /// The alert channels and their dispatcher, when `mars serve` runs one.
+    pub alerting: Option<crate::alerting::Dispatcher>,
 }
 
 impl AppState {
@@ -189,7 +191,15 @@ impl AppState {
             settings: Arc::new(settings),
             analyzer,
             wakers: Wakers::default(),
+            alerting: None,
         }
+    }
+
+    /// The same state with the alert dispatcher whose channels the
+    /// settings page shows and tests.
+    pub fn with_alerting(mut self, d: crate::alerting::Dispatcher) -> Self {
+        self.alerting = Some(d);
+        self
     }
 }
 

@@ -11,12 +11,52 @@ use super::openapi::{BadRequest, Conflict, Forbidden, Invalid, NotFound, Unautho
 use axum::Json;
 use axum::extract::{Query, State};
 use mars_storage::alerts::AlertError;
+use mars_storage::users::Role;
 use mars_wire::{
-    AcknowledgeRequest, AlertDetail, AlertQuery, AlertRecord, AuditEntry, AuditQuery,
-    MAX_ALERT_TEXT_CHARS, ResolveRequest,
+    AcknowledgeRequest, AlertDetail, AlertQuery, AlertRecord, AuditEntry, AuditQuery, ChannelTest,
+    ChannelsView, MAX_ALERT_TEXT_CHARS, ResolveRequest,
 };
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
+
+/// The alert channels, how each is doing, the contacts in order, and what in the settings could not be used (administrators).
+#[utoipa::path(get, path = "/alerts/channels", tag = "caregiver", security(("session" = [])),
+    responses((status = 200, description = "the channels", body = ChannelsView),
+        (status = 401, response = Unauthorized), (status = 403, response = Forbidden)))]
+async fn channels(
+    State(state): State<AppState>,
+    who: SignedIn,
+) -> Result<Json<ChannelsView>, AppError> {
+    who.require(Role::Admin, "seeing the alert channels")?;
+    Ok(Json(match &state.alerting {
+        Some(d) => d.status().await?,
+        None => ChannelsView {
+            problems: vec![
+                "alerts are not sent from this process (no dispatcher runs here)".into(),
+            ],
+            ..ChannelsView::default()
+        },
+    }))
+}
+
+/// Send a test notification through a channel now and say what it came to (administrators).
+#[utoipa::path(post, path = "/alerts/channels/{name}/test", tag = "caregiver", security(("session" = [], "csrf" = [])),
+    params(("name" = String, Path, description = "the channel's name")),
+    responses((status = 200, description = "tried: ok says whether the channel took it", body = ChannelTest),
+        (status = 401, response = Unauthorized), (status = 403, response = Forbidden), (status = 404, response = NotFound)))]
+async fn test_channel(
+    State(state): State<AppState>,
+    who: SignedIn,
+    ApiPath(name): ApiPath<String>,
+) -> Result<Json<ChannelTest>, AppError> {
+    let admin = who.require(Role::Admin, "testing an alert channel")?;
+    let not_found = || AppError::NotFound(format!("no alert channel is named {name:?}"));
+    let d = state.alerting.as_ref().ok_or_else(not_found)?;
+    d.send_test(&name, &admin.actor())
+        .await?
+        .map(Json)
+        .ok_or_else(not_found)
+}
 
 /// Largest audit page, bytes of text (about).
 pub const MAX_AUDIT_PAGE_BYTES: usize = 256 * 1024;
@@ -28,6 +68,8 @@ pub fn routes() -> OpenApiRouter<AppState> {
         .routes(routes!(alert))
         .routes(routes!(acknowledge))
         .routes(routes!(resolve))
+        .routes(routes!(channels))
+        .routes(routes!(test_channel))
         .routes(routes!(audit))
 }
 

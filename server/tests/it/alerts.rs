@@ -1154,3 +1154,108 @@ async fn a_contact_is_mailed_through_a_real_smtp_server_with_the_alert_and_its_l
         );
     }
 }
+
+#[tokio::test]
+async fn the_settings_say_what_could_not_be_used_and_a_test_shows_each_channels_result() {
+    for w in worlds().await {
+        let up = Receiver::start(0).await;
+        let closed = std::net::TcpListener::bind("127.0.0.1:0")
+            .expect("port")
+            .local_addr()
+            .expect("addr")
+            .port();
+        let cfg = AlertsConfig {
+            channels: vec![
+                webhook(&format!("{}/hook", up.url)),
+                ntfy("down-phone", &format!("http://127.0.0.1:{closed}/x")),
+                ChannelConfig {
+                    name: "typo".into(),
+                    kind: ChannelKind::Webhook,
+                    url: "htp://example.invalid".into(),
+                    secret_env: Some(SECRET_VAR.into()),
+                    ..channel_base()
+                },
+            ],
+            contacts: vec![contact("anna", "down-phone", Some("22:00-07:00".into()))],
+            ..AlertsConfig::default()
+        };
+        let d = Dispatcher::new(w.store.clone(), check(&cfg, env));
+        let app = mars_server::http::router(
+            mars_server::http::AppState::new(
+                w.store.clone(),
+                mars_server::http::Settings::default(),
+            )
+            .with_alerting(d),
+        );
+        let admin = Client::login(&app, "admin", PASSWORD).await;
+        let v = admin.get("/api/v1/alerts/channels").await;
+        assert_eq!(v.status, StatusCode::OK, "{}", v.json);
+        let problems = v.json["problems"].to_string();
+        assert!(
+            problems.contains(
+                r#"channel \"typo\": url \"htp://example.invalid\" is not a http or https address"#
+            ),
+            "{problems}"
+        );
+        assert_eq!(
+            v.json["channels"].as_array().expect("channels").len(),
+            2,
+            "the rest work"
+        );
+        assert!(
+            v.json["contacts"][0]
+                .as_str()
+                .expect("contact")
+                .contains("quiet 22:00-07:00")
+        );
+        let ok = admin
+            .post("/api/v1/alerts/channels/hooks/test", json!({}))
+            .await;
+        assert_eq!(ok.status, StatusCode::OK, "{}", ok.json);
+        assert_eq!(ok.json["ok"], true);
+        assert_eq!(ok.json["result"], "HTTP 200");
+        assert!(
+            verify(&up.got()[0])["alert"]["message"]
+                .as_str()
+                .expect("m")
+                .contains("A test from MARS")
+        );
+        let bad = admin
+            .post("/api/v1/alerts/channels/down-phone/test", json!({}))
+            .await;
+        assert_eq!(bad.status, StatusCode::OK);
+        assert_eq!(bad.json["ok"], false);
+        assert_eq!(bad.json["result"], "could not connect");
+        let v = admin.get("/api/v1/alerts/channels").await.json;
+        let down = v["channels"]
+            .as_array()
+            .expect("channels")
+            .iter()
+            .find(|c| c["name"] == "down-phone")
+            .expect("listed")
+            .clone();
+        assert_eq!(
+            down["test"]["result"], "could not connect",
+            "the page shows the result"
+        );
+        let r = admin
+            .post("/api/v1/alerts/channels/nope/test", json!({}))
+            .await;
+        assert_eq!(r.status, StatusCode::NOT_FOUND);
+        let carol = Client::login(&app, "carol", PASSWORD).await;
+        let r = carol
+            .post("/api/v1/alerts/channels/hooks/test", json!({}))
+            .await;
+        assert_eq!(r.status, StatusCode::FORBIDDEN, "administrators only");
+        let audit = w.store.audit_log().await.expect("audit");
+        assert_eq!(
+            audit
+                .iter()
+                .filter(|e| e.action == "notification_test")
+                .count(),
+            2,
+            "{}: both tests audited",
+            w.name
+        );
+    }
+}

@@ -17,13 +17,14 @@ use crate::common;
 
 const PASSWORD: &str = "correct horse battery";
 /// The dashboard's pages that need no id.
-const PAGES: [&str; 7] = [
+const PAGES: [&str; 8] = [
     "/",
     "/upload",
     "/profiles",
     "/approvals",
     "/robots",
     "/alerts",
+    "/settings/alerts",
     "/audit",
 ];
 
