@@ -48,8 +48,8 @@ pub fn shell(options: LeptosOptions) -> impl IntoView {
 pub fn App() -> impl IntoView {
     provide_meta_context();
     let session = components::provide_session();
-    let open = watch::OpenAlerts(RwSignal::new(0));
-    provide_context(open);
+    let open = watch::OpenAlerts(ArcRwSignal::new(0));
+    provide_context(open.clone());
     view! {
         <Stylesheet id="mars-css" href="/pkg/mars.css"/>
         <Title formatter=move |page: String| watch::titled(&page, open.0.get())/>

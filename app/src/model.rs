@@ -2,9 +2,10 @@
 //! `mars-wire` (the very types the server serves), and how times are shown.
 
 pub use mars_wire::{
-    AlertDetail, AlertLevel, AlertRecord, AlertState, AnalysisRecord, AnalysisSummary, AuditEntry,
-    ChannelsView, CommandStatus, Connection, PlanStatus, PlanView, ProfileKind, ProfileVersion,
-    Registered, RobotInfo, Role, RoomDetail, RoomSummary, SessionInfo, Status, person_profiles,
+    AlertDetail, AlertLevel, AlertRecord, AlertState, AnalysisAlerts, AnalysisRecord,
+    AnalysisSummary, AuditEntry, ChannelsView, CommandStatus, Connection, PlanStatus, PlanView,
+    ProfileKind, ProfileVersion, Registered, RobotInfo, Role, RoomDetail, RoomSummary, SessionInfo,
+    Status, person_profiles,
 };
 
 /// A time in ms since the epoch as `YYYY-MM-DD HH:MM:SS` UTC.

@@ -7,8 +7,10 @@
 use leptos::prelude::*;
 
 /// The number of open alerts, for the page title.
-#[derive(Clone, Copy)]
-pub struct OpenAlerts(pub RwSignal<usize>);
+/// Not owned by a component: the page title reads it after the component
+/// that made it is gone (server-side rendering).
+#[derive(Clone)]
+pub struct OpenAlerts(pub ArcRwSignal<usize>);
 
 /// The page title with the open alerts counted first: `(2) Home · MARS`.
 pub fn titled(page: &str, open: usize) -> String {
@@ -26,7 +28,7 @@ pub fn AlertWatch() -> impl IntoView {
     let permission = RwSignal::new(String::new());
     #[cfg(feature = "hydrate")]
     {
-        let open = use_context::<OpenAlerts>().map(|o| o.0);
+        let open = use_context::<OpenAlerts>().map(|o| RwSignal::from(o.0));
         Effect::new(move |_| {
             permission.set(browser::permission());
             let stream = send_wrapper::SendWrapper::new(browser::watch(open));

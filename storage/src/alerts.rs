@@ -899,6 +899,39 @@ impl Store {
         Ok(())
     }
 
+    /// The alerts an analysis raised, saw last or resolved, and every notification
+    /// of theirs that left (or tried to leave) the machine, oldest first.
+    pub async fn analysis_alerts(
+        &self,
+        analysis: i64,
+    ) -> Result<(Vec<AlertRecord>, Vec<Delivery>), StoreError> {
+        let rows: Vec<AlertRow> = sqlx::query_as(&format!(
+            "SELECT {COLUMNS} FROM alerts
+             WHERE first_analysis_id = $1 OR last_analysis_id = $1 OR resolved_analysis_id = $1 ORDER BY id"
+        ))
+        .bind(analysis)
+        .fetch_all(self.pool())
+        .await?;
+        let alerts: Vec<AlertRecord> = rows
+            .into_iter()
+            .map(AlertRecord::try_from)
+            .collect::<Result<_, _>>()?;
+        let mut sent = Vec::new();
+        for a in &alerts {
+            let rows: Vec<DeliveryRow> = sqlx::query_as(
+                "SELECT id, channel, kind, contact, idem_key, status, attempts, host, bytes, last_result, delivered_ms
+                 FROM notifications WHERE alert_id = $1 AND attempts > 0 ORDER BY id",
+            )
+            .bind(a.id)
+            .fetch_all(self.pool())
+            .await?;
+            for r in rows {
+                sent.push(delivery(r)?);
+            }
+        }
+        Ok((alerts, sent))
+    }
+
     /// Each channel's latest notification that was tried, and whether its
     /// latest finished one was given up on.
     pub async fn channel_news(&self) -> Result<Vec<(Delivery, bool)>, StoreError> {

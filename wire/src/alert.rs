@@ -260,3 +260,14 @@ pub struct ChannelTest {
     /// Who sent it.
     pub by: String,
 }
+
+/// `GET /analyses/{id}/alerts`: the alerts an analysis raised, saw last or
+/// resolved, and what left the machine for them.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct AnalysisAlerts {
+    /// The alerts.
+    pub alerts: Vec<AlertRecord>,
+    /// Their notifications that were tried: each one's host and size.
+    pub sent: Vec<Delivery>,
+}

@@ -5,8 +5,8 @@
 use crate::api::{self, ApiResult};
 use crate::components::{Back, Csrf, signed_in};
 use crate::model::{
-    AnalysisRecord, CommandStatus, PlanStatus, PlanView, RobotInfo, Role, RoomDetail, SessionInfo,
-    utc,
+    AnalysisAlerts, AnalysisRecord, CommandStatus, PlanStatus, PlanView, RobotInfo, Role,
+    RoomDetail, SessionInfo, utc,
 };
 use crate::overlay::{Overlay, overlay};
 use crate::pages::correct::{CorrectCard, CoverageCard, Marks, RoomCard, px};
@@ -23,7 +23,42 @@ type Data = (
     Option<PlanView>,
     Vec<RobotInfo>,
     Option<RoomDetail>,
+    AnalysisAlerts,
 );
+
+/// The analysis's alerts, and what left the machine for them.
+#[component]
+fn AlertsSent(alerts: AnalysisAlerts) -> impl IntoView {
+    let total: i64 = alerts.sent.iter().map(|d| d.bytes).sum();
+    view! {
+        <section class="card sent" aria-labelledby="sent-title">
+            <h2 id="sent-title">"Alerts, and what left this machine for them"</h2>
+            {if alerts.alerts.is_empty() {
+                view! { <p>"This analysis raised no alert."</p> }.into_any()
+            } else {
+                view! {
+                    <ul>
+                        {alerts.alerts.into_iter().map(|a| view! {
+                            <li><a href=format!("/alerts/{}", a.id)>{format!("{} alert {}", a.level, a.id)}</a> " (" {a.state.as_str()} "): " {a.message}</li>
+                        }).collect_view()}
+                    </ul>
+                }.into_any()
+            }}
+            {if alerts.sent.is_empty() {
+                view! { <p>"Nothing left this machine for them: no notification was sent."</p> }.into_any()
+            } else {
+                view! {
+                    <p>{format!("{} notification tries, {total} bytes in all, no photo:", alerts.sent.len())}</p>
+                    <ul>
+                        {alerts.sent.into_iter().map(|d| view! {
+                            <li>{format!("{} ({}) to {}: {} bytes, {}{}", d.channel, d.kind, d.host, d.bytes, d.status, if d.last_result.is_empty() { String::new() } else { format!(", {}", d.last_result) })}</li>
+                        }).collect_view()}
+                    </ul>
+                }.into_any()
+            }}
+        </section>
+    }
+}
 
 /// The analysis page.
 #[component]
@@ -44,12 +79,16 @@ pub fn AnalysisPage() -> impl IntoView {
                 Some(r) => Some(c.get(format!("/api/v1/rooms/{r}")).await?),
                 None => None,
             };
-            Ok::<Data, _>((a, plan, robots, room)) as ApiResult<Data>
+            let alerts: AnalysisAlerts = c.get(format!("/api/v1/analyses/{id}/alerts")).await?;
+            Ok::<Data, _>((a, plan, robots, room, alerts)) as ApiResult<Data>
         }
     });
     view! {
         <Title text="Analysis"/>
-        {signed_in(data, |me, (a, plan, robots, room)| view! { <AnalysisView me a plan robots room/> })}
+        {signed_in(data, |me, (a, plan, robots, room, alerts)| view! {
+            <AnalysisView me a plan robots room/>
+            <AlertsSent alerts/>
+        })}
     }
 }
 

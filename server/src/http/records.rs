@@ -13,11 +13,25 @@ use axum::extract::{Query, State};
 use mars_storage::alerts::AlertError;
 use mars_storage::users::Role;
 use mars_wire::{
-    AcknowledgeRequest, AlertDetail, AlertQuery, AlertRecord, AuditEntry, AuditQuery, ChannelTest,
-    ChannelsView, MAX_ALERT_TEXT_CHARS, ResolveRequest,
+    AcknowledgeRequest, AlertDetail, AlertQuery, AlertRecord, AnalysisAlerts, AuditEntry,
+    AuditQuery, ChannelTest, ChannelsView, MAX_ALERT_TEXT_CHARS, ResolveRequest,
 };
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
+
+/// The alerts an analysis raised, saw last or resolved, and every notification of theirs that left the machine (its host and size).
+#[utoipa::path(get, path = "/analyses/{id}/alerts", tag = "caregiver", security(("session" = [])),
+    params(("id" = i64, Path, description = "the analysis")),
+    responses((status = 200, description = "its alerts and what left the machine for them", body = AnalysisAlerts),
+        (status = 400, response = BadRequest), (status = 401, response = Unauthorized)))]
+async fn analysis_alerts(
+    State(state): State<AppState>,
+    _who: SignedIn,
+    ApiPath(id): ApiPath<i64>,
+) -> Result<Json<AnalysisAlerts>, AppError> {
+    let (alerts, sent) = state.store.analysis_alerts(id).await?;
+    Ok(Json(AnalysisAlerts { alerts, sent }))
+}
 
 /// The alert channels, how each is doing, the contacts in order, and what in the settings could not be used (administrators).
 #[utoipa::path(get, path = "/alerts/channels", tag = "caregiver", security(("session" = [])),
@@ -69,6 +83,7 @@ pub fn routes() -> OpenApiRouter<AppState> {
         .routes(routes!(acknowledge))
         .routes(routes!(resolve))
         .routes(routes!(channels))
+        .routes(routes!(analysis_alerts))
         .routes(routes!(test_channel))
         .routes(routes!(audit))
 }

@@ -423,7 +423,7 @@ async fn a_critical_alert_is_resent_escalated_and_stopped_by_an_acknowledgement_
         let d = Dispatcher::new(w.store.clone(), check(&cfg, env));
         let carol = Client::login(&w.app, "carol", PASSWORD).await;
         let hall = make_room(&carol, "hall").await;
-        analyse_in(&carol, "person-lying-on-floor", hall).await;
+        let fall = analyse_in(&carol, "person-lying-on-floor", hall).await;
         let alert = people_alerts(&carol.get("/api/v1/alerts").await.json, hall)[0].clone();
         let t0 = alert["at_ms"].as_i64().expect("at");
         let min = 60_000;
@@ -521,6 +521,20 @@ async fn a_critical_alert_is_resent_escalated_and_stopped_by_an_acknowledgement_
             kinds.iter().filter(|k| *k == "delivered").count(),
             5,
             "{kinds:?}"
+        );
+        // The analysis says what left the machine for its alert: where, how much.
+        let sent = carol
+            .get(&format!("/api/v1/analyses/{fall}/alerts"))
+            .await
+            .json;
+        assert_eq!(sent["alerts"][0]["id"], alert["id"]);
+        let sent = sent["sent"].as_array().expect("sent").clone();
+        assert_eq!(sent.len(), 5, "{}: {sent:?}", w.name);
+        let host = phone.url.trim_start_matches("http://");
+        assert!(
+            sent.iter()
+                .all(|d| d["host"] == host && d["bytes"].as_i64() > Some(0)),
+            "{sent:?}"
         );
     }
 }

@@ -1002,7 +1002,15 @@ async fn an_alert_is_listed_shown_with_its_timeline_and_acknowledged_from_its_pa
             .expect("fixture"),
         )
         .expect("json");
-        create_analysis(&app, &cookie, &csrf, &scene).await;
+        let analysis = create_analysis(&app, &cookie, &csrf, &scene).await;
+        let page = send(&app, get(&format!("/analyses/{analysis}"), Some(&cookie))).await;
+        assert!(
+            page.body
+                .contains("Alerts, and what left this machine for them"),
+            "{}",
+            page.body
+        );
+        assert!(page.body.contains("Nothing left this machine for them"));
         let id = store
             .active_alerts()
             .await
