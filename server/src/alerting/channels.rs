@@ -28,6 +28,9 @@ pub struct AlertsConfig {
     pub link_valid_s: Option<u64>,
     /// How long a failing notification is tried again, seconds (default 90000, 25 h).
     pub retry_for_s: Option<u64>,
+    /// The wait before the first retry of a failed notification, seconds
+    /// (default 30; each later wait doubles, to at most an hour).
+    pub retry_after_s: Option<u64>,
     /// The channels (`[[alerts.channels]]`).
     #[serde(default)]
     pub channels: Vec<ChannelConfig>,
@@ -159,6 +162,8 @@ pub struct Alerting {
     pub link_valid_ms: i64,
     /// How long a failing notification is tried, milliseconds.
     pub retry_for_ms: i64,
+    /// The wait before a failed notification's first retry, milliseconds.
+    pub retry_after_ms: i64,
     /// The usable channels.
     pub channels: Vec<Channel>,
     /// The contacts in order, with only usable channels.
@@ -253,6 +258,7 @@ pub fn check(c: &AlertsConfig, env: impl Fn(&str) -> Option<String>) -> Alerting
         },
         link_valid_ms: ms(c.link_valid_s, 86_400),
         retry_for_ms: ms(c.retry_for_s, 90_000),
+        retry_after_ms: ms(c.retry_after_s, 30),
         channels,
         contacts,
         problems,

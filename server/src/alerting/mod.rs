@@ -455,9 +455,11 @@ impl Dispatcher {
         };
         let result = if sent.ok {
             TryResult::Delivered
-        } else if now - n.created_ms + policy::backoff_ms(n.attempts) <= self.cfg.retry_for_ms {
+        } else if now - n.created_ms + policy::backoff_ms(n.attempts, self.cfg.retry_after_ms)
+            <= self.cfg.retry_for_ms
+        {
             TryResult::Failed {
-                retry_ms: Some(now + policy::backoff_ms(n.attempts)),
+                retry_ms: Some(now + policy::backoff_ms(n.attempts, self.cfg.retry_after_ms)),
             }
         } else {
             TryResult::Failed { retry_ms: None }

@@ -317,11 +317,11 @@ pub fn reason(kind: AlertEventKind) -> &'static str {
     }
 }
 
-/// How long a failed delivery waits before its next try: 30 s, doubling
-/// to at most an hour.
-pub fn backoff_ms(attempts_so_far: i64) -> i64 {
-    let n = attempts_so_far.clamp(0, 7) as u32;
-    (30_000_i64 << n).min(3_600_000)
+/// How long a failed delivery waits before its next try: `first_ms` (30 s
+/// by default), doubling to at most an hour.
+pub fn backoff_ms(attempts_so_far: i64, first_ms: i64) -> i64 {
+    let n = attempts_so_far.clamp(0, 20) as u32;
+    first_ms.max(1).saturating_mul(1_i64 << n).min(3_600_000)
 }
 
 #[cfg(test)]
@@ -460,9 +460,10 @@ mod tests {
 
     #[test]
     fn backoff_doubles_to_an_hour() {
-        assert_eq!(backoff_ms(0), 30_000);
-        assert_eq!(backoff_ms(1), 60_000);
-        assert_eq!(backoff_ms(3), 240_000);
-        assert_eq!(backoff_ms(20), 3_600_000);
+        assert_eq!(backoff_ms(0, 30_000), 30_000);
+        assert_eq!(backoff_ms(1, 30_000), 60_000);
+        assert_eq!(backoff_ms(3, 30_000), 240_000);
+        assert_eq!(backoff_ms(20, 30_000), 3_600_000);
+        assert_eq!(backoff_ms(2, 1_000), 4_000);
     }
 }

@@ -329,7 +329,7 @@ async fn webhooks_are_signed_retried_while_the_receiver_is_down_and_delivered_on
             );
             let again = d.tick(t).await.expect("tick");
             assert_eq!(again.tries, 0, "{name}: not before its backoff");
-            t += mars_server::alerting::policy::backoff_ms(attempt);
+            t += mars_server::alerting::policy::backoff_ms(attempt, 30_000);
         }
         // A restart: a new store and dispatcher over the same database.
         drop(d);
@@ -1271,5 +1271,139 @@ async fn the_settings_say_what_could_not_be_used_and_a_test_shows_each_channels_
             "{}: both tests audited",
             w.name
         );
+    }
+}
+
+/// Signs `user` in to a `mars serve` over HTTP: its cookie and CSRF token.
+async fn http_sign_in(http: &reqwest::Client, base: &str, user: &str) -> (String, String) {
+    let r = http
+        .post(format!("{base}/api/v1/auth/login"))
+        .json(&json!({ "username": user, "password": PASSWORD }))
+        .send()
+        .await
+        .expect("login");
+    assert!(r.status().is_success(), "login: {}", r.status());
+    let cookie = r.headers()["set-cookie"]
+        .to_str()
+        .expect("cookie")
+        .split(';')
+        .next()
+        .expect("pair")
+        .to_owned();
+    let csrf = r.json::<Value>().await.expect("json")["csrf_token"]
+        .as_str()
+        .expect("csrf")
+        .to_owned();
+    (cookie, csrf)
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_notification_raised_before_a_sigkill_is_delivered_by_the_next_server() {
+    for (name, url, store) in mars_storage::testing::stores_with_urls().await {
+        store
+            .create_user(
+                "carol",
+                PASSWORD,
+                &[mars_storage::users::Role::Caregiver],
+                "test",
+            )
+            .await
+            .expect("user");
+        // The receiver's port, free for now: the first tries find nobody there.
+        let port = std::net::TcpListener::bind("127.0.0.1:0")
+            .expect("port")
+            .local_addr()
+            .expect("addr")
+            .port();
+        let dir = std::env::temp_dir().join(format!("mars-kill-{name}-{port}"));
+        std::fs::create_dir_all(&dir).expect("dir");
+        let config = dir.join("mars.toml");
+        std::fs::write(
+            &config,
+            format!(
+                "[alerts]\nretry_after_s = 1\n[[alerts.channels]]\nname = \"hooks\"\nkind = \"webhook\"\nurl = \"http://127.0.0.1:{port}/mars\"\nsecret_env = \"{SECRET_VAR}\"\n"
+            ),
+        )
+        .expect("config");
+        let config = config.display().to_string();
+        let args = ["--config", config.as_str(), "--insecure-cookies"];
+        let env = [(SECRET_VAR, SECRET)];
+        let (mut first, addr) = crate::serve::start_env(&url, &args, &env);
+        let base = format!("http://{addr}");
+        let http = reqwest::Client::new();
+        let (cookie, csrf) = http_sign_in(&http, &base, "carol").await;
+        let r = http
+            .post(format!("{base}/api/v1/analyses"))
+            .header("cookie", &cookie)
+            .header("x-csrf-token", &csrf)
+            .json(&json!({ "scene": fixture("person-lying-on-floor") }))
+            .send()
+            .await
+            .expect("analysis");
+        assert!(r.status().is_success(), "{name}: {}", r.status());
+        // Wait for the first failed try, then kill the server outright.
+        let alert = loop {
+            let a = store
+                .active_alerts()
+                .await
+                .expect("alerts")
+                .into_iter()
+                .find(|a| a.family.as_deref() == Some("people"));
+            if let Some(a) = a {
+                let d = store.alert_detail(a.id).await.expect("d").expect("alert");
+                if d.deliveries.first().is_some_and(|n| n.attempts >= 1) {
+                    break a;
+                }
+            }
+            tokio::time::sleep(std::time::Duration::from_millis(20)).await;
+        };
+        first.kill().expect("SIGKILL");
+        first.wait().expect("reaped");
+        // The receiver comes up on that port, then a new server on the same database.
+        let got: Arc<Mutex<Vec<Got>>> = Arc::default();
+        let g = got.clone();
+        let app = axum::Router::new().fallback(
+            move |uri: axum::http::Uri, headers: axum::http::HeaderMap, body: axum::body::Bytes| {
+                let g = g.clone();
+                async move {
+                    g.lock().expect("lock").push(Got {
+                        path: uri.path().to_owned(),
+                        headers,
+                        body: body.to_vec(),
+                    });
+                    StatusCode::OK
+                }
+            },
+        );
+        let l = tokio::net::TcpListener::bind(("127.0.0.1", port))
+            .await
+            .expect("the receiver's port");
+        let rx = tokio::spawn(async move {
+            let _ = axum::serve(l, app).await;
+        });
+        let (mut second, _) = crate::serve::start_env(&url, &args, &env);
+        let mut delivered = false;
+        for _ in 0..200 {
+            let d = store
+                .alert_detail(alert.id)
+                .await
+                .expect("d")
+                .expect("alert");
+            if d.deliveries[0].status == mars_wire::DeliveryStatus::Delivered {
+                delivered = true;
+                break;
+            }
+            tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+        }
+        let _ = second.kill();
+        let _ = second.wait();
+        rx.abort();
+        assert!(delivered, "{name}: delivered by the server after the kill");
+        let got = got.lock().expect("lock").clone();
+        assert_eq!(got.len(), 1, "{name}: delivered once");
+        let body = verify(&got[0]);
+        assert_eq!(body["alert"]["id"], alert.id);
+        assert_eq!(body["reason"], "raised");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -12,7 +12,7 @@ use std::net::TcpStream;
 use std::process::{Child, Command as Process, Stdio};
 use std::time::Duration;
 
-fn mars() -> Process {
+pub(crate) fn mars() -> Process {
     Process::new(env!("CARGO_BIN_EXE_mars"))
 }
 
@@ -31,7 +31,13 @@ fn temp_db(tag: &str) -> (std::path::PathBuf, String) {
 
 /// Like [`start`], with more flags for `mars serve`.
 fn start_with(db: &str, extra: &[&str]) -> (Child, String) {
+    start_env(db, extra, &[])
+}
+
+/// Like [`start_with`], with environment variables for the server.
+pub(crate) fn start_env(db: &str, extra: &[&str], env: &[(&str, &str)]) -> (Child, String) {
     let mut child = mars()
+        .envs(env.iter().copied())
         .args([
             "serve",
             "--database",
