@@ -171,6 +171,8 @@ async fn open_of(tx: &mut Tx<'_>, key: &str) -> Result<Option<(i64, String)>, St
 /// Raises `r`, or updates the open alert of its key: times seen, last seen,
 /// the latest analysis, and the level and message when the level rose. A
 /// new alert and a risen level are notified; the same level again is not.
+/// A risen alert is open again even if someone had taken it on (their
+/// acknowledgement stays on its timeline): it is a new situation.
 pub async fn raise(tx: &mut Tx<'_>, r: &Raise) -> Result<Raised, StoreError> {
     let now = now_ms();
     // Twice at most: another instance may open the key's alert between the
@@ -184,7 +186,11 @@ pub async fn raise(tx: &mut Tx<'_>, r: &Raise) -> Result<Raised, StoreError> {
                    last_analysis_id = COALESCE($2, last_analysis_id),
                    level = CASE WHEN $3 THEN $4 ELSE level END,
                    message = CASE WHEN $3 THEN $5 ELSE message END,
-                   subject = CASE WHEN $3 THEN $6 ELSE subject END
+                   subject = CASE WHEN $3 THEN $6 ELSE subject END,
+                   state = CASE WHEN $3 THEN 'open' ELSE state END,
+                   acked_by = CASE WHEN $3 THEN NULL ELSE acked_by END,
+                   acked_ms = CASE WHEN $3 THEN NULL ELSE acked_ms END,
+                   ack_note = CASE WHEN $3 THEN '' ELSE ack_note END
                  WHERE id = $7",
             )
             .bind(now)

@@ -1407,3 +1407,66 @@ async fn a_notification_raised_before_a_sigkill_is_delivered_by_the_next_server(
         let _ = std::fs::remove_dir_all(&dir);
     }
 }
+
+#[tokio::test]
+async fn a_rising_level_opens_the_alert_again_and_the_same_level_is_only_counted() {
+    for (name, store) in mars_storage::testing::stores().await {
+        let raise = |level| Raise::event(level, "robot:3".into(), "connection", format!("{level}"));
+        let first = store
+            .raise_alert(&raise(AlertLevel::Warning))
+            .await
+            .expect("raise");
+        assert!(
+            matches!(first, mars_storage::alerts::Raised::New(_)),
+            "{name}"
+        );
+        store
+            .acknowledge_alert(first.id(), "user:carol", "")
+            .await
+            .expect("ack");
+        let again = store
+            .raise_alert(&raise(AlertLevel::Warning))
+            .await
+            .expect("raise");
+        assert_eq!(
+            again,
+            mars_storage::alerts::Raised::Seen(first.id()),
+            "{name}"
+        );
+        let a = store.alert(first.id()).await.expect("a").expect("alert");
+        assert_eq!(
+            (a.state, a.times_seen),
+            (mars_wire::AlertState::Acknowledged, 2)
+        );
+        let rose = store
+            .raise_alert(&raise(AlertLevel::Critical))
+            .await
+            .expect("raise");
+        assert_eq!(
+            rose,
+            mars_storage::alerts::Raised::Rose(first.id()),
+            "{name}"
+        );
+        let a = store.alert(first.id()).await.expect("a").expect("alert");
+        assert_eq!(a.level, AlertLevel::Critical);
+        assert_eq!(a.state, mars_wire::AlertState::Open, "{name}: open again");
+        assert!(a.acknowledged.is_none());
+        let lower = store
+            .raise_alert(&raise(AlertLevel::Info))
+            .await
+            .expect("raise");
+        assert_eq!(lower, mars_storage::alerts::Raised::Seen(first.id()));
+        let d = store
+            .alert_detail(first.id())
+            .await
+            .expect("d")
+            .expect("alert");
+        assert_eq!(
+            d.alert.level,
+            AlertLevel::Critical,
+            "the highest level stays"
+        );
+        let kinds: Vec<_> = d.events.iter().map(|e| e.kind.as_str()).collect();
+        assert_eq!(kinds, ["raised", "acknowledged", "rose"], "{name}");
+    }
+}
