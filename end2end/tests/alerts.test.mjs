@@ -81,7 +81,7 @@ test('a new critical alert notifies the open page and is acknowledged by keyboar
   await page.keyboard.type('on my way');
   await page.keyboard.press('Tab');
   await page.keyboard.press('Enter');
-  await page.getByText('Taken on by').waitFor({ timeout: 10_000 });
+  await page.locator('dl.facts dt', { hasText: 'Taken on by' }).waitFor({ timeout: 10_000 });
   assert.match(await page.locator('dl.facts').innerText(), /user:carol.*on my way/s);
   assert.match(await page.locator('ol.timeline').innerText(), /acknowledged/);
   assert.deepEqual(errors, []);
