@@ -16,10 +16,12 @@
 //!
 //! Under `cargo test` it runs a few rounds as a smoke test.
 
+mod common;
+
+use common::{fresh, percentile};
 use mars_server::alerting::Dispatcher;
 use mars_server::alerting::channels::{AlertsConfig, ChannelConfig, ContactConfig, check};
 use mars_server::http::{AppState, Settings, router};
-use mars_storage::Store;
 use mars_storage::users::Role;
 use mars_wire::ChannelKind;
 use serde_json::{Value, json};
@@ -29,14 +31,6 @@ use std::time::{Duration, Instant};
 
 const PASSWORD: &str = "correct horse battery";
 const FALL: &str = include_str!("../../tests/fixtures/person-lying-on-floor.json");
-
-fn percentile(v: &mut [f64], p: f64) -> f64 {
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(f64::total_cmp);
-    v[((v.len() as f64 - 1.0) * p).round() as usize]
-}
 
 /// When each alert key first arrived, and how many requests came per path.
 #[derive(Default)]
@@ -138,38 +132,6 @@ async fn watch_mqtt(port: u16, on: Arc<Mutex<HashMap<String, Instant>>>) -> anyh
     Ok(())
 }
 
-async fn fresh(backend: &str) -> Option<Store> {
-    match backend {
-        "sqlite" => {
-            let file =
-                std::env::temp_dir().join(format!("mars-bench-alerts-{}.db", std::process::id()));
-            let _ = std::fs::remove_file(&file);
-            Store::connect(&format!("sqlite://{}", file.display()))
-                .await
-                .ok()
-        }
-        _ => {
-            let admin = std::env::var("MARS_TEST_POSTGRES")
-                .unwrap_or_else(|_| "postgres://mars:mars@localhost/mars_test".into());
-            let a = Store::connect(&admin).await.ok()?;
-            let db = format!("marsq_bench_alerts_{}", std::process::id());
-            sqlx::query(&format!("DROP DATABASE IF EXISTS {db}"))
-                .execute(a.pool())
-                .await
-                .ok()?;
-            sqlx::query(&format!("CREATE DATABASE {db}"))
-                .execute(a.pool())
-                .await
-                .ok()?;
-            let url = match admin.rfind('/') {
-                Some(i) => format!("{}/{db}", &admin[..i]),
-                None => return None,
-            };
-            Store::connect(&url).await.ok()
-        }
-    }
-}
-
 fn channel(name: &str, kind: ChannelKind, url: String) -> ChannelConfig {
     ChannelConfig {
         name: name.into(),
@@ -187,7 +149,7 @@ fn channel(name: &str, kind: ChannelKind, url: String) -> ChannelConfig {
 }
 
 async fn run(backend: &str, rounds: usize, repeats: usize) -> anyhow::Result<()> {
-    let Some(store) = fresh(backend).await else {
+    let Some(store) = fresh(backend, "alerts").await else {
         println!("{backend:<8}  skipped: database not reachable");
         return Ok(());
     };
@@ -330,6 +292,17 @@ async fn run(backend: &str, rounds: usize, repeats: usize) -> anyhow::Result<()>
         .json::<Value>()
         .await?;
     let room = room["id"].as_i64().unwrap_or_default();
+    // The latency rounds' pushes to the contact first, so none is counted below.
+    let start = Instant::now();
+    while start.elapsed() < Duration::from_secs(10)
+        && arr
+            .lock()
+            .map(|a| a.per_path.get("/anna").copied().unwrap_or(0))
+            .unwrap_or(0)
+            < rounds
+    {
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
     let before = arr.lock().map(|a| a.per_path.clone()).unwrap_or_default();
     for _ in 0..repeats {
         let r = post(

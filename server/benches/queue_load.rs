@@ -16,6 +16,9 @@
 //! small round as a smoke test. `MARS_BENCH_BACKENDS` (default
 //! sqlite,postgres) chooses the backends.
 
+mod common;
+
+use common::{fresh, percentile};
 use mars_server::http::{AppState, Settings, router};
 use mars_storage::Store;
 use mars_storage::users::Role;
@@ -27,15 +30,6 @@ use tokio::sync::Mutex;
 
 const PASSWORD: &str = "correct horse battery";
 const DOORWAY: &str = include_str!("../../tests/fixtures/doorway-blocked-by-chair.json");
-
-fn percentile(v: &mut [f64], p: f64) -> f64 {
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    v.sort_by(f64::total_cmp);
-    let i = ((v.len() as f64 - 1.0) * p).round() as usize;
-    v[i]
-}
 
 /// Signs the bench user in over HTTP: the session cookie and the CSRF token.
 async fn sign_in(http: &reqwest::Client, base: &str) -> anyhow::Result<(String, String)> {
@@ -56,35 +50,6 @@ async fn sign_in(http: &reqwest::Client, base: &str) -> anyhow::Result<(String, 
         .unwrap_or_default()
         .to_owned();
     Ok((cookie, csrf))
-}
-
-async fn fresh(backend: &str, tag: &str) -> Option<Store> {
-    match backend {
-        "sqlite" => {
-            let file =
-                std::env::temp_dir().join(format!("mars-bench-{tag}-{}.db", std::process::id()));
-            let _ = std::fs::remove_file(&file);
-            Store::connect(&format!("sqlite://{}", file.display()))
-                .await
-                .ok()
-        }
-        _ => {
-            let admin = std::env::var("MARS_TEST_POSTGRES")
-                .unwrap_or_else(|_| "postgres://mars:mars@localhost/mars_test".into());
-            let a = Store::connect(&admin).await.ok()?;
-            let db = format!("marsq_bench_{tag}_{}", std::process::id());
-            sqlx::query(&format!("DROP DATABASE IF EXISTS {db}"))
-                .execute(a.pool())
-                .await
-                .ok()?;
-            sqlx::query(&format!("CREATE DATABASE {db}"))
-                .execute(a.pool())
-                .await
-                .ok()?;
-            let url = format!("{}/{db}", &admin[..admin.rfind('/')?]);
-            Store::connect(&url).await.ok()
-        }
-    }
 }
 
 struct Figures {

@@ -9,6 +9,13 @@ use mars_storage::robots::Token;
 use std::collections::HashSet;
 use std::time::Duration;
 
+/// Alerts nobody has taken on yet.
+const OPEN: mars_storage::alerts::AlertQuery = mars_storage::alerts::AlertQuery {
+    state: Some(mars_storage::alerts::AlertState::Open),
+    active: false,
+    room: None,
+};
+
 use mars_storage::testing::{commands, rand_suffix, stores, stores_with_urls};
 
 /// The built-in agents' report on the doorway fixture: a plan of several commands.
@@ -218,10 +225,7 @@ async fn after_the_last_attempt_the_command_fails_the_rest_waits_and_an_alert_is
         // The rest waits for the caregiver, undelivered.
         assert_eq!(st, ["failed", "queued", "queued"], "{name}");
         let alerts: Vec<String> = s
-            .alert_list(&mars_storage::alerts::AlertQuery {
-                state: Some(mars_storage::alerts::AlertState::Open),
-                ..Default::default()
-            })
+            .alert_list(&OPEN)
             .await
             .expect("alerts")
             .into_iter()
@@ -260,14 +264,11 @@ async fn after_the_last_attempt_the_command_fails_the_rest_waits_and_an_alert_is
             "{name}"
         );
         assert!(
-            s.alert_list(&mars_storage::alerts::AlertQuery {
-                state: Some(mars_storage::alerts::AlertState::Open),
-                ..Default::default()
-            })
-            .await
-            .expect("alerts")
-            .iter()
-            .any(|a| a.message.contains("door locked"))
+            s.alert_list(&OPEN)
+                .await
+                .expect("alerts")
+                .iter()
+                .any(|a| a.message.contains("door locked"))
         );
     }
 }
@@ -1146,14 +1147,11 @@ async fn a_lease_fails_an_expired_last_attempt_and_delivers_the_next_plan() {
             "{name}"
         );
         assert!(
-            s.alert_list(&mars_storage::alerts::AlertQuery {
-                state: Some(mars_storage::alerts::AlertState::Open),
-                ..Default::default()
-            })
-            .await
-            .expect("alerts")
-            .iter()
-            .any(|a| a.message.contains("plan a failed") && a.message.contains("1 attempts")),
+            s.alert_list(&OPEN)
+                .await
+                .expect("alerts")
+                .iter()
+                .any(|a| a.message.contains("plan a failed") && a.message.contains("1 attempts")),
             "{name}"
         );
     }

@@ -390,7 +390,7 @@ mod tests {
         let all = a.problems.join("\n");
         assert!(
             all.contains(
-                r#"channel "hooks": url "ftp://example.invalid/x" is not an http(s) address"#
+                r#"channel "hooks": url "ftp://example.invalid/x" is not a http or https address"#
             ),
             "{all}"
         );

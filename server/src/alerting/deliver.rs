@@ -98,16 +98,28 @@ fn webhook(
         ("x-mars-timestamp", ts.to_string()),
         ("x-mars-signature", sig),
     ];
-    let bytes = (body.len()
+    post(client, ch, body, &headers)
+}
+
+/// A POST of `body` with `headers` to the channel's URL, and the bytes it
+/// sends (the body and those headers).
+fn post(
+    client: &reqwest::Client,
+    ch: &Channel,
+    body: impl Into<Vec<u8>>,
+    headers: &[(&'static str, String)],
+) -> (reqwest::RequestBuilder, i64) {
+    let body = body.into();
+    let bytes = body.len()
         + headers
             .iter()
             .map(|(k, v)| k.len() + v.len() + 4)
-            .sum::<usize>()) as i64;
+            .sum::<usize>();
     let mut req = client.post(ch.url.clone()).body(body);
     for (k, v) in headers {
-        req = req.header(k, v);
+        req = req.header(*k, v);
     }
-    (req, bytes)
+    (req, bytes as i64)
 }
 
 /// ntfy's priority: 5 (max) for critical, 4 (high) for warning, 3 (default) for info.
@@ -154,16 +166,7 @@ fn ntfy(
     if let Some(t) = &ch.secret {
         headers.push(("authorization", format!("Bearer {}", t.expose())));
     }
-    let bytes = (body.len()
-        + headers
-            .iter()
-            .map(|(k, v)| k.len() + v.len() + 4)
-            .sum::<usize>()) as i64;
-    let mut req = client.post(ch.url.clone()).body(body);
-    for (k, v) in headers {
-        req = req.header(k, v);
-    }
-    (req, bytes)
+    post(client, ch, body, &headers)
 }
 
 /// The subject and text of a notification in words: what a person reads

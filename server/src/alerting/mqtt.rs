@@ -178,6 +178,17 @@ impl MqttLink {
         }
     }
 
+    async fn put_all(
+        &self,
+        entries: impl IntoIterator<Item = (String, Vec<u8>)>,
+    ) -> Result<usize, String> {
+        let mut n = 0;
+        for (t, b) in entries {
+            n += self.put(t, b).await.map_err(|e| e.to_string())?;
+        }
+        Ok(n)
+    }
+
     async fn put(&self, topic: String, payload: Vec<u8>) -> Result<usize, rumqttc::ClientError> {
         let n = topic.len() + payload.len();
         self.client
@@ -278,11 +289,7 @@ impl MqttLink {
                 }),
             ),
         ];
-        let mut n = 0;
-        for (t, b) in entries {
-            n += self.put(t, b).await.map_err(|e| e.to_string())?;
-        }
-        Ok(n)
+        self.put_all(entries).await
     }
 
     async fn discover_robot(&self, id: i64, name: &str) -> Result<usize, String> {
@@ -314,11 +321,7 @@ impl MqttLink {
                 }),
             ),
         ];
-        let mut n = 0;
-        for (t, b) in entries {
-            n += self.put(t, b).await.map_err(|e| e.to_string())?;
-        }
-        Ok(n)
+        self.put_all(entries).await
     }
 
     /// Publishes every room's and robot's state from the alerts and robots

@@ -1,0 +1,44 @@
+//! What the server's benches share: a fresh store per backend and percentiles.
+
+use mars_storage::Store;
+
+/// The `p` quantile (0 to 1) of `v`, sorting it; NaN when empty.
+pub fn percentile(v: &mut [f64], p: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(f64::total_cmp);
+    let i = ((v.len() as f64 - 1.0) * p).round() as usize;
+    v[i]
+}
+
+/// A fresh store: a new SQLite file, or a new database on the PostgreSQL
+/// at `MARS_TEST_POSTGRES` (`None` when it is not reachable).
+pub async fn fresh(backend: &str, tag: &str) -> Option<Store> {
+    match backend {
+        "sqlite" => {
+            let file =
+                std::env::temp_dir().join(format!("mars-bench-{tag}-{}.db", std::process::id()));
+            let _ = std::fs::remove_file(&file);
+            Store::connect(&format!("sqlite://{}", file.display()))
+                .await
+                .ok()
+        }
+        _ => {
+            let admin = std::env::var("MARS_TEST_POSTGRES")
+                .unwrap_or_else(|_| "postgres://mars:mars@localhost/mars_test".into());
+            let a = Store::connect(&admin).await.ok()?;
+            let db = format!("marsq_bench_{tag}_{}", std::process::id());
+            sqlx::query(&format!("DROP DATABASE IF EXISTS {db}"))
+                .execute(a.pool())
+                .await
+                .ok()?;
+            sqlx::query(&format!("CREATE DATABASE {db}"))
+                .execute(a.pool())
+                .await
+                .ok()?;
+            let url = format!("{}/{db}", &admin[..admin.rfind('/')?]);
+            Store::connect(&url).await.ok()
+        }
+    }
+}
