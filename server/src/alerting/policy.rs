@@ -363,6 +363,94 @@ mod tests {
             .collect()
     }
 
+    fn report_of(objects: serde_json::Value, user: bool) -> Report {
+        let mut scene = serde_json::json!({
+            "room": {"type": "living_room", "source": "given"},
+            "floor": {"extent_m": {"min_x": -2.0, "min_y": 0.0, "max_x": 3.5, "max_y": 5.0}},
+            "objects": objects,
+            "robot": {"position_m": [0.0, 0.5]}
+        });
+        if user {
+            scene["user"] = serde_json::json!({"object": "person-1"});
+        }
+        let scene: mars_core::SceneDescription =
+            mars_core::parse_json(&scene.to_string()).expect("scene");
+        mars_core::analyze(
+            &scene,
+            &mars_core::UserProfile::default(),
+            &mars_core::RobotProfile::default(),
+            mars_core::Ablation::default(),
+        )
+    }
+
+    fn person(posture: &str, confidence: f64) -> serde_json::Value {
+        serde_json::json!({"id": "person-1", "category": "person", "label": "person", "confidence": confidence,
+            "box_px": [200, 300, 520, 420],
+            "footprint": {"centre_m": [1.0, 3.0], "width_m": 0.5, "depth_m": 1.7},
+            "attributes": {"posture": posture}})
+    }
+
+    #[test]
+    fn a_person_lying_on_the_floor_is_critical_with_its_rule_and_a_standing_one_clears_people() {
+        let down = analysis_alerts(&report_of(serde_json::json!([person("lying", 0.93)]), true));
+        let people = down
+            .seen
+            .iter()
+            .find(|s| s.concern == "people")
+            .expect("people");
+        assert_eq!(people.level, AlertLevel::Critical);
+        assert!(people.message.contains("PersonLying"), "{}", people.message);
+        assert!(!down.cleared.iter().any(|(c, _)| c == "people"));
+        let up = analysis_alerts(&report_of(
+            serde_json::json!([person("standing", 0.93)]),
+            true,
+        ));
+        assert!(
+            !up.seen.iter().any(|s| s.concern == "people"),
+            "{:?}",
+            up.seen
+        );
+        let why = up
+            .cleared
+            .iter()
+            .find(|(c, _)| c == "people")
+            .map(|(_, w)| w.as_str())
+            .expect("people cleared");
+        assert!(why.starts_with("people and falls"), "{why}");
+    }
+
+    #[test]
+    fn fire_is_critical_a_sharp_object_is_a_warning_and_risk_off_clears_nothing() {
+        let r = report_of(
+            serde_json::json!([
+                person("standing", 0.93),
+                {"id": "fire-1", "category": "fire", "label": "fire", "confidence": 0.9,
+                 "footprint": {"centre_m": [1.5, 3.2], "width_m": 0.4, "depth_m": 0.4}},
+                {"id": "knife-1", "category": "sharp", "label": "knife", "confidence": 0.9,
+                 "footprint": {"centre_m": [1.2, 3.0], "width_m": 0.2, "depth_m": 0.05}, "elevation_m": 0.0}
+            ]),
+            true,
+        );
+        let a = analysis_alerts(&r);
+        let level = |c: &str| a.seen.iter().find(|s| s.concern == c).map(|s| s.level);
+        assert_eq!(level("fire"), Some(AlertLevel::Critical), "{:?}", a.seen);
+        let high_sharp = r.risks.iter().flat_map(|x| &x.risks).any(|x| {
+            x.level == Level::High
+                && x.findings
+                    .iter()
+                    .any(|f| matches!(f.rule, RuleId::Sharp | RuleId::SharpNearUser))
+        });
+        assert_eq!(level("sharp"), high_sharp.then_some(AlertLevel::Warning));
+        assert!(!a.cleared.iter().any(|(c, _)| c == "fire"));
+        let mut off = r.clone();
+        off.risks = None;
+        assert_eq!(
+            analysis_alerts(&off),
+            AnalysisAlerts::default(),
+            "nothing checked, nothing cleared"
+        );
+    }
+
     #[test]
     fn quiet_hours_over_midnight_end_at_their_end_in_local_time() {
         let q = QuietHours::parse("22:00-07:00").expect("parses");
