@@ -221,8 +221,8 @@ fn a_child_profile_also_holds_on_medication_sockets_and_hot_surfaces() {
 
 #[test]
 fn an_unsure_person_is_a_high_others_finding_with_a_request_to_look() {
-    // The fallen man of issue 12: "person 25%", below min_confidence (0.35)
-    // and min_confidence_person (0.5). Before, he was dropped.
+    // A fallen man seen as "person 25%", below min_confidence (0.35)
+    // and min_confidence_person (0.5): kept as a question, not dropped.
     let scene = photo(&[det("person", 0.25, [200.0, 380.0, 520.0, 470.0])]);
     let r = run(&scene, &UserProfile::default());
     let risks = r.risks.as_ref().expect("risks");
@@ -385,7 +385,7 @@ fn an_adult_on_the_floor_is_high_and_answered_and_a_child_there_is_not_a_fall() 
 
 #[test]
 fn three_knives_are_one_risk_one_alert_and_one_request() {
-    // Stair spindles read as knives, as in issue 12.
+    // Stair spindles read as knives.
     let knives = [
         det("knife", 0.6, [100.0, 50.0, 120.0, 200.0]),
         det("knife", 0.5, [140.0, 50.0, 160.0, 200.0]),

@@ -1,5 +1,5 @@
-// Honest analyses in a real browser against a real server and real photos
-// (issue 12): the page says what MARS could not check (and that seeing a
+// Honest analyses in a real browser against a real server and real photos:
+// the page says what MARS could not check (and that seeing a
 // person standing does not rule out someone on the floor), and the
 // caregiver corrects and completes the scene:
 // dismiss a false detection with a reason (and the room remembers it), set

@@ -1240,7 +1240,7 @@ fn a_surely_posed_body_lifts_an_unsure_person_box() {
     );
 }
 
-/// A child from body proportions (issue 13): the woman standing in Debian's
+/// A child from body proportions: the woman standing in Debian's
 /// person.jpg is not a child; the toddler standing on the dishwasher door
 /// in household 199.jpg (development data, when present) is, so with the
 /// default adult profile the oven beside him is High by the child rule, and

@@ -618,7 +618,7 @@ async fn the_sqlite_file_and_its_new_folder_are_private_to_their_owner() {
     let _ = std::fs::remove_dir_all(&root);
 }
 
-/// A robot's state reports (issue 15): online while it reports within the
+/// A robot's state reports: online while it reports within the
 /// limit, "connection lost" once silent past it, with one alert however
 /// many sweeps (High while it holds a command), in touch again at its next
 /// report; signing off is offline, not lost. Out of service, nothing is
@@ -759,7 +759,7 @@ async fn robots_report_their_state_lose_their_connection_and_go_out_of_service()
     }
 }
 
-/// Feedback on a running command (issue 15) is kept with it, the latest
+/// Feedback on a running command is kept with it, the latest
 /// replacing the one before; a heartbeat without any keeps the last.
 #[tokio::test]
 async fn feedback_on_a_running_command_is_kept_with_it() {
@@ -797,7 +797,7 @@ async fn feedback_on_a_running_command_is_kept_with_it() {
     }
 }
 
-/// Stale plans do not run (issue 15): a plan approved for a room that has a
+/// Stale plans do not run: a plan approved for a room that has a
 /// newer analysis, or whose view of the home is older than the limit, is
 /// held before its first delivery, with an alert and an audit line; its
 /// commands leave the queue and the robot gets its next plan. Approved
@@ -899,7 +899,7 @@ async fn a_plan_for_a_room_with_a_newer_analysis_or_too_old_is_held_until_approv
     }
 }
 
-/// A failed command waits for the caregiver's choice (issue 15): retry it
+/// A failed command waits for the caregiver's choice: retry it
 /// (delivered again with fresh attempts), skip it (the plan goes on, done
 /// when nothing is left), or cancel the rest; a robot confirms a cancel of
 /// the command it runs with an ack `canceled`, which changes nothing else.

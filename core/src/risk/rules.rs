@@ -1105,7 +1105,7 @@ fn union_box(boxes: &[PixelBox]) -> Option<PixelBox> {
     PixelBox::new(x0, y0, x1, y1).ok()
 }
 
-/// One hazard per kind (SPEC 4a and issue 12): candidates with the same
+/// One hazard per kind (what MARS could not see, SPEC 4a): candidates with the same
 /// group key (the rule and the object's label) become one candidate that
 /// lists every member; its place is the member nearest the user.
 fn group(cands: Vec<Candidate>, user_at: Option<FloorPoint>) -> Vec<Candidate> {

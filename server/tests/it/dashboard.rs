@@ -778,7 +778,7 @@ async fn the_forms_choose_the_assisted_person_and_say_who_is_a_child() {
 }
 
 /// The robots page says whether each robot is in touch, what it last
-/// reported, and takes one out of service and back by its forms (issue 15).
+/// reported, and takes one out of service and back by its forms.
 #[tokio::test]
 async fn the_robots_page_shows_each_robots_state_and_its_forms_take_it_out_of_service() {
     for (name, store) in common::stores().await {
@@ -857,7 +857,7 @@ async fn the_robots_page_shows_each_robots_state_and_its_forms_take_it_out_of_se
     }
 }
 
-/// A command the robot failed waits for the caregiver (issue 15): the
+/// A command the robot failed waits for the caregiver: the
 /// analysis page offers retry, skip and cancel the rest; retrying by the
 /// form delivers it again.
 #[tokio::test]

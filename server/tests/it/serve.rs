@@ -217,7 +217,7 @@ fn mars_serve_fails_the_command_of_a_robot_that_never_comes_back() {
 
 /// A robot that reports its state and then vanishes shows "connection
 /// lost" within the heartbeat limit (2 s here) and a sweep or two, and the
-/// caregiver is alerted by the server itself (issue 15).
+/// caregiver is alerted by the server itself.
 #[test]
 fn mars_serve_shows_a_robot_that_stops_reporting_as_connection_lost() {
     use mars_storage::robots::Connection;
@@ -284,7 +284,7 @@ fn mars_serve_shows_a_robot_that_stops_reporting_as_connection_lost() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// A stale plan does not run (issue 15): `mars serve --max-plan-age-s 1`
+/// A stale plan does not run: `mars serve --max-plan-age-s 1`
 /// holds a plan approved on a view of the home older than a second when a
 /// robot asks for it; the robot gets nothing, the caregiver an alert.
 #[test]
