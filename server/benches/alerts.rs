@@ -18,7 +18,7 @@
 
 mod common;
 
-use common::{fresh, percentile};
+use common::{PASSWORD, fresh, percentile, sign_in};
 use mars_server::alerting::Dispatcher;
 use mars_server::alerting::channels::{AlertsConfig, ChannelConfig, ContactConfig, check};
 use mars_server::http::{AppState, Settings, router};
@@ -29,7 +29,6 @@ use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-const PASSWORD: &str = "correct horse battery";
 const FALL: &str = include_str!("../../tests/fixtures/person-lying-on-floor.json");
 
 /// When each alert key first arrived, and how many requests came per path.
@@ -211,23 +210,7 @@ async fn run(backend: &str, rounds: usize, repeats: usize) -> anyhow::Result<()>
         }
     }
     let http = reqwest::Client::new();
-    let login = http
-        .post(format!("{base}/api/v1/auth/login"))
-        .header("host", "localhost")
-        .json(&json!({ "username": "bench", "password": PASSWORD }))
-        .send()
-        .await?;
-    let cookie = login
-        .headers()
-        .get("set-cookie")
-        .and_then(|v| v.to_str().ok())
-        .and_then(|v| v.split(';').next())
-        .unwrap_or_default()
-        .to_owned();
-    let csrf = login.json::<Value>().await?["csrf_token"]
-        .as_str()
-        .unwrap_or_default()
-        .to_owned();
+    let (cookie, csrf) = sign_in(&http, &base).await?;
     let post = |path: &str, body: Value| {
         http.post(format!("{base}{path}"))
             .header("cookie", &cookie)

@@ -18,7 +18,7 @@
 
 mod common;
 
-use common::{fresh, percentile};
+use common::{PASSWORD, fresh, percentile, sign_in};
 use mars_server::http::{AppState, Settings, router};
 use mars_storage::Store;
 use mars_storage::users::Role;
@@ -28,29 +28,7 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 use tokio::sync::Mutex;
 
-const PASSWORD: &str = "correct horse battery";
 const DOORWAY: &str = include_str!("../../tests/fixtures/doorway-blocked-by-chair.json");
-
-/// Signs the bench user in over HTTP: the session cookie and the CSRF token.
-async fn sign_in(http: &reqwest::Client, base: &str) -> anyhow::Result<(String, String)> {
-    let login = http
-        .post(format!("{base}/api/v1/auth/login"))
-        .json(&json!({ "username": "bench", "password": PASSWORD }))
-        .send()
-        .await?;
-    let cookie = login
-        .headers()
-        .get("set-cookie")
-        .and_then(|v| v.to_str().ok())
-        .and_then(|v| v.split(';').next())
-        .unwrap_or_default()
-        .to_owned();
-    let csrf = login.json::<Value>().await?["csrf_token"]
-        .as_str()
-        .unwrap_or_default()
-        .to_owned();
-    Ok((cookie, csrf))
-}
 
 struct Figures {
     ops_per_s: f64,

@@ -1,6 +1,10 @@
 //! What the server's benches share: a fresh store per backend and percentiles.
 
 use mars_storage::Store;
+use serde_json::{Value, json};
+
+/// The bench user's password.
+pub const PASSWORD: &str = "correct horse battery";
 
 /// The `p` quantile (0 to 1) of `v`, sorting it; NaN when empty.
 pub fn percentile(v: &mut [f64], p: f64) -> f64 {
@@ -41,4 +45,25 @@ pub async fn fresh(backend: &str, tag: &str) -> Option<Store> {
             Store::connect(&url).await.ok()
         }
     }
+}
+
+/// Signs the bench user in over HTTP: the session cookie and the CSRF token.
+pub async fn sign_in(http: &reqwest::Client, base: &str) -> anyhow::Result<(String, String)> {
+    let login = http
+        .post(format!("{base}/api/v1/auth/login"))
+        .json(&json!({ "username": "bench", "password": PASSWORD }))
+        .send()
+        .await?;
+    let cookie = login
+        .headers()
+        .get("set-cookie")
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.split(';').next())
+        .unwrap_or_default()
+        .to_owned();
+    let csrf = login.json::<Value>().await?["csrf_token"]
+        .as_str()
+        .unwrap_or_default()
+        .to_owned();
+    Ok((cookie, csrf))
 }

@@ -210,20 +210,7 @@ impl Dispatcher {
             url: None,
             acknowledge_url: None,
         };
-        let sent = match ch.kind {
-            mars_wire::ChannelKind::Webhook | mars_wire::ChannelKind::Ntfy => {
-                deliver::send(&self.client, ch, &note, now).await
-            }
-            mars_wire::ChannelKind::Email => deliver::email(ch, &note).await,
-            mars_wire::ChannelKind::Mqtt => match self.mqtt.get(&ch.name) {
-                Some(link) => link.publish_test(&note).await,
-                None => deliver::Sent {
-                    ok: false,
-                    words: "no connection to the broker was started".into(),
-                    bytes: 0,
-                },
-            },
-        };
+        let sent = self.send_through(ch, &note, now, true).await;
         let t = mars_wire::ChannelTest {
             ok: sent.ok,
             result: sent.words,
@@ -428,31 +415,7 @@ impl Dispatcher {
                 .map(|b| format!("{b}/alerts/{}", n.alert.id)),
             acknowledge_url,
         };
-        let sent = match ch.kind {
-            mars_wire::ChannelKind::Webhook | mars_wire::ChannelKind::Ntfy => {
-                deliver::send(&self.client, ch, &note, now).await
-            }
-            mars_wire::ChannelKind::Email => deliver::email(ch, &note).await,
-            mars_wire::ChannelKind::Mqtt => match self.mqtt.get(&ch.name) {
-                None => deliver::Sent {
-                    ok: false,
-                    words: "no connection to the broker was started".into(),
-                    bytes: 0,
-                },
-                Some(link) => match link.publish_alert(&n.alert).await {
-                    Ok(bytes) => deliver::Sent {
-                        ok: true,
-                        words: "published".into(),
-                        bytes: bytes as i64,
-                    },
-                    Err(words) => deliver::Sent {
-                        ok: false,
-                        words,
-                        bytes: 0,
-                    },
-                },
-            },
-        };
+        let sent = self.send_through(ch, &note, now, false).await;
         let result = if sent.ok {
             TryResult::Delivered
         } else if now - n.created_ms + policy::backoff_ms(n.attempts, self.cfg.retry_after_ms)
@@ -495,6 +458,44 @@ impl Dispatcher {
         Ok(sent.ok)
     }
 
+    /// One try of `note` through `ch` at `now`; `test`: the settings
+    /// page's test (on MQTT a message to the test topic, not the state).
+    async fn send_through(
+        &self,
+        ch: &channels::Channel,
+        note: &AlertNotification,
+        now: i64,
+        test: bool,
+    ) -> deliver::Sent {
+        use mars_wire::ChannelKind;
+        match ch.kind {
+            ChannelKind::Webhook | ChannelKind::Ntfy => {
+                deliver::send(&self.client, ch, note, now).await
+            }
+            ChannelKind::Email => deliver::email(ch, note).await,
+            ChannelKind::Mqtt => match self.mqtt.get(&ch.name) {
+                None => deliver::Sent {
+                    ok: false,
+                    words: "no connection to the broker was started".into(),
+                    bytes: 0,
+                },
+                Some(link) if test => link.publish_test(note).await,
+                Some(link) => match link.publish_alert(&note.alert).await {
+                    Ok(bytes) => deliver::Sent {
+                        ok: true,
+                        words: "published".into(),
+                        bytes: bytes as i64,
+                    },
+                    Err(words) => deliver::Sent {
+                        ok: false,
+                        words,
+                        bytes: 0,
+                    },
+                },
+            },
+        }
+    }
+
     /// A single-use link that acknowledges the alert for the contact.
     async fn ack_link(
         &self,
@@ -532,20 +533,21 @@ pub async fn run(d: Dispatcher, changes: crate::http::live::Changes) {
     let mut tick = tokio::time::interval(TICK);
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     loop {
-        tokio::select! {
-            _ = tick.tick() => {}
+        let ticked = tokio::select! {
+            _ = tick.tick() => true,
             c = heard.recv() => match c {
-                Ok(mars_wire::Change::Alert) | Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => {}
+                Ok(mars_wire::Change::Alert) | Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => false,
                 Ok(_) => continue,
                 Err(tokio::sync::broadcast::error::RecvError::Closed) => return,
             },
-        }
+        };
         match d.tick(mars_storage::now_ms()).await {
             Ok(t) if t.any() => changes.publish(mars_wire::Change::Alert),
             Ok(_) => {}
             Err(e) => tracing::warn!(error = %e, "alert dispatch failed; trying again"),
         }
-        if let Err(e) = d.store.resolve_answered().await {
+        // Plans finish on the robots' schedule: once a tick is soon enough.
+        if ticked && let Err(e) = d.store.resolve_answered().await {
             tracing::warn!(error = %e, "resolving alerts of done plans failed; trying again");
         }
     }
