@@ -12,8 +12,11 @@
 //! - `P/status`: `online`, or `offline` (the last will).
 //! - `P/alert/ID`: the alert as JSON while it is active; emptied (retained
 //!   removed) when it is resolved.
-//! - `P/room/ID/person_on_floor`, `P/room/ID/fire`: `ON` / `OFF`, with
-//!   `.../attributes` (the alert, its state and who took it on);
+//! - `P/room/ID/person_on_floor`, `P/room/ID/fire`: `ON` (an active alert),
+//!   `OFF` (the latest analysis checked and found none), or `None`, which
+//!   Home Assistant shows as unknown (no analysis yet, or the latest could
+//!   not check it), with `.../attributes` (the alert, its state and who
+//!   took it on, or why it is unknown);
 //!   `P/room/ID/unchecked`: how many families its latest analysis could not check.
 //! - `P/robot/ID/connectivity`: `ON` / `OFF`; `P/robot/ID/stop/set`: send
 //!   `STOP` to stop it.
@@ -346,7 +349,17 @@ impl MqttLink {
                         && a.family.as_deref() == Some(family)
                         && level.is_none_or(|l| a.level == l)
                 });
-                let on = if alert.is_some() { "ON" } else { "OFF" };
+                // OFF only when the room's latest analysis checked the
+                // family: a room never analysed, or whose latest analysis
+                // could not check it, is unknown to Home Assistant ("None"),
+                // never "nobody on the floor".
+                let checked =
+                    r.latest_analysis.is_some() && !r.unchecked.iter().any(|f| f == family);
+                let on = match (alert, checked) {
+                    (Some(_), _) => "ON",
+                    (None, true) => "OFF",
+                    (None, false) => "None",
+                };
                 n += self
                     .put(format!("{p}/room/{id}/{object}"), on.as_bytes().to_vec())
                     .await
@@ -360,7 +373,14 @@ impl MqttLink {
                         "acknowledged_by": a.acknowledged.as_ref().map(|k| k.by.clone()),
                         "message": a.message,
                     }),
-                    None => json!({}),
+                    None if checked => json!({}),
+                    None => json!({
+                        "checked": false,
+                        "why": match r.latest_analysis {
+                            None => "no analysis of this room yet".to_owned(),
+                            Some(a) => format!("analysis {a} could not check {family}"),
+                        },
+                    }),
                 };
                 n += self
                     .put(

@@ -829,8 +829,16 @@ async fn home_assistant_sees_a_fall_on_mqtt_who_took_it_on_and_its_end_and_only_
         ha.until("mars/status", |v| v == b"online").await;
         let carol = Client::login(&w.app, "carol", PASSWORD).await;
         let hall = make_room(&carol, "hall").await;
+        let attic = make_room(&carol, "attic").await;
         analyse_in(&carol, "person-lying-on-floor", hall).await;
         let done = d.tick(mars_storage::now_ms()).await.expect("tick");
+        // A room nobody has looked at is unknown, never "nobody on the floor".
+        ha.until(&format!("mars/room/{attic}/person_on_floor"), |v| {
+            v == b"None"
+        })
+        .await;
+        ha.until(&format!("mars/room/{attic}/fire"), |v| v == b"None")
+            .await;
         assert_eq!(done.delivered, done.tries, "{}: {done:?}", w.name);
         ha.until(&format!("mars/room/{hall}/person_on_floor"), |v| v == b"ON")
             .await;
