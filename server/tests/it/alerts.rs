@@ -1478,3 +1478,67 @@ async fn a_rising_level_opens_the_alert_again_and_the_same_level_is_only_counted
         assert_eq!(kinds, ["raised", "acknowledged", "rose"], "{name}");
     }
 }
+
+#[tokio::test]
+async fn bad_acknowledgements_get_clear_errors_and_change_nothing() {
+    for w in worlds().await {
+        let carol = Client::login(&w.app, "carol", PASSWORD).await;
+        let a = w
+            .store
+            .raise_alert(&Raise::event(
+                AlertLevel::Critical,
+                "robot:4".into(),
+                "stop",
+                "stopped".into(),
+            ))
+            .await
+            .expect("raise");
+        let path = format!("/api/v1/alerts/{}/acknowledge", a.id());
+        let long = carol.post(&path, json!({ "note": "x".repeat(501) })).await;
+        assert_eq!(
+            long.status,
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "{}",
+            long.json
+        );
+        assert!(
+            long.json["error"]
+                .as_str()
+                .expect("error")
+                .contains("500 characters")
+        );
+        let bad = carol
+            .raw(
+                "POST",
+                &path,
+                Some("application/json"),
+                b"{not json".to_vec(),
+                true,
+            )
+            .await;
+        assert_eq!(bad.status, StatusCode::BAD_REQUEST, "{}", bad.json);
+        let unknown = carol.post(&path, json!({ "who": "me" })).await;
+        assert_eq!(
+            unknown.status,
+            StatusCode::BAD_REQUEST,
+            "unknown fields are refused"
+        );
+        let alert = w.store.alert(a.id()).await.expect("a").expect("alert");
+        assert_eq!(
+            alert.state,
+            mars_wire::AlertState::Open,
+            "{}: unchanged",
+            w.name
+        );
+        // A link that was never issued, and one that is not a token at all.
+        let anon = Client::anonymous(&w.app);
+        for token in ["0".repeat(64), "not-a-token".to_owned()] {
+            let r = anon
+                .raw("POST", &format!("/ack/{token}"), None, Vec::new(), false)
+                .await;
+            assert_eq!(r.status, StatusCode::NOT_FOUND, "{token}");
+        }
+        let alert = w.store.alert(a.id()).await.expect("a").expect("alert");
+        assert_eq!(alert.state, mars_wire::AlertState::Open);
+    }
+}
