@@ -70,6 +70,7 @@ pub fn App() -> impl IntoView {
                     <Route path=path!("/alerts") view=pages::alerts::Alerts ssr=SsrMode::Async/>
                     <Route path=path!("/alerts/:id") view=pages::alerts::AlertPage ssr=SsrMode::Async/>
                     <Route path=path!("/settings/alerts") view=pages::alerts::AlertSettings ssr=SsrMode::Async/>
+                    <Route path=path!("/settings/notifications") view=pages::alerts::MyNotifications ssr=SsrMode::Async/>
                 </Routes>
             </main>
         </Router>

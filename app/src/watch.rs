@@ -54,7 +54,7 @@ pub fn AlertWatch() -> impl IntoView {
 mod browser {
     use crate::api;
     use leptos::prelude::*;
-    use mars_wire::{AlertLevel, AlertRecord};
+    use mars_wire::{AlertLevel, AlertRecord, AlertState};
     use std::cell::RefCell;
     use std::collections::HashSet;
     use std::rc::Rc;
@@ -80,18 +80,14 @@ mod browser {
         });
     }
 
-    fn notify(a: &AlertRecord) {
+    fn notify(message: &str, key: &str, level: AlertLevel, family: Option<&str>) {
         if self::permission() != "granted" {
             return;
         }
         let opts = web_sys::NotificationOptions::new();
-        opts.set_body(&a.message);
-        opts.set_tag(&a.key);
-        let title = format!(
-            "MARS {}: {}",
-            a.level,
-            a.family.as_deref().unwrap_or(a.key.as_str())
-        );
+        opts.set_body(message);
+        opts.set_tag(key);
+        let title = format!("MARS {level}: {}", family.unwrap_or(key));
         let _ = web_sys::Notification::new_with_options(&title, &opts);
     }
 
@@ -116,6 +112,7 @@ mod browser {
     /// known, not new).
     pub fn watch(open: Option<RwSignal<usize>>) -> Option<api::Changes> {
         let known: Rc<RefCell<Option<HashSet<i64>>>> = Rc::default();
+        let heard = known.clone();
         let check = move || {
             let known = known.clone();
             let call = api::get::<Vec<AlertRecord>>("/api/v1/alerts?state=open".into());
@@ -127,7 +124,7 @@ mod browser {
                 if let Some(seen) = k.as_ref() {
                     for a in list.iter().filter(|a| !seen.contains(&a.id)) {
                         if a.level != AlertLevel::Info {
-                            notify(a);
+                            notify(&a.message, &a.key, a.level, a.family.as_deref());
                         }
                     }
                 }
@@ -140,10 +137,22 @@ mod browser {
         };
         check();
         let refresh = api::coalesced(check);
-        api::changes(move |c| {
-            if matches!(c, mars_wire::Change::Alert | mars_wire::Change::Resync) {
+        api::changes(move |c| match c {
+            // A new open alert is told at once, from the event itself; the
+            // count follows from the list.
+            mars_wire::Change::Alert { alert } => {
+                if let Some(a) = alert
+                    && a.state == AlertState::Open
+                    && a.level != AlertLevel::Info
+                    && let Some(seen) = heard.borrow_mut().as_mut()
+                    && seen.insert(a.id)
+                {
+                    notify(&a.message, &a.key, a.level, a.family.as_deref());
+                }
                 refresh();
             }
+            mars_wire::Change::Resync => refresh(),
+            _ => {}
         })
     }
 }

@@ -144,6 +144,10 @@ fn channel(name: &str, kind: ChannelKind, url: String) -> ChannelConfig {
         discovery_prefix: None,
         from: None,
         to: None,
+        thumbnail: false,
+        secret: None,
+        unusable: None,
+        from_page: false,
     }
 }
 
@@ -178,6 +182,7 @@ async fn run(backend: &str, rounds: usize, repeats: usize) -> anyhow::Result<()>
             channels: vec!["anna-phone".into()],
             min_level: None,
             quiet_hours: None,
+            from_page: false,
         }],
         ..AlertsConfig::default()
     };

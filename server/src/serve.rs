@@ -112,7 +112,7 @@ async fn sweep_forever(
         tick.tick().await;
         match store.sweep_expired().await {
             Ok(0) => {}
-            Ok(_) => changes.publish(mars_wire::Change::Alert),
+            Ok(_) => changes.publish(mars_wire::Change::Alert { alert: None }),
             Err(e) => tracing::warn!(error = %e, "sweeping expired leases failed; trying again"),
         }
         match store.sweep_lost_robots(heartbeat_limit_ms).await {
@@ -121,7 +121,7 @@ async fn sweep_forever(
                     changes.publish(mars_wire::Change::Robot { id: *id });
                 }
                 if !lost.is_empty() {
-                    changes.publish(mars_wire::Change::Alert);
+                    changes.publish(mars_wire::Change::Alert { alert: None });
                 }
             }
             Err(e) => tracing::warn!(error = %e, "looking for silent robots failed; trying again"),
@@ -174,15 +174,22 @@ pub fn serve(a: &ServeArgs) -> anyhow::Result<ExitCode> {
             std::sync::Arc::new(move |robot| {
                 wakers.wake(robot);
                 changes.publish(mars_wire::Change::Robot { id: robot });
-                changes.publish(mars_wire::Change::Alert);
+                changes.publish(mars_wire::Change::Alert { alert: None });
             })
         };
+        let key_file = crate::alerting::sealed::key_file(&c.database);
+        let key = crate::alerting::sealed::SecretKey::load(
+            std::env::var("MARS_SECRET_KEY").ok().as_deref(),
+            &key_file,
+        )
+        .context("the key that seals the secrets of alert channels set on the dashboard")?;
         let d = crate::alerting::Dispatcher::with(
             state.store.clone(),
             alerting,
             (c.heartbeat_limit_s * 1000) as i64,
             on_stop,
-        );
+        )
+        .with_key(key);
         let state = state.with_alerting(d.clone());
         let dispatcher = tokio::spawn(crate::alerting::run(d, state.changes.clone()));
         let wakers = state.wakers.clone();

@@ -2,6 +2,7 @@
 //! `DATABASE_URL` says so, with the same code. The SQL that differs per
 //! backend lives in `sql.rs`; the schema is applied at connect.
 
+pub mod alert_settings;
 pub mod alerts;
 mod batch;
 pub mod photos;

@@ -233,6 +233,31 @@ const V10: &[&str] = &[
         used_ms BIGINT)",
 ];
 
+/// The eleventh migration: alert channels and contacts set on the
+/// dashboard (a channel's secret sealed by the alerting service).
+const V11: &[&str] = &[
+    "CREATE TABLE alert_channels (
+        name TEXT PRIMARY KEY,
+        kind TEXT NOT NULL,
+        url TEXT NOT NULL,
+        username TEXT,
+        secret {BLOB},
+        topic_prefix TEXT,
+        discovery_prefix TEXT,
+        mail_from TEXT,
+        mail_to TEXT,
+        thumbnail BIGINT NOT NULL DEFAULT 0,
+        updated_by TEXT NOT NULL,
+        updated_ms BIGINT NOT NULL)",
+    "CREATE TABLE alert_contacts (
+        username TEXT PRIMARY KEY,
+        position BIGINT NOT NULL,
+        channels TEXT NOT NULL,
+        min_level TEXT NOT NULL,
+        quiet_hours TEXT,
+        updated_ms BIGINT NOT NULL)",
+];
+
 /// The migrations in order, each applied once (recorded in `mars_migrations`).
 pub fn migrations(b: Backend) -> Vec<Vec<String>> {
     let (id, blob) = match b {
@@ -246,7 +271,7 @@ pub fn migrations(b: Backend) -> Vec<Vec<String>> {
         Backend::Sqlite => (&[], V8, &[]),
         Backend::Postgres => (V7_POSTGRES, V8_POSTGRES, V9_POSTGRES),
     };
-    [V1, V2, V3, V4, V5, V6, v7, v8, v9, V10]
+    [V1, V2, V3, V4, V5, V6, v7, v8, v9, V10, V11]
         .iter()
         .map(|m| {
             m.iter()

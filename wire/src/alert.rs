@@ -225,6 +225,169 @@ pub struct ChannelStatus {
     /// The latest test sent from the settings page, if any.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub test: Option<ChannelTest>,
+    /// Whether notifications through it carry a thumbnail.
+    pub thumbnail: bool,
+    /// A channel set on the dashboard: its settings without the secret,
+    /// to change it; `None` for one of the config file.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub page: Option<ChannelSettings>,
+    /// Whether it holds a secret.
+    pub has_secret: bool,
+}
+
+/// Longest message an [`AlertChange`] carries, characters.
+pub const ALERT_CHANGE_MESSAGE_CHARS: usize = 200;
+
+/// An alert as the live pages hear of it (`Change::Alert`): enough to
+/// notify and count without fetching it.
+#[derive(Debug, Clone, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct AlertChange {
+    /// The alert.
+    pub id: i64,
+    /// Its level now.
+    pub level: AlertLevel,
+    /// Its state now.
+    pub state: AlertState,
+    /// Its dedupe key: place and hazard.
+    pub key: String,
+    /// The hazard family, when an analysis raised it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub family: Option<String>,
+    /// Its message, cut to [`ALERT_CHANGE_MESSAGE_CHARS`].
+    pub message: String,
+}
+
+impl AlertChange {
+    /// The change of `a`.
+    pub fn of(a: &AlertRecord) -> AlertChange {
+        AlertChange {
+            id: a.id,
+            level: a.level,
+            state: a.state,
+            key: a.key.clone(),
+            family: a.family.clone(),
+            message: a.message.chars().take(ALERT_CHANGE_MESSAGE_CHARS).collect(),
+        }
+    }
+}
+
+/// `POST /alerts/channels`: a channel set on the dashboard, added or
+/// replaced by name (administrators). The secret is written, never read
+/// back: left out, a replaced channel keeps the one it has.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct ChannelSettings {
+    /// Its name (1 to 100 characters), which contacts choose it by.
+    pub name: String,
+    /// How it travels.
+    pub kind: ChannelKind,
+    /// Where to: a webhook's or ntfy topic's http(s) URL, `mqtt://HOST:PORT`,
+    /// or `smtp://`, `smtps://` or `smtp+starttls://HOST:PORT`.
+    pub url: String,
+    /// The broker's or mail server's user name.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub username: Option<String>,
+    /// The webhook's signing secret, the ntfy token, or the password.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub secret: Option<String>,
+    /// MQTT: the prefix of MARS's topics (default `mars`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub topic_prefix: Option<String>,
+    /// MQTT: Home Assistant's discovery prefix (default `homeassistant`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub discovery_prefix: Option<String>,
+    /// E-mail: the sender's address.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub from: Option<String>,
+    /// E-mail: the recipient's address.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub to: Option<String>,
+    /// Whether notifications carry a small photo with people pixelated.
+    #[serde(default)]
+    pub thumbnail: bool,
+}
+
+/// A contact: who is told, through which channels, from which level.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct ContactView {
+    /// Their name: a caregiver's user name, or a name in the config file.
+    pub name: String,
+    /// The channels that reach them.
+    pub channels: Vec<String>,
+    /// The lowest level they are told of.
+    pub min_level: AlertLevel,
+    /// When warnings and info wait, local time (`22:00-07:00`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub quiet_hours: Option<String>,
+    /// Whether a caregiver set it on the dashboard (else the config file).
+    pub from_page: bool,
+}
+
+/// `POST /alerts/contacts/me`: how the signed-in caregiver is told.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct ContactSettings {
+    /// The channels that reach them, by name (at least one).
+    pub channels: Vec<String>,
+    /// The lowest level they are told of (critical alerts always pass quiet hours).
+    pub min_level: AlertLevel,
+    /// When warnings and info wait, local time, `HH:MM-HH:MM`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub quiet_hours: Option<String>,
+}
+
+/// `POST /alerts/contacts/{name}/move`: one place earlier or later in the
+/// order contacts are asked (administrators).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct ContactMove {
+    /// `up`: asked earlier; `down`: later.
+    pub direction: MoveDirection,
+}
+
+/// Which way a contact moves in the order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(rename_all = "snake_case")]
+pub enum MoveDirection {
+    /// Asked earlier.
+    Up,
+    /// Asked later.
+    Down,
+}
+
+/// A channel a caregiver can choose.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct ChannelChoice {
+    /// Its name.
+    pub name: String,
+    /// How it travels.
+    pub kind: ChannelKind,
+}
+
+/// `GET /alerts/contacts/me`: the channels the signed-in caregiver can
+/// choose, how they are told now, and their place in the order.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct MyContact {
+    /// The usable channels.
+    pub channels: Vec<ChannelChoice>,
+    /// How they are told now, if they are a contact.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub contact: Option<ContactView>,
+    /// Their place in the order contacts are asked, from 1.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub position: Option<usize>,
+    /// How many contacts there are.
+    pub contacts: usize,
+    /// The ladder: re-send, escalation and cooldown, in words.
+    pub ladder: String,
 }
 
 /// `GET /alerts/channels`: every channel, the contacts in order, and what
@@ -234,9 +397,8 @@ pub struct ChannelStatus {
 pub struct ChannelsView {
     /// The usable channels.
     pub channels: Vec<ChannelStatus>,
-    /// The contacts in the order they are asked, with their lowest level
-    /// and quiet hours, in words.
-    pub contacts: Vec<String>,
+    /// The contacts in the order they are asked.
+    pub contacts: Vec<ContactView>,
     /// What could not be used, in words.
     pub problems: Vec<String>,
     /// The ladder: re-send, escalation and cooldown, in words.

@@ -906,8 +906,15 @@ pub enum Change {
         /// The analysis.
         id: i64,
     },
-    /// An alert was raised.
-    Alert,
+    /// An alert was raised, seen again, acknowledged or resolved, or its
+    /// notifications moved; with the alert when one alert changed.
+    Alert {
+        /// The alert, in short.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        alert: Option<crate::AlertChange>,
+    },
+    /// Alert channels or contacts were changed on the dashboard.
+    AlertSettings,
     /// Changes were missed (a slow reader): fetch everything shown again.
     Resync,
 }

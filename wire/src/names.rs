@@ -344,6 +344,12 @@ named! {
         RoomMade => "room_made",
         /// A room's fact was removed.
         FactRemoved => "fact_removed",
+        /// A channel was saved.
+        ChannelSaved => "channel_saved",
+        /// A channel was removed.
+        ChannelRemoved => "channel_removed",
+        /// The caregiver's own notification choices were saved.
+        ContactSaved => "contact_saved",
         /// Anything else that succeeded.
         Done => "done",
     }
@@ -378,6 +384,9 @@ impl Notice {
             Notice::FactRemoved => {
                 "The room's fact was removed: it no longer applies to new photos."
             }
+            Notice::ChannelSaved => "Channel saved: send a test to see it work.",
+            Notice::ChannelRemoved => "Channel removed: nothing more is sent through it.",
+            Notice::ContactSaved => "Saved: this is how MARS reaches you from now on.",
             Notice::Done => "Done.",
         }
     }
@@ -431,6 +440,12 @@ named! {
         NewerVersion => "newer_version",
         /// A correction that cannot be applied.
         BadCorrection => "bad_correction",
+        /// A channel whose settings cannot work.
+        BadChannel => "bad_channel",
+        /// A contact choice naming no usable channel or unreadable quiet hours.
+        BadContact => "bad_contact",
+        /// A channel of the config file, which the dashboard cannot change.
+        FileChannel => "file_channel",
         /// Anything else.
         Failed => "failed",
     }
@@ -457,6 +472,7 @@ impl Refusal {
             403 if error.contains("CSRF") => Refusal::StalePage,
             403 => Refusal::NotAllowed,
             404 => Refusal::NotFound,
+            409 if path.starts_with("alerts/channels/") => Refusal::FileChannel,
             409 if path == "robots" || path == "users" || path == "profiles" || path == "rooms" => {
                 Refusal::NameTaken
             }
@@ -464,6 +480,8 @@ impl Refusal {
             413 => Refusal::TooLarge,
             415 => Refusal::NotAPhoto,
             422 if last == "reject" || last == "resolve" => Refusal::ReasonNeeded,
+            422 if path == "alerts/channels" => Refusal::BadChannel,
+            422 if path == "alerts/contacts/me" => Refusal::BadContact,
             400 | 422 => Refusal::Invalid,
             423 => Refusal::RobotStopped,
             429 => Refusal::TooManyTries,
@@ -512,6 +530,15 @@ impl Refusal {
             }
             Refusal::BadCorrection => {
                 "The correction could not be applied: check its fields (a dismissal needs a reason, a posture must be standing, sitting, lying or on_floor)."
+            }
+            Refusal::BadChannel => {
+                "The channel was not saved: its settings cannot work. A webhook or ntfy topic needs an http(s) address (a webhook also its secret), a broker an mqtt:// address, e-mail an smtp://, smtps:// or smtp+starttls:// address with a sender and a recipient."
+            }
+            Refusal::BadContact => {
+                "Not saved: choose at least one channel from the list, and write quiet hours as HH:MM-HH:MM (for example 22:00-07:00)."
+            }
+            Refusal::FileChannel => {
+                "That channel is set in the configuration file: change it there."
             }
             Refusal::Failed => "The server could not do this: see its log.",
         }

@@ -4,7 +4,10 @@
 
 use crate::api;
 use crate::components::{Back, Csrf, signed_in};
-use crate::model::{AlertDetail, AlertLevel, AlertRecord, AlertState, ChannelsView, utc};
+use crate::model::{
+    AlertDetail, AlertLevel, AlertRecord, AlertState, ChannelKind, ChannelSettings, ChannelsView,
+    ContactView, MyContact, utc,
+};
 use crate::pages::home::subject_link;
 use leptos::prelude::*;
 use leptos_meta::Title;
@@ -66,7 +69,7 @@ pub fn Alerts() -> impl IntoView {
     view! {
         <Title text="Alerts"/>
         <h1>"Alerts"</h1>
-        <p><a href="/settings/alerts">"Where alerts are sent (administrators)"</a></p>
+        <p><a href="/settings/notifications">"How MARS reaches you"</a> " · " <a href="/settings/alerts">"Where alerts are sent (administrators)"</a></p>
         {signed_in(data, |_, (active, done)| {
             let (open, taken): (Vec<_>, Vec<_>) = active.into_iter().partition(|a| a.state == AlertState::Open);
             view! {
@@ -176,9 +179,87 @@ pub fn AlertPage() -> impl IntoView {
     }
 }
 
+fn contact_words(k: &ContactView) -> String {
+    format!(
+        "{}: {} and above through {}{}",
+        k.name,
+        k.min_level,
+        k.channels.join(", "),
+        k.quiet_hours
+            .as_ref()
+            .map(|q| format!("; quiet {q}"))
+            .unwrap_or_default()
+    )
+}
+
+/// The form that adds a channel (`c` empty) or changes one set on the
+/// dashboard; `id` keeps its fields' ids apart from other forms'.
+fn channel_form(
+    me: crate::model::SessionInfo,
+    c: Option<ChannelSettings>,
+    id: String,
+) -> impl IntoView {
+    let f = |k: &str| format!("{id}-{k}");
+    let editing = c.is_some();
+    let c = c.unwrap_or(ChannelSettings {
+        name: String::new(),
+        kind: ChannelKind::Webhook,
+        url: String::new(),
+        username: None,
+        secret: None,
+        topic_prefix: None,
+        discovery_prefix: None,
+        from: None,
+        to: None,
+        thumbnail: false,
+    });
+    let kind = c.kind;
+    view! {
+        <form method="post" action="/ui/alerts/channels" class="channel-form">
+            <Csrf me=me/>
+            <Back/>
+            {if editing {
+                view! { <input type="hidden" name="name" value=c.name.clone()/> }.into_any()
+            } else {
+                view! {
+                    <label for=f("name")>"Name (letters, digits, - _ .)"</label>
+                    <input id=f("name") name="name" required maxlength="100" pattern="[A-Za-z0-9._-]+" value=c.name.clone()/>
+                }.into_any()
+            }}
+            <label for=f("kind")>"Kind"</label>
+            <select id=f("kind") name="kind">
+                {ChannelKind::ALL.iter().map(|k| view! {
+                    <option value=k.as_str() selected=*k == kind>{k.as_str()}</option>
+                }).collect_view()}
+            </select>
+            <label for=f("url")>"Address: https://… for a webhook or ntfy topic, mqtt://HOST:1883, smtp://, smtps:// or smtp+starttls://HOST:PORT"</label>
+            <input id=f("url") name="url" required maxlength="2000" value=c.url.clone()/>
+            <label for=f("secret")>{if editing { "Secret (leave empty to keep the one it has)" } else { "Secret: a webhook's signing secret, an ntfy token or a password" }}</label>
+            <input id=f("secret") name="secret" type="password" autocomplete="off" maxlength="1000"/>
+            <label for=f("username")>"User name (broker or mail server)"</label>
+            <input id=f("username") name="username" maxlength="2000" value=c.username.clone().unwrap_or_default()/>
+            <label for=f("from")>"E-mail: sender"</label>
+            <input id=f("from") name="from" maxlength="2000" value=c.from.clone().unwrap_or_default()/>
+            <label for=f("to")>"E-mail: recipient"</label>
+            <input id=f("to") name="to" maxlength="2000" value=c.to.clone().unwrap_or_default()/>
+            <label for=f("topic")>"MQTT: topic prefix (default mars)"</label>
+            <input id=f("topic") name="topic_prefix" maxlength="2000" value=c.topic_prefix.clone().unwrap_or_default()/>
+            <label for=f("discovery")>"MQTT: Home Assistant discovery prefix (default homeassistant)"</label>
+            <input id=f("discovery") name="discovery_prefix" maxlength="2000" value=c.discovery_prefix.clone().unwrap_or_default()/>
+            <p>
+                <input id=f("thumbnail") name="thumbnail" type="checkbox" value="true" checked=c.thumbnail/>
+                <label for=f("thumbnail")>"Send a small photo with each notification, people pixelated (otherwise no photo leaves this machine)"</label>
+            </p>
+            <button type="submit">{if editing { "Save changes" } else { "Add the channel" }}</button>
+        </form>
+    }
+}
+
 /// `/settings/alerts` (administrators): each channel with its host, the
-/// contacts it reaches, its latest result and a "send a test" button; the
-/// contacts in order; what in the configuration could not be used.
+/// contacts it reaches, its latest result and a "send a test" button, and
+/// for those set here a form to change or remove them; a form to add one;
+/// the contacts in order, those set here with buttons to move them; what in
+/// the configuration could not be used.
 #[component]
 pub fn AlertSettings() -> impl IntoView {
     let data = Resource::new(
@@ -188,7 +269,7 @@ pub fn AlertSettings() -> impl IntoView {
     view! {
         <Title text="Alert channels"/>
         <h1>"Alert channels"</h1>
-        <p>"Where alerts are sent, set in the " <code>"[alerts]"</code> " table of the configuration file. Secrets come from environment variables and are never shown."</p>
+        <p>"Where alerts are sent: the channels of the " <code>"[alerts]"</code> " table of the configuration file (their secrets come from environment variables), and those added here (their secrets are kept sealed). No secret is ever shown again."</p>
         {signed_in(data, |me, v| {
             view! {
                 {(!v.problems.is_empty()).then(|| view! {
@@ -207,7 +288,7 @@ pub fn AlertSettings() -> impl IntoView {
                                 <table class="channels">
                                     <thead><tr>
                                         <th scope="col">"Channel"</th><th scope="col">"Goes to"</th><th scope="col">"For"</th>
-                                        <th scope="col">"Latest"</th><th scope="col">"Test"</th>
+                                        <th scope="col">"Latest"</th><th scope="col">"Test"</th><th scope="col">"Set in"</th>
                                     </tr></thead>
                                     <tbody>
                                         {v.channels.into_iter().map(|c| {
@@ -222,7 +303,7 @@ pub fn AlertSettings() -> impl IntoView {
                                             ));
                                             view! {
                                                 <tr class:high=c.failing>
-                                                    <td>{c.name.clone()} " (" {c.kind.as_str()} ")"</td>
+                                                    <td>{c.name.clone()} " (" {c.kind.as_str()} ")" {c.thumbnail.then_some(", with thumbnails")}</td>
                                                     <td>{c.host.clone()}</td>
                                                     <td>{if c.contacts.is_empty() { "every alert change".to_owned() } else { c.contacts.join(", ") }}</td>
                                                     <td>{if c.failing { format!("failing: {latest}") } else { latest }}</td>
@@ -234,6 +315,25 @@ pub fn AlertSettings() -> impl IntoView {
                                                         </form>
                                                         {test.map(|t| view! { <p class="test-result">{t}</p> })}
                                                     </td>
+                                                    <td>
+                                                        {match c.page.clone() {
+                                                            None => view! { <span>"config file"</span> }.into_any(),
+                                                            Some(p) => {
+                                                                let name = p.name.clone();
+                                                                view! {
+                                                                    <details>
+                                                                        <summary>"Change " {name.clone()}</summary>
+                                                                        {channel_form(me.clone(), Some(p), format!("edit-{name}"))}
+                                                                    </details>
+                                                                    <form method="post" action=format!("/ui/alerts/channels/{name}/remove") class="inline">
+                                                                        <Csrf me=me.clone()/>
+                                                                        <Back/>
+                                                                        <button type="submit">"Remove " {name.clone()}</button>
+                                                                    </form>
+                                                                }.into_any()
+                                                            }
+                                                        }}
+                                                    </td>
                                                 </tr>
                                             }
                                         }).collect_view()}
@@ -243,15 +343,106 @@ pub fn AlertSettings() -> impl IntoView {
                         }.into_any()
                     }}
                 </section>
+                <section aria-labelledby="add-title">
+                    <h2 id="add-title">"Add a channel"</h2>
+                    {channel_form(me.clone(), None, "add".into())}
+                </section>
                 <section aria-labelledby="contacts-title">
                     <h2 id="contacts-title">"Contacts, in the order they are asked"</h2>
+                    <p>"Each caregiver chooses their own channels on " <a href="/settings/notifications">"How MARS reaches you"</a> ". Contacts of the configuration file are asked first."</p>
                     {if v.contacts.is_empty() {
                         view! { <p>"No contacts: nobody is told outside this dashboard."</p> }.into_any()
                     } else {
-                        view! { <ol>{v.contacts.into_iter().map(|c| view! { <li>{c}</li> }).collect_view()}</ol> }.into_any()
+                        view! {
+                            <ol>{v.contacts.into_iter().map(|c| {
+                                let words = contact_words(&c);
+                                let name = c.name.clone();
+                                let moves = c.from_page.then(|| {
+                                    ["up", "down"].map(|d| view! {
+                                        <form method="post" action=format!("/ui/alerts/contacts/{name}/move") class="inline">
+                                            <Csrf me=me.clone()/>
+                                            <Back/>
+                                            <input type="hidden" name="direction" value=d/>
+                                            <button type="submit" aria-label=format!("{} {name}", if d == "up" { "Ask earlier:" } else { "Ask later:" })>{if d == "up" { "Ask earlier" } else { "Ask later" }}</button>
+                                        </form>
+                                    }).into_iter().collect_view()
+                                });
+                                view! { <li>{words} {(!c.from_page).then_some(" (config file)")} {moves}</li> }
+                            }).collect_view()}</ol>
+                        }.into_any()
                     }}
                     <p>{v.ladder}</p>
                 </section>
+            }
+        })}
+    }
+}
+
+/// `/settings/notifications`: how MARS reaches the signed-in caregiver:
+/// which channels, from which level, and quiet hours that hold back
+/// warnings and info (never a critical alert).
+#[component]
+pub fn MyNotifications() -> impl IntoView {
+    let data = Resource::new(
+        || (),
+        |_| api::get::<MyContact>("/api/v1/alerts/contacts/me".into()),
+    );
+    view! {
+        <Title text="How MARS reaches you"/>
+        <h1>"How MARS reaches you"</h1>
+        {signed_in(data, |me, v| {
+            let now = v.contact.clone();
+            let chosen = now.as_ref().map(|c| c.channels.clone()).unwrap_or_default();
+            let level = now.as_ref().map_or(AlertLevel::Warning, |c| c.min_level);
+            let quiet = now.as_ref().and_then(|c| c.quiet_hours.clone()).unwrap_or_default();
+            let from_file = now.as_ref().is_some_and(|c| !c.from_page);
+            view! {
+                <p>{match (&now, v.position) {
+                    (Some(c), Some(p)) => format!("You are told of {} alerts and above through {}; you are asked {} of {}.", c.min_level, c.channels.join(", "), p, v.contacts),
+                    _ => "You are not told outside this dashboard yet.".to_owned(),
+                }}</p>
+                <p>{v.ladder.clone()}</p>
+                {if from_file {
+                    view! { <p>"Your choices are set in the configuration file: an administrator changes them there."</p> }.into_any()
+                } else if v.channels.is_empty() {
+                    view! { <p>"No channel is set up yet: an administrator adds them on " <a href="/settings/alerts">"Alert channels"</a> "."</p> }.into_any()
+                } else {
+                    view! {
+                        <form method="post" action="/ui/alerts/contacts/me">
+                            <Csrf me=me.clone()/>
+                            <Back/>
+                            <input type="hidden" name="channels[]" value=""/>
+                            <fieldset>
+                                <legend>"Channels that reach you"</legend>
+                                {v.channels.iter().map(|c| {
+                                    let id = format!("ch-{}", c.name);
+                                    view! {
+                                        <p>
+                                            <input type="checkbox" id=id.clone() name="channels[]" value=c.name.clone() checked=chosen.contains(&c.name)/>
+                                            <label for=id>{c.name.clone()} " (" {c.kind.as_str()} ")"</label>
+                                        </p>
+                                    }
+                                }).collect_view()}
+                            </fieldset>
+                            <label for="min-level">"Tell me of"</label>
+                            <select id="min-level" name="min_level">
+                                {AlertLevel::ALL.iter().map(|l| view! {
+                                    <option value=l.as_str() selected=*l == level>{l.as_str()} " and above"</option>
+                                }).collect_view()}
+                            </select>
+                            <label for="quiet">"Quiet hours, local time (HH:MM-HH:MM; warnings and info wait, critical alerts do not)"</label>
+                            <input id="quiet" name="quiet_hours" placeholder="22:00-07:00" maxlength="11" value=quiet/>
+                            <button type="submit">"Save"</button>
+                        </form>
+                        {now.is_some().then(|| view! {
+                            <form method="post" action="/ui/alerts/contacts/me/remove">
+                                <Csrf me=me.clone()/>
+                                <Back/>
+                                <button type="submit">"Stop telling me outside the dashboard"</button>
+                            </form>
+                        })}
+                    }.into_any()
+                }}
             }
         })}
     }

@@ -1,7 +1,9 @@
 //! The `[alerts]` settings: the channels notifications travel through,
-//! the contacts in the order they are asked, and the ladder's times. Read
-//! once and checked: a channel that cannot work (a URL that is not http or
-//! https, a secret whose variable is unset, a contact naming no channel) is
+//! the contacts in the order they are asked, and the ladder's times. The
+//! config file's channels and contacts come first; those set on the
+//! dashboard (kept in the database) follow them. All are checked the same
+//! way: a channel that cannot work (a URL that is not http or https, a
+//! secret whose variable is unset, a contact naming no channel) is
 //! reported and left out, and every other channel works as configured.
 
 use super::policy::{Contact, Ladder, QuietHours};
@@ -77,6 +79,21 @@ pub struct ChannelConfig {
     /// E-mail: the recipient's address.
     #[serde(default)]
     pub to: Option<String>,
+    /// Whether notifications through it carry a small photo of what was
+    /// seen, with people pixelated (default false: no photo leaves).
+    #[serde(default)]
+    pub thumbnail: bool,
+    /// The secret itself, for a channel set on the dashboard (or read from
+    /// its variable for one of the file).
+    #[serde(skip)]
+    pub secret: Option<Secret>,
+    /// Why it cannot be used before it is checked (an unset variable, a
+    /// secret that would not unseal).
+    #[serde(skip)]
+    pub unusable: Option<String>,
+    /// Whether it was set on the dashboard (else in the config file).
+    #[serde(skip)]
+    pub from_page: bool,
 }
 
 /// One `[[alerts.contacts]]` entry.
@@ -91,10 +108,13 @@ pub struct ContactConfig {
     pub min_level: Option<AlertLevel>,
     /// When warnings and info wait, local time: `22:00-07:00`.
     pub quiet_hours: Option<String>,
+    /// Whether a caregiver set it on the dashboard (else in the config file).
+    #[serde(skip)]
+    pub from_page: bool,
 }
 
 /// A secret that never prints.
-#[derive(Clone, PartialEq, Eq)]
+#[derive(Clone, PartialEq, Eq, Default)]
 pub struct Secret(String);
 
 impl Secret {
@@ -138,6 +158,10 @@ pub struct Channel {
     pub from: Option<lettre::message::Mailbox>,
     /// E-mail: the recipient, checked.
     pub to: Option<lettre::message::Mailbox>,
+    /// Whether notifications carry a thumbnail with people pixelated.
+    pub thumbnail: bool,
+    /// Whether it was set on the dashboard.
+    pub from_page: bool,
 }
 
 impl Channel {
@@ -170,6 +194,9 @@ pub struct Alerting {
     pub contacts: Vec<Contact>,
     /// What could not be used, in words (shown at start and on the API).
     pub problems: Vec<String>,
+    /// The config file's settings, their secrets read: what the settings
+    /// set on the dashboard are added to.
+    pub file: AlertsConfig,
 }
 
 impl Alerting {
@@ -179,8 +206,43 @@ impl Alerting {
     }
 }
 
-/// Checks the settings; `env` reads an environment variable.
+/// Checks the config file's settings; `env` reads an environment variable.
 pub fn check(c: &AlertsConfig, env: impl Fn(&str) -> Option<String>) -> Alerting {
+    let mut file = c.clone();
+    for ch in &mut file.channels {
+        let (var, what) = match ch.kind {
+            ChannelKind::Webhook => (&ch.secret_env, "secret"),
+            ChannelKind::Ntfy => (&ch.token_env, "token"),
+            ChannelKind::Mqtt | ChannelKind::Email => (&ch.password_env, "password"),
+        };
+        if let Some(v) = var {
+            match env(v).filter(|s| !s.is_empty()) {
+                Some(s) => ch.secret = Some(Secret(s)),
+                None => ch.unusable = Some(format!("the {what} variable {v} is not set")),
+            }
+        }
+    }
+    checked(file)
+}
+
+impl Alerting {
+    /// These settings with the channels and contacts set on the dashboard
+    /// after the file's (a name the file uses already is a problem).
+    pub fn with_page(
+        &self,
+        channels: Vec<ChannelConfig>,
+        contacts: Vec<ContactConfig>,
+    ) -> Alerting {
+        let mut all = self.file.clone();
+        all.channels.extend(channels);
+        all.contacts.extend(contacts);
+        let mut a = checked(all);
+        a.file = self.file.clone();
+        a
+    }
+}
+
+fn checked(c: AlertsConfig) -> Alerting {
     let mut problems = Vec::new();
     let used: std::collections::BTreeSet<&str> = c
         .contacts
@@ -189,7 +251,7 @@ pub fn check(c: &AlertsConfig, env: impl Fn(&str) -> Option<String>) -> Alerting
         .collect();
     let mut channels: Vec<Channel> = Vec::new();
     for ch in &c.channels {
-        match channel(ch, &env) {
+        match channel(ch) {
             _ if channels.iter().any(|o| o.name == ch.name) => {
                 problems.push(format!("channel {:?}: the name is used twice", ch.name));
             }
@@ -200,8 +262,12 @@ pub fn check(c: &AlertsConfig, env: impl Fn(&str) -> Option<String>) -> Alerting
             Err(why) => problems.push(format!("channel {:?}: {why}", ch.name)),
         }
     }
-    let mut contacts = Vec::new();
+    let mut contacts: Vec<Contact> = Vec::new();
     for k in &c.contacts {
+        if contacts.iter().any(|o| o.name == k.name) {
+            problems.push(format!("contact {:?}: the name is listed twice", k.name));
+            continue;
+        }
         let quiet = match k.quiet_hours.as_deref().map(QuietHours::parse).transpose() {
             Ok(q) => q,
             Err(e) => {
@@ -232,6 +298,7 @@ pub fn check(c: &AlertsConfig, env: impl Fn(&str) -> Option<String>) -> Alerting
             channels: reach,
             min_level: k.min_level.unwrap_or(AlertLevel::Warning),
             quiet,
+            from_page: k.from_page,
         });
     }
     let public_url = match c.public_url.as_deref().map(reqwest::Url::parse) {
@@ -262,10 +329,12 @@ pub fn check(c: &AlertsConfig, env: impl Fn(&str) -> Option<String>) -> Alerting
         channels,
         contacts,
         problems,
+        file: c,
     }
 }
 
-fn channel(ch: &ChannelConfig, env: &impl Fn(&str) -> Option<String>) -> Result<Channel, String> {
+/// Checks one channel; the reason when it cannot be used.
+pub fn channel(ch: &ChannelConfig) -> Result<Channel, String> {
     if ch.name.trim().is_empty() || ch.name.chars().count() > 100 {
         return Err("a name of 1 to 100 characters is needed".into());
     }
@@ -295,23 +364,16 @@ fn channel(ch: &ChannelConfig, env: &impl Fn(&str) -> Option<String>) -> Result<
         }
     };
     let (from, to) = (mailbox(&ch.from, "from")?, mailbox(&ch.to, "to")?);
-    let read = |var: &Option<String>, what: &str| -> Result<Option<Secret>, String> {
-        match var {
-            None => Ok(None),
-            Some(v) => env(v)
-                .filter(|s| !s.is_empty())
-                .map(|s| Some(Secret(s)))
-                .ok_or_else(|| format!("the {what} variable {v} is not set")),
-        }
-    };
-    let secret = match ch.kind {
-        ChannelKind::Webhook => Some(
-            read(&ch.secret_env, "secret")?
-                .ok_or("a webhook needs secret_env: the variable holding its signing secret")?,
-        ),
-        ChannelKind::Ntfy => read(&ch.token_env, "token")?,
-        ChannelKind::Mqtt | ChannelKind::Email => read(&ch.password_env, "password")?,
-    };
+    if let Some(why) = &ch.unusable {
+        return Err(why.clone());
+    }
+    if ch.kind == ChannelKind::Webhook && ch.secret.is_none() {
+        return Err(if ch.from_page {
+            "a webhook needs its signing secret".into()
+        } else {
+            "a webhook needs secret_env: the variable holding its signing secret".into()
+        });
+    }
     let topic = |v: &Option<String>, default: &str| -> Result<String, String> {
         let t = v.clone().unwrap_or_else(|| default.to_owned());
         if t.is_empty() || t.contains(['+', '#']) || t.starts_with('/') || t.ends_with('/') {
@@ -325,13 +387,15 @@ fn channel(ch: &ChannelConfig, env: &impl Fn(&str) -> Option<String>) -> Result<
         name: ch.name.clone(),
         kind: ch.kind,
         url,
-        secret,
+        secret: ch.secret.clone(),
         for_contacts: false,
         username: ch.username.clone(),
         topic_prefix: topic(&ch.topic_prefix, "mars")?,
         discovery_prefix: topic(&ch.discovery_prefix, "homeassistant")?,
         from,
         to,
+        thumbnail: ch.thumbnail,
+        from_page: ch.from_page,
     })
 }
 

@@ -13,6 +13,8 @@ pub mod channels;
 pub mod deliver;
 pub mod mqtt;
 pub mod policy;
+pub mod sealed;
+pub mod settings;
 
 use channels::Alerting;
 use mars_storage::Store;
@@ -33,14 +35,31 @@ const CLAIM_MS: i64 = 60_000;
 
 /// The dispatcher: the settings, the store, an HTTP client and a
 /// connection per MQTT broker.
-#[derive(Debug, Clone)]
+#[derive(Clone)]
 pub struct Dispatcher {
     store: Store,
-    cfg: Arc<Alerting>,
+    /// The config file's settings.
+    base: Arc<Alerting>,
+    /// Those with the dashboard's channels and contacts: what is in force.
+    cfg: Arc<std::sync::RwLock<Arc<Alerting>>>,
+    /// What seals the secrets of channels set on the dashboard.
+    key: Option<sealed::SecretKey>,
     client: reqwest::Client,
-    mqtt: Arc<std::collections::BTreeMap<String, mqtt::MqttLink>>,
+    mqtt: Arc<
+        std::sync::Mutex<std::collections::BTreeMap<String, (channels::Channel, mqtt::MqttLink)>>,
+    >,
+    heartbeat_limit_ms: i64,
+    on_stop: mqtt::OnStop,
     /// The latest test of each channel, from the settings page.
     tests: Arc<std::sync::Mutex<std::collections::BTreeMap<String, mars_wire::ChannelTest>>>,
+}
+
+impl std::fmt::Debug for Dispatcher {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Dispatcher")
+            .field("settings", &self.settings())
+            .finish_non_exhaustive()
+    }
 }
 
 /// What one tick did.
@@ -63,6 +82,10 @@ impl Tick {
     }
 }
 
+fn locked<T>(m: &std::sync::Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
 impl Dispatcher {
     /// A dispatcher over `store` with checked settings (robots count as
     /// lost after 30 s silent; a stop over MQTT needs nothing else done).
@@ -79,29 +102,131 @@ impl Dispatcher {
         heartbeat_limit_ms: i64,
         on_stop: mqtt::OnStop,
     ) -> Dispatcher {
-        let mqtt = cfg
-            .channels
-            .iter()
-            .filter(|c| c.kind == mars_wire::ChannelKind::Mqtt)
-            .map(|c| {
-                (
-                    c.name.clone(),
-                    mqtt::MqttLink::start(c, store.clone(), heartbeat_limit_ms, on_stop.clone()),
-                )
-            })
-            .collect();
         let client = reqwest::Client::builder()
             .timeout(deliver::TIMEOUT)
             .redirect(reqwest::redirect::Policy::none())
             .build()
             .unwrap_or_default();
-        Dispatcher {
+        let cfg = Arc::new(cfg);
+        let d = Dispatcher {
             store,
-            cfg: Arc::new(cfg),
+            base: cfg.clone(),
+            cfg: Arc::new(std::sync::RwLock::new(cfg.clone())),
+            key: None,
             client,
-            mqtt: Arc::new(mqtt),
+            mqtt: Arc::default(),
+            heartbeat_limit_ms,
+            on_stop,
             tests: Arc::default(),
+        };
+        d.connect(&cfg);
+        d
+    }
+
+    /// This dispatcher with the key that seals the secrets of channels set
+    /// on the dashboard (without one, such channels cannot hold secrets).
+    pub fn with_key(mut self, key: sealed::SecretKey) -> Dispatcher {
+        self.key = Some(key);
+        self
+    }
+
+    /// The settings in force now.
+    pub fn settings(&self) -> Arc<Alerting> {
+        self.cfg
+            .read()
+            .unwrap_or_else(std::sync::PoisonError::into_inner)
+            .clone()
+    }
+
+    /// Keeps one MQTT link per broker channel of `cfg`: a new or changed
+    /// channel gets a new connection, a removed one's is closed.
+    fn connect(&self, cfg: &Alerting) {
+        let mut links = locked(&self.mqtt);
+        let wanted: Vec<&channels::Channel> = cfg
+            .channels
+            .iter()
+            .filter(|c| c.kind == mars_wire::ChannelKind::Mqtt)
+            .collect();
+        links.retain(|name, (ch, link)| {
+            let keep = wanted.iter().any(|w| *w == ch);
+            if !keep {
+                tracing::info!(channel = %name, "closing the MQTT link of a changed or removed channel");
+                link.stop();
+            }
+            keep
+        });
+        for ch in wanted {
+            if !links.contains_key(&ch.name) {
+                let link = mqtt::MqttLink::start(
+                    ch,
+                    self.store.clone(),
+                    self.heartbeat_limit_ms,
+                    self.on_stop.clone(),
+                );
+                links.insert(ch.name.clone(), (ch.clone(), link));
+            }
         }
+    }
+
+    /// Reads the channels and contacts set on the dashboard again and puts
+    /// them in force after the config file's. A sealed secret that does
+    /// not open with this installation's key leaves its channel out, said
+    /// why.
+    pub async fn reload(&self) -> Result<(), mars_storage::StoreError> {
+        let stored = self.store.alert_channels().await?;
+        let people = self.store.alert_contacts().await?;
+        let page_channels = stored
+            .into_iter()
+            .map(|c| {
+                let (secret, unusable) = match (&c.sealed_secret, &self.key) {
+                    (None, _) => (None, None),
+                    (Some(s), Some(k)) => match k.open(&c.name, s) {
+                        Some(plain) => (Some(channels::Secret::new(plain)), None),
+                        None => (None, Some("its secret does not open with this installation's key (MARS_SECRET_KEY or secret.key differs from the one that sealed it): enter it again".to_owned())),
+                    },
+                    (Some(_), None) => (None, Some("its secret is sealed, and this process has no key to open it".to_owned())),
+                };
+                channels::ChannelConfig {
+                    name: c.name,
+                    kind: c.kind,
+                    url: c.url,
+                    secret_env: None,
+                    token_env: None,
+                    username: c.username,
+                    password_env: None,
+                    topic_prefix: c.topic_prefix,
+                    discovery_prefix: c.discovery_prefix,
+                    from: c.from,
+                    to: c.to,
+                    thumbnail: c.thumbnail,
+                    secret,
+                    unusable,
+                    from_page: true,
+                }
+            })
+            .collect();
+        let page_contacts = people
+            .into_iter()
+            .map(|k| channels::ContactConfig {
+                name: k.user,
+                channels: k.channels,
+                min_level: Some(k.min_level),
+                quiet_hours: k.quiet_hours,
+                from_page: true,
+            })
+            .collect();
+        let next = Arc::new(self.base.with_page(page_channels, page_contacts));
+        self.connect(&next);
+        *self
+            .cfg
+            .write()
+            .unwrap_or_else(std::sync::PoisonError::into_inner) = next;
+        Ok(())
+    }
+
+    /// The key that seals dashboard channels' secrets, if this process has one.
+    pub fn key(&self) -> Option<&sealed::SecretKey> {
+        self.key.as_ref()
     }
 
     /// Every channel and how it is doing, the contacts in order, and what
@@ -113,19 +238,19 @@ impl Dispatcher {
             .lock()
             .unwrap_or_else(std::sync::PoisonError::into_inner)
             .clone();
-        let channels = self
-            .cfg
+        let cfg = self.settings();
+        let links = locked(&self.mqtt).clone();
+        let channels = cfg
             .channels
             .iter()
             .map(|c| {
-                let link = self.mqtt.get(&c.name).map(mqtt::MqttLink::state);
+                let link = links.get(&c.name).map(|(_, l)| l.state());
                 let last = news.iter().find(|(d, _)| d.channel == c.name);
                 mars_wire::ChannelStatus {
                     name: c.name.clone(),
                     kind: c.kind,
                     host: c.host(),
-                    contacts: self
-                        .cfg
+                    contacts: cfg
                         .contacts
                         .iter()
                         .filter(|k| k.channels.contains(&c.name))
@@ -136,41 +261,29 @@ impl Dispatcher {
                     last: last.map(|(d, _)| d.clone()),
                     failing: last.is_some_and(|(_, f)| *f),
                     test: tests.get(&c.name).cloned(),
+                    thumbnail: c.thumbnail,
+                    page: c.from_page.then(|| mars_wire::ChannelSettings {
+                        name: c.name.clone(),
+                        kind: c.kind,
+                        url: c.url.to_string(),
+                        username: c.username.clone(),
+                        secret: None,
+                        topic_prefix: Some(c.topic_prefix.clone()),
+                        discovery_prefix: Some(c.discovery_prefix.clone()),
+                        from: c.from.as_ref().map(ToString::to_string),
+                        to: c.to.as_ref().map(ToString::to_string),
+                        thumbnail: c.thumbnail,
+                    }),
+                    has_secret: c.secret.is_some(),
                 }
             })
             .collect();
-        let l = &self.cfg.ladder;
+        let l = &cfg.ladder;
         Ok(mars_wire::ChannelsView {
             channels,
-            contacts: self
-                .cfg
-                .contacts
-                .iter()
-                .map(|k| {
-                    format!(
-                        "{}: {} and above through {}{}",
-                        k.name,
-                        k.min_level,
-                        k.channels.join(", "),
-                        k.quiet
-                            .map(|q| format!(
-                                "; quiet {:02}:{:02}-{:02}:{:02}",
-                                q.start_min / 60,
-                                q.start_min % 60,
-                                q.end_min / 60,
-                                q.end_min % 60
-                            ))
-                            .unwrap_or_default()
-                    )
-                })
-                .collect(),
-            problems: self.cfg.problems.clone(),
-            ladder: format!(
-                "critical alerts are sent again every {} min and reach the next contact after each {} min unanswered; a warning of the same place and hazard is not sent to a contact again within {} min",
-                l.resend_every_ms / 60_000,
-                l.escalate_after_ms / 60_000,
-                l.cooldown_ms / 60_000
-            ),
+            contacts: cfg.contacts.iter().map(contact_view).collect(),
+            problems: cfg.problems.clone(),
+            ladder: ladder_words(l),
         })
     }
 
@@ -181,7 +294,8 @@ impl Dispatcher {
         channel: &str,
         by: &str,
     ) -> Result<Option<mars_wire::ChannelTest>, mars_storage::StoreError> {
-        let Some(ch) = self.cfg.channel(channel) else {
+        let cfg = self.settings();
+        let Some(ch) = cfg.channel(channel) else {
             return Ok(None);
         };
         let now = mars_storage::now_ms();
@@ -235,20 +349,16 @@ impl Dispatcher {
     }
 
     /// The MQTT link of a channel.
-    pub fn mqtt(&self, channel: &str) -> Option<&mqtt::MqttLink> {
-        self.mqtt.get(channel)
-    }
-
-    /// The settings.
-    pub fn settings(&self) -> &Alerting {
-        &self.cfg
+    pub fn mqtt(&self, channel: &str) -> Option<mqtt::MqttLink> {
+        locked(&self.mqtt).get(channel).map(|(_, l)| l.clone())
     }
 
     /// One round of work at `now` (milliseconds since the epoch): fan out
     /// new events, put due re-sends in the outbox, try due notifications.
     pub async fn tick(&self, now: i64) -> Result<Tick, mars_storage::StoreError> {
         let mut t = Tick::default();
-        if self.cfg.channels.is_empty() {
+        let cfg = self.settings();
+        if cfg.channels.is_empty() {
             // Nothing to tell: events are marked heard so they do not pile up.
             for e in self.store.undispatched_events(256).await? {
                 self.store.fan_out(&e, &[], None).await?;
@@ -256,13 +366,13 @@ impl Dispatcher {
             return Ok(t);
         }
         for e in self.store.undispatched_events(64).await? {
-            let (notes, resend) = self.fan(&e, now).await?;
+            let (notes, resend) = self.fan(&cfg, &e, now).await?;
             if self.store.fan_out(&e, &notes, resend).await? {
                 t.events += 1;
             }
         }
         for due in self.store.resends_due(now).await? {
-            let (notes, next, escalated) = self.round(&due, now);
+            let (notes, next, escalated) = round(&cfg, &due, now);
             if self
                 .store
                 .resend(&due, &notes, Some(next), &escalated)
@@ -273,7 +383,7 @@ impl Dispatcher {
         }
         for n in self.store.claim_due(now, BATCH, CLAIM_MS).await? {
             t.tries += 1;
-            if self.try_one(&n, now).await? {
+            if self.try_one(&cfg, &n, now).await? {
                 t.delivered += 1;
             }
         }
@@ -284,12 +394,12 @@ impl Dispatcher {
     /// of every change; contacts hear of a raise or a rise by the ladder.
     async fn fan(
         &self,
+        cfg: &Alerting,
         e: &PendingEvent,
         now: i64,
     ) -> Result<(Vec<NewNotification>, Option<i64>), mars_storage::StoreError> {
         let reason = policy::reason(e.kind);
-        let mut notes: Vec<NewNotification> = self
-            .cfg
+        let mut notes: Vec<NewNotification> = cfg
             .channels
             .iter()
             .filter(|c| !c.for_contacts)
@@ -308,21 +418,20 @@ impl Dispatcher {
             && e.alert.state == AlertState::Open
         {
             let mut last = std::collections::HashMap::new();
-            for c in &self.cfg.contacts {
+            for c in &cfg.contacts {
                 last.insert(
                     c.name.clone(),
                     self.store.last_notified(&e.alert.key, &c.name).await?,
                 );
             }
-            let planned =
-                policy::first_round(&e.alert, &self.cfg.contacts, &self.cfg.ladder, now, |c| {
-                    last.get(c).copied().flatten()
-                });
+            let planned = policy::first_round(&e.alert, &cfg.contacts, &cfg.ladder, now, |c| {
+                last.get(c).copied().flatten()
+            });
             if e.alert.level == AlertLevel::Critical && !planned.is_empty() {
-                resend = Some(now + self.cfg.ladder.resend_every_ms);
+                resend = Some(now + cfg.ladder.resend_every_ms);
             }
             notes.extend(planned.into_iter().filter_map(|p| {
-                let ch = self.cfg.channel(&p.channel)?;
+                let ch = cfg.channel(&p.channel)?;
                 Some(NewNotification {
                     idempotency_key: format!(
                         "mars-alert-{}-event-{}-{}-{}",
@@ -340,41 +449,14 @@ impl Dispatcher {
         Ok((notes, resend))
     }
 
-    fn round(&self, due: &ResendDue, now: i64) -> (Vec<NewNotification>, i64, Vec<String>) {
-        let r = policy::resend_round(&due.alert, &self.cfg.contacts, &self.cfg.ladder, now);
-        let notes = r
-            .planned
-            .into_iter()
-            .filter_map(|p| {
-                let ch = self.cfg.channel(&p.channel)?;
-                let reason = if r.escalated_to.contains(&p.contact) {
-                    "escalated"
-                } else {
-                    "resent"
-                };
-                Some(NewNotification {
-                    idempotency_key: format!(
-                        "mars-alert-{}-round-{}-{}-{}",
-                        due.alert.id,
-                        due.rounds + 1,
-                        p.contact,
-                        p.channel
-                    ),
-                    channel: p.channel,
-                    kind: ch.kind,
-                    contact: p.contact,
-                    reason: reason.to_owned(),
-                    due_ms: p.due_ms,
-                    held: None,
-                })
-            })
-            .collect();
-        (notes, r.next_due_ms, r.escalated_to)
-    }
-
     /// One try; true when delivered.
-    async fn try_one(&self, n: &Outgoing, now: i64) -> Result<bool, mars_storage::StoreError> {
-        let Some(ch) = self.cfg.channel(&n.channel) else {
+    async fn try_one(
+        &self,
+        cfg: &Alerting,
+        n: &Outgoing,
+        now: i64,
+    ) -> Result<bool, mars_storage::StoreError> {
+        let Some(ch) = cfg.channel(&n.channel) else {
             // A channel taken out of the settings since: nothing can carry it.
             self.store
                 .record_try(
@@ -399,8 +481,8 @@ impl Dispatcher {
                 .await?;
             return Ok(false);
         }
-        let acknowledge_url = match (&self.cfg.public_url, contact_news) {
-            (Some(base), true) => Some(self.ack_link(base, n, now).await?),
+        let acknowledge_url = match (&cfg.public_url, contact_news) {
+            (Some(base), true) => Some(self.ack_link(cfg, base, n, now).await?),
             _ => None,
         };
         let note = AlertNotification {
@@ -408,8 +490,7 @@ impl Dispatcher {
             idempotency_key: n.idempotency_key.clone(),
             reason: n.reason.clone(),
             alert: n.alert.clone(),
-            url: self
-                .cfg
+            url: cfg
                 .public_url
                 .as_ref()
                 .map(|b| format!("{b}/alerts/{}", n.alert.id)),
@@ -418,11 +499,11 @@ impl Dispatcher {
         let sent = self.send_through(ch, &note, now, false).await;
         let result = if sent.ok {
             TryResult::Delivered
-        } else if now - n.created_ms + policy::backoff_ms(n.attempts, self.cfg.retry_after_ms)
-            <= self.cfg.retry_for_ms
+        } else if now - n.created_ms + policy::backoff_ms(n.attempts, cfg.retry_after_ms)
+            <= cfg.retry_for_ms
         {
             TryResult::Failed {
-                retry_ms: Some(now + policy::backoff_ms(n.attempts, self.cfg.retry_after_ms)),
+                retry_ms: Some(now + policy::backoff_ms(n.attempts, cfg.retry_after_ms)),
             }
         } else {
             TryResult::Failed { retry_ms: None }
@@ -473,7 +554,7 @@ impl Dispatcher {
                 deliver::send(&self.client, ch, note, now).await
             }
             ChannelKind::Email => deliver::email(ch, note).await,
-            ChannelKind::Mqtt => match self.mqtt.get(&ch.name) {
+            ChannelKind::Mqtt => match self.mqtt(&ch.name) {
                 None => deliver::Sent {
                     ok: false,
                     words: "no connection to the broker was started".into(),
@@ -499,6 +580,7 @@ impl Dispatcher {
     /// A single-use link that acknowledges the alert for the contact.
     async fn ack_link(
         &self,
+        cfg: &Alerting,
         base: &str,
         n: &Outgoing,
         now: i64,
@@ -509,10 +591,65 @@ impl Dispatcher {
                 &token_hash(&token),
                 n.alert.id,
                 &n.contact,
-                now + self.cfg.link_valid_ms,
+                now + cfg.link_valid_ms,
             )
             .await?;
         Ok(format!("{base}/ack/{token}"))
+    }
+}
+
+/// The notifications of a re-send round: the contacts the ladder has
+/// reached so far, and the next due time.
+fn round(cfg: &Alerting, due: &ResendDue, now: i64) -> (Vec<NewNotification>, i64, Vec<String>) {
+    let r = policy::resend_round(&due.alert, &cfg.contacts, &cfg.ladder, now);
+    let notes = r
+        .planned
+        .into_iter()
+        .filter_map(|p| {
+            let ch = cfg.channel(&p.channel)?;
+            let reason = if r.escalated_to.contains(&p.contact) {
+                "escalated"
+            } else {
+                "resent"
+            };
+            Some(NewNotification {
+                idempotency_key: format!(
+                    "mars-alert-{}-round-{}-{}-{}",
+                    due.alert.id,
+                    due.rounds + 1,
+                    p.contact,
+                    p.channel
+                ),
+                channel: p.channel,
+                kind: ch.kind,
+                contact: p.contact,
+                reason: reason.to_owned(),
+                due_ms: p.due_ms,
+                held: None,
+            })
+        })
+        .collect();
+    (notes, r.next_due_ms, r.escalated_to)
+}
+
+/// The ladder's times, in words.
+pub fn ladder_words(l: &policy::Ladder) -> String {
+    format!(
+        "critical alerts are sent again every {} min and reach the next contact after each {} min unanswered; a warning of the same place and hazard is not sent to a contact again within {} min",
+        l.resend_every_ms / 60_000,
+        l.escalate_after_ms / 60_000,
+        l.cooldown_ms / 60_000
+    )
+}
+
+/// A contact as the API shows it.
+pub fn contact_view(k: &policy::Contact) -> mars_wire::ContactView {
+    mars_wire::ContactView {
+        name: k.name.clone(),
+        channels: k.channels.clone(),
+        min_level: k.min_level,
+        quiet_hours: k.quiet.map(|q| q.to_string()),
+        from_page: k.from_page,
     }
 }
 
@@ -526,7 +663,10 @@ pub fn token_hash(token: &str) -> String {
 /// retries, other instances' alerts); tells the live pages when something
 /// changed.
 pub async fn run(d: Dispatcher, changes: crate::http::live::Changes) {
-    for p in &d.cfg.problems {
+    if let Err(e) = d.reload().await {
+        tracing::warn!(error = %e, "reading the alert settings set on the dashboard failed; the config file's are in force");
+    }
+    for p in &d.settings().problems {
         eprintln!("mars: alerts: {p}");
     }
     let mut heard = changes.subscribe();
@@ -536,13 +676,26 @@ pub async fn run(d: Dispatcher, changes: crate::http::live::Changes) {
         let ticked = tokio::select! {
             _ = tick.tick() => true,
             c = heard.recv() => match c {
-                Ok(mars_wire::Change::Alert) | Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => false,
+                Ok(mars_wire::Change::AlertSettings) => {
+                    if let Err(e) = d.reload().await {
+                        tracing::warn!(error = %e, "reading the changed alert settings failed; trying again at the next change");
+                    }
+                    false
+                }
+                Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => {
+                    // A settings change may be among those missed.
+                    if let Err(e) = d.reload().await {
+                        tracing::warn!(error = %e, "reading the alert settings failed; trying again at the next change");
+                    }
+                    false
+                }
+                Ok(mars_wire::Change::Alert { .. }) => false,
                 Ok(_) => continue,
                 Err(tokio::sync::broadcast::error::RecvError::Closed) => return,
             },
         };
         match d.tick(mars_storage::now_ms()).await {
-            Ok(t) if t.any() => changes.publish(mars_wire::Change::Alert),
+            Ok(t) if t.any() => changes.publish(mars_wire::Change::Alert { alert: None }),
             Ok(_) => {}
             Err(e) => tracing::warn!(error = %e, "alert dispatch failed; trying again"),
         }

@@ -56,6 +56,8 @@ pub struct MqttLink {
     store: Store,
     heartbeat_limit_ms: i64,
     host: String,
+    /// Set by [`MqttLink::stop`]: the connection is not made again.
+    stopped: Arc<std::sync::atomic::AtomicBool>,
 }
 
 impl std::fmt::Debug for MqttLink {
@@ -105,6 +107,7 @@ impl MqttLink {
             store,
             heartbeat_limit_ms,
             host: format!("{host}:{port}"),
+            stopped: Arc::default(),
         };
         let me = link.clone();
         tokio::spawn(async move {
@@ -134,6 +137,7 @@ impl MqttLink {
                         me.command(&p.topic, &p.payload, &on_stop).await;
                     }
                     Ok(_) => {}
+                    Err(_) if me.stopped.load(std::sync::atomic::Ordering::Relaxed) => break,
                     Err(e) => {
                         {
                             let mut s = lock(&me.state);
@@ -147,6 +151,23 @@ impl MqttLink {
             }
         });
         link
+    }
+
+    /// Closes the connection for good (its channel changed or was
+    /// removed): MARS is marked offline on the broker, and the task ends.
+    pub fn stop(&self) {
+        use std::sync::atomic::Ordering;
+        self.stopped.store(true, Ordering::Relaxed);
+        let _ = self.client.try_publish(
+            format!("{}/status", self.prefix),
+            QoS::AtLeastOnce,
+            true,
+            "offline",
+        );
+        let _ = self.client.try_disconnect();
+        let mut s = lock(&self.state);
+        s.connected = false;
+        s.last_error = "closed: the channel was changed or removed".into();
     }
 
     /// The broker's host and port.

@@ -161,6 +161,20 @@ impl QuietHours {
     }
 }
 
+impl std::fmt::Display for QuietHours {
+    /// `22:00-07:00`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{:02}:{:02}-{:02}:{:02}",
+            self.start_min / 60,
+            self.start_min % 60,
+            self.end_min / 60,
+            self.end_min % 60
+        )
+    }
+}
+
 /// A person who is told, in the order they are asked.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Contact {
@@ -172,6 +186,8 @@ pub struct Contact {
     pub min_level: AlertLevel,
     /// When warnings and info wait.
     pub quiet: Option<QuietHours>,
+    /// Whether a caregiver set it on the dashboard (else the config file).
+    pub from_page: bool,
 }
 
 /// The times of the ladder, milliseconds.
@@ -359,6 +375,7 @@ mod tests {
                 channels: vec![format!("{n}-phone")],
                 min_level: AlertLevel::Warning,
                 quiet: None,
+                from_page: false,
             })
             .collect()
     }

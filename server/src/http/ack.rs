@@ -111,7 +111,9 @@ async fn acknowledge(State(state): State<AppState>, Path(token): Path<String>) -
     let hash = crate::alerting::token_hash(&token);
     match state.store.ack_by_link(&hash, mars_storage::now_ms()).await {
         Ok(alert) => {
-            state.changes.publish(mars_wire::Change::Alert);
+            state.changes.publish(mars_wire::Change::Alert {
+                alert: Some(mars_wire::AlertChange::of(&alert)),
+            });
             let by = alert
                 .acknowledged
                 .as_ref()

@@ -229,7 +229,19 @@ pub(super) async fn store_analysis(
         .changes
         .publish(mars_wire::Change::Analysis { id: record.id });
     if !alerts.seen.is_empty() || !alerts.cleared.is_empty() {
-        state.changes.publish(mars_wire::Change::Alert);
+        // Each alert the analysis raised, saw again or resolved, as it is now.
+        match state.store.analysis_alerts(record.id).await {
+            Ok((touched, _)) if !touched.is_empty() => {
+                for a in &touched {
+                    state.changes.publish(mars_wire::Change::Alert {
+                        alert: Some(mars_wire::AlertChange::of(a)),
+                    });
+                }
+            }
+            _ => state
+                .changes
+                .publish(mars_wire::Change::Alert { alert: None }),
+        }
     }
     Ok(record)
 }

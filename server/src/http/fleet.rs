@@ -116,7 +116,7 @@ async fn stop(
     // Its waiting poll answers 423 now.
     state.wakers.wake(id);
     state.changes.publish(Change::Robot { id });
-    state.changes.publish(Change::Alert);
+    state.changes.publish(Change::Alert { alert: None });
     Ok(Json(Stopped { stopped: id }))
 }
 

@@ -93,7 +93,11 @@ fn notice(path: &str) -> Notice {
         "resume" => Notice::Resumed,
         "acknowledge" => Notice::AlertAcknowledged,
         "resolve" => Notice::AlertResolved,
+        "remove" if path.starts_with("alerts/channels/") => Notice::ChannelRemoved,
+        "remove" if path.starts_with("alerts/contacts/") => Notice::Done,
         "remove" => Notice::FactRemoved,
+        "channels" => Notice::ChannelSaved,
+        "me" => Notice::ContactSaved,
         _ => Notice::Done,
     }
 }
@@ -160,10 +164,28 @@ async fn call(
     }
 }
 
-/// The JSON body of a form's fields.
+/// Form fields that are checkboxes: `true` when checked, left out (the
+/// API's default, false) when not.
+const CHECKBOXES: &[&str] = &["thumbnail"];
+
+/// The JSON body of a form's fields: `NAME[]` fields (repeated checkboxes)
+/// as an array `NAME`, checkboxes as booleans, `*_id` fields as integers.
 fn fields_json(fields: &[(String, String)]) -> Value {
     let mut obj = Map::new();
     for (k, v) in fields {
+        if let Some(list) = k.strip_suffix("[]") {
+            let entry = obj.entry(list).or_insert_with(|| json!([]));
+            if let Some(a) = entry.as_array_mut()
+                && !v.trim().is_empty()
+            {
+                a.push(json!(v));
+            }
+            continue;
+        }
+        if CHECKBOXES.contains(&k.as_str()) {
+            obj.insert(k.clone(), json!(!v.is_empty()));
+            continue;
+        }
         if k == "csrf" || k == "back" || v.trim().is_empty() {
             continue;
         }

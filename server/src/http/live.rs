@@ -24,6 +24,9 @@ use tokio::sync::broadcast;
 const BACKLOG: usize = 256;
 /// Changes of one instance wait this long to be sent to the others together, milliseconds.
 pub const BATCH_MS: u64 = 50;
+/// PostgreSQL's NOTIFY takes at most 8000 bytes: a larger batch is sent
+/// as one "fetch everything again", which loses nothing.
+const MAX_NOTICE_BYTES: usize = 7900;
 /// A comment line keeps idle connections (and proxies) open, seconds.
 const KEEP_ALIVE_S: u64 = 15;
 
@@ -97,11 +100,17 @@ impl Changes {
             if batch.is_empty() {
                 return;
             }
-            let payload = format!(
+            let mut payload = format!(
                 "{{\"from\":\"{}\",\"changes\":[{}]}}",
                 inner.instance,
                 batch.join(",")
             );
+            if payload.len() > MAX_NOTICE_BYTES {
+                payload = format!(
+                    "{{\"from\":\"{}\",\"changes\":[{{\"kind\":\"resync\"}}]}}",
+                    inner.instance
+                );
+            }
             if let Err(e) = inner.store.notify_changes(&payload).await {
                 tracing::warn!(error = %e, "change notice not sent to the other instances");
             }

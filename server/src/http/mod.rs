@@ -5,6 +5,7 @@
 
 pub mod accounts;
 pub mod ack;
+pub mod alert_settings;
 pub mod analyses;
 pub mod auth;
 pub mod error;
@@ -219,6 +220,7 @@ pub(crate) fn api_routes() -> OpenApiRouter<AppState> {
         .merge(analyses::routes())
         .merge(rooms::routes())
         .merge(records::routes())
+        .merge(alert_settings::routes())
         .routes(routes!(openapi::document))
         .routes(routes!(status))
         .routes(routes!(live::events))

@@ -167,7 +167,9 @@ async fn acknowledge(
         .store
         .acknowledge_alert(id, &who.user.actor(), note.trim())
         .await?;
-    state.changes.publish(mars_wire::Change::Alert);
+    state.changes.publish(mars_wire::Change::Alert {
+        alert: Some(mars_wire::AlertChange::of(&a)),
+    });
     Ok(Json(a))
 }
 
@@ -189,7 +191,9 @@ async fn resolve(
         .store
         .resolve_alert(id, &who.user.actor(), body.reason.trim())
         .await?;
-    state.changes.publish(mars_wire::Change::Alert);
+    state.changes.publish(mars_wire::Change::Alert {
+        alert: Some(mars_wire::AlertChange::of(&a)),
+    });
     Ok(Json(a))
 }
 

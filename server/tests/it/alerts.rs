@@ -94,6 +94,10 @@ fn channel_base() -> ChannelConfig {
         discovery_prefix: None,
         from: None,
         to: None,
+        thumbnail: false,
+        secret: None,
+        unusable: None,
+        from_page: false,
     }
 }
 
@@ -122,6 +126,7 @@ fn contact(name: &str, channel: &str, quiet: Option<String>) -> ContactConfig {
         channels: vec![channel.into()],
         min_level: None,
         quiet_hours: quiet,
+        from_page: false,
     }
 }
 
@@ -1224,12 +1229,8 @@ async fn the_settings_say_what_could_not_be_used_and_a_test_shows_each_channels_
             2,
             "the rest work"
         );
-        assert!(
-            v.json["contacts"][0]
-                .as_str()
-                .expect("contact")
-                .contains("quiet 22:00-07:00")
-        );
+        assert_eq!(v.json["contacts"][0]["quiet_hours"], "22:00-07:00");
+        assert_eq!(v.json["contacts"][0]["from_page"], false);
         let ok = admin
             .post("/api/v1/alerts/channels/hooks/test", json!({}))
             .await;
@@ -1540,5 +1541,253 @@ async fn bad_acknowledgements_get_clear_errors_and_change_nothing() {
         }
         let alert = w.store.alert(a.id()).await.expect("a").expect("alert");
         assert_eq!(alert.state, mars_wire::AlertState::Open);
+    }
+}
+
+#[tokio::test]
+async fn channels_and_contacts_set_on_the_dashboard_reach_people_keep_their_secret_sealed_and_survive_a_restart()
+ {
+    use mars_server::alerting::sealed::SecretKey;
+    for w in worlds().await {
+        let hook = Receiver::start(0).await;
+        let file = AlertsConfig {
+            channels: vec![ntfy("house-phone", &format!("{}/house", hook.url))],
+            ..AlertsConfig::default()
+        };
+        let key = SecretKey::from_bytes([42; 32]);
+        let d = Dispatcher::new(w.store.clone(), check(&file, env)).with_key(key.clone());
+        let app = mars_server::http::router(
+            mars_server::http::AppState::new(
+                w.store.clone(),
+                mars_server::http::Settings::default(),
+            )
+            .with_alerting(d.clone()),
+        );
+        let admin = Client::login(&app, "admin", PASSWORD).await;
+        let carol = Client::login(&app, "carol", PASSWORD).await;
+        let hooks = json!({
+            "name": "family-hooks", "kind": "webhook",
+            "url": format!("{}/family", hook.url), "secret": SECRET,
+        });
+        let r = carol.post("/api/v1/alerts/channels", hooks.clone()).await;
+        assert_eq!(r.status, StatusCode::FORBIDDEN, "administrators only");
+        // Settings that cannot work are refused with the reason, and nothing is kept.
+        for (bad, why) in [
+            (
+                json!({ "name": "x", "kind": "webhook", "url": "ftp://a/b", "secret": "s" }),
+                "is not a http or https address",
+            ),
+            (
+                json!({ "name": "x", "kind": "webhook", "url": "http://127.0.0.1:9/x" }),
+                "a webhook needs its signing secret",
+            ),
+            (
+                json!({ "name": "x", "kind": "email", "url": "smtp://127.0.0.1:25", "from": "mars@home" }),
+                "an email channel needs to",
+            ),
+            (
+                json!({ "name": "a/b", "kind": "ntfy", "url": "http://127.0.0.1:9/x" }),
+                "letters, digits",
+            ),
+            (
+                json!({ "name": "house-phone", "kind": "ntfy", "url": "http://127.0.0.1:9/x" }),
+                "configuration file",
+            ),
+        ] {
+            let r = admin.post("/api/v1/alerts/channels", bad.clone()).await;
+            assert!(
+                r.status == StatusCode::UNPROCESSABLE_ENTITY || r.status == StatusCode::CONFLICT,
+                "{}: {bad} -> {} {}",
+                w.name,
+                r.status,
+                r.json
+            );
+            assert!(
+                r.json["error"].as_str().expect("error").contains(why),
+                "{}: {}",
+                w.name,
+                r.json
+            );
+        }
+        assert!(
+            w.store.alert_channels().await.expect("channels").is_empty(),
+            "nothing kept"
+        );
+        let r = admin.post("/api/v1/alerts/channels", hooks.clone()).await;
+        assert_eq!(r.status, StatusCode::OK, "{}", r.json);
+        let listed = r.json["channels"].as_array().expect("channels").clone();
+        let mine = listed
+            .iter()
+            .find(|c| c["name"] == "family-hooks")
+            .expect("listed");
+        assert_eq!(mine["has_secret"], true);
+        assert_eq!(mine["page"]["url"], format!("{}/family", hook.url));
+        assert!(
+            !r.json.to_string().contains(SECRET),
+            "the secret is never shown"
+        );
+        let stored = w.store.alert_channels().await.expect("channels");
+        let sealed = stored[0].sealed_secret.clone().expect("sealed");
+        assert!(
+            !String::from_utf8_lossy(&sealed).contains(SECRET),
+            "sealed at rest"
+        );
+        // Changing it without a secret keeps the secret.
+        let mut thumb = hooks.clone();
+        thumb.as_object_mut().expect("o").remove("secret");
+        thumb["thumbnail"] = json!(true);
+        let r = admin.post("/api/v1/alerts/channels", thumb).await;
+        assert_eq!(r.status, StatusCode::OK, "{}", r.json);
+        // Caregivers choose their own channels, levels and quiet hours.
+        let me = carol.get("/api/v1/alerts/contacts/me").await;
+        assert_eq!(me.status, StatusCode::OK, "{}", me.json);
+        assert!(me.json.get("contact").is_none());
+        assert_eq!(me.json["channels"].as_array().expect("choices").len(), 2);
+        for (bad, why) in [
+            (
+                json!({ "channels": [], "min_level": "warning" }),
+                "at least one channel",
+            ),
+            (
+                json!({ "channels": ["gone"], "min_level": "warning" }),
+                "no usable channel is named \"gone\"",
+            ),
+            (
+                json!({ "channels": ["family-hooks"], "min_level": "warning", "quiet_hours": "late" }),
+                "HH:MM-HH:MM",
+            ),
+        ] {
+            let r = carol.post("/api/v1/alerts/contacts/me", bad).await;
+            assert_eq!(r.status, StatusCode::UNPROCESSABLE_ENTITY, "{}", r.json);
+            assert!(
+                r.json["error"].as_str().expect("e").contains(why),
+                "{}",
+                r.json
+            );
+        }
+        let r = carol
+            .post("/api/v1/alerts/contacts/me", json!({ "channels": ["family-hooks"], "min_level": "critical", "quiet_hours": "22:00-07:00" }))
+            .await;
+        assert_eq!(r.status, StatusCode::OK, "{}", r.json);
+        assert_eq!(r.json["position"], 1);
+        let r = admin
+            .post(
+                "/api/v1/alerts/contacts/me",
+                json!({ "channels": ["house-phone"], "min_level": "warning" }),
+            )
+            .await;
+        assert_eq!(r.json["position"], 2, "a new contact is asked last");
+        // A critical alert reaches carol, asked first, through the channel set here, signed with its sealed secret.
+        w.store
+            .raise_alert(&Raise::event(
+                AlertLevel::Critical,
+                "robot:1".into(),
+                "stop",
+                "robot 1 stopped".into(),
+            ))
+            .await
+            .expect("raise");
+        let now = mars_storage::now_ms();
+        d.tick(now).await.expect("tick");
+        d.tick(now).await.expect("tick");
+        let family: Vec<Got> = hook
+            .got()
+            .into_iter()
+            .filter(|g| g.path == "/family")
+            .collect();
+        assert_eq!(family.len(), 1, "{}: carol is told once", w.name);
+        let body = verify(&family[0]);
+        assert_eq!(body["alert"]["level"], "critical");
+        let r = carol
+            .post(
+                "/api/v1/alerts/contacts/admin/move",
+                json!({ "direction": "up" }),
+            )
+            .await;
+        assert_eq!(
+            r.status,
+            StatusCode::FORBIDDEN,
+            "administrators order contacts"
+        );
+        let r = admin
+            .post(
+                "/api/v1/alerts/contacts/admin/move",
+                json!({ "direction": "up" }),
+            )
+            .await;
+        assert_eq!(r.status, StatusCode::OK, "{}", r.json);
+        let order: Vec<&str> = r.json["contacts"]
+            .as_array()
+            .expect("c")
+            .iter()
+            .map(|c| c["name"].as_str().expect("n"))
+            .collect();
+        assert_eq!(order, ["admin", "carol"]);
+        // A restart with the same key: the same channels and contacts, the secret opens.
+        let again = Dispatcher::new(w.store.clone(), check(&file, env)).with_key(key.clone());
+        again.reload().await.expect("reload");
+        let s = again.settings();
+        assert!(s.problems.is_empty(), "{:?}", s.problems);
+        assert!(s.channel("family-hooks").expect("there").thumbnail);
+        assert_eq!(
+            s.contacts
+                .iter()
+                .map(|k| k.name.as_str())
+                .collect::<Vec<_>>(),
+            ["admin", "carol"]
+        );
+        // With another key the channel is left out, and said why.
+        let other = Dispatcher::new(w.store.clone(), check(&file, env))
+            .with_key(SecretKey::from_bytes([1; 32]));
+        other.reload().await.expect("reload");
+        let problems = other.settings().problems.join("\n");
+        assert!(
+            problems.contains("does not open with this installation's key"),
+            "{problems}"
+        );
+        assert!(other.settings().channel("family-hooks").is_none());
+        // Removing: a file channel stays; the dashboard's goes.
+        let r = admin
+            .post("/api/v1/alerts/channels/house-phone/remove", json!({}))
+            .await;
+        assert_eq!(r.status, StatusCode::CONFLICT, "{}", r.json);
+        let r = admin
+            .post("/api/v1/alerts/channels/family-hooks/remove", json!({}))
+            .await;
+        assert_eq!(r.status, StatusCode::NO_CONTENT);
+        let r = admin
+            .post("/api/v1/alerts/channels/family-hooks/remove", json!({}))
+            .await;
+        assert_eq!(r.status, StatusCode::NOT_FOUND);
+        let r = carol
+            .post("/api/v1/alerts/contacts/me/remove", json!({}))
+            .await;
+        assert_eq!(r.status, StatusCode::NO_CONTENT);
+        let actions: Vec<String> = w
+            .store
+            .audit_log()
+            .await
+            .expect("audit")
+            .into_iter()
+            .filter(|e| e.action.starts_with("alert_c"))
+            .map(|e| {
+                assert!(!e.detail.contains(SECRET), "no secret in the audit log");
+                format!("{} {} {}", e.actor, e.action, e.subject)
+            })
+            .collect();
+        assert_eq!(
+            actions,
+            [
+                "user:admin alert_channel.add channel:family-hooks",
+                "user:admin alert_channel.change channel:family-hooks",
+                "user:carol alert_contact.set contact:carol",
+                "user:admin alert_contact.set contact:admin",
+                "user:admin alert_contact.move contact:admin",
+                "user:admin alert_channel.remove channel:family-hooks",
+                "user:carol alert_contact.remove contact:carol",
+            ],
+            "{}",
+            w.name
+        );
     }
 }

@@ -38,6 +38,11 @@ impl Stream {
 
     /// The changes that arrive until `want` does (or 10 s pass: a failure).
     async fn until(&mut self, want: &Change) -> Vec<Change> {
+        self.until_one(|c| c == want, &format!("{want:?}")).await
+    }
+
+    /// The changes that arrive until one is `wanted` (or 10 s pass: a failure).
+    async fn until_one(&mut self, wanted: impl Fn(&Change) -> bool, want: &str) -> Vec<Change> {
         let mut seen = Vec::new();
         let deadline = tokio::time::Instant::now() + std::time::Duration::from_secs(10);
         loop {
@@ -53,7 +58,7 @@ impl Stream {
             for line in text.lines() {
                 if let Some(json) = line.strip_prefix("data: ") {
                     let c: Change = serde_json::from_str(json).expect("a change");
-                    let done = &c == want;
+                    let done = wanted(&c);
                     seen.push(c);
                     if done {
                         return seen;
@@ -157,5 +162,47 @@ async fn a_change_on_one_instance_reaches_a_dashboard_served_by_another() {
         assert_eq!(s, StatusCode::OK);
         events.until(&Change::Robot { id: robot.0 }).await;
         listening.abort();
+    }
+}
+
+#[tokio::test]
+async fn an_alert_event_carries_the_alert_as_it_is_raised_and_taken_on() {
+    for (name, store) in common::stores().await {
+        store
+            .create_user("carol", PASSWORD, &[Role::Caregiver], "test")
+            .await
+            .expect("carol");
+        let app = router(AppState::new(store.clone(), Settings::default()));
+        let carol = Client::login(&app, "carol", PASSWORD).await;
+        let (_, mut events) = Stream::open(&app, carol.cookie.as_deref()).await;
+        analyse(&carol, "person-lying-on-floor").await;
+        let heard = events
+            .until_one(
+                |c| matches!(c, Change::Alert { alert: Some(a) } if a.state == mars_wire::AlertState::Open),
+                "an open alert",
+            )
+            .await;
+        let Some(Change::Alert {
+            alert: Some(raised),
+        }) = heard.last().cloned()
+        else {
+            panic!("{name}: {heard:?}");
+        };
+        assert_eq!(raised.level, mars_wire::AlertLevel::Critical, "{name}");
+        assert!(raised.key.ends_with("/people"), "{name}: {}", raised.key);
+        assert!(!raised.message.is_empty());
+        let r = carol
+            .post(
+                &format!("/api/v1/alerts/{}/acknowledge", raised.id),
+                json!({}),
+            )
+            .await;
+        assert_eq!(r.status, StatusCode::OK, "{}", r.json);
+        events
+            .until_one(
+                |c| matches!(c, Change::Alert { alert: Some(a) } if a.id == raised.id && a.state == mars_wire::AlertState::Acknowledged),
+                "the acknowledged alert",
+            )
+            .await;
     }
 }
