@@ -322,13 +322,13 @@ pub fn AlertSettings() -> impl IntoView {
                                                                 let name = p.name.clone();
                                                                 view! {
                                                                     <details>
-                                                                        <summary>"Change " {name.clone()}</summary>
+                                                                        <summary>{format!("Change {name}")}</summary>
                                                                         {channel_form(me.clone(), Some(p), format!("edit-{name}"))}
                                                                     </details>
                                                                     <form method="post" action=format!("/ui/alerts/channels/{name}/remove") class="inline">
                                                                         <Csrf me=me.clone()/>
                                                                         <Back/>
-                                                                        <button type="submit">"Remove " {name.clone()}</button>
+                                                                        <button type="submit">{format!("Remove {name}")}</button>
                                                                     </form>
                                                                 }.into_any()
                                                             }

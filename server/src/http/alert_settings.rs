@@ -93,7 +93,13 @@ async fn my_contact(
     State(state): State<AppState>,
     who: SignedIn,
 ) -> Result<Json<MyContact>, AppError> {
-    Ok(Json(dispatcher(&state)?.my_contact(&who.user.username)))
+    Ok(Json(match &state.alerting {
+        Some(d) => d.my_contact(&who.user.username),
+        None => MyContact {
+            ladder: "alerts are not sent from this process (no dispatcher runs here)".into(),
+            ..MyContact::default()
+        },
+    }))
 }
 
 /// Choose how MARS reaches the signed-in person: channels, the lowest level, quiet hours (critical alerts pass them). A new contact is asked after the others.

@@ -17,7 +17,7 @@ use crate::common;
 
 const PASSWORD: &str = "correct horse battery";
 /// The dashboard's pages that need no id.
-const PAGES: [&str; 8] = [
+const PAGES: [&str; 9] = [
     "/",
     "/upload",
     "/profiles",
@@ -25,6 +25,7 @@ const PAGES: [&str; 8] = [
     "/robots",
     "/alerts",
     "/settings/alerts",
+    "/settings/notifications",
     "/audit",
 ];
 
@@ -1060,6 +1061,126 @@ async fn an_alert_is_listed_shown_with_its_timeline_and_acknowledged_from_its_pa
         assert!(
             !page.body.contains(&form_action),
             "no second acknowledge button"
+        );
+    }
+}
+
+#[tokio::test]
+async fn an_administrator_adds_a_channel_by_form_and_a_caregiver_chooses_it_on_their_own_page() {
+    for (name, store) in common::stores().await {
+        store
+            .create_user("carol", PASSWORD, &[Role::Caregiver, Role::Admin], "test")
+            .await
+            .expect("user");
+        let d = mars_server::alerting::Dispatcher::new(
+            store.clone(),
+            mars_server::alerting::channels::Alerting::default(),
+        )
+        .with_key(mars_server::alerting::sealed::SecretKey::from_bytes(
+            [3; 32],
+        ));
+        let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target/site");
+        let app = site(
+            AppState::new(store.clone(), Settings::default()).with_alerting(d),
+            &root,
+        );
+        let (cookie, csrf) = sign_in(&app).await;
+        let add = |fields: Vec<(&'static str, String)>| {
+            let mut all = vec![
+                ("csrf", csrf.clone()),
+                ("back", "/settings/alerts".to_owned()),
+            ];
+            all.extend(fields);
+            all
+        };
+        let bad = add(vec![
+            ("name", "family-phone".into()),
+            ("kind", "ntfy".into()),
+            ("url", "ftp://127.0.0.1/x".into()),
+        ]);
+        let pairs: Vec<(&str, &str)> = bad.iter().map(|(k, v)| (*k, v.as_str())).collect();
+        let r = send(&app, form("/ui/alerts/channels", Some(&cookie), &pairs)).await;
+        assert_eq!(r.status, StatusCode::SEE_OTHER);
+        assert_eq!(
+            param(&r.location, "error").as_deref(),
+            Some("bad_channel"),
+            "{name}"
+        );
+        let good = add(vec![
+            ("name", "family-phone".into()),
+            ("kind", "ntfy".into()),
+            ("url", "http://127.0.0.1:9/family".into()),
+            ("secret", "".into()),
+            ("thumbnail", "true".into()),
+        ]);
+        let pairs: Vec<(&str, &str)> = good.iter().map(|(k, v)| (*k, v.as_str())).collect();
+        let r = send(&app, form("/ui/alerts/channels", Some(&cookie), &pairs)).await;
+        assert_eq!(
+            param(&r.location, "notice").as_deref(),
+            Some("channel_saved"),
+            "{name}: {}",
+            r.location
+        );
+        let page = send(&app, get("/settings/alerts", Some(&cookie))).await;
+        assert!(page.body.contains("Change family-phone"), "{}", page.body);
+        assert!(page.body.contains("with thumbnails"));
+        assert!(
+            page.body
+                .contains(r#"action="/ui/alerts/channels/family-phone/remove""#)
+        );
+        let mine = send(&app, get("/settings/notifications", Some(&cookie))).await;
+        assert_eq!(mine.status, StatusCode::OK);
+        assert!(
+            mine.body
+                .contains("You are not told outside this dashboard yet."),
+            "{}",
+            mine.body
+        );
+        assert!(mine.body.contains(r#"value="family-phone""#));
+        let choose = |channels: &[&str], quiet: &str| {
+            let mut f = vec![
+                ("csrf", csrf.clone()),
+                ("back", "/settings/notifications".to_owned()),
+                ("channels[]", String::new()),
+            ];
+            f.extend(channels.iter().map(|c| ("channels[]", (*c).to_owned())));
+            f.push(("min_level", "warning".into()));
+            f.push(("quiet_hours", quiet.into()));
+            f
+        };
+        for (fields, refusal) in [
+            (choose(&[], ""), "bad_contact"),
+            (choose(&["family-phone"], "after dinner"), "bad_contact"),
+        ] {
+            let pairs: Vec<(&str, &str)> = fields.iter().map(|(k, v)| (*k, v.as_str())).collect();
+            let r = send(&app, form("/ui/alerts/contacts/me", Some(&cookie), &pairs)).await;
+            assert_eq!(
+                param(&r.location, "error").as_deref(),
+                Some(refusal),
+                "{name}"
+            );
+        }
+        let fields = choose(&["family-phone"], "22:00-07:00");
+        let pairs: Vec<(&str, &str)> = fields.iter().map(|(k, v)| (*k, v.as_str())).collect();
+        let r = send(&app, form("/ui/alerts/contacts/me", Some(&cookie), &pairs)).await;
+        assert_eq!(
+            param(&r.location, "notice").as_deref(),
+            Some("contact_saved"),
+            "{name}"
+        );
+        let mine = send(&app, get("/settings/notifications", Some(&cookie))).await;
+        assert!(
+            mine.body.contains("You are told of warning alerts and above through family-phone; you are asked 1 of 1."),
+            "{}",
+            mine.body
+        );
+        assert!(mine.body.contains(r#"value="22:00-07:00""#));
+        let page = send(&app, get("/settings/alerts", Some(&cookie))).await;
+        assert!(
+            page.body
+                .contains("carol: warning and above through family-phone; quiet 22:00-07:00"),
+            "{}",
+            page.body
         );
     }
 }

@@ -36,7 +36,10 @@ fn start_with(db: &str, extra: &[&str]) -> (Child, String) {
 
 /// Like [`start_with`], with environment variables for the server.
 pub(crate) fn start_env(db: &str, extra: &[&str], env: &[(&str, &str)]) -> (Child, String) {
+    // The key that seals channel secrets: given, so that no key file is
+    // made beside a database on PostgreSQL (in `data/` of the test's folder).
     let mut child = mars()
+        .env("MARS_SECRET_KEY", "5e".repeat(32))
         .envs(env.iter().copied())
         .args([
             "serve",
