@@ -194,6 +194,10 @@ pub struct AlertNotification {
     /// A link that acknowledges it (single use, expiring), for contacts.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub acknowledge_url: Option<String>,
+    /// Only for a channel marked for thumbnails: the analysed photo, at
+    /// most 320 px a side with every person pixelated, as a base64 JPEG.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub thumbnail_jpeg_base64: Option<String>,
 }
 
 /// The schema name of [`AlertNotification`].

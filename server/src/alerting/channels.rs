@@ -367,6 +367,12 @@ pub fn channel(ch: &ChannelConfig) -> Result<Channel, String> {
     if let Some(why) = &ch.unusable {
         return Err(why.clone());
     }
+    if ch.thumbnail && ch.kind == ChannelKind::Mqtt {
+        return Err(
+            "an MQTT channel carries no thumbnail (its topics hold state): leave thumbnail off"
+                .into(),
+        );
+    }
     if ch.kind == ChannelKind::Webhook && ch.secret.is_none() {
         return Err(if ch.from_page {
             "a webhook needs its signing secret".into()

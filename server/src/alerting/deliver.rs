@@ -43,11 +43,24 @@ pub async fn send(
     client: &reqwest::Client,
     ch: &Channel,
     n: &AlertNotification,
+    photo: Option<&[u8]>,
     now_ms: i64,
 ) -> Sent {
+    let with = if photo.is_some() {
+        ", with a thumbnail (people pixelated)"
+    } else {
+        ""
+    };
     let (req, bytes) = match ch.kind {
-        ChannelKind::Webhook => webhook(client, ch, n, now_ms),
-        ChannelKind::Ntfy => ntfy(client, ch, n),
+        ChannelKind::Webhook => {
+            let mut n = n.clone();
+            n.thumbnail_jpeg_base64 = photo.map(|p| {
+                use base64::Engine;
+                base64::engine::general_purpose::STANDARD.encode(p)
+            });
+            webhook(client, ch, &n, now_ms)
+        }
+        ChannelKind::Ntfy => ntfy(client, ch, n, photo),
         ChannelKind::Mqtt | ChannelKind::Email => {
             return Sent {
                 ok: false,
@@ -61,7 +74,7 @@ pub async fn send(
             let status = r.status();
             Sent {
                 ok: status.is_success(),
-                words: format!("HTTP {}", status.as_u16()),
+                words: format!("HTTP {}{with}", status.as_u16()),
                 bytes,
             }
         }
@@ -131,10 +144,13 @@ pub fn ntfy_priority(level: AlertLevel) -> &'static str {
     }
 }
 
+/// An ntfy push: the text as the body, or with a thumbnail the JPEG as
+/// the body (ntfy's attachment) and the text in the `message` header.
 fn ntfy(
     client: &reqwest::Client,
     ch: &Channel,
     n: &AlertNotification,
+    photo: Option<&[u8]>,
 ) -> (reqwest::RequestBuilder, i64) {
     let a = &n.alert;
     let (title, body) = words(n);
@@ -166,7 +182,15 @@ fn ntfy(
     if let Some(t) = &ch.secret {
         headers.push(("authorization", format!("Bearer {}", t.expose())));
     }
-    post(client, ch, body, &headers)
+    match photo {
+        None => post(client, ch, body, &headers),
+        Some(jpeg) => {
+            // A header holds one line: the text's lines joined.
+            headers.push(("message", ascii(&body.replace('\n', " | "))));
+            headers.push(("filename", "mars-alert.jpg".to_owned()));
+            post(client, ch, jpeg.to_vec(), &headers)
+        }
+    }
 }
 
 /// The subject and text of a notification in words: what a person reads
@@ -194,8 +218,10 @@ pub fn words(n: &AlertNotification) -> (String, String) {
     (subject, text)
 }
 
-/// Sends `n` as an e-mail through the channel's SMTP server.
-pub async fn email(ch: &Channel, n: &AlertNotification) -> Sent {
+/// Sends `n` as an e-mail through the channel's SMTP server, with the
+/// thumbnail attached when there is one.
+pub async fn email(ch: &Channel, n: &AlertNotification, photo: Option<&[u8]>) -> Sent {
+    use lettre::message::{Attachment, MultiPart, SinglePart, header::ContentType};
     use lettre::{AsyncSmtpTransport, AsyncTransport, Message, Tokio1Executor};
     let fail = |words: String| Sent {
         ok: false,
@@ -206,13 +232,26 @@ pub async fn email(ch: &Channel, n: &AlertNotification) -> Sent {
         return fail("the channel has no from or to address".into());
     };
     let (subject, text) = words(n);
-    let msg = match Message::builder()
-        .from(from)
-        .to(to)
-        .subject(subject)
-        .header(lettre::message::header::ContentType::TEXT_PLAIN)
-        .body(text)
-    {
+    let builder = Message::builder().from(from).to(to).subject(subject);
+    let made = match photo {
+        None => builder.header(ContentType::TEXT_PLAIN).body(text),
+        Some(jpeg) => {
+            let jpeg_type = ContentType::parse("image/jpeg").unwrap_or(ContentType::TEXT_PLAIN);
+            builder.multipart(
+                MultiPart::mixed()
+                    .singlepart(SinglePart::plain(text))
+                    .singlepart(
+                        Attachment::new("mars-alert.jpg".into()).body(jpeg.to_vec(), jpeg_type),
+                    ),
+            )
+        }
+    };
+    let with = if photo.is_some() {
+        ", with a thumbnail (people pixelated)"
+    } else {
+        ""
+    };
+    let msg = match made {
         Ok(m) => m,
         Err(e) => return fail(format!("the message could not be made: {e}")),
     };
@@ -241,7 +280,7 @@ pub async fn email(ch: &Channel, n: &AlertNotification) -> Sent {
     match builder.build().send(msg).await {
         Ok(r) => Sent {
             ok: r.is_positive(),
-            words: format!("SMTP {}", r.code()),
+            words: format!("SMTP {}{with}", r.code()),
             bytes,
         },
         Err(e) => Sent {

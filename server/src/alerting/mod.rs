@@ -15,6 +15,7 @@ pub mod mqtt;
 pub mod policy;
 pub mod sealed;
 pub mod settings;
+pub mod thumbnail;
 
 use channels::Alerting;
 use mars_storage::Store;
@@ -323,6 +324,7 @@ impl Dispatcher {
             alert,
             url: None,
             acknowledge_url: None,
+            thumbnail_jpeg_base64: None,
         };
         let sent = self.send_through(ch, &note, now, true).await;
         let t = mars_wire::ChannelTest {
@@ -495,8 +497,20 @@ impl Dispatcher {
                 .as_ref()
                 .map(|b| format!("{b}/alerts/{}", n.alert.id)),
             acknowledge_url,
+            thumbnail_jpeg_base64: None,
         };
-        let sent = self.send_through(ch, &note, now, false).await;
+        let with_photo = ch.thumbnail
+            && matches!(
+                n.reason.as_str(),
+                "raised" | "rose" | "resent" | "escalated"
+            );
+        let photo = match n.alert.last_analysis_id {
+            Some(id) if with_photo => self.thumbnail_of(id).await,
+            _ => None,
+        };
+        let sent = self
+            .send_through_with(ch, &note, photo.as_deref(), now, false)
+            .await;
         let result = if sent.ok {
             TryResult::Delivered
         } else if now - n.created_ms + policy::backoff_ms(n.attempts, cfg.retry_after_ms)
@@ -539,6 +553,41 @@ impl Dispatcher {
         Ok(sent.ok)
     }
 
+    /// The thumbnail of the analysis's photo, people pixelated; `None`
+    /// when it has no photo or it cannot be made (the notification goes
+    /// without it).
+    async fn thumbnail_of(&self, analysis: i64) -> Option<Vec<u8>> {
+        let record = match self.store.analysis(analysis).await {
+            Ok(r) => r,
+            Err(e) => {
+                tracing::warn!(error = %e, analysis, "no thumbnail: the analysis cannot be read");
+                return None;
+            }
+        };
+        let hash = record.photo_hash.as_deref()?;
+        let (_, bytes) = self.store.photo_bytes(hash).await.ok().flatten()?;
+        let people: Vec<thumbnail::PersonBox> = record
+            .report
+            .scene
+            .objects
+            .iter()
+            .filter(|o| o.category == mars_core::scene::Category::Person)
+            .filter_map(|o| o.box_px.as_ref())
+            .map(|b| [b.xmin(), b.ymin(), b.xmax(), b.ymax()])
+            .collect();
+        match tokio::task::spawn_blocking(move || thumbnail::make(&bytes, &people)).await {
+            Ok(Ok(jpeg)) => Some(jpeg),
+            Ok(Err(why)) => {
+                tracing::warn!(analysis, why, "no thumbnail");
+                None
+            }
+            Err(e) => {
+                tracing::warn!(analysis, error = %e, "no thumbnail");
+                None
+            }
+        }
+    }
+
     /// One try of `note` through `ch` at `now`; `test`: the settings
     /// page's test (on MQTT a message to the test topic, not the state).
     async fn send_through(
@@ -548,12 +597,25 @@ impl Dispatcher {
         now: i64,
         test: bool,
     ) -> deliver::Sent {
+        self.send_through_with(ch, note, None, now, test).await
+    }
+
+    /// Like [`Dispatcher::send_through`], with a thumbnail for a channel
+    /// marked for them (MQTT carries none: its topics hold state).
+    async fn send_through_with(
+        &self,
+        ch: &channels::Channel,
+        note: &AlertNotification,
+        photo: Option<&[u8]>,
+        now: i64,
+        test: bool,
+    ) -> deliver::Sent {
         use mars_wire::ChannelKind;
         match ch.kind {
             ChannelKind::Webhook | ChannelKind::Ntfy => {
-                deliver::send(&self.client, ch, note, now).await
+                deliver::send(&self.client, ch, note, photo, now).await
             }
-            ChannelKind::Email => deliver::email(ch, note).await,
+            ChannelKind::Email => deliver::email(ch, note, photo).await,
             ChannelKind::Mqtt => match self.mqtt(&ch.name) {
                 None => deliver::Sent {
                     ok: false,

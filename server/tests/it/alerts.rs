@@ -419,10 +419,8 @@ async fn a_critical_alert_is_resent_escalated_and_stopped_by_an_acknowledgement_
                 ntfy("anna-phone", &format!("{}/anna", phone.url)),
                 ntfy("ben-phone", &format!("{}/ben", phone.url)),
             ],
-            contacts: vec![
-                contact("anna", "anna-phone", None),
-                contact("ben", "ben-phone", None),
-            ],
+            // ben-phone, used by no contact, hears of every change.
+            contacts: vec![contact("anna", "anna-phone", None)],
             ..AlertsConfig::default()
         };
         let d = Dispatcher::new(w.store.clone(), check(&cfg, env));
@@ -1789,5 +1787,199 @@ async fn channels_and_contacts_set_on_the_dashboard_reach_people_keep_their_secr
             "{}",
             w.name
         );
+    }
+}
+
+/// A 640x480 PNG of fine noise, its bytes.
+fn noise_photo() -> Vec<u8> {
+    use image::ImageEncoder;
+    let mut state = 0x9e37_79b9_u32;
+    let img = image::RgbImage::from_fn(640, 480, |_, _| {
+        state ^= state << 13;
+        state ^= state >> 17;
+        state ^= state << 5;
+        image::Rgb([state as u8, (state >> 8) as u8, (state >> 16) as u8])
+    });
+    let mut out = Vec::new();
+    image::codecs::png::PngEncoder::new(&mut out)
+        .write_image(img.as_raw(), 640, 480, image::ExtendedColorType::Rgb8)
+        .expect("png");
+    out
+}
+
+#[tokio::test]
+async fn only_a_channel_marked_for_thumbnails_gets_the_photo_small_with_the_person_pixelated_and_the_page_says_so()
+ {
+    use base64::Engine;
+    for w in worlds().await {
+        let rx = Receiver::start(0).await;
+        let cfg = AlertsConfig {
+            channels: vec![
+                ChannelConfig {
+                    thumbnail: true,
+                    ..webhook(&format!("{}/hook", rx.url))
+                },
+                ChannelConfig {
+                    thumbnail: true,
+                    ..ntfy("anna-phone", &format!("{}/anna", rx.url))
+                },
+                ntfy("ben-phone", &format!("{}/ben", rx.url)),
+            ],
+            // ben-phone, used by no contact, hears of every change.
+            contacts: vec![contact("anna", "anna-phone", None)],
+            ..AlertsConfig::default()
+        };
+        let d = Dispatcher::new(w.store.clone(), check(&cfg, env));
+        assert!(
+            d.settings().problems.is_empty(),
+            "{:?}",
+            d.settings().problems
+        );
+        let carol = Client::login(&w.app, "carol", PASSWORD).await;
+        // The fall fixture's report, stored again with a photo, as an upload is.
+        let first = crate::caregiver_api::analyse(&carol, "person-lying-on-floor").await;
+        let rec = w
+            .store
+            .analysis(first["id"].as_i64().expect("id"))
+            .await
+            .expect("record");
+        let photo = noise_photo();
+        let info = w
+            .store
+            .put_photo(&photo, "image/png", 640, 480)
+            .await
+            .expect("photo");
+        let with_photo = w
+            .store
+            .create_analysis(
+                &mars_storage::plans::NewAnalysis {
+                    created_by: "user:carol",
+                    parent_id: None,
+                    photo_hash: Some(&info.hash),
+                    depth_hash: None,
+                    profile_version_id: rec.profile_version_id,
+                    robot_version_id: rec.robot_version_id,
+                    report: &rec.report,
+                    room_id: None,
+                },
+                &mars_server::alerting::policy::analysis_alerts(&rec.report),
+            )
+            .await
+            .expect("stored");
+        let now = mars_storage::now_ms();
+        d.tick(now).await.expect("tick");
+        d.tick(now).await.expect("tick");
+        let alerts = w
+            .store
+            .analysis_alerts(with_photo.id)
+            .await
+            .expect("alerts")
+            .0;
+        let alert = alerts
+            .iter()
+            .find(|a| a.level == AlertLevel::Critical)
+            .expect("the fall");
+        let got = rx.got();
+        let hooks: Vec<Value> = got
+            .iter()
+            .filter(|g| g.path == "/hook")
+            .map(verify)
+            .filter(|b| b["alert"]["id"] == alert.id)
+            .collect();
+        assert_eq!(hooks.len(), 1, "{}", w.name);
+        let jpeg = base64::engine::general_purpose::STANDARD
+            .decode(
+                hooks[0]["thumbnail_jpeg_base64"]
+                    .as_str()
+                    .expect("a thumbnail"),
+            )
+            .expect("base64");
+        let small = image::load_from_memory(&jpeg).expect("a photo").to_rgb8();
+        assert_eq!(small.dimensions(), (320, 240), "small");
+        // The person's box [200, 300, 520, 420] at half scale is flat
+        // blocks; the noise around it keeps its detail.
+        let detail = |x0: u32, y0: u32, x1: u32, y1: u32| {
+            let mut sum = 0u64;
+            let mut n = 0u64;
+            for y in y0..y1 {
+                for x in x0..x1 {
+                    let (a, b) = (small.get_pixel(x, y).0[1], small.get_pixel(x + 1, y).0[1]);
+                    sum += u64::from(a.abs_diff(b));
+                    n += 1;
+                }
+            }
+            sum as f64 / n as f64
+        };
+        let (person, rest) = (detail(100, 150, 260, 210), detail(0, 0, 80, 140));
+        assert!(
+            person * 4.0 < rest,
+            "{}: person {person:.1}, rest {rest:.1}",
+            w.name
+        );
+        let anna: Vec<&Got> = got.iter().filter(|g| g.path == "/anna").collect();
+        let with_file: Vec<&&Got> = anna
+            .iter()
+            .filter(|g| g.body.starts_with(&[0xff, 0xd8]))
+            .collect();
+        assert_eq!(
+            with_file.len(),
+            1,
+            "{}: anna's push carries the JPEG",
+            w.name
+        );
+        assert_eq!(header(with_file[0], "filename"), "mars-alert.jpg");
+        assert!(
+            !header(with_file[0], "message").is_empty(),
+            "the text rides in a header"
+        );
+        let ben: Vec<&Got> = got.iter().filter(|g| g.path == "/ben").collect();
+        assert!(!ben.is_empty());
+        assert!(
+            ben.iter().all(|g| !g.body.starts_with(&[0xff, 0xd8])),
+            "a channel not marked gets no photo"
+        );
+        // The analysis page's list says what left, and with what.
+        let left = carol
+            .get(&format!("/api/v1/analyses/{}/alerts", with_photo.id))
+            .await
+            .json;
+        let sent = left["sent"].as_array().expect("sent");
+        let hook = sent
+            .iter()
+            .find(|s| s["channel"] == "hooks")
+            .expect("the webhook");
+        assert!(
+            hook["last_result"]
+                .as_str()
+                .expect("r")
+                .contains("with a thumbnail (people pixelated)")
+        );
+        assert!(hook["bytes"].as_i64().expect("bytes") > jpeg.len() as i64);
+        let ben_sent = sent
+            .iter()
+            .find(|s| s["channel"] == "ben-phone")
+            .expect("ben");
+        assert!(
+            !ben_sent["last_result"]
+                .as_str()
+                .expect("r")
+                .contains("thumbnail")
+        );
+        // An acknowledgement carries no photo.
+        let r = carol
+            .post(
+                &format!("/api/v1/alerts/{}/acknowledge", alert.id),
+                json!({}),
+            )
+            .await;
+        assert_eq!(r.status, StatusCode::OK);
+        let before = rx.got().len();
+        d.tick(now + 1).await.expect("tick");
+        d.tick(now + 1).await.expect("tick");
+        let later: Vec<Got> = rx.got().into_iter().skip(before).collect();
+        assert!(!later.is_empty(), "the acknowledgement is told");
+        for g in later.iter().filter(|g| g.path == "/hook") {
+            assert!(verify(g).get("thumbnail_jpeg_base64").is_none());
+        }
     }
 }
