@@ -1,13 +1,14 @@
 // Alerts in a real browser against a real server: with the page open and
-// notifications allowed (by the button, as a person would), a new critical
-// alert shows a system notification and the open count in the title; the
-// alert is acknowledged from its page by keyboard alone; axe finds nothing
-// serious on the alerts pages.
+// notifications allowed, a robot's observation of someone on the floor
+// raises a critical alert that shows a system notification and the open
+// count in the title; the alert is acknowledged from its page by keyboard
+// alone; an administrator adds a channel and a caregiver chooses it on
+// their own page; axe finds nothing serious on these pages.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import { join } from 'node:path';
 import { readFileSync } from 'node:fs';
-import { startServer, startBrowser, signIn, axe, hydrated, artifacts, root } from '../harness.mjs';
+import { startServer, startBrowser, signIn, axe, hydrated, artifacts, photos } from '../harness.mjs';
 
 let server;
 let browser;
@@ -47,17 +48,36 @@ test('a new critical alert notifies the open page and is acknowledged by keyboar
   // Granted already for this test's origin: the page says so instead of asking.
   await page.getByText('Alerts notify this browser').waitFor();
 
-  // Someone on the floor in the hall, filed while the page is open.
-  const scene = JSON.parse(readFileSync(join(root, 'tests/fixtures/person-lying-on-floor.json'), 'utf8'));
-  const id = await page.evaluate(async (scene) => {
-    const me = await (await fetch('/api/v1/auth/me')).json();
-    const r = await fetch('/api/v1/analyses', {
-      method: 'POST',
-      headers: { 'content-type': 'application/json', 'x-csrf-token': me.csrf_token },
-      body: JSON.stringify({ scene }),
+  // The robot files what its camera sees while the page is open: someone
+  // lying on the floor (the sample photo of a person, turned a quarter, as
+  // a camera sees a person who has fallen). The models read the posture.
+  const photo = readFileSync(join(photos, 'person.jpg')).toString('base64');
+  const id = await page.evaluate(async ({ photo, token }) => {
+    const bytes = Uint8Array.from(atob(photo), (c) => c.charCodeAt(0));
+    const bitmap = await createImageBitmap(new Blob([bytes], { type: 'image/jpeg' }));
+    const canvas = document.createElement('canvas');
+    canvas.width = bitmap.height;
+    canvas.height = bitmap.width;
+    const g = canvas.getContext('2d');
+    g.translate(canvas.width, 0);
+    g.rotate(Math.PI / 2);
+    g.drawImage(bitmap, 0, 0);
+    const turned = await new Promise((ok) => canvas.toBlob(ok, 'image/jpeg', 0.92));
+    const observation = {
+      captured_ms: Date.now(), frame_id: 'map',
+      camera: { x_m: 0, y_m: 0, z_m: 0.9, yaw_rad: 0, pitch_rad: 0.2 },
+      robot: { x_m: 0, y_m: 0, yaw_rad: 0 },
+    };
+    const form = new FormData();
+    form.append('observation', new Blob([JSON.stringify(observation)], { type: 'application/json' }));
+    form.append('photo', turned, 'frame.jpg');
+    const r = await fetch('/api/v1/robot/observations', {
+      method: 'POST', headers: { authorization: `Bearer ${token}` }, body: form, credentials: 'omit',
     });
-    return (await r.json()).id;
-  }, scene);
+    const answer = await r.json();
+    if (!r.ok) throw new Error(JSON.stringify(answer));
+    return answer.analysis_id;
+  }, { photo, token: server.token });
   assert.ok(id > 0);
   await page.waitForFunction(() => window.__notes.some((n) => /critical/.test(n.title)), null, { timeout: 20_000 });
   const notes = await page.evaluate(() => window.__notes);
@@ -84,6 +104,42 @@ test('a new critical alert notifies the open page and is acknowledged by keyboar
   await page.locator('dl.facts dt', { hasText: 'Taken on by' }).waitFor({ timeout: 10_000 });
   assert.match(await page.locator('dl.facts').innerText(), /user:carol.*on my way/s);
   assert.match(await page.locator('ol.timeline').innerText(), /acknowledged/);
+  assert.deepEqual(errors, []);
+  await context.close();
+});
+
+test('an administrator adds a channel and a caregiver chooses it on their own page, by keyboard', async () => {
+  const context = await browser.newContext({ viewport: { width: 1280, height: 900 } });
+  const page = await context.newPage();
+  const errors = [];
+  page.on('pageerror', (e) => errors.push(e.message));
+  await signIn(page, server.url);
+  await page.goto(`${server.url}/settings/alerts`);
+  await hydrated(page);
+  assert.deepEqual(await axe(page), [], 'axe on /settings/alerts');
+  await page.locator('#add-name').focus();
+  await page.keyboard.type('family-phone');
+  await page.locator('#add-kind').selectOption('ntfy');
+  await page.locator('#add-url').focus();
+  await page.keyboard.type('http://127.0.0.1:9/family');
+  await page.locator('#add-thumbnail').check();
+  await page.getByRole('button', { name: 'Add the channel' }).press('Enter');
+  await page.waitForURL(/notice=channel_saved/);
+  await page.getByText('Channel saved').waitFor();
+  assert.match(await page.locator('table.channels').innerText(), /family-phone \(ntfy\), with thumbnails/);
+  await page.screenshot({ path: join(artifacts, 'alert-channels.png'), fullPage: true });
+
+  await page.goto(`${server.url}/settings/notifications`);
+  await hydrated(page);
+  assert.deepEqual(await axe(page), [], 'axe on /settings/notifications');
+  await page.getByLabel('family-phone (ntfy)').check();
+  await page.locator('#min-level').selectOption('critical');
+  await page.locator('#quiet').focus();
+  await page.keyboard.type('22:00-07:00');
+  await page.getByRole('button', { name: 'Save' }).press('Enter');
+  await page.waitForURL(/notice=contact_saved/);
+  await page.getByText('You are told of critical alerts and above through family-phone').waitFor();
+  await page.screenshot({ path: join(artifacts, 'my-notifications.png'), fullPage: true });
   assert.deepEqual(errors, []);
   await context.close();
 });
