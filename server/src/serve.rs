@@ -183,7 +183,7 @@ pub fn serve(a: &ServeArgs) -> anyhow::Result<ExitCode> {
             &key_file,
         )
         .context("the key that seals the secrets of alert channels set on the dashboard")?;
-        let d = crate::alerting::Dispatcher::with(
+        let d = crate::alerting::Dispatcher::led(
             state.store.clone(),
             alerting,
             (c.heartbeat_limit_s * 1000) as i64,

@@ -186,23 +186,35 @@ impl Store {
     /// False when there was none.
     #[tracing::instrument(name = "storage.delete_alert_channel", level = "debug", skip_all)]
     pub async fn delete_alert_channel(&self, name: &str, by: &str) -> Result<bool, StoreError> {
+        self.delete_audited(
+            "DELETE FROM alert_channels WHERE name = $1",
+            name,
+            by,
+            "alert_channel.remove",
+            &format!("channel:{name}"),
+        )
+        .await
+    }
+
+    /// Runs `delete` (one `$1` parameter, `key`) and audits it when it removed a row.
+    async fn delete_audited(
+        &self,
+        delete: &str,
+        key: &str,
+        by: &str,
+        action: &str,
+        subject: &str,
+    ) -> Result<bool, StoreError> {
         let _turn = self.write_turn().await;
         let mut tx = self.pool().begin().await?;
-        let gone = sqlx::query("DELETE FROM alert_channels WHERE name = $1")
-            .bind(name)
+        let gone = sqlx::query(delete)
+            .bind(key)
             .execute(&mut *tx)
             .await?
             .rows_affected()
             > 0;
         if gone {
-            audit(
-                &mut *tx,
-                by,
-                "alert_channel.remove",
-                &format!("channel:{name}"),
-                "",
-            )
-            .await?;
+            audit(&mut *tx, by, action, subject, "").await?;
         }
         tx.commit().await?;
         Ok(gone)
@@ -295,26 +307,14 @@ impl Store {
     /// were no contact.
     #[tracing::instrument(name = "storage.delete_alert_contact", level = "debug", skip_all)]
     pub async fn delete_alert_contact(&self, user: &str, by: &str) -> Result<bool, StoreError> {
-        let _turn = self.write_turn().await;
-        let mut tx = self.pool().begin().await?;
-        let gone = sqlx::query("DELETE FROM alert_contacts WHERE username = $1")
-            .bind(user)
-            .execute(&mut *tx)
-            .await?
-            .rows_affected()
-            > 0;
-        if gone {
-            audit(
-                &mut *tx,
-                by,
-                "alert_contact.remove",
-                &format!("contact:{user}"),
-                "",
-            )
-            .await?;
-        }
-        tx.commit().await?;
-        Ok(gone)
+        self.delete_audited(
+            "DELETE FROM alert_contacts WHERE username = $1",
+            user,
+            by,
+            "alert_contact.remove",
+            &format!("contact:{user}"),
+        )
+        .await
     }
 
     /// Moves `user` one place earlier (`earlier`) or later in the order

@@ -29,6 +29,8 @@ use std::time::Duration;
 
 /// How often the dispatcher looks for work.
 pub const TICK: Duration = Duration::from_millis(500);
+/// The MQTT leadership is checked every this many ticks (every 2 s).
+const LEAD_EVERY: u64 = 4;
 /// Notifications tried at once, at most.
 const BATCH: i64 = 32;
 /// A claimed notification is not handed to another instance for this long, ms.
@@ -51,6 +53,9 @@ pub struct Dispatcher {
     >,
     heartbeat_limit_ms: i64,
     on_stop: mqtt::OnStop,
+    /// Whether this instance holds the broker connections (on PostgreSQL
+    /// one instance does, so one last will speaks for MARS).
+    mqtt_leader: Arc<std::sync::atomic::AtomicBool>,
     /// The latest test of each channel, from the settings page.
     tests: Arc<std::sync::Mutex<std::collections::BTreeMap<String, mars_wire::ChannelTest>>>,
 }
@@ -103,25 +108,63 @@ impl Dispatcher {
         heartbeat_limit_ms: i64,
         on_stop: mqtt::OnStop,
     ) -> Dispatcher {
+        let d = Dispatcher::build(store, cfg, heartbeat_limit_ms, on_stop, true);
+        d.connect(&d.settings());
+        d
+    }
+
+    /// Like [`Dispatcher::with`], for one of several instances: it holds
+    /// the MQTT links only while it leads ([`run`] finds out, and takes
+    /// them over when the leader is gone).
+    pub fn led(
+        store: Store,
+        cfg: Alerting,
+        heartbeat_limit_ms: i64,
+        on_stop: mqtt::OnStop,
+    ) -> Dispatcher {
+        Dispatcher::build(store, cfg, heartbeat_limit_ms, on_stop, false)
+    }
+
+    fn build(
+        store: Store,
+        cfg: Alerting,
+        heartbeat_limit_ms: i64,
+        on_stop: mqtt::OnStop,
+        leader: bool,
+    ) -> Dispatcher {
         let client = reqwest::Client::builder()
             .timeout(deliver::TIMEOUT)
             .redirect(reqwest::redirect::Policy::none())
             .build()
             .unwrap_or_default();
         let cfg = Arc::new(cfg);
-        let d = Dispatcher {
+        Dispatcher {
             store,
             base: cfg.clone(),
-            cfg: Arc::new(std::sync::RwLock::new(cfg.clone())),
+            cfg: Arc::new(std::sync::RwLock::new(cfg)),
             key: None,
             client,
             mqtt: Arc::default(),
             heartbeat_limit_ms,
             on_stop,
+            mqtt_leader: Arc::new(std::sync::atomic::AtomicBool::new(leader)),
             tests: Arc::default(),
-        };
-        d.connect(&cfg);
-        d
+        }
+    }
+
+    /// Says whether this instance leads (holds the broker connections) and
+    /// opens or closes them to match.
+    pub fn set_mqtt_leader(&self, leads: bool) {
+        let was = self
+            .mqtt_leader
+            .swap(leads, std::sync::atomic::Ordering::SeqCst);
+        if was != leads {
+            tracing::info!(
+                leads,
+                "this instance's hold of the MQTT connections changed"
+            );
+            self.connect(&self.settings());
+        }
     }
 
     /// This dispatcher with the key that seals the secrets of channels set
@@ -142,17 +185,18 @@ impl Dispatcher {
     /// Keeps one MQTT link per broker channel of `cfg`: a new or changed
     /// channel gets a new connection, a removed one's is closed.
     fn connect(&self, cfg: &Alerting) {
+        let leads = self.mqtt_leader.load(std::sync::atomic::Ordering::SeqCst);
         let mut links = locked(&self.mqtt);
         let wanted: Vec<&channels::Channel> = cfg
             .channels
             .iter()
-            .filter(|c| c.kind == mars_wire::ChannelKind::Mqtt)
+            .filter(|c| c.kind == mars_wire::ChannelKind::Mqtt && leads)
             .collect();
         links.retain(|name, (ch, link)| {
             let keep = wanted.iter().any(|w| *w == ch);
             if !keep {
-                tracing::info!(channel = %name, "closing the MQTT link of a changed or removed channel");
-                link.stop();
+                tracing::info!(channel = %name, leads, "closing an MQTT link");
+                link.stop(leads);
             }
             keep
         });
@@ -732,6 +776,8 @@ pub async fn run(d: Dispatcher, changes: crate::http::live::Changes) {
         eprintln!("mars: alerts: {p}");
     }
     let mut heard = changes.subscribe();
+    let mut lead = mars_storage::leadership::Leadership::new(&d.store, "mars:alerts:mqtt");
+    let mut ticks = 0u64;
     let mut tick = tokio::time::interval(TICK);
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     loop {
@@ -764,6 +810,13 @@ pub async fn run(d: Dispatcher, changes: crate::http::live::Changes) {
         // Plans finish on the robots' schedule: once a tick is soon enough.
         if ticked && let Err(e) = d.store.resolve_answered().await {
             tracing::warn!(error = %e, "resolving alerts of done plans failed; trying again");
+        }
+        // Who holds the broker connections: checked every LEAD_EVERY ticks.
+        if ticked {
+            if ticks % LEAD_EVERY == 0 {
+                d.set_mqtt_leader(lead.check().await);
+            }
+            ticks += 1;
         }
     }
 }

@@ -153,21 +153,29 @@ impl MqttLink {
         link
     }
 
-    /// Closes the connection for good (its channel changed or was
-    /// removed): MARS is marked offline on the broker, and the task ends.
-    pub fn stop(&self) {
+    /// Closes the connection for good, and the task ends. `offline`: its
+    /// channel changed or was removed, so MARS is marked offline on the
+    /// broker; else another instance took the connection over and speaks
+    /// for MARS.
+    pub fn stop(&self, offline: bool) {
         use std::sync::atomic::Ordering;
         self.stopped.store(true, Ordering::Relaxed);
-        let _ = self.client.try_publish(
-            format!("{}/status", self.prefix),
-            QoS::AtLeastOnce,
-            true,
-            "offline",
-        );
+        if offline {
+            let _ = self.client.try_publish(
+                format!("{}/status", self.prefix),
+                QoS::AtLeastOnce,
+                true,
+                "offline",
+            );
+        }
         let _ = self.client.try_disconnect();
         let mut s = lock(&self.state);
         s.connected = false;
-        s.last_error = "closed: the channel was changed or removed".into();
+        s.last_error = if offline {
+            "closed: the channel was changed or removed".into()
+        } else {
+            "closed: another instance holds the connection".into()
+        };
     }
 
     /// The broker's host and port.

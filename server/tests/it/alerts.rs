@@ -1983,3 +1983,67 @@ async fn only_a_channel_marked_for_thumbnails_gets_the_photo_small_with_the_pers
         }
     }
 }
+
+#[tokio::test]
+async fn one_instance_holds_the_broker_connection_and_another_takes_it_over_when_it_is_gone() {
+    use mars_storage::leadership::Leadership;
+    let Some(broker) = Broker::start() else {
+        return;
+    };
+    for (name, url, store) in mars_storage::testing::stores_with_urls().await {
+        let cfg = AlertsConfig {
+            channels: vec![ChannelConfig {
+                topic_prefix: Some(format!("mars/{name}")),
+                ..mqtt_channel(broker.port)
+            }],
+            ..AlertsConfig::default()
+        };
+        let pass = |v: &str| (v == MQTT_PASS_VAR).then(|| "mars-pass".to_owned());
+        let watcher = Watcher::start(broker.port, "ha", "ha-pass").await;
+        let status = format!("mars/{name}/status");
+        let quiet: mars_server::alerting::mqtt::OnStop = Arc::new(|_| {});
+        let other = mars_storage::Store::connect(&url)
+            .await
+            .expect("second instance");
+        let d1 = Dispatcher::led(store.clone(), check(&cfg, pass), 30_000, quiet.clone());
+        let d2 = Dispatcher::led(other.clone(), check(&cfg, pass), 30_000, quiet);
+        assert!(d1.mqtt("broker").is_none(), "no connection before leading");
+        let (mut l1, mut l2) = (
+            Leadership::new(&store, "mars:alerts:mqtt"),
+            Leadership::new(&other, "mars:alerts:mqtt"),
+        );
+        assert!(l1.check().await, "{name}: the first to ask leads");
+        d1.set_mqtt_leader(true);
+        connected(&d1).await;
+        watcher.until(&status, |v| v == b"online").await;
+        if name == "sqlite" {
+            // One instance: it always leads.
+            assert!(l2.check().await);
+            continue;
+        }
+        assert!(!l2.check().await, "one leader at a time");
+        d2.set_mqtt_leader(false);
+        assert!(
+            d2.mqtt("broker").is_none(),
+            "the second holds no connection"
+        );
+        // The leader goes: its lock is free, its link closes without
+        // speaking for MARS, and the second takes over.
+        l1.release().await;
+        d1.set_mqtt_leader(false);
+        assert!(d1.mqtt("broker").is_none());
+        tokio::time::sleep(std::time::Duration::from_millis(300)).await;
+        assert_eq!(
+            watcher.seen.lock().expect("lock").get(&status).cloned(),
+            Some(b"online".to_vec()),
+            "a handover never says MARS is offline"
+        );
+        assert!(l2.check().await, "the next instance takes the lock");
+        assert!(l2.check().await, "and keeps it");
+        d2.set_mqtt_leader(true);
+        let s = connected(&d2).await;
+        assert!(s.connected);
+        watcher.until(&status, |v| v == b"online").await;
+        assert!(!l1.check().await, "the old leader asks again and waits");
+    }
+}
