@@ -82,6 +82,33 @@ impl<S: Send + Sync, T: DeserializeOwned + Send> axum::extract::FromRequestParts
         axum::extract::Path::<T>::from_request_parts(parts, state)
             .await
             .map(|axum::extract::Path(v)| ApiPath(v))
-            .map_err(|e| AppError::BadRequest(format!("bad path: {}", e.body_text())))
+            .map_err(|e| AppError::BadRequest(format!("bad path: {}", path_problem(&e))))
+    }
+}
+
+/// Why a path did not parse, naming the parameter and the type it takes
+/// but never repeating the text that came (pages show this message).
+fn path_problem(e: &axum::extract::rejection::PathRejection) -> String {
+    use axum::extract::path::ErrorKind;
+    use axum::extract::rejection::PathRejection;
+    let what = |t: &str| {
+        if ["i64", "i32", "u64", "u32", "usize"].contains(&t) {
+            "a whole number".to_owned()
+        } else {
+            format!("a {t}")
+        }
+    };
+    match e {
+        PathRejection::FailedToDeserializePathParams(d) => match d.kind() {
+            ErrorKind::ParseErrorAtKey {
+                key, expected_type, ..
+            } => format!("{key} must be {}", what(expected_type)),
+            ErrorKind::ParseError { expected_type, .. }
+            | ErrorKind::ParseErrorAtIndex { expected_type, .. } => {
+                format!("a part of the path must be {}", what(expected_type))
+            }
+            _ => "a part of the path cannot be read".to_owned(),
+        },
+        _ => "the path cannot be read".to_owned(),
     }
 }

@@ -113,18 +113,25 @@ fn view_of(
     photo_px: (u32, u32),
     has_depth: bool,
 ) -> Result<RobotView, AppError> {
-    if o.captured_ms > now + CLOCK_SKEW_MS {
+    // Any i64 may come: compared without overflow.
+    if o.captured_ms < 0 {
+        return Err(AppError::Unprocessable(format!(
+            "captured_ms {} is before 1970: it is milliseconds since the epoch",
+            o.captured_ms
+        )));
+    }
+    if o.captured_ms > now.saturating_add(CLOCK_SKEW_MS) {
         return Err(AppError::Unprocessable(format!(
             "captured_ms {} is {} s ahead of this server's clock",
             o.captured_ms,
-            (o.captured_ms - now) / 1000
+            o.captured_ms.saturating_sub(now) / 1000
         )));
     }
-    if now - o.captured_ms > max_age_ms {
+    if now.saturating_sub(o.captured_ms) > max_age_ms {
         return Err(AppError::Unprocessable(format!(
             "captured_ms {} is {} s old, past the plan age limit of {} s: a plan on it would be held at once",
             o.captured_ms,
-            (now - o.captured_ms) / 1000,
+            now.saturating_sub(o.captured_ms) / 1000,
             max_age_ms / 1000
         )));
     }

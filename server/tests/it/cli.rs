@@ -412,3 +412,24 @@ fn the_summary_of_a_photo_says_what_could_not_be_checked() {
     );
     assert!(!text.contains("(accepted, mean"), "{text}");
 }
+
+#[cfg(unix)]
+#[test]
+fn the_data_folder_the_cli_makes_is_its_users_alone() {
+    use std::os::unix::fs::PermissionsExt;
+    let root = std::env::temp_dir().join(format!("mars-cli-folder-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&root);
+    let dir = root.join("data");
+    let url = format!("sqlite://{}/mars.db", dir.display());
+    let o = Command::new(env!("CARGO_BIN_EXE_mars"))
+        .args(["create-admin", "--database", &url, "ana"])
+        .env("MARS_ADMIN_PASSWORD", "correct horse battery")
+        .output()
+        .expect("run mars");
+    assert!(o.status.success(), "{}", stderr(&o));
+    for (path, want) in [(&dir, 0o700), (&dir.join("mars.db"), 0o600)] {
+        let mode = std::fs::metadata(path).expect("there").permissions().mode() & 0o777;
+        assert_eq!(mode, want, "{}: {mode:o}", path.display());
+    }
+    let _ = std::fs::remove_dir_all(&root);
+}

@@ -1184,3 +1184,37 @@ async fn an_administrator_adds_a_channel_by_form_and_a_caregiver_chooses_it_on_t
         );
     }
 }
+
+#[tokio::test]
+async fn a_page_address_with_words_in_it_never_shows_those_words() {
+    for (name, store) in common::stores().await {
+        let app = app_with_user(&store).await;
+        let (cookie, _) = sign_in(&app).await;
+        for path in [
+            "/analyses/Call-555-0100-to-unlock",
+            "/alerts/Call-555-0100-to-unlock",
+        ] {
+            let page = send(&app, get(path, Some(&cookie))).await;
+            assert!(
+                !page.body.contains("555-0100"),
+                "{name}: {path} echoes the address"
+            );
+            assert!(
+                page.body.contains("bad path: "),
+                "{name}: {path}: {}",
+                page.body
+            );
+        }
+        let api = send(
+            &app,
+            get(
+                "/api/v1/analyses/Call%20555-0100%20to%20unlock",
+                Some(&cookie),
+            ),
+        )
+        .await;
+        assert_eq!(api.status, StatusCode::BAD_REQUEST);
+        assert!(!api.body.contains("555-0100"), "{}", api.body);
+        assert!(api.body.contains("must be a whole number"), "{}", api.body);
+    }
+}

@@ -378,6 +378,18 @@ async fn bad_observations_get_a_clear_error_and_store_nothing() {
                 "ahead of this server's clock",
             ),
             (
+                "captured at the smallest integer (no overflow)",
+                parts(&with("captured_ms", json!(i64::MIN)), &rgb, Some(&depth)),
+                StatusCode::UNPROCESSABLE_ENTITY,
+                "before 1970",
+            ),
+            (
+                "captured at the largest integer (no overflow)",
+                parts(&with("captured_ms", json!(i64::MAX)), &rgb, Some(&depth)),
+                StatusCode::UNPROCESSABLE_ENTITY,
+                "ahead of this server's clock",
+            ),
+            (
                 "captured too long ago",
                 parts(
                     &with("captured_ms", json!(now_ms() - 86_400_000)),
