@@ -175,6 +175,10 @@ pub struct AppState {
     pub changes: live::Changes,
     /// The alert channels and their dispatcher, when `mars serve` runs one.
     pub alerting: Option<crate::alerting::Dispatcher>,
+    /// Each robot's observations taken in this process in the rate window
+    /// (ms since the epoch), counted when taken, before their bodies are read.
+    pub observation_slots:
+        Arc<std::sync::Mutex<std::collections::HashMap<i64, std::collections::VecDeque<i64>>>>,
 }
 
 impl AppState {
@@ -193,6 +197,7 @@ impl AppState {
             analyzer,
             wakers: Wakers::default(),
             alerting: None,
+            observation_slots: Arc::default(),
         }
     }
 

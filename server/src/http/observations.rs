@@ -186,6 +186,27 @@ fn view_of(
     })
 }
 
+/// Takes one of `robot`'s observation slots at `now` unless this process
+/// took `limit` in the window, or `stored` (those in the database) reach it;
+/// else the oldest taken slot's time.
+fn take_slot(state: &AppState, robot: i64, now: i64, limit: i64, stored: i64) -> Result<(), i64> {
+    let mut all = state
+        .observation_slots
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    // Robots silent for a window leave nothing behind.
+    all.retain(|_, q| q.back().is_some_and(|t| *t > now - RATE_WINDOW_MS));
+    let q = all.entry(robot).or_default();
+    while q.front().is_some_and(|t| *t <= now - RATE_WINDOW_MS) {
+        q.pop_front();
+    }
+    if q.len() as i64 >= limit || stored >= limit {
+        return Err(q.front().copied().unwrap_or(now));
+    }
+    q.push_back(now);
+    Ok(())
+}
+
 /// File an observation: multipart parts `observation` (JSON, below),
 /// `photo` (JPEG, PNG or WebP) and optionally `depth` (a 16-bit PNG, with
 /// `observation.depth` saying its encoding and camera). It is analysed like
@@ -207,17 +228,20 @@ pub(super) async fn observe(
 ) -> Result<(StatusCode, Json<ObservationAnswer>), AppError> {
     let actor = format!("robot:{}", robot.0);
     let now = mars_storage::now_ms();
-    let (recent, first) = state
+    let limit = i64::from(state.settings.observations_per_min);
+    // Stored ones count (other instances file them too), and so does every
+    // one this process took, failed or not, before its body is read: many
+    // at once cannot slip under the limit.
+    let (stored, first_stored) = state
         .store
         .analyses_since(&actor, now - RATE_WINDOW_MS)
         .await?;
-    if recent >= i64::from(state.settings.observations_per_min) {
-        let wait_ms = first.map_or(RATE_WINDOW_MS, |f| f + RATE_WINDOW_MS - now);
+    let taken = take_slot(&state, robot.0, now, limit, stored);
+    if let Err(first_taken) = taken {
+        let first = first_stored.map_or(first_taken, |f| f.min(first_taken));
+        let wait_ms = (first + RATE_WINDOW_MS - now).clamp(1_000, RATE_WINDOW_MS);
         return Err(AppError::TooManyRequests {
-            message: format!(
-                "at most {} observations a minute per robot",
-                state.settings.observations_per_min
-            ),
+            message: format!("at most {limit} observations a minute per robot"),
             retry_after_s: (wait_ms + 999) / 1000,
         });
     }
@@ -252,25 +276,30 @@ pub(super) async fn observe(
             "the preset profiles are of the wrong kind".into(),
         ));
     };
-    // Stored first (by content hash, as uploads are), so the analysis can name them.
-    let photo = state.store.put_photo(&parts.photo, mime, w, h).await?;
+    // Every check first, then stored (by content hash, as uploads are),
+    // so the analysis can name them and a refused observation keeps nothing.
     let depth = match (&parts.depth, &o.depth) {
         (Some(bytes), Some(d)) => {
             let (dmime, dw, dh) = probe(bytes)
                 .await?
                 .map_err(|e| AppError::Unprocessable(format!("depth: {e}")))?;
-            let info = state.store.put_photo(bytes, dmime, dw, dh).await?;
+            let hash = mars_storage::photos::content_hash(bytes);
             let source = depth_of(
-                format!("depth {}", info.hash),
+                format!("depth {hash}"),
                 &d.intrinsics,
                 d.encoding,
                 d.scale,
                 bytes.clone(),
             )?;
-            Some((info.hash, source))
+            Some(((dmime, dw, dh), hash, source))
         }
         _ => None,
     };
+    let photo = state.store.put_photo(&parts.photo, mime, w, h).await?;
+    if let (Some(((dmime, dw, dh), _, _)), Some(bytes)) = (&depth, &parts.depth) {
+        state.store.put_photo(bytes, dmime, *dw, *dh).await?;
+    }
+    let depth = depth.map(|(_, hash, source)| (hash, source));
     let subject = Subject::Photo(PhotoInput {
         bytes: parts.photo,
         depth: depth.as_ref().map(|(_, s)| s.clone()),

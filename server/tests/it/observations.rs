@@ -316,7 +316,12 @@ async fn bad_observations_get_a_clear_error_and_store_nothing() {
         o.as_object_mut().expect("object").remove("depth");
         o
     };
-    for (name, store, app, _carol, _robot, token) in worlds(Settings::default).await {
+    // Every try counts against the rate limit, refused or not: room for all of them.
+    let roomy = || Settings {
+        observations_per_min: 1000,
+        ..Settings::default()
+    };
+    for (name, store, app, _carol, _robot, token) in worlds(roomy).await {
         let cases: Vec<(&str, Vec<Part<'_>>, StatusCode, &str)> = vec![
             (
                 "another robot named in the body",
@@ -521,5 +526,55 @@ async fn a_robot_filing_too_often_is_told_when_to_come_back() {
             .unwrap_or_else(|| panic!("{name}: no plan in {e}"));
         let ok = approve(&carol, plan, second.0).await;
         assert_eq!(ok.status, StatusCode::OK, "{name}: {}", ok.json);
+    }
+}
+
+#[tokio::test]
+async fn many_observations_at_once_or_refused_ones_cannot_slip_under_the_rate_limit() {
+    let frame = BoxWorld::doorway().render(&BoxWorld::doorway_camera());
+    let rgb = frame.rgb_png();
+    let mut o = doorway_observation(None);
+    o.as_object_mut().expect("object").remove("depth");
+    let settings = || Settings {
+        observations_per_min: 4,
+        ..Settings::default()
+    };
+    for (name, store, app, _carol, _robot, token) in worlds(settings).await {
+        // Twelve at once: four are taken, the rest told to come back.
+        let tries = (0..12).map(|_| {
+            let (app, token, body) = (app.clone(), token.clone(), parts(&o, &rgb, None));
+            async move { file(&app, &token, &body).await.0 }
+        });
+        let answers = futures_util::future::join_all(tries).await;
+        let created = answers
+            .iter()
+            .filter(|s| **s == StatusCode::CREATED)
+            .count();
+        let later = answers
+            .iter()
+            .filter(|s| **s == StatusCode::TOO_MANY_REQUESTS)
+            .count();
+        assert_eq!((created, later), (4, 8), "{name}: {answers:?}");
+        assert_eq!(
+            store.analyses(100).await.expect("analyses").len(),
+            4,
+            "{name}"
+        );
+    }
+    // Refused observations count too: three bad ones use the allowance of three.
+    let three = || Settings {
+        observations_per_min: 3,
+        ..Settings::default()
+    };
+    for (name, store, app, _carol, _robot, token) in worlds(three).await {
+        let mut bad = o.clone();
+        bad["camera"]["pitch_rad"] = json!(f64::MAX);
+        for _ in 0..3 {
+            let (s, e) = file(&app, &token, &parts(&bad, &rgb, None)).await;
+            assert_eq!(s, StatusCode::UNPROCESSABLE_ENTITY, "{name}: {e}");
+        }
+        let (s, _) = file(&app, &token, &parts(&o, &rgb, None)).await;
+        assert_eq!(s, StatusCode::TOO_MANY_REQUESTS, "{name}");
+        assert!(store.analyses(100).await.expect("analyses").is_empty());
     }
 }
