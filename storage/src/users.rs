@@ -418,6 +418,22 @@ impl Store {
         )))
     }
 
+    /// Whether the session of `token` is still in force (read only: it does
+    /// not count as activity).
+    pub async fn session_in_force(&self, token: &str) -> Result<bool, StoreError> {
+        let now = now_ms();
+        let row: Option<(i64,)> = sqlx::query_as(
+            "SELECT s.user_id FROM sessions s JOIN users u ON u.id = s.user_id
+             WHERE s.token_hash = $1 AND s.expires_ms > $2 AND s.seen_ms > $3 AND u.disabled_ms IS NULL",
+        )
+        .bind(sha256(token))
+        .bind(now)
+        .bind(now - IDLE_MS)
+        .fetch_optional(self.pool())
+        .await?;
+        Ok(row.is_some())
+    }
+
     /// Ends every session of `user` but the one whose token is `keep`; how many.
     #[tracing::instrument(name = "storage.end_sessions", level = "debug", skip_all)]
     pub async fn end_sessions(&self, user: &User, keep: Option<&str>) -> Result<u64, StoreError> {

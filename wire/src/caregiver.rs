@@ -915,6 +915,12 @@ pub enum Change {
     },
     /// Alert channels or contacts were changed on the dashboard.
     AlertSettings,
+    /// Sessions of this account ended (signed out, a password change, the
+    /// account disabled): its open pages and event streams stop.
+    SessionsEnded {
+        /// The account.
+        user: i64,
+    },
     /// Changes were missed (a slow reader): fetch everything shown again.
     Resync,
 }

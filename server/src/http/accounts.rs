@@ -61,6 +61,11 @@ async fn set_disabled(
     {
         return Err(AppError::NotFound(format!("user {id} not found")));
     }
+    if disabled {
+        state
+            .changes
+            .publish(mars_wire::Change::SessionsEnded { user: id });
+    }
     Ok(Json(AccountState { id, disabled }))
 }
 

@@ -93,6 +93,11 @@ pub struct SignedIn {
 }
 
 impl SignedIn {
+    /// The session's token (to check later that it is still in force).
+    pub fn token(&self) -> &str {
+        &self.token
+    }
+
     /// Refuses unless the user holds `role`.
     pub fn require(&self, role: Role, to: &str) -> Result<&User, AppError> {
         if self.user.has(role) {
@@ -181,6 +186,9 @@ async fn login(
         (status = 401, response = Unauthorized), (status = 403, response = Forbidden)))]
 async fn logout(State(state): State<AppState>, who: SignedIn) -> Result<Response, AppError> {
     state.store.logout(&who.token, &who.user).await?;
+    state
+        .changes
+        .publish(mars_wire::Change::SessionsEnded { user: who.user.id });
     let mut res = Json(SignedOut { signed_out: true }).into_response();
     res.headers_mut()
         .insert(header::SET_COOKIE, cookie(&state, "", 0)?);
@@ -226,6 +234,9 @@ async fn password(
             }
             other => other.into(),
         })?;
+    state
+        .changes
+        .publish(mars_wire::Change::SessionsEnded { user: who.user.id });
     Ok(Json(SessionsEnded { ended }))
 }
 
@@ -238,6 +249,9 @@ async fn logout_everywhere(
     who: SignedIn,
 ) -> Result<Response, AppError> {
     let ended = state.store.end_sessions(&who.user, None).await?;
+    state
+        .changes
+        .publish(mars_wire::Change::SessionsEnded { user: who.user.id });
     let mut res = Json(SessionsEnded { ended }).into_response();
     res.headers_mut()
         .insert(header::SET_COOKIE, cookie(&state, "", 0)?);

@@ -30,6 +30,14 @@ const MAX_NOTICE_BYTES: usize = 7900;
 /// A comment line keeps idle connections (and proxies) open, seconds.
 const KEEP_ALIVE_S: u64 = 15;
 
+/// Event streams open at once in this process, at most.
+pub const MAX_STREAMS: usize = 512;
+/// Event streams one account has open at once, at most.
+pub const MAX_STREAMS_PER_USER: usize = 16;
+/// An open stream checks its session this often, seconds (and at once when
+/// its account's sessions end).
+const SESSION_CHECK_S: u64 = 30;
+
 /// The hub: local subscribers, and the batch bound for other instances.
 #[derive(Debug, Clone)]
 pub struct Changes(Arc<Inner>);
@@ -42,6 +50,30 @@ struct Inner {
     outbox: Mutex<BTreeSet<String>>,
     flushing: AtomicBool,
     store: Store,
+    /// Open event streams per account.
+    streams: Mutex<std::collections::HashMap<i64, usize>>,
+}
+
+/// One open event stream, counted while it lives.
+struct StreamSlot {
+    inner: Arc<Inner>,
+    user: i64,
+}
+
+impl Drop for StreamSlot {
+    fn drop(&mut self) {
+        let mut s = self
+            .inner
+            .streams
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        if let Some(n) = s.get_mut(&self.user) {
+            *n = n.saturating_sub(1);
+            if *n == 0 {
+                s.remove(&self.user);
+            }
+        }
+    }
 }
 
 impl Changes {
@@ -54,7 +86,28 @@ impl Changes {
             outbox: Mutex::new(BTreeSet::new()),
             flushing: AtomicBool::new(false),
             store,
+            streams: Mutex::default(),
         }))
+    }
+
+    /// A slot for one more event stream of `user`, unless they or this
+    /// process have as many open as allowed.
+    fn open_stream(&self, user: i64) -> Option<StreamSlot> {
+        let mut s = self
+            .0
+            .streams
+            .lock()
+            .unwrap_or_else(std::sync::PoisonError::into_inner);
+        let total: usize = s.values().sum();
+        let mine = s.get(&user).copied().unwrap_or(0);
+        if total >= MAX_STREAMS || mine >= MAX_STREAMS_PER_USER {
+            return None;
+        }
+        s.insert(user, mine + 1);
+        Some(StreamSlot {
+            inner: self.0.clone(),
+            user,
+        })
     }
 
     /// The changes from now on.
@@ -149,21 +202,56 @@ fn rand_id() -> u64 {
 }
 
 /// Changes as they happen, as server-sent events named `change` whose data
-/// is a `Change`; a reader that falls behind gets `{"kind": "resync"}`.
+/// is a `Change`; a reader that falls behind gets `{"kind": "resync"}`. At
+/// most 16 open at once per account (512 in all); a stream ends when its
+/// session does (sign-out, a password change, the account disabled, expiry).
 #[utoipa::path(get, path = "/events", tag = "caregiver", security(("session" = [])),
     responses((status = 200, description = "a stream of change events", body = Change,
             content_type = "text/event-stream"),
-        (status = 401, response = Unauthorized)))]
+        (status = 401, response = Unauthorized),
+        (status = 429, response = super::openapi::TooManyOpen)))]
 pub(super) async fn events(
     State(state): State<AppState>,
-    _who: SignedIn,
-) -> Sse<impl futures_util::Stream<Item = Result<Event, Infallible>>> {
+    who: SignedIn,
+) -> Result<Sse<impl futures_util::Stream<Item = Result<Event, Infallible>>>, super::error::AppError>
+{
+    let slot = state.changes.open_stream(who.user.id).ok_or_else(|| {
+        super::error::AppError::TooManyRequests {
+            message: format!(
+                "at most {MAX_STREAMS_PER_USER} event streams per account are open at once: close a page"
+            ),
+            retry_after_s: 5,
+        }
+    })?;
     let rx = state.changes.subscribe();
-    let stream = futures_util::stream::unfold(rx, |mut rx| async move {
-        let change = match rx.recv().await {
-            Ok(c) => c,
-            Err(broadcast::error::RecvError::Lagged(_)) => Change::Resync,
-            Err(broadcast::error::RecvError::Closed) => return None,
+    let watch = Watch {
+        rx,
+        slot,
+        store: state.store.clone(),
+        token: who.token().to_owned(),
+        user: who.user.id,
+    };
+    let stream = futures_util::stream::unfold(watch, |mut w| async move {
+        let change = loop {
+            let heard = tokio::select! {
+                c = w.rx.recv() => c,
+                _ = tokio::time::sleep(Duration::from_secs(SESSION_CHECK_S)) => {
+                    if !w.in_force().await {
+                        return None;
+                    }
+                    continue;
+                }
+            };
+            match heard {
+                Ok(Change::SessionsEnded { user }) if user == w.user => {
+                    if !w.in_force().await {
+                        return None;
+                    }
+                }
+                Ok(c) => break c,
+                Err(broadcast::error::RecvError::Lagged(_)) => break Change::Resync,
+                Err(broadcast::error::RecvError::Closed) => return None,
+            }
         };
         let event = Event::default()
             .event("change")
@@ -173,7 +261,27 @@ pub(super) async fn events(
                     .event("change")
                     .data("{\"kind\":\"resync\"}")
             });
-        Some((Ok(event), rx))
+        Some((Ok(event), w))
     });
-    Sse::new(stream).keep_alive(KeepAlive::new().interval(Duration::from_secs(KEEP_ALIVE_S)))
+    Ok(Sse::new(stream).keep_alive(KeepAlive::new().interval(Duration::from_secs(KEEP_ALIVE_S))))
+}
+
+/// What an open stream holds: its changes, its slot, and its session.
+struct Watch {
+    rx: broadcast::Receiver<Change>,
+    #[allow(dead_code)] // Counted while the stream lives; freed on drop.
+    slot: StreamSlot,
+    store: Store,
+    token: String,
+    user: i64,
+}
+
+impl Watch {
+    /// Whether the stream's session still stands (a database error keeps it open).
+    async fn in_force(&self) -> bool {
+        self.store
+            .session_in_force(&self.token)
+            .await
+            .unwrap_or(true)
+    }
 }

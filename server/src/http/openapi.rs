@@ -79,6 +79,7 @@ error_responses! {
     Locked = 423 "the robot is under an emergency stop",
     TooMany = 429 "too many failed logins; see Retry-After",
     TooOften = 429 "past the robot's observations a minute; see Retry-After",
+    TooManyOpen = 429 "as many event streams open as an account may have; see Retry-After",
     Unavailable = 503 "the perception models are not installed",
 }
 

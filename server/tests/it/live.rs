@@ -36,6 +36,18 @@ impl Stream {
         (status, Stream(res.into_body()))
     }
 
+    /// Whether the stream ends within 10 s (data before the end is skipped).
+    async fn ends(&mut self) -> bool {
+        let deadline = tokio::time::Instant::now() + std::time::Duration::from_secs(10);
+        loop {
+            match tokio::time::timeout_at(deadline, self.0.frame()).await {
+                Err(_) => return false,
+                Ok(None) => return true,
+                Ok(Some(_)) => {}
+            }
+        }
+    }
+
     /// The changes that arrive until `want` does (or 10 s pass: a failure).
     async fn until(&mut self, want: &Change) -> Vec<Change> {
         self.until_one(|c| c == want, &format!("{want:?}")).await
@@ -204,5 +216,57 @@ async fn an_alert_event_carries_the_alert_as_it_is_raised_and_taken_on() {
                 "the acknowledged alert",
             )
             .await;
+    }
+}
+
+#[tokio::test]
+async fn event_streams_are_capped_per_account_and_end_with_their_session() {
+    for (name, store) in common::stores().await {
+        store
+            .create_user("admin", PASSWORD, &[Role::Admin, Role::Caregiver], "test")
+            .await
+            .expect("admin");
+        let carol_id = store
+            .create_user("carol", PASSWORD, &[Role::Caregiver], "test")
+            .await
+            .expect("carol")
+            .id;
+        let app = router(AppState::new(store.clone(), Settings::default()));
+        let admin = Client::login(&app, "admin", PASSWORD).await;
+        let carol = Client::login(&app, "carol", PASSWORD).await;
+        let mut open = Vec::new();
+        for _ in 0..mars_server::http::live::MAX_STREAMS_PER_USER {
+            let (s, stream) = Stream::open(&app, carol.cookie.as_deref()).await;
+            assert_eq!(s, StatusCode::OK, "{name}");
+            open.push(stream);
+        }
+        let (s, _) = Stream::open(&app, carol.cookie.as_deref()).await;
+        assert_eq!(s, StatusCode::TOO_MANY_REQUESTS, "{name}: one too many");
+        // Closing one frees its place.
+        open.pop();
+        let (s, last) = Stream::open(&app, carol.cookie.as_deref()).await;
+        assert_eq!(s, StatusCode::OK, "{name}");
+        open.push(last);
+        // Another session of carol signs out: her other streams go on.
+        let other = Client::login(&app, "carol", PASSWORD).await;
+        let (_, mut others) = Stream::open(&app, other.cookie.as_deref()).await;
+        let r = other.post("/api/v1/auth/logout", json!({})).await;
+        assert_eq!(r.status, StatusCode::OK, "{}", r.json);
+        assert!(
+            others.ends().await,
+            "{name}: the signed-out session's stream ends"
+        );
+        let id = analyse(&admin, "clear-room").await["id"]
+            .as_i64()
+            .expect("id");
+        open[0].until(&Change::Analysis { id }).await;
+        // Her account disabled: every stream of hers ends.
+        let r = admin
+            .post(&format!("/api/v1/users/{carol_id}/disable"), json!({}))
+            .await;
+        assert_eq!(r.status, StatusCode::OK, "{}", r.json);
+        for s in &mut open {
+            assert!(s.ends().await, "{name}: a disabled account's stream ends");
+        }
     }
 }
