@@ -246,7 +246,7 @@ fn channel_form(
             <input id=f("topic") name="topic_prefix" maxlength="2000" value=c.topic_prefix.clone().unwrap_or_default()/>
             <label for=f("discovery")>"MQTT: Home Assistant discovery prefix (default homeassistant)"</label>
             <input id=f("discovery") name="discovery_prefix" maxlength="2000" value=c.discovery_prefix.clone().unwrap_or_default()/>
-            <p>
+            <p class="check">
                 <input id=f("thumbnail") name="thumbnail" type="checkbox" value="true" checked=c.thumbnail/>
                 <label for=f("thumbnail")>"Send a small photo with each notification, people pixelated (otherwise no photo leaves this machine)"</label>
             </p>
@@ -417,7 +417,7 @@ pub fn MyNotifications() -> impl IntoView {
                                 {v.channels.iter().map(|c| {
                                     let id = format!("ch-{}", c.name);
                                     view! {
-                                        <p>
+                                        <p class="check">
                                             <input type="checkbox" id=id.clone() name="channels[]" value=c.name.clone() checked=chosen.contains(&c.name)/>
                                             <label for=id>{c.name.clone()} " (" {c.kind.as_str()} ")"</label>
                                         </p>

@@ -813,7 +813,7 @@ pub async fn run(d: Dispatcher, changes: crate::http::live::Changes) {
         }
         // Who holds the broker connections: checked every LEAD_EVERY ticks.
         if ticked {
-            if ticks % LEAD_EVERY == 0 {
+            if ticks.is_multiple_of(LEAD_EVERY) {
                 d.set_mqtt_leader(lead.check().await);
             }
             ticks += 1;
