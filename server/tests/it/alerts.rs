@@ -313,15 +313,7 @@ async fn webhooks_are_signed_retried_while_the_receiver_is_down_and_delivered_on
             "{:?}",
             d.settings().problems
         );
-        let raised = store
-            .raise_alert(&Raise::event(
-                AlertLevel::Critical,
-                "robot:1".into(),
-                "stop",
-                "robot 1 stopped".into(),
-            ))
-            .await
-            .expect("raise");
+        let raised = robot_stopped(&store).await;
         let t0 = mars_storage::now_ms();
         let mut t = t0;
         // Three tries fail (503), each put back by its backoff.
@@ -400,6 +392,19 @@ async fn webhooks_are_signed_retried_while_the_receiver_is_down_and_delivered_on
             .find(|a| a.key == "channel:hooks/failing");
         assert!(failing.is_some(), "{name}: the failing channel is an alert");
     }
+}
+
+/// Raises the critical alert of robot 1's emergency stop.
+async fn robot_stopped(store: &mars_storage::Store) -> mars_storage::alerts::Raised {
+    store
+        .raise_alert(&Raise::event(
+            AlertLevel::Critical,
+            "robot:1".into(),
+            "stop",
+            "robot 1 stopped".into(),
+        ))
+        .await
+        .expect("raise")
 }
 
 fn header(g: &Got, name: &str) -> String {
@@ -570,16 +575,7 @@ async fn quiet_hours_hold_a_warning_and_not_a_critical_alert() {
             ))
             .await
             .expect("raise");
-        let crit = w
-            .store
-            .raise_alert(&Raise::event(
-                AlertLevel::Critical,
-                "robot:1".into(),
-                "stop",
-                "robot 1 stopped".into(),
-            ))
-            .await
-            .expect("raise");
+        let crit = robot_stopped(&w.store).await;
         d.tick(now).await.expect("tick");
         let got = phone.got();
         assert_eq!(got.len(), 1, "{}: only the critical one now", w.name);
@@ -1676,15 +1672,7 @@ async fn channels_and_contacts_set_on_the_dashboard_reach_people_keep_their_secr
             .await;
         assert_eq!(r.json["position"], 2, "a new contact is asked last");
         // A critical alert reaches carol, asked first, through the channel set here, signed with its sealed secret.
-        w.store
-            .raise_alert(&Raise::event(
-                AlertLevel::Critical,
-                "robot:1".into(),
-                "stop",
-                "robot 1 stopped".into(),
-            ))
-            .await
-            .expect("raise");
+        robot_stopped(&w.store).await;
         let now = mars_storage::now_ms();
         d.tick(now).await.expect("tick");
         d.tick(now).await.expect("tick");
