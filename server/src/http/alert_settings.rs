@@ -34,10 +34,9 @@ impl From<SettingsError> for AppError {
 }
 
 fn dispatcher(state: &AppState) -> Result<&Dispatcher, AppError> {
+    // A process that sends no alerts has no alert settings to change.
     state.alerting.as_ref().ok_or_else(|| {
-        AppError::Unavailable(
-            "alerts are not sent from this process (no dispatcher runs here)".into(),
-        )
+        AppError::Conflict("alerts are not sent from this process (no dispatcher runs here)".into())
     })
 }
 
@@ -107,7 +106,7 @@ async fn my_contact(
     request_body = ContactSettings,
     responses((status = 200, description = "saved and in force", body = MyContact),
         (status = 400, response = BadRequest), (status = 401, response = Unauthorized),
-        (status = 422, response = Invalid)))]
+        (status = 409, response = Conflict), (status = 422, response = Invalid)))]
 async fn set_contact(
     State(state): State<AppState>,
     who: SignedIn,
@@ -123,7 +122,8 @@ async fn set_contact(
 /// Stop being told outside the dashboard.
 #[utoipa::path(post, path = "/alerts/contacts/me/remove", tag = "caregiver", security(("session" = [], "csrf" = [])),
     responses((status = 204, description = "no longer a contact"),
-        (status = 401, response = Unauthorized), (status = 404, response = NotFound)))]
+        (status = 401, response = Unauthorized), (status = 404, response = NotFound),
+        (status = 409, response = Conflict)))]
 async fn remove_contact(
     State(state): State<AppState>,
     who: SignedIn,
@@ -140,7 +140,8 @@ async fn remove_contact(
     params(("name" = String, Path, description = "the contact's user name")), request_body = ContactMove,
     responses((status = 200, description = "moved (or already first or last): every channel and contact now", body = ChannelsView),
         (status = 400, response = BadRequest), (status = 401, response = Unauthorized),
-        (status = 403, response = Forbidden), (status = 404, response = NotFound)))]
+        (status = 403, response = Forbidden), (status = 404, response = NotFound),
+        (status = 409, response = Conflict)))]
 async fn move_contact(
     State(state): State<AppState>,
     who: SignedIn,

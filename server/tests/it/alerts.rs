@@ -424,8 +424,10 @@ async fn a_critical_alert_is_resent_escalated_and_stopped_by_an_acknowledgement_
                 ntfy("anna-phone", &format!("{}/anna", phone.url)),
                 ntfy("ben-phone", &format!("{}/ben", phone.url)),
             ],
-            // ben-phone, used by no contact, hears of every change.
-            contacts: vec![contact("anna", "anna-phone", None)],
+            contacts: vec![
+                contact("anna", "anna-phone", None),
+                contact("ben", "ben-phone", None),
+            ],
             ..AlertsConfig::default()
         };
         let d = Dispatcher::new(w.store.clone(), check(&cfg, env));
