@@ -609,6 +609,20 @@ impl Dispatcher {
             }
         };
         let hash = record.photo_hash.as_deref()?;
+        // Pixelated are the people MARS found: where it could not look for
+        // people, someone may be in the photo unboxed, so it stays here.
+        let people_checked = record.report.risks.as_ref().is_some_and(|r| {
+            r.coverage
+                .family(mars_core::hazard::HazardFamily::People)
+                .is_some_and(|c| c.status != mars_core::coverage::CoverageStatus::NotCheckable)
+        });
+        if !people_checked {
+            tracing::info!(
+                analysis,
+                "no thumbnail: people could not be checked in the photo"
+            );
+            return None;
+        }
         let (_, bytes) = self.store.photo_bytes(hash).await.ok().flatten()?;
         let people: Vec<thumbnail::PersonBox> = record
             .report

@@ -1971,6 +1971,51 @@ async fn only_a_channel_marked_for_thumbnails_gets_the_photo_small_with_the_pers
         for g in later.iter().filter(|g| g.path == "/hook") {
             assert!(verify(g).get("thumbnail_jpeg_base64").is_none());
         }
+        // Where people could not be checked, someone may be in the photo
+        // unboxed: the notification goes without it.
+        let mut unsure = rec.report.clone();
+        let coverage = &mut unsure.risks.as_mut().expect("risks").coverage;
+        for c in &mut coverage.families {
+            if c.family == mars_core::hazard::HazardFamily::People {
+                c.status = mars_core::coverage::CoverageStatus::NotCheckable;
+            }
+        }
+        let unchecked = w
+            .store
+            .create_analysis(
+                &mars_storage::plans::NewAnalysis {
+                    created_by: "user:carol",
+                    parent_id: None,
+                    photo_hash: Some(&info.hash),
+                    depth_hash: None,
+                    profile_version_id: rec.profile_version_id,
+                    robot_version_id: rec.robot_version_id,
+                    report: &unsure,
+                    room_id: None,
+                },
+                &mars_server::alerting::policy::analysis_alerts(&unsure),
+            )
+            .await
+            .expect("stored");
+        let before = rx.got().len();
+        d.tick(now + 2).await.expect("tick");
+        d.tick(now + 2).await.expect("tick");
+        let raised: Vec<Value> = rx
+            .got()
+            .into_iter()
+            .skip(before)
+            .filter(|g| g.path == "/hook")
+            .map(|g| verify(&g))
+            .filter(|b| b["alert"]["last_analysis_id"] == unchecked.id)
+            .collect();
+        assert!(!raised.is_empty(), "{}: its alert is told", w.name);
+        assert!(
+            raised
+                .iter()
+                .all(|b| b.get("thumbnail_jpeg_base64").is_none()),
+            "{}: no photo where people were not checked",
+            w.name
+        );
     }
 }
 
