@@ -56,6 +56,9 @@ pub struct Dispatcher {
     /// Whether this instance holds the broker connections (on PostgreSQL
     /// one instance does, so one last will speaks for MARS).
     mqtt_leader: Arc<std::sync::atomic::AtomicBool>,
+    /// The latest thumbnail made, by analysis: the channels and re-tries
+    /// of one alert share it instead of decoding the photo again.
+    thumbnail: Arc<std::sync::Mutex<Option<(i64, Thumbnail)>>>,
     /// The latest test of each channel, from the settings page.
     tests: Arc<std::sync::Mutex<std::collections::BTreeMap<String, mars_wire::ChannelTest>>>,
 }
@@ -67,6 +70,9 @@ impl std::fmt::Debug for Dispatcher {
             .finish_non_exhaustive()
     }
 }
+
+/// A made thumbnail, or none (no photo, people not checked, unreadable).
+type Thumbnail = Option<Arc<Vec<u8>>>;
 
 /// What one tick did.
 #[derive(Debug, Default, Clone, Copy, PartialEq, Eq)]
@@ -148,6 +154,7 @@ impl Dispatcher {
             heartbeat_limit_ms,
             on_stop,
             mqtt_leader: Arc::new(std::sync::atomic::AtomicBool::new(leader)),
+            thumbnail: Arc::default(),
             tests: Arc::default(),
         }
     }
@@ -553,7 +560,7 @@ impl Dispatcher {
             _ => None,
         };
         let sent = self
-            .send_through_with(ch, &note, photo.as_deref(), now, false)
+            .send_through_with(ch, &note, photo.as_deref().map(Vec::as_slice), now, false)
             .await;
         let result = if sent.ok {
             TryResult::Delivered
@@ -597,10 +604,22 @@ impl Dispatcher {
         Ok(sent.ok)
     }
 
+    /// The thumbnail of the analysis's photo, made once per analysis.
+    async fn thumbnail_of(&self, analysis: i64) -> Thumbnail {
+        if let Some((id, made)) = locked(&self.thumbnail).as_ref()
+            && *id == analysis
+        {
+            return made.clone();
+        }
+        let made = self.make_thumbnail(analysis).await.map(Arc::new);
+        *locked(&self.thumbnail) = Some((analysis, made.clone()));
+        made
+    }
+
     /// The thumbnail of the analysis's photo, people pixelated; `None`
     /// when it has no photo or it cannot be made (the notification goes
     /// without it).
-    async fn thumbnail_of(&self, analysis: i64) -> Option<Vec<u8>> {
+    async fn make_thumbnail(&self, analysis: i64) -> Option<Vec<u8>> {
         let record = match self.store.analysis(analysis).await {
             Ok(r) => r,
             Err(e) => {

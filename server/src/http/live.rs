@@ -226,7 +226,7 @@ pub(super) async fn events(
     let rx = state.changes.subscribe();
     let watch = Watch {
         rx,
-        slot,
+        _slot: slot,
         store: state.store.clone(),
         token: who.token().to_owned(),
         user: who.user.id,
@@ -269,8 +269,8 @@ pub(super) async fn events(
 /// What an open stream holds: its changes, its slot, and its session.
 struct Watch {
     rx: broadcast::Receiver<Change>,
-    #[allow(dead_code)] // Counted while the stream lives; freed on drop.
-    slot: StreamSlot,
+    /// Counted while the stream lives, freed when it is dropped.
+    _slot: StreamSlot,
     store: Store,
     token: String,
     user: i64,
