@@ -46,7 +46,7 @@ const fn s(
 }
 
 /// Every threshold of a person profile (SPEC: rule thresholds).
-pub const THRESHOLDS: [Slider; 13] = [
+pub const THRESHOLDS: [Slider; 14] = [
     s(
         "passage_width_m",
         "A passage narrower than this is narrow",
@@ -143,6 +143,14 @@ pub const THRESHOLDS: [Slider; 13] = [
         0.05,
         0.99,
         0.01,
+    ),
+    s(
+        "long_lie_s",
+        "In a watched room, still or unseen posture this long is critical",
+        "s",
+        30.0,
+        3600.0,
+        30.0,
     ),
 ];
 

@@ -117,10 +117,47 @@ pub enum CommandKind {
         /// What to do.
         text: String,
     },
+    /// Go to a watch's viewpoint, take a frame (RGB-D when the robot has
+    /// depth) and file it as an observation naming `watch_id` and
+    /// `room_id`. Queued by a watch without a plan: its route was approved
+    /// once, when the watch was made.
+    Observe {
+        /// The watch it looks for.
+        watch_id: i64,
+        /// The room to file the frame in.
+        room_id: i64,
+        /// Where the camera stands and looks.
+        viewpoint: ViewpointMsg,
+    },
+    /// Ask the person a question aloud and report their answer in the
+    /// ack's `answer` (none when nobody answered within `wait_s`): the
+    /// check a watch makes on a person it sees down or still.
+    Ask {
+        /// The question.
+        text: String,
+        /// How long to wait for an answer, seconds.
+        wait_s: f64,
+    },
     /// A kind this build does not know (a newer server's): a robot reads
     /// the rest of the command and skips this one, as the protocol promises.
     #[serde(other)]
     Unknown,
+}
+
+/// A camera pose in the floor frame: position and height in metres,
+/// heading and downward tilt in radians.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ViewpointMsg {
+    /// x, metres.
+    pub x_m: f64,
+    /// y, metres.
+    pub y_m: f64,
+    /// Height above the floor, metres.
+    pub z_m: f64,
+    /// Heading, radians counter-clockwise from x.
+    pub yaw_rad: f64,
+    /// Tilt, radians; positive looks down.
+    pub pitch_rad: f64,
 }
 
 /// One command of an approved plan.

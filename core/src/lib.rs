@@ -12,6 +12,7 @@ pub mod planning;
 pub mod risk;
 
 // The shared model the stages read and write.
+pub mod clock;
 pub mod correction;
 pub mod coverage;
 pub mod distance;
@@ -25,6 +26,7 @@ pub mod room;
 pub mod scene;
 pub mod units;
 pub mod viewpoint;
+pub mod watch;
 
 // What leaves the loop: language-model answers checked, robot commands, summaries.
 pub mod command;

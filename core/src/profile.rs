@@ -1,7 +1,7 @@
 //! Assisted-person profiles: the thresholds and weights of every rule, with
 //! named presets. Weights that do not sum to one are an error, not a silent fix.
 
-use crate::units::{Confidence, Factor, Metres, PerMetre, Ratio, Score};
+use crate::units::{Confidence, Factor, Metres, PerMetre, Ratio, Score, Seconds};
 use serde::{Deserialize, Serialize};
 
 /// How the person moves.
@@ -67,6 +67,10 @@ pub struct Thresholds {
     /// A person detected with less confidence, or whose posture is not
     /// determined, is an unsure person: a finding that asks someone to look.
     pub min_confidence_person: Confidence,
+    /// In a watched room, a person whose posture stays unknown, or who has
+    /// not moved, across frames spanning this long is a long lie: critical
+    /// (SPEC 4b), seconds.
+    pub long_lie_s: Seconds,
 }
 
 impl Default for Thresholds {
@@ -85,6 +89,7 @@ impl Default for Thresholds {
             people_radius_m: Metres::of(2.0),
             unknown_distance_m: Metres::of(2.0),
             min_confidence_person: Confidence::of(0.5),
+            long_lie_s: Seconds::of(300.0),
         }
     }
 }

@@ -129,6 +129,10 @@ bounded!(
     /// A positive multiplier such as beta, at most 10.
     Factor, "a factor", 0.0, 10.0, ""
 );
+bounded!(
+    /// A non-negative duration in seconds, at most a day.
+    Seconds, "a duration in seconds", 0.0, 86_400.0, " s"
+);
 
 impl Metres {
     /// Zero metres.

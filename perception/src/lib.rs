@@ -14,6 +14,7 @@ pub mod overlay;
 pub mod person_detector;
 pub mod pose;
 pub mod resize;
+pub mod signature;
 pub mod yolo;
 
 use mars_core::coverage::{InputLimit, Sensing, SignalKind};

@@ -14,4 +14,5 @@ pub mod http;
 pub mod robot_sim;
 pub mod serve;
 pub mod vision;
+pub mod watching;
 pub mod world;

@@ -49,6 +49,13 @@ pub struct RobotArgs {
     /// The room the observation shows (an id from the dashboard's rooms).
     #[arg(long)]
     pub room: Option<i64>,
+    /// The camera's frame for a watch's `observe` commands: a photo, read
+    /// anew at each one (what it shows may change between them).
+    #[arg(long)]
+    pub frames: Option<std::path::PathBuf>,
+    /// What the person answers an `ask` command; without it nobody answers.
+    #[arg(long)]
+    pub answer: Option<String>,
 }
 
 fn camera_pose(text: &str) -> Result<mars_wire::CameraPose, String> {
@@ -85,6 +92,7 @@ fn world_observation(room: Option<i64>) -> ToFile {
     let frame = BoxWorld::doorway().render(&cam);
     ToFile {
         observation: mars_wire::Observation {
+            watch_id: None,
             room_id: room,
             captured_ms: mars_storage::now_ms(),
             frame_id: "map".into(),
@@ -119,6 +127,7 @@ fn only_file(dir: &std::path::Path, ext: &str) -> anyhow::Result<std::path::Path
 /// A photo, or a SUN RGB-D frame folder with its depth and camera matrix.
 fn file_observation(a: &RobotArgs, path: &std::path::Path) -> anyhow::Result<ToFile> {
     let mut observation = mars_wire::Observation {
+        watch_id: None,
         room_id: a.room,
         captured_ms: mars_storage::now_ms(),
         frame_id: "map".into(),
@@ -172,6 +181,54 @@ fn file_observation(a: &RobotArgs, path: &std::path::Path) -> anyhow::Result<ToF
     })
 }
 
+/// A client for filing observations: an analysis takes a while, longer
+/// than a poll's timeout.
+fn slow_client() -> anyhow::Result<reqwest::blocking::Client> {
+    reqwest::blocking::Client::builder()
+        .timeout(Duration::from_secs(120))
+        .build()
+        .context("building the HTTP client")
+}
+
+/// The frame a watch's `observe` command asked for: `--frames` as it is
+/// now, taken from the command's viewpoint.
+fn watch_frame(
+    a: &RobotArgs,
+    watch_id: i64,
+    room_id: i64,
+    v: &mars_core::command::ViewpointMsg,
+) -> anyhow::Result<ToFile> {
+    let path = a
+        .frames
+        .as_deref()
+        .context("this robot has no camera frames (--frames)")?;
+    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    Ok(ToFile {
+        observation: mars_wire::Observation {
+            watch_id: Some(watch_id),
+            room_id: Some(room_id),
+            captured_ms: mars_storage::now_ms(),
+            frame_id: "map".into(),
+            camera: mars_wire::CameraPose {
+                x_m: v.x_m,
+                y_m: v.y_m,
+                z_m: v.z_m,
+                yaw_rad: v.yaw_rad,
+                pitch_rad: v.pitch_rad,
+            },
+            robot: Pose2 {
+                x_m: v.x_m,
+                y_m: v.y_m,
+                yaw_rad: v.yaw_rad,
+            },
+            intrinsics: None,
+            depth: None,
+        },
+        photo: (path.display().to_string(), bytes),
+        depth: None,
+    })
+}
+
 /// Files an observation; prints what became of it.
 fn file(
     client: &reqwest::blocking::Client,
@@ -201,9 +258,14 @@ fn file(
             let a: mars_wire::ObservationAnswer =
                 res.json().context("reading the observation's answer")?;
             println!(
-                "robot: observation of {} filed: analysis {}, {} risks ({} High), {} things not checked, plan {}",
+                "robot: observation of {} filed: analysis {}{}, {} risks ({} High), {} things not checked, plan {}",
                 o.photo.0,
                 a.analysis_id,
+                if a.unchanged {
+                    " (unchanged: no model ran)"
+                } else {
+                    ""
+                },
                 a.risks,
                 a.high_risks,
                 a.unresolved,
@@ -264,6 +326,23 @@ impl World {
             CommandKind::Speak { text, .. } => (format!("said: {text}"), 3.0),
             CommandKind::Wait { seconds } => (format!("waited {seconds:.0} s"), *seconds),
             CommandKind::RequestHuman { text } => (format!("asked a person: {text}"), 1.0),
+            CommandKind::Observe {
+                viewpoint, room_id, ..
+            } => {
+                self.pose = Some(Pose2D {
+                    x_m: viewpoint.x_m,
+                    y_m: viewpoint.y_m,
+                    yaw_rad: viewpoint.yaw_rad,
+                });
+                (
+                    format!(
+                        "went to ({:.2}, {:.2}) and looked at room {room_id}",
+                        viewpoint.x_m, viewpoint.y_m
+                    ),
+                    5.0,
+                )
+            }
+            CommandKind::Ask { text, wait_s } => (format!("asked: {text}"), *wait_s),
             // A newer server's kind (`Unknown`), or one this build has no arm for.
             _ => (
                 "skipped a command kind this robot does not know".into(),
@@ -328,12 +407,7 @@ pub fn run(a: &RobotArgs) -> anyhow::Result<ExitCode> {
         None => None,
     };
     if let Some(o) = observation {
-        // An analysis takes a while: longer than a poll's timeout.
-        let slow = reqwest::blocking::Client::builder()
-            .timeout(Duration::from_secs(120))
-            .build()
-            .context("building the HTTP client")?;
-        file(&slow, base, &a.token, o)?;
+        file(&slow_client()?, base, &a.token, o)?;
     }
     let mut world = World::default();
     let (mut idle, mut leased) = (0u32, 0u32);
@@ -434,6 +508,7 @@ pub fn run(a: &RobotArgs) -> anyhow::Result<ExitCode> {
                 .post(format!("{base}/api/v1/robot/commands/{}/ack", l.id))
                 .bearer_auth(&a.token)
                 .json(&AckRequest {
+                    answer: None,
                     lease_token: l.lease_token.clone(),
                     outcome: AckOutcome::Canceled,
                     reason: None,
@@ -447,13 +522,28 @@ pub fn run(a: &RobotArgs) -> anyhow::Result<ExitCode> {
             );
             continue;
         }
+        let (outcome, reason, answer) = match &l.command.kind {
+            CommandKind::Observe {
+                watch_id,
+                room_id,
+                viewpoint,
+            } => match watch_frame(a, *watch_id, *room_id, viewpoint)
+                .and_then(|o| file(&slow_client()?, base, &a.token, o))
+            {
+                Ok(()) => (AckOutcome::Succeeded, None, None),
+                Err(e) => (AckOutcome::Failed, Some(format!("{e:#}")), None),
+            },
+            CommandKind::Ask { .. } => (AckOutcome::Succeeded, None, a.answer.clone()),
+            _ => (AckOutcome::Succeeded, None, None),
+        };
         let ack = client
             .post(format!("{base}/api/v1/robot/commands/{}/ack", l.id))
             .bearer_auth(&a.token)
             .json(&AckRequest {
+                answer,
                 lease_token: l.lease_token.clone(),
-                outcome: AckOutcome::Succeeded,
-                reason: None,
+                outcome,
+                reason,
             })
             .send()
             .context("ack")?;

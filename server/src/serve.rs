@@ -199,16 +199,19 @@ pub fn serve(a: &ServeArgs) -> anyhow::Result<ExitCode> {
             std::env::var("MARS_SECRET_KEY").ok().as_deref(),
             &key_file,
         )
-        .context("the key that seals the secrets of alert channels set on the dashboard")?;
+        .context("the key that seals the secrets set on the dashboard (alert channels, cameras)")?;
         let d = crate::alerting::Dispatcher::led(
             state.store.clone(),
             alerting,
             (c.heartbeat_limit_s * 1000) as i64,
             on_stop,
         )
-        .with_key(key);
-        let state = state.with_alerting(d.clone());
+        .with_key(key.clone());
+        let state = state.with_alerting(d.clone()).with_secrets(key);
         let dispatcher = tokio::spawn(crate::alerting::run(d, state.changes.clone()));
+        let watcher = tokio::spawn(crate::watching::run(crate::watching::Watcher::new(
+            state.clone(),
+        )));
         let wakers = state.wakers.clone();
         let listener_task = Store::listen_robots(&c.database, move |robot| wakers.wake(robot))
             .await
@@ -242,6 +245,7 @@ pub fn serve(a: &ServeArgs) -> anyhow::Result<ExitCode> {
             .context("serving")?;
         sweeper.abort();
         dispatcher.abort();
+        watcher.abort();
         if let Some(t) = changes_task {
             t.abort();
         }

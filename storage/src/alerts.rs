@@ -49,6 +49,15 @@ impl Raise {
     }
 }
 
+/// What [`Store::resolve_answered`] did.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Answered {
+    /// Alerts resolved by their plan done.
+    pub resolved: Vec<i64>,
+    /// Alerts waiting for a new frame of their room, with the room.
+    pub verifying: Vec<(i64, i64)>,
+}
+
 /// What [`raise`] did.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Raised {
@@ -69,7 +78,7 @@ impl Raised {
     }
 }
 
-const COLUMNS: &str = "id, at_ms, level, state, dedupe_key, subject, message, room_id, family, times_seen, last_seen_ms, first_analysis_id, last_analysis_id, acked_by, acked_ms, ack_note, resolved_by, resolved_ms, resolved_reason, resolved_analysis_id";
+const COLUMNS: &str = "id, at_ms, level, state, dedupe_key, subject, message, room_id, family, times_seen, last_seen_ms, first_analysis_id, last_analysis_id, acked_by, acked_ms, ack_note, resolved_by, resolved_ms, resolved_reason, resolved_analysis_id, watched, climbed";
 
 #[derive(sqlx::FromRow)]
 struct AlertRow {
@@ -93,6 +102,8 @@ struct AlertRow {
     resolved_ms: Option<i64>,
     resolved_reason: String,
     resolved_analysis_id: Option<i64>,
+    watched: Option<String>,
+    climbed: i64,
 }
 
 impl TryFrom<AlertRow> for AlertRecord {
@@ -129,6 +140,8 @@ impl TryFrom<AlertRow> for AlertRecord {
                 }),
                 _ => None,
             },
+            watched: r.watched,
+            climbed: u32::try_from(r.climbed).unwrap_or(0),
         })
     }
 }
@@ -536,15 +549,19 @@ impl Store {
         Ok(raised)
     }
 
-    /// Resolves the open alert of `key` by evidence, if there is one.
+    /// Resolves the open alert of `key` by evidence, if there is one: `by`
+    /// saw it (`mars`, `watch:3`), `reason` says what, `analysis_id` the
+    /// frame that showed it.
     pub async fn resolve_alert_key(
         &self,
         key: &str,
+        by: &str,
         reason: &str,
+        analysis_id: Option<i64>,
     ) -> Result<Option<i64>, StoreError> {
         let _turn = self.write_turn().await;
         let mut tx = self.pool().begin().await?;
-        let id = resolve_key(&mut tx, key, "mars", reason, None).await?;
+        let id = resolve_key(&mut tx, key, by, reason, analysis_id).await?;
         tx.commit().await?;
         Ok(id)
     }
@@ -601,41 +618,146 @@ impl Store {
         self.alert(id).await?.ok_or(AlertError::NotFound(id))
     }
 
-    /// Alerts whose answering plan is done are resolved, each with its plan
-    /// as evidence; the ids resolved.
-    pub async fn resolve_answered(&self) -> Result<Vec<i64>, StoreError> {
-        let due: Vec<(i64, String)> = sqlx::query_as(
-            "SELECT a.id, p.id FROM alerts a JOIN plans p ON p.analysis_id = a.last_analysis_id
-             WHERE a.state <> 'resolved' AND p.status = 'done'",
+    /// Alerts whose answering plan is done: resolved with the plan as
+    /// evidence, unless a watch looks at their room. Those wait for a frame
+    /// that shows the hazard gone (marked, once per plan, with an event).
+    pub async fn resolve_answered(&self) -> Result<Answered, StoreError> {
+        let due: Vec<(i64, String, Option<i64>, i64)> = sqlx::query_as(
+            "SELECT a.id, p.id, a.room_id,
+                    CASE WHEN EXISTS (SELECT 1 FROM watches w WHERE w.room_id = a.room_id AND w.removed_ms IS NULL)
+                         THEN 1 ELSE 0 END
+             FROM alerts a JOIN plans p ON p.analysis_id = a.last_analysis_id
+             WHERE a.state <> 'resolved' AND p.status = 'done'
+               AND (a.verify_plan IS NULL OR a.verify_plan <> p.id)",
         )
         .fetch_all(self.pool())
         .await?;
+        let mut out = Answered::default();
         if due.is_empty() {
-            return Ok(Vec::new());
+            return Ok(out);
         }
         let _turn = self.write_turn().await;
         let mut tx = self.pool().begin().await?;
-        let mut done = Vec::new();
-        for (id, plan) in due {
+        for (id, plan, room, watched) in due {
             let still: Option<(i64,)> =
                 sqlx::query_as("SELECT id FROM alerts WHERE id = $1 AND state <> 'resolved'")
                     .bind(id)
                     .fetch_optional(&mut *tx)
                     .await?;
-            if still.is_some() {
-                resolve_id(
-                    &mut tx,
-                    id,
-                    "mars",
-                    &format!("the plan that answered it ({plan}) is done"),
-                    None,
-                )
-                .await?;
-                done.push(id);
+            if still.is_none() {
+                continue;
+            }
+            match room.filter(|_| watched != 0) {
+                Some(room) => {
+                    sqlx::query(
+                        "UPDATE alerts SET verify_plan = $1, verify_state = 'waiting' WHERE id = $2",
+                    )
+                    .bind(&plan)
+                    .bind(id)
+                    .execute(&mut *tx)
+                    .await?;
+                    let detail = format!(
+                        "the plan that answered it ({plan}) is done: it resolves when a new frame of the room shows it gone"
+                    );
+                    event(&mut tx, id, AlertEventKind::Checked, "mars", &detail, false).await?;
+                    out.verifying.push((id, room));
+                }
+                None => {
+                    resolve_id(
+                        &mut tx,
+                        id,
+                        "mars",
+                        &format!("the plan that answered it ({plan}) is done (no watch looks at its room to see it)"),
+                        None,
+                    )
+                    .await?;
+                    out.resolved.push(id);
+                }
             }
         }
         tx.commit().await?;
-        Ok(done)
+        Ok(out)
+    }
+
+    /// The alerts of `room` waiting for a frame after their plan was done:
+    /// id, dedupe key, the plan.
+    pub async fn awaiting_frame(
+        &self,
+        room: i64,
+    ) -> Result<Vec<(i64, String, String)>, StoreError> {
+        Ok(sqlx::query_as(
+            "SELECT id, dedupe_key, verify_plan FROM alerts
+             WHERE room_id = $1 AND state <> 'resolved' AND verify_state = 'waiting' AND verify_plan IS NOT NULL",
+        )
+        .bind(room)
+        .fetch_all(self.pool())
+        .await?)
+    }
+
+    /// A line of `alert`'s timeline, audited: what was looked at or heard,
+    /// by whom. `still`: the frame after its plan still shows the hazard (it
+    /// stays open and no longer waits).
+    pub async fn alert_checked(
+        &self,
+        alert: i64,
+        by: &str,
+        detail: &str,
+        still: bool,
+    ) -> Result<(), StoreError> {
+        let _turn = self.write_turn().await;
+        let mut tx = self.pool().begin().await?;
+        if still {
+            sqlx::query("UPDATE alerts SET verify_state = 'still' WHERE id = $1")
+                .bind(alert)
+                .execute(&mut *tx)
+                .await?;
+        }
+        event(&mut tx, alert, AlertEventKind::Checked, by, detail, false).await?;
+        audit(
+            &mut *tx,
+            by,
+            "alert_checked",
+            &format!("alert:{alert}"),
+            detail,
+        )
+        .await?;
+        tx.commit().await?;
+        Ok(())
+    }
+
+    /// Climbs one rung of the ladder early (the next contact is told now)
+    /// on an open alert, with why on its timeline; the alert as it is now.
+    pub async fn climb(
+        &self,
+        alert: i64,
+        by: &str,
+        why: &str,
+    ) -> Result<Option<AlertRecord>, StoreError> {
+        {
+            let _turn = self.write_turn().await;
+            let mut tx = self.pool().begin().await?;
+            let n = sqlx::query(
+                "UPDATE alerts SET climbed = climbed + 1 WHERE id = $1 AND state = 'open'",
+            )
+            .bind(alert)
+            .execute(&mut *tx)
+            .await?
+            .rows_affected();
+            if n == 0 {
+                return Ok(None);
+            }
+            event(&mut tx, alert, AlertEventKind::Checked, by, why, false).await?;
+            audit(
+                &mut *tx,
+                by,
+                "alert_climbed",
+                &format!("alert:{alert}"),
+                why,
+            )
+            .await?;
+            tx.commit().await?;
+        }
+        self.alert(alert).await
     }
 
     /// Timeline events channels have not heard of yet, oldest first.
@@ -693,6 +815,22 @@ impl Store {
         }
         tx.commit().await?;
         Ok(true)
+    }
+
+    /// An open alert with its round count, to send a round of it now.
+    pub async fn open_round(&self, id: i64) -> Result<Option<ResendDue>, StoreError> {
+        let row: Option<(i64,)> =
+            sqlx::query_as("SELECT rounds FROM alerts WHERE id = $1 AND state = 'open'")
+                .bind(id)
+                .fetch_optional(self.pool())
+                .await?;
+        let Some((rounds,)) = row else {
+            return Ok(None);
+        };
+        Ok(self
+            .alert(id)
+            .await?
+            .map(|alert| ResendDue { alert, rounds }))
     }
 
     /// Open alerts whose re-send is due at `now`.

@@ -17,6 +17,7 @@ mod sql;
 pub mod testing;
 pub mod users;
 mod wal;
+pub mod watches;
 mod writer;
 
 use sqlx::any::{AnyPoolOptions, install_default_drivers};

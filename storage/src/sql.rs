@@ -258,6 +258,48 @@ const V11: &[&str] = &[
         updated_ms BIGINT NOT NULL)",
 ];
 
+/// The twelfth migration: watches (a room looked at on a schedule by a
+/// camera's snapshot URL or a robot; a camera's secret sealed by the
+/// watching service); on alerts, what a watch says of a person it follows,
+/// the done plan whose result a new frame must show, and the rungs of the
+/// ladder climbed early (a person who did not answer a robot).
+const V12: &[&str] = &[
+    "CREATE TABLE watches (
+        id {ID},
+        room_id BIGINT NOT NULL REFERENCES rooms(id),
+        kind TEXT NOT NULL,
+        url TEXT,
+        username TEXT,
+        secret {BLOB},
+        robot_id BIGINT REFERENCES robots(id),
+        viewpoint TEXT,
+        every_s BIGINT NOT NULL,
+        night_every_s BIGINT,
+        night_hours TEXT,
+        created_by TEXT NOT NULL,
+        created_ms BIGINT NOT NULL,
+        removed_ms BIGINT,
+        next_run_ms BIGINT NOT NULL,
+        last_run_ms BIGINT,
+        last_result TEXT NOT NULL DEFAULT '',
+        failures BIGINT NOT NULL DEFAULT 0,
+        frames BIGINT NOT NULL DEFAULT 0,
+        unchanged BIGINT NOT NULL DEFAULT 0,
+        analysed BIGINT NOT NULL DEFAULT 0,
+        superseded BIGINT NOT NULL DEFAULT 0,
+        signature {BLOB},
+        frame_hash TEXT,
+        last_analysis_id BIGINT,
+        track TEXT,
+        person TEXT,
+        command_id BIGINT)",
+    "CREATE INDEX watches_due ON watches (removed_ms, next_run_ms)",
+    "ALTER TABLE alerts ADD COLUMN watched TEXT",
+    "ALTER TABLE alerts ADD COLUMN verify_plan TEXT",
+    "ALTER TABLE alerts ADD COLUMN verify_state TEXT",
+    "ALTER TABLE alerts ADD COLUMN climbed BIGINT NOT NULL DEFAULT 0",
+];
+
 /// The migrations in order, each applied once (recorded in `mars_migrations`).
 pub fn migrations(b: Backend) -> Vec<Vec<String>> {
     let (id, blob) = match b {
@@ -271,7 +313,7 @@ pub fn migrations(b: Backend) -> Vec<Vec<String>> {
         Backend::Sqlite => (&[], V8, &[]),
         Backend::Postgres => (V7_POSTGRES, V8_POSTGRES, V9_POSTGRES),
     };
-    [V1, V2, V3, V4, V5, V6, v7, v8, v9, V10, V11]
+    [V1, V2, V3, V4, V5, V6, v7, v8, v9, V10, V11, V12]
         .iter()
         .map(|m| {
             m.iter()

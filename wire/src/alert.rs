@@ -48,6 +48,19 @@ pub struct AlertRecord {
     /// Who or what ended it, when and why.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub resolved: Option<Resolution>,
+    /// A person a watch follows: how long they have been on the floor or
+    /// still, in words (`on the floor for 4 min 05 s (6 frames)`), as of
+    /// the latest frame.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub watched: Option<String>,
+    /// Rungs of the ladder climbed early: contacts told before their time
+    /// because the person did not answer a robot's question.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub climbed: u32,
+}
+
+fn is_zero(n: &u32) -> bool {
+    *n == 0
 }
 
 /// Who took an alert on.

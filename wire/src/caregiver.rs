@@ -915,6 +915,11 @@ pub enum Change {
     },
     /// Alert channels or contacts were changed on the dashboard.
     AlertSettings,
+    /// A room's watch looked, failed, or was made or ended.
+    Watch {
+        /// The room.
+        room: i64,
+    },
     /// Sessions of this account ended (signed out, a password change, the
     /// account disabled): its open pages and event streams stop.
     SessionsEnded {

@@ -14,11 +14,13 @@ pub mod alert;
 pub mod caregiver;
 mod names;
 pub mod robot;
+pub mod watch;
 
 pub use alert::*;
 pub use caregiver::*;
 pub use names::*;
 pub use robot::*;
+pub use watch::*;
 
 use serde::{Deserialize, Serialize};
 

@@ -217,6 +217,9 @@ named! {
         Escalated => "escalated",
         /// Held back: quiet hours or the cooldown of its hazard and place.
         Held => "held",
+        /// Looked at again: a frame after its plan was done, or a robot's
+        /// question to the person; with what was seen or heard.
+        Checked => "checked",
     }
 }
 

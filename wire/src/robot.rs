@@ -163,6 +163,10 @@ pub struct AckRequest {
     /// Why it failed (required then).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reason: Option<String>,
+    /// For an `ask` command: what the person answered (`yes`, or their
+    /// words); absent when nobody answered in time.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub answer: Option<String>,
 }
 
 crate::names::named! {
@@ -262,6 +266,10 @@ pub struct Observation {
     /// The room it shows (an id of `/api/v1/rooms`), when the robot knows it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub room_id: Option<i64>,
+    /// The watch whose `observe` command it answers: the frame is compared
+    /// with the watch's last analysed one and its person followed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub watch_id: Option<i64>,
     /// When the camera captured it, ms since the epoch: not in the future,
     /// and not older than the server's plan age limit.
     pub captured_ms: i64,
@@ -295,6 +303,10 @@ pub struct ObservationAnswer {
     pub risks: u32,
     /// High risks found (each raised a caregiver alert).
     pub high_risks: u32,
+    /// For a watch's frame: it did not change since the last analysed one,
+    /// so no model ran and `analysis_id` is that analysis.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub unchanged: bool,
     /// What MARS could not check and the plan rests on (hazard families it
     /// has no eyes for, a person whose state is unknown): none found is
     /// not safe; they wait for the caregiver.

@@ -206,6 +206,9 @@ pub fn words(n: &AlertNotification) -> (String, String) {
         "raised" | "rose" => a.message.clone(),
         other => format!("{other}: {}", a.message),
     };
+    if let Some(w) = &a.watched {
+        text.push_str(&format!("\nWatched: {w}."));
+    }
     if let Some(k) = &a.acknowledged {
         text.push_str(&format!("\nTaken on by {}.", k.by));
     }

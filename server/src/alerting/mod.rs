@@ -181,6 +181,34 @@ impl Dispatcher {
         self
     }
 
+    /// Tells the next contact of `alert` now, before its time (its person
+    /// did not answer a robot's question): a rung climbed, with `why` on
+    /// its timeline, and the round sent. The contacts newly told.
+    pub async fn escalate_now(
+        &self,
+        alert: i64,
+        by: &str,
+        why: &str,
+    ) -> Result<Vec<String>, mars_storage::StoreError> {
+        if self.store.climb(alert, by, why).await?.is_none() {
+            return Ok(Vec::new());
+        }
+        let Some(due) = self.store.open_round(alert).await? else {
+            return Ok(Vec::new());
+        };
+        let cfg = self.settings();
+        let now = mars_storage::now_ms();
+        let (notes, next, escalated_to) = notes_of(
+            &cfg,
+            &due,
+            policy::climb_round(&due.alert, &cfg.contacts, &cfg.ladder, now),
+        );
+        self.store
+            .resend(&due, &notes, Some(next), &escalated_to)
+            .await?;
+        Ok(escalated_to)
+    }
+
     /// The settings in force now.
     pub fn settings(&self) -> Arc<Alerting> {
         self.cfg
@@ -367,6 +395,8 @@ impl Dispatcher {
             last_analysis_id: None,
             acknowledged: None,
             resolved: None,
+            watched: None,
+            climbed: 0,
         };
         let note = AlertNotification {
             schema: ALERT_NOTIFICATION_SCHEMA.to_owned(),
@@ -580,7 +610,12 @@ impl Dispatcher {
         match result {
             TryResult::Delivered => {
                 self.store
-                    .resolve_alert_key(&failing_key, &format!("{} delivered again", ch.name))
+                    .resolve_alert_key(
+                        &failing_key,
+                        "mars",
+                        &format!("{} delivered again", ch.name),
+                        None,
+                    )
                     .await?;
             }
             TryResult::Failed { retry_ms: None } => {
@@ -737,10 +772,52 @@ impl Dispatcher {
     }
 }
 
+/// The alerts whose answering plan is done: resolved by it, or, in a
+/// watched room, waiting for a frame that shows the hazard gone (the
+/// room's watches look at once).
+pub async fn settle_answered(
+    store: &mars_storage::Store,
+) -> Result<mars_storage::alerts::Answered, mars_storage::StoreError> {
+    let a = store.resolve_answered().await?;
+    for (alert, room) in &a.verifying {
+        look_again(store, *alert, *room).await;
+    }
+    Ok(a)
+}
+
+/// Makes the watches of `room` look now: a plan that answered `alert` is done.
+async fn look_again(store: &mars_storage::Store, alert: i64, room: i64) {
+    let watches = match store.watches(Some(room)).await {
+        Ok(w) => w,
+        Err(e) => {
+            tracing::warn!(error = %e, room, "the watches of a room could not be read");
+            return;
+        }
+    };
+    for w in watches {
+        let why = format!("the plan answering alert {alert} is done: is the hazard gone?");
+        if let Err(e) = store.look_now(w.id, "mars", &why).await {
+            tracing::warn!(error = %e, watch = w.id, "a watch could not be asked to look");
+        }
+    }
+}
+
 /// The notifications of a re-send round: the contacts the ladder has
 /// reached so far, and the next due time.
 fn round(cfg: &Alerting, due: &ResendDue, now: i64) -> (Vec<NewNotification>, i64, Vec<String>) {
-    let r = policy::resend_round(&due.alert, &cfg.contacts, &cfg.ladder, now);
+    notes_of(
+        cfg,
+        due,
+        policy::resend_round(&due.alert, &cfg.contacts, &cfg.ladder, now),
+    )
+}
+
+/// A round's notifications, next due time and newly reached contacts.
+fn notes_of(
+    cfg: &Alerting,
+    due: &ResendDue,
+    r: policy::Round,
+) -> (Vec<NewNotification>, i64, Vec<String>) {
     let notes = r
         .planned
         .into_iter()
@@ -841,8 +918,16 @@ pub async fn run(d: Dispatcher, changes: crate::http::live::Changes) {
             Err(e) => tracing::warn!(error = %e, "alert dispatch failed; trying again"),
         }
         // Plans finish on the robots' schedule: once a tick is soon enough.
-        if ticked && let Err(e) = d.store.resolve_answered().await {
-            tracing::warn!(error = %e, "resolving alerts of done plans failed; trying again");
+        if ticked {
+            match settle_answered(&d.store).await {
+                Ok(a) if !a.resolved.is_empty() || !a.verifying.is_empty() => {
+                    changes.publish(mars_wire::Change::Alert { alert: None });
+                }
+                Ok(_) => {}
+                Err(e) => {
+                    tracing::warn!(error = %e, "resolving alerts of done plans failed; trying again");
+                }
+            }
         }
         // Who holds the broker connections: checked every LEAD_EVERY ticks.
         if ticked {

@@ -109,71 +109,7 @@ pub fn analysis_alerts(report: &Report) -> AnalysisAlerts {
     }
 }
 
-/// Quiet hours in local time: `start` to `end`, minutes after midnight
-/// (`end` before `start` runs over midnight).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct QuietHours {
-    /// Minutes after local midnight.
-    pub start_min: u32,
-    /// Minutes after local midnight.
-    pub end_min: u32,
-}
-
-/// Quiet hours that cannot be read.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("quiet hours {0:?} are not HH:MM-HH:MM (for example 22:00-07:00)")]
-pub struct BadQuietHours(pub String);
-
-impl QuietHours {
-    /// `22:00-07:00`.
-    pub fn parse(s: &str) -> Result<QuietHours, BadQuietHours> {
-        let bad = || BadQuietHours(s.to_owned());
-        let clock = |t: &str| -> Option<u32> {
-            let (h, m) = t.trim().split_once(':')?;
-            let (h, m): (u32, u32) = (h.parse().ok()?, m.parse().ok()?);
-            (h < 24 && m < 60 && !t.trim().starts_with('+')).then_some(h * 60 + m)
-        };
-        let (a, b) = s.split_once('-').ok_or_else(bad)?;
-        let (start_min, end_min) = (clock(a).ok_or_else(bad)?, clock(b).ok_or_else(bad)?);
-        if start_min == end_min {
-            return Err(bad());
-        }
-        Ok(QuietHours { start_min, end_min })
-    }
-
-    /// When the quiet hours that hold `now` end, or `None` outside them.
-    /// `utc_offset_min`: local time minus UTC, minutes.
-    pub fn ends_after(&self, now_ms: i64, utc_offset_min: i32) -> Option<i64> {
-        const DAY: i64 = 24 * 60;
-        let local_min = (now_ms.div_euclid(60_000) + i64::from(utc_offset_min)).rem_euclid(DAY);
-        let (s, e) = (i64::from(self.start_min), i64::from(self.end_min));
-        let inside = if s < e {
-            (s..e).contains(&local_min)
-        } else {
-            local_min >= s || local_min < e
-        };
-        if !inside {
-            return None;
-        }
-        let wait_min = (e - local_min).rem_euclid(DAY);
-        // From the start of this minute.
-        Some(now_ms - now_ms.rem_euclid(60_000) + wait_min * 60_000)
-    }
-}
-
-impl std::fmt::Display for QuietHours {
-    /// `22:00-07:00`.
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(
-            f,
-            "{:02}:{:02}-{:02}:{:02}",
-            self.start_min / 60,
-            self.start_min % 60,
-            self.end_min / 60,
-            self.end_min % 60
-        )
-    }
-}
+pub use mars_core::clock::{BadHours as BadQuietHours, DailyHours as QuietHours};
 
 /// A person who is told, in the order they are asked.
 #[derive(Debug, Clone, PartialEq)]
@@ -297,17 +233,49 @@ pub struct Round {
 }
 
 /// How many eligible contacts an unacknowledged alert raised at `raised_ms`
-/// reaches at `t`: one, and one more per `escalate_after` passed.
-fn reached(raised_ms: i64, t: i64, ladder: &Ladder, eligible: usize) -> usize {
+/// reaches at `t`: one, one more per `escalate_after` passed, and one more
+/// per rung `climbed` early.
+fn reached(raised_ms: i64, t: i64, ladder: &Ladder, climbed: u32, eligible: usize) -> usize {
     let steps = (t - raised_ms).max(0) / ladder.escalate_after_ms.max(1);
-    (1 + steps as usize).min(eligible)
+    (1 + steps as usize + climbed as usize).min(eligible)
+}
+
+/// The round of an alert that just climbed a rung early (its person did
+/// not answer): everyone reached now, the newly reached told first.
+pub fn climb_round(alert: &AlertRecord, contacts: &[Contact], ladder: &Ladder, now: i64) -> Round {
+    let who = eligible(contacts, alert.level);
+    let before = reached(
+        alert.at_ms,
+        now,
+        ladder,
+        alert.climbed.saturating_sub(1),
+        who.len(),
+    );
+    let now_reached = reached(alert.at_ms, now, ladder, alert.climbed, who.len());
+    Round {
+        planned: who[..now_reached]
+            .iter()
+            .flat_map(|c| each_channel(c, now, None))
+            .collect(),
+        escalated_to: who[before.min(now_reached)..now_reached]
+            .iter()
+            .map(|c| c.name.clone())
+            .collect(),
+        next_due_ms: now + ladder.resend_every_ms,
+    }
 }
 
 /// The re-send round due at `now` for an open critical alert.
 pub fn resend_round(alert: &AlertRecord, contacts: &[Contact], ladder: &Ladder, now: i64) -> Round {
     let who = eligible(contacts, alert.level);
-    let before = reached(alert.at_ms, now - ladder.resend_every_ms, ladder, who.len());
-    let now_reached = reached(alert.at_ms, now, ladder, who.len());
+    let before = reached(
+        alert.at_ms,
+        now - ladder.resend_every_ms,
+        ladder,
+        alert.climbed,
+        who.len(),
+    );
+    let now_reached = reached(alert.at_ms, now, ladder, alert.climbed, who.len());
     Round {
         planned: who[..now_reached]
             .iter()
@@ -364,6 +332,8 @@ mod tests {
             last_analysis_id: Some(1),
             acknowledged: None,
             resolved: None,
+            watched: None,
+            climbed: 0,
         }
     }
 

@@ -47,7 +47,7 @@ pub fn routes() -> OpenApiRouter<AppState> {
         .routes(routes!(vocabulary))
 }
 
-pub(super) fn image_error(e: ImageError) -> AppError {
+pub(crate) fn image_error(e: ImageError) -> AppError {
     match e {
         ImageError::TooManyBytes(_) => AppError::TooLarge(e.to_string()),
         ImageError::Unsupported(_) => AppError::UnsupportedType(e.to_string()),
@@ -98,7 +98,7 @@ async fn upload(
 
 /// An image's type and size, read (and the image decoded whole, within
 /// the limits) off the async threads.
-pub(super) async fn probe(
+pub(crate) async fn probe(
     bytes: &[u8],
 ) -> Result<Result<(&'static str, u32, u32), ImageError>, AppError> {
     let checked = bytes.to_vec();
@@ -133,7 +133,7 @@ async fn photo(
         .into_response())
 }
 
-pub(super) async fn profile_of(
+pub(crate) async fn profile_of(
     state: &AppState,
     id: Option<i64>,
     kind: ProfileKind,
@@ -195,7 +195,7 @@ async fn run(
 }
 
 /// One analysis through the service, off the async threads.
-pub(super) async fn analyse(
+pub(crate) async fn analyse(
     state: &AppState,
     subject: Subject,
     profile: mars_core::UserProfile,
@@ -219,7 +219,7 @@ pub(super) async fn analyse(
 
 /// Stores an analysis with the alerts the alerting service makes of it
 /// (raised, seen again, resolved) and tells the live pages.
-pub(super) async fn store_analysis(
+pub(crate) async fn store_analysis(
     state: &AppState,
     new: &NewAnalysis<'_>,
 ) -> Result<mars_wire::AnalysisRecord, AppError> {
@@ -247,7 +247,7 @@ pub(super) async fn store_analysis(
 }
 
 /// A room's name and standing facts, for an analysis of a photo of it.
-pub(super) async fn room_context(state: &AppState, id: i64) -> Result<RoomContext, AppError> {
+pub(crate) async fn room_context(state: &AppState, id: i64) -> Result<RoomContext, AppError> {
     let info = state.store.room_info(id).await?;
     Ok(RoomContext {
         name: info.name,

@@ -22,6 +22,7 @@ pub mod records;
 pub mod robot_api;
 pub mod rooms;
 pub mod site;
+pub mod watches;
 
 pub use site::site;
 
@@ -179,6 +180,9 @@ pub struct AppState {
     /// (ms since the epoch), counted when taken, before their bodies are read.
     pub observation_slots:
         Arc<std::sync::Mutex<std::collections::HashMap<i64, std::collections::VecDeque<i64>>>>,
+    /// The installation's key, which seals secrets kept to be sent (a
+    /// camera's password), when `mars serve` loaded one.
+    pub secrets: Option<crate::alerting::sealed::SecretKey>,
 }
 
 impl AppState {
@@ -198,6 +202,7 @@ impl AppState {
             wakers: Wakers::default(),
             alerting: None,
             observation_slots: Arc::default(),
+            secrets: None,
         }
     }
 
@@ -205,6 +210,12 @@ impl AppState {
     /// settings page shows and tests.
     pub fn with_alerting(mut self, d: crate::alerting::Dispatcher) -> Self {
         self.alerting = Some(d);
+        self
+    }
+
+    /// The same state with the key that seals secrets.
+    pub fn with_secrets(mut self, key: crate::alerting::sealed::SecretKey) -> Self {
+        self.secrets = Some(key);
         self
     }
 }
@@ -224,6 +235,7 @@ pub(crate) fn api_routes() -> OpenApiRouter<AppState> {
         .merge(profiles::routes())
         .merge(analyses::routes())
         .merge(rooms::routes())
+        .merge(watches::routes())
         .merge(records::routes())
         .merge(alert_settings::routes())
         .routes(routes!(openapi::document))

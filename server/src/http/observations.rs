@@ -261,9 +261,28 @@ pub(super) async fn observe(
         (w, h),
         parts.depth.is_some(),
     )?;
-    let room = match o.room_id {
-        Some(id) => Some(room_context(&state, id).await?),
+    let watch = match o.watch_id {
+        Some(id) => {
+            let w = state
+                .store
+                .watch(id)
+                .await?
+                .filter(|w| w.robot_id == Some(robot.0))
+                .ok_or_else(|| AppError::NotFound(format!("this robot has no watch {id}")))?;
+            if o.room_id.is_some_and(|r| r != w.room_id) {
+                return Err(AppError::Unprocessable(format!(
+                    "watch {id} looks at room {}, not room {}",
+                    w.room_id,
+                    o.room_id.unwrap_or_default()
+                )));
+            }
+            Some(w)
+        }
         None => None,
+    };
+    let room = match o.room_id {
+        Some(id) if watch.is_none() => Some(room_context(&state, id).await?),
+        _ => None,
     };
     let person = profile_of(&state, None, ProfileKind::Person, "default").await?;
     // Judged with the robot's own capabilities, so its plan can be approved for it.
@@ -295,6 +314,27 @@ pub(super) async fn observe(
         }
         _ => None,
     };
+    if let Some(w) = &watch {
+        // A watch's frame: compared with its last analysed one first.
+        let framed = crate::watching::frame(
+            &state,
+            w,
+            crate::watching::Frame {
+                depth_file: match (&depth, &parts.depth) {
+                    (Some(((dmime, dw, dh), _, _)), Some(bytes)) => {
+                        Some((bytes.clone(), *dmime, *dw, *dh))
+                    }
+                    _ => None,
+                },
+                depth: depth.map(|(_, hash, source)| (hash, source)),
+                bytes: parts.photo,
+                view: Some(Box::new(view)),
+                robot_profile: own,
+            },
+        )
+        .await?;
+        return Ok((StatusCode::CREATED, Json(answer(framed))));
+    }
     let photo = state.store.put_photo(&parts.photo, mime, w, h).await?;
     if let (Some(((dmime, dw, dh), _, _)), Some(bytes)) = (&depth, &parts.depth) {
         state.store.put_photo(bytes, dmime, *dw, *dh).await?;
@@ -342,6 +382,31 @@ pub(super) async fn observe(
                 .risks
                 .as_ref()
                 .map_or(0, |r| r.coverage.unresolved.len() as u32),
+            unchanged: false,
         }),
     ))
+}
+
+/// The answer to a watch's frame: its analysis, or the last one when unchanged.
+fn answer(f: crate::watching::Framed) -> ObservationAnswer {
+    let risks: Vec<_> = f
+        .report
+        .iter()
+        .flat_map(|r| r.risks.iter().flat_map(|r| &r.risks))
+        .collect();
+    ObservationAnswer {
+        analysis_id: f.analysis_id.unwrap_or_default(),
+        plan_id: f.plan_id,
+        risks: risks.len() as u32,
+        high_risks: risks
+            .iter()
+            .filter(|r| r.level == mars_core::risk::Level::High)
+            .count() as u32,
+        unresolved: f.report.as_ref().map_or(0, |r| {
+            r.risks
+                .as_ref()
+                .map_or(0, |r| r.coverage.unresolved.len() as u32)
+        }),
+        unchanged: f.unchanged,
+    }
 }

@@ -253,11 +253,23 @@ async fn ack(
         }
         (AckOutcome::Canceled, _) => Outcome::Canceled,
     };
+    bounded(
+        "answer",
+        body.answer.as_deref().unwrap_or(""),
+        MAX_COMMENT_CHARS,
+    )?;
     let recorded = state
         .store
         .ack_as(&who, id, &body.lease_token, &outcome)
         .await?;
     state.changes.publish(Change::Robot { id: who.robot.0 });
+    if recorded == Acked::Recorded
+        && outcome == Outcome::Succeeded
+        && let Some(command) = state.store.command_payload(id).await?
+    {
+        // A question to the person: their answer, or none, moves the alert.
+        crate::watching::answered(&state, who.robot.0, &command, body.answer.as_deref()).await?;
+    }
     Ok(Json(AckAnswer {
         recorded: match recorded {
             Acked::Recorded => Recorded::Now,

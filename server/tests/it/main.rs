@@ -18,3 +18,4 @@ mod llm_live;
 mod observations;
 mod robot_api;
 mod serve;
+mod watches;

@@ -1,0 +1,702 @@
+//! The watching service: rooms looked at on a schedule, and what their
+//! frames mean over time (SPEC 4b).
+//!
+//! - Every second, each due watch is claimed (one instance looks) and
+//!   looks: a camera watch fetches its snapshot; a robot watch queues an
+//!   `observe` command (none to a stopped robot, none while the last is
+//!   still out), whose frame comes back as an observation naming the watch.
+//! - A frame unchanged since the last analysed one ([`mars_core::watch`])
+//!   is recorded as seen without running the models; a changed one is
+//!   analysed like an upload of that room.
+//! - The person is followed across frames: on the floor by evidence, or
+//!   unknown and still for `long_lie_s`, is critical; the alert says how
+//!   long; a robot there asks them whether they are all right. Seen up
+//!   again, the alert resolves with that frame.
+//! - Looks that fail in a row (camera down, robot stopped or not doing its
+//!   command, frame unreadable) say so on the room's card and raise a
+//!   warning after [`FAILURES_TO_WARN`]; a look that works resolves it.
+
+pub mod camera;
+pub mod setup;
+
+use crate::analyzer::{DepthSource, PhotoInput, RobotView, Subject};
+use crate::http::AppState;
+use crate::http::analyses::{
+    analyse, image_error, probe, profile_of, room_context, store_analysis,
+};
+use crate::http::error::AppError;
+use mars_core::command::{Command, CommandKind, PROTOCOL_VERSION, ViewpointMsg};
+use mars_core::watch::{FrameChange, Sight, Signature, Track, Verdict, step, track_words};
+use mars_storage::alerts::{Raise, Raised};
+use mars_storage::now_ms;
+use mars_storage::plans::NewAnalysis;
+use mars_storage::watches::{Look, Seen};
+use mars_wire::{AlertLevel, Change, ProfileBody, ProfileKind, WatchKind, WatchView};
+use std::time::Duration;
+
+/// How long a claimed look may take before another instance may take it
+/// again, milliseconds.
+pub const LOOK_LEASE_MS: i64 = 120_000;
+/// Failed looks in a row that raise a warning.
+pub const FAILURES_TO_WARN: u32 = 3;
+/// How often due watches are looked for.
+pub const TICK: Duration = Duration::from_secs(1);
+/// Looks started per tick at most.
+const DUE_PER_TICK: i64 = 32;
+/// What a robot asks a person it sees down or still.
+pub const ASK_TEXT: &str = "Are you all right? Say yes or press my button.";
+/// How long it waits for the answer, seconds.
+pub const ASK_WAIT_S: f64 = 60.0;
+
+/// The alert key of the person in a room: one open alert per place, family and person.
+pub fn person_key(room_id: i64) -> String {
+    format!("room:{room_id}/people")
+}
+
+/// A watch in words: `camera http://...`, `robot 2`.
+fn source(w: &WatchView) -> String {
+    match (w.kind, &w.url, w.robot_id) {
+        (WatchKind::Camera, Some(url), _) => format!("camera {url}"),
+        (WatchKind::Robot, _, Some(r)) => format!("robot {r}"),
+        _ => format!("watch {}", w.id),
+    }
+}
+
+/// `14:02:05 UTC`: a time of day for messages.
+fn clock(ms: i64) -> String {
+    let s = ms.div_euclid(1000).rem_euclid(86_400);
+    format!("{:02}:{:02}:{:02} UTC", s / 3600, (s % 3600) / 60, s % 60)
+}
+
+/// One frame of a watched viewpoint.
+pub struct Frame {
+    /// The encoded photo.
+    pub bytes: Vec<u8>,
+    /// Its depth map (hash, source), when the robot has depth.
+    pub depth: Option<(String, DepthSource)>,
+    /// The depth file to keep with an analysed frame: bytes, type, size.
+    pub depth_file: Option<(Vec<u8>, &'static str, u32, u32)>,
+    /// Where a robot's camera stood.
+    pub view: Option<Box<RobotView>>,
+    /// The robot's own profile, for a robot's frame.
+    pub robot_profile: Option<i64>,
+}
+
+/// What became of a frame.
+#[derive(Debug)]
+pub struct Framed {
+    /// The analysis it became, or the last one when it was unchanged.
+    pub analysis_id: Option<i64>,
+    /// The report, when it was analysed.
+    pub report: Option<mars_core::Report>,
+    /// Its draft plan, when the loop proposed one.
+    pub plan_id: Option<String>,
+    /// Whether it was seen unchanged (no model ran).
+    pub unchanged: bool,
+    /// What the look saw, in words.
+    pub result: String,
+}
+
+/// Looks at the frame of watch `w`: unchanged, or analysed; then the
+/// person followed and their alert kept; the look recorded.
+pub async fn frame(state: &AppState, w: &WatchView, f: Frame) -> Result<Framed, AppError> {
+    let now = now_ms();
+    let memory = state.store.watch_memory(w.id).await?;
+    let hash = mars_storage::photos::content_hash(&f.bytes);
+    let compared = if memory.frame_hash.as_deref() == Some(hash.as_str()) {
+        Compared::Unchanged(FrameChange {
+            mean_levels: 0.0,
+            changed_share: 0.0,
+        })
+    } else {
+        let bytes = f.bytes.clone();
+        let sig =
+            tokio::task::spawn_blocking(move || mars_perception::signature::signature(&bytes))
+                .await
+                .map_err(|e| AppError::Internal(e.to_string()))?
+                .map_err(image_error)?;
+        match memory.signature.and_then(|s| Signature::new(s).ok()) {
+            Some(p) if !sig.compare(&p).changed() => Compared::Unchanged(sig.compare(&p)),
+            _ => Compared::Changed(sig),
+        }
+    };
+    let person = profile_of(state, None, ProfileKind::Person, "default").await?;
+    let long_lie_ms = match &person.body {
+        ProfileBody::Person(p) => (p.thresholds.long_lie_s.get() * 1000.0) as i64,
+        ProfileBody::Robot(_) => 300_000,
+    };
+    let track: Option<Track> = memory
+        .track
+        .as_deref()
+        .and_then(|t| serde_json::from_str(t).ok());
+    let mut plan_id = None;
+    let (sight, seen, report, analysis_id, result) = match compared {
+        Compared::Unchanged(c) => (
+            Sight::Unchanged,
+            Seen::Unchanged {
+                frame_hash: hash.clone(),
+            },
+            None,
+            w.last_analysis_id,
+            format!("seen unchanged ({c}): no model ran"),
+        ),
+        Compared::Changed(sig) => {
+            let (record, report) = analyse_frame(state, w, &f, &person).await?;
+            let id = record.id;
+            plan_id = record.plan.map(|p| p.id);
+            let risks = report.risks.as_ref().map_or(0, |r| {
+                r.risks
+                    .iter()
+                    .filter(|r| r.level == mars_core::risk::Level::High)
+                    .count()
+            });
+            (
+                Sight::of(&report.scene),
+                Seen::Analysed {
+                    analysis_id: id,
+                    signature: sig.cells().to_vec(),
+                    frame_hash: hash.clone(),
+                },
+                Some(report),
+                Some(id),
+                format!("analysed in analysis {id}: {risks} High risks"),
+            )
+        }
+    };
+    let verdict = step(track, sight, now, long_lie_ms);
+    let newly = verdict.track().is_some_and(|t| t.is_critical(long_lie_ms))
+        && !track.is_some_and(|t| t.is_critical(long_lie_ms));
+    let person_words = follow(state, w, newly, &verdict, analysis_id, now).await?;
+    let result = match &person_words {
+        Some(p) => format!("{result}; the person: {p}"),
+        None => result,
+    };
+    verify(state, w, report.as_ref(), analysis_id, now).await?;
+    let next = now + setup::schedule(w).interval_ms(now, 0);
+    state
+        .store
+        .record_look(
+            w.id,
+            &Look {
+                at_ms: now,
+                next_run_ms: next,
+                result: result.clone(),
+                seen,
+                track: verdict.track().and_then(|t| serde_json::to_string(&t).ok()),
+                person: person_words,
+                superseded: 0,
+            },
+        )
+        .await?;
+    // A look that worked ends the warning of looks that failed.
+    let _ = state
+        .store
+        .resolve_alert_key(
+            &failing_key(w.id),
+            &format!("watch:{}", w.id),
+            &format!("looking again: {result}"),
+            analysis_id,
+        )
+        .await?;
+    state.changes.publish(Change::Watch { room: w.room_id });
+    Ok(Framed {
+        unchanged: report.is_none(),
+        analysis_id,
+        plan_id,
+        report,
+        result,
+    })
+}
+
+/// A frame against the last analysed one.
+enum Compared {
+    /// Within the thresholds (or the same bytes).
+    Unchanged(FrameChange),
+    /// Changed: its signature, kept once it is analysed.
+    Changed(Signature),
+}
+
+/// Analyses a changed frame as an upload of the watch's room.
+async fn analyse_frame(
+    state: &AppState,
+    w: &WatchView,
+    f: &Frame,
+    person: &mars_storage::profiles::ProfileVersion,
+) -> Result<(mars_wire::AnalysisRecord, mars_core::Report), AppError> {
+    let (mime, width, height) = probe(&f.bytes).await?.map_err(image_error)?;
+    let photo = state.store.put_photo(&f.bytes, mime, width, height).await?;
+    if let Some((bytes, mime, w, h)) = &f.depth_file {
+        state.store.put_photo(bytes, mime, *w, *h).await?;
+    }
+    let robot = profile_of(state, f.robot_profile, ProfileKind::Robot, "assistant").await?;
+    let (ProfileBody::Person(profile), ProfileBody::Robot(robot_body)) =
+        (person.body.clone(), robot.body.clone())
+    else {
+        return Err(AppError::Internal(
+            "the preset profiles are of the wrong kind".into(),
+        ));
+    };
+    let room = room_context(state, w.room_id).await?;
+    let subject = Subject::Photo(PhotoInput {
+        bytes: f.bytes.clone(),
+        depth: f.depth.as_ref().map(|(_, d)| d.clone()),
+        detections: None,
+        view: f.view.clone(),
+    });
+    let report = analyse(state, subject, *profile, robot_body, Some(room)).await?;
+    let actor = format!("watch:{}", w.id);
+    let record = store_analysis(
+        state,
+        &NewAnalysis {
+            created_by: &actor,
+            parent_id: None,
+            photo_hash: Some(&photo.hash),
+            depth_hash: f.depth.as_ref().map(|(h, _)| h.as_str()),
+            profile_version_id: person.version_id,
+            robot_version_id: robot.version_id,
+            report: &report,
+            room_id: Some(w.room_id),
+        },
+    )
+    .await?;
+    Ok((record, report))
+}
+
+/// Keeps the person's alert in step with the verdict: a long lie raised,
+/// how long written on the open alert, a robot's check sent, the alert
+/// resolved when they are seen up. The person in words, when followed.
+async fn follow(
+    state: &AppState,
+    w: &WatchView,
+    newly: bool,
+    verdict: &Verdict,
+    analysis_id: Option<i64>,
+    now: i64,
+) -> Result<Option<String>, AppError> {
+    let key = person_key(w.room_id);
+    let by = format!("watch:{}", w.id);
+    match verdict {
+        Verdict::Clear => Ok(None),
+        Verdict::Following(t) => Ok(Some(format!(
+            "followed, {}",
+            track_words(t).replacen("for", "so far for", 1)
+        ))),
+        Verdict::Critical(t) => {
+            let words = track_words(t);
+            if t.down == mars_core::watch::Down::Unknown {
+                let raised = state
+                    .store
+                    .raise_alert(&Raise {
+                        key: key.clone(),
+                        level: AlertLevel::Critical,
+                        subject: analysis_id.map_or(by.clone(), |a| format!("analysis:{a}")),
+                        message: format!(
+                            "Long lie (SPEC 4b): the person's {words} in the room watched by {}, at least the profile's long_lie_s",
+                            source(w)
+                        ),
+                        room_id: Some(w.room_id),
+                        family: Some("people".into()),
+                        analysis_id,
+                    })
+                    .await?;
+                if matches!(raised, Raised::New(_) | Raised::Rose(_)) {
+                    tracing::warn!(watch = w.id, room = w.room_id, "long lie raised");
+                }
+            }
+            if let Some(alert) = state.store.note_watched(&key, &words).await? {
+                state.changes.publish(Change::Alert { alert: None });
+                if newly {
+                    ask(state, w, alert, now).await?;
+                }
+            }
+            Ok(Some(words))
+        }
+        Verdict::Settled(why) => {
+            let reason = format!(
+                "{why}: seen by {} at {}{}",
+                source(w),
+                clock(now),
+                analysis_id.map_or(String::new(), |a| format!(" in analysis {a}"))
+            );
+            if state
+                .store
+                .resolve_alert_key(&key, &by, &reason, analysis_id)
+                .await?
+                .is_some()
+            {
+                state.changes.publish(Change::Alert { alert: None });
+            }
+            Ok(None)
+        }
+    }
+}
+
+/// Decides the alerts of the room that wait for a frame after their plan
+/// was done: gone from this frame's analysis, resolved with it; still
+/// there (or the view unchanged), kept open with what was seen.
+async fn verify(
+    state: &AppState,
+    w: &WatchView,
+    report: Option<&mars_core::Report>,
+    analysis_id: Option<i64>,
+    now: i64,
+) -> Result<(), AppError> {
+    let waiting = state.store.awaiting_frame(w.room_id).await?;
+    if waiting.is_empty() {
+        return Ok(());
+    }
+    let seen = report.map(crate::alerting::policy::analysis_alerts);
+    let by = format!("watch:{}", w.id);
+    let at = format!("by {} at {}", source(w), clock(now));
+    let analysis = analysis_id.map_or(String::new(), |a| format!("analysis {a}"));
+    for (id, key, plan) in waiting {
+        let concern = key.rsplit('/').next().unwrap_or_default();
+        match &seen {
+            None => {
+                let detail = format!(
+                    "still there after {plan} was done: the view has not changed since {analysis} (seen {at})"
+                );
+                state.store.alert_checked(id, &by, &detail, true).await?;
+            }
+            Some(s) if s.seen.iter().any(|s| s.concern == concern) => {
+                let detail = format!("still there after {plan} was done: seen {at} in {analysis}");
+                state.store.alert_checked(id, &by, &detail, true).await?;
+            }
+            Some(_) => {
+                let reason = format!("gone after {plan} was done: not seen {at} in {analysis}");
+                state
+                    .store
+                    .resolve_alert_key(&key, &by, &reason, analysis_id)
+                    .await?;
+            }
+        }
+        state.changes.publish(Change::Alert { alert: None });
+    }
+    Ok(())
+}
+
+/// What a person answered a robot's question, or that nobody did: an
+/// answer acknowledges the alert in the person's name; none climbs its
+/// ladder at once (the next contact is told).
+pub async fn answered(
+    state: &AppState,
+    robot: i64,
+    command: &Command,
+    answer: Option<&str>,
+) -> Result<(), AppError> {
+    let CommandKind::Ask { wait_s, .. } = &command.kind else {
+        return Ok(());
+    };
+    let Some(alert) = command
+        .answers
+        .iter()
+        .find_map(|a| a.strip_prefix("alert:")?.parse::<i64>().ok())
+    else {
+        return Ok(());
+    };
+    let name = state
+        .store
+        .robot_ready(robot)
+        .await?
+        .map_or(format!("robot {robot}"), |r| r.name);
+    match answer.map(str::trim).filter(|a| !a.is_empty()) {
+        Some(words) => {
+            let note = format!("answered {name}'s question {ASK_TEXT:?}: {words:?}");
+            match state
+                .store
+                .acknowledge_alert(alert, &format!("person:{name}"), &note)
+                .await
+            {
+                Ok(_) | Err(mars_storage::alerts::AlertError::Resolved { .. }) => {}
+                Err(e) => return Err(AppError::Internal(e.to_string())),
+            }
+        }
+        None => {
+            let why = format!(
+                "no answer to {name}'s question {ASK_TEXT:?} within {wait_s:.0} s: the next contact is told now"
+            );
+            match &state.alerting {
+                Some(d) => {
+                    d.escalate_now(alert, &format!("robot:{robot}"), &why)
+                        .await?;
+                }
+                None => {
+                    state
+                        .store
+                        .climb(alert, &format!("robot:{robot}"), &why)
+                        .await?;
+                }
+            }
+        }
+    }
+    state.changes.publish(Change::Alert { alert: None });
+    Ok(())
+}
+
+/// The alert key of a watch whose looks keep failing.
+pub fn failing_key(watch: i64) -> String {
+    format!("watch:{watch}/failing")
+}
+
+/// Sends the watch's robot to ask the person whether they are all right,
+/// when it can: the answer acknowledges the alert, no answer escalates it.
+async fn ask(state: &AppState, w: &WatchView, alert: i64, now: i64) -> Result<(), AppError> {
+    let Some(robot) = w.robot_id else {
+        return Ok(());
+    };
+    let Some(ready) = state.store.robot_ready(robot).await? else {
+        return Ok(());
+    };
+    if ready.stopped_ms.is_some() || ready.out_of_service_ms.is_some() {
+        return Ok(());
+    }
+    let plan = format!("ask-{alert}-{now}");
+    let command = Command {
+        protocol: PROTOCOL_VERSION,
+        seq: 0,
+        action_id: format!("ask-alert-{alert}"),
+        kind: CommandKind::Ask {
+            text: ASK_TEXT.into(),
+            wait_s: ASK_WAIT_S,
+        },
+        zones: Vec::new(),
+        max_speed_mps: None,
+        force_limit_n: None,
+        requires_consent: false,
+        reason: format!("checking on the person of alert {alert}"),
+        answers: vec![format!("alert:{alert}")],
+    };
+    state
+        .store
+        .enqueue(
+            &plan,
+            mars_storage::robots::RobotId(robot),
+            &[command],
+            1,
+            &format!("watch:{}", w.id),
+        )
+        .await?;
+    state.wakers.wake(robot);
+    Ok(())
+}
+
+/// The watching service of one instance.
+#[derive(Clone)]
+pub struct Watcher {
+    state: AppState,
+    client: reqwest::Client,
+}
+
+impl Watcher {
+    /// A watcher over `state`'s store, sealing key and analyser.
+    pub fn new(state: AppState) -> Watcher {
+        Watcher {
+            state,
+            client: camera::client(),
+        }
+    }
+
+    /// Takes the due looks once; how many it took.
+    pub async fn tick(&self) -> Result<usize, AppError> {
+        let now = now_ms();
+        let mut took = 0;
+        for (id, due) in self.state.store.due_watches(now, DUE_PER_TICK).await? {
+            if !self
+                .state
+                .store
+                .claim_watch(id, due, now + LOOK_LEASE_MS)
+                .await?
+            {
+                continue;
+            }
+            let Some(w) = self.state.store.watch(id).await? else {
+                continue;
+            };
+            took += 1;
+            if let Err(reason) = self.look(&w, now).await {
+                self.failed(&w, now, &reason).await?;
+            }
+        }
+        Ok(took)
+    }
+
+    /// One look; why it failed, in words.
+    async fn look(&self, w: &WatchView, now: i64) -> Result<(), String> {
+        match w.kind {
+            WatchKind::Camera => {
+                let memory = self
+                    .state
+                    .store
+                    .watch_memory(w.id)
+                    .await
+                    .map_err(|e| e.to_string())?;
+                let auth = setup::camera_auth(
+                    w,
+                    memory.sealed_secret.as_deref(),
+                    self.state.secrets.as_ref(),
+                )?;
+                let url = w.url.as_deref().ok_or("the watch has no url")?;
+                let bytes = camera::snapshot(&self.client, url, &auth).await?;
+                frame(
+                    &self.state,
+                    w,
+                    Frame {
+                        bytes,
+                        depth: None,
+                        depth_file: None,
+                        view: None,
+                        robot_profile: None,
+                    },
+                )
+                .await
+                .map(|_| ())
+                .map_err(|e| match e {
+                    AppError::Internal(m) => {
+                        tracing::error!(watch = w.id, "a look failed: {m}");
+                        "the frame could not be looked at (see the server log)".into()
+                    }
+                    e => format!("the frame could not be used: {e}"),
+                })
+            }
+            WatchKind::Robot => self.send_observe(w, now).await,
+        }
+    }
+
+    /// Queues the robot's `observe` command, unless it cannot take one.
+    async fn send_observe(&self, w: &WatchView, now: i64) -> Result<(), String> {
+        let store = &self.state.store;
+        let (Some(robot), Some(v)) = (w.robot_id, w.viewpoint) else {
+            return Err("the watch has no robot or viewpoint".into());
+        };
+        let ready = store
+            .robot_ready(robot)
+            .await
+            .map_err(|e| e.to_string())?
+            .ok_or_else(|| format!("robot {robot} is gone"))?;
+        if ready.stopped_ms.is_some() {
+            return Err(format!(
+                "{} is under an emergency stop: no observe command sent",
+                ready.name
+            ));
+        }
+        if ready.out_of_service_ms.is_some() {
+            return Err(format!(
+                "{} is out of service: no observe command sent",
+                ready.name
+            ));
+        }
+        let memory = store.watch_memory(w.id).await.map_err(|e| e.to_string())?;
+        if let Some(c) = memory.command_id
+            && let Some((status, _)) = store.command_state(c).await.map_err(|e| e.to_string())?
+            && matches!(status.as_str(), "queued" | "leased")
+        {
+            return Err(format!(
+                "{} has not done the last observe command (command {c} is {status})",
+                ready.name
+            ));
+        }
+        let plan = format!("watch-{}-{now}", w.id);
+        let command = Command {
+            protocol: PROTOCOL_VERSION,
+            seq: 0,
+            action_id: format!("observe-watch-{}", w.id),
+            kind: CommandKind::Observe {
+                watch_id: w.id,
+                room_id: w.room_id,
+                viewpoint: ViewpointMsg {
+                    x_m: v.x_m,
+                    y_m: v.y_m,
+                    z_m: v.z_m,
+                    yaw_rad: v.yaw_rad,
+                    pitch_rad: v.pitch_rad,
+                },
+            },
+            zones: Vec::new(),
+            max_speed_mps: None,
+            force_limit_n: None,
+            requires_consent: false,
+            reason: format!(
+                "look at room {} for its watch (route approved by {})",
+                w.room_id, w.created_by
+            ),
+            answers: Vec::new(),
+        };
+        store
+            .enqueue(
+                &plan,
+                mars_storage::robots::RobotId(robot),
+                &[command],
+                1,
+                &format!("watch:{}", w.id),
+            )
+            .await
+            .map_err(|e| e.to_string())?;
+        let id = store
+            .first_command_of(&plan)
+            .await
+            .map_err(|e| e.to_string())?
+            .ok_or("the observe command vanished")?;
+        let next = now + setup::schedule(w).interval_ms(now, 0);
+        store
+            .watch_sent(
+                w.id,
+                id,
+                now,
+                next,
+                &format!("sent {} to look (command {id})", ready.name),
+            )
+            .await
+            .map_err(|e| e.to_string())?;
+        self.state.wakers.wake(robot);
+        self.state
+            .changes
+            .publish(Change::Watch { room: w.room_id });
+        Ok(())
+    }
+
+    /// Records a failed look; a warning after [`FAILURES_TO_WARN`] in a row.
+    async fn failed(&self, w: &WatchView, now: i64, reason: &str) -> Result<(), AppError> {
+        let next = now + setup::schedule(w).interval_ms(now, 0);
+        let n = self
+            .state
+            .store
+            .record_watch_failure(w.id, now, next, reason)
+            .await?;
+        tracing::warn!(watch = w.id, failures = n, "a look failed: {reason}");
+        if n >= FAILURES_TO_WARN {
+            self.state
+                .store
+                .raise_alert(&Raise {
+                    room_id: Some(w.room_id),
+                    ..Raise::event(
+                        AlertLevel::Warning,
+                        format!("watch:{}", w.id),
+                        "failing",
+                        format!(
+                            "The watch of room {} by {} failed {n} times in a row: {reason}",
+                            w.room_id,
+                            source(w)
+                        ),
+                    )
+                })
+                .await?;
+            self.state.changes.publish(Change::Alert { alert: None });
+        }
+        self.state
+            .changes
+            .publish(Change::Watch { room: w.room_id });
+        Ok(())
+    }
+}
+
+/// Looks for due watches every [`TICK`], for as long as the server runs.
+pub async fn run(w: Watcher) {
+    let mut every = tokio::time::interval(TICK);
+    every.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    loop {
+        every.tick().await;
+        if let Err(e) = w.tick().await {
+            tracing::warn!("watching: {e}");
+        }
+    }
+}

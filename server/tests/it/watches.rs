@@ -1,0 +1,450 @@
+//! Watches on SQLite and PostgreSQL, with the perception models: a camera
+//! watch on a real HTTP snapshot server on loopback (basic authentication,
+//! its secret sealed), frames that do not change skipping the models, a
+//! person on the floor followed across frames until seen up again, looks
+//! that fail in a row raising a warning; a robot watch through the
+//! simulated robot (`mars robot`) with its `observe` commands and its
+//! question to the person; and a done plan whose alert resolves only when a
+//! new frame shows the hazard gone.
+
+use crate::caregiver_api::{Client, PASSWORD, shared_perception};
+use crate::common;
+use axum::http::StatusCode;
+use mars_server::alerting::sealed::SecretKey;
+use mars_server::http::{AppState, Settings, router};
+use mars_server::watching::Watcher;
+use mars_storage::Store;
+use mars_storage::users::Role;
+use serde_json::{Value, json};
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
+
+const CAMERA_USER: &str = "viewer";
+const CAMERA_PASSWORD: &str = "a camera password for tests";
+
+/// A snapshot server on loopback: each path serves the bytes set for it,
+/// to requests with the camera's basic authentication only; 503 while
+/// `down`.
+struct Camera {
+    base: String,
+    frames: Arc<Mutex<HashMap<String, Vec<u8>>>>,
+    down: Arc<std::sync::atomic::AtomicBool>,
+    task: tokio::task::JoinHandle<()>,
+}
+
+impl Camera {
+    async fn start() -> Camera {
+        use base64::Engine;
+        let frames: Arc<Mutex<HashMap<String, Vec<u8>>>> = Arc::default();
+        let down: Arc<std::sync::atomic::AtomicBool> = Arc::default();
+        let (f, d) = (frames.clone(), down.clone());
+        let expected = format!(
+            "Basic {}",
+            base64::engine::general_purpose::STANDARD
+                .encode(format!("{CAMERA_USER}:{CAMERA_PASSWORD}"))
+        );
+        let app = axum::Router::new().fallback(
+            move |uri: axum::http::Uri, headers: axum::http::HeaderMap| {
+                let (f, d, expected) = (f.clone(), d.clone(), expected.clone());
+                async move {
+                    use axum::response::IntoResponse;
+                    if d.load(std::sync::atomic::Ordering::SeqCst) {
+                        return StatusCode::SERVICE_UNAVAILABLE.into_response();
+                    }
+                    let auth = headers
+                        .get(axum::http::header::AUTHORIZATION)
+                        .and_then(|v| v.to_str().ok());
+                    if auth != Some(expected.as_str()) {
+                        return StatusCode::UNAUTHORIZED.into_response();
+                    }
+                    match f.lock().expect("lock").get(uri.path()) {
+                        Some(b) => ([("content-type", "image/jpeg")], b.clone()).into_response(),
+                        None => StatusCode::NOT_FOUND.into_response(),
+                    }
+                }
+            },
+        );
+        let l = tokio::net::TcpListener::bind("127.0.0.1:0")
+            .await
+            .expect("bind");
+        let base = format!("http://{}", l.local_addr().expect("addr"));
+        let task = tokio::spawn(async move {
+            let _ = axum::serve(l, app).await;
+        });
+        Camera {
+            base,
+            frames,
+            down,
+            task,
+        }
+    }
+
+    fn show(&self, path: &str, jpeg: &[u8]) {
+        self.frames
+            .lock()
+            .expect("lock")
+            .insert(path.to_owned(), jpeg.to_vec());
+    }
+}
+
+impl Drop for Camera {
+    fn drop(&mut self) {
+        self.task.abort();
+    }
+}
+
+fn darknet(name: &str) -> image::RgbImage {
+    let path = format!("/usr/share/darknet/data/{name}");
+    image::open(&path)
+        .unwrap_or_else(|e| panic!("{path} (Debian's darknet, installed by scripts/test.sh): {e}"))
+        .to_rgb8()
+}
+
+fn shared(name: &str) -> Option<image::RgbImage> {
+    let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../shared/data")
+        .join(name);
+    image::open(&path).ok().map(|i| i.to_rgb8())
+}
+
+fn jpeg(img: &image::RgbImage, quality: u8) -> Vec<u8> {
+    let mut out = Vec::new();
+    image::codecs::jpeg::JpegEncoder::new_with_quality(&mut out, quality)
+        .encode_image(img)
+        .expect("encodes");
+    out
+}
+
+/// A room with no one, a person lying on the floor, the same person up.
+struct Frames {
+    what: &'static str,
+    empty: image::RgbImage,
+    fallen: image::RgbImage,
+    up: image::RgbImage,
+}
+
+/// The frame sets: darknet's photos (always here: a person turned a
+/// quarter lies on the floor for the models), and the labelled shared
+/// photos when the development data is present.
+fn frame_sets() -> Vec<Frames> {
+    let person = darknet("person.jpg");
+    let mut sets = vec![Frames {
+        what: "darknet",
+        empty: darknet("horses.jpg"),
+        fallen: image::imageops::rotate90(&person),
+        up: person,
+    }];
+    match (
+        shared("hazards-robots/normal1.jpg"),
+        shared("household/298.jpg"),
+        shared("household/118.jpg"),
+    ) {
+        (Some(empty), Some(fallen), Some(up)) => sets.push(Frames {
+            what: "shared (an empty corridor; a woman fallen at the top of the stairs; a toddler standing)",
+            empty,
+            fallen,
+            up,
+        }),
+        _ => eprintln!("the labelled shared photos are not present (development data only): darknet's photos alone"),
+    }
+    sets
+}
+
+/// Per backend: a store with carol, the state with perception and a
+/// sealing key, its router, carol signed in.
+async fn worlds() -> Vec<(String, Store, AppState, axum::Router, Client)> {
+    let Some(shared) = shared_perception() else {
+        return Vec::new();
+    };
+    let mut out = Vec::new();
+    for (name, store) in common::stores().await {
+        store
+            .create_user("carol", PASSWORD, &[Role::Caregiver], "test")
+            .await
+            .expect("carol");
+        let state = AppState::with_analyzer(store.clone(), Settings::default(), shared.clone())
+            .with_secrets(SecretKey::from_bytes([7; 32]));
+        let app = router(state.clone());
+        let carol = Client::login(&app, "carol", PASSWORD).await;
+        out.push((name, store, state, app, carol));
+    }
+    out
+}
+
+async fn room(c: &Client, name: &str) -> i64 {
+    let r = c.post("/api/v1/rooms", json!({ "name": name })).await;
+    assert_eq!(r.status, StatusCode::CREATED, "{}", r.json);
+    r.json["id"].as_i64().expect("id")
+}
+
+async fn watch(c: &Client, id: i64) -> Value {
+    let all = c.get("/api/v1/watches").await;
+    assert_eq!(all.status, StatusCode::OK, "{}", all.json);
+    all.json
+        .as_array()
+        .expect("list")
+        .iter()
+        .find(|w| w["id"] == id)
+        .cloned()
+        .unwrap_or_else(|| panic!("watch {id} in {}", all.json))
+}
+
+/// Asks the watch to look now and lets the watcher take the look.
+async fn look(c: &Client, w: &Watcher, id: i64) -> Value {
+    let r = c
+        .post(&format!("/api/v1/watches/{id}/look"), json!({}))
+        .await;
+    assert_eq!(r.status, StatusCode::OK, "{}", r.json);
+    assert_eq!(w.tick().await.expect("tick"), 1, "one look taken");
+    watch(c, id).await
+}
+
+/// The seconds of `on the floor for 12 s (2 frames)`.
+fn seconds_of(watched: &str) -> u64 {
+    watched
+        .split_whitespace()
+        .nth(4)
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("seconds in {watched:?}"))
+}
+
+async fn alerts_of(c: &Client, key: &str) -> Vec<Value> {
+    let r = c.get("/api/v1/alerts").await;
+    assert_eq!(r.status, StatusCode::OK, "{}", r.json);
+    r.json
+        .as_array()
+        .expect("alerts")
+        .iter()
+        .filter(|a| a["key"] == key)
+        .cloned()
+        .collect()
+}
+
+#[tokio::test]
+async fn a_camera_watch_skips_unchanged_frames_and_follows_a_fall_until_the_person_is_up() {
+    for (name, store, state, _app, carol) in worlds().await {
+        let camera = Camera::start().await;
+        let watcher = Watcher::new(state.clone());
+        for frames in frame_sets() {
+            let what = format!("{name}, {}", frames.what);
+            let hall = room(&carol, &format!("hall {}", frames.what)).await;
+            let path = format!("/hall-{hall}.jpg");
+            camera.show(&path, &jpeg(&frames.empty, 90));
+            let made = carol
+                .post(
+                    &format!("/api/v1/rooms/{hall}/watches"),
+                    json!({
+                        "kind": "camera", "url": format!("{}{path}", camera.base),
+                        "username": CAMERA_USER, "secret": CAMERA_PASSWORD, "every_s": 60
+                    }),
+                )
+                .await;
+            assert_eq!(made.status, StatusCode::CREATED, "{what}: {}", made.json);
+            assert_eq!(made.json["has_secret"], true);
+            assert!(
+                !made.json.to_string().contains(CAMERA_PASSWORD),
+                "{what}: the secret is never shown: {}",
+                made.json
+            );
+            let id = made.json["id"].as_i64().expect("id");
+            // Kept sealed: the database holds no trace of it.
+            let sealed = store.watch_memory(id).await.expect("memory").sealed_secret;
+            let sealed = sealed.expect("a sealed secret");
+            assert!(
+                !String::from_utf8_lossy(&sealed).contains(CAMERA_PASSWORD),
+                "{what}"
+            );
+
+            // Due at once: the empty room is analysed.
+            assert_eq!(watcher.tick().await.expect("tick"), 1, "{what}");
+            let w = watch(&carol, id).await;
+            assert_eq!(
+                (w["frames"].as_u64(), w["analysed"].as_u64()),
+                (Some(1), Some(1)),
+                "{what}: {w}"
+            );
+            assert_eq!(w["failures"], 0, "{what}: {w}");
+            let first = w["last_analysis_id"].as_i64().expect("analysis");
+            // Its next look is on the schedule.
+            assert_eq!(
+                w["next_run_ms"].as_i64().expect("next") - w["last_run_ms"].as_i64().expect("last"),
+                60_000,
+                "{what}: {w}"
+            );
+            assert_eq!(
+                watcher.tick().await.expect("tick"),
+                0,
+                "{what}: not due again yet"
+            );
+
+            // The same room, encoded anew (other bytes): unchanged, no model ran.
+            camera.show(&path, &jpeg(&frames.empty, 70));
+            let w = look(&carol, &watcher, id).await;
+            assert_eq!(
+                (w["frames"].as_u64(), w["unchanged"].as_u64()),
+                (Some(2), Some(1)),
+                "{what}: {w}"
+            );
+            assert_eq!(w["last_analysis_id"], first, "{what}: no new analysis");
+            assert!(
+                w["last_result"]
+                    .as_str()
+                    .expect("result")
+                    .contains("no model ran"),
+                "{what}: {w}"
+            );
+
+            // A person on the floor: one critical alert at once.
+            camera.show(&path, &jpeg(&frames.fallen, 90));
+            let w = look(&carol, &watcher, id).await;
+            assert_eq!(w["analysed"], 2, "{what}: {w}");
+            let key = format!("room:{hall}/people");
+            let open = alerts_of(&carol, &key).await;
+            assert_eq!(open.len(), 1, "{what}: {open:?}");
+            assert_eq!(open[0]["level"], "critical", "{what}: {}", open[0]);
+            assert_eq!(open[0]["state"], "open");
+            let watched = open[0]["watched"].as_str().expect("watched").to_owned();
+            assert!(
+                watched.starts_with("on the floor for 0 s (1 frame)"),
+                "{what}: {watched}"
+            );
+
+            // The same fall a second later, encoded anew: unchanged, the
+            // duration grows on the one alert.
+            tokio::time::sleep(std::time::Duration::from_millis(1100)).await;
+            camera.show(&path, &jpeg(&frames.fallen, 75));
+            let w = look(&carol, &watcher, id).await;
+            assert_eq!(w["unchanged"], 2, "{what}: {w}");
+            let open = alerts_of(&carol, &key).await;
+            assert_eq!(open.len(), 1, "{what}: one alert: {open:?}");
+            let watched = open[0]["watched"].as_str().expect("watched");
+            assert!(watched.ends_with("s (2 frames)"), "{what}: {watched}");
+            assert!(
+                seconds_of(watched) >= 1,
+                "{what}: the duration grows: {watched}"
+            );
+            assert!(
+                open[0]["last_seen_ms"].as_i64() > open[0]["at_ms"].as_i64(),
+                "{what}: {}",
+                open[0]
+            );
+            let detail = carol
+                .get(&format!("/api/v1/alerts/{}", open[0]["id"]))
+                .await;
+            assert!(detail.json.to_string().contains(watched), "{what}");
+
+            // Seen up again: resolved, with that frame.
+            camera.show(&path, &jpeg(&frames.up, 90));
+            let w = look(&carol, &watcher, id).await;
+            let up = w["last_analysis_id"].as_i64().expect("analysis");
+            let done = alerts_of(&carol, &key).await;
+            assert_eq!(done.len(), 1, "{what}: {done:?}");
+            assert_eq!(done[0]["state"], "resolved", "{what}: {}", done[0]);
+            let r = &done[0]["resolved"];
+            assert_eq!(r["by"], format!("watch:{id}"), "{what}: {r}");
+            assert_eq!(r["analysis_id"], up, "{what}: {r}");
+            assert!(
+                r["reason"]
+                    .as_str()
+                    .expect("reason")
+                    .starts_with("seen up again (standing)"),
+                "{what}: {r}"
+            );
+            assert_eq!(w["analysed"], 3, "{what}: {w}");
+            assert!(
+                w.get("person").is_none() || w["person"].is_null(),
+                "{what}: {w}"
+            );
+
+            // The camera goes down: each look says so; the third in a row warns.
+            camera.down.store(true, std::sync::atomic::Ordering::SeqCst);
+            for n in 1..=3 {
+                let w = look(&carol, &watcher, id).await;
+                assert_eq!(w["failures"], n, "{what}: {w}");
+                assert!(
+                    w["last_result"].as_str().expect("result").contains("503"),
+                    "{what}: {w}"
+                );
+            }
+            let failing = alerts_of(&carol, &format!("watch:{id}/failing")).await;
+            assert_eq!(failing.len(), 1, "{what}: {failing:?}");
+            assert_eq!(failing[0]["level"], "warning");
+            // Back up: the look works and the warning resolves.
+            camera
+                .down
+                .store(false, std::sync::atomic::Ordering::SeqCst);
+            let w = look(&carol, &watcher, id).await;
+            assert_eq!(w["failures"], 0, "{what}: {w}");
+            let failing = alerts_of(&carol, &format!("watch:{id}/failing")).await;
+            assert_eq!(failing[0]["state"], "resolved", "{what}: {failing:?}");
+
+            // Ended: no more looks.
+            let r = carol
+                .post(&format!("/api/v1/watches/{id}/remove"), json!({}))
+                .await;
+            assert_eq!(r.status, StatusCode::NO_CONTENT, "{what}");
+            let r = carol
+                .post(&format!("/api/v1/watches/{id}/look"), json!({}))
+                .await;
+            assert_eq!(r.status, StatusCode::NOT_FOUND, "{what}");
+        }
+    }
+}
+
+#[tokio::test]
+async fn a_camera_watch_refuses_what_it_cannot_use() {
+    for (name, _store, _state, _app, carol) in worlds().await {
+        let hall = room(&carol, "hall").await;
+        let at = format!("/api/v1/rooms/{hall}/watches");
+        for (body, says) in [
+            (
+                json!({"kind": "camera", "url": "ftp://cam/x.jpg", "every_s": 60}),
+                "http or https",
+            ),
+            (
+                json!({"kind": "camera", "url": "http://u:p@cam/x.jpg", "every_s": 60}),
+                "own fields",
+            ),
+            (
+                json!({"kind": "camera", "url": "http://cam/x.jpg", "every_s": 5}),
+                "10 s to 86400 s",
+            ),
+            (
+                json!({"kind": "camera", "url": "http://cam/x.jpg", "every_s": 60, "night_every_s": 600}),
+                "go together",
+            ),
+            (
+                json!({"kind": "camera", "url": "http://cam/x.jpg", "every_s": 60, "night_every_s": 600, "night_hours": "late"}),
+                "HH:MM",
+            ),
+            (
+                json!({"kind": "camera", "every_s": 60}),
+                "needs the snapshot's url",
+            ),
+            (
+                json!({"kind": "robot", "robot_id": 999, "viewpoint": {"x_m": 0, "y_m": 0, "z_m": 1, "yaw_rad": 0, "pitch_rad": 0.3}, "every_s": 60}),
+                "robot 999 not found",
+            ),
+        ] {
+            let r = carol.post(&at, body.clone()).await;
+            assert!(
+                r.status == StatusCode::UNPROCESSABLE_ENTITY || r.status == StatusCode::NOT_FOUND,
+                "{name}: {body}: {} {}",
+                r.status,
+                r.json
+            );
+            assert!(
+                r.json["error"].as_str().expect("error").contains(says),
+                "{name}: {body}: {}",
+                r.json
+            );
+        }
+        let r = carol
+            .post(
+                "/api/v1/rooms/999/watches",
+                json!({"kind": "camera", "url": "http://cam/x.jpg", "every_s": 60}),
+            )
+            .await;
+        assert_eq!(r.status, StatusCode::NOT_FOUND, "{name}: {}", r.json);
+    }
+}
