@@ -448,3 +448,387 @@ async fn a_camera_watch_refuses_what_it_cannot_use() {
         assert_eq!(r.status, StatusCode::NOT_FOUND, "{name}: {}", r.json);
     }
 }
+
+/// Serves `app` on loopback; its base URL.
+async fn serve(app: axum::Router) -> (String, tokio::task::JoinHandle<()>) {
+    let l = tokio::net::TcpListener::bind("127.0.0.1:0")
+        .await
+        .expect("bind");
+    let base = format!("http://{}", l.local_addr().expect("addr"));
+    let task = tokio::spawn(async move {
+        let _ = axum::serve(
+            l,
+            app.into_make_service_with_connect_info::<std::net::SocketAddr>(),
+        )
+        .await;
+    });
+    (base, task)
+}
+
+/// Runs the simulated robot until it has polled twice with nothing to do.
+async fn run_robot(
+    base: &str,
+    token: &str,
+    frames: &std::path::Path,
+    answer: Option<&str>,
+) -> String {
+    let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_mars"));
+    cmd.args([
+        "robot",
+        "--server",
+        base,
+        "--token",
+        token,
+        "--idle-polls",
+        "2",
+        "--wait-s",
+        "1",
+    ])
+    .arg("--frames")
+    .arg(frames);
+    if let Some(a) = answer {
+        cmd.args(["--answer", a]);
+    }
+    let out = tokio::task::spawn_blocking(move || cmd.output())
+        .await
+        .expect("join")
+        .expect("mars robot runs");
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(out.status.success(), "{text}");
+    text
+}
+
+fn ntfy_to(names: &[&str]) -> mars_server::alerting::channels::AlertsConfig {
+    use mars_server::alerting::channels::{AlertsConfig, ChannelConfig, ContactConfig};
+    AlertsConfig {
+        escalate_after_s: Some(3600),
+        channels: vec![ChannelConfig {
+            name: "phones".into(),
+            kind: mars_wire::ChannelKind::Ntfy,
+            url: "http://127.0.0.1:9/mars".into(),
+            secret_env: None,
+            token_env: None,
+            username: None,
+            password_env: None,
+            topic_prefix: None,
+            discovery_prefix: None,
+            from: None,
+            to: None,
+            thumbnail: false,
+            secret: None,
+            unusable: None,
+            from_page: false,
+        }],
+        contacts: names
+            .iter()
+            .map(|n| ContactConfig {
+                name: (*n).into(),
+                channels: vec!["phones".into()],
+                min_level: None,
+                quiet_hours: None,
+                from_page: false,
+            })
+            .collect(),
+        ..AlertsConfig::default()
+    }
+}
+
+#[tokio::test]
+async fn a_robot_watch_sends_the_simulated_robot_to_look_and_asks_the_person_on_the_floor() {
+    let frames = std::env::temp_dir().join(format!("mars-watch-frame-{}.jpg", std::process::id()));
+    std::fs::write(
+        &frames,
+        jpeg(&image::imageops::rotate90(&darknet("person.jpg")), 90),
+    )
+    .expect("frame");
+    for (name, store, state, _app, _carol) in worlds().await {
+        let d = mars_server::alerting::Dispatcher::new(
+            store.clone(),
+            mars_server::alerting::channels::check(&ntfy_to(&["anna", "ben"]), |_| None),
+        );
+        let state = state.with_alerting(d);
+        let app = router(state.clone());
+        let (base, server) = serve(app.clone()).await;
+        let carol = Client::login(&app, "carol", PASSWORD).await;
+        let watcher = Watcher::new(state.clone());
+        let (robot, token) = store.register_robot("rover").await.expect("robot");
+        let token = token.expose().to_owned();
+        let viewpoint =
+            json!({"x_m": 1.0, "y_m": 0.5, "z_m": 1.0, "yaw_rad": 0.0, "pitch_rad": 0.35});
+        let hall = room(&carol, "hall").await;
+        let made = carol
+            .post(
+                &format!("/api/v1/rooms/{hall}/watches"),
+                json!({"kind": "robot", "robot_id": robot.0, "viewpoint": viewpoint, "every_s": 30}),
+            )
+            .await;
+        assert_eq!(made.status, StatusCode::CREATED, "{name}: {}", made.json);
+        let id = made.json["id"].as_i64().expect("id");
+
+        // On schedule: one observe command, the next look 30 s on.
+        assert_eq!(watcher.tick().await.expect("tick"), 1);
+        let w = watch(&carol, id).await;
+        assert!(
+            w["last_result"]
+                .as_str()
+                .expect("r")
+                .starts_with("sent rover to look"),
+            "{name}: {w}"
+        );
+        assert_eq!(
+            w["next_run_ms"].as_i64().expect("n") - w["last_run_ms"].as_i64().expect("l"),
+            30_000
+        );
+        assert_eq!(
+            watcher.tick().await.expect("tick"),
+            0,
+            "{name}: not due yet"
+        );
+        // Asked again before the robot did it: no second command, and it says so.
+        let w = look(&carol, &watcher, id).await;
+        assert_eq!(w["failures"], 1, "{name}: {w}");
+        assert!(
+            w["last_result"]
+                .as_str()
+                .expect("r")
+                .contains("has not done the last observe command"),
+            "{name}: {w}"
+        );
+        let audit = store.audit_log().await.expect("audit");
+        assert!(
+            audit.iter().any(|e| e.action == "watch.add"
+                && e.detail.contains("route to the viewpoint approved")
+                && e.actor.starts_with("user:")),
+            "{name}: the route's approval is audited"
+        );
+
+        // The robot looks: a person lying on the floor. It asks them; nobody answers.
+        let said = run_robot(&base, &token, &frames, None).await;
+        assert!(said.contains("looked at room"), "{name}: {said}");
+        assert!(said.contains("asked: Are you all right?"), "{name}: {said}");
+        let key = format!("room:{hall}/people");
+        let a = alerts_of(&carol, &key).await;
+        assert_eq!(a.len(), 1, "{name}: {a:?}");
+        assert_eq!(
+            (a[0]["level"].as_str(), a[0]["state"].as_str()),
+            (Some("critical"), Some("open")),
+            "{name}: {}",
+            a[0]
+        );
+        assert_eq!(
+            a[0]["climbed"], 1,
+            "{name}: no answer climbs the ladder: {}",
+            a[0]
+        );
+        let detail = carol.get(&format!("/api/v1/alerts/{}", a[0]["id"])).await;
+        let events = detail.json["events"].to_string();
+        assert!(
+            events.contains("no answer to rover's question"),
+            "{name}: {events}"
+        );
+        let told: Vec<&str> = detail.json["deliveries"]
+            .as_array()
+            .expect("deliveries")
+            .iter()
+            .filter_map(|d| d["contact"].as_str())
+            .collect();
+        assert!(
+            told.contains(&"ben"),
+            "{name}: the next contact is told at once: {told:?}"
+        );
+        let w = watch(&carol, id).await;
+        assert_eq!(
+            (w["analysed"].as_u64(), w["failures"].as_u64()),
+            (Some(1), Some(0)),
+            "{name}: {w}"
+        );
+
+        // A stopped robot gets no watch commands.
+        store
+            .emergency_stop(mars_storage::robots::RobotId(robot.0), "user:carol")
+            .await
+            .expect("stop");
+        let w = look(&carol, &watcher, id).await;
+        assert!(
+            w["last_result"]
+                .as_str()
+                .expect("r")
+                .contains("emergency stop"),
+            "{name}: {w}"
+        );
+        let queued: i64 = store
+            .robots(30_000)
+            .await
+            .expect("robots")
+            .iter()
+            .find(|r| r.id == robot.0)
+            .map(|r| r.queued)
+            .expect("rover");
+        assert_eq!(queued, 0, "{name}: nothing queued while stopped");
+        store
+            .resume_robot(mars_storage::robots::RobotId(robot.0), "user:carol")
+            .await
+            .expect("resume");
+
+        // Another room; this time the person answers: acknowledged in their name, audited.
+        let bedroom = room(&carol, "bedroom").await;
+        let made = carol
+            .post(
+                &format!("/api/v1/rooms/{bedroom}/watches"),
+                json!({"kind": "robot", "robot_id": robot.0, "viewpoint": viewpoint, "every_s": 30}),
+            )
+            .await;
+        let second = made.json["id"].as_i64().expect("id");
+        let r = carol
+            .post(&format!("/api/v1/watches/{id}/remove"), json!({}))
+            .await;
+        assert_eq!(r.status, StatusCode::NO_CONTENT);
+        assert_eq!(watcher.tick().await.expect("tick"), 1);
+        run_robot(&base, &token, &frames, Some("yes")).await;
+        let a = alerts_of(&carol, &format!("room:{bedroom}/people")).await;
+        assert_eq!(a.len(), 1, "{name}: {a:?}");
+        assert_eq!(a[0]["state"], "acknowledged", "{name}: {}", a[0]);
+        assert_eq!(
+            a[0]["acknowledged"]["by"], "person:rover",
+            "{name}: {}",
+            a[0]
+        );
+        assert!(
+            a[0]["acknowledged"]["note"]
+                .as_str()
+                .expect("note")
+                .contains("\"yes\""),
+            "{name}: {}",
+            a[0]
+        );
+        assert_eq!(a[0]["climbed"].as_u64().unwrap_or(0), 0, "{name}");
+        let audit = store.audit_log().await.expect("audit");
+        assert!(
+            audit
+                .iter()
+                .any(|e| e.actor == "person:rover" && e.subject == format!("alert:{}", a[0]["id"])),
+            "{name}: the person's answer is audited"
+        );
+        assert!(watch(&carol, second).await["analysed"] == 1);
+        server.abort();
+    }
+}
+
+/// The plan of `analysis` approved for `robot`, and every command of it
+/// run and acked as done.
+async fn run_plan(store: &Store, analysis: i64, robot: mars_storage::robots::RobotId) {
+    let plan = format!("plan-{analysis}");
+    store
+        .approve(&plan, robot, None, "user:carol", 3)
+        .await
+        .expect("approve");
+    while let Some(l) = store.lease(robot, 30_000).await.expect("lease") {
+        store
+            .ack(
+                robot,
+                l.id,
+                &l.lease_token,
+                &mars_storage::queue::Outcome::Succeeded,
+            )
+            .await
+            .expect("ack");
+    }
+}
+
+#[tokio::test]
+async fn a_done_plan_resolves_its_alert_only_when_a_new_frame_shows_the_hazard_gone() {
+    let cars = darknet("dog.jpg");
+    for (name, store, state, _app, carol) in worlds().await {
+        let camera = Camera::start().await;
+        let watcher = Watcher::new(state.clone());
+        let (robot, _) = store.register_robot("rover").await.expect("robot");
+        for (room_name, after, gone) in [
+            (
+                "yard, still there",
+                image::imageops::flip_horizontal(&cars),
+                false,
+            ),
+            ("drive, gone", darknet("horses.jpg"), true),
+        ] {
+            let what = format!("{name}, {room_name}");
+            let place = room(&carol, room_name).await;
+            let path = format!("/cam-{place}.jpg");
+            camera.show(&path, &jpeg(&cars, 90));
+            let made = carol
+                .post(
+                    &format!("/api/v1/rooms/{place}/watches"),
+                    json!({"kind": "camera", "url": format!("{}{path}", camera.base),
+                           "username": CAMERA_USER, "secret": CAMERA_PASSWORD, "every_s": 600}),
+                )
+                .await;
+            assert_eq!(made.status, StatusCode::CREATED, "{what}: {}", made.json);
+            let id = made.json["id"].as_i64().expect("id");
+            assert_eq!(watcher.tick().await.expect("tick"), 1);
+            let w = watch(&carol, id).await;
+            let first = w["last_analysis_id"].as_i64().expect("analysis");
+            let key = format!("room:{place}/other");
+            let a = alerts_of(&carol, &key).await;
+            assert_eq!(a.len(), 1, "{what}: the cars are a High risk: {a:?}");
+
+            // The plan answering it is done: the watch looks again at once.
+            run_plan(&store, first, robot).await;
+            let settled = mars_server::alerting::settle_answered(&store)
+                .await
+                .expect("settle");
+            assert_eq!(settled.verifying.len(), 1, "{what}: {settled:?}");
+            assert!(
+                settled.resolved.is_empty(),
+                "{what}: not resolved by the plan alone"
+            );
+            assert_eq!(alerts_of(&carol, &key).await[0]["state"], "open", "{what}");
+            camera.show(&path, &jpeg(&after, 90));
+            assert_eq!(
+                watcher.tick().await.expect("tick"),
+                1,
+                "{what}: looked at once"
+            );
+            let w = watch(&carol, id).await;
+            let later = w["last_analysis_id"].as_i64().expect("analysis");
+            assert_ne!(later, first, "{what}: a new analysis");
+            let a = alerts_of(&carol, &key).await;
+            let detail = carol.get(&format!("/api/v1/alerts/{}", a[0]["id"])).await;
+            let events = detail.json["events"].to_string();
+            assert!(
+                events.contains("is done: it resolves when a new frame"),
+                "{what}: {events}"
+            );
+            if gone {
+                assert_eq!(a[0]["state"], "resolved", "{what}: {}", a[0]);
+                let r = &a[0]["resolved"];
+                assert_eq!(r["analysis_id"], later, "{what}: {r}");
+                assert_eq!(
+                    a[0]["first_analysis_id"], first,
+                    "{what}: both analyses linked"
+                );
+                assert!(
+                    r["reason"].as_str().expect("reason").starts_with(&format!(
+                        "gone after plan-{first} was done: not seen by camera"
+                    )),
+                    "{what}: {r}"
+                );
+            } else {
+                assert_eq!(a[0]["state"], "open", "{what}: {}", a[0]);
+                assert!(
+                    events.contains(&format!(
+                        "still there after plan-{first} was done: seen by camera"
+                    )),
+                    "{what}: {events}"
+                );
+                // Once said, not said again for the same plan.
+                let again = mars_server::alerting::settle_answered(&store)
+                    .await
+                    .expect("settle");
+                assert!(again.verifying.is_empty(), "{what}: {again:?}");
+            }
+        }
+    }
+}
