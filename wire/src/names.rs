@@ -353,6 +353,12 @@ named! {
         ChannelRemoved => "channel_removed",
         /// The caregiver's own notification choices were saved.
         ContactSaved => "contact_saved",
+        /// A watch was made.
+        WatchSaved => "watch_saved",
+        /// A watch was asked to look now.
+        Looking => "looking",
+        /// A watch was ended.
+        WatchEnded => "watch_ended",
         /// Anything else that succeeded.
         Done => "done",
     }
@@ -390,6 +396,11 @@ impl Notice {
             Notice::ChannelSaved => "Channel saved: send a test to see it work.",
             Notice::ChannelRemoved => "Channel removed: nothing more is sent through it.",
             Notice::ContactSaved => "Saved: this is how MARS reaches you from now on.",
+            Notice::WatchSaved => {
+                "Watch made: it looks now, then on its schedule. Its looks show on the room's card."
+            }
+            Notice::Looking => "Looking now: the room's card shows what it saw in a moment.",
+            Notice::WatchEnded => "Watch ended: the room is no longer looked at.",
             Notice::Done => "Done.",
         }
     }
@@ -449,6 +460,8 @@ named! {
         BadContact => "bad_contact",
         /// A channel of the config file, which the dashboard cannot change.
         FileChannel => "file_channel",
+        /// A watch that cannot run.
+        BadWatch => "bad_watch",
         /// Anything else.
         Failed => "failed",
     }
@@ -485,6 +498,7 @@ impl Refusal {
             422 if last == "reject" || last == "resolve" => Refusal::ReasonNeeded,
             422 if path == "alerts/channels" => Refusal::BadChannel,
             422 if path == "alerts/contacts/me" => Refusal::BadContact,
+            422 if last == "watches" => Refusal::BadWatch,
             400 | 422 => Refusal::Invalid,
             423 => Refusal::RobotStopped,
             429 => Refusal::TooManyTries,
@@ -542,6 +556,9 @@ impl Refusal {
             }
             Refusal::FileChannel => {
                 "That channel is set in the configuration file: change it there."
+            }
+            Refusal::BadWatch => {
+                "The watch was not made: a camera needs an http(s) snapshot address (its user name and password in their own fields), a robot a viewpoint; it looks every 10 s to a day, and night hours are HH:MM-HH:MM."
             }
             Refusal::Failed => "The server could not do this: see its log.",
         }

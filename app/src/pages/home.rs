@@ -8,11 +8,14 @@ use crate::model::{
 use leptos::prelude::*;
 use leptos_meta::Title;
 
+use super::watches::RoomWatches;
+
 type HomeData = (
     Vec<AnalysisSummary>,
     Vec<AlertRecord>,
     Vec<RobotInfo>,
     Vec<RoomSummary>,
+    Vec<mars_wire::WatchView>,
 );
 
 /// The home page.
@@ -25,15 +28,17 @@ pub fn Home() -> impl IntoView {
             let b = api::get::<Vec<AlertRecord>>("/api/v1/alerts?active=true".into());
             let c = api::get::<Vec<RobotInfo>>("/api/v1/robots".into());
             let d = api::get::<Vec<RoomSummary>>("/api/v1/rooms".into());
+            let e = api::get::<Vec<mars_wire::WatchView>>("/api/v1/watches".into());
             async move {
-                Ok::<HomeData, _>((a.await?, b.await?, c.await?, d.await?)) as ApiResult<HomeData>
+                Ok::<HomeData, _>((a.await?, b.await?, c.await?, d.await?, e.await?))
+                    as ApiResult<HomeData>
             }
         },
     );
     view! {
         <Title text="Home"/>
         <h1>"Home"</h1>
-        {signed_in(data, |me, (analyses, alerts, robots, rooms)| {
+        {signed_in(data, |me, (analyses, alerts, robots, rooms, watches)| {
             let stopped = robots.iter().filter(|r| r.stopped_ms.is_some()).count();
             view! {
                 <div class="grid">
@@ -52,6 +57,7 @@ pub fn Home() -> impl IntoView {
                                             AlertLevel::Info => "● Info",
                                         };
                                         let taken = a.acknowledged.as_ref().map(|k| format!(" · taken on by {}", k.by));
+                                        let watched = a.watched.as_ref().map(|w| format!(" · watched: {w}"));
                                         let open = a.state == AlertState::Open;
                                         view! {
                                             <li class:high=urgent>
@@ -61,6 +67,7 @@ pub fn Home() -> impl IntoView {
                                                     {utc(a.at_ms)} " · " {subject_link(&a.subject)}
                                                     {(a.times_seen > 1).then(|| format!(" · seen {} times", a.times_seen))}
                                                     {taken}
+                                                    {watched}
                                                 </small>
                                                 {open.then(|| view! {
                                                     <form method="post" action=format!("/ui/alerts/{}/acknowledge", a.id) class="inline">
@@ -83,7 +90,11 @@ pub fn Home() -> impl IntoView {
                         } else {
                             view! {
                                 <ul class="rooms">
-                                    {rooms.into_iter().map(|r| view! {
+                                    {rooms.into_iter().map(|r| {
+                                        let theirs: Vec<_> = watches.iter().filter(|w| w.room_id == r.room.id).cloned().collect();
+                                        let room_id = r.room.id;
+                                        let (me, robots) = (me.clone(), robots.clone());
+                                        view! {
                                         <li>
                                             <strong>{r.room.name.clone()}</strong>
                                             " — " {r.facts} {if r.facts == 1 { " fact kept" } else { " facts kept" }} ". "
@@ -102,8 +113,9 @@ pub fn Home() -> impl IntoView {
                                                 }.into_any(),
                                                 None => view! { "No photo yet." }.into_any(),
                                             }}
+                                            <RoomWatches room_id watches=theirs robots me/>
                                         </li>
-                                    }).collect_view()}
+                                    }}).collect_view()}
                                 </ul>
                             }.into_any()
                         }}

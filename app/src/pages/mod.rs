@@ -9,6 +9,7 @@ pub mod home;
 pub mod profiles;
 pub mod robots;
 pub mod upload;
+pub mod watches;
 
 use crate::components::{Session, SignInForm};
 use leptos::prelude::*;

@@ -95,8 +95,11 @@ fn notice(path: &str) -> Notice {
         "resolve" => Notice::AlertResolved,
         "remove" if path.starts_with("alerts/channels/") => Notice::ChannelRemoved,
         "remove" if path.starts_with("alerts/contacts/") => Notice::Done,
+        "remove" if path.starts_with("watches/") => Notice::WatchEnded,
         "remove" => Notice::FactRemoved,
         "channels" => Notice::ChannelSaved,
+        "watches" => Notice::WatchSaved,
+        "look" => Notice::Looking,
         "me" => Notice::ContactSaved,
         _ => Notice::Done,
     }
@@ -169,7 +172,9 @@ async fn call(
 const CHECKBOXES: &[&str] = &["thumbnail"];
 
 /// The JSON body of a form's fields: `NAME[]` fields (repeated checkboxes)
-/// as an array `NAME`, checkboxes as booleans, `*_id` fields as integers.
+/// as an array `NAME`, checkboxes as booleans, `*_id` and `*_s` fields as
+/// integers, `OBJECT.FIELD` fields as numbers of a nested object (a
+/// viewpoint's `viewpoint.x_m`).
 fn fields_json(fields: &[(String, String)]) -> Value {
     let mut obj = Map::new();
     for (k, v) in fields {
@@ -189,8 +194,19 @@ fn fields_json(fields: &[(String, String)]) -> Value {
         if k == "csrf" || k == "back" || v.trim().is_empty() {
             continue;
         }
+        if let Some((object, inner)) = k.split_once('.') {
+            let value = v
+                .trim()
+                .parse::<f64>()
+                .map_or_else(|_| json!(v), |n| json!(n));
+            let entry = obj.entry(object).or_insert_with(|| json!({}));
+            if let Some(o) = entry.as_object_mut() {
+                o.insert(inner.to_owned(), value);
+            }
+            continue;
+        }
         let value = match v.trim().parse::<i64>() {
-            Ok(n) if k.ends_with("_id") => json!(n),
+            Ok(n) if k.ends_with("_id") || k.ends_with("_s") => json!(n),
             _ => json!(v),
         };
         obj.insert(k.clone(), value);
@@ -711,5 +727,15 @@ mod tests {
             f("name", "12"),
         ]);
         assert_eq!(j, json!({ "robot_id": 7, "name": "12" }));
+        let j = fields_json(&[
+            f("kind", "robot"),
+            f("every_s", "300"),
+            f("viewpoint.x_m", "1.5"),
+            f("viewpoint.pitch_rad", "0.35"),
+        ]);
+        assert_eq!(
+            j,
+            json!({ "kind": "robot", "every_s": 300, "viewpoint": { "x_m": 1.5, "pitch_rad": 0.35 } })
+        );
     }
 }

@@ -1218,3 +1218,121 @@ async fn a_page_address_with_words_in_it_never_shows_those_words() {
         assert!(api.body.contains("must be a whole number"), "{}", api.body);
     }
 }
+
+/// A room is watched from its card: a robot watch made by the form (its
+/// viewpoint's numbers and interval read from the fields), shown with its
+/// schedule and what it saw, looked at now and ended by its buttons; a
+/// camera watch whose address carries a password is refused with the
+/// reason.
+#[tokio::test]
+async fn a_room_is_watched_from_its_card_on_the_home_page() {
+    for (name, store) in common::stores().await {
+        let app = app_with_user(&store).await;
+        let (cookie, csrf) = sign_in(&app).await;
+        let (robot, _) = store.register_robot("rosie").await.expect("robot");
+        let room = store.create_room("hall", "user:carol").await.expect("room");
+        let at = format!("/ui/rooms/{}/watches", room.id);
+        let robot_id = robot.0.to_string();
+        let r = send(
+            &app,
+            form(
+                &at,
+                Some(&cookie),
+                &[
+                    ("csrf", &csrf),
+                    ("back", "/"),
+                    ("kind", "robot"),
+                    ("robot_id", &robot_id),
+                    ("viewpoint.x_m", "1.5"),
+                    ("viewpoint.y_m", "0.5"),
+                    ("viewpoint.z_m", "1.0"),
+                    ("viewpoint.yaw_rad", "0"),
+                    ("viewpoint.pitch_rad", "0.35"),
+                    ("every_s", "300"),
+                ],
+            ),
+        )
+        .await;
+        assert_eq!(
+            param(&r.location, "notice").as_deref(),
+            Some("watch_saved"),
+            "{name}: {}",
+            r.location
+        );
+        let page = send(&app, get("/", Some(&cookie))).await;
+        for says in [
+            "Watched by rosie (route approved by user:carol), every 5 minutes",
+            "Last look not yet UTC",
+            "0 frames: 0 analysed, 0 unchanged (no model ran), 0 superseded",
+            "Look now",
+            "End this watch",
+            "route to the viewpoint once: its look commands are queued without another approval",
+        ] {
+            assert!(
+                page.body.contains(says),
+                "{name}: the page does not say {says:?}"
+            );
+        }
+        let w = store.watches(Some(room.id)).await.expect("watches");
+        assert_eq!(w.len(), 1, "{name}");
+        assert_eq!(w[0].every_s, 300);
+        assert_eq!(w[0].viewpoint.map(|v| v.x_m), Some(1.5));
+        let r = send(
+            &app,
+            form(
+                &format!("/ui/watches/{}/look", w[0].id),
+                Some(&cookie),
+                &[("csrf", &csrf), ("back", "/")],
+            ),
+        )
+        .await;
+        assert_eq!(
+            param(&r.location, "notice").as_deref(),
+            Some("looking"),
+            "{name}"
+        );
+        let r = send(
+            &app,
+            form(
+                &at,
+                Some(&cookie),
+                &[
+                    ("csrf", &csrf),
+                    ("back", "/"),
+                    ("kind", "camera"),
+                    ("url", "http://admin:hunter2@camera.local/snapshot.jpg"),
+                    ("every_s", "60"),
+                ],
+            ),
+        )
+        .await;
+        assert_eq!(
+            param(&r.location, "error").as_deref(),
+            Some("bad_watch"),
+            "{name}: {}",
+            r.location
+        );
+        let r = send(
+            &app,
+            form(
+                &format!("/ui/watches/{}/remove", w[0].id),
+                Some(&cookie),
+                &[("csrf", &csrf), ("back", "/")],
+            ),
+        )
+        .await;
+        assert_eq!(
+            param(&r.location, "notice").as_deref(),
+            Some("watch_ended"),
+            "{name}"
+        );
+        assert!(
+            store
+                .watches(Some(room.id))
+                .await
+                .expect("watches")
+                .is_empty(),
+            "{name}"
+        );
+    }
+}
