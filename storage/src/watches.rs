@@ -262,13 +262,14 @@ impl Store {
 
     /// What the watching service kept of a watch.
     pub async fn watch_memory(&self, id: i64) -> Result<WatchMemory, StoreError> {
-        let row: Option<(
+        type MemoryRow = (
             Option<Vec<u8>>,
             Option<Vec<u8>>,
             Option<String>,
             Option<String>,
             Option<i64>,
-        )> = sqlx::query_as(
+        );
+        let row: Option<MemoryRow> = sqlx::query_as(
             "SELECT secret, signature, frame_hash, track, command_id FROM watches WHERE id = $1",
         )
         .bind(id)

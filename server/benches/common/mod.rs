@@ -1,5 +1,8 @@
 //! What the server's benches share: a fresh store per backend and percentiles.
 
+// Each bench uses a part of it.
+#![allow(dead_code)]
+
 use mars_storage::Store;
 use serde_json::{Value, json};
 
