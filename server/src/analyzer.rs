@@ -115,7 +115,7 @@ pub const ROBOT_FOOTPRINT_M: f64 = 0.35;
 pub const HEIGHT_DISAGREES_M: f64 = 0.15;
 
 /// A robot's view: its camera's place in its map, and its own.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct RobotView {
     /// The floor frame's place in the robot's map.
     pub viewpoint: Viewpoint,

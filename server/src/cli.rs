@@ -25,6 +25,8 @@ pub enum Command {
     AddRobot(AddRobotArgs),
     /// A simulated robot that pulls, executes and acks commands.
     Robot(crate::robot_sim::RobotArgs),
+    /// Analyse watched frames from the job table of a shared database (PostgreSQL), beside `mars serve`.
+    Worker(WorkerArgs),
     /// The same photos or scenes through builtin, mllm and hybrid risk agents: a table of the risks each found.
     Compare(CompareArgs),
     /// Per-family recall and precision of photo analyses against hand labels, per set of perception signals.
@@ -37,6 +39,26 @@ pub struct DatabaseArgs {
     /// sqlite://FILE or postgres://USER:PASS@HOST/DB.
     #[arg(long, env = "DATABASE_URL", default_value = "sqlite://data/mars.db")]
     pub database: String,
+}
+
+/// Arguments of `mars worker`.
+#[derive(Debug, Args)]
+pub struct WorkerArgs {
+    /// The database `mars serve` uses.
+    #[command(flatten)]
+    pub db: DatabaseArgs,
+    /// This worker's name in the job table (default: the host name and process id).
+    #[arg(long)]
+    pub name: Option<String>,
+    /// Workers in this process.
+    #[arg(long, default_value_t = 1)]
+    pub workers: usize,
+    /// How long a job is leased, seconds: a worker that dies gives its job to another after it.
+    #[arg(long, default_value_t = 30)]
+    pub lease_s: u64,
+    /// Perception's models and camera, as `mars serve` takes them.
+    #[command(flatten)]
+    pub perception: PerceptionArgs,
 }
 
 /// Arguments of `mars serve`: each overrides the config file, which overrides the defaults.

@@ -273,6 +273,15 @@ fn file(
             );
             Ok(())
         }
+        202 => {
+            let q: mars_wire::ObservationQueued =
+                res.json().context("reading the observation's answer")?;
+            println!(
+                "robot: observation of {} filed: queued for analysis as job {}",
+                o.photo.0, q.job_id
+            );
+            Ok(())
+        }
         401 => bail!("the server refused this robot's token"),
         s => bail!(
             "the observation was refused ({s}): {}",

@@ -3,7 +3,7 @@
 //! Ctrl+C and SIGTERM.
 
 use crate::analyzer::Analyzer;
-use crate::cli::{AddRobotArgs, CreateAdminArgs, ServeArgs};
+use crate::cli::{AddRobotArgs, CreateAdminArgs, ServeArgs, WorkerArgs};
 use crate::config::{FileConfig, ServeConfig};
 use crate::http::{AppState, Settings};
 use anyhow::Context;
@@ -212,6 +212,14 @@ pub fn serve(a: &ServeArgs) -> anyhow::Result<ExitCode> {
         let watcher = tokio::spawn(crate::watching::run(crate::watching::Watcher::new(
             state.clone(),
         )));
+        let workers: Vec<_> = (0..crate::watching::worker::WORKERS)
+            .map(|i| {
+                let name = format!("serve-{}-{i}", std::process::id());
+                tokio::spawn(crate::watching::worker::run(
+                    crate::watching::worker::Worker::new(state.clone(), name),
+                ))
+            })
+            .collect();
         let wakers = state.wakers.clone();
         let listener_task = Store::listen_robots(&c.database, move |robot| wakers.wake(robot))
             .await
@@ -246,7 +254,46 @@ pub fn serve(a: &ServeArgs) -> anyhow::Result<ExitCode> {
         sweeper.abort();
         dispatcher.abort();
         watcher.abort();
+        for w in workers {
+            w.abort();
+        }
         if let Some(t) = changes_task {
+            t.abort();
+        }
+        Ok(ExitCode::SUCCESS)
+    })
+}
+
+/// Runs analysis workers against the database until Ctrl+C or SIGTERM.
+pub fn worker(a: &WorkerArgs) -> anyhow::Result<ExitCode> {
+    let settings = a.perception.over(crate::analyzer::PerceptionSettings::default());
+    let perception = settings
+        .load()
+        .context("a worker needs the perception models (./scripts/setup-models.sh)")?;
+    let analyzer = std::sync::Arc::new(Analyzer::with_perception(settings, perception, None));
+    let base = a
+        .name
+        .clone()
+        .unwrap_or_else(|| format!("worker-{}", std::process::id()));
+    runtime()?.block_on(async {
+        let store = Store::connect(&a.db.database)
+            .await
+            .with_context(|| format!("opening {}", redact(&a.db.database)))?;
+        let state = AppState::with_analyzer(store, Settings::default(), analyzer);
+        let tasks: Vec<_> = (0..a.workers.max(1))
+            .map(|i| {
+                let w = crate::watching::worker::Worker::new(state.clone(), format!("{base}-{i}"))
+                    .with_lease_ms((a.lease_s * 1000) as i64);
+                tokio::spawn(crate::watching::worker::run(w))
+            })
+            .collect();
+        eprintln!(
+            "mars: {} analysis worker(s) on {}",
+            tasks.len(),
+            redact(&a.db.database)
+        );
+        shutdown().await;
+        for t in tasks {
             t.abort();
         }
         Ok(ExitCode::SUCCESS)

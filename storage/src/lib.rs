@@ -4,6 +4,7 @@
 
 pub mod alert_settings;
 pub mod alerts;
+pub mod jobs;
 mod batch;
 pub mod leadership;
 pub mod photos;

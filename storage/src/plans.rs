@@ -109,6 +109,9 @@ pub enum PlanError {
     /// The request is incomplete.
     #[error("{0}")]
     Invalid(String),
+    /// An analysis job's lease ran out before its analysis was stored.
+    #[error("analysis job {0} is no longer this worker's: its lease ran out")]
+    LeaseLost(i64),
     /// The queue refused.
     #[error(transparent)]
     Queue(#[from] QueueError),
@@ -271,6 +274,30 @@ impl Store {
         a: &NewAnalysis<'_>,
         alerts: &AnalysisAlerts,
     ) -> Result<AnalysisRecord, PlanError> {
+        self.create_analysis_in(a, alerts, None).await
+    }
+
+    /// [`Store::create_analysis`] for an analysis job: stored only while
+    /// `lease_token` still holds job `job`, which is marked done with it in
+    /// the same transaction, so a job's analysis is stored once however its
+    /// workers come and go (a lost lease answers [`PlanError::LeaseLost`]).
+    pub async fn create_analysis_for_job(
+        &self,
+        a: &NewAnalysis<'_>,
+        alerts: &AnalysisAlerts,
+        job: i64,
+        lease_token: &str,
+    ) -> Result<AnalysisRecord, PlanError> {
+        self.create_analysis_in(a, alerts, Some((job, lease_token)))
+            .await
+    }
+
+    async fn create_analysis_in(
+        &self,
+        a: &NewAnalysis<'_>,
+        alerts: &AnalysisAlerts,
+        job: Option<(i64, &str)>,
+    ) -> Result<AnalysisRecord, PlanError> {
         let now = now_ms();
         let scene = serde_json::to_string(&a.report.scene).map_err(corrupt("scene"))?;
         let report = serde_json::to_string(a.report).map_err(corrupt("report"))?;
@@ -310,6 +337,23 @@ impl Store {
             .bind(id)
             .execute(&mut *tx)
             .await?;
+        if let Some((job, token)) = job {
+            let held = sqlx::query(
+                "UPDATE analysis_jobs SET status = 'done', analysis_id = $1, done_ms = $2
+                 WHERE id = $3 AND lease_token = $4 AND status = 'leased'",
+            )
+            .bind(id)
+            .bind(now)
+            .bind(job)
+            .bind(token)
+            .execute(&mut *tx)
+            .await?
+            .rows_affected();
+            if held == 0 {
+                // Dropping the transaction rolls the analysis back.
+                return Err(PlanError::LeaseLost(job));
+            }
+        }
         let pid = plan_id(id);
         if let Some(it) = a.report.proposed() {
             sqlx::query(

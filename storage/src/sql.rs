@@ -294,6 +294,23 @@ const V12: &[&str] = &[
         person TEXT,
         command_id BIGINT)",
     "CREATE INDEX watches_due ON watches (removed_ms, next_run_ms)",
+    "CREATE TABLE analysis_jobs (
+        id {ID},
+        watch_id BIGINT NOT NULL REFERENCES watches(id),
+        status TEXT NOT NULL,
+        photo_hash TEXT NOT NULL,
+        frame TEXT NOT NULL,
+        created_ms BIGINT NOT NULL,
+        attempts BIGINT NOT NULL DEFAULT 0,
+        max_attempts BIGINT NOT NULL,
+        lease_token TEXT,
+        lease_until_ms BIGINT,
+        worker TEXT,
+        done_ms BIGINT,
+        analysis_id BIGINT,
+        result TEXT NOT NULL DEFAULT '')",
+    "CREATE INDEX analysis_jobs_open ON analysis_jobs (status, id)",
+    "CREATE INDEX analysis_jobs_watch ON analysis_jobs (watch_id, status)",
     "ALTER TABLE alerts ADD COLUMN watched TEXT",
     "ALTER TABLE alerts ADD COLUMN verify_plan TEXT",
     "ALTER TABLE alerts ADD COLUMN verify_state TEXT",
@@ -322,6 +339,43 @@ pub fn migrations(b: Backend) -> Vec<Vec<String>> {
         })
         .collect()
 }
+
+/// The claim's inner select, up to its lock.
+macro_rules! claim_job {
+    ($lock:literal) => {
+        concat!(
+            "UPDATE analysis_jobs SET status = 'leased', lease_token = $2, lease_until_ms = $3,
+                attempts = attempts + 1, worker = $4
+             WHERE id = (SELECT j.id FROM analysis_jobs j
+                WHERE (j.status = 'queued' OR (j.status = 'leased' AND j.lease_until_ms < $1))
+                  AND j.attempts < j.max_attempts
+                  AND NOT EXISTS (SELECT 1 FROM analysis_jobs l WHERE l.watch_id = j.watch_id
+                      AND l.id <> j.id AND l.status = 'leased' AND l.lease_until_ms >= $1)
+                ORDER BY j.id LIMIT 1",
+            $lock
+        )
+    };
+}
+
+/// What a claim returns.
+macro_rules! claim_job_tail {
+    () => {
+        " RETURNING id, watch_id, photo_hash, frame, created_ms, attempts"
+    };
+}
+
+/// Claims the oldest analysis job that is queued, or whose lease ran out
+/// with attempts left, unless its watch has a job leased now (a
+/// viewpoint's frames are analysed one after another, in order); binds
+/// `$1` now, `$2` the lease token, `$3` the lease's end, `$4` the worker.
+/// PostgreSQL skips rows other workers are claiming.
+pub fn claim_job(b: Backend) -> &'static str {
+    match b {
+        Backend::Sqlite => concat!(claim_job!(""), ")", claim_job_tail!()),
+        Backend::Postgres => concat!(claim_job!(" FOR UPDATE SKIP LOCKED"), ")", claim_job_tail!()),
+    }
+}
+
 
 /// Serialises migrations of instances starting together (PostgreSQL only).
 pub fn migration_lock(b: Backend) -> Option<&'static str> {

@@ -51,19 +51,15 @@ pub struct WatchMemory {
 /// What one look saw.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Seen {
-    /// The frame did not change since the last analysed one.
+    /// The frame did not change since the last one.
     Unchanged {
         /// Its content hash.
         frame_hash: String,
     },
-    /// The frame was analysed.
+    /// The frame was analysed (its signature was kept when it was queued).
     Analysed {
         /// The analysis.
         analysis_id: i64,
-        /// Its signature.
-        signature: Vec<u8>,
-        /// Its content hash.
-        frame_hash: String,
     },
 }
 
@@ -72,8 +68,8 @@ pub enum Seen {
 pub struct Look {
     /// When, ms since the epoch.
     pub at_ms: i64,
-    /// The next look, ms since the epoch.
-    pub next_run_ms: i64,
+    /// The next look, ms since the epoch (kept when `None`).
+    pub next_run_ms: Option<i64>,
     /// What it saw, in words.
     pub result: String,
     /// Unchanged or analysed.
@@ -348,32 +344,32 @@ impl Store {
         Ok(done)
     }
 
-    /// Records a look that saw a frame: the failures end.
+    /// Records a look that saw a frame: the failures end. An unchanged
+    /// frame counts as a frame here; an analysed one was counted when it
+    /// was queued.
     #[tracing::instrument(name = "storage.record_look", level = "debug", skip_all)]
     pub async fn record_look(&self, id: i64, l: &Look) -> Result<(), StoreError> {
-        let (unchanged, analysis, signature, hash) = match &l.seen {
-            Seen::Unchanged { frame_hash } => (1i64, None, None, frame_hash),
-            Seen::Analysed {
-                analysis_id,
-                signature,
-                frame_hash,
-            } => (0, Some(*analysis_id), Some(signature.clone()), frame_hash),
+        let (unchanged, analysis, hash) = match &l.seen {
+            Seen::Unchanged { frame_hash } => (1i64, None, Some(frame_hash)),
+            Seen::Analysed { analysis_id } => (0, Some(*analysis_id), None),
         };
         let _turn = self.write_turn().await;
         sqlx::query(
-            "UPDATE watches SET last_run_ms = $1, next_run_ms = $2, last_result = $3, failures = 0,
-                 frames = frames + 1, unchanged = unchanged + $4, analysed = analysed + 1 - $4,
+            "UPDATE watches SET
+                 last_run_ms = CASE WHEN $4 = 1 THEN $1 ELSE last_run_ms END,
+                 next_run_ms = COALESCE($2, next_run_ms), last_result = $3, failures = 0,
+                 frames = frames + $4, unchanged = unchanged + $4, analysed = analysed + 1 - $4,
                  last_analysis_id = COALESCE($5, last_analysis_id),
-                 signature = COALESCE($6, signature), frame_hash = $7, track = $8, person = $9,
-                 superseded = superseded + $10, command_id = NULL
-             WHERE id = $11",
+                 frame_hash = COALESCE($6, frame_hash), track = $7, person = $8,
+                 superseded = superseded + $9,
+                 command_id = CASE WHEN $4 = 1 THEN NULL ELSE command_id END
+             WHERE id = $10",
         )
         .bind(l.at_ms)
         .bind(l.next_run_ms)
         .bind(&l.result)
         .bind(unchanged)
         .bind(analysis)
-        .bind(signature)
         .bind(hash)
         .bind(&l.track)
         .bind(&l.person)

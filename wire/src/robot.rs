@@ -289,6 +289,17 @@ pub struct Observation {
     pub depth: Option<ObservationDepth>,
 }
 
+/// A watch's frame that changed (202): queued for analysis, its analysis
+/// on the room's card and in `GET /analyses` once a worker has made it.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct ObservationQueued {
+    /// The analysis job.
+    pub job_id: i64,
+    /// Frames of the viewpoint still waiting that it replaced.
+    pub superseded: u64,
+}
+
 /// What became of an observation: an analysis like an upload's, its draft
 /// plan waiting for a caregiver's approval.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]

@@ -223,8 +223,26 @@ pub(crate) async fn store_analysis(
     state: &AppState,
     new: &NewAnalysis<'_>,
 ) -> Result<mars_wire::AnalysisRecord, AppError> {
+    store_analysis_for(state, new, None).await
+}
+
+/// [`store_analysis`] for an analysis job: stored only while its lease
+/// (job id, lease token) holds, and the job marked done with it.
+pub(crate) async fn store_analysis_for(
+    state: &AppState,
+    new: &NewAnalysis<'_>,
+    job: Option<(i64, &str)>,
+) -> Result<mars_wire::AnalysisRecord, AppError> {
     let alerts = crate::alerting::policy::analysis_alerts(new.report);
-    let record = state.store.create_analysis(new, &alerts).await?;
+    let record = match job {
+        Some((id, token)) => {
+            state
+                .store
+                .create_analysis_for_job(new, &alerts, id, token)
+                .await?
+        }
+        None => state.store.create_analysis(new, &alerts).await?,
+    };
     state
         .changes
         .publish(mars_wire::Change::Analysis { id: record.id });

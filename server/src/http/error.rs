@@ -109,9 +109,10 @@ impl From<PlanError> for AppError {
     fn from(e: PlanError) -> Self {
         match e {
             PlanError::NotFound(_) => AppError::NotFound(e.to_string()),
-            PlanError::NotDraft { .. } | PlanError::NotRunning { .. } | PlanError::Robot(_) => {
-                AppError::Conflict(e.to_string())
-            }
+            PlanError::NotDraft { .. }
+            | PlanError::NotRunning { .. }
+            | PlanError::Robot(_)
+            | PlanError::LeaseLost(_) => AppError::Conflict(e.to_string()),
             PlanError::Invalid(_) => AppError::Unprocessable(e.to_string()),
             PlanError::Queue(q) => q.into(),
             PlanError::Store(s) => s.into(),

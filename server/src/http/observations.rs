@@ -21,7 +21,8 @@ use mars_core::viewpoint::Viewpoint;
 use mars_perception::camera_input::{PITCH_RANGE_DEG, within};
 use mars_perception::image_input;
 use mars_storage::plans::NewAnalysis;
-use mars_wire::{Observation, ObservationAnswer, ProfileBody, ProfileKind};
+use axum::response::{IntoResponse, Response};
+use mars_wire::{Observation, ObservationAnswer, ObservationQueued, ProfileBody, ProfileKind};
 
 /// Longest `observation` part, bytes.
 pub const MAX_OBSERVATION_BYTES: usize = 16 * 1024;
@@ -211,12 +212,16 @@ fn take_slot(state: &AppState, robot: i64, now: i64, limit: i64, stored: i64) ->
 /// `photo` (JPEG, PNG or WebP) and optionally `depth` (a 16-bit PNG, with
 /// `observation.depth` saying its encoding and camera). It is analysed like
 /// an upload, with the robot's position and the map frame known: the draft
-/// plan's commands come in that frame once approved. At most the server's
-/// `observations_per_min` a robot (429 past it).
+/// plan's commands come in that frame once approved. A frame answering a
+/// watch's `observe` command (`watch_id`) is compared with the watch's
+/// last one first: unchanged, it is recorded without the models (201,
+/// `unchanged`); changed, it is queued for a worker (202). At most the
+/// server's `observations_per_min` a robot (429 past it).
 #[utoipa::path(post, path = "/observations", tag = "robot", security(("robotToken" = [])),
     request_body(content = Observation, content_type = "multipart/form-data",
         description = "parts: observation (this JSON), photo, depth (optional)"),
-    responses((status = 201, description = "analysed and stored; the plan waits for approval", body = ObservationAnswer),
+    responses((status = 201, description = "analysed and stored; the plan waits for approval (for a watch's frame unchanged since its last: `unchanged`, no model ran)", body = ObservationAnswer),
+        (status = 202, description = "a watch's frame that changed: queued for analysis", body = ObservationQueued),
         (status = 400, response = BadRequest), (status = 401, response = Unauthorized),
         (status = 404, response = NotFound), (status = 413, response = TooLarge),
         (status = 422, response = Invalid), (status = 429, response = TooOften),
@@ -225,7 +230,7 @@ pub(super) async fn observe(
     State(state): State<AppState>,
     AuthRobot(robot): AuthRobot,
     m: Multipart,
-) -> Result<(StatusCode, Json<ObservationAnswer>), AppError> {
+) -> Result<Response, AppError> {
     let actor = format!("robot:{}", robot.0);
     let now = mars_storage::now_ms();
     let limit = i64::from(state.settings.observations_per_min);
@@ -333,7 +338,28 @@ pub(super) async fn observe(
             },
         )
         .await?;
-        return Ok((StatusCode::CREATED, Json(answer(framed))));
+        return Ok(match framed {
+            crate::watching::Framed::Unchanged { analysis_id, .. } => (
+                StatusCode::CREATED,
+                Json(ObservationAnswer {
+                    analysis_id: analysis_id.unwrap_or_default(),
+                    plan_id: None,
+                    risks: 0,
+                    high_risks: 0,
+                    unresolved: 0,
+                    unchanged: true,
+                }),
+            )
+                .into_response(),
+            crate::watching::Framed::Queued { job, superseded } => (
+                StatusCode::ACCEPTED,
+                Json(ObservationQueued {
+                    job_id: job,
+                    superseded,
+                }),
+            )
+                .into_response(),
+        });
     }
     let photo = state.store.put_photo(&parts.photo, mime, w, h).await?;
     if let (Some(((dmime, dw, dh), _, _)), Some(bytes)) = (&depth, &parts.depth) {
@@ -384,29 +410,6 @@ pub(super) async fn observe(
                 .map_or(0, |r| r.coverage.unresolved.len() as u32),
             unchanged: false,
         }),
-    ))
-}
-
-/// The answer to a watch's frame: its analysis, or the last one when unchanged.
-fn answer(f: crate::watching::Framed) -> ObservationAnswer {
-    let risks: Vec<_> = f
-        .report
-        .iter()
-        .flat_map(|r| r.risks.iter().flat_map(|r| &r.risks))
-        .collect();
-    ObservationAnswer {
-        analysis_id: f.analysis_id.unwrap_or_default(),
-        plan_id: f.plan_id,
-        risks: risks.len() as u32,
-        high_risks: risks
-            .iter()
-            .filter(|r| r.level == mars_core::risk::Level::High)
-            .count() as u32,
-        unresolved: f.report.as_ref().map_or(0, |r| {
-            r.risks
-                .as_ref()
-                .map_or(0, |r| r.coverage.unresolved.len() as u32)
-        }),
-        unchanged: f.unchanged,
-    }
+    )
+        .into_response())
 }

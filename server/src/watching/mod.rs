@@ -18,11 +18,12 @@
 
 pub mod camera;
 pub mod setup;
+pub mod worker;
 
 use crate::analyzer::{DepthSource, PhotoInput, RobotView, Subject};
 use crate::http::AppState;
 use crate::http::analyses::{
-    analyse, image_error, probe, profile_of, room_context, store_analysis,
+    analyse, image_error, probe, profile_of, room_context, store_analysis_for,
 };
 use crate::http::error::AppError;
 use mars_core::command::{Command, CommandKind, PROTOCOL_VERSION, ViewpointMsg};
@@ -30,6 +31,7 @@ use mars_core::watch::{FrameChange, Sight, Signature, Track, Verdict, step, trac
 use mars_storage::alerts::{Raise, Raised};
 use mars_storage::now_ms;
 use mars_storage::plans::NewAnalysis;
+use mars_storage::jobs::NewJob;
 use mars_storage::watches::{Look, Seen};
 use mars_wire::{AlertLevel, Change, ProfileBody, ProfileKind, WatchKind, WatchView};
 use std::time::Duration;
@@ -83,22 +85,46 @@ pub struct Frame {
 }
 
 /// What became of a frame.
-#[derive(Debug)]
-pub struct Framed {
-    /// The analysis it became, or the last one when it was unchanged.
-    pub analysis_id: Option<i64>,
-    /// The report, when it was analysed.
-    pub report: Option<mars_core::Report>,
-    /// Its draft plan, when the loop proposed one.
-    pub plan_id: Option<String>,
-    /// Whether it was seen unchanged (no model ran).
-    pub unchanged: bool,
-    /// What the look saw, in words.
-    pub result: String,
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Framed {
+    /// It did not change since the last frame: seen, and no model ran.
+    Unchanged {
+        /// The last analysis of the watch's frames.
+        analysis_id: Option<i64>,
+        /// What the look saw, in words.
+        result: String,
+    },
+    /// It changed: queued for analysis ([`worker`]).
+    Queued {
+        /// The analysis job.
+        job: i64,
+        /// Frames of the viewpoint still waiting that it replaced.
+        superseded: u64,
+    },
 }
 
-/// Looks at the frame of watch `w`: unchanged, or analysed; then the
-/// person followed and their alert kept; the look recorded.
+/// What an analysis job needs besides its photo.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub(crate) struct JobFrame {
+    depth: Option<JobDepth>,
+    view: Option<RobotView>,
+    robot_profile: Option<i64>,
+}
+
+/// A job's depth map: the stored file and how to read it.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+struct JobDepth {
+    hash: String,
+    name: String,
+    encoding: mars_wire::DepthEncoding,
+    intrinsics: mars_core::perception::depth::Intrinsics,
+    scale: Option<f64>,
+}
+
+/// Looks at the frame of watch `w`: unchanged since its last frame, it is
+/// recorded at once (the person's step, their alert, the look); changed,
+/// it is stored and queued for a worker, replacing the viewpoint's frame
+/// still waiting.
 pub async fn frame(state: &AppState, w: &WatchView, f: Frame) -> Result<Framed, AppError> {
     let now = now_ms();
     let memory = state.store.watch_memory(w.id).await?;
@@ -120,6 +146,88 @@ pub async fn frame(state: &AppState, w: &WatchView, f: Frame) -> Result<Framed, 
             _ => Compared::Changed(sig),
         }
     };
+    let next = now + setup::schedule(w).interval_ms(now, 0);
+    match compared {
+        Compared::Unchanged(c) => {
+            let result = after(
+                state,
+                w,
+                Seen::Unchanged {
+                    frame_hash: hash.clone(),
+                },
+                Sight::Unchanged,
+                None,
+                Timing {
+                    at_ms: now,
+                    next_run_ms: Some(next),
+                },
+                format!("seen unchanged ({c}): no model ran"),
+            )
+            .await?;
+            Ok(Framed::Unchanged {
+                analysis_id: w.last_analysis_id,
+                result,
+            })
+        }
+        Compared::Changed(sig) => {
+            let (mime, width, height) = probe(&f.bytes).await?.map_err(image_error)?;
+            let photo = state.store.put_photo(&f.bytes, mime, width, height).await?;
+            if let Some((bytes, mime, w, h)) = &f.depth_file {
+                state.store.put_photo(bytes, mime, *w, *h).await?;
+            }
+            let job = JobFrame {
+                depth: f.depth.map(|(hash, d)| JobDepth {
+                    hash,
+                    name: d.name,
+                    encoding: d.encoding,
+                    intrinsics: d.intrinsics,
+                    scale: d.scale,
+                }),
+                view: f.view.map(|v| *v),
+                robot_profile: f.robot_profile,
+            };
+            let json = serde_json::to_string(&job).map_err(|e| AppError::Internal(e.to_string()))?;
+            let (job, superseded) = state
+                .store
+                .enqueue_job(
+                    &NewJob {
+                        watch_id: w.id,
+                        photo_hash: &photo.hash,
+                        frame: &json,
+                        max_attempts: worker::JOB_ATTEMPTS,
+                        signature: sig.cells(),
+                        frame_hash: &hash,
+                    },
+                    now,
+                    next,
+                    "changed: queued for analysis",
+                )
+                .await?;
+            state.changes.publish(Change::Watch { room: w.room_id });
+            Ok(Framed::Queued { job, superseded })
+        }
+    }
+}
+
+/// When a look happened, and its watch's next look (kept when `None`).
+struct Timing {
+    at_ms: i64,
+    next_run_ms: Option<i64>,
+}
+
+/// What follows a frame once it is known: the person's step and their
+/// alert, the alerts waiting for this frame, the look recorded, the
+/// warning of failed looks resolved. The look's words, with the person.
+async fn after(
+    state: &AppState,
+    w: &WatchView,
+    seen: Seen,
+    sight: Sight,
+    report: Option<&mars_core::Report>,
+    t: Timing,
+    result: String,
+) -> Result<String, AppError> {
+    let memory = state.store.watch_memory(w.id).await?;
     let person = profile_of(state, None, ProfileKind::Person, "default").await?;
     let long_lie_ms = match &person.body {
         ProfileBody::Person(p) => (p.thresholds.long_lie_s.get() * 1000.0) as i64,
@@ -129,40 +237,11 @@ pub async fn frame(state: &AppState, w: &WatchView, f: Frame) -> Result<Framed, 
         .track
         .as_deref()
         .and_then(|t| serde_json::from_str(t).ok());
-    let mut plan_id = None;
-    let (sight, seen, report, analysis_id, result) = match compared {
-        Compared::Unchanged(c) => (
-            Sight::Unchanged,
-            Seen::Unchanged {
-                frame_hash: hash.clone(),
-            },
-            None,
-            w.last_analysis_id,
-            format!("seen unchanged ({c}): no model ran"),
-        ),
-        Compared::Changed(sig) => {
-            let (record, report) = analyse_frame(state, w, &f, &person).await?;
-            let id = record.id;
-            plan_id = record.plan.map(|p| p.id);
-            let risks = report.risks.as_ref().map_or(0, |r| {
-                r.risks
-                    .iter()
-                    .filter(|r| r.level == mars_core::risk::Level::High)
-                    .count()
-            });
-            (
-                Sight::of(&report.scene),
-                Seen::Analysed {
-                    analysis_id: id,
-                    signature: sig.cells().to_vec(),
-                    frame_hash: hash.clone(),
-                },
-                Some(report),
-                Some(id),
-                format!("analysed in analysis {id}: {risks} High risks"),
-            )
-        }
+    let analysis_id = match &seen {
+        Seen::Analysed { analysis_id } => Some(*analysis_id),
+        Seen::Unchanged { .. } => w.last_analysis_id,
     };
+    let now = t.at_ms;
     let verdict = step(track, sight, now, long_lie_ms);
     let newly = verdict.track().is_some_and(|t| t.is_critical(long_lie_ms))
         && !track.is_some_and(|t| t.is_critical(long_lie_ms));
@@ -171,15 +250,14 @@ pub async fn frame(state: &AppState, w: &WatchView, f: Frame) -> Result<Framed, 
         Some(p) => format!("{result}; the person: {p}"),
         None => result,
     };
-    verify(state, w, report.as_ref(), analysis_id, now).await?;
-    let next = now + setup::schedule(w).interval_ms(now, 0);
+    verify(state, w, report, analysis_id, now).await?;
     state
         .store
         .record_look(
             w.id,
             &Look {
                 at_ms: now,
-                next_run_ms: next,
+                next_run_ms: t.next_run_ms,
                 result: result.clone(),
                 seen,
                 track: verdict.track().and_then(|t| serde_json::to_string(&t).ok()),
@@ -199,13 +277,7 @@ pub async fn frame(state: &AppState, w: &WatchView, f: Frame) -> Result<Framed, 
         )
         .await?;
     state.changes.publish(Change::Watch { room: w.room_id });
-    Ok(Framed {
-        unchanged: report.is_none(),
-        analysis_id,
-        plan_id,
-        report,
-        result,
-    })
+    Ok(result)
 }
 
 /// A frame against the last analysed one.
@@ -216,18 +288,16 @@ enum Compared {
     Changed(Signature),
 }
 
-/// Analyses a changed frame as an upload of the watch's room.
-async fn analyse_frame(
+/// Analyses a changed frame as an upload of the watch's room, stored
+/// while `job`'s lease holds.
+pub(crate) async fn analyse_frame(
     state: &AppState,
     w: &WatchView,
     f: &Frame,
+    photo_hash: &str,
     person: &mars_storage::profiles::ProfileVersion,
+    job: (i64, &str),
 ) -> Result<(mars_wire::AnalysisRecord, mars_core::Report), AppError> {
-    let (mime, width, height) = probe(&f.bytes).await?.map_err(image_error)?;
-    let photo = state.store.put_photo(&f.bytes, mime, width, height).await?;
-    if let Some((bytes, mime, w, h)) = &f.depth_file {
-        state.store.put_photo(bytes, mime, *w, *h).await?;
-    }
     let robot = profile_of(state, f.robot_profile, ProfileKind::Robot, "assistant").await?;
     let (ProfileBody::Person(profile), ProfileBody::Robot(robot_body)) =
         (person.body.clone(), robot.body.clone())
@@ -245,18 +315,19 @@ async fn analyse_frame(
     });
     let report = analyse(state, subject, *profile, robot_body, Some(room)).await?;
     let actor = format!("watch:{}", w.id);
-    let record = store_analysis(
+    let record = store_analysis_for(
         state,
         &NewAnalysis {
             created_by: &actor,
             parent_id: None,
-            photo_hash: Some(&photo.hash),
+            photo_hash: Some(photo_hash),
             depth_hash: f.depth.as_ref().map(|(h, _)| h.as_str()),
             profile_version_id: person.version_id,
             robot_version_id: robot.version_id,
             report: &report,
             room_id: Some(w.room_id),
         },
+        Some(job),
     )
     .await?;
     Ok((record, report))

@@ -19,3 +19,4 @@ mod observations;
 mod robot_api;
 mod serve;
 mod watches;
+mod workers;

@@ -13,6 +13,7 @@ use axum::http::StatusCode;
 use mars_server::alerting::sealed::SecretKey;
 use mars_server::http::{AppState, Settings, router};
 use mars_server::watching::Watcher;
+use mars_server::watching::worker::Worker;
 use mars_storage::Store;
 use mars_storage::users::Role;
 use serde_json::{Value, json};
@@ -189,13 +190,15 @@ async fn watch(c: &Client, id: i64) -> Value {
         .unwrap_or_else(|| panic!("watch {id} in {}", all.json))
 }
 
-/// Asks the watch to look now and lets the watcher take the look.
-async fn look(c: &Client, w: &Watcher, id: i64) -> Value {
+/// Asks the watch to look now, lets the watcher take the look and the
+/// worker analyse what it queued.
+async fn look(c: &Client, w: &Watcher, worker: &Worker, id: i64) -> Value {
     let r = c
         .post(&format!("/api/v1/watches/{id}/look"), json!({}))
         .await;
     assert_eq!(r.status, StatusCode::OK, "{}", r.json);
     assert_eq!(w.tick().await.expect("tick"), 1, "one look taken");
+    worker.drain().await.expect("jobs");
     watch(c, id).await
 }
 
@@ -225,6 +228,7 @@ async fn a_camera_watch_skips_unchanged_frames_and_follows_a_fall_until_the_pers
     for (name, store, state, _app, carol) in worlds().await {
         let camera = Camera::start().await;
         let watcher = Watcher::new(state.clone());
+        let worker = Worker::new(state.clone(), "test");
         for frames in frame_sets() {
             let what = format!("{name}, {}", frames.what);
             let hall = room(&carol, &format!("hall {}", frames.what)).await;
@@ -255,8 +259,9 @@ async fn a_camera_watch_skips_unchanged_frames_and_follows_a_fall_until_the_pers
                 "{what}"
             );
 
-            // Due at once: the empty room is analysed.
+            // Due at once: the empty room is queued and analysed.
             assert_eq!(watcher.tick().await.expect("tick"), 1, "{what}");
+            assert_eq!(worker.drain().await.expect("jobs"), 1, "{what}");
             let w = watch(&carol, id).await;
             assert_eq!(
                 (w["frames"].as_u64(), w["analysed"].as_u64()),
@@ -279,7 +284,7 @@ async fn a_camera_watch_skips_unchanged_frames_and_follows_a_fall_until_the_pers
 
             // The same room, encoded anew (other bytes): unchanged, no model ran.
             camera.show(&path, &jpeg(&frames.empty, 70));
-            let w = look(&carol, &watcher, id).await;
+            let w = look(&carol, &watcher, &worker, id).await;
             assert_eq!(
                 (w["frames"].as_u64(), w["unchanged"].as_u64()),
                 (Some(2), Some(1)),
@@ -296,7 +301,7 @@ async fn a_camera_watch_skips_unchanged_frames_and_follows_a_fall_until_the_pers
 
             // A person on the floor: one critical alert at once.
             camera.show(&path, &jpeg(&frames.fallen, 90));
-            let w = look(&carol, &watcher, id).await;
+            let w = look(&carol, &watcher, &worker, id).await;
             assert_eq!(w["analysed"], 2, "{what}: {w}");
             let key = format!("room:{hall}/people");
             let open = alerts_of(&carol, &key).await;
@@ -313,7 +318,7 @@ async fn a_camera_watch_skips_unchanged_frames_and_follows_a_fall_until_the_pers
             // duration grows on the one alert.
             tokio::time::sleep(std::time::Duration::from_millis(1100)).await;
             camera.show(&path, &jpeg(&frames.fallen, 75));
-            let w = look(&carol, &watcher, id).await;
+            let w = look(&carol, &watcher, &worker, id).await;
             assert_eq!(w["unchanged"], 2, "{what}: {w}");
             let open = alerts_of(&carol, &key).await;
             assert_eq!(open.len(), 1, "{what}: one alert: {open:?}");
@@ -335,7 +340,7 @@ async fn a_camera_watch_skips_unchanged_frames_and_follows_a_fall_until_the_pers
 
             // Seen up again: resolved, with that frame.
             camera.show(&path, &jpeg(&frames.up, 90));
-            let w = look(&carol, &watcher, id).await;
+            let w = look(&carol, &watcher, &worker, id).await;
             let up = w["last_analysis_id"].as_i64().expect("analysis");
             let done = alerts_of(&carol, &key).await;
             assert_eq!(done.len(), 1, "{what}: {done:?}");
@@ -359,7 +364,7 @@ async fn a_camera_watch_skips_unchanged_frames_and_follows_a_fall_until_the_pers
             // The camera goes down: each look says so; the third in a row warns.
             camera.down.store(true, std::sync::atomic::Ordering::SeqCst);
             for n in 1..=3 {
-                let w = look(&carol, &watcher, id).await;
+                let w = look(&carol, &watcher, &worker, id).await;
                 assert_eq!(w["failures"], n, "{what}: {w}");
                 assert!(
                     w["last_result"].as_str().expect("result").contains("503"),
@@ -373,7 +378,7 @@ async fn a_camera_watch_skips_unchanged_frames_and_follows_a_fall_until_the_pers
             camera
                 .down
                 .store(false, std::sync::atomic::Ordering::SeqCst);
-            let w = look(&carol, &watcher, id).await;
+            let w = look(&carol, &watcher, &worker, id).await;
             assert_eq!(w["failures"], 0, "{what}: {w}");
             let failing = alerts_of(&carol, &format!("watch:{id}/failing")).await;
             assert_eq!(failing[0]["state"], "resolved", "{what}: {failing:?}");
@@ -553,8 +558,13 @@ async fn a_robot_watch_sends_the_simulated_robot_to_look_and_asks_the_person_on_
         let state = state.with_alerting(d);
         let app = router(state.clone());
         let (base, server) = serve(app.clone()).await;
+        let jobs = tokio::spawn(mars_server::watching::worker::run(Worker::new(
+            state.clone(),
+            "in-process",
+        )));
         let carol = Client::login(&app, "carol", PASSWORD).await;
         let watcher = Watcher::new(state.clone());
+        let worker = Worker::new(state.clone(), "test");
         let (robot, token) = store.register_robot("rover").await.expect("robot");
         let token = token.expose().to_owned();
         let viewpoint =
@@ -589,7 +599,7 @@ async fn a_robot_watch_sends_the_simulated_robot_to_look_and_asks_the_person_on_
             "{name}: not due yet"
         );
         // Asked again before the robot did it: no second command, and it says so.
-        let w = look(&carol, &watcher, id).await;
+        let w = look(&carol, &watcher, &worker, id).await;
         assert_eq!(w["failures"], 1, "{name}: {w}");
         assert!(
             w["last_result"]
@@ -652,7 +662,7 @@ async fn a_robot_watch_sends_the_simulated_robot_to_look_and_asks_the_person_on_
             .emergency_stop(mars_storage::robots::RobotId(robot.0), "user:carol")
             .await
             .expect("stop");
-        let w = look(&carol, &watcher, id).await;
+        let w = look(&carol, &watcher, &worker, id).await;
         assert!(
             w["last_result"]
                 .as_str()
@@ -715,6 +725,7 @@ async fn a_robot_watch_sends_the_simulated_robot_to_look_and_asks_the_person_on_
         );
         assert!(watch(&carol, second).await["analysed"] == 1);
         server.abort();
+        jobs.abort();
     }
 }
 
@@ -745,6 +756,7 @@ async fn a_done_plan_resolves_its_alert_only_when_a_new_frame_shows_the_hazard_g
     for (name, store, state, _app, carol) in worlds().await {
         let camera = Camera::start().await;
         let watcher = Watcher::new(state.clone());
+        let worker = Worker::new(state.clone(), "test");
         let (robot, _) = store.register_robot("rover").await.expect("robot");
         for (room_name, after, gone) in [
             (
@@ -768,6 +780,7 @@ async fn a_done_plan_resolves_its_alert_only_when_a_new_frame_shows_the_hazard_g
             assert_eq!(made.status, StatusCode::CREATED, "{what}: {}", made.json);
             let id = made.json["id"].as_i64().expect("id");
             assert_eq!(watcher.tick().await.expect("tick"), 1);
+            worker.drain().await.expect("jobs");
             let w = watch(&carol, id).await;
             let first = w["last_analysis_id"].as_i64().expect("analysis");
             let key = format!("room:{place}/other");
@@ -791,6 +804,7 @@ async fn a_done_plan_resolves_its_alert_only_when_a_new_frame_shows_the_hazard_g
                 1,
                 "{what}: looked at once"
             );
+            worker.drain().await.expect("jobs");
             let w = watch(&carol, id).await;
             let later = w["last_analysis_id"].as_i64().expect("analysis");
             assert_ne!(later, first, "{what}: a new analysis");
