@@ -11,8 +11,14 @@
 //!   its arrival to the look recorded: the store read, the signature, the
 //!   comparison, the person's step and the look written; no model runs;
 //! - `same bytes`: a frame byte for byte the last one (the hash decides);
-//! - `changed`: a frame that differs, analysed with every default model
-//!   and stored (what an unchanged frame saves).
+//! - `changed`: a frame that differs: stored and queued, then analysed by
+//!   a worker with every default model (what an unchanged frame saves);
+//! - `workers`: 40 changed frames of 40 watches queued at once, drained by
+//!   1 and by 2 workers in this process: analyses per second;
+//! - `fleet`: 200 robot watches each filing a changed frame every 30 s
+//!   (6.7 frames a second) for `MARS_BENCH_FLEET_S` (default 60) seconds,
+//!   2 workers: the lag from a frame's arrival to its analysis (p50, p99),
+//!   and how many frames a newer one of their viewpoint superseded.
 //!
 //! Medians and p99 of `MARS_BENCH_ROUNDS` (default 200; 10 for `changed`)
 //! frames, ms. Under `cargo test` it runs a few as a smoke test; without
@@ -23,7 +29,8 @@ mod common;
 use common::{fresh, percentile};
 use mars_server::analyzer::{Analyzer, PerceptionSettings};
 use mars_server::http::{AppState, Settings};
-use mars_server::watching::{Frame, frame};
+use mars_server::watching::worker::Worker;
+use mars_server::watching::{Frame, Framed, frame};
 use mars_storage::watches::NewWatchRow;
 use mars_wire::WatchKind;
 use std::time::Instant;
@@ -59,10 +66,30 @@ fn at(bytes: &[u8]) -> Frame {
     }
 }
 
+fn camera(room_id: i64, i: usize) -> NewWatchRow {
+    NewWatchRow {
+        room_id,
+        kind: WatchKind::Camera,
+        url: Some(format!("http://camera-{i}.invalid/snapshot.jpg")),
+        username: None,
+        sealed_secret: None,
+        robot_id: None,
+        viewpoint: None,
+        every_s: 30,
+        night_every_s: None,
+        night_hours: None,
+    }
+}
+
+fn err(e: mars_server::http::error::AppError) -> anyhow::Error {
+    anyhow::anyhow!("{e}")
+}
+
 async fn run(
     backend: &str,
     analyzer: std::sync::Arc<Analyzer>,
     rounds: usize,
+    fleet_s: u64,
 ) -> anyhow::Result<()> {
     let Some(store) = fresh(backend, "watch").await else {
         println!("{backend}: not reachable, not measured");
@@ -70,23 +97,8 @@ async fn run(
     };
     let state = AppState::with_analyzer(store.clone(), Settings::default(), analyzer);
     let room = store.create_room("hall", "bench").await?;
-    let w = store
-        .add_watch(
-            &NewWatchRow {
-                room_id: room.id,
-                kind: WatchKind::Camera,
-                url: Some("http://camera.invalid/snapshot.jpg".into()),
-                username: None,
-                sealed_secret: None,
-                robot_id: None,
-                viewpoint: None,
-                every_s: 60,
-                night_every_s: None,
-                night_hours: None,
-            },
-            "bench",
-        )
-        .await?;
+    let w = store.add_watch(&camera(room.id, 0), "bench").await?;
+    let worker = Worker::new(state.clone(), "bench");
     let (Some(a), Some(b), Some(other)) = (
         photo("person.jpg", 90),
         photo("person.jpg", 85),
@@ -98,53 +110,152 @@ async fn run(
         return Ok(());
     };
     // The first frame is analysed; then the same view, encoded anew.
-    frame(&state, &w, at(&a))
-        .await
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    frame(&state, &w, at(&a)).await.map_err(err)?;
+    worker.drain().await.map_err(err)?;
     let mut unchanged = Vec::with_capacity(rounds);
     for i in 0..rounds {
-        let bytes = if i % 2 == 0 { &b } else { &a };
+        let bytes = if i.is_multiple_of(2) { &b } else { &a };
         let t = Instant::now();
-        let f = frame(&state, &w, at(bytes))
-            .await
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        let f = frame(&state, &w, at(bytes)).await.map_err(err)?;
         unchanged.push(t.elapsed().as_secs_f64() * 1000.0);
-        anyhow::ensure!(f.unchanged, "the same view was analysed again");
+        anyhow::ensure!(
+            matches!(f, Framed::Unchanged { .. }),
+            "the same view was analysed again"
+        );
     }
     let mut same = Vec::with_capacity(rounds);
     for _ in 0..rounds {
         let t = Instant::now();
-        frame(&state, &w, at(&a))
-            .await
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        frame(&state, &w, at(&a)).await.map_err(err)?;
         same.push(t.elapsed().as_secs_f64() * 1000.0);
     }
-    let mut changed = Vec::new();
+    let (mut queued, mut analysed) = (Vec::new(), Vec::new());
     for i in 0..(rounds / 20).max(2) {
-        let bytes = if i % 2 == 0 { &other } else { &a };
+        let bytes = if i.is_multiple_of(2) { &other } else { &a };
         let t = Instant::now();
-        let f = frame(&state, &w, at(bytes))
-            .await
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
-        changed.push(t.elapsed().as_secs_f64() * 1000.0);
-        anyhow::ensure!(!f.unchanged, "a changed view was not analysed");
+        let f = frame(&state, &w, at(bytes)).await.map_err(err)?;
+        queued.push(t.elapsed().as_secs_f64() * 1000.0);
+        anyhow::ensure!(
+            matches!(f, Framed::Queued { .. }),
+            "a changed view was not queued"
+        );
+        let t = Instant::now();
+        worker.drain().await.map_err(err)?;
+        analysed.push(t.elapsed().as_secs_f64() * 1000.0);
     }
     println!("{backend}: unchanged: {}", ms(&mut unchanged));
     println!("{backend}: same bytes: {}", ms(&mut same));
-    println!("{backend}: changed (analysed): {}", ms(&mut changed));
+    println!("{backend}: changed, stored and queued: {}", ms(&mut queued));
+    println!(
+        "{backend}: changed, analysed by a worker: {}",
+        ms(&mut analysed)
+    );
+
+    // Throughput: frames of as many watches queued at once, drained by 1, then 2 workers.
+    let n = (rounds / 5).clamp(4, 40);
+    for workers in [1usize, 2] {
+        let mut watches = Vec::new();
+        for i in 0..n {
+            watches.push(
+                store
+                    .add_watch(&camera(room.id, 1000 * workers + i), "bench")
+                    .await?,
+            );
+        }
+        for w in &watches {
+            frame(&state, w, at(&a)).await.map_err(err)?;
+        }
+        let t = Instant::now();
+        let tasks: Vec<_> = (0..workers)
+            .map(|k| {
+                let w = Worker::new(state.clone(), format!("bench-{k}"));
+                tokio::spawn(async move { w.drain().await })
+            })
+            .collect();
+        for task in tasks {
+            task.await?.map_err(err)?;
+        }
+        let s = t.elapsed().as_secs_f64();
+        println!(
+            "{backend}: {workers} worker(s): {n} frames in {s:.1} s, {:.2} analyses/s",
+            n as f64 / s
+        );
+    }
+
+    // A fleet: 200 watches, each a changed frame every 30 s, 2 workers.
+    let fleet = 200usize;
+    let mut watches = Vec::new();
+    for i in 0..fleet {
+        watches.push(
+            store
+                .add_watch(&camera(room.id, 10_000 + i), "bench")
+                .await?,
+        );
+    }
+    let before = store.job_counts().await?;
+    let tasks: Vec<_> = (0..2)
+        .map(|k| {
+            tokio::spawn(mars_server::watching::worker::run(Worker::new(
+                state.clone(),
+                format!("fleet-{k}"),
+            )))
+        })
+        .collect();
+    let every = std::time::Duration::from_secs_f64(30.0 / fleet as f64);
+    let end = Instant::now() + std::time::Duration::from_secs(fleet_s);
+    let mut sent = 0usize;
+    let mut tick = tokio::time::interval(every);
+    while Instant::now() < end {
+        tick.tick().await;
+        let w = &watches[sent % fleet];
+        // Each robot's frames alternate between two views: every one changed.
+        let bytes = if (sent / fleet).is_multiple_of(2) { &other } else { &a };
+        frame(&state, w, at(bytes)).await.map_err(err)?;
+        sent += 1;
+    }
+    // The workers finish what waits, then stop.
+    loop {
+        let c = store.job_counts().await?;
+        if c.queued == 0 && c.leased == 0 {
+            break;
+        }
+        tokio::time::sleep(std::time::Duration::from_millis(100)).await;
+    }
+    for t in tasks {
+        t.abort();
+    }
+    let after = store.job_counts().await?;
+    let mut lag: Vec<f64> = store
+        .done_jobs()
+        .await?
+        .into_iter()
+        .filter(|j| j.2.starts_with("fleet"))
+        .map(|j| j.3 as f64)
+        .collect();
+    println!(
+        "{backend}: fleet of {fleet} watches for {fleet_s} s, {sent} frames: {} analysed, {} superseded; frame to analysis p50 {:.0} ms, p99 {:.0} ms",
+        after.done - before.done,
+        after.superseded - before.superseded,
+        percentile(&mut lag, 0.5),
+        percentile(&mut lag, 0.99)
+    );
     Ok(())
 }
 
 fn main() -> anyhow::Result<()> {
     let bench = std::env::args().any(|a| a == "--bench");
-    let rounds = if bench {
-        std::env::var("MARS_BENCH_ROUNDS")
-            .ok()
-            .and_then(|s| s.parse().ok())
-            .unwrap_or(200)
-    } else {
-        4
+    let number = |var: &str, default: u64, smoke: u64| {
+        if bench {
+            std::env::var(var)
+                .ok()
+                .and_then(|s| s.parse().ok())
+                .unwrap_or(default)
+        } else {
+            smoke
+        }
     };
+    let rounds = number("MARS_BENCH_ROUNDS", 200, 4) as usize;
+    let fleet_s = number("MARS_BENCH_FLEET_S", 60, 2);
     let settings = PerceptionSettings::default();
     let perception = match settings.load() {
         Ok(p) => p,
@@ -170,7 +281,7 @@ fn main() -> anyhow::Result<()> {
         .enable_all()
         .build()?;
     for backend in ["sqlite", "postgres"] {
-        rt.block_on(run(backend, analyzer.clone(), rounds))?;
+        rt.block_on(run(backend, analyzer.clone(), rounds, fleet_s))?;
     }
     Ok(())
 }

@@ -266,7 +266,9 @@ pub fn serve(a: &ServeArgs) -> anyhow::Result<ExitCode> {
 
 /// Runs analysis workers against the database until Ctrl+C or SIGTERM.
 pub fn worker(a: &WorkerArgs) -> anyhow::Result<ExitCode> {
-    let settings = a.perception.over(crate::analyzer::PerceptionSettings::default());
+    let settings = a
+        .perception
+        .over(crate::analyzer::PerceptionSettings::default());
     let perception = settings
         .load()
         .context("a worker needs the perception models (./scripts/setup-models.sh)")?;

@@ -11,7 +11,6 @@
 
 use super::{Store, StoreError, now_ms, sql};
 
-
 /// A frame to queue.
 #[derive(Debug, Clone, PartialEq)]
 pub struct NewJob<'a> {
@@ -130,7 +129,11 @@ impl Store {
 
     /// Claims the oldest job a worker may take, leased for `lease_ms`.
     #[tracing::instrument(name = "storage.claim_job", level = "debug", skip_all)]
-    pub async fn claim_job(&self, worker: &str, lease_ms: i64) -> Result<Option<LeasedJob>, StoreError> {
+    pub async fn claim_job(
+        &self,
+        worker: &str,
+        lease_ms: i64,
+    ) -> Result<Option<LeasedJob>, StoreError> {
         let now = now_ms();
         let lease = token();
         let _turn = self.write_turn().await;
@@ -148,7 +151,12 @@ impl Store {
     }
 
     /// Extends a lease still held; false when it is not this worker's any more.
-    pub async fn extend_job(&self, id: i64, lease_token: &str, lease_ms: i64) -> Result<bool, StoreError> {
+    pub async fn extend_job(
+        &self,
+        id: i64,
+        lease_token: &str,
+        lease_ms: i64,
+    ) -> Result<bool, StoreError> {
         let _turn = self.write_turn().await;
         Ok(sqlx::query(
             "UPDATE analysis_jobs SET lease_until_ms = $1 WHERE id = $2 AND lease_token = $3 AND status = 'leased'",
@@ -164,7 +172,12 @@ impl Store {
 
     /// Gives a job back after a try that failed: queued again while it has
     /// tries left, else failed with `reason`. Whether it failed for good.
-    pub async fn job_failed(&self, id: i64, lease_token: &str, reason: &str) -> Result<bool, StoreError> {
+    pub async fn job_failed(
+        &self,
+        id: i64,
+        lease_token: &str,
+        reason: &str,
+    ) -> Result<bool, StoreError> {
         let _turn = self.write_turn().await;
         let row: Option<(String,)> = sqlx::query_as(
             "UPDATE analysis_jobs SET

@@ -4,8 +4,8 @@
 
 pub mod alert_settings;
 pub mod alerts;
-pub mod jobs;
 mod batch;
+pub mod jobs;
 pub mod leadership;
 pub mod photos;
 pub mod plans;

@@ -372,10 +372,13 @@ macro_rules! claim_job_tail {
 pub fn claim_job(b: Backend) -> &'static str {
     match b {
         Backend::Sqlite => concat!(claim_job!(""), ")", claim_job_tail!()),
-        Backend::Postgres => concat!(claim_job!(" FOR UPDATE SKIP LOCKED"), ")", claim_job_tail!()),
+        Backend::Postgres => concat!(
+            claim_job!(" FOR UPDATE SKIP LOCKED"),
+            ")",
+            claim_job_tail!()
+        ),
     }
 }
-
 
 /// Serialises migrations of instances starting together (PostgreSQL only).
 pub fn migration_lock(b: Backend) -> Option<&'static str> {

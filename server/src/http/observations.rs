@@ -17,11 +17,11 @@ use crate::analyzer::{PhotoInput, RobotView, Subject};
 use axum::Json;
 use axum::extract::{Multipart, State};
 use axum::http::StatusCode;
+use axum::response::{IntoResponse, Response};
 use mars_core::viewpoint::Viewpoint;
 use mars_perception::camera_input::{PITCH_RANGE_DEG, within};
 use mars_perception::image_input;
 use mars_storage::plans::NewAnalysis;
-use axum::response::{IntoResponse, Response};
 use mars_wire::{Observation, ObservationAnswer, ObservationQueued, ProfileBody, ProfileKind};
 
 /// Longest `observation` part, bytes.

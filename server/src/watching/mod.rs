@@ -29,9 +29,9 @@ use crate::http::error::AppError;
 use mars_core::command::{Command, CommandKind, PROTOCOL_VERSION, ViewpointMsg};
 use mars_core::watch::{FrameChange, Sight, Signature, Track, Verdict, step, track_words};
 use mars_storage::alerts::{Raise, Raised};
+use mars_storage::jobs::NewJob;
 use mars_storage::now_ms;
 use mars_storage::plans::NewAnalysis;
-use mars_storage::jobs::NewJob;
 use mars_storage::watches::{Look, Seen};
 use mars_wire::{AlertLevel, Change, ProfileBody, ProfileKind, WatchKind, WatchView};
 use std::time::Duration;
@@ -186,7 +186,8 @@ pub async fn frame(state: &AppState, w: &WatchView, f: Frame) -> Result<Framed, 
                 view: f.view.map(|v| *v),
                 robot_profile: f.robot_profile,
             };
-            let json = serde_json::to_string(&job).map_err(|e| AppError::Internal(e.to_string()))?;
+            let json =
+                serde_json::to_string(&job).map_err(|e| AppError::Internal(e.to_string()))?;
             let (job, superseded) = state
                 .store
                 .enqueue_job(

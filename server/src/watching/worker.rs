@@ -54,7 +54,12 @@ impl Worker {
 
     /// Takes one job and works it; whether there was one.
     pub async fn once(&self) -> Result<bool, AppError> {
-        let Some(job) = self.state.store.claim_job(&self.name, self.lease_ms).await? else {
+        let Some(job) = self
+            .state
+            .store
+            .claim_job(&self.name, self.lease_ms)
+            .await?
+        else {
             return Ok(false);
         };
         if let Err(e) = self.work(&job).await {

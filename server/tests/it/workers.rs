@@ -16,7 +16,15 @@ const FRAMES: usize = 200;
 
 fn worker(url: &str, name: &str) -> Child {
     Command::new(env!("CARGO_BIN_EXE_mars"))
-        .args(["worker", "--database", url, "--name", name, "--lease-s", "2"])
+        .args([
+            "worker",
+            "--database",
+            url,
+            "--name",
+            name,
+            "--lease-s",
+            "2",
+        ])
         .env("MARS_MODELS_DIR", common::models_dir())
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::null())
