@@ -209,7 +209,11 @@ async fn run(
         tick.tick().await;
         let w = &watches[sent % fleet];
         // Each robot's frames alternate between two views: every one changed.
-        let bytes = if (sent / fleet).is_multiple_of(2) { &other } else { &a };
+        let bytes = if (sent / fleet).is_multiple_of(2) {
+            &other
+        } else {
+            &a
+        };
         frame(&state, w, at(bytes)).await.map_err(err)?;
         sent += 1;
     }

@@ -243,38 +243,37 @@ fn reached(raised_ms: i64, t: i64, ladder: &Ladder, climbed: u32, eligible: usiz
 /// The round of an alert that just climbed a rung early (its person did
 /// not answer): everyone reached now, the newly reached told first.
 pub fn climb_round(alert: &AlertRecord, contacts: &[Contact], ladder: &Ladder, now: i64) -> Round {
-    let who = eligible(contacts, alert.level);
-    let before = reached(
-        alert.at_ms,
-        now,
+    round_since(
+        alert,
+        contacts,
         ladder,
-        alert.climbed.saturating_sub(1),
-        who.len(),
-    );
-    let now_reached = reached(alert.at_ms, now, ladder, alert.climbed, who.len());
-    Round {
-        planned: who[..now_reached]
-            .iter()
-            .flat_map(|c| each_channel(c, now, None))
-            .collect(),
-        escalated_to: who[before.min(now_reached)..now_reached]
-            .iter()
-            .map(|c| c.name.clone())
-            .collect(),
-        next_due_ms: now + ladder.resend_every_ms,
-    }
+        now,
+        (now, alert.climbed.saturating_sub(1)),
+    )
 }
 
 /// The re-send round due at `now` for an open critical alert.
 pub fn resend_round(alert: &AlertRecord, contacts: &[Contact], ladder: &Ladder, now: i64) -> Round {
-    let who = eligible(contacts, alert.level);
-    let before = reached(
-        alert.at_ms,
-        now - ladder.resend_every_ms,
+    round_since(
+        alert,
+        contacts,
         ladder,
-        alert.climbed,
-        who.len(),
-    );
+        now,
+        (now - ladder.resend_every_ms, alert.climbed),
+    )
+}
+
+/// The round at `now` to everyone the ladder reaches, the contacts it did
+/// not reach at `before` (a time, the rungs climbed then) named as newly told.
+fn round_since(
+    alert: &AlertRecord,
+    contacts: &[Contact],
+    ladder: &Ladder,
+    now: i64,
+    before: (i64, u32),
+) -> Round {
+    let who = eligible(contacts, alert.level);
+    let before = reached(alert.at_ms, before.0, ladder, before.1, who.len());
     let now_reached = reached(alert.at_ms, now, ladder, alert.climbed, who.len());
     Round {
         planned: who[..now_reached]

@@ -81,7 +81,8 @@ fn env(v: &str) -> Option<String> {
     (v == SECRET_VAR).then(|| SECRET.to_owned())
 }
 
-fn channel_base() -> ChannelConfig {
+/// A channel with nothing set: tests fill in what they need.
+pub(crate) fn channel_base() -> ChannelConfig {
     ChannelConfig {
         name: String::new(),
         kind: ChannelKind::Webhook,

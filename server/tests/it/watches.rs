@@ -515,18 +515,7 @@ fn ntfy_to(names: &[&str]) -> mars_server::alerting::channels::AlertsConfig {
             name: "phones".into(),
             kind: mars_wire::ChannelKind::Ntfy,
             url: "http://127.0.0.1:9/mars".into(),
-            secret_env: None,
-            token_env: None,
-            username: None,
-            password_env: None,
-            topic_prefix: None,
-            discovery_prefix: None,
-            from: None,
-            to: None,
-            thumbnail: false,
-            secret: None,
-            unusable: None,
-            from_page: false,
+            ..crate::alerts::channel_base()
         }],
         contacts: names
             .iter()
