@@ -547,10 +547,6 @@ async fn a_robot_watch_sends_the_simulated_robot_to_look_and_asks_the_person_on_
         let state = state.with_alerting(d);
         let app = router(state.clone());
         let (base, server) = serve(app.clone()).await;
-        let jobs = tokio::spawn(mars_server::watching::worker::run(Worker::new(
-            state.clone(),
-            "in-process",
-        )));
         let carol = Client::login(&app, "carol", PASSWORD).await;
         let watcher = Watcher::new(state.clone());
         let worker = Worker::new(state.clone(), "test");
@@ -608,6 +604,13 @@ async fn a_robot_watch_sends_the_simulated_robot_to_look_and_asks_the_person_on_
         // The robot looks: a person lying on the floor. It asks them; nobody answers.
         let said = run_robot(&base, &token, &frames, None).await;
         assert!(said.contains("looked at room"), "{name}: {said}");
+        assert!(
+            said.contains("queued for analysis as job"),
+            "{name}: {said}"
+        );
+        // The frame is analysed (a critical fall): the robot is sent to ask.
+        assert_eq!(worker.drain().await.expect("jobs"), 1, "{name}");
+        let said = run_robot(&base, &token, &frames, None).await;
         assert!(said.contains("asked: Are you all right?"), "{name}: {said}");
         let key = format!("room:{hall}/people");
         let a = alerts_of(&carol, &key).await;
@@ -688,6 +691,9 @@ async fn a_robot_watch_sends_the_simulated_robot_to_look_and_asks_the_person_on_
         assert_eq!(r.status, StatusCode::NO_CONTENT);
         assert_eq!(watcher.tick().await.expect("tick"), 1);
         run_robot(&base, &token, &frames, Some("yes")).await;
+        assert_eq!(worker.drain().await.expect("jobs"), 1, "{name}");
+        let said = run_robot(&base, &token, &frames, Some("yes")).await;
+        assert!(said.contains("asked: Are you all right?"), "{name}: {said}");
         let a = alerts_of(&carol, &format!("room:{bedroom}/people")).await;
         assert_eq!(a.len(), 1, "{name}: {a:?}");
         assert_eq!(a[0]["state"], "acknowledged", "{name}: {}", a[0]);
@@ -714,7 +720,6 @@ async fn a_robot_watch_sends_the_simulated_robot_to_look_and_asks_the_person_on_
         );
         assert!(watch(&carol, second).await["analysed"] == 1);
         server.abort();
-        jobs.abort();
     }
 }
 

@@ -107,7 +107,24 @@ async fn two_worker_processes_analyse_every_queued_frame_once_and_one_killed_los
         let mut a = worker(&url, "a");
         let mut b = worker(&url, "b");
         until(&store, 20, Duration::from_secs(180)).await;
-        // Killed at once (SIGKILL), whatever it was doing.
+        // Killed at once (SIGKILL) while it holds a job.
+        let start = Instant::now();
+        loop {
+            let (held,): (i64,) = sqlx::query_as(
+                "SELECT COUNT(*) FROM analysis_jobs WHERE status = 'leased' AND worker LIKE 'a-%'",
+            )
+            .fetch_one(store.pool())
+            .await
+            .expect("count");
+            if held > 0 {
+                break;
+            }
+            assert!(
+                start.elapsed() < Duration::from_secs(60),
+                "{name}: worker a holds no job"
+            );
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
         a.kill().expect("kill a");
         a.wait().expect("a ended");
         until(&store, FRAMES as i64, Duration::from_secs(600)).await;
