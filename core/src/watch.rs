@@ -8,9 +8,10 @@
 //! - A person on the floor by evidence (a posture measured lying or down on
 //!   the floor) is critical at once. A person whose posture stays unknown,
 //!   or who has not moved, across [`MIN_FRAMES`] frames spanning
-//!   `long_lie_s` is critical too. Getting up settles it; so do moving and
-//!   leaving the view for a person whose posture was unknown (a person
-//!   seen down who is no longer seen may be one the detector misses).
+//!   `long_lie_s` is critical too. Getting up settles it. Moving ends the
+//!   run of a person whose posture was unknown, and leaving the view ends
+//!   one that was not yet critical; a critical run goes on through frames
+//!   where no one is seen (the detector misses many people on the floor).
 
 use crate::clock::DailyHours;
 use crate::scene::{Posture, SceneDescription};
@@ -233,8 +234,11 @@ pub enum Verdict {
     Following(Track),
     /// A long lie or a person on the floor: critical.
     Critical(Track),
-    /// The run ended: the person got up, moved or left the view.
+    /// The person was seen up again: the run ended, and so does its alert.
     Settled(String),
+    /// A person followed before the run was critical is no longer in view:
+    /// the following ends, and no alert is settled by what was not seen.
+    Gone,
 }
 
 /// The next state of the person at a viewpoint after a frame at `at_ms`:
@@ -269,13 +273,14 @@ pub fn step(track: Option<Track>, sight: Sight, at_ms: i64, long_lie_ms: i64) ->
             ..t
         }),
         // The detector misses many people lying on the floor: a person
-        // seen down is not taken as gone because no one is seen.
-        (Some(t), Sight::Nobody) if t.down == Down::OnFloor => judged(Track {
+        // seen down, or still for a long lie, is not taken as gone because
+        // no one is seen.
+        (Some(t), Sight::Nobody) if t.is_critical(long_lie_ms) => judged(Track {
             last_ms: at_ms.max(t.last_ms),
             frames: t.frames.saturating_add(1),
             ..t
         }),
-        (Some(_), Sight::Nobody) => Verdict::Settled("no one in view any more".into()),
+        (Some(_), Sight::Nobody) => Verdict::Gone,
         (t, Sight::Person { posture, at }) => {
             let down = match posture {
                 Posture::Lying | Posture::OnFloor => Down::OnFloor,
@@ -321,7 +326,7 @@ impl Verdict {
     pub fn track(&self) -> Option<Track> {
         match self {
             Verdict::Following(t) | Verdict::Critical(t) => Some(*t),
-            Verdict::Clear | Verdict::Settled(_) => None,
+            Verdict::Clear | Verdict::Settled(_) | Verdict::Gone => None,
         }
     }
 }
@@ -422,10 +427,16 @@ mod tests {
             Verdict::Critical(_)
         ));
         let unknown = step(None, person(Posture::Unknown, 0.5), 0, LONG).track();
-        assert_eq!(
-            step(unknown, Sight::Nobody, 5_000, LONG),
-            Verdict::Settled("no one in view any more".into())
-        );
+        assert_eq!(step(unknown, Sight::Nobody, 5_000, LONG), Verdict::Gone);
+        // A long lie is not ended by a frame where no one is seen either.
+        let mut long = None;
+        for at in [0, 150_000, 300_000] {
+            long = step(long, person(Posture::Unknown, 0.5), at, LONG).track();
+        }
+        assert!(matches!(
+            step(long, Sight::Nobody, 310_000, LONG),
+            Verdict::Critical(t) if t.down == Down::Unknown && t.frames == 4
+        ));
         assert_eq!(
             step(None, person(Posture::Sitting, 0.5), 0, LONG),
             Verdict::Clear

@@ -127,7 +127,7 @@ struct JobDepth {
 /// still waiting.
 pub async fn frame(state: &AppState, w: &WatchView, f: Frame) -> Result<Framed, AppError> {
     let now = now_ms();
-    let memory = state.store.watch_memory(w.id).await?;
+    let mut memory = state.store.watch_memory(w.id).await?;
     let hash = mars_storage::photos::content_hash(&f.bytes);
     let compared = if memory.frame_hash.as_deref() == Some(hash.as_str()) {
         Compared::Unchanged(FrameChange {
@@ -141,22 +141,26 @@ pub async fn frame(state: &AppState, w: &WatchView, f: Frame) -> Result<Framed, 
                 .await
                 .map_err(|e| AppError::Internal(e.to_string()))?
                 .map_err(image_error)?;
-        match memory.signature.and_then(|s| Signature::new(s).ok()) {
+        match memory.signature.take().and_then(|s| Signature::new(s).ok()) {
             Some(p) if !sig.compare(&p).changed() => Compared::Unchanged(sig.compare(&p)),
             _ => Compared::Changed(sig),
         }
     };
-    let next = now + setup::schedule(w).interval_ms(now, 0);
+    let next = next_look(state, w, now);
     match compared {
         Compared::Unchanged(c) => {
+            let person = profile_of(state, None, ProfileKind::Person, "default").await?;
             let result = after(
                 state,
                 w,
-                Seen::Unchanged {
-                    frame_hash: hash.clone(),
+                Saw {
+                    seen: Seen::Unchanged {
+                        frame_hash: hash.clone(),
+                    },
+                    sight: Sight::Unchanged,
+                    report: None,
                 },
-                Sight::Unchanged,
-                None,
+                Following::of(&memory, &person),
                 Timing {
                     at_ms: now,
                     next_run_ms: Some(next),
@@ -164,6 +168,7 @@ pub async fn frame(state: &AppState, w: &WatchView, f: Frame) -> Result<Framed, 
                 format!("seen unchanged ({c}): no model ran"),
             )
             .await?;
+            looking_again(state, w, &result, w.last_analysis_id).await?;
             Ok(Framed::Unchanged {
                 analysis_id: w.last_analysis_id,
                 result,
@@ -204,10 +209,21 @@ pub async fn frame(state: &AppState, w: &WatchView, f: Frame) -> Result<Framed, 
                     "changed: queued for analysis",
                 )
                 .await?;
+            looking_again(state, w, &format!("queued for analysis (job {job})"), None).await?;
             state.changes.publish(Change::Watch { room: w.room_id });
             Ok(Framed::Queued { job, superseded })
         }
     }
+}
+
+/// What a frame showed: unchanged or its analysis, and the person in it.
+pub(crate) struct Saw<'a> {
+    /// Unchanged, or the analysis.
+    pub(crate) seen: Seen,
+    /// The person.
+    pub(crate) sight: Sight,
+    /// The analysis's report.
+    pub(crate) report: Option<&'a mars_core::Report>,
 }
 
 /// When a look happened, and its watch's next look (kept when `None`).
@@ -222,22 +238,17 @@ struct Timing {
 async fn after(
     state: &AppState,
     w: &WatchView,
-    seen: Seen,
-    sight: Sight,
-    report: Option<&mars_core::Report>,
+    saw: Saw<'_>,
+    person: Following,
     t: Timing,
     result: String,
 ) -> Result<String, AppError> {
-    let memory = state.store.watch_memory(w.id).await?;
-    let person = profile_of(state, None, ProfileKind::Person, "default").await?;
-    let long_lie_ms = match &person.body {
-        ProfileBody::Person(p) => (p.thresholds.long_lie_s.get() * 1000.0) as i64,
-        ProfileBody::Robot(_) => 300_000,
-    };
-    let track: Option<Track> = memory
-        .track
-        .as_deref()
-        .and_then(|t| serde_json::from_str(t).ok());
+    let Saw {
+        seen,
+        sight,
+        report,
+    } = saw;
+    let Following { track, long_lie_ms } = person;
     let analysis_id = match &seen {
         Seen::Analysed { analysis_id } => Some(*analysis_id),
         Seen::Unchanged { .. } => w.last_analysis_id,
@@ -267,18 +278,66 @@ async fn after(
             },
         )
         .await?;
-    // A look that worked ends the warning of looks that failed.
-    let _ = state
-        .store
-        .resolve_alert_key(
-            &failing_key(w.id),
-            &format!("watch:{}", w.id),
-            &format!("looking again: {result}"),
-            analysis_id,
-        )
-        .await?;
     state.changes.publish(Change::Watch { room: w.room_id });
     Ok(result)
+}
+
+/// The person as a watch left them, and the profile's long lie.
+pub(crate) struct Following {
+    /// The run so far.
+    pub(crate) track: Option<Track>,
+    /// The profile's `long_lie_s`, milliseconds.
+    pub(crate) long_lie_ms: i64,
+}
+
+impl Following {
+    /// What `memory` keeps of the person, judged with `person`'s profile.
+    pub(crate) fn of(
+        memory: &mars_storage::watches::WatchMemory,
+        person: &mars_storage::profiles::ProfileVersion,
+    ) -> Following {
+        Following {
+            track: memory
+                .track
+                .as_deref()
+                .and_then(|t| serde_json::from_str(t).ok()),
+            long_lie_ms: match &person.body {
+                ProfileBody::Person(p) => (p.thresholds.long_lie_s.get() * 1000.0) as i64,
+                ProfileBody::Robot(_) => 300_000,
+            },
+        }
+    }
+}
+
+/// The next look of `w` after `now`, on its schedule in local time.
+fn next_look(state: &AppState, w: &WatchView, now: i64) -> i64 {
+    let utc_offset_min = state
+        .alerting
+        .as_ref()
+        .map_or(0, |d| d.settings().ladder.utc_offset_min);
+    now + setup::schedule(w).interval_ms(now, utc_offset_min)
+}
+
+/// Ends the warning of looks that failed once a look works again.
+async fn looking_again(
+    state: &AppState,
+    w: &WatchView,
+    result: &str,
+    analysis_id: Option<i64>,
+) -> Result<(), AppError> {
+    // Raised at FAILURES_TO_WARN in a row, and a working look resets the count.
+    if w.failures >= FAILURES_TO_WARN {
+        state
+            .store
+            .resolve_alert_key(
+                &failing_key(w.id),
+                &format!("watch:{}", w.id),
+                &format!("looking again: {result}"),
+                analysis_id,
+            )
+            .await?;
+    }
+    Ok(())
 }
 
 /// A frame against the last analysed one.
@@ -348,7 +407,7 @@ async fn follow(
     let key = person_key(w.room_id);
     let by = format!("watch:{}", w.id);
     match verdict {
-        Verdict::Clear => Ok(None),
+        Verdict::Clear | Verdict::Gone => Ok(None),
         Verdict::Following(t) => Ok(Some(format!(
             "followed, {}",
             track_words(t).replacen("for", "so far for", 1)
@@ -708,7 +767,7 @@ impl Watcher {
             .await
             .map_err(|e| e.to_string())?
             .ok_or("the observe command vanished")?;
-        let next = now + setup::schedule(w).interval_ms(now, 0);
+        let next = next_look(&self.state, w, now);
         store
             .watch_sent(
                 w.id,
@@ -728,7 +787,7 @@ impl Watcher {
 
     /// Records a failed look; a warning after [`FAILURES_TO_WARN`] in a row.
     async fn failed(&self, w: &WatchView, now: i64, reason: &str) -> Result<(), AppError> {
-        let next = now + setup::schedule(w).interval_ms(now, 0);
+        let next = next_look(&self.state, w, now);
         let n = self
             .state
             .store

@@ -8,7 +8,7 @@
 //! leased; when the lease runs out another takes it, so none is lost and
 //! none is stored twice.
 
-use super::{Frame, JobFrame, Timing, after, analyse_frame};
+use super::{Following, Frame, JobFrame, Saw, Timing, after, analyse_frame};
 use crate::analyzer::DepthSource;
 use crate::http::AppState;
 use crate::http::analyses::profile_of;
@@ -154,11 +154,14 @@ impl Worker {
         after(
             &self.state,
             &w,
-            Seen::Analysed {
-                analysis_id: record.id,
+            Saw {
+                seen: Seen::Analysed {
+                    analysis_id: record.id,
+                },
+                sight: Sight::of(&report.scene),
+                report: Some(&report),
             },
-            Sight::of(&report.scene),
-            Some(&report),
+            Following::of(&store.watch_memory(w.id).await?, &person),
             Timing {
                 at_ms: job.created_ms,
                 next_run_ms: None,

@@ -383,6 +383,18 @@ async fn a_camera_watch_skips_unchanged_frames_and_follows_a_fall_until_the_pers
             let failing = alerts_of(&carol, &format!("watch:{id}/failing")).await;
             assert_eq!(failing[0]["state"], "resolved", "{what}: {failing:?}");
 
+            // A snapshot that is not an image: the look fails and says why.
+            camera.show(&path, b"<html>camera offline</html>");
+            let w = look(&carol, &watcher, &worker, id).await;
+            assert_eq!(w["failures"], 1, "{what}: {w}");
+            assert!(
+                w["last_result"]
+                    .as_str()
+                    .expect("result")
+                    .contains("not a JPEG, PNG or WebP image"),
+                "{what}: {w}"
+            );
+
             // Ended: no more looks.
             let r = carol
                 .post(&format!("/api/v1/watches/{id}/remove"), json!({}))
