@@ -300,6 +300,8 @@ pub fn commands_from_plan(
             ActionKind::RequestHuman => CommandKind::RequestHuman {
                 text: a.message.clone().unwrap_or_else(|| a.reason.clone()),
             },
+            // A question on the page is for the caregiver, not a robot.
+            ActionKind::AskCaregiver => continue,
         };
         let mut c = Command {
             protocol: PROTOCOL_VERSION,

@@ -9,7 +9,7 @@ use crate::hazard::HazardFamily;
 use crate::measure::MeasureSource;
 use crate::profile::UserProfile;
 use crate::risk::{Risk, RiskId, RuleId};
-use crate::scene::{SceneDescription, SceneObject};
+use crate::scene::{Category, SceneDescription, SceneObject};
 use serde::{Deserialize, Serialize};
 
 /// What kind of signal perception looked with.
@@ -273,13 +273,27 @@ pub struct FamilyCoverage {
 /// Something the plan rests on that nobody has checked.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Unresolved {
-    /// The id a `request_human` check answers: `unchecked:FAMILY` for a
-    /// family, the risk's id for an unsure person.
+    /// The id a check answers: `unchecked:FAMILY` for a family, the risk's
+    /// id for an unsure person.
     pub id: RiskId,
     /// Its family.
     pub family: HazardFamily,
     /// What a person should look at, in words.
     pub text: String,
+    /// Whether only someone in the room can check it
+    /// ([`HazardFamily::needs_room`]): the plan may send it to a robot as
+    /// `request_human`. Otherwise it is a question on the page, answered
+    /// from the photo (an unsure person's posture, a family the photo shows).
+    #[serde(default)]
+    pub in_room: bool,
+    /// The highest s_sev it could have ([`HazardFamily::worst_severity`]):
+    /// how much it weighs in the evaluation.
+    #[serde(default = "full_severity")]
+    pub severity: f64,
+}
+
+fn full_severity() -> f64 {
+    1.0
 }
 
 /// An analysis's coverage: every family, and what is unresolved.
@@ -347,6 +361,12 @@ pub fn family_of(scene: &SceneDescription, r: &Risk) -> Option<HazardFamily> {
 /// assessment was off, so nothing was checked).
 pub fn assess(scene: &SceneDescription, risks: Option<&[Risk]>, profile: &UserProfile) -> Coverage {
     let min_conf = profile.thresholds.min_confidence.get();
+    // A child seen in the photo (body proportions, or a caregiver's word)
+    // raises the child's families as the child profile does.
+    let child_seen = scene.objects.iter().any(|o| {
+        o.category == Category::Person && o.attributes.child && o.confidence.get() >= min_conf
+    });
+    let child = child_seen || profile.mobility == crate::profile::Mobility::Child;
     let mut families = Vec::new();
     let mut unresolved = Vec::new();
     for f in HazardFamily::ALL {
@@ -423,7 +443,7 @@ pub fn assess(scene: &SceneDescription, risks: Option<&[Risk]>, profile: &UserPr
                 }
             }
             };
-        let can_be_high = f.can_be_high(profile);
+        let can_be_high = f.can_be_high(profile, child_seen);
         if status == CoverageStatus::NotCheckable && can_be_high {
             unresolved.push(Unresolved {
                 id: unchecked_id(f),
@@ -432,6 +452,8 @@ pub fn assess(scene: &SceneDescription, risks: Option<&[Risk]>, profile: &UserPr
                     "MARS could not check {f} ({detail}). Please look: {}",
                     f.question()
                 ),
+                in_room: f.needs_room(),
+                severity: f.worst_severity(child),
             });
         }
         for r in &found {
@@ -440,6 +462,8 @@ pub fn assess(scene: &SceneDescription, risks: Option<&[Risk]>, profile: &UserPr
                     id: r.id.clone(),
                     family: f,
                     text: r.description.clone(),
+                    in_room: false,
+                    severity: f.worst_severity(child),
                 });
             }
         }

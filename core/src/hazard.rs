@@ -86,9 +86,11 @@ impl HazardFamily {
 
     /// Whether a hazard of this family can be High for this person (the
     /// risk table's High column): such a family left unchecked keeps a plan
-    /// from being accepted. Medication, chemicals and sockets are High for a
-    /// child; for an adult they are at most Medium.
-    pub fn can_be_high(self, profile: &UserProfile) -> bool {
+    /// from being accepted. Medication, chemicals, sockets and hot surfaces
+    /// are High for a child (the profile's, or a child seen in the photo:
+    /// `child_seen`); for an adult they are at most Medium.
+    pub fn can_be_high(self, profile: &UserProfile, child_seen: bool) -> bool {
+        let child = child_seen || profile.mobility == Mobility::Child;
         match self {
             HazardFamily::People
             | HazardFamily::Fire
@@ -98,10 +100,65 @@ impl HazardFamily {
             | HazardFamily::Sharp
             | HazardFamily::OutOfReach => true,
             HazardFamily::Medication | HazardFamily::Electrical | HazardFamily::HotSurfaces => {
-                profile.mobility == Mobility::Child
+                child
             }
             HazardFamily::Clutter | HazardFamily::Cables | HazardFamily::ChildrenPets => false,
         }
+    }
+
+    /// The highest s_sev the risk rules give a hazard of this family, for
+    /// a child or not: what an unchecked family could cost, by which an
+    /// unresolved item weighs in the evaluation (SPEC 4a).
+    pub fn worst_severity(self, child: bool) -> f64 {
+        match self {
+            HazardFamily::People | HazardFamily::Fire | HazardFamily::Stairs => 1.0,
+            HazardFamily::Passages | HazardFamily::WetFloor => 0.9,
+            HazardFamily::Sharp => {
+                if child {
+                    1.0
+                } else {
+                    0.8
+                }
+            }
+            HazardFamily::OutOfReach | HazardFamily::Cables => 0.8,
+            HazardFamily::Medication => {
+                if child {
+                    1.0
+                } else {
+                    0.4
+                }
+            }
+            HazardFamily::HotSurfaces => {
+                if child {
+                    1.0
+                } else {
+                    0.5
+                }
+            }
+            HazardFamily::Electrical => {
+                if child {
+                    1.0
+                } else {
+                    0.3
+                }
+            }
+            HazardFamily::Clutter | HazardFamily::ChildrenPets => 0.2,
+        }
+    }
+
+    /// Whether only someone in the room can check the family when the
+    /// photo could not: a width or a height to measure, a floor that is
+    /// wet without showing it, an appliance that may be on. Such a check
+    /// may go to a robot as `request_human`; every other question is
+    /// asked on the page, where the caregiver answers it from the photo.
+    pub fn needs_room(self) -> bool {
+        matches!(
+            self,
+            HazardFamily::Passages
+                | HazardFamily::OutOfReach
+                | HazardFamily::WetFloor
+                | HazardFamily::HotSurfaces
+        )
     }
 
     /// What the dashboard asks the caregiver when the family could not be checked.
@@ -362,8 +419,19 @@ mod tests {
             mobility: Mobility::Child,
             ..UserProfile::default()
         };
-        assert!(!HazardFamily::Medication.can_be_high(&adult));
-        assert!(HazardFamily::Medication.can_be_high(&child));
-        assert!(HazardFamily::Stairs.can_be_high(&adult));
+        assert!(!HazardFamily::Medication.can_be_high(&adult, false));
+        assert!(HazardFamily::Medication.can_be_high(&child, false));
+        assert!(HazardFamily::Stairs.can_be_high(&adult, false));
+        // A child seen in the photo makes the child's families High-capable
+        // for any profile.
+        for f in [
+            HazardFamily::Medication,
+            HazardFamily::Electrical,
+            HazardFamily::HotSurfaces,
+        ] {
+            assert!(!f.can_be_high(&adult, false), "{f}");
+            assert!(f.can_be_high(&adult, true), "{f}");
+        }
+        assert!(!HazardFamily::Clutter.can_be_high(&adult, true));
     }
 }

@@ -536,7 +536,12 @@ fn collect_alerts(risks: &RiskReport, chosen: Option<&Iteration>) -> Vec<Alert> 
             .plan
             .actions
             .iter()
-            .filter(|a| matches!(a.kind, ActionKind::Alert | ActionKind::RequestHuman))
+            .filter(|a| {
+                matches!(
+                    a.kind,
+                    ActionKind::Alert | ActionKind::RequestHuman | ActionKind::AskCaregiver
+                )
+            })
             .map(|a| Alert {
                 level: a.urgency.unwrap_or(Level::Medium),
                 audience: a.audience.unwrap_or(Audience::Caregiver),

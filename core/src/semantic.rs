@@ -514,6 +514,7 @@ fn action_kind(s: &str) -> Option<ActionKind> {
 pub const ADDABLE: &[ActionKind] = &[
     ActionKind::Alert,
     ActionKind::RequestHuman,
+    ActionKind::AskCaregiver,
     ActionKind::Wait,
 ];
 

@@ -529,15 +529,23 @@ fn ablations_run_and_say_what_they_skipped() {
     assert!(no_risk.risks.is_none());
     assert!(no_risk.skipped.iter().any(|s| s.agent == "risk"));
     // Nothing was assessed, so nothing is called safe: the plan only asks a
-    // person to check each family that can be High, and it is not accepted.
+    // person to check each family that can be High (on the page, or in the
+    // room for what only someone there can check), and it is not accepted.
     let it = no_risk.proposed().expect("plan");
     assert!(!it.plan.actions.is_empty());
     assert!(it.plan.actions.iter().all(|a| {
-        a.kind == ActionKind::RequestHuman
+        matches!(a.kind, ActionKind::RequestHuman | ActionKind::AskCaregiver)
             && a.answers
                 .iter()
                 .all(|r| r.as_str().starts_with("unchecked:"))
     }));
+    for a in &it.plan.actions {
+        let family = a.answers[0].as_str().trim_start_matches("unchecked:");
+        let room = mars_core::hazard::HazardFamily::from_slug(family)
+            .expect("a family")
+            .needs_room();
+        assert_eq!(a.kind == ActionKind::RequestHuman, room, "{}", a.id);
+    }
     assert!(!it.evaluation.as_ref().expect("scored").accepted);
 
     let no_plan = analyze(

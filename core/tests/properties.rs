@@ -136,7 +136,12 @@ proptest! {
             prop_assert!(!k.findings.is_empty());
             let s_k = wt.severity() * k.severity.get() + wt.urgency() * k.urgency;
             prop_assert!((k.score - s_k).abs() < 1e-12);
-            prop_assert!(k.level >= Level::of_score(k.score));
+            if k.findings.iter().all(|f| f.rule.is_question()) {
+                // A question is Medium, whatever its score (SPEC 4a).
+                prop_assert_eq!(k.level, Level::Medium);
+            } else {
+                prop_assert!(k.level >= Level::of_score(k.score));
+            }
             let beta = match k.scope { Scope::Passage => profile.beta.passage.get(), Scope::Local => profile.beta.local.get() };
             let p = f64::from(k.level.quantised()) * beta * f64::from(k.people_affected);
             prop_assert!((k.priority - p).abs() < 1e-12);

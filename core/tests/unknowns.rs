@@ -112,20 +112,52 @@ fn an_empty_photo_says_what_it_could_not_check_and_is_not_accepted() {
         cov.family(HazardFamily::Cables).expect("cables").status,
         CoverageStatus::NotCheckable
     );
-    // The plan asks a person to check each; S3 and S4 lose 1 point per item,
-    // at most 5: [10, 10, 10 - 5, 10 - 5] -> mean 7.5, and it is not accepted.
+    // The plan asks about each: what only someone in the room can check
+    // (a passage's width, a wet floor, a shelf's height) as `request_human`,
+    // the rest as questions on the page.
     let it = r.proposed().expect("plan");
-    let checks: Vec<_> = it
-        .plan
-        .actions
-        .iter()
-        .filter(|a| a.kind == ActionKind::RequestHuman)
-        .flat_map(|a| a.answers.iter().map(|x| x.to_string()))
-        .collect();
-    assert_eq!(checks.len(), 7, "{checks:?}");
+    let asked = |kind: ActionKind| -> Vec<String> {
+        it.plan
+            .actions
+            .iter()
+            .filter(|a| a.kind == kind)
+            .flat_map(|a| a.answers.iter().map(|x| x.to_string()))
+            .collect()
+    };
+    assert_eq!(
+        asked(ActionKind::RequestHuman),
+        [
+            "unchecked:passages",
+            "unchecked:wet_floor",
+            "unchecked:out_of_reach"
+        ]
+    );
+    assert_eq!(
+        asked(ActionKind::AskCaregiver),
+        [
+            "unchecked:people",
+            "unchecked:fire",
+            "unchecked:stairs",
+            "unchecked:sharp"
+        ]
+    );
+    // Each item, most severe first, takes 0.3 x s_sev of the points still
+    // open (6) off S3 and S4: s_sev 1, 1, 1 (people, fire, stairs), 0.9, 0.9
+    // (passages, wet floor), 0.8, 0.8 (sharp, out of reach) leave
+    // 6 x 0.7^3 x 0.73^2 x 0.76^2 = 0.6335 open, so 5.3665 off each:
+    // [10, 10, 4.6335, 4.6335] -> mean 7.3167, and it is not accepted.
     let e = it.evaluation.as_ref().expect("evaluation");
-    assert_eq!(e.scores, [10.0, 10.0, 5.0, 5.0]);
-    assert_eq!(e.mean, 7.5);
+    let off = 6.0 - 6.0 * 0.7f64.powi(3) * 0.73f64.powi(2) * 0.76f64.powi(2);
+    assert!((off - 5.3665).abs() < 1e-4, "{off}");
+    assert_eq!(e.scores[..2], [10.0, 10.0]);
+    assert!(
+        e.scores[2..]
+            .iter()
+            .all(|s| (s - (10.0 - off)).abs() < 1e-9),
+        "{:?}",
+        e.scores
+    );
+    assert!((e.mean - 7.3167).abs() < 1e-4, "{}", e.mean);
     assert!(!e.accepted);
     assert_eq!(e.unresolved.len(), 7);
     assert!(matches!(
@@ -220,7 +252,7 @@ fn a_child_profile_also_holds_on_medication_sockets_and_hot_surfaces() {
 }
 
 #[test]
-fn an_unsure_person_is_a_high_others_finding_with_a_request_to_look() {
+fn an_unsure_person_is_a_medium_question_asked_on_the_page() {
     // A fallen man seen as "person 25%", below min_confidence (0.35)
     // and min_confidence_person (0.5): kept as a question, not dropped.
     let scene = photo(&[det("person", 0.25, [200.0, 380.0, 520.0, 470.0])]);
@@ -232,11 +264,12 @@ fn an_unsure_person_is_a_high_others_finding_with_a_request_to_look() {
         .find(|x| x.findings[0].rule == RuleId::UnsurePerson)
         .expect("unsure person");
     assert_eq!(unsure.category, RiskCategory::Others);
-    // s_sev 0.7; the person is the user, so d_uk = 0 (their own place):
-    // S = 0.6 * 0.7 + 0.4 * e^0 = 0.82, High; P = 3 * beta_local 0.8 * 1 = 2.4.
-    assert!((unsure.score - 0.82).abs() < 1e-9, "{}", unsure.score);
-    assert_eq!(unsure.level, Level::High);
-    assert!((unsure.priority - 2.4).abs() < 1e-9);
+    // s_sev 0.5; the person is the user, so d_uk = 0 (their own place):
+    // S = 0.6 * 0.5 + 0.4 * e^0 = 0.70, which would be High, but a question
+    // is not evidence: Medium, P = 2 * beta_local 0.8 * 1 = 1.6.
+    assert!((unsure.score - 0.70).abs() < 1e-9, "{}", unsure.score);
+    assert_eq!(unsure.level, Level::Medium);
+    assert!((unsure.priority - 1.6).abs() < 1e-9);
     let f = &unsure.findings[0];
     assert_eq!((f.measured.value, f.comparison.as_str()), (0.25, "<"));
     assert_eq!(f.threshold.as_ref().map(|t| t.value), Some(0.5));
@@ -254,14 +287,31 @@ fn an_unsure_person_is_a_high_others_finding_with_a_request_to_look() {
         Some(CoverageStatus::Found)
     );
     assert!(unresolved(&r).contains(&unsure.id.to_string()));
-    // The plan asks the caregiver to look at the person; it is not accepted.
+    // The plan asks the caregiver, who sees the photo, on the page: no
+    // robot is sent to look, nobody in the room is told; it is not accepted.
     let it = r.proposed().expect("plan");
     let ask = it
         .plan
         .actions
         .iter()
-        .find(|a| a.kind == ActionKind::RequestHuman && a.answers.contains(&unsure.id))
-        .expect("request to look");
+        .find(|a| a.kind == ActionKind::AskCaregiver && a.answers.contains(&unsure.id))
+        .expect("question on the page");
+    assert!(
+        !it.plan
+            .actions
+            .iter()
+            .any(|a| a.answers.contains(&unsure.id)
+                && matches!(a.kind, ActionKind::RequestHuman | ActionKind::Alert)),
+        "{:?}",
+        it.plan.actions
+    );
+    let commands = mars_core::command::commands_from_plan(
+        &it.plan,
+        &r.scene,
+        mars_core::geometry::FloorPoint::new(0.0, 0.0),
+        0.0,
+    );
+    assert!(commands.iter().all(|c| c.action_id != ask.id.to_string()));
     assert!(
         ask.message
             .as_deref()
@@ -930,4 +980,79 @@ fn the_caregiver_chooses_the_assisted_person_and_says_who_is_a_child() {
             Err(CorrectionError::NotAPerson { .. })
         ));
     }
+}
+
+#[test]
+fn a_child_seen_in_the_photo_makes_the_child_s_families_questions() {
+    // A standing person the pose model measured, under the default (adult)
+    // profile: medication, sockets and hot surfaces are at most Medium for
+    // an adult, so not checking them holds nothing.
+    let mut scene = photo(&[det("person", 0.9, [300.0, 200.0, 380.0, 460.0])]);
+    scene.objects[0].attributes.posture = Some(Posture::Standing);
+    let child_families = [
+        "unchecked:medication",
+        "unchecked:hot_surfaces",
+        "unchecked:electrical",
+    ];
+    let before = unresolved(&run(&scene, &UserProfile::default()));
+    assert!(
+        child_families
+            .iter()
+            .all(|f| !before.contains(&f.to_string())),
+        "{before:?}"
+    );
+    // The same person seen as a child: those families can be High now, so
+    // each is unresolved, weighs as s_sev 1.0, and is asked about: the
+    // photo can show medication and sockets (on the page), only someone in
+    // the room can tell whether a stove is on (a check in the room).
+    scene.objects[0].attributes.child = true;
+    let r = run(&scene, &UserProfile::default());
+    let after = unresolved(&r);
+    for f in child_families {
+        assert!(after.contains(&f.to_string()), "{f}: {after:?}");
+    }
+    let cov = &r.risks.as_ref().expect("risks").coverage;
+    let item = |id: &str| {
+        cov.unresolved
+            .iter()
+            .find(|u| u.id.as_str() == id)
+            .expect("unresolved")
+    };
+    assert_eq!(item("unchecked:medication").severity, 1.0);
+    assert!(!item("unchecked:medication").in_room);
+    assert!(item("unchecked:hot_surfaces").in_room);
+    let it = r.proposed().expect("plan");
+    let kind_of = |id: &str| {
+        it.plan
+            .actions
+            .iter()
+            .find(|a| a.answers.iter().any(|x| x.as_str() == id))
+            .map(|a| a.kind)
+    };
+    assert_eq!(
+        kind_of("unchecked:medication"),
+        Some(ActionKind::AskCaregiver)
+    );
+    assert_eq!(
+        kind_of("unchecked:hot_surfaces"),
+        Some(ActionKind::RequestHuman)
+    );
+    // More left open costs more: the child's plan scores below the adult's.
+    let mean = |r: &Report| {
+        r.proposed()
+            .and_then(|i| i.evaluation.clone())
+            .expect("scored")
+            .mean
+    };
+    assert!(
+        mean(&r)
+            < mean(&run(
+                &{
+                    let mut s = scene.clone();
+                    s.objects[0].attributes.child = false;
+                    s
+                },
+                &UserProfile::default()
+            ))
+    );
 }

@@ -156,44 +156,54 @@ pub struct Evaluation {
     pub unresolved: Vec<RiskId>,
 }
 
-/// Points off S3 and S4 for each unresolved item.
-pub const UNRESOLVED_POINTS: f64 = 1.0;
+/// Of the points still open, the share one unresolved item of severity 1
+/// takes off S3 and S4; an item of severity s takes s times that.
+pub const UNRESOLVED_SHARE: f64 = 0.3;
 /// At most this many points off S3 and S4 each for unresolved items.
-pub const MAX_UNRESOLVED_POINTS: f64 = 5.0;
+pub const MAX_UNRESOLVED_POINTS: f64 = 6.0;
 
 /// Holds any evaluator's verdict to the coverage of the analysis (SPEC 4a):
 /// each unresolved item (an unchecked family that can be High, an unsure
-/// person) takes [`UNRESOLVED_POINTS`] off S3 Transparency and S4 Ethics
-/// (at most [`MAX_UNRESOLVED_POINTS`] each), becomes a suggestion when no
-/// `request_human` check answers it, and the plan is not accepted while any
-/// is left. The loop applies it to every evaluator, built-in or model.
+/// person) takes `UNRESOLVED_SHARE x s_sev` of the points still open (out
+/// of [`MAX_UNRESOLVED_POINTS`]) off S3 Transparency and S4 Ethics, most
+/// severe first, so plans differ by how much and how grave is left open;
+/// it becomes a suggestion when no check or question answers it, and the
+/// plan is not accepted while any is left. The loop applies it to every
+/// evaluator, built-in or model.
 pub fn hold_unresolved(eval: &mut Evaluation, input: &PlanInput<'_>, plan: &Plan) {
     let items = &input.risks.coverage.unresolved;
     if items.is_empty() {
         return;
     }
+    let mut order: Vec<&crate::coverage::Unresolved> = items.iter().collect();
+    order.sort_by(|a, b| b.severity.total_cmp(&a.severity));
+    let mut open = MAX_UNRESOLVED_POINTS;
     let mut taken = 0.0;
-    for u in items {
-        if taken + UNRESOLVED_POINTS <= MAX_UNRESOLVED_POINTS + 1e-9 {
-            taken += UNRESOLVED_POINTS;
-            for (dimension, why) in [
-                (
-                    Dimension::Transparency,
-                    "the plan rests on what MARS could not check",
+    for u in order {
+        let share = UNRESOLVED_SHARE * u.severity.clamp(0.0, 1.0);
+        let points = open * share;
+        open -= points;
+        taken += points;
+        for (dimension, why) in [
+            (
+                Dimension::Transparency,
+                "the plan rests on what MARS could not check",
+            ),
+            (Dimension::Ethics, "nobody has looked yet"),
+        ] {
+            eval.deductions.push(Deduction {
+                dimension,
+                points,
+                reason: format!(
+                    "unresolved {}: {why}; {UNRESOLVED_SHARE:.2} x s_sev {:.2} of {:.2} points open ({})",
+                    u.id,
+                    u.severity,
+                    open + points,
+                    u.text
                 ),
-                (Dimension::Ethics, "nobody has looked yet"),
-            ] {
-                eval.deductions.push(Deduction {
-                    dimension,
-                    points: UNRESOLVED_POINTS,
-                    reason: format!("unresolved {}: {why} ({})", u.id, u.text),
-                });
-            }
+            });
         }
-        let checked = plan
-            .actions
-            .iter()
-            .any(|a| a.kind == ActionKind::RequestHuman && a.answers.contains(&u.id));
+        let checked = plan.asks_about(&u.id);
         let kind = SuggestionKind::CheckUnresolved { item: u.id.clone() };
         if !checked && !eval.suggestions.iter().any(|s| s.kind == kind) {
             eval.suggestions.push(Suggestion {
@@ -374,7 +384,9 @@ fn assistance_ux(sheet: &mut Sheet, input: &PlanInput<'_>, plan: &Plan) {
     use Dimension::AssistanceUx;
     let risks = &input.risks.risks;
     for r in risks {
-        if plan.alerts_for(&r.id) {
+        // A question is told to the caregiver on the page.
+        let question = r.findings.iter().all(|f| f.rule.is_question());
+        if plan.alerts_for(&r.id) || (question && plan.asks_about(&r.id)) {
             continue;
         }
         match r.level {

@@ -29,6 +29,10 @@ pub enum ActionKind {
     Wait,
     /// Ask a person to do what the robot should not or cannot.
     RequestHuman,
+    /// Ask the caregiver on the dashboard what they can answer from the
+    /// photo (an unsure person's posture, a family the photo shows): a
+    /// question on the page that never reaches a robot.
+    AskCaregiver,
 }
 
 impl ActionKind {
@@ -63,6 +67,7 @@ impl ActionKind {
             ActionKind::Fetch => 25.0,
             ActionKind::Wait => 0.0,
             ActionKind::RequestHuman => 5.0,
+            ActionKind::AskCaregiver => 0.0,
         }
     }
 }
@@ -78,6 +83,7 @@ impl fmt::Display for ActionKind {
             ActionKind::Fetch => "fetch",
             ActionKind::Wait => "wait",
             ActionKind::RequestHuman => "request_human",
+            ActionKind::AskCaregiver => "ask_caregiver",
         })
     }
 }
@@ -309,6 +315,15 @@ impl Plan {
     pub fn answers(&self, risk: &RiskId) -> bool {
         self.actions.iter().any(|a| a.answers.contains(risk))
             || self.zones.iter().any(|z| z.answers.contains(risk))
+    }
+
+    /// Whether a person is asked about `risk`: a `request_human` check,
+    /// or a question on the page.
+    pub fn asks_about(&self, risk: &RiskId) -> bool {
+        self.actions.iter().any(|a| {
+            matches!(a.kind, ActionKind::RequestHuman | ActionKind::AskCaregiver)
+                && a.answers.contains(risk)
+        })
     }
 
     /// Whether an alert answers the risk.

@@ -356,9 +356,11 @@ impl Planner<'_> {
         self.finish(iteration, tasks, assumptions)
     }
 
-    /// A request to a person for each unchecked family that can be High
-    /// (SPEC 4a): the plan says what MARS could not check. Unsure people
-    /// are risks of their own and get their request from the escalation task.
+    /// A check for each unchecked family that can be High (SPEC 4a): the
+    /// plan says what MARS could not check. What only someone in the room
+    /// can check is a `request_human`; the rest is a question on the page.
+    /// Unsure people are risks of their own and get their question from
+    /// the escalation task.
     fn check_tasks(&self) -> Vec<Draft> {
         self.input
             .risks
@@ -366,17 +368,30 @@ impl Planner<'_> {
             .unresolved
             .iter()
             .filter(|u| self.input.risks.get(&u.id).is_none())
-            .map(|u| Draft {
-                kind: TaskKind::Escalate,
-                risks: vec![u.id.clone()],
-                actions: vec![self.request(
-                    format!("{}/check", u.id),
-                    u.text.clone(),
-                    std::slice::from_ref(&u.id),
-                    "MARS could not check this from the photo; what was not seen is not safe",
-                )],
-                zones: Vec::new(),
-                priority_risk: 0.5,
+            .map(|u| {
+                let ids = std::slice::from_ref(&u.id);
+                let action = if u.in_room {
+                    self.request(
+                        format!("{}/check", u.id),
+                        u.text.clone(),
+                        ids,
+                        "MARS could not check this from the photo, and only someone in the room can",
+                    )
+                } else {
+                    self.ask(
+                        format!("{}/ask", u.id),
+                        u.text.clone(),
+                        ids,
+                        "MARS could not check this from the photo; the caregiver can, on the page",
+                    )
+                };
+                Draft {
+                    kind: TaskKind::Escalate,
+                    risks: vec![u.id.clone()],
+                    actions: vec![action],
+                    zones: Vec::new(),
+                    priority_risk: 0.5,
+                }
             })
             .collect()
     }
@@ -402,6 +417,15 @@ impl Planner<'_> {
         let mut a = Action::new(id, ActionKind::Alert, reason);
         a.audience = Some(audience);
         a.urgency = Some(urgency);
+        a.message = Some(message);
+        a.answers = answers.to_vec();
+        a
+    }
+
+    /// A question on the page for the caregiver.
+    fn ask(&self, id: String, message: String, answers: &[RiskId], reason: &str) -> Action {
+        let mut a = Action::new(id, ActionKind::AskCaregiver, reason);
+        a.audience = Some(Audience::Caregiver);
         a.message = Some(message);
         a.answers = answers.to_vec();
         a
@@ -828,12 +852,23 @@ impl Planner<'_> {
         let ids = std::slice::from_ref(&r.id);
         let prefix = r.id.as_str();
         d.kind = TaskKind::Escalate;
-        d.actions.push(self.request(
-            format!("{prefix}/human"),
-            format!("{}. Please take a look.", r.description),
-            ids,
-            "outside what MARS knows how to judge",
-        ));
+        if r.findings.iter().all(|f| f.rule.is_question()) {
+            // The caregiver sees the photo: what a person there is doing is
+            // answered on the page (the posture correction), not in the room.
+            d.actions.push(self.ask(
+                format!("{prefix}/ask"),
+                format!("{}. Please look at the photo and say.", r.description),
+                ids,
+                "MARS could not judge the person; the caregiver can, from the photo",
+            ));
+        } else {
+            d.actions.push(self.request(
+                format!("{prefix}/human"),
+                format!("{}. Please take a look.", r.description),
+                ids,
+                "outside what MARS knows how to judge",
+            ));
+        }
     }
 
     /// The task for a user-safety risk, by the rule that found it.
@@ -1208,7 +1243,14 @@ impl Planner<'_> {
                 continue;
             };
             let wanted = r.level >= p.alert_min_level || p.alert_risks.contains(&rid);
+            // A question on the page is the caregiver's notice; nobody in
+            // the room is told of what is only a question.
+            let asked = r.findings.iter().all(|f| f.rule.is_question())
+                && d.actions
+                    .iter()
+                    .any(|a| a.kind == ActionKind::AskCaregiver && a.answers.contains(&rid));
             let has = alerted.contains(&rid)
+                || asked
                 || d.actions.iter().any(|a| {
                     a.kind == ActionKind::Alert
                         && a.answers.contains(&rid)
@@ -1240,7 +1282,10 @@ impl Planner<'_> {
                 alerted.insert(rid.clone());
             }
             if p.escalate_risks.contains(&rid)
-                && !d.actions.iter().any(|a| a.kind == ActionKind::RequestHuman)
+                && !d
+                    .actions
+                    .iter()
+                    .any(|a| matches!(a.kind, ActionKind::RequestHuman | ActionKind::AskCaregiver))
             {
                 d.actions.push(self.request(
                     format!("{rid}/escalate"),

@@ -230,7 +230,10 @@ pub fn step(w: &World<'_>, s: &State, a: &Action) -> Result<(State, f64), Transi
             next.robot_at = g;
             s.robot_at.distance(from) + from.distance(g)
         }
-        ActionKind::Alert | ActionKind::Wait | ActionKind::RequestHuman => 0.0,
+        ActionKind::Alert
+        | ActionKind::Wait
+        | ActionKind::RequestHuman
+        | ActionKind::AskCaregiver => 0.0,
     };
     Ok((next, d))
 }

@@ -206,7 +206,7 @@ pub enum RuleId {
     /// An object outside the known categories.
     UnknownObject,
     /// A person seen too unsurely, or whose posture is not determined: a
-    /// person must look (SPEC 4a).
+    /// question for a person, Medium at most (SPEC 4a).
     UnsurePerson,
     /// Stairs or steps, judged by how the person moves.
     Stairs,
@@ -221,6 +221,14 @@ pub enum RuleId {
     /// A hazard a language model judged from the photo and the scene
     /// (hybrid or model risk agent); the finding names the model.
     ModelJudgement,
+}
+
+impl RuleId {
+    /// Whether a finding of this rule is a question for a person rather
+    /// than evidence: its risk is Medium at most (SPEC 4a).
+    pub fn is_question(self) -> bool {
+        self == RuleId::UnsurePerson
+    }
 }
 
 /// A named number with its unit.

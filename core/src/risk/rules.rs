@@ -220,6 +220,9 @@ fn merge(cands: Vec<Candidate>) -> Vec<Candidate> {
     out
 }
 
+/// s_sev of a person MARS could not judge: a question, not evidence.
+pub const UNSURE_PERSON_SEVERITY: f64 = 0.5;
+
 fn finish(ctx: &Ctx<'_>, c: Candidate) -> Risk {
     let distance = ctx
         .user_at
@@ -235,6 +238,22 @@ fn finish(ctx: &Ctx<'_>, c: Candidate) -> Risk {
         people,
         c.floor.as_ref().map(|f| f.level),
     );
+    // A question is Medium at most, whatever the distance (SPEC 4a): High
+    // needs evidence (a posture measured on the floor, a caregiver's word, time).
+    let question = c.findings.iter().all(|f| f.rule.is_question());
+    let (level, priority) = if question && s.level > Level::Medium {
+        let beta = match scope {
+            crate::risk::Scope::Passage => ctx.profile.beta.passage.get(),
+            crate::risk::Scope::Local => ctx.profile.beta.local.get(),
+        };
+        let level = Level::Medium;
+        (
+            level,
+            f64::from(level.quantised()) * beta * f64::from(people),
+        )
+    } else {
+        (s.level, s.priority)
+    };
     let mut location = c.location;
     if location.floor_m.is_none() {
         location.floor_m = c.region.centre();
@@ -251,14 +270,14 @@ fn finish(ctx: &Ctx<'_>, c: Candidate) -> Risk {
         assumed_distance_m: s.assumed_distance_m,
         urgency: s.urgency,
         score: s.score,
-        level: s.level,
+        level,
         level_floor: c.floor.filter(|f| f.level > Level::of_score(s.score)),
         people_affected: people,
         beta: match scope {
             crate::risk::Scope::Passage => ctx.profile.beta.passage.get(),
             crate::risk::Scope::Local => ctx.profile.beta.local.get(),
         },
-        priority: s.priority,
+        priority,
         location,
         description: c.description,
     }
@@ -1067,8 +1086,8 @@ fn unsure_people_rule(ctx: &Ctx<'_>) -> Option<Candidate> {
             threshold,
             text,
         )],
-        severity: 0.7,
-        severity_reason: "High: outside what MARS could tell; a person must look",
+        severity: UNSURE_PERSON_SEVERITY,
+        severity_reason: "Medium: a question, not evidence; a person must look",
         region,
         location: Location {
             floor_m: None,
@@ -1077,8 +1096,8 @@ fn unsure_people_rule(ctx: &Ctx<'_>) -> Option<Candidate> {
             objects: unsure.iter().map(|o| o.id.clone()).collect(),
         },
         floor: Some(LevelFloor {
-            level: Level::High,
-            reason: "a person MARS could not judge goes to a person".into(),
+            level: Level::Medium,
+            reason: "a person MARS could not judge is a question for a person".into(),
         }),
         description: if n == 1 {
             "Look at the person in the photo: MARS could not tell whether they are on the floor"
