@@ -569,8 +569,8 @@ impl Store {
             .ok_or_else(|| PlanError::NotFound(format!("plan {id}")))
     }
 
-    /// Approves a draft plan for a robot and queues its commands, in one transaction.
-    #[tracing::instrument(name = "storage.approve", level = "debug", skip_all, fields(id = %id, robot = robot.0, actor))]
+    /// Approves a draft plan for a robot and queues its commands, in one
+    /// transaction, with every `request_human` check it holds.
     pub async fn approve(
         &self,
         id: &str,
@@ -578,6 +578,23 @@ impl Store {
         comment: Option<&str>,
         actor: &str,
         max_attempts: u32,
+    ) -> Result<PlanRecord, PlanError> {
+        self.approve_with(id, robot, comment, actor, max_attempts, None)
+            .await
+    }
+
+    /// Approves a draft plan for a robot and queues its commands, in one
+    /// transaction; `checks` names the `request_human` checks to send
+    /// (`None`: all of them), the others stay questions on the page.
+    #[tracing::instrument(name = "storage.approve", level = "debug", skip_all, fields(id = %id, robot = robot.0, actor))]
+    pub async fn approve_with(
+        &self,
+        id: &str,
+        robot: RobotId,
+        comment: Option<&str>,
+        actor: &str,
+        max_attempts: u32,
+        checks: Option<&[String]>,
     ) -> Result<PlanRecord, PlanError> {
         // The plan, its scene and the robot profile it was made for, in one read.
         let row: Option<(String, String, i64, i64)> = sqlx::query_as(
@@ -591,8 +608,19 @@ impl Store {
         .await?;
         let (body, scene, plan_profile, assessed_ms) =
             row.ok_or_else(|| PlanError::NotFound(format!("plan {id}")))?;
-        let plan: mars_core::planning::action::Plan =
+        let whole: mars_core::planning::action::Plan =
             serde_json::from_str(&body).map_err(corrupt("plan"))?;
+        let plan = match checks {
+            Some(keep) => whole
+                .keeping_checks(keep)
+                .map_err(|e| PlanError::Invalid(e.to_string()))?,
+            None => whole.clone(),
+        };
+        let left: Vec<String> = whole
+            .checks()
+            .filter(|a| !plan.checks().any(|k| k.id == a.id))
+            .map(|a| a.id.0.clone())
+            .collect();
         let scene: mars_core::SceneDescription =
             serde_json::from_str(&scene).map_err(corrupt("scene"))?;
         let start = scene
@@ -664,9 +692,14 @@ impl Store {
             "approve",
             &format!("plan:{id}"),
             &format!(
-                "robot:{}; {} commands; comment: {}",
+                "robot:{}; {} commands; checks left to the caregiver: {}; comment: {}",
                 robot.0,
                 commands.len(),
+                if left.is_empty() {
+                    "none".to_owned()
+                } else {
+                    left.join(", ")
+                },
                 comment.unwrap_or("")
             ),
         )

@@ -515,6 +515,10 @@ pub struct ApproveRequest {
     /// Optional words for the record.
     #[serde(default)]
     pub comment: Option<String>,
+    /// The ids of the plan's `request_human` checks to send to the robot;
+    /// absent: all of them. A check left out stays with the caregiver.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub checks: Option<Vec<String>>,
 }
 
 /// `POST /plans/{id}/reject`.

@@ -550,6 +550,20 @@ pub fn Decision(
             })}
             {(plan.record.status.is_open() && can_decide).then(|| {
                 let robots = robots.clone();
+                let checks: Vec<(String, String)> = plan
+                    .record
+                    .plan
+                    .checks()
+                    .map(|a| (a.id.0.clone(), a.message.clone().unwrap_or_else(|| a.reason.clone())))
+                    .collect();
+                let asked: Vec<String> = plan
+                    .record
+                    .plan
+                    .actions
+                    .iter()
+                    .filter(|a| a.kind == mars_core::planning::action::ActionKind::AskCaregiver)
+                    .map(|a| a.message.clone().unwrap_or_else(|| a.reason.clone()))
+                    .collect();
                 view! {
                     <div class="forms">
                         <form method="post" action=format!("/ui/plans/{id}/approve") class="approve">
@@ -561,6 +575,25 @@ pub fn Decision(
                                     <option value=r.id.to_string()>{format!("{} (robot {}){}", r.name, r.id, if r.stopped_ms.is_some() { ", stopped" } else { "" })}</option>
                                 }).collect_view()}
                             </select>
+                            {(!checks.is_empty()).then(|| view! {
+                                <fieldset class="checks">
+                                    <legend>"Checks for someone in the room: the robot asks the person there to make the ticked ones"</legend>
+                                    // Sent even when nothing is ticked, so "none" is a choice.
+                                    <input type="hidden" name="checks[]" value=""/>
+                                    {checks.iter().map(|(id, text)| view! {
+                                        <label class="check">
+                                            <input type="checkbox" name="checks[]" value=id.clone() checked/>
+                                            {text.clone()}
+                                        </label>
+                                    }).collect_view()}
+                                </fieldset>
+                            })}
+                            {(!asked.is_empty()).then(|| view! {
+                                <div class="asked" role="note">
+                                    <p>"Questions for you, never sent to a robot: answer them on this page."</p>
+                                    <ul>{asked.iter().map(|t| view! { <li>{t.clone()}</li> }).collect_view()}</ul>
+                                </div>
+                            })}
                             <label for="approve-comment">"Comment (optional)"</label>
                             <input id="approve-comment" name="comment"/>
                             <button type="submit" class="primary">"Approve and send to the robot"</button>

@@ -305,7 +305,36 @@ pub struct Plan {
     pub total_duration_s: f64,
 }
 
+/// A check named at approval that is not one of the plan's `request_human`
+/// checks.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{0} is not a request_human check of this plan")]
+pub struct UnknownCheck(pub String);
+
 impl Plan {
+    /// The plan's checks for someone in the room (`request_human`).
+    pub fn checks(&self) -> impl Iterator<Item = &Action> {
+        self.actions
+            .iter()
+            .filter(|a| a.kind == ActionKind::RequestHuman)
+    }
+
+    /// The plan with only the `request_human` checks named in `keep` (the
+    /// ones the caregiver chose to send when approving); every other action
+    /// stays. A name that is not one of its checks is refused.
+    pub fn keeping_checks(&self, keep: &[String]) -> Result<Plan, UnknownCheck> {
+        if let Some(bad) = keep
+            .iter()
+            .find(|k| !self.checks().any(|a| a.id.0 == **k))
+        {
+            return Err(UnknownCheck(bad.clone()));
+        }
+        let mut plan = self.clone();
+        plan.actions
+            .retain(|a| a.kind != ActionKind::RequestHuman || keep.contains(&a.id.0));
+        Ok(plan)
+    }
+
     /// The action with this id.
     pub fn action(&self, id: &ActionId) -> Option<&Action> {
         self.actions.iter().find(|a| &a.id == id)

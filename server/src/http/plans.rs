@@ -45,7 +45,11 @@ async fn one(
     Ok(Json(view(&state, &id).await?))
 }
 
-/// Approve a draft plan for a robot (caregiver); queues its commands in the same transaction.
+/// At most this many checks can be named in one approval.
+const MAX_CHECKS: usize = 256;
+
+/// Approve a draft plan for a robot (caregiver); queues its commands in the
+/// same transaction, with the `request_human` checks the caregiver chose.
 #[utoipa::path(post, path = "/{id}/approve", tag = "caregiver", security(("session" = [], "csrf" = [])),
     params(("id" = String, Path, description = "plan-<analysis id>")), request_body = ApproveRequest,
     responses((status = 200, description = "approved and queued", body = PlanView),
@@ -65,14 +69,25 @@ async fn approve(
         req.comment.as_deref().unwrap_or(""),
         MAX_COMMENT_CHARS,
     )?;
+    if let Some(checks) = &req.checks {
+        if checks.len() > MAX_CHECKS {
+            return Err(AppError::Unprocessable(format!(
+                "at most {MAX_CHECKS} checks can be named"
+            )));
+        }
+        for c in checks {
+            bounded("check", c, MAX_COMMENT_CHARS)?;
+        }
+    }
     state
         .store
-        .approve(
+        .approve_with(
             &id,
             RobotId(req.robot_id),
             req.comment.as_deref(),
             &user.actor(),
             state.settings.max_attempts,
+            req.checks.as_deref(),
         )
         .await?;
     state.wakers.wake(req.robot_id);

@@ -955,6 +955,101 @@ async fn an_approved_plan_reaches_its_robot_in_order_and_finishes() {
 }
 
 #[tokio::test]
+async fn the_caregiver_chooses_which_checks_go_to_the_robot() {
+    for w in worlds().await {
+        let carol = Client::login(&w.app, "carol", PASSWORD).await;
+        let admin = Client::login(&w.app, "admin", PASSWORD).await;
+        let (robot, token) = register_robot(&admin, "r1").await;
+        // A person on the floor: the plan calls a person into the room.
+        let a = analyse(&carol, "person-lying-on-floor").await;
+        let plan = a["plan"]["id"].as_str().expect("plan").to_owned();
+        let checks: Vec<String> = a["plan"]["plan"]["actions"]
+            .as_array()
+            .expect("actions")
+            .iter()
+            .filter(|x| x["kind"] == "request_human")
+            .map(|x| x["id"].as_str().expect("id").to_owned())
+            .collect();
+        assert!(!checks.is_empty(), "{}", a["plan"]);
+        // A name that is not one of the plan's checks is refused, and
+        // nothing is approved or queued.
+        let bad = carol
+            .post(
+                &format!("/api/v1/plans/{plan}/approve"),
+                json!({ "robot_id": robot, "checks": ["risk-9/nothing"] }),
+            )
+            .await;
+        assert_eq!(bad.status, StatusCode::UNPROCESSABLE_ENTITY, "{}", bad.json);
+        assert!(
+            bad.json["error"]
+                .as_str()
+                .is_some_and(|e| e.contains("risk-9/nothing")),
+            "{}",
+            bad.json
+        );
+        assert!(w.store.plan_status(&plan).await.expect("status").is_empty());
+        // No check ticked: the caregiver takes them on; the rest is queued.
+        let r = carol
+            .post(
+                &format!("/api/v1/plans/{plan}/approve"),
+                json!({ "robot_id": robot, "checks": [] }),
+            )
+            .await;
+        assert_eq!(r.status, StatusCode::OK, "{}", r.json);
+        let n = r.json["commands"].as_array().expect("commands").len();
+        let mut kinds = Vec::new();
+        for _ in 0..n {
+            let l = robot_call(&w.app, &token, "/api/v1/robot/lease", None).await;
+            assert_eq!(l.status, StatusCode::OK);
+            kinds.push(l.json["command"]["kind"]["type"].as_str().unwrap_or("").to_owned());
+            let id = l.json["id"].as_i64().expect("id");
+            robot_call(
+                &w.app,
+                &token,
+                &format!("/api/v1/robot/commands/{id}/ack"),
+                Some(json!({ "lease_token": l.json["lease_token"], "outcome": "succeeded" })),
+            )
+            .await;
+        }
+        assert!(!kinds.is_empty() && kinds.iter().all(|k| k != "request_human" && !k.is_empty()), "{kinds:?}");
+        // The audit says which checks stayed with the caregiver.
+        let approval = w
+            .store
+            .audit_log()
+            .await
+            .expect("audit")
+            .into_iter()
+            .find(|e| e.action == "approve")
+            .expect("approval");
+        for c in &checks {
+            assert!(approval.detail.contains(c.as_str()), "{}", approval.detail);
+        }
+
+        // Approved without naming checks, every check goes to the robot.
+        let b = analyse(&carol, "person-lying-on-floor").await;
+        let plan = b["plan"]["id"].as_str().expect("plan").to_owned();
+        let r = approve(&carol, &plan, robot).await;
+        assert_eq!(r.status, StatusCode::OK, "{}", r.json);
+        let l = robot_call(&w.app, &token, "/api/v1/robot/lease", None).await;
+        let mut seen = vec![l.json["command"]["kind"]["type"].clone()];
+        let mut lease = l;
+        while lease.status == StatusCode::OK {
+            let id = lease.json["id"].as_i64().expect("id");
+            robot_call(
+                &w.app,
+                &token,
+                &format!("/api/v1/robot/commands/{id}/ack"),
+                Some(json!({ "lease_token": lease.json["lease_token"], "outcome": "succeeded" })),
+            )
+            .await;
+            lease = robot_call(&w.app, &token, "/api/v1/robot/lease", None).await;
+            seen.push(lease.json["command"]["kind"]["type"].clone());
+        }
+        assert!(seen.iter().any(|k| k == "request_human"), "{seen:?}");
+    }
+}
+
+#[tokio::test]
 async fn roles_decide_who_may_approve_and_register() {
     for w in worlds().await {
         let admin = Client::login(&w.app, "admin", PASSWORD).await;
