@@ -316,6 +316,9 @@ impl Perception {
                 &format!("{} on the photo and its quarters", classifier::NAME),
             );
         }
+        // Every detector and the classifier have spoken: thin upright
+        // "knives" in a row, or where stairs are seen, are rails.
+        mars_core::perception::rails::demote_rails(&mut out.scene);
         if let Some(f) = self.fall.as_mut() {
             let falls = f.detect(image)?;
             fall::apply_falls(&mut out.scene, &falls);

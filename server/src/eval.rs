@@ -38,6 +38,30 @@ pub struct LabelledPhoto {
     /// Where the people in it are; absent when no one is seen well enough.
     #[serde(default)]
     pub floor: Option<Floor>,
+    /// Which half of its set it belongs to, fixed once.
+    pub half: Half,
+}
+
+/// The two halves every labelled set is split into: rules may be fitted
+/// to the tuning half; the figures that judge them come from the reporting
+/// half, which nothing is fitted to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Half {
+    /// Rules and constants may be fitted to these photos.
+    Tuning,
+    /// The figures are reported on these.
+    Reporting,
+}
+
+impl Half {
+    const ALL: [Half; 2] = [Half::Tuning, Half::Reporting];
+    fn words(self) -> &'static str {
+        match self {
+            Half::Tuning => "tuning half",
+            Half::Reporting => "reporting half",
+        }
+    }
 }
 
 /// Where a photo's people are, by hand.
@@ -98,7 +122,8 @@ pub struct Found {
     /// Families with a High risk, other than a request to look at a person
     /// whose state MARS could not tell.
     pub high: BTreeSet<HazardFamily>,
-    /// Whether it asks a person to look at someone it could not judge (High).
+    /// Whether it asks a person to look at someone it could not judge (a
+    /// Medium question on the page).
     pub asked_to_look: bool,
     /// People in the scene (any confidence).
     pub people: usize,
@@ -399,35 +424,45 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<ExitCode> {
             p = p.without_open_images();
         }
         let analyzer = Analyzer::with_perception(s, p, None);
-        let mut rows = Vec::new();
+        let mut all = Vec::new();
         for photo in &labels.photos {
             let found = analyse(&analyzer, &a.photos, photo)?;
-            rows.push((photo, found));
+            all.push((photo, found));
         }
-        let ordinary_high = rows
-            .iter()
-            .filter(|(p, f)| p.families(true).is_empty() && !f.high.is_empty())
-            .count();
-        let ordinary = rows
-            .iter()
-            .filter(|(p, _)| p.families(true).is_empty())
-            .count();
-        let asked = rows.iter().filter(|(_, f)| f.asked_to_look).count();
-        let asked_fallen = rows
-            .iter()
-            .filter(|(p, f)| f.asked_to_look && p.families(true).contains(&HazardFamily::People))
-            .count();
-        let misses = a.misses.then(|| misses(&rows));
-        tables.push((
-            name,
-            tally(&rows),
-            ordinary_high,
-            ordinary,
-            (asked, asked_fallen),
-            floor_table(&rows),
-            (children_line(&rows), falls_line(&rows)),
-            misses,
-        ));
+        for half in Half::ALL {
+            let rows: Vec<(&LabelledPhoto, Found)> = all
+                .iter()
+                .filter(|(p, _)| p.half == half)
+                .map(|(p, f)| (*p, f.clone()))
+                .collect();
+            let name = format!("{name}: {} ({} photos)", half.words(), rows.len());
+            let ordinary_high = rows
+                .iter()
+                .filter(|(p, f)| p.families(true).is_empty() && !f.high.is_empty())
+                .count();
+            let ordinary = rows
+                .iter()
+                .filter(|(p, _)| p.families(true).is_empty())
+                .count();
+            let asked = rows.iter().filter(|(_, f)| f.asked_to_look).count();
+            let asked_fallen = rows
+                .iter()
+                .filter(|(p, f)| {
+                    f.asked_to_look && p.families(true).contains(&HazardFamily::People)
+                })
+                .count();
+            let misses = a.misses.then(|| misses(&rows));
+            tables.push((
+                name,
+                tally(&rows),
+                ordinary_high,
+                ordinary,
+                (asked, asked_fallen),
+                floor_table(&rows),
+                (children_line(&rows), falls_line(&rows)),
+                misses,
+            ));
+        }
     }
     println!(
         "{} photos labelled in {}; a family is found when the analysis has a risk of it.",
@@ -479,7 +514,7 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<ExitCode> {
             sum(|t| t.said_clear)
         );
         println!(
-            "Not counted above: a request to look at a person whose state MARS could not tell (High, to a person) on {asked} photos, {asked_fallen} of them with a person labelled High (fallen)"
+            "Not counted above: a question about a person whose state MARS could not tell (Medium, on the page) on {asked} photos, {asked_fallen} of them with a person labelled High (fallen)"
         );
         println!("{children}");
         println!("{falls}");
@@ -579,6 +614,7 @@ mod tests {
                 })
                 .collect(),
             floor: None,
+            half: Half::Reporting,
         }
     }
 

@@ -3,7 +3,7 @@
 //! ort detector, or a language model) behind [`crate::pipeline::PerceptionAgent`]; what they
 //! find becomes a scene here: the flat-floor camera, COCO labels to hazard
 //! categories, detections to objects, depth maps to metric geometry, the
-//! fire-colour rule, size priors, and the camera each photo was measured with. The
+//! fire-colour rule, size priors, stair rails read as knives, and the camera each photo was measured with. The
 //! agent's trait, [`crate::pipeline::PerceptionAgent`], sits with the other three.
 
 pub mod camera;
@@ -14,3 +14,4 @@ pub mod fire;
 pub mod plausibility;
 pub mod posture;
 pub mod projection;
+pub mod rails;

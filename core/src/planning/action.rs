@@ -323,10 +323,7 @@ impl Plan {
     /// ones the caregiver chose to send when approving); every other action
     /// stays. A name that is not one of its checks is refused.
     pub fn keeping_checks(&self, keep: &[String]) -> Result<Plan, UnknownCheck> {
-        if let Some(bad) = keep
-            .iter()
-            .find(|k| !self.checks().any(|a| a.id.0 == **k))
-        {
+        if let Some(bad) = keep.iter().find(|k| !self.checks().any(|a| a.id.0 == **k)) {
             return Err(UnknownCheck(bad.clone()));
         }
         let mut plan = self.clone();

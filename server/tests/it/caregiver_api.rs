@@ -1001,7 +1001,12 @@ async fn the_caregiver_chooses_which_checks_go_to_the_robot() {
         for _ in 0..n {
             let l = robot_call(&w.app, &token, "/api/v1/robot/lease", None).await;
             assert_eq!(l.status, StatusCode::OK);
-            kinds.push(l.json["command"]["kind"]["type"].as_str().unwrap_or("").to_owned());
+            kinds.push(
+                l.json["command"]["kind"]["type"]
+                    .as_str()
+                    .unwrap_or("")
+                    .to_owned(),
+            );
             let id = l.json["id"].as_i64().expect("id");
             robot_call(
                 &w.app,
@@ -1011,7 +1016,10 @@ async fn the_caregiver_chooses_which_checks_go_to_the_robot() {
             )
             .await;
         }
-        assert!(!kinds.is_empty() && kinds.iter().all(|k| k != "request_human" && !k.is_empty()), "{kinds:?}");
+        assert!(
+            !kinds.is_empty() && kinds.iter().all(|k| k != "request_human" && !k.is_empty()),
+            "{kinds:?}"
+        );
         // The audit says which checks stayed with the caregiver.
         let approval = w
             .store
