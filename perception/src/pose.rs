@@ -13,8 +13,8 @@ use crate::person_detector::PersonFound;
 use image::{Rgb, RgbImage, imageops};
 use mars_core::geometry::{PixelBox, PixelPoint};
 use mars_core::perception::posture::{
-    BEDS, Keypoints, PostureEstimate, SEATS, WorldJoints, child_by_proportions, lying_on, on_floor,
-    posture_of, sitting_on, standing_in_3d,
+    BEDS, Keypoints, PostureEstimate, SEATS, WorldJoints, child_by_head_breadth,
+    child_by_proportions, lying_on, on_floor, posture_of, sitting_on, standing_in_3d,
 };
 use mars_core::scene::{Category, Posture, SceneDescription};
 use mars_core::units::Confidence;
@@ -116,6 +116,8 @@ pub struct PersonPose {
     pub extent: Option<PixelBox>,
     /// The joints in the photo, pixels.
     pub joints: Keypoints,
+    /// The ears in the photo, pixels ([`child_by_head_breadth`]).
+    pub ears: [Option<PixelPoint>; 2],
     /// The joints in 3-D, metres ([`on_floor`]).
     pub world: WorldJoints,
 }
@@ -288,6 +290,7 @@ fn pose_of_landmarks(
         score: f64::from(lm.score),
         extent,
         joints: k,
+        ears: [joint(7), joint(8)],
         world,
     }
 }
@@ -540,6 +543,13 @@ pub fn note_missed_people(scene: &mut SceneDescription, missed: &[MissedPerson],
     }
 }
 
+/// Classifier classes of a small child's furniture: where one is seen, a
+/// small child lives here.
+pub const CHILD_FURNITURE: &[&str] = &["bassinet", "cradle", "crib"];
+/// The least classifier score a child's furniture counts at: a banister's
+/// spindles score as a cot's bars too, weakly.
+pub const MIN_CHILD_FURNITURE_SCORE: f64 = 0.5;
+
 /// Sets the posture of the scene's people whose posture nothing else
 /// determined (the fall detector's "lying" stands), the largest
 /// [`MAX_PEOPLE`] boxes, and notes each estimate with its reason. Only
@@ -581,6 +591,20 @@ pub fn apply_poses(
         .filter(|(_, label, _)| BEDS.contains(&label.as_str()))
         .map(|(i, _, b)| (i.as_str(), *b))
         .collect();
+    // What says a small child lives here: a cot, cradle or bassinet the
+    // classifier saw, or a teddy bear a detector saw.
+    let context: Option<String> = soft_seats
+        .iter()
+        .filter(|s| CHILD_FURNITURE.contains(&s.class) && s.score >= MIN_CHILD_FURNITURE_SCORE)
+        .max_by(|a, b| a.score.total_cmp(&b.score))
+        .map(|s| format!("{} (classifier {:.2}, {})", s.class, s.score, s.region))
+        .or_else(|| {
+            scene
+                .objects
+                .iter()
+                .find(|o| o.label == "teddy bear")
+                .map(|o| format!("{} ({:.2})", o.id, o.confidence.get()))
+        });
     for &(_, i) in people.iter().take(MAX_PEOPLE) {
         let Some(b) = scene.objects[i].box_px else {
             continue;
@@ -657,9 +681,16 @@ pub fn apply_poses(
                         );
                     }
                 }
-                // A child's proportions, surely posed: the child rules apply.
+                // A child's proportions (a standing body's, or a head's
+                // breadth in any posture), surely posed: the child rules apply.
+                let by_head = child_by_head_breadth(p.ears, p.joints.shoulders, context.as_deref());
+                let verdict = match (&p.child, &by_head) {
+                    (Some(v @ (true, _)), _) | (_, Some(v @ (true, _))) => Some(v),
+                    (Some(v), _) => Some(v),
+                    (None, v) => v.as_ref(),
+                };
                 let mut child = String::new();
-                if let Some((is_child, why)) = &p.child {
+                if let Some((is_child, why)) = verdict {
                     let sure = p.score >= f64::from(SURE_POSE_SCORE);
                     if *is_child && sure {
                         scene.objects[i].attributes.child = true;

@@ -1179,6 +1179,37 @@ fn people_sitting_on_the_floor_are_on_the_floor() {
     }
 }
 
+/// A child sitting among toys (household 388.jpg, of the reporting half;
+/// skipped when not present): not standing, so a standing body's
+/// proportions say nothing, but the head is 0.64 of the shoulders' breadth
+/// (an adult's is 0.40-0.45): a child, and the child's hazards are High
+/// for them under the default adult profile.
+#[test]
+fn a_child_sitting_is_told_by_the_breadth_of_the_head() {
+    let Some(scene) = posed_household("388.jpg") else {
+        return;
+    };
+    let child = scene
+        .objects
+        .iter()
+        .find(|o| o.label == "person" && o.attributes.child)
+        .unwrap_or_else(|| panic!("no child in {:?}", scene.notes));
+    assert_ne!(
+        child.attributes.posture,
+        Some(mars_core::scene::Posture::Standing)
+    );
+    assert!(
+        scene
+            .notes
+            .iter()
+            .any(|n| n.starts_with(&format!("{}:", child.id))
+                && n.contains("a child: ear to ear")
+                && n.contains(">= 0.55")),
+        "{:?}",
+        scene.notes
+    );
+}
+
 /// A close-up of a baby's head and shoulders (household 244.jpg, skipped
 /// when not present): the pose model guesses straight legs below the photo,
 /// which in the photo would be "standing", but its 3-D torso points along

@@ -85,6 +85,58 @@ pub fn child_by_proportions(k: &Keypoints, estimate: &PostureEstimate) -> Option
     ))
 }
 
+/// A head at least this wide against the shoulders (ear to ear over
+/// shoulder joint to shoulder joint, in the photo) is a small child's. By
+/// body proportions an adult's ears are about 14 cm apart over shoulder
+/// joints 31-35 cm apart (0.40-0.45); a child of one to three's about
+/// 11.5 cm over 20 cm (0.55-0.6). 0.55 leaves a margin for an adult whose
+/// head is nearer the camera than their shoulders.
+pub const CHILD_HEAD_BREADTH: f64 = 0.55;
+/// The same where the photo shows that a small child lives here (a cot, a
+/// cradle, a bassinet, a teddy bear): the adults' upper end.
+pub const CHILD_HEAD_BREADTH_IN_CONTEXT: f64 = 0.45;
+/// Shoulders closer than this in the photo are too few pixels (or too
+/// turned) to measure a head against, pixels.
+pub const MIN_SHOULDER_SPAN_PX: f64 = 12.0;
+
+/// Whether a person in any posture has a small child's head for their
+/// shoulders (`ears` and `shoulders`, pixels), with the numbers; `context`
+/// names what in the photo says a small child lives here, if anything.
+/// `None` when an ear or shoulder is not seen or the shoulders are too
+/// close to measure.
+pub fn child_by_head_breadth(
+    ears: [Option<PixelPoint>; 2],
+    shoulders: [Option<PixelPoint>; 2],
+    context: Option<&str>,
+) -> Option<(bool, String)> {
+    let span = |p: [Option<PixelPoint>; 2]| {
+        let (a, b) = (p[0]?, p[1]?);
+        Some((a.x_px - b.x_px).hypot(a.y_px - b.y_px))
+    };
+    let (head, body) = (span(ears)?, span(shoulders)?);
+    if body < MIN_SHOULDER_SPAN_PX {
+        return None;
+    }
+    let share = head / body;
+    let (limit, with) = match context {
+        Some(c) => (CHILD_HEAD_BREADTH_IN_CONTEXT, format!(", {c} in the photo")),
+        None => (CHILD_HEAD_BREADTH, String::new()),
+    };
+    let child = share >= limit;
+    Some((
+        child,
+        format!(
+            "ear to ear {share:.2} of shoulder to shoulder ({} {limit:.2}{with}: {})",
+            if child { ">=" } else { "<" },
+            if child {
+                "a small child's head"
+            } else {
+                "not a small child's"
+            }
+        ),
+    ))
+}
+
 /// Labels of the detector's seats: what a person can sit on off the floor.
 pub const SEATS: &[&str] = &["chair", "couch", "sofa", "bed", "bench", "toilet"];
 /// Hips in this lowest share of a seat's box are on the floor in front of
@@ -596,6 +648,47 @@ mod tests {
         let lying = posture_of(&lying_figure());
         let e = standing_in_3d(lying, &torso([0.0, -0.5 * c70, -0.5 * s70]));
         assert_eq!(e.posture, Posture::Lying);
+    }
+
+    #[test]
+    fn a_child_by_the_breadth_of_the_head_in_any_posture() {
+        let p = |x: f64, y: f64| PixelPoint::try_from([x, y]).ok();
+        // An adult: ears 14 px apart over shoulders 33 px apart (0.42).
+        let adult = child_by_head_breadth(
+            [p(100.0, 50.0), p(114.0, 50.0)],
+            [p(90.0, 80.0), p(123.0, 80.0)],
+            None,
+        )
+        .expect("measured");
+        assert!(!adult.0, "{}", adult.1);
+        // A toddler lying down: 11.5 over 20 (0.575), turned 90 degrees.
+        let toddler = child_by_head_breadth(
+            [p(50.0, 100.0), p(50.0, 111.5)],
+            [p(70.0, 95.0), p(70.0, 115.0)],
+            None,
+        )
+        .expect("measured");
+        assert!(toddler.0, "{}", toddler.1);
+        // 0.48: a child's only where a cot says a small child lives here.
+        let between = |c| {
+            child_by_head_breadth(
+                [p(0.0, 0.0), p(24.0, 0.0)],
+                [p(0.0, 30.0), p(50.0, 30.0)],
+                c,
+            )
+            .expect("measured")
+        };
+        assert!(!between(None).0);
+        let (child, why) = between(Some("crib (classifier 0.41)"));
+        assert!(child && why.contains("crib"), "{why}");
+        // Not measured: an ear unseen, or shoulders too close to measure.
+        assert!(
+            child_by_head_breadth([p(0.0, 0.0), None], [p(0.0, 9.0), p(30.0, 9.0)], None).is_none()
+        );
+        assert!(
+            child_by_head_breadth([p(0.0, 0.0), p(5.0, 0.0)], [p(0.0, 9.0), p(8.0, 9.0)], None)
+                .is_none()
+        );
     }
 
     #[test]
