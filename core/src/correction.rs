@@ -226,7 +226,9 @@ pub enum CorrectionError {
         what: String,
     },
     /// A posture of `unknown`: nothing to set.
-    #[error("correction {index}: a posture must be standing, sitting, lying or on_floor")]
+    #[error(
+        "correction {index}: a posture must be standing, sitting, resting, upright, lying or on_floor"
+    )]
     UnknownPosture {
         /// Which correction.
         index: usize,
@@ -778,6 +780,8 @@ fn posture_word(p: Posture) -> &'static str {
         Posture::Sitting => "sitting",
         Posture::Lying => "lying on the floor",
         Posture::OnFloor => "sitting or crouching on the floor",
+        Posture::Resting => "resting on a bed or sofa",
+        Posture::Upright => "upright, on a seat or the floor",
         Posture::Unknown => "of unknown posture",
     }
 }

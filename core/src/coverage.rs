@@ -543,6 +543,9 @@ fn seen_people(scene: &SceneDescription, f: HazardFamily) -> String {
             match posture {
                 crate::scene::Posture::Standing => Some(format!("{} standing", o.id)),
                 crate::scene::Posture::Sitting => Some(format!("{} sitting", o.id)),
+                crate::scene::Posture::Resting => {
+                    Some(format!("{} resting on a bed or sofa", o.id))
+                }
                 // Raises no risk only for a child (the rules' word).
                 crate::scene::Posture::OnFloor => Some(format!("{} on the floor", o.id)),
                 _ => None,

@@ -391,6 +391,13 @@ pub enum Posture {
     /// Down on the floor but not lying: sitting, kneeling or crouching
     /// there, the hips at the feet's height.
     OnFloor,
+    /// Lying on a bed, sofa or bench, not the floor: resting.
+    Resting,
+    /// The torso upright over bent or unseen legs, in the photo and in the
+    /// pose model's 3-D joints: sitting, kneeling or crouching, on a seat
+    /// or the floor, not lying. Not a fall for a child; for anyone else
+    /// still a question (on the floor or not).
+    Upright,
     /// Not seen well enough to tell.
     #[default]
     Unknown,

@@ -284,12 +284,13 @@ pub fn step(track: Option<Track>, sight: Sight, at_ms: i64, long_lie_ms: i64) ->
         (t, Sight::Person { posture, at }) => {
             let down = match posture {
                 Posture::Lying | Posture::OnFloor => Down::OnFloor,
-                Posture::Unknown => Down::Unknown,
-                Posture::Standing | Posture::Sitting => {
-                    let how = if posture == Posture::Standing {
-                        "standing"
-                    } else {
-                        "sitting"
+                // Upright on a seat or the floor is not known to be up.
+                Posture::Unknown | Posture::Upright => Down::Unknown,
+                Posture::Standing | Posture::Sitting | Posture::Resting => {
+                    let how = match posture {
+                        Posture::Standing => "standing",
+                        Posture::Sitting => "sitting",
+                        _ => "resting on a bed or sofa",
                     };
                     return match t {
                         Some(_) => Verdict::Settled(format!("seen up again ({how})")),

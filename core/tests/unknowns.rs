@@ -1056,3 +1056,49 @@ fn a_child_seen_in_the_photo_makes_the_child_s_families_questions() {
             ))
     );
 }
+
+#[test]
+fn upright_is_a_question_for_an_adult_and_none_for_a_child_and_resting_is_no_risk() {
+    let rules = |posture: Posture, child: bool, profile: &UserProfile| -> Vec<RuleId> {
+        let mut scene = photo(&[det("person", 0.9, [300.0, 200.0, 380.0, 460.0])]);
+        scene.objects[0].attributes.posture = Some(posture);
+        scene.objects[0].attributes.child = child;
+        if let Some(u) = scene.user.as_mut() {
+            u.posture = posture;
+        }
+        run(&scene, profile)
+            .risks
+            .expect("risks")
+            .risks
+            .iter()
+            .flat_map(|r| r.findings.iter().map(|f| f.rule))
+            .filter(|r| {
+                matches!(
+                    r,
+                    RuleId::UnsurePerson | RuleId::PersonLying | RuleId::PersonOnFloor
+                )
+            })
+            .collect()
+    };
+    let adult = UserProfile::default();
+    // Upright on a seat or the floor: an adult there may have fallen, so
+    // it stays a question; a child upright is no fall (seen, or the
+    // profile's).
+    assert_eq!(
+        rules(Posture::Upright, false, &adult),
+        [RuleId::UnsurePerson]
+    );
+    assert!(rules(Posture::Upright, true, &adult).is_empty());
+    assert!(
+        rules(
+            Posture::Upright,
+            false,
+            &UserProfile::preset("child").expect("child")
+        )
+        .is_empty()
+    );
+    // Lying on a bed or sofa: resting, no risk, no question.
+    assert!(rules(Posture::Resting, false, &adult).is_empty());
+    // Lying on the floor is High evidence, as before.
+    assert_eq!(rules(Posture::Lying, false, &adult), [RuleId::PersonLying]);
+}

@@ -14,7 +14,7 @@ use image::{Rgb, RgbImage, imageops};
 use mars_core::geometry::{PixelBox, PixelPoint};
 use mars_core::perception::posture::{
     BEDS, Keypoints, PostureEstimate, SEATS, WorldJoints, child_by_head_breadth,
-    child_by_proportions, lying_on, on_floor, posture_of, sitting_on, standing_in_3d,
+    child_by_proportions, lying_on, on_floor, posture_of, sitting_on, standing_in_3d, upright,
 };
 use mars_core::scene::{Category, Posture, SceneDescription};
 use mars_core::units::Confidence;
@@ -622,9 +622,9 @@ pub fn apply_poses(
                 // a horizontal torso over legs that do not stand. Session
                 // 8 saw it fire on two babies on the floor from unsure
                 // crops; less sure, the person stays unknown and a person
-                // is asked to look (High).
+                // is asked to look.
                 // Lying with the torso on a bed or sofa the detector surely
-                // saw is lying on it, not on the floor: unknown, asked.
+                // saw is lying on it, not on the floor: resting.
                 let on_bed = lying_on(&p.estimate, &beds);
                 let looks_lying = p.estimate.posture == Posture::Lying && on_bed.is_none();
                 let sure_lying = looks_lying && p.score >= f64::from(SURE_POSE_SCORE);
@@ -638,8 +638,11 @@ pub fn apply_poses(
                         .filter(|_| p.score >= f64::from(SURE_POSE_SCORE))
                         .map(|e| maybe_on_a_seat(e, soft_seats))
                 });
-                let reason = seated.as_ref().map_or(&p.estimate.reason, |s| &s.reason);
-                let posture = if sure_lying {
+                let mut reason = seated
+                    .as_ref()
+                    .map_or(&p.estimate.reason, |s| &s.reason)
+                    .clone();
+                let mut posture = if sure_lying {
                     Posture::Lying
                 } else if looks_lying {
                     Posture::Unknown
@@ -648,6 +651,17 @@ pub fn apply_poses(
                 } else {
                     p.estimate.posture
                 };
+                // Still unknown, the torso upright over bent or unseen legs
+                // in the photo and in 3-D, surely posed: upright, on a seat
+                // or the floor, not lying.
+                if posture == Posture::Unknown
+                    && !looks_lying
+                    && p.score >= f64::from(SURE_POSE_SCORE)
+                    && let Some(u) = upright(seated.as_ref().unwrap_or(&p.estimate), &p.world)
+                {
+                    posture = u.posture;
+                    reason = u.reason;
+                }
                 let mut lifted = String::new();
                 if posture != Posture::Unknown {
                     scene.objects[i].attributes.posture = Some(posture);
@@ -711,6 +725,8 @@ pub fn apply_poses(
                         Posture::Sitting => "sitting",
                         Posture::Lying => "lying",
                         Posture::OnFloor => "on the floor",
+                        Posture::Resting => "resting on a bed or sofa",
+                        Posture::Upright => "upright, on a seat or the floor",
                         Posture::Unknown if looks_lying => {
                             "looks lying, not claimed at a pose score under 0.95 (a person must look)"
                         }

@@ -130,7 +130,8 @@ pub struct Found {
     /// Whether it says someone is down on the floor (lying, or sitting
     /// or crouching there).
     pub lying: bool,
-    /// Whether it says every person it saw is standing or sitting.
+    /// Whether it says every person it saw is standing, sitting or resting
+    /// on furniture.
     pub all_upright: bool,
     /// Whether it sees a child among the people (body proportions).
     pub child_seen: bool,
@@ -256,7 +257,7 @@ pub fn found_in(report: &mars_core::Report) -> Found {
     out.all_upright = !postures.is_empty()
         && postures
             .iter()
-            .all(|p| matches!(p, Posture::Standing | Posture::Sitting));
+            .all(|p| matches!(p, Posture::Standing | Posture::Sitting | Posture::Resting));
     out
 }
 
@@ -299,7 +300,7 @@ fn children_line(rows: &[(&LabelledPhoto, Found)]) -> String {
     };
     let ((c, cn), (a, an)) = (count(true), count(false));
     format!(
-        "A child seen (body proportions of a standing person): on {c} of {cn} photos with people whose assisted person is a child, on {a} of {an} whose assisted person is an adult"
+        "A child seen (a standing body's proportions, or the head's breadth against the shoulders): on {c} of {cn} photos with people whose assisted person is a child, on {a} of {an} whose assisted person is an adult"
     )
 }
 

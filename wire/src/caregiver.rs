@@ -469,7 +469,7 @@ pub struct CorrectionsRequest {
     /// `dismiss` {object, reason}, `relabel` {object, label}, `add` {label,
     /// box_px}, `assisted` {object} (which person MARS looks after),
     /// `child` {object, child: true | false}, `posture` {object?, posture:
-    /// standing | sitting | lying | on_floor},
+    /// standing | sitting | resting | upright | lying | on_floor},
     /// `place` {what: person | goal | robot, at_px}, `doorway` {box_px,
     /// width_m}, `answer` {family, present}. Labels come from
     /// `GET /vocabulary`; boxes and points are photo pixels.

@@ -546,7 +546,7 @@ impl Refusal {
                 "This is not the newest version of the analysis: open the newest one and correct that."
             }
             Refusal::BadCorrection => {
-                "The correction could not be applied: check its fields (a dismissal needs a reason, a posture must be standing, sitting, lying or on_floor)."
+                "The correction could not be applied: check its fields (a dismissal needs a reason, a posture must be standing, sitting, resting, upright, lying or on_floor)."
             }
             Refusal::BadChannel => {
                 "The channel was not saved: its settings cannot work. A webhook or ntfy topic needs an http(s) address (a webhook also its secret), a broker an mqtt:// address, e-mail an smtp://, smtps:// or smtp+starttls:// address with a sender and a recipient."

@@ -241,6 +241,7 @@ pub fn CorrectCard(
                                                 <option value="lying">"lying on the floor"</option>
                                                 <option value="on_floor">"sitting or crouching on the floor"</option>
                                                 <option value="sitting">"sitting"</option>
+                                                <option value="resting">"resting on a bed or sofa"</option>
                                                 <option value="standing">"standing"</option>
                                             </select>
                                             <button type="submit">"Set posture"</button>
@@ -299,6 +300,7 @@ pub fn CorrectCard(
                         <option value="lying">"lying on the floor"</option>
                         <option value="on_floor">"sitting or crouching on the floor"</option>
                         <option value="sitting">"sitting"</option>
+                        <option value="resting">"resting on a bed or sofa"</option>
                         <option value="standing">"standing"</option>
                     </select>
                     <button type="submit">"Set posture"</button>

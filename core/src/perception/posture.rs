@@ -191,9 +191,8 @@ pub const BEDS: &[&str] = &["bed", "couch", "sofa", "bench"];
 
 /// A lying person (`estimate.torso_px`) whose torso is on one of `beds`
 /// (id and box, pixels: inside its box, above its lowest
-/// [`SEAT_FLOOR_SHARE`]) lies on it, not on the floor: the posture is
-/// unknown (the rules' "lying" means on the floor), with the reason.
-/// `None` when not lying or on none of them.
+/// [`SEAT_FLOOR_SHARE`]) lies on it, not on the floor: resting, with the
+/// reason. `None` when not lying or on none of them.
 pub fn lying_on(estimate: &PostureEstimate, beds: &[(&str, PixelBox)]) -> Option<PostureEstimate> {
     if estimate.posture != Posture::Lying {
         return None;
@@ -204,7 +203,7 @@ pub fn lying_on(estimate: &PostureEstimate, beds: &[(&str, PixelBox)]) -> Option
         t.x_px >= b.xmin() && t.x_px <= b.xmax() && t.y_px >= b.ymin() && t.y_px <= floor_line
     })?;
     Some(PostureEstimate {
-        posture: Posture::Unknown,
+        posture: Posture::Resting,
         reason: format!(
             "{}; the torso on {id} (above the lowest {:.0}% of its box): lying on it, not on the floor",
             estimate.reason,
@@ -255,6 +254,27 @@ pub fn standing_in_3d(estimate: PostureEstimate, world: &WorldJoints) -> Posture
         bent_legs_hips: None,
         torso_px: None,
     }
+}
+
+/// "Upright" for a person whose torso is upright over bent or unseen legs
+/// in the photo (`estimate.bent_legs_hips`, on no seat and not found on
+/// the floor) when the pose model's 3-D torso is upright too (within
+/// [`UPRIGHT_DEG`] of the photo's up): sitting, kneeling or crouching, not
+/// lying. `None` otherwise; a torso upright only in the photo lies along
+/// the line of sight, and one whose 3-D torso or up is not known is not
+/// claimed.
+pub fn upright(estimate: &PostureEstimate, world: &WorldJoints) -> Option<PostureEstimate> {
+    estimate.bent_legs_hips?;
+    let angle = torso_from(world, world.up)?;
+    (angle <= UPRIGHT_DEG).then(|| PostureEstimate {
+        posture: Posture::Upright,
+        reason: format!(
+            "{}; in 3-D the torso is {angle:.0} deg from vertical (<= {UPRIGHT_DEG:.0}): upright, not lying",
+            estimate.reason
+        ),
+        bent_legs_hips: estimate.bent_legs_hips,
+        torso_px: None,
+    })
 }
 
 impl WorldJoints {
@@ -513,7 +533,7 @@ mod tests {
         assert_eq!(e.posture, Posture::Lying, "{}", e.reason);
         let bed = PixelBox::new(50.0, 60.0, 450.0, 260.0).expect("box");
         let on = lying_on(&e, &[("bed-1", bed)]).expect("on the bed");
-        assert_eq!(on.posture, Posture::Unknown);
+        assert_eq!(on.posture, Posture::Resting);
         assert!(
             on.reason.ends_with("the torso on bed-1 (above the lowest 25% of its box): lying on it, not on the floor"),
             "{}",
@@ -614,6 +634,41 @@ mod tests {
         // A standing person is not put on the floor.
         let standing = posture_of(&figure((95.0, 300.0), (95.0, 400.0)));
         assert!(on_floor(&standing, &k, &body(-0.09)).is_none());
+    }
+
+    #[test]
+    fn an_upright_torso_over_bent_legs_is_upright_when_it_is_upright_in_3d() {
+        let k = Keypoints {
+            knees: [p(160.0, 210.0), p(170.0, 210.0)],
+            ankles: [p(160.0, 300.0), p(170.0, 300.0)],
+            ..figure((160.0, 210.0), (160.0, 300.0))
+        };
+        let e = posture_of(&k);
+        assert_eq!(e.posture, Posture::Unknown, "{}", e.reason);
+        // Shoulders 0.45 m above the hips, `lean` m towards the camera.
+        let body = |lean: f64| WorldJoints {
+            shoulders: [Some([-0.15, 0.45, lean]), Some([0.15, 0.45, lean])],
+            hips: [Some([-0.1, 0.0, 0.0]), Some([0.1, 0.0, 0.0])],
+            ankles: [None, None],
+            up: [0.0, 1.0, 0.0],
+        };
+        let u = upright(&e, &body(0.0)).expect("upright");
+        assert_eq!(u.posture, Posture::Upright);
+        assert!(
+            u.reason.contains("in 3-D the torso is 0 deg from vertical"),
+            "{}",
+            u.reason
+        );
+        // Upright only in the photo: the torso points at the camera (63 deg).
+        assert!(upright(&e, &body(0.9)).is_none());
+        // No 3-D up to measure against, or not an upright torso at all.
+        let no_up = WorldJoints {
+            up: [0.0; 3],
+            ..body(0.0)
+        };
+        assert!(upright(&e, &no_up).is_none());
+        let lying = posture_of(&lying_figure());
+        assert!(upright(&lying, &body(0.0)).is_none());
     }
 
     #[test]

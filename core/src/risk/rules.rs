@@ -1024,6 +1024,13 @@ fn unsure_people_rule(ctx: &Ctx<'_>) -> Option<Candidate> {
     // In a scene described by hand (no sensing) an unstated posture is the
     // author's to state; in a perceived one it is what perception could not tell.
     let perceived = ctx.scene.sensing.is_some();
+    // Upright on a seat or the floor is no fall for a child; anyone else
+    // upright may be sitting on the floor after one: still a question.
+    let upright_adult = |o: &SceneObject| {
+        posture_of(o) == Posture::Upright
+            && ctx.profile.mobility != Mobility::Child
+            && !o.attributes.child
+    };
     let unsure: Vec<&SceneObject> = ctx
         .scene
         .objects
@@ -1032,6 +1039,7 @@ fn unsure_people_rule(ctx: &Ctx<'_>) -> Option<Candidate> {
         .filter(|o| {
             (o.confidence.get() < min && o.caregiver.is_none())
                 || (perceived && posture_of(o) == Posture::Unknown)
+                || upright_adult(o)
         })
         .collect();
     // A user given without a person object and without a posture is unsure too.
@@ -1063,6 +1071,9 @@ fn unsure_people_rule(ctx: &Ctx<'_>) -> Option<Candidate> {
         .map(|o| {
             let why = if o.confidence.get() < min {
                 format!("seen with confidence {:.2} < {min:.2}", o.confidence.get())
+            } else if upright_adult(o) {
+                "upright (sitting, kneeling or crouching): on a seat or the floor, not determined"
+                    .into()
             } else {
                 "posture not determined".into()
             };
