@@ -980,8 +980,7 @@ fn an_upright_person_stands_and_one_turned_sideways_is_lying() {
         assert_eq!(top.level, mars_core::risk::Level::High, "{top:?}");
         assert_eq!(top.id.to_string(), "safety:user", "{top:?}");
         // The same body with a bed under her torso, surely seen: she lies
-        // on the bed, not on the floor, so no fall is claimed (she stays
-        // unknown and is asked about).
+        // on the bed, not on the floor: resting, no fall and no question.
         let bed = mars_core::perception::detection::Detection {
             label: "bed".into(),
             confidence: mars_core::units::Confidence::new(0.8).expect("confidence"),
@@ -999,7 +998,26 @@ fn an_upright_person_stands_and_one_turned_sideways_is_lying() {
                 .expect("scene")
                 .scene;
         apply_poses(&mut scene, &img, &mut pose, &[], &[]).expect("poses");
-        assert_eq!(scene.user.as_ref().expect("user").posture, Posture::Unknown);
+        assert_eq!(scene.user.as_ref().expect("user").posture, Posture::Resting);
+        let report = mars_core::analyze(
+            &scene,
+            &mars_core::UserProfile::default(),
+            &mars_core::RobotProfile::default(),
+            mars_core::Ablation::default(),
+        );
+        assert!(
+            !report.risks.as_ref().expect("risks").risks.iter().any(|r| {
+                r.findings.iter().any(|f| {
+                    matches!(
+                        f.rule,
+                        mars_core::risk::RuleId::PersonLying
+                            | mars_core::risk::RuleId::UnsurePerson
+                    )
+                })
+            }),
+            "{:?}",
+            report.risks
+        );
         assert!(
             scene
                 .notes
@@ -1208,6 +1226,65 @@ fn a_child_sitting_is_told_by_the_breadth_of_the_head() {
         "{:?}",
         scene.notes
     );
+}
+
+/// Upright on a seat or the floor (household 145.jpg, a baby sitting by
+/// cleaning bottles, and 388.jpg, children among toys; both of the
+/// reporting half, skipped when not present): the torso upright over bent
+/// legs in the photo and in 3-D. No fall for a child, so no question; for
+/// an adult it stays a Medium question that says why.
+#[test]
+fn an_upright_child_is_no_question_and_an_upright_adult_is_one() {
+    use mars_core::scene::Posture;
+    let unsure = |scene: &mars_core::scene::SceneDescription, profile: &str| {
+        let profile = mars_core::UserProfile::preset(profile).expect("preset");
+        mars_core::analyze(
+            scene,
+            &profile,
+            &mars_core::RobotProfile::default(),
+            mars_core::Ablation::default(),
+        )
+        .risks
+        .expect("risks")
+        .risks
+        .into_iter()
+        .find(|r| r.id.to_string() == "others:unsure-people")
+    };
+    if let Some(scene) = posed_household("145.jpg") {
+        let baby = first_person(&scene);
+        assert_eq!(
+            baby.attributes.posture,
+            Some(Posture::Upright),
+            "{:?}",
+            scene.notes
+        );
+        assert!(unsure(&scene, "child").is_none());
+        let asked = unsure(&scene, "default").expect("a question for an adult");
+        assert_eq!(asked.level, mars_core::risk::Level::Medium);
+        assert!(
+            asked.findings[0]
+                .text
+                .contains("upright (sitting, kneeling or crouching)"),
+            "{}",
+            asked.findings[0].text
+        );
+    }
+    if let Some(scene) = posed_household("388.jpg") {
+        let people: Vec<_> = scene
+            .objects
+            .iter()
+            .filter(|o| o.label == "person")
+            .collect();
+        assert!(
+            people
+                .iter()
+                .all(|o| o.attributes.posture == Some(Posture::Upright) && o.attributes.child),
+            "{:?}",
+            scene.notes
+        );
+        // Children seen: no question even under the adult profile.
+        assert!(unsure(&scene, "default").is_none());
+    }
 }
 
 /// A close-up of a baby's head and shoulders (household 244.jpg, skipped
