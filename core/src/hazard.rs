@@ -110,40 +110,18 @@ impl HazardFamily {
     /// a child or not: what an unchecked family could cost, by which an
     /// unresolved item weighs in the evaluation (SPEC 4a).
     pub fn worst_severity(self, child: bool) -> f64 {
-        match self {
-            HazardFamily::People | HazardFamily::Fire | HazardFamily::Stairs => 1.0,
-            HazardFamily::Passages | HazardFamily::WetFloor => 0.9,
-            HazardFamily::Sharp => {
-                if child {
-                    1.0
-                } else {
-                    0.8
-                }
-            }
-            HazardFamily::OutOfReach | HazardFamily::Cables => 0.8,
-            HazardFamily::Medication => {
-                if child {
-                    1.0
-                } else {
-                    0.4
-                }
-            }
-            HazardFamily::HotSurfaces => {
-                if child {
-                    1.0
-                } else {
-                    0.5
-                }
-            }
-            HazardFamily::Electrical => {
-                if child {
-                    1.0
-                } else {
-                    0.3
-                }
-            }
-            HazardFamily::Clutter | HazardFamily::ChildrenPets => 0.2,
-        }
+        // (for anyone, for a child)
+        let (anyone, for_child) = match self {
+            HazardFamily::People | HazardFamily::Fire | HazardFamily::Stairs => (1.0, 1.0),
+            HazardFamily::Passages | HazardFamily::WetFloor => (0.9, 0.9),
+            HazardFamily::Sharp => (0.8, 1.0),
+            HazardFamily::OutOfReach | HazardFamily::Cables => (0.8, 0.8),
+            HazardFamily::Medication => (0.4, 1.0),
+            HazardFamily::HotSurfaces => (0.5, 1.0),
+            HazardFamily::Electrical => (0.3, 1.0),
+            HazardFamily::Clutter | HazardFamily::ChildrenPets => (0.2, 0.2),
+        };
+        if child { for_child } else { anyone }
     }
 
     /// Whether only someone in the room can check the family when the

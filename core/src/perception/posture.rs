@@ -572,9 +572,9 @@ mod tests {
         assert!(sitting_on(&standing, &[("chair-1", seat(120.0, 320.0))]).is_none());
     }
 
-    #[test]
-    fn bent_legs_are_on_the_floor_when_the_feet_are_at_the_hips_height() {
-        // Both legs bent, the feet 100 px below the hips in the photo.
+    /// Both legs bent, the feet 100 px below the hips in the photo, and
+    /// its estimate: an upright torso over no straight leg (unknown).
+    fn bent_figure() -> (Keypoints, PostureEstimate) {
         let k = Keypoints {
             knees: [p(160.0, 210.0), p(170.0, 210.0)],
             ankles: [p(160.0, 300.0), p(170.0, 300.0)],
@@ -582,6 +582,12 @@ mod tests {
         };
         let e = posture_of(&k);
         assert_eq!(e.posture, Posture::Unknown, "{}", e.reason);
+        (k, e)
+    }
+
+    #[test]
+    fn bent_legs_are_on_the_floor_when_the_feet_are_at_the_hips_height() {
+        let (k, e) = bent_figure();
         // 3-D joints: shoulders 0.45 m above the hips (y up), ankles at
         // `ankle_y` metres, 0.8 m in front.
         let body = |ankle_y: f64| WorldJoints {
@@ -638,13 +644,7 @@ mod tests {
 
     #[test]
     fn an_upright_torso_over_bent_legs_is_upright_when_it_is_upright_in_3d() {
-        let k = Keypoints {
-            knees: [p(160.0, 210.0), p(170.0, 210.0)],
-            ankles: [p(160.0, 300.0), p(170.0, 300.0)],
-            ..figure((160.0, 210.0), (160.0, 300.0))
-        };
-        let e = posture_of(&k);
-        assert_eq!(e.posture, Posture::Unknown, "{}", e.reason);
+        let (_, e) = bent_figure();
         // Shoulders 0.45 m above the hips, `lean` m towards the camera.
         let body = |lean: f64| WorldJoints {
             shoulders: [Some([-0.15, 0.45, lean]), Some([0.15, 0.45, lean])],

@@ -954,6 +954,32 @@ async fn an_approved_plan_reaches_its_robot_in_order_and_finishes() {
     }
 }
 
+/// Leases and acknowledges every command queued for the robot, in order;
+/// the kinds of command it was given.
+async fn run_queue(app: &axum::Router, token: &str) -> Vec<String> {
+    let mut kinds = Vec::new();
+    loop {
+        let l = robot_call(app, token, "/api/v1/robot/lease", None).await;
+        if l.status != StatusCode::OK {
+            return kinds;
+        }
+        kinds.push(
+            l.json["command"]["kind"]["type"]
+                .as_str()
+                .unwrap_or("")
+                .to_owned(),
+        );
+        let id = l.json["id"].as_i64().expect("id");
+        robot_call(
+            app,
+            token,
+            &format!("/api/v1/robot/commands/{id}/ack"),
+            Some(json!({ "lease_token": l.json["lease_token"], "outcome": "succeeded" })),
+        )
+        .await;
+    }
+}
+
 #[tokio::test]
 async fn the_caregiver_chooses_which_checks_go_to_the_robot() {
     for w in worlds().await {
@@ -997,25 +1023,8 @@ async fn the_caregiver_chooses_which_checks_go_to_the_robot() {
             .await;
         assert_eq!(r.status, StatusCode::OK, "{}", r.json);
         let n = r.json["commands"].as_array().expect("commands").len();
-        let mut kinds = Vec::new();
-        for _ in 0..n {
-            let l = robot_call(&w.app, &token, "/api/v1/robot/lease", None).await;
-            assert_eq!(l.status, StatusCode::OK);
-            kinds.push(
-                l.json["command"]["kind"]["type"]
-                    .as_str()
-                    .unwrap_or("")
-                    .to_owned(),
-            );
-            let id = l.json["id"].as_i64().expect("id");
-            robot_call(
-                &w.app,
-                &token,
-                &format!("/api/v1/robot/commands/{id}/ack"),
-                Some(json!({ "lease_token": l.json["lease_token"], "outcome": "succeeded" })),
-            )
-            .await;
-        }
+        let kinds = run_queue(&w.app, &token).await;
+        assert_eq!(kinds.len(), n);
         assert!(
             !kinds.is_empty() && kinds.iter().all(|k| k != "request_human" && !k.is_empty()),
             "{kinds:?}"
@@ -1038,21 +1047,7 @@ async fn the_caregiver_chooses_which_checks_go_to_the_robot() {
         let plan = b["plan"]["id"].as_str().expect("plan").to_owned();
         let r = approve(&carol, &plan, robot).await;
         assert_eq!(r.status, StatusCode::OK, "{}", r.json);
-        let l = robot_call(&w.app, &token, "/api/v1/robot/lease", None).await;
-        let mut seen = vec![l.json["command"]["kind"]["type"].clone()];
-        let mut lease = l;
-        while lease.status == StatusCode::OK {
-            let id = lease.json["id"].as_i64().expect("id");
-            robot_call(
-                &w.app,
-                &token,
-                &format!("/api/v1/robot/commands/{id}/ack"),
-                Some(json!({ "lease_token": lease.json["lease_token"], "outcome": "succeeded" })),
-            )
-            .await;
-            lease = robot_call(&w.app, &token, "/api/v1/robot/lease", None).await;
-            seen.push(lease.json["command"]["kind"]["type"].clone());
-        }
+        let seen = run_queue(&w.app, &token).await;
         assert!(seen.iter().any(|k| k == "request_human"), "{seen:?}");
     }
 }
