@@ -619,9 +619,9 @@ pub fn apply_poses(
             Some(p) => {
                 // "Lying" from the joints is claimed only when the model
                 // is sure of the pose (a score of SURE_POSE_SCORE or more):
-                // a horizontal torso over legs that do not stand. Session
-                // 8 saw it fire on two babies on the floor from unsure
-                // crops; less sure, the person stays unknown and a person
+                // a horizontal torso over legs that do not stand. On the
+                // labelled photos it fired on two babies on the floor from
+                // unsure crops; less sure, the person stays unknown and a person
                 // is asked to look.
                 // Lying with the torso on a bed or sofa the detector surely
                 // saw is lying on it, not on the floor: resting.
