@@ -789,6 +789,18 @@ pub const fn ack_statuses() -> ([CommandStatus; 3], [PlanStatus; 4]) {
     )
 }
 
+/// The enabled accounts with their roles, locked on PostgreSQL so that two
+/// administrators disabling each other at once cannot both succeed (SQLite
+/// has one writer).
+pub fn enabled_accounts(b: Backend) -> &'static str {
+    match b {
+        Backend::Sqlite => "SELECT id, roles FROM users WHERE disabled_ms IS NULL",
+        Backend::Postgres => {
+            "SELECT id, roles FROM users WHERE disabled_ms IS NULL ORDER BY id FOR UPDATE"
+        }
+    }
+}
+
 /// Serialises leases of one robot across server instances (PostgreSQL only;
 /// SQLite has one writer). Binds: $1 robot.
 pub fn lock_robot(b: Backend) -> Option<&'static str> {

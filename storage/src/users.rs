@@ -163,6 +163,17 @@ fn check_new(username: &str, password: &str) -> Result<(), AccountError> {
     Ok(())
 }
 
+/// What disabling or enabling an account did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SetDisabled {
+    /// Done, and audited.
+    Done,
+    /// There is no such account.
+    NoSuchAccount,
+    /// Refused: it is the last enabled administrator.
+    LastAdmin,
+}
+
 fn roles_text(roles: &[Role]) -> String {
     roles
         .iter()
@@ -501,23 +512,35 @@ impl Store {
     }
 
     /// Disables (or enables again) an account: a disabled one cannot sign
-    /// in and its sessions end. False when there is no such account.
+    /// in and its sessions end. The last enabled administrator is never
+    /// disabled, so someone can always manage accounts and robots.
     #[tracing::instrument(name = "storage.set_disabled", level = "debug", skip_all)]
     pub async fn set_disabled(
         &self,
         id: i64,
         disabled: bool,
         actor: &str,
-    ) -> Result<bool, StoreError> {
+    ) -> Result<SetDisabled, StoreError> {
         let _turn = self.write_turn().await;
         let mut tx = self.pool().begin().await?;
+        let enabled: Vec<(i64, String)> =
+            sqlx::query_as(super::sql::enabled_accounts(self.backend()))
+                .fetch_all(&mut *tx)
+                .await?;
+        let admin = |roles: &str| parse_roles(roles).contains(&Role::Admin);
+        if disabled
+            && enabled.iter().any(|(u, r)| *u == id && admin(r))
+            && !enabled.iter().any(|(u, r)| *u != id && admin(r))
+        {
+            return Ok(SetDisabled::LastAdmin);
+        }
         let done = sqlx::query("UPDATE users SET disabled_ms = $1 WHERE id = $2")
             .bind(disabled.then(now_ms))
             .bind(id)
             .execute(&mut *tx)
             .await?;
         if done.rows_affected() == 0 {
-            return Ok(false);
+            return Ok(SetDisabled::NoSuchAccount);
         }
         if disabled {
             sqlx::query("DELETE FROM sessions WHERE user_id = $1")
@@ -538,7 +561,7 @@ impl Store {
         )
         .await?;
         tx.commit().await?;
-        Ok(true)
+        Ok(SetDisabled::Done)
     }
 
     /// Ends a session.

@@ -10,6 +10,7 @@ use super::openapi::{BadRequest, Conflict, Forbidden, Invalid, Unauthorized, Wro
 use axum::Json;
 use axum::extract::State;
 use axum::http::StatusCode;
+use mars_storage::users::SetDisabled;
 use mars_wire::{AccountState, NewUser, Role, User};
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
@@ -54,12 +55,20 @@ async fn set_disabled(
             "an administrator cannot disable their own account".into(),
         ));
     }
-    if !state
+    match state
         .store
         .set_disabled(id, disabled, &admin.actor())
         .await?
     {
-        return Err(AppError::NotFound(format!("user {id} not found")));
+        SetDisabled::Done => {}
+        SetDisabled::NoSuchAccount => {
+            return Err(AppError::NotFound(format!("user {id} not found")));
+        }
+        SetDisabled::LastAdmin => {
+            return Err(AppError::Conflict(format!(
+                "user {id} is the last enabled administrator: enable or make another one first"
+            )));
+        }
     }
     if disabled {
         state
@@ -75,7 +84,7 @@ async fn set_disabled(
     responses((status = 200, description = "disabled", body = AccountState),
         (status = 400, response = BadRequest), (status = 401, response = Unauthorized),
         (status = 403, response = Forbidden), (status = 404, response = NotFound),
-        (status = 422, response = Invalid)))]
+        (status = 409, response = Conflict), (status = 422, response = Invalid)))]
 async fn disable(
     State(state): State<AppState>,
     who: SignedIn,

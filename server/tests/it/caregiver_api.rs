@@ -759,6 +759,87 @@ async fn parallel_logins_approvals_and_stops_count_once_and_nothing_runs_after_a
 }
 
 #[tokio::test]
+async fn two_administrators_disabling_each_other_leave_one_enabled() {
+    /// The account id behind a signed-in client.
+    async fn id_of(w: &World, c: &Client) -> i64 {
+        let token = c.cookie.as_deref().expect("cookie");
+        w.store
+            .session(token.trim_start_matches("mars_session="))
+            .await
+            .expect("session")
+            .expect("live")
+            .0
+            .id
+    }
+    for w in worlds().await {
+        // admin and ivan are the two administrators.
+        let admin = Client::login(&w.app, "admin", PASSWORD).await;
+        let ivan = Client::login(&w.app, "ivan", PASSWORD).await;
+        let carol = Client::login(&w.app, "carol", PASSWORD).await;
+        let (admin_id, ivan_id, carol_id) = (
+            id_of(&w, &admin).await,
+            id_of(&w, &ivan).await,
+            id_of(&w, &carol).await,
+        );
+        // At once, each disables the other: one is refused, so an
+        // administrator is left to manage accounts and robots.
+        let (to_ivan, to_admin) = (
+            format!("/api/v1/users/{ivan_id}/disable"),
+            format!("/api/v1/users/{admin_id}/disable"),
+        );
+        let (a, b) = tokio::join!(
+            admin.post(&to_ivan, json!({})),
+            ivan.post(&to_admin, json!({})),
+        );
+        // One disable goes through. The other is refused as the last
+        // administrator's, or, when the first had already ended the
+        // other's session, as signed out.
+        let (kept, kept_id, refused) = if a.status == StatusCode::OK {
+            (&admin, admin_id, &b)
+        } else {
+            (&ivan, ivan_id, &a)
+        };
+        assert!(
+            [a.status, b.status].contains(&StatusCode::OK)
+                && (refused.status == StatusCode::CONFLICT
+                    && refused.json["error"]
+                        .as_str()
+                        .is_some_and(|e| e.contains("last enabled administrator"))
+                    || refused.status == StatusCode::UNAUTHORIZED),
+            "{}: {} {} / {} {}",
+            w.name,
+            a.status,
+            a.json,
+            b.status,
+            b.json
+        );
+        // Whichever way it went, the one left is the last administrator,
+        // and nothing disables them.
+        assert_eq!(
+            w.store
+                .set_disabled(kept_id, true, "test")
+                .await
+                .expect("store"),
+            mars_storage::users::SetDisabled::LastAdmin
+        );
+        // Disabling a caregiver is still fine; two disables are audited.
+        let r = kept
+            .post(&format!("/api/v1/users/{carol_id}/disable"), json!({}))
+            .await;
+        assert_eq!(r.status, StatusCode::OK, "{}", r.json);
+        let disables = w
+            .store
+            .audit_log()
+            .await
+            .expect("audit")
+            .into_iter()
+            .filter(|e| e.action == "disable_user")
+            .count();
+        assert_eq!(disables, 2, "{}", w.name);
+    }
+}
+
+#[tokio::test]
 async fn the_audit_api_pages_by_size() {
     for w in worlds().await {
         let detail = "d".repeat(2000);
