@@ -9,7 +9,7 @@ use crate::hazard::HazardFamily;
 use crate::measure::MeasureSource;
 use crate::profile::UserProfile;
 use crate::risk::{Risk, RiskId, RuleId};
-use crate::scene::{Category, SceneDescription, SceneObject};
+use crate::scene::{SceneDescription, SceneObject};
 use serde::{Deserialize, Serialize};
 
 /// What kind of signal perception looked with.
@@ -363,9 +363,9 @@ pub fn assess(scene: &SceneDescription, risks: Option<&[Risk]>, profile: &UserPr
     let min_conf = profile.thresholds.min_confidence.get();
     // A child seen in the photo (body proportions, or a caregiver's word)
     // raises the child's families as the child profile does.
-    let child_seen = scene.objects.iter().any(|o| {
-        o.category == Category::Person && o.attributes.child && o.confidence.get() >= min_conf
-    });
+    let child_seen = scene
+        .seen_child(profile.thresholds.min_confidence_person.get())
+        .is_some();
     let child = child_seen || profile.mobility == crate::profile::Mobility::Child;
     let mut families = Vec::new();
     let mut unresolved = Vec::new();

@@ -811,6 +811,19 @@ impl SceneDescription {
             .or_else(|| u.object.as_ref().and_then(|id| self.object(id)?.position()))
     }
 
+    /// The first person seen as a child (body proportions, or the
+    /// caregiver's word) at `min_confidence` or more.
+    pub fn seen_child(&self, min_confidence: f64) -> Option<&Id> {
+        self.objects
+            .iter()
+            .find(|o| {
+                o.category == Category::Person
+                    && o.attributes.child
+                    && o.confidence.get() >= min_confidence
+            })
+            .map(|o| &o.id)
+    }
+
     /// The user's posture, from the user state or their person object.
     pub fn user_posture(&self) -> Posture {
         let Some(u) = self.user.as_ref() else {

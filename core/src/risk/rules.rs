@@ -241,11 +241,11 @@ fn finish(ctx: &Ctx<'_>, c: Candidate) -> Risk {
     // A question is Medium at most, whatever the distance (SPEC 4a): High
     // needs evidence (a posture measured on the floor, a caregiver's word, time).
     let question = c.findings.iter().all(|f| f.rule.is_question());
+    let beta = match scope {
+        crate::risk::Scope::Passage => ctx.profile.beta.passage.get(),
+        crate::risk::Scope::Local => ctx.profile.beta.local.get(),
+    };
     let (level, priority) = if question && s.level > Level::Medium {
-        let beta = match scope {
-            crate::risk::Scope::Passage => ctx.profile.beta.passage.get(),
-            crate::risk::Scope::Local => ctx.profile.beta.local.get(),
-        };
         let level = Level::Medium;
         (
             level,
@@ -273,10 +273,7 @@ fn finish(ctx: &Ctx<'_>, c: Candidate) -> Risk {
         level,
         level_floor: c.floor.filter(|f| f.level > Level::of_score(s.score)),
         people_affected: people,
-        beta: match scope {
-            crate::risk::Scope::Passage => ctx.profile.beta.passage.get(),
-            crate::risk::Scope::Local => ctx.profile.beta.local.get(),
-        },
+        beta,
         priority,
         location,
         description: c.description,
@@ -851,12 +848,8 @@ fn child_seen_note(ctx: &Ctx<'_>) -> String {
 }
 
 fn seen_child<'a>(ctx: &Ctx<'a>) -> Option<&'a Id> {
-    let min = ctx.profile.thresholds.min_confidence_person.get();
     ctx.scene
-        .objects
-        .iter()
-        .find(|o| o.category == Category::Person && o.attributes.child && o.confidence.get() >= min)
-        .map(|o| &o.id)
+        .seen_child(ctx.profile.thresholds.min_confidence_person.get())
 }
 
 /// Stairs: High for a wheelchair or walker user or a child (s_sev 1.0),
