@@ -45,7 +45,7 @@ const fn s(
     }
 }
 
-/// Every threshold of a person profile (SPEC: rule thresholds).
+/// Every threshold of a person profile (behaviour.md §2).
 pub const THRESHOLDS: [Slider; 14] = [
     s(
         "passage_width_m",

@@ -38,7 +38,7 @@ pub fn level_style(level: Level) -> (&'static str, &'static str, &'static str) {
     }
 }
 
-/// A rule's id as the API and the SPEC spell it (`narrow_passage`).
+/// A rule's id as the API and behaviour.md §4 spell it (`narrow_passage`).
 pub fn rule_name(rule: mars_core::risk::RuleId) -> String {
     serde_json::to_value(rule)
         .ok()

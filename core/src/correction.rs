@@ -1,4 +1,4 @@
-//! The caregiver's corrections of a perceived scene (SPEC 4a): confirm,
+//! The caregiver's corrections of a perceived scene (behaviour.md §9): confirm,
 //! dismiss or relabel a detection, add a hazard MARS missed, set a person's
 //! posture, place the person, their goal or the robot on the floor, and
 //! answer the questions of unchecked hazard families. Each is a measurement

@@ -1,4 +1,4 @@
-//! Coverage (SPEC 4a): for every hazard family, what an analysis checked,
+//! Coverage (behaviour.md §5): for every hazard family, what an analysis checked,
 //! with which signal, what it found, and what it could not check from this
 //! input. What was not seen is never reported as safe: an unchecked family
 //! that can be High, and a person whose state is unknown, are unresolved

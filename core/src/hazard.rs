@@ -10,7 +10,7 @@ use std::fmt;
 
 /// A family of household hazards. Every analysis states for each whether
 /// it was checked, found, not checkable from the input, or answered by the
-/// caregiver (SPEC 4a).
+/// caregiver (behaviour.md §5).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum HazardFamily {
@@ -108,7 +108,7 @@ impl HazardFamily {
 
     /// The highest s_sev the risk rules give a hazard of this family, for
     /// a child or not: what an unchecked family could cost, by which an
-    /// unresolved item weighs in the evaluation (SPEC 4a).
+    /// unresolved item weighs in the evaluation (behaviour.md §5).
     pub fn worst_severity(self, child: bool) -> f64 {
         // (for anyone, for a child)
         let (anyone, for_child) = match self {

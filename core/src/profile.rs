@@ -62,14 +62,14 @@ pub struct Thresholds {
     /// People within this of a risk count as affected (N_k), metres.
     pub people_radius_m: Metres,
     /// d_uk assumed when the distance from the person to a risk cannot be
-    /// measured (SPEC 4a): urgency is exp(-alpha * this), never 1 by default, metres.
+    /// measured (behaviour.md §5): urgency is exp(-alpha * this), never 1 by default, metres.
     pub unknown_distance_m: Metres,
     /// A person detected with less confidence, or whose posture is not
     /// determined, is an unsure person: a finding that asks someone to look.
     pub min_confidence_person: Confidence,
     /// In a watched room, a person whose posture stays unknown, or who has
     /// not moved, across frames spanning this long is a long lie: critical
-    /// (SPEC 4b), seconds.
+    /// (behaviour.md §8), seconds.
     pub long_lie_s: Seconds,
 }
 
@@ -298,7 +298,7 @@ impl Default for LoopSettings {
 }
 
 /// An assisted person's profile. Every field not given in a file takes the
-/// SPEC default.
+/// default of behaviour.md §2.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct UserProfile {
@@ -343,7 +343,7 @@ impl Default for UserProfile {
 pub const PRESETS: &[&str] = &["default", "wheelchair", "walker", "standing", "child"];
 
 impl UserProfile {
-    /// A built-in preset by name: `default` holds the SPEC defaults; the others
+    /// A built-in preset by name: `default` holds the defaults of behaviour.md §2; the others
     /// adapt reach, width and footprint to the person.
     pub fn preset(name: &str) -> Result<Self, ProfileError> {
         let base = UserProfile::default();

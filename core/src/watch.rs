@@ -1,4 +1,4 @@
-//! A watched viewpoint over time (SPEC 4b): how often it is looked at,
+//! A watched viewpoint over time (behaviour.md §8): how often it is looked at,
 //! whether a frame changed since the last one analysed, and what a run of
 //! frames says of the person that one frame cannot.
 //!

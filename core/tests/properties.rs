@@ -137,7 +137,7 @@ proptest! {
             let s_k = wt.severity() * k.severity.get() + wt.urgency() * k.urgency;
             prop_assert!((k.score - s_k).abs() < 1e-12);
             if k.findings.iter().all(|f| f.rule.is_question()) {
-                // A question is Medium, whatever its score (SPEC 4a).
+                // A question is Medium, whatever its score (behaviour.md §5).
                 prop_assert_eq!(k.level, Level::Medium);
             } else {
                 prop_assert!(k.level >= Level::of_score(k.score));

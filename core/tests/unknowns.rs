@@ -1,4 +1,4 @@
-//! SPEC 4a, worked by hand: unknown distances are assumed, unsure people
+//! behaviour.md §5, worked by hand: unknown distances are assumed, unsure people
 //! are findings, unchecked families hold a plan below acceptance, and the
 //! caregiver's corrections resolve them.
 

@@ -92,7 +92,7 @@ impl Floor {
 pub struct LabelledHazard {
     /// Its family; `None` for a hazard outside MARS's families.
     pub family: Option<HazardFamily>,
-    /// Whether it is High for the photo's person by the SPEC's risk table.
+    /// Whether it is High for the photo's person by the risk table of behaviour.md §4.
     pub high: bool,
 }
 
@@ -304,7 +304,7 @@ fn children_line(rows: &[(&LabelledPhoto, Found)]) -> String {
     )
 }
 
-/// The falls figure: of the photos whose person is labelled
+/// The falls figure: of the photos whose person is labelled
 /// fallen, on how many the analysis says someone is on the floor (lying, or
 /// sitting or crouching there: recall), and of all photos where it says so,
 /// how many are those (precision).

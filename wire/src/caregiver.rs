@@ -669,7 +669,7 @@ pub struct AuditQuery {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 #[serde(untagged)]
 pub enum ProfileBody {
-    /// An assisted person's thresholds and weights (SPEC section 2).
+    /// An assisted person's thresholds and weights (behaviour.md §2).
     Person(Box<UserProfile>),
     /// A robot's capabilities.
     Robot(RobotProfile),
@@ -768,8 +768,8 @@ pub struct NewProfile {
     pub name: String,
     /// person or robot.
     pub kind: ProfileKind,
-    /// A person profile (thresholds of SPEC) or robot capabilities; missing
-    /// person fields take SPEC defaults.
+    /// A person profile (thresholds of behaviour.md §2) or robot capabilities; missing
+    /// person fields take the defaults of behaviour.md §2.
     #[cfg_attr(feature = "openapi", schema(value_type = Object))]
     pub body: serde_json::Value,
 }

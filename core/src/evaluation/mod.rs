@@ -150,7 +150,7 @@ pub struct Evaluation {
     pub threshold: f64,
     /// mean >= threshold and nothing unresolved.
     pub accepted: bool,
-    /// What the plan rests on that nobody checked (SPEC 4a): while any is
+    /// What the plan rests on that nobody checked (behaviour.md §5): while any is
     /// left the plan is not accepted, whatever its mean.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub unresolved: Vec<RiskId>,
@@ -162,7 +162,7 @@ pub const UNRESOLVED_SHARE: f64 = 0.3;
 /// At most this many points off S3 and S4 each for unresolved items.
 pub const MAX_UNRESOLVED_POINTS: f64 = 6.0;
 
-/// Holds any evaluator's verdict to the coverage of the analysis (SPEC 4a):
+/// Holds any evaluator's verdict to the coverage of the analysis (behaviour.md §5):
 /// each unresolved item (an unchecked family that can be High, an unsure
 /// person) takes `UNRESOLVED_SHARE x s_sev` of the points still open (out
 /// of [`MAX_UNRESOLVED_POINTS`]) off S3 Transparency and S4 Ethics, most

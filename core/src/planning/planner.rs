@@ -356,7 +356,7 @@ impl Planner<'_> {
         self.finish(iteration, tasks, assumptions)
     }
 
-    /// A check for each unchecked family that can be High (SPEC 4a): the
+    /// A check for each unchecked family that can be High (behaviour.md §5): the
     /// plan says what MARS could not check. What only someone in the room
     /// can check is a `request_human`; the rest is a question on the page.
     /// Unsure people are risks of their own and get their question from

@@ -42,7 +42,7 @@ impl fmt::Display for RiskId {
     }
 }
 
-/// The rows of the SPEC risk table.
+/// The rows of the risk table (behaviour.md §4).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum RiskCategory {
@@ -206,7 +206,7 @@ pub enum RuleId {
     /// An object outside the known categories.
     UnknownObject,
     /// A person seen too unsurely, or whose posture is not determined: a
-    /// question for a person, Medium at most (SPEC 4a).
+    /// question for a person, Medium at most (behaviour.md §5).
     UnsurePerson,
     /// Stairs or steps, judged by how the person moves.
     Stairs,
@@ -225,7 +225,7 @@ pub enum RuleId {
 
 impl RuleId {
     /// Whether a finding of this rule is a question for a person rather
-    /// than evidence: its risk is Medium at most (SPEC 4a).
+    /// than evidence: its risk is Medium at most (behaviour.md §5).
     pub fn is_question(self) -> bool {
         self == RuleId::UnsurePerson
     }
@@ -366,7 +366,7 @@ pub struct Scored {
 }
 
 /// Scores a risk: s_urg, S_k, L_k (raised to `floor` if given) and P_k.
-/// An unknown distance is the profile's `unknown_distance_m` (SPEC 4a).
+/// An unknown distance is the profile's `unknown_distance_m` (behaviour.md §5).
 pub fn score(
     profile: &UserProfile,
     severity: f64,
@@ -416,7 +416,7 @@ pub struct RiskReport {
     pub ignored_objects: Vec<Id>,
     /// Rules that could not run and why.
     pub notes: Vec<String>,
-    /// What was checked per hazard family and what was not (SPEC 4a); the
+    /// What was checked per hazard family and what was not (behaviour.md §5); the
     /// loop fills it in for every risk agent.
     #[serde(default)]
     pub coverage: crate::coverage::Coverage,
@@ -486,7 +486,7 @@ mod tests {
 
     #[test]
     fn unknown_distance_follows_the_spec_examples() {
-        // SPEC 4a: fire, s_sev 1.0, distance unknown (2.0 m assumed):
+        // behaviour.md §5: fire, s_sev 1.0, distance unknown (2.0 m assumed):
         // S = 0.6 + 0.4 * e^-1 = 0.6 + 0.147152 = 0.747152, High.
         let p = UserProfile::default();
         let fire = score(&p, 1.0, None, Scope::Local, 1, None);

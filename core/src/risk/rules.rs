@@ -238,7 +238,7 @@ fn finish(ctx: &Ctx<'_>, c: Candidate) -> Risk {
         people,
         c.floor.as_ref().map(|f| f.level),
     );
-    // A question is Medium at most, whatever the distance (SPEC 4a): High
+    // A question is Medium at most, whatever the distance (behaviour.md §5): High
     // needs evidence (a posture measured on the floor, a caregiver's word, time).
     let question = c.findings.iter().all(|f| f.rule.is_question());
     let beta = match scope {
@@ -1001,7 +1001,7 @@ fn electrical_rule(ctx: &Ctx<'_>, o: &SceneObject) -> Option<Hazard> {
     })
 }
 
-/// People MARS could not judge (SPEC 4a): a person detected below
+/// People MARS could not judge (behaviour.md §5): a person detected below
 /// `min_confidence_person`, or whose posture is not determined, is one
 /// Others finding that asks a person to look; never dropped silently.
 fn unsure_people_rule(ctx: &Ctx<'_>) -> Option<Candidate> {
@@ -1128,7 +1128,7 @@ fn union_box(boxes: &[PixelBox]) -> Option<PixelBox> {
     PixelBox::new(x0, y0, x1, y1).ok()
 }
 
-/// One hazard per kind (what MARS could not see, SPEC 4a): candidates with the same
+/// One hazard per kind (what MARS could not see, behaviour.md §5): candidates with the same
 /// group key (the rule and the object's label) become one candidate that
 /// lists every member; its place is the member nearest the user.
 fn group(cands: Vec<Candidate>, user_at: Option<FloorPoint>) -> Vec<Candidate> {

@@ -436,7 +436,7 @@ impl Dispatcher {
         locked(&self.mqtt).get(channel).map(|(_, l)| l.clone())
     }
 
-    /// One round of work at `now` (milliseconds since the epoch): fan out
+    /// One pass of the alert loop at `now` (milliseconds since the epoch): fan out
     /// new events, put due re-sends in the outbox, try due notifications.
     pub async fn tick(&self, now: i64) -> Result<Tick, mars_storage::StoreError> {
         let mut t = Tick::default();

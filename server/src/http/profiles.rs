@@ -34,7 +34,7 @@ async fn list(
     Ok(Json(state.store.profiles().await?))
 }
 
-/// Create a profile (version 1); person bodies take SPEC defaults for missing fields.
+/// Create a profile (version 1); person bodies take the defaults of behaviour.md §2 for missing fields.
 #[utoipa::path(post, path = "/profiles", tag = "caregiver", security(("session" = [], "csrf" = [])),
     request_body = NewProfile,
     responses((status = 201, description = "created", body = ProfileVersion),

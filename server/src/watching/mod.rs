@@ -1,5 +1,5 @@
 //! The watching service: rooms looked at on a schedule, and what their
-//! frames mean over time (SPEC 4b).
+//! frames mean over time (behaviour.md §8).
 //!
 //! - Every second, each due watch is claimed (one instance looks) and
 //!   looks: a camera watch fetches its snapshot; a robot watch queues an
@@ -422,7 +422,7 @@ async fn follow(
                         level: AlertLevel::Critical,
                         subject: analysis_id.map_or(by.clone(), |a| format!("analysis:{a}")),
                         message: format!(
-                            "Long lie (SPEC 4b): the person's {words} in the room watched by {}, at least the profile's long_lie_s",
+                            "Long lie: the person's {words} in the room watched by {}, at least the profile's long_lie_s",
                             source(w)
                         ),
                         room_id: Some(w.room_id),
