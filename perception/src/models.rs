@@ -36,6 +36,85 @@ pub fn models_dir() -> PathBuf {
         .map_or_else(|| PathBuf::from("models"), PathBuf::from)
 }
 
+/// A file `./scripts/setup-models.sh` prepares in the models folder, with
+/// the SHA-256 it checks (the script and this table must agree: a test
+/// reads the script).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ModelFile {
+    /// Path inside the models folder.
+    pub path: &'static str,
+    /// Lower-case hex SHA-256 of the file.
+    pub sha256: &'static str,
+    /// What it is, in words.
+    pub what: &'static str,
+    /// Only needed when the fall detector is configured (`--fall-detector`).
+    pub fall_detector: bool,
+}
+
+/// Every file perception loads, the optional fall detector last.
+pub const MODEL_FILES: &[ModelFile] = &[
+    ModelFile {
+        path: "onnxruntime/libonnxruntime.so",
+        sha256: "6c1585d1bbf45b0712ea4a21b705c5fcb4ba04ff2e30f1fbf81a49faf658638f",
+        what: "ONNX Runtime",
+        fall_detector: false,
+    },
+    ModelFile {
+        path: "yolov3-tiny.onnx",
+        sha256: "f9a45bb5c43b58e5d860a2de8c3242fba4353f464a0f9df501d277d58615c50e",
+        what: "object detector (YOLOv3-tiny)",
+        fall_detector: false,
+    },
+    ModelFile {
+        path: "coco.names",
+        sha256: "33c77761e124cc74911346865e3bc1219b87c2db7d0f106e3376bf5ef3785933",
+        what: "object detector's classes",
+        fall_detector: false,
+    },
+    ModelFile {
+        path: "classifier/efficientnet_lite3.onnx",
+        sha256: "5fdaffe5f582a4f90c1868db5c4a269bf7a1f53ab7b98b07e1ae918c4f64205a",
+        what: "household-hazard classifier (EfficientNet-Lite3)",
+        fall_detector: false,
+    },
+    ModelFile {
+        path: "classifier/imagenet_labels.txt",
+        sha256: "a40d9be82eb4738becd1dd69991b89f87f309975e860a6f3f45395d8c06a7e0d",
+        what: "classifier's classes",
+        fall_detector: false,
+    },
+    ModelFile {
+        path: "pose/pose_landmark_full.onnx",
+        sha256: "20f281bc66479de38e2588fd86cd2ca28d4c9d83730183b1cc2ff4f4136f6f73",
+        what: "pose model (BlazePose full)",
+        fall_detector: false,
+    },
+    ModelFile {
+        path: "pose/pose_detection.onnx",
+        sha256: "9a03f91a27340cd4f35531d5f445e8b1a08645c3b586e74a646c14e5d8058bca",
+        what: "person detector (BlazePose)",
+        fall_detector: false,
+    },
+    ModelFile {
+        path: "open-images/ssd_mobilenet_v2_oidv4.onnx",
+        sha256: "5ebba3a9fcf838469cb2c65e00e3e9517d038db35d7b60b923c6c39db404194f",
+        what: "Open Images detector",
+        fall_detector: false,
+    },
+    ModelFile {
+        path: "open-images/labels.txt",
+        sha256: "c148336a65f673013609a923fdcbdeec0f49df935045029c3746a3828a0e80e0",
+        what: "Open Images detector's classes",
+        fall_detector: false,
+    },
+    ModelFile {
+        path: "fall/best_fp16.onnx",
+        sha256: "eee43d6844141b8f3b9cea25dbb4faa9f6bfde117d49329a3be43cbfd42c2ac7",
+        what: "fall detector (YOLOv8, AGPL-3.0)",
+        fall_detector: true,
+    },
+];
+
 /// A file in the models folder that must exist.
 pub fn require(dir: &Path, name: &str) -> Result<PathBuf, ModelError> {
     let p = dir.join(name);
@@ -173,3 +252,33 @@ pub fn run_nhwc<const N: usize>(
 
 /// Mean and standard deviation that leave [0, 1] as it is.
 pub const UNIT: ([f32; 3], [f32; 3]) = ([0.0; 3], [1.0; 3]);
+
+#[cfg(test)]
+mod tests {
+    use super::MODEL_FILES;
+
+    /// The table and the setup script name the same files with the same
+    /// checksums, so `mars doctor` checks what the setup makes.
+    #[test]
+    fn every_model_file_is_prepared_by_the_setup_with_the_same_checksum() {
+        let script = std::fs::read_to_string(
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/setup-models.sh"),
+        )
+        .expect("scripts/setup-models.sh");
+        for f in MODEL_FILES {
+            assert_eq!(f.sha256.len(), 64, "{}", f.path);
+            assert!(
+                script.contains(&format!("=\"{}\"", f.sha256))
+                    || script.contains(&format!("={}\n", f.sha256)),
+                "{}: checksum {} is not the setup's",
+                f.path,
+                f.sha256
+            );
+            assert!(
+                script.contains(&format!("$MODELS/{}\"", f.path)),
+                "{}: the setup does not make it",
+                f.path
+            );
+        }
+    }
+}

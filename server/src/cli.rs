@@ -31,6 +31,8 @@ pub enum Command {
     Compare(CompareArgs),
     /// Per-family recall and precision of photo analyses against hand labels, per set of perception signals.
     EvalPerception(EvalArgs),
+    /// What `mars serve` with these settings would lack (models and their checksums, the database and its migration, the site, the address, alert channels), each with its fix; exit 0 only when all is well.
+    Doctor(ServeArgs),
 }
 
 /// Where the data lives: `--database`, else `DATABASE_URL`, else `sqlite://data/mars.db`.

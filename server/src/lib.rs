@@ -9,6 +9,7 @@ pub mod analyzer;
 pub mod cli;
 pub mod compare;
 pub mod config;
+pub mod doctor;
 pub mod eval;
 pub mod http;
 pub mod robot_sim;

@@ -32,5 +32,13 @@ fn run(args: cli::Cli) -> anyhow::Result<ExitCode> {
         cli::Command::Worker(a) => serve::worker(&a),
         cli::Command::Compare(a) => mars_server::compare::run(&a),
         cli::Command::EvalPerception(a) => mars_server::eval::run(&a),
+        cli::Command::Doctor(a) => {
+            let rt = tokio::runtime::Builder::new_current_thread()
+                .enable_all()
+                .build()?;
+            Ok(mars_server::doctor::print(
+                &rt.block_on(mars_server::doctor::examine(&a)),
+            ))
+        }
     }
 }

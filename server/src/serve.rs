@@ -374,7 +374,7 @@ pub fn add_robot(a: &AddRobotArgs) -> anyhow::Result<ExitCode> {
 }
 
 /// A database URL without its password, for messages.
-fn redact(url: &str) -> String {
+pub(crate) fn redact(url: &str) -> String {
     match (url.find("://"), url.rfind('@')) {
         (Some(s), Some(at)) if at > s => {
             let creds = &url[s + 3..at];

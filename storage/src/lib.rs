@@ -5,6 +5,7 @@
 pub mod alert_settings;
 pub mod alerts;
 mod batch;
+pub mod inspect;
 pub mod jobs;
 pub mod leadership;
 pub mod photos;

@@ -182,7 +182,7 @@ fn roles_text(roles: &[Role]) -> String {
         .join(",")
 }
 
-fn parse_roles(s: &str) -> Vec<Role> {
+pub(crate) fn parse_roles(s: &str) -> Vec<Role> {
     s.split(',').filter_map(Role::from_name).collect()
 }
 

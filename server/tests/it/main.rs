@@ -11,6 +11,7 @@ mod cli;
 mod common;
 mod dashboard;
 mod depth;
+mod doctor;
 mod fuzz;
 mod live;
 mod llm;
