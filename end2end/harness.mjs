@@ -10,28 +10,35 @@ import { chromium } from 'playwright-core';
 const here = dirname(fileURLToPath(import.meta.url));
 export const root = resolve(here, '..');
 export const bin = process.env.MARS_BIN ?? join(root, 'target/debug/mars');
+// MARS_SITE=embedded: the binary serves the site compiled into it
+// (`cargo xtask release`), run from its own folder with nothing beside it.
 export const site = process.env.MARS_SITE ?? join(root, 'target/site');
+const embedded = site === 'embedded';
 export const models = process.env.MARS_MODELS_DIR ?? join(root, 'models');
 export const artifacts = join(here, 'artifacts');
 export const photos = '/usr/share/darknet/data';
 export const admin = { name: 'carol', password: 'correct horse battery' };
 
 export async function startServer() {
-  for (const [what, path] of [['mars binary', bin], ['site', join(site, 'pkg')], ['models', models]]) {
+  const needed = [['mars binary', bin], ['models', models]];
+  if (!embedded) needed.push(['site', join(site, 'pkg')]);
+  for (const [what, path] of needed) {
     if (!existsSync(path)) throw new Error(`${what} missing at ${path}: run ./scripts/test.sh`);
   }
   mkdirSync(artifacts, { recursive: true });
   const dir = mkdtempSync(join(tmpdir(), 'mars-e2e-'));
   const db = `sqlite://${dir}/mars.db`;
   const env = { ...process.env, MARS_ADMIN_PASSWORD: admin.password, RUST_LOG: 'warn' };
-  execFileSync(bin, ['create-admin', '--database', db, admin.name], { env });
-  const out = execFileSync(bin, ['add-robot', '--database', db, 'robo-1'], { env }).toString();
+  const cwd = embedded ? dirname(bin) : process.cwd();
+  execFileSync(bin, ['create-admin', '--database', db, admin.name], { env, cwd });
+  const out = execFileSync(bin, ['add-robot', '--database', db, 'robo-1'], { env, cwd }).toString();
   const token = out.match(/token: (\S+)/)?.[1];
   if (!token) throw new Error(`no token in: ${out}`);
   const port = 18000 + Math.floor(Math.random() * 2000);
   const url = `http://127.0.0.1:${port}`;
+  const siteArgs = embedded ? [] : ['--site', site];
   const proc = spawn(bin, ['serve', '--database', db, '--listen', `127.0.0.1:${port}`,
-    '--site', site, '--models', models, '--lease-s', '10'], { env, stdio: ['ignore', 'inherit', 'inherit'] });
+    ...siteArgs, '--models', models, '--lease-s', '10'], { env, cwd, stdio: ['ignore', 'inherit', 'inherit'] });
   for (let i = 0; i < 300; i++) {
     try {
       const r = await fetch(`${url}/api/v1/status`);

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Sets up MARS with the embedded defaults and starts it: prepares the models,
-# builds `mars` and the dashboard (cargo leptos), on the first run asks for
+# builds the dashboard and the release `mars` that embeds it (cargo xtask
+# release), on the first run asks for
 # the administrator's name and password (when run from a terminal), shows
 # the analysis of the doorway fixture, then serves the dashboard and the
 # caregiver and robot APIs on http://127.0.0.1:8080 with the data in
@@ -9,7 +10,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 ./scripts/setup-models.sh
 ./scripts/setup-dashboard.sh
-PATH="$HOME/.cache/mars/binaryen/node_modules/.bin:$PATH" cargo leptos build --release
+cargo xtask release
 if [ ! -f data/mars.db ] && [ -t 0 ]; then
   until
     read -r -p "Administrator user name: " admin
@@ -19,4 +20,4 @@ if [ ! -f data/mars.db ] && [ -t 0 ]; then
 fi
 ./target/release/mars analyze tests/fixtures/doorway-blocked-by-chair.json --profile wheelchair --summary
 echo "mars: the dashboard is at http://127.0.0.1:8080/"
-exec ./target/release/mars serve --database sqlite://data/mars.db --listen 127.0.0.1:8080 --site target/site "$@"
+exec ./target/release/mars serve --database sqlite://data/mars.db --listen 127.0.0.1:8080 "$@"

@@ -75,7 +75,7 @@ step "models (ONNX Runtime, YOLOv3-tiny converted from Darknet)"
 ./scripts/setup-models.sh --fall --test-encoder
 export MARS_REQUIRE_MODELS=1
 
-step "dashboard build tools (cargo-leptos, wasm-bindgen CLI)"
+step "dashboard build tools (the wasm32 target, binaryen's wasm-opt from npm)"
 ./scripts/setup-dashboard.sh
 
 step "browser tests' parts (Debian's Chromium and a font; Node.js and npm as the machine has them; playwright-core and axe-core from npm)"
@@ -119,8 +119,8 @@ cargo test --workspace --all-targets --locked
 step "doc tests"
 cargo test --workspace --doc --locked
 
-step "dashboard build, as ./scripts/start.sh makes it (cargo leptos --release: the server with its pages, mars-app as optimised wasm, the CSS)"
-PATH="$HOME/.cache/mars/binaryen/node_modules/.bin:$PATH" cargo leptos build --release
+step "dashboard build and the release binary, as ./scripts/start.sh makes them (cargo xtask release: mars-app as optimised wasm, its JavaScript by wasm-bindgen's library, the CSS, all embedded in target/release/mars)"
+cargo xtask release
 for f in target/site/pkg/mars.wasm target/site/pkg/mars.js target/site/pkg/mars.css; do
   echo "$f: $(stat -c %s "$f") bytes, $(gzip -9 -c "$f" | wc -c) gzipped"
 done
@@ -129,6 +129,9 @@ step "Python robot client (clients/python, the standard library only) against a 
 command -v python3 >/dev/null || { apt-get update -qq && apt-get install -y -qq python3; }
 (cd clients/python && MARS_BIN=../../target/release/mars python3 -m unittest -v test_mars_robot)
 
-step "browser tests (end2end/: Playwright on headless Chromium against a real mars serve)"
-(cd end2end && MARS_BIN=../target/release/mars MARS_SITE=../target/site npm test)
+step "browser tests (end2end/: Playwright on headless Chromium against the release mars copied alone into an empty folder, serving the site it embeds)"
+LONE="$(mktemp -d)"
+cp target/release/mars "$LONE/"
+(cd end2end && MARS_BIN="$LONE/mars" MARS_SITE=embedded npm test)
+rm -rf "$LONE"
 echo "screenshots in end2end/artifacts/"

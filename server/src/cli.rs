@@ -103,9 +103,9 @@ pub struct ServeArgs {
     /// Perception's models and camera (each also a key of the config file).
     #[command(flatten)]
     pub perception: PerceptionArgs,
-    /// The dashboard's built browser files (`cargo leptos build` writes target/site).
-    #[arg(long, env = "LEPTOS_SITE_ROOT", default_value = "target/site")]
-    pub site: PathBuf,
+    /// A folder with the dashboard's built browser files (`cargo xtask site` writes target/site); default: the files embedded in this binary by `cargo xtask release`, else target/site.
+    #[arg(long, env = "LEPTOS_SITE_ROOT")]
+    pub site: Option<PathBuf>,
 }
 
 /// Arguments of `mars create-admin`.

@@ -78,7 +78,9 @@ pub async fn examine(args: &ServeArgs) -> Vec<Check> {
     )];
     checks.extend(models(&config));
     checks.push(database(&config.database).await);
-    checks.push(site(&args.site));
+    checks.push(site(&crate::http::site::SiteFiles::choose(
+        args.site.as_deref(),
+    )));
     checks.push(listen(&config.listen));
     checks.extend(alerts(&config));
     checks
@@ -202,29 +204,20 @@ async fn database(url: &str) -> Check {
 }
 
 /// The dashboard's browser files.
-fn site(root: &Path) -> Check {
-    let pkg = root.join("pkg");
-    let missing: Vec<&str> = ["mars.wasm", "mars.js", "mars.css"]
-        .into_iter()
-        .filter(|f| !pkg.join(f).is_file())
-        .collect();
-    if missing.is_empty() {
+fn site(files: &crate::http::site::SiteFiles) -> Check {
+    if files.has_browser_code() {
         Check::fine(
             "site",
-            format!(
-                "the dashboard's wasm, JavaScript and CSS in {}",
-                pkg.display()
-            ),
+            format!("the dashboard's browser files from {}", files.describe()),
         )
     } else {
         Check::problem(
             "site",
             format!(
-                "{} lacks {}: pages render and forms work, without live updates or sliders",
-                pkg.display(),
-                missing.join(", ")
+                "no dashboard browser code in {}: pages render and forms work, without live updates or sliders",
+                files.describe()
             ),
-            "build it with `cargo leptos build --release` (./scripts/setup-dashboard.sh installs the tools), or point --site (LEPTOS_SITE_ROOT) at a built site",
+            "build it with `cargo xtask site` (./scripts/setup-dashboard.sh installs binaryen), or point --site (LEPTOS_SITE_ROOT) at a built site",
         )
     }
 }

@@ -231,13 +231,16 @@ pub fn serve(a: &ServeArgs) -> anyhow::Result<ExitCode> {
         let changes_task = Store::listen_changes(&c.database, move |n| changes.heard(n))
             .await
             .context("listening for changes on PostgreSQL")?;
-        if !crate::http::site::has_browser_code(&a.site) {
+        let files = crate::http::site::SiteFiles::choose(a.site.as_deref());
+        if files.has_browser_code() {
+            eprintln!("mars: the dashboard's files from {}", files.describe());
+        } else {
             eprintln!(
-                "mars: the dashboard's browser code is not in {} (build it with `cargo leptos build`); pages render and forms work without it",
-                a.site.display()
+                "mars: the dashboard's browser code is not in {} (build it with `cargo xtask site`); pages render and forms work without it",
+                files.describe()
             );
         }
-        let app = crate::http::site::site(state, &a.site);
+        let app = crate::http::site::site_from(state, &files);
         let listener = tokio::net::TcpListener::bind(&c.listen)
             .await
             .with_context(|| format!("listening on {}", c.listen))?;

@@ -11,8 +11,93 @@ use leptos_axum::{
     AxumRouteListing, LeptosRoutes, file_and_error_handler_with_context, generate_route_list,
 };
 use mars_app::api::{Api, ApiFuture};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::{Arc, OnceLock};
+
+/// The dashboard's files compiled into this binary by `cargo xtask
+/// release` (see `server/build.rs`): each path under the site root with its
+/// bytes; empty in other builds.
+static EMBEDDED: &[(&str, &[u8])] = include!(concat!(env!("OUT_DIR"), "/embedded_site.rs"));
+
+/// The folder a build without embedded files reads the site from by default.
+pub const DEFAULT_SITE: &str = "target/site";
+
+/// Where the dashboard's built browser files come from.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum SiteFiles {
+    /// A folder on disk: `--site` (`LEPTOS_SITE_ROOT`), or [`DEFAULT_SITE`]
+    /// when this binary embeds none.
+    Folder(PathBuf),
+    /// The files compiled into this binary.
+    Embedded,
+}
+
+impl SiteFiles {
+    /// A folder given on the command line wins; else the embedded files,
+    /// when this binary has them; else [`DEFAULT_SITE`].
+    pub fn choose(given: Option<&Path>) -> Self {
+        match given {
+            Some(dir) => SiteFiles::Folder(dir.to_path_buf()),
+            None if !EMBEDDED.is_empty() => SiteFiles::Embedded,
+            None => SiteFiles::Folder(PathBuf::from(DEFAULT_SITE)),
+        }
+    }
+
+    /// Whether the browser half of the dashboard is there; without it pages
+    /// still render and forms still work, without live updates.
+    pub fn has_browser_code(&self) -> bool {
+        match self {
+            SiteFiles::Folder(dir) => has_browser_code(dir),
+            SiteFiles::Embedded => embedded("pkg/mars.wasm").is_some(),
+        }
+    }
+
+    /// Where they are, in words.
+    pub fn describe(&self) -> String {
+        match self {
+            SiteFiles::Folder(dir) => dir.display().to_string(),
+            SiteFiles::Embedded => format!("this binary ({} embedded files)", EMBEDDED.len()),
+        }
+    }
+}
+
+/// An embedded file by its path under the site root.
+fn embedded(path: &str) -> Option<&'static [u8]> {
+    EMBEDDED.iter().find(|(p, _)| *p == path).map(|(_, b)| *b)
+}
+
+/// The media type of a site file, by its extension.
+fn media_type(path: &str) -> &'static str {
+    match path.rsplit('.').next() {
+        Some("js") => "text/javascript",
+        Some("wasm") => "application/wasm",
+        Some("css") => "text/css",
+        Some("svg") => "image/svg+xml",
+        Some("png") => "image/png",
+        Some("ico") => "image/x-icon",
+        Some("html") => "text/html; charset=utf-8",
+        _ => "application/octet-stream",
+    }
+}
+
+/// An embedded file as a response, for GET and HEAD.
+fn embedded_response(uri: &http::Uri, method: &http::Method) -> Option<axum::response::Response> {
+    if method != http::Method::GET && method != http::Method::HEAD {
+        return None;
+    }
+    let path = uri.path().trim_start_matches('/');
+    let bytes = embedded(path)?;
+    let body = if method == http::Method::HEAD {
+        Body::empty()
+    } else {
+        Body::from(bytes)
+    };
+    axum::response::Response::builder()
+        .header(http::header::CONTENT_TYPE, media_type(path))
+        .header(http::header::CONTENT_LENGTH, bytes.len())
+        .body(body)
+        .ok()
+}
 
 /// The caregiver API as a function for server-side rendering: a request
 /// through the router in-process, no socket.
@@ -61,23 +146,43 @@ fn routes() -> Vec<AxumRouteListing> {
         .clone()
 }
 
-/// The whole site.
+/// The whole site, its browser files read from `site_root`.
 pub fn site(state: AppState, site_root: &Path) -> Router {
+    site_from(state, &SiteFiles::Folder(site_root.to_path_buf()))
+}
+
+/// The whole site, its browser files from a folder or from this binary.
+pub fn site_from(state: AppState, files: &SiteFiles) -> Router {
     let settings = state.settings.clone();
     let api_routes = api(state);
     let api_fn = in_process(api_routes.clone());
-    let options = options(site_root);
+    let options = match files {
+        SiteFiles::Folder(dir) => options(dir),
+        // No folder: the file handler below finds nothing on disk and the
+        // embedded files answer first.
+        SiteFiles::Embedded => options(Path::new("/nonexistent-mars-site")),
+    };
     let context = move || provide_context(api_fn.clone());
     let shell = {
         let o = options.clone();
         move || mars_app::shell(o.clone())
     };
+    let from_disk = file_and_error_handler_with_context(context.clone(), mars_app::shell);
+    let use_embedded = *files == SiteFiles::Embedded;
+    let fallback = move |uri: http::Uri,
+                         state: axum::extract::State<LeptosOptions>,
+                         req: http::Request<Body>| {
+        let from_disk = from_disk.clone();
+        async move {
+            if use_embedded && let Some(res) = embedded_response(&uri, req.method()) {
+                return res;
+            }
+            from_disk(uri, state, req).await
+        }
+    };
     let pages = Router::<LeptosOptions>::new()
         .leptos_routes_with_context(&options, routes(), context.clone(), shell)
-        .fallback(file_and_error_handler_with_context(
-            context,
-            mars_app::shell,
-        ))
+        .fallback(fallback)
         .with_state(options)
         // The wasm is 1.7 MB, 0.65 MB gzipped.
         .layer(tower_http::compression::CompressionLayer::new());
