@@ -90,6 +90,22 @@ async fn sqlite_with_admin(dir: &Path) -> String {
     url
 }
 
+/// The doctor's checks of a setup: these models, database and site, on a
+/// free port of this machine.
+async fn checks_of(models: &Path, url: &str, site: &Path) -> Vec<Check> {
+    examine(&doctor_args(&[
+        "--models",
+        models.to_str().expect("path"),
+        "--database",
+        url,
+        "--site",
+        site.to_str().expect("path"),
+        "--listen",
+        "127.0.0.1:0",
+    ]))
+    .await
+}
+
 fn problems(checks: &[Check]) -> Vec<(&'static str, String, String)> {
     checks
         .iter()
@@ -108,17 +124,7 @@ async fn a_healthy_setup_is_all_well() {
     let dir = scratch("healthy");
     let url = sqlite_with_admin(&dir).await;
     let site = site(&dir);
-    let checks = examine(&doctor_args(&[
-        "--models",
-        models.to_str().expect("path"),
-        "--database",
-        &url,
-        "--site",
-        site.to_str().expect("path"),
-        "--listen",
-        "127.0.0.1:0",
-    ]))
-    .await;
+    let checks = checks_of(&models, &url, &site).await;
     assert_eq!(problems(&checks), vec![], "{checks:#?}");
     let subjects: Vec<&str> = checks.iter().map(|c| c.subject).collect();
     assert_eq!(
@@ -138,17 +144,7 @@ async fn a_missing_model_is_named_with_the_setup_that_makes_it() {
     linked_models(&models, &linked, "pose/pose_landmark_full.onnx");
     let url = sqlite_with_admin(&dir).await;
     let site = site(&dir);
-    let checks = examine(&doctor_args(&[
-        "--models",
-        linked.to_str().expect("path"),
-        "--database",
-        &url,
-        "--site",
-        site.to_str().expect("path"),
-        "--listen",
-        "127.0.0.1:0",
-    ]))
-    .await;
+    let checks = checks_of(&linked, &url, &site).await;
     let found = problems(&checks);
     assert_eq!(found.len(), 1, "{found:#?}");
     let (subject, what, fix) = &found[0];
@@ -176,17 +172,7 @@ async fn a_model_with_another_checksum_is_found_and_the_fix_is_to_prepare_it_aga
     .expect("damaged model");
     let url = sqlite_with_admin(&dir).await;
     let site = site(&dir);
-    let checks = examine(&doctor_args(&[
-        "--models",
-        linked.to_str().expect("path"),
-        "--database",
-        &url,
-        "--site",
-        site.to_str().expect("path"),
-        "--listen",
-        "127.0.0.1:0",
-    ]))
-    .await;
+    let checks = checks_of(&linked, &url, &site).await;
     let found = problems(&checks);
     assert_eq!(found.len(), 1, "{found:#?}");
     let (subject, what, fix) = &found[0];
@@ -208,21 +194,10 @@ async fn a_model_with_another_checksum_is_found_and_the_fix_is_to_prepare_it_aga
 async fn an_unreachable_database_is_told_and_so_is_one_nobody_can_sign_in_to() {
     let dir = scratch("database");
     let site = site(&dir);
+    let none = Path::new("/nonexistent-models");
     let run = |url: String| {
         let site = site.clone();
-        async move {
-            examine(&doctor_args(&[
-                "--models",
-                "/nonexistent-models",
-                "--database",
-                &url,
-                "--site",
-                site.to_str().expect("path"),
-                "--listen",
-                "127.0.0.1:0",
-            ]))
-            .await
-        }
+        async move { checks_of(none, &url, &site).await }
     };
     let database = |checks: &[Check]| {
         checks
