@@ -93,7 +93,7 @@ pub struct ServeArgs {
     /// Session cookies without the Secure flag, for plain HTTP beyond localhost (development only).
     #[arg(long)]
     pub insecure_cookies: bool,
-    /// Host names the server answers to, comma-separated (default: localhost, 127.0.0.1 and ::1 when listening on loopback, else any).
+    /// Host names the server answers to, comma-separated; any other is refused (default: localhost, 127.0.0.1 and ::1, and when listening wider also the listening address, this machine's host name, NAME.local and its addresses).
     #[arg(
         long = "allowed-hosts",
         env = "MARS_ALLOWED_HOSTS",

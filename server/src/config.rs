@@ -234,20 +234,53 @@ pub fn resolve(cli: &FileConfig, file: &FileConfig) -> ServeConfig {
     }
 }
 
-/// The names a server listening on `listen` answers to by default: the
-/// loopback names when it listens on loopback (so DNS rebinding reaches
-/// nothing), else any (name them with `allowed_hosts` behind a proxy).
-fn default_hosts(listen: Option<&str>) -> Vec<String> {
+/// The names a server listening on `listen` answers to by default, so that
+/// the Host check is always on (a page rebound to this machine's address
+/// through another name reaches nothing): the loopback names; when it
+/// listens wider, also the name or address it listens on, this machine's
+/// host name, that name under `.local` (as mDNS gives it) and the
+/// addresses the host name resolves to. Any other name (a LAN name, a TLS
+/// proxy's) is added with `allowed_hosts`.
+pub fn default_hosts(listen: Option<&str>) -> Vec<String> {
     let addr = listen.unwrap_or(DEFAULT_LISTEN);
-    let loopback = addr
-        .parse::<std::net::SocketAddr>()
-        .map(|a| a.ip().is_loopback())
-        .unwrap_or_else(|_| addr.starts_with("localhost:"));
+    let mut names: Vec<String> = ["localhost", "127.0.0.1", "::1"].map(String::from).to_vec();
+    let (loopback, listened) = match addr.parse::<std::net::SocketAddr>() {
+        Ok(a) => (
+            a.ip().is_loopback(),
+            (!a.ip().is_unspecified()).then(|| a.ip().to_string()),
+        ),
+        Err(_) => {
+            let host = addr.rsplit_once(':').map_or(addr, |(h, _)| h);
+            (
+                host.eq_ignore_ascii_case("localhost"),
+                Some(host.to_ascii_lowercase()),
+            )
+        }
+    };
     if loopback {
-        ["localhost", "127.0.0.1", "::1"].map(String::from).to_vec()
-    } else {
-        Vec::new()
+        return names;
     }
+    names.extend(listened);
+    if let Some(host) = this_host_name() {
+        use std::net::ToSocketAddrs;
+        if let Ok(addrs) = (host.as_str(), 0).to_socket_addrs() {
+            names.extend(addrs.map(|a| a.ip().to_string()));
+        }
+        names.push(format!("{host}.local"));
+        names.push(host);
+    }
+    names.sort();
+    names.dedup();
+    names
+}
+
+/// This machine's host name, lower case, if the system says it.
+fn this_host_name() -> Option<String> {
+    ["/proc/sys/kernel/hostname", "/etc/hostname"]
+        .iter()
+        .find_map(|p| std::fs::read_to_string(p).ok())
+        .map(|s| s.trim().to_ascii_lowercase())
+        .filter(|s| !s.is_empty())
 }
 
 /// Perception from the file's keys over the defaults (the flags go on top,
@@ -278,6 +311,48 @@ fn perception(cli: &FileConfig, file: &FileConfig) -> crate::analyzer::Perceptio
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_host_check_is_on_whatever_the_server_listens_on() {
+        let loopback = default_hosts(Some("127.0.0.1:8080"));
+        assert_eq!(loopback, ["localhost", "127.0.0.1", "::1"]);
+        for listen in [
+            "0.0.0.0:8080",
+            "[::]:8080",
+            "192.168.1.20:8080",
+            "mars.home:8080",
+        ] {
+            let names = default_hosts(Some(listen));
+            assert!(
+                names.iter().any(|n| n == "localhost") && names.iter().any(|n| n == "127.0.0.1"),
+                "{listen}: {names:?}"
+            );
+            assert!(
+                !names.iter().any(|n| n == "0.0.0.0" || n == "::"),
+                "{listen}: an unspecified address is no name: {names:?}"
+            );
+            if let Some(host) = this_host_name() {
+                assert!(names.contains(&host), "{listen}: {names:?}");
+                assert!(
+                    names.contains(&format!("{host}.local")),
+                    "{listen}: {names:?}"
+                );
+            }
+            assert!(!names.iter().any(|n| n == "rebind.example"), "{names:?}");
+        }
+        assert!(default_hosts(Some("192.168.1.20:8080")).contains(&"192.168.1.20".to_string()));
+        assert!(default_hosts(Some("mars.home:8080")).contains(&"mars.home".to_string()));
+        // Configured names replace the defaults.
+        let cli = FileConfig {
+            listen: Some("0.0.0.0:8080".into()),
+            allowed_hosts: Some(vec!["mars.example.org".into()]),
+            ..FileConfig::default()
+        };
+        assert_eq!(
+            resolve(&cli, &FileConfig::default()).allowed_hosts,
+            ["mars.example.org"]
+        );
+    }
 
     #[test]
     fn flags_beat_the_file_which_beats_defaults() {

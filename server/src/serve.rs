@@ -247,6 +247,10 @@ pub fn serve(a: &ServeArgs) -> anyhow::Result<ExitCode> {
         let addr = listener.local_addr().context("local address")?;
         eprintln!("mars: data in {}", redact(&c.database));
         eprintln!("mars: listening on http://{addr}");
+        eprintln!(
+            "mars: answers to the host names {} (others: --allowed-hosts)",
+            c.allowed_hosts.join(", ")
+        );
         axum::serve(
             listener,
             app.into_make_service_with_connect_info::<std::net::SocketAddr>(),

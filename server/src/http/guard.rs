@@ -2,11 +2,14 @@
 //! rebinding), the same-origin check on every state-changing request from a
 //! browser (login CSRF and forged forms), and the security headers.
 //!
-//! - Host: when the server knows its names ([`Settings::allowed_hosts`]),
-//!   a request naming another host is refused (421), so a page on
-//!   `evil.example` that re-points its name at 127.0.0.1 reaches nothing.
+//! - Host: a request naming a host outside [`Settings::allowed_hosts`] is
+//!   refused (421), so a page on `evil.example` that re-points its name at
+//!   this machine reaches nothing. `mars serve` always knows its names
+//!   (`crate::config::default_hosts`); an empty list (in-process tests)
+//!   turns the check off.
 //! - Origin: a POST, PUT, PATCH or DELETE whose `Sec-Fetch-Site` says it
-//!   came from another site, or whose `Origin` is not this host, is refused
+//!   came from another site, or whose `Origin` is not this host and one of
+//!   the allowed names, is refused
 //!   (403) before anything runs, forms included. Requests that carry
 //!   neither are not from a browser page (robots, scripts) and pass; they
 //!   still need their token or session and CSRF header. The robot API is
@@ -87,8 +90,18 @@ fn refusal(
         ));
     }
     if let Some(origin) = text("origin") {
+        // The Origin must be this very authority (Host, port included) and
+        // one of the allowed names: a rebound name fails the second even
+        // when its Host and Origin agree.
         let same = match (origin_authority(origin), host) {
-            (Some(o), Some(h)) => o.eq_ignore_ascii_case(h.trim()),
+            (Some(o), Some(h)) => {
+                o.eq_ignore_ascii_case(h.trim())
+                    && (settings.allowed_hosts.is_empty()
+                        || settings
+                            .allowed_hosts
+                            .iter()
+                            .any(|a| a.eq_ignore_ascii_case(&host_name(o))))
+            }
             _ => false,
         };
         if !same {
@@ -194,5 +207,44 @@ mod tests {
             refusal(&s, &Method::GET, "/", &headers(&rebound)).map(|r| r.0),
             Some(StatusCode::MISDIRECTED_REQUEST)
         );
+        // Another port of an allowed name is another origin.
+        let other_port = [
+            ("host", "127.0.0.1:8080"),
+            ("origin", "http://127.0.0.1:3000"),
+        ];
+        assert!(refusal(&s, &post, "/ui/auth/login", &headers(&other_port)).is_some());
+    }
+
+    /// Listening on every address (the real-robot setup): a JSON sign-in
+    /// through a rebound name, its Host and Origin agreeing, is refused.
+    #[test]
+    fn a_rebound_name_is_refused_when_listening_on_every_address() {
+        let s = Settings {
+            allowed_hosts: crate::config::default_hosts(Some("0.0.0.0:8080")),
+            ..Settings::default()
+        };
+        let rebound = [
+            ("host", "rebind.example:8080"),
+            ("origin", "http://rebind.example:8080"),
+            ("content-type", "application/json"),
+        ];
+        assert_eq!(
+            refusal(&s, &Method::POST, "/api/v1/auth/login", &headers(&rebound)).map(|r| r.0),
+            Some(StatusCode::MISDIRECTED_REQUEST)
+        );
+        // An allowed Host with a rebound Origin is another origin.
+        let mixed = [
+            ("host", "localhost:8080"),
+            ("origin", "http://rebind.example:8080"),
+        ];
+        assert_eq!(
+            refusal(&s, &Method::POST, "/api/v1/auth/login", &headers(&mixed)).map(|r| r.0),
+            Some(StatusCode::FORBIDDEN)
+        );
+        let local = [
+            ("host", "localhost:8080"),
+            ("origin", "http://localhost:8080"),
+        ];
+        assert!(refusal(&s, &Method::POST, "/api/v1/auth/login", &headers(&local)).is_none());
     }
 }

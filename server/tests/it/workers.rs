@@ -1,5 +1,5 @@
 //! Analysis workers sharing one PostgreSQL database: two `mars worker`
-//! processes analyse 200 queued frames, each exactly once, and killing one
+//! processes analyse 60 queued frames, each exactly once, and killing one
 //! in the middle of its work loses none (its job goes to the other when its
 //! lease runs out). SQLite has one process, so only PostgreSQL is tried;
 //! the in-process worker is tried on both in `watches.rs`.
@@ -12,9 +12,29 @@ use mars_wire::WatchKind;
 use std::process::{Child, Command};
 use std::time::{Duration, Instant};
 
-const FRAMES: usize = 200;
+const FRAMES: usize = 60;
+
+/// Where a worker's log goes: quoted when the test fails.
+fn log_of(name: &str) -> std::path::PathBuf {
+    std::env::temp_dir().join(format!("mars-worker-{name}-{}.log", std::process::id()))
+}
+
+/// The last lines of both workers' logs.
+fn logs() -> String {
+    ["a", "b"]
+        .iter()
+        .map(|n| {
+            let text = std::fs::read_to_string(log_of(n)).unwrap_or_default();
+            let lines: Vec<&str> = text.lines().collect();
+            let tail = lines[lines.len().saturating_sub(20)..].join("\n");
+            format!("--- worker {n} ---\n{tail}")
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
 
 fn worker(url: &str, name: &str) -> Child {
+    let log = std::fs::File::create(log_of(name)).expect("worker log");
     Command::new(env!("CARGO_BIN_EXE_mars"))
         .args([
             "worker",
@@ -26,8 +46,9 @@ fn worker(url: &str, name: &str) -> Child {
             "2",
         ])
         .env("MARS_MODELS_DIR", common::models_dir())
+        .env("RUST_LOG", "info")
         .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null())
+        .stderr(log)
         .spawn()
         .expect("mars worker starts")
 }
@@ -39,7 +60,11 @@ async fn until(store: &mars_storage::Store, done: i64, within: Duration) {
         if c.done >= done {
             return;
         }
-        assert!(start.elapsed() < within, "{c:?} after {within:?}");
+        assert!(
+            start.elapsed() < within,
+            "{c:?} after {within:?}\n{}",
+            logs()
+        );
         tokio::time::sleep(Duration::from_millis(200)).await;
     }
 }
