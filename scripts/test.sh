@@ -108,9 +108,8 @@ cargo fmt --all -- --check
 step "lint (host, all targets)"
 cargo clippy --workspace --all-targets --locked -- -D warnings
 
-step "mars-core and mars-wire build for wasm32 (no I/O, no async runtime)"
+step "mars-core and mars-wire for wasm32 (no I/O, no async runtime; cargo xtask below compiles them for the browser)"
 cargo clippy -p mars-core -p mars-wire --target wasm32-unknown-unknown --locked -- -D warnings
-cargo build -p mars-core -p mars-wire --target wasm32-unknown-unknown --locked
 cargo clippy -p mars-app --features hydrate --target wasm32-unknown-unknown --locked -- -D warnings
 
 step "tests (unit, integration, property, CLI, perception on real photos, queue on SQLite and PostgreSQL; benches run once as smoke tests)"
