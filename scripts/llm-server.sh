@@ -22,10 +22,10 @@ setup() {
   else
     echo "llama-cpp-python $LLAMA_VERSION: building from source into $VENV (about 10 minutes)"
     python3 -m venv "$VENV"
-    "$VENV/bin/pip" install --quiet --upgrade pip
+    "$VENV/bin/python" -m pip install --quiet --upgrade pip
     # The default native build uses AMX, which crashes on this CPU.
     CMAKE_ARGS="-DGGML_NATIVE=OFF -DGGML_AVX=ON -DGGML_AVX2=ON -DGGML_FMA=ON -DGGML_F16C=ON" \
-      "$VENV/bin/pip" install --quiet "llama-cpp-python[server]==$LLAMA_VERSION"
+      "$VENV/bin/python" -m pip install --quiet "llama-cpp-python[server]==$LLAMA_VERSION"
   fi
   if [ -f "$GGUF" ]; then
     echo "SmolLM2-135M: present"

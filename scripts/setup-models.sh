@@ -43,8 +43,10 @@ else
   fi
   MODELS=models
 fi
-WORK="$MODELS/.work"
-mkdir -p "$MODELS" "$WORK"
+mkdir -p "$MODELS/.work"
+# The physical path: a venv records its own path in its scripts, and
+# models/ may be a link from a clone that is later deleted.
+WORK="$(cd "$MODELS/.work" && pwd -P)"
 
 ORT_VERSION=1.32.0
 ORT_SHA256=6c1585d1bbf45b0712ea4a21b705c5fcb4ba04ff2e30f1fbf81a49faf658638f
@@ -97,6 +99,14 @@ with zipfile.ZipFile(wheel) as z:
 PY
 }
 
+# venv DIR: a Python venv at DIR whose interpreter runs; made anew when it
+# is missing or broken (its Python gone after an upgrade, say). pip is run
+# as `python -m pip`, which does not depend on the path the venv was made at.
+venv() {
+  if ! "$1/bin/python" -c '' 2> /dev/null; then
+    python3 -m venv --clear "$1"
+  fi
+}
 # tflite_to_onnx SRC OUT [--batch] [--uint8] [--densify]: converts a TFLite file with tf2onnx, which reads
 # TFLite through TensorFlow (a venv of its own: TensorFlow 2.15 wants numpy
 # 1.x), then names the graph's tensors by graph order (tf2onnx numbers them
@@ -106,10 +116,8 @@ PY
 # (see scripts/onnx_canon.py); --densify first folds sparse weights into
 # constants (scripts/tflite_densify.py).
 tflite_to_onnx() {
-  if [ ! -x "$WORK/tf-venv/bin/python" ]; then
-    python3 -m venv "$WORK/tf-venv"
-  fi
-  "$WORK/tf-venv/bin/pip" install --quiet "tensorflow-cpu==2.15.1" "tf2onnx==1.16.1" "numpy==1.26.4" "onnx==1.16.2"
+  venv "$WORK/tf-venv"
+  "$WORK/tf-venv/bin/python" -m pip install --quiet "tensorflow-cpu==2.15.1" "tf2onnx==1.16.1" "numpy==1.26.4" "onnx==1.16.2"
   local src="$1" out="$2" flag
   local canon=()
   shift 2
@@ -157,10 +165,8 @@ else
   need "$SRC/yolov3-tiny.weights" "$WEIGHTS_SHA256"
   need "$SRC/yolov3-tiny.cfg" "$CFG_SHA256"
   need "$SRC/coco.names" "$NAMES_SHA256"
-  if [ ! -x "$WORK/venv/bin/python" ]; then
-    python3 -m venv "$WORK/venv"
-  fi
-  "$WORK/venv/bin/pip" install --quiet "onnx==1.23.2" "numpy==2.4.6"
+  venv "$WORK/venv"
+  "$WORK/venv/bin/python" -m pip install --quiet "onnx==1.23.2" "numpy==2.4.6"
   "$WORK/venv/bin/python" scripts/darknet2onnx.py "$SRC/yolov3-tiny.cfg" "$SRC/yolov3-tiny.weights" "$MODELS/yolov3-tiny.onnx"
   cp "$SRC/coco.names" "$MODELS/coco.names"
   need "$MODELS/yolov3-tiny.onnx" "$YOLO_SHA256"
@@ -254,8 +260,8 @@ if [ "$TEST_ENCODER" = 1 ]; then
   else
     echo "test image encoder: writing a tiny ONNX encoder for the image-encoder slot's tests"
     mkdir -p "$MODELS/test"
-    [ -x "$WORK/venv/bin/python" ] || python3 -m venv "$WORK/venv"
-    "$WORK/venv/bin/pip" install --quiet "onnx==1.23.2" "numpy==2.4.6"
+    venv "$WORK/venv"
+    "$WORK/venv/bin/python" -m pip install --quiet "onnx==1.23.2" "numpy==2.4.6"
     "$WORK/venv/bin/python" scripts/make_test_encoder.py "$MODELS/test/tiny-encoder.onnx"
   fi
 fi
