@@ -66,7 +66,7 @@ pub struct WorkerArgs {
 /// Arguments of `mars serve`: each overrides the config file, which overrides the defaults.
 #[derive(Debug, Args)]
 pub struct ServeArgs {
-    /// A TOML file with any of: database, listen, lease_s, heartbeat_limit_s, max_plan_age_s, observations_per_min, max_attempts, secure_cookies, allowed_hosts, models, a [perception] table, an [llm] table.
+    /// A TOML file with any of: database, listen, lease_s, heartbeat_limit_s, max_plan_age_s, observations_per_min, max_attempts, secure_cookies, allowed_hosts, header_timeout_s, max_connections_per_address, models, a [perception] table, an [llm] table.
     #[arg(long, env = "MARS_CONFIG")]
     pub config: Option<PathBuf>,
     /// sqlite://FILE or postgres://USER:PASS@HOST/DB (default sqlite://data/mars.db).
@@ -100,6 +100,12 @@ pub struct ServeArgs {
         value_delimiter = ','
     )]
     pub allowed_hosts: Vec<String>,
+    /// Longest wait for a request's headers, and for the next request on an idle kept-alive connection, seconds; slower connections are closed (default 10).
+    #[arg(long, env = "MARS_HEADER_TIMEOUT_S")]
+    pub header_timeout_s: Option<u64>,
+    /// Connections open at once from one client address (an IPv6 /64 counts as one); more are closed at once (default 256). Behind a reverse proxy every connection comes from the proxy's address.
+    #[arg(long, env = "MARS_MAX_CONNECTIONS_PER_ADDRESS")]
+    pub max_connections_per_address: Option<u32>,
     /// Perception's models and camera (each also a key of the config file).
     #[command(flatten)]
     pub perception: PerceptionArgs,

@@ -8,6 +8,13 @@ use std::path::{Path, PathBuf};
 /// How old a plan's view of the home may be at delivery by default, seconds.
 pub const DEFAULT_MAX_PLAN_AGE_S: u64 = 3600;
 
+/// How long a client may take to send a request's headers by default, seconds.
+pub const DEFAULT_HEADER_TIMEOUT_S: u64 = 10;
+/// Connections open at once from one client address by default: a few
+/// browsers' worth (each opens about six, plus one live stream per tab) and
+/// robots, well below a proxy's needs only on a busy site.
+pub const DEFAULT_MAX_CONNECTIONS_PER_ADDRESS: u32 = 256;
+
 /// The config file's keys; all optional.
 #[derive(Debug, Default, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -30,6 +37,10 @@ pub struct FileConfig {
     pub secure_cookies: Option<bool>,
     /// Host names the server answers to.
     pub allowed_hosts: Option<Vec<String>>,
+    /// Longest wait for a request's headers, seconds.
+    pub header_timeout_s: Option<u64>,
+    /// Connections open at once from one client address.
+    pub max_connections_per_address: Option<u32>,
     /// Where the perception models are.
     pub models: Option<PathBuf>,
     /// How perception runs (`[perception]` table).
@@ -129,6 +140,12 @@ pub struct ServeConfig {
     pub secure_cookies: bool,
     /// Host names answered to; empty: any.
     pub allowed_hosts: Vec<String>,
+    /// Longest wait for a request's headers, and for the next request on an
+    /// idle kept-alive connection, seconds (at least 1; default 10).
+    pub header_timeout_s: u64,
+    /// Connections open at once from one client address, an IPv6 /64
+    /// counting as one (at least 1; default 256).
+    pub max_connections_per_address: u32,
     /// Perception's models and camera.
     pub perception: crate::analyzer::PerceptionSettings,
     /// The language-model endpoint, if configured.
@@ -224,6 +241,16 @@ pub fn resolve(cli: &FileConfig, file: &FileConfig) -> ServeConfig {
             .clone()
             .or_else(|| file.allowed_hosts.clone())
             .unwrap_or_else(|| default_hosts(cli.listen.as_deref().or(file.listen.as_deref()))),
+        header_timeout_s: cli
+            .header_timeout_s
+            .or(file.header_timeout_s)
+            .unwrap_or(DEFAULT_HEADER_TIMEOUT_S)
+            .max(1),
+        max_connections_per_address: cli
+            .max_connections_per_address
+            .or(file.max_connections_per_address)
+            .unwrap_or(DEFAULT_MAX_CONNECTIONS_PER_ADDRESS)
+            .max(1),
         perception: perception(cli, file),
         llm: cli.llm.clone().or_else(|| file.llm.clone()),
         alerts: cli

@@ -64,6 +64,8 @@ pub fn config(a: &ServeArgs) -> anyhow::Result<ServeConfig> {
         max_attempts: a.max_attempts,
         secure_cookies: a.insecure_cookies.then_some(false),
         allowed_hosts: (!a.allowed_hosts.is_empty()).then(|| a.allowed_hosts.clone()),
+        header_timeout_s: a.header_timeout_s,
+        max_connections_per_address: a.max_connections_per_address,
         models: a.perception.models.clone(),
         perception: None,
         llm: None,
@@ -251,13 +253,16 @@ pub fn serve(a: &ServeArgs) -> anyhow::Result<ExitCode> {
             "mars: answers to the host names {} (others: --allowed-hosts)",
             c.allowed_hosts.join(", ")
         );
-        axum::serve(
-            listener,
-            app.into_make_service_with_connect_info::<std::net::SocketAddr>(),
-        )
-            .with_graceful_shutdown(shutdown())
-            .await
-            .context("serving")?;
+        let limits = crate::http::listen::Limits::for_descriptors(
+            std::time::Duration::from_secs(c.header_timeout_s),
+            c.max_connections_per_address as usize,
+            crate::http::listen::raise_descriptor_limit(),
+        );
+        eprintln!(
+            "mars: at most {} connections at once, {} from one address; headers within {} s",
+            limits.total, limits.per_address, c.header_timeout_s
+        );
+        crate::http::listen::serve(listener, app, limits, shutdown()).await;
         sweeper.abort();
         dispatcher.abort();
         watcher.abort();

@@ -13,6 +13,7 @@ pub mod fleet;
 pub mod forms;
 pub mod guard;
 pub mod json;
+pub mod listen;
 pub mod live;
 pub mod observations;
 pub mod openapi;

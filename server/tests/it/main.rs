@@ -9,6 +9,7 @@ mod alerts;
 mod caregiver_api;
 mod cli;
 mod common;
+mod connections;
 mod dashboard;
 mod depth;
 mod doctor;

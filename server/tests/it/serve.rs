@@ -22,7 +22,7 @@ fn start(db: &str) -> (Child, String) {
 }
 
 /// A fresh folder for one test and the URL of a SQLite database in it.
-fn temp_db(tag: &str) -> (std::path::PathBuf, String) {
+pub(crate) fn temp_db(tag: &str) -> (std::path::PathBuf, String) {
     let dir = std::env::temp_dir().join(format!("mars-{tag}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("dir");
     let db = format!("sqlite://{}", dir.join("mars.db").display());
@@ -36,9 +36,20 @@ fn start_with(db: &str, extra: &[&str]) -> (Child, String) {
 
 /// Like [`start_with`], with environment variables for the server.
 pub(crate) fn start_env(db: &str, extra: &[&str], env: &[(&str, &str)]) -> (Child, String) {
+    start_from(mars(), db, extra, env)
+}
+
+/// Like [`start_env`], through `command` (the `mars` binary, or a shell
+/// that sets limits and runs it with the arguments it is given).
+pub(crate) fn start_from(
+    mut command: Process,
+    db: &str,
+    extra: &[&str],
+    env: &[(&str, &str)],
+) -> (Child, String) {
     // The key that seals channel secrets: given, so that no key file is
     // made beside a database on PostgreSQL (in `data/` of the test's folder).
-    let mut child = mars()
+    let mut child = command
         .env("MARS_SECRET_KEY", "5e".repeat(32))
         .envs(env.iter().copied())
         .args([
@@ -474,7 +485,7 @@ fn flat_floor_depth(w: u32, h: u32) -> (Vec<u8>, [f64; 9]) {
 }
 
 /// A caregiver signed in to a running server over real HTTP.
-struct Caregiver {
+pub(crate) struct Caregiver {
     http: reqwest::blocking::Client,
     base: String,
     cookie: String,
@@ -483,6 +494,12 @@ struct Caregiver {
 
 impl Caregiver {
     fn login(addr: &str, db: &str) -> Self {
+        Self::login_from(addr, db, None)
+    }
+
+    /// Signs in with a client whose connections come from `local` (an
+    /// address of this machine), or from the default address.
+    pub(crate) fn login_from(addr: &str, db: &str, local: Option<std::net::IpAddr>) -> Self {
         let out = mars()
             .args(["create-admin", "--database", db, "carol"])
             .env("MARS_ADMIN_PASSWORD", "correct horse battery")
@@ -495,6 +512,7 @@ impl Caregiver {
         );
         let http = reqwest::blocking::Client::builder()
             .timeout(Duration::from_secs(60))
+            .local_address(local)
             .build()
             .expect("client");
         let base = format!("http://{addr}/api/v1");
@@ -523,7 +541,12 @@ impl Caregiver {
         }
     }
 
-    fn post(&self, path: &str, body: reqwest::blocking::Body, kind: &str) -> serde_json::Value {
+    pub(crate) fn post(
+        &self,
+        path: &str,
+        body: reqwest::blocking::Body,
+        kind: &str,
+    ) -> serde_json::Value {
         let r = self
             .http
             .post(format!("{}{path}", self.base))
