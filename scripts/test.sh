@@ -71,8 +71,12 @@ if command -v systemctl >/dev/null && systemctl is-active --quiet mosquitto 2>/d
 fi
 export MARS_REQUIRE_MQTT=1 MARS_REQUIRE_SMTP=1
 
-step "models (ONNX Runtime, YOLOv3-tiny converted from Darknet)"
-./scripts/setup-models.sh --fall --test-encoder
+step "models (ONNX Runtime, YOLOv3-tiny converted from Darknet, the classifier, pose and detectors converted from TFLite), in the background until the tests"
+# Mostly downloads and one core: they overlap the lint below.
+models_log="$(mktemp)"
+./scripts/setup-models.sh --fall --test-encoder > "$models_log" 2>&1 &
+models=$!
+echo "preparing (log: $models_log)"
 export MARS_REQUIRE_MODELS=1
 
 step "dashboard build tools (the wasm32 target, binaryen's wasm-opt from npm)"
@@ -112,25 +116,37 @@ step "mars-core and mars-wire for wasm32 (no I/O, no async runtime; cargo xtask 
 cargo clippy -p mars-core -p mars-wire --target wasm32-unknown-unknown --locked -- -D warnings
 cargo clippy -p mars-app --features hydrate --target wasm32-unknown-unknown --locked -- -D warnings
 
+step "dashboard build (cargo xtask site: mars-app as optimised wasm, its JavaScript by wasm-bindgen's library, wasm-opt, the CSS, as ./scripts/start.sh builds it)"
+cargo xtask site
+for f in target/site/pkg/mars.wasm target/site/pkg/mars.js target/site/pkg/mars.css; do
+  echo "$f: $(stat -c %s "$f") bytes, $(gzip -9 -c "$f" | wc -c) gzipped"
+done
+# The test build's `mars` embeds the site, as the release binary does, so
+# the browser tests below run a binary that serves the dashboard on its own.
+export MARS_EMBED_SITE="$PWD/target/site"
+
+step "models: waiting for the preparation begun above"
+if ! wait "$models"; then
+  cat "$models_log" >&2
+  echo "test: preparing the models failed (above)" >&2
+  exit 1
+fi
+cat "$models_log"
+rm -f "$models_log"
+
 step "tests (unit, integration, property, CLI, perception on real photos, queue on SQLite and PostgreSQL; benches run once as smoke tests)"
 cargo test --workspace --all-targets --locked
 
 step "doc tests"
 cargo test --workspace --doc --locked
 
-step "dashboard build and the release binary, as ./scripts/start.sh makes them (cargo xtask release: mars-app as optimised wasm, its JavaScript by wasm-bindgen's library, the CSS, all embedded in target/release/mars)"
-cargo xtask release
-for f in target/site/pkg/mars.wasm target/site/pkg/mars.js target/site/pkg/mars.css; do
-  echo "$f: $(stat -c %s "$f") bytes, $(gzip -9 -c "$f" | wc -c) gzipped"
-done
-
 step "Python robot client (clients/python, the standard library only) against a real mars serve"
 command -v python3 >/dev/null || { apt-get update -qq && apt-get install -y -qq python3; }
-(cd clients/python && MARS_BIN=../../target/release/mars python3 -m unittest -v test_mars_robot)
+(cd clients/python && MARS_BIN=../../target/debug/mars python3 -m unittest -v test_mars_robot)
 
-step "browser tests (end2end/: Playwright on headless Chromium against the release mars copied alone into an empty folder, serving the site it embeds)"
+step "browser tests (end2end/: Playwright on headless Chromium against mars copied alone into an empty folder, serving the site it embeds)"
 LONE="$(mktemp -d)"
-cp target/release/mars "$LONE/"
+cp target/debug/mars "$LONE/"
 (cd end2end && MARS_BIN="$LONE/mars" MARS_SITE=embedded npm test)
 rm -rf "$LONE"
 echo "screenshots in end2end/artifacts/"
