@@ -247,8 +247,10 @@ impl Store {
 
     /// Checks a password and opens a session; every outcome is audited.
     ///
-    /// Failures are counted per account (unknown names are not stored) and
-    /// per source address (`source`, when known) within
+    /// Failures are counted per user name, whether or not an account has it
+    /// (so a made-up name is answered as a real one is, and names cannot be
+    /// found by their throttling), and per source address (`source`, when
+    /// known; the caller keys IPv6 by its /64) within
     /// [`THROTTLE_WINDOW_MS`]. Past [`MAX_FAILURES`] of an account, each
     /// further try waits a delay that doubles with every failure up to
     /// [`MAX_USER_DELAY_S`], so guessing is slow but the owner is never
@@ -293,7 +295,7 @@ impl Store {
                 THROTTLE_WINDOW_MS / 1000,
             ));
         }
-        if row.is_some() {
+        if valid_name {
             keys.push((format!("user:{username}"), MAX_FAILURES, MAX_USER_DELAY_S));
         }
         let mut reserved = Vec::new();

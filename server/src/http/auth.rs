@@ -47,8 +47,10 @@ fn session_token(headers: &HeaderMap) -> Option<&str> {
 }
 
 /// The address the request came from, when the server knows it (a socket
-/// peer; the form adapters pass theirs on). Behind a reverse proxy this is
-/// the proxy's.
+/// peer; the form adapters pass theirs on), as limits count it: an IPv6
+/// address by its /64, the block one household or host is given, so that
+/// moving within it does not make a new address. Behind a reverse proxy
+/// this is the proxy's.
 pub struct ClientAddr(pub Option<std::net::IpAddr>);
 
 impl<S: Send + Sync> FromRequestParts<S> for ClientAddr {
@@ -59,7 +61,7 @@ impl<S: Send + Sync> FromRequestParts<S> for ClientAddr {
             parts
                 .extensions
                 .get::<axum::extract::ConnectInfo<std::net::SocketAddr>>()
-                .map(|c| c.0.ip()),
+                .map(|c| crate::http::listen::address_key(c.0.ip())),
         ))
     }
 }

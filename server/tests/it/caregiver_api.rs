@@ -310,12 +310,13 @@ async fn wrong_passwords_are_throttled_and_audited() {
 }
 
 /// A login request from `ip` (as the socket layer records it).
-fn login_from(ip: [u8; 4], user: &str, password: &str) -> Request<Body> {
+fn login_from(ip: impl Into<std::net::IpAddr>, user: &str, password: &str) -> Request<Body> {
     Request::post("/api/v1/auth/login")
         .header(header::CONTENT_TYPE, "application/json")
-        .extension(axum::extract::ConnectInfo(std::net::SocketAddr::from((
-            ip, 40_000,
-        ))))
+        .extension(axum::extract::ConnectInfo(std::net::SocketAddr::new(
+            ip.into(),
+            40_000,
+        )))
         .body(Body::from(
             json!({ "username": user, "password": password }).to_string(),
         ))
@@ -389,16 +390,57 @@ async fn one_address_guessing_many_names_is_slowed_and_others_are_not() {
         assert_eq!(r.status, StatusCode::TOO_MANY_REQUESTS, "{}", w.name);
         let r = send(&w.app, login_from([10, 1, 1, 1], "carol", PASSWORD)).await;
         assert_eq!(r.status, StatusCode::OK, "{}: {}", w.name, r.json);
-        // Unknown names are not stored as failures of their own: only the
-        // address's count grew (and carol's sign-in cleared nothing of it).
+        // Each try counted against the address and against its name (a
+        // made-up name is counted as an account's is), and carol's sign-in
+        // from elsewhere cleared nothing of either.
         let rows = |c: &[(&str, i64)]| c.iter().find(|(t, _)| *t == "login_failures").map(|t| t.1);
         let after = w.store.row_counts().await.expect("counts");
         assert_eq!(
             rows(&after).zip(rows(&before)).map(|(a, b)| a - b),
-            Some(mars_storage::users::MAX_SOURCE_FAILURES),
+            Some(2 * mars_storage::users::MAX_SOURCE_FAILURES),
             "{}",
             w.name
         );
+    }
+}
+
+#[tokio::test]
+async fn a_made_up_name_is_throttled_as_a_real_account_is() {
+    for w in worlds().await {
+        let anon = Client::anonymous(&w.app);
+        for name in ["carol", "nobody-here"] {
+            let wrong = json!({ "username": name, "password": "not the password" });
+            for _ in 0..mars_storage::users::MAX_FAILURES {
+                let r = anon.post("/api/v1/auth/login", wrong.clone()).await;
+                assert_eq!(r.status, StatusCode::UNAUTHORIZED, "{}: {name}", w.name);
+            }
+            let r = anon.post("/api/v1/auth/login", wrong).await;
+            assert_eq!(
+                r.status,
+                StatusCode::TOO_MANY_REQUESTS,
+                "{}: the sixth wrong try for {name}",
+                w.name
+            );
+            assert!(r.headers.contains_key(header::RETRY_AFTER), "{name}");
+        }
+    }
+}
+
+#[tokio::test]
+async fn an_ipv6_address_is_limited_by_its_slash_64() {
+    for w in worlds().await {
+        // Every guess from another address of one /64, each at another name.
+        for i in 0..mars_storage::users::MAX_SOURCE_FAILURES {
+            let ip = [0x2001, 0xdb8, 0, 7, 0, 0, 0, 1 + i as u16];
+            let r = send(&w.app, login_from(ip, &format!("guess{i}"), "guess")).await;
+            assert_eq!(r.status, StatusCode::UNAUTHORIZED, "{}", w.name);
+        }
+        let same_block = [0x2001, 0xdb8, 0, 7, 0xffff, 1, 2, 3];
+        let r = send(&w.app, login_from(same_block, "carol", PASSWORD)).await;
+        assert_eq!(r.status, StatusCode::TOO_MANY_REQUESTS, "{}", w.name);
+        let next_block = [0x2001, 0xdb8, 0, 8, 0, 0, 0, 1];
+        let r = send(&w.app, login_from(next_block, "carol", PASSWORD)).await;
+        assert_eq!(r.status, StatusCode::OK, "{}: {}", w.name, r.json);
     }
 }
 
