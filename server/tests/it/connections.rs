@@ -4,7 +4,7 @@
 //! the header-read timeout passes, and meanwhile a caregiver signing in from
 //! another address, pressing stop, and the robot's next poll are all served.
 
-use super::serve::{Caregiver, start_from, temp_db};
+use super::serve::{Caregiver, add_robot, start_from, temp_db};
 use std::io::{ErrorKind, Read, Write};
 use std::net::{IpAddr, SocketAddr, TcpStream};
 use std::process::Command;
@@ -30,27 +30,7 @@ fn closed(mut s: &TcpStream) -> bool {
 #[test]
 fn slow_header_sockets_from_one_address_leave_room_for_a_caregiver_and_a_robot() {
     let (_dir, db) = temp_db("flood");
-    let out = super::serve::mars()
-        .args(["add-robot", "r1", "--database", &db])
-        .output()
-        .expect("add-robot");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
-    let token = stdout
-        .split("token: ")
-        .nth(1)
-        .expect("token printed")
-        .trim()
-        .to_owned();
-    let robot: i64 = stdout
-        .split_whitespace()
-        .nth(1)
-        .and_then(|id| id.parse().ok())
-        .expect("robot id printed");
+    let (robot, token) = add_robot(&db, "r1");
 
     // The limits come from the environment, so that a server without them
     // runs this test too (and fails it).

@@ -78,6 +78,33 @@ pub(crate) fn start_from(
     (child, addr)
 }
 
+/// Registers robot `name` with `mars add-robot`; its id and the token printed once.
+pub(crate) fn add_robot(db: &str, name: &str) -> (i64, String) {
+    let out = mars()
+        .args(["add-robot", name, "--database", db])
+        .output()
+        .expect("add-robot");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // "robot ID (NAME) token: TOKEN"
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    let id = stdout
+        .split_whitespace()
+        .nth(1)
+        .and_then(|id| id.parse().ok())
+        .expect("robot id printed");
+    let token = stdout
+        .split("token: ")
+        .nth(1)
+        .expect("token printed")
+        .trim()
+        .to_owned();
+    (id, token)
+}
+
 /// A raw HTTP/1.1 POST; returns the status and the body.
 fn post(addr: &str, path: &str, token: &str) -> (u16, String) {
     post_json(addr, path, token, "")
@@ -113,22 +140,7 @@ fn post_json(addr: &str, path: &str, token: &str, body: &str) -> (u16, String) {
 #[test]
 fn a_leased_command_survives_a_killed_server() {
     let (_, db) = temp_db("serve");
-    let out = mars()
-        .args(["add-robot", "r1", "--database", &db])
-        .output()
-        .expect("add-robot");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    let token = stdout
-        .split("token: ")
-        .nth(1)
-        .expect("token printed")
-        .trim()
-        .to_owned();
+    let (_, token) = add_robot(&db, "r1");
     let rt = tokio::runtime::Runtime::new().expect("runtime");
     rt.block_on(async {
         let store = Store::connect(&db).await.expect("store");
@@ -352,17 +364,7 @@ fn mars_serve_holds_a_plan_too_old_to_deliver() {
 #[test]
 fn the_simulated_robot_runs_a_real_plan_and_a_vanished_robot_loses_nothing() {
     let (_, db) = temp_db("sim");
-    let out = mars()
-        .args(["add-robot", "r1", "--database", &db])
-        .output()
-        .expect("add-robot");
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    let token = stdout
-        .split("token: ")
-        .nth(1)
-        .expect("token")
-        .trim()
-        .to_owned();
+    let (_, token) = add_robot(&db, "r1");
     // The doorway fixture's accepted plan, as commands.
     let fixture = std::fs::read_to_string(
         std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
