@@ -102,7 +102,9 @@ class MarsRobot:
 
     def lease(self, wait_s: int = 0) -> Optional[dict]:
         """Waits up to `wait_s` (0-30) seconds for this robot's next command;
-        the lease (`id`, `lease_token`, `command`, ...), or None."""
+        the lease (`id`, `lease_token`, `command`, ...), or None. Raises
+        `MarsError` 429 when polls with this token come faster than one every
+        250 ms for longer than a second (several clients sharing it)."""
         status, body = self._post(f"/lease?wait_s={int(wait_s)}", None, timeout_s=wait_s + 15)
         return body if status == 200 else None
 

@@ -460,6 +460,17 @@ pub fn run(a: &RobotArgs) -> anyhow::Result<ExitCode> {
             }
             200 => idle = 0,
             401 => bail!("the server refused this robot's token"),
+            429 => {
+                // Polling faster than the server takes: its Retry-After.
+                let s = res
+                    .headers()
+                    .get(reqwest::header::RETRY_AFTER)
+                    .and_then(|v| v.to_str().ok())
+                    .and_then(|v| v.parse().ok())
+                    .unwrap_or(1u64);
+                std::thread::sleep(Duration::from_secs(s.min(30)));
+                continue;
+            }
             423 => {
                 // Emergency stop: hold still and ask again later.
                 println!("robot: emergency stop: holding still");

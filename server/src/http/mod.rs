@@ -95,18 +95,41 @@ struct WakersInner {
     waiting: std::sync::atomic::AtomicUsize,
 }
 
-/// One robot's wake-up and the generation of its newest poll.
+/// One robot's wake-up, the generation of its newest poll and when its
+/// next poll may start.
 #[derive(Debug, Default)]
 pub struct RobotWaker {
     /// Woken on approvals, stops, resumes and newer polls.
     pub notify: tokio::sync::Notify,
     generation: std::sync::atomic::AtomicU64,
+    next_turn: Mutex<Option<tokio::time::Instant>>,
 }
+
+/// Least time between the starts of two polls of one robot: a newer poll
+/// ends the older one, so without it clients sharing a token would end
+/// each other's polls as fast as they can send them.
+pub const POLL_FLOOR: std::time::Duration = std::time::Duration::from_millis(250);
+/// A poll whose turn is further off than this is refused (429) rather than
+/// held.
+pub const POLL_QUEUE: std::time::Duration = std::time::Duration::from_secs(1);
 
 impl RobotWaker {
     /// The newest poll's generation.
     pub fn generation(&self) -> u64 {
         self.generation.load(std::sync::atomic::Ordering::SeqCst)
+    }
+
+    /// When a poll arriving at `now` may start: [`POLL_FLOOR`] after the
+    /// previous poll's turn, or at once; `None` when that is more than
+    /// [`POLL_QUEUE`] away (the turn is then not taken).
+    pub fn turn(&self, now: tokio::time::Instant) -> Option<tokio::time::Instant> {
+        let mut next = self.next_turn.lock().unwrap_or_else(|p| p.into_inner());
+        let at = next.map_or(now, |t| t.max(now));
+        if at > now + POLL_QUEUE {
+            return None;
+        }
+        *next = Some(at + POLL_FLOOR);
+        Some(at)
     }
 }
 

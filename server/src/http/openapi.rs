@@ -80,6 +80,7 @@ error_responses! {
     TooMany = 429 "too many failed logins; see Retry-After",
     TooOften = 429 "past the robot's observations a minute; see Retry-After",
     TooManyOpen = 429 "as many event streams open as an account may have; see Retry-After",
+    PollsTooFast = 429 "this robot's polls come faster than one every 250 ms for longer than a second; see Retry-After",
     Unavailable = 503 "the perception models are not installed",
 }
 

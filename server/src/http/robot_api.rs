@@ -6,7 +6,8 @@ use super::AppState;
 use super::error::{AppError, MAX_COMMENT_CHARS, bounded};
 use super::json::{ApiJson, ApiPath};
 use super::openapi::{
-    BadRequest, Conflict, Invalid, Locked, NotFound, TooLarge, Unauthorized, WrongType,
+    BadRequest, Conflict, Invalid, Locked, NotFound, PollsTooFast, TooLarge, Unauthorized,
+    WrongType,
 };
 use axum::Json;
 use axum::extract::{FromRequestParts, Query, State};
@@ -116,7 +117,7 @@ async fn report_state(
     responses((status = 200, description = "the next command, leased", body = Lease),
         (status = 204, description = "no command came in time"),
         (status = 400, response = BadRequest), (status = 401, response = Unauthorized),
-        (status = 423, response = Locked)))]
+        (status = 423, response = Locked), (status = 429, response = PollsTooFast)))]
 async fn lease(
     State(state): State<AppState>,
     QueueRobot(who): QueueRobot,
@@ -125,6 +126,16 @@ async fn lease(
     let Query(q) = q.map_err(|e| AppError::BadRequest(e.body_text()))?;
     let robot = who.robot;
     let waker = state.wakers.of(robot.0);
+    // One poll of a robot starts at most every POLL_FLOOR; more wait their
+    // turn, or are refused when it is far off.
+    let Some(turn) = waker.turn(tokio::time::Instant::now()) else {
+        return Err(AppError::TooManyRequests {
+            message: "this robot polls faster than the server answers: poll again after a second"
+                .into(),
+            retry_after_s: 1,
+        });
+    };
+    tokio::time::sleep_until(turn).await;
     // A place among the waiting polls (ending this robot's older poll); when
     // all are taken, this poll looks once and answers.
     let slot = (q.wait_s > 0)

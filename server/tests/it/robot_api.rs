@@ -392,6 +392,65 @@ async fn an_emergency_stop_is_not_starved_by_200_long_polls() {
     }
 }
 
+/// Forty clients polling with one robot's token at once: a newer poll ends
+/// the older, so unchecked they would end each other as fast as they can
+/// send. Polls of one robot start at most every 250 ms and the rest are
+/// refused with Retry-After, while one robot polling again after each answer
+/// is only ever held, never refused.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn polls_sharing_one_token_take_turns_instead_of_ending_each_other() {
+    let (_, store, _, _) = setup().await;
+    let app = router(AppState::new(store.clone(), Settings::default()));
+    let (_, token) = store.register_robot("shared").await.expect("robot");
+    let token = token.expose().to_owned();
+    let polls: Vec<_> = (0..40)
+        .map(|_| {
+            let (app, t) = (app.clone(), token.clone());
+            tokio::spawn(async move {
+                let res = app
+                    .oneshot(
+                        Request::post("/api/v1/robot/lease?wait_s=2")
+                            .header(header::AUTHORIZATION, format!("Bearer {t}"))
+                            .body(Body::empty())
+                            .expect("request"),
+                    )
+                    .await
+                    .expect("response");
+                (
+                    res.status(),
+                    res.headers().get(header::RETRY_AFTER).cloned(),
+                )
+            })
+        })
+        .collect();
+    let mut refused = 0;
+    let mut answered = 0;
+    for p in polls {
+        let (status, retry) = tokio::time::timeout(std::time::Duration::from_secs(10), p)
+            .await
+            .expect("every poll answers within its wait")
+            .expect("task");
+        match status {
+            StatusCode::TOO_MANY_REQUESTS => {
+                assert_eq!(retry.expect("Retry-After"), "1");
+                refused += 1;
+            }
+            StatusCode::NO_CONTENT => answered += 1,
+            other => panic!("unexpected {other}"),
+        }
+    }
+    // Turns at 0, 250, 500, 750 and 1000 ms: five polls ran (a few more if
+    // the forty came in over more than a moment), the rest were refused.
+    assert!((1..=8).contains(&answered), "{answered} polls ran");
+    assert_eq!(refused + answered, 40);
+    // One robot asking again right after each answer is held, not refused.
+    tokio::time::sleep(std::time::Duration::from_millis(1_500)).await;
+    for _ in 0..6 {
+        let (status, _) = call(&app, "POST", "/api/v1/robot/lease", Some(&token), None).await;
+        assert_eq!(status, StatusCode::NO_CONTENT);
+    }
+}
+
 /// A long poll sleeps until woken or until one of its robot's leases ends
 /// (no re-check on a timer): a command whose lease ran out comes again to
 /// the poll that waits for it, as its second delivery.
