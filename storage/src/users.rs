@@ -298,45 +298,8 @@ impl Store {
         if valid_name {
             keys.push((format!("user:{username}"), MAX_FAILURES, MAX_USER_DELAY_S));
         }
-        let mut reserved = Vec::new();
-        let mut wait_s = 0i64;
-        for (key, free, cap_s) in &keys {
-            let (id,): (i64,) = sqlx::query_as(
-                "INSERT INTO login_failures (username, at_ms) VALUES ($1, $2) RETURNING id",
-            )
-            .bind(key)
-            .bind(now)
-            .fetch_one(self.pool())
+        self.count_try(&keys, now, &actor, "login_throttled")
             .await?;
-            reserved.push(id);
-            let (before, latest): (i64, Option<i64>) = sqlx::query_as(
-                "SELECT COUNT(*), MAX(at_ms) FROM login_failures WHERE username = $1 AND at_ms > $2 AND id <> $3",
-            )
-            .bind(key)
-            .bind(now - THROTTLE_WINDOW_MS)
-            .bind(id)
-            .fetch_one(self.pool())
-            .await?;
-            if before >= *free {
-                let delay_ms = 1000 * backoff_s(before - free, *cap_s);
-                let elapsed = (now - latest.unwrap_or(now)).max(0);
-                if elapsed < delay_ms {
-                    wait_s = wait_s.max((delay_ms - elapsed + 999) / 1000);
-                }
-            }
-        }
-        if wait_s > 0 {
-            for id in &reserved {
-                sqlx::query("DELETE FROM login_failures WHERE id = $1")
-                    .bind(id)
-                    .execute(self.pool())
-                    .await?;
-            }
-            self.audit(&actor, "login_throttled", "session", "").await?;
-            return Err(AccountError::Throttled {
-                retry_after_s: wait_s,
-            });
-        }
         let ok = if password.len() > MAX_PASSWORD_BYTES {
             false
         } else {
@@ -395,6 +358,93 @@ impl Store {
             },
             session,
         ))
+    }
+
+    /// Counts one try against each of `keys` (key, free tries, longest
+    /// delay in seconds) before it is checked: a row is written first, so
+    /// parallel tries see each other. Past a key's free tries within
+    /// [`THROTTLE_WINDOW_MS`] the try must wait a delay that doubles with
+    /// each failure from the latest one; then its rows are taken back, and
+    /// it is refused as [`AccountError::Throttled`]. A refusal is audited
+    /// as `action` once per window and limiting key, not once per try.
+    async fn count_try(
+        &self,
+        keys: &[(String, i64, i64)],
+        now: i64,
+        actor: &str,
+        action: &str,
+    ) -> Result<(), AccountError> {
+        let mut reserved = Vec::new();
+        let mut wait_s = 0i64;
+        let mut limiting = Vec::new();
+        for (key, free, cap_s) in keys {
+            let (id,): (i64,) = sqlx::query_as(
+                "INSERT INTO login_failures (username, at_ms) VALUES ($1, $2) RETURNING id",
+            )
+            .bind(key)
+            .bind(now)
+            .fetch_one(self.pool())
+            .await?;
+            reserved.push(id);
+            let (before, latest): (i64, Option<i64>) = sqlx::query_as(
+                "SELECT COUNT(*), MAX(at_ms) FROM login_failures WHERE username = $1 AND at_ms > $2 AND id <> $3",
+            )
+            .bind(key)
+            .bind(now - THROTTLE_WINDOW_MS)
+            .bind(id)
+            .fetch_one(self.pool())
+            .await?;
+            if before >= *free {
+                let delay_ms = 1000 * backoff_s(before - free, *cap_s);
+                let elapsed = (now - latest.unwrap_or(now)).max(0);
+                if elapsed < delay_ms {
+                    wait_s = wait_s.max((delay_ms - elapsed + 999) / 1000);
+                    limiting.push(key);
+                }
+            }
+        }
+        if wait_s == 0 {
+            return Ok(());
+        }
+        for id in &reserved {
+            sqlx::query("DELETE FROM login_failures WHERE id = $1")
+                .bind(id)
+                .execute(self.pool())
+                .await?;
+        }
+        // A marker row per limiting key (under its own prefix, so it counts
+        // as no failure) says the window's refusals are audited already.
+        let mut first = false;
+        for key in limiting {
+            let marker = format!("audited:{key}");
+            let (seen,): (i64,) = sqlx::query_as(
+                "SELECT COUNT(*) FROM login_failures WHERE username = $1 AND at_ms > $2",
+            )
+            .bind(&marker)
+            .bind(now - THROTTLE_WINDOW_MS)
+            .fetch_one(self.pool())
+            .await?;
+            if seen == 0 {
+                sqlx::query("INSERT INTO login_failures (username, at_ms) VALUES ($1, $2)")
+                    .bind(&marker)
+                    .bind(now)
+                    .execute(self.pool())
+                    .await?;
+                first = true;
+            }
+        }
+        if first {
+            self.audit(
+                actor,
+                action,
+                "session",
+                "further refusals within 15 minutes are not logged one by one",
+            )
+            .await?;
+        }
+        Err(AccountError::Throttled {
+            retry_after_s: wait_s,
+        })
     }
 
     /// The user and CSRF token of a live session.
@@ -480,6 +530,16 @@ impl Store {
         keep: &str,
     ) -> Result<u64, AccountError> {
         check_new(&user.username, new)?;
+        // Wrong current passwords are counted as an account's wrong logins
+        // are (under a key of their own): a session alone cannot guess it.
+        let keys = [(
+            format!("password:{}", user.id),
+            MAX_FAILURES,
+            MAX_USER_DELAY_S,
+        )];
+        let now = now_ms();
+        self.count_try(&keys, now, &user.actor(), "change_password_throttled")
+            .await?;
         let (phc,): (String,) = sqlx::query_as("SELECT password_hash FROM users WHERE id = $1")
             .bind(user.id)
             .fetch_one(self.pool())
@@ -506,6 +566,10 @@ impl Store {
         sqlx::query("UPDATE users SET password_hash = $1 WHERE id = $2")
             .bind(hashed)
             .bind(user.id)
+            .execute(self.pool())
+            .await?;
+        sqlx::query("DELETE FROM login_failures WHERE username = $1")
+            .bind(&keys[0].0)
             .execute(self.pool())
             .await?;
         self.audit(&user.actor(), "change_password", "session", "")

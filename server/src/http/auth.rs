@@ -215,7 +215,7 @@ async fn me(who: SignedIn) -> Json<SessionInfo> {
     responses((status = 200, description = "changed; other sessions ended", body = SessionsEnded),
         (status = 400, response = BadRequest), (status = 401, response = Unauthorized),
         (status = 403, response = Forbidden), (status = 415, response = WrongType),
-        (status = 422, response = Invalid)))]
+        (status = 422, response = Invalid), (status = 429, response = TooMany)))]
 async fn password(
     State(state): State<AppState>,
     who: SignedIn,

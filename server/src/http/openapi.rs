@@ -77,7 +77,7 @@ error_responses! {
     WrongType = 415 "wrong Content-Type",
     Invalid = 422 "well-formed but invalid content; the message names the field",
     Locked = 423 "the robot is under an emergency stop",
-    TooMany = 429 "too many failed logins; see Retry-After",
+    TooMany = 429 "too many wrong passwords lately (sign-in or password change); see Retry-After",
     TooOften = 429 "past the robot's observations a minute; see Retry-After",
     TooManyOpen = 429 "as many event streams open as an account may have; see Retry-After",
     PollsTooFast = 429 "this robot's polls come faster than one every 250 ms for longer than a second; see Retry-After",

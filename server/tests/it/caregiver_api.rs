@@ -302,9 +302,19 @@ async fn wrong_passwords_are_throttled_and_audited() {
             )
             .await;
         assert_eq!(r.json["error"], "wrong user name or password");
+        // More refused tries in the window add no audit rows of their own.
+        for _ in 0..3 {
+            let r = anon.post("/api/v1/auth/login", wrong.clone()).await;
+            assert_eq!(r.status, StatusCode::TOO_MANY_REQUESTS, "{}", w.name);
+        }
         let log = actions(&w.store.audit_log().await.expect("audit"));
         assert!(log.iter().filter(|a| *a == "login_failed").count() >= 5);
-        assert!(log.contains(&"login_throttled".to_string()));
+        assert_eq!(
+            log.iter().filter(|a| *a == "login_throttled").count(),
+            1,
+            "{}: one row for the window",
+            w.name
+        );
         assert!(log.contains(&"login".to_string()));
     }
 }
@@ -391,13 +401,14 @@ async fn one_address_guessing_many_names_is_slowed_and_others_are_not() {
         let r = send(&w.app, login_from([10, 1, 1, 1], "carol", PASSWORD)).await;
         assert_eq!(r.status, StatusCode::OK, "{}: {}", w.name, r.json);
         // Each try counted against the address and against its name (a
-        // made-up name is counted as an account's is), and carol's sign-in
-        // from elsewhere cleared nothing of either.
+        // made-up name is counted as an account's is), one row marks the
+        // address's refusal as audited, and carol's sign-in from elsewhere
+        // cleared nothing of them.
         let rows = |c: &[(&str, i64)]| c.iter().find(|(t, _)| *t == "login_failures").map(|t| t.1);
         let after = w.store.row_counts().await.expect("counts");
         assert_eq!(
             rows(&after).zip(rows(&before)).map(|(a, b)| a - b),
-            Some(2 * mars_storage::users::MAX_SOURCE_FAILURES),
+            Some(2 * mars_storage::users::MAX_SOURCE_FAILURES + 1),
             "{}",
             w.name
         );
@@ -513,6 +524,35 @@ async fn stored_texts_are_bounded_where_they_come_in() {
         assert_eq!(r.status, StatusCode::UNPROCESSABLE_ENTITY, "{}", w.name);
         let status = w.store.plan(&plan).await.expect("plan").status;
         assert_eq!(status, mars_wire::PlanStatus::Draft, "{}", w.name);
+    }
+}
+
+#[tokio::test]
+async fn a_session_cannot_guess_the_current_password() {
+    for w in worlds().await {
+        let carol = Client::login(&w.app, "carol", PASSWORD).await;
+        let change = |current: &str| json!({ "current_password": current, "new_password": "a new long password" });
+        for _ in 0..mars_storage::users::MAX_FAILURES {
+            let r = carol.post("/api/v1/auth/password", change("a guess")).await;
+            assert_eq!(r.status, StatusCode::UNAUTHORIZED, "{}", w.name);
+        }
+        // Past the free tries even the right one waits, as a login would.
+        for _ in 0..3 {
+            let r = carol.post("/api/v1/auth/password", change(PASSWORD)).await;
+            assert_eq!(r.status, StatusCode::TOO_MANY_REQUESTS, "{}", w.name);
+            assert!(r.headers.contains_key(header::RETRY_AFTER));
+        }
+        // Three refusals, one audit row for the window.
+        let log = actions(&w.store.audit_log().await.expect("audit"));
+        let throttled = log
+            .iter()
+            .filter(|a| *a == "change_password_throttled")
+            .count();
+        assert_eq!(throttled, 1, "{}", w.name);
+        // After the wait, the right password changes it.
+        tokio::time::sleep(std::time::Duration::from_millis(1_100)).await;
+        let r = carol.post("/api/v1/auth/password", change(PASSWORD)).await;
+        assert_eq!(r.status, StatusCode::OK, "{}: {}", w.name, r.json);
     }
 }
 
