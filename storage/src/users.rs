@@ -361,12 +361,15 @@ impl Store {
     }
 
     /// Counts one try against each of `keys` (key, free tries, longest
-    /// delay in seconds) before it is checked: a row is written first, so
-    /// parallel tries see each other. Past a key's free tries within
-    /// [`THROTTLE_WINDOW_MS`] the try must wait a delay that doubles with
-    /// each failure from the latest one; then its rows are taken back, and
-    /// it is refused as [`AccountError::Throttled`]. A refusal is audited
-    /// as `action` once per window and limiting key, not once per try.
+    /// delay in seconds) before it is checked. Past a key's free tries
+    /// within [`THROTTLE_WINDOW_MS`] a try must wait a delay that doubles
+    /// with each failure, from the latest one, and is refused as
+    /// [`AccountError::Throttled`]. A try that must wait writes no row, so a
+    /// flood of refused tries adds nothing to anyone's count; one that may
+    /// go on writes its row before the check and looks again, so parallel
+    /// tries see each other and cannot all slip under the limit (the rows of
+    /// one that is then refused are taken back). A refusal is audited as
+    /// `action` once per window and limiting key, not once per try.
     async fn count_try(
         &self,
         keys: &[(String, i64, i64)],
@@ -374,48 +377,35 @@ impl Store {
         actor: &str,
         action: &str,
     ) -> Result<(), AccountError> {
-        let mut reserved = Vec::new();
-        let mut wait_s = 0i64;
-        let mut limiting = Vec::new();
-        for (key, free, cap_s) in keys {
-            let (id,): (i64,) = sqlx::query_as(
-                "INSERT INTO login_failures (username, at_ms) VALUES ($1, $2) RETURNING id",
-            )
-            .bind(key)
-            .bind(now)
-            .fetch_one(self.pool())
-            .await?;
-            reserved.push(id);
-            let (before, latest): (i64, Option<i64>) = sqlx::query_as(
-                "SELECT COUNT(*), MAX(at_ms) FROM login_failures WHERE username = $1 AND at_ms > $2 AND id <> $3",
-            )
-            .bind(key)
-            .bind(now - THROTTLE_WINDOW_MS)
-            .bind(id)
-            .fetch_one(self.pool())
-            .await?;
-            if before >= *free {
-                let delay_ms = 1000 * backoff_s(before - free, *cap_s);
-                let elapsed = (now - latest.unwrap_or(now)).max(0);
-                if elapsed < delay_ms {
-                    wait_s = wait_s.max((delay_ms - elapsed + 999) / 1000);
-                    limiting.push(key);
-                }
+        let mut limiting = self.waits(keys, now, &[]).await?;
+        if limiting.is_empty() {
+            let mut reserved = Vec::new();
+            for (key, _, _) in keys {
+                let (id,): (i64,) = sqlx::query_as(
+                    "INSERT INTO login_failures (username, at_ms) VALUES ($1, $2) RETURNING id",
+                )
+                .bind(key)
+                .bind(now)
+                .fetch_one(self.pool())
+                .await?;
+                reserved.push(id);
+            }
+            limiting = self.waits(keys, now, &reserved).await?;
+            if limiting.is_empty() {
+                return Ok(());
+            }
+            for id in &reserved {
+                sqlx::query("DELETE FROM login_failures WHERE id = $1")
+                    .bind(id)
+                    .execute(self.pool())
+                    .await?;
             }
         }
-        if wait_s == 0 {
-            return Ok(());
-        }
-        for id in &reserved {
-            sqlx::query("DELETE FROM login_failures WHERE id = $1")
-                .bind(id)
-                .execute(self.pool())
-                .await?;
-        }
+        let wait_s = limiting.iter().map(|(_, w)| *w).max().unwrap_or(1);
         // A marker row per limiting key (under its own prefix, so it counts
         // as no failure) says the window's refusals are audited already.
         let mut first = false;
-        for key in limiting {
+        for (key, _) in limiting {
             let marker = format!("audited:{key}");
             let (seen,): (i64,) = sqlx::query_as(
                 "SELECT COUNT(*) FROM login_failures WHERE username = $1 AND at_ms > $2",
@@ -445,6 +435,35 @@ impl Store {
         Err(AccountError::Throttled {
             retry_after_s: wait_s,
         })
+    }
+
+    /// The keys of `keys` whose tries must wait at `now`, with the wait in
+    /// seconds; the rows `mine` (this try's own) are not counted.
+    async fn waits<'k>(
+        &self,
+        keys: &'k [(String, i64, i64)],
+        now: i64,
+        mine: &[i64],
+    ) -> Result<Vec<(&'k String, i64)>, AccountError> {
+        let mut waits = Vec::new();
+        for (i, (key, free, cap_s)) in keys.iter().enumerate() {
+            let (before, latest): (i64, Option<i64>) = sqlx::query_as(
+                "SELECT COUNT(*), MAX(at_ms) FROM login_failures WHERE username = $1 AND at_ms > $2 AND id <> $3",
+            )
+            .bind(key)
+            .bind(now - THROTTLE_WINDOW_MS)
+            .bind(mine.get(i).copied().unwrap_or(-1))
+            .fetch_one(self.pool())
+            .await?;
+            if before >= *free {
+                let delay_ms = 1000 * backoff_s(before - free, *cap_s);
+                let elapsed = (now - latest.unwrap_or(now)).max(0);
+                if elapsed < delay_ms {
+                    waits.push((key, (delay_ms - elapsed + 999) / 1000));
+                }
+            }
+        }
+        Ok(waits)
     }
 
     /// The user and CSRF token of a live session.

@@ -415,6 +415,52 @@ async fn one_address_guessing_many_names_is_slowed_and_others_are_not() {
     }
 }
 
+/// An address already throttled floods carol's name with wrong passwords
+/// while carol signs in from elsewhere: the refused tries write nothing, so
+/// none of hers is refused on their account.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn a_flood_of_refused_tries_does_not_refuse_the_owner() {
+    for w in worlds().await {
+        let flooder = [10, 9, 9, 9];
+        for i in 0..mars_storage::users::MAX_SOURCE_FAILURES {
+            let r = send(&w.app, login_from(flooder, &format!("nobody{i}"), "guess")).await;
+            assert_eq!(r.status, StatusCode::UNAUTHORIZED, "{}", w.name);
+        }
+        let flood: Vec<_> = (0..150)
+            .map(|_| {
+                let app = w.app.clone();
+                tokio::spawn(async move {
+                    send(&app, login_from(flooder, "carol", "a wrong guess"))
+                        .await
+                        .status
+                })
+            })
+            .collect();
+        let mut refused = 0;
+        for _ in 0..15 {
+            let r = send(&w.app, login_from([192, 168, 1, 5], "carol", PASSWORD)).await;
+            if r.status == StatusCode::TOO_MANY_REQUESTS {
+                refused += 1;
+            } else {
+                assert_eq!(r.status, StatusCode::OK, "{}: {}", w.name, r.json);
+            }
+        }
+        for f in flood {
+            assert_eq!(
+                f.await.expect("task"),
+                StatusCode::TOO_MANY_REQUESTS,
+                "{}",
+                w.name
+            );
+        }
+        assert_eq!(
+            refused, 0,
+            "{}: carol refused {refused} of 15 times",
+            w.name
+        );
+    }
+}
+
 #[tokio::test]
 async fn a_made_up_name_is_throttled_as_a_real_account_is() {
     for w in worlds().await {
