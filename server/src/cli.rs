@@ -23,6 +23,8 @@ pub enum Command {
     CreateAdmin(CreateAdminArgs),
     /// Register a robot; prints its token once.
     AddRobot(AddRobotArgs),
+    /// Lift the sign-in delay of a user name (wrong passwords of late are forgotten), or with --everyone of every name and address.
+    Unlock(UnlockArgs),
     /// A simulated robot that pulls, executes and acks commands.
     Robot(crate::robot_sim::RobotArgs),
     /// Analyse watched frames from the job table of a shared database (PostgreSQL), beside `mars serve`.
@@ -135,6 +137,20 @@ pub struct AddRobotArgs {
     pub db: DatabaseArgs,
     /// The robot's name.
     pub name: String,
+}
+
+/// Arguments of `mars unlock`.
+#[derive(Debug, Args)]
+pub struct UnlockArgs {
+    /// Database.
+    #[command(flatten)]
+    pub db: DatabaseArgs,
+    /// The user name whose wrong passwords are forgotten (its sign-ins and password changes).
+    #[arg(required_unless_present = "everyone", conflicts_with = "everyone")]
+    pub name: Option<String>,
+    /// Forget every name's and every address's wrong passwords.
+    #[arg(long)]
+    pub everyone: bool,
 }
 
 /// Arguments of `mars analyze`.

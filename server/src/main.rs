@@ -28,6 +28,7 @@ fn run(args: cli::Cli) -> anyhow::Result<ExitCode> {
         cli::Command::Serve(a) => serve::serve(&a),
         cli::Command::AddRobot(a) => serve::add_robot(&a),
         cli::Command::CreateAdmin(a) => serve::create_admin(&a),
+        cli::Command::Unlock(a) => serve::unlock(&a),
         cli::Command::Robot(a) => mars_server::robot_sim::run(&a),
         cli::Command::Worker(a) => serve::worker(&a),
         cli::Command::Compare(a) => mars_server::compare::run(&a),

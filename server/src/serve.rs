@@ -3,7 +3,7 @@
 //! Ctrl+C and SIGTERM.
 
 use crate::analyzer::Analyzer;
-use crate::cli::{AddRobotArgs, CreateAdminArgs, ServeArgs, WorkerArgs};
+use crate::cli::{AddRobotArgs, CreateAdminArgs, ServeArgs, UnlockArgs, WorkerArgs};
 use crate::config::{FileConfig, ServeConfig};
 use crate::http::{AppState, Settings};
 use anyhow::Context;
@@ -381,6 +381,27 @@ pub fn add_robot(a: &AddRobotArgs) -> anyhow::Result<ExitCode> {
             .context("registering the robot")?;
         println!("robot {} ({}) token: {}", id.0, a.name, token.expose());
         eprintln!("mars: the token is shown once and stored hashed; keep it on the robot");
+        Ok(ExitCode::SUCCESS)
+    })
+}
+
+/// Forgets the wrong passwords that delay a name's sign-ins (or everyone's),
+/// for an administrator kept out by someone guessing; audited.
+pub fn unlock(a: &UnlockArgs) -> anyhow::Result<ExitCode> {
+    runtime()?.block_on(async {
+        let store = Store::connect(&a.db.database)
+            .await
+            .with_context(|| format!("opening {}", redact(&a.db.database)))?;
+        let forgotten = store
+            .unlock(a.name.as_deref(), "cli:unlock")
+            .await
+            .context("forgetting the wrong passwords")?;
+        match &a.name {
+            Some(name) => println!(
+                "{name}: {forgotten} wrong password(s) forgotten; signing in works at once"
+            ),
+            None => println!("{forgotten} wrong password(s) of every name and address forgotten"),
+        }
         Ok(ExitCode::SUCCESS)
     })
 }

@@ -466,6 +466,63 @@ impl Store {
         Ok(waits)
     }
 
+    /// Forgets the counted wrong passwords of user `name` (its sign-ins and
+    /// password changes), or with `None` of every name and address, so the
+    /// next try is checked at once; audited. Returns the tries forgotten.
+    #[tracing::instrument(name = "storage.unlock", level = "debug", skip_all)]
+    pub async fn unlock(&self, name: Option<&str>, actor: &str) -> Result<u64, StoreError> {
+        let _turn = self.write_turn().await;
+        let mut tx = self.pool().begin().await?;
+        let forgotten = match name {
+            Some(name) => {
+                let id: Option<(i64,)> = sqlx::query_as("SELECT id FROM users WHERE username = $1")
+                    .bind(name)
+                    .fetch_optional(&mut *tx)
+                    .await?;
+                let keys = [
+                    format!("user:{name}"),
+                    format!("audited:user:{name}"),
+                    id.map_or_else(String::new, |(id,)| format!("password:{id}")),
+                    id.map_or_else(String::new, |(id,)| format!("audited:password:{id}")),
+                ];
+                let mut n = 0;
+                for key in keys.iter().filter(|k| !k.is_empty()) {
+                    let gone = sqlx::query("DELETE FROM login_failures WHERE username = $1")
+                        .bind(key)
+                        .execute(&mut *tx)
+                        .await?
+                        .rows_affected();
+                    if !key.starts_with("audited:") {
+                        n += gone;
+                    }
+                }
+                n
+            }
+            None => {
+                let (n,): (i64,) = sqlx::query_as(
+                    "SELECT COUNT(*) FROM login_failures WHERE username NOT LIKE 'audited:%'",
+                )
+                .fetch_one(&mut *tx)
+                .await?;
+                sqlx::query("DELETE FROM login_failures")
+                    .execute(&mut *tx)
+                    .await?;
+                u64::try_from(n).unwrap_or(0)
+            }
+        };
+        let subject = name.map_or_else(|| "everyone".to_owned(), |n| format!("user:{n}"));
+        audit(
+            &mut *tx,
+            actor,
+            "unlock",
+            &subject,
+            &format!("{forgotten} rows"),
+        )
+        .await?;
+        tx.commit().await?;
+        Ok(forgotten)
+    }
+
     /// The user and CSRF token of a live session.
     #[tracing::instrument(name = "storage.session", level = "debug", skip_all)]
     pub async fn session(&self, token: &str) -> Result<Option<(User, String)>, StoreError> {

@@ -433,3 +433,50 @@ fn the_data_folder_the_cli_makes_is_its_users_alone() {
     }
     let _ = std::fs::remove_dir_all(&root);
 }
+
+/// `mars unlock NAME` lets an administrator kept out by someone's wrong
+/// passwords sign in at once, on each backend, and is audited; `--everyone`
+/// clears every name and address.
+#[tokio::test]
+async fn unlock_lifts_a_names_sign_in_delay() {
+    use mars_storage::users::{AccountError, MAX_FAILURES, Role};
+    for (name, url, store) in mars_storage::testing::stores_with_urls().await {
+        store
+            .create_user("ana", "correct horse battery", &[Role::Admin], "test")
+            .await
+            .expect("user");
+        let from: std::net::IpAddr = "10.0.0.9".parse().expect("ip");
+        for _ in 0..MAX_FAILURES {
+            let _ = store.login("ana", "a wrong guess", Some(from)).await;
+        }
+        let kept_out = store.login("ana", "correct horse battery", None).await;
+        assert!(
+            matches!(kept_out, Err(AccountError::Throttled { .. })),
+            "{name}: {kept_out:?}"
+        );
+        let out = mars(&["unlock", "ana", "--database", &url]);
+        assert!(out.status.success(), "{name}: {}", stderr(&out));
+        let said = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            said.contains(&format!("ana: {MAX_FAILURES} wrong password(s) forgotten")),
+            "{name}: {said}"
+        );
+        store
+            .login("ana", "correct horse battery", None)
+            .await
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        // The address's count is another's: --everyone clears it too.
+        let out = mars(&["unlock", "--everyone", "--database", &url]);
+        assert!(out.status.success(), "{name}: {}", stderr(&out));
+        let log = store.audit_log().await.expect("audit");
+        let unlocks: Vec<_> = log
+            .iter()
+            .filter(|e| e.action == "unlock")
+            .map(|e| e.subject.as_str())
+            .collect();
+        assert_eq!(unlocks, ["user:ana", "everyone"], "{name}");
+        // Neither a name nor --everyone: refused with the usage.
+        let out = mars(&["unlock", "--database", &url]);
+        assert!(!out.status.success(), "{name}");
+    }
+}
