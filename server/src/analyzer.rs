@@ -5,6 +5,7 @@
 //! so `mars analyze`, `mars compare`, the HTTP API and the dashboard's
 //! forms (which go through the API) see the same scene for the same photo.
 
+use crate::admission::Cancel;
 use mars_core::perception::depth::Intrinsics;
 use mars_core::perception::detection::Detection;
 use mars_core::pipeline::{PerceptionAgent, PerceptionInput};
@@ -239,6 +240,9 @@ pub enum AnalysisError {
     /// The perception agent failed (a model failed, the depth map shows no floor).
     #[error(transparent)]
     Agent(#[from] mars_core::pipeline::AgentError),
+    /// The asker went away before the analysis ended: it stopped at a stage's end.
+    #[error("the analysis was stopped: its request is gone")]
+    Cancelled,
 }
 
 /// Loaded perception, and what it runs in words (fixed once loaded, so the
@@ -358,6 +362,25 @@ impl Analyzer {
     /// off the async threads. The agents configured for a language model use
     /// one client for the whole analysis, so every call is in the report.
     pub fn analyze(&self, input: AnalysisInput) -> Result<Analysis, AnalysisError> {
+        self.analyze_unless(input, &Cancel::default())
+    }
+
+    /// [`Self::analyze`], stopped at the next stage (after the photo is
+    /// decoded, when the models' turn comes, before the agents) once `cancel`
+    /// is set, so work whose request is gone frees its worker early.
+    pub fn analyze_unless(
+        &self,
+        input: AnalysisInput,
+        cancel: &Cancel,
+    ) -> Result<Analysis, AnalysisError> {
+        let go_on = || {
+            if cancel.is_set() {
+                Err(AnalysisError::Cancelled)
+            } else {
+                Ok(())
+            }
+        };
+        go_on()?;
         let llm = self.llm.as_ref().filter(|l| l.backends.uses_model());
         let client = llm.map(|l| ModelClient::new(l.endpoint.clone()));
         let backends = llm.map(|l| l.backends).unwrap_or_default();
@@ -366,7 +389,7 @@ impl Analyzer {
             Subject::Photo(photo) => {
                 let hash = mars_storage::photos::content_hash(&photo.bytes);
                 let (mut scene, image, fallback) =
-                    self.perceive(&photo, &hash, backends.perception, client.as_ref())?;
+                    self.perceive(&photo, &hash, backends.perception, client.as_ref(), &go_on)?;
                 if let Some(v) = &photo.view {
                     v.apply(&mut scene);
                 }
@@ -374,6 +397,7 @@ impl Analyzer {
                 (scene, Some((image, hash)), fallback)
             }
         };
+        go_on()?;
         // The room's standing facts, between perception and the agents.
         let mut from_room = Vec::new();
         if let Some(room) = &input.room {
@@ -416,9 +440,11 @@ impl Analyzer {
         hash: &str,
         backend: Backend,
         client: Option<&ModelClient>,
+        go_on: &dyn Fn() -> Result<(), AnalysisError>,
     ) -> Result<(SceneDescription, image::RgbImage, Option<String>), AnalysisError> {
         // Decoded once: for the depth map's size, the agents and the overlay.
         let image = decode_image(&photo.bytes)?;
+        go_on()?;
         let depth = photo
             .depth
             .as_ref()
@@ -454,6 +480,7 @@ impl Analyzer {
         // A poisoned lock only means an earlier photo panicked mid-way; the
         // models themselves hold no state between photos.
         let mut p = perception.lock().unwrap_or_else(|e| e.into_inner());
+        go_on()?;
         // A robot's camera is known: its height and tilt for this photo
         // only, the loaded options back before the lock is given up.
         let usual = *p.camera();

@@ -68,7 +68,7 @@ pub struct WorkerArgs {
 /// Arguments of `mars serve`: each overrides the config file, which overrides the defaults.
 #[derive(Debug, Args)]
 pub struct ServeArgs {
-    /// A TOML file with any of: database, listen, lease_s, heartbeat_limit_s, max_plan_age_s, observations_per_min, max_attempts, secure_cookies, allowed_hosts, header_timeout_s, max_connections_per_address, models, a [perception] table, an [llm] table.
+    /// A TOML file with any of: database, listen, lease_s, heartbeat_limit_s, max_plan_age_s, observations_per_min, max_attempts, secure_cookies, allowed_hosts, header_timeout_s, max_connections_per_address, analysis_workers, analysis_queue, models, a [perception] table, an [llm] table.
     #[arg(long, env = "MARS_CONFIG")]
     pub config: Option<PathBuf>,
     /// sqlite://FILE or postgres://USER:PASS@HOST/DB (default sqlite://data/mars.db).
@@ -108,6 +108,12 @@ pub struct ServeArgs {
     /// Connections open at once from one client address (an IPv6 /64 counts as one); more are closed at once (default 256). Behind a reverse proxy every connection comes from the proxy's address.
     #[arg(long, env = "MARS_MAX_CONNECTIONS_PER_ADDRESS")]
     pub max_connections_per_address: Option<u32>,
+    /// Analyses run at once (default: one a core, at most 4); uploaded photos are checked in a line of the same size.
+    #[arg(long, env = "MARS_ANALYSIS_WORKERS")]
+    pub analysis_workers: Option<usize>,
+    /// Analyses (and uploads) that may wait beyond those running; past them a request is answered 503 with Retry-After at once, and one person or robot holds at most half the places (429) (default 8).
+    #[arg(long, env = "MARS_ANALYSIS_QUEUE")]
+    pub analysis_queue: Option<usize>,
     /// Perception's models and camera (each also a key of the config file).
     #[command(flatten)]
     pub perception: PerceptionArgs,

@@ -41,6 +41,10 @@ pub struct FileConfig {
     pub header_timeout_s: Option<u64>,
     /// Connections open at once from one client address.
     pub max_connections_per_address: Option<u32>,
+    /// Analyses run at once.
+    pub analysis_workers: Option<usize>,
+    /// Analyses that may wait beyond those running.
+    pub analysis_queue: Option<usize>,
     /// Where the perception models are.
     pub models: Option<PathBuf>,
     /// How perception runs (`[perception]` table).
@@ -146,6 +150,11 @@ pub struct ServeConfig {
     /// Connections open at once from one client address, an IPv6 /64
     /// counting as one (at least 1; default 256).
     pub max_connections_per_address: u32,
+    /// Analyses run at once (at least 1; default one a core, at most 4);
+    /// uploaded photos are checked in a line of the same size.
+    pub analysis_workers: usize,
+    /// Analyses (and uploads) that may wait beyond those running (default 8).
+    pub analysis_queue: usize,
     /// Perception's models and camera.
     pub perception: crate::analyzer::PerceptionSettings,
     /// The language-model endpoint, if configured.
@@ -251,6 +260,15 @@ pub fn resolve(cli: &FileConfig, file: &FileConfig) -> ServeConfig {
             .or(file.max_connections_per_address)
             .unwrap_or(DEFAULT_MAX_CONNECTIONS_PER_ADDRESS)
             .max(1),
+        analysis_workers: cli
+            .analysis_workers
+            .or(file.analysis_workers)
+            .unwrap_or_else(crate::http::default_analysis_workers)
+            .max(1),
+        analysis_queue: cli
+            .analysis_queue
+            .or(file.analysis_queue)
+            .unwrap_or(crate::http::DEFAULT_ANALYSIS_QUEUE),
         perception: perception(cli, file),
         llm: cli.llm.clone().or_else(|| file.llm.clone()),
         alerts: cli

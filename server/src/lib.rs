@@ -3,6 +3,7 @@
 //! storage (`mars-storage`) together, and the HTTP server (caregiver and
 //! robot APIs, the dashboard's server side).
 
+pub mod admission;
 pub mod alerting;
 pub mod analyze;
 pub mod analyzer;

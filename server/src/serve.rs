@@ -66,6 +66,8 @@ pub fn config(a: &ServeArgs) -> anyhow::Result<ServeConfig> {
         allowed_hosts: (!a.allowed_hosts.is_empty()).then(|| a.allowed_hosts.clone()),
         header_timeout_s: a.header_timeout_s,
         max_connections_per_address: a.max_connections_per_address,
+        analysis_workers: a.analysis_workers,
+        analysis_queue: a.analysis_queue,
         models: a.perception.models.clone(),
         perception: None,
         llm: None,
@@ -172,6 +174,8 @@ pub fn serve(a: &ServeArgs) -> anyhow::Result<ExitCode> {
                 max_attempts: c.max_attempts,
                 secure_cookies: c.secure_cookies,
                 allowed_hosts: c.allowed_hosts.clone(),
+                analysis_workers: c.analysis_workers,
+                analysis_queue: c.analysis_queue,
             },
             analyzer,
         );

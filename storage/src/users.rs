@@ -262,12 +262,18 @@ impl Store {
     /// once (argon2id takes about 19 MiB each). Names longer than 64 bytes or
     /// with other characters than an account may have, and passwords over
     /// [`MAX_PASSWORD_BYTES`], are refused without being stored.
+    ///
+    /// A try from a browser this account signed in from before (`device`:
+    /// the id of a device cookie the caller checked was issued for this
+    /// name) counts against that device alone, with the account's policy,
+    /// so nobody guessing elsewhere can keep the owner out.
     #[tracing::instrument(name = "storage.login", level = "debug", skip_all)]
     pub async fn login(
         &self,
         username: &str,
         password: &str,
         source: Option<std::net::IpAddr>,
+        device: Option<&str>,
     ) -> Result<(User, NewSession), AccountError> {
         let now = now_ms();
         let valid_name = check_name(username).is_ok();
@@ -288,15 +294,20 @@ impl Store {
         };
         // The counters this try counts against, each with its policy.
         let mut keys: Vec<(String, i64, i64)> = Vec::new();
-        if let Some(ip) = source {
-            keys.push((
-                format!("addr:{ip}"),
-                MAX_SOURCE_FAILURES,
-                THROTTLE_WINDOW_MS / 1000,
-            ));
-        }
-        if valid_name {
-            keys.push((format!("user:{username}"), MAX_FAILURES, MAX_USER_DELAY_S));
+        match device.filter(|_| valid_name) {
+            Some(d) => keys.push((format!("device:{d}"), MAX_FAILURES, MAX_USER_DELAY_S)),
+            None => {
+                if let Some(ip) = source {
+                    keys.push((
+                        format!("addr:{ip}"),
+                        MAX_SOURCE_FAILURES,
+                        THROTTLE_WINDOW_MS / 1000,
+                    ));
+                }
+                if valid_name {
+                    keys.push((format!("user:{username}"), MAX_FAILURES, MAX_USER_DELAY_S));
+                }
+            }
         }
         self.count_try(&keys, now, &actor, "login_throttled")
             .await?;

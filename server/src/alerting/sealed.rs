@@ -80,6 +80,17 @@ impl SecretKey {
         }
     }
 
+    /// A key of its own for `purpose` (HMAC-SHA256 of the purpose under
+    /// this key), so that one installation key serves several uses without
+    /// one use's output revealing another's.
+    pub fn derive(&self, purpose: &str) -> [u8; 32] {
+        use hmac::{Hmac, Mac};
+        let mut mac = <Hmac<sha2::Sha256> as Mac>::new_from_slice(&self.0)
+            .expect("HMAC takes a key of any length");
+        mac.update(purpose.as_bytes());
+        mac.finalize().into_bytes().into()
+    }
+
     /// `secret` sealed for the channel `name`: the nonce, then the cipher text.
     pub fn seal(&self, name: &str, secret: &str) -> Vec<u8> {
         let nonce: [u8; NONCE] = rand::random();

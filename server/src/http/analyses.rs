@@ -11,7 +11,9 @@ use super::error::AppError;
 use super::json::{ApiJson, ApiPath, body_bytes};
 use super::openapi::{
     BadRequest, Forbidden, Invalid, NotFound, TooLarge, Unauthorized, Unavailable, WrongType,
+    YourShare,
 };
+use crate::admission::{Admitted, Asker};
 use crate::analyzer::{
     AnalysisError, AnalysisInput, DepthSource, PhotoInput, RoomContext, Subject,
 };
@@ -63,13 +65,17 @@ pub(crate) fn image_error(e: ImageError) -> AppError {
     responses((status = 201, description = "stored", body = PhotoInfo),
         (status = 401, response = Unauthorized), (status = 403, response = Forbidden),
         (status = 413, response = TooLarge), (status = 415, response = WrongType),
-        (status = 422, response = Invalid)))]
+        (status = 422, response = Invalid), (status = 429, response = YourShare),
+        (status = 503, response = Unavailable)))]
 async fn upload(
     State(state): State<AppState>,
     who: SignedIn,
     req: Request,
 ) -> Result<(StatusCode, Json<PhotoInfo>), AppError> {
-    who.require(Role::Caregiver, "uploading a photo")?;
+    let user = who.require(Role::Caregiver, "uploading a photo")?;
+    // A place before the body is read: uploads read and checked at once are
+    // bounded, in all and per person.
+    let place = state.uploads.reserve(Asker::Person(user.id))?;
     let declared = req
         .headers()
         .get(header::CONTENT_TYPE)
@@ -85,7 +91,9 @@ async fn upload(
     // A photo is what its bytes are: a WebP saved as .png is still a photo.
     // Only what is not an image (or over the limits) is refused.
     let bytes = body_bytes(req, &state).await?;
+    let turn = place.turn().await;
     let (mime, w, h) = probe(&bytes).await?.map_err(image_error)?;
+    drop(turn);
     let mut info = state.store.put_photo(&bytes, mime, w, h).await?;
     let generic = matches!(declared.as_str(), "" | "application/octet-stream");
     if !generic && declared != mime {
@@ -154,11 +162,12 @@ pub(crate) async fn profile_of(
 }
 
 /// An analysis through the service, off the async threads: the stored
-/// photo (with its depth map) or a scene, and the two profiles.
+/// photo (by hash, with its depth map) or a scene, and the two profiles.
+/// Admitted (a place and a worker's turn) before the photo is read.
 async fn run(
     state: &AppState,
-    photo: Option<&str>,
-    depth: Option<&DepthRequest>,
+    asker: Asker,
+    photo: Option<(&str, Option<&DepthRequest>)>,
     scene: Option<SceneDescription>,
     person: &ProfileVersion,
     robot: &ProfileVersion,
@@ -171,9 +180,10 @@ async fn run(
             "profile_id must name a person profile and robot_profile_id a robot profile".into(),
         ));
     };
+    let admitted = state.analyses.admit(asker).await?;
     let subject = match (scene, photo) {
         (Some(s), _) => Subject::Scene(Box::new(s)),
-        (None, Some(hash)) => Subject::Photo(PhotoInput {
+        (None, Some((hash, depth))) => Subject::Photo(PhotoInput {
             bytes: stored(state, hash, "photo").await?,
             depth: match depth {
                 Some(d) => Some(depth_source(
@@ -191,12 +201,30 @@ async fn run(
             ));
         }
     };
-    analyse(state, subject, *profile, robot, room).await
+    analyse_admitted(state, admitted, subject, *profile, robot, room).await
 }
 
-/// One analysis through the service, off the async threads.
+/// One analysis through the service for `asker`, once admitted (503 or
+/// 429 at once when the line is full).
 pub(crate) async fn analyse(
     state: &AppState,
+    asker: Asker,
+    subject: Subject,
+    profile: mars_core::UserProfile,
+    robot: mars_core::RobotProfile,
+    room: Option<RoomContext>,
+) -> Result<mars_core::Report, AppError> {
+    let admitted = state.analyses.admit(asker).await?;
+    analyse_admitted(state, admitted, subject, profile, robot, room).await
+}
+
+/// One admitted analysis, off the async threads. The worker's turn moves
+/// into the blocking task, so it ends when the work does; if this future
+/// is dropped first (the client hung up, the request timed out), the work
+/// is told and stops at its next stage.
+pub(crate) async fn analyse_admitted(
+    state: &AppState,
+    admitted: Admitted,
     subject: Subject,
     profile: mars_core::UserProfile,
     robot: mars_core::RobotProfile,
@@ -210,8 +238,15 @@ pub(crate) async fn analyse(
         room,
     };
     let analyzer = state.analyzer.clone();
-    let analysis = tokio::task::spawn_blocking(move || analyzer.analyze(input))
-        .await
+    let cancel = admitted.cancel();
+    let gone = cancel.on_drop();
+    let analysis = tokio::task::spawn_blocking(move || {
+        let _turn = admitted;
+        analyzer.analyze_unless(input, &cancel)
+    })
+    .await;
+    gone.disarm();
+    let analysis = analysis
         .map_err(|e| AppError::Internal(e.to_string()))?
         .map_err(analysis_error)?;
     Ok(analysis.report)
@@ -341,7 +376,7 @@ pub(super) fn depth_of(
         (status = 400, response = BadRequest), (status = 401, response = Unauthorized),
         (status = 403, response = Forbidden), (status = 404, response = NotFound),
         (status = 415, response = WrongType), (status = 422, response = Invalid),
-        (status = 503, response = Unavailable)))]
+        (status = 429, response = YourShare), (status = 503, response = Unavailable)))]
 async fn create(
     State(state): State<AppState>,
     who: SignedIn,
@@ -386,8 +421,8 @@ async fn create(
     };
     let report = run(
         &state,
-        req.photo.as_deref(),
-        req.depth.as_ref(),
+        Asker::Person(user.id),
+        req.photo.as_deref().map(|p| (p, req.depth.as_ref())),
         scene,
         &person,
         &robot,
@@ -417,7 +452,8 @@ async fn create(
     responses((status = 201, description = "the new analysis", body = AnalysisRecord),
         (status = 400, response = BadRequest), (status = 401, response = Unauthorized),
         (status = 403, response = Forbidden), (status = 404, response = NotFound),
-        (status = 415, response = WrongType), (status = 422, response = Invalid)))]
+        (status = 415, response = WrongType), (status = 422, response = Invalid),
+        (status = 429, response = YourShare), (status = 503, response = Unavailable)))]
 async fn rerun(
     State(state): State<AppState>,
     who: SignedIn,
@@ -446,7 +482,7 @@ async fn rerun(
     // scene, and a re-run only changes what is judged, not what was seen.
     let report = run(
         &state,
-        None,
+        Asker::Person(user.id),
         None,
         Some(old.report.scene.clone()),
         &person,
@@ -482,7 +518,8 @@ async fn rerun(
         (status = 400, response = BadRequest), (status = 401, response = Unauthorized),
         (status = 403, response = Forbidden), (status = 404, response = NotFound),
         (status = 409, description = "a newer version of this analysis exists: correct that one", body = mars_wire::ErrorBody),
-        (status = 415, response = WrongType), (status = 422, response = Invalid)))]
+        (status = 415, response = WrongType), (status = 422, response = Invalid),
+        (status = 429, response = YourShare), (status = 503, response = Unavailable)))]
 async fn correct(
     State(state): State<AppState>,
     who: SignedIn,
@@ -490,7 +527,7 @@ async fn correct(
     ApiJson(req): ApiJson<CorrectionsRequest>,
 ) -> Result<(StatusCode, Json<Corrected>), AppError> {
     let user = who.require(Role::Caregiver, "correcting an analysis")?;
-    let (record, changes) = apply_corrections(&state, &user.actor(), id, &req).await?;
+    let (record, changes) = apply_corrections(&state, user, id, &req).await?;
     Ok((
         StatusCode::CREATED,
         Json(Corrected {
@@ -500,13 +537,14 @@ async fn correct(
     ))
 }
 
-/// Applies corrections to analysis `id` as `actor`: the new version and what changed.
+/// Applies `user`'s corrections to analysis `id`: the new version and what changed.
 pub(super) async fn apply_corrections(
     state: &AppState,
-    actor: &str,
+    user: &mars_wire::User,
     id: i64,
     req: &CorrectionsRequest,
 ) -> Result<(AnalysisRecord, Vec<String>), AppError> {
+    let actor = &user.actor();
     let old = state.store.analysis(id).await?;
     let newest = state.store.newest_version(old.root_id).await?;
     if newest != id {
@@ -540,7 +578,7 @@ pub(super) async fn apply_corrections(
     }
     let mut report = run(
         state,
-        None,
+        Asker::Person(user.id),
         None,
         Some(applied.scene),
         &person,

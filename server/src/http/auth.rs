@@ -143,13 +143,23 @@ impl FromRequestParts<AppState> for SignedIn {
 }
 
 fn cookie(state: &AppState, value: &str, max_age_s: i64) -> Result<HeaderValue, AppError> {
+    named_cookie(state, COOKIE, value, max_age_s)
+}
+
+/// An HttpOnly, same-site cookie `name` for the whole site.
+fn named_cookie(
+    state: &AppState,
+    name: &str,
+    value: &str,
+    max_age_s: i64,
+) -> Result<HeaderValue, AppError> {
     let secure = if state.settings.secure_cookies {
         "; Secure"
     } else {
         ""
     };
     HeaderValue::from_str(&format!(
-        "{COOKIE}={value}; HttpOnly; SameSite=Strict; Path=/; Max-Age={max_age_s}{secure}"
+        "{name}={value}; HttpOnly; SameSite=Strict; Path=/; Max-Age={max_age_s}{secure}"
     ))
     .map_err(|e| AppError::Internal(e.to_string()))
 }
@@ -163,12 +173,17 @@ fn cookie(state: &AppState, value: &str, max_age_s: i64) -> Result<HeaderValue, 
 async fn login(
     State(state): State<AppState>,
     ClientAddr(source): ClientAddr,
+    headers: axum::http::HeaderMap,
     ApiJson(body): ApiJson<LoginRequest>,
 ) -> Result<Response, AppError> {
+    // A browser this account signed in from before has its own count.
+    let device =
+        super::device::presented(&headers).and_then(|v| state.device_key.check(&body.username, &v));
     let (user, session) = state
         .store
-        .login(&body.username, &body.password, source)
+        .login(&body.username, &body.password, source, device.as_deref())
         .await?;
+    let device_cookie = state.device_key.issue(&user.username);
     let mut res = Json(SessionInfo {
         username: user.username,
         roles: user.roles,
@@ -178,6 +193,15 @@ async fn login(
     res.headers_mut().insert(
         header::SET_COOKIE,
         cookie(&state, &session.token, SESSION_MS / 1000)?,
+    );
+    res.headers_mut().append(
+        header::SET_COOKIE,
+        named_cookie(
+            &state,
+            super::device::COOKIE,
+            &device_cookie,
+            super::device::MAX_AGE_S,
+        )?,
     );
     Ok(res)
 }

@@ -51,6 +51,14 @@ pub enum AppError {
     /// A part this server lacks, such as the perception models (503).
     #[error("{0}")]
     Unavailable(String),
+    /// Every place for this work is taken; try again after the given seconds (503).
+    #[error("{message}")]
+    Busy {
+        /// What to tell the caller.
+        message: String,
+        /// Seconds until a place is likely free.
+        retry_after_s: i64,
+    },
     /// Something broke on our side (500).
     #[error("internal error")]
     Internal(String),
@@ -69,6 +77,22 @@ impl From<QueueError> for AppError {
                 AppError::Unauthorized("missing or invalid robot token".into())
             }
             QueueError::Store(s) => s.into(),
+        }
+    }
+}
+
+impl From<crate::admission::Busy> for AppError {
+    fn from(e: crate::admission::Busy) -> Self {
+        let retry_after_s = i64::try_from(e.retry_after_s()).unwrap_or(i64::MAX);
+        match e {
+            crate::admission::Busy::Full { .. } => AppError::Busy {
+                message: e.to_string(),
+                retry_after_s,
+            },
+            crate::admission::Busy::Share { .. } => AppError::TooManyRequests {
+                message: e.to_string(),
+                retry_after_s,
+            },
         }
     }
 }
@@ -148,7 +172,7 @@ impl AppError {
             AppError::TooLarge(_) => StatusCode::PAYLOAD_TOO_LARGE,
             AppError::UnsupportedType(_) => StatusCode::UNSUPPORTED_MEDIA_TYPE,
             AppError::TooManyRequests { .. } => StatusCode::TOO_MANY_REQUESTS,
-            AppError::Unavailable(_) => StatusCode::SERVICE_UNAVAILABLE,
+            AppError::Unavailable(_) | AppError::Busy { .. } => StatusCode::SERVICE_UNAVAILABLE,
             AppError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
         }
     }
@@ -165,7 +189,8 @@ impl IntoResponse for AppError {
             Json(serde_json::json!({ "error": self.to_string() })),
         )
             .into_response();
-        if let AppError::TooManyRequests { retry_after_s, .. } = &self
+        if let AppError::TooManyRequests { retry_after_s, .. }
+        | AppError::Busy { retry_after_s, .. } = &self
             && let Ok(v) = HeaderValue::from_str(&retry_after_s.to_string())
         {
             res.headers_mut().insert(header::RETRY_AFTER, v);

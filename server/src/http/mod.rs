@@ -8,6 +8,7 @@ pub mod ack;
 pub mod alert_settings;
 pub mod analyses;
 pub mod auth;
+pub mod device;
 pub mod error;
 pub mod fleet;
 pub mod forms;
@@ -27,6 +28,7 @@ pub mod watches;
 
 pub use site::site;
 
+use crate::admission::Admission;
 use crate::analyzer::Analyzer;
 use axum::Router;
 use axum::extract::DefaultBodyLimit;
@@ -62,6 +64,12 @@ pub struct Settings {
     /// The host names this server answers to (any when empty): a request
     /// for another name is refused, against DNS rebinding.
     pub allowed_hosts: Vec<String>,
+    /// Analyses (and, in a line of their own, uploaded photos being
+    /// checked) that run at once.
+    pub analysis_workers: usize,
+    /// Analyses (and uploads) that may wait for a worker beyond those
+    /// running; past them a request is answered 503 at once.
+    pub analysis_queue: usize,
 }
 
 impl Default for Settings {
@@ -74,8 +82,20 @@ impl Default for Settings {
             max_attempts: 3,
             secure_cookies: true,
             allowed_hosts: Vec::new(),
+            analysis_workers: default_analysis_workers(),
+            analysis_queue: DEFAULT_ANALYSIS_QUEUE,
         }
     }
+}
+
+/// Analyses that may wait beyond those running, by default.
+pub const DEFAULT_ANALYSIS_QUEUE: usize = 8;
+
+/// Analyses run at once by default: one a core, at most 4 (perception
+/// takes one photo at a time; a second analysis decodes its photo or runs
+/// the agents meanwhile).
+pub fn default_analysis_workers() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get().min(4))
 }
 
 /// The long polls waiting in this process, and how to wake them.
@@ -207,6 +227,12 @@ pub struct AppState {
     /// The installation's key, which seals secrets kept to be sent (a
     /// camera's password), when `mars serve` loaded one.
     pub secrets: Option<crate::alerting::sealed::SecretKey>,
+    /// Analyses running and waiting, bounded.
+    pub analyses: Admission,
+    /// Uploaded photos being read and checked, bounded alike.
+    pub uploads: Admission,
+    /// Signs the device cookies of browsers that signed in.
+    pub device_key: Arc<device::DeviceKey>,
 }
 
 impl AppState {
@@ -218,7 +244,11 @@ impl AppState {
 
     /// State whose analyses run through `analyzer`.
     pub fn with_analyzer(store: Store, settings: Settings, analyzer: Arc<Analyzer>) -> Self {
+        let (workers, queue) = (settings.analysis_workers, settings.analysis_queue);
         AppState {
+            analyses: Admission::new("analyses", workers, queue),
+            uploads: Admission::new("photo uploads", workers, queue),
+            device_key: Arc::new(device::DeviceKey::random()),
             changes: live::Changes::new(store.clone()),
             store,
             settings: Arc::new(settings),
@@ -239,6 +269,7 @@ impl AppState {
 
     /// The same state with the key that seals secrets.
     pub fn with_secrets(mut self, key: crate::alerting::sealed::SecretKey) -> Self {
+        self.device_key = Arc::new(device::DeviceKey::from_secret(&key));
         self.secrets = Some(key);
         self
     }

@@ -6,13 +6,14 @@
 
 use super::AppState;
 use super::analyses::{
-    analyse, depth_of, image_error, probe, profile_of, room_context, store_analysis,
+    analyse_admitted, depth_of, image_error, probe, profile_of, room_context, store_analysis,
 };
 use super::error::AppError;
 use super::openapi::{
     BadRequest, Invalid, NotFound, TooLarge, TooOften, Unauthorized, Unavailable,
 };
 use super::robot_api::AuthRobot;
+use crate::admission::Asker;
 use crate::analyzer::{PhotoInput, RobotView, Subject};
 use axum::Json;
 use axum::extract::{Multipart, State};
@@ -250,6 +251,9 @@ pub(super) async fn observe(
             retry_after_s: (wait_ms + 999) / 1000,
         });
     }
+    // A place in the analysis line before the body is read: bodies read
+    // at once are bounded, in all and per robot.
+    let place = state.analyses.reserve(Asker::Robot(robot.0))?;
     let parts = read_parts(m).await?;
     let o = &parts.observation;
     if o.depth.is_some() != parts.depth.is_some() {
@@ -372,7 +376,15 @@ pub(super) async fn observe(
         detections: None,
         view: Some(Box::new(view)),
     });
-    let report = analyse(&state, subject, *profile, robot_body, room).await?;
+    let report = analyse_admitted(
+        &state,
+        place.turn().await,
+        subject,
+        *profile,
+        robot_body,
+        room,
+    )
+    .await?;
     let record = store_analysis(
         &state,
         &NewAnalysis {

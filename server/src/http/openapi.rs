@@ -78,10 +78,11 @@ error_responses! {
     Invalid = 422 "well-formed but invalid content; the message names the field",
     Locked = 423 "the robot is under an emergency stop",
     TooMany = 429 "too many wrong passwords lately (sign-in or password change); see Retry-After",
-    TooOften = 429 "past the robot's observations a minute; see Retry-After",
+    TooOften = 429 "past the robot's observations a minute, or the robot holds half the analysis line's places; see Retry-After",
     TooManyOpen = 429 "as many event streams open as an account may have; see Retry-After",
     PollsTooFast = 429 "this robot's polls come faster than one every 250 ms for longer than a second; see Retry-After",
-    Unavailable = 503 "the perception models are not installed",
+    YourShare = 429 "this person or robot has half the analysis line's places (running or waiting); see Retry-After",
+    Unavailable = 503 "the perception models are not installed, or every place in the analysis line is taken (then with Retry-After)",
 }
 
 /// What the generated document lacks: the description, the security

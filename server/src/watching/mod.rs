@@ -20,6 +20,7 @@ pub mod camera;
 pub mod setup;
 pub mod worker;
 
+use crate::admission::Asker;
 use crate::analyzer::{DepthSource, PhotoInput, RobotView, Subject};
 use crate::http::AppState;
 use crate::http::analyses::{
@@ -373,7 +374,15 @@ pub(crate) async fn analyse_frame(
         detections: None,
         view: f.view.clone(),
     });
-    let report = analyse(state, subject, *profile, robot_body, Some(room)).await?;
+    let report = analyse(
+        state,
+        Asker::Watch,
+        subject,
+        *profile,
+        robot_body,
+        Some(room),
+    )
+    .await?;
     let actor = format!("watch:{}", w.id);
     let record = store_analysis_for(
         state,

@@ -333,6 +333,87 @@ fn login_from(ip: impl Into<std::net::IpAddr>, user: &str, password: &str) -> Re
         .expect("request")
 }
 
+/// [`login_from`] from a browser that carries `device` (a device cookie).
+fn login_with(
+    ip: impl Into<std::net::IpAddr>,
+    user: &str,
+    password: &str,
+    device: &str,
+) -> Request<Body> {
+    let mut req = login_from(ip, user, password);
+    req.headers_mut().insert(
+        header::COOKIE,
+        format!("mars_session=gone; {device}")
+            .parse()
+            .expect("cookie"),
+    );
+    req
+}
+
+/// Someone guessing carol's password from two addresses keeps her
+/// account's delay running, so a browser she never used waits; the
+/// browser she signed in from before gets in at once, since its tries
+/// count against it alone. A thief of that cookie is slowed by it too.
+#[tokio::test]
+async fn guesses_from_two_addresses_do_not_keep_the_owner_out() {
+    for w in worlds().await {
+        let tablet = [192, 168, 1, 5];
+        let r = send(&w.app, login_from(tablet, "carol", PASSWORD)).await;
+        assert_eq!(r.status, StatusCode::OK, "{}", w.name);
+        let device = r
+            .headers
+            .get_all(header::SET_COOKIE)
+            .iter()
+            .filter_map(|v| v.to_str().ok())
+            .find(|v| v.starts_with("mars_device="))
+            .and_then(|v| v.split(';').next())
+            .expect("a device cookie")
+            .to_owned();
+        let attackers = [[10, 0, 0, 1], [10, 0, 0, 2]];
+        for i in 0..mars_storage::users::MAX_FAILURES {
+            let from = attackers[i as usize % 2];
+            let r = send(&w.app, login_from(from, "carol", "a wrong guess")).await;
+            assert_eq!(r.status, StatusCode::UNAUTHORIZED, "{}", w.name);
+        }
+        // The delay has begun: a wrong guess after it doubles it.
+        tokio::time::sleep(std::time::Duration::from_millis(1100)).await;
+        let r = send(&w.app, login_from(attackers[1], "carol", "a wrong guess")).await;
+        assert_eq!(r.status, StatusCode::UNAUTHORIZED, "{}", w.name);
+        let r = send(&w.app, login_from(tablet, "carol", PASSWORD)).await;
+        assert_eq!(
+            r.status,
+            StatusCode::TOO_MANY_REQUESTS,
+            "{}: without the cookie the account's delay holds",
+            w.name
+        );
+        let r = send(&w.app, login_with(tablet, "carol", PASSWORD, &device)).await;
+        assert_eq!(r.status, StatusCode::OK, "{}: {}", w.name, r.json);
+        // Another account's cookie, or a forged one, is no exemption.
+        let last = if device.ends_with('0') { '1' } else { '0' };
+        let forged = format!("{}{last}", &device[..device.len() - 1]);
+        for other in [forged.as_str(), "mars_device=6361726f6c.00.00"] {
+            let r = send(&w.app, login_with(tablet, "carol", PASSWORD, other)).await;
+            assert_eq!(
+                r.status,
+                StatusCode::TOO_MANY_REQUESTS,
+                "{}: {other}",
+                w.name
+            );
+        }
+        // With the cookie, wrong passwords are counted against the browser.
+        for _ in 0..mars_storage::users::MAX_FAILURES {
+            let r = send(
+                &w.app,
+                login_with(tablet, "carol", "a wrong guess", &device),
+            )
+            .await;
+            assert_eq!(r.status, StatusCode::UNAUTHORIZED, "{}", w.name);
+        }
+        let r = send(&w.app, login_with(tablet, "carol", PASSWORD, &device)).await;
+        assert_eq!(r.status, StatusCode::TOO_MANY_REQUESTS, "{}", w.name);
+    }
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn parallel_guesses_are_counted_and_the_owner_still_gets_in() {
     for w in worlds().await {

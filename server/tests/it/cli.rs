@@ -447,9 +447,11 @@ async fn unlock_lifts_a_names_sign_in_delay() {
             .expect("user");
         let from: std::net::IpAddr = "10.0.0.9".parse().expect("ip");
         for _ in 0..MAX_FAILURES {
-            let _ = store.login("ana", "a wrong guess", Some(from)).await;
+            let _ = store.login("ana", "a wrong guess", Some(from), None).await;
         }
-        let kept_out = store.login("ana", "correct horse battery", None).await;
+        let kept_out = store
+            .login("ana", "correct horse battery", None, None)
+            .await;
         assert!(
             matches!(kept_out, Err(AccountError::Throttled { .. })),
             "{name}: {kept_out:?}"
@@ -462,7 +464,7 @@ async fn unlock_lifts_a_names_sign_in_delay() {
             "{name}: {said}"
         );
         store
-            .login("ana", "correct horse battery", None)
+            .login("ana", "correct horse battery", None, None)
             .await
             .unwrap_or_else(|e| panic!("{name}: {e}"));
         // The address's count is another's: --everyone clears it too.

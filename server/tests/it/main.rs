@@ -6,6 +6,7 @@
 //! and `mars serve` as a real process.
 
 mod alerts;
+mod backlog;
 mod caregiver_api;
 mod cli;
 mod common;

@@ -30,7 +30,7 @@ pub(crate) fn temp_db(tag: &str) -> (std::path::PathBuf, String) {
 }
 
 /// Like [`start`], with more flags for `mars serve`.
-fn start_with(db: &str, extra: &[&str]) -> (Child, String) {
+pub(crate) fn start_with(db: &str, extra: &[&str]) -> (Child, String) {
     start_env(db, extra, &[])
 }
 
@@ -455,7 +455,7 @@ fn the_simulated_robot_runs_a_real_plan_and_a_vanished_robot_loses_nothing() {
 
 /// The models folder, or `None` (said on stderr) when this machine lacks
 /// them or the photo; `MARS_REQUIRE_MODELS=1` makes that a failure.
-fn models_and(photo: &std::path::Path, fall: bool) -> Option<std::path::PathBuf> {
+pub(crate) fn models_and(photo: &std::path::Path, fall: bool) -> Option<std::path::PathBuf> {
     let models = crate::common::models_dir();
     let mut needed = vec![models.join("yolov3-tiny.onnx"), photo.to_path_buf()];
     if fall {
@@ -489,9 +489,9 @@ fn flat_floor_depth(w: u32, h: u32) -> (Vec<u8>, [f64; 9]) {
 /// A caregiver signed in to a running server over real HTTP.
 pub(crate) struct Caregiver {
     http: reqwest::blocking::Client,
-    base: String,
-    cookie: String,
-    csrf: String,
+    pub(crate) base: String,
+    pub(crate) cookie: String,
+    pub(crate) csrf: String,
 }
 
 impl Caregiver {
