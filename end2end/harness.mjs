@@ -10,7 +10,7 @@ import { chromium } from 'playwright-core';
 const here = dirname(fileURLToPath(import.meta.url));
 export const root = resolve(here, '..');
 export const bin = process.env.MARS_BIN ?? join(root, 'target/debug/mars');
-// MARS_SITE=embedded: the binary serves the site compiled into it
+// MARS_SITE=embedded: the binary serves the site attached to it
 // (`cargo xtask release`), run from its own folder with nothing beside it.
 export const site = process.env.MARS_SITE ?? join(root, 'target/site');
 const embedded = site === 'embedded';

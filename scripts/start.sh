@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Sets up MARS with the embedded defaults and starts it: prepares the models
-# while it builds the dashboard and the release `mars` that embeds it (cargo
+# while it builds the dashboard and the release `mars` that carries it (cargo
 # xtask release), on the first run asks for
 # the administrator's name and password (when run from a terminal), shows
 # the analysis of the doorway fixture, then serves the dashboard and the

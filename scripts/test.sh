@@ -82,6 +82,16 @@ export MARS_REQUIRE_MODELS=1
 step "dashboard build tools (the wasm32 target, binaryen's wasm-opt from npm)"
 ./scripts/setup-dashboard.sh
 
+step "dashboard build (cargo xtask site: mars-app as optimised wasm, its JavaScript by wasm-bindgen's library, wasm-opt, the CSS, as ./scripts/start.sh builds it), in the background until the browser tests"
+# Its own build profile, so it runs beside the lint and test builds below
+# (the task's binary is built first and run directly: a running `cargo run`
+# would hold the lock of the lint's build folder).
+cargo build --locked --quiet --package xtask
+site_log="$(mktemp)"
+./target/debug/xtask site > "$site_log" 2>&1 &
+site=$!
+echo "building (log: $site_log)"
+
 step "browser tests' parts (Debian's Chromium and a font; Node.js and npm as the machine has them; playwright-core and axe-core from npm)"
 # Each part on its own check, and only what is missing: a machine image may
 # ship Node.js with npm from another package source, with which Debian's npm
@@ -116,15 +126,6 @@ step "mars-core and mars-wire for wasm32 (no I/O, no async runtime; cargo xtask 
 cargo clippy -p mars-core -p mars-wire --target wasm32-unknown-unknown --locked -- -D warnings
 cargo clippy -p mars-app --features hydrate --target wasm32-unknown-unknown --locked -- -D warnings
 
-step "dashboard build (cargo xtask site: mars-app as optimised wasm, its JavaScript by wasm-bindgen's library, wasm-opt, the CSS, as ./scripts/start.sh builds it)"
-cargo xtask site
-for f in target/site/pkg/mars.wasm target/site/pkg/mars.js target/site/pkg/mars.css; do
-  echo "$f: $(stat -c %s "$f") bytes, $(gzip -9 -c "$f" | wc -c) gzipped"
-done
-# The test build's `mars` embeds the site, as the release binary does, so
-# the browser tests below run a binary that serves the dashboard on its own.
-export MARS_EMBED_SITE="$PWD/target/site"
-
 step "models: waiting for the preparation begun above"
 if ! wait "$models"; then
   cat "$models_log" >&2
@@ -144,9 +145,21 @@ step "Python robot client (clients/python, the standard library only) against a 
 command -v python3 >/dev/null || { apt-get update -qq && apt-get install -y -qq python3; }
 (cd clients/python && MARS_BIN=../../target/debug/mars python3 -m unittest -v test_mars_robot)
 
-step "browser tests (end2end/: Playwright on headless Chromium against mars copied alone into an empty folder, serving the site it embeds)"
+step "dashboard build: waiting for the build begun above"
+if ! wait "$site"; then
+  cat "$site_log" >&2
+  echo "test: building the dashboard failed (above)" >&2
+  exit 1
+fi
+cat "$site_log"
+rm -f "$site_log"
+for f in target/site/pkg/mars.wasm target/site/pkg/mars.js target/site/pkg/mars.css; do
+  echo "$f: $(stat -c %s "$f") bytes, $(gzip -9 -c "$f" | wc -c) gzipped"
+done
+
+step "browser tests (end2end/: Playwright on headless Chromium against mars with the site attached, as the release binary has it, copied alone into an empty folder)"
 LONE="$(mktemp -d)"
-cp target/debug/mars "$LONE/"
+./target/debug/mars attach-site target/site --out "$LONE/mars"
 (cd end2end && MARS_BIN="$LONE/mars" MARS_SITE=embedded npm test)
 rm -rf "$LONE"
 echo "screenshots in end2end/artifacts/"

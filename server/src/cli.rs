@@ -35,6 +35,18 @@ pub enum Command {
     EvalPerception(EvalArgs),
     /// What `mars serve` with these settings would lack (models and their checksums, the database and its migration, the site, the address, alert channels), each with its fix; exit 0 only when all is well.
     Doctor(ServeArgs),
+    /// Write a copy of this binary that carries the dashboard's built files (what `cargo xtask release` does once both are built).
+    AttachSite(AttachSiteArgs),
+}
+
+/// Arguments of `mars attach-site`.
+#[derive(Debug, Args)]
+pub struct AttachSiteArgs {
+    /// The built site (`cargo xtask site` writes target/site).
+    pub site: PathBuf,
+    /// Where the copy goes (replaced whole, never changed in place).
+    #[arg(long)]
+    pub out: PathBuf,
 }
 
 /// Where the data lives: `--database`, else `DATABASE_URL`, else `sqlite://data/mars.db`.

@@ -7,6 +7,7 @@ pub mod admission;
 pub mod alerting;
 pub mod analyze;
 pub mod analyzer;
+pub mod bundle;
 pub mod cli;
 pub mod compare;
 pub mod config;

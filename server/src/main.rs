@@ -1,5 +1,6 @@
 //! The `mars` binary: the command-line interface to MARS.
 
+use anyhow::Context;
 use clap::Parser;
 use mars_server::{analyze, cli, serve};
 use std::process::ExitCode;
@@ -33,6 +34,16 @@ fn run(args: cli::Cli) -> anyhow::Result<ExitCode> {
         cli::Command::Worker(a) => serve::worker(&a),
         cli::Command::Compare(a) => mars_server::compare::run(&a),
         cli::Command::EvalPerception(a) => mars_server::eval::run(&a),
+        cli::Command::AttachSite(a) => {
+            let exe = std::env::current_exe().context("finding this binary")?;
+            let n = mars_server::bundle::attach(&exe, &a.site, &a.out)?;
+            println!(
+                "mars: {} carries the {n} files of {}",
+                a.out.display(),
+                a.site.display()
+            );
+            Ok(ExitCode::SUCCESS)
+        }
         cli::Command::Doctor(a) => {
             let rt = tokio::runtime::Builder::new_current_thread()
                 .enable_all()

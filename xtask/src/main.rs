@@ -6,8 +6,11 @@
 //!   at exactly the version in Cargo.lock, the wasm optimised by binaryen's
 //!   `wasm-opt`, the CSS and the static assets: all into `target/site`, as
 //!   `cargo leptos build --release` lays them out.
-//! - `cargo xtask release`: the site, then the release `mars` with the site
-//!   embedded, so that the binary and a models folder are all a machine needs.
+//! - `cargo xtask release`: the site and the release `mars` built at once
+//!   (the browser code and the server use different profiles, so cargo runs
+//!   both builds side by side), then the site attached to the binary (`mars
+//!   attach-site`), so that the binary and a models folder are all a machine
+//!   needs.
 
 use anyhow::{Context, Result, bail};
 use std::path::{Path, PathBuf};
@@ -28,10 +31,10 @@ fn main() -> ExitCode {
     };
     let done = match task.as_deref() {
         Some("site") => site(&root).map(|_| ()),
-        Some("release") => site(&root).and_then(|site| release(&root, &site)),
+        Some("release") => release(&root),
         _ => {
             eprintln!(
-                "usage: cargo xtask site | release\n  site     the dashboard's browser files into target/site\n  release  the site, then target/release/mars with the site embedded"
+                "usage: cargo xtask site | release\n  site     the dashboard's browser files into target/site\n  release  the site and target/release/mars, built at once, then the site attached to the binary"
             );
             return ExitCode::from(2);
         }
@@ -155,27 +158,42 @@ fn site(root: &Path) -> Result<PathBuf> {
     Ok(site)
 }
 
-/// The release `mars` with `site` embedded.
-fn release(root: &Path, site: &Path) -> Result<()> {
+/// The site and the release `mars`, built side by side, then the site
+/// attached to the binary.
+fn release(root: &Path) -> Result<()> {
+    let server = std::thread::spawn({
+        let root = root.to_path_buf();
+        move || {
+            run(
+                "building the release mars",
+                cargo().current_dir(&root).args([
+                    "build",
+                    "--locked",
+                    "--release",
+                    "--package",
+                    "mars-server",
+                    "--bin",
+                    "mars",
+                ]),
+            )
+        }
+    });
+    let site = site(root);
+    let built = server
+        .join()
+        .map_err(|_| anyhow::anyhow!("the release build's thread panicked"))?;
+    let site = site?;
+    built?;
+    let bin = target_dir(root).join("release/mars");
     run(
-        "building the release mars with the site embedded",
-        cargo()
-            .current_dir(root)
-            .args([
-                "build",
-                "--locked",
-                "--release",
-                "--package",
-                "mars-server",
-                "--bin",
-                "mars",
-            ])
-            .env("MARS_EMBED_SITE", site),
+        "attaching the site to the release mars",
+        Command::new(&bin)
+            .arg("attach-site")
+            .arg(&site)
+            .arg("--out")
+            .arg(&bin),
     )?;
-    eprintln!(
-        "xtask: {} serves the dashboard on its own",
-        target_dir(root).join("release/mars").display()
-    );
+    eprintln!("xtask: {} serves the dashboard on its own", bin.display());
     Ok(())
 }
 

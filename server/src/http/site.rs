@@ -14,10 +14,22 @@ use mars_app::api::{Api, ApiFuture};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, OnceLock};
 
-/// The dashboard's files compiled into this binary by `cargo xtask
-/// release` (see `server/build.rs`): each path under the site root with its
-/// bytes; empty in other builds.
-static EMBEDDED: &[(&str, &[u8])] = include!(concat!(env!("OUT_DIR"), "/embedded_site.rs"));
+/// The dashboard's files attached to this executable (by `mars
+/// attach-site`, which `cargo xtask release` runs; see [`crate::bundle`]):
+/// each path under the site root with its bytes, read once; empty when it
+/// carries none, or they cannot be read (then said in the log).
+fn attached() -> &'static [(String, Vec<u8>)] {
+    static FILES: OnceLock<Vec<(String, Vec<u8>)>> = OnceLock::new();
+    FILES.get_or_init(|| {
+        let read = std::env::current_exe()
+            .map_err(|e| e.to_string())
+            .and_then(|exe| crate::bundle::read(&exe).map_err(|e| e.to_string()));
+        read.unwrap_or_else(|e| {
+            tracing::warn!(error = %e, "the dashboard's files attached to this binary cannot be read");
+            Vec::new()
+        })
+    })
+}
 
 /// The folder a build without embedded files reads the site from by default.
 pub const DEFAULT_SITE: &str = "target/site";
@@ -28,7 +40,7 @@ pub enum SiteFiles {
     /// A folder on disk: `--site` (`LEPTOS_SITE_ROOT`), or [`DEFAULT_SITE`]
     /// when this binary embeds none.
     Folder(PathBuf),
-    /// The files compiled into this binary.
+    /// The files attached to this binary.
     Embedded,
 }
 
@@ -38,7 +50,7 @@ impl SiteFiles {
     pub fn choose(given: Option<&Path>) -> Self {
         match given {
             Some(dir) => SiteFiles::Folder(dir.to_path_buf()),
-            None if !EMBEDDED.is_empty() => SiteFiles::Embedded,
+            None if !attached().is_empty() => SiteFiles::Embedded,
             None => SiteFiles::Folder(PathBuf::from(DEFAULT_SITE)),
         }
     }
@@ -56,14 +68,17 @@ impl SiteFiles {
     pub fn describe(&self) -> String {
         match self {
             SiteFiles::Folder(dir) => dir.display().to_string(),
-            SiteFiles::Embedded => format!("this binary ({} embedded files)", EMBEDDED.len()),
+            SiteFiles::Embedded => format!("this binary ({} embedded files)", attached().len()),
         }
     }
 }
 
 /// An embedded file by its path under the site root.
 fn embedded(path: &str) -> Option<&'static [u8]> {
-    EMBEDDED.iter().find(|(p, _)| *p == path).map(|(_, b)| *b)
+    attached()
+        .iter()
+        .find(|(p, _)| p == path)
+        .map(|(_, b)| b.as_slice())
 }
 
 /// The media type of a site file, by its extension.

@@ -659,3 +659,56 @@ fn a_photo_gives_the_same_analysis_through_mars_analyze_and_through_the_api() {
         let _ = server.wait();
     }
 }
+
+/// `mars attach-site` writes a copy of the binary that serves the
+/// dashboard's files from itself, run from an empty folder (no site beside
+/// it), and says so in `mars doctor`; the binary it came from carries none.
+#[test]
+fn a_binary_with_the_site_attached_serves_it_alone() {
+    let (dir, db) = temp_db("attached");
+    let site = dir.join("site");
+    std::fs::create_dir_all(site.join("pkg")).expect("site");
+    let wasm = b"\0asm\x01\0\0\0 the browser half".to_vec();
+    std::fs::write(site.join("pkg/mars.wasm"), &wasm).expect("wasm");
+    std::fs::write(site.join("pkg/mars.js"), "export default function () {}").expect("js");
+    std::fs::write(site.join("pkg/mars.css"), "body { margin: 0 }").expect("css");
+    let lone = dir.join("lone");
+    std::fs::create_dir_all(&lone).expect("folder");
+    let out = lone.join("mars");
+    let made = mars()
+        .arg("attach-site")
+        .arg(&site)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .expect("attach-site");
+    assert!(
+        made.status.success(),
+        "{}",
+        String::from_utf8_lossy(&made.stderr)
+    );
+    let mut alone = Process::new(&out);
+    alone.current_dir(&lone);
+    let (mut server, addr) = start_from(alone, &db, &[], &[]);
+    let got = reqwest::blocking::get(format!("http://{addr}/pkg/mars.wasm")).expect("wasm");
+    assert_eq!(got.status(), 200);
+    assert_eq!(got.headers()["content-type"], "application/wasm");
+    assert_eq!(got.bytes().expect("bytes").to_vec(), wasm);
+    let page = reqwest::blocking::get(format!("http://{addr}/sign-in")).expect("page");
+    assert_eq!(page.status(), 200);
+    server.kill().expect("kill");
+    let _ = server.wait();
+    let doctor = |bin: &std::path::Path| {
+        let out = Process::new(bin)
+            .current_dir(&lone)
+            .args(["doctor", "--database", &db])
+            .output()
+            .expect("doctor");
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
+    let said = doctor(&out);
+    assert!(said.contains("this binary (3 embedded files)"), "{said}");
+    let plain = doctor(std::path::Path::new(env!("CARGO_BIN_EXE_mars")));
+    assert!(!plain.contains("embedded files"), "{plain}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
