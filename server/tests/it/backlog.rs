@@ -13,6 +13,17 @@ const FLOOD: usize = 700;
 /// Threads sending them.
 const SENDERS: usize = 25;
 
+/// The server, killed when the test ends, passed or failed (a server left
+/// with a flood of work would burn the machine's cores long after).
+struct Server(std::process::Child);
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
 /// Sends one analysis request on its own connection, waits at most a
 /// second for an answer and hangs up: the answer's head, if one came.
 fn abandon(addr: &str, cookie: &str, csrf: &str, body: &str) -> Option<String> {
@@ -36,7 +47,8 @@ fn abandoned_analyses_leave_sign_in_and_other_analyses_served() {
     };
     let (_dir, db) = temp_db("backlog");
     let models = models.display().to_string();
-    let (mut server, addr) = start_with(&db, &["--models", &models]);
+    let (server, addr) = start_with(&db, &["--models", &models]);
+    let _server = Server(server);
     let carol = Caregiver::login_from(&addr, &db, None);
     let jpeg = std::fs::read(person).expect("photo");
     let hash = carol.post("/photos", jpeg.into(), "image/jpeg")["hash"]
@@ -138,6 +150,4 @@ fn abandoned_analyses_leave_sign_in_and_other_analyses_served() {
         std::thread::sleep(Duration::from_secs(wait.min(5)));
     };
     assert_eq!(status, 201, "after {tries} tries");
-    server.kill().expect("kill");
-    let _ = server.wait();
 }
