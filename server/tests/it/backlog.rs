@@ -101,23 +101,7 @@ fn abandoned_analyses_leave_sign_in_and_other_analyses_served() {
         .local_address("127.0.0.2".parse::<IpAddr>().expect("ip"))
         .build()
         .expect("client");
-    let login = http
-        .post(format!("http://{addr}/api/v1/auth/login"))
-        .json(&serde_json::json!({"username": "dave", "password": "another good one"}))
-        .send()
-        .expect("sign-in answered within 2 s during the flood");
-    assert_eq!(login.status(), 200);
-    let cookie = login
-        .headers()
-        .get("set-cookie")
-        .and_then(|v| v.to_str().ok())
-        .and_then(|v| v.split(';').next())
-        .expect("cookie")
-        .to_owned();
-    let csrf = login.json::<serde_json::Value>().expect("json")["csrf_token"]
-        .as_str()
-        .expect("csrf")
-        .to_owned();
+    let (cookie, csrf) = Caregiver::sign_in(&http, &addr, "dave", "another good one");
 
     // Their own analysis waits behind the few the line took, not behind
     // the abandoned flood (700 times a fifth of a second of perception),

@@ -499,6 +499,33 @@ impl Caregiver {
         Self::login_from(addr, db, None)
     }
 
+    /// Signs `name` in through `http`: the session cookie and the CSRF token.
+    pub(crate) fn sign_in(
+        http: &reqwest::blocking::Client,
+        addr: &str,
+        name: &str,
+        password: &str,
+    ) -> (String, String) {
+        let r = http
+            .post(format!("http://{addr}/api/v1/auth/login"))
+            .json(&serde_json::json!({"username": name, "password": password}))
+            .send()
+            .expect("sign-in answered");
+        assert_eq!(r.status(), 200);
+        let cookie = r
+            .headers()
+            .get("set-cookie")
+            .and_then(|v| v.to_str().ok())
+            .and_then(|v| v.split(';').next())
+            .expect("cookie")
+            .to_owned();
+        let csrf = r.json::<serde_json::Value>().expect("json")["csrf_token"]
+            .as_str()
+            .expect("csrf")
+            .to_owned();
+        (cookie, csrf)
+    }
+
     /// Signs in with a client whose connections come from `local` (an
     /// address of this machine), or from the default address.
     pub(crate) fn login_from(addr: &str, db: &str, local: Option<std::net::IpAddr>) -> Self {
@@ -518,23 +545,7 @@ impl Caregiver {
             .build()
             .expect("client");
         let base = format!("http://{addr}/api/v1");
-        let r = http
-            .post(format!("{base}/auth/login"))
-            .json(&serde_json::json!({"username": "carol", "password": "correct horse battery"}))
-            .send()
-            .expect("login");
-        assert_eq!(r.status(), 200);
-        let cookie = r
-            .headers()
-            .get("set-cookie")
-            .and_then(|v| v.to_str().ok())
-            .and_then(|v| v.split(';').next())
-            .expect("cookie")
-            .to_owned();
-        let csrf = r.json::<serde_json::Value>().expect("json")["csrf_token"]
-            .as_str()
-            .expect("csrf")
-            .to_owned();
+        let (cookie, csrf) = Self::sign_in(&http, addr, "carol", "correct horse battery");
         Caregiver {
             http,
             base,
