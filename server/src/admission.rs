@@ -111,11 +111,6 @@ impl Admission {
         }))
     }
 
-    /// Places in all (running and waiting).
-    pub fn places(&self) -> usize {
-        self.0.places
-    }
-
     /// Places one asker may hold.
     pub fn share(&self) -> usize {
         self.0.share
@@ -179,8 +174,9 @@ impl Reserved {
     /// Waits for a worker's turn (first come, first served). Dropping the
     /// future while it waits gives the place back.
     pub async fn turn(self) -> Admitted {
-        let line = self.0.line.clone();
-        let turn = line
+        let turn = self
+            .0
+            .line
             .turns
             .clone()
             .acquire_owned()
@@ -188,8 +184,7 @@ impl Reserved {
             .expect("the line's semaphore is never closed");
         Admitted {
             _turn: turn,
-            _place: self.0,
-            line,
+            place: self.0,
             started: Instant::now(),
             cancel: Cancel::default(),
         }
@@ -225,8 +220,7 @@ impl Drop for Place {
 #[derive(Debug)]
 pub struct Admitted {
     _turn: OwnedSemaphorePermit,
-    _place: Place,
-    line: Arc<Line>,
+    place: Place,
     started: Instant,
     cancel: Cancel,
 }
@@ -243,10 +237,9 @@ impl Drop for Admitted {
         // Cancelled work ended early: its time says nothing of the next.
         if !self.cancel.is_set() {
             let took = u64::try_from(self.started.elapsed().as_millis()).unwrap_or(u64::MAX);
-            let before = self.line.recent_ms.load(Ordering::Relaxed);
-            self.line
-                .recent_ms
-                .store((before * 3 + took) / 4, Ordering::Relaxed);
+            let recent = &self.place.line.recent_ms;
+            let before = recent.load(Ordering::Relaxed);
+            recent.store((before * 3 + took) / 4, Ordering::Relaxed);
         }
     }
 }

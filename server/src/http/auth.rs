@@ -36,13 +36,18 @@ pub fn routes() -> OpenApiRouter<AppState> {
 
 /// The session token in the request's cookies.
 fn session_token(headers: &HeaderMap) -> Option<&str> {
+    cookie_value(headers, COOKIE)
+}
+
+/// The value of the cookie `name` among the request's cookies.
+pub(super) fn cookie_value<'h>(headers: &'h HeaderMap, name: &str) -> Option<&'h str> {
     headers
         .get_all(header::COOKIE)
         .iter()
         .filter_map(|v| v.to_str().ok())
         .flat_map(|v| v.split(';'))
         .filter_map(|kv| kv.trim().split_once('='))
-        .find(|(k, _)| *k == COOKIE)
+        .find(|(k, _)| *k == name)
         .map(|(_, v)| v)
 }
 
@@ -177,8 +182,8 @@ async fn login(
     ApiJson(body): ApiJson<LoginRequest>,
 ) -> Result<Response, AppError> {
     // A browser this account signed in from before has its own count.
-    let device =
-        super::device::presented(&headers).and_then(|v| state.device_key.check(&body.username, &v));
+    let device = cookie_value(&headers, super::device::COOKIE)
+        .and_then(|v| state.device_key.check(&body.username, v));
     let (user, session) = state
         .store
         .login(&body.username, &body.password, source, device.as_deref())

@@ -76,21 +76,6 @@ impl DeviceKey {
     }
 }
 
-/// The device cookie's value among a request's cookies, if any.
-pub fn presented(headers: &axum::http::HeaderMap) -> Option<String> {
-    headers
-        .get_all(axum::http::header::COOKIE)
-        .iter()
-        .filter_map(|v| v.to_str().ok())
-        .flat_map(|v| v.split(';'))
-        .find_map(|c| {
-            c.trim()
-                .strip_prefix(COOKIE)
-                .and_then(|v| v.strip_prefix('='))
-                .map(str::to_owned)
-        })
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -118,6 +103,6 @@ mod tests {
             axum::http::header::COOKIE,
             "mars_session=abc; mars_device=x.y.z".parse().unwrap(),
         );
-        assert_eq!(presented(&h).as_deref(), Some("x.y.z"));
+        assert_eq!(crate::http::auth::cookie_value(&h, COOKIE), Some("x.y.z"));
     }
 }
