@@ -104,9 +104,12 @@ pub fn prepare(
 }
 
 /// The photo of a perceived scene for the risk agent: the scene's people
-/// pixelated when `blur`; `None` when it cannot be encoded.
+/// and `also` (boxes in px, such as the ones a detector found that the
+/// scene does not list) pixelated when `blur`; `None` when it cannot be
+/// encoded.
 pub fn for_scene(
     scene: &mars_core::SceneDescription,
+    also: &[[f64; 4]],
     photo: &RgbImage,
     hash: &str,
     blur: bool,
@@ -116,6 +119,7 @@ pub fn for_scene(
         .iter()
         .filter(|o| o.category == mars_core::scene::Category::Person)
         .filter_map(|o| o.box_px.map(Into::into))
+        .chain(also.iter().copied())
         .collect();
     prepare(photo, hash, &people, blur).ok()
 }

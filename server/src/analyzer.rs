@@ -211,6 +211,18 @@ pub struct RoomContext {
     pub facts: Vec<mars_core::room::RoomFact>,
 }
 
+/// What perception made of one photo.
+struct Seen {
+    scene: SceneDescription,
+    image: image::RgbImage,
+    /// Why the built-in detector stood in for a model that failed.
+    fallback: Option<String>,
+    /// People the built-in detector found beyond the scene's, px; why they
+    /// could not be looked for, when they were asked for and no detector
+    /// runs.
+    people: Result<Vec<[f64; 4]>, String>,
+}
+
 /// An analysis's result.
 #[derive(Debug, Clone)]
 pub struct Analysis {
@@ -384,17 +396,29 @@ impl Analyzer {
         let llm = self.llm.as_ref().filter(|l| l.backends.uses_model());
         let client = llm.map(|l| ModelClient::new(l.endpoint.clone()));
         let backends = llm.map(|l| l.backends).unwrap_or_default();
-        let (mut scene, photo, fallback) = match input.subject {
-            Subject::Scene(scene) => (*scene, None, None),
+        // A photo for a model risk agent, people pixelated: the detector
+        // finds them whatever perception ran.
+        let sends_blurred = backends.risk != Backend::Builtin
+            && client.as_ref().is_some_and(|c| c.endpoint().blur_people);
+        let (mut scene, photo, mut fallbacks) = match input.subject {
+            Subject::Scene(scene) => (*scene, None, Vec::new()),
             Subject::Photo(photo) => {
                 let hash = mars_storage::photos::content_hash(&photo.bytes);
-                let (mut scene, image, fallback) =
-                    self.perceive(&photo, &hash, backends.perception, client.as_ref(), &go_on)?;
+                let seen = self.perceive(
+                    &photo,
+                    &hash,
+                    backends.perception,
+                    client.as_ref(),
+                    sends_blurred,
+                    &go_on,
+                )?;
+                let mut scene = seen.scene;
                 if let Some(v) = &photo.view {
                     v.apply(&mut scene);
                 }
                 tracing::info!(objects = scene.objects.len(), "perception done");
-                (scene, Some((image, hash)), fallback)
+                let fallbacks = seen.fallback.into_iter().collect();
+                (scene, Some((seen.image, hash, seen.people)), fallbacks)
             }
         };
         go_on()?;
@@ -406,10 +430,26 @@ impl Analyzer {
             scene.notes.extend(w.skipped);
             from_room = w.changes;
         }
-        // The risk agent sees the photo, people pixelated as configured.
+        // The risk agent sees the photo, people pixelated as configured:
+        // the scene's and every one the detector found. Without a detector
+        // to find them, the photo stays here.
         let image = match (&client, &photo) {
-            (Some(c), Some((img, hash))) if backends.risk != Backend::Builtin => {
-                mars_llm::image::for_scene(&scene, img, hash, c.endpoint().blur_people)
+            (Some(_), Some((img, hash, people))) if backends.risk != Backend::Builtin => {
+                match (sends_blurred, people) {
+                    (true, Err(why)) => {
+                        fallbacks.push(format!(
+                            "the photo was not sent to the risk model: {why}, so the people in it could not be pixelated"
+                        ));
+                        None
+                    }
+                    (blur, people) => mars_llm::image::for_scene(
+                        &scene,
+                        people.as_deref().unwrap_or_default(),
+                        img,
+                        hash,
+                        blur,
+                    ),
+                }
             }
             _ => None,
         };
@@ -422,26 +462,27 @@ impl Analyzer {
             client.as_ref(),
             image,
         );
-        if let Some(f) = fallback {
-            report.fallbacks.insert(0, f);
-        }
+        report.fallbacks.splice(0..0, fallbacks);
         report.changes = from_room;
         Ok(Analysis {
             report,
-            photo: photo.map(|(img, _)| img),
+            photo: photo.map(|(img, ..)| img),
         })
     }
 
     /// Perception of one photo: precomputed detections, the built-in
     /// models, or a language model (alone or merged with the detector).
+    /// With `find_people`, the built-in detector's people are found too,
+    /// whatever else perceives.
     fn perceive(
         &self,
         photo: &PhotoInput,
         hash: &str,
         backend: Backend,
         client: Option<&ModelClient>,
+        find_people: bool,
         go_on: &dyn Fn() -> Result<(), AnalysisError>,
-    ) -> Result<(SceneDescription, image::RgbImage, Option<String>), AnalysisError> {
+    ) -> Result<Seen, AnalysisError> {
         // Decoded once: for the depth map's size, the agents and the overlay.
         let image = decode_image(&photo.bytes)?;
         go_on()?;
@@ -472,7 +513,23 @@ impl Analyzer {
                 "precomputed detections",
                 camera,
             )?;
-            return Ok((perceived.scene, image, None));
+            // The robot's own detections may miss people the photo shows.
+            let people = if find_people {
+                self.perception().map_err(str::to_owned).and_then(|p| {
+                    let mut p = p.lock().unwrap_or_else(|e| e.into_inner());
+                    p.detect(&image)
+                        .map(|d| crate::vision::people_in(&d))
+                        .map_err(|e| e.to_string())
+                })
+            } else {
+                Ok(Vec::new())
+            };
+            return Ok(Seen {
+                scene: perceived.scene,
+                image,
+                fallback: None,
+                people,
+            });
         }
         let perception = self
             .perception()
@@ -490,8 +547,13 @@ impl Analyzer {
         let perceived =
             Self::perceive_locked(&mut p, photo, &image, hash, backend, client, depth.as_ref());
         p.set_camera(usual);
-        let (scene, fallback) = perceived?;
-        Ok((scene, image, fallback))
+        let (scene, fallback, people) = perceived?;
+        Ok(Seen {
+            scene,
+            image,
+            fallback,
+            people: Ok(people),
+        })
     }
 
     /// Perception with the models' lock held.
@@ -503,13 +565,13 @@ impl Analyzer {
         backend: Backend,
         client: Option<&ModelClient>,
         depth: Option<&DepthInput>,
-    ) -> Result<(SceneDescription, Option<String>), AnalysisError> {
+    ) -> Result<(SceneDescription, Option<String>, Vec<[f64; 4]>), AnalysisError> {
         let (w, h) = image.dimensions();
-        let (scene, fallback) = match client {
+        let (scene, fallback, people) = match client {
             Some(client) if backend != Backend::Builtin => {
-                let (perceived, fallback) =
+                let m =
                     crate::vision::perceive(p, client, backend, image, &photo.bytes, hash, depth)?;
-                (perceived.scene, fallback)
+                (m.perceived.scene, m.fallback, m.people)
             }
             _ => {
                 let input = PerceptionInput {
@@ -519,9 +581,10 @@ impl Analyzer {
                     encoded: Some(&photo.bytes),
                     depth: depth.map(|d| (&d.map, &d.intrinsics, d.scale)),
                 };
-                (PerceptionAgent::perceive(p, input)?, None)
+                // The scene's people are the detector's own.
+                (PerceptionAgent::perceive(p, input)?, None, Vec::new())
             }
         };
-        Ok((scene, fallback))
+        Ok((scene, fallback, people))
     }
 }

@@ -8,8 +8,28 @@ use mars_llm::Backend;
 use mars_llm::client::ModelClient;
 use mars_perception::{DepthInput, Perceived, Perception, PerceptionError};
 
-/// Perceives a decoded photo with the model as `backend` says; returns what
-/// was perceived and, when the model failed, why the detector was used.
+/// What perception on a model saw.
+pub struct ModelPerceived {
+    /// The scene and what it was perceived from.
+    pub perceived: Perceived,
+    /// Why the detector was used, when the model failed.
+    pub fallback: Option<String>,
+    /// The boxes of the people the built-in detector found, px (empty when
+    /// it did not run): pixelated in every later image that leaves, even
+    /// when the model did not list them.
+    pub people: Vec<[f64; 4]>,
+}
+
+/// The boxes of the people among `detections`, px.
+pub fn people_in(detections: &[mars_core::perception::detection::Detection]) -> Vec<[f64; 4]> {
+    detections
+        .iter()
+        .filter(|d| d.label == "person")
+        .map(|d| d.box_px.into())
+        .collect()
+}
+
+/// Perceives a decoded photo with the model as `backend` says.
 pub fn perceive(
     perception: &mut Perception,
     client: &ModelClient,
@@ -18,7 +38,7 @@ pub fn perceive(
     bytes: &[u8],
     hash: &str,
     depth: Option<&DepthInput>,
-) -> Result<(Perceived, Option<String>), PerceptionError> {
+) -> Result<ModelPerceived, PerceptionError> {
     let (w, h) = image.dimensions();
     let need_detector = backend == Backend::Hybrid || client.endpoint().blur_people;
     let detected = if need_detector {
@@ -26,12 +46,7 @@ pub fn perceive(
     } else {
         None
     };
-    let people: Vec<[f64; 4]> = detected
-        .iter()
-        .flatten()
-        .filter(|d| d.label == "person")
-        .map(|d| d.box_px.into())
-        .collect();
+    let people = detected.as_deref().map(people_in).unwrap_or_default();
     let mut fallback = None;
     let model = mars_llm::image::prepare(image, hash, &people, client.endpoint().blur_people)
         .map_err(|e| mars_core::pipeline::AgentError {
@@ -79,5 +94,9 @@ pub fn perceive(
             });
         }
     }
-    Ok((perceived, fallback))
+    Ok(ModelPerceived {
+        perceived,
+        fallback,
+        people,
+    })
 }

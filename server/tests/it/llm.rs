@@ -966,3 +966,171 @@ fn mars_compare_puts_the_three_risk_agents_side_by_side() {
     assert!(count(&rows[2]) > count(&rows[0]), "{text}");
     assert_eq!(f.seen.lock().expect("lock").len(), 2);
 }
+
+/// The image part of request `i` the fake server saw (its data URL).
+fn sent_image(f: &Fake, i: usize) -> Option<String> {
+    let seen = f.seen.lock().expect("lock");
+    seen[i].1["messages"]
+        .as_array()?
+        .iter()
+        .filter_map(|m| m["content"].as_array())
+        .flatten()
+        .find(|p| p["type"] == "image_url")
+        .and_then(|p| p["image_url"]["url"].as_str())
+        .map(str::to_owned)
+}
+
+#[test]
+fn people_a_model_or_a_robot_did_not_list_are_still_pixelated_for_the_risk_model() {
+    let models = common::models_dir();
+    let photo = std::path::Path::new("/usr/share/darknet/data/person.jpg");
+    if !models.join("yolov3-tiny.onnx").is_file() || !photo.is_file() {
+        assert!(
+            std::env::var("MARS_REQUIRE_MODELS").as_deref() != Ok("1"),
+            "models or photo missing"
+        );
+        eprintln!(
+            "SKIPPED: no models in {} or no {}",
+            models.display(),
+            photo.display()
+        );
+        return;
+    }
+    // A robot's own detector that saw only the horse.
+    let detections =
+        std::env::temp_dir().join(format!("mars-robot-detections-{}.json", std::process::id()));
+    std::fs::write(
+        &detections,
+        json!([{ "label": "horse", "confidence": 0.9, "box_px": [400, 100, 600, 380] }])
+            .to_string(),
+    )
+    .expect("write");
+    let hazards = json!({ "hazards": [] });
+    // Model-only perception that lists a cat and no person; then the
+    // robot's detections. Either way the risk model gets the photo.
+    for perceived_by in ["model", "robot"] {
+        let mut script = vec![Answer::Json(hazards.clone())];
+        let mut args = vec!["--risk-agent".to_owned(), "mllm".to_owned()];
+        if perceived_by == "model" {
+            let cat = json!({ "objects": [{ "label": "Cat", "confidence": 0.9, "box_px": [5, 5, 60, 60] }] });
+            script.insert(0, Answer::Json(cat));
+            args.extend(["--perception-agent".into(), "mllm".into()]);
+        } else {
+            args.extend(["--detections".into(), detections.to_string_lossy().into()]);
+        }
+        let (f, url) = fake(script);
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_mars"))
+            .args([
+                "analyze",
+                &photo.to_string_lossy(),
+                "--models",
+                &models.to_string_lossy(),
+            ])
+            .args(&args)
+            .args([
+                "--llm-url",
+                &url,
+                "--llm-model",
+                "test-model",
+                "--llm-blur-people",
+            ])
+            .env("MARS_LLM_KEY", "sk-from-env")
+            .output()
+            .expect("run mars");
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let r: Value = serde_json::from_slice(&out.stdout).expect("report");
+        let people = r["scene"]["objects"]
+            .as_array()
+            .expect("objects")
+            .iter()
+            .filter(|o| o["label"] == "person")
+            .count();
+        assert_eq!(people, 0, "{perceived_by}: the scene lists no person");
+        let calls = r["model_calls"].as_array().expect("calls");
+        let risk = calls
+            .iter()
+            .find(|c| c["agent"] == "risk")
+            .expect("a risk call");
+        assert_eq!(
+            risk["photo"]["people_blurred"], true,
+            "{perceived_by}: the person the detector found is pixelated"
+        );
+        let risk_image = sent_image(&f, calls.len() - 1).expect("risk request has the photo");
+        if perceived_by == "model" {
+            // The same people pixelated in both: the same pixels left twice.
+            assert_eq!(sent_image(&f, 0).expect("perception photo"), risk_image);
+        } else {
+            let original = image::open(photo).expect("photo").to_rgb8();
+            let b64 = risk_image
+                .strip_prefix("data:image/jpeg;base64,")
+                .expect("jpeg");
+            let sent = image::load_from_memory(
+                &base64::Engine::decode(&base64::engine::general_purpose::STANDARD, b64)
+                    .expect("base64"),
+            )
+            .expect("decoded")
+            .to_rgb8();
+            // The detector finds the person at about x 187-276, y 104-381:
+            // in what left, the middle of that box is changed, while the
+            // sky above the horse is the photo's (but for the JPEG).
+            let change = |x0: u32, y0: u32| {
+                let mut sum = 0u32;
+                for y in y0..y0 + 40 {
+                    for x in x0..x0 + 40 {
+                        let (a, b) = (sent.get_pixel(x, y).0, original.get_pixel(x, y).0);
+                        sum += (0..3).map(|c| u32::from(a[c].abs_diff(b[c]))).sum::<u32>();
+                    }
+                }
+                f64::from(sum) / (40.0 * 40.0 * 3.0)
+            };
+            let (person, sky) = (change(210, 200), change(480, 30));
+            assert!(
+                person > 4.0 * sky.max(1.0),
+                "the person's pixels left as they are: mean change {person:.1} there, {sky:.1} in the sky"
+            );
+        }
+    }
+    // Without a detector to find the people, the photo does not leave.
+    let (f, url) = fake(vec![Answer::Json(hazards)]);
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_mars"))
+        .args([
+            "analyze",
+            &photo.to_string_lossy(),
+            "--models",
+            "/nonexistent",
+        ])
+        .args([
+            "--risk-agent",
+            "mllm",
+            "--detections",
+            &detections.to_string_lossy(),
+        ])
+        .args([
+            "--llm-url",
+            &url,
+            "--llm-model",
+            "test-model",
+            "--llm-blur-people",
+        ])
+        .output()
+        .expect("run mars");
+    let _ = std::fs::remove_file(&detections);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r: Value = serde_json::from_slice(&out.stdout).expect("report");
+    assert_eq!(sent_image(&f, 0), None, "no photo left");
+    assert!(
+        r["fallbacks"]
+            .to_string()
+            .contains("the photo was not sent to the risk model"),
+        "{}",
+        r["fallbacks"]
+    );
+}
