@@ -1,7 +1,7 @@
 // Starts a real `mars serve` on a fresh SQLite database with an admin and
 // a robot, and a headless Debian Chromium driven by playwright-core.
 import { spawn, execFileSync } from 'node:child_process';
-import { mkdtempSync, mkdirSync, existsSync } from 'node:fs';
+import { mkdtempSync, mkdirSync, existsSync, readFileSync } from 'node:fs';
 import { tmpdir } from 'node:os';
 import { join, resolve, dirname } from 'node:path';
 import { fileURLToPath } from 'node:url';
@@ -66,9 +66,31 @@ export async function signIn(page, url) {
   await page.waitForURL(`${url}/?notice=*`);
 }
 
+/**
+ * The page's script errors as they come, and every script or other part
+ * the page's Content-Security-Policy refused (the dashboard's own code must
+ * never need an exception to it).
+ */
+export function pageErrors(page) {
+  const errors = [];
+  page.on('pageerror', (e) => errors.push(e.message));
+  page.on('console', (m) => {
+    if (/Content.Security.Policy/i.test(m.text())) {
+      const at = m.location();
+      errors.push(`${at.url}:${at.lineNumber} (page ${page.url()}): ${m.text()}`);
+    }
+  });
+  return errors;
+}
+
+let axeSource;
+
 /** Runs axe-core on the page; returns the serious and critical violations. */
 export async function axe(page) {
-  await page.addScriptTag({ path: join(here, 'node_modules/axe-core/axe.min.js') });
+  // Evaluated through the browser's debugging protocol: a script tag would
+  // be inline, which the page's policy refuses.
+  axeSource ??= readFileSync(join(here, 'node_modules/axe-core/axe.min.js'), 'utf8');
+  await page.evaluate(axeSource);
   const result = await page.evaluate(async () => await window.axe.run(document, {
     runOnly: { type: 'tag', values: ['wcag2a', 'wcag2aa', 'wcag21a', 'wcag21aa', 'best-practice'] },
   }));

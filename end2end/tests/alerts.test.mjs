@@ -8,7 +8,7 @@ import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import { join } from 'node:path';
 import { readFileSync } from 'node:fs';
-import { startServer, startBrowser, signIn, axe, hydrated, artifacts, photos } from '../harness.mjs';
+import { startServer, startBrowser, signIn, axe, hydrated, artifacts, photos, pageErrors } from '../harness.mjs';
 
 let server;
 let browser;
@@ -41,8 +41,7 @@ test('a new critical alert notifies the open page and is acknowledged by keyboar
     window.Notification = Recorded;
   });
   const page = await context.newPage();
-  const errors = [];
-  page.on('pageerror', (e) => errors.push(e.message));
+  const errors = pageErrors(page);
   await signIn(page, server.url);
   await hydrated(page);
   // Granted already for this test's origin: the page says so instead of asking.
@@ -111,8 +110,7 @@ test('a new critical alert notifies the open page and is acknowledged by keyboar
 test('an administrator adds a channel and a caregiver chooses it on their own page, by keyboard', async () => {
   const context = await browser.newContext({ viewport: { width: 1280, height: 900 } });
   const page = await context.newPage();
-  const errors = [];
-  page.on('pageerror', (e) => errors.push(e.message));
+  const errors = pageErrors(page);
   await signIn(page, server.url);
   await page.goto(`${server.url}/settings/alerts`);
   await hydrated(page);

@@ -9,7 +9,7 @@ import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import { join } from 'node:path';
 import { readFileSync } from 'node:fs';
-import { startServer, startBrowser, signIn, axe, hydrated, artifacts, photos } from '../harness.mjs';
+import { startServer, startBrowser, signIn, axe, hydrated, artifacts, photos, pageErrors } from '../harness.mjs';
 
 let server;
 let browser;
@@ -50,8 +50,7 @@ const risks = (page) => page.locator('section[aria-labelledby="risks-title"] ol.
 
 test('say what was not checked, then correct and complete the scene by keyboard and mouse', async () => {
   const page = await browser.newPage({ viewport: { width: 1280, height: 1000 } });
-  const errors = [];
-  page.on('pageerror', (e) => errors.push(e.message));
+  const errors = pageErrors(page);
   await signIn(page, server.url);
 
   // A room to remember things in, made on the upload page.

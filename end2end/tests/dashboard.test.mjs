@@ -8,7 +8,7 @@ import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import { join } from 'node:path';
 import { readFileSync, writeFileSync } from 'node:fs';
-import { startServer, startBrowser, signIn, axe, runRobot, hydrated, artifacts, photos } from '../harness.mjs';
+import { startServer, startBrowser, signIn, axe, runRobot, hydrated, artifacts, photos, pageErrors } from '../harness.mjs';
 
 let server;
 let browser;
@@ -44,8 +44,7 @@ async function uploadPhoto(page, url, file) {
 
 test('upload, hazards, live re-ranking, approval, and a robot carrying it out', async () => {
   const page = await browser.newPage({ viewport: { width: 1280, height: 900 } });
-  const errors = [];
-  page.on('pageerror', (e) => errors.push(e.message));
+  const errors = pageErrors(page);
   await signIn(page, server.url);
   await page.waitForFunction(() => document.querySelector('header nav a') !== null);
   await shot(page, 'home');

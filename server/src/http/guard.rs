@@ -14,8 +14,8 @@
 //!   neither are not from a browser page (robots, scripts) and pass; they
 //!   still need their token or session and CSRF header. The robot API is
 //!   bearer-token only and is not checked for an origin.
-//! - Headers: a Content-Security-Policy that allows only this origin (and
-//!   no framing), `nosniff`, no referrer to other sites, and `Cache-Control: no-store` on
+//! - Headers: a Content-Security-Policy that allows only this origin, no
+//!   inline script but a page's own under its nonce (and no framing), `nosniff`, no referrer to other sites, and `Cache-Control: no-store` on
 //!   everything that does not say otherwise (pages, API answers); the
 //!   dashboard's own code and style under `/pkg` stay cacheable.
 
@@ -26,12 +26,24 @@ use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
 use std::sync::Arc;
 
-/// The Content-Security-Policy of every answer. Leptos bootstraps
-/// hydration with an inline module script and the wasm needs
-/// `wasm-unsafe-eval`; everything else is this origin only.
-pub const CSP: &str = "default-src 'self'; script-src 'self' 'unsafe-inline' 'wasm-unsafe-eval'; \
-     style-src 'self' 'unsafe-inline'; img-src 'self' data: blob:; connect-src 'self'; \
-     object-src 'none'; base-uri 'none'; form-action 'self'; frame-ancestors 'none'";
+/// The Content-Security-Policy of an answer: scripts from this origin
+/// only, and inline ones only with `nonce` (a page's, which leptos puts on
+/// the scripts that start hydration and carry its data); the wasm needs
+/// `wasm-unsafe-eval`. Styles may be inline (the overlay's positions).
+/// Everything else is this origin only.
+pub fn csp(nonce: Option<&str>) -> String {
+    let inline = nonce.map(|n| format!(" 'nonce-{n}'")).unwrap_or_default();
+    format!(
+        "default-src 'self'; script-src 'self'{inline} 'wasm-unsafe-eval'; \
+         style-src 'self' 'unsafe-inline'; img-src 'self' data: blob:; connect-src 'self'; \
+         object-src 'none'; base-uri 'none'; form-action 'self'; frame-ancestors 'none'"
+    )
+}
+
+/// The policy of every answer that is not a page: no inline script at all.
+static NO_INLINE: std::sync::LazyLock<HeaderValue> = std::sync::LazyLock::new(|| {
+    HeaderValue::from_str(&csp(None)).unwrap_or(HeaderValue::from_static("default-src 'none'"))
+});
 
 /// The host name of a `Host` header or an origin's authority, lower case,
 /// without port or brackets.
@@ -129,10 +141,10 @@ pub async fn guard(State(settings): State<Arc<Settings>>, req: Request, next: Ne
         None => next.run(req).await,
     };
     let h = res.headers_mut();
-    h.insert(
-        header::CONTENT_SECURITY_POLICY,
-        HeaderValue::from_static(CSP),
-    );
+    // A page brings its own, with its nonce.
+    if !h.contains_key(header::CONTENT_SECURITY_POLICY) {
+        h.insert(header::CONTENT_SECURITY_POLICY, NO_INLINE.clone());
+    }
     h.insert(
         header::X_CONTENT_TYPE_OPTIONS,
         HeaderValue::from_static("nosniff"),

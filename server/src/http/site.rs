@@ -161,6 +161,39 @@ fn routes() -> Vec<AxumRouteListing> {
         .clone()
 }
 
+/// The nonce of one page's own inline scripts, made fresh per request by
+/// [`page_policy`] and handed to leptos, which puts it on the scripts that
+/// start hydration and carry the page's data.
+#[derive(Clone)]
+struct PageNonce(String);
+
+/// Gives each page request a fresh nonce and its answer the
+/// Content-Security-Policy naming it, so no other inline script runs.
+async fn page_policy(
+    mut req: http::Request<Body>,
+    next: axum::middleware::Next,
+) -> axum::response::Response {
+    use base64::Engine as _;
+    let nonce = base64::engine::general_purpose::URL_SAFE_NO_PAD.encode(rand::random::<[u8; 16]>());
+    let policy = http::HeaderValue::from_str(&super::guard::csp(Some(&nonce)));
+    req.extensions_mut().insert(PageNonce(nonce));
+    let mut res = next.run(req).await;
+    if let Ok(policy) = policy {
+        res.headers_mut()
+            .insert(http::header::CONTENT_SECURITY_POLICY, policy);
+    }
+    res
+}
+
+/// Puts the request's [`PageNonce`] where leptos looks for it.
+fn provide_page_nonce() {
+    if let Some(nonce) = leptos::prelude::use_context::<http::request::Parts>()
+        .and_then(|p| p.extensions.get::<PageNonce>().cloned())
+    {
+        provide_context(leptos::nonce::Nonce::from_value(nonce.0));
+    }
+}
+
 /// The whole site, its browser files read from `site_root`.
 pub fn site(state: AppState, site_root: &Path) -> Router {
     site_from(state, &SiteFiles::Folder(site_root.to_path_buf()))
@@ -177,7 +210,10 @@ pub fn site_from(state: AppState, files: &SiteFiles) -> Router {
         // embedded files answer first.
         SiteFiles::Embedded => options(Path::new("/nonexistent-mars-site")),
     };
-    let context = move || provide_context(api_fn.clone());
+    let context = move || {
+        provide_context(api_fn.clone());
+        provide_page_nonce();
+    };
     let shell = {
         let o = options.clone();
         move || mars_app::shell(o.clone())
@@ -199,6 +235,7 @@ pub fn site_from(state: AppState, files: &SiteFiles) -> Router {
         .leptos_routes_with_context(&options, routes(), context.clone(), shell)
         .fallback(fallback)
         .with_state(options)
+        .layer(axum::middleware::from_fn(page_policy))
         // The wasm is 1.7 MB, 0.65 MB gzipped.
         .layer(tower_http::compression::CompressionLayer::new());
     outer(

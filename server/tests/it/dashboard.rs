@@ -33,6 +33,8 @@ struct Reply {
     status: StatusCode,
     location: String,
     cookie: Option<String>,
+    /// The Content-Security-Policy header ("" when none).
+    csp: String,
     body: String,
 }
 
@@ -51,11 +53,18 @@ async fn send(app: &axum::Router, req: Request<Body>) -> Reply {
         .and_then(|v| v.to_str().ok())
         .and_then(|v| v.split(';').next())
         .map(str::to_owned);
+    let csp = resp
+        .headers()
+        .get(header::CONTENT_SECURITY_POLICY)
+        .and_then(|v| v.to_str().ok())
+        .unwrap_or("")
+        .to_owned();
     let body = resp.into_body().collect().await.expect("body").to_bytes();
     Reply {
         status,
         location,
         cookie,
+        csp,
         body: String::from_utf8_lossy(&body).into_owned(),
     }
 }
@@ -486,11 +495,47 @@ async fn cross_site_requests_and_foreign_hosts_are_refused_and_answers_carry_sec
                 "{name} {uri}: {csp}"
             );
             assert!(csp.contains("default-src 'self'"), "{name} {uri}: {csp}");
+            let scripts = csp
+                .split(';')
+                .find(|d| d.trim().starts_with("script-src"))
+                .unwrap_or_default();
+            assert!(
+                !scripts.contains("'unsafe-inline'"),
+                "{name} {uri}: inline scripts allowed: {csp}"
+            );
+            assert_eq!(
+                scripts.contains("'nonce-"),
+                uri == "/sign-in",
+                "{name} {uri}: only a page names a nonce: {csp}"
+            );
             assert_eq!(h[header::X_CONTENT_TYPE_OPTIONS], "nosniff", "{name} {uri}");
             assert_eq!(h[header::X_FRAME_OPTIONS], "DENY", "{name} {uri}");
             assert_eq!(h[header::REFERRER_POLICY], "same-origin", "{name} {uri}");
             assert_eq!(h[header::CACHE_CONTROL], "no-store", "{name} {uri}");
         }
+        // A page's own scripts carry the nonce its policy names, a fresh one
+        // per page, so a script injected into a page has none that runs.
+        let mut nonces = Vec::new();
+        for _ in 0..2 {
+            let page = send(&app, get("/sign-in", None)).await;
+            let nonce = page
+                .csp
+                .split("'nonce-")
+                .nth(1)
+                .and_then(|n| n.split('\'').next())
+                .expect("a nonce")
+                .to_owned();
+            let scripts = page.body.matches("<script").count();
+            assert!(scripts >= 1, "{name}: the page starts hydration");
+            assert_eq!(
+                page.body.matches(&format!(" nonce=\"{nonce}\"")).count(),
+                scripts,
+                "{name}: every script carries the page's nonce: {}",
+                page.body
+            );
+            nonces.push(nonce);
+        }
+        assert_ne!(nonces[0], nonces[1], "{name}: a nonce per page");
         // A photo of a home: private and short-lived in the browser's cache.
         let cookie = ok.cookie.expect("cookie");
         let me = send(&app, get("/api/v1/auth/me", Some(&cookie))).await;
