@@ -66,6 +66,28 @@ impl Store {
         }))
     }
 
+    /// `len` bytes of a stored photo from byte `offset` on (fewer at its
+    /// end), so a download holds one piece at a time; `None` when the hash
+    /// is not known.
+    #[tracing::instrument(name = "storage.photo_piece", level = "trace", skip_all, fields(photo = hash))]
+    pub async fn photo_piece(
+        &self,
+        hash: &str,
+        offset: u32,
+        len: u32,
+    ) -> Result<Option<Vec<u8>>, StoreError> {
+        // SQL counts from 1; both engines take a blob's substr.
+        let row: Option<(Vec<u8>,)> = sqlx::query_as(
+            "SELECT substr(bytes, CAST($2 AS INTEGER), CAST($3 AS INTEGER)) FROM photos WHERE hash = $1",
+        )
+        .bind(hash)
+        .bind(i64::from(offset) + 1)
+        .bind(i64::from(len))
+        .fetch_optional(self.pool())
+        .await?;
+        Ok(row.map(|(b,)| b))
+    }
+
     /// A stored photo's bytes and type.
     #[tracing::instrument(name = "storage.photo_bytes", level = "debug", skip_all, fields(photo = hash))]
     pub async fn photo_bytes(&self, hash: &str) -> Result<Option<(String, Vec<u8>)>, StoreError> {

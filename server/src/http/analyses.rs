@@ -126,19 +126,54 @@ async fn photo(
     _who: SignedIn,
     ApiPath(hash): ApiPath<String>,
 ) -> Result<Response, AppError> {
-    let (mime, bytes) = state
+    let info = state
         .store
-        .photo_bytes(&hash)
+        .photo_info(&hash)
         .await?
         .ok_or_else(|| AppError::NotFound(format!("photo {hash} not found")))?;
+    let size = u32::try_from(info.size_bytes)
+        .map_err(|_| AppError::Internal(format!("photo {hash} is over 4 GiB")))?;
     Ok((
         [
-            (header::CONTENT_TYPE, mime),
+            (header::CONTENT_TYPE, info.content_type),
             (header::CACHE_CONTROL, "private, max-age=600".into()),
+            (header::CONTENT_LENGTH, size.to_string()),
         ],
-        bytes,
+        axum::body::Body::from_stream(photo_pieces(state.store.clone(), hash, size)),
     )
         .into_response())
+}
+
+/// A download's piece of a photo, bytes: a client that stops reading holds
+/// one piece, not the photo. The database reads the whole stored value for
+/// each piece, so pieces are not smaller than this (a 32 MiB photo is 32
+/// reads).
+const PIECE_BYTES: u32 = 1024 * 1024;
+
+/// The `size` bytes of photo `hash`, read a piece at a time as the client
+/// takes them. A photo gone mid-way (retention) ends the body with an error,
+/// so the client sees a cut download, never a short photo.
+fn photo_pieces(
+    store: mars_storage::Store,
+    hash: String,
+    size: u32,
+) -> impl futures_util::Stream<Item = Result<axum::body::Bytes, std::io::Error>> {
+    futures_util::stream::try_unfold(0u32, move |at| {
+        let (store, hash) = (store.clone(), hash.clone());
+        async move {
+            if at >= size {
+                return Ok(None);
+            }
+            let len = PIECE_BYTES.min(size - at);
+            let piece = store
+                .photo_piece(&hash, at, len)
+                .await
+                .map_err(std::io::Error::other)?
+                .filter(|p| p.len() == len as usize)
+                .ok_or_else(|| std::io::Error::other(format!("photo {hash} changed while sent")))?;
+            Ok(Some((axum::body::Bytes::from(piece), at + len)))
+        }
+    })
 }
 
 pub(crate) async fn profile_of(

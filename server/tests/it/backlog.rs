@@ -3,7 +3,7 @@
 //! time to retry, so another caregiver still signs in within 2 s and has
 //! their own analysis served soon after, not after the flood's work.
 
-use super::serve::{Caregiver, models_and, start_with, temp_db};
+use super::serve::{Caregiver, Server, models_and, start_with, temp_db};
 use std::io::{Read, Write};
 use std::net::{IpAddr, TcpStream};
 use std::time::Duration;
@@ -12,17 +12,6 @@ use std::time::Duration;
 const FLOOD: usize = 700;
 /// Threads sending them.
 const SENDERS: usize = 25;
-
-/// The server, killed when the test ends, passed or failed (a server left
-/// with a flood of work would burn the machine's cores long after).
-struct Server(std::process::Child);
-
-impl Drop for Server {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
 
 /// Sends one analysis request on its own connection, waits at most a
 /// second for an answer and hangs up: the answer's head, if one came.

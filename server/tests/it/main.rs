@@ -14,6 +14,7 @@ mod connections;
 mod dashboard;
 mod depth;
 mod doctor;
+mod downloads;
 mod fuzz;
 mod live;
 mod llm;

@@ -22,6 +22,18 @@ fn start(db: &str) -> (Child, String) {
 }
 
 /// A fresh folder for one test and the URL of a SQLite database in it.
+/// A `mars serve` child, killed when the test ends, passed or failed (a
+/// server left with a flood of work would burn the machine's cores long
+/// after).
+pub(crate) struct Server(pub(crate) Child);
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
 pub(crate) fn temp_db(tag: &str) -> (std::path::PathBuf, String) {
     let dir = std::env::temp_dir().join(format!("mars-{tag}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("dir");
