@@ -544,33 +544,27 @@ impl Analyzer {
         if let Some(v) = &photo.view {
             p.set_camera(v.camera());
         }
-        let perceived =
-            Self::perceive_locked(&mut p, photo, &image, hash, backend, client, depth.as_ref());
+        let seen =
+            Self::perceive_locked(&mut p, photo, image, hash, backend, client, depth.as_ref());
         p.set_camera(usual);
-        let (scene, fallback, people) = perceived?;
-        Ok(Seen {
-            scene,
-            image,
-            fallback,
-            people: Ok(people),
-        })
+        seen
     }
 
     /// Perception with the models' lock held.
     fn perceive_locked(
         p: &mut Perception,
         photo: &PhotoInput,
-        image: &image::RgbImage,
+        image: image::RgbImage,
         hash: &str,
         backend: Backend,
         client: Option<&ModelClient>,
         depth: Option<&DepthInput>,
-    ) -> Result<(SceneDescription, Option<String>, Vec<[f64; 4]>), AnalysisError> {
+    ) -> Result<Seen, AnalysisError> {
         let (w, h) = image.dimensions();
         let (scene, fallback, people) = match client {
             Some(client) if backend != Backend::Builtin => {
                 let m =
-                    crate::vision::perceive(p, client, backend, image, &photo.bytes, hash, depth)?;
+                    crate::vision::perceive(p, client, backend, &image, &photo.bytes, hash, depth)?;
                 (m.perceived.scene, m.fallback, m.people)
             }
             _ => {
@@ -585,6 +579,11 @@ impl Analyzer {
                 (PerceptionAgent::perceive(p, input)?, None, Vec::new())
             }
         };
-        Ok((scene, fallback, people))
+        Ok(Seen {
+            scene,
+            image,
+            fallback,
+            people: Ok(people),
+        })
     }
 }

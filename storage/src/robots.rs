@@ -97,6 +97,15 @@ impl TokenCache {
     }
 }
 
+/// Why a robot's rooms were not set.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RoomsRefused {
+    /// There is no such robot.
+    NoRobot,
+    /// There is no room with this id.
+    NoRoom(i64),
+}
+
 impl Store {
     /// Registers a robot; returns its id and its token (shown once, stored hashed).
     #[tracing::instrument(
@@ -216,6 +225,14 @@ impl Store {
                 ))
             })
             .collect::<Result<_, StoreError>>()?;
+        let assigned: Vec<(i64, i64)> =
+            sqlx::query_as("SELECT robot_id, room_id FROM robot_rooms ORDER BY room_id")
+                .fetch_all(self.pool())
+                .await?;
+        let mut rooms: std::collections::HashMap<i64, Vec<i64>> = Default::default();
+        for (robot, room) in assigned {
+            rooms.entry(robot).or_default().push(room);
+        }
         rows.into_iter()
             .map(
                 |(
@@ -250,6 +267,7 @@ impl Store {
                         battery_pct: battery.and_then(|b| u8::try_from(b).ok()),
                         out_of_service_ms,
                         running: running.remove(&id),
+                        room_ids: rooms.remove(&id).unwrap_or_default(),
                     })
                 },
             )
@@ -349,6 +367,85 @@ impl Store {
         self.notify_robot_in(&mut tx, robot.0).await?;
         tx.commit().await?;
         Ok(true)
+    }
+
+    /// Sets the rooms robot `robot` may file observations into (replacing
+    /// the ones it had), on behalf of `actor`; audited. What is wrong with
+    /// the request, when something is: no such robot, or a room that does
+    /// not exist.
+    #[tracing::instrument(name = "storage.set_robot_rooms", level = "debug", skip_all, fields(robot = robot.0, actor))]
+    pub async fn set_robot_rooms(
+        &self,
+        robot: RobotId,
+        rooms: &[i64],
+        actor: &str,
+    ) -> Result<Result<(), RoomsRefused>, StoreError> {
+        let mut rooms = rooms.to_vec();
+        rooms.sort_unstable();
+        rooms.dedup();
+        let _turn = self.write_turn().await;
+        let mut tx = self.pool().begin().await?;
+        let known: Option<(i64,)> = sqlx::query_as("SELECT id FROM robots WHERE id = $1")
+            .bind(robot.0)
+            .fetch_optional(&mut *tx)
+            .await?;
+        if known.is_none() {
+            return Ok(Err(RoomsRefused::NoRobot));
+        }
+        for &room in &rooms {
+            let known: Option<(i64,)> = sqlx::query_as("SELECT id FROM rooms WHERE id = $1")
+                .bind(room)
+                .fetch_optional(&mut *tx)
+                .await?;
+            if known.is_none() {
+                return Ok(Err(RoomsRefused::NoRoom(room)));
+            }
+        }
+        sqlx::query("DELETE FROM robot_rooms WHERE robot_id = $1")
+            .bind(robot.0)
+            .execute(&mut *tx)
+            .await?;
+        let now = now_ms();
+        for &room in &rooms {
+            sqlx::query(
+                "INSERT INTO robot_rooms (robot_id, room_id, assigned_ms, assigned_by) VALUES ($1, $2, $3, $4)",
+            )
+            .bind(robot.0)
+            .bind(room)
+            .bind(now)
+            .bind(actor)
+            .execute(&mut *tx)
+            .await?;
+        }
+        let detail = if rooms.is_empty() {
+            "no room".to_owned()
+        } else {
+            let ids: Vec<String> = rooms.iter().map(i64::to_string).collect();
+            format!("rooms {}", ids.join(", "))
+        };
+        audit(
+            &mut *tx,
+            actor,
+            "robot_rooms",
+            &format!("robot:{}", robot.0),
+            &detail,
+        )
+        .await?;
+        self.notify_robot_in(&mut tx, robot.0).await?;
+        tx.commit().await?;
+        Ok(Ok(()))
+    }
+
+    /// Whether robot `robot` may file observations into room `room`.
+    #[tracing::instrument(name = "storage.robot_files_into", level = "debug", skip_all, fields(robot = robot.0, room))]
+    pub async fn robot_files_into(&self, robot: RobotId, room: i64) -> Result<bool, StoreError> {
+        let row: Option<(i64,)> =
+            sqlx::query_as("SELECT room_id FROM robot_rooms WHERE robot_id = $1 AND room_id = $2")
+                .bind(robot.0)
+                .bind(room)
+                .fetch_optional(self.pool())
+                .await?;
+        Ok(row.is_some())
     }
 
     /// Alerts the caregiver, once each, of the robots whose last state

@@ -317,6 +317,19 @@ const V12: &[&str] = &[
     "ALTER TABLE alerts ADD COLUMN climbed BIGINT NOT NULL DEFAULT 0",
 ];
 
+/// The rooms each robot may file observations into. Robots and rooms that
+/// exist when it is applied keep what they had: every robot every room.
+const V13: &[&str] = &[
+    "CREATE TABLE robot_rooms (
+        robot_id BIGINT NOT NULL REFERENCES robots(id),
+        room_id BIGINT NOT NULL REFERENCES rooms(id),
+        assigned_ms BIGINT NOT NULL,
+        assigned_by TEXT NOT NULL,
+        PRIMARY KEY (robot_id, room_id))",
+    "INSERT INTO robot_rooms (robot_id, room_id, assigned_ms, assigned_by)
+        SELECT robots.id, rooms.id, 0, 'upgrade: every robot kept every room' FROM robots CROSS JOIN rooms",
+];
+
 /// The migrations in order, each applied once (recorded in `mars_migrations`).
 pub fn migrations(b: Backend) -> Vec<Vec<String>> {
     let (id, blob) = match b {
@@ -330,7 +343,7 @@ pub fn migrations(b: Backend) -> Vec<Vec<String>> {
         Backend::Sqlite => (&[], V8, &[]),
         Backend::Postgres => (V7_POSTGRES, V8_POSTGRES, V9_POSTGRES),
     };
-    [V1, V2, V3, V4, V5, V6, v7, v8, v9, V10, V11, V12]
+    [V1, V2, V3, V4, V5, V6, v7, v8, v9, V10, V11, V12, V13]
         .iter()
         .map(|m| {
             m.iter()

@@ -564,6 +564,20 @@ pub struct RobotInfo {
     /// The command it holds a lease on now, with its latest feedback.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub running: Option<RunningCommand>,
+    /// The rooms it may file observations into (ids), which an
+    /// administrator assigns; it files into no other.
+    #[serde(default)]
+    pub room_ids: Vec<i64>,
+}
+
+/// `POST /robots/{id}/rooms` (admin): the rooms a robot may file
+/// observations into, replacing the ones it had.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct RobotRooms {
+    /// The rooms (ids); empty: none.
+    pub room_ids: Vec<i64>,
 }
 
 /// The command a robot runs now.

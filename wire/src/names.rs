@@ -359,6 +359,8 @@ named! {
         Looking => "looking",
         /// A watch was ended.
         WatchEnded => "watch_ended",
+        /// A robot's rooms were saved.
+        RobotRoomsSaved => "robot_rooms_saved",
         /// Anything else that succeeded.
         Done => "done",
     }
@@ -401,6 +403,9 @@ impl Notice {
             }
             Notice::Looking => "Looking now: the room's card shows what it saw in a moment.",
             Notice::WatchEnded => "Watch ended: the room is no longer looked at.",
+            Notice::RobotRoomsSaved => {
+                "Rooms saved: the robot files observations into these rooms only."
+            }
             Notice::Done => "Done.",
         }
     }

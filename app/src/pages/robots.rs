@@ -1,16 +1,18 @@
-//! `/robots`: each robot with its capabilities and queue, emergency stop and
+//! `/robots`: each robot with its capabilities, queue and the rooms it files
+//! observations into (an administrator chooses them), emergency stop and
 //! resume (plain POSTs: stopping must never depend on JavaScript), and
 //! registration, whose token is shown once.
 
 use crate::api::{self, ApiResult};
 use crate::components::{Back, Csrf, signed_in};
 use crate::model::{
-    Connection, ProfileKind, ProfileVersion, Registered, RobotInfo, Role, SessionInfo, utc,
+    Connection, ProfileKind, ProfileVersion, Registered, RobotInfo, Role, RoomSummary, SessionInfo,
+    utc,
 };
 use leptos::prelude::*;
 use leptos_meta::Title;
 
-type Data = (Vec<RobotInfo>, Vec<ProfileVersion>);
+type Data = (Vec<RobotInfo>, Vec<ProfileVersion>, Vec<RoomSummary>);
 
 /// The robots page.
 #[component]
@@ -20,13 +22,15 @@ pub fn Robots() -> impl IntoView {
         |_| {
             let r = api::get::<Vec<RobotInfo>>("/api/v1/robots".into());
             let p = api::get::<Vec<ProfileVersion>>("/api/v1/profiles".into());
-            async move { Ok::<Data, _>((r.await?, p.await?)) as ApiResult<Data> }
+            let rooms = api::get::<Vec<RoomSummary>>("/api/v1/rooms".into());
+            async move { Ok::<Data, _>((r.await?, p.await?, rooms.await?)) as ApiResult<Data> }
         },
     );
     view! {
         <Title text="Robots"/>
         <h1>"Robots"</h1>
-        {signed_in(data, |me, (robots, profiles)| {
+        {signed_in(data, |me, (robots, profiles, rooms)| {
+            let rooms: Vec<(i64, String)> = rooms.into_iter().map(|r| (r.room.id, r.room.name)).collect();
             let robot_profiles: Vec<ProfileVersion> = profiles.into_iter().filter(|p| p.kind == ProfileKind::Robot).collect();
             // As rendered, then as the server's change events say.
             let list = RwSignal::new(robots);
@@ -50,6 +54,7 @@ pub fn Robots() -> impl IntoView {
             });
             let cards_me = me.clone();
             let cards_profiles = robot_profiles.clone();
+            let cards_rooms = rooms.clone();
             view! {
                 {move || {
                     let robots = list.get();
@@ -60,7 +65,7 @@ pub fn Robots() -> impl IntoView {
                             <div class="robots">
                                 {robots.into_iter().map(|r| {
                                     let profile = r.profile_id.and_then(|id| cards_profiles.iter().find(|p| p.profile_id == id).cloned());
-                                    view! { <RobotCard me=cards_me.clone() robot=r profile/> }
+                                    view! { <RobotCard me=cards_me.clone() robot=r profile rooms=cards_rooms.clone()/> }
                                 }).collect_view()}
                             </div>
                         }.into_any()
@@ -117,8 +122,59 @@ fn connection_words(robot: &RobotInfo) -> String {
     }
 }
 
+/// The rooms a robot files into, by name: "Files observations into: hall,
+/// kitchen".
+fn rooms_words(robot: &RobotInfo, rooms: &[(i64, String)]) -> String {
+    let names: Vec<&str> = rooms
+        .iter()
+        .filter(|(id, _)| robot.room_ids.contains(id))
+        .map(|(_, name)| name.as_str())
+        .collect();
+    if names.is_empty() {
+        "Files observations into no room: an observation that names a room is refused.".into()
+    } else {
+        format!("Files observations into: {}.", names.join(", "))
+    }
+}
+
+/// An administrator's form choosing the rooms a robot files into.
 #[component]
-fn RobotCard(me: SessionInfo, robot: RobotInfo, profile: Option<ProfileVersion>) -> impl IntoView {
+fn RoomsForm(me: SessionInfo, robot: RobotInfo, rooms: Vec<(i64, String)>) -> impl IntoView {
+    let f = |room: i64| format!("robot-{}-room-{room}", robot.id);
+    view! {
+        <details class="rooms">
+            <summary>{format!("Rooms {} files into", robot.name)}</summary>
+            <form method="post" action=format!("/ui/robots/{}/rooms", robot.id)>
+                <Csrf me=me.clone()/>
+                <Back/>
+                // Always sent, so no box ticked means "no room".
+                <input type="hidden" name="room_ids[]" value=""/>
+                <fieldset>
+                    <legend>{format!("The rooms {} may file observations into", robot.name)}</legend>
+                    {if rooms.is_empty() {
+                        view! { <p>"No rooms yet: make one on the upload page."</p> }.into_any()
+                    } else {
+                        rooms.into_iter().map(|(id, name)| view! {
+                            <p class="check">
+                                <input type="checkbox" id=f(id) name="room_ids[]" value=id.to_string() checked=robot.room_ids.contains(&id)/>
+                                <label for=f(id)>{name}</label>
+                            </p>
+                        }).collect_view().into_any()
+                    }}
+                </fieldset>
+                <button type="submit">{format!("Save the rooms of {}", robot.name)}</button>
+            </form>
+        </details>
+    }
+}
+
+#[component]
+fn RobotCard(
+    me: SessionInfo,
+    robot: RobotInfo,
+    profile: Option<ProfileVersion>,
+    rooms: Vec<(i64, String)>,
+) -> impl IntoView {
     let stopped = robot.stopped_ms;
     view! {
         <article class="card robot" class:stopped=stopped.is_some() aria-labelledby=format!("robot-{}", robot.id)>
@@ -135,6 +191,8 @@ fn RobotCard(me: SessionInfo, robot: RobotInfo, profile: Option<ProfileVersion>)
             {robot.out_of_service_ms.map(|t| view! {
                 <p class="out-of-service">{format!("Out of service since {} UTC: nothing is dispatched to it; its queue waits.", utc(t))}</p>
             })}
+            <p class="rooms">{rooms_words(&robot, &rooms)}</p>
+            {me.has(Role::Admin).then(|| view! { <RoomsForm me=me.clone() robot=robot.clone() rooms=rooms.clone()/> })}
             <dl class="queue">
                 <dt>"Queued"</dt><dd>{robot.queued}</dd>
                 <dt>"Leased now"</dt><dd>{robot.leased}</dd>

@@ -1,7 +1,8 @@
 //! Robots from the caregiver's side: `GET /api/v1/robots` (queue state per
 //! robot), `POST /api/v1/robots` (admin; the token is in this answer only),
 //! `POST /api/v1/robots/{id}/stop` (any signed-in user: stopping must never
-//! wait for the right account) and `POST /api/v1/robots/{id}/resume` (caregiver).
+//! wait for the right account), `POST /api/v1/robots/{id}/resume` (caregiver)
+//! and `POST /api/v1/robots/{id}/rooms` (admin: the rooms it files into).
 
 use super::AppState;
 use super::auth::SignedIn;
@@ -11,9 +12,10 @@ use super::openapi::{BadRequest, Conflict, Forbidden, Invalid, NotFound, Unautho
 use axum::Json;
 use axum::extract::State;
 use axum::http::StatusCode;
-use mars_storage::robots::RobotId;
+use mars_storage::robots::{RobotId, RoomsRefused};
 use mars_wire::{
-    Change, NewRobot, ProfileKind, Registered, Resumed, Revoked, RobotInfo, Role, Service, Stopped,
+    Change, NewRobot, ProfileKind, Registered, Resumed, Revoked, RobotInfo, RobotRooms, Role,
+    Service, Stopped,
 };
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
@@ -28,6 +30,7 @@ pub fn routes() -> OpenApiRouter<AppState> {
         .routes(routes!(in_service))
         .routes(routes!(rotate))
         .routes(routes!(revoke))
+        .routes(routes!(set_rooms))
 }
 
 /// Robots and their queues.
@@ -235,4 +238,42 @@ async fn revoke(
         return Err(AppError::NotFound(format!("robot {id} not found")));
     }
     Ok(Json(Revoked { revoked: id }))
+}
+
+/// Set the rooms a robot may file observations into (admin), replacing the
+/// ones it had: an observation into any other room is refused (403).
+#[utoipa::path(post, path = "/{id}/rooms", tag = "caregiver", security(("session" = [], "csrf" = [])),
+    params(("id" = i64, Path, description = "the robot")),
+    request_body = RobotRooms,
+    responses((status = 200, description = "the rooms it files into now", body = RobotRooms),
+        (status = 400, response = BadRequest), (status = 401, response = Unauthorized),
+        (status = 403, response = Forbidden), (status = 404, response = NotFound),
+        (status = 415, response = WrongType), (status = 422, response = Invalid)))]
+async fn set_rooms(
+    State(state): State<AppState>,
+    who: SignedIn,
+    ApiPath(id): ApiPath<i64>,
+    ApiJson(req): ApiJson<RobotRooms>,
+) -> Result<Json<RobotRooms>, AppError> {
+    let admin = who.require(Role::Admin, "assigning a robot's rooms")?;
+    let mut rooms = req.room_ids;
+    rooms.sort_unstable();
+    rooms.dedup();
+    match state
+        .store
+        .set_robot_rooms(RobotId(id), &rooms, &admin.actor())
+        .await?
+    {
+        Ok(()) => {}
+        Err(RoomsRefused::NoRobot) => {
+            return Err(AppError::NotFound(format!("robot {id} not found")));
+        }
+        Err(RoomsRefused::NoRoom(room)) => {
+            return Err(AppError::Unprocessable(format!(
+                "room {room} does not exist"
+            )));
+        }
+    }
+    state.changes.publish(Change::Robot { id });
+    Ok(Json(RobotRooms { room_ids: rooms }))
 }

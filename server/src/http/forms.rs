@@ -99,6 +99,7 @@ fn notice(path: &str) -> Notice {
         "remove" => Notice::FactRemoved,
         "channels" => Notice::ChannelSaved,
         "watches" => Notice::WatchSaved,
+        "rooms" if path.starts_with("robots/") => Notice::RobotRoomsSaved,
         "look" => Notice::Looking,
         "me" => Notice::ContactSaved,
         _ => Notice::Done,
@@ -183,7 +184,11 @@ fn fields_json(fields: &[(String, String)]) -> Value {
             if let Some(a) = entry.as_array_mut()
                 && !v.trim().is_empty()
             {
-                a.push(json!(v));
+                // A list of ids (`room_ids[]`) is a list of integers.
+                match v.trim().parse::<i64>() {
+                    Ok(n) if list.ends_with("_ids") => a.push(json!(n)),
+                    _ => a.push(json!(v)),
+                }
             }
             continue;
         }

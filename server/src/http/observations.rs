@@ -289,8 +289,18 @@ pub(super) async fn observe(
         }
         None => None,
     };
+    // A robot files only into the rooms an administrator assigned it (a
+    // watch's room is its own: the watch names the robot).
     let room = match o.room_id {
-        Some(id) if watch.is_none() => Some(room_context(&state, id).await?),
+        Some(id) if watch.is_none() => {
+            let room = room_context(&state, id).await?;
+            if !state.store.robot_files_into(robot, id).await? {
+                return Err(AppError::Forbidden(format!(
+                    "this robot is not assigned to room {id}: an administrator assigns its rooms on the robots page"
+                )));
+            }
+            Some(room)
+        }
         _ => None,
     };
     let person = profile_of(&state, None, ProfileKind::Person, "default").await?;

@@ -900,6 +900,48 @@ async fn the_robots_page_shows_each_robots_state_and_its_forms_take_it_out_of_se
                 .any(|l| l.action == "out_of_service" && l.actor.contains("carol")),
             "{name}"
         );
+        // The rooms it files into, chosen by form (no box ticked: none).
+        let hall = store.create_room("hall", "test").await.expect("room").id;
+        let page = send(&app, get("/robots", Some(&cookie))).await;
+        assert!(
+            page.body.contains("Files observations into no room"),
+            "{name}"
+        );
+        assert!(page.body.contains("Rooms rosie files into"), "{name}");
+        let rooms_form = |ids: &[&str]| {
+            let mut fields = vec![
+                ("csrf", csrf.as_str()),
+                ("back", "/robots"),
+                ("room_ids[]", ""),
+            ];
+            fields.extend(ids.iter().map(|id| ("room_ids[]", *id)));
+            form(
+                &format!("/ui/robots/{}/rooms", robot.0),
+                Some(&cookie),
+                &fields,
+            )
+        };
+        let r = send(&app, rooms_form(&[&hall.to_string()])).await;
+        assert_eq!(
+            param(&r.location, "notice").as_deref(),
+            Some("robot_rooms_saved"),
+            "{name}: {}",
+            r.location
+        );
+        assert!(
+            store.robot_files_into(robot, hall).await.expect("rooms"),
+            "{name}"
+        );
+        let page = send(&app, get("/robots", Some(&cookie))).await;
+        assert!(
+            page.body.contains("Files observations into: hall."),
+            "{name}"
+        );
+        send(&app, rooms_form(&[])).await;
+        assert!(
+            !store.robot_files_into(robot, hall).await.expect("rooms"),
+            "{name}"
+        );
     }
 }
 

@@ -118,10 +118,15 @@ async fn worlds(
 async fn a_robots_rgbd_frame_becomes_an_analysis_with_its_position_and_the_measured_doorway() {
     let frame = BoxWorld::doorway().render(&BoxWorld::doorway_camera());
     let (rgb, depth) = (frame.rgb_png(), frame.depth_png());
-    for (name, _store, app, carol, robot, token) in worlds(Settings::default).await {
+    for (name, store, app, carol, robot, token) in worlds(Settings::default).await {
         let room = carol.post("/api/v1/rooms", json!({ "name": "hall" })).await;
         assert_eq!(room.status, StatusCode::CREATED, "{name}: {}", room.json);
         let room = room.json["id"].as_i64().expect("room id");
+        store
+            .set_robot_rooms(mars_storage::robots::RobotId(robot), &[room], "test")
+            .await
+            .expect("assigned")
+            .expect("robot and room exist");
         let (s, answer) = file(
             &app,
             &token,
@@ -577,4 +582,97 @@ async fn many_observations_at_once_or_refused_ones_cannot_slip_under_the_rate_li
         assert_eq!(s, StatusCode::TOO_MANY_REQUESTS, "{name}");
         assert!(store.analyses(100).await.expect("analyses").is_empty());
     }
+}
+
+#[tokio::test]
+async fn a_robot_files_only_into_the_rooms_an_administrator_assigned_it() {
+    let frame = BoxWorld::doorway().render(&BoxWorld::doorway_camera());
+    let (rgb, depth) = (frame.rgb_png(), frame.depth_png());
+    let photo = mars_storage::photos::content_hash(&rgb);
+    for (name, store, app, carol, robot, token) in worlds(Settings::default).await {
+        store
+            .create_user("ada", PASSWORD, &[Role::Admin], "test")
+            .await
+            .expect("ada");
+        let ada = Client::login(&app, "ada", PASSWORD).await;
+        let room = |n: &'static str| {
+            let carol = &carol;
+            async move {
+                let r = carol.post("/api/v1/rooms", json!({ "name": n })).await;
+                assert_eq!(r.status, StatusCode::CREATED, "{}", r.json);
+                r.json["id"].as_i64().expect("room id")
+            }
+        };
+        let (hall, kitchen) = (room("hall").await, room("kitchen").await);
+        let into = |room: i64| parts(&doorway_observation(Some(room)), &rgb, Some(&depth));
+
+        // Assigned nowhere yet: refused, and its photo is not kept.
+        let (s, answer) = file(&app, &token, &into(hall)).await;
+        assert_eq!(s, StatusCode::FORBIDDEN, "{name}: {answer}");
+        assert!(
+            answer["error"]
+                .as_str()
+                .is_some_and(|e| e.contains(&format!("not assigned to room {hall}"))),
+            "{name}: {answer}"
+        );
+        assert!(
+            store.photo_info(&photo).await.expect("photo").is_none(),
+            "{name}: nothing stored"
+        );
+
+        // Only an administrator assigns, and only rooms and robots that exist.
+        assert_eq!(
+            assign(&carol, robot, json!([hall])).await.status,
+            StatusCode::FORBIDDEN,
+            "{name}"
+        );
+        assert_eq!(
+            assign(&ada, robot, json!([hall, 4242])).await.status,
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "{name}"
+        );
+        let nobody = ada
+            .post("/api/v1/robots/4242/rooms", json!({ "room_ids": [hall] }))
+            .await;
+        assert_eq!(nobody.status, StatusCode::NOT_FOUND, "{name}");
+        let ok = assign(&ada, robot, json!([hall, hall])).await;
+        assert_eq!(ok.status, StatusCode::OK, "{name}: {}", ok.json);
+        assert_eq!(ok.json["room_ids"], json!([hall]), "{name}");
+        let robots = carol.get("/api/v1/robots").await;
+        assert_eq!(robots.json[0]["room_ids"], json!([hall]), "{name}");
+
+        // Into its room, yes; into another, no.
+        let (s, answer) = file(&app, &token, &into(hall)).await;
+        assert_eq!(s, StatusCode::CREATED, "{name}: {answer}");
+        let (s, answer) = file(&app, &token, &into(kitchen)).await;
+        assert_eq!(s, StatusCode::FORBIDDEN, "{name}: {answer}");
+
+        // Every assignment is audited with who made it and the rooms.
+        let log = store.audit_log().await.expect("audit");
+        assert!(
+            log.iter().any(|e| e.action == "robot_rooms"
+                && e.actor == "user:ada"
+                && e.subject == format!("robot:{robot}")
+                && e.detail == format!("rooms {hall}")),
+            "{name}: {log:?}"
+        );
+
+        // Emptied: no room at all.
+        assert_eq!(
+            assign(&ada, robot, json!([])).await.json["room_ids"],
+            json!([]),
+            "{name}"
+        );
+        let (s, _) = file(&app, &token, &into(hall)).await;
+        assert_eq!(s, StatusCode::FORBIDDEN, "{name}");
+    }
+}
+
+/// Sets robot `robot`'s rooms as `who`.
+async fn assign(who: &Client, robot: i64, rooms: Value) -> crate::caregiver_api::Reply {
+    who.post(
+        &format!("/api/v1/robots/{robot}/rooms"),
+        json!({ "room_ids": rooms }),
+    )
+    .await
 }
