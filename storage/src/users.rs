@@ -66,6 +66,12 @@ pub const MAX_USER_DELAY_S: i64 = 60;
 /// Failed logins from one address within the window before its tries wait
 /// (doubling up to the whole window).
 pub const MAX_SOURCE_FAILURES: i64 = 10;
+/// Failed logins of one account from every address together within the
+/// window before a try from a browser it never signed in from waits, even
+/// from an address that has not failed (doubling up to
+/// [`MAX_USER_DELAY_S`]). Well above what a few addresses can fail under
+/// their own delays, so guessing from them delays only themselves.
+pub const MAX_ACCOUNT_FAILURES: i64 = 100;
 /// Longest password checked, bytes (longer ones are wrong without hashing).
 pub const MAX_PASSWORD_BYTES: usize = 1024;
 /// Passwords hashed at once, at most (argon2id uses about 19 MiB each).
@@ -251,11 +257,15 @@ impl Store {
     /// (so a made-up name is answered as a real one is, and names cannot be
     /// found by their throttling), and per source address (`source`, when
     /// known; the caller keys IPv6 by its /64) within
-    /// [`THROTTLE_WINDOW_MS`]. Past [`MAX_FAILURES`] of an account, each
-    /// further try waits a delay that doubles with every failure up to
-    /// [`MAX_USER_DELAY_S`], so guessing is slow but the owner is never
-    /// locked out for long; past [`MAX_SOURCE_FAILURES`] from one address
-    /// the delay grows up to the whole window. A try is counted before its
+    /// [`THROTTLE_WINDOW_MS`]. Past [`MAX_FAILURES`] of an account from one
+    /// address, each further try from there waits a delay that doubles with
+    /// every failure up to [`MAX_USER_DELAY_S`], so guessing is slow while
+    /// the owner, signing in from elsewhere, is not held back; past
+    /// [`MAX_ACCOUNT_FAILURES`] from every address together the delay holds
+    /// for every address (a browser the owner signed in from before is
+    /// exempt, below); past [`MAX_SOURCE_FAILURES`] from one address, for
+    /// any name, the delay grows up to the whole window. Without a known
+    /// address the account's own [`MAX_FAILURES`] apply. A try is counted before its
     /// password is checked (a row is written first), so parallel guesses
     /// cannot all slip under the limit; a throttled try is not checked and
     /// not counted. At most [`MAX_PARALLEL_HASHES`] passwords are hashed at
@@ -296,18 +306,34 @@ impl Store {
         let mut keys: Vec<(String, i64, i64)> = Vec::new();
         match device.filter(|_| valid_name) {
             Some(d) => keys.push((format!("device:{d}"), MAX_FAILURES, MAX_USER_DELAY_S)),
-            None => {
-                if let Some(ip) = source {
+            None => match source {
+                // The account's delay runs per address, so guesses from
+                // elsewhere do not hold the owner back; all addresses
+                // together have a higher limit of their own.
+                Some(ip) => {
                     keys.push((
                         format!("addr:{ip}"),
                         MAX_SOURCE_FAILURES,
                         THROTTLE_WINDOW_MS / 1000,
                     ));
+                    if valid_name {
+                        keys.push((
+                            format!("user:{username}@{ip}"),
+                            MAX_FAILURES,
+                            MAX_USER_DELAY_S,
+                        ));
+                        keys.push((
+                            format!("user:{username}"),
+                            MAX_ACCOUNT_FAILURES,
+                            MAX_USER_DELAY_S,
+                        ));
+                    }
                 }
-                if valid_name {
+                None if valid_name => {
                     keys.push((format!("user:{username}"), MAX_FAILURES, MAX_USER_DELAY_S));
                 }
-            }
+                None => {}
+            },
         }
         self.count_try(&keys, now, &actor, "login_throttled")
             .await?;
@@ -506,6 +532,15 @@ impl Store {
                     if !key.starts_with("audited:") {
                         n += gone;
                     }
+                }
+                // Its per-address counts: the same tries again, not counted twice.
+                for prefix in [format!("user:{name}@"), format!("audited:user:{name}@")] {
+                    sqlx::query(
+                        "DELETE FROM login_failures WHERE substr(username, 1, length($1)) = $1",
+                    )
+                    .bind(&prefix)
+                    .execute(&mut *tx)
+                    .await?;
                 }
                 n
             }

@@ -350,12 +350,15 @@ fn login_with(
     req
 }
 
-/// Someone guessing carol's password from two addresses keeps her
-/// account's delay running, so a browser she never used waits; the
-/// browser she signed in from before gets in at once, since its tries
-/// count against it alone. A thief of that cookie is slowed by it too.
+/// Someone guessing carol's password from two addresses delays only
+/// those two: carol signs in at once from a browser she never used. Only
+/// when guesses from very many addresses exceed the account's own limit
+/// does a new browser wait, and the browser she signed in from before
+/// still gets in, since its tries count against it alone. A thief of that
+/// cookie is slowed by it too.
 #[tokio::test]
 async fn guesses_from_two_addresses_do_not_keep_the_owner_out() {
+    use mars_storage::users::{MAX_ACCOUNT_FAILURES, MAX_FAILURES};
     for w in worlds().await {
         let tablet = [192, 168, 1, 5];
         let r = send(&w.app, login_from(tablet, "carol", PASSWORD)).await;
@@ -370,20 +373,46 @@ async fn guesses_from_two_addresses_do_not_keep_the_owner_out() {
             .expect("a device cookie")
             .to_owned();
         let attackers = [[10, 0, 0, 1], [10, 0, 0, 2]];
-        for i in 0..mars_storage::users::MAX_FAILURES {
-            let from = attackers[i as usize % 2];
-            let r = send(&w.app, login_from(from, "carol", "a wrong guess")).await;
+        for from in attackers {
+            for _ in 0..MAX_FAILURES {
+                let r = send(&w.app, login_from(from, "carol", "a wrong guess")).await;
+                assert_eq!(r.status, StatusCode::UNAUTHORIZED, "{}", w.name);
+            }
+            // Each guessing address now waits, even with the right password.
+            let r = send(&w.app, login_from(from, "carol", PASSWORD)).await;
+            assert_eq!(r.status, StatusCode::TOO_MANY_REQUESTS, "{}", w.name);
+        }
+        let phone = [192, 168, 1, 6];
+        let r = send(&w.app, login_from(phone, "carol", PASSWORD)).await;
+        assert_eq!(
+            r.status,
+            StatusCode::OK,
+            "{}: a browser carol never used is not held back by guesses elsewhere: {}",
+            w.name,
+            r.json
+        );
+
+        // Guesses from many addresses, one each, up to the account's limit;
+        // then, after each delay the account asks, one more, so the delay
+        // doubles to 4 s.
+        let many = (0..MAX_ACCOUNT_FAILURES).map(|i| {
+            let app = w.app.clone();
+            let from = [10, 1, (i / 250) as u8, (i % 250) as u8 + 1];
+            async move { send(&app, login_from(from, "carol", "a wrong guess")).await }
+        });
+        for r in join_all(many).await {
             assert_eq!(r.status, StatusCode::UNAUTHORIZED, "{}", w.name);
         }
-        // The delay has begun: a wrong guess after it doubles it.
-        tokio::time::sleep(std::time::Duration::from_millis(1100)).await;
-        let r = send(&w.app, login_from(attackers[1], "carol", "a wrong guess")).await;
-        assert_eq!(r.status, StatusCode::UNAUTHORIZED, "{}", w.name);
-        let r = send(&w.app, login_from(tablet, "carol", PASSWORD)).await;
+        for (n, wait_ms) in [(1u8, 1100), (2, 2100)] {
+            tokio::time::sleep(std::time::Duration::from_millis(wait_ms)).await;
+            let r = send(&w.app, login_from([10, 2, 0, n], "carol", "a wrong guess")).await;
+            assert_eq!(r.status, StatusCode::UNAUTHORIZED, "{}", w.name);
+        }
+        let r = send(&w.app, login_from([192, 168, 1, 7], "carol", PASSWORD)).await;
         assert_eq!(
             r.status,
             StatusCode::TOO_MANY_REQUESTS,
-            "{}: without the cookie the account's delay holds",
+            "{}: past the account's limit, a new browser waits",
             w.name
         );
         let r = send(&w.app, login_with(tablet, "carol", PASSWORD, &device)).await;
@@ -401,7 +430,7 @@ async fn guesses_from_two_addresses_do_not_keep_the_owner_out() {
             );
         }
         // With the cookie, wrong passwords are counted against the browser.
-        for _ in 0..mars_storage::users::MAX_FAILURES {
+        for _ in 0..MAX_FAILURES {
             let r = send(
                 &w.app,
                 login_with(tablet, "carol", "a wrong guess", &device),
@@ -417,17 +446,12 @@ async fn guesses_from_two_addresses_do_not_keep_the_owner_out() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn parallel_guesses_are_counted_and_the_owner_still_gets_in() {
     for w in worlds().await {
-        // 30 wrong guesses at once: each is counted before its check, so
-        // only the first few are checked at all; the rest wait.
-        let guesses = (0..30).map(|i| {
+        // 30 wrong guesses at once from one address: each is counted
+        // before its check, so only the first few are checked at all; the
+        // rest wait.
+        let guesses = (0..30).map(|_| {
             let app = w.app.clone();
-            async move {
-                send(
-                    &app,
-                    login_from([10, 0, 0, 1 + i], "admin", "a wrong guess"),
-                )
-                .await
-            }
+            async move { send(&app, login_from([10, 0, 0, 1], "admin", "a wrong guess")).await }
         });
         let replies = join_all(guesses).await;
         let checked = replies
@@ -481,15 +505,16 @@ async fn one_address_guessing_many_names_is_slowed_and_others_are_not() {
         assert_eq!(r.status, StatusCode::TOO_MANY_REQUESTS, "{}", w.name);
         let r = send(&w.app, login_from([10, 1, 1, 1], "carol", PASSWORD)).await;
         assert_eq!(r.status, StatusCode::OK, "{}: {}", w.name, r.json);
-        // Each try counted against the address and against its name (a
-        // made-up name is counted as an account's is), one row marks the
-        // address's refusal as audited, and carol's sign-in from elsewhere
-        // cleared nothing of them.
+        // Each try counted against the address, against its name from that
+        // address and against its name from everywhere (a made-up name is
+        // counted as an account's is), one row marks the address's refusal
+        // as audited, and carol's sign-in from elsewhere cleared nothing of
+        // them.
         let rows = |c: &[(&str, i64)]| c.iter().find(|(t, _)| *t == "login_failures").map(|t| t.1);
         let after = w.store.row_counts().await.expect("counts");
         assert_eq!(
             rows(&after).zip(rows(&before)).map(|(a, b)| a - b),
-            Some(2 * mars_storage::users::MAX_SOURCE_FAILURES + 1),
+            Some(3 * mars_storage::users::MAX_SOURCE_FAILURES + 1),
             "{}",
             w.name
         );

@@ -463,8 +463,9 @@ async fn unlock_lifts_a_names_sign_in_delay() {
             said.contains(&format!("ana: {MAX_FAILURES} wrong password(s) forgotten")),
             "{name}: {said}"
         );
+        // From the guessing address too: the name's count there is gone.
         store
-            .login("ana", "correct horse battery", None, None)
+            .login("ana", "correct horse battery", Some(from), None)
             .await
             .unwrap_or_else(|e| panic!("{name}: {e}"));
         // The address's count is another's: --everyone clears it too.
