@@ -703,20 +703,10 @@ async fn the_server_keeps_every_model_call_with_the_analysis_and_says_where_data
 
 #[test]
 fn mars_analyze_merges_the_models_objects_with_the_detectors_and_blurs_people_when_asked() {
-    let models = common::models_dir();
     let photo = std::path::Path::new("/usr/share/darknet/data/person.jpg");
-    if !models.join("yolov3-tiny.onnx").is_file() || !photo.is_file() {
-        assert!(
-            std::env::var("MARS_REQUIRE_MODELS").as_deref() != Ok("1"),
-            "models or photo missing"
-        );
-        eprintln!(
-            "SKIPPED: no models in {} or no {}",
-            models.display(),
-            photo.display()
-        );
+    let Some(models) = crate::serve::models_and(photo, false) else {
         return;
-    }
+    };
     // Hybrid merges the detector's objects with the model's; model-only
     // perception still runs the detector to find the people to pixelate.
     for agent in ["hybrid", "mllm"] {
@@ -982,20 +972,10 @@ fn sent_image(f: &Fake, i: usize) -> Option<String> {
 
 #[test]
 fn people_a_model_or_a_robot_did_not_list_are_still_pixelated_for_the_risk_model() {
-    let models = common::models_dir();
     let photo = std::path::Path::new("/usr/share/darknet/data/person.jpg");
-    if !models.join("yolov3-tiny.onnx").is_file() || !photo.is_file() {
-        assert!(
-            std::env::var("MARS_REQUIRE_MODELS").as_deref() != Ok("1"),
-            "models or photo missing"
-        );
-        eprintln!(
-            "SKIPPED: no models in {} or no {}",
-            models.display(),
-            photo.display()
-        );
+    let Some(models) = crate::serve::models_and(photo, false) else {
         return;
-    }
+    };
     // A robot's own detector that saw only the horse.
     let detections =
         std::env::temp_dir().join(format!("mars-robot-detections-{}.json", std::process::id()));
