@@ -29,6 +29,14 @@ pub enum DepthFileError {
         /// What went wrong.
         reason: String,
     },
+    /// The PNG claims more pixels than a photo may have.
+    #[error("depth {path} is too large: {reason}")]
+    TooLarge {
+        /// The file.
+        path: String,
+        /// Its size against the limits.
+        reason: String,
+    },
     /// The values do not make a map.
     #[error(transparent)]
     Depth(#[from] DepthError),
@@ -82,8 +90,16 @@ pub fn depth_from_bytes(
         r.limits(crate::image_input::limits());
         r
     };
-    let (w, h) = reader().into_dimensions().map_err(|e| corrupt(&e))?;
-    crate::image_input::check_size(w, h).map_err(|e| corrupt(&e))?;
+    // The size from the header alone (nothing allocated yet), so a file
+    // that is too large is told so with its size, not as damaged.
+    let (w, h) =
+        image::ImageReader::with_format(std::io::Cursor::new(bytes), image::ImageFormat::Png)
+            .into_dimensions()
+            .map_err(|e| corrupt(&e))?;
+    crate::image_input::check_size(w, h).map_err(|e| DepthFileError::TooLarge {
+        path: name.clone(),
+        reason: e.to_string(),
+    })?;
     let img = {
         let _turn = crate::image_input::DecodeTurn::take();
         reader().decode().map_err(|e| corrupt(&e))?
