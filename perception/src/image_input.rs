@@ -90,6 +90,18 @@ pub enum ImageError {
         /// Height, pixels.
         height: u32,
     },
+    /// Within the pixel limits, but its samples (16 bits, an alpha
+    /// channel) would need more than [`MAX_ALLOC`] bytes decoded.
+    #[error(
+        "the image is {width}x{height} pixels, but decoding it would need more than {} MiB (16-bit or transparent images take more): save it as an 8-bit JPEG or PNG",
+        MAX_ALLOC / (1024 * 1024)
+    )]
+    NeedsTooMuchMemory {
+        /// Width, pixels.
+        width: u32,
+        /// Height, pixels.
+        height: u32,
+    },
     /// Zero pixels on a side.
     #[error("the image has no pixels ({width}x{height})")]
     NoPixels {
@@ -129,7 +141,7 @@ pub fn decode_image(bytes: &[u8]) -> Result<RgbImage, ImageError> {
     r.limits(limits());
     let _turn = DecodeTurn::take();
     let img = r.decode().map_err(|e| match e {
-        image::ImageError::Limits(_) => ImageError::TooLarge { width, height },
+        image::ImageError::Limits(_) => ImageError::NeedsTooMuchMemory { width, height },
         e => ImageError::Corrupt(e.to_string()),
     })?;
     Ok(img.to_rgb8())

@@ -62,12 +62,18 @@ fn a_photo_within_the_pixel_limits_that_needs_more_memory_than_allowed_is_refuse
     let bomb = uniform_png(w, h, png::ColorType::Rgba, png::BitDepth::Sixteen);
     assert!(bomb.len() < 4 * 1024 * 1024, "{} bytes", bomb.len());
     match image_input::decode_image(&bomb) {
-        Err(ImageError::TooLarge { width, height }) => assert_eq!((width, height), (w, h)),
-        other => panic!("expected TooLarge, got {:?}", other.map(|i| i.dimensions())),
+        Err(e @ ImageError::NeedsTooMuchMemory { width, height }) => {
+            assert_eq!((width, height), (w, h));
+            assert!(e.to_string().contains("more than 256 MiB"), "{e}");
+        }
+        other => panic!(
+            "expected NeedsTooMuchMemory, got {:?}",
+            other.map(|i| i.dimensions())
+        ),
     }
     assert!(matches!(
         image_input::probe(&bomb),
-        Err(ImageError::TooLarge { .. })
+        Err(ImageError::NeedsTooMuchMemory { .. })
     ));
     // The same size in 8-bit RGB (108 MB) is within the limit and decodes.
     let fine = uniform_png(w, h, png::ColorType::Rgb, png::BitDepth::Eight);

@@ -676,3 +676,73 @@ async fn assign(who: &Client, robot: i64, rooms: Value) -> crate::caregiver_api:
     )
     .await
 }
+
+/// A small PNG that decodes into 288 MB: 6000 x 6000 (36 MP, within the
+/// pixel limits) of 16-bit RGBA, written a row at a time.
+fn memory_bomb() -> Vec<u8> {
+    let (w, h) = (6000u32, 6000u32);
+    let mut out = Vec::new();
+    {
+        let mut e = png::Encoder::new(&mut out, w, h);
+        e.set_color(png::ColorType::Rgba);
+        e.set_depth(png::BitDepth::Sixteen);
+        e.set_compression(png::Compression::Fast);
+        let mut writer = e.write_header().expect("header");
+        let mut stream = writer.stream_writer().expect("stream");
+        let row = vec![0x55u8; w as usize * 8];
+        for _ in 0..h {
+            std::io::Write::write_all(&mut stream, &row).expect("row");
+        }
+        stream.finish().expect("finish");
+    }
+    out
+}
+
+#[tokio::test]
+async fn a_photo_that_would_decode_into_too_much_memory_is_refused_by_upload_and_observation() {
+    let bomb = memory_bomb();
+    let hash = mars_storage::photos::content_hash(&bomb);
+    let frame = BoxWorld::doorway().render(&BoxWorld::doorway_camera());
+    let depth = frame.depth_png();
+    for (name, store, app, carol, _robot, token) in worlds(Settings::default).await {
+        let up = carol
+            .raw(
+                "POST",
+                "/api/v1/photos",
+                Some("image/png"),
+                bomb.clone(),
+                true,
+            )
+            .await;
+        assert_eq!(
+            up.status,
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "{name}: {}",
+            up.json
+        );
+        assert!(
+            up.json["error"]
+                .as_str()
+                .is_some_and(|e| e.contains("6000x6000") && e.contains("more than 256 MiB")),
+            "{name}: {}",
+            up.json
+        );
+        let (s, answer) = file(
+            &app,
+            &token,
+            &parts(&doorway_observation(None), &bomb, Some(&depth)),
+        )
+        .await;
+        assert_eq!(s, StatusCode::UNPROCESSABLE_ENTITY, "{name}: {answer}");
+        assert!(
+            answer["error"]
+                .as_str()
+                .is_some_and(|e| e.contains("more than 256 MiB")),
+            "{name}: {answer}"
+        );
+        assert!(
+            store.photo_info(&hash).await.expect("photo").is_none(),
+            "{name}: nothing kept"
+        );
+    }
+}
