@@ -533,21 +533,48 @@ async fn two_instances_approving_one_plan_at_once_queue_it_once() {
     }
 }
 
+/// An approval and an emergency stop of the same robot at once, the stop
+/// through another instance as with two servers: whichever comes first,
+/// nothing approved around the stop runs after it is resumed. Each starts
+/// after a delay drawn from 0 to twice an unraced approval's time, so both
+/// orders happen; the test fails when either never does.
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn nothing_approved_before_or_during_an_emergency_stop_runs_after_resume() {
+    const ROUNDS: usize = 40;
     let report = doorway_report();
     for (name, url, s) in stores_with_urls().await {
-        // The stop comes through another instance, as with two servers.
         let other = Store::connect(&url).await.expect("second instance");
         let (robot, _) = s.register_robot("r1").await.expect("robot");
-        for round in 0..20 {
+        // How long an approval takes here, with nothing racing it.
+        let plan = draft_plan(&s, &report).await;
+        let started = std::time::Instant::now();
+        s.approve(&plan, robot, None, "user:a", 3)
+            .await
+            .expect("approve");
+        let approval = started.elapsed();
+        other.emergency_stop(robot, "user:b").await.expect("stop");
+        s.resume_robot(robot, "user:b").await.expect("resume");
+        let (mut approved_first, mut stopped_first) = (0, 0);
+        for round in 0..ROUNDS {
             let plan = draft_plan(&s, &report).await;
+            let jitter = || approval.mul_f64(2.0 * rand::random::<f64>());
+            let (wait_a, wait_s) = (jitter(), jitter());
             let (s2, o2, p2) = (s.clone(), other.clone(), plan.clone());
-            let approve =
-                tokio::spawn(async move { s2.approve(&p2, robot, None, "user:a", 3).await });
-            let stop = tokio::spawn(async move { o2.emergency_stop(robot, "user:b").await });
+            let approve = tokio::spawn(async move {
+                tokio::time::sleep(wait_a).await;
+                s2.approve(&p2, robot, None, "user:a", 3).await
+            });
+            let stop = tokio::spawn(async move {
+                tokio::time::sleep(wait_s).await;
+                o2.emergency_stop(robot, "user:b").await
+            });
             let (approved, stopped) = (approve.await.expect("task"), stop.await.expect("task"));
             assert!(stopped.expect("stop"), "{name} round {round}");
+            match &approved {
+                Ok(_) => approved_first += 1,
+                Err(e) if e.to_string().contains("emergency stop") => stopped_first += 1,
+                Err(e) => panic!("{name} round {round}: the approval failed otherwise: {e}"),
+            }
             s.resume_robot(robot, "user:b").await.expect("resume");
             let leased = s.lease(robot, 30_000).await.expect("lease");
             assert!(
@@ -556,6 +583,10 @@ async fn nothing_approved_before_or_during_an_emergency_stop_runs_after_resume()
                 approved.is_ok()
             );
         }
+        assert!(
+            approved_first > 0 && stopped_first > 0,
+            "{name}: in {ROUNDS} rounds the approval came first {approved_first} times and the stop {stopped_first} (an approval takes {approval:?}): the race was not run both ways"
+        );
     }
 }
 
