@@ -370,16 +370,16 @@ impl Store {
     }
 
     /// Sets the rooms robot `robot` may file observations into (replacing
-    /// the ones it had), on behalf of `actor`; audited. What is wrong with
-    /// the request, when something is: no such robot, or a room that does
-    /// not exist.
+    /// the ones it had), on behalf of `actor`; audited. The rooms it files
+    /// into now, in order and once each; or what is wrong with the request:
+    /// no such robot, or a room that does not exist.
     #[tracing::instrument(name = "storage.set_robot_rooms", level = "debug", skip_all, fields(robot = robot.0, actor))]
     pub async fn set_robot_rooms(
         &self,
         robot: RobotId,
         rooms: &[i64],
         actor: &str,
-    ) -> Result<Result<(), RoomsRefused>, StoreError> {
+    ) -> Result<Result<Vec<i64>, RoomsRefused>, StoreError> {
         let mut rooms = rooms.to_vec();
         rooms.sort_unstable();
         rooms.dedup();
@@ -433,7 +433,7 @@ impl Store {
         .await?;
         self.notify_robot_in(&mut tx, robot.0).await?;
         tx.commit().await?;
-        Ok(Ok(()))
+        Ok(Ok(rooms))
     }
 
     /// Whether robot `robot` may file observations into room `room`.

@@ -256,15 +256,12 @@ async fn set_rooms(
     ApiJson(req): ApiJson<RobotRooms>,
 ) -> Result<Json<RobotRooms>, AppError> {
     let admin = who.require(Role::Admin, "assigning a robot's rooms")?;
-    let mut rooms = req.room_ids;
-    rooms.sort_unstable();
-    rooms.dedup();
-    match state
+    let rooms = match state
         .store
-        .set_robot_rooms(RobotId(id), &rooms, &admin.actor())
+        .set_robot_rooms(RobotId(id), &req.room_ids, &admin.actor())
         .await?
     {
-        Ok(()) => {}
+        Ok(rooms) => rooms,
         Err(RoomsRefused::NoRobot) => {
             return Err(AppError::NotFound(format!("robot {id} not found")));
         }
@@ -273,7 +270,7 @@ async fn set_rooms(
                 "room {room} does not exist"
             )));
         }
-    }
+    };
     state.changes.publish(Change::Robot { id });
     Ok(Json(RobotRooms { room_ids: rooms }))
 }

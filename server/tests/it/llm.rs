@@ -713,31 +713,7 @@ fn mars_analyze_merges_the_models_objects_with_the_detectors_and_blurs_people_wh
         let cat =
             json!({ "objects": [{ "label": "Cat", "confidence": 0.9, "box_px": [5, 5, 60, 60] }] });
         let (f, url) = fake(vec![Answer::Json(cat)]);
-        let out = std::process::Command::new(env!("CARGO_BIN_EXE_mars"))
-            .args([
-                "analyze",
-                &photo.to_string_lossy(),
-                "--models",
-                &models.to_string_lossy(),
-            ])
-            .args([
-                "--perception-agent",
-                agent,
-                "--llm-url",
-                &url,
-                "--llm-model",
-                "test-model",
-                "--llm-blur-people",
-            ])
-            .env("MARS_LLM_KEY", "sk-from-env")
-            .output()
-            .expect("run mars");
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let r: Value = serde_json::from_slice(&out.stdout).expect("report");
+        let (r, out) = analyze_blurred(photo, &models, &["--perception-agent", agent], &url);
         let labels: Vec<&str> = r["scene"]["objects"]
             .as_array()
             .expect("objects")
@@ -970,6 +946,40 @@ fn sent_image(f: &Fake, i: usize) -> Option<String> {
         .map(str::to_owned)
 }
 
+/// `mars analyze PHOTO --models MODELS ARGS` against the fake endpoint at
+/// `url`, people pixelated, its key from the environment: the report, and
+/// the process's output (it must succeed).
+fn analyze_blurred(
+    photo: &std::path::Path,
+    models: &std::path::Path,
+    args: &[&str],
+    url: &str,
+) -> (Value, std::process::Output) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_mars"))
+        .arg("analyze")
+        .arg(photo)
+        .arg("--models")
+        .arg(models)
+        .args(args)
+        .args([
+            "--llm-url",
+            url,
+            "--llm-model",
+            "test-model",
+            "--llm-blur-people",
+        ])
+        .env("MARS_LLM_KEY", "sk-from-env")
+        .output()
+        .expect("run mars");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r = serde_json::from_slice(&out.stdout).expect("report");
+    (r, out)
+}
+
 #[test]
 fn people_a_model_or_a_robot_did_not_list_are_still_pixelated_for_the_risk_model() {
     let photo = std::path::Path::new("/usr/share/darknet/data/person.jpg");
@@ -999,30 +1009,8 @@ fn people_a_model_or_a_robot_did_not_list_are_still_pixelated_for_the_risk_model
             args.extend(["--detections".into(), detections.to_string_lossy().into()]);
         }
         let (f, url) = fake(script);
-        let out = std::process::Command::new(env!("CARGO_BIN_EXE_mars"))
-            .args([
-                "analyze",
-                &photo.to_string_lossy(),
-                "--models",
-                &models.to_string_lossy(),
-            ])
-            .args(&args)
-            .args([
-                "--llm-url",
-                &url,
-                "--llm-model",
-                "test-model",
-                "--llm-blur-people",
-            ])
-            .env("MARS_LLM_KEY", "sk-from-env")
-            .output()
-            .expect("run mars");
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let r: Value = serde_json::from_slice(&out.stdout).expect("report");
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let (r, _) = analyze_blurred(photo, &models, &args, &url);
         let people = r["scene"]["objects"]
             .as_array()
             .expect("objects")
@@ -1076,35 +1064,13 @@ fn people_a_model_or_a_robot_did_not_list_are_still_pixelated_for_the_risk_model
     }
     // Without a detector to find the people, the photo does not leave.
     let (f, url) = fake(vec![Answer::Json(hazards)]);
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_mars"))
-        .args([
-            "analyze",
-            &photo.to_string_lossy(),
-            "--models",
-            "/nonexistent",
-        ])
-        .args([
-            "--risk-agent",
-            "mllm",
-            "--detections",
-            &detections.to_string_lossy(),
-        ])
-        .args([
-            "--llm-url",
-            &url,
-            "--llm-model",
-            "test-model",
-            "--llm-blur-people",
-        ])
-        .output()
-        .expect("run mars");
-    let _ = std::fs::remove_file(&detections);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    let detections_arg = detections.to_string_lossy().into_owned();
+    let (r, _) = analyze_blurred(
+        photo,
+        std::path::Path::new("/nonexistent"),
+        &["--risk-agent", "mllm", "--detections", &detections_arg],
+        &url,
     );
-    let r: Value = serde_json::from_slice(&out.stdout).expect("report");
     assert_eq!(sent_image(&f, 0), None, "no photo left");
     assert!(
         r["fallbacks"]
