@@ -73,5 +73,5 @@ for agent in ("risk", "evaluation"):
     print(f"{agent}: {n} steps, {first} accepted at once, {repaired} after repair, {n - first - repaired} fell back; "
           f"latency per answer median {statistics.median(l)/1000:.1f} s, max {max(l)/1000:.1f} s" if l else f"{agent}: no answers")
 PY
-MARS_LLM_LIVE_URL="$URL" cargo test --release --locked -p mars-server --test it llm_live::
+MARS_LLM_LIVE_URL="$URL" cargo test --release --locked -p mars-server --test llm_live
 ./target/release/mars compare "${FIXTURES[@]}" "$@" --llm-url "$URL" --llm-model smollm2-135m --llm-timeout-s 120

@@ -7,6 +7,32 @@ export CARGO_TERM_COLOR="${CARGO_TERM_COLOR:-never}"
 
 step() { printf '\n== %s (%s)\n' "$*" "$(date -u +%H:%M:%S)"; }
 
+# Every skipped test says so in one line, here: the Rust and Python tests
+# append to this file (the test harness hides what passing tests print),
+# the lines that libtest, unittest and node print for ignored or skipped
+# tests are added below. Under CI (CI set) any skip fails the run: the
+# tests themselves fail then, and the end of this script checks again.
+export MARS_SKIP_LOG="$(mktemp)"
+under_ci() { case "${CI:-}" in ""|0|false) return 1 ;; *) return 0 ;; esac; }
+# Adds the skip lines of a test run's output (the file $1) to the log.
+collect_skips() {
+  grep -E '^test .* \.\.\. ignored' "$1" | sed 's/^/SKIPPED (ignored by libtest) /' >>"$MARS_SKIP_LOG" || true
+  grep -E '\.\.\. skipped ' "$1" | sed 's/^/SKIPPED (unittest) /' >>"$MARS_SKIP_LOG" || true
+  grep -E '^# (skipped|todo) [1-9]|# (SKIP|TODO)\b' "$1" | sed 's/^/SKIPPED (node --test) /' >>"$MARS_SKIP_LOG" || true
+}
+# Runs a test command, its output shown and kept for collect_skips.
+run_tests() {
+  local out
+  out="$(mktemp)"
+  set +e
+  "$@" 2>&1 | tee "$out"
+  local rc="${PIPESTATUS[0]}"
+  set -e
+  collect_skips "$out"
+  rm -f "$out"
+  return "$rc"
+}
+
 step "toolchain"
 rustc --version
 if ! rustup target list --installed | grep -qx wasm32-unknown-unknown; then
@@ -121,6 +147,8 @@ cargo fmt --all -- --check
 
 step "lint (host, all targets)"
 cargo clippy --workspace --all-targets --locked -- -D warnings
+# The opt-in live model test is no target of `cargo test` (test = false).
+cargo clippy -p mars-server --test llm_live --locked -- -D warnings
 
 step "mars-core and mars-wire for wasm32 (no I/O, no async runtime; cargo xtask below compiles them for the browser)"
 cargo clippy -p mars-core -p mars-wire --target wasm32-unknown-unknown --locked -- -D warnings
@@ -136,14 +164,14 @@ cat "$models_log"
 rm -f "$models_log"
 
 step "tests (unit, integration, property, CLI, perception on real photos, queue on SQLite and PostgreSQL; benches run once as smoke tests)"
-cargo test --workspace --all-targets --locked
+run_tests cargo test --workspace --all-targets --locked
 
 step "doc tests"
-cargo test --workspace --doc --locked
+run_tests cargo test --workspace --doc --locked
 
 step "Python robot client (clients/python, the standard library only) against a real mars serve"
 command -v python3 >/dev/null || { apt-get update -qq && apt-get install -y -qq python3; }
-(cd clients/python && MARS_BIN=../../target/debug/mars python3 -m unittest -v test_mars_robot)
+(cd clients/python && MARS_BIN=../../target/debug/mars run_tests python3 -m unittest -v test_mars_robot)
 
 step "dashboard build: waiting for the build begun above"
 if ! wait "$site"; then
@@ -160,6 +188,18 @@ done
 step "browser tests (end2end/: Playwright on headless Chromium against mars with the site attached, as the release binary has it, copied alone into an empty folder)"
 LONE="$(mktemp -d)"
 ./target/debug/mars attach-site target/site --out "$LONE/mars"
-(cd end2end && MARS_BIN="$LONE/mars" MARS_SITE=embedded npm test)
+(cd end2end && MARS_BIN="$LONE/mars" MARS_SITE=embedded run_tests npm test)
 rm -rf "$LONE"
 echo "screenshots in end2end/artifacts/"
+
+step "skipped tests"
+if [ -s "$MARS_SKIP_LOG" ]; then
+  sort -u "$MARS_SKIP_LOG"
+  if under_ci; then
+    echo "test: under CI a skipped test is a failure (above)" >&2
+    exit 1
+  fi
+else
+  echo "none"
+fi
+rm -f "$MARS_SKIP_LOG"

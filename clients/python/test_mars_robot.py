@@ -24,6 +24,20 @@ DARKNET_DOG = "/usr/share/darknet/data/dog.jpg"
 FIXTURE = ROOT / "tests/fixtures/doorway-blocked-by-chair.json"
 
 
+def skip(reason: str) -> None:
+    """Skips the running test, saying why; under CI (CI set) a skip is a
+    failure, and the line is appended to MARS_SKIP_LOG when it names a file
+    (./scripts/test.sh prints that file at the end)."""
+    line = f"SKIPPED {reason}"
+    if os.environ.get("CI", "").strip() not in ("", "0", "false"):
+        raise AssertionError(f"{line}: under CI a skip is a failure")
+    log = os.environ.get("MARS_SKIP_LOG")
+    if log:
+        with open(log, "a") as f:
+            f.write(f"SKIPPED clients/python: {reason}\n")
+    raise unittest.SkipTest(line)
+
+
 def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -62,7 +76,7 @@ class ClientAgainstMarsServe(unittest.TestCase):
     @classmethod
     def setUpClass(cls):
         if not Path(BIN).is_file():
-            raise unittest.SkipTest(f"SKIPPED: no mars binary at {BIN} (cargo build --release)")
+            skip(f"no mars binary at {BIN} (cargo build --release)")
         cls.dir = tempfile.TemporaryDirectory()
         db = f"sqlite://{cls.dir.name}/mars.db"
         env = {**os.environ, "MARS_ADMIN_PASSWORD": PASSWORD, "RUST_LOG": "warn"}
@@ -155,7 +169,7 @@ class ClientAgainstMarsServe(unittest.TestCase):
         robot = MarsRobot(self.url, self.token)
         photo = Path(DARKNET_DOG).read_bytes() if Path(DARKNET_DOG).is_file() else None
         if photo is None:
-            self.skipTest(f"SKIPPED: no {DARKNET_DOG} (./scripts/test.sh installs darknet's photos)")
+            skip(f"no {DARKNET_DOG} (./scripts/test.sh installs darknet's photos)")
         now = int(time.time() * 1000)
         camera = {"x_m": 2.0, "y_m": 1.0, "z_m": 1.2, "yaw_rad": 1.5708, "pitch_rad": 0.3}
         answer = robot.observe(photo, camera=camera, robot={"x_m": 2.0, "y_m": 0.6, "yaw_rad": 1.5708},

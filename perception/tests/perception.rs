@@ -3,7 +3,12 @@
 //! Debian's `darknet` package (`/usr/share/darknet/data`), which
 //! `./scripts/test.sh` installs. Without them these tests say so and skip,
 //! unless `MARS_REQUIRE_MODELS=1` (set by the test script), which makes a
-//! missing model a failure.
+//! missing model a failure. The labelled household photos of
+//! `../shared/data` are required whenever that folder is there; under CI
+//! every skip is a failure (`tests/support/skip.rs`).
+
+#[path = "../../tests/support/skip.rs"]
+mod skip;
 
 use mars_perception::{ImageError, Perception, PerceptionError, decode_image};
 use std::path::{Path, PathBuf};
@@ -20,14 +25,12 @@ fn models() -> Option<PathBuf> {
     if ok {
         return Some(dir);
     }
-    assert!(
-        std::env::var("MARS_REQUIRE_MODELS").as_deref() != Ok("1"),
-        "models missing in {}: run ./scripts/setup-models.sh",
-        dir.display()
-    );
-    eprintln!(
-        "SKIPPED: models missing in {} (run ./scripts/setup-models.sh)",
-        dir.display()
+    skip::skip_unless_required(
+        "MARS_REQUIRE_MODELS",
+        &format!(
+            "models missing in {} (run ./scripts/setup-models.sh)",
+            dir.display()
+        ),
     );
     None
 }
@@ -35,11 +38,7 @@ fn models() -> Option<PathBuf> {
 /// A model a test needs is missing: a failure under `MARS_REQUIRE_MODELS=1`,
 /// else the test says it skipped and why.
 fn skip_missing(what: &str, fix: &str) {
-    assert!(
-        std::env::var("MARS_REQUIRE_MODELS").as_deref() != Ok("1"),
-        "{what} missing: {fix}"
-    );
-    eprintln!("SKIPPED: {what} missing ({fix})");
+    skip::skip_unless_required("MARS_REQUIRE_MODELS", &format!("{what} missing ({fix})"));
 }
 
 /// The models with the pose model loaded, or `None` (skipped, or a failure
@@ -58,19 +57,9 @@ fn with_pose() -> Option<Perception> {
 }
 
 /// A photo of the shared household set (development data, not in the
-/// repository); `None`, saying it skipped, when it is not present.
+/// repository); `None`, saying it skipped, when the set is not present.
 fn household(name: &str) -> Option<Vec<u8>> {
-    let file = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../shared/data/household")
-        .join(name);
-    let bytes = std::fs::read(&file).ok();
-    if bytes.is_none() {
-        eprintln!(
-            "SKIPPED: {} not present (development data only)",
-            file.display()
-        );
-    }
-    bytes
+    skip::shared_file("household", name)
 }
 
 /// The scene of a shared household photo with the pose model on; `None`
@@ -95,12 +84,10 @@ fn photo(name: &str) -> Option<Vec<u8>> {
     match std::fs::read(&p) {
         Ok(b) => Some(b),
         Err(_) => {
-            assert!(
-                std::env::var("MARS_REQUIRE_MODELS").as_deref() != Ok("1"),
-                "{} missing: apt-get install darknet",
-                p.display()
+            skip::skip_unless_required(
+                "MARS_REQUIRE_MODELS",
+                &format!("{} missing (apt-get install darknet)", p.display()),
             );
-            eprintln!("SKIPPED: {} missing (apt-get install darknet)", p.display());
             None
         }
     }
@@ -342,14 +329,9 @@ fn a_missing_model_names_the_fix() {
 /// user's machine; skipped with a message when absent).
 #[test]
 fn fire_rule_on_the_development_photos() {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/household");
-    if !dir.is_dir() {
-        eprintln!(
-            "SKIPPED: {} not present (development data only)",
-            dir.display()
-        );
+    let Some(dir) = skip::shared_set("household") else {
         return;
-    }
+    };
     let fires = ["10.jpg", "217.jpg", "307.jpg", "334.jpg"];
     let mut flagged = Vec::new();
     for entry in std::fs::read_dir(&dir).expect("read dir") {
@@ -419,14 +401,9 @@ fn the_fall_detector_marks_a_person_on_the_floor_as_lying() {
 #[test]
 fn living_room_photos_show_chairs_a_couch_and_people() {
     let Some(models) = models() else { return };
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/household");
-    if !dir.is_dir() {
-        eprintln!(
-            "SKIPPED: {} not present (development data only)",
-            dir.display()
-        );
+    let Some(dir) = skip::shared_set("household") else {
         return;
-    }
+    };
     let mut p = Perception::load(&models).expect("models");
     let f = labels(
         &mut p,
@@ -676,14 +653,9 @@ fn the_classifier_names_a_stove_and_stairs_and_nothing_on_ordinary_photos() {
             "{sensing:?}"
         );
     }
-    let household = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/household");
-    if !household.is_dir() {
-        eprintln!(
-            "SKIPPED (stove and stairs): {} not present (development data only)",
-            household.display()
-        );
+    let Some(household) = skip::shared_set("household") else {
         return;
-    }
+    };
     let read = |f: &str| std::fs::read(household.join(f)).expect("household photo");
     // A baby reaching for a pan's handle on the hob: the pan says "stove".
     let scene = p.perceive(&read("226.jpg")).expect("perceive").scene;

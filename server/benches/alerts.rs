@@ -153,7 +153,7 @@ fn channel(name: &str, kind: ChannelKind, url: String) -> ChannelConfig {
 
 async fn run(backend: &str, rounds: usize, repeats: usize) -> anyhow::Result<()> {
     let Some(store) = fresh(backend, "alerts").await else {
-        println!("{backend:<8}  skipped: database not reachable");
+        println!("{backend:<8}  skipped: database not reachable (said above)");
         return Ok(());
     };
     store

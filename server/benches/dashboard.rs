@@ -9,6 +9,9 @@
 //! resized to 640 x 480. Without models or photo it says so and measures
 //! nothing.
 
+#[path = "../../tests/support/skip.rs"]
+mod skip;
+
 use axum::Router;
 use axum::body::Body;
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -134,7 +137,10 @@ fn bench(c: &mut Criterion) {
         .map(PathBuf::from)
         .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models"));
     let (Some(photo), Ok(perception)) = (photo_640x480(), Perception::load(&dir)) else {
-        eprintln!("SKIPPED: needs ./scripts/setup-models.sh and /usr/share/darknet/data/dog.jpg");
+        skip::skip_unless_required(
+            "MARS_REQUIRE_MODELS",
+            "needs ./scripts/setup-models.sh and /usr/share/darknet/data/dog.jpg",
+        );
         return;
     };
     let rt = tokio::runtime::Runtime::new().expect("runtime");

@@ -327,7 +327,7 @@ fn main() -> anyhow::Result<()> {
             };
             let tag = format!("{n}_{}", mode as u8);
             let Some(store) = rt.block_on(fresh(backend, &tag)) else {
-                println!("{backend:<9} skipped: not reachable");
+                println!("{backend:<9} skipped: not reachable (said above)");
                 break;
             };
             let f = rt.block_on(round(store, n, plans_per_robot, mode))?;
@@ -353,7 +353,7 @@ fn main() -> anyhow::Result<()> {
     println!("emergency stop (ms, p50 / p99) while {polls} robots hold long polls:");
     for &backend in &backends {
         let Some(store) = rt.block_on(fresh(backend, "stop")) else {
-            println!("{backend:<9} skipped: not reachable");
+            println!("{backend:<9} skipped: not reachable (said above)");
             continue;
         };
         let (p50, p99) = rt.block_on(stop_round(store, polls, stops))?;

@@ -92,7 +92,7 @@ async fn run(
     fleet_s: u64,
 ) -> anyhow::Result<()> {
     let Some(store) = fresh(backend, "watch").await else {
-        println!("{backend}: not reachable, not measured");
+        println!("{backend}: not reachable, not measured (said above)");
         return Ok(());
     };
     let state = AppState::with_analyzer(store.clone(), Settings::default(), analyzer);
@@ -264,9 +264,9 @@ fn main() -> anyhow::Result<()> {
     let perception = match settings.load() {
         Ok(p) => p,
         Err(e) => {
-            println!(
-                "no models in {} ({e}): not measured",
-                settings.models.display()
+            common::skip::skip_unless_required(
+                "MARS_REQUIRE_MODELS",
+                &format!("no models in {} ({e})", settings.models.display()),
             );
             return Ok(());
         }

@@ -9,6 +9,9 @@
 
 use crate::Store;
 
+#[path = "../../tests/support/skip.rs"]
+mod skip;
+
 /// Fresh stores: a SQLite file, and a new PostgreSQL database when reachable.
 pub async fn stores() -> Vec<(String, Store)> {
     stores_with_urls()
@@ -47,13 +50,10 @@ pub async fn stores_with_urls() -> Vec<(String, String, Store)> {
                 Store::connect(&url).await.expect("postgres"),
             ));
         }
-        Err(e) => {
-            assert!(
-                std::env::var("MARS_REQUIRE_POSTGRES").as_deref() != Ok("1"),
-                "PostgreSQL unreachable at {admin}: {e}"
-            );
-            eprintln!("SKIPPED PostgreSQL: unreachable at {admin} ({e})");
-        }
+        Err(e) => skip::skip_unless_required(
+            "MARS_REQUIRE_POSTGRES",
+            &format!("PostgreSQL unreachable at {admin} ({e}); SQLite alone"),
+        ),
     }
     out
 }

@@ -6,6 +6,9 @@
 use mars_storage::Store;
 use serde_json::{Value, json};
 
+#[path = "../../../tests/support/skip.rs"]
+pub mod skip;
+
 /// The bench user's password.
 pub const PASSWORD: &str = "correct horse battery";
 
@@ -20,21 +23,32 @@ pub fn percentile(v: &mut [f64], p: f64) -> f64 {
 }
 
 /// A fresh store: a new SQLite file, or a new database on the PostgreSQL
-/// at `MARS_TEST_POSTGRES` (`None` when it is not reachable).
+/// at `MARS_TEST_POSTGRES` (`None`, said as a skip, when it is not
+/// reachable; a failure under `MARS_REQUIRE_POSTGRES=1` or CI).
 pub async fn fresh(backend: &str, tag: &str) -> Option<Store> {
     match backend {
         "sqlite" => {
             let file =
                 std::env::temp_dir().join(format!("mars-bench-{tag}-{}.db", std::process::id()));
             let _ = std::fs::remove_file(&file);
-            Store::connect(&format!("sqlite://{}", file.display()))
-                .await
-                .ok()
+            match Store::connect(&format!("sqlite://{}", file.display())).await {
+                Ok(s) => Some(s),
+                Err(e) => panic!("a SQLite file at {}: {e}", file.display()),
+            }
         }
         _ => {
             let admin = std::env::var("MARS_TEST_POSTGRES")
                 .unwrap_or_else(|_| "postgres://mars:mars@localhost/mars_test".into());
-            let a = Store::connect(&admin).await.ok()?;
+            let a = match Store::connect(&admin).await {
+                Ok(a) => a,
+                Err(e) => {
+                    skip::skip_unless_required(
+                        "MARS_REQUIRE_POSTGRES",
+                        &format!("PostgreSQL not reachable at {admin} ({e})"),
+                    );
+                    return None;
+                }
+            };
             let db = format!("marsq_bench_{tag}_{}", std::process::id());
             sqlx::query(&format!("DROP DATABASE IF EXISTS {db}"))
                 .execute(a.pool())

@@ -638,11 +638,10 @@ fn mosquitto() -> Option<std::path::PathBuf> {
 impl Broker {
     fn start() -> Option<Broker> {
         let Some(bin) = mosquitto() else {
-            assert!(
-                std::env::var_os("MARS_REQUIRE_MQTT").is_none(),
-                "MARS_REQUIRE_MQTT is set but mosquitto is not installed"
+            crate::skip::skip_unless_required(
+                "MARS_REQUIRE_MQTT",
+                "mosquitto is not installed (apt-get install mosquitto)",
             );
-            eprintln!("SKIPPED: mosquitto is not installed (apt-get install mosquitto)");
             return None;
         };
         let dir = std::env::temp_dir().join(format!("mars-mqtt-{:08x}", rand::random::<u32>()));
@@ -1050,11 +1049,10 @@ impl MailSink {
                 .status()
                 .is_ok_and(|s| s.success());
         if !has {
-            assert!(
-                std::env::var_os("MARS_REQUIRE_SMTP").is_none(),
-                "MARS_REQUIRE_SMTP is set but Debian's python3-aiosmtpd is not installed"
+            crate::skip::skip_unless_required(
+                "MARS_REQUIRE_SMTP",
+                "no SMTP sink (apt-get install python3-aiosmtpd)",
             );
-            eprintln!("SKIPPED: no SMTP sink (apt-get install python3-aiosmtpd)");
             return None;
         }
         let port = std::net::TcpListener::bind("127.0.0.1:0")

@@ -2099,11 +2099,10 @@ pub(crate) fn shared_perception() -> Option<std::sync::Arc<mars_server::analyzer
             ),
         )),
         Err(e) => {
-            assert!(
-                std::env::var("MARS_REQUIRE_MODELS").as_deref() != Ok("1"),
-                "models missing: {e}"
+            crate::skip::skip_unless_required(
+                "MARS_REQUIRE_MODELS",
+                &format!("no models in {} ({e})", dir.display()),
             );
-            eprintln!("SKIPPED: no models in {} ({e})", dir.display());
             None
         }
     }
@@ -2134,12 +2133,10 @@ async fn a_photo_runs_through_perception_into_a_stored_analysis() {
         return;
     };
     if !photo.exists() {
-        assert!(
-            std::env::var("MARS_REQUIRE_MODELS").as_deref() != Ok("1"),
-            "{} missing",
-            photo.display()
+        crate::skip::skip_unless_required(
+            "MARS_REQUIRE_MODELS",
+            &format!("no {}", photo.display()),
         );
-        eprintln!("SKIPPED: no {}", photo.display());
         return;
     }
     for (name, _store, carol) in perception_worlds(&shared).await {

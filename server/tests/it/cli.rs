@@ -299,12 +299,10 @@ fn mars_analyze_takes_a_photo() {
     let dir = crate::common::models_dir();
     let person = "/usr/share/darknet/data/person.jpg";
     if !dir.join("yolov3-tiny.onnx").is_file() || !std::path::Path::new(person).is_file() {
-        assert!(
-            std::env::var("MARS_REQUIRE_MODELS").as_deref() != Ok("1"),
-            "models in {} or {person} missing",
-            dir.display()
+        crate::skip::skip_unless_required(
+            "MARS_REQUIRE_MODELS",
+            &format!("models in {} or {person} missing", dir.display()),
         );
-        eprintln!("SKIPPED: models in {} or {person} missing", dir.display());
         return;
     }
     let o = std::process::Command::new(env!("CARGO_BIN_EXE_mars"))

@@ -31,12 +31,10 @@ fn prepared_models() -> Option<PathBuf> {
         .filter(|f| !f.fall_detector)
         .all(|f| dir.join(f.path).is_file());
     if !all_there {
-        assert!(
-            std::env::var("MARS_REQUIRE_MODELS").as_deref() != Ok("1"),
-            "models missing in {}",
-            dir.display()
+        crate::skip::skip_unless_required(
+            "MARS_REQUIRE_MODELS",
+            &format!("no prepared models in {}", dir.display()),
         );
-        eprintln!("SKIPPED: no prepared models in {}", dir.display());
         return None;
     }
     Some(dir)

@@ -779,14 +779,13 @@ async fn the_server_records_the_perception_calls_with_the_analysis_too() {
     let perception = match mars_perception::Perception::load(&models) {
         Ok(p) if photo.is_file() => p,
         _ => {
-            assert!(
-                std::env::var("MARS_REQUIRE_MODELS").as_deref() != Ok("1"),
-                "models or photo missing"
-            );
-            eprintln!(
-                "SKIPPED: no models in {} or no {}",
-                models.display(),
-                photo.display()
+            crate::skip::skip_unless_required(
+                "MARS_REQUIRE_MODELS",
+                &format!(
+                    "no models in {} or no {}",
+                    models.display(),
+                    photo.display()
+                ),
             );
             return;
         }

@@ -2,8 +2,12 @@
 //! stack, leptos included, so one link instead of eight): the caregiver and
 //! robot APIs in-process on SQLite and PostgreSQL, the dashboard's pages and
 //! forms, the `mars` command line, depth files, the language-model agents
-//! against an in-process OpenAI-compatible server (and, opt-in, a live one),
+//! against an in-process OpenAI-compatible server (`tests/llm_live.rs`, opt-in,
+//! against a live one),
 //! and `mars serve` as a real process.
+
+#[path = "../../../tests/support/skip.rs"]
+mod skip;
 
 mod alerts;
 mod backlog;
@@ -18,7 +22,6 @@ mod downloads;
 mod fuzz;
 mod live;
 mod llm;
-mod llm_live;
 mod observations;
 mod robot_api;
 mod serve;

@@ -476,12 +476,10 @@ pub(crate) fn models_and(photo: &std::path::Path, fall: bool) -> Option<std::pat
     match needed.iter().find(|p| !p.is_file()) {
         None => Some(models),
         Some(missing) => {
-            assert!(
-                std::env::var("MARS_REQUIRE_MODELS").as_deref() != Ok("1"),
-                "{} missing",
-                missing.display()
+            crate::skip::skip_unless_required(
+                "MARS_REQUIRE_MODELS",
+                &format!("{} missing", missing.display()),
             );
-            eprintln!("SKIPPED: {} missing", missing.display());
             None
         }
     }

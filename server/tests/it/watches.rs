@@ -101,11 +101,15 @@ fn darknet(name: &str) -> image::RgbImage {
         .to_rgb8()
 }
 
-fn shared(name: &str) -> Option<image::RgbImage> {
-    let path = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../shared/data")
-        .join(name);
-    image::open(&path).ok().map(|i| i.to_rgb8())
+/// A labelled shared photo (`set/name`); `None` after saying the shared
+/// part is skipped, when the labelled photos are not here.
+fn shared(set: &str, name: &str) -> Option<image::RgbImage> {
+    let bytes = crate::skip::shared_file(set, name)?;
+    Some(
+        image::load_from_memory(&bytes)
+            .unwrap_or_else(|e| panic!("{set}/{name}: {e}"))
+            .to_rgb8(),
+    )
 }
 
 fn jpeg(img: &image::RgbImage, quality: u8) -> Vec<u8> {
@@ -135,18 +139,15 @@ fn frame_sets() -> Vec<Frames> {
         fallen: image::imageops::rotate90(&person),
         up: person,
     }];
-    match (
-        shared("hazards-robots/normal1.jpg"),
-        shared("household/298.jpg"),
-        shared("household/118.jpg"),
-    ) {
-        (Some(empty), Some(fallen), Some(up)) => sets.push(Frames {
+    // Without the labelled photos the shared half is skipped (said once,
+    // a failure under CI) and darknet's photos run alone.
+    if let Some(empty) = shared("hazards-robots", "normal1.jpg") {
+        sets.push(Frames {
             what: "shared (an empty corridor; a woman fallen at the top of the stairs; a toddler standing)",
             empty,
-            fallen,
-            up,
-        }),
-        _ => eprintln!("the labelled shared photos are not present (development data only): darknet's photos alone"),
+            fallen: shared("household", "298.jpg").expect("the set is there"),
+            up: shared("household", "118.jpg").expect("the set is there"),
+        });
     }
     sets
 }

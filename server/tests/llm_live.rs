@@ -1,7 +1,9 @@
 //! Opt-in: the language-model agents against a real OpenAI-compatible
 //! server. `scripts/llm-check.sh` starts llama.cpp's server with
-//! SmolLM2-135M and sets `MARS_LLM_LIVE_URL`; without it this test says it
-//! skipped (the server takes ten minutes to build, too long for every run).
+//! SmolLM2-135M, sets `MARS_LLM_LIVE_URL` and runs this target (`cargo test
+//! --test llm_live`); `cargo test` leaves it out (`test = false`: the
+//! server takes ten minutes to build, too long for every run), and without
+//! the URL it fails.
 
 use mars_core::{Ablation, RobotProfile, SceneDescription, UserProfile};
 use mars_llm::client::ModelClient;
@@ -18,12 +20,8 @@ fn fixture(name: &str) -> SceneDescription {
 
 #[test]
 fn risk_and_evaluation_agents_get_valid_structured_answers_from_a_real_server() {
-    let Ok(url) = std::env::var("MARS_LLM_LIVE_URL") else {
-        eprintln!(
-            "SKIPPED: set MARS_LLM_LIVE_URL (scripts/llm-check.sh does) to run against a real server"
-        );
-        return;
-    };
+    let url = std::env::var("MARS_LLM_LIVE_URL")
+        .expect("MARS_LLM_LIVE_URL names the server (scripts/llm-check.sh starts one and sets it)");
     let mut ep = Endpoint::new(&url, "smollm2-135m", None);
     ep.timeout = Duration::from_secs(120);
     let backends = AgentBackends {
