@@ -321,6 +321,83 @@ fn falls_line(rows: &[(&LabelledPhoto, Found)]) -> String {
     )
 }
 
+/// The headline figures of one half under one set of signals, the ones a
+/// regression floor holds: High found and handed, hazards said clear, High
+/// false alarms on ordinary photos.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Figures {
+    /// Photos in the half.
+    pub photos: usize,
+    /// Labelled High hazards (a family per photo).
+    pub high: usize,
+    /// Of those, found High.
+    pub high_found: usize,
+    /// Of those not found High, handed to a person (a question the plan
+    /// waits on, or a request to look).
+    pub high_handed: usize,
+    /// Labelled hazards the analysis said were checked and not there.
+    pub said_clear: usize,
+    /// Photos with no labelled High hazard ("ordinary photos").
+    pub ordinary: usize,
+    /// Of those, photos given a High risk.
+    pub ordinary_high: usize,
+}
+
+impl Figures {
+    /// The figures of `rows`, photo by photo.
+    pub fn of(rows: &[(&LabelledPhoto, Found)]) -> Figures {
+        let t = tally(rows);
+        let sum = |f: fn(&Tally) -> usize| t.iter().map(|(_, t)| f(t)).sum::<usize>();
+        let ordinary = |p: &LabelledPhoto| p.families(true).is_empty();
+        Figures {
+            photos: rows.len(),
+            high: sum(|t| t.labelled_high),
+            high_found: sum(|t| t.hit_high),
+            high_handed: sum(|t| t.high_asked),
+            said_clear: sum(|t| t.said_clear),
+            ordinary: rows.iter().filter(|(p, _)| ordinary(p)).count(),
+            ordinary_high: rows
+                .iter()
+                .filter(|(p, f)| ordinary(p) && !f.high.is_empty())
+                .count(),
+        }
+    }
+}
+
+/// Reads a labels file.
+pub fn read_labels(path: &Path) -> anyhow::Result<Labels> {
+    serde_json::from_str(
+        &std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?,
+    )
+    .with_context(|| format!("parsing {}", path.display()))
+}
+
+/// What the analyses of `analyzer` find on every photo of `labels` (in
+/// `photos`), photo by photo.
+pub fn found_all<'a>(
+    analyzer: &Analyzer,
+    labels: &'a Labels,
+    photos: &Path,
+) -> anyhow::Result<Vec<(&'a LabelledPhoto, Found)>> {
+    labels
+        .photos
+        .iter()
+        .map(|p| Ok((p, analyse(analyzer, photos, p)?)))
+        .collect()
+}
+
+/// The figures of each half of `all`.
+pub fn figures_per_half(all: &[(&LabelledPhoto, Found)]) -> [(Half, Figures); 2] {
+    Half::ALL.map(|half| {
+        let rows: Vec<(&LabelledPhoto, Found)> = all
+            .iter()
+            .filter(|(p, _)| p.half == half)
+            .map(|(p, f)| (*p, f.clone()))
+            .collect();
+        (half, Figures::of(&rows))
+    })
+}
+
 fn ratio(v: Option<f64>) -> String {
     v.map_or_else(|| "-".into(), |v| format!("{v:.2}"))
 }
@@ -382,11 +459,7 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<ExitCode> {
         );
         return Ok(ExitCode::SUCCESS);
     }
-    let labels: Labels = serde_json::from_str(
-        &std::fs::read_to_string(&a.labels)
-            .with_context(|| format!("reading {}", a.labels.display()))?,
-    )
-    .with_context(|| format!("parsing {}", a.labels.display()))?;
+    let labels = read_labels(&a.labels)?;
     let settings = a
         .perception
         .over(crate::analyzer::PerceptionSettings::default());
@@ -425,11 +498,7 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<ExitCode> {
             p = p.without_open_images();
         }
         let analyzer = Analyzer::with_perception(s, p, None);
-        let mut all = Vec::new();
-        for photo in &labels.photos {
-            let found = analyse(&analyzer, &a.photos, photo)?;
-            all.push((photo, found));
-        }
+        let all = found_all(&analyzer, &labels, &a.photos)?;
         for half in Half::ALL {
             let rows: Vec<(&LabelledPhoto, Found)> = all
                 .iter()
@@ -437,14 +506,6 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<ExitCode> {
                 .map(|(p, f)| (*p, f.clone()))
                 .collect();
             let name = format!("{name}: {} ({} photos)", half.words(), rows.len());
-            let ordinary_high = rows
-                .iter()
-                .filter(|(p, f)| p.families(true).is_empty() && !f.high.is_empty())
-                .count();
-            let ordinary = rows
-                .iter()
-                .filter(|(p, _)| p.families(true).is_empty())
-                .count();
             let asked = rows.iter().filter(|(_, f)| f.asked_to_look).count();
             let asked_fallen = rows
                 .iter()
@@ -456,8 +517,7 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<ExitCode> {
             tables.push((
                 name,
                 tally(&rows),
-                ordinary_high,
-                ordinary,
+                Figures::of(&rows),
                 (asked, asked_fallen),
                 floor_table(&rows),
                 (children_line(&rows), falls_line(&rows)),
@@ -470,17 +530,7 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<ExitCode> {
         labels.photos.len(),
         a.labels.display()
     );
-    for (
-        name,
-        t,
-        ordinary_high,
-        ordinary,
-        (asked, asked_fallen),
-        floor,
-        (children, falls),
-        misses,
-    ) in &tables
-    {
+    for (name, t, figures, (asked, asked_fallen), floor, (children, falls), misses) in &tables {
         println!("\n{name}\n");
         println!(
             "| family | labelled | found there | found elsewhere | recall | precision | said clear there | labelled High | found High there | High not found, asked | High false alarms |"
@@ -501,19 +551,19 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<ExitCode> {
                 t.false_high
             );
         }
-        let sum = |f: fn(&Tally) -> usize| t.iter().map(|(_, t)| f(t)).sum::<usize>();
-        let (high, hit, asked_high) = (
-            sum(|t| t.labelled_high),
-            sum(|t| t.hit_high),
-            sum(|t| t.high_asked),
-        );
+        let Figures {
+            high,
+            high_found,
+            high_handed,
+            said_clear,
+            ordinary,
+            ordinary_high,
+            ..
+        } = figures;
         println!(
-            "\nHigh hazards found High: {hit} of {high}, and {asked_high} more handed to a person (a question the plan waits on, or a request to look); photos with no High hazard given a High risk: {ordinary_high} of {ordinary}"
+            "\nHigh hazards found High: {high_found} of {high}, and {high_handed} more handed to a person (a question the plan waits on, or a request to look); photos with no High hazard given a High risk: {ordinary_high} of {ordinary}"
         );
-        println!(
-            "Labelled hazards the analysis said were checked and not there: {}",
-            sum(|t| t.said_clear)
-        );
+        println!("Labelled hazards the analysis said were checked and not there: {said_clear}");
         println!(
             "Not counted above: a question about a person whose state MARS could not tell (Medium, on the page) on {asked} photos, {asked_fallen} of them with a person labelled High (fallen)"
         );

@@ -61,7 +61,12 @@ pub fn skip_unless_required(flag: &str, reason: &str) {
 /// The labelled development photos' folder, `../shared/data` beside the
 /// workspace (not in the repository).
 pub fn shared_data() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../shared/data")
+    let crate_dir = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let beside = crate_dir
+        .parent()
+        .and_then(Path::parent)
+        .unwrap_or(crate_dir);
+    beside.join("shared/data")
 }
 
 /// `../shared/data/<set>`, or `None` after skipping. When `../shared/data`

@@ -19,6 +19,7 @@ mod dashboard;
 mod depth;
 mod doctor;
 mod downloads;
+mod eval_floor;
 mod fuzz;
 mod live;
 mod llm;
