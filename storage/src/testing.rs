@@ -58,6 +58,81 @@ pub async fn stores_with_urls() -> Vec<(String, String, Store)> {
     out
 }
 
+/// Fresh empty databases (nothing migrated), as (backend, URL): a SQLite
+/// file always, a new PostgreSQL database when reachable (a skip when not,
+/// a failure under `MARS_REQUIRE_POSTGRES=1`).
+pub async fn empty_databases() -> Vec<(String, String)> {
+    let n = rand_suffix();
+    let file = std::env::temp_dir().join(format!("mars-empty-{n}.db"));
+    let mut out = vec![(
+        "sqlite".to_owned(),
+        format!("sqlite://{}?mode=rwc", file.display()),
+    )];
+    let admin = std::env::var("MARS_TEST_POSTGRES")
+        .unwrap_or_else(|_| "postgres://mars:mars@localhost/mars_test".into());
+    match Store::connect(&admin).await {
+        Ok(a) => {
+            let db = format!("marsq_empty_{n}");
+            sqlx::query(&format!("CREATE DATABASE {db}"))
+                .execute(a.pool())
+                .await
+                .expect("create test database");
+            let Some(i) = admin.rfind('/') else {
+                panic!("bad postgres url {admin}")
+            };
+            out.push(("postgres".to_owned(), format!("{}/{db}", &admin[..i])));
+        }
+        Err(e) => skip::skip_unless_required(
+            "MARS_REQUIRE_POSTGRES",
+            &format!("PostgreSQL unreachable at {admin} ({e}); SQLite alone"),
+        ),
+    }
+    out
+}
+
+/// Applies the first `version` migrations to the database at `url` as an
+/// older MARS did (recorded in `mars_migrations`), and returns a plain
+/// connection pool to it, for a test to fill as that version would.
+pub async fn migrated_to(url: &str, version: usize) -> sqlx::AnyPool {
+    sqlx::any::install_default_drivers();
+    let pool = sqlx::any::AnyPoolOptions::new()
+        .max_connections(1)
+        .connect(url)
+        .await
+        .expect("connect");
+    let backend = if url.starts_with("sqlite") {
+        crate::Backend::Sqlite
+    } else {
+        crate::Backend::Postgres
+    };
+    sqlx::query(
+        "CREATE TABLE mars_migrations (version INTEGER PRIMARY KEY, applied_ms BIGINT NOT NULL)",
+    )
+    .execute(&pool)
+    .await
+    .expect("migrations table");
+    for (i, statements) in crate::sql::migrations(backend)
+        .iter()
+        .take(version)
+        .enumerate()
+    {
+        for stmt in statements {
+            sqlx::query(stmt).execute(&pool).await.expect(stmt);
+        }
+        sqlx::query("INSERT INTO mars_migrations (version, applied_ms) VALUES ($1, 0)")
+            .bind(i as i64 + 1)
+            .execute(&pool)
+            .await
+            .expect("recorded");
+    }
+    pool
+}
+
+/// The number of migrations this version of MARS knows.
+pub fn migration_count() -> usize {
+    crate::sql::migrations(crate::Backend::Sqlite).len()
+}
+
 /// A suffix no other test of this run uses: process, counter and clock.
 pub fn rand_suffix() -> String {
     use std::sync::atomic::{AtomicU32, Ordering};
