@@ -733,3 +733,88 @@ fn a_binary_with_the_site_attached_serves_it_alone() {
     assert!(!plain.contains("embedded files"), "{plain}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `mars serve` on PostgreSQL as a process, with another instance (this
+/// test's store) beside it: a robot's long poll over HTTP, held by the
+/// server, is woken by an approval made in the other instance (PostgreSQL's
+/// NOTIFY through the server's listener) and gets the plan's first
+/// command. Without the listener the poll would end with 204 at its 30 s.
+#[test]
+fn mars_serve_on_postgresql_wakes_a_long_poll_for_an_approval_made_elsewhere() {
+    let rt = tokio::runtime::Runtime::new().expect("runtime");
+    let Some((url, store)) = rt.block_on(async {
+        mars_storage::testing::stores_with_urls()
+            .await
+            .into_iter()
+            .find(|(name, _, _)| name == "postgres")
+            .map(|(_, url, store)| (url, store))
+    }) else {
+        crate::skip::skip_unless_required("MARS_REQUIRE_POSTGRES", "PostgreSQL not reachable");
+        return;
+    };
+    let (robot_id, token) = add_robot(&url, "pg-rover");
+    let (server, addr) = start(&url);
+    let _server = Server(server);
+    let (sent, asked) = std::sync::mpsc::channel();
+    let poll = {
+        let (addr, token) = (addr.clone(), token.clone());
+        std::thread::spawn(move || {
+            let mut s = TcpStream::connect(&addr).expect("connect");
+            s.set_read_timeout(Some(Duration::from_secs(40)))
+                .expect("timeout");
+            write!(
+                s,
+                "POST /api/v1/robot/lease?wait_s=30 HTTP/1.1\r\nHost: {addr}\r\nAuthorization: Bearer {token}\r\nContent-Length: 0\r\nConnection: close\r\n\r\n"
+            )
+            .expect("write");
+            sent.send(()).expect("sent");
+            let mut text = String::new();
+            s.read_to_string(&mut text).expect("read");
+            text
+        })
+    };
+    // The approval, elsewhere, once the poll has had time to look and wait
+    // (an approval before it looked would be leased at once and prove
+    // nothing of the wake-up; without the listener the poll looks again
+    // only at its end, 30 s on).
+    asked.recv().expect("the poll was sent");
+    std::thread::sleep(Duration::from_millis(500));
+    let robot = mars_storage::robots::RobotId(robot_id);
+    rt.block_on(async {
+        let report = mars_core::analyze(
+            &mars_core::parse_json(
+                &std::fs::read_to_string(format!(
+                    "{}/../tests/fixtures/doorway-blocked-by-chair.json",
+                    env!("CARGO_MANIFEST_DIR")
+                ))
+                .expect("fixture"),
+            )
+            .expect("scene"),
+            &mars_core::UserProfile::default(),
+            &mars_core::RobotProfile::default(),
+            mars_core::Ablation::default(),
+        );
+        let plan = mars_storage::testing::draft_plan(&store, &report, None).await;
+        store
+            .approve(&plan, robot, None, "user:elsewhere", 3)
+            .await
+            .expect("approve");
+    });
+    let approved = std::time::Instant::now();
+    let answer = poll.join().expect("poll");
+    // Woken, not answered at the end of its wait: well inside the 30 s (a
+    // wake-up takes milliseconds; half the wait is the line between them).
+    assert!(
+        approved.elapsed() < Duration::from_secs(15),
+        "the poll was answered only at the end of its wait: {answer}"
+    );
+    let status = answer.split_whitespace().nth(1).unwrap_or("");
+    assert_eq!(status, "200", "{answer}");
+    let body: serde_json::Value =
+        serde_json::from_str(answer.split("\r\n\r\n").nth(1).unwrap_or("")).expect("json");
+    assert_eq!(body["attempt"], 1, "{body}");
+    assert!(
+        body["plan_id"].as_str().is_some_and(|p| !p.is_empty()),
+        "{body}"
+    );
+}
