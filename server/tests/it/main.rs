@@ -24,6 +24,7 @@ mod fuzz;
 mod live;
 mod llm;
 mod observations;
+mod polls;
 mod robot_api;
 mod serve;
 mod watches;
