@@ -126,7 +126,7 @@ impl Store {
     #[tracing::instrument(name = "storage.put_alert_channel", level = "debug", skip_all)]
     pub async fn put_alert_channel(&self, c: &StoredChannel) -> Result<bool, StoreError> {
         let _turn = self.write_turn().await;
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin().await?;
         let old: Option<(String,)> =
             sqlx::query_as("SELECT name FROM alert_channels WHERE name = $1")
                 .bind(&c.name)
@@ -206,7 +206,7 @@ impl Store {
         subject: &str,
     ) -> Result<bool, StoreError> {
         let _turn = self.write_turn().await;
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin().await?;
         let gone = sqlx::query(delete)
             .bind(key)
             .execute(&mut *tx)
@@ -244,7 +244,7 @@ impl Store {
         by: &str,
     ) -> Result<StoredContact, StoreError> {
         let _turn = self.write_turn().await;
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin().await?;
         let place: Option<(i64,)> =
             sqlx::query_as("SELECT position FROM alert_contacts WHERE username = $1")
                 .bind(user)
@@ -328,7 +328,7 @@ impl Store {
         by: &str,
     ) -> Result<bool, StoreError> {
         let _turn = self.write_turn().await;
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin().await?;
         let order: Vec<(String, i64)> = sqlx::query_as(
             "SELECT username, position FROM alert_contacts ORDER BY position, username",
         )

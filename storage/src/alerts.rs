@@ -543,7 +543,7 @@ impl Store {
     /// Raises an alert outside any other change (a channel that keeps failing).
     pub async fn raise_alert(&self, r: &Raise) -> Result<Raised, StoreError> {
         let _turn = self.write_turn().await;
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin().await?;
         let raised = raise(&mut tx, r).await?;
         tx.commit().await?;
         Ok(raised)
@@ -560,7 +560,7 @@ impl Store {
         analysis_id: Option<i64>,
     ) -> Result<Option<i64>, StoreError> {
         let _turn = self.write_turn().await;
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin().await?;
         let id = resolve_key(&mut tx, key, by, reason, analysis_id).await?;
         tx.commit().await?;
         Ok(id)
@@ -577,7 +577,7 @@ impl Store {
     ) -> Result<AlertRecord, AlertError> {
         {
             let _turn = self.write_turn().await;
-            let mut tx = self.pool().begin().await?;
+            let mut tx = self.begin().await?;
             acknowledge(&mut tx, id, by, note).await?;
             tx.commit().await?;
         }
@@ -594,7 +594,7 @@ impl Store {
     ) -> Result<AlertRecord, AlertError> {
         {
             let _turn = self.write_turn().await;
-            let mut tx = self.pool().begin().await?;
+            let mut tx = self.begin().await?;
             let row: Option<(String, Option<String>, String)> = sqlx::query_as(
                 "SELECT state, resolved_by, resolved_reason FROM alerts WHERE id = $1",
             )
@@ -637,7 +637,7 @@ impl Store {
             return Ok(out);
         }
         let _turn = self.write_turn().await;
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin().await?;
         for (id, plan, room, watched) in due {
             let still: Option<(i64,)> =
                 sqlx::query_as("SELECT id FROM alerts WHERE id = $1 AND state <> 'resolved'")
@@ -705,7 +705,7 @@ impl Store {
         still: bool,
     ) -> Result<(), StoreError> {
         let _turn = self.write_turn().await;
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin().await?;
         if still {
             sqlx::query("UPDATE alerts SET verify_state = 'still' WHERE id = $1")
                 .bind(alert)
@@ -735,7 +735,7 @@ impl Store {
     ) -> Result<Option<AlertRecord>, StoreError> {
         {
             let _turn = self.write_turn().await;
-            let mut tx = self.pool().begin().await?;
+            let mut tx = self.begin().await?;
             let n = sqlx::query(
                 "UPDATE alerts SET climbed = climbed + 1 WHERE id = $1 AND state = 'open'",
             )
@@ -794,7 +794,7 @@ impl Store {
         resend_due_ms: Option<i64>,
     ) -> Result<bool, StoreError> {
         let _turn = self.write_turn().await;
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin().await?;
         let took =
             sqlx::query("UPDATE alert_events SET dispatched = 1 WHERE id = $1 AND dispatched = 0")
                 .bind(event.id)
@@ -862,7 +862,7 @@ impl Store {
         escalated_to: &[String],
     ) -> Result<bool, StoreError> {
         let _turn = self.write_turn().await;
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin().await?;
         let took = sqlx::query(
             "UPDATE alerts SET resend_due_ms = $1, rounds = rounds + 1 WHERE id = $2 AND state = 'open' AND rounds = $3",
         )
@@ -1008,7 +1008,7 @@ impl Store {
             TryResult::Dropped => ("dropped", now, AlertEventKind::Held, "notification_dropped"),
         };
         let _turn = self.write_turn().await;
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin().await?;
         sqlx::query(
             "UPDATE notifications SET status = $1, due_ms = $2, attempts = attempts + $3, host = $4, bytes = $5,
                last_result = $6, delivered_ms = CASE WHEN $1 = 'delivered' THEN $7 ELSE delivered_ms END
@@ -1145,7 +1145,7 @@ impl Store {
     pub async fn ack_by_link(&self, token_hash: &str, now: i64) -> Result<AlertRecord, AlertError> {
         let id = {
             let _turn = self.write_turn().await;
-            let mut tx = self.pool().begin().await?;
+            let mut tx = self.begin().await?;
             let row: Option<(i64, String, i64, Option<i64>)> = sqlx::query_as(
                 "SELECT alert_id, contact, expires_ms, used_ms FROM ack_links WHERE token_hash = $1",
             )

@@ -152,7 +152,19 @@ impl Batcher {
         for j in group {
             query = bind_all(query, &j.request.args);
         }
-        let rows = query.fetch_all(pool).await?;
+        let rows = match query.fetch_all(pool).await {
+            Err(e) if ended_before_running(&e) => {
+                once_more_if_ended(|| {
+                    let mut again = sqlx::query(&list);
+                    for j in group {
+                        again = bind_all(again, &j.request.args);
+                    }
+                    again.fetch_all(pool)
+                })
+                .await?
+            }
+            other => other?,
+        };
         let mut out: Vec<Vec<AnyRow>> = (0..k).map(|_| Vec::new()).collect();
         for row in rows {
             let place: i64 = row.try_get(row.len() - 1)?;
@@ -193,7 +205,43 @@ fn statement(body: &str, k: usize) -> String {
 
 /// One request, a statement of its own.
 async fn alone(r: &Request, pool: &sqlx::AnyPool) -> Result<Vec<AnyRow>, sqlx::Error> {
-    bind_all(sqlx::query(r.body), &r.args).fetch_all(pool).await
+    once_more_if_ended(|| bind_all(sqlx::query(r.body), &r.args).fetch_all(pool)).await
+}
+
+/// Whether the server ended the connection before it ran the statement
+/// (SQLSTATE class 57P: an administrator's `pg_terminate_backend`, a
+/// restart, a server shutting down), so running it again cannot run it twice.
+pub(crate) fn ended_before_running(e: &sqlx::Error) -> bool {
+    match e {
+        sqlx::Error::Database(db) => db.code().is_some_and(|c| c.starts_with("57P")),
+        _ => false,
+    }
+}
+
+/// Connections of a pool an ended one may be followed by: the pool's
+/// largest size, and one more.
+pub(crate) const ENDED_RETRIES: usize = 17;
+
+/// Runs `statement`, and again (on another connection of the pool) while
+/// the server had ended the connection it got, at most [`ENDED_RETRIES`]
+/// times: a connection that sat idle for less than the pool's check
+/// interval is not pinged, so after a server restart or a proxy's cut the
+/// first use of each finds it ended. An ended connection is dropped.
+pub(crate) async fn once_more_if_ended<T, F, Fut>(statement: F) -> Result<T, sqlx::Error>
+where
+    F: Fn() -> Fut,
+    Fut: std::future::Future<Output = Result<T, sqlx::Error>>,
+{
+    let mut tries = 0;
+    loop {
+        match statement().await {
+            Err(e) if ended_before_running(&e) && tries < ENDED_RETRIES => {
+                tries += 1;
+                tracing::info!(error = %e, tries, "the database had ended a connection: the statement runs again on another");
+            }
+            other => return other,
+        }
+    }
 }
 
 fn reply(jobs: Vec<Job>, out: Vec<Result<Vec<AnyRow>, sqlx::Error>>) {

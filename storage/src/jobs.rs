@@ -86,7 +86,7 @@ impl Store {
     ) -> Result<(i64, u64), StoreError> {
         let now = at_ms;
         let _turn = self.write_turn().await;
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin().await?;
         let replaced = sqlx::query(
             "UPDATE analysis_jobs SET status = 'superseded', done_ms = $1,
                  result = 'replaced by a newer frame before it was analysed'

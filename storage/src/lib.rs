@@ -211,6 +211,14 @@ async fn checked(
     Ok(true)
 }
 
+/// A transaction on `pool`, its `BEGIN` sent again on another connection
+/// while the server had ended the one it got (nothing ran on it yet).
+pub(crate) async fn begin_on(
+    pool: &AnyPool,
+) -> Result<sqlx::Transaction<'static, sqlx::Any>, sqlx::Error> {
+    batch::once_more_if_ended(|| pool.begin()).await
+}
+
 impl Store {
     /// Connects and applies the schema. `sqlite://path` creates the file.
     #[tracing::instrument(name = "storage.connect", level = "debug", skip_all)]
@@ -389,6 +397,11 @@ impl Store {
         }
     }
 
+    /// A transaction on the main pool: see [`begin_on`].
+    pub(crate) async fn begin(&self) -> Result<sqlx::Transaction<'static, sqlx::Any>, sqlx::Error> {
+        begin_on(&self.pool).await
+    }
+
     /// The connection kept for emergency stops (opened at the first).
     pub(crate) fn urgent_pool(&self) -> &AnyPool {
         &self.urgent
@@ -398,7 +411,7 @@ impl Store {
     /// instances starting at once apply each exactly once.
     async fn migrate(&self) -> Result<(), StoreError> {
         let _turn = self.write_turn().await;
-        let mut tx = self.pool.begin().await?;
+        let mut tx = self.begin().await?;
         if let Some(lock) = sql::migration_lock(self.backend) {
             tx.execute(lock).await?;
         }

@@ -302,7 +302,7 @@ impl Store {
         let scene = serde_json::to_string(&a.report.scene).map_err(corrupt("scene"))?;
         let report = serde_json::to_string(a.report).map_err(corrupt("report"))?;
         let _turn = self.write_turn().await;
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin().await?;
         let (id,): (i64,) = sqlx::query_as(
             "INSERT INTO analyses (created_ms, created_by, parent_id, photo_hash, depth_hash, profile_version_id, robot_version_id, scene, report, room_id)
              VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10) RETURNING id",
@@ -634,7 +634,7 @@ impl Store {
         let commands: Vec<Command> =
             mars_core::command::commands_from_plan(&plan, &scene, start, stamp_s);
         let _turn = self.write_turn().await;
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin().await?;
         // The robot's row first: an emergency stop holds it while it cancels,
         // so an approval either sees the stop (and is refused) or is done
         // before the stop looks for commands to cancel, never in between.
@@ -723,7 +723,7 @@ impl Store {
             ));
         }
         let _turn = self.write_turn().await;
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin().await?;
         decide(
             &mut tx,
             id,
@@ -746,7 +746,7 @@ impl Store {
     pub async fn cancel_plan(&self, id: &str, actor: &str) -> Result<PlanRecord, PlanError> {
         let now = now_ms();
         let _turn = self.write_turn().await;
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin().await?;
         let moved = sqlx::query(
             "UPDATE plans SET status = $3, updated_ms = $1 WHERE id = $2 AND status IN ($4, $5, $6)",
         )
@@ -799,7 +799,7 @@ impl Store {
     ) -> Result<PlanRecord, PlanError> {
         let now = now_ms();
         let _turn = self.write_turn().await;
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin().await?;
         // Write first: SQLite's write lock, PostgreSQL's row lock on the plan.
         let moved = sqlx::query(
             "UPDATE plans SET status = $1, updated_ms = $2 WHERE id = $3 AND status = $4",

@@ -142,7 +142,7 @@ impl Store {
             ));
         }
         let _turn = self.write_turn().await;
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin().await?;
         let vid = match insert(&mut tx, name, body, actor).await {
             Err(StoreError::Db(sqlx::Error::Database(d))) if d.is_unique_violation() => {
                 return Err(ProfileError::Exists {
@@ -178,7 +178,7 @@ impl Store {
         actor: &str,
     ) -> Result<ProfileVersion, ProfileError> {
         let _turn = self.write_turn().await;
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin().await?;
         // Write first (SQLite's lock), then read the kind and the next number.
         let touched = sqlx::query("UPDATE profiles SET created_ms = created_ms WHERE id = $1")
             .bind(profile_id)

@@ -284,7 +284,7 @@ impl Store {
         actor: &str,
     ) -> Result<(), QueueError> {
         let _turn = self.write_turn().await;
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin().await?;
         enqueue_in(&mut tx, plan_id, robot, commands, max_attempts).await?;
         audit(
             &mut *tx,
@@ -317,7 +317,7 @@ impl Store {
         let mut failed = 0;
         for (robot,) in robots {
             let _turn = self.write_turn().await;
-            let mut tx = self.pool().begin().await?;
+            let mut tx = self.begin().await?;
             if let Some(lock) = sql::lock_robot(self.backend()) {
                 sqlx::query(lock).bind(robot).execute(&mut *tx).await?;
             }
@@ -480,7 +480,7 @@ impl Store {
     async fn fail_expired(&self, robot: RobotId, now: i64) -> Result<usize, QueueError> {
         let failed = {
             let _turn = self.write_turn().await;
-            let mut tx = self.pool().begin().await?;
+            let mut tx = self.begin().await?;
             if let Some(lock) = sql::lock_robot(self.backend()) {
                 sqlx::query(lock).bind(robot.0).execute(&mut *tx).await?;
             }
@@ -508,7 +508,7 @@ impl Store {
         let robot = caller.robot;
         let now = now_ms();
         let turn = self.write_turn().await;
-        let mut tx = self.queue_pool().begin().await?;
+        let mut tx = crate::begin_on(self.queue_pool()).await?;
         // PostgreSQL: serialise this robot's leases across instances. SQLite:
         // the dead-letter update that opens the lease statement is a write.
         if let Some(lock) = sql::lock_robot(self.backend()) {
@@ -568,7 +568,7 @@ impl Store {
         {
             // Undo the claim (it never reached the robot), then hold the plan.
             tx.rollback().await?;
-            let mut tx = self.queue_pool().begin().await?;
+            let mut tx = crate::begin_on(self.queue_pool()).await?;
             if let Some(lock) = sql::lock_robot(self.backend()) {
                 sqlx::query(lock).bind(robot.0).execute(&mut *tx).await?;
             }
@@ -794,7 +794,7 @@ impl Store {
         }
         self.check(caller).await?;
         let _turn = self.write_turn().await;
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin().await?;
         // Write first: takes SQLite's write lock, and PostgreSQL's row lock.
         sqlx::query("UPDATE commands SET updated_ms = updated_ms WHERE id = $1 AND robot_id = $2")
             .bind(id)

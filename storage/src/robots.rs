@@ -143,7 +143,7 @@ impl Store {
     ) -> Result<(RobotId, Token), StoreError> {
         let token = Token::new();
         let _turn = self.write_turn().await;
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin().await?;
         let (id,): (i64,) = sqlx::query_as(
             "INSERT INTO robots (name, token_hash, created_ms, profile_id) VALUES ($1, $2, $3, $4) RETURNING id",
         )
@@ -286,7 +286,7 @@ impl Store {
         battery_pct: Option<u8>,
     ) -> Result<Option<(bool, bool)>, StoreError> {
         let _turn = self.write_turn().await;
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin().await?;
         // A write first (SQLite then holds the write lock): whether its
         // connection had been lost.
         let was_lost =
@@ -334,7 +334,7 @@ impl Store {
         actor: &str,
     ) -> Result<bool, StoreError> {
         let _turn = self.write_turn().await;
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin().await?;
         let done = if in_service {
             sqlx::query("UPDATE robots SET out_of_service_ms = NULL WHERE id = $1")
                 .bind(robot.0)
@@ -384,7 +384,7 @@ impl Store {
         rooms.sort_unstable();
         rooms.dedup();
         let _turn = self.write_turn().await;
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin().await?;
         let known: Option<(i64,)> = sqlx::query_as("SELECT id FROM robots WHERE id = $1")
             .bind(robot.0)
             .fetch_optional(&mut *tx)
@@ -456,7 +456,7 @@ impl Store {
     pub async fn sweep_lost_robots(&self, heartbeat_limit_ms: i64) -> Result<Vec<i64>, StoreError> {
         let now = now_ms();
         let _turn = self.write_turn().await;
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin().await?;
         // Claimed in one statement: another instance's sweep finds them taken.
         let lost: Vec<(i64, String, i64)> = sqlx::query_as(
             "UPDATE robots SET lost_ms = $1
@@ -517,7 +517,7 @@ impl Store {
     pub async fn emergency_stop(&self, robot: RobotId, actor: &str) -> Result<bool, StoreError> {
         let now = now_ms();
         // Its own connection: a stop never queues behind other requests for one.
-        let mut tx = self.urgent_pool().begin().await?;
+        let mut tx = crate::begin_on(self.urgent_pool()).await?;
         let stopped =
             sqlx::query("UPDATE robots SET stopped_ms = COALESCE(stopped_ms, $1) WHERE id = $2")
                 .bind(now)
@@ -585,7 +585,7 @@ impl Store {
     #[tracing::instrument(name = "storage.resume_robot", level = "debug", skip_all, fields(robot = robot.0, actor))]
     pub async fn resume_robot(&self, robot: RobotId, actor: &str) -> Result<bool, StoreError> {
         let _turn = self.write_turn().await;
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin().await?;
         let done = sqlx::query("UPDATE robots SET stopped_ms = NULL WHERE id = $1")
             .bind(robot.0)
             .execute(&mut *tx)
@@ -666,7 +666,7 @@ impl Store {
     ) -> Result<Option<(String, Token)>, StoreError> {
         let token = Token::new();
         let _turn = self.write_turn().await;
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin().await?;
         let name: Option<(String,)> =
             sqlx::query_as("UPDATE robots SET token_hash = $1 WHERE id = $2 RETURNING name")
                 .bind(hash(&token))
@@ -699,7 +699,7 @@ impl Store {
         // The hash of a token nobody holds (never shown).
         let nobody = hash(&Token::new());
         let _turn = self.write_turn().await;
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin().await?;
         let done = sqlx::query("UPDATE robots SET token_hash = $1 WHERE id = $2")
             .bind(format!("revoked:{nobody}"))
             .bind(robot.0)

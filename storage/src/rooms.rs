@@ -74,7 +74,7 @@ impl Store {
             return Err(RoomError::BadName);
         }
         let _turn = self.write_turn().await;
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin().await?;
         let taken: Option<(i64,)> = sqlx::query_as("SELECT id FROM rooms WHERE name = $1")
             .bind(name)
             .fetch_optional(&mut *tx)
@@ -160,7 +160,7 @@ impl Store {
         by: &str,
     ) -> Result<Vec<i64>, RoomError> {
         let _turn = self.write_turn().await;
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin().await?;
         // Write first: SQLite takes the write lock here, not at the count.
         sqlx::query("UPDATE rooms SET name = name WHERE id = $1")
             .bind(room)
@@ -214,7 +214,7 @@ impl Store {
     #[tracing::instrument(name = "storage.remove_fact", level = "debug", skip_all)]
     pub async fn remove_fact(&self, room: i64, fact: i64, by: &str) -> Result<(), RoomError> {
         let _turn = self.write_turn().await;
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin().await?;
         let done = sqlx::query(
             "UPDATE room_facts SET removed_ms = $1, removed_by = $2
              WHERE id = $3 AND room_id = $4 AND removed_ms IS NULL",

@@ -210,7 +210,7 @@ impl Store {
         }
         let phc = hash_password(password)?;
         let _turn = self.write_turn().await;
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin().await?;
         let inserted: Result<(i64,), sqlx::Error> = sqlx::query_as(
             "INSERT INTO users (username, password_hash, roles, created_ms) VALUES ($1, $2, $3, $4) RETURNING id",
         )
@@ -360,7 +360,7 @@ impl Store {
             expires_ms: now + SESSION_MS,
         };
         let _turn = self.write_turn().await;
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin().await?;
         for (key, _, _) in &keys {
             sqlx::query("DELETE FROM login_failures WHERE username = $1")
                 .bind(key)
@@ -509,7 +509,7 @@ impl Store {
     #[tracing::instrument(name = "storage.unlock", level = "debug", skip_all)]
     pub async fn unlock(&self, name: Option<&str>, actor: &str) -> Result<u64, StoreError> {
         let _turn = self.write_turn().await;
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin().await?;
         let forgotten = match name {
             Some(name) => {
                 let id: Option<(i64,)> = sqlx::query_as("SELECT id FROM users WHERE username = $1")
@@ -623,7 +623,7 @@ impl Store {
     #[tracing::instrument(name = "storage.end_sessions", level = "debug", skip_all)]
     pub async fn end_sessions(&self, user: &User, keep: Option<&str>) -> Result<u64, StoreError> {
         let _turn = self.write_turn().await;
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin().await?;
         let done = sqlx::query("DELETE FROM sessions WHERE user_id = $1 AND token_hash <> $2")
             .bind(user.id)
             .bind(keep.map(sha256).unwrap_or_default())
@@ -710,7 +710,7 @@ impl Store {
         actor: &str,
     ) -> Result<SetDisabled, StoreError> {
         let _turn = self.write_turn().await;
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin().await?;
         let enabled: Vec<(i64, String)> =
             sqlx::query_as(super::sql::enabled_accounts(self.backend()))
                 .fetch_all(&mut *tx)
@@ -756,7 +756,7 @@ impl Store {
     #[tracing::instrument(name = "storage.logout", level = "debug", skip_all)]
     pub async fn logout(&self, token: &str, user: &User) -> Result<(), StoreError> {
         let _turn = self.write_turn().await;
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin().await?;
         sqlx::query("DELETE FROM sessions WHERE token_hash = $1")
             .bind(sha256(token))
             .execute(&mut *tx)

@@ -172,7 +172,7 @@ impl Store {
             .map(|v| serde_json::to_string(&v).map_err(corrupt))
             .transpose()?;
         let _turn = self.write_turn().await;
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin().await?;
         let (id,): (i64,) = sqlx::query_as(
             "INSERT INTO watches (room_id, kind, url, username, secret, robot_id, viewpoint,
                  every_s, night_every_s, night_hours, created_by, created_ms, next_run_ms)
@@ -217,7 +217,7 @@ impl Store {
     #[tracing::instrument(name = "storage.remove_watch", level = "debug", skip_all)]
     pub async fn remove_watch(&self, id: i64, by: &str) -> Result<bool, StoreError> {
         let _turn = self.write_turn().await;
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin().await?;
         let done =
             sqlx::query("UPDATE watches SET removed_ms = $1 WHERE id = $2 AND removed_ms IS NULL")
                 .bind(now_ms())
@@ -328,7 +328,7 @@ impl Store {
     /// watch.
     pub async fn look_now(&self, id: i64, by: &str, why: &str) -> Result<bool, StoreError> {
         let _turn = self.write_turn().await;
-        let mut tx = self.pool().begin().await?;
+        let mut tx = self.begin().await?;
         let done =
             sqlx::query("UPDATE watches SET next_run_ms = $1 WHERE id = $2 AND removed_ms IS NULL")
                 .bind(now_ms())

@@ -1261,9 +1261,9 @@ async fn after_postgresql_ends_the_stores_connections_the_queue_goes_on() {
         .await
         .expect("terminate");
         assert!(ended >= 1, "the store held connections");
-        // A connection that sat idle is checked before its next use, so the
-        // ended ones are replaced rather than failing the next calls.
-        tokio::time::sleep(Duration::from_millis(1_200)).await;
+        // At once, before any connection has sat idle long enough to be
+        // checked: the queue's statements find theirs ended, and run again
+        // on another rather than failing the robot's calls.
         s.ack(robot, l.id, &l.lease_token, &Outcome::Succeeded)
             .await
             .expect("ack after the connections ended");
