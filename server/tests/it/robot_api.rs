@@ -294,12 +294,20 @@ async fn bad_requests_get_clear_4xx_and_change_nothing() {
     );
 }
 
-/// 200 robots long-polling at once (the SQLite pool has 4 connections):
-/// an emergency stop still answers at once and the stopped robot's poll
-/// answers 423 straight away; a second poll of one robot ends its first.
+/// 200 robots long-polling at once (the SQLite pool has 4 connections,
+/// PostgreSQL's 16) while eight more robots lease and ack commands as fast
+/// as they can: an emergency stop still answers at once and the stopped
+/// robot's poll answers 423 straight away; a second poll of one robot ends
+/// its first. On both backends.
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
-async fn an_emergency_stop_is_not_starved_by_200_long_polls() {
-    let (_, store, _, _) = setup().await;
+async fn an_emergency_stop_is_not_starved_by_200_long_polls_and_a_busy_queue() {
+    for (name, store) in crate::common::stores().await {
+        stop_under_load(&name, store).await;
+    }
+}
+
+async fn stop_under_load(name: &str, store: Store) {
+    use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
     store
         .create_user(
             "carol",
@@ -343,8 +351,54 @@ async fn an_emergency_stop_is_not_starved_by_200_long_polls() {
         }
         tokio::time::sleep(std::time::Duration::from_millis(50)).await;
     }
-    assert_eq!(wakers.waiting(), 200, "every poll is waiting");
-    // A caregiver signs in and stops the first poller.
+    assert_eq!(wakers.waiting(), 200, "{name}: every poll is waiting");
+    // Eight busy robots: each enqueues a plan, leases and acks its commands,
+    // again and again, until the stop has been answered.
+    let done = std::sync::Arc::new(AtomicBool::new(false));
+    let acks = std::sync::Arc::new(AtomicUsize::new(0));
+    let mut busy = Vec::new();
+    for i in 0..8 {
+        let (robot, token) = store
+            .register_robot(&format!("busy-{i}"))
+            .await
+            .expect("robot");
+        let (app, store, done, acks) = (app.clone(), store.clone(), done.clone(), acks.clone());
+        let token = token.expose().to_owned();
+        busy.push(tokio::spawn(async move {
+            let mut k = 0;
+            while !done.load(Ordering::SeqCst) {
+                store
+                    .enqueue(
+                        &format!("busy-{i}-{k}"),
+                        robot,
+                        &mars_storage::testing::commands(2),
+                        3,
+                        "caregiver:1",
+                    )
+                    .await
+                    .expect("enqueue");
+                k += 1;
+                for _ in 0..2 {
+                    let (status, lease) =
+                        call(&app, "POST", "/api/v1/robot/lease", Some(&token), None).await;
+                    assert_eq!(status, StatusCode::OK, "{lease}");
+                    let body = serde_json::json!({
+                        "lease_token": lease["lease_token"], "outcome": "succeeded"
+                    })
+                    .to_string();
+                    let uri = format!("/api/v1/robot/commands/{}/ack", lease["id"]);
+                    let (status, answer) =
+                        call(&app, "POST", &uri, Some(&token), Some(&body)).await;
+                    assert_eq!(status, StatusCode::OK, "{answer}");
+                    acks.fetch_add(1, Ordering::SeqCst);
+                }
+            }
+        }));
+    }
+    while acks.load(Ordering::SeqCst) < 16 {
+        tokio::time::sleep(std::time::Duration::from_millis(10)).await;
+    }
+    // A caregiver signs in and stops the first poller, amid all of it.
     let (cookie, csrf) = crate::common::sign_in(&app, "carol", "correct horse battery").await;
     let (stopped, _) = &tokens[0];
     let stop = Request::post(format!("/api/v1/robots/{stopped}/stop"))
@@ -352,18 +406,34 @@ async fn an_emergency_stop_is_not_starved_by_200_long_polls() {
         .header("x-csrf-token", &csrf)
         .body(Body::empty())
         .expect("request");
+    let before = acks.load(Ordering::SeqCst);
     let res = tokio::time::timeout(std::time::Duration::from_secs(5), app.clone().oneshot(stop))
         .await
-        .expect("the stop answered within 5 s")
+        .unwrap_or_else(|_| panic!("{name}: the stop did not answer within 5 s"))
         .expect("response");
-    assert_eq!(res.status(), StatusCode::OK);
+    assert_eq!(res.status(), StatusCode::OK, "{name}");
     let mut polls = polls.into_iter();
     let first = polls.next().expect("first poll");
     let status = tokio::time::timeout(std::time::Duration::from_secs(5), first)
         .await
-        .expect("the stopped robot's poll answered at once")
+        .unwrap_or_else(|_| panic!("{name}: the stopped robot's poll did not answer at once"))
         .expect("task");
-    assert_eq!(status, StatusCode::LOCKED);
+    assert_eq!(status, StatusCode::LOCKED, "{name}");
+    // The busy robots went on while the stop was asked and answered.
+    for _ in 0..500 {
+        if acks.load(Ordering::SeqCst) > before + 16 {
+            break;
+        }
+        tokio::time::sleep(std::time::Duration::from_millis(10)).await;
+    }
+    assert!(
+        acks.load(Ordering::SeqCst) > before + 16,
+        "{name}: the queue stood still around the stop"
+    );
+    done.store(true, Ordering::SeqCst);
+    for b in busy {
+        b.await.expect("a busy robot's calls all succeeded");
+    }
     // A second poll of one robot ends the robot's first (204), not both waiting.
     let (_, t) = &tokens[1];
     let again = tokio::spawn({
@@ -385,7 +455,7 @@ async fn an_emergency_stop_is_not_starved_by_200_long_polls() {
         .await
         .expect("the older poll ended")
         .expect("task");
-    assert_eq!(status, StatusCode::NO_CONTENT);
+    assert_eq!(status, StatusCode::NO_CONTENT, "{name}");
     again.abort();
     for p in polls {
         p.abort();
