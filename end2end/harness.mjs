@@ -34,11 +34,24 @@ export async function startServer() {
   const out = execFileSync(bin, ['add-robot', '--database', db, 'robo-1'], { env, cwd }).toString();
   const token = out.match(/token: (\S+)/)?.[1];
   if (!token) throw new Error(`no token in: ${out}`);
-  const port = 18000 + Math.floor(Math.random() * 2000);
-  const url = `http://127.0.0.1:${port}`;
+  // Port 0: the system picks a free one, and the server says which.
   const siteArgs = embedded ? [] : ['--site', site];
-  const proc = spawn(bin, ['serve', '--database', db, '--listen', `127.0.0.1:${port}`,
-    ...siteArgs, '--models', models, '--lease-s', '10'], { env, cwd, stdio: ['ignore', 'inherit', 'inherit'] });
+  const proc = spawn(bin, ['serve', '--database', db, '--listen', '127.0.0.1:0',
+    ...siteArgs, '--models', models, '--lease-s', '10'], { env, cwd, stdio: ['ignore', 'inherit', 'pipe'] });
+  const url = await new Promise((resolveUrl, reject) => {
+    let seen = '';
+    const timer = setTimeout(() => reject(new Error(`mars serve did not say where it listens: ${seen}`)), 60_000);
+    proc.on('exit', (code) => reject(new Error(`mars serve exited (${code}): ${seen}`)));
+    proc.stderr.on('data', (chunk) => {
+      process.stderr.write(chunk);
+      seen += chunk.toString();
+      const m = seen.match(/mars: listening on (http:\/\/\S+)/);
+      if (m) {
+        clearTimeout(timer);
+        resolveUrl(m[1].replace(/\/$/, ''));
+      }
+    });
+  });
   for (let i = 0; i < 300; i++) {
     try {
       const r = await fetch(`${url}/api/v1/status`);
@@ -56,6 +69,15 @@ export async function startBrowser() {
     args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
       '--disable-background-networking', '--disable-component-update', '--disable-sync'],
   });
+}
+
+/** Uploads `file` on the upload page; the new analysis's id. */
+export async function uploadPhoto(page, url, file) {
+  await page.goto(`${url}/upload`);
+  await page.locator('#photos').setInputFiles(file);
+  await page.getByRole('button', { name: 'Upload and analyse' }).click();
+  await page.waitForURL(/\/analyses\/\d+/, { timeout: 60_000 });
+  return Number(page.url().match(/analyses\/(\d+)/)[1]);
 }
 
 export async function signIn(page, url) {

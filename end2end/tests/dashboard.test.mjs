@@ -8,7 +8,7 @@ import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import { join } from 'node:path';
 import { readFileSync, writeFileSync } from 'node:fs';
-import { startServer, startBrowser, signIn, axe, runRobot, hydrated, artifacts, photos, pageErrors } from '../harness.mjs';
+import { startServer, startBrowser, signIn, axe, runRobot, hydrated, uploadPhoto, artifacts, photos, pageErrors } from '../harness.mjs';
 
 let server;
 let browser;
@@ -32,14 +32,6 @@ async function accessible(page, name) {
   const violations = await axe(page);
   pagesChecked.set(name, violations.length);
   assert.deepEqual(violations, [], `${name}: serious or critical accessibility violations`);
-}
-
-async function uploadPhoto(page, url, file) {
-  await page.goto(`${url}/upload`);
-  await page.locator('#photos').setInputFiles(file);
-  await page.getByRole('button', { name: 'Upload and analyse' }).click();
-  await page.waitForURL(/\/analyses\/\d+/, { timeout: 60_000 });
-  return Number(page.url().match(/analyses\/(\d+)/)[1]);
 }
 
 test('upload, hazards, live re-ranking, approval, and a robot carrying it out', async () => {
@@ -252,7 +244,9 @@ test('a non-image upload shows an error and keeps the page usable', async () => 
 test('phone width: every page reflows to one column', async () => {
   const page = await browser.newPage({ viewport: { width: 390, height: 844 } });
   await signIn(page, server.url);
-  for (const path of ['/', '/upload', '/analyses/1', '/profiles', '/approvals', '/robots', '/audit']) {
+  // An analysis of its own: the test does not lean on another's data.
+  const id = await uploadPhoto(page, server.url, join(photos, 'person.jpg'));
+  for (const path of ['/', '/upload', `/analyses/${id}`, '/profiles', '/approvals', '/robots', '/audit']) {
     await page.goto(`${server.url}${path}`);
     await page.locator('main h1').first().waitFor();
     await page.waitForLoadState('networkidle');
@@ -261,7 +255,7 @@ test('phone width: every page reflows to one column', async () => {
       .slice(0, 5).map((e) => `${e.tagName}.${e.className}`));
     const width = await page.evaluate(() => document.documentElement.scrollWidth);
     assert.ok(width <= 390, `${path}: no horizontal scrolling at phone width (page is ${width}px wide: ${wide.join(', ')})`);
-    await shot(page, path === '/' ? 'phone-home' : `phone${path.replaceAll('/', '-')}`);
+    await shot(page, path === '/' ? 'phone-home' : `phone${path.replace(/\d+$/, 'N').replaceAll('/', '-')}`);
   }
   await page.close();
 });
@@ -308,8 +302,10 @@ test('keyboard only: skip link, sign in, and the approval form in focus order', 
   await page.keyboard.type('correct horse battery');
   await page.keyboard.press('Enter');
   await page.waitForURL(`${server.url}/?notice=*`);
-  // Every control of the analysis page is reachable, in reading order.
-  await page.goto(`${server.url}/analyses/1`);
+  // Every control of the analysis page is reachable, in reading order (an
+  // analysis of its own: the test does not lean on another's data).
+  const id = await uploadPhoto(page, server.url, join(photos, 'dog.jpg'));
+  await page.goto(`${server.url}/analyses/${id}`);
   await page.locator('ol.risks > li').first().waitFor();
   const seen = [];
   for (let i = 0; i < 60; i++) {
@@ -324,5 +320,29 @@ test('keyboard only: skip link, sign in, and the approval form in focus order', 
   assert.ok(ids.indexOf('show-objects') >= 0 && ids.indexOf('show-objects') < ids.indexOf('show-path'));
   const unseen = seen.filter((s) => s.tag !== 'BODY' && !s.outline);
   assert.deepEqual(unseen, [], 'focus is always visible');
+  await ctx.close();
+});
+
+test('sign out: the button ends the session, for the pages and the API alike', async () => {
+  const ctx = await browser.newContext();
+  const page = await ctx.newPage();
+  const errors = pageErrors(page);
+  await signIn(page, server.url);
+  await hydrated(page);
+  const me = () => page.evaluate(async () => (await fetch('/api/v1/auth/me')).status);
+  assert.equal(await me(), 200, 'signed in');
+  const before = await ctx.cookies();
+  await page.getByRole('button', { name: 'Sign out' }).click();
+  await page.waitForURL(`${server.url}/sign-in?notice=*`);
+  await page.getByText('Signed out.').waitFor();
+  assert.equal(await me(), 401, 'the API no longer knows the session');
+  // The old cookie, sent again, is refused: the session ended on the server.
+  const old = before.find((c) => c.name.includes('session'));
+  assert.ok(old, `a session cookie: ${before.map((c) => c.name)}`);
+  const again = await fetch(`${server.url}/api/v1/auth/me`, { headers: { cookie: `${old.name}=${old.value}` } });
+  assert.equal(again.status, 401);
+  await page.goto(`${server.url}/approvals`);
+  await page.getByRole('link', { name: 'Sign in' }).first().waitFor();
+  assert.deepEqual(errors, []);
   await ctx.close();
 });
