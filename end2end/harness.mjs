@@ -28,16 +28,44 @@ export async function startServer() {
   mkdirSync(artifacts, { recursive: true });
   const dir = mkdtempSync(join(tmpdir(), 'mars-e2e-'));
   const db = `sqlite://${dir}/mars.db`;
-  const env = { ...process.env, MARS_ADMIN_PASSWORD: admin.password, RUST_LOG: 'warn' };
-  const cwd = embedded ? dirname(bin) : process.cwd();
-  execFileSync(bin, ['create-admin', '--database', db, admin.name], { env, cwd });
-  const out = execFileSync(bin, ['add-robot', '--database', db, 'robo-1'], { env, cwd }).toString();
+  execFileSync(bin, ['create-admin', '--database', db, admin.name], { env: serverEnv, cwd: serverCwd });
+  const out = execFileSync(bin, ['add-robot', '--database', db, 'robo-1'], { env: serverEnv, cwd: serverCwd }).toString();
   const token = out.match(/token: (\S+)/)?.[1];
   if (!token) throw new Error(`no token in: ${out}`);
   // Port 0: the system picks a free one, and the server says which.
+  return serve({ db, dir, token }, 0);
+}
+
+const serverEnv = { ...process.env, MARS_ADMIN_PASSWORD: admin.password, RUST_LOG: 'warn' };
+const serverCwd = embedded ? dirname(bin) : process.cwd();
+
+/**
+ * Stops `server`, runs `whileDown`, and starts `mars serve` again on the
+ * same database and port (pages open on it reconnect by themselves); the
+ * new server.
+ */
+export async function restartServer(server, whileDown = () => {}) {
+  const exited = new Promise((r) => server.proc.once('exit', r));
+  server.proc.kill('SIGTERM');
+  const stopped = await Promise.race([exited.then(() => true),
+    new Promise((r) => setTimeout(() => r(false), 15_000))]);
+  if (!stopped) {
+    server.proc.kill('SIGKILL');
+    throw new Error('mars serve did not stop within 15 s of SIGTERM');
+  }
+  whileDown();
+  return serve(server, Number(new URL(server.url).port));
+}
+
+/** Runs `mars` with `args` on the server's database, as its owner would. */
+export function mars(args) {
+  return execFileSync(bin, args, { env: serverEnv, cwd: serverCwd }).toString();
+}
+
+async function serve({ db, dir, token }, port) {
   const siteArgs = embedded ? [] : ['--site', site];
-  const proc = spawn(bin, ['serve', '--database', db, '--listen', '127.0.0.1:0',
-    ...siteArgs, '--models', models, '--lease-s', '10'], { env, cwd, stdio: ['ignore', 'inherit', 'pipe'] });
+  const proc = spawn(bin, ['serve', '--database', db, '--listen', `127.0.0.1:${port}`,
+    ...siteArgs, '--models', models, '--lease-s', '10'], { env: serverEnv, cwd: serverCwd, stdio: ['ignore', 'inherit', 'pipe'] });
   const url = await new Promise((resolveUrl, reject) => {
     let seen = '';
     const timer = setTimeout(() => reject(new Error(`mars serve did not say where it listens: ${seen}`)), 60_000);

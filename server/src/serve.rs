@@ -246,6 +246,7 @@ pub fn serve(a: &ServeArgs) -> anyhow::Result<ExitCode> {
                 files.describe()
             );
         }
+        let streams = state.changes.clone();
         let app = crate::http::site::site_from(state, &files);
         let listener = tokio::net::TcpListener::bind(&c.listen)
             .await
@@ -266,7 +267,12 @@ pub fn serve(a: &ServeArgs) -> anyhow::Result<ExitCode> {
             "mars: at most {} connections at once, {} from one address; headers within {} s",
             limits.total, limits.per_address, c.header_timeout_s
         );
-        crate::http::listen::serve(listener, app, limits, shutdown()).await;
+        let closing = async move {
+            shutdown().await;
+            // Open dashboards' event streams never end by themselves.
+            streams.close();
+        };
+        crate::http::listen::serve(listener, app, limits, closing).await;
         sweeper.abort();
         dispatcher.abort();
         watcher.abort();

@@ -52,6 +52,9 @@ struct Inner {
     store: Store,
     /// Open event streams per account.
     streams: Mutex<std::collections::HashMap<i64, usize>>,
+    /// Set when the server shuts down: every open stream ends (the pages
+    /// reconnect to the next server by themselves).
+    closing: tokio::sync::watch::Sender<bool>,
 }
 
 /// One open event stream, counted while it lives.
@@ -87,7 +90,14 @@ impl Changes {
             flushing: AtomicBool::new(false),
             store,
             streams: Mutex::default(),
+            closing: tokio::sync::watch::Sender::new(false),
         }))
+    }
+
+    /// Ends every open event stream, now and from now on: the server is
+    /// shutting down, and a stream never ends by itself.
+    pub fn close(&self) {
+        self.0.closing.send_replace(true);
     }
 
     /// A slot for one more event stream of `user`, unless they or this
@@ -226,6 +236,7 @@ pub(super) async fn events(
     let rx = state.changes.subscribe();
     let watch = Watch {
         rx,
+        closing: state.changes.0.closing.subscribe(),
         _slot: slot,
         store: state.store.clone(),
         token: who.token().to_owned(),
@@ -233,8 +244,12 @@ pub(super) async fn events(
     };
     let stream = futures_util::stream::unfold(watch, |mut w| async move {
         let change = loop {
+            if *w.closing.borrow_and_update() {
+                return None;
+            }
             let heard = tokio::select! {
                 c = w.rx.recv() => c,
+                _ = w.closing.changed() => return None,
                 _ = tokio::time::sleep(Duration::from_secs(SESSION_CHECK_S)) => {
                     if !w.in_force().await {
                         return None;
@@ -269,6 +284,8 @@ pub(super) async fn events(
 /// What an open stream holds: its changes, its slot, and its session.
 struct Watch {
     rx: broadcast::Receiver<Change>,
+    /// Whether the server is shutting down.
+    closing: tokio::sync::watch::Receiver<bool>,
     /// Counted while the stream lives, freed when it is dropped.
     _slot: StreamSlot,
     store: Store,

@@ -818,3 +818,72 @@ fn mars_serve_on_postgresql_wakes_a_long_poll_for_an_approval_made_elsewhere() {
         "{body}"
     );
 }
+
+/// SIGTERM ends `mars serve` while a dashboard holds its change stream
+/// open (a stream never ends by itself, so a graceful shutdown that waited
+/// for it would never come): the stream ends, the server exits cleanly.
+#[test]
+fn mars_serve_stops_on_sigterm_while_a_page_holds_its_change_stream() {
+    let (_, db) = temp_db("sigterm-stream");
+    let made = mars()
+        .env("MARS_ADMIN_PASSWORD", "correct horse battery")
+        .args(["create-admin", "--database", &db, "carol"])
+        .output()
+        .expect("create-admin");
+    assert!(
+        made.status.success(),
+        "{}",
+        String::from_utf8_lossy(&made.stderr)
+    );
+    let (server, addr) = start(&db);
+    let mut server = Server(server);
+    let body = r#"{"username":"carol","password":"correct horse battery"}"#;
+    let mut s = TcpStream::connect(&addr).expect("connect");
+    write!(
+        s,
+        "POST /api/v1/auth/login HTTP/1.1\r\nHost: {addr}\r\nContent-Type: application/json\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{body}",
+        body.len()
+    )
+    .expect("write");
+    let mut answer = String::new();
+    s.read_to_string(&mut answer).expect("read");
+    let cookie = answer
+        .lines()
+        .find_map(|l| l.strip_prefix("set-cookie: "))
+        .and_then(|c| c.split(';').next())
+        .unwrap_or_else(|| panic!("a session cookie: {answer}"))
+        .to_owned();
+    let mut stream = TcpStream::connect(&addr).expect("connect");
+    write!(
+        stream,
+        "GET /api/v1/events HTTP/1.1\r\nHost: {addr}\r\nCookie: {cookie}\r\n\r\n"
+    )
+    .expect("write");
+    stream
+        .set_read_timeout(Some(Duration::from_secs(10)))
+        .expect("timeout");
+    let mut head = [0u8; 12];
+    stream.read_exact(&mut head).expect("the stream's answer");
+    assert_eq!(&head, b"HTTP/1.1 200", "the stream is open");
+    let pid = server.0.id().to_string();
+    assert!(
+        Process::new("kill")
+            .args(["-TERM", &pid])
+            .status()
+            .expect("kill")
+            .success()
+    );
+    let mut waited = 0;
+    let code = loop {
+        if let Some(code) = server.0.try_wait().expect("wait") {
+            break code;
+        }
+        assert!(waited < 150, "mars serve still runs 15 s after SIGTERM");
+        std::thread::sleep(Duration::from_millis(100));
+        waited += 1;
+    };
+    assert!(code.success(), "{code:?}");
+    let mut rest = Vec::new();
+    let _ = stream.read_to_end(&mut rest);
+    drop(stream);
+}
