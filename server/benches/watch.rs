@@ -260,7 +260,17 @@ fn main() -> anyhow::Result<()> {
     };
     let rounds = number("MARS_BENCH_ROUNDS", 200, 4) as usize;
     let fleet_s = number("MARS_BENCH_FLEET_S", 60, 2);
-    let settings = PerceptionSettings::default();
+    // The models the setup prepared: MARS_MODELS_DIR, else the workspace's
+    // (a bench runs in its package's folder).
+    let settings = PerceptionSettings {
+        models: std::env::var_os("MARS_MODELS_DIR")
+            .filter(|v| !v.is_empty())
+            .map(std::path::PathBuf::from)
+            .unwrap_or_else(|| {
+                std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../models")
+            }),
+        ..PerceptionSettings::default()
+    };
     let perception = match settings.load() {
         Ok(p) => p,
         Err(e) => {
