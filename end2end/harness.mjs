@@ -73,7 +73,8 @@ async function serve({ db, dir, token }, port) {
     proc.stderr.on('data', (chunk) => {
       process.stderr.write(chunk);
       seen += chunk.toString();
-      const m = seen.match(/mars: listening on (http:\/\/\S+)/);
+      // A whole line: a chunk may end inside the address.
+      const m = seen.match(/mars: listening on (http:\/\/\S+)\r?\n/);
       if (m) {
         clearTimeout(timer);
         resolveUrl(m[1].replace(/\/$/, ''));
