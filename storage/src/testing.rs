@@ -133,6 +133,25 @@ pub fn migration_count() -> usize {
     crate::sql::migrations(crate::Backend::Sqlite).len()
 }
 
+/// The built-in agents' report on the doorway fixture
+/// (`tests/fixtures/doorway-blocked-by-chair.json`): a plan of several commands.
+pub fn doorway_report() -> mars_core::Report {
+    let scene: mars_core::SceneDescription = mars_core::parse_json(
+        &std::fs::read_to_string(format!(
+            "{}/../tests/fixtures/doorway-blocked-by-chair.json",
+            env!("CARGO_MANIFEST_DIR")
+        ))
+        .expect("fixture"),
+    )
+    .expect("scene");
+    mars_core::analyze(
+        &scene,
+        &mars_core::UserProfile::default(),
+        &mars_core::RobotProfile::default(),
+        mars_core::Ablation::default(),
+    )
+}
+
 /// A suffix no other test of this run uses: process, counter and clock.
 pub fn rand_suffix() -> String {
     use std::sync::atomic::{AtomicU32, Ordering};

@@ -18,23 +18,7 @@ const OPEN: mars_storage::alerts::AlertQuery = mars_storage::alerts::AlertQuery 
 
 use mars_storage::testing::{commands, rand_suffix, stores, stores_with_urls};
 
-/// The built-in agents' report on the doorway fixture: a plan of several commands.
-fn doorway_report() -> mars_core::Report {
-    let scene: mars_core::SceneDescription = mars_core::parse_json(
-        &std::fs::read_to_string(format!(
-            "{}/../tests/fixtures/doorway-blocked-by-chair.json",
-            env!("CARGO_MANIFEST_DIR")
-        ))
-        .expect("fixture"),
-    )
-    .expect("scene");
-    mars_core::analyze(
-        &scene,
-        &mars_core::UserProfile::default(),
-        &mars_core::RobotProfile::default(),
-        mars_core::Ablation::default(),
-    )
-}
+use mars_storage::testing::doorway_report;
 
 /// The statuses of a plan's commands, in order.
 async fn statuses(s: &Store, plan: &str) -> Vec<CommandStatus> {

@@ -125,30 +125,13 @@ async fn woken(poll: tokio::task::JoinHandle<(u16, Value)>, what: &str) -> (u16,
         .expect("poll task")
 }
 
-fn doorway_report() -> mars_core::Report {
-    let scene = mars_core::parse_json(
-        &std::fs::read_to_string(format!(
-            "{}/../tests/fixtures/doorway-blocked-by-chair.json",
-            env!("CARGO_MANIFEST_DIR")
-        ))
-        .expect("fixture"),
-    )
-    .expect("scene");
-    mars_core::analyze(
-        &scene,
-        &mars_core::UserProfile::default(),
-        &mars_core::RobotProfile::default(),
-        mars_core::Ablation::default(),
-    )
-}
-
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn long_polls_over_http_wake_for_an_approval_and_a_cancel_and_the_cap_answers_at_once() {
     for (name, store) in crate::common::stores().await {
         let live = live(&store).await;
         let (robot, token) = store.register_robot("rover").await.expect("robot");
         let token = token.expose().to_owned();
-        let report = doorway_report();
+        let report = mars_storage::testing::doorway_report();
 
         // An approval wakes the waiting poll with the plan's first command.
         let poll = live.poll(&token);

@@ -781,19 +781,7 @@ fn mars_serve_on_postgresql_wakes_a_long_poll_for_an_approval_made_elsewhere() {
     std::thread::sleep(Duration::from_millis(500));
     let robot = mars_storage::robots::RobotId(robot_id);
     rt.block_on(async {
-        let report = mars_core::analyze(
-            &mars_core::parse_json(
-                &std::fs::read_to_string(format!(
-                    "{}/../tests/fixtures/doorway-blocked-by-chair.json",
-                    env!("CARGO_MANIFEST_DIR")
-                ))
-                .expect("fixture"),
-            )
-            .expect("scene"),
-            &mars_core::UserProfile::default(),
-            &mars_core::RobotProfile::default(),
-            mars_core::Ablation::default(),
-        );
+        let report = mars_storage::testing::doorway_report();
         let plan = mars_storage::testing::draft_plan(&store, &report, None).await;
         store
             .approve(&plan, robot, None, "user:elsewhere", 3)
