@@ -145,6 +145,9 @@ pub struct CreateAdminArgs {
     /// Only the admin role (accounts and robots), not caregiver (analyses and approvals).
     #[arg(long)]
     pub admin_only: bool,
+    /// First run only: when the database has an account already, create nothing, say so and succeed.
+    #[arg(long)]
+    pub if_no_accounts: bool,
 }
 
 /// Arguments of `mars add-robot`.

@@ -340,11 +340,25 @@ pub fn create_admin(a: &CreateAdminArgs) -> anyhow::Result<ExitCode> {
             line.trim_end_matches(['\r', '\n']).to_owned()
         }
     };
+    // Refused before the database is touched: a failed first run leaves no
+    // empty database behind to be taken for a set-up one.
+    mars_storage::users::check_new_account(&a.username, &password)
+        .context("creating the administrator")?;
     prepare(&a.db.database)?;
     runtime()?.block_on(async {
         let store = Store::connect(&a.db.database)
             .await
             .with_context(|| format!("opening {}", redact(&a.db.database)))?;
+        if a.if_no_accounts {
+            let accounts = store.user_count().await?;
+            if accounts > 0 {
+                eprintln!(
+                    "mars: {} has {accounts} account(s) already: no administrator created",
+                    redact(&a.db.database)
+                );
+                return Ok(ExitCode::SUCCESS);
+            }
+        }
         let roles: &[Role] = if a.admin_only {
             &[Role::Admin]
         } else {

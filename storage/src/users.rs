@@ -154,7 +154,9 @@ fn check_name(username: &str) -> Result<(), AccountError> {
     }
 }
 
-fn check_new(username: &str, password: &str) -> Result<(), AccountError> {
+/// Checks a new account's name and password, as [`Store::create_user`]
+/// does, so that a caller can refuse bad input before touching a database.
+pub fn check_new_account(username: &str, password: &str) -> Result<(), AccountError> {
     check_name(username)?;
     if password.len() > MAX_PASSWORD_BYTES {
         return Err(AccountError::Invalid(format!(
@@ -202,7 +204,7 @@ impl Store {
         roles: &[Role],
         actor: &str,
     ) -> Result<User, AccountError> {
-        check_new(username, password)?;
+        check_new_account(username, password)?;
         if roles.is_empty() {
             return Err(AccountError::Invalid(
                 "a user needs at least one role".into(),
@@ -651,7 +653,7 @@ impl Store {
         new: &str,
         keep: &str,
     ) -> Result<u64, AccountError> {
-        check_new(&user.username, new)?;
+        check_new_account(&user.username, new)?;
         // Wrong current passwords are counted as an account's wrong logins
         // are (under a key of their own): a session alone cannot guess it.
         let keys = [(

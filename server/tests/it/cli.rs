@@ -242,6 +242,8 @@ fn commands_preview_lists_the_plan_in_order_and_says_nothing_was_sent() {
     assert!(cmds.iter().any(|c| c["kind"]["type"] == "guide"));
 }
 
+/// A refused name or password leaves no database behind: a first run
+/// (`scripts/start.sh`) that failed must not look set up the next time.
 #[test]
 fn create_admin_makes_an_argon2_account_and_refuses_a_short_password() {
     let db = std::env::temp_dir().join(format!("mars-cli-admin-{}.db", std::process::id()));
@@ -257,6 +259,14 @@ fn create_admin_makes_an_argon2_account_and_refuses_a_short_password() {
     let short = run("ana", "short");
     assert_eq!(short.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&short.stderr).contains("at least 10 characters"));
+    let bad_name = run("ana smith", "correct horse battery");
+    assert_eq!(bad_name.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad_name.stderr).contains("a user name is"));
+    assert!(
+        !db.exists(),
+        "a refused administrator made {}",
+        db.display()
+    );
     let ok = run("ana", "correct horse battery");
     assert!(
         ok.status.success(),
@@ -277,6 +287,56 @@ fn create_admin_makes_an_argon2_account_and_refuses_a_short_password() {
     });
     assert!(hash.0.starts_with("$argon2id$"), "{}", hash.0);
     assert_eq!(hash.1, "admin,caregiver");
+}
+
+/// `--if-no-accounts` creates the administrator on a database with no
+/// account (one `mars serve` made, say) and, once there is one, creates
+/// nothing, keeps the password and succeeds: a first-run script can run it
+/// every time.
+#[test]
+fn create_admin_if_no_accounts_creates_only_the_first() {
+    let dir = std::env::temp_dir().join(format!("mars-cli-first-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("a folder");
+    let url = format!("sqlite://{}/mars.db", dir.display());
+    let rt = tokio::runtime::Runtime::new().expect("runtime");
+    rt.block_on(async {
+        mars_storage::Store::connect(&url)
+            .await
+            .expect("an empty database");
+    });
+    let run = |name: &str, password: &str| {
+        Command::new(env!("CARGO_BIN_EXE_mars"))
+            .args(["create-admin", "--if-no-accounts", "--database", &url, name])
+            .env("MARS_ADMIN_PASSWORD", password)
+            .output()
+            .expect("run mars")
+    };
+    let first = run("ana", "correct horse battery");
+    assert!(first.status.success(), "{}", stderr(&first));
+    assert!(String::from_utf8_lossy(&first.stdout).contains("created ana"));
+    let second = run("bob", "another long password");
+    assert!(second.status.success(), "{}", stderr(&second));
+    assert!(
+        stderr(&second).contains("1 account(s) already: no administrator created"),
+        "{}",
+        stderr(&second)
+    );
+    let users: Vec<(String,)> = rt.block_on(async {
+        let s = mars_storage::Store::connect(&url).await.expect("store");
+        assert!(
+            s.login("ana", "correct horse battery", None, None)
+                .await
+                .is_ok(),
+            "the first password no longer signs in"
+        );
+        sqlx::query_as("SELECT username FROM users ORDER BY id")
+            .fetch_all(s.pool())
+            .await
+            .expect("rows")
+    });
+    assert_eq!(users, vec![("ana".to_owned(),)]);
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
