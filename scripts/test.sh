@@ -108,15 +108,16 @@ export MARS_REQUIRE_MODELS=1
 step "dashboard build tools (the wasm32 target, binaryen's wasm-opt from npm)"
 ./scripts/setup-dashboard.sh
 
-step "dashboard build (cargo xtask site: mars-app as optimised wasm, its JavaScript by wasm-bindgen's library, wasm-opt, the CSS, as ./scripts/start.sh builds it), in the background until the browser tests"
-# Its own build profile, so it runs beside the lint and test builds below
-# (the task's binary is built first and run directly: a running `cargo run`
-# would hold the lock of the lint's build folder).
+step "release build (cargo xtask release: mars-app as optimised wasm, its JavaScript by wasm-bindgen's library, wasm-opt, the CSS, and the release mars carrying them, as ./scripts/start.sh builds it), in the background until the first-run test"
+# Its own build profiles, so it runs beside the lint and test builds below
+# and fills the cores where they leave one idle (the task's binary is built
+# first and run directly: a running `cargo run` would hold the lock of the
+# lint's build folder).
 cargo build --locked --quiet --package xtask
-site_log="$(mktemp)"
-./target/debug/xtask site > "$site_log" 2>&1 &
-site=$!
-echo "building (log: $site_log)"
+release_log="$(mktemp)"
+./target/debug/xtask release > "$release_log" 2>&1 &
+release=$!
+echo "building (log: $release_log)"
 
 step "browser tests' parts (Debian's Chromium and a font; Node.js and npm as the machine has them; playwright-core and axe-core from npm)"
 # Each part on its own check, and only what is missing: a machine image may
@@ -173,21 +174,25 @@ step "Python robot client (clients/python, the standard library only) against a 
 command -v python3 >/dev/null || { apt-get update -qq && apt-get install -y -qq python3; }
 (cd clients/python && MARS_BIN=../../target/debug/mars run_tests python3 -m unittest -v test_mars_robot)
 
-step "dashboard build: waiting for the build begun above"
-if ! wait "$site"; then
-  cat "$site_log" >&2
-  echo "test: building the dashboard failed (above)" >&2
+step "release build: waiting for the build begun above"
+if ! wait "$release"; then
+  cat "$release_log" >&2
+  echo "test: the release build failed (above)" >&2
   exit 1
 fi
-cat "$site_log"
-rm -f "$site_log"
+tail -n 5 "$release_log"
+rm -f "$release_log"
 for f in target/site/pkg/mars.wasm target/site/pkg/mars.js target/site/pkg/mars.css; do
   echo "$f: $(stat -c %s "$f") bytes, $(gzip -9 -c "$f" | wc -c) gzipped"
 done
+echo "target/release/mars: $(stat -c %s target/release/mars) bytes"
 
-step "browser tests (end2end/: Playwright on headless Chromium against mars with the site attached, as the release binary has it, copied alone into an empty folder)"
+step "first run (end2end/first-run/: ./scripts/start.sh without a terminal, the administrator from the environment, a fresh data folder, Ctrl+C, a second start)"
+(cd end2end && run_tests npm run test:start)
+
+step "browser tests (end2end/: Playwright on headless Chromium against the release mars, copied alone into an empty folder)"
 LONE="$(mktemp -d)"
-./target/debug/mars attach-site target/site --out "$LONE/mars"
+cp target/release/mars "$LONE/mars"
 (cd end2end && MARS_BIN="$LONE/mars" MARS_SITE=embedded run_tests npm test)
 rm -rf "$LONE"
 echo "screenshots in end2end/artifacts/"
