@@ -84,7 +84,7 @@ test('the first start creates the administrator from the environment and serves 
   try {
     assert.match(run.output(), /created ana with roles \[Admin, Caregiver\]/);
     // The doorway fixture's analysis, shown before serving.
-    assert.match(run.output(), /narrow_passage/);
+    assert.match(run.output(), /rule NarrowPassage: free width 0\.30 m < tau_w 0\.80 m/);
     assert.ok(existsSync(join(data, 'mars.db')), 'the database is not in MARS_DATA_DIR');
     browser = await startBrowser();
     const page = await browser.newPage();
