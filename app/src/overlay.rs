@@ -6,7 +6,7 @@
 
 use crate::rows::level_style;
 use mars_core::geometry::{FloorPoint, PixelBox};
-use mars_core::perception::projection::PhotoCamera;
+use mars_core::optics::projection::PhotoCamera;
 use mars_core::pipeline::Report;
 
 /// A labelled box, pixels.
@@ -157,8 +157,8 @@ pub fn overlay(report: &Report) -> Option<Overlay> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use mars_core::perception::camera::CameraModel;
-    use mars_core::perception::projection::{CameraSource, FlatFloorCamera};
+    use mars_core::optics::camera::CameraModel;
+    use mars_core::optics::projection::{CameraSource, FlatFloorCamera};
     use mars_core::{Ablation, RobotProfile, UserProfile, analyze, parse_json};
 
     /// A photo taken low and steep (0.6 m, 35 degrees down, 80 degree lens):

@@ -6,10 +6,11 @@
 //! a slider moves), and the grid, distance transform and A* that both use.
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
-use mars_core::distance::DistanceField;
 use mars_core::geometry::FloorPoint;
-use mars_core::grid::{DEFAULT_RESOLUTION_M, GridRequest, build_grid};
-use mars_core::planning::path::plan_path;
+use mars_core::space::distance::DistanceField;
+use mars_core::space::grid::DEFAULT_RESOLUTION_M;
+use mars_core::space::path::plan_path;
+use mars_core::space::scene_grid::{GridRequest, build_grid};
 use mars_core::{Ablation, RobotProfile, SceneDescription, UserProfile, analyze, parse_json};
 use serde_json::json;
 use std::hint::black_box;

@@ -5,69 +5,17 @@
 //! with source `caregiver`, who and when; it outranks the model's. Applying
 //! a batch either succeeds as a whole or changes nothing.
 
+use crate::coco;
 use crate::geometry::{FloorPoint, PixelBox, PixelPoint, Segment};
 use crate::hazard::{self, HazardFamily};
 use crate::measure::{MeasureSource, Measured};
-use crate::perception::coco;
-use crate::perception::projection::PhotoCamera;
+use crate::optics::projection::PhotoCamera;
 use crate::scene::{
-    Attributes, Category, Footprint, Id, Passage, PassageKind, Posture, RobotState,
-    SceneDescription, SceneError, SceneObject, UserState,
+    Attributes, Category, Dismissed, FamilyAnswer, Footprint, Id, Passage, PassageKind, Posture,
+    Provenance, RobotState, SceneDescription, SceneError, SceneObject, Source, UserState,
 };
 use crate::units::{Confidence, Metres};
 use serde::{Deserialize, Serialize};
-
-/// Who stands for a measurement.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Source {
-    /// A caregiver, on the dashboard or through the API.
-    Caregiver,
-}
-
-impl std::fmt::Display for Source {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str("caregiver")
-    }
-}
-
-/// Who made a correction, when, and why.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Provenance {
-    /// Always `caregiver` for now.
-    pub source: Source,
-    /// The caregiver's user name.
-    pub by: String,
-    /// When, milliseconds since the Unix epoch.
-    pub at_ms: i64,
-    /// The reason they gave, if any.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub reason: Option<String>,
-    /// Set when it came from a standing fact of the photo's room, not from
-    /// this photo: the fact's id.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub room_fact: Option<i64>,
-}
-
-/// A caregiver's answer to an unchecked family's question.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct FamilyAnswer {
-    /// The family.
-    pub family: HazardFamily,
-    /// Whether the hazard is there.
-    pub present: bool,
-    /// Who answered, when.
-    pub by: Provenance,
-}
-
-/// A detection the caregiver dismissed, kept for the record.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Dismissed {
-    /// The object as it was perceived.
-    pub object: SceneObject,
-    /// Who dismissed it, when, why.
-    pub by: Provenance,
-}
 
 /// What a placement puts on the floor.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -719,7 +667,7 @@ pub fn apply_as(
                     let already = s
                         .objects
                         .iter()
-                        .any(|o| hazard::family_of_label(&o.label) == Some(*family));
+                        .any(|o| coco::family_of_label(&o.label) == Some(*family));
                     if !already {
                         let (label, category, needed, _) =
                             known_label(label).ok_or(CorrectionError::UnknownLabel {

@@ -2,11 +2,104 @@
 //! vocabulary a caregiver picks labels from, each label mapped to the
 //! safety category the risk table judges and to its family.
 
-use crate::profile::{Mobility, UserProfile};
-use crate::risk::RuleId;
-use crate::scene::{Category, SceneObject};
 use serde::{Deserialize, Serialize};
 use std::fmt;
+
+/// What kind of thing an object is, as far as safety is concerned.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Category {
+    /// Chairs, tables, sofas, beds.
+    Furniture,
+    /// Boxes, bags and other things on the floor that can be moved.
+    Obstacle,
+    /// A person.
+    Person,
+    /// A pet.
+    Pet,
+    /// Wheelchair, walker, cane.
+    MobilityAid,
+    /// Knives, scissors, broken glass.
+    Sharp,
+    /// Ovens, heaters, kettles, televisions.
+    Appliance,
+    /// Things the person needs within reach: medication, phone, cup, light switch.
+    Essential,
+    /// Water or another liquid on the floor.
+    Liquid,
+    /// Flames or smoke.
+    Fire,
+    /// Small loose items.
+    Clutter,
+    /// A door.
+    Door,
+    /// A known object of no safety concern (food on a plate, a tie).
+    Item,
+    /// Stairs or steps.
+    Stairs,
+    /// Something flat on the floor a foot catches: a cable, a loose rug.
+    Trip,
+    /// Medication, cleaning products and other chemicals.
+    Chemical,
+    /// Sockets, power strips and other live parts.
+    Electrical,
+    /// Recognised as present but not as anything known.
+    Unknown,
+}
+
+impl Category {
+    /// Whether the category stands on the floor and blocks movement.
+    pub fn blocks_floor(self) -> bool {
+        !matches!(
+            self,
+            Category::Person
+                | Category::Pet
+                | Category::Liquid
+                | Category::Essential
+                | Category::Item
+                | Category::Trip
+                | Category::Chemical
+                | Category::Electrical
+        )
+    }
+
+    /// Whether it moves by itself.
+    pub fn moves_by_itself(self) -> bool {
+        matches!(self, Category::Person | Category::Pet)
+    }
+
+    /// A typical mass in kilograms for planning when none is given.
+    pub fn typical_mass_kg(self) -> f64 {
+        match self {
+            Category::Furniture => 8.0,
+            Category::Obstacle => 3.0,
+            Category::Appliance => 6.0,
+            Category::MobilityAid => 10.0,
+            Category::Door => 25.0,
+            Category::Clutter
+            | Category::Sharp
+            | Category::Essential
+            | Category::Item
+            | Category::Chemical => 0.3,
+            Category::Trip | Category::Electrical => 0.5,
+            // Not something a robot moves.
+            Category::Stairs => 1000.0,
+            Category::Person => 70.0,
+            Category::Pet => 10.0,
+            Category::Liquid | Category::Fire | Category::Unknown => 0.0,
+        }
+    }
+}
+
+impl fmt::Display for Category {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let s = serde_json::to_value(self)
+            .ok()
+            .and_then(|v| v.as_str().map(str::to_owned))
+            .unwrap_or_default();
+        f.write_str(&s.replace('_', " "))
+    }
+}
 
 /// A family of household hazards. Every analysis states for each whether
 /// it was checked, found, not checkable from the input, or answered by the
@@ -84,28 +177,6 @@ impl HazardFamily {
         HazardFamily::ALL.into_iter().find(|f| f.slug() == s)
     }
 
-    /// Whether a hazard of this family can be High for this person (the
-    /// risk table's High column): such a family left unchecked keeps a plan
-    /// from being accepted. Medication, chemicals, sockets and hot surfaces
-    /// are High for a child (the profile's, or a child seen in the photo:
-    /// `child_seen`); for an adult they are at most Medium.
-    pub fn can_be_high(self, profile: &UserProfile, child_seen: bool) -> bool {
-        let child = child_seen || profile.mobility == Mobility::Child;
-        match self {
-            HazardFamily::People
-            | HazardFamily::Fire
-            | HazardFamily::Stairs
-            | HazardFamily::Passages
-            | HazardFamily::WetFloor
-            | HazardFamily::Sharp
-            | HazardFamily::OutOfReach => true,
-            HazardFamily::Medication | HazardFamily::Electrical | HazardFamily::HotSurfaces => {
-                child
-            }
-            HazardFamily::Clutter | HazardFamily::Cables | HazardFamily::ChildrenPets => false,
-        }
-    }
-
     /// The highest s_sev the risk rules give a hazard of this family, for
     /// a child or not: what an unchecked family could cost, by which an
     /// unresolved item weighs in the evaluation (behaviour.md §5).
@@ -178,40 +249,6 @@ impl HazardFamily {
             HazardFamily::ChildrenPets => Some("toy"),
             HazardFamily::People | HazardFamily::Passages | HazardFamily::OutOfReach => None,
         }
-    }
-
-    /// The family of a risk, from the rule that found it and what it is on.
-    pub fn of_rule(rule: RuleId, objects: &[&SceneObject]) -> Option<HazardFamily> {
-        use RuleId::*;
-        Some(match rule {
-            PersonLying | PersonOnFloor | UnsurePerson => HazardFamily::People,
-            Fire => HazardFamily::Fire,
-            Stairs => HazardFamily::Stairs,
-            NarrowPassage | BlockedPassage | ImpassablePassage | PassageEncroached | NoRoute
-            | RouteNeedsClearing | ComplexRoute => HazardFamily::Passages,
-            Clutter | TripHazard => {
-                if objects
-                    .iter()
-                    .any(|o| family_of_label(&o.label) == Some(HazardFamily::Cables))
-                {
-                    HazardFamily::Cables
-                } else {
-                    HazardFamily::Clutter
-                }
-            }
-            WetFloorOnRoute | WetFloor => HazardFamily::WetFloor,
-            SharpNearUser | Sharp => HazardFamily::Sharp,
-            Chemical => HazardFamily::Medication,
-            HotSurface => HazardFamily::HotSurfaces,
-            Electrical => HazardFamily::Electrical,
-            OverHeight | Stretch | BelowReach => HazardFamily::OutOfReach,
-            OnTrajectory | MovingNearTrajectory | NearTrajectory
-                if objects.iter().any(|o| o.category == Category::Pet) =>
-            {
-                HazardFamily::ChildrenPets
-            }
-            _ => return None,
-        })
     }
 }
 
@@ -343,20 +380,6 @@ pub fn term_of(label: &str) -> Option<&'static Term> {
     VOCABULARY.iter().find(|t| t.label == l)
 }
 
-/// The family of an object's label, from the vocabulary or the detector's classes.
-pub fn family_of_label(label: &str) -> Option<HazardFamily> {
-    if let Some(t) = term_of(label) {
-        return t.family;
-    }
-    match crate::perception::coco::category_of(label).0 {
-        Category::Sharp => Some(HazardFamily::Sharp),
-        Category::Fire => Some(HazardFamily::Fire),
-        Category::Pet => Some(HazardFamily::ChildrenPets),
-        Category::Person => Some(HazardFamily::People),
-        _ => None,
-    }
-}
-
 /// Labels that are hot when in use: the hot-surface rule's appliances.
 pub fn is_hot(label: &str) -> bool {
     term_of(label).is_some_and(|t| t.family == Some(HazardFamily::HotSurfaces))
@@ -365,6 +388,8 @@ pub fn is_hot(label: &str) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::coco::family_of_label;
+    use crate::profile::{Mobility, UserProfile};
 
     #[test]
     fn every_family_has_a_slug_that_parses_back() {

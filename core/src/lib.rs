@@ -13,17 +13,20 @@ pub mod risk;
 
 // The shared model the stages read and write.
 pub mod clock;
+pub mod coco;
 pub mod correction;
 pub mod coverage;
-pub mod distance;
 pub mod geometry;
-pub mod grid;
 pub mod hazard;
 pub mod measure;
+pub mod messages;
+pub mod optics;
 pub mod profile;
 pub mod robot;
 pub mod room;
 pub mod scene;
+pub mod sensing;
+pub mod space;
 pub mod units;
 pub mod viewpoint;
 pub mod watch;

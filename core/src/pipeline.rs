@@ -4,13 +4,13 @@
 
 use crate::evaluation::{Evaluation, Suggestion, builtin_evaluate};
 use crate::planning::action::{ActionKind, Audience, Plan};
-use crate::planning::costmap::Costmap;
 use crate::planning::planner::{PlanInput, PlanPolicy, builtin_plan};
 use crate::profile::UserProfile;
 use crate::risk::rules::assess_with;
 use crate::risk::{Level, RiskId, RiskReport};
 use crate::robot::RobotProfile;
 use crate::scene::SceneDescription;
+use crate::space::costmap::Costmap;
 use serde::{Deserialize, Serialize};
 
 /// Report format version.

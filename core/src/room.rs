@@ -5,10 +5,10 @@
 //! fact names itself in the provenance, so a page shows what came from the
 //! room; a fact that does not fit a photo is skipped and said, not an error.
 
-use crate::correction::{Correction, Provenance, Source, apply_as};
+use crate::correction::{Correction, apply_as};
 use crate::geometry::PixelBox;
 use crate::hazard::HazardFamily;
-use crate::scene::{Id, SceneDescription};
+use crate::scene::{Id, Provenance, SceneDescription, Source};
 use serde::{Deserialize, Serialize};
 
 /// A detection box overlapping a room region by at least this IoU is the same thing.

@@ -2,7 +2,10 @@
 //! reads: objects, passages, the assisted person and the robot.
 
 use crate::geometry::{FloorPoint, FloorRect, PixelBox, PixelPoint, Segment};
+pub use crate::hazard::Category;
+use crate::hazard::HazardFamily;
 use crate::measure::Measured;
+use crate::optics::projection::PhotoCamera;
 use crate::units::{Confidence, Kilograms, Metres};
 use serde::{Deserialize, Serialize};
 use std::collections::HashSet;
@@ -51,102 +54,6 @@ impl From<Id> for String {
 impl fmt::Display for Id {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(&self.0)
-    }
-}
-
-/// What kind of thing an object is, as far as safety is concerned.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Category {
-    /// Chairs, tables, sofas, beds.
-    Furniture,
-    /// Boxes, bags and other things on the floor that can be moved.
-    Obstacle,
-    /// A person.
-    Person,
-    /// A pet.
-    Pet,
-    /// Wheelchair, walker, cane.
-    MobilityAid,
-    /// Knives, scissors, broken glass.
-    Sharp,
-    /// Ovens, heaters, kettles, televisions.
-    Appliance,
-    /// Things the person needs within reach: medication, phone, cup, light switch.
-    Essential,
-    /// Water or another liquid on the floor.
-    Liquid,
-    /// Flames or smoke.
-    Fire,
-    /// Small loose items.
-    Clutter,
-    /// A door.
-    Door,
-    /// A known object of no safety concern (food on a plate, a tie).
-    Item,
-    /// Stairs or steps.
-    Stairs,
-    /// Something flat on the floor a foot catches: a cable, a loose rug.
-    Trip,
-    /// Medication, cleaning products and other chemicals.
-    Chemical,
-    /// Sockets, power strips and other live parts.
-    Electrical,
-    /// Recognised as present but not as anything known.
-    Unknown,
-}
-
-impl Category {
-    /// Whether the category stands on the floor and blocks movement.
-    pub fn blocks_floor(self) -> bool {
-        !matches!(
-            self,
-            Category::Person
-                | Category::Pet
-                | Category::Liquid
-                | Category::Essential
-                | Category::Item
-                | Category::Trip
-                | Category::Chemical
-                | Category::Electrical
-        )
-    }
-
-    /// Whether it moves by itself.
-    pub fn moves_by_itself(self) -> bool {
-        matches!(self, Category::Person | Category::Pet)
-    }
-
-    /// A typical mass in kilograms for planning when none is given.
-    pub fn typical_mass_kg(self) -> f64 {
-        match self {
-            Category::Furniture => 8.0,
-            Category::Obstacle => 3.0,
-            Category::Appliance => 6.0,
-            Category::MobilityAid => 10.0,
-            Category::Door => 25.0,
-            Category::Clutter
-            | Category::Sharp
-            | Category::Essential
-            | Category::Item
-            | Category::Chemical => 0.3,
-            Category::Trip | Category::Electrical => 0.5,
-            // Not something a robot moves.
-            Category::Stairs => 1000.0,
-            Category::Person => 70.0,
-            Category::Pet => 10.0,
-            Category::Liquid | Category::Fire | Category::Unknown => 0.0,
-        }
-    }
-}
-
-impl fmt::Display for Category {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let s = serde_json::to_value(self)
-            .ok()
-            .and_then(|v| v.as_str().map(str::to_owned))
-            .unwrap_or_default();
-        f.write_str(&s.replace('_', " "))
     }
 }
 
@@ -238,7 +145,7 @@ pub struct SceneObject {
     /// Set when a caregiver added, confirmed or relabelled it: their
     /// measurement outranks the model's.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub caregiver: Option<crate::correction::Provenance>,
+    pub caregiver: Option<Provenance>,
     /// Which model said so, when the label is not the detector's own class
     /// (a classifier's class mapped to a hazard label).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -588,17 +495,17 @@ pub struct SceneDescription {
     pub global_embedding: Option<Vec<f32>>,
     /// The camera perception measured the photo with, when there was a photo.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub camera: Option<crate::perception::projection::PhotoCamera>,
+    pub camera: Option<PhotoCamera>,
     /// What perception looked with, when a photo was perceived; `None` for
     /// a scene described by hand, whose author stands for everything in it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub sensing: Option<crate::coverage::Sensing>,
+    pub sensing: Option<crate::sensing::Sensing>,
     /// The caregiver's answers to the questions of unchecked hazard families.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub answers: Vec<crate::correction::FamilyAnswer>,
+    pub answers: Vec<FamilyAnswer>,
     /// Detections a caregiver dismissed, kept with who dismissed them and why.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub dismissed: Vec<crate::correction::Dismissed>,
+    pub dismissed: Vec<Dismissed>,
     /// Where the view was taken from in a robot's map, when a robot filed it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub viewpoint: Option<crate::viewpoint::Viewpoint>,
@@ -626,13 +533,13 @@ struct UncheckedScene {
     #[serde(default)]
     global_embedding: Option<Vec<f32>>,
     #[serde(default)]
-    camera: Option<crate::perception::projection::PhotoCamera>,
+    camera: Option<PhotoCamera>,
     #[serde(default)]
-    sensing: Option<crate::coverage::Sensing>,
+    sensing: Option<crate::sensing::Sensing>,
     #[serde(default)]
-    answers: Vec<crate::correction::FamilyAnswer>,
+    answers: Vec<FamilyAnswer>,
     #[serde(default)]
-    dismissed: Vec<crate::correction::Dismissed>,
+    dismissed: Vec<Dismissed>,
     #[serde(default)]
     viewpoint: Option<crate::viewpoint::Viewpoint>,
 }
@@ -910,6 +817,70 @@ pub fn infer_room(objects: &[SceneObject]) -> Room {
     Room {
         room_type: best.map_or(RoomType::Unknown, |(r, _)| r),
         source: RoomSource::DetectedObjects,
+    }
+}
+
+/// Who stands for a measurement.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Source {
+    /// A caregiver, on the dashboard or through the API.
+    Caregiver,
+}
+
+impl std::fmt::Display for Source {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("caregiver")
+    }
+}
+
+/// Who made a correction, when, and why.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Provenance {
+    /// Always `caregiver` for now.
+    pub source: Source,
+    /// The caregiver's user name.
+    pub by: String,
+    /// When, milliseconds since the Unix epoch.
+    pub at_ms: i64,
+    /// The reason they gave, if any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
+    /// Set when it came from a standing fact of the photo's room, not from
+    /// this photo: the fact's id.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub room_fact: Option<i64>,
+}
+
+/// A caregiver's answer to an unchecked family's question.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FamilyAnswer {
+    /// The family.
+    pub family: HazardFamily,
+    /// Whether the hazard is there.
+    pub present: bool,
+    /// Who answered, when.
+    pub by: Provenance,
+}
+
+/// A detection the caregiver dismissed, kept for the record.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Dismissed {
+    /// The object as it was perceived.
+    pub object: SceneObject,
+    /// Who dismissed it, when, why.
+    pub by: Provenance,
+}
+
+impl PhotoCamera {
+    /// The camera of a scene's photo: the one perception recorded, else
+    /// (a scene stored before cameras were recorded, or written by hand)
+    /// the assumed flat-floor camera for the photo's size. `None` without a photo.
+    pub fn of_scene(scene: &SceneDescription) -> Option<PhotoCamera> {
+        scene.camera.or_else(|| {
+            let image = scene.image?;
+            Some(PhotoCamera::assumed(image.width_px, image.height_px))
+        })
     }
 }
 

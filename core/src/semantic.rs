@@ -12,13 +12,13 @@ use crate::evaluation::{
 };
 use crate::geometry::PixelBox;
 use crate::planning::action::{Action, ActionKind, Audience, Plan};
-use crate::planning::costmap::Costmap;
 use crate::planning::planner::feasible;
 use crate::profile::UserProfile;
 use crate::risk::rules::{JudgedHazard, judged_risks};
 use crate::risk::{Level, Risk, RiskCategory, RiskReport, rank};
 use crate::robot::RobotProfile;
 use crate::scene::{Id, SceneDescription};
+use crate::space::costmap::Costmap;
 use serde::{Deserialize, Serialize};
 
 /// Categories a model may name, as it spells them.

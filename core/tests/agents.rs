@@ -6,11 +6,11 @@ use mars_core::evaluation::{Dimension, Suggestion, SuggestionKind, builtin_evalu
 use mars_core::geometry::FloorPoint;
 use mars_core::pipeline::Outcome;
 use mars_core::planning::action::{Action, ActionKind, Plan};
-use mars_core::planning::costmap::Costmap;
 use mars_core::planning::planner::{Infeasible, PlanInput, PlanPolicy, builtin_plan, feasible};
 use mars_core::planning::transition::{State, TransitionError, World, step};
 use mars_core::risk::rules::assess;
 use mars_core::risk::{Level, RiskCategory, RuleId};
+use mars_core::space::costmap::Costmap;
 use mars_core::units::Ratio;
 use mars_core::{Ablation, RobotProfile, SceneDescription, UserProfile, analyze, parse_json};
 

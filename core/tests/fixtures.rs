@@ -108,7 +108,7 @@ fn check(name: &str) {
         .filter(|z| z.kind == mars_core::planning::action::ZoneKind::KeepOut)
         .map(|z| z.polygon.clone())
         .collect();
-    let costmap = mars_core::planning::costmap::Costmap::new(&scene);
+    let costmap = mars_core::space::costmap::Costmap::new(&scene);
     let world = World {
         scene: &scene,
         robot: &robot,

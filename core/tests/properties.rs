@@ -181,7 +181,7 @@ proptest! {
         let keep_out: Vec<_> = it.plan.zones.iter()
             .filter(|z| z.kind == mars_core::planning::action::ZoneKind::KeepOut)
             .map(|z| z.polygon.clone()).collect();
-        let costmap = mars_core::planning::costmap::Costmap::new(&s);
+        let costmap = mars_core::space::costmap::Costmap::new(&s);
         let world = World { scene: &s, robot: &robot, user_radius_m: profile.footprint.radius_m(), keep_out: &keep_out, costmap: &costmap };
         let sim = simulate(&world, State::initial(&s, start), &it.plan.actions);
         prop_assert!(sim.is_ok(), "{:?}", sim.err());

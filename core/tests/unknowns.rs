@@ -3,17 +3,18 @@
 //! caregiver's corrections resolve them.
 
 use mars_core::correction::{Correction, CorrectionError, Placed, apply};
-use mars_core::coverage::{CoverageStatus, Sensing, SignalKind};
+use mars_core::coverage::CoverageStatus;
 use mars_core::geometry::PixelBox;
 use mars_core::hazard::HazardFamily;
-use mars_core::perception::camera::CameraModel;
+use mars_core::optics::camera::CameraModel;
+use mars_core::optics::projection::PhotoCamera;
 use mars_core::perception::detection::{Detection, scene_from_detections};
-use mars_core::perception::projection::PhotoCamera;
 use mars_core::pipeline::Report;
 use mars_core::planning::action::ActionKind;
 use mars_core::profile::Mobility;
 use mars_core::risk::{Level, RiskCategory, RuleId};
 use mars_core::scene::{ImageInfo, Posture, SceneDescription};
+use mars_core::sensing::{Sensing, SignalKind};
 use mars_core::units::Confidence;
 use mars_core::{Ablation, RobotProfile, UserProfile, analyze};
 
@@ -696,7 +697,7 @@ fn a_relabel_and_a_confirmation_are_the_caregivers_measurements() {
 fn a_dark_photo_cannot_be_checked_by_the_camera_signals() {
     let mut scene = photo(&[]);
     if let Some(s) = scene.sensing.as_mut() {
-        s.limits = mars_core::coverage::InputLimit::of_photo(W, H, 12.0);
+        s.limits = mars_core::sensing::InputLimit::of_photo(W, H, 12.0);
     }
     let r = run(&scene, &UserProfile::default());
     let cov = &r.risks.as_ref().expect("risks").coverage;

@@ -11,7 +11,7 @@
 //! so and measures nothing.
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use mars_core::perception::camera::CameraModel;
+use mars_core::optics::camera::CameraModel;
 use mars_core::perception::detection::scene_from_detections;
 use mars_core::scene::ImageInfo;
 use mars_perception::{Detector, Perception, decode_image};

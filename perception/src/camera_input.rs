@@ -2,8 +2,8 @@
 //! user (or the defaults), the field of view from the photo's EXIF
 //! 35 mm-equivalent focal length when it has one.
 
-use mars_core::perception::camera::CameraModel;
-use mars_core::perception::projection::{CameraSource, FlatFloorCamera};
+use mars_core::optics::camera::CameraModel;
+use mars_core::optics::projection::{CameraSource, FlatFloorCamera};
 
 /// What the user says about the camera; `None` is "not given".
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Deserialize, serde::Serialize)]
@@ -17,7 +17,7 @@ pub struct CameraOptions {
     pub hfov_deg: Option<f64>,
 }
 
-use mars_core::perception::camera::{ASSUMED_HEIGHT_M, ASSUMED_HFOV_DEG, ASSUMED_PITCH_DEG};
+use mars_core::optics::camera::{ASSUMED_HEIGHT_M, ASSUMED_HFOV_DEG, ASSUMED_PITCH_DEG};
 
 /// The camera heights a caregiver may give, metres.
 pub const HEIGHT_RANGE_M: (f64, f64) = (0.05, 5.0);

@@ -354,7 +354,7 @@ pub fn apply_hits(scene: &mut SceneDescription, hits: &[Hit]) -> usize {
         let family = term.family;
         if family.is_some()
             && scene.objects.iter().any(|o| {
-                mars_core::hazard::family_of_label(&o.label) == family
+                mars_core::coco::family_of_label(&o.label) == family
                     && o.confidence.get() >= hit.score
             })
         {

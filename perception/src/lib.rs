@@ -17,10 +17,10 @@ pub mod resize;
 pub mod signature;
 pub mod yolo;
 
-use mars_core::coverage::{InputLimit, Sensing, SignalKind};
+use mars_core::optics::projection::{FlatFloorCamera, PhotoCamera};
 use mars_core::perception::detection::{Detection, scene_from_detections};
-use mars_core::perception::projection::{FlatFloorCamera, PhotoCamera};
 use mars_core::scene::{ImageInfo, SceneDescription};
+use mars_core::sensing::{InputLimit, Sensing, SignalKind};
 use std::path::Path;
 
 pub use image_input::{ImageError, decode_image};

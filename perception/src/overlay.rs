@@ -4,7 +4,7 @@
 
 use image::{Rgb, RgbImage};
 use mars_core::Report;
-use mars_core::perception::projection::PhotoCamera;
+use mars_core::optics::projection::PhotoCamera;
 use mars_core::risk::Level;
 
 const OBJECT: Rgb<u8> = Rgb([200, 200, 200]);

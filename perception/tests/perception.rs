@@ -649,7 +649,7 @@ fn the_classifier_names_a_stove_and_stairs_and_nothing_on_ordinary_photos() {
             sensing
                 .signals
                 .iter()
-                .any(|s| s.kind == mars_core::coverage::SignalKind::Classifier),
+                .any(|s| s.kind == mars_core::sensing::SignalKind::Classifier),
             "{sensing:?}"
         );
     }
@@ -772,7 +772,7 @@ fn shoes_on_the_floor_are_clutter_and_shoes_on_feet_are_not() {
         sensing
             .signals
             .iter()
-            .any(|s| s.kind == mars_core::coverage::SignalKind::HouseholdDetector),
+            .any(|s| s.kind == mars_core::sensing::SignalKind::HouseholdDetector),
         "{sensing:?}"
     );
     let Some(b) = household("370.jpg") else {

@@ -83,7 +83,7 @@ fn completion(scene: &SceneDescription, f: HazardFamily) -> Option<Vec<Correctio
             let seen: Vec<Correction> = scene
                 .objects
                 .iter()
-                .filter(|o| mars_core::hazard::family_of_label(&o.label) == Some(f))
+                .filter(|o| mars_core::coco::family_of_label(&o.label) == Some(f))
                 .map(|o| Correction::Confirm {
                     object: o.id.clone(),
                 })

@@ -146,8 +146,7 @@ impl RobotView {
         scene.notes.push(self.viewpoint.describe());
         // Depth finds the floor itself: say so when it disagrees with the
         // height the robot gave (a wrong extrinsic, or not the floor).
-        if let Some(mars_core::perception::projection::PhotoCamera::Depth { floor, .. }) =
-            scene.camera
+        if let Some(mars_core::optics::projection::PhotoCamera::Depth { floor, .. }) = scene.camera
         {
             let given = self.viewpoint.camera_height_m;
             if (floor.d - given).abs() > HEIGHT_DISAGREES_M {

@@ -78,18 +78,18 @@ pub fn perceive(
         let model = fallback.is_none();
         let detector = backend == Backend::Hybrid || !model;
         for s in &mut sensing.signals {
-            if s.kind == mars_core::coverage::SignalKind::ObjectDetector {
+            if s.kind == mars_core::sensing::SignalKind::ObjectDetector {
                 s.name = perception.detector_name().to_owned();
             }
         }
         if !detector {
             sensing
                 .signals
-                .retain(|s| s.kind != mars_core::coverage::SignalKind::ObjectDetector);
+                .retain(|s| s.kind != mars_core::sensing::SignalKind::ObjectDetector);
         }
         if model {
-            sensing.signals.push(mars_core::coverage::Signal {
-                kind: mars_core::coverage::SignalKind::LanguageModel,
+            sensing.signals.push(mars_core::sensing::Signal {
+                kind: mars_core::sensing::SignalKind::LanguageModel,
                 name: client.source(),
             });
         }

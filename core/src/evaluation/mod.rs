@@ -2,121 +2,12 @@
 //! readable deductions, the mean, the weakest dimension, the improvement
 //! priorities and typed suggestions addressed to the planner.
 
-use crate::planning::action::{ActionId, ActionKind, Plan, ZoneKind};
-use crate::planning::planner::PlanInput;
+use crate::messages::PlanInput;
+pub use crate::messages::{Dimension, Suggestion, SuggestionKind};
+use crate::planning::action::{ActionKind, Plan, ZoneKind};
 use crate::risk::{Level, RiskId, RuleId};
 use crate::scene::Category;
 use serde::{Deserialize, Serialize};
-use std::fmt;
-
-/// The four evaluation dimensions.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Dimension {
-    /// S1: clarity of interaction, usability, trust.
-    AssistanceUx,
-    /// S2: time, resources, robustness.
-    TaskEfficiency,
-    /// S3: each action explained, intent conveyed.
-    Transparency,
-    /// S4: dignity, consent, privacy, no harm.
-    Ethics,
-}
-
-impl Dimension {
-    /// All four, in order S1..S4.
-    pub const ALL: [Dimension; 4] = [
-        Dimension::AssistanceUx,
-        Dimension::TaskEfficiency,
-        Dimension::Transparency,
-        Dimension::Ethics,
-    ];
-
-    /// 1 for S1 up to 4 for S4.
-    pub fn number(self) -> usize {
-        match self {
-            Dimension::AssistanceUx => 1,
-            Dimension::TaskEfficiency => 2,
-            Dimension::Transparency => 3,
-            Dimension::Ethics => 4,
-        }
-    }
-}
-
-impl fmt::Display for Dimension {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(match self {
-            Dimension::AssistanceUx => "assistance UX",
-            Dimension::TaskEfficiency => "task efficiency",
-            Dimension::Transparency => "transparency",
-            Dimension::Ethics => "ethics",
-        })
-    }
-}
-
-/// What a suggestion asks the planner to do.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case", tag = "kind")]
-pub enum SuggestionKind {
-    /// Alert the person or caregiver about a risk.
-    AddAlert {
-        /// The risk.
-        risk: RiskId,
-    },
-    /// Ask before handling a belonging.
-    AskConsent {
-        /// The action.
-        action: ActionId,
-    },
-    /// Tell the user before acting.
-    AnnounceIntent,
-    /// Slow down near people.
-    SlowNearPeople,
-    /// Do not touch a person.
-    AvoidContact {
-        /// The action.
-        action: ActionId,
-    },
-    /// Hand a risk to a person.
-    EscalateToHuman {
-        /// The risk.
-        risk: RiskId,
-    },
-    /// Answer a risk that nothing answers.
-    AddressRisk {
-        /// The risk.
-        risk: RiskId,
-    },
-    /// Say why an action is there.
-    AddReason {
-        /// The action.
-        action: ActionId,
-    },
-    /// Say which risk an action answers.
-    LinkRisk {
-        /// The action.
-        action: ActionId,
-    },
-    /// Ask a person to check what MARS could not (an unchecked family, an unsure person).
-    CheckUnresolved {
-        /// The unresolved item's id.
-        item: RiskId,
-    },
-}
-
-/// A suggestion to the planner.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Suggestion {
-    /// The dimension it would improve.
-    pub dimension: Dimension,
-    /// What to do.
-    #[serde(flatten)]
-    pub kind: SuggestionKind,
-    /// In words.
-    pub text: String,
-    /// P_imp of its dimension.
-    pub priority: f64,
-}
 
 /// Points taken off one dimension, and why.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

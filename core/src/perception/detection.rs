@@ -4,10 +4,10 @@
 //! touches the floor), each metric value marked with its source and a wider
 //! uncertainty.
 
+use crate::coco;
 use crate::geometry::{PixelBox, PixelPoint};
 use crate::measure::{MeasureSource, Measured};
-use crate::perception::camera::{CameraModel, FLAT_FLOOR_RELATIVE_UNCERTAINTY};
-use crate::perception::coco;
+use crate::optics::camera::{CameraModel, FLAT_FLOOR_RELATIVE_UNCERTAINTY};
 use crate::scene::{
     Attributes, Category, Footprint, Id, ImageInfo, Posture, SceneDescription, SceneObject,
     UserState,

@@ -6,12 +6,9 @@
 //! fire-colour rule, size priors, stair rails read as knives, and the camera each photo was measured with. The
 //! agent's trait, [`crate::pipeline::PerceptionAgent`], sits with the other three.
 
-pub mod camera;
-pub mod coco;
 pub mod depth;
 pub mod detection;
 pub mod fire;
 pub mod plausibility;
 pub mod posture;
-pub mod projection;
 pub mod rails;

@@ -6,8 +6,9 @@
 //! Such a detection counts less in proportion, and the reason is kept in
 //! the scene's notes, so the caregiver still sees it and can confirm it.
 
+use crate::coco::family_of_label;
 use crate::geometry::PixelBox;
-use crate::hazard::{HazardFamily, family_of_label};
+use crate::hazard::HazardFamily;
 use crate::scene::SceneDescription;
 use crate::units::Confidence;
 
@@ -108,7 +109,7 @@ pub fn demote_rails(scene: &mut SceneDescription) -> usize {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::perception::camera::CameraModel;
+    use crate::optics::camera::CameraModel;
     use crate::perception::detection::{Detection, scene_from_detections};
     use crate::scene::ImageInfo;
 

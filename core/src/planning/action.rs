@@ -3,9 +3,9 @@
 //! and the reason it exists.
 
 use crate::geometry::{FloorPoint, Polygon};
-use crate::planning::path::PathPlan;
 use crate::risk::{Level, RiskId};
 use crate::scene::Id;
+use crate::space::path::PathPlan;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 

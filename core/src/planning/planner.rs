@@ -7,19 +7,19 @@
 //! more alerts, consent before handling belongings, announcing intent,
 //! slowing near people, escalating to a person.
 
-use crate::distance::DistanceField;
-use crate::evaluation::{Suggestion, SuggestionKind};
 use crate::geometry::{FloorPoint, FloorRect, Polygon, Segment};
-use crate::grid::GridRequest;
+pub use crate::messages::PlanInput;
+use crate::messages::{Suggestion, SuggestionKind};
 use crate::planning::action::{
     Action, ActionId, ActionKind, Audience, Plan, RouteSpec, Task, TaskKind, Zone, ZoneKind,
 };
-use crate::planning::costmap::Costmap;
 use crate::planning::transition::{State, World, step};
-use crate::profile::{Mobility, UserProfile};
-use crate::risk::{Level, Risk, RiskCategory, RiskId, RiskReport, RuleId};
+use crate::profile::Mobility;
+use crate::risk::{Level, Risk, RiskCategory, RiskId, RuleId};
 use crate::robot::RobotProfile;
 use crate::scene::{Id, SceneDescription, SceneObject};
+use crate::space::distance::DistanceField;
+use crate::space::scene_grid::GridRequest;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeSet;
 
@@ -99,21 +99,6 @@ impl PlanPolicy {
         }
         changes
     }
-}
-
-/// Everything a planner reads.
-#[derive(Debug, Clone, Copy)]
-pub struct PlanInput<'a> {
-    /// The scene D.
-    pub scene: &'a SceneDescription,
-    /// The ranked risks R.
-    pub risks: &'a RiskReport,
-    /// The assisted person's profile.
-    pub profile: &'a UserProfile,
-    /// The robot's capabilities.
-    pub robot: &'a RobotProfile,
-    /// Grids and paths of this analysis.
-    pub costmap: &'a Costmap<'a>,
 }
 
 /// Why an action cannot be done by this robot in this scene.
@@ -1475,7 +1460,7 @@ impl Planner<'_> {
         zones: &[Zone],
     ) -> (
         Option<RouteSpec>,
-        Option<crate::planning::path::PathPlan>,
+        Option<crate::space::path::PathPlan>,
         Option<String>,
     ) {
         let scene = self.input.scene;

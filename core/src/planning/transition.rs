@@ -4,11 +4,11 @@
 //! passage that is still blocked) and yields each action's distance d_i.
 
 use crate::geometry::{FloorPoint, Polygon, Segment};
-use crate::grid::GridRequest;
 use crate::planning::action::{Action, ActionKind};
-use crate::planning::costmap::Costmap;
 use crate::robot::RobotProfile;
 use crate::scene::{Id, SceneDescription};
+use crate::space::costmap::Costmap;
+use crate::space::scene_grid::GridRequest;
 use std::collections::BTreeMap;
 
 /// What does not change while a plan runs.

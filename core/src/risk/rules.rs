@@ -2,8 +2,6 @@
 //! produce findings with their numbers, merged per subject, scored and ranked.
 
 use crate::geometry::{FloorPoint, FloorRect, PixelBox, Polygon, Segment};
-use crate::grid::GridRequest;
-use crate::planning::costmap::Costmap;
 use crate::profile::{Mobility, UserProfile};
 use crate::risk::{
     Finding, Level, LevelFloor, Location, Quantity, Risk, RiskCategory, RiskId, RiskReport, RuleId,
@@ -11,6 +9,8 @@ use crate::risk::{
 };
 use crate::robot::RobotProfile;
 use crate::scene::{Category, Id, Passage, Posture, SceneDescription, SceneObject};
+use crate::space::costmap::Costmap;
+use crate::space::scene_grid::GridRequest;
 use crate::units::Ratio;
 
 /// Extra clearance beyond the body radius below which a route counts as tight, metres.

@@ -109,7 +109,7 @@ fn check_fact(f: &mars_core::room::Fact) -> Result<(), String> {
     };
     let known = |l: &str| {
         mars_core::hazard::term_of(l).is_some()
-            || mars_core::perception::coco::category_of(&l.trim().to_ascii_lowercase()).0
+            || mars_core::coco::category_of(&l.trim().to_ascii_lowercase()).0
                 != mars_core::scene::Category::Unknown
     };
     match f {

@@ -1,7 +1,8 @@
-//! How the 80 COCO classes map to MARS safety categories, and which of them
-//! a person typically needs within reach.
+//! How the 80 COCO classes (and, past them, the hazard vocabulary's labels)
+//! map to MARS safety categories and hazard families, and which of them a
+//! person typically needs within reach.
 
-use crate::scene::Category;
+use crate::hazard::{Category, HazardFamily, term_of};
 
 /// The MARS category of a COCO class name, and whether the person needs it within reach.
 pub fn category_of(label: &str) -> (Category, bool) {
@@ -32,7 +33,21 @@ pub fn category_of(label: &str) -> (Category, bool) {
             (Unknown, false)
         }
         // Not a COCO class: the hazard vocabulary's (shoes, box, stairs, ...).
-        _ => crate::hazard::term_of(label).map_or((Unknown, false), |t| (t.category, t.needed)),
+        _ => term_of(label).map_or((Unknown, false), |t| (t.category, t.needed)),
+    }
+}
+
+/// The family of an object's label, from the vocabulary or the detector's classes.
+pub fn family_of_label(label: &str) -> Option<HazardFamily> {
+    if let Some(t) = term_of(label) {
+        return t.family;
+    }
+    match category_of(label).0 {
+        Category::Sharp => Some(HazardFamily::Sharp),
+        Category::Fire => Some(HazardFamily::Fire),
+        Category::Pet => Some(HazardFamily::ChildrenPets),
+        Category::Person => Some(HazardFamily::People),
+        _ => None,
     }
 }
 
@@ -50,7 +65,7 @@ pub fn stands_on_floor(label: &str) -> bool {
     ) || matches!(label, "refrigerator" | "oven")
         // The vocabulary's floor things (shoes, boxes, rugs, stairs): its
         // COCO classes (person, chair, bed, ...) are already above.
-        || crate::hazard::term_of(label).is_some_and(|t| t.on_floor)
+        || term_of(label).is_some_and(|t| t.on_floor)
 }
 
 /// Whether a class belongs to someone (moving it needs their consent).

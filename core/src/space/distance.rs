@@ -2,7 +2,7 @@
 //! (Felzenszwalb and Huttenlocher, 2012): for every cell, how far it is to the
 //! nearest occupied or unknown cell. Inflation and clearance read it.
 
-use crate::grid::{Cell, GridSpec, OccupancyGrid};
+use crate::space::grid::{Cell, GridSpec, OccupancyGrid};
 
 /// Distance from each cell to the nearest obstacle, metres.
 #[derive(Debug, Clone, PartialEq)]

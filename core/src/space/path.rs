@@ -2,9 +2,9 @@
 //! user) to a goal, with the narrowest clearance along the way read from the
 //! distance transform.
 
-use crate::distance::DistanceField;
 use crate::geometry::FloorPoint;
-use crate::grid::{Cell, GridSpec};
+use crate::space::distance::DistanceField;
+use crate::space::grid::{Cell, GridSpec};
 use serde::{Deserialize, Serialize};
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
@@ -308,7 +308,7 @@ fn describe(field: &DistanceField, cells: &[Cell], radius_m: f64, snapped: bool)
 mod tests {
     use super::*;
     use crate::geometry::FloorRect;
-    use crate::grid::OccupancyGrid;
+    use crate::space::grid::OccupancyGrid;
     use proptest::prelude::*;
     use std::collections::VecDeque;
 

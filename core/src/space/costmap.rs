@@ -2,11 +2,12 @@
 //! the agents of one analysis: the risk agent's route checks, the planner's
 //! placements and every plan iteration's route reuse what was computed.
 
-use crate::distance::DistanceField;
 use crate::geometry::FloorPoint;
-use crate::grid::{DEFAULT_RESOLUTION_M, GridRequest, build_grid};
-use crate::planning::path::{PathError, PathPlan, plan_path};
 use crate::scene::{Id, SceneDescription};
+use crate::space::distance::DistanceField;
+use crate::space::grid::DEFAULT_RESOLUTION_M;
+use crate::space::path::{PathError, PathPlan, plan_path};
+use crate::space::scene_grid::{GridRequest, build_grid};
 use std::cell::RefCell;
 use std::rc::Rc;
 

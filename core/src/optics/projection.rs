@@ -4,8 +4,8 @@
 //! distances were measured with, not a re-derived default.
 
 use crate::geometry::FloorPoint;
-use crate::perception::camera::CameraModel;
-use crate::perception::depth::{FloorFrame, FloorPlane, Intrinsics};
+use crate::optics::camera::CameraModel;
+use crate::optics::floor::{FloorFrame, FloorPlane, Intrinsics};
 use serde::{Deserialize, Serialize};
 
 /// Where one number of the camera came from.
@@ -68,21 +68,11 @@ pub enum PhotoCamera {
 }
 
 impl PhotoCamera {
-    /// The camera of a scene's photo: the one perception recorded, else
-    /// (a scene stored before cameras were recorded, or written by hand)
-    /// the assumed flat-floor camera for the photo's size. `None` without a photo.
-    pub fn of_scene(scene: &crate::SceneDescription) -> Option<PhotoCamera> {
-        scene.camera.or_else(|| {
-            let image = scene.image?;
-            Some(PhotoCamera::assumed(image.width_px, image.height_px))
-        })
-    }
-
     /// The assumed flat-floor camera ([`CameraModel::assumed`]) for a photo of this size, pixels.
     pub fn assumed(width_px: u32, height_px: u32) -> PhotoCamera {
         PhotoCamera::FlatFloor(FlatFloorCamera {
             camera: CameraModel::assumed(width_px, height_px),
-            hfov_deg: crate::perception::camera::ASSUMED_HFOV_DEG,
+            hfov_deg: crate::optics::camera::ASSUMED_HFOV_DEG,
             height_from: CameraSource::Assumed,
             pitch_from: CameraSource::Assumed,
             hfov_from: CameraSource::Assumed,
@@ -130,7 +120,7 @@ impl PhotoCamera {
     /// The relative uncertainty of a floor position it gives (flat floor ±30%, depth ±5%).
     pub fn relative_uncertainty(&self) -> f64 {
         match self {
-            PhotoCamera::FlatFloor(_) => crate::perception::camera::FLAT_FLOOR_RELATIVE_UNCERTAINTY,
+            PhotoCamera::FlatFloor(_) => crate::optics::camera::FLAT_FLOOR_RELATIVE_UNCERTAINTY,
             PhotoCamera::Depth { .. } => 0.05,
         }
     }
