@@ -1,6 +1,7 @@
 //! Where the model files are and what to say when one is missing.
 
 use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
 
 /// The command that prepares every model.
 pub const SETUP_COMMAND: &str = "./scripts/setup-models.sh";
@@ -140,10 +141,31 @@ pub fn onnxruntime_library(dir: &Path) -> Result<PathBuf, ModelError> {
     }
 }
 
+/// The ONNX Runtime loaded once per process (or why it could not be).
+static ENVIRONMENT: OnceLock<Result<ort::environment::Environment, String>> = OnceLock::new();
+
+/// The one ONNX Runtime environment of the process, loaded from `lib` by
+/// the first model's session; every later session shares it.
+fn environment(lib: &Path) -> Result<&'static ort::environment::Environment, ModelError> {
+    ENVIRONMENT
+        .get_or_init(|| {
+            ort::init_from(lib)
+                .map_err(|e| e.to_string())?
+                .with_name("mars")
+                .build()
+                .map_err(|e| e.to_string())
+        })
+        .as_ref()
+        .map_err(|reason| ModelError::Corrupt {
+            path: lib.to_path_buf(),
+            reason: reason.clone(),
+        })
+}
+
 /// An ONNX Runtime session for `model` (two intra-op threads), loading the runtime from `dir` once.
 pub fn session(dir: &Path, model: &Path) -> Result<ort::session::Session, ModelError> {
     let lib = onnxruntime_library(dir)?;
-    let env = super::yolo::environment(&lib)?;
+    let env = environment(&lib)?;
     let corrupt = |e: ort::Error| ModelError::Corrupt {
         path: model.to_path_buf(),
         reason: e.to_string(),

@@ -11,7 +11,6 @@ use ndarray::Array4;
 use ort::session::Session;
 use ort::value::TensorRef;
 use std::path::Path;
-use std::sync::OnceLock;
 
 /// Network input side, pixels.
 pub const INPUT_PX: u32 = 416;
@@ -32,26 +31,6 @@ const ANCHORS: [(f32, f32); 6] = [
 const HEADS: [(&str, usize, [usize; 3]); 2] =
     [("head_13", 13, [3, 4, 5]), ("head_26", 26, [0, 1, 2])];
 const CLASSES: usize = 80;
-
-static ENVIRONMENT: OnceLock<Result<ort::environment::Environment, String>> = OnceLock::new();
-
-pub(crate) fn environment(
-    lib: &Path,
-) -> Result<&'static ort::environment::Environment, ModelError> {
-    ENVIRONMENT
-        .get_or_init(|| {
-            ort::init_from(lib)
-                .map_err(|e| e.to_string())?
-                .with_name("mars")
-                .build()
-                .map_err(|e| e.to_string())
-        })
-        .as_ref()
-        .map_err(|reason| ModelError::Corrupt {
-            path: lib.to_path_buf(),
-            reason: reason.clone(),
-        })
-}
 
 /// The COCO detector.
 pub struct Detector {
