@@ -608,13 +608,14 @@ fn safety_rules(ctx: &Ctx<'_>, o: &SceneObject) -> Vec<Candidate> {
         clutter_rule(ctx, o),
         stairs_rule(ctx, o),
         trip_rule(ctx, o),
-        chemical_rule(ctx, o),
-        hot_surface_rule(ctx, o),
-        electrical_rule(ctx, o),
-        unstable_rule(o),
-        open_at_knee_level_rule(o),
     ]
     .into_iter()
+    .chain(
+        HOUSEHOLD_RULES
+            .iter()
+            .map(|row| household_rule(ctx, row, o)),
+    )
+    .chain([unstable_rule(o), open_at_knee_level_rule(o)])
     .flatten()
     .map(|h| h.candidate(o))
     .collect()
@@ -929,75 +930,83 @@ fn trip_rule(ctx: &Ctx<'_>, o: &SceneObject) -> Option<Hazard> {
     })
 }
 
-/// Medication or chemicals: 1.0 for a child (ingestion), else 0.4.
-fn chemical_rule(ctx: &Ctx<'_>, o: &SceneObject) -> Option<Hazard> {
-    if o.category != Category::Chemical {
-        return None;
-    }
-    let (measured, cmp, threshold) = confident(ctx, o);
-    let child = is_child(ctx);
-    Some(Hazard {
+/// A household hazard judged by who could be hurt: a child (the profile's,
+/// or one seen in the photo) or anyone else. One row per hazard, applied by
+/// [`household_rule`].
+struct HouseholdRule {
+    rule: RuleId,
+    /// Whether an object is this hazard.
+    is: fn(&SceneObject) -> bool,
+    /// What the finding says after the object's label.
+    seen: &'static str,
+    /// s_sev for a child, then for anyone else.
+    severity: (f64, f64),
+    /// Why the level, for a child, then for anyone else.
+    reason: (&'static str, &'static str),
+    /// The risk's description, before the object's name.
+    description: &'static str,
+}
+
+/// Medication or chemicals (1.0 for a child, who can swallow them, else
+/// 0.4), a stove, heater, iron or candle (1.0 for a child, else 0.5), a
+/// socket or power strip (1.0 for a child, else 0.3).
+const HOUSEHOLD_RULES: [HouseholdRule; 3] = [
+    HouseholdRule {
         rule: RuleId::Chemical,
-        measured,
-        cmp,
-        threshold,
-        text: format!("{} in the room{}", o.label, child_seen_note(ctx)),
-        severity: if child { 1.0 } else { 0.4 },
-        reason: if child {
-            "High: immediate harm likely (a child can swallow it)"
-        } else {
-            "Medium: potentially harmful element nearby (medication or chemicals)"
-        },
-        floor: None,
-        description: format!("Medication or chemicals within reach: {}", name(o)),
-    })
-}
-
-/// A stove, heater, iron or candle: 1.0 for a child, else 0.5.
-fn hot_surface_rule(ctx: &Ctx<'_>, o: &SceneObject) -> Option<Hazard> {
-    if o.category != Category::Appliance || !crate::hazard::is_hot(&o.label) {
-        return None;
-    }
-    let (measured, cmp, threshold) = confident(ctx, o);
-    let child = is_child(ctx);
-    Some(Hazard {
+        is: |o| o.category == Category::Chemical,
+        seen: "in the room",
+        severity: (1.0, 0.4),
+        reason: (
+            "High: immediate harm likely (a child can swallow it)",
+            "Medium: potentially harmful element nearby (medication or chemicals)",
+        ),
+        description: "Medication or chemicals within reach",
+    },
+    HouseholdRule {
         rule: RuleId::HotSurface,
-        measured,
-        cmp,
-        threshold,
-        text: format!("{} can be hot{}", o.label, child_seen_note(ctx)),
-        severity: if child { 1.0 } else { 0.5 },
-        reason: if child {
-            "High: immediate harm likely (a child can touch a hot surface)"
-        } else {
-            "Medium: potentially harmful element nearby (hot surface)"
-        },
-        floor: None,
-        description: format!("Hot surface: {}", name(o)),
-    })
-}
+        is: |o| o.category == Category::Appliance && crate::hazard::is_hot(&o.label),
+        seen: "can be hot",
+        severity: (1.0, 0.5),
+        reason: (
+            "High: immediate harm likely (a child can touch a hot surface)",
+            "Medium: potentially harmful element nearby (hot surface)",
+        ),
+        description: "Hot surface",
+    },
+    HouseholdRule {
+        rule: RuleId::Electrical,
+        is: |o| o.category == Category::Electrical,
+        seen: "in the room",
+        severity: (1.0, 0.3),
+        reason: (
+            "High: immediate harm likely (a child can reach live parts)",
+            "Low: minor hazard (socket or power strip)",
+        ),
+        description: "Electrical hazard",
+    },
+];
 
-/// A socket or power strip: 1.0 for a child, else 0.3.
-fn electrical_rule(ctx: &Ctx<'_>, o: &SceneObject) -> Option<Hazard> {
-    if o.category != Category::Electrical {
+/// One row of [`HOUSEHOLD_RULES`] on one object.
+fn household_rule(ctx: &Ctx<'_>, row: &HouseholdRule, o: &SceneObject) -> Option<Hazard> {
+    if !(row.is)(o) {
         return None;
     }
     let (measured, cmp, threshold) = confident(ctx, o);
     let child = is_child(ctx);
     Some(Hazard {
-        rule: RuleId::Electrical,
+        rule: row.rule,
         measured,
         cmp,
         threshold,
-        text: format!("{} in the room{}", o.label, child_seen_note(ctx)),
-        severity: if child { 1.0 } else { 0.3 },
-        reason: if child {
-            "High: immediate harm likely (a child can reach live parts)"
+        text: format!("{} {}{}", o.label, row.seen, child_seen_note(ctx)),
+        severity: if child {
+            row.severity.0
         } else {
-            "Low: minor hazard (socket or power strip)"
+            row.severity.1
         },
+        reason: if child { row.reason.0 } else { row.reason.1 },
         floor: None,
-        description: format!("Electrical hazard: {}", name(o)),
+        description: format!("{}: {}", row.description, name(o)),
     })
 }
 
@@ -1725,4 +1734,108 @@ pub fn judged_risks(
         .into_iter()
         .map(|c| finish(&ctx, c))
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ctx<'a>(
+        scene: &'a SceneDescription,
+        costmap: &'a Costmap<'a>,
+        profile: &'a UserProfile,
+        robot: &'a RobotProfile,
+    ) -> Ctx<'a> {
+        Ctx {
+            scene,
+            costmap,
+            profile,
+            robot,
+            user_at: scene.user_position(),
+            objects: scene.objects.iter().collect(),
+            notes: Vec::new(),
+        }
+    }
+
+    /// A room with one object of `category` and `label` 1 m from the
+    /// person, and, with `child_seen`, a child standing at the far wall.
+    fn room(category: &str, label: &str, child_seen: bool) -> SceneDescription {
+        let child = if child_seen {
+            r#", {"id": "person-2", "category": "person", "label": "person", "confidence": 0.9,
+                "footprint": {"centre_m": [2.0, 1.0], "width_m": 0.3, "depth_m": 0.3},
+                "attributes": {"child": true}}"#
+        } else {
+            ""
+        };
+        crate::parse_json(&format!(
+            r#"{{"floor": {{"extent_m": {{"min_x": -2.5, "min_y": 0.0, "max_x": 2.5, "max_y": 6.0}}}},
+                "objects": [{{"id": "thing-1", "category": "{category}", "label": "{label}",
+                    "confidence": 0.8,
+                    "footprint": {{"centre_m": [1.0, 4.0], "width_m": 0.2, "depth_m": 0.2}}}}{child}],
+                "user": {{"position_m": [0.0, 4.0]}}}}"#
+        ))
+        .expect("scene")
+    }
+
+    /// Each row fires on its object with its own numbers: confidence 0.8
+    /// held against min_confidence 0.35, s_sev by who could be hurt, and the
+    /// text and description the row gives; and on nothing else.
+    #[test]
+    fn each_household_row_fires_with_its_severity_for_a_child_and_for_anyone_else() {
+        let rows = [
+            ("chemical", "medication", 0.4, "medication in the room"),
+            ("appliance", "stove", 0.5, "stove can be hot"),
+            ("electrical", "power strip", 0.3, "power strip in the room"),
+        ];
+        assert_eq!(rows.len(), HOUSEHOLD_RULES.len());
+        let adult = UserProfile::default();
+        let child = UserProfile {
+            mobility: Mobility::Child,
+            ..UserProfile::default()
+        };
+        let robot = RobotProfile::default();
+        for (row, (category, label, anyone, text)) in HOUSEHOLD_RULES.iter().zip(rows) {
+            for (profile, seen, severity, note) in [
+                (&adult, false, anyone, ""),
+                (&child, false, 1.0, ""),
+                (&adult, true, 1.0, " (person-2 is a child)"),
+            ] {
+                let scene = room(category, label, seen);
+                let costmap = Costmap::new(&scene);
+                let ctx = ctx(&scene, &costmap, profile, &robot);
+                let o = &scene.objects[0];
+                let h = household_rule(&ctx, row, o)
+                    .unwrap_or_else(|| panic!("{:?} did not fire on {label}", row.rule));
+                assert_eq!(h.rule, row.rule);
+                assert_eq!(h.severity, severity, "{label}, child seen {seen}");
+                assert_eq!(h.text, format!("{text}{note}"));
+                assert_eq!(
+                    h.reason,
+                    if severity == 1.0 {
+                        row.reason.0
+                    } else {
+                        row.reason.1
+                    }
+                );
+                assert_eq!(h.description, format!("{}: {}", row.description, name(o)));
+                assert_eq!(
+                    (h.measured.value, h.threshold.map(|t| t.value)),
+                    (0.8, Some(0.35))
+                );
+                assert_eq!(h.cmp, ">=");
+            }
+            // No other row's object makes this row fire.
+            for (other, (category, label, ..)) in HOUSEHOLD_RULES.iter().zip(rows) {
+                if other.rule != row.rule {
+                    let scene = room(category, label, false);
+                    let costmap = Costmap::new(&scene);
+                    let ctx = ctx(&scene, &costmap, &adult, &robot);
+                    assert!(
+                        household_rule(&ctx, row, &scene.objects[0]).is_none(),
+                        "{label}"
+                    );
+                }
+            }
+        }
+    }
 }
