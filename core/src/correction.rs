@@ -366,349 +366,488 @@ pub fn apply_as(
     }
     let mut s = scene.clone();
     let mut changes = Vec::new();
-    let prov = |reason: Option<String>| Provenance {
-        reason: reason.or_else(|| base.reason.clone()),
-        ..base.clone()
-    };
     for (index, c) in corrections.iter().enumerate() {
-        let find = |s: &SceneDescription, id: &Id| {
-            s.objects.iter().position(|o| &o.id == id).ok_or_else(|| {
-                CorrectionError::UnknownObject {
-                    index,
-                    id: id.to_string(),
-                }
-            })
+        let step = Step {
+            index,
+            base,
+            batch: corrections.len(),
         };
         match c {
-            Correction::Confirm { object } => {
-                let i = find(&s, object)?;
-                let o = &mut s.objects[i];
-                changes.push(format!(
-                    "{} ({}) confirmed; its confidence {:.2} is now 1.00",
-                    o.id,
-                    o.label,
-                    o.confidence.get()
-                ));
-                o.confidence = Confidence::of(1.0);
-                o.caregiver = Some(prov(None));
-            }
+            Correction::Confirm { object } => confirm(&mut s, &step, &mut changes, object)?,
             Correction::Dismiss { object, reason } => {
-                let reason = reason.trim();
-                if reason.is_empty() || reason.chars().count() > MAX_REASON_CHARS {
-                    return Err(CorrectionError::Reason { index });
-                }
-                let i = find(&s, object)?;
-                let o = s.objects.remove(i);
-                for p in &mut s.passages {
-                    p.obstacles.retain(|x| x != &o.id);
-                }
-                if let Some(u) = s.user.as_mut()
-                    && u.object.as_ref() == Some(&o.id)
-                {
-                    u.object = None;
-                    if u.position_m.is_none() {
-                        u.position_px = None;
-                    }
-                }
-                changes.push(format!("{} ({}) dismissed: {reason}", o.id, o.label));
-                s.dismissed.push(Dismissed {
-                    object: o,
-                    by: prov(Some(reason.to_owned())),
-                });
+                dismiss(&mut s, &step, &mut changes, object, reason)?
             }
             Correction::Relabel { object, label } => {
-                let (label, category, needed, _) =
-                    known_label(label).ok_or_else(|| CorrectionError::UnknownLabel {
-                        index,
-                        label: label.clone(),
-                    })?;
-                let i = find(&s, object)?;
-                let o = &mut s.objects[i];
-                changes.push(format!("{} relabelled from {} to {label}", o.id, o.label));
-                o.label = label;
-                o.category = category;
-                o.attributes.needed = needed;
-                o.confidence = Confidence::of(1.0);
-                o.caregiver = Some(prov(None));
-                // The model's class no longer stands behind the label.
-                o.evidence = None;
+                relabel(&mut s, &step, &mut changes, object, label)?
             }
-            Correction::Add { label, box_px } => {
-                let (label, category, needed, on_floor) =
-                    known_label(label).ok_or_else(|| CorrectionError::UnknownLabel {
-                        index,
-                        label: label.clone(),
-                    })?;
-                inside(&s, index, "box_px", box_px)?;
-                let b =
-                    PixelBox::new(box_px[0], box_px[1], box_px[2], box_px[3]).map_err(|_| {
-                        CorrectionError::OutsidePhoto {
-                            index,
-                            what: "box_px",
-                            value: box_px.to_vec(),
-                            width: s.image.map_or(0, |i| i.width_px),
-                            height: s.image.map_or(0, |i| i.height_px),
-                        }
-                    })?;
-                let camera = PhotoCamera::of_scene(&s).ok_or(CorrectionError::NoPhoto { index })?;
-                let fp = if on_floor {
-                    footprint(&camera, b)
-                } else {
-                    None
-                };
-                let id = new_id(&s, &label).ok_or(CorrectionError::Scene(SceneError::TooMany {
-                    what: "objects",
-                    count: s.objects.len() + 1,
-                    max: crate::scene::MAX_OBJECTS,
-                }))?;
-                changes.push(match fp {
-                    Some(f) => format!(
-                        "{id} ({label}) added at ({:.2}, {:.2}) m on the floor, ±{:.0}%",
-                        f.centre_m.x_m,
-                        f.centre_m.y_m,
-                        camera.relative_uncertainty() * 100.0
-                    ),
-                    None => format!("{id} ({label}) added; its floor position is not known"),
-                });
-                s.objects.push(caregiver_object(
-                    id,
-                    label,
-                    category,
-                    needed,
-                    Some(b),
-                    fp,
-                    prov(None),
-                ));
-            }
+            Correction::Add { label, box_px } => add(&mut s, &step, &mut changes, label, box_px)?,
             Correction::Posture { object, posture } => {
-                if *posture == Posture::Unknown {
-                    return Err(CorrectionError::UnknownPosture { index });
-                }
-                let target = match object {
-                    Some(id) => Some(find(&s, id)?),
-                    None => s
-                        .user
-                        .as_ref()
-                        .and_then(|u| u.object.as_ref())
-                        .and_then(|id| s.objects.iter().position(|o| &o.id == id)),
-                };
-                let user_obj = s.user.as_ref().and_then(|u| u.object.clone());
-                match target {
-                    Some(i) => {
-                        let o = &mut s.objects[i];
-                        person(o, index)?;
-                        o.attributes.posture = Some(*posture);
-                        o.attributes.posture_basis = Some("the caregiver said so".into());
-                        o.caregiver = Some(prov(None));
-                        changes.push(format!("{} is {}", o.id, posture_word(*posture)));
-                        if Some(&o.id) == user_obj.as_ref()
-                            && let Some(u) = s.user.as_mut()
-                        {
-                            u.posture = *posture;
-                        }
-                    }
-                    None => match s.user.as_mut() {
-                        Some(u) => {
-                            u.posture = *posture;
-                            changes.push(format!("the person is {}", posture_word(*posture)));
-                        }
-                        None => {
-                            return Err(CorrectionError::NotAPerson {
-                                index,
-                                what: "there is no person in this analysis: place them first"
-                                    .into(),
-                            });
-                        }
-                    },
-                }
+                set_posture(&mut s, &step, &mut changes, object.as_ref(), posture)?
             }
             Correction::Child { object, child } => {
-                let i = find(&s, object)?;
-                let o = &mut s.objects[i];
-                person(o, index)?;
-                o.attributes.child = *child;
-                o.caregiver = Some(prov(None));
-                changes.push(format!(
-                    "{} is {}",
-                    o.id,
-                    if *child { "a child" } else { "not a child" }
-                ));
+                set_child(&mut s, &step, &mut changes, object, child)?
             }
-            Correction::Assisted { object } => {
-                let i = find(&s, object)?;
-                let o = &s.objects[i];
-                person(o, index)?;
-                let (id, position_m, position_px) = (o.id.clone(), o.position(), o.centroid());
-                let posture = o.attributes.posture.unwrap_or_default();
-                let was = s.user.as_ref().and_then(|u| u.object.clone());
-                let u = s.user.get_or_insert_with(UserState::unknown);
-                // What was known of the other person is not this one's.
-                if was.as_ref() != Some(&id) {
-                    u.mobility_aid = None;
-                }
-                u.object = Some(id.clone());
-                u.position_m = position_m;
-                u.position_px = position_px;
-                u.posture = posture;
-                changes.push(match (was, position_m) {
-                    (Some(w), _) if w == id => format!("{id} stays the assisted person"),
-                    (w, p) => format!(
-                        "{id} is the assisted person{}{}",
-                        w.map(|w| format!(", not {w}")).unwrap_or_default(),
-                        p.map(|p| format!("; at {}", at(p)))
-                            .unwrap_or_else(|| "; where on the floor is not known".into())
-                    ),
-                });
-            }
-            Correction::Place { what, at_px } => {
-                inside(&s, index, "at_px", at_px)?;
-                let camera = PhotoCamera::of_scene(&s).ok_or(CorrectionError::NoPhoto { index })?;
-                let p =
-                    camera
-                        .floor_point(at_px[0], at_px[1])
-                        .ok_or(CorrectionError::OffTheFloor {
-                            index,
-                            x: at_px[0],
-                            y: at_px[1],
-                        })?;
-                let px = PixelPoint::try_from(*at_px).ok();
-                let rel = camera.relative_uncertainty() * 100.0;
-                match what {
-                    Placed::Person => {
-                        let u = s.user.get_or_insert_with(UserState::unknown);
-                        u.position_m = Some(p);
-                        u.position_px = px;
-                        changes.push(format!("the person placed at {} ±{rel:.0}%", at(p)));
-                    }
-                    Placed::Goal => {
-                        let u = s
-                            .user
-                            .as_mut()
-                            .ok_or(CorrectionError::GoalWithoutPerson { index })?;
-                        u.goal_m = Some(p);
-                        changes.push(format!("the person's goal placed at {} ±{rel:.0}%", at(p)));
-                    }
-                    Placed::Robot => {
-                        s.robot = Some(RobotState { position_m: p });
-                        changes.push(format!("the robot placed at {} ±{rel:.0}%", at(p)));
-                    }
-                }
-            }
+            Correction::Assisted { object } => set_assisted(&mut s, &step, &mut changes, object)?,
+            Correction::Place { what, at_px } => place(&mut s, &step, &mut changes, what, at_px)?,
             Correction::Doorway { box_px, width_m } => {
-                if !(0.2..=5.0).contains(width_m) {
-                    return Err(CorrectionError::Width {
-                        index,
-                        width_m: *width_m,
-                    });
-                }
-                inside(&s, index, "box_px", box_px)?;
-                let camera = PhotoCamera::of_scene(&s).ok_or(CorrectionError::NoPhoto { index })?;
-                let mid = (box_px[0] + box_px[2]) / 2.0;
-                let at =
-                    camera
-                        .floor_point(mid, box_px[3])
-                        .ok_or(CorrectionError::OffTheFloor {
-                            index,
-                            x: mid,
-                            y: box_px[3],
-                        })?;
-                // Through the opening, away from the camera: half a metre each side.
-                let dir = {
-                    let n = (at.x_m * at.x_m + at.y_m * at.y_m).sqrt().max(1e-9);
-                    (at.x_m / n, at.y_m / n)
-                };
-                let end = |k: f64| FloorPoint::new(at.x_m + k * dir.0, at.y_m + k * dir.1);
-                let n = (1..)
-                    .find(|n| {
-                        !s.passages
-                            .iter()
-                            .any(|p| p.id.as_str() == format!("doorway-c{n}"))
-                    })
-                    .unwrap_or(1);
-                let id = Id::new(format!("doorway-c{n}")).map_err(|_| CorrectionError::Count(0))?;
-                let width = Metres::new(*width_m).map_err(|_| CorrectionError::Width {
-                    index,
-                    width_m: *width_m,
-                })?;
-                changes.push(format!(
-                    "{id}: a doorway {width_m:.2} m wide (measured by the caregiver) at {}",
-                    self::at(at)
-                ));
-                s.passages.push(Passage {
-                    id,
-                    kind: PassageKind::Doorway,
-                    centerline: Segment {
-                        from: end(-0.5),
-                        to: end(0.5),
-                    },
-                    nominal_width_m: width,
-                    width_m: Measured {
-                        value_m: width,
-                        source: MeasureSource::Given,
-                        uncertainty_m: Metres::ZERO,
-                    },
-                    obstacles: Vec::new(),
-                    main: true,
-                    alternative_route: false,
-                    region_px: PixelBox::new(box_px[0], box_px[1], box_px[2], box_px[3]).ok(),
-                });
+                add_doorway(&mut s, &step, &mut changes, box_px, width_m)?
             }
             Correction::Answer { family, present } => {
-                if *present {
-                    let label = family.canonical_label().ok_or(CorrectionError::NeedsMore {
-                        index,
-                        family: *family,
-                        how: match family {
-                            HazardFamily::People => "set the person's posture",
-                            HazardFamily::Passages => "draw what blocks the passage",
-                            _ => "draw the object that is out of reach",
-                        },
-                    })?;
-                    let already = s
-                        .objects
-                        .iter()
-                        .any(|o| coco::family_of_label(&o.label) == Some(*family));
-                    if !already {
-                        let (label, category, needed, _) =
-                            known_label(label).ok_or(CorrectionError::UnknownLabel {
-                                index,
-                                label: label.into(),
-                            })?;
-                        let id =
-                            new_id(&s, &label).ok_or(CorrectionError::Count(corrections.len()))?;
-                        changes.push(format!(
-                            "{id} ({label}) reported in the room; where is not known"
-                        ));
-                        s.objects.push(caregiver_object(
-                            id,
-                            label,
-                            category,
-                            needed,
-                            None,
-                            None,
-                            prov(None),
-                        ));
-                    }
-                }
-                changes.push(format!(
-                    "{family}: {}",
-                    if *present {
-                        "yes, present"
-                    } else {
-                        "no, not here"
-                    }
-                ));
-                s.answers.retain(|a| a.family != *family);
-                s.answers.push(FamilyAnswer {
-                    family: *family,
-                    present: *present,
-                    by: prov(None),
-                });
+                answer(&mut s, &step, &mut changes, family, present)?
             }
         }
     }
     s.check()?;
     Ok(Applied { scene: s, changes })
+}
+
+/// Where one correction of a batch stands: its place in the batch and who
+/// the batch's measurements are attributed to.
+struct Step<'a> {
+    /// Its index in the batch, for errors.
+    index: usize,
+    /// Who, when and why, for every measurement.
+    base: &'a Provenance,
+    /// How many corrections the batch holds.
+    batch: usize,
+}
+
+impl Step<'_> {
+    /// The provenance of a change, with `reason` when given, else the base's.
+    fn prov(&self, reason: Option<String>) -> Provenance {
+        Provenance {
+            reason: reason.or_else(|| self.base.reason.clone()),
+            ..self.base.clone()
+        }
+    }
+
+    /// The position of object `id` in the scene.
+    fn find(&self, s: &SceneDescription, id: &Id) -> Result<usize, CorrectionError> {
+        s.objects
+            .iter()
+            .position(|o| &o.id == id)
+            .ok_or_else(|| CorrectionError::UnknownObject {
+                index: self.index,
+                id: id.to_string(),
+            })
+    }
+}
+
+/// The detection is right: full confidence, and who said so.
+fn confirm(
+    s: &mut SceneDescription,
+    c: &Step<'_>,
+    changes: &mut Vec<String>,
+    object: &Id,
+) -> Result<(), CorrectionError> {
+    let i = c.find(s, object)?;
+    let o = &mut s.objects[i];
+    changes.push(format!(
+        "{} ({}) confirmed; its confidence {:.2} is now 1.00",
+        o.id,
+        o.label,
+        o.confidence.get()
+    ));
+    o.confidence = Confidence::of(1.0);
+    o.caregiver = Some(c.prov(None));
+    Ok(())
+}
+
+/// The detection is wrong: the object leaves the scene (and its passages and the person) and is kept among the dismissed with the reason.
+fn dismiss(
+    s: &mut SceneDescription,
+    c: &Step<'_>,
+    changes: &mut Vec<String>,
+    object: &Id,
+    reason: &str,
+) -> Result<(), CorrectionError> {
+    let index = c.index;
+    let reason = reason.trim();
+    if reason.is_empty() || reason.chars().count() > MAX_REASON_CHARS {
+        return Err(CorrectionError::Reason { index });
+    }
+    let i = c.find(s, object)?;
+    let o = s.objects.remove(i);
+    for p in &mut s.passages {
+        p.obstacles.retain(|x| x != &o.id);
+    }
+    if let Some(u) = s.user.as_mut()
+        && u.object.as_ref() == Some(&o.id)
+    {
+        u.object = None;
+        if u.position_m.is_none() {
+            u.position_px = None;
+        }
+    }
+    changes.push(format!("{} ({}) dismissed: {reason}", o.id, o.label));
+    s.dismissed.push(Dismissed {
+        object: o,
+        by: c.prov(Some(reason.to_owned())),
+    });
+    Ok(())
+}
+
+/// The detection is something else: its label, category and needs from the vocabulary.
+fn relabel(
+    s: &mut SceneDescription,
+    c: &Step<'_>,
+    changes: &mut Vec<String>,
+    object: &Id,
+    label: &str,
+) -> Result<(), CorrectionError> {
+    let index = c.index;
+    let (label, category, needed, _) =
+        known_label(label).ok_or_else(|| CorrectionError::UnknownLabel {
+            index,
+            label: label.to_owned(),
+        })?;
+    let i = c.find(s, object)?;
+    let o = &mut s.objects[i];
+    changes.push(format!("{} relabelled from {} to {label}", o.id, o.label));
+    o.label = label;
+    o.category = category;
+    o.attributes.needed = needed;
+    o.confidence = Confidence::of(1.0);
+    o.caregiver = Some(c.prov(None));
+    // The model's class no longer stands behind the label.
+    o.evidence = None;
+    Ok(())
+}
+
+/// A hazard MARS missed, drawn on the photo: on the floor where the camera puts its box's bottom, when it stands there.
+fn add(
+    s: &mut SceneDescription,
+    c: &Step<'_>,
+    changes: &mut Vec<String>,
+    label: &str,
+    box_px: &[f64; 4],
+) -> Result<(), CorrectionError> {
+    let index = c.index;
+    let (label, category, needed, on_floor) =
+        known_label(label).ok_or_else(|| CorrectionError::UnknownLabel {
+            index,
+            label: label.to_owned(),
+        })?;
+    inside(s, index, "box_px", box_px)?;
+    let b = PixelBox::new(box_px[0], box_px[1], box_px[2], box_px[3]).map_err(|_| {
+        CorrectionError::OutsidePhoto {
+            index,
+            what: "box_px",
+            value: box_px.to_vec(),
+            width: s.image.map_or(0, |i| i.width_px),
+            height: s.image.map_or(0, |i| i.height_px),
+        }
+    })?;
+    let camera = PhotoCamera::of_scene(s).ok_or(CorrectionError::NoPhoto { index })?;
+    let fp = if on_floor {
+        footprint(&camera, b)
+    } else {
+        None
+    };
+    let id = new_id(s, &label).ok_or(CorrectionError::Scene(SceneError::TooMany {
+        what: "objects",
+        count: s.objects.len() + 1,
+        max: crate::scene::MAX_OBJECTS,
+    }))?;
+    changes.push(match fp {
+        Some(f) => format!(
+            "{id} ({label}) added at ({:.2}, {:.2}) m on the floor, ±{:.0}%",
+            f.centre_m.x_m,
+            f.centre_m.y_m,
+            camera.relative_uncertainty() * 100.0
+        ),
+        None => format!("{id} ({label}) added; its floor position is not known"),
+    });
+    s.objects.push(caregiver_object(
+        id,
+        label,
+        category,
+        needed,
+        Some(b),
+        fp,
+        c.prov(None),
+    ));
+    Ok(())
+}
+
+/// A person's posture (the assisted person's when no object is named).
+fn set_posture(
+    s: &mut SceneDescription,
+    c: &Step<'_>,
+    changes: &mut Vec<String>,
+    object: Option<&Id>,
+    posture: &Posture,
+) -> Result<(), CorrectionError> {
+    let index = c.index;
+    if *posture == Posture::Unknown {
+        return Err(CorrectionError::UnknownPosture { index });
+    }
+    let target = match object {
+        Some(id) => Some(c.find(s, id)?),
+        None => s
+            .user
+            .as_ref()
+            .and_then(|u| u.object.as_ref())
+            .and_then(|id| s.objects.iter().position(|o| &o.id == id)),
+    };
+    let user_obj = s.user.as_ref().and_then(|u| u.object.clone());
+    match target {
+        Some(i) => {
+            let o = &mut s.objects[i];
+            person(o, index)?;
+            o.attributes.posture = Some(*posture);
+            o.attributes.posture_basis = Some("the caregiver said so".into());
+            o.caregiver = Some(c.prov(None));
+            changes.push(format!("{} is {}", o.id, posture_word(*posture)));
+            if Some(&o.id) == user_obj.as_ref()
+                && let Some(u) = s.user.as_mut()
+            {
+                u.posture = *posture;
+            }
+        }
+        None => match s.user.as_mut() {
+            Some(u) => {
+                u.posture = *posture;
+                changes.push(format!("the person is {}", posture_word(*posture)));
+            }
+            None => {
+                return Err(CorrectionError::NotAPerson {
+                    index,
+                    what: "there is no person in this analysis: place them first".into(),
+                });
+            }
+        },
+    }
+    Ok(())
+}
+
+/// Whether a person is a child.
+fn set_child(
+    s: &mut SceneDescription,
+    c: &Step<'_>,
+    changes: &mut Vec<String>,
+    object: &Id,
+    child: &bool,
+) -> Result<(), CorrectionError> {
+    let index = c.index;
+    let i = c.find(s, object)?;
+    let o = &mut s.objects[i];
+    person(o, index)?;
+    o.attributes.child = *child;
+    o.caregiver = Some(c.prov(None));
+    changes.push(format!(
+        "{} is {}",
+        o.id,
+        if *child { "a child" } else { "not a child" }
+    ));
+    Ok(())
+}
+
+/// The person MARS looks after, of the people detected.
+fn set_assisted(
+    s: &mut SceneDescription,
+    c: &Step<'_>,
+    changes: &mut Vec<String>,
+    object: &Id,
+) -> Result<(), CorrectionError> {
+    let index = c.index;
+    let i = c.find(s, object)?;
+    let o = &s.objects[i];
+    person(o, index)?;
+    let (id, position_m, position_px) = (o.id.clone(), o.position(), o.centroid());
+    let posture = o.attributes.posture.unwrap_or_default();
+    let was = s.user.as_ref().and_then(|u| u.object.clone());
+    let u = s.user.get_or_insert_with(UserState::unknown);
+    // What was known of the other person is not this one's.
+    if was.as_ref() != Some(&id) {
+        u.mobility_aid = None;
+    }
+    u.object = Some(id.clone());
+    u.position_m = position_m;
+    u.position_px = position_px;
+    u.posture = posture;
+    changes.push(match (was, position_m) {
+        (Some(w), _) if w == id => format!("{id} stays the assisted person"),
+        (w, p) => format!(
+            "{id} is the assisted person{}{}",
+            w.map(|w| format!(", not {w}")).unwrap_or_default(),
+            p.map(|p| format!("; at {}", at(p)))
+                .unwrap_or_else(|| "; where on the floor is not known".into())
+        ),
+    });
+    Ok(())
+}
+
+/// The person, their goal or the robot placed on the floor where the photo was clicked.
+fn place(
+    s: &mut SceneDescription,
+    c: &Step<'_>,
+    changes: &mut Vec<String>,
+    what: &Placed,
+    at_px: &[f64; 2],
+) -> Result<(), CorrectionError> {
+    let index = c.index;
+    inside(s, index, "at_px", at_px)?;
+    let camera = PhotoCamera::of_scene(s).ok_or(CorrectionError::NoPhoto { index })?;
+    let p = camera
+        .floor_point(at_px[0], at_px[1])
+        .ok_or(CorrectionError::OffTheFloor {
+            index,
+            x: at_px[0],
+            y: at_px[1],
+        })?;
+    let px = PixelPoint::try_from(*at_px).ok();
+    let rel = camera.relative_uncertainty() * 100.0;
+    match what {
+        Placed::Person => {
+            let u = s.user.get_or_insert_with(UserState::unknown);
+            u.position_m = Some(p);
+            u.position_px = px;
+            changes.push(format!("the person placed at {} ±{rel:.0}%", at(p)));
+        }
+        Placed::Goal => {
+            let u = s
+                .user
+                .as_mut()
+                .ok_or(CorrectionError::GoalWithoutPerson { index })?;
+            u.goal_m = Some(p);
+            changes.push(format!("the person's goal placed at {} ±{rel:.0}%", at(p)));
+        }
+        Placed::Robot => {
+            s.robot = Some(RobotState { position_m: p });
+            changes.push(format!("the robot placed at {} ±{rel:.0}%", at(p)));
+        }
+    }
+    Ok(())
+}
+
+/// A doorway drawn on the photo with the width the caregiver measured.
+fn add_doorway(
+    s: &mut SceneDescription,
+    c: &Step<'_>,
+    changes: &mut Vec<String>,
+    box_px: &[f64; 4],
+    width_m: &f64,
+) -> Result<(), CorrectionError> {
+    let index = c.index;
+    if !(0.2..=5.0).contains(width_m) {
+        return Err(CorrectionError::Width {
+            index,
+            width_m: *width_m,
+        });
+    }
+    inside(s, index, "box_px", box_px)?;
+    let camera = PhotoCamera::of_scene(s).ok_or(CorrectionError::NoPhoto { index })?;
+    let mid = (box_px[0] + box_px[2]) / 2.0;
+    let at = camera
+        .floor_point(mid, box_px[3])
+        .ok_or(CorrectionError::OffTheFloor {
+            index,
+            x: mid,
+            y: box_px[3],
+        })?;
+    // Through the opening, away from the camera: half a metre each side.
+    let dir = {
+        let n = (at.x_m * at.x_m + at.y_m * at.y_m).sqrt().max(1e-9);
+        (at.x_m / n, at.y_m / n)
+    };
+    let end = |k: f64| FloorPoint::new(at.x_m + k * dir.0, at.y_m + k * dir.1);
+    let n = (1..)
+        .find(|n| {
+            !s.passages
+                .iter()
+                .any(|p| p.id.as_str() == format!("doorway-c{n}"))
+        })
+        .unwrap_or(1);
+    let id = Id::new(format!("doorway-c{n}")).map_err(|_| CorrectionError::Count(0))?;
+    let width = Metres::new(*width_m).map_err(|_| CorrectionError::Width {
+        index,
+        width_m: *width_m,
+    })?;
+    changes.push(format!(
+        "{id}: a doorway {width_m:.2} m wide (measured by the caregiver) at {}",
+        self::at(at)
+    ));
+    s.passages.push(Passage {
+        id,
+        kind: PassageKind::Doorway,
+        centerline: Segment {
+            from: end(-0.5),
+            to: end(0.5),
+        },
+        nominal_width_m: width,
+        width_m: Measured {
+            value_m: width,
+            source: MeasureSource::Given,
+            uncertainty_m: Metres::ZERO,
+        },
+        obstacles: Vec::new(),
+        main: true,
+        alternative_route: false,
+        region_px: PixelBox::new(box_px[0], box_px[1], box_px[2], box_px[3]).ok(),
+    });
+    Ok(())
+}
+
+/// The answer to a family's question; a hazard said present is added to the scene unless one of its family is there.
+fn answer(
+    s: &mut SceneDescription,
+    c: &Step<'_>,
+    changes: &mut Vec<String>,
+    family: &HazardFamily,
+    present: &bool,
+) -> Result<(), CorrectionError> {
+    let index = c.index;
+    if *present {
+        let label = family.canonical_label().ok_or(CorrectionError::NeedsMore {
+            index,
+            family: *family,
+            how: match family {
+                HazardFamily::People => "set the person's posture",
+                HazardFamily::Passages => "draw what blocks the passage",
+                _ => "draw the object that is out of reach",
+            },
+        })?;
+        let already = s
+            .objects
+            .iter()
+            .any(|o| coco::family_of_label(&o.label) == Some(*family));
+        if !already {
+            let (label, category, needed, _) =
+                known_label(label).ok_or(CorrectionError::UnknownLabel {
+                    index,
+                    label: label.into(),
+                })?;
+            let id = new_id(s, &label).ok_or(CorrectionError::Count(c.batch))?;
+            changes.push(format!(
+                "{id} ({label}) reported in the room; where is not known"
+            ));
+            s.objects.push(caregiver_object(
+                id,
+                label,
+                category,
+                needed,
+                None,
+                None,
+                c.prov(None),
+            ));
+        }
+    }
+    changes.push(format!(
+        "{family}: {}",
+        if *present {
+            "yes, present"
+        } else {
+            "no, not here"
+        }
+    ));
+    s.answers.retain(|a| a.family != *family);
+    s.answers.push(FamilyAnswer {
+        family: *family,
+        present: *present,
+        by: c.prov(None),
+    });
+    Ok(())
 }
 
 /// `NotAPerson` unless `o` is a person (correction `index`).
