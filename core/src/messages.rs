@@ -12,6 +12,47 @@ use crate::space::costmap::Costmap;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 
+/// One of the four agents' stages, in the order data flows through them:
+/// who failed, was skipped or asked a model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Stage {
+    /// Photo to scene.
+    Perception,
+    /// Scene to ranked risks.
+    Risk,
+    /// Risks to a plan.
+    Planning,
+    /// A plan's four scores.
+    Evaluation,
+}
+
+impl Stage {
+    /// The four, in the order data flows.
+    pub const ALL: [Stage; 4] = [
+        Stage::Perception,
+        Stage::Risk,
+        Stage::Planning,
+        Stage::Evaluation,
+    ];
+
+    /// Its name, as in reports: `perception`, `risk`, `planning`, `evaluation`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Stage::Perception => "perception",
+            Stage::Risk => "risk",
+            Stage::Planning => "planning",
+            Stage::Evaluation => "evaluation",
+        }
+    }
+}
+
+impl fmt::Display for Stage {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
 /// Everything a planner reads.
 #[derive(Debug, Clone, Copy)]
 pub struct PlanInput<'a> {

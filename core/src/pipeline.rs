@@ -3,6 +3,7 @@
 //! iteration. Any agent can be switched off; the report says what was skipped.
 
 use crate::evaluation::{Evaluation, Suggestion, builtin_evaluate};
+use crate::messages::Stage;
 use crate::planning::action::{ActionKind, Audience, Plan};
 use crate::planning::planner::{PlanInput, PlanPolicy, builtin_plan};
 use crate::profile::UserProfile;
@@ -21,7 +22,7 @@ pub const REPORT_SCHEMA: &str = "mars.report/1";
 #[error("{agent} agent failed: {reason}")]
 pub struct AgentError {
     /// Which agent.
-    pub agent: String,
+    pub agent: Stage,
     /// Why, in words.
     pub reason: String,
 }
@@ -177,8 +178,8 @@ impl Default for Ablation {
 /// An agent that did not run, and why.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Skipped {
-    /// perception, risk, planning or evaluation.
-    pub agent: String,
+    /// Which agent.
+    pub agent: Stage,
     /// Why, and what follows from it.
     pub reason: String,
 }
@@ -391,7 +392,7 @@ pub fn run_loop(
         })),
         None => {
             skipped.push(Skipped {
-                agent: "risk".into(),
+                agent: Stage::Risk,
                 reason: "risk assessment is switched off: no hazards were assessed, so the planner has nothing to answer".into(),
             });
             None
@@ -423,12 +424,12 @@ pub fn run_loop(
     let outcome = match agents.planning {
         None => {
             skipped.push(Skipped {
-                agent: "planning".into(),
+                agent: Stage::Planning,
                 reason: "planning is switched off: no actions were planned; risks are reported as alerts only".into(),
             });
             if agents.evaluation.is_some() {
                 skipped.push(Skipped {
-                    agent: "evaluation".into(),
+                    agent: Stage::Evaluation,
                     reason: "evaluation had no plan to score because planning is off".into(),
                 });
             }
@@ -459,7 +460,7 @@ pub fn run_loop(
                 plan.changes = changes;
                 let Some(evaluator) = agents.evaluation else {
                     skipped.push(Skipped {
-                        agent: "evaluation".into(),
+                        agent: Stage::Evaluation,
                         reason: "evaluation is switched off: the first plan is proposed without scores or revision".into(),
                     });
                     iterations.push(Iteration {

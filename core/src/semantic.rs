@@ -11,6 +11,7 @@ use crate::evaluation::{
     Deduction, Dimension, Evaluation, Suggestion, SuggestionKind, accepts, summarize,
 };
 use crate::geometry::PixelBox;
+use crate::messages::Stage;
 use crate::planning::action::{Action, ActionKind, Audience, Plan};
 use crate::planning::planner::feasible;
 use crate::profile::UserProfile;
@@ -627,8 +628,8 @@ pub fn append_actions(plan: &mut Plan, actions: Vec<Action>, source: &str) {
 /// One request to a language model and what came back, kept with the analysis.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ModelCall {
-    /// perception, risk, planning or evaluation.
-    pub agent: String,
+    /// Which agent asked.
+    pub agent: Stage,
     /// The endpoint's base URL (never the key).
     pub endpoint: String,
     /// The model name.

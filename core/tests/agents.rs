@@ -4,6 +4,7 @@
 
 use mars_core::evaluation::{Dimension, Suggestion, SuggestionKind, builtin_evaluate};
 use mars_core::geometry::FloorPoint;
+use mars_core::messages::Stage;
 use mars_core::pipeline::Outcome;
 use mars_core::planning::action::{Action, ActionKind, Plan};
 use mars_core::planning::planner::{Infeasible, PlanInput, PlanPolicy, builtin_plan, feasible};
@@ -527,7 +528,7 @@ fn ablations_run_and_say_what_they_skipped() {
         },
     );
     assert!(no_risk.risks.is_none());
-    assert!(no_risk.skipped.iter().any(|s| s.agent == "risk"));
+    assert!(no_risk.skipped.iter().any(|s| s.agent == Stage::Risk));
     // Nothing was assessed, so nothing is called safe: the plan only asks a
     // person to check each family that can be High (on the page, or in the
     // room for what only someone there can check), and it is not accepted.
@@ -559,7 +560,7 @@ fn ablations_run_and_say_what_they_skipped() {
     );
     assert_eq!(no_plan.outcome, Outcome::NoPlan);
     assert!(no_plan.iterations.is_empty());
-    assert!(no_plan.skipped.iter().any(|s| s.agent == "planning"));
+    assert!(no_plan.skipped.iter().any(|s| s.agent == Stage::Planning));
     assert!(
         !no_plan.alerts.is_empty(),
         "risks still reach people as alerts"
@@ -577,7 +578,7 @@ fn ablations_run_and_say_what_they_skipped() {
     assert_eq!(no_eval.outcome, Outcome::Unevaluated { iteration: 1 });
     assert_eq!(no_eval.iterations.len(), 1);
     assert!(no_eval.iterations[0].evaluation.is_none());
-    assert!(no_eval.skipped.iter().any(|s| s.agent == "evaluation"));
+    assert!(no_eval.skipped.iter().any(|s| s.agent == Stage::Evaluation));
 
     let only_risk = analyze(
         &scene,
@@ -619,7 +620,7 @@ fn a_failing_agent_is_replaced_and_reported() {
         }
         fn assess(&self, _: RiskInput<'_>) -> Result<mars_core::risk::RiskReport, AgentError> {
             Err(AgentError {
-                agent: "risk".into(),
+                agent: Stage::Risk,
                 reason: "timed out after 30 s".into(),
             })
         }
@@ -698,7 +699,7 @@ fn a_fallback_planner_keeps_the_feedback_of_earlier_iterations() {
         ) -> Result<Plan, AgentError> {
             if iteration >= 3 {
                 return Err(AgentError {
-                    agent: "planning".into(),
+                    agent: Stage::Planning,
                     reason: "timed out".into(),
                 });
             }

@@ -4,6 +4,7 @@
 
 use super::client::{ImagePart, ModelClient};
 use mars_core::evaluation::{Evaluation, builtin_evaluate};
+use mars_core::messages::Stage;
 use mars_core::perception::detection::Detection;
 use mars_core::pipeline::{AgentError, EvaluationAgent, PlanningAgent, RiskAgent, RiskInput};
 use mars_core::planning::action::Plan;
@@ -132,7 +133,7 @@ impl RiskAgent for ModelRisk {
             scene_brief(input.scene)
         );
         let hazards = self.client.ask::<ModelRiskAnswer, _>(
-            "risk",
+            Stage::Risk,
             ROLE,
             &user,
             self.image.as_ref(),
@@ -215,7 +216,7 @@ impl EvaluationAgent for ModelEvaluator {
         );
         let source = self.client.source();
         let checked = self.client.ask::<ModelScores, _>(
-            "evaluation",
+            Stage::Evaluation,
             ROLE,
             &user,
             None,
@@ -286,7 +287,7 @@ impl PlanningAgent for ModelPlanner {
         );
         let source = self.client.source();
         let review = self.client.ask::<ModelPlanReview, _>(
-            "planning",
+            Stage::Planning,
             ROLE,
             &user,
             None,
@@ -403,7 +404,7 @@ pub fn perceive(
     let sx = f64::from(width) / f64::from(w.max(1));
     let sy = f64::from(height) / f64::from(h.max(1));
     client
-        .ask::<ModelObjects, _>("perception", ROLE, &user, Some(image), &schema, |a| {
+        .ask::<ModelObjects, _>(Stage::Perception, ROLE, &user, Some(image), &schema, |a| {
             check_objects(a, w, h)
         })
         .map(|dets| {

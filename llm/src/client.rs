@@ -2,6 +2,7 @@
 //! a bounded number of times, every attempt recorded.
 
 use super::{Endpoint, Structured};
+use mars_core::messages::Stage;
 use mars_core::pipeline::AgentError;
 use mars_core::semantic::{ModelCall, PhotoSent};
 use serde::de::DeserializeOwned;
@@ -89,17 +90,14 @@ impl ModelClient {
     /// at most `max_repairs` times; then, or on a timeout, the step fails.
     pub fn ask<T: DeserializeOwned, R>(
         &self,
-        agent: &str,
+        agent: Stage,
         system: &str,
         user: &str,
         image: Option<&ImagePart>,
         schema: &Value,
         check: impl Fn(&T) -> Result<R, Vec<String>>,
     ) -> Result<R, AgentError> {
-        let fail = |reason: String| AgentError {
-            agent: agent.to_owned(),
-            reason,
-        };
+        let fail = |reason: String| AgentError { agent, reason };
         let schema_text = serde_json::to_string(schema).unwrap_or_default();
         let system = format!(
             "{system}\nAnswer with one JSON object only, no prose, matching this JSON schema:\n{schema_text}"
@@ -126,7 +124,7 @@ impl ModelClient {
             let sent = self.send(agent, &messages, schema);
             let latency_ms = started.elapsed().as_secs_f64() * 1e3;
             let mut call = ModelCall {
-                agent: agent.to_owned(),
+                agent,
                 endpoint: self.endpoint.base_url.clone(),
                 model: self.endpoint.model.clone(),
                 attempt,
@@ -153,7 +151,9 @@ impl ModelClient {
                     self.record(call);
                     continue;
                 }
-                Err(Failure::Status { why, .. }) if image.is_some() && agent != "perception" => {
+                Err(Failure::Status { why, .. })
+                    if image.is_some() && agent != Stage::Perception =>
+                {
                     // A text-only model (its chat template takes no image
                     // parts): the scene description is enough for this step.
                     call.outcome = format!("error: {why}; asking again without the photo");
@@ -231,7 +231,7 @@ impl ModelClient {
     #[allow(clippy::type_complexity)]
     fn send(
         &self,
-        agent: &str,
+        agent: Stage,
         messages: &[Value],
         schema: &Value,
     ) -> Result<(String, bool, (Option<u64>, Option<u64>)), Failure> {

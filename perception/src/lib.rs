@@ -359,7 +359,7 @@ impl mars_core::pipeline::PerceptionAgent for Perception {
         input: mars_core::pipeline::PerceptionInput<'_>,
     ) -> Result<SceneDescription, mars_core::pipeline::AgentError> {
         let fail = |reason: String| mars_core::pipeline::AgentError {
-            agent: "perception".into(),
+            agent: mars_core::messages::Stage::Perception,
             reason,
         };
         let image = image::RgbImage::from_raw(input.width_px, input.height_px, input.rgb.to_vec())

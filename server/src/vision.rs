@@ -50,7 +50,7 @@ pub fn perceive(
     let mut fallback = None;
     let model = mars_llm::image::prepare(image, hash, &people, client.endpoint().blur_people)
         .map_err(|e| mars_core::pipeline::AgentError {
-            agent: "perception".into(),
+            agent: mars_core::messages::Stage::Perception,
             reason: e,
         })
         .and_then(|part| mars_llm::agents::perceive(client, &part, w, h));

@@ -5,6 +5,7 @@
 //! server takes ten minutes to build, too long for every run), and without
 //! the URL it fails.
 
+use mars_core::messages::Stage;
 use mars_core::{Ablation, RobotProfile, SceneDescription, UserProfile};
 use mars_llm::client::ModelClient;
 use mars_llm::{AgentBackends, Backend, Endpoint, analyze};
@@ -32,7 +33,7 @@ fn risk_and_evaluation_agents_get_valid_structured_answers_from_a_real_server() 
     // A 135M model gets some scenes wrong (the checks send those back and
     // then fall back); across the fixtures both agents must get answers
     // that pass every check, and no answer may cost a rule-based High risk.
-    let mut accepted = std::collections::BTreeMap::<String, usize>::new();
+    let mut accepted = std::collections::BTreeMap::<Stage, usize>::new();
     for name in [
         "clear-room",
         "cluttered-corridor",
@@ -53,7 +54,7 @@ fn risk_and_evaluation_agents_get_valid_structured_answers_from_a_real_server() 
         );
         for c in &r.model_calls {
             if c.outcome == "accepted" {
-                *accepted.entry(c.agent.clone()).or_default() += 1;
+                *accepted.entry(c.agent).or_default() += 1;
                 assert!(c.completion_tokens.is_some(), "{name}: tokens not counted");
             }
         }
@@ -80,9 +81,9 @@ fn risk_and_evaluation_agents_get_valid_structured_answers_from_a_real_server() 
             assert!(ids.contains(&h.id.to_string()), "{name}: {} lost", h.id);
         }
     }
-    for agent in ["risk", "evaluation"] {
+    for agent in [Stage::Risk, Stage::Evaluation] {
         assert!(
-            accepted.get(agent).copied().unwrap_or(0) > 0,
+            accepted.get(&agent).copied().unwrap_or(0) > 0,
             "no accepted {agent} answer on any fixture: {accepted:?}"
         );
     }
