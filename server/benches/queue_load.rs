@@ -19,7 +19,8 @@
 mod common;
 
 use common::{PASSWORD, fresh, percentile, sign_in};
-use mars_server::http::{AppState, Settings, router};
+use mars_server::http::router;
+use mars_server::state::{AppState, Settings};
 use mars_storage::Store;
 use mars_storage::users::Role;
 use serde_json::{Value, json};

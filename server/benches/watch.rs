@@ -28,7 +28,7 @@ mod common;
 
 use common::{fresh, percentile};
 use mars_server::analyzer::{Analyzer, PerceptionSettings};
-use mars_server::http::{AppState, Settings};
+use mars_server::state::{AppState, Settings};
 use mars_server::watching::worker::Worker;
 use mars_server::watching::{Frame, Framed, frame};
 use mars_storage::watches::NewWatchRow;
@@ -81,7 +81,7 @@ fn camera(room_id: i64, i: usize) -> NewWatchRow {
     }
 }
 
-fn err(e: mars_server::http::error::AppError) -> anyhow::Error {
+fn err(e: mars_server::error::AppError) -> anyhow::Error {
     anyhow::anyhow!("{e}")
 }
 

@@ -16,6 +16,16 @@ use std::sync::{Arc, Mutex, PoisonError};
 use std::time::Instant;
 use tokio::sync::{OwnedSemaphorePermit, Semaphore};
 
+/// Analyses that may wait beyond those running, by default.
+pub const DEFAULT_ANALYSIS_QUEUE: usize = 8;
+
+/// Analyses run at once by default: one a core, at most 4 (perception
+/// takes one photo at a time; a second analysis decodes its photo or runs
+/// the agents meanwhile).
+pub fn default_analysis_workers() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get().min(4))
+}
+
 /// What a new line starts from as one piece of work's time, milliseconds
 /// (a photo through every default model on two cores).
 const FIRST_GUESS_MS: u64 = 500;

@@ -263,12 +263,12 @@ pub fn resolve(cli: &FileConfig, file: &FileConfig) -> ServeConfig {
         analysis_workers: cli
             .analysis_workers
             .or(file.analysis_workers)
-            .unwrap_or_else(crate::http::default_analysis_workers)
+            .unwrap_or_else(crate::admission::default_analysis_workers)
             .max(1),
         analysis_queue: cli
             .analysis_queue
             .or(file.analysis_queue)
-            .unwrap_or(crate::http::DEFAULT_ANALYSIS_QUEUE),
+            .unwrap_or(crate::admission::DEFAULT_ANALYSIS_QUEUE),
         perception: perception(cli, file),
         llm: cli.llm.clone().or_else(|| file.llm.clone()),
         alerts: cli

@@ -5,7 +5,7 @@
 use crate::analyzer::Analyzer;
 use crate::cli::{AddRobotArgs, CreateAdminArgs, ServeArgs, UnlockArgs, WorkerArgs};
 use crate::config::{FileConfig, ServeConfig};
-use crate::http::{AppState, Settings};
+use crate::state::{AppState, Settings};
 use anyhow::Context;
 use mars_llm::LlmSettings;
 use mars_storage::Store;
@@ -26,26 +26,9 @@ fn prepare(url: &str) -> anyhow::Result<()> {
         && let Some(dir) = std::path::Path::new(path.split('?').next().unwrap_or(path)).parent()
         && !dir.as_os_str().is_empty()
     {
-        private_dir(dir).with_context(|| format!("creating {}", dir.display()))?;
+        crate::files::private_dir(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
     Ok(())
-}
-
-/// Makes `dir` and its missing parents, readable by this user only (the
-/// database and the key that seals channel secrets live there).
-pub fn private_dir(dir: &std::path::Path) -> std::io::Result<()> {
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::DirBuilderExt;
-        std::fs::DirBuilder::new()
-            .recursive(true)
-            .mode(0o700)
-            .create(dir)
-    }
-    #[cfg(not(unix))]
-    {
-        std::fs::create_dir_all(dir)
-    }
 }
 
 /// The settings from flags, environment and the config file.
@@ -123,7 +106,7 @@ fn analyzer(c: &ServeConfig) -> Analyzer {
 /// reporting (silent for `heartbeat_limit_ms`) every `every`, on every instance.
 async fn sweep_forever(
     store: Store,
-    changes: crate::http::live::Changes,
+    changes: crate::changes::Changes,
     every: Duration,
     heartbeat_limit_ms: i64,
 ) {

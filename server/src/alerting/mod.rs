@@ -878,7 +878,7 @@ pub fn token_hash(token: &str) -> String {
 /// changes in this process, and every [`TICK`] for the rest (re-sends,
 /// retries, other instances' alerts); tells the live pages when something
 /// changed.
-pub async fn run(d: Dispatcher, changes: crate::http::live::Changes) {
+pub async fn run(d: Dispatcher, changes: crate::changes::Changes) {
     if let Err(e) = d.reload().await {
         tracing::warn!(error = %e, "reading the alert settings set on the dashboard failed; the config file's are in force");
     }

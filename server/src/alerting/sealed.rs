@@ -69,7 +69,7 @@ impl SecretKey {
             Ok(text) => SecretKey::parse(&text, &file.display().to_string()),
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
                 if let Some(dir) = file.parent().filter(|d| !d.as_os_str().is_empty()) {
-                    crate::serve::private_dir(dir).map_err(io)?;
+                    crate::files::private_dir(dir).map_err(io)?;
                 }
                 let key: [u8; 32] = rand::random();
                 write_private(file, &hex::encode(key)).map_err(io)?;

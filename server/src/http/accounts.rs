@@ -1,12 +1,12 @@
 //! Accounts, managed by an admin: `POST /api/v1/users`.
 
-use super::AppState;
 use super::auth::SignedIn;
-use super::error::AppError;
 use super::json::ApiJson;
 use super::json::ApiPath;
 use super::openapi::NotFound;
 use super::openapi::{BadRequest, Conflict, Forbidden, Invalid, Unauthorized, WrongType};
+use crate::error::AppError;
+use crate::state::AppState;
 use axum::Json;
 use axum::extract::State;
 use axum::http::StatusCode;

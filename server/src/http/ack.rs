@@ -4,8 +4,8 @@
 //! name. The token is single use and expires; only its SHA-256 is kept.
 //! Both are in the audit log. No session is needed: the token is the proof.
 
-use super::AppState;
-use super::error::AppError;
+use crate::error::AppError;
+use crate::state::AppState;
 use axum::Router;
 use axum::extract::{Path, State};
 use axum::http::{StatusCode, header};

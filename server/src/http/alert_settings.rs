@@ -6,13 +6,13 @@
 //! and the storing are the alerting service's; every change is audited and
 //! heard by the other instances.
 
-use super::AppState;
 use super::auth::SignedIn;
-use super::error::AppError;
 use super::json::{ApiJson, ApiPath};
 use super::openapi::{BadRequest, Conflict, Forbidden, Invalid, NotFound, Unauthorized};
 use crate::alerting::Dispatcher;
 use crate::alerting::settings::SettingsError;
+use crate::error::AppError;
+use crate::state::AppState;
 use axum::Json;
 use axum::extract::State;
 use mars_storage::users::Role;

@@ -5,9 +5,7 @@
 //! `POST /api/v1/analyses/{id}/rerun` (same photo or scene, other profile
 //! versions; the old analysis stays, its draft plan is superseded).
 
-use super::AppState;
 use super::auth::SignedIn;
-use super::error::AppError;
 use super::json::{ApiJson, ApiPath, body_bytes};
 use super::openapi::{
     BadRequest, Forbidden, Invalid, NotFound, TooLarge, Unauthorized, Unavailable, WrongType,
@@ -17,6 +15,8 @@ use crate::admission::{Admitted, Asker};
 use crate::analyzer::{
     AnalysisError, AnalysisInput, DepthSource, PhotoInput, RoomContext, Subject,
 };
+use crate::error::AppError;
+use crate::state::AppState;
 use axum::Json;
 use axum::extract::{Request, State};
 use axum::http::{StatusCode, header};

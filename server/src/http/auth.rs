@@ -5,10 +5,11 @@
 //! nor, with `SameSite=Strict`, send the cookie; login itself takes only
 //! `application/json`, which a cross-site form cannot send.
 
-use super::AppState;
-use super::error::AppError;
 use super::json::ApiJson;
 use super::openapi::{BadRequest, Forbidden, Invalid, TooMany, Unauthorized, WrongType};
+pub use super::openapi::{COOKIE, CSRF_HEADER};
+use crate::error::AppError;
+use crate::state::AppState;
 use axum::Json;
 use axum::extract::{FromRequestParts, State};
 use axum::http::request::Parts;
@@ -18,11 +19,6 @@ use mars_storage::users::{Role, SESSION_MS, User};
 use mars_wire::{LoginRequest, PasswordChange, SessionInfo, SessionsEnded, SignedOut};
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
-
-/// The session cookie's name.
-pub const COOKIE: &str = "mars_session";
-/// The header carrying the CSRF token.
-pub const CSRF_HEADER: &str = "x-csrf-token";
 
 /// The routes under `/api/v1/auth`.
 pub fn routes() -> OpenApiRouter<AppState> {

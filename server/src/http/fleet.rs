@@ -4,11 +4,11 @@
 //! wait for the right account), `POST /api/v1/robots/{id}/resume` (caregiver)
 //! and `POST /api/v1/robots/{id}/rooms` (admin: the rooms it files into).
 
-use super::AppState;
 use super::auth::SignedIn;
-use super::error::AppError;
 use super::json::{ApiJson, ApiPath};
 use super::openapi::{BadRequest, Conflict, Forbidden, Invalid, NotFound, Unauthorized, WrongType};
+use crate::error::AppError;
+use crate::state::AppState;
 use axum::Json;
 use axum::extract::State;
 use axum::http::StatusCode;

@@ -13,6 +13,7 @@
 //! `Accept: application/json` it answers `{"analyses": [ids]}` or the API's
 //! error instead of redirecting.
 
+use super::json::{Refused, bounded_bytes};
 use axum::Extension;
 use axum::Router;
 use axum::body::Body;
@@ -152,7 +153,7 @@ async fn call(
             };
         }
     };
-    let (head, bytes) = super::call_in_process(api, req).await;
+    let (head, bytes) = super::routes::call_in_process(api, req).await;
     let cookies = head
         .headers
         .get_all(header::SET_COOKIE)
@@ -435,8 +436,6 @@ async fn upload(State(api): State<Router>, headers: HeaderMap, m: Multipart) -> 
     }
 }
 
-pub(super) type Refused = (StatusCode, String);
-
 /// Uploads read at once; more wait their turn. With one file held at a
 /// time, the form adapter holds at most this many photos in memory.
 const MAX_PARALLEL_UPLOADS: usize = 4;
@@ -456,36 +455,12 @@ async fn session_csrf(api: &Router, headers: &HeaderMap) -> Option<String> {
     for c in headers.get_all(header::COOKIE) {
         req = req.header(header::COOKIE, c);
     }
-    let (head, body) = super::call_in_process(api, req.body(Body::empty()).ok()?).await;
+    let (head, body) = super::routes::call_in_process(api, req.body(Body::empty()).ok()?).await;
     if !head.status.is_success() {
         return None;
     }
     let me: mars_wire::SessionInfo = serde_json::from_slice(&body?).ok()?;
     Some(me.csrf_token)
-}
-
-/// A part's bytes, read chunk by chunk and refused past `max` bytes.
-pub(super) async fn bounded_bytes(
-    f: &mut axum::extract::multipart::Field<'_>,
-    max: usize,
-    what: &str,
-) -> Result<Vec<u8>, Refused> {
-    let mut out = Vec::new();
-    while let Some(chunk) = f.chunk().await.map_err(|e| {
-        (
-            StatusCode::BAD_REQUEST,
-            format!("the upload broke off: {e}"),
-        )
-    })? {
-        if out.len() + chunk.len() > max {
-            return Err((
-                StatusCode::PAYLOAD_TOO_LARGE,
-                format!("{what}: larger than {max} bytes"),
-            ));
-        }
-        out.extend_from_slice(&chunk);
-    }
-    Ok(out)
 }
 
 /// Stores one file through the API; its hash, and the API's note when the

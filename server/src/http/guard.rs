@@ -19,7 +19,7 @@
 //!   everything that does not say otherwise (pages, API answers); the
 //!   dashboard's own code and style under `/pkg` stay cacheable.
 
-use super::Settings;
+use crate::state::Settings;
 use axum::extract::{Request, State};
 use axum::http::{HeaderMap, HeaderValue, Method, StatusCode, header};
 use axum::middleware::Next;

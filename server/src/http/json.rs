@@ -1,11 +1,12 @@
 //! Request bodies: JSON parsed into the handler's type, with every refusal
 //! (wrong content type, too large, malformed, wrong fields) as an
-//! [`AppError`] whose message says what and where.
+//! [`AppError`] whose message says what and where; multipart parts read
+//! with a bound.
 
-use super::error::AppError;
+use crate::error::AppError;
 use axum::body::Bytes;
 use axum::extract::{FromRequest, Request};
-use axum::http::header;
+use axum::http::{StatusCode, header};
 use serde::de::DeserializeOwned;
 
 /// A JSON body of type `T`.
@@ -111,4 +112,31 @@ fn path_problem(e: &axum::extract::rejection::PathRejection) -> String {
         },
         _ => "the path cannot be read".to_owned(),
     }
+}
+
+/// A refusal of a multipart part: the status and the words for it.
+pub(super) type Refused = (StatusCode, String);
+
+/// A part's bytes, read chunk by chunk and refused past `max` bytes.
+pub(super) async fn bounded_bytes(
+    f: &mut axum::extract::multipart::Field<'_>,
+    max: usize,
+    what: &str,
+) -> Result<Vec<u8>, Refused> {
+    let mut out = Vec::new();
+    while let Some(chunk) = f.chunk().await.map_err(|e| {
+        (
+            StatusCode::BAD_REQUEST,
+            format!("the upload broke off: {e}"),
+        )
+    })? {
+        if out.len() + chunk.len() > max {
+            return Err((
+                StatusCode::PAYLOAD_TOO_LARGE,
+                format!("{what}: larger than {max} bytes"),
+            ));
+        }
+        out.extend_from_slice(&chunk);
+    }
+    Ok(out)
 }

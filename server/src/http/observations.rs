@@ -4,17 +4,17 @@
 //! service as an upload, with the robot's position known; High risks raise
 //! caregiver alerts and the draft plan waits for approval like any other.
 
-use super::AppState;
 use super::analyses::{
     analyse_admitted, depth_of, image_error, probe, profile_of, room_context, store_analysis,
 };
-use super::error::AppError;
 use super::openapi::{
     BadRequest, Invalid, NotFound, TooLarge, TooOften, Unauthorized, Unavailable,
 };
 use super::robot_api::AuthRobot;
 use crate::admission::Asker;
 use crate::analyzer::{PhotoInput, RobotView, Subject};
+use crate::error::AppError;
+use crate::state::AppState;
 use axum::Json;
 use axum::extract::{Multipart, State};
 use axum::http::StatusCode;
@@ -46,7 +46,7 @@ async fn bounded(
     max: usize,
     what: &str,
 ) -> Result<Vec<u8>, AppError> {
-    super::forms::bounded_bytes(f, max, what)
+    super::json::bounded_bytes(f, max, what)
         .await
         .map_err(|(status, message)| {
             if status == StatusCode::PAYLOAD_TOO_LARGE {

@@ -6,12 +6,15 @@
 //! the doorway fixture's approved plan made by the real planner at first
 //! request, so they cannot drift from the wire format a ROS 2 bridge maps.
 
-use axum::Json;
 use serde_json::{Value, json};
-use std::sync::OnceLock;
 use utoipa::openapi::{ContentBuilder, Ref, RefOr, Response, ResponseBuilder};
 
 const DOORWAY: &str = include_str!("../../../tests/fixtures/doorway-blocked-by-chair.json");
+
+/// The session cookie's name.
+pub const COOKIE: &str = "mars_session";
+/// The header carrying the CSRF token.
+pub const CSRF_HEADER: &str = "x-csrf-token";
 
 /// Commands of the doorway fixture's proposed plan (examples).
 pub fn example_commands() -> Vec<mars_core::command::Command> {
@@ -87,13 +90,13 @@ error_responses! {
 
 /// What the generated document lacks: the description, the security
 /// schemes, the error responses and the command examples.
-fn complete(mut doc: Value) -> Value {
+pub(crate) fn complete(mut doc: Value) -> Value {
     doc["info"] = json!({ "title": "MARS API", "version": "1",
         "description": "The caregiver API (session cookie + X-CSRF-Token on every POST/PUT) and the robot API (bearer token). Errors are {\"error\": \"...\"}. Robot commands use frame \"mars_floor\" (metres, x/y on the floor, yaw in radians), or the map frame a robot's observation named when the plan rests on one: paths have the shape of nav_msgs/Path (header.frame_id, header.stamp_s, poses), zones the polygons Nav2's keepout and speed filters take, targets the class/score/box of a vision_msgs detection." });
     let components = &mut doc["components"];
     components["securitySchemes"] = json!({
         "robotToken": { "type": "http", "scheme": "bearer", "description": "the token shown once at registration" },
-        "session": { "type": "apiKey", "in": "cookie", "name": super::auth::COOKIE },
+        "session": { "type": "apiKey", "in": "cookie", "name": COOKIE },
         "csrf": { "type": "apiKey", "in": "header", "name": "X-CSRF-Token", "description": "required on POST, PUT and DELETE" }
     });
     components["schemas"]["ErrorBody"] =
@@ -120,20 +123,4 @@ fn complete(mut doc: Value) -> Value {
         "examples": commands,
     });
     doc
-}
-
-/// The document, built once from the routes.
-pub fn spec() -> &'static Value {
-    static DOC: OnceLock<Value> = OnceLock::new();
-    DOC.get_or_init(|| {
-        let generated = super::api_routes().into_openapi();
-        complete(serde_json::to_value(generated).unwrap_or(Value::Null))
-    })
-}
-
-/// This document.
-#[utoipa::path(get, path = "/openapi.json", tag = "meta", security(()),
-    responses((status = 200, description = "the OpenAPI 3.1 document", body = Object)))]
-pub async fn document() -> Json<Value> {
-    Json(spec().clone())
 }

@@ -3,11 +3,11 @@
 //! `POST .../reject` (caregiver, with a comment), `POST .../cancel`, and for
 //! a plan whose command failed `POST .../retry` or `.../skip`.
 
-use super::AppState;
 use super::auth::SignedIn;
-use super::error::{AppError, MAX_COMMENT_CHARS, bounded};
 use super::json::{ApiJson, ApiPath};
 use super::openapi::{BadRequest, Conflict, Forbidden, Invalid, NotFound, Unauthorized, WrongType};
+use crate::error::{AppError, MAX_COMMENT_CHARS, bounded};
+use crate::state::AppState;
 use axum::Json;
 use axum::extract::State;
 use mars_storage::robots::RobotId;

@@ -2,12 +2,12 @@
 //! (a PUT saves a new version; old versions stay), and
 //! `GET /api/v1/profile-versions/{id}`.
 
-use super::AppState;
 use super::auth::SignedIn;
-use super::error::{AppError, MAX_NAME_CHARS, bounded};
 use super::json::ApiJson;
 use super::json::ApiPath;
 use super::openapi::{BadRequest, Conflict, Forbidden, Invalid, NotFound, Unauthorized, WrongType};
+use crate::error::{AppError, MAX_NAME_CHARS, bounded};
+use crate::state::AppState;
 use axum::Json;
 use axum::extract::State;
 use axum::http::StatusCode;

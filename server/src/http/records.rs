@@ -3,11 +3,11 @@
 //! `POST /api/v1/alerts/{id}/acknowledge`, `POST /api/v1/alerts/{id}/resolve`,
 //! `GET /api/v1/audit[?before=ID&limit=N]`.
 
-use super::AppState;
 use super::auth::SignedIn;
-use super::error::AppError;
 use super::json::{ApiJson, ApiPath};
 use super::openapi::{BadRequest, Conflict, Forbidden, Invalid, NotFound, Unauthorized};
+use crate::error::AppError;
+use crate::state::AppState;
 use axum::Json;
 use axum::extract::{Query, State};
 use mars_storage::alerts::AlertError;

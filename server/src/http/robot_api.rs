@@ -2,13 +2,13 @@
 //! long-polls for its next command, extends the lease with heartbeats and
 //! acks the outcome. A robot only ever sees its own commands.
 
-use super::AppState;
-use super::error::{AppError, MAX_COMMENT_CHARS, bounded};
 use super::json::{ApiJson, ApiPath};
 use super::openapi::{
     BadRequest, Conflict, Invalid, Locked, NotFound, PollsTooFast, TooLarge, Unauthorized,
     WrongType,
 };
+use crate::error::{AppError, MAX_COMMENT_CHARS, bounded};
+use crate::state::AppState;
 use axum::Json;
 use axum::extract::{FromRequestParts, Query, State};
 use axum::http::StatusCode;

@@ -3,11 +3,11 @@
 //! `POST /api/v1/rooms/{id}/facts/{fact}/remove`. Photos are uploaded into a
 //! room (`room_id` of `POST /analyses`); its facts apply to each new analysis.
 
-use super::AppState;
 use super::auth::SignedIn;
-use super::error::AppError;
 use super::json::{ApiJson, ApiPath};
 use super::openapi::{BadRequest, Conflict, Forbidden, Invalid, NotFound, Unauthorized, WrongType};
+use crate::error::AppError;
+use crate::state::AppState;
 use axum::Json;
 use axum::extract::State;
 use axum::http::StatusCode;

@@ -2,7 +2,9 @@
 //! (server-rendered by `mars-app`, hydrated by its wasm from the site
 //! folder), the form adapters under `/ui`, and the static files.
 
-use super::{AppState, api, call_in_process, forms, no_endpoint, outer};
+use super::forms;
+use super::routes::{api, call_in_process, no_endpoint, outer};
+use crate::state::AppState;
 use axum::Router;
 use axum::body::Body;
 use axum::routing::any;

@@ -3,11 +3,11 @@
 //! `POST /api/v1/watches/{id}/remove`. A camera's secret is sealed and
 //! never shown again; making a robot watch approves its route once.
 
-use super::AppState;
 use super::auth::SignedIn;
-use super::error::AppError;
 use super::json::{ApiJson, ApiPath};
 use super::openapi::{BadRequest, Forbidden, Invalid, NotFound, Unauthorized, WrongType};
+use crate::error::AppError;
+use crate::state::AppState;
 use crate::watching::setup::{self, WatchError};
 use axum::Json;
 use axum::extract::State;

@@ -22,11 +22,11 @@ pub mod worker;
 
 use crate::admission::Asker;
 use crate::analyzer::{DepthSource, PhotoInput, RobotView, Subject};
-use crate::http::AppState;
+use crate::error::AppError;
 use crate::http::analyses::{
     analyse, image_error, probe, profile_of, room_context, store_analysis_for,
 };
-use crate::http::error::AppError;
+use crate::state::AppState;
 use mars_core::command::{Command, CommandKind, PROTOCOL_VERSION, ViewpointMsg};
 use mars_core::watch::{FrameChange, Sight, Signature, Track, Verdict, step, track_words};
 use mars_storage::alerts::{Raise, Raised};

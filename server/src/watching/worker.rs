@@ -10,9 +10,9 @@
 
 use super::{Following, Frame, JobFrame, Saw, Timing, after, analyse_frame};
 use crate::analyzer::DepthSource;
-use crate::http::AppState;
+use crate::error::AppError;
 use crate::http::analyses::profile_of;
-use crate::http::error::AppError;
+use crate::state::AppState;
 use mars_core::watch::Sight;
 use mars_storage::jobs::LeasedJob;
 use mars_storage::watches::Seen;

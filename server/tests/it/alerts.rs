@@ -1203,9 +1203,9 @@ async fn the_settings_say_what_could_not_be_used_and_a_test_shows_each_channels_
         };
         let d = Dispatcher::new(w.store.clone(), check(&cfg, env));
         let app = mars_server::http::router(
-            mars_server::http::AppState::new(
+            mars_server::state::AppState::new(
                 w.store.clone(),
-                mars_server::http::Settings::default(),
+                mars_server::state::Settings::default(),
             )
             .with_alerting(d),
         );
@@ -1552,9 +1552,9 @@ async fn channels_and_contacts_set_on_the_dashboard_reach_people_keep_their_secr
         let key = SecretKey::from_bytes([42; 32]);
         let d = Dispatcher::new(w.store.clone(), check(&file, env)).with_key(key.clone());
         let app = mars_server::http::router(
-            mars_server::http::AppState::new(
+            mars_server::state::AppState::new(
                 w.store.clone(),
-                mars_server::http::Settings::default(),
+                mars_server::state::Settings::default(),
             )
             .with_alerting(d.clone()),
         );

@@ -7,7 +7,8 @@
 use axum::body::Body;
 use axum::http::{HeaderMap, Request, StatusCode, header};
 use http_body_util::BodyExt;
-use mars_server::http::{AppState, Settings, router};
+use mars_server::http::router;
+use mars_server::state::{AppState, Settings};
 use mars_storage::Store;
 use mars_storage::users::Role;
 use serde_json::{Value, json};
@@ -1764,7 +1765,7 @@ async fn bad_input_gets_a_clear_4xx_and_changes_nothing() {
         let (_, token) = register_robot(&admin, "r1").await;
         analyse(&admin, "doorway-blocked-by-chair").await;
         let before = w.store.row_counts().await.expect("counts");
-        let huge = vec![b' '; mars_server::http::MAX_BODY_BYTES + 1];
+        let huge = vec![b' '; mars_server::http::routes::MAX_BODY_BYTES + 1];
         for (method, uri) in BODY_ENDPOINTS {
             let cases: [(&str, Option<&str>, Vec<u8>, StatusCode); 4] = [
                 (

@@ -7,7 +7,8 @@
 use axum::body::Body;
 use axum::http::{Request, StatusCode, header};
 use http_body_util::BodyExt;
-use mars_server::http::{AppState, Settings, site};
+use mars_server::http::site;
+use mars_server::state::{AppState, Settings};
 use mars_storage::Store;
 use mars_storage::users::Role;
 use serde_json::{Value, json};

@@ -13,7 +13,8 @@
 use axum::body::Body;
 use axum::http::{Request, StatusCode, header};
 use http_body_util::BodyExt;
-use mars_server::http::{AppState, Settings, router};
+use mars_server::http::router;
+use mars_server::state::{AppState, Settings};
 use mars_storage::Store;
 use mars_storage::robots::{RobotId, Token};
 use mars_storage::users::Role;
@@ -203,7 +204,7 @@ struct World {
 }
 
 async fn worlds() -> Vec<World> {
-    let doc = mars_server::http::openapi::spec();
+    let doc = mars_server::http::routes::spec();
     let mut routes = Vec::new();
     let mut multipart_routes = vec!["/ui/upload".to_owned()];
     let mut form_routes = Vec::new();

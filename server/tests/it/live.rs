@@ -9,7 +9,8 @@ use crate::common;
 use axum::body::Body;
 use axum::http::{Request, StatusCode, header};
 use http_body_util::BodyExt;
-use mars_server::http::{AppState, Settings, router};
+use mars_server::http::router;
+use mars_server::state::{AppState, Settings};
 use mars_storage::users::Role;
 use mars_wire::Change;
 use serde_json::json;
@@ -235,7 +236,7 @@ async fn event_streams_are_capped_per_account_and_end_with_their_session() {
         let admin = Client::login(&app, "admin", PASSWORD).await;
         let carol = Client::login(&app, "carol", PASSWORD).await;
         let mut open = Vec::new();
-        for _ in 0..mars_server::http::live::MAX_STREAMS_PER_USER {
+        for _ in 0..mars_server::changes::MAX_STREAMS_PER_USER {
             let (s, stream) = Stream::open(&app, carol.cookie.as_deref()).await;
             assert_eq!(s, StatusCode::OK, "{name}");
             open.push(stream);

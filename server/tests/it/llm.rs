@@ -577,7 +577,8 @@ async fn the_server_keeps_every_model_call_with_the_analysis_and_says_where_data
     use http_body_util::BodyExt;
     use mars_llm::LlmSettings;
     use mars_server::analyzer::Analyzer;
-    use mars_server::http::{AppState, Settings, router};
+    use mars_server::http::router;
+    use mars_server::state::{AppState, Settings};
     use tower::ServiceExt;
     let (_f, url) = fake(vec![Answer::Json(wet_floor())]);
     let file = std::env::temp_dir().join(format!("mars-llm-{}.db", std::process::id()));
@@ -772,7 +773,8 @@ async fn the_server_records_the_perception_calls_with_the_analysis_too() {
     use http_body_util::BodyExt;
     use mars_llm::LlmSettings;
     use mars_server::analyzer::{Analyzer, PerceptionSettings};
-    use mars_server::http::{AppState, Settings, router};
+    use mars_server::http::router;
+    use mars_server::state::{AppState, Settings};
     use tower::ServiceExt;
     let models = common::models_dir();
     let photo = std::path::Path::new("/usr/share/darknet/data/person.jpg");

@@ -5,7 +5,8 @@
 //! wait ends; with `MAX_WAITING_POLLS` polls waiting, one more looks once and
 //! answers at once; polls whose robots hang up give their places back.
 
-use mars_server::http::{AppState, MAX_WAITING_POLLS, Settings, Wakers, router};
+use mars_server::http::router;
+use mars_server::state::{AppState, MAX_WAITING_POLLS, Settings, Wakers};
 use mars_storage::Store;
 use serde_json::{Value, json};
 use std::time::Duration;
