@@ -13,8 +13,9 @@ A layers file names one layer a line, lowest first: module paths relative to
 the crate's root, separated by spaces (`units geometry perception::camera`);
 a module stands for itself and everything under it, and the longest name
 that matches a file decides its layer (a file that imports nothing, such
-as a folder's list of its modules, may stay out of every layer). Test modules (`#[cfg(test)] mod` to
-the end of a file) are left out: what a test imports is no design edge.
+as a folder's list of its modules, may stay out of every layer). Test
+modules (`#[cfg(test)]`, any other attributes, `mod`, to the end of a
+file) are left out: what a test imports is no design edge.
 """
 import argparse
 import os
@@ -23,7 +24,9 @@ import sys
 
 USE = re.compile(r"\buse\s+((?:crate|super|self)\b[^;]*);", re.S)
 PATH = re.compile(r"\b(crate|super)((?:::[A-Za-z_][A-Za-z0-9_]*)+)")
-TESTS = re.compile(r"^\s*#\[cfg\(test\)\]\s*\n\s*(pub(\([a-z]+\))?\s+)?mod\s+\w+\s*\{", re.M)
+TESTS = re.compile(
+    r"^\s*#\[cfg\(test\)\]\s*\n(\s*#\[[^\n]*\]\s*\n)*\s*(pub(\([a-z]+\))?\s+)?mod\s+\w+\s*\{", re.M
+)
 
 
 def modules(src):
