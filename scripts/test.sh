@@ -148,7 +148,7 @@ cargo fmt --all -- --check
 
 step "imports (scripts/imports.py: no module imports from a floor of mars-core above its own, no file-level import cycle)"
 python3 scripts/imports.py --check core --layers core/layers.txt
-python3 scripts/imports.py --check app llm perception server wire xtask
+python3 scripts/imports.py --check
 
 step "lint (host, all targets)"
 cargo clippy --workspace --all-targets --locked -- -D warnings

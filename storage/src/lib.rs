@@ -600,6 +600,20 @@ async fn listen(
     })))
 }
 
+/// A value stored as JSON text (`what`, for the error), read back.
+pub(crate) fn stored_json<T: serde::de::DeserializeOwned>(
+    what: &'static str,
+    json: Option<String>,
+) -> Result<Option<T>, StoreError> {
+    json.map(|j| {
+        serde_json::from_str(&j).map_err(|e| StoreError::Corrupt {
+            what,
+            reason: e.to_string(),
+        })
+    })
+    .transpose()
+}
+
 pub(crate) async fn audit<'e, E: sqlx::Executor<'e, Database = sqlx::Any>>(
     e: E,
     actor: &str,

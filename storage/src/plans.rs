@@ -14,12 +14,13 @@
 //! rejected plan, or two caregivers approving at once find nothing to move
 //! and are refused with the plan's actual state.
 
-use super::queue::{CommandStatus, QueueError, enqueue_in};
+use super::queue::{QueueError, enqueue_in};
 use super::robots::RobotId;
 use super::{Store, StoreError, alerts, audit, now_ms};
 use mars_core::Report;
 use mars_core::command::Command;
 use mars_wire::AlertLevel;
+use mars_wire::CommandStatus;
 
 pub use mars_wire::{AnalysisRecord, AnalysisSummary, PlanRecord, PlanStatus};
 

@@ -5,11 +5,11 @@
 //! command fails, the rest of its plan is cancelled and the caregiver gets an
 //! alert. Acks are idempotent; a robot never sees another robot's commands.
 
-use super::plans::PlanStatus;
 use super::robots::{Presented, RobotId};
 use super::writer::{Arg, bind_all};
 use super::{Store, StoreError, alerts, audit, now_ms, sql};
 use mars_core::command::Command;
+use mars_wire::PlanStatus;
 use rand::RngCore;
 use sqlx::Row;
 
@@ -923,7 +923,7 @@ impl Store {
                     seq: seq as u32,
                     status: super::stored("command status", &status, CommandStatus::from_name)?,
                     attempts: attempts as u32,
-                    feedback: stored_feedback(feedback)?,
+                    feedback: crate::stored_json("command feedback", feedback)?,
                     feedback_ms,
                 })
             })
@@ -993,17 +993,6 @@ pub(crate) async fn set_plan(
     .execute(&mut **tx)
     .await?;
     Ok(())
-}
-
-/// A command's stored feedback (JSON), read back.
-pub(crate) fn stored_feedback(json: Option<String>) -> Result<Option<Feedback>, StoreError> {
-    json.map(|f| {
-        serde_json::from_str(&f).map_err(|e| StoreError::Corrupt {
-            what: "command feedback",
-            reason: e.to_string(),
-        })
-    })
-    .transpose()
 }
 
 /// What one round of leasing did.

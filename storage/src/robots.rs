@@ -2,9 +2,8 @@
 //! its SHA-256 is stored (tokens are 256 random bits, so a fast hash is
 //! enough; caregiver passwords will use argon2).
 
-use super::plans::PlanStatus;
-use super::queue::CommandStatus;
 use super::{Store, StoreError, alerts, audit, now_ms};
+use mars_wire::{CommandStatus, PlanStatus};
 use rand::RngCore;
 use sha2::{Digest, Sha256};
 use std::fmt;
@@ -212,7 +211,7 @@ impl Store {
         let mut running: std::collections::HashMap<i64, RunningCommand> = running
             .into_iter()
             .map(|(robot, id, plan_id, seq, feedback, feedback_ms)| {
-                let feedback = super::queue::stored_feedback(feedback)?;
+                let feedback = crate::stored_json("command feedback", feedback)?;
                 Ok((
                     robot,
                     RunningCommand {

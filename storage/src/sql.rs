@@ -2,8 +2,7 @@
 //! between SQLite and PostgreSQL.
 
 use super::Backend;
-use super::plans::PlanStatus;
-use super::queue::CommandStatus;
+use mars_wire::{CommandStatus, PlanStatus};
 
 /// The first migration: robots, the command queue, the audit log, alerts.
 /// `{ID}` is the backend's identity column.
