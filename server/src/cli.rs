@@ -26,7 +26,7 @@ pub enum Command {
     /// Lift the sign-in delay of a user name (wrong passwords of late are forgotten), or with --everyone of every name and address.
     Unlock(UnlockArgs),
     /// A simulated robot that pulls, executes and acks commands.
-    Robot(crate::robot_sim::RobotArgs),
+    Robot(crate::cmd::robot::RobotArgs),
     /// Analyse watched frames from the job table of a shared database (PostgreSQL), beside `mars serve`.
     Worker(WorkerArgs),
     /// The same photos or scenes through builtin, mllm and hybrid risk agents: a table of the risks each found.

@@ -5,20 +5,15 @@
 
 pub mod admission;
 pub mod alerting;
-pub mod analyze;
 pub mod analyzer;
 pub mod bundle;
 pub mod changes;
 pub mod cli;
-pub mod compare;
+pub mod cmd;
 pub mod config;
-pub mod doctor;
 pub mod error;
-pub mod eval;
 pub mod files;
 pub mod http;
-pub mod robot_sim;
-pub mod serve;
 pub mod state;
 pub mod vision;
 pub mod watching;

@@ -2,7 +2,8 @@
 
 use anyhow::Context;
 use clap::Parser;
-use mars_server::{analyze, cli, serve};
+use mars_server::cli;
+use mars_server::cmd::{analyze, serve};
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
@@ -30,10 +31,10 @@ fn run(args: cli::Cli) -> anyhow::Result<ExitCode> {
         cli::Command::AddRobot(a) => serve::add_robot(&a),
         cli::Command::CreateAdmin(a) => serve::create_admin(&a),
         cli::Command::Unlock(a) => serve::unlock(&a),
-        cli::Command::Robot(a) => mars_server::robot_sim::run(&a),
+        cli::Command::Robot(a) => mars_server::cmd::robot::run(&a),
         cli::Command::Worker(a) => serve::worker(&a),
-        cli::Command::Compare(a) => mars_server::compare::run(&a),
-        cli::Command::EvalPerception(a) => mars_server::eval::run(&a),
+        cli::Command::Compare(a) => mars_server::cmd::compare::run(&a),
+        cli::Command::EvalPerception(a) => mars_server::cmd::eval::run(&a),
         cli::Command::AttachSite(a) => {
             let exe = std::env::current_exe().context("finding this binary")?;
             let n = mars_server::bundle::attach(&exe, &a.site, &a.out)?;
@@ -48,8 +49,8 @@ fn run(args: cli::Cli) -> anyhow::Result<ExitCode> {
             let rt = tokio::runtime::Builder::new_current_thread()
                 .enable_all()
                 .build()?;
-            Ok(mars_server::doctor::print(
-                &rt.block_on(mars_server::doctor::examine(&a)),
+            Ok(mars_server::cmd::doctor::print(
+                &rt.block_on(mars_server::cmd::doctor::examine(&a)),
             ))
         }
     }

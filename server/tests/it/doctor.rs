@@ -5,7 +5,7 @@
 use crate::common;
 use mars_perception::models::MODEL_FILES;
 use mars_server::cli::{Cli, Command};
-use mars_server::doctor::{Check, Finding, examine};
+use mars_server::cmd::doctor::{Check, Finding, examine};
 use mars_storage::users::Role;
 use std::path::{Path, PathBuf};
 

@@ -5,7 +5,7 @@
 //! figures in docs/perception.md. The labels' counts are held too, so a
 //! change of labels is a change of this floor, made on purpose.
 
-use mars_server::eval::{Figures, Half, figures_per_half, found_all, read_labels};
+use mars_server::cmd::eval::{Figures, Half, figures_per_half, found_all, read_labels};
 
 /// One half's floor: photos, labelled High, at least found High, at least
 /// found High or handed to a person, ordinary photos.

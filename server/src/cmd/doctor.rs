@@ -59,7 +59,7 @@ impl Check {
 
 /// Every check, in the order they are printed.
 pub async fn examine(args: &ServeArgs) -> Vec<Check> {
-    let config = match crate::serve::config(args) {
+    let config = match crate::cmd::serve::config(args) {
         Ok(c) => c,
         Err(e) => {
             return vec![Check::problem(
@@ -158,7 +158,7 @@ fn hex(bytes: &[u8]) -> String {
 
 /// The database: reachable, how far migrated, an administrator to sign in as.
 async fn database(url: &str) -> Check {
-    let shown = crate::serve::redact(url);
+    let shown = crate::cmd::serve::redact(url);
     match mars_storage::inspect::inspect(url).await {
         Err(e) => Check::problem(
             "database",

@@ -3,9 +3,9 @@
 //! agent differs), printed as a table of the risks each found, with the
 //! model's calls, repairs and fallbacks.
 
-use crate::analyze::{analyzer, profile, subject_of};
 use crate::analyzer::{AnalysisInput, Analyzer, Subject};
 use crate::cli::CompareArgs;
+use crate::cmd::analyze::{analyzer, profile, subject_of};
 use anyhow::Context;
 use mars_core::risk::Level;
 use mars_llm::Backend;
