@@ -27,29 +27,15 @@ pub enum Stage {
     Evaluation,
 }
 
-impl Stage {
-    /// The four, in the order data flows.
-    pub const ALL: [Stage; 4] = [
-        Stage::Perception,
-        Stage::Risk,
-        Stage::Planning,
-        Stage::Evaluation,
-    ];
-
-    /// Its name, as in reports: `perception`, `risk`, `planning`, `evaluation`.
-    pub fn as_str(self) -> &'static str {
-        match self {
+/// Its name, as in reports: `perception`, `risk`, `planning`, `evaluation`.
+impl fmt::Display for Stage {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
             Stage::Perception => "perception",
             Stage::Risk => "risk",
             Stage::Planning => "planning",
             Stage::Evaluation => "evaluation",
-        }
-    }
-}
-
-impl fmt::Display for Stage {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.as_str())
+        })
     }
 }
 

@@ -1,6 +1,8 @@
 //! The floor seen by a depth camera: the pinhole intrinsics, the floor
 //! plane in the camera's frame and the floor frame built on it (the
 //! geometry both depth perception and the photo's projection read).
+//! Reading intrinsics from text is `Intrinsics::parse`, in
+//! [`crate::perception::depth`], whose errors it gives.
 
 use crate::geometry::FloorPoint;
 use serde::{Deserialize, Serialize};
