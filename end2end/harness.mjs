@@ -10,6 +10,8 @@ import { chromium } from 'playwright-core';
 const here = dirname(fileURLToPath(import.meta.url));
 export const root = resolve(here, '..');
 export const bin = process.env.MARS_BIN ?? join(root, 'target/debug/mars');
+// The simulated robot, a binary of its own (clients/sim).
+export const simBin = process.env.MARS_SIM_BIN ?? join(root, 'target/debug/mars-sim');
 // MARS_SITE=embedded: the binary serves the site attached to it
 // (`cargo xtask release`), run from its own folder with nothing beside it.
 export const site = process.env.MARS_SITE ?? join(root, 'target/site');
@@ -20,7 +22,7 @@ export const photos = '/usr/share/darknet/data';
 export const admin = { name: 'carol', password: 'correct horse battery' };
 
 export async function startServer() {
-  const needed = [['mars binary', bin], ['models', models]];
+  const needed = [['mars binary', bin], ['mars-sim binary', simBin], ['models', models]];
   if (!embedded) needed.push(['site', join(site, 'pkg')]);
   for (const [what, path] of needed) {
     if (!existsSync(path)) throw new Error(`${what} missing at ${path}: run ./scripts/test.sh`);
@@ -150,16 +152,16 @@ export async function axe(page) {
     .map((v) => `${v.id} (${v.impact}): ${v.help} — ${v.nodes.map((n) => n.target.join(' ')).slice(0, 3).join(', ')}`);
 }
 
-/** Runs `mars robot` (with `extra` flags) until its queue stays empty; resolves with its output. */
+/** Runs `mars-sim` (with `extra` flags) until its queue stays empty; resolves with its output. */
 export function runRobot(url, token, extra = []) {
   return new Promise((resolveRun, reject) => {
-    const p = spawn(bin, ['robot', '--server', url, '--token', token, '--idle-polls', '2', '--wait-s', '1', ...extra],
+    const p = spawn(simBin, ['--server', url, '--token', token, '--idle-polls', '2', '--wait-s', '1', ...extra],
       { env: { ...process.env, RUST_LOG: 'info' } });
     let out = '';
     p.stdout.on('data', (d) => { out += d; });
     p.stderr.on('data', (d) => { out += d; });
     p.on('error', reject);
-    p.on('exit', (code) => (code === 0 ? resolveRun(out) : reject(new Error(`mars robot exited ${code}: ${out}`))));
+    p.on('exit', (code) => (code === 0 ? resolveRun(out) : reject(new Error(`mars-sim exited ${code}: ${out}`))));
   });
 }
 

@@ -21,6 +21,7 @@ import argparse
 import os
 import re
 import sys
+import tomllib
 
 USE = re.compile(r"\buse\s+((?:crate|super|self)\b[^;]*);", re.S)
 PATH = re.compile(r"\b(crate|super)((?:::[A-Za-z_][A-Za-z0-9_]*)+)")
@@ -170,14 +171,14 @@ def name(m):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("crates", nargs="*", help="crate folders (default: every member with src/)")
+    ap.add_argument("crates", nargs="*", help="crate folders (default: every workspace member with src/)")
     ap.add_argument("--layers", help="a layers file (lowest layer first)")
     ap.add_argument("--check", action="store_true", help="exit 1 on a cycle or an upward import")
     a = ap.parse_args()
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    crates = a.crates or sorted(
-        d for d in os.listdir(root) if os.path.isfile(os.path.join(root, d, "Cargo.toml")) and os.path.isdir(os.path.join(root, d, "src"))
-    )
+    with open(os.path.join(root, "Cargo.toml"), "rb") as f:
+        members = tomllib.load(f)["workspace"]["members"]
+    crates = a.crates or sorted(d for d in members if os.path.isdir(os.path.join(root, d, "src")))
     bad = 0
     for c in crates:
         src = os.path.join(root, c, "src")

@@ -4,7 +4,7 @@
 # first run builds it, about 10 minutes). Runs the risk and evaluation agents
 # in hybrid on every fixture through the same client code as any endpoint,
 # prints what each call returned (accepted, repaired, fallen back) with
-# tokens and latency, runs the opt-in live test, then `mars compare`.
+# tokens and latency, runs the opt-in live test, then `mars-lab compare`.
 #
 #   scripts/llm-check.sh [PORT [PHOTOS...]]   (port default 8091; photos are added to the comparison)
 set -euo pipefail
@@ -16,7 +16,7 @@ OUT="${MARS_LLM_CHECK_OUT:-target/llm-check}"
 mkdir -p "$OUT"
 scripts/llm-server.sh setup
 ./scripts/setup-models.sh
-cargo build --release --locked -p mars-server
+cargo build --release --locked -p mars-server -p mars-lab
 
 if ! curl -sf "$URL/models" >/dev/null 2>&1; then
   scripts/llm-server.sh serve "$PORT" >"$OUT/server.log" 2>&1 &
@@ -74,4 +74,4 @@ for agent in ("risk", "evaluation"):
           f"latency per answer median {statistics.median(l)/1000:.1f} s, max {max(l)/1000:.1f} s" if l else f"{agent}: no answers")
 PY
 MARS_LLM_LIVE_URL="$URL" cargo test --release --locked -p mars-server --test llm_live
-./target/release/mars compare "${FIXTURES[@]}" "$@" --llm-url "$URL" --llm-model smollm2-135m --llm-timeout-s 120
+./target/release/mars-lab compare "${FIXTURES[@]}" "$@" --llm-url "$URL" --llm-model smollm2-135m --llm-timeout-s 120

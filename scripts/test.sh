@@ -194,10 +194,11 @@ echo "target/release/mars: $(stat -c %s target/release/mars) bytes"
 step "first run (end2end/first-run/: ./scripts/start.sh without a terminal, the administrator from the environment, a fresh data folder, Ctrl+C, a second start)"
 (cd end2end && run_tests npm run test:start)
 
-step "browser tests (end2end/: Playwright on headless Chromium against the release mars, copied alone into an empty folder)"
+step "browser tests (end2end/: Playwright on headless Chromium against the release mars, copied alone into an empty folder, and the release mars-sim as the robot)"
 LONE="$(mktemp -d)"
 cp target/release/mars "$LONE/mars"
-(cd end2end && MARS_BIN="$LONE/mars" MARS_SITE=embedded run_tests npm test)
+SIM="$PWD/target/release/mars-sim"
+(cd end2end && MARS_BIN="$LONE/mars" MARS_SIM_BIN="$SIM" MARS_SITE=embedded run_tests npm test)
 rm -rf "$LONE"
 echo "screenshots in end2end/artifacts/"
 

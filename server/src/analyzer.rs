@@ -2,7 +2,7 @@
 //! an optional depth map, or a scene description) and the profiles to a
 //! report. It owns how perception is set up (detector, fall detector, image
 //! encoder, camera assumptions) and which agents run on a language model,
-//! so `mars analyze`, `mars compare`, the HTTP API and the dashboard's
+//! so `mars analyze`, `mars-lab compare`, the HTTP API and the dashboard's
 //! forms (which go through the API) see the same scene for the same photo.
 
 use crate::admission::Cancel;
@@ -22,7 +22,7 @@ use std::path::PathBuf;
 use std::sync::{Mutex, OnceLock};
 
 /// How perception is set up. The same settings, and the same defaults, for
-/// `mars analyze`, `mars compare` and `mars serve`.
+/// `mars analyze`, `mars-lab compare` and `mars serve`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PerceptionSettings {
     /// The models folder (see `scripts/setup-models.sh`).

@@ -25,14 +25,8 @@ pub enum Command {
     AddRobot(AddRobotArgs),
     /// Lift the sign-in delay of a user name (wrong passwords of late are forgotten), or with --everyone of every name and address.
     Unlock(UnlockArgs),
-    /// A simulated robot that pulls, executes and acks commands.
-    Robot(crate::cmd::robot::RobotArgs),
     /// Analyse watched frames from the job table of a shared database (PostgreSQL), beside `mars serve`.
     Worker(WorkerArgs),
-    /// The same photos or scenes through builtin, mllm and hybrid risk agents: a table of the risks each found.
-    Compare(CompareArgs),
-    /// Per-family recall and precision of photo analyses against hand labels, per set of perception signals.
-    EvalPerception(EvalArgs),
     /// What `mars serve` with these settings would lack (models and their checksums, the database and its migration, the site, the address, alert channels), each with its fix; exit 0 only when all is well.
     Doctor(ServeArgs),
     /// Write a copy of this binary that carries the dashboard's built files (what `cargo xtask release` does once both are built).
@@ -274,45 +268,8 @@ pub struct LlmArgs {
     pub llm_max_tokens: u32,
 }
 
-/// Arguments of `mars compare`.
-#[derive(Debug, Args)]
-pub struct CompareArgs {
-    /// Photos (JPEG, PNG, WebP) or scene JSON files.
-    #[arg(required = true)]
-    pub inputs: Vec<PathBuf>,
-    /// A profile preset or JSON file.
-    #[arg(long, default_value = "default")]
-    pub profile: String,
-    /// Perception's models and camera.
-    #[command(flatten)]
-    pub perception: PerceptionArgs,
-    /// Also run perception on the model for photos (mllm and hybrid columns).
-    #[arg(long)]
-    pub model_perception: bool,
-    /// The model endpoint (the agent choices are ignored: compare runs all three).
-    #[command(flatten)]
-    pub llm: LlmArgs,
-}
-
-/// Arguments of `mars eval-perception`.
-#[derive(Debug, Args)]
-pub struct EvalArgs {
-    /// The hand labels (JSON: photos with their person and hazards by family).
-    #[arg(long, default_value = "tests/household/labels.json")]
-    pub labels: PathBuf,
-    /// The folder of the labelled photos (not in the repository).
-    #[arg(long, default_value = "../shared/data/household")]
-    pub photos: PathBuf,
-    /// Also list, per signal set, each photo whose labelled High families were not found High, and each given a High not labelled there.
-    #[arg(long)]
-    pub misses: bool,
-    /// Perception's models and camera (each signal set is run; --fall-detector is ignored).
-    #[command(flatten)]
-    pub perception: PerceptionArgs,
-}
-
 /// How perception is set up, the same flags for `mars analyze`, `mars
-/// compare` and `mars serve` (the same defaults too).
+/// serve` and the lab's `mars-lab compare` (the same defaults too).
 #[derive(Debug, Clone, Default, Args)]
 pub struct PerceptionArgs {
     /// Where the models are (default: MARS_MODELS_DIR, else ./models).

@@ -17,4 +17,3 @@ pub mod http;
 pub mod state;
 pub mod vision;
 pub mod watching;
-pub mod world;

@@ -31,10 +31,7 @@ fn run(args: cli::Cli) -> anyhow::Result<ExitCode> {
         cli::Command::AddRobot(a) => serve::add_robot(&a),
         cli::Command::CreateAdmin(a) => serve::create_admin(&a),
         cli::Command::Unlock(a) => serve::unlock(&a),
-        cli::Command::Robot(a) => mars_server::cmd::robot::run(&a),
         cli::Command::Worker(a) => serve::worker(&a),
-        cli::Command::Compare(a) => mars_server::cmd::compare::run(&a),
-        cli::Command::EvalPerception(a) => mars_server::cmd::eval::run(&a),
         cli::Command::AttachSite(a) => {
             let exe = std::env::current_exe().context("finding this binary")?;
             let n = mars_server::bundle::attach(&exe, &a.site, &a.out)?;

@@ -6,7 +6,8 @@
 //!   at exactly the version in Cargo.lock, the wasm optimised by binaryen's
 //!   `wasm-opt`, the CSS and the static assets: all into `target/site`, as
 //!   `cargo leptos build --release` lays them out.
-//! - `cargo xtask release`: the site and the release `mars` built at once
+//! - `cargo xtask release`: the site and the release `mars` (with the
+//!   simulated robot, `mars-sim`) built at once
 //!   (the browser code and the server use different profiles, so cargo runs
 //!   both builds side by side), then the site attached to the binary (`mars
 //!   attach-site`), so that the binary and a models folder are all a machine
@@ -34,7 +35,7 @@ fn main() -> ExitCode {
         Some("release") => release(&root),
         _ => {
             eprintln!(
-                "usage: cargo xtask site | release\n  site     the dashboard's browser files into target/site\n  release  the site and target/release/mars, built at once, then the site attached to the binary"
+                "usage: cargo xtask site | release\n  site     the dashboard's browser files into target/site\n  release  the site and target/release/mars (and mars-sim), built at once, then the site attached to mars"
             );
             return ExitCode::from(2);
         }
@@ -158,22 +159,26 @@ fn site(root: &Path) -> Result<PathBuf> {
     Ok(site)
 }
 
-/// The site and the release `mars`, built side by side, then the site
-/// attached to the binary.
+/// The site and the release `mars` and `mars-sim`, built side by side,
+/// then the site attached to `mars`.
 fn release(root: &Path) -> Result<()> {
     let server = std::thread::spawn({
         let root = root.to_path_buf();
         move || {
             run(
-                "building the release mars",
+                "building the release mars and mars-sim",
                 cargo().current_dir(&root).args([
                     "build",
                     "--locked",
                     "--release",
                     "--package",
                     "mars-server",
+                    "--package",
+                    "mars-sim",
                     "--bin",
                     "mars",
+                    "--bin",
+                    "mars-sim",
                 ]),
             )
         }

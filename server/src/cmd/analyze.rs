@@ -29,7 +29,7 @@ fn read(path: &Path, what: &str) -> anyhow::Result<String> {
 }
 
 /// A preset name, else a JSON file.
-pub(crate) fn profile(arg: &str) -> anyhow::Result<UserProfile> {
+pub fn profile(arg: &str) -> anyhow::Result<UserProfile> {
     if let Ok(p) = UserProfile::preset(arg) {
         return Ok(p);
     }
@@ -60,7 +60,7 @@ fn robot(arg: &str) -> anyhow::Result<RobotProfile> {
 }
 
 /// A scene file, or a photo (without depth or detections), read with limits.
-pub(crate) fn subject_of(path: &Path) -> anyhow::Result<Subject> {
+pub fn subject_of(path: &Path) -> anyhow::Result<Subject> {
     let meta = std::fs::metadata(path).with_context(|| format!("reading {}", path.display()))?;
     if meta.len() > MAX_INPUT_BYTES.max(mars_perception::image_input::MAX_BYTES as u64) {
         bail!(
@@ -111,7 +111,7 @@ fn subject(a: &AnalyzeArgs) -> anyhow::Result<Subject> {
 
 /// The analysis service for these flags: perception as they say, the
 /// language model they name.
-pub(crate) fn analyzer(p: &PerceptionArgs, l: &LlmArgs) -> anyhow::Result<Analyzer> {
+pub fn analyzer(p: &PerceptionArgs, l: &LlmArgs) -> anyhow::Result<Analyzer> {
     let settings = p.over(PerceptionSettings::default());
     if settings.fall_detector {
         eprintln!(
@@ -123,7 +123,7 @@ pub(crate) fn analyzer(p: &PerceptionArgs, l: &LlmArgs) -> anyhow::Result<Analyz
 }
 
 /// The endpoint the flags name and the agents that use it, when some agent needs one.
-pub(crate) fn llm_settings(l: &LlmArgs) -> anyhow::Result<Option<LlmSettings>> {
+pub fn llm_settings(l: &LlmArgs) -> anyhow::Result<Option<LlmSettings>> {
     let backends = AgentBackends {
         perception: l.perception_agent,
         risk: l.risk_agent,

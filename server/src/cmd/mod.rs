@@ -1,11 +1,8 @@
 //! The commands of the `mars` binary, one module each: the server
-//! (`serve`, with the account and robot commands and the worker), `analyze`,
-//! `doctor`, and the lab's: `compare` (built-in against model agents),
-//! `eval` (perception against hand labels) and `robot` (a simulated robot).
+//! (`serve`, with the account and robot commands and the worker), `analyze`
+//! and `doctor`. The lab's commands (`mars-lab`) and the simulated robot
+//! (`mars-sim`) are crates of their own.
 
 pub mod analyze;
-pub mod compare;
 pub mod doctor;
-pub mod eval;
-pub mod robot;
 pub mod serve;

@@ -5,6 +5,28 @@
 
 pub use mars_storage::testing::stores;
 
+/// The simulated robot's command line (`mars-sim`'s flags).
+#[derive(clap::Parser)]
+struct Sim {
+    #[command(flatten)]
+    robot: mars_sim::robot::RobotArgs,
+}
+
+/// Runs the simulated robot in-process with `mars-sim`'s flags `args`
+/// until it stops: what it logged, or why it failed with the log so far.
+pub fn sim(args: &[&str]) -> Result<String, String> {
+    use clap::Parser;
+    let cli = Sim::try_parse_from(std::iter::once("mars-sim").chain(args.iter().copied()))
+        .map_err(|e| e.to_string())?;
+    let mut log = Vec::new();
+    let done = mars_sim::robot::run(&cli.robot, &mut log);
+    let log = String::from_utf8_lossy(&log).into_owned();
+    match done {
+        Ok(()) => Ok(log),
+        Err(e) => Err(format!("{e:#}\n{log}")),
+    }
+}
+
 /// The models folder: `MARS_MODELS_DIR`, else the workspace's `models/`.
 pub fn models_dir() -> std::path::PathBuf {
     std::env::var_os("MARS_MODELS_DIR")

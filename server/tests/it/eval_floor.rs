@@ -1,11 +1,11 @@
-//! A regression floor under `mars eval-perception`: the default signals on
+//! A regression floor under `mars-lab eval-perception`: the default signals on
 //! the labelled shared photos (household, robot frames), both halves. No
 //! labelled hazard is said clear, no ordinary photo gets a High risk, and
 //! High found, and High found or handed to a person, are no lower than the
 //! figures in docs/perception.md. The labels' counts are held too, so a
 //! change of labels is a change of this floor, made on purpose.
 
-use mars_server::cmd::eval::{Figures, Half, figures_per_half, found_all, read_labels};
+use mars_lab::eval::{Figures, Half, figures_per_half, found_all, read_labels};
 
 /// One half's floor: photos, labelled High, at least found High, at least
 /// found High or handed to a person, ordinary photos.

@@ -892,7 +892,7 @@ async fn the_server_records_the_perception_calls_with_the_analysis_too() {
     );
 }
 
-/// `mars compare` runs each column through the analysis service: the
+/// `mars-lab compare` runs each column through the analysis service: the
 /// built-in risk agent asks nothing, the mllm and hybrid columns one
 /// question each, and the model's extra hazard shows in their counts.
 #[test]
@@ -900,18 +900,23 @@ fn mars_compare_puts_the_three_risk_agents_side_by_side() {
     let (f, url) = fake(vec![Answer::Json(wet_floor()), Answer::Json(wet_floor())]);
     let fixture = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("../tests/fixtures/doorway-blocked-by-chair.json");
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_mars"))
-        .arg("compare")
-        .arg(&fixture)
-        .args(["--llm-url", &url, "--llm-model", "test-model"])
-        .output()
-        .expect("run mars compare");
-    let text = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{text}{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    use clap::Parser;
+    let cli = mars_lab::cli::Cli::try_parse_from([
+        "mars-lab".as_ref(),
+        "compare".as_ref(),
+        fixture.as_os_str(),
+        "--llm-url".as_ref(),
+        url.as_ref(),
+        "--llm-model".as_ref(),
+        "test-model".as_ref(),
+    ])
+    .expect("the flags parse");
+    let mars_lab::cli::Command::Compare(args) = cli.command else {
+        panic!("not compare: {:?}", cli.command);
+    };
+    let mut out = Vec::new();
+    mars_lab::compare::run(&args, &mut out).expect("mars-lab compare runs");
+    let text = String::from_utf8_lossy(&out);
     // | input | agent | risks (H/M/L) | only this agent | calls | repairs | fallbacks | time |
     let rows: Vec<Vec<String>> = text
         .lines()

@@ -1,5 +1,5 @@
 //! Observations from robots, on SQLite and PostgreSQL: a robot files an
-//! RGB-D frame of the ray-cast doorway world (`mars_server::world`), so
+//! RGB-D frame of the ray-cast doorway world (`mars_sim::world`), so
 //! what perception should measure is known exactly; the analysis carries
 //! the robot's position and the map frame, its plan's commands come in
 //! that frame; bad observations get a clear 4xx and store nothing.
@@ -11,7 +11,7 @@ use axum::http::{Request, StatusCode, header};
 use mars_core::viewpoint::Viewpoint;
 use mars_server::http::router;
 use mars_server::state::{AppState, Settings};
-use mars_server::world::{BoxWorld, DOORWAY_GAP_CENTRE_M, DOORWAY_GAP_M};
+use mars_sim::world::{BoxWorld, DOORWAY_GAP_CENTRE_M, DOORWAY_GAP_M};
 use mars_storage::users::Role;
 use serde_json::{Value, json};
 

@@ -371,7 +371,7 @@ fn mars_serve_holds_a_plan_too_old_to_deliver() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// `mars robot` carries out a real plan end to end; a robot that vanishes
+/// The simulated robot carries out a real plan end to end; a robot that vanishes
 /// mid-command has it redelivered to the next one.
 #[test]
 fn the_simulated_robot_runs_a_real_plan_and_a_vanished_robot_loses_nothing() {
@@ -411,48 +411,31 @@ fn the_simulated_robot_runs_a_real_plan_and_a_vanished_robot_loses_nothing() {
     let (mut server, addr) = start(&db);
     let url = format!("http://{addr}");
     // The first robot vanishes with the first command.
-    let out = mars()
-        .args([
-            "robot",
-            "--server",
-            &url,
-            "--token",
-            &token,
-            "--vanish-after",
-            "1",
-            "--wait-s",
-            "1",
-        ])
-        .output()
-        .expect("robot");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    assert!(String::from_utf8_lossy(&out.stdout).contains("vanishing"));
+    let log = crate::common::sim(&[
+        "--server",
+        &url,
+        "--token",
+        &token,
+        "--vanish-after",
+        "1",
+        "--wait-s",
+        "1",
+    ])
+    .expect("the first robot runs");
+    assert!(log.contains("vanishing"), "{log}");
     std::thread::sleep(Duration::from_millis(1300));
     // The next one gets it back (attempt 2) and finishes the plan.
-    let out = mars()
-        .args([
-            "robot",
-            "--server",
-            &url,
-            "--token",
-            &token,
-            "--idle-polls",
-            "2",
-            "--wait-s",
-            "1",
-        ])
-        .output()
-        .expect("robot");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let log = String::from_utf8_lossy(&out.stdout);
+    let log = crate::common::sim(&[
+        "--server",
+        &url,
+        "--token",
+        &token,
+        "--idle-polls",
+        "2",
+        "--wait-s",
+        "1",
+    ])
+    .expect("the second robot runs");
     assert!(log.contains("seq 0 of doorway attempt 2"), "{log}");
     assert_eq!(log.matches("-> ack 200").count(), n, "{log}");
     assert!(log.contains("push chair-1"), "{log}");

@@ -3,7 +3,7 @@
 //! its secret sealed), frames that do not change skipping the models, a
 //! person on the floor followed across frames until seen up again, looks
 //! that fail in a row raising a warning; a robot watch through the
-//! simulated robot (`mars robot`) with its `observe` commands and its
+//! simulated robot (`mars-sim`, in-process) with its `observe` commands and its
 //! question to the person; and a done plan whose alert resolves only when a
 //! new frame shows the hazard gone.
 
@@ -491,9 +491,7 @@ async fn run_robot(
     frames: &std::path::Path,
     answer: Option<&str>,
 ) -> String {
-    let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_mars"));
-    cmd.args([
-        "robot",
+    let mut args: Vec<String> = [
         "--server",
         base,
         "--token",
@@ -502,23 +500,21 @@ async fn run_robot(
         "2",
         "--wait-s",
         "1",
-    ])
-    .arg("--frames")
-    .arg(frames);
+        "--frames",
+    ]
+    .map(str::to_owned)
+    .into();
+    args.push(frames.display().to_string());
     if let Some(a) = answer {
-        cmd.args(["--answer", a]);
+        args.extend(["--answer".to_owned(), a.to_owned()]);
     }
-    let out = tokio::task::spawn_blocking(move || cmd.output())
-        .await
-        .expect("join")
-        .expect("mars robot runs");
-    let text = format!(
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    assert!(out.status.success(), "{text}");
-    text
+    tokio::task::spawn_blocking(move || {
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        crate::common::sim(&args)
+    })
+    .await
+    .expect("join")
+    .unwrap_or_else(|e| panic!("the simulated robot failed: {e}"))
 }
 
 fn ntfy_to(names: &[&str]) -> mars_server::alerting::channels::AlertsConfig {

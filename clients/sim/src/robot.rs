@@ -1,4 +1,4 @@
-//! `mars robot`: a simulated robot for demos and end-to-end tests. It
+//! `mars-sim`: a simulated robot for demos and end-to-end tests. It
 //! long-polls the robot API, "executes" each command in a simulated world
 //! (its own pose and the objects it moved), heartbeats while busy and acks.
 //! `--vanish-after N` makes it disappear after leasing N commands, without
@@ -10,10 +10,10 @@ use mars_wire::{
     AckOutcome, AckRequest, Feedback, HeartbeatRequest, Lease, Pose2, RobotMode, StateReport,
 };
 use std::collections::BTreeMap;
-use std::process::ExitCode;
+use std::io::Write;
 use std::time::Duration;
 
-/// Arguments of `mars robot`.
+/// Arguments of `mars-sim`.
 #[derive(Debug, clap::Args)]
 pub struct RobotArgs {
     /// The server, e.g. http://127.0.0.1:8080.
@@ -35,7 +35,7 @@ pub struct RobotArgs {
     #[arg(long)]
     pub vanish_after: Option<u32>,
     /// Before polling, file what the robot's camera sees in the simulated
-    /// doorway world (`mars_server::world`): an RGB-D frame whose doorway is
+    /// doorway world (`mars_sim::world`): an RGB-D frame whose doorway is
     /// 0.80 m wide.
     #[arg(long, conflicts_with = "observe")]
     pub observe_world: bool,
@@ -78,6 +78,13 @@ fn camera_pose(text: &str) -> Result<mars_wire::CameraPose, String> {
     })
 }
 
+/// Milliseconds since the Unix epoch (0 on a clock set before it).
+fn now_ms() -> i64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| i64::try_from(d.as_millis()).unwrap_or(i64::MAX))
+}
+
 /// An observation to file: its JSON and its parts' bytes.
 struct ToFile {
     observation: mars_wire::Observation,
@@ -94,7 +101,7 @@ fn world_observation(room: Option<i64>) -> ToFile {
         observation: mars_wire::Observation {
             watch_id: None,
             room_id: room,
-            captured_ms: mars_storage::now_ms(),
+            captured_ms: now_ms(),
             frame_id: "map".into(),
             camera: cam.pose,
             robot: BoxWorld::doorway_robot(),
@@ -129,7 +136,7 @@ fn file_observation(a: &RobotArgs, path: &std::path::Path) -> anyhow::Result<ToF
     let mut observation = mars_wire::Observation {
         watch_id: None,
         room_id: a.room,
-        captured_ms: mars_storage::now_ms(),
+        captured_ms: now_ms(),
         frame_id: "map".into(),
         camera: a.camera,
         robot: Pose2 {
@@ -207,7 +214,7 @@ fn watch_frame(
         observation: mars_wire::Observation {
             watch_id: Some(watch_id),
             room_id: Some(room_id),
-            captured_ms: mars_storage::now_ms(),
+            captured_ms: now_ms(),
             frame_id: "map".into(),
             camera: mars_wire::CameraPose {
                 x_m: v.x_m,
@@ -229,8 +236,9 @@ fn watch_frame(
     })
 }
 
-/// Files an observation; prints what became of it.
+/// Files an observation; writes what became of it to `log`.
 fn file(
+    log: &mut dyn Write,
     client: &reqwest::blocking::Client,
     base: &str,
     token: &str,
@@ -257,7 +265,8 @@ fn file(
         201 => {
             let a: mars_wire::ObservationAnswer =
                 res.json().context("reading the observation's answer")?;
-            println!(
+            writeln!(
+                log,
                 "robot: observation of {} filed: analysis {}{}, {} risks ({} High), {} things not checked, plan {}",
                 o.photo.0,
                 a.analysis_id,
@@ -270,16 +279,17 @@ fn file(
                 a.high_risks,
                 a.unresolved,
                 a.plan_id.as_deref().unwrap_or("none")
-            );
+            )?;
             Ok(())
         }
         202 => {
             let q: mars_wire::ObservationQueued =
                 res.json().context("reading the observation's answer")?;
-            println!(
+            writeln!(
+                log,
                 "robot: observation of {} filed: queued for analysis as job {}",
                 o.photo.0, q.job_id
-            );
+            )?;
             Ok(())
         }
         401 => bail!("the server refused this robot's token"),
@@ -403,8 +413,9 @@ fn feedback(kind: &CommandKind, done: f64, sim_s: f64) -> Feedback {
     f
 }
 
-/// Runs the simulated robot.
-pub fn run(a: &RobotArgs) -> anyhow::Result<ExitCode> {
+/// Runs the simulated robot, writing what it does to `log` a line each,
+/// until it is idle for `--idle-polls` polls or vanishes.
+pub fn run(a: &RobotArgs, log: &mut dyn Write) -> anyhow::Result<()> {
     let client = reqwest::blocking::Client::builder()
         .timeout(Duration::from_secs(a.wait_s + 10))
         .build()
@@ -416,7 +427,7 @@ pub fn run(a: &RobotArgs) -> anyhow::Result<ExitCode> {
         None => None,
     };
     if let Some(o) = observation {
-        file(&slow_client()?, base, &a.token, o)?;
+        file(log, &slow_client()?, base, &a.token, o)?;
     }
     let mut world = World::default();
     let (mut idle, mut leased) = (0u32, 0u32);
@@ -453,8 +464,8 @@ pub fn run(a: &RobotArgs) -> anyhow::Result<ExitCode> {
                 idle += 1;
                 if a.idle_polls > 0 && idle >= a.idle_polls {
                     report(RobotMode::Offline)?;
-                    println!("robot: idle, stopping");
-                    return Ok(ExitCode::SUCCESS);
+                    writeln!(log, "robot: idle, stopping")?;
+                    return Ok(());
                 }
                 continue;
             }
@@ -473,7 +484,7 @@ pub fn run(a: &RobotArgs) -> anyhow::Result<ExitCode> {
             }
             423 => {
                 // Emergency stop: hold still and ask again later.
-                println!("robot: emergency stop: holding still");
+                writeln!(log, "robot: emergency stop: holding still")?;
                 std::thread::sleep(Duration::from_secs(1));
                 continue;
             }
@@ -485,11 +496,12 @@ pub fn run(a: &RobotArgs) -> anyhow::Result<ExitCode> {
         let l: Lease = res.json().context("reading the leased command")?;
         leased += 1;
         if a.vanish_after.is_some_and(|n| leased >= n) {
-            println!(
+            writeln!(
+                log,
                 "robot: vanishing with command {} (attempt {}) unacked",
                 l.id, l.attempt
-            );
-            return Ok(ExitCode::SUCCESS);
+            )?;
+            return Ok(());
         }
         report(RobotMode::Executing)?;
         let (what, sim_s) = world.execute(&l.command.kind);
@@ -535,11 +547,12 @@ pub fn run(a: &RobotArgs) -> anyhow::Result<ExitCode> {
                 })
                 .send()
                 .context("confirming a cancel")?;
-            println!(
+            writeln!(
+                log,
                 "robot: command {} stopped: {why} -> confirmed {}",
                 l.id,
                 confirm.status().as_u16()
-            );
+            )?;
             continue;
         }
         let (outcome, reason, answer) = match &l.command.kind {
@@ -548,7 +561,7 @@ pub fn run(a: &RobotArgs) -> anyhow::Result<ExitCode> {
                 room_id,
                 viewpoint,
             } => match watch_frame(a, *watch_id, *room_id, viewpoint)
-                .and_then(|o| file(&slow_client()?, base, &a.token, o))
+                .and_then(|o| file(log, &slow_client()?, base, &a.token, o))
             {
                 Ok(()) => (AckOutcome::Succeeded, None, None),
                 Err(e) => (AckOutcome::Failed, Some(format!("{e:#}")), None),
@@ -567,13 +580,14 @@ pub fn run(a: &RobotArgs) -> anyhow::Result<ExitCode> {
             })
             .send()
             .context("ack")?;
-        println!(
+        writeln!(
+            log,
             "robot: command {} seq {} of {} attempt {}: {what} -> ack {}",
             l.id,
             l.command.seq,
             l.plan_id,
             l.attempt,
             ack.status().as_u16()
-        );
+        )?;
     }
 }

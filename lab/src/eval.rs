@@ -1,10 +1,9 @@
-//! `mars eval-perception`: how well the analyses of labelled real photos
+//! `mars-lab eval-perception`: how well the analyses of labelled real photos
 //! find each hazard family, per set of signals (the detector alone, with the
 //! household-hazard classifier, the pose model, the fall detector), through
 //! the one analysis service. The labels are hand labels (`tests/household/labels.json`);
 //! the photos live outside the repository.
 
-use crate::analyzer::{AnalysisInput, Analyzer, PhotoInput, Subject};
 use crate::cli::EvalArgs;
 use anyhow::Context;
 use mars_core::coverage::{CoverageStatus, family_of};
@@ -12,10 +11,11 @@ use mars_core::hazard::HazardFamily;
 use mars_core::risk::{Level, RuleId};
 use mars_core::scene::{Category, Posture};
 use mars_core::{Ablation, RobotProfile, UserProfile};
+use mars_server::analyzer::{AnalysisInput, Analyzer, PhotoInput, Subject};
 use serde::Deserialize;
 use std::collections::BTreeSet;
+use std::io::Write;
 use std::path::Path;
-use std::process::ExitCode;
 
 /// A file of hand labels.
 #[derive(Debug, Deserialize)]
@@ -450,19 +450,20 @@ const SIGNALS: [Signals; 6] = [
     signals("all, with the fall model", true, true, true, true),
 ];
 
-/// Runs `mars eval-perception`.
-pub fn run(a: &EvalArgs) -> anyhow::Result<ExitCode> {
+/// Runs `mars-lab eval-perception`, writing its tables to `out`.
+pub fn run(a: &EvalArgs, out: &mut dyn Write) -> anyhow::Result<()> {
     if !a.photos.is_dir() {
-        println!(
+        writeln!(
+            out,
             "SKIPPED: no photos at {} (the labelled photos are not in the repository)",
             a.photos.display()
-        );
-        return Ok(ExitCode::SUCCESS);
+        )?;
+        return Ok(());
     }
     let labels = read_labels(&a.labels)?;
     let settings = a
         .perception
-        .over(crate::analyzer::PerceptionSettings::default());
+        .over(mars_server::analyzer::PerceptionSettings::default());
     let mut tables = Vec::new();
     for Signals {
         name,
@@ -475,9 +476,10 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<ExitCode> {
         let mut s = settings.clone();
         s.fall_detector = fall;
         if fall && !s.models.join(mars_perception::fall::MODEL).is_file() {
-            println!(
+            writeln!(
+                out,
                 "{name}: skipped, the fall model is not installed (./scripts/setup-models.sh --fall)"
-            );
+            )?;
             continue;
         }
         let mut p = s.load()?;
@@ -485,7 +487,10 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<ExitCode> {
             || (pose && !p.has_pose())
             || (open_images && !p.has_open_images())
         {
-            println!("{name}: skipped, a model is not installed (./scripts/setup-models.sh)");
+            writeln!(
+                out,
+                "{name}: skipped, a model is not installed (./scripts/setup-models.sh)"
+            )?;
             continue;
         }
         if !classifier {
@@ -525,19 +530,22 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<ExitCode> {
             ));
         }
     }
-    println!(
+    writeln!(
+        out,
         "{} photos labelled in {}; a family is found when the analysis has a risk of it.",
         labels.photos.len(),
         a.labels.display()
-    );
+    )?;
     for (name, t, figures, (asked, asked_fallen), floor, (children, falls), misses) in &tables {
-        println!("\n{name}\n");
-        println!(
+        writeln!(out, "\n{name}\n")?;
+        writeln!(
+            out,
             "| family | labelled | found there | found elsewhere | recall | precision | said clear there | labelled High | found High there | High not found, asked | High false alarms |"
-        );
-        println!("|---|---|---|---|---|---|---|---|---|---|---|");
+        )?;
+        writeln!(out, "|---|---|---|---|---|---|---|---|---|---|---|")?;
         for (f, t) in t {
-            println!(
+            writeln!(
+                out,
                 "| {f} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
                 t.labelled,
                 t.hit,
@@ -549,7 +557,7 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<ExitCode> {
                 t.hit_high,
                 t.high_asked,
                 t.false_high
-            );
+            )?;
         }
         let Figures {
             high,
@@ -560,22 +568,29 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<ExitCode> {
             ordinary_high,
             ..
         } = figures;
-        println!(
+        writeln!(
+            out,
             "\nHigh hazards found High: {high_found} of {high}, and {high_handed} more handed to a person (a question the plan waits on, or a request to look); photos with no High hazard given a High risk: {ordinary_high} of {ordinary}"
-        );
-        println!("Labelled hazards the analysis said were checked and not there: {said_clear}");
-        println!(
+        )?;
+        writeln!(
+            out,
+            "Labelled hazards the analysis said were checked and not there: {said_clear}"
+        )?;
+        writeln!(
+            out,
             "Not counted above: a question about a person whose state MARS could not tell (Medium, on the page) on {asked} photos, {asked_fallen} of them with a person labelled High (fallen)"
-        );
-        println!("{children}");
-        println!("{falls}");
+        )?;
+        writeln!(out, "{children}")?;
+        writeln!(out, "{falls}")?;
         if floor.iter().any(|(_, c)| c[0] > 0) {
-            println!(
+            writeln!(
+                out,
                 "\n| people (by hand) | photos | someone seen | said on the floor | asked to look | all seen said standing or sitting |"
-            );
-            println!("|---|---|---|---|---|---|");
+            )?;
+            writeln!(out, "|---|---|---|---|---|---|")?;
             for (l, c) in floor {
-                println!(
+                writeln!(
+                    out,
                     "| {} | {} | {} | {} | {} | {} |",
                     l.words(),
                     c[0],
@@ -583,17 +598,20 @@ pub fn run(a: &EvalArgs) -> anyhow::Result<ExitCode> {
                     c[2],
                     c[3],
                     c[4]
-                );
+                )?;
             }
         }
         if let Some(lines) = misses {
-            println!("\nPer photo (labelled High not found High; High not labelled High):\n");
+            writeln!(
+                out,
+                "\nPer photo (labelled High not found High; High not labelled High):\n"
+            )?;
             for l in lines {
-                println!("- {l}");
+                writeln!(out, "- {l}")?;
             }
         }
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(())
 }
 
 /// One line a photo whose High families differ from its labels': the

@@ -1,16 +1,16 @@
-//! `mars compare`: the same photos or scenes through the builtin, mllm and
+//! `mars-lab compare`: the same photos or scenes through the builtin, mllm and
 //! hybrid risk agents (planning and evaluation built in, so only the risk
 //! agent differs), printed as a table of the risks each found, with the
 //! model's calls, repairs and fallbacks.
 
-use crate::analyzer::{AnalysisInput, Analyzer, Subject};
 use crate::cli::CompareArgs;
-use crate::cmd::analyze::{analyzer, profile, subject_of};
 use anyhow::Context;
 use mars_core::risk::Level;
 use mars_llm::Backend;
+use mars_server::analyzer::{AnalysisInput, Analyzer, Subject};
+use mars_server::cmd::analyze::{analyzer, profile, subject_of};
 use std::collections::BTreeSet;
-use std::process::ExitCode;
+use std::io::Write;
 
 /// One row of the table.
 struct Row {
@@ -82,11 +82,12 @@ fn row(
 }
 
 /// Runs the command.
-pub fn run(c: &CompareArgs) -> anyhow::Result<ExitCode> {
-    println!(
+pub fn run(c: &CompareArgs, out: &mut dyn Write) -> anyhow::Result<()> {
+    writeln!(
+        out,
         "| input | risk agent | risks (High/Medium/Low) | only this agent found | model calls | repairs | fallbacks | model time (s) |"
-    );
-    println!("|---|---|---|---|---|---|---|---|");
+    )?;
+    writeln!(out, "|---|---|---|---|---|---|---|---|")?;
     let profile = profile(&c.profile)?;
     let columns = [Backend::Builtin, Backend::Mllm, Backend::Hybrid]
         .into_iter()
@@ -111,7 +112,8 @@ pub fn run(c: &CompareArgs) -> anyhow::Result<ExitCode> {
                 .filter(|id| !others.contains(id))
                 .map(String::as_str)
                 .collect();
-            println!(
+            writeln!(
+                out,
                 "| {} | {} | {} ({}/{}/{}) | {} | {} | {} | {} | {:.1} |",
                 input.file_name().map_or_else(
                     || input.display().to_string(),
@@ -131,8 +133,8 @@ pub fn run(c: &CompareArgs) -> anyhow::Result<ExitCode> {
                 r.repairs,
                 r.fallbacks,
                 r.latency_ms / 1000.0
-            );
+            )?;
         }
     }
-    Ok(ExitCode::SUCCESS)
+    Ok(())
 }

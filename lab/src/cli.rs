@@ -1,0 +1,60 @@
+//! The arguments of `mars-lab`.
+
+use clap::{Args, Parser, Subcommand};
+use mars_server::cli::{LlmArgs, PerceptionArgs};
+use std::path::PathBuf;
+
+/// The MARS lab: how well the analyses do, measured outside the product.
+#[derive(Debug, Parser)]
+#[command(name = "mars-lab", version)]
+pub struct Cli {
+    #[command(subcommand)]
+    /// What to run.
+    pub command: Command,
+}
+
+/// Subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// The same photos or scenes through builtin, mllm and hybrid risk agents: a table of the risks each found.
+    Compare(CompareArgs),
+    /// Per-family recall and precision of photo analyses against hand labels, per set of perception signals.
+    EvalPerception(EvalArgs),
+}
+
+/// Arguments of `mars-lab compare`.
+#[derive(Debug, Args)]
+pub struct CompareArgs {
+    /// Photos (JPEG, PNG, WebP) or scene JSON files.
+    #[arg(required = true)]
+    pub inputs: Vec<PathBuf>,
+    /// A profile preset or JSON file.
+    #[arg(long, default_value = "default")]
+    pub profile: String,
+    /// Perception's models and camera.
+    #[command(flatten)]
+    pub perception: PerceptionArgs,
+    /// Also run perception on the model for photos (mllm and hybrid columns).
+    #[arg(long)]
+    pub model_perception: bool,
+    /// The model endpoint (the agent choices are ignored: compare runs all three).
+    #[command(flatten)]
+    pub llm: LlmArgs,
+}
+
+/// Arguments of `mars-lab eval-perception`.
+#[derive(Debug, Args)]
+pub struct EvalArgs {
+    /// The hand labels (JSON: photos with their person and hazards by family).
+    #[arg(long, default_value = "tests/household/labels.json")]
+    pub labels: PathBuf,
+    /// The folder of the labelled photos (not in the repository).
+    #[arg(long, default_value = "../shared/data/household")]
+    pub photos: PathBuf,
+    /// Also list, per signal set, each photo whose labelled High families were not found High, and each given a High not labelled there.
+    #[arg(long)]
+    pub misses: bool,
+    /// Perception's models and camera (each signal set is run; --fall-detector is ignored).
+    #[command(flatten)]
+    pub perception: PerceptionArgs,
+}

@@ -1,0 +1,8 @@
+//! The lab: measurements of the product that are not part of it. `compare`
+//! runs the same inputs through the built-in and model risk agents; `eval`
+//! scores photo analyses against hand labels. Both go through the analysis
+//! service of `mars-server`, as the product's own analyses do.
+
+pub mod cli;
+pub mod compare;
+pub mod eval;
