@@ -135,6 +135,7 @@ impl From<PlanError> for AppError {
             PlanError::NotFound(_) => AppError::NotFound(e.to_string()),
             PlanError::NotDraft { .. }
             | PlanError::NotRunning { .. }
+            | PlanError::NotFailed { .. }
             | PlanError::Robot(_)
             | PlanError::LeaseLost(_) => AppError::Conflict(e.to_string()),
             PlanError::Invalid(_) => AppError::Unprocessable(e.to_string()),

@@ -104,6 +104,14 @@ pub enum PlanError {
         /// Its state.
         status: &'static str,
     },
+    /// Not waiting on a failed command, so nothing to retry or skip.
+    #[error("plan {id} is {status}: only a plan whose command failed can be retried or skipped")]
+    NotFailed {
+        /// The plan.
+        id: String,
+        /// Its state.
+        status: &'static str,
+    },
     /// The robot cannot take it.
     #[error("{0}")]
     Robot(String),
@@ -238,6 +246,20 @@ async fn decide(
 
 /// Why a plan could not be moved: not found, or not in a state that allows it.
 async fn not_running(tx: &mut sqlx::Transaction<'_, sqlx::Any>, id: &str) -> PlanError {
+    refused(tx, id, |id, status| PlanError::NotRunning { id, status }).await
+}
+
+/// Why a plan could not be retried or skipped.
+async fn not_failed(tx: &mut sqlx::Transaction<'_, sqlx::Any>, id: &str) -> PlanError {
+    refused(tx, id, |id, status| PlanError::NotFailed { id, status }).await
+}
+
+/// The error `make` gives for the plan's state, or why that state is unknown.
+async fn refused(
+    tx: &mut sqlx::Transaction<'_, sqlx::Any>,
+    id: &str,
+    make: impl FnOnce(String, &'static str) -> PlanError,
+) -> PlanError {
     let row: Result<Option<(String,)>, _> =
         sqlx::query_as("SELECT status FROM plans WHERE id = $1")
             .bind(id)
@@ -248,10 +270,7 @@ async fn not_running(tx: &mut sqlx::Transaction<'_, sqlx::Any>, id: &str) -> Pla
         Ok(None) => PlanError::NotFound(format!("plan {id}")),
         Ok(Some((s,))) => match parse_status(&s) {
             Err(e) => e.into(),
-            Ok(status) => PlanError::NotRunning {
-                id: id.into(),
-                status: status.as_str(),
-            },
+            Ok(status) => make(id.into(), status.as_str()),
         },
     }
 }
@@ -812,7 +831,7 @@ impl Store {
         .execute(&mut *tx)
         .await?;
         if moved.rows_affected() == 0 {
-            return Err(not_running(&mut tx, id).await);
+            return Err(not_failed(&mut tx, id).await);
         }
         let failed: Option<(i64, i64, i64)> = sqlx::query_as(
             "SELECT id, seq, robot_id FROM commands WHERE plan_id = $1 AND status = $2 ORDER BY seq LIMIT 1",
@@ -822,7 +841,7 @@ impl Store {
         .fetch_optional(&mut *tx)
         .await?;
         let Some((command, seq, robot)) = failed else {
-            return Err(PlanError::NotRunning {
+            return Err(PlanError::NotFailed {
                 id: id.into(),
                 status: "failed without a failed command",
             });

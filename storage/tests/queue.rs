@@ -966,10 +966,16 @@ async fn a_failed_command_waits_for_retry_skip_or_cancel_and_a_cancel_is_confirm
         );
         let l = s.lease(robot, 30_000).await.expect("lease").expect("next");
         assert_eq!(l.seq, 1, "{name}");
-        // Not failed now: nothing to retry or skip.
+        // Not failed now: nothing to retry or skip, and the refusal says so.
+        let refused = s
+            .resolve_failed(&plan, true, "caregiver:1")
+            .await
+            .expect_err("not failed");
         assert!(
-            s.resolve_failed(&plan, true, "caregiver:1").await.is_err(),
-            "{name}"
+            refused.to_string().ends_with(
+                "is in_progress: only a plan whose command failed can be retried or skipped"
+            ),
+            "{name}: {refused}"
         );
         // Cancelled while it runs: the robot's heartbeat says so, its
         // confirmation is recorded, the rest is cancelled.
