@@ -6,7 +6,7 @@
 //! `#[non_exhaustive]`: robot clients ignore kinds they do not know.
 
 use crate::geometry::FloorPoint;
-use crate::planning::action::{Action, ActionKind, Audience, Plan, ZoneKind};
+use crate::planning::action::{Action, ActionKind, Audience, Plan, UnknownCheck, ZoneKind};
 use crate::scene::SceneDescription;
 use crate::viewpoint::Viewpoint;
 use serde::{Deserialize, Serialize};
@@ -227,6 +227,47 @@ fn target(scene: &SceneDescription, a: &Action) -> Option<TargetMsg> {
         score: o.confidence.get(),
         bbox_px: o.box_px.map(Into::into),
         position: o.position().map(|p| pose(p, None)),
+    })
+}
+
+/// A plan as its approval sends it to a robot.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Approval {
+    /// The commands, in order.
+    pub commands: Vec<Command>,
+    /// The plan's `request_human` checks not sent: they stay questions on
+    /// the caregiver's page.
+    pub checks_left: Vec<String>,
+}
+
+/// What approving `whole` sends: its commands with only the checks named
+/// in `keep` (`None`: all of them), starting where the scene's robot
+/// stands (the origin when the scene has none), stamped with when the
+/// assessment was made (`assessed_ms`, ms since the epoch) so a robot can
+/// tell how old the view behind them is. A name in `keep` that is not one
+/// of the plan's checks is refused.
+pub fn approval(
+    whole: &Plan,
+    scene: &SceneDescription,
+    keep: Option<&[String]>,
+    assessed_ms: i64,
+) -> Result<Approval, UnknownCheck> {
+    let plan = match keep {
+        Some(keep) => whole.keeping_checks(keep)?,
+        None => whole.clone(),
+    };
+    let checks_left = whole
+        .checks()
+        .filter(|a| !plan.checks().any(|k| k.id == a.id))
+        .map(|a| a.id.0.clone())
+        .collect();
+    let start = scene
+        .robot
+        .map_or(FloorPoint::new(0.0, 0.0), |r| r.position_m);
+    let commands = commands_from_plan(&plan, scene, start, assessed_ms as f64 / 1000.0);
+    Ok(Approval {
+        commands,
+        checks_left,
     })
 }
 

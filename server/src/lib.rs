@@ -14,6 +14,7 @@ pub mod config;
 pub mod error;
 pub mod files;
 pub mod http;
+pub mod service;
 pub mod state;
 pub mod vision;
 pub mod watching;

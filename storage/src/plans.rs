@@ -18,7 +18,6 @@ use super::queue::{QueueError, enqueue_in};
 use super::robots::RobotId;
 use super::{Store, StoreError, alerts, audit, now_ms};
 use mars_core::Report;
-use mars_core::command::Command;
 use mars_wire::AlertLevel;
 use mars_wire::CommandStatus;
 
@@ -277,6 +276,41 @@ async fn refused(
 
 /// The audit row of a correction keeps at most this many characters of its changes.
 pub const MAX_CHANGES_CHARS: usize = 4000;
+
+/// What approving a stored plan starts from ([`Store::approval_basis`]).
+#[derive(Debug, Clone)]
+pub struct ApprovalBasis {
+    /// The plan as the agents made it, every check in it.
+    pub plan: mars_core::planning::action::Plan,
+    /// The scene it was made on.
+    pub scene: mars_core::SceneDescription,
+    /// The robot profile it was made for.
+    pub robot_profile: i64,
+    /// When the assessment was made, ms since the epoch.
+    pub assessed_ms: i64,
+}
+
+/// An approval to record ([`Store::queue_approved`]): what the plan sends,
+/// made from its [`ApprovalBasis`].
+#[derive(Debug, Clone, Copy)]
+pub struct Approved<'a> {
+    /// The plan.
+    pub id: &'a str,
+    /// The robot it goes to.
+    pub robot: RobotId,
+    /// The robot profile the plan was made for ([`ApprovalBasis::robot_profile`]).
+    pub robot_profile: i64,
+    /// When its assessment was made ([`ApprovalBasis::assessed_ms`]).
+    pub assessed_ms: i64,
+    /// Its commands and the checks left to the caregiver.
+    pub approval: &'a mars_core::command::Approval,
+    /// The caregiver's comment.
+    pub comment: Option<&'a str>,
+    /// Who approved, as the audit log names them.
+    pub actor: &'a str,
+    /// Deliveries per command before it fails.
+    pub max_attempts: u32,
+}
 
 /// The id of an analysis's plan.
 pub fn plan_id(analysis_id: i64) -> String {
@@ -589,34 +623,11 @@ impl Store {
             .ok_or_else(|| PlanError::NotFound(format!("plan {id}")))
     }
 
-    /// Approves a draft plan for a robot and queues its commands, in one
-    /// transaction, with every `request_human` check it holds.
-    pub async fn approve(
-        &self,
-        id: &str,
-        robot: RobotId,
-        comment: Option<&str>,
-        actor: &str,
-        max_attempts: u32,
-    ) -> Result<PlanRecord, PlanError> {
-        self.approve_with(id, robot, comment, actor, max_attempts, None)
-            .await
-    }
-
-    /// Approves a draft plan for a robot and queues its commands, in one
-    /// transaction; `checks` names the `request_human` checks to send
-    /// (`None`: all of them), the others stay questions on the page.
-    #[tracing::instrument(name = "storage.approve", level = "debug", skip_all, fields(id = %id, robot = robot.0, actor))]
-    pub async fn approve_with(
-        &self,
-        id: &str,
-        robot: RobotId,
-        comment: Option<&str>,
-        actor: &str,
-        max_attempts: u32,
-        checks: Option<&[String]>,
-    ) -> Result<PlanRecord, PlanError> {
-        // The plan, its scene and the robot profile it was made for, in one read.
+    /// What approving plan `id` starts from: the plan, the scene it was
+    /// made on, the robot profile it was made for and when the assessment
+    /// was made, in one read.
+    #[tracing::instrument(name = "storage.approval_basis", level = "debug", skip_all, fields(id = %id))]
+    pub async fn approval_basis(&self, id: &str) -> Result<ApprovalBasis, PlanError> {
         let row: Option<(String, String, i64, i64)> = sqlx::query_as(
             "SELECT p.body, a.scene, v.profile_id, a.created_ms FROM plans p
              JOIN analyses a ON a.id = p.analysis_id
@@ -626,33 +637,34 @@ impl Store {
         .bind(id)
         .fetch_optional(self.pool())
         .await?;
-        let (body, scene, plan_profile, assessed_ms) =
+        let (body, scene, robot_profile, assessed_ms) =
             row.ok_or_else(|| PlanError::NotFound(format!("plan {id}")))?;
-        let whole: mars_core::planning::action::Plan =
-            serde_json::from_str(&body).map_err(corrupt("plan"))?;
-        let plan = match checks {
-            Some(keep) => whole
-                .keeping_checks(keep)
-                .map_err(|e| PlanError::Invalid(e.to_string()))?,
-            None => whole.clone(),
-        };
-        let left: Vec<String> = whole
-            .checks()
-            .filter(|a| !plan.checks().any(|k| k.id == a.id))
-            .map(|a| a.id.0.clone())
-            .collect();
-        let scene: mars_core::SceneDescription =
-            serde_json::from_str(&scene).map_err(corrupt("scene"))?;
-        let start = scene
-            .robot
-            .map_or(mars_core::geometry::FloorPoint::new(0.0, 0.0), |r| {
-                r.position_m
-            });
-        // Stamped with when the assessment was made, as the protocol says,
-        // so a robot can tell how old the view of the room behind it is.
-        let stamp_s = assessed_ms as f64 / 1000.0;
-        let commands: Vec<Command> =
-            mars_core::command::commands_from_plan(&plan, &scene, start, stamp_s);
+        Ok(ApprovalBasis {
+            plan: serde_json::from_str(&body).map_err(corrupt("plan"))?,
+            scene: serde_json::from_str(&scene).map_err(corrupt("scene"))?,
+            robot_profile,
+            assessed_ms,
+        })
+    }
+
+    /// Records an approval and queues its commands for the robot, in one
+    /// transaction: refused when the plan is no longer a draft, the robot
+    /// is under an emergency stop, or the robot's profile is not the one
+    /// the plan was made for. A plan without commands is done at once.
+    #[tracing::instrument(name = "storage.queue_approved", level = "debug", skip_all, fields(id = %a.id, robot = a.robot.0, actor = a.actor))]
+    pub async fn queue_approved(&self, a: &Approved<'_>) -> Result<PlanRecord, PlanError> {
+        let Approved {
+            id,
+            robot,
+            robot_profile: plan_profile,
+            assessed_ms,
+            approval,
+            comment,
+            actor,
+            max_attempts,
+        } = *a;
+        let commands = &approval.commands;
+        let left = &approval.checks_left;
         let _turn = self.write_turn().await;
         let mut tx = self.begin().await?;
         // The robot's row first: an emergency stop holds it while it cancels,
@@ -697,7 +709,7 @@ impl Store {
             .bind(id)
             .execute(&mut *tx)
             .await?;
-        enqueue_in(&mut tx, id, robot, &commands, max_attempts).await?;
+        enqueue_in(&mut tx, id, robot, commands, max_attempts).await?;
         self.notify_robot_in(&mut tx, robot.0).await?;
         if commands.is_empty() {
             sqlx::query("UPDATE plans SET status = $2 WHERE id = $1")

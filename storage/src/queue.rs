@@ -273,7 +273,7 @@ pub(crate) async fn enqueue_in(
 
 impl Store {
     /// Queues a plan's commands for a robot, in order. A plan is queued once.
-    /// (Approved plans are queued by [`Store::approve`]; this is for tools and tests.)
+    /// (Approved plans are queued by [`Store::queue_approved`]; this is for tools and tests.)
     #[tracing::instrument(name = "storage.enqueue", level = "debug", skip_all, fields(plan = plan_id, robot = robot.0, actor))]
     pub async fn enqueue(
         &self,

@@ -279,3 +279,30 @@ pub async fn one_refused_in_a_batch(
         (format!("p{refused}").as_str(), 1)
     );
 }
+
+/// Approves plan `id` for `robot` as the server's plans service does (the
+/// basis read, its commands made by `mars_core::command::approval`, one
+/// transaction), for this crate's tests, which link no server.
+pub async fn approve(
+    s: &Store,
+    id: &str,
+    robot: crate::robots::RobotId,
+    comment: Option<&str>,
+    actor: &str,
+    max_attempts: u32,
+) -> Result<crate::plans::PlanRecord, crate::plans::PlanError> {
+    let basis = s.approval_basis(id).await?;
+    let approval = mars_core::command::approval(&basis.plan, &basis.scene, None, basis.assessed_ms)
+        .map_err(|e| crate::plans::PlanError::Invalid(e.to_string()))?;
+    s.queue_approved(&crate::plans::Approved {
+        id,
+        robot,
+        robot_profile: basis.robot_profile,
+        assessed_ms: basis.assessed_ms,
+        approval: &approval,
+        comment,
+        actor,
+        max_attempts,
+    })
+    .await
+}

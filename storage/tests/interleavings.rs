@@ -236,7 +236,7 @@ async fn fleet(s: &Store, tag: &str) -> Vec<Robot> {
         let mut plans = Vec::new();
         for _ in 0..PLANS {
             let plan = draft_plan(s, &report, None).await;
-            s.approve(&plan, id, None, "caregiver:1", 2)
+            mars_storage::testing::approve(s, &plan, id, None, "caregiver:1", 2)
                 .await
                 .expect("approve");
             plans.push(plan);

@@ -498,8 +498,8 @@ async fn two_instances_approving_one_plan_at_once_queue_it_once() {
         for round in 0..5 {
             let plan = draft_plan(&s, &report).await;
             let (x, y) = tokio::join!(
-                s.approve(&plan, robot, None, "user:a", 3),
-                other.approve(&plan, robot, None, "user:b", 3)
+                mars_storage::testing::approve(&s, &plan, robot, None, "user:a", 3),
+                mars_storage::testing::approve(&other, &plan, robot, None, "user:b", 3)
             );
             let wins = [x.is_ok(), y.is_ok()].iter().filter(|w| **w).count();
             assert_eq!(wins, 1, "{name} round {round}: {x:?} {y:?}");
@@ -532,7 +532,7 @@ async fn nothing_approved_before_or_during_an_emergency_stop_runs_after_resume()
         // How long an approval takes here, with nothing racing it.
         let plan = draft_plan(&s, &report).await;
         let started = std::time::Instant::now();
-        s.approve(&plan, robot, None, "user:a", 3)
+        mars_storage::testing::approve(&s, &plan, robot, None, "user:a", 3)
             .await
             .expect("approve");
         let approval = started.elapsed();
@@ -546,7 +546,7 @@ async fn nothing_approved_before_or_during_an_emergency_stop_runs_after_resume()
             let (s2, o2, p2) = (s.clone(), other.clone(), plan.clone());
             let approve = tokio::spawn(async move {
                 tokio::time::sleep(wait_a).await;
-                s2.approve(&p2, robot, None, "user:a", 3).await
+                mars_storage::testing::approve(&s2, &p2, robot, None, "user:a", 3).await
             });
             let stop = tokio::spawn(async move {
                 tokio::time::sleep(wait_s).await;
@@ -591,8 +591,7 @@ async fn an_approval_on_one_instance_wakes_the_robots_poll_on_another() {
         let other = Store::connect(&url).await.expect("second instance");
         let (robot, _) = s.register_robot("r1").await.expect("robot");
         let plan = draft_plan(&other, &report).await;
-        other
-            .approve(&plan, robot, None, "user:a", 3)
+        mars_storage::testing::approve(&other, &plan, robot, None, "user:a", 3)
             .await
             .expect("approve");
         let woken = tokio::time::timeout(Duration::from_secs(10), rx.recv())
@@ -829,7 +828,7 @@ async fn a_plan_for_a_room_with_a_newer_analysis_or_too_old_is_held_until_approv
             .expect("room")
             .id;
         let old = mars_storage::testing::draft_plan(&s, &report, Some(room)).await;
-        s.approve(&old, robot, None, "caregiver:1", 3)
+        mars_storage::testing::approve(&s, &old, robot, None, "caregiver:1", 3)
             .await
             .expect("approve");
         // A newer photo of the kitchen, after the approval.
@@ -870,10 +869,10 @@ async fn a_plan_for_a_room_with_a_newer_analysis_or_too_old_is_held_until_approv
             "{name}"
         );
         // Approved again: it runs, though the newer analysis is still there.
-        let again = s
-            .approve(&old, robot, Some("still fits"), "caregiver:1", 3)
-            .await
-            .expect("approve again");
+        let again =
+            mars_storage::testing::approve(&s, &old, robot, Some("still fits"), "caregiver:1", 3)
+                .await
+                .expect("approve again");
         assert_eq!(again.status, PlanStatus::Queued, "{name}");
         let l = s
             .lease_with(robot, 30_000, i64::MAX)
@@ -886,7 +885,7 @@ async fn a_plan_for_a_room_with_a_newer_analysis_or_too_old_is_held_until_approv
         // the robot's next plan (no room, within any limit) still comes.
         let (r2, _) = s.register_robot("r2").await.expect("robot");
         let aged = draft_plan(&s, &report).await;
-        s.approve(&aged, r2, None, "caregiver:1", 3)
+        mars_storage::testing::approve(&s, &aged, r2, None, "caregiver:1", 3)
             .await
             .expect("approve");
         tokio::time::sleep(Duration::from_millis(5)).await;
@@ -925,7 +924,7 @@ async fn a_failed_command_waits_for_retry_skip_or_cancel_and_a_cancel_is_confirm
     for (name, s) in stores().await {
         let (robot, _) = s.register_robot("r1").await.expect("robot");
         let plan = draft_plan(&s, &report).await;
-        s.approve(&plan, robot, None, "caregiver:1", 3)
+        mars_storage::testing::approve(&s, &plan, robot, None, "caregiver:1", 3)
             .await
             .expect("approve");
         let n = s.plan_status(&plan).await.expect("status").len();
@@ -1005,7 +1004,7 @@ async fn a_failed_command_waits_for_retry_skip_or_cancel_and_a_cancel_is_confirm
         // robot cannot call a failure a cancel.
         let (r2, _) = s.register_robot("r2").await.expect("robot");
         let other = draft_plan(&s, &report).await;
-        s.approve(&other, r2, None, "caregiver:1", 3)
+        mars_storage::testing::approve(&s, &other, r2, None, "caregiver:1", 3)
             .await
             .expect("approve");
         let l = s.lease(r2, 30_000).await.expect("lease").expect("first");

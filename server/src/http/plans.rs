@@ -6,12 +6,12 @@
 use super::auth::SignedIn;
 use super::json::{ApiJson, ApiPath};
 use super::openapi::{BadRequest, Conflict, Forbidden, Invalid, NotFound, Unauthorized, WrongType};
-use crate::error::{AppError, MAX_COMMENT_CHARS, bounded};
+use crate::error::AppError;
+use crate::service::plans::{self as service, view};
 use crate::state::AppState;
 use axum::Json;
 use axum::extract::State;
-use mars_storage::robots::RobotId;
-use mars_wire::{ApproveRequest, Change, PlanView, RejectRequest, Role};
+use mars_wire::{ApproveRequest, PlanView, RejectRequest, Role};
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
@@ -26,12 +26,6 @@ pub fn routes() -> OpenApiRouter<AppState> {
         .routes(routes!(skip))
 }
 
-async fn view(state: &AppState, id: &str) -> Result<PlanView, AppError> {
-    let record = state.store.plan(id).await?;
-    let commands = state.store.plan_commands(id).await?;
-    Ok(PlanView { record, commands })
-}
-
 /// A plan, its decision and its commands' states.
 #[utoipa::path(get, path = "/{id}", tag = "caregiver", security(("session" = [])),
     params(("id" = String, Path, description = "plan-<analysis id>")),
@@ -44,9 +38,6 @@ async fn one(
 ) -> Result<Json<PlanView>, AppError> {
     Ok(Json(view(&state, &id).await?))
 }
-
-/// At most this many checks can be named in one approval.
-const MAX_CHECKS: usize = 256;
 
 /// Approve a draft plan for a robot (caregiver); queues its commands in the
 /// same transaction, with the `request_human` checks the caregiver chose.
@@ -64,34 +55,7 @@ async fn approve(
     ApiJson(req): ApiJson<ApproveRequest>,
 ) -> Result<Json<PlanView>, AppError> {
     let user = who.require(Role::Caregiver, "approving a plan")?;
-    bounded(
-        "comment",
-        req.comment.as_deref().unwrap_or(""),
-        MAX_COMMENT_CHARS,
-    )?;
-    if let Some(checks) = &req.checks {
-        if checks.len() > MAX_CHECKS {
-            return Err(AppError::Unprocessable(format!(
-                "at most {MAX_CHECKS} checks can be named"
-            )));
-        }
-        for c in checks {
-            bounded("check", c, MAX_COMMENT_CHARS)?;
-        }
-    }
-    state
-        .store
-        .approve_with(
-            &id,
-            RobotId(req.robot_id),
-            req.comment.as_deref(),
-            &user.actor(),
-            state.settings.max_attempts,
-            req.checks.as_deref(),
-        )
-        .await?;
-    state.wakers.wake(req.robot_id);
-    state.changes.publish(Change::Plan { id: id.clone() });
+    service::approve(&state, &id, &req, &user.actor()).await?;
     Ok(Json(view(&state, &id).await?))
 }
 
@@ -110,9 +74,7 @@ async fn reject(
     ApiJson(req): ApiJson<RejectRequest>,
 ) -> Result<Json<PlanView>, AppError> {
     let user = who.require(Role::Caregiver, "rejecting a plan")?;
-    bounded("comment", &req.comment, MAX_COMMENT_CHARS)?;
-    state.store.reject(&id, &req.comment, &user.actor()).await?;
-    state.changes.publish(Change::Plan { id: id.clone() });
+    service::reject(&state, &id, &req.comment, &user.actor()).await?;
     Ok(Json(view(&state, &id).await?))
 }
 
@@ -128,11 +90,7 @@ async fn cancel(
     ApiPath(id): ApiPath<String>,
 ) -> Result<Json<PlanView>, AppError> {
     let user = who.require(Role::Caregiver, "cancelling a plan")?;
-    let plan = state.store.cancel_plan(&id, &user.actor()).await?;
-    if let Some(robot) = plan.robot_id {
-        state.wakers.wake(robot);
-    }
-    state.changes.publish(Change::Plan { id: id.clone() });
+    service::cancel(&state, &id, &user.actor()).await?;
     Ok(Json(view(&state, &id).await?))
 }
 
@@ -180,10 +138,6 @@ async fn resolve(
             "skipping a failed command"
         },
     )?;
-    let plan = state.store.resolve_failed(id, retry, &user.actor()).await?;
-    if let Some(robot) = plan.robot_id {
-        state.wakers.wake(robot);
-    }
-    state.changes.publish(Change::Plan { id: id.to_owned() });
+    service::resolve(state, id, retry, &user.actor()).await?;
     Ok(Json(view(state, id).await?))
 }

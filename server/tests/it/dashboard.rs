@@ -963,10 +963,17 @@ async fn a_failed_command_is_retried_from_the_analysis_page() {
         let scene: Value = serde_json::from_str(&fixture).expect("scene");
         let id = create_analysis(&app, &cookie, &csrf, &scene).await;
         let plan = format!("plan-{id}");
-        store
-            .approve(&plan, robot, None, "caregiver:1", 3)
-            .await
-            .expect("approve");
+        mars_server::service::plans::approve_for(
+            &store,
+            &plan,
+            robot,
+            None,
+            "caregiver:1",
+            3,
+            None,
+        )
+        .await
+        .expect("approve");
         let l = store
             .lease(robot, 30_000)
             .await

@@ -345,10 +345,17 @@ fn mars_serve_holds_a_plan_too_old_to_deliver() {
     );
     let plan = rt.block_on(async {
         let plan = mars_storage::testing::draft_plan(&store, &report, None).await;
-        store
-            .approve(&plan, robot, None, "caregiver:1", 3)
-            .await
-            .expect("approve");
+        mars_server::service::plans::approve_for(
+            &store,
+            &plan,
+            robot,
+            None,
+            "caregiver:1",
+            3,
+            None,
+        )
+        .await
+        .expect("approve");
         plan
     });
     let (mut server, addr) = start_with(&db, &["--max-plan-age-s", "1"]);
@@ -766,10 +773,17 @@ fn mars_serve_on_postgresql_wakes_a_long_poll_for_an_approval_made_elsewhere() {
     rt.block_on(async {
         let report = mars_storage::testing::doorway_report();
         let plan = mars_storage::testing::draft_plan(&store, &report, None).await;
-        store
-            .approve(&plan, robot, None, "user:elsewhere", 3)
-            .await
-            .expect("approve");
+        mars_server::service::plans::approve_for(
+            &store,
+            &plan,
+            robot,
+            None,
+            "user:elsewhere",
+            3,
+            None,
+        )
+        .await
+        .expect("approve");
     });
     let approved = std::time::Instant::now();
     let answer = poll.join().expect("poll");

@@ -737,8 +737,7 @@ async fn a_robot_watch_sends_the_simulated_robot_to_look_and_asks_the_person_on_
 /// run and acked as done.
 async fn run_plan(store: &Store, analysis: i64, robot: mars_storage::robots::RobotId) {
     let plan = format!("plan-{analysis}");
-    store
-        .approve(&plan, robot, None, "user:carol", 3)
+    mars_server::service::plans::approve_for(store, &plan, robot, None, "user:carol", 3, None)
         .await
         .expect("approve");
     while let Some(l) = store.lease(robot, 30_000).await.expect("lease") {
