@@ -5,6 +5,8 @@
 //! rejected answer goes back to the model with the reasons for a bounded
 //! number of repairs; a timeout, an unreachable server or an exhausted
 //! budget hands the step to the built-in agent, and the report says so.
+//! The crate provides the agents; the server's analysis service chooses
+//! which of them run.
 //! Every request and answer is kept with the analysis, image data replaced
 //! by its hash; the key is read from the environment and never logged.
 
@@ -134,72 +136,6 @@ pub fn is_local(url: &str) -> bool {
         || host
             .parse::<std::net::IpAddr>()
             .is_ok_and(|ip| ip.is_loopback())
-}
-
-/// Runs the loop with each agent on its backend; the model's requests are
-/// kept in the report. Without a client every agent is built in.
-pub fn analyze(
-    scene: &mars_core::SceneDescription,
-    profile: &mars_core::UserProfile,
-    robot: &mars_core::RobotProfile,
-    ablation: mars_core::Ablation,
-    backends: AgentBackends,
-    client: Option<&client::ModelClient>,
-    image: Option<client::ImagePart>,
-) -> mars_core::Report {
-    use mars_core::pipeline::{
-        Agents, BuiltinEvaluator, BuiltinPlanner, BuiltinRisk, EvaluationAgent, PlanningAgent,
-        RiskAgent, run_loop,
-    };
-    use mars_core::semantic::RiskMode;
-    let (builtin_risk, builtin_planner, builtin_eval) =
-        (BuiltinRisk, BuiltinPlanner, BuiltinEvaluator);
-    let model_risk = client
-        .filter(|_| backends.risk != Backend::Builtin)
-        .map(|c| agents::ModelRisk {
-            client: c.clone(),
-            mode: if backends.risk == Backend::Hybrid {
-                RiskMode::Hybrid
-            } else {
-                RiskMode::Model
-            },
-            image,
-        });
-    let model_planner = client
-        .filter(|_| backends.planning != Backend::Builtin)
-        .map(|c| agents::ModelPlanner::new(c.clone()));
-    let model_eval = client
-        .filter(|_| backends.evaluation != Backend::Builtin)
-        .map(|c| agents::ModelEvaluator {
-            client: c.clone(),
-            hybrid: backends.evaluation == Backend::Hybrid,
-        });
-    let agents = Agents {
-        risk: ablation.risk.then(|| {
-            model_risk
-                .as_ref()
-                .map_or(&builtin_risk as &dyn RiskAgent, |m| m as &dyn RiskAgent)
-        }),
-        planning: ablation.planning.then(|| {
-            model_planner
-                .as_ref()
-                .map_or(&builtin_planner as &dyn PlanningAgent, |m| {
-                    m as &dyn PlanningAgent
-                })
-        }),
-        evaluation: ablation.evaluation.then(|| {
-            model_eval
-                .as_ref()
-                .map_or(&builtin_eval as &dyn EvaluationAgent, |m| {
-                    m as &dyn EvaluationAgent
-                })
-        }),
-    };
-    let mut report = run_loop(scene, profile, robot, &agents);
-    if let Some(c) = client {
-        report.model_calls = c.calls();
-    }
-    report
 }
 
 #[cfg(test)]

@@ -452,7 +452,7 @@ impl Analyzer {
             }
             _ => None,
         };
-        let mut report = mars_llm::analyze(
+        let mut report = crate::service::agents::run(
             &scene,
             &input.profile,
             &input.robot,

@@ -8,7 +8,8 @@
 use mars_core::messages::Stage;
 use mars_core::{Ablation, RobotProfile, SceneDescription, UserProfile};
 use mars_llm::client::ModelClient;
-use mars_llm::{AgentBackends, Backend, Endpoint, analyze};
+use mars_llm::{AgentBackends, Backend, Endpoint};
+use mars_server::service::agents::run as analyze;
 use std::time::Duration;
 
 fn fixture(name: &str) -> SceneDescription {

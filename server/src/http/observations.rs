@@ -4,9 +4,6 @@
 //! service as an upload, with the robot's position known; High risks raise
 //! caregiver alerts and the draft plan waits for approval like any other.
 
-use super::analyses::{
-    analyse_admitted, depth_of, image_error, probe, profile_of, room_context, store_analysis,
-};
 use super::openapi::{
     BadRequest, Invalid, NotFound, TooLarge, TooOften, Unauthorized, Unavailable,
 };
@@ -14,6 +11,9 @@ use super::robot_api::AuthRobot;
 use crate::admission::Asker;
 use crate::analyzer::{PhotoInput, RobotView, Subject};
 use crate::error::AppError;
+use crate::service::analysis::{
+    analyse_admitted, depth_of, image_error, probe, profile_of, room_context, store_analysis,
+};
 use crate::state::AppState;
 use axum::Json;
 use axum::extract::{Multipart, State};

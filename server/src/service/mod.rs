@@ -4,4 +4,6 @@
 //! sent, which robots to wake, which changes to announce), over plain
 //! storage calls. Handlers read as extractor, then service, then response.
 
+pub mod agents;
+pub mod analysis;
 pub mod plans;

@@ -23,7 +23,7 @@ pub mod worker;
 use crate::admission::Asker;
 use crate::analyzer::{DepthSource, PhotoInput, RobotView, Subject};
 use crate::error::AppError;
-use crate::http::analyses::{
+use crate::service::analysis::{
     analyse, image_error, probe, profile_of, room_context, store_analysis_for,
 };
 use crate::state::AppState;

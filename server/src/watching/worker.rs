@@ -11,7 +11,7 @@
 use super::{Following, Frame, JobFrame, Saw, Timing, after, analyse_frame};
 use crate::analyzer::DepthSource;
 use crate::error::AppError;
-use crate::http::analyses::profile_of;
+use crate::service::analysis::profile_of;
 use crate::state::AppState;
 use mars_core::watch::Sight;
 use mars_storage::jobs::LeasedJob;
