@@ -646,11 +646,120 @@ pub struct ModelCall {
     pub completion_tokens: Option<u64>,
     /// Wall time of the request, milliseconds.
     pub latency_ms: f64,
-    /// accepted, repair (with the problems sent back), or error.
-    pub outcome: String,
+    /// What became of it: accepted, sent back for repair, or failed.
+    pub outcome: CallOutcome,
     /// The photo this endpoint saw: its content hash and whether people were blurred.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub photo: Option<PhotoSent>,
+}
+
+/// What became of one model request. Stored and served as one line of
+/// text (`accepted`, `repair: PROBLEMS`, `error: WHY[; NEXT]`), the form
+/// older reports have too.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum CallOutcome {
+    /// The answer was parsed, checked against the scene and used.
+    Accepted,
+    /// The answer was sent back with these problems (`; ` between them).
+    Repair(String),
+    /// The request failed, and why; `next` is what was asked next, if anything.
+    Failed {
+        /// Why, as the client saw it.
+        why: String,
+        /// What was asked next; `None` when the step fell back.
+        next: Option<Retry>,
+    },
+}
+
+/// What a failed model request was followed by.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Retry {
+    /// The same request again (a transient failure).
+    Again,
+    /// The same request without the photo (a text-only model).
+    WithoutPhoto,
+    /// Structured output was refused: `json_object` with the schema.
+    JsonObject,
+    /// Structured output was refused again: the schema in the prompt only.
+    SchemaInPrompt,
+}
+
+impl Retry {
+    const ALL: [Retry; 4] = [
+        Retry::Again,
+        Retry::WithoutPhoto,
+        Retry::JsonObject,
+        Retry::SchemaInPrompt,
+    ];
+
+    /// How the outcome line says it.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Retry::Again => "retrying",
+            Retry::WithoutPhoto => "asking again without the photo",
+            Retry::JsonObject => "asking again with json_object and a schema",
+            Retry::SchemaInPrompt => "asking again with the schema in the prompt only",
+        }
+    }
+}
+
+impl std::fmt::Display for CallOutcome {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            CallOutcome::Accepted => f.write_str("accepted"),
+            CallOutcome::Repair(problems) => write!(f, "repair: {problems}"),
+            CallOutcome::Failed { why, next: None } => write!(f, "error: {why}"),
+            CallOutcome::Failed {
+                why,
+                next: Some(next),
+            } => write!(f, "error: {why}; {}", next.as_str()),
+        }
+    }
+}
+
+impl std::str::FromStr for CallOutcome {
+    type Err = String;
+
+    fn from_str(line: &str) -> Result<Self, String> {
+        if line == "accepted" {
+            return Ok(CallOutcome::Accepted);
+        }
+        if let Some(problems) = line.strip_prefix("repair: ") {
+            return Ok(CallOutcome::Repair(problems.to_owned()));
+        }
+        let Some(rest) = line.strip_prefix("error: ") else {
+            return Err(format!(
+                "{line:?} is no model call outcome (accepted, repair: ..., error: ...)"
+            ));
+        };
+        for next in Retry::ALL {
+            if let Some(why) = rest.strip_suffix(next.as_str())
+                && let Some(why) = why.strip_suffix("; ")
+            {
+                return Ok(CallOutcome::Failed {
+                    why: why.to_owned(),
+                    next: Some(next),
+                });
+            }
+        }
+        Ok(CallOutcome::Failed {
+            why: rest.to_owned(),
+            next: None,
+        })
+    }
+}
+
+impl Serialize for CallOutcome {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_str(self)
+    }
+}
+
+impl<'de> Deserialize<'de> for CallOutcome {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let line = String::deserialize(d)?;
+        line.parse().map_err(serde::de::Error::custom)
+    }
 }
 
 /// A photo that left the process for a model endpoint.
@@ -660,4 +769,62 @@ pub struct PhotoSent {
     pub hash: String,
     /// Whether people were pixelated before sending.
     pub people_blurred: bool,
+}
+
+#[cfg(test)]
+mod outcome_tests {
+    use super::{CallOutcome, Retry};
+
+    /// Every outcome reads back from its line, and the lines are the ones
+    /// stored reports hold.
+    #[test]
+    fn a_call_outcome_is_its_line_and_back() {
+        let cases = [
+            (CallOutcome::Accepted, "accepted"),
+            (
+                CallOutcome::Repair("not JSON; no hazards".into()),
+                "repair: not JSON; no hazards",
+            ),
+            (
+                CallOutcome::Failed {
+                    why: "HTTP 500; upstream".into(),
+                    next: Some(Retry::Again),
+                },
+                "error: HTTP 500; upstream; retrying",
+            ),
+            (
+                CallOutcome::Failed {
+                    why: "HTTP 400".into(),
+                    next: Some(Retry::WithoutPhoto),
+                },
+                "error: HTTP 400; asking again without the photo",
+            ),
+            (
+                CallOutcome::Failed {
+                    why: "structured output refused (400)".into(),
+                    next: Some(Retry::SchemaInPrompt),
+                },
+                "error: structured output refused (400); asking again with the schema in the prompt only",
+            ),
+            (
+                CallOutcome::Failed {
+                    why: "timed out".into(),
+                    next: None,
+                },
+                "error: timed out",
+            ),
+        ];
+        for (outcome, line) in cases {
+            assert_eq!(outcome.to_string(), line);
+            assert_eq!(line.parse::<CallOutcome>(), Ok(outcome.clone()), "{line}");
+            let json = serde_json::to_string(&outcome).expect("json");
+            assert_eq!(json, format!("{line:?}"));
+            assert_eq!(
+                serde_json::from_str::<CallOutcome>(&json).expect("back"),
+                outcome
+            );
+        }
+        assert!("maybe".parse::<CallOutcome>().is_err());
+        assert!(serde_json::from_str::<CallOutcome>("\"\"").is_err());
+    }
 }

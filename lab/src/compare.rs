@@ -6,6 +6,7 @@
 use crate::cli::CompareArgs;
 use anyhow::Context;
 use mars_core::risk::Level;
+use mars_core::semantic::CallOutcome;
 use mars_llm::Backend;
 use mars_server::analyzer::{AnalysisInput, Analyzer, Subject};
 use mars_server::cmd::analyze::{analyzer, profile, subject_of};
@@ -74,7 +75,7 @@ fn row(
         repairs: report
             .model_calls
             .iter()
-            .filter(|m| m.outcome.starts_with("repair"))
+            .filter(|m| matches!(m.outcome, CallOutcome::Repair(_)))
             .count(),
         fallbacks: report.fallbacks.len(),
         latency_ms: report.model_calls.iter().fold(0.0, |t, m| t + m.latency_ms),

@@ -4,7 +4,7 @@
 use super::{Endpoint, Structured};
 use mars_core::messages::Stage;
 use mars_core::pipeline::AgentError;
-use mars_core::semantic::{ModelCall, PhotoSent};
+use mars_core::semantic::{CallOutcome, ModelCall, PhotoSent, Retry};
 use serde::de::DeserializeOwned;
 use serde_json::{Value, json};
 use std::sync::atomic::{AtomicU8, Ordering};
@@ -133,21 +133,21 @@ impl ModelClient {
                 prompt_tokens: None,
                 completion_tokens: None,
                 latency_ms,
-                outcome: String::new(),
+                outcome: CallOutcome::Accepted,
                 photo: image.map(|i| i.sent.clone()),
             };
             let (text, truncated, usage) = match sent {
                 Ok(v) => v,
                 Err(Failure::SchemaRefused(why)) => {
                     let next = self.format.fetch_add(1, Ordering::Relaxed) + 1;
-                    call.outcome = format!(
-                        "error: structured output refused ({why}); asking again {}",
-                        if next == 1 {
-                            "with json_object and a schema"
+                    call.outcome = CallOutcome::Failed {
+                        why: format!("structured output refused ({why})"),
+                        next: Some(if next == 1 {
+                            Retry::JsonObject
                         } else {
-                            "with the schema in the prompt only"
-                        }
-                    );
+                            Retry::SchemaInPrompt
+                        }),
+                    };
                     self.record(call);
                     continue;
                 }
@@ -156,7 +156,10 @@ impl ModelClient {
                 {
                     // A text-only model (its chat template takes no image
                     // parts): the scene description is enough for this step.
-                    call.outcome = format!("error: {why}; asking again without the photo");
+                    call.outcome = CallOutcome::Failed {
+                        why,
+                        next: Some(Retry::WithoutPhoto),
+                    };
                     self.record(call);
                     image = None;
                     messages[1]["content"] = Value::String(user.to_owned());
@@ -167,23 +170,35 @@ impl ModelClient {
                     why,
                 }) if retries_left > 0 => {
                     retries_left -= 1;
-                    call.outcome = format!("error: {why}; retrying");
+                    call.outcome = CallOutcome::Failed {
+                        why,
+                        next: Some(Retry::Again),
+                    };
                     self.record(call);
                     continue;
                 }
                 Err(Failure::Status { why, .. }) => {
-                    call.outcome = format!("error: {why}");
+                    call.outcome = CallOutcome::Failed {
+                        why: why.clone(),
+                        next: None,
+                    };
                     self.record(call);
                     return Err(fail(why));
                 }
                 Err(Failure::Transient(why)) if retries_left > 0 => {
                     retries_left -= 1;
-                    call.outcome = format!("error: {why}; retrying");
+                    call.outcome = CallOutcome::Failed {
+                        why,
+                        next: Some(Retry::Again),
+                    };
                     self.record(call);
                     continue;
                 }
                 Err(Failure::Transient(why) | Failure::Fatal(why)) => {
-                    call.outcome = format!("error: {why}");
+                    call.outcome = CallOutcome::Failed {
+                        why: why.clone(),
+                        next: None,
+                    };
                     self.record(call);
                     return Err(fail(why));
                 }
@@ -201,7 +216,7 @@ impl ModelClient {
                     Err(p) => vec![p],
                     Ok(v) => match check(&v) {
                         Ok(r) => {
-                            call.outcome = "accepted".into();
+                            call.outcome = CallOutcome::Accepted;
                             self.record(call);
                             return Ok(r);
                         }
@@ -209,7 +224,7 @@ impl ModelClient {
                     },
                 }
             };
-            call.outcome = format!("repair: {}", problems.join("; "));
+            call.outcome = CallOutcome::Repair(problems.join("; "));
             self.record(call);
             if repairs_left == 0 {
                 return Err(fail(format!(

@@ -54,7 +54,7 @@ fn risk_and_evaluation_agents_get_valid_structured_answers_from_a_real_server() 
             None,
         );
         for c in &r.model_calls {
-            if c.outcome == "accepted" {
+            if c.outcome == mars_core::semantic::CallOutcome::Accepted {
                 *accepted.entry(c.agent).or_default() += 1;
                 assert!(c.completion_tokens.is_some(), "{name}: tokens not counted");
             }

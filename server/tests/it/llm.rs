@@ -9,6 +9,7 @@ use axum::extract::State;
 use axum::http::{HeaderMap, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::routing::post;
+use mars_core::semantic::{CallOutcome, Retry};
 use mars_core::{Ablation, RobotProfile, SceneDescription, UserProfile};
 use mars_llm::client::ModelClient;
 use mars_llm::{AgentBackends, ApiKey, Backend, Endpoint};
@@ -215,7 +216,7 @@ fn a_well_formed_answer_is_merged_with_its_source_and_recorded() {
     );
     assert_eq!(r.model_calls.len(), 1);
     let call = &r.model_calls[0];
-    assert_eq!(call.outcome, "accepted");
+    assert_eq!(call.outcome, CallOutcome::Accepted);
     assert_eq!(
         (call.prompt_tokens, call.completion_tokens),
         (Some(120), Some(30))
@@ -252,11 +253,11 @@ fn a_malformed_answer_is_sent_back_and_the_repair_is_used() {
     assert!(r.fallbacks.is_empty(), "{:?}", r.fallbacks);
     assert_eq!(r.model_calls.len(), 2);
     assert!(
-        r.model_calls[0].outcome.starts_with("repair: "),
+        matches!(r.model_calls[0].outcome, CallOutcome::Repair(_)),
         "{}",
         r.model_calls[0].outcome
     );
-    assert_eq!(r.model_calls[1].outcome, "accepted");
+    assert_eq!(r.model_calls[1].outcome, CallOutcome::Accepted);
     let repair = last_user_text(&f, 1);
     assert!(repair.contains("Your answer was rejected"), "{repair}");
     assert!(repair.contains("JSON"), "{repair}");
@@ -324,7 +325,10 @@ fn a_slow_model_times_out_and_the_rules_take_over() {
         r.fallbacks[0]
     );
     assert_eq!(risk_ids(&r), risk_ids(&builtin(&scene)));
-    assert!(r.model_calls[0].outcome.starts_with("error: "));
+    assert!(matches!(
+        r.model_calls[0].outcome,
+        CallOutcome::Failed { .. }
+    ));
 }
 
 #[test]
@@ -353,7 +357,13 @@ fn a_server_error_is_retried() {
         &c,
     );
     assert!(r.fallbacks.is_empty(), "{:?}", r.fallbacks);
-    assert!(r.model_calls[0].outcome.contains("retrying"));
+    assert!(matches!(
+        r.model_calls[0].outcome,
+        CallOutcome::Failed {
+            next: Some(Retry::Again),
+            ..
+        }
+    ));
 }
 
 #[test]
@@ -754,17 +764,19 @@ fn a_text_only_server_is_asked_again_without_the_photo() {
     );
     assert!(r.fallbacks.is_empty(), "{:?}", r.fallbacks);
     assert_eq!(r.model_calls.len(), 2);
-    assert!(
-        r.model_calls[0]
-            .outcome
-            .contains("asking again without the photo")
-    );
+    assert!(matches!(
+        r.model_calls[0].outcome,
+        CallOutcome::Failed {
+            next: Some(Retry::WithoutPhoto),
+            ..
+        }
+    ));
     assert!(r.model_calls[0].photo.is_some());
     assert!(
         r.model_calls[1].photo.is_none(),
         "the record says the model never saw the photo"
     );
-    assert_eq!(r.model_calls[1].outcome, "accepted");
+    assert_eq!(r.model_calls[1].outcome, CallOutcome::Accepted);
     assert!(f.seen.lock().expect("lock")[1].1["messages"][1]["content"].is_string());
 }
 
