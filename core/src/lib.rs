@@ -33,6 +33,7 @@ pub mod watch;
 
 // What leaves the loop: language-model answers checked, robot commands, summaries.
 pub mod command;
+pub mod fallback;
 pub mod semantic;
 pub mod summary;
 

@@ -3,6 +3,7 @@
 //! iteration. Any agent can be switched off; the report says what was skipped.
 
 use crate::evaluation::{Evaluation, Suggestion, builtin_evaluate};
+use crate::fallback::Fallback;
 use crate::messages::Stage;
 use crate::planning::action::{ActionKind, Audience, Plan};
 use crate::planning::planner::{PlanInput, PlanPolicy, builtin_plan};
@@ -280,8 +281,8 @@ pub struct Report {
     pub alerts: Vec<Alert>,
     /// Agents that did not run.
     pub skipped: Vec<Skipped>,
-    /// Agents that failed and were replaced by the built-in one.
-    pub fallbacks: Vec<String>,
+    /// Steps a model could not do, and what was done instead.
+    pub fallbacks: Vec<crate::fallback::Fallback>,
     /// Every request to a language model, with its answer, tokens and latency.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub model_calls: Vec<crate::semantic::ModelCall>,
@@ -387,7 +388,7 @@ pub fn run_loop(
     };
     let risks = match agents.risk {
         Some(agent) => Some(agent.assess(risk_input).unwrap_or_else(|e| {
-            fallbacks.push(format!("{e}; the built-in risk agent was used"));
+            fallbacks.push(Fallback::Risk { why: e.reason });
             assess_with(&costmap, profile, robot)
         })),
         None => {
@@ -452,7 +453,10 @@ pub fn run_loop(
                     }
                     Err(e) => {
                         // The built-in planner under the same policy: earlier feedback stays.
-                        fallbacks.push(format!("{e}; the built-in planner made plan {n}"));
+                        fallbacks.push(Fallback::Planner {
+                            plan: n,
+                            why: e.reason,
+                        });
                         builtin_plan(input, &policy, n)
                     }
                 };
@@ -471,7 +475,10 @@ pub fn run_loop(
                     break;
                 };
                 let mut eval = evaluator.evaluate(input, &plan).unwrap_or_else(|e| {
-                    fallbacks.push(format!("{e}; the built-in evaluator scored plan {n}"));
+                    fallbacks.push(Fallback::Evaluator {
+                        plan: n,
+                        why: e.reason,
+                    });
                     builtin_evaluate(&input, &plan)
                 });
                 crate::evaluation::hold_unresolved(&mut eval, &input, &plan);

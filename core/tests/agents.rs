@@ -638,7 +638,12 @@ fn a_failing_agent_is_replaced_and_reported() {
             evaluation: Some(&BuiltinEvaluator),
         },
     );
-    assert!(report.fallbacks.iter().any(|f| f.contains("timed out")));
+    assert!(
+        report
+            .fallbacks
+            .iter()
+            .any(|f| f.to_string().contains("timed out"))
+    );
     assert!(!report.risks.expect("fallback risks").risks.is_empty());
 }
 
@@ -728,7 +733,7 @@ fn a_fallback_planner_keeps_the_feedback_of_earlier_iterations() {
         failing
             .fallbacks
             .iter()
-            .any(|f| f.contains("built-in planner made plan 3")),
+            .any(|f| f.to_string().contains("built-in planner made plan 3")),
         "{:?}",
         failing.fallbacks
     );

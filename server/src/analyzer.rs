@@ -215,7 +215,7 @@ struct Seen {
     scene: SceneDescription,
     image: image::RgbImage,
     /// Why the built-in detector stood in for a model that failed.
-    fallback: Option<String>,
+    fallback: Option<mars_core::fallback::Fallback>,
     /// People the built-in detector found beyond the scene's, px; why they
     /// could not be looked for, when they were asked for and no detector
     /// runs.
@@ -436,9 +436,9 @@ impl Analyzer {
             (Some(_), Some((img, hash, people))) if backends.risk != Backend::Builtin => {
                 match (sends_blurred, people) {
                     (true, Err(why)) => {
-                        fallbacks.push(format!(
-                            "the photo was not sent to the risk model: {why}, so the people in it could not be pixelated"
-                        ));
+                        fallbacks.push(mars_core::fallback::Fallback::PhotoKept {
+                            why: why.to_string(),
+                        });
                         None
                     }
                     (blur, people) => mars_llm::image::for_scene(

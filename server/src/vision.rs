@@ -13,7 +13,7 @@ pub struct ModelPerceived {
     /// The scene and what it was perceived from.
     pub perceived: Perceived,
     /// Why the detector was used, when the model failed.
-    pub fallback: Option<String>,
+    pub fallback: Option<mars_core::fallback::Fallback>,
     /// The boxes of the people the built-in detector found, px (empty when
     /// it did not run): pixelated in every later image that leaves, even
     /// when the model did not list them.
@@ -58,7 +58,7 @@ pub fn perceive(
         (Ok(m), Some(d)) if backend == Backend::Hybrid => mars_llm::agents::merge_detections(d, m),
         (Ok(m), _) => m,
         (Err(e), d) => {
-            fallback = Some(format!("{e}; the built-in detector was used"));
+            fallback = Some(mars_core::fallback::Fallback::Detector { why: e.reason });
             match d {
                 Some(d) => d,
                 None => perception.detect(image)?,

@@ -296,8 +296,12 @@ fn a_hallucinating_model_is_corrected_then_replaced_by_the_rules() {
     assert_eq!(r.model_calls.len(), 3);
     assert_eq!(r.fallbacks.len(), 1, "{:?}", r.fallbacks);
     assert!(
-        r.fallbacks[0].contains("no acceptable answer after 2 repair(s)")
-            && r.fallbacks[0].contains("the built-in risk agent was used"),
+        r.fallbacks[0]
+            .to_string()
+            .contains("no acceptable answer after 2 repair(s)")
+            && r.fallbacks[0]
+                .to_string()
+                .contains("the built-in risk agent was used"),
         "{}",
         r.fallbacks[0]
     );
@@ -320,7 +324,7 @@ fn a_slow_model_times_out_and_the_rules_take_over() {
     let r = run(&scene, risk_only(Backend::Hybrid), &c);
     assert_eq!(r.fallbacks.len(), 1);
     assert!(
-        r.fallbacks[0].contains("no answer within"),
+        r.fallbacks[0].to_string().contains("no answer within"),
         "{}",
         r.fallbacks[0]
     );
@@ -338,7 +342,7 @@ fn an_absent_server_is_a_fallback_not_a_failure() {
     let r = run(&scene, risk_only(Backend::Mllm), &c);
     assert_eq!(r.fallbacks.len(), 1);
     assert!(
-        r.fallbacks[0].contains("cannot reach"),
+        r.fallbacks[0].to_string().contains("cannot reach"),
         "{}",
         r.fallbacks[0]
     );
@@ -455,7 +459,9 @@ fn evaluation_scores_outside_0_to_10_are_rejected_and_hybrid_takes_the_lower() {
     ]);
     let r = run(&scene, eval_only(Backend::Mllm), &client(&url));
     assert!(
-        r.fallbacks[0].contains("the built-in evaluator scored plan 1"),
+        r.fallbacks[0]
+            .to_string()
+            .contains("the built-in evaluator scored plan 1"),
         "{:?}",
         r.fallbacks
     );
