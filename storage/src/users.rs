@@ -29,6 +29,28 @@ impl fmt::Debug for NewSession {
     }
 }
 
+/// An enabled account as a sign-in checks it ([`Store::sign_in_account`]).
+pub struct SignInAccount {
+    /// Its id.
+    pub id: i64,
+    /// Its name.
+    pub username: String,
+    /// Its password's argon2id hash (PHC string).
+    pub password_hash: String,
+    /// What it may do.
+    pub roles: Vec<Role>,
+}
+
+impl fmt::Debug for SignInAccount {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("SignInAccount")
+            .field("id", &self.id)
+            .field("username", &self.username)
+            .field("roles", &self.roles)
+            .finish_non_exhaustive()
+    }
+}
+
 /// Why a login or account change was refused.
 #[derive(Debug, thiserror::Error)]
 pub enum AccountError {
@@ -58,40 +80,16 @@ impl From<sqlx::Error> for AccountError {
     }
 }
 
-/// Failed logins of one account within [`THROTTLE_WINDOW_MS`] before each
-/// further try waits (1 s, then 2, 4, ... up to [`MAX_USER_DELAY_S`]).
-pub const MAX_FAILURES: i64 = 5;
-/// The longest wait between tries of one account, seconds.
-pub const MAX_USER_DELAY_S: i64 = 60;
-/// Failed logins from one address within the window before its tries wait
-/// (doubling up to the whole window).
-pub const MAX_SOURCE_FAILURES: i64 = 10;
-/// Failed logins of one account from every address together within the
-/// window before a try from a browser it never signed in from waits, even
-/// from an address that has not failed (doubling up to
-/// [`MAX_USER_DELAY_S`]). Well above what a few addresses can fail under
-/// their own delays, so guessing from them delays only themselves.
-pub const MAX_ACCOUNT_FAILURES: i64 = 100;
 /// Longest password checked, bytes (longer ones are wrong without hashing).
 pub const MAX_PASSWORD_BYTES: usize = 1024;
 /// Passwords hashed at once, at most (argon2id uses about 19 MiB each).
 pub const MAX_PARALLEL_HASHES: usize = 4;
-
-/// The wait after `over` failures past the free ones: 1 s, doubling, at
-/// most `cap_s`.
-fn backoff_s(over: i64, cap_s: i64) -> i64 {
-    1i64.checked_shl(over.clamp(0, 30) as u32)
-        .unwrap_or(i64::MAX)
-        .min(cap_s)
-}
 
 /// The permits for password hashing.
 fn hashing() -> &'static tokio::sync::Semaphore {
     static PERMITS: tokio::sync::Semaphore = tokio::sync::Semaphore::const_new(MAX_PARALLEL_HASHES);
     &PERMITS
 }
-/// The window failed logins are counted in, milliseconds (15 minutes).
-pub const THROTTLE_WINDOW_MS: i64 = 15 * 60 * 1000;
 /// How long a session lasts, milliseconds (12 hours).
 pub const SESSION_MS: i64 = 12 * 60 * 60 * 1000;
 /// How long a session may go unused before it ends, milliseconds (30 minutes).
@@ -136,6 +134,38 @@ fn verify(password: &str, phc: &str) -> bool {
 fn decoy() -> &'static str {
     static DECOY: std::sync::OnceLock<String> = std::sync::OnceLock::new();
     DECOY.get_or_init(|| hash_password(&random_hex(16)).unwrap_or_default())
+}
+
+/// Whether `password` is the one hashed in `phc` (a hash nobody's password
+/// has when there is no account, so a wrong name costs as much time as a
+/// wrong password). Passwords over [`MAX_PASSWORD_BYTES`] are wrong without
+/// hashing; at most [`MAX_PARALLEL_HASHES`] are hashed at once, off the
+/// async threads (argon2id takes tens of milliseconds of CPU).
+pub async fn password_matches(password: &str, phc: Option<&str>) -> bool {
+    if password.len() > MAX_PASSWORD_BYTES {
+        return false;
+    }
+    let pass = password.to_owned();
+    let phc = phc.map_or_else(|| decoy().to_owned(), str::to_owned);
+    let _permit = hashing().acquire().await.ok();
+    tokio::task::spawn_blocking(move || verify(&pass, &phc))
+        .await
+        .unwrap_or(false)
+}
+
+/// [`hash_password`] under the same limit on hashes at once, off the
+/// async threads.
+pub async fn hash_password_off_thread(password: &str) -> Result<String, AccountError> {
+    let pass = password.to_owned();
+    let _permit = hashing().acquire().await.ok();
+    tokio::task::spawn_blocking(move || hash_password(&pass))
+        .await
+        .map_err(|e| AccountError::Invalid(e.to_string()))?
+}
+
+/// Whether `username` is a name an account may have.
+pub fn valid_name(username: &str) -> bool {
+    check_name(username).is_ok()
 }
 
 /// Checks a user name: 1-64 letters, digits or . _ - @.
@@ -253,109 +283,114 @@ impl Store {
         Ok(n)
     }
 
-    /// Checks a password and opens a session; every outcome is audited.
-    ///
-    /// Failures are counted per user name, whether or not an account has it
-    /// (so a made-up name is answered as a real one is, and names cannot be
-    /// found by their throttling), and per source address (`source`, when
-    /// known; the caller keys IPv6 by its /64) within
-    /// [`THROTTLE_WINDOW_MS`]. Past [`MAX_FAILURES`] of an account from one
-    /// address, each further try from there waits a delay that doubles with
-    /// every failure up to [`MAX_USER_DELAY_S`], so guessing is slow while
-    /// the owner, signing in from elsewhere, is not held back; past
-    /// [`MAX_ACCOUNT_FAILURES`] from every address together the delay holds
-    /// for every address (a browser the owner signed in from before is
-    /// exempt, below); past [`MAX_SOURCE_FAILURES`] from one address, for
-    /// any name, the delay grows up to the whole window. Without a known
-    /// address the account's own [`MAX_FAILURES`] apply. A try is counted before its
-    /// password is checked (a row is written first), so parallel guesses
-    /// cannot all slip under the limit; a throttled try is not checked and
-    /// not counted. At most [`MAX_PARALLEL_HASHES`] passwords are hashed at
-    /// once (argon2id takes about 19 MiB each). Names longer than 64 bytes or
-    /// with other characters than an account may have, and passwords over
-    /// [`MAX_PASSWORD_BYTES`], are refused without being stored.
-    ///
-    /// A try from a browser this account signed in from before (`device`:
-    /// the id of a device cookie the caller checked was issued for this
-    /// name) counts against that device alone, with the account's policy,
-    /// so nobody guessing elsewhere can keep the owner out.
-    #[tracing::instrument(name = "storage.login", level = "debug", skip_all)]
-    pub async fn login(
+    /// The enabled account named `username`, as a sign-in checks it.
+    #[tracing::instrument(name = "storage.sign_in_account", level = "debug", skip_all)]
+    pub async fn sign_in_account(
         &self,
         username: &str,
-        password: &str,
-        source: Option<std::net::IpAddr>,
-        device: Option<&str>,
-    ) -> Result<(User, NewSession), AccountError> {
-        let now = now_ms();
-        let valid_name = check_name(username).is_ok();
-        let actor = if valid_name {
-            format!("user:{username}")
-        } else {
-            "user:(not a valid name)".to_owned()
-        };
-        let row: Option<(i64, String, String)> = if valid_name {
-            sqlx::query_as(
-                "SELECT id, password_hash, roles FROM users WHERE username = $1 AND disabled_ms IS NULL",
-            )
-                .bind(username)
-                .fetch_optional(self.pool())
-                .await?
-        } else {
-            None
-        };
-        // The counters this try counts against, each with its policy.
-        let mut keys: Vec<(String, i64, i64)> = Vec::new();
-        match device.filter(|_| valid_name) {
-            Some(d) => keys.push((format!("device:{d}"), MAX_FAILURES, MAX_USER_DELAY_S)),
-            None => match source {
-                // The account's delay runs per address, so guesses from
-                // elsewhere do not hold the owner back; all addresses
-                // together have a higher limit of their own.
-                Some(ip) => {
-                    keys.push((
-                        format!("addr:{ip}"),
-                        MAX_SOURCE_FAILURES,
-                        THROTTLE_WINDOW_MS / 1000,
-                    ));
-                    if valid_name {
-                        keys.push((
-                            format!("user:{username}@{ip}"),
-                            MAX_FAILURES,
-                            MAX_USER_DELAY_S,
-                        ));
-                        keys.push((
-                            format!("user:{username}"),
-                            MAX_ACCOUNT_FAILURES,
-                            MAX_USER_DELAY_S,
-                        ));
-                    }
-                }
-                None if valid_name => {
-                    keys.push((format!("user:{username}"), MAX_FAILURES, MAX_USER_DELAY_S));
-                }
-                None => {}
-            },
-        }
-        self.count_try(&keys, now, &actor, "login_throttled")
+    ) -> Result<Option<SignInAccount>, StoreError> {
+        let row: Option<(i64, String, String)> = sqlx::query_as(
+            "SELECT id, password_hash, roles FROM users WHERE username = $1 AND disabled_ms IS NULL",
+        )
+        .bind(username)
+        .fetch_optional(self.pool())
+        .await?;
+        Ok(row.map(|(id, password_hash, roles)| SignInAccount {
+            id,
+            username: username.to_owned(),
+            password_hash,
+            roles: parse_roles(&roles),
+        }))
+    }
+
+    /// The id of the account named `name`, enabled or not.
+    pub async fn user_id(&self, name: &str) -> Result<Option<i64>, StoreError> {
+        let id: Option<(i64,)> = sqlx::query_as("SELECT id FROM users WHERE username = $1")
+            .bind(name)
+            .fetch_optional(self.pool())
             .await?;
-        let ok = if password.len() > MAX_PASSWORD_BYTES {
-            false
-        } else {
-            let pass = password.to_owned();
-            let phc = row
-                .as_ref()
-                .map_or_else(|| decoy().to_owned(), |r| r.1.clone());
-            let _permit = hashing().acquire().await.ok();
-            // argon2 takes tens of milliseconds of CPU: off the async threads.
-            tokio::task::spawn_blocking(move || verify(&pass, &phc))
-                .await
-                .unwrap_or(false)
-        };
-        let Some((id, _, roles)) = row.filter(|_| ok) else {
-            audit(self.pool(), &actor, "login_failed", "session", "").await?;
-            return Err(AccountError::BadCredentials);
-        };
+        Ok(id.map(|(id,)| id))
+    }
+
+    /// The failed tries counted under `key` since `since_ms` (ms since the
+    /// epoch), leaving out row `except`: how many, and when the latest was.
+    pub async fn failed_tries(
+        &self,
+        key: &str,
+        since_ms: i64,
+        except: Option<i64>,
+    ) -> Result<(i64, Option<i64>), StoreError> {
+        Ok(sqlx::query_as(
+            "SELECT COUNT(*), MAX(at_ms) FROM login_failures WHERE username = $1 AND at_ms > $2 AND id <> $3",
+        )
+        .bind(key)
+        .bind(since_ms)
+        .bind(except.unwrap_or(-1))
+        .fetch_one(self.pool())
+        .await?)
+    }
+
+    /// Counts a try under `key` at `at_ms`, before it is checked; its row's id.
+    pub async fn count_failed_try(&self, key: &str, at_ms: i64) -> Result<i64, StoreError> {
+        let (id,): (i64,) = sqlx::query_as(
+            "INSERT INTO login_failures (username, at_ms) VALUES ($1, $2) RETURNING id",
+        )
+        .bind(key)
+        .bind(at_ms)
+        .fetch_one(self.pool())
+        .await?;
+        Ok(id)
+    }
+
+    /// Takes back the try counted as row `id`.
+    pub async fn forget_failed_try(&self, id: i64) -> Result<(), StoreError> {
+        sqlx::query("DELETE FROM login_failures WHERE id = $1")
+            .bind(id)
+            .execute(self.pool())
+            .await?;
+        Ok(())
+    }
+
+    /// Marks the refusals under `key` as audited at `now`: true when they
+    /// were not since `since_ms`, so the caller audits this one. The mark
+    /// is a row under `audited:KEY`, which counts as no try.
+    pub async fn first_refusal(
+        &self,
+        key: &str,
+        since_ms: i64,
+        now: i64,
+    ) -> Result<bool, StoreError> {
+        let marker = format!("audited:{key}");
+        let (seen,): (i64,) = sqlx::query_as(
+            "SELECT COUNT(*) FROM login_failures WHERE username = $1 AND at_ms > $2",
+        )
+        .bind(&marker)
+        .bind(since_ms)
+        .fetch_one(self.pool())
+        .await?;
+        if seen > 0 {
+            return Ok(false);
+        }
+        sqlx::query("INSERT INTO login_failures (username, at_ms) VALUES ($1, $2)")
+            .bind(&marker)
+            .bind(now)
+            .execute(self.pool())
+            .await?;
+        Ok(true)
+    }
+
+    /// Opens a session for `account`, whose password the caller checked, in
+    /// one transaction with its audit line: the tries counted under
+    /// `forget` are forgotten, and with them every try and session that
+    /// ended before `now` (tries older than `stale_before_ms`).
+    #[tracing::instrument(name = "storage.open_session", level = "debug", skip_all)]
+    pub async fn open_session(
+        &self,
+        account: &SignInAccount,
+        forget: &[String],
+        now: i64,
+        stale_before_ms: i64,
+    ) -> Result<(User, NewSession), StoreError> {
         let session = NewSession {
             token: random_hex(32),
             csrf: random_hex(32),
@@ -363,14 +398,14 @@ impl Store {
         };
         let _turn = self.write_turn().await;
         let mut tx = self.begin().await?;
-        for (key, _, _) in &keys {
+        for key in forget {
             sqlx::query("DELETE FROM login_failures WHERE username = $1")
                 .bind(key)
                 .execute(&mut *tx)
                 .await?;
         }
         sqlx::query("DELETE FROM login_failures WHERE at_ms < $1")
-            .bind(now - THROTTLE_WINDOW_MS)
+            .bind(stale_before_ms)
             .execute(&mut *tx)
             .await?;
         sqlx::query("DELETE FROM sessions WHERE expires_ms < $1")
@@ -381,162 +416,88 @@ impl Store {
             "INSERT INTO sessions (token_hash, user_id, csrf, expires_ms, seen_ms) VALUES ($1, $2, $3, $4, $5)",
         )
         .bind(sha256(&session.token))
-        .bind(id)
+        .bind(account.id)
         .bind(&session.csrf)
         .bind(session.expires_ms)
         .bind(now)
         .execute(&mut *tx)
         .await?;
-        audit(&mut *tx, &actor, "login", "session", "").await?;
+        let user = User {
+            id: account.id,
+            username: account.username.clone(),
+            roles: account.roles.clone(),
+        };
+        audit(&mut *tx, &user.actor(), "login", "session", "").await?;
         tx.commit().await?;
-        Ok((
-            User {
-                id,
-                username: username.into(),
-                roles: parse_roles(&roles),
-            },
-            session,
-        ))
+        Ok((user, session))
     }
 
-    /// Counts one try against each of `keys` (key, free tries, longest
-    /// delay in seconds) before it is checked. Past a key's free tries
-    /// within [`THROTTLE_WINDOW_MS`] a try must wait a delay that doubles
-    /// with each failure, from the latest one, and is refused as
-    /// [`AccountError::Throttled`]. A try that must wait writes no row, so a
-    /// flood of refused tries adds nothing to anyone's count; one that may
-    /// go on writes its row before the check and looks again, so parallel
-    /// tries see each other and cannot all slip under the limit (the rows of
-    /// one that is then refused are taken back). A refusal is audited as
-    /// `action` once per window and limiting key, not once per try.
-    async fn count_try(
+    /// The password hash (PHC string) of account `user_id`.
+    pub async fn password_hash(&self, user_id: i64) -> Result<String, StoreError> {
+        let (phc,): (String,) = sqlx::query_as("SELECT password_hash FROM users WHERE id = $1")
+            .bind(user_id)
+            .fetch_one(self.pool())
+            .await?;
+        Ok(phc)
+    }
+
+    /// Sets `user`'s password hash (`phc`), forgets the tries counted under
+    /// `forget`, audits the change and ends every session of theirs but
+    /// `keep`: how many ended.
+    #[tracing::instrument(name = "storage.set_password_hash", level = "debug", skip_all)]
+    pub async fn set_password_hash(
         &self,
-        keys: &[(String, i64, i64)],
-        now: i64,
+        user: &User,
+        phc: &str,
+        forget: &str,
+        keep: &str,
+    ) -> Result<u64, StoreError> {
+        sqlx::query("UPDATE users SET password_hash = $1 WHERE id = $2")
+            .bind(phc)
+            .bind(user.id)
+            .execute(self.pool())
+            .await?;
+        sqlx::query("DELETE FROM login_failures WHERE username = $1")
+            .bind(forget)
+            .execute(self.pool())
+            .await?;
+        self.audit(&user.actor(), "change_password", "session", "")
+            .await?;
+        self.end_sessions(user, Some(keep)).await
+    }
+
+    /// Forgets counted tries, audited as `unlock` of `subject` by `actor`:
+    /// those under each of `keys` (and their `audited:` marks), and those
+    /// under keys starting with each of `prefixes` (the same tries again,
+    /// per address: not counted), or with `None` every try. How many tries
+    /// were forgotten.
+    #[tracing::instrument(name = "storage.forget_tries", level = "debug", skip_all)]
+    pub async fn forget_tries(
+        &self,
+        keys: Option<(&[String], &[String])>,
+        subject: &str,
         actor: &str,
-        action: &str,
-    ) -> Result<(), AccountError> {
-        let mut limiting = self.waits(keys, now, &[]).await?;
-        if limiting.is_empty() {
-            let mut reserved = Vec::new();
-            for (key, _, _) in keys {
-                let (id,): (i64,) = sqlx::query_as(
-                    "INSERT INTO login_failures (username, at_ms) VALUES ($1, $2) RETURNING id",
-                )
-                .bind(key)
-                .bind(now)
-                .fetch_one(self.pool())
-                .await?;
-                reserved.push(id);
-            }
-            limiting = self.waits(keys, now, &reserved).await?;
-            if limiting.is_empty() {
-                return Ok(());
-            }
-            for id in &reserved {
-                sqlx::query("DELETE FROM login_failures WHERE id = $1")
-                    .bind(id)
-                    .execute(self.pool())
-                    .await?;
-            }
-        }
-        let wait_s = limiting.iter().map(|(_, w)| *w).max().unwrap_or(1);
-        // A marker row per limiting key (under its own prefix, so it counts
-        // as no failure) says the window's refusals are audited already.
-        let mut first = false;
-        for (key, _) in limiting {
-            let marker = format!("audited:{key}");
-            let (seen,): (i64,) = sqlx::query_as(
-                "SELECT COUNT(*) FROM login_failures WHERE username = $1 AND at_ms > $2",
-            )
-            .bind(&marker)
-            .bind(now - THROTTLE_WINDOW_MS)
-            .fetch_one(self.pool())
-            .await?;
-            if seen == 0 {
-                sqlx::query("INSERT INTO login_failures (username, at_ms) VALUES ($1, $2)")
-                    .bind(&marker)
-                    .bind(now)
-                    .execute(self.pool())
-                    .await?;
-                first = true;
-            }
-        }
-        if first {
-            self.audit(
-                actor,
-                action,
-                "session",
-                "further refusals within 15 minutes are not logged one by one",
-            )
-            .await?;
-        }
-        Err(AccountError::Throttled {
-            retry_after_s: wait_s,
-        })
-    }
-
-    /// The keys of `keys` whose tries must wait at `now`, with the wait in
-    /// seconds; the rows `mine` (this try's own) are not counted.
-    async fn waits<'k>(
-        &self,
-        keys: &'k [(String, i64, i64)],
-        now: i64,
-        mine: &[i64],
-    ) -> Result<Vec<(&'k String, i64)>, AccountError> {
-        let mut waits = Vec::new();
-        for (i, (key, free, cap_s)) in keys.iter().enumerate() {
-            let (before, latest): (i64, Option<i64>) = sqlx::query_as(
-                "SELECT COUNT(*), MAX(at_ms) FROM login_failures WHERE username = $1 AND at_ms > $2 AND id <> $3",
-            )
-            .bind(key)
-            .bind(now - THROTTLE_WINDOW_MS)
-            .bind(mine.get(i).copied().unwrap_or(-1))
-            .fetch_one(self.pool())
-            .await?;
-            if before >= *free {
-                let delay_ms = 1000 * backoff_s(before - free, *cap_s);
-                let elapsed = (now - latest.unwrap_or(now)).max(0);
-                if elapsed < delay_ms {
-                    waits.push((key, (delay_ms - elapsed + 999) / 1000));
-                }
-            }
-        }
-        Ok(waits)
-    }
-
-    /// Forgets the counted wrong passwords of user `name` (its sign-ins and
-    /// password changes), or with `None` of every name and address, so the
-    /// next try is checked at once; audited. Returns the tries forgotten.
-    #[tracing::instrument(name = "storage.unlock", level = "debug", skip_all)]
-    pub async fn unlock(&self, name: Option<&str>, actor: &str) -> Result<u64, StoreError> {
+    ) -> Result<u64, StoreError> {
         let _turn = self.write_turn().await;
         let mut tx = self.begin().await?;
-        let forgotten = match name {
-            Some(name) => {
-                let id: Option<(i64,)> = sqlx::query_as("SELECT id FROM users WHERE username = $1")
-                    .bind(name)
-                    .fetch_optional(&mut *tx)
-                    .await?;
-                let keys = [
-                    format!("user:{name}"),
-                    format!("audited:user:{name}"),
-                    id.map_or_else(String::new, |(id,)| format!("password:{id}")),
-                    id.map_or_else(String::new, |(id,)| format!("audited:password:{id}")),
-                ];
+        let forgotten = match keys {
+            Some((keys, prefixes)) => {
                 let mut n = 0;
-                for key in keys.iter().filter(|k| !k.is_empty()) {
-                    let gone = sqlx::query("DELETE FROM login_failures WHERE username = $1")
+                for key in keys {
+                    n += sqlx::query("DELETE FROM login_failures WHERE username = $1")
                         .bind(key)
                         .execute(&mut *tx)
                         .await?
                         .rows_affected();
-                    if !key.starts_with("audited:") {
-                        n += gone;
-                    }
+                    sqlx::query("DELETE FROM login_failures WHERE username = $1")
+                        .bind(format!("audited:{key}"))
+                        .execute(&mut *tx)
+                        .await?;
                 }
-                // Its per-address counts: the same tries again, not counted twice.
-                for prefix in [format!("user:{name}@"), format!("audited:user:{name}@")] {
+                for prefix in prefixes
+                    .iter()
+                    .flat_map(|p| [p.clone(), format!("audited:{p}")])
+                {
                     sqlx::query(
                         "DELETE FROM login_failures WHERE substr(username, 1, length($1)) = $1",
                     )
@@ -558,12 +519,11 @@ impl Store {
                 u64::try_from(n).unwrap_or(0)
             }
         };
-        let subject = name.map_or_else(|| "everyone".to_owned(), |n| format!("user:{n}"));
         audit(
             &mut *tx,
             actor,
             "unlock",
-            &subject,
+            subject,
             &format!("{forgotten} rows"),
         )
         .await?;
@@ -641,64 +601,6 @@ impl Store {
         .await?;
         tx.commit().await?;
         Ok(done.rows_affected())
-    }
-
-    /// Changes `user`'s password after checking the current one; every other
-    /// session of theirs ends. How many ended.
-    #[tracing::instrument(name = "storage.change_password", level = "debug", skip_all)]
-    pub async fn change_password(
-        &self,
-        user: &User,
-        current: &str,
-        new: &str,
-        keep: &str,
-    ) -> Result<u64, AccountError> {
-        check_new_account(&user.username, new)?;
-        // Wrong current passwords are counted as an account's wrong logins
-        // are (under a key of their own): a session alone cannot guess it.
-        let keys = [(
-            format!("password:{}", user.id),
-            MAX_FAILURES,
-            MAX_USER_DELAY_S,
-        )];
-        let now = now_ms();
-        self.count_try(&keys, now, &user.actor(), "change_password_throttled")
-            .await?;
-        let (phc,): (String,) = sqlx::query_as("SELECT password_hash FROM users WHERE id = $1")
-            .bind(user.id)
-            .fetch_one(self.pool())
-            .await?;
-        let ok = current.len() <= MAX_PASSWORD_BYTES && {
-            let current = current.to_owned();
-            let _permit = hashing().acquire().await.ok();
-            tokio::task::spawn_blocking(move || verify(&current, &phc))
-                .await
-                .unwrap_or(false)
-        };
-        if !ok {
-            self.audit(&user.actor(), "change_password_failed", "session", "")
-                .await?;
-            return Err(AccountError::BadCredentials);
-        }
-        let new = new.to_owned();
-        let hashed = {
-            let _permit = hashing().acquire().await.ok();
-            tokio::task::spawn_blocking(move || hash_password(&new))
-                .await
-                .map_err(|e| AccountError::Invalid(e.to_string()))?
-        }?;
-        sqlx::query("UPDATE users SET password_hash = $1 WHERE id = $2")
-            .bind(hashed)
-            .bind(user.id)
-            .execute(self.pool())
-            .await?;
-        sqlx::query("DELETE FROM login_failures WHERE username = $1")
-            .bind(&keys[0].0)
-            .execute(self.pool())
-            .await?;
-        self.audit(&user.actor(), "change_password", "session", "")
-            .await?;
-        Ok(self.end_sessions(user, Some(keep)).await?)
     }
 
     /// Disables (or enables again) an account: a disabled one cannot sign

@@ -399,8 +399,7 @@ pub fn unlock(a: &UnlockArgs) -> anyhow::Result<ExitCode> {
         let store = Store::connect(&a.db.database)
             .await
             .with_context(|| format!("opening {}", redact(&a.db.database)))?;
-        let forgotten = store
-            .unlock(a.name.as_deref(), "cli:unlock")
+        let forgotten = crate::service::accounts::unlock(&store, a.name.as_deref(), "cli:unlock")
             .await
             .context("forgetting the wrong passwords")?;
         match &a.name {

@@ -180,10 +180,14 @@ async fn login(
     // A browser this account signed in from before has its own count.
     let device = cookie_value(&headers, super::device::COOKIE)
         .and_then(|v| state.device_key.check(&body.username, v));
-    let (user, session) = state
-        .store
-        .login(&body.username, &body.password, source, device.as_deref())
-        .await?;
+    let (user, session) = crate::service::accounts::login(
+        &state.store,
+        &body.username,
+        &body.password,
+        source,
+        device.as_deref(),
+    )
+    .await?;
     let device_cookie = state.device_key.issue(&user.username);
     let mut res = Json(SessionInfo {
         username: user.username,
@@ -246,21 +250,20 @@ async fn password(
     who: SignedIn,
     ApiJson(body): ApiJson<PasswordChange>,
 ) -> Result<Json<SessionsEnded>, AppError> {
-    let ended = state
-        .store
-        .change_password(
-            &who.user,
-            &body.current_password,
-            &body.new_password,
-            &who.token,
-        )
-        .await
-        .map_err(|e| match e {
-            mars_storage::users::AccountError::BadCredentials => {
-                AppError::Unauthorized("the current password is wrong".into())
-            }
-            other => other.into(),
-        })?;
+    let ended = crate::service::accounts::change_password(
+        &state.store,
+        &who.user,
+        &body.current_password,
+        &body.new_password,
+        &who.token,
+    )
+    .await
+    .map_err(|e| match e {
+        mars_storage::users::AccountError::BadCredentials => {
+            AppError::Unauthorized("the current password is wrong".into())
+        }
+        other => other.into(),
+    })?;
     state
         .changes
         .publish(mars_wire::Change::SessionsEnded { user: who.user.id });

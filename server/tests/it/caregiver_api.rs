@@ -273,7 +273,7 @@ async fn wrong_passwords_are_throttled_and_audited() {
     for w in worlds().await {
         let anon = Client::anonymous(&w.app);
         let wrong = json!({ "username": "carol", "password": "not the password" });
-        for _ in 0..mars_storage::users::MAX_FAILURES {
+        for _ in 0..mars_server::service::accounts::MAX_FAILURES {
             let r = anon.post("/api/v1/auth/login", wrong.clone()).await;
             assert_eq!(r.status, StatusCode::UNAUTHORIZED, "{}", w.name);
             assert_eq!(r.json["error"], "wrong user name or password");
@@ -359,7 +359,7 @@ fn login_with(
 /// cookie is slowed by it too.
 #[tokio::test]
 async fn guesses_from_two_addresses_do_not_keep_the_owner_out() {
-    use mars_storage::users::{MAX_ACCOUNT_FAILURES, MAX_FAILURES};
+    use mars_server::service::accounts::{MAX_ACCOUNT_FAILURES, MAX_FAILURES};
     for w in worlds().await {
         let tablet = [192, 168, 1, 5];
         let r = send(&w.app, login_from(tablet, "carol", PASSWORD)).await;
@@ -465,7 +465,7 @@ async fn parallel_guesses_are_counted_and_the_owner_still_gets_in() {
             .count();
         assert_eq!(checked + waited, 30, "{}", w.name);
         assert!(
-            checked as i64 <= mars_storage::users::MAX_FAILURES,
+            checked as i64 <= mars_server::service::accounts::MAX_FAILURES,
             "{}: {checked} guesses were checked",
             w.name
         );
@@ -494,7 +494,7 @@ async fn parallel_guesses_are_counted_and_the_owner_still_gets_in() {
 async fn one_address_guessing_many_names_is_slowed_and_others_are_not() {
     for w in worlds().await {
         let before = w.store.row_counts().await.expect("counts");
-        for i in 0..mars_storage::users::MAX_SOURCE_FAILURES {
+        for i in 0..mars_server::service::accounts::MAX_SOURCE_FAILURES {
             let r = send(
                 &w.app,
                 login_from([10, 9, 9, 9], &format!("nobody{i}"), "guess"),
@@ -515,7 +515,7 @@ async fn one_address_guessing_many_names_is_slowed_and_others_are_not() {
         let after = w.store.row_counts().await.expect("counts");
         assert_eq!(
             rows(&after).zip(rows(&before)).map(|(a, b)| a - b),
-            Some(3 * mars_storage::users::MAX_SOURCE_FAILURES + 1),
+            Some(3 * mars_server::service::accounts::MAX_SOURCE_FAILURES + 1),
             "{}",
             w.name
         );
@@ -529,7 +529,7 @@ async fn one_address_guessing_many_names_is_slowed_and_others_are_not() {
 async fn a_flood_of_refused_tries_does_not_refuse_the_owner() {
     for w in worlds().await {
         let flooder = [10, 9, 9, 9];
-        for i in 0..mars_storage::users::MAX_SOURCE_FAILURES {
+        for i in 0..mars_server::service::accounts::MAX_SOURCE_FAILURES {
             let r = send(&w.app, login_from(flooder, &format!("nobody{i}"), "guess")).await;
             assert_eq!(r.status, StatusCode::UNAUTHORIZED, "{}", w.name);
         }
@@ -574,7 +574,7 @@ async fn a_made_up_name_is_throttled_as_a_real_account_is() {
         let anon = Client::anonymous(&w.app);
         for name in ["carol", "nobody-here"] {
             let wrong = json!({ "username": name, "password": "not the password" });
-            for _ in 0..mars_storage::users::MAX_FAILURES {
+            for _ in 0..mars_server::service::accounts::MAX_FAILURES {
                 let r = anon.post("/api/v1/auth/login", wrong.clone()).await;
                 assert_eq!(r.status, StatusCode::UNAUTHORIZED, "{}: {name}", w.name);
             }
@@ -594,7 +594,7 @@ async fn a_made_up_name_is_throttled_as_a_real_account_is() {
 async fn an_ipv6_address_is_limited_by_its_slash_64() {
     for w in worlds().await {
         // Every guess from another address of one /64, each at another name.
-        for i in 0..mars_storage::users::MAX_SOURCE_FAILURES {
+        for i in 0..mars_server::service::accounts::MAX_SOURCE_FAILURES {
             let ip = [0x2001, 0xdb8, 0, 7, 0, 0, 0, 1 + i as u16];
             let r = send(&w.app, login_from(ip, &format!("guess{i}"), "guess")).await;
             assert_eq!(r.status, StatusCode::UNAUTHORIZED, "{}", w.name);
@@ -685,7 +685,7 @@ async fn a_session_cannot_guess_the_current_password() {
     for w in worlds().await {
         let carol = Client::login(&w.app, "carol", PASSWORD).await;
         let change = |current: &str| json!({ "current_password": current, "new_password": "a new long password" });
-        for _ in 0..mars_storage::users::MAX_FAILURES {
+        for _ in 0..mars_server::service::accounts::MAX_FAILURES {
             let r = carol.post("/api/v1/auth/password", change("a guess")).await;
             assert_eq!(r.status, StatusCode::UNAUTHORIZED, "{}", w.name);
         }

@@ -325,7 +325,7 @@ fn create_admin_if_no_accounts_creates_only_the_first() {
     let users: Vec<(String,)> = rt.block_on(async {
         let s = mars_storage::Store::connect(&url).await.expect("store");
         assert!(
-            s.login("ana", "correct horse battery", None, None)
+            mars_server::service::accounts::login(&s, "ana", "correct horse battery", None, None)
                 .await
                 .is_ok(),
             "the first password no longer signs in"
@@ -497,7 +497,8 @@ fn the_data_folder_the_cli_makes_is_its_users_alone() {
 /// clears every name and address.
 #[tokio::test]
 async fn unlock_lifts_a_names_sign_in_delay() {
-    use mars_storage::users::{AccountError, MAX_FAILURES, Role};
+    use mars_server::service::accounts::{MAX_FAILURES, login};
+    use mars_storage::users::{AccountError, Role};
     for (name, url, store) in mars_storage::testing::stores_with_urls().await {
         store
             .create_user("ana", "correct horse battery", &[Role::Admin], "test")
@@ -505,11 +506,9 @@ async fn unlock_lifts_a_names_sign_in_delay() {
             .expect("user");
         let from: std::net::IpAddr = "10.0.0.9".parse().expect("ip");
         for _ in 0..MAX_FAILURES {
-            let _ = store.login("ana", "a wrong guess", Some(from), None).await;
+            let _ = login(&store, "ana", "a wrong guess", Some(from), None).await;
         }
-        let kept_out = store
-            .login("ana", "correct horse battery", None, None)
-            .await;
+        let kept_out = login(&store, "ana", "correct horse battery", None, None).await;
         assert!(
             matches!(kept_out, Err(AccountError::Throttled { .. })),
             "{name}: {kept_out:?}"
@@ -522,8 +521,7 @@ async fn unlock_lifts_a_names_sign_in_delay() {
             "{name}: {said}"
         );
         // From the guessing address too: the name's count there is gone.
-        store
-            .login("ana", "correct horse battery", Some(from), None)
+        login(&store, "ana", "correct horse battery", Some(from), None)
             .await
             .unwrap_or_else(|e| panic!("{name}: {e}"));
         // The address's count is another's: --everyone clears it too.

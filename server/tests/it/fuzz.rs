@@ -284,7 +284,9 @@ impl World {
                 .set_disabled(self.user_id, false, "fuzz")
                 .await
                 .expect("enable");
-            self.store.unlock(Some(USER), "fuzz").await.expect("unlock");
+            mars_server::service::accounts::unlock(&self.store, Some(USER), "fuzz")
+                .await
+                .expect("unlock");
             let (cookie, csrf) = crate::common::sign_in(&self.app, USER, PASSWORD).await;
             let mut c = self.creds.lock().expect("creds");
             (c.cookie, c.csrf) = (cookie, csrf);
