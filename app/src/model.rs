@@ -5,7 +5,8 @@ pub use mars_wire::{
     AlertDetail, AlertLevel, AlertRecord, AlertState, AnalysisAlerts, AnalysisRecord,
     AnalysisSummary, AuditEntry, ChannelKind, ChannelSettings, ChannelsView, CommandStatus,
     Connection, ContactView, MyContact, PlanStatus, PlanView, ProfileKind, ProfileVersion,
-    Registered, RobotInfo, Role, RoomDetail, RoomSummary, SessionInfo, Status, person_profiles,
+    Registered, RobotInfo, Role, RoomDetail, RoomSummary, SessionInfo, Status, Subject,
+    person_profiles,
 };
 
 /// A time in ms since the epoch as `YYYY-MM-DD HH:MM:SS` UTC.

@@ -115,7 +115,7 @@ impl TryFrom<AlertRow> for AlertRecord {
             level: stored("alert level", &r.level, AlertLevel::from_name)?,
             state: stored("alert state", &r.state, AlertState::from_name)?,
             key: r.dedupe_key,
-            subject: r.subject,
+            subject: r.subject.into(),
             message: r.message,
             room_id: r.room_id,
             family: r.family,

@@ -103,7 +103,7 @@ impl From<AuditRow> for AuditEntry {
             at_ms: r.at_ms,
             actor: r.actor,
             action: r.action,
-            subject: r.subject,
+            subject: r.subject.into(),
             detail: r.detail,
         }
     }

@@ -78,7 +78,7 @@ async fn commands_of_a_plan_are_delivered_in_order_one_at_a_time() {
         let lines = |action: &str| -> Vec<(String, String, String)> {
             log.iter()
                 .filter(|r| r.action == action)
-                .map(|r| (r.actor.clone(), r.subject.clone(), r.detail.clone()))
+                .map(|r| (r.actor.clone(), r.subject.to_string(), r.detail.clone()))
                 .collect()
         };
         let line = |id: &i64, detail: &str| {
@@ -285,7 +285,7 @@ async fn a_robot_that_never_comes_back_has_its_command_failed_by_the_sweeper() {
         let alerts = s.alert_list(&Default::default()).await.expect("alerts");
         let about: Vec<_> = alerts
             .iter()
-            .filter(|a| a.subject == format!("command:{}", l.id))
+            .filter(|a| a.subject.to_string() == format!("command:{}", l.id))
             .collect();
         assert_eq!(about.len(), 1, "{name}: one alert");
         assert_eq!(
@@ -321,15 +321,15 @@ async fn a_robot_back_after_its_last_lease_expired_finds_the_command_failed() {
         assert_eq!(
             alerts
                 .iter()
-                .filter(|a| a.subject == format!("command:{}", l.id))
+                .filter(|a| a.subject.to_string() == format!("command:{}", l.id))
                 .count(),
             1,
             "{name}: one alert"
         );
         let log = s.audit_log().await.expect("audit");
         assert!(
-            log.iter()
-                .any(|r| r.action == "dead_letter" && r.subject == format!("command:{}", l.id)),
+            log.iter().any(|r| r.action == "dead_letter"
+                && r.subject.to_string() == format!("command:{}", l.id)),
             "{name}"
         );
         // Its ack now comes too late.
@@ -856,8 +856,10 @@ async fn a_plan_for_a_room_with_a_newer_analysis_or_too_old_is_held_until_approv
         );
         let alerts = s.alert_list(&Default::default()).await.expect("alerts");
         assert!(
-            alerts.iter().any(|a| a.subject == format!("plan:{old}")
-                && a.message.contains("approve it again if it still fits")),
+            alerts
+                .iter()
+                .any(|a| a.subject.to_string() == format!("plan:{old}")
+                    && a.message.contains("approve it again if it still fits")),
             "{name}: {alerts:?}"
         );
         assert!(

@@ -87,9 +87,8 @@ async fn a_database_of_the_first_version_in_use_upgrades_to_todays_schema_and_ke
         assert_eq!((rover.name.as_str(), rover.queued), ("rover", 1), "{name}");
         let audit = upgraded.audit_log().await.expect("audit");
         assert!(
-            audit
-                .iter()
-                .any(|a| a.subject == "plan:plan-1" && a.detail == "approved before the upgrade"),
+            audit.iter().any(|a| a.subject.to_string() == "plan:plan-1"
+                && a.detail == "approved before the upgrade"),
             "{name}: {audit:?}"
         );
         let today = Store::connect(&fresh_url).await.expect("fresh");

@@ -23,7 +23,8 @@ pub struct AlertRecord {
     /// `room:3/people`, `analysis:12/fire`, `robot:2/connection`.
     pub key: String,
     /// What it concerns: `analysis:3`, `command:7`, `robot:2`, `plan:plan-4`.
-    pub subject: String,
+    #[cfg_attr(feature = "openapi", schema(value_type = String))]
+    pub subject: crate::Subject,
     /// What happened, in words, with the rule and numbers behind it.
     pub message: String,
     /// The room, when it is about one.

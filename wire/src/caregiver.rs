@@ -661,7 +661,8 @@ pub struct AuditEntry {
     /// login, login_failed, approve, reject, lease, ack, emergency_stop, ...
     pub action: String,
     /// What it was done to: `plan:plan-3`, `command:7`.
-    pub subject: String,
+    #[cfg_attr(feature = "openapi", schema(value_type = String))]
+    pub subject: crate::Subject,
     /// Details.
     pub detail: String,
 }

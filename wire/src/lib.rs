@@ -14,12 +14,14 @@ pub mod alert;
 pub mod caregiver;
 mod names;
 pub mod robot;
+mod subject;
 pub mod watch;
 
 pub use alert::*;
 pub use caregiver::*;
 pub use names::*;
 pub use robot::*;
+pub use subject::Subject;
 pub use watch::*;
 
 use serde::{Deserialize, Serialize};

@@ -3,7 +3,8 @@
 use crate::api::{self, ApiResult};
 use crate::components::{Back, Csrf, signed_in};
 use crate::model::{
-    AlertLevel, AlertRecord, AlertState, AnalysisSummary, PlanStatus, RobotInfo, RoomSummary, utc,
+    AlertLevel, AlertRecord, AlertState, AnalysisSummary, PlanStatus, RobotInfo, RoomSummary,
+    Subject, utc,
 };
 use leptos::prelude::*;
 use leptos_meta::Title;
@@ -143,18 +144,19 @@ pub fn family_name(slug: &str) -> String {
         .map_or_else(|| slug.replace('_', " "), |f| f.to_string())
 }
 
-/// A subject such as `analysis:3` as a link where there is a page for it.
-pub fn subject_link(subject: &str) -> AnyView {
-    match subject.split_once(':') {
-        Some(("analysis", id)) => {
+/// A subject as a link where there is a page for it: an analysis, the
+/// analysis a plan was made from, the robots.
+pub fn subject_link(subject: &Subject) -> AnyView {
+    let text = subject.to_string();
+    match (subject, subject.analysis()) {
+        (Subject::Analysis(id), _) => {
             view! { <a href=format!("/analyses/{id}")>{format!("analysis {id}")}</a> }.into_any()
         }
-        Some(("plan", id)) => match id.strip_prefix("plan-") {
-            Some(a) => view! { <a href=format!("/analyses/{a}")>{id.to_owned()}</a> }.into_any(),
-            None => subject.to_owned().into_any(),
-        },
-        Some(("robot", _)) => view! { <a href="/robots">{subject.to_owned()}</a> }.into_any(),
-        _ => subject.to_owned().into_any(),
+        (Subject::Plan(id), Some(a)) => {
+            view! { <a href=format!("/analyses/{a}")>{id.clone()}</a> }.into_any()
+        }
+        (Subject::Robot(_), _) => view! { <a href="/robots">{text}</a> }.into_any(),
+        _ => text.into_any(),
     }
 }
 

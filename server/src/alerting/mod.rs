@@ -385,7 +385,7 @@ impl Dispatcher {
             level: AlertLevel::Info,
             state: AlertState::Open,
             key: format!("test/{}", ch.name),
-            subject: format!("channel:{}", ch.name),
+            subject: mars_wire::Subject::Other(format!("channel:{}", ch.name)),
             message: format!("A test from MARS, sent by {by}: this channel works."),
             room_id: None,
             family: None,

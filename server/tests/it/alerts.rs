@@ -243,7 +243,7 @@ async fn a_fall_alert_is_raised_once_taken_on_and_resolved_by_a_later_analysis_w
             assert!(
                 audit
                     .iter()
-                    .any(|e| e.action == action && e.subject == format!("alert:{id}")),
+                    .any(|e| e.action == action && e.subject.to_string() == format!("alert:{id}")),
                 "{}: {action} audited",
                 w.name
             );

@@ -969,7 +969,10 @@ async fn parallel_logins_approvals_and_stops_count_once_and_nothing_runs_after_a
         let after_stop: std::collections::HashSet<String> = log[last_stop..]
             .iter()
             .filter(|e| e.action == "approve")
-            .filter_map(|e| e.subject.strip_prefix("plan:").map(str::to_owned))
+            .filter_map(|e| match &e.subject {
+                mars_wire::Subject::Plan(p) => Some(p.clone()),
+                _ => None,
+            })
             .collect();
         let r = carol
             .post(&format!("/api/v1/robots/{robot}/resume"), json!({}))

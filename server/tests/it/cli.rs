@@ -531,7 +531,7 @@ async fn unlock_lifts_a_names_sign_in_delay() {
         let unlocks: Vec<_> = log
             .iter()
             .filter(|e| e.action == "unlock")
-            .map(|e| e.subject.as_str())
+            .map(|e| e.subject.to_string())
             .collect();
         assert_eq!(unlocks, ["user:ana", "everyone"], "{name}");
         // Neither a name nor --everyone: refused with the usage.

@@ -653,7 +653,7 @@ async fn a_robot_files_only_into_the_rooms_an_administrator_assigned_it() {
         assert!(
             log.iter().any(|e| e.action == "robot_rooms"
                 && e.actor == "user:ada"
-                && e.subject == format!("robot:{robot}")
+                && e.subject.to_string() == format!("robot:{robot}")
                 && e.detail == format!("rooms {hall}")),
             "{name}: {log:?}"
         );

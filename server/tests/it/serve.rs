@@ -234,7 +234,7 @@ fn mars_serve_fails_the_command_of_a_robot_that_never_comes_back() {
         let alerts = rt
             .block_on(store.alert_list(&Default::default()))
             .expect("alerts");
-        if alerts.iter().any(|a| a.subject == subject) {
+        if alerts.iter().any(|a| a.subject.to_string() == subject) {
             alerted = true;
             break;
         }
@@ -301,7 +301,7 @@ fn mars_serve_shows_a_robot_that_stops_reporting_as_connection_lost() {
         let alerts = rt
             .block_on(store.alert_list(&Default::default()))
             .expect("alerts");
-        if let Some(a) = alerts.iter().find(|a| a.subject == subject) {
+        if let Some(a) = alerts.iter().find(|a| a.subject.to_string() == subject) {
             alerted = Some((started.elapsed(), a.message.clone()));
             break;
         }
@@ -372,7 +372,8 @@ fn mars_serve_holds_a_plan_too_old_to_deliver() {
     assert!(
         alerts
             .iter()
-            .any(|a| a.subject == format!("plan:{plan}") && a.message.contains("max_plan_age")),
+            .any(|a| a.subject.to_string() == format!("plan:{plan}")
+                && a.message.contains("max_plan_age")),
         "{alerts:?}"
     );
     let _ = std::fs::remove_dir_all(&dir);

@@ -723,9 +723,8 @@ async fn a_robot_watch_sends_the_simulated_robot_to_look_and_asks_the_person_on_
         assert_eq!(a[0]["climbed"].as_u64().unwrap_or(0), 0, "{name}");
         let audit = store.audit_log().await.expect("audit");
         assert!(
-            audit
-                .iter()
-                .any(|e| e.actor == "person:rover" && e.subject == format!("alert:{}", a[0]["id"])),
+            audit.iter().any(|e| e.actor == "person:rover"
+                && e.subject.to_string() == format!("alert:{}", a[0]["id"])),
             "{name}: the person's answer is audited"
         );
         assert!(watch(&carol, second).await["analysed"] == 1);
