@@ -290,6 +290,30 @@ pub struct ApprovalBasis {
     pub assessed_ms: i64,
 }
 
+impl ApprovalBasis {
+    /// The approval of this plan (`id`) for `robot`, sending `approval`.
+    pub fn approved<'a>(
+        &self,
+        id: &'a str,
+        robot: RobotId,
+        approval: &'a mars_core::command::Approval,
+        comment: Option<&'a str>,
+        actor: &'a str,
+        max_attempts: u32,
+    ) -> Approved<'a> {
+        Approved {
+            id,
+            robot,
+            robot_profile: self.robot_profile,
+            assessed_ms: self.assessed_ms,
+            approval,
+            comment,
+            actor,
+            max_attempts,
+        }
+    }
+}
+
 /// An approval to record ([`Store::queue_approved`]): what the plan sends,
 /// made from its [`ApprovalBasis`].
 #[derive(Debug, Clone, Copy)]

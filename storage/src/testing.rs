@@ -294,15 +294,6 @@ pub async fn approve(
     let basis = s.approval_basis(id).await?;
     let approval = mars_core::command::approval(&basis.plan, &basis.scene, None, basis.assessed_ms)
         .map_err(|e| crate::plans::PlanError::Invalid(e.to_string()))?;
-    s.queue_approved(&crate::plans::Approved {
-        id,
-        robot,
-        robot_profile: basis.robot_profile,
-        assessed_ms: basis.assessed_ms,
-        approval: &approval,
-        comment,
-        actor,
-        max_attempts,
-    })
-    .await
+    s.queue_approved(&basis.approved(id, robot, &approval, comment, actor, max_attempts))
+        .await
 }

@@ -6,7 +6,7 @@
 use crate::error::{AppError, MAX_COMMENT_CHARS, bounded};
 use crate::state::AppState;
 use mars_storage::Store;
-use mars_storage::plans::{Approved, PlanError, PlanRecord};
+use mars_storage::plans::{PlanError, PlanRecord};
 use mars_storage::robots::RobotId;
 use mars_wire::{ApproveRequest, Change, PlanView};
 
@@ -78,16 +78,7 @@ pub async fn approve_for(
         mars_core::command::approval(&basis.plan, &basis.scene, checks, basis.assessed_ms)
             .map_err(|e| PlanError::Invalid(e.to_string()))?;
     store
-        .queue_approved(&Approved {
-            id,
-            robot,
-            robot_profile: basis.robot_profile,
-            assessed_ms: basis.assessed_ms,
-            approval: &approval,
-            comment,
-            actor,
-            max_attempts,
-        })
+        .queue_approved(&basis.approved(id, robot, &approval, comment, actor, max_attempts))
         .await
 }
 
