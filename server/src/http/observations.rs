@@ -3,42 +3,25 @@
 //! and its own pose in its map). It becomes an analysis through the same
 //! service as an upload, with the robot's position known; High risks raise
 //! caregiver alerts and the draft plan waits for approval like any other.
+//! This module reads the parts; `service::observations` files them.
 
 use super::openapi::{
     BadRequest, Invalid, NotFound, TooLarge, TooOften, Unauthorized, Unavailable,
 };
 use super::robot_api::AuthRobot;
 use crate::admission::Asker;
-use crate::analyzer::{PhotoInput, RobotView, Subject};
 use crate::error::AppError;
-use crate::service::analysis::{
-    analyse_admitted, depth_of, image_error, probe, profile_of, room_context, store_analysis,
-};
+use crate::service::observations::{self as service, Filed, Parts};
 use crate::state::AppState;
 use axum::Json;
 use axum::extract::{Multipart, State};
 use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
-use mars_core::viewpoint::Viewpoint;
-use mars_perception::camera_input::{PITCH_RANGE_DEG, within};
 use mars_perception::image_input;
-use mars_storage::plans::NewAnalysis;
-use mars_wire::{Observation, ObservationAnswer, ObservationQueued, ProfileBody, ProfileKind};
+use mars_wire::{Observation, ObservationAnswer, ObservationQueued};
 
 /// Longest `observation` part, bytes.
 pub const MAX_OBSERVATION_BYTES: usize = 16 * 1024;
-/// A capture time this far ahead of the server's clock is still accepted
-/// (clocks drift), milliseconds.
-pub const CLOCK_SKEW_MS: i64 = 60_000;
-/// The window the observation rate is counted over, milliseconds.
-const RATE_WINDOW_MS: i64 = 60_000;
-
-/// The parts of an observation, read whole.
-struct Parts {
-    observation: Observation,
-    photo: Vec<u8>,
-    depth: Option<Vec<u8>>,
-}
 
 /// A part's bytes, at most `max` (the form adapter's reader, its refusals as API errors).
 async fn bounded(
@@ -104,111 +87,6 @@ async fn read_parts(mut m: Multipart) -> Result<Parts, AppError> {
     })
 }
 
-/// The view an observation describes, checked against the clock: its
-/// capture time within the plan age limit, poses on the map, a tilt that
-/// sees the floor when there is no depth to find it.
-fn view_of(
-    robot_id: i64,
-    o: &Observation,
-    now: i64,
-    max_age_ms: i64,
-    photo_px: (u32, u32),
-    has_depth: bool,
-) -> Result<RobotView, AppError> {
-    // Any i64 may come: compared without overflow.
-    if o.captured_ms < 0 {
-        return Err(AppError::Unprocessable(format!(
-            "captured_ms {} is before 1970: it is milliseconds since the epoch",
-            o.captured_ms
-        )));
-    }
-    if o.captured_ms > now.saturating_add(CLOCK_SKEW_MS) {
-        return Err(AppError::Unprocessable(format!(
-            "captured_ms {} is {} s ahead of this server's clock",
-            o.captured_ms,
-            o.captured_ms.saturating_sub(now) / 1000
-        )));
-    }
-    if now.saturating_sub(o.captured_ms) > max_age_ms {
-        return Err(AppError::Unprocessable(format!(
-            "captured_ms {} is {} s old, past the plan age limit of {} s: a plan on it would be held at once",
-            o.captured_ms,
-            now.saturating_sub(o.captured_ms) / 1000,
-            max_age_ms / 1000
-        )));
-    }
-    let c = o.camera;
-    let viewpoint = Viewpoint {
-        frame_id: o.frame_id.clone(),
-        robot_id,
-        captured_ms: o.captured_ms,
-        origin_m: [c.x_m, c.y_m],
-        heading_rad: c.yaw_rad,
-        camera_height_m: c.z_m,
-    };
-    viewpoint
-        .check()
-        .map_err(|e| AppError::Unprocessable(format!("camera: {e}")))?;
-    let r = o.robot;
-    let back = Viewpoint {
-        origin_m: [r.x_m, r.y_m],
-        heading_rad: r.yaw_rad,
-        ..viewpoint.clone()
-    };
-    back.check()
-        .map_err(|e| AppError::Unprocessable(format!("robot: {e}")))?;
-    let pitch_deg = c.pitch_rad.to_degrees();
-    if !pitch_deg.is_finite() {
-        return Err(AppError::Unprocessable(
-            "camera: pitch_rad must be finite".into(),
-        ));
-    }
-    if !has_depth {
-        within(
-            "camera pitch without depth, degrees down",
-            pitch_deg,
-            PITCH_RANGE_DEG,
-        )
-        .map_err(|e| AppError::Unprocessable(format!("camera: {e}: the floor must be in view")))?;
-    }
-    let hfov_deg = match o.intrinsics {
-        Some(k) => {
-            let text = k.map(|v| v.to_string()).join(" ");
-            let k = mars_core::perception::depth::Intrinsics::parse(&text)
-                .map_err(|e| AppError::Unprocessable(format!("intrinsics: {e}")))?;
-            Some((2.0 * (f64::from(photo_px.0) / 2.0 / k.fx).atan()).to_degrees())
-        }
-        None => None,
-    };
-    Ok(RobotView {
-        viewpoint,
-        pitch_deg,
-        hfov_deg,
-        robot_m: [r.x_m, r.y_m],
-    })
-}
-
-/// Takes one of `robot`'s observation slots at `now` unless this process
-/// took `limit` in the window, or `stored` (those in the database) reach it;
-/// else the oldest taken slot's time.
-fn take_slot(state: &AppState, robot: i64, now: i64, limit: i64, stored: i64) -> Result<(), i64> {
-    let mut all = state
-        .observation_slots
-        .lock()
-        .unwrap_or_else(std::sync::PoisonError::into_inner);
-    // Robots silent for a window leave nothing behind.
-    all.retain(|_, q| q.back().is_some_and(|t| *t > now - RATE_WINDOW_MS));
-    let q = all.entry(robot).or_default();
-    while q.front().is_some_and(|t| *t <= now - RATE_WINDOW_MS) {
-        q.pop_front();
-    }
-    if q.len() as i64 >= limit || stored >= limit {
-        return Err(q.front().copied().unwrap_or(now));
-    }
-    q.push_back(now);
-    Ok(())
-}
-
 /// File an observation: multipart parts `observation` (JSON, below),
 /// `photo` (JPEG, PNG or WebP) and optionally `depth` (a 16-bit PNG, with
 /// `observation.depth` saying its encoding and camera). It is analysed like
@@ -232,206 +110,18 @@ pub(super) async fn observe(
     AuthRobot(robot): AuthRobot,
     m: Multipart,
 ) -> Result<Response, AppError> {
-    let actor = format!("robot:{}", robot.0);
     let now = mars_storage::now_ms();
-    let limit = i64::from(state.settings.observations_per_min);
-    // Stored ones count (other instances file them too), and so does every
-    // one this process took, failed or not, before its body is read: many
-    // at once cannot slip under the limit.
-    let (stored, first_stored) = state
-        .store
-        .analyses_since(&actor, now - RATE_WINDOW_MS)
-        .await?;
-    let taken = take_slot(&state, robot.0, now, limit, stored);
-    if let Err(first_taken) = taken {
-        let first = first_stored.map_or(first_taken, |f| f.min(first_taken));
-        let wait_ms = (first + RATE_WINDOW_MS - now).clamp(1_000, RATE_WINDOW_MS);
-        return Err(AppError::TooManyRequests {
-            message: format!("at most {limit} observations a minute per robot"),
-            retry_after_s: (wait_ms + 999) / 1000,
-        });
-    }
+    service::admit(&state, robot, now).await?;
     // A place in the analysis line before the body is read: bodies read
     // at once are bounded, in all and per robot.
     let place = state.analyses.reserve(Asker::Robot(robot.0))?;
     let parts = read_parts(m).await?;
-    let o = &parts.observation;
-    if o.depth.is_some() != parts.depth.is_some() {
-        return Err(AppError::Unprocessable(
-            "a depth part and observation.depth go together: give both or neither".into(),
-        ));
-    }
-    let (mime, w, h) = probe(&parts.photo).await?.map_err(image_error)?;
-    let view = view_of(
-        robot.0,
-        o,
-        now,
-        state.settings.max_plan_age_ms,
-        (w, h),
-        parts.depth.is_some(),
-    )?;
-    let watch = match o.watch_id {
-        Some(id) => {
-            let w = state
-                .store
-                .watch(id)
-                .await?
-                .filter(|w| w.robot_id == Some(robot.0))
-                .ok_or_else(|| AppError::NotFound(format!("this robot has no watch {id}")))?;
-            if o.room_id.is_some_and(|r| r != w.room_id) {
-                return Err(AppError::Unprocessable(format!(
-                    "watch {id} looks at room {}, not room {}",
-                    w.room_id,
-                    o.room_id.unwrap_or_default()
-                )));
+    Ok(
+        match service::file(&state, robot, place, parts, now).await? {
+            Filed::Analysed(a) | Filed::Unchanged(a) => {
+                (StatusCode::CREATED, Json(a)).into_response()
             }
-            Some(w)
-        }
-        None => None,
-    };
-    // A robot files only into the rooms an administrator assigned it (a
-    // watch's room is its own: the watch names the robot).
-    let room = match o.room_id {
-        Some(id) if watch.is_none() => {
-            let room = room_context(&state, id).await?;
-            if !state.store.robot_files_into(robot, id).await? {
-                return Err(AppError::Forbidden(format!(
-                    "this robot is not assigned to room {id}: an administrator assigns its rooms on the robots page"
-                )));
-            }
-            Some(room)
-        }
-        _ => None,
-    };
-    let person = profile_of(&state, None, ProfileKind::Person, "default").await?;
-    // Judged with the robot's own capabilities, so its plan can be approved for it.
-    let own = state.store.robot_profile_id(robot).await?;
-    let robot_profile = profile_of(&state, own, ProfileKind::Robot, "assistant").await?;
-    let (ProfileBody::Person(profile), ProfileBody::Robot(robot_body)) =
-        (person.body.clone(), robot_profile.body.clone())
-    else {
-        return Err(AppError::Internal(
-            "the preset profiles are of the wrong kind".into(),
-        ));
-    };
-    // Every check first, then stored (by content hash, as uploads are),
-    // so the analysis can name them and a refused observation keeps nothing.
-    let depth = match (&parts.depth, &o.depth) {
-        (Some(bytes), Some(d)) => {
-            let (dmime, dw, dh) = probe(bytes)
-                .await?
-                .map_err(|e| AppError::Unprocessable(format!("depth: {e}")))?;
-            let hash = mars_storage::photos::content_hash(bytes);
-            let source = depth_of(
-                format!("depth {hash}"),
-                &d.intrinsics,
-                d.encoding,
-                d.scale,
-                bytes.clone(),
-            )?;
-            Some(((dmime, dw, dh), hash, source))
-        }
-        _ => None,
-    };
-    if let Some(w) = &watch {
-        // A watch's frame: compared with its last analysed one first.
-        let framed = crate::watching::frame(
-            &state,
-            w,
-            crate::watching::Frame {
-                depth_file: match (&depth, &parts.depth) {
-                    (Some(((dmime, dw, dh), _, _)), Some(bytes)) => {
-                        Some((bytes.clone(), *dmime, *dw, *dh))
-                    }
-                    _ => None,
-                },
-                depth: depth.map(|(_, hash, source)| (hash, source)),
-                bytes: parts.photo,
-                view: Some(Box::new(view)),
-                robot_profile: own,
-            },
-        )
-        .await?;
-        return Ok(match framed {
-            crate::watching::Framed::Unchanged { analysis_id, .. } => (
-                StatusCode::CREATED,
-                Json(ObservationAnswer {
-                    analysis_id: analysis_id.unwrap_or_default(),
-                    plan_id: None,
-                    risks: 0,
-                    high_risks: 0,
-                    unresolved: 0,
-                    unchanged: true,
-                }),
-            )
-                .into_response(),
-            crate::watching::Framed::Queued { job, superseded } => (
-                StatusCode::ACCEPTED,
-                Json(ObservationQueued {
-                    job_id: job,
-                    superseded,
-                }),
-            )
-                .into_response(),
-        });
-    }
-    let photo = state.store.put_photo(&parts.photo, mime, w, h).await?;
-    if let (Some(((dmime, dw, dh), _, _)), Some(bytes)) = (&depth, &parts.depth) {
-        state.store.put_photo(bytes, dmime, *dw, *dh).await?;
-    }
-    let depth = depth.map(|(_, hash, source)| (hash, source));
-    let subject = Subject::Photo(PhotoInput {
-        bytes: parts.photo,
-        depth: depth.as_ref().map(|(_, s)| s.clone()),
-        detections: None,
-        view: Some(Box::new(view)),
-    });
-    let report = analyse_admitted(
-        &state,
-        place.turn().await,
-        subject,
-        *profile,
-        robot_body,
-        room,
-    )
-    .await?;
-    let record = store_analysis(
-        &state,
-        &NewAnalysis {
-            created_by: &actor,
-            parent_id: None,
-            photo_hash: Some(&photo.hash),
-            depth_hash: depth.as_ref().map(|(h, _)| h.as_str()),
-            profile_version_id: person.version_id,
-            robot_version_id: robot_profile.version_id,
-            report: &report,
-            room_id: o.room_id,
+            Filed::Queued(q) => (StatusCode::ACCEPTED, Json(q)).into_response(),
         },
     )
-    .await?;
-    let risks: Vec<_> = report.risks.iter().flat_map(|r| &r.risks).collect();
-    tracing::info!(
-        robot = robot.0,
-        analysis = record.id,
-        risks = risks.len(),
-        "observation analysed"
-    );
-    Ok((
-        StatusCode::CREATED,
-        Json(ObservationAnswer {
-            analysis_id: record.id,
-            plan_id: record.plan.as_ref().map(|p| p.id.clone()),
-            risks: risks.len() as u32,
-            high_risks: risks
-                .iter()
-                .filter(|r| r.level == mars_core::risk::Level::High)
-                .count() as u32,
-            unresolved: report
-                .risks
-                .as_ref()
-                .map_or(0, |r| r.coverage.unresolved.len() as u32),
-            unchanged: false,
-        }),
-    )
-        .into_response())
 }

@@ -7,4 +7,5 @@
 pub mod accounts;
 pub mod agents;
 pub mod analysis;
+pub mod observations;
 pub mod plans;
