@@ -5,7 +5,7 @@
 //! known and stored with its alerts.
 
 use crate::admission::Reserved;
-use crate::analyzer::{PhotoInput, RobotView, Subject};
+use crate::analyzer::{DepthSource, PhotoInput, RobotView, Subject};
 use crate::error::AppError;
 use crate::service::analysis::{
     analyse_admitted, depth_of, image_error, probe, profile_of, room_context, store_analysis,
@@ -94,37 +94,9 @@ pub async fn file(
         (w, h),
         parts.depth.is_some(),
     )?;
-    let watch = match o.watch_id {
-        Some(id) => {
-            let w = state
-                .store
-                .watch(id)
-                .await?
-                .filter(|w| w.robot_id == Some(robot.0))
-                .ok_or_else(|| AppError::NotFound(format!("this robot has no watch {id}")))?;
-            if o.room_id.is_some_and(|r| r != w.room_id) {
-                return Err(AppError::Unprocessable(format!(
-                    "watch {id} looks at room {}, not room {}",
-                    w.room_id,
-                    o.room_id.unwrap_or_default()
-                )));
-            }
-            Some(w)
-        }
-        None => None,
-    };
-    // A robot files only into the rooms an administrator assigned it (a
-    // watch's room is its own: the watch names the robot).
+    let watch = watch_of(state, robot, o).await?;
     let room = match o.room_id {
-        Some(id) if watch.is_none() => {
-            let room = room_context(state, id).await?;
-            if !state.store.robot_files_into(robot, id).await? {
-                return Err(AppError::Forbidden(format!(
-                    "this robot is not assigned to room {id}: an administrator assigns its rooms on the robots page"
-                )));
-            }
-            Some(room)
-        }
+        Some(id) if watch.is_none() => Some(room_of(state, robot, id).await?),
         _ => None,
     };
     let person = profile_of(state, None, ProfileKind::Person, "default").await?;
@@ -140,23 +112,7 @@ pub async fn file(
     };
     // Every check first, then stored (by content hash, as uploads are),
     // so the analysis can name them and a refused observation keeps nothing.
-    let depth = match (&parts.depth, &o.depth) {
-        (Some(bytes), Some(d)) => {
-            let (dmime, dw, dh) = probe(bytes)
-                .await?
-                .map_err(|e| AppError::Unprocessable(format!("depth: {e}")))?;
-            let hash = mars_storage::photos::content_hash(bytes);
-            let source = depth_of(
-                format!("depth {hash}"),
-                &d.intrinsics,
-                d.encoding,
-                d.scale,
-                bytes.clone(),
-            )?;
-            Some(((dmime, dw, dh), hash, source))
-        }
-        _ => None,
-    };
+    let depth = depth_part(&parts).await?;
     if let Some(w) = &watch {
         // A watch's frame: compared with its last analysed one first.
         let framed = crate::watching::frame(
@@ -250,6 +206,70 @@ pub async fn file(
             .map_or(0, |r| r.coverage.unresolved.len() as u32),
         unchanged: false,
     }))
+}
+
+/// The watch an observation answers, which must be this robot's and look
+/// at the room the observation names, if it names one.
+async fn watch_of(
+    state: &AppState,
+    robot: RobotId,
+    o: &Observation,
+) -> Result<Option<mars_wire::WatchView>, AppError> {
+    let Some(id) = o.watch_id else {
+        return Ok(None);
+    };
+    let w = state
+        .store
+        .watch(id)
+        .await?
+        .filter(|w| w.robot_id == Some(robot.0))
+        .ok_or_else(|| AppError::NotFound(format!("this robot has no watch {id}")))?;
+    if o.room_id.is_some_and(|r| r != w.room_id) {
+        return Err(AppError::Unprocessable(format!(
+            "watch {id} looks at room {}, not room {}",
+            w.room_id,
+            o.room_id.unwrap_or_default()
+        )));
+    }
+    Ok(Some(w))
+}
+
+/// Room `id` with its facts, refused unless an administrator assigned it
+/// to this robot (a watch's room is its own: the watch names the robot).
+async fn room_of(
+    state: &AppState,
+    robot: RobotId,
+    id: i64,
+) -> Result<crate::analyzer::RoomContext, AppError> {
+    let room = room_context(state, id).await?;
+    if !state.store.robot_files_into(robot, id).await? {
+        return Err(AppError::Forbidden(format!(
+            "this robot is not assigned to room {id}: an administrator assigns its rooms on the robots page"
+        )));
+    }
+    Ok(room)
+}
+
+/// The depth part checked with its camera: its type and size, content
+/// hash and the depth source an analysis reads.
+async fn depth_part(
+    parts: &Parts,
+) -> Result<Option<((&'static str, u32, u32), String, DepthSource)>, AppError> {
+    let (Some(bytes), Some(d)) = (&parts.depth, &parts.observation.depth) else {
+        return Ok(None);
+    };
+    let (dmime, dw, dh) = probe(bytes)
+        .await?
+        .map_err(|e| AppError::Unprocessable(format!("depth: {e}")))?;
+    let hash = mars_storage::photos::content_hash(bytes);
+    let source = depth_of(
+        format!("depth {hash}"),
+        &d.intrinsics,
+        d.encoding,
+        d.scale,
+        bytes.clone(),
+    )?;
+    Ok(Some(((dmime, dw, dh), hash, source)))
 }
 
 /// The view an observation describes, checked against the clock: its
