@@ -218,6 +218,89 @@ fn lease_args(caller: Caller<'_>, now: i64, lease_token: &str, until: i64) -> Ve
     ]
 }
 
+/// A command a lease statement claimed.
+struct Claimed {
+    id: i64,
+    plan_id: String,
+    seq: i64,
+    payload: String,
+    attempts: i64,
+}
+
+/// The robot's state as the fast lease saw it ([`sql::lease_fast`]).
+struct RobotState {
+    /// When it was stopped, if it is.
+    stopped_ms: Option<i64>,
+    /// Whether the presented token is still its own.
+    token_ok: bool,
+    /// Whether a lease of its expired on the last attempt.
+    expired: bool,
+    /// Whether a command could be given but was not (a stale plan's first).
+    waiting: bool,
+}
+
+/// A row of the fast lease ([`sql::lease_fast`]): tagged `claim` or `robot`.
+enum FastRow {
+    Claim(Claimed),
+    Robot(RobotState),
+}
+
+impl FastRow {
+    fn read(row: &sqlx::any::AnyRow) -> Result<Self, sqlx::Error> {
+        let tag: String = row.try_get(0)?;
+        if tag == "claim" {
+            return Ok(FastRow::Claim(Claimed {
+                id: row.try_get(1)?,
+                plan_id: row.try_get(2)?,
+                seq: row.try_get(3)?,
+                payload: row.try_get(4)?,
+                attempts: row.try_get(5)?,
+            }));
+        }
+        let flag = |i: usize| -> Result<bool, sqlx::Error> {
+            Ok(row.try_get::<Option<i64>, _>(i)?.is_some_and(|v| v != 0))
+        };
+        Ok(FastRow::Robot(RobotState {
+            stopped_ms: row.try_get(6)?,
+            token_ok: flag(7)?,
+            expired: flag(8)?,
+            waiting: flag(9)?,
+        }))
+    }
+}
+
+/// A row of the full lease ([`sql::lease`]): the command claimed, or one
+/// failed on its last lease (no payload).
+enum LeaseRow {
+    Claimed(Claimed),
+    DeadLettered {
+        id: i64,
+        plan_id: String,
+        attempts: i64,
+    },
+}
+
+impl LeaseRow {
+    fn read(row: &sqlx::any::AnyRow) -> Result<Self, sqlx::Error> {
+        let (id, plan_id, seq, payload, attempts): (i64, String, i64, Option<String>, i64) =
+            sqlx::FromRow::from_row(row)?;
+        Ok(match payload {
+            Some(payload) => LeaseRow::Claimed(Claimed {
+                id,
+                plan_id,
+                seq,
+                payload,
+                attempts,
+            }),
+            None => LeaseRow::DeadLettered {
+                id,
+                plan_id,
+                attempts,
+            },
+        })
+    }
+}
+
 fn token() -> String {
     let mut b = [0u8; 16];
     rand::rng().fill_bytes(&mut b);
@@ -405,27 +488,19 @@ impl Store {
             .await?;
         let mut claimed = None;
         let mut state = None;
-        for row in rows {
-            let tag: String = row.try_get(0)?;
-            if tag == "claim" {
-                let c: (i64, String, i64, String, i64) = (
-                    row.try_get(1)?,
-                    row.try_get(2)?,
-                    row.try_get(3)?,
-                    row.try_get(4)?,
-                    row.try_get(5)?,
-                );
-                claimed = Some(c);
-            } else {
-                let flag = |i: usize| -> Result<bool, sqlx::Error> {
-                    Ok(row.try_get::<Option<i64>, _>(i)?.is_some_and(|v| v != 0))
-                };
-                let s: (Option<i64>, bool, bool, bool) =
-                    (row.try_get(6)?, flag(7)?, flag(8)?, flag(9)?);
-                state = Some(s);
+        for row in &rows {
+            match FastRow::read(row)? {
+                FastRow::Claim(c) => claimed = Some(c),
+                FastRow::Robot(r) => state = Some(r),
             }
         }
-        let Some((stopped, token_ok, expired, waiting)) = state else {
+        let Some(RobotState {
+            stopped_ms: stopped,
+            token_ok,
+            expired,
+            waiting,
+        }) = state
+        else {
             // The robot is gone.
             return match caller.hash {
                 Some(h) => {
@@ -441,7 +516,14 @@ impl Store {
             }
             return Err(QueueError::Unauthorized);
         }
-        let Some((id, plan_id, seq, payload, attempts)) = claimed else {
+        let Some(Claimed {
+            id,
+            plan_id,
+            seq,
+            payload,
+            attempts,
+        }) = claimed
+        else {
             if expired || waiting {
                 return Ok(Fast::Fallback);
             }
@@ -521,20 +603,28 @@ impl Store {
         let args = lease_args(caller, now, &lease_token, until);
         let rows = bind_all(sqlx::query(sql::lease(self.backend())), &args)
             .fetch_all(&mut *tx)
-            .await?
-            .iter()
-            .map(<(i64, String, i64, Option<String>, i64) as sqlx::FromRow<_>>::from_row)
-            .collect::<Result<Vec<_>, _>>()?;
+            .await?;
         let mut claimed = None;
         let mut dead = Vec::new();
-        for (id, plan_id, seq, payload, attempts) in rows {
-            match payload {
-                Some(payload) => claimed = Some((id, plan_id, seq, payload, attempts)),
-                None => dead.push((id, plan_id, attempts)),
+        for row in &rows {
+            match LeaseRow::read(row)? {
+                LeaseRow::Claimed(c) => claimed = Some(c),
+                LeaseRow::DeadLettered {
+                    id,
+                    plan_id,
+                    attempts,
+                } => dead.push((id, plan_id, attempts)),
             }
         }
         dead_lettered(&mut tx, robot, now, &dead).await?;
-        let Some((id, plan_id, seq, payload, attempts)) = claimed else {
+        let Some(Claimed {
+            id,
+            plan_id,
+            seq,
+            payload,
+            attempts,
+        }) = claimed
+        else {
             // Nothing claimed: say why when the robot is stopped, or its
             // token no longer works.
             let state: Option<(Option<i64>, Option<String>)> =
