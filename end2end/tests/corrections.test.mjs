@@ -121,7 +121,9 @@ test('say what was not checked, then correct and complete the scene by keyboard 
   await page.getByRole('button', { name: 'Add the hazard' }).click();
   id = await newVersion(page, id);
 
-  // Place the person by keyboard through the fields, at their feet.
+  // Place the person by keyboard through the fields, at their feet (once
+  // the new version's page answers to input, as a person would wait for).
+  await hydrated(page);
   await page.locator('#place-what').selectOption('person');
   await page.locator('#place-x').focus();
   await page.keyboard.type('231');
