@@ -227,6 +227,27 @@ struct Claimed {
     attempts: i64,
 }
 
+impl Claimed {
+    /// The command as its robot gets it, under `lease_token` until
+    /// `until_ms`; a payload that is no command is corrupt storage.
+    fn leased(self, lease_token: String, until_ms: i64) -> Result<Leased, StoreError> {
+        let command: Command =
+            serde_json::from_str(&self.payload).map_err(|e| StoreError::Corrupt {
+                what: "command",
+                reason: e.to_string(),
+            })?;
+        Ok(Leased {
+            id: self.id,
+            plan_id: self.plan_id,
+            seq: self.seq as u32,
+            command,
+            attempt: self.attempts as u32,
+            lease_token,
+            lease_until_ms: until_ms,
+        })
+    }
+}
+
 /// The robot's state as the fast lease saw it ([`sql::lease_fast`]).
 struct RobotState {
     /// When it was stopped, if it is.
@@ -516,14 +537,7 @@ impl Store {
             }
             return Err(QueueError::Unauthorized);
         }
-        let Some(Claimed {
-            id,
-            plan_id,
-            seq,
-            payload,
-            attempts,
-        }) = claimed
-        else {
+        let Some(claimed) = claimed else {
             if expired || waiting {
                 return Ok(Fast::Fallback);
             }
@@ -541,20 +555,14 @@ impl Store {
             // (and their plans) now, as a sweep would.
             self.fail_expired(robot, now).await?;
         }
-        let command: Command = serde_json::from_str(&payload).map_err(|e| StoreError::Corrupt {
-            what: "command",
-            reason: e.to_string(),
-        })?;
-        tracing::info!(robot = robot.0, command = id, attempt = attempts, "leased");
-        Ok(Fast::Done(Claim::Leased(Box::new(Leased {
-            id,
-            plan_id,
-            seq: seq as u32,
-            command,
-            attempt: attempts as u32,
-            lease_token,
-            lease_until_ms: until,
-        }))))
+        let leased = claimed.leased(lease_token, until)?;
+        tracing::info!(
+            robot = robot.0,
+            command = leased.id,
+            attempt = leased.attempt,
+            "leased"
+        );
+        Ok(Fast::Done(Claim::Leased(Box::new(leased))))
     }
 
     /// Fails the robot's commands whose lease expired on the last attempt,
@@ -617,14 +625,7 @@ impl Store {
             }
         }
         dead_lettered(&mut tx, robot, now, &dead).await?;
-        let Some(Claimed {
-            id,
-            plan_id,
-            seq,
-            payload,
-            attempts,
-        }) = claimed
-        else {
+        let Some(claimed) = claimed else {
             // Nothing claimed: say why when the robot is stopped, or its
             // token no longer works.
             let state: Option<(Option<i64>, Option<String>)> =
@@ -652,9 +653,9 @@ impl Store {
                 _ => Ok(Claim::Nothing),
             };
         };
-        if seq == 0
-            && attempts == 1
-            && let Some(why) = stale(&mut tx, &plan_id, now, max_plan_age_ms).await?
+        if claimed.seq == 0
+            && claimed.attempts == 1
+            && let Some(why) = stale(&mut tx, &claimed.plan_id, now, max_plan_age_ms).await?
         {
             // Undo the claim (it never reached the robot), then hold the plan.
             tx.rollback().await?;
@@ -662,8 +663,8 @@ impl Store {
             if let Some(lock) = sql::lock_robot(self.backend()) {
                 sqlx::query(lock).bind(robot.0).execute(&mut *tx).await?;
             }
-            if hold(&mut tx, &plan_id, &why, now).await? {
-                tracing::warn!(plan = plan_id, why, "plan held before delivery");
+            if hold(&mut tx, &claimed.plan_id, &why, now).await? {
+                tracing::warn!(plan = claimed.plan_id, why, "plan held before delivery");
             }
             tx.commit().await?;
             drop(turn);
@@ -673,20 +674,14 @@ impl Store {
         tx.commit().await?;
         drop(turn);
         self.durable().await?;
-        let command: Command = serde_json::from_str(&payload).map_err(|e| StoreError::Corrupt {
-            what: "command",
-            reason: e.to_string(),
-        })?;
-        tracing::info!(robot = robot.0, command = id, attempt = attempts, "leased");
-        Ok(Claim::Leased(Box::new(Leased {
-            id,
-            plan_id,
-            seq: seq as u32,
-            command,
-            attempt: attempts as u32,
-            lease_token,
-            lease_until_ms: until,
-        })))
+        let leased = claimed.leased(lease_token, until)?;
+        tracing::info!(
+            robot = robot.0,
+            command = leased.id,
+            attempt = leased.attempt,
+            "leased"
+        );
+        Ok(Claim::Leased(Box::new(leased)))
     }
 
     /// When the robot's next command becomes deliverable by itself, ms since
