@@ -15,7 +15,8 @@
 //! goes at once, and the requests that arrive while the drivers are busy
 //! wait for the next batch (so batches grow with the load, not with a timer).
 
-use crate::writer::{Job, Lists, Request, Tally, bind_all, binds, chunk, locked, renumber};
+use crate::statement::Statement;
+use crate::writer::{Job, Lists, Request, Tally, bind_all, chunk, locked};
 use sqlx::Row;
 use sqlx::any::AnyRow;
 use std::sync::{Arc, Mutex};
@@ -110,13 +111,13 @@ impl Batcher {
     /// Runs `jobs`: each kind's requests in robot-id order, in statements
     /// of up to 32 requests.
     async fn run(&self, mut jobs: Vec<Job>, pool: &sqlx::AnyPool) {
-        jobs.sort_by_key(|j| (j.request.body.as_ptr() as usize, j.request.order));
+        jobs.sort_by_key(|j| (j.request.statement.key(), j.request.order));
         let mut rest = jobs;
         while !rest.is_empty() {
-            let body = rest[0].request.body;
+            let statement = rest[0].request.statement;
             let same = rest
                 .iter()
-                .take_while(|j| std::ptr::eq(j.request.body, body))
+                .take_while(|j| std::ptr::eq(j.request.statement, statement))
                 .count();
             let tail = rest.split_off(chunk(same));
             let group = std::mem::replace(&mut rest, tail);
@@ -147,7 +148,7 @@ impl Batcher {
         pool: &sqlx::AnyPool,
     ) -> Result<Vec<Vec<AnyRow>>, sqlx::Error> {
         let k = group.len();
-        let list = self.list(group[0].request.body, k);
+        let list = self.list(group[0].request.statement, k);
         let mut query = sqlx::query(&list);
         for j in group {
             query = bind_all(query, &j.request.args);
@@ -180,16 +181,17 @@ impl Batcher {
         Ok(out)
     }
 
-    /// The statement of `k` requests of `body`, each tagged with its place.
-    fn list(&self, body: &'static str, k: usize) -> Arc<str> {
-        self.lists.get(body, k, false, || statement(body, k))
+    /// The statement of `k` requests of `statement`, each tagged with its place.
+    fn list(&self, statement: &'static Statement, k: usize) -> Arc<str> {
+        self.lists.get(statement, k, false, || joined(statement, k))
     }
 }
 
-/// `k` requests of `body` (one `SELECT`) as one statement: each request's
-/// rows with its place appended, its binds after the previous request's.
-fn statement(body: &str, k: usize) -> String {
-    let width = binds(body);
+/// `k` requests of `statement` (one `SELECT`) as one statement: each
+/// request's rows with its place appended, its binds after the previous
+/// request's.
+fn joined(statement: &Statement, k: usize) -> String {
+    let width = statement.width();
     let mut s = String::new();
     for i in 0..k {
         if i > 0 {
@@ -197,7 +199,7 @@ fn statement(body: &str, k: usize) -> String {
         }
         s.push_str(&format!(
             "SELECT q.*, {i}::BIGINT AS {PLACE} FROM ({}) q",
-            renumber(body, i * width)
+            statement.numbered(i * width)
         ));
     }
     s
@@ -205,7 +207,7 @@ fn statement(body: &str, k: usize) -> String {
 
 /// One request, a statement of its own.
 async fn alone(r: &Request, pool: &sqlx::AnyPool) -> Result<Vec<AnyRow>, sqlx::Error> {
-    once_more_if_ended(|| bind_all(sqlx::query(r.body), &r.args).fetch_all(pool)).await
+    once_more_if_ended(|| bind_all(sqlx::query(r.statement.sql()), &r.args).fetch_all(pool)).await
 }
 
 /// Whether the server ended the connection before it ran the statement
@@ -257,6 +259,7 @@ mod tests {
     use crate::Store;
     use crate::queue::{CommandStatus, Leased, Outcome, QueueError};
     use crate::robots::RobotId;
+    use crate::statement::binds;
 
     /// A fresh PostgreSQL store with `n` robots, each with a one-command
     /// plan `p<i>`; none when PostgreSQL is unreachable (said by `stores`).
@@ -377,9 +380,15 @@ mod tests {
 
     #[test]
     fn each_request_of_a_statement_has_its_own_binds_and_place() {
-        let body = "SELECT * FROM f($1, $2)";
+        binds! {
+            struct Two {
+                a: i64,
+                b: i64,
+            }
+        }
+        let s = Statement::of::<Two>("SELECT * FROM f(:a, :b)");
         assert_eq!(
-            statement(body, 3),
+            joined(&s, 3),
             "SELECT q.*, 0::BIGINT AS mars_batch FROM (SELECT * FROM f($1, $2)) q\n\
              UNION ALL SELECT q.*, 1::BIGINT AS mars_batch FROM (SELECT * FROM f($3, $4)) q\n\
              UNION ALL SELECT q.*, 2::BIGINT AS mars_batch FROM (SELECT * FROM f($5, $6)) q"

@@ -15,6 +15,7 @@ pub mod queue;
 pub mod robots;
 pub mod rooms;
 mod sql;
+mod statement;
 #[cfg(feature = "testing")]
 pub mod testing;
 pub mod users;
@@ -358,14 +359,14 @@ impl Store {
     /// then ([`batch`]). `robot` orders the requests of a batch.
     pub(crate) async fn hot(
         &self,
-        statement: &'static str,
+        statement: &'static statement::Statement,
         robot: robots::RobotId,
         args: Vec<writer::Arg>,
     ) -> Result<Vec<sqlx::any::AnyRow>, StoreError> {
         let (reply, rx) = tokio::sync::oneshot::channel();
         let job = writer::Job {
             request: writer::Request {
-                body: statement,
+                statement,
                 args,
                 order: robot.0,
             },
@@ -375,9 +376,11 @@ impl Store {
             (Some(w), Some(turns), _) => w.submit(job, turns, self.queue_pool()),
             (_, _, Some(b)) => b.submit(job, self.queue_pool()),
             _ => {
-                return Ok(writer::bind_all(sqlx::query(statement), &job.request.args)
-                    .fetch_all(self.queue_pool())
-                    .await?);
+                return Ok(
+                    writer::bind_all(sqlx::query(statement.sql()), &job.request.args)
+                        .fetch_all(self.queue_pool())
+                        .await?,
+                );
             }
         }
         let out = rx

@@ -6,12 +6,14 @@
 //! alert. Acks are idempotent; a robot never sees another robot's commands.
 
 use super::robots::{Presented, RobotId};
-use super::writer::{Arg, bind_all};
-use super::{Store, StoreError, alerts, audit, now_ms, sql};
+use super::statement::{Statement, binds};
+use super::writer::bind_all;
+use super::{Backend, Store, StoreError, alerts, audit, now_ms, sql};
 use mars_core::command::Command;
 use mars_wire::PlanStatus;
 use rand::RngCore;
-use sqlx::Row;
+use sqlx::{FromRow, Row};
+use std::sync::LazyLock;
 
 pub use mars_wire::{CommandState, CommandStatus, Feedback};
 
@@ -61,7 +63,7 @@ async fn dead_letter(
     robot: RobotId,
     now: i64,
 ) -> Result<usize, QueueError> {
-    let dead: Vec<(i64, String, i64)> = sqlx::query_as(
+    let dead: Vec<DeadLettered> = sqlx::query_as(
         "UPDATE commands SET status = $3, result = 'lease expired on the last attempt', updated_ms = $2
          WHERE robot_id = $1 AND status = $4 AND lease_until_ms < $2 AND attempts >= max_attempts
          RETURNING id, plan_id, attempts",
@@ -77,14 +79,19 @@ async fn dead_letter(
 }
 
 /// What follows commands failing on their last lease: their plans fail, and
-/// each gets an alert and an audit line. `dead` holds id, plan, attempts.
+/// each gets an alert and an audit line.
 async fn dead_lettered(
     tx: &mut sqlx::Transaction<'_, sqlx::Any>,
     robot: RobotId,
     now: i64,
-    dead: &[(i64, String, i64)],
+    dead: &[DeadLettered],
 ) -> Result<(), QueueError> {
-    for (id, plan, attempts) in dead {
+    for DeadLettered {
+        id,
+        plan_id: plan,
+        attempts,
+    } in dead
+    {
         set_plan(tx, plan, PlanStatus::Failed, now).await?;
         alerts::raise(
             tx,
@@ -198,27 +205,8 @@ enum Fast {
     Fallback,
 }
 
-/// The binds $1 to $13 of a lease statement ([`sql::lease`], [`sql::lease_fast`]).
-fn lease_args(caller: Caller<'_>, now: i64, lease_token: &str, until: i64) -> Vec<Arg> {
-    let ([leased, queued, done, skipped], [started, waiting]) = sql::lease_statuses();
-    vec![
-        caller.robot.0.into(),
-        now.into(),
-        lease_token.into(),
-        until.into(),
-        leased.as_str().into(),
-        queued.as_str().into(),
-        done.as_str().into(),
-        skipped.as_str().into(),
-        started.as_str().into(),
-        waiting.as_str().into(),
-        format!("robot:{}", caller.robot.0).into(),
-        CommandStatus::Failed.as_str().into(),
-        caller.hash().into(),
-    ]
-}
-
-/// A command a lease statement claimed.
+/// A command a lease claimed.
+#[derive(FromRow)]
 struct Claimed {
     id: i64,
     plan_id: String,
@@ -248,76 +236,57 @@ impl Claimed {
     }
 }
 
-/// The robot's state as the fast lease saw it ([`sql::lease_fast`]).
-struct RobotState {
-    /// When it was stopped, if it is.
-    stopped_ms: Option<i64>,
-    /// Whether the presented token is still its own.
-    token_ok: bool,
-    /// Whether a lease of its expired on the last attempt.
-    expired: bool,
-    /// Whether a command could be given but was not (a stale plan's first).
-    waiting: bool,
+/// A command failed on its last lease.
+#[derive(FromRow)]
+struct DeadLettered {
+    id: i64,
+    plan_id: String,
+    attempts: i64,
 }
 
-/// A row of the fast lease ([`sql::lease_fast`]): tagged `claim` or `robot`.
+/// The robot's row as the fast lease read it; each flag 1 or 0.
+#[derive(FromRow)]
+struct RobotRow {
+    /// When it was stopped, if it is, ms since the epoch.
+    stopped_ms: Option<i64>,
+    /// Whether the presented token is still its own.
+    token_ok: i64,
+    /// Whether a lease of its expired on the last attempt.
+    expired: i64,
+    /// Whether a command could be given but was not (a stale plan's first).
+    waiting: i64,
+}
+
+/// A row of the fast lease ([`LEASE_FAST_SQLITE`], `mars_lease_v7`): the
+/// command claimed (tag `claim`), or the robot's row (tag `robot`).
 enum FastRow {
     Claim(Claimed),
-    Robot(RobotState),
+    Robot(RobotRow),
 }
 
 impl FastRow {
     fn read(row: &sqlx::any::AnyRow) -> Result<Self, sqlx::Error> {
-        let tag: String = row.try_get(0)?;
-        if tag == "claim" {
-            return Ok(FastRow::Claim(Claimed {
-                id: row.try_get(1)?,
-                plan_id: row.try_get(2)?,
-                seq: row.try_get(3)?,
-                payload: row.try_get(4)?,
-                attempts: row.try_get(5)?,
-            }));
-        }
-        let flag = |i: usize| -> Result<bool, sqlx::Error> {
-            Ok(row.try_get::<Option<i64>, _>(i)?.is_some_and(|v| v != 0))
-        };
-        Ok(FastRow::Robot(RobotState {
-            stopped_ms: row.try_get(6)?,
-            token_ok: flag(7)?,
-            expired: flag(8)?,
-            waiting: flag(9)?,
-        }))
+        let tag: String = row.try_get("tag")?;
+        Ok(if tag == "claim" {
+            FastRow::Claim(Claimed::from_row(row)?)
+        } else {
+            FastRow::Robot(RobotRow::from_row(row)?)
+        })
     }
 }
 
-/// A row of the full lease ([`sql::lease`]): the command claimed, or one
-/// failed on its last lease (no payload).
+/// A row of the full lease ([`LEASE_SQLITE`], [`LEASE_POSTGRES`]): the
+/// command claimed, or one failed on its last lease (no payload).
 enum LeaseRow {
     Claimed(Claimed),
-    DeadLettered {
-        id: i64,
-        plan_id: String,
-        attempts: i64,
-    },
+    DeadLettered(DeadLettered),
 }
 
 impl LeaseRow {
     fn read(row: &sqlx::any::AnyRow) -> Result<Self, sqlx::Error> {
-        let (id, plan_id, seq, payload, attempts): (i64, String, i64, Option<String>, i64) =
-            sqlx::FromRow::from_row(row)?;
-        Ok(match payload {
-            Some(payload) => LeaseRow::Claimed(Claimed {
-                id,
-                plan_id,
-                seq,
-                payload,
-                attempts,
-            }),
-            None => LeaseRow::DeadLettered {
-                id,
-                plan_id,
-                attempts,
-            },
+        Ok(match row.try_get::<Option<String>, _>("payload")? {
+            Some(_) => LeaseRow::Claimed(Claimed::from_row(row)?),
+            None => LeaseRow::DeadLettered(DeadLettered::from_row(row)?),
         })
     }
 }
@@ -490,7 +459,7 @@ impl Store {
         Ok(None)
     }
 
-    /// The common lease in one round trip ([`sql::lease_fast`]).
+    /// The common lease in one round trip ([`lease_fast`]).
     #[tracing::instrument(name = "storage.lease_fast", level = "debug", skip_all, fields(robot = caller.robot.0))]
     async fn lease_fast(
         &self,
@@ -502,11 +471,16 @@ impl Store {
         let now = now_ms();
         let lease_token = token();
         let until = now + lease_ms;
-        let mut args = lease_args(caller, now, &lease_token, until);
-        args.push(now.saturating_sub(max_plan_age_ms).into());
-        let rows = self
-            .hot(sql::lease_fast(self.backend()), robot, args)
-            .await?;
+        let statement = lease_fast(self.backend());
+        let fresh_since = now.saturating_sub(max_plan_age_ms);
+        let args = statement.args(LeaseBinds::new(
+            caller,
+            now,
+            &lease_token,
+            until,
+            fresh_since,
+        ));
+        let rows = self.hot(statement, robot, args).await?;
         let mut claimed = None;
         let mut state = None;
         for row in &rows {
@@ -515,7 +489,7 @@ impl Store {
                 FastRow::Robot(r) => state = Some(r),
             }
         }
-        let Some(RobotState {
+        let Some(RobotRow {
             stopped_ms: stopped,
             token_ok,
             expired,
@@ -531,7 +505,8 @@ impl Store {
                 None => Ok(Fast::Done(Claim::Nothing)),
             };
         };
-        if !token_ok {
+        let (expired, waiting) = (expired != 0, waiting != 0);
+        if token_ok == 0 {
             if let Some(h) = caller.hash {
                 self.tokens.forget(h);
             }
@@ -608,8 +583,9 @@ impl Store {
         let until = now + lease_ms;
         // All statements' rows are read (a multi-statement SQLite query stops
         // where its reader stops).
-        let args = lease_args(caller, now, &lease_token, until);
-        let rows = bind_all(sqlx::query(sql::lease(self.backend())), &args)
+        let statement = lease(self.backend());
+        let args = statement.args(LeaseBinds::new(caller, now, &lease_token, until, 0));
+        let rows = bind_all(sqlx::query(statement.sql()), &args)
             .fetch_all(&mut *tx)
             .await?;
         let mut claimed = None;
@@ -617,11 +593,7 @@ impl Store {
         for row in &rows {
             match LeaseRow::read(row)? {
                 LeaseRow::Claimed(c) => claimed = Some(c),
-                LeaseRow::DeadLettered {
-                    id,
-                    plan_id,
-                    attempts,
-                } => dead.push((id, plan_id, attempts)),
+                LeaseRow::DeadLettered(d) => dead.push(d),
             }
         }
         dead_lettered(&mut tx, robot, now, &dead).await?;
@@ -850,29 +822,12 @@ impl Store {
         };
         if *outcome == Outcome::Succeeded {
             // The common case in one round trip: done under the live lease.
-            let ([done, leased, skipped], [plan_done, queued, running, failed]) =
-                sql::ack_statuses();
-            let args: Vec<Arg> = vec![
-                done.as_str().into(),
-                now.into(),
-                id.into(),
-                robot.0.into(),
-                lease_token.into(),
-                leased.as_str().into(),
-                skipped.as_str().into(),
-                plan_done.as_str().into(),
-                queued.as_str().into(),
-                running.as_str().into(),
-                failed.as_str().into(),
-                format!("robot:{}", robot.0).into(),
-                caller.hash().into(),
-            ];
-            let acked = self
-                .hot(sql::ack_succeeded(self.backend()), robot, args)
-                .await?;
+            let statement = ack_succeeded(self.backend());
+            let args = statement.args(AckBinds::new(caller, now, id, lease_token));
+            let acked = self.hot(statement, robot, args).await?;
             if !acked.is_empty() {
                 self.durable().await?;
-                tracing::info!(robot = robot.0, command = id, status = %done, "acked");
+                tracing::info!(robot = robot.0, command = id, status = %CommandStatus::Done, "acked");
                 return Ok(Acked::Recorded);
             }
             // Nothing changed: look closer below.
@@ -1172,4 +1127,456 @@ async fn hold(
     .await?;
     audit(&mut **tx, "mars", "hold", &format!("plan:{plan_id}"), why).await?;
     Ok(true)
+}
+
+// The lease and the successful ack: the statements of the queue's hot
+// path, their binds by name and the values they take. SQLite runs each
+// as statements separated by `;` (the writer joins the requests waiting
+// for the write turn in one transaction); PostgreSQL runs one statement,
+// a call of a function its migrations made (the batcher joins the calls
+// waiting together), except the full lease, which runs in its caller's
+// transaction.
+
+binds! {
+    /// The values of a lease, in the order of `mars_lease_v7`'s parameters.
+    struct LeaseBinds {
+        robot: i64,
+        /// Now, ms since the epoch.
+        now: i64,
+        /// The new lease's token.
+        token: String,
+        /// When the new lease ends, ms since the epoch.
+        until: i64,
+        leased: &'static str,
+        queued: &'static str,
+        done: &'static str,
+        skipped: &'static str,
+        plan_running: &'static str,
+        plan_queued: &'static str,
+        actor: String,
+        failed: &'static str,
+        /// The presented token's hash; none for a caller inside the process.
+        token_hash: Option<String>,
+        /// The oldest view of the home a plan's first delivery may have been
+        /// approved on, ms since the epoch (the fast lease only).
+        fresh_since: i64,
+    }
+}
+
+impl LeaseBinds {
+    fn new(caller: Caller<'_>, now: i64, token: &str, until: i64, fresh_since: i64) -> Self {
+        LeaseBinds {
+            robot: caller.robot.0,
+            now,
+            token: token.to_owned(),
+            until,
+            leased: CommandStatus::Leased.as_str(),
+            queued: CommandStatus::Queued.as_str(),
+            done: CommandStatus::Done.as_str(),
+            skipped: CommandStatus::Skipped.as_str(),
+            plan_running: PlanStatus::InProgress.as_str(),
+            plan_queued: PlanStatus::Queued.as_str(),
+            actor: format!("robot:{}", caller.robot.0),
+            failed: CommandStatus::Failed.as_str(),
+            token_hash: caller.hash(),
+            fresh_since,
+        }
+    }
+}
+
+binds! {
+    /// The values of a successful ack, in the order of `mars_ack_v9`'s parameters.
+    struct AckBinds {
+        done: &'static str,
+        /// Now, ms since the epoch.
+        now: i64,
+        /// The command.
+        id: i64,
+        robot: i64,
+        /// The lease token the robot presents.
+        token: String,
+        leased: &'static str,
+        skipped: &'static str,
+        plan_done: &'static str,
+        plan_queued: &'static str,
+        plan_running: &'static str,
+        plan_failed: &'static str,
+        actor: String,
+        /// The presented token's hash; none for a caller inside the process.
+        token_hash: Option<String>,
+    }
+}
+
+impl AckBinds {
+    fn new(caller: Caller<'_>, now: i64, id: i64, token: &str) -> Self {
+        AckBinds {
+            done: CommandStatus::Done.as_str(),
+            now,
+            id,
+            robot: caller.robot.0,
+            token: token.to_owned(),
+            leased: CommandStatus::Leased.as_str(),
+            skipped: CommandStatus::Skipped.as_str(),
+            plan_done: PlanStatus::Done.as_str(),
+            plan_queued: PlanStatus::Queued.as_str(),
+            plan_running: PlanStatus::InProgress.as_str(),
+            plan_failed: PlanStatus::Failed.as_str(),
+            actor: format!("robot:{}", caller.robot.0),
+            token_hash: caller.hash(),
+        }
+    }
+}
+
+/// The statuses of commands still to run, as the partial index
+/// `commands_active` names them: written out, so a planner can tell that
+/// a query asking for them may use the index.
+macro_rules! active {
+    () => {
+        "'queued', 'leased'"
+    };
+}
+
+/// The robot's next deliverable command, if any (in parentheses, without
+/// the robot's own conditions): queued, or leased with an expired lease
+/// and attempts left; the first of its plan not yet done or skipped; only
+/// while the robot holds no live lease. PostgreSQL adds its row lock. It
+/// walks the robot's commands still to run in id order
+/// (`commands_active`), so its cost does not grow with the robot's history.
+macro_rules! candidate {
+    ($lock:literal) => {
+        concat!(
+            "(SELECT c.id FROM commands c
+        WHERE c.robot_id = :robot AND c.status IN (",
+            active!(),
+            ")
+          AND (c.status = :queued OR (c.status = :leased AND c.lease_until_ms < :now AND c.attempts < c.max_attempts))
+          AND NOT EXISTS (SELECT 1 FROM commands p WHERE p.plan_id = c.plan_id AND p.seq < c.seq AND p.status NOT IN (:done, :skipped))
+          AND NOT EXISTS (SELECT 1 FROM commands l WHERE l.robot_id = :robot AND l.status = :leased AND l.lease_until_ms >= :now)
+        ORDER BY c.id LIMIT 1",
+            $lock,
+            ")"
+        )
+    };
+}
+
+/// The robot takes commands: not stopped, in service, and the presented
+/// token (when there is one) is still its own.
+macro_rules! ready {
+    () => {
+        "EXISTS (SELECT 1 FROM robots r WHERE r.id = :robot AND r.stopped_ms IS NULL AND r.out_of_service_ms IS NULL
+            AND (:token_hash IS NULL OR r.token_hash = :token_hash))"
+    };
+}
+
+/// Fails the robot's commands whose lease expired on the last attempt.
+macro_rules! dead_letter {
+    () => {
+        "UPDATE commands SET status = :failed, result = 'lease expired on the last attempt', updated_ms = :now
+    WHERE robot_id = :robot AND status = :leased AND lease_until_ms < :now AND attempts >= max_attempts"
+    };
+}
+
+/// The claim's update, up to its RETURNING.
+macro_rules! claim {
+    ($lock:literal) => {
+        concat!(
+            "UPDATE commands SET status = :leased, attempts = attempts + 1,
+        lease_token = :token, lease_until_ms = :until, updated_ms = :now
+    WHERE id = ",
+            candidate!($lock),
+            " AND ",
+            ready!()
+        )
+    };
+}
+
+/// The plan starts on its first command's first delivery, and the audit
+/// log gets the lease's line (SQLite: after the claim, which they find by
+/// its fresh token).
+macro_rules! leased_sqlite {
+    () => {
+        "UPDATE plans SET status = :plan_running, updated_ms = :now
+    WHERE status = :plan_queued AND id = (
+        SELECT plan_id FROM commands WHERE robot_id = :robot AND status = :leased AND lease_token = :token AND attempts = 1);
+    INSERT INTO audit (at_ms, actor, action, subject, detail)
+    SELECT :now, :actor, 'lease', 'command:' || id, 'attempt ' || attempts
+    FROM commands WHERE robot_id = :robot AND status = :leased AND lease_token = :token"
+    };
+}
+
+/// A plan's first delivery is claimed only when the plan is fresh, by the
+/// conditions of the staleness check ([`stale`]): its view of the home
+/// not older than `fresh_since`, and no newer analysis of another photo of
+/// its room.
+macro_rules! fresh {
+    () => {
+        "
+      AND (seq > 0 OR attempts > 0 OR NOT EXISTS (
+        SELECT 1 FROM plans p JOIN analyses a ON a.id = p.analysis_id
+        WHERE p.id = commands.plan_id
+          AND (COALESCE(p.accepted_ms, a.created_ms) < :fresh_since OR EXISTS (
+            SELECT 1 FROM analyses b
+            WHERE a.room_id IS NOT NULL AND b.room_id = a.room_id
+              AND b.created_ms > COALESCE(p.accepted_ms, a.created_ms)
+              AND COALESCE(b.root_id, b.id) <> COALESCE(a.root_id, a.id)))))"
+    };
+}
+
+/// The full lease on SQLite, in its caller's transaction: claims the
+/// robot's next command ([`candidate`]) when the robot is [`ready`]; in
+/// the same round trip the robot's commands whose lease expired on the
+/// last attempt fail (their rows come back with no payload, for the caller
+/// to fail their plans and alert; they never change what is claimed, as a
+/// failed command blocks its plan as its lease did), the plan starts on
+/// the command's first delivery and the audit log gets its `lease` line.
+/// The first statement is a write, which takes the write lock; the ones
+/// after the claim find the claimed row by its fresh token. Rows of
+/// [`LeaseRow`].
+static LEASE_SQLITE: LazyLock<Statement> = LazyLock::new(|| {
+    Statement::of::<LeaseBinds>(concat!(
+        dead_letter!(),
+        "
+    RETURNING id, plan_id, seq, NULL AS payload, attempts;
+    ",
+        claim!(""),
+        "
+    RETURNING id, plan_id, seq, payload, attempts;
+    ",
+        leased_sqlite!()
+    ))
+});
+
+/// The full lease on PostgreSQL: as [`LEASE_SQLITE`], one statement whose
+/// parts read the claim's rows, skipping rows another transaction holds.
+static LEASE_POSTGRES: LazyLock<Statement> = LazyLock::new(|| {
+    Statement::of::<LeaseBinds>(concat!(
+        "WITH dead AS (",
+        dead_letter!(),
+        "
+    RETURNING id, plan_id, seq, attempts),
+claim AS (
+    ",
+        claim!(" FOR UPDATE SKIP LOCKED"),
+        "
+    RETURNING id, plan_id, seq, payload, attempts),
+started AS (
+    UPDATE plans SET status = :plan_running, updated_ms = :now
+    WHERE status = :plan_queued AND id IN (SELECT plan_id FROM claim WHERE attempts = 1)),
+logged AS (
+    INSERT INTO audit (at_ms, actor, action, subject, detail)
+    SELECT :now, :actor, 'lease', 'command:' || id, 'attempt ' || attempts FROM claim)
+SELECT id, plan_id, seq, payload, attempts FROM claim
+UNION ALL SELECT id, plan_id, seq, NULL, attempts FROM dead"
+    ))
+});
+
+/// The full lease of the backend.
+fn lease(b: Backend) -> &'static Statement {
+    match b {
+        Backend::Sqlite => &LEASE_SQLITE,
+        Backend::Postgres => &LEASE_POSTGRES,
+    }
+}
+
+/// The `robot` row of the fast lease on SQLite, after its claim.
+macro_rules! robot_row {
+    () => {
+        concat!(
+            "SELECT 'robot' AS tag, NULL AS id, NULL AS plan_id, NULL AS seq, NULL AS payload, NULL AS attempts,
+        stopped_ms,
+        CASE WHEN :token_hash IS NULL OR token_hash = :token_hash THEN 1 ELSE 0 END AS token_ok,
+        CASE WHEN EXISTS (SELECT 1 FROM commands WHERE robot_id = :robot AND status = :leased AND lease_until_ms < :now AND attempts >= max_attempts) THEN 1 ELSE 0 END AS expired,
+        CASE WHEN out_of_service_ms IS NULL AND ",
+            candidate!(""),
+            " IS NOT NULL THEN 1 ELSE 0 END AS waiting
+    FROM robots WHERE id = :robot"
+        )
+    };
+}
+
+/// The common lease in one round trip: the claim of the full lease,
+/// except that a plan's first delivery is claimed only when the plan is
+/// [`fresh`], and dead letters are not failed here. Rows of [`FastRow`]:
+/// the claim, when there was one; then the robot's row (none when the
+/// robot is gone). When that row asks for more (a lease expired on its
+/// last attempt, or a stale plan's first command waits), the caller falls
+/// back to the full lease.
+static LEASE_FAST_SQLITE: LazyLock<Statement> = LazyLock::new(|| {
+    Statement::of::<LeaseBinds>(concat!(
+        claim!(""),
+        fresh!(),
+        "
+    RETURNING 'claim' AS tag, id, plan_id, seq, payload, attempts,
+        NULL AS stopped_ms, NULL AS token_ok, NULL AS expired, NULL AS waiting;
+    ",
+        leased_sqlite!(),
+        ";
+    ",
+        robot_row!()
+    ))
+});
+
+/// The fast lease on PostgreSQL: `mars_lease_v7` (migrations 7 and 8),
+/// which takes the robot's row lock and then claims, each statement seeing
+/// what committed before it, and answers the rows of [`LEASE_FAST_SQLITE`].
+static LEASE_FAST_POSTGRES: LazyLock<Statement> = LazyLock::new(|| {
+    Statement::of::<LeaseBinds>(
+        "SELECT * FROM mars_lease_v7(:robot, :now, :token, :until, :leased, :queued, :done, :skipped,
+            :plan_running, :plan_queued, :actor, :failed, :token_hash, :fresh_since)",
+    )
+});
+
+/// The fast lease of the backend.
+fn lease_fast(b: Backend) -> &'static Statement {
+    match b {
+        Backend::Sqlite => &LEASE_FAST_SQLITE,
+        Backend::Postgres => &LEASE_FAST_POSTGRES,
+    }
+}
+
+/// The command is live under the lease token, for a robot that still holds
+/// the presented token.
+macro_rules! acked_live {
+    () => {
+        "id = :id AND robot_id = :robot AND lease_token = :token AND status = :leased
+      AND EXISTS (SELECT 1 FROM robots r WHERE r.id = :robot AND (:token_hash IS NULL OR r.token_hash = :token_hash))"
+    };
+}
+
+/// A successful ack of a command the robot holds under this lease token,
+/// in one round trip: the command is done; its plan is done when none of
+/// its other commands is left to run; the audit log gets its `ack` line.
+/// Answers the plan's id when the command was leased under the token to a
+/// robot still holding the presented token, and no row, having changed
+/// nothing, otherwise (then the caller looks closer: a repeated ack, a
+/// cancelled command, a stale lease, a revoked token). Every part tests
+/// the command's state before the ack, so none needs a rollback of its own.
+static ACK_SQLITE: LazyLock<Statement> = LazyLock::new(|| {
+    Statement::of::<AckBinds>(concat!(
+        "INSERT INTO audit (at_ms, actor, action, subject, detail)
+    SELECT :now, :actor, 'ack', 'command:' || :id, :done FROM commands WHERE ",
+        acked_live!(),
+        ";
+    UPDATE plans SET status = :plan_done, updated_ms = :now
+    WHERE status IN (:plan_queued, :plan_running, :plan_failed) AND id = (SELECT plan_id FROM commands WHERE ",
+        acked_live!(),
+        ")
+      AND NOT EXISTS (SELECT 1 FROM commands c WHERE c.plan_id = plans.id AND c.id <> :id AND c.status NOT IN (:done, :skipped));
+    UPDATE commands SET status = :done, result = '', updated_ms = :now WHERE ",
+        acked_live!(),
+        "
+    RETURNING plan_id"
+    ))
+});
+
+/// The successful ack on PostgreSQL: `mars_ack_v9` (migration 9), the same
+/// in one statement.
+static ACK_POSTGRES: LazyLock<Statement> = LazyLock::new(|| {
+    Statement::of::<AckBinds>(
+        "SELECT * FROM mars_ack_v9(:done, :now, :id, :robot, :token, :leased, :skipped,
+            :plan_done, :plan_queued, :plan_running, :plan_failed, :actor, :token_hash)",
+    )
+});
+
+/// The successful ack of the backend.
+fn ack_succeeded(b: Backend) -> &'static Statement {
+    match b {
+        Backend::Sqlite => &ACK_SQLITE,
+        Backend::Postgres => &ACK_POSTGRES,
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::expect_used)]
+mod tests {
+    use super::*;
+    use crate::writer::Arg;
+
+    #[test]
+    fn every_statement_names_only_values_of_its_binds() {
+        for (name, s) in [
+            ("lease, SQLite", &*LEASE_SQLITE),
+            ("lease, PostgreSQL", &*LEASE_POSTGRES),
+            ("fast lease, SQLite", &*LEASE_FAST_SQLITE),
+            ("fast lease, PostgreSQL", &*LEASE_FAST_POSTGRES),
+            ("ack, SQLite", &*ACK_SQLITE),
+            ("ack, PostgreSQL", &*ACK_POSTGRES),
+        ] {
+            assert!(s.unknown().is_empty(), "{name}: {:?}", s.unknown());
+        }
+        // The functions take every value, in their parameters' order.
+        assert_eq!(LEASE_FAST_POSTGRES.width(), 14);
+        assert!(
+            LEASE_FAST_POSTGRES
+                .sql()
+                .contains("($1, $2, $3, $4, $5, $6, $7, $8,")
+        );
+        assert_eq!(ACK_POSTGRES.width(), 13);
+    }
+
+    #[test]
+    fn the_statuses_written_out_are_the_queues_own() {
+        assert_eq!(
+            active!(),
+            format!(
+                "'{}', '{}'",
+                CommandStatus::Queued.as_str(),
+                CommandStatus::Leased.as_str()
+            )
+        );
+    }
+
+    /// The plan of the lease's search for the robot's next command, as the
+    /// database would run it with any values (PostgreSQL: its generic plan).
+    async fn candidate_plan(backend: Backend, store: &crate::Store) -> String {
+        let search = Statement::of::<LeaseBinds>(concat!("SELECT ", candidate!("")));
+        let robot = RobotId(1);
+        let args = search.args(LeaseBinds::new(Caller::trusted(robot), 1, "", 1, 0));
+        let mut conn = store.pool().acquire().await.expect("connection");
+        let rows: Vec<String> = match backend {
+            Backend::Sqlite => {
+                let rows: Vec<(i64, i64, i64, String)> = bind_all(
+                    sqlx::query(&format!("EXPLAIN QUERY PLAN {}", search.sql())),
+                    &args,
+                )
+                .fetch_all(&mut *conn)
+                .await
+                .expect("explain")
+                .iter()
+                .map(|r| FromRow::from_row(r).expect("a plan row"))
+                .collect();
+                rows.into_iter().map(|r| r.3).collect()
+            }
+            Backend::Postgres => {
+                let values: Vec<String> = args
+                    .iter()
+                    .map(|a| match a {
+                        Arg::Int(v) => v.to_string(),
+                        Arg::Text(t) => format!("'{t}'"),
+                        Arg::Null => "NULL".into(),
+                    })
+                    .collect();
+                sqlx::raw_sql(&format!(
+                    "PREPARE cand AS {}; SET plan_cache_mode = force_generic_plan",
+                    search.sql()
+                ))
+                .execute(&mut *conn)
+                .await
+                .expect("prepare");
+                sqlx::query_scalar(&format!("EXPLAIN EXECUTE cand({})", values.join(", ")))
+                    .fetch_all(&mut *conn)
+                    .await
+                    .expect("explain")
+            }
+        };
+        rows.join("\n")
+    }
+
+    #[tokio::test]
+    async fn a_lease_looks_only_at_the_robots_commands_still_to_run() {
+        for (name, store) in crate::testing::stores().await {
+            let plan = candidate_plan(store.backend(), &store).await;
+            assert!(plan.contains("commands_active"), "{name}: {plan}");
+        }
+    }
 }

@@ -2,7 +2,6 @@
 //! between SQLite and PostgreSQL.
 
 use super::Backend;
-use mars_wire::{CommandStatus, PlanStatus};
 
 /// The first migration: robots, the command queue, the audit log, alerts.
 /// `{ID}` is the backend's identity column.
@@ -400,193 +399,21 @@ pub fn migration_lock(b: Backend) -> Option<&'static str> {
     }
 }
 
-/// Claims the robot's next deliverable command: queued, or leased with an
-/// expired lease and attempts left; the first of its plan not yet done (or
-/// skipped); only while the robot holds no live lease, is not stopped, is
-/// in service and (when $13 is a token hash) still holds that token. In the
-/// same round trip the robot's commands whose lease expired on the last
-/// attempt fail (their rows come back with no payload, for the caller to
-/// fail their plans and alert; they never change what is claimed, as a
-/// failed command blocks its plan as its lease did), the plan starts (on
-/// the command's first delivery) and the audit log gets its `lease` line.
-/// SQLite runs the statements one after another in the caller's
-/// transaction (the first a write, which takes the write lock; a statement
-/// after the claim finds the claimed row by its fresh token); PostgreSQL
-/// runs one statement whose parts read the claim's rows, and skips rows
-/// another transaction holds. Returns rows of id, plan, seq, payload (none
-/// for a failed one), attempts. Binds: $1 robot, $2 now ms, $3 token,
-/// $4 lease until ms, the command statuses $5 leased, $6 queued, $7 done,
-/// $8 skipped, the plan statuses $9 in progress and $10 queued
-/// ([`lease_statuses`]), $11 the actor, $12 the status failed, $13 the
-/// presented token's hash (NULL for a caller inside the process).
-pub fn lease(b: Backend) -> &'static str {
-    match b {
-        Backend::Sqlite => LEASE_SQLITE,
-        Backend::Postgres => LEASE_POSTGRES,
-    }
-}
+// The queue's stored functions on PostgreSQL, as their migrations made
+// them. A migration is history: its text never changes once released, so
+// a database made today gets what an older one got then. What they do,
+// and how the queue calls them, is in `queue.rs`.
 
-/// The statuses of commands still to run, as the partial index
-/// `commands_active` (migration 8) names them: written out, so a planner
-/// can tell that a query asking for them may use the index.
-macro_rules! active {
+/// The fast lease's function (see `queue.rs`, the fast lease), after its
+/// `CREATE` or `CREATE OR REPLACE`. Its parameters, in order: robot, now
+/// ms, lease token, lease end ms, the command statuses leased, queued,
+/// done, skipped, the plan statuses in progress and queued, the actor,
+/// the command status failed, the presented token's hash (NULL for a
+/// caller inside the process), and the oldest view of the home a plan's
+/// first delivery may have been approved on, ms.
+macro_rules! lease_function_v7 {
     () => {
-        "'queued', 'leased'"
-    };
-}
-
-/// The robot's next deliverable command, if any (in parentheses, without
-/// the robot's own conditions); PostgreSQL adds its row lock. It walks the
-/// robot's commands still to run in id order (`commands_active`), so its
-/// cost does not grow with the robot's history.
-macro_rules! candidate {
-    ($lock:literal) => {
-        concat!(
-            "(SELECT c.id FROM commands c
-        WHERE c.robot_id = $1 AND c.status IN (",
-            active!(),
-            ")
-          AND (c.status = $6 OR (c.status = $5 AND c.lease_until_ms < $2 AND c.attempts < c.max_attempts))
-          AND NOT EXISTS (SELECT 1 FROM commands p WHERE p.plan_id = c.plan_id AND p.seq < c.seq AND p.status NOT IN ($7, $8))
-          AND NOT EXISTS (SELECT 1 FROM commands l WHERE l.robot_id = $1 AND l.status = $5 AND l.lease_until_ms >= $2)
-        ORDER BY c.id LIMIT 1",
-            $lock,
-            ")"
-        )
-    };
-}
-
-/// The robot takes commands: not stopped, in service, and the presented
-/// token ($13, when not NULL) is still its own.
-macro_rules! ready {
-    () => {
-        "EXISTS (SELECT 1 FROM robots r WHERE r.id = $1 AND r.stopped_ms IS NULL AND r.out_of_service_ms IS NULL
-            AND ($13 IS NULL OR r.token_hash = $13))"
-    };
-}
-
-/// Fails the robot's commands whose lease expired on the last attempt.
-macro_rules! dead_letter {
-    () => {
-        "UPDATE commands SET status = $12, result = 'lease expired on the last attempt', updated_ms = $2
-    WHERE robot_id = $1 AND status = $5 AND lease_until_ms < $2 AND attempts >= max_attempts"
-    };
-}
-
-/// The claim's update, up to its RETURNING.
-macro_rules! claim {
-    ($lock:literal) => {
-        concat!(
-            "UPDATE commands SET status = $5, attempts = attempts + 1,
-        lease_token = $3, lease_until_ms = $4, updated_ms = $2
-    WHERE id = ",
-            candidate!($lock),
-            " AND ",
-            ready!()
-        )
-    };
-}
-
-/// The plan starts on its first command's first delivery, and the audit
-/// log gets the lease's line (SQLite: after the claim, which they find by
-/// its fresh token).
-macro_rules! leased_sqlite {
-    () => {
-        "UPDATE plans SET status = $9, updated_ms = $2
-    WHERE status = $10 AND id = (
-        SELECT plan_id FROM commands WHERE robot_id = $1 AND status = $5 AND lease_token = $3 AND attempts = 1);
-    INSERT INTO audit (at_ms, actor, action, subject, detail)
-    SELECT $2, $11, 'lease', 'command:' || id, 'attempt ' || attempts
-    FROM commands WHERE robot_id = $1 AND status = $5 AND lease_token = $3"
-    };
-}
-
-const LEASE_SQLITE: &str = concat!(
-    dead_letter!(),
-    "
-    RETURNING id, plan_id, seq, NULL AS payload, attempts;
-    ",
-    claim!(""),
-    "
-    RETURNING id, plan_id, seq, payload, attempts;
-    ",
-    leased_sqlite!()
-);
-
-/// A plan's first delivery is claimed only when the plan is fresh, by the
-/// conditions of the staleness check: its view of the home not older than
-/// $14 ms since the epoch, and no newer analysis of another photo of its room.
-macro_rules! fresh {
-    () => {
-        "
-      AND (seq > 0 OR attempts > 0 OR NOT EXISTS (
-        SELECT 1 FROM plans p JOIN analyses a ON a.id = p.analysis_id
-        WHERE p.id = commands.plan_id
-          AND (COALESCE(p.accepted_ms, a.created_ms) < $14 OR EXISTS (
-            SELECT 1 FROM analyses b
-            WHERE a.room_id IS NOT NULL AND b.room_id = a.room_id
-              AND b.created_ms > COALESCE(p.accepted_ms, a.created_ms)
-              AND COALESCE(b.root_id, b.id) <> COALESCE(a.root_id, a.id)))))"
-    };
-}
-
-/// The `robot` row of the fast lease, after its claim.
-macro_rules! robot_row {
-    () => {
-        concat!(
-            "SELECT 'robot', NULL, NULL, NULL, NULL, NULL, stopped_ms,
-        CASE WHEN $13 IS NULL OR token_hash = $13 THEN 1 ELSE 0 END,
-        CASE WHEN EXISTS (SELECT 1 FROM commands WHERE robot_id = $1 AND status = $5 AND lease_until_ms < $2 AND attempts >= max_attempts) THEN 1 ELSE 0 END,
-        CASE WHEN out_of_service_ms IS NULL AND ",
-            candidate!(""),
-            " IS NOT NULL THEN 1 ELSE 0 END
-    FROM robots WHERE id = $1"
-        )
-    };
-}
-
-/// The common lease in one round trip: the claim of [`lease`], except
-/// that a plan's first delivery is claimed only when the plan is fresh
-/// (see `fresh!`), and dead letters are not failed here. SQLite: the
-/// statements of one request, which the queue's writer runs in a
-/// transaction shared with the other requests waiting then (`Writer`);
-/// PostgreSQL: the function `mars_lease_v7` (the
-/// seventh migration), which takes the robot's row lock and then claims,
-/// each statement seeing what committed before it. Rows of ten columns:
-/// `claim` with id, plan, seq, payload, attempts when one was claimed;
-/// then one `robot` row (none when the robot is gone) with, in columns 6
-/// to 9, the robot's stop time, whether the presented token is still its
-/// own, whether any of its leases expired on the last attempt, and whether
-/// there is a command it could be given but was not (a stale plan's
-/// first), each 1 or 0. When that row asks for more, the caller falls back
-/// to the transaction of [`lease`]. Binds as [`lease`], and $14.
-pub fn lease_fast(b: Backend) -> &'static str {
-    match b {
-        Backend::Sqlite => LEASE_SQLITE_FAST,
-        Backend::Postgres => {
-            "SELECT * FROM mars_lease_v7($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13, $14)"
-        }
-    }
-}
-
-const LEASE_SQLITE_FAST: &str = concat!(
-    claim!(""),
-    fresh!(),
-    "
-    RETURNING 'claim', id, plan_id, seq, payload, attempts, NULL, NULL, NULL, NULL;
-    ",
-    leased_sqlite!(),
-    ";
-    ",
-    robot_row!()
-);
-
-/// The fast lease's function on PostgreSQL (`$create`: CREATE, or CREATE
-/// OR REPLACE).
-macro_rules! lease_function {
-    ($create:literal) => {
-        concat!(
-    $create, " FUNCTION mars_lease_v7(BIGINT, BIGINT, TEXT, BIGINT, TEXT, TEXT, TEXT, TEXT,
+        r#" FUNCTION mars_lease_v7(BIGINT, BIGINT, TEXT, BIGINT, TEXT, TEXT, TEXT, TEXT,
         TEXT, TEXT, TEXT, TEXT, TEXT, BIGINT)
     RETURNS TABLE (tag TEXT, id BIGINT, plan_id TEXT, seq BIGINT, payload TEXT, attempts BIGINT,
         stopped_ms BIGINT, token_ok BIGINT, expired BIGINT, waiting BIGINT)
@@ -606,10 +433,23 @@ macro_rules! lease_function {
     END IF;
     IF r_token AND r_stopped IS NULL AND r_out IS NULL THEN
     RETURN QUERY WITH claim AS (
-    ",
-    claim!(" FOR UPDATE SKIP LOCKED"),
-    fresh!(),
-    "
+    UPDATE commands SET status = $5, attempts = attempts + 1,
+        lease_token = $3, lease_until_ms = $4, updated_ms = $2
+    WHERE id = (SELECT c.id FROM commands c
+        WHERE c.robot_id = $1 AND c.status IN ('queued', 'leased')
+          AND (c.status = $6 OR (c.status = $5 AND c.lease_until_ms < $2 AND c.attempts < c.max_attempts))
+          AND NOT EXISTS (SELECT 1 FROM commands p WHERE p.plan_id = c.plan_id AND p.seq < c.seq AND p.status NOT IN ($7, $8))
+          AND NOT EXISTS (SELECT 1 FROM commands l WHERE l.robot_id = $1 AND l.status = $5 AND l.lease_until_ms >= $2)
+        ORDER BY c.id LIMIT 1 FOR UPDATE SKIP LOCKED) AND EXISTS (SELECT 1 FROM robots r WHERE r.id = $1 AND r.stopped_ms IS NULL AND r.out_of_service_ms IS NULL
+            AND ($13 IS NULL OR r.token_hash = $13))
+      AND (seq > 0 OR attempts > 0 OR NOT EXISTS (
+        SELECT 1 FROM plans p JOIN analyses a ON a.id = p.analysis_id
+        WHERE p.id = commands.plan_id
+          AND (COALESCE(p.accepted_ms, a.created_ms) < $14 OR EXISTS (
+            SELECT 1 FROM analyses b
+            WHERE a.room_id IS NOT NULL AND b.room_id = a.room_id
+              AND b.created_ms > COALESCE(p.accepted_ms, a.created_ms)
+              AND COALESCE(b.root_id, b.id) <> COALESCE(a.root_id, a.id)))))
     RETURNING id, plan_id, seq, payload, attempts),
 started AS (
     UPDATE plans SET status = $9, updated_ms = $2
@@ -631,19 +471,21 @@ logged AS (
     token_ok := CASE WHEN r_token THEN 1 ELSE 0 END;
     expired := CASE WHEN EXISTS (SELECT 1 FROM commands WHERE robot_id = $1 AND status = $5 AND lease_until_ms < $2 AND attempts >= max_attempts) THEN 1 ELSE 0 END;
     -- Claimed: whether it waits for another command needs no asking.
-    waiting := CASE WHEN claimed OR r_out IS NOT NULL THEN 0 WHEN ",
-    candidate!(""),
-    " IS NOT NULL THEN 1 ELSE 0 END;
+    waiting := CASE WHEN claimed OR r_out IS NOT NULL THEN 0 WHEN (SELECT c.id FROM commands c
+        WHERE c.robot_id = $1 AND c.status IN ('queued', 'leased')
+          AND (c.status = $6 OR (c.status = $5 AND c.lease_until_ms < $2 AND c.attempts < c.max_attempts))
+          AND NOT EXISTS (SELECT 1 FROM commands p WHERE p.plan_id = c.plan_id AND p.seq < c.seq AND p.status NOT IN ($7, $8))
+          AND NOT EXISTS (SELECT 1 FROM commands l WHERE l.robot_id = $1 AND l.status = $5 AND l.lease_until_ms >= $2)
+        ORDER BY c.id LIMIT 1) IS NOT NULL THEN 1 ELSE 0 END;
     RETURN NEXT;
     END
-    $lease$"
-        )
+    $lease$"#
     };
 }
 
 /// The seventh migration (PostgreSQL): the fast lease as a function, one
-/// round trip for the lock and the claim (see [`lease_fast`]).
-const V7_POSTGRES: &[&str] = &[lease_function!("CREATE")];
+/// round trip for the robot's row lock and the claim.
+const V7_POSTGRES: &[&str] = &[concat!("CREATE", lease_function_v7!())];
 
 /// The eighth migration: the index of commands still to run, by robot in
 /// id order. A lease looks for the robot's next command there; before, on
@@ -653,105 +495,34 @@ const V8: &[&str] = &[ACTIVE_INDEX];
 
 /// The eighth migration on PostgreSQL: the index, and the lease function
 /// again, to take it.
-const V8_POSTGRES: &[&str] = &[ACTIVE_INDEX, lease_function!("CREATE OR REPLACE")];
+const V8_POSTGRES: &[&str] = &[
+    ACTIVE_INDEX,
+    concat!("CREATE OR REPLACE", lease_function_v7!()),
+];
 
-const ACTIVE_INDEX: &str = concat!(
-    "CREATE INDEX commands_active ON commands (robot_id, id) WHERE status IN (",
-    active!(),
-    ")"
-);
+/// The statuses in it are the queue's own (`queue.rs`, `active!`).
+const ACTIVE_INDEX: &str =
+    "CREATE INDEX commands_active ON commands (robot_id, id) WHERE status IN ('queued', 'leased')";
 
-const LEASE_POSTGRES: &str = concat!(
-    "WITH dead AS (",
-    dead_letter!(),
-    "
-    RETURNING id, plan_id, seq, attempts),
-claim AS (
-    ",
-    claim!(" FOR UPDATE SKIP LOCKED"),
-    "
-    RETURNING id, plan_id, seq, payload, attempts),
-started AS (
-    UPDATE plans SET status = $9, updated_ms = $2
-    WHERE status = $10 AND id IN (SELECT plan_id FROM claim WHERE attempts = 1)),
-logged AS (
-    INSERT INTO audit (at_ms, actor, action, subject, detail)
-    SELECT $2, $11, 'lease', 'command:' || id, 'attempt ' || attempts FROM claim)
-SELECT id, plan_id, seq, payload, attempts FROM claim
-UNION ALL SELECT id, plan_id, seq, NULL, attempts FROM dead"
-);
-
-/// The statuses [`lease`] binds as $5 to $10 (and $12, [`CommandStatus::Failed`]).
-pub const fn lease_statuses() -> ([CommandStatus; 4], [PlanStatus; 2]) {
-    (
-        [
-            CommandStatus::Leased,
-            CommandStatus::Queued,
-            CommandStatus::Done,
-            CommandStatus::Skipped,
-        ],
-        [PlanStatus::InProgress, PlanStatus::Queued],
-    )
-}
-
-/// Records a successful ack of a command the robot holds under this lease
-/// token, in one round trip: the command is done; its plan is done when
-/// none of its other commands is left to run; the audit log gets its `ack`
-/// line. Returns the plan's id when the command was leased under the token
-/// to a robot still holding the presented token, and no row, having changed
-/// nothing, otherwise (then the caller looks closer: a repeated ack, a
-/// cancelled command, a stale lease, a revoked token). Every part tests the
-/// command's state before the ack, so on SQLite they need no rollback of
-/// their own (the queue's writer runs them in a transaction shared with
-/// the other requests waiting then), and on PostgreSQL one call of
-/// `mars_ack_v9` (the ninth migration) needs no transaction around it (the
-/// queue's batcher joins the calls waiting together in one statement). Binds: $1 done, $2 now ms, $3 command id, $4 robot, $5 lease token,
-/// $6 leased, $7 skipped, the plan statuses $8 done, $9 queued, $10 in
-/// progress, $11 failed ([`ack_statuses`]), $12 the actor, $13 the
-/// presented token's hash (NULL for a caller inside the process).
-pub fn ack_succeeded(b: Backend) -> &'static str {
-    match b {
-        Backend::Sqlite => ACK_SQLITE,
-        Backend::Postgres => {
-            "SELECT * FROM mars_ack_v9($1, $2, $3, $4, $5, $6, $7, $8, $9, $10, $11, $12, $13)"
-        }
-    }
-}
-
-/// The command is live under the lease token, for a robot that still holds
-/// the presented token.
-macro_rules! acked_live {
-    () => {
-        "id = $3 AND robot_id = $4 AND lease_token = $5 AND status = $6
-      AND EXISTS (SELECT 1 FROM robots r WHERE r.id = $4 AND ($13 IS NULL OR r.token_hash = $13))"
-    };
-}
-
-const ACK_SQLITE: &str = concat!(
-    "INSERT INTO audit (at_ms, actor, action, subject, detail)
-    SELECT $2, $12, 'ack', 'command:' || $3, $1 FROM commands WHERE ",
-    acked_live!(),
-    ";
-    UPDATE plans SET status = $8, updated_ms = $2
-    WHERE status IN ($9, $10, $11) AND id = (SELECT plan_id FROM commands WHERE ",
-    acked_live!(),
-    ")
-      AND NOT EXISTS (SELECT 1 FROM commands c WHERE c.plan_id = plans.id AND c.id <> $3 AND c.status NOT IN ($1, $7));
-    UPDATE commands SET status = $1, result = '', updated_ms = $2 WHERE ",
-    acked_live!(),
-    "
-    RETURNING plan_id"
-);
-
-/// The successful ack on PostgreSQL: one statement (the body of `mars_ack_v9`).
-macro_rules! ack_postgres {
-    () => {
-        concat!(
-    "WITH acked AS (
+/// The ninth migration (PostgreSQL): the successful ack as a function. A
+/// statement's parts share one snapshot, so two acks joined in one
+/// statement could not see each other's writes; each call of a volatile
+/// function's statement takes its own, so the queue's batcher joins
+/// calls of this. Its parameters, in order: the command status done, now
+/// ms, the command, the robot, the lease token, the command statuses
+/// leased and skipped, the plan statuses done, queued, in progress and
+/// failed, the actor, the presented token's hash.
+const V9_POSTGRES: &[&str] = &[
+    r#"CREATE FUNCTION mars_ack_v9(TEXT, BIGINT, BIGINT, BIGINT, TEXT, TEXT, TEXT, TEXT,
+        TEXT, TEXT, TEXT, TEXT, TEXT)
+    RETURNS TABLE (plan_id TEXT)
+    LANGUAGE plpgsql AS $ack$
+    #variable_conflict use_column
+    BEGIN
+    RETURN QUERY WITH acked AS (
     UPDATE commands SET status = $1, result = '', updated_ms = $2
-    WHERE ",
-    acked_live!(),
-    "
+    WHERE id = $3 AND robot_id = $4 AND lease_token = $5 AND status = $6
+      AND EXISTS (SELECT 1 FROM robots r WHERE r.id = $4 AND ($13 IS NULL OR r.token_hash = $13))
     RETURNING plan_id),
 finished AS (
     UPDATE plans SET status = $8, updated_ms = $2
@@ -760,46 +531,10 @@ finished AS (
 logged AS (
     INSERT INTO audit (at_ms, actor, action, subject, detail)
     SELECT $2, $12, 'ack', 'command:' || $3, $1 FROM acked)
-SELECT plan_id FROM acked"
-        )
-    };
-}
-
-/// The ninth migration (PostgreSQL): the successful ack as a function. A
-/// statement's parts share one snapshot, so two acks joined in one
-/// statement could not see each other's writes; each call of a volatile
-/// function's statement takes its own, so the queue's batcher joins
-/// calls of this (see [`ack_succeeded`]).
-const V9_POSTGRES: &[&str] = &[concat!(
-    "CREATE FUNCTION mars_ack_v9(TEXT, BIGINT, BIGINT, BIGINT, TEXT, TEXT, TEXT, TEXT,
-        TEXT, TEXT, TEXT, TEXT, TEXT)
-    RETURNS TABLE (plan_id TEXT)
-    LANGUAGE plpgsql AS $ack$
-    #variable_conflict use_column
-    BEGIN
-    RETURN QUERY ",
-    ack_postgres!(),
-    ";
+SELECT plan_id FROM acked;
     END
-    $ack$"
-)];
-
-/// The statuses [`ack_succeeded`] binds as $1, $6, $7 and $8 to $11.
-pub const fn ack_statuses() -> ([CommandStatus; 3], [PlanStatus; 4]) {
-    (
-        [
-            CommandStatus::Done,
-            CommandStatus::Leased,
-            CommandStatus::Skipped,
-        ],
-        [
-            PlanStatus::Done,
-            PlanStatus::Queued,
-            PlanStatus::InProgress,
-            PlanStatus::Failed,
-        ],
-    )
-}
+    $ack$"#,
+];
 
 /// The enabled accounts with their roles, locked on PostgreSQL so that two
 /// administrators disabling each other at once cannot both succeed (SQLite
@@ -828,72 +563,5 @@ pub fn notify_robot(b: Backend) -> Option<&'static str> {
     match b {
         Backend::Sqlite => None,
         Backend::Postgres => Some("SELECT pg_notify('mars_robot', $1)"),
-    }
-}
-
-#[cfg(test)]
-#[allow(clippy::expect_used)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_statuses_written_out_are_the_queues_own() {
-        assert_eq!(
-            active!(),
-            format!(
-                "'{}', '{}'",
-                CommandStatus::Queued.as_str(),
-                CommandStatus::Leased.as_str()
-            )
-        );
-    }
-
-    /// The plan of the lease's search for the robot's next command, as the
-    /// database would run it with any values (PostgreSQL: its generic plan).
-    async fn candidate_plan(backend: Backend, store: &crate::Store) -> String {
-        let search = concat!("SELECT ", candidate!(""));
-        let mut conn = store.pool().acquire().await.expect("connection");
-        let rows: Vec<String> = match backend {
-            Backend::Sqlite => {
-                let rows: Vec<(i64, i64, i64, String)> =
-                    sqlx::query_as(&format!("EXPLAIN QUERY PLAN {search}"))
-                        .bind(1_i64)
-                        .bind(1_i64)
-                        .bind("")
-                        .bind(1_i64)
-                        .bind("leased")
-                        .bind("queued")
-                        .bind("done")
-                        .bind("skipped")
-                        .fetch_all(&mut *conn)
-                        .await
-                        .expect("explain");
-                rows.into_iter().map(|r| r.3).collect()
-            }
-            Backend::Postgres => {
-                sqlx::raw_sql(&format!(
-                    "PREPARE cand(BIGINT, BIGINT, TEXT, BIGINT, TEXT, TEXT, TEXT, TEXT) AS {search};
-                     SET plan_cache_mode = force_generic_plan"
-                ))
-                .execute(&mut *conn)
-                .await
-                .expect("prepare");
-                sqlx::query_scalar(
-                    "EXPLAIN EXECUTE cand(1, 1, '', 1, 'leased', 'queued', 'done', 'skipped')",
-                )
-                .fetch_all(&mut *conn)
-                .await
-                .expect("explain")
-            }
-        };
-        rows.join("\n")
-    }
-
-    #[tokio::test]
-    async fn a_lease_looks_only_at_the_robots_commands_still_to_run() {
-        for (name, store) in crate::testing::stores().await {
-            let plan = candidate_plan(store.backend(), &store).await;
-            assert!(plan.contains("commands_active"), "{name}: {plan}");
-        }
     }
 }

@@ -21,6 +21,8 @@ use std::collections::HashMap;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 
+use crate::statement::Statement;
+
 /// One value bound to a statement.
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) enum Arg {
@@ -68,12 +70,13 @@ pub(crate) fn bind_all<'q>(
     query
 }
 
-/// A request: its statements (binds `$1` ..), and their values.
+/// A request: its statement, and the values it binds.
 #[derive(Debug)]
 pub(crate) struct Request {
-    /// SQLite: the statements, separated by `;`, with no transaction of
-    /// their own; PostgreSQL: one `SELECT` (see [`crate::batch`]).
-    pub body: &'static str,
+    /// SQLite: statements separated by `;`, with no transaction of their
+    /// own; PostgreSQL: one `SELECT` (see [`crate::batch`]).
+    pub statement: &'static Statement,
+    /// Its values, as [`Statement::args`] orders them.
     pub args: Vec<Arg>,
     /// Where it goes among the requests of its kind in a batch (the
     /// robot's id: PostgreSQL takes robots' row locks in this order).
@@ -106,7 +109,7 @@ impl Tally {
     }
 }
 
-/// Statements built once and kept: by a request body's address, the
+/// Statements built once and kept: by a request's statement, the
 /// requests joined, and a variant (SQLite: in a transaction of its own).
 #[derive(Debug, Default)]
 pub(crate) struct Lists(Mutex<HashMap<(usize, usize, bool), Arc<str>>>);
@@ -114,13 +117,13 @@ pub(crate) struct Lists(Mutex<HashMap<(usize, usize, bool), Arc<str>>>);
 impl Lists {
     pub(crate) fn get(
         &self,
-        body: &'static str,
+        statement: &'static Statement,
         k: usize,
         variant: bool,
         build: impl FnOnce() -> String,
     ) -> Arc<str> {
         locked(&self.0)
-            .entry((body.as_ptr() as usize, k, variant))
+            .entry((statement.key(), k, variant))
             .or_insert_with(|| Arc::from(build()))
             .clone()
     }
@@ -285,7 +288,7 @@ impl Writer {
         self.tally.requests(jobs.len());
         let mut jobs = jobs;
         // Grouped by kind; the sort is stable, so each kind's oldest first.
-        jobs.sort_by_key(|j| j.request.body.as_ptr() as usize);
+        jobs.sort_by_key(|j| j.request.statement.key());
         let (out, in_doubt) = if jobs.len() == 1 {
             let one = self.alone(conn, &jobs[0].request).await;
             let in_doubt = one.is_err() && !rolled_back(conn).await;
@@ -331,7 +334,7 @@ impl Writer {
         conn: &mut AnyConnection,
         r: &Request,
     ) -> Result<Vec<AnyRow>, sqlx::Error> {
-        let list = self.list(r.body, 1, true);
+        let list = self.list(r.statement, 1, true);
         let rows = bind_all(sqlx::query(&list), &r.args)
             .fetch_all(&mut *conn)
             .await?;
@@ -348,13 +351,13 @@ impl Writer {
         let mut out = Vec::with_capacity(jobs.len());
         let mut rest = jobs;
         while let Some(first) = rest.first() {
-            let body = first.request.body;
+            let statement = first.request.statement;
             let same = rest
                 .iter()
-                .take_while(|j| std::ptr::eq(j.request.body, body))
+                .take_while(|j| std::ptr::eq(j.request.statement, statement))
                 .count();
             let k = chunk(same);
-            let list = self.list(body, k, false);
+            let list = self.list(statement, k, false);
             let mut query = sqlx::query(&list);
             for j in &rest[..k] {
                 query = bind_all(query, &j.request.args);
@@ -366,11 +369,11 @@ impl Writer {
         Ok(out)
     }
 
-    /// The statement list of `k` requests of `body`: each opens with a
-    /// boundary row, and its binds follow the previous request's.
-    fn list(&self, body: &'static str, k: usize, own_transaction: bool) -> Arc<str> {
-        self.lists.get(body, k, own_transaction, || {
-            let width = binds(body);
+    /// The statement list of `k` requests of `statement`: each opens with
+    /// a boundary row, and its binds follow the previous request's.
+    fn list(&self, statement: &'static Statement, k: usize, own_transaction: bool) -> Arc<str> {
+        self.lists.get(statement, k, own_transaction, || {
+            let width = statement.width();
             let mut s = String::new();
             if own_transaction {
                 s.push_str("BEGIN IMMEDIATE;\n");
@@ -379,7 +382,7 @@ impl Writer {
                 s.push_str("SELECT NULL AS ");
                 s.push_str(BOUNDARY);
                 s.push_str(";\n");
-                s.push_str(&renumber(body, i * width));
+                s.push_str(&statement.numbered(i * width));
                 s.push_str(";\n");
             }
             if own_transaction {
@@ -408,58 +411,22 @@ async fn open(url: &str) -> Result<AnyConnection, sqlx::Error> {
     Ok(c)
 }
 
-/// Rolls back what a failed statement left open: false when even that failed.
+/// Rolls back what a failed statement left open: false when the
+/// connection is in doubt. Some failures end the transaction by
+/// themselves (SQLite rolls back on a full disk or an I/O error), and then `ROLLBACK` fails too; whether the connection
+/// is clean is then asked of the connection, not read from the error's
+/// text: a transaction begins and rolls back only where none is open.
 async fn rolled_back(conn: &mut AnyConnection) -> bool {
-    match conn.execute("ROLLBACK").await {
-        Ok(_) => true,
-        Err(e) => e.to_string().contains("no transaction is active"),
+    if conn.execute("ROLLBACK").await.is_ok() {
+        return true;
     }
+    conn.execute("BEGIN").await.is_ok() && conn.execute("ROLLBACK").await.is_ok()
 }
 
 /// The largest chunk size (a power of two, at most [`CHUNK`]) not above `n`.
 pub(crate) fn chunk(n: usize) -> usize {
     let n = n.clamp(1, CHUNK);
     1 << (usize::BITS - 1 - n.leading_zeros())
-}
-
-/// The highest bind number (`$N`) in `body`.
-pub(crate) fn binds(body: &str) -> usize {
-    let mut max = 0;
-    let b = body.as_bytes();
-    let mut i = 0;
-    while i < b.len() {
-        if b[i] == b'$' {
-            let digits = b[i + 1..].iter().take_while(|c| c.is_ascii_digit()).count();
-            if let Ok(n) = body[i + 1..i + 1 + digits].parse::<usize>() {
-                max = max.max(n);
-            }
-            i += 1 + digits;
-        } else {
-            i += 1;
-        }
-    }
-    max
-}
-
-/// `body` with each bind `$N` made `$(N + by)`.
-pub(crate) fn renumber(body: &str, by: usize) -> String {
-    let mut out = String::with_capacity(body.len() + 16);
-    let mut rest = body;
-    while let Some(at) = rest.find('$') {
-        out.push_str(&rest[..at]);
-        let after = &rest[at + 1..];
-        let digits = after.bytes().take_while(u8::is_ascii_digit).count();
-        match after[..digits].parse::<usize>() {
-            Ok(n) => {
-                out.push('$');
-                out.push_str(&(n + by).to_string());
-            }
-            Err(_) => out.push('$'),
-        }
-        rest = &after[digits..];
-    }
-    out.push_str(rest);
-    out
 }
 
 /// The rows of a chunk of `k` requests, split at their boundary rows.
@@ -574,15 +541,25 @@ mod tests {
         let _ = std::fs::remove_file(&file);
     }
 
-    #[test]
-    fn binds_are_renumbered_past_the_requests_before() {
-        let body = "UPDATE t SET a = $1 WHERE b = $12 AND c = $2; SELECT $12, '$x'";
-        assert_eq!(binds(body), 12);
-        assert_eq!(
-            renumber(body, 24),
-            "UPDATE t SET a = $25 WHERE b = $36 AND c = $26; SELECT $36, '$x'"
-        );
-        assert_eq!(renumber(body, 0), body);
+    #[tokio::test]
+    async fn a_failure_that_ends_the_transaction_by_itself_fails_only_its_request() {
+        // RAISE(ROLLBACK) ends the transaction itself, as a full disk does:
+        // the writer's own ROLLBACK then finds none open, and the
+        // connection is still clean for the others.
+        let (s, robots, file) = fleet(6).await;
+        let refused = robots[2];
+        sqlx::query(&format!(
+            "CREATE TRIGGER ends_it BEFORE INSERT ON audit WHEN NEW.actor = 'robot:{}'
+             BEGIN SELECT RAISE(ROLLBACK, 'disk full'); END",
+            refused.0
+        ))
+        .execute(s.pool())
+        .await
+        .expect("trigger");
+        let leased = leases_behind_the_turn(&s, &robots).await;
+        crate::testing::one_refused_in_a_batch(&s, &robots, leased, 2, "DROP TRIGGER ends_it")
+            .await;
+        let _ = std::fs::remove_file(&file);
     }
 
     #[test]
