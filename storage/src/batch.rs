@@ -15,8 +15,8 @@
 //! goes at once, and the requests that arrive while the drivers are busy
 //! wait for the next batch (so batches grow with the load, not with a timer).
 
-use crate::statement::Statement;
-use crate::writer::{Job, Lists, Request, Tally, bind_all, chunk, locked};
+use crate::statement::{Statement, bind_all};
+use crate::writer::{Job, Lists, Request, Tally, chunk, locked};
 use sqlx::Row;
 use sqlx::any::AnyRow;
 use std::sync::{Arc, Mutex};

@@ -361,7 +361,7 @@ impl Store {
         &self,
         statement: &'static statement::Statement,
         robot: robots::RobotId,
-        args: Vec<writer::Arg>,
+        args: Vec<statement::Arg>,
     ) -> Result<Vec<sqlx::any::AnyRow>, StoreError> {
         let (reply, rx) = tokio::sync::oneshot::channel();
         let job = writer::Job {
@@ -377,7 +377,7 @@ impl Store {
             (_, _, Some(b)) => b.submit(job, self.queue_pool()),
             _ => {
                 return Ok(
-                    writer::bind_all(sqlx::query(statement.sql()), &job.request.args)
+                    statement::bind_all(sqlx::query(statement.sql()), &job.request.args)
                         .fetch_all(self.queue_pool())
                         .await?,
                 );

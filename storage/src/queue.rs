@@ -6,8 +6,7 @@
 //! alert. Acks are idempotent; a robot never sees another robot's commands.
 
 use super::robots::{Presented, RobotId};
-use super::statement::{Statement, binds};
-use super::writer::bind_all;
+use super::statement::{Statement, bind_all, binds};
 use super::{Backend, Store, StoreError, alerts, audit, now_ms, sql};
 use mars_core::command::Command;
 use mars_wire::PlanStatus;
@@ -1490,7 +1489,7 @@ fn ack_succeeded(b: Backend) -> &'static Statement {
 #[allow(clippy::expect_used)]
 mod tests {
     use super::*;
-    use crate::writer::Arg;
+    use crate::statement::Arg;
 
     #[test]
     fn every_statement_names_only_values_of_its_binds() {

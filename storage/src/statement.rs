@@ -6,7 +6,52 @@
 //! the queue's writer and batcher can join several requests of one
 //! statement, each with its own values, without rewriting SQL text.
 
-use crate::writer::Arg;
+/// One value bound to a statement.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) enum Arg {
+    Int(i64),
+    Text(String),
+    Null,
+}
+
+impl From<i64> for Arg {
+    fn from(v: i64) -> Self {
+        Arg::Int(v)
+    }
+}
+
+impl From<String> for Arg {
+    fn from(v: String) -> Self {
+        Arg::Text(v)
+    }
+}
+
+impl From<&str> for Arg {
+    fn from(v: &str) -> Self {
+        Arg::Text(v.to_owned())
+    }
+}
+
+impl From<Option<String>> for Arg {
+    fn from(v: Option<String>) -> Self {
+        v.map_or(Arg::Null, Arg::Text)
+    }
+}
+
+/// Binds `args`, in order, to `query`.
+pub(crate) fn bind_all<'q>(
+    mut query: sqlx::query::Query<'q, sqlx::Any, sqlx::any::AnyArguments<'q>>,
+    args: &[Arg],
+) -> sqlx::query::Query<'q, sqlx::Any, sqlx::any::AnyArguments<'q>> {
+    for a in args {
+        query = match a {
+            Arg::Int(v) => query.bind(*v),
+            Arg::Text(v) => query.bind(v.clone()),
+            Arg::Null => query.bind(None::<String>),
+        };
+    }
+    query
+}
 
 /// A bind list: its field names in order, and their values in that order.
 pub(crate) trait Binds {
@@ -25,7 +70,7 @@ macro_rules! binds {
 
         impl $crate::statement::Binds for $name {
             const NAMES: &'static [&'static str] = &[$(stringify!($field)),*];
-            fn values(self) -> Vec<$crate::writer::Arg> {
+            fn values(self) -> Vec<$crate::statement::Arg> {
                 vec![$(self.$field.into()),*]
             }
         }

@@ -21,54 +21,7 @@ use std::collections::HashMap;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 
-use crate::statement::Statement;
-
-/// One value bound to a statement.
-#[derive(Debug, Clone, PartialEq)]
-pub(crate) enum Arg {
-    Int(i64),
-    Text(String),
-    Null,
-}
-
-impl From<i64> for Arg {
-    fn from(v: i64) -> Self {
-        Arg::Int(v)
-    }
-}
-
-impl From<String> for Arg {
-    fn from(v: String) -> Self {
-        Arg::Text(v)
-    }
-}
-
-impl From<&str> for Arg {
-    fn from(v: &str) -> Self {
-        Arg::Text(v.to_owned())
-    }
-}
-
-impl From<Option<String>> for Arg {
-    fn from(v: Option<String>) -> Self {
-        v.map_or(Arg::Null, Arg::Text)
-    }
-}
-
-/// Binds `args`, in order, to `query`.
-pub(crate) fn bind_all<'q>(
-    mut query: sqlx::query::Query<'q, sqlx::Any, sqlx::any::AnyArguments<'q>>,
-    args: &[Arg],
-) -> sqlx::query::Query<'q, sqlx::Any, sqlx::any::AnyArguments<'q>> {
-    for a in args {
-        query = match a {
-            Arg::Int(v) => query.bind(*v),
-            Arg::Text(v) => query.bind(v.clone()),
-            Arg::Null => query.bind(None::<String>),
-        };
-    }
-    query
-}
+use crate::statement::{Arg, Statement, bind_all};
 
 /// A request: its statement, and the values it binds.
 #[derive(Debug)]
