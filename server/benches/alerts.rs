@@ -24,6 +24,7 @@ use mars_server::alerting::channels::{AlertsConfig, ChannelConfig, ContactConfig
 use mars_server::http::router;
 use mars_server::state::{AppState, Settings};
 use mars_storage::users::Role;
+use mars_wire::Actor;
 use mars_wire::ChannelKind;
 use serde_json::{Value, json};
 use std::collections::HashMap;
@@ -158,7 +159,7 @@ async fn run(backend: &str, rounds: usize, repeats: usize) -> anyhow::Result<()>
         return Ok(());
     };
     store
-        .create_user("bench", PASSWORD, &[Role::Caregiver], "bench")
+        .create_user("bench", PASSWORD, &[Role::Caregiver], &Actor::from("bench"))
         .await?;
     let arr: Arc<Mutex<Arrivals>> = Arc::default();
     let hook = receiver(arr.clone()).await?;

@@ -21,6 +21,7 @@ use mars_server::http::site;
 use mars_server::state::{AppState, Settings};
 use mars_storage::Store;
 use mars_storage::users::Role;
+use mars_wire::Actor;
 use serde_json::{Value, json};
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -101,7 +102,12 @@ async fn session(perception: Perception) -> Session {
         .await
         .expect("store");
     store
-        .create_user("bench", PASSWORD, &[Role::Caregiver, Role::Admin], "bench")
+        .create_user(
+            "bench",
+            PASSWORD,
+            &[Role::Caregiver, Role::Admin],
+            &Actor::from("bench"),
+        )
         .await
         .expect("user");
     let analyzer = Analyzer::with_perception(PerceptionSettings::default(), perception, None);

@@ -23,6 +23,7 @@ use mars_server::http::router;
 use mars_server::state::{AppState, Settings};
 use mars_storage::Store;
 use mars_storage::users::Role;
+use mars_wire::Actor;
 use serde_json::{Value, json};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -63,7 +64,12 @@ async fn round(
     mode: Mode,
 ) -> anyhow::Result<Figures> {
     store
-        .create_user("bench", PASSWORD, &[Role::Admin, Role::Caregiver], "bench")
+        .create_user(
+            "bench",
+            PASSWORD,
+            &[Role::Admin, Role::Caregiver],
+            &Actor::from("bench"),
+        )
         .await?;
     let mut tokens = Vec::new();
     let mut ids = Vec::new();
@@ -232,7 +238,12 @@ async fn round(
 /// stop-and-resume cycles of one robot over HTTP; (p50, p99) in ms.
 async fn stop_round(store: Store, polls: usize, stops: usize) -> anyhow::Result<(f64, f64)> {
     store
-        .create_user("bench", PASSWORD, &[Role::Admin, Role::Caregiver], "bench")
+        .create_user(
+            "bench",
+            PASSWORD,
+            &[Role::Admin, Role::Caregiver],
+            &Actor::from("bench"),
+        )
         .await?;
     let mut tokens = Vec::new();
     for i in 0..polls {

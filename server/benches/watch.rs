@@ -32,6 +32,7 @@ use mars_server::state::{AppState, Settings};
 use mars_server::watching::worker::Worker;
 use mars_server::watching::{Frame, Framed, frame};
 use mars_storage::watches::NewWatchRow;
+use mars_wire::Actor;
 use mars_wire::WatchKind;
 use std::time::Instant;
 
@@ -96,8 +97,10 @@ async fn run(
         return Ok(());
     };
     let state = AppState::with_analyzer(store.clone(), Settings::default(), analyzer);
-    let room = store.create_room("hall", "bench").await?;
-    let w = store.add_watch(&camera(room.id, 0), "bench").await?;
+    let room = store.create_room("hall", &Actor::from("bench")).await?;
+    let w = store
+        .add_watch(&camera(room.id, 0), &Actor::from("bench"))
+        .await?;
     let worker = Worker::new(state.clone(), "bench");
     let (Some(a), Some(b), Some(other)) = (
         photo("person.jpg", 90),
@@ -158,7 +161,7 @@ async fn run(
         for i in 0..n {
             watches.push(
                 store
-                    .add_watch(&camera(room.id, 1000 * workers + i), "bench")
+                    .add_watch(&camera(room.id, 1000 * workers + i), &Actor::from("bench"))
                     .await?,
             );
         }
@@ -188,7 +191,7 @@ async fn run(
     for i in 0..fleet {
         watches.push(
             store
-                .add_watch(&camera(room.id, 10_000 + i), "bench")
+                .add_watch(&camera(room.id, 10_000 + i), &Actor::from("bench"))
                 .await?,
         );
     }

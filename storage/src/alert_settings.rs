@@ -5,6 +5,7 @@
 //! keeps them and audits every change; the alerting service checks them.
 
 use super::{Store, StoreError, audit, now_ms};
+use mars_wire::{Actor, Subject};
 use mars_wire::{AlertLevel, ChannelKind};
 
 /// A channel as kept.
@@ -172,9 +173,9 @@ impl Store {
         };
         audit(
             &mut *tx,
-            &c.updated_by,
+            &Actor::from(c.updated_by.as_str()),
             action,
-            &format!("channel:{}", c.name),
+            &Subject::from(format!("channel:{}", c.name)),
             &detail,
         )
         .await?;
@@ -185,13 +186,13 @@ impl Store {
     /// Removes the channel set on the dashboard of this name; audited.
     /// False when there was none.
     #[tracing::instrument(name = "storage.delete_alert_channel", level = "debug", skip_all)]
-    pub async fn delete_alert_channel(&self, name: &str, by: &str) -> Result<bool, StoreError> {
+    pub async fn delete_alert_channel(&self, name: &str, by: &Actor) -> Result<bool, StoreError> {
         self.delete_audited(
             "DELETE FROM alert_channels WHERE name = $1",
             name,
             by,
             "alert_channel.remove",
-            &format!("channel:{name}"),
+            &Subject::from(format!("channel:{name}")),
         )
         .await
     }
@@ -201,9 +202,9 @@ impl Store {
         &self,
         delete: &str,
         key: &str,
-        by: &str,
+        by: &Actor,
         action: &str,
-        subject: &str,
+        subject: &Subject,
     ) -> Result<bool, StoreError> {
         let _turn = self.write_turn().await;
         let mut tx = self.begin().await?;
@@ -241,7 +242,7 @@ impl Store {
         channels: &[String],
         min_level: AlertLevel,
         quiet_hours: Option<&str>,
-        by: &str,
+        by: &Actor,
     ) -> Result<StoredContact, StoreError> {
         let _turn = self.write_turn().await;
         let mut tx = self.begin().await?;
@@ -280,7 +281,7 @@ impl Store {
             &mut *tx,
             by,
             "alert_contact.set",
-            &format!("contact:{user}"),
+            &Subject::from(format!("contact:{user}")),
             &format!(
                 "{min_level} and above through {}; quiet hours {}",
                 if channels.is_empty() {
@@ -306,13 +307,13 @@ impl Store {
     /// Stops telling `user` outside the dashboard; audited. False when they
     /// were no contact.
     #[tracing::instrument(name = "storage.delete_alert_contact", level = "debug", skip_all)]
-    pub async fn delete_alert_contact(&self, user: &str, by: &str) -> Result<bool, StoreError> {
+    pub async fn delete_alert_contact(&self, user: &str, by: &Actor) -> Result<bool, StoreError> {
         self.delete_audited(
             "DELETE FROM alert_contacts WHERE username = $1",
             user,
             by,
             "alert_contact.remove",
-            &format!("contact:{user}"),
+            &Subject::from(format!("contact:{user}")),
         )
         .await
     }
@@ -325,7 +326,7 @@ impl Store {
         &self,
         user: &str,
         earlier: bool,
-        by: &str,
+        by: &Actor,
     ) -> Result<bool, StoreError> {
         let _turn = self.write_turn().await;
         let mut tx = self.begin().await?;
@@ -357,7 +358,7 @@ impl Store {
             &mut *tx,
             by,
             "alert_contact.move",
-            &format!("contact:{user}"),
+            &Subject::from(format!("contact:{user}")),
             &format!("now asked {}", other + 1),
         )
         .await?;

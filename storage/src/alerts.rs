@@ -6,6 +6,7 @@
 //! in one transaction with the change that caused it.
 
 use super::{Store, StoreError, audit, now_ms, stored};
+use mars_wire::{Actor, Subject};
 
 pub use mars_wire::{
     Acknowledged, AlertDetail, AlertEvent, AlertEventKind, AlertLevel, AlertQuery, AlertRecord,
@@ -152,7 +153,7 @@ pub(crate) async fn event(
     tx: &mut Tx<'_>,
     alert: i64,
     kind: AlertEventKind,
-    actor: &str,
+    actor: &Actor,
     detail: &str,
     notify: bool,
 ) -> Result<(), StoreError> {
@@ -162,7 +163,7 @@ pub(crate) async fn event(
     .bind(alert)
     .bind(now_ms())
     .bind(kind.as_str())
-    .bind(actor)
+    .bind(actor.to_string())
     .bind(detail)
     .bind(i32::from(!notify))
     .execute(&mut **tx)
@@ -217,12 +218,12 @@ pub async fn raise(tx: &mut Tx<'_>, r: &Raise) -> Result<Raised, StoreError> {
             .await?;
             if rose {
                 let detail = format!("{was} -> {}: {}", r.level, r.message);
-                event(tx, id, AlertEventKind::Rose, "mars", &detail, true).await?;
+                event(tx, id, AlertEventKind::Rose, &Actor::Mars, &detail, true).await?;
                 audit(
                     &mut **tx,
-                    "mars",
+                    &Actor::Mars,
                     "alert_rose",
-                    &format!("alert:{id}"),
+                    &Subject::Alert(id),
                     &detail,
                 )
                 .await?;
@@ -246,12 +247,20 @@ pub async fn raise(tx: &mut Tx<'_>, r: &Raise) -> Result<Raised, StoreError> {
         .fetch_optional(&mut **tx)
         .await?;
         if let Some((id,)) = row {
-            event(tx, id, AlertEventKind::Raised, "mars", &r.message, true).await?;
+            event(
+                tx,
+                id,
+                AlertEventKind::Raised,
+                &Actor::Mars,
+                &r.message,
+                true,
+            )
+            .await?;
             audit(
                 &mut **tx,
-                "mars",
+                &Actor::Mars,
                 "alert_raised",
-                &format!("alert:{id}"),
+                &Subject::Alert(id),
                 &format!("{} {}: {}", r.level, r.key, r.message),
             )
             .await?;
@@ -269,7 +278,7 @@ pub async fn raise(tx: &mut Tx<'_>, r: &Raise) -> Result<Raised, StoreError> {
 pub async fn resolve_key(
     tx: &mut Tx<'_>,
     key: &str,
-    by: &str,
+    by: &Actor,
     reason: &str,
     analysis_id: Option<i64>,
 ) -> Result<Option<i64>, StoreError> {
@@ -283,7 +292,7 @@ pub async fn resolve_key(
 async fn resolve_id(
     tx: &mut Tx<'_>,
     id: i64,
-    by: &str,
+    by: &Actor,
     reason: &str,
     analysis_id: Option<i64>,
 ) -> Result<(), StoreError> {
@@ -291,7 +300,7 @@ async fn resolve_id(
         "UPDATE alerts SET state = 'resolved', resolved_by = $1, resolved_ms = $2, resolved_reason = $3,
            resolved_analysis_id = $4, resend_due_ms = NULL WHERE id = $5",
     )
-    .bind(by)
+    .bind(by.to_string())
     .bind(now_ms())
     .bind(reason)
     .bind(analysis_id)
@@ -299,14 +308,7 @@ async fn resolve_id(
     .execute(&mut **tx)
     .await?;
     event(tx, id, AlertEventKind::Resolved, by, reason, true).await?;
-    audit(
-        &mut **tx,
-        by,
-        "alert_resolved",
-        &format!("alert:{id}"),
-        reason,
-    )
-    .await?;
+    audit(&mut **tx, by, "alert_resolved", &Subject::Alert(id), reason).await?;
     Ok(())
 }
 
@@ -555,7 +557,7 @@ impl Store {
     pub async fn resolve_alert_key(
         &self,
         key: &str,
-        by: &str,
+        by: &Actor,
         reason: &str,
         analysis_id: Option<i64>,
     ) -> Result<Option<i64>, StoreError> {
@@ -572,7 +574,7 @@ impl Store {
     pub async fn acknowledge_alert(
         &self,
         id: i64,
-        by: &str,
+        by: &Actor,
         note: &str,
     ) -> Result<AlertRecord, AlertError> {
         {
@@ -589,7 +591,7 @@ impl Store {
     pub async fn resolve_alert(
         &self,
         id: i64,
-        by: &str,
+        by: &Actor,
         reason: &str,
     ) -> Result<AlertRecord, AlertError> {
         {
@@ -659,14 +661,22 @@ impl Store {
                     let detail = format!(
                         "the plan that answered it ({plan}) is done: it resolves when a new frame of the room shows it gone"
                     );
-                    event(&mut tx, id, AlertEventKind::Checked, "mars", &detail, false).await?;
+                    event(
+                        &mut tx,
+                        id,
+                        AlertEventKind::Checked,
+                        &Actor::Mars,
+                        &detail,
+                        false,
+                    )
+                    .await?;
                     out.verifying.push((id, room));
                 }
                 None => {
                     resolve_id(
                         &mut tx,
                         id,
-                        "mars",
+                        &Actor::Mars,
                         &format!("the plan that answered it ({plan}) is done (no watch looks at its room to see it)"),
                         None,
                     )
@@ -700,7 +710,7 @@ impl Store {
     pub async fn alert_checked(
         &self,
         alert: i64,
-        by: &str,
+        by: &Actor,
         detail: &str,
         still: bool,
     ) -> Result<(), StoreError> {
@@ -717,7 +727,7 @@ impl Store {
             &mut *tx,
             by,
             "alert_checked",
-            &format!("alert:{alert}"),
+            &Subject::Alert(alert),
             detail,
         )
         .await?;
@@ -730,7 +740,7 @@ impl Store {
     pub async fn climb(
         &self,
         alert: i64,
-        by: &str,
+        by: &Actor,
         why: &str,
     ) -> Result<Option<AlertRecord>, StoreError> {
         {
@@ -747,14 +757,7 @@ impl Store {
                 return Ok(None);
             }
             event(&mut tx, alert, AlertEventKind::Checked, by, why, false).await?;
-            audit(
-                &mut *tx,
-                by,
-                "alert_climbed",
-                &format!("alert:{alert}"),
-                why,
-            )
-            .await?;
+            audit(&mut *tx, by, "alert_climbed", &Subject::Alert(alert), why).await?;
             tx.commit().await?;
         }
         self.alert(alert).await
@@ -883,16 +886,16 @@ impl Store {
                 &mut tx,
                 due.alert.id,
                 AlertEventKind::Escalated,
-                "mars",
+                &Actor::Mars,
                 &detail,
                 false,
             )
             .await?;
             audit(
                 &mut *tx,
-                "mars",
+                &Actor::Mars,
                 "alert_escalated",
-                &format!("alert:{}", due.alert.id),
+                &Subject::Alert(due.alert.id),
                 &detail,
             )
             .await?;
@@ -1030,12 +1033,12 @@ impl Store {
             format!("{} ({})", n.contact, n.channel)
         };
         let detail = format!("{} to {who} at {host}, {bytes} bytes: {words}", n.reason);
-        event(&mut tx, n.alert.id, kind, "mars", &detail, false).await?;
+        event(&mut tx, n.alert.id, kind, &Actor::Mars, &detail, false).await?;
         audit(
             &mut *tx,
-            "mars",
+            &Actor::Mars,
             action,
-            &format!("alert:{}", n.alert.id),
+            &Subject::Alert(n.alert.id),
             &detail,
         )
         .await?;
@@ -1166,7 +1169,7 @@ impl Store {
             acknowledge(
                 &mut tx,
                 id,
-                &format!("link:{contact}"),
+                &Actor::from(format!("link:{contact}")),
                 "through the notification's link",
             )
             .await?;
@@ -1189,7 +1192,7 @@ fn link_usable(
     }
 }
 
-async fn acknowledge(tx: &mut Tx<'_>, id: i64, by: &str, note: &str) -> Result<(), AlertError> {
+async fn acknowledge(tx: &mut Tx<'_>, id: i64, by: &Actor, note: &str) -> Result<(), AlertError> {
     let row: Option<(String, Option<String>, String)> =
         sqlx::query_as("SELECT state, resolved_by, resolved_reason FROM alerts WHERE id = $1")
             .bind(id)
@@ -1208,7 +1211,7 @@ async fn acknowledge(tx: &mut Tx<'_>, id: i64, by: &str, note: &str) -> Result<(
                 "UPDATE alerts SET state = 'acknowledged', acked_by = $1, acked_ms = $2, ack_note = $3,
                    resend_due_ms = NULL WHERE id = $4",
             )
-            .bind(by)
+            .bind(by.to_string())
             .bind(now_ms())
             .bind(note)
             .bind(id)
@@ -1224,7 +1227,7 @@ async fn acknowledge(tx: &mut Tx<'_>, id: i64, by: &str, note: &str) -> Result<(
                 &mut **tx,
                 by,
                 "alert_acknowledged",
-                &format!("alert:{id}"),
+                &Subject::Alert(id),
                 &detail,
             )
             .await?;
@@ -1257,7 +1260,15 @@ async fn insert_notifications(
         .await?;
         if let Some(why) = &n.held {
             let detail = format!("{} to {} ({}) held: {why}", n.reason, n.contact, n.channel);
-            event(tx, alert.id, AlertEventKind::Held, "mars", &detail, false).await?;
+            event(
+                tx,
+                alert.id,
+                AlertEventKind::Held,
+                &Actor::Mars,
+                &detail,
+                false,
+            )
+            .await?;
         }
     }
     Ok(())

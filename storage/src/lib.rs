@@ -84,7 +84,7 @@ pub(crate) fn stored<T>(
     })
 }
 
-pub use mars_wire::AuditEntry;
+pub use mars_wire::{Actor, AuditEntry, Subject};
 
 /// An audit row as SQL returns it (the wire type is not sqlx's to derive).
 #[derive(sqlx::FromRow)]
@@ -102,7 +102,7 @@ impl From<AuditRow> for AuditEntry {
         AuditEntry {
             id: r.id,
             at_ms: r.at_ms,
-            actor: r.actor,
+            actor: r.actor.into(),
             action: r.action,
             subject: r.subject.into(),
             detail: r.detail,
@@ -447,9 +447,9 @@ impl Store {
     #[tracing::instrument(name = "storage.audit", level = "debug", skip_all, fields(actor))]
     pub async fn audit(
         &self,
-        actor: &str,
+        actor: &Actor,
         action: &str,
-        subject: &str,
+        subject: &Subject,
         detail: &str,
     ) -> Result<(), StoreError> {
         audit(&self.pool, actor, action, subject, detail).await
@@ -619,18 +619,18 @@ pub(crate) fn stored_json<T: serde::de::DeserializeOwned>(
 
 pub(crate) async fn audit<'e, E: sqlx::Executor<'e, Database = sqlx::Any>>(
     e: E,
-    actor: &str,
+    actor: &Actor,
     action: &str,
-    subject: &str,
+    subject: &Subject,
     detail: &str,
 ) -> Result<(), StoreError> {
     sqlx::query(
         "INSERT INTO audit (at_ms, actor, action, subject, detail) VALUES ($1, $2, $3, $4, $5)",
     )
     .bind(now_ms())
-    .bind(actor)
+    .bind(actor.to_string())
     .bind(action)
-    .bind(subject)
+    .bind(subject.to_string())
     .bind(detail)
     .execute(e)
     .await?;

@@ -20,6 +20,7 @@ use super::{Store, StoreError, alerts, audit, now_ms};
 use mars_core::Report;
 use mars_wire::AlertLevel;
 use mars_wire::CommandStatus;
+use mars_wire::{Actor, Subject};
 
 pub use mars_wire::{AnalysisRecord, AnalysisSummary, PlanRecord, PlanStatus};
 
@@ -212,7 +213,7 @@ async fn decide(
     tx: &mut sqlx::Transaction<'_, sqlx::Any>,
     id: &str,
     to: PlanStatus,
-    actor: &str,
+    actor: &Actor,
     comment: Option<&str>,
     assessed_ms: Option<i64>,
 ) -> Result<(), PlanError> {
@@ -223,7 +224,7 @@ async fn decide(
          WHERE id = $5 AND status IN ($6, $7)",
     )
     .bind(to.as_str())
-    .bind(actor)
+    .bind(actor.to_string())
     .bind(now)
     .bind(comment)
     .bind(id)
@@ -298,7 +299,7 @@ impl ApprovalBasis {
         robot: RobotId,
         approval: &'a mars_core::command::Approval,
         comment: Option<&'a str>,
-        actor: &'a str,
+        actor: &'a Actor,
         max_attempts: u32,
     ) -> Approved<'a> {
         Approved {
@@ -331,7 +332,7 @@ pub struct Approved<'a> {
     /// The caregiver's comment.
     pub comment: Option<&'a str>,
     /// Who approved, as the audit log names them.
-    pub actor: &'a str,
+    pub actor: &'a Actor,
     /// Deliveries per command before it fails.
     pub max_attempts: u32,
 }
@@ -486,7 +487,7 @@ impl Store {
             alerts::resolve_key(
                 &mut tx,
                 &format!("{place}/{concern}"),
-                "mars",
+                &Actor::Mars,
                 &format!("{why} in analysis {id}"),
                 Some(id),
             )
@@ -500,18 +501,18 @@ impl Store {
             }
             audit(
                 &mut *tx,
-                a.created_by,
+                &Actor::from(a.created_by),
                 "correct",
-                &format!("analysis:{id}"),
+                &Subject::Analysis(id),
                 &format!("corrects analysis {}: {detail}", a.parent_id.unwrap_or(id)),
             )
             .await?;
         }
         audit(
             &mut *tx,
-            a.created_by,
+            &Actor::from(a.created_by),
             "analyze",
-            &format!("analysis:{id}"),
+            &Subject::Analysis(id),
             &format!(
                 "profile_version {} robot_version {}",
                 a.profile_version_id, a.robot_version_id
@@ -528,13 +529,13 @@ impl Store {
     #[tracing::instrument(name = "storage.analyses_since", level = "debug", skip_all)]
     pub async fn analyses_since(
         &self,
-        actor: &str,
+        actor: &Actor,
         since_ms: i64,
     ) -> Result<(i64, Option<i64>), PlanError> {
         Ok(sqlx::query_as(
             "SELECT COUNT(*), MIN(created_ms) FROM analyses WHERE created_by = $1 AND created_ms > $2",
         )
-        .bind(actor)
+        .bind(actor.to_string())
         .bind(since_ms)
         .fetch_one(self.pool())
         .await?)
@@ -675,7 +676,7 @@ impl Store {
     /// transaction: refused when the plan is no longer a draft, the robot
     /// is under an emergency stop, or the robot's profile is not the one
     /// the plan was made for. A plan without commands is done at once.
-    #[tracing::instrument(name = "storage.queue_approved", level = "debug", skip_all, fields(id = %a.id, robot = a.robot.0, actor = a.actor))]
+    #[tracing::instrument(name = "storage.queue_approved", level = "debug", skip_all, fields(id = %a.id, robot = a.robot.0, actor = %a.actor))]
     pub async fn queue_approved(&self, a: &Approved<'_>) -> Result<PlanRecord, PlanError> {
         let Approved {
             id,
@@ -746,7 +747,7 @@ impl Store {
             &mut *tx,
             actor,
             "approve",
-            &format!("plan:{id}"),
+            &Subject::Plan(id.to_string()),
             &format!(
                 "robot:{}; {} commands; checks left to the caregiver: {}; comment: {}",
                 robot.0,
@@ -761,7 +762,7 @@ impl Store {
         )
         .await?;
         tx.commit().await?;
-        tracing::info!(plan = id, robot = robot.0, by = actor, "plan approved");
+        tracing::info!(plan = id, robot = robot.0, by = %actor, "plan approved");
         self.plan(id).await
     }
 
@@ -771,7 +772,7 @@ impl Store {
         &self,
         id: &str,
         comment: &str,
-        actor: &str,
+        actor: &Actor,
     ) -> Result<PlanRecord, PlanError> {
         if comment.trim().is_empty() {
             return Err(PlanError::Invalid(
@@ -789,7 +790,14 @@ impl Store {
             None,
         )
         .await?;
-        audit(&mut *tx, actor, "reject", &format!("plan:{id}"), comment).await?;
+        audit(
+            &mut *tx,
+            actor,
+            "reject",
+            &Subject::Plan(id.to_string()),
+            comment,
+        )
+        .await?;
         tx.commit().await?;
         self.plan(id).await
     }
@@ -799,7 +807,7 @@ impl Store {
     /// next heartbeat or ack is refused and says so; it may confirm with an
     /// ack `canceled`).
     #[tracing::instrument(name = "storage.cancel_plan", level = "debug", skip_all, fields(id = %id, actor))]
-    pub async fn cancel_plan(&self, id: &str, actor: &str) -> Result<PlanRecord, PlanError> {
+    pub async fn cancel_plan(&self, id: &str, actor: &Actor) -> Result<PlanRecord, PlanError> {
         let now = now_ms();
         let _turn = self.write_turn().await;
         let mut tx = self.begin().await?;
@@ -828,7 +836,14 @@ impl Store {
         .bind(CommandStatus::Leased.as_str())
         .execute(&mut *tx)
         .await?;
-        audit(&mut *tx, actor, "cancel", &format!("plan:{id}"), "").await?;
+        audit(
+            &mut *tx,
+            actor,
+            "cancel",
+            &Subject::Plan(id.to_string()),
+            "",
+        )
+        .await?;
         // Its robot may have others waiting behind the cancelled lease.
         let robot: Option<(Option<i64>,)> =
             sqlx::query_as("SELECT robot_id FROM plans WHERE id = $1")
@@ -851,7 +866,7 @@ impl Store {
         &self,
         id: &str,
         retry: bool,
-        actor: &str,
+        actor: &Actor,
     ) -> Result<PlanRecord, PlanError> {
         let now = now_ms();
         let _turn = self.write_turn().await;
@@ -904,7 +919,7 @@ impl Store {
             &mut *tx,
             actor,
             if retry { "retry" } else { "skip" },
-            &format!("plan:{id}"),
+            &Subject::Plan(id.to_string()),
             &format!("command:{command} (seq {seq})"),
         )
         .await?;

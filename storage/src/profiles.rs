@@ -4,6 +4,7 @@
 
 use super::{Store, StoreError, audit, now_ms};
 use mars_core::{RobotProfile, UserProfile};
+use mars_wire::{Actor, Subject};
 
 pub use mars_wire::{ProfileBody, ProfileKind, ProfileVersion};
 
@@ -90,7 +91,7 @@ pub(crate) async fn seed(tx: &mut sqlx::Transaction<'_, sqlx::Any>) -> Result<()
         }
     }
     for (name, body) in bodies {
-        insert(tx, &name, &body, "system").await?;
+        insert(tx, &name, &body, &Actor::Other("system".into())).await?;
     }
     Ok(())
 }
@@ -99,7 +100,7 @@ async fn insert(
     tx: &mut sqlx::Transaction<'_, sqlx::Any>,
     name: &str,
     body: &ProfileBody,
-    actor: &str,
+    actor: &Actor,
 ) -> Result<i64, StoreError> {
     let now = now_ms();
     let (id,): (i64,) = sqlx::query_as(
@@ -116,7 +117,7 @@ async fn insert(
     .bind(id)
     .bind(to_text(body)?)
     .bind(now)
-    .bind(actor)
+    .bind(actor.to_string())
     .fetch_one(&mut **tx)
     .await?;
     Ok(vid)
@@ -134,7 +135,7 @@ impl Store {
         &self,
         name: &str,
         body: &ProfileBody,
-        actor: &str,
+        actor: &Actor,
     ) -> Result<ProfileVersion, ProfileError> {
         if name.trim().is_empty() || name.len() > 100 {
             return Err(ProfileError::Invalid(
@@ -156,7 +157,7 @@ impl Store {
             &mut *tx,
             actor,
             "create_profile",
-            &format!("profile_version:{vid}"),
+            &Subject::from(format!("profile_version:{vid}")),
             name,
         )
         .await?;
@@ -175,7 +176,7 @@ impl Store {
         &self,
         profile_id: i64,
         body: &ProfileBody,
-        actor: &str,
+        actor: &Actor,
     ) -> Result<ProfileVersion, ProfileError> {
         let _turn = self.write_turn().await;
         let mut tx = self.begin().await?;
@@ -206,14 +207,14 @@ impl Store {
         .bind(next)
         .bind(to_text(body)?)
         .bind(now_ms())
-        .bind(actor)
+        .bind(actor.to_string())
         .fetch_one(&mut *tx)
         .await?;
         audit(
             &mut *tx,
             actor,
             "update_profile",
-            &format!("profile_version:{vid}"),
+            &Subject::from(format!("profile_version:{vid}")),
             &format!("profile {profile_id} version {next}"),
         )
         .await?;

@@ -10,6 +10,7 @@ use super::statement::{Statement, bind_all, binds};
 use super::{Backend, Store, StoreError, alerts, audit, now_ms, sql};
 use mars_core::command::Command;
 use mars_wire::PlanStatus;
+use mars_wire::{Actor, Subject};
 use rand::RngCore;
 use sqlx::{FromRow, Row};
 use std::sync::LazyLock;
@@ -107,9 +108,9 @@ async fn dead_lettered(
         .await?;
         audit(
             &mut **tx,
-            &format!("robot:{}", robot.0),
+            &Actor::Robot(robot.0),
             "dead_letter",
-            &format!("command:{id}"),
+            &Subject::Command(*id),
             &format!("{attempts} attempts"),
         )
         .await?;
@@ -353,7 +354,7 @@ impl Store {
         robot: RobotId,
         commands: &[Command],
         max_attempts: u32,
-        actor: &str,
+        actor: &Actor,
     ) -> Result<(), QueueError> {
         let _turn = self.write_turn().await;
         let mut tx = self.begin().await?;
@@ -362,7 +363,7 @@ impl Store {
             &mut *tx,
             actor,
             "enqueue",
-            &format!("plan:{plan_id}"),
+            &Subject::Plan(plan_id.to_string()),
             &format!("{} commands for robot:{}", commands.len(), robot.0),
         )
         .await?;
@@ -859,9 +860,9 @@ impl Store {
                 // The robot confirms it stopped: recorded, nothing else changes.
                 audit(
                     &mut *tx,
-                    &format!("robot:{}", robot.0),
+                    &Actor::Robot(robot.0),
                     "cancel_confirmed",
-                    &format!("command:{id}"),
+                    &Subject::Command(id),
                     recorded.as_deref().unwrap_or(""),
                 )
                 .await?;
@@ -915,9 +916,9 @@ impl Store {
         }
         audit(
             &mut *tx,
-            &format!("robot:{}", robot.0),
+            &Actor::Robot(robot.0),
             "ack",
-            &format!("command:{id}"),
+            &Subject::Command(id),
             status.as_str(),
         )
         .await?;
@@ -1124,7 +1125,14 @@ async fn hold(
         ),
     )
     .await?;
-    audit(&mut **tx, "mars", "hold", &format!("plan:{plan_id}"), why).await?;
+    audit(
+        &mut **tx,
+        &Actor::Mars,
+        "hold",
+        &Subject::Plan(plan_id.to_string()),
+        why,
+    )
+    .await?;
     Ok(true)
 }
 

@@ -3,6 +3,7 @@
 //! enough; caregiver passwords will use argon2).
 
 use super::{Store, StoreError, alerts, audit, now_ms};
+use mars_wire::{Actor, Subject};
 use mars_wire::{CommandStatus, PlanStatus};
 use rand::RngCore;
 use sha2::{Digest, Sha256};
@@ -114,7 +115,8 @@ impl Store {
         fields(name)
     )]
     pub async fn register_robot(&self, name: &str) -> Result<(RobotId, Token), StoreError> {
-        self.register_robot_with(name, None, "admin").await
+        self.register_robot_with(name, None, &Actor::Other("admin".into()))
+            .await
     }
 
     /// The robot profile a robot was registered with, if any (`None` for no such robot too).
@@ -138,7 +140,7 @@ impl Store {
         &self,
         name: &str,
         profile_id: Option<i64>,
-        actor: &str,
+        actor: &Actor,
     ) -> Result<(RobotId, Token), StoreError> {
         let token = Token::new();
         let _turn = self.write_turn().await;
@@ -152,14 +154,7 @@ impl Store {
         .bind(profile_id)
         .fetch_one(&mut *tx)
         .await?;
-        audit(
-            &mut *tx,
-            actor,
-            "register_robot",
-            &format!("robot:{id}"),
-            name,
-        )
-        .await?;
+        audit(&mut *tx, actor, "register_robot", &Subject::Robot(id), name).await?;
         tx.commit().await?;
         Ok((RobotId(id), token))
     }
@@ -312,7 +307,7 @@ impl Store {
             alerts::resolve_key(
                 &mut tx,
                 &format!("robot:{}/connection", robot.0),
-                "mars",
+                &Actor::Mars,
                 &format!("robot {} is in touch again ({mode})", robot.0),
                 None,
             )
@@ -330,7 +325,7 @@ impl Store {
         &self,
         robot: RobotId,
         in_service: bool,
-        actor: &str,
+        actor: &Actor,
     ) -> Result<bool, StoreError> {
         let _turn = self.write_turn().await;
         let mut tx = self.begin().await?;
@@ -359,7 +354,7 @@ impl Store {
             } else {
                 "out_of_service"
             },
-            &format!("robot:{}", robot.0),
+            &Subject::Robot(robot.0),
             "",
         )
         .await?;
@@ -377,7 +372,7 @@ impl Store {
         &self,
         robot: RobotId,
         rooms: &[i64],
-        actor: &str,
+        actor: &Actor,
     ) -> Result<Result<Vec<i64>, RoomsRefused>, StoreError> {
         let mut rooms = rooms.to_vec();
         rooms.sort_unstable();
@@ -412,7 +407,7 @@ impl Store {
             .bind(robot.0)
             .bind(room)
             .bind(now)
-            .bind(actor)
+            .bind(actor.to_string())
             .execute(&mut *tx)
             .await?;
         }
@@ -426,7 +421,7 @@ impl Store {
             &mut *tx,
             actor,
             "robot_rooms",
-            &format!("robot:{}", robot.0),
+            &Subject::Robot(robot.0),
             &detail,
         )
         .await?;
@@ -513,7 +508,7 @@ impl Store {
     /// one is refused with the reason), their plans are cancelled, and the
     /// caregiver gets an alert. False when there is no such robot.
     #[tracing::instrument(name = "storage.emergency_stop", level = "debug", skip_all, fields(robot = robot.0, actor))]
-    pub async fn emergency_stop(&self, robot: RobotId, actor: &str) -> Result<bool, StoreError> {
+    pub async fn emergency_stop(&self, robot: RobotId, actor: &Actor) -> Result<bool, StoreError> {
         let now = now_ms();
         // Its own connection: a stop never queues behind other requests for one.
         let mut tx = crate::begin_on(self.urgent_pool()).await?;
@@ -570,19 +565,19 @@ impl Store {
             &mut *tx,
             actor,
             "emergency_stop",
-            &format!("robot:{}", robot.0),
+            &Subject::Robot(robot.0),
             &format!("{} commands cancelled", cancelled.rows_affected()),
         )
         .await?;
         self.notify_robot_in(&mut tx, robot.0).await?;
         tx.commit().await?;
-        tracing::warn!(robot = robot.0, by = actor, "emergency stop");
+        tracing::warn!(robot = robot.0, by = %actor, "emergency stop");
         Ok(true)
     }
 
     /// Lifts an emergency stop. False when there is no such robot.
     #[tracing::instrument(name = "storage.resume_robot", level = "debug", skip_all, fields(robot = robot.0, actor))]
-    pub async fn resume_robot(&self, robot: RobotId, actor: &str) -> Result<bool, StoreError> {
+    pub async fn resume_robot(&self, robot: RobotId, actor: &Actor) -> Result<bool, StoreError> {
         let _turn = self.write_turn().await;
         let mut tx = self.begin().await?;
         let done = sqlx::query("UPDATE robots SET stopped_ms = NULL WHERE id = $1")
@@ -592,7 +587,7 @@ impl Store {
         if done.rows_affected() == 0 {
             return Ok(false);
         }
-        audit(&mut *tx, actor, "resume", &format!("robot:{}", robot.0), "").await?;
+        audit(&mut *tx, actor, "resume", &Subject::Robot(robot.0), "").await?;
         alerts::resolve_key(
             &mut tx,
             &format!("robot:{}/stop", robot.0),
@@ -661,7 +656,7 @@ impl Store {
     pub async fn rotate_robot_token(
         &self,
         robot: RobotId,
-        actor: &str,
+        actor: &Actor,
     ) -> Result<Option<(String, Token)>, StoreError> {
         let token = Token::new();
         let _turn = self.write_turn().await;
@@ -679,7 +674,7 @@ impl Store {
             &mut *tx,
             actor,
             "rotate_robot_token",
-            &format!("robot:{}", robot.0),
+            &Subject::Robot(robot.0),
             "",
         )
         .await?;
@@ -693,7 +688,7 @@ impl Store {
     pub async fn revoke_robot_token(
         &self,
         robot: RobotId,
-        actor: &str,
+        actor: &Actor,
     ) -> Result<bool, StoreError> {
         // The hash of a token nobody holds (never shown).
         let nobody = hash(&Token::new());
@@ -711,7 +706,7 @@ impl Store {
             &mut *tx,
             actor,
             "revoke_robot_token",
-            &format!("robot:{}", robot.0),
+            &Subject::Robot(robot.0),
             "",
         )
         .await?;

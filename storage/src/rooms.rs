@@ -6,6 +6,7 @@
 
 use super::{Store, StoreError, audit, now_ms};
 use mars_core::room::{Fact, RoomFact};
+use mars_wire::{Actor, Subject};
 use mars_wire::{RoomDetail, RoomFactRecord, RoomInfo, RoomSummary};
 
 /// Longest room name, characters.
@@ -65,7 +66,7 @@ fn info(r: RoomRow) -> RoomInfo {
 impl Store {
     /// Makes a room.
     #[tracing::instrument(name = "storage.create_room", level = "debug", skip_all)]
-    pub async fn create_room(&self, name: &str, by: &str) -> Result<RoomInfo, RoomError> {
+    pub async fn create_room(&self, name: &str, by: &Actor) -> Result<RoomInfo, RoomError> {
         let name = name.trim();
         if name.is_empty()
             || name.chars().count() > MAX_ROOM_NAME_CHARS
@@ -88,16 +89,16 @@ impl Store {
         )
         .bind(name)
         .bind(now)
-        .bind(by)
+        .bind(by.to_string())
         .fetch_one(&mut *tx)
         .await?;
-        audit(&mut *tx, by, "room.create", &format!("room:{id}"), name).await?;
+        audit(&mut *tx, by, "room.create", &Subject::Room(id), name).await?;
         tx.commit().await?;
         Ok(RoomInfo {
             id,
             name: name.into(),
             created_ms: now,
-            created_by: by.into(),
+            created_by: by.to_string(),
         })
     }
 
@@ -157,7 +158,7 @@ impl Store {
         &self,
         room: i64,
         facts: &[Fact],
-        by: &str,
+        by: &Actor,
     ) -> Result<Vec<i64>, RoomError> {
         let _turn = self.write_turn().await;
         let mut tx = self.begin().await?;
@@ -193,14 +194,14 @@ impl Store {
             .bind(room)
             .bind(&body)
             .bind(now)
-            .bind(by)
+            .bind(by.to_string())
             .fetch_one(&mut *tx)
             .await?;
             audit(
                 &mut *tx,
                 by,
                 "room.fact.add",
-                &format!("room:{room}"),
+                &Subject::Room(room),
                 &format!("fact {id}: {body}"),
             )
             .await?;
@@ -212,7 +213,7 @@ impl Store {
 
     /// Removes a fact from a room (kept, marked removed by whom).
     #[tracing::instrument(name = "storage.remove_fact", level = "debug", skip_all)]
-    pub async fn remove_fact(&self, room: i64, fact: i64, by: &str) -> Result<(), RoomError> {
+    pub async fn remove_fact(&self, room: i64, fact: i64, by: &Actor) -> Result<(), RoomError> {
         let _turn = self.write_turn().await;
         let mut tx = self.begin().await?;
         let done = sqlx::query(
@@ -220,7 +221,7 @@ impl Store {
              WHERE id = $3 AND room_id = $4 AND removed_ms IS NULL",
         )
         .bind(now_ms())
-        .bind(by)
+        .bind(by.to_string())
         .bind(fact)
         .bind(room)
         .execute(&mut *tx)
@@ -234,7 +235,7 @@ impl Store {
             &mut *tx,
             by,
             "room.fact.remove",
-            &format!("room:{room}"),
+            &Subject::Room(room),
             &format!("fact {fact}"),
         )
         .await?;

@@ -8,6 +8,7 @@
 #![allow(clippy::expect_used, clippy::panic)]
 
 use crate::Store;
+use mars_wire::Actor;
 
 #[path = "../../tests/support/skip.rs"]
 mod skip;
@@ -221,9 +222,15 @@ pub async fn fleet_on(s: &Store, n: usize) -> Vec<crate::robots::RobotId> {
     let mut robots = Vec::new();
     for i in 0..n {
         let (r, _) = s.register_robot(&format!("r{i}")).await.expect("robot");
-        s.enqueue(&format!("p{i}"), r, &commands(1), 3, "caregiver:1")
-            .await
-            .expect("enqueue");
+        s.enqueue(
+            &format!("p{i}"),
+            r,
+            &commands(1),
+            3,
+            &Actor::Other("caregiver:1".into()),
+        )
+        .await
+        .expect("enqueue");
         robots.push(r);
     }
     robots
@@ -288,7 +295,7 @@ pub async fn approve(
     id: &str,
     robot: crate::robots::RobotId,
     comment: Option<&str>,
-    actor: &str,
+    actor: &Actor,
     max_attempts: u32,
 ) -> Result<crate::plans::PlanRecord, crate::plans::PlanError> {
     let basis = s.approval_basis(id).await?;

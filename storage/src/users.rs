@@ -7,6 +7,7 @@
 use super::{Store, StoreError, audit, now_ms};
 use argon2::Argon2;
 use argon2::password_hash::{PasswordHash, PasswordHasher, PasswordVerifier, SaltString};
+use mars_wire::{Actor, Subject};
 use rand::RngCore;
 use sha2::{Digest, Sha256};
 use std::fmt;
@@ -232,7 +233,7 @@ impl Store {
         username: &str,
         password: &str,
         roles: &[Role],
-        actor: &str,
+        actor: &Actor,
     ) -> Result<User, AccountError> {
         check_new_account(username, password)?;
         if roles.is_empty() {
@@ -262,7 +263,7 @@ impl Store {
             &mut *tx,
             actor,
             "create_user",
-            &format!("user:{username}"),
+            &Subject::User(username.to_string()),
             &roles_text(roles),
         )
         .await?;
@@ -427,7 +428,14 @@ impl Store {
             username: account.username.clone(),
             roles: account.roles.clone(),
         };
-        audit(&mut *tx, &user.actor(), "login", "session", "").await?;
+        audit(
+            &mut *tx,
+            &user.actor(),
+            "login",
+            &Subject::Other("session".into()),
+            "",
+        )
+        .await?;
         tx.commit().await?;
         Ok((user, session))
     }
@@ -461,8 +469,13 @@ impl Store {
             .bind(forget)
             .execute(self.pool())
             .await?;
-        self.audit(&user.actor(), "change_password", "session", "")
-            .await?;
+        self.audit(
+            &user.actor(),
+            "change_password",
+            &Subject::Other("session".into()),
+            "",
+        )
+        .await?;
         self.end_sessions(user, Some(keep)).await
     }
 
@@ -476,7 +489,7 @@ impl Store {
         &self,
         keys: Option<(&[String], &[String])>,
         subject: &str,
-        actor: &str,
+        actor: &Actor,
     ) -> Result<u64, StoreError> {
         let _turn = self.write_turn().await;
         let mut tx = self.begin().await?;
@@ -523,7 +536,7 @@ impl Store {
             &mut *tx,
             actor,
             "unlock",
-            subject,
+            &Subject::from(subject),
             &format!("{forgotten} rows"),
         )
         .await?;
@@ -595,7 +608,7 @@ impl Store {
             &mut *tx,
             &user.actor(),
             "end_sessions",
-            "session",
+            &Subject::Other("session".into()),
             &format!("{} sessions", done.rows_affected()),
         )
         .await?;
@@ -611,7 +624,7 @@ impl Store {
         &self,
         id: i64,
         disabled: bool,
-        actor: &str,
+        actor: &Actor,
     ) -> Result<SetDisabled, StoreError> {
         let _turn = self.write_turn().await;
         let mut tx = self.begin().await?;
@@ -648,7 +661,7 @@ impl Store {
             } else {
                 "enable_user"
             },
-            &format!("user:{id}"),
+            &Subject::User(id.to_string()),
             "",
         )
         .await?;
@@ -665,7 +678,14 @@ impl Store {
             .bind(sha256(token))
             .execute(&mut *tx)
             .await?;
-        audit(&mut *tx, &user.actor(), "logout", "session", "").await?;
+        audit(
+            &mut *tx,
+            &user.actor(),
+            "logout",
+            &Subject::Other("session".into()),
+            "",
+        )
+        .await?;
         tx.commit().await?;
         Ok(())
     }

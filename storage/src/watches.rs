@@ -6,6 +6,7 @@
 //! several instances on one database never look twice.
 
 use super::{Store, StoreError, audit, now_ms};
+use mars_wire::{Actor, Subject};
 use mars_wire::{CameraPose, WatchKind, WatchView};
 
 /// A watch to add, checked by the watching service.
@@ -165,7 +166,7 @@ impl Store {
     /// Adds a watch, due at once; audited (a robot watch's route is
     /// approved by its maker), never with its secret.
     #[tracing::instrument(name = "storage.add_watch", level = "debug", skip_all)]
-    pub async fn add_watch(&self, w: &NewWatchRow, by: &str) -> Result<WatchView, StoreError> {
+    pub async fn add_watch(&self, w: &NewWatchRow, by: &Actor) -> Result<WatchView, StoreError> {
         let now = now_ms();
         let viewpoint = w
             .viewpoint
@@ -188,7 +189,7 @@ impl Store {
         .bind(i64::from(w.every_s))
         .bind(w.night_every_s.map(i64::from))
         .bind(&w.night_hours)
-        .bind(by)
+        .bind(by.to_string())
         .bind(now)
         .fetch_one(&mut *tx)
         .await?;
@@ -203,7 +204,7 @@ impl Store {
             &mut *tx,
             by,
             "watch.add",
-            &format!("watch:{id}"),
+            &Subject::Watch(id),
             &format!("room:{} by {what} every {} s", w.room_id, w.every_s),
         )
         .await?;
@@ -215,7 +216,7 @@ impl Store {
 
     /// Ends a watch; audited. False when there was none.
     #[tracing::instrument(name = "storage.remove_watch", level = "debug", skip_all)]
-    pub async fn remove_watch(&self, id: i64, by: &str) -> Result<bool, StoreError> {
+    pub async fn remove_watch(&self, id: i64, by: &Actor) -> Result<bool, StoreError> {
         let _turn = self.write_turn().await;
         let mut tx = self.begin().await?;
         let done =
@@ -227,7 +228,7 @@ impl Store {
                 .rows_affected()
                 == 1;
         if done {
-            audit(&mut *tx, by, "watch.remove", &format!("watch:{id}"), "").await?;
+            audit(&mut *tx, by, "watch.remove", &Subject::Watch(id), "").await?;
         }
         tx.commit().await?;
         Ok(done)
@@ -326,7 +327,7 @@ impl Store {
     /// Makes a watch due now (a caregiver's "look now", or a plan done
     /// whose result must be seen); audited. False when there is no such
     /// watch.
-    pub async fn look_now(&self, id: i64, by: &str, why: &str) -> Result<bool, StoreError> {
+    pub async fn look_now(&self, id: i64, by: &Actor, why: &str) -> Result<bool, StoreError> {
         let _turn = self.write_turn().await;
         let mut tx = self.begin().await?;
         let done =
@@ -338,7 +339,7 @@ impl Store {
                 .rows_affected()
                 == 1;
         if done {
-            audit(&mut *tx, by, "watch.look", &format!("watch:{id}"), why).await?;
+            audit(&mut *tx, by, "watch.look", &Subject::Watch(id), why).await?;
         }
         tx.commit().await?;
         Ok(done)

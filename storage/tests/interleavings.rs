@@ -11,6 +11,7 @@
 //! and every command's and plan's status at the end, must be the same, and
 //! the same on both backends.
 
+use mars_storage::Actor;
 use mars_storage::Store;
 use mars_storage::queue::{Leased, Outcome, QueueError};
 use mars_storage::robots::{Presented, RobotId, Token};
@@ -177,27 +178,37 @@ async fn run(s: &Store, r: &mut Robot, op: &Op) -> String {
                 Err(e) => error(&e),
             }
         }
-        Op::Cancel(k) => match s.cancel_plan(&r.plans[*k], "caregiver:1").await {
+        Op::Cancel(k) => match s
+            .cancel_plan(&r.plans[*k], &Actor::from("caregiver:1"))
+            .await
+        {
             Ok(p) => format!("cancelled: {:?}", p.status),
             Err(e) => format!("refused: {}", plan_error(&e, &r.plans[*k])),
         },
         Op::Resolve(k, retry) => {
-            match s.resolve_failed(&r.plans[*k], *retry, "caregiver:1").await {
+            match s
+                .resolve_failed(&r.plans[*k], *retry, &Actor::from("caregiver:1"))
+                .await
+            {
                 Ok(p) => format!("resolved: {:?}", p.status),
                 Err(e) => format!("refused: {}", plan_error(&e, &r.plans[*k])),
             }
         }
         Op::Stop => format!(
             "stopped {:?}",
-            s.emergency_stop(r.id, "caregiver:1").await.expect("stop")
+            s.emergency_stop(r.id, &Actor::from("caregiver:1"))
+                .await
+                .expect("stop")
         ),
         Op::Resume => format!(
             "resumed {:?}",
-            s.resume_robot(r.id, "caregiver:1").await.expect("resume")
+            s.resume_robot(r.id, &Actor::from("caregiver:1"))
+                .await
+                .expect("resume")
         ),
         Op::Rotate => {
             let (_, token) = s
-                .rotate_robot_token(r.id, "admin:1")
+                .rotate_robot_token(r.id, &Actor::from("admin:1"))
                 .await
                 .expect("rotate")
                 .expect("the robot");
@@ -236,7 +247,7 @@ async fn fleet(s: &Store, tag: &str) -> Vec<Robot> {
         let mut plans = Vec::new();
         for _ in 0..PLANS {
             let plan = draft_plan(s, &report, None).await;
-            mars_storage::testing::approve(s, &plan, id, None, "caregiver:1", 2)
+            mars_storage::testing::approve(s, &plan, id, None, &Actor::from("caregiver:1"), 2)
                 .await
                 .expect("approve");
             plans.push(plan);

@@ -3,6 +3,7 @@
 //! `./scripts/test.sh` starts it and sets `MARS_REQUIRE_POSTGRES=1`, which
 //! turns "unreachable" into a failure). Each test gets a fresh database.
 
+use mars_storage::Actor;
 use mars_storage::Store;
 use mars_storage::queue::{Acked, CommandStatus, Outcome, QueueError};
 use mars_storage::robots::Token;
@@ -39,9 +40,15 @@ async fn draft_plan(s: &Store, report: &mars_core::Report) -> String {
 async fn commands_of_a_plan_are_delivered_in_order_one_at_a_time() {
     for (name, s) in stores().await {
         let (robot, _) = s.register_robot("r1").await.expect("robot");
-        s.enqueue("plan-1", robot, &commands(3), 3, "caregiver:1")
-            .await
-            .expect("enqueue");
+        s.enqueue(
+            "plan-1",
+            robot,
+            &commands(3),
+            3,
+            &Actor::from("caregiver:1"),
+        )
+        .await
+        .expect("enqueue");
         let mut ids = Vec::new();
         for seq in 0..3 {
             let l = s
@@ -78,7 +85,7 @@ async fn commands_of_a_plan_are_delivered_in_order_one_at_a_time() {
         let lines = |action: &str| -> Vec<(String, String, String)> {
             log.iter()
                 .filter(|r| r.action == action)
-                .map(|r| (r.actor.clone(), r.subject.to_string(), r.detail.clone()))
+                .map(|r| (r.actor.to_string(), r.subject.to_string(), r.detail.clone()))
                 .collect()
         };
         let line = |id: &i64, detail: &str| {
@@ -102,7 +109,13 @@ async fn commands_of_a_plan_are_delivered_in_order_one_at_a_time() {
         );
         // A plan is queued once; the second time changes nothing.
         let again = s
-            .enqueue("plan-1", robot, &commands(3), 3, "caregiver:1")
+            .enqueue(
+                "plan-1",
+                robot,
+                &commands(3),
+                3,
+                &Actor::from("caregiver:1"),
+            )
             .await;
         assert!(
             matches!(again, Err(QueueError::AlreadyQueued(_))),
@@ -116,7 +129,7 @@ async fn commands_of_a_plan_are_delivered_in_order_one_at_a_time() {
 async fn an_expired_lease_is_redelivered_and_a_stale_ack_changes_nothing() {
     for (name, s) in stores().await {
         let (robot, _) = s.register_robot("r1").await.expect("robot");
-        s.enqueue("p", robot, &commands(2), 3, "caregiver:1")
+        s.enqueue("p", robot, &commands(2), 3, &Actor::from("caregiver:1"))
             .await
             .expect("enqueue");
         let first = s.lease(robot, 1).await.expect("lease").expect("cmd");
@@ -187,7 +200,7 @@ async fn an_expired_lease_is_redelivered_and_a_stale_ack_changes_nothing() {
 async fn after_the_last_attempt_the_command_fails_the_rest_waits_and_an_alert_is_raised() {
     for (name, s) in stores().await {
         let (robot, _) = s.register_robot("r1").await.expect("robot");
-        s.enqueue("p", robot, &commands(3), 2, "caregiver:1")
+        s.enqueue("p", robot, &commands(3), 2, &Actor::from("caregiver:1"))
             .await
             .expect("enqueue");
         for attempt in 1..=2 {
@@ -223,7 +236,7 @@ async fn after_the_last_attempt_the_command_fails_the_rest_waits_and_an_alert_is
             "{name}: {alerts:?}"
         );
         // A robot reporting failure (it aborted) holds its plan too.
-        s.enqueue("q", robot, &commands(2), 3, "caregiver:1")
+        s.enqueue("q", robot, &commands(2), 3, &Actor::from("caregiver:1"))
             .await
             .expect("enqueue");
         let l = s.lease(robot, 30_000).await.expect("lease").expect("cmd");
@@ -262,9 +275,15 @@ async fn a_robot_that_never_comes_back_has_its_command_failed_by_the_sweeper() {
     for (name, url, s) in stores_with_urls().await {
         let other = Store::connect(&url).await.expect("second instance");
         let (robot, _) = s.register_robot("r1").await.expect("robot");
-        s.enqueue("plan-1", robot, &commands(3), 1, "caregiver:1")
-            .await
-            .expect("enqueue");
+        s.enqueue(
+            "plan-1",
+            robot,
+            &commands(3),
+            1,
+            &Actor::from("caregiver:1"),
+        )
+        .await
+        .expect("enqueue");
         // The robot takes its last attempt and vanishes.
         let l = s.lease(robot, 1).await.expect("lease").expect("a command");
         assert_eq!(l.attempt, 1);
@@ -300,9 +319,15 @@ async fn a_robot_that_never_comes_back_has_its_command_failed_by_the_sweeper() {
 async fn a_robot_back_after_its_last_lease_expired_finds_the_command_failed() {
     for (name, s) in stores().await {
         let (robot, _) = s.register_robot("r1").await.expect("robot");
-        s.enqueue("plan-1", robot, &commands(2), 1, "caregiver:1")
-            .await
-            .expect("enqueue");
+        s.enqueue(
+            "plan-1",
+            robot,
+            &commands(2),
+            1,
+            &Actor::from("caregiver:1"),
+        )
+        .await
+        .expect("enqueue");
         let l = s.lease(robot, 1).await.expect("lease").expect("a command");
         tokio::time::sleep(Duration::from_millis(20)).await;
         // No sweeper ran: the robot's next lease fails the command itself,
@@ -348,7 +373,7 @@ async fn a_robot_never_sees_another_robots_commands_and_tokens_are_stored_hashed
     for (name, s) in stores().await {
         let (a, token_a) = s.register_robot("a").await.expect("robot");
         let (b, _) = s.register_robot("b").await.expect("robot");
-        s.enqueue("p", a, &commands(1), 3, "caregiver:1")
+        s.enqueue("p", a, &commands(1), 3, &Actor::from("caregiver:1"))
             .await
             .expect("enqueue");
         assert!(s.lease(b, 30_000).await.expect("lease").is_none(), "{name}");
@@ -400,9 +425,15 @@ async fn concurrent_robots_and_instances_never_lease_the_same_command_twice() {
         for i in 0..4 {
             let (r, _) = s.register_robot(&format!("r{i}")).await.expect("robot");
             for p in 0..3 {
-                s.enqueue(&format!("plan-{i}-{p}"), r, &commands(4), 5, "caregiver:1")
-                    .await
-                    .expect("enqueue");
+                s.enqueue(
+                    &format!("plan-{i}-{p}"),
+                    r,
+                    &commands(4),
+                    5,
+                    &Actor::from("caregiver:1"),
+                )
+                .await
+                .expect("enqueue");
             }
             robots.push(r);
         }
@@ -473,7 +504,7 @@ async fn a_lease_outlives_the_server_that_granted_it() {
     let first = Store::connect(&url).await.expect("store");
     let (robot, _) = first.register_robot("r").await.expect("robot");
     first
-        .enqueue("p", robot, &commands(1), 3, "caregiver:1")
+        .enqueue("p", robot, &commands(1), 3, &Actor::from("caregiver:1"))
         .await
         .expect("enqueue");
     let l = first.lease(robot, 1).await.expect("lease").expect("cmd");
@@ -497,9 +528,10 @@ async fn two_instances_approving_one_plan_at_once_queue_it_once() {
         let (robot, _) = s.register_robot("r1").await.expect("robot");
         for round in 0..5 {
             let plan = draft_plan(&s, &report).await;
+            let (a, b) = (Actor::user("a"), Actor::user("b"));
             let (x, y) = tokio::join!(
-                mars_storage::testing::approve(&s, &plan, robot, None, "user:a", 3),
-                mars_storage::testing::approve(&other, &plan, robot, None, "user:b", 3)
+                mars_storage::testing::approve(&s, &plan, robot, None, &a, 3),
+                mars_storage::testing::approve(&other, &plan, robot, None, &b, 3)
             );
             let wins = [x.is_ok(), y.is_ok()].iter().filter(|w| **w).count();
             assert_eq!(wins, 1, "{name} round {round}: {x:?} {y:?}");
@@ -532,12 +564,17 @@ async fn nothing_approved_before_or_during_an_emergency_stop_runs_after_resume()
         // How long an approval takes here, with nothing racing it.
         let plan = draft_plan(&s, &report).await;
         let started = std::time::Instant::now();
-        mars_storage::testing::approve(&s, &plan, robot, None, "user:a", 3)
+        mars_storage::testing::approve(&s, &plan, robot, None, &Actor::user("a"), 3)
             .await
             .expect("approve");
         let approval = started.elapsed();
-        other.emergency_stop(robot, "user:b").await.expect("stop");
-        s.resume_robot(robot, "user:b").await.expect("resume");
+        other
+            .emergency_stop(robot, &Actor::user("b"))
+            .await
+            .expect("stop");
+        s.resume_robot(robot, &Actor::user("b"))
+            .await
+            .expect("resume");
         let (mut approved_first, mut stopped_first) = (0, 0);
         for round in 0..ROUNDS {
             let plan = draft_plan(&s, &report).await;
@@ -546,11 +583,11 @@ async fn nothing_approved_before_or_during_an_emergency_stop_runs_after_resume()
             let (s2, o2, p2) = (s.clone(), other.clone(), plan.clone());
             let approve = tokio::spawn(async move {
                 tokio::time::sleep(wait_a).await;
-                mars_storage::testing::approve(&s2, &p2, robot, None, "user:a", 3).await
+                mars_storage::testing::approve(&s2, &p2, robot, None, &Actor::user("a"), 3).await
             });
             let stop = tokio::spawn(async move {
                 tokio::time::sleep(wait_s).await;
-                o2.emergency_stop(robot, "user:b").await
+                o2.emergency_stop(robot, &Actor::user("b")).await
             });
             let (approved, stopped) = (approve.await.expect("task"), stop.await.expect("task"));
             assert!(stopped.expect("stop"), "{name} round {round}");
@@ -559,7 +596,9 @@ async fn nothing_approved_before_or_during_an_emergency_stop_runs_after_resume()
                 Err(e) if e.to_string().contains("emergency stop") => stopped_first += 1,
                 Err(e) => panic!("{name} round {round}: the approval failed otherwise: {e}"),
             }
-            s.resume_robot(robot, "user:b").await.expect("resume");
+            s.resume_robot(robot, &Actor::user("b"))
+                .await
+                .expect("resume");
             let leased = s.lease(robot, 30_000).await.expect("lease");
             assert!(
                 leased.is_none(),
@@ -591,7 +630,7 @@ async fn an_approval_on_one_instance_wakes_the_robots_poll_on_another() {
         let other = Store::connect(&url).await.expect("second instance");
         let (robot, _) = s.register_robot("r1").await.expect("robot");
         let plan = draft_plan(&other, &report).await;
-        mars_storage::testing::approve(&other, &plan, robot, None, "user:a", 3)
+        mars_storage::testing::approve(&other, &plan, robot, None, &Actor::user("a"), 3)
             .await
             .expect("approve");
         let woken = tokio::time::timeout(Duration::from_secs(10), rx.recv())
@@ -664,9 +703,15 @@ async fn robots_report_their_state_lose_their_connection_and_go_out_of_service()
             "{name}"
         );
         // It holds a command and goes silent.
-        s.enqueue("plan-1", robot, &commands(2), 3, "caregiver:1")
-            .await
-            .expect("enqueue");
+        s.enqueue(
+            "plan-1",
+            robot,
+            &commands(2),
+            3,
+            &Actor::from("caregiver:1"),
+        )
+        .await
+        .expect("enqueue");
         s.lease(robot, 30_000)
             .await
             .expect("lease")
@@ -722,11 +767,11 @@ async fn robots_report_their_state_lose_their_connection_and_go_out_of_service()
 
         // Out of service: its next command waits; the answer to a report says so.
         let (r3, _) = s.register_robot("r3").await.expect("robot");
-        s.enqueue("plan-3", r3, &commands(1), 3, "caregiver:1")
+        s.enqueue("plan-3", r3, &commands(1), 3, &Actor::from("caregiver:1"))
             .await
             .expect("enqueue");
         assert!(
-            s.set_in_service(r3, false, "caregiver:1")
+            s.set_in_service(r3, false, &Actor::from("caregiver:1"))
                 .await
                 .expect("service")
         );
@@ -746,7 +791,7 @@ async fn robots_report_their_state_lose_their_connection_and_go_out_of_service()
             "{name}: {r:?}"
         );
         assert!(
-            s.set_in_service(r3, true, "caregiver:1")
+            s.set_in_service(r3, true, &Actor::from("caregiver:1"))
                 .await
                 .expect("service")
         );
@@ -759,9 +804,13 @@ async fn robots_report_their_state_lose_their_connection_and_go_out_of_service()
             assert!(log.iter().any(|l| l.action == action), "{name}: {action}");
         }
         assert!(
-            !s.set_in_service(mars_storage::robots::RobotId(9999), false, "caregiver:1")
-                .await
-                .expect("service"),
+            !s.set_in_service(
+                mars_storage::robots::RobotId(9999),
+                false,
+                &Actor::from("caregiver:1")
+            )
+            .await
+            .expect("service"),
             "{name}: no such robot"
         );
         assert_eq!(
@@ -780,9 +829,15 @@ async fn feedback_on_a_running_command_is_kept_with_it() {
     use mars_storage::queue::Feedback;
     for (name, s) in stores().await {
         let (robot, _) = s.register_robot("r1").await.expect("robot");
-        s.enqueue("plan-f", robot, &commands(2), 3, "caregiver:1")
-            .await
-            .expect("enqueue");
+        s.enqueue(
+            "plan-f",
+            robot,
+            &commands(2),
+            3,
+            &Actor::from("caregiver:1"),
+        )
+        .await
+        .expect("enqueue");
         let l = s
             .lease(robot, 30_000)
             .await
@@ -823,12 +878,12 @@ async fn a_plan_for_a_room_with_a_newer_analysis_or_too_old_is_held_until_approv
     for (name, s) in stores().await {
         let (robot, _) = s.register_robot("r1").await.expect("robot");
         let room = s
-            .create_room("kitchen", "caregiver:1")
+            .create_room("kitchen", &Actor::from("caregiver:1"))
             .await
             .expect("room")
             .id;
         let old = mars_storage::testing::draft_plan(&s, &report, Some(room)).await;
-        mars_storage::testing::approve(&s, &old, robot, None, "caregiver:1", 3)
+        mars_storage::testing::approve(&s, &old, robot, None, &Actor::from("caregiver:1"), 3)
             .await
             .expect("approve");
         // A newer photo of the kitchen, after the approval.
@@ -871,10 +926,16 @@ async fn a_plan_for_a_room_with_a_newer_analysis_or_too_old_is_held_until_approv
             "{name}"
         );
         // Approved again: it runs, though the newer analysis is still there.
-        let again =
-            mars_storage::testing::approve(&s, &old, robot, Some("still fits"), "caregiver:1", 3)
-                .await
-                .expect("approve again");
+        let again = mars_storage::testing::approve(
+            &s,
+            &old,
+            robot,
+            Some("still fits"),
+            &Actor::from("caregiver:1"),
+            3,
+        )
+        .await
+        .expect("approve again");
         assert_eq!(again.status, PlanStatus::Queued, "{name}");
         let l = s
             .lease_with(robot, 30_000, i64::MAX)
@@ -887,7 +948,7 @@ async fn a_plan_for_a_room_with_a_newer_analysis_or_too_old_is_held_until_approv
         // the robot's next plan (no room, within any limit) still comes.
         let (r2, _) = s.register_robot("r2").await.expect("robot");
         let aged = draft_plan(&s, &report).await;
-        mars_storage::testing::approve(&s, &aged, r2, None, "caregiver:1", 3)
+        mars_storage::testing::approve(&s, &aged, r2, None, &Actor::from("caregiver:1"), 3)
             .await
             .expect("approve");
         tokio::time::sleep(Duration::from_millis(5)).await;
@@ -905,7 +966,7 @@ async fn a_plan_for_a_room_with_a_newer_analysis_or_too_old_is_held_until_approv
             p.comment
         );
         // A held plan can be rejected instead.
-        s.reject(&aged, "the chair moved", "caregiver:1")
+        s.reject(&aged, "the chair moved", &Actor::from("caregiver:1"))
             .await
             .expect("reject");
         assert_eq!(
@@ -926,7 +987,7 @@ async fn a_failed_command_waits_for_retry_skip_or_cancel_and_a_cancel_is_confirm
     for (name, s) in stores().await {
         let (robot, _) = s.register_robot("r1").await.expect("robot");
         let plan = draft_plan(&s, &report).await;
-        mars_storage::testing::approve(&s, &plan, robot, None, "caregiver:1", 3)
+        mars_storage::testing::approve(&s, &plan, robot, None, &Actor::from("caregiver:1"), 3)
             .await
             .expect("approve");
         let n = s.plan_status(&plan).await.expect("status").len();
@@ -951,14 +1012,14 @@ async fn a_failed_command_waits_for_retry_skip_or_cancel_and_a_cancel_is_confirm
             PlanStatus::Failed
         );
         // Retry: the same command again, from its first attempt.
-        s.resolve_failed(&plan, true, "caregiver:1")
+        s.resolve_failed(&plan, true, &Actor::from("caregiver:1"))
             .await
             .expect("retry");
         let l = s.lease(robot, 30_000).await.expect("lease").expect("again");
         assert_eq!((l.seq, l.attempt), (0, 1), "{name}");
         fail(l).await;
         // Skip: the plan goes on with the next command.
-        s.resolve_failed(&plan, false, "caregiver:1")
+        s.resolve_failed(&plan, false, &Actor::from("caregiver:1"))
             .await
             .expect("skip");
         assert_eq!(
@@ -969,7 +1030,7 @@ async fn a_failed_command_waits_for_retry_skip_or_cancel_and_a_cancel_is_confirm
         assert_eq!(l.seq, 1, "{name}");
         // Not failed now: nothing to retry or skip, and the refusal says so.
         let refused = s
-            .resolve_failed(&plan, true, "caregiver:1")
+            .resolve_failed(&plan, true, &Actor::from("caregiver:1"))
             .await
             .expect_err("not failed");
         assert!(
@@ -980,7 +1041,9 @@ async fn a_failed_command_waits_for_retry_skip_or_cancel_and_a_cancel_is_confirm
         );
         // Cancelled while it runs: the robot's heartbeat says so, its
         // confirmation is recorded, the rest is cancelled.
-        s.cancel_plan(&plan, "caregiver:1").await.expect("cancel");
+        s.cancel_plan(&plan, &Actor::from("caregiver:1"))
+            .await
+            .expect("cancel");
         assert!(matches!(
             s.heartbeat(robot, l.id, &l.lease_token, 30_000).await,
             Err(QueueError::Cancelled { .. })
@@ -1006,7 +1069,7 @@ async fn a_failed_command_waits_for_retry_skip_or_cancel_and_a_cancel_is_confirm
         // robot cannot call a failure a cancel.
         let (r2, _) = s.register_robot("r2").await.expect("robot");
         let other = draft_plan(&s, &report).await;
-        mars_storage::testing::approve(&s, &other, r2, None, "caregiver:1", 3)
+        mars_storage::testing::approve(&s, &other, r2, None, &Actor::from("caregiver:1"), 3)
             .await
             .expect("approve");
         let l = s.lease(r2, 30_000).await.expect("lease").expect("first");
@@ -1016,7 +1079,7 @@ async fn a_failed_command_waits_for_retry_skip_or_cancel_and_a_cancel_is_confirm
         s.ack(r2, l.id, &l.lease_token, &Outcome::Failed("stuck".into()))
             .await
             .expect("ack");
-        s.cancel_plan(&other, "caregiver:1")
+        s.cancel_plan(&other, &Actor::from("caregiver:1"))
             .await
             .expect("cancel the rest");
         assert_eq!(
@@ -1039,7 +1102,7 @@ async fn a_token_rotated_or_revoked_elsewhere_stops_leases_heartbeats_and_acks_a
     for (name, url, s) in stores_with_urls().await {
         let other = Store::connect(&url).await.expect("second instance");
         let (robot, old) = s.register_robot("r1").await.expect("robot");
-        s.enqueue("p", robot, &commands(2), 3, "caregiver:1")
+        s.enqueue("p", robot, &commands(2), 3, &Actor::from("caregiver:1"))
             .await
             .expect("enqueue");
         let who = s
@@ -1057,7 +1120,7 @@ async fn a_token_rotated_or_revoked_elsewhere_stops_leases_heartbeats_and_acks_a
             .await
             .expect("heartbeat");
         let (_, new) = other
-            .rotate_robot_token(robot, "admin:1")
+            .rotate_robot_token(robot, &Actor::from("admin:1"))
             .await
             .expect("rotate")
             .expect("robot");
@@ -1119,7 +1182,7 @@ async fn a_token_rotated_or_revoked_elsewhere_stops_leases_heartbeats_and_acks_a
         assert_eq!(l.seq, 1, "{name}");
         assert!(
             other
-                .revoke_robot_token(robot, "admin:1")
+                .revoke_robot_token(robot, &Actor::from("admin:1"))
                 .await
                 .expect("revoke"),
             "{name}"
@@ -1152,10 +1215,10 @@ async fn a_token_rotated_or_revoked_elsewhere_stops_leases_heartbeats_and_acks_a
 async fn a_lease_fails_an_expired_last_attempt_and_delivers_the_next_plan() {
     for (name, s) in stores().await {
         let (robot, _) = s.register_robot("r1").await.expect("robot");
-        s.enqueue("a", robot, &commands(2), 1, "caregiver:1")
+        s.enqueue("a", robot, &commands(2), 1, &Actor::from("caregiver:1"))
             .await
             .expect("enqueue");
-        s.enqueue("b", robot, &commands(1), 3, "caregiver:1")
+        s.enqueue("b", robot, &commands(1), 3, &Actor::from("caregiver:1"))
             .await
             .expect("enqueue");
         let l = s.lease(robot, 1).await.expect("lease").expect("cmd");
@@ -1190,7 +1253,7 @@ async fn a_lease_that_fails_part_way_changes_nothing_and_the_queue_goes_on() {
         .await
         .expect("sqlite");
     let (robot, _) = s.register_robot("r1").await.expect("robot");
-    s.enqueue("p", robot, &commands(2), 3, "caregiver:1")
+    s.enqueue("p", robot, &commands(2), 3, &Actor::from("caregiver:1"))
         .await
         .expect("enqueue");
     sqlx::query(
@@ -1237,7 +1300,7 @@ async fn after_postgresql_ends_the_stores_connections_the_queue_goes_on() {
             continue;
         }
         let (robot, _) = s.register_robot("r1").await.expect("robot");
-        s.enqueue("p", robot, &commands(2), 3, "caregiver:1")
+        s.enqueue("p", robot, &commands(2), 3, &Actor::from("caregiver:1"))
             .await
             .expect("enqueue");
         let l = s.lease(robot, 30_000).await.expect("lease").expect("cmd");

@@ -5,6 +5,7 @@
 //! every room it could, and what comes after is assigned. Against SQLite
 //! always and PostgreSQL when it is reachable (see `queue.rs` for how).
 
+use mars_storage::Actor;
 use mars_storage::Store;
 use mars_storage::robots::Token;
 use mars_storage::testing::{empty_databases, migrated_to, migration_count, stores_with_urls};
@@ -104,7 +105,11 @@ async fn a_database_of_the_first_version_in_use_upgrades_to_todays_schema_and_ke
 async fn robots_of_an_older_database_keep_their_rooms_and_new_ones_get_none() {
     for (name, url, s) in stores_with_urls().await {
         let (old, _) = s.register_robot("rover").await.expect("robot");
-        let hall = s.create_room("hall", "test").await.expect("room").id;
+        let hall = s
+            .create_room("hall", &Actor::from("test"))
+            .await
+            .expect("room")
+            .id;
         // As the database was before robots had rooms.
         for stmt in [
             "DROP TABLE robot_rooms",
@@ -123,7 +128,7 @@ async fn robots_of_an_older_database_keep_their_rooms_and_new_ones_get_none() {
             "{name}: a robot registered after is assigned no room"
         );
         let kitchen = upgraded
-            .create_room("kitchen", "test")
+            .create_room("kitchen", &Actor::from("test"))
             .await
             .expect("room")
             .id;

@@ -107,9 +107,9 @@ impl User {
     pub fn has(&self, role: Role) -> bool {
         self.roles.contains(&role)
     }
-    /// The actor name written to the audit log.
-    pub fn actor(&self) -> String {
-        format!("user:{}", self.username)
+    /// Who the audit log says acted.
+    pub fn actor(&self) -> crate::Actor {
+        crate::Actor::user(&self.username)
     }
 }
 
@@ -656,8 +656,9 @@ pub struct AuditEntry {
     pub id: i64,
     /// When.
     pub at_ms: i64,
-    /// `user:NAME`, `robot:ID` or `system`.
-    pub actor: String,
+    /// `user:NAME`, `robot:ID`, `mars` or `system`.
+    #[cfg_attr(feature = "openapi", schema(value_type = String))]
+    pub actor: crate::Actor,
     /// login, login_failed, approve, reject, lease, ack, emergency_stop, ...
     pub action: String,
     /// What it was done to: `plan:plan-3`, `command:7`.

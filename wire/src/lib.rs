@@ -10,6 +10,7 @@
 //! server's) every body also derives its OpenAPI schema, so the document
 //! at `/api/v1/openapi.json` is generated from these very types.
 
+mod actor;
 pub mod alert;
 pub mod caregiver;
 mod names;
@@ -17,6 +18,7 @@ pub mod robot;
 mod subject;
 pub mod watch;
 
+pub use actor::Actor;
 pub use alert::*;
 pub use caregiver::*;
 pub use names::*;

@@ -35,7 +35,7 @@ pub fn Audit() -> impl IntoView {
                             {entries.into_iter().map(|e| view! {
                                 <tr>
                                     <td>{utc(e.at_ms)}</td>
-                                    <td>{e.actor}</td>
+                                    <td>{e.actor.to_string()}</td>
                                     <td>{e.action.replace('_', " ")}</td>
                                     <td>{subject_link(&e.subject)}</td>
                                     <td>{e.detail}</td>

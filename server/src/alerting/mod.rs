@@ -23,6 +23,7 @@ use mars_storage::alerts::{NewNotification, Outgoing, PendingEvent, Raise, Resen
 use mars_wire::{
     ALERT_NOTIFICATION_SCHEMA, AlertEventKind, AlertLevel, AlertNotification, AlertState,
 };
+use mars_wire::{Actor, Subject};
 use sha2::Digest;
 use std::sync::Arc;
 use std::time::Duration;
@@ -187,7 +188,7 @@ impl Dispatcher {
     pub async fn escalate_now(
         &self,
         alert: i64,
-        by: &str,
+        by: &Actor,
         why: &str,
     ) -> Result<Vec<String>, mars_storage::StoreError> {
         if self.store.climb(alert, by, why).await?.is_none() {
@@ -372,7 +373,7 @@ impl Dispatcher {
     pub async fn send_test(
         &self,
         channel: &str,
-        by: &str,
+        by: &Actor,
     ) -> Result<Option<mars_wire::ChannelTest>, mars_storage::StoreError> {
         let cfg = self.settings();
         let Some(ch) = cfg.channel(channel) else {
@@ -414,13 +415,13 @@ impl Dispatcher {
             host: ch.host(),
             bytes: sent.bytes,
             at_ms: now,
-            by: by.to_owned(),
+            by: by.to_string(),
         };
         self.store
             .audit(
                 by,
                 "notification_test",
-                &format!("channel:{}", ch.name),
+                &Subject::from(format!("channel:{}", ch.name)),
                 &format!("to {} ({} bytes): {}", t.host, t.bytes, t.result),
             )
             .await?;
@@ -612,7 +613,7 @@ impl Dispatcher {
                 self.store
                     .resolve_alert_key(
                         &failing_key,
-                        "mars",
+                        &Actor::Mars,
                         &format!("{} delivered again", ch.name),
                         None,
                     )
@@ -796,7 +797,7 @@ async fn look_again(store: &mars_storage::Store, alert: i64, room: i64) {
     };
     for w in watches {
         let why = format!("the plan answering alert {alert} is done: is the hazard gone?");
-        if let Err(e) = store.look_now(w.id, "mars", &why).await {
+        if let Err(e) = store.look_now(w.id, &Actor::Mars, &why).await {
             tracing::warn!(error = %e, watch = w.id, "a watch could not be asked to look");
         }
     }

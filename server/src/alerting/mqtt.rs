@@ -25,6 +25,7 @@
 use super::channels::Channel;
 use mars_storage::Store;
 use mars_storage::robots::RobotId;
+use mars_wire::Actor;
 use mars_wire::{AlertLevel, AlertRecord, AlertState, Connection};
 use rumqttc::{AsyncClient, Event, LastWill, MqttOptions, Packet, QoS};
 use serde_json::json;
@@ -200,7 +201,11 @@ impl MqttLink {
             tracing::warn!(topic, "MQTT: a stop needs the payload STOP; ignored");
             return;
         }
-        match self.store.emergency_stop(RobotId(id), "mqtt").await {
+        match self
+            .store
+            .emergency_stop(RobotId(id), &Actor::from("mqtt"))
+            .await
+        {
             Ok(true) => {
                 tracing::warn!(robot = id, "emergency stop over MQTT");
                 on_stop(id);

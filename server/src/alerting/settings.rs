@@ -9,6 +9,7 @@ use super::Dispatcher;
 use super::channels::{ChannelConfig, Secret, channel};
 use super::policy::QuietHours;
 use mars_storage::alert_settings::StoredChannel;
+use mars_wire::Actor;
 use mars_wire::{ChannelChoice, ChannelSettings, ContactSettings, MyContact};
 
 /// Longest secret, characters.
@@ -55,7 +56,7 @@ impl Dispatcher {
     pub async fn put_channel(
         &self,
         s: &ChannelSettings,
-        by: &str,
+        by: &Actor,
     ) -> Result<mars_wire::ChannelsView, SettingsError> {
         let name = s.name.trim().to_owned();
         if name.is_empty()
@@ -125,7 +126,7 @@ impl Dispatcher {
                 from: cfg.from,
                 to: cfg.to,
                 thumbnail: cfg.thumbnail,
-                updated_by: by.to_owned(),
+                updated_by: by.to_string(),
                 updated_ms: mars_storage::now_ms(),
             })
             .await?;
@@ -147,7 +148,7 @@ impl Dispatcher {
     }
 
     /// Removes the dashboard's channel `name`, on behalf of `by`.
-    pub async fn remove_channel(&self, name: &str, by: &str) -> Result<(), SettingsError> {
+    pub async fn remove_channel(&self, name: &str, by: &Actor) -> Result<(), SettingsError> {
         if self.base.file.channels.iter().any(|c| c.name == name) {
             return Err(SettingsError::FileChannel(name.to_owned()));
         }
@@ -187,7 +188,7 @@ impl Dispatcher {
         &self,
         user: &str,
         s: &ContactSettings,
-        by: &str,
+        by: &Actor,
     ) -> Result<MyContact, SettingsError> {
         if self.base.file.contacts.iter().any(|k| k.name == user) {
             return Err(SettingsError::Invalid(format!(
@@ -223,7 +224,7 @@ impl Dispatcher {
     }
 
     /// Stops telling `who` outside the dashboard, on behalf of `by`.
-    pub async fn remove_contact(&self, who: &str, by: &str) -> Result<(), SettingsError> {
+    pub async fn remove_contact(&self, who: &str, by: &Actor) -> Result<(), SettingsError> {
         if !self.store.delete_alert_contact(who, by).await? {
             return Err(SettingsError::NotFound(format!(
                 "{who} has no notification choices set on the dashboard"
@@ -238,7 +239,7 @@ impl Dispatcher {
         &self,
         who: &str,
         earlier: bool,
-        by: &str,
+        by: &Actor,
     ) -> Result<mars_wire::ChannelsView, SettingsError> {
         if !self
             .store

@@ -10,6 +10,7 @@ use anyhow::Context;
 use mars_llm::LlmSettings;
 use mars_storage::Store;
 use mars_storage::users::Role;
+use mars_wire::Actor;
 use std::process::ExitCode;
 use std::time::Duration;
 
@@ -348,7 +349,7 @@ pub fn create_admin(a: &CreateAdminArgs) -> anyhow::Result<ExitCode> {
             &[Role::Admin, Role::Caregiver]
         };
         let user = store
-            .create_user(&a.username, &password, roles, "system")
+            .create_user(&a.username, &password, roles, &Actor::from("system"))
             .await
             .context("creating the administrator")?;
         println!("created {} with roles {:?}", user.username, user.roles);
@@ -399,9 +400,10 @@ pub fn unlock(a: &UnlockArgs) -> anyhow::Result<ExitCode> {
         let store = Store::connect(&a.db.database)
             .await
             .with_context(|| format!("opening {}", redact(&a.db.database)))?;
-        let forgotten = crate::service::accounts::unlock(&store, a.name.as_deref(), "cli:unlock")
-            .await
-            .context("forgetting the wrong passwords")?;
+        let forgotten =
+            crate::service::accounts::unlock(&store, a.name.as_deref(), &Actor::from("cli:unlock"))
+                .await
+                .context("forgetting the wrong passwords")?;
         match &a.name {
             Some(name) => println!(
                 "{name}: {forgotten} wrong password(s) forgotten; signing in works at once"

@@ -78,9 +78,9 @@ async fn confirm(State(state): State<AppState>, Path(token): Path<String>) -> Re
             if let Err(e) = state
                 .store
                 .audit(
-                    &format!("link:{contact}"),
+                    &mars_wire::Actor::from(format!("link:{contact}")),
                     "ack_link_opened",
-                    &format!("alert:{}", alert.id),
+                    &mars_wire::Subject::Alert(alert.id),
                     "",
                 )
                 .await

@@ -217,7 +217,7 @@ async fn create(
     let record = store_analysis(
         &state,
         &NewAnalysis {
-            created_by: &user.actor(),
+            created_by: &user.actor().to_string(),
             parent_id: None,
             photo_hash: req.photo.as_deref(),
             depth_hash: req.depth.as_ref().map(|d| d.photo.as_str()),
@@ -278,7 +278,7 @@ async fn rerun(
     let record = store_analysis(
         &state,
         &NewAnalysis {
-            created_by: &user.actor(),
+            created_by: &user.actor().to_string(),
             parent_id: Some(id),
             photo_hash: old.photo_hash.as_deref(),
             depth_hash: old.depth_hash.as_deref(),
@@ -329,7 +329,7 @@ pub(super) async fn apply_corrections(
     id: i64,
     req: &CorrectionsRequest,
 ) -> Result<(AnalysisRecord, Vec<String>), AppError> {
-    let actor = &user.actor();
+    let actor = &user.actor().to_string();
     let old = state.store.analysis(id).await?;
     let newest = state.store.newest_version(old.root_id).await?;
     if newest != id {
@@ -377,7 +377,7 @@ pub(super) async fn apply_corrections(
     {
         let facts = mars_core::room::facts_of(&old.report.scene, &req.corrections);
         if !facts.is_empty() {
-            state.store.add_facts(room, &facts, actor).await?;
+            state.store.add_facts(room, &facts, &user.actor()).await?;
         }
     }
     let mut changes = applied.changes;

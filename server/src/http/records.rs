@@ -215,8 +215,11 @@ async fn audit(
     let fit = page
         .iter()
         .take_while(|e| {
-            bytes +=
-                e.actor.len() + e.action.len() + e.subject.to_string().len() + e.detail.len() + 64;
+            bytes += e.actor.to_string().len()
+                + e.action.len()
+                + e.subject.to_string().len()
+                + e.detail.len()
+                + 64;
             bytes <= MAX_AUDIT_PAGE_BYTES
         })
         .count()

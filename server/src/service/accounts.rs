@@ -23,6 +23,7 @@ use mars_storage::users::{
     valid_name,
 };
 use mars_storage::{Store, StoreError, now_ms};
+use mars_wire::{Actor, Subject};
 
 /// Failed logins of one account within [`THROTTLE_WINDOW_MS`] before each
 /// further try waits (1 s, then 2, 4, ... up to [`MAX_USER_DELAY_S`]).
@@ -133,11 +134,11 @@ pub async fn login(
 ) -> Result<(User, NewSession), AccountError> {
     let now = now_ms();
     let valid = valid_name(username);
-    let actor = if valid {
-        format!("user:{username}")
+    let actor = Actor::user(if valid {
+        username
     } else {
-        "user:(not a valid name)".to_owned()
-    };
+        "(not a valid name)"
+    });
     let account = if valid {
         store.sign_in_account(username).await?
     } else {
@@ -148,7 +149,9 @@ pub async fn login(
     let phc = account.as_ref().map(|a| a.password_hash.as_str());
     let ok = password_matches(password, phc).await;
     let Some(account) = account.filter(|_| ok) else {
-        store.audit(&actor, "login_failed", "session", "").await?;
+        store
+            .audit(&actor, "login_failed", &Subject::from("session"), "")
+            .await?;
         return Err(AccountError::BadCredentials);
     };
     let forget: Vec<String> = counters.into_iter().map(|c| c.key).collect();
@@ -180,7 +183,12 @@ pub async fn change_password(
     let phc = store.password_hash(user.id).await?;
     if !password_matches(current, Some(&phc)).await {
         store
-            .audit(&user.actor(), "change_password_failed", "session", "")
+            .audit(
+                &user.actor(),
+                "change_password_failed",
+                &Subject::from("session"),
+                "",
+            )
             .await?;
         return Err(AccountError::BadCredentials);
     }
@@ -193,7 +201,7 @@ pub async fn change_password(
 /// Forgets the counted wrong passwords of user `name` (its sign-ins and
 /// password changes, from every address), or with `None` of every name and
 /// address, so the next try is checked at once; audited. The tries forgotten.
-pub async fn unlock(store: &Store, name: Option<&str>, actor: &str) -> Result<u64, StoreError> {
+pub async fn unlock(store: &Store, name: Option<&str>, actor: &Actor) -> Result<u64, StoreError> {
     let Some(name) = name else {
         return store.forget_tries(None, "everyone", actor).await;
     };
@@ -220,7 +228,7 @@ async fn count_try(
     store: &Store,
     counters: &[Counter],
     now: i64,
-    actor: &str,
+    actor: &Actor,
     action: &str,
 ) -> Result<(), AccountError> {
     let since = now - THROTTLE_WINDOW_MS;
@@ -248,7 +256,7 @@ async fn count_try(
             .audit(
                 actor,
                 action,
-                "session",
+                &Subject::from("session"),
                 "further refusals within 15 minutes are not logged one by one",
             )
             .await?;

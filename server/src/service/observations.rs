@@ -15,6 +15,7 @@ use mars_core::viewpoint::Viewpoint;
 use mars_perception::camera_input::{PITCH_RANGE_DEG, within};
 use mars_storage::plans::NewAnalysis;
 use mars_storage::robots::RobotId;
+use mars_wire::Actor;
 use mars_wire::{Observation, ObservationAnswer, ObservationQueued, ProfileBody, ProfileKind};
 
 /// A capture time this far ahead of the server's clock is still accepted
@@ -50,11 +51,10 @@ pub enum Filed {
 /// process took, failed or not, so many at once cannot slip under the
 /// limit. 429 with when to come back past it.
 pub async fn admit(state: &AppState, robot: RobotId, now: i64) -> Result<(), AppError> {
-    let actor = format!("robot:{}", robot.0);
     let limit = i64::from(state.settings.observations_per_min);
     let (stored, first_stored) = state
         .store
-        .analyses_since(&actor, now - RATE_WINDOW_MS)
+        .analyses_since(&Actor::Robot(robot.0), now - RATE_WINDOW_MS)
         .await?;
     let taken = take_slot(state, robot.0, now, limit, stored);
     if let Err(first_taken) = taken {

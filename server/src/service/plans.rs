@@ -8,6 +8,7 @@ use crate::state::AppState;
 use mars_storage::Store;
 use mars_storage::plans::{PlanError, PlanRecord};
 use mars_storage::robots::RobotId;
+use mars_wire::Actor;
 use mars_wire::{ApproveRequest, Change, PlanView};
 
 /// At most this many checks can be named in one approval.
@@ -27,7 +28,7 @@ pub async fn approve(
     state: &AppState,
     id: &str,
     req: &ApproveRequest,
-    actor: &str,
+    actor: &Actor,
 ) -> Result<PlanRecord, AppError> {
     bounded(
         "comment",
@@ -69,7 +70,7 @@ pub async fn approve_for(
     id: &str,
     robot: RobotId,
     comment: Option<&str>,
-    actor: &str,
+    actor: &Actor,
     max_attempts: u32,
     checks: Option<&[String]>,
 ) -> Result<PlanRecord, PlanError> {
@@ -87,7 +88,7 @@ pub async fn reject(
     state: &AppState,
     id: &str,
     comment: &str,
-    actor: &str,
+    actor: &Actor,
 ) -> Result<PlanRecord, AppError> {
     bounded("comment", comment, MAX_COMMENT_CHARS)?;
     let plan = state.store.reject(id, comment, actor).await?;
@@ -97,7 +98,7 @@ pub async fn reject(
 
 /// Cancels a queued or running plan, or the rest of one whose command
 /// failed, by `actor`; its robot is woken to hear of it.
-pub async fn cancel(state: &AppState, id: &str, actor: &str) -> Result<PlanRecord, AppError> {
+pub async fn cancel(state: &AppState, id: &str, actor: &Actor) -> Result<PlanRecord, AppError> {
     let plan = state.store.cancel_plan(id, actor).await?;
     settled(state, &plan);
     Ok(plan)
@@ -109,7 +110,7 @@ pub async fn resolve(
     state: &AppState,
     id: &str,
     retry: bool,
-    actor: &str,
+    actor: &Actor,
 ) -> Result<PlanRecord, AppError> {
     let plan = state.store.resolve_failed(id, retry, actor).await?;
     settled(state, &plan);

@@ -34,6 +34,7 @@ use mars_storage::jobs::NewJob;
 use mars_storage::now_ms;
 use mars_storage::plans::NewAnalysis;
 use mars_storage::watches::{Look, Seen};
+use mars_wire::Actor;
 use mars_wire::{AlertLevel, Change, ProfileBody, ProfileKind, WatchKind, WatchView};
 use std::time::Duration;
 
@@ -332,7 +333,7 @@ async fn looking_again(
             .store
             .resolve_alert_key(
                 &failing_key(w.id),
-                &format!("watch:{}", w.id),
+                &Actor::Watch(w.id),
                 &format!("looking again: {result}"),
                 analysis_id,
             )
@@ -414,7 +415,7 @@ async fn follow(
     now: i64,
 ) -> Result<Option<String>, AppError> {
     let key = person_key(w.room_id);
-    let by = format!("watch:{}", w.id);
+    let by = Actor::Watch(w.id);
     match verdict {
         Verdict::Clear | Verdict::Gone => Ok(None),
         Verdict::Following(t) => Ok(Some(format!(
@@ -429,7 +430,7 @@ async fn follow(
                     .raise_alert(&Raise {
                         key: key.clone(),
                         level: AlertLevel::Critical,
-                        subject: analysis_id.map_or(by.clone(), |a| format!("analysis:{a}")),
+                        subject: analysis_id.map_or(by.to_string(), |a| format!("analysis:{a}")),
                         message: format!(
                             "Long lie: the person's {words} in the room watched by {}, at least the profile's long_lie_s",
                             source(w)
@@ -486,7 +487,7 @@ async fn verify(
         return Ok(());
     }
     let seen = report.map(crate::alerting::policy::analysis_alerts);
-    let by = format!("watch:{}", w.id);
+    let by = Actor::Watch(w.id);
     let at = format!("by {} at {}", source(w), clock(now));
     let analysis = analysis_id.map_or(String::new(), |a| format!("analysis {a}"));
     for (id, key, plan) in waiting {
@@ -544,7 +545,7 @@ pub async fn answered(
             let note = format!("answered {name}'s question {ASK_TEXT:?}: {words:?}");
             match state
                 .store
-                .acknowledge_alert(alert, &format!("person:{name}"), &note)
+                .acknowledge_alert(alert, &Actor::from(format!("person:{name}")), &note)
                 .await
             {
                 Ok(_) | Err(mars_storage::alerts::AlertError::Resolved { .. }) => {}
@@ -557,14 +558,10 @@ pub async fn answered(
             );
             match &state.alerting {
                 Some(d) => {
-                    d.escalate_now(alert, &format!("robot:{robot}"), &why)
-                        .await?;
+                    d.escalate_now(alert, &Actor::Robot(robot), &why).await?;
                 }
                 None => {
-                    state
-                        .store
-                        .climb(alert, &format!("robot:{robot}"), &why)
-                        .await?;
+                    state.store.climb(alert, &Actor::Robot(robot), &why).await?;
                 }
             }
         }
@@ -613,7 +610,7 @@ async fn ask(state: &AppState, w: &WatchView, alert: i64, now: i64) -> Result<()
             mars_storage::robots::RobotId(robot),
             &[command],
             1,
-            &format!("watch:{}", w.id),
+            &Actor::Watch(w.id),
         )
         .await?;
     state.wakers.wake(robot);
@@ -767,7 +764,7 @@ impl Watcher {
                 mars_storage::robots::RobotId(robot),
                 &[command],
                 1,
-                &format!("watch:{}", w.id),
+                &Actor::Watch(w.id),
             )
             .await
             .map_err(|e| e.to_string())?;

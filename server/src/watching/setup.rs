@@ -8,6 +8,7 @@ use mars_core::clock::DailyHours;
 use mars_core::watch::Schedule;
 use mars_storage::Store;
 use mars_storage::watches::NewWatchRow;
+use mars_wire::Actor;
 use mars_wire::{NewWatch, WatchKind, WatchView};
 
 /// Why a watch was not made.
@@ -78,7 +79,7 @@ pub async fn add(
     key: Option<&SecretKey>,
     room_id: i64,
     req: &NewWatch,
-    by: &str,
+    by: &Actor,
 ) -> Result<WatchView, WatchError> {
     let invalid = |m: String| WatchError::Invalid(m);
     store

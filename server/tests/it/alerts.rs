@@ -12,6 +12,7 @@ use axum::http::StatusCode;
 use mars_server::alerting::Dispatcher;
 use mars_server::alerting::channels::{AlertsConfig, ChannelConfig, ContactConfig, check};
 use mars_storage::alerts::Raise;
+use mars_wire::Actor;
 use mars_wire::{AlertLevel, ChannelKind};
 use serde_json::{Value, json};
 use std::sync::{Arc, Mutex};
@@ -961,7 +962,7 @@ async fn home_assistant_sees_a_fall_on_mqtt_who_took_it_on_and_its_end_and_only_
                 .await
                 .expect("audit")
                 .iter()
-                .any(|e| e.actor == "mqtt" && e.action == "emergency_stop"),
+                .any(|e| e.actor.to_string() == "mqtt" && e.action == "emergency_stop"),
             "the stop is audited"
         );
     }
@@ -1309,7 +1310,7 @@ async fn a_notification_raised_before_a_sigkill_is_delivered_by_the_next_server(
                 "carol",
                 PASSWORD,
                 &[mars_storage::users::Role::Caregiver],
-                "test",
+                &Actor::from("test"),
             )
             .await
             .expect("user");
@@ -1425,7 +1426,7 @@ async fn a_rising_level_opens_the_alert_again_and_the_same_level_is_only_counted
             "{name}"
         );
         store
-            .acknowledge_alert(first.id(), "user:carol", "")
+            .acknowledge_alert(first.id(), &Actor::user("carol"), "")
             .await
             .expect("ack");
         let again = store

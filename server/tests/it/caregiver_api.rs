@@ -11,6 +11,7 @@ use mars_server::http::router;
 use mars_server::state::{AppState, Settings};
 use mars_storage::Store;
 use mars_storage::users::Role;
+use mars_wire::Actor;
 use serde_json::{Value, json};
 use tower::ServiceExt;
 
@@ -131,15 +132,20 @@ pub(crate) async fn worlds() -> Vec<World> {
     let mut out = Vec::new();
     for (name, store) in common::stores().await {
         store
-            .create_user("admin", PASSWORD, &[Role::Admin, Role::Caregiver], "test")
+            .create_user(
+                "admin",
+                PASSWORD,
+                &[Role::Admin, Role::Caregiver],
+                &Actor::from("test"),
+            )
             .await
             .expect("admin");
         store
-            .create_user("carol", PASSWORD, &[Role::Caregiver], "test")
+            .create_user("carol", PASSWORD, &[Role::Caregiver], &Actor::from("test"))
             .await
             .expect("carol");
         store
-            .create_user("ivan", PASSWORD, &[Role::Admin], "test")
+            .create_user("ivan", PASSWORD, &[Role::Admin], &Actor::from("test"))
             .await
             .expect("ivan");
         let app = router(AppState::new(store.clone(), Settings::default()));
@@ -633,7 +639,11 @@ async fn a_huge_user_name_is_refused_without_being_stored() {
         );
         // The audit log records the tries, not the name.
         let log = w.store.audit_log().await.expect("audit");
-        assert!(log.iter().all(|e| e.actor.len() < 100), "{}", w.name);
+        assert!(
+            log.iter().all(|e| e.actor.to_string().len() < 100),
+            "{}",
+            w.name
+        );
         let admin = Client::login(&w.app, "admin", PASSWORD).await;
         let page = admin.get("/api/v1/audit").await;
         assert_eq!(page.status, StatusCode::OK, "{}", w.name);
@@ -1055,7 +1065,7 @@ async fn two_administrators_disabling_each_other_leave_one_enabled() {
         // and nothing disables them.
         assert_eq!(
             w.store
-                .set_disabled(kept_id, true, "test")
+                .set_disabled(kept_id, true, &Actor::from("test"))
                 .await
                 .expect("store"),
             mars_storage::users::SetDisabled::LastAdmin
@@ -1083,7 +1093,12 @@ async fn the_audit_api_pages_by_size() {
         let detail = "d".repeat(2000);
         for k in 0..300 {
             w.store
-                .audit("user:test", "note", &format!("thing:{k}"), &detail)
+                .audit(
+                    &Actor::user("test"),
+                    "note",
+                    &format!("thing:{k}").into(),
+                    &detail,
+                )
                 .await
                 .expect("audit");
         }
@@ -2119,7 +2134,7 @@ async fn perception_worlds(
     let mut out = Vec::new();
     for (name, store) in common::stores().await {
         store
-            .create_user("carol", PASSWORD, &[Role::Caregiver], "test")
+            .create_user("carol", PASSWORD, &[Role::Caregiver], &Actor::from("test"))
             .await
             .expect("carol");
         let state = AppState::with_analyzer(store.clone(), Settings::default(), shared.clone());
@@ -2709,7 +2724,7 @@ async fn corrections_make_a_new_version_that_is_audited_and_bad_ones_change_noth
         let log = w.store.audit_log().await.expect("audit");
         let corrected: Vec<_> = log.iter().filter(|a| a.action == "correct").collect();
         assert_eq!(corrected.len(), 1);
-        assert_eq!(corrected[0].actor, "user:carol");
+        assert_eq!(corrected[0].actor.to_string(), "user:carol");
         assert!(
             corrected[0].detail.contains("stair spindles"),
             "{}",

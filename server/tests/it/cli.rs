@@ -1,6 +1,7 @@
 //! `mars analyze` as a user runs it: real binary, real files, exit codes and
 //! messages that say what is wrong and where.
 
+use mars_wire::Actor;
 use std::path::PathBuf;
 use std::process::{Command, Output};
 
@@ -501,7 +502,12 @@ async fn unlock_lifts_a_names_sign_in_delay() {
     use mars_storage::users::{AccountError, Role};
     for (name, url, store) in mars_storage::testing::stores_with_urls().await {
         store
-            .create_user("ana", "correct horse battery", &[Role::Admin], "test")
+            .create_user(
+                "ana",
+                "correct horse battery",
+                &[Role::Admin],
+                &Actor::from("test"),
+            )
             .await
             .expect("user");
         let from: std::net::IpAddr = "10.0.0.9".parse().expect("ip");

@@ -11,6 +11,7 @@ use mars_server::http::site;
 use mars_server::state::{AppState, Settings};
 use mars_storage::Store;
 use mars_storage::users::Role;
+use mars_wire::Actor;
 use serde_json::{Value, json};
 use tower::ServiceExt;
 
@@ -102,7 +103,12 @@ fn param(location: &str, key: &str) -> Option<String> {
 
 async fn app_with_user(store: &Store) -> axum::Router {
     store
-        .create_user("carol", PASSWORD, &[Role::Caregiver, Role::Admin], "test")
+        .create_user(
+            "carol",
+            PASSWORD,
+            &[Role::Caregiver, Role::Admin],
+            &Actor::from("test"),
+        )
         .await
         .expect("user");
     let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target/site");
@@ -427,7 +433,7 @@ async fn a_non_image_upload_is_refused_with_the_reason_and_nothing_stored() {
 async fn cross_site_requests_and_foreign_hosts_are_refused_and_answers_carry_security_headers() {
     for (name, store) in common::stores().await {
         store
-            .create_user("carol", PASSWORD, &[Role::Caregiver], "test")
+            .create_user("carol", PASSWORD, &[Role::Caregiver], &Actor::from("test"))
             .await
             .expect("user");
         let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target/site");
@@ -844,7 +850,7 @@ async fn the_robots_page_shows_each_robots_state_and_its_forms_take_it_out_of_se
         }))
         .expect("command");
         store
-            .enqueue("plan-r", robot, &[cmd], 3, "caregiver:1")
+            .enqueue("plan-r", robot, &[cmd], 3, &Actor::from("caregiver:1"))
             .await
             .expect("enqueue");
         let l = store
@@ -898,11 +904,15 @@ async fn the_robots_page_shows_each_robots_state_and_its_forms_take_it_out_of_se
                 .await
                 .expect("audit")
                 .iter()
-                .any(|l| l.action == "out_of_service" && l.actor.contains("carol")),
+                .any(|l| l.action == "out_of_service" && l.actor.to_string().contains("carol")),
             "{name}"
         );
         // The rooms it files into, chosen by form (no box ticked: none).
-        let hall = store.create_room("hall", "test").await.expect("room").id;
+        let hall = store
+            .create_room("hall", &Actor::from("test"))
+            .await
+            .expect("room")
+            .id;
         let page = send(&app, get("/robots", Some(&cookie))).await;
         assert!(
             page.body.contains("Files observations into no room"),
@@ -968,7 +978,7 @@ async fn a_failed_command_is_retried_from_the_analysis_page() {
             &plan,
             robot,
             None,
-            "caregiver:1",
+            &Actor::from("caregiver:1"),
             3,
             None,
         )
@@ -1164,7 +1174,12 @@ async fn an_alert_is_listed_shown_with_its_timeline_and_acknowledged_from_its_pa
 async fn an_administrator_adds_a_channel_by_form_and_a_caregiver_chooses_it_on_their_own_page() {
     for (name, store) in common::stores().await {
         store
-            .create_user("carol", PASSWORD, &[Role::Caregiver, Role::Admin], "test")
+            .create_user(
+                "carol",
+                PASSWORD,
+                &[Role::Caregiver, Role::Admin],
+                &Actor::from("test"),
+            )
             .await
             .expect("user");
         let d = mars_server::alerting::Dispatcher::new(
@@ -1325,7 +1340,10 @@ async fn a_room_is_watched_from_its_card_on_the_home_page() {
         let app = app_with_user(&store).await;
         let (cookie, csrf) = sign_in(&app).await;
         let (robot, _) = store.register_robot("rosie").await.expect("robot");
-        let room = store.create_room("hall", "user:carol").await.expect("room");
+        let room = store
+            .create_room("hall", &Actor::user("carol"))
+            .await
+            .expect("room");
         let at = format!("/ui/rooms/{}/watches", room.id);
         let robot_id = robot.0.to_string();
         let r = send(

@@ -7,6 +7,7 @@ use mars_perception::models::MODEL_FILES;
 use mars_server::cli::{Cli, Command};
 use mars_server::cmd::doctor::{Check, Finding, examine};
 use mars_storage::users::Role;
+use mars_wire::Actor;
 use std::path::{Path, PathBuf};
 
 /// `mars doctor ARGS` as the command line parses it.
@@ -81,7 +82,7 @@ async fn sqlite_with_admin(dir: &Path) -> String {
             "ana",
             "correct-horse-battery",
             &[Role::Admin, Role::Caregiver],
-            "test",
+            &Actor::from("test"),
         )
         .await
         .expect("admin");
@@ -234,7 +235,12 @@ async fn an_unreachable_database_is_told_and_so_is_one_nobody_can_sign_in_to() {
             fine => panic!("{name}: no administrator passed: {fine:?}"),
         }
         store
-            .create_user("ana", "correct-horse-battery", &[Role::Admin], "test")
+            .create_user(
+                "ana",
+                "correct-horse-battery",
+                &[Role::Admin],
+                &Actor::from("test"),
+            )
             .await
             .expect("admin");
         match database(&run(url).await) {

@@ -18,6 +18,7 @@ use mars_server::state::{AppState, Settings};
 use mars_storage::Store;
 use mars_storage::robots::{RobotId, Token};
 use mars_storage::users::Role;
+use mars_wire::Actor;
 use mars_wire::Refusal;
 use proptest::prelude::*;
 use proptest::test_runner::{Config, TestRunner};
@@ -233,7 +234,12 @@ async fn worlds() -> Vec<World> {
     let mut out = Vec::new();
     for (backend, store) in crate::common::stores().await {
         let user_id = store
-            .create_user(USER, PASSWORD, &[Role::Caregiver, Role::Admin], "t")
+            .create_user(
+                USER,
+                PASSWORD,
+                &[Role::Caregiver, Role::Admin],
+                &Actor::from("t"),
+            )
             .await
             .expect("user")
             .id;
@@ -281,10 +287,10 @@ impl World {
             .is_none()
         {
             self.store
-                .set_disabled(self.user_id, false, "fuzz")
+                .set_disabled(self.user_id, false, &Actor::from("fuzz"))
                 .await
                 .expect("enable");
-            mars_server::service::accounts::unlock(&self.store, Some(USER), "fuzz")
+            mars_server::service::accounts::unlock(&self.store, Some(USER), &Actor::from("fuzz"))
                 .await
                 .expect("unlock");
             let (cookie, csrf) = crate::common::sign_in(&self.app, USER, PASSWORD).await;
@@ -300,7 +306,7 @@ impl World {
         if known != Some(self.robot) {
             let (_, token) = self
                 .store
-                .rotate_robot_token(self.robot, "fuzz")
+                .rotate_robot_token(self.robot, &Actor::from("fuzz"))
                 .await
                 .expect("rotate")
                 .expect("the robot is there");
@@ -316,7 +322,7 @@ impl World {
             .any(|r| r.id == self.robot.0 && r.stopped_ms.is_some());
         if stopped {
             self.store
-                .resume_robot(self.robot, "fuzz")
+                .resume_robot(self.robot, &Actor::from("fuzz"))
                 .await
                 .expect("resume");
             restored += 1;

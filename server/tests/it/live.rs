@@ -12,6 +12,7 @@ use http_body_util::BodyExt;
 use mars_server::http::router;
 use mars_server::state::{AppState, Settings};
 use mars_storage::users::Role;
+use mars_wire::Actor;
 use mars_wire::Change;
 use serde_json::json;
 use tower::ServiceExt;
@@ -95,7 +96,7 @@ async fn robot_post(
 async fn an_open_dashboard_hears_state_approvals_leases_and_feedback_as_they_happen() {
     for (name, store) in common::stores().await {
         store
-            .create_user("carol", PASSWORD, &[Role::Caregiver], "test")
+            .create_user("carol", PASSWORD, &[Role::Caregiver], &Actor::from("test"))
             .await
             .expect("carol");
         let (robot, token) = store.register_robot("rover").await.expect("robot");
@@ -145,7 +146,7 @@ async fn a_change_on_one_instance_reaches_a_dashboard_served_by_another() {
             continue;
         }
         store
-            .create_user("carol", PASSWORD, &[Role::Caregiver], "test")
+            .create_user("carol", PASSWORD, &[Role::Caregiver], &Actor::from("test"))
             .await
             .expect("carol");
         let (robot, token) = store.register_robot("rover").await.expect("robot");
@@ -182,7 +183,7 @@ async fn a_change_on_one_instance_reaches_a_dashboard_served_by_another() {
 async fn an_alert_event_carries_the_alert_as_it_is_raised_and_taken_on() {
     for (name, store) in common::stores().await {
         store
-            .create_user("carol", PASSWORD, &[Role::Caregiver], "test")
+            .create_user("carol", PASSWORD, &[Role::Caregiver], &Actor::from("test"))
             .await
             .expect("carol");
         let app = router(AppState::new(store.clone(), Settings::default()));
@@ -224,11 +225,16 @@ async fn an_alert_event_carries_the_alert_as_it_is_raised_and_taken_on() {
 async fn event_streams_are_capped_per_account_and_end_with_their_session() {
     for (name, store) in common::stores().await {
         store
-            .create_user("admin", PASSWORD, &[Role::Admin, Role::Caregiver], "test")
+            .create_user(
+                "admin",
+                PASSWORD,
+                &[Role::Admin, Role::Caregiver],
+                &Actor::from("test"),
+            )
             .await
             .expect("admin");
         let carol_id = store
-            .create_user("carol", PASSWORD, &[Role::Caregiver], "test")
+            .create_user("carol", PASSWORD, &[Role::Caregiver], &Actor::from("test"))
             .await
             .expect("carol")
             .id;

@@ -14,6 +14,7 @@ use mars_core::{Ablation, RobotProfile, SceneDescription, UserProfile};
 use mars_llm::client::ModelClient;
 use mars_llm::{AgentBackends, ApiKey, Backend, Endpoint};
 use mars_server::service::agents::run as analyze;
+use mars_wire::Actor;
 use serde_json::{Value, json};
 use std::collections::VecDeque;
 use std::sync::{Arc, Mutex};
@@ -608,7 +609,7 @@ async fn the_server_keeps_every_model_call_with_the_analysis_and_says_where_data
             "carol",
             "correct horse battery",
             &[mars_storage::users::Role::Caregiver],
-            "t",
+            &Actor::from("t"),
         )
         .await
         .expect("user");
@@ -826,7 +827,7 @@ async fn the_server_records_the_perception_calls_with_the_analysis_too() {
             "carol",
             "correct horse battery",
             &[mars_storage::users::Role::Caregiver],
-            "t",
+            &Actor::from("t"),
         )
         .await
         .expect("user");

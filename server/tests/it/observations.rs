@@ -13,6 +13,7 @@ use mars_server::http::router;
 use mars_server::state::{AppState, Settings};
 use mars_sim::world::{BoxWorld, DOORWAY_GAP_CENTRE_M, DOORWAY_GAP_M};
 use mars_storage::users::Role;
+use mars_wire::Actor;
 use serde_json::{Value, json};
 
 const BOUNDARY: &str = "mars-observation-boundary";
@@ -100,7 +101,7 @@ async fn worlds(
     let mut out = Vec::new();
     for (name, store) in common::stores().await {
         store
-            .create_user("carol", PASSWORD, &[Role::Caregiver], "test")
+            .create_user("carol", PASSWORD, &[Role::Caregiver], &Actor::from("test"))
             .await
             .expect("carol");
         let (robot, token) = store.register_robot("rover").await.expect("robot");
@@ -124,7 +125,11 @@ async fn a_robots_rgbd_frame_becomes_an_analysis_with_its_position_and_the_measu
         assert_eq!(room.status, StatusCode::CREATED, "{name}: {}", room.json);
         let room = room.json["id"].as_i64().expect("room id");
         store
-            .set_robot_rooms(mars_storage::robots::RobotId(robot), &[room], "test")
+            .set_robot_rooms(
+                mars_storage::robots::RobotId(robot),
+                &[room],
+                &Actor::from("test"),
+            )
             .await
             .expect("assigned")
             .expect("robot and room exist");
@@ -512,7 +517,7 @@ async fn a_robot_filing_too_often_is_told_when_to_come_back() {
             .await
             .expect("base profile");
         let (second, other) = store
-            .register_robot_with("second", Some(base), "test")
+            .register_robot_with("second", Some(base), &Actor::from("test"))
             .await
             .expect("robot");
         let (s, e) = file(&app, other.expose(), &parts(&o, &rgb, None)).await;
@@ -592,7 +597,7 @@ async fn a_robot_files_only_into_the_rooms_an_administrator_assigned_it() {
     let photo = mars_storage::photos::content_hash(&rgb);
     for (name, store, app, carol, robot, token) in worlds(Settings::default).await {
         store
-            .create_user("ada", PASSWORD, &[Role::Admin], "test")
+            .create_user("ada", PASSWORD, &[Role::Admin], &Actor::from("test"))
             .await
             .expect("ada");
         let ada = Client::login(&app, "ada", PASSWORD).await;
@@ -652,7 +657,7 @@ async fn a_robot_files_only_into_the_rooms_an_administrator_assigned_it() {
         let log = store.audit_log().await.expect("audit");
         assert!(
             log.iter().any(|e| e.action == "robot_rooms"
-                && e.actor == "user:ada"
+                && e.actor.to_string() == "user:ada"
                 && e.subject.to_string() == format!("robot:{robot}")
                 && e.detail == format!("rooms {hall}")),
             "{name}: {log:?}"

@@ -8,6 +8,7 @@
 use mars_server::http::router;
 use mars_server::state::{AppState, MAX_WAITING_POLLS, Settings, Wakers};
 use mars_storage::Store;
+use mars_wire::Actor;
 use serde_json::{Value, json};
 use std::time::Duration;
 
@@ -30,7 +31,7 @@ async fn live(store: &Store) -> Live {
             "carol",
             "correct horse battery",
             &[mars_storage::users::Role::Caregiver],
-            "t",
+            &Actor::from("t"),
         )
         .await
         .expect("user");

@@ -10,6 +10,7 @@ use mars_server::http::router;
 use mars_server::state::{AppState, Settings};
 use mars_storage::Store;
 use mars_storage::queue::CommandStatus;
+use mars_wire::Actor;
 use tower::ServiceExt;
 
 async fn setup() -> (axum::Router, Store, String, String) {
@@ -43,7 +44,7 @@ async fn setup() -> (axum::Router, Store, String, String) {
         })
         .collect();
     store
-        .enqueue("plan-1", a, &cmds, 3, "caregiver:1")
+        .enqueue("plan-1", a, &cmds, 3, &Actor::from("caregiver:1"))
         .await
         .expect("enqueue");
     let app = router(AppState::new(store.clone(), Settings::default()));
@@ -314,7 +315,7 @@ async fn stop_under_load(name: &str, store: Store) {
             "carol",
             "correct horse battery",
             &[mars_storage::users::Role::Caregiver],
-            "t",
+            &Actor::from("t"),
         )
         .await
         .expect("user");
@@ -374,7 +375,7 @@ async fn stop_under_load(name: &str, store: Store) {
                         robot,
                         &mars_storage::testing::commands(2),
                         3,
-                        "caregiver:1",
+                        &Actor::from("caregiver:1"),
                     )
                     .await
                     .expect("enqueue");

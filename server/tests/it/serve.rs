@@ -7,6 +7,7 @@
 
 use mars_storage::Store;
 use mars_storage::queue::CommandStatus;
+use mars_wire::Actor;
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::TcpStream;
 use std::process::{Child, Command as Process, Stdio};
@@ -167,7 +168,7 @@ fn a_leased_command_survives_a_killed_server() {
                 robot,
                 &mars_storage::testing::commands(2),
                 3,
-                "caregiver:1",
+                &Actor::from("caregiver:1"),
             )
             .await
             .expect("enqueue");
@@ -217,7 +218,7 @@ fn mars_serve_fails_the_command_of_a_robot_that_never_comes_back() {
         robot,
         &mars_storage::testing::commands(2),
         1,
-        "caregiver:1",
+        &Actor::from("caregiver:1"),
     ))
     .expect("enqueue");
     let (mut server, addr) = start(&db);
@@ -350,7 +351,7 @@ fn mars_serve_holds_a_plan_too_old_to_deliver() {
             &plan,
             robot,
             None,
-            "caregiver:1",
+            &Actor::from("caregiver:1"),
             3,
             None,
         )
@@ -411,7 +412,7 @@ fn the_simulated_robot_runs_a_real_plan_and_a_vanished_robot_loses_nothing() {
             .expect("auth")
             .expect("robot");
         store
-            .enqueue("doorway", robot, &cmds, 3, "caregiver:1")
+            .enqueue("doorway", robot, &cmds, 3, &Actor::from("caregiver:1"))
             .await
             .expect("enqueue");
         store
@@ -779,7 +780,7 @@ fn mars_serve_on_postgresql_wakes_a_long_poll_for_an_approval_made_elsewhere() {
             &plan,
             robot,
             None,
-            "user:elsewhere",
+            &Actor::user("elsewhere"),
             3,
             None,
         )

@@ -17,6 +17,7 @@ use mars_server::watching::Watcher;
 use mars_server::watching::worker::Worker;
 use mars_storage::Store;
 use mars_storage::users::Role;
+use mars_wire::Actor;
 use serde_json::{Value, json};
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
@@ -162,7 +163,7 @@ async fn worlds() -> Vec<(String, Store, AppState, axum::Router, Client)> {
     let mut out = Vec::new();
     for (name, store) in common::stores().await {
         store
-            .create_user("carol", PASSWORD, &[Role::Caregiver], "test")
+            .create_user("carol", PASSWORD, &[Role::Caregiver], &Actor::from("test"))
             .await
             .expect("carol");
         let state = AppState::with_analyzer(store.clone(), Settings::default(), shared.clone())
@@ -607,7 +608,7 @@ async fn a_robot_watch_sends_the_simulated_robot_to_look_and_asks_the_person_on_
         assert!(
             audit.iter().any(|e| e.action == "watch.add"
                 && e.detail.contains("route to the viewpoint approved")
-                && e.actor.starts_with("user:")),
+                && e.actor.to_string().starts_with("user:")),
             "{name}: the route's approval is audited"
         );
 
@@ -661,7 +662,10 @@ async fn a_robot_watch_sends_the_simulated_robot_to_look_and_asks_the_person_on_
 
         // A stopped robot gets no watch commands.
         store
-            .emergency_stop(mars_storage::robots::RobotId(robot.0), "user:carol")
+            .emergency_stop(
+                mars_storage::robots::RobotId(robot.0),
+                &Actor::user("carol"),
+            )
             .await
             .expect("stop");
         let w = look(&carol, &watcher, &worker, id).await;
@@ -682,7 +686,10 @@ async fn a_robot_watch_sends_the_simulated_robot_to_look_and_asks_the_person_on_
             .expect("rover");
         assert_eq!(queued, 0, "{name}: nothing queued while stopped");
         store
-            .resume_robot(mars_storage::robots::RobotId(robot.0), "user:carol")
+            .resume_robot(
+                mars_storage::robots::RobotId(robot.0),
+                &Actor::user("carol"),
+            )
             .await
             .expect("resume");
 
@@ -723,7 +730,7 @@ async fn a_robot_watch_sends_the_simulated_robot_to_look_and_asks_the_person_on_
         assert_eq!(a[0]["climbed"].as_u64().unwrap_or(0), 0, "{name}");
         let audit = store.audit_log().await.expect("audit");
         assert!(
-            audit.iter().any(|e| e.actor == "person:rover"
+            audit.iter().any(|e| e.actor.to_string() == "person:rover"
                 && e.subject.to_string() == format!("alert:{}", a[0]["id"])),
             "{name}: the person's answer is audited"
         );
@@ -736,9 +743,17 @@ async fn a_robot_watch_sends_the_simulated_robot_to_look_and_asks_the_person_on_
 /// run and acked as done.
 async fn run_plan(store: &Store, analysis: i64, robot: mars_storage::robots::RobotId) {
     let plan = format!("plan-{analysis}");
-    mars_server::service::plans::approve_for(store, &plan, robot, None, "user:carol", 3, None)
-        .await
-        .expect("approve");
+    mars_server::service::plans::approve_for(
+        store,
+        &plan,
+        robot,
+        None,
+        &Actor::user("carol"),
+        3,
+        None,
+    )
+    .await
+    .expect("approve");
     while let Some(l) = store.lease(robot, 30_000).await.expect("lease") {
         store
             .ack(

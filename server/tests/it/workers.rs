@@ -8,6 +8,7 @@ use crate::caregiver_api::shared_perception;
 use crate::common;
 use mars_storage::jobs::NewJob;
 use mars_storage::watches::NewWatchRow;
+use mars_wire::Actor;
 use mars_wire::WatchKind;
 use std::process::{Child, Command};
 use std::time::{Duration, Instant};
@@ -90,7 +91,10 @@ async fn two_worker_processes_analyse_every_queued_frame_once_and_one_killed_los
             .put_photo(&jpeg, "image/jpeg", 320, 240)
             .await
             .expect("photo");
-        let room = store.create_room("hall", "test").await.expect("room");
+        let room = store
+            .create_room("hall", &Actor::from("test"))
+            .await
+            .expect("room");
         let now = mars_storage::now_ms();
         let signature = vec![0u8; mars_core::watch::Signature::LEN];
         for i in 0..FRAMES {
@@ -108,7 +112,7 @@ async fn two_worker_processes_analyse_every_queued_frame_once_and_one_killed_los
                         night_every_s: None,
                         night_hours: None,
                     },
-                    "test",
+                    &Actor::from("test"),
                 )
                 .await
                 .expect("watch");
