@@ -159,6 +159,7 @@ async fn run(backend: &str, rounds: usize, repeats: usize) -> anyhow::Result<()>
         return Ok(());
     };
     store
+        .users()
         .create_user("bench", PASSWORD, &[Role::Caregiver], &Actor::from("bench"))
         .await?;
     let arr: Arc<Mutex<Arrivals>> = Arc::default();
@@ -306,6 +307,7 @@ async fn run(backend: &str, rounds: usize, repeats: usize) -> anyhow::Result<()>
     let after = arr.lock().map(|a| a.per_path.clone()).unwrap_or_default();
     let got = |p: &str| after.get(p).copied().unwrap_or(0) - before.get(p).copied().unwrap_or(0);
     let alert = store
+        .alerts()
         .active_alerts()
         .await?
         .into_iter()

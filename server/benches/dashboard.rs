@@ -102,6 +102,7 @@ async fn session(perception: Perception) -> Session {
         .await
         .expect("store");
     store
+        .users()
         .create_user(
             "bench",
             PASSWORD,

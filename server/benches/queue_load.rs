@@ -64,6 +64,7 @@ async fn round(
     mode: Mode,
 ) -> anyhow::Result<Figures> {
     store
+        .users()
         .create_user(
             "bench",
             PASSWORD,
@@ -74,7 +75,7 @@ async fn round(
     let mut tokens = Vec::new();
     let mut ids = Vec::new();
     for i in 0..robots {
-        let (id, t) = store.register_robot(&format!("r{i}")).await?;
+        let (id, t) = store.robots().register_robot(&format!("r{i}")).await?;
         ids.push(id.0);
         tokens.push(t.expose().to_owned());
     }
@@ -238,6 +239,7 @@ async fn round(
 /// stop-and-resume cycles of one robot over HTTP; (p50, p99) in ms.
 async fn stop_round(store: Store, polls: usize, stops: usize) -> anyhow::Result<(f64, f64)> {
     store
+        .users()
         .create_user(
             "bench",
             PASSWORD,
@@ -247,10 +249,10 @@ async fn stop_round(store: Store, polls: usize, stops: usize) -> anyhow::Result<
         .await?;
     let mut tokens = Vec::new();
     for i in 0..polls {
-        let (_, t) = store.register_robot(&format!("p{i}")).await?;
+        let (_, t) = store.robots().register_robot(&format!("p{i}")).await?;
         tokens.push(t.expose().to_owned());
     }
-    let (target, _) = store.register_robot("target").await?;
+    let (target, _) = store.robots().register_robot("target").await?;
     let app = router(AppState::new(store.clone(), Settings::default()));
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await?;
     let base = format!("http://{}", listener.local_addr()?);

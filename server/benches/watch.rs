@@ -97,8 +97,12 @@ async fn run(
         return Ok(());
     };
     let state = AppState::with_analyzer(store.clone(), Settings::default(), analyzer);
-    let room = store.create_room("hall", &Actor::from("bench")).await?;
+    let room = store
+        .rooms()
+        .create_room("hall", &Actor::from("bench"))
+        .await?;
     let w = store
+        .watches()
         .add_watch(&camera(room.id, 0), &Actor::from("bench"))
         .await?;
     let worker = Worker::new(state.clone(), "bench");
@@ -161,6 +165,7 @@ async fn run(
         for i in 0..n {
             watches.push(
                 store
+                    .watches()
                     .add_watch(&camera(room.id, 1000 * workers + i), &Actor::from("bench"))
                     .await?,
             );
@@ -191,11 +196,12 @@ async fn run(
     for i in 0..fleet {
         watches.push(
             store
+                .watches()
                 .add_watch(&camera(room.id, 10_000 + i), &Actor::from("bench"))
                 .await?,
         );
     }
-    let before = store.job_counts().await?;
+    let before = store.jobs().job_counts().await?;
     let tasks: Vec<_> = (0..2)
         .map(|k| {
             tokio::spawn(mars_server::watching::worker::run(Worker::new(
@@ -222,7 +228,7 @@ async fn run(
     }
     // The workers finish what waits, then stop.
     loop {
-        let c = store.job_counts().await?;
+        let c = store.jobs().job_counts().await?;
         if c.queued == 0 && c.leased == 0 {
             break;
         }
@@ -231,8 +237,9 @@ async fn run(
     for t in tasks {
         t.abort();
     }
-    let after = store.job_counts().await?;
+    let after = store.jobs().job_counts().await?;
     let mut lag: Vec<f64> = store
+        .jobs()
         .done_jobs()
         .await?
         .into_iter()

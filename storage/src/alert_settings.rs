@@ -4,9 +4,14 @@
 //! quiet hours, and their place in the order contacts are asked. Storage
 //! keeps them and audits every change; the alerting service checks them.
 
-use super::{Store, StoreError, audit, now_ms};
+use super::{StoreError, audit, now_ms};
 use mars_wire::{Actor, Subject};
 use mars_wire::{AlertLevel, ChannelKind};
+
+aggregate! {
+    /// The store's alert channels and contacts: who is told, and through what.
+    AlertSettings, alert_settings
+}
 
 /// A channel as kept.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -108,10 +113,10 @@ fn contact(r: ContactRow) -> Result<StoredContact, StoreError> {
     })
 }
 
-impl Store {
+impl AlertSettings<'_> {
     /// The channels set on the dashboard, by name.
     #[tracing::instrument(name = "storage.alert_channels", level = "debug", skip_all)]
-    pub async fn alert_channels(&self) -> Result<Vec<StoredChannel>, StoreError> {
+    pub async fn alert_channels(self) -> Result<Vec<StoredChannel>, StoreError> {
         let rows: Vec<ChannelRow> = sqlx::query_as(
             "SELECT name, kind, url, username, secret, topic_prefix, discovery_prefix,
                     mail_from, mail_to, thumbnail, updated_by, updated_ms
@@ -125,7 +130,7 @@ impl Store {
     /// Adds the channel, or replaces the one of its name; audited without
     /// the secret. True when it was new.
     #[tracing::instrument(name = "storage.put_alert_channel", level = "debug", skip_all)]
-    pub async fn put_alert_channel(&self, c: &StoredChannel) -> Result<bool, StoreError> {
+    pub async fn put_alert_channel(self, c: &StoredChannel) -> Result<bool, StoreError> {
         let _turn = self.write_turn().await;
         let mut tx = self.begin().await?;
         let old: Option<(String,)> =
@@ -186,7 +191,7 @@ impl Store {
     /// Removes the channel set on the dashboard of this name; audited.
     /// False when there was none.
     #[tracing::instrument(name = "storage.delete_alert_channel", level = "debug", skip_all)]
-    pub async fn delete_alert_channel(&self, name: &str, by: &Actor) -> Result<bool, StoreError> {
+    pub async fn delete_alert_channel(self, name: &str, by: &Actor) -> Result<bool, StoreError> {
         self.delete_audited(
             "DELETE FROM alert_channels WHERE name = $1",
             name,
@@ -199,7 +204,7 @@ impl Store {
 
     /// Runs `delete` (one `$1` parameter, `key`) and audits it when it removed a row.
     async fn delete_audited(
-        &self,
+        self,
         delete: &str,
         key: &str,
         by: &Actor,
@@ -223,7 +228,7 @@ impl Store {
 
     /// The caregivers' own contact choices, in the order they are asked.
     #[tracing::instrument(name = "storage.alert_contacts", level = "debug", skip_all)]
-    pub async fn alert_contacts(&self) -> Result<Vec<StoredContact>, StoreError> {
+    pub async fn alert_contacts(self) -> Result<Vec<StoredContact>, StoreError> {
         let rows: Vec<ContactRow> = sqlx::query_as(
             "SELECT username, position, channels, min_level, quiet_hours, updated_ms
              FROM alert_contacts ORDER BY position, username",
@@ -237,7 +242,7 @@ impl Store {
     /// contact is asked last); audited.
     #[tracing::instrument(name = "storage.put_alert_contact", level = "debug", skip_all)]
     pub async fn put_alert_contact(
-        &self,
+        self,
         user: &str,
         channels: &[String],
         min_level: AlertLevel,
@@ -307,7 +312,7 @@ impl Store {
     /// Stops telling `user` outside the dashboard; audited. False when they
     /// were no contact.
     #[tracing::instrument(name = "storage.delete_alert_contact", level = "debug", skip_all)]
-    pub async fn delete_alert_contact(&self, user: &str, by: &Actor) -> Result<bool, StoreError> {
+    pub async fn delete_alert_contact(self, user: &str, by: &Actor) -> Result<bool, StoreError> {
         self.delete_audited(
             "DELETE FROM alert_contacts WHERE username = $1",
             user,
@@ -323,7 +328,7 @@ impl Store {
     /// already first or last.
     #[tracing::instrument(name = "storage.move_alert_contact", level = "debug", skip_all)]
     pub async fn move_alert_contact(
-        &self,
+        self,
         user: &str,
         earlier: bool,
         by: &Actor,

@@ -5,13 +5,18 @@
 //! alerting service's; this module stores what it decides, each decision
 //! in one transaction with the change that caused it.
 
-use super::{Store, StoreError, audit, now_ms, stored};
+use super::{StoreError, audit, now_ms, stored};
 use mars_wire::{Actor, Subject};
 
 pub use mars_wire::{
     Acknowledged, AlertDetail, AlertEvent, AlertEventKind, AlertLevel, AlertQuery, AlertRecord,
     AlertState, ChannelKind, Delivery, DeliveryStatus, Resolution,
 };
+
+aggregate! {
+    /// The store's alerts, their events and notifications.
+    Alerts, alerts
+}
 
 type Tx<'c> = sqlx::Transaction<'c, sqlx::Any>;
 
@@ -50,7 +55,7 @@ impl Raise {
     }
 }
 
-/// What [`Store::resolve_answered`] did.
+/// What [`Alerts::resolve_answered`] did.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub struct Answered {
     /// Alerts resolved by their plan done.
@@ -462,10 +467,10 @@ fn delivery(r: DeliveryRow) -> Result<Delivery, StoreError> {
     })
 }
 
-impl Store {
+impl Alerts<'_> {
     /// Alerts, newest first (at most 500), filtered by state and room.
     #[tracing::instrument(name = "storage.alert_list", level = "debug", skip_all)]
-    pub async fn alert_list(&self, q: &AlertQuery) -> Result<Vec<AlertRecord>, StoreError> {
+    pub async fn alert_list(self, q: &AlertQuery) -> Result<Vec<AlertRecord>, StoreError> {
         let rows: Vec<AlertRow> = sqlx::query_as(&format!(
             "SELECT {COLUMNS} FROM alerts
              WHERE ($1 IS NULL OR state = $1) AND ($2 = 0 OR state <> 'resolved') AND ($3 IS NULL OR room_id = $3)
@@ -480,7 +485,7 @@ impl Store {
     }
 
     /// Every alert not yet resolved, oldest first.
-    pub async fn active_alerts(&self) -> Result<Vec<AlertRecord>, StoreError> {
+    pub async fn active_alerts(self) -> Result<Vec<AlertRecord>, StoreError> {
         let mut v = self
             .alert_list(&AlertQuery {
                 active: true,
@@ -492,7 +497,7 @@ impl Store {
     }
 
     /// One alert.
-    pub async fn alert(&self, id: i64) -> Result<Option<AlertRecord>, StoreError> {
+    pub async fn alert(self, id: i64) -> Result<Option<AlertRecord>, StoreError> {
         let row: Option<AlertRow> =
             sqlx::query_as(&format!("SELECT {COLUMNS} FROM alerts WHERE id = $1"))
                 .bind(id)
@@ -503,7 +508,7 @@ impl Store {
 
     /// An alert with its timeline and notifications.
     #[tracing::instrument(name = "storage.alert_detail", level = "debug", skip_all, fields(id = %id))]
-    pub async fn alert_detail(&self, id: i64) -> Result<Option<AlertDetail>, StoreError> {
+    pub async fn alert_detail(self, id: i64) -> Result<Option<AlertDetail>, StoreError> {
         let Some(alert) = self.alert(id).await? else {
             return Ok(None);
         };
@@ -543,7 +548,7 @@ impl Store {
     }
 
     /// Raises an alert outside any other change (a channel that keeps failing).
-    pub async fn raise_alert(&self, r: &Raise) -> Result<Raised, StoreError> {
+    pub async fn raise_alert(self, r: &Raise) -> Result<Raised, StoreError> {
         let _turn = self.write_turn().await;
         let mut tx = self.begin().await?;
         let raised = raise(&mut tx, r).await?;
@@ -555,7 +560,7 @@ impl Store {
     /// saw it (`mars`, `watch:3`), `reason` says what, `analysis_id` the
     /// frame that showed it.
     pub async fn resolve_alert_key(
-        &self,
+        self,
         key: &str,
         by: &Actor,
         reason: &str,
@@ -572,7 +577,7 @@ impl Store {
     /// keeps the first acknowledgement and changes nothing.
     #[tracing::instrument(name = "storage.acknowledge_alert", level = "debug", skip_all, fields(id = %id))]
     pub async fn acknowledge_alert(
-        &self,
+        self,
         id: i64,
         by: &Actor,
         note: &str,
@@ -589,7 +594,7 @@ impl Store {
     /// A person ends the alert, with their reason.
     #[tracing::instrument(name = "storage.resolve_alert", level = "debug", skip_all, fields(id = %id))]
     pub async fn resolve_alert(
-        &self,
+        self,
         id: i64,
         by: &Actor,
         reason: &str,
@@ -623,7 +628,7 @@ impl Store {
     /// Alerts whose answering plan is done: resolved with the plan as
     /// evidence, unless a watch looks at their room. Those wait for a frame
     /// that shows the hazard gone (marked, once per plan, with an event).
-    pub async fn resolve_answered(&self) -> Result<Answered, StoreError> {
+    pub async fn resolve_answered(self) -> Result<Answered, StoreError> {
         let due: Vec<(i64, String, Option<i64>, i64)> = sqlx::query_as(
             "SELECT a.id, p.id, a.room_id,
                     CASE WHEN EXISTS (SELECT 1 FROM watches w WHERE w.room_id = a.room_id AND w.removed_ms IS NULL)
@@ -691,10 +696,7 @@ impl Store {
 
     /// The alerts of `room` waiting for a frame after their plan was done:
     /// id, dedupe key, the plan.
-    pub async fn awaiting_frame(
-        &self,
-        room: i64,
-    ) -> Result<Vec<(i64, String, String)>, StoreError> {
+    pub async fn awaiting_frame(self, room: i64) -> Result<Vec<(i64, String, String)>, StoreError> {
         Ok(sqlx::query_as(
             "SELECT id, dedupe_key, verify_plan FROM alerts
              WHERE room_id = $1 AND state <> 'resolved' AND verify_state = 'waiting' AND verify_plan IS NOT NULL",
@@ -708,7 +710,7 @@ impl Store {
     /// by whom. `still`: the frame after its plan still shows the hazard (it
     /// stays open and no longer waits).
     pub async fn alert_checked(
-        &self,
+        self,
         alert: i64,
         by: &Actor,
         detail: &str,
@@ -738,7 +740,7 @@ impl Store {
     /// Climbs one rung of the ladder early (the next contact is told now)
     /// on an open alert, with why on its timeline; the alert as it is now.
     pub async fn climb(
-        &self,
+        self,
         alert: i64,
         by: &Actor,
         why: &str,
@@ -764,7 +766,7 @@ impl Store {
     }
 
     /// Timeline events channels have not heard of yet, oldest first.
-    pub async fn undispatched_events(&self, limit: i64) -> Result<Vec<PendingEvent>, StoreError> {
+    pub async fn undispatched_events(self, limit: i64) -> Result<Vec<PendingEvent>, StoreError> {
         let rows: Vec<(i64, i64, String, i64)> = sqlx::query_as(
             "SELECT id, alert_id, kind, at_ms FROM alert_events WHERE dispatched = 0 ORDER BY id LIMIT $1",
         )
@@ -791,7 +793,7 @@ impl Store {
     /// first re-send due at `resend_due_ms`. False when another instance
     /// took the event first.
     pub async fn fan_out(
-        &self,
+        self,
         event: &PendingEvent,
         notes: &[NewNotification],
         resend_due_ms: Option<i64>,
@@ -821,7 +823,7 @@ impl Store {
     }
 
     /// An open alert with its round count, to send a round of it now.
-    pub async fn open_round(&self, id: i64) -> Result<Option<ResendDue>, StoreError> {
+    pub async fn open_round(self, id: i64) -> Result<Option<ResendDue>, StoreError> {
         let row: Option<(i64,)> =
             sqlx::query_as("SELECT rounds FROM alerts WHERE id = $1 AND state = 'open'")
                 .bind(id)
@@ -837,7 +839,7 @@ impl Store {
     }
 
     /// Open alerts whose re-send is due at `now`.
-    pub async fn resends_due(&self, now: i64) -> Result<Vec<ResendDue>, StoreError> {
+    pub async fn resends_due(self, now: i64) -> Result<Vec<ResendDue>, StoreError> {
         let rows: Vec<(i64, i64)> = sqlx::query_as(
             "SELECT id, rounds FROM alerts WHERE state = 'open' AND resend_due_ms IS NOT NULL AND resend_due_ms <= $1 ORDER BY id",
         )
@@ -858,7 +860,7 @@ impl Store {
     /// this round, for the timeline. False when the alert was acknowledged,
     /// resolved or re-sent by another instance meanwhile.
     pub async fn resend(
-        &self,
+        self,
         due: &ResendDue,
         notes: &[NewNotification],
         next_due_ms: Option<i64>,
@@ -906,7 +908,7 @@ impl Store {
     }
 
     /// When `contact` was last sent a notification of `key`, if ever.
-    pub async fn last_notified(&self, key: &str, contact: &str) -> Result<Option<i64>, StoreError> {
+    pub async fn last_notified(self, key: &str, contact: &str) -> Result<Option<i64>, StoreError> {
         let row: Option<(Option<i64>,)> = sqlx::query_as(
             "SELECT MAX(created_ms) FROM notifications WHERE dedupe_key = $1 AND contact = $2 AND status <> 'dropped'",
         )
@@ -920,7 +922,7 @@ impl Store {
     /// Claims up to `limit` notifications due at `now`: each is not handed
     /// to another instance again before `now + claim_ms`.
     pub async fn claim_due(
-        &self,
+        self,
         now: i64,
         limit: i64,
         claim_ms: i64,
@@ -981,7 +983,7 @@ impl Store {
     /// went and how many bytes; on the alert's timeline and in the audit log.
     #[allow(clippy::too_many_arguments)]
     pub async fn record_try(
-        &self,
+        self,
         n: &Outgoing,
         result: &TryResult,
         words: &str,
@@ -1049,7 +1051,7 @@ impl Store {
     /// The alerts an analysis raised, saw last or resolved, and every notification
     /// of theirs that left (or tried to leave) the machine, oldest first.
     pub async fn analysis_alerts(
-        &self,
+        self,
         analysis: i64,
     ) -> Result<(Vec<AlertRecord>, Vec<Delivery>), StoreError> {
         let rows: Vec<AlertRow> = sqlx::query_as(&format!(
@@ -1081,7 +1083,7 @@ impl Store {
 
     /// Each channel's latest notification that was tried, and whether its
     /// latest finished one was given up on.
-    pub async fn channel_news(&self) -> Result<Vec<(Delivery, bool)>, StoreError> {
+    pub async fn channel_news(self) -> Result<Vec<(Delivery, bool)>, StoreError> {
         let rows: Vec<DeliveryRow> = sqlx::query_as(
             "SELECT id, channel, kind, contact, idem_key, status, attempts, host, bytes, last_result, delivered_ms
              FROM notifications WHERE id IN (SELECT MAX(id) FROM notifications WHERE attempts > 0 GROUP BY channel)",
@@ -1105,7 +1107,7 @@ impl Store {
     /// Keeps a notification link's token hash: it acknowledges `alert` for
     /// `contact` once, until `expires_ms`.
     pub async fn add_ack_link(
-        &self,
+        self,
         token_hash: &str,
         alert: i64,
         contact: &str,
@@ -1126,7 +1128,7 @@ impl Store {
 
     /// The alert and contact of an unused, unexpired link.
     pub async fn ack_link(
-        &self,
+        self,
         token_hash: &str,
         now: i64,
     ) -> Result<(AlertRecord, String), AlertError> {
@@ -1145,7 +1147,7 @@ impl Store {
     }
 
     /// Acknowledges through a link, which is then used up.
-    pub async fn ack_by_link(&self, token_hash: &str, now: i64) -> Result<AlertRecord, AlertError> {
+    pub async fn ack_by_link(self, token_hash: &str, now: i64) -> Result<AlertRecord, AlertError> {
         let id = {
             let _turn = self.write_turn().await;
             let mut tx = self.begin().await?;

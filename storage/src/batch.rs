@@ -289,7 +289,7 @@ mod tests {
             .rev()
             .map(|&r| {
                 let s = s.clone();
-                tokio::spawn(async move { s.lease(r, 30_000).await })
+                tokio::spawn(async move { s.queue().lease(r, 30_000).await })
             })
             .collect();
         let b = s.batched.clone().expect("a batcher");
@@ -331,7 +331,9 @@ mod tests {
             );
             let (s, r) = (s.clone(), robots[i]);
             acks.push(tokio::spawn(async move {
-                s.ack(r, l.id, &l.lease_token, &Outcome::Succeeded).await
+                s.queue()
+                    .ack(r, l.id, &l.lease_token, &Outcome::Succeeded)
+                    .await
             }));
         }
         for a in acks {

@@ -3,13 +3,18 @@
 //! one PostgreSQL database) like robot commands: a lease with a time
 //! limit, extended while the work goes on, claimed again by another worker
 //! when it runs out, a job's analysis stored once (in the same transaction
-//! that marks it done, [`Store::create_analysis_for_job`]).
+//! that marks it done, [`Plans::create_analysis_for_job`]).
 //!
 //! A viewpoint keeps at most one job waiting: a newer frame supersedes the
 //! one not yet started (counted on its watch), so a burst of frames costs
 //! one analysis and the table stays as small as the watches.
 
-use super::{Store, StoreError, now_ms, sql};
+use super::{StoreError, now_ms, sql};
+
+aggregate! {
+    /// The store's queue of watch frames waiting for analysis.
+    Jobs, jobs
+}
 
 /// A frame to queue.
 #[derive(Debug, Clone, PartialEq)]
@@ -71,14 +76,14 @@ fn token() -> String {
     hex::encode(b)
 }
 
-impl Store {
+impl Jobs<'_> {
     /// Queues a frame of a watch that came at `at_ms`, superseding its
     /// frame still waiting (if any), and makes it the watch's last frame
     /// (its next look at `next_run_ms`); the job's id and how many waiting
     /// frames it replaced.
     #[tracing::instrument(name = "storage.enqueue_job", level = "debug", skip_all)]
     pub async fn enqueue_job(
-        &self,
+        self,
         j: &NewJob<'_>,
         at_ms: i64,
         next_run_ms: i64,
@@ -130,7 +135,7 @@ impl Store {
     /// Claims the oldest job a worker may take, leased for `lease_ms`.
     #[tracing::instrument(name = "storage.claim_job", level = "debug", skip_all)]
     pub async fn claim_job(
-        &self,
+        self,
         worker: &str,
         lease_ms: i64,
     ) -> Result<Option<LeasedJob>, StoreError> {
@@ -152,7 +157,7 @@ impl Store {
 
     /// Extends a lease still held; false when it is not this worker's any more.
     pub async fn extend_job(
-        &self,
+        self,
         id: i64,
         lease_token: &str,
         lease_ms: i64,
@@ -173,7 +178,7 @@ impl Store {
     /// Gives a job back after a try that failed: queued again while it has
     /// tries left, else failed with `reason`. Whether it failed for good.
     pub async fn job_failed(
-        &self,
+        self,
         id: i64,
         lease_token: &str,
         reason: &str,
@@ -196,7 +201,7 @@ impl Store {
     }
 
     /// The jobs by state.
-    pub async fn job_counts(&self) -> Result<JobCounts, StoreError> {
+    pub async fn job_counts(self) -> Result<JobCounts, StoreError> {
         let rows: Vec<(String, i64)> =
             sqlx::query_as("SELECT status, COUNT(*) FROM analysis_jobs GROUP BY status")
                 .fetch_all(self.pool())
@@ -217,7 +222,7 @@ impl Store {
 
     /// Each job that was analysed: its id, analysis, worker, and the time
     /// from its frame to its analysis, ms.
-    pub async fn done_jobs(&self) -> Result<Vec<(i64, i64, String, i64)>, StoreError> {
+    pub async fn done_jobs(self) -> Result<Vec<(i64, i64, String, i64)>, StoreError> {
         Ok(sqlx::query_as(
             "SELECT id, analysis_id, COALESCE(worker, ''), done_ms - created_ms FROM analysis_jobs
              WHERE status = 'done' ORDER BY id",

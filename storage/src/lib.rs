@@ -2,6 +2,31 @@
 //! `DATABASE_URL` says so, with the same code. The SQL that differs per
 //! backend lives in `sql.rs`; the schema is applied at connect.
 
+/// One aggregate's part of the store, `$name` through `Store::$method`:
+/// a copy of a reference to the store (so a call's future owns it), with
+/// the store's own methods through `Deref`.
+macro_rules! aggregate {
+    ($(#[$doc:meta])* $name:ident, $method:ident) => {
+        $(#[$doc])*
+        #[derive(Debug, Clone, Copy)]
+        pub struct $name<'a>(&'a $crate::Store);
+
+        impl std::ops::Deref for $name<'_> {
+            type Target = $crate::Store;
+            fn deref(&self) -> &$crate::Store {
+                self.0
+            }
+        }
+
+        impl $crate::Store {
+            $(#[$doc])*
+            pub fn $method(&self) -> $name<'_> {
+                $name(self)
+            }
+        }
+    };
+}
+
 pub mod alert_settings;
 pub mod alerts;
 mod batch;

@@ -3,21 +3,26 @@
 //! twice is stored once. Only whole, decodable JPEG, PNG and WebP files
 //! within the limits of `perception::image_input` get here.
 
-use super::{Store, StoreError, now_ms};
+use super::{StoreError, now_ms};
 use sha2::{Digest, Sha256};
 
 pub use mars_wire::PhotoInfo;
+
+aggregate! {
+    /// The store's photos and depth maps, stored once by content.
+    Photos, photos
+}
 
 /// The content hash of some bytes.
 pub fn content_hash(bytes: &[u8]) -> String {
     hex::encode(Sha256::digest(bytes))
 }
 
-impl Store {
+impl Photos<'_> {
     /// Stores a checked photo; returns its info (the existing one when the same bytes were stored before).
     #[tracing::instrument(name = "storage.put_photo", level = "debug", skip_all)]
     pub async fn put_photo(
-        &self,
+        self,
         bytes: &[u8],
         content_type: &str,
         width_px: u32,
@@ -49,7 +54,7 @@ impl Store {
 
     /// A stored photo's info, if the hash is known.
     #[tracing::instrument(name = "storage.photo_info", level = "debug", skip_all, fields(photo = hash))]
-    pub async fn photo_info(&self, hash: &str) -> Result<Option<PhotoInfo>, StoreError> {
+    pub async fn photo_info(self, hash: &str) -> Result<Option<PhotoInfo>, StoreError> {
         let row: Option<(String, i64, i64, i64)> = sqlx::query_as(
             "SELECT content_type, width_px, height_px, size_bytes FROM photos WHERE hash = $1",
         )
@@ -71,7 +76,7 @@ impl Store {
     /// is not known.
     #[tracing::instrument(name = "storage.photo_piece", level = "trace", skip_all, fields(photo = hash))]
     pub async fn photo_piece(
-        &self,
+        self,
         hash: &str,
         offset: u32,
         len: u32,
@@ -90,7 +95,7 @@ impl Store {
 
     /// A stored photo's bytes and type.
     #[tracing::instrument(name = "storage.photo_bytes", level = "debug", skip_all, fields(photo = hash))]
-    pub async fn photo_bytes(&self, hash: &str) -> Result<Option<(String, Vec<u8>)>, StoreError> {
+    pub async fn photo_bytes(self, hash: &str) -> Result<Option<(String, Vec<u8>)>, StoreError> {
         Ok(
             sqlx::query_as("SELECT content_type, bytes FROM photos WHERE hash = $1")
                 .bind(hash)

@@ -16,13 +16,18 @@
 
 use super::queue::{QueueError, enqueue_in};
 use super::robots::RobotId;
-use super::{Store, StoreError, alerts, audit, now_ms};
+use super::{StoreError, alerts, audit, now_ms};
 use mars_core::Report;
 use mars_wire::AlertLevel;
 use mars_wire::CommandStatus;
 use mars_wire::{Actor, Subject};
 
 pub use mars_wire::{AnalysisRecord, AnalysisSummary, PlanRecord, PlanStatus};
+
+aggregate! {
+    /// The store's analyses, their plans and approvals.
+    Plans, plans
+}
 
 /// A stored plan status; plans approved before `queued` existed say `approved`.
 fn parse_status(s: &str) -> Result<PlanStatus, StoreError> {
@@ -278,7 +283,7 @@ async fn refused(
 /// The audit row of a correction keeps at most this many characters of its changes.
 pub const MAX_CHANGES_CHARS: usize = 4000;
 
-/// What approving a stored plan starts from ([`Store::approval_basis`]).
+/// What approving a stored plan starts from ([`Plans::approval_basis`]).
 #[derive(Debug, Clone)]
 pub struct ApprovalBasis {
     /// The plan as the agents made it, every check in it.
@@ -315,7 +320,7 @@ impl ApprovalBasis {
     }
 }
 
-/// An approval to record ([`Store::queue_approved`]): what the plan sends,
+/// An approval to record ([`Plans::queue_approved`]): what the plan sends,
 /// made from its [`ApprovalBasis`].
 #[derive(Debug, Clone, Copy)]
 pub struct Approved<'a> {
@@ -342,26 +347,26 @@ pub fn plan_id(analysis_id: i64) -> String {
     format!("plan-{analysis_id}")
 }
 
-impl Store {
+impl Plans<'_> {
     /// Stores an analysis with its draft plan and its alerts (raised, seen
     /// again or resolved, as the alerting service decided) in one
     /// transaction; drafts of earlier analyses of the same photo or scene
     /// become superseded.
     #[tracing::instrument(name = "storage.create_analysis", level = "debug", skip_all)]
     pub async fn create_analysis(
-        &self,
+        self,
         a: &NewAnalysis<'_>,
         alerts: &AnalysisAlerts,
     ) -> Result<AnalysisRecord, PlanError> {
         self.create_analysis_in(a, alerts, None).await
     }
 
-    /// [`Store::create_analysis`] for an analysis job: stored only while
+    /// [`Plans::create_analysis`] for an analysis job: stored only while
     /// `lease_token` still holds job `job`, which is marked done with it in
     /// the same transaction, so a job's analysis is stored once however its
     /// workers come and go (a lost lease answers [`PlanError::LeaseLost`]).
     pub async fn create_analysis_for_job(
-        &self,
+        self,
         a: &NewAnalysis<'_>,
         alerts: &AnalysisAlerts,
         job: i64,
@@ -372,7 +377,7 @@ impl Store {
     }
 
     async fn create_analysis_in(
-        &self,
+        self,
         a: &NewAnalysis<'_>,
         alerts: &AnalysisAlerts,
         job: Option<(i64, &str)>,
@@ -528,7 +533,7 @@ impl Store {
     /// rate is counted by, on every instance alike.
     #[tracing::instrument(name = "storage.analyses_since", level = "debug", skip_all)]
     pub async fn analyses_since(
-        &self,
+        self,
         actor: &Actor,
         since_ms: i64,
     ) -> Result<(i64, Option<i64>), PlanError> {
@@ -543,7 +548,7 @@ impl Store {
 
     /// The newest version (highest id) of the analyses sharing `root_id`.
     #[tracing::instrument(name = "storage.newest_version", level = "debug", skip_all)]
-    pub async fn newest_version(&self, root_id: i64) -> Result<i64, PlanError> {
+    pub async fn newest_version(self, root_id: i64) -> Result<i64, PlanError> {
         let (id,): (Option<i64>,) =
             sqlx::query_as("SELECT MAX(id) FROM analyses WHERE root_id = $1 OR id = $1")
                 .bind(root_id)
@@ -554,7 +559,7 @@ impl Store {
 
     /// One analysis with its plan.
     #[tracing::instrument(name = "storage.analysis", level = "debug", skip_all, fields(id = %id))]
-    pub async fn analysis(&self, id: i64) -> Result<AnalysisRecord, PlanError> {
+    pub async fn analysis(self, id: i64) -> Result<AnalysisRecord, PlanError> {
         type Row = (
             i64,
             String,
@@ -595,7 +600,7 @@ impl Store {
 
     /// The newest analyses first.
     #[tracing::instrument(name = "storage.analyses", level = "debug", skip_all)]
-    pub async fn analyses(&self, limit: i64) -> Result<Vec<AnalysisSummary>, PlanError> {
+    pub async fn analyses(self, limit: i64) -> Result<Vec<AnalysisSummary>, PlanError> {
         type Row = (
             i64,
             i64,
@@ -632,7 +637,7 @@ impl Store {
             .collect()
     }
 
-    async fn plan_opt(&self, id: &str) -> Result<Option<PlanRecord>, PlanError> {
+    async fn plan_opt(self, id: &str) -> Result<Option<PlanRecord>, PlanError> {
         let row: Option<PlanRow> = sqlx::query_as(&format!("{PLAN_SELECT} WHERE id = $1"))
             .bind(id)
             .fetch_optional(self.pool())
@@ -642,7 +647,7 @@ impl Store {
 
     /// One plan.
     #[tracing::instrument(name = "storage.plan", level = "debug", skip_all, fields(id = %id))]
-    pub async fn plan(&self, id: &str) -> Result<PlanRecord, PlanError> {
+    pub async fn plan(self, id: &str) -> Result<PlanRecord, PlanError> {
         self.plan_opt(id)
             .await?
             .ok_or_else(|| PlanError::NotFound(format!("plan {id}")))
@@ -652,7 +657,7 @@ impl Store {
     /// made on, the robot profile it was made for and when the assessment
     /// was made, in one read.
     #[tracing::instrument(name = "storage.approval_basis", level = "debug", skip_all, fields(id = %id))]
-    pub async fn approval_basis(&self, id: &str) -> Result<ApprovalBasis, PlanError> {
+    pub async fn approval_basis(self, id: &str) -> Result<ApprovalBasis, PlanError> {
         let row: Option<(String, String, i64, i64)> = sqlx::query_as(
             "SELECT p.body, a.scene, v.profile_id, a.created_ms FROM plans p
              JOIN analyses a ON a.id = p.analysis_id
@@ -677,7 +682,7 @@ impl Store {
     /// is under an emergency stop, or the robot's profile is not the one
     /// the plan was made for. A plan without commands is done at once.
     #[tracing::instrument(name = "storage.queue_approved", level = "debug", skip_all, fields(id = %a.id, robot = a.robot.0, actor = %a.actor))]
-    pub async fn queue_approved(&self, a: &Approved<'_>) -> Result<PlanRecord, PlanError> {
+    pub async fn queue_approved(self, a: &Approved<'_>) -> Result<PlanRecord, PlanError> {
         let Approved {
             id,
             robot,
@@ -769,7 +774,7 @@ impl Store {
     /// Rejects a draft plan; nothing reaches a robot.
     #[tracing::instrument(name = "storage.reject", level = "debug", skip_all, fields(id = %id, actor))]
     pub async fn reject(
-        &self,
+        self,
         id: &str,
         comment: &str,
         actor: &Actor,
@@ -807,7 +812,7 @@ impl Store {
     /// next heartbeat or ack is refused and says so; it may confirm with an
     /// ack `canceled`).
     #[tracing::instrument(name = "storage.cancel_plan", level = "debug", skip_all, fields(id = %id, actor))]
-    pub async fn cancel_plan(&self, id: &str, actor: &Actor) -> Result<PlanRecord, PlanError> {
+    pub async fn cancel_plan(self, id: &str, actor: &Actor) -> Result<PlanRecord, PlanError> {
         let now = now_ms();
         let _turn = self.write_turn().await;
         let mut tx = self.begin().await?;
@@ -863,7 +868,7 @@ impl Store {
     /// error when the plan does not wait on a failed command.
     #[tracing::instrument(name = "storage.resolve_failed", level = "debug", skip_all, fields(id = %id, retry, actor))]
     pub async fn resolve_failed(
-        &self,
+        self,
         id: &str,
         retry: bool,
         actor: &Actor,

@@ -2,11 +2,16 @@
 //! version and never edits an old one, so an analysis can name the exact
 //! version it used. The presets are seeded as version 1 of each.
 
-use super::{Store, StoreError, audit, now_ms};
+use super::{StoreError, audit, now_ms};
 use mars_core::{RobotProfile, UserProfile};
 use mars_wire::{Actor, Subject};
 
 pub use mars_wire::{ProfileBody, ProfileKind, ProfileVersion};
+
+aggregate! {
+    /// The store's person and robot profiles and their versions.
+    Profiles, profiles
+}
 
 /// A profile request that cannot be honoured.
 #[derive(Debug, thiserror::Error)]
@@ -123,7 +128,7 @@ async fn insert(
     Ok(vid)
 }
 
-impl Store {
+impl Profiles<'_> {
     /// Creates a profile as version 1.
     #[tracing::instrument(
         name = "storage.create_profile",
@@ -132,7 +137,7 @@ impl Store {
         fields(name, actor)
     )]
     pub async fn create_profile(
-        &self,
+        self,
         name: &str,
         body: &ProfileBody,
         actor: &Actor,
@@ -173,7 +178,7 @@ impl Store {
         fields(profile_id, actor)
     )]
     pub async fn update_profile(
-        &self,
+        self,
         profile_id: i64,
         body: &ProfileBody,
         actor: &Actor,
@@ -229,7 +234,7 @@ impl Store {
         skip_all,
         fields(version_id)
     )]
-    pub async fn profile_version(&self, version_id: i64) -> Result<ProfileVersion, ProfileError> {
+    pub async fn profile_version(self, version_id: i64) -> Result<ProfileVersion, ProfileError> {
         let row: Option<Row> = sqlx::query_as(&format!("{SELECT} WHERE v.id = $1"))
             .bind(version_id)
             .fetch_optional(self.pool())
@@ -246,7 +251,7 @@ impl Store {
         skip_all,
         fields(profile_id)
     )]
-    pub async fn latest_profile(&self, profile_id: i64) -> Result<ProfileVersion, ProfileError> {
+    pub async fn latest_profile(self, profile_id: i64) -> Result<ProfileVersion, ProfileError> {
         let row: Option<Row> = sqlx::query_as(&format!(
             "{SELECT} WHERE p.id = $1 ORDER BY v.version DESC LIMIT 1"
         ))
@@ -265,7 +270,7 @@ impl Store {
         fields(profile_id)
     )]
     pub async fn profile_history(
-        &self,
+        self,
         profile_id: i64,
     ) -> Result<Vec<ProfileVersion>, ProfileError> {
         let rows: Vec<Row> =
@@ -281,7 +286,7 @@ impl Store {
 
     /// The latest version of every profile, by kind then name.
     #[tracing::instrument(name = "storage.profiles", level = "debug", skip_all)]
-    pub async fn profiles(&self) -> Result<Vec<ProfileVersion>, ProfileError> {
+    pub async fn list(self) -> Result<Vec<ProfileVersion>, ProfileError> {
         let rows: Vec<Row> = sqlx::query_as(&format!(
             "{SELECT} WHERE v.version = (SELECT MAX(w.version) FROM profile_versions w WHERE w.profile_id = p.id)
              ORDER BY p.kind, p.name"
@@ -298,11 +303,7 @@ impl Store {
         skip_all,
         fields(name)
     )]
-    pub async fn profile_by_name(
-        &self,
-        kind: ProfileKind,
-        name: &str,
-    ) -> Result<i64, ProfileError> {
+    pub async fn profile_by_name(self, kind: ProfileKind, name: &str) -> Result<i64, ProfileError> {
         let row: Option<(i64,)> =
             sqlx::query_as("SELECT id FROM profiles WHERE kind = $1 AND name = $2")
                 .bind(kind.as_str())

@@ -7,7 +7,7 @@
 
 use super::robots::{Presented, RobotId};
 use super::statement::{Statement, bind_all, binds};
-use super::{Backend, Store, StoreError, alerts, audit, now_ms, sql};
+use super::{Backend, StoreError, alerts, audit, now_ms, sql};
 use mars_core::command::Command;
 use mars_wire::PlanStatus;
 use mars_wire::{Actor, Subject};
@@ -16,6 +16,11 @@ use sqlx::{FromRow, Row};
 use std::sync::LazyLock;
 
 pub use mars_wire::{CommandState, CommandStatus, Feedback};
+
+aggregate! {
+    /// The store's robot command queue: leases, heartbeats and acks.
+    Queue, queue
+}
 
 /// A command handed to a robot.
 #[derive(Debug, Clone, PartialEq)]
@@ -344,12 +349,12 @@ pub(crate) async fn enqueue_in(
     Ok(())
 }
 
-impl Store {
+impl Queue<'_> {
     /// Queues a plan's commands for a robot, in order. A plan is queued once.
-    /// (Approved plans are queued by [`Store::queue_approved`]; this is for tools and tests.)
+    /// (Approved plans are queued by [`Plans::queue_approved`]; this is for tools and tests.)
     #[tracing::instrument(name = "storage.enqueue", level = "debug", skip_all, fields(plan = plan_id, robot = robot.0, actor))]
     pub async fn enqueue(
-        &self,
+        self,
         plan_id: &str,
         robot: RobotId,
         commands: &[Command],
@@ -377,7 +382,7 @@ impl Store {
     /// Safe to run on several instances at once (each command is failed
     /// once, under its robot's lock, as a lease would). How many it failed.
     #[tracing::instrument(name = "storage.sweep_expired", level = "debug", skip_all)]
-    pub async fn sweep_expired(&self) -> Result<usize, QueueError> {
+    pub async fn sweep_expired(self) -> Result<usize, QueueError> {
         let now = now_ms();
         let robots: Vec<(i64,)> = sqlx::query_as(
             "SELECT DISTINCT robot_id FROM commands
@@ -404,8 +409,8 @@ impl Store {
     }
 
     /// Leases the robot's next command for `lease_ms`, if one is deliverable
-    /// (a plan is held when its room has a newer analysis; see [`Store::lease_with`]).
-    pub async fn lease(&self, robot: RobotId, lease_ms: i64) -> Result<Option<Leased>, QueueError> {
+    /// (a plan is held when its room has a newer analysis; see [`Queue::lease_with`]).
+    pub async fn lease(self, robot: RobotId, lease_ms: i64) -> Result<Option<Leased>, QueueError> {
         self.lease_with(robot, lease_ms, i64::MAX).await
     }
 
@@ -415,7 +420,7 @@ impl Store {
     /// the plan is held for a new approval (its commands leave the queue,
     /// the caregiver is alerted) and the robot's next plan is tried.
     pub async fn lease_with(
-        &self,
+        self,
         robot: RobotId,
         lease_ms: i64,
         max_plan_age_ms: i64,
@@ -424,11 +429,11 @@ impl Store {
             .await
     }
 
-    /// [`Store::lease_with`] for a robot by its presented token, which the
+    /// [`Queue::lease_with`] for a robot by its presented token, which the
     /// lease checks again as it claims: [`QueueError::Unauthorized`] when it
     /// is no longer the robot's.
     pub async fn lease_as(
-        &self,
+        self,
         who: &Presented,
         lease_ms: i64,
         max_plan_age_ms: i64,
@@ -438,7 +443,7 @@ impl Store {
     }
 
     async fn lease_for(
-        &self,
+        self,
         caller: Caller<'_>,
         lease_ms: i64,
         max_plan_age_ms: i64,
@@ -462,7 +467,7 @@ impl Store {
     /// The common lease in one round trip ([`lease_fast`]).
     #[tracing::instrument(name = "storage.lease_fast", level = "debug", skip_all, fields(robot = caller.robot.0))]
     async fn lease_fast(
-        &self,
+        self,
         caller: Caller<'_>,
         lease_ms: i64,
         max_plan_age_ms: i64,
@@ -541,8 +546,8 @@ impl Store {
     }
 
     /// Fails the robot's commands whose lease expired on the last attempt,
-    /// with their plans (its own transaction, as [`Store::sweep_expired`]).
-    async fn fail_expired(&self, robot: RobotId, now: i64) -> Result<usize, QueueError> {
+    /// with their plans (its own transaction, as [`Queue::sweep_expired`]).
+    async fn fail_expired(self, robot: RobotId, now: i64) -> Result<usize, QueueError> {
         let failed = {
             let _turn = self.write_turn().await;
             let mut tx = self.begin().await?;
@@ -565,7 +570,7 @@ impl Store {
 
     #[tracing::instrument(name = "storage.lease", level = "debug", skip_all, fields(robot = caller.robot.0))]
     async fn lease_once(
-        &self,
+        self,
         caller: Caller<'_>,
         lease_ms: i64,
         max_plan_age_ms: i64,
@@ -661,7 +666,7 @@ impl Store {
     /// (everything else that makes a command deliverable wakes its poll).
     /// `None` when nothing will.
     #[tracing::instrument(name = "storage.next_redelivery", level = "debug", skip_all, fields(robot = robot.0))]
-    pub async fn next_redelivery_ms(&self, robot: RobotId) -> Result<Option<i64>, QueueError> {
+    pub async fn next_redelivery_ms(self, robot: RobotId) -> Result<Option<i64>, QueueError> {
         let (at,): (Option<i64>,) = sqlx::query_as(
             "SELECT MIN(lease_until_ms) FROM commands WHERE robot_id = $1 AND status = $2 AND attempts < max_attempts",
         )
@@ -674,7 +679,7 @@ impl Store {
 
     /// Extends a live lease by `lease_ms` from now.
     pub async fn heartbeat(
-        &self,
+        self,
         robot: RobotId,
         id: i64,
         lease_token: &str,
@@ -688,7 +693,7 @@ impl Store {
     /// feedback on the command (the latest replaces the one before; none
     /// keeps it).
     pub async fn heartbeat_with(
-        &self,
+        self,
         robot: RobotId,
         id: i64,
         lease_token: &str,
@@ -699,11 +704,11 @@ impl Store {
             .await
     }
 
-    /// [`Store::heartbeat_with`] for a robot by its presented token, which
+    /// [`Queue::heartbeat_with`] for a robot by its presented token, which
     /// the update checks again: [`QueueError::Unauthorized`] when it is no
     /// longer the robot's.
     pub async fn heartbeat_as(
-        &self,
+        self,
         who: &Presented,
         id: i64,
         lease_token: &str,
@@ -716,7 +721,7 @@ impl Store {
 
     #[tracing::instrument(name = "storage.heartbeat", level = "debug", skip_all, fields(robot = caller.robot.0, id = %id))]
     async fn heartbeat_for(
-        &self,
+        self,
         caller: Caller<'_>,
         id: i64,
         lease_token: &str,
@@ -765,7 +770,7 @@ impl Store {
 
     /// Records the outcome of a leased command. Repeating the same ack changes nothing.
     pub async fn ack(
-        &self,
+        self,
         robot: RobotId,
         id: i64,
         lease_token: &str,
@@ -775,11 +780,11 @@ impl Store {
             .await
     }
 
-    /// [`Store::ack`] for a robot by its presented token, which the ack
+    /// [`Queue::ack`] for a robot by its presented token, which the ack
     /// checks again: [`QueueError::Unauthorized`] when it is no longer the
     /// robot's.
     pub async fn ack_as(
-        &self,
+        self,
         who: &Presented,
         id: i64,
         lease_token: &str,
@@ -790,7 +795,7 @@ impl Store {
     }
 
     /// An error when the caller's presented token is no longer its robot's.
-    async fn check(&self, caller: Caller<'_>) -> Result<(), QueueError> {
+    async fn check(self, caller: Caller<'_>) -> Result<(), QueueError> {
         let Some(hash) = caller.hash else {
             return Ok(());
         };
@@ -798,7 +803,7 @@ impl Store {
             robot: caller.robot,
             hash: hash.to_owned(),
         };
-        if self.still_valid(&who).await? {
+        if self.robots().still_valid(&who).await? {
             Ok(())
         } else {
             Err(QueueError::Unauthorized)
@@ -807,7 +812,7 @@ impl Store {
 
     #[tracing::instrument(name = "storage.ack", level = "debug", skip_all, fields(robot = caller.robot.0, id = %id))]
     async fn ack_for(
-        &self,
+        self,
         caller: Caller<'_>,
         id: i64,
         lease_token: &str,
@@ -930,7 +935,7 @@ impl Store {
     /// Per-status counts of a plan's commands.
     #[tracing::instrument(name = "storage.plan_status", level = "debug", skip_all, fields(plan = plan_id))]
     pub async fn plan_status(
-        &self,
+        self,
         plan_id: &str,
     ) -> Result<Vec<(u32, CommandStatus, u32)>, QueueError> {
         let rows: Vec<(i64, String, i64)> = sqlx::query_as(
@@ -949,7 +954,7 @@ impl Store {
 
     /// A plan's commands in order, with the robot's latest feedback on each.
     #[tracing::instrument(name = "storage.plan_commands", level = "debug", skip_all)]
-    pub async fn plan_commands(&self, plan_id: &str) -> Result<Vec<CommandState>, QueueError> {
+    pub async fn plan_commands(self, plan_id: &str) -> Result<Vec<CommandState>, QueueError> {
         type Row = (i64, String, i64, Option<String>, Option<i64>);
         let rows: Vec<Row> = sqlx::query_as(
             "SELECT seq, status, attempts, feedback, feedback_ms FROM commands WHERE plan_id = $1 ORDER BY seq",
@@ -970,7 +975,7 @@ impl Store {
             .collect()
     }
 
-    async fn explain(&self, robot: RobotId, id: i64) -> Result<(), QueueError> {
+    async fn explain(self, robot: RobotId, id: i64) -> Result<(), QueueError> {
         let row: Option<(String, Option<String>)> =
             sqlx::query_as("SELECT status, result FROM commands WHERE id = $1 AND robot_id = $2")
                 .bind(id)

@@ -2,7 +2,7 @@
 //! its SHA-256 is stored (tokens are 256 random bits, so a fast hash is
 //! enough; caregiver passwords will use argon2).
 
-use super::{Store, StoreError, alerts, audit, now_ms};
+use super::{StoreError, alerts, audit, now_ms};
 use mars_wire::{Actor, Subject};
 use mars_wire::{CommandStatus, PlanStatus};
 use rand::RngCore;
@@ -10,6 +10,11 @@ use sha2::{Digest, Sha256};
 use std::fmt;
 
 pub use mars_wire::{Connection, RobotInfo, RobotMode, RunningCommand};
+
+aggregate! {
+    /// The store's robots, their tokens, stops and rooms.
+    Robots, robots
+}
 
 /// A robot's id.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -106,7 +111,7 @@ pub enum RoomsRefused {
     NoRoom(i64),
 }
 
-impl Store {
+impl Robots<'_> {
     /// Registers a robot; returns its id and its token (shown once, stored hashed).
     #[tracing::instrument(
         name = "storage.register_robot",
@@ -114,13 +119,13 @@ impl Store {
         skip_all,
         fields(name)
     )]
-    pub async fn register_robot(&self, name: &str) -> Result<(RobotId, Token), StoreError> {
+    pub async fn register_robot(self, name: &str) -> Result<(RobotId, Token), StoreError> {
         self.register_robot_with(name, None, &Actor::Other("admin".into()))
             .await
     }
 
     /// The robot profile a robot was registered with, if any (`None` for no such robot too).
-    pub async fn robot_profile_id(&self, robot: RobotId) -> Result<Option<i64>, StoreError> {
+    pub async fn robot_profile_id(self, robot: RobotId) -> Result<Option<i64>, StoreError> {
         let row: Option<(Option<i64>,)> =
             sqlx::query_as("SELECT profile_id FROM robots WHERE id = $1")
                 .bind(robot.0)
@@ -137,7 +142,7 @@ impl Store {
         fields(name, profile_id, actor)
     )]
     pub async fn register_robot_with(
-        &self,
+        self,
         name: &str,
         profile_id: Option<i64>,
         actor: &Actor,
@@ -162,7 +167,7 @@ impl Store {
     /// Every robot with its queue and state, by id; its connection as of
     /// now, with state reports due every `heartbeat_limit_ms`.
     #[tracing::instrument(name = "storage.robots", level = "debug", skip_all)]
-    pub async fn robots(&self, heartbeat_limit_ms: i64) -> Result<Vec<RobotInfo>, StoreError> {
+    pub async fn list(self, heartbeat_limit_ms: i64) -> Result<Vec<RobotInfo>, StoreError> {
         type Row = (
             i64,
             String,
@@ -274,7 +279,7 @@ impl Store {
     /// there is no such robot.
     #[tracing::instrument(name = "storage.report_state", level = "debug", skip_all, fields(robot = robot.0))]
     pub async fn report_state(
-        &self,
+        self,
         robot: RobotId,
         mode: RobotMode,
         battery_pct: Option<u8>,
@@ -322,7 +327,7 @@ impl Store {
     /// is no such robot.
     #[tracing::instrument(name = "storage.set_in_service", level = "debug", skip_all, fields(robot = robot.0, in_service, actor))]
     pub async fn set_in_service(
-        &self,
+        self,
         robot: RobotId,
         in_service: bool,
         actor: &Actor,
@@ -369,7 +374,7 @@ impl Store {
     /// no such robot, or a room that does not exist.
     #[tracing::instrument(name = "storage.set_robot_rooms", level = "debug", skip_all, fields(robot = robot.0, actor))]
     pub async fn set_robot_rooms(
-        &self,
+        self,
         robot: RobotId,
         rooms: &[i64],
         actor: &Actor,
@@ -432,7 +437,7 @@ impl Store {
 
     /// Whether robot `robot` may file observations into room `room`.
     #[tracing::instrument(name = "storage.robot_files_into", level = "debug", skip_all, fields(robot = robot.0, room))]
-    pub async fn robot_files_into(&self, robot: RobotId, room: i64) -> Result<bool, StoreError> {
+    pub async fn robot_files_into(self, robot: RobotId, room: i64) -> Result<bool, StoreError> {
         let row: Option<(i64,)> =
             sqlx::query_as("SELECT room_id FROM robot_rooms WHERE robot_id = $1 AND room_id = $2")
                 .bind(robot.0)
@@ -447,7 +452,7 @@ impl Store {
     /// (High when one holds a lease: a command may be half done). Safe on
     /// several instances at once. The robots alerted now.
     #[tracing::instrument(name = "storage.sweep_lost_robots", level = "debug", skip_all)]
-    pub async fn sweep_lost_robots(&self, heartbeat_limit_ms: i64) -> Result<Vec<i64>, StoreError> {
+    pub async fn sweep_lost_robots(self, heartbeat_limit_ms: i64) -> Result<Vec<i64>, StoreError> {
         let now = now_ms();
         let _turn = self.write_turn().await;
         let mut tx = self.begin().await?;
@@ -508,7 +513,7 @@ impl Store {
     /// one is refused with the reason), their plans are cancelled, and the
     /// caregiver gets an alert. False when there is no such robot.
     #[tracing::instrument(name = "storage.emergency_stop", level = "debug", skip_all, fields(robot = robot.0, actor))]
-    pub async fn emergency_stop(&self, robot: RobotId, actor: &Actor) -> Result<bool, StoreError> {
+    pub async fn emergency_stop(self, robot: RobotId, actor: &Actor) -> Result<bool, StoreError> {
         let now = now_ms();
         // Its own connection: a stop never queues behind other requests for one.
         let mut tx = crate::begin_on(self.urgent_pool()).await?;
@@ -577,7 +582,7 @@ impl Store {
 
     /// Lifts an emergency stop. False when there is no such robot.
     #[tracing::instrument(name = "storage.resume_robot", level = "debug", skip_all, fields(robot = robot.0, actor))]
-    pub async fn resume_robot(&self, robot: RobotId, actor: &Actor) -> Result<bool, StoreError> {
+    pub async fn resume_robot(self, robot: RobotId, actor: &Actor) -> Result<bool, StoreError> {
         let _turn = self.write_turn().await;
         let mut tx = self.begin().await?;
         let done = sqlx::query("UPDATE robots SET stopped_ms = NULL WHERE id = $1")
@@ -603,7 +608,7 @@ impl Store {
 
     /// The robot a token belongs to, if any.
     #[tracing::instrument(name = "storage.authenticate_robot", level = "debug", skip_all)]
-    pub async fn authenticate_robot(&self, token: &Token) -> Result<Option<RobotId>, StoreError> {
+    pub async fn authenticate_robot(self, token: &Token) -> Result<Option<RobotId>, StoreError> {
         let row: Option<(i64,)> = sqlx::query_as("SELECT id FROM robots WHERE token_hash = $1")
             .bind(hash(token))
             .fetch_optional(self.pool())
@@ -614,10 +619,7 @@ impl Store {
     /// The robot a token presented with a queue request names, if any: from
     /// this process's memory when the token worked here before (the queue's
     /// statements then check it again as they run), else looked up.
-    pub async fn present_robot_token(
-        &self,
-        token: &Token,
-    ) -> Result<Option<Presented>, StoreError> {
+    pub async fn present_robot_token(self, token: &Token) -> Result<Option<Presented>, StoreError> {
         let hash = hash(token);
         if let Some(robot) = self.tokens.get(&hash) {
             return Ok(Some(Presented { robot, hash }));
@@ -637,7 +639,7 @@ impl Store {
 
     /// Whether the presented token is still the robot's (a look-up, for a
     /// queue statement that changed nothing and must say why).
-    pub(crate) async fn still_valid(&self, who: &Presented) -> Result<bool, StoreError> {
+    pub(crate) async fn still_valid(self, who: &Presented) -> Result<bool, StoreError> {
         let row: Option<(i64,)> =
             sqlx::query_as("SELECT id FROM robots WHERE id = $1 AND token_hash = $2")
                 .bind(who.robot.0)
@@ -654,7 +656,7 @@ impl Store {
     /// robot's name and its new token, or `None` when there is no such robot.
     #[tracing::instrument(name = "storage.rotate_robot_token", level = "debug", skip_all, fields(robot = robot.0))]
     pub async fn rotate_robot_token(
-        &self,
+        self,
         robot: RobotId,
         actor: &Actor,
     ) -> Result<Option<(String, Token)>, StoreError> {
@@ -686,7 +688,7 @@ impl Store {
     /// False when there is no such robot.
     #[tracing::instrument(name = "storage.revoke_robot_token", level = "debug", skip_all, fields(robot = robot.0))]
     pub async fn revoke_robot_token(
-        &self,
+        self,
         robot: RobotId,
         actor: &Actor,
     ) -> Result<bool, StoreError> {

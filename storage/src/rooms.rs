@@ -4,10 +4,15 @@
 //! and when, applied to later analyses, and removed (never deleted: the row
 //! keeps who removed it) when no longer true.
 
-use super::{Store, StoreError, audit, now_ms};
+use super::{StoreError, audit, now_ms};
 use mars_core::room::{Fact, RoomFact};
 use mars_wire::{Actor, Subject};
 use mars_wire::{RoomDetail, RoomFactRecord, RoomInfo, RoomSummary};
+
+aggregate! {
+    /// The store's rooms and what is remembered of them.
+    Rooms, rooms
+}
 
 /// Longest room name, characters.
 pub const MAX_ROOM_NAME_CHARS: usize = 100;
@@ -63,10 +68,10 @@ fn info(r: RoomRow) -> RoomInfo {
     }
 }
 
-impl Store {
+impl Rooms<'_> {
     /// Makes a room.
     #[tracing::instrument(name = "storage.create_room", level = "debug", skip_all)]
-    pub async fn create_room(&self, name: &str, by: &Actor) -> Result<RoomInfo, RoomError> {
+    pub async fn create_room(self, name: &str, by: &Actor) -> Result<RoomInfo, RoomError> {
         let name = name.trim();
         if name.is_empty()
             || name.chars().count() > MAX_ROOM_NAME_CHARS
@@ -103,7 +108,7 @@ impl Store {
     }
 
     /// One room's name and dates.
-    pub async fn room_info(&self, id: i64) -> Result<RoomInfo, RoomError> {
+    pub async fn room_info(self, id: i64) -> Result<RoomInfo, RoomError> {
         let row: Option<RoomRow> =
             sqlx::query_as("SELECT id, name, created_ms, created_by FROM rooms WHERE id = $1")
                 .bind(id)
@@ -115,7 +120,7 @@ impl Store {
 
     /// The facts in force in a room, oldest first.
     #[tracing::instrument(name = "storage.room_facts", level = "debug", skip_all)]
-    pub async fn room_facts(&self, id: i64) -> Result<Vec<RoomFact>, RoomError> {
+    pub async fn room_facts(self, id: i64) -> Result<Vec<RoomFact>, RoomError> {
         let rows: Vec<(i64, String, String, i64)> = sqlx::query_as(
             "SELECT id, fact, created_by, created_ms FROM room_facts
              WHERE room_id = $1 AND removed_ms IS NULL ORDER BY id",
@@ -136,7 +141,7 @@ impl Store {
     }
 
     /// A room with its facts in force.
-    pub async fn room(&self, id: i64) -> Result<RoomDetail, RoomError> {
+    pub async fn room(self, id: i64) -> Result<RoomDetail, RoomError> {
         let room = self.room_info(id).await?;
         let facts = self
             .room_facts(id)
@@ -155,7 +160,7 @@ impl Store {
     /// Adds standing facts to a room; each is audited.
     #[tracing::instrument(name = "storage.add_facts", level = "debug", skip_all)]
     pub async fn add_facts(
-        &self,
+        self,
         room: i64,
         facts: &[Fact],
         by: &Actor,
@@ -213,7 +218,7 @@ impl Store {
 
     /// Removes a fact from a room (kept, marked removed by whom).
     #[tracing::instrument(name = "storage.remove_fact", level = "debug", skip_all)]
-    pub async fn remove_fact(&self, room: i64, fact: i64, by: &Actor) -> Result<(), RoomError> {
+    pub async fn remove_fact(self, room: i64, fact: i64, by: &Actor) -> Result<(), RoomError> {
         let _turn = self.write_turn().await;
         let mut tx = self.begin().await?;
         let done = sqlx::query(
@@ -245,7 +250,7 @@ impl Store {
 
     /// Every room with its latest analysis and what is still unchecked there.
     #[tracing::instrument(name = "storage.rooms", level = "debug", skip_all)]
-    pub async fn rooms(&self) -> Result<Vec<RoomSummary>, RoomError> {
+    pub async fn list(self) -> Result<Vec<RoomSummary>, RoomError> {
         let rows: Vec<RoomRow> =
             sqlx::query_as("SELECT id, name, created_ms, created_by FROM rooms ORDER BY name")
                 .fetch_all(self.pool())

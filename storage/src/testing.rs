@@ -176,10 +176,21 @@ pub async fn draft_plan(s: &Store, report: &mars_core::Report, room_id: Option<i
         (ProfileKind::Person, "default"),
         (ProfileKind::Robot, "assistant"),
     ] {
-        let id = s.profile_by_name(kind, preset).await.expect("preset");
-        versions.push(s.latest_profile(id).await.expect("version").version_id);
+        let id = s
+            .profiles()
+            .profile_by_name(kind, preset)
+            .await
+            .expect("preset");
+        versions.push(
+            s.profiles()
+                .latest_profile(id)
+                .await
+                .expect("version")
+                .version_id,
+        );
     }
     let a = s
+        .plans()
         .create_analysis(
             &crate::plans::NewAnalysis {
                 created_by: "user:test",
@@ -221,16 +232,21 @@ pub fn commands(n: u32) -> Vec<mars_core::command::Command> {
 pub async fn fleet_on(s: &Store, n: usize) -> Vec<crate::robots::RobotId> {
     let mut robots = Vec::new();
     for i in 0..n {
-        let (r, _) = s.register_robot(&format!("r{i}")).await.expect("robot");
-        s.enqueue(
-            &format!("p{i}"),
-            r,
-            &commands(1),
-            3,
-            &Actor::Other("caregiver:1".into()),
-        )
-        .await
-        .expect("enqueue");
+        let (r, _) = s
+            .robots()
+            .register_robot(&format!("r{i}"))
+            .await
+            .expect("robot");
+        s.queue()
+            .enqueue(
+                &format!("p{i}"),
+                r,
+                &commands(1),
+                3,
+                &Actor::Other("caregiver:1".into()),
+            )
+            .await
+            .expect("enqueue");
         robots.push(r);
     }
     robots
@@ -277,6 +293,7 @@ pub async fn one_refused_in_a_batch(
         .await
         .expect("drop trigger");
     let l = s
+        .queue()
         .lease(robots[refused], 30_000)
         .await
         .expect("lease")
@@ -298,9 +315,10 @@ pub async fn approve(
     actor: &Actor,
     max_attempts: u32,
 ) -> Result<crate::plans::PlanRecord, crate::plans::PlanError> {
-    let basis = s.approval_basis(id).await?;
+    let basis = s.plans().approval_basis(id).await?;
     let approval = mars_core::command::approval(&basis.plan, &basis.scene, None, basis.assessed_ms)
         .map_err(|e| crate::plans::PlanError::Invalid(e.to_string()))?;
-    s.queue_approved(&basis.approved(id, robot, &approval, comment, actor, max_attempts))
+    s.plans()
+        .queue_approved(&basis.approved(id, robot, &approval, comment, actor, max_attempts))
         .await
 }

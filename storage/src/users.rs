@@ -4,7 +4,7 @@
 //! counted per user name in the database, so throttling holds across
 //! server instances.
 
-use super::{Store, StoreError, audit, now_ms};
+use super::{StoreError, audit, now_ms};
 use argon2::Argon2;
 use argon2::password_hash::{PasswordHash, PasswordHasher, PasswordVerifier, SaltString};
 use mars_wire::{Actor, Subject};
@@ -13,6 +13,11 @@ use sha2::{Digest, Sha256};
 use std::fmt;
 
 pub use mars_wire::{Role, User};
+
+aggregate! {
+    /// The store's accounts, sessions and sign-in tries.
+    Users, users
+}
 
 /// A new session: the cookie value (shown once) and its CSRF token.
 pub struct NewSession {
@@ -30,7 +35,7 @@ impl fmt::Debug for NewSession {
     }
 }
 
-/// An enabled account as a sign-in checks it ([`Store::sign_in_account`]).
+/// An enabled account as a sign-in checks it ([`Users::sign_in_account`]).
 pub struct SignInAccount {
     /// Its id.
     pub id: i64,
@@ -185,7 +190,7 @@ fn check_name(username: &str) -> Result<(), AccountError> {
     }
 }
 
-/// Checks a new account's name and password, as [`Store::create_user`]
+/// Checks a new account's name and password, as [`Users::create_user`]
 /// does, so that a caller can refuse bad input before touching a database.
 pub fn check_new_account(username: &str, password: &str) -> Result<(), AccountError> {
     check_name(username)?;
@@ -225,11 +230,11 @@ pub(crate) fn parse_roles(s: &str) -> Vec<Role> {
     s.split(',').filter_map(Role::from_name).collect()
 }
 
-impl Store {
+impl Users<'_> {
     /// Creates an account. `actor` is who did it, for the audit log.
     #[tracing::instrument(name = "storage.create_user", level = "debug", skip_all, fields(actor))]
     pub async fn create_user(
-        &self,
+        self,
         username: &str,
         password: &str,
         roles: &[Role],
@@ -277,7 +282,7 @@ impl Store {
 
     /// How many accounts exist.
     #[tracing::instrument(name = "storage.user_count", level = "debug", skip_all)]
-    pub async fn user_count(&self) -> Result<i64, StoreError> {
+    pub async fn user_count(self) -> Result<i64, StoreError> {
         let (n,): (i64,) = sqlx::query_as("SELECT COUNT(*) FROM users")
             .fetch_one(self.pool())
             .await?;
@@ -287,7 +292,7 @@ impl Store {
     /// The enabled account named `username`, as a sign-in checks it.
     #[tracing::instrument(name = "storage.sign_in_account", level = "debug", skip_all)]
     pub async fn sign_in_account(
-        &self,
+        self,
         username: &str,
     ) -> Result<Option<SignInAccount>, StoreError> {
         let row: Option<(i64, String, String)> = sqlx::query_as(
@@ -305,7 +310,7 @@ impl Store {
     }
 
     /// The id of the account named `name`, enabled or not.
-    pub async fn user_id(&self, name: &str) -> Result<Option<i64>, StoreError> {
+    pub async fn user_id(self, name: &str) -> Result<Option<i64>, StoreError> {
         let id: Option<(i64,)> = sqlx::query_as("SELECT id FROM users WHERE username = $1")
             .bind(name)
             .fetch_optional(self.pool())
@@ -316,7 +321,7 @@ impl Store {
     /// The failed tries counted under `key` since `since_ms` (ms since the
     /// epoch), leaving out row `except`: how many, and when the latest was.
     pub async fn failed_tries(
-        &self,
+        self,
         key: &str,
         since_ms: i64,
         except: Option<i64>,
@@ -332,7 +337,7 @@ impl Store {
     }
 
     /// Counts a try under `key` at `at_ms`, before it is checked; its row's id.
-    pub async fn count_failed_try(&self, key: &str, at_ms: i64) -> Result<i64, StoreError> {
+    pub async fn count_failed_try(self, key: &str, at_ms: i64) -> Result<i64, StoreError> {
         let (id,): (i64,) = sqlx::query_as(
             "INSERT INTO login_failures (username, at_ms) VALUES ($1, $2) RETURNING id",
         )
@@ -344,7 +349,7 @@ impl Store {
     }
 
     /// Takes back the try counted as row `id`.
-    pub async fn forget_failed_try(&self, id: i64) -> Result<(), StoreError> {
+    pub async fn forget_failed_try(self, id: i64) -> Result<(), StoreError> {
         sqlx::query("DELETE FROM login_failures WHERE id = $1")
             .bind(id)
             .execute(self.pool())
@@ -356,7 +361,7 @@ impl Store {
     /// were not since `since_ms`, so the caller audits this one. The mark
     /// is a row under `audited:KEY`, which counts as no try.
     pub async fn first_refusal(
-        &self,
+        self,
         key: &str,
         since_ms: i64,
         now: i64,
@@ -386,7 +391,7 @@ impl Store {
     /// ended before `now` (tries older than `stale_before_ms`).
     #[tracing::instrument(name = "storage.open_session", level = "debug", skip_all)]
     pub async fn open_session(
-        &self,
+        self,
         account: &SignInAccount,
         forget: &[String],
         now: i64,
@@ -441,7 +446,7 @@ impl Store {
     }
 
     /// The password hash (PHC string) of account `user_id`.
-    pub async fn password_hash(&self, user_id: i64) -> Result<String, StoreError> {
+    pub async fn password_hash(self, user_id: i64) -> Result<String, StoreError> {
         let (phc,): (String,) = sqlx::query_as("SELECT password_hash FROM users WHERE id = $1")
             .bind(user_id)
             .fetch_one(self.pool())
@@ -454,7 +459,7 @@ impl Store {
     /// `keep`: how many ended.
     #[tracing::instrument(name = "storage.set_password_hash", level = "debug", skip_all)]
     pub async fn set_password_hash(
-        &self,
+        self,
         user: &User,
         phc: &str,
         forget: &str,
@@ -486,7 +491,7 @@ impl Store {
     /// were forgotten.
     #[tracing::instrument(name = "storage.forget_tries", level = "debug", skip_all)]
     pub async fn forget_tries(
-        &self,
+        self,
         keys: Option<(&[String], &[String])>,
         subject: &str,
         actor: &Actor,
@@ -546,7 +551,7 @@ impl Store {
 
     /// The user and CSRF token of a live session.
     #[tracing::instrument(name = "storage.session", level = "debug", skip_all)]
-    pub async fn session(&self, token: &str) -> Result<Option<(User, String)>, StoreError> {
+    pub async fn session(self, token: &str) -> Result<Option<(User, String)>, StoreError> {
         let now = now_ms();
         let token_hash = sha256(token);
         let row: Option<(i64, String, String, String, i64)> = sqlx::query_as(
@@ -580,7 +585,7 @@ impl Store {
 
     /// Whether the session of `token` is still in force (read only: it does
     /// not count as activity).
-    pub async fn session_in_force(&self, token: &str) -> Result<bool, StoreError> {
+    pub async fn session_in_force(self, token: &str) -> Result<bool, StoreError> {
         let now = now_ms();
         let row: Option<(i64,)> = sqlx::query_as(
             "SELECT s.user_id FROM sessions s JOIN users u ON u.id = s.user_id
@@ -596,7 +601,7 @@ impl Store {
 
     /// Ends every session of `user` but the one whose token is `keep`; how many.
     #[tracing::instrument(name = "storage.end_sessions", level = "debug", skip_all)]
-    pub async fn end_sessions(&self, user: &User, keep: Option<&str>) -> Result<u64, StoreError> {
+    pub async fn end_sessions(self, user: &User, keep: Option<&str>) -> Result<u64, StoreError> {
         let _turn = self.write_turn().await;
         let mut tx = self.begin().await?;
         let done = sqlx::query("DELETE FROM sessions WHERE user_id = $1 AND token_hash <> $2")
@@ -621,7 +626,7 @@ impl Store {
     /// disabled, so someone can always manage accounts and robots.
     #[tracing::instrument(name = "storage.set_disabled", level = "debug", skip_all)]
     pub async fn set_disabled(
-        &self,
+        self,
         id: i64,
         disabled: bool,
         actor: &Actor,
@@ -671,7 +676,7 @@ impl Store {
 
     /// Ends a session.
     #[tracing::instrument(name = "storage.logout", level = "debug", skip_all)]
-    pub async fn logout(&self, token: &str, user: &User) -> Result<(), StoreError> {
+    pub async fn logout(self, token: &str, user: &User) -> Result<(), StoreError> {
         let _turn = self.write_turn().await;
         let mut tx = self.begin().await?;
         sqlx::query("DELETE FROM sessions WHERE token_hash = $1")

@@ -5,9 +5,14 @@
 //! instance at a time (its next run moved ahead in one statement), so
 //! several instances on one database never look twice.
 
-use super::{Store, StoreError, audit, now_ms};
+use super::{StoreError, audit, now_ms};
 use mars_wire::{Actor, Subject};
 use mars_wire::{CameraPose, WatchKind, WatchView};
+
+aggregate! {
+    /// The store's watches of rooms and what they saw.
+    Watches, watches
+}
 
 /// A watch to add, checked by the watching service.
 #[derive(Debug, Clone, PartialEq)]
@@ -162,11 +167,11 @@ impl TryFrom<Row> for WatchView {
     }
 }
 
-impl Store {
+impl Watches<'_> {
     /// Adds a watch, due at once; audited (a robot watch's route is
     /// approved by its maker), never with its secret.
     #[tracing::instrument(name = "storage.add_watch", level = "debug", skip_all)]
-    pub async fn add_watch(&self, w: &NewWatchRow, by: &Actor) -> Result<WatchView, StoreError> {
+    pub async fn add_watch(self, w: &NewWatchRow, by: &Actor) -> Result<WatchView, StoreError> {
         let now = now_ms();
         let viewpoint = w
             .viewpoint
@@ -216,7 +221,7 @@ impl Store {
 
     /// Ends a watch; audited. False when there was none.
     #[tracing::instrument(name = "storage.remove_watch", level = "debug", skip_all)]
-    pub async fn remove_watch(&self, id: i64, by: &Actor) -> Result<bool, StoreError> {
+    pub async fn remove_watch(self, id: i64, by: &Actor) -> Result<bool, StoreError> {
         let _turn = self.write_turn().await;
         let mut tx = self.begin().await?;
         let done =
@@ -236,7 +241,7 @@ impl Store {
 
     /// The watches in force, of one room or all, oldest first.
     #[tracing::instrument(name = "storage.watches", level = "debug", skip_all)]
-    pub async fn watches(&self, room: Option<i64>) -> Result<Vec<WatchView>, StoreError> {
+    pub async fn list(self, room: Option<i64>) -> Result<Vec<WatchView>, StoreError> {
         let rows: Vec<Row> = sqlx::query_as(&format!(
             "SELECT {COLUMNS} FROM watches WHERE removed_ms IS NULL AND ($1 IS NULL OR room_id = $1) ORDER BY id"
         ))
@@ -247,7 +252,7 @@ impl Store {
     }
 
     /// A watch in force.
-    pub async fn watch(&self, id: i64) -> Result<Option<WatchView>, StoreError> {
+    pub async fn watch(self, id: i64) -> Result<Option<WatchView>, StoreError> {
         let row: Option<Row> = sqlx::query_as(&format!(
             "SELECT {COLUMNS} FROM watches WHERE id = $1 AND removed_ms IS NULL"
         ))
@@ -258,7 +263,7 @@ impl Store {
     }
 
     /// What the watching service kept of a watch.
-    pub async fn watch_memory(&self, id: i64) -> Result<WatchMemory, StoreError> {
+    pub async fn watch_memory(self, id: i64) -> Result<WatchMemory, StoreError> {
         type MemoryRow = (
             Option<Vec<u8>>,
             Option<Vec<u8>>,
@@ -287,11 +292,7 @@ impl Store {
 
     /// The watches due at `now_ms`, soonest first, at most `limit`: each
     /// with the next run it was due at, to claim it by.
-    pub async fn due_watches(
-        &self,
-        now_ms: i64,
-        limit: i64,
-    ) -> Result<Vec<(i64, i64)>, StoreError> {
+    pub async fn due_watches(self, now_ms: i64, limit: i64) -> Result<Vec<(i64, i64)>, StoreError> {
         Ok(sqlx::query_as(
             "SELECT id, next_run_ms FROM watches WHERE removed_ms IS NULL AND next_run_ms <= $1
              ORDER BY next_run_ms LIMIT $2",
@@ -306,7 +307,7 @@ impl Store {
     /// `due_ms` (no other instance took it). A look that dies is due again
     /// at `until_ms`.
     pub async fn claim_watch(
-        &self,
+        self,
         id: i64,
         due_ms: i64,
         until_ms: i64,
@@ -327,7 +328,7 @@ impl Store {
     /// Makes a watch due now (a caregiver's "look now", or a plan done
     /// whose result must be seen); audited. False when there is no such
     /// watch.
-    pub async fn look_now(&self, id: i64, by: &Actor, why: &str) -> Result<bool, StoreError> {
+    pub async fn look_now(self, id: i64, by: &Actor, why: &str) -> Result<bool, StoreError> {
         let _turn = self.write_turn().await;
         let mut tx = self.begin().await?;
         let done =
@@ -349,7 +350,7 @@ impl Store {
     /// frame counts as a frame here; an analysed one was counted when it
     /// was queued.
     #[tracing::instrument(name = "storage.record_look", level = "debug", skip_all)]
-    pub async fn record_look(&self, id: i64, l: &Look) -> Result<(), StoreError> {
+    pub async fn record_look(self, id: i64, l: &Look) -> Result<(), StoreError> {
         let (unchanged, analysis, hash) = match &l.seen {
             Seen::Unchanged { frame_hash } => (1i64, None, Some(frame_hash)),
             Seen::Analysed { analysis_id } => (0, Some(*analysis_id), None),
@@ -383,7 +384,7 @@ impl Store {
 
     /// Records a look that failed; how many have failed in a row now.
     pub async fn record_watch_failure(
-        &self,
+        self,
         id: i64,
         at_ms: i64,
         next_run_ms: i64,
@@ -406,7 +407,7 @@ impl Store {
 
     /// Notes the `observe` command sent for a look, and the next run.
     pub async fn watch_sent(
-        &self,
+        self,
         id: i64,
         command_id: i64,
         at_ms: i64,
@@ -429,7 +430,7 @@ impl Store {
 
     /// Sets what a watch says of the person on the open alert of `key`
     /// and counts the frame as a sighting. The alert's id, if one is open.
-    pub async fn note_watched(&self, key: &str, words: &str) -> Result<Option<i64>, StoreError> {
+    pub async fn note_watched(self, key: &str, words: &str) -> Result<Option<i64>, StoreError> {
         let _turn = self.write_turn().await;
         let row: Option<(i64,)> = sqlx::query_as(
             "UPDATE alerts SET watched = $1, last_seen_ms = $2, times_seen = times_seen + 1
@@ -455,10 +456,10 @@ pub struct RobotReady {
     pub out_of_service_ms: Option<i64>,
 }
 
-impl Store {
+impl Watches<'_> {
     /// A robot's name and whether it takes commands; `None` when there is
     /// no such robot.
-    pub async fn robot_ready(&self, robot: i64) -> Result<Option<RobotReady>, StoreError> {
+    pub async fn robot_ready(self, robot: i64) -> Result<Option<RobotReady>, StoreError> {
         let row: Option<(String, Option<i64>, Option<i64>)> =
             sqlx::query_as("SELECT name, stopped_ms, out_of_service_ms FROM robots WHERE id = $1")
                 .bind(robot)
@@ -473,7 +474,7 @@ impl Store {
 
     /// A command's status name and result, if it exists.
     pub async fn command_state(
-        &self,
+        self,
         id: i64,
     ) -> Result<Option<(String, Option<String>)>, StoreError> {
         Ok(
@@ -486,7 +487,7 @@ impl Store {
 
     /// A command as it was queued.
     pub async fn command_payload(
-        &self,
+        self,
         id: i64,
     ) -> Result<Option<mars_core::command::Command>, StoreError> {
         let row: Option<(String,)> = sqlx::query_as("SELECT payload FROM commands WHERE id = $1")
@@ -498,7 +499,7 @@ impl Store {
     }
 
     /// The id of the one command of a plan queued by a watch.
-    pub async fn first_command_of(&self, plan_id: &str) -> Result<Option<i64>, StoreError> {
+    pub async fn first_command_of(self, plan_id: &str) -> Result<Option<i64>, StoreError> {
         let row: Option<(i64,)> =
             sqlx::query_as("SELECT id FROM commands WHERE plan_id = $1 ORDER BY seq LIMIT 1")
                 .bind(plan_id)

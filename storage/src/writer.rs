@@ -433,7 +433,7 @@ mod tests {
             .iter()
             .map(|&r| {
                 let s = s.clone();
-                tokio::spawn(async move { s.lease(r, 30_000).await })
+                tokio::spawn(async move { s.queue().lease(r, 30_000).await })
             })
             .collect();
         let w = s.fused.clone().expect("a writer");
@@ -464,7 +464,8 @@ mod tests {
                 format!("p{i}"),
                 "each robot its own plan's command"
             );
-            s.ack(robots[i], l.id, &l.lease_token, &Outcome::Succeeded)
+            s.queue()
+                .ack(robots[i], l.id, &l.lease_token, &Outcome::Succeeded)
                 .await
                 .expect("ack");
         }

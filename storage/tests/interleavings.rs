@@ -125,7 +125,7 @@ async fn run(s: &Store, r: &mut Robot, op: &Op) -> String {
     const LEASE_MS: i64 = 600_000;
     let k_of = |plans: &[String], id: &str| plans.iter().position(|p| p == id);
     match op {
-        Op::Lease => match s.lease_as(&r.presented, LEASE_MS, i64::MAX).await {
+        Op::Lease => match s.queue().lease_as(&r.presented, LEASE_MS, i64::MAX).await {
             Ok(Some(l)) => {
                 let answer = format!(
                     "leased plan {:?} seq {} attempt {}",
@@ -148,6 +148,7 @@ async fn run(s: &Store, r: &mut Robot, op: &Op) -> String {
                 _ => "0".repeat(32),
             };
             match s
+                .queue()
                 .heartbeat_as(&r.presented, l.id, &token, LEASE_MS, None)
                 .await
             {
@@ -160,6 +161,7 @@ async fn run(s: &Store, r: &mut Robot, op: &Op) -> String {
                 return "holds nothing".into();
             };
             let answer = match s
+                .queue()
                 .ack_as(&r.presented, l.id, &l.lease_token, &a.outcome())
                 .await
             {
@@ -173,12 +175,17 @@ async fn run(s: &Store, r: &mut Robot, op: &Op) -> String {
             let Some((id, token, a)) = &r.last_ack else {
                 return "acked nothing".into();
             };
-            match s.ack_as(&r.presented, *id, token, &a.outcome()).await {
+            match s
+                .queue()
+                .ack_as(&r.presented, *id, token, &a.outcome())
+                .await
+            {
                 Ok(done) => format!("{done:?}"),
                 Err(e) => error(&e),
             }
         }
         Op::Cancel(k) => match s
+            .plans()
             .cancel_plan(&r.plans[*k], &Actor::from("caregiver:1"))
             .await
         {
@@ -187,6 +194,7 @@ async fn run(s: &Store, r: &mut Robot, op: &Op) -> String {
         },
         Op::Resolve(k, retry) => {
             match s
+                .plans()
                 .resolve_failed(&r.plans[*k], *retry, &Actor::from("caregiver:1"))
                 .await
             {
@@ -196,18 +204,21 @@ async fn run(s: &Store, r: &mut Robot, op: &Op) -> String {
         }
         Op::Stop => format!(
             "stopped {:?}",
-            s.emergency_stop(r.id, &Actor::from("caregiver:1"))
+            s.robots()
+                .emergency_stop(r.id, &Actor::from("caregiver:1"))
                 .await
                 .expect("stop")
         ),
         Op::Resume => format!(
             "resumed {:?}",
-            s.resume_robot(r.id, &Actor::from("caregiver:1"))
+            s.robots()
+                .resume_robot(r.id, &Actor::from("caregiver:1"))
                 .await
                 .expect("resume")
         ),
         Op::Rotate => {
             let (_, token) = s
+                .robots()
                 .rotate_robot_token(r.id, &Actor::from("admin:1"))
                 .await
                 .expect("rotate")
@@ -215,7 +226,12 @@ async fn run(s: &Store, r: &mut Robot, op: &Op) -> String {
             r.token = token;
             "rotated".into()
         }
-        Op::SignIn => match s.present_robot_token(&r.token).await.expect("present") {
+        Op::SignIn => match s
+            .robots()
+            .present_robot_token(&r.token)
+            .await
+            .expect("present")
+        {
             Some(p) => {
                 r.presented = p;
                 "signed in".into()
@@ -241,6 +257,7 @@ async fn fleet(s: &Store, tag: &str) -> Vec<Robot> {
     let mut out = Vec::new();
     for i in 0..ROBOTS {
         let (id, token) = s
+            .robots()
             .register_robot(&format!("{tag}-{i}"))
             .await
             .expect("robot");
@@ -253,6 +270,7 @@ async fn fleet(s: &Store, tag: &str) -> Vec<Robot> {
             plans.push(plan);
         }
         let presented = s
+            .robots()
             .present_robot_token(&token)
             .await
             .expect("present")
@@ -302,8 +320,9 @@ async fn outcomes(s: &Store, rounds: &[Vec<Option<Op>>], batched: bool) -> Vec<S
     }
     for (i, r) in robots.iter().enumerate() {
         for (k, plan) in r.plans.iter().enumerate() {
-            let p = s.plan(plan).await.expect("plan");
+            let p = s.plans().plan(plan).await.expect("plan");
             let commands: Vec<String> = s
+                .queue()
                 .plan_status(plan)
                 .await
                 .expect("status")

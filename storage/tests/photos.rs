@@ -10,6 +10,7 @@ async fn a_photo_read_in_pieces_is_the_photo() {
     const PIECE: u32 = 1024 * 1024;
     for (name, s) in stores().await {
         let info = s
+            .photos()
             .put_photo(&bytes, "image/png", 10, 10)
             .await
             .expect("stored");
@@ -17,6 +18,7 @@ async fn a_photo_read_in_pieces_is_the_photo() {
         let mut at = 0u32;
         while (at as usize) < bytes.len() {
             let piece = s
+                .photos()
                 .photo_piece(&info.hash, at, PIECE)
                 .await
                 .expect("read")
@@ -27,13 +29,15 @@ async fn a_photo_read_in_pieces_is_the_photo() {
         }
         assert!(back == bytes, "{name}: the pieces are the photo");
         let past = s
+            .photos()
             .photo_piece(&info.hash, at, PIECE)
             .await
             .expect("read")
             .expect("known");
         assert!(past.is_empty(), "{name}: nothing past the end");
         assert!(
-            s.photo_piece("0".repeat(64).as_str(), 0, PIECE)
+            s.photos()
+                .photo_piece("0".repeat(64).as_str(), 0, PIECE)
                 .await
                 .expect("read")
                 .is_none(),

@@ -23,7 +23,8 @@ use mars_storage::testing::doorway_report;
 
 /// The statuses of a plan's commands, in order.
 async fn statuses(s: &Store, plan: &str) -> Vec<CommandStatus> {
-    s.plan_status(plan)
+    s.queue()
+        .plan_status(plan)
         .await
         .expect("status")
         .into_iter()
@@ -39,19 +40,21 @@ async fn draft_plan(s: &Store, report: &mars_core::Report) -> String {
 #[tokio::test]
 async fn commands_of_a_plan_are_delivered_in_order_one_at_a_time() {
     for (name, s) in stores().await {
-        let (robot, _) = s.register_robot("r1").await.expect("robot");
-        s.enqueue(
-            "plan-1",
-            robot,
-            &commands(3),
-            3,
-            &Actor::from("caregiver:1"),
-        )
-        .await
-        .expect("enqueue");
+        let (robot, _) = s.robots().register_robot("r1").await.expect("robot");
+        s.queue()
+            .enqueue(
+                "plan-1",
+                robot,
+                &commands(3),
+                3,
+                &Actor::from("caregiver:1"),
+            )
+            .await
+            .expect("enqueue");
         let mut ids = Vec::new();
         for seq in 0..3 {
             let l = s
+                .queue()
                 .lease(robot, 30_000)
                 .await
                 .expect("lease")
@@ -60,21 +63,30 @@ async fn commands_of_a_plan_are_delivered_in_order_one_at_a_time() {
             ids.push(l.id);
             // While this lease lives, nothing else is handed out.
             assert!(
-                s.lease(robot, 30_000).await.expect("lease").is_none(),
+                s.queue()
+                    .lease(robot, 30_000)
+                    .await
+                    .expect("lease")
+                    .is_none(),
                 "{name}"
             );
             assert_eq!(
-                s.ack(robot, l.id, &l.lease_token, &Outcome::Succeeded)
+                s.queue()
+                    .ack(robot, l.id, &l.lease_token, &Outcome::Succeeded)
                     .await
                     .expect("ack"),
                 Acked::Recorded
             );
         }
         assert!(
-            s.lease(robot, 30_000).await.expect("lease").is_none(),
+            s.queue()
+                .lease(robot, 30_000)
+                .await
+                .expect("lease")
+                .is_none(),
             "{name}: all done"
         );
-        let st = s.plan_status("plan-1").await.expect("status");
+        let st = s.queue().plan_status("plan-1").await.expect("status");
         assert!(
             st.iter()
                 .all(|(_, status, _)| *status == CommandStatus::Done),
@@ -109,6 +121,7 @@ async fn commands_of_a_plan_are_delivered_in_order_one_at_a_time() {
         );
         // A plan is queued once; the second time changes nothing.
         let again = s
+            .queue()
             .enqueue(
                 "plan-1",
                 robot,
@@ -121,29 +134,40 @@ async fn commands_of_a_plan_are_delivered_in_order_one_at_a_time() {
             matches!(again, Err(QueueError::AlreadyQueued(_))),
             "{name}: {again:?}"
         );
-        assert_eq!(s.plan_status("plan-1").await.expect("status").len(), 3);
+        assert_eq!(
+            s.queue().plan_status("plan-1").await.expect("status").len(),
+            3
+        );
     }
 }
 
 #[tokio::test]
 async fn an_expired_lease_is_redelivered_and_a_stale_ack_changes_nothing() {
     for (name, s) in stores().await {
-        let (robot, _) = s.register_robot("r1").await.expect("robot");
-        s.enqueue("p", robot, &commands(2), 3, &Actor::from("caregiver:1"))
+        let (robot, _) = s.robots().register_robot("r1").await.expect("robot");
+        s.queue()
+            .enqueue("p", robot, &commands(2), 3, &Actor::from("caregiver:1"))
             .await
             .expect("enqueue");
-        let first = s.lease(robot, 1).await.expect("lease").expect("cmd");
+        let first = s
+            .queue()
+            .lease(robot, 1)
+            .await
+            .expect("lease")
+            .expect("cmd");
         tokio::time::sleep(Duration::from_millis(20)).await;
         // The robot vanished: its heartbeat comes too late, and the command comes back.
         assert!(
             matches!(
-                s.heartbeat(robot, first.id, &first.lease_token, 30_000)
+                s.queue()
+                    .heartbeat(robot, first.id, &first.lease_token, 30_000)
                     .await,
                 Err(QueueError::StaleLease(_))
             ),
             "{name}"
         );
         let second = s
+            .queue()
             .lease(robot, 30_000)
             .await
             .expect("lease")
@@ -151,6 +175,7 @@ async fn an_expired_lease_is_redelivered_and_a_stale_ack_changes_nothing() {
         assert_eq!((second.id, second.attempt), (first.id, 2), "{name}");
         assert_ne!(second.lease_token, first.lease_token);
         let stale = s
+            .queue()
             .ack(robot, first.id, &first.lease_token, &Outcome::Succeeded)
             .await;
         assert!(
@@ -158,26 +183,30 @@ async fn an_expired_lease_is_redelivered_and_a_stale_ack_changes_nothing() {
             "{name}: {stale:?}"
         );
         assert_eq!(
-            s.plan_status("p").await.expect("st")[0].1,
+            s.queue().plan_status("p").await.expect("st")[0].1,
             CommandStatus::Leased
         );
         // Heartbeats keep a live lease alive.
         let until = s
+            .queue()
             .heartbeat(robot, second.id, &second.lease_token, 60_000)
             .await
             .expect("heartbeat");
         assert!(until > second.lease_until_ms);
-        s.ack(robot, second.id, &second.lease_token, &Outcome::Succeeded)
+        s.queue()
+            .ack(robot, second.id, &second.lease_token, &Outcome::Succeeded)
             .await
             .expect("ack");
         // The same ack again: nothing changes; a contradicting one is refused.
         assert_eq!(
-            s.ack(robot, second.id, &second.lease_token, &Outcome::Succeeded)
+            s.queue()
+                .ack(robot, second.id, &second.lease_token, &Outcome::Succeeded)
                 .await
                 .expect("repeat"),
             Acked::AlreadyRecorded
         );
         let contra = s
+            .queue()
             .ack(
                 robot,
                 second.id,
@@ -190,7 +219,7 @@ async fn an_expired_lease_is_redelivered_and_a_stale_ack_changes_nothing() {
             "{name}: {contra:?}"
         );
         assert_eq!(
-            s.plan_status("p").await.expect("st")[0].1,
+            s.queue().plan_status("p").await.expect("st")[0].1,
             CommandStatus::Done
         );
     }
@@ -199,20 +228,31 @@ async fn an_expired_lease_is_redelivered_and_a_stale_ack_changes_nothing() {
 #[tokio::test]
 async fn after_the_last_attempt_the_command_fails_the_rest_waits_and_an_alert_is_raised() {
     for (name, s) in stores().await {
-        let (robot, _) = s.register_robot("r1").await.expect("robot");
-        s.enqueue("p", robot, &commands(3), 2, &Actor::from("caregiver:1"))
+        let (robot, _) = s.robots().register_robot("r1").await.expect("robot");
+        s.queue()
+            .enqueue("p", robot, &commands(3), 2, &Actor::from("caregiver:1"))
             .await
             .expect("enqueue");
         for attempt in 1..=2 {
-            let l = s.lease(robot, 1).await.expect("lease").expect("cmd");
+            let l = s
+                .queue()
+                .lease(robot, 1)
+                .await
+                .expect("lease")
+                .expect("cmd");
             assert_eq!(l.attempt, attempt, "{name}");
             tokio::time::sleep(Duration::from_millis(20)).await;
         }
         assert!(
-            s.lease(robot, 30_000).await.expect("lease").is_none(),
+            s.queue()
+                .lease(robot, 30_000)
+                .await
+                .expect("lease")
+                .is_none(),
             "{name}"
         );
         let st: Vec<&str> = s
+            .queue()
             .plan_status("p")
             .await
             .expect("st")
@@ -222,6 +262,7 @@ async fn after_the_last_attempt_the_command_fails_the_rest_waits_and_an_alert_is
         // The rest waits for the caregiver, undelivered.
         assert_eq!(st, ["failed", "queued", "queued"], "{name}");
         let alerts: Vec<String> = s
+            .alerts()
             .alert_list(&OPEN)
             .await
             .expect("alerts")
@@ -236,19 +277,27 @@ async fn after_the_last_attempt_the_command_fails_the_rest_waits_and_an_alert_is
             "{name}: {alerts:?}"
         );
         // A robot reporting failure (it aborted) holds its plan too.
-        s.enqueue("q", robot, &commands(2), 3, &Actor::from("caregiver:1"))
+        s.queue()
+            .enqueue("q", robot, &commands(2), 3, &Actor::from("caregiver:1"))
             .await
             .expect("enqueue");
-        let l = s.lease(robot, 30_000).await.expect("lease").expect("cmd");
-        s.ack(
-            robot,
-            l.id,
-            &l.lease_token,
-            &Outcome::Failed("door locked".into()),
-        )
-        .await
-        .expect("ack");
+        let l = s
+            .queue()
+            .lease(robot, 30_000)
+            .await
+            .expect("lease")
+            .expect("cmd");
+        s.queue()
+            .ack(
+                robot,
+                l.id,
+                &l.lease_token,
+                &Outcome::Failed("door locked".into()),
+            )
+            .await
+            .expect("ack");
         let st: Vec<&str> = s
+            .queue()
             .plan_status("q")
             .await
             .expect("st")
@@ -257,11 +306,16 @@ async fn after_the_last_attempt_the_command_fails_the_rest_waits_and_an_alert_is
             .collect();
         assert_eq!(st, ["failed", "queued"], "{name}");
         assert!(
-            s.lease(robot, 30_000).await.expect("lease").is_none(),
+            s.queue()
+                .lease(robot, 30_000)
+                .await
+                .expect("lease")
+                .is_none(),
             "{name}"
         );
         assert!(
-            s.alert_list(&OPEN)
+            s.alerts()
+                .alert_list(&OPEN)
                 .await
                 .expect("alerts")
                 .iter()
@@ -274,22 +328,28 @@ async fn after_the_last_attempt_the_command_fails_the_rest_waits_and_an_alert_is
 async fn a_robot_that_never_comes_back_has_its_command_failed_by_the_sweeper() {
     for (name, url, s) in stores_with_urls().await {
         let other = Store::connect(&url).await.expect("second instance");
-        let (robot, _) = s.register_robot("r1").await.expect("robot");
-        s.enqueue(
-            "plan-1",
-            robot,
-            &commands(3),
-            1,
-            &Actor::from("caregiver:1"),
-        )
-        .await
-        .expect("enqueue");
+        let (robot, _) = s.robots().register_robot("r1").await.expect("robot");
+        s.queue()
+            .enqueue(
+                "plan-1",
+                robot,
+                &commands(3),
+                1,
+                &Actor::from("caregiver:1"),
+            )
+            .await
+            .expect("enqueue");
         // The robot takes its last attempt and vanishes.
-        let l = s.lease(robot, 1).await.expect("lease").expect("a command");
+        let l = s
+            .queue()
+            .lease(robot, 1)
+            .await
+            .expect("lease")
+            .expect("a command");
         assert_eq!(l.attempt, 1);
         tokio::time::sleep(Duration::from_millis(20)).await;
         // Two instances sweep at once; the robot never polls again.
-        let (a, b) = tokio::join!(s.sweep_expired(), other.sweep_expired());
+        let (a, b) = tokio::join!(s.queue().sweep_expired(), other.queue().sweep_expired());
         assert_eq!(
             a.expect("sweep") + b.expect("sweep"),
             1,
@@ -301,14 +361,18 @@ async fn a_robot_that_never_comes_back_has_its_command_failed_by_the_sweeper() {
             states[1..].iter().all(|st| *st == CommandStatus::Queued),
             "{name}: the rest waits for the caregiver: {states:?}"
         );
-        let alerts = s.alert_list(&Default::default()).await.expect("alerts");
+        let alerts = s
+            .alerts()
+            .alert_list(&Default::default())
+            .await
+            .expect("alerts");
         let about: Vec<_> = alerts
             .iter()
             .filter(|a| a.subject.to_string() == format!("command:{}", l.id))
             .collect();
         assert_eq!(about.len(), 1, "{name}: one alert");
         assert_eq!(
-            s.sweep_expired().await.expect("sweep"),
+            s.queue().sweep_expired().await.expect("sweep"),
             0,
             "{name}: nothing left"
         );
@@ -318,22 +382,32 @@ async fn a_robot_that_never_comes_back_has_its_command_failed_by_the_sweeper() {
 #[tokio::test]
 async fn a_robot_back_after_its_last_lease_expired_finds_the_command_failed() {
     for (name, s) in stores().await {
-        let (robot, _) = s.register_robot("r1").await.expect("robot");
-        s.enqueue(
-            "plan-1",
-            robot,
-            &commands(2),
-            1,
-            &Actor::from("caregiver:1"),
-        )
-        .await
-        .expect("enqueue");
-        let l = s.lease(robot, 1).await.expect("lease").expect("a command");
+        let (robot, _) = s.robots().register_robot("r1").await.expect("robot");
+        s.queue()
+            .enqueue(
+                "plan-1",
+                robot,
+                &commands(2),
+                1,
+                &Actor::from("caregiver:1"),
+            )
+            .await
+            .expect("enqueue");
+        let l = s
+            .queue()
+            .lease(robot, 1)
+            .await
+            .expect("lease")
+            .expect("a command");
         tokio::time::sleep(Duration::from_millis(20)).await;
         // No sweeper ran: the robot's next lease fails the command itself,
         // and the rest of the plan waits for the caregiver.
         assert!(
-            s.lease(robot, 30_000).await.expect("lease").is_none(),
+            s.queue()
+                .lease(robot, 30_000)
+                .await
+                .expect("lease")
+                .is_none(),
             "{name}"
         );
         let states = statuses(&s, "plan-1").await;
@@ -342,7 +416,11 @@ async fn a_robot_back_after_its_last_lease_expired_finds_the_command_failed() {
             [CommandStatus::Failed, CommandStatus::Queued],
             "{name}"
         );
-        let alerts = s.alert_list(&Default::default()).await.expect("alerts");
+        let alerts = s
+            .alerts()
+            .alert_list(&Default::default())
+            .await
+            .expect("alerts");
         assert_eq!(
             alerts
                 .iter()
@@ -359,42 +437,58 @@ async fn a_robot_back_after_its_last_lease_expired_finds_the_command_failed() {
         );
         // Its ack now comes too late.
         assert!(
-            s.ack(robot, l.id, &l.lease_token, &Outcome::Succeeded)
+            s.queue()
+                .ack(robot, l.id, &l.lease_token, &Outcome::Succeeded)
                 .await
                 .is_err(),
             "{name}"
         );
-        assert_eq!(s.sweep_expired().await.expect("sweep"), 0, "{name}");
+        assert_eq!(s.queue().sweep_expired().await.expect("sweep"), 0, "{name}");
     }
 }
 
 #[tokio::test]
 async fn a_robot_never_sees_another_robots_commands_and_tokens_are_stored_hashed() {
     for (name, s) in stores().await {
-        let (a, token_a) = s.register_robot("a").await.expect("robot");
-        let (b, _) = s.register_robot("b").await.expect("robot");
-        s.enqueue("p", a, &commands(1), 3, &Actor::from("caregiver:1"))
+        let (a, token_a) = s.robots().register_robot("a").await.expect("robot");
+        let (b, _) = s.robots().register_robot("b").await.expect("robot");
+        s.queue()
+            .enqueue("p", a, &commands(1), 3, &Actor::from("caregiver:1"))
             .await
             .expect("enqueue");
-        assert!(s.lease(b, 30_000).await.expect("lease").is_none(), "{name}");
-        let l = s.lease(a, 30_000).await.expect("lease").expect("cmd");
+        assert!(
+            s.queue().lease(b, 30_000).await.expect("lease").is_none(),
+            "{name}"
+        );
+        let l = s
+            .queue()
+            .lease(a, 30_000)
+            .await
+            .expect("lease")
+            .expect("cmd");
         assert!(
             matches!(
-                s.ack(b, l.id, &l.lease_token, &Outcome::Succeeded).await,
+                s.queue()
+                    .ack(b, l.id, &l.lease_token, &Outcome::Succeeded)
+                    .await,
                 Err(QueueError::NotFound(_))
             ),
             "{name}"
         );
         assert!(
             matches!(
-                s.heartbeat(b, l.id, &l.lease_token, 1000).await,
+                s.queue().heartbeat(b, l.id, &l.lease_token, 1000).await,
                 Err(QueueError::NotFound(_))
             ),
             "{name}"
         );
-        assert_eq!(s.authenticate_robot(&token_a).await.expect("auth"), Some(a));
         assert_eq!(
-            s.authenticate_robot(&Token::from_presented("mars_wrong"))
+            s.robots().authenticate_robot(&token_a).await.expect("auth"),
+            Some(a)
+        );
+        assert_eq!(
+            s.robots()
+                .authenticate_robot(&Token::from_presented("mars_wrong"))
                 .await
                 .expect("auth"),
             None
@@ -423,17 +517,22 @@ async fn concurrent_robots_and_instances_never_lease_the_same_command_twice() {
         let url_pool2 = Store::connect(&url).await.expect("second instance");
         let mut robots = Vec::new();
         for i in 0..4 {
-            let (r, _) = s.register_robot(&format!("r{i}")).await.expect("robot");
-            for p in 0..3 {
-                s.enqueue(
-                    &format!("plan-{i}-{p}"),
-                    r,
-                    &commands(4),
-                    5,
-                    &Actor::from("caregiver:1"),
-                )
+            let (r, _) = s
+                .robots()
+                .register_robot(&format!("r{i}"))
                 .await
-                .expect("enqueue");
+                .expect("robot");
+            for p in 0..3 {
+                s.queue()
+                    .enqueue(
+                        &format!("plan-{i}-{p}"),
+                        r,
+                        &commands(4),
+                        5,
+                        &Actor::from("caregiver:1"),
+                    )
+                    .await
+                    .expect("enqueue");
             }
             robots.push(r);
         }
@@ -451,7 +550,7 @@ async fn concurrent_robots_and_instances_never_lease_the_same_command_twice() {
                 tasks.push(tokio::spawn(async move {
                     let mut idle = 0;
                     while idle < 50 {
-                        match store.lease(r, 30_000).await.expect("lease") {
+                        match store.queue().lease(r, 30_000).await.expect("lease") {
                             Some(l) => {
                                 idle = 0;
                                 assert!(
@@ -460,6 +559,7 @@ async fn concurrent_robots_and_instances_never_lease_the_same_command_twice() {
                                     l.id
                                 );
                                 store
+                                    .queue()
                                     .ack(r, l.id, &l.lease_token, &Outcome::Succeeded)
                                     .await
                                     .expect("ack");
@@ -483,7 +583,11 @@ async fn concurrent_robots_and_instances_never_lease_the_same_command_twice() {
         );
         for i in 0..4 {
             for p in 0..3 {
-                let st = s.plan_status(&format!("plan-{i}-{p}")).await.expect("st");
+                let st = s
+                    .queue()
+                    .plan_status(&format!("plan-{i}-{p}"))
+                    .await
+                    .expect("st");
                 assert!(
                     st.iter()
                         .all(|(_, status, attempts)| *status == CommandStatus::Done
@@ -502,17 +606,24 @@ async fn a_lease_outlives_the_server_that_granted_it() {
     let file = std::env::temp_dir().join(format!("mars-restart-{}.db", rand_suffix()));
     let url = format!("sqlite://{}", file.display());
     let first = Store::connect(&url).await.expect("store");
-    let (robot, _) = first.register_robot("r").await.expect("robot");
+    let (robot, _) = first.robots().register_robot("r").await.expect("robot");
     first
+        .queue()
         .enqueue("p", robot, &commands(1), 3, &Actor::from("caregiver:1"))
         .await
         .expect("enqueue");
-    let l = first.lease(robot, 1).await.expect("lease").expect("cmd");
+    let l = first
+        .queue()
+        .lease(robot, 1)
+        .await
+        .expect("lease")
+        .expect("cmd");
     first.pool().close().await;
     drop(first);
     tokio::time::sleep(Duration::from_millis(20)).await;
     let second = Store::connect(&url).await.expect("reopen");
     let again = second
+        .queue()
         .lease(robot, 30_000)
         .await
         .expect("lease")
@@ -525,7 +636,7 @@ async fn two_instances_approving_one_plan_at_once_queue_it_once() {
     let report = doorway_report();
     for (name, url, s) in stores_with_urls().await {
         let other = Store::connect(&url).await.expect("second instance");
-        let (robot, _) = s.register_robot("r1").await.expect("robot");
+        let (robot, _) = s.robots().register_robot("r1").await.expect("robot");
         for round in 0..5 {
             let plan = draft_plan(&s, &report).await;
             let (a, b) = (Actor::user("a"), Actor::user("b"));
@@ -540,7 +651,7 @@ async fn two_instances_approving_one_plan_at_once_queue_it_once() {
                 loser.is_err_and(|e| e.to_string().contains("already approved")),
                 "{name}: the loser is told why"
             );
-            let queued = s.plan_status(&plan).await.expect("status");
+            let queued = s.queue().plan_status(&plan).await.expect("status");
             let n = queued.len();
             assert!(n >= 2);
             let seqs: HashSet<u32> = queued.iter().map(|(seq, _, _)| *seq).collect();
@@ -560,7 +671,7 @@ async fn nothing_approved_before_or_during_an_emergency_stop_runs_after_resume()
     let report = doorway_report();
     for (name, url, s) in stores_with_urls().await {
         let other = Store::connect(&url).await.expect("second instance");
-        let (robot, _) = s.register_robot("r1").await.expect("robot");
+        let (robot, _) = s.robots().register_robot("r1").await.expect("robot");
         // How long an approval takes here, with nothing racing it.
         let plan = draft_plan(&s, &report).await;
         let started = std::time::Instant::now();
@@ -569,10 +680,12 @@ async fn nothing_approved_before_or_during_an_emergency_stop_runs_after_resume()
             .expect("approve");
         let approval = started.elapsed();
         other
+            .robots()
             .emergency_stop(robot, &Actor::user("b"))
             .await
             .expect("stop");
-        s.resume_robot(robot, &Actor::user("b"))
+        s.robots()
+            .resume_robot(robot, &Actor::user("b"))
             .await
             .expect("resume");
         let (mut approved_first, mut stopped_first) = (0, 0);
@@ -587,7 +700,7 @@ async fn nothing_approved_before_or_during_an_emergency_stop_runs_after_resume()
             });
             let stop = tokio::spawn(async move {
                 tokio::time::sleep(wait_s).await;
-                o2.emergency_stop(robot, &Actor::user("b")).await
+                o2.robots().emergency_stop(robot, &Actor::user("b")).await
             });
             let (approved, stopped) = (approve.await.expect("task"), stop.await.expect("task"));
             assert!(stopped.expect("stop"), "{name} round {round}");
@@ -596,10 +709,11 @@ async fn nothing_approved_before_or_during_an_emergency_stop_runs_after_resume()
                 Err(e) if e.to_string().contains("emergency stop") => stopped_first += 1,
                 Err(e) => panic!("{name} round {round}: the approval failed otherwise: {e}"),
             }
-            s.resume_robot(robot, &Actor::user("b"))
+            s.robots()
+                .resume_robot(robot, &Actor::user("b"))
                 .await
                 .expect("resume");
-            let leased = s.lease(robot, 30_000).await.expect("lease");
+            let leased = s.queue().lease(robot, 30_000).await.expect("lease");
             assert!(
                 leased.is_none(),
                 "{name} round {round}: a command approved ({}) around a stop ran after resume",
@@ -628,7 +742,7 @@ async fn an_approval_on_one_instance_wakes_the_robots_poll_on_another() {
             continue;
         }
         let other = Store::connect(&url).await.expect("second instance");
-        let (robot, _) = s.register_robot("r1").await.expect("robot");
+        let (robot, _) = s.robots().register_robot("r1").await.expect("robot");
         let plan = draft_plan(&other, &report).await;
         mars_storage::testing::approve(&other, &plan, robot, None, &Actor::user("a"), 3)
             .await
@@ -656,7 +770,7 @@ async fn the_sqlite_file_and_its_new_folder_are_private_to_their_owner() {
     let store = mars_storage::Store::connect(&format!("sqlite://{}", db.display()))
         .await
         .expect("connect");
-    store.user_count().await.expect("usable");
+    store.users().user_count().await.expect("usable");
     let mode =
         |p: &std::path::Path| std::fs::metadata(p).expect("metadata").permissions().mode() & 0o777;
     assert_eq!(mode(&db), 0o600, "database file");
@@ -680,55 +794,67 @@ async fn the_sqlite_file_and_its_new_folder_are_private_to_their_owner() {
 async fn robots_report_their_state_lose_their_connection_and_go_out_of_service() {
     use mars_storage::robots::{Connection, RobotMode};
     for (name, s) in stores().await {
-        let (robot, _) = s.register_robot("r1").await.expect("robot");
-        let (other, _) = s.register_robot("r2").await.expect("robot");
+        let (robot, _) = s.robots().register_robot("r1").await.expect("robot");
+        let (other, _) = s.robots().register_robot("r2").await.expect("robot");
         let info = |v: Vec<mars_storage::robots::RobotInfo>, id: i64| {
             v.into_iter().find(|r| r.id == id).expect("robot")
         };
-        let r = info(s.robots(30_000).await.expect("robots"), robot.0);
+        let r = info(s.robots().list(30_000).await.expect("robots"), robot.0);
         assert_eq!(r.connection, Connection::Offline, "{name}: never reported");
         assert_eq!(
-            s.report_state(robot, RobotMode::Idle, Some(87))
+            s.robots()
+                .report_state(robot, RobotMode::Idle, Some(87))
                 .await
                 .expect("report"),
             Some((false, false))
         );
-        s.report_state(other, RobotMode::Offline, None)
+        s.robots()
+            .report_state(other, RobotMode::Offline, None)
             .await
             .expect("report");
-        let r = info(s.robots(30_000).await.expect("robots"), robot.0);
+        let r = info(s.robots().list(30_000).await.expect("robots"), robot.0);
         assert_eq!(
             (r.connection, r.mode, r.battery_pct),
             (Connection::Online, Some(RobotMode::Idle), Some(87)),
             "{name}"
         );
         // It holds a command and goes silent.
-        s.enqueue(
-            "plan-1",
-            robot,
-            &commands(2),
-            3,
-            &Actor::from("caregiver:1"),
-        )
-        .await
-        .expect("enqueue");
-        s.lease(robot, 30_000)
+        s.queue()
+            .enqueue(
+                "plan-1",
+                robot,
+                &commands(2),
+                3,
+                &Actor::from("caregiver:1"),
+            )
+            .await
+            .expect("enqueue");
+        s.queue()
+            .lease(robot, 30_000)
             .await
             .expect("lease")
             .expect("a command");
         tokio::time::sleep(Duration::from_millis(30)).await;
-        let r = info(s.robots(10).await.expect("robots"), robot.0);
+        let r = info(s.robots().list(10).await.expect("robots"), robot.0);
         assert_eq!(r.connection, Connection::ConnectionLost, "{name}");
         assert_eq!(
-            s.sweep_lost_robots(10).await.expect("sweep"),
+            s.robots().sweep_lost_robots(10).await.expect("sweep"),
             [robot.0],
             "{name}: r2 signed off"
         );
         assert!(
-            s.sweep_lost_robots(10).await.expect("sweep").is_empty(),
+            s.robots()
+                .sweep_lost_robots(10)
+                .await
+                .expect("sweep")
+                .is_empty(),
             "{name}: alerted once"
         );
-        let alerts = s.alert_list(&Default::default()).await.expect("alerts");
+        let alerts = s
+            .alerts()
+            .alert_list(&Default::default())
+            .await
+            .expect("alerts");
         let lost: Vec<_> = alerts
             .iter()
             .filter(|a| a.message.contains("connection lost"))
@@ -746,10 +872,16 @@ async fn robots_report_their_state_lose_their_connection_and_go_out_of_service()
             "{name}"
         );
         // Back: in touch again, said so, and a later silence is alerted anew.
-        s.report_state(robot, RobotMode::Executing, Some(80))
+        s.robots()
+            .report_state(robot, RobotMode::Executing, Some(80))
             .await
             .expect("report");
-        let back = s.alert(lost[0].id).await.expect("alert").expect("there");
+        let back = s
+            .alerts()
+            .alert(lost[0].id)
+            .await
+            .expect("alert")
+            .expect("there");
         assert_eq!(
             back.state,
             mars_storage::alerts::AlertState::Resolved,
@@ -761,42 +893,46 @@ async fn robots_report_their_state_lose_their_connection_and_go_out_of_service()
             "{name}: resolved by the robot being back"
         );
         assert_eq!(
-            info(s.robots(30_000).await.expect("robots"), robot.0).connection,
+            info(s.robots().list(30_000).await.expect("robots"), robot.0).connection,
             Connection::Online
         );
 
         // Out of service: its next command waits; the answer to a report says so.
-        let (r3, _) = s.register_robot("r3").await.expect("robot");
-        s.enqueue("plan-3", r3, &commands(1), 3, &Actor::from("caregiver:1"))
+        let (r3, _) = s.robots().register_robot("r3").await.expect("robot");
+        s.queue()
+            .enqueue("plan-3", r3, &commands(1), 3, &Actor::from("caregiver:1"))
             .await
             .expect("enqueue");
         assert!(
-            s.set_in_service(r3, false, &Actor::from("caregiver:1"))
+            s.robots()
+                .set_in_service(r3, false, &Actor::from("caregiver:1"))
                 .await
                 .expect("service")
         );
         assert!(
-            s.lease(r3, 30_000).await.expect("lease").is_none(),
+            s.queue().lease(r3, 30_000).await.expect("lease").is_none(),
             "{name}"
         );
         assert_eq!(
-            s.report_state(r3, RobotMode::Idle, None)
+            s.robots()
+                .report_state(r3, RobotMode::Idle, None)
                 .await
                 .expect("report"),
             Some((true, false))
         );
-        let r = info(s.robots(30_000).await.expect("robots"), r3.0);
+        let r = info(s.robots().list(30_000).await.expect("robots"), r3.0);
         assert!(
             r.out_of_service_ms.is_some() && r.queued == 1,
             "{name}: {r:?}"
         );
         assert!(
-            s.set_in_service(r3, true, &Actor::from("caregiver:1"))
+            s.robots()
+                .set_in_service(r3, true, &Actor::from("caregiver:1"))
                 .await
                 .expect("service")
         );
         assert!(
-            s.lease(r3, 30_000).await.expect("lease").is_some(),
+            s.queue().lease(r3, 30_000).await.expect("lease").is_some(),
             "{name}"
         );
         let log = s.audit_log().await.expect("audit");
@@ -804,17 +940,19 @@ async fn robots_report_their_state_lose_their_connection_and_go_out_of_service()
             assert!(log.iter().any(|l| l.action == action), "{name}: {action}");
         }
         assert!(
-            !s.set_in_service(
-                mars_storage::robots::RobotId(9999),
-                false,
-                &Actor::from("caregiver:1")
-            )
-            .await
-            .expect("service"),
+            !s.robots()
+                .set_in_service(
+                    mars_storage::robots::RobotId(9999),
+                    false,
+                    &Actor::from("caregiver:1")
+                )
+                .await
+                .expect("service"),
             "{name}: no such robot"
         );
         assert_eq!(
-            s.report_state(mars_storage::robots::RobotId(9999), RobotMode::Idle, None)
+            s.robots()
+                .report_state(mars_storage::robots::RobotId(9999), RobotMode::Idle, None)
                 .await
                 .expect("report"),
             None
@@ -828,17 +966,19 @@ async fn robots_report_their_state_lose_their_connection_and_go_out_of_service()
 async fn feedback_on_a_running_command_is_kept_with_it() {
     use mars_storage::queue::Feedback;
     for (name, s) in stores().await {
-        let (robot, _) = s.register_robot("r1").await.expect("robot");
-        s.enqueue(
-            "plan-f",
-            robot,
-            &commands(2),
-            3,
-            &Actor::from("caregiver:1"),
-        )
-        .await
-        .expect("enqueue");
+        let (robot, _) = s.robots().register_robot("r1").await.expect("robot");
+        s.queue()
+            .enqueue(
+                "plan-f",
+                robot,
+                &commands(2),
+                3,
+                &Actor::from("caregiver:1"),
+            )
+            .await
+            .expect("enqueue");
         let l = s
+            .queue()
             .lease(robot, 30_000)
             .await
             .expect("lease")
@@ -848,14 +988,16 @@ async fn feedback_on_a_running_command_is_kept_with_it() {
                 distance_remaining_m: Some(left),
                 ..Feedback::default()
             };
-            s.heartbeat_with(robot, l.id, &l.lease_token, 30_000, Some(&f))
+            s.queue()
+                .heartbeat_with(robot, l.id, &l.lease_token, 30_000, Some(&f))
                 .await
                 .expect("heartbeat");
         }
-        s.heartbeat(robot, l.id, &l.lease_token, 30_000)
+        s.queue()
+            .heartbeat(robot, l.id, &l.lease_token, 30_000)
             .await
             .expect("heartbeat");
-        let c = s.plan_commands("plan-f").await.expect("commands");
+        let c = s.queue().plan_commands("plan-f").await.expect("commands");
         assert_eq!(
             c[0].feedback.and_then(|f| f.distance_remaining_m),
             Some(1.5),
@@ -876,8 +1018,9 @@ async fn a_plan_for_a_room_with_a_newer_analysis_or_too_old_is_held_until_approv
     use mars_storage::plans::PlanStatus;
     let report = doorway_report();
     for (name, s) in stores().await {
-        let (robot, _) = s.register_robot("r1").await.expect("robot");
+        let (robot, _) = s.robots().register_robot("r1").await.expect("robot");
         let room = s
+            .rooms()
             .create_room("kitchen", &Actor::from("caregiver:1"))
             .await
             .expect("room")
@@ -890,13 +1033,14 @@ async fn a_plan_for_a_room_with_a_newer_analysis_or_too_old_is_held_until_approv
         tokio::time::sleep(Duration::from_millis(5)).await;
         let _newer = mars_storage::testing::draft_plan(&s, &report, Some(room)).await;
         assert!(
-            s.lease_with(robot, 30_000, i64::MAX)
+            s.queue()
+                .lease_with(robot, 30_000, i64::MAX)
                 .await
                 .expect("lease")
                 .is_none(),
             "{name}: nothing else to deliver"
         );
-        let p = s.plan(&old).await.expect("plan");
+        let p = s.plans().plan(&old).await.expect("plan");
         assert_eq!(p.status, PlanStatus::Held, "{name}");
         assert!(
             p.comment
@@ -906,10 +1050,18 @@ async fn a_plan_for_a_room_with_a_newer_analysis_or_too_old_is_held_until_approv
             p.comment
         );
         assert!(
-            s.plan_status(&old).await.expect("status").is_empty(),
+            s.queue()
+                .plan_status(&old)
+                .await
+                .expect("status")
+                .is_empty(),
             "{name}"
         );
-        let alerts = s.alert_list(&Default::default()).await.expect("alerts");
+        let alerts = s
+            .alerts()
+            .alert_list(&Default::default())
+            .await
+            .expect("alerts");
         assert!(
             alerts
                 .iter()
@@ -938,6 +1090,7 @@ async fn a_plan_for_a_room_with_a_newer_analysis_or_too_old_is_held_until_approv
         .expect("approve again");
         assert_eq!(again.status, PlanStatus::Queued, "{name}");
         let l = s
+            .queue()
             .lease_with(robot, 30_000, i64::MAX)
             .await
             .expect("lease")
@@ -946,17 +1099,21 @@ async fn a_plan_for_a_room_with_a_newer_analysis_or_too_old_is_held_until_approv
 
         // Too old: a plan of another room with a 1 ms age limit is held;
         // the robot's next plan (no room, within any limit) still comes.
-        let (r2, _) = s.register_robot("r2").await.expect("robot");
+        let (r2, _) = s.robots().register_robot("r2").await.expect("robot");
         let aged = draft_plan(&s, &report).await;
         mars_storage::testing::approve(&s, &aged, r2, None, &Actor::from("caregiver:1"), 3)
             .await
             .expect("approve");
         tokio::time::sleep(Duration::from_millis(5)).await;
         assert!(
-            s.lease_with(r2, 30_000, 1).await.expect("lease").is_none(),
+            s.queue()
+                .lease_with(r2, 30_000, 1)
+                .await
+                .expect("lease")
+                .is_none(),
             "{name}"
         );
-        let p = s.plan(&aged).await.expect("plan");
+        let p = s.plans().plan(&aged).await.expect("plan");
         assert_eq!(p.status, PlanStatus::Held, "{name}");
         assert!(
             p.comment
@@ -966,11 +1123,12 @@ async fn a_plan_for_a_room_with_a_newer_analysis_or_too_old_is_held_until_approv
             p.comment
         );
         // A held plan can be rejected instead.
-        s.reject(&aged, "the chair moved", &Actor::from("caregiver:1"))
+        s.plans()
+            .reject(&aged, "the chair moved", &Actor::from("caregiver:1"))
             .await
             .expect("reject");
         assert_eq!(
-            s.plan(&aged).await.expect("plan").status,
+            s.plans().plan(&aged).await.expect("plan").status,
             PlanStatus::Rejected
         );
     }
@@ -985,51 +1143,70 @@ async fn a_failed_command_waits_for_retry_skip_or_cancel_and_a_cancel_is_confirm
     use mars_storage::plans::PlanStatus;
     let report = doorway_report();
     for (name, s) in stores().await {
-        let (robot, _) = s.register_robot("r1").await.expect("robot");
+        let (robot, _) = s.robots().register_robot("r1").await.expect("robot");
         let plan = draft_plan(&s, &report).await;
         mars_storage::testing::approve(&s, &plan, robot, None, &Actor::from("caregiver:1"), 3)
             .await
             .expect("approve");
-        let n = s.plan_status(&plan).await.expect("status").len();
+        let n = s.queue().plan_status(&plan).await.expect("status").len();
         assert!(n >= 2, "{name}: {n} commands");
         let fail = |l: mars_storage::queue::Leased| {
             let s = s.clone();
             async move {
-                s.ack(
-                    robot,
-                    l.id,
-                    &l.lease_token,
-                    &Outcome::Failed("door locked".into()),
-                )
-                .await
-                .expect("ack")
+                s.queue()
+                    .ack(
+                        robot,
+                        l.id,
+                        &l.lease_token,
+                        &Outcome::Failed("door locked".into()),
+                    )
+                    .await
+                    .expect("ack")
             }
         };
-        let l = s.lease(robot, 30_000).await.expect("lease").expect("first");
+        let l = s
+            .queue()
+            .lease(robot, 30_000)
+            .await
+            .expect("lease")
+            .expect("first");
         fail(l).await;
         assert_eq!(
-            s.plan(&plan).await.expect("plan").status,
+            s.plans().plan(&plan).await.expect("plan").status,
             PlanStatus::Failed
         );
         // Retry: the same command again, from its first attempt.
-        s.resolve_failed(&plan, true, &Actor::from("caregiver:1"))
+        s.plans()
+            .resolve_failed(&plan, true, &Actor::from("caregiver:1"))
             .await
             .expect("retry");
-        let l = s.lease(robot, 30_000).await.expect("lease").expect("again");
+        let l = s
+            .queue()
+            .lease(robot, 30_000)
+            .await
+            .expect("lease")
+            .expect("again");
         assert_eq!((l.seq, l.attempt), (0, 1), "{name}");
         fail(l).await;
         // Skip: the plan goes on with the next command.
-        s.resolve_failed(&plan, false, &Actor::from("caregiver:1"))
+        s.plans()
+            .resolve_failed(&plan, false, &Actor::from("caregiver:1"))
             .await
             .expect("skip");
         assert_eq!(
-            s.plan(&plan).await.expect("plan").status,
+            s.plans().plan(&plan).await.expect("plan").status,
             PlanStatus::InProgress
         );
-        let l = s.lease(robot, 30_000).await.expect("lease").expect("next");
+        let l = s
+            .queue()
+            .lease(robot, 30_000)
+            .await
+            .expect("lease")
+            .expect("next");
         assert_eq!(l.seq, 1, "{name}");
         // Not failed now: nothing to retry or skip, and the refusal says so.
         let refused = s
+            .plans()
             .resolve_failed(&plan, true, &Actor::from("caregiver:1"))
             .await
             .expect_err("not failed");
@@ -1041,15 +1218,19 @@ async fn a_failed_command_waits_for_retry_skip_or_cancel_and_a_cancel_is_confirm
         );
         // Cancelled while it runs: the robot's heartbeat says so, its
         // confirmation is recorded, the rest is cancelled.
-        s.cancel_plan(&plan, &Actor::from("caregiver:1"))
+        s.plans()
+            .cancel_plan(&plan, &Actor::from("caregiver:1"))
             .await
             .expect("cancel");
         assert!(matches!(
-            s.heartbeat(robot, l.id, &l.lease_token, 30_000).await,
+            s.queue()
+                .heartbeat(robot, l.id, &l.lease_token, 30_000)
+                .await,
             Err(QueueError::Cancelled { .. })
         ));
         assert_eq!(
-            s.ack(robot, l.id, &l.lease_token, &Outcome::Canceled)
+            s.queue()
+                .ack(robot, l.id, &l.lease_token, &Outcome::Canceled)
                 .await
                 .expect("confirm"),
             Acked::Recorded
@@ -1067,27 +1248,35 @@ async fn a_failed_command_waits_for_retry_skip_or_cancel_and_a_cancel_is_confirm
 
         // The rest of a plan whose command failed can be cancelled; a
         // robot cannot call a failure a cancel.
-        let (r2, _) = s.register_robot("r2").await.expect("robot");
+        let (r2, _) = s.robots().register_robot("r2").await.expect("robot");
         let other = draft_plan(&s, &report).await;
         mars_storage::testing::approve(&s, &other, r2, None, &Actor::from("caregiver:1"), 3)
             .await
             .expect("approve");
-        let l = s.lease(r2, 30_000).await.expect("lease").expect("first");
-        s.ack(r2, l.id, &l.lease_token, &Outcome::Canceled)
+        let l = s
+            .queue()
+            .lease(r2, 30_000)
+            .await
+            .expect("lease")
+            .expect("first");
+        s.queue()
+            .ack(r2, l.id, &l.lease_token, &Outcome::Canceled)
             .await
             .expect_err("nobody asked for a cancel");
-        s.ack(r2, l.id, &l.lease_token, &Outcome::Failed("stuck".into()))
+        s.queue()
+            .ack(r2, l.id, &l.lease_token, &Outcome::Failed("stuck".into()))
             .await
             .expect("ack");
-        s.cancel_plan(&other, &Actor::from("caregiver:1"))
+        s.plans()
+            .cancel_plan(&other, &Actor::from("caregiver:1"))
             .await
             .expect("cancel the rest");
         assert_eq!(
-            s.plan(&other).await.expect("plan").status,
+            s.plans().plan(&other).await.expect("plan").status,
             PlanStatus::Cancelled
         );
         assert!(
-            s.lease(r2, 30_000).await.expect("lease").is_none(),
+            s.queue().lease(r2, 30_000).await.expect("lease").is_none(),
             "{name}"
         );
     }
@@ -1101,25 +1290,30 @@ async fn a_failed_command_waits_for_retry_skip_or_cancel_and_a_cancel_is_confirm
 async fn a_token_rotated_or_revoked_elsewhere_stops_leases_heartbeats_and_acks_at_once() {
     for (name, url, s) in stores_with_urls().await {
         let other = Store::connect(&url).await.expect("second instance");
-        let (robot, old) = s.register_robot("r1").await.expect("robot");
-        s.enqueue("p", robot, &commands(2), 3, &Actor::from("caregiver:1"))
+        let (robot, old) = s.robots().register_robot("r1").await.expect("robot");
+        s.queue()
+            .enqueue("p", robot, &commands(2), 3, &Actor::from("caregiver:1"))
             .await
             .expect("enqueue");
         let who = s
+            .robots()
             .present_robot_token(&old)
             .await
             .expect("present")
             .expect("known token");
         assert_eq!(who.robot, robot, "{name}");
         let l = s
+            .queue()
             .lease_as(&who, 30_000, i64::MAX)
             .await
             .expect("lease")
             .expect("cmd");
-        s.heartbeat_as(&who, l.id, &l.lease_token, 30_000, None)
+        s.queue()
+            .heartbeat_as(&who, l.id, &l.lease_token, 30_000, None)
             .await
             .expect("heartbeat");
         let (_, new) = other
+            .robots()
             .rotate_robot_token(robot, &Actor::from("admin:1"))
             .await
             .expect("rotate")
@@ -1127,7 +1321,8 @@ async fn a_token_rotated_or_revoked_elsewhere_stops_leases_heartbeats_and_acks_a
         // The old token is still remembered here, and refused by each call.
         assert!(
             matches!(
-                s.heartbeat_as(&who, l.id, &l.lease_token, 30_000, None)
+                s.queue()
+                    .heartbeat_as(&who, l.id, &l.lease_token, 30_000, None)
                     .await,
                 Err(QueueError::Unauthorized)
             ),
@@ -1136,7 +1331,7 @@ async fn a_token_rotated_or_revoked_elsewhere_stops_leases_heartbeats_and_acks_a
         for outcome in [Outcome::Succeeded, Outcome::Failed("stuck".into())] {
             assert!(
                 matches!(
-                    s.ack_as(&who, l.id, &l.lease_token, &outcome).await,
+                    s.queue().ack_as(&who, l.id, &l.lease_token, &outcome).await,
                     Err(QueueError::Unauthorized)
                 ),
                 "{name}: {outcome:?}"
@@ -1144,7 +1339,7 @@ async fn a_token_rotated_or_revoked_elsewhere_stops_leases_heartbeats_and_acks_a
         }
         assert!(
             matches!(
-                s.lease_as(&who, 30_000, i64::MAX).await,
+                s.queue().lease_as(&who, 30_000, i64::MAX).await,
                 Err(QueueError::Unauthorized)
             ),
             "{name}"
@@ -1155,7 +1350,8 @@ async fn a_token_rotated_or_revoked_elsewhere_stops_leases_heartbeats_and_acks_a
             "{name}: a refused call changes nothing"
         );
         assert!(
-            s.present_robot_token(&old)
+            s.robots()
+                .present_robot_token(&old)
                 .await
                 .expect("present")
                 .is_none(),
@@ -1163,18 +1359,21 @@ async fn a_token_rotated_or_revoked_elsewhere_stops_leases_heartbeats_and_acks_a
         );
         // The new token carries on with the lease the robot holds.
         let who = s
+            .robots()
             .present_robot_token(&new)
             .await
             .expect("present")
             .expect("new token");
         assert_eq!(
-            s.ack_as(&who, l.id, &l.lease_token, &Outcome::Succeeded)
+            s.queue()
+                .ack_as(&who, l.id, &l.lease_token, &Outcome::Succeeded)
                 .await
                 .expect("ack"),
             Acked::Recorded,
             "{name}"
         );
         let l = s
+            .queue()
             .lease_as(&who, 30_000, i64::MAX)
             .await
             .expect("lease")
@@ -1182,6 +1381,7 @@ async fn a_token_rotated_or_revoked_elsewhere_stops_leases_heartbeats_and_acks_a
         assert_eq!(l.seq, 1, "{name}");
         assert!(
             other
+                .robots()
                 .revoke_robot_token(robot, &Actor::from("admin:1"))
                 .await
                 .expect("revoke"),
@@ -1189,7 +1389,8 @@ async fn a_token_rotated_or_revoked_elsewhere_stops_leases_heartbeats_and_acks_a
         );
         assert!(
             matches!(
-                s.ack_as(&who, l.id, &l.lease_token, &Outcome::Succeeded)
+                s.queue()
+                    .ack_as(&who, l.id, &l.lease_token, &Outcome::Succeeded)
                     .await,
                 Err(QueueError::Unauthorized)
             ),
@@ -1214,17 +1415,29 @@ async fn a_token_rotated_or_revoked_elsewhere_stops_leases_heartbeats_and_acks_a
 #[tokio::test]
 async fn a_lease_fails_an_expired_last_attempt_and_delivers_the_next_plan() {
     for (name, s) in stores().await {
-        let (robot, _) = s.register_robot("r1").await.expect("robot");
-        s.enqueue("a", robot, &commands(2), 1, &Actor::from("caregiver:1"))
+        let (robot, _) = s.robots().register_robot("r1").await.expect("robot");
+        s.queue()
+            .enqueue("a", robot, &commands(2), 1, &Actor::from("caregiver:1"))
             .await
             .expect("enqueue");
-        s.enqueue("b", robot, &commands(1), 3, &Actor::from("caregiver:1"))
+        s.queue()
+            .enqueue("b", robot, &commands(1), 3, &Actor::from("caregiver:1"))
             .await
             .expect("enqueue");
-        let l = s.lease(robot, 1).await.expect("lease").expect("cmd");
+        let l = s
+            .queue()
+            .lease(robot, 1)
+            .await
+            .expect("lease")
+            .expect("cmd");
         assert_eq!(l.plan_id, "a", "{name}");
         tokio::time::sleep(Duration::from_millis(20)).await;
-        let l = s.lease(robot, 30_000).await.expect("lease").expect("cmd");
+        let l = s
+            .queue()
+            .lease(robot, 30_000)
+            .await
+            .expect("lease")
+            .expect("cmd");
         assert_eq!((l.plan_id.as_str(), l.seq), ("b", 0), "{name}");
         assert_eq!(
             statuses(&s, "a").await,
@@ -1232,7 +1445,8 @@ async fn a_lease_fails_an_expired_last_attempt_and_delivers_the_next_plan() {
             "{name}"
         );
         assert!(
-            s.alert_list(&OPEN)
+            s.alerts()
+                .alert_list(&OPEN)
                 .await
                 .expect("alerts")
                 .iter()
@@ -1252,8 +1466,9 @@ async fn a_lease_that_fails_part_way_changes_nothing_and_the_queue_goes_on() {
     let s = Store::connect(&format!("sqlite://{}", file.display()))
         .await
         .expect("sqlite");
-    let (robot, _) = s.register_robot("r1").await.expect("robot");
-    s.enqueue("p", robot, &commands(2), 3, &Actor::from("caregiver:1"))
+    let (robot, _) = s.robots().register_robot("r1").await.expect("robot");
+    s.queue()
+        .enqueue("p", robot, &commands(2), 3, &Actor::from("caregiver:1"))
         .await
         .expect("enqueue");
     sqlx::query(
@@ -1263,7 +1478,7 @@ async fn a_lease_that_fails_part_way_changes_nothing_and_the_queue_goes_on() {
     .execute(s.pool())
     .await
     .expect("trigger");
-    let failed = s.lease(robot, 30_000).await;
+    let failed = s.queue().lease(robot, 30_000).await;
     assert!(
         matches!(&failed, Err(QueueError::Store(e)) if e.to_string().contains("disk full")),
         "{failed:?}"
@@ -1277,9 +1492,15 @@ async fn a_lease_that_fails_part_way_changes_nothing_and_the_queue_goes_on() {
         .execute(s.pool())
         .await
         .expect("drop trigger");
-    let l = s.lease(robot, 30_000).await.expect("lease").expect("cmd");
+    let l = s
+        .queue()
+        .lease(robot, 30_000)
+        .await
+        .expect("lease")
+        .expect("cmd");
     assert_eq!((l.seq, l.attempt), (0, 1));
-    s.ack(robot, l.id, &l.lease_token, &Outcome::Succeeded)
+    s.queue()
+        .ack(robot, l.id, &l.lease_token, &Outcome::Succeeded)
         .await
         .expect("ack");
     // Another process sees both: nothing waits in an open transaction.
@@ -1299,11 +1520,17 @@ async fn after_postgresql_ends_the_stores_connections_the_queue_goes_on() {
         if name != "postgres" {
             continue;
         }
-        let (robot, _) = s.register_robot("r1").await.expect("robot");
-        s.enqueue("p", robot, &commands(2), 3, &Actor::from("caregiver:1"))
+        let (robot, _) = s.robots().register_robot("r1").await.expect("robot");
+        s.queue()
+            .enqueue("p", robot, &commands(2), 3, &Actor::from("caregiver:1"))
             .await
             .expect("enqueue");
-        let l = s.lease(robot, 30_000).await.expect("lease").expect("cmd");
+        let l = s
+            .queue()
+            .lease(robot, 30_000)
+            .await
+            .expect("lease")
+            .expect("cmd");
         // Another session ends every other connection to the database, as
         // a restart of the server or a proxy's idle timeout would.
         let other = Store::connect(&url).await.expect("second instance");
@@ -1318,10 +1545,16 @@ async fn after_postgresql_ends_the_stores_connections_the_queue_goes_on() {
         // At once, before any connection has sat idle long enough to be
         // checked: the queue's statements find theirs ended, and run again
         // on another rather than failing the robot's calls.
-        s.ack(robot, l.id, &l.lease_token, &Outcome::Succeeded)
+        s.queue()
+            .ack(robot, l.id, &l.lease_token, &Outcome::Succeeded)
             .await
             .expect("ack after the connections ended");
-        let next = s.lease(robot, 30_000).await.expect("lease").expect("cmd");
+        let next = s
+            .queue()
+            .lease(robot, 30_000)
+            .await
+            .expect("lease")
+            .expect("cmd");
         assert_eq!(next.seq, 1);
     }
 }

@@ -76,11 +76,12 @@ async fn a_database_of_the_first_version_in_use_upgrades_to_todays_schema_and_ke
             )
         });
         let robot = upgraded
+            .robots()
             .authenticate_robot(&Token::from_presented(token))
             .await
             .expect("robot")
             .unwrap_or_else(|| panic!("{name}: the robot's token still works"));
-        let robots = upgraded.robots(60_000).await.expect("robots");
+        let robots = upgraded.robots().list(60_000).await.expect("robots");
         let rover = robots
             .iter()
             .find(|r| r.id == robot.0)
@@ -104,8 +105,9 @@ async fn a_database_of_the_first_version_in_use_upgrades_to_todays_schema_and_ke
 #[tokio::test]
 async fn robots_of_an_older_database_keep_their_rooms_and_new_ones_get_none() {
     for (name, url, s) in stores_with_urls().await {
-        let (old, _) = s.register_robot("rover").await.expect("robot");
+        let (old, _) = s.robots().register_robot("rover").await.expect("robot");
         let hall = s
+            .rooms()
             .create_room("hall", &Actor::from("test"))
             .await
             .expect("room")
@@ -119,21 +121,35 @@ async fn robots_of_an_older_database_keep_their_rooms_and_new_ones_get_none() {
         }
         let upgraded = Store::connect(&url).await.expect("opened again");
         assert!(
-            upgraded.robot_files_into(old, hall).await.expect("rooms"),
+            upgraded
+                .robots()
+                .robot_files_into(old, hall)
+                .await
+                .expect("rooms"),
             "{name}: the robot keeps the room it could file into"
         );
-        let (new, _) = upgraded.register_robot("scout").await.expect("robot");
+        let (new, _) = upgraded
+            .robots()
+            .register_robot("scout")
+            .await
+            .expect("robot");
         assert!(
-            !upgraded.robot_files_into(new, hall).await.expect("rooms"),
+            !upgraded
+                .robots()
+                .robot_files_into(new, hall)
+                .await
+                .expect("rooms"),
             "{name}: a robot registered after is assigned no room"
         );
         let kitchen = upgraded
+            .rooms()
             .create_room("kitchen", &Actor::from("test"))
             .await
             .expect("room")
             .id;
         assert!(
             !upgraded
+                .robots()
                 .robot_files_into(old, kitchen)
                 .await
                 .expect("rooms"),

@@ -191,10 +191,10 @@ impl Dispatcher {
         by: &Actor,
         why: &str,
     ) -> Result<Vec<String>, mars_storage::StoreError> {
-        if self.store.climb(alert, by, why).await?.is_none() {
+        if self.store.alerts().climb(alert, by, why).await?.is_none() {
             return Ok(Vec::new());
         }
-        let Some(due) = self.store.open_round(alert).await? else {
+        let Some(due) = self.store.alerts().open_round(alert).await? else {
             return Ok(Vec::new());
         };
         let cfg = self.settings();
@@ -205,6 +205,7 @@ impl Dispatcher {
             policy::climb_round(&due.alert, &cfg.contacts, &cfg.ladder, now),
         );
         self.store
+            .alerts()
             .resend(&due, &notes, Some(next), &escalated_to)
             .await?;
         Ok(escalated_to)
@@ -254,8 +255,8 @@ impl Dispatcher {
     /// not open with this installation's key leaves its channel out, said
     /// why.
     pub async fn reload(&self) -> Result<(), mars_storage::StoreError> {
-        let stored = self.store.alert_channels().await?;
-        let people = self.store.alert_contacts().await?;
+        let stored = self.store.alert_settings().alert_channels().await?;
+        let people = self.store.alert_settings().alert_contacts().await?;
         let page_channels = stored
             .into_iter()
             .map(|c| {
@@ -313,7 +314,7 @@ impl Dispatcher {
     /// Every channel and how it is doing, the contacts in order, and what
     /// in the settings could not be used.
     pub async fn status(&self) -> Result<mars_wire::ChannelsView, mars_storage::StoreError> {
-        let news = self.store.channel_news().await?;
+        let news = self.store.alerts().channel_news().await?;
         let tests = self
             .tests
             .lock()
@@ -444,28 +445,29 @@ impl Dispatcher {
         let cfg = self.settings();
         if cfg.channels.is_empty() {
             // Nothing to tell: events are marked heard so they do not pile up.
-            for e in self.store.undispatched_events(256).await? {
-                self.store.fan_out(&e, &[], None).await?;
+            for e in self.store.alerts().undispatched_events(256).await? {
+                self.store.alerts().fan_out(&e, &[], None).await?;
             }
             return Ok(t);
         }
-        for e in self.store.undispatched_events(64).await? {
+        for e in self.store.alerts().undispatched_events(64).await? {
             let (notes, resend) = self.fan(&cfg, &e, now).await?;
-            if self.store.fan_out(&e, &notes, resend).await? {
+            if self.store.alerts().fan_out(&e, &notes, resend).await? {
                 t.events += 1;
             }
         }
-        for due in self.store.resends_due(now).await? {
+        for due in self.store.alerts().resends_due(now).await? {
             let (notes, next, escalated) = round(&cfg, &due, now);
             if self
                 .store
+                .alerts()
                 .resend(&due, &notes, Some(next), &escalated)
                 .await?
             {
                 t.rounds += 1;
             }
         }
-        for n in self.store.claim_due(now, BATCH, CLAIM_MS).await? {
+        for n in self.store.alerts().claim_due(now, BATCH, CLAIM_MS).await? {
             t.tries += 1;
             if self.try_one(&cfg, &n, now).await? {
                 t.delivered += 1;
@@ -505,7 +507,10 @@ impl Dispatcher {
             for c in &cfg.contacts {
                 last.insert(
                     c.name.clone(),
-                    self.store.last_notified(&e.alert.key, &c.name).await?,
+                    self.store
+                        .alerts()
+                        .last_notified(&e.alert.key, &c.name)
+                        .await?,
                 );
             }
             let planned = policy::first_round(&e.alert, &cfg.contacts, &cfg.ladder, now, |c| {
@@ -543,6 +548,7 @@ impl Dispatcher {
         let Some(ch) = cfg.channel(&n.channel) else {
             // A channel taken out of the settings since: nothing can carry it.
             self.store
+                .alerts()
                 .record_try(
                     n,
                     &TryResult::Failed { retry_ms: None },
@@ -561,6 +567,7 @@ impl Dispatcher {
         if contact_news && n.alert.state != AlertState::Open {
             let words = format!("not sent: the alert was {} meanwhile", n.alert.state);
             self.store
+                .alerts()
                 .record_try(n, &TryResult::Dropped, &words, &ch.host(), 0)
                 .await?;
             return Ok(false);
@@ -605,12 +612,14 @@ impl Dispatcher {
             TryResult::Failed { retry_ms: None }
         };
         self.store
+            .alerts()
             .record_try(n, &result, &sent.words, &ch.host(), sent.bytes)
             .await?;
         let failing_key = format!("channel:{}/failing", ch.name);
         match result {
             TryResult::Delivered => {
                 self.store
+                    .alerts()
                     .resolve_alert_key(
                         &failing_key,
                         &Actor::Mars,
@@ -621,7 +630,7 @@ impl Dispatcher {
             }
             TryResult::Failed { retry_ms: None } => {
                 self.store
-                    .raise_alert(&Raise::event(
+                    .alerts().raise_alert(&Raise::event(
                         AlertLevel::Warning,
                         format!("channel:{}", ch.name),
                         "failing",
@@ -656,7 +665,7 @@ impl Dispatcher {
     /// when it has no photo or it cannot be made (the notification goes
     /// without it).
     async fn make_thumbnail(&self, analysis: i64) -> Option<Vec<u8>> {
-        let record = match self.store.analysis(analysis).await {
+        let record = match self.store.plans().analysis(analysis).await {
             Ok(r) => r,
             Err(e) => {
                 tracing::warn!(error = %e, analysis, "no thumbnail: the analysis cannot be read");
@@ -678,7 +687,7 @@ impl Dispatcher {
             );
             return None;
         }
-        let (_, bytes) = self.store.photo_bytes(hash).await.ok().flatten()?;
+        let (_, bytes) = self.store.photos().photo_bytes(hash).await.ok().flatten()?;
         let people: Vec<thumbnail::PersonBox> = record
             .report
             .scene
@@ -762,6 +771,7 @@ impl Dispatcher {
     ) -> Result<String, mars_storage::StoreError> {
         let token = hex::encode(rand::random::<[u8; 32]>());
         self.store
+            .alerts()
             .add_ack_link(
                 &token_hash(&token),
                 n.alert.id,
@@ -779,7 +789,7 @@ impl Dispatcher {
 pub async fn settle_answered(
     store: &mars_storage::Store,
 ) -> Result<mars_storage::alerts::Answered, mars_storage::StoreError> {
-    let a = store.resolve_answered().await?;
+    let a = store.alerts().resolve_answered().await?;
     for (alert, room) in &a.verifying {
         look_again(store, *alert, *room).await;
     }
@@ -788,7 +798,7 @@ pub async fn settle_answered(
 
 /// Makes the watches of `room` look now: a plan that answered `alert` is done.
 async fn look_again(store: &mars_storage::Store, alert: i64, room: i64) {
-    let watches = match store.watches(Some(room)).await {
+    let watches = match store.watches().list(Some(room)).await {
         Ok(w) => w,
         Err(e) => {
             tracing::warn!(error = %e, room, "the watches of a room could not be read");
@@ -797,7 +807,7 @@ async fn look_again(store: &mars_storage::Store, alert: i64, room: i64) {
     };
     for w in watches {
         let why = format!("the plan answering alert {alert} is done: is the hazard gone?");
-        if let Err(e) = store.look_now(w.id, &Actor::Mars, &why).await {
+        if let Err(e) = store.watches().look_now(w.id, &Actor::Mars, &why).await {
             tracing::warn!(error = %e, watch = w.id, "a watch could not be asked to look");
         }
     }

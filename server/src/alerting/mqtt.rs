@@ -203,6 +203,7 @@ impl MqttLink {
         }
         match self
             .store
+            .robots()
             .emergency_stop(RobotId(id), &Actor::from("mqtt"))
             .await
         {
@@ -242,13 +243,14 @@ impl MqttLink {
             .put(format!("{p}/status"), b"online".to_vec())
             .await
             .map_err(|e| e.to_string())?;
-        let rooms = self.store.rooms().await.map_err(|e| e.to_string())?;
+        let rooms = self.store.rooms().list().await.map_err(|e| e.to_string())?;
         for r in &rooms {
             n += self.discover_room(r.room.id, &r.room.name).await?;
         }
         let robots = self
             .store
-            .robots(self.heartbeat_limit_ms)
+            .robots()
+            .list(self.heartbeat_limit_ms)
             .await
             .map_err(|e| e.to_string())?;
         for r in &robots {
@@ -367,10 +369,11 @@ impl MqttLink {
         let p = &self.prefix;
         let active = self
             .store
+            .alerts()
             .active_alerts()
             .await
             .map_err(|e| e.to_string())?;
-        let rooms = self.store.rooms().await.map_err(|e| e.to_string())?;
+        let rooms = self.store.rooms().list().await.map_err(|e| e.to_string())?;
         let mut n = 0;
         for r in &rooms {
             let id = r.room.id;
@@ -434,7 +437,8 @@ impl MqttLink {
         }
         let robots = self
             .store
-            .robots(self.heartbeat_limit_ms)
+            .robots()
+            .list(self.heartbeat_limit_ms)
             .await
             .map_err(|e| e.to_string())?;
         for r in &robots {
@@ -473,7 +477,7 @@ impl MqttLink {
         };
         let mut n = self.put(topic, body).await.map_err(|e| e.to_string())?;
         if let Some(room) = a.room_id
-            && let Ok(info) = self.store.room_info(room).await
+            && let Ok(info) = self.store.rooms().room_info(room).await
         {
             n += self.discover_room(room, &info.name).await?;
         }

@@ -115,6 +115,7 @@ impl Dispatcher {
             }
         };
         self.store
+            .alert_settings()
             .put_alert_channel(&StoredChannel {
                 name,
                 kind: cfg.kind,
@@ -136,7 +137,7 @@ impl Dispatcher {
 
     /// The secret the dashboard's channel `name` holds now, opened.
     async fn kept_secret(&self, name: &str) -> Result<Option<String>, SettingsError> {
-        let stored = self.store.alert_channels().await?;
+        let stored = self.store.alert_settings().alert_channels().await?;
         let sealed = stored
             .into_iter()
             .find(|c| c.name == name)
@@ -152,7 +153,12 @@ impl Dispatcher {
         if self.base.file.channels.iter().any(|c| c.name == name) {
             return Err(SettingsError::FileChannel(name.to_owned()));
         }
-        if !self.store.delete_alert_channel(name, by).await? {
+        if !self
+            .store
+            .alert_settings()
+            .delete_alert_channel(name, by)
+            .await?
+        {
             return Err(SettingsError::NotFound(format!(
                 "no channel set on the dashboard is named {name:?}"
             )));
@@ -217,6 +223,7 @@ impl Dispatcher {
             QuietHours::parse(q).map_err(|e| SettingsError::Invalid(e.to_string()))?;
         }
         self.store
+            .alert_settings()
             .put_alert_contact(user, &chosen, s.min_level, quiet.as_deref(), by)
             .await?;
         self.reload().await?;
@@ -225,7 +232,12 @@ impl Dispatcher {
 
     /// Stops telling `who` outside the dashboard, on behalf of `by`.
     pub async fn remove_contact(&self, who: &str, by: &Actor) -> Result<(), SettingsError> {
-        if !self.store.delete_alert_contact(who, by).await? {
+        if !self
+            .store
+            .alert_settings()
+            .delete_alert_contact(who, by)
+            .await?
+        {
             return Err(SettingsError::NotFound(format!(
                 "{who} has no notification choices set on the dashboard"
             )));
@@ -243,6 +255,7 @@ impl Dispatcher {
     ) -> Result<mars_wire::ChannelsView, SettingsError> {
         if !self
             .store
+            .alert_settings()
             .alert_contacts()
             .await?
             .iter()
@@ -252,7 +265,10 @@ impl Dispatcher {
                 "{who} has no notification choices set on the dashboard"
             )));
         }
-        self.store.move_alert_contact(who, earlier, by).await?;
+        self.store
+            .alert_settings()
+            .move_alert_contact(who, earlier, by)
+            .await?;
         self.reload().await?;
         Ok(self.status().await?)
     }

@@ -115,12 +115,12 @@ async fn sweep_forever(
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     loop {
         tick.tick().await;
-        match store.sweep_expired().await {
+        match store.queue().sweep_expired().await {
             Ok(0) => {}
             Ok(_) => changes.publish(mars_wire::Change::Alert { alert: None }),
             Err(e) => tracing::warn!(error = %e, "sweeping expired leases failed; trying again"),
         }
-        match store.sweep_lost_robots(heartbeat_limit_ms).await {
+        match store.robots().sweep_lost_robots(heartbeat_limit_ms).await {
             Ok(lost) => {
                 for id in &lost {
                     changes.publish(mars_wire::Change::Robot { id: *id });
@@ -143,7 +143,7 @@ pub fn serve(a: &ServeArgs) -> anyhow::Result<ExitCode> {
         let store = Store::connect(&c.database)
             .await
             .with_context(|| format!("opening {}", redact(&c.database)))?;
-        if store.user_count().await? == 0 {
+        if store.users().user_count().await? == 0 {
             eprintln!(
                 "mars: no accounts yet: create the administrator with `mars create-admin NAME`"
             );
@@ -334,7 +334,7 @@ pub fn create_admin(a: &CreateAdminArgs) -> anyhow::Result<ExitCode> {
             .await
             .with_context(|| format!("opening {}", redact(&a.db.database)))?;
         if a.if_no_accounts {
-            let accounts = store.user_count().await?;
+            let accounts = store.users().user_count().await?;
             if accounts > 0 {
                 eprintln!(
                     "mars: {} has {accounts} account(s) already: no administrator created",
@@ -349,6 +349,7 @@ pub fn create_admin(a: &CreateAdminArgs) -> anyhow::Result<ExitCode> {
             &[Role::Admin, Role::Caregiver]
         };
         let user = store
+            .users()
             .create_user(&a.username, &password, roles, &Actor::from("system"))
             .await
             .context("creating the administrator")?;
@@ -384,6 +385,7 @@ pub fn add_robot(a: &AddRobotArgs) -> anyhow::Result<ExitCode> {
             .await
             .with_context(|| format!("opening {}", redact(&a.db.database)))?;
         let (id, token) = store
+            .robots()
             .register_robot(&a.name)
             .await
             .context("registering the robot")?;

@@ -38,6 +38,7 @@ async fn create(
     let admin = who.require(Role::Admin, "creating accounts")?;
     let user = state
         .store
+        .users()
         .create_user(&body.username, &body.password, &body.roles, &admin.actor())
         .await?;
     Ok((StatusCode::CREATED, Json(user)))
@@ -57,6 +58,7 @@ async fn set_disabled(
     }
     match state
         .store
+        .users()
         .set_disabled(id, disabled, &admin.actor())
         .await?
     {

@@ -73,7 +73,12 @@ async fn confirm(State(state): State<AppState>, Path(token): Path<String>) -> Re
         return refused(AlertError::Link("unknown"));
     }
     let hash = crate::alerting::token_hash(&token);
-    match state.store.ack_link(&hash, mars_storage::now_ms()).await {
+    match state
+        .store
+        .alerts()
+        .ack_link(&hash, mars_storage::now_ms())
+        .await
+    {
         Ok((alert, contact)) => {
             if let Err(e) = state
                 .store
@@ -109,7 +114,12 @@ async fn acknowledge(State(state): State<AppState>, Path(token): Path<String>) -
         return refused(AlertError::Link("unknown"));
     }
     let hash = crate::alerting::token_hash(&token);
-    match state.store.ack_by_link(&hash, mars_storage::now_ms()).await {
+    match state
+        .store
+        .alerts()
+        .ack_by_link(&hash, mars_storage::now_ms())
+        .await
+    {
         Ok(alert) => {
             state.changes.publish(mars_wire::Change::Alert {
                 alert: Some(mars_wire::AlertChange::of(&alert)),

@@ -83,7 +83,7 @@ async fn upload(
     let turn = place.turn().await;
     let (mime, w, h) = probe(&bytes).await?.map_err(image_error)?;
     drop(turn);
-    let mut info = state.store.put_photo(&bytes, mime, w, h).await?;
+    let mut info = state.store.photos().put_photo(&bytes, mime, w, h).await?;
     let generic = matches!(declared.as_str(), "" | "application/octet-stream");
     if !generic && declared != mime {
         info.note = Some(format!(
@@ -106,6 +106,7 @@ async fn photo(
 ) -> Result<Response, AppError> {
     let info = state
         .store
+        .photos()
         .photo_info(&hash)
         .await?
         .ok_or_else(|| AppError::NotFound(format!("photo {hash} not found")))?;
@@ -144,6 +145,7 @@ fn photo_pieces(
             }
             let len = PIECE_BYTES.min(size - at);
             let piece = store
+                .photos()
                 .photo_piece(&hash, at, len)
                 .await
                 .map_err(std::io::Error::other)?
@@ -181,7 +183,7 @@ async fn create(
         None => None,
     };
     if let Some(hash) = &req.photo
-        && state.store.photo_info(hash).await?.is_none()
+        && state.store.photos().photo_info(hash).await?.is_none()
     {
         return Err(AppError::NotFound(format!(
             "photo {hash} not found: upload it to /api/v1/photos first"
@@ -246,9 +248,17 @@ async fn rerun(
     ApiJson(req): ApiJson<RerunRequest>,
 ) -> Result<(StatusCode, Json<AnalysisRecord>), AppError> {
     let user = who.require(Role::Caregiver, "re-running an analysis")?;
-    let old = state.store.analysis(id).await?;
-    let old_person = state.store.profile_version(old.profile_version_id).await?;
-    let old_robot = state.store.profile_version(old.robot_version_id).await?;
+    let old = state.store.plans().analysis(id).await?;
+    let old_person = state
+        .store
+        .profiles()
+        .profile_version(old.profile_version_id)
+        .await?;
+    let old_robot = state
+        .store
+        .profiles()
+        .profile_version(old.robot_version_id)
+        .await?;
     let person = profile_of(
         &state,
         Some(req.profile_id.unwrap_or(old_person.profile_id)),
@@ -330,8 +340,8 @@ pub(super) async fn apply_corrections(
     req: &CorrectionsRequest,
 ) -> Result<(AnalysisRecord, Vec<String>), AppError> {
     let actor = &user.actor().to_string();
-    let old = state.store.analysis(id).await?;
-    let newest = state.store.newest_version(old.root_id).await?;
+    let old = state.store.plans().analysis(id).await?;
+    let newest = state.store.plans().newest_version(old.root_id).await?;
     if newest != id {
         return Err(AppError::Conflict(format!(
             "analysis {id} has a newer version, {newest}: correct that one"
@@ -340,8 +350,16 @@ pub(super) async fn apply_corrections(
     let now = mars_storage::now_ms();
     let applied = mars_core::correction::apply(&old.report.scene, &req.corrections, actor, now)
         .map_err(|e| AppError::Unprocessable(e.to_string()))?;
-    let person = state.store.profile_version(old.profile_version_id).await?;
-    let robot = state.store.profile_version(old.robot_version_id).await?;
+    let person = state
+        .store
+        .profiles()
+        .profile_version(old.profile_version_id)
+        .await?;
+    let robot = state
+        .store
+        .profiles()
+        .profile_version(old.robot_version_id)
+        .await?;
     let person = profile_of(
         state,
         Some(person.profile_id),
@@ -377,7 +395,11 @@ pub(super) async fn apply_corrections(
     {
         let facts = mars_core::room::facts_of(&old.report.scene, &req.corrections);
         if !facts.is_empty() {
-            state.store.add_facts(room, &facts, &user.actor()).await?;
+            state
+                .store
+                .rooms()
+                .add_facts(room, &facts, &user.actor())
+                .await?;
         }
     }
     let mut changes = applied.changes;
@@ -430,7 +452,7 @@ async fn list(
     State(state): State<AppState>,
     _who: SignedIn,
 ) -> Result<Json<Vec<AnalysisSummary>>, AppError> {
-    Ok(Json(state.store.analyses(100).await?))
+    Ok(Json(state.store.plans().analyses(100).await?))
 }
 
 /// One analysis: scene, ranked risks with the rule and numbers that fired, every iteration, the plan.
@@ -444,5 +466,5 @@ async fn one(
     _who: SignedIn,
     ApiPath(id): ApiPath<i64>,
 ) -> Result<Json<AnalysisRecord>, AppError> {
-    Ok(Json(state.store.analysis(id).await?))
+    Ok(Json(state.store.plans().analysis(id).await?))
 }

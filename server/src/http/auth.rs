@@ -71,7 +71,7 @@ impl<S: Send + Sync> FromRequestParts<S> for ClientAddr {
 /// to a signed-in user).
 pub async fn has_session(state: &AppState, headers: &HeaderMap) -> bool {
     match session_token(headers) {
-        Some(t) => matches!(state.store.session(t).await, Ok(Some(_))),
+        Some(t) => matches!(state.store.users().session(t).await, Ok(Some(_))),
         None => false,
     }
 }
@@ -122,7 +122,7 @@ impl FromRequestParts<AppState> for SignedIn {
             .ok_or_else(|| AppError::Unauthorized("sign in first".into()))?
             .to_owned();
         let (user, csrf) =
-            state.store.session(&token).await?.ok_or_else(|| {
+            state.store.users().session(&token).await?.ok_or_else(|| {
                 AppError::Unauthorized("the session has ended: sign in again".into())
             })?;
         let changes_state = !matches!(parts.method, Method::GET | Method::HEAD | Method::OPTIONS);
@@ -216,7 +216,7 @@ async fn login(
     responses((status = 200, description = "signed out", body = SignedOut),
         (status = 401, response = Unauthorized), (status = 403, response = Forbidden)))]
 async fn logout(State(state): State<AppState>, who: SignedIn) -> Result<Response, AppError> {
-    state.store.logout(&who.token, &who.user).await?;
+    state.store.users().logout(&who.token, &who.user).await?;
     state
         .changes
         .publish(mars_wire::Change::SessionsEnded { user: who.user.id });
@@ -278,7 +278,7 @@ async fn logout_everywhere(
     State(state): State<AppState>,
     who: SignedIn,
 ) -> Result<Response, AppError> {
-    let ended = state.store.end_sessions(&who.user, None).await?;
+    let ended = state.store.users().end_sessions(&who.user, None).await?;
     state
         .changes
         .publish(mars_wire::Change::SessionsEnded { user: who.user.id });

@@ -44,7 +44,8 @@ async fn list(
     Ok(Json(
         state
             .store
-            .robots(state.settings.heartbeat_limit_ms)
+            .robots()
+            .list(state.settings.heartbeat_limit_ms)
             .await?,
     ))
 }
@@ -69,7 +70,7 @@ async fn register(
         ));
     }
     if let Some(p) = req.profile_id
-        && state.store.latest_profile(p).await?.kind != ProfileKind::Robot
+        && state.store.profiles().latest_profile(p).await?.kind != ProfileKind::Robot
     {
         return Err(AppError::Unprocessable(format!(
             "profile {p} is not a robot profile"
@@ -78,6 +79,7 @@ async fn register(
     // Names are unique in the table; a taken one is a conflict, not a failure.
     let (id, token) = match state
         .store
+        .robots()
         .register_robot_with(name, req.profile_id, &admin.actor())
         .await
     {
@@ -111,6 +113,7 @@ async fn stop(
 ) -> Result<Json<Stopped>, AppError> {
     if !state
         .store
+        .robots()
         .emergency_stop(RobotId(id), &who.user.actor())
         .await?
     {
@@ -135,7 +138,12 @@ async fn resume(
     ApiPath(id): ApiPath<i64>,
 ) -> Result<Json<Resumed>, AppError> {
     let user = who.require(Role::Caregiver, "resuming a robot")?;
-    if !state.store.resume_robot(RobotId(id), &user.actor()).await? {
+    if !state
+        .store
+        .robots()
+        .resume_robot(RobotId(id), &user.actor())
+        .await?
+    {
         return Err(AppError::NotFound(format!("robot {id} not found")));
     }
     state.wakers.wake(id);
@@ -181,6 +189,7 @@ async fn set_service(
     let user = who.require(Role::Caregiver, "changing a robot's service")?;
     if !state
         .store
+        .robots()
         .set_in_service(RobotId(id), in_service, &user.actor())
         .await?
     {
@@ -208,6 +217,7 @@ async fn rotate(
     let admin = who.require(Role::Admin, "rotating a robot's token")?;
     let (name, token) = state
         .store
+        .robots()
         .rotate_robot_token(RobotId(id), &admin.actor())
         .await?
         .ok_or_else(|| AppError::NotFound(format!("robot {id} not found")))?;
@@ -232,6 +242,7 @@ async fn revoke(
     let admin = who.require(Role::Admin, "revoking a robot's token")?;
     if !state
         .store
+        .robots()
         .revoke_robot_token(RobotId(id), &admin.actor())
         .await?
     {
@@ -258,6 +269,7 @@ async fn set_rooms(
     let admin = who.require(Role::Admin, "assigning a robot's rooms")?;
     let rooms = match state
         .store
+        .robots()
         .set_robot_rooms(RobotId(id), &req.room_ids, &admin.actor())
         .await?
     {

@@ -107,6 +107,7 @@ impl Watch {
     /// Whether the stream's session still stands (a database error keeps it open).
     async fn in_force(&self) -> bool {
         self.store
+            .users()
             .session_in_force(&self.token)
             .await
             .unwrap_or(true)

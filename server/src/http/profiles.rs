@@ -31,7 +31,7 @@ async fn list(
     State(state): State<AppState>,
     _who: SignedIn,
 ) -> Result<Json<Vec<ProfileVersion>>, AppError> {
-    Ok(Json(state.store.profiles().await?))
+    Ok(Json(state.store.profiles().list().await?))
 }
 
 /// Create a profile (version 1); person bodies take the defaults of behaviour.md §2 for missing fields.
@@ -52,6 +52,7 @@ async fn create(
         .map_err(|e| AppError::Unprocessable(format!("invalid profile body: {e}")))?;
     let v = state
         .store
+        .profiles()
         .create_profile(&p.name, &body, &user.actor())
         .await?;
     Ok((StatusCode::CREATED, Json(v)))
@@ -68,7 +69,7 @@ async fn history(
     _who: SignedIn,
     ApiPath(id): ApiPath<i64>,
 ) -> Result<Json<Vec<ProfileVersion>>, AppError> {
-    Ok(Json(state.store.profile_history(id).await?))
+    Ok(Json(state.store.profiles().profile_history(id).await?))
 }
 
 /// Save a new version; old versions and the analyses that used them stay.
@@ -85,11 +86,15 @@ async fn update(
     ApiJson(p): ApiJson<ProfileUpdate>,
 ) -> Result<Json<ProfileVersion>, AppError> {
     let user = who.require(Role::Caregiver, "changing a profile")?;
-    let kind = state.store.latest_profile(id).await?.kind;
+    let kind = state.store.profiles().latest_profile(id).await?.kind;
     let body = ProfileBody::parse(kind, &p.body)
         .map_err(|e| AppError::Unprocessable(format!("invalid profile body: {e}")))?;
     Ok(Json(
-        state.store.update_profile(id, &body, &user.actor()).await?,
+        state
+            .store
+            .profiles()
+            .update_profile(id, &body, &user.actor())
+            .await?,
     ))
 }
 
@@ -104,5 +109,5 @@ async fn version(
     _who: SignedIn,
     ApiPath(id): ApiPath<i64>,
 ) -> Result<Json<ProfileVersion>, AppError> {
-    Ok(Json(state.store.profile_version(id).await?))
+    Ok(Json(state.store.profiles().profile_version(id).await?))
 }

@@ -29,7 +29,7 @@ async fn analysis_alerts(
     _who: SignedIn,
     ApiPath(id): ApiPath<i64>,
 ) -> Result<Json<AnalysisAlerts>, AppError> {
-    let (alerts, sent) = state.store.analysis_alerts(id).await?;
+    let (alerts, sent) = state.store.alerts().analysis_alerts(id).await?;
     Ok(Json(AnalysisAlerts { alerts, sent }))
 }
 
@@ -109,7 +109,7 @@ async fn alerts(
     q: Result<Query<AlertQuery>, axum::extract::rejection::QueryRejection>,
 ) -> Result<Json<Vec<AlertRecord>>, AppError> {
     let Query(q) = q.map_err(|e| AppError::BadRequest(e.body_text()))?;
-    Ok(Json(state.store.alert_list(&q).await?))
+    Ok(Json(state.store.alerts().alert_list(&q).await?))
 }
 
 /// One alert with its timeline (raised, seen again, each notification and its result, acknowledged, resolved).
@@ -124,6 +124,7 @@ async fn alert(
 ) -> Result<Json<AlertDetail>, AppError> {
     state
         .store
+        .alerts()
         .alert_detail(id)
         .await?
         .map(Json)
@@ -165,6 +166,7 @@ async fn acknowledge(
     text_ok("the note", &note, false)?;
     let a = state
         .store
+        .alerts()
         .acknowledge_alert(id, &who.user.actor(), note.trim())
         .await?;
     state.changes.publish(mars_wire::Change::Alert {
@@ -189,6 +191,7 @@ async fn resolve(
     text_ok("the reason", &body.reason, true)?;
     let a = state
         .store
+        .alerts()
         .resolve_alert(id, &who.user.actor(), body.reason.trim())
         .await?;
     state.changes.publish(mars_wire::Change::Alert {

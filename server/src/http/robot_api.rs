@@ -56,6 +56,7 @@ impl FromRequestParts<AppState> for AuthRobot {
     async fn from_request_parts(parts: &mut Parts, state: &AppState) -> Result<Self, AppError> {
         let robot = state
             .store
+            .robots()
             .authenticate_robot(&bearer(parts)?)
             .await?
             .ok_or_else(|| AppError::Unauthorized("missing or invalid robot token".into()))?;
@@ -74,6 +75,7 @@ impl FromRequestParts<AppState> for QueueRobot {
     async fn from_request_parts(parts: &mut Parts, state: &AppState) -> Result<Self, AppError> {
         let who = state
             .store
+            .robots()
             .present_robot_token(&bearer(parts)?)
             .await?
             .ok_or_else(|| AppError::Unauthorized("missing or invalid robot token".into()))?;
@@ -101,6 +103,7 @@ async fn report_state(
     }
     let (out_of_service, stopped) = state
         .store
+        .robots()
         .report_state(robot, req.mode, req.battery_pct)
         .await?
         .ok_or_else(|| AppError::Unauthorized("missing or invalid robot token".into()))?;
@@ -152,6 +155,7 @@ async fn lease(
         let woken = waker.notify.notified();
         if let Some(l) = state
             .store
+            .queue()
             .lease_as(
                 &who,
                 state.settings.lease_ms,
@@ -181,7 +185,7 @@ async fn lease(
         // robot's ends with attempts left, when its command is due again.
         // An idle robot's poll asks the database nothing more until then.
         let mut until = deadline;
-        if let Some(due) = state.store.next_redelivery_ms(robot).await? {
+        if let Some(due) = state.store.queue().next_redelivery_ms(robot).await? {
             let now = mars_storage::now_ms();
             let wait = Duration::from_millis(u64::try_from(due - now).unwrap_or(0));
             until = until.min(tokio::time::Instant::now() + wait);
@@ -223,6 +227,7 @@ async fn heartbeat(
     }
     let until = state
         .store
+        .queue()
         .heartbeat_as(
             &who,
             id,
@@ -271,12 +276,13 @@ async fn ack(
     )?;
     let recorded = state
         .store
+        .queue()
         .ack_as(&who, id, &body.lease_token, &outcome)
         .await?;
     state.changes.publish(Change::Robot { id: who.robot.0 });
     if recorded == Acked::Recorded
         && outcome == Outcome::Succeeded
-        && let Some(command) = state.store.command_payload(id).await?
+        && let Some(command) = state.store.watches().command_payload(id).await?
     {
         // A question to the person: their answer, or none, moves the alert.
         crate::watching::answered(&state, who.robot.0, &command, body.answer.as_deref()).await?;

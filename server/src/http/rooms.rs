@@ -35,7 +35,7 @@ async fn list(
     State(state): State<AppState>,
     _who: SignedIn,
 ) -> Result<Json<Vec<RoomSummary>>, AppError> {
-    Ok(Json(state.store.rooms().await?))
+    Ok(Json(state.store.rooms().list().await?))
 }
 
 /// Make a room.
@@ -53,7 +53,13 @@ async fn create(
     let user = who.require(Role::Caregiver, "making a room")?;
     Ok((
         StatusCode::CREATED,
-        Json(state.store.create_room(&req.name, &user.actor()).await?),
+        Json(
+            state
+                .store
+                .rooms()
+                .create_room(&req.name, &user.actor())
+                .await?,
+        ),
     ))
 }
 
@@ -68,7 +74,7 @@ async fn one(
     _who: SignedIn,
     ApiPath(id): ApiPath<i64>,
 ) -> Result<Json<RoomDetail>, AppError> {
-    Ok(Json(state.store.room(id).await?))
+    Ok(Json(state.store.rooms().room(id).await?))
 }
 
 /// Add standing facts to a room; they apply to its next analyses.
@@ -94,8 +100,15 @@ async fn add_facts(
     for (i, f) in req.facts.iter().enumerate() {
         check_fact(f).map_err(|e| AppError::Unprocessable(format!("facts[{i}]: {e}")))?;
     }
-    state.store.add_facts(id, &req.facts, &user.actor()).await?;
-    Ok((StatusCode::CREATED, Json(state.store.room(id).await?)))
+    state
+        .store
+        .rooms()
+        .add_facts(id, &req.facts, &user.actor())
+        .await?;
+    Ok((
+        StatusCode::CREATED,
+        Json(state.store.rooms().room(id).await?),
+    ))
 }
 
 /// What a fact needs to be applicable: finite, ordered boxes, a known label, a width, a reason.
@@ -177,6 +190,10 @@ async fn remove_fact(
     ApiPath((id, fact)): ApiPath<(i64, i64)>,
 ) -> Result<Json<RoomDetail>, AppError> {
     let user = who.require(Role::Caregiver, "removing a room fact")?;
-    state.store.remove_fact(id, fact, &user.actor()).await?;
-    Ok(Json(state.store.room(id).await?))
+    state
+        .store
+        .rooms()
+        .remove_fact(id, fact, &user.actor())
+        .await?;
+    Ok(Json(state.store.rooms().room(id).await?))
 }

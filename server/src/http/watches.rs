@@ -44,7 +44,7 @@ async fn all(
     State(state): State<AppState>,
     _who: SignedIn,
 ) -> Result<Json<Vec<WatchView>>, AppError> {
-    Ok(Json(state.store.watches(None).await?))
+    Ok(Json(state.store.watches().list(None).await?))
 }
 
 /// A room's watches.
@@ -57,7 +57,7 @@ async fn of_room(
     _who: SignedIn,
     ApiPath(id): ApiPath<i64>,
 ) -> Result<Json<Vec<WatchView>>, AppError> {
-    Ok(Json(state.store.watches(Some(id)).await?))
+    Ok(Json(state.store.watches().list(Some(id)).await?))
 }
 
 /// Watch a room: by a camera's snapshot URL (its secret sealed, never shown
@@ -101,11 +101,17 @@ async fn look(
     ApiPath(id): ApiPath<i64>,
 ) -> Result<Json<WatchView>, AppError> {
     let user = who.require(Role::Caregiver, "asking a watch to look")?;
-    if !state.store.look_now(id, &user.actor(), "look now").await? {
+    if !state
+        .store
+        .watches()
+        .look_now(id, &user.actor(), "look now")
+        .await?
+    {
         return Err(AppError::NotFound(format!("watch {id} not found")));
     }
     let w = state
         .store
+        .watches()
         .watch(id)
         .await?
         .ok_or_else(|| AppError::NotFound(format!("watch {id} not found")))?;
@@ -125,8 +131,13 @@ async fn remove(
     ApiPath(id): ApiPath<i64>,
 ) -> Result<StatusCode, AppError> {
     let user = who.require(Role::Caregiver, "ending a watch")?;
-    let room = state.store.watch(id).await?.map(|w| w.room_id);
-    if !state.store.remove_watch(id, &user.actor()).await? {
+    let room = state.store.watches().watch(id).await?.map(|w| w.room_id);
+    if !state
+        .store
+        .watches()
+        .remove_watch(id, &user.actor())
+        .await?
+    {
         return Err(AppError::NotFound(format!("watch {id} not found")));
     }
     if let Some(room) = room {

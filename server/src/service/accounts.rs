@@ -140,7 +140,7 @@ pub async fn login(
         "(not a valid name)"
     });
     let account = if valid {
-        store.sign_in_account(username).await?
+        store.users().sign_in_account(username).await?
     } else {
         None
     };
@@ -156,6 +156,7 @@ pub async fn login(
     };
     let forget: Vec<String> = counters.into_iter().map(|c| c.key).collect();
     Ok(store
+        .users()
         .open_session(&account, &forget, now, now - THROTTLE_WINDOW_MS)
         .await?)
 }
@@ -180,7 +181,7 @@ pub async fn change_password(
         "change_password_throttled",
     )
     .await?;
-    let phc = store.password_hash(user.id).await?;
+    let phc = store.users().password_hash(user.id).await?;
     if !password_matches(current, Some(&phc)).await {
         store
             .audit(
@@ -194,6 +195,7 @@ pub async fn change_password(
     }
     let hashed = hash_password_off_thread(new).await?;
     Ok(store
+        .users()
         .set_password_hash(user, &hashed, &counter.key, keep)
         .await?)
 }
@@ -203,14 +205,15 @@ pub async fn change_password(
 /// address, so the next try is checked at once; audited. The tries forgotten.
 pub async fn unlock(store: &Store, name: Option<&str>, actor: &Actor) -> Result<u64, StoreError> {
     let Some(name) = name else {
-        return store.forget_tries(None, "everyone", actor).await;
+        return store.users().forget_tries(None, "everyone", actor).await;
     };
     let mut keys = vec![format!("user:{name}")];
-    if let Some(id) = store.user_id(name).await? {
+    if let Some(id) = store.users().user_id(name).await? {
         keys.push(password_counter(id).key);
     }
     let prefixes = [format!("user:{name}@")];
     store
+        .users()
         .forget_tries(Some((&keys, &prefixes)), &format!("user:{name}"), actor)
         .await
 }
@@ -236,20 +239,20 @@ async fn count_try(
     if limiting.is_empty() {
         let mut reserved = Vec::new();
         for c in counters {
-            reserved.push(store.count_failed_try(&c.key, now).await?);
+            reserved.push(store.users().count_failed_try(&c.key, now).await?);
         }
         limiting = waits(store, counters, now, &reserved).await?;
         if limiting.is_empty() {
             return Ok(());
         }
         for id in reserved {
-            store.forget_failed_try(id).await?;
+            store.users().forget_failed_try(id).await?;
         }
     }
     let wait_s = limiting.iter().map(|(_, w)| *w).max().unwrap_or(1);
     let mut first = false;
     for (key, _) in limiting {
-        first |= store.first_refusal(key, since, now).await?;
+        first |= store.users().first_refusal(key, since, now).await?;
     }
     if first {
         store
@@ -277,6 +280,7 @@ async fn waits<'c>(
     let mut waits = Vec::new();
     for (i, c) in counters.iter().enumerate() {
         let (before, latest) = store
+            .users()
             .failed_tries(&c.key, now - THROTTLE_WINDOW_MS, mine.get(i).copied())
             .await?;
         if before >= c.free {

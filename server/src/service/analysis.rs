@@ -45,9 +45,9 @@ pub async fn profile_of(
 ) -> Result<ProfileVersion, AppError> {
     let id = match id {
         Some(id) => id,
-        None => state.store.profile_by_name(kind, preset).await?,
+        None => state.store.profiles().profile_by_name(kind, preset).await?,
     };
-    let v = state.store.latest_profile(id).await?;
+    let v = state.store.profiles().latest_profile(id).await?;
     if v.kind != kind {
         return Err(AppError::Unprocessable(format!(
             "profile {id} is a {:?} profile, not a {kind:?} profile",
@@ -169,17 +169,18 @@ pub async fn store_analysis_for(
         Some((id, token)) => {
             state
                 .store
+                .plans()
                 .create_analysis_for_job(new, &alerts, id, token)
                 .await?
         }
-        None => state.store.create_analysis(new, &alerts).await?,
+        None => state.store.plans().create_analysis(new, &alerts).await?,
     };
     state
         .changes
         .publish(mars_wire::Change::Analysis { id: record.id });
     if !alerts.seen.is_empty() || !alerts.cleared.is_empty() {
         // Each alert the analysis raised, saw again or resolved, as it is now.
-        match state.store.analysis_alerts(record.id).await {
+        match state.store.alerts().analysis_alerts(record.id).await {
             Ok((touched, _)) if !touched.is_empty() => {
                 for a in &touched {
                     state.changes.publish(mars_wire::Change::Alert {
@@ -197,10 +198,10 @@ pub async fn store_analysis_for(
 
 /// A room's name and standing facts, for an analysis of a photo of it.
 pub async fn room_context(state: &AppState, id: i64) -> Result<RoomContext, AppError> {
-    let info = state.store.room_info(id).await?;
+    let info = state.store.rooms().room_info(id).await?;
     Ok(RoomContext {
         name: info.name,
-        facts: state.store.room_facts(id).await?,
+        facts: state.store.rooms().room_facts(id).await?,
     })
 }
 
@@ -208,6 +209,7 @@ pub async fn room_context(state: &AppState, id: i64) -> Result<RoomContext, AppE
 async fn stored(state: &AppState, hash: &str, what: &str) -> Result<Vec<u8>, AppError> {
     Ok(state
         .store
+        .photos()
         .photo_bytes(hash)
         .await?
         .ok_or_else(|| {

@@ -54,6 +54,7 @@ pub async fn admit(state: &AppState, robot: RobotId, now: i64) -> Result<(), App
     let limit = i64::from(state.settings.observations_per_min);
     let (stored, first_stored) = state
         .store
+        .plans()
         .analyses_since(&Actor::Robot(robot.0), now - RATE_WINDOW_MS)
         .await?;
     let taken = take_slot(state, robot.0, now, limit, stored);
@@ -101,7 +102,7 @@ pub async fn file(
     };
     let person = profile_of(state, None, ProfileKind::Person, "default").await?;
     // Judged with the robot's own capabilities, so its plan can be approved for it.
-    let own = state.store.robot_profile_id(robot).await?;
+    let own = state.store.robots().robot_profile_id(robot).await?;
     let robot_profile = profile_of(state, own, ProfileKind::Robot, "assistant").await?;
     let (ProfileBody::Person(profile), ProfileBody::Robot(robot_body)) =
         (person.body.clone(), robot_profile.body.clone())
@@ -151,9 +152,17 @@ pub async fn file(
             }
         });
     }
-    let photo = state.store.put_photo(&parts.photo, mime, w, h).await?;
+    let photo = state
+        .store
+        .photos()
+        .put_photo(&parts.photo, mime, w, h)
+        .await?;
     if let (Some(((dmime, dw, dh), _, _)), Some(bytes)) = (&depth, &parts.depth) {
-        state.store.put_photo(bytes, dmime, *dw, *dh).await?;
+        state
+            .store
+            .photos()
+            .put_photo(bytes, dmime, *dw, *dh)
+            .await?;
     }
     let depth = depth.map(|(_, hash, source)| (hash, source));
     let subject = Subject::Photo(PhotoInput {
@@ -220,6 +229,7 @@ async fn watch_of(
     };
     let w = state
         .store
+        .watches()
         .watch(id)
         .await?
         .filter(|w| w.robot_id == Some(robot.0))
@@ -242,7 +252,7 @@ async fn room_of(
     id: i64,
 ) -> Result<crate::analyzer::RoomContext, AppError> {
     let room = room_context(state, id).await?;
-    if !state.store.robot_files_into(robot, id).await? {
+    if !state.store.robots().robot_files_into(robot, id).await? {
         return Err(AppError::Forbidden(format!(
             "this robot is not assigned to room {id}: an administrator assigns its rooms on the robots page"
         )));

@@ -16,8 +16,8 @@ pub const MAX_CHECKS: usize = 256;
 
 /// A plan, its decision and its commands' states.
 pub async fn view(state: &AppState, id: &str) -> Result<PlanView, AppError> {
-    let record = state.store.plan(id).await?;
-    let commands = state.store.plan_commands(id).await?;
+    let record = state.store.plans().plan(id).await?;
+    let commands = state.store.queue().plan_commands(id).await?;
     Ok(PlanView { record, commands })
 }
 
@@ -74,11 +74,12 @@ pub async fn approve_for(
     max_attempts: u32,
     checks: Option<&[String]>,
 ) -> Result<PlanRecord, PlanError> {
-    let basis = store.approval_basis(id).await?;
+    let basis = store.plans().approval_basis(id).await?;
     let approval =
         mars_core::command::approval(&basis.plan, &basis.scene, checks, basis.assessed_ms)
             .map_err(|e| PlanError::Invalid(e.to_string()))?;
     store
+        .plans()
         .queue_approved(&basis.approved(id, robot, &approval, comment, actor, max_attempts))
         .await
 }
@@ -91,7 +92,7 @@ pub async fn reject(
     actor: &Actor,
 ) -> Result<PlanRecord, AppError> {
     bounded("comment", comment, MAX_COMMENT_CHARS)?;
-    let plan = state.store.reject(id, comment, actor).await?;
+    let plan = state.store.plans().reject(id, comment, actor).await?;
     state.changes.publish(Change::Plan { id: id.to_owned() });
     Ok(plan)
 }
@@ -99,7 +100,7 @@ pub async fn reject(
 /// Cancels a queued or running plan, or the rest of one whose command
 /// failed, by `actor`; its robot is woken to hear of it.
 pub async fn cancel(state: &AppState, id: &str, actor: &Actor) -> Result<PlanRecord, AppError> {
-    let plan = state.store.cancel_plan(id, actor).await?;
+    let plan = state.store.plans().cancel_plan(id, actor).await?;
     settled(state, &plan);
     Ok(plan)
 }
@@ -112,7 +113,7 @@ pub async fn resolve(
     retry: bool,
     actor: &Actor,
 ) -> Result<PlanRecord, AppError> {
-    let plan = state.store.resolve_failed(id, retry, actor).await?;
+    let plan = state.store.plans().resolve_failed(id, retry, actor).await?;
     settled(state, &plan);
     Ok(plan)
 }

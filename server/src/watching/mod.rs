@@ -129,7 +129,7 @@ struct JobDepth {
 /// still waiting.
 pub async fn frame(state: &AppState, w: &WatchView, f: Frame) -> Result<Framed, AppError> {
     let now = now_ms();
-    let mut memory = state.store.watch_memory(w.id).await?;
+    let mut memory = state.store.watches().watch_memory(w.id).await?;
     let hash = mars_storage::photos::content_hash(&f.bytes);
     let compared = if memory.frame_hash.as_deref() == Some(hash.as_str()) {
         Compared::Unchanged(FrameChange {
@@ -178,9 +178,13 @@ pub async fn frame(state: &AppState, w: &WatchView, f: Frame) -> Result<Framed, 
         }
         Compared::Changed(sig) => {
             let (mime, width, height) = probe(&f.bytes).await?.map_err(image_error)?;
-            let photo = state.store.put_photo(&f.bytes, mime, width, height).await?;
+            let photo = state
+                .store
+                .photos()
+                .put_photo(&f.bytes, mime, width, height)
+                .await?;
             if let Some((bytes, mime, w, h)) = &f.depth_file {
-                state.store.put_photo(bytes, mime, *w, *h).await?;
+                state.store.photos().put_photo(bytes, mime, *w, *h).await?;
             }
             let job = JobFrame {
                 depth: f.depth.map(|(hash, d)| JobDepth {
@@ -197,6 +201,7 @@ pub async fn frame(state: &AppState, w: &WatchView, f: Frame) -> Result<Framed, 
                 serde_json::to_string(&job).map_err(|e| AppError::Internal(e.to_string()))?;
             let (job, superseded) = state
                 .store
+                .jobs()
                 .enqueue_job(
                     &NewJob {
                         watch_id: w.id,
@@ -267,6 +272,7 @@ async fn after(
     verify(state, w, report, analysis_id, now).await?;
     state
         .store
+        .watches()
         .record_look(
             w.id,
             &Look {
@@ -331,6 +337,7 @@ async fn looking_again(
     if w.failures >= FAILURES_TO_WARN {
         state
             .store
+            .alerts()
             .resolve_alert_key(
                 &failing_key(w.id),
                 &Actor::Watch(w.id),
@@ -427,7 +434,7 @@ async fn follow(
             if t.down == mars_core::watch::Down::Unknown {
                 let raised = state
                     .store
-                    .raise_alert(&Raise {
+                    .alerts().raise_alert(&Raise {
                         key: key.clone(),
                         level: AlertLevel::Critical,
                         subject: analysis_id.map_or(by.to_string(), |a| format!("analysis:{a}")),
@@ -444,7 +451,7 @@ async fn follow(
                     tracing::warn!(watch = w.id, room = w.room_id, "long lie raised");
                 }
             }
-            if let Some(alert) = state.store.note_watched(&key, &words).await? {
+            if let Some(alert) = state.store.watches().note_watched(&key, &words).await? {
                 state.changes.publish(Change::Alert { alert: None });
                 if newly {
                     ask(state, w, alert, now).await?;
@@ -461,6 +468,7 @@ async fn follow(
             );
             if state
                 .store
+                .alerts()
                 .resolve_alert_key(&key, &by, &reason, analysis_id)
                 .await?
                 .is_some()
@@ -482,7 +490,7 @@ async fn verify(
     analysis_id: Option<i64>,
     now: i64,
 ) -> Result<(), AppError> {
-    let waiting = state.store.awaiting_frame(w.room_id).await?;
+    let waiting = state.store.alerts().awaiting_frame(w.room_id).await?;
     if waiting.is_empty() {
         return Ok(());
     }
@@ -497,16 +505,25 @@ async fn verify(
                 let detail = format!(
                     "still there after {plan} was done: the view has not changed since {analysis} (seen {at})"
                 );
-                state.store.alert_checked(id, &by, &detail, true).await?;
+                state
+                    .store
+                    .alerts()
+                    .alert_checked(id, &by, &detail, true)
+                    .await?;
             }
             Some(s) if s.seen.iter().any(|s| s.concern == concern) => {
                 let detail = format!("still there after {plan} was done: seen {at} in {analysis}");
-                state.store.alert_checked(id, &by, &detail, true).await?;
+                state
+                    .store
+                    .alerts()
+                    .alert_checked(id, &by, &detail, true)
+                    .await?;
             }
             Some(_) => {
                 let reason = format!("gone after {plan} was done: not seen {at} in {analysis}");
                 state
                     .store
+                    .alerts()
                     .resolve_alert_key(&key, &by, &reason, analysis_id)
                     .await?;
             }
@@ -537,6 +554,7 @@ pub async fn answered(
     };
     let name = state
         .store
+        .watches()
         .robot_ready(robot)
         .await?
         .map_or(format!("robot {robot}"), |r| r.name);
@@ -545,6 +563,7 @@ pub async fn answered(
             let note = format!("answered {name}'s question {ASK_TEXT:?}: {words:?}");
             match state
                 .store
+                .alerts()
                 .acknowledge_alert(alert, &Actor::from(format!("person:{name}")), &note)
                 .await
             {
@@ -561,7 +580,11 @@ pub async fn answered(
                     d.escalate_now(alert, &Actor::Robot(robot), &why).await?;
                 }
                 None => {
-                    state.store.climb(alert, &Actor::Robot(robot), &why).await?;
+                    state
+                        .store
+                        .alerts()
+                        .climb(alert, &Actor::Robot(robot), &why)
+                        .await?;
                 }
             }
         }
@@ -581,7 +604,7 @@ async fn ask(state: &AppState, w: &WatchView, alert: i64, now: i64) -> Result<()
     let Some(robot) = w.robot_id else {
         return Ok(());
     };
-    let Some(ready) = state.store.robot_ready(robot).await? else {
+    let Some(ready) = state.store.watches().robot_ready(robot).await? else {
         return Ok(());
     };
     if ready.stopped_ms.is_some() || ready.out_of_service_ms.is_some() {
@@ -605,6 +628,7 @@ async fn ask(state: &AppState, w: &WatchView, alert: i64, now: i64) -> Result<()
     };
     state
         .store
+        .queue()
         .enqueue(
             &plan,
             mars_storage::robots::RobotId(robot),
@@ -637,16 +661,23 @@ impl Watcher {
     pub async fn tick(&self) -> Result<usize, AppError> {
         let now = now_ms();
         let mut took = 0;
-        for (id, due) in self.state.store.due_watches(now, DUE_PER_TICK).await? {
+        for (id, due) in self
+            .state
+            .store
+            .watches()
+            .due_watches(now, DUE_PER_TICK)
+            .await?
+        {
             if !self
                 .state
                 .store
+                .watches()
                 .claim_watch(id, due, now + LOOK_LEASE_MS)
                 .await?
             {
                 continue;
             }
-            let Some(w) = self.state.store.watch(id).await? else {
+            let Some(w) = self.state.store.watches().watch(id).await? else {
                 continue;
             };
             took += 1;
@@ -664,6 +695,7 @@ impl Watcher {
                 let memory = self
                     .state
                     .store
+                    .watches()
                     .watch_memory(w.id)
                     .await
                     .map_err(|e| e.to_string())?;
@@ -706,6 +738,7 @@ impl Watcher {
             return Err("the watch has no robot or viewpoint".into());
         };
         let ready = store
+            .watches()
             .robot_ready(robot)
             .await
             .map_err(|e| e.to_string())?
@@ -722,9 +755,17 @@ impl Watcher {
                 ready.name
             ));
         }
-        let memory = store.watch_memory(w.id).await.map_err(|e| e.to_string())?;
+        let memory = store
+            .watches()
+            .watch_memory(w.id)
+            .await
+            .map_err(|e| e.to_string())?;
         if let Some(c) = memory.command_id
-            && let Some((status, _)) = store.command_state(c).await.map_err(|e| e.to_string())?
+            && let Some((status, _)) = store
+                .watches()
+                .command_state(c)
+                .await
+                .map_err(|e| e.to_string())?
             && matches!(status.as_str(), "queued" | "leased")
         {
             return Err(format!(
@@ -759,6 +800,7 @@ impl Watcher {
             answers: Vec::new(),
         };
         store
+            .queue()
             .enqueue(
                 &plan,
                 mars_storage::robots::RobotId(robot),
@@ -769,12 +811,14 @@ impl Watcher {
             .await
             .map_err(|e| e.to_string())?;
         let id = store
+            .watches()
             .first_command_of(&plan)
             .await
             .map_err(|e| e.to_string())?
             .ok_or("the observe command vanished")?;
         let next = next_look(&self.state, w, now);
         store
+            .watches()
             .watch_sent(
                 w.id,
                 id,
@@ -797,12 +841,14 @@ impl Watcher {
         let n = self
             .state
             .store
+            .watches()
             .record_watch_failure(w.id, now, next, reason)
             .await?;
         tracing::warn!(watch = w.id, failures = n, "a look failed: {reason}");
         if n >= FAILURES_TO_WARN {
             self.state
                 .store
+                .alerts()
                 .raise_alert(&Raise {
                     room_id: Some(w.room_id),
                     ..Raise::event(

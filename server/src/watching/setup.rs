@@ -83,6 +83,7 @@ pub async fn add(
 ) -> Result<WatchView, WatchError> {
     let invalid = |m: String| WatchError::Invalid(m);
     store
+        .rooms()
         .room_info(room_id)
         .await
         .map_err(|_| WatchError::NotFound(format!("room {room_id} not found")))?;
@@ -162,6 +163,7 @@ pub async fn add(
                 .robot_id
                 .ok_or_else(|| invalid("a robot watch needs its robot_id".into()))?;
             store
+                .watches()
                 .robot_ready(robot)
                 .await?
                 .ok_or_else(|| WatchError::NotFound(format!("robot {robot} not found")))?;
@@ -185,5 +187,5 @@ pub async fn add(
             row.viewpoint = Some(v);
         }
     }
-    Ok(store.add_watch(&row, by).await?)
+    Ok(store.watches().add_watch(&row, by).await?)
 }

@@ -57,6 +57,7 @@ impl Worker {
         let Some(job) = self
             .state
             .store
+            .jobs()
             .claim_job(&self.name, self.lease_ms)
             .await?
         else {
@@ -70,6 +71,7 @@ impl Worker {
             let failed = self
                 .state
                 .store
+                .jobs()
                 .job_failed(job.id, &job.lease_token, &why)
                 .await?;
             tracing::warn!(job = job.id, failed, "an analysis job failed: {why}");
@@ -89,11 +91,13 @@ impl Worker {
     async fn work(&self, job: &LeasedJob) -> Result<(), AppError> {
         let store = &self.state.store;
         let w = store
+            .watches()
             .watch(job.watch_id)
             .await?
             .ok_or_else(|| AppError::NotFound(format!("watch {} was ended", job.watch_id)))?;
         let stored = |hash: String| async move {
             store
+                .photos()
                 .photo_bytes(&hash)
                 .await?
                 .map(|(_, b)| b)
@@ -138,7 +142,7 @@ impl Worker {
             tokio::select! {
                 r = &mut analysis => break r?,
                 _ = beat.tick() => {
-                    if !store.extend_job(job.id, &job.lease_token, self.lease_ms).await? {
+                    if !store.jobs().extend_job(job.id, &job.lease_token, self.lease_ms).await? {
                         tracing::warn!(job = job.id, "the job's lease ran out while it was analysed");
                     }
                 }
@@ -161,7 +165,7 @@ impl Worker {
                 sight: Sight::of(&report.scene),
                 report: Some(&report),
             },
-            Following::of(&store.watch_memory(w.id).await?, &person),
+            Following::of(&store.watches().watch_memory(w.id).await?, &person),
             Timing {
                 at_ms: job.created_ms,
                 next_run_ms: None,

@@ -354,6 +354,7 @@ async fn webhooks_are_signed_retried_while_the_receiver_is_down_and_delivered_on
         assert_eq!(body["alert"]["id"], raised.id());
         assert_eq!(body["alert"]["level"], "critical");
         let detail = store2
+            .alerts()
             .alert_detail(raised.id())
             .await
             .expect("detail")
@@ -373,6 +374,7 @@ async fn webhooks_are_signed_retried_while_the_receiver_is_down_and_delivered_on
         };
         let d3 = Dispatcher::new(store2.clone(), check(&cfg, env));
         store2
+            .alerts()
             .raise_alert(&Raise::event(
                 AlertLevel::Warning,
                 "plan:plan-9".into(),
@@ -387,6 +389,7 @@ async fn webhooks_are_signed_retried_while_the_receiver_is_down_and_delivered_on
             t += 120_000;
         }
         let failing = store2
+            .alerts()
             .active_alerts()
             .await
             .expect("alerts")
@@ -399,6 +402,7 @@ async fn webhooks_are_signed_retried_while_the_receiver_is_down_and_delivered_on
 /// Raises the critical alert of robot 1's emergency stop.
 async fn robot_stopped(store: &mars_storage::Store) -> mars_storage::alerts::Raised {
     store
+        .alerts()
         .raise_alert(&Raise::event(
             AlertLevel::Critical,
             "robot:1".into(),
@@ -571,6 +575,7 @@ async fn quiet_hours_hold_a_warning_and_not_a_critical_alert() {
         let d = Dispatcher::new(w.store.clone(), check(&cfg, env));
         let warn = w
             .store
+            .alerts()
             .raise_alert(&Raise::event(
                 AlertLevel::Warning,
                 "plan:plan-1".into(),
@@ -586,6 +591,7 @@ async fn quiet_hours_hold_a_warning_and_not_a_critical_alert() {
         assert!(String::from_utf8_lossy(&got[0].body).contains("robot 1 stopped"));
         let held = w
             .store
+            .alerts()
             .alert_detail(warn.id())
             .await
             .expect("d")
@@ -897,7 +903,12 @@ async fn home_assistant_sees_a_fall_on_mqtt_who_took_it_on_and_its_end_and_only_
         ha.until(&format!("mars/alert/{id}"), <[u8]>::is_empty)
             .await;
         // A robot's stop button: the intruder's press is dropped by the broker, HA's stops it.
-        let (robot, _token) = w.store.register_robot("kitchen-bot").await.expect("robot");
+        let (robot, _token) = w
+            .store
+            .robots()
+            .register_robot("kitchen-bot")
+            .await
+            .expect("robot");
         d.mqtt("broker")
             .expect("link")
             .sync_all()
@@ -923,7 +934,8 @@ async fn home_assistant_sees_a_fall_on_mqtt_who_took_it_on_and_its_end_and_only_
         tokio::time::sleep(std::time::Duration::from_millis(800)).await;
         let stopped = |store: mars_storage::Store| async move {
             store
-                .robots(30_000)
+                .robots()
+                .list(30_000)
                 .await
                 .expect("robots")
                 .iter()
@@ -1001,6 +1013,7 @@ async fn a_wrong_broker_password_or_an_unreachable_broker_is_said_and_alerts_are
             assert!(said.contains(words), "{}: {said}", w.name);
             let a = w
                 .store
+                .alerts()
                 .raise_alert(&Raise::event(
                     AlertLevel::Critical,
                     format!("robot:{port}"),
@@ -1012,6 +1025,7 @@ async fn a_wrong_broker_password_or_an_unreachable_broker_is_said_and_alerts_are
             d.tick(mars_storage::now_ms()).await.expect("tick");
             let detail = w
                 .store
+                .alerts()
                 .alert_detail(a.id())
                 .await
                 .expect("d")
@@ -1128,6 +1142,7 @@ async fn a_contact_is_mailed_through_a_real_smtp_server_with_the_alert_and_its_l
         let marker = format!("robot {} stopped", rand::random::<u32>());
         let a = w
             .store
+            .alerts()
             .raise_alert(&Raise::event(
                 AlertLevel::Critical,
                 "robot:7".into(),
@@ -1162,6 +1177,7 @@ async fn a_contact_is_mailed_through_a_real_smtp_server_with_the_alert_and_its_l
         );
         let detail = w
             .store
+            .alerts()
             .alert_detail(a.id())
             .await
             .expect("d")
@@ -1306,6 +1322,7 @@ async fn http_sign_in(http: &reqwest::Client, base: &str, user: &str) -> (String
 async fn a_notification_raised_before_a_sigkill_is_delivered_by_the_next_server() {
     for (name, url, store) in mars_storage::testing::stores_with_urls().await {
         store
+            .users()
             .create_user(
                 "carol",
                 PASSWORD,
@@ -1349,13 +1366,19 @@ async fn a_notification_raised_before_a_sigkill_is_delivered_by_the_next_server(
         // Wait for the first failed try, then kill the server outright.
         let alert = loop {
             let a = store
+                .alerts()
                 .active_alerts()
                 .await
                 .expect("alerts")
                 .into_iter()
                 .find(|a| a.family.as_deref() == Some("people"));
             if let Some(a) = a {
-                let d = store.alert_detail(a.id).await.expect("d").expect("alert");
+                let d = store
+                    .alerts()
+                    .alert_detail(a.id)
+                    .await
+                    .expect("d")
+                    .expect("alert");
                 if d.deliveries.first().is_some_and(|n| n.attempts >= 1) {
                     break a;
                 }
@@ -1390,6 +1413,7 @@ async fn a_notification_raised_before_a_sigkill_is_delivered_by_the_next_server(
         let mut delivered = false;
         for _ in 0..200 {
             let d = store
+                .alerts()
                 .alert_detail(alert.id)
                 .await
                 .expect("d")
@@ -1418,6 +1442,7 @@ async fn a_rising_level_opens_the_alert_again_and_the_same_level_is_only_counted
     for (name, store) in mars_storage::testing::stores().await {
         let raise = |level| Raise::event(level, "robot:3".into(), "connection", format!("{level}"));
         let first = store
+            .alerts()
             .raise_alert(&raise(AlertLevel::Warning))
             .await
             .expect("raise");
@@ -1426,10 +1451,12 @@ async fn a_rising_level_opens_the_alert_again_and_the_same_level_is_only_counted
             "{name}"
         );
         store
+            .alerts()
             .acknowledge_alert(first.id(), &Actor::user("carol"), "")
             .await
             .expect("ack");
         let again = store
+            .alerts()
             .raise_alert(&raise(AlertLevel::Warning))
             .await
             .expect("raise");
@@ -1438,12 +1465,18 @@ async fn a_rising_level_opens_the_alert_again_and_the_same_level_is_only_counted
             mars_storage::alerts::Raised::Seen(first.id()),
             "{name}"
         );
-        let a = store.alert(first.id()).await.expect("a").expect("alert");
+        let a = store
+            .alerts()
+            .alert(first.id())
+            .await
+            .expect("a")
+            .expect("alert");
         assert_eq!(
             (a.state, a.times_seen),
             (mars_wire::AlertState::Acknowledged, 2)
         );
         let rose = store
+            .alerts()
             .raise_alert(&raise(AlertLevel::Critical))
             .await
             .expect("raise");
@@ -1452,16 +1485,23 @@ async fn a_rising_level_opens_the_alert_again_and_the_same_level_is_only_counted
             mars_storage::alerts::Raised::Rose(first.id()),
             "{name}"
         );
-        let a = store.alert(first.id()).await.expect("a").expect("alert");
+        let a = store
+            .alerts()
+            .alert(first.id())
+            .await
+            .expect("a")
+            .expect("alert");
         assert_eq!(a.level, AlertLevel::Critical);
         assert_eq!(a.state, mars_wire::AlertState::Open, "{name}: open again");
         assert!(a.acknowledged.is_none());
         let lower = store
+            .alerts()
             .raise_alert(&raise(AlertLevel::Info))
             .await
             .expect("raise");
         assert_eq!(lower, mars_storage::alerts::Raised::Seen(first.id()));
         let d = store
+            .alerts()
             .alert_detail(first.id())
             .await
             .expect("d")
@@ -1482,6 +1522,7 @@ async fn bad_acknowledgements_get_clear_errors_and_change_nothing() {
         let carol = Client::login(&w.app, "carol", PASSWORD).await;
         let a = w
             .store
+            .alerts()
             .raise_alert(&Raise::event(
                 AlertLevel::Critical,
                 "robot:4".into(),
@@ -1520,7 +1561,13 @@ async fn bad_acknowledgements_get_clear_errors_and_change_nothing() {
             StatusCode::BAD_REQUEST,
             "unknown fields are refused"
         );
-        let alert = w.store.alert(a.id()).await.expect("a").expect("alert");
+        let alert = w
+            .store
+            .alerts()
+            .alert(a.id())
+            .await
+            .expect("a")
+            .expect("alert");
         assert_eq!(
             alert.state,
             mars_wire::AlertState::Open,
@@ -1535,7 +1582,13 @@ async fn bad_acknowledgements_get_clear_errors_and_change_nothing() {
                 .await;
             assert_eq!(r.status, StatusCode::NOT_FOUND, "{token}");
         }
-        let alert = w.store.alert(a.id()).await.expect("a").expect("alert");
+        let alert = w
+            .store
+            .alerts()
+            .alert(a.id())
+            .await
+            .expect("a")
+            .expect("alert");
         assert_eq!(alert.state, mars_wire::AlertState::Open);
     }
 }
@@ -1606,7 +1659,12 @@ async fn channels_and_contacts_set_on_the_dashboard_reach_people_keep_their_secr
             );
         }
         assert!(
-            w.store.alert_channels().await.expect("channels").is_empty(),
+            w.store
+                .alert_settings()
+                .alert_channels()
+                .await
+                .expect("channels")
+                .is_empty(),
             "nothing kept"
         );
         let r = admin.post("/api/v1/alerts/channels", hooks.clone()).await;
@@ -1622,7 +1680,12 @@ async fn channels_and_contacts_set_on_the_dashboard_reach_people_keep_their_secr
             !r.json.to_string().contains(SECRET),
             "the secret is never shown"
         );
-        let stored = w.store.alert_channels().await.expect("channels");
+        let stored = w
+            .store
+            .alert_settings()
+            .alert_channels()
+            .await
+            .expect("channels");
         let sealed = stored[0].sealed_secret.clone().expect("sealed");
         assert!(
             !String::from_utf8_lossy(&sealed).contains(SECRET),
@@ -1830,17 +1893,20 @@ async fn only_a_channel_marked_for_thumbnails_gets_the_photo_small_with_the_pers
         let first = crate::caregiver_api::analyse(&carol, "person-lying-on-floor").await;
         let rec = w
             .store
+            .plans()
             .analysis(first["id"].as_i64().expect("id"))
             .await
             .expect("record");
         let photo = noise_photo();
         let info = w
             .store
+            .photos()
             .put_photo(&photo, "image/png", 640, 480)
             .await
             .expect("photo");
         let with_photo = w
             .store
+            .plans()
             .create_analysis(
                 &mars_storage::plans::NewAnalysis {
                     created_by: "user:carol",
@@ -1861,6 +1927,7 @@ async fn only_a_channel_marked_for_thumbnails_gets_the_photo_small_with_the_pers
         d.tick(now).await.expect("tick");
         let alerts = w
             .store
+            .alerts()
             .analysis_alerts(with_photo.id)
             .await
             .expect("alerts")
@@ -1982,6 +2049,7 @@ async fn only_a_channel_marked_for_thumbnails_gets_the_photo_small_with_the_pers
         }
         let unchecked = w
             .store
+            .plans()
             .create_analysis(
                 &mars_storage::plans::NewAnalysis {
                     created_by: "user:carol",

@@ -132,6 +132,7 @@ pub(crate) async fn worlds() -> Vec<World> {
     let mut out = Vec::new();
     for (name, store) in common::stores().await {
         store
+            .users()
             .create_user(
                 "admin",
                 PASSWORD,
@@ -141,10 +142,12 @@ pub(crate) async fn worlds() -> Vec<World> {
             .await
             .expect("admin");
         store
+            .users()
             .create_user("carol", PASSWORD, &[Role::Caregiver], &Actor::from("test"))
             .await
             .expect("carol");
         store
+            .users()
             .create_user("ivan", PASSWORD, &[Role::Admin], &Actor::from("test"))
             .await
             .expect("ivan");
@@ -685,7 +688,7 @@ async fn stored_texts_are_bounded_where_they_come_in() {
             )
             .await;
         assert_eq!(r.status, StatusCode::UNPROCESSABLE_ENTITY, "{}", w.name);
-        let status = w.store.plan(&plan).await.expect("plan").status;
+        let status = w.store.plans().plan(&plan).await.expect("plan").status;
         assert_eq!(status, mars_wire::PlanStatus::Draft, "{}", w.name);
     }
 }
@@ -780,6 +783,7 @@ async fn passwords_change_accounts_disable_sessions_end_and_robot_tokens_rotate(
         let carol = Client::login(&w.app, "carol", "a new long password").await;
         let carol_id = w
             .store
+            .users()
             .session(
                 carol
                     .cookie
@@ -1012,6 +1016,7 @@ async fn two_administrators_disabling_each_other_leave_one_enabled() {
     async fn id_of(w: &World, c: &Client) -> i64 {
         let token = c.cookie.as_deref().expect("cookie");
         w.store
+            .users()
             .session(token.trim_start_matches("mars_session="))
             .await
             .expect("session")
@@ -1065,6 +1070,7 @@ async fn two_administrators_disabling_each_other_leave_one_enabled() {
         // and nothing disables them.
         assert_eq!(
             w.store
+                .users()
                 .set_disabled(kept_id, true, &Actor::from("test"))
                 .await
                 .expect("store"),
@@ -1249,7 +1255,15 @@ async fn an_approved_plan_reaches_its_robot_in_order_and_finishes() {
             msg.contains("already approved") && msg.contains("user:carol"),
             "{msg}"
         );
-        assert_eq!(w.store.plan_status(&plan).await.expect("status").len(), n);
+        assert_eq!(
+            w.store
+                .queue()
+                .plan_status(&plan)
+                .await
+                .expect("status")
+                .len(),
+            n
+        );
 
         let mut stamped = 0;
         for seq in 0..n {
@@ -1347,7 +1361,14 @@ async fn the_caregiver_chooses_which_checks_go_to_the_robot() {
             "{}",
             bad.json
         );
-        assert!(w.store.plan_status(&plan).await.expect("status").is_empty());
+        assert!(
+            w.store
+                .queue()
+                .plan_status(&plan)
+                .await
+                .expect("status")
+                .is_empty()
+        );
         // No check ticked: the caregiver takes them on; the rest is queued.
         let r = carol
             .post(
@@ -1474,7 +1495,14 @@ async fn a_rejected_plan_never_reaches_the_robot() {
         assert!(r.json["error"].as_str().expect("text").contains("rejected"));
         let r = robot_call(&w.app, &token, "/api/v1/robot/lease", None).await;
         assert_eq!(r.status, StatusCode::NO_CONTENT);
-        assert!(w.store.plan_status(&plan).await.expect("status").is_empty());
+        assert!(
+            w.store
+                .queue()
+                .plan_status(&plan)
+                .await
+                .expect("status")
+                .is_empty()
+        );
         assert!(actions(&w.store.audit_log().await.expect("audit")).contains(&"reject".into()));
     }
 }
@@ -2134,6 +2162,7 @@ async fn perception_worlds(
     let mut out = Vec::new();
     for (name, store) in common::stores().await {
         store
+            .users()
             .create_user("carol", PASSWORD, &[Role::Caregiver], &Actor::from("test"))
             .await
             .expect("carol");

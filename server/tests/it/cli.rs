@@ -502,6 +502,7 @@ async fn unlock_lifts_a_names_sign_in_delay() {
     use mars_storage::users::{AccountError, Role};
     for (name, url, store) in mars_storage::testing::stores_with_urls().await {
         store
+            .users()
             .create_user(
                 "ana",
                 "correct horse battery",

@@ -103,6 +103,7 @@ fn param(location: &str, key: &str) -> Option<String> {
 
 async fn app_with_user(store: &Store) -> axum::Router {
     store
+        .users()
         .create_user(
             "carol",
             PASSWORD,
@@ -270,7 +271,7 @@ async fn forms_go_through_the_api_checks_and_say_the_outcome_in_the_redirect() {
         assert!(wrong.cookie.is_none(), "{name}");
 
         let (cookie, csrf) = sign_in(&app).await;
-        let (robot, _) = store.register_robot("robo").await.expect("robot");
+        let (robot, _) = store.robots().register_robot("robo").await.expect("robot");
         let a = analyse_doorway(&app, &cookie, &csrf).await;
         let plan = a["plan"]["id"].as_str().expect("plan").to_owned();
         let back = format!("/analyses/{}", a["id"]);
@@ -339,7 +340,7 @@ async fn forms_go_through_the_api_checks_and_say_the_outcome_in_the_redirect() {
         .await;
         let e = param(&again.location, "error").unwrap_or_default();
         assert_eq!(e, "already_decided", "{name}");
-        let status = store.plan(&plan).await.expect("plan").status;
+        let status = store.plans().plan(&plan).await.expect("plan").status;
         assert_eq!(format!("{status:?}"), "Queued", "{name}");
         // The page shows it, with the commands, without JavaScript.
         let page = send(&app, get(&back, Some(&cookie))).await;
@@ -433,6 +434,7 @@ async fn a_non_image_upload_is_refused_with_the_reason_and_nothing_stored() {
 async fn cross_site_requests_and_foreign_hosts_are_refused_and_answers_carry_security_headers() {
     for (name, store) in common::stores().await {
         store
+            .users()
             .create_user("carol", PASSWORD, &[Role::Caregiver], &Actor::from("test"))
             .await
             .expect("user");
@@ -837,9 +839,14 @@ async fn the_robots_page_shows_each_robots_state_and_its_forms_take_it_out_of_se
     for (name, store) in common::stores().await {
         let app = app_with_user(&store).await;
         let (cookie, csrf) = sign_in(&app).await;
-        let (robot, _) = store.register_robot("rosie").await.expect("robot");
-        store.register_robot("idle-one").await.expect("robot");
+        let (robot, _) = store.robots().register_robot("rosie").await.expect("robot");
         store
+            .robots()
+            .register_robot("idle-one")
+            .await
+            .expect("robot");
+        store
+            .robots()
             .report_state(robot, mars_storage::robots::RobotMode::Idle, Some(87))
             .await
             .expect("report");
@@ -850,10 +857,12 @@ async fn the_robots_page_shows_each_robots_state_and_its_forms_take_it_out_of_se
         }))
         .expect("command");
         store
+            .queue()
             .enqueue("plan-r", robot, &[cmd], 3, &Actor::from("caregiver:1"))
             .await
             .expect("enqueue");
         let l = store
+            .queue()
             .lease(robot, 30_000)
             .await
             .expect("lease")
@@ -863,6 +872,7 @@ async fn the_robots_page_shows_each_robots_state_and_its_forms_take_it_out_of_se
             ..mars_wire::Feedback::default()
         };
         store
+            .queue()
             .heartbeat_with(robot, l.id, &l.lease_token, 30_000, Some(&feedback))
             .await
             .expect("heartbeat");
@@ -909,6 +919,7 @@ async fn the_robots_page_shows_each_robots_state_and_its_forms_take_it_out_of_se
         );
         // The rooms it files into, chosen by form (no box ticked: none).
         let hall = store
+            .rooms()
             .create_room("hall", &Actor::from("test"))
             .await
             .expect("room")
@@ -940,7 +951,11 @@ async fn the_robots_page_shows_each_robots_state_and_its_forms_take_it_out_of_se
             r.location
         );
         assert!(
-            store.robot_files_into(robot, hall).await.expect("rooms"),
+            store
+                .robots()
+                .robot_files_into(robot, hall)
+                .await
+                .expect("rooms"),
             "{name}"
         );
         let page = send(&app, get("/robots", Some(&cookie))).await;
@@ -950,7 +965,11 @@ async fn the_robots_page_shows_each_robots_state_and_its_forms_take_it_out_of_se
         );
         send(&app, rooms_form(&[])).await;
         assert!(
-            !store.robot_files_into(robot, hall).await.expect("rooms"),
+            !store
+                .robots()
+                .robot_files_into(robot, hall)
+                .await
+                .expect("rooms"),
             "{name}"
         );
     }
@@ -964,7 +983,7 @@ async fn a_failed_command_is_retried_from_the_analysis_page() {
     for (name, store) in common::stores().await {
         let app = app_with_user(&store).await;
         let (cookie, csrf) = sign_in(&app).await;
-        let (robot, _) = store.register_robot("rosie").await.expect("robot");
+        let (robot, _) = store.robots().register_robot("rosie").await.expect("robot");
         let fixture = std::fs::read_to_string(
             std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
                 .join("../tests/fixtures/doorway-blocked-by-chair.json"),
@@ -985,11 +1004,13 @@ async fn a_failed_command_is_retried_from_the_analysis_page() {
         .await
         .expect("approve");
         let l = store
+            .queue()
             .lease(robot, 30_000)
             .await
             .expect("lease")
             .expect("leased");
         store
+            .queue()
             .ack(
                 robot,
                 l.id,
@@ -1028,6 +1049,7 @@ async fn a_failed_command_is_retried_from_the_analysis_page() {
             r.location
         );
         let again = store
+            .queue()
             .lease(robot, 30_000)
             .await
             .expect("lease")
@@ -1118,6 +1140,7 @@ async fn an_alert_is_listed_shown_with_its_timeline_and_acknowledged_from_its_pa
         );
         assert!(page.body.contains("Nothing left this machine for them"));
         let id = store
+            .alerts()
             .active_alerts()
             .await
             .expect("alerts")
@@ -1157,7 +1180,12 @@ async fn an_alert_is_listed_shown_with_its_timeline_and_acknowledged_from_its_pa
         )
         .await;
         assert_eq!(r.status, StatusCode::SEE_OTHER, "{}", r.body);
-        let a = store.alert(id).await.expect("alert").expect("there");
+        let a = store
+            .alerts()
+            .alert(id)
+            .await
+            .expect("alert")
+            .expect("there");
         assert_eq!(a.state, mars_storage::alerts::AlertState::Acknowledged);
         let k = a.acknowledged.expect("who");
         assert_eq!((k.by.as_str(), k.note.as_str()), ("user:carol", "coming"));
@@ -1174,6 +1202,7 @@ async fn an_alert_is_listed_shown_with_its_timeline_and_acknowledged_from_its_pa
 async fn an_administrator_adds_a_channel_by_form_and_a_caregiver_chooses_it_on_their_own_page() {
     for (name, store) in common::stores().await {
         store
+            .users()
             .create_user(
                 "carol",
                 PASSWORD,
@@ -1339,8 +1368,9 @@ async fn a_room_is_watched_from_its_card_on_the_home_page() {
     for (name, store) in common::stores().await {
         let app = app_with_user(&store).await;
         let (cookie, csrf) = sign_in(&app).await;
-        let (robot, _) = store.register_robot("rosie").await.expect("robot");
+        let (robot, _) = store.robots().register_robot("rosie").await.expect("robot");
         let room = store
+            .rooms()
             .create_room("hall", &Actor::user("carol"))
             .await
             .expect("room");
@@ -1386,7 +1416,7 @@ async fn a_room_is_watched_from_its_card_on_the_home_page() {
                 "{name}: the page does not say {says:?}"
             );
         }
-        let w = store.watches(Some(room.id)).await.expect("watches");
+        let w = store.watches().list(Some(room.id)).await.expect("watches");
         assert_eq!(w.len(), 1, "{name}");
         assert_eq!(w[0].every_s, 300);
         assert_eq!(w[0].viewpoint.map(|v| v.x_m), Some(1.5));
@@ -1441,7 +1471,8 @@ async fn a_room_is_watched_from_its_card_on_the_home_page() {
         );
         assert!(
             store
-                .watches(Some(room.id))
+                .watches()
+                .list(Some(room.id))
                 .await
                 .expect("watches")
                 .is_empty(),

@@ -78,6 +78,7 @@ async fn sqlite_with_admin(dir: &Path) -> String {
     let url = format!("sqlite://{}", dir.join("mars.db").display());
     let store = mars_storage::Store::connect(&url).await.expect("store");
     store
+        .users()
         .create_user(
             "ana",
             "correct-horse-battery",
@@ -235,6 +236,7 @@ async fn an_unreachable_database_is_told_and_so_is_one_nobody_can_sign_in_to() {
             fine => panic!("{name}: no administrator passed: {fine:?}"),
         }
         store
+            .users()
             .create_user(
                 "ana",
                 "correct-horse-battery",

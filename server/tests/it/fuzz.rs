@@ -234,6 +234,7 @@ async fn worlds() -> Vec<World> {
     let mut out = Vec::new();
     for (backend, store) in crate::common::stores().await {
         let user_id = store
+            .users()
             .create_user(
                 USER,
                 PASSWORD,
@@ -243,7 +244,11 @@ async fn worlds() -> Vec<World> {
             .await
             .expect("user")
             .id;
-        let (robot, token) = store.register_robot("fuzzbot").await.expect("robot");
+        let (robot, token) = store
+            .robots()
+            .register_robot("fuzzbot")
+            .await
+            .expect("robot");
         let app = router(AppState::new(store.clone(), Settings::default()));
         let (cookie, csrf) = crate::common::sign_in(&app, USER, PASSWORD).await;
         out.push(World {
@@ -281,12 +286,14 @@ impl World {
         let mut restored = 0;
         if self
             .store
+            .users()
             .session(session)
             .await
             .expect("session")
             .is_none()
         {
             self.store
+                .users()
                 .set_disabled(self.user_id, false, &Actor::from("fuzz"))
                 .await
                 .expect("enable");
@@ -300,12 +307,14 @@ impl World {
         }
         let known = self
             .store
+            .robots()
             .authenticate_robot(&Token::from_presented(&token))
             .await
             .expect("robot");
         if known != Some(self.robot) {
             let (_, token) = self
                 .store
+                .robots()
                 .rotate_robot_token(self.robot, &Actor::from("fuzz"))
                 .await
                 .expect("rotate")
@@ -315,13 +324,15 @@ impl World {
         }
         let stopped = self
             .store
-            .robots(60_000)
+            .robots()
+            .list(60_000)
             .await
             .expect("robots")
             .iter()
             .any(|r| r.id == self.robot.0 && r.stopped_ms.is_some());
         if stopped {
             self.store
+                .robots()
                 .resume_robot(self.robot, &Actor::from("fuzz"))
                 .await
                 .expect("resume");

@@ -96,10 +96,11 @@ async fn robot_post(
 async fn an_open_dashboard_hears_state_approvals_leases_and_feedback_as_they_happen() {
     for (name, store) in common::stores().await {
         store
+            .users()
             .create_user("carol", PASSWORD, &[Role::Caregiver], &Actor::from("test"))
             .await
             .expect("carol");
-        let (robot, token) = store.register_robot("rover").await.expect("robot");
+        let (robot, token) = store.robots().register_robot("rover").await.expect("robot");
         let token = token.expose().to_owned();
         let app = router(AppState::new(store.clone(), Settings::default()));
         let carol = Client::login(&app, "carol", PASSWORD).await;
@@ -146,10 +147,11 @@ async fn a_change_on_one_instance_reaches_a_dashboard_served_by_another() {
             continue;
         }
         store
+            .users()
             .create_user("carol", PASSWORD, &[Role::Caregiver], &Actor::from("test"))
             .await
             .expect("carol");
-        let (robot, token) = store.register_robot("rover").await.expect("robot");
+        let (robot, token) = store.robots().register_robot("rover").await.expect("robot");
         // Two instances over one database; the second listens, as `mars serve` does.
         let a = router(AppState::new(store.clone(), Settings::default()));
         let other = mars_storage::Store::connect(&url)
@@ -183,6 +185,7 @@ async fn a_change_on_one_instance_reaches_a_dashboard_served_by_another() {
 async fn an_alert_event_carries_the_alert_as_it_is_raised_and_taken_on() {
     for (name, store) in common::stores().await {
         store
+            .users()
             .create_user("carol", PASSWORD, &[Role::Caregiver], &Actor::from("test"))
             .await
             .expect("carol");
@@ -225,6 +228,7 @@ async fn an_alert_event_carries_the_alert_as_it_is_raised_and_taken_on() {
 async fn event_streams_are_capped_per_account_and_end_with_their_session() {
     for (name, store) in common::stores().await {
         store
+            .users()
             .create_user(
                 "admin",
                 PASSWORD,
@@ -234,6 +238,7 @@ async fn event_streams_are_capped_per_account_and_end_with_their_session() {
             .await
             .expect("admin");
         let carol_id = store
+            .users()
             .create_user("carol", PASSWORD, &[Role::Caregiver], &Actor::from("test"))
             .await
             .expect("carol")

@@ -605,6 +605,7 @@ async fn the_server_keeps_every_model_call_with_the_analysis_and_says_where_data
         .await
         .expect("store");
     store
+        .users()
         .create_user(
             "carol",
             "correct horse battery",
@@ -662,6 +663,7 @@ async fn the_server_keeps_every_model_call_with_the_analysis_and_says_where_data
     assert_eq!(calls[0]["endpoint"], url.as_str());
     assert_eq!(calls[0]["outcome"], "accepted");
     let stored = store
+        .plans()
         .analysis(a["id"].as_i64().expect("id"))
         .await
         .expect("stored");
@@ -823,6 +825,7 @@ async fn the_server_records_the_perception_calls_with_the_analysis_too() {
         .await
         .expect("store");
     store
+        .users()
         .create_user(
             "carol",
             "correct horse battery",

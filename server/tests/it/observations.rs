@@ -101,10 +101,11 @@ async fn worlds(
     let mut out = Vec::new();
     for (name, store) in common::stores().await {
         store
+            .users()
             .create_user("carol", PASSWORD, &[Role::Caregiver], &Actor::from("test"))
             .await
             .expect("carol");
-        let (robot, token) = store.register_robot("rover").await.expect("robot");
+        let (robot, token) = store.robots().register_robot("rover").await.expect("robot");
         let app = router(AppState::with_analyzer(
             store.clone(),
             settings(),
@@ -125,6 +126,7 @@ async fn a_robots_rgbd_frame_becomes_an_analysis_with_its_position_and_the_measu
         assert_eq!(room.status, StatusCode::CREATED, "{name}: {}", room.json);
         let room = room.json["id"].as_i64().expect("room id");
         store
+            .robots()
             .set_robot_rooms(
                 mars_storage::robots::RobotId(robot),
                 &[room],
@@ -469,7 +471,12 @@ async fn bad_observations_get_a_clear_error_and_store_nothing() {
         let (s, _) = file(&app, "not-a-token", &parts(&good, &rgb, Some(&depth))).await;
         assert_eq!(s, StatusCode::UNAUTHORIZED, "{name}");
         assert!(
-            store.analyses(100).await.expect("analyses").is_empty(),
+            store
+                .plans()
+                .analyses(100)
+                .await
+                .expect("analyses")
+                .is_empty(),
             "{name}: a refused observation stores no analysis"
         );
     }
@@ -513,24 +520,30 @@ async fn a_robot_filing_too_often_is_told_when_to_come_back() {
         // profile: its observation is judged with it, so its plan can be
         // approved for it.
         let base = store
+            .profiles()
             .profile_by_name(mars_wire::ProfileKind::Robot, "base")
             .await
             .expect("base profile");
         let (second, other) = store
+            .robots()
             .register_robot_with("second", Some(base), &Actor::from("test"))
             .await
             .expect("robot");
         let (s, e) = file(&app, other.expose(), &parts(&o, &rgb, None)).await;
         assert_eq!(s, StatusCode::CREATED, "{name}: {e}");
         assert_eq!(
-            store.analyses(100).await.expect("analyses").len(),
+            store.plans().analyses(100).await.expect("analyses").len(),
             2,
             "{name}"
         );
         let a = carol
             .get(&format!("/api/v1/analyses/{}", e["analysis_id"]))
             .await;
-        let v = store.latest_profile(base).await.expect("version");
+        let v = store
+            .profiles()
+            .latest_profile(base)
+            .await
+            .expect("version");
         assert_eq!(a.json["robot_version_id"], v.version_id, "{name}");
         let plan = e["plan_id"]
             .as_str()
@@ -567,7 +580,7 @@ async fn many_observations_at_once_or_refused_ones_cannot_slip_under_the_rate_li
             .count();
         assert_eq!((created, later), (4, 8), "{name}: {answers:?}");
         assert_eq!(
-            store.analyses(100).await.expect("analyses").len(),
+            store.plans().analyses(100).await.expect("analyses").len(),
             4,
             "{name}"
         );
@@ -586,7 +599,14 @@ async fn many_observations_at_once_or_refused_ones_cannot_slip_under_the_rate_li
         }
         let (s, _) = file(&app, &token, &parts(&o, &rgb, None)).await;
         assert_eq!(s, StatusCode::TOO_MANY_REQUESTS, "{name}");
-        assert!(store.analyses(100).await.expect("analyses").is_empty());
+        assert!(
+            store
+                .plans()
+                .analyses(100)
+                .await
+                .expect("analyses")
+                .is_empty()
+        );
     }
 }
 
@@ -597,6 +617,7 @@ async fn a_robot_files_only_into_the_rooms_an_administrator_assigned_it() {
     let photo = mars_storage::photos::content_hash(&rgb);
     for (name, store, app, carol, robot, token) in worlds(Settings::default).await {
         store
+            .users()
             .create_user("ada", PASSWORD, &[Role::Admin], &Actor::from("test"))
             .await
             .expect("ada");
@@ -622,7 +643,12 @@ async fn a_robot_files_only_into_the_rooms_an_administrator_assigned_it() {
             "{name}: {answer}"
         );
         assert!(
-            store.photo_info(&photo).await.expect("photo").is_none(),
+            store
+                .photos()
+                .photo_info(&photo)
+                .await
+                .expect("photo")
+                .is_none(),
             "{name}: nothing stored"
         );
 
@@ -747,7 +773,12 @@ async fn a_photo_that_would_decode_into_too_much_memory_is_refused_by_upload_and
             "{name}: {answer}"
         );
         assert!(
-            store.photo_info(&hash).await.expect("photo").is_none(),
+            store
+                .photos()
+                .photo_info(&hash)
+                .await
+                .expect("photo")
+                .is_none(),
             "{name}: nothing kept"
         );
     }

@@ -27,6 +27,7 @@ struct Live {
 
 async fn live(store: &Store) -> Live {
     store
+        .users()
         .create_user(
             "carol",
             "correct horse battery",
@@ -131,7 +132,7 @@ async fn woken(poll: tokio::task::JoinHandle<(u16, Value)>, what: &str) -> (u16,
 async fn long_polls_over_http_wake_for_an_approval_and_a_cancel_and_the_cap_answers_at_once() {
     for (name, store) in crate::common::stores().await {
         let live = live(&store).await;
-        let (robot, token) = store.register_robot("rover").await.expect("robot");
+        let (robot, token) = store.robots().register_robot("rover").await.expect("robot");
         let token = token.expose().to_owned();
         let report = mars_storage::testing::doorway_report();
 
@@ -181,6 +182,7 @@ async fn long_polls_over_http_wake_for_an_approval_and_a_cancel_and_the_cap_answ
         let mut polls = Vec::new();
         for i in 0..MAX_WAITING_POLLS {
             let (_, t) = store
+                .robots()
                 .register_robot(&format!("poller-{i}"))
                 .await
                 .expect("robot");
@@ -188,7 +190,11 @@ async fn long_polls_over_http_wake_for_an_approval_and_a_cancel_and_the_cap_answ
         }
         live.until_waiting(MAX_WAITING_POLLS, &format!("{name}: the cap"))
             .await;
-        let (_, late) = store.register_robot("one-too-many").await.expect("robot");
+        let (_, late) = store
+            .robots()
+            .register_robot("one-too-many")
+            .await
+            .expect("robot");
         let (status, _) = tokio::time::timeout(Duration::from_secs(5), live.poll(late.expose()))
             .await
             .unwrap_or_else(|_| panic!("{name}: the poll over the cap waited"))

@@ -24,8 +24,8 @@ async fn setup() -> (axum::Router, Store, String, String) {
     let store = Store::connect(&format!("sqlite://{}", file.display()))
         .await
         .expect("store");
-    let (a, token_a) = store.register_robot("a").await.expect("robot");
-    let (_, token_b) = store.register_robot("b").await.expect("robot");
+    let (a, token_a) = store.robots().register_robot("a").await.expect("robot");
+    let (_, token_b) = store.robots().register_robot("b").await.expect("robot");
     let cmds: Vec<Command> = (0..2)
         .map(|seq| Command {
             protocol: PROTOCOL_VERSION,
@@ -44,6 +44,7 @@ async fn setup() -> (axum::Router, Store, String, String) {
         })
         .collect();
     store
+        .queue()
         .enqueue("plan-1", a, &cmds, 3, &Actor::from("caregiver:1"))
         .await
         .expect("enqueue");
@@ -123,7 +124,12 @@ async fn a_robot_leases_heartbeats_and_acks_its_commands_in_order() {
         assert_eq!(s, StatusCode::UNPROCESSABLE_ENTITY, "{bad}: {e}");
     }
     assert_eq!(
-        store.plan_commands("plan-1").await.expect("commands")[0].feedback,
+        store
+            .queue()
+            .plan_commands("plan-1")
+            .await
+            .expect("commands")[0]
+            .feedback,
         None
     );
     for body in [
@@ -142,7 +148,11 @@ async fn a_robot_leases_heartbeats_and_acks_its_commands_in_order() {
         .await;
         assert_eq!(s, StatusCode::OK, "{h}");
     }
-    let c = &store.plan_commands("plan-1").await.expect("commands")[0];
+    let c = &store
+        .queue()
+        .plan_commands("plan-1")
+        .await
+        .expect("commands")[0];
     let f = c.feedback.expect("feedback kept");
     assert_eq!(
         f.words(),
@@ -174,7 +184,7 @@ async fn a_robot_leases_heartbeats_and_acks_its_commands_in_order() {
     );
     let (s, l) = call(&app, "POST", "/api/v1/robot/lease", Some(&a), None).await;
     assert_eq!((s, l["command"]["seq"].as_i64()), (StatusCode::OK, Some(1)));
-    let st = store.plan_status("plan-1").await.expect("status");
+    let st = store.queue().plan_status("plan-1").await.expect("status");
     assert_eq!(st[0].1, CommandStatus::Done);
 }
 
@@ -214,7 +224,7 @@ async fn wrong_or_missing_tokens_get_401_and_another_robots_command_404() {
     .await;
     assert_eq!(s, StatusCode::NOT_FOUND, "{e}");
     assert_eq!(
-        store.plan_status("plan-1").await.expect("st")[0].1,
+        store.queue().plan_status("plan-1").await.expect("st")[0].1,
         CommandStatus::Leased,
         "unchanged"
     );
@@ -290,7 +300,7 @@ async fn bad_requests_get_clear_4xx_and_change_nothing() {
     let (s, _) = call(&app, "POST", &url, Some(&a), Some(&huge)).await;
     assert_eq!(s, StatusCode::PAYLOAD_TOO_LARGE);
     assert_eq!(
-        store.plan_status("plan-1").await.expect("st")[0].1,
+        store.queue().plan_status("plan-1").await.expect("st")[0].1,
         CommandStatus::Leased,
         "unchanged"
     );
@@ -311,6 +321,7 @@ async fn an_emergency_stop_is_not_starved_by_200_long_polls_and_a_busy_queue() {
 async fn stop_under_load(name: &str, store: Store) {
     use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
     store
+        .users()
         .create_user(
             "carol",
             "correct horse battery",
@@ -325,6 +336,7 @@ async fn stop_under_load(name: &str, store: Store) {
     let mut tokens = Vec::new();
     for i in 0..200 {
         let (id, t) = store
+            .robots()
             .register_robot(&format!("poller-{i}"))
             .await
             .expect("robot");
@@ -361,6 +373,7 @@ async fn stop_under_load(name: &str, store: Store) {
     let mut busy = Vec::new();
     for i in 0..8 {
         let (robot, token) = store
+            .robots()
             .register_robot(&format!("busy-{i}"))
             .await
             .expect("robot");
@@ -370,6 +383,7 @@ async fn stop_under_load(name: &str, store: Store) {
             let mut k = 0;
             while !done.load(Ordering::SeqCst) {
                 store
+                    .queue()
                     .enqueue(
                         &format!("busy-{i}-{k}"),
                         robot,
@@ -473,7 +487,11 @@ async fn stop_under_load(name: &str, store: Store) {
 async fn polls_sharing_one_token_take_turns_instead_of_ending_each_other() {
     let (_, store, _, _) = setup().await;
     let app = router(AppState::new(store.clone(), Settings::default()));
-    let (_, token) = store.register_robot("shared").await.expect("robot");
+    let (_, token) = store
+        .robots()
+        .register_robot("shared")
+        .await
+        .expect("robot");
     let token = token.expose().to_owned();
     let polls: Vec<_> = (0..40)
         .map(|_| {
@@ -552,6 +570,7 @@ async fn a_waiting_poll_gets_the_command_whose_lease_ran_out() {
     assert_eq!(again["attempt"], 2);
     assert_eq!(
         store
+            .queue()
             .next_redelivery_ms(mars_storage::robots::RobotId(1))
             .await
             .expect("due"),

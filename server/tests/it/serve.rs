@@ -158,11 +158,13 @@ fn a_leased_command_survives_a_killed_server() {
     rt.block_on(async {
         let store = Store::connect(&db).await.expect("store");
         let robot = store
+            .robots()
             .authenticate_robot(&mars_storage::robots::Token::from_presented(&token))
             .await
             .expect("auth")
             .expect("the printed token works");
         store
+            .queue()
             .enqueue(
                 "plan-1",
                 robot,
@@ -212,8 +214,10 @@ fn mars_serve_fails_the_command_of_a_robot_that_never_comes_back() {
     let (dir, db) = temp_db("sweep");
     let rt = tokio::runtime::Runtime::new().expect("runtime");
     let store = rt.block_on(Store::connect(&db)).expect("store");
-    let (robot, token) = rt.block_on(store.register_robot("gone")).expect("robot");
-    rt.block_on(store.enqueue(
+    let (robot, token) = rt
+        .block_on(store.robots().register_robot("gone"))
+        .expect("robot");
+    rt.block_on(store.queue().enqueue(
         "plan-1",
         robot,
         &mars_storage::testing::commands(2),
@@ -233,7 +237,7 @@ fn mars_serve_fails_the_command_of_a_robot_that_never_comes_back() {
     for _ in 0..50 {
         std::thread::sleep(Duration::from_millis(100));
         let alerts = rt
-            .block_on(store.alert_list(&Default::default()))
+            .block_on(store.alerts().alert_list(&Default::default()))
             .expect("alerts");
         if alerts.iter().any(|a| a.subject.to_string() == subject) {
             alerted = true;
@@ -243,7 +247,9 @@ fn mars_serve_fails_the_command_of_a_robot_that_never_comes_back() {
     server.kill().expect("kill");
     server.wait().expect("reap");
     assert!(alerted, "no alert for {subject} within 5 s");
-    let states = rt.block_on(store.plan_status("plan-1")).expect("status");
+    let states = rt
+        .block_on(store.queue().plan_status("plan-1"))
+        .expect("status");
     assert_eq!(
         states.iter().map(|s| s.1).collect::<Vec<_>>(),
         vec![
@@ -263,7 +269,9 @@ fn mars_serve_shows_a_robot_that_stops_reporting_as_connection_lost() {
     let (dir, db) = temp_db("lost");
     let rt = tokio::runtime::Runtime::new().expect("runtime");
     let store = rt.block_on(Store::connect(&db)).expect("store");
-    let (robot, token) = rt.block_on(store.register_robot("quiet")).expect("robot");
+    let (robot, token) = rt
+        .block_on(store.robots().register_robot("quiet"))
+        .expect("robot");
     let (mut server, addr) = start_with(&db, &["--heartbeat-limit-s", "2"]);
     let (status, body) = post_json(
         &addr,
@@ -290,7 +298,7 @@ fn mars_serve_shows_a_robot_that_stops_reporting_as_connection_lost() {
         r#"{"mode": "idle"}"#,
     );
     assert_eq!(status, 401);
-    let seen = rt.block_on(store.robots(2_000)).expect("robots");
+    let seen = rt.block_on(store.robots().list(2_000)).expect("robots");
     assert_eq!(seen[0].connection, Connection::Online);
     assert_eq!(seen[0].battery_pct, Some(64));
     // Silent from now: lost after 2 s, alerted by the sweeper (every 1 s).
@@ -300,7 +308,7 @@ fn mars_serve_shows_a_robot_that_stops_reporting_as_connection_lost() {
     while started.elapsed() < Duration::from_secs(6) {
         std::thread::sleep(Duration::from_millis(100));
         let alerts = rt
-            .block_on(store.alert_list(&Default::default()))
+            .block_on(store.alerts().alert_list(&Default::default()))
             .expect("alerts");
         if let Some(a) = alerts.iter().find(|a| a.subject.to_string() == subject) {
             alerted = Some((started.elapsed(), a.message.clone()));
@@ -318,7 +326,7 @@ fn mars_serve_shows_a_robot_that_stops_reporting_as_connection_lost() {
         message.contains("connection lost, no report for"),
         "{message}"
     );
-    let seen = rt.block_on(store.robots(2_000)).expect("robots");
+    let seen = rt.block_on(store.robots().list(2_000)).expect("robots");
     assert_eq!(seen[0].connection, Connection::ConnectionLost);
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -331,7 +339,9 @@ fn mars_serve_holds_a_plan_too_old_to_deliver() {
     let (dir, db) = temp_db("stale");
     let rt = tokio::runtime::Runtime::new().expect("runtime");
     let store = rt.block_on(Store::connect(&db)).expect("store");
-    let (robot, token) = rt.block_on(store.register_robot("r1")).expect("robot");
+    let (robot, token) = rt
+        .block_on(store.robots().register_robot("r1"))
+        .expect("robot");
     let fixture = std::fs::read_to_string(
         std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"))
             .join("../tests/fixtures/doorway-blocked-by-chair.json"),
@@ -365,10 +375,10 @@ fn mars_serve_holds_a_plan_too_old_to_deliver() {
     server.kill().expect("kill");
     server.wait().expect("reap");
     assert_eq!(status, 204, "nothing delivered: {body}");
-    let p = rt.block_on(store.plan(&plan)).expect("plan");
+    let p = rt.block_on(store.plans().plan(&plan)).expect("plan");
     assert_eq!(p.status, mars_storage::plans::PlanStatus::Held);
     let alerts = rt
-        .block_on(store.alert_list(&Default::default()))
+        .block_on(store.alerts().alert_list(&Default::default()))
         .expect("alerts");
     assert!(
         alerts
@@ -407,11 +417,13 @@ fn the_simulated_robot_runs_a_real_plan_and_a_vanished_robot_loses_nothing() {
     let store = rt.block_on(async {
         let store = Store::connect(&db).await.expect("store");
         let robot = store
+            .robots()
             .authenticate_robot(&mars_storage::robots::Token::from_presented(&token))
             .await
             .expect("auth")
             .expect("robot");
         store
+            .queue()
             .enqueue("doorway", robot, &cmds, 3, &Actor::from("caregiver:1"))
             .await
             .expect("enqueue");
@@ -448,7 +460,9 @@ fn the_simulated_robot_runs_a_real_plan_and_a_vanished_robot_loses_nothing() {
     assert!(log.contains("seq 0 of doorway attempt 2"), "{log}");
     assert_eq!(log.matches("-> ack 200").count(), n, "{log}");
     assert!(log.contains("push chair-1"), "{log}");
-    let status = rt.block_on(store.plan_status("doorway")).expect("status");
+    let status = rt
+        .block_on(store.queue().plan_status("doorway"))
+        .expect("status");
     assert!(
         status.iter().all(|(_, s, _)| *s == CommandStatus::Done),
         "{status:?}"

@@ -163,6 +163,7 @@ async fn worlds() -> Vec<(String, Store, AppState, axum::Router, Client)> {
     let mut out = Vec::new();
     for (name, store) in common::stores().await {
         store
+            .users()
             .create_user("carol", PASSWORD, &[Role::Caregiver], &Actor::from("test"))
             .await
             .expect("carol");
@@ -255,7 +256,12 @@ async fn a_camera_watch_skips_unchanged_frames_and_follows_a_fall_until_the_pers
             );
             let id = made.json["id"].as_i64().expect("id");
             // Kept sealed: the database holds no trace of it.
-            let sealed = store.watch_memory(id).await.expect("memory").sealed_secret;
+            let sealed = store
+                .watches()
+                .watch_memory(id)
+                .await
+                .expect("memory")
+                .sealed_secret;
             let sealed = sealed.expect("a sealed secret");
             assert!(
                 !String::from_utf8_lossy(&sealed).contains(CAMERA_PASSWORD),
@@ -561,7 +567,7 @@ async fn a_robot_watch_sends_the_simulated_robot_to_look_and_asks_the_person_on_
         let carol = Client::login(&app, "carol", PASSWORD).await;
         let watcher = Watcher::new(state.clone());
         let worker = Worker::new(state.clone(), "test");
-        let (robot, token) = store.register_robot("rover").await.expect("robot");
+        let (robot, token) = store.robots().register_robot("rover").await.expect("robot");
         let token = token.expose().to_owned();
         let viewpoint =
             json!({"x_m": 1.0, "y_m": 0.5, "z_m": 1.0, "yaw_rad": 0.0, "pitch_rad": 0.35});
@@ -662,6 +668,7 @@ async fn a_robot_watch_sends_the_simulated_robot_to_look_and_asks_the_person_on_
 
         // A stopped robot gets no watch commands.
         store
+            .robots()
             .emergency_stop(
                 mars_storage::robots::RobotId(robot.0),
                 &Actor::user("carol"),
@@ -677,7 +684,8 @@ async fn a_robot_watch_sends_the_simulated_robot_to_look_and_asks_the_person_on_
             "{name}: {w}"
         );
         let queued: i64 = store
-            .robots(30_000)
+            .robots()
+            .list(30_000)
             .await
             .expect("robots")
             .iter()
@@ -686,6 +694,7 @@ async fn a_robot_watch_sends_the_simulated_robot_to_look_and_asks_the_person_on_
             .expect("rover");
         assert_eq!(queued, 0, "{name}: nothing queued while stopped");
         store
+            .robots()
             .resume_robot(
                 mars_storage::robots::RobotId(robot.0),
                 &Actor::user("carol"),
@@ -754,8 +763,9 @@ async fn run_plan(store: &Store, analysis: i64, robot: mars_storage::robots::Rob
     )
     .await
     .expect("approve");
-    while let Some(l) = store.lease(robot, 30_000).await.expect("lease") {
+    while let Some(l) = store.queue().lease(robot, 30_000).await.expect("lease") {
         store
+            .queue()
             .ack(
                 robot,
                 l.id,
@@ -774,7 +784,7 @@ async fn a_done_plan_resolves_its_alert_only_when_a_new_frame_shows_the_hazard_g
         let camera = Camera::start().await;
         let watcher = Watcher::new(state.clone());
         let worker = Worker::new(state.clone(), "test");
-        let (robot, _) = store.register_robot("rover").await.expect("robot");
+        let (robot, _) = store.robots().register_robot("rover").await.expect("robot");
         for (room_name, after, gone) in [
             (
                 "yard, still there",

@@ -57,7 +57,7 @@ fn worker(url: &str, name: &str) -> Child {
 async fn until(store: &mars_storage::Store, done: i64, within: Duration) {
     let start = Instant::now();
     loop {
-        let c = store.job_counts().await.expect("counts");
+        let c = store.jobs().job_counts().await.expect("counts");
         if c.done >= done {
             return;
         }
@@ -88,10 +88,12 @@ async fn two_worker_processes_analyse_every_queued_frame_once_and_one_killed_los
             .encode_image(&person)
             .expect("jpeg");
         let photo = store
+            .photos()
             .put_photo(&jpeg, "image/jpeg", 320, 240)
             .await
             .expect("photo");
         let room = store
+            .rooms()
             .create_room("hall", &Actor::from("test"))
             .await
             .expect("room");
@@ -99,6 +101,7 @@ async fn two_worker_processes_analyse_every_queued_frame_once_and_one_killed_los
         let signature = vec![0u8; mars_core::watch::Signature::LEN];
         for i in 0..FRAMES {
             let w = store
+                .watches()
                 .add_watch(
                     &NewWatchRow {
                         room_id: room.id,
@@ -117,6 +120,7 @@ async fn two_worker_processes_analyse_every_queued_frame_once_and_one_killed_los
                 .await
                 .expect("watch");
             store
+                .jobs()
                 .enqueue_job(
                     &NewJob {
                         watch_id: w.id,
@@ -160,13 +164,13 @@ async fn two_worker_processes_analyse_every_queued_frame_once_and_one_killed_los
         b.kill().expect("kill b");
         b.wait().expect("b ended");
 
-        let c = store.job_counts().await.expect("counts");
+        let c = store.jobs().job_counts().await.expect("counts");
         assert_eq!(
             (c.done, c.queued, c.leased, c.failed),
             (FRAMES as i64, 0, 0, 0),
             "{name}: {c:?}"
         );
-        let done = store.done_jobs().await.expect("jobs");
+        let done = store.jobs().done_jobs().await.expect("jobs");
         let analyses: std::collections::BTreeSet<i64> = done.iter().map(|j| j.1).collect();
         assert_eq!(analyses.len(), FRAMES, "{name}: one analysis per job");
         let (stored,): (i64,) =
