@@ -7,6 +7,7 @@ use super::auth::SignedIn;
 use super::json::{ApiJson, ApiPath};
 use super::openapi::{BadRequest, Conflict, Forbidden, Invalid, NotFound, Unauthorized};
 use crate::error::AppError;
+use crate::service::alerts;
 use crate::state::AppState;
 use axum::Json;
 use axum::extract::{Query, State};
@@ -14,7 +15,7 @@ use mars_storage::alerts::AlertError;
 use mars_storage::users::Role;
 use mars_wire::{
     AcknowledgeRequest, AlertDetail, AlertQuery, AlertRecord, AnalysisAlerts, AuditEntry,
-    AuditQuery, ChannelTest, ChannelsView, MAX_ALERT_TEXT_CHARS, ResolveRequest,
+    AuditQuery, ChannelTest, ChannelsView, ResolveRequest,
 };
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
@@ -42,15 +43,7 @@ async fn channels(
     who: SignedIn,
 ) -> Result<Json<ChannelsView>, AppError> {
     who.require(Role::Admin, "seeing the alert channels")?;
-    Ok(Json(match &state.alerting {
-        Some(d) => d.status().await?,
-        None => ChannelsView {
-            problems: vec![
-                "alerts are not sent from this process (no dispatcher runs here)".into(),
-            ],
-            ..ChannelsView::default()
-        },
-    }))
+    Ok(Json(alerts::channels(&state).await?))
 }
 
 /// Send a test notification through a channel now and say what it came to (administrators).
@@ -64,12 +57,10 @@ async fn test_channel(
     ApiPath(name): ApiPath<String>,
 ) -> Result<Json<ChannelTest>, AppError> {
     let admin = who.require(Role::Admin, "testing an alert channel")?;
-    let not_found = || AppError::NotFound(format!("no alert channel is named {name:?}"));
-    let d = state.alerting.as_ref().ok_or_else(not_found)?;
-    d.send_test(&name, &admin.actor())
+    alerts::test_channel(&state, &name, &admin.actor())
         .await?
         .map(Json)
-        .ok_or_else(not_found)
+        .ok_or_else(|| AppError::NotFound(format!("no alert channel is named {name:?}")))
 }
 
 /// Largest audit page, bytes of text (about).
@@ -131,17 +122,6 @@ async fn alert(
         .ok_or_else(|| AppError::NotFound(format!("alert {id} not found")))
 }
 
-fn text_ok(what: &str, s: &str, required: bool) -> Result<(), AppError> {
-    let n = s.chars().count();
-    if n > MAX_ALERT_TEXT_CHARS || (required && s.trim().is_empty()) {
-        return Err(AppError::Unprocessable(format!(
-            "{what} must be {} to {MAX_ALERT_TEXT_CHARS} characters",
-            u8::from(required)
-        )));
-    }
-    Ok(())
-}
-
 /// Take an alert on: re-sends and escalation stop, and everyone sees who. Acknowledging twice keeps the first.
 #[utoipa::path(post, path = "/alerts/{id}/acknowledge", tag = "caregiver", security(("session" = [], "csrf" = [])),
     params(("id" = i64, Path, description = "the alert")), request_body = AcknowledgeRequest,
@@ -163,16 +143,9 @@ async fn acknowledge(
             .map_err(|e| AppError::BadRequest(format!("unreadable request body: {e}")))?
             .note
     };
-    text_ok("the note", &note, false)?;
-    let a = state
-        .store
-        .alerts()
-        .acknowledge_alert(id, &who.user.actor(), note.trim())
-        .await?;
-    state.changes.publish(mars_wire::Change::Alert {
-        alert: Some(mars_wire::AlertChange::of(&a)),
-    });
-    Ok(Json(a))
+    Ok(Json(
+        alerts::acknowledge(&state, id, &who.user.actor(), &note).await?,
+    ))
 }
 
 /// End an alert by hand, with the reason.
@@ -188,16 +161,9 @@ async fn resolve(
     ApiPath(id): ApiPath<i64>,
     ApiJson(body): ApiJson<ResolveRequest>,
 ) -> Result<Json<AlertRecord>, AppError> {
-    text_ok("the reason", &body.reason, true)?;
-    let a = state
-        .store
-        .alerts()
-        .resolve_alert(id, &who.user.actor(), body.reason.trim())
-        .await?;
-    state.changes.publish(mars_wire::Change::Alert {
-        alert: Some(mars_wire::AlertChange::of(&a)),
-    });
-    Ok(Json(a))
+    Ok(Json(
+        alerts::resolve(&state, id, &who.user.actor(), &body.reason).await?,
+    ))
 }
 
 /// The audit log, newest first (?before=ID&limit=N, at most about 256 KiB a page): logins, approvals, rejections, leases, acks, stops.

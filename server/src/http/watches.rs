@@ -7,12 +7,13 @@ use super::auth::SignedIn;
 use super::json::{ApiJson, ApiPath};
 use super::openapi::{BadRequest, Forbidden, Invalid, NotFound, Unauthorized, WrongType};
 use crate::error::AppError;
+use crate::service::watches;
 use crate::state::AppState;
-use crate::watching::setup::{self, WatchError};
+use crate::watching::setup::WatchError;
 use axum::Json;
 use axum::extract::State;
 use axum::http::StatusCode;
-use mars_wire::{Change, NewWatch, Role, WatchView};
+use mars_wire::{NewWatch, Role, WatchView};
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
@@ -77,15 +78,7 @@ async fn add(
     ApiJson(req): ApiJson<NewWatch>,
 ) -> Result<(StatusCode, Json<WatchView>), AppError> {
     let user = who.require(Role::Caregiver, "watching a room")?;
-    let w = setup::add(
-        &state.store,
-        state.secrets.as_ref(),
-        id,
-        &req,
-        &user.actor(),
-    )
-    .await?;
-    state.changes.publish(Change::Watch { room: id });
+    let w = watches::add(&state, id, &req, &user.actor()).await?;
     Ok((StatusCode::CREATED, Json(w)))
 }
 
@@ -101,22 +94,7 @@ async fn look(
     ApiPath(id): ApiPath<i64>,
 ) -> Result<Json<WatchView>, AppError> {
     let user = who.require(Role::Caregiver, "asking a watch to look")?;
-    if !state
-        .store
-        .watches()
-        .look_now(id, &user.actor(), "look now")
-        .await?
-    {
-        return Err(AppError::NotFound(format!("watch {id} not found")));
-    }
-    let w = state
-        .store
-        .watches()
-        .watch(id)
-        .await?
-        .ok_or_else(|| AppError::NotFound(format!("watch {id} not found")))?;
-    state.changes.publish(Change::Watch { room: w.room_id });
-    Ok(Json(w))
+    Ok(Json(watches::look(&state, id, &user.actor()).await?))
 }
 
 /// End a watch.
@@ -131,17 +109,6 @@ async fn remove(
     ApiPath(id): ApiPath<i64>,
 ) -> Result<StatusCode, AppError> {
     let user = who.require(Role::Caregiver, "ending a watch")?;
-    let room = state.store.watches().watch(id).await?.map(|w| w.room_id);
-    if !state
-        .store
-        .watches()
-        .remove_watch(id, &user.actor())
-        .await?
-    {
-        return Err(AppError::NotFound(format!("watch {id} not found")));
-    }
-    if let Some(room) = room {
-        state.changes.publish(Change::Watch { room });
-    }
+    watches::remove(&state, id, &user.actor()).await?;
     Ok(StatusCode::NO_CONTENT)
 }

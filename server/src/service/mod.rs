@@ -6,6 +6,8 @@
 
 pub mod accounts;
 pub mod agents;
+pub mod alerts;
 pub mod analysis;
 pub mod observations;
 pub mod plans;
+pub mod watches;
