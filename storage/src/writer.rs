@@ -477,43 +477,36 @@ mod tests {
         let _ = std::fs::remove_file(&file);
     }
 
-    #[tokio::test]
-    async fn a_request_that_fails_in_a_batch_fails_alone() {
+    /// Six robots lease in one batch while a trigger refuses the audit
+    /// line of robot `refused`'s lease with `raise` (`ABORT` keeps the
+    /// transaction open; `ROLLBACK` ends it, as a full disk does): only
+    /// that lease fails.
+    async fn one_refused_by(raise: &str, refused: usize) {
         let (s, robots, file) = fleet(6).await;
-        let refused = robots[3];
         sqlx::query(&format!(
-            "CREATE TRIGGER no_audit BEFORE INSERT ON audit WHEN NEW.actor = 'robot:{}'
-             BEGIN SELECT RAISE(ABORT, 'disk full'); END",
-            refused.0
+            "CREATE TRIGGER refuse BEFORE INSERT ON audit WHEN NEW.actor = 'robot:{}'
+             BEGIN SELECT RAISE({raise}, 'disk full'); END",
+            robots[refused].0
         ))
         .execute(s.pool())
         .await
         .expect("trigger");
         let leased = leases_behind_the_turn(&s, &robots).await;
-        crate::testing::one_refused_in_a_batch(&s, &robots, leased, 3, "DROP TRIGGER no_audit")
+        crate::testing::one_refused_in_a_batch(&s, &robots, leased, refused, "DROP TRIGGER refuse")
             .await;
         let _ = std::fs::remove_file(&file);
     }
 
     #[tokio::test]
+    async fn a_request_that_fails_in_a_batch_fails_alone() {
+        one_refused_by("ABORT", 3).await;
+    }
+
+    #[tokio::test]
     async fn a_failure_that_ends_the_transaction_by_itself_fails_only_its_request() {
-        // RAISE(ROLLBACK) ends the transaction itself, as a full disk does:
-        // the writer's own ROLLBACK then finds none open, and the
+        // The writer's own ROLLBACK then finds no transaction open, and the
         // connection is still clean for the others.
-        let (s, robots, file) = fleet(6).await;
-        let refused = robots[2];
-        sqlx::query(&format!(
-            "CREATE TRIGGER ends_it BEFORE INSERT ON audit WHEN NEW.actor = 'robot:{}'
-             BEGIN SELECT RAISE(ROLLBACK, 'disk full'); END",
-            refused.0
-        ))
-        .execute(s.pool())
-        .await
-        .expect("trigger");
-        let leased = leases_behind_the_turn(&s, &robots).await;
-        crate::testing::one_refused_in_a_batch(&s, &robots, leased, 2, "DROP TRIGGER ends_it")
-            .await;
-        let _ = std::fs::remove_file(&file);
+        one_refused_by("ROLLBACK", 2).await;
     }
 
     #[test]
