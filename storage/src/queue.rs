@@ -262,6 +262,49 @@ struct RobotRow {
     waiting: i64,
 }
 
+/// A robot's stop and token, as a lease that claimed nothing reads them.
+#[derive(FromRow)]
+struct RobotHeld {
+    stopped_ms: Option<i64>,
+    token_hash: Option<String>,
+}
+
+/// A command as an ack that needs a closer look reads it.
+#[derive(FromRow)]
+struct AckedRow {
+    status: String,
+    lease_token: Option<String>,
+    result: Option<String>,
+    plan_id: String,
+}
+
+/// A command's place in its plan, its state and the robot's latest feedback.
+#[derive(FromRow)]
+struct CommandRow {
+    seq: i64,
+    status: String,
+    attempts: i64,
+    #[sqlx(default)]
+    feedback: Option<String>,
+    #[sqlx(default)]
+    feedback_ms: Option<i64>,
+}
+
+/// What is recorded of a command: its status and why.
+#[derive(FromRow)]
+struct Recorded {
+    status: String,
+    result: Option<String>,
+}
+
+/// The view of the home a plan was approved on (ms since the epoch), and
+/// a newer analysis of another photo of its room, if any.
+#[derive(FromRow)]
+struct View {
+    accepted_ms: i64,
+    newer: Option<i64>,
+}
+
 /// A row of the fast lease ([`LEASE_FAST_SQLITE`], `mars_lease_v7`): the
 /// command claimed (tag `claim`), or the robot's row (tag `robot`).
 enum FastRow {
@@ -605,13 +648,15 @@ impl Queue<'_> {
         let Some(claimed) = claimed else {
             // Nothing claimed: say why when the robot is stopped, or its
             // token no longer works.
-            let state: Option<(Option<i64>, Option<String>)> =
+            let state: Option<RobotHeld> =
                 sqlx::query_as("SELECT stopped_ms, token_hash FROM robots WHERE id = $1")
                     .bind(robot.0)
                     .fetch_optional(&mut *tx)
                     .await?;
             if let Some(h) = caller.hash
-                && state.as_ref().is_none_or(|(_, t)| t.as_deref() != Some(h))
+                && state
+                    .as_ref()
+                    .is_none_or(|r| r.token_hash.as_deref() != Some(h))
             {
                 self.tokens.forget(h);
                 return Err(QueueError::Unauthorized);
@@ -622,7 +667,10 @@ impl Queue<'_> {
                 self.durable().await?;
             }
             return match state {
-                Some((Some(at), _)) => Err(QueueError::Stopped {
+                Some(RobotHeld {
+                    stopped_ms: Some(at),
+                    ..
+                }) => Err(QueueError::Stopped {
                     robot: robot.0,
                     at_ms: at,
                 }),
@@ -846,14 +894,20 @@ impl Queue<'_> {
             .bind(robot.0)
             .execute(&mut *tx)
             .await?;
-        let row: Option<(String, Option<String>, Option<String>, String)> = sqlx::query_as(
+        let row: Option<AckedRow> = sqlx::query_as(
             "SELECT status, lease_token, result, plan_id FROM commands WHERE id = $1 AND robot_id = $2",
         )
         .bind(id)
         .bind(robot.0)
         .fetch_optional(&mut *tx)
         .await?;
-        let Some((current, held, recorded, plan)) = row else {
+        let Some(AckedRow {
+            status: current,
+            lease_token: held,
+            result: recorded,
+            plan_id: plan,
+        }) = row
+        else {
             return Err(QueueError::NotFound(id));
         };
         let current = super::stored("command status", &current, CommandStatus::from_name)?;
@@ -938,16 +992,16 @@ impl Queue<'_> {
         self,
         plan_id: &str,
     ) -> Result<Vec<(u32, CommandStatus, u32)>, QueueError> {
-        let rows: Vec<(i64, String, i64)> = sqlx::query_as(
+        let rows: Vec<CommandRow> = sqlx::query_as(
             "SELECT seq, status, attempts FROM commands WHERE plan_id = $1 ORDER BY seq",
         )
         .bind(plan_id)
         .fetch_all(self.pool())
         .await?;
         rows.into_iter()
-            .map(|(s, st, a)| {
-                let st = super::stored("command status", &st, CommandStatus::from_name)?;
-                Ok((s as u32, st, a as u32))
+            .map(|r| {
+                let st = super::stored("command status", &r.status, CommandStatus::from_name)?;
+                Ok((r.seq as u32, st, r.attempts as u32))
             })
             .collect()
     }
@@ -955,28 +1009,27 @@ impl Queue<'_> {
     /// A plan's commands in order, with the robot's latest feedback on each.
     #[tracing::instrument(name = "storage.plan_commands", level = "debug", skip_all)]
     pub async fn plan_commands(self, plan_id: &str) -> Result<Vec<CommandState>, QueueError> {
-        type Row = (i64, String, i64, Option<String>, Option<i64>);
-        let rows: Vec<Row> = sqlx::query_as(
+        let rows: Vec<CommandRow> = sqlx::query_as(
             "SELECT seq, status, attempts, feedback, feedback_ms FROM commands WHERE plan_id = $1 ORDER BY seq",
         )
         .bind(plan_id)
         .fetch_all(self.pool())
         .await?;
         rows.into_iter()
-            .map(|(seq, status, attempts, feedback, feedback_ms)| {
+            .map(|r| {
                 Ok(CommandState {
-                    seq: seq as u32,
-                    status: super::stored("command status", &status, CommandStatus::from_name)?,
-                    attempts: attempts as u32,
-                    feedback: crate::stored_json("command feedback", feedback)?,
-                    feedback_ms,
+                    seq: r.seq as u32,
+                    status: super::stored("command status", &r.status, CommandStatus::from_name)?,
+                    attempts: r.attempts as u32,
+                    feedback: crate::stored_json("command feedback", r.feedback)?,
+                    feedback_ms: r.feedback_ms,
                 })
             })
             .collect()
     }
 
     async fn explain(self, robot: RobotId, id: i64) -> Result<(), QueueError> {
-        let row: Option<(String, Option<String>)> =
+        let row: Option<Recorded> =
             sqlx::query_as("SELECT status, result FROM commands WHERE id = $1 AND robot_id = $2")
                 .bind(id)
                 .bind(robot.0)
@@ -984,10 +1037,10 @@ impl Queue<'_> {
                 .await?;
         match row {
             None => Err(QueueError::NotFound(id)),
-            Some((status, reason)) if status == CommandStatus::Cancelled.as_str() => {
+            Some(r) if r.status == CommandStatus::Cancelled.as_str() => {
                 Err(QueueError::Cancelled {
                     id,
-                    reason: reason.unwrap_or_default(),
+                    reason: r.result.unwrap_or_default(),
                 })
             }
             Some(_) => Ok(()),
@@ -1062,19 +1115,23 @@ async fn stale(
 ) -> Result<Option<String>, QueueError> {
     // One statement: the view it was approved on, and the newest analysis
     // of another photo of its room after that view.
-    let row: Option<(i64, Option<i64>)> = sqlx::query_as(
-        "SELECT COALESCE(p.accepted_ms, a.created_ms),
+    let row: Option<View> = sqlx::query_as(
+        "SELECT COALESCE(p.accepted_ms, a.created_ms) AS accepted_ms,
             (SELECT b.id FROM analyses b
              WHERE a.room_id IS NOT NULL AND b.room_id = a.room_id
                AND b.created_ms > COALESCE(p.accepted_ms, a.created_ms)
                AND COALESCE(b.root_id, b.id) <> COALESCE(a.root_id, a.id)
-             ORDER BY b.created_ms DESC LIMIT 1)
+             ORDER BY b.created_ms DESC LIMIT 1) AS newer
          FROM plans p JOIN analyses a ON a.id = p.analysis_id WHERE p.id = $1",
     )
     .bind(plan_id)
     .fetch_optional(&mut **tx)
     .await?;
-    let Some((accepted, newer)) = row else {
+    let Some(View {
+        accepted_ms: accepted,
+        newer,
+    }) = row
+    else {
         return Ok(None);
     };
     if let Some(b) = newer {
