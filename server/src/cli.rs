@@ -29,6 +29,10 @@ pub enum Command {
     Worker(WorkerArgs),
     /// What `mars serve` with these settings would lack (models and their checksums, the database and its migration, the site, the address, alert channels), each with its fix; exit 0 only when all is well.
     Doctor(ServeArgs),
+    /// Write a consistent copy of the SQLite database to a new file while MARS runs (PostgreSQL: pg_dump).
+    Backup(BackupArgs),
+    /// Check a backup and put it in place of the SQLite database (stop `mars serve` on it first).
+    Restore(RestoreArgs),
     /// Write a copy of this binary that carries the dashboard's built files (what `cargo xtask release` does once both are built).
     AttachSite(AttachSiteArgs),
 }
@@ -152,6 +156,29 @@ pub struct AddRobotArgs {
     pub db: DatabaseArgs,
     /// The robot's name.
     pub name: String,
+}
+
+/// Arguments of `mars backup`.
+#[derive(Debug, Args)]
+pub struct BackupArgs {
+    /// The new file (refused when it exists).
+    pub file: PathBuf,
+    /// The database to copy.
+    #[command(flatten)]
+    pub db: DatabaseArgs,
+}
+
+/// Arguments of `mars restore`.
+#[derive(Debug, Args)]
+pub struct RestoreArgs {
+    /// The backup `mars backup` wrote.
+    pub file: PathBuf,
+    /// Where it goes.
+    #[command(flatten)]
+    pub db: DatabaseArgs,
+    /// Replace the database that is there.
+    #[arg(long)]
+    pub replace: bool,
 }
 
 /// Arguments of `mars unlock`.

@@ -3,7 +3,7 @@
 use anyhow::Context;
 use clap::Parser;
 use mars_server::cli;
-use mars_server::cmd::{analyze, serve};
+use mars_server::cmd::{analyze, backup, serve};
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
@@ -32,6 +32,8 @@ fn run(args: cli::Cli) -> anyhow::Result<ExitCode> {
         cli::Command::CreateAdmin(a) => serve::create_admin(&a),
         cli::Command::Unlock(a) => serve::unlock(&a),
         cli::Command::Worker(a) => serve::worker(&a),
+        cli::Command::Backup(a) => backup::backup(&a),
+        cli::Command::Restore(a) => backup::restore(&a),
         cli::Command::AttachSite(a) => {
             let exe = std::env::current_exe().context("finding this binary")?;
             let n = mars_server::bundle::attach(&exe, &a.site, &a.out)?;

@@ -29,6 +29,7 @@ macro_rules! aggregate {
 
 pub mod alert_settings;
 pub mod alerts;
+pub mod backup;
 mod batch;
 pub mod inspect;
 pub mod jobs;

@@ -546,3 +546,80 @@ async fn unlock_lifts_a_names_sign_in_delay() {
         assert!(!out.status.success(), "{name}");
     }
 }
+
+#[test]
+fn backup_and_restore_round_trip_and_refuse_what_they_cannot_do() {
+    let dir = std::env::temp_dir().join(format!("mars-cli-backup-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("a folder");
+    let db = |name: &str| format!("sqlite://{}/{name}", dir.display());
+    let run = |args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_mars"))
+            .args(args)
+            .env("MARS_ADMIN_PASSWORD", "correct horse battery")
+            .env_remove("DATABASE_URL")
+            .output()
+            .expect("run mars")
+    };
+    let made = run(&["create-admin", "--database", &db("live.db"), "ana"]);
+    assert!(made.status.success(), "{}", stderr(&made));
+    let copy = dir.join("backups").join("copy.db");
+    let copy_s = copy.to_string_lossy().into_owned();
+    let o = run(&["backup", &copy_s, "--database", &db("live.db")]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("written"));
+    // Never over a file, never of a database that is not there.
+    let again = run(&["backup", &copy_s, "--database", &db("live.db")]);
+    assert!(!again.status.success());
+    assert!(
+        stderr(&again).contains("exists already"),
+        "{}",
+        stderr(&again)
+    );
+    let none = dir.join("none.copy");
+    let o = run(&[
+        "backup",
+        &none.to_string_lossy(),
+        "--database",
+        &db("missing.db"),
+    ]);
+    assert!(
+        stderr(&o).contains("there is no database"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(
+        !none.exists() && !dir.join("missing.db").exists(),
+        "nothing made"
+    );
+    // Restored, ana signs in on the copy.
+    let o = run(&["restore", &copy_s, "--database", &db("restored.db")]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let seen = tokio::runtime::Runtime::new()
+        .expect("runtime")
+        .block_on(mars_storage::inspect::inspect(&db("restored.db")))
+        .expect("inspect");
+    assert_eq!(seen.admins, 1);
+    // A file that is no database replaces nothing.
+    let junk = dir.join("junk.db");
+    std::fs::write(&junk, b"holiday photos, not a database").expect("junk");
+    let o = run(&[
+        "restore",
+        &junk.to_string_lossy(),
+        "--database",
+        &db("restored.db"),
+        "--replace",
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("is not a whole SQLite database"),
+        "{}",
+        stderr(&o)
+    );
+    let seen = tokio::runtime::Runtime::new()
+        .expect("runtime")
+        .block_on(mars_storage::inspect::inspect(&db("restored.db")))
+        .expect("inspect");
+    assert_eq!(seen.admins, 1, "the restored database is still there");
+    let _ = std::fs::remove_dir_all(&dir);
+}
