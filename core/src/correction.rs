@@ -104,6 +104,24 @@ pub enum Correction {
     },
 }
 
+impl Correction {
+    /// Its `kind` tag, as the API names it.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Correction::Confirm { .. } => "confirm",
+            Correction::Dismiss { .. } => "dismiss",
+            Correction::Relabel { .. } => "relabel",
+            Correction::Add { .. } => "add",
+            Correction::Posture { .. } => "posture",
+            Correction::Child { .. } => "child",
+            Correction::Assisted { .. } => "assisted",
+            Correction::Place { .. } => "place",
+            Correction::Doorway { .. } => "doorway",
+            Correction::Answer { .. } => "answer",
+        }
+    }
+}
+
 /// Most corrections one batch may hold.
 pub const MAX_CORRECTIONS: usize = 100;
 /// Longest reason, characters.

@@ -53,6 +53,30 @@ pub struct FileConfig {
     pub llm: Option<LlmConfig>,
     /// Where alerts are sent and whom they reach (`[alerts]` table).
     pub alerts: Option<crate::alerting::channels::AlertsConfig>,
+    /// What viewers may do beyond looking (`[viewers]` table).
+    pub viewers: Option<ViewersConfig>,
+}
+
+/// The `[viewers]` table: what family members and the person themselves
+/// (accounts with only the viewer role) may do beyond looking.
+#[derive(Debug, Default, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ViewersConfig {
+    /// May acknowledge an alert (default true).
+    pub acknowledge: Option<bool>,
+    /// May answer an analysis's coverage questions (default false).
+    pub answer: Option<bool>,
+}
+
+impl ViewersConfig {
+    /// The rights, defaults filled in.
+    pub fn rights(&self) -> crate::service::access::ViewerRights {
+        let d = crate::service::access::ViewerRights::default();
+        crate::service::access::ViewerRights {
+            acknowledge: self.acknowledge.unwrap_or(d.acknowledge),
+            answer: self.answer.unwrap_or(d.answer),
+        }
+    }
 }
 
 /// The `[perception]` table: the same settings as `mars analyze`'s flags.
@@ -161,6 +185,8 @@ pub struct ServeConfig {
     pub llm: Option<LlmConfig>,
     /// Alert channels, contacts and the ladder's times (unchecked).
     pub alerts: crate::alerting::channels::AlertsConfig,
+    /// What viewers may do beyond looking.
+    pub viewers: crate::service::access::ViewerRights,
 }
 
 /// The embedded default database: a SQLite file in the local data folder.
@@ -276,6 +302,12 @@ pub fn resolve(cli: &FileConfig, file: &FileConfig) -> ServeConfig {
             .clone()
             .or_else(|| file.alerts.clone())
             .unwrap_or_default(),
+        viewers: cli
+            .viewers
+            .clone()
+            .or_else(|| file.viewers.clone())
+            .unwrap_or_default()
+            .rights(),
     }
 }
 
@@ -397,6 +429,18 @@ mod tests {
             resolve(&cli, &FileConfig::default()).allowed_hosts,
             ["mars.example.org"]
         );
+    }
+
+    #[test]
+    fn viewers_acknowledge_but_do_not_answer_unless_the_file_says_so() {
+        let c = resolve(&FileConfig::default(), &FileConfig::default());
+        assert!(c.viewers.acknowledge && !c.viewers.answer);
+        let file: FileConfig =
+            toml::from_str("[viewers]\nacknowledge = false\nanswer = true\n").expect("valid");
+        let c = resolve(&FileConfig::default(), &file);
+        assert!(!c.viewers.acknowledge && c.viewers.answer);
+        let e = toml::from_str::<FileConfig>("[viewers]\napprove = true\n").expect_err("unknown");
+        assert!(e.to_string().contains("approve"), "{e}");
     }
 
     #[test]

@@ -33,6 +33,8 @@ pub struct Settings {
     /// Analyses (and uploads) that may wait for a worker beyond those
     /// running; past them a request is answered 503 at once.
     pub analysis_queue: usize,
+    /// What viewers may do beyond looking.
+    pub viewers: crate::service::access::ViewerRights,
 }
 
 impl Default for Settings {
@@ -47,6 +49,7 @@ impl Default for Settings {
             allowed_hosts: Vec::new(),
             analysis_workers: crate::admission::default_analysis_workers(),
             analysis_queue: crate::admission::DEFAULT_ANALYSIS_QUEUE,
+            viewers: crate::service::access::ViewerRights::default(),
         }
     }
 }

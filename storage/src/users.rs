@@ -246,6 +246,11 @@ impl Users<'_> {
                 "a user needs at least one role".into(),
             ));
         }
+        if roles.contains(&Role::Viewer) && roles.len() > 1 {
+            return Err(AccountError::Invalid(
+                "a viewer holds no other role: a caregiver or administrator already sees what a viewer sees".into(),
+            ));
+        }
         let phc = hash_password(password)?;
         let _turn = self.write_turn().await;
         let mut tx = self.begin().await?;

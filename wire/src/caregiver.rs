@@ -36,6 +36,14 @@ pub struct SessionInfo {
     pub roles: Vec<Role>,
     /// Send in `X-CSRF-Token` on every POST, PUT and DELETE.
     pub csrf_token: String,
+    /// Whether they may acknowledge alerts: caregivers and administrators
+    /// always, viewers where the administrator allows it.
+    #[serde(default)]
+    pub may_acknowledge: bool,
+    /// Whether they may answer an analysis's coverage questions: caregivers
+    /// always, viewers where the administrator allows it.
+    #[serde(default)]
+    pub may_answer: bool,
 }
 
 impl SessionInfo {
@@ -122,7 +130,7 @@ pub struct NewUser {
     pub username: String,
     /// At least 10 characters; stored as an argon2id hash.
     pub password: String,
-    /// caregiver and/or admin.
+    /// caregiver and/or admin, or viewer alone.
     pub roles: Vec<Role>,
 }
 

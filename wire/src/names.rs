@@ -258,6 +258,10 @@ named! {
         Caregiver => "caregiver",
         /// Manages accounts and robots.
         Admin => "admin",
+        /// Family, or the person themselves: sees rooms, analyses, alerts and
+        /// robots and may press the emergency stop; acknowledges alerts and
+        /// answers coverage questions only where the administrator allows it.
+        Viewer => "viewer",
     }
 }
 

@@ -56,6 +56,7 @@ pub fn config(a: &ServeArgs) -> anyhow::Result<ServeConfig> {
         perception: None,
         llm: None,
         alerts: None,
+        viewers: None,
     };
     let mut c = crate::config::resolve(&cli, &file);
     c.perception = a.perception.over(c.perception);
@@ -160,6 +161,7 @@ pub fn serve(a: &ServeArgs) -> anyhow::Result<ExitCode> {
                 allowed_hosts: c.allowed_hosts.clone(),
                 analysis_workers: c.analysis_workers,
                 analysis_queue: c.analysis_queue,
+                viewers: c.viewers,
             },
             analyzer,
         );

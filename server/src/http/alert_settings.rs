@@ -15,7 +15,6 @@ use crate::error::AppError;
 use crate::state::AppState;
 use axum::Json;
 use axum::extract::State;
-use mars_storage::users::Role;
 use mars_wire::{
     ChannelSettings, ChannelsView, ContactMove, ContactSettings, MoveDirection, MyContact,
 };
@@ -57,7 +56,7 @@ async fn put_channel(
     who: SignedIn,
     ApiJson(body): ApiJson<ChannelSettings>,
 ) -> Result<Json<ChannelsView>, AppError> {
-    let admin = who.require(Role::Admin, "setting an alert channel")?;
+    let admin = &who.user;
     let v = dispatcher(&state)?
         .put_channel(&body, &admin.actor())
         .await?;
@@ -76,7 +75,7 @@ async fn remove_channel(
     who: SignedIn,
     ApiPath(name): ApiPath<String>,
 ) -> Result<axum::http::StatusCode, AppError> {
-    let admin = who.require(Role::Admin, "removing an alert channel")?;
+    let admin = &who.user;
     dispatcher(&state)?
         .remove_channel(&name, &admin.actor())
         .await?;
@@ -148,7 +147,7 @@ async fn move_contact(
     ApiPath(name): ApiPath<String>,
     ApiJson(body): ApiJson<ContactMove>,
 ) -> Result<Json<ChannelsView>, AppError> {
-    let admin = who.require(Role::Admin, "ordering the contacts")?;
+    let admin = &who.user;
     let v = dispatcher(&state)?
         .move_contact(&name, body.direction == MoveDirection::Up, &admin.actor())
         .await?;

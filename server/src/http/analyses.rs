@@ -24,7 +24,7 @@ use axum::response::{IntoResponse, Response};
 use mars_storage::plans::NewAnalysis;
 use mars_wire::{
     AnalysisRecord, AnalysisSummary, Corrected, CorrectionsRequest, NewAnalysisRequest, PhotoInfo,
-    ProfileKind, RerunRequest, Role, VocabularyTerm,
+    ProfileKind, RerunRequest, VocabularyTerm,
 };
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
@@ -61,7 +61,7 @@ async fn upload(
     who: SignedIn,
     req: Request,
 ) -> Result<(StatusCode, Json<PhotoInfo>), AppError> {
-    let user = who.require(Role::Caregiver, "uploading a photo")?;
+    let user = &who.user;
     // A place before the body is read: uploads read and checked at once are
     // bounded, in all and per person.
     let place = state.uploads.reserve(Asker::Person(user.id))?;
@@ -169,7 +169,7 @@ async fn create(
     who: SignedIn,
     ApiJson(req): ApiJson<NewAnalysisRequest>,
 ) -> Result<(StatusCode, Json<AnalysisRecord>), AppError> {
-    let user = who.require(Role::Caregiver, "running an analysis")?;
+    let user = &who.user;
     if req.photo.is_some() == req.scene.is_some() {
         return Err(AppError::Unprocessable(
             "give exactly one of photo and scene".into(),
@@ -247,7 +247,7 @@ async fn rerun(
     ApiPath(id): ApiPath<i64>,
     ApiJson(req): ApiJson<RerunRequest>,
 ) -> Result<(StatusCode, Json<AnalysisRecord>), AppError> {
-    let user = who.require(Role::Caregiver, "re-running an analysis")?;
+    let user = &who.user;
     let old = state.store.plans().analysis(id).await?;
     let old_person = state
         .store
@@ -321,7 +321,12 @@ async fn correct(
     ApiPath(id): ApiPath<i64>,
     ApiJson(req): ApiJson<CorrectionsRequest>,
 ) -> Result<(StatusCode, Json<Corrected>), AppError> {
-    let user = who.require(Role::Caregiver, "correcting an analysis")?;
+    let user = &who.user;
+    if let Some(why) =
+        crate::service::access::corrections_refusal(user, &req.corrections, req.remember)
+    {
+        return Err(AppError::Forbidden(why));
+    }
     let (record, changes) = apply_corrections(&state, user, id, &req).await?;
     Ok((
         StatusCode::CREATED,

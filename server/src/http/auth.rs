@@ -9,13 +9,14 @@ use super::json::ApiJson;
 use super::openapi::{BadRequest, Forbidden, Invalid, TooMany, Unauthorized, WrongType};
 pub use super::openapi::{COOKIE, CSRF_HEADER};
 use crate::error::AppError;
+use crate::service::access;
 use crate::state::AppState;
 use axum::Json;
 use axum::extract::{FromRequestParts, State};
 use axum::http::request::Parts;
 use axum::http::{HeaderMap, HeaderValue, Method, header};
 use axum::response::{IntoResponse, Response};
-use mars_storage::users::{Role, SESSION_MS, User};
+use mars_storage::users::{SESSION_MS, User};
 use mars_wire::{LoginRequest, PasswordChange, SessionInfo, SessionsEnded, SignedOut};
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
@@ -86,7 +87,10 @@ fn same(a: &str, b: &str) -> bool {
 }
 
 /// A signed-in user. On POST, PUT, PATCH and DELETE the CSRF header must
-/// match the session's token, or the request is refused with 403.
+/// match the session's token, or the request is refused with 403. The
+/// gate ([`super::gate`]) reads it once per request, before the body, and
+/// hands it to the handler.
+#[derive(Clone)]
 pub struct SignedIn {
     /// Who.
     pub user: User,
@@ -101,23 +105,9 @@ impl SignedIn {
         &self.token
     }
 
-    /// Refuses unless the user holds `role`.
-    pub fn require(&self, role: Role, to: &str) -> Result<&User, AppError> {
-        if self.user.has(role) {
-            Ok(&self.user)
-        } else {
-            Err(AppError::Forbidden(format!(
-                "{to} needs the {role} role, which {} does not have",
-                self.user.username
-            )))
-        }
-    }
-}
-
-impl FromRequestParts<AppState> for SignedIn {
-    type Rejection = AppError;
-
-    async fn from_request_parts(parts: &mut Parts, state: &AppState) -> Result<Self, AppError> {
+    /// The session of a request's head: 401 without a live one, 403 when
+    /// it changes state without the session's CSRF token.
+    pub async fn of(parts: &Parts, state: &AppState) -> Result<Self, AppError> {
         let token = session_token(&parts.headers)
             .ok_or_else(|| AppError::Unauthorized("sign in first".into()))?
             .to_owned();
@@ -140,6 +130,17 @@ impl FromRequestParts<AppState> for SignedIn {
             }
         }
         Ok(SignedIn { user, csrf, token })
+    }
+}
+
+impl FromRequestParts<AppState> for SignedIn {
+    type Rejection = AppError;
+
+    async fn from_request_parts(parts: &mut Parts, state: &AppState) -> Result<Self, AppError> {
+        match parts.extensions.remove::<SignedIn>() {
+            Some(who) => Ok(who),
+            None => SignedIn::of(parts, state).await,
+        }
     }
 }
 
@@ -189,12 +190,7 @@ async fn login(
     )
     .await?;
     let device_cookie = state.device_key.issue(&user.username);
-    let mut res = Json(SessionInfo {
-        username: user.username,
-        roles: user.roles,
-        csrf_token: session.csrf,
-    })
-    .into_response();
+    let mut res = Json(session_info(&state, user, session.csrf)).into_response();
     res.headers_mut().insert(
         header::SET_COOKIE,
         cookie(&state, &session.token, SESSION_MS / 1000)?,
@@ -230,12 +226,22 @@ async fn logout(State(state): State<AppState>, who: SignedIn) -> Result<Response
 #[utoipa::path(get, path = "/me", tag = "caregiver", security(("session" = [])),
     responses((status = 200, description = "the session", body = SessionInfo),
         (status = 401, response = Unauthorized)))]
-async fn me(who: SignedIn) -> Json<SessionInfo> {
-    Json(SessionInfo {
-        username: who.user.username,
-        roles: who.user.roles,
-        csrf_token: who.csrf,
-    })
+async fn me(State(state): State<AppState>, who: SignedIn) -> Json<SessionInfo> {
+    Json(session_info(&state, who.user, who.csrf))
+}
+
+/// The session as the pages read it: who, their roles, the CSRF token, and
+/// the rights that depend on the viewers' settings.
+fn session_info(state: &AppState, user: User, csrf_token: String) -> SessionInfo {
+    let rights = state.settings.viewers;
+    let may = |path| access::may(&user.roles, rights, &Method::POST, path);
+    SessionInfo {
+        may_acknowledge: may("/api/v1/alerts/{id}/acknowledge"),
+        may_answer: may("/api/v1/analyses/{id}/corrections"),
+        username: user.username,
+        roles: user.roles,
+        csrf_token,
+    }
 }
 
 /// Change the password (the current one is checked); every other session ends.

@@ -14,8 +14,8 @@ use axum::extract::State;
 use axum::http::StatusCode;
 use mars_storage::robots::{RobotId, RoomsRefused};
 use mars_wire::{
-    Change, NewRobot, ProfileKind, Registered, Resumed, Revoked, RobotInfo, RobotRooms, Role,
-    Service, Stopped,
+    Change, NewRobot, ProfileKind, Registered, Resumed, Revoked, RobotInfo, RobotRooms, Service,
+    Stopped,
 };
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
@@ -62,7 +62,7 @@ async fn register(
     who: SignedIn,
     ApiJson(req): ApiJson<NewRobot>,
 ) -> Result<(StatusCode, Json<Registered>), AppError> {
-    let admin = who.require(Role::Admin, "registering a robot")?;
+    let admin = &who.user;
     let name = req.name.trim();
     if name.is_empty() || name.len() > 100 {
         return Err(AppError::Unprocessable(
@@ -137,7 +137,7 @@ async fn resume(
     who: SignedIn,
     ApiPath(id): ApiPath<i64>,
 ) -> Result<Json<Resumed>, AppError> {
-    let user = who.require(Role::Caregiver, "resuming a robot")?;
+    let user = &who.user;
     if !state
         .store
         .robots()
@@ -186,7 +186,7 @@ async fn set_service(
     id: i64,
     in_service: bool,
 ) -> Result<Json<Service>, AppError> {
-    let user = who.require(Role::Caregiver, "changing a robot's service")?;
+    let user = &who.user;
     if !state
         .store
         .robots()
@@ -214,7 +214,7 @@ async fn rotate(
     who: SignedIn,
     ApiPath(id): ApiPath<i64>,
 ) -> Result<Json<Registered>, AppError> {
-    let admin = who.require(Role::Admin, "rotating a robot's token")?;
+    let admin = &who.user;
     let (name, token) = state
         .store
         .robots()
@@ -239,7 +239,7 @@ async fn revoke(
     who: SignedIn,
     ApiPath(id): ApiPath<i64>,
 ) -> Result<Json<Revoked>, AppError> {
-    let admin = who.require(Role::Admin, "revoking a robot's token")?;
+    let admin = &who.user;
     if !state
         .store
         .robots()
@@ -266,7 +266,7 @@ async fn set_rooms(
     ApiPath(id): ApiPath<i64>,
     ApiJson(req): ApiJson<RobotRooms>,
 ) -> Result<Json<RobotRooms>, AppError> {
-    let admin = who.require(Role::Admin, "assigning a robot's rooms")?;
+    let admin = &who.user;
     let rooms = match state
         .store
         .robots()

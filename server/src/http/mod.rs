@@ -11,6 +11,7 @@ pub mod auth;
 pub mod device;
 pub mod fleet;
 pub mod forms;
+pub mod gate;
 pub mod guard;
 pub mod json;
 pub mod listen;

@@ -2,7 +2,8 @@
 //! utoipa from the routes themselves (every API route is registered through
 //! `utoipa_axum::routes!`, which documents it where it routes it) and from
 //! the `mars-wire` bodies. What no type says is added here: the security
-//! schemes, and the examples of robot commands, which are the commands of
+//! schemes, who may call each operation (`x-access`, from
+//! [`crate::service::access::RULES`]), and the examples of robot commands, which are the commands of
 //! the doorway fixture's approved plan made by the real planner at first
 //! request, so they cannot drift from the wire format a ROS 2 bridge maps.
 
@@ -93,6 +94,23 @@ error_responses! {
 pub(crate) fn complete(mut doc: Value) -> Value {
     doc["info"] = json!({ "title": "MARS API", "version": "1",
         "description": "The caregiver API (session cookie + X-CSRF-Token on every POST/PUT) and the robot API (bearer token). Errors are {\"error\": \"...\"}. Robot commands use frame \"mars_floor\" (metres, x/y on the floor, yaw in radians), or the map frame a robot's observation named when the plan rests on one: paths have the shape of nav_msgs/Path (header.frame_id, header.stamp_s, poses), zones the polygons Nav2's keepout and speed filters take, targets the class/score/box of a vision_msgs detection." });
+    if let Some(paths) = doc["paths"].as_object_mut() {
+        for (path, ops) in paths.iter_mut() {
+            let Some(ops) = ops.as_object_mut() else {
+                continue;
+            };
+            for (method, op) in ops.iter_mut() {
+                let rule = axum::http::Method::from_bytes(method.to_ascii_uppercase().as_bytes())
+                    .ok()
+                    .and_then(|m| crate::service::access::rule(&m, path));
+                op["x-access"] = match rule {
+                    Some(r) => r.access.describe(),
+                    None => "nobody: this route has no access rule".into(),
+                }
+                .into();
+            }
+        }
+    }
     let components = &mut doc["components"];
     components["securitySchemes"] = json!({
         "robotToken": { "type": "http", "scheme": "bearer", "description": "the token shown once at registration" },

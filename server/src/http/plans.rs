@@ -11,7 +11,7 @@ use crate::service::plans::{self as service, view};
 use crate::state::AppState;
 use axum::Json;
 use axum::extract::State;
-use mars_wire::{ApproveRequest, PlanView, RejectRequest, Role};
+use mars_wire::{ApproveRequest, PlanView, RejectRequest};
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
@@ -54,7 +54,7 @@ async fn approve(
     ApiPath(id): ApiPath<String>,
     ApiJson(req): ApiJson<ApproveRequest>,
 ) -> Result<Json<PlanView>, AppError> {
-    let user = who.require(Role::Caregiver, "approving a plan")?;
+    let user = &who.user;
     service::approve(&state, &id, &req, &user.actor()).await?;
     Ok(Json(view(&state, &id).await?))
 }
@@ -73,7 +73,7 @@ async fn reject(
     ApiPath(id): ApiPath<String>,
     ApiJson(req): ApiJson<RejectRequest>,
 ) -> Result<Json<PlanView>, AppError> {
-    let user = who.require(Role::Caregiver, "rejecting a plan")?;
+    let user = &who.user;
     service::reject(&state, &id, &req.comment, &user.actor()).await?;
     Ok(Json(view(&state, &id).await?))
 }
@@ -89,7 +89,7 @@ async fn cancel(
     who: SignedIn,
     ApiPath(id): ApiPath<String>,
 ) -> Result<Json<PlanView>, AppError> {
-    let user = who.require(Role::Caregiver, "cancelling a plan")?;
+    let user = &who.user;
     service::cancel(&state, &id, &user.actor()).await?;
     Ok(Json(view(&state, &id).await?))
 }
@@ -130,14 +130,7 @@ async fn resolve(
     id: &str,
     retry: bool,
 ) -> Result<Json<PlanView>, AppError> {
-    let user = who.require(
-        Role::Caregiver,
-        if retry {
-            "retrying a failed command"
-        } else {
-            "skipping a failed command"
-        },
-    )?;
+    let user = &who.user;
     service::resolve(state, id, retry, &user.actor()).await?;
     Ok(Json(view(state, id).await?))
 }

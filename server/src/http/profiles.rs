@@ -11,7 +11,7 @@ use crate::state::AppState;
 use axum::Json;
 use axum::extract::State;
 use axum::http::StatusCode;
-use mars_wire::{NewProfile, ProfileBody, ProfileUpdate, ProfileVersion, Role};
+use mars_wire::{NewProfile, ProfileBody, ProfileUpdate, ProfileVersion};
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
@@ -46,7 +46,7 @@ async fn create(
     who: SignedIn,
     ApiJson(p): ApiJson<NewProfile>,
 ) -> Result<(StatusCode, Json<ProfileVersion>), AppError> {
-    let user = who.require(Role::Caregiver, "creating a profile")?;
+    let user = &who.user;
     bounded("name", &p.name, MAX_NAME_CHARS)?;
     let body = ProfileBody::parse(p.kind, &p.body)
         .map_err(|e| AppError::Unprocessable(format!("invalid profile body: {e}")))?;
@@ -85,7 +85,7 @@ async fn update(
     ApiPath(id): ApiPath<i64>,
     ApiJson(p): ApiJson<ProfileUpdate>,
 ) -> Result<Json<ProfileVersion>, AppError> {
-    let user = who.require(Role::Caregiver, "changing a profile")?;
+    let user = &who.user;
     let kind = state.store.profiles().latest_profile(id).await?.kind;
     let body = ProfileBody::parse(kind, &p.body)
         .map_err(|e| AppError::Unprocessable(format!("invalid profile body: {e}")))?;

@@ -12,7 +12,6 @@ use crate::state::AppState;
 use axum::Json;
 use axum::extract::{Query, State};
 use mars_storage::alerts::AlertError;
-use mars_storage::users::Role;
 use mars_wire::{
     AcknowledgeRequest, AlertDetail, AlertQuery, AlertRecord, AnalysisAlerts, AuditEntry,
     AuditQuery, ChannelTest, ChannelsView, ResolveRequest,
@@ -40,9 +39,8 @@ async fn analysis_alerts(
         (status = 401, response = Unauthorized), (status = 403, response = Forbidden)))]
 async fn channels(
     State(state): State<AppState>,
-    who: SignedIn,
+    _who: SignedIn,
 ) -> Result<Json<ChannelsView>, AppError> {
-    who.require(Role::Admin, "seeing the alert channels")?;
     Ok(Json(alerts::channels(&state).await?))
 }
 
@@ -56,7 +54,7 @@ async fn test_channel(
     who: SignedIn,
     ApiPath(name): ApiPath<String>,
 ) -> Result<Json<ChannelTest>, AppError> {
-    let admin = who.require(Role::Admin, "testing an alert channel")?;
+    let admin = &who.user;
     alerts::test_channel(&state, &name, &admin.actor())
         .await?
         .map(Json)

@@ -11,7 +11,7 @@ use crate::state::AppState;
 use axum::Json;
 use axum::extract::State;
 use axum::http::StatusCode;
-use mars_wire::{NewFactsRequest, NewRoomRequest, Role, RoomDetail, RoomInfo, RoomSummary};
+use mars_wire::{NewFactsRequest, NewRoomRequest, RoomDetail, RoomInfo, RoomSummary};
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
@@ -50,7 +50,7 @@ async fn create(
     who: SignedIn,
     ApiJson(req): ApiJson<NewRoomRequest>,
 ) -> Result<(StatusCode, Json<RoomInfo>), AppError> {
-    let user = who.require(Role::Caregiver, "making a room")?;
+    let user = &who.user;
     Ok((
         StatusCode::CREATED,
         Json(
@@ -90,7 +90,7 @@ async fn add_facts(
     ApiPath(id): ApiPath<i64>,
     ApiJson(req): ApiJson<NewFactsRequest>,
 ) -> Result<(StatusCode, Json<RoomDetail>), AppError> {
-    let user = who.require(Role::Caregiver, "adding room facts")?;
+    let user = &who.user;
     if req.facts.is_empty() || req.facts.len() > MAX_FACTS_PER_REQUEST {
         return Err(AppError::Unprocessable(format!(
             "between 1 and {MAX_FACTS_PER_REQUEST} facts are accepted, got {}",
@@ -189,7 +189,7 @@ async fn remove_fact(
     who: SignedIn,
     ApiPath((id, fact)): ApiPath<(i64, i64)>,
 ) -> Result<Json<RoomDetail>, AppError> {
-    let user = who.require(Role::Caregiver, "removing a room fact")?;
+    let user = &who.user;
     state
         .store
         .rooms()

@@ -71,6 +71,10 @@ pub(crate) fn api_routes() -> OpenApiRouter<AppState> {
 pub(crate) fn api(state: AppState) -> Router {
     let (routes, _doc) = api_routes().split_for_parts();
     routes
+        .layer(axum::middleware::from_fn_with_state(
+            state.clone(),
+            super::gate::gate,
+        ))
         .merge(ack::routes().layer(limit(MAX_ROBOT_BODY_BYTES)))
         .with_state(state)
 }

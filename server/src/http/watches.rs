@@ -13,7 +13,7 @@ use crate::watching::setup::WatchError;
 use axum::Json;
 use axum::extract::State;
 use axum::http::StatusCode;
-use mars_wire::{NewWatch, Role, WatchView};
+use mars_wire::{NewWatch, WatchView};
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
@@ -77,7 +77,7 @@ async fn add(
     ApiPath(id): ApiPath<i64>,
     ApiJson(req): ApiJson<NewWatch>,
 ) -> Result<(StatusCode, Json<WatchView>), AppError> {
-    let user = who.require(Role::Caregiver, "watching a room")?;
+    let user = &who.user;
     let w = watches::add(&state, id, &req, &user.actor()).await?;
     Ok((StatusCode::CREATED, Json(w)))
 }
@@ -93,7 +93,7 @@ async fn look(
     who: SignedIn,
     ApiPath(id): ApiPath<i64>,
 ) -> Result<Json<WatchView>, AppError> {
-    let user = who.require(Role::Caregiver, "asking a watch to look")?;
+    let user = &who.user;
     Ok(Json(watches::look(&state, id, &user.actor()).await?))
 }
 
@@ -108,7 +108,7 @@ async fn remove(
     who: SignedIn,
     ApiPath(id): ApiPath<i64>,
 ) -> Result<StatusCode, AppError> {
-    let user = who.require(Role::Caregiver, "ending a watch")?;
+    let user = &who.user;
     watches::remove(&state, id, &user.actor()).await?;
     Ok(StatusCode::NO_CONTENT)
 }

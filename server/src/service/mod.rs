@@ -4,6 +4,7 @@
 //! sent, which robots to wake, which changes to announce), over plain
 //! storage calls. Handlers read as extractor, then service, then response.
 
+pub mod access;
 pub mod accounts;
 pub mod agents;
 pub mod alerts;

@@ -132,13 +132,13 @@ fn contact(name: &str, channel: &str, quiet: Option<String>) -> ContactConfig {
     }
 }
 
-async fn make_room(c: &Client, name: &str) -> i64 {
+pub(crate) async fn make_room(c: &Client, name: &str) -> i64 {
     let r = c.post("/api/v1/rooms", json!({ "name": name })).await;
     assert_eq!(r.status, StatusCode::CREATED, "{}", r.json);
     r.json["id"].as_i64().expect("id")
 }
 
-async fn analyse_in(c: &Client, scene: &str, room: i64) -> i64 {
+pub(crate) async fn analyse_in(c: &Client, scene: &str, room: i64) -> i64 {
     let r = c
         .post(
             "/api/v1/analyses",
@@ -149,7 +149,7 @@ async fn analyse_in(c: &Client, scene: &str, room: i64) -> i64 {
     r.json["id"].as_i64().expect("id")
 }
 
-fn people_alerts(list: &Value, room: i64) -> Vec<Value> {
+pub(crate) fn people_alerts(list: &Value, room: i64) -> Vec<Value> {
     list.as_array()
         .expect("alerts")
         .iter()

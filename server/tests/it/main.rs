@@ -9,6 +9,7 @@
 #[path = "../../../tests/support/skip.rs"]
 mod skip;
 
+mod access;
 mod alerts;
 mod backlog;
 mod caregiver_api;
