@@ -6,7 +6,7 @@ use crate::api;
 use crate::components::{Back, Csrf, signed_in};
 use crate::model::{
     AlertDetail, AlertLevel, AlertRecord, AlertState, ChannelKind, ChannelSettings, ChannelsView,
-    ContactView, MyContact, utc,
+    ContactView, MyContact, Role, utc,
 };
 use crate::pages::home::subject_link;
 use leptos::prelude::*;
@@ -121,7 +121,7 @@ pub fn AlertPage() -> impl IntoView {
                         </dd>
                     })}
                 </dl>
-                {open.then(|| view! {
+                {(open && me.may_acknowledge).then(|| view! {
                     <form method="post" action=format!("/ui/alerts/{}/acknowledge", a.id) class="stack">
                         <Csrf me=me.clone()/>
                         <Back/>
@@ -130,7 +130,7 @@ pub fn AlertPage() -> impl IntoView {
                         <button type="submit">"Acknowledge: I am taking care of it"</button>
                     </form>
                 })}
-                {(!ended).then(|| view! {
+                {(!ended && (me.has(Role::Caregiver) || me.has(Role::Admin))).then(|| view! {
                     <form method="post" action=format!("/ui/alerts/{}/resolve", a.id) class="stack">
                         <Csrf me=me.clone()/>
                         <Back/>

@@ -161,7 +161,7 @@ fn AnalysisView(
                 <RiskList rows/>
             </section>
         </div>
-        <CoverageCard me=me.clone() id=a.id room coverage can_correct/>
+        <CoverageCard me=me.clone() id=a.id room coverage can_answer=me.may_answer can_correct/>
         <Decision me=me.clone() plan robots unresolved/>
         {can_correct.then(|| view! { <CorrectCard me=me.clone() id=a.id room scene=report.scene.clone() marks/> })}
         {room_card}

@@ -91,9 +91,12 @@ pub fn CoverageCard(
     room: bool,
     /// The analysis's coverage.
     coverage: Coverage,
-    /// Whether the user may correct.
+    /// Whether the user may answer the questions.
+    can_answer: bool,
+    /// Whether the user may correct (and so keep answers for the room).
     can_correct: bool,
 ) -> impl IntoView {
+    let room = room && can_correct;
     let (unchecked, checked): (Vec<_>, Vec<_>) = coverage
         .families
         .iter()
@@ -123,7 +126,7 @@ pub fn CoverageCard(
                                     {c.can_be_high.then_some(" (can be High)")}
                                     ": " {c.detail.clone()} ". "
                                     <span class="question">{c.question.clone()}</span>
-                                    {can_correct.then(|| view! {
+                                    {can_answer.then(|| view! {
                                         <CorrectForm me=me.clone() id kind="answer" remember=room class="answer" label=format!("Answer: {}", c.family)>
                                             <input type="hidden" name="family" value=slug/>
                                             {yes.then(|| view! { <button type="submit" name="present" value="yes">"Yes, there is"</button> })}

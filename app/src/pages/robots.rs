@@ -176,6 +176,7 @@ fn RobotCard(
     rooms: Vec<(i64, String)>,
 ) -> impl IntoView {
     let stopped = robot.stopped_ms;
+    let caregiver = me.has(Role::Caregiver);
     view! {
         <article class="card robot" class:stopped=stopped.is_some() aria-labelledby=format!("robot-{}", robot.id)>
             <h2 id=format!("robot-{}", robot.id)>{format!("{} (robot {})", robot.name, robot.id)}</h2>
@@ -208,7 +209,7 @@ fn RobotCard(
                 }.into_any(),
                 None => view! { <p>"No robot profile assigned: plans for any robot profile are accepted."</p> }.into_any(),
             }}
-            {match robot.out_of_service_ms {
+            {caregiver.then(|| match robot.out_of_service_ms {
                 None => view! {
                     <form method="post" action=format!("/ui/robots/{}/out-of-service", robot.id)>
                         <Csrf me=me.clone()/>
@@ -223,7 +224,7 @@ fn RobotCard(
                         <button type="submit">{format!("Put {} back in service", robot.name)}</button>
                     </form>
                 }.into_any(),
-            }}
+            })}
             {match stopped {
                 None => view! {
                     <form method="post" action=format!("/ui/robots/{}/stop", robot.id)>
@@ -231,6 +232,9 @@ fn RobotCard(
                         <Back/>
                         <button type="submit" class="stop">{format!("Emergency stop {}", robot.name)}</button>
                     </form>
+                }.into_any(),
+                Some(_) if !caregiver => view! {
+                    <p class="hint">"Stopped: a caregiver resumes it."</p>
                 }.into_any(),
                 Some(_) => view! {
                     <form method="post" action=format!("/ui/robots/{}/resume", robot.id)>

@@ -135,13 +135,18 @@ async fn create_analysis(app: &axum::Router, cookie: &str, csrf: &str, scene: &V
 }
 
 async fn sign_in(app: &axum::Router) -> (String, String) {
+    sign_in_as(app, "carol").await
+}
+
+/// Signs `username` in through the form: the session cookie and CSRF token.
+async fn sign_in_as(app: &axum::Router, username: &str) -> (String, String) {
     let r = send(
         app,
         form(
             "/ui/auth/login",
             None,
             &[
-                ("username", "carol"),
+                ("username", username),
                 ("password", PASSWORD),
                 ("back", "/sign-in"),
             ],
@@ -1476,6 +1481,193 @@ async fn a_room_is_watched_from_its_card_on_the_home_page() {
                 .await
                 .expect("watches")
                 .is_empty(),
+            "{name}"
+        );
+    }
+}
+
+#[tokio::test]
+async fn a_viewer_sees_the_pages_without_the_controls_they_may_not_use() {
+    for (name, store) in common::stores().await {
+        let app = app_with_user(&store).await;
+        store
+            .users()
+            .create_user("vera", PASSWORD, &[Role::Viewer], &Actor::from("test"))
+            .await
+            .expect("viewer");
+        let root = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target/site");
+        let answering = site(
+            AppState::new(
+                store.clone(),
+                Settings {
+                    viewers: mars_server::service::access::ViewerRights {
+                        acknowledge: true,
+                        answer: true,
+                    },
+                    ..Settings::default()
+                },
+            ),
+            &root,
+        );
+        let (carol, carol_csrf) = sign_in(&app).await;
+        let (vera, vera_csrf) = sign_in_as(&app, "vera").await;
+        let scene: Value = serde_json::from_str(include_str!(
+            "../../../tests/fixtures/person-lying-on-floor.json"
+        ))
+        .expect("fixture");
+        let fall = create_analysis(&app, &carol, &carol_csrf, &scene).await;
+        // A photo's scene in a room, with questions MARS could not settle.
+        let post = |uri: &str, body: Value| {
+            Request::post(uri)
+                .header(header::COOKIE, &carol)
+                .header("x-csrf-token", &carol_csrf)
+                .header(header::CONTENT_TYPE, "application/json")
+                .body(Body::from(body.to_string()))
+                .expect("request")
+        };
+        let room = send(&app, post("/api/v1/rooms", json!({ "name": "hall" }))).await;
+        assert_eq!(room.status, StatusCode::CREATED, "{name}: {}", room.body);
+        let room = serde_json::from_str::<Value>(&room.body).expect("json")["id"].clone();
+        let scene = json!({
+            "image": {"width_px": 640, "height_px": 480},
+            "objects": [
+                {"id": "knife-1", "category": "sharp", "label": "knife", "confidence": 0.6, "box_px": [100, 50, 120, 200]}
+            ],
+            "sensing": {"signals": [{"kind": "object_detector", "name": "yolov3-tiny (COCO-80)"}]}
+        });
+        let made = send(
+            &app,
+            post(
+                "/api/v1/analyses",
+                json!({ "scene": scene, "room_id": room }),
+            ),
+        )
+        .await;
+        assert_eq!(made.status, StatusCode::CREATED, "{name}: {}", made.body);
+        let analysis = serde_json::from_str::<Value>(&made.body).expect("json")["id"]
+            .as_i64()
+            .expect("id");
+        let answer = r#"name="kind" value="answer""#;
+        let remember = r#"name="remember""#;
+
+        // The caregiver's page has the decision and every correction.
+        let page = send(&app, get(&format!("/analyses/{analysis}"), Some(&carol))).await;
+        for needle in [
+            "Approve and send to the robot",
+            answer,
+            r#"value="dismiss""#,
+            remember,
+        ] {
+            assert!(
+                page.body.contains(needle),
+                "{name}: the caregiver's page lacks {needle:?}"
+            );
+        }
+        // The viewer's shows the analysis and none of them.
+        let page = send(&app, get(&format!("/analyses/{analysis}"), Some(&vera))).await;
+        assert_eq!(page.status, StatusCode::OK, "{name}");
+        assert!(page.body.contains("Ranked risks"), "{name}");
+        for needle in [
+            "Approve and send to the robot",
+            "Reject",
+            answer,
+            r#"value="dismiss""#,
+        ] {
+            assert!(
+                !page.body.contains(needle),
+                "{name}: the viewer's page offers {needle:?}"
+            );
+        }
+        // Where viewers may answer, the answers are there, for this
+        // analysis only.
+        let page = send(
+            &answering,
+            get(&format!("/analyses/{analysis}"), Some(&vera)),
+        )
+        .await;
+        assert!(page.body.contains(answer), "{name}");
+        assert!(
+            !page.body.contains(remember),
+            "{name}: a viewer's answer is kept for the room"
+        );
+        assert!(!page.body.contains(r#"value="dismiss""#), "{name}");
+
+        // The alert: taken on, not resolved.
+        let id = store
+            .alerts()
+            .active_alerts()
+            .await
+            .expect("alerts")
+            .into_iter()
+            .find(|a| a.family.as_deref() == Some("people"))
+            .expect("the fall's alert")
+            .id;
+        let page = send(&app, get(&format!("/analyses/{fall}"), Some(&vera))).await;
+        assert!(
+            page.body
+                .contains("Alerts, and what left this machine for them"),
+            "{name}"
+        );
+        assert!(
+            !page.body.contains("Approve and send to the robot"),
+            "{name}"
+        );
+        let page = send(&app, get(&format!("/alerts/{id}"), Some(&vera))).await;
+        assert!(
+            page.body.contains(&format!("/ui/alerts/{id}/acknowledge")),
+            "{name}"
+        );
+        assert!(
+            !page.body.contains(&format!("/ui/alerts/{id}/resolve")),
+            "{name}"
+        );
+        let page = send(&app, get(&format!("/alerts/{id}"), Some(&carol))).await;
+        assert!(
+            page.body.contains(&format!("/ui/alerts/{id}/resolve")),
+            "{name}"
+        );
+
+        // The robot: stopped by the viewer, resumed only by a caregiver.
+        let (robot, _) = store.robots().register_robot("rosie").await.expect("robot");
+        let robot = robot.0;
+        let page = send(&app, get("/robots", Some(&vera))).await;
+        assert!(
+            page.body.contains(&format!("/ui/robots/{robot}/stop")),
+            "{name}"
+        );
+        assert!(
+            !page
+                .body
+                .contains(&format!("/ui/robots/{robot}/out-of-service")),
+            "{name}"
+        );
+        let r = send(
+            &app,
+            form(
+                &format!("/ui/robots/{robot}/stop"),
+                Some(&vera),
+                &[("csrf", &vera_csrf), ("back", "/robots")],
+            ),
+        )
+        .await;
+        assert_eq!(r.status, StatusCode::SEE_OTHER, "{name}: {}", r.body);
+        assert!(
+            param(&r.location, "error").is_none(),
+            "{name}: {}",
+            r.location
+        );
+        let page = send(&app, get("/robots", Some(&vera))).await;
+        assert!(
+            page.body.contains("Stopped: a caregiver resumes it."),
+            "{name}"
+        );
+        assert!(
+            !page.body.contains(&format!("/ui/robots/{robot}/resume")),
+            "{name}"
+        );
+        let page = send(&app, get("/robots", Some(&carol))).await;
+        assert!(
+            page.body.contains(&format!("/ui/robots/{robot}/resume")),
             "{name}"
         );
     }
