@@ -55,6 +55,28 @@ pub struct FileConfig {
     pub alerts: Option<crate::alerting::channels::AlertsConfig>,
     /// What viewers may do beyond looking (`[viewers]` table).
     pub viewers: Option<ViewersConfig>,
+    /// How long photos are kept (`[retention]` table).
+    pub retention: Option<RetentionConfig>,
+}
+
+/// The `[retention]` table: how long photos of the home are kept.
+#[derive(Debug, Default, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RetentionConfig {
+    /// Days a photo is kept after it was stored (default 30; 0 keeps them).
+    pub photos_days: Option<u32>,
+}
+
+impl RetentionConfig {
+    /// The retention, defaults filled in.
+    pub fn retention(&self) -> crate::service::retention::Retention {
+        let days = self
+            .photos_days
+            .unwrap_or(crate::service::retention::DEFAULT_PHOTOS_DAYS);
+        crate::service::retention::Retention {
+            photos_days: (days > 0).then_some(days),
+        }
+    }
 }
 
 /// The `[viewers]` table: what family members and the person themselves
@@ -187,6 +209,8 @@ pub struct ServeConfig {
     pub alerts: crate::alerting::channels::AlertsConfig,
     /// What viewers may do beyond looking.
     pub viewers: crate::service::access::ViewerRights,
+    /// How long photos are kept.
+    pub retention: crate::service::retention::Retention,
 }
 
 /// The embedded default database: a SQLite file in the local data folder.
@@ -308,6 +332,12 @@ pub fn resolve(cli: &FileConfig, file: &FileConfig) -> ServeConfig {
             .or_else(|| file.viewers.clone())
             .unwrap_or_default()
             .rights(),
+        retention: cli
+            .retention
+            .clone()
+            .or_else(|| file.retention.clone())
+            .unwrap_or_default()
+            .retention(),
     }
 }
 
@@ -441,6 +471,24 @@ mod tests {
         assert!(!c.viewers.acknowledge && c.viewers.answer);
         let e = toml::from_str::<FileConfig>("[viewers]\napprove = true\n").expect_err("unknown");
         assert!(e.to_string().contains("approve"), "{e}");
+    }
+
+    #[test]
+    fn photos_are_kept_thirty_days_unless_the_file_says_otherwise() {
+        let c = resolve(&FileConfig::default(), &FileConfig::default());
+        assert_eq!(c.retention.photos_days, Some(30));
+        let file: FileConfig = toml::from_str("[retention]\nphotos_days = 7\n").expect("valid");
+        assert_eq!(
+            resolve(&FileConfig::default(), &file).retention.photos_days,
+            Some(7)
+        );
+        let file: FileConfig = toml::from_str("[retention]\nphotos_days = 0\n").expect("valid");
+        assert_eq!(
+            resolve(&FileConfig::default(), &file).retention.photos_days,
+            None
+        );
+        let e = toml::from_str::<FileConfig>("[retention]\naudit_days = 1\n").expect_err("unknown");
+        assert!(e.to_string().contains("audit_days"), "{e}");
     }
 
     #[test]

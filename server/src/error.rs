@@ -22,6 +22,9 @@ pub enum AppError {
     /// Not there, or not yours (404).
     #[error("{0}")]
     NotFound(String),
+    /// Was there and was removed, as retention removes photos (410).
+    #[error("{0}")]
+    Gone(String),
     /// Conflicts with the current state: a stale lease, a second approval (409).
     #[error("{0}")]
     Conflict(String),
@@ -166,6 +169,7 @@ impl AppError {
             AppError::Unauthorized(_) => StatusCode::UNAUTHORIZED,
             AppError::Forbidden(_) => StatusCode::FORBIDDEN,
             AppError::NotFound(_) => StatusCode::NOT_FOUND,
+            AppError::Gone(_) => StatusCode::GONE,
             AppError::Conflict(_) => StatusCode::CONFLICT,
             AppError::Locked(_) => StatusCode::LOCKED,
             AppError::BadRequest(_) => StatusCode::BAD_REQUEST,

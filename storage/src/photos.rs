@@ -3,7 +3,8 @@
 //! twice is stored once. Only whole, decodable JPEG, PNG and WebP files
 //! within the limits of `perception::image_input` get here.
 
-use super::{StoreError, now_ms};
+use super::{StoreError, audit, now_ms};
+use mars_wire::{Actor, Subject};
 use sha2::{Digest, Sha256};
 
 pub use mars_wire::PhotoInfo;
@@ -30,8 +31,11 @@ impl Photos<'_> {
     ) -> Result<PhotoInfo, StoreError> {
         let hash = content_hash(bytes);
         sqlx::query(
+            // The same bytes again bring back a photo retention removed.
             "INSERT INTO photos (hash, content_type, width_px, height_px, size_bytes, bytes, created_ms)
-             VALUES ($1, $2, $3, $4, $5, $6, $7) ON CONFLICT (hash) DO NOTHING",
+             VALUES ($1, $2, $3, $4, $5, $6, $7)
+             ON CONFLICT (hash) DO UPDATE SET bytes = excluded.bytes, created_ms = excluded.created_ms, removed_ms = NULL
+             WHERE photos.removed_ms IS NOT NULL",
         )
         .bind(&hash)
         .bind(content_type)
@@ -56,7 +60,7 @@ impl Photos<'_> {
     #[tracing::instrument(name = "storage.photo_info", level = "debug", skip_all, fields(photo = hash))]
     pub async fn photo_info(self, hash: &str) -> Result<Option<PhotoInfo>, StoreError> {
         let row: Option<(String, i64, i64, i64)> = sqlx::query_as(
-            "SELECT content_type, width_px, height_px, size_bytes FROM photos WHERE hash = $1",
+            "SELECT content_type, width_px, height_px, size_bytes FROM photos WHERE hash = $1 AND removed_ms IS NULL",
         )
         .bind(hash)
         .fetch_optional(self.pool())
@@ -83,7 +87,7 @@ impl Photos<'_> {
     ) -> Result<Option<Vec<u8>>, StoreError> {
         // SQL counts from 1; both engines take a blob's substr.
         let row: Option<(Vec<u8>,)> = sqlx::query_as(
-            "SELECT substr(bytes, CAST($2 AS INTEGER), CAST($3 AS INTEGER)) FROM photos WHERE hash = $1",
+            "SELECT substr(bytes, CAST($2 AS INTEGER), CAST($3 AS INTEGER)) FROM photos WHERE hash = $1 AND removed_ms IS NULL",
         )
         .bind(hash)
         .bind(i64::from(offset) + 1)
@@ -96,11 +100,66 @@ impl Photos<'_> {
     /// A stored photo's bytes and type.
     #[tracing::instrument(name = "storage.photo_bytes", level = "debug", skip_all, fields(photo = hash))]
     pub async fn photo_bytes(self, hash: &str) -> Result<Option<(String, Vec<u8>)>, StoreError> {
-        Ok(
-            sqlx::query_as("SELECT content_type, bytes FROM photos WHERE hash = $1")
+        Ok(sqlx::query_as(
+            "SELECT content_type, bytes FROM photos WHERE hash = $1 AND removed_ms IS NULL",
+        )
+        .bind(hash)
+        .fetch_optional(self.pool())
+        .await?)
+    }
+
+    /// When retention removed the photo `hash`, if it did.
+    #[tracing::instrument(name = "storage.photo_removed", level = "debug", skip_all, fields(photo = hash))]
+    pub async fn removed_ms(self, hash: &str) -> Result<Option<i64>, StoreError> {
+        let row: Option<(Option<i64>,)> =
+            sqlx::query_as("SELECT removed_ms FROM photos WHERE hash = $1")
                 .bind(hash)
                 .fetch_optional(self.pool())
-                .await?,
+                .await?;
+        Ok(row.and_then(|(at,)| at))
+    }
+
+    /// Removes the bytes of every photo and depth map stored before
+    /// `before_ms`, at `now_ms`, keeping their rows, and audits what went
+    /// (how many, their hashes, never their content) as `actor` under
+    /// `why`. Returns the hashes removed, oldest first.
+    #[tracing::instrument(name = "storage.remove_photos_before", level = "debug", skip_all)]
+    pub async fn remove_photos_before(
+        self,
+        before_ms: i64,
+        now_ms: i64,
+        actor: &Actor,
+        why: &str,
+    ) -> Result<Vec<String>, StoreError> {
+        let _turn = self.write_turn().await;
+        let mut tx = self.begin().await?;
+        let gone: Vec<(String,)> = sqlx::query_as(
+            "SELECT hash FROM photos WHERE removed_ms IS NULL AND created_ms < $1 ORDER BY created_ms, hash",
         )
+        .bind(before_ms)
+        .fetch_all(&mut *tx)
+        .await?;
+        let gone: Vec<String> = gone.into_iter().map(|(h,)| h).collect();
+        if gone.is_empty() {
+            return Ok(gone);
+        }
+        sqlx::query(
+            "UPDATE photos SET bytes = $1, removed_ms = $2 WHERE removed_ms IS NULL AND created_ms < $3",
+        )
+        .bind(Vec::<u8>::new())
+        .bind(now_ms)
+        .bind(before_ms)
+        .execute(&mut *tx)
+        .await?;
+        audit(
+            &mut *tx,
+            actor,
+            "photos_removed",
+            &Subject::Other("photos".into()),
+            &format!("{} photo(s) {why}: {}", gone.len(), gone.join(", ")),
+        )
+        .await?;
+        tx.commit().await?;
+        Ok(gone)
     }
 }

@@ -571,9 +571,11 @@ impl Plans<'_> {
             String,
             Option<String>,
             Option<i64>,
+            Option<i64>,
         );
         let row: Option<Row> = sqlx::query_as(
-            "SELECT created_ms, created_by, parent_id, root_id, photo_hash, profile_version_id, robot_version_id, report, depth_hash, room_id
+            "SELECT created_ms, created_by, parent_id, root_id, photo_hash, profile_version_id, robot_version_id, report, depth_hash, room_id,
+                (SELECT removed_ms FROM photos WHERE photos.hash = analyses.photo_hash)
              FROM analyses WHERE id = $1",
         )
         .bind(id)
@@ -589,6 +591,7 @@ impl Plans<'_> {
             parent_id: r.2,
             root_id: r.3.unwrap_or(id),
             photo_hash: r.4,
+            photo_removed_ms: r.10,
             depth_hash: r.8,
             profile_version_id: r.5,
             robot_version_id: r.6,

@@ -328,6 +328,11 @@ const V13: &[&str] = &[
         SELECT robots.id, rooms.id, 0, 'upgrade: every robot kept every room' FROM robots CROSS JOIN rooms",
 ];
 
+/// When a photo's bytes were removed under the retention setting; its row
+/// (hash, type, size) stays, so the analyses that name it keep their
+/// scene and risks and can say the photo is gone.
+const V14: &[&str] = &["ALTER TABLE photos ADD COLUMN removed_ms BIGINT"];
+
 /// The migrations in order, each applied once (recorded in `mars_migrations`).
 pub fn migrations(b: Backend) -> Vec<Vec<String>> {
     let (id, blob) = match b {
@@ -341,7 +346,7 @@ pub fn migrations(b: Backend) -> Vec<Vec<String>> {
         Backend::Sqlite => (&[], V8, &[]),
         Backend::Postgres => (V7_POSTGRES, V8_POSTGRES, V9_POSTGRES),
     };
-    [V1, V2, V3, V4, V5, V6, v7, v8, v9, V10, V11, V12, V13]
+    [V1, V2, V3, V4, V5, V6, v7, v8, v9, V10, V11, V12, V13, V14]
         .iter()
         .map(|m| {
             m.iter()

@@ -277,6 +277,10 @@ pub struct AnalysisRecord {
     pub root_id: i64,
     /// The photo, when it came from one.
     pub photo_hash: Option<String>,
+    /// When retention removed the photo's bytes, ms since the epoch: the
+    /// scene and risks stay, the photo is gone.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub photo_removed_ms: Option<i64>,
     /// The depth map that came with the photo.
     pub depth_hash: Option<String>,
     /// The person profile version used.

@@ -57,6 +57,7 @@ pub fn config(a: &ServeArgs) -> anyhow::Result<ServeConfig> {
         llm: None,
         alerts: None,
         viewers: None,
+        retention: None,
     };
     let mut c = crate::config::resolve(&cli, &file);
     c.perception = a.perception.over(c.perception);
@@ -171,6 +172,10 @@ pub fn serve(a: &ServeArgs) -> anyhow::Result<ExitCode> {
         let every = Duration::from_millis(
             (c.lease_s.min(c.heartbeat_limit_s) * 500).clamp(1_000, 10_000),
         );
+        let retention = tokio::spawn(crate::service::retention::run(
+            state.store.clone(),
+            c.retention,
+        ));
         let sweeper = tokio::spawn(sweep_forever(
             state.store.clone(),
             state.changes.clone(),
@@ -260,6 +265,7 @@ pub fn serve(a: &ServeArgs) -> anyhow::Result<ExitCode> {
         };
         crate::http::listen::serve(listener, app, limits, closing).await;
         sweeper.abort();
+        retention.abort();
         dispatcher.abort();
         watcher.abort();
         for w in workers {

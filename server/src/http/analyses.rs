@@ -98,18 +98,16 @@ async fn upload(
     params(("hash" = String, Path, description = "SHA-256 of the bytes, hex")),
     responses((status = 200, description = "the image", content(
             (Vec<u8> = "image/jpeg"), (Vec<u8> = "image/png"), (Vec<u8> = "image/webp"))),
-        (status = 401, response = Unauthorized), (status = 404, response = NotFound)))]
+        (status = 401, response = Unauthorized), (status = 404, response = NotFound),
+        (status = 410, response = super::openapi::Gone)))]
 async fn photo(
     State(state): State<AppState>,
     _who: SignedIn,
     ApiPath(hash): ApiPath<String>,
 ) -> Result<Response, AppError> {
-    let info = state
-        .store
-        .photos()
-        .photo_info(&hash)
-        .await?
-        .ok_or_else(|| AppError::NotFound(format!("photo {hash} not found")))?;
+    let Some(info) = state.store.photos().photo_info(&hash).await? else {
+        return Err(crate::service::retention::missing(&state.store, &hash, "photo").await);
+    };
     let size = u32::try_from(info.size_bytes)
         .map_err(|_| AppError::Internal(format!("photo {hash} is over 4 GiB")))?;
     Ok((
@@ -185,9 +183,7 @@ async fn create(
     if let Some(hash) = &req.photo
         && state.store.photos().photo_info(hash).await?.is_none()
     {
-        return Err(AppError::NotFound(format!(
-            "photo {hash} not found: upload it to /api/v1/photos first"
-        )));
+        return Err(crate::service::retention::missing(&state.store, hash, "photo").await);
     }
     let person = profile_of(&state, req.profile_id, ProfileKind::Person, "default").await?;
     let robot = profile_of(

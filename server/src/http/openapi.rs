@@ -76,6 +76,7 @@ error_responses! {
     Unauthorized = 401 "not signed in, or a missing or wrong robot token",
     Forbidden = 403 "signed in without the needed role, or without the X-CSRF-Token header",
     NotFound = 404 "no such id (another robot's command is not found either)",
+    Gone = 410 "the photo was removed under the retention setting; the analyses that used it keep their scene and risks",
     Conflict = 409 "conflicts with the current state: plan not a draft, stale lease, contradicting ack, cancelled command, a name taken",
     TooLarge = 413 "the body is larger than the endpoint accepts",
     WrongType = 415 "wrong Content-Type",

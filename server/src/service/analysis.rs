@@ -207,17 +207,10 @@ pub async fn room_context(state: &AppState, id: i64) -> Result<RoomContext, AppE
 
 /// The bytes of an uploaded photo or depth map.
 async fn stored(state: &AppState, hash: &str, what: &str) -> Result<Vec<u8>, AppError> {
-    Ok(state
-        .store
-        .photos()
-        .photo_bytes(hash)
-        .await?
-        .ok_or_else(|| {
-            AppError::NotFound(format!(
-                "{what} {hash} not found: upload it to /api/v1/photos first"
-            ))
-        })?
-        .1)
+    match state.store.photos().photo_bytes(hash).await? {
+        Some((_, bytes)) => Ok(bytes),
+        None => Err(super::retention::missing(&state.store, hash, what).await),
+    }
 }
 
 fn analysis_error(e: AnalysisError) -> AppError {

@@ -11,4 +11,5 @@ pub mod alerts;
 pub mod analysis;
 pub mod observations;
 pub mod plans;
+pub mod retention;
 pub mod watches;

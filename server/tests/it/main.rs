@@ -26,6 +26,7 @@ mod live;
 mod llm;
 mod observations;
 mod polls;
+mod retention;
 mod robot_api;
 mod serve;
 mod watches;

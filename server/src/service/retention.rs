@@ -1,0 +1,87 @@
+//! How long photos of the home are kept, and the sweep that removes older
+//! ones. A removed photo's bytes go; its row (hash, type, size) stays, so
+//! every analysis that used it keeps its scene, risks and plan and says
+//! the photo was removed. The audit log is never swept.
+
+use crate::error::AppError;
+use mars_storage::Store;
+use mars_storage::StoreError;
+use mars_wire::Actor;
+use std::time::Duration;
+
+/// How long each kind is kept (`[retention]` in the config file).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Retention {
+    /// Days a photo or depth map is kept after it was stored; `None` keeps
+    /// them. Default: 30.
+    pub photos_days: Option<u32>,
+}
+
+impl Default for Retention {
+    fn default() -> Self {
+        Retention {
+            photos_days: Some(DEFAULT_PHOTOS_DAYS),
+        }
+    }
+}
+
+/// Days photos are kept unless the config file says otherwise.
+pub const DEFAULT_PHOTOS_DAYS: u32 = 30;
+
+/// How often the sweep runs: a photo outlives its days by at most this.
+pub const SWEEP_EVERY: Duration = Duration::from_secs(3600);
+
+const DAY_MS: i64 = 86_400_000;
+
+/// Removes what `retention` no longer keeps as of `now_ms` (ms since the
+/// epoch); the hashes of the photos removed, oldest first, with one audit
+/// row saying how many went and why.
+pub async fn sweep(
+    store: &Store,
+    retention: Retention,
+    now_ms: i64,
+) -> Result<Vec<String>, StoreError> {
+    let Some(days) = retention.photos_days else {
+        return Ok(Vec::new());
+    };
+    store
+        .photos()
+        .remove_photos_before(
+            now_ms - i64::from(days) * DAY_MS,
+            now_ms,
+            &Actor::from("system"),
+            &format!(
+                "stored more than {days} days ago, past the retention setting (photos: {days} days)"
+            ),
+        )
+        .await
+}
+
+/// Sweeps every [`SWEEP_EVERY`], the first time at once; a failed sweep is
+/// logged and tried again at the next.
+pub async fn run(store: Store, retention: Retention) {
+    let mut tick = tokio::time::interval(SWEEP_EVERY);
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    loop {
+        tick.tick().await;
+        match sweep(&store, retention, mars_storage::now_ms()).await {
+            Ok(gone) if gone.is_empty() => {}
+            Ok(gone) => tracing::info!(photos = gone.len(), "retention removed photos"),
+            Err(e) => tracing::warn!(error = %e, "the retention sweep failed; trying again"),
+        }
+    }
+}
+
+/// The error for a photo (`what`: "photo", "depth map") that is not there:
+/// 410 when retention removed it, 404 when it never was.
+pub async fn missing(store: &Store, hash: &str, what: &str) -> AppError {
+    match store.photos().removed_ms(hash).await {
+        Ok(Some(_)) => AppError::Gone(format!(
+            "{what} {hash} was removed under the retention setting; the analyses that used it keep their scene and risks"
+        )),
+        Ok(None) => AppError::NotFound(format!(
+            "{what} {hash} not found: upload it to /api/v1/photos first"
+        )),
+        Err(e) => e.into(),
+    }
+}

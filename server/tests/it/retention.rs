@@ -1,0 +1,191 @@
+//! Photos over time, on SQLite and PostgreSQL, with the sweep's clock set
+//! by the test: a photo past the retention setting loses its bytes, the
+//! analysis made from it stays readable with its risks and says the photo
+//! was removed, asking for the photo answers 410, and the audit says what
+//! went and why.
+
+use crate::caregiver_api::{Client, PASSWORD, png, worlds};
+use axum::http::StatusCode;
+use http_body_util::BodyExt;
+use mars_server::service::retention::{Retention, sweep};
+use mars_storage::plans::{AnalysisAlerts, NewAnalysis};
+use mars_wire::ProfileKind;
+use serde_json::json;
+use tower::ServiceExt;
+
+const DAY_MS: i64 = 86_400_000;
+
+#[tokio::test]
+async fn photos_past_their_days_go_and_the_analyses_stay_readable() {
+    for w in worlds().await {
+        let name = &w.name;
+        let carol = Client::login(&w.app, "carol", PASSWORD).await;
+        let up = carol
+            .raw(
+                "POST",
+                "/api/v1/photos",
+                Some("image/png"),
+                png(64, 48),
+                true,
+            )
+            .await;
+        assert_eq!(up.status, StatusCode::CREATED, "{name}: {}", up.json);
+        let hash = up.json["hash"].as_str().expect("hash").to_owned();
+        // An analysis of the photo as perception stores it.
+        let version = |kind, preset| {
+            let store = w.store.clone();
+            async move {
+                let id = store
+                    .profiles()
+                    .profile_by_name(kind, preset)
+                    .await
+                    .expect("preset");
+                store
+                    .profiles()
+                    .latest_profile(id)
+                    .await
+                    .expect("version")
+                    .version_id
+            }
+        };
+        let report = mars_storage::testing::doorway_report();
+        let risks = serde_json::to_value(&report.risks).expect("risks");
+        let analysis = w
+            .store
+            .plans()
+            .create_analysis(
+                &NewAnalysis {
+                    created_by: "user:carol",
+                    parent_id: None,
+                    photo_hash: Some(&hash),
+                    depth_hash: None,
+                    profile_version_id: version(ProfileKind::Person, "default").await,
+                    robot_version_id: version(ProfileKind::Robot, "assistant").await,
+                    report: &report,
+                    room_id: None,
+                },
+                &AnalysisAlerts::default(),
+            )
+            .await
+            .expect("analysis")
+            .id;
+        let now = mars_storage::now_ms();
+        let thirty = Retention {
+            photos_days: Some(30),
+        };
+
+        let site = mars_server::http::site(
+            mars_server::state::AppState::new(w.store.clone(), Default::default()),
+            &std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target/site"),
+        );
+        let (_, html) = page(&site, &carol, analysis).await;
+        assert!(
+            html.contains(&format!("/api/v1/photos/{hash}")),
+            "{name}: the page shows the photo"
+        );
+
+        // Twenty-nine days on, nothing goes.
+        let gone = sweep(&w.store, thirty, now + 29 * DAY_MS)
+            .await
+            .expect("sweep");
+        assert!(gone.is_empty(), "{name}: {gone:?}");
+        let photo = carol.get(&format!("/api/v1/photos/{hash}")).await;
+        assert_eq!(photo.status, StatusCode::OK, "{name}");
+        // Kept for ever when the setting says 0 days.
+        let kept = sweep(
+            &w.store,
+            Retention { photos_days: None },
+            now + 900 * DAY_MS,
+        )
+        .await
+        .expect("sweep");
+        assert!(kept.is_empty(), "{name}");
+
+        // Thirty-one days on, the photo goes; the analysis stays.
+        let gone = sweep(&w.store, thirty, now + 31 * DAY_MS)
+            .await
+            .expect("sweep");
+        assert_eq!(gone.as_slice(), std::slice::from_ref(&hash), "{name}");
+        let photo = carol.get(&format!("/api/v1/photos/{hash}")).await;
+        assert_eq!(photo.status, StatusCode::GONE, "{name}: {}", photo.json);
+        assert_eq!(
+            photo.json["error"],
+            format!(
+                "photo {hash} was removed under the retention setting; the analyses that used it keep their scene and risks"
+            ),
+            "{name}"
+        );
+        let a = carol.get(&format!("/api/v1/analyses/{analysis}")).await;
+        assert_eq!(a.status, StatusCode::OK, "{name}: {}", a.json);
+        assert_eq!(a.json["photo_hash"], json!(hash), "{name}");
+        assert_eq!(
+            a.json["photo_removed_ms"],
+            json!(now + 31 * DAY_MS),
+            "{name}"
+        );
+        assert_eq!(a.json["report"]["risks"], risks, "{name}: the risks stay");
+        assert!(a.json["plan"]["id"].is_string(), "{name}: the plan stays");
+        // Its page says so where the photo was.
+        let (status, html) = page(&site, &carol, analysis).await;
+        assert_eq!(status, StatusCode::OK, "{name}");
+        assert!(
+            html.contains("The photo was removed on ")
+                && html.contains(
+                    "under the retention setting. What MARS saw in it, the risks and the plan stay."
+                ),
+            "{name}: {html}"
+        );
+        assert!(html.contains("Ranked risks"), "{name}");
+        assert!(
+            !html.contains(&format!("/api/v1/photos/{hash}")),
+            "{name}: the page still shows the photo"
+        );
+        // A new analysis of the removed photo is refused the same way.
+        let again = carol
+            .post("/api/v1/analyses", json!({ "photo": hash }))
+            .await;
+        assert_eq!(again.status, StatusCode::GONE, "{name}: {}", again.json);
+
+        // The audit says how many went, which and why, by whom.
+        let admin = Client::login(&w.app, "admin", PASSWORD).await;
+        let audit = admin.get("/api/v1/audit").await;
+        let rows: Vec<_> = audit
+            .json
+            .as_array()
+            .expect("entries")
+            .iter()
+            .filter(|e| e["action"] == "photos_removed")
+            .cloned()
+            .collect();
+        assert_eq!(rows.len(), 1, "{name}: {rows:?}");
+        assert_eq!(rows[0]["actor"], "system", "{name}");
+        assert_eq!(
+            rows[0]["detail"],
+            format!(
+                "1 photo(s) stored more than 30 days ago, past the retention setting (photos: 30 days): {hash}"
+            ),
+            "{name}"
+        );
+    }
+}
+
+/// The analysis page `id` as `who` sees it: the status and the HTML.
+async fn page(site: &axum::Router, who: &Client, id: i64) -> (StatusCode, String) {
+    let res = site
+        .clone()
+        .oneshot(
+            axum::http::Request::get(format!("/analyses/{id}"))
+                .header(
+                    axum::http::header::COOKIE,
+                    who.cookie.clone().expect("cookie"),
+                )
+                .header(axum::http::header::ACCEPT, "text/html")
+                .body(axum::body::Body::empty())
+                .expect("request"),
+        )
+        .await
+        .expect("page");
+    let status = res.status();
+    let html = res.into_body().collect().await.expect("body").to_bytes();
+    (status, String::from_utf8_lossy(&html).into_owned())
+}
