@@ -153,6 +153,11 @@ fn AnalysisView(
         })}
         <div class="analysis">
             {match (a.photo_hash.clone(), ov) {
+                (Some(_), _) if a.photo_removed_ms.is_some() => view! {
+                    <p class="photo-removed" role="note">
+                        {format!("The photo was removed on {} UTC under the retention setting. What MARS saw in it, the risks and the plan stay.", utc(a.photo_removed_ms.unwrap_or_default()))}
+                    </p>
+                }.into_any(),
                 (Some(hash), Some(ov)) => view! { <Photo hash ov marks draw=can_correct/> }.into_any(),
                 _ => view! { <p>"This analysis came from a scene description, not a photo."</p> }.into_any(),
             }}
