@@ -162,4 +162,49 @@ impl Photos<'_> {
         tx.commit().await?;
         Ok(gone)
     }
+
+    /// Erases the photo or depth map `hash` by hand, as `actor`, at
+    /// `now_ms`: its bytes go and its row stays, as under retention, with
+    /// one audit row naming the hash and how many analyses used it (never
+    /// its content). The number of those analyses, which keep their scene,
+    /// risks and plan; `None` when no stored photo has the hash or it was
+    /// removed already.
+    #[tracing::instrument(name = "storage.erase_photo", level = "debug", skip_all, fields(photo = hash))]
+    pub async fn erase_photo(
+        self,
+        hash: &str,
+        now_ms: i64,
+        actor: &Actor,
+    ) -> Result<Option<i64>, StoreError> {
+        let _turn = self.write_turn().await;
+        let mut tx = self.begin().await?;
+        let erased = sqlx::query(
+            "UPDATE photos SET bytes = $1, removed_ms = $2 WHERE hash = $3 AND removed_ms IS NULL",
+        )
+        .bind(Vec::<u8>::new())
+        .bind(now_ms)
+        .bind(hash)
+        .execute(&mut *tx)
+        .await?
+        .rows_affected();
+        if erased == 0 {
+            return Ok(None);
+        }
+        let (used,): (i64,) = sqlx::query_as(
+            "SELECT COUNT(*) FROM analyses WHERE photo_hash = $1 OR depth_hash = $1",
+        )
+        .bind(hash)
+        .fetch_one(&mut *tx)
+        .await?;
+        audit(
+            &mut *tx,
+            actor,
+            "photo_erased",
+            &Subject::Other(format!("photo:{hash}")),
+            &format!("erased by hand; {used} analysis(es) keep their scene, risks and plan"),
+        )
+        .await?;
+        tx.commit().await?;
+        Ok(Some(used))
+    }
 }

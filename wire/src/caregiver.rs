@@ -194,6 +194,16 @@ pub struct PhotoInfo {
     pub note: Option<String>,
 }
 
+/// `POST /photos/{hash}/erase`: what went.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct PhotoErased {
+    /// The photo's hash; its bytes are gone.
+    pub hash: String,
+    /// The analyses that used it: they keep their scene, risks and plan.
+    pub analyses: i64,
+}
+
 /// A plan and its decision.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]

@@ -365,6 +365,8 @@ named! {
         WatchEnded => "watch_ended",
         /// A robot's rooms were saved.
         RobotRoomsSaved => "robot_rooms_saved",
+        /// A photo was erased.
+        PhotoErased => "photo_erased",
         /// Anything else that succeeded.
         Done => "done",
     }
@@ -409,6 +411,9 @@ impl Notice {
             Notice::WatchEnded => "Watch ended: the room is no longer looked at.",
             Notice::RobotRoomsSaved => {
                 "Rooms saved: the robot files observations into these rooms only."
+            }
+            Notice::PhotoErased => {
+                "Photo erased: the analyses that used it keep what MARS saw, the risks and the plan."
             }
             Notice::Done => "Done.",
         }

@@ -161,6 +161,18 @@ fn AnalysisView(
                 (Some(hash), Some(ov)) => view! { <Photo hash ov marks draw=can_correct/> }.into_any(),
                 _ => view! { <p>"This analysis came from a scene description, not a photo."</p> }.into_any(),
             }}
+            {a.photo_hash.clone().filter(|_| can_correct && a.photo_removed_ms.is_none()).map(|hash| view! {
+                <details class="erase-photo">
+                    <summary>"Erase this photo…"</summary>
+                    <form method="post" action=format!("/ui/photos/{hash}/erase") class="stack">
+                        <Csrf me=me.clone()/>
+                        <Back/>
+                        <p>"Erasing removes the photo's pixels from MARS now: from this analysis, its other versions and every analysis of the same photo. What MARS saw in it, the risks, the plan and the audit log stay; the audit log records who erased it, never the photo. It cannot be undone; uploading the same photo again stores it again."</p>
+                        <label><input type="checkbox" name="confirm" required/>" I understand: erase the photo"</label>
+                        <button type="submit">"Erase the photo"</button>
+                    </form>
+                </details>
+            })}
             <section class="card" aria-labelledby="risks-title">
                 <h2 id="risks-title">"Ranked risks (" {rows.len()} ")"</h2>
                 <RiskList rows/>

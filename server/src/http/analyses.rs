@@ -23,8 +23,8 @@ use axum::http::{StatusCode, header};
 use axum::response::{IntoResponse, Response};
 use mars_storage::plans::NewAnalysis;
 use mars_wire::{
-    AnalysisRecord, AnalysisSummary, Corrected, CorrectionsRequest, NewAnalysisRequest, PhotoInfo,
-    ProfileKind, RerunRequest, VocabularyTerm,
+    AnalysisRecord, AnalysisSummary, Corrected, CorrectionsRequest, NewAnalysisRequest,
+    PhotoErased, PhotoInfo, ProfileKind, RerunRequest, VocabularyTerm,
 };
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
@@ -34,6 +34,7 @@ pub fn photo_routes() -> OpenApiRouter<AppState> {
     OpenApiRouter::new()
         .routes(routes!(upload))
         .routes(routes!(photo))
+        .routes(routes!(erase_photo))
 }
 
 /// The analysis routes.
@@ -119,6 +120,24 @@ async fn photo(
         axum::body::Body::from_stream(photo_pieces(state.store.clone(), hash, size)),
     )
         .into_response())
+}
+
+/// Erases a photo by hand (caregiver): its bytes go now, as under retention;
+/// the analyses that used it keep their scene, risks and plan. Audited with
+/// the hash, never the content.
+#[utoipa::path(post, path = "/photos/{hash}/erase", tag = "caregiver", security(("session" = [], "csrf" = [])),
+    params(("hash" = String, Path, description = "SHA-256 of the bytes, hex")),
+    responses((status = 200, description = "erased", body = PhotoErased),
+        (status = 401, response = Unauthorized), (status = 403, response = Forbidden),
+        (status = 404, response = NotFound), (status = 410, response = super::openapi::Gone)))]
+async fn erase_photo(
+    State(state): State<AppState>,
+    who: SignedIn,
+    ApiPath(hash): ApiPath<String>,
+) -> Result<Json<PhotoErased>, AppError> {
+    Ok(Json(
+        crate::service::retention::erase(&state.store, &hash, &who.user.actor()).await?,
+    ))
 }
 
 /// A download's piece of a photo, bytes: a client that stops reading holds

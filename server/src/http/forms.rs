@@ -102,6 +102,7 @@ fn notice(path: &str) -> Notice {
         "watches" => Notice::WatchSaved,
         "rooms" if path.starts_with("robots/") => Notice::RobotRoomsSaved,
         "look" => Notice::Looking,
+        "erase" => Notice::PhotoErased,
         "me" => Notice::ContactSaved,
         _ => Notice::Done,
     }

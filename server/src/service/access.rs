@@ -185,6 +185,7 @@ rules! {
 
     POST "/photos" => Roles(CAREGIVER), "uploading a photo";
     GET "/photos/{hash}" => SignedIn, "seeing a photo";
+    POST "/photos/{hash}/erase" => Roles(CAREGIVER), "erasing a photo";
     GET "/vocabulary" => SignedIn, "reading the hazard vocabulary";
     GET "/analyses" => SignedIn, "seeing the analyses";
     POST "/analyses" => Roles(CAREGIVER), "running an analysis";

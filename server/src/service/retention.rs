@@ -6,7 +6,7 @@
 use crate::error::AppError;
 use mars_storage::Store;
 use mars_storage::StoreError;
-use mars_wire::Actor;
+use mars_wire::{Actor, PhotoErased};
 use std::time::Duration;
 
 /// How long each kind is kept (`[retention]` in the config file).
@@ -83,5 +83,21 @@ pub async fn missing(store: &Store, hash: &str, what: &str) -> AppError {
             "{what} {hash} not found: upload it to /api/v1/photos first"
         )),
         Err(e) => e.into(),
+    }
+}
+
+/// Erases the photo `hash` by hand for `actor`: its bytes go now, the
+/// analyses that used it keep their scene, risks and plan.
+pub async fn erase(store: &Store, hash: &str, actor: &Actor) -> Result<PhotoErased, AppError> {
+    match store
+        .photos()
+        .erase_photo(hash, mars_storage::now_ms(), actor)
+        .await?
+    {
+        Some(analyses) => Ok(PhotoErased {
+            hash: hash.to_owned(),
+            analyses,
+        }),
+        None => Err(missing(store, hash, "photo").await),
     }
 }

@@ -82,6 +82,7 @@ const ROUTES: &[(&str, &str, &str)] = &[
     ("GET", "/api/v1/profile-versions/{id}", "people"),
     ("POST", "/api/v1/photos", "caregiver"),
     ("GET", "/api/v1/photos/{hash}", "people"),
+    ("POST", "/api/v1/photos/{hash}/erase", "caregiver"),
     ("GET", "/api/v1/vocabulary", "people"),
     ("GET", "/api/v1/analyses", "people"),
     ("POST", "/api/v1/analyses", "caregiver"),

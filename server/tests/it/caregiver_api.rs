@@ -71,6 +71,11 @@ impl Client {
         send(&self.app, req.body(Body::from(body)).expect("request")).await
     }
 
+    /// The session's CSRF token ("" before signing in).
+    pub(crate) fn csrf(&self) -> String {
+        self.csrf.clone().unwrap_or_default()
+    }
+
     pub(crate) async fn post(&self, uri: &str, body: Value) -> Reply {
         self.raw(
             "POST",

@@ -31,44 +31,9 @@ async fn photos_past_their_days_go_and_the_analyses_stay_readable() {
             .await;
         assert_eq!(up.status, StatusCode::CREATED, "{name}: {}", up.json);
         let hash = up.json["hash"].as_str().expect("hash").to_owned();
-        // An analysis of the photo as perception stores it.
-        let version = |kind, preset| {
-            let store = w.store.clone();
-            async move {
-                let id = store
-                    .profiles()
-                    .profile_by_name(kind, preset)
-                    .await
-                    .expect("preset");
-                store
-                    .profiles()
-                    .latest_profile(id)
-                    .await
-                    .expect("version")
-                    .version_id
-            }
-        };
         let report = mars_storage::testing::doorway_report();
         let risks = serde_json::to_value(&report.risks).expect("risks");
-        let analysis = w
-            .store
-            .plans()
-            .create_analysis(
-                &NewAnalysis {
-                    created_by: "user:carol",
-                    parent_id: None,
-                    photo_hash: Some(&hash),
-                    depth_hash: None,
-                    profile_version_id: version(ProfileKind::Person, "default").await,
-                    robot_version_id: version(ProfileKind::Robot, "assistant").await,
-                    report: &report,
-                    room_id: None,
-                },
-                &AnalysisAlerts::default(),
-            )
-            .await
-            .expect("analysis")
-            .id;
+        let analysis = analysis_of(&w.store, &hash).await;
         let now = mars_storage::now_ms();
         let thirty = Retention {
             photos_days: Some(30),
@@ -188,4 +153,150 @@ async fn page(site: &axum::Router, who: &Client, id: i64) -> (StatusCode, String
     let status = res.status();
     let html = res.into_body().collect().await.expect("body").to_bytes();
     (status, String::from_utf8_lossy(&html).into_owned())
+}
+
+#[tokio::test]
+async fn a_caregiver_erases_a_photo_from_the_analysis_page_and_the_analysis_stays() {
+    for w in worlds().await {
+        let name = &w.name;
+        let carol = Client::login(&w.app, "carol", PASSWORD).await;
+        let up = carol
+            .raw(
+                "POST",
+                "/api/v1/photos",
+                Some("image/png"),
+                png(40, 30),
+                true,
+            )
+            .await;
+        assert_eq!(up.status, StatusCode::CREATED, "{name}: {}", up.json);
+        let hash = up.json["hash"].as_str().expect("hash").to_owned();
+        let analysis = analysis_of(&w.store, &hash).await;
+        let site = mars_server::http::site(
+            mars_server::state::AppState::new(w.store.clone(), Default::default()),
+            &std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target/site"),
+        );
+        // The page spells out what erasing takes along before it is done.
+        let (_, html) = page(&site, &carol, analysis).await;
+        let action = format!("/ui/photos/{hash}/erase");
+        assert!(html.contains(&action), "{name}: no erase form");
+        assert!(
+            html.contains("What MARS saw in it, the risks, the plan and the audit log stay"),
+            "{name}"
+        );
+
+        // Erased through the page's form, as a keyboard user submits it.
+        let form = serde_urlencoded::to_string([
+            ("csrf", carol.csrf().as_str()),
+            ("back", &format!("/analyses/{analysis}")),
+            ("confirm", "on"),
+        ])
+        .expect("form");
+        let res = site
+            .clone()
+            .oneshot(
+                axum::http::Request::post(&action)
+                    .header(
+                        axum::http::header::COOKIE,
+                        carol.cookie.clone().expect("cookie"),
+                    )
+                    .header(
+                        axum::http::header::CONTENT_TYPE,
+                        "application/x-www-form-urlencoded",
+                    )
+                    .body(axum::body::Body::from(form))
+                    .expect("request"),
+            )
+            .await
+            .expect("answer");
+        assert_eq!(res.status(), StatusCode::SEE_OTHER, "{name}");
+        let to = res.headers()[axum::http::header::LOCATION]
+            .to_str()
+            .expect("location")
+            .to_owned();
+        assert_eq!(
+            to,
+            format!("/analyses/{analysis}?notice=photo_erased"),
+            "{name}"
+        );
+        let photo = carol.get(&format!("/api/v1/photos/{hash}")).await;
+        assert_eq!(photo.status, StatusCode::GONE, "{name}");
+        let a = carol.get(&format!("/api/v1/analyses/{analysis}")).await;
+        assert_eq!(a.status, StatusCode::OK, "{name}");
+        assert!(a.json["photo_removed_ms"].is_i64(), "{name}: {}", a.json);
+        let (_, html) = page(&site, &carol, analysis).await;
+        assert!(html.contains("The photo was removed on "), "{name}");
+        assert!(!html.contains(&action), "{name}: nothing left to erase");
+        // Erasing again says it is gone.
+        let again = carol
+            .post(&format!("/api/v1/photos/{hash}/erase"), json!({}))
+            .await;
+        assert_eq!(again.status, StatusCode::GONE, "{name}: {}", again.json);
+        let unknown = carol
+            .post(
+                &format!("/api/v1/photos/{}/erase", "0".repeat(64)),
+                json!({}),
+            )
+            .await;
+        assert_eq!(unknown.status, StatusCode::NOT_FOUND, "{name}");
+
+        let audit = w.store.audit_log().await.expect("audit");
+        let rows: Vec<_> = audit
+            .iter()
+            .filter(|e| e.action == "photo_erased")
+            .collect();
+        assert_eq!(rows.len(), 1, "{name}: {rows:?}");
+        assert_eq!(rows[0].actor.to_string(), "user:carol", "{name}");
+        assert_eq!(
+            rows[0].subject.to_string(),
+            format!("photo:{hash}"),
+            "{name}"
+        );
+        assert_eq!(
+            rows[0].detail, "erased by hand; 1 analysis(es) keep their scene, risks and plan",
+            "{name}"
+        );
+    }
+}
+
+/// An analysis of the photo `hash` as perception stores it (the doorway
+/// report, the preset profiles); its id.
+async fn analysis_of(store: &mars_storage::Store, hash: &str) -> i64 {
+    let mut versions = Vec::new();
+    for (kind, preset) in [
+        (ProfileKind::Person, "default"),
+        (ProfileKind::Robot, "assistant"),
+    ] {
+        let id = store
+            .profiles()
+            .profile_by_name(kind, preset)
+            .await
+            .expect("preset");
+        versions.push(
+            store
+                .profiles()
+                .latest_profile(id)
+                .await
+                .expect("version")
+                .version_id,
+        );
+    }
+    store
+        .plans()
+        .create_analysis(
+            &NewAnalysis {
+                created_by: "user:carol",
+                parent_id: None,
+                photo_hash: Some(hash),
+                depth_hash: None,
+                profile_version_id: versions[0],
+                robot_version_id: versions[1],
+                report: &mars_storage::testing::doorway_report(),
+                room_id: None,
+            },
+            &AnalysisAlerts::default(),
+        )
+        .await
+        .expect("analysis")
+        .id
 }
