@@ -1144,15 +1144,7 @@ async fn an_alert_is_listed_shown_with_its_timeline_and_acknowledged_from_its_pa
             page.body
         );
         assert!(page.body.contains("Nothing left this machine for them"));
-        let id = store
-            .alerts()
-            .active_alerts()
-            .await
-            .expect("alerts")
-            .into_iter()
-            .find(|a| a.family.as_deref() == Some("people"))
-            .expect("the fall's alert")
-            .id;
+        let id = fall_alert(&store).await;
         let list = send(&app, get("/alerts", Some(&cookie))).await;
         assert_eq!(list.status, StatusCode::OK);
         assert!(
@@ -1593,15 +1585,7 @@ async fn a_viewer_sees_the_pages_without_the_controls_they_may_not_use() {
         assert!(!page.body.contains(r#"value="dismiss""#), "{name}");
 
         // The alert: taken on, not resolved.
-        let id = store
-            .alerts()
-            .active_alerts()
-            .await
-            .expect("alerts")
-            .into_iter()
-            .find(|a| a.family.as_deref() == Some("people"))
-            .expect("the fall's alert")
-            .id;
+        let id = fall_alert(&store).await;
         let page = send(&app, get(&format!("/analyses/{fall}"), Some(&vera))).await;
         assert!(
             page.body
@@ -1671,4 +1655,17 @@ async fn a_viewer_sees_the_pages_without_the_controls_they_may_not_use() {
             "{name}"
         );
     }
+}
+
+/// The open alert of the person on the floor.
+async fn fall_alert(store: &Store) -> i64 {
+    store
+        .alerts()
+        .active_alerts()
+        .await
+        .expect("alerts")
+        .into_iter()
+        .find(|a| a.family.as_deref() == Some("people"))
+        .expect("the fall's alert")
+        .id
 }

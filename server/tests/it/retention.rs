@@ -4,7 +4,7 @@
 //! was removed, asking for the photo answers 410, and the audit says what
 //! went and why.
 
-use crate::caregiver_api::{Client, PASSWORD, png, worlds};
+use crate::caregiver_api::{Client, PASSWORD, World, png, worlds};
 use axum::http::StatusCode;
 use http_body_util::BodyExt;
 use mars_server::service::retention::{Retention, sweep};
@@ -19,30 +19,19 @@ const DAY_MS: i64 = 86_400_000;
 async fn photos_past_their_days_go_and_the_analyses_stay_readable() {
     for w in worlds().await {
         let name = &w.name;
-        let carol = Client::login(&w.app, "carol", PASSWORD).await;
-        let up = carol
-            .raw(
-                "POST",
-                "/api/v1/photos",
-                Some("image/png"),
-                png(64, 48),
-                true,
-            )
-            .await;
-        assert_eq!(up.status, StatusCode::CREATED, "{name}: {}", up.json);
-        let hash = up.json["hash"].as_str().expect("hash").to_owned();
+        let Photographed {
+            carol,
+            hash,
+            analysis,
+            site,
+        } = photographed(&w).await;
         let report = mars_storage::testing::doorway_report();
         let risks = serde_json::to_value(&report.risks).expect("risks");
-        let analysis = analysis_of(&w.store, &hash).await;
         let now = mars_storage::now_ms();
         let thirty = Retention {
             photos_days: Some(30),
         };
 
-        let site = mars_server::http::site(
-            mars_server::state::AppState::new(w.store.clone(), Default::default()),
-            &std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target/site"),
-        );
         let (_, html) = page(&site, &carol, analysis).await;
         assert!(
             html.contains(&format!("/api/v1/photos/{hash}")),
@@ -159,23 +148,12 @@ async fn page(site: &axum::Router, who: &Client, id: i64) -> (StatusCode, String
 async fn a_caregiver_erases_a_photo_from_the_analysis_page_and_the_analysis_stays() {
     for w in worlds().await {
         let name = &w.name;
-        let carol = Client::login(&w.app, "carol", PASSWORD).await;
-        let up = carol
-            .raw(
-                "POST",
-                "/api/v1/photos",
-                Some("image/png"),
-                png(40, 30),
-                true,
-            )
-            .await;
-        assert_eq!(up.status, StatusCode::CREATED, "{name}: {}", up.json);
-        let hash = up.json["hash"].as_str().expect("hash").to_owned();
-        let analysis = analysis_of(&w.store, &hash).await;
-        let site = mars_server::http::site(
-            mars_server::state::AppState::new(w.store.clone(), Default::default()),
-            &std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target/site"),
-        );
+        let Photographed {
+            carol,
+            hash,
+            analysis,
+            site,
+        } = photographed(&w).await;
         // The page spells out what erasing takes along before it is done.
         let (_, html) = page(&site, &carol, analysis).await;
         let action = format!("/ui/photos/{hash}/erase");
@@ -299,4 +277,38 @@ async fn analysis_of(store: &mars_storage::Store, hash: &str) -> i64 {
         .await
         .expect("analysis")
         .id
+}
+
+/// A photo carol uploaded and an analysis of it, with the site to see its page.
+struct Photographed {
+    carol: Client,
+    hash: String,
+    analysis: i64,
+    site: axum::Router,
+}
+
+async fn photographed(w: &World) -> Photographed {
+    let carol = Client::login(&w.app, "carol", PASSWORD).await;
+    let up = carol
+        .raw(
+            "POST",
+            "/api/v1/photos",
+            Some("image/png"),
+            png(64, 48),
+            true,
+        )
+        .await;
+    assert_eq!(up.status, StatusCode::CREATED, "{}: {}", w.name, up.json);
+    let hash = up.json["hash"].as_str().expect("hash").to_owned();
+    let analysis = analysis_of(&w.store, &hash).await;
+    let site = mars_server::http::site(
+        mars_server::state::AppState::new(w.store.clone(), Default::default()),
+        &std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target/site"),
+    );
+    Photographed {
+        carol,
+        hash,
+        analysis,
+        site,
+    }
 }
