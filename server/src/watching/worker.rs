@@ -135,18 +135,32 @@ impl Worker {
             &person,
             (job.id, &job.lease_token),
         );
-        tokio::pin!(analysis);
-        let mut beat = tokio::time::interval(Duration::from_millis((self.lease_ms / 3) as u64));
-        beat.tick().await;
-        let (record, report) = loop {
-            tokio::select! {
-                r = &mut analysis => break r?,
-                _ = beat.tick() => {
-                    if !store.jobs().extend_job(job.id, &job.lease_token, self.lease_ms).await? {
-                        tracing::warn!(job = job.id, "the job's lease ran out while it was analysed");
-                    }
+        // The lease is extended beside the analysis, never instead of it:
+        // the analysis's own transaction marks the job done and so locks
+        // its row, and an extension waiting for that lock while the
+        // analysis waited for the extension would wait for ever.
+        let heartbeat = async {
+            let mut beat = tokio::time::interval(Duration::from_millis((self.lease_ms / 3) as u64));
+            beat.tick().await;
+            loop {
+                beat.tick().await;
+                match store
+                    .jobs()
+                    .extend_job(job.id, &job.lease_token, self.lease_ms)
+                    .await
+                {
+                    Ok(true) => {}
+                    Ok(false) => tracing::warn!(
+                        job = job.id,
+                        "the job's lease ran out while it was analysed"
+                    ),
+                    Err(e) => tracing::warn!(job = job.id, "extending the job's lease failed: {e}"),
                 }
             }
+        };
+        let (record, report) = tokio::select! {
+            r = analysis => r?,
+            never = heartbeat => match never {},
         };
         let high = report.risks.as_ref().map_or(0, |r| {
             r.risks
