@@ -133,24 +133,20 @@ impl Photos<'_> {
     ) -> Result<Vec<String>, StoreError> {
         let _turn = self.write_turn().await;
         let mut tx = self.begin().await?;
-        let gone: Vec<(String,)> = sqlx::query_as(
-            "SELECT hash FROM photos WHERE removed_ms IS NULL AND created_ms < $1 ORDER BY created_ms, hash",
-        )
-        .bind(before_ms)
-        .fetch_all(&mut *tx)
-        .await?;
-        let gone: Vec<String> = gone.into_iter().map(|(h,)| h).collect();
-        if gone.is_empty() {
-            return Ok(gone);
-        }
-        sqlx::query(
-            "UPDATE photos SET bytes = $1, removed_ms = $2 WHERE removed_ms IS NULL AND created_ms < $3",
+        let mut gone: Vec<(i64, String)> = sqlx::query_as(
+            "UPDATE photos SET bytes = $1, removed_ms = $2 WHERE removed_ms IS NULL AND created_ms < $3
+             RETURNING created_ms, hash",
         )
         .bind(Vec::<u8>::new())
         .bind(now_ms)
         .bind(before_ms)
-        .execute(&mut *tx)
+        .fetch_all(&mut *tx)
         .await?;
+        if gone.is_empty() {
+            return Ok(Vec::new());
+        }
+        gone.sort();
+        let gone: Vec<String> = gone.into_iter().map(|(_, h)| h).collect();
         audit(
             &mut *tx,
             actor,

@@ -170,6 +170,22 @@ pub fn rand_suffix() -> String {
 /// Stores `report` as an analysis (of a photo of room `room_id`, if any)
 /// with the preset profiles, "default" and "assistant"; its draft plan's id.
 pub async fn draft_plan(s: &Store, report: &mars_core::Report, room_id: Option<i64>) -> String {
+    stored_analysis(s, report, None, room_id)
+        .await
+        .plan
+        .expect("a plan")
+        .id
+}
+
+/// Stores `report` as an analysis of the stored photo `photo_hash` (or of
+/// no photo) in room `room_id`, if any, with the preset profiles "default"
+/// and "assistant", as perception would store it.
+pub async fn stored_analysis(
+    s: &Store,
+    report: &mars_core::Report,
+    photo_hash: Option<&str>,
+    room_id: Option<i64>,
+) -> crate::plans::AnalysisRecord {
     use crate::profiles::ProfileKind;
     let mut versions = Vec::new();
     for (kind, preset) in [
@@ -189,13 +205,12 @@ pub async fn draft_plan(s: &Store, report: &mars_core::Report, room_id: Option<i
                 .version_id,
         );
     }
-    let a = s
-        .plans()
+    s.plans()
         .create_analysis(
             &crate::plans::NewAnalysis {
                 created_by: "user:test",
                 parent_id: None,
-                photo_hash: None,
+                photo_hash,
                 depth_hash: None,
                 profile_version_id: versions[0],
                 robot_version_id: versions[1],
@@ -205,8 +220,7 @@ pub async fn draft_plan(s: &Store, report: &mars_core::Report, room_id: Option<i
             &crate::plans::AnalysisAlerts::default(),
         )
         .await
-        .expect("analysis");
-    a.plan.expect("a plan").id
+        .expect("analysis")
 }
 
 /// `n` one-second waits, in order: a plan's commands for queue tests.

@@ -103,23 +103,25 @@ impl Access {
     /// In words, for the OpenAPI document and refusals: "caregiver",
     /// "caregiver or admin; viewer where viewers.answer allows".
     pub fn describe(self) -> String {
-        let names = |roles: &[Role]| {
-            roles
-                .iter()
-                .map(|r| r.to_string())
-                .collect::<Vec<_>>()
-                .join(" or ")
-        };
         match self {
             Access::Public => "anyone".into(),
             Access::Robot => "a robot, with its token".into(),
             Access::SignedIn => "every signed-in person".into(),
-            Access::Roles(roles) => names(roles),
+            Access::Roles(roles) => role_names(roles),
             Access::RolesOrViewer(roles, right) => {
-                format!("{}; viewer where {} allows", names(roles), right.key())
+                format!("{}; viewer where {} allows", role_names(roles), right.key())
             }
         }
     }
+}
+
+/// "caregiver or admin".
+fn role_names(roles: &[Role]) -> String {
+    roles
+        .iter()
+        .map(|r| r.to_string())
+        .collect::<Vec<_>>()
+        .join(" or ")
 }
 
 /// The rule of one route.
@@ -256,11 +258,7 @@ pub fn refusal(rule: &Rule, user: &User, rights: ViewerRights) -> Option<String>
         "{} needs the {} role, which {} does not have{why}",
         rule.doing,
         match rule.access {
-            Access::Roles(r) | Access::RolesOrViewer(r, _) => r
-                .iter()
-                .map(|r| r.to_string())
-                .collect::<Vec<_>>()
-                .join(" or "),
+            Access::Roles(r) | Access::RolesOrViewer(r, _) => role_names(r),
             _ => rule.access.describe(),
         },
         user.username

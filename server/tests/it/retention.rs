@@ -8,8 +8,6 @@ use crate::caregiver_api::{Client, PASSWORD, World, png, worlds};
 use axum::http::StatusCode;
 use http_body_util::BodyExt;
 use mars_server::service::retention::{Retention, sweep};
-use mars_storage::plans::{AnalysisAlerts, NewAnalysis};
-use mars_wire::ProfileKind;
 use serde_json::json;
 use tower::ServiceExt;
 
@@ -237,48 +235,6 @@ async fn a_caregiver_erases_a_photo_from_the_analysis_page_and_the_analysis_stay
     }
 }
 
-/// An analysis of the photo `hash` as perception stores it (the doorway
-/// report, the preset profiles); its id.
-async fn analysis_of(store: &mars_storage::Store, hash: &str) -> i64 {
-    let mut versions = Vec::new();
-    for (kind, preset) in [
-        (ProfileKind::Person, "default"),
-        (ProfileKind::Robot, "assistant"),
-    ] {
-        let id = store
-            .profiles()
-            .profile_by_name(kind, preset)
-            .await
-            .expect("preset");
-        versions.push(
-            store
-                .profiles()
-                .latest_profile(id)
-                .await
-                .expect("version")
-                .version_id,
-        );
-    }
-    store
-        .plans()
-        .create_analysis(
-            &NewAnalysis {
-                created_by: "user:carol",
-                parent_id: None,
-                photo_hash: Some(hash),
-                depth_hash: None,
-                profile_version_id: versions[0],
-                robot_version_id: versions[1],
-                report: &mars_storage::testing::doorway_report(),
-                room_id: None,
-            },
-            &AnalysisAlerts::default(),
-        )
-        .await
-        .expect("analysis")
-        .id
-}
-
 /// A photo carol uploaded and an analysis of it, with the site to see its page.
 struct Photographed {
     carol: Client,
@@ -300,7 +256,14 @@ async fn photographed(w: &World) -> Photographed {
         .await;
     assert_eq!(up.status, StatusCode::CREATED, "{}: {}", w.name, up.json);
     let hash = up.json["hash"].as_str().expect("hash").to_owned();
-    let analysis = analysis_of(&w.store, &hash).await;
+    let analysis = mars_storage::testing::stored_analysis(
+        &w.store,
+        &mars_storage::testing::doorway_report(),
+        Some(&hash),
+        None,
+    )
+    .await
+    .id;
     let site = mars_server::http::site(
         mars_server::state::AppState::new(w.store.clone(), Default::default()),
         &std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target/site"),
