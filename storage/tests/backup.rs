@@ -10,7 +10,7 @@ use mars_storage::testing::commands;
 use mars_storage::{Actor, Store};
 use std::path::PathBuf;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, AtomicUsize, Ordering};
 use std::time::Duration;
 
 const ROBOTS: usize = 8;
@@ -82,17 +82,35 @@ async fn a_backup_taken_while_robots_run_restores_to_a_queue_that_lost_and_doubl
     let robots = fleet(&s).await;
     let total = ROBOTS * PLANS * COMMANDS as usize;
     let running = Arc::new(AtomicBool::new(true));
+    // Robots and copies go in step, whatever the machine's speed: a robot
+    // takes its next command only once as many copies exist as it has
+    // done commands, and the next copy waits for an ack since the last.
+    // So every copy but the first is taken after some ack and before the
+    // last, while robots lease and ack beside it.
+    let (made, copies_made) = tokio::sync::watch::channel(0usize);
+    let acks = Arc::new(AtomicUsize::new(0));
     let tasks: Vec<_> = robots
         .iter()
         .map(|&r| {
             let s = s.clone();
+            let mut copies_made = copies_made.clone();
+            let acks = acks.clone();
             tokio::spawn(async move {
-                while let Some(l) = s.queue().lease(r, LEASE_MS).await.expect("lease") {
+                let mut done = 0;
+                loop {
+                    copies_made
+                        .wait_for(|&c| c >= done)
+                        .await
+                        .expect("copies");
+                    let Some(l) = s.queue().lease(r, LEASE_MS).await.expect("lease") else {
+                        break;
+                    };
                     s.queue()
                         .ack(r, l.id, &l.lease_token, &Outcome::Succeeded)
                         .await
                         .expect("ack");
-                    tokio::time::sleep(Duration::from_millis(3)).await;
+                    done += 1;
+                    acks.fetch_add(1, Ordering::SeqCst);
                 }
             })
         })
@@ -107,9 +125,9 @@ async fn a_backup_taken_while_robots_run_restores_to_a_queue_that_lost_and_doubl
             running.store(false, Ordering::SeqCst);
         })
     };
-    // Backups every few ms while the robots run.
     let mut copies = Vec::new();
-    while running.load(Ordering::SeqCst) && copies.len() < 40 {
+    while running.load(Ordering::SeqCst) {
+        let acked = acks.load(Ordering::SeqCst);
         let file = temp("copy.db");
         let copied = s
             .backup_to(&file, &Actor::from("test"))
@@ -117,7 +135,10 @@ async fn a_backup_taken_while_robots_run_restores_to_a_queue_that_lost_and_doubl
             .expect("backup");
         assert_eq!(copied.path, file);
         copies.push(file);
-        tokio::time::sleep(Duration::from_millis(4)).await;
+        made.send_replace(copies.len());
+        while running.load(Ordering::SeqCst) && acks.load(Ordering::SeqCst) == acked {
+            tokio::time::sleep(Duration::from_millis(1)).await;
+        }
     }
     watcher.await.expect("robots");
     let mut mid_way = 0;
