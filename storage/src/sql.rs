@@ -333,6 +333,17 @@ const V13: &[&str] = &[
 /// scene and risks and can say the photo is gone.
 const V14: &[&str] = &["ALTER TABLE photos ADD COLUMN removed_ms BIGINT"];
 
+/// Sessions say where and when they were opened, so their owner can tell
+/// them apart and end one; an account can wait for its owner to choose a
+/// password through a one-time link (its hash and end kept here).
+const V15: &[&str] = &[
+    "ALTER TABLE sessions ADD COLUMN device TEXT NOT NULL DEFAULT ''",
+    "ALTER TABLE sessions ADD COLUMN created_ms BIGINT NOT NULL DEFAULT 0",
+    "ALTER TABLE users ADD COLUMN invite_hash TEXT",
+    "ALTER TABLE users ADD COLUMN invite_expires_ms BIGINT",
+    "CREATE UNIQUE INDEX users_invite ON users (invite_hash)",
+];
+
 /// The migrations in order, each applied once (recorded in `mars_migrations`).
 pub fn migrations(b: Backend) -> Vec<Vec<String>> {
     let (id, blob) = match b {
@@ -346,14 +357,16 @@ pub fn migrations(b: Backend) -> Vec<Vec<String>> {
         Backend::Sqlite => (&[], V8, &[]),
         Backend::Postgres => (V7_POSTGRES, V8_POSTGRES, V9_POSTGRES),
     };
-    [V1, V2, V3, V4, V5, V6, v7, v8, v9, V10, V11, V12, V13, V14]
-        .iter()
-        .map(|m| {
-            m.iter()
-                .map(|s| s.replace("{ID}", id).replace("{BLOB}", blob))
-                .collect()
-        })
-        .collect()
+    [
+        V1, V2, V3, V4, V5, V6, v7, v8, v9, V10, V11, V12, V13, V14, V15,
+    ]
+    .iter()
+    .map(|m| {
+        m.iter()
+            .map(|s| s.replace("{ID}", id).replace("{BLOB}", blob))
+            .collect()
+    })
+    .collect()
 }
 
 /// The claim's inner select, up to its lock.

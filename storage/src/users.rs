@@ -14,6 +14,9 @@ use std::fmt;
 
 pub use mars_wire::{Role, User};
 
+mod invitations;
+pub use invitations::{INVITE_MS, Link, Reset};
+
 aggregate! {
     /// The store's accounts, sessions and sign-in tries.
     Users, users
@@ -112,6 +115,31 @@ fn random_hex(n: usize) -> String {
     hex::encode(b)
 }
 
+/// Hex characters of a session's hash that name it to its owner: a
+/// session's token is 256 random bits and its hash cannot be turned back,
+/// so the start of the hash names it without giving it away.
+const SESSION_ID_CHARS: usize = 16;
+
+/// The name of the session whose token's hash is `hash`.
+fn session_id(hash: &str) -> &str {
+    hash.get(..SESSION_ID_CHARS).unwrap_or(hash)
+}
+
+/// Longest device name kept, characters.
+const MAX_DEVICE_CHARS: usize = 200;
+
+/// A device's name as a session keeps it: printable characters, at most
+/// [`MAX_DEVICE_CHARS`] of them.
+fn device_name(device: &str) -> String {
+    device
+        .chars()
+        .filter(|c| !c.is_control())
+        .take(MAX_DEVICE_CHARS)
+        .collect::<String>()
+        .trim()
+        .to_owned()
+}
+
 fn sha256(s: &str) -> String {
     hex::encode(Sha256::digest(s.as_bytes()))
 }
@@ -194,6 +222,12 @@ fn check_name(username: &str) -> Result<(), AccountError> {
 /// does, so that a caller can refuse bad input before touching a database.
 pub fn check_new_account(username: &str, password: &str) -> Result<(), AccountError> {
     check_name(username)?;
+    check_password(password)
+}
+
+/// Checks a new password: [`MIN_PASSWORD_CHARS`] characters to
+/// [`MAX_PASSWORD_BYTES`] bytes.
+pub fn check_password(password: &str) -> Result<(), AccountError> {
     if password.len() > MAX_PASSWORD_BYTES {
         return Err(AccountError::Invalid(format!(
             "a password has at most {MAX_PASSWORD_BYTES} bytes"
@@ -241,16 +275,7 @@ impl Users<'_> {
         actor: &Actor,
     ) -> Result<User, AccountError> {
         check_new_account(username, password)?;
-        if roles.is_empty() {
-            return Err(AccountError::Invalid(
-                "a user needs at least one role".into(),
-            ));
-        }
-        if roles.contains(&Role::Viewer) && roles.len() > 1 {
-            return Err(AccountError::Invalid(
-                "a viewer holds no other role: a caregiver or administrator already sees what a viewer sees".into(),
-            ));
-        }
+        invitations::check_roles(roles)?;
         let phc = hash_password(password)?;
         let _turn = self.write_turn().await;
         let mut tx = self.begin().await?;
@@ -398,6 +423,7 @@ impl Users<'_> {
     pub async fn open_session(
         self,
         account: &SignInAccount,
+        device: &str,
         forget: &[String],
         now: i64,
         stale_before_ms: i64,
@@ -424,12 +450,15 @@ impl Users<'_> {
             .execute(&mut *tx)
             .await?;
         sqlx::query(
-            "INSERT INTO sessions (token_hash, user_id, csrf, expires_ms, seen_ms) VALUES ($1, $2, $3, $4, $5)",
+            "INSERT INTO sessions (token_hash, user_id, csrf, expires_ms, seen_ms, device, created_ms)
+             VALUES ($1, $2, $3, $4, $5, $6, $7)",
         )
         .bind(sha256(&session.token))
         .bind(account.id)
         .bind(&session.csrf)
         .bind(session.expires_ms)
+        .bind(now)
+        .bind(device_name(device))
         .bind(now)
         .execute(&mut *tx)
         .await?;
@@ -602,6 +631,70 @@ impl Users<'_> {
         .fetch_optional(self.pool())
         .await?;
         Ok(row.is_some())
+    }
+
+    /// The sessions of `user` still in force, the last used first; the one
+    /// of `token` is `current`.
+    #[tracing::instrument(name = "storage.sessions_of", level = "debug", skip_all)]
+    pub async fn sessions_of(
+        self,
+        user: &User,
+        token: &str,
+    ) -> Result<Vec<mars_wire::SessionEntry>, StoreError> {
+        let now = now_ms();
+        let rows: Vec<(String, String, i64, i64)> = sqlx::query_as(
+            "SELECT token_hash, device, created_ms, seen_ms FROM sessions
+             WHERE user_id = $1 AND expires_ms > $2 AND seen_ms > $3
+             ORDER BY seen_ms DESC, created_ms DESC",
+        )
+        .bind(user.id)
+        .bind(now)
+        .bind(now - IDLE_MS)
+        .fetch_all(self.pool())
+        .await?;
+        let mine = sha256(token);
+        Ok(rows
+            .into_iter()
+            .map(
+                |(hash, device, created_ms, seen_ms)| mars_wire::SessionEntry {
+                    id: session_id(&hash).to_owned(),
+                    current: hash == mine,
+                    device,
+                    created_ms,
+                    seen_ms,
+                },
+            )
+            .collect())
+    }
+
+    /// Ends `user`'s session named `id` (as [`Users::sessions_of`] names
+    /// it), audited as `end_session`; whether there was one.
+    #[tracing::instrument(name = "storage.end_session", level = "debug", skip_all)]
+    pub async fn end_session(self, user: &User, id: &str) -> Result<bool, StoreError> {
+        if id.len() != SESSION_ID_CHARS || !id.bytes().all(|b| b.is_ascii_hexdigit()) {
+            return Ok(false);
+        }
+        let _turn = self.write_turn().await;
+        let mut tx = self.begin().await?;
+        // Hex digits only (checked above), so the pattern has no wildcard but its end.
+        let done = sqlx::query("DELETE FROM sessions WHERE user_id = $1 AND token_hash LIKE $2")
+            .bind(user.id)
+            .bind(format!("{}%", id.to_ascii_lowercase()))
+            .execute(&mut *tx)
+            .await?
+            .rows_affected();
+        if done > 0 {
+            audit(
+                &mut *tx,
+                &user.actor(),
+                "end_session",
+                &Subject::Other(format!("session:{id}")),
+                "",
+            )
+            .await?;
+        }
+        tx.commit().await?;
+        Ok(done > 0)
     }
 
     /// Ends every session of `user` but the one whose token is `keep`; how many.

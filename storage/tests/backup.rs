@@ -98,10 +98,7 @@ async fn a_backup_taken_while_robots_run_restores_to_a_queue_that_lost_and_doubl
             tokio::spawn(async move {
                 let mut done = 0;
                 loop {
-                    copies_made
-                        .wait_for(|&c| c >= done)
-                        .await
-                        .expect("copies");
+                    copies_made.wait_for(|&c| c >= done).await.expect("copies");
                     let Some(l) = s.queue().lease(r, LEASE_MS).await.expect("lease") else {
                         break;
                     };

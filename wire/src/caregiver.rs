@@ -134,6 +134,87 @@ pub struct NewUser {
     pub roles: Vec<Role>,
 }
 
+/// One of your sessions (`GET /auth/sessions`).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct SessionEntry {
+    /// Names the session to end it (not its secret).
+    pub id: String,
+    /// The browser or program it was opened from, as it named itself.
+    pub device: String,
+    /// When it was opened, ms since the epoch (0 when not recorded).
+    pub created_ms: i64,
+    /// When it was last used, ms since the epoch (to the minute).
+    pub seen_ms: i64,
+    /// Whether it is the session asking.
+    pub current: bool,
+}
+
+/// An account as an administrator sees it (`GET /users`).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct Account {
+    /// Account id.
+    pub id: i64,
+    /// Login name.
+    pub username: String,
+    /// Roles held.
+    pub roles: Vec<Role>,
+    /// When it was made, ms since the epoch.
+    pub created_ms: i64,
+    /// Since when it is disabled, ms since the epoch.
+    pub disabled_ms: Option<i64>,
+    /// Until when its invitation or reset link works, ms since the epoch,
+    /// while the account waits for its owner to choose a password.
+    pub invited_until_ms: Option<i64>,
+    /// When one of its sessions was last used, ms since the epoch.
+    pub seen_ms: Option<i64>,
+}
+
+/// `POST /invitations` (admin): an account whose owner chooses the password.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct NewInvitation {
+    /// 1-64 letters, digits or . _ - @.
+    pub username: String,
+    /// caregiver and/or admin, or viewer alone.
+    pub roles: Vec<Role>,
+}
+
+/// A one-time link for an account's owner to choose a password: an
+/// invitation, or a reset of a forgotten one. Shown once; only its hash is
+/// stored.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct Invitation {
+    /// The account.
+    pub user: User,
+    /// The path of the link on this site: `/invite/{token}`.
+    pub path: String,
+    /// Until when it works, ms since the epoch.
+    pub expires_ms: i64,
+}
+
+/// `POST /invitations/accept`: the link's token and the password chosen.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct AcceptInvitation {
+    /// The token of the link.
+    pub token: String,
+    /// At least 10 characters; stored as an argon2id hash.
+    pub password: String,
+}
+
+/// The account whose password was chosen: its owner signs in with it now.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct Accepted {
+    /// Login name.
+    pub username: String,
+}
+
 /// The language model the agents use, when one is configured.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]

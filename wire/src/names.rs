@@ -367,6 +367,18 @@ named! {
         RobotRoomsSaved => "robot_rooms_saved",
         /// A photo was erased.
         PhotoErased => "photo_erased",
+        /// The password was changed.
+        PasswordChanged => "password_changed",
+        /// One session was signed out.
+        SessionEnded => "session_ended",
+        /// An invitation or reset link chose a password.
+        PasswordChosen => "password_chosen",
+        /// An account was disabled.
+        AccountDisabled => "account_disabled",
+        /// An account was enabled again.
+        AccountEnabled => "account_enabled",
+        /// A robot's token was revoked.
+        TokenRevoked => "token_revoked",
         /// Anything else that succeeded.
         Done => "done",
     }
@@ -414,6 +426,18 @@ impl Notice {
             }
             Notice::PhotoErased => {
                 "Photo erased: the analyses that used it keep what MARS saw, the risks and the plan."
+            }
+            Notice::PasswordChanged => {
+                "Password changed: every other session of yours was signed out."
+            }
+            Notice::SessionEnded => "That session was signed out.",
+            Notice::PasswordChosen => "Password chosen: sign in with it now.",
+            Notice::AccountDisabled => {
+                "Account disabled: it cannot sign in, and its sessions were signed out."
+            }
+            Notice::AccountEnabled => "Account enabled: it can sign in again.",
+            Notice::TokenRevoked => {
+                "Token revoked: the robot is refused until it is given a new one."
             }
             Notice::Done => "Done.",
         }
@@ -476,6 +500,12 @@ named! {
         FileChannel => "file_channel",
         /// A watch that cannot run.
         BadWatch => "bad_watch",
+        /// The current password given to change it is wrong.
+        WrongCurrentPassword => "wrong_current_password",
+        /// A new password too short or too long.
+        BadPassword => "bad_password",
+        /// An invitation or reset link used already, run out or withdrawn.
+        DeadLink => "dead_link",
         /// Anything else.
         Failed => "failed",
     }
@@ -498,12 +528,19 @@ impl Refusal {
         }
         match status {
             401 if path == "auth/login" => Refusal::WrongPassword,
+            401 if error.contains("current password") => Refusal::WrongCurrentPassword,
+            404 if path == "invitations/accept" => Refusal::DeadLink,
+            422 if path == "auth/password" || path == "invitations/accept" => Refusal::BadPassword,
             401 => Refusal::SignInFirst,
             403 if error.contains("CSRF") => Refusal::StalePage,
             403 => Refusal::NotAllowed,
             404 => Refusal::NotFound,
             409 if path.starts_with("alerts/channels/") => Refusal::FileChannel,
-            409 if path == "robots" || path == "users" || path == "profiles" || path == "rooms" => {
+            409 if matches!(
+                path,
+                "robots" | "users" | "invitations" | "profiles" | "rooms"
+            ) =>
+            {
                 Refusal::NameTaken
             }
             409 => Refusal::AlreadyDecided,
@@ -573,6 +610,15 @@ impl Refusal {
             }
             Refusal::BadWatch => {
                 "The watch was not made: a camera needs an http(s) snapshot address (its user name and password in their own fields), a robot a viewpoint; it looks every 10 s to a day, and night hours are HH:MM-HH:MM."
+            }
+            Refusal::WrongCurrentPassword => {
+                "Your current password is not that: nothing was changed."
+            }
+            Refusal::BadPassword => {
+                "A password needs at least 10 characters (a few words are easy to remember)."
+            }
+            Refusal::DeadLink => {
+                "This link was used already or has run out: ask an administrator for a new one."
             }
             Refusal::Failed => "The server could not do this: see its log.",
         }

@@ -5,8 +5,8 @@
 //! nor, with `SameSite=Strict`, send the cookie; login itself takes only
 //! `application/json`, which a cross-site form cannot send.
 
-use super::json::ApiJson;
-use super::openapi::{BadRequest, Forbidden, Invalid, TooMany, Unauthorized, WrongType};
+use super::json::{ApiJson, ApiPath};
+use super::openapi::{BadRequest, Forbidden, Invalid, NotFound, TooMany, Unauthorized, WrongType};
 pub use super::openapi::{COOKIE, CSRF_HEADER};
 use crate::error::AppError;
 use crate::service::access;
@@ -17,7 +17,9 @@ use axum::http::request::Parts;
 use axum::http::{HeaderMap, HeaderValue, Method, header};
 use axum::response::{IntoResponse, Response};
 use mars_storage::users::{SESSION_MS, User};
-use mars_wire::{LoginRequest, PasswordChange, SessionInfo, SessionsEnded, SignedOut};
+use mars_wire::{
+    LoginRequest, PasswordChange, SessionEntry, SessionInfo, SessionsEnded, SignedOut,
+};
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
 
@@ -29,6 +31,8 @@ pub fn routes() -> OpenApiRouter<AppState> {
         .routes(routes!(me))
         .routes(routes!(password))
         .routes(routes!(logout_everywhere))
+        .routes(routes!(sessions))
+        .routes(routes!(end_session))
 }
 
 /// The session token in the request's cookies.
@@ -187,6 +191,10 @@ async fn login(
         &body.password,
         source,
         device.as_deref(),
+        headers
+            .get(header::USER_AGENT)
+            .and_then(|v| v.to_str().ok())
+            .unwrap_or(""),
     )
     .await?;
     let device_cookie = state.device_key.issue(&user.username);
@@ -292,4 +300,44 @@ async fn logout_everywhere(
     res.headers_mut()
         .insert(header::SET_COOKIE, cookie(&state, "", 0)?);
     Ok(res)
+}
+
+/// Your sessions still in force, the last used first: where each was opened
+/// and when it was last used.
+#[utoipa::path(get, path = "/sessions", tag = "caregiver", security(("session" = [])),
+    responses((status = 200, description = "your sessions", body = [SessionEntry]),
+        (status = 401, response = Unauthorized)))]
+async fn sessions(
+    State(state): State<AppState>,
+    who: SignedIn,
+) -> Result<Json<Vec<SessionEntry>>, AppError> {
+    Ok(Json(
+        state
+            .store
+            .users()
+            .sessions_of(&who.user, &who.token)
+            .await?,
+    ))
+}
+
+/// Sign out one of your sessions (another device, or this one).
+#[utoipa::path(post, path = "/sessions/{id}/end", tag = "caregiver", security(("session" = [], "csrf" = [])),
+    params(("id" = String, Path, description = "the session, as the list names it")),
+    responses((status = 200, description = "signed out", body = SessionsEnded),
+        (status = 401, response = Unauthorized), (status = 403, response = Forbidden),
+        (status = 404, response = NotFound)))]
+async fn end_session(
+    State(state): State<AppState>,
+    who: SignedIn,
+    ApiPath(id): ApiPath<String>,
+) -> Result<Json<SessionsEnded>, AppError> {
+    if !state.store.users().end_session(&who.user, &id).await? {
+        return Err(AppError::NotFound(format!(
+            "you have no session {id}: it was signed out or ran out already"
+        )));
+    }
+    state
+        .changes
+        .publish(mars_wire::Change::SessionsEnded { user: who.user.id });
+    Ok(Json(SessionsEnded { ended: 1 }))
 }

@@ -104,6 +104,13 @@ fn notice(path: &str) -> Notice {
         "look" => Notice::Looking,
         "erase" => Notice::PhotoErased,
         "me" => Notice::ContactSaved,
+        "password" => Notice::PasswordChanged,
+        "end" if path.starts_with("auth/sessions/") => Notice::SessionEnded,
+        "logout-everywhere" => Notice::SignedOut,
+        "accept" if path == "invitations/accept" => Notice::PasswordChosen,
+        "disable" => Notice::AccountDisabled,
+        "enable" => Notice::AccountEnabled,
+        "revoke" => Notice::TokenRevoked,
         _ => Notice::Done,
     }
 }
@@ -137,6 +144,10 @@ async fn call(
     let mut req = Request::post(path).header(header::CONTENT_TYPE, content_type);
     for c in headers.get_all(header::COOKIE) {
         req = req.header(header::COOKIE, c);
+    }
+    // A session opened by a form names the browser as one opened by a script.
+    if let Some(agent) = headers.get(header::USER_AGENT) {
+        req = req.header(header::USER_AGENT, agent);
     }
     if let Some(c) = csrf.and_then(|c| HeaderValue::from_str(c).ok()) {
         req = req.header(super::auth::CSRF_HEADER, c);
@@ -267,6 +278,9 @@ async fn forward(
     if answer.status.is_success() {
         let to = if path == "auth/login" && back == "/sign-in" {
             "/".to_owned()
+        } else if path == "invitations/accept" {
+            // The link works no more; its owner signs in with the password.
+            "/sign-in".to_owned()
         } else {
             back
         };
@@ -455,6 +469,10 @@ async fn session_csrf(api: &Router, headers: &HeaderMap) -> Option<String> {
     let mut req = Request::get("/api/v1/auth/me");
     for c in headers.get_all(header::COOKIE) {
         req = req.header(header::COOKIE, c);
+    }
+    // A session opened by a form names the browser as one opened by a script.
+    if let Some(agent) = headers.get(header::USER_AGENT) {
+        req = req.header(header::USER_AGENT, agent);
     }
     let (head, body) = super::routes::call_in_process(api, req.body(Body::empty()).ok()?).await;
     if !head.status.is_success() {

@@ -35,6 +35,7 @@ pub(crate) fn api_routes() -> OpenApiRouter<AppState> {
     let caregiver = OpenApiRouter::new()
         .nest("/auth", auth::routes())
         .nest("/users", accounts::routes())
+        .nest("/invitations", accounts::invitation_routes())
         .nest("/plans", plans::routes())
         .nest("/robots", fleet::routes())
         .merge(profiles::routes())

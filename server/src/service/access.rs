@@ -156,9 +156,15 @@ rules! {
     GET "/auth/me" => SignedIn, "reading your session";
     POST "/auth/password" => SignedIn, "changing your password";
     POST "/auth/logout-everywhere" => SignedIn, "signing out everywhere";
+    GET "/auth/sessions" => SignedIn, "seeing your sessions";
+    POST "/auth/sessions/{id}/end" => SignedIn, "signing out a session";
     GET "/events" => SignedIn, "following live changes";
 
+    GET "/users" => Roles(ADMIN), "seeing the accounts";
     POST "/users" => Roles(ADMIN), "creating accounts";
+    POST "/users/{id}/reset" => Roles(ADMIN), "resetting a password";
+    POST "/invitations" => Roles(ADMIN), "inviting someone";
+    POST "/invitations/accept" => Public, "choosing a password through a link";
     POST "/users/{id}/disable" => Roles(ADMIN), "disabling or enabling accounts";
     POST "/users/{id}/enable" => Roles(ADMIN), "disabling or enabling accounts";
 

@@ -123,7 +123,8 @@ fn backoff_s(over: i64, cap_s: i64) -> i64 {
 /// Checks a password and opens a session; every outcome is audited. Names
 /// longer than 64 bytes or with other characters than an account may
 /// have, and passwords over `MAX_PASSWORD_BYTES`, are refused without
-/// being stored.
+/// being stored. `agent` names the browser or program signing in, for its
+/// owner's list of sessions.
 #[tracing::instrument(name = "service.login", level = "debug", skip_all)]
 pub async fn login(
     store: &Store,
@@ -131,6 +132,7 @@ pub async fn login(
     password: &str,
     source: Option<std::net::IpAddr>,
     device: Option<&str>,
+    agent: &str,
 ) -> Result<(User, NewSession), AccountError> {
     let now = now_ms();
     let valid = valid_name(username);
@@ -157,7 +159,7 @@ pub async fn login(
     let forget: Vec<String> = counters.into_iter().map(|c| c.key).collect();
     Ok(store
         .users()
-        .open_session(&account, &forget, now, now - THROTTLE_WINDOW_MS)
+        .open_session(&account, agent, &forget, now, now - THROTTLE_WINDOW_MS)
         .await?)
 }
 

@@ -102,6 +102,15 @@ impl Client {
         self.raw("GET", uri, None, Vec::new(), false).await
     }
 
+    /// A client holding the session `cookie` (`name=value`) and its `csrf` token.
+    pub(crate) fn signed_in(app: &axum::Router, cookie: String, csrf: &str) -> Self {
+        Client {
+            app: app.clone(),
+            cookie: Some(cookie),
+            csrf: Some(csrf.to_owned()),
+        }
+    }
+
     pub(crate) async fn login(app: &axum::Router, user: &str, password: &str) -> Self {
         let anon = Client::anonymous(app);
         let r = anon

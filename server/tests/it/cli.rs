@@ -326,9 +326,16 @@ fn create_admin_if_no_accounts_creates_only_the_first() {
     let users: Vec<(String,)> = rt.block_on(async {
         let s = mars_storage::Store::connect(&url).await.expect("store");
         assert!(
-            mars_server::service::accounts::login(&s, "ana", "correct horse battery", None, None)
-                .await
-                .is_ok(),
+            mars_server::service::accounts::login(
+                &s,
+                "ana",
+                "correct horse battery",
+                None,
+                None,
+                "test"
+            )
+            .await
+            .is_ok(),
             "the first password no longer signs in"
         );
         sqlx::query_as("SELECT username FROM users ORDER BY id")
@@ -513,9 +520,9 @@ async fn unlock_lifts_a_names_sign_in_delay() {
             .expect("user");
         let from: std::net::IpAddr = "10.0.0.9".parse().expect("ip");
         for _ in 0..MAX_FAILURES {
-            let _ = login(&store, "ana", "a wrong guess", Some(from), None).await;
+            let _ = login(&store, "ana", "a wrong guess", Some(from), None, "test").await;
         }
-        let kept_out = login(&store, "ana", "correct horse battery", None, None).await;
+        let kept_out = login(&store, "ana", "correct horse battery", None, None, "test").await;
         assert!(
             matches!(kept_out, Err(AccountError::Throttled { .. })),
             "{name}: {kept_out:?}"
@@ -528,9 +535,16 @@ async fn unlock_lifts_a_names_sign_in_delay() {
             "{name}: {said}"
         );
         // From the guessing address too: the name's count there is gone.
-        login(&store, "ana", "correct horse battery", Some(from), None)
-            .await
-            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        login(
+            &store,
+            "ana",
+            "correct horse battery",
+            Some(from),
+            None,
+            "test",
+        )
+        .await
+        .unwrap_or_else(|e| panic!("{name}: {e}"));
         // The address's count is another's: --everyone clears it too.
         let out = mars(&["unlock", "--everyone", "--database", &url]);
         assert!(out.status.success(), "{name}: {}", stderr(&out));

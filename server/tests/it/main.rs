@@ -10,6 +10,7 @@
 mod skip;
 
 mod access;
+mod accounts;
 mod alerts;
 mod backlog;
 mod caregiver_api;
