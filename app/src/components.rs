@@ -76,7 +76,8 @@ pub fn Header(
                     match session.me.await {
                         Ok(me) => view! {
                             <form class="who" method="post" action="/ui/auth/logout">
-                                <span>"Signed in as " <strong>{me.username.clone()}</strong></span>
+                                <span>"Signed in as " <a href="/account" title="Your account"><strong>{me.username.clone()}</strong></a></span>
+                                {me.has(crate::model::Role::Admin).then(|| view! { <a href="/people">"People"</a> })}
                                 <Csrf me/>
                                 <input type="hidden" name="back" value="/sign-in"/>
                                 <button type="submit">"Sign out"</button>

@@ -71,6 +71,9 @@ pub fn App() -> impl IntoView {
                     <Route path=path!("/alerts/:id") view=pages::alerts::AlertPage ssr=SsrMode::Async/>
                     <Route path=path!("/settings/alerts") view=pages::alerts::AlertSettings ssr=SsrMode::Async/>
                     <Route path=path!("/settings/notifications") view=pages::alerts::MyNotifications ssr=SsrMode::Async/>
+                    <Route path=path!("/account") view=pages::account::AccountPage ssr=SsrMode::Async/>
+                    <Route path=path!("/people") view=pages::people::People ssr=SsrMode::Async/>
+                    <Route path=path!("/invite/:token") view=pages::account::InvitePage ssr=SsrMode::Async/>
                 </Routes>
             </main>
         </Router>

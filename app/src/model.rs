@@ -2,11 +2,11 @@
 //! `mars-wire` (the very types the server serves), and how times are shown.
 
 pub use mars_wire::{
-    AlertDetail, AlertLevel, AlertRecord, AlertState, AnalysisAlerts, AnalysisRecord,
+    Account, AlertDetail, AlertLevel, AlertRecord, AlertState, AnalysisAlerts, AnalysisRecord,
     AnalysisSummary, AuditEntry, ChannelKind, ChannelSettings, ChannelsView, CommandStatus,
-    Connection, ContactView, MyContact, PlanStatus, PlanView, ProfileKind, ProfileVersion,
-    Registered, RobotInfo, Role, RoomDetail, RoomSummary, SessionInfo, Status, Subject,
-    person_profiles,
+    Connection, ContactView, Invitation, MyContact, PlanStatus, PlanView, ProfileKind,
+    ProfileVersion, Registered, RobotInfo, Role, RoomDetail, RoomSummary, SessionEntry,
+    SessionInfo, Status, Subject, person_profiles,
 };
 
 /// A time in ms since the epoch as `YYYY-MM-DD HH:MM:SS` UTC.

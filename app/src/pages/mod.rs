@@ -1,11 +1,13 @@
 //! One module per page.
 
+pub mod account;
 pub mod alerts;
 pub mod analysis;
 pub mod approvals;
 pub mod audit;
 pub mod correct;
 pub mod home;
+pub mod people;
 pub mod profiles;
 pub mod robots;
 pub mod upload;

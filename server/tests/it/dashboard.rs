@@ -19,7 +19,7 @@ use crate::common;
 
 const PASSWORD: &str = "correct horse battery";
 /// The dashboard's pages that need no id.
-const PAGES: [&str; 9] = [
+const PAGES: [&str; 11] = [
     "/",
     "/upload",
     "/profiles",
@@ -29,6 +29,8 @@ const PAGES: [&str; 9] = [
     "/settings/alerts",
     "/settings/notifications",
     "/audit",
+    "/account",
+    "/people",
 ];
 
 struct Reply {
@@ -1668,4 +1670,265 @@ async fn fall_alert(store: &Store) -> i64 {
         .find(|a| a.family.as_deref() == Some("people"))
         .expect("the fall's alert")
         .id
+}
+
+/// Signs `username` in through the form from a browser calling itself `agent`.
+async fn sign_in_from(
+    app: &axum::Router,
+    username: &str,
+    password: &str,
+    agent: &str,
+) -> (String, String) {
+    let mut req = form(
+        "/ui/auth/login",
+        None,
+        &[
+            ("username", username),
+            ("password", password),
+            ("back", "/sign-in"),
+        ],
+    );
+    req.headers_mut().insert(
+        header::USER_AGENT,
+        header::HeaderValue::from_str(agent).expect("agent"),
+    );
+    let r = send(app, req).await;
+    assert_eq!(
+        param(&r.location, "notice").as_deref(),
+        Some("signed_in"),
+        "{}",
+        r.location
+    );
+    let cookie = r.cookie.expect("session cookie");
+    let me = send(app, get("/api/v1/auth/me", Some(&cookie))).await;
+    let csrf = serde_json::from_str::<Value>(&me.body).expect("json")["csrf_token"]
+        .as_str()
+        .expect("csrf")
+        .to_owned();
+    (cookie, csrf)
+}
+
+#[tokio::test]
+async fn the_account_page_signs_out_another_session_and_changes_the_password_by_plain_forms() {
+    for (name, store) in common::stores().await {
+        let app = app_with_user(&store).await;
+        let (laptop, csrf) = sign_in_from(&app, "carol", PASSWORD, "Laptop browser").await;
+        let (tablet, _) = sign_in_from(&app, "carol", PASSWORD, "Tablet browser").await;
+        let page = send(&app, get("/account", Some(&laptop))).await;
+        assert_eq!(page.status, StatusCode::OK, "{name}");
+        for needle in [
+            "Laptop browser",
+            "(this one)",
+            "Tablet browser",
+            "This session and one other.",
+        ] {
+            assert!(
+                page.body.contains(needle),
+                "{name}: lacks {needle:?}: {}",
+                page.body
+            );
+        }
+        let end = page
+            .body
+            .split(r#"action="/ui/auth/sessions/"#)
+            .nth(1)
+            .and_then(|rest| rest.split_once(r#"/end""#))
+            .map(|(id, _)| id.to_owned())
+            .expect("a form ending the other session");
+        let r = send(
+            &app,
+            form(
+                &format!("/ui/auth/sessions/{end}/end"),
+                Some(&laptop),
+                &[("csrf", &csrf), ("back", "/account")],
+            ),
+        )
+        .await;
+        assert_eq!(
+            param(&r.location, "notice").as_deref(),
+            Some("session_ended"),
+            "{name}: {}",
+            r.location
+        );
+        assert!(
+            r.location.starts_with("/account?"),
+            "{name}: {}",
+            r.location
+        );
+        let gone = send(&app, get("/api/v1/auth/me", Some(&tablet))).await;
+        assert_eq!(
+            gone.status,
+            StatusCode::UNAUTHORIZED,
+            "{name}: the tablet is signed out"
+        );
+        // The password: a wrong current one, a short new one, then right.
+        for (current, new, code) in [
+            (
+                "not my password",
+                "a new long password",
+                "wrong_current_password",
+            ),
+            (PASSWORD, "short", "bad_password"),
+        ] {
+            let r = send(
+                &app,
+                form(
+                    "/ui/auth/password",
+                    Some(&laptop),
+                    &[
+                        ("csrf", &csrf),
+                        ("back", "/account"),
+                        ("current_password", current),
+                        ("new_password", new),
+                    ],
+                ),
+            )
+            .await;
+            assert_eq!(
+                param(&r.location, "error").as_deref(),
+                Some(code),
+                "{name}: {}",
+                r.location
+            );
+        }
+        let (other, _) = sign_in_from(&app, "carol", PASSWORD, "Phone browser").await;
+        let r = send(
+            &app,
+            form(
+                "/ui/auth/password",
+                Some(&laptop),
+                &[
+                    ("csrf", &csrf),
+                    ("back", "/account"),
+                    ("current_password", PASSWORD),
+                    ("new_password", "a new long password"),
+                ],
+            ),
+        )
+        .await;
+        assert_eq!(
+            param(&r.location, "notice").as_deref(),
+            Some("password_changed"),
+            "{name}: {}",
+            r.location
+        );
+        assert_eq!(
+            send(&app, get("/api/v1/auth/me", Some(&other)))
+                .await
+                .status,
+            StatusCode::UNAUTHORIZED,
+            "{name}"
+        );
+        assert_eq!(
+            send(&app, get("/api/v1/auth/me", Some(&laptop)))
+                .await
+                .status,
+            StatusCode::OK,
+            "{name}"
+        );
+        let after = send(&app, get("/account", Some(&laptop))).await;
+        assert!(
+            after.body.contains("Only this session."),
+            "{name}: {}",
+            after.body
+        );
+    }
+}
+
+#[tokio::test]
+async fn an_invitation_page_chooses_the_password_once_and_people_lists_who_waits() {
+    for (name, store) in common::stores().await {
+        let app = app_with_user(&store).await;
+        let (cookie, csrf) = sign_in(&app).await;
+        let invited = send(
+            &app,
+            Request::post("/api/v1/invitations")
+                .header(header::COOKIE, &cookie)
+                .header("x-csrf-token", &csrf)
+                .header(header::CONTENT_TYPE, "application/json")
+                .body(Body::from(
+                    json!({ "username": "dana", "roles": ["viewer"] }).to_string(),
+                ))
+                .expect("request"),
+        )
+        .await;
+        assert_eq!(
+            invited.status,
+            StatusCode::CREATED,
+            "{name}: {}",
+            invited.body
+        );
+        let path = serde_json::from_str::<Value>(&invited.body).expect("json")["path"]
+            .as_str()
+            .expect("path")
+            .to_owned();
+        let token = path.strip_prefix("/invite/").expect("link").to_owned();
+        let people = send(&app, get("/people", Some(&cookie))).await;
+        assert!(
+            people
+                .body
+                .contains("Waiting for its owner to choose a password"),
+            "{name}: {}",
+            people.body
+        );
+        assert!(
+            !people.body.contains(&token),
+            "{name}: the link is shown once, where it was made"
+        );
+        // The link's page needs no session.
+        let page = send(&app, get(&path, None)).await;
+        assert_eq!(page.status, StatusCode::OK, "{name}");
+        assert!(
+            page.body.contains(r#"action="/ui/invitations/accept""#),
+            "{name}: {}",
+            page.body
+        );
+        let choose = |password: &'static str| {
+            form(
+                "/ui/invitations/accept",
+                None,
+                &[("token", &token), ("password", password), ("back", &path)],
+            )
+        };
+        let r = send(&app, choose("short")).await;
+        assert_eq!(
+            param(&r.location, "error").as_deref(),
+            Some("bad_password"),
+            "{name}: {}",
+            r.location
+        );
+        assert!(
+            r.location.starts_with(&path),
+            "{name}: back to the link: {}",
+            r.location
+        );
+        let r = send(&app, choose("dana's long password")).await;
+        assert_eq!(r.location, "/sign-in?notice=password_chosen", "{name}");
+        let r = send(&app, choose("dana's other password")).await;
+        assert_eq!(
+            param(&r.location, "error").as_deref(),
+            Some("dead_link"),
+            "{name}: {}",
+            r.location
+        );
+        let r = send(
+            &app,
+            form(
+                "/ui/auth/login",
+                None,
+                &[
+                    ("username", "dana"),
+                    ("password", "dana's long password"),
+                    ("back", "/sign-in"),
+                ],
+            ),
+        )
+        .await;
+        assert_eq!(
+            param(&r.location, "notice").as_deref(),
+            Some("signed_in"),
+            "{name}: {}",
+            r.location
+        );
+    }
 }
