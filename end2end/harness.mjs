@@ -111,10 +111,11 @@ export async function uploadPhoto(page, url, file) {
   return Number(page.url().match(/analyses\/(\d+)/)[1]);
 }
 
-export async function signIn(page, url) {
+/** Signs `who` (the administrator unless said) in on the sign-in page. */
+export async function signIn(page, url, who = admin) {
   await page.goto(`${url}/sign-in`);
-  await page.getByLabel('User name').fill(admin.name);
-  await page.getByLabel('Password').fill(admin.password);
+  await page.getByLabel('User name').fill(who.name);
+  await page.getByLabel('Password').fill(who.password);
   await page.getByRole('button', { name: 'Sign in' }).click();
   await page.waitForURL(`${url}/?notice=*`);
 }
@@ -168,4 +169,40 @@ export function runRobot(url, token, extra = []) {
 /** Waits until the page is hydrated (the wasm answers to input). */
 export async function hydrated(page) {
   await page.locator('body[data-hydrated="true"]').waitFor({ timeout: 60_000 });
+}
+
+/**
+ * Files, as the robot of `token` would from `page`'s origin, what its
+ * camera sees of someone lying on the floor: the sample photo of a person,
+ * turned a quarter, as a camera sees a person who has fallen (the models
+ * read the posture). The analysis's id.
+ */
+export async function fileFallen(page, token) {
+  const photo = readFileSync(join(photos, 'person.jpg')).toString('base64');
+  return page.evaluate(async ({ photo, token }) => {
+    const bytes = Uint8Array.from(atob(photo), (c) => c.charCodeAt(0));
+    const bitmap = await createImageBitmap(new Blob([bytes], { type: 'image/jpeg' }));
+    const canvas = document.createElement('canvas');
+    canvas.width = bitmap.height;
+    canvas.height = bitmap.width;
+    const g = canvas.getContext('2d');
+    g.translate(canvas.width, 0);
+    g.rotate(Math.PI / 2);
+    g.drawImage(bitmap, 0, 0);
+    const turned = await new Promise((ok) => canvas.toBlob(ok, 'image/jpeg', 0.92));
+    const observation = {
+      captured_ms: Date.now(), frame_id: 'map',
+      camera: { x_m: 0, y_m: 0, z_m: 0.9, yaw_rad: 0, pitch_rad: 0.2 },
+      robot: { x_m: 0, y_m: 0, yaw_rad: 0 },
+    };
+    const form = new FormData();
+    form.append('observation', new Blob([JSON.stringify(observation)], { type: 'application/json' }));
+    form.append('photo', turned, 'frame.jpg');
+    const r = await fetch('/api/v1/robot/observations', {
+      method: 'POST', headers: { authorization: `Bearer ${token}` }, body: form, credentials: 'omit',
+    });
+    const answer = await r.json();
+    if (!r.ok) throw new Error(JSON.stringify(answer));
+    return answer.analysis_id;
+  }, { photo, token });
 }

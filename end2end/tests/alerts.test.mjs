@@ -7,8 +7,7 @@
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import { join } from 'node:path';
-import { readFileSync } from 'node:fs';
-import { startServer, startBrowser, signIn, axe, hydrated, artifacts, photos, pageErrors } from '../harness.mjs';
+import { startServer, startBrowser, signIn, axe, hydrated, artifacts, pageErrors, fileFallen } from '../harness.mjs';
 
 let server;
 let browser;
@@ -50,33 +49,7 @@ test('a new critical alert notifies the open page and is acknowledged by keyboar
   // The robot files what its camera sees while the page is open: someone
   // lying on the floor (the sample photo of a person, turned a quarter, as
   // a camera sees a person who has fallen). The models read the posture.
-  const photo = readFileSync(join(photos, 'person.jpg')).toString('base64');
-  const id = await page.evaluate(async ({ photo, token }) => {
-    const bytes = Uint8Array.from(atob(photo), (c) => c.charCodeAt(0));
-    const bitmap = await createImageBitmap(new Blob([bytes], { type: 'image/jpeg' }));
-    const canvas = document.createElement('canvas');
-    canvas.width = bitmap.height;
-    canvas.height = bitmap.width;
-    const g = canvas.getContext('2d');
-    g.translate(canvas.width, 0);
-    g.rotate(Math.PI / 2);
-    g.drawImage(bitmap, 0, 0);
-    const turned = await new Promise((ok) => canvas.toBlob(ok, 'image/jpeg', 0.92));
-    const observation = {
-      captured_ms: Date.now(), frame_id: 'map',
-      camera: { x_m: 0, y_m: 0, z_m: 0.9, yaw_rad: 0, pitch_rad: 0.2 },
-      robot: { x_m: 0, y_m: 0, yaw_rad: 0 },
-    };
-    const form = new FormData();
-    form.append('observation', new Blob([JSON.stringify(observation)], { type: 'application/json' }));
-    form.append('photo', turned, 'frame.jpg');
-    const r = await fetch('/api/v1/robot/observations', {
-      method: 'POST', headers: { authorization: `Bearer ${token}` }, body: form, credentials: 'omit',
-    });
-    const answer = await r.json();
-    if (!r.ok) throw new Error(JSON.stringify(answer));
-    return answer.analysis_id;
-  }, { photo, token: server.token });
+  const id = await fileFallen(page, server.token);
   assert.ok(id > 0);
   await page.waitForFunction(() => window.__notes.some((n) => /critical/.test(n.title)), null, { timeout: 20_000 });
   const notes = await page.evaluate(() => window.__notes);

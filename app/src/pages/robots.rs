@@ -1,7 +1,8 @@
 //! `/robots`: each robot with its capabilities, queue and the rooms it files
 //! observations into (an administrator chooses them), emergency stop and
 //! resume (plain POSTs: stopping must never depend on JavaScript), and
-//! registration, whose token is shown once.
+//! for administrators registration and a new token, each shown once, and
+//! revoking a token.
 
 use crate::api::{self, ApiResult};
 use crate::components::{Back, Csrf, signed_in};
@@ -193,7 +194,10 @@ fn RobotCard(
                 <p class="out-of-service">{format!("Out of service since {} UTC: nothing is dispatched to it; its queue waits.", utc(t))}</p>
             })}
             <p class="rooms">{rooms_words(&robot, &rooms)}</p>
-            {me.has(Role::Admin).then(|| view! { <RoomsForm me=me.clone() robot=robot.clone() rooms=rooms.clone()/> })}
+            {me.has(Role::Admin).then(|| view! {
+                <RoomsForm me=me.clone() robot=robot.clone() rooms=rooms.clone()/>
+                <TokenForms me=me.clone() robot=robot.clone()/>
+            })}
             <dl class="queue">
                 <dt>"Queued"</dt><dd>{robot.queued}</dd>
                 <dt>"Leased now"</dt><dd>{robot.leased}</dd>
@@ -245,6 +249,49 @@ fn RobotCard(
                 }.into_any(),
             }}
         </article>
+    }
+}
+
+/// An administrator's controls of a robot's token: a new one (shown once;
+/// the old one stops working) or none (the robot is refused until given one).
+#[component]
+fn TokenForms(me: SessionInfo, robot: RobotInfo) -> impl IntoView {
+    let outcome = RwSignal::new(None::<Result<Registered, String>>);
+    let csrf = me.csrf_token.clone();
+    let id = robot.id;
+    let rotate = move |_| {
+        let call = api::send_json::<Registered, _>(
+            "POST",
+            format!("/api/v1/robots/{id}/token"),
+            &serde_json::json!({}),
+            csrf.clone(),
+        );
+        leptos::task::spawn_local(async move {
+            outcome.set(Some(call.await.map_err(|e| e.message)));
+        });
+    };
+    view! {
+        <details class="token">
+            <summary>{format!("Token of {}", robot.name)}</summary>
+            <button type="button" on:click=rotate>{format!("Give {} a new token", robot.name)}</button>
+            <noscript><p>"A new token needs JavaScript, so it is never put in a web address."</p></noscript>
+            <div aria-live="polite">
+                {move || outcome.get().map(|o| match o {
+                    Ok(r) => view! {
+                        <div class="banner notice" role="status">
+                            <p>{format!("The new token of {}, shown only this once (the old one works no more):", r.name)}</p>
+                            <p><code class="token">{r.token}</code></p>
+                        </div>
+                    }.into_any(),
+                    Err(e) => view! { <p class="banner error" role="alert">{e}</p> }.into_any(),
+                })}
+            </div>
+            <form method="post" action=format!("/ui/robots/{}/revoke", robot.id)>
+                <Csrf me=me.clone()/>
+                <Back/>
+                <button type="submit">{format!("Revoke the token of {}", robot.name)}</button>
+            </form>
+        </details>
     }
 }
 
