@@ -12,8 +12,12 @@
 //! client can while the robots run; the pace is then the approvals', and the
 //! row gives their latency and that of delivery (approval sent to the robot
 //! holding the plan's first command; with many plans per robot this includes
-//! waiting behind the robot's earlier plans). Under `cargo test` it runs one
-//! small round as a smoke test. `MARS_BENCH_BACKENDS` (default
+//! waiting behind the robot's earlier plans). `backup` (SQLite): a live
+//! round while `mars backup`'s copy is taken every 100 ms; each copy is
+//! then restored and run to the end (`mars_storage::testing::run_restored_queue`:
+//! no approved command lost, none done twice), and the row gives the
+//! copies' time. Under `cargo test` it runs one small round of each as a
+//! smoke test, the checks of the copies included. `MARS_BENCH_BACKENDS` (default
 //! sqlite,postgres) chooses the backends.
 
 mod common;
@@ -46,6 +50,17 @@ struct Figures {
     seconds: f64,
     /// SQLite: the queue requests per transaction of its writer.
     per_batch: Option<f64>,
+    /// Backup rounds: the copies taken while the robots ran.
+    backups: Option<Backups>,
+}
+
+/// The copies of a backup round.
+struct Backups {
+    copies: usize,
+    /// Copies that caught the queue part done.
+    mid_way: usize,
+    p50_ms: f64,
+    p99_ms: f64,
 }
 
 /// How a round feeds the queue.
@@ -55,6 +70,8 @@ enum Mode {
     Drain,
     /// Plans approved one after another while the robots run.
     Live,
+    /// As `Live`, with backups taken all along (SQLite).
+    Backup,
 }
 
 async fn round(
@@ -79,7 +96,12 @@ async fn round(
         ids.push(id.0);
         tokens.push(t.expose().to_owned());
     }
-    let app = router(AppState::new(store.clone(), Settings::default()));
+    let settings = Settings {
+        // Short leases, so a restored copy's leases in flight run out soon.
+        lease_ms: if mode == Mode::Backup { 1_000 } else { 30_000 },
+        ..Settings::default()
+    };
+    let app = router(AppState::new(store.clone(), settings));
     let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await?;
     let base = format!("http://{}", listener.local_addr()?);
     let server = tokio::spawn(async move { axum::serve(listener, app).await });
@@ -182,7 +204,26 @@ async fn round(
             }
         }));
     }
-    if mode == Mode::Live {
+    let copying = Arc::new(AtomicBool::new(mode == Mode::Backup));
+    let backups = {
+        let (store, copying) = (store.clone(), copying.clone());
+        tokio::spawn(async move {
+            let dir =
+                std::env::temp_dir().join(format!("mars-bench-backups-{}", std::process::id()));
+            let _ = std::fs::remove_dir_all(&dir);
+            std::fs::create_dir_all(&dir)?;
+            let mut copies = Vec::new();
+            while copying.load(Ordering::Relaxed) {
+                let file = dir.join(format!("copy-{}.db", copies.len()));
+                let t = Instant::now();
+                store.backup_to(&file, &Actor::from("bench")).await?;
+                copies.push((file, t.elapsed().as_secs_f64() * 1e3));
+                tokio::time::sleep(Duration::from_millis(100)).await;
+            }
+            anyhow::Ok(copies)
+        })
+    };
+    if mode != Mode::Drain {
         for (i, plan) in plans.iter().enumerate() {
             let (lat, t, commands) = approve(plan, ids[i % ids.len()]).await?;
             approve_lat.push(lat);
@@ -202,11 +243,18 @@ async fn round(
     let per_batch = batching
         .zip(store.queue_batching())
         .map(|((b0, r0), (b1, r1))| (r1 - r0) as f64 / (b1 - b0).max(1) as f64);
+    copying.store(false, Ordering::Relaxed);
+    let copies = backups.await??;
     stop.store(true, Ordering::Relaxed);
     for t in tasks {
         let _ = t.await;
     }
     server.abort();
+    let backups = if mode == Mode::Backup {
+        Some(check_copies(copies, total as usize).await?)
+    } else {
+        None
+    };
     let mut lease = lease_lat.lock().await.clone();
     let mut ack = ack_lat.lock().await.clone();
     let mut delivery: Vec<f64> = first_leased
@@ -232,6 +280,40 @@ async fn round(
         commands: total,
         per_batch,
         seconds,
+        backups,
+    })
+}
+
+/// Restores each copy and runs its queue to the end: every approved command
+/// of the copy delivered and done once, none done twice.
+async fn check_copies(
+    copies: Vec<(std::path::PathBuf, f64)>,
+    total: usize,
+) -> anyhow::Result<Backups> {
+    anyhow::ensure!(!copies.is_empty(), "no copy was taken while the robots ran");
+    let mut mid_way = 0;
+    let mut times = Vec::new();
+    for (file, ms) in &copies {
+        let to = file.with_extension("restored.db");
+        let url = format!("sqlite://{}", to.display());
+        mars_storage::backup::restore(file, &url, false, &Actor::from("bench")).await?;
+        let r = Store::connect(&url).await?;
+        let q = mars_storage::testing::run_restored_queue(&r, Duration::from_secs(30))
+            .await
+            .map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))?;
+        if q.done_then > 0 && q.done_then < total {
+            mid_way += 1;
+        }
+        times.push(*ms);
+        drop(r);
+        let _ = std::fs::remove_file(&to);
+        let _ = std::fs::remove_file(file);
+    }
+    Ok(Backups {
+        copies: copies.len(),
+        mid_way,
+        p50_ms: percentile(&mut times, 0.5),
+        p99_ms: percentile(&mut times, 0.99),
     })
 }
 
@@ -327,17 +409,20 @@ fn main() -> anyhow::Result<()> {
         std::env::var("MARS_BENCH_BACKENDS").unwrap_or_else(|_| "sqlite,postgres".into());
     let backends: Vec<&str> = backends.split(',').map(str::trim).collect();
     for &backend in &backends {
-        for (&n, mode) in sizes
-            .iter()
-            .flat_map(|n| [(n, Mode::Drain), (n, Mode::Live)])
-        {
+        // PostgreSQL is backed up with its own tools (pg_dump, point-in-time recovery).
+        let modes: &[Mode] = if backend == "sqlite" {
+            &[Mode::Drain, Mode::Live, Mode::Backup]
+        } else {
+            &[Mode::Drain, Mode::Live]
+        };
+        for (&n, &mode) in sizes.iter().flat_map(|n| modes.iter().map(move |m| (n, m))) {
             // Enough work for a few seconds of steady state (live rounds
             // take as long as their approvals).
             let plans_per_robot = match (bench, mode) {
                 (false, _) => 1,
                 (true, Mode::Drain) => (2000 / n).max(1),
-                (true, Mode::Live) if n >= 100 => 2,
-                (true, Mode::Live) => 20,
+                (true, Mode::Live | Mode::Backup) if n >= 100 => 2,
+                (true, Mode::Live | Mode::Backup) => 20,
             };
             let tag = format!("{n}_{}", mode as u8);
             let Some(store) = rt.block_on(fresh(backend, &tag)) else {
@@ -345,9 +430,13 @@ fn main() -> anyhow::Result<()> {
                 break;
             };
             let f = rt.block_on(round(store, n, plans_per_robot, mode))?;
-            let mode = if mode == Mode::Drain { "drain" } else { "live" };
+            let mode = match mode {
+                Mode::Drain => "drain",
+                Mode::Live => "live",
+                Mode::Backup => "backup",
+            };
             println!(
-                "{backend:<9} {mode:<5}  {n:>6}  {:>8}  {:>7.1}  {:>13.0}  {:>5.1} / {:<7.1} {:>5.1} / {:<7.1} {:>5.1} / {:<7.1} {:>5.1} / {:<7.1} {}",
+                "{backend:<9} {mode:<6} {n:>6}  {:>8}  {:>7.1}  {:>13.0}  {:>5.1} / {:<7.1} {:>5.1} / {:<7.1} {:>5.1} / {:<7.1} {:>5.1} / {:<7.1} {}",
                 f.commands,
                 f.seconds,
                 f.ops_per_s,
@@ -361,6 +450,12 @@ fn main() -> anyhow::Result<()> {
                 f.delivery_p99,
                 f.per_batch.map_or("-".to_owned(), |b| format!("{b:.1}"))
             );
+            if let Some(b) = &f.backups {
+                println!(
+                    "          backups: {} copies ({} mid-way), each {:.1} / {:.1} ms; every copy restored and run to the end, nothing lost or done twice",
+                    b.copies, b.mid_way, b.p50_ms, b.p99_ms
+                );
+            }
         }
     }
     let (polls, stops) = if bench { (200, 100) } else { (5, 3) };

@@ -336,3 +336,153 @@ pub async fn approve(
         .queue_approved(&basis.approved(id, robot, &approval, comment, actor, max_attempts))
         .await
 }
+
+/// What a restored copy of a live queue held.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RestoredQueue {
+    /// Commands in the copy.
+    pub commands: usize,
+    /// Of those, done when the copy was made.
+    pub done_then: usize,
+}
+
+/// Checks the queue of a restored copy `r` and runs it to the end, as its
+/// robots would after a restore: every plan's commands whole (one per
+/// step, from 0), each lease and ack in the copy with its audit line; then
+/// every command not done in the copy is delivered and done once (a lease
+/// in flight when the copy was made runs out first, within `wait`), and no
+/// command done in the copy is delivered again. `Err` names the broken
+/// invariant.
+pub async fn run_restored_queue(
+    r: &Store,
+    wait: std::time::Duration,
+) -> Result<RestoredQueue, String> {
+    use crate::queue::{CommandStatus, Outcome};
+    use crate::robots::RobotId;
+    fn e(what: &'static str) -> impl Fn(sqlx::Error) -> String {
+        move |err| format!("{what}: {err}")
+    }
+    let plans: Vec<(String, i64, i64, i64)> = sqlx::query_as(
+        "SELECT plan_id, COUNT(*), COUNT(DISTINCT seq), MAX(seq) FROM commands GROUP BY plan_id",
+    )
+    .fetch_all(r.pool())
+    .await
+    .map_err(e("plans"))?;
+    for (plan, n, seqs, last) in &plans {
+        if *n != *seqs || *last != *n - 1 {
+            return Err(format!(
+                "plan {plan}: {n} commands, {seqs} steps, the last {last}: a command lost or doubled"
+            ));
+        }
+    }
+    // An approved plan not finished holds its commands.
+    let bare: Vec<(String,)> = sqlx::query_as(
+        "SELECT id FROM plans p WHERE status IN ($1, $2)
+         AND NOT EXISTS (SELECT 1 FROM commands c WHERE c.plan_id = p.id)",
+    )
+    .bind(crate::plans::PlanStatus::Queued.as_str())
+    .bind(crate::plans::PlanStatus::InProgress.as_str())
+    .fetch_all(r.pool())
+    .await
+    .map_err(e("approved plans"))?;
+    if let Some((plan,)) = bare.first() {
+        return Err(format!(
+            "plan {plan} is approved with no command in the copy"
+        ));
+    }
+    let done = CommandStatus::Done.as_str();
+    let before: Vec<(i64, i64, String, i64)> =
+        sqlx::query_as("SELECT id, robot_id, status, attempts FROM commands ORDER BY id")
+            .fetch_all(r.pool())
+            .await
+            .map_err(e("commands"))?;
+    let lines = |action: &'static str, id: i64| async move {
+        sqlx::query_scalar::<_, i64>(
+            "SELECT COUNT(*) FROM audit WHERE action = $1 AND subject = $2",
+        )
+        .bind(action)
+        .bind(format!("command:{id}"))
+        .fetch_one(r.pool())
+        .await
+        .map_err(e("audit"))
+    };
+    for (id, _, status, attempts) in &before {
+        let leases = lines("lease", *id).await?;
+        if leases != *attempts {
+            return Err(format!(
+                "command {id}: {attempts} attempts, {leases} lease lines"
+            ));
+        }
+        let acks = lines("ack", *id).await?;
+        if acks != i64::from(status == done) {
+            return Err(format!("command {id} is {status} with {acks} ack lines"));
+        }
+    }
+    let mut robots: Vec<i64> = before.iter().map(|c| c.1).collect();
+    robots.sort_unstable();
+    robots.dedup();
+    let deadline = tokio::time::Instant::now() + wait;
+    for robot in robots.into_iter().map(RobotId) {
+        loop {
+            match r
+                .queue()
+                .lease(robot, 30_000)
+                .await
+                .map_err(|e| e.to_string())?
+            {
+                Some(l) => {
+                    match before.iter().find(|c| c.0 == l.id) {
+                        None => return Err(format!("command {} was not in the copy", l.id)),
+                        Some(c) if c.2 == done => {
+                            return Err(format!("command {} was done and delivered again", l.id));
+                        }
+                        Some(_) => {}
+                    }
+                    r.queue()
+                        .ack(robot, l.id, &l.lease_token, &Outcome::Succeeded)
+                        .await
+                        .map_err(|e| e.to_string())?;
+                }
+                None => {
+                    let left: i64 = sqlx::query_scalar(
+                        "SELECT COUNT(*) FROM commands WHERE robot_id = $1 AND status <> $2",
+                    )
+                    .bind(robot.0)
+                    .bind(done)
+                    .fetch_one(r.pool())
+                    .await
+                    .map_err(e("left"))?;
+                    if left == 0 {
+                        break;
+                    }
+                    if tokio::time::Instant::now() >= deadline {
+                        return Err(format!("robot {robot:?}: {left} commands never delivered"));
+                    }
+                    tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+                }
+            }
+        }
+    }
+    for (id, ..) in &before {
+        let acks = lines("ack", *id).await?;
+        if acks != 1 {
+            return Err(format!("command {id} done {acks} times"));
+        }
+    }
+    let running: Vec<(String, String)> =
+        sqlx::query_as("SELECT id, status FROM plans WHERE status IN ($1, $2)")
+            .bind(crate::plans::PlanStatus::Queued.as_str())
+            .bind(crate::plans::PlanStatus::InProgress.as_str())
+            .fetch_all(r.pool())
+            .await
+            .map_err(e("plans after"))?;
+    if let Some((plan, status)) = running.first() {
+        return Err(format!(
+            "plan {plan} is still {status} with every command done"
+        ));
+    }
+    Ok(RestoredQueue {
+        commands: before.len(),
+        done_then: before.iter().filter(|c| c.2 == done).count(),
+    })
+}

@@ -4,9 +4,9 @@
 //! twice. A restore checks what it is given before it replaces anything.
 
 use mars_storage::backup::{self, BackupError};
-use mars_storage::queue::{CommandStatus, Outcome};
+use mars_storage::queue::Outcome;
 use mars_storage::robots::RobotId;
-use mars_storage::testing::commands;
+use mars_storage::testing::{commands, run_restored_queue};
 use mars_storage::{Actor, Store};
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -55,24 +55,6 @@ async fn fleet(s: &Store) -> Vec<RobotId> {
         robots.push(r);
     }
     robots
-}
-
-/// Commands done, and (id, status, attempts) of each.
-async fn commands_of(s: &Store) -> Vec<(i64, String, i64)> {
-    sqlx::query_as("SELECT id, status, attempts FROM commands ORDER BY id")
-        .fetch_all(s.pool())
-        .await
-        .expect("commands")
-}
-
-/// Audit lines of `action` about command `id`.
-async fn lines(s: &Store, action: &str, id: i64) -> i64 {
-    sqlx::query_scalar("SELECT COUNT(*) FROM audit WHERE action = $1 AND subject = $2")
-        .bind(action)
-        .bind(format!("command:{id}"))
-        .fetch_one(s.pool())
-        .await
-        .expect("audit")
 }
 
 #[tokio::test]
@@ -158,59 +140,14 @@ async fn a_backup_taken_while_robots_run_restores_to_a_queue_that_lost_and_doubl
                 assert_eq!((n, seqs), (i64::from(COMMANDS), i64::from(COMMANDS)));
             }
         }
-        // Each lease and ack whole: its audit line with it.
-        let before = commands_of(&r).await;
-        let done_then = before
-            .iter()
-            .filter(|(_, st, _)| st == CommandStatus::Done.as_str())
-            .count();
-        if done_then > 0 && done_then < total {
+        // Each lease and ack whole, and it runs on to the end with nothing
+        // delivered twice.
+        let q = run_restored_queue(&r, Duration::from_secs(10))
+            .await
+            .unwrap_or_else(|e| panic!("{}: {e}", file.display()));
+        assert_eq!(q.commands, total);
+        if q.done_then > 0 && q.done_then < total {
             mid_way += 1;
-        }
-        for (id, status, attempts) in &before {
-            assert_eq!(lines(&r, "lease", *id).await, *attempts, "command {id}");
-            let acked = i64::from(status == CommandStatus::Done.as_str());
-            assert_eq!(lines(&r, "ack", *id).await, acked, "command {id}");
-        }
-        // It runs on: every command not done then is delivered and done,
-        // once; none done then is delivered again.
-        let deadline = tokio::time::Instant::now() + Duration::from_secs(10);
-        for &robot in &robots {
-            loop {
-                match r.queue().lease(robot, 30_000).await.expect("lease") {
-                    Some(l) => {
-                        let was = before.iter().find(|(id, _, _)| *id == l.id).expect("known");
-                        assert_ne!(was.1, CommandStatus::Done.as_str(), "delivered again");
-                        r.queue()
-                            .ack(robot, l.id, &l.lease_token, &Outcome::Succeeded)
-                            .await
-                            .expect("ack");
-                    }
-                    None => {
-                        let left: i64 = sqlx::query_scalar(
-                            "SELECT COUNT(*) FROM commands WHERE robot_id = $1 AND status <> $2",
-                        )
-                        .bind(robot.0)
-                        .bind(CommandStatus::Done.as_str())
-                        .fetch_one(r.pool())
-                        .await
-                        .expect("left");
-                        if left == 0 {
-                            break;
-                        }
-                        // A lease in flight when the copy was made runs out first.
-                        assert!(
-                            tokio::time::Instant::now() < deadline,
-                            "robot {robot:?} stuck"
-                        );
-                        tokio::time::sleep(Duration::from_millis(50)).await;
-                    }
-                }
-            }
-        }
-        for (id, status, _) in commands_of(&r).await {
-            assert_eq!(status, CommandStatus::Done.as_str());
-            assert_eq!(lines(&r, "ack", id).await, 1, "command {id} done once");
         }
         let restores: i64 =
             sqlx::query_scalar("SELECT COUNT(*) FROM audit WHERE action = 'restore'")
