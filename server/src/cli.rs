@@ -33,6 +33,8 @@ pub enum Command {
     Backup(BackupArgs),
     /// Check a backup and put it in place of the SQLite database (stop `mars serve` on it first).
     Restore(RestoreArgs),
+    /// Write the home's data for the person it belongs to (home.json and every photo still kept) to a new tar archive.
+    Export(ExportArgs),
     /// Write a copy of this binary that carries the dashboard's built files (what `cargo xtask release` does once both are built).
     AttachSite(AttachSiteArgs),
 }
@@ -164,6 +166,16 @@ pub struct BackupArgs {
     /// The new file (refused when it exists).
     pub file: PathBuf,
     /// The database to copy.
+    #[command(flatten)]
+    pub db: DatabaseArgs,
+}
+
+/// Arguments of `mars export`.
+#[derive(Debug, Args)]
+pub struct ExportArgs {
+    /// The new archive (refused when it exists).
+    pub file: PathBuf,
+    /// The database to read.
     #[command(flatten)]
     pub db: DatabaseArgs,
 }

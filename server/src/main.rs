@@ -34,6 +34,7 @@ fn run(args: cli::Cli) -> anyhow::Result<ExitCode> {
         cli::Command::Worker(a) => serve::worker(&a),
         cli::Command::Backup(a) => backup::backup(&a),
         cli::Command::Restore(a) => backup::restore(&a),
+        cli::Command::Export(a) => backup::export(&a),
         cli::Command::AttachSite(a) => {
             let exe = std::env::current_exe().context("finding this binary")?;
             let n = mars_server::bundle::attach(&exe, &a.site, &a.out)?;

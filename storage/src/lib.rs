@@ -31,6 +31,7 @@ pub mod alert_settings;
 pub mod alerts;
 pub mod backup;
 mod batch;
+pub mod export;
 pub mod inspect;
 pub mod jobs;
 pub mod leadership;

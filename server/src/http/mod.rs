@@ -9,6 +9,7 @@ pub mod alert_settings;
 pub mod analyses;
 pub mod auth;
 pub mod device;
+pub mod export;
 pub mod fleet;
 pub mod forms;
 pub mod gate;

@@ -3,8 +3,8 @@
 //! tracing around them, and `/api/v1/status`.
 
 use super::{
-    accounts, ack, alert_settings, analyses, auth, fleet, guard, live, observations, openapi,
-    plans, profiles, records, robot_api, rooms, watches,
+    accounts, ack, alert_settings, analyses, auth, export, fleet, guard, live, observations,
+    openapi, plans, profiles, records, robot_api, rooms, watches,
 };
 use crate::error::AppError;
 use crate::state::{AppState, Settings};
@@ -44,6 +44,7 @@ pub(crate) fn api_routes() -> OpenApiRouter<AppState> {
         .merge(watches::routes())
         .merge(records::routes())
         .merge(alert_settings::routes())
+        .merge(export::routes())
         .routes(routes!(document))
         .routes(routes!(status))
         .routes(routes!(live::events))

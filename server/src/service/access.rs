@@ -227,6 +227,7 @@ rules! {
     POST "/alerts/contacts/me/remove" => SignedIn, "removing your alert contact";
     POST "/alerts/contacts/{name}/move" => Roles(ADMIN), "ordering the contacts";
     GET "/audit" => Roles(STAFF), "reading the audit log";
+    GET "/export" => Roles(ADMIN), "exporting the home's data";
 
     POST "/robot/state" => Robot, "reporting a robot's state";
     POST "/robot/lease" => Robot, "leasing a command";

@@ -9,6 +9,7 @@ pub mod accounts;
 pub mod agents;
 pub mod alerts;
 pub mod analysis;
+pub mod export;
 pub mod observations;
 pub mod plans;
 pub mod retention;

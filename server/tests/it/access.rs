@@ -131,6 +131,7 @@ const ROUTES: &[(&str, &str, &str)] = &[
     ("POST", "/api/v1/alerts/contacts/me/remove", "people"),
     ("POST", "/api/v1/alerts/contacts/{name}/move", "admin"),
     ("GET", "/api/v1/audit", "caregiver admin"),
+    ("GET", "/api/v1/export", "admin"),
     ("POST", "/api/v1/robot/state", "robot"),
     ("POST", "/api/v1/robot/lease", "robot"),
     ("POST", "/api/v1/robot/commands/{id}/heartbeat", "robot"),

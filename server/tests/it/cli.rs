@@ -606,6 +606,21 @@ fn backup_and_restore_round_trip_and_refuse_what_they_cannot_do() {
         !none.exists() && !dir.join("missing.db").exists(),
         "nothing made"
     );
+    // The home's data as an archive, never over a file either.
+    let archive = dir.join("home.tar").to_string_lossy().into_owned();
+    let o = run(&["export", &archive, "--database", &db("live.db")]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains("0 analyses, 0 alerts, 0 photos"),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    let again = run(&["export", &archive, "--database", &db("live.db")]);
+    assert!(
+        stderr(&again).contains("exists already"),
+        "{}",
+        stderr(&again)
+    );
     // Restored, ana signs in on the copy.
     let o = run(&["restore", &copy_s, "--database", &db("restored.db")]);
     assert!(o.status.success(), "{}", stderr(&o));

@@ -22,6 +22,7 @@ mod depth;
 mod doctor;
 mod downloads;
 mod eval_floor;
+mod export;
 mod fuzz;
 mod live;
 mod llm;
