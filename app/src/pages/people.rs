@@ -3,7 +3,8 @@
 //! one-time link for an account's owner to choose the password: inviting
 //! someone new, and resetting a forgotten password. A link is shown once,
 //! on the page that asked for it, and never put in a web address the
-//! server sees in a redirect, so these two need JavaScript.
+//! server sees in a redirect, so these two need JavaScript. And the home's
+//! data as one archive, downloaded.
 
 use crate::api;
 use crate::components::{Back, Csrf, signed_in};
@@ -29,6 +30,11 @@ pub fn People() -> impl IntoView {
                     </tbody>
                 </table>
                 <Invite me=me.clone()/>
+                <section class="card" aria-labelledby="export-title">
+                    <h2 id="export-title">"The home's data"</h2>
+                    <p>"Everything MARS keeps about this home, for the person it belongs to: rooms, profiles, analyses, alerts, robots (without their tokens), accounts (without their passwords), the audit log, and every photo still kept. One archive (tar), made when you ask; the audit log records who downloaded it."</p>
+                    <p><a href="/api/v1/export" download="mars-home.tar" rel="external">"Download the home's data"</a></p>
+                </section>
             }
         })}
     }
