@@ -277,15 +277,33 @@ impl Users<'_> {
         check_new_account(username, password)?;
         invitations::check_roles(roles)?;
         let phc = hash_password(password)?;
+        self.insert_account(username, &phc, roles, None, "create_user", actor)
+            .await
+    }
+
+    /// Inserts an account (waiting for the link whose token hash and end
+    /// `invite` holds, if given) with its audit line `action` by `actor`.
+    async fn insert_account(
+        self,
+        username: &str,
+        phc: &str,
+        roles: &[Role],
+        invite: Option<(&str, i64)>,
+        action: &str,
+        actor: &Actor,
+    ) -> Result<User, AccountError> {
         let _turn = self.write_turn().await;
         let mut tx = self.begin().await?;
         let inserted: Result<(i64,), sqlx::Error> = sqlx::query_as(
-            "INSERT INTO users (username, password_hash, roles, created_ms) VALUES ($1, $2, $3, $4) RETURNING id",
+            "INSERT INTO users (username, password_hash, roles, created_ms, invite_hash, invite_expires_ms)
+             VALUES ($1, $2, $3, $4, $5, $6) RETURNING id",
         )
         .bind(username)
-        .bind(&phc)
+        .bind(phc)
         .bind(roles_text(roles))
         .bind(now_ms())
+        .bind(invite.map(|(hash, _)| hash.to_owned()))
+        .bind(invite.map(|(_, until)| until))
         .fetch_one(&mut *tx)
         .await;
         let (id,) = match inserted {
@@ -297,7 +315,7 @@ impl Users<'_> {
         audit(
             &mut *tx,
             actor,
-            "create_user",
+            action,
             &Subject::User(username.to_string()),
             &roles_text(roles),
         )

@@ -54,7 +54,8 @@ pub fn AccountPage() -> impl IntoView {
                             {sessions.into_iter().map(|s| {
                                 let device = if s.device.is_empty() { "A browser that did not say".to_owned() } else { s.device.clone() };
                                 let opened = if s.created_ms > 0 { format!("{} UTC", utc(s.created_ms)) } else { "not recorded".to_owned() };
-                                let label = if s.current { "Sign out here".to_owned() } else { format!("Sign out the session from {}", device) };
+                                // The visible words first, so a voice command finds the button.
+                                let label = if s.current { "Sign out (this session)".to_owned() } else { format!("Sign out there ({device})") };
                                 let action = if s.current { "/ui/auth/logout".to_owned() } else { format!("/ui/auth/sessions/{}/end", s.id) };
                                 view! {
                                     <tr data-session=s.id.clone()>

@@ -6,7 +6,7 @@
 
 use super::{
     AccountError, Role, User, Users, check_name, check_password, hash_password_off_thread,
-    parse_roles, random_hex, roles_text, sha256,
+    parse_roles, random_hex, sha256,
 };
 use crate::{StoreError, audit, now_ms};
 use mars_wire::{Account, Actor, Subject};
@@ -112,43 +112,19 @@ impl Users<'_> {
         check_roles(roles)?;
         let phc = unknown_password().await?;
         let token = random_hex(32);
-        let now = now_ms();
-        let expires_ms = now + INVITE_MS;
-        let _turn = self.write_turn().await;
-        let mut tx = self.begin().await?;
-        let inserted: Result<(i64,), sqlx::Error> = sqlx::query_as(
-            "INSERT INTO users (username, password_hash, roles, created_ms, invite_hash, invite_expires_ms)
-             VALUES ($1, $2, $3, $4, $5, $6) RETURNING id",
-        )
-        .bind(username)
-        .bind(&phc)
-        .bind(roles_text(roles))
-        .bind(now)
-        .bind(sha256(&token))
-        .bind(expires_ms)
-        .fetch_one(&mut *tx)
-        .await;
-        let (id,) = match inserted {
-            Err(sqlx::Error::Database(d)) if d.is_unique_violation() => {
-                return Err(AccountError::Exists(username.into()));
-            }
-            other => other?,
-        };
-        audit(
-            &mut *tx,
-            actor,
-            "invite_user",
-            &Subject::User(username.to_string()),
-            &roles_text(roles),
-        )
-        .await?;
-        tx.commit().await?;
+        let expires_ms = now_ms() + INVITE_MS;
+        let user = self
+            .insert_account(
+                username,
+                &phc,
+                roles,
+                Some((&sha256(&token), expires_ms)),
+                "invite_user",
+                actor,
+            )
+            .await?;
         Ok(Link {
-            user: User {
-                id,
-                username: username.into(),
-                roles: roles.to_vec(),
-            },
+            user,
             token,
             expires_ms,
         })
