@@ -23,7 +23,7 @@ pub fn People() -> impl IntoView {
             view! {
                 <p>"Caregivers see everything and approve robot plans; administrators manage people, robots and channels; viewers (family, or the person themselves) see rooms, analyses, alerts and robots, and may take on an alert."</p>
                 <table class="people">
-                    <caption>{format!("{} accounts", accounts.len())}</caption>
+                    <caption>{match accounts.len() { 1 => "1 account".to_owned(), n => format!("{n} accounts") }}</caption>
                     <thead><tr><th scope="col">"Name"</th><th scope="col">"Role"</th><th scope="col">"State"</th><th scope="col">"Last used"</th><th scope="col">"Change"</th></tr></thead>
                     <tbody>
                         {accounts.into_iter().map(|a| view! { <Row me=me.clone() account=a/> }).collect_view()}
@@ -115,7 +115,7 @@ fn Row(me: SessionInfo, account: Account) -> impl IntoView {
     };
     view! {
         <tr data-user=a.username.clone()>
-            <th scope="row">{a.username.clone()}{yourself.then(|| " (you)")}</th>
+            <th scope="row">{a.username.clone()}{yourself.then_some(" (you)")}</th>
             <td>{roles_words(&a.roles)}</td>
             <td>{state_words(&a)}</td>
             <td>{a.seen_ms.map_or_else(|| "never".to_owned(), |t| format!("{} UTC", utc(t)))}</td>
