@@ -59,22 +59,27 @@ pub struct FileConfig {
     pub retention: Option<RetentionConfig>,
 }
 
-/// The `[retention]` table: how long photos of the home are kept.
+/// The `[retention]` table: how long photos, analyses and alerts are kept.
 #[derive(Debug, Default, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RetentionConfig {
     /// Days a photo is kept after it was stored (default 30; 0 keeps them).
     pub photos_days: Option<u32>,
+    /// Days an analysis is kept after its newest version (default 365; 0 keeps them).
+    pub analyses_days: Option<u32>,
+    /// Days an alert is kept after it was resolved (default 365; 0 keeps them).
+    pub alerts_days: Option<u32>,
 }
 
 impl RetentionConfig {
     /// The retention, defaults filled in.
     pub fn retention(&self) -> crate::service::retention::Retention {
-        let days = self
-            .photos_days
-            .unwrap_or(crate::service::retention::DEFAULT_PHOTOS_DAYS);
-        crate::service::retention::Retention {
-            photos_days: (days > 0).then_some(days),
+        use crate::service::retention::{DEFAULT_PHOTOS_DAYS, DEFAULT_RECORDS_DAYS, Retention};
+        let days = |set: Option<u32>, default: u32| Some(set.unwrap_or(default)).filter(|d| *d > 0);
+        Retention {
+            photos_days: days(self.photos_days, DEFAULT_PHOTOS_DAYS),
+            analyses_days: days(self.analyses_days, DEFAULT_RECORDS_DAYS),
+            alerts_days: days(self.alerts_days, DEFAULT_RECORDS_DAYS),
         }
     }
 }
@@ -474,7 +479,7 @@ mod tests {
     }
 
     #[test]
-    fn photos_are_kept_thirty_days_unless_the_file_says_otherwise() {
+    fn photos_are_kept_thirty_days_and_records_a_year_unless_the_file_says_otherwise() {
         let c = resolve(&FileConfig::default(), &FileConfig::default());
         assert_eq!(c.retention.photos_days, Some(30));
         let file: FileConfig = toml::from_str("[retention]\nphotos_days = 7\n").expect("valid");
@@ -486,6 +491,15 @@ mod tests {
         assert_eq!(
             resolve(&FileConfig::default(), &file).retention.photos_days,
             None
+        );
+        assert_eq!(c.retention.analyses_days, Some(365));
+        assert_eq!(c.retention.alerts_days, Some(365));
+        let file: FileConfig =
+            toml::from_str("[retention]\nanalyses_days = 0\nalerts_days = 90\n").expect("valid");
+        let r = resolve(&FileConfig::default(), &file).retention;
+        assert_eq!(
+            (r.photos_days, r.analyses_days, r.alerts_days),
+            (Some(30), None, Some(90))
         );
         let e = toml::from_str::<FileConfig>("[retention]\naudit_days = 1\n").expect_err("unknown");
         assert!(e.to_string().contains("audit_days"), "{e}");

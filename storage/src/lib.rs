@@ -39,6 +39,7 @@ pub mod photos;
 pub mod plans;
 pub mod profiles;
 pub mod queue;
+pub mod retention;
 pub mod robots;
 pub mod rooms;
 mod sql;

@@ -1,7 +1,12 @@
-//! How long photos of the home are kept, and the sweep that removes older
-//! ones. A removed photo's bytes go; its row (hash, type, size) stays, so
-//! every analysis that used it keeps its scene, risks and plan and says
-//! the photo was removed. The audit log is never swept.
+//! How long photos, analyses and alerts are kept, and the sweep that
+//! removes older ones. A removed photo's bytes go; its row (hash, type,
+//! size) stays, so every analysis that used it keeps its scene, risks and
+//! plan and says the photo was removed. An analysis goes with every version
+//! of it, its plans and their commands, once its newest version is past its
+//! days, unless a robot works on its plan or a kept alert names it as its
+//! evidence; an alert goes once resolved for its days, with its timeline,
+//! and the analyses it named may go with that sweep.
+//! The audit log is never swept.
 
 use crate::error::AppError;
 use mars_storage::Store;
@@ -9,52 +14,99 @@ use mars_storage::StoreError;
 use mars_wire::{Actor, PhotoErased};
 use std::time::Duration;
 
-/// How long each kind is kept (`[retention]` in the config file).
+/// How long each kind is kept (`[retention]` in the config file); `None`
+/// keeps that kind.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Retention {
-    /// Days a photo or depth map is kept after it was stored; `None` keeps
-    /// them. Default: 30.
+    /// Days a photo or depth map is kept after it was stored. Default: 30.
     pub photos_days: Option<u32>,
+    /// Days an analysis is kept after its newest version. Default: 365.
+    pub analyses_days: Option<u32>,
+    /// Days an alert is kept after it was resolved. Default: 365.
+    pub alerts_days: Option<u32>,
 }
 
 impl Default for Retention {
     fn default() -> Self {
         Retention {
             photos_days: Some(DEFAULT_PHOTOS_DAYS),
+            analyses_days: Some(DEFAULT_RECORDS_DAYS),
+            alerts_days: Some(DEFAULT_RECORDS_DAYS),
         }
     }
 }
 
 /// Days photos are kept unless the config file says otherwise.
 pub const DEFAULT_PHOTOS_DAYS: u32 = 30;
+/// Days analyses and resolved alerts are kept unless the config file says
+/// otherwise.
+pub const DEFAULT_RECORDS_DAYS: u32 = 365;
 
-/// How often the sweep runs: a photo outlives its days by at most this.
+/// How often the sweep runs: a record outlives its days by at most this.
 pub const SWEEP_EVERY: Duration = Duration::from_secs(3600);
 
 const DAY_MS: i64 = 86_400_000;
 
+/// What a sweep removed.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Swept {
+    /// The photos' hashes, oldest first.
+    pub photos: Vec<String>,
+    /// The analyses' ids, oldest first.
+    pub analyses: Vec<i64>,
+    /// The alerts' ids, oldest first.
+    pub alerts: Vec<i64>,
+}
+
+impl Swept {
+    /// Whether nothing went.
+    pub fn is_empty(&self) -> bool {
+        self.photos.is_empty() && self.analyses.is_empty() && self.alerts.is_empty()
+    }
+}
+
 /// Removes what `retention` no longer keeps as of `now_ms` (ms since the
-/// epoch); the hashes of the photos removed, oldest first, with one audit
-/// row saying how many went and why.
-pub async fn sweep(
-    store: &Store,
-    retention: Retention,
-    now_ms: i64,
-) -> Result<Vec<String>, StoreError> {
-    let Some(days) = retention.photos_days else {
-        return Ok(Vec::new());
-    };
-    store
-        .photos()
-        .remove_photos_before(
-            now_ms - i64::from(days) * DAY_MS,
-            now_ms,
-            &Actor::from("system"),
-            &format!(
-                "stored more than {days} days ago, past the retention setting (photos: {days} days)"
-            ),
-        )
-        .await
+/// epoch), each kind with one audit row saying how many went and why.
+pub async fn sweep(store: &Store, retention: Retention, now_ms: i64) -> Result<Swept, StoreError> {
+    let system = Actor::from("system");
+    let before = |days: u32| now_ms - i64::from(days) * DAY_MS;
+    let mut swept = Swept::default();
+    if let Some(days) = retention.photos_days {
+        swept.photos = store
+            .photos()
+            .remove_photos_before(
+                before(days),
+                now_ms,
+                &system,
+                &format!(
+                    "stored more than {days} days ago, past the retention setting (photos: {days} days)"
+                ),
+            )
+            .await?;
+    }
+    if let Some(days) = retention.alerts_days {
+        swept.alerts = store
+            .remove_alerts_resolved_before(
+                before(days),
+                &system,
+                &format!(
+                    "resolved more than {days} days ago, past the retention setting (alerts: {days} days)"
+                ),
+            )
+            .await?;
+    }
+    if let Some(days) = retention.analyses_days {
+        swept.analyses = store
+            .remove_analyses_before(
+                before(days),
+                &system,
+                &format!(
+                    "last made more than {days} days ago, past the retention setting (analyses: {days} days)"
+                ),
+            )
+            .await?;
+    }
+    Ok(swept)
 }
 
 /// Sweeps every [`SWEEP_EVERY`], the first time at once; a failed sweep is
@@ -66,7 +118,12 @@ pub async fn run(store: Store, retention: Retention) {
         tick.tick().await;
         match sweep(&store, retention, mars_storage::now_ms()).await {
             Ok(gone) if gone.is_empty() => {}
-            Ok(gone) => tracing::info!(photos = gone.len(), "retention removed photos"),
+            Ok(gone) => tracing::info!(
+                photos = gone.photos.len(),
+                analyses = gone.analyses.len(),
+                alerts = gone.alerts.len(),
+                "retention removed records"
+            ),
             Err(e) => tracing::warn!(error = %e, "the retention sweep failed; trying again"),
         }
     }

@@ -4,7 +4,8 @@
 //! was removed, asking for the photo answers 410, and the audit says what
 //! went and why.
 
-use crate::caregiver_api::{Client, PASSWORD, World, png, worlds};
+use crate::alerts::{analyse_in, make_room};
+use crate::caregiver_api::{Client, PASSWORD, World, fixture, png, worlds};
 use axum::http::StatusCode;
 use http_body_util::BodyExt;
 use mars_server::service::retention::{Retention, sweep};
@@ -28,6 +29,8 @@ async fn photos_past_their_days_go_and_the_analyses_stay_readable() {
         let now = mars_storage::now_ms();
         let thirty = Retention {
             photos_days: Some(30),
+            analyses_days: None,
+            alerts_days: None,
         };
 
         let (_, html) = page(&site, &carol, analysis).await;
@@ -40,24 +43,31 @@ async fn photos_past_their_days_go_and_the_analyses_stay_readable() {
         let gone = sweep(&w.store, thirty, now + 29 * DAY_MS)
             .await
             .expect("sweep");
-        assert!(gone.is_empty(), "{name}: {gone:?}");
+        assert!(gone.photos.is_empty(), "{name}: {gone:?}");
         let photo = carol.get(&format!("/api/v1/photos/{hash}")).await;
         assert_eq!(photo.status, StatusCode::OK, "{name}");
         // Kept for ever when the setting says 0 days.
         let kept = sweep(
             &w.store,
-            Retention { photos_days: None },
+            Retention {
+                photos_days: None,
+                ..thirty
+            },
             now + 900 * DAY_MS,
         )
         .await
         .expect("sweep");
-        assert!(kept.is_empty(), "{name}");
+        assert!(kept.photos.is_empty(), "{name}");
 
         // Thirty-one days on, the photo goes; the analysis stays.
         let gone = sweep(&w.store, thirty, now + 31 * DAY_MS)
             .await
             .expect("sweep");
-        assert_eq!(gone.as_slice(), std::slice::from_ref(&hash), "{name}");
+        assert_eq!(
+            gone.photos.as_slice(),
+            std::slice::from_ref(&hash),
+            "{name}"
+        );
         let photo = carol.get(&format!("/api/v1/photos/{hash}")).await;
         assert_eq!(photo.status, StatusCode::GONE, "{name}: {}", photo.json);
         assert_eq!(
@@ -273,5 +283,168 @@ async fn photographed(w: &World) -> Photographed {
         hash,
         analysis,
         site,
+    }
+}
+
+/// `id`'s analysis as carol reads it: the status.
+async fn status_of(c: &Client, id: i64) -> StatusCode {
+    c.get(&format!("/api/v1/analyses/{id}")).await.status
+}
+
+#[tokio::test]
+async fn analyses_and_alerts_past_their_days_go_with_what_hangs_on_them() {
+    for w in worlds().await {
+        let name = &w.name;
+        let carol = Client::login(&w.app, "carol", PASSWORD).await;
+        let admin = Client::login(&w.app, "admin", PASSWORD).await;
+        let robot = admin
+            .post("/api/v1/robots", json!({ "name": "robo" }))
+            .await
+            .json["id"]
+            .as_i64()
+            .expect("robot");
+        // A fall in the hall (an alert names it), a doorway corrected once
+        // (two versions, a draft plan), and a doorway a robot is working on.
+        let room = make_room(&carol, "hall").await;
+        let fall = analyse_in(&carol, "person-lying-on-floor", room).await;
+        let doorway = carol
+            .post(
+                "/api/v1/analyses",
+                json!({ "scene": fixture("doorway-blocked-by-chair") }),
+            )
+            .await
+            .json["id"]
+            .as_i64()
+            .expect("analysis");
+        let corrected = carol
+            .post(
+                &format!("/api/v1/analyses/{doorway}/corrections"),
+                json!({ "corrections": [{ "kind": "answer", "family": "stairs", "present": false }] }),
+            )
+            .await;
+        assert_eq!(
+            corrected.status,
+            StatusCode::CREATED,
+            "{name}: {}",
+            corrected.json
+        );
+        let version = corrected.json["analysis"]["id"].as_i64().expect("version");
+        let running = carol
+            .post(
+                "/api/v1/analyses",
+                json!({ "scene": fixture("doorway-blocked-by-chair") }),
+            )
+            .await
+            .json;
+        let plan = running["plan"]["id"].as_str().expect("plan").to_owned();
+        let approved = carol
+            .post(
+                &format!("/api/v1/plans/{plan}/approve"),
+                json!({ "robot_id": robot }),
+            )
+            .await;
+        assert_eq!(approved.status, StatusCode::OK, "{name}: {}", approved.json);
+        let running = running["id"].as_i64().expect("analysis");
+        // Each doorway raised a warning; the two are resolved, the fall's is not.
+        let alerts = carol.get("/api/v1/alerts").await.json;
+        let alert_of = |analysis: i64| {
+            alerts
+                .as_array()
+                .and_then(|a| {
+                    a.iter()
+                        .find(|x| x["first_analysis_id"] == analysis)
+                        .and_then(|x| x["id"].as_i64())
+                })
+                .unwrap_or_else(|| panic!("{name}: no alert of analysis {analysis}: {alerts}"))
+        };
+        let (doorway_alert, running_alert, fall_alert) =
+            (alert_of(doorway), alert_of(running), alert_of(fall));
+        let resolve = async |alert: i64| {
+            let r = carol
+                .post(
+                    &format!("/api/v1/alerts/{alert}/resolve"),
+                    json!({ "reason": "seen to" }),
+                )
+                .await;
+            assert_eq!(r.status, StatusCode::OK, "{name}: {}", r.json);
+        };
+        resolve(doorway_alert).await;
+        resolve(running_alert).await;
+        let now = mars_storage::now_ms();
+        let year = Retention {
+            photos_days: None,
+            analyses_days: Some(365),
+            alerts_days: Some(365),
+        };
+
+        // 364 days on, nothing goes. 366 days on, the resolved alerts go,
+        // then the corrected doorway, whole; the robot works on the other
+        // doorway, and the fall's alert, open, keeps its evidence.
+        let kept = sweep(&w.store, year, now + 364 * DAY_MS)
+            .await
+            .expect("sweep");
+        assert!(kept.is_empty(), "{name}: {kept:?}");
+        let swept = sweep(&w.store, year, now + 366 * DAY_MS)
+            .await
+            .expect("sweep");
+        assert_eq!(swept.alerts, vec![doorway_alert, running_alert], "{name}");
+        assert_eq!(swept.analyses, vec![doorway, version], "{name}");
+        for (id, status) in [
+            (doorway, StatusCode::NOT_FOUND),
+            (version, StatusCode::NOT_FOUND),
+            (fall, StatusCode::OK),
+            (running, StatusCode::OK),
+        ] {
+            assert_eq!(status_of(&carol, id).await, status, "{name}: analysis {id}");
+        }
+        let gone_plan = carol.get(&format!("/api/v1/plans/plan-{doorway}")).await;
+        assert_eq!(gone_plan.status, StatusCode::NOT_FOUND, "{name}");
+        assert_eq!(
+            carol
+                .get(&format!("/api/v1/alerts/{doorway_alert}"))
+                .await
+                .status,
+            StatusCode::NOT_FOUND,
+            "{name}"
+        );
+        // Resolved now, the fall's alert is kept its days, and its evidence with it.
+        resolve(fall_alert).await;
+        let swept = sweep(&w.store, year, now + 364 * DAY_MS)
+            .await
+            .expect("sweep");
+        assert!(swept.is_empty(), "{name}: {swept:?}");
+        let swept = sweep(&w.store, year, now + 366 * DAY_MS)
+            .await
+            .expect("sweep");
+        assert_eq!(swept.alerts, vec![fall_alert], "{name}");
+        assert_eq!(swept.analyses, vec![fall], "{name}");
+        assert_eq!(
+            status_of(&carol, running).await,
+            StatusCode::OK,
+            "{name}: the robot's work stays"
+        );
+        // The audit log says what went, by id, and is itself kept.
+        let audit = admin.get("/api/v1/audit?limit=50").await.json;
+        let said = |action: &str| {
+            audit
+                .as_array()
+                .map(|a| {
+                    a.iter()
+                        .filter(|e| e["action"] == action)
+                        .filter_map(|e| e["detail"].as_str().map(str::to_owned))
+                        .collect::<Vec<_>>()
+                })
+                .unwrap_or_default()
+        };
+        let analyses = said("analyses_removed");
+        assert_eq!(analyses.len(), 2, "{name}: {analyses:?}");
+        assert!(
+            analyses
+                .iter()
+                .any(|d| d.ends_with(&format!(": {doorway}, {version}"))
+                    && d.contains("with 2 plan(s)")),
+            "{name}: {analyses:?}"
+        );
+        assert_eq!(said("alerts_removed").len(), 2, "{name}");
     }
 }
