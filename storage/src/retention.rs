@@ -26,7 +26,167 @@ fn ids_words(ids: &[i64]) -> String {
         .join(", ")
 }
 
+/// Deletes the analyses `ids` (whole chains of versions) with their plans
+/// and the plans' commands; watches and jobs forget them. How many plans
+/// and commands went.
+async fn delete_analyses(
+    tx: &mut sqlx::Transaction<'static, sqlx::Any>,
+    ids: &[i64],
+) -> Result<(u64, u64), StoreError> {
+    let (mut plans, mut commands) = (0u64, 0u64);
+    // What hangs on them first, every chunk (a chain may span two), then
+    // the analyses, once no version names another as its parent.
+    let hanging = |within: &str| {
+        [
+            format!(
+                "DELETE FROM commands WHERE plan_id IN (SELECT id FROM plans WHERE analysis_id IN ({within}))"
+            ),
+            format!("DELETE FROM plans WHERE analysis_id IN ({within})"),
+            format!(
+                "UPDATE watches SET last_analysis_id = NULL WHERE last_analysis_id IN ({within})"
+            ),
+            format!("UPDATE analysis_jobs SET analysis_id = NULL WHERE analysis_id IN ({within})"),
+            format!("UPDATE analyses SET parent_id = NULL WHERE id IN ({within})"),
+        ]
+    };
+    for chunk in ids.chunks(CHUNK) {
+        for (i, sql) in hanging(&marks(1, chunk.len())).iter().enumerate() {
+            let mut q = sqlx::query(sql);
+            for id in chunk {
+                q = q.bind(*id);
+            }
+            let n = q.execute(&mut **tx).await?.rows_affected();
+            match i {
+                0 => commands += n,
+                1 => plans += n,
+                _ => {}
+            }
+        }
+    }
+    for chunk in ids.chunks(CHUNK) {
+        let sql = format!(
+            "DELETE FROM analyses WHERE id IN ({})",
+            marks(1, chunk.len())
+        );
+        let mut q = sqlx::query(&sql);
+        for id in chunk {
+            q = q.bind(*id);
+        }
+        q.execute(&mut **tx).await?;
+    }
+    Ok((plans, commands))
+}
+
+/// What erasing an analysis did.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Erased {
+    /// Gone: every version (their ids), with what went along.
+    Done(mars_wire::AnalysisErased),
+    /// There is no such analysis.
+    NoSuchAnalysis,
+    /// Refused: a robot works on this plan of it.
+    RobotWorking(String),
+}
+
 impl Store {
+    /// Erases the analysis `id` by hand, as `actor`, at `now_ms`: every
+    /// version of it, their plans and the plans' commands, and the bytes
+    /// of its photos and depth maps that no other analysis uses (their rows
+    /// stay, as under retention). Alerts that named it keep their words and
+    /// forget the link. Refused while a robot works on one of its plans.
+    /// Audited as `erase_analysis` with the ids and counts, never content.
+    #[tracing::instrument(name = "storage.erase_analysis", level = "debug", skip_all, fields(analysis = id))]
+    pub async fn erase_analysis(
+        &self,
+        id: i64,
+        now_ms: i64,
+        actor: &Actor,
+    ) -> Result<Erased, StoreError> {
+        let _turn = self.write_turn().await;
+        let mut tx = self.begin().await?;
+        let ids: Vec<i64> = sqlx::query_scalar(
+            "SELECT id FROM analyses WHERE COALESCE(root_id, id) =
+                 (SELECT COALESCE(root_id, id) FROM analyses WHERE id = $1)
+             ORDER BY id",
+        )
+        .bind(id)
+        .fetch_all(&mut *tx)
+        .await?;
+        if ids.is_empty() {
+            return Ok(Erased::NoSuchAnalysis);
+        }
+        let within = marks(3, ids.len());
+        let sql =
+            format!("SELECT id FROM plans WHERE status IN ($1, $2) AND analysis_id IN ({within})");
+        let mut q = sqlx::query_scalar::<_, String>(&sql)
+            .bind(PlanStatus::Queued.as_str())
+            .bind(PlanStatus::InProgress.as_str());
+        for i in &ids {
+            q = q.bind(*i);
+        }
+        if let Some(plan) = q.fetch_optional(&mut *tx).await? {
+            return Ok(Erased::RobotWorking(plan));
+        }
+        let within = marks(1, ids.len());
+        let sql = format!(
+            "SELECT photo_hash FROM analyses WHERE id IN ({within}) AND photo_hash IS NOT NULL
+             UNION SELECT depth_hash FROM analyses WHERE id IN ({within}) AND depth_hash IS NOT NULL"
+        );
+        let mut q = sqlx::query_scalar::<_, String>(&sql);
+        for i in &ids {
+            q = q.bind(*i);
+        }
+        let photos = q.fetch_all(&mut *tx).await?;
+        let mut alerts = 0;
+        for column in [
+            "first_analysis_id",
+            "last_analysis_id",
+            "resolved_analysis_id",
+        ] {
+            let sql = format!("UPDATE alerts SET {column} = NULL WHERE {column} IN ({within})");
+            let mut q = sqlx::query(&sql);
+            for i in &ids {
+                q = q.bind(*i);
+            }
+            alerts += q.execute(&mut *tx).await?.rows_affected();
+        }
+        let (plans, commands) = delete_analyses(&mut tx, &ids).await?;
+        let mut erased_photos = 0;
+        for hash in &photos {
+            erased_photos += sqlx::query(
+                "UPDATE photos SET bytes = $1, removed_ms = $2 WHERE hash = $3 AND removed_ms IS NULL
+                 AND NOT EXISTS (SELECT 1 FROM analyses WHERE photo_hash = $3 OR depth_hash = $3)",
+            )
+            .bind(Vec::<u8>::new())
+            .bind(now_ms)
+            .bind(hash)
+            .execute(&mut *tx)
+            .await?
+            .rows_affected();
+        }
+        let done = mars_wire::AnalysisErased {
+            analyses: ids.clone(),
+            plans,
+            commands,
+            photos: erased_photos,
+            alerts,
+        };
+        audit(
+            &mut *tx,
+            actor,
+            "erase_analysis",
+            &Subject::Analysis(id),
+            &format!(
+                "{} version(s) ({}), {plans} plan(s), {commands} command(s), {erased_photos} photo(s) erased, {alerts} alert link(s) forgotten",
+                ids.len(),
+                ids_words(&ids)
+            ),
+        )
+        .await?;
+        tx.commit().await?;
+        Ok(Erased::Done(done))
+    }
+
     /// Removes the alerts resolved before `before_ms` (ms since the epoch)
     /// with their events, notifications and links, audited as
     /// `alerts_removed` by `actor` saying `why`; their ids, oldest first.
@@ -113,49 +273,7 @@ impl Store {
         if ids.is_empty() {
             return Ok(ids);
         }
-        let (mut plans, mut commands) = (0u64, 0u64);
-        // What hangs on them first, every chunk (a chain may span two), then
-        // the analyses, once no version names another as its parent.
-        let hanging = |within: &str| {
-            [
-                format!(
-                    "DELETE FROM commands WHERE plan_id IN (SELECT id FROM plans WHERE analysis_id IN ({within}))"
-                ),
-                format!("DELETE FROM plans WHERE analysis_id IN ({within})"),
-                format!(
-                    "UPDATE watches SET last_analysis_id = NULL WHERE last_analysis_id IN ({within})"
-                ),
-                format!(
-                    "UPDATE analysis_jobs SET analysis_id = NULL WHERE analysis_id IN ({within})"
-                ),
-                format!("UPDATE analyses SET parent_id = NULL WHERE id IN ({within})"),
-            ]
-        };
-        for chunk in ids.chunks(CHUNK) {
-            for (i, sql) in hanging(&marks(1, chunk.len())).iter().enumerate() {
-                let mut q = sqlx::query(sql);
-                for id in chunk {
-                    q = q.bind(*id);
-                }
-                let n = q.execute(&mut *tx).await?.rows_affected();
-                match i {
-                    0 => commands += n,
-                    1 => plans += n,
-                    _ => {}
-                }
-            }
-        }
-        for chunk in ids.chunks(CHUNK) {
-            let sql = format!(
-                "DELETE FROM analyses WHERE id IN ({})",
-                marks(1, chunk.len())
-            );
-            let mut q = sqlx::query(&sql);
-            for id in chunk {
-                q = q.bind(*id);
-            }
-            q.execute(&mut *tx).await?;
-        }
+        let (plans, commands) = delete_analyses(&mut tx, &ids).await?;
         audit(
             &mut *tx,
             actor,

@@ -285,6 +285,22 @@ pub struct PhotoErased {
     pub analyses: i64,
 }
 
+/// `POST /analyses/{id}/erase`: what went with the analysis.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct AnalysisErased {
+    /// Every version erased, oldest first.
+    pub analyses: Vec<i64>,
+    /// Their plans.
+    pub plans: u64,
+    /// Those plans' commands.
+    pub commands: u64,
+    /// Photos and depth maps erased with it (those no other analysis used).
+    pub photos: u64,
+    /// Alert links to it forgotten (the alerts keep their words).
+    pub alerts: u64,
+}
+
 /// A plan and its decision.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]

@@ -367,6 +367,8 @@ named! {
         RobotRoomsSaved => "robot_rooms_saved",
         /// A photo was erased.
         PhotoErased => "photo_erased",
+        /// An analysis was erased.
+        AnalysisErased => "analysis_erased",
         /// The password was changed.
         PasswordChanged => "password_changed",
         /// One session was signed out.
@@ -426,6 +428,9 @@ impl Notice {
             }
             Notice::PhotoErased => {
                 "Photo erased: the analyses that used it keep what MARS saw, the risks and the plan."
+            }
+            Notice::AnalysisErased => {
+                "Analysis erased with every version, its plans and its photo; the audit log says what went."
             }
             Notice::PasswordChanged => {
                 "Password changed: every other session of yours was signed out."

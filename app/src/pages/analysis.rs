@@ -173,6 +173,18 @@ fn AnalysisView(
                     </form>
                 </details>
             })}
+            {can_correct.then(|| view! {
+                <details class="erase-analysis">
+                    <summary>"Erase this analysis…"</summary>
+                    <form method="post" action=format!("/ui/analyses/{}/erase", a.id) class="stack">
+                        <Csrf me=me.clone()/>
+                        <Back/>
+                        <p>"Erasing removes this analysis from MARS now, with every version of it (each correction made one), their plans and the commands of those plans, and its photo unless another analysis uses it. Alerts it raised keep their words but no longer link here. A plan a robot is working on must be cancelled first. The audit log records who erased what, by number, never the content. It cannot be undone."</p>
+                        <label><input type="checkbox" name="confirm" required/>" I understand: erase the analysis"</label>
+                        <button type="submit">"Erase the analysis"</button>
+                    </form>
+                </details>
+            })}
             <section class="card" aria-labelledby="risks-title">
                 <h2 id="risks-title">"Ranked risks (" {rows.len()} ")"</h2>
                 <RiskList rows/>

@@ -45,6 +45,7 @@ pub fn routes() -> OpenApiRouter<AppState> {
         .routes(routes!(rerun))
         .routes(routes!(correct))
         .routes(routes!(vocabulary))
+        .routes(routes!(erase_analysis))
 }
 
 /// Upload a photo (JPEG, PNG or WebP, at most 32 MiB and 8192 px a side); stored once by SHA-256.
@@ -138,6 +139,27 @@ async fn erase_photo(
     Ok(Json(
         crate::service::retention::erase(&state.store, &hash, &who.user.actor()).await?,
     ))
+}
+
+/// Erases an analysis by hand (caregiver): every version of it, their
+/// plans and those plans' commands, and its photos unless another analysis
+/// uses them; alerts that named it keep their words. Refused while a robot
+/// works on one of its plans. Audited with the ids and counts.
+#[utoipa::path(post, path = "/analyses/{id}/erase", tag = "caregiver", security(("session" = [], "csrf" = [])),
+    params(("id" = i64, Path, description = "the analysis (any version)")),
+    responses((status = 200, description = "erased", body = mars_wire::AnalysisErased),
+        (status = 400, response = BadRequest), (status = 401, response = Unauthorized),
+        (status = 403, response = Forbidden), (status = 404, response = NotFound),
+        (status = 409, response = super::openapi::Conflict)))]
+async fn erase_analysis(
+    State(state): State<AppState>,
+    who: SignedIn,
+    ApiPath(id): ApiPath<i64>,
+) -> Result<Json<mars_wire::AnalysisErased>, AppError> {
+    let done =
+        crate::service::retention::erase_analysis(&state.store, id, &who.user.actor()).await?;
+    state.changes.publish(mars_wire::Change::Resync);
+    Ok(Json(done))
 }
 
 /// A download's piece of a photo, bytes: a client that stops reading holds

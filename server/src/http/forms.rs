@@ -102,6 +102,7 @@ fn notice(path: &str) -> Notice {
         "watches" => Notice::WatchSaved,
         "rooms" if path.starts_with("robots/") => Notice::RobotRoomsSaved,
         "look" => Notice::Looking,
+        "erase" if path.starts_with("analyses/") => Notice::AnalysisErased,
         "erase" => Notice::PhotoErased,
         "me" => Notice::ContactSaved,
         "password" => Notice::PasswordChanged,
@@ -277,6 +278,9 @@ async fn forward(
     .await;
     if answer.status.is_success() {
         let to = if path == "auth/login" && back == "/sign-in" {
+            "/".to_owned()
+        } else if path.starts_with("analyses/") && path.ends_with("/erase") {
+            // The analysis's page is gone with it.
             "/".to_owned()
         } else if path == "invitations/accept" {
             // The link works no more; its owner signs in with the password.

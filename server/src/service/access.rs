@@ -201,6 +201,7 @@ rules! {
     POST "/analyses/{id}/rerun" => Roles(CAREGIVER), "re-running an analysis";
     POST "/analyses/{id}/corrections" => RolesOrViewer(CAREGIVER, ViewerRight::Answer), "correcting an analysis";
     GET "/analyses/{id}/alerts" => SignedIn, "seeing an analysis's alerts";
+    POST "/analyses/{id}/erase" => Roles(CAREGIVER), "erasing an analysis";
 
     GET "/rooms" => SignedIn, "seeing the rooms";
     POST "/rooms" => Roles(CAREGIVER), "making a room";

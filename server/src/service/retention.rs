@@ -158,3 +158,24 @@ pub async fn erase(store: &Store, hash: &str, actor: &Actor) -> Result<PhotoEras
         None => Err(missing(store, hash, "photo").await),
     }
 }
+
+/// Erases the analysis `id` by hand with every version of it, their plans
+/// and commands, and the photos no other analysis uses: 404 when there is
+/// none, 409 while a robot works on one of its plans.
+pub async fn erase_analysis(
+    store: &Store,
+    id: i64,
+    actor: &Actor,
+) -> Result<mars_wire::AnalysisErased, AppError> {
+    use mars_storage::retention::Erased;
+    match store
+        .erase_analysis(id, mars_storage::now_ms(), actor)
+        .await?
+    {
+        Erased::Done(done) => Ok(done),
+        Erased::NoSuchAnalysis => Err(AppError::NotFound(format!("analysis {id} not found"))),
+        Erased::RobotWorking(plan) => Err(AppError::Conflict(format!(
+            "a robot is working on {plan} of this analysis: cancel the plan first, then erase"
+        ))),
+    }
+}

@@ -100,6 +100,7 @@ const ROUTES: &[(&str, &str, &str)] = &[
         "caregiver viewer+answer",
     ),
     ("GET", "/api/v1/analyses/{id}/alerts", "people"),
+    ("POST", "/api/v1/analyses/{id}/erase", "caregiver"),
     ("GET", "/api/v1/rooms", "people"),
     ("POST", "/api/v1/rooms", "caregiver"),
     ("GET", "/api/v1/rooms/{id}", "people"),

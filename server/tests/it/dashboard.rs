@@ -1546,11 +1546,13 @@ async fn a_viewer_sees_the_pages_without_the_controls_they_may_not_use() {
 
         // The caregiver's page has the decision and every correction.
         let page = send(&app, get(&format!("/analyses/{analysis}"), Some(&carol))).await;
+        let erase = format!("/ui/analyses/{analysis}/erase");
         for needle in [
             "Approve and send to the robot",
             answer,
             r#"value="dismiss""#,
             remember,
+            &erase,
         ] {
             assert!(
                 page.body.contains(needle),
@@ -1566,6 +1568,7 @@ async fn a_viewer_sees_the_pages_without_the_controls_they_may_not_use() {
             "Reject",
             answer,
             r#"value="dismiss""#,
+            &erase,
         ] {
             assert!(
                 !page.body.contains(needle),

@@ -9,7 +9,7 @@ use crate::caregiver_api::{Client, PASSWORD, World, fixture, png, worlds};
 use axum::http::StatusCode;
 use http_body_util::BodyExt;
 use mars_server::service::retention::{Retention, sweep};
-use serde_json::json;
+use serde_json::{Value, json};
 use tower::ServiceExt;
 
 const DAY_MS: i64 = 86_400_000;
@@ -172,34 +172,7 @@ async fn a_caregiver_erases_a_photo_from_the_analysis_page_and_the_analysis_stay
         );
 
         // Erased through the page's form, as a keyboard user submits it.
-        let form = serde_urlencoded::to_string([
-            ("csrf", carol.csrf().as_str()),
-            ("back", &format!("/analyses/{analysis}")),
-            ("confirm", "on"),
-        ])
-        .expect("form");
-        let res = site
-            .clone()
-            .oneshot(
-                axum::http::Request::post(&action)
-                    .header(
-                        axum::http::header::COOKIE,
-                        carol.cookie.clone().expect("cookie"),
-                    )
-                    .header(
-                        axum::http::header::CONTENT_TYPE,
-                        "application/x-www-form-urlencoded",
-                    )
-                    .body(axum::body::Body::from(form))
-                    .expect("request"),
-            )
-            .await
-            .expect("answer");
-        assert_eq!(res.status(), StatusCode::SEE_OTHER, "{name}");
-        let to = res.headers()[axum::http::header::LOCATION]
-            .to_str()
-            .expect("location")
-            .to_owned();
+        let to = confirm(&site, &carol, &action, &format!("/analyses/{analysis}")).await;
         assert_eq!(
             to,
             format!("/analyses/{analysis}?notice=photo_erased"),
@@ -283,6 +256,168 @@ async fn photographed(w: &World) -> Photographed {
         hash,
         analysis,
         site,
+    }
+}
+
+/// Submits the confirmed form at `action` as `who`, returning to `back`,
+/// as a keyboard user does: where the answer sends the browser.
+async fn confirm(site: &axum::Router, who: &Client, action: &str, back: &str) -> String {
+    let form = serde_urlencoded::to_string([
+        ("csrf", who.csrf().as_str()),
+        ("back", back),
+        ("confirm", "on"),
+    ])
+    .expect("form");
+    let res = site
+        .clone()
+        .oneshot(
+            axum::http::Request::post(action)
+                .header(
+                    axum::http::header::COOKIE,
+                    who.cookie.clone().expect("cookie"),
+                )
+                .header(
+                    axum::http::header::CONTENT_TYPE,
+                    "application/x-www-form-urlencoded",
+                )
+                .body(axum::body::Body::from(form))
+                .expect("request"),
+        )
+        .await
+        .expect("answer");
+    assert_eq!(res.status(), StatusCode::SEE_OTHER);
+    res.headers()[axum::http::header::LOCATION]
+        .to_str()
+        .expect("location")
+        .to_owned()
+}
+
+#[tokio::test]
+async fn a_caregiver_erases_an_analysis_with_its_versions_plans_and_unshared_photo() {
+    for w in worlds().await {
+        let name = &w.name;
+        let Photographed {
+            carol,
+            hash,
+            analysis,
+            site,
+        } = photographed(&w).await;
+        // A version of it, and another analysis of the same photo that a robot works on.
+        let corrected = carol
+            .post(
+                &format!("/api/v1/analyses/{analysis}/corrections"),
+                json!({ "corrections": [{ "kind": "answer", "family": "stairs", "present": false }] }),
+            )
+            .await;
+        assert_eq!(
+            corrected.status,
+            StatusCode::CREATED,
+            "{name}: {}",
+            corrected.json
+        );
+        let version = corrected.json["analysis"]["id"].as_i64().expect("version");
+        let other = mars_storage::testing::stored_analysis(
+            &w.store,
+            &mars_storage::testing::doorway_report(),
+            Some(&hash),
+            None,
+        )
+        .await
+        .id;
+        let admin = Client::login(&w.app, "admin", PASSWORD).await;
+        let robot = admin
+            .post("/api/v1/robots", json!({ "name": "robo" }))
+            .await
+            .json["id"]
+            .as_i64()
+            .expect("robot");
+        let approved = carol
+            .post(
+                &format!("/api/v1/plans/plan-{other}/approve"),
+                json!({ "robot_id": robot }),
+            )
+            .await;
+        assert_eq!(approved.status, StatusCode::OK, "{name}: {}", approved.json);
+        let refused = carol
+            .post(&format!("/api/v1/analyses/{other}/erase"), json!({}))
+            .await;
+        assert_eq!(
+            refused.status,
+            StatusCode::CONFLICT,
+            "{name}: {}",
+            refused.json
+        );
+        assert!(
+            refused.json["error"]
+                .as_str()
+                .is_some_and(|e| e.contains("cancel the plan first")),
+            "{name}: {}",
+            refused.json
+        );
+        let none = carol.post("/api/v1/analyses/999999/erase", json!({})).await;
+        assert_eq!(none.status, StatusCode::NOT_FOUND, "{name}");
+
+        // The page spells out what goes; its form erases both versions.
+        let (_, html) = page(&site, &carol, version).await;
+        let action = format!("/ui/analyses/{version}/erase");
+        assert!(html.contains(&action), "{name}: no erase form");
+        assert!(html.contains("with every version of it"), "{name}");
+        let to = confirm(&site, &carol, &action, &format!("/analyses/{version}")).await;
+        assert_eq!(to, "/?notice=analysis_erased", "{name}");
+        for id in [analysis, version] {
+            let a = carol.get(&format!("/api/v1/analyses/{id}")).await;
+            assert_eq!(a.status, StatusCode::NOT_FOUND, "{name}: {id}");
+        }
+        assert_eq!(
+            carol
+                .get(&format!("/api/v1/plans/plan-{analysis}"))
+                .await
+                .status,
+            StatusCode::NOT_FOUND,
+            "{name}: its plans went with it"
+        );
+        // The photo stays while the other analysis uses it.
+        let photo = carol.get(&format!("/api/v1/photos/{hash}")).await;
+        assert_eq!(photo.status, StatusCode::OK, "{name}");
+
+        // Cancelled, the other goes too, and the photo with it.
+        let r = carol
+            .post(&format!("/api/v1/plans/plan-{other}/cancel"), json!({}))
+            .await;
+        assert_eq!(r.status, StatusCode::OK, "{name}: {}", r.json);
+        let erased = carol
+            .post(&format!("/api/v1/analyses/{other}/erase"), json!({}))
+            .await;
+        assert_eq!(erased.status, StatusCode::OK, "{name}: {}", erased.json);
+        assert_eq!(erased.json["analyses"], json!([other]), "{name}");
+        assert_eq!(erased.json["photos"], 1, "{name}");
+        assert!(
+            erased.json["commands"].as_u64() > Some(0),
+            "{name}: {}",
+            erased.json
+        );
+        let photo = carol.get(&format!("/api/v1/photos/{hash}")).await;
+        assert_eq!(photo.status, StatusCode::GONE, "{name}");
+        let audit = admin.get("/api/v1/audit?limit=20").await.json;
+        let lines: Vec<&Value> = audit
+            .as_array()
+            .map(|a| {
+                a.iter()
+                    .filter(|e| e["action"] == "erase_analysis")
+                    .collect()
+            })
+            .unwrap_or_default();
+        assert_eq!(lines.len(), 2, "{name}: {audit}");
+        assert!(
+            lines.iter().any(|e| e["detail"]
+                .as_str()
+                .is_some_and(|d| d.starts_with(&format!("2 version(s) ({analysis}, {version})")))),
+            "{name}: {lines:?}"
+        );
+        assert!(
+            lines.iter().all(|e| !e.to_string().contains("chair")),
+            "{name}: what MARS saw is not in the audit log: {lines:?}"
+        );
     }
 }
 
