@@ -19,6 +19,19 @@ fn marks(first: usize, n: usize) -> String {
         .join(", ")
 }
 
+/// Runs `sql`, whose `$1..` are `ids`; the rows it touched.
+async fn run_with(
+    tx: &mut sqlx::Transaction<'static, sqlx::Any>,
+    sql: &str,
+    ids: &[i64],
+) -> Result<u64, StoreError> {
+    let mut q = sqlx::query(sql);
+    for id in ids {
+        q = q.bind(*id);
+    }
+    Ok(q.execute(&mut **tx).await?.rows_affected())
+}
+
 fn ids_words(ids: &[i64]) -> String {
     ids.iter()
         .map(i64::to_string)
@@ -36,31 +49,30 @@ async fn delete_analyses(
     let (mut plans, mut commands) = (0u64, 0u64);
     // What hangs on them first, every chunk (a chain may span two), then
     // the analyses, once no version names another as its parent.
-    let hanging = |within: &str| {
-        [
-            format!(
+    for chunk in ids.chunks(CHUNK) {
+        let within = marks(1, chunk.len());
+        commands += run_with(
+            tx,
+            &format!(
                 "DELETE FROM commands WHERE plan_id IN (SELECT id FROM plans WHERE analysis_id IN ({within}))"
             ),
-            format!("DELETE FROM plans WHERE analysis_id IN ({within})"),
+            chunk,
+        )
+        .await?;
+        plans += run_with(
+            tx,
+            &format!("DELETE FROM plans WHERE analysis_id IN ({within})"),
+            chunk,
+        )
+        .await?;
+        for sql in [
             format!(
                 "UPDATE watches SET last_analysis_id = NULL WHERE last_analysis_id IN ({within})"
             ),
             format!("UPDATE analysis_jobs SET analysis_id = NULL WHERE analysis_id IN ({within})"),
             format!("UPDATE analyses SET parent_id = NULL WHERE id IN ({within})"),
-        ]
-    };
-    for chunk in ids.chunks(CHUNK) {
-        for (i, sql) in hanging(&marks(1, chunk.len())).iter().enumerate() {
-            let mut q = sqlx::query(sql);
-            for id in chunk {
-                q = q.bind(*id);
-            }
-            let n = q.execute(&mut **tx).await?.rows_affected();
-            match i {
-                0 => commands += n,
-                1 => plans += n,
-                _ => {}
-            }
+        ] {
+            run_with(tx, &sql, chunk).await?;
         }
     }
     for chunk in ids.chunks(CHUNK) {
@@ -68,11 +80,7 @@ async fn delete_analyses(
             "DELETE FROM analyses WHERE id IN ({})",
             marks(1, chunk.len())
         );
-        let mut q = sqlx::query(&sql);
-        for id in chunk {
-            q = q.bind(*id);
-        }
-        q.execute(&mut **tx).await?;
+        run_with(tx, &sql, chunk).await?;
     }
     Ok((plans, commands))
 }
@@ -144,11 +152,7 @@ impl Store {
             "resolved_analysis_id",
         ] {
             let sql = format!("UPDATE alerts SET {column} = NULL WHERE {column} IN ({within})");
-            let mut q = sqlx::query(&sql);
-            for i in &ids {
-                q = q.bind(*i);
-            }
-            alerts += q.execute(&mut *tx).await?.rows_affected();
+            alerts += run_with(&mut tx, &sql, &ids).await?;
         }
         let (plans, commands) = delete_analyses(&mut tx, &ids).await?;
         let mut erased_photos = 0;
@@ -217,11 +221,7 @@ impl Store {
                 format!("DELETE FROM alert_events WHERE alert_id IN ({within})"),
                 format!("DELETE FROM alerts WHERE id IN ({within})"),
             ] {
-                let mut q = sqlx::query(&sql);
-                for id in chunk {
-                    q = q.bind(*id);
-                }
-                q.execute(&mut *tx).await?;
+                run_with(&mut tx, &sql, chunk).await?;
             }
         }
         audit(

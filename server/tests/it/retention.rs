@@ -303,19 +303,7 @@ async fn a_caregiver_erases_an_analysis_with_its_versions_plans_and_unshared_pho
             site,
         } = photographed(&w).await;
         // A version of it, and another analysis of the same photo that a robot works on.
-        let corrected = carol
-            .post(
-                &format!("/api/v1/analyses/{analysis}/corrections"),
-                json!({ "corrections": [{ "kind": "answer", "family": "stairs", "present": false }] }),
-            )
-            .await;
-        assert_eq!(
-            corrected.status,
-            StatusCode::CREATED,
-            "{name}: {}",
-            corrected.json
-        );
-        let version = corrected.json["analysis"]["id"].as_i64().expect("version");
+        let version = corrected_once(&carol, analysis).await;
         let other = mars_storage::testing::stored_analysis(
             &w.store,
             &mars_storage::testing::doorway_report(),
@@ -325,12 +313,7 @@ async fn a_caregiver_erases_an_analysis_with_its_versions_plans_and_unshared_pho
         .await
         .id;
         let admin = Client::login(&w.app, "admin", PASSWORD).await;
-        let robot = admin
-            .post("/api/v1/robots", json!({ "name": "robo" }))
-            .await
-            .json["id"]
-            .as_i64()
-            .expect("robot");
+        let robot = register(&admin).await;
         let approved = carol
             .post(
                 &format!("/api/v1/plans/plan-{other}/approve"),
@@ -421,6 +404,28 @@ async fn a_caregiver_erases_an_analysis_with_its_versions_plans_and_unshared_pho
     }
 }
 
+/// A new version of analysis `id` by one correction (an answer) as `who`: its id.
+async fn corrected_once(who: &Client, id: i64) -> i64 {
+    let corrected = who
+        .post(
+            &format!("/api/v1/analyses/{id}/corrections"),
+            json!({ "corrections": [{ "kind": "answer", "family": "stairs", "present": false }] }),
+        )
+        .await;
+    assert_eq!(corrected.status, StatusCode::CREATED, "{}", corrected.json);
+    corrected.json["analysis"]["id"].as_i64().expect("version")
+}
+
+/// A robot registered by the administrator `admin`: its id.
+async fn register(admin: &Client) -> i64 {
+    admin
+        .post("/api/v1/robots", json!({ "name": "robo" }))
+        .await
+        .json["id"]
+        .as_i64()
+        .expect("robot")
+}
+
 /// `id`'s analysis as carol reads it: the status.
 async fn status_of(c: &Client, id: i64) -> StatusCode {
     c.get(&format!("/api/v1/analyses/{id}")).await.status
@@ -432,12 +437,7 @@ async fn analyses_and_alerts_past_their_days_go_with_what_hangs_on_them() {
         let name = &w.name;
         let carol = Client::login(&w.app, "carol", PASSWORD).await;
         let admin = Client::login(&w.app, "admin", PASSWORD).await;
-        let robot = admin
-            .post("/api/v1/robots", json!({ "name": "robo" }))
-            .await
-            .json["id"]
-            .as_i64()
-            .expect("robot");
+        let robot = register(&admin).await;
         // A fall in the hall (an alert names it), a doorway corrected once
         // (two versions, a draft plan), and a doorway a robot is working on.
         let room = make_room(&carol, "hall").await;
@@ -451,19 +451,7 @@ async fn analyses_and_alerts_past_their_days_go_with_what_hangs_on_them() {
             .json["id"]
             .as_i64()
             .expect("analysis");
-        let corrected = carol
-            .post(
-                &format!("/api/v1/analyses/{doorway}/corrections"),
-                json!({ "corrections": [{ "kind": "answer", "family": "stairs", "present": false }] }),
-            )
-            .await;
-        assert_eq!(
-            corrected.status,
-            StatusCode::CREATED,
-            "{name}: {}",
-            corrected.json
-        );
-        let version = corrected.json["analysis"]["id"].as_i64().expect("version");
+        let version = corrected_once(&carol, doorway).await;
         let running = carol
             .post(
                 "/api/v1/analyses",
