@@ -252,6 +252,25 @@ pub enum SetDisabled {
     LastAdmin,
 }
 
+/// What setting an account's roles did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SetRoles {
+    /// Done (and audited when they changed).
+    Done,
+    /// There is no such account.
+    NoSuchAccount,
+    /// Refused: it is the last enabled administrator.
+    LastAdmin,
+}
+
+/// Whether `id` is the only administrator among the `enabled` accounts
+/// (id, roles as stored).
+fn last_admin(enabled: &[(i64, String)], id: i64) -> bool {
+    let admin = |roles: &str| parse_roles(roles).contains(&Role::Admin);
+    enabled.iter().any(|(u, r)| *u == id && admin(r))
+        && !enabled.iter().any(|(u, r)| *u != id && admin(r))
+}
+
 fn roles_text(roles: &[Role]) -> String {
     roles
         .iter()
@@ -753,11 +772,7 @@ impl Users<'_> {
             sqlx::query_as(super::sql::enabled_accounts(self.backend()))
                 .fetch_all(&mut *tx)
                 .await?;
-        let admin = |roles: &str| parse_roles(roles).contains(&Role::Admin);
-        if disabled
-            && enabled.iter().any(|(u, r)| *u == id && admin(r))
-            && !enabled.iter().any(|(u, r)| *u != id && admin(r))
-        {
+        if disabled && last_admin(&enabled, id) {
             return Ok(SetDisabled::LastAdmin);
         }
         let done = sqlx::query("UPDATE users SET disabled_ms = $1 WHERE id = $2")
@@ -788,6 +803,54 @@ impl Users<'_> {
         .await?;
         tx.commit().await?;
         Ok(SetDisabled::Done)
+    }
+
+    /// Sets the roles of account `id` (at least one; a viewer alone), in
+    /// force from its next request. The last enabled administrator keeps
+    /// the role. Audited as `set_roles` with the roles before and after.
+    #[tracing::instrument(name = "storage.set_roles", level = "debug", skip_all)]
+    pub async fn set_roles(
+        self,
+        id: i64,
+        roles: &[Role],
+        actor: &Actor,
+    ) -> Result<SetRoles, AccountError> {
+        invitations::check_roles(roles)?;
+        let _turn = self.write_turn().await;
+        let mut tx = self.begin().await?;
+        let enabled: Vec<(i64, String)> =
+            sqlx::query_as(super::sql::enabled_accounts(self.backend()))
+                .fetch_all(&mut *tx)
+                .await?;
+        if !roles.contains(&Role::Admin) && last_admin(&enabled, id) {
+            return Ok(SetRoles::LastAdmin);
+        }
+        let before: Option<String> = sqlx::query_scalar("SELECT roles FROM users WHERE id = $1")
+            .bind(id)
+            .fetch_optional(&mut *tx)
+            .await?;
+        let Some(before) = before else {
+            return Ok(SetRoles::NoSuchAccount);
+        };
+        let held = parse_roles(&before);
+        if held.len() == roles.len() && roles.iter().all(|r| held.contains(r)) {
+            return Ok(SetRoles::Done);
+        }
+        sqlx::query("UPDATE users SET roles = $1 WHERE id = $2")
+            .bind(roles_text(roles))
+            .bind(id)
+            .execute(&mut *tx)
+            .await?;
+        audit(
+            &mut *tx,
+            actor,
+            "set_roles",
+            &Subject::User(id.to_string()),
+            &format!("{} -> {}", roles_text(&held), roles_text(roles)),
+        )
+        .await?;
+        tx.commit().await?;
+        Ok(SetRoles::Done)
     }
 
     /// Ends a session.

@@ -134,6 +134,16 @@ pub struct NewUser {
     pub roles: Vec<Role>,
 }
 
+/// `POST /users/{id}/roles` (admin): the roles an account holds from its
+/// next request on.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct NewRoles {
+    /// caregiver and/or admin, or viewer alone.
+    pub roles: Vec<Role>,
+}
+
 /// One of your sessions (`GET /auth/sessions`).
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]

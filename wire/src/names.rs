@@ -381,6 +381,8 @@ named! {
         AccountEnabled => "account_enabled",
         /// A robot's token was revoked.
         TokenRevoked => "token_revoked",
+        /// An account's roles were set.
+        RolesSet => "roles_set",
         /// Anything else that succeeded.
         Done => "done",
     }
@@ -444,6 +446,7 @@ impl Notice {
             Notice::TokenRevoked => {
                 "Token revoked: the robot is refused until it is given a new one."
             }
+            Notice::RolesSet => "Roles set: they hold from the account's next step.",
             Notice::Done => "Done.",
         }
     }
@@ -511,6 +514,11 @@ named! {
         BadPassword => "bad_password",
         /// An invitation or reset link used already, run out or withdrawn.
         DeadLink => "dead_link",
+        /// Roles an account cannot hold (none, or a viewer with another),
+        /// or an administrator's own.
+        BadRoles => "bad_roles",
+        /// The last enabled administrator keeps the role and stays enabled.
+        LastAdmin => "last_admin",
         /// Anything else.
         Failed => "failed",
     }
@@ -541,6 +549,7 @@ impl Refusal {
             403 => Refusal::NotAllowed,
             404 => Refusal::NotFound,
             409 if path.starts_with("alerts/channels/") => Refusal::FileChannel,
+            409 if path.starts_with("users/") => Refusal::LastAdmin,
             409 if matches!(
                 path,
                 "robots" | "users" | "invitations" | "profiles" | "rooms"
@@ -555,6 +564,7 @@ impl Refusal {
             422 if path == "alerts/channels" => Refusal::BadChannel,
             422 if path == "alerts/contacts/me" => Refusal::BadContact,
             422 if last == "watches" => Refusal::BadWatch,
+            422 if last == "roles" && path.starts_with("users/") => Refusal::BadRoles,
             400 | 422 => Refusal::Invalid,
             423 => Refusal::RobotStopped,
             429 => Refusal::TooManyTries,
@@ -622,6 +632,10 @@ impl Refusal {
             Refusal::BadPassword => {
                 "A password needs at least 10 characters (a few words are easy to remember)."
             }
+            Refusal::BadRoles => {
+                "An account holds at least one role, and a viewer no other; your own roles another administrator changes."
+            }
+            Refusal::LastAdmin => "This is the last enabled administrator: make another one first.",
             Refusal::DeadLink => {
                 "This link was used already or has run out: ask an administrator for a new one."
             }

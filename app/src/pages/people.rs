@@ -52,10 +52,18 @@ fn state_words(a: &Account) -> String {
     }
 }
 
+fn role_word(role: Role) -> &'static str {
+    match role {
+        Role::Viewer => "viewer",
+        Role::Caregiver => "caregiver",
+        Role::Admin => "administrator",
+    }
+}
+
 fn roles_words(roles: &[Role]) -> String {
     roles
         .iter()
-        .map(|r| r.as_str())
+        .map(|r| role_word(*r))
         .collect::<Vec<_>>()
         .join(", ")
 }
@@ -126,12 +134,37 @@ fn Row(me: SessionInfo, account: Account) -> impl IntoView {
                         <Back/>
                         <button type="submit">{toggle_words}</button>
                     </form>
+                    <RolesForm me=me.clone() account=a.clone()/>
                     <button type="button" on:click=reset>{format!("Reset the password of {}", a.username)}</button>
                     <noscript><p>"Resetting needs JavaScript, so the link is never put in a web address."</p></noscript>
                     <LinkShown outcome what="Password reset"/>
                 })}
             </td>
         </tr>
+    }
+}
+
+/// Which roles an account holds, one box each; the server refuses a
+/// viewer with another role, or none, and says why.
+#[component]
+fn RolesForm(me: SessionInfo, account: Account) -> impl IntoView {
+    let a = account;
+    view! {
+        <form method="post" action=format!("/ui/users/{}/roles", a.id)>
+            <Csrf me=me.clone()/>
+            <Back/>
+            <fieldset>
+                <legend>{format!("Roles of {}", a.username)}</legend>
+                {[Role::Viewer, Role::Caregiver, Role::Admin].into_iter().map(|r| {
+                    let id = format!("roles-{}-{}", a.id, r.as_str());
+                    view! {
+                        <input type="checkbox" id=id.clone() name="roles[]" value=r.as_str() checked=a.roles.contains(&r)/>
+                        <label for=id>{role_word(r)}</label>
+                    }
+                }).collect_view()}
+            </fieldset>
+            <button type="submit">{format!("Set the roles of {}", a.username)}</button>
+        </form>
     }
 }
 

@@ -14,7 +14,8 @@ use axum::extract::State;
 use axum::http::StatusCode;
 use mars_storage::users::{Link, Reset, SetDisabled};
 use mars_wire::{
-    AcceptInvitation, Accepted, Account, AccountState, Invitation, NewInvitation, NewUser, User,
+    AcceptInvitation, Accepted, Account, AccountState, Invitation, NewInvitation, NewRoles,
+    NewUser, User,
 };
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
@@ -27,6 +28,7 @@ pub fn routes() -> OpenApiRouter<AppState> {
         .routes(routes!(enable))
         .routes(routes!(list))
         .routes(routes!(reset))
+        .routes(routes!(set_roles))
 }
 
 /// The routes under `/api/v1/invitations`.
@@ -219,4 +221,32 @@ async fn enable(
     ApiPath(id): ApiPath<i64>,
 ) -> Result<Json<AccountState>, AppError> {
     set_disabled(&state, &who, id, false).await
+}
+
+/// Set an account's roles (admin), in force from its next request; the
+/// account keeps its password and sessions. Not your own account.
+#[utoipa::path(post, path = "/{id}/roles", tag = "caregiver", security(("session" = [], "csrf" = [])),
+    params(("id" = i64, Path, description = "the account")),
+    request_body = NewRoles,
+    responses((status = 200, description = "set", body = Account),
+        (status = 400, response = BadRequest), (status = 401, response = Unauthorized),
+        (status = 403, response = Forbidden), (status = 404, response = NotFound),
+        (status = 409, response = Conflict), (status = 415, response = WrongType),
+        (status = 422, response = Invalid)))]
+async fn set_roles(
+    State(state): State<AppState>,
+    who: SignedIn,
+    ApiPath(id): ApiPath<i64>,
+    ApiJson(body): ApiJson<NewRoles>,
+) -> Result<Json<Account>, AppError> {
+    crate::service::accounts::set_roles(&state.store, &who.user, id, &body.roles).await?;
+    let account = state
+        .store
+        .users()
+        .accounts()
+        .await?
+        .into_iter()
+        .find(|a| a.id == id)
+        .ok_or_else(|| AppError::NotFound(format!("user {id} not found")))?;
+    Ok(Json(account))
 }

@@ -101,6 +101,7 @@ fn notice(path: &str) -> Notice {
         "channels" => Notice::ChannelSaved,
         "watches" => Notice::WatchSaved,
         "rooms" if path.starts_with("robots/") => Notice::RobotRoomsSaved,
+        "roles" if path.starts_with("users/") => Notice::RolesSet,
         "look" => Notice::Looking,
         "erase" if path.starts_with("analyses/") => Notice::AnalysisErased,
         "erase" => Notice::PhotoErased,

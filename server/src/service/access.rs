@@ -163,6 +163,7 @@ rules! {
     GET "/users" => Roles(ADMIN), "seeing the accounts";
     POST "/users" => Roles(ADMIN), "creating accounts";
     POST "/users/{id}/reset" => Roles(ADMIN), "resetting a password";
+    POST "/users/{id}/roles" => Roles(ADMIN), "changing an account's roles";
     POST "/invitations" => Roles(ADMIN), "inviting someone";
     POST "/invitations/accept" => Public, "choosing a password through a link";
     POST "/users/{id}/disable" => Roles(ADMIN), "disabling or enabling accounts";

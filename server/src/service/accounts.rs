@@ -18,9 +18,10 @@
 //! is counted before its password is checked, so parallel guesses cannot
 //! all slip under the limit; a throttled try is not checked and not counted.
 
+use crate::error::AppError;
 use mars_storage::users::{
-    AccountError, NewSession, User, check_new_account, hash_password_off_thread, password_matches,
-    valid_name,
+    AccountError, NewSession, Role, SetRoles, User, check_new_account, hash_password_off_thread,
+    password_matches, valid_name,
 };
 use mars_storage::{Store, StoreError, now_ms};
 use mars_wire::{Actor, Subject};
@@ -200,6 +201,30 @@ pub async fn change_password(
         .users()
         .set_password_hash(user, &hashed, &counter.key, keep)
         .await?)
+}
+
+/// Sets the roles of account `id` for the administrator `admin`: 422 for
+/// their own account (another administrator changes it, so nobody locks
+/// themselves out), for roles an account cannot hold together, or none;
+/// 404 for no such account; 409 for the last enabled administrator.
+pub async fn set_roles(
+    store: &Store,
+    admin: &User,
+    id: i64,
+    roles: &[Role],
+) -> Result<(), AppError> {
+    if admin.id == id {
+        return Err(AppError::Unprocessable(
+            "an administrator's own roles are changed by another administrator".into(),
+        ));
+    }
+    match store.users().set_roles(id, roles, &admin.actor()).await? {
+        SetRoles::Done => Ok(()),
+        SetRoles::NoSuchAccount => Err(AppError::NotFound(format!("user {id} not found"))),
+        SetRoles::LastAdmin => Err(AppError::Conflict(format!(
+            "user {id} is the last enabled administrator: make another one first"
+        ))),
+    }
 }
 
 /// Forgets the counted wrong passwords of user `name` (its sign-ins and

@@ -62,6 +62,7 @@ const ROUTES: &[(&str, &str, &str)] = &[
     ("GET", "/api/v1/users", "admin"),
     ("POST", "/api/v1/users", "admin"),
     ("POST", "/api/v1/users/{id}/reset", "admin"),
+    ("POST", "/api/v1/users/{id}/roles", "admin"),
     ("POST", "/api/v1/invitations", "admin"),
     ("POST", "/api/v1/invitations/accept", "anyone"),
     ("POST", "/api/v1/users/{id}/disable", "admin"),

@@ -298,3 +298,175 @@ async fn a_reset_ends_the_old_password_and_sessions_and_its_link_runs_out() {
         assert_eq!((said, leaked), (3, false), "{}", w.name);
     }
 }
+
+/// The id of account `name`, as the administrator's list gives it.
+async fn account_id(admin: &Client, name: &str) -> i64 {
+    let r = admin.get("/api/v1/users").await;
+    assert_eq!(r.status, StatusCode::OK, "{}", r.json);
+    r.json
+        .as_array()
+        .and_then(|a| a.iter().find(|u| u["username"] == name))
+        .and_then(|u| u["id"].as_i64())
+        .unwrap_or_else(|| panic!("no account {name}: {}", r.json))
+}
+
+#[tokio::test]
+async fn an_administrator_sets_the_roles_of_an_account_in_force_at_its_next_request() {
+    for w in worlds().await {
+        let admin = Client::login(&w.app, "admin", PASSWORD).await;
+        let carol = Client::login(&w.app, "carol", PASSWORD).await;
+        let carol_id = account_id(&admin, "carol").await;
+        let roles = format!("/api/v1/users/{carol_id}/roles");
+        let made = carol.post("/api/v1/rooms", json!({ "name": "Hall" })).await;
+        assert_eq!(
+            made.status,
+            StatusCode::CREATED,
+            "{}: {}",
+            w.name,
+            made.json
+        );
+
+        // carol becomes a viewer: her open session sees, and makes nothing.
+        let r = admin.post(&roles, json!({ "roles": ["viewer"] })).await;
+        assert_eq!(r.status, StatusCode::OK, "{}: {}", w.name, r.json);
+        assert_eq!(r.json["roles"], json!(["viewer"]), "{}", w.name);
+        assert_eq!(
+            carol.get("/api/v1/auth/me").await.json["roles"],
+            json!(["viewer"])
+        );
+        let refused = carol
+            .post("/api/v1/rooms", json!({ "name": "Study" }))
+            .await;
+        assert_eq!(
+            refused.status,
+            StatusCode::FORBIDDEN,
+            "{}: {}",
+            w.name,
+            refused.json
+        );
+        assert_eq!(carol.get("/api/v1/rooms").await.status, StatusCode::OK);
+
+        // Roles an account cannot hold, an unknown account, your own.
+        for (path, body, status) in [
+            (
+                roles.as_str(),
+                json!({ "roles": ["viewer", "caregiver"] }),
+                StatusCode::UNPROCESSABLE_ENTITY,
+            ),
+            (
+                roles.as_str(),
+                json!({ "roles": [] }),
+                StatusCode::UNPROCESSABLE_ENTITY,
+            ),
+            (
+                roles.as_str(),
+                json!({ "roles": ["owner"] }),
+                StatusCode::UNPROCESSABLE_ENTITY,
+            ),
+            (
+                "/api/v1/users/999999/roles",
+                json!({ "roles": ["viewer"] }),
+                StatusCode::NOT_FOUND,
+            ),
+        ] {
+            let r = admin.post(path, body.clone()).await;
+            assert_eq!(r.status, status, "{}: {path} {body}: {}", w.name, r.json);
+        }
+        let own = format!("/api/v1/users/{}/roles", account_id(&admin, "admin").await);
+        let r = admin.post(&own, json!({ "roles": ["caregiver"] })).await;
+        assert_eq!(
+            r.status,
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "{}: {}",
+            w.name,
+            r.json
+        );
+        assert_eq!(
+            carol.get("/api/v1/auth/me").await.json["roles"],
+            json!(["viewer"]),
+            "{}: refused changes change nothing",
+            w.name
+        );
+
+        // Back to caregiver: the same session makes rooms again. Two
+        // changes, two audit lines, each saying before and after; setting
+        // the roles she holds already is no change.
+        let r = admin.post(&roles, json!({ "roles": ["caregiver"] })).await;
+        assert_eq!(r.status, StatusCode::OK, "{}: {}", w.name, r.json);
+        let r = admin.post(&roles, json!({ "roles": ["caregiver"] })).await;
+        assert_eq!(r.status, StatusCode::OK, "{}: {}", w.name, r.json);
+        let made = carol
+            .post("/api/v1/rooms", json!({ "name": "Study" }))
+            .await;
+        assert_eq!(
+            made.status,
+            StatusCode::CREATED,
+            "{}: {}",
+            w.name,
+            made.json
+        );
+        let log = admin.get("/api/v1/audit?limit=500").await.json;
+        let said: Vec<&str> = log
+            .as_array()
+            .into_iter()
+            .flatten()
+            .filter(|e| e["action"] == "set_roles")
+            .filter_map(|e| e["detail"].as_str())
+            .collect();
+        assert_eq!(said.len(), 2, "{}: {said:?}", w.name);
+        assert!(
+            said.contains(&"caregiver -> viewer") && said.contains(&"viewer -> caregiver"),
+            "{}: {said:?}",
+            w.name
+        );
+    }
+}
+
+#[tokio::test]
+async fn two_administrators_taking_the_role_from_each_other_at_once_leave_one() {
+    for w in worlds().await {
+        let admin = Client::login(&w.app, "admin", PASSWORD).await;
+        let ivan = Client::login(&w.app, "ivan", PASSWORD).await;
+        let (admin_id, ivan_id) = (
+            account_id(&admin, "admin").await,
+            account_id(&admin, "ivan").await,
+        );
+        let (to_ivan, to_admin) = (
+            format!("/api/v1/users/{ivan_id}/roles"),
+            format!("/api/v1/users/{admin_id}/roles"),
+        );
+        let demote = json!({ "roles": ["caregiver"] });
+        let (a, b) = tokio::join!(
+            admin.post(&to_ivan, demote.clone()),
+            ivan.post(&to_admin, demote.clone()),
+        );
+        // One goes through; the other is refused as the last
+        // administrator's, or at the door once its sender is no longer one.
+        let refused = if a.status == StatusCode::OK { &b } else { &a };
+        assert!(
+            [a.status, b.status].contains(&StatusCode::OK)
+                && (refused.status == StatusCode::CONFLICT
+                    && refused.json["error"]
+                        .as_str()
+                        .is_some_and(|e| e.contains("last enabled administrator"))
+                    || refused.status == StatusCode::FORBIDDEN),
+            "{}: {} {} / {} {}",
+            w.name,
+            a.status,
+            a.json,
+            b.status,
+            b.json
+        );
+        let admins: Vec<String> = w
+            .store
+            .users()
+            .accounts()
+            .await
+            .expect("accounts")
+            .into_iter()
+            .filter(|u| u.roles.contains(&mars_wire::Role::Admin))
+            .map(|u| u.username)
+            .collect();
+        assert_eq!(admins.len(), 1, "{}: {admins:?}", w.name);
+    }
+}

@@ -1935,3 +1935,50 @@ async fn an_invitation_page_chooses_the_password_once_and_people_lists_who_waits
         );
     }
 }
+
+#[tokio::test]
+async fn the_people_page_sets_roles_with_one_box_each_and_says_what_it_refused() {
+    for (name, store) in common::stores().await {
+        let app = app_with_user(&store).await;
+        let dana = store
+            .users()
+            .create_user("dana", PASSWORD, &[Role::Viewer], &Actor::from("test"))
+            .await
+            .expect("dana");
+        let (cookie, csrf) = sign_in(&app).await;
+        let people = send(&app, get("/people", Some(&cookie))).await;
+        let action = format!(r#"action="/ui/users/{}/roles""#, dana.id);
+        assert!(people.body.contains(&action), "{name}: {}", people.body);
+        let viewer_box = format!(r#"id="roles-{}-viewer""#, dana.id);
+        let at = people.body.find(&viewer_box).expect("dana's viewer box");
+        let tag = &people.body[people.body[..at].rfind('<').unwrap_or(0)..];
+        assert!(
+            tag[..tag.find('>').unwrap_or(tag.len())].contains("checked"),
+            "{name}: dana's viewer box is ticked: {tag:.200}"
+        );
+        let path = format!("/ui/users/{}/roles", dana.id);
+        let set = |roles: &[&'static str]| {
+            let mut fields = vec![("csrf", csrf.as_str()), ("back", "/people")];
+            fields.extend(roles.iter().map(|r| ("roles[]", *r)));
+            form(&path, Some(&cookie), &fields)
+        };
+        let r = send(&app, set(&["viewer", "caregiver"])).await;
+        assert_eq!(
+            param(&r.location, "error").as_deref(),
+            Some("bad_roles"),
+            "{name}: {}",
+            r.location
+        );
+        let r = send(&app, set(&["caregiver"])).await;
+        assert_eq!(r.location, "/people?notice=roles_set", "{name}");
+        let held = store.users().accounts().await.expect("accounts");
+        let dana_now = held.iter().find(|a| a.id == dana.id).expect("dana");
+        assert_eq!(dana_now.roles, vec![Role::Caregiver], "{name}");
+        let page = send(&app, get("/people?notice=roles_set", Some(&cookie))).await;
+        assert!(
+            page.body.contains("Roles set"),
+            "{name}: the banner says so: {}",
+            page.body
+        );
+    }
+}
