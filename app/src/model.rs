@@ -5,7 +5,7 @@ pub use mars_wire::{
     Account, AlertDetail, AlertLevel, AlertRecord, AlertState, AnalysisAlerts, AnalysisRecord,
     AnalysisSummary, AuditEntry, ChannelKind, ChannelSettings, ChannelsView, CommandStatus,
     Connection, ContactView, Invitation, MyContact, PlanStatus, PlanView, ProfileKind,
-    ProfileVersion, Registered, RobotInfo, Role, RoomDetail, RoomSummary, SessionEntry,
+    ProfileVersion, Registered, RobotInfo, Role, RoomDetail, RoomHolds, RoomSummary, SessionEntry,
     SessionInfo, Status, Subject, person_profiles,
 };
 

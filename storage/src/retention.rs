@@ -5,6 +5,10 @@
 //! transaction with one audit row naming the ids (never their content);
 //! the audit log itself is never removed.
 
+mod room;
+
+pub use room::RoomErasure;
+
 use crate::{Store, StoreError, audit};
 use mars_wire::{Actor, AlertState, PlanStatus, Subject};
 
@@ -85,6 +89,106 @@ async fn delete_analyses(
     Ok((plans, commands))
 }
 
+/// A plan of the analyses `ids` that is queued for a robot or that a robot
+/// works on, if any.
+async fn working_plan(
+    tx: &mut sqlx::Transaction<'static, sqlx::Any>,
+    ids: &[i64],
+) -> Result<Option<String>, StoreError> {
+    for chunk in ids.chunks(CHUNK) {
+        let sql = format!(
+            "SELECT id FROM plans WHERE status IN ($1, $2) AND analysis_id IN ({})",
+            marks(3, chunk.len())
+        );
+        let mut q = sqlx::query_scalar::<_, String>(&sql)
+            .bind(PlanStatus::Queued.as_str())
+            .bind(PlanStatus::InProgress.as_str());
+        for i in chunk {
+            q = q.bind(*i);
+        }
+        if let Some(plan) = q.fetch_optional(&mut **tx).await? {
+            return Ok(Some(plan));
+        }
+    }
+    Ok(None)
+}
+
+/// What [`erase_chains`] took along: plans, commands, photos erased, alert
+/// links forgotten.
+type ChainsErased = (u64, u64, u64, u64);
+
+/// Erases the analyses `ids` (whole chains of versions) by hand at
+/// `now_ms`: their plans and commands go, alerts forget them, and the bytes
+/// of their photos and depth maps, and of the `frames` waiting with them,
+/// go unless a kept analysis or job uses them (the rows stay, as under
+/// retention).
+async fn erase_chains(
+    tx: &mut sqlx::Transaction<'static, sqlx::Any>,
+    ids: &[i64],
+    frames: &[String],
+    now_ms: i64,
+) -> Result<ChainsErased, StoreError> {
+    let mut photos: Vec<String> = frames.to_vec();
+    let mut alerts = 0;
+    for chunk in ids.chunks(CHUNK) {
+        let within = marks(1, chunk.len());
+        let sql = format!(
+            "SELECT photo_hash FROM analyses WHERE id IN ({within}) AND photo_hash IS NOT NULL
+             UNION SELECT depth_hash FROM analyses WHERE id IN ({within}) AND depth_hash IS NOT NULL"
+        );
+        let mut q = sqlx::query_scalar::<_, String>(&sql);
+        for i in chunk {
+            q = q.bind(*i);
+        }
+        photos.extend(q.fetch_all(&mut **tx).await?);
+        for column in [
+            "first_analysis_id",
+            "last_analysis_id",
+            "resolved_analysis_id",
+        ] {
+            let sql = format!("UPDATE alerts SET {column} = NULL WHERE {column} IN ({within})");
+            alerts += run_with(tx, &sql, chunk).await?;
+        }
+    }
+    photos.sort();
+    photos.dedup();
+    let (plans, commands) = delete_analyses(tx, ids).await?;
+    let mut erased = 0;
+    for hash in &photos {
+        erased += sqlx::query(
+            "UPDATE photos SET bytes = $1, removed_ms = $2 WHERE hash = $3 AND removed_ms IS NULL
+             AND NOT EXISTS (SELECT 1 FROM analyses WHERE photo_hash = $3 OR depth_hash = $3)
+             AND NOT EXISTS (SELECT 1 FROM analysis_jobs WHERE photo_hash = $3)",
+        )
+        .bind(Vec::<u8>::new())
+        .bind(now_ms)
+        .bind(hash)
+        .execute(&mut **tx)
+        .await?
+        .rows_affected();
+    }
+    Ok((plans, commands, erased, alerts))
+}
+
+/// Deletes the alerts `ids` with their events, notifications and links.
+async fn delete_alerts(
+    tx: &mut sqlx::Transaction<'static, sqlx::Any>,
+    ids: &[i64],
+) -> Result<(), StoreError> {
+    for chunk in ids.chunks(CHUNK) {
+        let within = marks(1, chunk.len());
+        for sql in [
+            format!("DELETE FROM ack_links WHERE alert_id IN ({within})"),
+            format!("DELETE FROM notifications WHERE alert_id IN ({within})"),
+            format!("DELETE FROM alert_events WHERE alert_id IN ({within})"),
+            format!("DELETE FROM alerts WHERE id IN ({within})"),
+        ] {
+            run_with(tx, &sql, chunk).await?;
+        }
+    }
+    Ok(())
+}
+
 /// What erasing an analysis did.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Erased {
@@ -123,51 +227,11 @@ impl Store {
         if ids.is_empty() {
             return Ok(Erased::NoSuchAnalysis);
         }
-        let within = marks(3, ids.len());
-        let sql =
-            format!("SELECT id FROM plans WHERE status IN ($1, $2) AND analysis_id IN ({within})");
-        let mut q = sqlx::query_scalar::<_, String>(&sql)
-            .bind(PlanStatus::Queued.as_str())
-            .bind(PlanStatus::InProgress.as_str());
-        for i in &ids {
-            q = q.bind(*i);
-        }
-        if let Some(plan) = q.fetch_optional(&mut *tx).await? {
+        if let Some(plan) = working_plan(&mut tx, &ids).await? {
             return Ok(Erased::RobotWorking(plan));
         }
-        let within = marks(1, ids.len());
-        let sql = format!(
-            "SELECT photo_hash FROM analyses WHERE id IN ({within}) AND photo_hash IS NOT NULL
-             UNION SELECT depth_hash FROM analyses WHERE id IN ({within}) AND depth_hash IS NOT NULL"
-        );
-        let mut q = sqlx::query_scalar::<_, String>(&sql);
-        for i in &ids {
-            q = q.bind(*i);
-        }
-        let photos = q.fetch_all(&mut *tx).await?;
-        let mut alerts = 0;
-        for column in [
-            "first_analysis_id",
-            "last_analysis_id",
-            "resolved_analysis_id",
-        ] {
-            let sql = format!("UPDATE alerts SET {column} = NULL WHERE {column} IN ({within})");
-            alerts += run_with(&mut tx, &sql, &ids).await?;
-        }
-        let (plans, commands) = delete_analyses(&mut tx, &ids).await?;
-        let mut erased_photos = 0;
-        for hash in &photos {
-            erased_photos += sqlx::query(
-                "UPDATE photos SET bytes = $1, removed_ms = $2 WHERE hash = $3 AND removed_ms IS NULL
-                 AND NOT EXISTS (SELECT 1 FROM analyses WHERE photo_hash = $3 OR depth_hash = $3)",
-            )
-            .bind(Vec::<u8>::new())
-            .bind(now_ms)
-            .bind(hash)
-            .execute(&mut *tx)
-            .await?
-            .rows_affected();
-        }
+        let (plans, commands, erased_photos, alerts) =
+            erase_chains(&mut tx, &ids, &[], now_ms).await?;
         let done = mars_wire::AnalysisErased {
             analyses: ids.clone(),
             plans,
@@ -213,17 +277,7 @@ impl Store {
         if ids.is_empty() {
             return Ok(ids);
         }
-        for chunk in ids.chunks(CHUNK) {
-            let within = marks(1, chunk.len());
-            for sql in [
-                format!("DELETE FROM ack_links WHERE alert_id IN ({within})"),
-                format!("DELETE FROM notifications WHERE alert_id IN ({within})"),
-                format!("DELETE FROM alert_events WHERE alert_id IN ({within})"),
-                format!("DELETE FROM alerts WHERE id IN ({within})"),
-            ] {
-                run_with(&mut tx, &sql, chunk).await?;
-            }
-        }
+        delete_alerts(&mut tx, &ids).await?;
         audit(
             &mut *tx,
             actor,

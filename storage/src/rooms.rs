@@ -7,7 +7,7 @@
 use super::{StoreError, audit, now_ms};
 use mars_core::room::{Fact, RoomFact};
 use mars_wire::{Actor, Subject};
-use mars_wire::{RoomDetail, RoomFactRecord, RoomInfo, RoomSummary};
+use mars_wire::{RoomDetail, RoomFactRecord, RoomHolds, RoomInfo, RoomSummary};
 
 aggregate! {
     /// The store's rooms and what is remembered of them.
@@ -248,7 +248,36 @@ impl Rooms<'_> {
         Ok(())
     }
 
-    /// Every room with its latest analysis and what is still unchecked there.
+    /// What MARS keeps of room `id`.
+    async fn holds(self, id: i64) -> Result<RoomHolds, RoomError> {
+        let row: (i64, i64, i64, i64, i64, i64) = sqlx::query_as(
+            "SELECT
+                (SELECT COUNT(DISTINCT COALESCE(root_id, id)) FROM analyses WHERE room_id = $1),
+                (SELECT COUNT(*) FROM photos WHERE removed_ms IS NULL AND hash IN
+                    (SELECT photo_hash FROM analyses WHERE room_id = $1
+                     UNION SELECT depth_hash FROM analyses WHERE room_id = $1)),
+                (SELECT COUNT(*) FROM watches WHERE room_id = $1 AND removed_ms IS NULL),
+                (SELECT COUNT(*) FROM robot_rooms WHERE room_id = $1),
+                (SELECT COUNT(*) FROM alerts WHERE room_id = $1),
+                (SELECT COUNT(*) FROM alerts WHERE room_id = $1 AND state <> $2)",
+        )
+        .bind(id)
+        .bind(mars_wire::AlertState::Resolved.as_str())
+        .fetch_one(self.pool())
+        .await?;
+        let n = |v: i64| u64::try_from(v).unwrap_or(0);
+        Ok(RoomHolds {
+            analyses: n(row.0),
+            photos: n(row.1),
+            watches: n(row.2),
+            robots: n(row.3),
+            alerts: n(row.4),
+            open_alerts: n(row.5),
+        })
+    }
+
+    /// Every room with its latest analysis, what is still unchecked there
+    /// and what MARS keeps of it.
     #[tracing::instrument(name = "storage.rooms", level = "debug", skip_all)]
     pub async fn list(self) -> Result<Vec<RoomSummary>, RoomError> {
         let rows: Vec<RoomRow> =
@@ -286,8 +315,10 @@ impl Rooms<'_> {
                 }
                 None => (None, None, Vec::new(), 0),
             };
+            let holds = self.holds(room.id).await?;
             out.push(RoomSummary {
                 room,
+                holds,
                 facts: facts as usize,
                 latest_analysis,
                 latest_ms,

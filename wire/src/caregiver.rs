@@ -501,6 +501,52 @@ pub struct RoomSummary {
     pub unchecked: Vec<String>,
     /// Items that keep its plan from being accepted.
     pub unresolved: usize,
+    /// What MARS keeps of it, all of which erasing it takes along.
+    pub holds: RoomHolds,
+}
+
+/// What MARS keeps of a room: what erasing it would take along.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct RoomHolds {
+    /// Analyses of it (a chain of versions counts once).
+    pub analyses: u64,
+    /// Photos and depth maps of those analyses still kept.
+    pub photos: u64,
+    /// Watches on it in force.
+    pub watches: u64,
+    /// Robots that may file observations into it.
+    pub robots: u64,
+    /// Alerts about it, resolved or not.
+    pub alerts: u64,
+    /// Of those, the ones not yet resolved (erasing waits for them).
+    pub open_alerts: u64,
+}
+
+/// `POST /rooms/{id}/erase` (caregiver): what went with the room.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+pub struct RoomErased {
+    /// The room.
+    pub room: i64,
+    /// Every analysis version erased, oldest first.
+    pub analyses: Vec<i64>,
+    /// Their plans.
+    pub plans: u64,
+    /// Those plans' commands.
+    pub commands: u64,
+    /// Photos and depth maps erased (those nothing kept uses).
+    pub photos: u64,
+    /// Its standing facts, in force or removed.
+    pub facts: u64,
+    /// Its watches, in force or ended, with the frames they waited on.
+    pub watches: u64,
+    /// Robots that no longer file observations into it.
+    pub robots: u64,
+    /// Its alerts, with their timelines and notifications.
+    pub alerts: u64,
+    /// Links from other rooms' alerts to its analyses, forgotten.
+    pub alert_links: u64,
 }
 
 /// One standing fact with who made it.

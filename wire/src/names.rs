@@ -381,6 +381,8 @@ named! {
         AccountEnabled => "account_enabled",
         /// A robot's token was revoked.
         TokenRevoked => "token_revoked",
+        /// A room was erased with what MARS kept of it.
+        RoomErased => "room_erased",
         /// An account's roles were set.
         RolesSet => "roles_set",
         /// Anything else that succeeded.
@@ -445,6 +447,9 @@ impl Notice {
             Notice::AccountEnabled => "Account enabled: it can sign in again.",
             Notice::TokenRevoked => {
                 "Token revoked: the robot is refused until it is given a new one."
+            }
+            Notice::RoomErased => {
+                "Room erased with its analyses, alerts, watches, facts and photos; the audit log says what went."
             }
             Notice::RolesSet => "Roles set: they hold from the account's next step.",
             Notice::Done => "Done.",

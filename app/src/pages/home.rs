@@ -3,8 +3,8 @@
 use crate::api::{self, ApiResult};
 use crate::components::{Back, Csrf, signed_in};
 use crate::model::{
-    AlertLevel, AlertRecord, AlertState, AnalysisSummary, PlanStatus, RobotInfo, RoomSummary,
-    Subject, utc,
+    AlertLevel, AlertRecord, AlertState, AnalysisSummary, PlanStatus, RobotInfo, Role, RoomHolds,
+    RoomSummary, Subject, utc,
 };
 use leptos::prelude::*;
 use leptos_meta::Title;
@@ -114,7 +114,8 @@ pub fn Home() -> impl IntoView {
                                                 }.into_any(),
                                                 None => view! { "No photo yet." }.into_any(),
                                             }}
-                                            <RoomWatches room_id watches=theirs robots me/>
+                                            <RoomWatches room_id watches=theirs robots me=me.clone()/>
+                                            {me.has(Role::Caregiver).then(|| view! { <EraseRoom me=me.clone() room=r.clone()/> })}
                                         </li>
                                     }}).collect_view()}
                                 </ul>
@@ -202,4 +203,61 @@ pub fn AnalysisTable(
         </div>
     }
     .into_any()
+}
+
+/// `n` of `one`, or of its plural `many`: "1 watch", "2 watches".
+fn count(n: u64, one: &str, many: &str) -> String {
+    format!("{n} {}", if n == 1 { one } else { many })
+}
+
+/// What erasing a room takes along, in words.
+fn holds_words(h: &RoomHolds, facts: usize) -> String {
+    [
+        count(
+            h.analyses,
+            "analysis (every version, its plan and its commands)",
+            "analyses (every version, their plans and their commands)",
+        ),
+        count(h.photos, "photo", "photos"),
+        count(
+            h.alerts,
+            "alert with its timeline",
+            "alerts with their timelines",
+        ),
+        count(h.watches, "watch", "watches"),
+        count(facts as u64, "standing fact", "standing facts"),
+        count(h.robots, "robot assignment", "robot assignments"),
+    ]
+    .join(", ")
+}
+
+/// "Erase this room…": what it takes along, spelled out, and a confirmation.
+#[component]
+fn EraseRoom(me: crate::model::SessionInfo, room: RoomSummary) -> impl IntoView {
+    let name = room.room.name.clone();
+    let holds = room.holds;
+    let blocked = (holds.open_alerts > 0).then(|| {
+        format!(
+            "{} about this room {} not resolved: MARS erases it once {} resolved, so nobody loses a call for help.",
+            count(holds.open_alerts, "alert", "alerts"),
+            if holds.open_alerts == 1 { "is" } else { "are" },
+            if holds.open_alerts == 1 { "it is" } else { "they are" },
+        )
+    });
+    view! {
+        <details class="erase-room">
+            <summary>{format!("Erase {name}…")}</summary>
+            <form method="post" action=format!("/ui/rooms/{}/erase", room.room.id) class="stack">
+                <Csrf me=me/>
+                <Back/>
+                <p>{format!(
+                    "Erasing removes {name} from MARS now with everything kept of it: {}. Photos another room's analysis uses stay. A plan a robot is working on must be cancelled first. The audit log records who erased what, by number, never the content. It cannot be undone.",
+                    holds_words(&holds, room.facts)
+                )}</p>
+                {blocked.map(|b| view! { <p class="banner warning" role="note">{b}</p> })}
+                <label><input type="checkbox" name="confirm" required/>{format!(" I understand: erase {name}")}</label>
+                <button type="submit">{format!("Erase {name}")}</button>
+            </form>
+        </details>
+    }
 }

@@ -104,6 +104,7 @@ fn notice(path: &str) -> Notice {
         "roles" if path.starts_with("users/") => Notice::RolesSet,
         "look" => Notice::Looking,
         "erase" if path.starts_with("analyses/") => Notice::AnalysisErased,
+        "erase" if path.starts_with("rooms/") => Notice::RoomErased,
         "erase" => Notice::PhotoErased,
         "me" => Notice::ContactSaved,
         "password" => Notice::PasswordChanged,

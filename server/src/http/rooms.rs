@@ -1,6 +1,7 @@
 //! Rooms: `GET/POST /api/v1/rooms`, `GET /api/v1/rooms/{id}` (the room's
 //! standing facts), `POST /api/v1/rooms/{id}/facts` and
-//! `POST /api/v1/rooms/{id}/facts/{fact}/remove`. Photos are uploaded into a
+//! `POST /api/v1/rooms/{id}/facts/{fact}/remove`, and
+//! `POST /api/v1/rooms/{id}/erase`. Photos are uploaded into a
 //! room (`room_id` of `POST /analyses`); its facts apply to each new analysis.
 
 use super::auth::SignedIn;
@@ -25,6 +26,7 @@ pub fn routes() -> OpenApiRouter<AppState> {
         .routes(routes!(one))
         .routes(routes!(add_facts))
         .routes(routes!(remove_fact))
+        .routes(routes!(erase))
 }
 
 /// Every room with its latest analysis and what is still unchecked there.
@@ -196,4 +198,25 @@ async fn remove_fact(
         .remove_fact(id, fact, &user.actor())
         .await?;
     Ok(Json(state.store.rooms().room(id).await?))
+}
+
+/// Erase a room (caregiver) with everything MARS keeps of it: its analyses
+/// with their plans and commands, its alerts with their timelines, its
+/// watches, facts and robot assignments, and its photos unless something
+/// kept uses them. Refused while an alert about it is not resolved or a
+/// robot works on a plan made there. Audited with ids and counts.
+#[utoipa::path(post, path = "/rooms/{id}/erase", tag = "caregiver", security(("session" = [], "csrf" = [])),
+    params(("id" = i64, Path, description = "the room")),
+    responses((status = 200, description = "erased", body = mars_wire::RoomErased),
+        (status = 400, response = BadRequest), (status = 401, response = Unauthorized),
+        (status = 403, response = Forbidden), (status = 404, response = NotFound),
+        (status = 409, response = Conflict)))]
+async fn erase(
+    State(state): State<AppState>,
+    who: SignedIn,
+    ApiPath(id): ApiPath<i64>,
+) -> Result<Json<mars_wire::RoomErased>, AppError> {
+    let done = crate::service::retention::erase_room(&state.store, id, &who.user.actor()).await?;
+    state.changes.publish(mars_wire::Change::Resync);
+    Ok(Json(done))
 }

@@ -209,6 +209,7 @@ rules! {
     GET "/rooms/{id}" => SignedIn, "seeing a room";
     POST "/rooms/{id}/facts" => Roles(CAREGIVER), "adding room facts";
     POST "/rooms/{id}/facts/{fact}/remove" => Roles(CAREGIVER), "removing a room fact";
+    POST "/rooms/{id}/erase" => Roles(CAREGIVER), "erasing a room";
 
     GET "/watches" => SignedIn, "seeing the watches";
     GET "/rooms/{id}/watches" => SignedIn, "seeing a room's watches";

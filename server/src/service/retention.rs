@@ -179,3 +179,24 @@ pub async fn erase_analysis(
         ))),
     }
 }
+
+/// Erases the room `id` by hand with everything MARS keeps of it: 404 when
+/// there is none, 409 while an alert about it is not resolved or a robot
+/// works on a plan made there.
+pub async fn erase_room(
+    store: &Store,
+    id: i64,
+    actor: &Actor,
+) -> Result<mars_wire::RoomErased, AppError> {
+    use mars_storage::retention::RoomErasure;
+    match store.erase_room(id, mars_storage::now_ms(), actor).await? {
+        RoomErasure::Done(done) => Ok(done),
+        RoomErasure::NoSuchRoom => Err(AppError::NotFound(format!("room {id} not found"))),
+        RoomErasure::AlertOpen(alert) => Err(AppError::Conflict(format!(
+            "alert {alert} about this room is not resolved: resolve it first, then erase"
+        ))),
+        RoomErasure::RobotWorking(plan) => Err(AppError::Conflict(format!(
+            "a robot is working on {plan} made in this room: cancel the plan first, then erase"
+        ))),
+    }
+}

@@ -111,6 +111,7 @@ const ROUTES: &[(&str, &str, &str)] = &[
         "/api/v1/rooms/{id}/facts/{fact}/remove",
         "caregiver",
     ),
+    ("POST", "/api/v1/rooms/{id}/erase", "caregiver"),
     ("GET", "/api/v1/watches", "people"),
     ("GET", "/api/v1/rooms/{id}/watches", "people"),
     ("POST", "/api/v1/rooms/{id}/watches", "caregiver"),

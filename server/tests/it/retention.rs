@@ -133,10 +133,15 @@ async fn photos_past_their_days_go_and_the_analyses_stay_readable() {
 
 /// The analysis page `id` as `who` sees it: the status and the HTML.
 async fn page(site: &axum::Router, who: &Client, id: i64) -> (StatusCode, String) {
+    page_at(site, who, &format!("/analyses/{id}")).await
+}
+
+/// The page at `path` as `who` reads it: status and HTML.
+async fn page_at(site: &axum::Router, who: &Client, path: &str) -> (StatusCode, String) {
     let res = site
         .clone()
         .oneshot(
-            axum::http::Request::get(format!("/analyses/{id}"))
+            axum::http::Request::get(path)
                 .header(
                     axum::http::header::COOKIE,
                     who.cookie.clone().expect("cookie"),
@@ -569,5 +574,185 @@ async fn analyses_and_alerts_past_their_days_go_with_what_hangs_on_them() {
             "{name}: {analyses:?}"
         );
         assert_eq!(said("alerts_removed").len(), 2, "{name}");
+    }
+}
+
+#[tokio::test]
+async fn a_caregiver_erases_a_room_with_everything_kept_of_it_once_its_alerts_are_resolved() {
+    for w in worlds().await {
+        let name = &w.name;
+        let Photographed { carol, site, .. } = photographed(&w).await;
+        let admin = Client::login(&w.app, "admin", PASSWORD).await;
+        let robot = register(&admin).await;
+        // The hall: a fall (a critical alert), a doorway corrected once (a
+        // warning, two versions), a fact, a watch, a robot that files there.
+        // The kitchen, which nothing here touches.
+        let hall = make_room(&carol, "hall").await;
+        let kitchen = make_room(&carol, "kitchen").await;
+        let fall = analyse_in(&carol, "person-lying-on-floor", hall).await;
+        let doorway = analyse_in(&carol, "doorway-blocked-by-chair", hall).await;
+        let version = corrected_once(&carol, doorway).await;
+        let kept = analyse_in(&carol, "doorway-blocked-by-chair", kitchen).await;
+        let fact = carol
+            .post(
+                &format!("/api/v1/rooms/{hall}/facts"),
+                json!({ "facts": [{ "kind": "hazard", "label": "stairs", "box_px": [10, 10, 40, 40] }] }),
+            )
+            .await;
+        assert_eq!(fact.status, StatusCode::CREATED, "{name}: {}", fact.json);
+        let watch = carol
+            .post(
+                &format!("/api/v1/rooms/{hall}/watches"),
+                json!({ "kind": "camera", "url": "http://cam/x.jpg", "every_s": 60 }),
+            )
+            .await;
+        assert_eq!(watch.status, StatusCode::CREATED, "{name}: {}", watch.json);
+        let assigned = admin
+            .post(
+                &format!("/api/v1/robots/{robot}/rooms"),
+                json!({ "room_ids": [hall, kitchen] }),
+            )
+            .await;
+        assert_eq!(assigned.status, StatusCode::OK, "{name}: {}", assigned.json);
+        let approved = carol
+            .post(
+                &format!("/api/v1/plans/plan-{version}/approve"),
+                json!({ "robot_id": robot }),
+            )
+            .await;
+        assert_eq!(approved.status, StatusCode::OK, "{name}: {}", approved.json);
+        // An alert's id, and whether it is still open or taken on.
+        let alerts_of = async |room: i64| -> Vec<(i64, bool)> {
+            let list = carol.get("/api/v1/alerts").await.json;
+            list.as_array()
+                .into_iter()
+                .flatten()
+                .filter(|a| a["room_id"] == room)
+                .filter_map(|a| Some((a["id"].as_i64()?, a["state"] != "resolved")))
+                .collect()
+        };
+        let hall_alerts = alerts_of(hall).await;
+        let kitchen_alerts = alerts_of(kitchen).await;
+        assert!(
+            hall_alerts.len() >= 2
+                && hall_alerts.iter().any(|(_, open)| *open)
+                && !kitchen_alerts.is_empty(),
+            "{name}: {hall_alerts:?} {kitchen_alerts:?}"
+        );
+
+        // The home page says what erasing the hall takes along.
+        let (_, html) = page_at(&site, &carol, "/").await;
+        let action = format!("/ui/rooms/{hall}/erase");
+        assert!(html.contains(&action), "{name}: no erase form");
+        for words in [
+            "2 analyses (every version",
+            &format!("{} alerts with their timelines", hall_alerts.len()),
+            "1 watch,",
+            "1 standing fact,",
+            "1 robot assignment",
+            "not resolved",
+        ] {
+            assert!(html.contains(words), "{name}: the form says {words:?}");
+        }
+
+        // Refused while an alert about it is open, then while the robot works.
+        let erase = format!("/api/v1/rooms/{hall}/erase");
+        let refused = carol.post(&erase, json!({})).await;
+        assert_eq!(
+            refused.status,
+            StatusCode::CONFLICT,
+            "{name}: {}",
+            refused.json
+        );
+        assert!(
+            refused.json["error"]
+                .as_str()
+                .is_some_and(|e| e.contains("resolve it first")),
+            "{name}: {}",
+            refused.json
+        );
+        for (alert, _) in hall_alerts.iter().filter(|(_, open)| *open) {
+            let r = carol
+                .post(
+                    &format!("/api/v1/alerts/{alert}/resolve"),
+                    json!({ "reason": "seen to" }),
+                )
+                .await;
+            assert_eq!(r.status, StatusCode::OK, "{name}: {}", r.json);
+        }
+        let refused = carol.post(&erase, json!({})).await;
+        assert_eq!(
+            refused.status,
+            StatusCode::CONFLICT,
+            "{name}: {}",
+            refused.json
+        );
+        assert!(
+            refused.json["error"]
+                .as_str()
+                .is_some_and(|e| e.contains("cancel the plan first")),
+            "{name}: {}",
+            refused.json
+        );
+        let none = carol.post("/api/v1/rooms/999999/erase", json!({})).await;
+        assert_eq!(none.status, StatusCode::NOT_FOUND, "{name}");
+        let r = carol
+            .post(&format!("/api/v1/plans/plan-{version}/cancel"), json!({}))
+            .await;
+        assert_eq!(r.status, StatusCode::OK, "{name}: {}", r.json);
+
+        // The form erases it, and everything kept of it goes.
+        let to = confirm(&site, &carol, &action, "/").await;
+        assert_eq!(to, "/?notice=room_erased", "{name}");
+        assert_eq!(
+            carol.get(&format!("/api/v1/rooms/{hall}")).await.status,
+            StatusCode::NOT_FOUND,
+            "{name}"
+        );
+        for id in [fall, doorway, version] {
+            assert_eq!(
+                status_of(&carol, id).await,
+                StatusCode::NOT_FOUND,
+                "{name}: {id}"
+            );
+        }
+        for (alert, _) in &hall_alerts {
+            let a = carol.get(&format!("/api/v1/alerts/{alert}")).await;
+            assert_eq!(a.status, StatusCode::NOT_FOUND, "{name}: alert {alert}");
+        }
+        let watches = carol.get("/api/v1/watches").await.json;
+        assert_eq!(
+            watches.as_array().map(Vec::len),
+            Some(0),
+            "{name}: {watches}"
+        );
+        let robots = admin.get("/api/v1/robots").await.json;
+        let theirs = robots
+            .as_array()
+            .and_then(|r| r.iter().find(|x| x["id"] == robot))
+            .map(|r| r["room_ids"].clone());
+        assert_eq!(theirs, Some(json!([kitchen])), "{name}: {robots}");
+        // The kitchen keeps its analysis and alert.
+        assert_eq!(status_of(&carol, kept).await, StatusCode::OK, "{name}");
+        assert_eq!(
+            alerts_of(kitchen).await.len(),
+            kitchen_alerts.len(),
+            "{name}"
+        );
+        // The audit log says what went, by number, never the room's name.
+        let audit = admin.get("/api/v1/audit?limit=50").await.json;
+        let lines: Vec<&Value> = audit
+            .as_array()
+            .map(|a| a.iter().filter(|e| e["action"] == "erase_room").collect())
+            .unwrap_or_default();
+        assert_eq!(lines.len(), 1, "{name}: {audit}");
+        let detail = lines[0]["detail"].as_str().unwrap_or("");
+        assert!(
+            detail.starts_with(&format!(
+                "3 analysis version(s) ({fall}, {doorway}, {version})"
+            )) && detail.contains("1 watch(es), 1 fact(s), 1 robot assignment(s)")
+                && !detail.contains("hall"),
+            "{name}: {detail}"
+        );
     }
 }
