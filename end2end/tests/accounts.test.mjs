@@ -3,7 +3,8 @@
 // left open on another browser ends; an administrator invites a relative as
 // a viewer, who opens the one-time link, chooses a password, signs in, sees
 // the analysis without its approve button (the API refuses the approval
-// too) and takes on an alert. By keyboard where a person types; axe finds
+// too) and takes on an alert; made a caregiver on the People page, she is
+// offered the approval. By keyboard where a person types; axe finds
 // nothing serious on these pages.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
@@ -89,9 +90,13 @@ test('an invited viewer chooses a password, sees the analysis, takes on an alert
   const link = await shown.innerText();
   assert.match(link, new RegExp(`^${server.url}/invite/[0-9a-f]{64}$`));
   await page.screenshot({ path: join(artifacts, 'people.png'), fullPage: true });
-  // Listed as waiting, after a reload; the link is not shown again.
-  await page.reload();
+  // Listed as waiting at once, while the link is still on the page; after
+  // a reload the link is not shown again.
   const row = page.locator('tr[data-user="daughter"]');
+  await row.waitFor();
+  assert.match(await row.innerText(), /viewer[\s\S]*Waiting for its owner to choose a password/);
+  assert.equal(await shown.count(), 1, 'the link stays while the table grows');
+  await page.reload();
   assert.match(await row.innerText(), /viewer[\s\S]*Waiting for its owner to choose a password/);
   assert.equal(await page.locator('code.invite-link').count(), 0);
 
@@ -146,6 +151,24 @@ test('an invited viewer chooses a password, sees the analysis, takes on an alert
   // And the plan still waits for a caregiver.
   const still = await (await page.request.get(`${server.url}/api/v1/plans/${plan}`)).json();
   assert.equal(still.status, 'draft');
+
+  // The administrator makes her a caregiver, by keyboard; her next page
+  // offers the approval.
+  await page.goto(`${server.url}/people`);
+  await hydrated(page);
+  const roles = page.locator('tr[data-user="daughter"]');
+  for (const role of ['viewer', 'caregiver']) {
+    await roles.getByLabel(role, { exact: true }).focus();
+    await page.keyboard.press('Space');
+  }
+  await roles.getByRole('button', { name: 'Set the roles of daughter' }).focus();
+  await page.keyboard.press('Enter');
+  await page.waitForURL(/notice=roles_set/);
+  assert.match(await page.locator('tr[data-user="daughter"]').innerText(), /caregiver/);
+  assert.deepEqual(await axe(page), [], 'axe on /people after a change');
+  await her.goto(`${server.url}/analyses/${analysis}`);
+  await hydrated(her);
+  await her.getByRole('button', { name: 'Approve and send to the robot' }).waitFor();
   assert.deepEqual(errors, []);
   assert.deepEqual(herErrors, []);
   await hers.close();

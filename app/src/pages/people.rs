@@ -20,16 +20,20 @@ pub fn People() -> impl IntoView {
         <Title text="People"/>
         <h1>"People"</h1>
         {signed_in(data, |me, accounts| {
+            // The rows, fetched again once someone is invited, so the new
+            // account shows while its link is still on the page.
+            let rows = RwSignal::new(accounts);
+            let row_me = me.clone();
             view! {
                 <p>"Caregivers see everything and approve robot plans; administrators manage people, robots and channels; viewers (family, or the person themselves) see rooms, analyses, alerts and robots, and may take on an alert."</p>
                 <table class="people">
-                    <caption>{match accounts.len() { 1 => "1 account".to_owned(), n => format!("{n} accounts") }}</caption>
+                    <caption>{move || match rows.with(Vec::len) { 1 => "1 account".to_owned(), n => format!("{n} accounts") }}</caption>
                     <thead><tr><th scope="col">"Name"</th><th scope="col">"Role"</th><th scope="col">"State"</th><th scope="col">"Last used"</th><th scope="col">"Change"</th></tr></thead>
                     <tbody>
-                        {accounts.into_iter().map(|a| view! { <Row me=me.clone() account=a/> }).collect_view()}
+                        <For each=move || rows.get() key=|a| a.id children=move |a| view! { <Row me=row_me.clone() account=a/> }/>
                     </tbody>
                 </table>
-                <Invite me=me.clone()/>
+                <Invite me=me.clone() rows/>
                 <section class="card" aria-labelledby="export-title">
                     <h2 id="export-title">"The home's data"</h2>
                     <p>"Everything MARS keeps about this home, for the person it belongs to: rooms, profiles, analyses, alerts, robots (without their tokens), accounts (without their passwords), the audit log, and every photo still kept. One archive (tar), made when you ask; the audit log records who downloaded it."</p>
@@ -169,7 +173,7 @@ fn RolesForm(me: SessionInfo, account: Account) -> impl IntoView {
 }
 
 #[component]
-fn Invite(me: SessionInfo) -> impl IntoView {
+fn Invite(me: SessionInfo, rows: RwSignal<Vec<Account>>) -> impl IntoView {
     let name = RwSignal::new(String::new());
     let role = RwSignal::new(Role::Viewer);
     let outcome = RwSignal::new(None::<Result<Invitation, String>>);
@@ -189,7 +193,12 @@ fn Invite(me: SessionInfo) -> impl IntoView {
             csrf.clone(),
         );
         leptos::task::spawn_local(async move {
-            outcome.set(Some(call.await.map_err(|e| e.message)));
+            let made = call.await.map_err(|e| e.message);
+            let invited = made.is_ok();
+            outcome.set(Some(made));
+            if invited && let Ok(list) = api::get::<Vec<Account>>("/api/v1/users".into()).await {
+                rows.set(list);
+            }
         });
     };
     view! {
