@@ -3,12 +3,15 @@
 //! their scenes, risks and plans, alerts with their timelines, robots
 //! without their tokens, accounts without their passwords, the audit log)
 //! and every photo still kept, as `photos/<sha256>.<jpg|png|webp>`. A plain
-//! tar (photos are compressed already), written to a new file readable by
-//! its owner only and streamed from there, so a home of many photos never
-//! sits in memory at once.
+//! tar (photos are compressed already), written an entry at a time on a
+//! thread of its own: into a new file readable by its owner only
+//! ([`export`]), or straight into a download ([`stream`]), so a home of
+//! many photos never sits in memory at once, and a download starts at once
+//! however long the archive takes.
 
 use mars_storage::{Actor, Store, Subject};
 use serde_json::json;
+use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// Folder every entry of the archive sits in.
@@ -62,6 +65,95 @@ fn photo_name(hash: &str, content_type: &str) -> String {
     format!("{ROOT}/photos/{hash}.{ext}")
 }
 
+/// What an archive holds: analyses, alerts and photos (those removed
+/// before are listed in `home.json` only), and its size in bytes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Held {
+    analyses: usize,
+    alerts: usize,
+    photos: usize,
+    bytes: u64,
+}
+
+impl Held {
+    fn words(&self) -> String {
+        format!(
+            "{} analyses, {} alerts, {} photos, {} bytes",
+            self.analyses, self.alerts, self.photos, self.bytes
+        )
+    }
+}
+
+/// A writer that counts the bytes through it.
+struct Counted<W> {
+    inner: W,
+    bytes: u64,
+}
+
+impl<W: Write> Write for Counted<W> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.inner.write(buf)?;
+        self.bytes += n as u64;
+        Ok(n)
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.flush()
+    }
+}
+
+/// Writes the archive of everything in `store` into `out` (`what` names it
+/// in errors); `out` back, flushed, with what it holds.
+async fn write_archive<W: Write + Send + 'static>(
+    store: &Store,
+    out: W,
+    what: &Path,
+    heartbeat_limit_ms: i64,
+) -> Result<(W, Held), ExportError> {
+    let (tx, mut rx) = tokio::sync::mpsc::channel::<(String, Vec<u8>)>(2);
+    let path = what.to_owned();
+    let writer = tokio::task::spawn_blocking(move || -> Result<(W, u64), ExportError> {
+        let io = |source| ExportError::Io {
+            path: path.clone(),
+            source,
+        };
+        let counted = Counted {
+            inner: std::io::BufWriter::with_capacity(PIECE_BYTES, out),
+            bytes: 0,
+        };
+        let mut tar = tar::Builder::new(counted);
+        let now_s = mars_storage::now_ms().max(0) as u64 / 1000;
+        while let Some((name, bytes)) = rx.blocking_recv() {
+            let mut header = tar::Header::new_gnu();
+            header.set_size(bytes.len() as u64);
+            header.set_mode(0o600);
+            header.set_mtime(now_s);
+            tar.append_data(&mut header, &name, bytes.as_slice())
+                .map_err(io)?;
+        }
+        let mut counted = tar.into_inner().map_err(io)?;
+        counted.flush().map_err(io)?;
+        let out = counted.inner.into_inner().map_err(|e| io(e.into_error()))?;
+        Ok((out, counted.bytes))
+    });
+    let sent = send_entries(store, &tx, heartbeat_limit_ms).await;
+    drop(tx);
+    let written = writer.await.map_err(read)?;
+    match (sent, written) {
+        (Ok((analyses, alerts, photos)), Ok((out, bytes))) => Ok((
+            out,
+            Held {
+                analyses,
+                alerts,
+                photos,
+                bytes,
+            },
+        )),
+        // The writer's error says why the entries could not be handed on.
+        (_, Err(e)) | (Err(e), _) => Err(e),
+    }
+}
+
 /// Writes the archive of everything in `store` to `to` (a new file),
 /// audited as `export` by `actor` with what it holds (never the content).
 #[tracing::instrument(name = "service.export", level = "debug", skip_all)]
@@ -72,56 +164,101 @@ pub async fn export(
     actor: &Actor,
 ) -> Result<Exported, ExportError> {
     let file = open_new(to)?;
-    let (tx, mut rx) = tokio::sync::mpsc::channel::<(String, Vec<u8>)>(2);
-    let path = to.to_owned();
-    // The archive is written on a thread of its own, an entry at a time.
-    let writer = tokio::task::spawn_blocking(move || -> Result<u64, ExportError> {
-        let io = |source| ExportError::Io {
-            path: path.clone(),
-            source,
-        };
-        let mut tar = tar::Builder::new(std::io::BufWriter::new(file));
-        let now_s = mars_storage::now_ms().max(0) as u64 / 1000;
-        while let Some((name, bytes)) = rx.blocking_recv() {
-            let mut header = tar::Header::new_gnu();
-            header.set_size(bytes.len() as u64);
-            header.set_mode(0o600);
-            header.set_mtime(now_s);
-            tar.append_data(&mut header, &name, bytes.as_slice())
-                .map_err(io)?;
-        }
-        let mut out = tar.into_inner().map_err(io)?;
-        std::io::Write::flush(&mut out).map_err(io)?;
-        let file = out.into_inner().map_err(|e| io(e.into_error()))?;
-        file.sync_all().map_err(io)?;
-        Ok(file.metadata().map_err(io)?.len())
-    });
-    let sent = send_entries(store, &tx, heartbeat_limit_ms).await;
-    drop(tx);
-    let written = writer.await.map_err(read)?;
-    let (analyses, alerts, photos) = match (sent, written) {
-        (Ok(counts), Ok(_)) => counts,
-        (Err(e), _) | (_, Err(e)) => {
+    let written = match write_archive(store, file, to, heartbeat_limit_ms).await {
+        Ok((file, held)) => file
+            .sync_all()
+            .map(|()| held)
+            .map_err(|source| ExportError::Io {
+                path: to.to_owned(),
+                source,
+            }),
+        Err(e) => Err(e),
+    };
+    let held = match written {
+        Ok(held) => held,
+        Err(e) => {
             let _ = std::fs::remove_file(to);
             return Err(e);
         }
     };
-    let bytes = std::fs::metadata(to).map(|m| m.len()).unwrap_or(0);
     store
         .audit(
             actor,
             "export",
             &Subject::Other("home".into()),
-            &format!("{analyses} analyses, {alerts} alerts, {photos} photos, {bytes} bytes"),
+            &held.words(),
         )
         .await
         .map_err(read)?;
     Ok(Exported {
         path: to.to_owned(),
-        bytes,
-        analyses,
-        alerts,
-        photos,
+        bytes: held.bytes,
+        analyses: held.analyses,
+        alerts: held.alerts,
+        photos: held.photos,
+    })
+}
+
+/// Pieces of a download waiting for the client, at most.
+const PIECES_WAITING: usize = 4;
+/// A download's piece, bytes.
+const PIECE_BYTES: usize = 256 * 1024;
+
+/// A download's pieces as the archive is written: each write hands one on,
+/// waiting while the client is slow; a client gone is a broken pipe.
+struct Pieces(tokio::sync::mpsc::Sender<Piece>);
+
+/// A piece of a download, or why it stopped.
+type Piece = Result<Vec<u8>, std::io::Error>;
+
+impl Write for Pieces {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.0
+            .blocking_send(Ok(buf.to_vec()))
+            .map_err(|_| std::io::Error::from(std::io::ErrorKind::BrokenPipe))?;
+        Ok(buf.len())
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+/// The archive of everything in `store` as a download, written while it is
+/// read; audited as `export` by `actor` after the last byte is handed on
+/// and before the download ends, or as `export_stopped` with why when it stopped part-way (the client
+/// went, or reading failed: the download then ends in an error, so no
+/// client takes a cut archive for a whole one).
+pub fn stream(
+    store: Store,
+    heartbeat_limit_ms: i64,
+    actor: Actor,
+) -> impl futures_util::Stream<Item = Piece> + Send + 'static {
+    let (tx, rx) = tokio::sync::mpsc::channel::<Piece>(PIECES_WAITING);
+    let fail = tx.clone();
+    tokio::spawn(async move {
+        let what = Path::new("the download");
+        let (action, detail) =
+            match write_archive(&store, Pieces(tx), what, heartbeat_limit_ms).await {
+                Ok((_, held)) => ("export", held.words()),
+                Err(e) => {
+                    tracing::warn!(error = %e, "export download stopped part-way");
+                    let _ = fail.send(Err(std::io::Error::other(e.to_string()))).await;
+                    ("export_stopped", e.to_string())
+                }
+            };
+        let subject = Subject::Other("home".into());
+        if let Err(e) = store.audit(&actor, action, &subject, &detail).await {
+            tracing::error!(error = %e, action, "auditing an export");
+            let _ = fail
+                .send(Err(std::io::Error::other("auditing the export failed")))
+                .await;
+        }
+        // The download ends here: once it has, the audit log says so.
+        drop(fail);
+    });
+    futures_util::stream::unfold(rx, |mut rx| async move {
+        rx.recv().await.map(|piece| (piece, rx))
     })
 }
 

@@ -187,3 +187,103 @@ async fn an_export_is_a_new_file_for_its_owner_only_and_never_written_over() {
         );
     }
 }
+
+/// A photo of noise, `side` pixels square: a PNG that hardly compresses.
+fn noise(side: u32, seed: u32) -> Vec<u8> {
+    let mut state = seed.wrapping_mul(2_654_435_761).max(1);
+    let img = image::RgbImage::from_fn(side, side, |_, _| {
+        // xorshift32: a different byte each time, the same each run.
+        state ^= state << 13;
+        state ^= state >> 17;
+        state ^= state << 5;
+        let [a, b, c, _] = state.to_le_bytes();
+        image::Rgb([a, b, c])
+    });
+    let mut out = std::io::Cursor::new(Vec::new());
+    img.write_to(&mut out, image::ImageFormat::Png)
+        .expect("png");
+    out.into_inner()
+}
+
+#[tokio::test]
+async fn a_download_left_part_way_is_audited_as_stopped_and_the_server_goes_on() {
+    for w in worlds().await {
+        let carol = Client::login(&w.app, "carol", PASSWORD).await;
+        // Three photos of about 1 MB each: more than the download holds
+        // waiting for a client that has stopped reading.
+        for seed in 1..=3 {
+            let up = carol
+                .raw(
+                    "POST",
+                    "/api/v1/photos",
+                    Some("image/png"),
+                    noise(600, seed),
+                    true,
+                )
+                .await;
+            assert_eq!(up.status, StatusCode::CREATED, "{}: {}", w.name, up.json);
+        }
+        let admin = Client::login(&w.app, "ivan", PASSWORD).await;
+        let download = || {
+            Request::get("/api/v1/export")
+                .header(header::COOKIE, admin.cookie.clone().expect("cookie"))
+                .body(Body::empty())
+                .expect("request")
+        };
+        let res = w.app.clone().oneshot(download()).await.expect("response");
+        assert_eq!(res.status(), StatusCode::OK, "{}", w.name);
+        // The first piece arrives before the archive is done; then the
+        // client goes.
+        let mut body = res.into_body();
+        let first = body.frame().await.expect("a piece").expect("bytes");
+        assert!(
+            first.data_ref().is_some_and(|d| !d.is_empty()),
+            "{}",
+            w.name
+        );
+        drop(body);
+        let said = async |action: &str| -> Vec<String> {
+            let audit = admin.get("/api/v1/audit?limit=20").await.json;
+            audit
+                .as_array()
+                .into_iter()
+                .flatten()
+                .filter(|e| e["action"] == action)
+                .filter_map(|e| e["detail"].as_str().map(str::to_owned))
+                .collect()
+        };
+        let mut stopped = Vec::new();
+        for _ in 0..200 {
+            stopped = said("export_stopped").await;
+            if !stopped.is_empty() {
+                break;
+            }
+            tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+        }
+        assert_eq!(stopped.len(), 1, "{}: the stop is audited", w.name);
+        assert!(
+            stopped[0].contains("Broken pipe") || stopped[0].contains("broken pipe"),
+            "{}: {stopped:?}",
+            w.name
+        );
+        assert!(
+            said("export").await.is_empty(),
+            "{}: not audited as whole",
+            w.name
+        );
+        // A whole download afterwards holds the three photos, and is audited.
+        let res = w.app.clone().oneshot(download()).await.expect("response");
+        let bytes = res.into_body().collect().await.expect("body").to_bytes();
+        let photos = entries(&bytes)
+            .keys()
+            .filter(|k| k.starts_with("mars-export/photos/"))
+            .count();
+        assert_eq!(photos, 3, "{}", w.name);
+        assert_eq!(
+            said("export").await.len(),
+            1,
+            "{}: audited before it ended",
+            w.name
+        );
+    }
+}
