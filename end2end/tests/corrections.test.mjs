@@ -5,6 +5,7 @@
 // dismiss a false detection with a reason (and the room remembers it), set
 // the posture, draw a missed cable with the mouse, place the person by
 // keyboard, answer "stairs: yes". Each correction makes a new version.
+// Then the room is erased from the home page, once its alerts are resolved.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
 import { join } from 'node:path';
@@ -164,6 +165,53 @@ test('say what was not checked, then correct and complete the scene by keyboard 
   await facts.filter({ hasText: 'stairs and steps: yes, present' }).getByRole('button', { name: /Remove/ }).click();
   await page.getByText("The room's fact was removed").waitFor();
   assert.equal(await page.locator('section.room ul.facts > li').count(), 3);
+
+  // Erasing the room, by keyboard: the form counts what goes, and waits
+  // for the room's alerts to be resolved.
+  await page.goto(`${server.url}/`);
+  await hydrated(page);
+  const hall = page.locator('ul.rooms li', { hasText: 'hall' });
+  await hall.locator('summary', { hasText: 'Erase hall' }).focus();
+  await page.keyboard.press('Enter');
+  const says = await hall.locator('details.erase-room').innerText();
+  assert.match(says, /2 analyses \(every version[\s\S]*3 standing facts[\s\S]*not resolved/);
+  assert.deepEqual(await axe(page), [], 'axe on / with the erase form open');
+  const erase = async () => {
+    await hall.getByLabel(/I understand: erase hall/).focus();
+    await page.keyboard.press('Space');
+    await hall.getByRole('button', { name: 'Erase hall' }).focus();
+    await page.keyboard.press('Enter');
+  };
+  await erase();
+  await page.waitForURL(/error=still_in_use/);
+  await page.getByText(/Not erased: .*resolve the alert first/).waitFor();
+  const resolved = await page.evaluate(async () => {
+    const { csrf_token } = await (await fetch('/api/v1/auth/me')).json();
+    const rooms = await (await fetch('/api/v1/rooms')).json();
+    const room = rooms.find((r) => r.name === 'hall').id;
+    const alerts = await (await fetch('/api/v1/alerts?active=true')).json();
+    let n = 0;
+    for (const a of alerts.filter((a) => a.room_id === room)) {
+      const r = await fetch(`/api/v1/alerts/${a.id}/resolve`, {
+        method: 'POST',
+        headers: { 'content-type': 'application/json', 'x-csrf-token': csrf_token },
+        body: JSON.stringify({ reason: 'seen to' }),
+      });
+      if (r.ok) n += 1;
+    }
+    return n;
+  });
+  assert.ok(resolved > 0, 'the hall had an open alert');
+  await page.goto(`${server.url}/`);
+  await hydrated(page);
+  await hall.locator('summary', { hasText: 'Erase hall' }).focus();
+  await page.keyboard.press('Enter');
+  await erase();
+  await page.waitForURL(/notice=room_erased/);
+  await page.getByText(/Room erased with its analyses/).waitFor();
+  assert.equal(await page.locator('ul.rooms li', { hasText: 'hall' }).count(), 0);
+  const gone = await page.request.get(`${server.url}/api/v1/analyses/${second}`);
+  assert.equal(gone.status(), 404);
   assert.deepEqual(errors, [], 'no script errors');
   await page.close();
 });

@@ -524,6 +524,9 @@ named! {
         BadRoles => "bad_roles",
         /// The last enabled administrator keeps the role and stays enabled.
         LastAdmin => "last_admin",
+        /// Not erased yet: a robot works on a plan of it, or an alert about
+        /// the room is not resolved.
+        StillInUse => "still_in_use",
         /// Anything else.
         Failed => "failed",
     }
@@ -555,6 +558,7 @@ impl Refusal {
             404 => Refusal::NotFound,
             409 if path.starts_with("alerts/channels/") => Refusal::FileChannel,
             409 if path.starts_with("users/") => Refusal::LastAdmin,
+            409 if last == "erase" => Refusal::StillInUse,
             409 if matches!(
                 path,
                 "robots" | "users" | "invitations" | "profiles" | "rooms"
@@ -641,6 +645,9 @@ impl Refusal {
                 "An account holds at least one role, and a viewer no other; your own roles another administrator changes."
             }
             Refusal::LastAdmin => "This is the last enabled administrator: make another one first.",
+            Refusal::StillInUse => {
+                "Not erased: a robot is working on a plan of it, or an alert about the room is not resolved. Cancel the plan or resolve the alert first."
+            }
             Refusal::DeadLink => {
                 "This link was used already or has run out: ask an administrator for a new one."
             }
@@ -740,6 +747,16 @@ mod tests {
             Refusal::of("plans/plan-3/approve", 403, "missing or wrong CSRF token"),
             Refusal::StalePage
         );
+        for (path, status, refusal) in [
+            ("rooms/4/erase", 409, Refusal::StillInUse),
+            ("analyses/9/erase", 409, Refusal::StillInUse),
+            ("users/2/roles", 409, Refusal::LastAdmin),
+            ("users/2/disable", 409, Refusal::LastAdmin),
+            ("users/2/roles", 422, Refusal::BadRoles),
+            ("rooms/4/watches", 422, Refusal::BadWatch),
+        ] {
+            assert_eq!(Refusal::of(path, status, ""), refusal, "{path} {status}");
+        }
         assert_eq!(PlanStatus::InProgress.to_string(), "in_progress");
         assert!(PlanStatus::InProgress.is_running() && !PlanStatus::Draft.is_running());
     }
