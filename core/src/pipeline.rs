@@ -428,12 +428,14 @@ pub fn run_loop(
                 agent: Stage::Planning,
                 reason: "planning is switched off: no actions were planned; risks are reported as alerts only".into(),
             });
-            if agents.evaluation.is_some() {
-                skipped.push(Skipped {
-                    agent: Stage::Evaluation,
-                    reason: "evaluation had no plan to score because planning is off".into(),
-                });
-            }
+            skipped.push(Skipped {
+                agent: Stage::Evaluation,
+                reason: if agents.evaluation.is_some() {
+                    "evaluation had no plan to score because planning is off".into()
+                } else {
+                    "evaluation is switched off, and there was no plan to score: planning is off too".into()
+                },
+            });
             Outcome::NoPlan
         }
         Some(planner) => {

@@ -590,7 +590,33 @@ fn ablations_run_and_say_what_they_skipped() {
             evaluation: false,
         },
     );
-    assert_eq!(only_risk.skipped.len(), 1, "{:?}", only_risk.skipped);
+    // Every agent that did not run is named, each once.
+    let stages = |r: &mars_core::Report| r.skipped.iter().map(|s| s.agent).collect::<Vec<_>>();
+    assert_eq!(
+        stages(&only_risk),
+        vec![Stage::Planning, Stage::Evaluation],
+        "{:?}",
+        only_risk.skipped
+    );
+    assert!(only_risk.skipped[1].reason.contains("switched off"));
+    let none = analyze(
+        &scene,
+        &profile,
+        &robot,
+        Ablation {
+            risk: false,
+            planning: false,
+            evaluation: false,
+        },
+    );
+    assert_eq!(
+        stages(&none),
+        vec![Stage::Risk, Stage::Planning, Stage::Evaluation],
+        "{:?}",
+        none.skipped
+    );
+    assert_eq!(stages(&no_plan), vec![Stage::Planning, Stage::Evaluation]);
+    assert_eq!(stages(&no_eval), vec![Stage::Evaluation]);
 }
 
 #[test]

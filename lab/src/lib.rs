@@ -1,8 +1,11 @@
 //! The lab: measurements of the product that are not part of it. `compare`
 //! runs the same inputs through the built-in and model risk agents; `eval`
 //! scores photo analyses against hand labels. Both go through the analysis
-//! service of `mars-server`, as the product's own analyses do.
+//! service of `mars-server`, as the product's own analyses do. `rank`
+//! holds the statistics that rank systems per photo and measure how far two
+//! judges agree.
 
 pub mod cli;
 pub mod compare;
 pub mod eval;
+pub mod rank;
