@@ -20,6 +20,20 @@ pub enum Command {
     Compare(CompareArgs),
     /// Per-family recall and precision of photo analyses against hand labels, per set of perception signals.
     EvalPerception(EvalArgs),
+    /// A photo drawn in a seeded stylised look (the evaluation's stylised level), written as PNG.
+    Cartoon(CartoonArgs),
+}
+
+/// Arguments of `mars-lab cartoon`.
+#[derive(Debug, Args)]
+pub struct CartoonArgs {
+    /// The photo (JPEG, PNG, WebP).
+    pub photo: PathBuf,
+    /// Where the drawing goes (PNG; never written over).
+    pub out: PathBuf,
+    /// Picks the style: the same seed always draws the same picture.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
 }
 
 /// Arguments of `mars-lab compare`.

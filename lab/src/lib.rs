@@ -3,8 +3,9 @@
 //! scores photo analyses against hand labels. Both go through the analysis
 //! service of `mars-server`, as the product's own analyses do. `rank`
 //! holds the statistics that rank systems per photo and measure how far two
-//! judges agree.
+//! judges agree; `cartoon` draws photos in a seeded stylised look.
 
+pub mod cartoon;
 pub mod cli;
 pub mod compare;
 pub mod eval;
