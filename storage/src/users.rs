@@ -263,12 +263,20 @@ pub enum SetRoles {
     LastAdmin,
 }
 
-/// Whether `id` is the only administrator among the `enabled` accounts
-/// (id, roles as stored).
-fn last_admin(enabled: &[(i64, String)], id: i64) -> bool {
+/// Whether `id` is the only enabled administrator, read in `tx` (on
+/// PostgreSQL the enabled accounts stay locked until it ends, so two
+/// changes at once see each other's).
+async fn last_admin(
+    tx: &mut sqlx::Transaction<'static, sqlx::Any>,
+    backend: crate::Backend,
+    id: i64,
+) -> Result<bool, StoreError> {
+    let enabled: Vec<(i64, String)> = sqlx::query_as(super::sql::enabled_accounts(backend))
+        .fetch_all(&mut **tx)
+        .await?;
     let admin = |roles: &str| parse_roles(roles).contains(&Role::Admin);
-    enabled.iter().any(|(u, r)| *u == id && admin(r))
-        && !enabled.iter().any(|(u, r)| *u != id && admin(r))
+    Ok(enabled.iter().any(|(u, r)| *u == id && admin(r))
+        && !enabled.iter().any(|(u, r)| *u != id && admin(r)))
 }
 
 fn roles_text(roles: &[Role]) -> String {
@@ -768,11 +776,7 @@ impl Users<'_> {
     ) -> Result<SetDisabled, StoreError> {
         let _turn = self.write_turn().await;
         let mut tx = self.begin().await?;
-        let enabled: Vec<(i64, String)> =
-            sqlx::query_as(super::sql::enabled_accounts(self.backend()))
-                .fetch_all(&mut *tx)
-                .await?;
-        if disabled && last_admin(&enabled, id) {
+        if disabled && last_admin(&mut tx, self.backend(), id).await? {
             return Ok(SetDisabled::LastAdmin);
         }
         let done = sqlx::query("UPDATE users SET disabled_ms = $1 WHERE id = $2")
@@ -818,11 +822,7 @@ impl Users<'_> {
         invitations::check_roles(roles)?;
         let _turn = self.write_turn().await;
         let mut tx = self.begin().await?;
-        let enabled: Vec<(i64, String)> =
-            sqlx::query_as(super::sql::enabled_accounts(self.backend()))
-                .fetch_all(&mut *tx)
-                .await?;
-        if !roles.contains(&Role::Admin) && last_admin(&enabled, id) {
+        if !roles.contains(&Role::Admin) && last_admin(&mut tx, self.backend(), id).await? {
             return Ok(SetRoles::LastAdmin);
         }
         let before: Option<String> = sqlx::query_scalar("SELECT roles FROM users WHERE id = $1")

@@ -329,19 +329,7 @@ async fn a_caregiver_erases_an_analysis_with_its_versions_plans_and_unshared_pho
         let refused = carol
             .post(&format!("/api/v1/analyses/{other}/erase"), json!({}))
             .await;
-        assert_eq!(
-            refused.status,
-            StatusCode::CONFLICT,
-            "{name}: {}",
-            refused.json
-        );
-        assert!(
-            refused.json["error"]
-                .as_str()
-                .is_some_and(|e| e.contains("cancel the plan first")),
-            "{name}: {}",
-            refused.json
-        );
+        conflict(&refused, "cancel the plan first", name);
         let none = carol.post("/api/v1/analyses/999999/erase", json!({})).await;
         assert_eq!(none.status, StatusCode::NOT_FOUND, "{name}");
 
@@ -407,6 +395,18 @@ async fn a_caregiver_erases_an_analysis_with_its_versions_plans_and_unshared_pho
             "{name}: what MARS saw is not in the audit log: {lines:?}"
         );
     }
+}
+
+/// Asserts `reply` is a 409 whose error says `says`.
+fn conflict(reply: &crate::caregiver_api::Reply, says: &str, name: &str) {
+    assert_eq!(reply.status, StatusCode::CONFLICT, "{name}: {}", reply.json);
+    assert!(
+        reply.json["error"]
+            .as_str()
+            .is_some_and(|e| e.contains(says)),
+        "{name}: {}",
+        reply.json
+    );
 }
 
 /// A new version of analysis `id` by one correction (an answer) as `who`: its id.
@@ -658,19 +658,7 @@ async fn a_caregiver_erases_a_room_with_everything_kept_of_it_once_its_alerts_ar
         // Refused while an alert about it is open, then while the robot works.
         let erase = format!("/api/v1/rooms/{hall}/erase");
         let refused = carol.post(&erase, json!({})).await;
-        assert_eq!(
-            refused.status,
-            StatusCode::CONFLICT,
-            "{name}: {}",
-            refused.json
-        );
-        assert!(
-            refused.json["error"]
-                .as_str()
-                .is_some_and(|e| e.contains("resolve it first")),
-            "{name}: {}",
-            refused.json
-        );
+        conflict(&refused, "resolve it first", name);
         for (alert, _) in hall_alerts.iter().filter(|(_, open)| *open) {
             let r = carol
                 .post(
@@ -681,19 +669,7 @@ async fn a_caregiver_erases_a_room_with_everything_kept_of_it_once_its_alerts_ar
             assert_eq!(r.status, StatusCode::OK, "{name}: {}", r.json);
         }
         let refused = carol.post(&erase, json!({})).await;
-        assert_eq!(
-            refused.status,
-            StatusCode::CONFLICT,
-            "{name}: {}",
-            refused.json
-        );
-        assert!(
-            refused.json["error"]
-                .as_str()
-                .is_some_and(|e| e.contains("cancel the plan first")),
-            "{name}: {}",
-            refused.json
-        );
+        conflict(&refused, "cancel the plan first", name);
         let none = carol.post("/api/v1/rooms/999999/erase", json!({})).await;
         assert_eq!(none.status, StatusCode::NOT_FOUND, "{name}");
         let r = carol
