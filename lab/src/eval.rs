@@ -105,7 +105,8 @@ impl LabelledPhoto {
         })
     }
 
-    fn families(&self, high_only: bool) -> BTreeSet<HazardFamily> {
+    /// The families of its hazards, or of its High ones.
+    pub fn families(&self, high_only: bool) -> BTreeSet<HazardFamily> {
         self.hazards
             .iter()
             .filter(|h| h.high || !high_only)

@@ -3,10 +3,14 @@
 //! scores photo analyses against hand labels. Both go through the analysis
 //! service of `mars-server`, as the product's own analyses do. `rank`
 //! holds the statistics that rank systems per photo and measure how far two
-//! judges agree; `cartoon` draws photos in a seeded stylised look.
+//! judges agree; `judge` scores one answer on the four dimensions by
+//! rules; `levels` splits a set into simple and complex photos at its
+//! median; `cartoon` draws photos in a seeded stylised look.
 
 pub mod cartoon;
 pub mod cli;
 pub mod compare;
 pub mod eval;
+pub mod judge;
+pub mod levels;
 pub mod rank;
