@@ -20,8 +20,36 @@ pub enum Command {
     Compare(CompareArgs),
     /// Per-family recall and precision of photo analyses against hand labels, per set of perception signals.
     EvalPerception(EvalArgs),
+    /// The paper's ranking tables: the built-in agents against their ablations on labelled photos, by level and dimension.
+    EvalPaper(PaperArgs),
     /// A photo drawn in a seeded stylised look (the evaluation's stylised level), written as PNG.
     Cartoon(CartoonArgs),
+}
+
+/// Arguments of `mars-lab eval-paper`.
+#[derive(Debug, Args)]
+pub struct PaperArgs {
+    /// The hand labels (JSON: photos with their person and hazards by family).
+    #[arg(long, default_value = "tests/household/labels.json")]
+    pub labels: PathBuf,
+    /// The folder of the labelled photos (not in the repository).
+    #[arg(long, default_value = "../shared/data/household")]
+    pub photos: PathBuf,
+    /// The first this many photos of the labels.
+    #[arg(long, default_value_t = usize::MAX)]
+    pub limit: usize,
+    /// The first this many systems of the grid (the built-in agents first).
+    #[arg(long, default_value_t = usize::MAX)]
+    pub systems: usize,
+    /// Picks the stylised level's drawing style.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Also write the tables, extras and every case's scores here as JSON.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+    /// Perception's models and camera.
+    #[command(flatten)]
+    pub perception: PerceptionArgs,
 }
 
 /// Arguments of `mars-lab cartoon`.

@@ -4,7 +4,7 @@
 //! fitted to a set), and L3 the same photos drawn by [`crate::cartoon`].
 
 /// A difficulty level of the evaluation.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, serde::Serialize)]
 pub enum Difficulty {
     /// Simple: at most the set's median.
     L1,

@@ -5,7 +5,8 @@
 //! holds the statistics that rank systems per photo and measure how far two
 //! judges agree; `judge` scores one answer on the four dimensions by
 //! rules; `levels` splits a set into simple and complex photos at its
-//! median; `cartoon` draws photos in a seeded stylised look.
+//! median; `cartoon` draws photos in a seeded stylised look; `paper`
+//! puts them together as `eval-paper`, the paper's ranking tables.
 
 pub mod cartoon;
 pub mod cli;
@@ -13,4 +14,5 @@ pub mod compare;
 pub mod eval;
 pub mod judge;
 pub mod levels;
+pub mod paper;
 pub mod rank;

@@ -10,6 +10,7 @@ fn main() -> ExitCode {
     let done = match &cli.command {
         Command::Compare(a) => mars_lab::compare::run(a, &mut out),
         Command::EvalPerception(a) => mars_lab::eval::run(a, &mut out),
+        Command::EvalPaper(a) => mars_lab::paper::run(a, &mut out),
         Command::Cartoon(a) => mars_lab::cartoon::run(a, &mut out),
     };
     match done {
