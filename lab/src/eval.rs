@@ -649,7 +649,16 @@ fn misses(rows: &[(&LabelledPhoto, Found)]) -> Vec<String> {
 fn analyse(analyzer: &Analyzer, dir: &Path, photo: &LabelledPhoto) -> anyhow::Result<Found> {
     let path = dir.join(&photo.file);
     let bytes = std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
-    let report = analyzer
+    Ok(found_in(&report_of(analyzer, bytes, photo)?))
+}
+
+/// The report of the photo `bytes` for `photo`'s person, with every agent.
+pub fn report_of(
+    analyzer: &Analyzer,
+    bytes: Vec<u8>,
+    photo: &LabelledPhoto,
+) -> anyhow::Result<mars_core::Report> {
+    Ok(analyzer
         .analyze(AnalysisInput {
             subject: Subject::Photo(PhotoInput {
                 bytes,
@@ -662,9 +671,8 @@ fn analyse(analyzer: &Analyzer, dir: &Path, photo: &LabelledPhoto) -> anyhow::Re
             ablation: Ablation::default(),
             room: None,
         })
-        .with_context(|| format!("analysing {}", path.display()))?
-        .report;
-    Ok(found_in(&report))
+        .with_context(|| format!("analysing {}", photo.file))?
+        .report)
 }
 
 #[cfg(test)]

@@ -17,7 +17,7 @@ use crate::levels::{Difficulty, load, split};
 use crate::rank::{fractional_ranks, mean_ranks};
 use anyhow::Context;
 use mars_core::{Ablation, RobotProfile, SceneDescription};
-use mars_server::analyzer::{AnalysisInput, Analyzer, PhotoInput, Subject};
+use mars_server::analyzer::Analyzer;
 use serde::Serialize;
 use std::io::Write;
 use std::time::Instant;
@@ -205,22 +205,7 @@ fn scene_of(
     bytes: Vec<u8>,
     photo: &LabelledPhoto,
 ) -> anyhow::Result<SceneDescription> {
-    Ok(analyzer
-        .analyze(AnalysisInput {
-            subject: Subject::Photo(PhotoInput {
-                bytes,
-                depth: None,
-                detections: None,
-                view: None,
-            }),
-            profile: photo.profile()?,
-            robot: RobotProfile::default(),
-            ablation: Ablation::default(),
-            room: None,
-        })
-        .with_context(|| format!("analysing {}", photo.file))?
-        .report
-        .scene)
+    Ok(crate::eval::report_of(analyzer, bytes, photo)?.scene)
 }
 
 /// `bytes` drawn in the style of `seed`, as PNG.
