@@ -14,6 +14,7 @@ use crate::robot::RobotProfile;
 use crate::scene::SceneDescription;
 use crate::space::costmap::Costmap;
 use serde::{Deserialize, Serialize};
+use std::borrow::Cow;
 
 /// Report format version.
 pub const REPORT_SCHEMA: &str = "mars.report/1";
@@ -154,10 +155,14 @@ impl EvaluationAgent for BuiltinEvaluator {
 }
 
 /// Which agents run. Perception is never run by the core itself: a scene
-/// file stands in for it, and the server runs it on photos.
+/// file stands in for it, and the server runs it on photos. With
+/// `perception` off the other agents are handed a scene of the same photo
+/// in which nothing was seen ([`Ablation::scene_seen`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct Ablation {
+    /// Hand the agents what perception saw.
+    pub perception: bool,
     /// Run the risk agent.
     pub risk: bool,
     /// Run the planner.
@@ -169,11 +174,83 @@ pub struct Ablation {
 impl Default for Ablation {
     fn default() -> Self {
         Ablation {
+            perception: true,
             risk: true,
             planning: true,
             evaluation: true,
         }
     }
+}
+
+impl Ablation {
+    /// Whether every agent runs.
+    pub fn is_whole(&self) -> bool {
+        *self == Ablation::default()
+    }
+
+    /// The agents switched off, by name, in the loop's order.
+    pub fn off(&self) -> Vec<Stage> {
+        [
+            (self.perception, Stage::Perception),
+            (self.risk, Stage::Risk),
+            (self.planning, Stage::Planning),
+            (self.evaluation, Stage::Evaluation),
+        ]
+        .into_iter()
+        .filter(|(on, _)| !on)
+        .map(|(_, stage)| stage)
+        .collect()
+    }
+
+    /// The scene the agents are given: `scene` itself, or with perception
+    /// off the same photo with nothing seen in it. No signal ran on that
+    /// scene, so coverage calls every hazard family unchecked (never clear),
+    /// and a model risk agent has only the photo to go on.
+    pub fn scene_seen<'a>(&self, scene: &'a SceneDescription) -> Cow<'a, SceneDescription> {
+        if self.perception {
+            return Cow::Borrowed(scene);
+        }
+        Cow::Owned(SceneDescription {
+            image: scene.image.clone(),
+            camera: scene.camera.clone(),
+            sensing: Some(crate::sensing::Sensing::default()),
+            notes: vec!["perception is switched off: nothing in the photo was looked at".into()],
+            room: None,
+            floor: crate::scene::FloorPlan::default(),
+            objects: Vec::new(),
+            passages: Vec::new(),
+            user: None,
+            robot: None,
+            global_embedding: None,
+            answers: Vec::new(),
+            dismissed: Vec::new(),
+            viewpoint: None,
+        })
+    }
+}
+
+/// Runs the loop on what `ablation` lets the agents see: the scene, or with
+/// perception off a scene in which nothing was seen, and then the report
+/// names perception among the agents that did not run.
+pub fn run_ablated(
+    scene: &SceneDescription,
+    profile: &UserProfile,
+    robot: &RobotProfile,
+    agents: &Agents<'_>,
+    ablation: Ablation,
+) -> Report {
+    let seen = ablation.scene_seen(scene);
+    let mut report = run_loop(&seen, profile, robot, agents);
+    if !ablation.perception {
+        report.skipped.insert(
+            0,
+            Skipped {
+                agent: Stage::Perception,
+                reason: "perception is switched off: the agents were given the photo with nothing seen in it, so no hazard family could be checked".into(),
+            },
+        );
+    }
+    report
 }
 
 /// An agent that did not run, and why.
@@ -362,7 +439,7 @@ pub fn analyze(
             .evaluation
             .then_some(&evaluator as &dyn EvaluationAgent),
     };
-    run_loop(scene, profile, robot, &agents)
+    run_ablated(scene, profile, robot, &agents, ablation)
 }
 
 /// Runs the loop with any agents. A failing agent is replaced by the built-in one for that step.

@@ -585,9 +585,9 @@ fn ablations_run_and_say_what_they_skipped() {
         &profile,
         &robot,
         Ablation {
-            risk: true,
             planning: false,
             evaluation: false,
+            ..Ablation::default()
         },
     );
     // Every agent that did not run is named, each once.
@@ -604,6 +604,7 @@ fn ablations_run_and_say_what_they_skipped() {
         &profile,
         &robot,
         Ablation {
+            perception: false,
             risk: false,
             planning: false,
             evaluation: false,
@@ -611,12 +612,68 @@ fn ablations_run_and_say_what_they_skipped() {
     );
     assert_eq!(
         stages(&none),
-        vec![Stage::Risk, Stage::Planning, Stage::Evaluation],
+        vec![
+            Stage::Perception,
+            Stage::Risk,
+            Stage::Planning,
+            Stage::Evaluation
+        ],
         "{:?}",
         none.skipped
     );
     assert_eq!(stages(&no_plan), vec![Stage::Planning, Stage::Evaluation]);
     assert_eq!(stages(&no_eval), vec![Stage::Evaluation]);
+}
+
+#[test]
+fn without_perception_nothing_was_seen_and_nothing_is_called_clear() {
+    let profile = UserProfile::preset("wheelchair").expect("preset");
+    let scene = chair_scene(6.0);
+    assert!(!scene.objects.is_empty());
+    let blind = analyze(
+        &scene,
+        &profile,
+        &RobotProfile::default(),
+        Ablation {
+            perception: false,
+            ..Ablation::default()
+        },
+    );
+    assert_eq!(blind.skipped.len(), 1, "{:?}", blind.skipped);
+    assert_eq!(blind.skipped[0].agent, Stage::Perception);
+    assert!(blind.scene.objects.is_empty() && blind.scene.passages.is_empty());
+    let risks = blind.risks.as_ref().expect("the risk agent ran");
+    assert!(risks.risks.is_empty(), "{:?}", risks.risks);
+    // No signal ran, so no family is clear: each is unchecked, and every
+    // one that can be High is asked of a person.
+    assert!(
+        risks
+            .coverage
+            .families
+            .iter()
+            .all(|f| f.status == mars_core::coverage::CoverageStatus::NotCheckable),
+        "{:?}",
+        risks.coverage.families
+    );
+    assert!(!risks.coverage.unresolved.is_empty());
+    let it = blind.proposed().expect("plan");
+    assert!(
+        it.plan
+            .actions
+            .iter()
+            .all(|a| matches!(a.kind, ActionKind::RequestHuman | ActionKind::AskCaregiver))
+    );
+    assert!(!it.evaluation.as_ref().expect("scored").accepted);
+    // With every agent on, the same scene is the one the agents saw.
+    let whole = analyze(
+        &scene,
+        &profile,
+        &RobotProfile::default(),
+        Ablation::default(),
+    );
+    assert_eq!(whole.scene, scene);
+    assert!(whole.skipped.is_empty());
+    assert!(Ablation::default().is_whole() && Ablation::default().off().is_empty());
 }
 
 #[test]

@@ -33,6 +33,7 @@ pub struct System {
 
 const fn on(risk: bool, planning: bool, evaluation: bool) -> Ablation {
     Ablation {
+        perception: true,
         risk,
         planning,
         evaluation,

@@ -246,6 +246,10 @@ pub struct AnalyzeArgs {
     /// Print a short human summary instead of the JSON report.
     #[arg(long)]
     pub summary: bool,
+    /// Switch off perception (ablation): the agents get the photo with
+    /// nothing seen in it, so every hazard family is unchecked.
+    #[arg(long)]
+    pub no_perception: bool,
     /// Switch off the risk agent (ablation).
     #[arg(long)]
     pub no_risk: bool,

@@ -461,6 +461,20 @@ pub struct NewAnalysisRequest {
     pub room_id: Option<i64>,
 }
 
+/// `POST /analyses/trial`: an analysis with agents switched off, to see
+/// what each adds. Its report is answered and kept nowhere.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[serde(deny_unknown_fields)]
+pub struct TrialRequest {
+    /// What is analysed, as for `POST /analyses`.
+    pub analysis: NewAnalysisRequest,
+    /// The agents that run: `{"perception", "risk", "planning",
+    /// "evaluation"}`, each `true` unless switched off.
+    #[cfg_attr(feature = "openapi", schema(value_type = Object))]
+    pub agents: mars_core::Ablation,
+}
+
 /// `POST /rooms`.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]

@@ -182,6 +182,7 @@ pub fn run(a: &AnalyzeArgs) -> anyhow::Result<ExitCode> {
         profile: profile(&a.profile)?,
         robot: robot(&a.robot)?,
         ablation: Ablation {
+            perception: !a.no_perception,
             risk: !a.no_risk,
             planning: !a.no_planning,
             evaluation: !a.no_evaluation,

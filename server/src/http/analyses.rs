@@ -3,7 +3,8 @@
 //! `POST /api/v1/analyses` (perception, risk, the plan/evaluate loop; stored
 //! with every iteration), `GET /api/v1/analyses[/{id}]`,
 //! `POST /api/v1/analyses/{id}/rerun` (same photo or scene, other profile
-//! versions; the old analysis stays, its draft plan is superseded).
+//! versions; the old analysis stays, its draft plan is superseded), and
+//! `POST /api/v1/analyses/trial` (agents switched off; answered, not kept).
 
 use super::auth::SignedIn;
 use super::json::{ApiJson, ApiPath, body_bytes};
@@ -12,19 +13,22 @@ use super::openapi::{
     YourShare,
 };
 use crate::admission::Asker;
+use crate::analyzer::RoomContext;
 use crate::error::AppError;
 use crate::service::analysis::{
-    analyse_stored, image_error, probe, profile_of, room_context, store_analysis,
+    Looked, analyse_stored, image_error, probe, profile_of, room_context, store_analysis,
 };
 use crate::state::AppState;
 use axum::Json;
 use axum::extract::{Request, State};
 use axum::http::{StatusCode, header};
 use axum::response::{IntoResponse, Response};
+use mars_core::Ablation;
 use mars_storage::plans::NewAnalysis;
 use mars_wire::{
     AnalysisRecord, AnalysisSummary, Corrected, CorrectionsRequest, NewAnalysisRequest,
-    PhotoErased, PhotoInfo, ProfileKind, RerunRequest, VocabularyTerm,
+    PhotoErased, PhotoInfo, ProfileKind, ProfileVersion, RerunRequest, Subject, TrialRequest,
+    VocabularyTerm,
 };
 use utoipa_axum::router::OpenApiRouter;
 use utoipa_axum::routes;
@@ -41,6 +45,7 @@ pub fn photo_routes() -> OpenApiRouter<AppState> {
 pub fn routes() -> OpenApiRouter<AppState> {
     OpenApiRouter::new()
         .routes(routes!(list, create))
+        .routes(routes!(trial))
         .routes(routes!(one))
         .routes(routes!(rerun))
         .routes(routes!(correct))
@@ -209,48 +214,15 @@ async fn create(
     ApiJson(req): ApiJson<NewAnalysisRequest>,
 ) -> Result<(StatusCode, Json<AnalysisRecord>), AppError> {
     let user = &who.user;
-    if req.photo.is_some() == req.scene.is_some() {
-        return Err(AppError::Unprocessable(
-            "give exactly one of photo and scene".into(),
-        ));
-    }
-    let scene: Option<mars_core::SceneDescription> = match &req.scene {
-        Some(v) => Some(
-            mars_core::parse_json(&v.to_string())
-                .map_err(|e| AppError::Unprocessable(format!("invalid scene: {e}")))?,
-        ),
-        None => None,
-    };
-    if let Some(hash) = &req.photo
-        && state.store.photos().photo_info(hash).await?.is_none()
-    {
-        return Err(crate::service::retention::missing(&state.store, hash, "photo").await);
-    }
-    let person = profile_of(&state, req.profile_id, ProfileKind::Person, "default").await?;
-    let robot = profile_of(
-        &state,
-        req.robot_profile_id,
-        ProfileKind::Robot,
-        "assistant",
-    )
-    .await?;
-    if req.depth.is_some() && req.photo.is_none() {
-        return Err(AppError::Unprocessable(
-            "a depth map goes with a photo, not with a scene".into(),
-        ));
-    }
-    let room = match req.room_id {
-        Some(id) => Some(room_context(&state, id).await?),
-        None => None,
-    };
+    let asked = asked(&state, &req).await?;
     let report = analyse_stored(
         &state,
         Asker::Person(user.id),
-        req.photo.as_deref().map(|p| (p, req.depth.as_ref())),
-        scene,
-        &person,
-        &robot,
-        room,
+        asked.looked,
+        &asked.person,
+        &asked.robot,
+        asked.room,
+        Ablation::default(),
     )
     .await?;
     let record = store_analysis(
@@ -260,14 +232,105 @@ async fn create(
             parent_id: None,
             photo_hash: req.photo.as_deref(),
             depth_hash: req.depth.as_ref().map(|d| d.photo.as_str()),
-            profile_version_id: person.version_id,
-            robot_version_id: robot.version_id,
+            profile_version_id: asked.person.version_id,
+            robot_version_id: asked.robot.version_id,
             report: &report,
             room_id: req.room_id,
         },
     )
     .await?;
     Ok((StatusCode::CREATED, Json(record)))
+}
+
+/// What an analysis request asks for, checked: exactly one of a stored
+/// photo and a parsed scene, a depth map only with a photo, the profiles'
+/// newest versions, and the room's facts.
+struct Asked<'a> {
+    looked: Looked<'a>,
+    person: ProfileVersion,
+    robot: ProfileVersion,
+    room: Option<RoomContext>,
+}
+
+async fn asked<'a>(state: &AppState, req: &'a NewAnalysisRequest) -> Result<Asked<'a>, AppError> {
+    let looked = match (&req.photo, &req.scene) {
+        (Some(hash), None) => {
+            if state.store.photos().photo_info(hash).await?.is_none() {
+                return Err(crate::service::retention::missing(&state.store, hash, "photo").await);
+            }
+            Looked::Photo(hash, req.depth.as_ref())
+        }
+        (None, Some(v)) => {
+            if req.depth.is_some() {
+                return Err(AppError::Unprocessable(
+                    "a depth map goes with a photo, not with a scene".into(),
+                ));
+            }
+            Looked::Scene(
+                mars_core::parse_json(&v.to_string())
+                    .map_err(|e| AppError::Unprocessable(format!("invalid scene: {e}")))?,
+            )
+        }
+        _ => {
+            return Err(AppError::Unprocessable(
+                "give exactly one of photo and scene".into(),
+            ));
+        }
+    };
+    let person = profile_of(state, req.profile_id, ProfileKind::Person, "default").await?;
+    let robot = profile_of(state, req.robot_profile_id, ProfileKind::Robot, "assistant").await?;
+    let room = match req.room_id {
+        Some(id) => Some(room_context(state, id).await?),
+        None => None,
+    };
+    Ok(Asked {
+        looked,
+        person,
+        robot,
+        room,
+    })
+}
+
+/// Analyse with agents switched off, to see what each adds: the report is answered and kept nowhere, so it raises and resolves no alert and leaves no plan to approve. Audited as `trial` with the agents that were off.
+#[utoipa::path(post, path = "/analyses/trial", tag = "caregiver", security(("session" = [], "csrf" = [])),
+    request_body = TrialRequest,
+    responses((status = 200, description = "the report, not stored", body = Object),
+        (status = 400, response = BadRequest), (status = 401, response = Unauthorized),
+        (status = 403, response = Forbidden), (status = 404, response = NotFound),
+        (status = 415, response = WrongType), (status = 422, response = Invalid),
+        (status = 429, response = YourShare), (status = 503, response = Unavailable)))]
+async fn trial(
+    State(state): State<AppState>,
+    who: SignedIn,
+    ApiJson(req): ApiJson<TrialRequest>,
+) -> Result<Json<mars_core::Report>, AppError> {
+    let user = &who.user;
+    let asked = asked(&state, &req.analysis).await?;
+    let subject = match &asked.looked {
+        Looked::Photo(hash, _) => format!("photo:{hash}"),
+        Looked::Scene(_) => "scene".to_owned(),
+    };
+    let report = analyse_stored(
+        &state,
+        Asker::Person(user.id),
+        asked.looked,
+        &asked.person,
+        &asked.robot,
+        asked.room,
+        req.agents,
+    )
+    .await?;
+    let off: Vec<String> = req.agents.off().iter().map(|s| s.to_string()).collect();
+    let detail = if off.is_empty() {
+        "every agent on".to_owned()
+    } else {
+        format!("off: {}", off.join(", "))
+    };
+    state
+        .store
+        .audit(&user.actor(), "trial", &Subject::from(subject), &detail)
+        .await?;
+    Ok(Json(report))
 }
 
 /// Re-run with other profiles; the old analysis stays and its draft plan becomes superseded.
@@ -315,11 +378,11 @@ async fn rerun(
     let report = analyse_stored(
         &state,
         Asker::Person(user.id),
-        None,
-        Some(old.report.scene.clone()),
+        Looked::Scene(old.report.scene.clone()),
         &person,
         &robot,
         None,
+        Ablation::default(),
     )
     .await?;
     let record = store_analysis(
@@ -424,11 +487,11 @@ pub(super) async fn apply_corrections(
     let mut report = analyse_stored(
         state,
         Asker::Person(user.id),
-        None,
-        Some(applied.scene),
+        Looked::Scene(applied.scene),
         &person,
         &robot,
         None,
+        Ablation::default(),
     )
     .await?;
     // Facts first: a room that cannot take them refuses the whole request.

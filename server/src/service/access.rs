@@ -198,6 +198,7 @@ rules! {
     GET "/vocabulary" => SignedIn, "reading the hazard vocabulary";
     GET "/analyses" => SignedIn, "seeing the analyses";
     POST "/analyses" => Roles(CAREGIVER), "running an analysis";
+    POST "/analyses/trial" => Roles(CAREGIVER), "running an analysis with agents switched off";
     GET "/analyses/{id}" => SignedIn, "seeing an analysis";
     POST "/analyses/{id}/rerun" => Roles(CAREGIVER), "re-running an analysis";
     POST "/analyses/{id}/corrections" => RolesOrViewer(CAREGIVER, ViewerRight::Answer), "correcting an analysis";

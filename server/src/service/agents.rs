@@ -7,7 +7,7 @@ use mars_llm::client::{ImagePart, ModelClient};
 use mars_wire::AgentBackends;
 
 /// Runs the four-agent loop with each agent on its backend (`backends`;
-/// `ablation` leaves stages out); the model's requests are kept in the
+/// `ablation` leaves stages out, perception among them); the model's requests are kept in the
 /// report. Without a client every agent is built in. The risk agent sees
 /// `image` when it runs on the model.
 pub fn run(
@@ -21,7 +21,7 @@ pub fn run(
 ) -> mars_core::Report {
     use mars_core::pipeline::{
         Agents, BuiltinEvaluator, BuiltinPlanner, BuiltinRisk, EvaluationAgent, PlanningAgent,
-        RiskAgent, run_loop,
+        RiskAgent, run_ablated,
     };
     use mars_core::semantic::RiskMode;
     let (builtin_risk, builtin_planner, builtin_eval) =
@@ -67,7 +67,7 @@ pub fn run(
                 })
         }),
     };
-    let mut report = run_loop(scene, profile, robot, &agents);
+    let mut report = run_ablated(scene, profile, robot, &agents, ablation);
     if let Some(c) = client {
         report.model_calls = c.calls();
     }

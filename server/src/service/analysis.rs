@@ -57,17 +57,27 @@ pub async fn profile_of(
     Ok(v)
 }
 
-/// An analysis through the service, off the async threads: the stored
-/// photo (by hash, with its depth map) or a scene, and the two profiles.
+/// What a stored analysis looks at: a stored photo (by hash, with its
+/// depth map) or a scene.
+#[derive(Debug, Clone)]
+pub enum Looked<'a> {
+    /// A photo uploaded to `/api/v1/photos`, with its depth map.
+    Photo(&'a str, Option<&'a DepthRequest>),
+    /// A scene description (given, or a stored analysis's scene).
+    Scene(SceneDescription),
+}
+
+/// An analysis through the service, off the async threads: a stored photo
+/// or a scene, the two profiles, the room, and the agents that run.
 /// Admitted (a place and a worker's turn) before the photo is read.
 pub async fn analyse_stored(
     state: &AppState,
     asker: Asker,
-    photo: Option<(&str, Option<&DepthRequest>)>,
-    scene: Option<SceneDescription>,
+    looked: Looked<'_>,
     person: &ProfileVersion,
     robot: &ProfileVersion,
     room: Option<RoomContext>,
+    ablation: Ablation,
 ) -> Result<mars_core::Report, AppError> {
     let (ProfileBody::Person(profile), ProfileBody::Robot(robot)) =
         (person.body.clone(), robot.body.clone())
@@ -77,9 +87,9 @@ pub async fn analyse_stored(
         ));
     };
     let admitted = state.analyses.admit(asker).await?;
-    let subject = match (scene, photo) {
-        (Some(s), _) => Subject::Scene(Box::new(s)),
-        (None, Some((hash, depth))) => Subject::Photo(PhotoInput {
+    let subject = match looked {
+        Looked::Scene(s) => Subject::Scene(Box::new(s)),
+        Looked::Photo(hash, depth) => Subject::Photo(PhotoInput {
             bytes: stored(state, hash, "photo").await?,
             depth: match depth {
                 Some(d) => Some(depth_source(
@@ -91,13 +101,8 @@ pub async fn analyse_stored(
             detections: None,
             view: None,
         }),
-        (None, None) => {
-            return Err(AppError::Unprocessable(
-                "an analysis needs a photo (hash from /api/v1/photos) or a scene".into(),
-            ));
-        }
     };
-    analyse_admitted(state, admitted, subject, *profile, robot, room).await
+    analyse_admitted(state, admitted, subject, *profile, robot, room, ablation).await
 }
 
 /// One analysis through the service for `asker`, once admitted (503 or
@@ -111,10 +116,20 @@ pub async fn analyse(
     room: Option<RoomContext>,
 ) -> Result<mars_core::Report, AppError> {
     let admitted = state.analyses.admit(asker).await?;
-    analyse_admitted(state, admitted, subject, profile, robot, room).await
+    analyse_admitted(
+        state,
+        admitted,
+        subject,
+        profile,
+        robot,
+        room,
+        Ablation::default(),
+    )
+    .await
 }
 
-/// One admitted analysis, off the async threads. The worker's turn moves
+/// One admitted analysis with the agents `ablation` leaves on, off the
+/// async threads. The worker's turn moves
 /// into the blocking task, so it ends when the work does; if this future
 /// is dropped first (the client hung up, the request timed out), the work
 /// is told and stops at its next stage.
@@ -125,12 +140,13 @@ pub async fn analyse_admitted(
     profile: mars_core::UserProfile,
     robot: mars_core::RobotProfile,
     room: Option<RoomContext>,
+    ablation: Ablation,
 ) -> Result<mars_core::Report, AppError> {
     let input = AnalysisInput {
         subject,
         profile,
         robot,
-        ablation: Ablation::default(),
+        ablation,
         room,
     };
     let analyzer = state.analyzer.clone();

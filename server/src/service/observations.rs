@@ -178,6 +178,7 @@ pub async fn file(
         *profile,
         robot_body,
         room,
+        mars_core::Ablation::default(),
     )
     .await?;
     let record = store_analysis(

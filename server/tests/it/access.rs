@@ -93,6 +93,7 @@ const ROUTES: &[(&str, &str, &str)] = &[
     ("GET", "/api/v1/vocabulary", "people"),
     ("GET", "/api/v1/analyses", "people"),
     ("POST", "/api/v1/analyses", "caregiver"),
+    ("POST", "/api/v1/analyses/trial", "caregiver"),
     ("GET", "/api/v1/analyses/{id}", "people"),
     ("POST", "/api/v1/analyses/{id}/rerun", "caregiver"),
     (

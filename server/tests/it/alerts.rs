@@ -158,6 +158,107 @@ pub(crate) fn people_alerts(list: &Value, room: i64) -> Vec<Value> {
         .collect()
 }
 
+/// A trial analysis of fixture `scene` in `room` with `agents`.
+async fn trial(c: &Client, scene: &str, room: i64, agents: Value) -> crate::caregiver_api::Reply {
+    c.post(
+        "/api/v1/analyses/trial",
+        json!({ "analysis": { "scene": fixture(scene), "room_id": room }, "agents": agents }),
+    )
+    .await
+}
+
+#[tokio::test]
+async fn a_trial_with_agents_off_is_answered_and_raises_resolves_and_keeps_nothing() {
+    for w in worlds().await {
+        let carol = Client::login(&w.app, "carol", PASSWORD).await;
+        let hall = make_room(&carol, "hall").await;
+        analyse_in(&carol, "person-lying-on-floor", hall).await;
+        let analyses = carol.get("/api/v1/analyses").await.json;
+        let alerts = carol.get("/api/v1/alerts").await.json;
+        assert_eq!(people_alerts(&alerts, hall).len(), 1, "{}", w.name);
+
+        // The room clear, every agent on: the fall alert is not resolved.
+        let clear = trial(&carol, "clear-room", hall, json!({})).await;
+        assert_eq!(clear.status, StatusCode::OK, "{}", clear.json);
+        assert_eq!(clear.json["skipped"], json!([]));
+        // The fall again with planning off: not seen again, no new alert.
+        let fall = trial(
+            &carol,
+            "person-lying-on-floor",
+            hall,
+            json!({ "planning": false }),
+        )
+        .await;
+        assert_eq!(fall.status, StatusCode::OK, "{}", fall.json);
+        let skipped: Vec<&str> = fall.json["skipped"]
+            .as_array()
+            .expect("skipped")
+            .iter()
+            .map(|s| s["agent"].as_str().expect("agent"))
+            .collect();
+        assert_eq!(skipped, ["planning", "evaluation"], "{}", fall.json);
+        assert_eq!(fall.json["iterations"], json!([]));
+        // Perception off: the agents saw nothing, and said nothing is clear.
+        let blind = trial(
+            &carol,
+            "person-lying-on-floor",
+            hall,
+            json!({ "perception": false }),
+        )
+        .await;
+        assert_eq!(blind.status, StatusCode::OK, "{}", blind.json);
+        assert_eq!(blind.json["skipped"][0]["agent"], "perception");
+        assert_eq!(blind.json["scene"]["objects"], json!([]));
+        assert!(blind.json["scene"].get("user").is_none(), "{}", blind.json);
+        assert!(
+            blind.json["risks"]["coverage"]["families"]
+                .as_array()
+                .expect("coverage")
+                .iter()
+                .all(|f| f["status"] == "not_checkable"),
+            "{}",
+            blind.json["risks"]["coverage"]
+        );
+
+        assert_eq!(
+            carol.get("/api/v1/alerts").await.json,
+            alerts,
+            "{}: trials raise, see again and resolve nothing",
+            w.name
+        );
+        assert_eq!(
+            carol.get("/api/v1/analyses").await.json,
+            analyses,
+            "{}: nothing is stored, so there is no plan to approve",
+            w.name
+        );
+        let log = carol.get("/api/v1/audit?limit=500").await.json;
+        let said: Vec<&str> = log
+            .as_array()
+            .expect("audit")
+            .iter()
+            .filter(|e| e["action"] == "trial")
+            .map(|e| e["detail"].as_str().expect("detail"))
+            .collect();
+        assert_eq!(
+            said,
+            ["off: perception", "off: planning", "every agent on"],
+            "{}: newest first",
+            w.name
+        );
+
+        // An agent MARS does not have is refused, not ignored.
+        let typo = trial(&carol, "clear-room", hall, json!({ "risks": false })).await;
+        assert_eq!(
+            typo.status,
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "{}",
+            typo.json
+        );
+        assert!(typo.json.to_string().contains("risks"), "{}", typo.json);
+    }
+}
+
 #[tokio::test]
 async fn a_fall_alert_is_raised_once_taken_on_and_resolved_by_a_later_analysis_without_it() {
     for w in worlds().await {

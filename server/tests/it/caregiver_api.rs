@@ -1812,6 +1812,7 @@ const BODY_ENDPOINTS: &[(&str, &str)] = &[
     ("POST", "/api/v1/profiles"),
     ("PUT", "/api/v1/profiles/1"),
     ("POST", "/api/v1/analyses"),
+    ("POST", "/api/v1/analyses/trial"),
     ("POST", "/api/v1/analyses/1/rerun"),
     ("POST", "/api/v1/plans/plan-1/approve"),
     ("POST", "/api/v1/plans/plan-1/reject"),
