@@ -211,8 +211,8 @@ impl Ablation {
             return Cow::Borrowed(scene);
         }
         Cow::Owned(SceneDescription {
-            image: scene.image.clone(),
-            camera: scene.camera.clone(),
+            image: scene.image,
+            camera: scene.camera,
             sensing: Some(crate::sensing::Sensing::default()),
             notes: vec!["perception is switched off: nothing in the photo was looked at".into()],
             room: None,

@@ -266,10 +266,9 @@ async fn asked<'a>(state: &AppState, req: &'a NewAnalysisRequest) -> Result<Aske
                     "a depth map goes with a photo, not with a scene".into(),
                 ));
             }
-            Looked::Scene(
-                mars_core::parse_json(&v.to_string())
-                    .map_err(|e| AppError::Unprocessable(format!("invalid scene: {e}")))?,
-            )
+            Looked::Scene(Box::new(mars_core::parse_json(&v.to_string()).map_err(
+                |e| AppError::Unprocessable(format!("invalid scene: {e}")),
+            )?))
         }
         _ => {
             return Err(AppError::Unprocessable(
@@ -378,7 +377,7 @@ async fn rerun(
     let report = analyse_stored(
         &state,
         Asker::Person(user.id),
-        Looked::Scene(old.report.scene.clone()),
+        Looked::Scene(Box::new(old.report.scene.clone())),
         &person,
         &robot,
         None,
@@ -487,7 +486,7 @@ pub(super) async fn apply_corrections(
     let mut report = analyse_stored(
         state,
         Asker::Person(user.id),
-        Looked::Scene(applied.scene),
+        Looked::Scene(Box::new(applied.scene)),
         &person,
         &robot,
         None,

@@ -64,7 +64,7 @@ pub enum Looked<'a> {
     /// A photo uploaded to `/api/v1/photos`, with its depth map.
     Photo(&'a str, Option<&'a DepthRequest>),
     /// A scene description (given, or a stored analysis's scene).
-    Scene(SceneDescription),
+    Scene(Box<SceneDescription>),
 }
 
 /// An analysis through the service, off the async threads: a stored photo
@@ -88,7 +88,7 @@ pub async fn analyse_stored(
     };
     let admitted = state.analyses.admit(asker).await?;
     let subject = match looked {
-        Looked::Scene(s) => Subject::Scene(Box::new(s)),
+        Looked::Scene(s) => Subject::Scene(s),
         Looked::Photo(hash, depth) => Subject::Photo(PhotoInput {
             bytes: stored(state, hash, "photo").await?,
             depth: match depth {
