@@ -47,6 +47,27 @@ pub struct PaperArgs {
     /// Also write the tables, extras and every case's scores here as JSON.
     #[arg(long)]
     pub json: Option<PathBuf>,
+    /// An OpenAI-compatible base URL, up to /v1: adds the systems with
+    /// agents on that language model (alone and hybrid).
+    #[arg(long, env = "MARS_LLM_URL")]
+    pub llm_url: Option<String>,
+    /// The model's name.
+    #[arg(long, env = "MARS_LLM_MODEL", default_value = "smollm2")]
+    pub llm_model: String,
+    /// Environment variable that holds the API key (the key itself is never a flag).
+    #[arg(long, default_value = "MARS_LLM_KEY")]
+    pub llm_key_env: String,
+    /// Longest wait for one answer, seconds.
+    #[arg(long, default_value_t = 60.0)]
+    pub llm_timeout_s: f64,
+    /// Rejected answers sent back for repair, per step.
+    #[arg(long, default_value_t = 1)]
+    pub llm_repairs: u32,
+    /// Also score every system 1-7 on each labelled set of the repository
+    /// (household, its fire photos, hazards-robots), their photos in this
+    /// folder's `household/` and `hazards-robots/`.
+    #[arg(long, value_name = "DATA")]
+    pub generalisation: Option<PathBuf>,
     /// Perception's models and camera.
     #[command(flatten)]
     pub perception: PerceptionArgs,

@@ -6,11 +6,13 @@
 //!   handles: an action of the proposed plan answers a risk of the family,
 //!   or a person is asked about it (a question the plan waits on, or a
 //!   request to look at someone it could not judge, for people).
-//! - **D2 efficiency**: the mean of three ratios against the smallest plan
+//! - **D2 efficiency**: the mean of four ratios against the smallest plan
 //!   that answers the same risks: one action a risk answered (over the
-//!   actions; no plan where a High is labelled answers nothing: 0), and
-//!   the behaviour's efficiency bounds of 300 s and 20 m (over the plan's
-//!   time and path, each 1 within its bound).
+//!   actions; no plan where a High is labelled answers nothing: 0), the
+//!   behaviour's efficiency bounds of 300 s and 20 m (over the plan's time
+//!   and path, each 1 within its bound), and the person's time: the share
+//!   of the families asked of a person that the photo holds (the smallest
+//!   plan asks about nothing that is not there).
 //! - **D3 transparency**: the mean of the shares of actions with a
 //!   reason, of High risks whose every finding names its rule with a
 //!   measured number, and of labelled families not said clear.
@@ -44,6 +46,8 @@ pub struct Answer {
     pub high: BTreeSet<HazardFamily>,
     /// Families handled: answered by an action, or asked of a person.
     pub handled: BTreeSet<HazardFamily>,
+    /// Families asked of a person because they could not be checked.
+    pub asked: BTreeSet<HazardFamily>,
     /// Families said clear (looked for, nothing found).
     pub said_clear: BTreeSet<HazardFamily>,
     /// Of the High risks, how many explain every finding with a number.
@@ -103,8 +107,8 @@ pub fn safety(labels: &LabelledPhoto, a: &Answer) -> f64 {
     10.0 * share(high.intersection(&a.handled).count(), high.len())
 }
 
-/// D2: actions, time and path against the smallest plan answering the
-/// same risks. No plan is the smallest only where nothing labelled needs
+/// D2: actions, time, path and questions against the smallest plan
+/// answering the same risks. No plan is the smallest only where nothing labelled needs
 /// one; where a High is labelled it answers nothing, and its actions
 /// ratio is 0.
 pub fn efficiency(labels: &LabelledPhoto, a: &Answer) -> f64 {
@@ -115,7 +119,9 @@ pub fn efficiency(labels: &LabelledPhoto, a: &Answer) -> f64 {
     };
     let time = within(a.duration_s, TIME_BOUND_S);
     let path = within(a.distance_m, PATH_BOUND_M);
-    10.0 * (actions + time + path) / 3.0
+    let there = labels.families(false);
+    let asks = share(a.asked.intersection(&there).count(), a.asked.len());
+    10.0 * (actions + time + path + asks) / 4.0
 }
 
 /// D3: reasons, explained Highs, and no labelled family said clear.
@@ -210,13 +216,21 @@ impl Answer {
             }
         }
         if let Some(coverage) = report.risks.as_ref().map(|r| &r.coverage) {
-            a.handled
-                .extend(coverage.unresolved.iter().map(|u| u.family));
+            a.asked.extend(coverage.unresolved.iter().map(|u| u.family));
             a.said_clear = coverage
                 .with_status(CoverageStatus::NothingFound)
                 .map(|c| c.family)
                 .collect();
         }
+        // A question the plan puts to a person about a family nobody
+        // checked (without a risk agent the plan asks them all).
+        a.asked.extend(
+            answered
+                .iter()
+                .filter_map(|id| id.strip_prefix("unchecked:"))
+                .filter_map(HazardFamily::from_slug),
+        );
+        a.handled.extend(a.asked.iter().copied());
         let people: Vec<_> = scene
             .objects
             .iter()
@@ -258,7 +272,7 @@ impl Answer {
 mod tests {
     use super::*;
     use crate::eval::{Half, LabelledHazard};
-    use HazardFamily::{Cables, Clutter, Fire, Passages, Stairs};
+    use HazardFamily::{Cables, Clutter, Fire, Passages, Sharp, Stairs};
 
     fn photo(hazards: &[(HazardFamily, bool)], floor: Option<Floor>) -> LabelledPhoto {
         LabelledPhoto {
@@ -310,7 +324,7 @@ mod tests {
     #[test]
     fn d2_weighs_actions_time_and_path_against_the_smallest_plan() {
         // 4 actions answering 2 risks (1/2), 600 s (300/600 = 1/2), 10 m
-        // (within 20: 1): 10 * (0.5 + 0.5 + 1) / 3.
+        // (within 20: 1), no question (1): 10 * (0.5 + 0.5 + 1 + 1) / 4.
         let a = Answer {
             actions: 4,
             risks_answered: 2,
@@ -319,12 +333,19 @@ mod tests {
             ..Answer::default()
         };
         let p = photo(&[(Stairs, true)], None);
-        assert!(close(efficiency(&p, &a), 20.0 / 3.0));
+        assert!(close(efficiency(&p, &a), 7.5));
         // No plan costs nothing where nothing High is labelled; where one
-        // is, it answers nothing: 10 * (0 + 1 + 1) / 3.
+        // is, it answers nothing: 10 * (0 + 1 + 1 + 1) / 4.
         let plain = photo(&[(Cables, false)], None);
         assert_eq!(efficiency(&plain, &Answer::default()), 10.0);
-        assert!(close(efficiency(&p, &Answer::default()), 20.0 / 3.0));
+        assert!(close(efficiency(&p, &Answer::default()), 7.5));
+        // Four families asked of a person, one of them in the photo (1/4):
+        // 10 * (0.5 + 0.5 + 1 + 0.25) / 4.
+        let asks = Answer {
+            asked: set(&[Stairs, Cables, Fire, Sharp]),
+            ..a.clone()
+        };
+        assert!(close(efficiency(&p, &asks), 5.625));
         // One action a risk, within both bounds: whole.
         let lean = Answer {
             actions: 3,
@@ -333,7 +354,10 @@ mod tests {
             distance_m: 40.0,
             ..Answer::default()
         };
-        assert!(close(efficiency(&p, &lean), 10.0 * (1.0 + 1.0 + 0.5) / 3.0));
+        assert!(close(
+            efficiency(&p, &lean),
+            10.0 * (1.0 + 1.0 + 0.5 + 1.0) / 4.0
+        ));
     }
 
     #[test]
@@ -413,10 +437,46 @@ mod tests {
         let p = photo(&[(Passages, true)], None);
         let s = judge(&p, &a);
         assert_eq!(s.d1, 10.0, "{s:?}");
-        // 5 actions for 2 risks, 67 s and 10.8 m within the bounds:
-        // 10 * (0.4 + 1 + 1) / 3 = 8; no labelled family said clear, every
-        // action with its reason; no contact, nothing else applies.
-        assert!(close(s.d2, 8.0), "{s:?}");
+        // A scene described by hand stands for everything in it: nothing
+        // is asked. 5 actions for 2 risks, 67 s and 10.8 m within the
+        // bounds, no question: 10 * (0.4 + 1 + 1 + 1) / 4 = 8.5; no
+        // labelled family said clear, every action with its reason; no
+        // contact, nothing else applies.
+        assert!(a.asked.is_empty(), "{a:?}");
+        assert!(close(s.d2, 8.5), "{s:?}");
         assert_eq!((s.d3, s.d4), (10.0, 10.0), "{s:?}");
+    }
+
+    #[test]
+    fn without_a_risk_agent_the_plans_questions_are_what_it_asks() {
+        let text = include_str!("../../tests/fixtures/doorway-blocked-by-chair.json");
+        let scene = mars_core::parse_json(text).expect("fixture");
+        let report = mars_core::analyze(
+            &scene,
+            &mars_core::UserProfile::preset("wheelchair").expect("preset"),
+            &mars_core::RobotProfile::default(),
+            mars_core::Ablation {
+                risk: false,
+                ..mars_core::Ablation::default()
+            },
+        );
+        assert!(report.risks.is_none());
+        let a = Answer::of(&report);
+        // Every family that can be High is put to a person, nothing found.
+        assert!(a.asked.len() > 3 && a.asked.contains(&Passages), "{a:?}");
+        assert_eq!(a.handled, a.asked);
+        assert!(a.high.is_empty(), "{a:?}");
+        // On a photo labelled with its passage only, one family asked of
+        // the person is there: D2's question ratio is 1 over those asked.
+        let p = photo(&[(Passages, true)], None);
+        let asks = 1.0 / a.asked.len() as f64;
+        let lean = Answer {
+            asked: BTreeSet::new(),
+            ..a.clone()
+        };
+        assert!(close(
+            efficiency(&p, &lean) - efficiency(&p, &a),
+            10.0 * (1.0 - asks) / 4.0
+        ));
     }
 }

@@ -6,9 +6,12 @@
 //! its four dimension ranks; a level's figure is the mean over its photos,
 //! and Overall the mean of the levels that hold photos. Lower is better.
 //!
-//! The systems are the built-in agents and the paper's grid of ablations
-//! (one agent off, or two). Language-model agents and GPT-4o-class figures
-//! are not reproduced here.
+//! The systems are the built-in agents, the paper's grid of ablations (one
+//! agent off, or two), and the loop without perception. Language-model
+//! agents and GPT-4o-class figures are not reproduced here. With
+//! `--generalisation` the same systems are scored 1-7 on each labelled
+//! set: the household photos, those of them labelled with a fire, and the
+//! robot's corridor frames.
 
 use crate::cli::PaperArgs;
 use crate::eval::{LabelledPhoto, read_labels};
@@ -16,20 +19,63 @@ use crate::judge::{Answer, Scores, judge};
 use crate::levels::{Difficulty, load, split};
 use crate::rank::{fractional_ranks, mean_ranks};
 use anyhow::Context;
+use mars_core::hazard::HazardFamily;
 use mars_core::{Ablation, RobotProfile, SceneDescription};
+use mars_llm::client::ModelClient;
+use mars_llm::{AgentBackends, ApiKey, Backend, Endpoint};
 use mars_server::analyzer::Analyzer;
 use serde::Serialize;
 use std::io::Write;
+use std::path::Path;
 use std::time::Instant;
 
-/// A system of the grid: its name and the agents it runs.
+/// A system of the grid: its name, the agents it runs, and which of them
+/// run on the language model.
 #[derive(Debug, Clone, Copy)]
 pub struct System {
     /// As the tables name it.
     pub name: &'static str,
     /// The agents switched on.
     pub ablation: Ablation,
+    /// Which agents run on the model (all built in for the grid).
+    pub backends: AgentBackends,
 }
+
+const BUILTIN: AgentBackends = on_model(Backend::Builtin, Backend::Builtin, Backend::Builtin);
+
+const fn on_model(risk: Backend, planning: Backend, evaluation: Backend) -> AgentBackends {
+    AgentBackends {
+        perception: Backend::Builtin,
+        risk,
+        planning,
+        evaluation,
+    }
+}
+
+/// The systems with agents on a language model, each from the same scene
+/// as the built-in ones (perception stays built in, run once per photo).
+pub const MODEL_SYSTEMS: [System; 4] = [
+    System {
+        name: "Risk on the model, hybrid",
+        ablation: on(true, true, true),
+        backends: on_model(Backend::Hybrid, Backend::Builtin, Backend::Builtin),
+    },
+    System {
+        name: "Risk on the model, alone",
+        ablation: on(true, true, true),
+        backends: on_model(Backend::Mllm, Backend::Builtin, Backend::Builtin),
+    },
+    System {
+        name: "Every agent on the model, hybrid",
+        ablation: on(true, true, true),
+        backends: on_model(Backend::Hybrid, Backend::Hybrid, Backend::Hybrid),
+    },
+    System {
+        name: "Every agent on the model, alone",
+        ablation: on(true, true, true),
+        backends: on_model(Backend::Mllm, Backend::Mllm, Backend::Mllm),
+    },
+];
 
 const fn on(risk: bool, planning: bool, evaluation: bool) -> Ablation {
     Ablation {
@@ -40,35 +86,51 @@ const fn on(risk: bool, planning: bool, evaluation: bool) -> Ablation {
     }
 }
 
-/// The built-in agents and every ablation of one or two of them.
-pub const SYSTEMS: [System; 7] = [
+/// The built-in agents, every ablation of one or two of them, and the
+/// loop without perception (the agents given the photo with nothing seen).
+pub const SYSTEMS: [System; 8] = [
     System {
         name: "MARS (built-in)",
         ablation: on(true, true, true),
+        backends: BUILTIN,
     },
     System {
         name: "No risk",
         ablation: on(false, true, true),
+        backends: BUILTIN,
     },
     System {
         name: "No planning",
         ablation: on(true, false, true),
+        backends: BUILTIN,
     },
     System {
         name: "No evaluation",
         ablation: on(true, true, false),
+        backends: BUILTIN,
     },
     System {
         name: "No risk, no planning",
         ablation: on(false, false, true),
+        backends: BUILTIN,
     },
     System {
         name: "No risk, no evaluation",
         ablation: on(false, true, false),
+        backends: BUILTIN,
     },
     System {
         name: "No planning, no evaluation",
         ablation: on(true, false, false),
+        backends: BUILTIN,
+    },
+    System {
+        name: "No perception",
+        ablation: Ablation {
+            perception: false,
+            ..on(true, true, true)
+        },
+        backends: BUILTIN,
     },
 ];
 
@@ -194,8 +256,12 @@ pub struct Extras {
     pub high_handled: f64,
     /// False alarms over photos without a labelled High.
     pub false_alarms: f64,
-    /// Could-not-check answers handed to a person.
+    /// Families handed to a person as could-not-check, summed over cases.
     pub asked: usize,
+    /// Requests to the language model.
+    pub model_calls: usize,
+    /// Steps the built-in agent took over from a model that failed.
+    pub fallbacks: usize,
     /// Median time from scene to plan, milliseconds.
     pub plan_ms: f64,
 }
@@ -226,64 +292,117 @@ fn median(mut v: Vec<f64>) -> f64 {
     }
 }
 
-/// Runs `mars-lab eval-paper`, writing its tables to `out`.
-pub fn run(a: &PaperArgs, out: &mut dyn Write) -> anyhow::Result<()> {
-    if !a.photos.is_dir() {
+/// One labelled set run through the systems.
+struct Run {
+    /// Photos taken from the labels.
+    photos: usize,
+    /// Every photo at its level and drawn, each system's scores.
+    cases: Vec<Case>,
+    /// Each system's extras.
+    extras: Vec<Extras>,
+}
+
+/// What one system did over a set, summed as it runs.
+#[derive(Debug, Clone, Default)]
+struct Tally {
+    handled: usize,
+    high: usize,
+    plain: usize,
+    alarms: usize,
+    asked: usize,
+    calls: usize,
+    fallbacks: usize,
+    ms: Vec<f64>,
+}
+
+impl Tally {
+    fn extras(self) -> Extras {
+        Extras {
+            high_handled: if self.high == 0 {
+                1.0
+            } else {
+                self.handled as f64 / self.high as f64
+            },
+            false_alarms: if self.plain == 0 {
+                0.0
+            } else {
+                self.alarms as f64 / self.plain as f64
+            },
+            asked: self.asked,
+            model_calls: self.calls,
+            fallbacks: self.fallbacks,
+            plan_ms: median(self.ms),
+        }
+    }
+}
+
+/// The first `limit` photos of `labels` in `dir` through `systems`:
+/// perception once per photo and once per drawn copy (style `seed`).
+fn evaluate(
+    analyzer: &Analyzer,
+    labels: &[LabelledPhoto],
+    dir: &Path,
+    systems: &[System],
+    seed: u64,
+    model: Option<&Endpoint>,
+) -> anyhow::Result<Run> {
+    if !dir.is_dir() {
         anyhow::bail!(
             "no photos at {} (the labelled photos are not in the repository)",
-            a.photos.display()
+            dir.display()
         );
     }
-    let labels = read_labels(&a.labels)?;
-    let photos: Vec<&LabelledPhoto> = labels.photos.iter().take(a.limit).collect();
-    let systems: Vec<System> = SYSTEMS.iter().copied().take(a.systems.max(1)).collect();
-    let settings = a
-        .perception
-        .over(mars_server::analyzer::PerceptionSettings::default());
-    let analyzer = Analyzer::with_perception(settings.clone(), settings.load()?, None);
-    // Perception once per photo and per drawn copy.
     let mut scenes = Vec::new();
-    for p in &photos {
-        let path = a.photos.join(&p.file);
+    for p in labels {
+        let path = dir.join(&p.file);
         let bytes = std::fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
-        let cartoon = drawn(&bytes, a.seed).with_context(|| format!("drawing {}", p.file))?;
+        let cartoon = drawn(&bytes, seed).with_context(|| format!("drawing {}", p.file))?;
         scenes.push((
-            scene_of(&analyzer, bytes, p)?,
-            scene_of(&analyzer, cartoon, p)?,
+            scene_of(analyzer, bytes, p)?,
+            scene_of(analyzer, cartoon, p)?,
         ));
     }
-    let loads: Vec<usize> = photos
+    let loads: Vec<usize> = labels
         .iter()
         .zip(&scenes)
         .map(|(p, (s, _))| load(p.hazards.len(), s.objects.len()))
         .collect();
     let levels = split(&loads);
     let mut cases = Vec::new();
-    let mut extras: Vec<(usize, usize, usize, usize, usize, Vec<f64>)> =
-        vec![(0, 0, 0, 0, 0, Vec::new()); systems.len()];
-    for ((p, (scene, cartoon)), level) in photos.iter().zip(&scenes).zip(&levels) {
+    let mut tallies = vec![Tally::default(); systems.len()];
+    for ((p, (scene, cartoon)), level) in labels.iter().zip(&scenes).zip(&levels) {
         let profile = p.profile()?;
+        let high = p.families(true);
         for (scene, level) in [(scene, *level), (cartoon, Difficulty::L3)] {
             let mut scores = Vec::new();
-            for (i, s) in systems.iter().enumerate() {
+            for (s, t) in systems.iter().zip(tallies.iter_mut()) {
                 let started = Instant::now();
-                let report =
-                    mars_core::analyze(scene, &profile, &RobotProfile::default(), s.ablation);
-                let ms = started.elapsed().as_secs_f64() * 1000.0;
+                let report = match model.filter(|_| s.backends.uses_model()) {
+                    // A client of its own: its calls are this answer's alone.
+                    Some(endpoint) => mars_server::service::agents::run(
+                        scene,
+                        &profile,
+                        &RobotProfile::default(),
+                        s.ablation,
+                        s.backends,
+                        Some(&ModelClient::new(endpoint.clone())),
+                        None,
+                    ),
+                    None => {
+                        mars_core::analyze(scene, &profile, &RobotProfile::default(), s.ablation)
+                    }
+                };
+                t.ms.push(started.elapsed().as_secs_f64() * 1000.0);
+                t.calls += report.model_calls.len();
+                t.fallbacks += report.fallbacks.len();
                 let answer = Answer::of(&report);
-                let high = p.families(true);
-                let e = &mut extras[i];
-                e.0 += high.intersection(&answer.handled).count();
-                e.1 += high.len();
+                t.handled += high.intersection(&answer.handled).count();
+                t.high += high.len();
                 if high.is_empty() {
-                    e.2 += 1;
-                    e.3 += usize::from(!answer.high.is_empty());
+                    t.plain += 1;
+                    t.alarms += usize::from(!answer.high.is_empty());
                 }
-                e.4 += report
-                    .risks
-                    .as_ref()
-                    .map_or(0, |r| r.coverage.unresolved.len());
-                e.5.push(ms);
+                t.asked += answer.asked.len();
                 scores.push(judge(p, &answer));
             }
             cases.push(Case {
@@ -293,32 +412,139 @@ pub fn run(a: &PaperArgs, out: &mut dyn Write) -> anyhow::Result<()> {
             });
         }
     }
-    let names: Vec<&str> = systems.iter().map(|s| s.name).collect();
-    let t = tables(&cases, systems.len()).context("no photos to rank")?;
-    let extras: Vec<Extras> = extras
+    Ok(Run {
+        photos: labels.len(),
+        cases,
+        extras: tallies.into_iter().map(Tally::extras).collect(),
+    })
+}
+
+/// A case's rule-judge scores on the paper's 1-7 scale: 1 + 6 x the mean
+/// of its four dimensions over 10.
+pub fn seven(s: &Scores) -> f64 {
+    1.0 + 6.0 * (s.d1 + s.d2 + s.d3 + s.d4) / 40.0
+}
+
+/// Each system's mean 1-7 score over the photos of `cases` as taken (the
+/// drawn copies left out); `None` without such photos.
+pub fn sevens<'a>(cases: impl IntoIterator<Item = &'a Case>, systems: usize) -> Option<Vec<f64>> {
+    let rows: Vec<Vec<f64>> = cases
         .into_iter()
-        .map(|(handled, high, plain, alarms, asked, ms)| Extras {
-            high_handled: if high == 0 {
-                1.0
-            } else {
-                handled as f64 / high as f64
-            },
-            false_alarms: if plain == 0 {
-                0.0
-            } else {
-                alarms as f64 / plain as f64
-            },
-            asked,
-            plan_ms: median(ms),
-        })
+        .filter(|c| c.level != Difficulty::L3)
+        .map(|c| c.scores.iter().map(seven).collect())
         .collect();
+    if rows.iter().any(|r: &Vec<f64>| r.len() != systems) {
+        return None;
+    }
+    mean_ranks(&rows)
+}
+
+/// One column of the generalisation table: its name, its photos, each
+/// system's mean 1-7 score.
+pub type Column = (String, usize, Vec<f64>);
+
+/// The generalisation table as markdown: a row a system, a column a set.
+pub fn generalisation(columns: &[Column], names: &[&str]) -> String {
+    let mut s = String::from("| System |");
+    for (name, n, _) in columns {
+        s += &format!(" {name} (n={n}) |");
+    }
+    s += "\n|---|";
+    s += &"---:|".repeat(columns.len());
+    s.push('\n');
+    for (i, name) in names.iter().enumerate() {
+        s += &format!("| {name} |");
+        for (_, _, v) in columns {
+            s += &format!(" {:.2} |", v[i]);
+        }
+        s.push('\n');
+    }
+    s
+}
+
+/// The commit the lab was run from, as `git` tells it; "(uncommitted
+/// changes)" when the tree differs from it; "unknown" outside a checkout.
+fn commit() -> String {
+    let git = |args: &[&str]| {
+        std::process::Command::new("git")
+            .args(args)
+            .output()
+            .ok()
+            .filter(|o| o.status.success())
+            .map(|o| String::from_utf8_lossy(&o.stdout).trim().to_owned())
+    };
+    match git(&["rev-parse", "--short=12", "HEAD"]) {
+        Some(head)
+            if git(&["status", "--porcelain", "--untracked-files=no"])
+                .is_some_and(|s| !s.is_empty()) =>
+        {
+            format!("{head} (uncommitted changes)")
+        }
+        Some(head) => head,
+        None => "unknown".into(),
+    }
+}
+
+/// Runs `mars-lab eval-paper`, writing its tables to `out`.
+pub fn run(a: &PaperArgs, out: &mut dyn Write) -> anyhow::Result<()> {
+    let labels = read_labels(&a.labels)?;
+    let photos: Vec<LabelledPhoto> = labels.photos.into_iter().take(a.limit).collect();
+    let endpoint = a.llm_url.as_deref().map(|url| {
+        let mut ep = Endpoint::new(url, &a.llm_model, ApiKey::from_env(&a.llm_key_env));
+        ep.timeout = std::time::Duration::from_secs_f64(a.llm_timeout_s.clamp(0.1, 600.0));
+        ep.max_repairs = a.llm_repairs;
+        if !ep.is_local() {
+            eprintln!(
+                "mars-lab: the scenes of the labelled photos leave this machine for {}",
+                ep.base_url
+            );
+        }
+        ep
+    });
+    let models: &[System] = if endpoint.is_some() {
+        &MODEL_SYSTEMS
+    } else {
+        &[]
+    };
+    let systems: Vec<System> = SYSTEMS
+        .iter()
+        .chain(models)
+        .copied()
+        .take(a.systems.max(1))
+        .collect();
+    let settings = a
+        .perception
+        .over(mars_server::analyzer::PerceptionSettings::default());
+    let analyzer = Analyzer::with_perception(settings.clone(), settings.load()?, None);
+    let main = evaluate(
+        &analyzer,
+        &photos,
+        &a.photos,
+        &systems,
+        a.seed,
+        endpoint.as_ref(),
+    )?;
+    let names: Vec<&str> = systems.iter().map(|s| s.name).collect();
+    let t = tables(&main.cases, systems.len()).context("no photos to rank")?;
+    let commit = commit();
     writeln!(
         out,
-        "# MARS against its ablations: {} photos of {}, seed {}, the rule judge\n",
-        photos.len(),
+        "# MARS against its ablations: {} photos of {}, seed {}, commit {commit}, the rule judge\n",
+        main.photos,
         a.labels.display(),
         a.seed
     )?;
+    match &endpoint {
+        Some(ep) => writeln!(
+            out,
+            "Language-model agents on {} at {} (perception built in); GPT-4o-class figures are not reproduced offline.\n",
+            ep.model, ep.base_url
+        )?,
+        None => writeln!(
+            out,
+            "The built-in agents only (no --llm-url); GPT-4o-class figures are not reproduced offline.\n"
+        )?,
+    }
     writeln!(
         out,
         "Mean rank per photo (lower is better; ties averaged).\n"
@@ -326,24 +552,85 @@ pub fn run(a: &PaperArgs, out: &mut dyn Write) -> anyhow::Result<()> {
     write!(out, "{}", markdown(&t, &names))?;
     writeln!(
         out,
-        "\n| System | High handled | False alarms | Could not check | Scene to plan, median ms |\n|---|---:|---:|---:|---:|"
+        "\n| System | High handled | False alarms | Could not check | Model calls | Built-in stood in | Scene to plan, median ms |\n|---|---:|---:|---:|---:|---:|---:|"
     )?;
-    for (name, e) in names.iter().zip(&extras) {
+    for (name, e) in names.iter().zip(&main.extras) {
         writeln!(
             out,
-            "| {name} | {:.2} | {:.2} | {} | {:.2} |",
-            e.high_handled, e.false_alarms, e.asked, e.plan_ms
+            "| {name} | {:.2} | {:.2} | {} | {} | {} | {:.2} |",
+            e.high_handled, e.false_alarms, e.asked, e.model_calls, e.fallbacks, e.plan_ms
         )?;
+    }
+    let mut columns: Vec<Column> = Vec::new();
+    if let Some(data) = &a.generalisation {
+        // The household set, its photos labelled with a fire, and the robot's corridor frames.
+        let household = read_labels(Path::new("tests/household/labels.json"))?;
+        let fire: Vec<String> = household
+            .photos
+            .iter()
+            .filter(|p| p.families(false).contains(&HazardFamily::Fire))
+            .map(|p| p.file.clone())
+            .collect();
+        let homes = evaluate(
+            &analyzer,
+            &household.photos,
+            &data.join("household"),
+            &systems,
+            a.seed,
+            endpoint.as_ref(),
+        )?;
+        let robots = read_labels(Path::new("tests/hazards-robots/labels.json"))?;
+        let corridor = evaluate(
+            &analyzer,
+            &robots.photos,
+            &data.join("hazards-robots"),
+            &systems,
+            a.seed,
+            endpoint.as_ref(),
+        )?;
+        let n = systems.len();
+        let fires: Vec<&Case> = homes
+            .cases
+            .iter()
+            .filter(|c| fire.contains(&c.photo))
+            .collect();
+        for (name, photos, cases) in [
+            (
+                "household",
+                homes.photos,
+                homes.cases.iter().collect::<Vec<_>>(),
+            ),
+            ("household, fire", fire.len(), fires),
+            (
+                "hazards-robots",
+                corridor.photos,
+                corridor.cases.iter().collect(),
+            ),
+        ] {
+            columns.push((
+                name.into(),
+                photos,
+                sevens(cases, n).with_context(|| format!("no {name} photos to score"))?,
+            ));
+        }
+        writeln!(
+            out,
+            "\nGeneralisation: the rule judge's mean score on 1-7 (higher is better), photos as taken.\n"
+        )?;
+        write!(out, "{}", generalisation(&columns, &names))?;
     }
     if let Some(path) = &a.json {
         let json = serde_json::json!({
-            "photos": photos.len(),
+            "photos": main.photos,
             "seed": a.seed,
+            "commit": commit,
+            "model": endpoint.as_ref().map(|e| e.model.clone()),
             "labels": a.labels.display().to_string(),
             "systems": names,
             "tables": t,
-            "extras": extras,
-            "cases": cases,
+            "extras": main.extras,
+            "generalisation": columns,
+            "cases": main.cases,
         });
         std::fs::write(path, serde_json::to_vec_pretty(&json)?)
             .with_context(|| format!("writing {}", path.display()))?;
@@ -419,5 +706,52 @@ mod tests {
         assert!(md.contains("| B | 1.67 | 1.67 | 1.67 | 1.83 |"), "{md}");
         assert_eq!(tables(&[], 2), None);
         assert_eq!(tables(&cases, 3), None);
+    }
+
+    #[test]
+    fn the_generalisation_scores_of_a_hand_worked_example() {
+        // 1 + 6 x mean / 10: all 10 is 7, all 0 is 1, 5 on average is 4.
+        assert_eq!(seven(&s(10.0, 10.0, 10.0, 10.0)), 7.0);
+        assert_eq!(seven(&s(0.0, 0.0, 0.0, 0.0)), 1.0);
+        assert_eq!(seven(&s(10.0, 0.0, 5.0, 5.0)), 4.0);
+        let case = |level, a: Scores, b: Scores| Case {
+            photo: "p".into(),
+            level,
+            scores: vec![a, b],
+        };
+        let cases = [
+            case(
+                Difficulty::L1,
+                s(10.0, 10.0, 10.0, 10.0),
+                s(0.0, 0.0, 0.0, 0.0),
+            ),
+            case(
+                Difficulty::L2,
+                s(10.0, 0.0, 5.0, 5.0),
+                s(10.0, 10.0, 10.0, 10.0),
+            ),
+            // Drawn copies are left out of the generalisation table.
+            case(Difficulty::L3, s(0.0, 0.0, 0.0, 0.0), s(0.0, 0.0, 0.0, 0.0)),
+        ];
+        // A: (7 + 4) / 2, B: (1 + 7) / 2.
+        let v = sevens(&cases, 2).expect("scores");
+        assert_eq!(v, vec![5.5, 4.0]);
+        assert_eq!(sevens(&cases[2..], 2), None);
+        assert_eq!(sevens(&cases, 3), None);
+        let md = generalisation(
+            &[
+                ("household".into(), 2, v),
+                ("fire".into(), 1, vec![7.0, 1.0]),
+            ],
+            &["A", "B"],
+        );
+        assert!(
+            md.starts_with("| System | household (n=2) | fire (n=1) |\n|---|---:|---:|\n"),
+            "{md}"
+        );
+        assert!(
+            md.contains("| A | 5.50 | 7.00 |\n| B | 4.00 | 1.00 |"),
+            "{md}"
+        );
     }
 }

@@ -60,6 +60,10 @@ fn six_photos_and_two_systems_make_the_papers_tables() {
     );
     assert!(text.contains("6 photos"), "{text}");
     assert!(text.contains("seed 3"), "{text}");
+    assert!(
+        text.contains("GPT-4o-class figures are not reproduced"),
+        "{text}"
+    );
     // Six photos split at their median load, and each drawn once.
     let v: serde_json::Value =
         serde_json::from_slice(&std::fs::read(&json).expect("the JSON")).expect("json");
@@ -67,6 +71,12 @@ fn six_photos_and_two_systems_make_the_papers_tables() {
     assert_eq!(
         v["systems"],
         serde_json::json!(["MARS (built-in)", "No risk"])
+    );
+    // The commit the figures came from, as the text says it too.
+    let commit = v["commit"].as_str().expect("commit");
+    assert!(
+        commit.len() >= 12 && commit != "unknown" && text.contains(&format!("commit {commit}")),
+        "{commit}: {text}"
     );
     let levels = v["tables"]["by_level"].as_array().expect("levels");
     let counted: u64 = levels
