@@ -105,7 +105,12 @@ fn six_photos_and_two_systems_make_the_papers_tables() {
     let overall = v["tables"]["overall"].as_array().expect("overall");
     let sum: f64 = overall.iter().filter_map(serde_json::Value::as_f64).sum();
     assert!((sum - 3.0).abs() < 1e-9, "{overall:?}");
-    // Without its risk agent, no labelled High is handled.
-    assert_eq!(v["extras"][1]["high_handled"], 0.0, "{}", v["extras"]);
+    // Without its risk agent nothing is found, so the plan puts every
+    // family that can be High to a person: at least as many as MARS asks.
+    let asked = |i: usize| v["extras"][i]["asked"].as_u64().expect("asked");
+    assert!(asked(1) >= asked(0) && asked(0) > 0, "{}", v["extras"]);
+    assert_eq!(v["extras"][1]["false_alarms"], 0.0, "{}", v["extras"]);
+    // No model was given, so none was asked.
+    assert_eq!(v["extras"][0]["model_calls"], 0, "{}", v["extras"]);
     assert!(text.contains("| System | High handled | False alarms | Could not check |"));
 }
