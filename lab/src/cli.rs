@@ -63,6 +63,10 @@ pub struct PaperArgs {
     /// Rejected answers sent back for repair, per step.
     #[arg(long, default_value_t = 1)]
     pub llm_repairs: u32,
+    /// With --llm-url: the first this many photos (as taken) the model
+    /// judge also ranks, to measure its agreement with the rule judge.
+    #[arg(long, default_value_t = 6)]
+    pub judge_photos: usize,
     /// Also score every system 1-7 on each labelled set of the repository
     /// (household, its fire photos, hazards-robots), their photos in this
     /// folder's `household/` and `hazards-robots/`.

@@ -6,13 +6,18 @@
 //! judges agree; `judge` scores one answer on the four dimensions by
 //! rules; `levels` splits a set into simple and complex photos at its
 //! median; `cartoon` draws photos in a seeded stylised look; `paper`
-//! puts them together as `eval-paper`, the paper's ranking tables.
+//! puts them together as `eval-paper`, the paper's ranking tables, with
+//! `direct` (the direct-plan baseline: one model call from the scene to a
+//! plan) and `model_judge` (a language model ranking the answers, and its
+//! agreement with the rule judge).
 
 pub mod cartoon;
 pub mod cli;
 pub mod compare;
+pub mod direct;
 pub mod eval;
 pub mod judge;
 pub mod levels;
+pub mod model_judge;
 pub mod paper;
 pub mod rank;

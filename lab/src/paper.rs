@@ -7,8 +7,10 @@
 //! and Overall the mean of the levels that hold photos. Lower is better.
 //!
 //! The systems are the built-in agents, the paper's grid of ablations (one
-//! agent off, or two), and the loop without perception. Language-model
-//! agents and GPT-4o-class figures are not reproduced here. With
+//! agent off, or two), and the loop without perception; given a language
+//! model, its agents alone and in hybrid, the direct-plan baseline, and
+//! the model judge on a sample. GPT-4o-class figures are not reproduced
+//! here. With
 //! `--generalisation` the same systems are scored 1-7 on each labelled
 //! set: the household photos, those of them labelled with a fire, and the
 //! robot's corridor frames.
@@ -17,6 +19,7 @@ use crate::cli::PaperArgs;
 use crate::eval::{LabelledPhoto, read_labels};
 use crate::judge::{Answer, Scores, judge};
 use crate::levels::{Difficulty, load, split};
+use crate::model_judge::{self, Agreement, Judged, agreement};
 use crate::rank::{fractional_ranks, mean_ranks};
 use anyhow::Context;
 use mars_core::hazard::HazardFamily;
@@ -29,16 +32,38 @@ use std::io::Write;
 use std::path::Path;
 use std::time::Instant;
 
-/// A system of the grid: its name, the agents it runs, and which of them
-/// run on the language model.
+/// How a system answers a scene.
+#[derive(Debug, Clone, Copy)]
+pub enum Answering {
+    /// The four-agent loop with these agents switched on, each on its
+    /// backend.
+    Loop {
+        /// The agents switched on.
+        ablation: Ablation,
+        /// Which of them run on the model.
+        backends: AgentBackends,
+    },
+    /// One model call from the scene to a plan (`direct.rs`).
+    DirectPlan,
+}
+
+impl Answering {
+    /// Whether it asks a language model.
+    pub fn uses_model(self) -> bool {
+        match self {
+            Answering::Loop { backends, .. } => backends.uses_model(),
+            Answering::DirectPlan => true,
+        }
+    }
+}
+
+/// A system of the grid: its name and how it answers.
 #[derive(Debug, Clone, Copy)]
 pub struct System {
     /// As the tables name it.
     pub name: &'static str,
-    /// The agents switched on.
-    pub ablation: Ablation,
-    /// Which agents run on the model (all built in for the grid).
-    pub backends: AgentBackends,
+    /// How it answers.
+    pub answering: Answering,
 }
 
 const BUILTIN: AgentBackends = on_model(Backend::Builtin, Backend::Builtin, Backend::Builtin);
@@ -52,28 +77,43 @@ const fn on_model(risk: Backend, planning: Backend, evaluation: Backend) -> Agen
     }
 }
 
-/// The systems with agents on a language model, each from the same scene
-/// as the built-in ones (perception stays built in, run once per photo).
-pub const MODEL_SYSTEMS: [System; 4] = [
+/// A system of the loop.
+const fn system(name: &'static str, ablation: Ablation, backends: AgentBackends) -> System {
     System {
-        name: "Risk on the model, hybrid",
-        ablation: on(true, true, true),
-        backends: on_model(Backend::Hybrid, Backend::Builtin, Backend::Builtin),
-    },
+        name,
+        answering: Answering::Loop { ablation, backends },
+    }
+}
+
+const WHOLE: Ablation = on(true, true, true);
+
+/// The systems on a language model, each from the same scene as the
+/// built-in ones (perception stays built in, run once per photo): agents
+/// on the model in hybrid and alone, and the direct-plan baseline.
+pub const MODEL_SYSTEMS: [System; 5] = [
+    system(
+        "Risk on the model, hybrid",
+        WHOLE,
+        on_model(Backend::Hybrid, Backend::Builtin, Backend::Builtin),
+    ),
+    system(
+        "Risk on the model, alone",
+        WHOLE,
+        on_model(Backend::Mllm, Backend::Builtin, Backend::Builtin),
+    ),
+    system(
+        "Every agent on the model, hybrid",
+        WHOLE,
+        on_model(Backend::Hybrid, Backend::Hybrid, Backend::Hybrid),
+    ),
+    system(
+        "Every agent on the model, alone",
+        WHOLE,
+        on_model(Backend::Mllm, Backend::Mllm, Backend::Mllm),
+    ),
     System {
-        name: "Risk on the model, alone",
-        ablation: on(true, true, true),
-        backends: on_model(Backend::Mllm, Backend::Builtin, Backend::Builtin),
-    },
-    System {
-        name: "Every agent on the model, hybrid",
-        ablation: on(true, true, true),
-        backends: on_model(Backend::Hybrid, Backend::Hybrid, Backend::Hybrid),
-    },
-    System {
-        name: "Every agent on the model, alone",
-        ablation: on(true, true, true),
-        backends: on_model(Backend::Mllm, Backend::Mllm, Backend::Mllm),
+        name: "Direct plan (one model call)",
+        answering: Answering::DirectPlan,
     },
 ];
 
@@ -89,49 +129,25 @@ const fn on(risk: bool, planning: bool, evaluation: bool) -> Ablation {
 /// The built-in agents, every ablation of one or two of them, and the
 /// loop without perception (the agents given the photo with nothing seen).
 pub const SYSTEMS: [System; 8] = [
-    System {
-        name: "MARS (built-in)",
-        ablation: on(true, true, true),
-        backends: BUILTIN,
-    },
-    System {
-        name: "No risk",
-        ablation: on(false, true, true),
-        backends: BUILTIN,
-    },
-    System {
-        name: "No planning",
-        ablation: on(true, false, true),
-        backends: BUILTIN,
-    },
-    System {
-        name: "No evaluation",
-        ablation: on(true, true, false),
-        backends: BUILTIN,
-    },
-    System {
-        name: "No risk, no planning",
-        ablation: on(false, false, true),
-        backends: BUILTIN,
-    },
-    System {
-        name: "No risk, no evaluation",
-        ablation: on(false, true, false),
-        backends: BUILTIN,
-    },
-    System {
-        name: "No planning, no evaluation",
-        ablation: on(true, false, false),
-        backends: BUILTIN,
-    },
-    System {
-        name: "No perception",
-        ablation: Ablation {
+    system("MARS (built-in)", WHOLE, BUILTIN),
+    system("No risk", on(false, true, true), BUILTIN),
+    system("No planning", on(true, false, true), BUILTIN),
+    system("No evaluation", on(true, true, false), BUILTIN),
+    system("No risk, no planning", on(false, false, true), BUILTIN),
+    system("No risk, no evaluation", on(false, true, false), BUILTIN),
+    system(
+        "No planning, no evaluation",
+        on(true, false, false),
+        BUILTIN,
+    ),
+    system(
+        "No perception",
+        Ablation {
             perception: false,
-            ..on(true, true, true)
+            ..WHOLE
         },
-        backends: BUILTIN,
-    },
+        BUILTIN,
+    ),
 ];
 
 /// One photo at one level: every system's scores, in the systems' order.
@@ -298,6 +314,8 @@ struct Run {
     photos: usize,
     /// Every photo at its level and drawn, each system's scores.
     cases: Vec<Case>,
+    /// What the judge read of each system's answer, case by case.
+    answers: Vec<Vec<Answer>>,
     /// Each system's extras.
     extras: Vec<Extras>,
 }
@@ -368,28 +386,40 @@ fn evaluate(
         .map(|(p, (s, _))| load(p.hazards.len(), s.objects.len()))
         .collect();
     let levels = split(&loads);
-    let mut cases = Vec::new();
+    let (mut cases, mut digests) = (Vec::new(), Vec::new());
     let mut tallies = vec![Tally::default(); systems.len()];
     for ((p, (scene, cartoon)), level) in labels.iter().zip(&scenes).zip(&levels) {
         let profile = p.profile()?;
         let high = p.families(true);
         for (scene, level) in [(scene, *level), (cartoon, Difficulty::L3)] {
-            let mut scores = Vec::new();
+            let (mut scores, mut answers) = (Vec::new(), Vec::new());
             for (s, t) in systems.iter().zip(tallies.iter_mut()) {
                 let started = Instant::now();
-                let report = match model.filter(|_| s.backends.uses_model()) {
-                    // A client of its own: its calls are this answer's alone.
-                    Some(endpoint) => mars_server::service::agents::run(
+                let robot = RobotProfile::default();
+                // A client of its own for each answer: its calls are that answer's alone.
+                let report = match (s.answering, model.filter(|_| s.answering.uses_model())) {
+                    (Answering::Loop { ablation, backends }, Some(endpoint)) => {
+                        mars_server::service::agents::run(
+                            scene,
+                            &profile,
+                            &robot,
+                            ablation,
+                            backends,
+                            Some(&ModelClient::new(endpoint.clone())),
+                            None,
+                        )
+                    }
+                    (Answering::Loop { ablation, .. }, None) => {
+                        mars_core::analyze(scene, &profile, &robot, ablation)
+                    }
+                    (Answering::DirectPlan, Some(endpoint)) => crate::direct::answer(
                         scene,
                         &profile,
-                        &RobotProfile::default(),
-                        s.ablation,
-                        s.backends,
-                        Some(&ModelClient::new(endpoint.clone())),
-                        None,
+                        &robot,
+                        &ModelClient::new(endpoint.clone()),
                     ),
-                    None => {
-                        mars_core::analyze(scene, &profile, &RobotProfile::default(), s.ablation)
+                    (Answering::DirectPlan, None) => {
+                        anyhow::bail!("{} needs a language model (--llm-url)", s.name)
                     }
                 };
                 t.ms.push(started.elapsed().as_secs_f64() * 1000.0);
@@ -404,17 +434,20 @@ fn evaluate(
                 }
                 t.asked += answer.asked.len();
                 scores.push(judge(p, &answer));
+                answers.push(answer);
             }
             cases.push(Case {
                 photo: p.file.clone(),
                 level,
                 scores,
             });
+            digests.push(answers);
         }
     }
     Ok(Run {
         photos: labels.len(),
         cases,
+        answers: digests,
         extras: tallies.into_iter().map(Tally::extras).collect(),
     })
 }
@@ -483,6 +516,39 @@ fn commit() -> String {
         Some(head) => head,
         None => "unknown".into(),
     }
+}
+
+/// The model judge on the first `sample` photos of `run` as taken (their
+/// drawn copies left out), and its agreement with the rule judge.
+fn model_judged(ep: &Endpoint, photos: &[LabelledPhoto], run: &Run, sample: usize) -> Agreement {
+    let (mut judged, mut failed) = (Vec::new(), 0);
+    let taken = run
+        .cases
+        .iter()
+        .zip(&run.answers)
+        .filter(|(c, _)| c.level != Difficulty::L3)
+        .take(sample);
+    for (case, answers) in taken {
+        let Some(labels) = photos.iter().find(|p| p.file == case.photo) else {
+            continue;
+        };
+        let high = labels.families(true);
+        match model_judge::ask(&ModelClient::new(ep.clone()), labels, answers) {
+            Ok(model) => judged.push(Judged {
+                rule: case.scores.clone(),
+                rule_handled: answers.iter().map(|a| high.is_subset(&a.handled)).collect(),
+                model,
+            }),
+            Err(e) => {
+                eprintln!(
+                    "mars-lab: the model judge could not judge {}: {}",
+                    case.photo, e.reason
+                );
+                failed += 1;
+            }
+        }
+    }
+    agreement(&judged, failed)
 }
 
 /// Runs `mars-lab eval-paper`, writing its tables to `out`.
@@ -561,6 +627,26 @@ pub fn run(a: &PaperArgs, out: &mut dyn Write) -> anyhow::Result<()> {
             e.high_handled, e.false_alarms, e.asked, e.model_calls, e.fallbacks, e.plan_ms
         )?;
     }
+    let agreement = endpoint
+        .as_ref()
+        .filter(|_| a.judge_photos > 0)
+        .map(|ep| model_judged(ep, &photos, &main, a.judge_photos));
+    if let (Some(g), Some(ep)) = (&agreement, &endpoint) {
+        let or_none = |x: Option<f64>| x.map_or("none".into(), |v| format!("{v:.2}"));
+        writeln!(
+            out,
+            "\nThe model judge ({}, weak evidence where the model is small) on {} photos as taken ({} more it could not judge): \
+             Kendall's tau-b with the rule judge {} (mean over {} photo and dimension pairs where both order something); \
+             Cohen's kappa on High handled {} (over {} answers).",
+            ep.model,
+            g.photos,
+            g.failed,
+            or_none(g.tau),
+            g.tau_pairs,
+            or_none(g.kappa),
+            g.kappa_items
+        )?;
+    }
     let mut columns: Vec<Column> = Vec::new();
     if let Some(data) = &a.generalisation {
         // The household set, its photos labelled with a fire, and the robot's corridor frames.
@@ -630,6 +716,7 @@ pub fn run(a: &PaperArgs, out: &mut dyn Write) -> anyhow::Result<()> {
             "tables": t,
             "extras": main.extras,
             "generalisation": columns,
+            "model_judge": agreement,
             "cases": main.cases,
         });
         std::fs::write(path, serde_json::to_vec_pretty(&json)?)
