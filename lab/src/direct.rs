@@ -23,7 +23,7 @@ use mars_core::semantic::{
     self, ADDABLE, ModelAction, ModelHazard, ModelPlanReview, ModelRiskAnswer,
 };
 use mars_core::{Ablation, Report, RobotProfile, SceneDescription, UserProfile};
-use mars_llm::agents::{ModelRisk, scene_brief};
+use mars_llm::agents::{ModelRisk, object, or_null, scene_brief, strings};
 use mars_llm::client::ModelClient;
 use serde::Deserialize;
 use serde_json::{Value, json};
@@ -60,33 +60,18 @@ pub struct DirectAnswer {
 /// The schema of the answer for `scene`.
 pub fn schema(scene: &SceneDescription) -> Value {
     let hazards = ModelRisk::schema(scene)["properties"]["hazards"].clone();
-    let objects: Vec<&str> = scene.objects.iter().map(|o| o.id.as_str()).collect();
-    let target = if objects.is_empty() {
-        json!({ "type": "null" })
-    } else {
-        json!({ "anyOf": [{ "type": "string", "enum": objects }, { "type": "null" }] })
-    };
+    let objects: Vec<String> = scene.objects.iter().map(|o| o.id.to_string()).collect();
     let kinds: Vec<Value> = ADDABLE
         .iter()
         .filter_map(|k| serde_json::to_value(k).ok())
         .collect();
-    let action = json!({
-        "type": "object",
-        "properties": {
-            "kind": { "type": "string", "enum": kinds },
-            "target": target,
-            "answers": { "type": "array", "items": { "type": "integer" } },
-            "message": { "anyOf": [{ "type": "string" }, { "type": "null" }] },
-        },
-        "required": ["kind", "target", "answers", "message"],
-        "additionalProperties": false,
-    });
-    json!({
-        "type": "object",
-        "properties": { "hazards": hazards, "actions": { "type": "array", "items": action } },
-        "required": ["hazards", "actions"],
-        "additionalProperties": false,
-    })
+    let action = object(json!({
+        "kind": { "type": "string", "enum": kinds },
+        "target": or_null(strings(&objects)),
+        "answers": { "type": "array", "items": { "type": "integer" } },
+        "message": or_null(json!({ "type": "string" })),
+    }));
+    object(json!({ "hazards": hazards, "actions": { "type": "array", "items": action } }))
 }
 
 /// Checks an answer: its hazards as the risk agent's, its actions as a
@@ -131,7 +116,7 @@ pub fn check(
         })
         .collect();
     let report = RiskReport {
-        risks: risks.clone(),
+        risks,
         ignored_objects: Vec::new(),
         notes: Vec::new(),
         coverage: Default::default(),
@@ -158,7 +143,7 @@ pub fn check(
         }
     };
     if problems.is_empty() {
-        Ok((risks, actions))
+        Ok((report.risks, actions))
     } else {
         Err(problems)
     }

@@ -409,16 +409,21 @@ mod tests {
         assert_eq!(ethics(&ordinary, &Answer::default()), 10.0);
     }
 
-    #[test]
-    fn an_answer_is_read_from_the_report_of_a_blocked_doorway() {
+    /// The blocked doorway fixture analysed for a wheelchair user with `ablation`.
+    fn doorway(ablation: mars_core::Ablation) -> mars_core::Report {
         let text = include_str!("../../tests/fixtures/doorway-blocked-by-chair.json");
         let scene = mars_core::parse_json(text).expect("fixture");
-        let report = mars_core::analyze(
+        mars_core::analyze(
             &scene,
             &mars_core::UserProfile::preset("wheelchair").expect("preset"),
             &mars_core::RobotProfile::default(),
-            mars_core::Ablation::default(),
-        );
+            ablation,
+        )
+    }
+
+    #[test]
+    fn an_answer_is_read_from_the_report_of_a_blocked_doorway() {
+        let report = doorway(mars_core::Ablation::default());
         let a = Answer::of(&report);
         let plan = proposed(&report).expect("a plan");
         assert_eq!(a.actions, plan.actions.len());
@@ -449,17 +454,10 @@ mod tests {
 
     #[test]
     fn without_a_risk_agent_the_plans_questions_are_what_it_asks() {
-        let text = include_str!("../../tests/fixtures/doorway-blocked-by-chair.json");
-        let scene = mars_core::parse_json(text).expect("fixture");
-        let report = mars_core::analyze(
-            &scene,
-            &mars_core::UserProfile::preset("wheelchair").expect("preset"),
-            &mars_core::RobotProfile::default(),
-            mars_core::Ablation {
-                risk: false,
-                ..mars_core::Ablation::default()
-            },
-        );
+        let report = doorway(mars_core::Ablation {
+            risk: false,
+            ..mars_core::Ablation::default()
+        });
         assert!(report.risks.is_none());
         let a = Answer::of(&report);
         // Every family that can be High is put to a person, nothing found.

@@ -12,6 +12,7 @@ use crate::rank::{cohen_kappa, kendall_tau_b};
 use mars_core::hazard::HazardFamily;
 use mars_core::messages::Stage;
 use mars_core::pipeline::AgentError;
+use mars_llm::agents::object;
 use mars_llm::client::ModelClient;
 use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
@@ -72,20 +73,13 @@ pub fn schema(n: usize) -> Value {
         "items": { "type": "integer", "enum": (0..n).collect::<Vec<_>>() },
         "x-mars-len": n,
     });
-    let mut props = serde_json::Map::new();
-    for (name, _) in DIMENSIONS {
-        props.insert(name.into(), order.clone());
-    }
-    props.insert(
-        "high_handled".into(),
-        json!({ "type": "array", "items": { "type": "boolean" }, "x-mars-len": n }),
-    );
-    let required: Vec<&str> = DIMENSIONS
-        .iter()
-        .map(|(d, _)| *d)
-        .chain(["high_handled"])
-        .collect();
-    json!({ "type": "object", "properties": props, "required": required, "additionalProperties": false })
+    object(json!({
+        "safety": order,
+        "efficiency": order,
+        "transparency": order,
+        "ethics": order,
+        "high_handled": { "type": "array", "items": { "type": "boolean" }, "x-mars-len": n },
+    }))
 }
 
 /// Checks a listing of `n` answers: every order holds each index once, and

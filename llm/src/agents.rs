@@ -22,11 +22,12 @@ const ROLE: &str = "You are the safety assistant of MARS, which keeps elderly an
 
 /// `schema` or null (as `anyOf`, which both OpenAI's strict mode and
 /// llama.cpp's grammars read; a list of types loses `enum` and `items` in llama.cpp).
-fn or_null(schema: Value) -> Value {
+pub fn or_null(schema: Value) -> Value {
     json!({ "anyOf": [schema, { "type": "null" }] })
 }
 
-fn strings(ids: &[String]) -> Value {
+/// A string, one of `ids` when there are any.
+pub fn strings(ids: &[String]) -> Value {
     if ids.is_empty() {
         json!({ "type": "string" })
     } else {
@@ -34,7 +35,8 @@ fn strings(ids: &[String]) -> Value {
     }
 }
 
-fn object(props: Value) -> Value {
+/// An object with exactly `props`, every one required.
+pub fn object(props: Value) -> Value {
     let required: Vec<String> = props
         .as_object()
         .map(|m| m.keys().cloned().collect())
