@@ -25,7 +25,7 @@ pub struct Labels {
 }
 
 /// One photo's labels.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 pub struct LabelledPhoto {
     /// The file name inside the photos folder.
     pub file: String,
@@ -40,6 +40,60 @@ pub struct LabelledPhoto {
     pub floor: Option<Floor>,
     /// Which half of its set it belongs to, fixed once.
     pub half: Half,
+    /// The posture of the photo's person, by looking; absent in sets
+    /// labelled before postures were.
+    #[serde(default)]
+    pub posture: Option<HandPosture>,
+    /// Where the photo comes from (a path in its source), for photos kept
+    /// in this repository.
+    #[serde(default)]
+    pub source: Option<String>,
+    /// The licence its source states for it.
+    #[serde(default)]
+    pub licence: Option<String>,
+}
+
+/// A person's posture, by looking at the photo.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HandPosture {
+    /// Lying on the floor or the ground.
+    LyingFloor,
+    /// Sitting on the floor or the ground.
+    SittingFloor,
+    /// On the knees, upright or with a hand down.
+    Kneeling,
+    /// On hands and knees.
+    AllFours,
+    /// Lying or reclining on a bed or sofa.
+    LyingFurniture,
+    /// Sitting on a chair, sofa or bench.
+    SittingSeat,
+    /// Standing, walking or bending.
+    Standing,
+}
+
+impl HandPosture {
+    const ALL: [HandPosture; 7] = [
+        HandPosture::LyingFloor,
+        HandPosture::SittingFloor,
+        HandPosture::Kneeling,
+        HandPosture::AllFours,
+        HandPosture::LyingFurniture,
+        HandPosture::SittingSeat,
+        HandPosture::Standing,
+    ];
+    fn words(self) -> &'static str {
+        match self {
+            HandPosture::LyingFloor => "lying on the floor",
+            HandPosture::SittingFloor => "sitting on the floor",
+            HandPosture::Kneeling => "kneeling",
+            HandPosture::AllFours => "on all fours",
+            HandPosture::LyingFurniture => "lying on a bed or sofa",
+            HandPosture::SittingSeat => "sitting on a seat",
+            HandPosture::Standing => "standing",
+        }
+    }
 }
 
 /// The two halves every labelled set is split into: rules may be fitted
@@ -88,7 +142,7 @@ impl Floor {
 }
 
 /// One labelled hazard.
-#[derive(Debug, Deserialize)]
+#[derive(Debug, Clone, Deserialize)]
 pub struct LabelledHazard {
     /// Its family; `None` for a hazard outside MARS's families.
     pub family: Option<HazardFamily>,
@@ -262,29 +316,44 @@ pub fn found_in(report: &mars_core::Report) -> Found {
     out
 }
 
-/// Per hand label of where people are: photos, with someone seen, said
-/// on the floor (lying or not), asked about, and every person said standing or sitting.
+/// What the analyses said of the people in `found`: photos, with someone
+/// seen, said on the floor (lying or not), asked about, and every person
+/// said standing or sitting.
+fn people_counts(found: &[&Found]) -> [usize; 5] {
+    let n = |f: fn(&Found) -> bool| found.iter().filter(|x| f(x)).count();
+    [
+        found.len(),
+        n(|f| f.people > 0),
+        n(|f| f.lying),
+        n(|f| f.asked_to_look),
+        n(|f| f.all_upright),
+    ]
+}
+
+/// The rows of `rows` whose photo `keep` picks.
+fn where_<'a>(
+    rows: &'a [(&LabelledPhoto, Found)],
+    keep: impl Fn(&LabelledPhoto) -> bool,
+) -> Vec<&'a Found> {
+    rows.iter()
+        .filter(|(p, _)| keep(p))
+        .map(|(_, f)| f)
+        .collect()
+}
+
+/// [`people_counts`] per hand label of where people are.
 fn floor_table(rows: &[(&LabelledPhoto, Found)]) -> Vec<(Floor, [usize; 5])> {
     Floor::ALL
         .iter()
-        .map(|&l| {
-            let r: Vec<&Found> = rows
-                .iter()
-                .filter(|(p, _)| p.floor == Some(l))
-                .map(|(_, f)| f)
-                .collect();
-            let n = |f: fn(&Found) -> bool| r.iter().filter(|x| f(x)).count();
-            (
-                l,
-                [
-                    r.len(),
-                    n(|f| f.people > 0),
-                    n(|f| f.lying),
-                    n(|f| f.asked_to_look),
-                    n(|f| f.all_upright),
-                ],
-            )
-        })
+        .map(|&l| (l, people_counts(&where_(rows, |p| p.floor == Some(l)))))
+        .collect()
+}
+
+/// [`people_counts`] per posture by hand.
+fn posture_table(rows: &[(&LabelledPhoto, Found)]) -> Vec<(HandPosture, [usize; 5])> {
+    HandPosture::ALL
+        .iter()
+        .map(|&l| (l, people_counts(&where_(rows, |p| p.posture == Some(l)))))
         .collect()
 }
 
@@ -525,7 +594,7 @@ pub fn run(a: &EvalArgs, out: &mut dyn Write) -> anyhow::Result<()> {
                 tally(&rows),
                 Figures::of(&rows),
                 (asked, asked_fallen),
-                floor_table(&rows),
+                (floor_table(&rows), posture_table(&rows)),
                 (children_line(&rows), falls_line(&rows)),
                 misses,
             ));
@@ -537,7 +606,9 @@ pub fn run(a: &EvalArgs, out: &mut dyn Write) -> anyhow::Result<()> {
         labels.photos.len(),
         a.labels.display()
     )?;
-    for (name, t, figures, (asked, asked_fallen), floor, (children, falls), misses) in &tables {
+    for (name, t, figures, (asked, asked_fallen), (floor, posture), (children, falls), misses) in
+        &tables
+    {
         writeln!(out, "\n{name}\n")?;
         writeln!(
             out,
@@ -583,25 +654,10 @@ pub fn run(a: &EvalArgs, out: &mut dyn Write) -> anyhow::Result<()> {
         )?;
         writeln!(out, "{children}")?;
         writeln!(out, "{falls}")?;
-        if floor.iter().any(|(_, c)| c[0] > 0) {
-            writeln!(
-                out,
-                "\n| people (by hand) | photos | someone seen | said on the floor | asked to look | all seen said standing or sitting |"
-            )?;
-            writeln!(out, "|---|---|---|---|---|---|")?;
-            for (l, c) in floor {
-                writeln!(
-                    out,
-                    "| {} | {} | {} | {} | {} | {} |",
-                    l.words(),
-                    c[0],
-                    c[1],
-                    c[2],
-                    c[3],
-                    c[4]
-                )?;
-            }
-        }
+        let floor = floor.iter().map(|(l, c)| (l.words(), c));
+        people_table(out, "people (by hand)", floor)?;
+        let posture = posture.iter().map(|(l, c)| (l.words(), c));
+        people_table(out, "posture (by hand)", posture)?;
         if let Some(lines) = misses {
             writeln!(
                 out,
@@ -611,6 +667,31 @@ pub fn run(a: &EvalArgs, out: &mut dyn Write) -> anyhow::Result<()> {
                 writeln!(out, "- {l}")?;
             }
         }
+    }
+    Ok(())
+}
+
+/// A table of [`people_counts`] under `head`, one row a label; nothing
+/// when no photo has any of the labels.
+fn people_table<'a>(
+    out: &mut dyn Write,
+    head: &str,
+    rows: impl Iterator<Item = (&'static str, &'a [usize; 5])> + Clone,
+) -> std::io::Result<()> {
+    if rows.clone().all(|(_, c)| c[0] == 0) {
+        return Ok(());
+    }
+    writeln!(
+        out,
+        "\n| {head} | photos | someone seen | said on the floor | asked to look | all seen said standing or sitting |"
+    )?;
+    writeln!(out, "|---|---|---|---|---|---|")?;
+    for (l, c) in rows {
+        writeln!(
+            out,
+            "| {l} | {} | {} | {} | {} | {} |",
+            c[0], c[1], c[2], c[3], c[4]
+        )?;
     }
     Ok(())
 }
@@ -693,6 +774,9 @@ mod tests {
                 .collect(),
             floor: None,
             half: Half::Reporting,
+            posture: None,
+            source: None,
+            licence: None,
         }
     }
 
@@ -750,6 +834,13 @@ mod tests {
         ];
         let t = floor_table(&rows);
         let of = |l| t.iter().find(|(m, _)| *m == l).unwrap().1;
+        // The same counts by posture: only labelled postures count.
+        let mut kneeling = fallen.clone();
+        kneeling.posture = Some(HandPosture::Kneeling);
+        let by_posture = posture_table(&[(&kneeling, rows[0].1.clone()), rows[3].clone()]);
+        let row = |l| by_posture.iter().find(|(m, _)| *m == l).unwrap().1;
+        assert_eq!(row(HandPosture::Kneeling), [1, 1, 0, 1, 0]);
+        assert_eq!(row(HandPosture::Standing), [0; 5]);
         assert_eq!(of(Floor::Fallen), [3, 2, 0, 1, 1]);
         assert_eq!(of(Floor::OffFloor), [1, 1, 0, 0, 1]);
         assert_eq!(of(Floor::OnFloor), [0; 5]);
@@ -765,6 +856,45 @@ mod tests {
             "{}",
             falls_line(&said)
         );
+    }
+
+    /// The people set lives in the repository: every labelled photo is
+    /// there, with where it comes from, its licence and a posture, and
+    /// each group of alike photos (the same floor label, posture and
+    /// person) is split evenly between the halves.
+    #[test]
+    fn every_photo_of_people_is_there_with_its_source_and_licence() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/people");
+        let labels = read_labels(&root.join("labels.json")).expect("labels");
+        assert_eq!(labels.photos.len(), 102);
+        let mut per_posture = std::collections::BTreeMap::new();
+        for p in &labels.photos {
+            assert!(root.join("photos").join(&p.file).is_file(), "{}", p.file);
+            assert!(
+                p.source
+                    .as_deref()
+                    .is_some_and(|s| s.starts_with("datasets/Fall Action Dataset/")),
+                "{}",
+                p.file
+            );
+            assert!(
+                matches!(p.licence.as_deref(), Some("CC-BY-4.0" | "ODbL-1.0")),
+                "{}",
+                p.file
+            );
+            let posture = p
+                .posture
+                .unwrap_or_else(|| panic!("{}: no posture", p.file));
+            let group = format!("{:?}, {}, {}", p.floor, posture.words(), p.person);
+            let halves: &mut [usize; 2] = per_posture.entry(group).or_default();
+            halves[usize::from(p.half == Half::Reporting)] += 1;
+        }
+        for (group, [tuning, reporting]) in per_posture {
+            assert!(
+                tuning.abs_diff(reporting) <= 1,
+                "{group}: {tuning} / {reporting}"
+            );
+        }
     }
 
     #[test]

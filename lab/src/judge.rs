@@ -288,6 +288,9 @@ mod tests {
                 .collect(),
             floor,
             half: Half::Reporting,
+            posture: None,
+            source: None,
+            licence: None,
         }
     }
 

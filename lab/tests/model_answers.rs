@@ -224,6 +224,9 @@ fn labels() -> LabelledPhoto {
         }],
         floor: Some(Floor::OffFloor),
         half: Half::Reporting,
+        posture: None,
+        source: None,
+        licence: None,
     }
 }
 
