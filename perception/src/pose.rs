@@ -14,7 +14,8 @@ use image::{Rgb, RgbImage, imageops};
 use mars_core::geometry::{PixelBox, PixelPoint};
 use mars_core::perception::posture::{
     BEDS, Keypoints, PostureEstimate, SEATS, WorldJoints, child_by_head_breadth,
-    child_by_proportions, lying_on, on_floor, posture_of, sitting_on, standing_in_3d, upright,
+    child_by_proportions, low_on_the_floor, lying_on, on_floor, posture_of, sitting_on,
+    standing_in_3d, upright,
 };
 use mars_core::scene::{Category, Posture, SceneDescription};
 use mars_core::units::Confidence;
@@ -270,6 +271,7 @@ fn pose_of_landmarks(
     let world = WorldJoints {
         shoulders: [joint3(11), joint3(12)],
         hips: [joint3(23), joint3(24)],
+        knees: [joint3(25), joint3(26)],
         ankles: [joint3(27), joint3(28)],
         up,
     };
@@ -633,11 +635,23 @@ pub fn apply_poses(
                 // 3-D, surely posed: on the floor.
                 // Not where the classifier sees a sofa or bed in the quarter
                 // holding the hips: maybe on it (unknown, asked).
-                let seated = sitting_on(&p.estimate, &seats).or(on_bed).or_else(|| {
-                    on_floor(&p.estimate, &p.joints, &p.world)
-                        .filter(|_| p.score >= f64::from(SURE_POSE_SCORE))
-                        .map(|e| maybe_on_a_seat(e, soft_seats))
-                });
+                // Else, surely posed, thighs down over shins along the
+                // floor in 3-D: kneeling or on hands and knees, on the
+                // floor (unless the classifier sees a sofa or bed at the
+                // hips).
+                let sure = p.score >= f64::from(SURE_POSE_SCORE);
+                let seated = sitting_on(&p.estimate, &seats)
+                    .or(on_bed)
+                    .or_else(|| {
+                        on_floor(&p.estimate, &p.joints, &p.world)
+                            .filter(|_| sure)
+                            .map(|e| maybe_on_a_seat(e, soft_seats))
+                    })
+                    .or_else(|| {
+                        low_on_the_floor(&p.estimate, &p.world)
+                            .filter(|_| sure)
+                            .map(|e| maybe_on_a_seat(e, soft_seats))
+                    });
                 let mut reason = seated
                     .as_ref()
                     .map_or(&p.estimate.reason, |s| &s.reason)

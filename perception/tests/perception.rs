@@ -5,7 +5,9 @@
 //! unless `MARS_REQUIRE_MODELS=1` (set by the test script), which makes a
 //! missing model a failure. The labelled household photos of
 //! `../shared/data` are required whenever that folder is there; under CI
-//! every skip is a failure (`tests/support/skip.rs`).
+//! every skip is a failure (`tests/support/skip.rs`). The labelled photos
+//! of people (`tests/people`, their sources and licences in its labels)
+//! are in the repository; the tests here use its reporting half.
 
 #[path = "../../tests/support/skip.rs"]
 mod skip;
@@ -1389,4 +1391,94 @@ fn a_standing_toddler_is_seen_as_a_child_and_a_standing_woman_is_not() {
         hot.findings[0].text.contains("(person-1 is a child)"),
         "{hot:?}"
     );
+}
+
+/// The scene of a photo of the labelled people set (`tests/people`, in
+/// the repository) with the pose model on; `None` (said) when the model
+/// is not there.
+fn posed_people(name: &str) -> Option<mars_core::scene::SceneDescription> {
+    let mut p = with_pose()?;
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../tests/people/photos")
+        .join(name);
+    let bytes = std::fs::read(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    Some(p.perceive(&bytes).expect("perceive").scene)
+}
+
+/// The risks the built-in agents find in `scene` for an adult.
+fn adult_risks(scene: &mars_core::scene::SceneDescription) -> Vec<mars_core::risk::Risk> {
+    mars_core::analyze(
+        scene,
+        &mars_core::UserProfile::default(),
+        &mars_core::RobotProfile::default(),
+        mars_core::Ablation::default(),
+    )
+    .risks
+    .expect("risks")
+    .risks
+}
+
+/// People down on their knees or low on the floor, from the reporting
+/// half of the people set: an elderly man down on one knee and a hand
+/// (fall076.jpg), a person on hands and knees (fall188.jpg) and a man
+/// curled on his side with his knees bent (fall179.jpg). The photo leaves
+/// each "bent over" (a torso across an upright thigh); in 3-D the shins
+/// lie along the floor, which on one's feet they never do: on the floor,
+/// High for an adult, with the angles.
+#[test]
+fn people_on_their_knees_or_curled_on_the_floor_are_on_the_floor() {
+    use mars_core::risk::{Level, RuleId};
+    use mars_core::scene::Posture;
+    for name in ["fall076.jpg", "fall188.jpg", "fall179.jpg"] {
+        let Some(scene) = posed_people(name) else {
+            return;
+        };
+        let user = scene.user.as_ref().expect("a person");
+        assert_eq!(user.posture, Posture::OnFloor, "{name}: {:?}", scene.notes);
+        let risks = adult_risks(&scene);
+        let down = risks
+            .iter()
+            .find(|r| r.findings.iter().any(|f| f.rule == RuleId::PersonOnFloor))
+            .unwrap_or_else(|| panic!("{name}: no on-the-floor risk in {risks:?}"));
+        assert_eq!(down.level, Level::High, "{name}");
+        let text = &down.findings[0].text;
+        assert!(
+            text.contains("bent over; in 3-D the torso")
+                && text.contains("over shins across (> 45 deg), on hands and knees or lying with the knees bent, on the floor"),
+            "{name}: {text}"
+        );
+    }
+}
+
+/// Ordinary photos of the reporting half: a man standing at his door
+/// (not-fallen071.jpg) and one standing with a vacuum cleaner
+/// (not-fallen116.jpg) stand; a man on a chair at a table (rgb_1429.jpg)
+/// sits on it. None is asked about or given a risk as a person.
+#[test]
+fn people_standing_or_on_a_chair_are_neither_asked_about_nor_at_risk() {
+    use mars_core::risk::RuleId;
+    use mars_core::scene::Posture;
+    for (name, posture) in [
+        ("not-fallen071.jpg", Posture::Standing),
+        ("not-fallen116.jpg", Posture::Standing),
+        ("rgb_1429.jpg", Posture::Sitting),
+    ] {
+        let Some(scene) = posed_people(name) else {
+            return;
+        };
+        let user = scene.user.as_ref().expect("a person");
+        assert_eq!(user.posture, posture, "{name}: {:?}", scene.notes);
+        let person_rules = [
+            RuleId::PersonLying,
+            RuleId::PersonOnFloor,
+            RuleId::UnsurePerson,
+        ];
+        let risks = adult_risks(&scene);
+        assert!(
+            !risks
+                .iter()
+                .any(|r| r.findings.iter().any(|f| person_rules.contains(&f.rule))),
+            "{name}: {risks:?}"
+        );
+    }
 }

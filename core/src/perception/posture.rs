@@ -223,6 +223,8 @@ pub struct WorldJoints {
     pub shoulders: [Option<[f64; 3]>; 2],
     /// Left and right hip.
     pub hips: [Option<[f64; 3]>; 2],
+    /// Left and right knee.
+    pub knees: [Option<[f64; 3]>; 2],
     /// Left and right ankle.
     pub ankles: [Option<[f64; 3]>; 2],
     /// The photo's up in the same frame, a unit vector (zero: not known).
@@ -360,6 +362,97 @@ pub fn on_floor(
             estimate.reason, drops[0], drops[1]
         ),
         bent_legs_hips: estimate.bent_legs_hips,
+        torso_px: None,
+    })
+}
+
+/// A thigh or shin is "down" when nearer the downward vertical than the
+/// horizontal: at most this many degrees from down.
+pub const DOWN_DEG: f64 = 45.0;
+
+/// One leg seen whole in 3-D: its thigh's and shin's angles from down,
+/// degrees.
+#[derive(Debug, Clone, Copy)]
+struct Leg3d {
+    thigh: f64,
+    shin: f64,
+}
+
+fn angle3(v: [f64; 3], d: [f64; 3]) -> Option<f64> {
+    let (nv, nd) = (norm3(v), norm3(d));
+    if !(nv > 1e-6 && nd > 1e-6) {
+        return None;
+    }
+    let cos = (0..3).map(|i| v[i] * d[i]).sum::<f64>() / (nv * nd);
+    Some(cos.clamp(-1.0, 1.0).acos().to_degrees())
+}
+
+fn norm3(v: [f64; 3]) -> f64 {
+    v.iter().map(|x| x * x).sum::<f64>().sqrt()
+}
+
+impl WorldJoints {
+    /// The photo's down as a unit vector; `None` when up is not known.
+    fn down(&self) -> Option<[f64; 3]> {
+        let n = norm3(self.up);
+        (n > 0.5).then(|| self.up.map(|v| -v / n))
+    }
+
+    /// Each leg whose hip, knee and ankle are seen, measured against the
+    /// unit direction `down`.
+    fn legs(&self, down: [f64; 3]) -> Vec<Leg3d> {
+        (0..2)
+            .filter_map(|i| {
+                let (h, k, a) = (self.hips[i]?, self.knees[i]?, self.ankles[i]?);
+                let thigh = angle3([0, 1, 2].map(|j| k[j] - h[j]), down)?;
+                let shin = angle3([0, 1, 2].map(|j| a[j] - k[j]), down)?;
+                Some(Leg3d { thigh, shin })
+            })
+            .collect()
+    }
+}
+
+fn legs_words(legs: &[Leg3d]) -> String {
+    legs.iter()
+        .map(|l| format!("thigh {:.0} deg, shin {:.0} deg from down", l.thigh, l.shin))
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
+/// "On the floor", low, for a person the photo shows bent over (the torso
+/// across an upright thigh, or leaning), from the pose model's 3-D joints:
+/// the torso at least [`HORIZONTAL_DEG`] from the photo's up over shins
+/// across it (more than [`DOWN_DEG`] from down) on every leg seen whole:
+/// low on the floor, on hands and knees or lying with the knees bent.
+/// Bent over on one's feet puts the shins down. An upright torso over
+/// kneeling legs is not claimed: the knees may be on a chair, a bed or a
+/// counter as well as the floor.
+///
+/// `None` otherwise: a posture already known, the torso less than
+/// horizontal, legs not seen whole or disagreeing, or shins down.
+pub fn low_on_the_floor(
+    estimate: &PostureEstimate,
+    world: &WorldJoints,
+) -> Option<PostureEstimate> {
+    if estimate.posture != Posture::Unknown || estimate.bent_legs_hips.is_some() {
+        return None;
+    }
+    let lean = torso_from(world, world.up)?;
+    if lean < HORIZONTAL_DEG {
+        return None;
+    }
+    let legs = world.legs(world.down()?);
+    if legs.is_empty() || !legs.iter().all(|l| l.shin > DOWN_DEG) {
+        return None;
+    }
+    Some(PostureEstimate {
+        posture: Posture::OnFloor,
+        reason: format!(
+            "{}; in 3-D the torso {lean:.0} deg from vertical (>= {HORIZONTAL_DEG:.0}), {}: over shins across (> {DOWN_DEG:.0} deg), on hands and knees or lying with the knees bent, on the floor",
+            estimate.reason,
+            legs_words(&legs)
+        ),
+        bent_legs_hips: None,
         torso_px: None,
     })
 }
@@ -593,6 +686,7 @@ mod tests {
         let body = |ankle_y: f64| WorldJoints {
             shoulders: [Some([-0.15, 0.45, 0.0]), Some([0.15, 0.45, 0.0])],
             hips: [Some([-0.1, 0.0, 0.0]), Some([0.1, 0.0, 0.0])],
+            knees: [None, None],
             ankles: [Some([-0.1, ankle_y, 0.8]), Some([0.1, ankle_y, 0.8])],
             up: [0.0, 1.0, 0.0],
         };
@@ -621,6 +715,7 @@ mod tests {
         let sideways = WorldJoints {
             shoulders: b.shoulders.map(turned),
             hips: b.hips.map(turned),
+            knees: b.knees.map(turned),
             ankles: b.ankles.map(turned),
             up: [1.0, 0.0, 0.0],
         };
@@ -649,6 +744,7 @@ mod tests {
         let body = |lean: f64| WorldJoints {
             shoulders: [Some([-0.15, 0.45, lean]), Some([0.15, 0.45, lean])],
             hips: [Some([-0.1, 0.0, 0.0]), Some([0.1, 0.0, 0.0])],
+            knees: [None, None],
             ankles: [None, None],
             up: [0.0, 1.0, 0.0],
         };
@@ -679,6 +775,7 @@ mod tests {
         let torso = |dir: [f64; 3]| WorldJoints {
             shoulders: [Some([-0.15, dir[1], dir[2]]), Some([0.15, dir[1], dir[2]])],
             hips: [Some([-0.1, 0.0, 0.0]), Some([0.1, 0.0, 0.0])],
+            knees: [None, None],
             ankles: [None, None],
             up: [0.0, -1.0, 0.0],
         };
@@ -703,6 +800,70 @@ mod tests {
         let lying = posture_of(&lying_figure());
         let e = standing_in_3d(lying, &torso([0.0, -0.5 * c70, -0.5 * s70]));
         assert_eq!(e.posture, Posture::Lying);
+    }
+
+    #[test]
+    fn bent_over_the_shins_along_the_floor_is_on_the_floor() {
+        let bent = |reason: &str| PostureEstimate {
+            posture: Posture::Unknown,
+            reason: reason.into(),
+            bent_legs_hips: None,
+            torso_px: None,
+        };
+        // Metres, y up; the hips 0.45 m above the floor.
+        let both = |p: [f64; 3]| [Some([-0.1, p[1], p[2]]), Some([0.1, p[1], p[2]])];
+        let body = |shoulders: [f64; 3], knees: [f64; 3], ankles: [f64; 3]| WorldJoints {
+            shoulders: both(shoulders),
+            hips: both([0.0, 0.45, 0.0]),
+            knees: both(knees),
+            ankles: both(ankles),
+            up: [0.0, 1.0, 0.0],
+        };
+        let forward = [0.0, 0.45, 0.45];
+        // On hands and knees: the torso horizontal, the thighs down, the
+        // shins back along the floor.
+        let fours = body(forward, [0.0, 0.0, 0.05], [0.0, 0.0, -0.4]);
+        let f = low_on_the_floor(&bent("bent over"), &fours).expect("on all fours");
+        assert_eq!(f.posture, Posture::OnFloor);
+        assert_eq!(
+            f.reason,
+            "bent over; in 3-D the torso 90 deg from vertical (>= 60), thigh 6 deg, shin 90 deg from down; thigh 6 deg, shin 90 deg from down: over shins across (> 45 deg), on hands and knees or lying with the knees bent, on the floor"
+        );
+        // Curled on one's side: thighs and shins across.
+        let curled = body(forward, [0.0, 0.45, 0.45], [0.0, 0.3, 0.0]);
+        assert!(low_on_the_floor(&bent("bent over"), &curled).is_some());
+        // Bent over on one's feet: shins down.
+        let feet = body(forward, [0.0, 0.0, 0.0], [0.0, -0.45, 0.0]);
+        assert!(low_on_the_floor(&bent("bent over"), &feet).is_none());
+        // Kneeling up (the torso upright), perhaps on a chair or counter:
+        // not claimed, in 3-D or by the photo's bent legs.
+        let kneeling = body([0.0, 0.9, 0.0], [0.0, 0.0, 0.05], [0.0, 0.0, -0.4]);
+        assert!(low_on_the_floor(&bent("upright"), &kneeling).is_none());
+        let hips = PixelPoint::try_from([100.0, 200.0]).ok();
+        let photo_upright = PostureEstimate {
+            bent_legs_hips: hips,
+            ..bent("torso upright")
+        };
+        assert!(low_on_the_floor(&photo_upright, &fours).is_none());
+        // One leg's shin down and one across disagree; legs not seen
+        // whole, no up to measure from, or a posture already known: nothing.
+        let mixed = WorldJoints {
+            ankles: [Some([-0.1, 0.0, -0.4]), Some([0.1, -0.45, 0.05])],
+            ..fours
+        };
+        assert!(low_on_the_floor(&bent("bent over"), &mixed).is_none());
+        let no_knees = WorldJoints {
+            knees: [None, None],
+            ..fours
+        };
+        assert!(low_on_the_floor(&bent("bent over"), &no_knees).is_none());
+        let no_up = WorldJoints {
+            up: [0.0; 3],
+            ..fours
+        };
+        assert!(low_on_the_floor(&bent("bent over"), &no_up).is_none());
+        let lying = posture_of(&lying_figure());
+        assert!(low_on_the_floor(&lying, &fours).is_none());
     }
 
     #[test]
