@@ -14,8 +14,8 @@ use image::{Rgb, RgbImage, imageops};
 use mars_core::geometry::{PixelBox, PixelPoint};
 use mars_core::perception::posture::{
     BEDS, Keypoints, PostureEstimate, SEATS, WorldJoints, child_by_head_breadth,
-    child_by_proportions, low_on_the_floor, lying_on, on_floor, posture_of, sitting_on,
-    standing_in_3d, upright,
+    child_by_proportions, low_on_the_floor, lying_on, on_a_hidden_seat, on_floor, posture_of,
+    sitting_on, standing_in_3d, upright,
 };
 use mars_core::scene::{Category, Posture, SceneDescription};
 use mars_core::units::Confidence;
@@ -45,6 +45,10 @@ pub const SURE_PERSON: f64 = 0.6;
 /// A seat counts under a person's hips from this detector confidence up
 /// ("sitting" rules out a fall, so the seat must be surely seen).
 pub const MIN_SEAT_CONFIDENCE: f64 = 0.5;
+/// A seat seen less surely, from this confidence up, counts only with the
+/// feet a seat's height below the hips in 3-D ([`on_a_hidden_seat`]): a
+/// person sitting on a chair hides most of it.
+pub const MIN_HIDDEN_SEAT_CONFIDENCE: f64 = 0.3;
 /// People whose posture is estimated, the largest boxes first.
 pub const MAX_PEOPLE: usize = 4;
 const INPUT_PX: u32 = 256;
@@ -574,24 +578,30 @@ pub fn apply_poses(
         .collect();
     people.sort_by(|a, b| b.0.total_cmp(&a.0));
     let user = scene.user.as_ref().and_then(|u| u.object.clone());
-    let seat_objects: Vec<(String, String, PixelBox)> = scene
+    let seat_objects: Vec<(String, String, PixelBox, bool)> = scene
         .objects
         .iter()
         .filter(|o| SEATS.contains(&o.label.to_ascii_lowercase().as_str()))
-        .filter(|o| o.confidence.get() >= MIN_SEAT_CONFIDENCE)
+        .filter(|o| o.confidence.get() >= MIN_HIDDEN_SEAT_CONFIDENCE)
         .filter_map(|o| {
-            o.box_px
-                .map(|b| (o.id.to_string(), o.label.to_ascii_lowercase(), b))
+            o.box_px.map(|b| {
+                let sure = o.confidence.get() >= MIN_SEAT_CONFIDENCE;
+                (o.id.to_string(), o.label.to_ascii_lowercase(), b, sure)
+            })
         })
         .collect();
-    let seats: Vec<(&str, PixelBox)> = seat_objects
-        .iter()
-        .map(|(i, _, b)| (i.as_str(), *b))
-        .collect();
+    let seats_where = |sure: bool| -> Vec<(&str, PixelBox)> {
+        seat_objects
+            .iter()
+            .filter(|(.., s)| *s == sure)
+            .map(|(i, _, b, _)| (i.as_str(), *b))
+            .collect()
+    };
+    let (seats, hidden_seats) = (seats_where(true), seats_where(false));
     let beds: Vec<(&str, PixelBox)> = seat_objects
         .iter()
-        .filter(|(_, label, _)| BEDS.contains(&label.as_str()))
-        .map(|(i, _, b)| (i.as_str(), *b))
+        .filter(|(_, label, _, sure)| *sure && BEDS.contains(&label.as_str()))
+        .map(|(i, _, b, _)| (i.as_str(), *b))
         .collect();
     // What says a small child lives here: a cot, cradle or bassinet the
     // classifier saw, or a teddy bear a detector saw.
@@ -640,7 +650,14 @@ pub fn apply_poses(
                 // floor (unless the classifier sees a sofa or bed at the
                 // hips).
                 let sure = p.score >= f64::from(SURE_POSE_SCORE);
+                // Bent legs over a seat seen unsurely, surely posed, the
+                // feet a seat's height below the hips in 3-D: sitting on it.
                 let seated = sitting_on(&p.estimate, &seats)
+                    .or_else(|| {
+                        sitting_on(&p.estimate, &hidden_seats)
+                            .filter(|_| sure)
+                            .and_then(|s| on_a_hidden_seat(s, &p.world))
+                    })
                     .or(on_bed)
                     .or_else(|| {
                         on_floor(&p.estimate, &p.joints, &p.world)

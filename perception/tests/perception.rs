@@ -1453,7 +1453,9 @@ fn people_on_their_knees_or_curled_on_the_floor_are_on_the_floor() {
 /// Ordinary photos of the reporting half: a man standing at his door
 /// (not-fallen071.jpg) and one standing with a vacuum cleaner
 /// (not-fallen116.jpg) stand; a man on a chair at a table (rgb_1429.jpg)
-/// sits on it. None is asked about or given a risk as a person.
+/// sits on it, and so does one on a chair he hides, seen at under 0.5,
+/// with his feet a seat's height below his hips in 3-D (rgb_0471.jpg).
+/// None is asked about or given a risk as a person.
 #[test]
 fn people_standing_or_on_a_chair_are_neither_asked_about_nor_at_risk() {
     use mars_core::risk::RuleId;
@@ -1462,6 +1464,7 @@ fn people_standing_or_on_a_chair_are_neither_asked_about_nor_at_risk() {
         ("not-fallen071.jpg", Posture::Standing),
         ("not-fallen116.jpg", Posture::Standing),
         ("rgb_1429.jpg", Posture::Sitting),
+        ("rgb_0471.jpg", Posture::Sitting),
     ] {
         let Some(scene) = posed_people(name) else {
             return;
@@ -1481,4 +1484,14 @@ fn people_standing_or_on_a_chair_are_neither_asked_about_nor_at_risk() {
             "{name}: {risks:?}"
         );
     }
+    let Some(scene) = posed_people("rgb_0471.jpg") else {
+        return;
+    };
+    let basis = first_person(&scene).attributes.posture_basis.clone();
+    assert!(
+        basis.as_deref().is_some_and(
+            |b| b.contains("seen unsurely (a person sitting hides it); in 3-D the ankles are")
+        ),
+        "{basis:?}"
+    );
 }

@@ -343,12 +343,7 @@ pub fn on_floor(
     if raised(k.ankles[0]) || raised(k.ankles[1]) {
         return None;
     }
-    let (h, up, torso) = world.torso()?;
-    // How far below the hips each ankle is along the torso, in torso lengths.
-    let drop = |a: [f64; 3]| -> f64 {
-        (0..3).map(|i| (h[i] - a[i]) * up[i]).sum::<f64>() / (torso * torso)
-    };
-    let drops = [drop(world.ankles[0]?), drop(world.ankles[1]?)];
+    let drops = world.ankle_drops()?;
     if drops
         .iter()
         .any(|d| !d.is_finite() || *d > FLOOR_DROP_TORSO)
@@ -392,6 +387,16 @@ fn norm3(v: [f64; 3]) -> f64 {
 }
 
 impl WorldJoints {
+    /// How far below the hips each ankle is along the torso, in torso
+    /// lengths; `None` when a shoulder, hip or ankle is not seen.
+    fn ankle_drops(&self) -> Option<[f64; 2]> {
+        let (h, up, torso) = self.torso()?;
+        let drop = |a: [f64; 3]| -> f64 {
+            (0..3).map(|i| (h[i] - a[i]) * up[i]).sum::<f64>() / (torso * torso)
+        };
+        Some([drop(self.ankles[0]?), drop(self.ankles[1]?)])
+    }
+
     /// The photo's down as a unit vector; `None` when up is not known.
     fn down(&self) -> Option<[f64; 3]> {
         let n = norm3(self.up);
@@ -419,14 +424,15 @@ fn legs_words(legs: &[Leg3d]) -> String {
         .join("; ")
 }
 
-/// "On the floor", low, for a person the photo shows bent over (the torso
-/// across an upright thigh, or leaning), from the pose model's 3-D joints:
-/// the torso at least [`HORIZONTAL_DEG`] from the photo's up over shins
+/// "On the floor", low, for a person whose posture the photo left unknown
+/// (bent over, leaning, or upright over bent legs), from the pose model's
+/// 3-D joints: the torso at least [`HORIZONTAL_DEG`] from the photo's up
+/// (upright in the photo, it lies along the line of sight) over shins
 /// across it (more than [`DOWN_DEG`] from down) on every leg seen whole:
-/// low on the floor, on hands and knees or lying with the knees bent.
-/// Bent over on one's feet puts the shins down. An upright torso over
-/// kneeling legs is not claimed: the knees may be on a chair, a bed or a
-/// counter as well as the floor.
+/// on hands and knees or lying with the knees bent. Bent over on one's
+/// feet puts the shins down. An upright torso over kneeling legs is not
+/// claimed: the knees may be on a chair, a bed or a counter as well as the
+/// floor.
 ///
 /// `None` otherwise: a posture already known, the torso less than
 /// horizontal, legs not seen whole or disagreeing, or shins down.
@@ -434,7 +440,7 @@ pub fn low_on_the_floor(
     estimate: &PostureEstimate,
     world: &WorldJoints,
 ) -> Option<PostureEstimate> {
-    if estimate.posture != Posture::Unknown || estimate.bent_legs_hips.is_some() {
+    if estimate.posture != Posture::Unknown {
         return None;
     }
     let lean = torso_from(world, world.up)?;
@@ -454,6 +460,37 @@ pub fn low_on_the_floor(
         ),
         bent_legs_hips: None,
         torso_px: None,
+    })
+}
+
+/// A seat holds the hips a seat's height above the feet: both ankles at
+/// least this many torso lengths below the hips, along the torso. The
+/// lowest seat (0.40 m) against an adult's 0.45 m torso is 0.9; a third is
+/// left for the model's depth error. Above [`FLOOR_DROP_TORSO`], so that
+/// feet at the hips' height never count as a seat's.
+pub const SEAT_DROP_TORSO: f64 = 0.6;
+
+/// "Sitting" on a seat the detector was unsure of: `seated` is
+/// [`sitting_on`]'s answer for such a seat (a person sitting on a chair
+/// hides most of it, so it is seen less surely than a free one), kept only
+/// when the pose model's 3-D joints put both ankles at least
+/// [`SEAT_DROP_TORSO`] torso lengths below the hips: the feet a seat's
+/// height down, as two signals agree. `None` otherwise (a person on the
+/// floor in front of a chair has the feet at the hips' height).
+pub fn on_a_hidden_seat(seated: PostureEstimate, world: &WorldJoints) -> Option<PostureEstimate> {
+    if seated.posture != Posture::Sitting {
+        return None;
+    }
+    let drops = world.ankle_drops()?;
+    if !drops.iter().all(|d| d.is_finite() && *d >= SEAT_DROP_TORSO) {
+        return None;
+    }
+    Some(PostureEstimate {
+        reason: format!(
+            "{}, seen unsurely (a person sitting hides it); in 3-D the ankles are {:.2} and {:.2} torso lengths below the hips (>= {SEAT_DROP_TORSO:.1}: a seat's height): on it",
+            seated.reason, drops[0], drops[1]
+        ),
+        ..seated
     })
 }
 
@@ -803,6 +840,39 @@ mod tests {
     }
 
     #[test]
+    fn a_seat_seen_unsurely_holds_a_person_whose_feet_are_a_seat_s_height_down() {
+        let (_, e) = bent_figure();
+        let chair = PixelBox::new(40.0, 100.0, 260.0, 300.0).expect("box");
+        let seated = sitting_on(&e, &[("chair-1", chair)]).expect("hips on the chair");
+        // Shoulders 0.45 m above the hips, the feet `ankle_y` m.
+        let body = |ankle_y: f64| WorldJoints {
+            shoulders: [Some([-0.15, 0.45, 0.0]), Some([0.15, 0.45, 0.0])],
+            hips: [Some([-0.1, 0.0, 0.0]), Some([0.1, 0.0, 0.0])],
+            knees: [None, None],
+            ankles: [Some([-0.1, ankle_y, 0.4]), Some([0.1, ankle_y, 0.4])],
+            up: [0.0, 1.0, 0.0],
+        };
+        let on = on_a_hidden_seat(seated.clone(), &body(-0.40)).expect("on it");
+        assert_eq!(on.posture, Posture::Sitting);
+        assert!(
+            on.reason.ends_with("the hips on chair-1 (above the lowest 25% of its box), seen unsurely (a person sitting hides it); in 3-D the ankles are 0.89 and 0.89 torso lengths below the hips (>= 0.6: a seat's height): on it"),
+            "{}",
+            on.reason
+        );
+        // The feet at the hips' height (on the floor in front of it), or
+        // just short of a seat's height: not on it.
+        assert!(on_a_hidden_seat(seated.clone(), &body(-0.09)).is_none());
+        assert!(on_a_hidden_seat(seated.clone(), &body(-0.26)).is_none());
+        let no_ankles = WorldJoints {
+            ankles: [None, None],
+            ..body(-0.40)
+        };
+        assert!(on_a_hidden_seat(seated, &no_ankles).is_none());
+        // Only a sitting answer is confirmed.
+        assert!(on_a_hidden_seat(e, &body(-0.40)).is_none());
+    }
+
+    #[test]
     fn bent_over_the_shins_along_the_floor_is_on_the_floor() {
         let bent = |reason: &str| PostureEstimate {
             posture: Posture::Unknown,
@@ -835,16 +905,16 @@ mod tests {
         // Bent over on one's feet: shins down.
         let feet = body(forward, [0.0, 0.0, 0.0], [0.0, -0.45, 0.0]);
         assert!(low_on_the_floor(&bent("bent over"), &feet).is_none());
-        // Kneeling up (the torso upright), perhaps on a chair or counter:
-        // not claimed, in 3-D or by the photo's bent legs.
+        // Kneeling up (the torso upright in 3-D), perhaps on a chair or
+        // counter: not claimed. Upright only in the photo (bent legs
+        // there), horizontal in 3-D: lying along the line of sight.
         let kneeling = body([0.0, 0.9, 0.0], [0.0, 0.0, 0.05], [0.0, 0.0, -0.4]);
-        assert!(low_on_the_floor(&bent("upright"), &kneeling).is_none());
-        let hips = PixelPoint::try_from([100.0, 200.0]).ok();
         let photo_upright = PostureEstimate {
-            bent_legs_hips: hips,
+            bent_legs_hips: PixelPoint::try_from([100.0, 200.0]).ok(),
             ..bent("torso upright")
         };
-        assert!(low_on_the_floor(&photo_upright, &fours).is_none());
+        assert!(low_on_the_floor(&photo_upright, &kneeling).is_none());
+        assert!(low_on_the_floor(&photo_upright, &fours).is_some());
         // One leg's shin down and one across disagree; legs not seen
         // whole, no up to measure from, or a posture already known: nothing.
         let mixed = WorldJoints {
