@@ -1,14 +1,16 @@
 //! A regression floor under `mars-lab eval-perception`: the default signals on
-//! the labelled shared photos (household, robot frames), both halves. No
-//! labelled hazard is said clear, no ordinary photo gets a High risk, and
-//! High found, and High found or handed to a person, are no lower than the
-//! figures in docs/perception.md. The labels' counts are held too, so a
-//! change of labels is a change of this floor, made on purpose.
+//! the labelled shared photos (household, robot frames) and the photos of
+//! people in the repository, both halves. No labelled hazard is said clear,
+//! no more ordinary photos get a High risk than the figures in
+//! docs/perception.md (none on the shared sets), and High found, and High
+//! found or handed to a person, are no lower. The labels' counts are held
+//! too, so a change of labels is a change of this floor, made on purpose.
 
 use mars_lab::eval::{Figures, Half, figures_per_half, found_all, read_labels};
 
 /// One half's floor: photos, labelled High, at least found High, at least
-/// found High or handed to a person, ordinary photos.
+/// found High or handed to a person, ordinary photos, and at most this
+/// many of them given a High risk.
 struct Floor {
     half: Half,
     photos: usize,
@@ -16,6 +18,7 @@ struct Floor {
     found: usize,
     found_or_handed: usize,
     ordinary: usize,
+    ordinary_high: usize,
 }
 
 const HOUSEHOLD: [Floor; 2] = [
@@ -26,6 +29,7 @@ const HOUSEHOLD: [Floor; 2] = [
         found: 8,
         found_or_handed: 16,
         ordinary: 13,
+        ordinary_high: 0,
     },
     Floor {
         half: Half::Reporting,
@@ -34,6 +38,7 @@ const HOUSEHOLD: [Floor; 2] = [
         found: 7,
         found_or_handed: 19,
         ordinary: 14,
+        ordinary_high: 0,
     },
 ];
 
@@ -45,6 +50,7 @@ const ROBOT_FRAMES: [Floor; 2] = [
         found: 0,
         found_or_handed: 0,
         ordinary: 9,
+        ordinary_high: 0,
     },
     Floor {
         half: Half::Reporting,
@@ -53,6 +59,31 @@ const ROBOT_FRAMES: [Floor; 2] = [
         found: 0,
         found_or_handed: 1,
         ordinary: 8,
+        ordinary_high: 0,
+    },
+];
+
+/// One High on an ordinary photo in each half: a woman standing in a
+/// tilted black-and-white photo, posed lying (tuning), and a man with his
+/// feet up on a sofa the detector missed, said on the floor (reporting).
+const PEOPLE: [Floor; 2] = [
+    Floor {
+        half: Half::Tuning,
+        photos: 54,
+        high: 33,
+        found: 22,
+        found_or_handed: 33,
+        ordinary: 22,
+        ordinary_high: 1,
+    },
+    Floor {
+        half: Half::Reporting,
+        photos: 48,
+        high: 28,
+        found: 15,
+        found_or_handed: 28,
+        ordinary: 21,
+        ordinary_high: 1,
     },
 ];
 
@@ -76,10 +107,10 @@ fn below(set: &str, floor: &Floor, got: &Figures) -> Vec<String> {
         format!("{} labelled hazards said clear", got.said_clear),
     );
     check(
-        got.ordinary_high == 0,
+        got.ordinary_high <= floor.ordinary_high,
         format!(
-            "a High risk on {} of {} ordinary photos",
-            got.ordinary_high, got.ordinary
+            "a High risk on {} of {} ordinary photos, above {}",
+            got.ordinary_high, got.ordinary, floor.ordinary_high
         ),
     );
     check(
@@ -101,6 +132,25 @@ fn below(set: &str, floor: &Floor, got: &Figures) -> Vec<String> {
     out
 }
 
+/// The reasons the photos of `labels` in `photos` are below `floors`.
+fn hold(
+    analyzer: &mars_server::analyzer::Analyzer,
+    set: &str,
+    labels: &std::path::Path,
+    photos: &std::path::Path,
+    floors: &[Floor; 2],
+) -> Vec<String> {
+    let labels = read_labels(labels).expect("labels");
+    let all = found_all(analyzer, &labels, photos).expect("every photo analysed");
+    let mut out = Vec::new();
+    for ((half, got), floor) in figures_per_half(&all).iter().zip(floors) {
+        assert_eq!(*half, floor.half);
+        eprintln!("{set}, {half:?} half: {got:?}");
+        out.extend(below(set, floor, got));
+    }
+    out
+}
+
 #[test]
 fn the_default_signals_hold_the_floor_on_both_halves_of_the_labelled_photos() {
     let Some(analyzer) = crate::caregiver_api::shared_perception() else {
@@ -117,16 +167,17 @@ fn the_default_signals_hold_the_floor_on_both_halves_of_the_labelled_photos() {
         ),
     ] {
         let Some(photos) = crate::skip::shared_set(set) else {
-            return;
+            continue;
         };
-        let labels = read_labels(&root.join(labels)).expect("labels");
-        let all = found_all(&analyzer, &labels, &photos).expect("every photo analysed");
-        for ((half, got), floor) in figures_per_half(&all).iter().zip(floors) {
-            assert_eq!(*half, floor.half);
-            eprintln!("{set}, {half:?} half: {got:?}");
-            failures.extend(below(set, floor, got));
-        }
+        failures.extend(hold(&analyzer, set, &root.join(labels), &photos, floors));
     }
+    failures.extend(hold(
+        &analyzer,
+        "people",
+        &root.join("tests/people/labels.json"),
+        &root.join("tests/people/photos"),
+        &PEOPLE,
+    ));
     assert!(failures.is_empty(), "{failures:#?}");
 }
 
@@ -154,7 +205,10 @@ fn each_figure_below_the_floor_is_named() {
     let why = below("household", floor, &worse);
     assert_eq!(why.len(), 4, "{why:#?}");
     assert!(why[0].contains("1 labelled hazards said clear"), "{why:?}");
-    assert!(why[1].contains("High risk on 1 of 14"), "{why:?}");
+    assert!(
+        why[1].contains("High risk on 1 of 14 ordinary photos, above 0"),
+        "{why:?}"
+    );
     assert!(why[2].contains("High found on 6 of 19, below 7"), "{why:?}");
     assert!(
         why[3].contains("found or handed on 18 of 19, below 19"),
