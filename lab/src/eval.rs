@@ -331,7 +331,7 @@ fn people_counts(found: &[&Found]) -> [usize; 5] {
 }
 
 /// The rows of `rows` whose photo `keep` picks.
-fn where_<'a>(
+fn found_where<'a>(
     rows: &'a [(&LabelledPhoto, Found)],
     keep: impl Fn(&LabelledPhoto) -> bool,
 ) -> Vec<&'a Found> {
@@ -345,7 +345,7 @@ fn where_<'a>(
 fn floor_table(rows: &[(&LabelledPhoto, Found)]) -> Vec<(Floor, [usize; 5])> {
     Floor::ALL
         .iter()
-        .map(|&l| (l, people_counts(&where_(rows, |p| p.floor == Some(l)))))
+        .map(|&l| (l, people_counts(&found_where(rows, |p| p.floor == Some(l)))))
         .collect()
 }
 
@@ -353,7 +353,12 @@ fn floor_table(rows: &[(&LabelledPhoto, Found)]) -> Vec<(Floor, [usize; 5])> {
 fn posture_table(rows: &[(&LabelledPhoto, Found)]) -> Vec<(HandPosture, [usize; 5])> {
     HandPosture::ALL
         .iter()
-        .map(|&l| (l, people_counts(&where_(rows, |p| p.posture == Some(l)))))
+        .map(|&l| {
+            (
+                l,
+                people_counts(&found_where(rows, |p| p.posture == Some(l))),
+            )
+        })
         .collect()
 }
 

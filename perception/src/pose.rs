@@ -637,21 +637,19 @@ pub fn apply_poses(
                 // is asked to look.
                 // Lying with the torso on a bed or sofa the detector surely
                 // saw is lying on it, not on the floor: resting.
+                let sure = p.score >= f64::from(SURE_POSE_SCORE);
                 let on_bed = lying_on(&p.estimate, &beds);
                 let looks_lying = p.estimate.posture == Posture::Lying && on_bed.is_none();
-                let sure_lying = looks_lying && p.score >= f64::from(SURE_POSE_SCORE);
-                // Bent legs over a seat the detector surely saw: sitting on it.
+                let sure_lying = looks_lying && sure;
+                // Bent legs over a seat the detector surely saw: sitting on
+                // it; over one seen unsurely, surely posed, the feet a
+                // seat's height below the hips in 3-D: sitting on it too.
                 // Bent legs on no seat, the feet at the hips' height in
-                // 3-D, surely posed: on the floor.
-                // Not where the classifier sees a sofa or bed in the quarter
-                // holding the hips: maybe on it (unknown, asked).
-                // Else, surely posed, thighs down over shins along the
-                // floor in 3-D: kneeling or on hands and knees, on the
-                // floor (unless the classifier sees a sofa or bed at the
-                // hips).
-                let sure = p.score >= f64::from(SURE_POSE_SCORE);
-                // Bent legs over a seat seen unsurely, surely posed, the
-                // feet a seat's height below the hips in 3-D: sitting on it.
+                // 3-D, surely posed: on the floor. Else, surely posed, the
+                // 3-D torso horizontal over shins along the floor: low on
+                // the floor (on hands and knees, or curled). Neither where
+                // the classifier sees a sofa or bed in the quarter holding
+                // the hips: maybe on it (unknown, asked).
                 let seated = sitting_on(&p.estimate, &seats)
                     .or_else(|| {
                         sitting_on(&p.estimate, &hidden_seats)
@@ -687,7 +685,7 @@ pub fn apply_poses(
                 // or the floor, not lying.
                 if posture == Posture::Unknown
                     && !looks_lying
-                    && p.score >= f64::from(SURE_POSE_SCORE)
+                    && sure
                     && let Some(u) = upright(seated.as_ref().unwrap_or(&p.estimate), &p.world)
                 {
                     posture = u.posture;
@@ -716,7 +714,7 @@ pub fn apply_poses(
                     // posed: a second model saw the person the detector
                     // was unsure of.
                     let seen = scene.objects[i].confidence.get();
-                    if p.score >= f64::from(SURE_POSE_SCORE)
+                    if sure
                         && seen < SURE_PERSON
                         && let Ok(c) = Confidence::new(SURE_PERSON)
                     {
@@ -736,7 +734,6 @@ pub fn apply_poses(
                 };
                 let mut child = String::new();
                 if let Some((is_child, why)) = verdict {
-                    let sure = p.score >= f64::from(SURE_POSE_SCORE);
                     if *is_child && sure {
                         scene.objects[i].attributes.child = true;
                         child = format!("; a child: {why}");

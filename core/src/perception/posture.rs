@@ -298,13 +298,12 @@ impl WorldJoints {
 /// The angle between the 3-D torso (hips to shoulders) and `dir`, degrees;
 /// `None` when a shoulder or hip is not seen or `dir` is not a direction.
 fn torso_from(world: &WorldJoints, dir: [f64; 3]) -> Option<f64> {
-    let (_, t, len) = world.torso()?;
-    let nd = dir.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let (_, t, _) = world.torso()?;
+    let nd = norm3(dir);
     if nd.is_nan() || nd <= 0.5 {
         return None;
     }
-    let cos = (0..3).map(|i| t[i] * dir[i]).sum::<f64>() / (len * nd);
-    Some(cos.clamp(-1.0, 1.0).acos().to_degrees())
+    angle3(t, dir)
 }
 
 /// Sitting on the floor puts the feet at the hips' height; a seat puts
@@ -373,6 +372,7 @@ struct Leg3d {
     shin: f64,
 }
 
+/// The angle between `v` and `d`, degrees; `None` when either has no length.
 fn angle3(v: [f64; 3], d: [f64; 3]) -> Option<f64> {
     let (nv, nd) = (norm3(v), norm3(d));
     if !(nv > 1e-6 && nd > 1e-6) {
