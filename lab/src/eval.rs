@@ -375,7 +375,7 @@ fn children_line(rows: &[(&LabelledPhoto, Found)]) -> String {
     };
     let ((c, cn), (a, an)) = (count(true), count(false));
     format!(
-        "A child seen (a standing body's proportions, or the head's breadth against the shoulders): on {c} of {cn} photos with people whose assisted person is a child, on {a} of {an} whose assisted person is an adult"
+        "A child seen (the face read, a standing body's proportions, or the head's breadth against the shoulders): on {c} of {cn} photos with people whose assisted person is a child, on {a} of {an} whose assisted person is an adult"
     )
 }
 
@@ -559,7 +559,7 @@ pub fn run(a: &EvalArgs, out: &mut dyn Write) -> anyhow::Result<()> {
         }
         let mut p = s.load()?;
         if (classifier && !p.has_classifier())
-            || (pose && !p.has_pose())
+            || (pose && !(p.has_pose() && p.has_face_age()))
             || (open_images && !p.has_open_images())
         {
             writeln!(

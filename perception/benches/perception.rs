@@ -126,6 +126,16 @@ fn bench(c: &mut Criterion) {
         g.bench_function("pose_one_person", |b| {
             b.iter(|| pose.estimate(black_box(&image), person.box_px))
         });
+        // That person's face read for an age: one run a surely posed person.
+        if let (Ok(mut faces), Ok(Some(posed))) = (
+            mars_perception::face_age::FaceAgeModel::load(&dir),
+            pose.estimate(&image, person.box_px),
+        ) && matches!(faces.age(&image, &posed.face), Ok(Some(_)))
+        {
+            g.bench_function("face_age_one_person", |b| {
+                b.iter(|| faces.age(black_box(&image), &posed.face))
+            });
+        }
     }
     g.finish();
     phone_photo(c, &mut perception);

@@ -4,8 +4,10 @@
 
 pub mod camera_input;
 pub mod classifier;
+pub mod crop;
 pub mod depth_input;
 pub mod encoder;
+pub mod face_age;
 pub mod fall;
 pub mod image_input;
 pub mod models;
@@ -56,6 +58,7 @@ pub struct Perception {
     detector: Detector,
     classifier: Option<classifier::Classifier>,
     pose: Option<pose::PoseEstimator>,
+    face_age: Option<face_age::FaceAgeModel>,
     person_detector: Option<person_detector::PersonDetector>,
     open_images: Option<open_images::OpenImagesDetector>,
     fall: Option<fall::FallDetector>,
@@ -88,6 +91,10 @@ impl Perception {
             pose::PoseEstimator::load(dir),
             "no pose model, postures stay unknown",
         )?;
+        let face_age = optional(
+            face_age::FaceAgeModel::load(dir),
+            "children are told only by their proportions, not their faces",
+        )?;
         let person_detector = optional(
             person_detector::PersonDetector::load(dir),
             "people the object detector misses (lying, upside down) are not looked for",
@@ -100,6 +107,7 @@ impl Perception {
             detector: Detector::load(dir)?,
             classifier,
             pose,
+            face_age,
             person_detector,
             open_images,
             fall: None,
@@ -160,6 +168,12 @@ impl Perception {
         self
     }
 
+    /// Without the face age model (to measure what it adds).
+    pub fn without_face_age(mut self) -> Self {
+        self.face_age = None;
+        self
+    }
+
     /// Without the pose model (to measure what it adds).
     pub fn without_pose(mut self) -> Self {
         self.pose = None;
@@ -175,6 +189,12 @@ impl Perception {
     /// Whether the pose model is loaded.
     pub fn has_pose(&self) -> bool {
         self.pose.is_some()
+    }
+
+    /// Whether the face age model is loaded (it reads the faces of surely
+    /// posed people; it needs the pose model too).
+    pub fn has_face_age(&self) -> bool {
+        self.face_age.is_some()
     }
 
     /// The optional default models in use, with their licences, or what to
@@ -214,7 +234,16 @@ impl Perception {
                 models::SETUP_COMMAND
             )
         };
-        format!("{classifier}, {pose}, {open_images}")
+        let face_age = if self.has_face_age() {
+            format!("face age model on ({})", face_age::LICENCE)
+        } else {
+            format!(
+                "no face age model ({} is missing: run {})",
+                face_age::MODEL,
+                models::SETUP_COMMAND
+            )
+        };
+        format!("{classifier}, {pose}, {face_age}, {open_images}")
     }
 
     /// Whether the household-hazard classifier is loaded.
@@ -263,7 +292,7 @@ impl Perception {
     ) -> Result<Perceived, PerceptionError> {
         let mut detections = self.detector.detect(image)?;
         // People the detector missed (lying, upside down), confirmed by the pose model.
-        let missed = match (self.person_detector.as_mut(), self.pose.as_mut()) {
+        let people_found = match (self.person_detector.as_mut(), self.pose.as_mut()) {
             (Some(finder), Some(p)) => {
                 let found = finder.detect(image)?;
                 let people: Vec<mars_core::geometry::PixelBox> = detections
@@ -271,11 +300,11 @@ impl Perception {
                     .filter(|d| d.label == "person")
                     .map(|d| d.box_px)
                     .collect();
-                pose::missed_people(image, &people, &found, p)?
+                pose::missed_people(image, &people, found, p)?
             }
-            _ => Vec::new(),
+            _ => pose::PeopleFound::default(),
         };
-        for m in &missed {
+        for m in &people_found.missed {
             if let Ok(confidence) = mars_core::units::Confidence::new(f64::from(m.found.score)) {
                 detections.push(Detection {
                     label: "person".into(),
@@ -304,7 +333,7 @@ impl Perception {
                 open_images::NAME,
             );
         }
-        pose::note_missed_people(&mut out.scene, &missed, self.detector.name());
+        pose::note_missed_people(&mut out.scene, &people_found.missed, self.detector.name());
         let mut seats = Vec::new();
         if let Some(c) = self.classifier.as_mut() {
             let (hits, seen) = c.classify_with_seats(image)?;
@@ -329,8 +358,15 @@ impl Perception {
             );
         }
         if let Some(p) = self.pose.as_mut() {
-            pose::apply_poses(&mut out.scene, image, p, &missed, &seats)?;
-            let name = if self.person_detector.is_some() {
+            pose::apply_poses(
+                &mut out.scene,
+                image,
+                p,
+                &people_found,
+                &seats,
+                self.face_age.as_mut(),
+            )?;
+            let mut name = if self.person_detector.is_some() {
                 format!(
                     "{} and {} on each person",
                     person_detector::NAME,
@@ -339,6 +375,9 @@ impl Perception {
             } else {
                 format!("{} on each person box", pose::NAME)
             };
+            if self.face_age.is_some() {
+                name.push_str(&format!(", {} on each surely posed face", face_age::NAME));
+            }
             add_signal(&mut out.scene, SignalKind::Pose, &name);
         }
         if let Some(e) = self.encoder.as_mut() {

@@ -109,6 +109,12 @@ pub const MODEL_FILES: &[ModelFile] = &[
         fall_detector: false,
     },
     ModelFile {
+        path: "face/faceres.onnx",
+        sha256: "519eb59898f5dddee063e2557af63a1b7de5e22ed68426d83546883266027707",
+        what: "face age model (HSE FaceRes)",
+        fall_detector: false,
+    },
+    ModelFile {
         path: "fall/best_fp16.onnx",
         sha256: "eee43d6844141b8f3b9cea25dbb4faa9f6bfde117d49329a3be43cbfd42c2ac7",
         what: "fall detector (YOLOv8, AGPL-3.0)",

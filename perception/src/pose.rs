@@ -9,13 +9,15 @@
 
 use super::models::{ModelError, require};
 use crate::classifier::SeatSeen;
+use crate::crop::turned_crop;
+use crate::face_age::FaceAgeModel;
 use crate::person_detector::PersonFound;
 use image::{Rgb, RgbImage, imageops};
 use mars_core::geometry::{PixelBox, PixelPoint};
 use mars_core::perception::posture::{
-    BEDS, Keypoints, PostureEstimate, SEATS, WorldJoints, child_by_head_breadth,
-    child_by_proportions, low_on_the_floor, lying_on, on_a_hidden_seat, on_floor, posture_of,
-    sitting_on, standing_in_3d, upright,
+    BEDS, Keypoints, PostureEstimate, SEATS, WorldJoints, child_by_face_age, child_by_head_breadth,
+    child_by_proportions, child_verdict, low_on_the_floor, lying_on, on_a_hidden_seat, on_floor,
+    posture_of, sitting_on, standing_in_3d, upright,
 };
 use mars_core::scene::{Category, Posture, SceneDescription};
 use mars_core::units::Confidence;
@@ -121,8 +123,10 @@ pub struct PersonPose {
     pub extent: Option<PixelBox>,
     /// The joints in the photo, pixels.
     pub joints: Keypoints,
-    /// The ears in the photo, pixels ([`child_by_head_breadth`]).
-    pub ears: [Option<PixelPoint>; 2],
+    /// The face in the photo, pixels, in BlazePose's order: the nose, the
+    /// left eye's inner corner, centre and outer corner, the right eye's,
+    /// the left and right ear, the mouth's left and right corner.
+    pub face: [Option<PixelPoint>; 11],
     /// The joints in 3-D, metres ([`on_floor`]).
     pub world: WorldJoints,
 }
@@ -233,7 +237,7 @@ impl PoseEstimator {
             let (du, dv) = ((u - n / 2.0) * k, (v - n / 2.0) * k);
             (cx + du * cos - dv * sin, cy + du * sin + dv * cos)
         };
-        let lm = self.run(&turned_crop(image, back))?;
+        let lm = self.run(&turned_crop(image, INPUT_PX, back))?;
         // One crop, as MediaPipe runs a still photo. More tries (the
         // region the landmarks give, the other quarter turns) found no
         // more fallen people in the labelled photos and posed a laundry
@@ -296,42 +300,9 @@ fn pose_of_landmarks(
         score: f64::from(lm.score),
         extent,
         joints: k,
-        ears: [joint(7), joint(8)],
+        face: std::array::from_fn(joint),
         world,
     }
-}
-
-/// The model's input square sampled from the photo through `back` (a crop
-/// pixel's centre to photo pixels), bilinear, black outside the photo.
-fn turned_crop(image: &RgbImage, back: impl Fn(f64, f64) -> (f64, f64)) -> RgbImage {
-    let (w, h) = (image.width() as i64, image.height() as i64);
-    let px = |x: i64, y: i64| -> [f64; 3] {
-        if x < 0 || y < 0 || x >= w || y >= h {
-            return [0.0; 3];
-        }
-        let p = image.get_pixel(x as u32, y as u32).0;
-        [f64::from(p[0]), f64::from(p[1]), f64::from(p[2])]
-    };
-    RgbImage::from_fn(INPUT_PX, INPUT_PX, |u, v| {
-        let (x, y) = back(f64::from(u) + 0.5, f64::from(v) + 0.5);
-        let (x, y) = (x - 0.5, y - 0.5);
-        let (fx, fy) = (x.floor(), y.floor());
-        let (ax, ay) = (x - fx, y - fy);
-        let (ix, iy) = (fx as i64, fy as i64);
-        let (p00, p10, p01, p11) = (
-            px(ix, iy),
-            px(ix + 1, iy),
-            px(ix, iy + 1),
-            px(ix + 1, iy + 1),
-        );
-        let mut out = [0u8; 3];
-        for c in 0..3 {
-            let top = p00[c] * (1.0 - ax) + p10[c] * ax;
-            let bottom = p01[c] * (1.0 - ax) + p11[c] * ax;
-            out[c] = (top * (1.0 - ay) + bottom * ay).round().clamp(0.0, 255.0) as u8;
-        }
-        Rgb(out)
-    })
 }
 
 /// The box around `points`, a tenth of its size wider each way, clipped to
@@ -370,6 +341,19 @@ pub struct MissedPerson {
     pub box_px: PixelBox,
 }
 
+/// What BlazePose's person detector found in a photo, posed
+/// ([`missed_people`]).
+#[derive(Debug, Clone, Default)]
+pub struct PeopleFound {
+    /// People the object detector missed.
+    pub missed: Vec<MissedPerson>,
+    /// Every body the person detector found.
+    pub found: Vec<PersonFound>,
+    /// Confirmed bodies whose joints span a person box of the object
+    /// detector's, with that box: that person, posed in the body's own crop.
+    pub seen: Vec<(PixelBox, PersonPose)>,
+}
+
 /// A person found by the person detector alone must be posed at least this
 /// surely by the landmark model. The person detector finds faces: on the
 /// household photos without people it also fired at 0.50-0.72 on faces in
@@ -382,13 +366,18 @@ pub const CONFIRM_POSE_SCORE: f32 = SURE_POSE_SCORE;
 /// every box, and the joints' box sharing no more than half of a person
 /// box either way. Each is kept only when the landmark model poses the
 /// body at [`CONFIRM_POSE_SCORE`] or more; at most [`MAX_PEOPLE`] are tried.
+///
+/// A confirmed body whose joints do span a person box is that person: its
+/// pose comes back in `seen` with the box, for [`apply_poses`] to weigh
+/// against the box's own crop.
 pub fn missed_people(
     image: &RgbImage,
     people: &[PixelBox],
-    found: &[PersonFound],
+    found: Vec<PersonFound>,
     estimator: &mut PoseEstimator,
-) -> Result<Vec<MissedPerson>, ModelError> {
+) -> Result<PeopleFound, ModelError> {
     let mut out: Vec<MissedPerson> = Vec::new();
+    let mut seen = Vec::new();
     for f in found.iter().take(MAX_PEOPLE) {
         let inside = |b: &PixelBox| b.contains(f.hips);
         if people.iter().any(inside) || out.iter().any(|m| inside(&m.box_px)) {
@@ -429,12 +418,16 @@ pub fn missed_people(
             let i = b.intersection_area(&box_px);
             i >= 0.5 * b.area() || i >= 0.5 * box_px.area()
         };
-        if people.iter().any(shared) || out.iter().any(|m| shared(&m.box_px)) {
+        if let Some(b) = people.iter().find(|b| shared(b)) {
             tracing::debug!(
                 "{}'s person at {:.2} is one the detector saw",
                 crate::person_detector::NAME,
                 f.score
             );
+            seen.push((*b, pose));
+            continue;
+        }
+        if out.iter().any(|m| shared(&m.box_px)) {
             continue;
         }
         out.push(MissedPerson {
@@ -443,7 +436,54 @@ pub fn missed_people(
             box_px,
         });
     }
-    Ok(out)
+    Ok(PeopleFound {
+        missed: out,
+        found,
+        seen,
+    })
+}
+
+/// The pose of the person in the detector's box `b`: the box's own crop's
+/// ([`PoseEstimator::estimate`]), unless it is unsure (under
+/// [`SURE_POSE_SCORE`]) or missing and a crop the person detector aligned
+/// to a body whose hips are in the box, or whose joints span it (both in
+/// `people_found`, from [`missed_people`]), poses it more surely: a
+/// box cut short by the photo's edge or around part of a lying body misses
+/// the joints that body's own circle holds. `true` with a pose from such a
+/// crop.
+fn pose_in_box(
+    estimator: &mut PoseEstimator,
+    image: &RgbImage,
+    b: PixelBox,
+    people_found: &PeopleFound,
+) -> Result<(Option<PersonPose>, bool), ModelError> {
+    let boxed = estimator.estimate(image, b)?;
+    if boxed
+        .as_ref()
+        .is_some_and(|p| p.score >= f64::from(SURE_POSE_SCORE))
+    {
+        return Ok((boxed, false));
+    }
+    let mut best = (boxed, false);
+    for (_, q) in people_found.seen.iter().filter(|(s, _)| *s == b) {
+        if best.0.as_ref().is_none_or(|p| q.score > p.score) {
+            best = (Some(q.clone()), true);
+        }
+    }
+    for f in people_found
+        .found
+        .iter()
+        .filter(|f| b.contains(f.hips))
+        .take(MAX_PEOPLE)
+    {
+        let side = 2.0 * f.radius_px * CROP_MARGIN;
+        if let Some(q) = estimator.estimate_turned(image, f.hips, side, f.up_deg)?
+            && best.0.as_ref().is_none_or(|p| q.score > p.score)
+        {
+            best = (Some(q), true);
+        }
+    }
+    Ok(best)
 }
 
 /// "On the floor" (`e`) unless the classifier saw a sofa or bed (one of
@@ -565,8 +605,9 @@ pub fn apply_poses(
     scene: &mut SceneDescription,
     image: &RgbImage,
     estimator: &mut PoseEstimator,
-    known: &[MissedPerson],
+    people_found: &PeopleFound,
     soft_seats: &[SeatSeen],
+    mut faces: Option<&mut FaceAgeModel>,
 ) -> Result<(), ModelError> {
     let mut people: Vec<(f64, usize)> = scene
         .objects
@@ -622,9 +663,17 @@ pub fn apply_poses(
             continue;
         };
         let id = scene.objects[i].id.clone();
-        let pose = match known.iter().find(|m| m.box_px == b) {
-            Some(m) => Some(m.pose.clone()),
-            None => estimator.estimate(image, b)?,
+        let (pose, aligned_crop) = match people_found.missed.iter().find(|m| m.box_px == b) {
+            Some(m) => (Some(m.pose.clone()), false),
+            None => pose_in_box(estimator, image, b, people_found)?,
+        };
+        let aligned_note = if aligned_crop {
+            format!(
+                "; posed in the crop {} aligned to the body (the box's own crop posed it less surely)",
+                crate::person_detector::NAME
+            )
+        } else {
+            String::new()
         };
         let note = match pose {
             None => format!("{id}: {NAME} found no pose (posture unknown)"),
@@ -726,14 +775,20 @@ pub fn apply_poses(
                 }
                 // A child's proportions (a standing body's, or a head's
                 // breadth in any posture), surely posed: the child rules apply.
-                let by_head = child_by_head_breadth(p.ears, p.joints.shoulders, context.as_deref());
-                let verdict = match (&p.child, &by_head) {
-                    (Some(v @ (true, _)), _) | (_, Some(v @ (true, _))) => Some(v),
-                    (Some(v), _) => Some(v),
-                    (None, v) => v.as_ref(),
+                let by_head = child_by_head_breadth(
+                    [p.face[7], p.face[8]],
+                    p.joints.shoulders,
+                    context.as_deref(),
+                );
+                // The face is read only on a sure pose: an unsure one's
+                // face points may be anywhere.
+                let by_face = match faces.as_deref_mut().filter(|_| sure) {
+                    Some(m) => m.age(image, &p.face)?.map(child_by_face_age),
+                    None => None,
                 };
+                let verdict = child_verdict(by_face, p.child.clone(), by_head);
                 let mut child = String::new();
-                if let Some((is_child, why)) = verdict {
+                if let Some((is_child, why)) = &verdict {
                     if *is_child && sure {
                         scene.objects[i].attributes.child = true;
                         child = format!("; a child: {why}");
@@ -747,7 +802,7 @@ pub fn apply_poses(
                     }
                 }
                 format!(
-                    "{id}: {} by {NAME} (pose score {:.2}): {}{lifted}{child}",
+                    "{id}: {} by {NAME} (pose score {:.2}): {}{aligned_note}{lifted}{child}",
                     match posture {
                         Posture::Standing => "standing",
                         Posture::Sitting => "sitting",

@@ -933,7 +933,7 @@ fn an_upright_person_stands_and_one_turned_sideways_is_lying() {
         let mut scene = mars_perception::scene_for(&img, vec![det.clone()], None, "test", camera)
             .expect("scene")
             .scene;
-        apply_poses(&mut scene, &img, &mut pose, &[], &[]).expect("poses");
+        apply_poses(&mut scene, &img, &mut pose, &Default::default(), &[], None).expect("poses");
         assert!(est.score >= 0.95, "pose score {}", est.score);
         assert_eq!(scene.user.as_ref().expect("user").posture, Posture::Lying);
         assert!(
@@ -971,7 +971,7 @@ fn an_upright_person_stands_and_one_turned_sideways_is_lying() {
             mars_perception::scene_for(&img, vec![det.clone(), bed], None, "test", camera)
                 .expect("scene")
                 .scene;
-        apply_poses(&mut scene, &img, &mut pose, &[], &[]).expect("poses");
+        apply_poses(&mut scene, &img, &mut pose, &Default::default(), &[], None).expect("poses");
         assert_eq!(scene.user.as_ref().expect("user").posture, Posture::Resting);
         let report = mars_core::analyze(
             &scene,
@@ -1178,9 +1178,19 @@ fn people_sitting_on_the_floor_are_on_the_floor() {
 /// for them under the default adult profile.
 #[test]
 fn a_child_sitting_is_told_by_the_breadth_of_the_head() {
-    let Some(scene) = posed_household("388.jpg") else {
+    // Without the face model, which reads one of these faces as a child's
+    // too, the head's breadth alone tells.
+    let Some(p) = with_pose() else {
         return;
     };
+    let Some(bytes) = household("388.jpg") else {
+        return;
+    };
+    let scene = p
+        .without_face_age()
+        .perceive(&bytes)
+        .expect("perceive")
+        .scene;
     let child = scene
         .objects
         .iter()
@@ -1418,6 +1428,21 @@ fn adult_risks(scene: &mars_core::scene::SceneDescription) -> Vec<mars_core::ris
     .risks
 }
 
+/// The High risk of an adult down on the floor in `scene` (photo `name`).
+fn high_on_the_floor(
+    scene: &mars_core::scene::SceneDescription,
+    name: &str,
+) -> mars_core::risk::Risk {
+    use mars_core::risk::{Level, RuleId};
+    let risks = adult_risks(scene);
+    let down = risks
+        .into_iter()
+        .find(|r| r.findings.iter().any(|f| f.rule == RuleId::PersonOnFloor))
+        .unwrap_or_else(|| panic!("{name}: no on-the-floor risk in {:?}", scene.notes));
+    assert_eq!(down.level, Level::High, "{name}");
+    down
+}
+
 /// People down on their knees or low on the floor, from the reporting
 /// half of the people set: an elderly man down on one knee and a hand
 /// (fall076.jpg), a person on hands and knees (fall188.jpg) and a man
@@ -1427,7 +1452,6 @@ fn adult_risks(scene: &mars_core::scene::SceneDescription) -> Vec<mars_core::ris
 /// High for an adult, with the angles.
 #[test]
 fn people_on_their_knees_or_curled_on_the_floor_are_on_the_floor() {
-    use mars_core::risk::{Level, RuleId};
     use mars_core::scene::Posture;
     for name in ["fall076.jpg", "fall188.jpg", "fall179.jpg"] {
         let Some(scene) = posed_people(name) else {
@@ -1435,12 +1459,7 @@ fn people_on_their_knees_or_curled_on_the_floor_are_on_the_floor() {
         };
         let user = scene.user.as_ref().expect("a person");
         assert_eq!(user.posture, Posture::OnFloor, "{name}: {:?}", scene.notes);
-        let risks = adult_risks(&scene);
-        let down = risks
-            .iter()
-            .find(|r| r.findings.iter().any(|f| f.rule == RuleId::PersonOnFloor))
-            .unwrap_or_else(|| panic!("{name}: no on-the-floor risk in {risks:?}"));
-        assert_eq!(down.level, Level::High, "{name}");
+        let down = high_on_the_floor(&scene, name);
         let text = &down.findings[0].text;
         assert!(
             text.contains("bent over; in 3-D the torso")
@@ -1494,4 +1513,96 @@ fn people_standing_or_on_a_chair_are_neither_asked_about_nor_at_risk() {
         ),
         "{basis:?}"
     );
+}
+
+/// The note perception wrote on `person` ("person-1: ...").
+fn note_on<'a>(
+    scene: &'a mars_core::scene::SceneDescription,
+    person: &mars_core::scene::SceneObject,
+) -> &'a str {
+    scene
+        .notes
+        .iter()
+        .find(|n| n.starts_with(&format!("{}:", person.id)))
+        .unwrap_or_else(|| panic!("no note on {} in {:?}", person.id, scene.notes))
+}
+
+/// The models with the pose and face age models loaded, or `None` (skipped,
+/// or a failure under `MARS_REQUIRE_MODELS=1`) when one is missing.
+fn with_faces() -> Option<Perception> {
+    let p = with_pose()?;
+    if !p.has_face_age() {
+        skip_missing("the face age model", "run ./scripts/setup-models.sh");
+        return None;
+    }
+    Some(p)
+}
+
+/// A baby on hands and knees on a rug (household 226.jpg, of the reporting
+/// half; skipped when not present). The detector's box around her is cut
+/// short and its own crop gives no pose; BlazePose's person detector finds
+/// her body whole, and its crop aligned to the body poses her. Her face
+/// reads under 13 years: a child, so on the floor is no fall, while a
+/// child's hazards are High for her under the default adult profile.
+#[test]
+fn a_baby_on_the_floor_is_posed_in_her_body_s_own_crop_and_told_by_her_face() {
+    use mars_core::risk::RuleId;
+    use mars_core::scene::Posture;
+    let Some(mut p) = with_faces() else {
+        return;
+    };
+    let Some(bytes) = household("226.jpg") else {
+        return;
+    };
+    let scene = p.perceive(&bytes).expect("perceive").scene;
+    let baby = first_person(&scene);
+    assert!(baby.attributes.child, "{:?}", scene.notes);
+    assert_eq!(
+        baby.attributes.posture,
+        Some(Posture::OnFloor),
+        "{:?}",
+        scene.notes
+    );
+    let note = note_on(&scene, baby);
+    assert!(
+        note.contains("posed in the crop BlazePose person detector aligned to the body")
+            && note.contains("a child: the face")
+            && note.contains("(< 13: a child's face)"),
+        "{note}"
+    );
+    let risks = adult_risks(&scene);
+    assert!(
+        !risks.iter().any(|r| r
+            .findings
+            .iter()
+            .any(|f| matches!(f.rule, RuleId::PersonOnFloor | RuleId::PersonLying))),
+        "{risks:?}"
+    );
+}
+
+/// Fallen women of the people set's reporting half whose heads look wide
+/// for their shoulders in the photo, as a child's do: one lying on a tiled
+/// floor at the foot of stairs (fall046.jpg), one on an office floor by
+/// the chairs (fall204.jpg). Their faces read as adults', which sets the
+/// ratio aside: adults on the floor, High, where a child there would be no
+/// risk.
+#[test]
+fn fallen_adults_whose_heads_look_a_child_s_are_told_by_their_faces() {
+    if with_faces().is_none() {
+        return;
+    }
+    for name in ["fall046.jpg", "fall204.jpg"] {
+        let Some(scene) = posed_people(name) else {
+            return;
+        };
+        let person = first_person(&scene);
+        assert!(!person.attributes.child, "{name}: {:?}", scene.notes);
+        let note = note_on(&scene, person);
+        assert!(
+            note.contains("(>= 0.55: a small child's head), set aside: the face")
+                && note.contains("(>= 18: an adult's face)"),
+            "{name}: {note}"
+        );
+        high_on_the_floor(&scene, name);
+    }
 }

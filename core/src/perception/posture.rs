@@ -137,6 +137,121 @@ pub fn child_by_head_breadth(
     ))
 }
 
+/// A face the age model reads as younger than this is a child's, years.
+/// The model's readings are one-sided: on the labelled photos no adult's
+/// face read under 20 (people lying, turned and far off among them), while
+/// many children's read as a young adult's (its readings gather there when
+/// a face is small or blurred). So a young reading is evidence of a child
+/// and an older one is weak evidence of an adult.
+pub const CHILD_FACE_AGE_YEARS: f64 = 13.0;
+/// A face read at this age or more is an adult's, years: it sets a
+/// child's head-to-shoulders ratio aside ([`child_verdict`]). Between
+/// [`CHILD_FACE_AGE_YEARS`] and this the face says neither.
+pub const ADULT_FACE_AGE_YEARS: f64 = 18.0;
+/// A face spanning fewer pixels than this (ear to ear, or twice the eyes'
+/// span) is too small to read, pixels.
+pub const MIN_FACE_SPAN_PX: f64 = 12.0;
+
+/// A face age model's reading of one face.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FaceAge {
+    /// The age, years: the mean of the two likeliest one-year classes,
+    /// weighted by their probabilities (as the model's authors read it).
+    pub years: f64,
+    /// The face's span, pixels.
+    pub span_px: f64,
+}
+
+impl FaceAge {
+    /// The reading from the model's probabilities of the ages 1, 2, 3, ...
+    /// years; `None` when fewer than two are given or they are not finite
+    /// and positive.
+    pub fn from_classes(probabilities: &[f32], span_px: f64) -> Option<FaceAge> {
+        let mut order: Vec<(usize, f64)> = probabilities
+            .iter()
+            .map(|&p| f64::from(p))
+            .enumerate()
+            .collect();
+        if order.len() < 2 || order.iter().any(|(_, p)| !p.is_finite() || *p < 0.0) {
+            return None;
+        }
+        order.sort_by(|a, b| b.1.total_cmp(&a.1));
+        let (top, weight) = order[..2].iter().fold((0.0, 0.0), |(s, w), &(i, p)| {
+            (s + (i + 1) as f64 * p, w + p)
+        });
+        (weight > 0.0).then(|| FaceAge {
+            years: top / weight,
+            span_px,
+        })
+    }
+}
+
+/// What a face the age model read says of its person.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FaceReading {
+    /// Under [`CHILD_FACE_AGE_YEARS`]: a child's face.
+    pub child: bool,
+    /// At [`ADULT_FACE_AGE_YEARS`] or more: an adult's face.
+    pub adult: bool,
+    /// The numbers, in words.
+    pub words: String,
+}
+
+/// What a face the age model read (`age`) says, with the numbers.
+pub fn child_by_face_age(age: FaceAge) -> FaceReading {
+    let child = age.years < CHILD_FACE_AGE_YEARS;
+    let adult = age.years >= ADULT_FACE_AGE_YEARS;
+    let words = format!(
+        "the face ({:.0} px across) read at {:.1} years ({})",
+        age.span_px,
+        age.years,
+        if child {
+            format!("< {CHILD_FACE_AGE_YEARS:.0}: a child's face")
+        } else if adult {
+            format!(">= {ADULT_FACE_AGE_YEARS:.0}: an adult's face")
+        } else {
+            format!(
+                "{CHILD_FACE_AGE_YEARS:.0}-{ADULT_FACE_AGE_YEARS:.0}: neither a child's nor an adult's"
+            )
+        }
+    );
+    FaceReading {
+        child,
+        adult,
+        words,
+    }
+}
+
+/// Whether a person is a child, from every rule that could read them: a
+/// face read as a child's (`face`), a standing body's proportions
+/// (`proportions`), the head's breadth against the shoulders (`head`).
+/// A face read as an adult's sets the head's breadth aside: a turned or
+/// foreshortened body distorts that ratio (adults lying or seen side-on
+/// reach a child's), while the face is read as it is. A standing body's
+/// proportions still count against it: the face model reads many
+/// children's faces as older. The words give the deciding reading, or
+/// every reading when none says child; `None` when no rule could read them.
+pub fn child_verdict(
+    face: Option<FaceReading>,
+    proportions: Option<(bool, String)>,
+    head: Option<(bool, String)>,
+) -> Option<(bool, String)> {
+    let (face, head) = match (head, face) {
+        // The set-aside words quote the face.
+        (Some((true, why)), Some(f)) if f.adult => (
+            None,
+            Some((false, format!("{why}, set aside: {}", f.words))),
+        ),
+        (h, f) => (f.map(|f| (f.child, f.words)), h),
+    };
+    let readings = [face, proportions, head];
+    if let Some(child) = readings.iter().flatten().find(|(c, _)| *c) {
+        return Some(child.clone());
+    }
+    let words: Vec<String> = readings.into_iter().flatten().map(|(_, w)| w).collect();
+    (!words.is_empty()).then(|| (false, words.join("; ")))
+}
+
 /// Labels of the detector's seats: what a person can sit on off the floor.
 pub const SEATS: &[&str] = &["chair", "couch", "sofa", "bed", "bench", "toilet"];
 /// Hips in this lowest share of a seat's box are on the floor in front of
@@ -934,6 +1049,78 @@ mod tests {
         assert!(low_on_the_floor(&bent("bent over"), &no_up).is_none());
         let lying = posture_of(&lying_figure());
         assert!(low_on_the_floor(&lying, &fours).is_none());
+    }
+
+    #[test]
+    fn a_face_s_age_is_its_two_likeliest_years_weighted() {
+        // 60% at 3 years (class 2), 30% at 5 (class 4), the rest spread.
+        let mut p = vec![0.1 / 98.0; 100];
+        p[2] = 0.6;
+        p[4] = 0.3;
+        let age = FaceAge::from_classes(&p, 30.0).expect("a reading");
+        assert!((age.years - (3.0 * 0.6 + 5.0 * 0.3) / 0.9).abs() < 1e-6);
+        let read = child_by_face_age(age);
+        assert!(read.child && !read.adult, "{read:?}");
+        assert!(
+            read.words.contains("3.7 years") && read.words.contains("< 13"),
+            "{read:?}"
+        );
+        let at = |years: f64| {
+            child_by_face_age(FaceAge {
+                years,
+                span_px: 30.0,
+            })
+        };
+        assert!(!at(13.0).child && !at(13.0).adult, "{:?}", at(13.0));
+        assert!(at(15.0).words.contains("13-18: neither"), "{:?}", at(15.0));
+        assert!(at(18.0).adult && !at(18.0).child, "{:?}", at(18.0));
+        // The model's output malformed: no reading, not a guess.
+        assert!(FaceAge::from_classes(&[f32::NAN; 100], 30.0).is_none());
+        assert!(FaceAge::from_classes(&[0.0; 100], 30.0).is_none());
+        assert!(FaceAge::from_classes(&[1.0], 30.0).is_none());
+    }
+
+    #[test]
+    fn an_adult_s_face_sets_the_head_s_breadth_aside_but_not_a_standing_body_s_proportions() {
+        let face = |years: f64| {
+            Some(child_by_face_age(FaceAge {
+                years,
+                span_px: 30.0,
+            }))
+        };
+        let yes = |w: &str| Some((true, w.to_string()));
+        let no = |w: &str| Some((false, w.to_string()));
+        // A young face decides, whatever else says.
+        let v = child_verdict(face(4.0), no("proportions"), no("head")).expect("a verdict");
+        assert!(v.0 && v.1.contains("read at 4.0 years"), "{v:?}");
+        // An adult lying side-on: a child's head-to-shoulders ratio, a face read at 34.
+        let v = child_verdict(face(34.0), None, yes("ear to ear 0.60")).expect("a verdict");
+        assert!(!v.0, "{v:?}");
+        assert!(
+            v.1.starts_with("ear to ear 0.60, set aside: the face (30 px across) read at 34.0"),
+            "{v:?}"
+        );
+        // A face between a child's and an adult's sets nothing aside.
+        let v = child_verdict(face(15.0), None, yes("ear to ear 0.60")).expect("a verdict");
+        assert_eq!(v, (true, "ear to ear 0.60".into()));
+        // Without a face read, the head's breadth counts as before.
+        assert_eq!(
+            child_verdict(None, None, yes("ear to ear 0.60")),
+            Some((true, "ear to ear 0.60".into()))
+        );
+        // A standing toddler whose small face read older: the proportions stand.
+        assert_eq!(
+            child_verdict(face(31.0), yes("nose to shoulders 0.21"), None),
+            Some((true, "nose to shoulders 0.21".into()))
+        );
+        // Nothing says child: every reading, in order.
+        let v = child_verdict(face(40.0), no("nose to shoulders 0.14"), None).expect("a verdict");
+        assert!(!v.0);
+        assert!(
+            v.1.contains("read at 40.0 years") && v.1.ends_with("; nose to shoulders 0.14"),
+            "{v:?}"
+        );
+        assert_eq!(child_verdict(None, None, None), None);
     }
 
     #[test]

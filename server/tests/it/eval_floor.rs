@@ -63,27 +63,29 @@ const ROBOT_FRAMES: [Floor; 2] = [
     },
 ];
 
-/// One High on an ordinary photo in each half: a woman standing in a
-/// tilted black-and-white photo, posed lying (tuning), and a man with his
-/// feet up on a sofa the detector missed, said on the floor (reporting).
+/// Two Highs on ordinary photos in each half. Tuning: a woman standing in
+/// a tilted black-and-white photo, posed lying, and a woman reclining with
+/// her feet up on a sofa no detector saw, said on the floor. Reporting: a
+/// man with his feet up on a sofa no detector saw, said on the floor, and
+/// two men sitting on grass (an adult down on the ground is High).
 const PEOPLE: [Floor; 2] = [
     Floor {
         half: Half::Tuning,
         photos: 54,
         high: 33,
-        found: 22,
+        found: 24,
         found_or_handed: 33,
         ordinary: 22,
-        ordinary_high: 1,
+        ordinary_high: 2,
     },
     Floor {
         half: Half::Reporting,
         photos: 48,
         high: 28,
-        found: 15,
+        found: 21,
         found_or_handed: 28,
         ordinary: 21,
-        ordinary_high: 1,
+        ordinary_high: 2,
     },
 ];
 
