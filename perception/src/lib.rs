@@ -200,49 +200,43 @@ impl Perception {
     /// The optional default models in use, with their licences, or what to
     /// run when one is missing.
     pub fn describe_models(&self) -> String {
-        let classifier = if self.has_classifier() {
-            format!("household-hazard classifier on ({})", classifier::LICENCE)
-        } else {
-            format!(
-                "no household-hazard classifier ({} is missing: run {})",
-                classifier::MODEL,
-                models::SETUP_COMMAND
-            )
+        let state = |loaded: bool, what: &str, licence: &str, model: &str| {
+            if loaded {
+                format!("{what} on ({licence})")
+            } else {
+                format!(
+                    "no {what} ({model} is missing: run {})",
+                    models::SETUP_COMMAND
+                )
+            }
         };
-        let pose = if self.has_pose() && self.person_detector.is_some() {
-            format!("pose model and person detector on ({})", pose::LICENCE)
-        } else if self.has_pose() {
-            format!(
-                "pose model on ({}), no person detector ({} is missing: run {})",
+        let classifier = state(
+            self.has_classifier(),
+            "household-hazard classifier",
+            classifier::LICENCE,
+            classifier::MODEL,
+        );
+        let pose = match (self.has_pose(), self.person_detector.is_some()) {
+            (true, true) => format!("pose model and person detector on ({})", pose::LICENCE),
+            (true, false) => format!(
+                "pose model on ({}), {}",
                 pose::LICENCE,
-                person_detector::MODEL,
-                models::SETUP_COMMAND
-            )
-        } else {
-            format!(
-                "no pose model ({} is missing: run {})",
-                pose::MODEL,
-                models::SETUP_COMMAND
-            )
+                state(false, "person detector", "", person_detector::MODEL)
+            ),
+            (false, _) => state(false, "pose model", "", pose::MODEL),
         };
-        let open_images = if self.has_open_images() {
-            format!("Open Images detector on ({})", open_images::LICENCE)
-        } else {
-            format!(
-                "no Open Images detector ({} is missing: run {})",
-                open_images::MODEL,
-                models::SETUP_COMMAND
-            )
-        };
-        let face_age = if self.has_face_age() {
-            format!("face age model on ({})", face_age::LICENCE)
-        } else {
-            format!(
-                "no face age model ({} is missing: run {})",
-                face_age::MODEL,
-                models::SETUP_COMMAND
-            )
-        };
+        let open_images = state(
+            self.has_open_images(),
+            "Open Images detector",
+            open_images::LICENCE,
+            open_images::MODEL,
+        );
+        let face_age = state(
+            self.has_face_age(),
+            "face age model",
+            face_age::LICENCE,
+            face_age::MODEL,
+        );
         format!("{classifier}, {pose}, {face_age}, {open_images}")
     }
 

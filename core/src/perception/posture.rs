@@ -830,18 +830,28 @@ mod tests {
         (k, e)
     }
 
+    /// 3-D joints of a seated or squatting body: shoulders 0.45 m above
+    /// the hips (y up), no knees, both ankles `ankle_y` m up and `forward`
+    /// m in front.
+    fn feet_at(ankle_y: f64, forward: f64) -> WorldJoints {
+        WorldJoints {
+            shoulders: [Some([-0.15, 0.45, 0.0]), Some([0.15, 0.45, 0.0])],
+            hips: [Some([-0.1, 0.0, 0.0]), Some([0.1, 0.0, 0.0])],
+            knees: [None, None],
+            ankles: [
+                Some([-0.1, ankle_y, forward]),
+                Some([0.1, ankle_y, forward]),
+            ],
+            up: [0.0, 1.0, 0.0],
+        }
+    }
+
     #[test]
     fn bent_legs_are_on_the_floor_when_the_feet_are_at_the_hips_height() {
         let (k, e) = bent_figure();
         // 3-D joints: shoulders 0.45 m above the hips (y up), ankles at
         // `ankle_y` metres, 0.8 m in front.
-        let body = |ankle_y: f64| WorldJoints {
-            shoulders: [Some([-0.15, 0.45, 0.0]), Some([0.15, 0.45, 0.0])],
-            hips: [Some([-0.1, 0.0, 0.0]), Some([0.1, 0.0, 0.0])],
-            knees: [None, None],
-            ankles: [Some([-0.1, ankle_y, 0.8]), Some([0.1, ankle_y, 0.8])],
-            up: [0.0, 1.0, 0.0],
-        };
+        let body = |ankle_y: f64| feet_at(ankle_y, 0.8);
         // Legs out on the floor: the feet 0.09 m below the hips (0.2 torso).
         let on = on_floor(&e, &k, &body(-0.09)).expect("on the floor");
         assert_eq!(on.posture, Posture::OnFloor);
@@ -960,13 +970,7 @@ mod tests {
         let chair = PixelBox::new(40.0, 100.0, 260.0, 300.0).expect("box");
         let seated = sitting_on(&e, &[("chair-1", chair)]).expect("hips on the chair");
         // Shoulders 0.45 m above the hips, the feet `ankle_y` m.
-        let body = |ankle_y: f64| WorldJoints {
-            shoulders: [Some([-0.15, 0.45, 0.0]), Some([0.15, 0.45, 0.0])],
-            hips: [Some([-0.1, 0.0, 0.0]), Some([0.1, 0.0, 0.0])],
-            knees: [None, None],
-            ankles: [Some([-0.1, ankle_y, 0.4]), Some([0.1, ankle_y, 0.4])],
-            up: [0.0, 1.0, 0.0],
-        };
+        let body = |ankle_y: f64| feet_at(ankle_y, 0.4);
         let on = on_a_hidden_seat(seated.clone(), &body(-0.40)).expect("on it");
         assert_eq!(on.posture, Posture::Sitting);
         assert!(
